@@ -1,0 +1,96 @@
+"""From a scenario to engine inputs, and :func:`simulate` for one run."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ScenarioError
+from .models import Robot
+from .scenario import Scenario
+from .sim import kernel_for, run_batch, stage_grid
+
+__all__ = ["Prepared", "prepare", "simulate", "resolve_velocity", "reference_table"]
+
+MIN_REFERENCE_SPEED = 1e-9
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """Everything the engine needs for a scenario (one robot)."""
+
+    scenario: Scenario
+    kernel: object
+    ref_table: np.ndarray
+    X0: np.ndarray
+    SP: np.ndarray
+    VP: np.ndarray
+    PP: np.ndarray
+    velocity: object
+    plant: Robot
+
+
+def reference_table(reference, n_steps: int, dt: float) -> np.ndarray:
+    """The reference on the RK4 stage grid, checked to be finite and moving."""
+    table = np.asarray(reference.evaluate(stage_grid(n_steps, dt)), dtype=np.float64)
+    if table.shape != (2 * n_steps + 1, 7):
+        raise ScenarioError([f"[reference] evaluate() returned shape {table.shape}, "
+                             f"expected ({2 * n_steps + 1}, 7)"])
+    bad = ~np.isfinite(table).all(axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ScenarioError([f"[reference] is not finite at t = {k * dt / 2:.4f} s"])
+    slow = np.abs(table[:, 3]) < MIN_REFERENCE_SPEED
+    if slow.any():
+        k = int(np.argmax(slow))
+        raise ScenarioError([f"[reference] the reference speed v_d reaches zero at t = {k * dt / 2:.4f} s"])
+    return table
+
+
+def resolve_velocity(scenario: Scenario, ref_row0, state0):
+    """The velocity law with any rule-chosen gains fixed (Eq 21-22).
+
+    ``state0`` is (x, y, theta, v, omega) at t = 0.
+    """
+    x, y, th, v, w = state0
+    code, vc, wc, _, _ = scenario.steering.commands(ref_row0, x, y, th, v, w)
+    if code != 0:
+        raise ScenarioError(["[initial] the steering law is singular at the initial pose "
+                             "(cos theta = 0)"])
+    return scenario.velocity.resolve(v - vc, w - wc)
+
+
+def prepare(scenario: Scenario, reference=None) -> Prepared:
+    """Resolve a scenario; ``reference`` overrides ``[reference]`` (any object
+    with ``evaluate(t) -> (len(t), 7)``)."""
+    sim = scenario.simulation
+    ref = reference if reference is not None else scenario.reference.build()
+    table = reference_table(ref, sim.n_steps, sim.dt)
+    state0 = scenario.initial.state()
+    velocity = resolve_velocity(scenario, table[0], state0)
+    plant = scenario.plant.resolve(scenario.robot)
+    X0 = np.array([[*state0, 0.0, 0.0]])
+    kernel = kernel_for(type(scenario.steering).kernel, type(velocity).kernel)
+    return Prepared(
+        scenario=scenario, kernel=kernel, ref_table=table, X0=X0,
+        SP=scenario.steering.params_row()[None, :],
+        VP=velocity.params_row(scenario.robot)[None, :],
+        PP=plant.plant_row()[None, :], velocity=velocity, plant=plant,
+    )
+
+
+def simulate(scenario: Scenario, reference=None):
+    """Run one scenario; returns a :class:`~wmrtrack.results.Result`.
+
+    A run that diverges or meets the steering singularity still returns a
+    result, with ``status`` and ``message`` saying what happened and when.
+    """
+    from .results import Result
+
+    p = prepare(scenario, reference)
+    sim = scenario.simulation
+    out = run_batch(p.kernel, p.ref_table, sim.dt, sim.n_steps, p.X0, p.SP, p.VP, p.PP,
+                    hold=sim.hold, traced=(0,), trace_every=sim.record_every,
+                    t_settle=sim.t_settle, settle_tol=sim.settle_tolerance)
+    return Result.from_batch(p, out, 0)
