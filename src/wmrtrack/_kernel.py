@@ -1,8 +1,8 @@
 """The RK4 kernel of :mod:`wmrtrack.sim`, written once for every combination.
 
 This file is a template: :func:`wmrtrack.sim.kernel_for` copies it with the
-four component imports below replaced, so that each combination of steering
-law, velocity law, plant and actuator is a real module that numba compiles
+five component imports below replaced, so that each combination of steering
+law, velocity law, plant, actuator and sensor is a real module that numba compiles
 once and caches on disk.  As it stands it is the paper's combination.
 
 Layout and conventions are documented in :mod:`wmrtrack.sim`.
@@ -22,18 +22,20 @@ from wmrtrack.steering import _ailon as steer
 from wmrtrack.velocity import _ismc as vel
 from wmrtrack.plants import ideal_plant as plant
 from wmrtrack.plants import no_actuator as actuator
+from wmrtrack.plants import exact_sensor as sensor
 # --- end components ---
 
 
 @njit(inline="always", cache=True)
-def evaluate(ref, t, x, y, th, v, w, z1, z2, SP, VP, PP, AP, i, H, j, fresh, store):
+def evaluate(ref, t, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, i, H, j, fresh, store):
     e1 = x - ref[0]
     e2 = y - ref[1]
     e3 = wrap(th - ref[2])
-    code, vc, wc, vcd, wcd = steer(ref, x, y, th, v, w, e1, e2, e3, SP, i)
+    mx, my, mth, mv, mw = sensor(t, x, y, th, v, w, NP, i)
+    code, vc, wc, vcd, wcd = steer(ref, mx, my, mth, mv, mw, mx - ref[0], my - ref[1], wrap(mth - ref[2]), SP, i)
     if fresh:
-        u1, u2, s1, s2, dz1, dz2 = vel(ref, vc, wc, vcd, wcd, v, w, z1, z2, VP, i)
-        u1, u2 = actuator(u1, u2, AP, i)
+        u1, u2, s1, s2, dz1, dz2 = vel(ref, vc, wc, vcd, wcd, mv, mw, z1, z2, VP, i)
+        u1, u2, dz1, dz2 = actuator(u1, u2, dz1, dz2, AP, i)
         if store:
             H[j, 0] = u1
             H[j, 1] = u2
@@ -81,7 +83,7 @@ def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     row[27] = tr
 
 @njit(cache=True, nogil=True)
-def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, chunk,
+def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
            trace_slot, trace_every, band_every, t_settle, settle_tol,
            X, final, trace, band, metrics, status, fail_t, fail_q):
     N = X0.shape[0]
@@ -128,7 +130,7 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, chunk,
                         w = S[j, 4] + a * K[st - 1, j, 4]
                         z1 = S[j, 5] + a * K[st - 1, j, 5]
                         z2 = S[j, 6] + a * K[st - 1, j, 6]
-                    o = evaluate(ref, ts, x, y, th, v, w, z1, z2, SP, VP, PP, AP, i, H, j, fresh, store)
+                    o = evaluate(ref, ts, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, i, H, j, fresh, store)
                     if o[0] != 0:
                         status[i] = SINGULAR
                         fail_t[i] = ts
@@ -198,7 +200,7 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, chunk,
             for q in range(NX):
                 X[i, q] = S[j, q]
             o = evaluate(ref, t_end, S[j, 0], S[j, 1], S[j, 2], S[j, 3], S[j, 4], S[j, 5], S[j, 6],
-                         SP, VP, PP, AP, i, H, j, fresh, False)
+                         SP, VP, PP, AP, NP, i, H, j, fresh, False)
             write(final[i], t_end, S[j, 0], S[j, 1], S[j, 2], S[j, 3], S[j, 4], S[j, 5], S[j, 6], ref, o)
             if status[i] == OK and o[0] != 0:
                 status[i] = SINGULAR

@@ -3,13 +3,16 @@
 A plant kernel ``plant(t, theta, v, omega, u1, u2, PP, i) -> (v', omega')``
 gives the body accelerations of robot ``i`` of plant table ``PP``; the
 kinematics (Eq 2) are the engine's.  An actuator kernel
-``actuator(u1, u2, AP, i) -> (u1, u2)`` maps the controller's torques to
-those the plant receives.
+``actuator(u1, u2, z1_dot, z2_dot, AP, i) -> (u1, u2, z1_dot, z2_dot)``
+maps the controller's torques to those the plant receives (and may stop the
+controller's integrators while it saturates: anti-windup).  A sensor kernel
+``sensor(t, x, y, theta, v, omega, NP, i) -> (x, y, theta, v, omega)`` gives
+what the controller measures of the true state.
 """
 
 from numba import njit
 
-__all__ = ["ideal_plant", "no_actuator"]
+__all__ = ["ideal_plant", "no_actuator", "exact_sensor"]
 
 
 @njit(cache=True, inline="always")
@@ -24,6 +27,12 @@ def ideal_plant(t, th, v, w, u1, u2, PP, i):
 
 
 @njit(cache=True, inline="always")
-def no_actuator(u1, u2, AP, i):
+def no_actuator(u1, u2, dz1, dz2, AP, i):
     """Identity actuator: the plant receives the controller's (u1, u2)."""
-    return u1, u2
+    return u1, u2, dz1, dz2
+
+
+@njit(cache=True, inline="always")
+def exact_sensor(t, x, y, th, v, w, NP, i):
+    """Perfect measurement: the controller sees the true state."""
+    return x, y, th, v, w

@@ -1,15 +1,15 @@
 """Closed-loop engine: fixed-step RK4 of robot + controller, batch-first.
 
 One compiled kernel per combination of components (steering law, velocity
-law, plant, actuator), built by :func:`kernel_for` and cached in-process.
+law, plant, actuator, sensor; see ``plants``), built by :func:`kernel_for` and cached in-process.
 A single run is a batch of one.
 
 Batch layout (all float64, C order):
 
 * robot state ``X[i] = (x, y, theta, v, omega, z1, z2)``; ``z`` is the
   velocity law's own state (the integrals of Eq 11 for ISMC);
-* parameter tables ``SP`` (steering), ``VP`` (velocity law), ``PP`` (plant)
-  and ``AP`` (actuator) hold one row per robot;
+* parameter tables ``SP`` (steering), ``VP`` (velocity law), ``PP`` (plant),
+  ``AP`` (actuator) and ``NP`` (sensor) hold one row per robot;
 * the reference is evaluated once, before the run, on the grid of RK4 stage
   times ``t = k dt / 2`` (``grid[2k]`` at t_k, ``grid[2k+1]`` at the
   midpoint), and shared by all robots.
@@ -111,24 +111,25 @@ def kernel_cache_dir() -> Path:
     return Path(root) / "kernels"
 
 
-def kernel_for(steer, vel, plant=None, actuator=None):
+def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
     """The compiled kernel for one combination of components.
 
-    The template ``_kernel.py`` is copied with the four component imports
+    The template ``_kernel.py`` is copied with the five component imports
     replaced, into a module named by a digest of the template and of the
     components' source files, so numba's on-disk cache is reused between
     processes and never outlives an edit.  Components defined where they
     cannot be imported by name (``__main__``, closures) get an uncached
     kernel.  Kernels are also cached in-process.
     """
-    from .plants import ideal_plant, no_actuator
+    from .plants import exact_sensor, ideal_plant, no_actuator
 
     plant = ideal_plant if plant is None else plant
     actuator = no_actuator if actuator is None else actuator
-    key = (steer, vel, plant, actuator)
+    sensor = exact_sensor if sensor is None else sensor
+    key = (steer, vel, plant, actuator, sensor)
     if key in _KERNELS:
         return _KERNELS[key]
-    comps = {"steer": steer, "vel": vel, "plant": plant, "actuator": actuator}
+    comps = {"steer": steer, "vel": vel, "plant": plant, "actuator": actuator, "sensor": sensor}
     template = _TEMPLATE.read_text()
     lines = [_import_line(fn, name) for name, fn in comps.items()]
     if all(lines):
@@ -208,13 +209,13 @@ def _split(N: int, pieces: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
-def run_batch(kernel, ref_table, dt, n_steps, X0, SP, VP, PP, AP=None, *, hold=0,
+def run_batch(kernel, ref_table, dt, n_steps, X0, SP, VP, PP, AP=None, NP=None, *, hold=0,
               traced=(0,), trace_every=1, band_every=0, t_settle=0.0, settle_tol=0.01,
               chunk=64, threads=None, pieces=None, progress=None) -> BatchOutput:
     """Run ``kernel`` on a batch of N robots.
 
     ``ref_table`` is the reference on :func:`stage_grid` (``REF_COLUMNS``);
-    ``X0`` is (N, 7); ``SP, VP, PP, AP`` are parameter tables with one row
+    ``X0`` is (N, 7); ``SP, VP, PP, AP, NP`` are parameter tables with one row
     per robot (or one row shared by all); ``traced`` lists the robots whose
     full ``CHANNELS`` time series is kept, every ``trace_every`` steps;
     ``band_every > 0`` keeps the ``BAND`` errors of every robot every
@@ -230,10 +231,10 @@ def run_batch(kernel, ref_table, dt, n_steps, X0, SP, VP, PP, AP=None, *, hold=0
     grid[:, 8] = np.sin(ref_table[:, 2])
     X0 = np.ascontiguousarray(X0, dtype=np.float64)
     N = X0.shape[0]
-    if AP is None:
-        AP = np.zeros((1, 1))
-    SP, VP, PP, AP = (np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
-                      for P in (np.atleast_2d(SP), np.atleast_2d(VP), np.atleast_2d(PP), np.atleast_2d(AP)))
+    AP = np.zeros((1, 1)) if AP is None else AP
+    NP = np.zeros((1, 1)) if NP is None else NP
+    SP, VP, PP, AP, NP = (np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
+                          for P in map(np.atleast_2d, (SP, VP, PP, AP, NP)))
     traced = np.asarray(traced, dtype=np.int64)
     slot = np.full(N, -1, dtype=np.int64)
     slot[traced] = np.arange(len(traced))
@@ -252,7 +253,7 @@ def run_batch(kernel, ref_table, dt, n_steps, X0, SP, VP, PP, AP=None, *, hold=0
 
     def run(bounds):
         a, b = bounds
-        kernel(grid, float(dt), int(n_steps), int(hold), X0[a:b], SP[a:b], VP[a:b], PP[a:b], AP[a:b],
+        kernel(grid, float(dt), int(n_steps), int(hold), X0[a:b], SP[a:b], VP[a:b], PP[a:b], AP[a:b], NP[a:b],
                int(chunk), slot[a:b], int(trace_every), int(max(band_every, 1)), float(t_settle),
                float(settle_tol), X[a:b], final[a:b], trace, band[a:b], metrics[a:b],
                status[a:b], fail_t[a:b], fail_q[a:b])
