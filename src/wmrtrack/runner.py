@@ -53,11 +53,13 @@ def resolve_velocity(scenario: Scenario, ref_row0, state0):
 
     ``state0`` is (x, y, theta, v, omega) at t = 0.
     """
+    if not scenario.velocity.uses_rule:
+        return scenario.velocity
     x, y, th, v, w = state0
     code, vc, wc, _, _ = scenario.steering.commands(ref_row0, x, y, th, v, w)
     if code != 0:
-        raise ScenarioError(["[initial] the steering law is singular at the initial pose "
-                             "(cos theta = 0)"])
+        raise ScenarioError(["[velocity] the gain rule needs the initial velocity errors, but the "
+                             "steering law is singular at the initial pose; give k1 and k2"])
     return scenario.velocity.resolve(v - vc, w - wc)
 
 

@@ -50,6 +50,11 @@ class VelocityLaw(Config):
 
     kernel: ClassVar = None
 
+    @property
+    def uses_rule(self) -> bool:
+        """Whether a gain is still to be chosen from the initial errors (:meth:`resolve`)."""
+        return False
+
     def resolve(self, v_e0: float, omega_e0: float) -> "VelocityLaw":
         """Fix any gain chosen by a rule from the initial velocity errors."""
         return self
@@ -131,6 +136,10 @@ class ISMC(VelocityLaw):
         if value != "rule" and not value > 0:
             raise ValueError("must be > 0 or \"rule\"")
         return value
+
+    @property
+    def uses_rule(self):
+        return self.k1 == "rule" or self.k2 == "rule"
 
     def resolve(self, v_e0, omega_e0):
         k1 = switching_gain_rule(v_e0, self.c1, self.d1_max) if self.k1 == "rule" else self.k1

@@ -1,0 +1,11 @@
+"""Shared fixtures: the paper's runs are computed once per test session."""
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def paper_runs():
+    """Results of every case of wmrtrack.paper.cases(), by name."""
+    from wmrtrack import paper, simulate
+
+    return {name: simulate(sc) for name, sc in paper.cases().items()}

@@ -1,0 +1,141 @@
+"""The RK4 engine: exactness, convergence order, batching, failures, sampling."""
+
+import math
+
+import numpy as np
+import pytest
+
+import wmrtrack as w
+from wmrtrack import paper
+from wmrtrack.models import Robot
+from wmrtrack.reference import GraphReference
+from wmrtrack.runner import prepare
+from wmrtrack.scenario import Initial, PlantSpec, Simulation
+from wmrtrack.sim import CHANNELS, DIVERGED, OK, SINGULAR, kernel_for, run_batch, stage_grid
+
+from components import null_steering, zero_torque
+
+IX = {c: k for k, c in enumerate(CHANNELS)}
+
+
+def _open_loop(theta0, v, omega, dt, T):
+    """Unicycle with u = 0: v and omega stay constant (ideal plant)."""
+    kernel = kernel_for(null_steering, zero_torque)
+    n = int(round(T / dt))
+    ref = GraphReference("0*x").evaluate(stage_grid(n, dt))
+    X0 = np.array([[0.5, -1.0, theta0, v, omega, 0.0, 0.0]])
+    out = run_batch(kernel, ref, dt, n, X0, np.zeros(1), np.zeros(1), Robot().plant_row())
+    return out.X[0]
+
+
+def _arc(theta0, v, omega, T):
+    th = theta0 + omega * T
+    return np.array([0.5 + v / omega * (math.sin(th) - math.sin(theta0)),
+                     -1.0 - v / omega * (math.cos(th) - math.cos(theta0)), th])
+
+
+def test_unicycle_constant_velocity_follows_exact_arc():
+    X = _open_loop(0.3, 1.5, 0.7, 0.01, 10.0)
+    assert np.allclose(X[:3], _arc(0.3, 1.5, 0.7, 10.0), atol=1e-9)
+    assert X[3] == 1.5 and X[4] == 0.7
+
+
+def test_rk4_convergence_order_on_the_arc():
+    errs = [np.linalg.norm(_open_loop(0.3, 1.5, 2.0, h, 5.0)[:2] - _arc(0.3, 1.5, 2.0, 5.0)[:2])
+            for h in (0.2, 0.1, 0.05)]
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((orders > 3.7) & (orders < 4.3)), orders
+
+
+def test_rk4_convergence_order_of_the_closed_loop():
+    """Smooth closed loop (CTC, Eq 23): errors against dt/32 shrink ~16x per halving."""
+    base = w.Scenario(velocity=w.CTC(), simulation=Simulation(t_final=4.0, dt=0.04, record_every=1))
+
+    def final(dt):
+        sc = base.replace(simulation=Simulation(t_final=4.0, dt=dt))
+        return np.array(list(w.simulate(sc).final.values())[:5])
+
+    ref = final(0.04 / 32)
+    errs = [np.max(np.abs(final(h) - ref)) for h in (0.04, 0.02, 0.01)]
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((orders > 3.5) & (orders < 4.5)), orders
+
+
+def test_robot_started_on_the_reference_stays_on_it():
+    ref0 = GraphReference("sin(0.5*x) + 0.5*x + 1").evaluate([0.0])[0]
+    start = Initial(x=ref0[0], y=ref0[1], theta=ref0[2], v=ref0[3], omega=ref0[4])
+    r = w.simulate(w.Scenario(initial=start))
+    assert r.ok
+    pos = np.hypot(r["e1"], r["e2"])
+    assert pos.max() < 1e-9
+    assert np.abs(r["e3"]).max() < 1e-9
+    # the dynamic model under the controller's inverse dynamics tracks v_d, omega_d
+    assert np.abs(r["v"] - r["v_d"]).max() < 1e-9
+
+
+def test_batch_of_different_robots_equals_single_runs():
+    sc = paper.cases()["uncertain"]
+    plants = [PlantSpec(mass_scale=s, inertia_scale=q) for s, q in ((1.1, 1.1), (0.9, 1.05), (1.2, 0.8))]
+    starts = [Initial(), Initial(x=2.5, theta=0.2), Initial(y=1.0, omega=0.0)]
+    singles = [w.simulate(sc.replace(plant=p, initial=s)) for p, s in zip(plants, starts)]
+    preps = [prepare(sc.replace(plant=p, initial=s)) for p, s in zip(plants, starts)]
+    stack = lambda name: np.vstack([getattr(q, name) for q in preps])  # noqa: E731
+    out = run_batch(preps[0].kernel, preps[0].ref_table, 0.001, sc.simulation.n_steps, stack("X0"),
+                    stack("SP"), stack("VP"), stack("PP"), traced=(0, 1, 2), chunk=2, threads=2, pieces=3)
+    for k, r in enumerate(singles):
+        batch_trace = out.trace[k]
+        single = np.column_stack([r[c] for c in CHANNELS])
+        assert np.array_equal(batch_trace, single)
+    # and the robots do differ from each other
+    assert not np.array_equal(out.final[0], out.final[1])
+
+
+def test_singularity_is_reported_with_time():
+    sc = w.Scenario(initial=Initial(theta=math.pi / 2), velocity=w.ISMC(k1=1.0, k2=1.0))
+    r = w.simulate(sc)
+    assert r.status == "singular"
+    assert "t = 0.0000 s" in r.message and "cos theta" in r.message
+
+
+def test_divergence_is_reported_with_time_and_quantity():
+    sc = w.Scenario(velocity=w.CTC(k_l=1e5, k_a=1e5), simulation=Simulation(t_final=5.0, dt=0.01))
+    r = w.simulate(sc)
+    assert r.status == "diverged"
+    assert "state v" in r.message or "state omega" in r.message
+    t_fail = float(r.message.split("t = ")[1].split(" s")[0])
+    assert 0 < t_fail < 5.0
+    assert np.all(np.isfinite(r["v"])) and r.t[-1] < t_fail
+
+
+def test_failure_of_one_robot_leaves_the_others_untouched():
+    sc = w.Scenario(simulation=Simulation(t_final=3.0))
+    good, bad = prepare(sc), prepare(sc.replace(initial=Initial(theta=math.pi / 2), velocity=w.ISMC(k1=1, k2=1)))
+    X0 = np.vstack([good.X0, bad.X0, good.X0])
+    SP = np.vstack([good.SP, bad.SP, good.SP])
+    VP = np.vstack([good.VP, bad.VP, good.VP])
+    out = run_batch(good.kernel, good.ref_table, 0.001, 3000, X0, SP, VP, good.PP, traced=(0,))
+    assert list(out.status) == [OK, SINGULAR, OK]
+    assert np.array_equal(out.final[0], out.final[2])
+    assert out.final[0, IX["t"]] == 3.0
+
+
+def test_zero_order_hold_holds_the_control_over_each_period():
+    sc = w.Scenario(simulation=Simulation(t_final=2.0, dt=0.001, control_period=0.01))
+    r = w.simulate(sc)
+    u1 = r["u1"][:-1].reshape(-1, 10)
+    assert np.all(u1 == u1[:, :1])  # constant within each period
+    assert np.all(np.diff(u1[:, 0]) != 0)  # and updated at each sample
+    cont = w.simulate(sc.replace(simulation=Simulation(t_final=2.0, dt=0.001)))
+    assert r.ok and not np.allclose(r["x"], cont["x"], atol=1e-6)
+
+
+def test_chunking_and_threads_do_not_change_results():
+    p = prepare(paper.cases()["uncertain"].replace(simulation=Simulation(t_final=2.0)))
+    X0 = np.repeat(p.X0, 7, 0)
+    X0[:, 0] += np.linspace(-0.5, 0.5, 7)
+    runs = [run_batch(p.kernel, p.ref_table, 0.001, 2000, X0, p.SP, p.VP, p.PP, traced=(3,),
+                      band_every=100, chunk=c, threads=t, pieces=k)
+            for c, t, k in ((1, 1, 1), (64, 2, 2), (3, 2, 5))]
+    for other in runs[1:]:
+        for name in ("final", "metrics", "trace", "band"):
+            assert np.array_equal(getattr(runs[0], name), getattr(other, name)), name

@@ -1,0 +1,72 @@
+"""Robot model: parameters, wheel-torque mapping, kinematics (Eq 2), dynamics (Eq 3)."""
+
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from wmrtrack.models import Robot, nonholonomic_residual, torque_sum_difference, wheel_torques, wrap_angle
+from wmrtrack.plants import ideal_plant
+
+
+def test_derived_gains_are_eq13():
+    r = Robot(mass=9.0, inertia=5.0, wheel_radius=0.5, half_axle=0.25)
+    assert r.alpha == pytest.approx(1 / (9.0 * 0.5))
+    assert r.beta == pytest.approx(0.25 / (5.0 * 0.5))
+
+
+@pytest.mark.parametrize("field,value", [("mass", -1.0), ("mass", 0.0), ("inertia", -5.0),
+                                         ("wheel_radius", 0.0), ("half_axle", -0.1),
+                                         ("mass", float("nan")), ("inertia", float("inf"))])
+def test_invalid_parameters_are_refused_by_name(field, value):
+    with pytest.raises(ValidationError) as err:
+        Robot(**{field: value})
+    assert field in str(err.value)
+
+
+def test_unknown_parameter_is_refused():
+    with pytest.raises(ValidationError, match="mas"):
+        Robot(mas=9.0)
+
+
+def test_robot_is_frozen():
+    r = Robot()
+    with pytest.raises(ValidationError):
+        r.mass = 3.0
+
+
+def test_wheel_torque_mapping_round_trip_and_convention():
+    tl, tr = wheel_torques(3.0, 1.0)  # u1 = tl + tr, u2 = tr - tl
+    assert (tl, tr) == (1.0, 2.0)
+    assert torque_sum_difference(tl, tr) == (3.0, 1.0)
+
+
+def test_right_wheel_pushing_harder_turns_counter_clockwise():
+    P = Robot().plant_row()[None, :]
+    u1, u2 = torque_sum_difference(1.0, 2.0)  # tau_R > tau_L
+    vdot, wdot = ideal_plant(0.0, 0.0, 0.0, 0.0, u1, u2, P, 0)
+    assert wdot > 0 and vdot > 0
+
+
+def test_dynamics_follow_eq3_with_friction():
+    r = Robot(mass=2.0, inertia=3.0, wheel_radius=0.5, half_axle=0.4, friction_force=-1.0,
+              friction_torque=0.6)
+    P = r.plant_row()[None, :]
+    vdot, wdot = ideal_plant(0.0, 0.0, 0.0, 0.0, 4.0, 2.0, P, 0)
+    # M v' - f_f = u1 / r ; I w' - tau_f = L u2 / r
+    assert 2.0 * vdot - (-1.0) == pytest.approx(4.0 / 0.5)
+    assert 3.0 * wdot - 0.6 == pytest.approx(0.4 * 2.0 / 0.5)
+
+
+def test_nonholonomic_residual_zero_for_rolling_motion_only():
+    th = np.linspace(-3, 3, 7)
+    assert np.allclose(nonholonomic_residual(2 * np.cos(th), 2 * np.sin(th), th), 0)
+    assert not np.allclose(nonholonomic_residual(-np.sin(th), np.cos(th), th), 0)  # sideways slip
+
+
+def test_wrap_angle_range():
+    a = np.array([-math.pi, math.pi, 3 * math.pi, -3 * math.pi + 0.1, 0.5])
+    w = wrap_angle(a)
+    assert np.all(w > -math.pi) and np.all(w <= math.pi)
+    assert np.allclose(np.cos(w), np.cos(a)) and np.allclose(np.sin(w), np.sin(a))
