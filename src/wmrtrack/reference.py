@@ -16,6 +16,7 @@ written.
 
 from __future__ import annotations
 
+import ast
 from typing import Literal
 
 import numpy as np
@@ -83,13 +84,47 @@ _ALLOWED_FUNCS = {
 _ALLOWED_FUNCS.update({"abs": sp.Abs, "pi": sp.pi, "E": sp.E})
 
 
+_SAFE_NODES = (
+    ast.Expression, ast.BinOp, ast.UnaryOp, ast.Call, ast.Name, ast.Load, ast.Constant,
+    ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.UAdd, ast.USub,
+)
+
+
+def _screen(text: str, variable: str) -> None:
+    """Refuse anything but arithmetic on numbers, ``variable`` and the allowed
+    functions, before sympy (whose parser evaluates Python code) sees ``text``."""
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExpressionError(f"cannot parse {text!r}: {exc.msg} at column {exc.offset}") from None
+    for node in ast.walk(tree):
+        if isinstance(node, ast.BitXor):
+            raise ExpressionError(f"cannot parse {text!r}: write powers as **, not ^")
+        if isinstance(node, ast.Name) and node.id != variable and node.id not in _ALLOWED_FUNCS:
+            raise ExpressionError(f"{text!r} uses {node.id}; only {variable} is allowed")
+        if isinstance(node, ast.Call):
+            if not isinstance(node.func, ast.Name) or node.keywords:
+                raise ExpressionError(f"cannot parse {text!r}: only calls like sin(...) are allowed")
+            if node.func.id not in _ALLOWED_FUNCS:
+                raise ExpressionError(f"{text!r} calls unknown function {node.func.id}")
+        if isinstance(node, ast.Constant) and (
+                isinstance(node.value, bool) or not isinstance(node.value, (int, float))):
+            raise ExpressionError(f"cannot parse {text!r}: {node.value!r} is not a number")
+        if not isinstance(node, _SAFE_NODES):
+            raise ExpressionError(f"cannot parse {text!r}: {type(node).__name__} is not allowed")
+
+
 def parse_expression(text: str, variable: str) -> sp.Expr:
     """Parse ``text`` as an expression in the single variable ``variable``.
 
-    Raises :class:`ExpressionError` naming what is wrong.
+    Only numbers, ``variable``, + - * / **, parentheses and the functions of
+    ``_ALLOWED_FUNCS`` are accepted (checked on the syntax tree first, so no
+    Python code in a scenario file is ever run).  Raises
+    :class:`ExpressionError` naming what is wrong.
     """
     if not isinstance(text, str) or not text.strip():
         raise ExpressionError("expression is empty")
+    _screen(text, variable)
     sym = sp.Symbol(variable, real=True)
     local = dict(_ALLOWED_FUNCS)
     local[variable] = sym
