@@ -1,17 +1,41 @@
-"""The exceptions wmrtrack raises for bad input."""
+"""The exceptions wmrtrack raises.
+
+Bad input of any kind (a scenario file, a dict, a keyword argument, an
+output folder) raises :class:`ScenarioError`; the command line turns it into
+one ``error:`` line per problem on stderr and exit code 2.  A simulation
+that cannot finish raises (or reports) :class:`SimulationError`, exit code 1.
+
+>>> from wmrtrack import load_scenario, ScenarioError
+>>> try:
+...     load_scenario("demo.toml")  # doctest: +SKIP
+... except ScenarioError as err:
+...     for line in err.problems:
+...         print(line)          # e.g. "demo.toml:4: [robot] mass = -9: must be > 0"
+"""
 
 
 class ScenarioError(ValueError):
     """A scenario (file, dict or argument) that is not valid.
 
-    ``problems`` holds one line per problem, each naming the table and key;
-    ``str(err)`` joins them.
+    ``problems`` holds one line per problem, all those found in one pass:
+    ``file:line:`` when the scenario came from a file (``file:line:column:``
+    for TOML syntax errors), then the table and key, the value and the rule
+    it breaks, e.g. ``[simulation] dt = 0: must be > 0`` or
+    ``unknown key 'mas' in [robot]; did you mean 'mass'?``.  ``source`` is
+    the file (or None); ``str(err)`` joins the lines.  A subclass of
+    ValueError, so ``except ValueError`` catches it too.
     """
 
     def __init__(self, problems, source: str | None = None):
         self.problems = [str(p) for p in problems]
         self.source = source
         super().__init__("\n".join(self.problems))
+
+    def with_source(self, source) -> "ScenarioError":
+        """The same problems, each prefixed with ``source:`` unless it already names it."""
+        source = str(source)
+        lines = [p if p.startswith(source + ":") else f"{source}: {p}" for p in self.problems]
+        return ScenarioError(lines, source)
 
 
 class SimulationError(RuntimeError):

@@ -9,23 +9,26 @@ line each, in a :class:`ScenarioError`.
 
 from __future__ import annotations
 
-import difflib
+import json
+import math
+import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
 from .errors import ScenarioError
 from .models import Config, Robot
 from .reference import REFERENCES, ReferenceSpec
 from .steering import STEERING_LAWS, SteeringLaw
+from .validation import Problem, key_lines, locate, model_problems, show, suggest, toml_type
 from .velocity import VELOCITY_LAWS, VelocityLaw
 
 __all__ = [
     "Scenario", "PlantSpec", "Initial", "Simulation", "load_scenario",
-    "parse_scenario", "EXTRA_TABLES", "TABLES",
+    "parse_scenario", "check_scenario", "EXTRA_TABLES", "TABLES", "MAX_RECORDED_SAMPLES",
 ]
 
 
@@ -76,6 +79,10 @@ class Initial(Config):
         return (self.x, self.y, self.theta, self.v, self.omega)
 
 
+MAX_RECORDED_SAMPLES = 5_000_000
+"""Most time-series samples a run may record (28 channels: about 1.1 GB)."""
+
+
 class Simulation(Config):
     """Integration settings."""
 
@@ -90,14 +97,22 @@ class Simulation(Config):
 
     @model_validator(mode="after")
     def _whole_multiples(self):
+        problems = []  # one line each, all reported together
         n = self.t_final / self.dt
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
-            raise ValueError(f"t_final = {self.t_final} is not a whole multiple of dt = {self.dt}")
+            problems.append(f"t_final = {self.t_final:g} is not a whole multiple of dt = {self.dt:g}")
         if self.control_period is not None:
             m = self.control_period / self.dt
             if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
-                raise ValueError(f"control_period = {self.control_period} is not a whole multiple "
-                                 f"of dt = {self.dt}")
+                problems.append(f"control_period = {self.control_period:g} is not a whole multiple "
+                                f"of dt = {self.dt:g}")
+        samples = math.ceil(round(n) / self.record_every) + 1
+        if samples > MAX_RECORDED_SAMPLES:
+            need = math.ceil(round(n) / (MAX_RECORDED_SAMPLES - 1))
+            problems.append(f"t_final / (dt * record_every) = {samples - 1} recorded samples is more "
+                            f"than {MAX_RECORDED_SAMPLES}; set record_every >= {need}")
+        if problems:
+            raise ValueError("\n".join(problems))
         return self
 
     @property
@@ -165,90 +180,171 @@ def _dump(model):
     return {k: v for k, v in model.model_dump(mode="json").items() if v is not None}
 
 
-def _format_errors(table: str, model: type[Config], err: ValidationError, data: dict) -> list[str]:
-    lines = []
-    for e in err.errors():
-        loc = [p for p in e["loc"] if not (isinstance(p, str) and p in ("function-after",))]
-        key = ".".join(str(p) for p in loc)
-        if e["type"] == "extra_forbidden":
-            valid = list(model.model_fields)
-            close = difflib.get_close_matches(str(loc[-1]), valid, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; valid keys: {', '.join(valid)}"
-            lines.append(f"unknown key '{key}' in [{table}]{hint}")
-            continue
-        msg = e["msg"]
-        if msg.startswith("Value error, "):
-            msg = msg[len("Value error, "):]
-        if key:
-            got = e.get("input")
-            shown = "" if isinstance(got, dict) else f" (got {got!r})"
-            lines.append(f"[{table}] {key}: {msg}{shown}")
-        else:
-            lines.append(f"[{table}] {msg}")
-    return lines
+def _table_keys(known: dict) -> dict[str, set]:
+    """'[robot]' -> the keys its model(s) accept, to point a misplaced key home."""
+    out = {}
+    for name, spec in known.items():
+        models = spec.values() if isinstance(spec, dict) else [spec]
+        out[f"[{name}]"] = {k for m in models for k in m.model_fields} - {"type"}
+    return out
 
 
-def _validate_table(name: str, spec, data) -> tuple[Any, list[str]]:
+def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[Any, list[Problem]]:
+    """Validate one table with its model, or with the registry entry its ``type`` names."""
+    homes = {k: v for k, v in (homes or {}).items() if k != f"[{name}]"}
+    if isinstance(data, list) and data and all(isinstance(d, dict) for d in data):
+        return None, [Problem((name,), f"[{name}] must be one table [{name}], "
+                                       f"not an array of tables [[{name}]]")]
     if not isinstance(data, dict):
-        return None, [f"[{name}] must be a table, got {type(data).__name__}"]
+        return None, [Problem((name,), f"{name} = {show(data)}: must be a table [{name}], "
+                                       f"not {toml_type(data)}")]
+    label = ""
     if isinstance(spec, dict):  # registry keyed by type
         kind = data.get("type", _DEFAULT_TYPES.get(name))
-        if kind not in spec:
-            close = difflib.get_close_matches(str(kind), list(spec), n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            return None, [f"[{name}] type: unknown type {kind!r}; valid: {', '.join(sorted(spec))}{hint}"]
+        valid = ", ".join(json.dumps(k) for k in sorted(spec))
+        if kind is None:
+            return None, [Problem((name, "type"), f"[{name}] type: is required; one of {valid}")]
+        if not isinstance(kind, str) or kind not in spec:
+            close = suggest(kind, spec) if isinstance(kind, str) else None
+            hint = f"; did you mean {json.dumps(close)}?" if close else ""
+            return None, [Problem((name, "type"), f"[{name}] type = {show(kind)}: unknown type; "
+                                                  f"one of {valid}{hint}")]
         model = spec[kind]
+        label = f"type {json.dumps(kind)}"
+        for other, m in spec.items():
+            if other != kind:
+                homes[f"[{name}] type {json.dumps(other)}"] = set(m.model_fields) - {"type"}
     else:
         model = spec
     try:
-        return model.model_validate(data), []
-    except ValidationError as err:
-        return None, _format_errors(name, model, err, data)
-    except ValueError as err:  # raised outside pydantic's wrapping
-        return None, [f"[{name}] {err}"]
+        return model_problems(name, model, data, label, homes)
+    except (ValueError, TypeError) as err:  # raised outside pydantic's wrapping
+        return None, [Problem((name,), f"[{name}] {err}")]
 
 
-def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
-    """Validate a nested dict; raise :class:`ScenarioError` listing every problem."""
+def _parse(data) -> tuple[Scenario | None, list[Problem]]:
     if not isinstance(data, dict):
-        raise ScenarioError([f"{source}: a scenario must be a table of tables"])
+        return None, [Problem((), "a scenario must be a table of tables")]
     known = {**TABLES, **EXTRA_TABLES}
-    errors: list[str] = []
+    homes = _table_keys(known)
+    problems: list[Problem] = []
     parts: dict[str, Any] = {}
     extras: dict[str, Any] = {}
     for name, value in data.items():
         if name not in known:
-            close = difflib.get_close_matches(name, list(known), n=1)
-            hint = f"; did you mean [{close[0]}]?" if close else f"; valid tables: {', '.join(known)}"
-            errors.append(f"unknown table [{name}]{hint}")
+            if not isinstance(value, dict):
+                tables = sorted(t for t, keys in homes.items() if name in keys)
+                hint = (f"; it belongs in {' or '.join(tables)}" if tables
+                        else "; keys go inside a table such as [simulation]")
+                problems.append(Problem((name,), f"key {name!r} is outside any table{hint}"))
+                continue
+            close = suggest(name, known)
+            hint = (f"; did you mean [{close}]?" if close
+                    else f"; valid tables: {', '.join(f'[{k}]' for k in known)}")
+            problems.append(Problem((name,), f"unknown table [{name}]{hint}"))
             continue
-        obj, errs = _validate_table(name, known[name], value)
-        errors.extend(errs)
+        obj, errs = _validate_table(name, known[name], value, homes)
+        problems.extend(errs)
         if obj is not None:
             (parts if name in TABLES else extras)[name] = obj
-    if errors:
-        raise ScenarioError(errors, source)
-    return Scenario(**parts, extras=extras)
+    if problems:
+        return None, problems
+    return Scenario(**parts, extras=extras), []
+
+
+def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
+    """Validate a nested dict (the tables of a scenario).
+
+    Raises :class:`~wmrtrack.errors.ScenarioError` listing every problem,
+    one line each (prefixed with ``source`` when one is given).
+    """
+    scenario, problems = _parse(data)
+    if problems:
+        prefix = "" if source == "<scenario>" else f"{source}: "
+        raise ScenarioError([prefix + p.text for p in problems], None if not prefix else source)
+    return scenario
+
+
+_TOML_AT = re.compile(r"^(.*?)\s*\(at line (\d+), column (\d+)\)\s*$", re.S)
 
 
 def load_scenario(path) -> Scenario:
     """Read and validate a TOML scenario file.
 
-    Raises :class:`ScenarioError` (file, line and column for TOML syntax
-    errors; table and key for everything else).
+    Raises :class:`~wmrtrack.errors.ScenarioError` whose lines start with
+    ``file:line:`` (``file:line:column:`` for TOML syntax errors) and name
+    the table and key.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ScenarioError([f"{path}: is a folder, not a scenario file"], str(path))
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except FileNotFoundError:
-        raise ScenarioError([f"{path}: no such file"]) from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise ScenarioError([f"{path}: cannot read: {err}"]) from None
+        raise ScenarioError([f"{path}: no such file"], str(path)) from None
+    except OSError as err:
+        raise ScenarioError([f"{path}: cannot read: {err.strerror or err}"], str(path)) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError([f"{path}: not UTF-8 text (bad byte at offset {err.start})"],
+                            str(path)) from None
     if not text.strip():
-        raise ScenarioError([f"{path}: the file is empty"])
+        raise ScenarioError([f"{path}: the file is empty (write one with `wmrtrack init`)"], str(path))
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ScenarioError([f"{path}: TOML syntax error: {err}"]) from None
-    return parse_scenario(data, str(path))
+        m = _TOML_AT.match(str(err))
+        where = f"{path}:{m.group(2)}:{m.group(3)}" if m else str(path)
+        msg = m.group(1) if m else str(err)
+        raise ScenarioError([f"{where}: TOML syntax error: {msg}"], str(path)) from None
+    if not data:
+        raise ScenarioError([f"{path}: the file has no tables, only comments "
+                             "(write one with `wmrtrack init`)"], str(path))
+    scenario, problems = _parse(data)
+    if problems:
+        lines = key_lines(text)
+        found = sorted(((locate(lines, p.loc), k, p.text) for k, p in enumerate(problems)),
+                       key=lambda item: (item[0] is None, item[0] or 0, item[1]))
+        raise ScenarioError([f"{path}:{n}: {text}" if n else f"{path}: {text}"
+                             for n, _, text in found], str(path))
+    return scenario
 
+
+def check_scenario(scenario: Scenario, source: str | None = None) -> None:
+    """The checks that need the reference evaluated, without simulating.
+
+    The reference must build, be finite and keep a non-zero speed on the
+    whole run; the steering law must be defined at the initial pose; rule
+    gains (Eq 21-22) must be computable.  Raises
+    :class:`~wmrtrack.errors.ScenarioError` (lines prefixed with ``source``).
+    """
+    import numpy as np
+
+    from .runner import reference_table, resolve_velocity
+
+    sim = scenario.simulation
+    problems: list[str] = []
+    table = None
+    with np.errstate(all="ignore"):
+        try:
+            table = reference_table(scenario.reference.build(), sim.n_steps, sim.dt)
+        except ScenarioError as err:
+            problems.extend(err.problems)
+        except (ValueError, TypeError, ArithmeticError) as err:
+            problems.append(f"[reference] cannot be evaluated: {err}")
+    if table is not None:
+        state0 = scenario.initial.state()
+        code, *_ = scenario.steering.commands(table[0], *state0)
+        if code != 0:
+            problems.append(f"[initial] theta = {state0[2]:g}: the steering law "
+                            f"{json.dumps(getattr(scenario.steering, 'type', ''))} is singular "
+                            "at the initial pose")
+        else:
+            try:
+                resolve_velocity(scenario, table[0], state0)
+            except ScenarioError as err:
+                problems.extend(err.problems)
+    if problems:
+        prefix = f"{source}: " if source else ""
+        raise ScenarioError([prefix + p for p in problems], source)
