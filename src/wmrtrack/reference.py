@@ -17,11 +17,12 @@ written.
 from __future__ import annotations
 
 import ast
+import math
 from typing import Literal
 
 import numpy as np
 import sympy as sp
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 from sympy.core.function import AppliedUndef
 
 from .models import Config
@@ -37,6 +38,12 @@ __all__ = [
     "REFERENCES",
     "ReferenceSpec",
     "GraphSpec",
+    "LineSpec",
+    "CircleSpec",
+    "Figure8Spec",
+    "ParametricSpec",
+    "WaypointsSpec",
+    "WaypointReference",
 ]
 
 REF_COLUMNS = ("x_d", "y_d", "theta_d", "v_d", "omega_d", "v_d_dot", "omega_d_dot")
@@ -188,6 +195,61 @@ class GraphReference(ParametricReference):
         super().__init__(xt, gx.subs(sp.Symbol("x", real=True), xt))
 
 
+class WaypointReference(Reference):
+    """A quintic spline through waypoints, parameterised by time.
+
+    The waypoint times are the cumulative chord lengths over ``speed``, so
+    the reference's speed is near ``speed`` (not equal to it: the spline
+    bends).  A quintic B-spline with simple knots at the waypoints is C4, so
+    the third derivative, hence omega_d', is continuous.  An open path has
+    x'' = x''' = 0 at both ends and continues as a straight line at its end
+    velocity (still C3) before the first and after the last waypoint; a
+    ``closed`` path is periodic (C4 across the seam) and repeats.
+    """
+
+    def __init__(self, points, speed: float, closed: bool = False):
+        from scipy.interpolate import make_interp_spline
+
+        P = np.asarray(points, dtype=float)
+        if P.ndim != 2 or P.shape[1] != 2 or len(P) < 2:
+            raise ValueError("needs at least 2 points [x, y]")
+        if not speed > 0:
+            raise ValueError("speed must be > 0")
+        if closed and np.any(P[0] != P[-1]):
+            P = np.vstack([P, P[:1]])
+        chords = np.hypot(*np.diff(P, axis=0).T)
+        same = np.flatnonzero(chords == 0)
+        if same.size:
+            k = int(same[0])
+            nxt = (k + 1) % (len(P) - 1) if closed else k + 1
+            raise ValueError(f"points {k} and {nxt} coincide (consecutive points must differ)")
+        if closed and len(P) < 4:
+            raise ValueError("a closed path needs at least 3 distinct points")
+        self.points, self.speed, self.closed = P, float(speed), bool(closed)
+        self.times = np.concatenate([[0.0], np.cumsum(chords)]) / self.speed
+        if closed:
+            bc = "periodic"
+        else:
+            flat = [(2, np.zeros(2)), (3, np.zeros(2))]
+            bc = (flat, flat)
+        self.spline = make_interp_spline(self.times, P, k=5, bc_type=bc)
+
+    @property
+    def duration(self) -> float:
+        """Time at the last waypoint (one lap of a closed path) [s]."""
+        return float(self.times[-1])
+
+    def evaluate(self, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        tc = t if self.closed else np.clip(t, 0.0, self.duration)
+        d = [self.spline(tc, nu=k) for k in range(4)]  # each (len(t), 2)
+        pos = d[0] + d[1] * (t - tc)[:, None]  # straight on outside an open path
+        theta = np.unwrap(np.arctan2(d[1][:, 1], d[1][:, 0]))
+        vd, wd, vd_dot, wd_dot = from_derivatives(d[1][:, 0], d[2][:, 0], d[3][:, 0],
+                                                  d[1][:, 1], d[2][:, 1], d[3][:, 1])
+        return np.column_stack([pos[:, 0], pos[:, 1], theta, vd, wd, vd_dot, wd_dot])
+
+
 # --- configuration of references (scenario ``[reference]`` table) -----------
 
 REFERENCES: dict[str, type["ReferenceSpec"]] = {}
@@ -230,3 +292,159 @@ class GraphSpec(ReferenceSpec):
 
     def build(self):
         return GraphReference(self.g, self.speed, self.x0)
+
+
+def _positive_speed(value):
+    if not value > 0:
+        raise ValueError("must be > 0 (the reference speed v_d would be zero or reversed)")
+    return value
+
+
+def _positive(value):
+    if not value > 0:
+        raise ValueError("must be > 0")
+    return value
+
+
+_T = sp.Symbol("t", real=True)
+
+
+@register
+class LineSpec(ReferenceSpec):
+    """A straight line from ``start`` along ``heading`` at constant ``speed``:
+    x_d = x0 + speed cos(heading) t, y_d = y0 + speed sin(heading) t."""
+
+    type: Literal["line"] = "line"
+    start: tuple[float, float] = Field((0.0, 0.0), description="(x, y) at t = 0 [m]")
+    heading: float = Field(0.0, description="direction of travel, from the x axis [rad]")
+    speed: float = Field(1.0, description="v_d [m/s], > 0")
+
+    _speed = field_validator("speed")(_positive_speed)
+
+    def build(self):
+        x0, y0 = self.start
+        vx, vy = self.speed * math.cos(self.heading), self.speed * math.sin(self.heading)
+        return ParametricReference(sp.Float(x0) + sp.Float(vx) * _T, sp.Float(y0) + sp.Float(vy) * _T)
+
+
+@register
+class CircleSpec(ReferenceSpec):
+    """A circle at constant speed: x_d = cx + R cos(phi), y_d = cy + R sin(phi),
+    phi = start_angle + s (speed/R) t with s = +1 counter-clockwise, -1
+    clockwise; so v_d = speed and omega_d = s speed/R."""
+
+    type: Literal["circle"] = "circle"
+    radius: float = Field(2.0, description="R [m], > 0")
+    speed: float = Field(1.0, description="v_d [m/s], > 0")
+    center: tuple[float, float] = Field((0.0, 0.0), description="(cx, cy) [m]")
+    direction: Literal["ccw", "cw"] = Field("ccw", description="sense of travel")
+    start_angle: float = Field(-math.pi / 2, description="phi at t = 0: where the start point is, "
+                               "seen from the centre [rad] (default: below the centre)")
+
+    _speed = field_validator("speed")(_positive_speed)
+    _radius = field_validator("radius")(_positive)
+
+    def build(self):
+        cx, cy = self.center
+        rate = (1.0 if self.direction == "ccw" else -1.0) * self.speed / self.radius
+        phi = sp.Float(self.start_angle) + sp.Float(rate) * _T
+        R = sp.Float(self.radius)
+        return ParametricReference(sp.Float(cx) + R * sp.cos(phi), sp.Float(cy) + R * sp.sin(phi))
+
+
+@register
+class Figure8Spec(ReferenceSpec):
+    """A figure-eight, the lemniscate of Gerono: x_d = cx + a sin(W t),
+    y_d = cy + (a/2) sin(2 W t), W = 2 pi / period.
+
+    v_d = a W sqrt(cos^2(W t) + cos^2(2 W t)) >= a W sqrt(7)/4 > 0, so the
+    speed never reaches zero.  The heading sweeps more than pi (it passes
+    theta = -pi/2), so a law singular at cos(theta) = 0 (``ailon``) cannot
+    follow it.
+    """
+
+    type: Literal["figure8"] = "figure8"
+    size: float = Field(2.0, description="a: x spans cx +/- a, y spans cy +/- a/2 [m], > 0")
+    period: float = Field(20.0, description="time of one figure-eight [s], > 0")
+    center: tuple[float, float] = Field((0.0, 0.0), description="(cx, cy), the crossing point [m]")
+
+    _positive = field_validator("size", "period")(_positive)
+
+    @property
+    def min_speed(self) -> float:
+        """The smallest v_d along the curve, a W sqrt(7)/4 [m/s]."""
+        return self.size * 2 * math.pi / self.period * math.sqrt(7.0) / 4.0
+
+    def build(self):
+        cx, cy = self.center
+        u = sp.Float(2 * math.pi / self.period) * _T
+        a = sp.Float(self.size)
+        return ParametricReference(sp.Float(cx) + a * sp.sin(u), sp.Float(cy) + a / 2 * sp.sin(2 * u))
+
+
+@register
+class ParametricSpec(ReferenceSpec):
+    """x_d(t) and y_d(t) as expression strings in ``t`` [s]; derivatives by sympy.
+
+    Refused when the curve cannot move (x' and y' identically zero) or is
+    not finite or at rest at t = 0; the run checks v_d on its whole grid.
+    """
+
+    type: Literal["parametric"] = "parametric"
+    x: str = Field("t", description="x_d as an expression in t [m]")
+    y: str = Field("sin(t)", description="y_d as an expression in t [m]")
+
+    @field_validator("x", "y")
+    @classmethod
+    def _parses(cls, value):
+        parse_expression(value, "t")
+        return value
+
+    @model_validator(mode="after")
+    def _moves(self):
+        ref = self.build()
+        speed2 = sp.diff(ref.x_expr, _T) ** 2 + sp.diff(ref.y_expr, _T) ** 2
+        if sp.simplify(speed2) == 0:
+            raise ValueError("x and y do not change with t: the reference speed v_d is zero")
+        with np.errstate(all="ignore"):
+            row = ref.evaluate(np.zeros(1))[0]
+        if abs(row[3]) < 1e-9:
+            raise ValueError("the reference speed v_d is zero at t = 0")
+        if not np.isfinite(row).all():
+            raise ValueError("the reference or its derivatives are not finite at t = 0")
+        return self
+
+    def build(self):
+        return ParametricReference(self.x, self.y)
+
+
+@register
+class WaypointsSpec(ReferenceSpec):
+    """A quintic spline through ``points`` at about ``speed`` (:class:`WaypointReference`).
+
+    Refused when two consecutive points coincide or the spline nearly stops
+    (v_d < 0.001 speed, checked on a fine grid over the whole path).
+    """
+
+    type: Literal["waypoints"] = "waypoints"
+    points: list[tuple[float, float]] = Field(
+        [(0.0, 0.0), (4.0, 1.0), (8.0, -1.0), (12.0, 0.0)],
+        min_length=2, description="[[x, y], ...] waypoints [m], at least 2, consecutive ones distinct")
+    speed: float = Field(1.0, description="chord length per unit time between waypoints [m/s], > 0")
+    closed: bool = Field(False, description="a periodic loop back to the first point")
+
+    _speed = field_validator("speed")(_positive_speed)
+
+    @model_validator(mode="after")
+    def _spline_moves(self):
+        ref = self.build()  # ValueError for coinciding points
+        t = np.linspace(0.0, ref.duration, 64 * len(ref.points) + 1)
+        vd = ref.evaluate(t)[:, 3]
+        k = int(np.argmin(vd))
+        if vd[k] < 1e-3 * self.speed:
+            raise ValueError(f"the spline through the points almost stops (v_d = {vd[k]:.2g} m/s "
+                             f"at t = {t[k]:.3g} s): the path turns back on itself")
+        return self
+
+    def build(self):
+        return WaypointReference(self.points, self.speed, self.closed)

@@ -25,7 +25,8 @@ from pydantic import Field
 
 from .models import Config
 
-__all__ = ["SteeringLaw", "Ailon", "STEERING_LAWS", "register", "SINGULAR", "COS_MIN"]
+__all__ = ["SteeringLaw", "Ailon", "Kanayama", "FierroLewis", "STEERING_LAWS", "register",
+           "SINGULAR", "COS_MIN"]
 
 SINGULAR = 1
 COS_MIN = 1e-6
@@ -106,3 +107,84 @@ class Ailon(SteeringLaw):
 
     def params_row(self) -> np.ndarray:
         return np.array([self.gamma, self.a, self.b], dtype=np.float64)
+
+
+@njit(cache=True, inline="always")
+def _kanayama(ref, x, y, th, v, w, e1, e2, e3, P, i):
+    kx = P[i, 0]
+    ky = P[i, 1]
+    kth = P[i, 2]
+    vd = ref[3]
+    wd = ref[4]
+    vd_dot = ref[5]
+    wd_dot = ref[6]
+    cd = ref[7]
+    sd = ref[8]
+    c = math.cos(th)
+    s = math.sin(th)
+    # body-frame errors; (x_d - x, y_d - y) = -(e1, e2)
+    xe = -(c * e1 + s * e2)
+    ye = s * e1 - c * e2
+    ce = c * cd + s * sd  # cos(theta_e), theta_e = theta_d - theta
+    se = c * sd - s * cd  # sin(theta_e)
+    q = ky * ye + kth * se
+    vc = vd * ce + kx * xe
+    wc = wd + vd * q
+    # error rates along the unicycle (Eq 2) with the robot's v, omega
+    xe_dot = w * ye - v + vd * ce
+    ye_dot = -w * xe + vd * se
+    the_dot = wd - w
+    vc_dot = vd_dot * ce - vd * se * the_dot + kx * xe_dot
+    wc_dot = wd_dot + vd_dot * q + vd * (ky * ye_dot + kth * ce * the_dot)
+    return 0, vc, wc, vc_dot, wc_dot
+
+
+@register
+class Kanayama(SteeringLaw):
+    """Kanayama et al. (1990) tracking law, on the body-frame errors
+
+    x_e = cos(theta)(x_d - x) + sin(theta)(y_d - y),
+    y_e = -sin(theta)(x_d - x) + cos(theta)(y_d - y),  theta_e = theta_d - theta:
+
+    v_c = v_d cos(theta_e) + K_x x_e,
+    omega_c = omega_d + v_d (K_y y_e + K_theta sin(theta_e)).
+
+    v_c', omega_c' by the chain rule from x_e' = omega y_e - v + v_d cos(theta_e),
+    y_e' = -omega x_e + v_d sin(theta_e), theta_e' = omega_d - omega.
+    Never singular.  Linearised about zero error at constant v_d, y_e obeys
+    y_e'' + v_d K_theta y_e' + v_d^2 K_y y_e = 0: critically damped for
+    K_y = K_theta^2 / 4 (the defaults).
+    """
+
+    type: Literal["kanayama"] = "kanayama"
+    k_x: float = Field(2.0, gt=0, description="K_x, gain on x_e [1/s]")
+    k_y: float = Field(4.0, gt=0, description="K_y, gain on y_e [1/m^2]")
+    k_theta: float = Field(4.0, gt=0, description="K_theta, gain on sin(theta_e) [1/m]")
+
+    kernel: ClassVar = _kanayama
+
+    def params_row(self) -> np.ndarray:
+        return np.array([self.k_x, self.k_y, self.k_theta], dtype=np.float64)
+
+
+@register
+class FierroLewis(SteeringLaw):
+    """Kinematic part of Fierro and Lewis's (1997) backstepping: the auxiliary
+    velocity, in their notation (e1, e2, e3) = (x_e, y_e, theta_e),
+
+    v_c = v_r cos(e3) + k1 e1,  omega_c = omega_r + k2 v_r e2 + k3 v_r sin(e3).
+
+    This is Kanayama's law with (k1, k2, k3) = (K_x, K_y, K_theta), so it runs
+    the same kernel; Fierro and Lewis's own contribution, backstepping it into
+    the dynamics, is the velocity law's job here (``ctc`` is its analogue).
+    """
+
+    type: Literal["fierro_lewis"] = "fierro_lewis"
+    k1: float = Field(2.0, gt=0, description="gain on e1 [1/s]")
+    k2: float = Field(4.0, gt=0, description="gain on e2 [1/m^2]")
+    k3: float = Field(4.0, gt=0, description="gain on sin(e3) [1/m]")
+
+    kernel: ClassVar = _kanayama
+
+    def params_row(self) -> np.ndarray:
+        return np.array([self.k1, self.k2, self.k3], dtype=np.float64)

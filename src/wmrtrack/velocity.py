@@ -31,6 +31,8 @@ __all__ = [
     "VelocityLaw",
     "ISMC",
     "CTC",
+    "SuperTwisting",
+    "PI",
     "VELOCITY_LAWS",
     "register",
     "switching_gain_rule",
@@ -214,3 +216,102 @@ class CTC(VelocityLaw):
 
     def gains(self):
         return {"k_l": self.k_l, "k_a": self.k_a}
+
+
+@njit(cache=True, inline="always")
+def _super_twisting(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
+    c1 = P[i, 0]
+    c2 = P[i, 1]
+    lam1 = P[i, 2]
+    lam2 = P[i, 3]
+    w1 = P[i, 4]
+    w2 = P[i, 5]
+    alpha = P[i, 6]
+    beta = P[i, 7]
+    s1 = v - vc  # the sliding variables are the velocity errors (Eq 10)
+    s2 = w - wc
+    g1 = switch(s1, 1.0, 0.0)  # sign(s)
+    g2 = switch(s2, 1.0, 0.0)
+    u1 = (vc_dot - c1 * s1 - lam1 * math.sqrt(abs(s1)) * g1 + z1) / alpha
+    u2 = (wc_dot - c2 * s2 - lam2 * math.sqrt(abs(s2)) * g2 + z2) / beta
+    return u1, u2, s1, s2, -w1 * g1, -w2 * g2
+
+
+@register
+class SuperTwisting(VelocityLaw):
+    """Super-twisting (second-order sliding mode, Levant 1993) velocity law,
+    with a linear term, on the velocity errors s = (v - v_c, omega - omega_c):
+
+    u1 = (v_c' - c1 s1 - lambda1 |s1|^(1/2) sign(s1) + nu1) / alpha,  nu1' = -W1 sign(s1),
+
+    and likewise u2 with beta; nu1, nu2 are the law's states z1, z2.  The
+    control is continuous (the sign enters only through the integral nu).
+    In closed loop with the nominal robot s' = -c s - lambda |s|^(1/2) sign(s)
+    + nu + d: s and s' reach zero in finite time if |d'| <= L with, e.g.,
+    Levant's lambda = 1.5 sqrt(L), W = 1.1 L.
+    """
+
+    type: Literal["super_twisting"] = "super_twisting"
+    c1: float = Field(0.5, ge=0, description="linear gain on s1 [1/s]")
+    c2: float = Field(1.0, ge=0, description="linear gain on s2 [1/s]")
+    lambda1: float = Field(2.0, gt=0, description="gain on |s1|^(1/2) [m^(1/2)/s^(3/2)]")
+    lambda2: float = Field(2.0, gt=0, description="gain on |s2|^(1/2) [rad^(1/2)/s^(3/2)]")
+    w1: float = Field(0.5, gt=0, description="W1, rate of nu1 [m/s^3]")
+    w2: float = Field(0.5, gt=0, description="W2, rate of nu2 [rad/s^3]")
+
+    kernel: ClassVar = _super_twisting
+
+    def params_row(self, robot):
+        return np.array([self.c1, self.c2, self.lambda1, self.lambda2, self.w1, self.w2,
+                         robot.alpha, robot.beta], dtype=np.float64)
+
+    def gains(self):
+        return {"c1": self.c1, "c2": self.c2, "lambda1": self.lambda1, "lambda2": self.lambda2,
+                "w1": self.w1, "w2": self.w2}
+
+
+@njit(cache=True, inline="always")
+def _pi(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
+    kp1 = P[i, 0]
+    ki1 = P[i, 1]
+    kp2 = P[i, 2]
+    ki2 = P[i, 3]
+    alpha = P[i, 4]
+    beta = P[i, 5]
+    ff = P[i, 6]
+    ve = v - vc
+    we = w - wc
+    u1 = (ff * vc_dot - kp1 * ve - ki1 * z1) / alpha
+    u2 = (ff * wc_dot - kp2 * we - ki2 * z2) / beta
+    return u1, u2, ve, we, ve, we
+
+
+@register
+class PI(VelocityLaw):
+    """Plain PI velocity loop, the baseline:
+
+    u1 = (ff v_c' - Kp_v v_e - Ki_v integral(v_e)) / alpha,
+    u2 = (ff omega_c' - Kp_omega omega_e - Ki_omega integral(omega_e)) / beta,
+
+    with v_e = v - v_c, omega_e = omega - omega_c (Eq 10), the integrals
+    the law's states z1, z2, ff = 1 with ``feedforward`` (else 0).  With the
+    nominal robot each error obeys e'' + Kp e' + Ki e = (ff - 1) (command)'';
+    the defaults put both poles at -5 1/s.
+    """
+
+    type: Literal["pi"] = "pi"
+    kp_v: float = Field(10.0, gt=0, description="Kp_v [1/s]")
+    ki_v: float = Field(25.0, ge=0, description="Ki_v [1/s^2]")
+    kp_omega: float = Field(10.0, gt=0, description="Kp_omega [1/s]")
+    ki_omega: float = Field(25.0, ge=0, description="Ki_omega [1/s^2]")
+    feedforward: bool = Field(False, description="add v_c', omega_c' (model-based feed-forward)")
+
+    kernel: ClassVar = _pi
+
+    def params_row(self, robot):
+        return np.array([self.kp_v, self.ki_v, self.kp_omega, self.ki_omega, robot.alpha,
+                         robot.beta, 1.0 if self.feedforward else 0.0], dtype=np.float64)
+
+    def gains(self):
+        return {"kp_v": self.kp_v, "ki_v": self.ki_v, "kp_omega": self.kp_omega,
+                "ki_omega": self.ki_omega}
