@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import effects
 from .errors import ScenarioError
 from .models import Robot
 from .scenario import Scenario
@@ -29,6 +30,8 @@ class Prepared:
     PP: np.ndarray
     velocity: object
     plant: Robot
+    AP: np.ndarray | None = None
+    NP: np.ndarray | None = None
 
 
 def reference_table(reference, n_steps: int, dt: float) -> np.ndarray:
@@ -63,9 +66,15 @@ def resolve_velocity(scenario: Scenario, ref_row0, state0):
     return scenario.velocity.resolve(v - vc, w - wc)
 
 
-def prepare(scenario: Scenario, reference=None) -> Prepared:
+def prepare(scenario: Scenario, reference=None, *, components=None, stream: int = 0) -> Prepared:
     """Resolve a scenario; ``reference`` overrides ``[reference]`` (any object
-    with ``evaluate(t) -> (len(t), 7)``)."""
+    with ``evaluate(t) -> (len(t), 7)``).
+
+    The kernel's plant, actuator and sensor are those the scenario's effects
+    need (:func:`effects.components`) unless ``components`` gives others
+    able to run it (:func:`effects.union`, to share one kernel in a batch);
+    ``stream`` numbers the robot's random draws (:mod:`wmrtrack.plants`).
+    """
     sim = scenario.simulation
     ref = reference if reference is not None else scenario.reference.build()
     table = reference_table(ref, sim.n_steps, sim.dt)
@@ -73,12 +82,19 @@ def prepare(scenario: Scenario, reference=None) -> Prepared:
     velocity = resolve_velocity(scenario, table[0], state0)
     plant = scenario.plant.resolve(scenario.robot)
     X0 = np.array([[*state0, 0.0, 0.0]])
-    kernel = kernel_for(type(scenario.steering).kernel, type(velocity).kernel)
+    chosen = effects.components(scenario)
+    if components is not None and effects.union([components, chosen]) != tuple(components):
+        raise ValueError("components cannot run this scenario's effects")
+    kernel = kernel_for(type(scenario.steering).kernel, type(velocity).kernel,
+                        *(components or chosen))
+    PP = np.concatenate([plant.plant_row(), effects.plant_effects_row(scenario, stream)])
     return Prepared(
         scenario=scenario, kernel=kernel, ref_table=table, X0=X0,
         SP=scenario.steering.params_row()[None, :],
         VP=velocity.params_row(scenario.robot)[None, :],
-        PP=plant.plant_row()[None, :], velocity=velocity, plant=plant,
+        PP=PP[None, :], velocity=velocity, plant=plant,
+        AP=effects.actuator_row(scenario)[None, :],
+        NP=effects.sensor_row(scenario, stream)[None, :],
     )
 
 
@@ -93,6 +109,6 @@ def simulate(scenario: Scenario, reference=None):
     p = prepare(scenario, reference)
     sim = scenario.simulation
     out = run_batch(p.kernel, p.ref_table, sim.dt, sim.n_steps, p.X0, p.SP, p.VP, p.PP,
-                    hold=sim.hold, traced=(0,), trace_every=sim.record_every,
+                    p.AP, p.NP, hold=sim.hold, traced=(0,), trace_every=sim.record_every,
                     t_settle=sim.t_settle, settle_tol=sim.settle_tolerance)
     return Result.from_batch(p, out, 0)
