@@ -239,6 +239,26 @@ class WaypointReference(Reference):
         """Time at the last waypoint (one lap of a closed path) [s]."""
         return float(self.times[-1])
 
+    def slowest(self) -> tuple[float, float]:
+        """(min v_d [m/s], its time [s]) over the whole path, exactly: between
+        waypoints x', y' are quartics, so v_d^2 is a polynomial whose critical
+        points are roots.  (Outside an open path v_d is the end speed.)"""
+        P = np.polynomial.polynomial
+        best = (math.inf, 0.0)
+        nodes = (1.0 - np.cos(np.linspace(0.0, math.pi, 5))) / 2.0  # 5 points fix a quartic
+        for a, b in zip(self.times[:-1], self.times[1:]):
+            d = self.spline(a + (b - a) * nodes, nu=1)
+            cx, cy = P.polyfit(nodes, d[:, 0], 4), P.polyfit(nodes, d[:, 1], 4)
+            crit = P.polyroots(P.polyder(P.polyadd(P.polymul(cx, cx), P.polymul(cy, cy))))
+            u = np.concatenate([[0.0, 1.0], crit.real[(abs(crit.imag) < 1e-9) & (crit.real > 0)
+                                                      & (crit.real < 1)]])
+            ts = a + (b - a) * u
+            speed = np.hypot(*self.spline(ts, nu=1).T)
+            k = int(np.argmin(speed))
+            if speed[k] < best[0]:
+                best = (float(speed[k]), float(ts[k]))
+        return best
+
     def evaluate(self, t) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         tc = t if self.closed else np.clip(t, 0.0, self.duration)
@@ -423,7 +443,7 @@ class WaypointsSpec(ReferenceSpec):
     """A quintic spline through ``points`` at about ``speed`` (:class:`WaypointReference`).
 
     Refused when two consecutive points coincide or the spline nearly stops
-    (v_d < 0.001 speed, checked on a fine grid over the whole path).
+    (its smallest v_d, found exactly, is below 0.001 speed).
     """
 
     type: Literal["waypoints"] = "waypoints"
@@ -438,12 +458,10 @@ class WaypointsSpec(ReferenceSpec):
     @model_validator(mode="after")
     def _spline_moves(self):
         ref = self.build()  # ValueError for coinciding points
-        t = np.linspace(0.0, ref.duration, 64 * len(ref.points) + 1)
-        vd = ref.evaluate(t)[:, 3]
-        k = int(np.argmin(vd))
-        if vd[k] < 1e-3 * self.speed:
-            raise ValueError(f"the spline through the points almost stops (v_d = {vd[k]:.2g} m/s "
-                             f"at t = {t[k]:.3g} s): the path turns back on itself")
+        vmin, at = ref.slowest()
+        if vmin < 1e-3 * self.speed:
+            raise ValueError(f"the spline through the points almost stops (v_d = {vmin:.2g} m/s "
+                             f"at t = {at:.3g} s): the path turns back on itself")
         return self
 
     def build(self):
