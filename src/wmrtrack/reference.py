@@ -17,6 +17,7 @@ written.
 from __future__ import annotations
 
 import ast
+import functools
 import math
 from typing import Literal
 
@@ -150,33 +151,38 @@ def parse_expression(text: str, variable: str) -> sp.Expr:
     return expr
 
 
-def _lambdify(t, expr):
-    f = sp.lambdify(t, expr, modules="numpy")
+@functools.lru_cache(maxsize=64)
+def _derivatives_function(ex: sp.Expr, ey: sp.Expr):
+    """One NumPy function of t returning x_d, y_d and their first three derivatives.
 
-    def g(tt):
-        return np.broadcast_to(np.asarray(f(tt), dtype=float), tt.shape).astype(float)
-
-    return g
+    Order: (x, x', x'', x''', y, y', y'', y''').  Differentiated and generated
+    once per pair of expressions (sympy's code generation costs milliseconds
+    and a reference is built for every run), with common subexpressions such
+    as sin(0.5 t) evaluated once per call.
+    """
+    t = sp.Symbol("t", real=True)
+    exprs = [sp.diff(e, t, k) for e in (ex, ey) for k in range(4)]
+    return sp.lambdify(t, exprs, modules="numpy", cse=True)
 
 
 class ParametricReference(Reference):
     """x_d(t), y_d(t) given as expressions in ``t``; derivatives by sympy."""
 
     def __init__(self, x: str | sp.Expr, y: str | sp.Expr):
-        t = sp.Symbol("t", real=True)
         ex = parse_expression(x, "t") if isinstance(x, str) else sp.sympify(x)
         ey = parse_expression(y, "t") if isinstance(y, str) else sp.sympify(y)
         self.x_expr, self.y_expr = ex, ey
-        self._fx = [_lambdify(t, sp.diff(ex, t, k)) for k in range(4)]
-        self._fy = [_lambdify(t, sp.diff(ey, t, k)) for k in range(4)]
+        self._derivatives = _derivatives_function(ex, ey)
 
     def evaluate(self, t) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        xs = [f(t) for f in self._fx]
-        ys = [f(t) for f in self._fy]
-        theta = np.unwrap(np.arctan2(ys[1], xs[1]))
-        vd, wd, vd_dot, wd_dot = from_derivatives(xs[1], xs[2], xs[3], ys[1], ys[2], ys[3])
-        return np.column_stack([xs[0], ys[0], theta, vd, wd, vd_dot, wd_dot])
+        x0, x1, x2, x3, y0, y1, y2, y3 = (np.broadcast_to(np.asarray(d, dtype=float), t.shape)
+                                          for d in self._derivatives(t))
+        theta = np.arctan2(y1, x1)
+        if theta.size > 1 and np.abs(np.diff(theta)).max() >= np.pi:
+            theta = np.unwrap(theta)  # unwrap changes nothing when no step reaches pi
+        vd, wd, vd_dot, wd_dot = from_derivatives(x1, x2, x3, y1, y2, y3)
+        return np.column_stack([x0, y0, theta, vd, wd, vd_dot, wd_dot])
 
 
 class GraphReference(ParametricReference):
