@@ -19,6 +19,7 @@ from . import __version__
 from .errors import ScenarioError, SimulationError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
 class _Terminated(BaseException):
@@ -53,8 +54,20 @@ def guarded(fn):
             if debug:
                 traceback.print_exc()
             _fail([str(err)], EXIT_FAILED)
-        except (KeyboardInterrupt, _Terminated):
-            _fail(["interrupted; no output was written"], 130)
+        except KeyboardInterrupt:
+            _fail(["interrupted (Ctrl-C); no new output was written"], EXIT_SIGINT)
+        except _Terminated:
+            _fail(["terminated (SIGTERM); no new output was written"], EXIT_SIGTERM)
+        except OSError as err:  # a file that cannot be read or written
+            if debug:
+                traceback.print_exc()
+            where = f"{err.filename}: " if getattr(err, "filename", None) else ""
+            _fail([f"{where}{err.strerror or err}"], EXIT_BAD_INPUT)
+        except Exception as err:  # a bug: say so in one line; --debug shows where
+            if debug:
+                traceback.print_exc()
+            _fail([f"internal error: {type(err).__name__}: {err} (run with --debug for the "
+                   "traceback)"], EXIT_FAILED)
         finally:
             signal.signal(signal.SIGTERM, previous)
 
@@ -68,30 +81,134 @@ def cli(debug):
     """Wheeled-mobile-robot trajectory tracking: simulate, compare, reproduce."""
 
 
+def _in_background(work, bar):
+    """Run ``work()`` on a daemon thread (the compiled engine releases the GIL)
+    while this thread keeps the progress line alive and stays responsive to
+    Ctrl-C and SIGTERM; returns its result or raises its exception."""
+    import threading
+
+    import numpy as np
+
+    box = {}
+
+    def target():
+        try:
+            with np.errstate(all="ignore"):  # non-finite values are reported, not warned about
+                box["value"] = work()
+        except BaseException as err:  # noqa: BLE001 - handed to the main thread
+            box["error"] = err
+
+    thread = threading.Thread(target=target, name="wmrtrack-run", daemon=True)
+    thread.start()
+    while thread.is_alive():
+        thread.join(0.1)
+        bar.tick()
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Folder to write timeseries.csv, metrics.json, scenario.toml and figures into.")
-@click.option("--force", is_flag=True, help="Replace a non-empty output folder.")
+@click.option("--force", is_flag=True,
+              help="Replace a non-empty output folder (only once the new result is complete).")
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+@click.option("--animate", is_flag=True, help="Also write animation.gif (a few seconds more).")
+@click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
 @guarded
-def run(scenario, out, force, no_figures):
-    """Simulate one SCENARIO.toml and write its results to --out."""
+def run(scenario, out, force, no_figures, animate, quiet):
+    """Simulate one SCENARIO.toml and write its results to --out.
+
+    The folder is written whole or not at all: an error or an interruption
+    (Ctrl-C, SIGTERM) leaves no folder behind and an earlier result intact.
+    """
     from .outputs import check_target, output_dir
+    from .progress import progress_bar
     from .runner import simulate
     from .scenario import load_scenario
 
     sc = load_scenario(scenario)
-    check_target(out, force)
-    result = simulate(sc)
-    if not result.ok:
-        raise SimulationError(f"{scenario}: {result.message}")
-    with output_dir(out, force) as tmp:
-        result.save(tmp, figures=not no_figures)
-    f = result.final
-    click.echo(f"{scenario}: {result.status}; at t = {sc.simulation.t_final:g} s: "
-               f"e = ({f['e1']:.3g}, {f['e2']:.3g}, {f['e3']:.3g}), "
-               f"v_e = {f['v_e']:.3g}, omega_e = {f['omega_e']:.3g}; wrote {out}")
+    check_target(out, force, protect=[scenario])
+    bar = progress_bar(quiet=quiet)
+    try:
+        bar.stage(f"simulating {sc.simulation.t_final:g} s")
+        try:
+            result = _in_background(lambda: simulate(sc), bar)
+        except ScenarioError as err:
+            raise err.with_source(scenario) from None
+        if not result.ok:
+            raise SimulationError(f"{scenario}: {result.message}")
+        with output_dir(out, force, protect=[scenario]) as tmp:
+            bar.stage("writing results")
+            result.save(tmp, figures=False)
+            if not no_figures:
+                bar.stage("drawing figures")
+                result.plot(tmp)
+            if animate:
+                bar.stage("animation frames")
+                result.animate(tmp / "animation.gif", progress=bar)
+    finally:
+        bar.close()
+    if not quiet:
+        f = result.final
+        click.echo(f"{scenario}: {result.status}; at t = {sc.simulation.t_final:g} s: "
+                   f"e = ({f['e1']:.3g}, {f['e2']:.3g}, {f['e3']:.3g}), "
+                   f"v_e = {f['v_e']:.3g}, omega_e = {f['omega_e']:.3g}; wrote {out}")
+
+
+@cli.command()
+@click.argument("scenarios", nargs=-1, required=True,
+                type=click.Path(dir_okay=True, path_type=Path))
+@guarded
+def check(scenarios):
+    """Validate SCENARIO files without simulating.
+
+    Every problem of every file is listed, one line each on stderr, with the
+    file and line; the reference is evaluated on the whole run (finite, speed
+    never zero) and the initial pose checked.  Exit code 2 if any file is bad.
+    """
+    from .scenario import check_scenario, load_scenario
+
+    bad = []
+    for path in scenarios:
+        try:
+            check_scenario(load_scenario(path), str(path))
+        except ScenarioError as err:
+            bad.extend(err.problems)
+            continue
+        click.echo(f"{path}: ok")
+    if bad:
+        raise ScenarioError(bad)
+
+
+@cli.command()
+@click.argument("path", required=False, default=Path("scenario.toml"),
+                type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--force", is_flag=True, help="Overwrite an existing file.")
+@guarded
+def init(path, force):
+    """Write an annotated example scenario to PATH (default scenario.toml).
+
+    It is the paper's nominal case, with every key, its unit and its rule
+    as comments; `wmrtrack check` and `wmrtrack run` accept it as is.
+    """
+    import os
+
+    from .schema import example_toml
+
+    if path.exists() and not force:
+        raise ScenarioError([f"{path}: exists (use --force to overwrite it)"])
+    if path.parent != Path("") and not path.parent.is_dir():
+        raise ScenarioError([f"{path}: folder {path.parent} does not exist"])
+    tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
+    try:
+        tmp.write_text(example_toml(), encoding="utf-8")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    click.echo(f"wrote {path}; next: wmrtrack check {path} && wmrtrack run {path} --out results/demo")
 
 
 @cli.command()
@@ -111,15 +228,57 @@ def reproduce(out, force):
     click.echo(f"wrote {out}")
 
 
+@cli.command()
+@click.argument("spec", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results/compare"), show_default=True,
+              help="Folder to write compare.csv, compare.md, compare.png and spec.toml into.")
+@click.option("--force", is_flag=True, help="Replace a non-empty output folder that is not an "
+              "earlier compare result.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
+@guarded
+def compare(spec, out, force, quiet):
+    """Run every steering x velocity law of SPEC.toml on every reference and condition.
+
+    Without SPEC, the default spec: the paper's path, a circle and a
+    figure-eight; ailon and kanayama steering; ismc, super_twisting, ctc and
+    pi velocity laws; nominal, M and I +10 %, a random disturbance and torque
+    limits.  A failed run (singular, diverged) is a row of the results.
+    """
+    from .compare import OUTPUT_FILES, load_spec, run_compare, write_outputs
+    from .outputs import check_target, output_dir
+    from .progress import progress_bar
+
+    sp = load_spec(spec)
+    if out.is_dir() and {p.name for p in out.iterdir()} <= set(OUTPUT_FILES):
+        force = True  # an earlier compare result
+    check_target(out, force)
+    bar = progress_bar("compare", quiet=quiet)
+    try:
+        result = run_compare(sp, progress=bar)
+    finally:
+        bar.close()
+    with output_dir(out, force) as tmp:
+        write_outputs(result, tmp)
+    if not quiet:
+        failed = f", {result.n_failed} failed (see compare.md)" if result.n_failed else ""
+        click.echo(f"compare: {len(result.rows)} runs in {result.seconds:.1f} s{failed}; wrote {out}")
+
+
 def main(argv=None):
     """Entry point of the ``wmrtrack`` script."""
     try:
         cli.main(args=argv, prog_name="wmrtrack", standalone_mode=False)
     except click.exceptions.Abort:
-        _fail(["aborted"], 130)
+        _fail(["aborted"], EXIT_SIGINT)
+    except click.exceptions.NoArgsIsHelpError as err:
+        click.echo(err.ctx.get_help() if err.ctx else cli.get_help(click.Context(cli)))
+        return EXIT_OK
     except click.ClickException as err:
-        # usage errors: bad option, missing argument, unreadable path
-        _fail([err.format_message()], EXIT_BAD_INPUT)
+        # usage errors: bad option, missing argument, unreadable path; one line
+        ctx = getattr(err, "ctx", None)
+        hint = f" Try '{ctx.command_path} --help'." if ctx is not None else ""
+        _fail([" ".join(err.format_message().split()) + hint], EXIT_BAD_INPUT)
     except SystemExit as err:
         raise err
     return EXIT_OK

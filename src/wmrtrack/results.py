@@ -119,7 +119,20 @@ class Result:
         return folder
 
     def plot(self, folder=None):
-        """Draw the run's figures; into ``folder`` as PNG files, else return them."""
+        """Draw the run's figures (path, states, errors, controls).
+
+        With ``folder`` (created if needed), writes them as PNG files and
+        returns their paths; without, returns the matplotlib figures by name.
+        """
         from .plots import run_figures
 
+        if folder is not None:
+            Path(folder).mkdir(parents=True, exist_ok=True)
         return run_figures(self, folder)
+
+    def animate(self, path="animation.gif", **options) -> Path:
+        """Write an animated GIF of the run (see :func:`wmrtrack.animation.animate`
+        for ``fps``, ``max_frames``, ``dpi``, ``size``, ``progress``)."""
+        from .animation import animate
+
+        return animate(self, path, **options)

@@ -28,7 +28,8 @@ from .velocity import VELOCITY_LAWS, VelocityLaw
 
 __all__ = [
     "Scenario", "PlantSpec", "Initial", "Simulation", "load_scenario",
-    "parse_scenario", "check_scenario", "EXTRA_TABLES", "TABLES", "MAX_RECORDED_SAMPLES",
+    "parse_scenario", "check_scenario", "EXTRA_TABLES", "TABLES", "TABLE_MODULES",
+    "load_table_modules", "MAX_RECORDED_SAMPLES",
 ]
 
 
@@ -136,8 +137,25 @@ TABLES: dict[str, Any] = {
 }
 """Scenario tables: a Config model, or a registry of them keyed by ``type``."""
 
-EXTRA_TABLES: dict[str, type[Config]] = {}
-"""Optional tables added by other modules (e.g. ``[montecarlo]``)."""
+EXTRA_TABLES: dict[str, Any] = {}
+"""Optional tables added by other modules (e.g. ``[montecarlo]``): a Config
+model, or a registry of them keyed by ``type``.  The module must be listed in
+:data:`TABLE_MODULES` so that every file using its table loads."""
+
+TABLE_MODULES = ("wmrtrack.effects", "wmrtrack.montecarlo")
+"""Modules imported before a scenario is validated, to register their tables."""
+
+
+def load_table_modules() -> None:
+    """Import :data:`TABLE_MODULES` (those not written yet are skipped)."""
+    import importlib
+
+    for name in TABLE_MODULES:
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name != name:
+                raise
 
 _DEFAULT_TYPES = {"reference": "graph", "steering": "ailon", "velocity": "ismc"}
 
@@ -225,6 +243,7 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
 def _parse(data) -> tuple[Scenario | None, list[Problem]]:
     if not isinstance(data, dict):
         return None, [Problem((), "a scenario must be a table of tables")]
+    load_table_modules()
     known = {**TABLES, **EXTRA_TABLES}
     homes = _table_keys(known)
     problems: list[Problem] = []
