@@ -211,3 +211,15 @@ def test_chattering_ranks_sign_above_sat_above_super_twisting():
     c = {k: r.metrics["chattering"] for k, r in chat.items()}
     assert c["sign"] > 10 * c["sat"]
     assert c["sat"] > c["super_twisting"]
+
+
+@pytest.mark.parametrize("law", [Kanayama(k_x=1.5), FierroLewis(k3=2.0), SuperTwisting(w2=0.7),
+                                 PI(feedforward=True, ki_v=3.0)])
+def test_laws_round_trip_through_toml(law):
+    import tomllib
+
+    from wmrtrack.scenario import parse_scenario
+
+    table = "steering" if law.type in STEERING_LAWS else "velocity"
+    sc = Scenario().replace(**{table: law})
+    assert getattr(parse_scenario(tomllib.loads(sc.to_toml())), table) == law

@@ -199,3 +199,16 @@ def test_bad_reference_in_a_file_exits_2_with_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "radius" in err[0] and "Traceback" not in err[0]
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name", SPECS)
+def test_specs_round_trip_through_toml(name):
+    import tomllib
+
+    from wmrtrack.scenario import Scenario
+
+    spec = SPECS[name]
+    back = parse_scenario(tomllib.loads(Scenario(reference=spec).to_toml()))
+    assert back.reference == spec
+    assert np.array_equal(back.reference.build().evaluate(np.linspace(0, 5, 11)),
+                          spec.build().evaluate(np.linspace(0, 5, 11)))

@@ -247,8 +247,11 @@ class SuperTwisting(VelocityLaw):
     and likewise u2 with beta; nu1, nu2 are the law's states z1, z2.  The
     control is continuous (the sign enters only through the integral nu).
     In closed loop with the nominal robot s' = -c s - lambda |s|^(1/2) sign(s)
-    + nu + d: s and s' reach zero in finite time if |d'| <= L with, e.g.,
-    Levant's lambda = 1.5 sqrt(L), W = 1.1 L.
+    + nu + d; for c = 0, s and s' reach zero in finite time if |d'| <= L < W
+    and lambda is large enough (e.g. lambda = 1.5 sqrt(L), W = 1.1 L).  The
+    sliding variable is v_e itself, not Eq 11's integral surface: nu takes
+    the law's two states.  Defaults keep lambda^2 >= 8 W, which avoids
+    step-scale chattering (docs/controllers.md).
     """
 
     type: Literal["super_twisting"] = "super_twisting"
