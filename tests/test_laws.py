@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from wmrtrack.models import Robot
 from wmrtrack.paper import cases
 from wmrtrack.reference import (
     CircleSpec,
@@ -16,7 +17,6 @@ from wmrtrack.reference import (
     ParametricSpec,
     WaypointsSpec,
 )
-from wmrtrack.models import Robot
 from wmrtrack.runner import simulate
 from wmrtrack.scenario import Initial, Scenario, Simulation
 from wmrtrack.steering import STEERING_LAWS, Ailon, FierroLewis, Kanayama
