@@ -64,8 +64,9 @@ class DisturbanceSpec(Config):
     force: float = Field(0.0, description="force, or its amplitude / bound [N]")
     torque: float = Field(0.0, description="torque, or its amplitude / bound [N m]")
     frequency: float | None = Field(None, gt=0, description="f (sine, random) [Hz]")
-    phase: float = Field(0.0, description="phase of the sine [rad]")
-    seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the random disturbance")
+    phase: float | None = Field(None, description="phase of the sine [rad]; omitted = 0")
+    seed: int | None = Field(None, ge=0, le=MAX_SEED,
+                             description="seed of the random disturbance; omitted = 0")
 
     @model_validator(mode="after")
     def _keys_of_type(self):
@@ -73,7 +74,7 @@ class DisturbanceSpec(Config):
             raise ValueError(f"type = \"{self.type}\" needs frequency [Hz]")
         unused = {"constant": ("frequency", "phase", "seed"), "sine": ("seed",),
                   "random": ("phase",)}[self.type]
-        given = [k for k in unused if k in self.model_fields_set]
+        given = [k for k in unused if getattr(self, k) is not None]
         if given:
             raise ValueError(f"{', '.join(given)} not used by type = \"{self.type}\"")
         return self
@@ -132,7 +133,8 @@ def plant_effects_row(scenario: Scenario, stream: int = 0) -> np.ndarray:
     kind = plants.DISTURBANCE_KINDS["none" if d is None else d.type]
     d = d or DisturbanceSpec()
     return np.array([fr.coulomb_force, fr.viscous_force, fr.coulomb_torque, fr.viscous_torque,
-                     kind, d.force, d.torque, d.frequency or 0.0, d.phase, d.seed, stream],
+                     kind, d.force, d.torque, d.frequency or 0.0, d.phase or 0.0, d.seed or 0,
+                     stream],
                     dtype=np.float64)
 
 
