@@ -46,6 +46,7 @@ import json
 import math
 import os
 import platform
+import resource
 import statistics
 import sys
 import time
@@ -135,13 +136,16 @@ def time_rounds(methods: dict, repeats: int) -> dict:
     """Time every method once per round, ``repeats`` rounds, after one warm-up
     call each; rounds interleave the methods so that load from other
     processes falls on all of them alike.  Returns, per method, the wall and
-    CPU (process) times [s] and the last value returned."""
-    out = {name: {"wall": [], "cpu": [], "value": fn()} for name, fn in methods.items()}
+    CPU (process) times [s], the minor page faults of each call and the last
+    value returned."""
+    out = {name: {"wall": [], "cpu": [], "faults": [], "value": fn()} for name, fn in methods.items()}
     for _ in range(repeats):
         for name, fn in methods.items():
+            f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
             c0, w0 = time.process_time(), time.perf_counter()
             value = fn()
             w1, c1 = time.perf_counter(), time.process_time()
+            out[name]["faults"].append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
             out[name]["wall"].append(w1 - w0)
             out[name]["cpu"].append(c1 - c0)
             out[name]["value"] = value
@@ -251,7 +255,7 @@ def main(argv=None):
         t = timed[name]
         row = dict(description=description, wall_median=statistics.median(t["wall"]),
                    wall_min=min(t["wall"]), cpu_median=statistics.median(t["cpu"]),
-                   wall=t["wall"], cpu=t["cpu"])
+                   faults_median=statistics.median(t["faults"]), wall=t["wall"], cpu=t["cpu"])
         if states_of is not None:
             S = states_of(t["value"])
             row["errors"] = max_errors(S, ref_states)
@@ -287,6 +291,7 @@ def main(argv=None):
     print()
     for name, row in rows.items():
         extra = f"; {row['nfev']} RHS calls" if "nfev" in row else ""
+        extra += f"; {row['faults_median']:.0f} minor page faults per call"
         print(f"  {name.strip()}: {row['description']}{extra}")
     print(f"\nreference: DOP853 ({ref.nfev} RHS calls, {ref_time:.1f} s); max difference from Radau at the "
           "same tolerances: " + ", ".join(f"{n} {check_radau[n]:.0e}" for n in STATES))
