@@ -56,3 +56,15 @@ def test_bad_expressions(text, fragment):
 def test_zero_speed_refused():
     with pytest.raises(ValueError, match="non-zero"):
         GraphSpec(speed=0.0)
+
+
+@pytest.mark.parametrize("x", ["(t - 1)**2", "(t - 1.00037)**2"])
+def test_reference_whose_speed_reaches_zero_is_refused(x):
+    """The path reverses at t = 1: on a grid point (v_d = 0) or between two
+    (theta_d jumps by pi)."""
+    from wmrtrack.errors import ScenarioError
+    from wmrtrack.reference import ParametricReference
+    from wmrtrack.runner import reference_table
+
+    with pytest.raises(ScenarioError, match=r"speed v_d reaches zero at t = 1\.000"):
+        reference_table(ParametricReference(x, "0.5*(t - 1)**2"), 2000, 0.001)

@@ -69,16 +69,18 @@ def from_derivatives(x1, x2, x3, y1, y2, y3):
     """Eq 5 and its time derivative, from the curve's time derivatives.
 
     ``x1, x2, x3`` are x', x'', x''' (likewise for y).  Returns
-    ``(v_d, omega_d, v_d', omega_d')``.
+    ``(v_d, omega_d, v_d', omega_d')``; where v_d = 0 the others are NaN
+    (the engine refuses such a reference by name).
     """
     sq = x1 * x1 + y1 * y1
     vd = np.sqrt(sq)
-    cross = y2 * x1 - x2 * y1  # v_d^2 * omega_d
-    wd = cross / sq
-    dot = x1 * x2 + y1 * y2  # v_d * v_d'
-    vd_dot = dot / vd
-    cross_dot = y3 * x1 - x3 * y1
-    wd_dot = cross_dot / sq - 2.0 * cross * dot / (sq * sq)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = y2 * x1 - x2 * y1  # v_d^2 * omega_d
+        wd = cross / sq
+        dot = x1 * x2 + y1 * y2  # v_d * v_d'
+        vd_dot = dot / vd
+        cross_dot = y3 * x1 - x3 * y1
+        wd_dot = cross_dot / sq - 2.0 * cross * dot / (sq * sq)
     return vd, wd, vd_dot, wd_dot
 
 
