@@ -250,16 +250,22 @@ def compare(spec, out, force, quiet):
     from .progress import progress_bar
 
     sp = load_spec(spec)
+    protect = [spec] if spec else []
     if out.is_dir() and {p.name for p in out.iterdir()} <= set(OUTPUT_FILES):
         force = True  # an earlier compare result
-    check_target(out, force)
-    bar = progress_bar("compare", quiet=quiet)
+    check_target(out, force, protect=protect)
+    bar = progress_bar(quiet=quiet)
     try:
-        result = run_compare(sp, progress=bar)
+        bar.stage("compare: compiling and running")
+        try:
+            result = run_compare(sp, progress=bar)
+        except ScenarioError as err:
+            raise (err.with_source(spec) if spec else err) from None
+        with output_dir(out, force, protect=protect) as tmp:
+            bar.stage("compare: writing tables and figure")
+            write_outputs(result, tmp)
     finally:
         bar.close()
-    with output_dir(out, force) as tmp:
-        write_outputs(result, tmp)
     if not quiet:
         failed = f", {result.n_failed} failed (see compare.md)" if result.n_failed else ""
         click.echo(f"compare: {len(result.rows)} runs in {result.seconds:.1f} s{failed}; wrote {out}")

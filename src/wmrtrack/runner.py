@@ -12,7 +12,8 @@ from .models import Robot
 from .scenario import Scenario
 from .sim import kernel_for, run_batch, stage_grid
 
-__all__ = ["Prepared", "prepare", "simulate", "resolve_velocity", "reference_table"]
+__all__ = ["Prepared", "prepare", "simulate", "resolve_velocity", "reference_table",
+           "kernel_components"]
 
 MIN_REFERENCE_SPEED = 1e-9
 
@@ -66,7 +67,8 @@ def resolve_velocity(scenario: Scenario, ref_row0, state0):
     return scenario.velocity.resolve(v - vc, w - wc)
 
 
-def prepare(scenario: Scenario, reference=None, *, components=None, stream: int = 0) -> Prepared:
+def prepare(scenario: Scenario, reference=None, *, components=None, stream: int = 0,
+            build_kernel: bool = True) -> Prepared:
     """Resolve a scenario; ``reference`` overrides ``[reference]`` (any object
     with ``evaluate(t) -> (len(t), 7)``).
 
@@ -74,6 +76,8 @@ def prepare(scenario: Scenario, reference=None, *, components=None, stream: int 
     need (:func:`effects.components`) unless ``components`` gives others
     able to run it (:func:`effects.union`, to share one kernel in a batch);
     ``stream`` numbers the robot's random draws (:mod:`wmrtrack.plants`).
+    With ``build_kernel=False`` the kernel is left to compile elsewhere
+    (``Prepared.kernel`` is None).
     """
     sim = scenario.simulation
     ref = reference if reference is not None else scenario.reference.build()
@@ -85,8 +89,8 @@ def prepare(scenario: Scenario, reference=None, *, components=None, stream: int 
     chosen = effects.components(scenario)
     if components is not None and effects.union([components, chosen]) != tuple(components):
         raise ValueError("components cannot run this scenario's effects")
-    kernel = kernel_for(type(scenario.steering).kernel, type(velocity).kernel,
-                        *(components or chosen))
+    parts = kernel_components(scenario, velocity, components or chosen)
+    kernel = kernel_for(*parts) if build_kernel else None
     PP = np.concatenate([plant.plant_row(), effects.plant_effects_row(scenario, stream)])
     return Prepared(
         scenario=scenario, kernel=kernel, ref_table=table, X0=X0,
@@ -96,6 +100,13 @@ def prepare(scenario: Scenario, reference=None, *, components=None, stream: int 
         AP=effects.actuator_row(scenario)[None, :],
         NP=effects.sensor_row(scenario, stream)[None, :],
     )
+
+
+def kernel_components(scenario: Scenario, velocity=None, effect_components=None) -> tuple:
+    """(steer, vel, plant, actuator, sensor) for :func:`wmrtrack.sim.kernel_for`."""
+    velocity = scenario.velocity if velocity is None else velocity
+    return (type(scenario.steering).kernel, type(velocity).kernel,
+            *(effect_components or effects.components(scenario)))
 
 
 def simulate(scenario: Scenario, reference=None):
