@@ -100,6 +100,36 @@ _SAFE_NODES = (
 )
 
 
+MAX_CONSTANT_DIGITS = 4000
+"""Most digits of a constant an expression may build (sympy would compute 9**9**9**9
+exactly; Python refuses to print integers of more than 4300 digits)."""
+
+
+def _digits(node, variable: str):
+    """Upper bound of log10(|value| + 1) of a constant subtree; None if it uses ``variable``."""
+    if isinstance(node, ast.Constant):
+        return math.log10(abs(node.value) + 1.0)
+    if isinstance(node, ast.Name):
+        return None if node.id == variable else 1.0
+    if isinstance(node, ast.UnaryOp):
+        return _digits(node.operand, variable)
+    if isinstance(node, ast.Call):
+        args = [_digits(a, variable) for a in node.args]
+        return None if any(a is None for a in args) else 1.0 + sum(args)
+    if isinstance(node, ast.BinOp):
+        left, right = _digits(node.left, variable), _digits(node.right, variable)
+        if left is None or right is None:
+            return None
+        if isinstance(node.op, ast.Pow):
+            return left * 10.0 ** min(right, 300.0)
+        if isinstance(node.op, ast.Mult):
+            return left + right
+        if isinstance(node.op, ast.Div):
+            return left + right  # a bound for 1/tiny too
+        return max(left, right) + 1.0
+    return None
+
+
 def _screen(text: str, variable: str) -> None:
     """Refuse anything but arithmetic on numbers, ``variable`` and the allowed
     functions, before sympy (whose parser evaluates Python code) sees ``text``."""
@@ -122,6 +152,15 @@ def _screen(text: str, variable: str) -> None:
             raise ExpressionError(f"cannot parse {text!r}: {node.value!r} is not a number")
         if not isinstance(node, _SAFE_NODES):
             raise ExpressionError(f"cannot parse {text!r}: {type(node).__name__} is not allowed")
+    digits = _digits(tree.body, variable)
+    if digits is not None and digits > MAX_CONSTANT_DIGITS:
+        raise ExpressionError(f"{text!r} builds a constant of more than {MAX_CONSTANT_DIGITS} digits")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+            d = _digits(node, variable)
+            if d is not None and d > MAX_CONSTANT_DIGITS:
+                raise ExpressionError(f"{text!r} builds a constant of more than "
+                                      f"{MAX_CONSTANT_DIGITS} digits")
 
 
 def parse_expression(text: str, variable: str) -> sp.Expr:
