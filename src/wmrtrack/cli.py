@@ -127,7 +127,7 @@ def run(scenario, out, force, no_figures, animate, quiet):
     from .outputs import check_target, output_dir
     from .progress import progress_bar
     from .runner import simulate
-    from .scenario import load_scenario
+    from .scenario import load_scenario, locate_problems
 
     sc = load_scenario(scenario)
     check_target(out, force, protect=[scenario])
@@ -137,7 +137,7 @@ def run(scenario, out, force, no_figures, animate, quiet):
         try:
             result = _in_background(lambda: simulate(sc), bar)
         except ScenarioError as err:
-            raise err.with_source(scenario) from None
+            raise ScenarioError(locate_problems(err.problems, scenario), str(scenario)) from None
         if not result.ok:
             raise SimulationError(f"{scenario}: {result.message}")
         with output_dir(out, force, protect=[scenario]) as tmp:

@@ -29,7 +29,7 @@ from .velocity import VELOCITY_LAWS, VelocityLaw
 __all__ = [
     "Scenario", "PlantSpec", "Initial", "Simulation", "load_scenario",
     "parse_scenario", "check_scenario", "EXTRA_TABLES", "TABLES", "TABLE_MODULES",
-    "load_table_modules", "MAX_RECORDED_SAMPLES",
+    "load_table_modules", "locate_problems", "MAX_RECORDED_SAMPLES",
 ]
 
 
@@ -336,7 +336,8 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
     The reference must build, be finite and keep a non-zero speed on the
     whole run; the steering law must be defined at the initial pose; rule
     gains (Eq 21-22) must be computable.  Raises
-    :class:`~wmrtrack.errors.ScenarioError` (lines prefixed with ``source``).
+    :class:`~wmrtrack.errors.ScenarioError`; with ``source`` (the scenario's
+    file) its lines start with ``file:line:``.
     """
     import numpy as np
 
@@ -365,5 +366,27 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
             except ScenarioError as err:
                 problems.extend(err.problems)
     if problems:
-        prefix = f"{source}: " if source else ""
-        raise ScenarioError([prefix + p for p in problems], source)
+        raise ScenarioError(locate_problems(problems, source), source)
+
+
+_NAMED = re.compile(r"^\[([^\]]+)\](?:\s+([A-Za-z_][A-Za-z0-9_]*))?")
+
+
+def locate_problems(problems: list[str], source) -> list[str]:
+    """Prefix ``source:line:`` to lines that start with "[table] key", when
+    ``source`` is a readable TOML file holding that table or key."""
+    if not source:
+        return problems
+    try:
+        lines = key_lines(Path(source).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError):
+        lines = {}
+    out = []
+    for p in problems:
+        m = _NAMED.match(p)
+        n = None
+        if m:
+            loc = tuple(m.group(1).split(".")) + ((m.group(2),) if m.group(2) else ())
+            n = locate(lines, loc)
+        out.append(f"{source}:{n}: {p}" if n else f"{source}: {p}")
+    return out

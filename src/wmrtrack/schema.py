@@ -278,8 +278,34 @@ def reference_markdown() -> str:
             lines.append(f"| `{f.key}` | {_cell(f.type)} | {_cell(f.default)} | {_cell(f.unit)} | "
                          f"{_cell(f.allowed)} | {_cell(text)} |")
         lines.append("")
+    lines += _limits_markdown()
     lines.append(END)
     return "\n".join(lines) + "\n"
+
+
+def _limits_markdown() -> list[str]:
+    """Rules that span keys, with the values the code uses."""
+    from . import reference, runner, scenario
+
+    funcs = sorted(k for k, v in reference._ALLOWED_FUNCS.items() if callable(v))
+    consts = sorted(k for k, v in reference._ALLOWED_FUNCS.items() if not callable(v))
+    return [
+        "### Rules across keys",
+        "",
+        "- `t_final` and `control_period` must be whole multiples of `dt`.",
+        f"- A run records at most {scenario.MAX_RECORDED_SAMPLES:,} samples per channel "
+        "(`t_final / (dt * record_every)`); raise `record_every` for longer runs.",
+        f"- The reference speed must stay above {runner.MIN_REFERENCE_SPEED:g} m/s, and the "
+        "reference finite, at every RK4 stage of the run (checked by `wmrtrack check` and "
+        "before every run).",
+        "- The steering law must be defined at the initial pose (`ailon` divides by cos theta): "
+        "`wmrtrack check` refuses such a pose, a run from it stops at t = 0 with exit code 1 "
+        "(exit code 2 when `k1` or `k2` is \"rule\", which needs the initial commands).",
+        "- Expressions (`g`, `x`, `y`): numbers, the variable, `+ - * / **`, parentheses, the "
+        f"functions {', '.join(f'`{f}`' for f in funcs)} and the constants "
+        f"{', '.join(f'`{c}`' for c in consts)}; nothing else is evaluated.",
+        "",
+    ]
 
 
 def update_document(text: str) -> str:
