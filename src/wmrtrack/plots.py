@@ -340,8 +340,8 @@ def paper_figures(results: dict, folder) -> list[Path]:
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     for ax, (name, ref, label) in zip(axes, [("x", "x_d", "x [m]"), ("y", "y_d", "y [m]"),
                                              ("theta", "theta_d", "theta [rad]")]):
-        ax.plot(t, nom[name], **ROBOT)
-        ax.plot(t, nom[ref], **REF)
+        ax.plot(*envelope(t, nom[name]), **ROBOT)
+        ax.plot(*envelope(t, nom[ref]), **REF)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
@@ -351,8 +351,8 @@ def paper_figures(results: dict, folder) -> list[Path]:
 
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for ax, (name, label) in zip(axes, [("v_e", "v - v_c [m/s]"), ("omega_e", "omega - omega_c [rad/s]")]):
-        ax.plot(t, nom[name], color="tab:blue", label="full Eq 15")
-        ax.plot(t, results["nominal_as_published"][name], color="tab:green", ls=":",
+        ax.plot(*envelope(t, nom[name]), color="tab:blue", label="full Eq 15")
+        ax.plot(*envelope(t, results["nominal_as_published"][name]), color="tab:green", ls=":",
                 label="as published (no omega_d')")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
@@ -367,8 +367,8 @@ def paper_figures(results: dict, folder) -> list[Path]:
     for row, (name, label) in enumerate([("v_e", "v - v_c [m/s]"), ("omega_e", "omega - omega_c [rad/s]")]):
         for case, lab, color, ls in pairs:
             r = results[case]
-            axes[row, 0].plot(r.t, r[name], color=color, ls=ls, label=lab)
-            axes[row, 1].semilogy(r.t, np.abs(r[name]) + 1e-300, color=color, ls=ls, label=lab)
+            axes[row, 0].plot(*envelope(r.t, r[name]), color=color, ls=ls, label=lab)
+            axes[row, 1].semilogy(*envelope(r.t, np.abs(r[name]) + 1e-300), color=color, ls=ls, label=lab)
         axes[row, 0].set_ylabel(label)
         axes[row, 1].set_ylabel(f"|{name}| (log)")
         axes[row, 1].set_ylim(1e-7, None)
