@@ -52,8 +52,9 @@ from .validation import Problem, key_lines, locate, model_problems, show, sugges
 from .velocity import VELOCITY_LAWS
 
 __all__ = [
-    "DEFAULT_SPEC", "OUTPUT_FILES", "CompareSpec", "CompareResult", "load_spec", "parse_spec", "run_compare",
-    "write_outputs", "dispatcher", "dispatch_rows", "best_cells", "KEY_COLUMNS", "METRIC_COLUMNS", "MD_COLUMNS", "FIGURE_METRICS",
+    "DEFAULT_SPEC", "OUTPUT_FILES", "CompareSpec", "CompareResult", "load_spec", "parse_spec",
+    "run_compare", "write_outputs", "dispatcher", "dispatch_rows", "best_cells", "KEY_COLUMNS",
+    "METRIC_COLUMNS", "MD_COLUMNS", "FIGURE_METRICS",
 ]
 
 DEFAULT_SPEC = Path(__file__).with_name("data") / "compare_default.toml"
@@ -595,8 +596,13 @@ def figure(result: CompareResult, path) -> Path:
     cols = [(r, c) for r in spec.reference for c in spec.condition]
     at = {(r["steering"], r["velocity"], r["reference"], r["condition"]): r for r in rows}
     n_m = len(FIGURE_METRICS)
-    fig, axes = plt.subplots(n_m, 1, figsize=(max(7.0, 0.95 * len(cols) + 3.0),
-                                              n_m * (0.42 * len(pairs) + 1.6) + 0.6), squeeze=False)
+    # fixed margins [inch] (one draw, no tight_layout): labels left, titles and ticks between
+    cell_h, gap, top, bottom, left = 0.42, 1.3, 0.95, 0.75, 2.0
+    width = max(7.0, 0.95 * len(cols) + 3.0)
+    height = top + bottom + n_m * cell_h * len(pairs) + (n_m - 1) * gap
+    fig, axes = plt.subplots(n_m, 1, figsize=(width, height), squeeze=False, gridspec_kw=dict(
+        left=left / width, right=1 - 0.75 / width, top=1 - top / height, bottom=bottom / height,
+        hspace=gap / (cell_h * len(pairs))))
     for ax, (metric, title) in zip(axes[:, 0], FIGURE_METRICS.items()):
         M = np.full((len(pairs), len(cols)), np.nan)
         for i, (s, v) in enumerate(pairs):
@@ -632,7 +638,6 @@ def figure(result: CompareResult, path) -> Path:
             fig.colorbar(im, ax=ax, fraction=0.03, pad=0.01)
     fig.suptitle("wmrtrack compare: steering / velocity law × reference × condition "
                  "(lower is better; hatched = failed run)", fontsize=11)
-    fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
