@@ -95,6 +95,11 @@ def test_failed_runs_are_rows_with_empty_metrics(small):
         assert all(r[m] == "" for m in METRIC_NAMES)
 
 
+def _cells(line):
+    """The cells of a Markdown table row ("\\|" is a literal bar)."""
+    return [c.strip() for c in re.split(r"(?<!\\)\|", line.strip()[1:-1])]
+
+
 def _md_blocks(text):
     """{(reference, condition): (header, [cells per row])} from compare.md."""
     blocks, key, header = {}, None, None
@@ -104,10 +109,12 @@ def _md_blocks(text):
             key, header = (m.group(1), m.group(2)), None
             blocks[key] = (None, [])
         elif key and line.startswith("| ") and header is None:
-            header = [c.strip() for c in line.strip("|").split("|")]
+            header = _cells(line)
             blocks[key] = (header, [])
         elif key and line.startswith("| "):
-            blocks[key][1].append([c.strip() for c in line.strip("|").split("|")])
+            row = _cells(line)
+            assert len(row) == len(header), line
+            blocks[key][1].append(row)
     return blocks
 
 
@@ -129,6 +136,18 @@ def test_markdown_marks_the_best_value_of_each_column(small):
                 n_bold += bold
                 assert bold == (bool(ok) and r["status"] == "ok" and x == min(ok)), (ref, cond, metric)
     assert n_bold >= len(compare.MD_COLUMNS) * 2
+
+
+def test_markdown_cells_keep_bars_in_messages_inside_the_cell(small):
+    _, rows, spec_path = small
+    rows = [dict(r) for r in rows]
+    for r in rows:
+        for m in compare.METRIC_COLUMNS:
+            r[m] = float(r[m]) if r[m] else math.nan
+    rows[0].update(status="singular", message="steering law singular (|cos theta| too small)")
+    text = compare.markdown(compare.CompareResult(compare.load_spec(spec_path), rows, 0.0))
+    header, cells = _md_blocks(text)[(rows[0]["reference"], rows[0]["condition"])]
+    assert cells[0][-1] == r"singular: steering law singular (\|cos theta\| too small)"
 
 
 def test_resolved_spec_is_written_and_reads_back(small):

@@ -579,7 +579,8 @@ def markdown(result: CompareResult) -> str:
                     continue
                 cells = [f"**{_fmt(r[c])}**" if (k, c) in best else _fmt(r[c]) for c in cols]
                 status = r["status"] if r["status"] == "ok" else f"{r['status']}: {r['message']}"
-                lines.append("| " + " | ".join([r["steering"], r["velocity"], *cells, status]) + " |")
+                row = [r["steering"], r["velocity"], *cells, status]
+                lines.append("| " + " | ".join(c.replace("|", "\\|") for c in row) + " |")
             lines.append("")
     return "\n".join(lines)
 
