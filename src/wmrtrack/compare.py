@@ -364,13 +364,19 @@ def dispatcher(role: str, kernels: list):
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     name = f"wmrtrack_dispatch_{role}_{digest}"
     if name not in sys.modules:
-        folder = kernel_cache_dir()
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"dispatch_{role}_{digest}.py"
-        if not path.exists():
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(text)
-            os.replace(tmp, path)
+        try:
+            folder = kernel_cache_dir()
+            folder.mkdir(parents=True, exist_ok=True)
+            path = folder / f"dispatch_{role}_{digest}.py"
+            if not path.exists():
+                tmp = path.with_suffix(f".{os.getpid()}.tmp")
+                tmp.write_text(text)
+                os.replace(tmp, path)
+        except OSError:  # no writable cache: a private folder, compiled afresh
+            import tempfile
+
+            path = Path(tempfile.mkdtemp(prefix="wmrtrack-dispatch-")) / f"dispatch_{role}_{digest}.py"
+            path.write_text(text)
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module  # the kernel module imports it by name
