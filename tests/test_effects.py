@@ -142,7 +142,7 @@ def test_random_disturbance_is_bounded_continuous_and_enters_as_force():
     assert np.abs(np.diff(d[:, 0])).max() < 2 * F * f * (t[1] - t[0]) * 1.01  # continuous
     knots = np.arange(0.0, T + 1e-12, 1.0 / f)
     dk = np.array([plants.disturbance(x, PP, 0) for x in knots])
-    impulse = np.trapezoid(dk, knots, axis=0)  # exact for a piecewise-linear force
+    impulse = (0.5 * (dk[1:] + dk[:-1]) * np.diff(knots)[:, None]).sum(axis=0)  # exact: piecewise linear
     X = _open_loop(tables, 0.0, 0.0, T=T)
     assert X[3] == pytest.approx(2.0 + impulse[0] / 9.0, abs=1e-7)
     assert X[4] == pytest.approx(1.0 + impulse[1] / 5.0, abs=1e-7)
