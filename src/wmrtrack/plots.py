@@ -19,9 +19,13 @@ ROBOT = dict(color="tab:blue", lw=1.6, label="robot")
 REF = dict(color="k", lw=1.0, ls="--", label="reference")
 
 
+DPI = 110
+"""Resolution of the PNG figures [dots per inch]."""
+
+
 def _save(fig, folder, name):
     path = Path(folder) / name
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
 
@@ -250,7 +254,7 @@ def errors_figure(result):
             floor.append(np.min(tail[tail > 0]))
     low = max(min(floor) / 10, 1e-14) if floor else 1e-14
     ax.set_ylim(bottom=low)
-    ax.set_ylabel("magnitude (log scale)")
+    ax.set_ylabel("magnitude [m], [rad], [m/s], [rad/s]")
     ax.legend(loc="upper right", fontsize=8, ncol=2)
     axes[0, 0].set_title("Tracking errors (world frame, Eq 6)")
     axes[0, 1].set_title(r"Heading error, wrapped to $(-\pi, \pi]$")

@@ -1,0 +1,201 @@
+"""Output folders are written whole or not at all: errors and signals leave
+no folder and no temporary leftovers, --force swaps a result in only once it
+is complete, and folders that must never be replaced are refused."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from cli_utils import command, invoke
+from wmrtrack import ScenarioError
+from wmrtrack.outputs import check_target, deferred_signals, output_dir
+
+
+def _leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if ".partial-" in p.name or ".old-" in p.name)
+
+
+def test_complete_block_becomes_the_target(tmp_path):
+    target = tmp_path / "out"
+    with output_dir(target) as tmp:
+        assert tmp.parent == tmp_path and tmp.name.startswith(".out.partial-")
+        assert not target.exists()  # nothing that looks like a result before the end
+        (tmp / "a.txt").write_text("new")
+    assert (target / "a.txt").read_text() == "new"
+    assert _leftovers(tmp_path) == []
+    mode = target.stat().st_mode & 0o777
+    umask = os.umask(0)
+    os.umask(umask)
+    assert mode == 0o777 & ~umask  # not the private mode of a temporary folder
+
+
+def test_failed_block_leaves_nothing_not_even_created_parents(tmp_path):
+    target = tmp_path / "a" / "b" / "out"
+    with pytest.raises(RuntimeError):
+        with output_dir(target) as tmp:
+            (tmp / "half.csv").write_text("1,2\n")
+            raise RuntimeError("simulated failure")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_force_swaps_only_after_completion_and_failure_keeps_the_old(tmp_path):
+    target = tmp_path / "out"
+    target.mkdir()
+    (target / "old.txt").write_text("previous result")
+    with pytest.raises(KeyboardInterrupt):
+        with output_dir(target, force=True) as tmp:
+            (tmp / "new.txt").write_text("x")
+            raise KeyboardInterrupt
+    assert sorted(p.name for p in target.iterdir()) == ["old.txt"]
+    with output_dir(target, force=True) as tmp:
+        (tmp / "new.txt").write_text("x")
+        assert (target / "old.txt").read_text() == "previous result"  # still whole meanwhile
+    assert sorted(p.name for p in target.iterdir()) == ["new.txt"]
+    assert _leftovers(tmp_path) == []
+
+
+def test_non_empty_target_refused_without_force(tmp_path):
+    target = tmp_path / "out"
+    target.mkdir()
+    (target / "keep.txt").write_text("x")
+    with pytest.raises(ScenarioError, match="not empty.*--force"):
+        with output_dir(target):
+            pass
+    assert (target / "keep.txt").exists() and _leftovers(tmp_path) == []
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ScenarioError, match="not a folder"):
+        check_target(tmp_path / "file", force=True)
+    check_target(tmp_path / "empty-or-new", force=False)
+
+
+def test_force_never_replaces_cwd_a_git_checkout_or_the_inputs(tmp_path, monkeypatch):
+    here = tmp_path / "work"
+    here.mkdir()
+    (here / "x").write_text("x")
+    monkeypatch.chdir(here)
+    with pytest.raises(ScenarioError, match="current folder"):
+        check_target(Path("."), force=True)
+    with pytest.raises(ScenarioError, match="current folder"):
+        check_target(tmp_path, force=True)
+    repo = tmp_path / "repo"
+    (repo / ".git").mkdir(parents=True)
+    with pytest.raises(ScenarioError, match="git repository"):
+        check_target(repo, force=True)
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "s.toml").write_text("")
+    with pytest.raises(ScenarioError, match="contains s.toml"):
+        check_target(data, force=True, protect=[data / "s.toml"])
+
+
+def test_deferred_signals_hold_sigterm_until_the_block_ends(monkeypatch):
+    class Stop(Exception):
+        pass
+
+    def raise_stop(signum, frame):
+        raise Stop
+
+    previous = signal.signal(signal.SIGTERM, raise_stop)
+    try:
+        finished = False
+        with pytest.raises(Stop):
+            with deferred_signals():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)
+                finished = True
+        assert finished
+        assert signal.getsignal(signal.SIGTERM) is raise_stop
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def test_cli_refuses_non_empty_out_and_leaves_it(tmp_path):
+    sc = tmp_path / "s.toml"
+    sc.write_text("[simulation]\nt_final = 1.0\ndt = 0.01\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mine.txt").write_text("x")
+    res = invoke("run", sc, "--out", out)
+    assert res.code == 2 and "use --force" in res.err
+    assert [p.name for p in out.iterdir()] == ["mine.txt"]
+
+
+# --- a real run interrupted part-way ---------------------------------------------
+
+LONG = """
+[simulation]
+t_final = 300.0
+dt = 0.001
+record_every = 10
+"""
+
+
+def _start(tmp_path, *extra):
+    sc = tmp_path / "long.toml"
+    sc.write_text(LONG)
+    out = tmp_path / "out"
+    proc = subprocess.Popen(command("run", sc, "--out", out, "--animate", *extra), cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return proc, out
+
+
+def _wait_for_partial(tmp_path, proc, timeout=300.0) -> Path:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        found = [p for p in tmp_path.iterdir() if p.name.startswith(".out.partial-")]
+        if found:
+            return found[0]
+        if proc.poll() is not None:
+            raise AssertionError(f"the run ended before writing: {proc.communicate()}")
+        time.sleep(0.01)
+    proc.kill()
+    raise AssertionError("no partial folder appeared")
+
+
+@pytest.mark.parametrize("signum,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_run_killed_while_writing_leaves_no_folder(tmp_path, signum, code):
+    proc, out = _start(tmp_path)
+    partial = _wait_for_partial(tmp_path, proc)
+    while not any(partial.glob("*.csv")) and proc.poll() is None:
+        time.sleep(0.01)  # well inside the writing
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == code, err
+    assert "Traceback" not in err
+    assert "no new output was written" in err
+    assert not out.exists()
+    assert _leftovers(tmp_path) == []
+
+
+def test_force_run_killed_keeps_the_previous_result_and_a_complete_one_replaces_it(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "metrics.json").write_text('{"status": "previous"}\n')
+    (out / "extra.txt").write_text("from before")
+    before = {p.name: p.read_text() for p in out.iterdir()}
+
+    proc, _ = _start(tmp_path, "--force")
+    partial = _wait_for_partial(tmp_path, proc)
+    while not any(partial.glob("*.png")) and proc.poll() is None:
+        time.sleep(0.01)
+    assert {p.name: p.read_text() for p in out.iterdir()} == before  # untouched while writing
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=120)
+    assert proc.returncode == 143
+    assert {p.name: p.read_text() for p in out.iterdir()} == before
+    assert _leftovers(tmp_path) == []
+
+    done = subprocess.run(command("run", tmp_path / "long.toml", "--out", out, "--force",
+                                  "--no-figures"), cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["metrics.json", "scenario.toml", "timeseries.csv"]
+    assert '"status": "ok"' in (out / "metrics.json").read_text()
+    assert _leftovers(tmp_path) == []
