@@ -6,7 +6,9 @@ eps = 0.01, 0.05, c = 0.5, 1) with the rule gains (Eq 21-22, k1 = 1.78885,
 k2 = 2.62506), plant = model (M = 9 kg, I = 5 kg m^2, r = 1 m, L = 0.5 m, no
 friction), from (x, y, theta, v, omega) = (3, 2, 0, 0, -1), z = 0.
 
-Timed in one process, after one warm-up run each, median of ``--repeats``:
+Timed in one process, one warm-up call each, then ``--repeats`` rounds that
+interleave the methods (so load from other processes falls on all alike);
+wall and CPU medians, and minor page faults per call:
 
 * ``wmrtrack.simulate(scenario)`` (preparation + engine + Result);
 * ``runner.prepare(scenario)`` alone (sympy reference, gain rule, tables);
@@ -19,7 +21,9 @@ Timed in one process, after one warm-up run each, median of ``--repeats``:
   atol = 1e-10 (the same integrator as the next row, plus python-control's
   own per-call and per-output overhead);
 * ``scipy.integrate.solve_ivp`` directly, LSODA, rtol = 1e-9, atol = 1e-10,
-  ``t_eval`` on the 1 ms grid, no dense output.
+  ``t_eval`` on the 1 ms grid, no dense output;
+* two work-precision points: LSODA at rtol = 1e-6 and wmrtrack at
+  dt = 0.25 ms.
 
 The peers share one right-hand side, :func:`make_rhs`, written here in plain
 Python from the paper's equations and independently of wmrtrack's code, so
@@ -30,13 +34,15 @@ Accuracy: every method's max |error| in (x, y, theta, v, omega) over the
 The boundary-layer sat makes the right-hand side only Lipschitz (its
 derivative jumps where |s| crosses eps), so no method keeps its full order
 through a crossing; an adaptive method with error control shrinks its steps
-there instead.  The reference is checked against wmrtrack's RK4 at
-dt = 0.125 ms, an independent integrator and implementation; their
-difference is printed as the reference's own uncertainty.
+there instead.  The reference is checked against Radau at the same
+tolerances (an implicit method, unrelated to DOP853); their difference is
+printed as the reference's own uncertainty.  wmrtrack's RK4 at
+dt = 0.125 ms is printed too, to show that a fixed step is not tight enough
+for a reference here (the crossing costs it RK4's order).
 
 Run::
 
-    python benchmarks/bench_single.py [--repeats 7] [--json PATH]
+    python benchmarks/bench_single.py [--repeats 7] [--json PATH] [--skip-control]
 """
 
 from __future__ import annotations
