@@ -41,14 +41,17 @@ def reference_table(reference, n_steps: int, dt: float) -> np.ndarray:
     if table.shape != (2 * n_steps + 1, 7):
         raise ScenarioError([f"[reference] evaluate() returned shape {table.shape}, "
                              f"expected ({2 * n_steps + 1}, 7)"])
+    # a speed through zero shows as v_d ~ 0 on a grid point (where omega_d is
+    # 0/0) or, between grid points, as a reversal of the heading theta_d
+    slow = np.abs(table[:, 3]) < MIN_REFERENCE_SPEED
+    slow[1:] |= np.abs(np.diff(table[:, 2])) > np.pi / 2
+    if slow.any():
+        k = int(np.argmax(slow))
+        raise ScenarioError([f"[reference] the reference speed v_d reaches zero at t = {k * dt / 2:.4f} s"])
     bad = ~np.isfinite(table).all(axis=1)
     if bad.any():
         k = int(np.argmax(bad))
         raise ScenarioError([f"[reference] is not finite at t = {k * dt / 2:.4f} s"])
-    slow = np.abs(table[:, 3]) < MIN_REFERENCE_SPEED
-    if slow.any():
-        k = int(np.argmax(slow))
-        raise ScenarioError([f"[reference] the reference speed v_d reaches zero at t = {k * dt / 2:.4f} s"])
     return table
 
 
