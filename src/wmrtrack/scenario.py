@@ -146,16 +146,22 @@ TABLE_MODULES = ("wmrtrack.effects", "wmrtrack.montecarlo")
 """Modules imported before a scenario is validated, to register their tables."""
 
 
+_TRIED: set = set()
+
+
 def load_table_modules() -> None:
-    """Import :data:`TABLE_MODULES` (those not written yet are skipped)."""
+    """Import :data:`TABLE_MODULES` once each (those not written yet are skipped)."""
     import importlib
 
     for name in TABLE_MODULES:
+        if name in _TRIED:
+            continue
         try:
             importlib.import_module(name)
         except ModuleNotFoundError as err:
             if err.name != name:
                 raise
+        _TRIED.add(name)
 
 _DEFAULT_TYPES = {"reference": "graph", "steering": "ailon", "velocity": "ismc"}
 
