@@ -16,6 +16,7 @@ lists of models) gets the same treatment without code here:
 
 from __future__ import annotations
 
+import datetime
 import difflib
 import json
 import math
@@ -78,6 +79,8 @@ def toml_type(value) -> str:
         return "a table"
     if isinstance(value, (list, tuple)):
         return "an array"
+    if isinstance(value, (datetime.date, datetime.time)):
+        return "a date or time"
     return type(value).__name__
 
 
@@ -94,6 +97,8 @@ def show(value) -> str:
         text = "[" + ", ".join(show(v) for v in value) + "]"
     elif isinstance(value, dict):
         text = "{" + ", ".join(f"{toml_key(k)} = {show(v)}" for k, v in value.items()) + "}"
+    elif isinstance(value, (datetime.date, datetime.time)):
+        text = value.isoformat()
     else:
         text = repr(value)
     return text if len(text) <= MAX_LIST_SHOWN else text[: MAX_LIST_SHOWN - 3] + "..."
