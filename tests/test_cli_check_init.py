@@ -122,3 +122,47 @@ def test_progress_bar_silent_when_not_a_terminal_quiet_or_quick():
         bar.tick()
         bar.close()
         assert stream.getvalue() == ""
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[robot]\nmass = 0\n")
+    assert "Traceback" not in invoke("check", bad).err
+    res = invoke("--debug", "check", bad)
+    assert res.code == 2 and "Traceback" in res.err and "must be > 0" in res.err
+
+
+def _with_terminal_stderr(*args, cwd):
+    """Run wmrtrack with stderr on a pseudo-terminal: (exit code, stdout, terminal text)."""
+    import os
+    import pty
+    import subprocess
+
+    from cli_utils import command
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(command(*args), stdout=subprocess.PIPE, stderr=slave, cwd=cwd)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    out, _ = proc.communicate(timeout=300)
+    return proc.returncode, out.decode(), b"".join(chunks).decode(errors="replace")
+
+
+def test_run_shows_a_progress_line_on_a_terminal_unless_quiet(tmp_path):
+    sc = tmp_path / "s.toml"
+    sc.write_text("[simulation]\nt_final = 30.0\ndt = 0.01\n")  # figures + GIF take > 2 s
+    code, out, shown = _with_terminal_stderr("run", sc, "--out", "a", "--animate", cwd=tmp_path)
+    assert code == 0 and "wrote a" in out
+    assert "animation frames [" in shown and "s left" in shown
+    code, out, shown = _with_terminal_stderr("run", sc, "--out", "b", "--animate", "--quiet",
+                                             cwd=tmp_path)
+    assert code == 0 and out == "" and shown == ""
