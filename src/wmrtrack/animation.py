@@ -73,7 +73,7 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     xs = np.concatenate([r["x"], r["x_d"]])
     ys = np.concatenate([r["y"], r["y_d"]])
     extent = float(max(np.ptp(xs), np.ptp(ys), 1e-9))
-    body, zoom = plots.drawn_size(r, extent, min_fraction=0.025)
+    body, zoom = plots.drawn_size(r, extent, min_fraction=0.025, max_fraction=0.06)
     pad = 0.05 * extent + 1.2 * body
     if size is None:
         shape = (np.ptp(ys) + 2 * pad) / (np.ptp(xs) + 2 * pad)
@@ -90,7 +90,7 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     sc = r.scenario
     laws = f"{getattr(sc.steering, 'type', '?')} + {getattr(sc.velocity, 'type', '?')}"
     pace = "real time" if speedup == 1 else f"{speedup:g}x real time"
-    drawn = "" if zoom == 1 else f", robot drawn {zoom:.2g}x"
+    drawn = "" if zoom == 1 else f", robot drawn at {zoom:.2g}x"
     ax.set_title(f"{laws} on {getattr(sc.reference, 'type', 'reference')} ({pace}{drawn})",
                  fontsize=10)
 

@@ -146,10 +146,12 @@ def place_robot(ax, patches, x: float, y: float, theta: float) -> None:
         patch.set_transform(tf)
 
 
-def drawn_size(result, extent: float, min_fraction: float = 0.015) -> tuple[float, float]:
-    """(size, enlargement): the half axle drawn, at least ``min_fraction`` of the plot's extent."""
+def drawn_size(result, extent: float, min_fraction: float = 0.015,
+               max_fraction: float = 0.04) -> tuple[float, float]:
+    """(size, scale): the half axle drawn, the plant's own L when that is
+    between ``min_fraction`` and ``max_fraction`` of the plot's extent."""
     L = float(result.scenario.plant.resolve(result.scenario.robot).half_axle)
-    size = max(L, min_fraction * extent)
+    size = float(np.clip(L, min_fraction * extent, max_fraction * extent))
     return size, size / L
 
 
@@ -176,6 +178,8 @@ def path_figure(result):
     size, zoom = drawn_size(r, extent)
     t_final = float(r.t[-1])
     labelled: list = []
+    xs = np.concatenate([r["x"], r["x_d"]])
+    xmin, xspan = float(xs.min()), float(np.ptp(xs))
     for i, t in enumerate(outline_times(t_final)):
         j = int(np.argmin(np.abs(r.t - t)))
         draw_robot(ax, r["x"][j], r["y"][j], r["theta"][j], size, alpha=0.9,
@@ -187,8 +191,11 @@ def path_figure(result):
         here = np.array([r["x"][j], r["y"][j]])
         if all(np.hypot(*(here - p)) > 4 * size for p in labelled):
             labelled.append(here)
-            ax.annotate(f"t = {r.t[j]:.3g} s", here, xytext=(8, -14), textcoords="offset points",
-                        fontsize=8, color="0.2")
+            right = here[0] > xmin + 0.8 * xspan  # keep the label inside the axes
+            ax.annotate(f"t = {r.t[j]:.3g} s", here, xytext=(-10 if right else 10, -16),
+                        textcoords="offset points", ha="right" if right else "left",
+                        fontsize=8, color="0.2", zorder=7,
+                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75))
     ax.plot(r["x"][0], r["y"][0], "o", mfc="none", mec="tab:green", mew=2, ms=16, zorder=6,
             label="robot start")
     ax.plot(r["x"][-1], r["y"][-1], "s", mfc="none", mec="tab:red", mew=2, ms=15, zorder=6,
@@ -200,7 +207,7 @@ def path_figure(result):
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8, framealpha=0.9, markerscale=0.6)
-    drawn = "to scale" if zoom == 1 else f"drawn {zoom:.3g}x larger than its axle"
+    drawn = "axle to scale" if zoom == 1 else f"drawn at {zoom:.2g}x its axle width"
     ax.set_title(f"Path in the plane, 0 to {t_final:g} s (robot {drawn})")
     return fig
 
