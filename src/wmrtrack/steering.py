@@ -29,8 +29,11 @@ __all__ = ["SteeringLaw", "Ailon", "Kanayama", "FierroLewis", "STEERING_LAWS", "
            "SINGULAR", "COS_MIN"]
 
 SINGULAR = 1
-COS_MIN = 1e-6
-"""|cos(theta)| below which Eq 7's v_c = (...)/cos(theta) is reported singular."""
+COS_MIN = 1e-3
+"""|cos(theta)| below which Eq 7's v_c = (...)/cos(theta) is reported singular.
+Nearer the singularity v_c exceeds 1000 times its numerator: the commands mean
+nothing and the velocity loop would chase them into a divergence that hides
+the cause."""
 
 STEERING_LAWS: dict[str, type["SteeringLaw"]] = {}
 
