@@ -192,10 +192,12 @@ class BatchOutput:
 
 def describe_failure(status: int, t: float, q: int) -> str:
     """The message of a robot's status, naming the time and the quantity."""
+    from .steering import COS_MIN
+
     if status == OK:
         return "completed"
     if status == SINGULAR:
-        return f"steering law singular (|cos theta| too small) at t = {t:.4f} s"
+        return f"steering law singular (|cos theta| < {COS_MIN:g}) at t = {t:.4f} s"
     return f"state {STATE[q]} became non-finite or exceeded {LIMIT:g} at t = {t:.4f} s"
 
 
