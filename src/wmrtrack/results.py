@@ -48,7 +48,7 @@ class Result:
             keep = trace[:-1, 0] < out.fail_t[index]
             keep[0] = True
             trace = trace[:-1][keep]
-        data = {name: trace[:, q].copy() for q, name in enumerate(CHANNELS)}
+        data = {name: trace[:, q] for q, name in enumerate(CHANNELS)}  # views, no copy
         fin = dict(zip(CHANNELS, out.final[index]))
         sim = prepared.scenario.simulation
         metrics = as_floats(summarize(out.metrics[index], sim.t_final, sim.dt))
