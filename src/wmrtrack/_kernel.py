@@ -5,17 +5,45 @@ five component imports below replaced, so that each combination of steering
 law, velocity law, plant, actuator and sensor is a real module that numba compiles
 once and caches on disk.  As it stands it is the paper's combination.
 
-Layout and conventions are documented in :mod:`wmrtrack.sim`.
+Layout and conventions are documented in :mod:`wmrtrack.sim`.  How it is made
+fast (measured in ``benchmarks/bench_montecarlo.py``):
+
+* robots go through in chunks of at most :data:`LANES`; a chunk's state, RK4
+  sums, held controls, metric accumulators and status live in one workspace
+  of ``LANES`` columns, one row per quantity (structure of arrays), and its
+  rows of the parameter tables are copied into a second one, so the
+  components read ``P[i, c]`` from a small column-major block (``i`` is the
+  robot's row in that block, not a robot number);
+* one RK4 stage of a whole chunk is one call of :func:`stage`, compiled
+  without reference counting (no runtime calls in its robot loop) and seeing
+  every offset of the workspace as a compile-time constant;
+* the RK4 sum ``k1 + 2 k2 + 2 k3 (+ k4)`` is accumulated stage by stage and
+  the last stage writes the new state, so each stage reads and writes each
+  state row once;
+* errors model "numpy" (a division by zero gives inf or nan, which the
+  divergence check then reports, instead of raising) and fast-math flags
+  :data:`FASTMATH` (fused multiply-add, reciprocals); never ``nnan`` or
+  ``ninf``, which would let the compiler drop the non-finite checks;
+* trace and band rows are written in a separate pass after the first stage
+  of the steps that record them, which recomputes the (pure) components.
+
+Each robot's arithmetic is the same whatever the chunk size, slicing or
+thread count, so results are bit-identical across them.  Components must
+not allocate arrays (the stage loop runs without the reference-counting
+runtime).
 """
 
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
 from wmrtrack._numeric import wrap
 from wmrtrack.models import unicycle_rates, wheel_torques
-from wmrtrack.sim import A_COEF, DIVERGED, LIMIT, NCH, NX, OK, REF_OFFSET, SINGULAR
+from wmrtrack.sim import A_COEF, DIVERGED, LIMIT, NCH, NM, NX, OK, REF_OFFSET, SINGULAR
 
 # --- components ---
 from wmrtrack.steering import _ailon as steer
@@ -25,8 +53,58 @@ from wmrtrack.plants import no_actuator as actuator
 from wmrtrack.plants import exact_sensor as sensor
 # --- end components ---
 
+LANES = 64
+"""Robots advanced together; the workspace's row length."""
+FASTMATH = {"contract", "arcp"}
+"""Fast-math flags of the hot loop (and of the passes that recompute it)."""
 
-@njit(inline="always", cache=True)
+# workspace rows (each LANES long)
+R_S = 0  # state, NX rows
+R_KP = R_S + NX  # rates of the previous stage, NX rows
+R_ACC = R_KP + NX  # k1 + 2 k2 + 2 k3, NX rows
+R_H = R_ACC + NX  # held u1, u2, s1, s2, z1', z2' (zero-order hold), 6 rows
+R_M = R_H + 6  # metric accumulators (sim.METRICS), NM rows
+R_PREV = R_M + NM  # tau_L, tau_R at the previous step, 2 rows
+R_STAT = R_PREV + 2  # status code
+R_FT = R_STAT + 1  # time of failure
+R_FQ = R_FT + 1  # quantity that failed
+NW = R_FQ + 1
+
+
+def _view(layout):
+    @intrinsic
+    def view(typingctx, arr, off, rows, cols):
+        """A (rows, cols) array on the data of 1-D ``arr`` from element ``off``,
+        without a reference to its owner (strides from the shape, so constant
+        shapes give constant strides)."""
+        retty = types.Array(arr.dtype, 2, layout)
+
+        def codegen(context, builder, sig, args):
+            src = context.make_array(sig.args[0])(context, builder, args[0])
+            _, start, n_rows, n_cols = args
+            out = context.make_array(retty)(context, builder)
+            size = context.get_abi_sizeof(context.get_data_type(arr.dtype))
+            itemsize = context.get_constant(types.intp, size)
+            if layout == "F":
+                strides = [itemsize, builder.mul(itemsize, n_rows)]
+            else:
+                strides = [builder.mul(itemsize, n_cols), itemsize]
+            populate_array(out, data=builder.gep(src.data, [start]),
+                           shape=cgutils.pack_array(builder, [n_rows, n_cols]),
+                           strides=cgutils.pack_array(builder, strides),
+                           itemsize=itemsize, meminfo=None)
+            return out._getvalue()
+
+        return retty(arr, off, rows, cols), codegen
+
+    return view
+
+
+view_c = _view("C")
+view_f = _view("F")
+
+
+@njit(inline="always", cache=True, error_model="numpy", fastmath=FASTMATH)
 def evaluate(ref, t, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, i, H, j, fresh, store):
     e1 = x - ref[0]
     e2 = y - ref[1]
@@ -53,7 +131,7 @@ def evaluate(ref, t, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, i, H, j, fresh,
     vdot, wdot = plant(t, th, v, w, u1, u2, PP, i)
     return code, e1, e2, e3, vc, wc, vcd, wcd, u1, u2, s1, s2, dz1, dz2, vdot, wdot
 
-@njit(inline="always", cache=True)
+@njit(inline="always", cache=True, error_model="numpy", fastmath=FASTMATH)
 def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     tl, tr = wheel_torques(o[8], o[9])
     row[0] = t
@@ -82,126 +160,230 @@ def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     row[26] = tl
     row[27] = tr
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH, _nrt=False)
+def stage(st, k, t0, dt, ref, n, Wf, Pf, widths, fresh, store, t_settle, settle_tol):
+    """RK4 stage ``st`` of step ``k`` for the chunk's ``n`` robots (``Wf``,
+    ``Pf``: the flat workspace and parameter block, ``widths``: the columns of
+    SP, VP, PP, AP, NP)."""
+    W = view_c(Wf, 0, NW, LANES)
+    H = view_f(Wf, R_H * LANES, LANES, 6)
+    r = 0
+    SP = view_f(Pf, r * LANES, LANES, widths[0])
+    r += widths[0]
+    VP = view_f(Pf, r * LANES, LANES, widths[1])
+    r += widths[1]
+    PP = view_f(Pf, r * LANES, LANES, widths[2])
+    r += widths[2]
+    AP = view_f(Pf, r * LANES, LANES, widths[3])
+    r += widths[3]
+    NP = view_f(Pf, r * LANES, LANES, widths[4])
+    a = A_COEF[st] * dt
+    ts = t0 + a
+    h6 = dt / 6.0
+    after = t0 >= t_settle
+    for j in range(n):
+        if st == 0:
+            x = W[R_S, j]
+            y = W[R_S + 1, j]
+            th = W[R_S + 2, j]
+            v = W[R_S + 3, j]
+            w = W[R_S + 4, j]
+            z1 = W[R_S + 5, j]
+            z2 = W[R_S + 6, j]
+        else:
+            x = W[R_S, j] + a * W[R_KP, j]
+            y = W[R_S + 1, j] + a * W[R_KP + 1, j]
+            th = W[R_S + 2, j] + a * W[R_KP + 2, j]
+            v = W[R_S + 3, j] + a * W[R_KP + 3, j]
+            w = W[R_S + 4, j] + a * W[R_KP + 4, j]
+            z1 = W[R_S + 5, j] + a * W[R_KP + 5, j]
+            z2 = W[R_S + 6, j] + a * W[R_KP + 6, j]
+        o = evaluate(ref, ts, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, j, H, j, fresh, store)
+        ok = W[R_STAT, j] == OK
+        if ok and o[0] != 0:
+            W[R_STAT, j] = SINGULAR
+            W[R_FT, j] = ts
+            W[R_FQ, j] = -1.0
+            ok = False
+        kx, ky, kth = unicycle_rates(th, v, w)
+        kv = o[14]
+        kw = o[15]
+        kz1 = o[12]
+        kz2 = o[13]
+        if st < 3:
+            W[R_KP, j] = kx
+            W[R_KP + 1, j] = ky
+            W[R_KP + 2, j] = kth
+            W[R_KP + 3, j] = kv
+            W[R_KP + 4, j] = kw
+            W[R_KP + 5, j] = kz1
+            W[R_KP + 6, j] = kz2
+        if st == 0:
+            W[R_ACC, j] = kx
+            W[R_ACC + 1, j] = ky
+            W[R_ACC + 2, j] = kth
+            W[R_ACC + 3, j] = kv
+            W[R_ACC + 4, j] = kw
+            W[R_ACC + 5, j] = kz1
+            W[R_ACC + 6, j] = kz2
+            if ok:
+                # metrics, accumulated at the sample times t_k
+                p = math.sqrt(o[1] * o[1] + o[2] * o[2])
+                tl, tr = wheel_torques(o[8], o[9])
+                W[R_M, j] += p * p * dt
+                W[R_M + 1, j] += p * dt
+                W[R_M + 2, j] += t0 * p * dt
+                if after:
+                    W[R_M + 3, j] += p * p * dt
+                    W[R_M + 4, j] = max(W[R_M + 4, j], p)
+                    W[R_M + 10, j] += 1.0
+                W[R_M + 5, j] = max(W[R_M + 5, j], abs(tl))
+                W[R_M + 6, j] = max(W[R_M + 6, j], abs(tr))
+                W[R_M + 7, j] += (tl * tl + tr * tr) * dt
+                if k > 0:
+                    W[R_M + 8, j] += abs(tl - W[R_PREV, j]) + abs(tr - W[R_PREV + 1, j])
+                W[R_PREV, j] = tl
+                W[R_PREV + 1, j] = tr
+                if p > settle_tol:
+                    W[R_M + 9, j] = t0
+        elif st < 3:
+            W[R_ACC, j] += 2.0 * kx
+            W[R_ACC + 1, j] += 2.0 * ky
+            W[R_ACC + 2, j] += 2.0 * kth
+            W[R_ACC + 3, j] += 2.0 * kv
+            W[R_ACC + 4, j] += 2.0 * kw
+            W[R_ACC + 5, j] += 2.0 * kz1
+            W[R_ACC + 6, j] += 2.0 * kz2
+        else:
+            n0 = W[R_S, j] + h6 * (W[R_ACC, j] + kx)
+            n1 = W[R_S + 1, j] + h6 * (W[R_ACC + 1, j] + ky)
+            n2 = W[R_S + 2, j] + h6 * (W[R_ACC + 2, j] + kth)
+            n3 = W[R_S + 3, j] + h6 * (W[R_ACC + 3, j] + kv)
+            n4 = W[R_S + 4, j] + h6 * (W[R_ACC + 4, j] + kw)
+            n5 = W[R_S + 5, j] + h6 * (W[R_ACC + 5, j] + kz1)
+            n6 = W[R_S + 6, j] + h6 * (W[R_ACC + 6, j] + kz2)
+            bad = -1.0  # the first state that is non-finite or beyond LIMIT
+            if not (abs(n6) <= LIMIT):
+                bad = 6.0
+            if not (abs(n5) <= LIMIT):
+                bad = 5.0
+            if not (abs(n4) <= LIMIT):
+                bad = 4.0
+            if not (abs(n3) <= LIMIT):
+                bad = 3.0
+            if not (abs(n2) <= LIMIT):
+                bad = 2.0
+            if not (abs(n1) <= LIMIT):
+                bad = 1.0
+            if not (abs(n0) <= LIMIT):
+                bad = 0.0
+            if ok:
+                if bad >= 0.0:
+                    W[R_STAT, j] = DIVERGED
+                    W[R_FT, j] = t0 + dt
+                    W[R_FQ, j] = bad
+                else:
+                    W[R_S, j] = n0
+                    W[R_S + 1, j] = n1
+                    W[R_S + 2, j] = n2
+                    W[R_S + 3, j] = n3
+                    W[R_S + 4, j] = n4
+                    W[R_S + 5, j] = n5
+                    W[R_S + 6, j] = n6
+
+
+@njit(inline="always", cache=True)
+def copy_in(Pw, r, P, lo, n):
+    """Rows lo .. lo+n of table P into rows r.. of the parameter block, transposed;
+    returns the block's (LANES, columns) view and the next free row."""
+    m = P.shape[1]
+    for c in range(m):
+        for j in range(n):
+            Pw[r + c, j] = P[lo + j, c]
+    return Pw[r:r + m].T, r + m
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
            trace_slot, trace_every, band_every, t_settle, settle_tol,
            X, final, trace, band, metrics, status, fail_t, fail_q):
     N = X0.shape[0]
-    n_chunks = (N + chunk - 1) // chunk
     n_trace_rows = trace.shape[1]
     n_band_rows = band.shape[1]
-    for c in range(n_chunks):
-        lo = c * chunk
-        hi = min(N, lo + chunk)
+    step = max(1, min(chunk, LANES))
+    widths = (SP.shape[1], VP.shape[1], PP.shape[1], AP.shape[1], NP.shape[1])
+    Wf = np.zeros(NW * LANES)
+    W = Wf.reshape((NW, LANES))
+    H = W[R_H:R_H + 6].T
+    Pf = np.zeros(max(1, sum(widths)) * LANES)
+    Pw = Pf.reshape((Pf.size // LANES, LANES))
+    for lo in range(0, N, step):
+        hi = min(N, lo + step)
         n = hi - lo
-        S = np.empty((n, NX))
+        W[:, :] = 0.0
         for j in range(n):
             for q in range(NX):
-                S[j, q] = X0[lo + j, q]
-        K = np.zeros((4, n, NX))
-        H = np.zeros((n, 6))
-        prev = np.zeros((n, 2))
+                W[R_S + q, j] = X0[lo + j, q]
+            W[R_STAT, j] = status[lo + j]
+        SPc, r = copy_in(Pw, 0, SP, lo, n)
+        VPc, r = copy_in(Pw, r, VP, lo, n)
+        PPc, r = copy_in(Pw, r, PP, lo, n)
+        APc, r = copy_in(Pw, r, AP, lo, n)
+        NPc, r = copy_in(Pw, r, NP, lo, n)
+        n_traced = 0
+        for j in range(n):
+            if trace_slot[lo + j] >= 0:
+                n_traced += 1
         for k in range(n_steps):
             t0 = k * dt
             sample = hold > 0 and k % hold == 0
             for st in range(4):
-                a = A_COEF[st] * dt
-                ts = t0 + a
                 ref = grid[2 * k + REF_OFFSET[st]]
                 fresh = hold == 0 or (sample and st == 0)
                 store = sample and st == 0
+                stage(st, k, t0, dt, ref, n, Wf, Pf, widths, fresh, store, t_settle, settle_tol)
+                if st > 0:
+                    continue
+                # trace and band rows at t_k, while the state is still that of t_k
+                rec_trace = n_traced > 0 and k % trace_every == 0
+                rec_band = n_band_rows > 0 and k % band_every == 0
+                if not (rec_trace or rec_band):
+                    continue
                 for j in range(n):
                     i = lo + j
-                    if status[i] != OK:
+                    slot = trace_slot[i]
+                    if W[R_STAT, j] != OK or not (rec_band or slot >= 0):
                         continue
-                    if st == 0:
-                        x = S[j, 0]
-                        y = S[j, 1]
-                        th = S[j, 2]
-                        v = S[j, 3]
-                        w = S[j, 4]
-                        z1 = S[j, 5]
-                        z2 = S[j, 6]
-                    else:
-                        x = S[j, 0] + a * K[st - 1, j, 0]
-                        y = S[j, 1] + a * K[st - 1, j, 1]
-                        th = S[j, 2] + a * K[st - 1, j, 2]
-                        v = S[j, 3] + a * K[st - 1, j, 3]
-                        w = S[j, 4] + a * K[st - 1, j, 4]
-                        z1 = S[j, 5] + a * K[st - 1, j, 5]
-                        z2 = S[j, 6] + a * K[st - 1, j, 6]
-                    o = evaluate(ref, ts, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, i, H, j, fresh, store)
-                    if o[0] != 0:
-                        status[i] = SINGULAR
-                        fail_t[i] = ts
-                        fail_q[i] = -1
-                        continue
-                    xd, yd, thd = unicycle_rates(th, v, w)
-                    K[st, j, 0] = xd
-                    K[st, j, 1] = yd
-                    K[st, j, 2] = thd
-                    K[st, j, 3] = o[14]
-                    K[st, j, 4] = o[15]
-                    K[st, j, 5] = o[12]
-                    K[st, j, 6] = o[13]
-                    if st == 0:
-                        # metrics, accumulated at the sample times t_k
-                        p = math.sqrt(o[1] * o[1] + o[2] * o[2])
-                        tl, tr = wheel_torques(o[8], o[9])
-                        m = metrics[i]
-                        m[0] += p * p * dt
-                        m[1] += p * dt
-                        m[2] += t0 * p * dt
-                        if t0 >= t_settle:
-                            m[3] += p * p * dt
-                            m[4] = max(m[4], p)
-                            m[10] += 1.0
-                        m[5] = max(m[5], abs(tl))
-                        m[6] = max(m[6], abs(tr))
-                        m[7] += (tl * tl + tr * tr) * dt
-                        if k > 0:
-                            m[8] += abs(tl - prev[j, 0]) + abs(tr - prev[j, 1])
-                        prev[j, 0] = tl
-                        prev[j, 1] = tr
-                        if p > settle_tol:
-                            m[9] = t0
-                        slot = trace_slot[i]
-                        if slot >= 0 and k % trace_every == 0:
-                            write(trace[slot, k // trace_every], t0, x, y, th, v, w, z1, z2, ref, o)
-                        if n_band_rows > 0 and k % band_every == 0:
-                            r = k // band_every
-                            band[i, r, 0] = p
-                            band[i, r, 1] = v - o[4]
-                            band[i, r, 2] = w - o[5]
-            h6 = dt / 6.0
-            for j in range(n):
-                i = lo + j
-                if status[i] != OK:
-                    continue
-                bad = -1
-                for q in range(NX):
-                    val = S[j, q] + h6 * (K[0, j, q] + 2.0 * K[1, j, q] + 2.0 * K[2, j, q] + K[3, j, q])
-                    if not (abs(val) <= LIMIT):
-                        bad = q
-                        break
-                if bad >= 0:
-                    status[i] = DIVERGED
-                    fail_t[i] = t0 + dt
-                    fail_q[i] = bad
-                    continue
-                for q in range(NX):
-                    S[j, q] += h6 * (K[0, j, q] + 2.0 * K[1, j, q] + 2.0 * K[2, j, q] + K[3, j, q])
+                    x, y, th = W[R_S, j], W[R_S + 1, j], W[R_S + 2, j]
+                    v, w, z1, z2 = W[R_S + 3, j], W[R_S + 4, j], W[R_S + 5, j], W[R_S + 6, j]
+                    o = evaluate(ref, t0, x, y, th, v, w, z1, z2, SPc, VPc, PPc, APc, NPc, j, H, j,
+                                 fresh, False)
+                    if rec_trace and slot >= 0:
+                        write(trace[slot, k // trace_every], t0, x, y, th, v, w, z1, z2, ref, o)
+                    if rec_band:
+                        rb = k // band_every
+                        band[i, rb, 0] = math.sqrt(o[1] * o[1] + o[2] * o[2])
+                        band[i, rb, 1] = v - o[4]
+                        band[i, rb, 2] = w - o[5]
         # outputs at the final time (or at the last good state)
         t_end = n_steps * dt
         ref = grid[2 * n_steps]
         fresh = hold == 0 or n_steps % hold == 0
         for j in range(n):
             i = lo + j
+            for q in range(NM):
+                metrics[i, q] = W[R_M + q, j]
+            status[i] = np.int64(W[R_STAT, j])
+            if status[i] != OK:
+                fail_t[i] = W[R_FT, j]
+                fail_q[i] = np.int64(W[R_FQ, j])
             for q in range(NX):
-                X[i, q] = S[j, q]
-            o = evaluate(ref, t_end, S[j, 0], S[j, 1], S[j, 2], S[j, 3], S[j, 4], S[j, 5], S[j, 6],
-                         SP, VP, PP, AP, NP, i, H, j, fresh, False)
-            write(final[i], t_end, S[j, 0], S[j, 1], S[j, 2], S[j, 3], S[j, 4], S[j, 5], S[j, 6], ref, o)
+                X[i, q] = W[R_S + q, j]
+            o = evaluate(ref, t_end, W[R_S, j], W[R_S + 1, j], W[R_S + 2, j], W[R_S + 3, j],
+                         W[R_S + 4, j], W[R_S + 5, j], W[R_S + 6, j],
+                         SPc, VPc, PPc, APc, NPc, j, H, j, fresh, False)
+            write(final[i], t_end, W[R_S, j], W[R_S + 1, j], W[R_S + 2, j], W[R_S + 3, j],
+                  W[R_S + 4, j], W[R_S + 5, j], W[R_S + 6, j], ref, o)
             if status[i] == OK and o[0] != 0:
                 status[i] = SINGULAR
                 fail_t[i] = t_end
@@ -214,4 +396,3 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
                 band[i, n_band_rows - 1, 0] = math.sqrt(final[i, 11] ** 2 + final[i, 12] ** 2)
                 band[i, n_band_rows - 1, 1] = final[i, 18]
                 band[i, n_band_rows - 1, 2] = final[i, 19]
-
