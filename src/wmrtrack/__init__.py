@@ -19,9 +19,10 @@ from .steering import Ailon  # noqa: E402
 from .velocity import CTC, ISMC  # noqa: E402
 from .runner import simulate  # noqa: E402
 from .results import Result  # noqa: E402
+from .montecarlo import monte_carlo  # noqa: E402
 
 __all__ = [
     "__version__", "ScenarioError", "SimulationError", "Robot", "Reference",
     "GraphReference", "ParametricReference", "Scenario", "load_scenario",
-    "parse_scenario", "Ailon", "ISMC", "CTC", "simulate", "Result",
+    "parse_scenario", "Ailon", "ISMC", "CTC", "simulate", "Result", "monte_carlo",
 ]

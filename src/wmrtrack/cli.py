@@ -271,6 +271,63 @@ def compare(spec, out, force, quiet):
         click.echo(f"compare: {len(result.rows)} runs in {result.seconds:.1f} s{failed}; wrote {out}")
 
 
+@cli.command()
+@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--samples", type=click.IntRange(min=1), default=None,
+              help="Number of samples (default: [montecarlo] samples).")
+@click.option("--seed", type=click.IntRange(min=0), default=None,
+              help="Root seed (default: [montecarlo] seed).")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Folder to write samples.csv, summary.json, scenario.toml, bands.png, hist.png "
+              "and sensitivity.png into.")
+@click.option("--force", is_flag=True,
+              help="Replace a non-empty output folder (only once the new result is complete).")
+@click.option("--threads", type=click.IntRange(min=1), default=None,
+              help="Engine threads (default: every core); the numbers do not depend on it.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
+@guarded
+def montecarlo(scenario, samples, seed, out, force, threads, quiet):
+    """Monte Carlo of SCENARIO.toml over the keys its [montecarlo.vary] table draws.
+
+    One row per sample in samples.csv (its seed, drawn values, status and
+    metrics), percentiles in summary.json, percentile bands, histograms and
+    sensitivity scatter plots.  A sample that fails is a row of the results.
+    """
+    import numpy as np
+
+    from .montecarlo import monte_carlo
+    from .outputs import check_target, output_dir
+    from .progress import progress_bar
+    from .scenario import load_scenario, locate_problems
+
+    sc = load_scenario(scenario)
+    if "montecarlo" not in sc.extras:
+        raise ScenarioError([f"{scenario}: no [montecarlo] table; add one with samples, seed and "
+                             "[montecarlo.vary] keys (docs/montecarlo.md)"], str(scenario))
+    check_target(out, force, protect=[scenario])
+    bar = progress_bar(quiet=quiet)
+    try:
+        bar.stage(f"montecarlo: {samples or sc.extras['montecarlo'].samples} samples")
+        try:
+            with np.errstate(all="ignore"):
+                result = monte_carlo(sc, samples, seed, threads=threads, progress=bar)
+        except ScenarioError as err:
+            raise ScenarioError(locate_problems(err.problems, scenario), str(scenario)) from None
+        with output_dir(out, force, protect=[scenario]) as tmp:
+            bar.stage("montecarlo: writing samples.csv, summary.json and figures")
+            result.save(tmp)
+    finally:
+        bar.close()
+    if not quiet:
+        failed = result.failures()
+        failed = f" ({', '.join(f'{n} {s}' for s, n in failed.items())})" if failed else ""
+        p = result.percentiles()["rms_pos_after"]
+        rms = (f"; RMS position error after settling p50 = {p['p50']:.3g} m, p95 = {p['p95']:.3g} m"
+               if p["p50"] is not None else "")
+        click.echo(f"montecarlo: {result.samples} samples in {result.seconds:.1f} s{failed}{rms}; "
+                   f"wrote {out}")
+
+
 def main(argv=None):
     """Entry point of the ``wmrtrack`` script."""
     try:
