@@ -12,7 +12,7 @@ from .models import Robot
 from .scenario import Scenario
 from .sim import kernel_for, run_batch, stage_grid
 
-__all__ = ["Prepared", "prepare", "simulate", "resolve_velocity", "reference_table",
+__all__ = ["Prepared", "prepare", "simulate", "resolve_velocity", "reference_table", "spec_table",
            "kernel_components"]
 
 MIN_REFERENCE_SPEED = 1e-9
@@ -55,6 +55,30 @@ def reference_table(reference, n_steps: int, dt: float) -> np.ndarray:
     return table
 
 
+_SPEC_TABLES: dict = {}
+_SPEC_TABLES_KEPT = 8
+
+
+def spec_table(spec, n_steps: int, dt: float) -> np.ndarray:
+    """:func:`reference_table` of a reference spec, remembered for the last few
+    (spec, n_steps, dt): specs are immutable, and repeated runs on one
+    reference (tuning loops, comparisons) then skip evaluating it.  The table
+    returned is read-only."""
+    try:
+        key = (spec, int(n_steps), float(dt))
+        table = _SPEC_TABLES.get(key)
+    except TypeError:  # a spec holding lists is not hashable
+        key, table = None, None
+    if table is None:
+        table = reference_table(spec.build(), n_steps, dt)
+        table.flags.writeable = False
+        if key is not None:
+            if len(_SPEC_TABLES) >= _SPEC_TABLES_KEPT:
+                _SPEC_TABLES.pop(next(iter(_SPEC_TABLES)))
+            _SPEC_TABLES[key] = table
+    return table
+
+
 def resolve_velocity(scenario: Scenario, ref_row0, state0):
     """The velocity law with any rule-chosen gains fixed (Eq 21-22).
 
@@ -83,8 +107,10 @@ def prepare(scenario: Scenario, reference=None, *, components=None, stream: int 
     (``Prepared.kernel`` is None).
     """
     sim = scenario.simulation
-    ref = reference if reference is not None else scenario.reference.build()
-    table = reference_table(ref, sim.n_steps, sim.dt)
+    if reference is not None:
+        table = reference_table(reference, sim.n_steps, sim.dt)
+    else:
+        table = spec_table(scenario.reference, sim.n_steps, sim.dt)
     state0 = scenario.initial.state()
     velocity = resolve_velocity(scenario, table[0], state0)
     plant = scenario.plant.resolve(scenario.robot)
