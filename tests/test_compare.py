@@ -123,7 +123,7 @@ def test_markdown_marks_the_best_value_of_each_column(small):
     blocks = _md_blocks((out / "compare.md").read_text())
     assert set(blocks) == {(r["reference"], r["condition"]) for r in rows}
     titles = list(compare.MD_COLUMNS.values())
-    n_bold = 0
+    n_bold = n_best = 0
     for (ref, cond), (header, cells) in blocks.items():
         assert header[2:-1] == titles
         block = [r for r in rows if r["reference"] == ref and r["condition"] == cond]
@@ -131,11 +131,14 @@ def test_markdown_marks_the_best_value_of_each_column(small):
         for j, metric in enumerate(compare.MD_COLUMNS):
             values = [float(r[metric]) if r[metric] else math.nan for r in block]
             ok = [x for x, r in zip(values, block) if r["status"] == "ok" and math.isfinite(x)]
+            n_best += bool(ok)
             for x, r, row_cells in zip(values, block, cells):
                 bold = row_cells[2 + j].startswith("**")
                 n_bold += bold
                 assert bold == (bool(ok) and r["status"] == "ok" and x == min(ok)), (ref, cond, metric)
-    assert n_bold >= len(compare.MD_COLUMNS) * 2
+    # every column of every block with a finished run has its best marked (the
+    # ailon runs on the circle meet Eq 7's singularity, so those blocks have none)
+    assert n_best >= len(compare.MD_COLUMNS) and n_bold >= n_best
 
 
 def test_markdown_cells_keep_bars_in_messages_inside_the_cell(small):
