@@ -29,11 +29,11 @@ __all__ = ["SteeringLaw", "Ailon", "Kanayama", "FierroLewis", "STEERING_LAWS", "
            "SINGULAR", "COS_MIN"]
 
 SINGULAR = 1
-COS_MIN = 1e-3
+COS_MIN = 1e-6
 """|cos(theta)| below which Eq 7's v_c = (...)/cos(theta) is reported singular.
-Nearer the singularity v_c exceeds 1000 times its numerator: the commands mean
-nothing and the velocity loop would chase them into a divergence that hides
-the cause."""
+A robot whose torques are limited can pass a heading of pi/2 with |cos(theta)|
+of 1e-4 .. 1e-3 at the step times and recover; without limits, the huge v_c
+there usually makes the run diverge before this bound is met."""
 
 STEERING_LAWS: dict[str, type["SteeringLaw"]] = {}
 
