@@ -87,15 +87,35 @@ def test_sample_scenario_sets_exactly_the_drawn_keys():
 # --- determinism ----------------------------------------------------------------
 
 def test_same_seed_gives_bit_identical_samples_csv_whatever_chunk_pieces_and_threads(tmp_path):
-    sc = _scenario(samples=9)
+    """70 samples: whole chunks of sim.LANES robots and a remainder."""
+    sc = _scenario(samples=70)
     texts = []
     for k, (chunk, threads, pieces, block) in enumerate(((1, 1, 1, 4096), (64, 2, 3, 4096),
-                                                         (3, 2, 5, 4), (7, 1, 2, 5))):
+                                                         (3, 2, 5, 9), (7, 1, 2, 33))):
         mc = monte_carlo(sc, chunk=chunk, threads=threads, pieces=pieces, block=block)
         texts.append(mc.to_csv(tmp_path / f"samples{k}.csv").read_bytes())
     assert all(t == texts[0] for t in texts[1:])
     rows = texts[0].decode().splitlines()
-    assert len(rows) == 10 and rows[1].startswith("0,3:0,")
+    assert len(rows) == 71 and rows[1].startswith("0,3:0,")
+
+
+def test_a_freshly_compiled_kernel_gives_the_numbers_of_the_cached_one():
+    """The kernel loaded from numba's disk cache and one compiled now agree bit
+    for bit (they did not while a loop could be vectorised differently)."""
+    from wmrtrack import runner, sim
+
+    sc = _scenario(samples=70)
+    comps = dict(zip(("steer", "vel", "plant", "actuator", "sensor"),
+                     runner.kernel_components(sc, None)))
+    fresh = sim._uncached(sim._TEMPLATE.read_text(), comps)
+    cached = sim.kernel_for(*comps.values())
+    p = runner.prepare(sc)
+    X0 = np.repeat(p.X0, 70, axis=0)
+    X0[:, 0] += np.linspace(-0.5, 0.5, 70)
+    outs = [sim.run_batch(k, p.ref_table, 0.001, 1000, X0, p.SP, p.VP, p.PP, p.AP, p.NP, traced=(0, 69),
+                          band_every=50, threads=1) for k in (fresh, cached)]
+    for name in ("X", "final", "metrics", "trace", "band"):
+        assert np.array_equal(getattr(outs[0], name), getattr(outs[1], name)), name
 
 
 def test_draws_depend_on_the_seed_and_sample_only():

@@ -8,29 +8,33 @@ once and caches on disk.  As it stands it is the paper's combination.
 Layout and conventions are documented in :mod:`wmrtrack.sim`.  How it is made
 fast (measured in ``benchmarks/bench_montecarlo.py``):
 
-* robots go through in chunks of at most :data:`LANES`; a chunk's state, RK4
+* robots go through in chunks of at most ``sim.LANES``; a chunk's state, RK4
   sums, held controls, metric accumulators and status live in one workspace
   of ``LANES`` columns, one row per quantity (structure of arrays), and its
   rows of the parameter tables are copied into a second one, so the
   components read ``P[i, c]`` from a small column-major block (``i`` is the
   robot's row in that block, not a robot number);
-* one RK4 stage of a whole chunk is one call of :func:`stage`, compiled
-  without reference counting (no runtime calls in its robot loop) and seeing
-  every offset of the workspace as a compile-time constant;
+* the kernel runs without the reference-counting runtime (``run_batch``
+  hands it both workspaces), so its robot loops call nothing but the
+  components and libm, and every workspace offset is a compile-time constant;
 * the RK4 sum ``k1 + 2 k2 + 2 k3 (+ k4)`` is accumulated stage by stage and
   the last stage writes the new state, so each stage reads and writes each
   state row once;
 * errors model "numpy" (a division by zero gives inf or nan, which the
-  divergence check then reports, instead of raising) and fast-math flags
-  :data:`FASTMATH` (fused multiply-add, reciprocals); never ``nnan`` or
-  ``ninf``, which would let the compiler drop the non-finite checks;
+  divergence check then reports, instead of raising) and the fast-math flag
+  :data:`FASTMATH` (reciprocals); never ``nnan`` or ``ninf``, which would
+  let the compiler drop the non-finite checks;
+* the compiler may vectorise a robot loop across robots (it does with CTC,
+  not with ISMC, whose switching function calls tanh); without contracted
+  multiply-adds a vector lane does exactly the scalar arithmetic (and glibc's
+  sincos equals its sin and cos), so the numbers never depend on it;
 * trace and band rows are written in a separate pass after the first stage
-  of the steps that record them, which recomputes the (pure) components.
+  of the steps that record them, which recomputes the (pure) components;
+  a chunk whose robots have all stopped stops.
 
 Each robot's arithmetic is the same whatever the chunk size, slicing or
 thread count, so results are bit-identical across them.  Components must
-not allocate arrays (the stage loop runs without the reference-counting
-runtime).
+not allocate arrays.
 """
 
 import math
@@ -43,7 +47,8 @@ from numba.np.arrayobj import populate_array
 
 from wmrtrack._numeric import wrap
 from wmrtrack.models import unicycle_rates, wheel_torques
-from wmrtrack.sim import A_COEF, DIVERGED, LIMIT, NCH, NM, NX, OK, REF_OFFSET, SINGULAR
+from wmrtrack.sim import (A_COEF, DIVERGED, LANES, LIMIT, NCH, NM, NX, OK, REF_OFFSET,
+                          SINGULAR, WORK_ROWS)
 
 # --- components ---
 from wmrtrack.steering import _ailon as steer
@@ -53,10 +58,10 @@ from wmrtrack.plants import no_actuator as actuator
 from wmrtrack.plants import exact_sensor as sensor
 # --- end components ---
 
-LANES = 64
-"""Robots advanced together; the workspace's row length."""
-FASTMATH = {"contract", "arcp"}
-"""Fast-math flags of the hot loop (and of the passes that recompute it)."""
+FASTMATH = {"arcp"}
+"""Fast-math flags of the kernel: x / y may become x * (1 / y).  Not
+"contract" (fused multiply-add): a vectorised loop body and its scalar
+remainder could then fuse differently, and results would depend on the chunk."""
 
 # workspace rows (each LANES long)
 R_S = 0  # state, NX rows
@@ -68,7 +73,7 @@ R_PREV = R_M + NM  # tau_L, tau_R at the previous step, 2 rows
 R_STAT = R_PREV + 2  # status code
 R_FT = R_STAT + 1  # time of failure
 R_FQ = R_FT + 1  # quantity that failed
-NW = R_FQ + 1
+assert R_FQ + 1 == WORK_ROWS
 
 
 def _view(layout):
@@ -160,23 +165,11 @@ def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     row[26] = tl
     row[27] = tr
 
-@njit(cache=True, error_model="numpy", fastmath=FASTMATH, _nrt=False)
-def stage(st, k, t0, dt, ref, n, Wf, Pf, widths, fresh, store, t_settle, settle_tol):
-    """RK4 stage ``st`` of step ``k`` for the chunk's ``n`` robots (``Wf``,
-    ``Pf``: the flat workspace and parameter block, ``widths``: the columns of
-    SP, VP, PP, AP, NP)."""
-    W = view_c(Wf, 0, NW, LANES)
-    H = view_f(Wf, R_H * LANES, LANES, 6)
-    r = 0
-    SP = view_f(Pf, r * LANES, LANES, widths[0])
-    r += widths[0]
-    VP = view_f(Pf, r * LANES, LANES, widths[1])
-    r += widths[1]
-    PP = view_f(Pf, r * LANES, LANES, widths[2])
-    r += widths[2]
-    AP = view_f(Pf, r * LANES, LANES, widths[3])
-    r += widths[3]
-    NP = view_f(Pf, r * LANES, LANES, widths[4])
+@njit(inline="always", cache=True, error_model="numpy", fastmath=FASTMATH)
+def stage(st, k, t0, dt, ref, n, W, H, SP, VP, PP, AP, NP, fresh, store, t_settle, settle_tol):
+    """RK4 stage ``st`` of step ``k`` for the chunk's ``n`` robots; returns how
+    many are still running."""
+    running = 0
     a = A_COEF[st] * dt
     ts = t0 + a
     h6 = dt / 6.0
@@ -290,46 +283,50 @@ def stage(st, k, t0, dt, ref, n, Wf, Pf, widths, fresh, store, t_settle, settle_
                     W[R_S + 4, j] = n4
                     W[R_S + 5, j] = n5
                     W[R_S + 6, j] = n6
+        if W[R_STAT, j] == OK:
+            running += 1
+    return running
 
 
 @njit(inline="always", cache=True)
-def copy_in(Pw, r, P, lo, n):
-    """Rows lo .. lo+n of table P into rows r.. of the parameter block, transposed;
-    returns the block's (LANES, columns) view and the next free row."""
+def copy_in(Pf, r, P, lo, n):
+    """Rows lo .. lo+n of table P into rows r.. of the flat parameter block,
+    transposed; returns the block's (LANES, columns) view and the next free row."""
     m = P.shape[1]
     for c in range(m):
         for j in range(n):
-            Pw[r + c, j] = P[lo + j, c]
-    return Pw[r:r + m].T, r + m
+            Pf[(r + c) * LANES + j] = P[lo + j, c]
+    return view_f(Pf, r * LANES, LANES, m), r + m
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH, _nrt=False)
 def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
            trace_slot, trace_every, band_every, t_settle, settle_tol,
-           X, final, trace, band, metrics, status, fail_t, fail_q):
+           X, final, trace, band, metrics, status, fail_t, fail_q, Wf, Pf):
+    """One slice of a batch (:func:`wmrtrack.sim.run_batch`); ``Wf`` holds
+    ``WORK_ROWS * LANES`` and ``Pf`` ``LANES`` times the columns of all five
+    tables (at least ``LANES``), scratch of this call."""
     N = X0.shape[0]
     n_trace_rows = trace.shape[1]
     n_band_rows = band.shape[1]
     step = max(1, min(chunk, LANES))
-    widths = (SP.shape[1], VP.shape[1], PP.shape[1], AP.shape[1], NP.shape[1])
-    Wf = np.zeros(NW * LANES)
-    W = Wf.reshape((NW, LANES))
-    H = W[R_H:R_H + 6].T
-    Pf = np.zeros(max(1, sum(widths)) * LANES)
-    Pw = Pf.reshape((Pf.size // LANES, LANES))
+    W = view_c(Wf, 0, WORK_ROWS, LANES)
+    H = view_f(Wf, R_H * LANES, LANES, 6)
     for lo in range(0, N, step):
         hi = min(N, lo + step)
         n = hi - lo
-        W[:, :] = 0.0
+        for q in range(WORK_ROWS):
+            for j in range(LANES):
+                W[q, j] = 0.0
         for j in range(n):
             for q in range(NX):
                 W[R_S + q, j] = X0[lo + j, q]
             W[R_STAT, j] = status[lo + j]
-        SPc, r = copy_in(Pw, 0, SP, lo, n)
-        VPc, r = copy_in(Pw, r, VP, lo, n)
-        PPc, r = copy_in(Pw, r, PP, lo, n)
-        APc, r = copy_in(Pw, r, AP, lo, n)
-        NPc, r = copy_in(Pw, r, NP, lo, n)
+        SPc, r = copy_in(Pf, 0, SP, lo, n)
+        VPc, r = copy_in(Pf, r, VP, lo, n)
+        PPc, r = copy_in(Pf, r, PP, lo, n)
+        APc, r = copy_in(Pf, r, AP, lo, n)
+        NPc, r = copy_in(Pf, r, NP, lo, n)
         n_traced = 0
         for j in range(n):
             if trace_slot[lo + j] >= 0:
@@ -337,11 +334,13 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
         for k in range(n_steps):
             t0 = k * dt
             sample = hold > 0 and k % hold == 0
+            running = 0
             for st in range(4):
                 ref = grid[2 * k + REF_OFFSET[st]]
                 fresh = hold == 0 or (sample and st == 0)
                 store = sample and st == 0
-                stage(st, k, t0, dt, ref, n, Wf, Pf, widths, fresh, store, t_settle, settle_tol)
+                running = stage(st, k, t0, dt, ref, n, W, H, SPc, VPc, PPc, APc, NPc, fresh, store,
+                                t_settle, settle_tol)
                 if st > 0:
                     continue
                 # trace and band rows at t_k, while the state is still that of t_k
@@ -365,6 +364,8 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
                         band[i, rb, 0] = math.sqrt(o[1] * o[1] + o[2] * o[2])
                         band[i, rb, 1] = v - o[4]
                         band[i, rb, 2] = w - o[5]
+            if running == 0:  # every robot of the chunk has stopped
+                break
         # outputs at the final time (or at the last good state)
         t_end = n_steps * dt
         ref = grid[2 * n_steps]

@@ -80,6 +80,12 @@ LIMIT = 1e8
 
 A_COEF = (0.0, 0.5, 0.5, 1.0)
 """RK4 stage offsets, as fractions of dt."""
+LANES = 64
+"""Most robots a kernel advances together (a chunk), the width of its workspace."""
+WORK_ROWS = 3 * NX + 6 + NM + 2 + 3
+"""Rows of a chunk's workspace: state, previous stage rates, RK4 sum, held
+controls, metric accumulators, previous torques, status / failure time /
+failed quantity (the layout is the kernel's)."""
 REF_OFFSET = (0, 1, 1, 2)
 """Row of the stage grid, relative to 2k, that each RK4 stage reads."""
 
@@ -224,7 +230,7 @@ def run_batch(kernel, ref_table, dt, n_steps, X0, SP, VP, PP, AP=None, NP=None, 
     ``band_every`` steps.  The batch is cut into ``pieces`` contiguous
     slices run on ``threads`` threads (the kernel releases the GIL);
     ``progress(done, N)`` is called as slices finish.  ``chunk`` robots
-    are advanced together in the kernel's inner loop.
+    are advanced together in the kernel's inner loop (at most :data:`LANES`).
     """
     ref_table = np.asarray(ref_table, dtype=np.float64)
     grid = np.empty((ref_table.shape[0], 9))
@@ -253,12 +259,16 @@ def run_batch(kernel, ref_table, dt, n_steps, X0, SP, VP, PP, AP=None, NP=None, 
     threads = max(1, min(threads or os.cpu_count() or 1, N))
     pieces = max(threads, pieces or threads)
 
+    columns = sum(P.shape[1] for P in (SP, VP, PP, AP, NP))
+
     def run(bounds):
         a, b = bounds
+        work = np.zeros(WORK_ROWS * LANES)  # the kernel's scratch, one per slice
+        block = np.zeros(max(1, columns) * LANES)
         kernel(grid, float(dt), int(n_steps), int(hold), X0[a:b], SP[a:b], VP[a:b], PP[a:b], AP[a:b], NP[a:b],
                int(chunk), slot[a:b], int(trace_every), int(max(band_every, 1)), float(t_settle),
                float(settle_tol), X[a:b], final[a:b], trace, band[a:b], metrics[a:b],
-               status[a:b], fail_t[a:b], fail_q[a:b])
+               status[a:b], fail_t[a:b], fail_q[a:b], work, block)
         return b - a
 
     parts = _split(N, pieces)
