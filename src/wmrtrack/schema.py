@@ -28,7 +28,7 @@ import annotated_types as at
 from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
-from .validation import show
+from .validation import _is_model, _num, show
 
 __all__ = ["TableDoc", "FieldDoc", "table_docs", "reference_markdown", "example_toml",
            "update_document", "BEGIN", "END"]
@@ -79,10 +79,6 @@ def _strip(ann):
             return ann
 
 
-def _is_model(ann) -> bool:
-    return isinstance(ann, type) and issubclass(ann, BaseModel)
-
-
 def type_text(ann) -> str:
     """A field's type as a TOML user reads it."""
     ann = _strip(ann)
@@ -121,10 +117,6 @@ def _plural(text: str) -> str:
         return f"values {text}"
     first, _, rest = text.partition(" ")
     return f"{first}s" + (f" {rest}" if rest else "")
-
-
-def _num(x) -> str:
-    return f"{x:g}" if isinstance(x, float) else str(x)
 
 
 def allowed_text(field) -> str:
