@@ -35,6 +35,7 @@ marked with its status and message, and the others finish.
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 import os
@@ -102,6 +103,7 @@ def _strip_optional(ann):
     return ann
 
 
+@functools.lru_cache(maxsize=None)
 def numeric_kind(model, key: str) -> str | None:
     """'float' or 'int' if ``key`` of ``model`` takes a number, else None."""
     ann = _strip_optional(model.model_fields[key].annotation)
@@ -352,31 +354,43 @@ def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
         raise ScenarioError(problems)
 
 
+class _Sampler:
+    """Builds sample scenarios: ``scenario`` with ``keys`` (dotted paths) set to values."""
+
+    def __init__(self, scenario: Scenario, keys):
+        self.scenario = scenario
+        self.tables: dict[str, tuple] = {}  # table -> (model, base data, [(column, key, kind)])
+        for q, path in enumerate(keys):
+            table, key = path.split(".")
+            if table not in self.tables:
+                self.tables[table] = (_model_of(scenario, table), _base_data(scenario, table), [])
+            model = self.tables[table][0]
+            self.tables[table][2].append((q, key, numeric_kind(model, key)))
+
+    def __call__(self, values) -> Scenario:
+        core, extras, problems = {}, {}, []
+        for table, (model, base, items) in self.tables.items():
+            data = dict(base)
+            for q, key, kind in items:
+                data[key] = int(values[q]) if kind == "int" else float(values[q])
+            try:
+                obj = model.model_validate(data)
+            except ValidationError:
+                _, errs = model_problems(table, model, data)
+                problems += [e.text for e in errs]
+                continue
+            (core if table in CORE_TABLES else extras)[table] = obj
+        if problems:
+            raise ScenarioError(problems)
+        if extras:
+            core["extras"] = {**self.scenario.extras, **extras}
+        return self.scenario.replace(**core) if core else self.scenario
+
+
 def sample_scenario(scenario: Scenario, keys, values) -> Scenario:
     """The scenario of one sample: ``scenario`` with ``keys`` (dotted paths) set
     to ``values``.  Raises :class:`ScenarioError` for values a key refuses."""
-    by_table: dict[str, dict] = {}
-    for path, value in zip(keys, values):
-        table, key = path.split(".")
-        by_table.setdefault(table, {})[key] = value
-    core, extras, problems = {}, {}, []
-    for table, changes in by_table.items():
-        model = _model_of(scenario, table)
-        data = _base_data(scenario, table)
-        for key, value in changes.items():
-            data[key] = int(value) if numeric_kind(model, key) == "int" else float(value)
-        try:
-            obj = model.model_validate(data)
-        except ValidationError:
-            _, errs = model_problems(table, model, data)
-            problems += [e.text for e in errs]
-            continue
-        (core if table in CORE_TABLES else extras)[table] = obj
-    if problems:
-        raise ScenarioError(problems)
-    if extras:
-        core["extras"] = {**scenario.extras, **extras}
-    return scenario.replace(**core) if core else scenario
+    return _Sampler(scenario, keys)(values)
 
 
 # --- the batch ----------------------------------------------------------------------
@@ -502,29 +516,30 @@ class _Rows:
             "AP": "actuator" in varied,
             "NP": "sensor" in varied,
         }
+        self.needed = [name for name, per in self.per_sample.items() if per]
         self.lists = {name: [] for name in self.per_sample}
         self.base = self.build(base, 0)
 
-    def build(self, sc: Scenario, s: int) -> dict:
-        """The rows of scenario ``sc`` run as stream ``s`` (cf. :func:`wmrtrack.runner.prepare`)."""
-        state0 = sc.initial.state()
-        velocity = self.resolve_velocity(sc, self.ref_row0, state0)
-        return {
-            "X0": np.array([*state0, 0.0, 0.0]),
-            "SP": sc.steering.params_row(),
-            "VP": velocity.params_row(sc.robot),
-            "PP": np.concatenate([sc.plant.resolve(sc.robot).plant_row(),
-                                  self.effects.plant_effects_row(sc, s)]),
-            "AP": self.effects.actuator_row(sc),
-            "NP": self.effects.sensor_row(sc, s),
+    def build(self, sc: Scenario, s: int, groups=None) -> dict:
+        """The rows of scenario ``sc`` run as stream ``s`` (cf.
+        :func:`wmrtrack.runner.prepare`), of ``groups`` (default all)."""
+        fx = self.effects
+        make = {
+            "X0": lambda: np.array([*sc.initial.state(), 0.0, 0.0]),
+            "SP": lambda: sc.steering.params_row(),
+            "VP": lambda: self.resolve_velocity(sc, self.ref_row0, sc.initial.state()).params_row(sc.robot),
+            "PP": lambda: np.concatenate([sc.plant.resolve(sc.robot).plant_row(),
+                                          fx.plant_effects_row(sc, s)]),
+            "AP": lambda: fx.actuator_row(sc),
+            "NP": lambda: fx.sensor_row(sc, s),
         }
+        return {name: make[name]() for name in (groups or make)}
 
     def add(self, sc: Scenario, s: int) -> None:
         """Append sample ``s`` (raises :class:`ScenarioError` if its rows cannot be built)."""
-        need = [name for name, per in self.per_sample.items() if per]
-        rows = self.build(sc, s) if need else {}
+        rows = self.build(sc, s, self.needed) if self.needed else {}
         for name in self.per_sample:
-            self.lists[name].append(rows[name] if name in need else None)
+            self.lists[name].append(rows.get(name))
 
     def tables(self, index, streams) -> dict[str, np.ndarray]:
         """(len(index), columns) tables for the samples at ``index`` of the lists,
@@ -573,14 +588,15 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
     values = draw_values(spec, samples, seed)
 
     # sample scenarios and their rows; samples refused by a key are not run
-    center = sample_scenario(scenario, keys, [spec.vary[k].center() for k in keys])
+    sampler = _Sampler(scenario, keys)
+    center = sampler([spec.vary[k].center() for k in keys])
     rows = _Rows(center, keys, table[0])
     status = ["ok"] * samples
     messages = ["completed"] * samples
     valid: list[int] = []
     for s in range(samples):
         try:
-            sc = sample_scenario(scenario, keys, values[s]) if keys else center
+            sc = sampler(values[s]) if keys else center
             rows.add(sc, s)
         except ScenarioError as err:
             singular = any("singular" in p for p in err.problems)
@@ -646,7 +662,7 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
 
 _BAND_LABELS = ("position error |(e1, e2)| [m]", "v - v_c [m/s]", "omega - omega_c [rad/s]")
 _SENSITIVITY = ("rms_pos_after", "max_pos_after", "settling_time", "peak_tau_l", "peak_tau_r", "effort")
-_MAX_SCATTER = 3000
+_MAX_SCATTER = 2000
 _SYMLOG_LINEAR = 1e-4  # velocity errors below this [m/s, rad/s] are drawn on a linear scale
 _MAX_KEYS_SHOWN = 8
 

@@ -1,0 +1,326 @@
+"""Monte Carlo batches of the paper's uncertain case: wmrtrack against NumPy and python-control.
+
+The case is ``wmrtrack.paper.cases()["uncertain"]``: 30 s at dt = 1 ms,
+Eq 7 steering (gamma, a, b = 1, 2, 6), ISMC (Eq 11-18, sat boundary layer,
+eps = 0.1, 0.5, c = 0.5, 1, k = 1.949, 2.848), controller model M = 9 kg,
+I = 5 kg m^2, r = 1 m, L = 0.5 m, from (3, 2, 0, 0, -1).  Each sample draws
+its plant mass and inertia scales from U[1.0, 1.2] and its initial x from
+N(3, 0.2) truncated to [2.5, 3.5] (``[montecarlo.vary]``, :data:`VARY`).
+
+Reported, in one run:
+
+* ``wmrtrack.monte_carlo`` end to end (draws, per-robot rows, engine, metrics,
+  bands; no files), ``--samples`` samples (10,000), and the engine alone
+  (``sim.run_batch`` on the same rows), as wall seconds and ns per
+  robot-step, medians over ``--repeats`` runs; peak memory (max RSS) of a
+  fresh process running the Monte Carlo;
+* a plain NumPy RK4 of the same closed loop, vectorised over robots
+  (:func:`closed_loop`, written here from the paper's equations, independently
+  of wmrtrack's code), controller at every stage like wmrtrack; ns per
+  robot-step on ``--samples`` robots over ``--numpy-t`` seconds (the cost per
+  step does not depend on t), and its largest difference from wmrtrack's
+  states as a cross-check;
+* python-control's ``input_output_response`` on the same loop for one robot
+  (``control.nlsys``, its default ``solve_ivp`` RK45 with rtol 1e-3, atol
+  1e-6), seconds per run, extrapolated to ``--samples`` runs;
+* growth with the sample count: ``--scaling`` counts (100 to 100,000), each
+  in a fresh process over ``--scaling-t`` seconds (3 s: 100,000 samples of
+  30 s would take minutes), wall, engine and setup seconds, ns per
+  robot-step and peak memory; the 30 s figure for each count is the
+  measured one times 30 / ``--scaling-t`` (stated as extrapolated).
+
+Run::
+
+    python benchmarks/bench_montecarlo.py [--repeats 3] [--samples 10000] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import wmrtrack
+from wmrtrack import paper, sim
+from wmrtrack.montecarlo import MonteCarloSpec, monte_carlo
+
+T_FINAL = 30.0
+DT = 1e-3
+VARY = {
+    "plant.mass_scale": {"uniform": [1.0, 1.2]},
+    "plant.inertia_scale": {"uniform": [1.0, 1.2]},
+    "initial.x": {"normal": [3.0, 0.2], "truncate": [2.5, 3.5]},
+}
+CONTROLLER = dict(gamma=1.0, a=2.0, b=6.0, c1=0.5, c2=1.0, k1=1.949, k2=2.848, eps1=0.1, eps2=0.5,
+                  mass=9.0, inertia=5.0, r=1.0, half_axle=0.5)
+
+
+def scenario(samples: int, t_final: float = T_FINAL, seed: int = 7):
+    """The uncertain case with the Monte Carlo table of this benchmark."""
+    sc = paper.cases()["uncertain"]
+    sim_ = sc.simulation.model_copy(update={"t_final": t_final})
+    mc = MonteCarloSpec.model_validate({"samples": samples, "seed": seed, "vary": VARY})
+    return sc.replace(simulation=sim_, extras={**sc.extras, "montecarlo": mc})
+
+
+# --- the closed loop, once, for NumPy arrays (many robots) and floats (one) ----------
+
+class Scalar:
+    """The functions :func:`closed_loop` needs, for plain floats."""
+
+    cos, sin, sqrt, arctan2, floor = math.cos, math.sin, math.sqrt, math.atan2, math.floor
+    minimum, maximum = min, max
+
+
+def closed_loop(t, X, plant_mass, plant_inertia, xp=np, c=CONTROLLER):
+    """X' for states X = (x, y, theta, v, omega, z1, z2) (rows; any trailing shape).
+
+    Reference y_d = sin(0.5 x_d) + 0.5 x_d + 1, x_d = t (Eq 4-5, exact
+    derivatives); Eq 7 steering with v_c' (NOTES item 4) and omega_c' =
+    omega_d' - a e2' - b e3'; ISMC Eq 17 with sat (Eq 18) designed with the
+    controller's M, I; plant Eq 3 without friction with the robot's own M, I.
+    """
+    x, y, th, v, w, z1, z2 = X
+    sh, ch = math.sin(0.5 * t), math.cos(0.5 * t)
+    xd, yd = t, sh + 0.5 * t + 1.0
+    y1, y2, y3 = 0.5 * ch + 0.5, -0.25 * sh, -0.125 * ch
+    sq = 1.0 + y1 * y1
+    vd = math.sqrt(sq)
+    thd = math.atan2(y1, 1.0)
+    wd = y2 / sq
+    vd_dot = y1 * y2 / vd
+    wd_dot = y3 / sq - 2.0 * y2 * (y1 * y2) / (sq * sq)
+    cd, sd = 1.0 / vd, y1 / vd
+    e1, e2 = x - xd, y - yd
+    e3 = th - thd
+    e3 = e3 - 2.0 * math.pi * xp.floor((e3 + math.pi) / (2.0 * math.pi))
+    cs, sn = xp.cos(th), xp.sin(th)
+    num = vd * cd - c["gamma"] * e1
+    vc = num / cs
+    wc = wd - c["a"] * e2 - c["b"] * e3
+    e1_dot = v * cs - vd * cd
+    e2_dot = v * sn - vd * sd
+    vc_dot = ((vd_dot * cd - vd * sd * wd - c["gamma"] * e1_dot) * cs + num * sn * w) / (cs * cs)
+    wc_dot = wd_dot - c["a"] * e2_dot - c["b"] * (w - wd)
+    ve, we = v - vc, w - wc
+    sat1 = xp.minimum(1.0, xp.maximum(-1.0, (ve + c["c1"] * z1) / c["eps1"]))
+    sat2 = xp.minimum(1.0, xp.maximum(-1.0, (we + c["c2"] * z2) / c["eps2"]))
+    alpha = 1.0 / (c["mass"] * c["r"])
+    beta = c["half_axle"] / (c["inertia"] * c["r"])
+    u1 = (vc_dot - c["c1"] * ve - c["k1"] * sat1) / alpha
+    u2 = (wc_dot - c["c2"] * we - c["k2"] * sat2) / beta
+    vdot = u1 / (plant_mass * c["r"])
+    wdot = c["half_axle"] * u2 / (plant_inertia * c["r"])
+    return [v * cs, v * sn, w, vdot, wdot, ve, we]
+
+
+def numpy_rk4(X0, plant_mass, plant_inertia, n_steps, dt=DT):
+    """RK4 of :func:`closed_loop` on all robots at once; X0 is (7, N)."""
+    X = np.array(X0, dtype=np.float64)
+    f = lambda t, S: np.array(closed_loop(t, S, plant_mass, plant_inertia))  # noqa: E731
+    for k in range(n_steps):
+        t = k * dt
+        k1 = f(t, X)
+        k2 = f(t + 0.5 * dt, X + 0.5 * dt * k1)
+        k3 = f(t + 0.5 * dt, X + 0.5 * dt * k2)
+        k4 = f(t + dt, X + dt * k3)
+        X = X + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return X
+
+
+# --- wmrtrack -------------------------------------------------------------------------
+
+def engine_inputs(sc, samples):
+    """The run_batch call monte_carlo makes, on rows built the same way (one block)."""
+    from wmrtrack import effects, runner
+    from wmrtrack.montecarlo import _Rows, _Sampler, draw_values
+
+    spec = sc.extras["montecarlo"]
+    keys = tuple(spec.vary)
+    values = draw_values(spec, samples)
+    s = sc.simulation
+    table = runner.reference_table(sc.reference.build(), s.n_steps, s.dt)
+    rows = _Rows(sc, keys, table[0])
+    sampler = _Sampler(sc, keys)
+    for k in range(samples):
+        rows.add(sampler(values[k]), k)
+    tabs = rows.tables(range(samples), np.arange(samples, dtype=np.float64))
+    kernel = sim.kernel_for(*runner.kernel_components(sc, None, effects.components(sc)))
+    return kernel, table, tabs, values
+
+
+def timed(fn, repeats):
+    """Wall and CPU seconds of ``repeats`` calls (after one warm-up call)."""
+    value = fn()
+    wall, cpu = [], []
+    for _ in range(repeats):
+        c0, w0 = time.process_time(), time.perf_counter()
+        value = fn()
+        wall.append(time.perf_counter() - w0)
+        cpu.append(time.process_time() - c0)
+    return wall, cpu, value
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process [MB]: VmHWM (ru_maxrss on Linux
+    keeps the parent's high-water mark across fork and exec)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def child(samples: int, t_final: float) -> dict:
+    """One Monte Carlo in this process (run by the parent in a fresh one)."""
+    sc = scenario(samples, t_final)
+    monte_carlo(scenario(4, 0.01))  # load the kernel, outside the timing
+    w0 = time.perf_counter()
+    mc = monte_carlo(sc)
+    wall = time.perf_counter() - w0
+    return {"samples": samples, "t_final": t_final, "wall": wall, "engine": mc.engine_seconds,
+            "setup": wall - mc.engine_seconds, "failures": mc.failures(),
+            "max_rss_mb": peak_rss_mb()}
+
+
+def in_fresh_process(samples: int, t_final: float) -> dict:
+    out = subprocess.run([sys.executable, __file__, "--child", str(samples), str(t_final)],
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per measurement (default 3)")
+    ap.add_argument("--samples", type=int, default=10_000, help="samples of the headline (10000)")
+    ap.add_argument("--threads", type=int, default=os.cpu_count(), help="engine threads (all cores)")
+    ap.add_argument("--numpy-t", type=float, default=1.0, help="seconds simulated by the NumPy RK4 (1)")
+    ap.add_argument("--scaling", default="100,1000,10000,100000", help="sample counts for the growth")
+    ap.add_argument("--scaling-t", type=float, default=3.0, help="t_final of the growth runs [s] (3)")
+    ap.add_argument("--skip-control", action="store_true", help="leave python-control out")
+    ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    ap.add_argument("--child", nargs=2, metavar=("SAMPLES", "T_FINAL"), help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(int(args.child[0]), float(args.child[1]))))
+        return
+    N, R = args.samples, args.repeats
+    n_steps = int(round(T_FINAL / DT))
+    steps = N * n_steps
+    report = {"machine": f"{os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
+                         f"Python {platform.python_version()}",
+              "load_average": os.getloadavg(), "samples": N, "t_final": T_FINAL, "dt": DT,
+              "threads": args.threads, "version": wmrtrack.__version__}
+    print(f"# Monte Carlo, paper's uncertain case, {N} samples x {T_FINAL:g} s at {DT * 1e3:g} ms "
+          f"= {steps:.3g} robot-steps; {args.threads} threads; load {os.getloadavg()[0]:.2f}")
+
+    # --- wmrtrack end to end, and the engine alone -------------------------------
+    sc = scenario(N)
+    wall, cpu, mc = timed(lambda: monte_carlo(sc, threads=args.threads), R)
+    report["monte_carlo"] = {"wall": wall, "cpu": cpu, "median_wall": statistics.median(wall),
+                             "ns_per_robot_step": statistics.median(wall) / steps * 1e9,
+                             "failures": mc.failures()}
+    kernel, table, tabs, values = engine_inputs(sc, N)
+    s = sc.simulation
+
+    def engine(threads):
+        return lambda: sim.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"], tabs["SP"], tabs["VP"],
+                                     tabs["PP"], tabs["AP"], tabs["NP"], hold=s.hold, traced=(),
+                                     band_every=100, t_settle=s.t_settle, settle_tol=s.settle_tolerance,
+                                     threads=threads, pieces=max(threads, 8))
+    e_wall, e_cpu, out = timed(engine(args.threads), R)
+    same = bool(np.array_equal(out.final[:, sim.CHANNELS.index("e1")], mc.results["e1"]))
+    report["engine"] = {"wall": e_wall, "cpu": e_cpu, "median_wall": statistics.median(e_wall),
+                        "ns_per_robot_step": statistics.median(e_wall) / steps * 1e9,
+                        "cpu_ns_per_robot_step": statistics.median(e_cpu) / steps * 1e9,
+                        "same_numbers_as_monte_carlo": same}
+    one = max(1, N // 10)
+    o_wall, _, _ = timed(lambda: sim.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"][:one],
+                                               tabs["SP"][:one], tabs["VP"][:one], tabs["PP"][:one],
+                                               tabs["AP"][:one], tabs["NP"][:one], traced=(),
+                                               t_settle=s.t_settle, threads=1), R)
+    report["engine_1_thread"] = {"samples": one,
+                                 "ns_per_robot_step": statistics.median(o_wall) / (one * n_steps) * 1e9}
+    mem = in_fresh_process(N, T_FINAL)
+    report["fresh_process"] = mem
+    print(f"wmrtrack.monte_carlo      {report['monte_carlo']['median_wall']:7.2f} s  "
+          f"{report['monte_carlo']['ns_per_robot_step']:6.1f} ns/robot-step (wall)")
+    print(f"  engine (run_batch)      {report['engine']['median_wall']:7.2f} s  "
+          f"{report['engine']['ns_per_robot_step']:6.1f} ns/robot-step (wall), "
+          f"{report['engine']['cpu_ns_per_robot_step']:.1f} CPU; same numbers: {same}")
+    print(f"  engine, 1 thread        {report['engine_1_thread']['ns_per_robot_step']:6.1f} ns/robot-step "
+          f"({one} samples)")
+    print(f"  fresh process           {mem['wall']:7.2f} s, peak RSS {mem['max_rss_mb']:.0f} MB")
+
+    # --- NumPy, vectorised over robots --------------------------------------------
+    n_np = int(round(args.numpy_t / DT))
+    mass = 9.0 * values[:, 0]
+    inertia = 5.0 * values[:, 1]
+    X0 = tabs["X0"].T.copy()
+    np_wall, _, X_np = timed(lambda: numpy_rk4(X0, mass, inertia, n_np), max(1, R))
+    check = sim.run_batch(kernel, table, s.dt, n_np, tabs["X0"][:50], tabs["SP"][:50], tabs["VP"][:50],
+                          tabs["PP"][:50], tabs["AP"][:50], tabs["NP"][:50], traced=())
+    diff = float(np.max(np.abs(check.X[:, :5] - X_np[:5, :50].T)))
+    report["numpy"] = {"samples": N, "t_final": args.numpy_t, "wall": np_wall,
+                       "ns_per_robot_step": statistics.median(np_wall) / (N * n_np) * 1e9,
+                       "max_state_difference_from_wmrtrack": diff}
+    print(f"NumPy RK4, vectorised     {report['numpy']['ns_per_robot_step']:6.1f} ns/robot-step "
+          f"({N} robots x {args.numpy_t:g} s); max |state - wmrtrack| = {diff:.1e}")
+
+    # --- python-control, one robot -------------------------------------------------
+    if not args.skip_control:
+        import control
+
+        grid = np.arange(n_steps + 1) * DT
+        x0 = tabs["X0"][0]
+
+        def updfcn(t, x, u, params):
+            return closed_loop(t, x, mass[0], inertia[0], xp=Scalar)
+
+        loop = control.nlsys(updfcn, None, inputs=0, states=7, outputs=7, name="wmr_uncertain")
+        c_wall, _, resp = timed(lambda: control.input_output_response(loop, grid, 0.0, x0), max(1, R))
+        per_run = statistics.median(c_wall)
+        single = sim.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"][:1], tabs["SP"][:1],
+                               tabs["VP"][:1], tabs["PP"][:1], tabs["AP"][:1], tabs["NP"][:1], traced=())
+        cdiff = float(np.max(np.abs(np.asarray(resp.states)[:5, -1] - single.X[0, :5])))
+        report["python_control"] = {"version": control.__version__, "per_run": per_run, "wall": c_wall,
+                                    "extrapolated": per_run * N,
+                                    "ns_per_robot_step": per_run / n_steps * 1e9,
+                                    "final_state_difference_from_wmrtrack": cdiff}
+        print(f"python-control {control.__version__}    {per_run:7.2f} s per run (RK45, rtol 1e-3), "
+              f"x {N} = {per_run * N / 3600:.1f} h extrapolated; "
+              f"max |final state - wmrtrack| = {cdiff:.1e}")
+
+    # --- growth with the sample count ------------------------------------------------
+    growth = []
+    print(f"growth, each in a fresh process, t_final = {args.scaling_t:g} s "
+          f"(the 30 s column is x {T_FINAL / args.scaling_t:g}, extrapolated):")
+    print("  samples   wall [s]  engine [s]  setup [s]  ns/robot-step  30 s (extrap.) [s]  peak RSS [MB]")
+    for n in (int(x) for x in args.scaling.split(",")):
+        g = in_fresh_process(n, args.scaling_t)
+        g["ns_per_robot_step"] = g["engine"] / (n * round(args.scaling_t / DT)) * 1e9
+        g["extrapolated_30s"] = g["setup"] + g["engine"] * T_FINAL / args.scaling_t
+        growth.append(g)
+        print(f"  {n:7d}  {g['wall']:9.2f}  {g['engine']:10.2f}  {g['setup']:9.2f}  "
+              f"{g['ns_per_robot_step']:13.1f}  {g['extrapolated_30s']:18.1f}  {g['max_rss_mb']:13.0f}")
+    report["growth"] = growth
+    report["load_average_end"] = os.getloadavg()
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(report, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
