@@ -139,3 +139,24 @@ def test_chunking_and_threads_do_not_change_results():
     for other in runs[1:]:
         for name in ("final", "metrics", "trace", "band"):
             assert np.array_equal(getattr(runs[0], name), getattr(other, name)), name
+
+
+def test_simulate_many_compiles_the_other_kernel_in_another_process(tmp_path, monkeypatch):
+    """On a fresh kernel cache the CTC kernel is compiled by the other process and
+    loaded here from the disk cache; the numbers equal single runs."""
+    import wmrtrack.sim as sim
+    from wmrtrack.runner import kernel_components, simulate_many
+
+    monkeypatch.setenv("WMRTRACK_CACHE_DIR", str(tmp_path / "kernels"))
+    monkeypatch.setattr(sim, "_KERNELS", {})
+    short = Simulation(t_final=1.0)
+    cases = {"ismc": w.Scenario(simulation=short),
+             "ctc": w.Scenario(velocity=w.CTC(), simulation=short)}
+    many = simulate_many(cases)
+    ctc_kernel = sim.kernel_for(*kernel_components(cases["ctc"]))
+    assert sim.kernel_is_cached(ctc_kernel)
+    assert sum(ctc_kernel.stats.cache_hits.values()) == 1  # loaded, not compiled here
+    for name, sc in cases.items():
+        one = w.simulate(sc)
+        assert np.array_equal(many[name]["u1"], one["u1"]) and many[name].final == one.final
+    assert not np.array_equal(many["ismc"]["u1"], many["ctc"]["u1"])

@@ -20,7 +20,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from .runner import simulate
+from .runner import simulate_many
 from .scenario import PlantSpec, Scenario
 from .velocity import CTC, ISMC
 
@@ -152,7 +152,7 @@ def reproduce(folder) -> Report:
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    results = {name: simulate(sc) for name, sc in cases().items()}
+    results = simulate_many(cases())
     ref0 = [results["nominal"][c][0] for c in ("x_d", "y_d", "theta_d", "v_d", "omega_d")]
     summary = _summary(results)
     md = table_markdown(results, ref0)

@@ -10,10 +10,10 @@ from . import effects
 from .errors import ScenarioError
 from .models import Robot
 from .scenario import Scenario
-from .sim import kernel_for, run_batch, stage_grid
+from .sim import kernel_for, kernel_is_cached, run_batch, stage_grid
 
-__all__ = ["Prepared", "prepare", "simulate", "resolve_velocity", "reference_table", "spec_table",
-           "kernel_components"]
+__all__ = ["Prepared", "prepare", "simulate", "simulate_many", "resolve_velocity",
+           "reference_table", "spec_table", "kernel_components"]
 
 MIN_REFERENCE_SPEED = 1e-9
 
@@ -152,3 +152,57 @@ def simulate(scenario: Scenario, reference=None):
                     p.AP, p.NP, hold=sim.hold, traced=(0,), trace_every=sim.record_every,
                     t_settle=sim.t_settle, settle_tol=sim.settle_tolerance)
     return Result.from_batch(p, out, 0)
+
+
+_COMPILE_ONLY = """\
+import json, sys
+from wmrtrack.runner import simulate
+from wmrtrack.scenario import parse_scenario
+for data in json.loads(sys.stdin.read()):
+    data["simulation"]["t_final"] = data["simulation"]["dt"]
+    simulate(parse_scenario(data))
+"""
+
+
+def simulate_many(scenarios: dict) -> dict:
+    """:func:`simulate` each of ``scenarios`` (name -> Scenario), by name.
+
+    Scenarios are grouped by the kernel they need.  While this process
+    compiles (or loads) the first group's kernel and runs that group,
+    another process compiles the other groups' kernels that are not yet in
+    the disk cache, from which this process then loads them: on a cold
+    cache two kernels compile side by side on two cores.  If that process
+    cannot run, the kernels compile here as usual.
+    """
+    import json
+    import subprocess
+    import sys
+
+    groups: dict = {}
+    for name, sc in scenarios.items():
+        groups.setdefault(kernel_components(sc), []).append(name)
+    batches = list(groups.values())
+    cold = [names for parts, names in list(groups.items())[1:]
+            if not kernel_is_cached(kernel_for(*parts))]
+    other = None
+    if cold:
+        payload = json.dumps([scenarios[names[0]].to_dict() for names in cold])
+        try:
+            other = subprocess.Popen([sys.executable, "-c", _COMPILE_ONLY], stdin=subprocess.PIPE,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True)
+            other.stdin.write(payload)
+            other.stdin.close()
+        except OSError:
+            other = None
+    results = {}
+    try:
+        for k, names in enumerate(batches):
+            if k == 1 and other is not None:
+                other.wait()
+            for name in names:
+                results[name] = simulate(scenarios[name])
+    finally:
+        if other is not None and other.poll() is None:
+            other.kill()
+            other.wait()
+    return {name: results[name] for name in scenarios}

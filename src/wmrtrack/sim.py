@@ -166,6 +166,15 @@ def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
     return kernel
 
 
+def kernel_is_cached(kernel) -> bool:
+    """Whether numba's disk cache already holds a compiled ``kernel`` (False
+    when that cannot be told)."""
+    try:
+        return os.path.exists(kernel._cache._cache_file._index_path)
+    except AttributeError:  # uncached kernels, or numba's internals changed
+        return False
+
+
 def _uncached(template: str, comps: dict):
     source = _BLOCK.sub("", template).replace("cache=True", "cache=False")
     namespace = {"__name__": "wmrtrack_kernel_uncached", **comps}
