@@ -3,7 +3,6 @@
 import math
 
 import numpy as np
-import pytest
 
 import wmrtrack as w
 from wmrtrack import paper
@@ -11,7 +10,7 @@ from wmrtrack.models import Robot
 from wmrtrack.reference import GraphReference
 from wmrtrack.runner import prepare
 from wmrtrack.scenario import Initial, PlantSpec, Simulation
-from wmrtrack.sim import CHANNELS, DIVERGED, OK, SINGULAR, kernel_for, run_batch, stage_grid
+from wmrtrack.sim import CHANNELS, OK, SINGULAR, kernel_for, run_batch, stage_grid
 
 from components import null_steering, zero_torque
 

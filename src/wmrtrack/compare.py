@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -336,11 +335,9 @@ def dispatcher(role: str, kernels: list):
     any other and never outlive an edit of a law.  With one kernel, that kernel.
     """
     import hashlib
-    import importlib.util
     import inspect
-    import sys
 
-    from .sim import kernel_cache_dir
+    from .sim import load_generated
 
     if len(kernels) == 1:
         return kernels[0]
@@ -361,27 +358,7 @@ def dispatcher(role: str, kernels: list):
             "from numba import njit\n\n" + "\n".join(imports) + "\n\n\n"
             f'@njit(cache=True, inline="always")\ndef {role}({args}):\n'
             "    code = P[i, P.shape[1] - 1]\n" + "\n".join(branches) + "\n")
-    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-    name = f"wmrtrack_dispatch_{role}_{digest}"
-    if name not in sys.modules:
-        try:
-            folder = kernel_cache_dir()
-            folder.mkdir(parents=True, exist_ok=True)
-            path = folder / f"dispatch_{role}_{digest}.py"
-            if not path.exists():
-                tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                tmp.write_text(text)
-                os.replace(tmp, path)
-        except OSError:  # no writable cache: a private folder, compiled afresh
-            import tempfile
-
-            path = Path(tempfile.mkdtemp(prefix="wmrtrack-dispatch-")) / f"dispatch_{role}_{digest}.py"
-            path.write_text(text)
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module  # the kernel module imports it by name
-        spec.loader.exec_module(module)
-    return getattr(sys.modules[name], role)
+    return getattr(load_generated(f"dispatch_{role}", text), role)
 
 
 def dispatch_rows(rows: list, codes: list) -> np.ndarray:

@@ -42,7 +42,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, Union, get_args, get_origin
+from typing import Union, get_args, get_origin
 
 import numpy as np
 from pydantic import Field, ValidationError, model_serializer, model_validator

@@ -141,29 +141,44 @@ def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
     if all(lines):
         block = "# --- components ---\n" + "\n".join(lines) + "\n# --- end components ---\n"
         source = _BLOCK.sub(lambda m: block, template)
-        digest = hashlib.sha256(
-            "\n".join([source, *(_source_digest(fn) for fn in comps.values())]).encode()
-        ).hexdigest()[:16]
-        folder = kernel_cache_dir()
-        path = folder / f"kernel_{digest}.py"
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            if not path.exists():
-                tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                tmp.write_text(source)
-                os.replace(tmp, path)
-            name = f"wmrtrack_kernel_{digest}"
-            spec = importlib.util.spec_from_file_location(name, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[name] = module  # numba's cache re-imports it by name
-            spec.loader.exec_module(module)
-            kernel = module.kernel
-        except OSError:
-            kernel = _uncached(template, comps)
+        salt = "\n".join(_source_digest(fn) for fn in comps.values())
+        kernel = load_generated("kernel", source, salt).kernel
     else:
         kernel = _uncached(template, comps)
     _KERNELS[key] = kernel
     return kernel
+
+
+def load_generated(stem: str, source: str, salt: str = ""):
+    """Import generated Python ``source`` as the module file
+    ``<stem>_<digest>.py`` in :func:`kernel_cache_dir`, the digest covering
+    ``source`` and ``salt`` (e.g. digests of the files it imports), so that
+    numba's disk cache of its functions is reused between processes and never
+    outlives an edit.  Where the cache folder is not writable, a private
+    temporary folder is used (compiled afresh).  Imported once per process.
+    """
+    digest = hashlib.sha256(f"{source}\n{salt}".encode()).hexdigest()[:16]
+    name = f"wmrtrack_{stem}_{digest}"
+    if name in sys.modules:
+        return sys.modules[name]
+    try:
+        folder = kernel_cache_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{stem}_{digest}.py"
+        if not path.exists():
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(source)
+            os.replace(tmp, path)
+    except OSError:
+        import tempfile
+
+        path = Path(tempfile.mkdtemp(prefix="wmrtrack-")) / f"{stem}_{digest}.py"
+        path.write_text(source)
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # numba's cache re-imports it by name
+    spec.loader.exec_module(module)
+    return module
 
 
 def kernel_is_cached(kernel) -> bool:
