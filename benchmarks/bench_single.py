@@ -64,6 +64,8 @@ from scipy.integrate import solve_ivp
 import wmrtrack
 from wmrtrack import paper, runner, sim
 
+from peer_loop import CONTROLLER, Scalar, closed_loop
+
 STATES = ("x", "y", "theta", "v", "omega")
 T_FINAL = 30.0
 DT = 1e-3
@@ -73,57 +75,15 @@ PEER_RTOL, PEER_ATOL = 1e-9, 1e-10
 REF_RTOL, REF_ATOL = 1e-12, 1e-12
 
 
-def make_rhs(k1: float, k2: float, *, gamma=1.0, a=2.0, b=6.0, c1=0.5, c2=1.0,
-             eps1=0.01, eps2=0.05, mass=9.0, inertia=5.0, r=1.0, half_axle=0.5):
-    """The nominal closed loop X' = f(t, X), X = (x, y, theta, v, omega, z1, z2).
-
-    Reference y_d = sin(0.5 x_d) + 0.5 x_d + 1, x_d = t, with exact
-    derivatives to third order and Eq 5; Eq 7 steering with v_c' (NOTES
-    item 4) and omega_c' = omega_d' - a e2' - b e3'; ISMC Eq 17 with sat
-    (Eq 18); plant Eq 3 without friction, v' = alpha u1, omega' = beta u2.
-    Returns a list (solve_ivp and python-control both accept it).
-    """
-    alpha = 1.0 / (mass * r)  # controller's model, here also the plant's
-    beta = half_axle / (inertia * r)
-    two_pi, pi = 2.0 * math.pi, math.pi
-    sin, cos, atan2, sqrt, floor = math.sin, math.cos, math.atan2, math.sqrt, math.floor
+def make_rhs(k1: float, k2: float, eps1=0.01, eps2=0.05):
+    """The nominal closed loop X' = f(t, X), X = (x, y, theta, v, omega, z1, z2), for
+    floats: :func:`peer_loop.closed_loop` with the rule gains, the nominal boundary
+    layer, and the plant equal to the controller's model.  Returns a list
+    (solve_ivp and python-control both accept it)."""
+    c = dict(CONTROLLER, k1=k1, k2=k2, eps1=eps1, eps2=eps2)
 
     def rhs(t, X):
-        x, y, th, v, w, z1, z2 = X
-        # reference, x_d' = 1, x_d'' = x_d''' = 0
-        sh, ch = sin(0.5 * t), cos(0.5 * t)
-        xd, yd = t, sh + 0.5 * t + 1.0
-        y1, y2, y3 = 0.5 * ch + 0.5, -0.25 * sh, -0.125 * ch
-        sq = 1.0 + y1 * y1
-        vd = sqrt(sq)
-        thd = atan2(y1, 1.0)
-        wd = y2 / sq
-        vd_dot = y1 * y2 / vd
-        wd_dot = y3 / sq - 2.0 * y2 * (y1 * y2) / (sq * sq)
-        cd, sd = 1.0 / vd, y1 / vd
-        # errors, Eq 6 and Eq 8
-        e1, e2 = x - xd, y - yd
-        e3 = th - thd
-        e3 -= two_pi * floor((e3 + pi) / two_pi)
-        c, s = cos(th), sin(th)
-        # Eq 7 and its derivative
-        num = vd * cd - gamma * e1
-        vc = num / c
-        wc = wd - a * e2 - b * e3
-        e1_dot = v * c - vd * cd
-        e2_dot = v * s - vd * sd
-        e3_dot = w - wd
-        vc_dot = ((vd_dot * cd - vd * sd * wd - gamma * e1_dot) * c + num * s * w) / (c * c)
-        wc_dot = wd_dot - a * e2_dot - b * e3_dot
-        # ISMC, Eq 10-11 and 17-18
-        ve, we = v - vc, w - wc
-        r1 = (ve + c1 * z1) / eps1
-        r2 = (we + c2 * z2) / eps2
-        sat1 = 1.0 if r1 > 1.0 else (-1.0 if r1 < -1.0 else r1)
-        sat2 = 1.0 if r2 > 1.0 else (-1.0 if r2 < -1.0 else r2)
-        u1 = (vc_dot - c1 * ve - k1 * sat1) / alpha
-        u2 = (wc_dot - c2 * we - k2 * sat2) / beta
-        return [v * c, v * s, w, alpha * u1, beta * u2, ve, we]
+        return closed_loop(t, X, c["mass"], c["inertia"], xp=Scalar, c=c)
 
     return rhs
 
