@@ -11,7 +11,7 @@ Reported, in one run:
 
 * ``wmrtrack.monte_carlo`` end to end (draws, per-robot rows, engine, metrics,
   bands; no files), ``--samples`` samples (10,000), and the engine alone
-  (``sim.run_batch`` on the same rows), as wall seconds and ns per
+  (``run.run_batch`` on the same rows), as wall seconds and ns per
   robot-step, medians over ``--repeats`` runs; peak memory (max RSS) of a
   fresh process running the Monte Carlo;
 * a plain NumPy RK4 of the same closed loop, vectorised over robots
@@ -49,8 +49,9 @@ import time
 import numpy as np
 
 import wmrtrack
-from wmrtrack import paper, sim
-from wmrtrack.montecarlo import MonteCarloSpec, monte_carlo
+from wmrtrack.engine import channels, codegen, run
+from wmrtrack.studies import paper
+from wmrtrack.studies.montecarlo import MonteCarloSpec, monte_carlo
 
 from peer_loop import Scalar, closed_loop
 
@@ -87,8 +88,9 @@ def numpy_rk4(X0, plant_mass, plant_inertia, n_steps, dt=DT):
 
 def engine_inputs(sc, samples):
     """The run_batch call monte_carlo makes, on rows built the same way (one block)."""
-    from wmrtrack import effects, runner
-    from wmrtrack.montecarlo import _Rows, _Sampler, draw_values
+    from wmrtrack.scenario import effects
+    from wmrtrack.studies import single as runner
+    from wmrtrack.studies.montecarlo import _Rows, _Sampler, draw_values
 
     spec = sc.extras["montecarlo"]
     keys = tuple(spec.vary)
@@ -100,7 +102,7 @@ def engine_inputs(sc, samples):
     for k in range(samples):
         rows.add(sampler(values[k]), k)
     tabs = rows.tables(range(samples), np.arange(samples, dtype=np.float64))
-    kernel = sim.kernel_for(*runner.kernel_components(sc, None, effects.components(sc)))
+    kernel = codegen.kernel_for(*runner.kernel_components(sc, None, effects.components(sc)))
     return kernel, table, tabs, values
 
 
@@ -182,18 +184,18 @@ def main(argv=None):
     s = sc.simulation
 
     def engine(threads):
-        return lambda: sim.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"], tabs["SP"], tabs["VP"],
+        return lambda: run.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"], tabs["SP"], tabs["VP"],
                                      tabs["PP"], tabs["AP"], tabs["NP"], hold=s.hold, traced=(),
                                      band_every=100, t_settle=s.t_settle, settle_tol=s.settle_tolerance,
                                      threads=threads, pieces=max(threads, 8))
     e_wall, e_cpu, out = timed(engine(args.threads), R)
-    same = bool(np.array_equal(out.final[:, sim.CHANNELS.index("e1")], mc.results["e1"]))
+    same = bool(np.array_equal(out.final[:, channels.CHANNELS.index("e1")], mc.results["e1"]))
     report["engine"] = {"wall": e_wall, "cpu": e_cpu, "median_wall": statistics.median(e_wall),
                         "ns_per_robot_step": statistics.median(e_wall) / steps * 1e9,
                         "cpu_ns_per_robot_step": statistics.median(e_cpu) / steps * 1e9,
                         "same_numbers_as_monte_carlo": same}
     one = max(1, N // 10)
-    o_wall, _, _ = timed(lambda: sim.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"][:one],
+    o_wall, _, _ = timed(lambda: run.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"][:one],
                                                tabs["SP"][:one], tabs["VP"][:one], tabs["PP"][:one],
                                                tabs["AP"][:one], tabs["NP"][:one], traced=(),
                                                t_settle=s.t_settle, threads=1), R)
@@ -216,7 +218,7 @@ def main(argv=None):
     inertia = 5.0 * values[:, 1]
     X0 = tabs["X0"].T.copy()
     np_wall, _, X_np = timed(lambda: numpy_rk4(X0, mass, inertia, n_np), max(1, R))
-    check = sim.run_batch(kernel, table, s.dt, n_np, tabs["X0"][:50], tabs["SP"][:50], tabs["VP"][:50],
+    check = run.run_batch(kernel, table, s.dt, n_np, tabs["X0"][:50], tabs["SP"][:50], tabs["VP"][:50],
                           tabs["PP"][:50], tabs["AP"][:50], tabs["NP"][:50], traced=())
     diff = float(np.max(np.abs(check.X[:, :5] - X_np[:5, :50].T)))
     report["numpy"] = {"samples": N, "t_final": args.numpy_t, "wall": np_wall,
@@ -238,7 +240,7 @@ def main(argv=None):
         loop = control.nlsys(updfcn, None, inputs=0, states=7, outputs=7, name="wmr_uncertain")
         c_wall, _, resp = timed(lambda: control.input_output_response(loop, grid, 0.0, x0), max(1, R))
         per_run = statistics.median(c_wall)
-        single = sim.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"][:1], tabs["SP"][:1],
+        single = run.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"][:1], tabs["SP"][:1],
                                tabs["VP"][:1], tabs["PP"][:1], tabs["AP"][:1], tabs["NP"][:1], traced=())
         cdiff = float(np.max(np.abs(np.asarray(resp.states)[:5, -1] - single.X[0, :5])))
         report["python_control"] = {"version": control.__version__, "per_run": per_run, "wall": c_wall,

@@ -12,7 +12,7 @@ wall and CPU medians, and minor page faults per call:
 
 * ``wmrtrack.simulate(scenario)`` (preparation + engine + Result);
 * ``runner.prepare(scenario)`` alone (sympy reference, gain rule, tables);
-* the bare engine call ``sim.run_batch`` on a scenario prepared once;
+* the bare engine call ``run.run_batch`` on a scenario prepared once;
 * python-control: the closed loop as ``control.nlsys`` and
   ``control.input_output_response`` on the 1 ms grid; python-control
   integrates with ``scipy.integrate.solve_ivp``, RK45 with solve_ivp's
@@ -62,7 +62,8 @@ import scipy
 from scipy.integrate import solve_ivp
 
 import wmrtrack
-from wmrtrack import paper, runner, sim
+from wmrtrack.engine import channels, codegen, run
+from wmrtrack.studies import paper, single as runner
 
 from peer_loop import CONTROLLER, Scalar, closed_loop
 
@@ -152,11 +153,11 @@ def main(argv=None):
     if abs(k1 - p.velocity.k1) > 1e-12 or abs(k2 - p.velocity.k2) > 1e-12:
         raise SystemExit(f"gain rule mismatch: here {k1}, {k2}; wmrtrack {p.velocity.k1}, {p.velocity.k2}")
     rhs = make_rhs(k1, k2)
-    cols = [sim.CHANNELS.index(n) for n in STATES]
+    cols = [channels.CHANNELS.index(n) for n in STATES]
     fine_scenario = nominal_with_dt(scenario, DT / 4)
 
     def engine():
-        return sim.run_batch(p.kernel, p.ref_table, s.dt, s.n_steps, p.X0, p.SP, p.VP, p.PP,
+        return run.run_batch(p.kernel, p.ref_table, s.dt, s.n_steps, p.X0, p.SP, p.VP, p.PP,
                              getattr(p, "AP", None), getattr(p, "NP", None), hold=s.hold,
                              traced=(0,), trace_every=s.record_every,
                              t_settle=s.t_settle, settle_tol=s.settle_tolerance)
@@ -176,7 +177,7 @@ def main(argv=None):
         "  prepare only": (lambda: runner.prepare(scenario), None,
                            "runner.prepare: sympy reference on the stage grid, gain rule, tables"),
         "  engine only (run_batch)": (engine, lambda out: out.trace[0][:, cols].T,
-                                      "sim.run_batch on a scenario prepared once"),
+                                      "run.run_batch on a scenario prepared once"),
     }
     if not args.skip_control:
         import control

@@ -12,7 +12,7 @@ import pytest
 from cli_utils import invoke, run_subprocess
 from wmrtrack import Scenario, load_scenario
 from wmrtrack.progress import ProgressBar, progress_bar
-from wmrtrack.schema import example_toml
+from wmrtrack.scenario.schema import example_toml
 
 
 def test_init_check_run_animate_as_in_the_readme(tmp_path):

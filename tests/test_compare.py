@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import wmrtrack as w
-from wmrtrack import compare
+from wmrtrack.studies import compare
 from wmrtrack.cli import main
-from wmrtrack.metrics import METRIC_NAMES, STEADY_NAMES
-from wmrtrack.scenario import Initial
+from wmrtrack.engine.metrics import METRIC_NAMES, STEADY_NAMES
+from wmrtrack.scenario.tables import Initial
 
 SMALL = """
 steering = ["ailon"]

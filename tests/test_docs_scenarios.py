@@ -11,15 +11,16 @@ from pathlib import Path
 
 import pytest
 
-from wmrtrack import scenario as S
-from wmrtrack.schema import BEGIN, END, update_document
+import wmrtrack.scenario as S
+from wmrtrack.scenario.scenario import load_table_modules
+from wmrtrack.scenario.schema import BEGIN, END, update_document
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"
 
 
 @pytest.fixture(scope="module")
 def text():
-    S.load_table_modules()
+    load_table_modules()
     return DOC.read_text(encoding="utf-8")
 
 

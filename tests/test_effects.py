@@ -8,13 +8,16 @@ import pytest
 from numba import njit
 
 import wmrtrack as w
-from wmrtrack import effects, plants
+from wmrtrack.model import actuators, plants, random, sensors
+from wmrtrack.scenario import effects
 from wmrtrack.errors import ScenarioError
-from wmrtrack.models import Robot
-from wmrtrack.reference import GraphReference
-from wmrtrack.runner import prepare
-from wmrtrack.scenario import parse_scenario
-from wmrtrack.sim import kernel_for, run_batch, stage_grid
+from wmrtrack.model.robot import Robot
+from wmrtrack.reference.curves import GraphReference
+from wmrtrack.studies.single import prepare
+from wmrtrack.scenario.scenario import parse_scenario
+from wmrtrack.engine.codegen import kernel_for
+from wmrtrack.engine.run import run_batch
+from wmrtrack.reference.table import stage_grid
 
 from components import null_steering
 
@@ -51,12 +54,12 @@ def test_torque_limits_are_never_exceeded(anti_windup):
 
 def test_unsaturated_commands_pass_the_limiter_unchanged():
     AP = np.array([[10.0, 1.0]])
-    assert plants.torque_limiter(3.0, -4.0, 0.25, -0.5, AP, 0) == (3.0, -4.0, 0.25, -0.5)
+    assert actuators.torque_limiter(3.0, -4.0, 0.25, -0.5, AP, 0) == (3.0, -4.0, 0.25, -0.5)
     # tau_L = 0.5 (u1 - u2) = 12 > 10 saturates: clipped to 10, tau_R = -2 kept, z' stopped
-    u1, u2, dz1, dz2 = plants.torque_limiter(10.0, -14.0, 0.25, -0.5, AP, 0)
+    u1, u2, dz1, dz2 = actuators.torque_limiter(10.0, -14.0, 0.25, -0.5, AP, 0)
     assert (u1, u2, dz1, dz2) == (8.0, -12.0, 0.0, 0.0)
     AP[0, 1] = 0.0
-    assert plants.torque_limiter(10.0, -14.0, 0.25, -0.5, AP, 0) == (8.0, -12.0, 0.25, -0.5)
+    assert actuators.torque_limiter(10.0, -14.0, 0.25, -0.5, AP, 0) == (8.0, -12.0, 0.25, -0.5)
 
 
 def test_anti_windup_keeps_the_integral_states_bounded():
@@ -162,25 +165,25 @@ def test_zero_effects_are_the_ideal_components_bit_for_bit():
 
 def test_splitmix64_is_the_published_generator():
     # splitmix64 from state 0: first output 0xE220A8397B1DCDAF (Vigna's reference code)
-    assert int(plants.splitmix64(np.uint64(0))) == 0xE220A8397B1DCDAF
+    assert int(random.splitmix64(np.uint64(0))) == 0xE220A8397B1DCDAF
 
 
 def test_gauss_draws_are_standard_normal():
-    z = np.array([plants.gauss(7.0, 0.0, n, 1) for n in range(20000)])
+    z = np.array([random.gauss(7.0, 0.0, n, 1) for n in range(20000)])
     assert abs(z.mean()) < 0.03 and abs(z.std() - 1.0) < 0.03
-    other = np.array([plants.gauss(7.0, 0.0, n, 2) for n in range(20000)])
+    other = np.array([random.gauss(7.0, 0.0, n, 2) for n in range(20000)])
     assert abs(np.corrcoef(z, other)[0, 1]) < 0.03
 
 
 def test_sensor_noise_is_held_between_samples():
     NP = np.array([[0.1, 0.02, 0.05, 0.03, 0.01, 5.0, 0.0]])
-    a = plants.noisy_sensor(0.02, 1.0, 2.0, 0.3, 1.0, 0.5, NP, 0)
-    b = plants.noisy_sensor(0.0295, 1.0, 2.0, 0.3, 1.0, 0.5, NP, 0)
-    c = plants.noisy_sensor(0.03, 1.0, 2.0, 0.3, 1.0, 0.5, NP, 0)
+    a = sensors.noisy_sensor(0.02, 1.0, 2.0, 0.3, 1.0, 0.5, NP, 0)
+    b = sensors.noisy_sensor(0.0295, 1.0, 2.0, 0.3, 1.0, 0.5, NP, 0)
+    c = sensors.noisy_sensor(0.03, 1.0, 2.0, 0.3, 1.0, 0.5, NP, 0)
     assert a == b
     assert all(x != y for x, y in zip(a, c))
     NP[0, :4] = 0.0
-    assert plants.noisy_sensor(0.02, 1.0, 2.0, 0.3, 1.0, 0.5, NP, 0) == (1.0, 2.0, 0.3, 1.0, 0.5)
+    assert sensors.noisy_sensor(0.02, 1.0, 2.0, 0.3, 1.0, 0.5, NP, 0) == (1.0, 2.0, 0.3, 1.0, 0.5)
 
 
 NOISY = {"sensor": {"noise_position": 0.02, "noise_heading": 0.01, "noise_velocity": 0.02,

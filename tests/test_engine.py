@@ -5,12 +5,15 @@ import math
 import numpy as np
 
 import wmrtrack as w
-from wmrtrack import paper
-from wmrtrack.models import Robot
-from wmrtrack.reference import GraphReference
-from wmrtrack.runner import prepare
-from wmrtrack.scenario import Initial, PlantSpec, Simulation
-from wmrtrack.sim import CHANNELS, OK, SINGULAR, kernel_for, run_batch, stage_grid
+from wmrtrack.studies import paper
+from wmrtrack.model.robot import Robot
+from wmrtrack.reference.curves import GraphReference
+from wmrtrack.studies.single import prepare
+from wmrtrack.scenario.tables import Initial, PlantSpec, Simulation
+from wmrtrack.engine.channels import CHANNELS, OK, SINGULAR
+from wmrtrack.engine.codegen import kernel_for
+from wmrtrack.engine.run import run_batch
+from wmrtrack.reference.table import stage_grid
 
 from components import null_steering, zero_torque
 
@@ -143,8 +146,8 @@ def test_chunking_and_threads_do_not_change_results():
 def test_simulate_many_compiles_the_other_kernel_in_another_process(tmp_path, monkeypatch):
     """On a fresh kernel cache the CTC kernel is compiled by the other process and
     loaded here from the disk cache; the numbers equal single runs."""
-    import wmrtrack.sim as sim
-    from wmrtrack.runner import kernel_components, simulate_many
+    import wmrtrack.engine.codegen as sim
+    from wmrtrack.studies.single import kernel_components, simulate_many
 
     monkeypatch.setenv("WMRTRACK_CACHE_DIR", str(tmp_path / "kernels"))
     monkeypatch.setattr(sim, "_KERNELS", {})

@@ -7,20 +7,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wmrtrack.models import Robot
-from wmrtrack.paper import cases
-from wmrtrack.reference import (
-    CircleSpec,
-    Figure8Spec,
-    GraphSpec,
-    LineSpec,
-    ParametricSpec,
-    WaypointsSpec,
-)
-from wmrtrack.runner import simulate
-from wmrtrack.scenario import Initial, Scenario, Simulation
-from wmrtrack.steering import STEERING_LAWS, Ailon, FierroLewis, Kanayama
-from wmrtrack.velocity import CTC, ISMC, PI, VELOCITY_LAWS, SuperTwisting
+from wmrtrack.model.robot import Robot
+from wmrtrack.studies.paper import cases
+from wmrtrack.reference.specs import CircleSpec, Figure8Spec, GraphSpec, LineSpec, ParametricSpec, WaypointsSpec
+from wmrtrack.studies.single import simulate
+from wmrtrack.scenario.tables import Initial, Simulation
+from wmrtrack.scenario.scenario import Scenario
+from wmrtrack.laws.steering import STEERING_LAWS, Ailon, FierroLewis, Kanayama
+from wmrtrack.laws.velocity import CTC, ISMC, PI, VELOCITY_LAWS, SuperTwisting
 
 REFS = {
     "graph": GraphSpec(),
@@ -218,7 +212,7 @@ def test_chattering_ranks_sign_above_sat_above_super_twisting():
 def test_laws_round_trip_through_toml(law):
     import tomllib
 
-    from wmrtrack.scenario import parse_scenario
+    from wmrtrack.scenario.scenario import parse_scenario
 
     table = "steering" if law.type in STEERING_LAWS else "velocity"
     sc = Scenario().replace(**{table: law})

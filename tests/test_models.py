@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from wmrtrack.models import Robot, nonholonomic_residual, torque_sum_difference, wheel_torques, wrap_angle
-from wmrtrack.plants import ideal_plant
+from wmrtrack.model.robot import Robot
+from wmrtrack.model.kinematics import nonholonomic_residual, torque_sum_difference, wheel_torques
+from wmrtrack.model.angles import wrap_angle
+from wmrtrack.model.plants import ideal_plant
 
 
 def test_derived_gains_are_eq13():

@@ -10,11 +10,8 @@ import pytest
 from scipy import stats
 
 import wmrtrack as w
-from wmrtrack.montecarlo import (
-    METRIC_COLUMNS, OUTPUT_FILES, Distribution, MonteCarloSpec, draw_values, monte_carlo,
-    sample_scenario,
-)
-from wmrtrack.scenario import parse_scenario
+from wmrtrack.studies.montecarlo import METRIC_COLUMNS, OUTPUT_FILES, Distribution, MonteCarloSpec, draw_values, monte_carlo, sample_scenario
+from wmrtrack.scenario.scenario import parse_scenario
 
 from cli_utils import invoke
 
@@ -102,17 +99,18 @@ def test_same_seed_gives_bit_identical_samples_csv_whatever_chunk_pieces_and_thr
 def test_a_freshly_compiled_kernel_gives_the_numbers_of_the_cached_one():
     """The kernel loaded from numba's disk cache and one compiled now agree bit
     for bit (they did not while a loop could be vectorised differently)."""
-    from wmrtrack import runner, sim
+    from wmrtrack.engine import codegen, run
+    from wmrtrack.studies import single as runner
 
     sc = _scenario(samples=70)
     comps = dict(zip(("steer", "vel", "plant", "actuator", "sensor"),
                      runner.kernel_components(sc, None)))
-    fresh = sim._uncached(sim._TEMPLATE.read_text(), comps)
-    cached = sim.kernel_for(*comps.values())
+    fresh = codegen._uncached(codegen._TEMPLATE.read_text(), comps)
+    cached = codegen.kernel_for(*comps.values())
     p = runner.prepare(sc)
     X0 = np.repeat(p.X0, 70, axis=0)
     X0[:, 0] += np.linspace(-0.5, 0.5, 70)
-    outs = [sim.run_batch(k, p.ref_table, 0.001, 1000, X0, p.SP, p.VP, p.PP, p.AP, p.NP, traced=(0, 69),
+    outs = [run.run_batch(k, p.ref_table, 0.001, 1000, X0, p.SP, p.VP, p.PP, p.AP, p.NP, traced=(0, 69),
                           band_every=50, threads=1) for k in (fresh, cached)]
     for name in ("X", "final", "metrics", "trace", "band"):
         assert np.array_equal(getattr(outs[0], name), getattr(outs[1], name)), name

@@ -14,7 +14,7 @@ import pytest
 
 from cli_utils import command, invoke
 from wmrtrack import ScenarioError
-from wmrtrack.outputs import check_target, deferred_signals, output_dir
+from wmrtrack.report.outputs import check_target, deferred_signals, output_dir
 
 
 def _leftovers(folder: Path) -> list[str]:

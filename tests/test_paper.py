@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from wmrtrack.paper import PAPER, STEADY_KEYS
+from wmrtrack.studies.paper import PAPER, STEADY_KEYS
 
 # Tolerance for the uncertainty paragraph: same sign and within 25 % of the
 # paper's value.  The paper's Simulink solver and read-off time are unknown and

@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from wmrtrack.reference import ExpressionError, GraphReference, GraphSpec, parse_expression
+from wmrtrack.reference.expressions import ExpressionError, parse_expression
+from wmrtrack.reference.curves import GraphReference
+from wmrtrack.reference.specs import GraphSpec
 
 
 def test_paper_path_initial_row_is_table1():
@@ -63,8 +65,8 @@ def test_reference_whose_speed_reaches_zero_is_refused(x):
     """The path reverses at t = 1: on a grid point (v_d = 0) or between two
     (theta_d jumps by pi)."""
     from wmrtrack.errors import ScenarioError
-    from wmrtrack.reference import ParametricReference
-    from wmrtrack.runner import reference_table
+    from wmrtrack.reference.curves import ParametricReference
+    from wmrtrack.reference.table import reference_table
 
     with pytest.raises(ScenarioError, match=r"speed v_d reaches zero at t = 1\.000"):
         reference_table(ParametricReference(x, "0.5*(t - 1)**2"), 2000, 0.001)

@@ -6,18 +6,10 @@ import numpy as np
 import pytest
 
 from wmrtrack.errors import ScenarioError
-from wmrtrack.reference import (
-    REFERENCES,
-    CircleSpec,
-    Figure8Spec,
-    GraphSpec,
-    LineSpec,
-    ParametricSpec,
-    WaypointReference,
-    WaypointsSpec,
-)
-from wmrtrack.runner import reference_table
-from wmrtrack.scenario import parse_scenario
+from wmrtrack.reference.specs import REFERENCES, CircleSpec, Figure8Spec, GraphSpec, LineSpec, ParametricSpec, WaypointsSpec
+from wmrtrack.reference.curves import WaypointReference
+from wmrtrack.reference.table import reference_table
+from wmrtrack.scenario.scenario import parse_scenario
 
 SPECS = {
     "graph": GraphSpec(),
@@ -205,7 +197,7 @@ def test_bad_reference_in_a_file_exits_2_with_one_line(tmp_path, capsys):
 def test_specs_round_trip_through_toml(name):
     import tomllib
 
-    from wmrtrack.scenario import Scenario
+    from wmrtrack.scenario.scenario import Scenario
 
     spec = SPECS[name]
     back = parse_scenario(tomllib.loads(Scenario(reference=spec).to_toml()))

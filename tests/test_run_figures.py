@@ -12,11 +12,11 @@ import pytest
 from PIL import Image
 
 from wmrtrack import Scenario, simulate
-from wmrtrack.animation import frame_plan
-from wmrtrack.plots import DPI, ROBOT_STYLE, RUN_FIGURES, _save, envelope, run_figures
-from wmrtrack.scenario import Simulation
-from wmrtrack.sim import CHANNELS
-from wmrtrack.velocity import CTC
+from wmrtrack.report.animation import frame_plan
+from wmrtrack.report.plots import DPI, ROBOT_STYLE, RUN_FIGURES, _save, envelope, run_figures
+from wmrtrack.scenario.tables import Simulation
+from wmrtrack.engine.channels import CHANNELS
+from wmrtrack.laws.velocity import CTC
 
 T_FINAL = 8.0
 

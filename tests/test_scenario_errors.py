@@ -12,8 +12,9 @@ from pydantic import Field
 
 from cli_utils import invoke, run_subprocess
 from wmrtrack import ScenarioError, load_scenario, parse_scenario
-from wmrtrack.models import Config
-from wmrtrack.scenario import EXTRA_TABLES, check_scenario
+from wmrtrack.model.config import Config
+from wmrtrack.scenario.scenario import EXTRA_TABLES
+from wmrtrack.scenario.check import check_scenario
 
 CORPUS = Path(__file__).with_name("corpus")
 

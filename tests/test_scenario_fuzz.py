@@ -15,8 +15,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from wmrtrack import Scenario, ScenarioError, load_scenario, parse_scenario
-from wmrtrack.scenario import check_scenario
-from wmrtrack.velocity import CTC
+from wmrtrack.scenario.check import check_scenario
+from wmrtrack.laws.velocity import CTC
 
 BASES = [
     Scenario().to_dict(),

@@ -11,15 +11,16 @@ Control" (Table 1, Figures 5-7).
 
 __version__ = "0.1.0"
 
+from wmrtrack.engine.result import Result
+from wmrtrack.laws.steering import Ailon
+from wmrtrack.laws.velocity import CTC, ISMC
+from wmrtrack.model.robot import Robot
+from wmrtrack.reference.curves import GraphReference, ParametricReference, Reference
+from wmrtrack.scenario.scenario import Scenario, load_scenario, parse_scenario
+from wmrtrack.studies.montecarlo import monte_carlo
+from wmrtrack.studies.single import simulate
+
 from .errors import ScenarioError, SimulationError  # noqa: E402
-from .models import Robot  # noqa: E402
-from .reference import GraphReference, ParametricReference, Reference  # noqa: E402
-from .scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
-from .steering import Ailon  # noqa: E402
-from .velocity import CTC, ISMC  # noqa: E402
-from .runner import simulate  # noqa: E402
-from .results import Result  # noqa: E402
-from .montecarlo import monte_carlo  # noqa: E402
 
 __all__ = [
     "__version__", "ScenarioError", "SimulationError", "Robot", "Reference",

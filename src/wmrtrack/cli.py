@@ -124,10 +124,12 @@ def run(scenario, out, force, no_figures, animate, quiet):
     The folder is written whole or not at all: an error or an interruption
     (Ctrl-C, SIGTERM) leaves no folder behind and an earlier result intact.
     """
-    from .outputs import check_target, output_dir
+    from wmrtrack.report.outputs import check_target, output_dir
+    from wmrtrack.scenario.check import locate_problems
+    from wmrtrack.scenario.scenario import load_scenario
+    from wmrtrack.studies.single import simulate
+
     from .progress import progress_bar
-    from .runner import simulate
-    from .scenario import load_scenario, locate_problems
 
     sc = load_scenario(scenario)
     check_target(out, force, protect=[scenario])
@@ -169,7 +171,8 @@ def check(scenarios):
     file and line; the reference is evaluated on the whole run (finite, speed
     never zero) and the initial pose checked.  Exit code 2 if any file is bad.
     """
-    from .scenario import check_scenario, load_scenario
+    from wmrtrack.scenario.check import check_scenario
+    from wmrtrack.scenario.scenario import load_scenario
 
     bad = []
     for path in scenarios:
@@ -196,7 +199,7 @@ def init(path, force):
     """
     import os
 
-    from .schema import example_toml
+    from wmrtrack.scenario.schema import example_toml
 
     if path.exists() and not force:
         raise ScenarioError([f"{path}: exists (use --force to overwrite it)"])
@@ -219,8 +222,8 @@ def init(path, force):
 @guarded
 def reproduce(out, force):
     """Reproduce the paper: Table 1 and Figures 5-7, beside the paper's numbers."""
-    from .outputs import output_dir
-    from .paper import reproduce as run_paper
+    from wmrtrack.report.outputs import output_dir
+    from wmrtrack.studies.paper import reproduce as run_paper
 
     with output_dir(out, force) as tmp:
         report = run_paper(tmp)
@@ -245,8 +248,14 @@ def compare(spec, out, force, quiet):
     pi velocity laws; nominal, M and I +10 %, a random disturbance and torque
     limits.  A failed run (singular, diverged) is a row of the results.
     """
-    from .compare import OUTPUT_FILES, load_spec, run_compare, write_outputs
-    from .outputs import check_target, output_dir
+    from wmrtrack.report.outputs import check_target, output_dir
+    from wmrtrack.studies.compare import (
+        OUTPUT_FILES,
+        load_spec,
+        run_compare,
+        write_outputs,
+    )
+
     from .progress import progress_bar
 
     sp = load_spec(spec)
@@ -295,10 +304,12 @@ def montecarlo(scenario, samples, seed, out, force, threads, quiet):
     """
     import numpy as np
 
-    from .montecarlo import monte_carlo
-    from .outputs import check_target, output_dir
+    from wmrtrack.report.outputs import check_target, output_dir
+    from wmrtrack.scenario.check import locate_problems
+    from wmrtrack.scenario.scenario import load_scenario
+    from wmrtrack.studies.montecarlo import monte_carlo
+
     from .progress import progress_bar
-    from .scenario import load_scenario, locate_problems
 
     sc = load_scenario(scenario)
     if "montecarlo" not in sc.extras:

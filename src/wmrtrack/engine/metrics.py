@@ -1,0 +1,99 @@
+"""Performance metrics, derived from the engine's running accumulators.
+
+Position error p(t) = |(e1, e2)| [m].  Integrals are rectangle sums over
+the step times t_k = k dt, k = 0 .. n-1 (the engine accumulates them while
+running, ``sim.METRICS``, so no time series is needed); peaks and the total
+variation are taken on the same samples, with the wheel torques
+(tau_L, tau_R) = wheel_torques(u1, u2) that the plant receives (after the
+actuator).
+
+Control energy: the mechanical energy integral |tau_L omega_L| + |tau_R
+omega_R| (wheel speeds (v -/+ L omega)/r) needs the wheel speeds inside the
+integral, which the accumulators do not hold; ``effort`` = integral of
+tau_L^2 + tau_R^2 dt is the energy proxy (the Joule losses of DC wheel
+motors, R/k_t^2 times effort).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wmrtrack.engine.channels import CHANNELS, METRICS
+
+METRIC_NAMES = (
+    "ise", "iae", "itae", "rms_pos_after", "max_pos_after", "settling_time",
+    "peak_tau_l", "peak_tau_r", "peak_torque", "rms_torque", "effort", "chattering",
+)
+"""Metrics of a run:
+
+* ise = integral of p^2 dt [m^2 s]; iae = integral of p dt [m s];
+  itae = integral of t p dt [m s^2];
+* rms_pos_after = sqrt(mean of p^2 over t >= t_settle), max_pos_after = max
+  p over t >= t_settle [m] (NaN if t_settle >= t_final);
+* settling_time: the last sample time with p > settle_tolerance [s]; 0 if p
+  never exceeds it, NaN if it still does at the last step (not settled);
+* peak_tau_l, peak_tau_r = max |tau_L|, max |tau_R|; peak_torque the larger;
+  rms_torque = sqrt(effort / (2 t_final)), the RMS over both wheels [N m];
+* effort = integral of tau_L^2 + tau_R^2 dt [N^2 m^2 s] (control energy proxy);
+* chattering = (TV(tau_L) + TV(tau_R)) / t_final, the total variation of the
+  wheel torques per second, sampled every dt [N m / s]."""
+
+
+STEADY_NAMES = ("ss_pos", "ss_e3", "ss_v_e", "ss_omega_e")
+"""Steady-state errors, magnitudes at t_final: |(e1, e2)| [m], |e3| [rad],
+|v - v_c| [m/s], |omega - omega_c| [rad/s] (signed values: ``Result.final``)."""
+
+
+_IX = {name: k for k, name in enumerate(METRICS)}
+
+
+_CH = {name: k for k, name in enumerate(CHANNELS)}
+
+
+def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarray]:
+    """Metrics from accumulator rows ``acc`` (N, len(METRICS)) as arrays of N."""
+    acc = np.atleast_2d(acc)
+    col = lambda name: acc[:, _IX[name]]  # noqa: E731
+    after = col("n_after") * dt
+    last_step = (round(t_final / dt) - 1) * dt
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms_after = np.where(after > 0, np.sqrt(col("sq_after") / after), np.nan)
+        max_after = np.where(after > 0, col("max_after"), np.nan)
+    settling = np.where(col("settling_time") >= last_step - 0.5 * dt, np.nan, col("settling_time"))
+    return {
+        "ise": col("ise"),
+        "iae": col("iae"),
+        "itae": col("itae"),
+        "rms_pos_after": rms_after,
+        "max_pos_after": max_after,
+        "settling_time": settling,
+        "peak_tau_l": col("peak_tau_l"),
+        "peak_tau_r": col("peak_tau_r"),
+        "peak_torque": np.maximum(col("peak_tau_l"), col("peak_tau_r")),
+        "rms_torque": np.sqrt(col("effort") / (2.0 * t_final)),
+        "effort": col("effort"),
+        "chattering": col("tv_tau") / t_final,
+    }
+
+
+def steady_state(final: np.ndarray) -> dict[str, np.ndarray]:
+    """:data:`STEADY_NAMES` from rows of ``sim.CHANNELS`` at t_final (N, len(CHANNELS))."""
+    final = np.atleast_2d(final)
+    col = lambda name: final[:, _CH[name]]  # noqa: E731
+    return {
+        "ss_pos": np.hypot(col("e1"), col("e2")),
+        "ss_e3": np.abs(col("e3")),
+        "ss_v_e": np.abs(col("v_e")),
+        "ss_omega_e": np.abs(col("omega_e")),
+    }
+
+
+def as_floats(d: dict) -> dict[str, float]:
+    """First entry of each array, as plain floats (NaN kept as None for JSON)."""
+    out = {}
+    for k, v in d.items():
+        x = float(np.asarray(v).ravel()[0])
+        out[k] = x if math.isfinite(x) else None
+    return out

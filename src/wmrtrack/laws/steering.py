@@ -1,0 +1,193 @@
+"""Kinematic ("steering") laws: (pose, reference) -> (v_c, omega_c, v_c', omega_c').
+
+A steering law is a :class:`SteeringLaw` config with a compiled ``kernel``
+
+    kernel(ref, x, y, theta, v, omega, e1, e2, e3, P, i)
+        -> (code, v_c, omega_c, v_c_dot, omega_c_dot)
+
+``ref`` is one row of the engine's reference grid (``REF_COLUMNS`` then
+cos(theta_d), sin(theta_d)); ``e1 = x - x_d``, ``e2 = y - y_d``,
+``e3 = wrap(theta - theta_d)`` (world frame, as the paper defines them);
+``P[i]`` is robot ``i``'s row of :meth:`SteeringLaw.params_row`.
+``code`` is 0, or :data:`SINGULAR` where the law is undefined at this pose.
+
+New laws subclass :class:`SteeringLaw` and register with :func:`register`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar, Literal
+
+import numpy as np
+from numba import njit
+from pydantic import Field
+
+from wmrtrack.model.config import Config
+
+SINGULAR = 1
+
+
+COS_MIN = 1e-6
+"""|cos(theta)| below which Eq 7's v_c = (...)/cos(theta) is reported singular.
+A robot whose torques are limited can pass a heading of pi/2 with |cos(theta)|
+of 1e-4 .. 1e-3 at the step times and recover; without limits, the huge v_c
+there usually makes the run diverge before this bound is met."""
+
+
+STEERING_LAWS: dict[str, type["SteeringLaw"]] = {}
+
+
+def register(cls):
+    """Class decorator: make a steering law available by its ``type`` name."""
+    STEERING_LAWS[cls.model_fields["type"].default] = cls
+    return cls
+
+
+class SteeringLaw(Config):
+    """Base of steering-law configurations."""
+
+    kernel: ClassVar = None
+
+    def params_row(self) -> np.ndarray:
+        """Per-robot parameter row handed to ``kernel``."""
+        raise NotImplementedError
+
+    def commands(self, ref_row, x, y, theta, v, omega):
+        """(code, v_c, omega_c, v_c', omega_c') at one state, from Python."""
+        from wmrtrack.model.angles import wrap
+
+        ref = np.concatenate([ref_row[:7], [math.cos(ref_row[2]), math.sin(ref_row[2])]])
+        e1, e2 = x - ref[0], y - ref[1]
+        e3 = wrap(theta - ref[2])
+        P = self.params_row()[None, :]
+        return type(self).kernel(ref, x, y, theta, v, omega, e1, e2, e3, P, 0)
+
+
+@njit(cache=True, inline="always")
+def _ailon(ref, x, y, th, v, w, e1, e2, e3, P, i):
+    gamma = P[i, 0]
+    a = P[i, 1]
+    b = P[i, 2]
+    vd = ref[3]
+    wd = ref[4]
+    vd_dot = ref[5]
+    wd_dot = ref[6]
+    cd = ref[7]
+    sd = ref[8]
+    c = math.cos(th)
+    s = math.sin(th)
+    if abs(c) < COS_MIN:
+        return SINGULAR, 0.0, 0.0, 0.0, 0.0
+    num = vd * cd - gamma * e1  # Eq 7 numerator
+    vc = num / c
+    wc = wd - a * e2 - b * e3
+    e1_dot = v * c - vd * cd  # Eq 6
+    e2_dot = v * s - vd * sd
+    e3_dot = w - wd
+    num_dot = vd_dot * cd - vd * sd * wd - gamma * e1_dot
+    vc_dot = (num_dot * c + num * s * w) / (c * c)  # NOTES item 4
+    wc_dot = wd_dot - a * e2_dot - b * e3_dot
+    return 0, vc, wc, vc_dot, wc_dot
+
+
+@register
+class Ailon(SteeringLaw):
+    """Eq 7 (Ailon et al. 2005, as used by Zohar et al. 2011):
+
+    v_c = (v_d cos(theta_d) - gamma e1) / cos(theta),
+    omega_c = omega_d - a e2 - b e3.
+
+    Singular at cos(theta) = 0, reported with code SINGULAR.
+    """
+
+    type: Literal["ailon"] = "ailon"
+    gamma: float = Field(1.0, gt=0, description="gain on e1 [1/s]")
+    a: float = Field(2.0, gt=0, description="gain on e2 [1/(m s)]")
+    b: float = Field(6.0, gt=0, description="gain on e3 [1/s]")
+
+    kernel: ClassVar = _ailon
+
+    def params_row(self) -> np.ndarray:
+        return np.array([self.gamma, self.a, self.b], dtype=np.float64)
+
+
+@njit(cache=True, inline="always")
+def _kanayama(ref, x, y, th, v, w, e1, e2, e3, P, i):
+    kx = P[i, 0]
+    ky = P[i, 1]
+    kth = P[i, 2]
+    vd = ref[3]
+    wd = ref[4]
+    vd_dot = ref[5]
+    wd_dot = ref[6]
+    cd = ref[7]
+    sd = ref[8]
+    c = math.cos(th)
+    s = math.sin(th)
+    # body-frame errors; (x_d - x, y_d - y) = -(e1, e2)
+    xe = -(c * e1 + s * e2)
+    ye = s * e1 - c * e2
+    ce = c * cd + s * sd  # cos(theta_e), theta_e = theta_d - theta
+    se = c * sd - s * cd  # sin(theta_e)
+    q = ky * ye + kth * se
+    vc = vd * ce + kx * xe
+    wc = wd + vd * q
+    # error rates along the unicycle (Eq 2) with the robot's v, omega
+    xe_dot = w * ye - v + vd * ce
+    ye_dot = -w * xe + vd * se
+    the_dot = wd - w
+    vc_dot = vd_dot * ce - vd * se * the_dot + kx * xe_dot
+    wc_dot = wd_dot + vd_dot * q + vd * (ky * ye_dot + kth * ce * the_dot)
+    return 0, vc, wc, vc_dot, wc_dot
+
+
+@register
+class Kanayama(SteeringLaw):
+    """Kanayama et al. (1990) tracking law, on the body-frame errors
+
+    x_e = cos(theta)(x_d - x) + sin(theta)(y_d - y),
+    y_e = -sin(theta)(x_d - x) + cos(theta)(y_d - y),  theta_e = theta_d - theta:
+
+    v_c = v_d cos(theta_e) + K_x x_e,
+    omega_c = omega_d + v_d (K_y y_e + K_theta sin(theta_e)).
+
+    v_c', omega_c' by the chain rule from x_e' = omega y_e - v + v_d cos(theta_e),
+    y_e' = -omega x_e + v_d sin(theta_e), theta_e' = omega_d - omega.
+    Never singular.  Linearised about zero error at constant v_d, y_e obeys
+    y_e'' + v_d K_theta y_e' + v_d^2 K_y y_e = 0: critically damped for
+    K_y = K_theta^2 / 4 (the defaults).
+    """
+
+    type: Literal["kanayama"] = "kanayama"
+    k_x: float = Field(2.0, gt=0, description="K_x, gain on x_e [1/s]")
+    k_y: float = Field(4.0, gt=0, description="K_y, gain on y_e [1/m^2]")
+    k_theta: float = Field(4.0, gt=0, description="K_theta, gain on sin(theta_e) [1/m]")
+
+    kernel: ClassVar = _kanayama
+
+    def params_row(self) -> np.ndarray:
+        return np.array([self.k_x, self.k_y, self.k_theta], dtype=np.float64)
+
+
+@register
+class FierroLewis(SteeringLaw):
+    """Kinematic part of Fierro and Lewis's (1997) backstepping: the auxiliary
+    velocity, in their notation (e1, e2, e3) = (x_e, y_e, theta_e),
+
+    v_c = v_r cos(e3) + k1 e1,  omega_c = omega_r + k2 v_r e2 + k3 v_r sin(e3).
+
+    This is Kanayama's law with (k1, k2, k3) = (K_x, K_y, K_theta), so it runs
+    the same kernel; Fierro and Lewis's own contribution, backstepping it into
+    the dynamics, is the velocity law's job here (``ctc`` is its analogue).
+    """
+
+    type: Literal["fierro_lewis"] = "fierro_lewis"
+    k1: float = Field(2.0, gt=0, description="gain on e1 [1/s]")
+    k2: float = Field(4.0, gt=0, description="gain on e2 [1/m^2]")
+    k3: float = Field(4.0, gt=0, description="gain on sin(e3) [1/m]")
+
+    kernel: ClassVar = _kanayama
+
+    def params_row(self) -> np.ndarray:
+        return np.array([self.k1, self.k2, self.k3], dtype=np.float64)

@@ -1,0 +1,38 @@
+"""Actuators between controller and plant: identity, per-wheel torque limits."""
+
+from numba import njit
+
+from wmrtrack.model.kinematics import torque_sum_difference, wheel_torques
+
+ACTUATOR_FIELDS = ("torque_limit", "anti_windup")
+"""Columns of :func:`torque_limiter`'s table (limit +inf = none; anti_windup 0 or 1)."""
+
+
+@njit(cache=True, inline="always")
+def no_actuator(u1, u2, dz1, dz2, AP, i):
+    """Identity actuator: the plant receives the controller's (u1, u2)."""
+    return u1, u2, dz1, dz2
+
+
+_sum_difference = njit(cache=True, inline="always")(torque_sum_difference)
+
+
+@njit(cache=True, inline="always")
+def torque_limiter(u1, u2, dz1, dz2, AP, i):
+    """Per-wheel saturation |tau_L|, |tau_R| <= limit (``AP`` in :data:`ACTUATOR_FIELDS`).
+
+    tau = wheel_torques(u1, u2) is clipped wheel by wheel and mapped back to
+    (u1, u2); unsaturated commands pass unchanged.  Anti-windup (conditional
+    integration): while either wheel saturates, the controller's integral
+    states stop (z1' = z2' = 0).
+    """
+    limit = AP[i, 0]
+    tl, tr = wheel_torques(u1, u2)
+    if abs(tl) <= limit and abs(tr) <= limit:
+        return u1, u2, dz1, dz2
+    tl = min(max(tl, -limit), limit)
+    tr = min(max(tr, -limit), limit)
+    u1, u2 = _sum_difference(tl, tr)
+    if AP[i, 1] != 0.0:
+        return u1, u2, 0.0, 0.0
+    return u1, u2, dz1, dz2

@@ -1,0 +1,28 @@
+"""Angle wrapping, compiled and vectorised."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+def wrap_angle(a):
+    """Wrap angles to (-pi, pi]."""
+    a = np.asarray(a, dtype=float)
+    w = np.mod(a + np.pi, 2 * np.pi) - np.pi
+    return np.where(w == -np.pi, np.pi, w)
+
+
+
+TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True, inline="always")
+def wrap(a):
+    """Wrap an angle to (-pi, pi] [rad]."""
+    w = a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
+    if w == -math.pi:
+        w = math.pi
+    return w

@@ -1,0 +1,30 @@
+"""Kinematics (Eq 2) and the wheel-torque mapping."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def unicycle_rates(theta, v, omega):
+    """Kinematic model, Eq 2: returns (x', y', theta')."""
+    return v * math.cos(theta), v * math.sin(theta), omega
+
+
+@njit(cache=True, inline="always")
+def wheel_torques(u1, u2):
+    """(u1, u2) -> (tau_L, tau_R), with u1 = tau_L + tau_R, u2 = tau_R - tau_L."""
+    return 0.5 * (u1 - u2), 0.5 * (u1 + u2)
+
+
+def torque_sum_difference(tau_l, tau_r):
+    """(tau_L, tau_R) -> (u1, u2); the inverse of :func:`wheel_torques`."""
+    return tau_l + tau_r, tau_r - tau_l
+
+
+def nonholonomic_residual(xdot, ydot, theta):
+    """Eq 3, first line: y' cos(theta) - x' sin(theta), zero when wheels do not slip."""
+    return ydot * np.cos(theta) - xdot * np.sin(theta)

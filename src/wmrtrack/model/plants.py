@@ -1,0 +1,85 @@
+"""Plants: the body accelerations of Eq 3, ideal or with friction and disturbances."""
+
+import math
+
+from numba import njit
+
+from wmrtrack.model.random import sample_index, uniform
+from wmrtrack.model.robot import PLANT_FIELDS
+
+EFFECT_PLANT_FIELDS = (
+    "coulomb_force", "viscous_force", "coulomb_torque", "viscous_torque",
+    "disturbance_kind", "disturbance_force", "disturbance_torque",
+    "disturbance_frequency", "disturbance_phase", "disturbance_seed", "stream",
+)
+"""Columns of :func:`effects_plant`'s table after ``models.PLANT_FIELDS``."""
+
+
+DISTURBANCE_KINDS = {"none": 0.0, "constant": 1.0, "sine": 2.0, "random": 3.0}
+
+
+_P0 = len(PLANT_FIELDS)
+
+
+@njit(cache=True, inline="always")
+def ideal_plant(t, th, v, w, u1, u2, PP, i):
+    """Eq 3 with ``PP`` in ``models.PLANT_FIELDS`` order:
+    v' = (u1/r + f_f)/M, omega' = (L u2/r + tau_f)/I."""
+    mass = PP[i, 0]
+    inertia = PP[i, 1]
+    r = PP[i, 2]
+    half_axle = PP[i, 3]
+    return (u1 / r + PP[i, 4]) / mass, (half_axle * u2 / r + PP[i, 5]) / inertia
+
+
+@njit(cache=True)
+def friction(speed, coulomb, viscous):
+    """Coulomb + viscous friction, -(coulomb sign(speed) + viscous speed); sign(0) = 0."""
+    sgn = 1.0 if speed > 0.0 else (-1.0 if speed < 0.0 else 0.0)
+    return -(coulomb * sgn + viscous * speed)
+
+
+@njit(cache=True)
+def disturbance(t, PP, i):
+    """External force [N] and torque [N m] on robot ``i`` at time t [s].
+
+    kind 1 constant: (F, T); 2 sine: (F, T) sin(2 pi f t + phase);
+    3 random: each of F, T times a uniform draw in [-1, 1] at the knots
+    t = n / f, linearly interpolated (continuous, |d| <= |F|, |T|).
+    """
+    kind = PP[i, _P0 + 4]
+    force = PP[i, _P0 + 5]
+    torque = PP[i, _P0 + 6]
+    if kind == 1.0:
+        return force, torque
+    if kind == 2.0:
+        s = math.sin(2.0 * math.pi * PP[i, _P0 + 7] * t + PP[i, _P0 + 8])
+        return force * s, torque * s
+    if kind == 3.0:
+        seed = PP[i, _P0 + 9]
+        stream = PP[i, _P0 + 10]
+        tf = t * PP[i, _P0 + 7]
+        n = sample_index(tf, 1.0)
+        frac = tf - n
+        d0 = 2.0 * uniform(seed, stream, n, 0) - 1.0
+        d1 = 2.0 * uniform(seed, stream, n + 1, 0) - 1.0
+        e0 = 2.0 * uniform(seed, stream, n, 1) - 1.0
+        e1 = 2.0 * uniform(seed, stream, n + 1, 1) - 1.0
+        return force * (d0 + frac * (d1 - d0)), torque * (e0 + frac * (e1 - e0))
+    return 0.0, 0.0
+
+
+@njit(cache=True, inline="always")
+def effects_plant(t, th, v, w, u1, u2, PP, i):
+    """Eq 3 with f_f = f_const - (F_c sign(v) + F_v v) + d_f(t) and
+    tau_f = tau_const - (T_c sign(omega) + T_v omega) + d_tau(t).
+
+    ``PP`` columns: ``models.PLANT_FIELDS`` then :data:`EFFECT_PLANT_FIELDS`.
+    The constant part goes through :func:`ideal_plant`; with the extra
+    columns zero the result is :func:`ideal_plant`'s, bit for bit.
+    """
+    vdot, wdot = ideal_plant(t, th, v, w, u1, u2, PP, i)
+    d_f, d_tau = disturbance(t, PP, i)
+    f = friction(v, PP[i, _P0], PP[i, _P0 + 1]) + d_f
+    tau = friction(w, PP[i, _P0 + 2], PP[i, _P0 + 3]) + d_tau
+    return vdot + f / PP[i, 0], wdot + tau / PP[i, 1]

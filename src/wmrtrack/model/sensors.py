@@ -1,0 +1,30 @@
+"""Sensors: what the controller measures of the true state."""
+
+from numba import njit
+
+from wmrtrack.model.random import gauss, sample_index
+
+SENSOR_FIELDS = ("noise_position", "noise_heading", "noise_velocity", "noise_omega",
+                 "period", "seed", "stream")
+"""Columns of :func:`noisy_sensor`'s table."""
+
+
+@njit(cache=True, inline="always")
+def exact_sensor(t, x, y, th, v, w, NP, i):
+    """Perfect measurement: the controller sees the true state."""
+    return x, y, th, v, w
+
+
+@njit(cache=True, inline="always")
+def noisy_sensor(t, x, y, th, v, w, NP, i):
+    """x, y + N(0, s_p^2), theta + N(0, s_h^2), v + N(0, s_v^2), omega + N(0, s_w^2)
+    (``NP`` in :data:`SENSOR_FIELDS`), the draws of sample floor(t / period),
+    held constant in between."""
+    n = sample_index(t, NP[i, 4])
+    seed = NP[i, 5]
+    stream = NP[i, 6]
+    return (x + NP[i, 0] * gauss(seed, stream, n, 0),
+            y + NP[i, 0] * gauss(seed, stream, n, 1),
+            th + NP[i, 1] * gauss(seed, stream, n, 2),
+            v + NP[i, 2] * gauss(seed, stream, n, 3),
+            w + NP[i, 3] * gauss(seed, stream, n, 4))

@@ -1,0 +1,168 @@
+"""Reference trajectories with exact derivatives (Eq 4-5)."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import sympy as sp
+
+from wmrtrack.reference.expressions import parse_expression
+
+REF_COLUMNS = ("x_d", "y_d", "theta_d", "v_d", "omega_d", "v_d_dot", "omega_d_dot")
+
+
+class Reference:
+    """Base class of references: subclasses implement :meth:`evaluate`."""
+
+    def evaluate(self, t) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def min_speed(self, t) -> float:
+        """Smallest reference speed |v_d| on the times ``t`` [m/s]."""
+        return float(np.min(np.abs(self.evaluate(np.asarray(t, dtype=float))[:, 3])))
+
+
+def from_derivatives(x1, x2, x3, y1, y2, y3):
+    """Eq 5 and its time derivative, from the curve's time derivatives.
+
+    ``x1, x2, x3`` are x', x'', x''' (likewise for y).  Returns
+    ``(v_d, omega_d, v_d', omega_d')``; where v_d = 0 the others are NaN
+    (the engine refuses such a reference by name).
+    """
+    sq = x1 * x1 + y1 * y1
+    vd = np.sqrt(sq)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = y2 * x1 - x2 * y1  # v_d^2 * omega_d
+        wd = cross / sq
+        dot = x1 * x2 + y1 * y2  # v_d * v_d'
+        vd_dot = dot / vd
+        cross_dot = y3 * x1 - x3 * y1
+        wd_dot = cross_dot / sq - 2.0 * cross * dot / (sq * sq)
+    return vd, wd, vd_dot, wd_dot
+
+
+@functools.lru_cache(maxsize=64)
+def _derivatives_function(ex: sp.Expr, ey: sp.Expr):
+    """One NumPy function of t returning x_d, y_d and their first three derivatives.
+
+    Order: (x, x', x'', x''', y, y', y'', y''').  Differentiated and generated
+    once per pair of expressions (sympy's code generation costs milliseconds
+    and a reference is built for every run), with common subexpressions such
+    as sin(0.5 t) evaluated once per call.
+    """
+    t = sp.Symbol("t", real=True)
+    exprs = [sp.diff(e, t, k) for e in (ex, ey) for k in range(4)]
+    return sp.lambdify(t, exprs, modules="numpy", cse=True)
+
+
+class ParametricReference(Reference):
+    """x_d(t), y_d(t) given as expressions in ``t``; derivatives by sympy."""
+
+    def __init__(self, x: str | sp.Expr, y: str | sp.Expr):
+        ex = parse_expression(x, "t") if isinstance(x, str) else sp.sympify(x)
+        ey = parse_expression(y, "t") if isinstance(y, str) else sp.sympify(y)
+        self.x_expr, self.y_expr = ex, ey
+        self._derivatives = _derivatives_function(ex, ey)
+
+    def evaluate(self, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        x0, x1, x2, x3, y0, y1, y2, y3 = (np.broadcast_to(np.asarray(d, dtype=float), t.shape)
+                                          for d in self._derivatives(t))
+        theta = np.arctan2(y1, x1)
+        if theta.size > 1 and np.abs(np.diff(theta)).max() >= np.pi:
+            theta = np.unwrap(theta)  # unwrap changes nothing when no step reaches pi
+        vd, wd, vd_dot, wd_dot = from_derivatives(x1, x2, x3, y1, y2, y3)
+        return np.column_stack([x0, y0, theta, vd, wd, vd_dot, wd_dot])
+
+
+class GraphReference(ParametricReference):
+    """The paper's form: y = g(x) with x = x0 + speed * t (Eq 4-5).
+
+    ``g`` is an expression string in ``x``, e.g. ``"sin(0.5*x) + 0.5*x + 1"``.
+    """
+
+    def __init__(self, g: str, speed: float = 1.0, x0: float = 0.0):
+        self.g = g
+        self.speed = float(speed)
+        self.x0 = float(x0)
+        gx = parse_expression(g, "x")
+        t = sp.Symbol("t", real=True)
+        xt = sp.Float(self.x0) + sp.Float(self.speed) * t
+        super().__init__(xt, gx.subs(sp.Symbol("x", real=True), xt))
+
+
+class WaypointReference(Reference):
+    """A quintic spline through waypoints, parameterised by time.
+
+    The waypoint times are the cumulative chord lengths over ``speed``, so
+    the reference's speed is near ``speed`` (not equal to it: the spline
+    bends).  A quintic B-spline with simple knots at the waypoints is C4, so
+    the third derivative, hence omega_d', is continuous.  An open path has
+    x'' = x''' = 0 at both ends and continues as a straight line at its end
+    velocity (still C3) before the first and after the last waypoint; a
+    ``closed`` path is periodic (C4 across the seam) and repeats.
+    """
+
+    def __init__(self, points, speed: float, closed: bool = False):
+        from scipy.interpolate import make_interp_spline
+
+        P = np.asarray(points, dtype=float)
+        if P.ndim != 2 or P.shape[1] != 2 or len(P) < 2:
+            raise ValueError("needs at least 2 points [x, y]")
+        if not speed > 0:
+            raise ValueError("speed must be > 0")
+        if closed and np.any(P[0] != P[-1]):
+            P = np.vstack([P, P[:1]])
+        chords = np.hypot(*np.diff(P, axis=0).T)
+        same = np.flatnonzero(chords == 0)
+        if same.size:
+            k = int(same[0])
+            nxt = (k + 1) % (len(P) - 1) if closed else k + 1
+            raise ValueError(f"points {k} and {nxt} coincide (consecutive points must differ)")
+        if closed and len(P) < 4:
+            raise ValueError("a closed path needs at least 3 distinct points")
+        self.points, self.speed, self.closed = P, float(speed), bool(closed)
+        self.times = np.concatenate([[0.0], np.cumsum(chords)]) / self.speed
+        if closed:
+            bc = "periodic"
+        else:
+            flat = [(2, np.zeros(2)), (3, np.zeros(2))]
+            bc = (flat, flat)
+        self.spline = make_interp_spline(self.times, P, k=5, bc_type=bc)
+
+    @property
+    def duration(self) -> float:
+        """Time at the last waypoint (one lap of a closed path) [s]."""
+        return float(self.times[-1])
+
+    def slowest(self) -> tuple[float, float]:
+        """(min v_d [m/s], its time [s]) over the whole path, exactly: between
+        waypoints x', y' are quartics, so v_d^2 is a polynomial whose critical
+        points are roots.  (Outside an open path v_d is the end speed.)"""
+        P = np.polynomial.polynomial
+        best = (math.inf, 0.0)
+        nodes = (1.0 - np.cos(np.linspace(0.0, math.pi, 5))) / 2.0  # 5 points fix a quartic
+        for a, b in zip(self.times[:-1], self.times[1:]):
+            d = self.spline(a + (b - a) * nodes, nu=1)
+            cx, cy = P.polyfit(nodes, d[:, 0], 4), P.polyfit(nodes, d[:, 1], 4)
+            crit = P.polyroots(P.polyder(P.polyadd(P.polymul(cx, cx), P.polymul(cy, cy))))
+            u = np.concatenate([[0.0, 1.0], crit.real[(abs(crit.imag) < 1e-9) & (crit.real > 0)
+                                                      & (crit.real < 1)]])
+            ts = a + (b - a) * u
+            speed = np.hypot(*self.spline(ts, nu=1).T)
+            k = int(np.argmin(speed))
+            if speed[k] < best[0]:
+                best = (float(speed[k]), float(ts[k]))
+        return best
+
+    def evaluate(self, t) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        tc = t if self.closed else np.clip(t, 0.0, self.duration)
+        d = [self.spline(tc, nu=k) for k in range(4)]  # each (len(t), 2)
+        pos = d[0] + d[1] * (t - tc)[:, None]  # straight on outside an open path
+        theta = np.unwrap(np.arctan2(d[1][:, 1], d[1][:, 0]))
+        vd, wd, vd_dot, wd_dot = from_derivatives(d[1][:, 0], d[2][:, 0], d[3][:, 0],
+                                                  d[1][:, 1], d[2][:, 1], d[3][:, 1])
+        return np.column_stack([pos[:, 0], pos[:, 1], theta, vd, wd, vd_dot, wd_dot])

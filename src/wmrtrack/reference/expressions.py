@@ -1,0 +1,120 @@
+"""The expression sandbox: path formulas screened on the syntax tree before sympy sees them."""
+
+from __future__ import annotations
+
+import ast
+import math
+
+import sympy as sp
+from sympy.core.function import AppliedUndef
+
+
+class ExpressionError(ValueError):
+    """An expression string that does not parse or uses unknown names."""
+
+
+_ALLOWED_FUNCS = {
+    name: getattr(sp, name)
+    for name in (
+        "sin", "cos", "tan", "exp", "log", "sqrt", "sinh", "cosh", "tanh",
+        "atan", "asin", "acos", "Abs", "sign",
+    )
+}
+
+
+_SAFE_NODES = (
+    ast.Expression, ast.BinOp, ast.UnaryOp, ast.Call, ast.Name, ast.Load, ast.Constant,
+    ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.UAdd, ast.USub,
+)
+
+
+MAX_CONSTANT_DIGITS = 4000
+"""Most digits of a constant an expression may build (sympy would compute 9**9**9**9
+exactly; Python refuses to print integers of more than 4300 digits)."""
+
+
+def _digits(node, variable: str):
+    """Upper bound of log10(|value| + 1) of a constant subtree; None if it uses ``variable``."""
+    if isinstance(node, ast.Constant):
+        return math.log10(abs(node.value) + 1.0)
+    if isinstance(node, ast.Name):
+        return None if node.id == variable else 1.0
+    if isinstance(node, ast.UnaryOp):
+        return _digits(node.operand, variable)
+    if isinstance(node, ast.Call):
+        args = [_digits(a, variable) for a in node.args]
+        return None if any(a is None for a in args) else 1.0 + sum(args)
+    if isinstance(node, ast.BinOp):
+        left, right = _digits(node.left, variable), _digits(node.right, variable)
+        if left is None or right is None:
+            return None
+        if isinstance(node.op, ast.Pow):
+            return left * 10.0 ** min(right, 300.0)
+        if isinstance(node.op, ast.Mult):
+            return left + right
+        if isinstance(node.op, ast.Div):
+            return left + right  # a bound for 1/tiny too
+        return max(left, right) + 1.0
+    return None
+
+
+def _screen(text: str, variable: str) -> None:
+    """Refuse anything but arithmetic on numbers, ``variable`` and the allowed
+    functions, before sympy (whose parser evaluates Python code) sees ``text``."""
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExpressionError(f"cannot parse {text!r}: {exc.msg} at column {exc.offset}") from None
+    for node in ast.walk(tree):
+        if isinstance(node, ast.BitXor):
+            raise ExpressionError(f"cannot parse {text!r}: write powers as **, not ^")
+        if isinstance(node, ast.Name) and node.id != variable and node.id not in _ALLOWED_FUNCS:
+            raise ExpressionError(f"{text!r} uses {node.id}; only {variable} is allowed")
+        if isinstance(node, ast.Call):
+            if not isinstance(node.func, ast.Name) or node.keywords:
+                raise ExpressionError(f"cannot parse {text!r}: only calls like sin(...) are allowed")
+            if node.func.id not in _ALLOWED_FUNCS:
+                raise ExpressionError(f"{text!r} calls unknown function {node.func.id}")
+        if isinstance(node, ast.Constant) and (
+                isinstance(node.value, bool) or not isinstance(node.value, (int, float))):
+            raise ExpressionError(f"cannot parse {text!r}: {node.value!r} is not a number")
+        if not isinstance(node, _SAFE_NODES):
+            raise ExpressionError(f"cannot parse {text!r}: {type(node).__name__} is not allowed")
+    digits = _digits(tree.body, variable)
+    if digits is not None and digits > MAX_CONSTANT_DIGITS:
+        raise ExpressionError(f"{text!r} builds a constant of more than {MAX_CONSTANT_DIGITS} digits")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+            d = _digits(node, variable)
+            if d is not None and d > MAX_CONSTANT_DIGITS:
+                raise ExpressionError(f"{text!r} builds a constant of more than "
+                                      f"{MAX_CONSTANT_DIGITS} digits")
+
+
+def parse_expression(text: str, variable: str) -> sp.Expr:
+    """Parse ``text`` as an expression in the single variable ``variable``.
+
+    Only numbers, ``variable``, + - * / **, parentheses and the functions of
+    ``_ALLOWED_FUNCS`` are accepted (checked on the syntax tree first, so no
+    Python code in a scenario file is ever run).  Raises
+    :class:`ExpressionError` naming what is wrong.
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise ExpressionError("expression is empty")
+    _screen(text, variable)
+    sym = sp.Symbol(variable, real=True)
+    local = dict(_ALLOWED_FUNCS)
+    local[variable] = sym
+    try:
+        expr = sp.parse_expr(text, local_dict=local, evaluate=True)
+    except Exception as exc:  # sympy raises many types for bad syntax
+        raise ExpressionError(f"cannot parse {text!r}: {type(exc).__name__}") from None
+    if not isinstance(expr, sp.Expr):
+        raise ExpressionError(f"{text!r} is not a numeric expression")
+    others = sorted(str(s) for s in expr.free_symbols if s != sym)
+    if others:
+        raise ExpressionError(f"{text!r} uses {', '.join(others)}; only {variable} is allowed")
+    undef = sorted({str(f.func) for f in expr.atoms(AppliedUndef)})
+    if undef:
+        raise ExpressionError(f"{text!r} calls unknown function {', '.join(undef)}")
+    return expr

@@ -1,0 +1,231 @@
+"""Reference trajectories with exact derivatives (Eq 4-5).
+
+A reference is any object with ``evaluate(t) -> ndarray`` of shape
+``(len(t), 7)`` whose columns are ``REF_COLUMNS``:
+
+    x_d [m], y_d [m], theta_d [rad, continuous], v_d [m/s], omega_d [rad/s],
+    v_d' [m/s^2], omega_d' [rad/s^2]
+
+The engine evaluates it once, vectorised, on the integration grid (every RK4
+stage time), so a user's own reference needs only NumPy, not numba.
+
+Curves given by position and its first three time derivatives all go through
+:func:`from_derivatives`, the one place Eq 5 and its time derivatives are
+written.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+import sympy as sp
+from pydantic import Field, field_validator, model_validator
+
+from wmrtrack.model.config import Config
+from wmrtrack.reference.curves import (
+    GraphReference,
+    ParametricReference,
+    Reference,
+    WaypointReference,
+)
+from wmrtrack.reference.expressions import _ALLOWED_FUNCS, parse_expression
+
+_ALLOWED_FUNCS.update({"abs": sp.Abs, "pi": sp.pi, "E": sp.E})
+
+
+REFERENCES: dict[str, type["ReferenceSpec"]] = {}
+
+
+def register(cls):
+    """Class decorator: make a reference spec available by its ``type`` name."""
+    REFERENCES[cls.model_fields["type"].default] = cls
+    return cls
+
+
+class ReferenceSpec(Config):
+    """Base of reference configurations; :meth:`build` makes the reference."""
+
+    def build(self) -> Reference:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+@register
+class GraphSpec(ReferenceSpec):
+    """y = g(x), x = x0 + speed * t (the paper's path by default)."""
+
+    type: Literal["graph"] = "graph"
+    g: str = Field("sin(0.5*x) + 0.5*x + 1", description="y as an expression in x [m]")
+    speed: float = Field(1.0, description="x' [m/s], non-zero")
+    x0: float = Field(0.0, description="x at t = 0 [m]")
+
+    @field_validator("g")
+    @classmethod
+    def _parses(cls, value):
+        parse_expression(value, "x")
+        return value
+
+    @field_validator("speed")
+    @classmethod
+    def _nonzero(cls, value):
+        if value == 0:
+            raise ValueError("must be non-zero (the reference speed would be zero)")
+        return value
+
+    def build(self):
+        return GraphReference(self.g, self.speed, self.x0)
+
+
+def _positive_speed(value):
+    if not value > 0:
+        raise ValueError("must be > 0 (the reference speed v_d would be zero or reversed)")
+    return value
+
+
+def _positive(value):
+    if not value > 0:
+        raise ValueError("must be > 0")
+    return value
+
+
+_T = sp.Symbol("t", real=True)
+
+
+@register
+class LineSpec(ReferenceSpec):
+    """A straight line from ``start`` along ``heading`` at constant ``speed``:
+    x_d = x0 + speed cos(heading) t, y_d = y0 + speed sin(heading) t."""
+
+    type: Literal["line"] = "line"
+    start: tuple[float, float] = Field((0.0, 0.0), description="(x, y) at t = 0 [m]")
+    heading: float = Field(0.0, description="direction of travel, from the x axis [rad]")
+    speed: float = Field(1.0, description="v_d [m/s], > 0")
+
+    _speed = field_validator("speed")(_positive_speed)
+
+    def build(self):
+        x0, y0 = self.start
+        vx, vy = self.speed * math.cos(self.heading), self.speed * math.sin(self.heading)
+        return ParametricReference(sp.Float(x0) + sp.Float(vx) * _T, sp.Float(y0) + sp.Float(vy) * _T)
+
+
+@register
+class CircleSpec(ReferenceSpec):
+    """A circle at constant speed: x_d = cx + R cos(phi), y_d = cy + R sin(phi),
+    phi = start_angle + s (speed/R) t with s = +1 counter-clockwise, -1
+    clockwise; so v_d = speed and omega_d = s speed/R."""
+
+    type: Literal["circle"] = "circle"
+    radius: float = Field(2.0, description="R [m], > 0")
+    speed: float = Field(1.0, description="v_d [m/s], > 0")
+    center: tuple[float, float] = Field((0.0, 0.0), description="(cx, cy) [m]")
+    direction: Literal["ccw", "cw"] = Field("ccw", description="sense of travel")
+    start_angle: float = Field(-math.pi / 2, description="phi at t = 0: where the start point is, "
+                               "seen from the centre [rad] (default: below the centre)")
+
+    _speed = field_validator("speed")(_positive_speed)
+    _radius = field_validator("radius")(_positive)
+
+    def build(self):
+        cx, cy = self.center
+        rate = (1.0 if self.direction == "ccw" else -1.0) * self.speed / self.radius
+        phi = sp.Float(self.start_angle) + sp.Float(rate) * _T
+        R = sp.Float(self.radius)
+        return ParametricReference(sp.Float(cx) + R * sp.cos(phi), sp.Float(cy) + R * sp.sin(phi))
+
+
+@register
+class Figure8Spec(ReferenceSpec):
+    """A figure-eight, the lemniscate of Gerono: x_d = cx + a sin(W t),
+    y_d = cy + (a/2) sin(2 W t), W = 2 pi / period.
+
+    v_d = a W sqrt(cos^2(W t) + cos^2(2 W t)) >= a W sqrt(7)/4 > 0, so the
+    speed never reaches zero.  The heading sweeps more than pi (it passes
+    theta = -pi/2), so a law singular at cos(theta) = 0 (``ailon``) cannot
+    follow it.
+    """
+
+    type: Literal["figure8"] = "figure8"
+    size: float = Field(2.0, description="a: x spans cx +/- a, y spans cy +/- a/2 [m], > 0")
+    period: float = Field(20.0, description="time of one figure-eight [s], > 0")
+    center: tuple[float, float] = Field((0.0, 0.0), description="(cx, cy), the crossing point [m]")
+
+    _positive = field_validator("size", "period")(_positive)
+
+    @property
+    def min_speed(self) -> float:
+        """The smallest v_d along the curve, a W sqrt(7)/4 [m/s]."""
+        return self.size * 2 * math.pi / self.period * math.sqrt(7.0) / 4.0
+
+    def build(self):
+        cx, cy = self.center
+        u = sp.Float(2 * math.pi / self.period) * _T
+        a = sp.Float(self.size)
+        return ParametricReference(sp.Float(cx) + a * sp.sin(u), sp.Float(cy) + a / 2 * sp.sin(2 * u))
+
+
+@register
+class ParametricSpec(ReferenceSpec):
+    """x_d(t) and y_d(t) as expression strings in ``t`` [s]; derivatives by sympy.
+
+    Refused when the curve cannot move (x' and y' identically zero) or is
+    not finite or at rest at t = 0; the run checks v_d on its whole grid.
+    """
+
+    type: Literal["parametric"] = "parametric"
+    x: str = Field("t", description="x_d as an expression in t [m]")
+    y: str = Field("sin(t)", description="y_d as an expression in t [m]")
+
+    @field_validator("x", "y")
+    @classmethod
+    def _parses(cls, value):
+        parse_expression(value, "t")
+        return value
+
+    @model_validator(mode="after")
+    def _moves(self):
+        ref = self.build()
+        speed2 = sp.diff(ref.x_expr, _T) ** 2 + sp.diff(ref.y_expr, _T) ** 2
+        if sp.simplify(speed2) == 0:
+            raise ValueError("x and y do not change with t: the reference speed v_d is zero")
+        with np.errstate(all="ignore"):
+            row = ref.evaluate(np.zeros(1))[0]
+        if abs(row[3]) < 1e-9:
+            raise ValueError("the reference speed v_d is zero at t = 0")
+        if not np.isfinite(row).all():
+            raise ValueError("the reference or its derivatives are not finite at t = 0")
+        return self
+
+    def build(self):
+        return ParametricReference(self.x, self.y)
+
+
+@register
+class WaypointsSpec(ReferenceSpec):
+    """A quintic spline through ``points`` at about ``speed`` (:class:`WaypointReference`).
+
+    Refused when two consecutive points coincide or the spline nearly stops
+    (its smallest v_d, found exactly, is below 0.001 speed).
+    """
+
+    type: Literal["waypoints"] = "waypoints"
+    points: list[tuple[float, float]] = Field(
+        [(0.0, 0.0), (4.0, 1.0), (8.0, -1.0), (12.0, 0.0)],
+        min_length=2, description="[[x, y], ...] waypoints [m], at least 2, consecutive ones distinct")
+    speed: float = Field(1.0, description="chord length per unit time between waypoints [m/s], > 0")
+    closed: bool = Field(False, description="a periodic loop back to the first point")
+
+    _speed = field_validator("speed")(_positive_speed)
+
+    @model_validator(mode="after")
+    def _spline_moves(self):
+        ref = self.build()  # ValueError for coinciding points
+        vmin, at = ref.slowest()
+        if vmin < 1e-3 * self.speed:
+            raise ValueError(f"the spline through the points almost stops (v_d = {vmin:.2g} m/s "
+                             f"at t = {at:.3g} s): the path turns back on itself")
+        return self
+
+    def build(self):
+        return WaypointReference(self.points, self.speed, self.closed)

@@ -1,0 +1,60 @@
+"""The reference on the engine's RK4 stage grid, checked and remembered."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmrtrack.errors import ScenarioError
+
+
+def stage_grid(n_steps: int, dt: float) -> np.ndarray:
+    """Times of the RK4 stages, t = k dt / 2 for k = 0 .. 2 n_steps."""
+    return np.arange(2 * n_steps + 1) * (0.5 * dt)
+
+MIN_REFERENCE_SPEED = 1e-9
+
+
+def reference_table(reference, n_steps: int, dt: float) -> np.ndarray:
+    """The reference on the RK4 stage grid, checked to be finite and moving."""
+    table = np.asarray(reference.evaluate(stage_grid(n_steps, dt)), dtype=np.float64)
+    if table.shape != (2 * n_steps + 1, 7):
+        raise ScenarioError([f"[reference] evaluate() returned shape {table.shape}, "
+                             f"expected ({2 * n_steps + 1}, 7)"])
+    # a speed through zero shows as v_d ~ 0 on a grid point (where omega_d is
+    # 0/0) or, between grid points, as a reversal of the heading theta_d
+    slow = np.abs(table[:, 3]) < MIN_REFERENCE_SPEED
+    slow[1:] |= np.abs(np.diff(table[:, 2])) > np.pi / 2
+    if slow.any():
+        k = int(np.argmax(slow))
+        raise ScenarioError([f"[reference] the reference speed v_d reaches zero at t = {k * dt / 2:.4f} s"])
+    bad = ~np.isfinite(table).all(axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ScenarioError([f"[reference] is not finite at t = {k * dt / 2:.4f} s"])
+    return table
+
+
+_SPEC_TABLES: dict = {}
+
+
+_SPEC_TABLES_KEPT = 8
+
+
+def spec_table(spec, n_steps: int, dt: float) -> np.ndarray:
+    """:func:`reference_table` of a reference spec, remembered for the last few
+    (spec, n_steps, dt): specs are immutable, and repeated runs on one
+    reference (tuning loops, comparisons) then skip evaluating it.  The table
+    returned is read-only."""
+    try:
+        key = (spec, int(n_steps), float(dt))
+        table = _SPEC_TABLES.get(key)
+    except TypeError:  # a spec holding lists is not hashable
+        key, table = None, None
+    if table is None:
+        table = reference_table(spec.build(), n_steps, dt)
+        table.flags.writeable = False
+        if key is not None:
+            if len(_SPEC_TABLES) >= _SPEC_TABLES_KEPT:
+                _SPEC_TABLES.pop(next(iter(_SPEC_TABLES)))
+            _SPEC_TABLES[key] = table
+    return table

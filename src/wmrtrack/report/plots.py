@@ -1,0 +1,401 @@
+"""Figures: a run's own figures and the paper's Figures 5-7.
+
+matplotlib is imported here only, so the core and the CLI start fast.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+matplotlib.use("Agg")
+
+
+ROBOT = dict(color="tab:blue", lw=1.6, label="robot")
+
+
+REF = dict(color="k", lw=1.0, ls="--", label="reference")
+
+
+DPI = 110
+"""Resolution of the PNG figures [dots per inch]."""
+
+
+def _save(fig, folder, name):
+    path = Path(folder) / name
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def path_axes(ax, results: dict):
+    """XY plane: the reference and each result's path, start and end marked."""
+    first = next(iter(results.values()))
+    ax.plot(first["x_d"], first["y_d"], **REF)
+    for (label, r), color in zip(results.items(), plt.rcParams["axes.prop_cycle"].by_key()["color"]):
+        ax.plot(r["x"], r["y"], color=color, lw=1.5, label=label)
+        ax.plot(r["x"][0], r["y"][0], "o", color=color, ms=6)
+        ax.plot(r["x"][-1], r["y"][-1], "s", color=color, ms=6)
+    ax.plot(first["x_d"][0], first["y_d"][0], "ko", mfc="none", ms=7, label="start (reference)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+
+
+MAX_POINTS = 4000
+"""Points per line drawn against t: a longer series is drawn as the minimum and
+maximum of each of MAX_POINTS/2 bins, so peaks, dips and chattering stay
+visible (the CSV keeps every sample)."""
+
+
+LABELS = {
+    "x": ("$x$", "m"), "y": ("$y$", "m"), "theta": (r"$\theta$", "rad"),
+    "v": ("$v$", "m/s"), "omega": (r"$\omega$", "rad/s"),
+    "x_d": ("$x_d$", "m"), "y_d": ("$y_d$", "m"), "theta_d": (r"$\theta_d$", "rad"),
+    "v_d": ("$v_d$", "m/s"), "omega_d": (r"$\omega_d$", "rad/s"),
+    "v_c": ("$v_c$", "m/s"), "omega_c": (r"$\omega_c$", "rad/s"),
+    "e1": ("$e_1$", "m"), "e2": ("$e_2$", "m"), "e3": ("$e_3$", "rad"),
+    "v_e": ("$v - v_c$", "m/s"), "omega_e": (r"$\omega - \omega_c$", "rad/s"),
+    "tau_l": (r"$\tau_L$", "N m"), "tau_r": (r"$\tau_R$", "N m"),
+    "u1": (r"$u_1 = \tau_L + \tau_R$", "N m"), "u2": (r"$u_2 = \tau_R - \tau_L$", "N m"),
+    "s1": ("$s_1$", "m/s"), "s2": ("$s_2$", "rad/s"),
+}
+"""Plot label and unit of each channel."""
+
+
+ERRORS = ("e1", "e2", "e3", "v_e", "omega_e")
+
+
+def _stride(n: int) -> slice:
+    return slice(None, None, max(1, int(np.ceil(n / MAX_POINTS))))
+
+
+def envelope(t, y, points: int = MAX_POINTS):
+    """(t, y) cut to about ``points`` points, keeping each bin's min and max in time order."""
+    t, y = np.asarray(t), np.asarray(y)
+    bins = points // 2
+    n = len(y)
+    if n <= points:
+        return t, y
+    width = n // bins
+    m = width * bins
+    block = y[:m].reshape(bins, width)
+    base = np.arange(bins) * width
+    lo = base + np.argmin(block, axis=1)
+    hi = base + np.argmax(block, axis=1)
+    idx = np.sort(np.stack([lo, hi], axis=1), axis=1).ravel()
+    idx = np.concatenate([idx, np.arange(m, n)])
+    return t[idx], y[idx]
+
+
+def _label(name: str, unit: bool = True) -> str:
+    text, u = LABELS.get(name, (name, ""))
+    return f"{text} [{u}]" if unit and u else text
+
+
+def robot_polygons(size: float) -> dict[str, np.ndarray]:
+    """Outline of a differential-drive robot in its own frame (x forward),
+    scaled so that the wheels sit at y = +/- ``size`` (the half axle L)."""
+    s = float(size)
+
+    def rect(x0, x1, y0, y1):
+        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]) * s
+
+    return {
+        "body": rect(-1.0, 1.0, -0.72, 0.72),
+        "wheel_left": rect(-0.62, 0.62, 0.78, 1.10),
+        "wheel_right": rect(-0.62, 0.62, -1.10, -0.78),
+        "heading": np.array([[0.15, 0.42], [0.95, 0.0], [0.15, -0.42]]) * s,
+    }
+
+
+ROBOT_STYLE = {"body": dict(fc="#9ecae1", ec="#08519c", lw=0.9),
+               "wheel_left": dict(fc="#252525", ec="#252525", lw=0.5),
+               "wheel_right": dict(fc="#252525", ec="#252525", lw=0.5),
+               "heading": dict(fc="#08519c", ec="none")}
+
+
+def draw_robot(ax, x: float, y: float, theta: float, size: float, alpha: float = 1.0,
+               style: dict | None = None, zorder: float = 4.0) -> list:
+    """Add the robot at pose (x, y, theta) to ``ax``; returns its patches.
+
+    Move them later with :func:`place_robot`.
+    """
+    from matplotlib.patches import Polygon
+
+    style = style or ROBOT_STYLE
+    patches = []
+    for name, pts in robot_polygons(size).items():
+        patch = Polygon(pts, closed=True, alpha=alpha, zorder=zorder, **style[name])
+        ax.add_patch(patch)
+        patches.append(patch)
+    place_robot(ax, patches, x, y, theta)
+    return patches
+
+
+def place_robot(ax, patches, x: float, y: float, theta: float) -> None:
+    """Move patches made by :func:`draw_robot` to pose (x, y, theta)."""
+    from matplotlib.transforms import Affine2D
+
+    tf = Affine2D().rotate(float(theta)).translate(float(x), float(y)) + ax.transData
+    for patch in patches:
+        patch.set_transform(tf)
+
+
+def drawn_size(result, extent: float, min_fraction: float = 0.015,
+               max_fraction: float = 0.04) -> tuple[float, float]:
+    """(size, scale): the half axle drawn, the plant's own L when that is
+    between ``min_fraction`` and ``max_fraction`` of the plot's extent."""
+    L = float(result.scenario.plant.resolve(result.scenario.robot).half_axle)
+    size = float(np.clip(L, min_fraction * extent, max_fraction * extent))
+    return size, size / L
+
+
+def _extent(*arrays) -> float:
+    xs = np.concatenate([np.asarray(a[0]) for a in arrays])
+    ys = np.concatenate([np.asarray(a[1]) for a in arrays])
+    return float(max(np.ptp(xs), np.ptp(ys), 1e-9))
+
+
+def outline_times(t_final: float, n: int = 7) -> np.ndarray:
+    """Times at which path.png draws the robot: denser early, where the transient is."""
+    return t_final * np.linspace(0.0, 1.0, n) ** 1.6
+
+
+def path_figure(result):
+    """path.png: reference and robot in the plane, start and end marked, the
+    robot's outline at a few times with the reference point it should be at."""
+    fig, ax = plt.subplots(figsize=(8, 6), layout="constrained")
+    r = result
+    k = _stride(len(r.t))
+    ax.plot(r["x_d"][k], r["y_d"][k], color="k", lw=1.0, ls="--", label="reference", zorder=2)
+    ax.plot(r["x"][k], r["y"][k], color="tab:blue", lw=1.6, label="robot", zorder=3)
+    extent = _extent((r["x"], r["y"]), (r["x_d"], r["y_d"]))
+    size, zoom = drawn_size(r, extent)
+    t_final = float(r.t[-1])
+    labelled: list = []
+    xs = np.concatenate([r["x"], r["x_d"]])
+    xmin, xspan = float(xs.min()), float(np.ptp(xs))
+    for i, t in enumerate(outline_times(t_final)):
+        j = int(np.argmin(np.abs(r.t - t)))
+        draw_robot(ax, r["x"][j], r["y"][j], r["theta"][j], size, alpha=0.9,
+                   zorder=4 + i / 100)
+        ax.plot([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]], color="0.4", lw=0.8, ls=":",
+                zorder=3)
+        ax.plot(r["x_d"][j], r["y_d"][j], "o", ms=4, mfc="white", mec="0.2", zorder=3.5,
+                label="reference point at the same t" if i == 0 else None)
+        here = np.array([r["x"][j], r["y"][j]])
+        if all(np.hypot(*(here - p)) > 4 * size for p in labelled):
+            labelled.append(here)
+            right = here[0] > xmin + 0.8 * xspan  # keep the label inside the axes
+            ax.annotate(f"t = {r.t[j]:.3g} s", here, xytext=(-10 if right else 10, -16),
+                        textcoords="offset points", ha="right" if right else "left",
+                        fontsize=8, color="0.2", zorder=7,
+                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75))
+    ax.plot(r["x"][0], r["y"][0], "o", mfc="none", mec="tab:green", mew=2, ms=16, zorder=6,
+            label="robot start")
+    ax.plot(r["x"][-1], r["y"][-1], "s", mfc="none", mec="tab:red", mew=2, ms=15, zorder=6,
+            label="robot end")
+    ax.plot(r["x_d"][0], r["y_d"][0], "D", mfc="none", mec="k", ms=8, zorder=6,
+            label="reference start")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8, framealpha=0.9, markerscale=0.6)
+    drawn = "axle to scale" if zoom == 1 else f"drawn at {zoom:.2g}x its axle width"
+    ax.set_title(f"Path in the plane, 0 to {t_final:g} s (robot {drawn})")
+    return fig
+
+
+def states_figure(result):
+    """states.png: x, y, theta, v, omega of the robot against t, with the
+    reference (and for v, omega the steering law's commands v_c, omega_c)."""
+    r = result
+    fig, axes = plt.subplots(5, 1, figsize=(8, 9.5), sharex=True, layout="constrained")
+    rows = [("x", ["x_d"]), ("y", ["y_d"]), ("theta", ["theta_d"]), ("v", ["v_c", "v_d"]),
+            ("omega", ["omega_c", "omega_d"])]
+    for ax, (name, refs) in zip(axes, rows):
+        ax.plot(*envelope(r.t, r[name]), color="tab:blue", lw=1.5,
+                label=_label(name, False) + " (robot)")
+        for ref, (color, ls) in zip(refs, [("k", "--"), ("tab:orange", ":")]):
+            what = "command" if ref.endswith("_c") else "reference"
+            ax.plot(*envelope(r.t, r[ref]), color=color, lw=1.1, ls=ls,
+                    label=f"{_label(ref, False)} ({what})")
+        ax.set_ylabel(_label(name))
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8, ncol=len(refs) + 1)
+    axes[0].set_title("States against time")
+    axes[-1].set_xlabel("t [s]")
+    return fig
+
+
+def errors_figure(result):
+    """errors.png: tracking errors (Eq 6) and velocity errors (Eq 10), with
+    their magnitudes on a log scale so the steady state is readable."""
+    r = result
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True, layout="constrained")
+    groups = [(axes[0, 0], ("e1", "e2"), "position error [m]"),
+              (axes[0, 1], ("e3",), "heading error [rad]"),
+              (axes[1, 0], ("v_e", "omega_e"), "velocity error [m/s], [rad/s]")]
+    colors = dict(zip(ERRORS, ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")))
+    for ax, names, ylabel in groups:
+        for n in names:
+            ax.plot(*envelope(r.t, r[n]), color=colors[n], lw=1.2, label=_label(n))
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        ax.set_ylabel(ylabel)
+        ax.legend(loc="upper right", fontsize=8)
+    ax = axes[1, 1]
+    tiny = np.finfo(float).tiny
+    floor = []
+    for n in ERRORS:
+        mag = np.abs(r[n])
+        ax.semilogy(*envelope(r.t, np.maximum(mag, tiny)), color=colors[n], lw=1.0,
+                    label=f"|{_label(n, False)}| [{LABELS[n][1]}]")
+        tail = mag[len(mag) // 2:]
+        if np.any(tail > 0):
+            floor.append(np.min(tail[tail > 0]))
+    low = max(min(floor) / 10, 1e-14) if floor else 1e-14
+    ax.set_ylim(bottom=low)
+    ax.set_ylabel("magnitude [m], [rad], [m/s], [rad/s]")
+    ax.legend(loc="upper right", fontsize=8, ncol=2)
+    axes[0, 0].set_title("Tracking errors (world frame, Eq 6)")
+    axes[0, 1].set_title(r"Heading error, wrapped to $(-\pi, \pi]$")
+    axes[1, 0].set_title("Velocity errors (Eq 10)")
+    axes[1, 1].set_title("All errors, magnitude")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3, which="both" if ax is axes[1, 1] else "major")
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    return fig
+
+
+def controls_figure(result):
+    """controls.png: wheel torques, (u1, u2), and the sliding variables of
+    Eq 11 with the boundary layer +/- eps of Eq 18 (linear and log scale)."""
+    r = result
+    fig = plt.figure(figsize=(11, 8.5), layout="constrained")
+    gs = fig.add_gridspec(3, 2)
+    ax = fig.add_subplot(gs[0, 0])
+    ax.plot(*envelope(r.t, r["tau_l"]), color="tab:blue", lw=1.1, label=_label("tau_l", False))
+    ax.plot(*envelope(r.t, r["tau_r"]), color="tab:orange", lw=1.1, label=_label("tau_r", False))
+    ax.set_ylabel("wheel torque [N m]")
+    ax.set_title("Wheel torques")
+    top = [ax]
+    ax = fig.add_subplot(gs[0, 1], sharex=top[0])
+    ax.plot(*envelope(r.t, r["u1"]), color="tab:green", lw=1.1, label=_label("u1", False))
+    ax.plot(*envelope(r.t, r["u2"]), color="tab:red", lw=1.1, label=_label("u2", False))
+    ax.set_ylabel("torque sum, difference [N m]")
+    ax.set_title("Controls (u1, u2)")
+    top.append(ax)
+    sliding = "eps1" in result.gains
+    axes = top
+    for row, (name, eps_key, color) in enumerate([("s1", "eps1", "tab:blue"),
+                                                  ("s2", "eps2", "tab:orange")], start=1):
+        eps = result.gains.get(eps_key)
+        lin = fig.add_subplot(gs[row, 0], sharex=top[0])
+        log = fig.add_subplot(gs[row, 1], sharex=top[0])
+        lin.plot(*envelope(r.t, r[name]), color=color, lw=1.1, label=_label(name, False))
+        mag = np.maximum(np.abs(r[name]), np.finfo(float).tiny)
+        log.semilogy(*envelope(r.t, mag), color=color, lw=1.0, label=f"|{_label(name, False)}|")
+        unit = LABELS[name][1]
+        what = "sliding variable" if sliding else "velocity error"
+        lin.set_ylabel(f"{what} {_label(name, False)} [{unit}]")
+        if eps:
+            sym = rf"$\varepsilon_{row}$"
+            lin.axhspan(-eps, eps, color=color, alpha=0.18, label=f"boundary layer ±{sym} = ±{eps:g}")
+            lin.set_ylim(-4 * eps, 4 * eps)  # the reaching phase is on the log panel
+            lin.set_ylabel(f"{_label(name, False)} [{unit}], zoom ±4{sym}")
+            log.axhline(eps, color="k", lw=0.9, ls="--", label=f"{sym} = {eps:g}")
+        log.set_ylabel(f"|{_label(name, False)}| [{unit}] (log)")
+        floor = np.min(mag[len(mag) // 2:])
+        log.set_ylim(bottom=max(floor / 10, 1e-14))
+        axes += [lin, log]
+    axes[2].set_title("Sliding variables (Eq 11) in the boundary layer (Eq 18)" if sliding
+                      else "Velocity errors (this law has no sliding surface)")
+    axes[3].set_title("Magnitude, log scale")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    for ax in axes[-2:]:
+        ax.set_xlabel("t [s]")
+    return fig
+
+
+RUN_FIGURES = {"path.png": path_figure, "states.png": states_figure,
+               "errors.png": errors_figure, "controls.png": controls_figure}
+"""The figures of one run, by file name."""
+
+
+def run_figures(result, folder=None):
+    """path.png, states.png, errors.png and controls.png of one run.
+
+    With ``folder``, writes them and returns their paths; without, returns
+    the matplotlib figures by file name.
+    """
+    figs = {name: make(result) for name, make in RUN_FIGURES.items()}
+    if folder is None:
+        return figs
+    return [_save(f, folder, name) for name, f in figs.items()]
+
+
+def paper_figures(results: dict, folder) -> list[Path]:
+    """fig5.png, fig6.png, fig7.png and path.png from :func:`wmrtrack.paper.cases` results."""
+    nom = results["nominal"]
+    t = nom.t
+    out = []
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for ax, (name, ref, label) in zip(axes, [("x", "x_d", "x [m]"), ("y", "y_d", "y [m]"),
+                                             ("theta", "theta_d", "theta [rad]")]):
+        ax.plot(*envelope(t, nom[name]), **ROBOT)
+        ax.plot(*envelope(t, nom[ref]), **REF)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[0].set_title("Fig 5: responses, nominal case (ISMC)")
+    axes[-1].set_xlabel("t [s]")
+    out.append(_save(fig, folder, "fig5.png"))
+
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for ax, (name, label) in zip(axes, [("v_e", "v - v_c [m/s]"), ("omega_e", "omega - omega_c [rad/s]")]):
+        ax.plot(*envelope(t, nom[name]), color="tab:blue", label="full Eq 15")
+        ax.plot(*envelope(t, results["nominal_as_published"][name]), color="tab:green", ls=":",
+                label="as published (no omega_d')")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[0].set_title("Fig 6: velocity tracking errors, nominal case")
+    axes[-1].set_xlabel("t [s]")
+    out.append(_save(fig, folder, "fig6.png"))
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
+    pairs = [("uncertain", "SMC", "tab:blue", "-"), ("ctc", "CTC (with v_c', omega_c')", "tab:red", "-"),
+             ("ctc_as_published", "CTC (Eq 23 as printed)", "tab:orange", "--")]
+    for row, (name, label) in enumerate([("v_e", "v - v_c [m/s]"), ("omega_e", "omega - omega_c [rad/s]")]):
+        for case, lab, color, ls in pairs:
+            r = results[case]
+            axes[row, 0].plot(*envelope(r.t, r[name]), color=color, ls=ls, label=lab)
+            axes[row, 1].semilogy(*envelope(r.t, np.abs(r[name]) + 1e-300), color=color, ls=ls, label=lab)
+        axes[row, 0].set_ylabel(label)
+        axes[row, 1].set_ylabel(f"|{name}| (log)")
+        axes[row, 1].set_ylim(1e-7, None)
+        for ax in axes[row]:
+            ax.grid(alpha=0.3)
+            ax.legend(loc="best", fontsize=7)
+    axes[0, 0].set_title("Fig 7: SMC against computed torque, M and I +10 %")
+    axes[0, 1].set_title("magnitude, log scale")
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.tight_layout()
+    out.append(_save(fig, folder, "fig7.png"))
+
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    path_axes(ax, {"ISMC nominal": nom, "ISMC +10 %": results["uncertain"], "CTC +10 %": results["ctc"]})
+    ax.set_title("Paths in the plane: y = sin(0.5x) + 0.5x + 1")
+    out.append(_save(fig, folder, "path.png"))
+    return out

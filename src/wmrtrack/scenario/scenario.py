@@ -1,0 +1,244 @@
+"""Scenarios: the TOML files and the Python objects are one representation.
+
+A scenario is a set of tables, each validated by a :class:`~wmrtrack.models.Config`
+model.  Tables with a ``type`` key (``[reference]``, ``[steering]``,
+``[velocity]``) pick their model from a registry, so new laws and references
+plug in without touching this module.  Every problem found is reported, one
+line each, in a :class:`ScenarioError`.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from wmrtrack.errors import ScenarioError
+from wmrtrack.laws.steering import STEERING_LAWS, SteeringLaw
+from wmrtrack.laws.velocity import VELOCITY_LAWS, VelocityLaw
+from wmrtrack.model.robot import Robot
+from wmrtrack.reference.specs import REFERENCES, ReferenceSpec
+from wmrtrack.scenario.tables import Initial, PlantSpec, Simulation
+from wmrtrack.scenario.toml_lines import key_lines, locate
+from wmrtrack.scenario.validation import (
+    Problem,
+    model_problems,
+    show,
+    suggest,
+    toml_type,
+)
+
+TABLES: dict[str, Any] = {
+    "robot": Robot,
+    "plant": PlantSpec,
+    "reference": REFERENCES,
+    "initial": Initial,
+    "steering": STEERING_LAWS,
+    "velocity": VELOCITY_LAWS,
+    "simulation": Simulation,
+}
+"""Scenario tables: a Config model, or a registry of them keyed by ``type``."""
+
+
+EXTRA_TABLES: dict[str, Any] = {}
+"""Optional tables added by other modules (e.g. ``[montecarlo]``): a Config
+model, or a registry of them keyed by ``type``.  The module must be listed in
+:data:`TABLE_MODULES` so that every file using its table loads."""
+
+
+TABLE_MODULES = ("wmrtrack.scenario.effects", "wmrtrack.studies.montecarlo")
+"""Modules imported before a scenario is validated, to register their tables."""
+
+
+_TRIED: set = set()
+
+
+def load_table_modules() -> None:
+    """Import :data:`TABLE_MODULES` once each (those not written yet are skipped)."""
+    import importlib
+
+    for name in TABLE_MODULES:
+        if name in _TRIED:
+            continue
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name != name:
+                raise
+        _TRIED.add(name)
+
+
+_DEFAULT_TYPES = {"reference": "graph", "steering": "ailon", "velocity": "ismc"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.  Build from Python objects or with :func:`parse_scenario`."""
+
+    robot: Robot = field(default_factory=Robot)
+    plant: PlantSpec = field(default_factory=PlantSpec)
+    reference: ReferenceSpec = field(default_factory=lambda: REFERENCES["graph"]())
+    initial: Initial = field(default_factory=Initial)
+    steering: SteeringLaw = field(default_factory=lambda: STEERING_LAWS["ailon"]())
+    velocity: VelocityLaw = field(default_factory=lambda: VELOCITY_LAWS["ismc"]())
+    simulation: Simulation = field(default_factory=Simulation)
+    extras: dict = field(default_factory=dict)
+
+    def replace(self, **changes) -> "Scenario":
+        """A copy with some tables replaced."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """Nested dict of the resolved scenario (None values dropped), TOML-ready."""
+        out = {}
+        for f in fields(self):
+            if f.name == "extras":
+                continue
+            out[f.name] = _dump(getattr(self, f.name))
+        for name, value in self.extras.items():
+            out[name] = _dump(value)
+        return out
+
+    def to_toml(self) -> str:
+        import tomli_w
+
+        return tomli_w.dumps(self.to_dict())
+
+
+def _dump(model):
+    return {k: v for k, v in model.model_dump(mode="json").items() if v is not None}
+
+
+def _table_keys(known: dict) -> dict[str, set]:
+    """'[robot]' -> the keys its model(s) accept, to point a misplaced key home."""
+    out = {}
+    for name, spec in known.items():
+        models = spec.values() if isinstance(spec, dict) else [spec]
+        out[f"[{name}]"] = {k for m in models for k in m.model_fields} - {"type"}
+    return out
+
+
+def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[Any, list[Problem]]:
+    """Validate one table with its model, or with the registry entry its ``type`` names."""
+    homes = {k: v for k, v in (homes or {}).items() if k != f"[{name}]"}
+    if isinstance(data, list) and data and all(isinstance(d, dict) for d in data):
+        return None, [Problem((name,), f"[{name}] must be one table [{name}], "
+                                       f"not an array of tables [[{name}]]")]
+    if not isinstance(data, dict):
+        return None, [Problem((name,), f"{name} = {show(data)}: must be a table [{name}], "
+                                       f"not {toml_type(data)}")]
+    label = ""
+    if isinstance(spec, dict):  # registry keyed by type
+        kind = data.get("type", _DEFAULT_TYPES.get(name))
+        valid = ", ".join(json.dumps(k) for k in sorted(spec))
+        if kind is None:
+            return None, [Problem((name, "type"), f"[{name}] type: is required; one of {valid}")]
+        if not isinstance(kind, str) or kind not in spec:
+            close = suggest(kind, spec) if isinstance(kind, str) else None
+            hint = f"; did you mean {json.dumps(close)}?" if close else ""
+            return None, [Problem((name, "type"), f"[{name}] type = {show(kind)}: unknown type; "
+                                                  f"one of {valid}{hint}")]
+        model = spec[kind]
+        label = f"type {json.dumps(kind)}"
+        for other, m in spec.items():
+            if other != kind:
+                homes[f"[{name}] type {json.dumps(other)}"] = set(m.model_fields) - {"type"}
+    else:
+        model = spec
+    try:
+        return model_problems(name, model, data, label, homes)
+    except (ValueError, TypeError) as err:  # raised outside pydantic's wrapping
+        return None, [Problem((name,), f"[{name}] {err}")]
+
+
+def _parse(data) -> tuple[Scenario | None, list[Problem]]:
+    if not isinstance(data, dict):
+        return None, [Problem((), "a scenario must be a table of tables")]
+    load_table_modules()
+    known = {**TABLES, **EXTRA_TABLES}
+    homes = _table_keys(known)
+    problems: list[Problem] = []
+    parts: dict[str, Any] = {}
+    extras: dict[str, Any] = {}
+    for name, value in data.items():
+        if name not in known:
+            if not isinstance(value, dict):
+                tables = sorted(t for t, keys in homes.items() if name in keys)
+                hint = (f"; it belongs in {' or '.join(tables)}" if tables
+                        else "; keys go inside a table such as [simulation]")
+                problems.append(Problem((name,), f"key {name!r} is outside any table{hint}"))
+                continue
+            close = suggest(name, known)
+            hint = (f"; did you mean [{close}]?" if close
+                    else f"; valid tables: {', '.join(f'[{k}]' for k in known)}")
+            problems.append(Problem((name,), f"unknown table [{name}]{hint}"))
+            continue
+        obj, errs = _validate_table(name, known[name], value, homes)
+        problems.extend(errs)
+        if obj is not None:
+            (parts if name in TABLES else extras)[name] = obj
+    if problems:
+        return None, problems
+    return Scenario(**parts, extras=extras), []
+
+
+def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
+    """Validate a nested dict (the tables of a scenario).
+
+    Raises :class:`~wmrtrack.errors.ScenarioError` listing every problem,
+    one line each (prefixed with ``source`` when one is given).
+    """
+    scenario, problems = _parse(data)
+    if problems:
+        prefix = "" if source == "<scenario>" else f"{source}: "
+        raise ScenarioError([prefix + p.text for p in problems], None if not prefix else source)
+    return scenario
+
+
+_TOML_AT = re.compile(r"^(.*?)\s*\(at line (\d+), column (\d+)\)\s*$", re.S)
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a TOML scenario file.
+
+    Raises :class:`~wmrtrack.errors.ScenarioError` whose lines start with
+    ``file:line:`` (``file:line:column:`` for TOML syntax errors) and name
+    the table and key.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ScenarioError([f"{path}: is a folder, not a scenario file"], str(path))
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError([f"{path}: no such file"], str(path)) from None
+    except OSError as err:
+        raise ScenarioError([f"{path}: cannot read: {err.strerror or err}"], str(path)) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError([f"{path}: not UTF-8 text (bad byte at offset {err.start})"],
+                            str(path)) from None
+    if not text.strip():
+        raise ScenarioError([f"{path}: the file is empty (write one with `wmrtrack init`)"], str(path))
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        m = _TOML_AT.match(str(err))
+        where = f"{path}:{m.group(2)}:{m.group(3)}" if m else str(path)
+        msg = m.group(1) if m else str(err)
+        raise ScenarioError([f"{where}: TOML syntax error: {msg}"], str(path)) from None
+    if not data:
+        raise ScenarioError([f"{path}: the file has no tables, only comments "
+                             "(write one with `wmrtrack init`)"], str(path))
+    scenario, problems = _parse(data)
+    if problems:
+        lines = key_lines(text)
+        found = sorted(((locate(lines, p.loc), k, p.text) for k, p in enumerate(problems)),
+                       key=lambda item: (item[0] is None, item[0] or 0, item[1]))
+        raise ScenarioError([f"{path}:{n}: {text}" if n else f"{path}: {text}"
+                             for n, _, text in found], str(path))
+    return scenario

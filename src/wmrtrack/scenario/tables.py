@@ -1,0 +1,103 @@
+"""The core scenario tables: [plant], [initial], [simulation]."""
+
+from __future__ import annotations
+
+import math
+
+from pydantic import Field, model_validator
+
+from wmrtrack.model.config import Config
+from wmrtrack.model.robot import Robot
+
+
+class PlantSpec(Config):
+    """The simulated robot; every key omitted is the nominal ``[robot]``'s."""
+
+    mass: float | None = Field(None, gt=0, description="M of the plant [kg]")
+    inertia: float | None = Field(None, gt=0, description="I of the plant [kg m^2]")
+    wheel_radius: float | None = Field(None, gt=0, description="r of the plant [m]")
+    half_axle: float | None = Field(None, gt=0, description="L of the plant [m]")
+    friction_force: float | None = Field(None, description="f_f of the plant [N]")
+    friction_torque: float | None = Field(None, description="tau_f of the plant [N m]")
+    mass_scale: float = Field(1.0, gt=0, description="plant mass = mass_scale * [robot] mass")
+    inertia_scale: float = Field(1.0, gt=0, description="plant inertia = inertia_scale * [robot] inertia")
+
+    @model_validator(mode="after")
+    def _not_both(self):
+        for key in ("mass", "inertia"):
+            if getattr(self, key) is not None and f"{key}_scale" in self.model_fields_set:
+                raise ValueError(f"give {key} or {key}_scale, not both")
+        return self
+
+    def resolve(self, robot: Robot) -> Robot:
+        """The plant's :class:`Robot`."""
+        values = robot.model_dump()
+        for key in values:
+            own = getattr(self, key)
+            if own is not None:
+                values[key] = own
+        if self.mass is None:
+            values["mass"] = robot.mass * self.mass_scale
+        if self.inertia is None:
+            values["inertia"] = robot.inertia * self.inertia_scale
+        return Robot(**values)
+
+
+class Initial(Config):
+    """Initial state of the plant (the paper's case by default)."""
+
+    x: float = Field(3.0, description="x(0) [m]")
+    y: float = Field(2.0, description="y(0) [m]")
+    theta: float = Field(0.0, description="theta(0) [rad]")
+    v: float = Field(0.0, description="v(0) [m/s]")
+    omega: float = Field(-1.0, description="omega(0) [rad/s]")
+
+    def state(self):
+        """(x, y, theta, v, omega)."""
+        return (self.x, self.y, self.theta, self.v, self.omega)
+
+
+MAX_RECORDED_SAMPLES = 5_000_000
+"""Most time-series samples a run may record (28 channels: about 1.1 GB)."""
+
+
+class Simulation(Config):
+    """Integration settings."""
+
+    t_final: float = Field(30.0, gt=0, description="end time [s]")
+    dt: float = Field(0.001, gt=0, description="RK4 step [s]")
+    control_period: float | None = Field(
+        None, gt=0, description="sampling period of the controller, a whole multiple of dt [s]; "
+        "omitted = continuous (controller at every RK4 stage)")
+    record_every: int = Field(1, ge=1, description="keep every n-th step in the time series")
+    t_settle: float = Field(10.0, ge=0, description="metrics 'after settling' start here [s]")
+    settle_tolerance: float = Field(0.01, gt=0, description="position error that counts as settled [m]")
+
+    @model_validator(mode="after")
+    def _whole_multiples(self):
+        problems = []  # one line each, all reported together
+        n = self.t_final / self.dt
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            problems.append(f"t_final = {self.t_final:g} is not a whole multiple of dt = {self.dt:g}")
+        if self.control_period is not None:
+            m = self.control_period / self.dt
+            if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
+                problems.append(f"control_period = {self.control_period:g} is not a whole multiple "
+                                f"of dt = {self.dt:g}")
+        samples = math.ceil(round(n) / self.record_every) + 1
+        if samples > MAX_RECORDED_SAMPLES:
+            need = math.ceil(round(n) / (MAX_RECORDED_SAMPLES - 1))
+            problems.append(f"t_final / (dt * record_every) = {samples - 1} recorded samples is more "
+                            f"than {MAX_RECORDED_SAMPLES}; set record_every >= {need}")
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.t_final / self.dt))
+
+    @property
+    def hold(self) -> int:
+        """Control period in steps (0 = continuous)."""
+        return 0 if self.control_period is None else int(round(self.control_period / self.dt))
