@@ -24,7 +24,7 @@ FINAL_KEYS = ("x", "y", "theta", "v", "omega", "e1", "e2", "e3", "v_e", "omega_e
 class Result:
     """One closed-loop run.
 
-    ``data`` maps each name of :data:`wmrtrack.sim.CHANNELS` to its time
+    ``data`` maps each name of :data:`wmrtrack.engine.channels.CHANNELS` to its time
     series (``result["e1"]`` or ``result.data["e1"]``); ``final`` holds the
     values at t_final, ``gains`` the controller gains as run (rule-chosen
     gains resolved), ``metrics`` the run's metrics
@@ -42,7 +42,9 @@ class Result:
     extra: dict = field(default_factory=dict)
 
     @classmethod
-    def from_batch(cls, prepared, out, index: int, slot: int = 0) -> "Result":
+    def from_batch(cls, batch, out, index: int, slot: int = 0) -> "Result":
+        """Robot ``index`` of a :class:`~wmrtrack.engine.batch.Batch` run into
+        ``out``, whose time series is ``out.trace[slot]``."""
         trace = out.trace[slot]
         status = int(out.status[index])
         if status != OK:
@@ -51,14 +53,14 @@ class Result:
             trace = trace[:-1][keep]
         data = {name: trace[:, q] for q, name in enumerate(CHANNELS)}  # views, no copy
         fin = dict(zip(CHANNELS, out.final[index]))
-        sim = prepared.scenario.simulation
-        metrics = as_floats(summarize(out.metrics[index], sim.t_final, sim.dt))
+        scenario = batch.scenarios[index]
+        metrics = as_floats(summarize(out.metrics[index], out.time.t_final, out.time.dt))
         return cls(
             data=data,
             status=STATUS_NAMES[status],
             message=out.messages[index],
-            scenario=prepared.scenario.replace(velocity=prepared.velocity),
-            gains=prepared.velocity.gains(),
+            scenario=scenario,
+            gains=scenario.velocity.gains(),
             final={k: float(fin[k]) for k in FINAL_KEYS},
             metrics=metrics,
         )

@@ -1,4 +1,30 @@
-"""run_batch: one compiled batch of robots, cut into slices run on threads."""
+"""Closed-loop engine: fixed-step RK4 of robot + controller, batch-first.
+
+:func:`run_batch` runs a :class:`~wmrtrack.engine.batch.Batch` through the
+compiled kernel of its components (:mod:`wmrtrack.engine.codegen`, template
+:mod:`wmrtrack.engine.kernel`).  A single run is a batch of one.
+
+Layout (all float64, C order): robot state ``X[i] = (x, y, theta, v, omega,
+z1, z2)`` (``z`` is the velocity law's own state, the integrals of Eq 11 for
+ISMC); one parameter table per component kind with one row per robot; the
+reference evaluated once, before the run, on the grid of RK4 stage times
+``t = k dt / 2`` and shared by all robots.
+
+Robots are processed in chunks; inside a chunk the innermost loop is over
+robots, so the reference row of a stage is read once for the whole chunk.
+Large batches are cut into slices run on threads (the compiled kernel
+releases the GIL).  Each robot's arithmetic is the same whatever the chunk
+size, slicing or thread count, so results are bit-identical across them.
+
+By default the controller is evaluated at every RK4 stage (the continuous
+closed loop, as a fixed-step ode4 runs it).  With ``hold = m > 0`` the
+controller is sampled every ``m`` steps and its outputs (u1, u2 and the
+rates of its own states) are held in between (zero-order hold).
+
+A robot whose state becomes non-finite or leaves ``|value| <= LIMIT``, or
+whose steering law is undefined (singular), stops with a status; the others
+go on.
+"""
 
 from __future__ import annotations
 
@@ -32,6 +58,8 @@ class BatchOutput:
     last good state of a failed robot).
     """
 
+    time: object
+    """The :class:`~wmrtrack.engine.batch.TimeBase` of the run."""
     X: np.ndarray
     final: np.ndarray
     metrics: np.ndarray
@@ -61,32 +89,36 @@ def _split(N: int, pieces: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
-def run_batch(kernel, ref_table, dt, n_steps, X0, SP, VP, PP, AP=None, NP=None, *, hold=0,
-              traced=(0,), trace_every=1, band_every=0, t_settle=0.0, settle_tol=0.01,
-              chunk=64, threads=None, pieces=None, progress=None) -> BatchOutput:
-    """Run ``kernel`` on a batch of N robots.
+def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, threads=None,
+              pieces=None, progress=None, kernel=None) -> BatchOutput:
+    """Run a :class:`~wmrtrack.engine.batch.Batch` of N robots.
 
-    ``ref_table`` is the reference on :func:`stage_grid` (``REF_COLUMNS``);
-    ``X0`` is (N, 7); ``SP, VP, PP, AP, NP`` are parameter tables with one row
-    per robot (or one row shared by all); ``traced`` lists the robots whose
-    full ``CHANNELS`` time series is kept, every ``trace_every`` steps;
+    ``traced`` lists the robots whose full ``CHANNELS`` time series is kept,
+    every ``trace_every`` steps (default: the time base's ``record_every``);
     ``band_every > 0`` keeps the ``BAND`` errors of every robot every
     ``band_every`` steps.  The batch is cut into ``pieces`` contiguous
     slices run on ``threads`` threads (the kernel releases the GIL);
     ``progress(done, N)`` is called as slices finish.  ``chunk`` robots
     are advanced together in the kernel's inner loop (at most :data:`LANES`).
+    ``kernel`` overrides the batch's compiled kernel.
     """
-    ref_table = np.asarray(ref_table, dtype=np.float64)
+    time = batch.time
+    kernel = batch.kernel() if kernel is None else kernel
+    tables = batch.engine_tables()
+    dt, n_steps, hold = time.dt, time.n_steps, time.hold
+    trace_every = time.record_every if trace_every is None else trace_every
+    t_settle, settle_tol = time.t_settle, time.settle_tolerance
+    ref_table = batch.ref
+    X0 = batch.X0
     grid = np.empty((ref_table.shape[0], 9))
     grid[:, :7] = ref_table[:, :7]
     grid[:, 7] = np.cos(ref_table[:, 2])
     grid[:, 8] = np.sin(ref_table[:, 2])
     X0 = np.ascontiguousarray(X0, dtype=np.float64)
     N = X0.shape[0]
-    AP = np.zeros((1, 1)) if AP is None else AP
-    NP = np.zeros((1, 1)) if NP is None else NP
     SP, VP, PP, AP, NP = (np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
-                          for P in map(np.atleast_2d, (SP, VP, PP, AP, NP)))
+                          for P in (np.atleast_2d(tables[k]) for k in
+                                    ("steering", "velocity", "plant", "actuator", "sensor")))
     traced = np.asarray(traced, dtype=np.int64)
     slot = np.full(N, -1, dtype=np.int64)
     slot[traced] = np.arange(len(traced))
@@ -131,4 +163,4 @@ def run_batch(kernel, ref_table, dt, n_steps, X0, SP, VP, PP, AP=None, NP=None, 
                     progress(done, N)
     t_band = (np.append(np.arange(0, n_steps, band_every), n_steps) * dt) if n_band else np.zeros(0)
     messages = [describe_failure(s, t, q) for s, t, q in zip(status, fail_t, fail_q)]
-    return BatchOutput(X, final, metrics, status, fail_t, fail_q, traced, trace, t_band, band, messages)
+    return BatchOutput(time, X, final, metrics, status, fail_t, fail_q, traced, trace, t_band, band, messages)

@@ -9,7 +9,8 @@ A steering law is a :class:`SteeringLaw` config with a compiled ``kernel``
 cos(theta_d), sin(theta_d)); ``e1 = x - x_d``, ``e2 = y - y_d``,
 ``e3 = wrap(theta - theta_d)`` (world frame, as the paper defines them);
 ``P[i]`` is robot ``i``'s row of :meth:`SteeringLaw.params_row`.
-``code`` is 0, or :data:`SINGULAR` where the law is undefined at this pose.
+``code`` is 0, or :data:`UNDEFINED` where the law is undefined at this pose
+(the engine then stops that robot with status ``SINGULAR``).
 
 New laws subclass :class:`SteeringLaw` and register with :func:`register`.
 """
@@ -23,9 +24,12 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
+from wmrtrack.engine.layout import layout, row
 from wmrtrack.model.config import Config
 
-SINGULAR = 1
+UNDEFINED = 1
+"""The code a steering kernel returns where it is undefined (the engine then
+stops the robot with status :data:`wmrtrack.engine.channels.SINGULAR`)."""
 
 
 COS_MIN = 1e-6
@@ -48,10 +52,16 @@ class SteeringLaw(Config):
     """Base of steering-law configurations."""
 
     kernel: ClassVar = None
+    params: ClassVar = None
+    """The :func:`~wmrtrack.engine.layout.layout` of ``kernel``'s parameter row."""
+
+    def values(self) -> dict[str, float]:
+        """The value of each column of :attr:`params`."""
+        raise NotImplementedError
 
     def params_row(self) -> np.ndarray:
         """Per-robot parameter row handed to ``kernel``."""
-        raise NotImplementedError
+        return row(self.params, self.values())
 
     def commands(self, ref_row, x, y, theta, v, omega):
         """(code, v_c, omega_c, v_c', omega_c') at one state, from Python."""
@@ -64,11 +74,14 @@ class SteeringLaw(Config):
         return type(self).kernel(ref, x, y, theta, v, omega, e1, e2, e3, P, 0)
 
 
+AILON = layout("AilonParams", "gamma a b")
+
+
 @njit(cache=True, inline="always")
 def _ailon(ref, x, y, th, v, w, e1, e2, e3, P, i):
-    gamma = P[i, 0]
-    a = P[i, 1]
-    b = P[i, 2]
+    gamma = P[i, AILON.gamma]
+    a = P[i, AILON.a]
+    b = P[i, AILON.b]
     vd = ref[3]
     wd = ref[4]
     vd_dot = ref[5]
@@ -78,7 +91,7 @@ def _ailon(ref, x, y, th, v, w, e1, e2, e3, P, i):
     c = math.cos(th)
     s = math.sin(th)
     if abs(c) < COS_MIN:
-        return SINGULAR, 0.0, 0.0, 0.0, 0.0
+        return UNDEFINED, 0.0, 0.0, 0.0, 0.0
     num = vd * cd - gamma * e1  # Eq 7 numerator
     vc = num / c
     wc = wd - a * e2 - b * e3
@@ -98,7 +111,7 @@ class Ailon(SteeringLaw):
     v_c = (v_d cos(theta_d) - gamma e1) / cos(theta),
     omega_c = omega_d - a e2 - b e3.
 
-    Singular at cos(theta) = 0, reported with code SINGULAR.
+    Singular at cos(theta) = 0, reported with code UNDEFINED.
     """
 
     type: Literal["ailon"] = "ailon"
@@ -107,16 +120,20 @@ class Ailon(SteeringLaw):
     b: float = Field(6.0, gt=0, description="gain on e3 [1/s]")
 
     kernel: ClassVar = _ailon
+    params: ClassVar = AILON
 
-    def params_row(self) -> np.ndarray:
-        return np.array([self.gamma, self.a, self.b], dtype=np.float64)
+    def values(self):
+        return {"gamma": self.gamma, "a": self.a, "b": self.b}
+
+
+KANAYAMA = layout("KanayamaParams", "k_x k_y k_theta")
 
 
 @njit(cache=True, inline="always")
 def _kanayama(ref, x, y, th, v, w, e1, e2, e3, P, i):
-    kx = P[i, 0]
-    ky = P[i, 1]
-    kth = P[i, 2]
+    kx = P[i, KANAYAMA.k_x]
+    ky = P[i, KANAYAMA.k_y]
+    kth = P[i, KANAYAMA.k_theta]
     vd = ref[3]
     wd = ref[4]
     vd_dot = ref[5]
@@ -165,9 +182,10 @@ class Kanayama(SteeringLaw):
     k_theta: float = Field(4.0, gt=0, description="K_theta, gain on sin(theta_e) [1/m]")
 
     kernel: ClassVar = _kanayama
+    params: ClassVar = KANAYAMA
 
-    def params_row(self) -> np.ndarray:
-        return np.array([self.k_x, self.k_y, self.k_theta], dtype=np.float64)
+    def values(self):
+        return {"k_x": self.k_x, "k_y": self.k_y, "k_theta": self.k_theta}
 
 
 @register
@@ -188,6 +206,7 @@ class FierroLewis(SteeringLaw):
     k3: float = Field(4.0, gt=0, description="gain on sin(e3) [1/m]")
 
     kernel: ClassVar = _kanayama
+    params: ClassVar = KANAYAMA
 
-    def params_row(self) -> np.ndarray:
-        return np.array([self.k1, self.k2, self.k3], dtype=np.float64)
+    def values(self):
+        return {"k_x": self.k1, "k_y": self.k2, "k_theta": self.k3}

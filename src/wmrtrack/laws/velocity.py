@@ -25,6 +25,7 @@ from numba import njit
 from pydantic import Field, field_validator
 
 from wmrtrack.laws.switching import SWITCH_CODES, switch
+from wmrtrack.engine.layout import layout, row
 from wmrtrack.model.config import Config
 from wmrtrack.model.robot import Robot
 
@@ -41,6 +42,8 @@ class VelocityLaw(Config):
     """Base of velocity-law configurations."""
 
     kernel: ClassVar = None
+    params: ClassVar = None
+    """The :func:`~wmrtrack.engine.layout.layout` of ``kernel``'s parameter row."""
 
     @property
     def uses_rule(self) -> bool:
@@ -51,9 +54,13 @@ class VelocityLaw(Config):
         """Fix any gain chosen by a rule from the initial velocity errors."""
         return self
 
+    def values(self, robot: Robot) -> dict[str, float]:
+        """The value of each column of :attr:`params`, designed for nominal ``robot``."""
+        raise NotImplementedError
+
     def params_row(self, robot: Robot) -> np.ndarray:
         """Per-robot parameter row for ``kernel``, designed for nominal ``robot``."""
-        raise NotImplementedError
+        return row(self.params, self.values(robot))
 
     def gains(self) -> dict[str, float]:
         """The law's gains, as reported in ``metrics.json``."""
@@ -69,18 +76,23 @@ def switching_gain_rule(e0: float, c: float, d_max: float = 0.0) -> float:
     return abs(d_max) + abs(e0) * math.cos(math.atan(c))
 
 
+ISMC_PARAMS = layout("ISMCParams", "c1 c2 k1 k2 eps1 eps2 alpha beta omega_d_dot switching")
+"""alpha, beta of the nominal robot; omega_d_dot 1 or 0 (weight of the third
+path derivative in omega_c'); switching a :data:`SWITCH_CODES` value."""
+
+
 @njit(cache=True, inline="always")
 def _ismc(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
-    c1 = P[i, 0]
-    c2 = P[i, 1]
-    k1 = P[i, 2]
-    k2 = P[i, 3]
-    eps1 = P[i, 4]
-    eps2 = P[i, 5]
-    alpha = P[i, 6]
-    beta = P[i, 7]
-    wdd_weight = P[i, 8]
-    mode = P[i, 9]
+    c1 = P[i, ISMC_PARAMS.c1]
+    c2 = P[i, ISMC_PARAMS.c2]
+    k1 = P[i, ISMC_PARAMS.k1]
+    k2 = P[i, ISMC_PARAMS.k2]
+    eps1 = P[i, ISMC_PARAMS.eps1]
+    eps2 = P[i, ISMC_PARAMS.eps2]
+    alpha = P[i, ISMC_PARAMS.alpha]
+    beta = P[i, ISMC_PARAMS.beta]
+    wdd_weight = P[i, ISMC_PARAMS.omega_d_dot]
+    mode = P[i, ISMC_PARAMS.switching]
     ve = v - vc  # Eq 10
     we = w - wc
     s1 = ve + c1 * z1  # Eq 11, z = integral of the velocity error
@@ -144,29 +156,32 @@ class ISMC(VelocityLaw):
             raise ValueError(f"{name} is still \"rule\": call resolve() first")
         return float(value)
 
-    def params_row(self, robot):
-        return np.array(
-            [
-                self.c1, self.c2, self._numeric("k1"), self._numeric("k2"),
-                self.eps1, self.eps2, robot.alpha, robot.beta,
-                1.0 if self.omega_d_dot else 0.0, SWITCH_CODES[self.switching],
-            ],
-            dtype=np.float64,
-        )
+    params: ClassVar = ISMC_PARAMS
+
+    def values(self, robot):
+        return {"c1": self.c1, "c2": self.c2, "k1": self._numeric("k1"), "k2": self._numeric("k2"),
+                "eps1": self.eps1, "eps2": self.eps2, "alpha": robot.alpha, "beta": robot.beta,
+                "omega_d_dot": 1.0 if self.omega_d_dot else 0.0,
+                "switching": SWITCH_CODES[self.switching]}
 
     def gains(self):
         return {"k1": self._numeric("k1"), "k2": self._numeric("k2"), "c1": self.c1,
                 "c2": self.c2, "eps1": self.eps1, "eps2": self.eps2}
 
 
+CTC_PARAMS = layout("CTCParams", "kl_m ka_i alpha beta w_der w_cmd")
+"""k_l/M, k_a/I, alpha, beta of the nominal robot; the weights of the derivative
+feed-forward (v_c', omega_c') and of the command itself (Eq 23 as printed)."""
+
+
 @njit(cache=True, inline="always")
 def _ctc(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
-    kl_m = P[i, 0]  # k_l / M
-    ka_i = P[i, 1]  # k_a / I
-    alpha = P[i, 2]
-    beta = P[i, 3]
-    w_der = P[i, 4]  # weight of the derivative feed-forward (v_c', omega_c')
-    w_cmd = P[i, 5]  # weight of the command itself (Eq 23 as printed)
+    kl_m = P[i, CTC_PARAMS.kl_m]
+    ka_i = P[i, CTC_PARAMS.ka_i]
+    alpha = P[i, CTC_PARAMS.alpha]
+    beta = P[i, CTC_PARAMS.beta]
+    w_der = P[i, CTC_PARAMS.w_der]
+    w_cmd = P[i, CTC_PARAMS.w_cmd]
     ve = v - vc
     we = w - wc
     acc_v = w_der * vc_dot + w_cmd * vc - kl_m * ve  # Eq 23 (NOTES item 5)
@@ -197,27 +212,30 @@ class CTC(VelocityLaw):
 
     kernel: ClassVar = _ctc
 
-    def params_row(self, robot):
+    params: ClassVar = CTC_PARAMS
+
+    def values(self, robot):
         wd, wc = _CTC_FEEDFORWARD[self.feedforward]
-        return np.array(
-            [self.k_l / robot.mass, self.k_a / robot.inertia, robot.alpha, robot.beta, wd, wc],
-            dtype=np.float64,
-        )
+        return {"kl_m": self.k_l / robot.mass, "ka_i": self.k_a / robot.inertia,
+                "alpha": robot.alpha, "beta": robot.beta, "w_der": wd, "w_cmd": wc}
 
     def gains(self):
         return {"k_l": self.k_l, "k_a": self.k_a}
 
 
+ST_PARAMS = layout("SuperTwistingParams", "c1 c2 lambda1 lambda2 w1 w2 alpha beta")
+
+
 @njit(cache=True, inline="always")
 def _super_twisting(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
-    c1 = P[i, 0]
-    c2 = P[i, 1]
-    lam1 = P[i, 2]
-    lam2 = P[i, 3]
-    w1 = P[i, 4]
-    w2 = P[i, 5]
-    alpha = P[i, 6]
-    beta = P[i, 7]
+    c1 = P[i, ST_PARAMS.c1]
+    c2 = P[i, ST_PARAMS.c2]
+    lam1 = P[i, ST_PARAMS.lambda1]
+    lam2 = P[i, ST_PARAMS.lambda2]
+    w1 = P[i, ST_PARAMS.w1]
+    w2 = P[i, ST_PARAMS.w2]
+    alpha = P[i, ST_PARAMS.alpha]
+    beta = P[i, ST_PARAMS.beta]
     s1 = v - vc  # the sliding variables are the velocity errors (Eq 10)
     s2 = w - wc
     g1 = switch(s1, 1.0, 0.0)  # sign(s)
@@ -254,24 +272,29 @@ class SuperTwisting(VelocityLaw):
 
     kernel: ClassVar = _super_twisting
 
-    def params_row(self, robot):
-        return np.array([self.c1, self.c2, self.lambda1, self.lambda2, self.w1, self.w2,
-                         robot.alpha, robot.beta], dtype=np.float64)
+    params: ClassVar = ST_PARAMS
+
+    def values(self, robot):
+        return {"c1": self.c1, "c2": self.c2, "lambda1": self.lambda1, "lambda2": self.lambda2,
+                "w1": self.w1, "w2": self.w2, "alpha": robot.alpha, "beta": robot.beta}
 
     def gains(self):
         return {"c1": self.c1, "c2": self.c2, "lambda1": self.lambda1, "lambda2": self.lambda2,
                 "w1": self.w1, "w2": self.w2}
 
 
+PI_PARAMS = layout("PIParams", "kp_v ki_v kp_omega ki_omega alpha beta feedforward")
+
+
 @njit(cache=True, inline="always")
 def _pi(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
-    kp1 = P[i, 0]
-    ki1 = P[i, 1]
-    kp2 = P[i, 2]
-    ki2 = P[i, 3]
-    alpha = P[i, 4]
-    beta = P[i, 5]
-    ff = P[i, 6]
+    kp1 = P[i, PI_PARAMS.kp_v]
+    ki1 = P[i, PI_PARAMS.ki_v]
+    kp2 = P[i, PI_PARAMS.kp_omega]
+    ki2 = P[i, PI_PARAMS.ki_omega]
+    alpha = P[i, PI_PARAMS.alpha]
+    beta = P[i, PI_PARAMS.beta]
+    ff = P[i, PI_PARAMS.feedforward]
     ve = v - vc
     we = w - wc
     u1 = (ff * vc_dot - kp1 * ve - ki1 * z1) / alpha
@@ -301,9 +324,12 @@ class PI(VelocityLaw):
 
     kernel: ClassVar = _pi
 
-    def params_row(self, robot):
-        return np.array([self.kp_v, self.ki_v, self.kp_omega, self.ki_omega, robot.alpha,
-                         robot.beta, 1.0 if self.feedforward else 0.0], dtype=np.float64)
+    params: ClassVar = PI_PARAMS
+
+    def values(self, robot):
+        return {"kp_v": self.kp_v, "ki_v": self.ki_v, "kp_omega": self.kp_omega,
+                "ki_omega": self.ki_omega, "alpha": robot.alpha, "beta": robot.beta,
+                "feedforward": 1.0 if self.feedforward else 0.0}
 
     def gains(self):
         return {"kp_v": self.kp_v, "ki_v": self.ki_v, "kp_omega": self.kp_omega,

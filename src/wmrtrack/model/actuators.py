@@ -2,9 +2,11 @@
 
 from numba import njit
 
+from wmrtrack.engine.layout import layout
 from wmrtrack.model.kinematics import torque_sum_difference, wheel_torques
 
 ACTUATOR_FIELDS = ("torque_limit", "anti_windup")
+ACTUATOR = layout("ActuatorParams", ACTUATOR_FIELDS)
 """Columns of :func:`torque_limiter`'s table (limit +inf = none; anti_windup 0 or 1)."""
 
 
@@ -26,13 +28,13 @@ def torque_limiter(u1, u2, dz1, dz2, AP, i):
     integration): while either wheel saturates, the controller's integral
     states stop (z1' = z2' = 0).
     """
-    limit = AP[i, 0]
+    limit = AP[i, ACTUATOR.torque_limit]
     tl, tr = wheel_torques(u1, u2)
     if abs(tl) <= limit and abs(tr) <= limit:
         return u1, u2, dz1, dz2
     tl = min(max(tl, -limit), limit)
     tr = min(max(tr, -limit), limit)
     u1, u2 = _sum_difference(tl, tr)
-    if AP[i, 1] != 0.0:
+    if AP[i, ACTUATOR.anti_windup] != 0.0:
         return u1, u2, 0.0, 0.0
     return u1, u2, dz1, dz2

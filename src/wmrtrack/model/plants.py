@@ -4,6 +4,7 @@ import math
 
 from numba import njit
 
+from wmrtrack.engine.layout import layout
 from wmrtrack.model.random import sample_index, uniform
 from wmrtrack.model.robot import PLANT_FIELDS
 
@@ -12,24 +13,25 @@ EFFECT_PLANT_FIELDS = (
     "disturbance_kind", "disturbance_force", "disturbance_torque",
     "disturbance_frequency", "disturbance_phase", "disturbance_seed", "stream",
 )
-"""Columns of :func:`effects_plant`'s table after ``models.PLANT_FIELDS``."""
+"""Columns of :func:`effects_plant`'s table after ``model.robot.PLANT_FIELDS``."""
+PLANT = layout("PlantParams", PLANT_FIELDS + EFFECT_PLANT_FIELDS)
+"""The plant table: the robot (Eq 3), then friction, disturbance and the random stream."""
 
 
 DISTURBANCE_KINDS = {"none": 0.0, "constant": 1.0, "sine": 2.0, "random": 3.0}
 
 
-_P0 = len(PLANT_FIELDS)
 
 
 @njit(cache=True, inline="always")
 def ideal_plant(t, th, v, w, u1, u2, PP, i):
     """Eq 3 with ``PP`` in ``models.PLANT_FIELDS`` order:
     v' = (u1/r + f_f)/M, omega' = (L u2/r + tau_f)/I."""
-    mass = PP[i, 0]
-    inertia = PP[i, 1]
-    r = PP[i, 2]
-    half_axle = PP[i, 3]
-    return (u1 / r + PP[i, 4]) / mass, (half_axle * u2 / r + PP[i, 5]) / inertia
+    mass = PP[i, PLANT.mass]
+    inertia = PP[i, PLANT.inertia]
+    r = PP[i, PLANT.wheel_radius]
+    half_axle = PP[i, PLANT.half_axle]
+    return (u1 / r + PP[i, PLANT.friction_force]) / mass, (half_axle * u2 / r + PP[i, PLANT.friction_torque]) / inertia
 
 
 @njit(cache=True)
@@ -47,18 +49,18 @@ def disturbance(t, PP, i):
     3 random: each of F, T times a uniform draw in [-1, 1] at the knots
     t = n / f, linearly interpolated (continuous, |d| <= |F|, |T|).
     """
-    kind = PP[i, _P0 + 4]
-    force = PP[i, _P0 + 5]
-    torque = PP[i, _P0 + 6]
+    kind = PP[i, PLANT.disturbance_kind]
+    force = PP[i, PLANT.disturbance_force]
+    torque = PP[i, PLANT.disturbance_torque]
     if kind == 1.0:
         return force, torque
     if kind == 2.0:
-        s = math.sin(2.0 * math.pi * PP[i, _P0 + 7] * t + PP[i, _P0 + 8])
+        s = math.sin(2.0 * math.pi * PP[i, PLANT.disturbance_frequency] * t + PP[i, PLANT.disturbance_phase])
         return force * s, torque * s
     if kind == 3.0:
-        seed = PP[i, _P0 + 9]
-        stream = PP[i, _P0 + 10]
-        tf = t * PP[i, _P0 + 7]
+        seed = PP[i, PLANT.disturbance_seed]
+        stream = PP[i, PLANT.stream]
+        tf = t * PP[i, PLANT.disturbance_frequency]
         n = sample_index(tf, 1.0)
         frac = tf - n
         d0 = 2.0 * uniform(seed, stream, n, 0) - 1.0
@@ -80,6 +82,6 @@ def effects_plant(t, th, v, w, u1, u2, PP, i):
     """
     vdot, wdot = ideal_plant(t, th, v, w, u1, u2, PP, i)
     d_f, d_tau = disturbance(t, PP, i)
-    f = friction(v, PP[i, _P0], PP[i, _P0 + 1]) + d_f
-    tau = friction(w, PP[i, _P0 + 2], PP[i, _P0 + 3]) + d_tau
-    return vdot + f / PP[i, 0], wdot + tau / PP[i, 1]
+    f = friction(v, PP[i, PLANT.coulomb_force], PP[i, PLANT.viscous_force]) + d_f
+    tau = friction(w, PP[i, PLANT.coulomb_torque], PP[i, PLANT.viscous_torque]) + d_tau
+    return vdot + f / PP[i, PLANT.mass], wdot + tau / PP[i, PLANT.inertia]

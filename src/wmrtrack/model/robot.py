@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 from pydantic import Field
 
 from wmrtrack.model.config import Config
@@ -31,9 +30,9 @@ class Robot(Config):
         """beta = L/(I r): omega' per unit of u2 [1/(kg m^2)]."""
         return self.half_axle / (self.inertia * self.wheel_radius)
 
-    def plant_row(self) -> np.ndarray:
-        """The engine's per-robot plant parameters, in ``PLANT_FIELDS`` order."""
-        return np.array([getattr(self, f) for f in PLANT_FIELDS], dtype=np.float64)
+    def plant_values(self) -> dict[str, float]:
+        """The :data:`PLANT_FIELDS` columns of the engine's plant table."""
+        return {f: getattr(self, f) for f in PLANT_FIELDS}
 
 
 PLANT_FIELDS = ("mass", "inertia", "wheel_radius", "half_axle", "friction_force", "friction_torque")

@@ -2,10 +2,12 @@
 
 from numba import njit
 
+from wmrtrack.engine.layout import layout
 from wmrtrack.model.random import gauss, sample_index
 
 SENSOR_FIELDS = ("noise_position", "noise_heading", "noise_velocity", "noise_omega",
                  "period", "seed", "stream")
+SENSOR = layout("SensorParams", SENSOR_FIELDS)
 """Columns of :func:`noisy_sensor`'s table."""
 
 
@@ -20,11 +22,11 @@ def noisy_sensor(t, x, y, th, v, w, NP, i):
     """x, y + N(0, s_p^2), theta + N(0, s_h^2), v + N(0, s_v^2), omega + N(0, s_w^2)
     (``NP`` in :data:`SENSOR_FIELDS`), the draws of sample floor(t / period),
     held constant in between."""
-    n = sample_index(t, NP[i, 4])
-    seed = NP[i, 5]
-    stream = NP[i, 6]
-    return (x + NP[i, 0] * gauss(seed, stream, n, 0),
-            y + NP[i, 0] * gauss(seed, stream, n, 1),
-            th + NP[i, 1] * gauss(seed, stream, n, 2),
-            v + NP[i, 2] * gauss(seed, stream, n, 3),
-            w + NP[i, 3] * gauss(seed, stream, n, 4))
+    n = sample_index(t, NP[i, SENSOR.period])
+    seed = NP[i, SENSOR.seed]
+    stream = NP[i, SENSOR.stream]
+    return (x + NP[i, SENSOR.noise_position] * gauss(seed, stream, n, 0),
+            y + NP[i, SENSOR.noise_position] * gauss(seed, stream, n, 1),
+            th + NP[i, SENSOR.noise_heading] * gauss(seed, stream, n, 2),
+            v + NP[i, SENSOR.noise_velocity] * gauss(seed, stream, n, 3),
+            w + NP[i, SENSOR.noise_omega] * gauss(seed, stream, n, 4))

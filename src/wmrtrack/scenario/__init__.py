@@ -8,10 +8,9 @@ reference and example file.
 """
 
 from wmrtrack.scenario.check import check_scenario, locate_problems
-from wmrtrack.scenario.scenario import (EXTRA_TABLES, TABLES, Scenario, load_scenario,
-                                        parse_scenario)
+from wmrtrack.scenario.scenario import (EXTRA_TABLES, OPTIONAL_TABLES, STUDY_TABLES, TABLES, Scenario,
+                                        load_scenario, parse_scenario, register_study_table)
 from wmrtrack.scenario.tables import MAX_RECORDED_SAMPLES, Initial, PlantSpec, Simulation
 
 __all__ = ["Scenario", "load_scenario", "parse_scenario", "check_scenario", "locate_problems",
-           "EXTRA_TABLES", "TABLES", "Initial", "PlantSpec", "Simulation", "MAX_RECORDED_SAMPLES"]
-from wmrtrack.scenario import effects  # noqa: E402,F401  (registers the effect tables first)
+           "EXTRA_TABLES", "OPTIONAL_TABLES", "STUDY_TABLES", "register_study_table", "TABLES", "Initial", "PlantSpec", "Simulation", "MAX_RECORDED_SAMPLES"]

@@ -12,21 +12,18 @@ Each effect is off unless its table is in the scenario (docs/effects.md):
   (:func:`wmrtrack.model.sensors.noisy_sensor`).
 
 The controller's sampling period (zero-order hold) is ``[simulation]
-control_period``.  Importing this module registers the tables in
-``scenario.EXTRA_TABLES``.
+control_period``.  Each table is an optional field of
+:class:`~wmrtrack.scenario.scenario.Scenario`; the engine rows they feed are
+built in :mod:`wmrtrack.engine.rows`.
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
-import numpy as np
 from pydantic import Field, model_validator
 
-from wmrtrack.errors import ScenarioError
-from wmrtrack.model import actuators, plants, sensors
 from wmrtrack.model.config import Config
-from wmrtrack.scenario.scenario import EXTRA_TABLES, Scenario
 
 MAX_SEED = 2**32 - 1
 """Largest seed accepted (seeds travel in float64 parameter tables)."""
@@ -92,64 +89,3 @@ EFFECT_TABLES: dict[str, type[Config]] = {
     "disturbance": DisturbanceSpec,
     "sensor": SensorSpec,
 }
-
-
-EXTRA_TABLES.update(EFFECT_TABLES)
-
-
-def components(scenario: Scenario) -> tuple:
-    """The (plant, actuator, sensor) that the scenario's effects need; the
-    ideal ones where an effect is absent."""
-    ex = scenario.extras
-    plant = plants.effects_plant if ("friction" in ex or "disturbance" in ex) else plants.ideal_plant
-    actuator = actuators.torque_limiter if "actuator" in ex else actuators.no_actuator
-    sensor = sensors.noisy_sensor if "sensor" in ex else sensors.exact_sensor
-    return plant, actuator, sensor
-
-
-_DEFAULTS = (plants.ideal_plant, actuators.no_actuator, sensors.exact_sensor)
-
-
-def union(choices) -> tuple:
-    """One (plant, actuator, sensor) able to run every scenario of ``choices``
-    (each a :func:`components` tuple): the effect component wherever one needs it.
-    Every effect component with zero parameters is its ideal one, bit for bit."""
-    out = list(_DEFAULTS)
-    for choice in choices:
-        for k, (comp, default) in enumerate(zip(choice, _DEFAULTS)):
-            if comp is not default:
-                out[k] = comp
-    return tuple(out)
-
-
-def plant_effects_row(scenario: Scenario, stream: int = 0) -> np.ndarray:
-    """The :data:`plants.EFFECT_PLANT_FIELDS` columns (appended to ``Robot.plant_row``)."""
-    fr = scenario.extras.get("friction", FrictionSpec())
-    d = scenario.extras.get("disturbance")
-    kind = plants.DISTURBANCE_KINDS["none" if d is None else d.type]
-    d = d or DisturbanceSpec()
-    return np.array([fr.coulomb_force, fr.viscous_force, fr.coulomb_torque, fr.viscous_torque,
-                     kind, d.force, d.torque, d.frequency or 0.0, d.phase or 0.0, d.seed or 0,
-                     stream],
-                    dtype=np.float64)
-
-
-def actuator_row(scenario: Scenario) -> np.ndarray:
-    """The :data:`actuators.ACTUATOR_FIELDS` row (no limit = +inf)."""
-    a = scenario.extras.get("actuator")
-    if a is None:
-        return np.array([np.inf, 0.0])
-    return np.array([a.torque_limit, 1.0 if a.anti_windup else 0.0])
-
-
-def sensor_row(scenario: Scenario, stream: int = 0) -> np.ndarray:
-    """The :data:`sensors.SENSOR_FIELDS` row; checks the period against dt."""
-    s = scenario.extras.get("sensor", SensorSpec())
-    sim = scenario.simulation
-    period = s.period or sim.control_period or sim.dt
-    m = period / sim.dt
-    if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
-        raise ScenarioError([f"[sensor] period = {period} is not a whole multiple of "
-                             f"[simulation] dt = {sim.dt}"])
-    return np.array([s.noise_position, s.noise_heading, s.noise_velocity, s.noise_omega,
-                     period, s.seed, stream], dtype=np.float64)

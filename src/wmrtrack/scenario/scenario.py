@@ -21,6 +21,8 @@ from wmrtrack.laws.steering import STEERING_LAWS, SteeringLaw
 from wmrtrack.laws.velocity import VELOCITY_LAWS, VelocityLaw
 from wmrtrack.model.robot import Robot
 from wmrtrack.reference.specs import REFERENCES, ReferenceSpec
+from wmrtrack.scenario.effects import (EFFECT_TABLES, ActuatorSpec, DisturbanceSpec, FrictionSpec,
+                                       SensorSpec)
 from wmrtrack.scenario.tables import Initial, PlantSpec, Simulation
 from wmrtrack.scenario.toml_lines import key_lines, locate
 from wmrtrack.scenario.validation import (
@@ -43,32 +45,22 @@ TABLES: dict[str, Any] = {
 """Scenario tables: a Config model, or a registry of them keyed by ``type``."""
 
 
+OPTIONAL_TABLES: dict[str, Any] = dict(EFFECT_TABLES)
+"""Tables that may be left out (a field of None): the real-robot effects."""
+
+STUDY_TABLES: set[str] = {"montecarlo", "sweep", "tune"}
+"""Tables that belong to a study (e.g. ``[montecarlo]``): kept as given, in
+``Scenario.extras``, and parsed by the study that reads them
+(:meth:`wmrtrack.studies.montecarlo.MonteCarloSpec.of`)."""
+
 EXTRA_TABLES: dict[str, Any] = {}
-"""Optional tables added by other modules (e.g. ``[montecarlo]``): a Config
-model, or a registry of them keyed by ``type``.  The module must be listed in
-:data:`TABLE_MODULES` so that every file using its table loads."""
+"""The models of study tables, registered by the study modules for the
+documentation; parsing a scenario does not need them."""
 
 
-TABLE_MODULES = ("wmrtrack.scenario.effects", "wmrtrack.studies.montecarlo")
-"""Modules imported before a scenario is validated, to register their tables."""
-
-
-_TRIED: set = set()
-
-
-def load_table_modules() -> None:
-    """Import :data:`TABLE_MODULES` once each (those not written yet are skipped)."""
-    import importlib
-
-    for name in TABLE_MODULES:
-        if name in _TRIED:
-            continue
-        try:
-            importlib.import_module(name)
-        except ModuleNotFoundError as err:
-            if err.name != name:
-                raise
-        _TRIED.add(name)
+def register_study_table(name: str) -> None:
+    """Accept a table ``[name]`` in scenario files, left to the study that reads it."""
+    STUDY_TABLES.add(name)
 
 
 _DEFAULT_TYPES = {"reference": "graph", "steering": "ailon", "velocity": "ismc"}
@@ -85,7 +77,17 @@ class Scenario:
     steering: SteeringLaw = field(default_factory=lambda: STEERING_LAWS["ailon"]())
     velocity: VelocityLaw = field(default_factory=lambda: VELOCITY_LAWS["ismc"]())
     simulation: Simulation = field(default_factory=Simulation)
+    actuator: ActuatorSpec | None = None
+    friction: FrictionSpec | None = None
+    disturbance: DisturbanceSpec | None = None
+    sensor: SensorSpec | None = None
     extras: dict = field(default_factory=dict)
+    """Study tables (:data:`STUDY_TABLES`), by name: as given, or parsed objects."""
+
+    @property
+    def effects(self) -> dict:
+        """The effect tables present, by name."""
+        return {k: getattr(self, k) for k in OPTIONAL_TABLES if getattr(self, k) is not None}
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some tables replaced."""
@@ -95,11 +97,12 @@ class Scenario:
         """Nested dict of the resolved scenario (None values dropped), TOML-ready."""
         out = {}
         for f in fields(self):
-            if f.name == "extras":
+            value = getattr(self, f.name)
+            if f.name == "extras" or value is None:
                 continue
-            out[f.name] = _dump(getattr(self, f.name))
+            out[f.name] = _dump(value)
         for name, value in self.extras.items():
-            out[name] = _dump(value)
+            out[name] = value if isinstance(value, dict) else _dump(value)
         return out
 
     def to_toml(self) -> str:
@@ -116,6 +119,8 @@ def _table_keys(known: dict) -> dict[str, set]:
     """'[robot]' -> the keys its model(s) accept, to point a misplaced key home."""
     out = {}
     for name, spec in known.items():
+        if spec is None:  # a study table, parsed by its study
+            continue
         models = spec.values() if isinstance(spec, dict) else [spec]
         out[f"[{name}]"] = {k for m in models for k in m.model_fields} - {"type"}
     return out
@@ -157,8 +162,7 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
 def _parse(data) -> tuple[Scenario | None, list[Problem]]:
     if not isinstance(data, dict):
         return None, [Problem((), "a scenario must be a table of tables")]
-    load_table_modules()
-    known = {**TABLES, **EXTRA_TABLES}
+    known = {**TABLES, **OPTIONAL_TABLES, **{k: None for k in STUDY_TABLES}}
     homes = _table_keys(known)
     problems: list[Problem] = []
     parts: dict[str, Any] = {}
@@ -176,10 +180,17 @@ def _parse(data) -> tuple[Scenario | None, list[Problem]]:
                     else f"; valid tables: {', '.join(f'[{k}]' for k in known)}")
             problems.append(Problem((name,), f"unknown table [{name}]{hint}"))
             continue
+        if name in STUDY_TABLES and name not in TABLES and name not in OPTIONAL_TABLES:
+            if isinstance(value, dict):
+                extras[name] = value
+            else:
+                problems.append(Problem((name,), f"{name} = {show(value)}: must be a table [{name}], "
+                                                 f"not {toml_type(value)}"))
+            continue
         obj, errs = _validate_table(name, known[name], value, homes)
         problems.extend(errs)
         if obj is not None:
-            (parts if name in TABLES else extras)[name] = obj
+            parts[name] = obj
     if problems:
         return None, problems
     return Scenario(**parts, extras=extras), []

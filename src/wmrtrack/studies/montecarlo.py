@@ -21,7 +21,7 @@ child seed ``SeedSequence(seed, spawn_key=(s,))``, written ``seed:s`` in
 ``samples.csv``), and maps it through the inverse distribution function, so a
 sample's values do not depend on the batch, its slicing or the thread count.
 
-All samples run as one :func:`wmrtrack.sim.run_batch` batch (in blocks, for
+All samples run as one :func:`wmrtrack.engine.run.run_batch` batch (in blocks, for
 the progress line and memory): per-robot rows of the parameter tables, the
 switching gains chosen by the rule (Eq 21-22) resolved from each robot's own
 initial state, metrics accumulated while running, the position and velocity
@@ -50,7 +50,7 @@ from pydantic import Field, ValidationError, model_serializer, model_validator
 from wmrtrack import __version__
 from wmrtrack.errors import ScenarioError
 from wmrtrack.model.config import Config
-from wmrtrack.scenario.scenario import EXTRA_TABLES, TABLES, Scenario
+from wmrtrack.scenario.scenario import EXTRA_TABLES, OPTIONAL_TABLES, TABLES, Scenario
 from wmrtrack.scenario.validation import model_problems, suggest
 
 CORE_TABLES = ("robot", "plant", "initial", "steering", "velocity")
@@ -99,13 +99,11 @@ STATUS = {0: "ok", 1: "diverged", 2: "singular"}
 
 def variable_tables() -> tuple[str, ...]:
     """Tables a ``[montecarlo.vary]`` key may point into."""
-    from wmrtrack.scenario.effects import EFFECT_TABLES
-
-    return CORE_TABLES + tuple(EFFECT_TABLES)
+    return CORE_TABLES + tuple(OPTIONAL_TABLES)
 
 
 def _models(table: str) -> list:
-    spec = {**TABLES, **EXTRA_TABLES}[table]
+    spec = {**TABLES, **OPTIONAL_TABLES}[table]
     return list(spec.values()) if isinstance(spec, dict) else [spec]
 
 
@@ -256,7 +254,7 @@ def _path_problem(path: str, dist: Distribution) -> str | None:
     if path.count(".") != 1 or not all(path.split(".")):
         return f"vary key {shown}: must be \"table.key\", e.g. \"plant.mass_scale\""
     table, key = path.split(".")
-    known = {**TABLES, **EXTRA_TABLES}
+    known = {**TABLES, **OPTIONAL_TABLES}
     variable = variable_tables()
     if table not in known:
         close = suggest(table, variable)
@@ -300,6 +298,19 @@ class MonteCarloSpec(Config):
         return self
 
 
+    @classmethod
+    def of(cls, scenario: Scenario) -> "MonteCarloSpec":
+        """The scenario's ``[montecarlo]`` table, parsed (defaults where it has none);
+        raises :class:`ScenarioError` with one line per problem."""
+        value = scenario.extras.get("montecarlo")
+        if value is None or isinstance(value, cls):
+            return value or cls()
+        obj, problems = model_problems("montecarlo", cls, value)
+        if problems:
+            raise ScenarioError([p.text for p in problems])
+        return obj
+
+
 EXTRA_TABLES["montecarlo"] = MonteCarloSpec
 
 
@@ -323,14 +334,12 @@ def draw_values(spec: MonteCarloSpec, samples: int | None = None, seed: int | No
 
 
 def _base_data(scenario: Scenario, table: str) -> dict:
-    obj = getattr(scenario, table) if table in CORE_TABLES else scenario.extras.get(table)
+    obj = getattr(scenario, table)
     return {} if obj is None else obj.model_dump(exclude_unset=True)
 
 
 def _model_of(scenario: Scenario, table: str):
-    from wmrtrack.scenario.effects import EFFECT_TABLES
-
-    return type(getattr(scenario, table)) if table in CORE_TABLES else EFFECT_TABLES[table]
+    return type(getattr(scenario, table)) if table in CORE_TABLES else OPTIONAL_TABLES[table]
 
 
 def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
@@ -376,7 +385,7 @@ class _Sampler:
             self.tables[table][2].append((q, key, numeric_kind(model, key)))
 
     def __call__(self, values) -> Scenario:
-        core, extras, problems = {}, {}, []
+        core, problems = {}, []
         for table, (model, base, items) in self.tables.items():
             data = dict(base)
             for q, key, kind in items:
@@ -387,11 +396,9 @@ class _Sampler:
                 _, errs = model_problems(table, model, data)
                 problems += [e.text for e in errs]
                 continue
-            (core if table in CORE_TABLES else extras)[table] = obj
+            core[table] = obj
         if problems:
             raise ScenarioError(problems)
-        if extras:
-            core["extras"] = {**self.scenario.extras, **extras}
         return self.scenario.replace(**core) if core else self.scenario
 
 
@@ -502,88 +509,24 @@ class MonteCarloResult:
         return _figures(self, Path(folder))
 
 
-class _Rows:
-    """Per-robot engine inputs of the valid samples, built table by table: a
-    row group is rebuilt per sample only when a table it reads is varied."""
-
-    def __init__(self, base: Scenario, keys, ref_row0):
-        from wmrtrack.scenario import effects
-        from wmrtrack.studies.single import resolve_velocity
-
-        self.effects, self.resolve_velocity = effects, resolve_velocity
-        self.ref_row0 = ref_row0
-        varied = {k.split(".")[0] for k in keys}
-        rule = base.velocity.uses_rule
-        self.per_sample = {
-            "X0": "initial" in varied,
-            "SP": "steering" in varied,
-            "VP": bool(varied & ({"velocity", "robot"} | ({"initial", "steering"} if rule else set()))),
-            "PP": bool(varied & {"robot", "plant", "friction", "disturbance"}),
-            "AP": "actuator" in varied,
-            "NP": "sensor" in varied,
-        }
-        self.needed = [name for name, per in self.per_sample.items() if per]
-        self.lists = {name: [] for name in self.per_sample}
-        self.base = self.build(base, 0)
-
-    def build(self, sc: Scenario, s: int, groups=None) -> dict:
-        """The rows of scenario ``sc`` run as stream ``s`` (cf.
-        :func:`wmrtrack.runner.prepare`), of ``groups`` (default all)."""
-        fx = self.effects
-        make = {
-            "X0": lambda: np.array([*sc.initial.state(), 0.0, 0.0]),
-            "SP": lambda: sc.steering.params_row(),
-            "VP": lambda: self.resolve_velocity(sc, self.ref_row0, sc.initial.state()).params_row(sc.robot),
-            "PP": lambda: np.concatenate([sc.plant.resolve(sc.robot).plant_row(),
-                                          fx.plant_effects_row(sc, s)]),
-            "AP": lambda: fx.actuator_row(sc),
-            "NP": lambda: fx.sensor_row(sc, s),
-        }
-        return {name: make[name]() for name in (groups or make)}
-
-    def add(self, sc: Scenario, s: int) -> None:
-        """Append sample ``s`` (raises :class:`ScenarioError` if its rows cannot be built)."""
-        rows = self.build(sc, s, self.needed) if self.needed else {}
-        for name in self.per_sample:
-            self.lists[name].append(rows.get(name))
-
-    def tables(self, index, streams) -> dict[str, np.ndarray]:
-        """(len(index), columns) tables for the samples at ``index`` of the lists,
-        with each robot's random-draw stream set to its sample number."""
-        from wmrtrack.model.plants import EFFECT_PLANT_FIELDS
-        from wmrtrack.model.robot import PLANT_FIELDS
-        from wmrtrack.model.sensors import SENSOR_FIELDS
-
-        out = {}
-        for name, per in self.per_sample.items():
-            if per:
-                out[name] = np.array([self.lists[name][k] for k in index])
-            else:
-                out[name] = np.repeat(self.base[name][None, :], len(index), axis=0)
-        out["PP"][:, len(PLANT_FIELDS) + EFFECT_PLANT_FIELDS.index("stream")] = streams
-        out["NP"][:, SENSOR_FIELDS.index("stream")] = streams
-        return out
-
-
 def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None = None, *,
                 threads: int | None = None, chunk: int = 64, pieces: int | None = None,
                 progress=None, block: int = BLOCK) -> MonteCarloResult:
     """Run the Monte Carlo of ``scenario``'s ``[montecarlo]`` table.
 
     ``samples`` and ``seed`` override the table's; ``threads``, ``chunk`` and
-    ``pieces`` go to :func:`wmrtrack.sim.run_batch` (they change the speed,
+    ``pieces`` go to :func:`wmrtrack.engine.run.run_batch` (they change the speed,
     never the numbers); ``progress(done, total)`` counts finished samples.
     Raises :class:`ScenarioError` for a table that does not fit the scenario.
     """
+    from wmrtrack.engine.batch import Batch
     from wmrtrack.engine.channels import CHANNELS
-    from wmrtrack.engine.codegen import kernel_for
     from wmrtrack.engine.metrics import summarize
     from wmrtrack.engine.run import run_batch
     from wmrtrack.reference.table import reference_table
-    from wmrtrack.studies.single import kernel_components
 
     start = time.perf_counter()
-    spec = scenario.extras.get("montecarlo", MonteCarloSpec())
+    spec = MonteCarloSpec.of(scenario)
     samples = spec.samples if samples is None else samples
     seed = spec.seed if seed is None else seed
     if not (isinstance(samples, int) and samples >= 1):
@@ -597,27 +540,30 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
         table = reference_table(scenario.reference.build(), sim.n_steps, sim.dt)
     values = draw_values(spec, samples, seed)
 
-    # sample scenarios and their rows; samples refused by a key are not run
+    # sample scenarios and their batch rows; samples refused by a key are not run
     sampler = _Sampler(scenario, keys)
     center = sampler([spec.vary[k].center() for k in keys])
-    rows = _Rows(center, keys, table[0])
     status = ["ok"] * samples
     messages = ["completed"] * samples
-    valid: list[int] = []
+
+    def refuse(s, err):
+        status[s] = "singular" if any("singular" in p for p in err.problems) else "invalid"
+        messages[s] = "; ".join(err.problems)
+
+    drawn: list[int] = []
+    scenarios = []
     for s in range(samples):
         try:
-            sc = sampler(values[s]) if keys else center
-            rows.add(sc, s)
+            scenarios.append(sampler(values[s]) if keys else center)
         except ScenarioError as err:
-            singular = any("singular" in p for p in err.problems)
-            status[s] = "singular" if singular else "invalid"
-            messages[s] = "; ".join(err.problems)
+            refuse(s, err)
             continue
-        valid.append(s)
+        drawn.append(s)
+    batch, errors = Batch.build(scenarios, streams=drawn, ref=table) if drawn else (None, {})
+    for n, err in errors.items():
+        refuse(drawn[n], err)
+    valid = [s for n, s in enumerate(drawn) if n not in errors]
 
-    from wmrtrack.scenario import effects
-
-    kernel = kernel_for(*kernel_components(center, None, effects.components(center)))
     n_steps = sim.n_steps
     band_points = int(max(2, min(BAND_POINTS, BAND_BYTES / (12.0 * max(1, len(valid))))))
     band_every = max(1, math.ceil(n_steps / band_points))
@@ -630,25 +576,23 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
     kept = set(valid[:TRACED])
     fin_ix = [CHANNELS.index(c) for c in FINAL_COLUMNS]
     threads = threads or os.cpu_count() or 1
+    kernel = batch.kernel() if valid else None
     engine = 0.0
     done = samples - len(valid)
     if progress:
         progress(done, samples)
     for b0 in range(0, len(valid), block):
         idx = valid[b0:b0 + block]
-        tabs = rows.tables(range(b0, b0 + len(idx)), np.asarray(idx, dtype=np.float64))
         traced = [k for k, s in enumerate(idx) if s in kept]
         offset = done
         t0 = time.perf_counter()
-        out = run_batch(kernel, table, sim.dt, n_steps, tabs["X0"], tabs["SP"], tabs["VP"],
-                        tabs["PP"], tabs["AP"], tabs["NP"], hold=sim.hold, traced=traced,
-                        trace_every=trace_every, band_every=band_every, t_settle=sim.t_settle,
-                        settle_tol=sim.settle_tolerance, chunk=chunk, threads=threads,
+        out = run_batch(batch[b0:b0 + len(idx)], kernel=kernel, traced=traced, trace_every=trace_every,
+                        band_every=band_every, chunk=chunk, threads=threads,
                         pieces=pieces or max(threads, 8),
                         progress=(lambda d, n: progress(offset + d, samples)) if progress else None)
         engine += time.perf_counter() - t0
         done += len(idx)
-        met = summarize(out.metrics, sim.t_final, sim.dt)
+        met = summarize(out.metrics, out.time.t_final, out.time.dt)
         for k, s in enumerate(idx):
             st = STATUS[int(out.status[k])]
             status[s], messages[s] = st, out.messages[k]

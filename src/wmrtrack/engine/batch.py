@@ -1,0 +1,197 @@
+"""The batch: the one place where scenarios become engine inputs.
+
+A :class:`Batch` holds, for N robots on one reference and one time base,
+the initial states ``X0`` (N, 7), one parameter table per component kind
+(:data:`~wmrtrack.engine.rows.KINDS`, each (N, columns) in that kind's
+layout), the components that read them and, per robot, the scenario it came
+from with its rule-chosen gains resolved.  Build it from one scenario
+(:meth:`Batch.from_scenario`) or many (:meth:`Batch.from_scenarios`, which
+rebuilds a row only where a table it reads differs), join batches with
+:func:`concat`, cut one with ``batch[a:b]``, and run it with
+:func:`wmrtrack.engine.run.run_batch`.  Every study goes through it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wmrtrack.engine.codegen import dispatch_rows, kernel_for
+from wmrtrack.engine.rows import BUILDERS, KINDS, PROMOTE, STREAM_COLUMNS, initial_state, resolve_velocity
+from wmrtrack.errors import ScenarioError
+from wmrtrack.reference.table import reference_table, spec_table
+
+__all__ = ["TimeBase", "Batch", "concat"]
+
+
+@dataclass(frozen=True)
+class TimeBase:
+    """The time base of a run: RK4 step ``dt`` [s], ``n_steps`` steps, the
+    controller held for ``hold`` steps (0 = evaluated at every stage), every
+    ``record_every``-th step recorded, metrics "after settling" from
+    ``t_settle`` [s] with the tolerance ``settle_tolerance`` [m]."""
+
+    dt: float
+    n_steps: int
+    hold: int = 0
+    record_every: int = 1
+    t_settle: float = 0.0
+    settle_tolerance: float = 0.01
+
+    @property
+    def t_final(self) -> float:
+        return self.n_steps * self.dt
+
+    @classmethod
+    def of(cls, simulation) -> "TimeBase":
+        """The time base of a scenario's ``[simulation]`` table."""
+        s = simulation
+        return cls(float(s.dt), int(s.n_steps), int(s.hold), int(s.record_every),
+                   float(s.t_settle), float(s.settle_tolerance))
+
+
+@dataclass
+class Batch:
+    """N robots on one reference (``ref``, on the RK4 stage grid) and one time base.
+
+    ``tables[kind]`` is (N, columns) in the layout of that kind's components;
+    ``components[kind]`` the compiled components (several where robots run
+    different laws: ``codes[kind][i]`` is robot i's index among them);
+    ``scenarios[i]`` robot i's scenario with rule gains resolved (None for a
+    batch built from tables).
+    """
+
+    time: TimeBase
+    ref: np.ndarray
+    X0: np.ndarray
+    tables: dict
+    components: dict
+    codes: dict = field(default_factory=dict)
+    scenarios: list = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return self.X0.shape[0]
+
+    def __getitem__(self, index) -> "Batch":
+        if not isinstance(index, slice):
+            index = slice(index, index + 1)
+        return Batch(self.time, self.ref, self.X0[index], {k: t[index] for k, t in self.tables.items()},
+                     dict(self.components), {k: c[index] for k, c in self.codes.items()},
+                     self.scenarios[index] if self.scenarios else [])
+
+    @classmethod
+    def from_scenario(cls, scenario, stream: int = 0, reference=None) -> "Batch":
+        """One robot.  ``reference`` (any object with ``evaluate(t) -> (len(t), 7)``)
+        overrides ``[reference]``; ``stream`` numbers the robot's random draws."""
+        return cls.from_scenarios([scenario], [stream], reference)
+
+    @classmethod
+    def from_scenarios(cls, scenarios, streams=None, reference=None, ref=None) -> "Batch":
+        """One robot per scenario; all share the first one's reference and time
+        base (raises ScenarioError if a scenario's row cannot be built).
+        ``ref`` gives the reference table already evaluated."""
+        batch, errors = cls.build(scenarios, streams, reference, ref)
+        if errors:
+            raise next(iter(errors.values()))
+        return batch
+
+    @classmethod
+    def build(cls, scenarios, streams=None, reference=None, ref=None):
+        """(batch, errors): the robots whose rows can be built, and for each
+        scenario that cannot, its index -> ScenarioError (it is left out)."""
+        scenarios = list(scenarios)
+        first = scenarios[0]
+        time = TimeBase.of(first.simulation)
+        if ref is None:
+            if reference is not None:
+                ref = reference_table(reference, time.n_steps, time.dt)
+            else:
+                ref = spec_table(first.reference, time.n_steps, time.dt)
+        streams = range(len(scenarios)) if streams is None else streams
+        ref0 = ref[0]
+        rows = {k: [] for k in KINDS}
+        comps = {k: [] for k in KINDS}
+        X0, kept, errors = [], [], {}
+        memo: dict = {}
+        for n, (sc, stream) in enumerate(zip(scenarios, streams)):
+            try:
+                built = {}
+                for kind, b in BUILDERS.items():
+                    key = (kind, tuple(id(getattr(sc, t)) for t in b.reads(sc)))
+                    r = memo.get(key)
+                    if r is None:
+                        r = memo[key] = b.build(sc, ref0, 0)
+                    built[kind] = r
+                vel = resolve_velocity(sc, ref0) if sc.velocity.uses_rule else sc.velocity
+            except ScenarioError as err:
+                errors[n] = err
+                continue
+            for kind in KINDS:
+                rows[kind].append(built[kind])
+                comps[kind].append(BUILDERS[kind].component(sc))
+            X0.append(initial_state(sc))
+            kept.append((sc.replace(velocity=vel), stream))
+        if not kept:
+            return None, errors
+        tables = {k: np.array(rows[k]) if len({r.shape for r in rows[k]}) == 1 else rows[k]
+                  for k in KINDS}
+        streams = np.array([s for _, s in kept], dtype=np.float64)
+        components, codes = {}, {}
+        for kind in KINDS:
+            funcs = list(dict.fromkeys(comps[kind]))
+            if kind in PROMOTE:
+                components[kind] = (max(funcs, key=PROMOTE[kind].index),)
+            else:
+                components[kind] = tuple(funcs)
+                if len(funcs) > 1:
+                    codes[kind] = np.array([funcs.index(f) for f in comps[kind]], dtype=np.int64)
+        for kind, col in STREAM_COLUMNS.items():
+            tables[kind] = np.array(tables[kind])
+            tables[kind][:, col] = streams
+        batch = cls(time, ref, np.array(X0), tables, components, codes, [sc for sc, _ in kept])
+        return batch, errors
+
+    def engine_tables(self) -> dict:
+        """The tables the kernel receives: where robots run different laws, rows
+        padded with zeros to one width and the law's code in a last column."""
+        out = {}
+        for kind in KINDS:
+            table = self.tables[kind]
+            if kind not in self.codes:
+                out[kind] = np.asarray(table, dtype=np.float64)
+                continue
+            out[kind] = dispatch_rows(table, self.codes[kind])
+        return out
+
+    def kernel(self):
+        """The compiled kernel of this batch's components."""
+        return kernel_for(*(self.components[k] if len(self.components[k]) > 1 else self.components[k][0]
+                            for k in KINDS))
+
+
+def concat(batches) -> Batch:
+    """One batch of the robots of ``batches`` (same reference and time base);
+    laws that differ between them are dispatched robot by robot."""
+    batches = list(batches)
+    first = batches[0]
+    for b in batches[1:]:
+        if b.time != first.time or not (b.ref is first.ref or np.array_equal(b.ref, first.ref)):
+            raise ValueError("batches to join must share the reference and the time base")
+    components, codes, tables = {}, {}, {}
+    for kind in KINDS:
+        funcs = list(dict.fromkeys(f for b in batches for f in b.components[kind]))
+        if kind in PROMOTE:
+            components[kind] = (max(funcs, key=PROMOTE[kind].index),)
+            tables[kind] = np.concatenate([b.tables[kind] for b in batches])
+            continue
+        components[kind] = tuple(funcs)
+        rows = [r for b in batches for r in b.tables[kind]]
+        tables[kind] = np.array(rows) if len({len(r) for r in rows}) == 1 else rows
+        if len(funcs) > 1:
+            codes[kind] = np.concatenate([
+                np.array([funcs.index(b.components[kind][c]) for c in
+                          b.codes.get(kind, np.zeros(len(b), dtype=np.int64))], dtype=np.int64)
+                for b in batches])
+    return Batch(first.time, first.ref, np.concatenate([b.X0 for b in batches]), tables, components,
+                 codes, [s for b in batches for s in b.scenarios])

@@ -1,0 +1,51 @@
+"""Named parameter layouts: the columns of a component's parameter table.
+
+Each engine component (steering law, velocity law, plant, actuator, sensor)
+reads its parameters from one row of a table, ``P[i, column]``.  The columns
+are declared once, as an :class:`~enum.IntEnum` made by :func:`layout`, and
+both sides use the names: the compiled component reads ``P[i, Ailon.gamma]``
+(numba treats the members as integer constants) and the row builder writes
+``row(Ailon, gamma=1.0, a=2.0, b=6.0)``, which refuses a missing or an
+unknown name.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+
+__all__ = ["layout", "row", "width", "extend"]
+
+
+def layout(name: str, fields) -> type[IntEnum]:
+    """An IntEnum ``name`` whose members are ``fields`` (a sequence of names or
+    one space-separated string), numbered 0, 1, ... in that order."""
+    names = fields.split() if isinstance(fields, str) else list(fields)
+    if len(set(names)) != len(names):
+        raise ValueError(f"layout {name}: a column is named twice in {names}")
+    return IntEnum(name, names, start=0)
+
+
+def extend(name: str, base: type[IntEnum], fields) -> type[IntEnum]:
+    """A layout with ``base``'s columns first, then ``fields``."""
+    extra = fields.split() if isinstance(fields, str) else list(fields)
+    return layout(name, [m.name for m in base] + extra)
+
+
+def width(lay: type[IntEnum]) -> int:
+    """Number of columns of a layout."""
+    return len(lay)
+
+
+def row(lay: type[IntEnum], values: dict | None = None, **kw) -> np.ndarray:
+    """The float64 row of ``lay`` with the given values, every column named once."""
+    values = {**(values or {}), **kw}
+    names = [m.name for m in lay]
+    missing = [n for n in names if n not in values]
+    unknown = [n for n in values if n not in names]
+    if missing or unknown:
+        raise ValueError(f"layout {lay.__name__}: "
+                         + "; ".join(filter(None, [missing and f"missing {', '.join(missing)}",
+                                                   unknown and f"unknown {', '.join(unknown)}"])))
+    return np.array([float(values[n]) for n in names], dtype=np.float64)

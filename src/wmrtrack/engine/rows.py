@@ -1,0 +1,145 @@
+"""From a scenario to one robot's engine inputs: its initial state, one
+parameter row per component kind and the components that read them.
+
+Each kind is built by one :class:`RowBuilder`, which names the scenario
+tables it reads (so a batch of many scenarios rebuilds a row only where one
+of those tables differs) and the component the scenario needs.  The five
+kinds and their layouts:
+
+* ``steering``: the steering law's own layout (``laws.steering``);
+* ``velocity``: the velocity law's layout, designed with the nominal
+  ``[robot]``, switching gains chosen by the rule (Eq 21-22) resolved;
+* ``plant``: :data:`wmrtrack.model.plants.PLANT` (the plant's robot, then
+  ``[friction]`` and ``[disturbance]``);
+* ``actuator``: :data:`wmrtrack.model.actuators.ACTUATOR` (``[actuator]``);
+* ``sensor``: :data:`wmrtrack.model.sensors.SENSOR` (``[sensor]``).
+
+Plant, actuator and sensor tables have the same columns whatever the
+component: an effect component whose parameters are zero is the ideal one
+bit for bit, so a batch mixing them runs the effect component
+(:data:`PROMOTE`).  Steering and velocity laws differ in layout: a batch
+mixing them dispatches robot by robot (:mod:`wmrtrack.engine.codegen`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from wmrtrack.engine.layout import row
+from wmrtrack.errors import ScenarioError
+from wmrtrack.model import actuators, plants, sensors
+
+__all__ = ["KINDS", "RowBuilder", "BUILDERS", "PROMOTE", "resolve_velocity", "initial_state"]
+
+KINDS = ("steering", "velocity", "plant", "actuator", "sensor")
+"""The component kinds, in the kernel's argument order."""
+
+PROMOTE = {
+    "plant": (plants.ideal_plant, plants.effects_plant),
+    "actuator": (actuators.no_actuator, actuators.torque_limiter),
+    "sensor": (sensors.exact_sensor, sensors.noisy_sensor),
+}
+"""Components of one table layout, each able to run the rows of those before it."""
+
+
+@dataclass(frozen=True)
+class RowBuilder:
+    """How one kind's row is made from a scenario.
+
+    ``reads(sc)`` names the scenario tables the row depends on;
+    ``build(sc, ref_row0, stream)`` returns the row; ``component(sc)`` the
+    compiled component that reads it.
+    """
+
+    reads: Callable
+    build: Callable
+    component: Callable
+
+
+def resolve_velocity(scenario, ref_row0):
+    """The velocity law with any rule-chosen gains fixed (Eq 21-22), from the
+    initial velocity errors; ``ref_row0`` is the reference at t = 0."""
+    law = scenario.velocity
+    if not law.uses_rule:
+        return law
+    x, y, th, v, w = scenario.initial.state()
+    code, vc, wc, _, _ = scenario.steering.commands(ref_row0, x, y, th, v, w)
+    if code != 0:
+        raise ScenarioError(["[velocity] the gain rule needs the initial velocity errors, but the "
+                             "steering law is singular at the initial pose; give k1 and k2"])
+    return law.resolve(v - vc, w - wc)
+
+
+def initial_state(scenario) -> np.ndarray:
+    """The engine state (x, y, theta, v, omega, z1, z2) at t = 0; z = 0."""
+    return np.array([*scenario.initial.state(), 0.0, 0.0])
+
+
+def _plant_row(sc, ref_row0, stream):
+    robot = sc.plant.resolve(sc.robot)
+    fr = sc.friction
+    d = sc.disturbance
+    values = {
+        **robot.plant_values(),
+        "coulomb_force": fr.coulomb_force if fr else 0.0,
+        "viscous_force": fr.viscous_force if fr else 0.0,
+        "coulomb_torque": fr.coulomb_torque if fr else 0.0,
+        "viscous_torque": fr.viscous_torque if fr else 0.0,
+        "disturbance_kind": plants.DISTURBANCE_KINDS["none" if d is None else d.type],
+        "disturbance_force": d.force if d else 0.0,
+        "disturbance_torque": d.torque if d else 0.0,
+        "disturbance_frequency": (d.frequency or 0.0) if d else 0.0,
+        "disturbance_phase": (d.phase or 0.0) if d else 0.0,
+        "disturbance_seed": (d.seed or 0) if d else 0,
+        "stream": stream,
+    }
+    return row(plants.PLANT, values)
+
+
+def _actuator_row(sc, ref_row0, stream):
+    a = sc.actuator
+    if a is None:
+        return row(actuators.ACTUATOR, torque_limit=np.inf, anti_windup=0.0)
+    return row(actuators.ACTUATOR, torque_limit=a.torque_limit, anti_windup=float(a.anti_windup))
+
+
+def _sensor_row(sc, ref_row0, stream):
+    s = sc.sensor
+    sim = sc.simulation
+    period = (s.period if s else None) or sim.control_period or sim.dt
+    m = period / sim.dt
+    if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
+        raise ScenarioError([f"[sensor] period = {period} is not a whole multiple of "
+                             f"[simulation] dt = {sim.dt}"])
+    if s is None:
+        return row(sensors.SENSOR, noise_position=0.0, noise_heading=0.0, noise_velocity=0.0,
+                   noise_omega=0.0, period=period, seed=0, stream=stream)
+    return row(sensors.SENSOR, noise_position=s.noise_position, noise_heading=s.noise_heading,
+               noise_velocity=s.noise_velocity, noise_omega=s.noise_omega, period=period,
+               seed=s.seed, stream=stream)
+
+
+def _velocity_reads(sc):
+    return ("velocity", "robot", "initial", "steering") if sc.velocity.uses_rule else ("velocity", "robot")
+
+
+BUILDERS: dict[str, RowBuilder] = {
+    "steering": RowBuilder(lambda sc: ("steering",), lambda sc, r0, s: sc.steering.params_row(),
+                           lambda sc: type(sc.steering).kernel),
+    "velocity": RowBuilder(_velocity_reads,
+                           lambda sc, r0, s: resolve_velocity(sc, r0).params_row(sc.robot),
+                           lambda sc: type(sc.velocity).kernel),
+    "plant": RowBuilder(lambda sc: ("robot", "plant", "friction", "disturbance"), _plant_row,
+                        lambda sc: PROMOTE["plant"][sc.friction is not None or sc.disturbance is not None]),
+    "actuator": RowBuilder(lambda sc: ("actuator",), _actuator_row,
+                           lambda sc: PROMOTE["actuator"][sc.actuator is not None]),
+    "sensor": RowBuilder(lambda sc: ("sensor", "simulation"), _sensor_row,
+                         lambda sc: PROMOTE["sensor"][sc.sensor is not None]),
+}
+"""One builder per kind of :data:`KINDS`."""
+
+STREAM_COLUMNS = {"plant": int(plants.PLANT.stream), "sensor": int(sensors.SENSOR.stream)}
+"""Columns that number a robot's random draws (counter-based, per robot)."""
