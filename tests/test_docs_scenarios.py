@@ -1,7 +1,7 @@
 """docs/scenarios.md documents every key the code accepts, and only those.
 
 The key reference is generated from the models; when a table, law or key is
-added, regenerate it with ``python -m wmrtrack.schema --write docs/scenarios.md``.
+added, regenerate it with ``python -m wmrtrack.scenario.schema --write docs/scenarios.md``.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def _expected() -> dict[str, set[str]]:
 
 def test_generated_reference_is_current(text):
     assert update_document(text) == text, (
-        "docs/scenarios.md is out of date: run python -m wmrtrack.schema --write docs/scenarios.md")
+        "docs/scenarios.md is out of date: run python -m wmrtrack.scenario.schema --write docs/scenarios.md")
 
 
 def test_every_key_of_every_table_is_documented_and_every_documented_key_exists(text):

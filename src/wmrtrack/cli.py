@@ -7,16 +7,21 @@ line each on stderr; ``--debug`` shows tracebacks.
 
 from __future__ import annotations
 
-import functools
-import signal
 import sys
-import traceback
-from pathlib import Path
 
-import click
+try:  # light imports only: each command imports what it needs when it runs
+    import functools
+    import signal
+    import traceback
+    from pathlib import Path
 
-from . import __version__
-from .errors import ScenarioError, SimulationError
+    import click
+
+    from . import __version__
+    from .errors import ScenarioError, SimulationError
+except KeyboardInterrupt:  # Ctrl-C while the command line starts
+    sys.stderr.write("error: interrupted (Ctrl-C)\n")
+    raise SystemExit(130) from None
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
@@ -160,6 +165,18 @@ def run(scenario, out, force, no_figures, animate, quiet):
                    f"v_e = {f['v_e']:.3g}, omega_e = {f['omega_e']:.3g}; wrote {out}")
 
 
+def _check_study_tables(sc, path) -> None:
+    """Parse the study tables of a scenario (each study parses its own)."""
+    from wmrtrack.scenario.check import locate_problems
+    from wmrtrack.studies.montecarlo import MonteCarloSpec
+
+    if "montecarlo" in sc.extras:
+        try:
+            MonteCarloSpec.of(sc)
+        except ScenarioError as err:
+            raise ScenarioError(locate_problems(err.problems, path), str(path)) from None
+
+
 @cli.command()
 @click.argument("scenarios", nargs=-1, required=True,
                 type=click.Path(dir_okay=True, path_type=Path))
@@ -177,7 +194,9 @@ def check(scenarios):
     bad = []
     for path in scenarios:
         try:
-            check_scenario(load_scenario(path), str(path))
+            sc = load_scenario(path)
+            check_scenario(sc, str(path))
+            _check_study_tables(sc, path)
         except ScenarioError as err:
             bad.extend(err.problems)
             continue
@@ -307,7 +326,7 @@ def montecarlo(scenario, samples, seed, out, force, threads, quiet):
     from wmrtrack.report.outputs import check_target, output_dir
     from wmrtrack.scenario.check import locate_problems
     from wmrtrack.scenario.scenario import load_scenario
-    from wmrtrack.studies.montecarlo import monte_carlo
+    from wmrtrack.studies.montecarlo import MonteCarloSpec, monte_carlo
 
     from .progress import progress_bar
 
@@ -315,10 +334,14 @@ def montecarlo(scenario, samples, seed, out, force, threads, quiet):
     if "montecarlo" not in sc.extras:
         raise ScenarioError([f"{scenario}: no [montecarlo] table; add one with samples, seed and "
                              "[montecarlo.vary] keys (docs/montecarlo.md)"], str(scenario))
+    try:
+        spec = MonteCarloSpec.of(sc)
+    except ScenarioError as err:
+        raise ScenarioError(locate_problems(err.problems, scenario), str(scenario)) from None
     check_target(out, force, protect=[scenario])
     bar = progress_bar(quiet=quiet)
     try:
-        bar.stage(f"montecarlo: {samples or sc.extras['montecarlo'].samples} samples")
+        bar.stage(f"montecarlo: {samples or spec.samples} samples")
         try:
             with np.errstate(all="ignore"):
                 result = monte_carlo(sc, samples, seed, threads=threads, progress=bar)
@@ -339,12 +362,44 @@ def montecarlo(scenario, samples, seed, out, force, threads, quiet):
                    f"wrote {out}")
 
 
+@cli.group()
+def cache():
+    """The on-disk cache of compiled kernels ($WMRTRACK_CACHE_DIR, else
+    $XDG_CACHE_HOME/wmrtrack, else ~/.cache/wmrtrack)."""
+
+
+@cache.command("info")
+@guarded
+def cache_info():
+    """Where compiled kernels are cached, how many and how large."""
+    from wmrtrack.engine import cache as kcache
+
+    i = kcache.info()
+    click.echo(f"folder: {i['folder']}{'' if i['writable'] else ' (not writable)'}")
+    click.echo(f"kernels: {i['kernels']} ({i['generated']} generated modules)")
+    click.echo(f"size: {i['bytes']} bytes ({i['bytes'] / 2**20:.1f} MiB)")
+    click.echo(f"numba cache: {i['numba_cache']}")
+
+
+@cache.command("clear")
+@guarded
+def cache_clear():
+    """Remove the compiled kernels (they compile again when next needed)."""
+    from wmrtrack.engine import cache as kcache
+
+    files, size = kcache.clear()
+    click.echo(f"cache: removed {files} files ({size} bytes) from {kcache.kernel_cache_dir()}")
+
+
 def main(argv=None):
     """Entry point of the ``wmrtrack`` script."""
     try:
         cli.main(args=argv, prog_name="wmrtrack", standalone_mode=False)
-    except click.exceptions.Abort:
-        _fail(["aborted"], EXIT_SIGINT)
+    except KeyboardInterrupt:  # outside a command's own handling
+        _fail(["interrupted (Ctrl-C)"], EXIT_SIGINT)
+    except click.exceptions.Abort as err:
+        _fail(["interrupted (Ctrl-C)" if isinstance(err.__cause__, KeyboardInterrupt)
+               else "aborted"], EXIT_SIGINT)
     except click.exceptions.NoArgsIsHelpError as err:
         click.echo(err.ctx.get_help() if err.ctx else cli.get_help(click.Context(cli)))
         return EXIT_OK

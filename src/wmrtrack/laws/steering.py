@@ -44,7 +44,11 @@ STEERING_LAWS: dict[str, type["SteeringLaw"]] = {}
 
 def register(cls):
     """Class decorator: make a steering law available by its ``type`` name."""
-    STEERING_LAWS[cls.model_fields["type"].default] = cls
+    name = cls.model_fields["type"].default
+    taken = STEERING_LAWS.get(name)
+    if taken is not None and (taken.__module__, taken.__qualname__) != (cls.__module__, cls.__qualname__):
+        raise ValueError(f"steering law type {name!r} is taken by {taken.__module__}.{taken.__qualname__}")
+    STEERING_LAWS[name] = cls
     return cls
 
 

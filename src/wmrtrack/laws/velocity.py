@@ -34,7 +34,11 @@ VELOCITY_LAWS: dict[str, type["VelocityLaw"]] = {}
 
 def register(cls):
     """Class decorator: make a velocity law available by its ``type`` name."""
-    VELOCITY_LAWS[cls.model_fields["type"].default] = cls
+    name = cls.model_fields["type"].default
+    taken = VELOCITY_LAWS.get(name)
+    if taken is not None and (taken.__module__, taken.__qualname__) != (cls.__module__, cls.__qualname__):
+        raise ValueError(f"velocity law type {name!r} is taken by {taken.__module__}.{taken.__qualname__}")
+    VELOCITY_LAWS[name] = cls
     return cls
 
 

@@ -23,7 +23,7 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
     import numpy as np
 
     from wmrtrack.reference.table import reference_table
-    from wmrtrack.studies.single import resolve_velocity
+    from wmrtrack.engine.rows import resolve_velocity
 
     sim = scenario.simulation
     problems: list[str] = []
@@ -44,7 +44,7 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
                             "at the initial pose")
         else:
             try:
-                resolve_velocity(scenario, table[0], state0)
+                resolve_velocity(scenario, table[0])
             except ScenarioError as err:
                 problems.extend(err.problems)
     if problems:
