@@ -28,9 +28,12 @@ fast (measured in ``benchmarks/bench_montecarlo.py``):
   not with ISMC, whose switching function calls tanh); without contracted
   multiply-adds a vector lane does exactly the scalar arithmetic (and glibc's
   sincos equals its sin and cos), so the numbers never depend on it;
-* trace and band rows are written in a separate pass after the first stage
-  of the steps that record them, which recomputes the (pure) components;
-  a chunk whose robots have all stopped stops.
+* the components are inlined at one place only, the robot loop of
+  :func:`stage` (numba's compile time grows with every inlined copy): the
+  first stage of a step also writes the trace and band rows at t_k from the
+  outputs it has just computed, and the outputs at the final time come from
+  one more first-stage pass in its ``last`` mode (no metrics, no
+  integration); a chunk whose robots have all stopped goes straight to it.
 
 Each robot's arithmetic is the same whatever the chunk size, slicing or
 thread count, so results are bit-identical across them.  Components must
@@ -106,6 +109,25 @@ R_FQ = R_FT + 1  # quantity that failed
 assert R_FQ + 1 == WORK_ROWS
 
 
+# fields of the tuple returned by evaluate()
+O_CODE = 0  # steering law's status (nonzero: singular)
+O_E1 = 1  # e1, e2, e3: tracking errors
+O_E2 = 2
+O_E3 = 3
+O_VC = 4  # v_c, omega_c and their derivatives (steering law)
+O_WC = 5
+O_VCD = 6
+O_WCD = 7
+O_U1 = 8  # u1, u2 as the plant receives them (after the actuator)
+O_U2 = 9
+O_S1 = 10  # the velocity law's s1, s2
+O_S2 = 11
+O_DZ1 = 12  # z1', z2'
+O_DZ2 = 13
+O_VDOT = 14  # v', omega' (plant)
+O_WDOT = 15
+
+
 def _view(layout):
     @intrinsic
     def view(typingctx, arr, off, rows, cols):
@@ -171,7 +193,7 @@ def evaluate(ref, t, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, i, H, j, fresh,
 
 @njit(inline="always", cache=True, error_model="numpy", fastmath=FASTMATH)
 def write(row, t, x, y, th, v, w, z1, z2, ref, o):
-    tl, tr = wheel_torques(o[8], o[9])
+    tl, tr = wheel_torques(o[O_U1], o[O_U2])
     row[0] = t
     row[1] = x
     row[2] = y
@@ -180,29 +202,37 @@ def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     row[5] = w
     for q in range(5):
         row[6 + q] = ref[q]
-    row[11] = o[1]
-    row[12] = o[2]
-    row[13] = o[3]
-    row[14] = o[4]
-    row[15] = o[5]
-    row[16] = o[6]
-    row[17] = o[7]
-    row[18] = v - o[4]
-    row[19] = w - o[5]
-    row[20] = o[10]
-    row[21] = o[11]
+    row[11] = o[O_E1]
+    row[12] = o[O_E2]
+    row[13] = o[O_E3]
+    row[14] = o[O_VC]
+    row[15] = o[O_WC]
+    row[16] = o[O_VCD]
+    row[17] = o[O_WCD]
+    row[18] = v - o[O_VC]
+    row[19] = w - o[O_WC]
+    row[20] = o[O_S1]
+    row[21] = o[O_S2]
     row[22] = z1
     row[23] = z2
-    row[24] = o[8]
-    row[25] = o[9]
+    row[24] = o[O_U1]
+    row[25] = o[O_U2]
     row[26] = tl
     row[27] = tr
 
 
 @njit(inline="always", cache=True, error_model="numpy", fastmath=FASTMATH)
-def stage(st, k, t0, dt, ref, n, W, H, SP, VP, PP, AP, NP, fresh, store, t_settle, settle_tol):
-    """RK4 stage ``st`` of step ``k`` for the chunk's ``n`` robots; returns how
-    many are still running."""
+def stage(st, k, t0, dt, ref, n, W, H, SP, VP, PP, AP, NP, fresh, store, t_settle, settle_tol,
+          last, rec_trace, rec_band, lo, trace_slot, trace_row, band_row, final, trace, band):
+    """RK4 stage ``st`` of step ``k`` for the chunk's ``n`` robots (rows
+    ``lo`` .. ``lo + n`` of the slice); returns how many are still running.
+
+    Stage 0 also writes the trace row ``trace_row`` (``rec_trace``) and the
+    band row ``band_row`` (``rec_band``) at t_k of the robots still running.
+    With ``last`` (``st == 0``, ``t0`` the final time) it only evaluates
+    the components at the state, marks the robots singular there and writes
+    their ``final`` rows (slice rows ``lo`` ..); no metric is accumulated and
+    nothing is integrated."""
     running = 0
     a = A_COEF[st] * dt
     ts = t0 + a
@@ -227,16 +257,28 @@ def stage(st, k, t0, dt, ref, n, W, H, SP, VP, PP, AP, NP, fresh, store, t_settl
             z2 = W[R_S + 6, j] + a * W[R_KP + 6, j]
         o = evaluate(ref, ts, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, j, H, j, fresh, store)
         ok = W[R_STAT, j] == OK
-        if ok and o[0] != 0:
+        if ok and o[O_CODE] != 0:
             W[R_STAT, j] = SINGULAR
             W[R_FT, j] = ts
             W[R_FQ, j] = -1.0
             ok = False
+        i = lo + j
+        slot = trace_slot[i]
+        if last or (ok and rec_trace and slot >= 0):
+            # the final row, or the trace row at t_k (the state is still that of t_k)
+            row = final[i] if last else trace[slot, trace_row]
+            write(row, ts, x, y, th, v, w, z1, z2, ref, o)
+        if last:
+            continue
+        if ok and rec_band:
+            band[i, band_row, 0] = math.sqrt(o[O_E1] * o[O_E1] + o[O_E2] * o[O_E2])
+            band[i, band_row, 1] = v - o[O_VC]
+            band[i, band_row, 2] = w - o[O_WC]
         kx, ky, kth = unicycle_rates(th, v, w)
-        kv = o[14]
-        kw = o[15]
-        kz1 = o[12]
-        kz2 = o[13]
+        kv = o[O_VDOT]
+        kw = o[O_WDOT]
+        kz1 = o[O_DZ1]
+        kz2 = o[O_DZ2]
         if st < 3:
             W[R_KP, j] = kx
             W[R_KP + 1, j] = ky
@@ -255,8 +297,8 @@ def stage(st, k, t0, dt, ref, n, W, H, SP, VP, PP, AP, NP, fresh, store, t_settl
             W[R_ACC + 6, j] = kz2
             if ok:
                 # metrics, accumulated at the sample times t_k
-                p = math.sqrt(o[1] * o[1] + o[2] * o[2])
-                tl, tr = wheel_torques(o[8], o[9])
+                p = math.sqrt(o[O_E1] * o[O_E1] + o[O_E2] * o[O_E2])
+                tl, tr = wheel_torques(o[O_U1], o[O_U2])
                 W[R_M, j] += p * p * dt
                 W[R_M + 1, j] += p * dt
                 W[R_M + 2, j] += t0 * p * dt
@@ -365,45 +407,29 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
         for j in range(n):
             if trace_slot[lo + j] >= 0:
                 n_traced += 1
-        for k in range(n_steps):
+        running = 1
+        # steps 0 .. n_steps - 1, then the outputs at t_final (step n_steps, first
+        # stage only), to which a chunk whose robots have all stopped goes at once
+        for k in range(n_steps + 1):
+            last = k == n_steps or running == 0
+            if last:
+                k = n_steps
             t0 = k * dt
             sample = hold > 0 and k % hold == 0
-            running = 0
-            for st in range(4):
+            rec_trace = not last and n_traced > 0 and k % trace_every == 0
+            rec_band = not last and n_band_rows > 0 and k % band_every == 0
+            for st in range(1 if last else 4):
                 ref = grid[2 * k + REF_OFFSET[st]]
                 fresh = hold == 0 or (sample and st == 0)
-                store = sample and st == 0
+                store = sample and st == 0 and not last
+                trace_now = rec_trace and st == 0
+                band_now = rec_band and st == 0
                 running = stage(st, k, t0, dt, ref, n, W, H, SPc, VPc, PPc, APc, NPc, fresh, store,
-                                t_settle, settle_tol)
-                if st > 0:
-                    continue
-                # trace and band rows at t_k, while the state is still that of t_k
-                rec_trace = n_traced > 0 and k % trace_every == 0
-                rec_band = n_band_rows > 0 and k % band_every == 0
-                if not (rec_trace or rec_band):
-                    continue
-                for j in range(n):
-                    i = lo + j
-                    slot = trace_slot[i]
-                    if W[R_STAT, j] != OK or not (rec_band or slot >= 0):
-                        continue
-                    x, y, th = W[R_S, j], W[R_S + 1, j], W[R_S + 2, j]
-                    v, w, z1, z2 = W[R_S + 3, j], W[R_S + 4, j], W[R_S + 5, j], W[R_S + 6, j]
-                    o = evaluate(ref, t0, x, y, th, v, w, z1, z2, SPc, VPc, PPc, APc, NPc, j, H, j,
-                                 fresh, False)
-                    if rec_trace and slot >= 0:
-                        write(trace[slot, k // trace_every], t0, x, y, th, v, w, z1, z2, ref, o)
-                    if rec_band:
-                        rb = k // band_every
-                        band[i, rb, 0] = math.sqrt(o[1] * o[1] + o[2] * o[2])
-                        band[i, rb, 1] = v - o[4]
-                        band[i, rb, 2] = w - o[5]
-            if running == 0:  # every robot of the chunk has stopped
+                                t_settle, settle_tol, last, trace_now, band_now, lo, trace_slot,
+                                k // trace_every, k // band_every, final, trace, band)
+            if last:
                 break
-        # outputs at the final time (or at the last good state)
-        t_end = n_steps * dt
-        ref = grid[2 * n_steps]
-        fresh = hold == 0 or n_steps % hold == 0
+        # outputs at the final time (or at the last good state); final rows by stage
         for j in range(n):
             i = lo + j
             for q in range(NM):
@@ -414,15 +440,6 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
                 fail_q[i] = np.int64(W[R_FQ, j])
             for q in range(NX):
                 X[i, q] = W[R_S + q, j]
-            o = evaluate(ref, t_end, W[R_S, j], W[R_S + 1, j], W[R_S + 2, j], W[R_S + 3, j],
-                         W[R_S + 4, j], W[R_S + 5, j], W[R_S + 6, j],
-                         SPc, VPc, PPc, APc, NPc, j, H, j, fresh, False)
-            write(final[i], t_end, W[R_S, j], W[R_S + 1, j], W[R_S + 2, j], W[R_S + 3, j],
-                  W[R_S + 4, j], W[R_S + 5, j], W[R_S + 6, j], ref, o)
-            if status[i] == OK and o[0] != 0:
-                status[i] = SINGULAR
-                fail_t[i] = t_end
-                fail_q[i] = -1
             slot = trace_slot[i]
             if slot >= 0:
                 for q in range(NCH):
