@@ -1,7 +1,23 @@
-"""The kernel generator: one module per combination of components, cached on disk."""
+"""The kernel generator: one module per combination of components, cached on disk.
+
+:func:`kernel_for` copies the template :mod:`wmrtrack.engine.kernel` with
+its block of component imports replaced and imports the copy from the
+kernel cache folder (:mod:`wmrtrack.engine.cache`), under a name that is a
+digest of everything the compiled kernel depends on: the generated text,
+every source file of the installed wmrtrack package (whatever the kernel
+inlines from it), the source files of components defined outside the
+package, and the numba, llvmlite, NumPy and Python versions.  numba checks
+only the generated file itself, so an edit of anything else gives a new
+module, never stale machine code.
+
+A steering or velocity component may be several laws: the generated module
+then contains a component that dispatches, robot by robot, on the code k
+(a float) in the last column of its parameter table (:func:`dispatch_rows`).
+"""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import inspect
@@ -10,13 +26,78 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from wmrtrack.engine.cache import PACKAGE_DIR, kernel_cache_dir, writable_kernel_dir
+
+__all__ = ["TemplateError", "dispatch_rows", "kernel_cache_dir", "kernel_for", "kernel_is_cached",
+           "load_generated"]
+
 _KERNELS: dict = {}
 
 
 _TEMPLATE = Path(__file__).with_name("kernel.py")
 
 
-_BLOCK = re.compile(r"# --- components ---\n.*?# --- end components ---\n", re.S)
+_BEGIN, _END = "# --- components ---", "# --- end components ---"
+
+
+_BLOCK = re.compile(re.escape(_BEGIN) + r"\n.*?" + re.escape(_END) + r"\n", re.S)
+
+
+ROLES = ("steer", "vel", "plant", "actuator", "sensor")
+
+
+DISPATCH_ARGS = {
+    "steer": "ref, x, y, th, v, w, e1, e2, e3, P, i",
+    "vel": "ref, vc, wc, vcd, wcd, v, w, z1, z2, P, i",
+}
+"""The arguments of the components that may dispatch over several laws."""
+
+
+class TemplateError(RuntimeError):
+    """The kernel template does not have exactly one block of components."""
+
+
+def substitute(template: str, block: str, where=None) -> str:
+    """``template`` with its components block replaced by ``block``; a
+    :class:`TemplateError` naming ``where`` (default: the template file)
+    unless the block is found exactly once."""
+    where = _TEMPLATE if where is None else where
+    source, n = _BLOCK.subn(lambda m: block, template)
+    if n != 1:
+        raise TemplateError(f"{where}: the kernel template has {n} blocks from {_BEGIN!r} to "
+                            f"{_END!r}; exactly one is needed to put the components in")
+    return source
+
+
+def dispatch_rows(rows, codes) -> np.ndarray:
+    """The table of a dispatching component: ``rows`` (an (N, m) table, or N
+    rows of shapes (m_k,) or (1, m_k)) padded with zeros to one width, robot
+    k's law code ``codes[k]`` appended as a float in a last column."""
+    codes = np.asarray(codes, dtype=np.float64).reshape(-1)
+    if isinstance(rows, np.ndarray) and rows.ndim == 2:
+        out = np.zeros((rows.shape[0], rows.shape[1] + 1))
+        out[:, :-1] = rows
+    else:
+        rows = [np.asarray(r, dtype=np.float64).reshape(-1) for r in rows]
+        out = np.zeros((len(rows), max(r.shape[0] for r in rows) + 1))
+        for j, r in enumerate(rows):
+            out[j, : r.shape[0]] = r
+    if codes.shape[0] != out.shape[0]:
+        raise ValueError(f"{out.shape[0]} rows but {codes.shape[0]} codes")
+    out[:, -1] = codes
+    return out
+
+
+def _laws(component):
+    """A component as given: a function, or a tuple of several (one is itself)."""
+    if isinstance(component, (tuple, list)):
+        laws = tuple(component)
+        if not laws:
+            raise ValueError("an empty list of laws")
+        return laws[0] if len(laws) == 1 else laws
+    return component
 
 
 def _import_line(fn, name: str) -> str | None:
@@ -27,29 +108,94 @@ def _import_line(fn, name: str) -> str | None:
     return f"from {module} import {qual} as {name}"
 
 
+def _dispatch_source(role: str, names: list[str]) -> str:
+    """A component ``role`` calling ``names[k]`` for a robot whose parameter
+    row ends with code k (the last law for any other code)."""
+    args = DISPATCH_ARGS[role]
+    lines = ['@njit(cache=True, inline="always")', f"def {role}({args}):",
+             "    code = P[i, P.shape[1] - 1]"]
+    for k, name in enumerate(names):
+        if k < len(names) - 1:
+            lines += [f"    {'if' if k == 0 else 'elif'} code == {float(k)!r}:",
+                      f"        return {name}({args})"]
+        else:
+            lines.append(f"    return {name}({args})")
+    return "\n".join(lines) + "\n"
+
+
+def _names(comps: dict) -> dict:
+    """Module-level name -> function of every component function."""
+    out = {}
+    for role, comp in comps.items():
+        if isinstance(comp, tuple):
+            out.update({f"{role}_law{k}": fn for k, fn in enumerate(comp)})
+        else:
+            out[role] = comp
+    return out
+
+
+def _dispatchers(comps: dict) -> str:
+    return "".join("\n\n" + _dispatch_source(role, [f"{role}_law{k}" for k in range(len(comp))])
+                   for role, comp in comps.items() if isinstance(comp, tuple))
+
+
+def _functions(comps: dict) -> list:
+    return [fn for comp in comps.values() for fn in (comp if isinstance(comp, tuple) else (comp,))]
+
+
+def _within_package(path: Path) -> bool:
+    try:
+        Path(os.path.abspath(path)).relative_to(PACKAGE_DIR)
+        return True
+    except ValueError:
+        return False
+
+
 def _source_digest(fn) -> str:
     py = getattr(fn, "py_func", fn)
     try:
-        return hashlib.sha256(Path(inspect.getsourcefile(py)).read_bytes()).hexdigest()
+        path = Path(inspect.getsourcefile(py))
+        if _within_package(path):
+            return "package"  # covered by _package_digest
+        return hashlib.sha256(path.read_bytes()).hexdigest()
     except (TypeError, OSError):
         return "nosource"
 
 
-def kernel_cache_dir() -> Path:
-    """Where generated kernels live: ``$WMRTRACK_CACHE_DIR`` or ~/.cache/wmrtrack."""
-    root = os.environ.get("WMRTRACK_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "wmrtrack")
-    return Path(root) / "kernels"
+@functools.cache
+def _package_digest() -> str:
+    """A digest of every ``*.py`` of the installed wmrtrack package (read once per process)."""
+    h = hashlib.sha256()
+    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+        h.update(path.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0")
+        h.update(path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+@functools.cache
+def _versions() -> str:
+    import llvmlite
+    import numba
+
+    return (f"numba {numba.__version__}, llvmlite {llvmlite.__version__}, numpy {np.__version__}, "
+            f"python {sys.version} {sys.implementation.cache_tag}")
 
 
 def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
     """The compiled kernel for one combination of components.
 
-    The template ``_kernel.py`` is copied with the five component imports
-    replaced, into a module named by a digest of the template and of the
-    components' source files, so numba's on-disk cache is reused between
-    processes and never outlives an edit.  Components defined where they
-    cannot be imported by name (``__main__``, closures) get an uncached
+    ``steer`` and ``vel`` are each one law's kernel function or a tuple (or
+    list) of several: the kernel then runs law k for a robot whose row of
+    that component's parameter table ends with code k (a float,
+    :func:`dispatch_rows`).  ``plant``, ``actuator`` and ``sensor`` default to
+    the ideal ones.
+
+    The template ``kernel.py`` is copied with its block of component imports
+    replaced (a :class:`TemplateError` if the block is not there exactly
+    once) into a module of the kernel cache folder named by a digest of all
+    it depends on (:func:`load_generated`), so numba's on-disk cache is reused
+    between processes and never outlives an edit.  Components defined where
+    they cannot be imported by name (``__main__``, closures) get an uncached
     kernel.  Kernels are also cached in-process.
     """
     from wmrtrack.model.actuators import no_actuator
@@ -59,16 +205,20 @@ def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
     plant = ideal_plant if plant is None else plant
     actuator = no_actuator if actuator is None else actuator
     sensor = exact_sensor if sensor is None else sensor
-    key = (steer, vel, plant, actuator, sensor)
+    comps = dict(zip(ROLES, (_laws(steer), _laws(vel), plant, actuator, sensor)))
+    for role in ("plant", "actuator", "sensor"):
+        if isinstance(comps[role], tuple):
+            raise TypeError(f"{role}: one function, not several")
+    key = tuple(comps.values())
     if key in _KERNELS:
         return _KERNELS[key]
-    comps = {"steer": steer, "vel": vel, "plant": plant, "actuator": actuator, "sensor": sensor}
     template = _TEMPLATE.read_text()
-    lines = [_import_line(fn, name) for name, fn in comps.items()]
+    names = _names(comps)
+    lines = [_import_line(fn, name) for name, fn in names.items()]
     if all(lines):
-        block = "# --- components ---\n" + "\n".join(lines) + "\n# --- end components ---\n"
-        source = _BLOCK.sub(lambda m: block, template)
-        salt = "\n".join(_source_digest(fn) for fn in comps.values())
+        block = (_BEGIN + "\n" + "\n".join(lines) + "\n" + _dispatchers(comps) + _END + "\n")
+        source = substitute(template, block)
+        salt = "\n".join(_source_digest(fn) for fn in _functions(comps))
         kernel = load_generated("kernel", source, salt).kernel
     else:
         kernel = _uncached(template, comps)
@@ -78,33 +228,33 @@ def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
 
 def load_generated(stem: str, source: str, salt: str = ""):
     """Import generated Python ``source`` as the module file
-    ``<stem>_<digest>.py`` in :func:`kernel_cache_dir`, the digest covering
-    ``source`` and ``salt`` (e.g. digests of the files it imports), so that
-    numba's disk cache of its functions is reused between processes and never
-    outlives an edit.  Where the cache folder is not writable, a private
-    temporary folder is used (compiled afresh).  Imported once per process.
+    ``<stem>_<digest>.py`` in the kernel cache folder, the digest covering
+    ``source``, ``salt`` (e.g. digests of the files it imports), every source
+    file of the wmrtrack package and the numba, llvmlite, NumPy and Python
+    versions, so that numba's disk cache of its functions is reused between
+    processes and never outlives an edit.  Where the cache folder is not
+    writable, one fallback folder is used
+    (:func:`wmrtrack.engine.cache.writable_kernel_dir`).  Imported once per process.
     """
-    digest = hashlib.sha256(f"{source}\n{salt}".encode()).hexdigest()[:16]
+    text = f"{source}\n{salt}\n{_package_digest()}\n{_versions()}"
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     name = f"wmrtrack_{stem}_{digest}"
     if name in sys.modules:
         return sys.modules[name]
-    try:
-        folder = kernel_cache_dir()
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{stem}_{digest}.py"
-        if not path.exists():
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(source)
-            os.replace(tmp, path)
-    except OSError:
-        import tempfile
-
-        path = Path(tempfile.mkdtemp(prefix="wmrtrack-")) / f"{stem}_{digest}.py"
-        path.write_text(source)
+    folder = writable_kernel_dir()
+    path = folder / f"{stem}_{digest}.py"
+    if not path.exists() or path.read_text() != source:
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(source)
+        os.replace(tmp, path)
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module  # numba's cache re-imports it by name
-    spec.loader.exec_module(module)
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
     return module
 
 
@@ -118,7 +268,10 @@ def kernel_is_cached(kernel) -> bool:
 
 
 def _uncached(template: str, comps: dict):
-    source = _BLOCK.sub("", template).replace("cache=True", "cache=False")
-    namespace = {"__name__": "wmrtrack_kernel_uncached", **comps}
+    """The kernel compiled in this process only, from the components themselves."""
+    comps = {role: _laws(comp) for role, comp in comps.items()}
+    block = _BEGIN + "\n" + _dispatchers(comps) + _END + "\n"
+    source = substitute(template, block).replace("cache=True", "cache=False")
+    namespace = {"__name__": "wmrtrack_kernel_uncached", **_names(comps)}
     exec(compile(source, "<wmrtrack kernel>", "exec"), namespace)
     return namespace["kernel"]
