@@ -8,7 +8,7 @@ import math
 import numpy as np
 import sympy as sp
 
-from wmrtrack.reference.expressions import parse_expression
+from wmrtrack.reference.expressions import parse_path, require_smooth
 
 REF_COLUMNS = ("x_d", "y_d", "theta_d", "v_d", "omega_d", "v_d_dot", "omega_d_dot")
 
@@ -61,8 +61,9 @@ class ParametricReference(Reference):
     """x_d(t), y_d(t) given as expressions in ``t``; derivatives by sympy."""
 
     def __init__(self, x: str | sp.Expr, y: str | sp.Expr):
-        ex = parse_expression(x, "t") if isinstance(x, str) else sp.sympify(x)
-        ey = parse_expression(y, "t") if isinstance(y, str) else sp.sympify(y)
+        # a path without three derivatives would fail later, on evaluation (DiracDelta)
+        ex = parse_path(x, "t") if isinstance(x, str) else require_smooth(sp.sympify(x), "t")
+        ey = parse_path(y, "t") if isinstance(y, str) else require_smooth(sp.sympify(y), "t")
         self.x_expr, self.y_expr = ex, ey
         self._derivatives = _derivatives_function(ex, ey)
 
@@ -87,7 +88,7 @@ class GraphReference(ParametricReference):
         self.g = g
         self.speed = float(speed)
         self.x0 = float(x0)
-        gx = parse_expression(g, "x")
+        gx = parse_path(g, "x")
         t = sp.Symbol("t", real=True)
         xt = sp.Float(self.x0) + sp.Float(self.speed) * t
         super().__init__(xt, gx.subs(sp.Symbol("x", real=True), xt))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import functools
 import math
 
 import sympy as sp
@@ -118,3 +119,53 @@ def parse_expression(text: str, variable: str) -> sp.Expr:
     if undef:
         raise ExpressionError(f"{text!r} calls unknown function {', '.join(undef)}")
     return expr
+
+
+PATH_DERIVATIVES = 3  # "three" in the messages
+"""Continuous derivatives a path needs: the steering law feeds forward
+omega_d', which holds the third derivative of x_d and y_d (Eq 5)."""
+
+_NOT_SMOOTH = (sp.Abs, sp.sign, sp.Heaviside, sp.DiracDelta)
+
+
+@functools.lru_cache(maxsize=256)
+def smoothness_problem(expr: sp.Expr, variable: str) -> str | None:
+    """Why ``expr`` lacks ``PATH_DERIVATIVES`` continuous derivatives in
+    ``variable``, or None.
+
+    Checked on sympy's derivatives: a jump or a corner (``sign``, ``Abs``)
+    shows as ``DiracDelta`` or ``Heaviside`` in one of the first three, or
+    as ``sign`` in the third; a derivative sympy cannot write out shows as
+    ``Derivative`` or ``Subs``.  None of these can be evaluated on the grid.
+    (``Abs(x)**4`` is ``x**4`` to sympy, hence accepted.)
+    """
+    sym = sp.Symbol(variable, real=True)
+    bad = False
+    d = expr
+    for k in range(1, PATH_DERIVATIVES + 1):
+        d = sp.diff(d, sym)
+        if d.has(sp.DiracDelta, sp.Heaviside, sp.Derivative, sp.Subs) or (
+                k == PATH_DERIVATIVES and d.has(sp.sign)):
+            bad = True
+            break
+    if not bad:
+        return None
+    rule = "the path needs three continuous derivatives (omega_d' uses the third)"
+    for node in sp.preorder_traversal(expr):
+        if isinstance(node, _NOT_SMOOTH) and node.has(sym):
+            arg = node.args[0]
+            return f"{rule}; {node} is not smooth where {arg} = 0"
+    return f"{rule}; sympy cannot write out those of {expr}"
+
+
+def require_smooth(expr: sp.Expr, variable: str) -> sp.Expr:
+    """``expr`` if it has the derivatives a path needs, else :class:`ExpressionError`."""
+    problem = smoothness_problem(expr, variable)
+    if problem is not None:
+        raise ExpressionError(problem)
+    return expr
+
+
+def parse_path(text: str, variable: str) -> sp.Expr:
+    """:func:`parse_expression`, then :func:`require_smooth`: a coordinate of a path."""
+    return require_smooth(parse_expression(text, variable), variable)

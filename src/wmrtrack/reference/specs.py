@@ -30,7 +30,7 @@ from wmrtrack.reference.curves import (
     Reference,
     WaypointReference,
 )
-from wmrtrack.reference.expressions import _ALLOWED_FUNCS, parse_expression
+from wmrtrack.reference.expressions import _ALLOWED_FUNCS, parse_path
 
 _ALLOWED_FUNCS.update({"abs": sp.Abs, "pi": sp.pi, "E": sp.E})
 
@@ -63,7 +63,7 @@ class GraphSpec(ReferenceSpec):
     @field_validator("g")
     @classmethod
     def _parses(cls, value):
-        parse_expression(value, "x")
+        parse_path(value, "x")
         return value
 
     @field_validator("speed")
@@ -180,7 +180,7 @@ class ParametricSpec(ReferenceSpec):
     @field_validator("x", "y")
     @classmethod
     def _parses(cls, value):
-        parse_expression(value, "t")
+        parse_path(value, "t")
         return value
 
     @model_validator(mode="after")

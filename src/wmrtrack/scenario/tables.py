@@ -60,12 +60,19 @@ class Initial(Config):
 MAX_RECORDED_SAMPLES = 5_000_000
 """Most time-series samples a run may record (28 channels: about 1.1 GB)."""
 
+MAX_STEPS = 2 * MAX_RECORDED_SAMPLES
+"""Most RK4 steps a run may take (t_final / dt), 10,000,000: the reference on
+the RK4 stage grid alone is 2 n + 1 rows of 7 float64 (1.1 GB at the cap, as
+much as the most samples recorded), and a run of that many steps took about
+3 minutes and 6.7 GB; every step up to the cap can be recorded with
+record_every = 2.  A dt so small that t_final / dt overflows is refused too."""
+
 
 class Simulation(Config):
     """Integration settings."""
 
     t_final: float = Field(30.0, gt=0, description="end time [s]")
-    dt: float = Field(0.001, gt=0, description="RK4 step [s]")
+    dt: float = Field(0.001, gt=0, description=f"RK4 step [s]; t_final / dt at most {MAX_STEPS:,} steps")
     control_period: float | None = Field(
         None, gt=0, description="sampling period of the controller, a whole multiple of dt [s]; "
         "omitted = continuous (controller at every RK4 stage)")
@@ -77,18 +84,27 @@ class Simulation(Config):
     def _whole_multiples(self):
         problems = []  # one line each, all reported together
         n = self.t_final / self.dt
+        if not (math.isfinite(n) and n <= MAX_STEPS + 0.5):  # dt = 1e-320 makes n inf
+            key = "dt" if "dt" in self.model_fields_set else "t_final"  # the one written
+            raise ValueError(f"{key} = {getattr(self, key)!r}: t_final / dt = {n:.4g} steps is more "
+                             f"than {MAX_STEPS:,}, the most a run may take; use a larger dt or a "
+                             "shorter t_final")
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
             problems.append(f"t_final = {self.t_final:g} is not a whole multiple of dt = {self.dt:g}")
         if self.control_period is not None:
             m = self.control_period / self.dt
-            if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
+            if not (math.isfinite(m) and m <= MAX_STEPS + 0.5):
+                problems.append(f"control_period = {self.control_period!r}: control_period / dt = "
+                                f"{m:.4g} steps is more than {MAX_STEPS:,}, the most a run may "
+                                "take")
+            elif round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
                 problems.append(f"control_period = {self.control_period:g} is not a whole multiple "
                                 f"of dt = {self.dt:g}")
         samples = math.ceil(round(n) / self.record_every) + 1
         if samples > MAX_RECORDED_SAMPLES:
             need = math.ceil(round(n) / (MAX_RECORDED_SAMPLES - 1))
-            problems.append(f"t_final / (dt * record_every) = {samples - 1} recorded samples is more "
-                            f"than {MAX_RECORDED_SAMPLES}; set record_every >= {need}")
+            problems.append(f"t_final / (dt * record_every) + 1 = {samples} recorded samples is "
+                            f"more than {MAX_RECORDED_SAMPLES}; set record_every >= {need}")
         if problems:
             raise ValueError("\n".join(problems))
         return self
