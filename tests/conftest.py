@@ -1,6 +1,37 @@
-"""Shared fixtures: the paper's runs are computed once per test session."""
+"""Shared fixtures: the paper's runs are computed once per test session.
+
+The suite compiles its kernels into a cache of its own, one folder per test
+session (``$WMRTRACK_CACHE_DIR`` and ``$NUMBA_CACHE_DIR``, each unless the
+caller sets it), never into the user's: set here, before wmrtrack or numba
+is imported.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 
 import pytest
+
+_SESSION_CACHE = None
+if not os.environ.get("WMRTRACK_CACHE_DIR") or not os.environ.get("NUMBA_CACHE_DIR"):
+    _SESSION_CACHE = Path(tempfile.mkdtemp(prefix="wmrtrack-tests-"))
+    if not os.environ.get("WMRTRACK_CACHE_DIR"):
+        os.environ["WMRTRACK_CACHE_DIR"] = str(_SESSION_CACHE / "wmrtrack")
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        os.environ["NUMBA_CACHE_DIR"] = str(_SESSION_CACHE / "numba")
+    if "numba" in sys.modules:  # numba reads its configuration when imported
+        from numba.core import config
+
+        config.reload_config()
+
+
+def pytest_unconfigure(config):
+    if _SESSION_CACHE is not None:
+        shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
@@ -10,3 +41,24 @@ def paper_runs():
     from wmrtrack.studies import paper
 
     return {name: simulate(sc) for name, sc in paper.cases().items()}
+
+
+@pytest.fixture
+def run_python():
+    """``run(code, cache, pythonpath=None, stdin=None)``: run Python ``code`` in
+    a new process whose kernel cache is the folder ``cache`` (``cache/wmrtrack``
+    and ``cache/numba``), with ``pythonpath`` first on its path; returns the
+    JSON its last line of output prints.  A failure shows its stderr."""
+
+    def run(code, cache, pythonpath=None, stdin=None):
+        cache = Path(cache)
+        env = dict(os.environ, WMRTRACK_CACHE_DIR=str(cache / "wmrtrack"),
+                   NUMBA_CACHE_DIR=str(cache / "numba"))
+        if pythonpath is not None:
+            env["PYTHONPATH"] = os.pathsep.join([str(pythonpath), env.get("PYTHONPATH", "")])
+        proc = subprocess.run([sys.executable, "-c", code], env=env, input=stdin,
+                              capture_output=True, text=True, timeout=900)
+        assert proc.returncode == 0, proc.stderr[-4000:]
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    return run

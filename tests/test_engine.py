@@ -143,22 +143,40 @@ def test_chunking_and_threads_do_not_change_results():
             assert np.array_equal(getattr(runs[0], name), getattr(other, name)), name
 
 
-def test_simulate_many_compiles_the_other_kernel_in_another_process(tmp_path, monkeypatch):
+def test_simulate_many_compiles_the_other_kernel_in_another_process(tmp_path, run_python):
     """On a fresh kernel cache the CTC kernel is compiled by the other process and
-    loaded here from the disk cache; the numbers equal single runs."""
-    import wmrtrack.engine.codegen as sim
-    from wmrtrack.studies.single import kernel_components, simulate_many
+    loaded here from the disk cache; the numbers equal single runs.  Run in a
+    process of its own on an empty cache, whatever this process compiled before."""
+    out = run_python("""
+import json
+import numpy as np
+import wmrtrack as w
+from wmrtrack.engine import codegen
+from wmrtrack.scenario.tables import Simulation
+from wmrtrack.engine.batch import Batch
+from wmrtrack.studies.single import simulate_many
 
-    monkeypatch.setenv("WMRTRACK_CACHE_DIR", str(tmp_path / "kernels"))
-    monkeypatch.setattr(sim, "_KERNELS", {})
-    short = Simulation(t_final=1.0)
-    cases = {"ismc": w.Scenario(simulation=short),
-             "ctc": w.Scenario(velocity=w.CTC(), simulation=short)}
-    many = simulate_many(cases)
-    ctc_kernel = sim.kernel_for(*kernel_components(cases["ctc"]))
-    assert sim.kernel_is_cached(ctc_kernel)
-    assert sum(ctc_kernel.stats.cache_hits.values()) == 1  # loaded, not compiled here
-    for name, sc in cases.items():
-        one = w.simulate(sc)
-        assert np.array_equal(many[name]["u1"], one["u1"]) and many[name].final == one.final
-    assert not np.array_equal(many["ismc"]["u1"], many["ctc"]["u1"])
+short = Simulation(t_final=1.0)
+cases = {"ismc": w.Scenario(simulation=short),
+         "ctc": w.Scenario(velocity=w.CTC(), simulation=short)}
+kernels = {name: Batch.from_scenario(sc).kernel() for name, sc in cases.items()}
+cold = [codegen.kernel_is_cached(k) for k in kernels.values()]
+many = simulate_many(cases)
+same = []
+for name, sc in cases.items():
+    one = w.simulate(sc)
+    same.append(bool(np.array_equal(many[name]["u1"], one["u1"]) and many[name].final == one.final))
+print(json.dumps({
+    "cold": cold,
+    "cached": codegen.kernel_is_cached(kernels["ctc"]),
+    "hits": {n: sum(k.stats.cache_hits.values()) for n, k in kernels.items()},
+    "misses": {n: sum(k.stats.cache_misses.values()) for n, k in kernels.items()},
+    "same": same,
+    "differ": not np.array_equal(many["ismc"]["u1"], many["ctc"]["u1"]),
+}))
+""", tmp_path / "cache")
+    assert out["cold"] == [False, False]  # an empty cache
+    assert out["cached"]
+    assert out["hits"] == {"ismc": 0, "ctc": 1}  # CTC loaded, not compiled here
+    assert out["misses"] == {"ismc": 1, "ctc": 0}
+    assert out["same"] == [True, True] and out["differ"]

@@ -96,24 +96,46 @@ def test_same_seed_gives_bit_identical_samples_csv_whatever_chunk_pieces_and_thr
     assert len(rows) == 71 and rows[1].startswith("0,3:0,")
 
 
-def test_a_freshly_compiled_kernel_gives_the_numbers_of_the_cached_one():
+def test_a_freshly_compiled_kernel_gives_the_numbers_of_the_cached_one(tmp_path, run_python):
     """The kernel loaded from numba's disk cache and one compiled now agree bit
-    for bit (they did not while a loop could be vectorised differently)."""
-    from wmrtrack.engine import codegen, run
-    from wmrtrack.studies import single as runner
+    for bit (they did not while a loop could be vectorised differently).  A
+    first process compiles the kernel into an empty cache, a second loads it
+    from there; this process compiles it afresh, uncached."""
+    from wmrtrack.engine import codegen
+    from wmrtrack.engine.batch import Batch
+    from wmrtrack.engine.rows import KINDS
+    from wmrtrack.engine.run import run_batch
 
-    sc = _scenario(samples=70)
-    comps = dict(zip(("steer", "vel", "plant", "actuator", "sensor"),
-                     runner.kernel_components(sc, None)))
-    fresh = codegen._uncached(codegen._TEMPLATE.read_text(), comps)
-    cached = codegen.kernel_for(*comps.values())
-    p = runner.prepare(sc)
-    X0 = np.repeat(p.X0, 70, axis=0)
-    X0[:, 0] += np.linspace(-0.5, 0.5, 70)
-    outs = [run.run_batch(k, p.ref_table, 0.001, 1000, X0, p.SP, p.VP, p.PP, p.AP, p.NP, traced=(0, 69),
-                          band_every=50, threads=1) for k in (fresh, cached)]
+    script = """
+import json, sys
+import numpy as np
+from wmrtrack.engine.batch import Batch
+from wmrtrack.engine.run import run_batch
+from wmrtrack.scenario.scenario import parse_scenario
+
+batch = Batch.from_scenarios([parse_scenario(json.loads(sys.stdin.read()))] * 70)
+batch.X0[:, 0] += np.linspace(-0.5, 0.5, 70)
+kernel = batch.kernel()
+out = run_batch(batch, traced=(0, 69), trace_every=1, band_every=50, threads=1)
+np.savez(OUT, **{n: getattr(out, n) for n in ("X", "final", "metrics", "trace", "band")})
+print(json.dumps({"hits": sum(kernel.stats.cache_hits.values()),
+                  "misses": sum(kernel.stats.cache_misses.values())}))
+"""
+    counts = []
+    for k in range(2):  # one cache folder: compiled by the first process, loaded by the second
+        code = script.replace("OUT", repr(str(tmp_path / f"run{k}.npz")))
+        counts.append(run_python(code, tmp_path / "cache", stdin=json.dumps(UNCERTAIN)))
+    assert counts == [{"hits": 0, "misses": 1}, {"hits": 1, "misses": 0}]
+
+    batch = Batch.from_scenarios([parse_scenario(UNCERTAIN)] * 70)
+    batch.X0[:, 0] += np.linspace(-0.5, 0.5, 70)
+    fresh = codegen._uncached(codegen._TEMPLATE.read_text(),
+                              dict(zip(codegen.ROLES, (batch.components[k] for k in KINDS))))
+    out = run_batch(batch, traced=(0, 69), trace_every=1, band_every=50, threads=1, kernel=fresh)
+    compiled, cached = (np.load(tmp_path / f"run{k}.npz") for k in range(2))
     for name in ("X", "final", "metrics", "trace", "band"):
-        assert np.array_equal(getattr(outs[0], name), getattr(outs[1], name)), name
+        assert np.array_equal(getattr(out, name), cached[name]), name
+        assert np.array_equal(compiled[name], cached[name]), name
 
 
 def test_draws_depend_on_the_seed_and_sample_only():
