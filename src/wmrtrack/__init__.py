@@ -7,23 +7,52 @@ Control" (Table 1, Figures 5-7).
 
 >>> import wmrtrack
 >>> result = wmrtrack.simulate(wmrtrack.load_scenario("scenario.toml"))  # doctest: +SKIP
+
+The public names are imported when first used (PEP 562): ``import wmrtrack``
+alone loads neither numba, sympy nor pydantic, so the command line starts
+fast and ``wmrtrack --help`` needs none of them.
 """
+
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-from wmrtrack.engine.result import Result
-from wmrtrack.laws.steering import Ailon
-from wmrtrack.laws.velocity import CTC, ISMC
-from wmrtrack.model.robot import Robot
-from wmrtrack.reference.curves import GraphReference, ParametricReference, Reference
-from wmrtrack.scenario.scenario import Scenario, load_scenario, parse_scenario
-from wmrtrack.studies.montecarlo import monte_carlo
-from wmrtrack.studies.single import simulate
+from .errors import ScenarioError, SimulationError  # noqa: E402  (light: no dependencies)
 
-from .errors import ScenarioError, SimulationError  # noqa: E402
+_LAZY = {
+    "Result": "wmrtrack.engine.result",
+    "Ailon": "wmrtrack.laws.steering",
+    "CTC": "wmrtrack.laws.velocity",
+    "ISMC": "wmrtrack.laws.velocity",
+    "Robot": "wmrtrack.model.robot",
+    "GraphReference": "wmrtrack.reference.curves",
+    "ParametricReference": "wmrtrack.reference.curves",
+    "Reference": "wmrtrack.reference.curves",
+    "Scenario": "wmrtrack.scenario.scenario",
+    "load_scenario": "wmrtrack.scenario.scenario",
+    "parse_scenario": "wmrtrack.scenario.scenario",
+    "monte_carlo": "wmrtrack.studies.montecarlo",
+    "simulate": "wmrtrack.studies.single",
+}
+"""Public name -> the module that defines it, imported on first access."""
 
 __all__ = [
     "__version__", "ScenarioError", "SimulationError", "Robot", "Reference",
     "GraphReference", "ParametricReference", "Scenario", "load_scenario",
     "parse_scenario", "Ailon", "ISMC", "CTC", "simulate", "Result", "monte_carlo",
 ]
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'wmrtrack' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later accesses skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

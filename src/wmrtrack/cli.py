@@ -338,6 +338,12 @@ def montecarlo(scenario, samples, seed, out, force, threads, quiet):
         spec = MonteCarloSpec.of(sc)
     except ScenarioError as err:
         raise ScenarioError(locate_problems(err.problems, scenario), str(scenario)) from None
+    from wmrtrack.studies.memory import check_montecarlo_fits
+
+    try:  # before anything is allocated
+        check_montecarlo_fits(sc, samples)
+    except ScenarioError as err:
+        raise ScenarioError(locate_problems(err.problems, scenario), str(scenario)) from None
     check_target(out, force, protect=[scenario])
     bar = progress_bar(quiet=quiet)
     try:
