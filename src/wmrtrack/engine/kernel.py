@@ -17,9 +17,9 @@ fast (measured in ``benchmarks/bench_montecarlo.py``):
 * the kernel runs without the reference-counting runtime (``run_batch``
   hands it both workspaces), so its robot loops call nothing but the
   components and libm, and every workspace offset is a compile-time constant;
-* the RK4 sum ``k1 + 2 k2 + 2 k3 (+ k4)`` is accumulated stage by stage and
-  the last stage writes the new state, so each stage reads and writes each
-  state row once;
+* the RK4 sum ``k1 + 2 k2 + 2 k3 (+ k4)`` is accumulated stage by stage in
+  the workspace (each stage stores its rates, which the next stage and the
+  sum read back) and the last stage writes the new state;
 * errors model "numpy" (a division by zero gives inf or nan, which the
   divergence check then reports, instead of raising) and the fast-math flag
   :data:`FASTMATH` (reciprocals); never ``nnan`` or ``ninf``, which would
@@ -28,12 +28,14 @@ fast (measured in ``benchmarks/bench_montecarlo.py``):
   not with ISMC, whose switching function calls tanh); without contracted
   multiply-adds a vector lane does exactly the scalar arithmetic (and glibc's
   sincos equals its sin and cos), so the numbers never depend on it;
-* the components are inlined at one place only, the robot loop of
-  :func:`stage` (numba's compile time grows with every inlined copy): the
-  first stage of a step also writes the trace and band rows at t_k from the
-  outputs it has just computed, and the outputs at the final time come from
-  one more first-stage pass in its ``last`` mode (no metrics, no
-  integration); a chunk whose robots have all stopped goes straight to it.
+* the components are inlined at one place only, the robot loop of the
+  stages in :func:`kernel` (numba's compile time grows with every inlined
+  copy and every level of inlining, so that loop is written in the kernel
+  itself, and :func:`copy_in` is compiled once, not inlined): stage 0 of a
+  step also writes the trace and band rows at t_k from the outputs it has
+  just computed, and the outputs at the final time come from one more
+  stage-0 pass, the ``last`` one (no metrics, no integration), to which a
+  chunk whose robots have all stopped goes at once.
 
 Each robot's arithmetic is the same whatever the chunk size, slicing or
 thread count, so results are bit-identical across them.  Components must
@@ -221,158 +223,16 @@ def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     row[27] = tr
 
 
-@njit(inline="always", cache=True, error_model="numpy", fastmath=FASTMATH)
-def stage(st, k, t0, dt, ref, n, W, H, SP, VP, PP, AP, NP, fresh, store, t_settle, settle_tol,
-          last, rec_trace, rec_band, lo, trace_slot, trace_row, band_row, final, trace, band):
-    """RK4 stage ``st`` of step ``k`` for the chunk's ``n`` robots (rows
-    ``lo`` .. ``lo + n`` of the slice); returns how many are still running.
-
-    Stage 0 also writes the trace row ``trace_row`` (``rec_trace``) and the
-    band row ``band_row`` (``rec_band``) at t_k of the robots still running.
-    With ``last`` (``st == 0``, ``t0`` the final time) it only evaluates
-    the components at the state, marks the robots singular there and writes
-    their ``final`` rows (slice rows ``lo`` ..); no metric is accumulated and
-    nothing is integrated."""
-    running = 0
-    a = A_COEF[st] * dt
-    ts = t0 + a
-    h6 = dt / 6.0
-    after = t0 >= t_settle
-    for j in range(n):
-        if st == 0:
-            x = W[R_S, j]
-            y = W[R_S + 1, j]
-            th = W[R_S + 2, j]
-            v = W[R_S + 3, j]
-            w = W[R_S + 4, j]
-            z1 = W[R_S + 5, j]
-            z2 = W[R_S + 6, j]
-        else:
-            x = W[R_S, j] + a * W[R_KP, j]
-            y = W[R_S + 1, j] + a * W[R_KP + 1, j]
-            th = W[R_S + 2, j] + a * W[R_KP + 2, j]
-            v = W[R_S + 3, j] + a * W[R_KP + 3, j]
-            w = W[R_S + 4, j] + a * W[R_KP + 4, j]
-            z1 = W[R_S + 5, j] + a * W[R_KP + 5, j]
-            z2 = W[R_S + 6, j] + a * W[R_KP + 6, j]
-        o = evaluate(ref, ts, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, j, H, j, fresh, store)
-        ok = W[R_STAT, j] == OK
-        if ok and o[O_CODE] != 0:
-            W[R_STAT, j] = SINGULAR
-            W[R_FT, j] = ts
-            W[R_FQ, j] = -1.0
-            ok = False
-        i = lo + j
-        slot = trace_slot[i]
-        if last or (ok and rec_trace and slot >= 0):
-            # the final row, or the trace row at t_k (the state is still that of t_k)
-            row = final[i] if last else trace[slot, trace_row]
-            write(row, ts, x, y, th, v, w, z1, z2, ref, o)
-        if last:
-            continue
-        if ok and rec_band:
-            band[i, band_row, 0] = math.sqrt(o[O_E1] * o[O_E1] + o[O_E2] * o[O_E2])
-            band[i, band_row, 1] = v - o[O_VC]
-            band[i, band_row, 2] = w - o[O_WC]
-        kx, ky, kth = unicycle_rates(th, v, w)
-        kv = o[O_VDOT]
-        kw = o[O_WDOT]
-        kz1 = o[O_DZ1]
-        kz2 = o[O_DZ2]
-        if st < 3:
-            W[R_KP, j] = kx
-            W[R_KP + 1, j] = ky
-            W[R_KP + 2, j] = kth
-            W[R_KP + 3, j] = kv
-            W[R_KP + 4, j] = kw
-            W[R_KP + 5, j] = kz1
-            W[R_KP + 6, j] = kz2
-        if st == 0:
-            W[R_ACC, j] = kx
-            W[R_ACC + 1, j] = ky
-            W[R_ACC + 2, j] = kth
-            W[R_ACC + 3, j] = kv
-            W[R_ACC + 4, j] = kw
-            W[R_ACC + 5, j] = kz1
-            W[R_ACC + 6, j] = kz2
-            if ok:
-                # metrics, accumulated at the sample times t_k
-                p = math.sqrt(o[O_E1] * o[O_E1] + o[O_E2] * o[O_E2])
-                tl, tr = wheel_torques(o[O_U1], o[O_U2])
-                W[R_M, j] += p * p * dt
-                W[R_M + 1, j] += p * dt
-                W[R_M + 2, j] += t0 * p * dt
-                if after:
-                    W[R_M + 3, j] += p * p * dt
-                    W[R_M + 4, j] = max(W[R_M + 4, j], p)
-                    W[R_M + 10, j] += 1.0
-                W[R_M + 5, j] = max(W[R_M + 5, j], abs(tl))
-                W[R_M + 6, j] = max(W[R_M + 6, j], abs(tr))
-                W[R_M + 7, j] += (tl * tl + tr * tr) * dt
-                if k > 0:
-                    W[R_M + 8, j] += abs(tl - W[R_PREV, j]) + abs(tr - W[R_PREV + 1, j])
-                W[R_PREV, j] = tl
-                W[R_PREV + 1, j] = tr
-                if p > settle_tol:
-                    W[R_M + 9, j] = t0
-        elif st < 3:
-            W[R_ACC, j] += 2.0 * kx
-            W[R_ACC + 1, j] += 2.0 * ky
-            W[R_ACC + 2, j] += 2.0 * kth
-            W[R_ACC + 3, j] += 2.0 * kv
-            W[R_ACC + 4, j] += 2.0 * kw
-            W[R_ACC + 5, j] += 2.0 * kz1
-            W[R_ACC + 6, j] += 2.0 * kz2
-        else:
-            n0 = W[R_S, j] + h6 * (W[R_ACC, j] + kx)
-            n1 = W[R_S + 1, j] + h6 * (W[R_ACC + 1, j] + ky)
-            n2 = W[R_S + 2, j] + h6 * (W[R_ACC + 2, j] + kth)
-            n3 = W[R_S + 3, j] + h6 * (W[R_ACC + 3, j] + kv)
-            n4 = W[R_S + 4, j] + h6 * (W[R_ACC + 4, j] + kw)
-            n5 = W[R_S + 5, j] + h6 * (W[R_ACC + 5, j] + kz1)
-            n6 = W[R_S + 6, j] + h6 * (W[R_ACC + 6, j] + kz2)
-            bad = -1.0  # the first state that is non-finite or beyond LIMIT
-            if not (abs(n6) <= LIMIT):
-                bad = 6.0
-            if not (abs(n5) <= LIMIT):
-                bad = 5.0
-            if not (abs(n4) <= LIMIT):
-                bad = 4.0
-            if not (abs(n3) <= LIMIT):
-                bad = 3.0
-            if not (abs(n2) <= LIMIT):
-                bad = 2.0
-            if not (abs(n1) <= LIMIT):
-                bad = 1.0
-            if not (abs(n0) <= LIMIT):
-                bad = 0.0
-            if ok:
-                if bad >= 0.0:
-                    W[R_STAT, j] = DIVERGED
-                    W[R_FT, j] = t0 + dt
-                    W[R_FQ, j] = bad
-                else:
-                    W[R_S, j] = n0
-                    W[R_S + 1, j] = n1
-                    W[R_S + 2, j] = n2
-                    W[R_S + 3, j] = n3
-                    W[R_S + 4, j] = n4
-                    W[R_S + 5, j] = n5
-                    W[R_S + 6, j] = n6
-        if W[R_STAT, j] == OK:
-            running += 1
-    return running
-
-
-@njit(inline="always", cache=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def copy_in(Pf, r, P, lo, n):
     """Rows lo .. lo+n of table P into rows r.. of the flat parameter block,
-    transposed; returns the block's (LANES, columns) view and the next free row."""
+    transposed; returns the next free row.  Compiled once (not inlined): the
+    five tables share one signature."""
     m = P.shape[1]
     for c in range(m):
         for j in range(n):
             Pf[(r + c) * LANES + j] = P[lo + j, c]
-    return view_f(Pf, r * LANES, LANES, m), r + m
+    return r + m
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH, _nrt=False)
@@ -381,65 +241,180 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
            X, final, trace, band, metrics, status, fail_t, fail_q, Wf, Pf):
     """One slice of a batch (:func:`wmrtrack.sim.run_batch`); ``Wf`` holds
     ``WORK_ROWS * LANES`` and ``Pf`` ``LANES`` times the columns of all five
-    tables (at least ``LANES``), scratch of this call."""
+    tables (at least ``LANES``), scratch of this call.
+
+    Step k runs the four RK4 stages, each a loop over the chunk's robots
+    (the only place the components are inlined).  Stage 0 also writes the
+    trace and band rows at t_k of the robots still running.  After the last
+    step (or once every robot of the chunk has stopped) one more stage-0
+    pass at t_final, the ``last`` pass, only evaluates the components at the
+    state and writes the ``final`` rows: no metric is accumulated and nothing
+    is integrated.
+    """
     N = X0.shape[0]
     n_trace_rows = trace.shape[1]
     n_band_rows = band.shape[1]
     step = max(1, min(chunk, LANES))
+    h6 = dt / 6.0
     W = view_c(Wf, 0, WORK_ROWS, LANES)
+    S = view_c(Wf, R_S * LANES, NX, LANES)  # blocks of W: state,
+    K = view_c(Wf, R_KP * LANES, NX, LANES)  # rates of the previous stage,
+    A = view_c(Wf, R_ACC * LANES, NX, LANES)  # RK4 sum,
+    M = view_c(Wf, R_M * LANES, NM, LANES)  # metric accumulators
     H = view_f(Wf, R_H * LANES, LANES, 6)
+    # each table's block of the parameter rows (the same for every chunk)
+    r1 = SP.shape[1]
+    r2 = r1 + VP.shape[1]
+    r3 = r2 + PP.shape[1]
+    r4 = r3 + AP.shape[1]
+    SPc = view_f(Pf, 0, LANES, r1)
+    VPc = view_f(Pf, r1 * LANES, LANES, r2 - r1)
+    PPc = view_f(Pf, r2 * LANES, LANES, r3 - r2)
+    APc = view_f(Pf, r3 * LANES, LANES, r4 - r3)
+    NPc = view_f(Pf, r4 * LANES, LANES, NP.shape[1])
     for lo in range(0, N, step):
         hi = min(N, lo + step)
         n = hi - lo
         for q in range(WORK_ROWS):
             for j in range(LANES):
                 W[q, j] = 0.0
-        for j in range(n):
-            for q in range(NX):
-                W[R_S + q, j] = X0[lo + j, q]
-            W[R_STAT, j] = status[lo + j]
-        SPc, r = copy_in(Pf, 0, SP, lo, n)
-        VPc, r = copy_in(Pf, r, VP, lo, n)
-        PPc, r = copy_in(Pf, r, PP, lo, n)
-        APc, r = copy_in(Pf, r, AP, lo, n)
-        NPc, r = copy_in(Pf, r, NP, lo, n)
         n_traced = 0
         for j in range(n):
+            for q in range(NX):
+                S[q, j] = X0[lo + j, q]
+            W[R_STAT, j] = status[lo + j]
             if trace_slot[lo + j] >= 0:
                 n_traced += 1
+        copy_in(Pf, 0, SP, lo, n)
+        copy_in(Pf, r1, VP, lo, n)
+        copy_in(Pf, r2, PP, lo, n)
+        copy_in(Pf, r3, AP, lo, n)
+        copy_in(Pf, r4, NP, lo, n)
         running = 1
-        # steps 0 .. n_steps - 1, then the outputs at t_final (step n_steps, first
-        # stage only), to which a chunk whose robots have all stopped goes at once
         for k in range(n_steps + 1):
             last = k == n_steps or running == 0
             if last:
                 k = n_steps
             t0 = k * dt
+            after = t0 >= t_settle
             sample = hold > 0 and k % hold == 0
             rec_trace = not last and n_traced > 0 and k % trace_every == 0
             rec_band = not last and n_band_rows > 0 and k % band_every == 0
+            trace_row = k // trace_every
+            band_row = k // band_every
             for st in range(1 if last else 4):
+                # RK4 stage st of step k, robot by robot
                 ref = grid[2 * k + REF_OFFSET[st]]
                 fresh = hold == 0 or (sample and st == 0)
                 store = sample and st == 0 and not last
                 trace_now = rec_trace and st == 0
                 band_now = rec_band and st == 0
-                running = stage(st, k, t0, dt, ref, n, W, H, SPc, VPc, PPc, APc, NPc, fresh, store,
-                                t_settle, settle_tol, last, trace_now, band_now, lo, trace_slot,
-                                k // trace_every, k // band_every, final, trace, band)
+                a = A_COEF[st] * dt
+                ts = t0 + a
+                running = 0
+                for j in range(n):
+                    if st == 0:
+                        x = S[0, j]
+                        y = S[1, j]
+                        th = S[2, j]
+                        v = S[3, j]
+                        w = S[4, j]
+                        z1 = S[5, j]
+                        z2 = S[6, j]
+                    else:
+                        x = S[0, j] + a * K[0, j]
+                        y = S[1, j] + a * K[1, j]
+                        th = S[2, j] + a * K[2, j]
+                        v = S[3, j] + a * K[3, j]
+                        w = S[4, j] + a * K[4, j]
+                        z1 = S[5, j] + a * K[5, j]
+                        z2 = S[6, j] + a * K[6, j]
+                    o = evaluate(ref, ts, x, y, th, v, w, z1, z2, SPc, VPc, PPc, APc, NPc, j, H, j,
+                                 fresh, store)
+                    ok = W[R_STAT, j] == OK
+                    if ok and o[O_CODE] != 0:
+                        W[R_STAT, j] = SINGULAR
+                        W[R_FT, j] = ts
+                        W[R_FQ, j] = -1.0
+                        ok = False
+                    i = lo + j
+                    slot = trace_slot[i]
+                    if last or (ok and trace_now and slot >= 0):
+                        # the final row, or the trace row at t_k (the state is still that of t_k)
+                        row = final[i] if last else trace[slot, trace_row]
+                        write(row, ts, x, y, th, v, w, z1, z2, ref, o)
+                    if last:
+                        continue
+                    if ok and band_now:
+                        band[i, band_row, 0] = math.sqrt(o[O_E1] * o[O_E1] + o[O_E2] * o[O_E2])
+                        band[i, band_row, 1] = v - o[O_VC]
+                        band[i, band_row, 2] = w - o[O_WC]
+                    # this stage's rates (read back by the next stage and by the sums below)
+                    kx, ky, kth = unicycle_rates(th, v, w)
+                    K[0, j] = kx
+                    K[1, j] = ky
+                    K[2, j] = kth
+                    K[3, j] = o[O_VDOT]
+                    K[4, j] = o[O_WDOT]
+                    K[5, j] = o[O_DZ1]
+                    K[6, j] = o[O_DZ2]
+                    if st == 0:
+                        for q in range(NX):
+                            A[q, j] = K[q, j]
+                        if ok:
+                            # metrics, accumulated at the sample times t_k
+                            p = math.sqrt(o[O_E1] * o[O_E1] + o[O_E2] * o[O_E2])
+                            tl, tr = wheel_torques(o[O_U1], o[O_U2])
+                            M[0, j] += p * p * dt
+                            M[1, j] += p * dt
+                            M[2, j] += t0 * p * dt
+                            if after:
+                                M[3, j] += p * p * dt
+                                M[4, j] = max(M[4, j], p)
+                                M[10, j] += 1.0
+                            M[5, j] = max(M[5, j], abs(tl))
+                            M[6, j] = max(M[6, j], abs(tr))
+                            M[7, j] += (tl * tl + tr * tr) * dt
+                            if k > 0:
+                                M[8, j] += abs(tl - W[R_PREV, j]) + abs(tr - W[R_PREV + 1, j])
+                            W[R_PREV, j] = tl
+                            W[R_PREV + 1, j] = tr
+                            if p > settle_tol:
+                                M[9, j] = t0
+                    elif st < 3:
+                        for q in range(NX):
+                            A[q, j] += 2.0 * K[q, j]
+                    else:
+                        # the new state, unless one of its entries is non-finite or
+                        # beyond LIMIT (the first such entry is reported)
+                        bad = -1.0
+                        for q in range(NX):
+                            nq = S[q, j] + h6 * (A[q, j] + K[q, j])
+                            if bad < 0.0 and not (abs(nq) <= LIMIT):
+                                bad = float(q)
+                        if ok:
+                            if bad >= 0.0:
+                                W[R_STAT, j] = DIVERGED
+                                W[R_FT, j] = t0 + dt
+                                W[R_FQ, j] = bad
+                            else:
+                                for q in range(NX):
+                                    S[q, j] = S[q, j] + h6 * (A[q, j] + K[q, j])
+                    if W[R_STAT, j] == OK:
+                        running += 1
             if last:
                 break
-        # outputs at the final time (or at the last good state); final rows by stage
+        # outputs at the final time (or at the last good state); the final rows are written above
         for j in range(n):
             i = lo + j
             for q in range(NM):
-                metrics[i, q] = W[R_M + q, j]
+                metrics[i, q] = M[q, j]
             status[i] = np.int64(W[R_STAT, j])
             if status[i] != OK:
                 fail_t[i] = W[R_FT, j]
                 fail_q[i] = np.int64(W[R_FQ, j])
             for q in range(NX):
-                X[i, q] = W[R_S + q, j]
+                X[i, q] = S[q, j]
             slot = trace_slot[i]
             if slot >= 0:
                 for q in range(NCH):
