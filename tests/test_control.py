@@ -7,14 +7,14 @@ import pytest
 
 import wmrtrack as w
 from wmrtrack.reference.curves import GraphReference
-from wmrtrack.studies.single import resolve_velocity
+from wmrtrack.engine.rows import resolve_velocity
 from wmrtrack.laws.velocity import switching_gain_rule
 
 
 def test_gain_rule_gives_table1_gains_for_the_paper_start():
     sc = w.Scenario()
     ref0 = GraphReference("sin(0.5*x) + 0.5*x + 1").evaluate([0.0])[0]
-    law = resolve_velocity(sc, ref0, sc.initial.state())
+    law = resolve_velocity(sc, ref0)
     assert law.k1 == pytest.approx(1.789, abs=5e-4)
     assert law.k2 == pytest.approx(2.625, abs=5e-4)
 

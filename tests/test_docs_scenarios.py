@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 import wmrtrack.scenario as S
-from wmrtrack.scenario.scenario import load_table_modules
+import wmrtrack.studies.montecarlo  # noqa: F401  (registers [montecarlo] in EXTRA_TABLES)
 from wmrtrack.scenario.schema import BEGIN, END, update_document
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"
@@ -20,7 +20,7 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"
 
 @pytest.fixture(scope="module")
 def text():
-    load_table_modules()
+    assert "montecarlo" in S.EXTRA_TABLES
     return DOC.read_text(encoding="utf-8")
 
 
@@ -44,7 +44,7 @@ def _sections(text: str) -> dict[str, set[str]]:
 def _expected() -> dict[str, set[str]]:
     """The same, read from the registered models directly."""
     out = {}
-    for name, spec in {**S.TABLES, **S.EXTRA_TABLES}.items():
+    for name, spec in {**S.TABLES, **S.OPTIONAL_TABLES, **S.EXTRA_TABLES}.items():
         if isinstance(spec, dict):
             for kind, model in spec.items():
                 out[f'[{name}] type = "{kind}"'] = set(model.model_fields)
@@ -67,7 +67,7 @@ def test_every_key_of_every_table_is_documented_and_every_documented_key_exists(
     nested = set(documented) - set(expected)
     for heading in nested:  # nested tables, e.g. [montecarlo.vary.<name>]
         top = heading[1:].split(".")[0].split("]")[0]
-        assert top in {**S.TABLES, **S.EXTRA_TABLES}, heading
+        assert top in {**S.TABLES, **S.OPTIONAL_TABLES, **S.EXTRA_TABLES}, heading
 
 
 def test_every_documented_row_gives_type_default_and_unit_columns(text):

@@ -9,13 +9,13 @@ from numba import njit
 
 import wmrtrack as w
 from wmrtrack.model import actuators, plants, random, sensors
-from wmrtrack.scenario import effects
 from wmrtrack.errors import ScenarioError
 from wmrtrack.model.robot import Robot
 from wmrtrack.reference.curves import GraphReference
-from wmrtrack.studies.single import prepare
 from wmrtrack.scenario.scenario import parse_scenario
-from wmrtrack.engine.codegen import kernel_for
+from wmrtrack.engine.batch import Batch, TimeBase
+from wmrtrack.engine.layout import row
+from wmrtrack.engine.rows import BUILDERS
 from wmrtrack.engine.run import run_batch
 from wmrtrack.reference.table import stage_grid
 
@@ -82,14 +82,31 @@ def test_anti_windup_keeps_the_integral_states_bounded():
 
 # --- friction and disturbance enter Eq 3 as f_f and tau_f --------------------------
 
+def _plant_row(sc, robot=Robot()):
+    """The plant table row of ``robot`` with the scenario's friction and disturbance."""
+    PP = BUILDERS["plant"].build(sc, np.zeros(7), 0)
+    for name, value in robot.plant_values().items():
+        PP[plants.PLANT[name]] = value
+    return PP
+
+
 def _open_loop(tables, u1, u2, T=4.0, dt=0.001, v0=2.0, w0=1.0, robot=Robot()):
     sc = parse_scenario(tables)
-    kernel = kernel_for(null_steering, const_torque, plants.effects_plant)
     n = int(round(T / dt))
     ref = GraphReference("0*x").evaluate(stage_grid(n, dt))
     X0 = np.array([[0.0, 0.0, 0.0, v0, w0, 0.0, 0.0]])
-    PP = np.concatenate([robot.plant_row(), effects.plant_effects_row(sc)])
-    out = run_batch(kernel, ref, dt, n, X0, np.zeros(1), np.array([u1, u2]), PP)
+    tables = {
+        "steering": np.zeros((1, 0)),
+        "velocity": np.array([[u1, u2]]),
+        "plant": _plant_row(sc, robot)[None, :],
+        "actuator": row(actuators.ACTUATOR, torque_limit=np.inf, anti_windup=0.0)[None, :],
+        "sensor": row(sensors.SENSOR, noise_position=0.0, noise_heading=0.0, noise_velocity=0.0,
+                      noise_omega=0.0, period=dt, seed=0, stream=0)[None, :],
+    }
+    components = {"steering": (null_steering,), "velocity": (const_torque,),
+                  "plant": (plants.effects_plant,), "actuator": (actuators.no_actuator,),
+                  "sensor": (sensors.exact_sensor,)}
+    out = run_batch(Batch(TimeBase(dt, n), ref, X0, tables, components))
     assert out.status[0] == 0
     return out.X[0]
 
@@ -137,7 +154,7 @@ def test_random_disturbance_is_bounded_continuous_and_enters_as_force():
     F, Tq, f, T = 3.0, 1.0, 2.0, 4.0
     tables = {"disturbance": {"type": "random", "force": F, "torque": Tq, "frequency": f, "seed": 9}}
     sc = parse_scenario(tables)
-    PP = np.concatenate([Robot().plant_row(), effects.plant_effects_row(sc)])[None, :]
+    PP = _plant_row(sc)[None, :]
     t = np.linspace(0.0, T, 8001)
     d = np.array([plants.disturbance(x, PP, 0) for x in t])
     assert np.abs(d[:, 0]).max() <= F and np.abs(d[:, 1]).max() <= Tq
@@ -153,8 +170,11 @@ def test_random_disturbance_is_bounded_continuous_and_enters_as_force():
 
 def test_zero_effects_are_the_ideal_components_bit_for_bit():
     sc = _scenario(friction={}, disturbance={}, actuator={"torque_limit": 1e6}, sensor={})
-    p = prepare(sc)
-    assert p.kernel is not prepare(_scenario()).kernel
+    batch, plain = Batch.from_scenario(sc), Batch.from_scenario(_scenario())
+    assert batch.components["plant"] == (plants.effects_plant,)
+    assert batch.components["actuator"] == (actuators.torque_limiter,)
+    assert batch.components["sensor"] == (sensors.noisy_sensor,)
+    assert batch.kernel() is not plain.kernel()
     ideal = w.simulate(_scenario())
     full = w.simulate(sc)
     for name in ("x", "y", "theta", "v", "omega", "z1", "z2", "tau_l", "tau_r"):
@@ -194,12 +214,10 @@ NOISY = {"sensor": {"noise_position": 0.02, "noise_heading": 0.01, "noise_veloci
 def _batch(tables, threads, pieces=None, n=4):
     """n robots of one scenario, robot k drawing from stream k."""
     sc = _scenario(**tables)
-    ps = [prepare(sc, stream=k) for k in range(n)]
-    stack = lambda name: np.concatenate([getattr(p, name) for p in ps])  # noqa: E731
-    sim = sc.simulation
-    return run_batch(ps[0].kernel, ps[0].ref_table, sim.dt, sim.n_steps, stack("X0"), stack("SP"),
-                     stack("VP"), stack("PP"), stack("AP"), stack("NP"), traced=(0, n - 1),
-                     threads=threads, pieces=pieces, chunk=2)
+    batch = Batch.from_scenarios([sc] * n, streams=range(n))
+    assert list(batch.tables["sensor"][:, sensors.SENSOR.stream]) == list(range(n))
+    assert list(batch.tables["plant"][:, plants.PLANT.stream]) == list(range(n))
+    return run_batch(batch, traced=(0, n - 1), trace_every=1, threads=threads, pieces=pieces, chunk=2)
 
 
 def test_noise_and_random_disturbance_are_bit_identical_for_a_seed_and_thread_count():
@@ -253,7 +271,7 @@ def test_bad_effect_tables_give_one_line_naming_the_key(tables, expected):
 def test_sensor_period_must_be_a_whole_multiple_of_dt():
     sc = _scenario(sensor={"noise_position": 0.01, "period": 0.0015})
     with pytest.raises(ScenarioError, match=r"\[sensor\] period = 0.0015 is not a whole multiple"):
-        prepare(sc)
+        Batch.from_scenario(sc)
 
 
 def test_effects_round_trip_through_the_scenario_toml():
@@ -261,4 +279,6 @@ def test_effects_round_trip_through_the_scenario_toml():
 
     sc = _scenario(**NOISY, actuator={"torque_limit": 4.0}, friction={"coulomb_force": 0.2})
     again = parse_scenario(tomllib.loads(sc.to_toml()))
+    assert set(sc.effects) == {"sensor", "disturbance", "actuator", "friction"}
+    assert again.effects == sc.effects
     assert again.extras == sc.extras

@@ -8,11 +8,12 @@ import wmrtrack as w
 from wmrtrack.studies import paper
 from wmrtrack.model.robot import Robot
 from wmrtrack.reference.curves import GraphReference
-from wmrtrack.studies.single import prepare
 from wmrtrack.scenario.tables import Initial, PlantSpec, Simulation
+from wmrtrack.engine.batch import Batch, TimeBase, concat
 from wmrtrack.engine.channels import CHANNELS, OK, SINGULAR
-from wmrtrack.engine.codegen import kernel_for
+from wmrtrack.engine.layout import row
 from wmrtrack.engine.run import run_batch
+from wmrtrack.model import actuators, plants, sensors
 from wmrtrack.reference.table import stage_grid
 
 from components import null_steering, zero_torque
@@ -22,11 +23,22 @@ IX = {c: k for k, c in enumerate(CHANNELS)}
 
 def _open_loop(theta0, v, omega, dt, T):
     """Unicycle with u = 0: v and omega stay constant (ideal plant)."""
-    kernel = kernel_for(null_steering, zero_torque)
     n = int(round(T / dt))
     ref = GraphReference("0*x").evaluate(stage_grid(n, dt))
     X0 = np.array([[0.5, -1.0, theta0, v, omega, 0.0, 0.0]])
-    out = run_batch(kernel, ref, dt, n, X0, np.zeros(1), np.zeros(1), Robot().plant_row())
+    effect_columns = {f: 0.0 for f in plants.EFFECT_PLANT_FIELDS}
+    tables = {
+        "steering": np.zeros((1, 0)),
+        "velocity": np.zeros((1, 0)),
+        "plant": row(plants.PLANT, {**Robot().plant_values(), **effect_columns})[None, :],
+        "actuator": row(actuators.ACTUATOR, torque_limit=np.inf, anti_windup=0.0)[None, :],
+        "sensor": row(sensors.SENSOR, noise_position=0.0, noise_heading=0.0, noise_velocity=0.0,
+                      noise_omega=0.0, period=dt, seed=0, stream=0)[None, :],
+    }
+    components = {"steering": (null_steering,), "velocity": (zero_torque,),
+                  "plant": (plants.ideal_plant,), "actuator": (actuators.no_actuator,),
+                  "sensor": (sensors.exact_sensor,)}
+    out = run_batch(Batch(TimeBase(dt, n), ref, X0, tables, components))
     return out.X[0]
 
 
@@ -80,10 +92,9 @@ def test_batch_of_different_robots_equals_single_runs():
     plants = [PlantSpec(mass_scale=s, inertia_scale=q) for s, q in ((1.1, 1.1), (0.9, 1.05), (1.2, 0.8))]
     starts = [Initial(), Initial(x=2.5, theta=0.2), Initial(y=1.0, omega=0.0)]
     singles = [w.simulate(sc.replace(plant=p, initial=s)) for p, s in zip(plants, starts)]
-    preps = [prepare(sc.replace(plant=p, initial=s)) for p, s in zip(plants, starts)]
-    stack = lambda name: np.vstack([getattr(q, name) for q in preps])  # noqa: E731
-    out = run_batch(preps[0].kernel, preps[0].ref_table, 0.001, sc.simulation.n_steps, stack("X0"),
-                    stack("SP"), stack("VP"), stack("PP"), traced=(0, 1, 2), chunk=2, threads=2, pieces=3)
+    batch = Batch.from_scenarios([sc.replace(plant=p, initial=s) for p, s in zip(plants, starts)])
+    assert batch.time.dt == 0.001 and batch.time.n_steps == sc.simulation.n_steps
+    out = run_batch(batch, traced=(0, 1, 2), trace_every=1, chunk=2, threads=2, pieces=3)
     for k, r in enumerate(singles):
         batch_trace = out.trace[k]
         single = np.column_stack([r[c] for c in CHANNELS])
@@ -111,11 +122,11 @@ def test_divergence_is_reported_with_time_and_quantity():
 
 def test_failure_of_one_robot_leaves_the_others_untouched():
     sc = w.Scenario(simulation=Simulation(t_final=3.0))
-    good, bad = prepare(sc), prepare(sc.replace(initial=Initial(theta=math.pi / 2), velocity=w.ISMC(k1=1, k2=1)))
-    X0 = np.vstack([good.X0, bad.X0, good.X0])
-    SP = np.vstack([good.SP, bad.SP, good.SP])
-    VP = np.vstack([good.VP, bad.VP, good.VP])
-    out = run_batch(good.kernel, good.ref_table, 0.001, 3000, X0, SP, VP, good.PP, traced=(0,))
+    good = Batch.from_scenario(sc)
+    bad = Batch.from_scenario(sc.replace(initial=Initial(theta=math.pi / 2), velocity=w.ISMC(k1=1, k2=1)))
+    batch = concat([good, bad, good])
+    assert batch.time.dt == 0.001 and batch.time.n_steps == 3000
+    out = run_batch(batch, traced=(0,))
     assert list(out.status) == [OK, SINGULAR, OK]
     assert np.array_equal(out.final[0], out.final[2])
     assert out.final[0, IX["t"]] == 3.0
@@ -132,11 +143,11 @@ def test_zero_order_hold_holds_the_control_over_each_period():
 
 
 def test_chunking_and_threads_do_not_change_results():
-    p = prepare(paper.cases()["uncertain"].replace(simulation=Simulation(t_final=2.0)))
-    X0 = np.repeat(p.X0, 7, 0)
-    X0[:, 0] += np.linspace(-0.5, 0.5, 7)
-    runs = [run_batch(p.kernel, p.ref_table, 0.001, 2000, X0, p.SP, p.VP, p.PP, traced=(3,),
-                      band_every=100, chunk=c, threads=t, pieces=k)
+    sc = paper.cases()["uncertain"].replace(simulation=Simulation(t_final=2.0))
+    batch = Batch.from_scenarios([sc] * 7)
+    assert batch.time.dt == 0.001 and batch.time.n_steps == 2000
+    batch.X0[:, 0] += np.linspace(-0.5, 0.5, 7)
+    runs = [run_batch(batch, traced=(3,), trace_every=1, band_every=100, chunk=c, threads=t, pieces=k)
             for c, t, k in ((1, 1, 1), (64, 2, 2), (3, 2, 5))]
     for other in runs[1:]:
         for name in ("final", "metrics", "trace", "band"):

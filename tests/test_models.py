@@ -9,7 +9,21 @@ from pydantic import ValidationError
 from wmrtrack.model.robot import Robot
 from wmrtrack.model.kinematics import nonholonomic_residual, torque_sum_difference, wheel_torques
 from wmrtrack.model.angles import wrap_angle
-from wmrtrack.model.plants import ideal_plant
+from wmrtrack.engine.layout import row
+from wmrtrack.model.plants import EFFECT_PLANT_FIELDS, PLANT, ideal_plant
+
+
+def _plant_table(robot):
+    """A one-robot plant table: the robot's columns, no friction or disturbance."""
+    return row(PLANT, {**robot.plant_values(), **{f: 0.0 for f in EFFECT_PLANT_FIELDS}})[None, :]
+
+
+def test_plant_values_are_the_robot_columns_of_the_plant_table():
+    r = Robot(mass=2.0, inertia=3.0, wheel_radius=0.5, half_axle=0.4, friction_force=-1.0,
+              friction_torque=0.6)
+    P = _plant_table(r)
+    assert (P[0, PLANT.mass], P[0, PLANT.inertia], P[0, PLANT.wheel_radius], P[0, PLANT.half_axle],
+            P[0, PLANT.friction_force], P[0, PLANT.friction_torque]) == (2.0, 3.0, 0.5, 0.4, -1.0, 0.6)
 
 
 def test_derived_gains_are_eq13():
@@ -45,7 +59,7 @@ def test_wheel_torque_mapping_round_trip_and_convention():
 
 
 def test_right_wheel_pushing_harder_turns_counter_clockwise():
-    P = Robot().plant_row()[None, :]
+    P = _plant_table(Robot())
     u1, u2 = torque_sum_difference(1.0, 2.0)  # tau_R > tau_L
     vdot, wdot = ideal_plant(0.0, 0.0, 0.0, 0.0, u1, u2, P, 0)
     assert wdot > 0 and vdot > 0
@@ -54,7 +68,7 @@ def test_right_wheel_pushing_harder_turns_counter_clockwise():
 def test_dynamics_follow_eq3_with_friction():
     r = Robot(mass=2.0, inertia=3.0, wheel_radius=0.5, half_axle=0.4, friction_force=-1.0,
               friction_torque=0.6)
-    P = r.plant_row()[None, :]
+    P = _plant_table(r)
     vdot, wdot = ideal_plant(0.0, 0.0, 0.0, 0.0, 4.0, 2.0, P, 0)
     # M v' - f_f = u1 / r ; I w' - tau_f = L u2 / r
     assert 2.0 * vdot - (-1.0) == pytest.approx(4.0 / 0.5)

@@ -139,7 +139,8 @@ print(json.dumps({"hits": sum(kernel.stats.cache_hits.values()),
 
 
 def test_draws_depend_on_the_seed_and_sample_only():
-    spec = _scenario().extras["montecarlo"]
+    spec = MonteCarloSpec.of(_scenario())
+    assert isinstance(spec, MonteCarloSpec) and (spec.samples, spec.seed) == (8, 3)
     a = draw_values(spec, samples=50, seed=11)
     assert np.array_equal(a, draw_values(spec, samples=50, seed=11))
     assert not np.any(a[:, :5] == draw_values(spec, samples=50, seed=12)[:, :5])
@@ -199,6 +200,7 @@ def test_a_distribution_round_trips_through_toml():
 
     back = parse_scenario(tomllib.loads(sc.to_toml()))
     assert back.extras["montecarlo"] == sc.extras["montecarlo"]
+    assert MonteCarloSpec.of(back) == MonteCarloSpec.of(sc)
     assert Distribution(normal=(1.0, 0.5), truncate=(0.0, 2.0)).text() == \
         "normal = [1, 0.5], truncate = [0, 2]"
 
@@ -232,7 +234,8 @@ def test_values_a_key_refuses_mark_the_sample_invalid_and_it_is_not_run():
     assert [s == "invalid" for s in mc.status] == list(bad)
     assert all("mass_scale" in m and "must be > 0" in m for m, b in zip(mc.messages, bad) if b)
     assert np.all(np.isnan(mc.band[bad])) and all(np.isnan(mc.results["e1"][bad]))
-    assert "invalid" not in mc.failures() or mc.failures()["invalid"] == bad.sum()
+    assert mc.status.count("ok") == 12 - int(bad.sum())  # every valid sample ran to the end
+    assert mc.failures() == {"invalid": int(bad.sum())}
 
 
 def test_each_sample_has_its_own_noise_stream():

@@ -13,7 +13,8 @@ from pydantic import Field
 from cli_utils import invoke, run_subprocess
 from wmrtrack import ScenarioError, load_scenario, parse_scenario
 from wmrtrack.model.config import Config
-from wmrtrack.scenario.scenario import EXTRA_TABLES
+from wmrtrack.scenario import scenario as scenario_module
+from wmrtrack.scenario.scenario import register_study_table
 from wmrtrack.scenario.check import check_scenario
 
 CORPUS = Path(__file__).with_name("corpus")
@@ -163,23 +164,62 @@ class _Ramp(Config):
     slope: float = Field(1.0, description="[N/s]")
 
 
+STUDY_MODELS = {"study": _Study, "wind": {"gust": _Gust, "ramp": _Ramp}}
+
+
 @pytest.fixture
 def extra_tables(monkeypatch):
-    monkeypatch.setitem(EXTRA_TABLES, "study", _Study)
-    monkeypatch.setitem(EXTRA_TABLES, "wind", {"gust": _Gust, "ramp": _Ramp})
+    """Study tables [study] and [wind], declared as a study module declares its own."""
+    monkeypatch.setattr(scenario_module, "STUDY_TABLES", set(scenario_module.STUDY_TABLES))
+    for name in STUDY_MODELS:
+        register_study_table(name)
+    assert set(STUDY_MODELS) <= scenario_module.STUDY_TABLES
+
+
+def _study_problems(sc, name):
+    """What a study does with its table: parse the raw ``sc.extras[name]`` with
+    its model (or its registry keyed by ``type``): (object, problems)."""
+    return scenario_module._validate_table(name, STUDY_MODELS[name], sc.extras[name])
+
+
+def _study(sc, name):
+    """The parsed study table, or a ScenarioError with one line per problem."""
+    obj, problems = _study_problems(sc, name)
+    if problems:
+        raise ScenarioError([p.text for p in problems])
+    return obj
 
 
 def _problems(data) -> list[str]:
-    with pytest.raises(ScenarioError) as info:
-        parse_scenario(data)
+    sc = parse_scenario(data)  # a study table is kept as given ...
+    assert set(sc.extras) == set(data)
+    with pytest.raises(ScenarioError) as info:  # ... and its study refuses it
+        for name in sc.extras:
+            _study(sc, name)
     return info.value.problems
 
 
-def test_extra_tables_validate_and_land_in_extras(extra_tables):
-    sc = parse_scenario({"study": {"samples": 5, "vary": {"plant.mass": {"uniform": [1, 2]}}},
-                         "wind": {"type": "ramp", "slope": 2.0}})
-    assert sc.extras["study"].vary["plant.mass"].uniform == (1.0, 2.0)
-    assert sc.extras["wind"].slope == 2.0
+def test_a_study_table_is_unknown_until_declared():
+    data = {"study": {"samples": 5}}
+    with pytest.raises(ScenarioError, match=r"unknown table \[study\]"):
+        parse_scenario(data)
+
+
+def test_extra_tables_stay_raw_in_extras_and_validate_in_their_study(extra_tables):
+    data = {"study": {"samples": 5, "vary": {"plant.mass": {"uniform": [1, 2]}}},
+            "wind": {"type": "ramp", "slope": 2.0}}
+    sc = parse_scenario(data)
+    assert sc.extras == data
+    assert sc.to_dict()["study"] == data["study"] and sc.to_dict()["wind"] == data["wind"]
+    assert _study(sc, "study").vary["plant.mass"].uniform == (1.0, 2.0)
+    wind = _study(sc, "wind")
+    assert isinstance(wind, _Ramp) and wind.slope == 2.0
+
+
+def test_a_study_table_must_be_a_table(extra_tables):
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario({"study": 5})
+    assert info.value.problems == ["study = 5: must be a table [study], not an integer"]
 
 
 @pytest.mark.parametrize("data,line", [
@@ -205,9 +245,11 @@ def test_extra_tables_get_the_same_messages(extra_tables, data, line):
 
 
 def test_extra_table_lines_are_located_in_the_file(extra_tables, tmp_path):
+    from wmrtrack.scenario.toml_lines import key_lines, locate
+
     sc = tmp_path / "s.toml"
     sc.write_text('[study]\nsamples = 3\n\n[study.vary."plant.mass"]\nuniform = [1.0]\n')
-    with pytest.raises(ScenarioError) as info:
-        load_scenario(sc)
-    assert info.value.problems == [
+    _, problems = _study_problems(load_scenario(sc), "study")
+    lines = key_lines(sc.read_text())
+    assert [f"{sc}:{locate(lines, p.loc)}: {p.text}" for p in problems] == [
         f'{sc}:5: [study.vary."plant.mass"] uniform = [1.0]: must have 2 items']

@@ -108,6 +108,24 @@ def test_mutated_dict_validates_or_raises_scenario_error(data):
         _assert_good_error(err)
     else:
         assert isinstance(sc, Scenario)
+        dumped = sc.to_dict()
+        # every value the mutant gives is the parsed scenario's value at that key
+        for path in _paths(data):
+            given_value = _parent(data, path)[path[-1]]
+            if isinstance(given_value, dict):
+                continue
+            assert _same_value(_parent(dumped, path).get(path[-1]), given_value), (path, given_value)
+        # and the resolved scenario round-trips through to_dict unchanged
+        assert parse_scenario(dumped).to_dict() == dumped
+
+
+def _same_value(parsed, given):
+    if isinstance(given, (list, tuple)):
+        return (isinstance(parsed, (list, tuple)) and len(parsed) == len(given)
+                and all(_same_value(p, g) for p, g in zip(parsed, given)))
+    if isinstance(given, float) and math.isnan(given):
+        return isinstance(parsed, float) and math.isnan(parsed)
+    return parsed == given and isinstance(parsed, bool) == isinstance(given, bool)
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
