@@ -24,10 +24,10 @@ fast (measured in ``benchmarks/bench_montecarlo.py``):
   divergence check then reports, instead of raising) and the fast-math flag
   :data:`FASTMATH` (reciprocals); never ``nnan`` or ``ninf``, which would
   let the compiler drop the non-finite checks;
-* the compiler may vectorise a robot loop across robots (it does with CTC,
-  not with ISMC, whose switching function calls tanh); without contracted
-  multiply-adds a vector lane does exactly the scalar arithmetic (and glibc's
-  sincos equals its sin and cos), so the numbers never depend on it;
+* the compiler may vectorise a robot loop across robots (it does not with
+  the present stage loop, for any law); without contracted multiply-adds a
+  vector lane would do exactly the scalar arithmetic (and glibc's sincos
+  equals its sin and cos), so the numbers never depend on it;
 * the components are inlined at one place only, the robot loop of the
   stages in :func:`kernel` (numba's compile time grows with every inlined
   copy and every level of inlining, so that loop is written in the kernel
