@@ -93,12 +93,8 @@ def test_montecarlo_that_cannot_fit_in_memory_is_refused_before_allocating(tmp_p
 def test_montecarlo_memory_estimate():
     from wmrtrack.scenario.scenario import load_scenario
     from wmrtrack.studies import memory, montecarlo
-    from wmrtrack.engine.channels import CHANNELS
     from wmrtrack.errors import ScenarioError
 
-    for name in ("BAND_POINTS", "BAND_BYTES", "TRACE_POINTS", "TRACED"):  # mirrored constants
-        assert getattr(memory, name) == getattr(montecarlo, name), name
-    assert memory.CHANNELS == len(CHANNELS)
     assert memory.METRICS >= len(montecarlo.METRIC_COLUMNS)
     sc = load_scenario(MONTECARLO)
     small, big = memory.montecarlo_bytes(sc, 1000), memory.montecarlo_bytes(sc, 10**9)

@@ -130,7 +130,7 @@ def run(scenario, out, force, no_figures, animate, quiet):
     (Ctrl-C, SIGTERM) leaves no folder behind and an earlier result intact.
     """
     from wmrtrack.report.outputs import check_target, output_dir
-    from wmrtrack.scenario.check import locate_problems
+    from wmrtrack.scenario.check import located
     from wmrtrack.scenario.scenario import load_scenario
     from wmrtrack.studies.single import simulate
 
@@ -144,7 +144,7 @@ def run(scenario, out, force, no_figures, animate, quiet):
         try:
             result = _in_background(lambda: simulate(sc), bar)
         except ScenarioError as err:
-            raise ScenarioError(locate_problems(err.problems, scenario), str(scenario)) from None
+            raise located(err, scenario) from None
         if not result.ok:
             raise SimulationError(f"{scenario}: {result.message}")
         with output_dir(out, force, protect=[scenario]) as tmp:
@@ -167,14 +167,14 @@ def run(scenario, out, force, no_figures, animate, quiet):
 
 def _check_study_tables(sc, path) -> None:
     """Parse the study tables of a scenario (each study parses its own)."""
-    from wmrtrack.scenario.check import locate_problems
+    from wmrtrack.scenario.check import located
     from wmrtrack.studies.montecarlo import MonteCarloSpec
 
     if "montecarlo" in sc.extras:
         try:
             MonteCarloSpec.of(sc)
         except ScenarioError as err:
-            raise ScenarioError(locate_problems(err.problems, path), str(path)) from None
+            raise located(err, path) from None
 
 
 @cli.command()
@@ -268,6 +268,7 @@ def compare(spec, out, force, quiet):
     limits.  A failed run (singular, diverged) is a row of the results.
     """
     from wmrtrack.report.outputs import check_target, output_dir
+    from wmrtrack.scenario.check import located
     from wmrtrack.studies.compare import (
         OUTPUT_FILES,
         load_spec,
@@ -288,7 +289,7 @@ def compare(spec, out, force, quiet):
         try:
             result = run_compare(sp, progress=bar)
         except ScenarioError as err:
-            raise (err.with_source(spec) if spec else err) from None
+            raise (located(err, spec) if spec else err) from None
         with output_dir(out, force, protect=protect) as tmp:
             bar.stage("compare: writing tables and figure")
             write_outputs(result, tmp)
@@ -324,7 +325,7 @@ def montecarlo(scenario, samples, seed, out, force, threads, quiet):
     import numpy as np
 
     from wmrtrack.report.outputs import check_target, output_dir
-    from wmrtrack.scenario.check import locate_problems
+    from wmrtrack.scenario.check import located
     from wmrtrack.scenario.scenario import load_scenario
     from wmrtrack.studies.montecarlo import MonteCarloSpec, monte_carlo
 
@@ -337,13 +338,7 @@ def montecarlo(scenario, samples, seed, out, force, threads, quiet):
     try:
         spec = MonteCarloSpec.of(sc)
     except ScenarioError as err:
-        raise ScenarioError(locate_problems(err.problems, scenario), str(scenario)) from None
-    from wmrtrack.studies.memory import check_montecarlo_fits
-
-    try:  # before anything is allocated
-        check_montecarlo_fits(sc, samples)
-    except ScenarioError as err:
-        raise ScenarioError(locate_problems(err.problems, scenario), str(scenario)) from None
+        raise located(err, scenario) from None
     check_target(out, force, protect=[scenario])
     bar = progress_bar(quiet=quiet)
     try:
@@ -352,7 +347,7 @@ def montecarlo(scenario, samples, seed, out, force, threads, quiet):
             with np.errstate(all="ignore"):
                 result = monte_carlo(sc, samples, seed, threads=threads, progress=bar)
         except ScenarioError as err:
-            raise ScenarioError(locate_problems(err.problems, scenario), str(scenario)) from None
+            raise located(err, scenario) from None
         with output_dir(out, force, protect=[scenario]) as tmp:
             bar.stage("montecarlo: writing samples.csv, summary.json and figures")
             result.save(tmp)

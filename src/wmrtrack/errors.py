@@ -14,28 +14,45 @@ that cannot finish raises (or reports) :class:`SimulationError`, exit code 1.
 """
 
 
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One problem with an input: ``loc`` is where it is, as (table, key, ...)
+    (``()`` when it concerns the input as a whole), ``text`` the line that
+    names it, without a file or line number."""
+
+    loc: tuple
+    text: str
+
+
 class ScenarioError(ValueError):
     """A scenario (file, dict or argument) that is not valid.
 
-    ``problems`` holds one line per problem, all those found in one pass:
-    ``file:line:`` when the scenario came from a file (``file:line:column:``
-    for TOML syntax errors), then the table and key, the value and the rule
-    it breaks, e.g. ``[simulation] dt = 0: must be > 0`` or
-    ``unknown key 'mas' in [robot]; did you mean 'mass'?``.  ``source`` is
-    the file (or None); ``str(err)`` joins the lines.  A subclass of
-    ValueError, so ``except ValueError`` catches it too.
+    ``issues`` holds the problems as :class:`Problem` objects (location,
+    message), all those found in one pass; ``problems`` the lines shown to
+    the user, one per problem: ``file:line:`` when the scenario came from a
+    file and the location is known (``file:line:column:`` for TOML syntax
+    errors), then the table and key, the value and the rule it breaks, e.g.
+    ``[simulation] dt = 0: must be > 0`` or ``unknown key 'mas' in [robot];
+    did you mean 'mass'?``.  ``source`` is the file the lines name (or None);
+    ``str(err)`` joins the lines.  A subclass of ValueError, so ``except
+    ValueError`` catches it too.  Problems given as plain strings have no
+    location.
     """
 
-    def __init__(self, problems, source: str | None = None):
-        self.problems = [str(p) for p in problems]
+    def __init__(self, problems, source: str | None = None, lines=None):
+        self.issues = [p if isinstance(p, Problem) else Problem((), str(p)) for p in problems]
+        self.problems = [str(x) for x in lines] if lines is not None else [p.text for p in self.issues]
         self.source = source
         super().__init__("\n".join(self.problems))
 
     def with_source(self, source) -> "ScenarioError":
-        """The same problems, each prefixed with ``source:`` unless it already names it."""
+        """The same problems, each line prefixed with ``source:`` unless it already names it."""
         source = str(source)
         lines = [p if p.startswith(source + ":") else f"{source}: {p}" for p in self.problems]
-        return ScenarioError(lines, source)
+        return ScenarioError(self.issues, source, lines)
 
 
 class SimulationError(RuntimeError):

@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 
 from wmrtrack.engine.layout import row
-from wmrtrack.errors import ScenarioError
+from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model import actuators, plants, sensors
 
 __all__ = ["KINDS", "RowBuilder", "BUILDERS", "PROMOTE", "resolve_velocity", "initial_state"]
@@ -68,8 +68,9 @@ def resolve_velocity(scenario, ref_row0):
     x, y, th, v, w = scenario.initial.state()
     code, vc, wc, _, _ = scenario.steering.commands(ref_row0, x, y, th, v, w)
     if code != 0:
-        raise ScenarioError(["[velocity] the gain rule needs the initial velocity errors, but the "
-                             "steering law is singular at the initial pose; give k1 and k2"])
+        raise ScenarioError([Problem(("velocity",), "[velocity] the gain rule needs the initial velocity "
+                                     "errors, but the steering law is singular at the initial pose; "
+                                     "give k1 and k2")])
     return law.resolve(v - vc, w - wc)
 
 
@@ -106,14 +107,22 @@ def _actuator_row(sc, ref_row0, stream):
     return row(actuators.ACTUATOR, torque_limit=a.torque_limit, anti_windup=float(a.anti_windup))
 
 
-def _sensor_row(sc, ref_row0, stream):
-    s = sc.sensor
-    sim = sc.simulation
-    period = (s.period if s else None) or sim.control_period or sim.dt
+def sensor_period(sensor, simulation, where=("sensor",), shown=None) -> float:
+    """The sensor's sample period [s]: its own, else the control period, else
+    dt; a whole multiple of dt (else ScenarioError at the table ``where``,
+    written ``[shown]``)."""
+    sim = simulation
+    period = (sensor.period if sensor else None) or sim.control_period or sim.dt
     m = period / sim.dt
     if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
-        raise ScenarioError([f"[sensor] period = {period} is not a whole multiple of "
-                             f"[simulation] dt = {sim.dt}"])
+        raise ScenarioError([Problem((*where, "period"), f"[{shown or '.'.join(where)}] period = {period} is not "
+                                     f"a whole multiple of [simulation] dt = {sim.dt}")])
+    return period
+
+
+def _sensor_row(sc, ref_row0, stream):
+    s = sc.sensor
+    period = sensor_period(s, sc.simulation)
     if s is None:
         return row(sensors.SENSOR, noise_position=0.0, noise_heading=0.0, noise_velocity=0.0,
                    noise_omega=0.0, period=period, seed=0, stream=stream)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmrtrack.errors import ScenarioError
+from wmrtrack.errors import Problem, ScenarioError
 
 
 def stage_grid(n_steps: int, dt: float) -> np.ndarray:
@@ -14,23 +14,27 @@ def stage_grid(n_steps: int, dt: float) -> np.ndarray:
 MIN_REFERENCE_SPEED = 1e-9
 
 
-def reference_table(reference, n_steps: int, dt: float) -> np.ndarray:
-    """The reference on the RK4 stage grid, checked to be finite and moving."""
+def reference_table(reference, n_steps: int, dt: float, where=("reference",), shown=None) -> np.ndarray:
+    """The reference on the RK4 stage grid, checked to be finite and moving;
+    ``where`` is the table its problems are at (e.g. ``("reference", "circle")``),
+    written ``[shown]`` (default: the parts of ``where`` joined by dots)."""
+    name = shown or ".".join(where)
     table = np.asarray(reference.evaluate(stage_grid(n_steps, dt)), dtype=np.float64)
     if table.shape != (2 * n_steps + 1, 7):
-        raise ScenarioError([f"[reference] evaluate() returned shape {table.shape}, "
-                             f"expected ({2 * n_steps + 1}, 7)"])
+        raise ScenarioError([Problem(where, f"[{name}] evaluate() returned shape {table.shape}, "
+                                            f"expected ({2 * n_steps + 1}, 7)")])
     # a speed through zero shows as v_d ~ 0 on a grid point (where omega_d is
     # 0/0) or, between grid points, as a reversal of the heading theta_d
     slow = np.abs(table[:, 3]) < MIN_REFERENCE_SPEED
     slow[1:] |= np.abs(np.diff(table[:, 2])) > np.pi / 2
     if slow.any():
         k = int(np.argmax(slow))
-        raise ScenarioError([f"[reference] the reference speed v_d reaches zero at t = {k * dt / 2:.4f} s"])
+        raise ScenarioError([Problem(where, f"[{name}] the reference speed v_d reaches zero at "
+                                            f"t = {k * dt / 2:.4f} s")])
     bad = ~np.isfinite(table).all(axis=1)
     if bad.any():
         k = int(np.argmax(bad))
-        raise ScenarioError([f"[reference] is not finite at t = {k * dt / 2:.4f} s"])
+        raise ScenarioError([Problem(where, f"[{name}] is not finite at t = {k * dt / 2:.4f} s")])
     return table
 
 

@@ -1,12 +1,12 @@
-"""Checks that need the reference evaluated, without simulating."""
+"""Checks that need the reference evaluated, without simulating, and the
+placing of a problem's location at its line of the scenario file."""
 
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 
-from wmrtrack.errors import ScenarioError
+from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.scenario.toml_lines import key_lines, locate
 
@@ -22,53 +22,52 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
     """
     import numpy as np
 
-    from wmrtrack.reference.table import reference_table
     from wmrtrack.engine.rows import resolve_velocity
+    from wmrtrack.reference.table import reference_table
 
     sim = scenario.simulation
-    problems: list[str] = []
+    problems: list[Problem] = []
     table = None
     with np.errstate(all="ignore"):
         try:
             table = reference_table(scenario.reference.build(), sim.n_steps, sim.dt)
         except ScenarioError as err:
-            problems.extend(err.problems)
+            problems.extend(err.issues)
         except (ValueError, TypeError, ArithmeticError) as err:
-            problems.append(f"[reference] cannot be evaluated: {err}")
+            problems.append(Problem(("reference",), f"[reference] cannot be evaluated: {err}"))
     if table is not None:
         state0 = scenario.initial.state()
         code, *_ = scenario.steering.commands(table[0], *state0)
         if code != 0:
-            problems.append(f"[initial] theta = {state0[2]:g}: the steering law "
-                            f"{json.dumps(getattr(scenario.steering, 'type', ''))} is singular "
-                            "at the initial pose")
+            problems.append(Problem(("initial", "theta"), (
+                f"[initial] theta = {state0[2]:g}: the steering law "
+                f"{json.dumps(getattr(scenario.steering, 'type', ''))} is singular at the initial pose")))
         else:
             try:
                 resolve_velocity(scenario, table[0])
             except ScenarioError as err:
-                problems.extend(err.problems)
+                problems.extend(err.issues)
     if problems:
-        raise ScenarioError(locate_problems(problems, source), source)
+        err = ScenarioError(problems)
+        raise located(err, source) if source else err
 
 
-_NAMED = re.compile(r"^\[([^\]]+)\](?:\s+([A-Za-z_][A-Za-z0-9_]*))?")
-
-
-def locate_problems(problems: list[str], source) -> list[str]:
-    """Prefix ``source:line:`` to lines that start with "[table] key", when
-    ``source`` is a readable TOML file holding that table or key."""
-    if not source:
-        return problems
+def located(err: ScenarioError, source, text: str | None = None) -> ScenarioError:
+    """``err`` with each line prefixed ``source:line:`` (the line of the table
+    or key the problem is at, or of the first key inside it, in the TOML file
+    ``source``, whose ``text`` is read unless given) or ``source:``.  An
+    error whose lines already name a file is returned as it is."""
+    if err.source is not None or not source:
+        return err
     try:
-        lines = key_lines(Path(source).read_text(encoding="utf-8"))
+        lines = key_lines(text if text is not None else Path(source).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError):
         lines = {}
     out = []
-    for p in problems:
-        m = _NAMED.match(p)
+    for p in err.issues:
         n = None
-        if m:
-            loc = tuple(m.group(1).split(".")) + ((m.group(2),) if m.group(2) else ())
-            n = locate(lines, loc)
-        out.append(f"{source}:{n}: {p}" if n else f"{source}: {p}")
-    return out
+        if p.loc:
+            n = locate(lines, p.loc) or min(
+                (n for k, n in lines.items() if k[: len(p.loc)] == p.loc), default=None)
+        out.append(f"{source}:{n}: {p.text}" if n else f"{source}: {p.text}")
+    return ScenarioError(err.issues, str(source), out)

@@ -28,16 +28,12 @@ from typing import Any, Literal, Union, get_args, get_origin
 
 from pydantic import BaseModel, ValidationError
 
+from wmrtrack.errors import Problem
+
 MAX_LIST_SHOWN = 40
 """Longest rendering of a value quoted in a message [characters]."""
 
 
-@dataclass(frozen=True)
-class Problem:
-    """One problem: ``loc`` is (table, key, ...); ``text`` the whole line without file/line."""
-
-    loc: tuple
-    text: str
 
 
 _BARE = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -265,18 +261,23 @@ def _clean(text: str, value) -> str:
     return text
 
 
-def _where(table: str, keys: tuple) -> tuple[str, str]:
+def _path(table) -> tuple:
+    """A table's path: ``"robot"`` or ``("condition", "hot", "plant")``."""
+    return tuple(table) if isinstance(table, tuple) else (table,)
+
+
+def _where(table, keys: tuple) -> tuple[str, str]:
     """('[robot]', 'mass') for a location; nested keys go into the brackets."""
     *head, last = keys
-    inner = ".".join([toml_key(table)] + ([path_text(head)] if head else []))
+    inner = path_text((*_path(table), *head))
     if isinstance(last, int):
         return f"[{inner}]", f"[{last}]"
     return f"[{inner}]", toml_key(last)
 
 
-def _line(table: str, keys: tuple, rule: str, value) -> str:
+def _line(table, keys: tuple, rule: str, value) -> str:
     if not keys:
-        return f"[{toml_key(table)}] {rule}"
+        return f"[{path_text(_path(table))}] {rule}"
     where, key = _where(table, keys)
     if value is _MISSING:
         return f"{where} {key}: {rule}"
@@ -286,7 +287,7 @@ def _line(table: str, keys: tuple, rule: str, value) -> str:
     return f"{where}{sep}{key} = {show(value)}: {rule}"
 
 
-def _unknown_key(table: str, label: str, w: _Walk, others: dict) -> str:
+def _unknown_key(table, label: str, w: _Walk, others: dict) -> str:
     key = w.keys[-1]
     where, _ = _where(table, w.keys)
     if label:
@@ -304,21 +305,23 @@ def _unknown_key(table: str, label: str, w: _Walk, others: dict) -> str:
     return text
 
 
-def _loc_of(table: str, w: _Walk, text: str) -> tuple:
+def _loc_of(table, w: _Walk, text: str) -> tuple:
     """Location of a problem; a model-level message that starts with one of
     the model's keys ("control_period = ... is not ...") points at that key."""
     if w.parent is not None and not (w.keys and w.keys[-1] in w.parent.model_fields):
         m = re.match(r"\s*([A-Za-z_][A-Za-z0-9_]*)\b", text)
         if m and m.group(1) in w.parent.model_fields:
-            return (table, *w.keys, m.group(1))
-    return (table, *w.keys)
+            return (*_path(table), *w.keys, m.group(1))
+    return (*_path(table), *w.keys)
 
 
-def model_problems(table: str, model, data: dict, label: str = "",
+def model_problems(table, model, data: dict, label: str = "",
                    others: dict | None = None) -> tuple[Any, list[Problem]]:
     """Validate ``data`` (one table) with ``model``.
 
-    Returns ``(instance, [])`` or ``(None, problems)``.  ``label`` qualifies
+    ``table`` is the table's name, or its path as a tuple for a table inside
+    others (``("condition", "hot", "plant")`` is written ``[condition.hot.plant]``
+    and located there).  Returns ``(instance, [])`` or ``(None, problems)``.  ``label`` qualifies
     the table in unknown-key messages (e.g. ``type "ismc"``); ``others`` maps
     a description of other tables to their key names, so a key written in the
     wrong table is pointed to the right one.
@@ -334,7 +337,7 @@ def model_problems(table: str, model, data: dict, label: str = "",
         for e in err.errors():
             w = _walk(model, e["loc"])
             if e["type"] == "extra_forbidden":
-                problems.append(Problem((table, *w.keys), _unknown_key(table, label, w, others)))
+                problems.append(Problem((*_path(table), *w.keys), _unknown_key(table, label, w, others)))
                 seen.add(w.keys)
                 continue
             rule = _rule(e)
@@ -365,9 +368,10 @@ def model_problems(table: str, model, data: dict, label: str = "",
             rule = "must be " + " or ".join(alts)
             if value is not _MISSING and not isinstance(value, (dict, list)):
                 rule += f", not {toml_type(value)}"
-            problems.append(Problem((table, *keys), _line(table, keys, rule, value)))
+            problems.append(Problem((*_path(table), *keys), _line(table, keys, rule, value)))
             seen.add(keys)
-    problems.extend(p for p in _strict_scalars(table, model, data, ()) if p.loc[1:] not in seen)
+    depth = len(_path(table))
+    problems.extend(p for p in _strict_scalars(table, model, data, ()) if p.loc[depth:] not in seen)
     if problems:
         return None, problems
     return obj, []
@@ -441,7 +445,7 @@ def _strict_scalars(table, model, data, prefix) -> list[Problem]:
             if lits:
                 num = "a number or " if (float in acc or int in acc) else ""
                 rule = f"must be {num}{' or '.join(lits)}, not {toml_type(value)}"
-        out.append(Problem((table, *keys), _line(table, keys, rule, value)))
+        out.append(Problem((*_path(table), *keys), _line(table, keys, rule, value)))
     return out
 
 

@@ -4,7 +4,7 @@ refusal (one line, exit code 2) when the machine does not have it.
 The estimates are deliberately a little high: they count what a study holds
 at its peak (arrays by their sizes, Python objects by a measured size per
 sample), not the interpreter and libraries already loaded.  This module
-imports nothing of wmrtrack but the errors, so any study may call it.
+imports no study but the sizes a Monte Carlo keeps (``montecarlo.keep``).
 """
 
 from __future__ import annotations
@@ -12,24 +12,13 @@ from __future__ import annotations
 import math
 import os
 
-from wmrtrack.errors import ScenarioError
+from wmrtrack.errors import Problem, ScenarioError
 
-# What a Monte Carlo holds (studies/montecarlo.py: monte_carlo); the first
-# four mirror that module's constants of the same names (a test checks them).
-BAND_POINTS = 300
-"""Most time points of the percentile bands."""
+from wmrtrack.engine.channels import CHANNELS as _CHANNELS
+from wmrtrack.studies.montecarlo.keep import BAND_BYTES, BAND_POINTS, TRACE_POINTS, TRACED  # noqa: F401
 
-BAND_BYTES = 128e6
-"""Bytes the bands aim at; with many samples they get fewer time points (at least 2)."""
-
-TRACE_POINTS = 3000
-"""Most time points of a traced sample's time series."""
-
-TRACED = 3
-"""Samples whose whole time series is kept."""
-
-CHANNELS = 28
-"""Channels of a recorded time series (engine.channels.CHANNELS)."""
+CHANNELS = len(_CHANNELS)
+"""Channels of a recorded time series."""
 
 METRICS = 16
 """Per-sample result columns (final errors and metrics), float64 each; a bound."""
@@ -117,16 +106,17 @@ def size_text(n: float) -> str:
 
 
 def check_fits(bytes_needed: int, what: str, hint: str = "make it smaller or split the work "
-               "into several runs", available: int | None = None) -> None:
+               "into several runs", available: int | None = None, loc: tuple = ()) -> None:
     """Raise :class:`ScenarioError` (one line) when ``what`` needs more memory
     than the machine has available: how much it needs, how much there is and
-    ``hint``, what to do instead.  Unknown available memory passes."""
+    ``hint``, what to do instead; ``loc`` is the (table, key) the problem is
+    at, if any.  Unknown available memory passes."""
     if available is None:
         available = available_bytes()
     if available is None or bytes_needed <= available:
         return
-    raise ScenarioError([f"{what} needs about {size_text(bytes_needed)} of memory, but "
-                         f"{size_text(available)} is available; {hint}"])
+    raise ScenarioError([Problem(loc, f"{what} needs about {size_text(bytes_needed)} of memory, but "
+                                      f"{size_text(available)} is available; {hint}")])
 
 
 def max_montecarlo_samples(scenario, available: int) -> int:
@@ -160,4 +150,5 @@ def check_montecarlo_fits(scenario, samples: int | None = None, source: str | No
             "give more samples) or use a machine with more memory" if most else
             "use a machine with more memory")
     what = f"--samples {samples}" if given else f"[montecarlo] samples = {samples}"
-    check_fits(need, f"{source + ': ' if source else ''}{what}: the run", hint, available)
+    check_fits(need, f"{source + ': ' if source else ''}{what}: the run", hint, available,
+               () if given else ("montecarlo", "samples"))

@@ -1,0 +1,56 @@
+"""``wmrtrack compare``: every steering x velocity law, on every reference,
+under every condition, with the same metrics.
+
+A spec (TOML, ``data/compare_default.toml`` by default) names labelled
+tables: ``[steering.<label>]``, ``[velocity.<label>]`` and
+``[reference.<label>]`` (``type`` defaults to the label; an array of type
+names, ``velocity = ["ismc", "pi"]``, is short for tables of defaults), and
+``[condition.<label>]``, each with optional ``plant``, ``initial`` and effect
+sub-tables (:data:`wmrtrack.EFFECT_TABLES`).  ``[simulation]``,
+``[robot]`` and ``[initial]`` are shared.  A spec file replaces the default
+spec section by section.
+
+Batching: the whole comparison is one compiled kernel.  Its steering and
+velocity components dispatch, robot by robot, on a code in the last column
+of the robot's parameter row (:func:`dispatcher`: the laws' own kernels,
+unchanged), and its plant, actuator and sensor are the union that the
+conditions need (:func:`wmrtrack.effects.union`; zero parameters are the
+ideal components bit for bit).  All runs on one reference share its table,
+so each reference is one :func:`wmrtrack.sim.run_batch` call with one robot
+per steering x velocity x condition (per-robot SP, VP, PP, AP, NP rows).
+
+Outputs: ``compare.csv`` (``KEY_COLUMNS``, then :data:`METRIC_COLUMNS`,
+then ``status``, ``message``; metrics empty for a failed run),
+``compare.md`` (one table per reference and condition, the best value of
+each column in bold), ``compare.png`` (heat maps of key metrics) and
+``spec.toml`` (the resolved spec).
+
+Modules: ``spec`` (the spec file), ``run`` (:func:`run_compare`),
+``tables`` (compare.csv, compare.md), ``figure`` (compare.png).
+"""
+
+from wmrtrack.studies.compare.figure import FIGURE_METRICS, figure
+from wmrtrack.studies.compare.run import (
+                                          KEY_COLUMNS,
+                                          METRIC_COLUMNS,
+                                          OUTPUT_FILES,
+                                          CompareResult,
+                                          run_compare,
+)
+from wmrtrack.studies.compare.spec import (
+                                          DEFAULT_SPEC,
+                                          CompareSpec,
+                                          load_spec,
+                                          parse_spec,
+)
+from wmrtrack.studies.compare.tables import (
+                                          MD_COLUMNS,
+                                          best_cells,
+                                          markdown,
+                                          write_csv,
+                                          write_outputs,
+)
+
+__all__ = ["DEFAULT_SPEC", "OUTPUT_FILES", "CompareSpec", "CompareResult", "load_spec", "parse_spec",
+           "run_compare", "write_outputs", "write_csv", "markdown", "figure", "best_cells",
+           "KEY_COLUMNS", "METRIC_COLUMNS", "MD_COLUMNS", "FIGURE_METRICS"]

@@ -1,0 +1,234 @@
+"""The compare spec: labelled laws, references and conditions, validated over the default spec."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from wmrtrack.errors import ScenarioError
+from wmrtrack.laws.steering import STEERING_LAWS
+from wmrtrack.laws.velocity import VELOCITY_LAWS
+from wmrtrack.model.config import Config
+from wmrtrack.model.robot import Robot
+from wmrtrack.reference.specs import REFERENCES
+from wmrtrack.scenario.check import located
+from wmrtrack.scenario.effects import EFFECT_TABLES
+from wmrtrack.scenario.scenario import Scenario
+from wmrtrack.scenario.tables import Initial, PlantSpec, Simulation
+from wmrtrack.scenario.validation import (
+    Problem,
+    model_problems,
+    show,
+    suggest,
+    toml_key,
+)
+
+DEFAULT_SPEC = Path(__file__).parents[2] / "data" / "compare_default.toml"
+
+
+_SECTIONS = ("simulation", "robot", "initial", "steering", "velocity", "reference", "condition")
+
+
+_SHARED = {"simulation": Simulation, "robot": Robot, "initial": Initial}
+
+
+_REGISTRIES = {"steering": STEERING_LAWS, "velocity": VELOCITY_LAWS, "reference": REFERENCES}
+
+
+def _condition_tables() -> dict[str, type[Config]]:
+    return {"plant": PlantSpec, "initial": Initial, **EFFECT_TABLES}
+
+
+@dataclass(frozen=True)
+class CompareSpec:
+    """A validated compare spec; labelled laws, references and conditions in file order."""
+
+    simulation: Simulation
+    robot: Robot
+    initial: Initial
+    steering: dict
+    velocity: dict
+    reference: dict
+    condition: dict = field(default_factory=lambda: {"nominal": {}})
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.steering) * len(self.velocity) * len(self.reference) * len(self.condition)
+
+    def scenario(self, steering: str, velocity: str, reference: str, condition: str) -> Scenario:
+        """The scenario of one run."""
+        cond = self.condition[condition]
+        return Scenario(
+            robot=self.robot, plant=cond.get("plant", PlantSpec()),
+            reference=self.reference[reference], initial=cond.get("initial", self.initial),
+            steering=self.steering[steering], velocity=self.velocity[velocity],
+            simulation=self.simulation,
+            **{k: v for k, v in cond.items() if k in EFFECT_TABLES},
+        )
+
+    def to_dict(self) -> dict:
+        dump = lambda m: {k: v for k, v in m.model_dump(mode="json").items() if v is not None}  # noqa: E731
+        out: dict[str, Any] = {k: dump(getattr(self, k)) for k in _SHARED}
+        for k in _REGISTRIES:
+            out[k] = {label: dump(m) for label, m in getattr(self, k).items()}
+        out["condition"] = {label: {t: dump(m) for t, m in c.items()} for label, c in self.condition.items()}
+        return out
+
+    def to_toml(self) -> str:
+        import tomli_w
+
+        return tomli_w.dumps(self.to_dict())
+
+
+def _labelled(section: str, value) -> tuple[dict, list[Problem]]:
+    """``{label: table}`` from an array of type names or a table of tables."""
+    if isinstance(value, list):
+        if not all(isinstance(v, str) for v in value):
+            return {}, [Problem((section,), f"{section} = {show(value)}: must be an array of type "
+                                           f"names or tables [{section}.<label>]")]
+        dup = sorted({v for v in value if value.count(v) > 1})
+        if dup:
+            return {}, [Problem((section,), f"{section} = {show(value)}: names {', '.join(dup)} "
+                                           "more than once")]
+        value = {name: {} for name in value}
+    if not isinstance(value, dict):
+        return {}, [Problem((section,), f"{section} = {show(value)}: must be an array of type "
+                                       f"names or tables [{section}.<label>]")]
+    if not value:
+        return {}, [Problem((section,), f"[{section}] names nothing; give at least one "
+                                       f"[{section}.<label>]")]
+    bad = [Problem((section, k), f"{section}.{toml_key(k)} = {show(v)}: must be a table "
+                                 f"[{section}.{toml_key(k)}]")
+           for k, v in value.items() if not isinstance(v, dict)]
+    return value, bad
+
+
+def _parse_registered(section: str, value) -> tuple[dict, list[Problem]]:
+    registry = _REGISTRIES[section]
+    tables, problems = _labelled(section, value)
+    out = {}
+    for label, data in tables.items():
+        if not isinstance(data, dict):
+            continue
+        kind = data.get("type", label)
+        if not isinstance(kind, str) or kind not in registry:
+            valid = ", ".join(f'"{k}"' for k in sorted(registry))
+            close = suggest(kind, registry) if isinstance(kind, str) else None
+            hint = f'; did you mean "{close}"?' if close else ""
+            what = "type" if "type" in data else "type (from the label)"
+            problems.append(Problem((section, label, "type"),
+                                    f"[{section}.{toml_key(label)}] {what} = {show(kind)}: unknown "
+                                    f"type; one of {valid}{hint}"))
+            continue
+        try:
+            obj, errs = model_problems((section, label), registry[kind], {**data, "type": kind},
+                                       f'type "{kind}"')
+        except (ValueError, TypeError) as err:
+            obj, errs = None, [Problem((section,), f"[{section}] {err}")]
+        problems.extend(errs)
+        if obj is not None:
+            out[label] = obj
+    return out, problems
+
+
+def _parse_conditions(value) -> tuple[dict, list[Problem]]:
+    tables, problems = _labelled("condition", value)
+    known = _condition_tables()
+    out = {}
+    for label, data in tables.items():
+        if not isinstance(data, dict):
+            continue
+        cond, ok = {}, True
+        for name, sub in data.items():
+            where = f"[condition.{toml_key(label)}]"
+            if name not in known:
+                close = suggest(name, known)
+                hint = (f"; did you mean {close!r}?" if close
+                        else f"; a condition holds {', '.join(f'[{where[1:-1]}.{k}]' for k in known)}")
+                problems.append(Problem(("condition", label, name),
+                                        f"unknown table {name!r} in {where}{hint}"))
+                ok = False
+                continue
+            if not isinstance(sub, dict):
+                problems.append(Problem(("condition", label, name),
+                                        f"{where[1:-1]}.{name} = {show(sub)}: must be a table"))
+                ok = False
+                continue
+            obj, errs = model_problems(("condition", label, name), known[name], sub)
+            problems.extend(errs)
+            if obj is None:
+                ok = False
+            else:
+                cond[name] = obj
+        if ok:
+            out[label] = cond
+    return out, problems
+
+
+def parse_spec(data: dict, source: str | None = None, text: str | None = None) -> CompareSpec:
+    """Validate a spec dict over the default spec; raise :class:`ScenarioError`
+    with one line per problem (``file:line:`` when ``source`` and ``text`` are given)."""
+    problems: list[Problem] = []
+    if not isinstance(data, dict):
+        problems.append(Problem((), "a compare spec must be a table of tables"))
+        data = {}
+    for key in data:
+        if key not in _SECTIONS:
+            close = suggest(key, _SECTIONS)
+            hint = f"; did you mean {close!r}?" if close else f"; valid: {', '.join(_SECTIONS)}"
+            problems.append(Problem((key,), f"unknown section {key!r} in the compare spec{hint}"))
+    merged = {**_default_data(), **{k: v for k, v in data.items() if k in _SECTIONS}}
+    parts: dict[str, Any] = {}
+    for name, model in _SHARED.items():
+        value = merged.get(name, {})
+        if not isinstance(value, dict):
+            problems.append(Problem((name,), f"{name} = {show(value)}: must be a table [{name}]"))
+            continue
+        obj, errs = model_problems(name, model, value)
+        problems.extend(errs)
+        parts[name] = obj
+    for name in _REGISTRIES:
+        parts[name], errs = _parse_registered(name, merged.get(name))
+        problems.extend(errs)
+    parts["condition"], errs = _parse_conditions(merged.get("condition"))
+    problems.extend(errs)
+    if problems:
+        _raise(problems, source, text)
+    return CompareSpec(**parts)
+
+
+def _raise(problems, source, text):
+    err = ScenarioError(problems)
+    raise located(err, source, text) if source else err
+
+
+_DEFAULT_DATA: dict | None = None
+
+
+def _default_data() -> dict:
+    global _DEFAULT_DATA
+    if _DEFAULT_DATA is None:
+        _DEFAULT_DATA = tomllib.loads(DEFAULT_SPEC.read_text(encoding="utf-8"))
+    return _DEFAULT_DATA
+
+
+def load_spec(path=None) -> CompareSpec:
+    """Read and validate a spec file (``None``: the default spec)."""
+    if path is None:
+        return parse_spec({})
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError([f"{path}: no such file"], str(path)) from None
+    except IsADirectoryError:
+        raise ScenarioError([f"{path}: is a folder, not a spec file"], str(path)) from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ScenarioError([f"{path}: cannot read: {err}"], str(path)) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError([f"{path}: TOML syntax error: {err}"], str(path)) from None
+    return parse_spec(data, str(path), text)

@@ -1,0 +1,90 @@
+"""Sample scenarios: the scenario with the drawn values set, and the checks only it can make."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from pydantic import ValidationError
+
+from wmrtrack.errors import Problem, ScenarioError
+from wmrtrack.scenario.scenario import OPTIONAL_TABLES, Scenario
+from wmrtrack.scenario.validation import model_problems
+from wmrtrack.studies.montecarlo.spec import CORE_TABLES, MonteCarloSpec, numeric_kind
+
+
+def _base_data(scenario: Scenario, table: str) -> dict:
+    obj = getattr(scenario, table)
+    return {} if obj is None else obj.model_dump(exclude_unset=True)
+
+
+def _model_of(scenario: Scenario, table: str):
+    return type(getattr(scenario, table)) if table in CORE_TABLES else OPTIONAL_TABLES[table]
+
+
+def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
+    """Problems only the scenario shows: a key its table's type lacks, a
+    structure no value repairs, a bounded support that breaks a constraint."""
+    problems = []
+    for path, dist in spec.vary.items():
+        table, key = path.split(".")
+        model = _model_of(scenario, table)
+        shown = json.dumps(path)
+        if key not in model.model_fields:
+            kind = getattr(getattr(scenario, table, None), "type", None)
+            label = f"[{table}] type {json.dumps(kind)}" if kind else f"[{table}]"
+            numeric = [k for k in model.model_fields if numeric_kind(model, k)]
+            problems.append(Problem(("montecarlo", "vary", path),
+                                    f"[montecarlo] vary key {shown}: {label} has no key {key!r}; "
+                                    f"its numeric keys: {', '.join(numeric)}"))
+            continue
+        base = _base_data(scenario, table)
+        lo, hi = dist.support()
+        tries = [dist.center()] + [v for v in ((dist.choice or []) + [lo, hi]) if math.isfinite(v)]
+        for value in dict.fromkeys(tries):
+            value = int(value) if numeric_kind(model, key) == "int" else float(value)
+            _, errs = model_problems(table, model, {**base, key: value})
+            if errs:
+                problems.append(Problem(("montecarlo", "vary", path),
+                                        f"[montecarlo] vary key {shown} ({dist.text()}) reaches "
+                                        f"{value:g}: {errs[0].text}"))
+                break
+    if problems:
+        raise ScenarioError(problems)
+
+
+class _Sampler:
+    """Builds sample scenarios: ``scenario`` with ``keys`` (dotted paths) set to values."""
+
+    def __init__(self, scenario: Scenario, keys):
+        self.scenario = scenario
+        self.tables: dict[str, tuple] = {}  # table -> (model, base data, [(column, key, kind)])
+        for q, path in enumerate(keys):
+            table, key = path.split(".")
+            if table not in self.tables:
+                self.tables[table] = (_model_of(scenario, table), _base_data(scenario, table), [])
+            model = self.tables[table][0]
+            self.tables[table][2].append((q, key, numeric_kind(model, key)))
+
+    def __call__(self, values) -> Scenario:
+        core, problems = {}, []
+        for table, (model, base, items) in self.tables.items():
+            data = dict(base)
+            for q, key, kind in items:
+                data[key] = int(values[q]) if kind == "int" else float(values[q])
+            try:
+                obj = model.model_validate(data)
+            except ValidationError:
+                _, errs = model_problems(table, model, data)
+                problems += errs
+                continue
+            core[table] = obj
+        if problems:
+            raise ScenarioError(problems)
+        return self.scenario.replace(**core) if core else self.scenario
+
+
+def sample_scenario(scenario: Scenario, keys, values) -> Scenario:
+    """The scenario of one sample: ``scenario`` with ``keys`` (dotted paths) set
+    to ``values``.  Raises :class:`ScenarioError` for values a key refuses."""
+    return _Sampler(scenario, keys)(values)
