@@ -7,12 +7,22 @@ import json
 
 import numpy as np
 import pytest
-import user_law  # noqa: F401  (registers the "damped" velocity law)
 from cli_utils import invoke
 
 from wmrtrack.laws import VELOCITY_LAWS, VelocityLaw, register_velocity_law
 from wmrtrack.studies.paper import cases
 from wmrtrack.studies.single import simulate
+
+@pytest.fixture(autouse=True, scope="module")
+def damped_law():
+    """The law registered for this module's tests only (other tests see the
+    package's laws alone)."""
+    import user_law
+
+    register_velocity_law(user_law.Damped)
+    yield user_law
+    VELOCITY_LAWS.pop("damped", None)
+
 
 SCENARIO = """\
 [velocity]
@@ -27,7 +37,7 @@ t_final = 3.0
 def _expected(gain):
     """The same closed loop by hand: a run of the paper's nominal case with
     the law's parameters, so the CLI numbers can be checked against it."""
-    sc = cases()["nominal"].replace(velocity=user_law.Damped(gain=gain))
+    sc = cases()["nominal"].replace(velocity=VELOCITY_LAWS["damped"](gain=gain))
     return simulate(sc.replace(simulation=sc.simulation.model_copy(update={"t_final": 3.0})))
 
 

@@ -13,7 +13,6 @@ that cannot finish raises (or reports) :class:`SimulationError`, exit code 1.
 ...         print(line)          # e.g. "demo.toml:4: [robot] mass = -9: must be > 0"
 """
 
-
 from dataclasses import dataclass
 
 

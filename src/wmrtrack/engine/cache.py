@@ -25,7 +25,6 @@ from pathlib import Path
 PACKAGE_DIR = Path(os.path.abspath(__file__)).parents[1]
 """The folder of the installed ``wmrtrack`` package."""
 
-
 _RESOLVED: dict = {}
 
 

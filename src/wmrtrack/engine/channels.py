@@ -3,11 +3,7 @@
 from __future__ import annotations
 
 STATE = ("x", "y", "theta", "v", "omega", "z1", "z2")
-
-
 NX = len(STATE)
-
-
 CHANNELS = (
     "t", "x", "y", "theta", "v", "omega",
     "x_d", "y_d", "theta_d", "v_d", "omega_d",
@@ -17,8 +13,6 @@ CHANNELS = (
 
 
 NCH = len(CHANNELS)
-
-
 METRICS = (
     "ise",          # integral of |p|^2 dt, p = (e1, e2) [m^2 s]
     "iae",          # integral of |p| dt [m s]
@@ -35,31 +29,23 @@ METRICS = (
 
 
 NM = len(METRICS)
-
-
 BAND = ("pos_err", "v_e", "omega_e")
 
-
 OK, DIVERGED, SINGULAR = 0, 1, 2
-
 
 LIMIT = 1e8
 """A state whose magnitude exceeds this is reported as diverged."""
 
-
 A_COEF = (0.0, 0.5, 0.5, 1.0)
 """RK4 stage offsets, as fractions of dt."""
 
-
 LANES = 64
 """Most robots a kernel advances together (a chunk), the width of its workspace."""
-
 
 WORK_ROWS = 3 * NX + 6 + NM + 2 + 3
 """Rows of a chunk's workspace: state, previous stage rates, RK4 sum, held
 controls, metric accumulators, previous torques, status / failure time /
 failed quantity (the layout is the kernel's)."""
-
 
 REF_OFFSET = (0, 1, 1, 2)
 """Row of the stage grid, relative to 2k, that each RK4 stage reads."""

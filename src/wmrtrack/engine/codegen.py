@@ -35,19 +35,12 @@ __all__ = ["TemplateError", "dispatch_rows", "kernel_cache_dir", "kernel_for", "
 
 _KERNELS: dict = {}
 
-
 _TEMPLATE = Path(__file__).with_name("kernel.py")
-
 
 _BEGIN, _END = "# --- components ---", "# --- end components ---"
 
-
 _BLOCK = re.compile(re.escape(_BEGIN) + r"\n.*?" + re.escape(_END) + r"\n", re.S)
-
-
 ROLES = ("steer", "vel", "plant", "actuator", "sensor")
-
-
 DISPATCH_ARGS = {
     "steer": "ref, x, y, th, v, w, e1, e2, e3, P, i",
     "vel": "ref, vc, wc, vcd, wcd, v, w, z1, z2, P, i",

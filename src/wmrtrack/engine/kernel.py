@@ -1,14 +1,14 @@
-"""The RK4 kernel of :mod:`wmrtrack.sim`, written once for every combination.
+"""The RK4 kernel of :mod:`wmrtrack.engine.run`, written once for every combination.
 
-This file is a template: :func:`wmrtrack.sim.kernel_for` copies it with the
+This file is a template: :func:`wmrtrack.engine.codegen.kernel_for` copies it with the
 five component imports below replaced, so that each combination of steering
 law, velocity law, plant, actuator and sensor is a real module that numba compiles
 once and caches on disk.  As it stands it is the paper's combination.
 
-Layout and conventions are documented in :mod:`wmrtrack.sim`.  How it is made
+Layout and conventions are documented in :mod:`wmrtrack.engine.run`.  How it is made
 fast (measured in ``benchmarks/bench_montecarlo.py``):
 
-* robots go through in chunks of at most ``sim.LANES``; a chunk's state, RK4
+* robots go through in chunks of at most ``channels.LANES``; a chunk's state, RK4
   sums, held controls, metric accumulators and status live in one workspace
   of ``LANES`` columns, one row per quantity (structure of arrays), and its
   rows of the parameter tables are copied into a second one, so the
@@ -79,37 +79,18 @@ FASTMATH = {"arcp"}
 "contract" (fused multiply-add): a vectorised loop body and its scalar
 remainder could then fuse differently, and results would depend on the chunk."""
 
-
 # workspace rows (each LANES long)
 R_S = 0  # state, NX rows
-
-
 R_KP = R_S + NX  # rates of the previous stage, NX rows
-
-
 R_ACC = R_KP + NX  # k1 + 2 k2 + 2 k3, NX rows
-
-
 R_H = R_ACC + NX  # held u1, u2, s1, s2, z1', z2' (zero-order hold), 6 rows
-
-
-R_M = R_H + 6  # metric accumulators (sim.METRICS), NM rows
-
-
+R_M = R_H + 6  # metric accumulators (channels.METRICS), NM rows
 R_PREV = R_M + NM  # tau_L, tau_R at the previous step, 2 rows
-
-
 R_STAT = R_PREV + 2  # status code
-
-
 R_FT = R_STAT + 1  # time of failure
-
-
 R_FQ = R_FT + 1  # quantity that failed
 
-
 assert R_FQ + 1 == WORK_ROWS
-
 
 # fields of the tuple returned by evaluate()
 O_CODE = 0  # steering law's status (nonzero: singular)
@@ -160,22 +141,27 @@ def _view(layout):
 
 
 view_c = _view("C")
-
-
 view_f = _view("F")
 
 
 @njit(inline="always", cache=True, error_model="numpy", fastmath=FASTMATH)
-def evaluate(ref, t, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, i, H, j, fresh, store):
+def evaluate(ref, t, x, y, th, v, w, z1, z2, steer_table, vel_table, plant_table, actuator_table,
+             sensor_table, i, H, j, control_now, hold_outputs):
+    """The closed loop at one state of robot ``i`` of the parameter tables:
+    tracking errors, sensor, steering law, then, with ``control_now``, the
+    velocity law and the actuator (their outputs kept in row ``j`` of ``H``
+    for the zero-order hold if ``hold_outputs``), else the outputs held in
+    ``H``; and the plant's accelerations.  Returns the ``O_*`` fields."""
     e1 = x - ref[0]
     e2 = y - ref[1]
     e3 = wrap(th - ref[2])
-    mx, my, mth, mv, mw = sensor(t, x, y, th, v, w, NP, i)
-    code, vc, wc, vcd, wcd = steer(ref, mx, my, mth, mv, mw, mx - ref[0], my - ref[1], wrap(mth - ref[2]), SP, i)
-    if fresh:
-        u1, u2, s1, s2, dz1, dz2 = vel(ref, vc, wc, vcd, wcd, mv, mw, z1, z2, VP, i)
-        u1, u2, dz1, dz2 = actuator(u1, u2, dz1, dz2, AP, i)
-        if store:
+    mx, my, mth, mv, mw = sensor(t, x, y, th, v, w, sensor_table, i)
+    code, vc, wc, vcd, wcd = steer(ref, mx, my, mth, mv, mw, mx - ref[0], my - ref[1], wrap(mth - ref[2]),
+                                   steer_table, i)
+    if control_now:
+        u1, u2, s1, s2, dz1, dz2 = vel(ref, vc, wc, vcd, wcd, mv, mw, z1, z2, vel_table, i)
+        u1, u2, dz1, dz2 = actuator(u1, u2, dz1, dz2, actuator_table, i)
+        if hold_outputs:
             H[j, 0] = u1
             H[j, 1] = u2
             H[j, 2] = s1
@@ -189,7 +175,7 @@ def evaluate(ref, t, x, y, th, v, w, z1, z2, SP, VP, PP, AP, NP, i, H, j, fresh,
         s2 = H[j, 3]
         dz1 = H[j, 4]
         dz2 = H[j, 5]
-    vdot, wdot = plant(t, th, v, w, u1, u2, PP, i)
+    vdot, wdot = plant(t, th, v, w, u1, u2, plant_table, i)
     return code, e1, e2, e3, vc, wc, vcd, wcd, u1, u2, s1, s2, dz1, dz2, vdot, wdot
 
 
@@ -236,10 +222,11 @@ def copy_in(Pf, r, P, lo, n):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH, _nrt=False)
-def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
+def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, actuator_table,
+           sensor_table, chunk,
            trace_slot, trace_every, band_every, t_settle, settle_tol,
            X, final, trace, band, metrics, status, fail_t, fail_q, Wf, Pf):
-    """One slice of a batch (:func:`wmrtrack.sim.run_batch`); ``Wf`` holds
+    """One slice of a batch (:func:`wmrtrack.engine.run.run_batch`); ``Wf`` holds
     ``WORK_ROWS * LANES`` and ``Pf`` ``LANES`` times the columns of all five
     tables (at least ``LANES``), scratch of this call.
 
@@ -263,15 +250,15 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
     M = view_c(Wf, R_M * LANES, NM, LANES)  # metric accumulators
     H = view_f(Wf, R_H * LANES, LANES, 6)
     # each table's block of the parameter rows (the same for every chunk)
-    r1 = SP.shape[1]
-    r2 = r1 + VP.shape[1]
-    r3 = r2 + PP.shape[1]
-    r4 = r3 + AP.shape[1]
-    SPc = view_f(Pf, 0, LANES, r1)
-    VPc = view_f(Pf, r1 * LANES, LANES, r2 - r1)
-    PPc = view_f(Pf, r2 * LANES, LANES, r3 - r2)
-    APc = view_f(Pf, r3 * LANES, LANES, r4 - r3)
-    NPc = view_f(Pf, r4 * LANES, LANES, NP.shape[1])
+    r1 = steer_table.shape[1]
+    r2 = r1 + vel_table.shape[1]
+    r3 = r2 + plant_table.shape[1]
+    r4 = r3 + actuator_table.shape[1]
+    steer_block = view_f(Pf, 0, LANES, r1)
+    vel_block = view_f(Pf, r1 * LANES, LANES, r2 - r1)
+    plant_block = view_f(Pf, r2 * LANES, LANES, r3 - r2)
+    actuator_block = view_f(Pf, r3 * LANES, LANES, r4 - r3)
+    sensor_block = view_f(Pf, r4 * LANES, LANES, sensor_table.shape[1])
     for lo in range(0, N, step):
         hi = min(N, lo + step)
         n = hi - lo
@@ -285,11 +272,11 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
             W[R_STAT, j] = status[lo + j]
             if trace_slot[lo + j] >= 0:
                 n_traced += 1
-        copy_in(Pf, 0, SP, lo, n)
-        copy_in(Pf, r1, VP, lo, n)
-        copy_in(Pf, r2, PP, lo, n)
-        copy_in(Pf, r3, AP, lo, n)
-        copy_in(Pf, r4, NP, lo, n)
+        copy_in(Pf, 0, steer_table, lo, n)
+        copy_in(Pf, r1, vel_table, lo, n)
+        copy_in(Pf, r2, plant_table, lo, n)
+        copy_in(Pf, r3, actuator_table, lo, n)
+        copy_in(Pf, r4, sensor_table, lo, n)
         running = 1
         for k in range(n_steps + 1):
             last = k == n_steps or running == 0
@@ -305,8 +292,8 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
             for st in range(1 if last else 4):
                 # RK4 stage st of step k, robot by robot
                 ref = grid[2 * k + REF_OFFSET[st]]
-                fresh = hold == 0 or (sample and st == 0)
-                store = sample and st == 0 and not last
+                control_now = hold == 0 or (sample and st == 0)
+                hold_outputs = sample and st == 0 and not last
                 trace_now = rec_trace and st == 0
                 band_now = rec_band and st == 0
                 a = A_COEF[st] * dt
@@ -329,8 +316,9 @@ def kernel(grid, dt, n_steps, hold, X0, SP, VP, PP, AP, NP, chunk,
                         w = S[4, j] + a * K[4, j]
                         z1 = S[5, j] + a * K[5, j]
                         z2 = S[6, j] + a * K[6, j]
-                    o = evaluate(ref, ts, x, y, th, v, w, z1, z2, SPc, VPc, PPc, APc, NPc, j, H, j,
-                                 fresh, store)
+                    o = evaluate(ref, ts, x, y, th, v, w, z1, z2, steer_block, vel_block, plant_block,
+                                 actuator_block, sensor_block, j, H, j,
+                                 control_now, hold_outputs)
                     ok = W[R_STAT, j] == OK
                     if ok and o[O_CODE] != 0:
                         W[R_STAT, j] = SINGULAR

@@ -2,7 +2,7 @@
 
 Position error p(t) = |(e1, e2)| [m].  Integrals are rectangle sums over
 the step times t_k = k dt, k = 0 .. n-1 (the engine accumulates them while
-running, ``sim.METRICS``, so no time series is needed); peaks and the total
+running, ``channels.METRICS``, so no time series is needed); peaks and the total
 variation are taken on the same samples, with the wheel torques
 (tau_L, tau_R) = wheel_torques(u1, u2) that the plant receives (after the
 actuator).
@@ -45,10 +45,7 @@ STEADY_NAMES = ("ss_pos", "ss_e3", "ss_v_e", "ss_omega_e")
 """Steady-state errors, magnitudes at t_final: |(e1, e2)| [m], |e3| [rad],
 |v - v_c| [m/s], |omega - omega_c| [rad/s] (signed values: ``Result.final``)."""
 
-
 _IX = {name: k for k, name in enumerate(METRICS)}
-
-
 _CH = {name: k for k, name in enumerate(CHANNELS)}
 
 
@@ -79,7 +76,7 @@ def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarra
 
 
 def steady_state(final: np.ndarray) -> dict[str, np.ndarray]:
-    """:data:`STEADY_NAMES` from rows of ``sim.CHANNELS`` at t_final (N, len(CHANNELS))."""
+    """:data:`STEADY_NAMES` from rows of ``channels.CHANNELS`` at t_final (N, len(CHANNELS))."""
     final = np.atleast_2d(final)
     col = lambda name: final[:, _CH[name]]  # noqa: E731
     return {

@@ -15,8 +15,6 @@ from wmrtrack.engine.channels import CHANNELS, OK
 from wmrtrack.engine.metrics import as_floats, summarize
 
 STATUS_NAMES = {0: "ok", 1: "diverged", 2: "singular"}
-
-
 FINAL_KEYS = ("x", "y", "theta", "v", "omega", "e1", "e2", "e3", "v_e", "omega_e")
 
 
@@ -28,7 +26,7 @@ class Result:
     series (``result["e1"]`` or ``result.data["e1"]``); ``final`` holds the
     values at t_final, ``gains`` the controller gains as run (rule-chosen
     gains resolved), ``metrics`` the run's metrics
-    (:data:`wmrtrack.metrics.METRIC_NAMES`).
+    (:data:`wmrtrack.engine.metrics.METRIC_NAMES`).
     """
 
     data: dict
@@ -134,7 +132,7 @@ class Result:
         return run_figures(self, folder)
 
     def animate(self, path="animation.gif", **options) -> Path:
-        """Write an animated GIF of the run (see :func:`wmrtrack.animation.animate`
+        """Write an animated GIF of the run (see :func:`wmrtrack.report.animation.animate`
         for ``fps``, ``max_frames``, ``dpi``, ``size``, ``progress``)."""
         from wmrtrack.report.animation import animate
 

@@ -46,6 +46,7 @@ from wmrtrack.engine.channels import (
     STATE,
     WORK_ROWS,
 )
+from wmrtrack.engine.rows import KINDS
 
 
 @dataclass
@@ -116,9 +117,9 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
     grid[:, 8] = np.sin(ref_table[:, 2])
     X0 = np.ascontiguousarray(X0, dtype=np.float64)
     N = X0.shape[0]
-    SP, VP, PP, AP, NP = (np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
-                          for P in (np.atleast_2d(tables[k]) for k in
-                                    ("steering", "velocity", "plant", "actuator", "sensor")))
+    # one row per robot of each kind's table, in the kernel's argument order (rows.KINDS)
+    params = [np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
+              for P in (np.atleast_2d(tables[k]) for k in KINDS)]
     traced = np.asarray(traced, dtype=np.int64)
     slot = np.full(N, -1, dtype=np.int64)
     slot[traced] = np.arange(len(traced))
@@ -135,13 +136,13 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
     threads = max(1, min(threads or os.cpu_count() or 1, N))
     pieces = max(threads, pieces or threads)
 
-    columns = sum(P.shape[1] for P in (SP, VP, PP, AP, NP))
+    columns = sum(P.shape[1] for P in params)
 
     def run(bounds):
         a, b = bounds
         work = np.zeros(WORK_ROWS * LANES)  # the kernel's scratch, one per slice
         block = np.zeros(max(1, columns) * LANES)
-        kernel(grid, float(dt), int(n_steps), int(hold), X0[a:b], SP[a:b], VP[a:b], PP[a:b], AP[a:b], NP[a:b],
+        kernel(grid, float(dt), int(n_steps), int(hold), X0[a:b], *(P[a:b] for P in params),
                int(chunk), slot[a:b], int(trace_every), int(max(band_every, 1)), float(t_settle),
                float(settle_tol), X[a:b], final[a:b], trace, band[a:b], metrics[a:b],
                status[a:b], fail_t[a:b], fail_q[a:b], work, block)

@@ -31,13 +31,11 @@ UNDEFINED = 1
 """The code a steering kernel returns where it is undefined (the engine then
 stops the robot with status :data:`wmrtrack.engine.channels.SINGULAR`)."""
 
-
 COS_MIN = 1e-6
 """|cos(theta)| below which Eq 7's v_c = (...)/cos(theta) is reported singular.
 A robot whose torques are limited can pass a heading of pi/2 with |cos(theta)|
 of 1e-4 .. 1e-3 at the step times and recover; without limits, the huge v_c
 there usually makes the run diverge before this bound is met."""
-
 
 STEERING_LAWS: dict[str, type["SteeringLaw"]] = {}
 

@@ -5,7 +5,7 @@ A velocity law is a :class:`VelocityLaw` config with a compiled ``kernel``
     kernel(ref, v_c, omega_c, v_c_dot, omega_c_dot, v, omega, z1, z2, P, i)
         -> (u1, u2, s1, s2, z1_dot, z2_dot)
 
-``u1 = tau_L + tau_R`` and ``u2 = tau_R - tau_L`` [N m] (see ``models``);
+``u1 = tau_L + tau_R`` and ``u2 = tau_R - tau_L`` [N m] (see ``model.kinematics``);
 ``s1, s2`` are the law's sliding (or error) variables, reported for plots;
 ``z1, z2`` are the law's own states (the integrals of Eq 11 for ISMC),
 explicit and integrated by the engine with the robot.  ``P[i]`` is robot

@@ -17,7 +17,6 @@ EFFECT_PLANT_FIELDS = (
 PLANT = layout("PlantParams", PLANT_FIELDS + EFFECT_PLANT_FIELDS)
 """The plant table: the robot (Eq 3), then friction, disturbance and the random stream."""
 
-
 DISTURBANCE_KINDS = {"none": 0.0, "constant": 1.0, "sine": 2.0, "random": 3.0}
 
 
@@ -25,7 +24,7 @@ DISTURBANCE_KINDS = {"none": 0.0, "constant": 1.0, "sine": 2.0, "random": 3.0}
 
 @njit(cache=True, inline="always")
 def ideal_plant(t, th, v, w, u1, u2, PP, i):
-    """Eq 3 with ``PP`` in ``models.PLANT_FIELDS`` order:
+    """Eq 3 with ``PP`` in ``model.robot.PLANT_FIELDS`` order:
     v' = (u1/r + f_f)/M, omega' = (L u2/r + tau_f)/I."""
     mass = PP[i, PLANT.mass]
     inertia = PP[i, PLANT.inertia]
@@ -76,7 +75,7 @@ def effects_plant(t, th, v, w, u1, u2, PP, i):
     """Eq 3 with f_f = f_const - (F_c sign(v) + F_v v) + d_f(t) and
     tau_f = tau_const - (T_c sign(omega) + T_v omega) + d_tau(t).
 
-    ``PP`` columns: ``models.PLANT_FIELDS`` then :data:`EFFECT_PLANT_FIELDS`.
+    ``PP`` columns: ``model.robot.PLANT_FIELDS`` then :data:`EFFECT_PLANT_FIELDS`.
     The constant part goes through :func:`ideal_plant`; with the extra
     columns zero the result is :func:`ideal_plant`'s, bit for bit.
     """

@@ -6,16 +6,9 @@ import numpy as np
 from numba import njit
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-
-
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
-
-
 _M2 = np.uint64(0x94D049BB133111EB)
-
-
 _TO_UNIT = 1.0 / 9007199254740992.0  # 2^-53
-
 
 _SAMPLE_EPS = 1e-9
 """Slack in the sample index, so that t = k * period lands in sample k despite rounding."""

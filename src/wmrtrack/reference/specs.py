@@ -34,7 +34,6 @@ from wmrtrack.reference.expressions import _ALLOWED_FUNCS, parse_path
 
 _ALLOWED_FUNCS.update({"abs": sp.Abs, "pi": sp.pi, "E": sp.E})
 
-
 REFERENCES: dict[str, type["ReferenceSpec"]] = {}
 
 

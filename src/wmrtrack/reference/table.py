@@ -40,7 +40,6 @@ def reference_table(reference, n_steps: int, dt: float, where=("reference",), sh
 
 _SPEC_TABLES: dict = {}
 
-
 _SPEC_TABLES_KEPT = 8
 
 

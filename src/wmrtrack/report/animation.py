@@ -18,7 +18,6 @@ import numpy as np
 NICE_SPEEDUPS = (1, 2, 2.5, 4, 5, 8, 10)
 """Speed-ups offered, times powers of ten."""
 
-
 END_HOLD_MS = 1500
 """How long the last frame stays up before the GIF loops [ms]."""
 

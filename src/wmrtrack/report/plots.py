@@ -13,12 +13,8 @@ import numpy as np  # noqa: E402
 
 matplotlib.use("Agg")
 
-
 ROBOT = dict(color="tab:blue", lw=1.6, label="robot")
-
-
 REF = dict(color="k", lw=1.0, ls="--", label="reference")
-
 
 DPI = 110
 """Resolution of the PNG figures [dots per inch]."""
@@ -52,7 +48,6 @@ MAX_POINTS = 4000
 maximum of each of MAX_POINTS/2 bins, so peaks, dips and chattering stay
 visible (the CSV keeps every sample)."""
 
-
 LABELS = {
     "x": ("$x$", "m"), "y": ("$y$", "m"), "theta": (r"$\theta$", "rad"),
     "v": ("$v$", "m/s"), "omega": (r"$\omega$", "rad/s"),
@@ -66,7 +61,6 @@ LABELS = {
     "s1": ("$s_1$", "m/s"), "s2": ("$s_2$", "rad/s"),
 }
 """Plot label and unit of each channel."""
-
 
 ERRORS = ("e1", "e2", "e3", "v_e", "omega_e")
 
@@ -345,7 +339,7 @@ def run_figures(result, folder=None):
 
 
 def paper_figures(results: dict, folder) -> list[Path]:
-    """fig5.png, fig6.png, fig7.png and path.png from :func:`wmrtrack.paper.cases` results."""
+    """fig5.png, fig6.png, fig7.png and path.png from :func:`wmrtrack.studies.paper.cases` results."""
     nom = results["nominal"]
     t = nom.t
     out = []

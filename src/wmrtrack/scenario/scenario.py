@@ -1,6 +1,6 @@
 """Scenarios: the TOML files and the Python objects are one representation.
 
-A scenario is a set of tables, each validated by a :class:`~wmrtrack.models.Config`
+A scenario is a set of tables, each validated by a :class:`~wmrtrack.model.config.Config`
 model.  Tables with a ``type`` key (``[reference]``, ``[steering]``,
 ``[velocity]``) pick their model from a registry, so new laws and references
 plug in without touching this module.  Every problem found is reported, one
@@ -43,7 +43,6 @@ TABLES: dict[str, Any] = {
     "simulation": Simulation,
 }
 """Scenario tables: a Config model, or a registry of them keyed by ``type``."""
-
 
 OPTIONAL_TABLES: dict[str, Any] = dict(EFFECT_TABLES)
 """Tables that may be left out (a field of None): the real-robot effects."""

@@ -1,7 +1,7 @@
 """The scenario schema read from the models: the key reference of
 ``docs/scenarios.md`` and the annotated example ``wmrtrack init`` writes.
 
-Both are generated from the :class:`~wmrtrack.models.Config` models of
+Both are generated from the :class:`~wmrtrack.model.config.Config` models of
 ``scenario.TABLES``, ``scenario.OPTIONAL_TABLES`` and the study tables (every type of every
 registry, nested tables included), from each field's type, default,
 constraints and description (``"what it is [unit]"``), so they stay in step

@@ -1,6 +1,6 @@
 """Scenario validation messages: one line per problem, naming the place.
 
-The machinery is generic over :class:`~wmrtrack.models.Config` models, so a
+The machinery is generic over :class:`~wmrtrack.model.config.Config` models, so a
 table added later (a registry keyed by ``type``, nested tables, dicts and
 lists of models) gets the same treatment without code here:
 

@@ -26,8 +26,6 @@ from wmrtrack.scenario.tables import PlantSpec
 from wmrtrack.studies.single import simulate_many
 
 STEADY_KEYS = ("e1", "e2", "e3", "v_e", "omega_e")
-
-
 PAPER = {
     "initial_robot": {"x": 3.0, "y": 2.0, "theta": 0.0, "v": 0.0, "omega": -1.0},
     "initial_reference": {"x": 0.0, "y": 1.0, "theta": 0.785, "v": 1.414, "omega": 0.0},
@@ -47,7 +45,6 @@ PAPER = {
 }
 """The paper's published numbers (Table 1, the uncertainty paragraph, the
 comparative study)."""
-
 
 CTC_GAINS = {"k_l": 45.0, "k_a": 25.0}
 

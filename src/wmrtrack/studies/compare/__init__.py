@@ -6,18 +6,19 @@ tables: ``[steering.<label>]``, ``[velocity.<label>]`` and
 ``[reference.<label>]`` (``type`` defaults to the label; an array of type
 names, ``velocity = ["ismc", "pi"]``, is short for tables of defaults), and
 ``[condition.<label>]``, each with optional ``plant``, ``initial`` and effect
-sub-tables (:data:`wmrtrack.EFFECT_TABLES`).  ``[simulation]``,
+sub-tables (:data:`wmrtrack.scenario.effects.EFFECT_TABLES`).  ``[simulation]``,
 ``[robot]`` and ``[initial]`` are shared.  A spec file replaces the default
 spec section by section.
 
-Batching: the whole comparison is one compiled kernel.  Its steering and
-velocity components dispatch, robot by robot, on a code in the last column
-of the robot's parameter row (:func:`dispatcher`: the laws' own kernels,
-unchanged), and its plant, actuator and sensor are the union that the
-conditions need (:func:`wmrtrack.effects.union`; zero parameters are the
-ideal components bit for bit).  All runs on one reference share its table,
-so each reference is one :func:`wmrtrack.sim.run_batch` call with one robot
-per steering x velocity x condition (per-robot SP, VP, PP, AP, NP rows).
+Batching: the whole comparison is one compiled kernel.  Each reference is
+one :class:`~wmrtrack.engine.batch.Batch` with one robot per steering x
+velocity x condition; the batches are joined
+(:func:`wmrtrack.engine.batch.concat`), so the steering and velocity laws
+dispatch robot by robot on a code in the last column of their tables and
+the plant, actuator and sensor are the most capable ones any condition
+needs (zero parameters are the ideal components bit for bit).  Each
+reference is then one :func:`wmrtrack.engine.run.run_batch` call on its
+robots of the joined batch.
 
 Outputs: ``compare.csv`` (``KEY_COLUMNS``, then :data:`METRIC_COLUMNS`,
 then ``status``, ``message``; metrics empty for a failed run),

@@ -21,10 +21,7 @@ from wmrtrack.scenario.validation import (
 from wmrtrack.studies.compare.spec import CompareSpec
 
 OUTPUT_FILES = ("compare.csv", "compare.md", "compare.png", "spec.toml")
-
-
 KEY_COLUMNS = ("steering", "velocity", "reference", "condition")
-
 
 METRIC_COLUMNS = METRIC_NAMES + STEADY_NAMES
 """One column per metric (``metrics.METRIC_NAMES``, ``metrics.STEADY_NAMES``); all

@@ -26,14 +26,8 @@ from wmrtrack.scenario.validation import (
 )
 
 DEFAULT_SPEC = Path(__file__).parents[2] / "data" / "compare_default.toml"
-
-
 _SECTIONS = ("simulation", "robot", "initial", "steering", "velocity", "reference", "condition")
-
-
 _SHARED = {"simulation": Simulation, "robot": Robot, "initial": Initial}
-
-
 _REGISTRIES = {"steering": STEERING_LAWS, "velocity": VELOCITY_LAWS, "reference": REFERENCES}
 
 

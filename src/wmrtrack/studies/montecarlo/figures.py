@@ -9,17 +9,9 @@ import numpy as np
 from wmrtrack.studies.montecarlo.columns import FINAL_COLUMNS
 
 _BAND_LABELS = ("position error |(e1, e2)| [m]", "v - v_c [m/s]", "omega - omega_c [rad/s]")
-
-
 _SENSITIVITY = ("rms_pos_after", "max_pos_after", "settling_time", "peak_tau_l", "peak_tau_r", "effort")
-
-
 _MAX_SCATTER = 2000
-
-
 _SYMLOG_LINEAR = 1e-4  # velocity errors below this [m/s, rad/s] are drawn on a linear scale
-
-
 _MAX_KEYS_SHOWN = 8
 
 

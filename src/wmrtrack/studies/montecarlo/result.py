@@ -22,9 +22,9 @@ class MonteCarloResult:
     ``values[s, q]`` is sample s's value of ``keys[q]``; ``status[s]`` is
     "ok", "diverged", "singular" or "invalid" (not run); ``results[name][s]``
     for each of :data:`METRIC_COLUMNS` (NaN unless ok); ``band[s, r, c]`` the
-    ``sim.BAND`` errors (position error [m], v_e [m/s], omega_e [rad/s]) at
+    ``channels.BAND`` errors (position error [m], v_e [m/s], omega_e [rad/s]) at
     ``t_band[r]`` (float32, NaN unless ok); ``traces[s]`` the full
-    ``sim.CHANNELS`` time series of the few kept samples.
+    ``channels.CHANNELS`` time series of the few kept samples.
     """
 
     scenario: Scenario
