@@ -6,7 +6,7 @@ compiled by numba from scratch.  The process times, in CPU seconds
 (``time.process_time``, all threads):
 
 * ``import``: ``import wmrtrack`` and building the scenario;
-* ``prepare``: a first ``studies.single.prepare(scenario)`` (reference,
+* ``prepare``: a first ``Batch.from_scenario(scenario).kernel()`` (reference,
   gains, tables; the kernel module is generated but not compiled yet);
 * ``simulate``: the first ``wmrtrack.simulate(scenario)``, whose cost is the
   kernel's compilation (t_final = dt: one step);
@@ -52,7 +52,8 @@ import json, sys, time
 c0 = time.process_time()
 import wmrtrack
 from wmrtrack.scenario.scenario import parse_scenario
-from wmrtrack.studies import paper, single
+from wmrtrack.engine.batch import Batch
+from wmrtrack.studies import paper
 
 case = sys.argv[1]
 sc = paper.cases()["ctc" if case == "ctc" else "nominal"]
@@ -64,7 +65,7 @@ if case == "effects":
     d["sensor"] = {"noise_position": 0.01, "noise_heading": 0.005, "seed": 2}
     sc = parse_scenario(d)
 c1 = time.process_time()
-single.prepare(sc)
+Batch.from_scenario(sc).kernel()
 c2 = time.process_time()
 result = wmrtrack.simulate(sc)
 c3 = time.process_time()
