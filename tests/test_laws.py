@@ -1,12 +1,14 @@
 """Steering and velocity laws: derivatives, hand values, convergence, chattering."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
+from wmrtrack.engine.batch import Batch, concat
+from wmrtrack.engine.channels import CHANNELS
+from wmrtrack.engine.run import run_batch
 from wmrtrack.model.robot import Robot
 from wmrtrack.studies.paper import cases
 from wmrtrack.reference.specs import CircleSpec, Figure8Spec, GraphSpec, LineSpec, ParametricSpec, WaypointsSpec
@@ -167,20 +169,60 @@ below with the reference velocities (the worst seen at the region's corners
 is about 5e-3 m at 15 s, with ailon)."""
 
 
-@pytest.mark.parametrize("steering, reference, velocity", CONVERGENCE,
-                         ids=[f"{s.type}-{r}-{v.type}" for s, r, v in CONVERGENCE])
-@settings(max_examples=10, deadline=None)
-@given(dx=st.floats(-0.5, 0.5), dy=st.floats(-0.5, 0.5), dth=st.floats(-0.5, 0.5))
-def test_converges_from_starting_errors(steering, reference, velocity, dx, dy, dth):
-    """Start at the reference pose plus (dx, dy, dth), |dx|, |dy| <= 0.5 m,
-    |dth| <= 0.5 rad, with v = v_d(0), omega = omega_d(0)."""
-    r0 = ref_row(reference)
-    initial = Initial(x=r0[0] + dx, y=r0[1] + dy, theta=r0[2] + dth, v=r0[3], omega=r0[4])
-    sc = Scenario(reference=REFS[reference], steering=steering, velocity=velocity, initial=initial,
-                  simulation=Simulation(t_final=T_FINAL, dt=0.002, t_settle=10.0))
-    r = simulate(sc, reference=built(reference))
-    assert r.ok, r.message
-    assert math.hypot(r.final["e1"], r.final["e2"]) < BOUND
+STARTS = np.array([(dx, dy, dth) for dx in (-0.5, 0.5) for dy in (-0.5, 0.5) for dth in (-0.5, 0.5)]
+                  + list(np.random.default_rng(11).uniform(-0.5, 0.5, size=(8, 3))))
+"""Starting errors (dx [m], dy [m], dth [rad]): the region's eight corners,
+where the errors are largest, and eight seeded points inside it."""
+
+
+def _convergence_batches():
+    """One batch per reference, every law pair of CONVERGENCE from every start,
+    joined so that all references run one kernel (laws dispatched robot by robot)."""
+    parts = {}
+    for steering, reference, velocity in CONVERGENCE:
+        r0 = ref_row(reference)
+        for dx, dy, dth in STARTS:
+            initial = Initial(x=r0[0] + dx, y=r0[1] + dy, theta=r0[2] + dth, v=r0[3], omega=r0[4])
+            sc = Scenario(reference=REFS[reference], steering=steering, velocity=velocity,
+                          initial=initial, simulation=Simulation(t_final=T_FINAL, dt=0.002, t_settle=10.0))
+            parts.setdefault(reference, []).append(((steering.type, velocity.type, dx, dy, dth), sc))
+    batches = {ref: Batch.from_scenarios([sc for _, sc in runs], reference=built(ref))
+               for ref, runs in parts.items()}
+    first = next(iter(batches.values()))
+    joined = concat(dataclasses.replace(b, ref=first.ref) for b in batches.values())
+    return parts, batches, joined
+
+
+def test_converges_from_starting_errors():
+    """Every law pair on every reference it can follow, from each start of
+    STARTS with v = v_d(0), omega = omega_d(0): all robots of one batch per
+    reference, through one kernel; each ends within BOUND of the reference."""
+    parts, batches, joined = _convergence_batches()
+    kernel = joined.kernel()
+    e1, e2 = CHANNELS.index("e1"), CHANNELS.index("e2")
+    first = 0
+    for reference, runs in parts.items():
+        part = dataclasses.replace(joined[first:first + len(runs)], ref=batches[reference].ref)
+        first += len(runs)
+        out = run_batch(part, kernel=kernel, traced=())
+        for (label, _), status, message, final in zip(runs, out.status, out.messages, out.final):
+            assert status == 0, (reference, label, message)
+            assert math.hypot(final[e1], final[e2]) < BOUND, (reference, label)
+
+
+def test_a_convergence_robot_equals_its_single_run():
+    """The joined batch runs each robot as a single run would, bit for bit."""
+    parts, batches, joined = _convergence_batches()
+    first = 0
+    for reference, runs in parts.items():
+        if reference in ("graph", "circle"):
+            k = len(runs) - 1  # the last robot (fierro_lewis, pi, a seeded start)
+            part = dataclasses.replace(joined[first + k:first + k + 1], ref=batches[reference].ref)
+            one = simulate(runs[k][1], reference=built(reference))
+            out = run_batch(part, kernel=joined.kernel(), traced=())
+            assert out.final[0, CHANNELS.index("e1")] == one.final["e1"]
+            assert out.final[0, CHANNELS.index("omega_e")] == one.final["omega_e"]
+        first += len(runs)
 
 
 # --- chattering -------------------------------------------------------------
