@@ -25,7 +25,7 @@ from numba import njit
 from pydantic import Field
 
 from wmrtrack.engine.layout import layout, row
-from wmrtrack.model.config import Config
+from wmrtrack.model.config import Config, register_type
 
 UNDEFINED = 1
 """The code a steering kernel returns where it is undefined (the engine then
@@ -41,13 +41,9 @@ STEERING_LAWS: dict[str, type["SteeringLaw"]] = {}
 
 
 def register(cls):
-    """Class decorator: make a steering law available by its ``type`` name."""
-    name = cls.model_fields["type"].default
-    taken = STEERING_LAWS.get(name)
-    if taken is not None and (taken.__module__, taken.__qualname__) != (cls.__module__, cls.__qualname__):
-        raise ValueError(f"steering law type {name!r} is taken by {taken.__module__}.{taken.__qualname__}")
-    STEERING_LAWS[name] = cls
-    return cls
+    """Class decorator: make a steering law available by its ``type`` name (a name
+    taken by another class is refused)."""
+    return register_type(STEERING_LAWS, cls, "steering law")
 
 
 class SteeringLaw(Config):

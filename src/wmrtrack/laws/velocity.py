@@ -26,20 +26,16 @@ from pydantic import Field, field_validator
 
 from wmrtrack.laws.switching import SWITCH_CODES, switch
 from wmrtrack.engine.layout import layout, row
-from wmrtrack.model.config import Config
+from wmrtrack.model.config import Config, register_type
 from wmrtrack.model.robot import Robot
 
 VELOCITY_LAWS: dict[str, type["VelocityLaw"]] = {}
 
 
 def register(cls):
-    """Class decorator: make a velocity law available by its ``type`` name."""
-    name = cls.model_fields["type"].default
-    taken = VELOCITY_LAWS.get(name)
-    if taken is not None and (taken.__module__, taken.__qualname__) != (cls.__module__, cls.__qualname__):
-        raise ValueError(f"velocity law type {name!r} is taken by {taken.__module__}.{taken.__qualname__}")
-    VELOCITY_LAWS[name] = cls
-    return cls
+    """Class decorator: make a velocity law available by its ``type`` name (a name
+    taken by another class is refused)."""
+    return register_type(VELOCITY_LAWS, cls, "velocity law")
 
 
 class VelocityLaw(Config):

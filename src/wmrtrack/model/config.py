@@ -10,3 +10,16 @@ class Config(BaseModel):
     infinities are refused, and values are checked when the object is built."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=False)
+
+
+def register_type(registry: dict, cls, what: str):
+    """Add the Config class ``cls`` to ``registry`` under its ``type`` name
+    (the default of its ``type`` field); a name taken by another class is
+    refused (ValueError naming it and ``what`` it is, e.g. "velocity law").
+    Returns ``cls``, so it serves class decorators."""
+    name = cls.model_fields["type"].default
+    taken = registry.get(name)
+    if taken is not None and (taken.__module__, taken.__qualname__) != (cls.__module__, cls.__qualname__):
+        raise ValueError(f"{what} type {name!r} is taken by {taken.__module__}.{taken.__qualname__}")
+    registry[name] = cls
+    return cls

@@ -23,7 +23,7 @@ import numpy as np
 import sympy as sp
 from pydantic import Field, field_validator, model_validator
 
-from wmrtrack.model.config import Config
+from wmrtrack.model.config import Config, register_type
 from wmrtrack.reference.curves import (
     GraphReference,
     ParametricReference,
@@ -38,9 +38,9 @@ REFERENCES: dict[str, type["ReferenceSpec"]] = {}
 
 
 def register(cls):
-    """Class decorator: make a reference spec available by its ``type`` name."""
-    REFERENCES[cls.model_fields["type"].default] = cls
-    return cls
+    """Class decorator: make a reference spec available by its ``type`` name (a
+    name taken by another class is refused)."""
+    return register_type(REFERENCES, cls, "reference")
 
 
 class ReferenceSpec(Config):
