@@ -11,7 +11,8 @@ Reported, in one run:
 
 * ``wmrtrack.monte_carlo`` end to end (draws, per-robot rows, engine, metrics,
   bands; no files), ``--samples`` samples (10,000), and the engine alone
-  (``run.run_batch`` on the same rows), as wall seconds and ns per
+  (``run.run_batch`` on the batch monte_carlo builds, ``Batch.build`` of the
+  same sample scenarios, in one call), as wall seconds and ns per
   robot-step, medians over ``--repeats`` runs; peak memory (max RSS) of a
   fresh process running the Monte Carlo;
 * a plain NumPy RK4 of the same closed loop, vectorised over robots
@@ -37,6 +38,7 @@ Run::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -49,9 +51,10 @@ import time
 import numpy as np
 
 import wmrtrack
-from wmrtrack.engine import channels, codegen, run
+from wmrtrack.engine import channels, run
 from wmrtrack.studies import paper
-from wmrtrack.studies.montecarlo import MonteCarloSpec, monte_carlo
+from wmrtrack.studies.montecarlo import FINAL_COLUMNS, MonteCarloSpec, monte_carlo
+from wmrtrack.studies.montecarlo.columns import STATUS
 
 from peer_loop import Scalar, closed_loop
 
@@ -87,23 +90,43 @@ def numpy_rk4(X0, plant_mass, plant_inertia, n_steps, dt=DT):
 # --- wmrtrack -------------------------------------------------------------------------
 
 def engine_inputs(sc, samples):
-    """The run_batch call monte_carlo makes, on rows built the same way (one block)."""
-    from wmrtrack.scenario import effects
-    from wmrtrack.studies import single as runner
-    from wmrtrack.studies.montecarlo import _Rows, _Sampler, draw_values
+    """The batch monte_carlo runs, built as it builds it (``Batch.build`` of the
+    sample scenarios on the reference table evaluated once), its kernel, the
+    drawn values and the samples that are rows of the batch (in row order),
+    and the band step monte_carlo uses."""
+    import math
 
-    spec = sc.extras["montecarlo"]
+    from wmrtrack.engine.batch import Batch
+    from wmrtrack.errors import ScenarioError
+    from wmrtrack.reference.table import reference_table
+    from wmrtrack.studies.montecarlo import draw_values
+    from wmrtrack.studies.montecarlo.keep import BAND_BYTES, BAND_POINTS
+    from wmrtrack.studies.montecarlo.samples import _Sampler
+
+    spec = MonteCarloSpec.of(sc)
     keys = tuple(spec.vary)
-    values = draw_values(spec, samples)
     s = sc.simulation
-    table = runner.reference_table(sc.reference.build(), s.n_steps, s.dt)
-    rows = _Rows(sc, keys, table[0])
+    with np.errstate(all="ignore"):
+        table = reference_table(sc.reference.build(), s.n_steps, s.dt)
+    values = draw_values(spec, samples, spec.seed)
     sampler = _Sampler(sc, keys)
+    drawn, scenarios = [], []
     for k in range(samples):
-        rows.add(sampler(values[k]), k)
-    tabs = rows.tables(range(samples), np.arange(samples, dtype=np.float64))
-    kernel = codegen.kernel_for(*runner.kernel_components(sc, None, effects.components(sc)))
-    return kernel, table, tabs, values
+        try:
+            scenarios.append(sampler(values[k]))
+        except ScenarioError:
+            continue
+        drawn.append(k)
+    batch, errors = Batch.build(scenarios, streams=drawn, ref=table)
+    valid = [k for n, k in enumerate(drawn) if n not in errors]
+    band_points = int(max(2, min(BAND_POINTS, BAND_BYTES / (12.0 * max(1, len(valid))))))
+    band_every = max(1, math.ceil(s.n_steps / band_points))
+    return batch, batch.kernel(), values, valid, band_every
+
+
+def short(batch, n_steps):
+    """``batch`` over its first ``n_steps`` steps (same reference table)."""
+    return dataclasses.replace(batch, time=dataclasses.replace(batch.time, n_steps=n_steps))
 
 
 def timed(fn, repeats):
@@ -180,25 +203,23 @@ def main(argv=None):
     report["monte_carlo"] = {"wall": wall, "cpu": cpu, "median_wall": statistics.median(wall),
                              "ns_per_robot_step": statistics.median(wall) / steps * 1e9,
                              "failures": mc.failures()}
-    kernel, table, tabs, values = engine_inputs(sc, N)
-    s = sc.simulation
+    batch, kernel, values, valid, band_every = engine_inputs(sc, N)
 
     def engine(threads):
-        return lambda: run.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"], tabs["SP"], tabs["VP"],
-                                     tabs["PP"], tabs["AP"], tabs["NP"], hold=s.hold, traced=(),
-                                     band_every=100, t_settle=s.t_settle, settle_tol=s.settle_tolerance,
+        return lambda: run.run_batch(batch, kernel=kernel, traced=(), band_every=band_every,
                                      threads=threads, pieces=max(threads, 8))
     e_wall, e_cpu, out = timed(engine(args.threads), R)
-    same = bool(np.array_equal(out.final[:, channels.CHANNELS.index("e1")], mc.results["e1"]))
+    # bit for bit: the same statuses, and every final column of every sample monte_carlo completed
+    ok = [n for n, k in enumerate(valid) if mc.status[k] == "ok"]
+    same = bool([STATUS[int(q)] for q in out.status] == [mc.status[k] for k in valid]
+                and all(np.array_equal(out.final[ok, channels.CHANNELS.index(c)],
+                                       mc.results[c][[valid[n] for n in ok]]) for c in FINAL_COLUMNS))
     report["engine"] = {"wall": e_wall, "cpu": e_cpu, "median_wall": statistics.median(e_wall),
                         "ns_per_robot_step": statistics.median(e_wall) / steps * 1e9,
                         "cpu_ns_per_robot_step": statistics.median(e_cpu) / steps * 1e9,
                         "same_numbers_as_monte_carlo": same}
     one = max(1, N // 10)
-    o_wall, _, _ = timed(lambda: run.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"][:one],
-                                               tabs["SP"][:one], tabs["VP"][:one], tabs["PP"][:one],
-                                               tabs["AP"][:one], tabs["NP"][:one], traced=(),
-                                               t_settle=s.t_settle, threads=1), R)
+    o_wall, _, _ = timed(lambda: run.run_batch(batch[:one], kernel=kernel, traced=(), threads=1), R)
     report["engine_1_thread"] = {"samples": one,
                                  "ns_per_robot_step": statistics.median(o_wall) / (one * n_steps) * 1e9}
     mem = in_fresh_process(N, T_FINAL)
@@ -214,12 +235,11 @@ def main(argv=None):
 
     # --- NumPy, vectorised over robots --------------------------------------------
     n_np = int(round(args.numpy_t / DT))
-    mass = 9.0 * values[:, 0]
-    inertia = 5.0 * values[:, 1]
-    X0 = tabs["X0"].T.copy()
+    mass = 9.0 * values[valid, 0]
+    inertia = 5.0 * values[valid, 1]
+    X0 = batch.X0.T.copy()
     np_wall, _, X_np = timed(lambda: numpy_rk4(X0, mass, inertia, n_np), max(1, R))
-    check = run.run_batch(kernel, table, s.dt, n_np, tabs["X0"][:50], tabs["SP"][:50], tabs["VP"][:50],
-                          tabs["PP"][:50], tabs["AP"][:50], tabs["NP"][:50], traced=())
+    check = run.run_batch(short(batch[:50], n_np), kernel=kernel, traced=())
     diff = float(np.max(np.abs(check.X[:, :5] - X_np[:5, :50].T)))
     report["numpy"] = {"samples": N, "t_final": args.numpy_t, "wall": np_wall,
                        "ns_per_robot_step": statistics.median(np_wall) / (N * n_np) * 1e9,
@@ -232,7 +252,7 @@ def main(argv=None):
         import control
 
         grid = np.arange(n_steps + 1) * DT
-        x0 = tabs["X0"][0]
+        x0 = batch.X0[0]
 
         def updfcn(t, x, u, params):
             return closed_loop(t, x, mass[0], inertia[0], xp=Scalar)
@@ -240,8 +260,7 @@ def main(argv=None):
         loop = control.nlsys(updfcn, None, inputs=0, states=7, outputs=7, name="wmr_uncertain")
         c_wall, _, resp = timed(lambda: control.input_output_response(loop, grid, 0.0, x0), max(1, R))
         per_run = statistics.median(c_wall)
-        single = run.run_batch(kernel, table, s.dt, s.n_steps, tabs["X0"][:1], tabs["SP"][:1],
-                               tabs["VP"][:1], tabs["PP"][:1], tabs["AP"][:1], tabs["NP"][:1], traced=())
+        single = run.run_batch(batch[:1], kernel=kernel, traced=())
         cdiff = float(np.max(np.abs(np.asarray(resp.states)[:5, -1] - single.X[0, :5])))
         report["python_control"] = {"version": control.__version__, "per_run": per_run, "wall": c_wall,
                                     "extrapolated": per_run * N,

@@ -10,9 +10,11 @@ Timed in one process, one warm-up call each, then ``--repeats`` rounds that
 interleave the methods (so load from other processes falls on all alike);
 wall and CPU medians, and minor page faults per call:
 
-* ``wmrtrack.simulate(scenario)`` (preparation + engine + Result);
-* ``runner.prepare(scenario)`` alone (sympy reference, gain rule, tables);
-* the bare engine call ``run.run_batch`` on a scenario prepared once;
+* ``wmrtrack.simulate(scenario)`` (batch + engine + Result);
+* ``Batch.from_scenario(scenario)`` alone (gain rule, tables; the reference
+  table of a spec is remembered, so after the warm-up it is not re-evaluated,
+  in this row as in ``simulate``);
+* the bare engine call ``run.run_batch`` on a batch (and its kernel) built once;
 * python-control: the closed loop as ``control.nlsys`` and
   ``control.input_output_response`` on the 1 ms grid; python-control
   integrates with ``scipy.integrate.solve_ivp``, RK45 with solve_ivp's
@@ -62,8 +64,9 @@ import scipy
 from scipy.integrate import solve_ivp
 
 import wmrtrack
-from wmrtrack.engine import channels, codegen, run
-from wmrtrack.studies import paper, single as runner
+from wmrtrack.engine import channels, run
+from wmrtrack.engine.batch import Batch
+from wmrtrack.studies import paper
 
 from peer_loop import CONTROLLER, Scalar, closed_loop
 
@@ -148,19 +151,19 @@ def main(argv=None):
     s = scenario.simulation
     if (s.t_final, s.dt) != (T_FINAL, DT):
         raise SystemExit("the nominal case is expected to be 30 s at 1 ms")
-    p = runner.prepare(scenario)
+    batch = Batch.from_scenario(scenario)
+    vel = batch.scenarios[0].velocity  # the rule gains, resolved
     k1, k2 = rule_gains()
-    if abs(k1 - p.velocity.k1) > 1e-12 or abs(k2 - p.velocity.k2) > 1e-12:
-        raise SystemExit(f"gain rule mismatch: here {k1}, {k2}; wmrtrack {p.velocity.k1}, {p.velocity.k2}")
+    if abs(k1 - vel.k1) > 1e-12 or abs(k2 - vel.k2) > 1e-12:
+        raise SystemExit(f"gain rule mismatch: here {k1}, {k2}; wmrtrack {vel.k1}, {vel.k2}")
     rhs = make_rhs(k1, k2)
     cols = [channels.CHANNELS.index(n) for n in STATES]
     fine_scenario = nominal_with_dt(scenario, DT / 4)
 
+    kernel = batch.kernel()
+
     def engine():
-        return run.run_batch(p.kernel, p.ref_table, s.dt, s.n_steps, p.X0, p.SP, p.VP, p.PP,
-                             getattr(p, "AP", None), getattr(p, "NP", None), hold=s.hold,
-                             traced=(0,), trace_every=s.record_every,
-                             t_settle=s.t_settle, settle_tol=s.settle_tolerance)
+        return run.run_batch(batch, kernel=kernel, traced=(0,), trace_every=s.record_every)
 
     def lsoda(rtol, atol):
         def run():
@@ -173,11 +176,12 @@ def main(argv=None):
     # name -> (callable, states of its value or None, description)
     methods = {
         "wmrtrack.simulate": (lambda: wmrtrack.simulate(scenario), wmrtrack_states,
-                              "RK4, dt = 1 ms, controller at every stage; prepare + engine + Result"),
-        "  prepare only": (lambda: runner.prepare(scenario), None,
-                           "runner.prepare: sympy reference on the stage grid, gain rule, tables"),
+                              "RK4, dt = 1 ms, controller at every stage; batch + engine + Result"),
+        "  Batch.from_scenario only": (lambda: Batch.from_scenario(scenario), None,
+                                       "Batch.from_scenario: gain rule, tables (reference table remembered "
+                                       "from the warm-up)"),
         "  engine only (run_batch)": (engine, lambda out: out.trace[0][:, cols].T,
-                                      "run.run_batch on a scenario prepared once"),
+                                      "run.run_batch on a batch built once"),
     }
     if not args.skip_control:
         import control
