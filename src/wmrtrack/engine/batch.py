@@ -131,7 +131,7 @@ class Batch:
                 rows[kind].append(built[kind])
                 comps[kind].append(BUILDERS[kind].component(sc))
             X0.append(initial_state(sc))
-            kept.append((sc.replace(velocity=vel), stream))
+            kept.append((sc if vel is sc.velocity else sc.replace(velocity=vel), stream))
         if not kept:
             return None, errors
         tables = {k: np.array(rows[k]) if len({r.shape for r in rows[k]}) == 1 else rows[k]

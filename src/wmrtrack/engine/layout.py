@@ -11,11 +11,12 @@ unknown name.
 
 from __future__ import annotations
 
+import functools
 from enum import IntEnum
 
 import numpy as np
 
-__all__ = ["layout", "row", "width", "extend"]
+__all__ = ["layout", "row", "names", "width", "extend"]
 
 
 def layout(name: str, fields) -> type[IntEnum]:
@@ -30,7 +31,7 @@ def layout(name: str, fields) -> type[IntEnum]:
 def extend(name: str, base: type[IntEnum], fields) -> type[IntEnum]:
     """A layout with ``base``'s columns first, then ``fields``."""
     extra = fields.split() if isinstance(fields, str) else list(fields)
-    return layout(name, [m.name for m in base] + extra)
+    return layout(name, [*names(base), *extra])
 
 
 def width(lay: type[IntEnum]) -> int:
@@ -38,14 +39,23 @@ def width(lay: type[IntEnum]) -> int:
     return len(lay)
 
 
+@functools.cache
+def names(lay: type[IntEnum]) -> tuple[str, ...]:
+    """The column names of a layout, in order."""
+    return tuple(m.name for m in lay)
+
+
 def row(lay: type[IntEnum], values: dict | None = None, **kw) -> np.ndarray:
     """The float64 row of ``lay`` with the given values, every column named once."""
-    values = {**(values or {}), **kw}
-    names = [m.name for m in lay]
-    missing = [n for n in names if n not in values]
-    unknown = [n for n in values if n not in names]
-    if missing or unknown:
-        raise ValueError(f"layout {lay.__name__}: "
-                         + "; ".join(filter(None, [missing and f"missing {', '.join(missing)}",
-                                                   unknown and f"unknown {', '.join(unknown)}"])))
-    return np.array([float(values[n]) for n in names], dtype=np.float64)
+    values = {**values, **kw} if values is not None else kw
+    cols = names(lay)
+    if len(values) == len(cols):
+        try:
+            return np.array([float(values[n]) for n in cols], dtype=np.float64)
+        except KeyError:
+            pass
+    missing = [n for n in cols if n not in values]
+    unknown = [n for n in values if n not in cols]
+    raise ValueError(f"layout {lay.__name__}: "
+                     + "; ".join(filter(None, [missing and f"missing {', '.join(missing)}",
+                                               unknown and f"unknown {', '.join(unknown)}"])))
