@@ -341,3 +341,18 @@ def test_bad_samples_or_no_table_give_one_line_and_exit_2(tmp_path, text, words)
     r = invoke("montecarlo", path, "--out", tmp_path / "out")
     assert r.code == 2 and len(r.error_lines) == 1, r.err
     assert all(word in r.error_lines[0] for word in words), r.error_lines[0]
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_check_and_run_refuse_a_bad_montecarlo_table_too(tmp_path, command):
+    """The [montecarlo] table is parsed by its study, and the other commands
+    that read the file still refuse a broken one, with its line."""
+    path = tmp_path / "bad.toml"
+    path.write_text("[simulation]\nt_final = 0.1\n\n[montecarlo]\nsamples = 5\n\n"
+                    '[montecarlo.vary]\n"plant.mas" = { uniform = [0.9, 1.1] }\n')
+    args = [command, path] + (["--out", tmp_path / "out"] if command == "run" else [])
+    r = invoke(*args)
+    assert r.code == 2 and len(r.error_lines) == 1, r.err
+    # line 7, the [montecarlo.vary] table the key is in
+    assert r.error_lines[0].startswith(f"error: {path}:7: ") and "plant.mass" in r.error_lines[0]
+    assert not (tmp_path / "out").exists()

@@ -137,6 +137,7 @@ def run(scenario, out, force, no_figures, animate, quiet):
     from .progress import progress_bar
 
     sc = load_scenario(scenario)
+    _check_study_tables(sc, scenario)  # a broken [montecarlo] is refused here too
     check_target(out, force, protect=[scenario])
     bar = progress_bar(quiet=quiet)
     try:
