@@ -29,6 +29,22 @@ if not os.environ.get("WMRTRACK_CACHE_DIR") or not os.environ.get("NUMBA_CACHE_D
         config.reload_config()
 
 
+def pytest_configure(config):
+    """With several workers (pytest-xdist), compile the kernels most tests
+    share once, before the workers start, into the session's cache, so that
+    they load them instead of compiling them side by side."""
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    from wmrtrack.studies import paper
+    from wmrtrack.studies.single import simulate_many
+
+    def short(sc):
+        return sc.replace(simulation=sc.simulation.model_copy(update={"t_final": sc.simulation.dt}))
+
+    # Eq 7 + ISMC here while a second process compiles Eq 7 + CTC (simulate_many)
+    simulate_many({name: short(sc) for name, sc in paper.cases().items()})
+
+
 def pytest_unconfigure(config):
     if _SESSION_CACHE is not None:
         shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
