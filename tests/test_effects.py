@@ -84,7 +84,7 @@ def test_anti_windup_keeps_the_integral_states_bounded():
 
 def _plant_row(sc, robot=Robot()):
     """The plant table row of ``robot`` with the scenario's friction and disturbance."""
-    PP = BUILDERS["plant"].build(sc, np.zeros(7), 0)
+    PP = BUILDERS["plant"].build(sc, np.zeros(7))
     for name, value in robot.plant_values().items():
         PP[plants.PLANT[name]] = value
     return PP

@@ -90,6 +90,7 @@ class Batch:
     def from_scenarios(cls, scenarios, streams=None, reference=None, ref=None) -> "Batch":
         """One robot per scenario; all share the first one's reference and time
         base (raises ScenarioError if a scenario's row cannot be built).
+        ``streams`` number the robots' random draws (default 0, 1, 2, ...);
         ``ref`` gives the reference table already evaluated."""
         batch, errors = cls.build(scenarios, streams, reference, ref)
         if errors:
@@ -121,7 +122,7 @@ class Batch:
                     key = (kind, tuple(id(getattr(sc, t)) for t in b.reads(sc)))
                     r = memo.get(key)
                     if r is None:
-                        r = memo[key] = b.build(sc, ref0, 0)
+                        r = memo[key] = b.build(sc, ref0)
                     built[kind] = r
                 vel = resolve_velocity(sc, ref0) if sc.velocity.uses_rule else sc.velocity
             except ScenarioError as err:

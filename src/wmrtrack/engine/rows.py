@@ -50,7 +50,8 @@ class RowBuilder:
     """How one kind's row is made from a scenario.
 
     ``reads(sc)`` names the scenario tables the row depends on;
-    ``build(sc, ref_row0, stream)`` returns the row; ``component(sc)`` the
+    ``build(sc, ref_row0)`` returns the row (random-draw stream columns 0; the
+    batch numbers them, :data:`STREAM_COLUMNS`); ``component(sc)`` the
     compiled component that reads it.
     """
 
@@ -79,7 +80,7 @@ def initial_state(scenario) -> np.ndarray:
     return np.array([*scenario.initial.state(), 0.0, 0.0])
 
 
-def _plant_row(sc, ref_row0, stream):
+def _plant_row(sc, ref_row0):
     robot = sc.plant.resolve(sc.robot)
     fr = sc.friction
     d = sc.disturbance
@@ -95,12 +96,12 @@ def _plant_row(sc, ref_row0, stream):
         "disturbance_frequency": (d.frequency or 0.0) if d else 0.0,
         "disturbance_phase": (d.phase or 0.0) if d else 0.0,
         "disturbance_seed": (d.seed or 0) if d else 0,
-        "stream": stream,
+        "stream": 0.0,
     }
     return row(plants.PLANT, values)
 
 
-def _actuator_row(sc, ref_row0, stream):
+def _actuator_row(sc, ref_row0):
     a = sc.actuator
     if a is None:
         return row(actuators.ACTUATOR, torque_limit=np.inf, anti_windup=0.0)
@@ -120,15 +121,15 @@ def sensor_period(sensor, simulation, where=("sensor",), shown=None) -> float:
     return period
 
 
-def _sensor_row(sc, ref_row0, stream):
+def _sensor_row(sc, ref_row0):
     s = sc.sensor
     period = sensor_period(s, sc.simulation)
     if s is None:
         return row(sensors.SENSOR, noise_position=0.0, noise_heading=0.0, noise_velocity=0.0,
-                   noise_omega=0.0, period=period, seed=0, stream=stream)
+                   noise_omega=0.0, period=period, seed=0, stream=0.0)
     return row(sensors.SENSOR, noise_position=s.noise_position, noise_heading=s.noise_heading,
                noise_velocity=s.noise_velocity, noise_omega=s.noise_omega, period=period,
-               seed=s.seed, stream=stream)
+               seed=s.seed, stream=0.0)
 
 
 def _velocity_reads(sc):
@@ -136,10 +137,10 @@ def _velocity_reads(sc):
 
 
 BUILDERS: dict[str, RowBuilder] = {
-    "steering": RowBuilder(lambda sc: ("steering",), lambda sc, r0, s: sc.steering.params_row(),
+    "steering": RowBuilder(lambda sc: ("steering",), lambda sc, r0: sc.steering.params_row(),
                            lambda sc: type(sc.steering).kernel),
     "velocity": RowBuilder(_velocity_reads,
-                           lambda sc, r0, s: resolve_velocity(sc, r0).params_row(sc.robot),
+                           lambda sc, r0: resolve_velocity(sc, r0).params_row(sc.robot),
                            lambda sc: type(sc.velocity).kernel),
     "plant": RowBuilder(lambda sc: ("robot", "plant", "friction", "disturbance"), _plant_row,
                         lambda sc: PROMOTE["plant"][sc.friction is not None or sc.disturbance is not None]),
