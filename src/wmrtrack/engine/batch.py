@@ -124,7 +124,10 @@ class Batch:
                     if r is None:
                         r = memo[key] = b.build(sc, ref0)
                     built[kind] = r
-                vel = resolve_velocity(sc, ref0) if sc.velocity.uses_rule else sc.velocity
+                vel = sc.velocity
+                if vel.uses_rule:  # the gains the rule chose, once per (law, start, steering)
+                    key = ("rule", id(vel), id(sc.initial), id(sc.steering))
+                    vel = memo.get(key) or memo.setdefault(key, resolve_velocity(sc, ref0))
             except ScenarioError as err:
                 errors[n] = err
                 continue
