@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from wmrtrack.engine.layout import extend, layout, names, row
+from wmrtrack.engine.layout import layout, names, row
 from wmrtrack.laws.velocity import ISMC, ISMC_PARAMS
 from wmrtrack.model.robot import Robot
 
@@ -33,11 +33,9 @@ def test_a_row_refuses_a_missing_or_unknown_column(values, words):
     assert all(w in str(info.value) for w in words) and "DemoParams" in str(info.value)
 
 
-def test_a_layout_refuses_a_name_twice_and_extends_another():
+def test_a_layout_refuses_a_name_twice():
     with pytest.raises(ValueError, match="twice"):
         layout("Bad", "a b a")
-    more = extend("More", DEMO, "delta")
-    assert names(more) == ("gain", "alpha", "beta", "delta") and more.delta == 3
 
 
 def test_a_law_row_puts_each_value_in_its_named_column():

@@ -16,27 +16,16 @@ from enum import IntEnum
 
 import numpy as np
 
-__all__ = ["layout", "row", "names", "width", "extend"]
+__all__ = ["layout", "row", "names"]
 
 
 def layout(name: str, fields) -> type[IntEnum]:
     """An IntEnum ``name`` whose members are ``fields`` (a sequence of names or
     one space-separated string), numbered 0, 1, ... in that order."""
-    names = fields.split() if isinstance(fields, str) else list(fields)
-    if len(set(names)) != len(names):
-        raise ValueError(f"layout {name}: a column is named twice in {names}")
-    return IntEnum(name, names, start=0)
-
-
-def extend(name: str, base: type[IntEnum], fields) -> type[IntEnum]:
-    """A layout with ``base``'s columns first, then ``fields``."""
-    extra = fields.split() if isinstance(fields, str) else list(fields)
-    return layout(name, [*names(base), *extra])
-
-
-def width(lay: type[IntEnum]) -> int:
-    """Number of columns of a layout."""
-    return len(lay)
+    cols = fields.split() if isinstance(fields, str) else list(fields)
+    if len(set(cols)) != len(cols):
+        raise ValueError(f"layout {name}: a column is named twice in {cols}")
+    return IntEnum(name, cols, start=0)
 
 
 @functools.cache
