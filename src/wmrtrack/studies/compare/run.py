@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -86,9 +87,7 @@ def _plan(spec: CompareSpec):
 
 def _join(batches):
     """The batches' robots with one set of components (the reference tables differ)."""
-    same_ref = [Batch(b.time, batches[0].ref, b.X0, b.tables, b.components, b.codes, b.scenarios)
-                for b in batches]
-    return concat(same_ref)
+    return concat(dataclasses.replace(b, ref=batches[0].ref) for b in batches)
 
 
 _STATUS = {0: "ok", 1: "diverged", 2: "singular"}
