@@ -79,7 +79,36 @@ def guarded(fn):
     return wrapper
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+COMMANDS = {
+    "sweep": "wmrtrack.studies.sweep.command",
+    "tune": "wmrtrack.studies.tune.command",
+    "serve": "wmrtrack.serve.command",
+}
+"""Commands defined in their own modules (name -> module holding a click
+command of that name), imported only when that command is used or listed."""
+
+
+class _Commands(click.Group):
+    """The command group: commands of this module plus :data:`COMMANDS`."""
+
+    def list_commands(self, ctx):
+        return sorted(set(super().list_commands(ctx)) | set(COMMANDS))
+
+    def get_command(self, ctx, name):
+        if name in COMMANDS and name not in self.commands:
+            import importlib
+
+            try:
+                module = importlib.import_module(COMMANDS[name])
+            except ModuleNotFoundError as err:
+                if err.name != COMMANDS[name]:
+                    raise
+                return None
+            self.add_command(getattr(module, name), name)
+        return super().get_command(ctx, name)
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="wmrtrack")
 @click.option("--debug", is_flag=True, help="Show tracebacks.")
 def cli(debug):
