@@ -12,14 +12,18 @@ def child_seed(seed: int, s: int) -> str:
     return f"{seed}:{s}"
 
 
-def draw_values(spec: MonteCarloSpec, samples: int | None = None, seed: int | None = None) -> np.ndarray:
-    """The drawn values, (samples, len(spec.vary)), column q for the q-th key."""
+def draw_values(spec: MonteCarloSpec, samples: int | None = None, seed: int | None = None,
+                lo: int = 0, hi: int | None = None) -> np.ndarray:
+    """The drawn values of samples ``lo`` to ``hi`` (default: all ``samples``),
+    (hi - lo, len(spec.vary)), column q for the q-th key.  Sample s draws from
+    its child seed alone, so any slice equals those rows of the whole draw."""
     samples = spec.samples if samples is None else samples
     seed = spec.seed if seed is None else seed
+    hi = samples if hi is None else hi
     keys = list(spec.vary)
-    U = np.empty((samples, len(keys)))
-    for s, child in enumerate(np.random.SeedSequence(seed).spawn(samples)):
-        U[s] = np.random.default_rng(child).random(len(keys))
+    U = np.empty((hi - lo, len(keys)))
+    for r, s in enumerate(range(lo, hi)):  # SeedSequence(seed).spawn(samples)[s], without the others
+        U[r] = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(s,))).random(len(keys))
     out = np.empty_like(U)
     for q, key in enumerate(keys):
         out[:, q] = spec.vary[key].ppf(U[:, q])

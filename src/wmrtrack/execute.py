@@ -1,0 +1,277 @@
+"""Where a study's tasks run: this process's threads, local worker processes, or Dask.
+
+Every study that cuts its work into independent tasks (the shards of a
+sweep, the sample slices of a Monte Carlo) hands them to an
+:class:`Executor`, made by :func:`make_executor` from the command-line
+options ``--threads N | --workers N | --dask-local N | --scheduler ADDRESS``.
+A task is ``fn(*args, threads=T)`` with ``fn`` a module-level function (so
+that it pickles) and ``T`` the engine threads the task may use: every core
+in process, one per worker elsewhere.  :meth:`Executor.run` yields
+``(index, result)`` as tasks finish, in any order; the results themselves
+never depend on the executor, so studies sort them by index.
+
+Faults: a local worker process that dies takes its pool with it; the pool is
+started again and the unfinished tasks resubmitted (a task that breaks the
+pool :data:`ATTEMPTS` times is an error).  On Dask the scheduler reruns the
+tasks of a lost worker elsewhere.  Ctrl-C or SIGTERM while tasks run cancels
+the pending ones (on a cluster: ``client.cancel``) before the exception goes on.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator, Sequence
+from functools import partial
+
+from wmrtrack.errors import ScenarioError
+
+ATTEMPTS = 3
+"""Times a task may break the local process pool before it is an error."""
+
+CONNECT_TIMEOUT = 10.0
+"""Seconds to reach a Dask scheduler, and for a first worker to join it."""
+
+OPTIONS = ("threads", "workers", "dask_local", "scheduler")
+"""The executor keywords of :func:`make_executor`, one of which may be given."""
+
+
+class ExecutorError(ScenarioError):
+    """An executor that cannot be used: a scheduler out of reach, workers whose
+    versions differ from this process's (exit code 2, nothing written)."""
+
+
+class Executor:
+    """Runs tasks; subclasses say where.  Use as a context manager."""
+
+    name = "executor"
+    workers = 1
+    """How many tasks run at once."""
+    task_threads = 1
+    """Engine threads each task uses."""
+
+    def run(self, fn: Callable, tasks: Sequence[tuple], progress=None) -> Iterator[tuple[int, object]]:
+        """Yield ``(i, fn(*tasks[i], threads=task_threads))`` as tasks finish;
+        ``progress(done, total)`` after each."""
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        """One line for logs and summaries, e.g. "dask (tcp://10.0.0.2:8786, 8 workers)"."""
+        return self.name
+
+    def close(self) -> None:
+        """Release workers and connections (idempotent)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class InProcess(Executor):
+    """Tasks one after another in this process, each on ``threads`` engine threads."""
+
+    name = "in-process"
+
+    def __init__(self, threads: int | None = None):
+        self.task_threads = threads or os.cpu_count() or 1
+
+    def describe(self) -> str:
+        return f"in-process ({self.task_threads} engine threads)"
+
+    def run(self, fn, tasks, progress=None):
+        for i, args in enumerate(tasks):
+            yield i, fn(*args, threads=self.task_threads)
+            if progress:
+                progress(i + 1, len(tasks))
+
+
+class Processes(Executor):
+    """Tasks on ``workers`` local worker processes (started with "spawn": each loads
+    the compiled kernels from the disk cache), one engine thread each."""
+
+    name = "processes"
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self._pool = None
+
+    def describe(self) -> str:
+        return f"{self.workers} local worker processes"
+
+    def _start(self):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+        return self._pool
+
+    def run(self, fn, tasks, progress=None):
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        todo = set(range(len(tasks)))
+        broke = dict.fromkeys(todo, 0)
+        done = 0
+        while todo:
+            pool = self._pool or self._start()
+            pending = {pool.submit(fn, *tasks[i], threads=1): i for i in sorted(todo)}
+            try:
+                while pending:
+                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        i = pending.pop(fut)
+                        try:
+                            result = fut.result()
+                        except BrokenProcessPool:
+                            broke[i] += 1
+                            if broke[i] >= ATTEMPTS:
+                                raise RuntimeError(f"task {i}: its worker process died {ATTEMPTS} "
+                                                   "times") from None
+                            continue
+                        todo.discard(i)
+                        done += 1
+                        yield i, result
+                        if progress:
+                            progress(done, len(tasks))
+            except BaseException:
+                for fut in pending:
+                    fut.cancel()
+                self.close()
+                raise
+            if todo:  # the pool broke: start a new one for what is left
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = None
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
+
+def versions() -> dict[str, str]:
+    """The versions a worker must share with the client: wmrtrack, numba, NumPy."""
+    import numba
+    import numpy
+
+    from wmrtrack import __version__
+
+    return {"wmrtrack": __version__, "numba": numba.__version__, "numpy": numpy.__version__}
+
+
+class Dask(Executor):
+    """Tasks on a Dask cluster through a ``distributed.Client``; one engine thread
+    per task (each worker thread runs one task)."""
+
+    name = "dask"
+
+    def __init__(self, client, cluster=None):
+        self.client = client
+        self.cluster = cluster  # closed with the executor when this executor started it
+        self._check_workers()
+
+    @classmethod
+    def local(cls, n: int) -> "Dask":
+        """A ``distributed.LocalCluster`` of ``n`` one-thread worker processes."""
+        from distributed import Client, LocalCluster
+
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        return cls(Client(cluster), cluster)
+
+    @classmethod
+    def connect(cls, address: str) -> "Dask":
+        """A client of the scheduler at ``address`` (e.g. ``tcp://host:8786``)."""
+        from distributed import Client
+
+        try:
+            client = Client(address, timeout=f"{CONNECT_TIMEOUT}s")
+        except (OSError, TimeoutError) as err:
+            raise ExecutorError([f"--scheduler {address}: cannot reach the scheduler "
+                                 f"({type(err).__name__}: {err})"]) from None
+        try:
+            client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError):
+            client.close()
+            raise ExecutorError([f"--scheduler {address}: no worker joined the scheduler within "
+                                 f"{CONNECT_TIMEOUT:g} s"]) from None
+        return cls(client)
+
+    @property
+    def workers(self) -> int:
+        return max(1, sum(self.client.nthreads().values()))
+
+    def describe(self) -> str:
+        where = self.client.scheduler.address if self.cluster is None else "LocalCluster"
+        return f"dask ({where}, {self.workers} worker threads)"
+
+    def _check_workers(self) -> None:
+        mine = versions()
+        theirs = self.client.run(versions)
+        bad = [f"{addr} has " + ", ".join(f"{k} {v[k]}" for k in mine if v.get(k) != mine[k])
+               for addr, v in sorted(theirs.items()) if any(v.get(k) != mine[k] for k in mine)]
+        if bad:
+            self.close()
+            here = ", ".join(f"{k} {v}" for k, v in mine.items())
+            raise ExecutorError([f"dask workers differ from this process ({here}): {'; '.join(bad)}"])
+
+    def run(self, fn, tasks, progress=None):
+        from distributed import as_completed
+
+        futures = self.client.map(partial(fn, threads=1), *zip(*tasks), pure=False) if tasks else []
+        index = {f.key: i for i, f in enumerate(futures)}
+        done = 0
+        try:
+            for fut in as_completed(futures):
+                i = index[fut.key]
+                result = fut.result()
+                fut.release()
+                done += 1
+                yield i, result
+                if progress:
+                    progress(done, len(tasks))
+        except BaseException:
+            self.client.cancel(futures)
+            raise
+
+    def close(self):
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self.cluster is not None:
+            self.cluster.close()
+            self.cluster = None
+
+
+def make_executor(threads: int | None = None, workers: int | None = None,
+                  dask_local: int | None = None, scheduler=None) -> Executor:
+    """The executor the options name (at most one): in-process ``threads`` (the
+    default, every core), ``workers`` local processes, a LocalCluster of
+    ``dask_local`` processes, or ``scheduler``: an address or a ``distributed.Client``."""
+    given = [k for k, v in zip(OPTIONS, (threads, workers, dask_local, scheduler)) if v is not None]
+    if len(given) > 1:
+        shown = " and ".join("--" + k.replace("_", "-") for k in given)
+        raise ScenarioError([f"{shown}: give one executor option, not several"])
+    if workers is not None:
+        return Processes(workers)
+    if dask_local is not None:
+        return Dask.local(dask_local)
+    if scheduler is not None:
+        if isinstance(scheduler, str):
+            return Dask.connect(scheduler)
+        return as_executor(scheduler)[0]  # a distributed.Client of the caller's
+    return InProcess(threads)
+
+
+def as_executor(executor) -> tuple[Executor, bool]:
+    """``executor`` as an :class:`Executor` (None: in-process; a
+    ``distributed.Client``: Dask on it) and whether the caller must close it."""
+    if executor is None:
+        return InProcess(), True
+    if isinstance(executor, Executor):
+        return executor, False
+    if type(executor).__name__ == "Client" and hasattr(executor, "submit"):
+        ex = Dask(executor)
+        ex.close = lambda: None  # the caller's client stays open
+        return ex, False
+    raise TypeError(f"executor: expected an Executor or a distributed.Client, not {type(executor).__name__}")
