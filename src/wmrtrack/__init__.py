@@ -35,6 +35,8 @@ _LAZY = {
     "parse_scenario": "wmrtrack.scenario.scenario",
     "monte_carlo": "wmrtrack.studies.montecarlo",
     "simulate": "wmrtrack.studies.single",
+    "Controller": "wmrtrack.runtime.controller",
+    "to_nlsys": "wmrtrack.interop.control",
 }
 """Public name -> the module that defines it, imported on first access."""
 
@@ -42,6 +44,7 @@ __all__ = [
     "__version__", "ScenarioError", "SimulationError", "Robot", "Reference",
     "GraphReference", "ParametricReference", "Scenario", "load_scenario",
     "parse_scenario", "Ailon", "ISMC", "CTC", "simulate", "Result", "monte_carlo",
+    "Controller", "to_nlsys",
 ]
 
 

@@ -1,0 +1,106 @@
+"""The runtime controller: the engine's steering law, velocity law and
+actuator, one control update per call, for a physics engine or a robot."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS, update_for
+from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
+
+__all__ = ["Controller"]
+
+
+class Controller:
+    """A scenario's controller, stepped by the caller's loop.
+
+    ``step(t, x, y, theta, v, omega) -> (tau_l, tau_r)`` [N m] runs one
+    update at time t [s] (since the start of the reference) from the
+    measured pose (x, y [m], theta [rad]) and velocities (forward speed v
+    [m/s], yaw rate omega [rad/s]): the reference at t (compiled,
+    :mod:`wmrtrack.runtime.reference`), the steering law, the velocity law
+    with its own state (the ISMC integrals of Eq 11) and the actuator's
+    torque limits with anti-windup, by the engine's own compiled
+    evaluation (:mod:`wmrtrack.runtime.compiled`).  Call it once per
+    :attr:`period` (``[simulation] control_period``, else ``dt``) and apply
+    the torques until the next call: this is the engine's zero-order hold,
+    and on the ideal plant the torques equal ``simulate``'s with that
+    ``control_period``.  The integrals advance over the time between calls
+    with the rates of the previous update.
+
+    The gains are those the engine runs: the nominal ``[robot]``, rule gains
+    (Eq 21-22) chosen from the scenario's ``[initial]`` state.  Nothing is
+    allocated per step.
+    """
+
+    def __init__(self, update, tables, ref_fn, ref_args, dt: float, period: float, scenario=None):
+        self._update = update
+        self._tables = tuple(np.ascontiguousarray(np.atleast_2d(t)[:1], dtype=np.float64) for t in tables)
+        self._ref_fn = ref_fn
+        self._ref_args = tuple(ref_args)
+        self._ref = np.zeros(REF_WIDTH)
+        self._H = np.zeros((1, 6))
+        self._Z = np.zeros(len(Z_FIELDS))
+        self._out = np.zeros(len(OUT_FIELDS))
+        self.dt = float(dt)
+        """The step [s] by which the integrals advance between updates (the engine's dt)."""
+        self.period = float(period)
+        """The control period [s] the controller is designed to be called at."""
+        self.scenario = scenario
+        self.reset()
+
+    @classmethod
+    def from_scenario(cls, scenario, reference=None) -> Controller:
+        """The controller of ``scenario`` (``[steering]``, ``[velocity]`` on the
+        nominal ``[robot]``, ``[actuator]``, ``[reference]`` or ``reference``,
+        an object with ``evaluate(t)``; ``[simulation] control_period``)."""
+        from wmrtrack.engine.batch import Batch
+        from wmrtrack.engine.rows import KINDS
+
+        batch = Batch.from_scenario(scenario, reference=reference)
+        comps = batch.components
+        update = update_for(comps["steering"][0], comps["velocity"][0], comps["actuator"][0])
+        tables = batch.engine_tables()
+        built = reference if reference is not None else scenario.reference.build()
+        ref_fn, ref_args, _ = compiled_reference(built)
+        sim = scenario.simulation
+        period = sim.control_period or sim.dt
+        return cls(update, [tables[k] for k in KINDS], ref_fn, ref_args, sim.dt, period,
+                   batch.scenarios[0])
+
+    def reset(self) -> None:
+        """Back to the start: integrals zero, nothing held."""
+        self._Z[:] = 0.0
+        self._Z[Z_FIELDS.index("dt")] = self.dt
+        self._H[:] = 0.0
+        self._out[:] = 0.0
+
+    def step(self, t, x, y, theta, v, omega):
+        """One control update at t [s]; returns (tau_L, tau_R) [N m]."""
+        ref = self._ref
+        self._ref_fn(t, *self._ref_args, ref)
+        s, vl, p, a, n = self._tables
+        self._update(ref, t, x, y, theta, v, omega, s, vl, p, a, n, self._H, self._Z, self._out)
+        out = self._out
+        return out[0], out[1]
+
+    @property
+    def outputs(self) -> dict[str, float]:
+        """The last update's :data:`~wmrtrack.runtime.compiled.OUT_FIELDS`."""
+        return dict(zip(OUT_FIELDS, self._out.tolist()))
+
+    @property
+    def z(self) -> tuple[float, float]:
+        """The velocity law's own states (z1, z2) as of the last update."""
+        return float(self._Z[0]), float(self._Z[1])
+
+    @property
+    def singular(self) -> bool:
+        """Whether the steering law was undefined at the last update (the
+        engine stops a robot there; the torques returned are then not meaningful)."""
+        return self._out[OUT_FIELDS.index("code")] != 0.0
+
+    @property
+    def reference(self) -> np.ndarray:
+        """The reference at the last update: ``REF_COLUMNS``, cos and sin of theta_d."""
+        return self._ref.copy()
