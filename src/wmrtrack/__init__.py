@@ -37,6 +37,7 @@ _LAZY = {
     "simulate": "wmrtrack.studies.single",
     "Controller": "wmrtrack.runtime.controller",
     "to_nlsys": "wmrtrack.interop.control",
+    "serve": "wmrtrack.serve.api",
 }
 """Public name -> the module that defines it, imported on first access."""
 
@@ -45,6 +46,7 @@ __all__ = [
     "GraphReference", "ParametricReference", "Scenario", "load_scenario",
     "parse_scenario", "Ailon", "ISMC", "CTC", "simulate", "Result", "monte_carlo",
     "Controller", "to_nlsys",
+    "serve",
 ]
 
 

@@ -1,0 +1,104 @@
+"""What the page lets the user change: the tables, the law pairs, the references, the
+slider ranges.
+
+Only the tables of :data:`EDITABLE` come from the page (whole tables, validated as a
+scenario file's are); every other table is the served scenario's.  A slider's range
+is a convenience of the page, never a rule: a number box takes any value, and the
+scenario rules decide.
+"""
+
+from __future__ import annotations
+
+import math
+
+EDITABLE = ("initial", "plant", "steering", "velocity")
+"""Tables whose values the page sends; ``[reference]`` is chosen by name among
+:func:`references`, every other table is the served scenario's."""
+
+RANGES = {
+    ("steering", "gamma"): (0.1, 5.0), ("steering", "a"): (0.1, 10.0),
+    ("steering", "b"): (0.5, 20.0),
+    ("steering", "k_x"): (0.1, 10.0), ("steering", "k_y"): (0.1, 20.0),
+    ("steering", "k_theta"): (0.1, 20.0),
+    ("steering", "k1"): (0.1, 10.0), ("steering", "k2"): (0.1, 20.0),
+    ("steering", "k3"): (0.1, 20.0),
+    ("velocity", "c1"): (0.05, 5.0), ("velocity", "c2"): (0.05, 5.0),
+    ("velocity", "k1"): (0.05, 10.0), ("velocity", "k2"): (0.05, 10.0),
+    ("velocity", "d1_max"): (0.0, 5.0), ("velocity", "d2_max"): (0.0, 5.0),
+    ("velocity", "eps1"): (0.001, 1.0), ("velocity", "eps2"): (0.001, 2.0),
+    ("velocity", "k_l"): (1.0, 200.0), ("velocity", "k_a"): (1.0, 200.0),
+    ("velocity", "lambda1"): (0.1, 10.0), ("velocity", "lambda2"): (0.1, 10.0),
+    ("velocity", "w1"): (0.05, 5.0), ("velocity", "w2"): (0.05, 5.0),
+    ("velocity", "kp_v"): (0.5, 50.0), ("velocity", "ki_v"): (0.0, 100.0),
+    ("velocity", "kp_omega"): (0.5, 50.0), ("velocity", "ki_omega"): (0.0, 100.0),
+    ("plant", "mass_scale"): (0.5, 2.0), ("plant", "inertia_scale"): (0.5, 2.0),
+    ("initial", "x"): (-5.0, 10.0), ("initial", "y"): (-5.0, 10.0),
+    ("initial", "theta"): (-math.pi, math.pi),
+    ("initial", "v"): (-2.0, 2.0), ("initial", "omega"): (-3.0, 3.0),
+}
+"""(table, key) -> the slider's (low, high) in the key's unit (docs/scenarios.md)."""
+
+PLANT_KEYS = ("mass_scale", "inertia_scale")
+"""The ``[plant]`` keys shown as sliders (the others are kept as the scenario has them)."""
+
+
+def default_laws() -> list[tuple[str, str]]:
+    """Every registered (steering, velocity) pair."""
+    from wmrtrack.laws.steering import STEERING_LAWS
+    from wmrtrack.laws.velocity import VELOCITY_LAWS
+
+    return [(s, v) for s in STEERING_LAWS for v in VELOCITY_LAWS]
+
+
+def parse_laws(text: str) -> list[tuple[str, str]]:
+    """``"ailon+ismc,ailon+ctc"`` -> [("ailon", "ismc"), ("ailon", "ctc")]; raises
+    ScenarioError naming a malformed item or an unknown law."""
+    from wmrtrack.errors import ScenarioError
+    from wmrtrack.laws.steering import STEERING_LAWS
+    from wmrtrack.laws.velocity import VELOCITY_LAWS
+
+    pairs = []
+    for item in (p.strip() for p in text.split(",")):
+        steer, plus, vel = item.partition("+")
+        if not plus or not steer or not vel:
+            raise ScenarioError([f"--laws {item!r}: must be STEERING+VELOCITY, e.g. ailon+ismc"])
+        if steer not in STEERING_LAWS:
+            raise ScenarioError([(f"--laws {item!r}: unknown steering law {steer!r}; one of "
+                                 f"{', '.join(STEERING_LAWS)}")])
+        if vel not in VELOCITY_LAWS:
+            raise ScenarioError([(f"--laws {item!r}: unknown velocity law {vel!r}; one of "
+                                 f"{', '.join(VELOCITY_LAWS)}")])
+        if (steer, vel) not in pairs:
+            pairs.append((steer, vel))
+    return pairs
+
+
+def references(base) -> dict:
+    """Name -> (label, ReferenceSpec): the served scenario's reference and the
+    built-in circle and figure-eight (the page picks one by name)."""
+    from wmrtrack.reference.specs import REFERENCES
+
+    own = base.reference
+    out = {"scenario": (f"the scenario's ({own.type})", own)}
+    for name, label in (("circle", "circle, r = 2 m"), ("figure8", "figure-eight, 20 s")):
+        if own.type != name:
+            out[name] = (label, REFERENCES[name]())
+    return out
+
+
+def sliders(table: str, model) -> list[dict]:
+    """The numeric keys of one table's model, with their slider ranges: a known
+    range from :data:`RANGES`, else 0 .. 4 x the default (1 where it is 0)."""
+    from wmrtrack.studies.montecarlo.spec import numeric_kind
+
+    out = []
+    for key, info in model.model_fields.items():
+        if key == "type" or numeric_kind(model, key) != "float":
+            continue
+        if table == "plant" and key not in PLANT_KEYS:
+            continue
+        default = info.default if isinstance(info.default, (int, float)) else 1.0
+        lo, hi = RANGES.get((table, key), (0.0, 4.0 * abs(default) or 1.0))
+        out.append({"key": key, "min": lo, "max": hi, "rule": "rule" in str(info.annotation),
+                    "help": info.description or ""})
+    return out
