@@ -34,7 +34,9 @@ _LAZY = {
     "load_scenario": "wmrtrack.scenario.scenario",
     "parse_scenario": "wmrtrack.scenario.scenario",
     "monte_carlo": "wmrtrack.studies.montecarlo",
+    "tune": "wmrtrack.studies.tune",
     "simulate": "wmrtrack.studies.single",
+    "sweep": "wmrtrack.studies.sweep",
     "Controller": "wmrtrack.runtime.controller",
     "to_nlsys": "wmrtrack.interop.control",
     "serve": "wmrtrack.serve.api",
@@ -44,7 +46,7 @@ _LAZY = {
 __all__ = [
     "__version__", "ScenarioError", "SimulationError", "Robot", "Reference",
     "GraphReference", "ParametricReference", "Scenario", "load_scenario",
-    "parse_scenario", "Ailon", "ISMC", "CTC", "simulate", "Result", "monte_carlo",
+    "parse_scenario", "Ailon", "ISMC", "CTC", "simulate", "Result", "monte_carlo", "sweep", "tune",
     "Controller", "to_nlsys",
     "serve",
 ]

@@ -115,6 +115,24 @@ def cli(debug):
     """Wheeled-mobile-robot trajectory tracking: simulate, compare, reproduce."""
 
 
+def executor_options(fn):
+    """The executor options of every study command: --threads, --workers,
+    --dask-local, --scheduler (at most one; see :mod:`wmrtrack.execute`)."""
+    opts = [
+        click.option("--threads", type=click.IntRange(min=1), default=None,
+                     help="Run in this process on N engine threads (the default: every core)."),
+        click.option("--workers", type=click.IntRange(min=1), default=None,
+                     help="Run on N local worker processes."),
+        click.option("--dask-local", "dask_local", type=click.IntRange(min=1), default=None,
+                     help="Start a Dask LocalCluster of N worker processes and run on it."),
+        click.option("--scheduler", default=None, metavar="ADDRESS",
+                     help="Run on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786)."),
+    ]
+    for opt in reversed(opts):
+        fn = opt(fn)
+    return fn
+
+
 def _in_background(work, bar):
     """Run ``work()`` on a daemon thread (the compiled engine releases the GIL)
     while this thread keeps the progress line alive and stays responsive to
@@ -341,16 +359,17 @@ def compare(spec, out, force, quiet):
               "and sensitivity.png into.")
 @click.option("--force", is_flag=True,
               help="Replace a non-empty output folder (only once the new result is complete).")
-@click.option("--threads", type=click.IntRange(min=1), default=None,
-              help="Engine threads (default: every core); the numbers do not depend on it.")
+@executor_options
 @click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
 @guarded
-def montecarlo(scenario, samples, seed, out, force, threads, quiet):
+def montecarlo(scenario, samples, seed, out, force, threads, workers, dask_local, scheduler, quiet):
     """Monte Carlo of SCENARIO.toml over the keys its [montecarlo.vary] table draws.
 
     One row per sample in samples.csv (its seed, drawn values, status and
     metrics), percentiles in summary.json, percentile bands, histograms and
     sensitivity scatter plots.  A sample that fails is a row of the results.
+    The numbers do not depend on where the samples run (--threads, --workers,
+    --dask-local, --scheduler).
     """
     import numpy as np
 
@@ -370,12 +389,16 @@ def montecarlo(scenario, samples, seed, out, force, threads, quiet):
     except ScenarioError as err:
         raise located(err, scenario) from None
     check_target(out, force, protect=[scenario])
+    from wmrtrack.execute import InProcess, make_executor
+
+    ex = make_executor(threads, workers, dask_local, scheduler)
     bar = progress_bar(quiet=quiet)
     try:
-        bar.stage(f"montecarlo: {samples or spec.samples} samples")
+        bar.stage(f"montecarlo: {samples or spec.samples} samples on {ex.describe()}")
         try:
-            with np.errstate(all="ignore"):
-                result = monte_carlo(sc, samples, seed, threads=threads, progress=bar)
+            with ex, np.errstate(all="ignore"):
+                result = monte_carlo(sc, samples, seed, threads=threads, progress=bar,
+                                     executor=None if isinstance(ex, InProcess) else ex)
         except ScenarioError as err:
             raise located(err, scenario) from None
         with output_dir(out, force, protect=[scenario]) as tmp:
@@ -410,6 +433,30 @@ def cache_info():
     click.echo(f"kernels: {i['kernels']} ({i['generated']} generated modules)")
     click.echo(f"size: {i['bytes']} bytes ({i['bytes'] / 2**20:.1f} MiB)")
     click.echo(f"numba cache: {i['numba_cache']}")
+
+
+@cache.command("warm")
+@click.argument("scenarios", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@guarded
+def cache_warm(scenarios):
+    """Compile (or load) the kernels SCENARIOS need, the points of a [sweep] too.
+
+    Run it once with the cache folder the workers of a cluster share
+    ($WMRTRACK_CACHE_DIR), so that no worker compiles.
+    """
+    from wmrtrack.engine import cache as kcache
+    from wmrtrack.scenario.check import located
+    from wmrtrack.scenario.scenario import load_scenario
+    from wmrtrack.studies.sweep.run import plan, warm_kernels
+
+    for path in scenarios:
+        sc = load_scenario(path)
+        try:
+            points = plan(sc, yes=True).points if "sweep" in sc.extras else [sc]
+        except ScenarioError as err:
+            raise located(err, path) from None
+        n = warm_kernels(points)
+        click.echo(f"{path}: {n} kernel{'s' if n != 1 else ''} ready in {kcache.kernel_cache_dir()}")
 
 
 @cache.command("clear")

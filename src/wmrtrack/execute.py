@@ -159,6 +159,11 @@ def versions() -> dict[str, str]:
     return {"wmrtrack": __version__, "numba": numba.__version__, "numpy": numpy.__version__}
 
 
+def _worker_versions() -> dict[str, str]:
+    """:func:`versions` as a worker sees it (run there by ``client.run``)."""
+    return versions()
+
+
 class Dask(Executor):
     """Tasks on a Dask cluster through a ``distributed.Client``; one engine thread
     per task (each worker thread runs one task)."""
@@ -173,10 +178,12 @@ class Dask(Executor):
     @classmethod
     def local(cls, n: int) -> "Dask":
         """A ``distributed.LocalCluster`` of ``n`` one-thread worker processes."""
+        import logging
+
         from distributed import Client, LocalCluster
 
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=None, silence_logs=logging.ERROR)
         return cls(Client(cluster), cluster)
 
     @classmethod
@@ -207,7 +214,7 @@ class Dask(Executor):
 
     def _check_workers(self) -> None:
         mine = versions()
-        theirs = self.client.run(versions)
+        theirs = self.client.run(_worker_versions)
         bad = [f"{addr} has " + ", ".join(f"{k} {v[k]}" for k in mine if v.get(k) != mine[k])
                for addr, v in sorted(theirs.items()) if any(v.get(k) != mine[k] for k in mine)]
         if bad:

@@ -22,7 +22,7 @@ from wmrtrack.engine.rows import BUILDERS, KINDS, PROMOTE, STREAM_COLUMNS, initi
 from wmrtrack.errors import ScenarioError
 from wmrtrack.reference.table import reference_table, spec_table
 
-__all__ = ["TimeBase", "Batch", "concat"]
+__all__ = ["TimeBase", "Batch", "concat", "kernel_of"]
 
 
 @dataclass(frozen=True)
@@ -172,6 +172,12 @@ class Batch:
         """The compiled kernel of this batch's components."""
         return kernel_for(*(self.components[k] if len(self.components[k]) > 1 else self.components[k][0]
                             for k in KINDS))
+
+
+def kernel_of(scenario):
+    """The compiled kernel a batch of ``scenario`` runs (compiled, or loaded from
+    the disk cache, without building the batch)."""
+    return kernel_for(*(BUILDERS[k].component(scenario) for k in KINDS))
 
 
 def concat(batches) -> Batch:

@@ -15,6 +15,17 @@ from wmrtrack.studies.montecarlo.columns import METRIC_COLUMNS, PERCENTILES
 from wmrtrack.studies.montecarlo.draw import child_seed
 
 
+def metric_percentiles(results: dict[str, np.ndarray], ok: np.ndarray) -> dict[str, dict[str, float | None]]:
+    """:data:`PERCENTILES` of each of :data:`METRIC_COLUMNS` in ``results`` over the
+    samples where ``ok`` (NaN values left out; None where nothing is left)."""
+    out = {}
+    for name in METRIC_COLUMNS:
+        x = np.asarray(results[name])[ok]
+        x = x[np.isfinite(x)]
+        out[name] = {f"p{p}": (float(np.percentile(x, p)) if x.size else None) for p in PERCENTILES}
+    return out
+
+
 @dataclass
 class MonteCarloResult:
     """Everything ``wmrtrack montecarlo`` writes.
@@ -58,13 +69,7 @@ class MonteCarloResult:
     def percentiles(self) -> dict[str, dict[str, float | None]]:
         """:data:`PERCENTILES` of each metric over the ok samples (NaN values, such
         as an unsettled settling time, left out; None where nothing is left)."""
-        ok = self.ok
-        out = {}
-        for name in METRIC_COLUMNS:
-            x = self.results[name][ok]
-            x = x[np.isfinite(x)]
-            out[name] = {f"p{p}": (float(np.percentile(x, p)) if x.size else None) for p in PERCENTILES}
-        return out
+        return metric_percentiles(self.results, self.ok)
 
     def summary(self) -> dict:
         """What ``summary.json`` holds."""

@@ -165,10 +165,10 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
     return SampleBlock(lo, hi, values, status, messages, results, band, traces, engine)
 
 
-def _slice(scenario, samples, seed, lo, hi, *, threads):
-    """One executor task of :func:`monte_carlo` (module level, so that it pickles)."""
+def run_slice(scenario, samples, seed, lo, hi, bands=True, traced=TRACED, *, threads) -> SampleBlock:
+    """:func:`run_samples` as an executor task (module level, so that it pickles)."""
     with np.errstate(all="ignore"):
-        return run_samples(scenario, samples, seed, lo, hi, threads=threads)
+        return run_samples(scenario, samples, seed, lo, hi, bands=bands, traced=traced, threads=threads)
 
 
 SHARD = 1000
@@ -196,10 +196,10 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
         blocks = [run_samples(scenario, samples, seed, threads=threads, chunk=chunk, pieces=pieces,
                               progress=progress, block=block)]
     else:
-        from wmrtrack.engine.batch import Batch
+        from wmrtrack.engine.batch import kernel_of
         from wmrtrack.execute import as_executor
 
-        Batch.from_scenario(scenario).kernel()  # compiled (or loaded) here once, then loaded by workers
+        kernel_of(scenario)  # compiled (or loaded) here once, then loaded by the workers
         ex, owned = as_executor(executor)
         try:
             cuts = [(a, min(a + shard, samples)) for a in range(0, samples, shard)]
@@ -213,7 +213,7 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
                     progress(done[0], samples)
 
             blocks = []
-            for i, part in ex.run(_slice, tasks):
+            for i, part in ex.run(run_slice, tasks):
                 blocks.append(part)
                 advance(i)
         finally:

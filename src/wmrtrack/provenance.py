@@ -1,0 +1,37 @@
+"""What produced an output: the versions of wmrtrack, numba, NumPy and Python, and the CPU."""
+
+from __future__ import annotations
+
+import functools
+import platform
+
+
+@functools.lru_cache(maxsize=1)
+def cpu() -> str:
+    """The CPU's model name (from /proc/cpuinfo where there is one)."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def environment() -> dict[str, str]:
+    """``{"wmrtrack", "numba", "numpy", "python", "cpu"}`` of this process."""
+    import numba
+    import numpy
+
+    from wmrtrack import __version__
+
+    return {"wmrtrack": __version__, "numba": numba.__version__, "numpy": numpy.__version__,
+            "python": platform.python_version(), "cpu": cpu()}
+
+
+def one_line(env: dict | None = None) -> str:
+    """The environment as one line, e.g. for a comment at the top of a text file."""
+    env = env or environment()
+    return (f"wmrtrack {env['wmrtrack']}, numba {env['numba']}, numpy {env['numpy']}, "
+            f"python {env['python']}, cpu {env['cpu']}")
