@@ -1,0 +1,127 @@
+"""``wmrtrack tune SCENARIO.toml --out DIR``."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from wmrtrack.cli import EXIT_SIGINT, guarded
+from wmrtrack.errors import ScenarioError
+
+
+def _run_interruptible(work, bar, stop):
+    """Run ``work()`` on a thread while this one keeps the progress line alive.
+
+    The first Ctrl-C sets ``stop`` (the search ends after its current
+    generation and ``work`` still returns); a second one raises
+    KeyboardInterrupt here, and nothing is written."""
+    import threading
+
+    import numpy as np
+
+    box = {}
+    finished = threading.Event()  # not Thread.join: a join cut by Ctrl-C may report the thread ended
+
+    def target():
+        try:
+            with np.errstate(all="ignore"):
+                box["value"] = work()
+        except BaseException as err:  # noqa: BLE001 - handed to the main thread
+            box["error"] = err
+        finally:
+            finished.set()
+
+    threading.Thread(target=target, name="wmrtrack-tune", daemon=True).start()
+    while not finished.is_set():
+        try:
+            finished.wait(0.1)
+            bar.tick()
+        except KeyboardInterrupt:
+            if stop.is_set():
+                raise
+            stop.set()
+            bar.stage("tune: interrupted, finishing this generation and the held-out comparison "
+                      "(Ctrl-C again: quit, write nothing)")
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
+@click.command()
+@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Folder to write tuned.toml, history.csv, summary.json, convergence.png, "
+              "comparison.md and comparison.png into.")
+@click.option("--force", is_flag=True,
+              help="Replace a non-empty output folder (only once the new result is complete).")
+@click.option("--budget", type=click.IntRange(min=1), default=None,
+              help="Candidates to evaluate (default: [tune] budget).")
+@click.option("--samples", type=click.IntRange(min=1), default=None,
+              help="Uncertainty samples per candidate (default: [tune] samples).")
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="Seed (default: [tune] seed).")
+@click.option("--threads", type=click.IntRange(min=1), default=None,
+              help="Engine threads (default: every core); the numbers do not depend on it.")
+@click.option("--no-figures", is_flag=True, help="Skip convergence.png and comparison.png.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
+@guarded
+def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet):
+    """Tune the gains of SCENARIO.toml's [tune.params] over its [montecarlo.vary] uncertainty.
+
+    Each generation of candidates x samples is one batch.  Writes the tuned
+    scenario (tuned.toml), every candidate (history.csv) and the scenario's
+    own values against the tuned ones on fresh samples (comparison.md).
+    Ctrl-C stops after the current generation and writes the folder with
+    the best candidate so far (interrupted = true), exit code 130.
+    """
+    import threading
+
+    from wmrtrack.progress import progress_bar
+    from wmrtrack.report.outputs import check_target, output_dir
+    from wmrtrack.scenario.check import located
+    from wmrtrack.scenario.scenario import load_scenario
+    from wmrtrack.studies.montecarlo import MonteCarloSpec
+    from wmrtrack.studies.tune import outputs
+    from wmrtrack.studies.tune.run import tune as run_tune
+    from wmrtrack.studies.tune.spec import TuneSpec
+
+    sc = load_scenario(scenario)
+    try:
+        MonteCarloSpec.of(sc)
+        spec = TuneSpec.of(sc)
+    except ScenarioError as err:
+        raise (located(err, scenario) if err.source is None else err) from None
+    if spec is None:
+        raise ScenarioError([f"{scenario}: no [tune] table (docs/tuning.md)"])
+    check_target(out, force, protect=[scenario])
+    bar = progress_bar(quiet=quiet)
+    stop = threading.Event()
+
+    def on_generation(g, row):
+        bar.stage(f"tune: generation {g + 1}, best {spec.statistic} {row['objective']:.3g}"
+                  + ("" if row["feasible"] else " (infeasible)"))
+
+    try:
+        bar.stage("tune: compiling and running the first generation")
+        try:
+            result = _run_interruptible(
+                lambda: run_tune(sc, spec, budget=budget, samples=samples, seed=seed, threads=threads,
+                                 progress=bar, stop=stop, on_generation=on_generation,
+                                 stage=bar.stage), bar, stop)
+        except ScenarioError as err:
+            raise located(err, scenario) from None
+        with output_dir(out, force, protect=[scenario]) as tmp:
+            bar.stage("tune: writing tuned.toml, history.csv, comparison.md and figures")
+            outputs.save(result, tmp, figures_too=not no_figures)
+    finally:
+        bar.close()
+    s, t = result.comparison["start"], result.comparison["tuned"]
+    if result.interrupted:
+        click.echo(f"error: interrupted (Ctrl-C) after {result.evaluated} candidates; wrote the best so "
+                   f"far to {out} (interrupted = true)", err=True)
+        sys.exit(EXIT_SIGINT)
+    if not quiet:
+        click.echo(f"tune: {result.evaluated} candidates in {result.seconds:.1f} s; held-out "
+                   f"{spec.statistic} objective {s['objective']:.3g} -> {t['objective']:.3g}, failures "
+                   f"{s['failures']} -> {t['failures']} of {t['samples']}; wrote {out}")

@@ -1,0 +1,131 @@
+"""Candidates x uncertainty samples as one batch: one engine call per generation.
+
+:class:`Evaluator` holds what every generation shares: the reference table,
+the compiled kernel (all candidates run the same laws, so it is compiled
+once), a builder of candidate scenarios (the tuned keys set on the scenario)
+and one of robot scenarios (the tuned keys and the sample's drawn
+``[montecarlo.vary]`` values set together).  Robot ``c * S + s`` of a
+generation's batch is candidate ``c`` on sample ``s``; it draws its random
+numbers (disturbances, sensor noise) from stream ``s``, so every candidate
+of a generation meets the same samples, noise included.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from wmrtrack.errors import ScenarioError
+from wmrtrack.studies.montecarlo.columns import METRIC_COLUMNS, STATUS
+from wmrtrack.studies.montecarlo.draw import draw_values
+from wmrtrack.studies.montecarlo.samples import _check_against, _Sampler
+from wmrtrack.studies.montecarlo.spec import MonteCarloSpec
+from wmrtrack.studies.tune.objective import REFUSED, evaluate
+
+
+class Evaluator:
+    """Evaluates candidate values of ``spec.params`` on uncertainty samples of ``scenario``."""
+
+    def __init__(self, scenario, spec, threads: int | None = None, chunk: int = 64):
+        from wmrtrack.reference.table import reference_table
+
+        self.scenario = scenario
+        self.spec = spec
+        self.keys = tuple(spec.params)
+        self.mc = MonteCarloSpec.of(scenario)
+        _check_against(scenario, self.mc)
+        self.vary = tuple(self.mc.vary)
+        sim = scenario.simulation
+        with np.errstate(all="ignore"):
+            self.table = reference_table(scenario.reference.build(), sim.n_steps, sim.dt)
+        self.candidate = _Sampler(scenario, self.keys)
+        self.sample = _Sampler(scenario, self.vary)
+        self.robot = _Sampler(scenario, self.keys + self.vary)
+        self.threads = threads or os.cpu_count() or 1
+        self.chunk = chunk
+        self.kernel = None
+        self.runs = 0
+
+    def draw(self, samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """(values, index): drawn ``[montecarlo.vary]`` values (rows, len(vary)) of
+        samples 0 .. samples-1 of root ``seed``, as
+        :func:`wmrtrack.studies.montecarlo.monte_carlo` draws them, and each row's
+        sample index (its random-draw stream); samples the scenario itself
+        refuses (a drawn mass below zero) are left out."""
+        values = draw_values(self.mc, samples, seed)
+        keep = []
+        for s in range(samples):
+            try:
+                self.sample(values[s])
+            except ScenarioError:
+                continue
+            keep.append(s)
+        return values[keep], np.array(keep, dtype=np.int64)
+
+    def run(self, candidates: np.ndarray, drawn: tuple, progress=None) -> list[dict]:
+        """Each candidate (rows of ``candidates``, columns in ``spec.params`` order) on
+        every sample of ``drawn`` (what :meth:`draw` returns): one batch, one engine call.
+
+        Returns per candidate the dict of :func:`~wmrtrack.studies.tune.objective.evaluate`
+        plus ``metrics`` (metric -> per-sample values, NaN where failed) and
+        ``status`` (per sample: ok, diverged, singular, refused)."""
+        from wmrtrack.engine.batch import Batch
+        from wmrtrack.engine.metrics import summarize
+        from wmrtrack.engine.run import run_batch
+
+        candidates = np.atleast_2d(np.asarray(candidates, dtype=np.float64))
+        values, index_of = drawn
+        S = len(values)
+        scenarios, index, streams = [], [], []
+        status = np.full((len(candidates), S), "refused", dtype=object)
+        refused = np.zeros(len(candidates), dtype=bool)
+        for c, x in enumerate(candidates):
+            try:
+                self.candidate(x)
+            except ScenarioError:
+                refused[c] = True
+                continue
+            for s in range(S):
+                try:
+                    sc = self.robot(np.concatenate([x, values[s]]))
+                except ScenarioError:
+                    continue
+                scenarios.append(sc)
+                index.append((c, s))
+                streams.append(int(index_of[s]))
+        metrics = {m: np.full((len(candidates), S), np.nan) for m in METRIC_COLUMNS}
+        if scenarios:
+            batch, errors = Batch.build(scenarios, streams=streams, ref=self.table)
+            kept = [ix for n, ix in enumerate(index) if n not in errors]
+            if batch is not None:
+                if self.kernel is None:
+                    self.kernel = batch.kernel()
+                out = run_batch(batch, kernel=self.kernel, traced=(), chunk=self.chunk,
+                                threads=self.threads, pieces=max(self.threads, 8),
+                                progress=progress)
+                self.runs += len(batch)
+                met = summarize(out.metrics, out.time.t_final, out.time.dt)
+                from wmrtrack.engine.channels import CHANNELS
+
+                cols = {m: out.final[:, CHANNELS.index(m)] for m in METRIC_COLUMNS if m in CHANNELS}
+                rows, cols_s = np.array([c for c, _ in kept]), np.array([s for _, s in kept])
+                codes = out.status.astype(int)
+                status[rows, cols_s] = [STATUS[k] for k in codes]
+                good = codes == 0
+                for m in METRIC_COLUMNS:
+                    x = cols[m] if m in cols else met[m]
+                    metrics[m][rows[good], cols_s[good]] = x[good]
+        results = []
+        for c in range(len(candidates)):
+            if refused[c]:
+                res = {"objective": math.inf, "failures": 1.0, "violation": math.inf,
+                       "feasible": False, "score": REFUSED}
+            else:
+                ok = status[c] == "ok"
+                res = evaluate(self.spec, {m: metrics[m][c] for m in METRIC_COLUMNS}, ok)
+            res["metrics"] = {m: metrics[m][c] for m in METRIC_COLUMNS}
+            res["status"] = list(status[c])
+            results.append(res)
+        return results

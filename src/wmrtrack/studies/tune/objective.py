@@ -1,0 +1,101 @@
+"""A candidate's objective and constraints from its samples' metrics.
+
+A failed sample (diverged, singular, or a candidate value the sample's
+scenario refuses) counts as the worst value: +inf for the objective and for
+a ``max`` constraint, -inf for a ``min`` one; an unsettled ``settling_time``
+(NaN) counts as +inf too.  So a p95 with more than 5 % of failures is
+infinite, whatever the constraints say.
+
+The search minimises :func:`score`: log10 of the objective for a candidate
+that meets every constraint, and ``PENALTY`` plus the sum of its relative
+violations for one that does not (any feasible candidate ranks before any
+infeasible one, and infeasible ones rank by how far they are from feasible).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+PENALTY = 1e3
+"""Score of an infeasible candidate, before its violations are added."""
+
+REFUSED = 2 * PENALTY
+"""Score of a candidate whose values a key refuses (no sample was run)."""
+
+
+def statistic(x: np.ndarray, name: str) -> float:
+    """``name`` (mean, p50, p95, max) of the per-sample values ``x`` (inf allowed)."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.size == 0:
+        return math.inf
+    if name == "mean":
+        return float(np.mean(x))
+    if name == "max":
+        return float(np.max(x))
+    q = {"p50": 50, "p95": 95}[name]
+    with np.errstate(invalid="ignore"):
+        value = np.percentile(x, q, method="higher")  # an order statistic: never mixes inf in
+    return float(value)
+
+
+def per_sample(metrics: dict[str, np.ndarray], ok: np.ndarray, name: str, worst: float) -> np.ndarray:
+    """Metric ``name`` of each sample with failed samples (and NaN) set to ``worst``."""
+    x = np.array(metrics[name], dtype=np.float64)
+    x[~ok | np.isnan(x)] = worst
+    return x
+
+
+def weighted(metrics: dict[str, np.ndarray], ok: np.ndarray, weights: dict[str, float]) -> np.ndarray:
+    """The objective of each sample: the weighted sum of its metrics (+inf if failed)."""
+    total = np.zeros(len(ok))
+    for name, w in weights.items():
+        with np.errstate(invalid="ignore"):
+            total = total + w * per_sample(metrics, ok, name, math.inf)
+    total[~ok] = math.inf
+    return total
+
+
+def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray) -> dict:
+    """Objective, constraint values, violation and score of one candidate.
+
+    ``metrics[name]`` holds the candidate's value per sample (``ok`` marks the
+    samples that finished).  Returns a dict: ``objective`` (the statistic of
+    the weighted metrics), ``failures`` (share of samples failed), one entry
+    per metric constraint, ``violation`` (sum of relative violations, 0 when
+    feasible), ``feasible`` and ``score`` (what the search minimises).
+    """
+    ok = np.asarray(ok, dtype=bool)
+    n = len(ok)
+    out = {"objective": statistic(weighted(metrics, ok, spec.weights), spec.statistic),
+           "failures": float((~ok).sum() / n) if n else 1.0}
+    violation = 0.0
+    if spec.failures is not None and out["failures"] > spec.failures:
+        violation += out["failures"] - spec.failures
+    for key, (stat, bound) in spec.bounds().items():
+        metric = key.split(".")[1]
+        if bound.max is not None:
+            value = statistic(per_sample(metrics, ok, metric, math.inf), stat)
+            violation += _excess(value, bound.max)
+        if bound.min is not None:
+            low = statistic(per_sample(metrics, ok, metric, -math.inf), stat)
+            violation += _excess(-low, -bound.min)
+            value = low if bound.max is None else value
+        out[key] = value
+    if not math.isfinite(out["objective"]):
+        violation += 1.0
+    out["violation"] = violation
+    out["feasible"] = violation == 0.0
+    out["score"] = (math.log10(max(out["objective"], 1e-300)) if out["feasible"]
+                    else PENALTY + min(violation, PENALTY))
+    return out
+
+
+def _excess(value: float, limit: float) -> float:
+    """How far ``value`` is above ``limit``, relative to |limit| (1 if infinite)."""
+    if value <= limit:
+        return 0.0
+    if not math.isfinite(value):
+        return 1.0
+    return min(1.0, (value - limit) / max(abs(limit), 1e-12))

@@ -1,0 +1,174 @@
+"""What ``wmrtrack tune`` writes: tuned.toml, history.csv, summary.json,
+convergence.png, comparison.md and comparison.png."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+OUTPUT_FILES = ("tuned.toml", "history.csv", "summary.json", "convergence.png", "comparison.md",
+                "comparison.png")
+
+_SHOWN = ("rms_pos_after", "itae", "peak_torque")
+_UNITS = {"rms_pos_after": "m", "itae": "m s^2", "peak_torque": "N m", "effort": "N^2 m^2 s"}
+
+
+def _num(x) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    if isinstance(x, float) and math.isinf(x):
+        return "inf"
+    return f"{x:.3g}"
+
+
+def tuned_toml(result) -> str:
+    """The scenario with the tuned values, runnable as it is; a comment header
+    names the tuned keys (and says when the search was interrupted)."""
+    head = ["# Tuned by `wmrtrack tune` (" + ("interrupted = true: the best candidate when the search "
+                                              "was stopped" if result.interrupted else "completed") + ")"]
+    for k in result.keys:
+        head.append(f"#   {k} = {result.best[k]!r}   (was {result.start[k]!r})")
+    return "\n".join(head) + "\n\n" + result.scenario.to_toml()
+
+
+def write_history(result, path: Path) -> Path:
+    """history.csv: one row per candidate evaluated (stage search or confirm)."""
+    rows = result.history
+    columns = list(rows[0]) if rows else ["stage", "generation", "candidate", *result.keys]
+    with Path(path).open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=columns)
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    return Path(path)
+
+
+def summary(result) -> dict:
+    """What summary.json holds."""
+    def clean(d):
+        return {k: (v if not (isinstance(v, float) and not math.isfinite(v)) else str(v)) for k, v in d.items()}
+
+    return {
+        "interrupted": result.interrupted,
+        "method": result.spec.method,
+        "generations": result.generations,
+        "candidates": result.evaluated,
+        "runs": result.runs,
+        "seconds": round(result.seconds, 3),
+        "start": result.start,
+        "best": result.best,
+        "seeds": result.seeds,
+        "comparison": {k: clean(v) for k, v in result.comparison.items()},
+    }
+
+
+def comparison_markdown(result) -> str:
+    """comparison.md: the scenario's own values against the tuned ones on the held-out samples."""
+    spec = result.spec
+    s, t = result.comparison["start"], result.comparison["tuned"]
+    objective = spec.objective if isinstance(spec.objective, str) else " + ".join(
+        f"{w:g} {m}" for m, w in spec.objective.items())
+    lines = [
+        "# Tuned against the scenario's own values",
+        "",
+        f"Held-out samples: {s['samples']} fresh draws of [montecarlo.vary] (root seed "
+        f"{result.seeds['holdout']}, never used while tuning)."
+        + (" **interrupted = true**: the search was stopped; the best candidate so far." if result.interrupted else ""),
+        "",
+        "| key | scenario | tuned |",
+        "|---|---|---|",
+    ]
+    lines += [f"| `{k}` | {result.start[k]:.5g} | {result.best[k]:.5g} |" for k in result.keys]
+    lines += ["", "| held-out | scenario | tuned | ratio |", "|---|---|---|---|"]
+
+    def line(label, a, b):
+        ratio = ""
+        if a and b and math.isfinite(a) and math.isfinite(b) and a > 0 and b > 0:
+            ratio = f"{a / b:.3g}x lower" if a >= b else f"{b / a:.3g}x higher"
+        return f"| {label} | {_num(a)} | {_num(b)} | {ratio} |"
+
+    lines.append(line(f"objective: {spec.statistic} of {objective}", s["objective"], t["objective"]))
+    for metric in _SHOWN:
+        for stat in ("p50", "p95"):
+            lines.append(line(f"{stat} {metric} [{_UNITS[metric]}]", s[f"{stat}.{metric}"], t[f"{stat}.{metric}"]))
+    lines.append(line("max peak_torque [N m]", s["max.peak_torque"], t["max.peak_torque"]))
+    for key in spec.bounds():
+        lines.append(line(f"constraint {key}", s.get(key), t.get(key)))
+    lines.append(f"| failures | {s['failures']} of {s['samples']} | {t['failures']} of {t['samples']} | |")
+    lines += ["", (f"Search: {spec.method}, {result.evaluated} candidates in {result.generations} generations "
+                   f"of {spec.samples} samples each (redrawn each generation: {str(spec.redraw).lower()}), "
+                   f"{result.runs} runs in {result.seconds:.1f} s."), ""]
+    return "\n".join(lines)
+
+
+def figures(result, folder: Path) -> list[Path]:
+    """convergence.png and comparison.png."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder = Path(folder)
+    out = []
+    rows = [r for r in result.history if r["stage"] == "search"]
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    if rows:
+        n = np.arange(1, len(rows) + 1)
+        obj = np.array([r["objective"] for r in rows], dtype=float)
+        feas = np.array([r["feasible"] for r in rows])
+        shown = np.where(np.isfinite(obj) & (obj > 0), obj, np.nan)
+        ax.plot(n[feas], shown[feas], ".", ms=3, color="tab:blue", label="feasible candidate")
+        ax.plot(n[~feas], shown[~feas], "x", ms=3, color="tab:red", alpha=0.5, label="infeasible")
+        best = np.fmin.accumulate(np.where(feas, shown, np.nan))
+        ax.plot(n, best, color="k", lw=1.2, label="best feasible so far")
+        start = result.comparison["start"]["objective"]
+        if start and math.isfinite(start):
+            ax.axhline(start, color="0.5", ls="--", lw=1, label="scenario's values (held-out)")
+        ax.set_yscale("log")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("candidate")
+    ax.set_ylabel(f"{result.spec.statistic} objective (tuning samples)")
+    ax.set_title("Convergence" + (" (interrupted)" if result.interrupted else ""))
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(folder / "convergence.png", dpi=110)
+    plt.close(fig)
+    out.append(folder / "convergence.png")
+
+    fig, axes = plt.subplots(1, len(_SHOWN), figsize=(4 * len(_SHOWN), 4))
+    for ax, metric in zip(axes, _SHOWN):
+        data = []
+        for name in ("start", "tuned"):
+            x = np.asarray(result.holdout_metrics[name][metric], dtype=float)
+            data.append(x[np.isfinite(x)])
+        ax.boxplot(data, whis=(5, 95), showfliers=True, flierprops={"ms": 2})
+        ax.set_xticks([1, 2], ["scenario", "tuned"])
+        if metric != "peak_torque":
+            ax.set_yscale("log")
+        ax.set_title(f"{metric} [{_UNITS[metric]}]", fontsize=10)
+        ax.grid(alpha=0.3)
+    s, t = result.comparison["start"], result.comparison["tuned"]
+    fig.suptitle(f"Held-out samples ({s['samples']}): whiskers 5-95 %; failures {s['failures']} "
+                 f"(scenario), {t['failures']} (tuned)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(folder / "comparison.png", dpi=110)
+    plt.close(fig)
+    out.append(folder / "comparison.png")
+    return out
+
+
+def save(result, folder, figures_too: bool = True) -> Path:
+    """Write :data:`OUTPUT_FILES` into ``folder``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "tuned.toml").write_text(tuned_toml(result))
+    write_history(result, folder / "history.csv")
+    (folder / "summary.json").write_text(json.dumps(summary(result), indent=2) + "\n")
+    (folder / "comparison.md").write_text(comparison_markdown(result))
+    if figures_too:
+        figures(result, folder)
+    return folder

@@ -1,0 +1,236 @@
+"""tune: search the gains, check the leaders on more samples, compare on fresh ones.
+
+Seeds.  Generation ``g`` of the search draws its ``samples`` uncertainty
+samples from the root seed :func:`stage_seed` (seed, "search", g) (or (seed,
+"search", 0) for every generation with ``redraw = false``), the same for
+every candidate of the generation; the leading candidates are evaluated
+again on ``confirm`` samples of (seed, "confirm"); the comparison uses
+``holdout`` samples of ``holdout_seed`` (default (seed, "holdout")), a seed
+tuning never drew from.  Each root seed spawns its samples as
+:func:`wmrtrack.studies.montecarlo.draw_values` does.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wmrtrack.errors import Problem, ScenarioError
+from wmrtrack.scenario.scenario import Scenario
+from wmrtrack.studies.tune.evaluate import Evaluator
+from wmrtrack.studies.tune.search import StopSearch, default_popsize, search
+from wmrtrack.studies.tune.spec import TuneSpec
+
+_STAGES = {"search": 1, "confirm": 2, "holdout": 3}
+SIGNIFICANT = 5
+"""Significant digits of the candidate values (what tuned.toml writes is what ran)."""
+
+
+def stage_seed(seed: int, stage: str, g: int = 0) -> int:
+    """The root seed of a stage's samples: a 32-bit word of SeedSequence((seed, stage, g))."""
+    return int(np.random.SeedSequence([seed, _STAGES[stage], g]).generate_state(1)[0])
+
+
+@dataclass
+class TuneResult:
+    """What :func:`tune` found.
+
+    ``best``: tuned key -> value; ``start``: the scenario's own values;
+    ``scenario``: the scenario with the tuned values (its ``[tune]`` table
+    kept); ``history``: one dict per candidate evaluated (stage, generation,
+    values, objective, failures, constraints, score, feasible); ``comparison``:
+    "start" and "tuned" -> statistics on the held-out samples; ``seeds``: the
+    root seeds of the samples each stage drew.
+    """
+
+    scenario: Scenario
+    start: dict
+    best: dict
+    history: list
+    comparison: dict
+    spec: TuneSpec
+    seeds: dict
+    interrupted: bool = False
+    generations: int = 0
+    evaluated: int = 0
+    runs: int = 0
+    seconds: float = 0.0
+    search_seconds: float = 0.0
+    holdout_values: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    """The held-out samples' drawn [montecarlo.vary] values (rows: samples)."""
+    holdout_metrics: dict = field(default_factory=dict)
+    """"start" / "tuned" -> metric -> per held-out sample (NaN where failed)."""
+    holdout_status: dict = field(default_factory=dict)
+
+    @property
+    def keys(self) -> tuple:
+        return tuple(self.spec.params)
+
+
+def _round(x: float) -> float:
+    return float(f"{x:.{SIGNIFICANT}g}")
+
+
+def _start_values(scenario: Scenario, spec: TuneSpec) -> dict:
+    out = {}
+    for path, p in spec.params.items():
+        table, key = path.split(".")
+        v = getattr(getattr(scenario, table), key)
+        out[path] = float(v) if isinstance(v, (int, float)) else p.from_unit(0.5)
+    return out
+
+
+def _row(stage, g, c, keys, x, res, constraints) -> dict:
+    row = {"stage": stage, "generation": g, "candidate": c}
+    row.update({k: float(v) for k, v in zip(keys, x)})
+    row["objective"] = res["objective"]
+    row["failures"] = res["failures"]
+    row.update({k: res.get(k, math.nan) for k in constraints})
+    row["score"] = res["score"]
+    row["feasible"] = bool(res["feasible"])
+    return row
+
+
+def holdout_seed(spec: TuneSpec) -> int:
+    return spec.holdout_seed if spec.holdout_seed is not None else stage_seed(spec.seed, "holdout")
+
+
+def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None = None,
+         samples: int | None = None, seed: int | None = None, threads: int | None = None,
+         progress=None, stop=None, on_generation=None, stage=None) -> TuneResult:
+    """Tune ``scenario``'s ``[tune.params]`` over its ``[montecarlo.vary]`` uncertainty.
+
+    ``spec`` overrides the scenario's ``[tune]`` table; ``budget`` (candidates),
+    ``samples`` and ``seed`` override the table's.  ``progress(done, total)``
+    counts the search's robot runs; ``stop`` (a ``threading.Event``) ends the
+    search after the generation running when it is set, as Ctrl-C (a
+    KeyboardInterrupt in the generation loop) does: the result is then marked
+    ``interrupted`` and holds the best candidate so far, compared on the
+    held-out samples.  ``on_generation(g, best_row)`` is called after each
+    generation, ``stage(label)`` when the confirmation and the comparison start.
+    Raises :class:`ScenarioError` for a table that does not fit the scenario.
+    """
+    start_time = time.perf_counter()
+    spec = TuneSpec.of(scenario) if spec is None else spec
+    if isinstance(spec, dict):
+        spec = TuneSpec.of(scenario.replace(extras={**scenario.extras, "tune": spec}))
+    changes = {k: v for k, v in (("budget", budget), ("samples", samples), ("seed", seed)) if v is not None}
+    if changes:
+        spec = spec.model_copy(update=changes)
+        if not (isinstance(spec.budget, int) and spec.budget >= 1) and "budget" in changes:
+            raise ScenarioError([Problem(("tune", "budget"), f"budget = {budget!r}: must be >= 1 candidate")])
+    ev = Evaluator(scenario, spec, threads=threads)
+    keys = ev.keys
+    params = [spec.params[k] for k in keys]
+    start = _start_values(scenario, spec)
+    x0 = np.array([p.to_unit(start[k]) for k, p in zip(keys, params)])
+    n = len(keys)
+    popsize = spec.popsize or default_popsize(spec.method, n)
+    max_candidates, max_seconds = spec.max_candidates, spec.max_seconds
+    constraints = list(spec.bounds())
+    history: list[dict] = []
+    state = {"g": 0, "evaluated": 0, "interrupted": False}
+    seeds = {"search": [], "confirm": None, "holdout": holdout_seed(spec)}
+    t_search = time.perf_counter()
+    total_runs = (max_candidates or popsize * 10 ** 6) * spec.samples
+
+    def values_of(U):
+        return np.array([[_round(p.from_unit(u)) for p, u in zip(params, row)] for row in U])
+
+    def generation(U):
+        g = state["g"]
+        if stop is not None and stop.is_set():
+            raise StopSearch
+        if max_candidates is not None and state["evaluated"] + len(U) > max_candidates:
+            raise StopSearch
+        if max_seconds is not None and g > 0 and time.perf_counter() - t_search >= max_seconds:
+            raise StopSearch
+        sseed = stage_seed(spec.seed, "search", g if spec.redraw else 0)
+        seeds["search"].append(sseed)
+        X = values_of(U)
+        done = state["evaluated"] * spec.samples
+        draw = ev.draw(spec.samples, sseed)
+        res = ev.run(X, draw, progress=(lambda d, N: progress(done + d, total_runs)) if progress else None)
+        for c, (x, r) in enumerate(zip(X, res)):
+            history.append(_row("search", g, c, keys, x, r, constraints))
+        state["g"] += 1
+        state["evaluated"] += len(X)
+        if on_generation:
+            on_generation(g, _leaders(history, 1, keys)[0])
+        return np.array([r["score"] for r in res])
+
+    try:
+        search(spec.method, x0, spec.sigma, popsize, spec.seed, generation)
+    except KeyboardInterrupt:
+        state["interrupted"] = True
+    if stop is not None and stop.is_set():
+        state["interrupted"] = True
+    search_seconds = time.perf_counter() - t_search
+
+    start_x = np.array([_round(start[k]) for k in keys])
+    leaders = _leaders(history, spec.leaders, keys) if history else []
+    if history and spec.confirm > 0 and not state["interrupted"]:
+        cseed = seeds["confirm"] = stage_seed(spec.seed, "confirm")
+        if stage:
+            stage(f"tune: {len(leaders) + 1} leading candidates on {spec.confirm} more samples")
+        X = np.array([start_x] + [[row[k] for k in keys] for row in leaders])
+        res = ev.run(X, ev.draw(spec.confirm, cseed))
+        rows = [_row("confirm", state["g"], c, keys, x, r, constraints) for c, (x, r) in enumerate(zip(X, res))]
+        history.extend(rows)
+        best_row = min(rows, key=lambda r: r["score"])
+    elif leaders:
+        best_row = leaders[0]
+    else:
+        best_row = {k: v for k, v in zip(keys, start_x)}
+    best = {k: float(best_row[k]) for k in keys}
+    best_x = np.array([best[k] for k in keys])
+    tuned = ev.candidate(best_x)
+    tuned = tuned.replace(extras=dict(scenario.extras))
+
+    # the comparison on samples tuning never drew
+    if seeds["holdout"] in seeds["search"] or seeds["holdout"] == seeds["confirm"]:
+        raise ScenarioError([Problem(("tune", "holdout_seed"), f"[tune] holdout_seed = {seeds['holdout']}: "
+                                     "the tuning drew samples from it; choose another")])
+    if stage:
+        stage(f"tune: the scenario's values and the tuned ones on {spec.holdout} held-out samples")
+    hdrawn = ev.draw(spec.holdout, seeds["holdout"])
+    res = ev.run(np.array([start_x, best_x]), hdrawn)
+    comparison = {name: _summary(spec, r) for name, r in zip(("start", "tuned"), res)}
+    return TuneResult(
+        scenario=tuned, start={k: float(v) for k, v in zip(keys, start_x)}, best=best, history=history,
+        comparison=comparison, spec=spec, seeds=seeds, interrupted=state["interrupted"],
+        generations=state["g"], evaluated=state["evaluated"], runs=ev.runs,
+        seconds=time.perf_counter() - start_time, search_seconds=search_seconds,
+        holdout_values=hdrawn[0], holdout_metrics={name: r["metrics"] for name, r in zip(("start", "tuned"), res)},
+        holdout_status={name: r["status"] for name, r in zip(("start", "tuned"), res)})
+
+
+def _leaders(history: list, k: int, keys) -> list:
+    """The ``k`` best distinct search candidates (feasible first, then by score)."""
+    out, seen = [], set()
+    for row in sorted((r for r in history if r["stage"] == "search"), key=lambda r: r["score"]):
+        key = tuple(row[name] for name in keys)
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append(row)
+        if len(out) == k:
+            break
+    return out
+
+
+def _summary(spec: TuneSpec, res: dict) -> dict:
+    """Held-out statistics of one candidate."""
+    from wmrtrack.studies.tune.objective import per_sample, statistic
+
+    m, ok = res["metrics"], np.array([s == "ok" for s in res["status"]])
+    out = {"objective": res["objective"], "feasible": bool(res["feasible"]),
+           "samples": len(ok), "failures": int((~ok).sum())}
+    for metric in ("rms_pos_after", "itae", "peak_torque", "effort"):
+        x = per_sample(m, ok, metric, math.inf)
+        out.update({f"{stat}.{metric}": statistic(x, stat) for stat in ("p50", "p95", "max")})
+    out.update({k: res.get(k) for k in spec.bounds()})
+    return out
