@@ -23,13 +23,24 @@ the engine's zero-order hold runs them at a sample (``control_now`` and
 * ``out`` (:data:`OUT_FIELDS`).
 
 No allocation: every array is the caller's.
+
+The same module has the continuous closed loop and the plant alone, for
+:func:`wmrtrack.interop.control.to_nlsys`:
+
+* ``rates(ref, t, X, steer, vel, plant, actuator, sensor, H, dX, tau)``:
+  the time derivative of the engine state ``X`` = (x, y, theta, v, omega,
+  z1, z2) with the controller evaluated at t, as the kernel's continuous
+  mode (``hold = 0``) evaluates it at every RK4 stage, and the wheel
+  torques (tau_L, tau_R) it applies;
+* ``plant_rates(t, X, tau_l, tau_r, plant, dX)``: Eq 2 and the plant's
+  accelerations (Eq 3, with its effects) under the given wheel torques.
 """
 
 from __future__ import annotations
 
 import sys
 
-__all__ = ["OUT_FIELDS", "Z_FIELDS", "update_for"]
+__all__ = ["OUT_FIELDS", "Z_FIELDS", "module_for", "update_for"]
 
 OUT_FIELDS = ("tau_l", "tau_r", "u1", "u2", "s1", "s2", "v_c", "omega_c", "v_c_dot", "omega_c_dot",
               "e1", "e2", "e3", "code")
@@ -49,6 +60,8 @@ import sys
 
 from numba import njit
 
+from wmrtrack.model.actuators import _sum_difference
+
 _kernel = sys.modules["{module}"]
 evaluate = _kernel.evaluate
 wheel_torques = _kernel.wheel_torques
@@ -57,6 +70,29 @@ O_CODE, O_E1, O_E2, O_E3 = _kernel.O_CODE, _kernel.O_E1, _kernel.O_E2, _kernel.O
 O_VC, O_WC, O_VCD, O_WCD = _kernel.O_VC, _kernel.O_WC, _kernel.O_VCD, _kernel.O_WCD
 O_U1, O_U2, O_S1, O_S2 = _kernel.O_U1, _kernel.O_U2, _kernel.O_S1, _kernel.O_S2
 O_DZ1, O_DZ2 = _kernel.O_DZ1, _kernel.O_DZ2
+O_VDOT, O_WDOT = _kernel.O_VDOT, _kernel.O_WDOT
+unicycle_rates = _kernel.unicycle_rates
+plant = _kernel.plant
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+def rates(ref, t, X, steer_table, vel_table, plant_table, actuator_table, sensor_table, H, dX, tau):
+    o = evaluate(ref, t, X[0], X[1], X[2], X[3], X[4], X[5], X[6], steer_table, vel_table,
+                 plant_table, actuator_table, sensor_table, 0, H, 0, True, False)
+    tau[0], tau[1] = wheel_torques(o[O_U1], o[O_U2])
+    dX[0], dX[1], dX[2] = unicycle_rates(X[2], X[3], X[4])
+    dX[3] = o[O_VDOT]
+    dX[4] = o[O_WDOT]
+    dX[5] = o[O_DZ1]
+    dX[6] = o[O_DZ2]
+    return o[O_CODE]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+def plant_rates(t, X, tau_l, tau_r, plant_table, dX):
+    dX[0], dX[1], dX[2] = unicycle_rates(X[2], X[3], X[4])
+    u1, u2 = _sum_difference(tau_l, tau_r)
+    dX[3], dX[4] = plant(t, X[2], X[3], X[4], u1, u2, plant_table, 0)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
@@ -99,14 +135,21 @@ def update(ref, t, x, y, th, v, w, steer_table, vel_table, plant_table, actuator
 '''
 
 
-def update_for(steer, vel, actuator):
-    """The compiled ``update`` for one steering law, velocity law and actuator
-    (compiled on first call, then loaded from the disk cache)."""
+def module_for(steer, vel, plant=None, actuator=None, sensor=None):
+    """The generated module (``update``, ``rates``, ``plant_rates``) on the
+    kernel module of these components (:func:`~wmrtrack.engine.codegen.kernel_for`'s
+    arguments); its functions compile on first call, then load from the disk cache."""
     from wmrtrack.engine.codegen import kernel_for, load_generated
 
-    kernel = kernel_for(steer, vel, None, actuator, None)
+    kernel = kernel_for(steer, vel, plant, actuator, sensor)
     name = getattr(kernel, "py_func", kernel).__module__
     if name not in sys.modules:
         raise TypeError("a Controller needs components importable by name (not defined in "
                         "__main__ or in a function)")
-    return load_generated("controller", _SOURCE.format(module=name)).update
+    return load_generated("controller", _SOURCE.format(module=name))
+
+
+def update_for(steer, vel, actuator):
+    """The compiled ``update`` for one steering law, velocity law and actuator
+    (measurements taken as given: the exact sensor; the plant is not used)."""
+    return module_for(steer, vel, None, actuator, None).update
