@@ -36,10 +36,6 @@ def host_name(host: str) -> str:
     return host.rsplit(":", 1)[0] if host.count(":") == 1 else host
 
 
-class TooLarge(Exception):
-    """A request body over the size cap."""
-
-
 class Guard:
     """ASGI middleware: Host, token, Origin and size checks around ``app``.
 
@@ -91,22 +87,25 @@ class Guard:
         if refused:
             await self._refuse(send, *refused)
             return
-        seen = 0
-        max_body = self.max_body
-
-        async def capped():
-            nonlocal seen
+        body, more = b"", True
+        while more:  # the whole body, at most max_body bytes, before the app sees it
             message = await receive()
-            if message["type"] == "http.request":
-                seen += len(message.get("body", b""))
-                if seen > max_body:
-                    raise TooLarge()
-            return message
+            if message["type"] != "http.request":
+                return  # the client went away
+            body += message.get("body", b"")
+            more = message.get("more_body", False)
+            if len(body) > self.max_body:
+                await self._refuse(send, 413, f"request body over {self.max_body} bytes refused")
+                return
+        given = False
 
-        prefix = f"/{self.token}"
-        inner = dict(scope, path=scope["path"][len(prefix):])
+        async def replay():
+            nonlocal given
+            if not given:
+                given = True
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()
+
+        inner = dict(scope, path=scope["path"][len(self.token) + 1:])
         inner.pop("raw_path", None)
-        try:
-            await self.app(inner, capped, send)
-        except TooLarge:
-            await self._refuse(send, 413, f"request body over {max_body} bytes refused")
+        await self.app(inner, replay, send)
