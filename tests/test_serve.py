@@ -256,8 +256,9 @@ def test_latest_request_wins_and_tabs_keep_their_own(session):
                                         send(1, "B", 1.5))
 
     a1, a2, a3, b1 = asyncio.run(go())
-    assert a2.status_code == 409 and a3.status_code == 200 and b1.status_code == 200
-    assert a1.status_code in (200, 409)
+    assert a2.status_code == 204 and a2.headers["x-superseded"] == "1" and not a2.content
+    assert a3.status_code == 200 and b1.status_code == 200
+    assert a1.status_code in (200, 204)
     for res, tab, a in ((a3, "A", 3.5), (b1, "B", 1.5)):
         assert res.headers["x-tab"] == tab
         _, got = series_of(res.content)

@@ -12,9 +12,9 @@ which :class:`~wmrtrack.serve.security.Guard` checks and strips).
 
 A POST body is ``{"id": n, "tab": "...", "reference": name, "tables": {...}}``.
 The latest request of a tab wins: a request that waited for the engine while a newer
-one of the same tab and kind arrived is answered 409 without being run (nothing
-queues up behind a stale one).  Answers carry ``X-Run-Id`` and ``X-Tab`` so the page
-drops any that is not its latest.  A bad value is a 400 whose JSON ``error`` is the
+one of the same tab and kind arrived is answered 204 (no content, header
+``X-Superseded``) without being run, so nothing queues up behind a stale one.
+Answers carry ``X-Run-Id`` and ``X-Tab`` so the page drops any that is not its latest.  A bad value is a 400 whose JSON ``error`` is the
 one line ``wmrtrack check`` prints for it.
 """
 
@@ -114,7 +114,8 @@ def make_app(session: Session, token: str):
                     **HEADERS, "Content-Disposition": 'attachment; filename="scenario.toml"'})
             async with latest.locks[kind]:
                 if latest.stale(tab, kind, rid):
-                    return _error(409, "superseded by a newer request", rid, tab)
+                    return Response(status_code=204, headers={
+                        **HEADERS, "X-Superseded": "1", "X-Run-Id": str(rid), "X-Tab": tab})
                 try:
                     payload = await run_in_threadpool(work, sc)
                 except ScenarioError as err:

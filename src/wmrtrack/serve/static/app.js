@@ -71,7 +71,7 @@ async function request() {
   let res;
   try { res = await post("api/run", id, controller); } catch (e) { return; }  // aborted
   if (id !== app.seq) return;                                           // stale
-  if (res.status === 409) return;                                       // superseded
+  if (res.status === 204) return;                                       // superseded
   if (!res.ok) { await showError(res, id); return; }
   if (res.headers.get("X-Run-Id") !== String(id) || res.headers.get("X-Tab") !== TAB) return;
   const { header, floats } = decode(await res.arrayBuffer());
@@ -88,7 +88,7 @@ async function requestBand(id) {
   setStatus(statusClass(), statusText(app.run.header) + " · band: running…");
   let res;
   try { res = await post("api/band", id, controller); } catch (e) { return; }
-  if (id !== app.seq || res.status === 409) return;
+  if (id !== app.seq || res.status === 204) return;
   if (!res.ok) { await showError(res, id); return; }
   if (res.headers.get("X-Run-Id") !== String(id) || res.headers.get("X-Tab") !== TAB) return;
   const { header, floats } = decode(await res.arrayBuffer());
