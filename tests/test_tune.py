@@ -1,0 +1,267 @@
+"""wmrtrack tune: the [tune] table, the search, the held-out comparison, the command."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_utils import invoke
+
+from wmrtrack.scenario.scenario import load_scenario, parse_scenario
+from wmrtrack.studies.montecarlo import MonteCarloSpec, draw_values, monte_carlo
+from wmrtrack.studies.tune import OUTPUT_FILES, TuneSpec, tune
+from wmrtrack.studies.tune import run as tune_run
+from wmrtrack.studies.tune.objective import REFUSED, evaluate
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_MC = ROOT / "scenarios" / "montecarlo.toml"
+
+
+def _short(tune_table: dict, t_final: float = 4.0):
+    """scenarios/montecarlo.toml (the paper kernel: Eq 7 + ISMC) cut to ``t_final``, with a [tune] table."""
+    data = tomllib.loads(PAPER_MC.read_text())
+    data["simulation"].update(t_final=t_final, t_settle=t_final / 2)
+    data["tune"] = tune_table
+    return parse_scenario(data)
+
+
+def _p(x, q):
+    x = np.where(np.isnan(x), np.inf, x)
+    return float(np.percentile(x, q, method="higher"))
+
+
+# --- the objective: failures count as the worst value ---------------------------
+
+def _spec(**kw):
+    return TuneSpec(params={"steering.gamma": [0.5, 2.0]}, **kw)
+
+
+def test_a_failed_sample_makes_the_candidate_infeasible_under_failures_0():
+    ok = np.ones(40, dtype=bool)
+    metrics = {"rms_pos_after": np.linspace(1e-3, 2e-3, 40), "peak_torque": np.full(40, 50.0)}
+    spec = _spec(statistic="max", constraints={"failures": 0})
+    good = evaluate(spec, metrics, ok)
+    assert good["feasible"] and good["objective"] == pytest.approx(2e-3)
+    assert good["score"] == pytest.approx(math.log10(2e-3))
+    ok[3] = False
+    bad = evaluate(spec, metrics, ok)
+    assert not bad["feasible"] and bad["failures"] == pytest.approx(1 / 40)
+    assert bad["objective"] == math.inf  # the failed sample is the worst value, not left out
+    assert bad["score"] > good["score"] + 100  # any feasible candidate ranks first
+    # without the failures constraint a p50 still sees it, as the worst sample
+    p50 = evaluate(_spec(statistic="p50"), metrics, ok)
+    assert p50["feasible"] and p50["objective"] > np.percentile(metrics["rms_pos_after"], 50)
+
+
+def test_metric_constraints_and_weighted_objectives():
+    ok = np.ones(20, dtype=bool)
+    metrics = {"rms_pos_after": np.full(20, 1e-3), "effort": np.full(20, 1e3),
+               "peak_torque": np.arange(20.0) * 10}
+    spec = _spec(objective={"rms_pos_after": 1.0, "effort": 1e-6}, statistic="mean",
+                 constraints={"max.peak_torque": {"max": 100.0}})
+    r = evaluate(spec, metrics, ok)
+    assert r["objective"] == pytest.approx(2e-3)
+    assert r["max.peak_torque"] == 190.0 and not r["feasible"]
+    assert r["violation"] == pytest.approx(0.9)
+    lower = evaluate(spec, {**metrics, "peak_torque": metrics["peak_torque"] / 1.5}, ok)
+    assert 0 < lower["violation"] < r["violation"]  # infeasible ones rank by how far they are
+    assert evaluate(_spec(constraints={"p50.peak_torque": {"min": 100.0}}), metrics, ok)["feasible"]
+    assert not evaluate(_spec(constraints={"p50.peak_torque": {"min": 150.0}}), metrics, ok)["feasible"]
+
+
+# --- the search finds a known optimum -------------------------------------------
+
+@pytest.mark.parametrize("method", ["cmaes", "de"])
+def test_the_search_finds_the_minimiser_of_a_one_gain_objective(method):
+    """Mean ITAE over 3 fixed samples against the Eq 7 gain b has an interior
+    minimum (near b = 1.7 on this 4 s run); the tuner lands on it.  The
+    landscape is computed independently, by monte_carlo over a grid of b."""
+    table = {"params": {"steering.b": {"bounds": [0.5, 20.0], "log": True}}, "objective": "itae",
+             "statistic": "mean", "samples": 3, "redraw": False, "budget": 60, "popsize": 6,
+             "method": method, "seed": 4, "confirm": 0, "holdout": 3}
+    sc = _short(table)
+    result = tune(sc, threads=2)
+    b = result.best["steering.b"]
+    seed = result.seeds["search"][0]
+    assert set(result.seeds["search"]) == {seed}  # redraw = false: one set of samples
+
+    def itae(value):
+        s = sc.replace(steering=sc.steering.model_copy(update={"b": value}))
+        return float(np.mean(monte_carlo(s, samples=3, seed=seed, threads=1).results["itae"]))
+
+    grid = np.geomspace(0.5, 20.0, 33)
+    landscape = np.array([itae(g) for g in grid])
+    k = int(np.argmin(landscape))
+    assert 0 < k < len(grid) - 1  # an interior minimum
+    best_row = min((r for r in result.history if r["stage"] == "search"), key=lambda r: r["score"])
+    assert best_row["steering.b"] == b
+    assert best_row["objective"] == pytest.approx(itae(b), rel=1e-12)  # the batch is monte_carlo's numbers
+    assert best_row["objective"] <= landscape[k] * (1 + 1e-3)
+    assert grid[k - 1] <= b <= grid[k + 1]
+
+
+# --- the held-out comparison -------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def small_result():
+    table = {"params": {"steering.gamma": [0.5, 3.0], "velocity.eps1": {"bounds": [0.005, 0.5], "log": True}},
+             "objective": "rms_pos_after", "statistic": "p95", "samples": 4, "budget": 12, "popsize": 4,
+             "seed": 3, "confirm": 6, "leaders": 2, "holdout": 40, "constraints": {"failures": 0}}
+    sc = _short(table, t_final=3.0)
+    return sc, tune(sc, threads=2)
+
+
+def test_the_held_out_comparison_runs_fresh_samples(small_result):
+    sc, result = small_result
+    mc = MonteCarloSpec.of(sc)
+    hseed = result.seeds["holdout"]
+    assert np.array_equal(result.holdout_values, draw_values(mc, 40, hseed))
+    seen = [draw_values(mc, 4, s) for s in result.seeds["search"]] + [draw_values(mc, 6, result.seeds["confirm"])]
+    assert len(result.seeds["search"]) == 3 and len(set(result.seeds["search"])) == 3  # redrawn per generation
+    for rows in seen:
+        assert not (rows[:, None, :] == result.holdout_values[None, :, :]).all(-1).any()
+    # the comparison's numbers are those of a Monte Carlo of the held-out seed
+    for name, scenario in (("start", sc), ("tuned", result.scenario)):
+        mcr = monte_carlo(scenario, samples=40, seed=hseed, threads=1)
+        assert result.comparison[name]["p95.rms_pos_after"] == _p(mcr.results["rms_pos_after"], 95)
+        assert result.comparison[name]["failures"] == sum(s != "ok" for s in mcr.status)
+    assert result.scenario.steering.gamma == result.best["steering.gamma"]
+    assert result.scenario.velocity.eps1 == result.best["velocity.eps1"]
+
+
+def test_the_leaders_are_checked_again_and_the_best_of_them_is_kept(small_result):
+    _, result = small_result
+    confirm = [r for r in result.history if r["stage"] == "confirm"]
+    assert len(confirm) == 3  # the scenario's own values and two leaders
+    assert [confirm[0]["steering.gamma"], confirm[0]["velocity.eps1"]] == [1.0, 0.1]
+    best = min(confirm, key=lambda r: r["score"])
+    assert (best["steering.gamma"], best["velocity.eps1"]) == (result.best["steering.gamma"],
+                                                              result.best["velocity.eps1"])
+    assert result.evaluated == 12 and result.generations == 3
+
+
+def test_a_candidate_the_keys_refuse_is_penalised_not_fatal():
+    table = {"params": {"velocity.eps1": [-0.2, 0.2]}, "samples": 2, "budget": 16, "popsize": 8,
+             "seed": 1, "confirm": 0, "holdout": 2, "sigma": 0.5}
+    result = tune(_short(table, t_final=1.0), threads=1)
+    scores = [r["score"] for r in result.history]
+    refused = [r for r in result.history if r["score"] == REFUSED]
+    assert refused and all(r["velocity.eps1"] <= 0 for r in refused)  # eps1 must be > 0
+    assert len(refused) < len(scores) and result.best["velocity.eps1"] > 0
+
+
+def test_stop_ends_the_search_after_the_current_generation():
+    import threading
+
+    stop = threading.Event()
+    table = {"params": {"steering.gamma": [0.5, 3.0]}, "samples": 2, "budget": 100, "popsize": 4,
+             "confirm": 4, "holdout": 4}
+    result = tune(_short(table, t_final=1.0), threads=1, stop=stop, on_generation=lambda g, row: stop.set())
+    assert result.interrupted and result.generations == 1 and result.evaluated == 4
+    assert not any(r["stage"] == "confirm" for r in result.history)
+    assert result.comparison["tuned"]["samples"] == 4
+
+
+# --- the command -------------------------------------------------------------------
+
+def _write(tmp_path, tune_lines: str, t_final=2.0) -> Path:
+    text = PAPER_MC.read_text().replace("t_final = 30.0", f"t_final = {t_final}").replace(
+        "t_settle = 15.0", f"t_settle = {t_final / 2}")
+    path = tmp_path / "tune.toml"
+    path.write_text(text + "\n" + tune_lines)
+    return path
+
+
+GOOD = ('[tune]\nsamples = 3\nbudget = 8\npopsize = 4\nconfirm = 4\nleaders = 2\nholdout = 6\n\n'
+        '[tune.params]\n"steering.gamma" = [0.5, 3.0]\n"velocity.eps2" = { bounds = [0.01, 1.0], log = true }\n')
+
+
+def test_cli_writes_every_file_and_the_same_seed_gives_the_same_tuned_toml(tmp_path):
+    path = _write(tmp_path, GOOD)
+    a, b = tmp_path / "a", tmp_path / "b"
+    r = invoke("tune", path, "--out", a, "--threads", 1, "-q")
+    assert r.code == 0, r.err
+    assert sorted(p.name for p in a.iterdir()) == sorted(OUTPUT_FILES)
+    assert invoke("tune", path, "--out", b, "--threads", 2, "-q").code == 0
+    assert (a / "tuned.toml").read_bytes() == (b / "tuned.toml").read_bytes()
+    tuned = load_scenario(a / "tuned.toml")  # runnable and checkable as it is
+    assert invoke("check", a / "tuned.toml").code == 0
+    rows = (a / "history.csv").read_text().splitlines()
+    assert len(rows) == 1 + 8 + 3 and rows[0].startswith("stage,generation,candidate,steering.gamma,velocity.eps2")
+    best = min((line.split(",") for line in rows[1:]), key=lambda c: float(c[-2]) if c[0] == "confirm" else math.inf)
+    assert (tuned.steering.gamma, tuned.velocity.eps2) == (float(best[3]), float(best[4]))
+    other = tmp_path / "c"
+    assert invoke("tune", path, "--out", other, "--seed", 5, "-q").code == 0
+    assert (other / "history.csv").read_text() != (a / "history.csv").read_text()
+    assert "interrupted\": false" in (a / "summary.json").read_text()
+    # an existing folder is kept without --force
+    again = invoke("tune", path, "--out", a, "-q")
+    assert again.code == 2 and "not empty" in again.err
+
+
+def test_ctrl_c_writes_the_best_so_far_marked_interrupted_and_exits_130(tmp_path, monkeypatch):
+    path = _write(tmp_path, GOOD.replace("budget = 8", "budget = 400"))
+    real = tune_run.tune
+
+    def interrupted_after_one(*args, on_generation=None, **kw):
+        def once(g, row):
+            on_generation(g, row)
+            if g == 0:
+                os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the search runs
+        return real(*args, on_generation=once, **kw)
+
+    monkeypatch.setattr(tune_run, "tune", interrupted_after_one)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        r = invoke("tune", path, "--out", tmp_path / "out", "-q")
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert r.code == 130, r.err
+    assert len(r.error_lines) == 1 and "interrupted" in r.err and "best so far" in r.err
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)
+    assert '"interrupted": true' in (out / "summary.json").read_text()
+    assert (out / "tuned.toml").read_text().startswith("# Tuned by `wmrtrack tune` (interrupted = true")
+    rows = (out / "history.csv").read_text().splitlines()[1:]
+    assert 4 <= len(rows) <= 8 and all(row.startswith("search,") for row in rows)  # one or two generations
+    load_scenario(out / "tuned.toml")
+
+
+BAD = [
+    ('[tune]\nbudgt = 5\n[tune.params]\n"steering.gamma" = [0.5, 3.0]\n', ["unknown key 'budgt'", "budget"]),
+    ('[tune.params]\n"steering.gamma" = [3.0, 0.5]\n', ["steering.gamma", "needs low < high"]),
+    ('[tune]\nobjective = "rms_pos"\n[tune.params]\n"steering.gamma" = [0.5, 3.0]\n',
+     ["\"rms_pos\" is not a metric", "rms_pos_after"]),
+    ('[tune]\nbudget = 0\n[tune.params]\n"steering.gamma" = [0.5, 3.0]\n', ["budget = 0", ">= 1"]),
+    ('[tune.params]\n"velocity.switching" = [0, 1]\n', ["velocity.switching", "not a real number"]),
+    ('[tune.params]\n"plant.mass_scale" = [0.5, 1.5]\n', ["plant.mass_scale", "not a controller table"]),
+    ('[tune.params]\n"steering.k_x" = [0.5, 1.5]\n', ["steering.k_x", "type \"ailon\" has no key 'k_x'"]),
+    ('[tune.params]\n"initial.theta" = [0.1, 0.2]\n', ["initial.theta", "not a controller table"]),
+    ('[tune]\nstatistic = "p99"\n[tune.params]\n"steering.gamma" = [0.5, 3.0]\n', ["statistic", "p95"]),
+    ('[tune.params]\n"steering.gamma" = [0.5, 3.0]\n[tune.constraints]\n"p95.peak_torq" = { max = 1 }\n',
+     ["peak_torq", "did you mean \"peak_torque\""]),
+]
+
+
+@pytest.mark.parametrize("lines, fragments", BAD, ids=[f"bad{i}" for i in range(len(BAD))])
+def test_a_bad_tune_table_gets_one_line_and_exit_2(tmp_path, lines, fragments):
+    path = _write(tmp_path, lines)
+    out = tmp_path / "out"
+    r = invoke("tune", path, "--out", out)
+    assert r.code == 2, r.err
+    assert len(r.error_lines) == 1, r.err
+    line = r.error_lines[0]
+    assert line.startswith(f"error: {path}:") and line.split(":")[2].strip().isdigit(), line  # file:line:
+    for fragment in fragments:
+        assert fragment in line, (fragment, line)
+    assert not out.exists()
+
+
+def test_a_scenario_without_a_tune_table_is_refused(tmp_path):
+    r = invoke("tune", PAPER_MC, "--out", tmp_path / "out")
+    assert r.code == 2 and len(r.error_lines) == 1 and "no [tune] table" in r.err
