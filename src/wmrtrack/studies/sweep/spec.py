@@ -196,7 +196,8 @@ def key_problem(scenario: Scenario, path: str, spec: SweepSpec) -> str | None:
     model = _model(scenario, table)
     if key not in model.model_fields:
         close = suggest(key, model.model_fields)
-        hint = f"; did you mean \"{table}.{close}\"?" if close else ""
+        numeric = [k for k in model.model_fields if numeric_kind(model, k)]
+        hint = f"; did you mean \"{table}.{close}\"?" if close else f"; its numeric keys: {', '.join(numeric)}"
         return f"key {shown}: [{table}] has no key {key!r}{hint}"
     kind = numeric_kind(model, key)
     if kind is None:
