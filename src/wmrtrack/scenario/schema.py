@@ -206,6 +206,7 @@ def _optional_tables() -> dict:
     """The effect tables, then the study tables whose study modules register
     their models (imported here, for the documentation only)."""
     import wmrtrack.studies.montecarlo  # noqa: F401  (registers [montecarlo])
+    import wmrtrack.studies.sweep  # noqa: F401  (registers [sweep])
     from wmrtrack.scenario import scenario as S
 
     return {**S.OPTIONAL_TABLES, **S.EXTRA_TABLES}

@@ -44,6 +44,8 @@ class SampleBlock:
     band: np.ndarray | None
     traces: dict[int, np.ndarray] = field(default_factory=dict)
     engine_seconds: float = 0.0
+    seconds: float = 0.0
+    """Wall time of :func:`run_samples` for this block [s] (engine, rows, draws)."""
 
 
 def band_grid(simulation, samples: int) -> tuple[int, np.ndarray]:
@@ -87,6 +89,7 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
     from wmrtrack.engine.run import run_batch
     from wmrtrack.reference.table import reference_table
 
+    began = time.perf_counter()
     spec, samples, seed = _checked(scenario, samples, seed)
     hi = samples if hi is None else hi
     if not 0 <= lo < hi <= samples:
@@ -162,7 +165,8 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
                 band[r] = out.band[k]
         for slot, k in enumerate(keep):
             traces[lo + idx[k]] = out.trace[slot]
-    return SampleBlock(lo, hi, values, status, messages, results, band, traces, engine)
+    return SampleBlock(lo, hi, values, status, messages, results, band, traces, engine,
+                       time.perf_counter() - began)
 
 
 def run_slice(scenario, samples, seed, lo, hi, bands=True, traced=TRACED, *, threads) -> SampleBlock:

@@ -119,6 +119,8 @@ class SweepResult:
     ran: int = 0
     reused: int = 0
     seconds: float = 0.0
+    shard_seconds: dict = field(default_factory=dict)
+    """Compute time of each shard run now, by name [s], as its task measured it."""
 
     def to_pandas(self):
         """The samples as a pandas DataFrame."""
@@ -195,6 +197,7 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
 
         folder = Folder(out)
     tables: dict[str, object] = {}
+    timing: dict[str, float] = {}
     ex, owned = as_executor(executor)
     try:
         with (folder if folder is not None else _Nothing()):
@@ -213,6 +216,7 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
             try:
                 for i, block in runs:
                     s = todo[i]
+                    timing[s.name] = block.seconds
                     table = shard_table(block, s.point, pl.seeds[s.point], pl.keys, pl.values[s.point],
                                         pl.varied, env)
                     if folder is not None:
@@ -226,12 +230,13 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
                 runs.close()
             if folder is not None:
                 result = _load(folder, pl, start, ran=len(todo))
+                result.shard_seconds = timing
                 result.save(folder.path)
                 folder.finish()
                 return result
             samples = _merge([tables[s.name] for s in pl.shards])
             return SweepResult(pl, samples, point_rows(samples, pl.keys, pl.values), ran=len(todo),
-                               seconds=time.perf_counter() - start)
+                               seconds=time.perf_counter() - start, shard_seconds=timing)
     finally:
         if owned:
             ex.close()

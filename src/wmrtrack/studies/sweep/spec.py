@@ -89,12 +89,13 @@ class SweepSpec(Config):
     """A sweep over whole scenarios (``wmrtrack sweep``)."""
 
     design: Literal["grid", "random", "lhs"] = Field(
-        "grid", description='"grid": the product of [sweep.grid]; "random" or "lhs" (Latin '
-        'hypercube): `points` points in [sweep.space]')
-    grid: dict[str, Any] = Field(default_factory=dict, description='"table.key" = [values] | '
-                                 "{ linspace = [a, b, n] } | { logspace = [a, b, n] } (design grid)")
-    space: dict[str, Any] = Field(default_factory=dict, description='"table.key" = [low, high] | '
-                                  "{ bounds = [low, high], log = true } (design random, lhs)")
+        "grid", description='"grid": every combination of the grid values; "random" or "lhs" (Latin '
+        "hypercube): `points` points in the space ranges")
+    grid: dict[str, Any] = Field(default_factory=dict, description='per quoted "table.key": a list of '
+                                 "values, or a linspace or logspace table of start, stop (end values, "
+                                 "not exponents) and count (design grid; docs/sweeps.md)")
+    space: dict[str, Any] = Field(default_factory=dict, description='per quoted "table.key": low and '
+                                  "high, or a table of bounds and log = true (designs random, lhs)")
     points: int | None = Field(None, ge=1, description="number of points (design random, lhs)")
     seed: int = Field(0, ge=0, description="seed of the random and lhs designs")
     shard_samples: int = Field(1000, ge=1, description="Monte Carlo samples per shard (a unit of work)")
