@@ -218,11 +218,15 @@ def _check_study_tables(sc, path) -> None:
     from wmrtrack.scenario.check import located
     from wmrtrack.studies.montecarlo import MonteCarloSpec
 
-    if "montecarlo" in sc.extras:
-        try:
+    try:
+        if "montecarlo" in sc.extras:
             MonteCarloSpec.of(sc)
-        except ScenarioError as err:
-            raise located(err, path) from None
+        if "sweep" in sc.extras:
+            from wmrtrack.studies.sweep import plan
+
+            plan(sc, yes=True)  # every point is a valid scenario
+    except ScenarioError as err:
+        raise located(err, path) from None
 
 
 @cli.command()

@@ -20,6 +20,27 @@ def digest(scenario: Scenario) -> str:
     return hashlib.sha256(scenario.to_toml().encode()).hexdigest()[:12]
 
 
+def value_problems(scenario: Scenario, spec) -> list[Problem]:
+    """Each swept value (a grid's values, a space's bounds) a key's own rules
+    refuse, set alone on ``scenario``: one problem per value."""
+    base = scenario.to_dict()
+    base.pop("sweep", None)
+    table_of = "grid" if spec.design == "grid" else "space"
+    problems = []
+    for path in spec.keys:
+        table, key = path.split(".")
+        kind = numeric_kind(_model(scenario, table), key)
+        tries = spec.grid[path] if spec.design == "grid" else spec.space[path][:2]
+        for v in tries:
+            data = copy.deepcopy(base)
+            data.setdefault(table, {})[key] = int(v) if kind == "int" else float(v)
+            _, errs = _parse(data)
+            if errs:
+                problems.append(Problem(("sweep", table_of, path),
+                                        f"[sweep.{table_of}] {json.dumps(path)} reaches {v:g}: {errs[0].text}"))
+    return problems
+
+
 def point_scenarios(scenario: Scenario, keys, values) -> list[Scenario]:
     """One scenario per row of ``values``: ``scenario`` without its ``[sweep]``
     table, ``keys[q]`` set to ``values[p, q]``, validated as a scenario file is.

@@ -11,7 +11,7 @@ import numpy as np
 from wmrtrack.errors import ScenarioError
 from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.studies.sweep.design import design_values
-from wmrtrack.studies.sweep.points import digest, point_scenarios
+from wmrtrack.studies.sweep.points import digest, point_scenarios, value_problems
 from wmrtrack.studies.sweep.spec import MAX_POINTS, SweepSpec
 
 OUTPUT_FILES = ("points.csv", "summary.json", "sweep.png", "scenario.toml", "sweep.json")
@@ -65,6 +65,9 @@ def plan(scenario: Scenario, yes: bool = False) -> Plan:
         raise ScenarioError([f"[sweep] {spec.n_points} points: more than {MAX_POINTS}; give --yes "
                              "(yes=True) to run them all"])
     keys = spec.keys
+    bad = value_problems(scenario, spec)
+    if bad:
+        raise ScenarioError(bad)
     values = design_values(spec)
     points = point_scenarios(scenario, keys, values)
     with_mc = "montecarlo" in scenario.extras
