@@ -80,7 +80,9 @@ def scenario_with(base, **changes):
 
 def expected(sc) -> dict:
     r = simulate(sc)
-    idx = decimation(len(r.t))
+    assert sc.simulation.record_every == 1  # trace row k is step k
+    idx = decimation(sc.simulation.n_steps)
+    idx = idx[idx < len(r.t)]  # a failed run stops at its failure
     return {name: r[name][idx].astype(np.float32) for name in SERIES}, r
 
 
@@ -181,13 +183,14 @@ def test_reference_choice_and_law_change(client, session):
     ctc = json.loads(json.dumps(session.state()["laws"]["velocity"]["ctc"]["values"]))
     body = request_of(session)
     body["tables"]["velocity"] = ctc
-    body["reference"] = "circle"
+    body["reference"] = "sine"
     r = post(client, "api/run", body)
     assert r.status_code == 200
     data = session.base.to_dict()
     data["velocity"] = ctc
-    data["reference"] = session.references["circle"][1].model_dump(mode="json")
-    want, _ = expected(parse_scenario(data))
+    data["reference"] = {"type": "graph", "g": "1 + 2*sin(0.4*x)"}
+    want, run = expected(parse_scenario(data))
+    assert run.ok
     _, got = series_of(r.content)
     np.testing.assert_array_equal(got["tau_l"], want["tau_l"])
     np.testing.assert_array_equal(got["y_d"], want["y_d"])

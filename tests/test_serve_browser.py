@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from wmrtrack.cli import main
+from wmrtrack.errors import ScenarioError
 from wmrtrack.scenario.scenario import load_scenario, parse_scenario
 from wmrtrack.serve.simulate import decimation
 from wmrtrack.studies.single import simulate
@@ -83,7 +84,9 @@ def scenario_of_page(pg):
 
 def assert_plots_equal_simulate(plots, sc):
     r = simulate(sc)
-    idx = decimation(len(r.t))
+    assert sc.simulation.record_every == 1  # trace row k is step k
+    idx = decimation(sc.simulation.n_steps)
+    idx = idx[idx < len(r.t)]  # a failed run stops at its failure
     f32 = {name: r[name][idx].astype(np.float32).astype(np.float64) for name in r.data}
     x, y = plots["plot-path"]["robot"]
     np.testing.assert_array_equal(x, f32["x"])
@@ -128,14 +131,14 @@ def test_rapid_moves_end_on_the_latest(page):
 def test_law_and_reference_choice(page):
     page.select_option("#velocity-type", "ctc")
     settle(page)
-    page.select_option("#reference", "figure8")
+    page.select_option("#reference", "line")
     settle(page)
     sc = scenario_of_page(page)
     assert sc.velocity.type == "ctc"
     data = sc.to_dict()
-    data["reference"] = {"type": "figure8"}
+    data["reference"] = {"type": "line", "start": [0.0, 1.0], "heading": 0.2}
     r = assert_plots_equal_simulate(drawn(page), parse_scenario(data))
-    assert r.scenario.reference.type == "figure8"
+    assert r.ok and page.get_attribute("#status", "class") == "status ok"
 
 
 def test_bad_value_shows_the_scenario_message(page):
@@ -145,7 +148,7 @@ def test_bad_value_shows_the_scenario_message(page):
     page.wait_for_function("wmrtrack.error !== ''")
     data = load_scenario(NOMINAL).to_dict()
     data["velocity"]["eps1"] = -0.5
-    with pytest.raises(Exception) as err:
+    with pytest.raises(ScenarioError) as err:
         parse_scenario(data)
     assert page.inner_text("#status") == err.value.problems[0]
     assert page.errors == [("Failed to load resource: the server responded with a status of 400 "

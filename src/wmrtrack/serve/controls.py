@@ -74,16 +74,22 @@ def parse_laws(text: str) -> list[tuple[str, str]]:
 
 
 def references(base) -> dict:
-    """Name -> (label, ReferenceSpec): the served scenario's reference and the
-    built-in circle and figure-eight (the page picks one by name)."""
+    """Name -> (label, ReferenceSpec): the served scenario's reference, a line, a
+    sine wave and a circle and a figure-eight through the initial position (the
+    page picks one by name).  Eq 7 is singular where the path runs parallel to
+    the y axis, so the circle and the figure-eight need another steering law."""
     from wmrtrack.reference.specs import REFERENCES
 
-    own = base.reference
-    out = {"scenario": (f"the scenario's ({own.type})", own)}
-    for name, label in (("circle", "circle, r = 2 m"), ("figure8", "figure-eight, 20 s")):
-        if own.type != name:
-            out[name] = (label, REFERENCES[name]())
-    return out
+    x, y = base.initial.x, base.initial.y
+    return {
+        "scenario": (f"the scenario's ({base.reference.type})", base.reference),
+        "line": ("line, heading 0.2 rad", REFERENCES["line"](start=(0.0, 1.0), heading=0.2)),
+        "sine": ("sine wave y = 1 + 2 sin(0.4 x)", REFERENCES["graph"](g="1 + 2*sin(0.4*x)")),
+        "circle": ("circle through the start, r = 2 m (not Eq 7)",
+                   REFERENCES["circle"](radius=2.0, center=(x, y + 2.0))),
+        "figure8": ("figure-eight around the start (not Eq 7)",
+                    REFERENCES["figure8"](center=(x, y))),
+    }
 
 
 def sliders(table: str, model) -> list[dict]:

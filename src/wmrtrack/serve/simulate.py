@@ -28,7 +28,7 @@ SERIES = ("t", "x", "y", "x_d", "y_d", "e1", "e2", "e3", "v_e", "omega_e", "tau_
 """The channels a run's payload carries (engine.channels.CHANNELS names)."""
 
 POINTS = 1500
-"""About this many points per series: every ``stride``-th step, and the last one."""
+"""About this many points per series (:func:`decimation`)."""
 
 MAX_STEPS = 300_000
 """Most RK4 steps of one run (t_final / dt): 300 s at the paper's 1 ms."""
@@ -45,12 +45,17 @@ MAX_BODY = 32 * 1024
 """Largest request body [bytes]."""
 
 
-def decimation(n: int, points: int = POINTS) -> np.ndarray:
-    """Indices of the samples kept of ``n``: every ``ceil(n / points)``-th, and the last."""
-    stride = max(1, math.ceil(n / points))
-    idx = np.arange(0, n, stride)
-    if n and idx[-1] != n - 1:
-        idx = np.append(idx, n - 1)
+def stride(n_steps: int, points: int = POINTS) -> int:
+    """Steps between two points of a payload: ``ceil(n_steps / points)``."""
+    return max(1, math.ceil(n_steps / points))
+
+
+def decimation(n_steps: int, points: int = POINTS) -> np.ndarray:
+    """The steps a payload carries of a run of ``n_steps`` steps: every
+    :func:`stride`-th from 0, and the last (``n_steps``)."""
+    idx = np.arange(0, n_steps + 1, stride(n_steps, points))
+    if idx[-1] != n_steps:
+        idx = np.append(idx, n_steps)
     return idx
 
 
@@ -188,18 +193,24 @@ class Session:
         return sc
 
     def run(self, sc, points: int = POINTS) -> bytes:
-        """One run of ``sc``, decimated: header (status, message, metrics, series
-        names, point count) and one float32 array per :data:`SERIES`."""
-        from wmrtrack.studies.single import simulate
+        """One run of ``sc``: header (status, message, metrics, final values, series
+        names, point count) and one float32 array per :data:`SERIES`, at the steps
+        of :func:`decimation` (the engine records only those; the values are
+        those of ``simulate(sc)`` there, the metrics those of every step)."""
+        from wmrtrack.engine.batch import Batch
+        from wmrtrack.engine.result import Result
+        from wmrtrack.engine.run import run_batch
 
         t0 = time.perf_counter()
+        every = stride(sc.simulation.n_steps, points)
         with np.errstate(all="ignore"):
-            result = simulate(sc)
-        idx = decimation(len(result.t), points)
-        header = {"status": result.status, "message": result.message, "n": int(idx.size),
-                  "series": list(SERIES), "metrics": result.metrics, "final": result.final,
-                  "gains": result.gains, "seconds": time.perf_counter() - t0}
-        return encode(header, [result[c][idx] for c in SERIES])
+            batch = Batch.from_scenario(sc)
+            result = Result.from_batch(batch, run_batch(batch, traced=(0,), trace_every=every), 0)
+        header = {"status": result.status, "message": result.message, "n": len(result.t),
+                  "every": every, "series": list(SERIES), "metrics": result.metrics,
+                  "final": result.final, "gains": result.gains,
+                  "seconds": time.perf_counter() - t0}
+        return encode(header, [result[c] for c in SERIES])
 
     def band_table(self, sc) -> dict:
         """The ``[montecarlo]`` table of the band: the scenario's, else plant mass and

@@ -20,6 +20,8 @@ const app = {
   drawCount: 0,
   inputAt: 0,           // performance.now() of the change that led to the latest request
   latency: [],          // input -> drawn (next animation frame) [ms], per drawn run
+  timings: [],          // per drawn run: {input, sent, received, drawn, frame} (performance.now() [ms])
+  pending: null,        // the timing being filled for the latest request
   error: "",
 };
 window.wmrtrack = app;
@@ -68,6 +70,7 @@ async function request() {
   if (banding) banding.abort();
   app.band = null;
   const controller = running = new AbortController();
+  const timing = app.pending = { input: app.inputAt, sent: performance.now() };
   let res;
   try { res = await post("api/run", id, controller); } catch (e) { return; }  // aborted
   if (id !== app.seq) return;                                           // stale
@@ -76,6 +79,7 @@ async function request() {
   if (res.headers.get("X-Run-Id") !== String(id) || res.headers.get("X-Tab") !== TAB) return;
   const { header, floats } = decode(await res.arrayBuffer());
   if (id !== app.seq) return;
+  timing.received = performance.now();
   app.run = { id, header, data: runData(header, floats) };
   app.error = "";
   setStatus(header.status === "ok" ? "ok" : "failed", statusText(header));
@@ -334,10 +338,16 @@ function draw(id) {
   plot($("plot-velocity"), [{ label: "v_e", x: t, y: d.v_e }, { label: "ω_e", x: t, y: d.omega_e }],
     [...shade("v_e", "rgba(31,95,191,0.18)"), ...shade("omega_e", "rgba(217,72,15,0.18)")]);
   plot($("plot-torque"), [{ label: "τ_L", x: t, y: d.tau_l }, { label: "τ_R", x: t, y: d.tau_r }]);
+  const timing = app.pending;
+  if (timing) timing.drawn = performance.now();
   requestAnimationFrame(() => {  // the frame holding the new plot
     app.drawnId = id;
     app.drawCount++;
-    if (app.inputAt) app.latency.push(performance.now() - app.inputAt);
+    if (timing && timing.received && !timing.frame) {
+      timing.frame = performance.now();
+      app.timings.push(timing);
+      if (timing.input) app.latency.push(timing.frame - timing.input);
+    }
   });
 }
 
