@@ -377,3 +377,13 @@ def test_cli_port_taken_and_ctrl_c_exit_0(tmp_path):
     assert "Traceback" not in err and "stopped" in err
     with pytest.raises(httpx.TransportError):
         httpx.get(url, timeout=2)
+
+
+def test_warm_reports_progress_served_pair_first():
+    s = Session(load_scenario(NOMINAL), [("ailon", "ctc"), ("ailon", "ismc")])
+    assert s.laws == [("ailon", "ismc"), ("ailon", "ctc")]  # the served scenario's pair first
+    assert s.progress() == {"done": 0, "total": 2, "current": "", "ready": False, "error": ""}
+    seen = []
+    s.warm(lambda done, total, pair: seen.append((done, total, pair, s.progress()["ready"])))
+    assert seen == [(1, 2, ("ailon", "ismc"), False), (2, 2, ("ailon", "ctc"), False)]
+    assert s.progress()["ready"] and s.progress()["done"] == 2

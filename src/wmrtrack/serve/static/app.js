@@ -352,19 +352,26 @@ function draw(id) {
 }
 
 // ---------- start ----------
+function showKernels(p) {
+  $("kernels").textContent = p.ready ? "" :
+    `kernels ${p.done}/${p.total} ready${p.current ? ", loading " + p.current : ""}…`;
+}
+
 async function start() {
   const res = await fetch("api/state");
   if (!res.ok) { setStatus("error", await res.text()); return; }
   const state = await res.json();
   build(state);
-  let p = state.progress;
-  while (!p.ready) {
-    setStatus("", `loading kernels ${p.done}/${p.total}${p.current ? " (" + p.current + ")" : ""}…`);
+  let p = state.progress, first = true;
+  for (;;) {  // the served scenario's kernel comes first: run it as soon as it is there
+    showKernels(p);
+    if (p.error) { setStatus("error", `kernels: ${p.error}`); return; }
+    if (first && (p.done >= 1 || p.ready)) { first = false; request(); }
+    if (p.ready) break;
+    if (first) setStatus("", "loading kernels…");
     await new Promise((r) => setTimeout(r, 250));
     p = await (await fetch("api/progress")).json();
   }
-  if (p.error) { setStatus("error", `kernels: ${p.error}`); return; }
-  request();
 }
 window.addEventListener("resize", () => draw(app.drawnId));
 start();
