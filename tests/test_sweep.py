@@ -330,3 +330,18 @@ def test_the_outputs_record_the_versions_and_the_figure_is_drawn(tmp_path):
     assert env["numpy"] in img.info["Description"] and img.size[0] > 300
     pl = plan(parse_scenario(d))
     assert sorted(p.name for p in (out / "shards").iterdir()) == sorted(s.name for s in pl.shards)
+
+
+def test_the_resolved_scenario_reruns_the_same_sweep(tmp_path):
+    from wmrtrack.studies.sweep import load
+
+    # a logspace entry before a list: TOML writes tables after plain keys, the order must hold
+    d = scenario_dict(samples=8, shard=8, grid={"velocity.eps1": {"logspace": [0.02, 0.2, 2]},
+                                               "steering.a": [1.5, 2.0]})
+    out = tmp_path / "out"
+    first = sweep(parse_scenario(d), InProcess(2), out=out)
+    again = plan(parse_scenario(tomllib.loads((out / "scenario.toml").read_text())))
+    assert again.keys == ("velocity.eps1", "steering.a")
+    assert [s.name for s in again.shards] == [s.name for s in first.plan.shards]
+    np.testing.assert_array_equal(again.values, first.plan.values)
+    assert load(out).points == first.points

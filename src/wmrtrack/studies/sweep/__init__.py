@@ -23,8 +23,8 @@ folder: lock, marks, atomic files), ``tables`` (shard and point tables),
 """
 
 from wmrtrack.studies.sweep.design import design_values
-from wmrtrack.studies.sweep.run import OUTPUT_FILES, Plan, Shard, SweepResult, plan, sweep
+from wmrtrack.studies.sweep.run import OUTPUT_FILES, Plan, Shard, SweepResult, load, plan, sweep
 from wmrtrack.studies.sweep.spec import MAX_POINTS, SweepSpec
 
-__all__ = ["SweepSpec", "SweepResult", "Plan", "Shard", "plan", "sweep", "design_values",
+__all__ = ["SweepSpec", "SweepResult", "Plan", "Shard", "plan", "sweep", "load", "design_values",
            "MAX_POINTS", "OUTPUT_FILES"]

@@ -24,7 +24,7 @@ def _values(result, column):
 
 def _log(x) -> bool:
     x = x[np.isfinite(x)]
-    return x.size > 1 and x.min() > 0 and x.max() / x.min() > 20
+    return x.size > 1 and x.min() > 0 and x.max() / x.min() > 8
 
 
 def sweep_figure(result, path) -> Path:
@@ -93,12 +93,15 @@ def sweep_figure(result, path) -> Path:
             ax.set_yticks(range(shape[1]), [f"{v:.3g}" for v in levels[1]], fontsize=7)
             ax.set_xlabel(keys[0])
             ax.set_ylabel(keys[1])
+            small = shape[0] * shape[1] <= 64  # room to print each cell's value
             for a in range(shape[0]):
                 for b in range(shape[1]):
-                    if F[a, b, j]:
-                        ax.text(a, b, f"{F[a, b, j]}\u2717", ha="center", va="center", color="w", fontsize=7)
-                    elif not np.isfinite(Y[a, b, j]):
-                        ax.text(a, b, "n/a", ha="center", va="center", color="0.5", fontsize=7)
+                    v, f = Y[a, b, j], F[a, b, j]
+                    text = ("n/a" if not np.isfinite(v) else f"{v:.2g}" if small else "") + (
+                        f"\n{f} failed" if f else "")
+                    if text:
+                        ax.text(a, b, text, ha="center", va="center", fontsize=7,
+                                color="w" if f or not np.isfinite(v) or norm(v) < 0.6 else "k")
             if len(keys) > 2:
                 more = " (median over the others)" if len(keys) > 3 else ""
                 ax.set_title(f"{keys[2]} = {levels[2][j]:.3g}{more}", fontsize=9)

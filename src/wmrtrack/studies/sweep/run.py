@@ -61,6 +61,7 @@ def plan(scenario: Scenario, yes: bool = False) -> Plan:
     from wmrtrack.studies.montecarlo.spec import MonteCarloSpec
 
     spec = SweepSpec.of(scenario)
+    scenario = scenario.replace(extras={**scenario.extras, "sweep": spec.resolved()})
     if spec.n_points > MAX_POINTS and not yes:
         raise ScenarioError([f"[sweep] {spec.n_points} points: more than {MAX_POINTS}; give --yes "
                              "(yes=True) to run them all"])
@@ -293,6 +294,21 @@ def _prepare(folder, pl: Plan, resume: bool, force: bool) -> set[str]:
         folder.begin(record, pl.scenario.to_toml())
         return set()
     return folder.finished_shards(names)
+
+
+def load(folder) -> SweepResult:
+    """The result of the finished sweep in ``folder`` (``wmrtrack sweep --out``),
+    read back from its scenario and shard files."""
+    from wmrtrack.scenario.scenario import load_scenario
+    from wmrtrack.studies.sweep.store import Folder
+
+    folder = Folder(folder)
+    if folder.plan() is None:
+        raise ScenarioError([f"{folder.path}: not a sweep folder (no sweep.json)"])
+    if folder.incomplete:
+        raise ScenarioError([f"{folder.path}: the sweep there is unfinished; finish it with "
+                             "wmrtrack sweep ... --resume"])
+    return _load(folder, plan(load_scenario(folder.path / "scenario.toml"), yes=True), time.perf_counter())
 
 
 def _load(folder, pl: Plan, start: float, ran: int = 0) -> SweepResult:

@@ -147,6 +147,18 @@ class SweepSpec(Config):
                                  'design = "grid"')
         return self
 
+    def resolved(self) -> dict:
+        """The table with every grid entry as its list of values and every space
+        entry as ``{ bounds, log }``: what the resolved scenario.toml holds (TOML
+        writes it back in the same key order, which fixes the points' order)."""
+        out = self.model_dump(exclude={"grid", "space", "points"})
+        if self.design == "grid":
+            out["grid"] = {k: list(v) for k, v in self.grid.items()}
+        else:
+            out["points"] = self.points
+            out["space"] = {k: {"bounds": [lo, hi], "log": log} for k, (lo, hi, log) in self.space.items()}
+        return out
+
     @property
     def keys(self) -> tuple[str, ...]:
         """The swept keys, in the table's order."""
