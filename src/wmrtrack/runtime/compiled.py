@@ -1,6 +1,6 @@
 """The controller update, compiled from the engine's own closed-loop evaluation.
 
-:func:`update_for` generates (and caches on disk, like the kernels, with
+:func:`module_for` generates (and caches on disk, like the kernels, with
 :func:`wmrtrack.engine.codegen.load_generated`) a module whose ``update``
 runs, at one control instant, the ``evaluate`` of the kernel module
 generated for the same components (:func:`wmrtrack.engine.codegen.kernel_for`):
@@ -34,13 +34,19 @@ The same module has the continuous closed loop and the plant alone, for
   torques (tau_L, tau_R) it applies;
 * ``plant_rates(t, X, tau_l, tau_r, plant, dX)``: Eq 2 and the plant's
   accelerations (Eq 3, with its effects) under the given wheel torques.
+
+and, for plants simulated elsewhere (:mod:`wmrtrack.plants.mujoco`),
+``record(rows, k, ref, t, x, y, th, v, w, Z, out)``: the kernel's own
+``write`` of row k of ``rows`` (``channels.CHANNELS``) at t, the tracking errors from the pose
+and the reference at t, the controller's outputs held since its last
+update, the integrals advanced to t.
 """
 
 from __future__ import annotations
 
 import sys
 
-__all__ = ["OUT_FIELDS", "Z_FIELDS", "module_for", "update_for"]
+__all__ = ["OUT_FIELDS", "Z_FIELDS", "module_for"]
 
 OUT_FIELDS = ("tau_l", "tau_r", "u1", "u2", "s1", "s2", "v_c", "omega_c", "v_c_dot", "omega_c_dot",
               "e1", "e2", "e3", "code")
@@ -73,6 +79,18 @@ O_DZ1, O_DZ2 = _kernel.O_DZ1, _kernel.O_DZ2
 O_VDOT, O_WDOT = _kernel.O_VDOT, _kernel.O_WDOT
 unicycle_rates = _kernel.unicycle_rates
 plant = _kernel.plant
+write = _kernel.write
+wrap = _kernel.wrap
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+def record(rows, k, ref, t, x, y, th, v, w, Z, out):
+    since = t - Z[2]
+    z1 = Z[0] + Z[3] * since
+    z2 = Z[1] + Z[4] * since
+    o = (out[13], x - ref[0], y - ref[1], wrap(th - ref[2]), out[6], out[7], out[8], out[9],
+         out[2], out[3], out[4], out[5], Z[3], Z[4], 0.0, 0.0)
+    write(rows[k], t, x, y, th, v, w, z1, z2, ref, o)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
@@ -147,9 +165,3 @@ def module_for(steer, vel, plant=None, actuator=None, sensor=None):
         raise TypeError("a Controller needs components importable by name (not defined in "
                         "__main__ or in a function)")
     return load_generated("controller", _SOURCE.format(module=name))
-
-
-def update_for(steer, vel, actuator):
-    """The compiled ``update`` for one steering law, velocity law and actuator
-    (measurements taken as given: the exact sensor; the plant is not used)."""
-    return module_for(steer, vel, None, actuator, None).update

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS, update_for
+from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS, module_for
 from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
 
 __all__ = ["Controller"]
@@ -33,8 +33,9 @@ class Controller:
     allocated per step.
     """
 
-    def __init__(self, update, tables, ref_fn, ref_args, dt: float, period: float, scenario=None):
-        self._update = update
+    def __init__(self, module, tables, ref_fn, ref_args, dt: float, period: float, scenario=None):
+        self._module = module
+        self._update = module.update
         self._tables = tuple(np.ascontiguousarray(np.atleast_2d(t)[:1], dtype=np.float64) for t in tables)
         self._ref_fn = ref_fn
         self._ref_args = tuple(ref_args)
@@ -59,14 +60,21 @@ class Controller:
 
         batch = Batch.from_scenario(scenario, reference=reference)
         comps = batch.components
-        update = update_for(comps["steering"][0], comps["velocity"][0], comps["actuator"][0])
+        module = module_for(comps["steering"][0], comps["velocity"][0], None, comps["actuator"][0], None)
         tables = batch.engine_tables()
         built = reference if reference is not None else scenario.reference.build()
         ref_fn, ref_args, _ = compiled_reference(built)
         sim = scenario.simulation
         period = sim.control_period or sim.dt
-        return cls(update, [tables[k] for k in KINDS], ref_fn, ref_args, sim.dt, period,
+        return cls(module, [tables[k] for k in KINDS], ref_fn, ref_args, sim.dt, period,
                    batch.scenarios[0])
+
+    def recorder(self):
+        """``record(rows, k, ref, t, x, y, theta, v, omega, Z, out)``: the engine's
+        writer of row k of ``rows`` (``channels.CHANNELS``) at t from this controller's held
+        outputs (``Z`` and ``out`` are its ``_Z``, ``_out``), for plants
+        simulated elsewhere (:mod:`wmrtrack.plants.mujoco`)."""
+        return self._module.record
 
     def reset(self) -> None:
         """Back to the start: integrals zero, nothing held."""

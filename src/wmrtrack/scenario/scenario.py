@@ -23,7 +23,7 @@ from wmrtrack.model.robot import Robot
 from wmrtrack.reference.specs import REFERENCES, ReferenceSpec
 from wmrtrack.scenario.effects import (EFFECT_TABLES, ActuatorSpec, DisturbanceSpec, FrictionSpec,
                                        SensorSpec)
-from wmrtrack.scenario.tables import Initial, PlantSpec, Simulation
+from wmrtrack.scenario.tables import PLANTS, Initial, PlantSpec, Simulation
 from wmrtrack.scenario.toml_lines import key_lines, locate
 from wmrtrack.scenario.validation import (
     Problem,
@@ -35,7 +35,7 @@ from wmrtrack.scenario.validation import (
 
 TABLES: dict[str, Any] = {
     "robot": Robot,
-    "plant": PlantSpec,
+    "plant": PLANTS,
     "reference": REFERENCES,
     "initial": Initial,
     "steering": STEERING_LAWS,
@@ -62,7 +62,7 @@ def register_study_table(name: str) -> None:
     STUDY_TABLES.add(name)
 
 
-_DEFAULT_TYPES = {"reference": "graph", "steering": "ailon", "velocity": "ismc"}
+_DEFAULT_TYPES = {"reference": "graph", "steering": "ailon", "velocity": "ismc", "plant": "model"}
 
 
 @dataclass(frozen=True)
@@ -82,6 +82,14 @@ class Scenario:
     sensor: SensorSpec | None = None
     extras: dict = field(default_factory=dict)
     """Study tables (:data:`STUDY_TABLES`), by name: as given, or parsed objects."""
+
+    def __post_init__(self):
+        if self.robot.from_plant:  # the nominal model is the plant's ([robot] from_plant = true)
+            nominal = getattr(self.plant, "nominal_robot", None)
+            if nominal is None:
+                raise ScenarioError([Problem(("robot", "from_plant"), '[robot] from_plant = true: needs '
+                                             'a [plant] that defines a robot (type = "mujoco")')])
+            object.__setattr__(self, "robot", nominal(self.robot))
 
     @property
     def effects(self) -> dict:
@@ -146,7 +154,9 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
             return None, [Problem((name, "type"), f"[{name}] type = {show(kind)}: unknown type; "
                                                   f"one of {valid}{hint}")]
         model = spec[kind]
-        label = f"type {json.dumps(kind)}"
+        # the plain form of a table ([plant] without type: Eq 3) is named without its type
+        plain = "type" not in data and model.model_fields["type"].default is None
+        label = "" if plain else f"type {json.dumps(kind)}"
         for other, m in spec.items():
             if other != kind:
                 homes[f"[{name}] type {json.dumps(other)}"] = set(m.model_fields) - {"type"}
@@ -192,7 +202,10 @@ def _parse(data) -> tuple[Scenario | None, list[Problem]]:
             parts[name] = obj
     if problems:
         return None, problems
-    return Scenario(**parts, extras=extras), []
+    try:
+        return Scenario(**parts, extras=extras), []
+    except ScenarioError as err:  # a rule across tables ([robot] from_plant)
+        return None, err.issues
 
 
 def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:

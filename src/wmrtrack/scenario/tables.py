@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 from pydantic import Field, model_validator
 
@@ -13,6 +14,7 @@ from wmrtrack.model.robot import Robot
 class PlantSpec(Config):
     """The simulated robot; every key omitted is the nominal ``[robot]``'s."""
 
+    type: Literal["model"] | None = Field(None, description='Eq 3 (the default; "mujoco": a MuJoCo robot)')
     mass: float | None = Field(None, gt=0, description="M of the plant [kg]")
     inertia: float | None = Field(None, gt=0, description="I of the plant [kg m^2]")
     wheel_radius: float | None = Field(None, gt=0, description="r of the plant [m]")
@@ -31,7 +33,7 @@ class PlantSpec(Config):
 
     def resolve(self, robot: Robot) -> Robot:
         """The plant's :class:`Robot`."""
-        values = robot.model_dump()
+        values = robot.model_dump(exclude={"from_plant"})
         for key in values:
             own = getattr(self, key)
             if own is not None:
@@ -41,6 +43,16 @@ class PlantSpec(Config):
         if self.inertia is None:
             values["inertia"] = robot.inertia * self.inertia_scale
         return Robot(**values)
+
+
+def _plant_types() -> dict:
+    from wmrtrack.model.mujoco_spec import MujocoPlant
+
+    return {"model": PlantSpec, "mujoco": MujocoPlant}
+
+
+PLANTS: dict = _plant_types()
+"""``[plant]`` models by ``type``: Eq 3 (``model``, the default) or a MuJoCo robot."""
 
 
 class Initial(Config):

@@ -17,9 +17,20 @@ def simulate(scenario, reference=None) -> Result:
 
     A run that diverges or meets the steering singularity still returns a
     result, with ``status`` and ``message`` saying what happened and when.
+    A MuJoCo plant (``[plant] type = "mujoco"``) runs in MuJoCo with the
+    scenario's :class:`~wmrtrack.runtime.Controller`
+    (:func:`wmrtrack.plants.mujoco.simulate_mujoco`).
     """
+    if _on_mujoco(scenario):
+        from wmrtrack.plants.mujoco import simulate_mujoco
+
+        return simulate_mujoco(scenario, reference)
     batch = Batch.from_scenario(scenario, reference=reference)
     return Result.from_batch(batch, run_batch(batch, traced=(0,)), 0)
+
+
+def _on_mujoco(scenario) -> bool:
+    return getattr(scenario.plant, "type", None) == "mujoco"
 
 
 _COMPILE_ONLY = """\
@@ -40,13 +51,14 @@ def simulate_many(scenarios: dict) -> dict:
     another process compiles the other groups' kernels that are not yet in
     the disk cache, from which this process then loads them: on a cold
     cache two kernels compile side by side on two cores.  If that process
-    cannot run, the kernels compile here as usual.
+    cannot run, the kernels compile here as usual.  Scenarios on a MuJoCo
+    plant run first, one after another.
     """
     import json
     import subprocess
     import sys
 
-    batches = {name: Batch.from_scenario(sc) for name, sc in scenarios.items()}
+    batches = {name: Batch.from_scenario(sc) for name, sc in scenarios.items() if not _on_mujoco(sc)}
     groups: dict = {}
     for name, b in batches.items():
         groups.setdefault(tuple(b.components.values()), []).append(name)
@@ -62,7 +74,7 @@ def simulate_many(scenarios: dict) -> dict:
             other.stdin.close()
         except OSError:
             other = None
-    results = {}
+    results = {name: simulate(sc) for name, sc in scenarios.items() if _on_mujoco(sc)}
     try:
         for k, names in enumerate(groups.values()):
             if k == 1 and other is not None:

@@ -1,0 +1,220 @@
+"""Closed-loop runs on the MuJoCo plant (``[plant] type = "mujoco"``, extra ``mujoco``).
+
+:func:`simulate_mujoco` steps MuJoCo at its physics step h (``[simulation]
+dt`` for the generated robot, the MJCF's timestep for ``mjcf``) and, every
+control period T (``[simulation] control_period``, else dt; a whole multiple
+of h), reads the robot's state as a robot's own estimator would report it
+and applies :meth:`wmrtrack.runtime.Controller.step`'s torques, held until
+the next period: the very object a real robot runs.  The state read:
+
+* x, y: the free joint's position; theta: the yaw of its quaternion
+  (continuous, unwrapped from step to step);
+* v = vx cos(theta) + vy sin(theta), the forward speed; omega = the yaw rate.
+
+Every dt a row of the usual ``channels.CHANNELS`` is recorded (the engine's
+own row writer), so the result is a :class:`~wmrtrack.engine.result.Result`
+like any run, with the same metrics (accumulated on the same samples t_k =
+k dt, k < n, as the engine's kernel accumulates them) and, in
+``Result.extra["slip"]``, the wheel slip every recorded row [m/s]:
+``slip_l = r phi'_L - (v - L omega)``, ``slip_r = r phi'_R - (v + L omega)``
+(surface speed of the wheel minus the ground speed of its centre along the
+heading) and ``lateral = -vx sin(theta) + vy cos(theta)`` (Eq 3's
+nonholonomic constraint), with their RMS and peaks in the metrics.  MuJoCo
+runs single-threaded and deterministically: the same scenario gives the
+same time series bit for bit.
+
+:func:`simulate_mujoco_many` runs a list of scenarios (for studies over
+MuJoCo robots).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wmrtrack.engine.channels import CHANNELS, LIMIT, METRICS, NCH
+from wmrtrack.errors import Problem, ScenarioError
+from wmrtrack.plants.mujoco_state import SENSED, sense
+
+__all__ = ["SLIP", "simulate_mujoco", "simulate_mujoco_many"]
+
+SLIP = SENSED[5:]
+"""Wheel slip channels of ``Result.extra["slip"]`` [m/s]."""
+
+_CH = {name: k for k, name in enumerate(CHANNELS)}
+
+
+def _whole(a: float, b: float) -> int:
+    """a / b if a whole multiple of b (to 1e-9), else 0."""
+    m = a / b
+    n = round(m)
+    return int(n) if n >= 1 and abs(m - n) <= 1e-9 * max(1.0, m) else 0
+
+
+def _steps(scenario, model):
+    """(physics step h, h per control period, h per dt), ScenarioError naming the key."""
+    sim = scenario.simulation
+    h = float(model.opt.timestep)
+    period = sim.control_period or sim.dt
+    per_control = _whole(period, h)
+    per_dt = _whole(sim.dt, h)
+    src = f"the MJCF's timestep {h:g} s" if scenario.plant.mjcf else f"the physics step {h:g} s"
+    if not per_control:
+        key = "control_period" if sim.control_period else "dt"
+        raise ScenarioError([Problem(("simulation", key), f"[simulation] {key} = {period:g} is not a "
+                                     f"whole multiple of {src} ([plant] mjcf)")])
+    if not per_dt:
+        raise ScenarioError([Problem(("simulation", "dt"), f"[simulation] dt = {sim.dt:g} is not a "
+                                     f"whole multiple of {src} ([plant] mjcf)")])
+    return h, per_control, per_dt
+
+
+def _accumulators(rows, t_settle: float, tol: float, dt: float) -> np.ndarray:
+    """The kernel's metric accumulators (``channels.METRICS``) of the recorded
+    rows at t_k = k dt, k < n (the final row is not a sample)."""
+    s = rows[:-1]
+    t = s[:, _CH["t"]]
+    p = np.hypot(s[:, _CH["e1"]], s[:, _CH["e2"]])
+    tl, tr = s[:, _CH["tau_l"]], s[:, _CH["tau_r"]]
+    after = t >= t_settle
+    acc = dict.fromkeys(METRICS, 0.0)
+    acc["ise"] = float(np.sum(p * p * dt))
+    acc["iae"] = float(np.sum(p * dt))
+    acc["itae"] = float(np.sum(t * p * dt))
+    acc["sq_after"] = float(np.sum(p[after] ** 2 * dt))
+    acc["max_after"] = float(p[after].max()) if after.any() else 0.0
+    acc["n_after"] = float(after.sum())
+    acc["peak_tau_l"] = float(np.abs(tl).max())
+    acc["peak_tau_r"] = float(np.abs(tr).max())
+    acc["effort"] = float(np.sum((tl * tl + tr * tr) * dt))
+    acc["tv_tau"] = float(np.abs(np.diff(tl)).sum() + np.abs(np.diff(tr)).sum())
+    late = np.flatnonzero(p > tol)
+    acc["settling_time"] = float(t[late[-1]]) if late.size else 0.0
+    return np.array([acc[m] for m in METRICS])
+
+
+class _Robot:
+    """One MuJoCo robot: model, data, where its state is, how torques go in."""
+
+    def __init__(self, scenario):
+        import mujoco
+
+        from wmrtrack.model.mujoco_model import MujocoError, load_model
+
+        spec = scenario.plant
+        try:
+            self.model, self.h = load_model(spec, scenario.simulation.dt)
+        except MujocoError as err:
+            raise ScenarioError([Problem(("plant",), f"[plant] {err}")]) from None
+        self.mj = mujoco
+        self.data = mujoco.MjData(self.model)
+        eff = spec.resolve(scenario.robot)
+        self.r, self.L = eff.wheel_radius, eff.half_axle
+
+    def place(self, x, y, th, v, w):
+        """The initial state: pose, body velocity, wheels rolling without slip."""
+        m, d, h = self.model, self.data, self.h
+        self.mj.mj_resetData(m, d)
+        q = h.qpos
+        d.qpos[q] = x
+        d.qpos[q + 1] = y
+        d.qpos[q + 3:q + 7] = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
+        d.qvel[h.qvel] = v * math.cos(th)
+        d.qvel[h.qvel + 1] = v * math.sin(th)
+        d.qvel[h.qvel + 5] = w
+        d.qvel[h.left_dof] = (v - self.L * w) / self.r
+        d.qvel[h.right_dof] = (v + self.L * w) / self.r
+        self.mj.mj_forward(m, d)
+
+
+def simulate_mujoco(scenario, reference=None):
+    """Run ``scenario`` (``[plant] type = "mujoco"``) on MuJoCo with its
+    :class:`~wmrtrack.runtime.Controller`; returns a :class:`~wmrtrack.engine.result.Result`.
+    ``reference`` (an object with ``evaluate(t)``) overrides ``[reference]``."""
+    from wmrtrack.engine.metrics import as_floats, summarize
+    from wmrtrack.engine.result import STATUS_NAMES, Result
+    from wmrtrack.runtime.controller import Controller
+    from wmrtrack.runtime.reference import REF_WIDTH
+
+    sim = scenario.simulation
+    robot = _Robot(scenario)
+    h, per_control, per_dt = _steps(scenario, robot.model)
+    ctl = Controller.from_scenario(scenario, reference)
+    record = ctl.recorder()
+    ref_fn, ref_args = ctl._ref_fn, ctl._ref_args
+    ref = np.zeros(REF_WIDTH)
+    Z, out, ctl_ref = ctl._Z, ctl._out, ctl._ref
+    n = sim.n_steps
+    rows = np.zeros((n + 1, NCH))
+    sensed = np.zeros((n + 2, len(SENSED)))  # a row per record, then one for the other steps
+    mj, model, data, hd = robot.mj, robot.model, robot.data, robot.h
+    qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_applied
+    qa, va, ld, rd = hd.qpos, hd.qvel, hd.left_dof, hd.right_dof
+    lc, rc, lg, rg = hd.left_ctrl, hd.right_ctrl, hd.left_gear, hd.right_gear
+    r, L = robot.r, robot.L
+    robot.place(*scenario.initial.state())
+    th = scenario.initial.theta
+    status, fail_t = 0, math.nan
+    message = "completed"
+    last = 0
+    total = n * per_dt
+    for step in range(total + 1):
+        t = step * h
+        recorded = step % per_dt == 0
+        k = step // per_dt if recorded else n + 1
+        ok, x, y, th, v, w = sense(qpos, qvel, qa, va, ld, rd, r, L, th, sensed, k)
+        if not ok:
+            status, fail_t = 1, t
+            message = f"the MuJoCo state became non-finite or exceeded {LIMIT:g} at t = {t:.4f} s"
+            break
+        control = step % per_control == 0
+        if control:
+            tl, tr = ctl.step(t, x, y, th, v, w)
+            if ctl.singular:
+                status, fail_t = 2, t
+                message = f"steering law singular (|cos theta| small) at t = {t:.4f} s"
+            if lc >= 0:
+                ctrl[lc] = tl / lg
+                ctrl[rc] = tr / rg
+            else:
+                qfrc[ld] = tl
+                qfrc[rd] = tr
+        if recorded:
+            last = k
+            if not control:  # else the controller's reference is at t already
+                ref_fn(t, *ref_args, ref)
+            record(rows, k, ctl_ref if control else ref, t, x, y, th, v, w, Z, out)
+        if status:
+            break
+        if step < total:
+            mj.mj_step(model, data)
+    rows, slip = rows[:last + 1], sensed[:last + 1, 5:]
+    acc = _accumulators(rows if status == 0 else np.vstack([rows, rows[-1:]]), sim.t_settle,
+                        sim.settle_tolerance, sim.dt)
+    metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
+    for q, name in enumerate(SLIP):
+        metrics[f"rms_{name}"] = float(np.sqrt(np.mean(slip[:, q] ** 2)))
+        metrics[f"max_{name}"] = float(np.abs(slip[:, q]).max())
+    every = sim.record_every
+    keep = np.arange(0, len(rows), every)
+    if keep[-1] != len(rows) - 1:
+        keep = np.append(keep, len(rows) - 1)
+    data_ = {name: rows[keep, q] for q, name in enumerate(CHANNELS)}
+    fin = dict(zip(CHANNELS, rows[-1]))
+    from wmrtrack.engine.result import FINAL_KEYS
+
+    sc = ctl.scenario
+    result = Result(data=data_, status=STATUS_NAMES[status], message=message, scenario=sc,
+                    gains=sc.velocity.gains(), final={key: float(fin[key]) for key in FINAL_KEYS},
+                    metrics=metrics)
+    result.extra["slip"] = {"t": rows[keep, 0], **{name: slip[keep, q] for q, name in enumerate(SLIP)}}
+    result.extra["plant"] = {"physics_step": h, "fail_t": fail_t}
+    return result
+
+
+def simulate_mujoco_many(scenarios) -> list:
+    """:func:`simulate_mujoco` of each scenario, in order (one process; MuJoCo
+    runs are independent, so a study may hand slices of the list to its
+    worker processes and join the lists)."""
+    return [simulate_mujoco(sc) for sc in scenarios]
