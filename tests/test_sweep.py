@@ -208,6 +208,18 @@ def test_a_worker_process_that_dies_has_its_task_redone(tmp_path):
     assert got == {x: (x * x, 1) for x in range(6)}
 
 
+def test_a_dask_worker_that_dies_has_its_task_run_elsewhere(tmp_path, dask_client):
+    from faults import square_or_die_once
+
+    from wmrtrack.execute import Dask
+
+    marker = tmp_path / "died"
+    got = dict(Dask(dask_client).run(square_or_die_once, [(x, str(marker)) for x in range(6)]))
+    assert marker.exists()
+    assert got == {x: (x * x, 1) for x in range(6)}
+    dask_client.wait_for_workers(2, timeout=60)  # the nanny has started it again
+
+
 def test_a_scheduler_out_of_reach_is_one_line_and_nothing_written(tmp_path):
     out = tmp_path / "out"
     env_cmd = command("sweep", write(tmp_path, scenario_dict()), "--out", out,
