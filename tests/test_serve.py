@@ -117,6 +117,16 @@ def test_non_loopback_host_refused(client, host):
     assert r.status_code == 403 and "loopback" in r.text
 
 
+def test_binds_loopback_only():
+    from wmrtrack.serve.api import bind
+
+    sock = bind(0)
+    try:
+        assert sock.getsockname()[0] == "127.0.0.1"
+    finally:
+        sock.close()
+
+
 def test_loopback_names():
     assert [host_name(h) for h in ("127.0.0.1:80", "LOCALHOST", "[::1]:9", "localhost:1")] == \
            ["127.0.0.1", "localhost", "::1", "localhost"]
@@ -327,7 +337,9 @@ def _python(code: str, timeout=120):
 def test_wmrtrack_serve_is_the_function_in_every_import_order():
     start = (f"url = wmrtrack.serve({str(NOMINAL)!r}, laws='ailon+ismc'); import httpx; "
              "assert httpx.get(url + 'api/state').status_code == 200; "
-             "assert httpx.get(url.rsplit('/', 2)[0] + '/').status_code == 403; url.stop()")
+             "assert httpx.get(url.rsplit('/', 2)[0] + '/').status_code == 403; "
+             "assert httpx.get(url, headers={'Host': 'rebound.example'}).status_code == 403; "
+             "url.stop()")
     _python("import sys, wmrtrack; f = wmrtrack.serve; "
             "assert 'starlette' not in sys.modules and 'numba' not in sys.modules; "
             "import wmrtrack.serve.app; from wmrtrack import serve; "
