@@ -10,9 +10,9 @@ before the next one.  Per move:
 * ``page``: from the slider's input event (its ``timeStamp``) to the animation frame
   after the five plots were redrawn, measured in the page (``performance.now()``);
   split into ``request`` (input to request sent), ``server`` (request sent to
-  answer read: HTTP, validation, ``simulate``, decimation, transfer), ``draw``
+  answer read: HTTP, validation, the run, transfer; of which ``compute``, the
+  server's own time for the batch, the engine and the payload), ``draw``
   (decoding and drawing) and ``frame`` (to the next animation frame);
-* ``simulate``: the server's own time for ``simulate`` and the payload (in the answer);
 * ``harness``: wall time in this script from before the key press to Playwright
   seeing the new drawing (adds Playwright's round trips to the browser).
 
@@ -95,15 +95,14 @@ def app_moves(page, moves: int, start: int) -> dict:
                                f"&& wmrtrack.timings.length > 0", polling="raf")
         harness.append(1e3 * (time.perf_counter() - t0))
     timings = page.evaluate(f"wmrtrack.timings.slice(-{moves})")
-    seconds = page.evaluate("wmrtrack.run.header.seconds")
     return {
         "page": [t["frame"] - t["input"] for t in timings],
         "request": [t["sent"] - t["input"] for t in timings],
         "server": [t["received"] - t["sent"] for t in timings],
+        "compute": [t["compute"] for t in timings],
         "draw": [t["drawn"] - t["received"] for t in timings],
         "frame": [t["frame"] - t["drawn"] for t in timings],
         "harness": harness,
-        "simulate_last": 1e3 * seconds,
     }
 
 
@@ -154,7 +153,7 @@ def main():
         simulate(sc)
         sim.append(1e3 * (time.perf_counter() - t0))
 
-    app = {k: [] for k in ("page", "request", "server", "draw", "frame", "harness")}
+    app = {k: [] for k in ("page", "request", "server", "compute", "draw", "frame", "harness")}
     peer = {"page": [], "harness": []}
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
@@ -181,6 +180,7 @@ def main():
     rows = [("app: slider move -> redrawn plot (page)", app["page"]),
             ("  input -> request sent", app["request"]),
             ("  request -> answer read (HTTP + simulate + payload)", app["server"]),
+            ("    of which the server's run (batch, engine, payload)", app["compute"]),
             ("  decode + draw five plots", app["draw"]),
             ("  draw -> next animation frame", app["frame"]),
             ("app: key press -> drawing seen (harness)", app["harness"]),

@@ -20,7 +20,8 @@ const app = {
   drawCount: 0,
   inputAt: 0,           // performance.now() of the change that led to the latest request
   latency: [],          // input -> drawn (next animation frame) [ms], per drawn run
-  timings: [],          // per drawn run: {input, sent, received, drawn, frame} (performance.now() [ms])
+  timings: [],          // per drawn run: {input, sent, received, drawn, frame} (performance.now()),
+                        // compute (the server's run) [ms]
   pending: null,        // the timing being filled for the latest request
   error: "",
 };
@@ -80,6 +81,7 @@ async function request() {
   const { header, floats } = decode(await res.arrayBuffer());
   if (id !== app.seq) return;
   timing.received = performance.now();
+  timing.compute = 1000 * header.seconds;
   app.run = { id, header, data: runData(header, floats) };
   app.error = "";
   setStatus(header.status === "ok" ? "ok" : "failed", statusText(header));
