@@ -72,9 +72,13 @@ def start(scenario=None, port: int = 0, laws=None):
 
     if isinstance(laws, str):
         laws = parse_laws(laws)
-    session = Session(_scenario(scenario), laws)
+    sock = bind(port)  # first: a port that is taken fails before anything is loaded
+    try:
+        session = Session(_scenario(scenario), laws)
+    except BaseException:
+        sock.close()
+        raise
     token = new_token()
-    sock = bind(port)
     url = f"http://{HOST}:{sock.getsockname()[1]}/{token}/"
     config = uvicorn.Config(make_app(session, token), log_level="warning", access_log=False,
                             lifespan="off", server_header=False, date_header=False,
@@ -100,6 +104,9 @@ def serve(scenario=None, *, port: int = 0, laws=None, open_browser: bool = False
     deadline = time.monotonic() + 10
     while not server.started and thread.is_alive() and time.monotonic() < deadline:
         time.sleep(0.01)
+    if not server.started:
+        server.should_exit = True
+        raise RuntimeError(f"wmrtrack serve: the server at {url} did not start")
     out = Served(url)
     out.server, out.thread, out.session = server, thread, session
     if open_browser:

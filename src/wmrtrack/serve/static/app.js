@@ -131,7 +131,7 @@ function setStatus(kind, text) {
 }
 
 async function download() {
-  const id = ++app.seq;
+  const id = app.seq;  // the values of the latest run; a run in flight stays the latest
   const res = await post("api/toml", id, new AbortController());
   if (!res.ok) { await showError(res, id); return; }
   const url = URL.createObjectURL(await res.blob());
@@ -150,7 +150,7 @@ function parseBox(text) {
 }
 
 function sliderRow(table, spec) {
-  const key = spec.key, value = app.tables[table][key];
+  const key = spec.key;
   const row = document.createElement("div");
   row.className = "row";
   const label = document.createElement("label");
@@ -195,7 +195,6 @@ function sliderRow(table, spec) {
     show();
     changed(ev);
   });
-  void value;
   show();
   row.append(label, range, box, rule);
   return row;
