@@ -19,9 +19,14 @@ Printed: RMS and max position error after 15 s, peak torque and wheel slip
 of both plants, and whether two runs of the MuJoCo scenario are equal bit
 for bit.  Goals (issue 11): RMS after 15 s <= 3 mm; the 30 s run <= 1.5 s.
 
+``--figure PATH`` also draws docs/mujoco.md's figure (path, position
+error, torques, wheel slip of both plants) and prints its table, with two
+more MuJoCo rows: the controller at 5 ms (``control_period = 0.005``) and
+MuJoCo's default contact softness (``contact_time_constant = 0.02``).
+
 Run::
 
-    python benchmarks/bench_mujoco.py [--repeats 5] [--json PATH]
+    python benchmarks/bench_mujoco.py [--repeats 5] [--json PATH] [--figure docs/img/mujoco.png]
 """
 
 from __future__ import annotations
@@ -64,10 +69,66 @@ def bare_loop(sc):
     return run
 
 
+def variant(sc, plant=None, simulation=None):
+    d = sc.to_dict()
+    if plant:
+        d["plant"].update(plant)
+    d["simulation"].update(simulation or {})
+    return parse_scenario(d)
+
+
+def figure(path, mj, ideal):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    ax = axes[0, 0]
+    ax.plot(mj["x_d"], mj["y_d"], "k--", lw=1, label="reference")
+    ax.plot(ideal["x"], ideal["y"], lw=1.2, label="ideal model (Eq 3)")
+    ax.plot(mj["x"], mj["y"], lw=1.2, label="MuJoCo")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="path")
+    ax.legend(fontsize=8)
+    ax = axes[0, 1]
+    for r, label in ((ideal, "ideal model"), (mj, "MuJoCo")):
+        ax.semilogy(r.t, np.hypot(r["e1"], r["e2"]), lw=1, label=label)
+    ax.axvline(15.0, color="grey", lw=0.8, ls=":")
+    ax.set(xlabel="t [s]", ylabel="|(e1, e2)| [m]", title="position error")
+    ax.legend(fontsize=8)
+    ax = axes[1, 0]
+    for r, label in ((ideal, "ideal"), (mj, "MuJoCo")):
+        ax.plot(r.t, r["tau_l"], lw=1, label=f"tau_L, {label}")
+        ax.plot(r.t, r["tau_r"], lw=1, label=f"tau_R, {label}")
+    ax.set(xlabel="t [s]", ylabel="[N m]", title="wheel torques", xlim=(0, 6))
+    ax.legend(fontsize=7)
+    ax = axes[1, 1]
+    slip = mj.extra["slip"]
+    for name in ("slip_l", "slip_r", "lateral"):
+        ax.plot(slip["t"], 1e3 * slip[name], lw=0.8, label=name)
+    ax.set(xlabel="t [s]", ylabel="[mm/s]", title="MuJoCo wheel slip")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def table(runs):
+    print("\n| run | RMS pos after 15 s [mm] | max after 15 s [mm] | peak torque [N m] | RMS torque [N m] "
+          "| RMS slip L, R [mm/s] | max lateral [mm/s] |")
+    print("|---|---|---|---|---|---|---|")
+    for name, r in runs.items():
+        m = r.metrics
+        slip = (f"{1e3 * m['rms_slip_l']:.3f}, {1e3 * m['rms_slip_r']:.3f}" if "rms_slip_l" in m else "-")
+        lat = f"{1e3 * m['max_lateral']:.3f}" if "max_lateral" in m else "-"
+        print(f"| {name} | {1e3 * m['rms_pos_after']:.3f} | {1e3 * m['max_pos_after']:.3f} | "
+              f"{m['peak_torque']:.3f} | {m['rms_torque']:.3f} | {slip} | {lat} |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--figure", default=None)
     args = ap.parse_args(argv)
     sc = load_scenario(PATH)
     ideal = ideal_twin(sc)
@@ -98,6 +159,14 @@ def main(argv=None):
     print(f"  two MuJoCo runs bit-identical: {identical}")
     print(f"  goals: RMS <= 3 mm: {results['simulate (MuJoCo)'].metrics['rms_pos_after'] <= 3e-3}; "
           f"30 s run <= 1.5 s: {med['simulate (MuJoCo)'] <= 1.5}")
+    if args.figure:
+        mj, ideal_run = results["simulate (MuJoCo)"], results["simulate (ideal model)"]
+        figure(args.figure, mj, ideal_run)
+        table({"ideal model (Eq 3, M_eff, I_eff)": ideal_run, "MuJoCo": mj,
+               "MuJoCo, controller at 5 ms": w.simulate(variant(sc, simulation={"control_period": 0.005})),
+               "ideal model, controller at 5 ms": w.simulate(variant(ideal, simulation={"control_period": 0.005})),
+               "MuJoCo, default contact softness (0.02 s)":
+                   w.simulate(variant(sc, plant={"contact_time_constant": 0.02}))})
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"median_s": med, "metrics": rows, "bit_identical": identical}, f, indent=2)
