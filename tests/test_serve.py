@@ -399,3 +399,25 @@ def test_warm_reports_progress_served_pair_first():
     s.warm(lambda done, total, pair: seen.append((done, total, pair, s.progress()["ready"])))
     assert seen == [(1, 2, ("ailon", "ismc"), False), (2, 2, ("ailon", "ctc"), False)]
     assert s.progress()["ready"] and s.progress()["done"] == 2
+
+
+def test_band_steps_capped():
+    from wmrtrack.serve.simulate import BAND_SAMPLES, MAX_BAND_STEPS
+
+    sc = load_scenario(NOMINAL)
+    t_final = 1.01 * MAX_BAND_STEPS / BAND_SAMPLES * sc.simulation.dt
+    long = sc.replace(simulation=sc.simulation.model_copy(update={"t_final": t_final}))
+    with pytest.raises(ScenarioError, match="robot-steps"):
+        Session(long, LAWS).band(long)
+
+
+def test_page_assets_are_local():
+    """Offline machines: the page loads nothing from elsewhere (no CDN)."""
+    import re
+    from importlib import resources
+
+    static = resources.files("wmrtrack.serve") / "static"
+    for name in ("index.html", "app.js", "style.css"):
+        text = (static / name).read_text(encoding="utf-8")
+        assert not re.search(r"(https?:)?//[\w-]+(\.[\w-]+)+", text), name
+    assert (static / "index.html").read_text().count('src="app.js"') == 1
