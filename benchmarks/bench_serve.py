@@ -17,7 +17,8 @@ before the next one.  Per move:
   seeing the new drawing (adds Playwright's round trips to the browser).
 
 Peer, side by side in the same browser: a null page, a slider whose input event
-fetches a 40-byte JSON from a plain ``http.server`` on 127.0.0.1 and draws one line
+fetches a 40-byte JSON from a plain ``http.server`` on 127.0.0.1 (its own process)
+and draws one line
 on a canvas; the same ``page`` and ``harness`` figures.  Its ``page`` figure is the
 floor of the browser, the loopback HTTP round trip and one frame; the ratio says how
 much the app adds.  Rounds interleave the two pages.
@@ -30,7 +31,6 @@ Run::
 from __future__ import annotations
 
 import argparse
-import http.server
 import json
 import os
 import platform
@@ -38,7 +38,6 @@ import signal
 import statistics
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -59,7 +58,12 @@ document.getElementById("s").addEventListener("input", async (ev) => {
 </script>"""
 
 
-class _Null(http.server.BaseHTTPRequestHandler):
+NULL_SERVER = r"""
+import http.server, json, sys
+
+class Null(http.server.BaseHTTPRequestHandler):
+    protocol_version = "HTTP/1.1"  # keep-alive, as uvicorn
+
     def do_GET(self):
         v = self.path.partition("v=")[2] or "0"
         body = json.dumps({"v": float(v), "ok": True}).encode()
@@ -72,6 +76,12 @@ class _Null(http.server.BaseHTTPRequestHandler):
 
     def log_message(self, *args):
         pass
+
+server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Null)
+print(server.server_address[1], flush=True)
+server.serve_forever()
+"""
+"""The null page's server: a plain http.server in its own process, as the app's is."""
 
 
 def _median(xs):
@@ -140,9 +150,8 @@ def main():
     url = server.stdout.readline().split()[2]
     while not httpx.get(url + "api/progress", timeout=30).json()["ready"]:
         time.sleep(0.2)
-    null = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Null)
-    threading.Thread(target=null.serve_forever, daemon=True).start()
-    null_url = f"http://127.0.0.1:{null.server_address[1]}/v"
+    null = subprocess.Popen([sys.executable, "-c", NULL_SERVER], stdout=subprocess.PIPE, text=True)
+    null_url = f"http://127.0.0.1:{null.stdout.readline().strip()}/v"
 
     sc = load_scenario(scenario)  # the compute floor, in this process
     sim = []
@@ -175,7 +184,8 @@ def main():
         browser.close()
     server.send_signal(signal.SIGINT)
     server.wait(30)
-    null.shutdown()
+    null.terminate()
+    null.wait(30)
 
     rows = [("app: slider move -> redrawn plot (page)", app["page"]),
             ("  input -> request sent", app["request"]),
