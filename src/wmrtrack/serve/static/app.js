@@ -49,7 +49,8 @@ function bandData(header, floats) {
 }
 
 // ---------- requests ----------
-let running = null, banding = null;
+let running = null, banding = null, bandTimer = 0;
+const BAND_DELAY = 200;  // [ms] of rest before the band runs (100 runs: it would slow a drag)
 
 function body(id) {
   return JSON.stringify({ id, tab: TAB, reference: app.reference, tables: app.tables });
@@ -69,6 +70,7 @@ async function request() {
   const id = ++app.seq;
   if (running) running.abort();
   if (banding) banding.abort();
+  clearTimeout(bandTimer);
   app.band = null;
   const controller = running = new AbortController();
   const timing = app.pending = { input: app.inputAt, sent: performance.now() };
@@ -86,7 +88,7 @@ async function request() {
   app.error = "";
   setStatus(header.status === "ok" ? "ok" : "failed", statusText(header));
   draw(id);
-  if ($("band").checked) requestBand(id);
+  if ($("band").checked) bandTimer = setTimeout(() => requestBand(id), BAND_DELAY);
 }
 
 async function requestBand(id) {
