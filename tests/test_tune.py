@@ -74,6 +74,42 @@ def test_metric_constraints_and_weighted_objectives():
     assert not evaluate(_spec(constraints={"p50.peak_torque": {"min": 150.0}}), metrics, ok)["feasible"]
 
 
+def test_corner_samples_count_for_failures_and_max_constraints_only():
+    n = 24
+    corner = np.arange(n) >= 20
+    ok = np.ones(n, dtype=bool)
+    metrics = {"rms_pos_after": np.where(corner, 1.0, 1e-3), "peak_torque": np.where(corner, 300.0, 50.0)}
+    spec = _spec(statistic="max", constraints={"failures": 0, "p95.peak_torque": {"max": 100.0}})
+    r = evaluate(spec, metrics, ok, corner)
+    assert r["feasible"] and r["objective"] == 1e-3  # the corners' large errors are not statistics
+    capped = _spec(constraints={"max.peak_torque": {"max": 100.0}})
+    assert not evaluate(capped, metrics, ok, corner)["feasible"]  # but a max over them holds
+    ok[22] = False
+    r = evaluate(spec, metrics, ok, corner)
+    assert r["failures"] == 0 and r["corner_failures"] == 0.25 and not r["feasible"]
+
+
+def test_corners_are_the_ends_of_every_varied_key():
+    from wmrtrack.studies.tune.evaluate import CORNER_STREAM, Evaluator
+
+    sc = _short({"params": {"steering.gamma": [0.5, 2.0]}})
+    ev = Evaluator(sc, TuneSpec.of(sc))
+    values, streams = ev.corners(1000, seed=0)
+    assert values.shape == (2 ** 7, 7) and len({tuple(v) for v in values}) == 2 ** 7
+    ends = {k: d.support() for k, d in MonteCarloSpec.of(sc).vary.items()}
+    ends["plant.friction_force"] = (-0.6, 0.6)  # normal [0, 0.2], untruncated: mean -/+ 3 std
+    ends["plant.friction_torque"] = (-0.3, 0.3)
+    for q, key in enumerate(ev.vary):
+        assert set(np.round(values[:, q], 12)) == set(np.round(ends[key], 12)), key
+    assert streams.min() >= CORNER_STREAM
+    sub, _ = ev.corners(16, seed=3)
+    assert len(sub) == 16 and all((values == row).all(1).any() for row in sub)
+    assert not np.array_equal(sub, ev.corners(16, seed=4)[0])
+    inner = Evaluator(sc, TuneSpec.of(sc).model_copy(update={"corner_scale": 0.5})).corners(1000, seed=0)[0]
+    x = ev.vary.index("initial.x")
+    assert set(np.round(inner[:, x], 12)) == {2.75, 3.25}  # half way from 3 to the ends 2.5, 3.5
+
+
 # --- the search finds a known optimum -------------------------------------------
 
 @pytest.mark.parametrize("method", ["cmaes", "de"])

@@ -24,6 +24,9 @@ from wmrtrack.studies.montecarlo.samples import _check_against, _Sampler
 from wmrtrack.studies.montecarlo.spec import MonteCarloSpec
 from wmrtrack.studies.tune.objective import REFUSED, evaluate
 
+CORNER_STREAM = 1 << 40
+"""Random-draw stream of the first corner sample (drawn samples use their index)."""
+
 
 class Evaluator:
     """Evaluates candidate values of ``spec.params`` on uncertainty samples of ``scenario``."""
@@ -64,9 +67,41 @@ class Evaluator:
             keep.append(s)
         return values[keep], np.array(keep, dtype=np.int64)
 
-    def run(self, candidates: np.ndarray, drawn: tuple, progress=None) -> list[dict]:
+    def corners(self, most: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """(values, streams) of ``most`` corners of the uncertainty box (all of them if
+        there are fewer, else a subset drawn with ``seed``): each varied key at the
+        low or the high end of its support (mean -/+ 3 std for an untruncated
+        normal), or ``corner_scale`` of the way there from the support's centre.  Their streams start at :data:`CORNER_STREAM`."""
+        ends = []
+        for dist in self.mc.vary.values():
+            lo, hi = dist.support()
+            if not (math.isfinite(lo) and math.isfinite(hi)):
+                mean, std = dist.normal
+                lo, hi = mean - 3 * std, mean + 3 * std
+            mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * self.spec.corner_scale
+            ends.append((mid - half, mid + half) if self.spec.corner_scale != 1 else (lo, hi))
+        q = len(ends)
+        total = 2 ** q
+        if total <= most:
+            picks = np.arange(total)
+        else:
+            picks = np.sort(np.random.default_rng(seed).choice(total, size=most, replace=False))
+        bits = (picks[:, None] >> np.arange(q)[None, :]) & 1
+        values = np.array([[ends[k][b] for k, b in enumerate(row)] for row in bits]).reshape(len(picks), q)
+        keep = []
+        for n, row in enumerate(values):
+            try:
+                self.sample(row)
+            except ScenarioError:
+                continue
+            keep.append(n)
+        return values[keep], CORNER_STREAM + picks[keep]
+
+    def run(self, candidates: np.ndarray, drawn: tuple, progress=None, corners=None) -> list[dict]:
         """Each candidate (rows of ``candidates``, columns in ``spec.params`` order) on
-        every sample of ``drawn`` (what :meth:`draw` returns): one batch, one engine call.
+        every sample of ``drawn`` (what :meth:`draw` returns) and of ``corners``
+        (what :meth:`corners` returns, see :func:`~wmrtrack.studies.tune.objective.evaluate`):
+        one batch, one engine call.
 
         Returns per candidate the dict of :func:`~wmrtrack.studies.tune.objective.evaluate`
         plus ``metrics`` (metric -> per-sample values, NaN where failed) and
@@ -77,7 +112,12 @@ class Evaluator:
 
         candidates = np.atleast_2d(np.asarray(candidates, dtype=np.float64))
         values, index_of = drawn
+        n_drawn = len(values)
+        if corners is not None and len(corners[0]):
+            values = np.concatenate([values, corners[0]])
+            index_of = np.concatenate([index_of, corners[1]])
         S = len(values)
+        corner = np.arange(S) >= n_drawn
         scenarios, index, streams = [], [], []
         status = np.full((len(candidates), S), "refused", dtype=object)
         refused = np.zeros(len(candidates), dtype=bool)
@@ -120,11 +160,11 @@ class Evaluator:
         results = []
         for c in range(len(candidates)):
             if refused[c]:
-                res = {"objective": math.inf, "failures": 1.0, "violation": math.inf,
+                res = {"objective": math.inf, "failures": 1.0, "corner_failures": 1.0, "violation": math.inf,
                        "feasible": False, "score": REFUSED}
             else:
                 ok = status[c] == "ok"
-                res = evaluate(self.spec, {m: metrics[m][c] for m in METRIC_COLUMNS}, ok)
+                res = evaluate(self.spec, {m: metrics[m][c] for m in METRIC_COLUMNS}, ok, corner)
             res["metrics"] = {m: metrics[m][c] for m in METRIC_COLUMNS}
             res["status"] = list(status[c])
             results.append(res)

@@ -57,29 +57,39 @@ def weighted(metrics: dict[str, np.ndarray], ok: np.ndarray, weights: dict[str, 
     return total
 
 
-def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray) -> dict:
+def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None) -> dict:
     """Objective, constraint values, violation and score of one candidate.
 
     ``metrics[name]`` holds the candidate's value per sample (``ok`` marks the
-    samples that finished).  Returns a dict: ``objective`` (the statistic of
-    the weighted metrics), ``failures`` (share of samples failed), one entry
-    per metric constraint, ``violation`` (sum of relative violations, 0 when
-    feasible), ``feasible`` and ``score`` (what the search minimises).
+    samples that finished).  ``corner`` marks the corner samples (extremes of
+    the uncertainty, not draws of it): they are left out of the statistics,
+    except that a failure among them breaks ``failures`` and their values
+    count in ``max.<metric>`` constraints.  Returns a dict: ``objective``
+    (the statistic of the weighted metrics), ``failures`` (share of the drawn
+    samples failed), ``corner_failures`` (share of the corners failed), one
+    entry per metric constraint, ``violation`` (sum of relative violations, 0
+    when feasible), ``feasible`` and ``score`` (what the search minimises).
     """
     ok = np.asarray(ok, dtype=bool)
-    n = len(ok)
-    out = {"objective": statistic(weighted(metrics, ok, spec.weights), spec.statistic),
-           "failures": float((~ok).sum() / n) if n else 1.0}
+    corner = np.zeros(len(ok), dtype=bool) if corner is None else np.asarray(corner, dtype=bool)
+    drawn = ~corner
+    ok_d = ok[drawn]
+    m_d = {k: np.asarray(v)[drawn] for k, v in metrics.items()}
+    n = len(ok_d)
+    out = {"objective": statistic(weighted(m_d, ok_d, spec.weights), spec.statistic),
+           "failures": float((~ok_d).sum() / n) if n else 1.0,
+           "corner_failures": float((~ok[corner]).sum() / corner.sum()) if corner.any() else 0.0}
     violation = 0.0
-    if spec.failures is not None and out["failures"] > spec.failures:
-        violation += out["failures"] - spec.failures
+    if spec.failures is not None:
+        violation += max(0.0, out["failures"] - spec.failures) + out["corner_failures"]
     for key, (stat, bound) in spec.bounds().items():
         metric = key.split(".")[1]
+        m, okk = (metrics, ok) if stat == "max" else (m_d, ok_d)
         if bound.max is not None:
-            value = statistic(per_sample(metrics, ok, metric, math.inf), stat)
+            value = statistic(per_sample(m, okk, metric, math.inf), stat)
             violation += _excess(value, bound.max)
         if bound.min is not None:
-            low = statistic(per_sample(metrics, ok, metric, -math.inf), stat)
+            low = statistic(per_sample(m, okk, metric, -math.inf), stat)
             violation += _excess(-low, -bound.min)
             value = low if bound.max is None else value
         out[key] = value

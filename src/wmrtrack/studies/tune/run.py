@@ -24,7 +24,9 @@ from wmrtrack.studies.tune.evaluate import Evaluator
 from wmrtrack.studies.tune.search import StopSearch, default_popsize, search
 from wmrtrack.studies.tune.spec import TuneSpec
 
-_STAGES = {"search": 1, "confirm": 2, "holdout": 3}
+_STAGES = {"search": 1, "confirm": 2, "holdout": 3, "corners": 4}
+CONFIRM_CORNERS = 256
+"""Most corner samples the leaders are evaluated on (when ``corners`` > 0)."""
 SIGNIFICANT = 5
 """Significant digits of the candidate values (what tuned.toml writes is what ran)."""
 
@@ -88,6 +90,7 @@ def _row(stage, g, c, keys, x, res, constraints) -> dict:
     row.update({k: float(v) for k, v in zip(keys, x)})
     row["objective"] = res["objective"]
     row["failures"] = res["failures"]
+    row["corner_failures"] = res["corner_failures"]
     row.update({k: res.get(k, math.nan) for k in constraints})
     row["score"] = res["score"]
     row["feasible"] = bool(res["feasible"])
@@ -135,7 +138,7 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
     state = {"g": 0, "evaluated": 0, "interrupted": False}
     seeds = {"search": [], "confirm": None, "holdout": holdout_seed(spec)}
     t_search = time.perf_counter()
-    total_runs = (max_candidates or popsize * 10 ** 6) * spec.samples
+    total_runs = (max_candidates or popsize * 10 ** 6) * (spec.samples + spec.corners)
 
     def values_of(U):
         return np.array([[_round(p.from_unit(u)) for p, u in zip(params, row)] for row in U])
@@ -151,9 +154,11 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         sseed = stage_seed(spec.seed, "search", g if spec.redraw else 0)
         seeds["search"].append(sseed)
         X = values_of(U)
-        done = state["evaluated"] * spec.samples
+        done = state["evaluated"] * (spec.samples + spec.corners)
         draw = ev.draw(spec.samples, sseed)
-        res = ev.run(X, draw, progress=(lambda d, N: progress(done + d, total_runs)) if progress else None)
+        corners = ev.corners(spec.corners, stage_seed(spec.seed, "corners", g)) if spec.corners else None
+        res = ev.run(X, draw, progress=(lambda d, N: progress(done + d, total_runs)) if progress else None,
+                     corners=corners)
         for c, (x, r) in enumerate(zip(X, res)):
             history.append(_row("search", g, c, keys, x, r, constraints))
         state["g"] += 1
@@ -177,7 +182,9 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         if stage:
             stage(f"tune: {len(leaders) + 1} leading candidates on {spec.confirm} more samples")
         X = np.array([start_x] + [[row[k] for k in keys] for row in leaders])
-        res = ev.run(X, ev.draw(spec.confirm, cseed))
+        corners = ev.corners(max(spec.corners, CONFIRM_CORNERS), stage_seed(spec.seed, "corners", 10 ** 6)) \
+            if spec.corners else None
+        res = ev.run(X, ev.draw(spec.confirm, cseed), corners=corners)
         rows = [_row("confirm", state["g"], c, keys, x, r, constraints) for c, (x, r) in enumerate(zip(X, res))]
         history.extend(rows)
         best_row = min(rows, key=lambda r: r["score"])

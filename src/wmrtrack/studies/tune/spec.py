@@ -160,6 +160,12 @@ class TuneSpec(Config):
     seed: int = Field(0, ge=0, description="seed of the search and of the tuning samples")
     popsize: int | None = Field(None, ge=2, description="candidates per generation (default: the method's)")
     sigma: float = Field(0.2, gt=0, le=1, description="CMA-ES initial step, as a share of each interval")
+    corners: int = Field(
+        0, ge=0, description="corner samples of the uncertainty box added to each generation (a new subset "
+        "each; all, up to 256, for the leaders): none may fail, and max.<metric> constraints hold on them")
+    corner_scale: float = Field(
+        1.0, gt=0, le=1, description="corners at this share of the way from the centre of each key's "
+        "support to its ends (1: the ends; mean -/+ 3 std for an untruncated normal)")
     confirm: int = Field(
         512, ge=0, description="samples on which the leading candidates are evaluated again (0: not)")
     leaders: int = Field(6, ge=1, description="leading candidates evaluated again on the confirm samples")
