@@ -135,16 +135,12 @@ def simulate_mujoco(scenario, reference=None):
     from wmrtrack.engine.metrics import as_floats, summarize
     from wmrtrack.engine.result import STATUS_NAMES, Result
     from wmrtrack.runtime.controller import Controller
-    from wmrtrack.runtime.reference import REF_WIDTH
 
     sim = scenario.simulation
     robot = _Robot(scenario)
     h, per_control, per_dt = _steps(scenario, robot.model)
     ctl = Controller.from_scenario(scenario, reference)
-    record = ctl.recorder()
-    ref_fn, ref_args = ctl._ref_fn, ctl._ref_args
-    ref = np.zeros(REF_WIDTH)
-    Z, out, ctl_ref = ctl._Z, ctl._out, ctl._ref
+    record = ctl.record
     n = sim.n_steps
     rows = np.zeros((n + 1, NCH))
     sensed = np.zeros((n + 2, len(SENSED)))  # a row per record, then one for the other steps
@@ -182,9 +178,7 @@ def simulate_mujoco(scenario, reference=None):
                 qfrc[rd] = tr
         if recorded:
             last = k
-            if not control:  # else the controller's reference is at t already
-                ref_fn(t, *ref_args, ref)
-            record(rows, k, ctl_ref if control else ref, t, x, y, th, v, w, Z, out)
+            record(rows, k, t, x, y, th, v, w)
         if status:
             break
         if step < total:

@@ -40,6 +40,7 @@ class Controller:
         self._ref_fn = ref_fn
         self._ref_args = tuple(ref_args)
         self._ref = np.zeros(REF_WIDTH)
+        self._ref_rec = np.zeros(REF_WIDTH)
         self._H = np.zeros((1, 6))
         self._Z = np.zeros(len(Z_FIELDS))
         self._out = np.zeros(len(OUT_FIELDS))
@@ -69,12 +70,16 @@ class Controller:
         return cls(module, [tables[k] for k in KINDS], ref_fn, ref_args, sim.dt, period,
                    batch.scenarios[0])
 
-    def recorder(self):
-        """``record(rows, k, ref, t, x, y, theta, v, omega, Z, out)``: the engine's
-        writer of row k of ``rows`` (``channels.CHANNELS``) at t from this controller's held
-        outputs (``Z`` and ``out`` are its ``_Z``, ``_out``), for plants
-        simulated elsewhere (:mod:`wmrtrack.plants.mujoco`)."""
-        return self._module.record
+    def record(self, rows, k: int, t, x, y, theta, v, omega) -> None:
+        """Write row ``k`` of ``rows`` (``channels.CHANNELS``) at t [s] with the
+        engine's own row writer: the state given, the reference and the tracking
+        errors at t, the outputs held since the last update and the integrals
+        advanced to t.  For plants simulated elsewhere (:mod:`wmrtrack.plants.mujoco`)."""
+        ref = self._ref
+        if t != self._Z[2]:  # else the last update's reference is at t already
+            ref = self._ref_rec
+            self._ref_fn(t, *self._ref_args, ref)
+        self._module.record(rows, k, ref, t, x, y, theta, v, omega, self._Z, self._out)
 
     def reset(self) -> None:
         """Back to the start: integrals zero, nothing held."""
