@@ -220,3 +220,17 @@ def test_the_metrics_are_accumulated_as_the_engines_kernel_accumulates_them():
     assert ours.keys() == r.metrics.keys()
     for key, value in r.metrics.items():
         assert ours[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+
+
+def test_summaries_of_many_runs_on_worker_processes_equal_the_runs_here():
+    from wmrtrack.execute import Processes
+    from wmrtrack.plants.mujoco import mujoco_summaries
+
+    base = _short(0.3)
+    scenarios = [base.replace(plant=base.plant.model_copy(update={"chassis_mass": m}))
+                 for m in (6.0, 8.0, 10.0)]
+    here = mujoco_summaries(scenarios, per_task=2)
+    assert [s["metrics"]["ise"] for s in here] == [w.simulate(sc).metrics["ise"] for sc in scenarios]
+    assert len({s["final"]["x"] for s in here}) == 3  # the masses change the runs
+    with Processes(1) as ex:
+        assert mujoco_summaries(scenarios, ex, per_task=2) == here

@@ -23,8 +23,9 @@ nonholonomic constraint), with their RMS and peaks in the metrics.  MuJoCo
 runs single-threaded and deterministically: the same scenario gives the
 same time series bit for bit.
 
-:func:`simulate_mujoco_many` runs a list of scenarios (for studies over
-MuJoCo robots).
+:func:`simulate_mujoco_many` runs a list of scenarios here;
+:func:`mujoco_summaries` runs them on an executor (:mod:`wmrtrack.execute`)
+and returns their summaries, for studies over MuJoCo robots.
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ from wmrtrack.engine.channels import CHANNELS, LIMIT, METRICS, NCH
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.plants.mujoco_state import SENSED, sense
 
-__all__ = ["SLIP", "simulate_mujoco", "simulate_mujoco_many"]
+__all__ = ["SLIP", "SUMMARY_KEYS", "mujoco_summaries", "simulate_mujoco", "simulate_mujoco_many",
+           "summaries_task"]
 
 SLIP = SENSED[5:]
 """Wheel slip channels of ``Result.extra["slip"]`` [m/s]."""
@@ -208,7 +210,41 @@ def simulate_mujoco(scenario, reference=None):
 
 
 def simulate_mujoco_many(scenarios) -> list:
-    """:func:`simulate_mujoco` of each scenario, in order (one process; MuJoCo
-    runs are independent, so a study may hand slices of the list to its
-    worker processes and join the lists)."""
+    """:func:`simulate_mujoco` of each scenario, in order, in this process
+    (whole :class:`~wmrtrack.engine.result.Result` objects)."""
     return [simulate_mujoco(sc) for sc in scenarios]
+
+
+SUMMARY_KEYS = ("status", "message", "final", "metrics", "gains")
+"""What :func:`mujoco_summaries` keeps of each run (``Result.summary()``'s keys)."""
+
+
+def summaries_task(scenarios, threads: int = 1) -> list[dict]:
+    """One task of :func:`mujoco_summaries`: the runs of ``scenarios`` (a list),
+    each as its ``Result.summary()`` without the time series (small to send
+    back from a worker).  ``threads`` is the executor's engine-thread budget
+    (MuJoCo runs on one)."""
+    out = []
+    for sc in scenarios:
+        summary = simulate_mujoco(sc).summary()
+        out.append({k: summary[k] for k in SUMMARY_KEYS})
+    return out
+
+
+def mujoco_summaries(scenarios, executor=None, per_task: int = 4, progress=None) -> list[dict]:
+    """Run MuJoCo scenarios on an executor (:mod:`wmrtrack.execute`: None = this
+    process; local worker processes or Dask), ``per_task`` runs per task; the
+    summaries (status, message, final values, metrics with wheel slip, gains)
+    in the order of ``scenarios``, the same whatever the executor.  This is the
+    seam for a Monte Carlo or a comparison over MuJoCo robots."""
+    from wmrtrack.execute import as_executor
+
+    scenarios = list(scenarios)
+    tasks = [(scenarios[a:a + per_task],) for a in range(0, len(scenarios), per_task)]
+    ex, close = as_executor(executor)
+    try:
+        parts = dict(ex.run(summaries_task, tasks, progress))
+    finally:
+        if close:
+            ex.close()
+    return [s for i in range(len(tasks)) for s in parts[i]]
