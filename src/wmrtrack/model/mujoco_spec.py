@@ -65,11 +65,8 @@ class MujocoPlant(Config):
             raise ValueError("chassis_size: every side must be > 0")
         if self.caster_radius >= self.wheel_radius:
             raise ValueError("caster_radius: must be smaller than wheel_radius")
-        try:
-            from wmrtrack.model.mujoco_model import MujocoError, load_model
-        except ImportError:  # pragma: no cover - without the extra
-            raise ValueError("type: \"mujoco\" needs the mujoco package: pip install "
-                             "'wmrtrack[mujoco]'") from None
+        from wmrtrack.model.mujoco_model import MujocoError, load_model
+
         try:
             import mujoco  # noqa: F401
         except ImportError:
