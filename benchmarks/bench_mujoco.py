@@ -103,9 +103,8 @@ def figure(path, mj, ideal):
     ax.set(xlabel="t [s]", ylabel="[N m]", title="wheel torques", xlim=(0, 6))
     ax.legend(fontsize=7)
     ax = axes[1, 1]
-    slip = mj.extra["slip"]
     for name in ("slip_l", "slip_r", "lateral"):
-        ax.plot(slip["t"], 1e3 * slip[name], lw=0.8, label=name)
+        ax.plot(mj.t, 1e3 * mj[name], lw=0.8, label=name)
     ax.set(xlabel="t [s]", ylabel="[mm/s]", title="MuJoCo wheel slip")
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -83,11 +83,10 @@ def test_open_loop_yaw_and_speed_follow_eq3_with_the_effective_model():
 
 def test_a_run_is_a_usual_result_and_tracks(paper_run):
     sc, r = paper_run
-    assert r.ok and set(r.data) == set(CHANNELS)
+    assert r.ok and set(r.data) == set(CHANNELS) | {"slip_l", "slip_r", "lateral"}
     assert len(r.t) == sc.simulation.n_steps + 1 and r.t[-1] == pytest.approx(3.0)
     p = np.hypot(r["e1"], r["e2"])
     assert p[0] > 3.0 and p[-1] < 0.8  # from the paper's start towards the path
-    assert set(r.extra["slip"]) == {"t", "slip_l", "slip_r", "lateral"}
     assert 0 < r.metrics["max_slip_l"] < 0.2 and r.metrics["rms_lateral"] < 0.05
     for key in ("rms_pos_after", "peak_torque", "ise"):
         assert key in r.metrics
@@ -98,7 +97,7 @@ def test_the_same_scenario_gives_the_same_series_bit_for_bit(paper_run):
     again = w.simulate(sc)
     for name in CHANNELS:
         assert np.array_equal(r[name], again[name]), name
-    assert np.array_equal(r.extra["slip"]["slip_l"], again.extra["slip"]["slip_l"])
+    assert np.array_equal(r["slip_l"], again["slip_l"])
 
 
 def test_the_torques_applied_are_the_controllers_on_the_states_read(paper_run):
@@ -190,6 +189,8 @@ def test_wmrtrack_run_writes_the_usual_outputs(tmp_path):
     assert out.code == 0, out.err
     assert {p.name for p in (tmp_path / "out").iterdir()} >= {"timeseries.csv", "metrics.json",
                                                                "scenario.toml"}
+    header = (tmp_path / "out" / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header == [*CHANNELS, "slip_l", "slip_r", "lateral"]  # the usual columns, then the slip
     again = load_scenario(tmp_path / "out" / "scenario.toml")  # the written scenario loads again
     assert again.plant == load_scenario(PAPER).plant and again.robot == load_scenario(PAPER).robot
 

@@ -14,8 +14,9 @@ the next period: the very object a real robot runs.  The state read:
 Every dt a row of the usual ``channels.CHANNELS`` is recorded (the engine's
 own row writer), so the result is a :class:`~wmrtrack.engine.result.Result`
 like any run, with the same metrics (accumulated on the same samples t_k =
-k dt, k < n, as the engine's kernel accumulates them) and, in
-``Result.extra["slip"]``, the wheel slip every recorded row [m/s]:
+k dt, k < n, as the engine's kernel accumulates them) and three more
+channels, the wheel slip [m/s] (:data:`SLIP`, also columns of
+``timeseries.csv`` after the usual ones, :class:`MujocoResult`):
 ``slip_l = r phi'_L - (v - L omega)``, ``slip_r = r phi'_R - (v + L omega)``
 (surface speed of the wheel minus the ground speed of its centre along the
 heading) and ``lateral = -vx sin(theta) + vy cos(theta)`` (Eq 3's
@@ -30,21 +31,46 @@ and returns their summaries, for studies over MuJoCo robots.
 
 from __future__ import annotations
 
+import csv
 import math
+from pathlib import Path
 
 import numpy as np
 
 from wmrtrack.engine.channels import CHANNELS, LIMIT, METRICS, NCH
+from wmrtrack.engine.result import Result
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.plants.mujoco_state import SENSED, sense
 
-__all__ = ["SLIP", "SUMMARY_KEYS", "mujoco_summaries", "simulate_mujoco", "simulate_mujoco_many",
-           "summaries_task"]
+__all__ = [
+    "SLIP",
+    "SUMMARY_KEYS",
+    "MujocoResult",
+    "mujoco_summaries",
+    "simulate_mujoco",
+    "simulate_mujoco_many",
+    "summaries_task",
+]
 
 SLIP = SENSED[5:]
-"""Wheel slip channels of ``Result.extra["slip"]`` [m/s]."""
+"""Wheel slip channels of a :class:`MujocoResult` [m/s]."""
 
 _CH = {name: k for k, name in enumerate(CHANNELS)}
+
+
+class MujocoResult(Result):
+    """A run on the MuJoCo plant: a :class:`~wmrtrack.engine.result.Result`
+    whose time series also hold the wheel slip channels (:data:`SLIP`),
+    written after the usual columns of ``timeseries.csv``."""
+
+    def to_csv(self, path) -> Path:
+        path = Path(path)
+        names = (*CHANNELS, *SLIP)
+        with path.open("w", newline="") as fh:
+            out = csv.writer(fh)
+            out.writerow(names)
+            out.writerows(np.column_stack([self.data[c] for c in names]).tolist())
+        return path
 
 
 def _whole(a: float, b: float) -> int:
@@ -135,7 +161,7 @@ def simulate_mujoco(scenario, reference=None):
     :class:`~wmrtrack.runtime.Controller`; returns a :class:`~wmrtrack.engine.result.Result`.
     ``reference`` (an object with ``evaluate(t)``) overrides ``[reference]``."""
     from wmrtrack.engine.metrics import as_floats, summarize
-    from wmrtrack.engine.result import STATUS_NAMES, Result
+    from wmrtrack.engine.result import STATUS_NAMES
     from wmrtrack.runtime.controller import Controller
 
     sim = scenario.simulation
@@ -197,14 +223,14 @@ def simulate_mujoco(scenario, reference=None):
     if keep[-1] != len(rows) - 1:
         keep = np.append(keep, len(rows) - 1)
     data_ = {name: rows[keep, q] for q, name in enumerate(CHANNELS)}
+    data_.update({name: slip[keep, q] for q, name in enumerate(SLIP)})
     fin = dict(zip(CHANNELS, rows[-1]))
     from wmrtrack.engine.result import FINAL_KEYS
 
     sc = ctl.scenario
-    result = Result(data=data_, status=STATUS_NAMES[status], message=message, scenario=sc,
+    result = MujocoResult(data=data_, status=STATUS_NAMES[status], message=message, scenario=sc,
                     gains=sc.velocity.gains(), final={key: float(fin[key]) for key in FINAL_KEYS},
                     metrics=metrics)
-    result.extra["slip"] = {"t": rows[keep, 0], **{name: slip[keep, q] for q, name in enumerate(SLIP)}}
     result.extra["plant"] = {"physics_step": h, "fail_t": fail_t}
     return result
 
