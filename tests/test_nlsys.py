@@ -93,3 +93,14 @@ def test_linearised_at_a_point():
 def test_unknown_part_is_refused():
     with pytest.raises(ValueError, match="part = 'loop'"):
         w.to_nlsys(_paper(1.0), "loop")
+
+
+def test_a_mujoco_plant_exports_its_controller_only():
+    pytest.importorskip("mujoco")
+    sc = load_scenario("scenarios/mujoco_paper.toml")
+    with pytest.raises(ValueError, match='part = .closed-loop.: a .plant. type = "mujoco"'):
+        w.to_nlsys(sc)
+    ctl = w.to_nlsys(sc, "controller")
+    u = [3.0, 2.0, 0.0, 0.0, -1.0, *sc.reference.build().evaluate([0.0])[0]]
+    tl, tr = ctl.output(0.0, [0.0, 0.0], u)
+    assert (tl, tr) == w.Controller.from_scenario(sc).step(0.0, 3.0, 2.0, 0.0, 0.0, -1.0)

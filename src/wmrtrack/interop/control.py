@@ -42,14 +42,19 @@ POSE = STATE[:5]
 TORQUES = ("tau_l", "tau_r")
 
 
-def _compiled(scenario):
+def _compiled(scenario, part):
+    """The batch, generated module and one-row tables of ``scenario``; the
+    controller alone takes its inputs as measured (the exact sensor), as
+    :class:`wmrtrack.Controller` does."""
     from wmrtrack.engine.batch import Batch
     from wmrtrack.engine.rows import KINDS
     from wmrtrack.runtime.compiled import module_for
 
     batch = Batch.from_scenario(scenario)
-    comps = batch.components
-    module = module_for(*(comps[k][0] for k in KINDS))
+    comps = {k: batch.components[k][0] for k in KINDS}
+    if part == "controller":
+        comps["plant"] = comps["sensor"] = None
+    module = module_for(*comps.values())
     tables = batch.engine_tables()
     return batch, module, tuple(np.ascontiguousarray(tables[k][:1], dtype=np.float64) for k in KINDS)
 
@@ -61,9 +66,12 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
 
     if part not in PARTS:
         raise ValueError(f"part = {part!r}: one of {', '.join(PARTS)}")
+    if part in ("closed-loop", "plant") and getattr(scenario.plant, "type", None) == "mujoco":
+        raise ValueError(f'part = {part!r}: a [plant] type = "mujoco" is simulated by MuJoCo, not '
+                         'by equations; its controller (part = "controller") exports')
     from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
 
-    batch, module, tables = _compiled(scenario)
+    batch, module, tables = _compiled(scenario, part)
     H = np.zeros((1, 6))
     dX = np.zeros(len(STATE))
     X = np.zeros(len(STATE))
