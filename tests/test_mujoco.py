@@ -235,3 +235,12 @@ def test_summaries_of_many_runs_on_worker_processes_equal_the_runs_here():
     assert len({s["final"]["x"] for s in here}) == 3  # the masses change the runs
     with Processes(1) as ex:
         assert mujoco_summaries(scenarios, ex, per_task=2) == here
+
+
+def test_a_singular_steering_law_stops_the_run_with_its_status():
+    sc = _short(1.0)
+    sc = sc.replace(initial=sc.initial.model_copy(update={"theta": math.pi / 2}),
+                    velocity=sc.velocity.model_copy(update={"k1": 1.8, "k2": 2.6}))
+    r = w.simulate(sc)
+    assert r.status == "singular" and "t = 0.0000 s" in r.message
+    assert len(r.t) == 1

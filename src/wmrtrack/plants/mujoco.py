@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wmrtrack.engine.channels import CHANNELS, LIMIT, METRICS, NCH
+from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, METRICS, NCH
 from wmrtrack.engine.result import Result
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.plants.mujoco_state import SENSED, sense
@@ -160,8 +160,10 @@ def simulate_mujoco(scenario, reference=None):
     """Run ``scenario`` (``[plant] type = "mujoco"``) on MuJoCo with its
     :class:`~wmrtrack.runtime.Controller`; returns a :class:`~wmrtrack.engine.result.Result`.
     ``reference`` (an object with ``evaluate(t)``) overrides ``[reference]``."""
+    from wmrtrack.engine.channels import SINGULAR
     from wmrtrack.engine.metrics import as_floats, summarize
-    from wmrtrack.engine.result import STATUS_NAMES
+    from wmrtrack.engine.result import FINAL_KEYS, STATUS_NAMES
+    from wmrtrack.engine.run import describe_failure
     from wmrtrack.runtime.controller import Controller
 
     sim = scenario.simulation
@@ -189,15 +191,15 @@ def simulate_mujoco(scenario, reference=None):
         k = step // per_dt if recorded else n + 1
         ok, x, y, th, v, w = sense(qpos, qvel, qa, va, ld, rd, r, L, th, sensed, k)
         if not ok:
-            status, fail_t = 1, t
+            status, fail_t = DIVERGED, t
             message = f"the MuJoCo state became non-finite or exceeded {LIMIT:g} at t = {t:.4f} s"
             break
         control = step % per_control == 0
         if control:
             tl, tr = ctl.step(t, x, y, th, v, w)
             if ctl.singular:
-                status, fail_t = 2, t
-                message = f"steering law singular (|cos theta| small) at t = {t:.4f} s"
+                status, fail_t = SINGULAR, t
+                message = describe_failure(SINGULAR, t, -1)
             if lc >= 0:
                 ctrl[lc] = tl / lg
                 ctrl[rc] = tr / rg
@@ -225,12 +227,10 @@ def simulate_mujoco(scenario, reference=None):
     data_ = {name: rows[keep, q] for q, name in enumerate(CHANNELS)}
     data_.update({name: slip[keep, q] for q, name in enumerate(SLIP)})
     fin = dict(zip(CHANNELS, rows[-1]))
-    from wmrtrack.engine.result import FINAL_KEYS
-
     sc = ctl.scenario
     result = MujocoResult(data=data_, status=STATUS_NAMES[status], message=message, scenario=sc,
-                    gains=sc.velocity.gains(), final={key: float(fin[key]) for key in FINAL_KEYS},
-                    metrics=metrics)
+                          gains=sc.velocity.gains(), final={key: float(fin[key]) for key in FINAL_KEYS},
+                          metrics=metrics)
     result.extra["plant"] = {"physics_step": h, "fail_t": fail_t}
     return result
 
