@@ -58,7 +58,7 @@ def page(browser, server):
     pg.goto(server)
     settle(pg)
     yield pg
-    assert pg.errors == []
+    assert pg.errors == [], pg.errors
     context.close()
 
 

@@ -80,7 +80,9 @@ async function request() {
   if (res.status === 204) return;                                       // superseded
   if (!res.ok) { await showError(res, id); return; }
   if (res.headers.get("X-Run-Id") !== String(id) || res.headers.get("X-Tab") !== TAB) return;
-  const { header, floats } = decode(await res.arrayBuffer());
+  let buf;
+  try { buf = await res.arrayBuffer(); } catch (e) { return; }  // aborted while the body came
+  const { header, floats } = decode(buf);
   if (id !== app.seq) return;
   timing.received = performance.now();
   timing.compute = 1000 * header.seconds;
@@ -99,7 +101,9 @@ async function requestBand(id) {
   if (id !== app.seq || res.status === 204) return;
   if (!res.ok) { await showError(res, id); return; }
   if (res.headers.get("X-Run-Id") !== String(id) || res.headers.get("X-Tab") !== TAB) return;
-  const { header, floats } = decode(await res.arrayBuffer());
+  let buf;
+  try { buf = await res.arrayBuffer(); } catch (e) { return; }  // aborted while the body came
+  const { header, floats } = decode(buf);
   if (id !== app.seq) return;
   app.band = { id, header, data: bandData(header, floats) };
   const fails = Object.entries(header.failures).map(([k, v]) => `${v} ${k}`).join(", ");
@@ -110,8 +114,12 @@ async function requestBand(id) {
 }
 
 async function showError(res, id) {
-  let text;
-  try { text = (await res.json()).error; } catch (e) { text = `${res.status} ${res.statusText}`; }
+  let raw, text = `${res.status} ${res.statusText}`;
+  try { raw = await res.text(); } catch (e) { return; }  // aborted
+  try {
+    const j = JSON.parse(raw);
+    if (typeof j.error === "string") text = j.error;
+  } catch (e) { if (raw.trim()) text = raw.trim(); }  // the gate's plain-text refusals
   if (id !== app.seq) return;
   app.error = text;
   setStatus("error", text);
