@@ -154,8 +154,9 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
             return None, [Problem((name, "type"), f"[{name}] type = {show(kind)}: unknown type; "
                                                   f"one of {valid}{hint}")]
         model = spec[kind]
-        # the plain form of a table ([plant] without type: Eq 3) is named without its type
-        plain = "type" not in data and model.model_fields["type"].default is None
+        # the plain form of a table, whose type is never written out ([plant] without
+        # type: Eq 3), is named without its type
+        plain = "type" not in data and model.model_fields["type"].exclude is True
         label = "" if plain else f"type {json.dumps(kind)}"
         for other, m in spec.items():
             if other != kind:

@@ -14,7 +14,8 @@ from wmrtrack.model.robot import Robot
 class PlantSpec(Config):
     """The simulated robot; every key omitted is the nominal ``[robot]``'s."""
 
-    type: Literal["model"] | None = Field(None, description='Eq 3 (the default; "mujoco": a MuJoCo robot)')
+    type: Literal["model"] = Field("model", exclude=True,  # the plain [plant]: never written out
+                                   description='Eq 3 (the default; "mujoco": a MuJoCo robot)')
     mass: float | None = Field(None, gt=0, description="M of the plant [kg]")
     inertia: float | None = Field(None, gt=0, description="I of the plant [kg m^2]")
     wheel_radius: float | None = Field(None, gt=0, description="r of the plant [m]")
