@@ -23,7 +23,7 @@ this process, the kernel loaded once before):
 
 Run::
 
-    python benchmarks/bench_tune.py [--repeats 1] [--peer-samples 16000] [--budget 500] [--json PATH]
+    python benchmarks/bench_tune.py [--repeats 1] [--peer-samples 16000] [--budget 500] [--json PATH] [--out DIR]
 """
 
 from __future__ import annotations
@@ -54,6 +54,7 @@ def main(argv=None):
                     help="runs of the monte_carlo floor (default 16000; 0 leaves it out)")
     ap.add_argument("--threads", type=int, default=os.cpu_count(), help="engine threads (all cores)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    ap.add_argument("--out", metavar="DIR", help="also write the first run's tune outputs into DIR")
     args = ap.parse_args(argv)
 
     sc = load_scenario(SCENARIO)
@@ -113,6 +114,10 @@ def main(argv=None):
     print(f"| held-out max peak torque, paper -> tuned [N m] | {s['max.peak_torque']:.1f} -> "
           f"{t['max.peak_torque']:.1f} |")
     print(f"| tuned gains | {', '.join(f'{k} = {v:.4g}' for k, v in first.best.items())} |")
+    if args.out:
+        from wmrtrack.studies.tune import outputs
+
+        outputs.save(first, args.out)
     if args.json:
         report = {"machine": f"{os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
                              f"Python {platform.python_version()}",

@@ -67,7 +67,7 @@ def test_metric_constraints_and_weighted_objectives():
     r = evaluate(spec, metrics, ok)
     assert r["objective"] == pytest.approx(2e-3)
     assert r["max.peak_torque"] == 190.0 and not r["feasible"]
-    assert r["violation"] == pytest.approx(0.9)
+    assert r["violation"] == pytest.approx(math.log1p(0.9))  # log(1 + relative excess)
     lower = evaluate(spec, {**metrics, "peak_torque": metrics["peak_torque"] / 1.5}, ok)
     assert 0 < lower["violation"] < r["violation"]  # infeasible ones rank by how far they are
     assert evaluate(_spec(constraints={"p50.peak_torque": {"min": 100.0}}), metrics, ok)["feasible"]

@@ -7,8 +7,9 @@ a ``max`` constraint, -inf for a ``min`` one; an unsettled ``settling_time``
 infinite, whatever the constraints say.
 
 The search minimises :func:`score`: log10 of the objective for a candidate
-that meets every constraint, and ``PENALTY`` plus the sum of its relative
-violations for one that does not (any feasible candidate ranks before any
+that meets every constraint, and ``PENALTY`` plus the sum of its
+violations (log(1 + relative excess) per constraint, the share of failed
+samples for ``failures``) for one that does not (any feasible candidate ranks before any
 infeasible one, and infeasible ones rank by how far they are from feasible).
 """
 
@@ -23,6 +24,9 @@ PENALTY = 1e3
 
 REFUSED = 2 * PENALTY
 """Score of a candidate whose values a key refuses (no sample was run)."""
+
+INFINITE_EXCESS = 100.0
+"""Violation of a constraint whose statistic is infinite (a failed sample in a max)."""
 
 
 def statistic(x: np.ndarray, name: str) -> float:
@@ -103,9 +107,10 @@ def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None) 
 
 
 def _excess(value: float, limit: float) -> float:
-    """How far ``value`` is above ``limit``, relative to |limit| (1 if infinite)."""
+    """How far ``value`` is above ``limit``: log(1 + excess / |limit|), not capped, so
+    that infeasible candidates still rank (:data:`INFINITE_EXCESS` if ``value`` is infinite)."""
     if value <= limit:
         return 0.0
     if not math.isfinite(value):
-        return 1.0
-    return min(1.0, (value - limit) / max(abs(limit), 1e-12))
+        return INFINITE_EXCESS
+    return math.log1p((value - limit) / max(abs(limit), 1e-12))

@@ -147,8 +147,7 @@ def figures(result, folder: Path) -> list[Path]:
             data.append(x[np.isfinite(x)])
         ax.boxplot(data, whis=(5, 95), showfliers=True, flierprops={"ms": 2})
         ax.set_xticks([1, 2], ["scenario", "tuned"])
-        if metric != "peak_torque":
-            ax.set_yscale("log")
+        ax.set_yscale("log")
         ax.set_title(f"{metric} [{_UNITS[metric]}]", fontsize=10)
         ax.grid(alpha=0.3)
     s, t = result.comparison["start"], result.comparison["tuned"]

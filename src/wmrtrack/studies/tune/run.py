@@ -71,6 +71,12 @@ class TuneResult:
     def keys(self) -> tuple:
         return tuple(self.spec.params)
 
+    def save(self, folder, figures: bool = True):
+        """Write :data:`~wmrtrack.studies.tune.outputs.OUTPUT_FILES` into ``folder``."""
+        from wmrtrack.studies.tune import outputs
+
+        return outputs.save(self, folder, figures_too=figures)
+
 
 def _round(x: float) -> float:
     return float(f"{x:.{SIGNIFICANT}g}")

@@ -33,7 +33,8 @@ def cmaes(x0: np.ndarray, sigma: float, popsize: int, seed: int, generation) -> 
 
     n = len(x0)
     opts = {"bounds": [[0.0] * n, [1.0] * n], "popsize": popsize, "seed": seed + 1,  # cma: 0 = clock
-            "verbose": -9, "tolfun": 0.0, "tolfunhist": 0.0, "tolx": 1e-9, "maxiter": 10 ** 9}
+            "verbose": -9, "tolfun": 0.0, "tolfunhist": 0.0, "tolflatfitness": 10 ** 9, "tolx": 1e-9,
+            "maxiter": 10 ** 9}
     if n == 1:  # cma needs two dimensions; a second, ignored coordinate
         x0 = np.append(x0, 0.5)
         opts["bounds"] = [[0.0, 0.0], [1.0, 1.0]]
