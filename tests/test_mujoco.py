@@ -167,12 +167,27 @@ def test_a_timestep_that_does_not_divide_the_control_period(tmp_path):
     (tmp_path / "robot.xml").write_text(mjcf_text(MujocoPlant(), 0.002))
     sc = parse_scenario(_data(plant={"type": "mujoco", "mjcf": str(tmp_path / "robot.xml")},
                               simulation={"dt": 0.002, "control_period": 0.006, "t_final": 0.012}))
-    assert w.simulate(sc).ok
-    sc = parse_scenario(_data(plant={"type": "mujoco", "mjcf": str(tmp_path / "robot.xml")},
-                              simulation={"dt": 0.001, "control_period": 0.005}))
-    with pytest.raises(ScenarioError, match=r"control_period = 0.005 is not a whole multiple of the "
-                                            r"MJCF's timestep 0.002 s"):
-        w.simulate(sc)
+    r = w.simulate(sc)
+    assert r.ok and r.extra["plant"]["physics_step"] == 0.002
+    for sim, key in (({"dt": 0.001, "control_period": 0.005}, "control_period = 0.005"),
+                     ({"dt": 0.001}, "dt = 0.001")):
+        with pytest.raises(ScenarioError) as err:
+            parse_scenario(_data(plant={"type": "mujoco", "mjcf": str(tmp_path / "robot.xml")},
+                                 simulation=sim))
+        assert err.value.problems == [(f"[simulation] {key} is not a whole multiple of the timestep "
+                                      f"0.002 s of [plant] mjcf = {str(tmp_path / 'robot.xml')!r}")]
+    # where the file says so: wmrtrack check names the line
+    text = Path(PAPER).read_text().replace("t_final = 30.0", "t_final = 1.0\ncontrol_period = 0.005")
+    for key in ("chassis_mass", "chassis_size", "wheel_radius", "wheel_mass", "wheel_width",
+                "half_axle", "caster_mass", "caster_radius", "friction"):
+        text = "\n".join(line for line in text.splitlines() if not line.startswith(key + " ="))
+    text = text.replace('type = "mujoco"', f'type = "mujoco"\nmjcf = "{tmp_path / "robot.xml"}"')
+    (tmp_path / "sc.toml").write_text(text)
+    out = invoke("check", tmp_path / "sc.toml")
+    line = next(n for n, t in enumerate(text.splitlines(), 1) if t.startswith("control_period"))
+    assert out.code == 2 and out.error_lines == [
+        (f"error: {tmp_path / 'sc.toml'}:{line}: [simulation] control_period = 0.005 is not a whole "
+        f"multiple of the timestep 0.002 s of [plant] mjcf = {str(tmp_path / 'robot.xml')!r}")]
 
 
 def test_from_plant_needs_a_plant_that_defines_a_robot():

@@ -33,7 +33,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
-__all__ = ["MujocoError", "MujocoHandles", "effective_robot", "load_model", "mjcf_text"]
+__all__ = ["MujocoError", "MujocoHandles", "effective_robot", "load_model", "mjcf_text", "physics_steps"]
 
 
 class MujocoError(ValueError):
@@ -218,3 +218,40 @@ def effective_robot(spec):
     return Robot(mass=M + 2.0 * J / (r * r), inertia=I + 2.0 * J * L * L / (r * r),
                  wheel_radius=r, half_axle=L)
 
+
+
+def _whole(a: float, b: float) -> int:
+    """a / b if a whole multiple of b (to 1e-9), else 0."""
+    m = a / b
+    n = round(m)
+    return int(n) if n >= 1 and abs(m - n) <= 1e-9 * max(1.0, m) else 0
+
+
+@functools.lru_cache(maxsize=32)
+def _own_timestep(spec) -> float:
+    return float(load_model(spec, 0.001)[0].opt.timestep)
+
+
+def physics_steps(spec, simulation, model=None):
+    """(physics step h [s], steps per control period, steps per dt): h is
+    ``[simulation] dt`` for the generated robot, the MJCF's timestep for
+    ``mjcf``; a ScenarioError at the ``[simulation]`` key unless the control
+    period (``control_period``, else ``dt``) and ``dt`` are whole multiples of h."""
+    from wmrtrack.errors import Problem, ScenarioError
+
+    sim = simulation
+    if spec.mjcf is None:
+        h = float(sim.dt)
+    else:
+        h = float(model.opt.timestep) if model is not None else _own_timestep(spec)
+    period = sim.control_period or sim.dt
+    per_control, per_dt = _whole(period, h), _whole(sim.dt, h)
+    src = f"the timestep {h:g} s of [plant] mjcf = {spec.mjcf!r}"
+    if not per_control:
+        key = "control_period" if sim.control_period else "dt"
+        raise ScenarioError([Problem(("simulation", key), f"[simulation] {key} = {period:g} is not a "
+                                     f"whole multiple of {src}")])
+    if not per_dt:
+        raise ScenarioError([Problem(("simulation", "dt"), f"[simulation] dt = {sim.dt:g} is not a "
+                                     f"whole multiple of {src}")])
+    return h, per_control, per_dt

@@ -78,6 +78,13 @@ class MujocoPlant(Config):
             raise ValueError(str(err)) from None
         return self
 
+    def check_scenario(self, scenario) -> None:
+        """The rules across tables: the physics step divides ``[simulation]``'s
+        control period and dt (ScenarioError at that key otherwise)."""
+        from wmrtrack.model.mujoco_model import physics_steps
+
+        physics_steps(self, scenario.simulation)
+
     def nominal_robot(self, robot: Robot) -> Robot:
         """``[robot]`` with M, I, r, L the MuJoCo robot's (``from_plant = true``);
         the constant friction terms stay ``[robot]``'s."""

@@ -40,6 +40,7 @@ import numpy as np
 from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, METRICS, NCH
 from wmrtrack.engine.result import Result
 from wmrtrack.errors import Problem, ScenarioError
+from wmrtrack.model.mujoco_model import physics_steps
 from wmrtrack.plants.mujoco_state import SENSED, sense
 
 __all__ = [
@@ -71,31 +72,6 @@ class MujocoResult(Result):
             out.writerow(names)
             out.writerows(np.column_stack([self.data[c] for c in names]).tolist())
         return path
-
-
-def _whole(a: float, b: float) -> int:
-    """a / b if a whole multiple of b (to 1e-9), else 0."""
-    m = a / b
-    n = round(m)
-    return int(n) if n >= 1 and abs(m - n) <= 1e-9 * max(1.0, m) else 0
-
-
-def _steps(scenario, model):
-    """(physics step h, h per control period, h per dt), ScenarioError naming the key."""
-    sim = scenario.simulation
-    h = float(model.opt.timestep)
-    period = sim.control_period or sim.dt
-    per_control = _whole(period, h)
-    per_dt = _whole(sim.dt, h)
-    src = f"the MJCF's timestep {h:g} s" if scenario.plant.mjcf else f"the physics step {h:g} s"
-    if not per_control:
-        key = "control_period" if sim.control_period else "dt"
-        raise ScenarioError([Problem(("simulation", key), f"[simulation] {key} = {period:g} is not a "
-                                     f"whole multiple of {src} ([plant] mjcf)")])
-    if not per_dt:
-        raise ScenarioError([Problem(("simulation", "dt"), f"[simulation] dt = {sim.dt:g} is not a "
-                                     f"whole multiple of {src} ([plant] mjcf)")])
-    return h, per_control, per_dt
 
 
 def _accumulators(rows, t_settle: float, tol: float, dt: float) -> np.ndarray:
@@ -168,7 +144,7 @@ def simulate_mujoco(scenario, reference=None):
 
     sim = scenario.simulation
     robot = _Robot(scenario)
-    h, per_control, per_dt = _steps(scenario, robot.model)
+    h, per_control, per_dt = physics_steps(scenario.plant, scenario.simulation, robot.model)
     ctl = Controller.from_scenario(scenario, reference)
     record = ctl.record
     n = sim.n_steps

@@ -84,6 +84,9 @@ class Scenario:
     """Study tables (:data:`STUDY_TABLES`), by name: as given, or parsed objects."""
 
     def __post_init__(self):
+        check = getattr(self.plant, "check_scenario", None)  # a plant's rules across tables
+        if check is not None:
+            check(self)
         if self.robot.from_plant:  # the nominal model is the plant's ([robot] from_plant = true)
             nominal = getattr(self.plant, "nominal_robot", None)
             if nominal is None:
