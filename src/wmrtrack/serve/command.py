@@ -16,8 +16,9 @@ from wmrtrack.cli import guarded
               help="Port on 127.0.0.1 (0: any free port).")
 @click.option("--no-browser", is_flag=True, help="Print the URL without opening it.")
 @click.option("--laws", default=None, metavar="S+V,...",
-              help="Law pairs offered, e.g. ailon+ismc,ailon+ctc (default: every pair; each "
-                   "kernel not yet cached compiles at start, 4-8 s).")
+              help="Law pairs offered, e.g. ailon+ismc,ailon+ctc (default: every pair; the "
+                   "scenario's own is always offered; each kernel not yet cached compiles at "
+                   "start, 4-8 s).")
 @guarded
 def serve(scenario, port, no_browser, laws):
     """A local page whose sliders re-simulate SCENARIO.toml as they move.

@@ -90,7 +90,10 @@ class Session:
     """The served scenario, the law pairs offered and their kernels.
 
     ``laws`` lists (steering type, velocity type) pairs (default: every
-    registered pair); their kernels are compiled or loaded by :meth:`warm`.
+    registered pair; the scenario's own pair is always offered, first); their
+    kernels are compiled or loaded by :meth:`warm`.  Raises ScenarioError for a
+    scenario that ``wmrtrack check`` refuses or that runs more than
+    :data:`MAX_STEPS` steps.
     Requests are independent of each other (no state is kept between them),
     so two tabs cannot mix results.
     """
@@ -130,6 +133,8 @@ class Session:
 
     def state(self) -> dict:
         """What the page is built from: the editable tables, the choices, the sliders."""
+        from wmrtrack.scenario.tables import Initial, PlantSpec
+
         base = self.base.to_dict()
         laws = {}
         for table in ("steering", "velocity"):
@@ -137,8 +142,6 @@ class Session:
             laws[table] = {k: {"values": self._table_defaults(table, k),
                                "sliders": sliders(table, self.law_tables[table][k])}
                            for k in kinds}
-        from wmrtrack.scenario.tables import Initial, PlantSpec
-
         return {
             "tables": {t: base[t] for t in EDITABLE},
             "laws": laws,
@@ -152,6 +155,7 @@ class Session:
         }
 
     def progress(self) -> dict:
+        """Kernels ready (``done`` of ``total``), the pair loading, whether all are."""
         return {"done": self.warmed, "total": len(self.laws), "current": self.warming,
                 "ready": self.ready.is_set(), "error": self.warm_error}
 
