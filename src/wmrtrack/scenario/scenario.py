@@ -84,15 +84,16 @@ class Scenario:
     """Study tables (:data:`STUDY_TABLES`), by name: as given, or parsed objects."""
 
     def __post_init__(self):
-        check = getattr(self.plant, "check_scenario", None)  # a plant's rules across tables
+        kind = type(self.plant)  # looked up on the class: fast where a plant has none
+        check = getattr(kind, "check_scenario", None)  # a plant's rules across tables
         if check is not None:
-            check(self)
+            check(self.plant, self)
         if self.robot.from_plant:  # the nominal model is the plant's ([robot] from_plant = true)
-            nominal = getattr(self.plant, "nominal_robot", None)
+            nominal = getattr(kind, "nominal_robot", None)
             if nominal is None:
                 raise ScenarioError([Problem(("robot", "from_plant"), '[robot] from_plant = true: needs '
                                              'a [plant] that defines a robot (type = "mujoco")')])
-            object.__setattr__(self, "robot", nominal(self.robot))
+            object.__setattr__(self, "robot", nominal(self.plant, self.robot))
 
     @property
     def effects(self) -> dict:
