@@ -10,6 +10,8 @@ from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
 
 __all__ = ["Controller"]
 
+_CODE = OUT_FIELDS.index("code")
+
 
 class Controller:
     """A scenario's controller, stepped by the caller's loop.
@@ -111,7 +113,7 @@ class Controller:
     def singular(self) -> bool:
         """Whether the steering law was undefined at the last update (the
         engine stops a robot there; the torques returned are then not meaningful)."""
-        return self._out[OUT_FIELDS.index("code")] != 0.0
+        return self._out[_CODE] != 0.0
 
     @property
     def reference(self) -> np.ndarray:
