@@ -28,7 +28,9 @@ class Controller:
     the torques until the next call: this is the engine's zero-order hold,
     and on the ideal plant the torques equal ``simulate``'s with that
     ``control_period``.  The integrals advance over the time between calls
-    with the rates of the previous update.
+    with the rates of the previous update, so t must not go back (call
+    :meth:`reset` to start over).  The measurements are taken as given: a
+    ``[sensor]``'s noise belongs to the plant, not to the controller.
 
     The gains are those the engine runs: the nominal ``[robot]``, rule gains
     (Eq 21-22) chosen from the scenario's ``[initial]`` state.  Nothing is
