@@ -203,6 +203,14 @@ def test_stop_ends_the_search_after_the_current_generation():
     assert result.comparison["tuned"]["samples"] == 4
 
 
+def test_a_budget_in_seconds_ends_the_search():
+    table = {"params": {"steering.gamma": [0.5, 3.0]}, "samples": 2, "popsize": 4, "confirm": 0,
+             "holdout": 2, "budget": {"seconds": 0.2}}
+    result = tune(_short(table, t_final=0.5), threads=1)
+    assert result.generations >= 1 and result.evaluated == 4 * result.generations
+    assert not result.interrupted and result.search_seconds < 60
+
+
 # --- the command -------------------------------------------------------------------
 
 def _write(tmp_path, tune_lines: str, t_final=2.0) -> Path:

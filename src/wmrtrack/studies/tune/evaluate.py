@@ -5,9 +5,12 @@ the compiled kernel (all candidates run the same laws, so it is compiled
 once), a builder of candidate scenarios (the tuned keys set on the scenario)
 and one of robot scenarios (the tuned keys and the sample's drawn
 ``[montecarlo.vary]`` values set together).  Robot ``c * S + s`` of a
-generation's batch is candidate ``c`` on sample ``s``; it draws its random
-numbers (disturbances, sensor noise) from stream ``s``, so every candidate
-of a generation meets the same samples, noise included.
+generation's batch is candidate ``c`` on sample ``s`` (a candidate or a
+sample whose scenario is refused is left out); it draws its random numbers
+(disturbances, sensor noise) from the stream of its sample (the sample's
+index, as in ``wmrtrack montecarlo``; corners from :data:`CORNER_STREAM`
+on), so every candidate of a generation meets the same samples, noise
+included.
 """
 
 from __future__ import annotations
