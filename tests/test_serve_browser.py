@@ -213,3 +213,33 @@ def test_two_tabs_never_mix(browser, server, page):
     assert_plots_equal_simulate(drawn(page), mine)
     assert_plots_equal_simulate(drawn(other), theirs)
     assert page.evaluate("wmrtrack.tab") != other.evaluate("wmrtrack.tab")
+
+
+def test_kernel_progress_then_first_draw(browser):
+    """Until the served scenario's kernel is loaded the page says so; it draws once it is."""
+    import threading
+    import time
+
+    from wmrtrack.serve.api import start
+
+    server, sock, url, session = start(NOMINAL, laws="ailon+ismc,ailon+ctc")
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
+    thread.start()
+    try:
+        while not server.started:
+            time.sleep(0.01)
+        context = browser.new_context(bypass_csp=True)
+        pg = context.new_page()
+        pg.goto(url)
+        pg.wait_for_function("document.getElementById('kernels').textContent !== ''")
+        assert pg.inner_text("#kernels") == "kernels 0/2 ready…"
+        assert pg.inner_text("#status") == "loading kernels…"
+        assert pg.evaluate("wmrtrack.seq") == 0  # nothing sent before a kernel is there
+        threading.Thread(target=session.warm, daemon=True).start()
+        settle(pg)
+        pg.wait_for_function("document.getElementById('kernels').textContent === ''")
+        assert_plots_equal_simulate(drawn(pg), load_scenario(NOMINAL))
+        context.close()
+    finally:
+        server.should_exit = True
+        thread.join(5)
