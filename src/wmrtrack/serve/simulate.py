@@ -259,23 +259,30 @@ class Session:
 
     # -- kernels -------------------------------------------------------------------
 
+    def _short(self, pair):
+        """The served scenario with ``pair``'s laws (its values, or the law's
+        defaults), one step long: what compiles or loads that pair's kernel."""
+        sim = self.base.simulation
+        steer = self.law_tables["steering"][pair[0]](**self._table_defaults("steering", pair[0]))
+        vel = self.law_tables["velocity"][pair[1]](**self._table_defaults("velocity", pair[1]))
+        return self.base.replace(steering=steer, velocity=vel,
+                                 simulation=sim.model_copy(update={"t_final": sim.dt}))
+
     def warm(self, report=None) -> None:
-        """Compile or load the kernel of every law pair offered (one step of each),
-        the served scenario's first; ``report(done, total, pair)`` after each."""
+        """Compile or load the kernel of every law pair offered, the served
+        scenario's first, one after the other; ``report(done, total, pair)`` after
+        each.  (Two at a time, the second in another process, was slower on this
+        2-core machine under load: 45 s against 39 s for five cold kernels.)"""
         from wmrtrack.studies.single import simulate
 
-        sim = self.base.simulation
-        short = sim.model_copy(update={"t_final": sim.dt})
         try:
             for k, pair in enumerate(self.laws):
                 self.warming = "+".join(pair)
-                steer = self.law_tables["steering"][pair[0]](**self._table_defaults("steering", pair[0]))
-                vel = self.law_tables["velocity"][pair[1]](**self._table_defaults("velocity", pair[1]))
                 with np.errstate(all="ignore"):
                     try:
-                        simulate(self.base.replace(steering=steer, velocity=vel, simulation=short))
+                        simulate(self._short(pair))
                     except ScenarioError:  # e.g. rule gains not computable for this pair's defaults
-                        pass
+                        pass  # its kernel compiles on the first run that can be built
                 self.warmed = k + 1
                 if report:
                     report(k + 1, len(self.laws), pair)
