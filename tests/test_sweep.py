@@ -178,6 +178,7 @@ def test_workers_of_another_version_are_refused(dask_client, monkeypatch):
     monkeypatch.setattr(execute, "versions", lambda: {**real, "numpy": "1.0.0"})
     with pytest.raises(ExecutorError, match=r"differ from this process.*numpy " + real["numpy"]):
         execute.Dask(dask_client)
+    assert dask_client.status == "running"  # the caller's client is left open
 
 
 def test_montecarlo_on_worker_processes_writes_the_same_samples(tmp_path):
@@ -240,10 +241,15 @@ def _start(path, out, *extra):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def shard_files(out: Path) -> int:
+    """Finished shard files (not the temporary ones being written)."""
+    return sum(not p.name.startswith(".partial-") for p in (out / "shards").glob("*.parquet"))
+
+
 def _wait_for_shards(out: Path, n: int, proc, timeout=120.0) -> int:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        have = len(list((out / "shards").glob("*.parquet"))) if (out / "shards").is_dir() else 0
+        have = shard_files(out)
         if have >= n or proc.poll() is not None:
             return have
         time.sleep(0.02)
@@ -262,7 +268,7 @@ def test_an_interrupted_sweep_resumes_to_the_files_of_an_uninterrupted_one(tmp_p
     _wait_for_shards(out, 2, proc)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    first = len(list((out / "shards").glob("*.parquet")))
+    first = shard_files(out)
     assert proc.returncode == 130, err
     assert f"interrupted (Ctrl-C); {first} of 24 shards are in" in err and "--resume" in err
     assert (out / "INCOMPLETE").exists() and 2 <= first < 24
@@ -275,7 +281,7 @@ def test_an_interrupted_sweep_resumes_to_the_files_of_an_uninterrupted_one(tmp_p
     _wait_for_shards(out, first + 2, proc)
     proc.kill()
     proc.communicate(timeout=60)
-    have = len(list((out / "shards").glob("*.parquet")))
+    have = shard_files(out)
     assert first + 2 <= have < 24 and (out / "INCOMPLETE").exists()
     (out / "shards" / ".partial-999-p00000_s000-020_x.parquet").write_bytes(b"PAR1 half")
 
@@ -334,6 +340,7 @@ def test_the_outputs_record_the_versions_and_the_figure_is_drawn(tmp_path):
     assert summary["environment"] == env and summary["points"] == 3 and summary["samples"] == 36
     shard = next((out / "shards").glob("*.parquet"))
     assert json.loads(pq.read_schema(shard).metadata[b"wmrtrack.environment"]) == env
+    assert env["numba"] in (out / "scenario.toml").read_text().splitlines()[0]
     first = (out / "points.csv").read_text().splitlines()[0]
     assert first.startswith("# wmrtrack ") and env["numba"] in first and env["cpu"] in first
     from PIL import Image

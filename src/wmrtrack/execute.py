@@ -127,8 +127,8 @@ class Processes(Executor):
                         except BrokenProcessPool:
                             broke[i] += 1
                             if broke[i] >= ATTEMPTS:
-                                raise RuntimeError(f"task {i}: its worker process died {ATTEMPTS} "
-                                                   "times") from None
+                                raise RuntimeError(f"worker processes died {ATTEMPTS} times while "
+                                                   f"task {i} was running or waiting") from None
                             continue
                         todo.discard(i)
                         done += 1
@@ -171,9 +171,10 @@ class Dask(Executor):
 
     name = "dask"
 
-    def __init__(self, client, cluster=None):
+    def __init__(self, client, cluster=None, own: bool = False):
         self.client = client
-        self.cluster = cluster  # closed with the executor when this executor started it
+        self.cluster = cluster
+        self.own = own  # close the client (and the cluster) with the executor: we made them
         self._check_workers()
 
     @classmethod
@@ -185,7 +186,7 @@ class Dask(Executor):
 
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.ERROR)
-        return cls(Client(cluster), cluster)
+        return cls(Client(cluster), cluster, own=True)
 
     @classmethod
     def connect(cls, address: str) -> "Dask":
@@ -194,6 +195,9 @@ class Dask(Executor):
 
         try:
             client = Client(address, timeout=f"{CONNECT_TIMEOUT}s")
+        except ValueError as err:  # not an address
+            raise ExecutorError([f"--scheduler {address}: not a scheduler address ({err}); "
+                                 "e.g. tcp://host:8786"]) from None
         except (OSError, TimeoutError) as err:
             raise ExecutorError([f"--scheduler {address}: cannot reach the scheduler "
                                  f"({type(err).__name__}: {err})"]) from None
@@ -203,7 +207,7 @@ class Dask(Executor):
             client.close()
             raise ExecutorError([f"--scheduler {address}: no worker joined the scheduler within "
                                  f"{CONNECT_TIMEOUT:g} s"]) from None
-        return cls(client)
+        return cls(client, own=True)
 
     @property
     def workers(self) -> int:
@@ -243,6 +247,8 @@ class Dask(Executor):
             raise
 
     def close(self):
+        if not self.own:  # the caller's client stays open
+            return
         if self.client is not None:
             self.client.close()
             self.client = None
@@ -279,7 +285,5 @@ def as_executor(executor) -> tuple[Executor, bool]:
     if isinstance(executor, Executor):
         return executor, False
     if type(executor).__name__ == "Client" and hasattr(executor, "submit"):
-        ex = Dask(executor)
-        ex.close = lambda: None  # the caller's client stays open
-        return ex, False
+        return Dask(executor), False  # the caller's client: not closed by us
     raise TypeError(f"executor: expected an Executor or a distributed.Client, not {type(executor).__name__}")

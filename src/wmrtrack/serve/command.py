@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from wmrtrack.cli import guarded
+from wmrtrack.commandline import guarded
 
 
 @click.command()

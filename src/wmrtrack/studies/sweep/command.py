@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from wmrtrack.cli import EXIT_SIGINT, EXIT_SIGTERM, _Terminated, executor_options, guarded
+from wmrtrack.commandline import EXIT_SIGINT, EXIT_SIGTERM, _Terminated, executor_options, guarded
+from wmrtrack.errors import ScenarioError
 
 
 @click.command()
@@ -38,7 +39,7 @@ def sweep(scenario, out, threads, workers, dask_local, scheduler, resume, force,
     sc = load_scenario(scenario)
     try:
         planned = plan(sc, yes=yes)
-    except ScenarioErrorType as err:
+    except ScenarioError as err:
         raise located(err, scenario) from None
     ex = make_executor(threads, workers, dask_local, scheduler)  # nothing is written before this
     bar = progress_bar(quiet=quiet)
@@ -55,9 +56,9 @@ def sweep(scenario, out, threads, workers, dask_local, scheduler, resume, force,
                                on_start=started, planned=planned)
     except (KeyboardInterrupt, _Terminated) as err:
         bar.close()
-        from wmrtrack.studies.sweep.store import SHARDS
+        from wmrtrack.studies.sweep.store import PARTIAL, SHARDS
 
-        have = len(list((out / SHARDS).glob("*.parquet"))) if (out / SHARDS).is_dir() else 0
+        have = sum(not p.name.startswith(PARTIAL) for p in (out / SHARDS).glob("*.parquet"))
         what = "Ctrl-C" if isinstance(err, KeyboardInterrupt) else "SIGTERM"
         click.echo(f"error: interrupted ({what}); {have} of {shards} shards are in {out}; run the same "
                    "command with --resume to finish", err=True)
@@ -76,6 +77,3 @@ def sweep(scenario, out, threads, workers, dask_local, scheduler, resume, force,
                  + ", ".join(f"{k} = {best[k]:.4g}" for k in planned.keys)) if best else ""
         click.echo(f"sweep: {s['points']} points, {s['samples']} runs{failed}, {result.ran} shards "
                    f"in {result.seconds:.1f} s{reused}{shown}; wrote {out}")
-
-
-from wmrtrack.errors import ScenarioError as ScenarioErrorType  # noqa: E402

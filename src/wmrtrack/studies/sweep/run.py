@@ -209,6 +209,8 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
             if folder is not None and not folder.incomplete and done == {s.name for s in pl.shards}:
                 return _load(folder, pl, start)  # finished before: nothing is rewritten
             todo = [s for s in pl.shards if s.name not in done]
+            if folder is not None and todo and not folder.incomplete:
+                folder.begin(pl.record(), pl.scenario.to_toml())  # unfinished again until the end
             if on_start:
                 on_start(pl, len(done))
             if todo:

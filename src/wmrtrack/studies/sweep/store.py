@@ -98,8 +98,11 @@ class Folder:
         """Mark the folder unfinished and write the plan and the scenario."""
         write_atomic(self.path / INCOMPLETE, "a sweep is writing into this folder; if it was "
                      "interrupted, run the same command again with --resume\n")
+        from wmrtrack.provenance import one_line
+
         (self.path / SHARDS).mkdir(exist_ok=True)
-        write_atomic(self.path / "scenario.toml", scenario_toml)
+        write_atomic(self.path / "scenario.toml", f"# the resolved scenario of this sweep; {one_line()}\n"
+                     + scenario_toml)
         write_atomic(self.path / PLAN, json.dumps(plan, indent=1) + "\n")
 
     def clear(self) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from wmrtrack.cli import EXIT_SIGINT, guarded
+from wmrtrack.commandline import EXIT_SIGINT, guarded
 from wmrtrack.errors import ScenarioError
 
 

@@ -1,0 +1,117 @@
+"""What every command shares: exit codes, errors as one line, signals, the executor options.
+
+Commands defined outside :mod:`wmrtrack.cli` (``wmrtrack sweep``, ...) import
+these from here, so that the command line and its commands do not import
+each other.
+"""
+
+from __future__ import annotations
+
+import functools
+import signal
+import sys
+import traceback
+
+import click
+
+from wmrtrack.errors import ScenarioError, SimulationError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised so that partial outputs are cleaned up."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+def _fail(lines, code):
+    for line in lines:
+        click.echo(f"error: {line}", err=True)
+    sys.exit(code)
+
+
+def guarded(fn):
+    """Run a command, turning known errors into one line and an exit code."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        ctx = click.get_current_context()
+        debug = ctx.find_root().params.get("debug", False)
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        try:
+            return fn(*args, **kwargs)
+        except ScenarioError as err:
+            if debug:
+                traceback.print_exc()
+            _fail(err.problems, EXIT_BAD_INPUT)
+        except SimulationError as err:
+            if debug:
+                traceback.print_exc()
+            _fail([str(err)], EXIT_FAILED)
+        except KeyboardInterrupt:
+            _fail(["interrupted (Ctrl-C); no new output was written"], EXIT_SIGINT)
+        except _Terminated:
+            _fail(["terminated (SIGTERM); no new output was written"], EXIT_SIGTERM)
+        except OSError as err:  # a file that cannot be read or written
+            if debug:
+                traceback.print_exc()
+            where = f"{err.filename}: " if getattr(err, "filename", None) else ""
+            _fail([f"{where}{err.strerror or err}"], EXIT_BAD_INPUT)
+        except Exception as err:  # a bug: say so in one line; --debug shows where
+            if debug:
+                traceback.print_exc()
+            _fail([f"internal error: {type(err).__name__}: {err} (run with --debug for the "
+                   "traceback)"], EXIT_FAILED)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+
+    return wrapper
+
+
+def executor_options(fn):
+    """The executor options of every study command: --threads, --workers,
+    --dask-local, --scheduler (at most one; see :mod:`wmrtrack.execute`)."""
+    opts = [
+        click.option("--threads", type=click.IntRange(min=1), default=None,
+                     help="Run in this process on N engine threads (the default: every core)."),
+        click.option("--workers", type=click.IntRange(min=1), default=None,
+                     help="Run on N local worker processes."),
+        click.option("--dask-local", "dask_local", type=click.IntRange(min=1), default=None,
+                     help="Start a Dask LocalCluster of N worker processes and run on it."),
+        click.option("--scheduler", default=None, metavar="ADDRESS",
+                     help="Run on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786)."),
+    ]
+    for opt in reversed(opts):
+        fn = opt(fn)
+    return fn
+
+
+def _in_background(work, bar):
+    """Run ``work()`` on a daemon thread (the compiled engine releases the GIL)
+    while this thread keeps the progress line alive and stays responsive to
+    Ctrl-C and SIGTERM; returns its result or raises its exception."""
+    import threading
+
+    import numpy as np
+
+    box = {}
+
+    def target():
+        try:
+            with np.errstate(all="ignore"):  # non-finite values are reported, not warned about
+                box["value"] = work()
+        except BaseException as err:  # noqa: BLE001 - handed to the main thread
+            box["error"] = err
+
+    thread = threading.Thread(target=target, name="wmrtrack-run", daemon=True)
+    thread.start()
+    while thread.is_alive():
+        thread.join(0.1)
+        bar.tick()
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
