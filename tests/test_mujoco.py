@@ -259,3 +259,21 @@ def test_a_singular_steering_law_stops_the_run_with_its_status():
     r = w.simulate(sc)
     assert r.status == "singular" and "t = 0.0000 s" in r.message
     assert len(r.t) == 1
+
+
+def test_a_montecarlo_of_a_mujoco_plant_runs_each_sample_through_its_loop(tmp_path):
+    from wmrtrack.execute import Processes
+    from wmrtrack.studies.montecarlo import monte_carlo, sample_scenario
+
+    sc = _short(0.4)
+    vary = {"plant.chassis_mass": {"uniform": [6.0, 10.0]}, "plant.friction": {"uniform": [0.6, 1.0]}}
+    sc = sc.replace(extras={"montecarlo": {"samples": 3, "seed": 5, "vary": vary}})
+    mc = monte_carlo(sc)
+    assert mc.status == ["ok"] * 3
+    for s in range(3):  # each sample is the MuJoCo run of its own scenario
+        run = w.simulate(sample_scenario(sc, mc.keys, mc.values[s]))
+        assert mc.results["ise"][s] == run.metrics["ise"] and mc.results["e1"][s] == run.final["e1"]
+    assert len(set(mc.results["ise"])) == 3
+    with Processes(2) as ex:  # the worker-process executor of every study
+        on_workers = monte_carlo(sc, executor=ex, shard=2)
+    assert [str(r) for r in on_workers.rows()] == [str(r) for r in mc.rows()]  # NaN-safe, bit for bit

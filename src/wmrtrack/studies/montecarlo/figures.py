@@ -43,8 +43,12 @@ def _figures(result, folder: Path) -> list[Path]:
             return np.hypot(tr[:, CHANNELS.index("e1")], tr[:, CHANNELS.index("e2")])
         return tr[:, CHANNELS.index(("v_e", "omega_e")[c - 1])]
 
+    banded = n_ok and np.isfinite(band).any()  # a MuJoCo plant keeps no band errors
     for c, (ax, label) in enumerate(zip(axes, _BAND_LABELS)):
-        if n_ok:
+        if not banded:
+            ax.text(0.5, 0.5, "no band errors kept for this plant" if n_ok else "no sample ok",
+                    transform=ax.transAxes, ha="center", va="center", color="0.4")
+        if banded:
             q = np.percentile(band[:, :, c], [1, 5, 25, 50, 75, 95, 99], axis=0)
             ax.fill_between(t, q[0], q[6], color="tab:blue", alpha=0.12, lw=0, label="1-99 %")
             ax.fill_between(t, q[1], q[5], color="tab:blue", alpha=0.25, lw=0, label="5-95 %")
@@ -53,10 +57,10 @@ def _figures(result, folder: Path) -> list[Path]:
         for s, tr in result.traces.items():
             ax.plot(tr[:, 0], trace_values(tr, c), color="0.3", lw=0.6, alpha=0.7,
                     label="kept samples" if s == first_trace else None)
-        if c == 0:
+        if c == 0 and banded:
             ax.set_yscale("log")
             ax.legend(loc="upper right", fontsize=7, ncol=3)
-        else:  # linear near zero, so that the steady-state spread shows beside the transient
+        elif banded:  # linear near zero, so that the steady-state spread shows beside the transient
             ax.set_yscale("symlog", linthresh=_SYMLOG_LINEAR)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)

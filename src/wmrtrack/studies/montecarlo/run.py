@@ -120,6 +120,9 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
             refuse(r, err)
             continue
         drawn.append(r)
+    if is_mujoco(scenario):
+        return _mujoco_block(lo, hi, values, status, messages, drawn, scenarios, bands,
+                             band_grid(sim, samples)[1] if bands else None, began)
     streams = [lo + r for r in drawn]
     batch, errors = Batch.build(scenarios, streams=streams, ref=table) if drawn else (None, {})
     for k, err in errors.items():
@@ -169,6 +172,31 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
                        time.perf_counter() - began)
 
 
+def is_mujoco(scenario) -> bool:
+    """Whether the scenario's plant is MuJoCo's (run by :mod:`wmrtrack.plants.mujoco`,
+    one robot at a time, instead of the batch engine)."""
+    return getattr(scenario.plant, "type", None) == "mujoco"
+
+
+def _mujoco_block(lo, hi, values, status, messages, drawn, scenarios, bands, t_band, began):
+    """The samples of a MuJoCo plant: each one run by the plant's own loop (no
+    band errors: their columns stay NaN)."""
+    from wmrtrack.plants.mujoco import summaries_task
+
+    n = hi - lo
+    results = {m: np.full(n, np.nan) for m in METRIC_COLUMNS}
+    for r, summary in zip(drawn, summaries_task(scenarios)):
+        status[r], messages[r] = summary["status"], summary["message"]
+        if summary["status"] != "ok":
+            continue
+        for name in METRIC_COLUMNS:
+            v = summary["final"].get(name, summary["metrics"].get(name))
+            results[name][r] = np.nan if v is None else v
+    band = np.full((n, len(t_band), 3), np.nan, dtype=np.float32) if bands else None
+    return SampleBlock(lo, hi, values, status, messages, results, band, {}, 0.0,
+                       time.perf_counter() - began)
+
+
 def run_slice(scenario, samples, seed, lo, hi, bands=True, traced=TRACED, *, threads) -> SampleBlock:
     """:func:`run_samples` as an executor task (module level, so that it pickles)."""
     with np.errstate(all="ignore"):
@@ -179,16 +207,23 @@ SHARD = 1000
 """Samples per executor task when a Monte Carlo runs on worker processes or Dask."""
 
 
+MUJOCO_SHARD = 8
+"""Samples per executor task for a MuJoCo plant (about a second of CPU each)."""
+
+
 def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None = None, *,
                 threads: int | None = None, chunk: int = 64, pieces: int | None = None,
-                progress=None, block: int = BLOCK, executor=None, shard: int = SHARD) -> MonteCarloResult:
+                progress=None, block: int = BLOCK, executor=None, shard: int | None = None) -> MonteCarloResult:
     """Run the Monte Carlo of ``scenario``'s ``[montecarlo]`` table.
 
     ``samples`` and ``seed`` override the table's; ``threads``, ``chunk`` and
     ``pieces`` go to :func:`wmrtrack.engine.run.run_batch` (they change the speed,
     never the numbers); ``progress(done, total)`` counts finished samples.
     ``executor`` (an :class:`wmrtrack.execute.Executor` or a ``distributed.Client``)
-    runs the samples in slices of ``shard`` as its tasks, with the same numbers.
+    runs the samples in slices of ``shard`` (default :data:`SHARD`, or
+    :data:`MUJOCO_SHARD` for a MuJoCo plant) as its tasks, with the same numbers.
+    A MuJoCo plant (``[plant] type = "mujoco"``) runs each sample through its own
+    loop; its samples have no band errors.
     Raises :class:`ScenarioError` for a table that does not fit the scenario.
     """
     start = time.perf_counter()
@@ -203,7 +238,9 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
         from wmrtrack.engine.batch import kernel_of
         from wmrtrack.execute import as_executor
 
-        kernel_of(scenario)  # compiled (or loaded) here once, then loaded by the workers
+        if not is_mujoco(scenario):
+            kernel_of(scenario)  # compiled (or loaded) here once, then loaded by the workers
+        shard = shard or (MUJOCO_SHARD if is_mujoco(scenario) else SHARD)
         ex, owned = as_executor(executor)
         try:
             cuts = [(a, min(a + shard, samples)) for a in range(0, samples, shard)]

@@ -98,9 +98,12 @@ def warm_kernels(scenarios) -> int:
     """Compile (or load) the kernels ``scenarios`` need, each once, so that workers
     load them from the disk cache; returns how many distinct kernels."""
     from wmrtrack.engine.batch import kernel_of
+    from wmrtrack.studies.montecarlo.run import is_mujoco
 
     seen = set()
     for sc in scenarios:
+        if is_mujoco(sc):  # its own loop, compiled with its controller
+            continue
         k = kernel_of(sc)
         seen.add(id(k))
     return len(seen)
