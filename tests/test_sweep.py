@@ -364,3 +364,19 @@ def test_the_resolved_scenario_reruns_the_same_sweep(tmp_path):
     assert [s.name for s in again.shards] == [s.name for s in first.plan.shards]
     np.testing.assert_array_equal(again.values, first.plan.values)
     assert load(out).points == first.points
+
+
+def test_cache_warm_readies_the_kernels_of_a_sweeps_points(tmp_path):
+    d = scenario_dict(grid={"velocity.eps1": [0.05, 0.1], "velocity.switching": ["sat", "sign"]})
+    r = invoke("cache", "warm", write(tmp_path, d))  # a string key cannot be swept
+    assert r.code == 2 and "\"velocity.switching\": 'sat' is not a finite number" in r.err
+    r = invoke("cache", "warm", ROOT / "scenarios" / "sweep.toml", ROOT / "scenarios" / "paper_ctc.toml")
+    assert r.code == 0, r.err
+    lines = r.out.splitlines()
+    assert "sweep.toml: 1 kernel ready" in lines[0] and "paper_ctc.toml: 1 kernel ready" in lines[1]
+    from wmrtrack.engine.batch import kernel_of
+    from wmrtrack.engine.codegen import kernel_is_cached
+    from wmrtrack.scenario.scenario import load_scenario
+
+    for name in ("sweep.toml", "paper_ctc.toml"):  # on disk, for workers to load
+        assert kernel_is_cached(kernel_of(load_scenario(ROOT / "scenarios" / name)))
