@@ -145,6 +145,12 @@ def test_an_mjcf_file_with_its_own_names(tmp_path, paper_run):
     d["plant"]["mjcf"] = str(tmp_path / "bare.xml")
     forces = w.simulate(parse_scenario(d))
     assert np.abs(forces["x"] - r["x"]).max() < 1e-9
+    # in a scenario file, mjcf is taken relative to the file's folder, wherever the command runs
+    import tomli_w
+
+    d["plant"]["mjcf"] = "bare.xml"
+    (tmp_path / "robot.toml").write_text(tomli_w.dumps(d))
+    assert load_scenario(tmp_path / "robot.toml").plant.mjcf == str(tmp_path / "bare.xml")
 
 
 @pytest.mark.parametrize("plant, sim, message", [

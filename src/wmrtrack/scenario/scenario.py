@@ -269,4 +269,12 @@ def load_scenario(path) -> Scenario:
                        key=lambda item: (item[0] is None, item[0] or 0, item[1]))
         raise ScenarioError([f"{path}:{n}: {text}" if n else f"{path}: {text}"
                              for n, _, text in found], str(path))
-    return scenario
+    return _beside(scenario, path.parent)
+
+
+def _beside(scenario: Scenario, folder: Path) -> Scenario:
+    """Files a scenario file names (a MuJoCo plant's ``mjcf``) taken relative to its folder."""
+    mjcf = getattr(scenario.plant, "mjcf", None)
+    if mjcf is None or Path(mjcf).is_absolute():
+        return scenario
+    return scenario.replace(plant=scenario.plant.model_copy(update={"mjcf": str(folder / mjcf)}))
