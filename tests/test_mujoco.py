@@ -224,7 +224,9 @@ def test_wmrtrack_run_of_bad_mujoco_input_is_one_line_and_exit_2(tmp_path):
     (tmp_path / "bad.toml").write_text(text)
     out = invoke("run", tmp_path / "bad.toml", "--out", tmp_path / "out")
     assert out.code == 2
-    assert len(out.error_lines) == 1 and "mjcf = 'missing.xml': no such file" in out.error_lines[0]
+    # the file is looked for beside the scenario file, and the message says where
+    assert len(out.error_lines) == 1
+    assert f"mjcf = '{tmp_path / 'missing.xml'}': no such file" in out.error_lines[0]
     assert not (tmp_path / "out").exists()
 
 

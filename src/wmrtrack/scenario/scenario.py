@@ -262,19 +262,20 @@ def load_scenario(path) -> Scenario:
     if not data:
         raise ScenarioError([f"{path}: the file has no tables, only comments "
                              "(write one with `wmrtrack init`)"], str(path))
-    scenario, problems = _parse(data)
+    scenario, problems = _parse(_beside(data, path.parent))
     if problems:
         lines = key_lines(text)
         found = sorted(((locate(lines, p.loc), k, p.text) for k, p in enumerate(problems)),
                        key=lambda item: (item[0] is None, item[0] or 0, item[1]))
         raise ScenarioError([f"{path}:{n}: {text}" if n else f"{path}: {text}"
                              for n, _, text in found], str(path))
-    return _beside(scenario, path.parent)
+    return scenario
 
 
-def _beside(scenario: Scenario, folder: Path) -> Scenario:
+def _beside(data: dict, folder: Path) -> dict:
     """Files a scenario file names (a MuJoCo plant's ``mjcf``) taken relative to its folder."""
-    mjcf = getattr(scenario.plant, "mjcf", None)
-    if mjcf is None or Path(mjcf).is_absolute():
-        return scenario
-    return scenario.replace(plant=scenario.plant.model_copy(update={"mjcf": str(folder / mjcf)}))
+    plant = data.get("plant")
+    mjcf = plant.get("mjcf") if isinstance(plant, dict) else None
+    if not isinstance(mjcf, str) or Path(mjcf).is_absolute():
+        return data
+    return {**data, "plant": {**plant, "mjcf": str(folder / mjcf)}}
