@@ -203,6 +203,30 @@ def test_stop_ends_the_search_after_the_current_generation():
     assert result.comparison["tuned"]["samples"] == 4
 
 
+def test_a_keyboard_interrupt_in_the_generation_loop_keeps_the_generations_done():
+    def ctrl_c(g, row):
+        if g == 1:
+            raise KeyboardInterrupt
+
+    table = {"params": {"steering.gamma": [0.5, 3.0]}, "samples": 2, "budget": 100, "popsize": 4,
+             "confirm": 4, "holdout": 3}
+    result = tune(_short(table, t_final=0.5), threads=1, on_generation=ctrl_c)
+    assert result.interrupted and result.generations == 2 and len(result.history) == 8
+    assert result.comparison["start"]["samples"] == 3
+
+
+def test_a_scenario_without_uncertainty_is_tuned_on_its_own_run():
+    data = tomllib.loads(PAPER_MC.read_text())
+    del data["montecarlo"]
+    data["simulation"].update(t_final=0.5, t_settle=0.25)
+    data["tune"] = {"params": {"steering.gamma": [0.5, 3.0]}, "samples": 1, "budget": 8, "popsize": 4,
+                    "confirm": 1, "holdout": 1, "objective": "itae", "statistic": "mean"}
+    result = tune(parse_scenario(data), threads=1)
+    assert result.holdout_values.shape == (1, 0)
+    rows = [r for r in result.history if r["stage"] == "search"]
+    assert len({r["objective"] for r in rows}) > 1  # the candidates' values reach the runs
+
+
 def test_a_budget_in_seconds_ends_the_search():
     table = {"params": {"steering.gamma": [0.5, 3.0]}, "samples": 2, "popsize": 4, "confirm": 0,
              "holdout": 2, "budget": {"seconds": 0.2}}
