@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -207,7 +208,7 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
     timing: dict[str, float] = {}
     ex, owned = as_executor(executor)
     try:
-        with (folder if folder is not None else _Nothing()):
+        with (folder if folder is not None else contextlib.nullcontext()):
             done = _prepare(folder, pl, resume, force) if folder is not None else set()
             if folder is not None and not folder.incomplete and done == {s.name for s in pl.shards}:
                 return _load(folder, pl, start)  # finished before: nothing is rewritten
@@ -249,14 +250,6 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
     finally:
         if owned:
             ex.close()
-
-
-class _Nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return None
 
 
 def _write_shard(path: Path, table) -> None:
