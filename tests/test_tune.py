@@ -330,6 +330,11 @@ def test_a_bad_tune_table_gets_one_line_and_exit_2(tmp_path, lines, fragments):
     assert not out.exists()
 
 
+def test_a_budget_below_one_generation_is_refused(tmp_path):
+    r = invoke("tune", _write(tmp_path, GOOD), "--budget", 3, "--out", tmp_path / "out")
+    assert r.code == 2 and len(r.error_lines) == 1 and "less than one generation (popsize = 4)" in r.err
+
+
 def test_a_scenario_without_a_tune_table_is_refused(tmp_path):
     r = invoke("tune", PAPER_MC, "--out", tmp_path / "out")
     assert r.code == 2 and len(r.error_lines) == 1 and "no [tune] table" in r.err

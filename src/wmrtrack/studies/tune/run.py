@@ -139,6 +139,9 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
     n = len(keys)
     popsize = spec.popsize or default_popsize(spec.method, n)
     max_candidates, max_seconds = spec.max_candidates, spec.max_seconds
+    if max_candidates is not None and max_candidates < popsize:
+        raise ScenarioError([Problem(("tune", "budget"), f"[tune] budget = {max_candidates} candidates is less "
+                                     f"than one generation (popsize = {popsize}); raise it or lower popsize")])
     constraints = list(spec.bounds())
     history: list[dict] = []
     state = {"g": 0, "evaluated": 0, "interrupted": False}
