@@ -13,6 +13,8 @@ import pytest
 
 import wmrtrack.scenario as S
 import wmrtrack.studies.montecarlo  # noqa: F401  (registers [montecarlo] in EXTRA_TABLES)
+import wmrtrack.studies.sweep  # noqa: F401  (registers [sweep])
+import wmrtrack.studies.tune  # noqa: F401  (registers [tune])
 from wmrtrack.scenario.schema import BEGIN, END, update_document
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"

@@ -134,6 +134,10 @@ def _check_study_tables(sc, path) -> None:
             from wmrtrack.studies.sweep import plan
 
             plan(sc, yes=True)  # every point is a valid scenario
+        if "tune" in sc.extras:
+            from wmrtrack.studies.tune.spec import TuneSpec
+
+            TuneSpec.of(sc)
     except ScenarioError as err:
         raise located(err, path) from None
 

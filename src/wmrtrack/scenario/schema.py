@@ -207,6 +207,7 @@ def _optional_tables() -> dict:
     their models (imported here, for the documentation only)."""
     import wmrtrack.studies.montecarlo  # noqa: F401  (registers [montecarlo])
     import wmrtrack.studies.sweep  # noqa: F401  (registers [sweep])
+    import wmrtrack.studies.tune  # noqa: F401  (registers [tune])
     from wmrtrack.scenario import scenario as S
 
     return {**S.OPTIONAL_TABLES, **S.EXTRA_TABLES}
