@@ -237,15 +237,20 @@ def mujoco_summaries(scenarios, executor=None, per_task: int = 4, progress=None)
     """Run MuJoCo scenarios on an executor (:mod:`wmrtrack.execute`: None = this
     process; local worker processes or Dask), ``per_task`` runs per task; the
     summaries (status, message, final values, metrics with wheel slip, gains)
-    in the order of ``scenarios``, the same whatever the executor.  This is the
-    seam for a Monte Carlo or a comparison over MuJoCo robots."""
+    in the order of ``scenarios``, the same whatever the executor;
+    ``progress(done, total)`` counts finished runs.  This is the seam for a
+    Monte Carlo or a comparison over MuJoCo robots."""
     from wmrtrack.execute import as_executor
 
     scenarios = list(scenarios)
     tasks = [(scenarios[a:a + per_task],) for a in range(0, len(scenarios), per_task)]
     ex, close = as_executor(executor)
+    parts = {}
     try:
-        parts = dict(ex.run(summaries_task, tasks, progress))
+        for i, part in ex.run(summaries_task, tasks):
+            parts[i] = part
+            if progress:
+                progress(sum(map(len, parts.values())), len(scenarios))
     finally:
         if close:
             ex.close()

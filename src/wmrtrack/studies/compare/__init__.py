@@ -18,7 +18,12 @@ dispatch robot by robot on a code in the last column of their tables and
 the plant, actuator and sensor are the most capable ones any condition
 needs (zero parameters are the ideal components bit for bit).  Each
 reference is then one :func:`wmrtrack.engine.run.run_batch` call on its
-robots of the joined batch.
+robots of the joined batch.  A condition whose plant is a MuJoCo robot
+(``[condition.<label>.plant] type = "mujoco"``) is not in the batches: each
+of its runs (one per steering x velocity x reference) goes through the
+plant's own loop, :func:`wmrtrack.plants.mujoco.mujoco_summaries`, on an
+executor (:mod:`wmrtrack.execute`), with the same metrics in the same columns
+(its wheel slip is in ``wmrtrack run``'s metrics, not here).
 
 Outputs: ``compare.csv`` (``KEY_COLUMNS``, then :data:`METRIC_COLUMNS`,
 then ``status``, ``message``; metrics empty for a failed run),
@@ -52,6 +57,6 @@ from wmrtrack.studies.compare.tables import (
                                           write_outputs,
 )
 
-__all__ = ["DEFAULT_SPEC", "OUTPUT_FILES", "CompareSpec", "CompareResult", "load_spec", "parse_spec",
-           "run_compare", "write_outputs", "write_csv", "markdown", "figure", "best_cells",
-           "KEY_COLUMNS", "METRIC_COLUMNS", "MD_COLUMNS", "FIGURE_METRICS"]
+__all__ = ["DEFAULT_SPEC", "FIGURE_METRICS", "KEY_COLUMNS", "MD_COLUMNS", "METRIC_COLUMNS",
+           "OUTPUT_FILES", "CompareResult", "CompareSpec", "best_cells", "figure", "load_spec",
+           "markdown", "parse_spec", "run_compare", "write_csv", "write_outputs"]

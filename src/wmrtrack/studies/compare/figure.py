@@ -28,9 +28,9 @@ def figure(result, path) -> Path:
     cell_h, gap, top, bottom, left = 0.42, 1.3, 0.95, 0.75, 2.0
     width = max(7.0, 0.95 * len(cols) + 3.0)
     height = top + bottom + n_m * cell_h * len(pairs) + (n_m - 1) * gap
-    fig, axes = plt.subplots(n_m, 1, figsize=(width, height), squeeze=False, gridspec_kw=dict(
-        left=left / width, right=1 - 0.75 / width, top=1 - top / height, bottom=bottom / height,
-        hspace=gap / (cell_h * len(pairs))))
+    fig, axes = plt.subplots(n_m, 1, figsize=(width, height), squeeze=False, gridspec_kw={
+        "left": left / width, "right": 1 - 0.75 / width, "top": 1 - top / height, "bottom": bottom / height,
+        "hspace": gap / (cell_h * len(pairs))})
     for ax, (metric, title) in zip(axes[:, 0], FIGURE_METRICS.items()):
         M = np.full((len(pairs), len(cols)), np.nan)
         for i, (s, v) in enumerate(pairs):

@@ -1,4 +1,5 @@
-"""run_compare: one batch per reference, one compiled kernel for all."""
+"""run_compare: one batch per reference, one compiled kernel for all; the runs
+on a MuJoCo plant through the plant's own loop."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmrtrack.engine.batch import Batch, concat
+from wmrtrack.engine.channels import CHANNELS
 from wmrtrack.engine.metrics import METRIC_NAMES, STEADY_NAMES, steady_state, summarize
 from wmrtrack.engine.rows import sensor_period
 from wmrtrack.engine.run import run_batch
@@ -19,7 +21,7 @@ from wmrtrack.scenario.validation import (
     Problem,
     toml_key,
 )
-from wmrtrack.studies.compare.spec import CompareSpec
+from wmrtrack.studies.compare.spec import CompareSpec, on_mujoco
 
 OUTPUT_FILES = ("compare.csv", "compare.md", "compare.png", "spec.toml")
 KEY_COLUMNS = ("steering", "velocity", "reference", "condition")
@@ -67,22 +69,32 @@ def _plan(spec: CompareSpec):
             problems += err.issues
     if problems:
         raise ScenarioError(problems)
-    batches, failed = [], []
+    batches, failed, mujoco = [], [], []
     for r, table in tables.items():
-        keys, scenarios = [], []
+        keys, scenarios, mj_keys, mj_scenarios = [], [], [], []
         for s in spec.steering:
             for v in spec.velocity:
-                for c in spec.condition:
-                    keys.append((s, v, c))
-                    scenarios.append(spec.scenario(s, v, r, c))
-        batch, errors = Batch.build(scenarios, streams=[0] * len(scenarios), ref=table)
-        for n, err in errors.items():
-            s, v, c = keys[n]
-            failed.append((s, v, r, c, "; ".join(err.problems)))
-        if batch is not None:
-            batches.append((r, [k for n, k in enumerate(keys) if n not in errors], batch))
+                for c, cond in spec.condition.items():
+                    on_mj = on_mujoco(cond)
+                    (mj_keys if on_mj else keys).append((s, v, c))
+                    (mj_scenarios if on_mj else scenarios).append(spec.scenario(s, v, r, c))
+        if scenarios:
+            batch, errors = Batch.build(scenarios, streams=[0] * len(scenarios), ref=table)
+            failed += _refused(r, keys, errors)
+            if batch is not None:
+                batches.append((r, [k for n, k in enumerate(keys) if n not in errors], batch))
+        if mj_scenarios:  # the runs whose controller cannot be built (as Controller.from_scenario builds it)
+            _, errors = Batch.build(mj_scenarios, streams=[0] * len(mj_scenarios), ref=table)
+            failed += _refused(r, mj_keys, errors)
+            mujoco += [((s, v, r, c), sc) for n, ((s, v, c), sc) in enumerate(zip(mj_keys, mj_scenarios))
+                       if n not in errors]
     joined = _join([b for _, _, b in batches]) if batches else None
-    return batches, failed, joined
+    return batches, failed, joined, mujoco
+
+
+def _refused(reference, keys, errors) -> list[tuple]:
+    """(steering, velocity, reference, condition, message) of the runs Batch.build refused."""
+    return [(*keys[n][:2], reference, keys[n][2], "; ".join(err.problems)) for n, err in errors.items()]
 
 
 def _join(batches):
@@ -93,12 +105,30 @@ def _join(batches):
 _STATUS = {0: "ok", 1: "diverged", 2: "singular"}
 
 
-def run_compare(spec: CompareSpec, *, threads: int | None = None, progress=None) -> CompareResult:
-    """Run every combination of ``spec`` in one compiled kernel, one
-    :func:`~wmrtrack.engine.run.run_batch` call per reference, on ``threads``
-    threads; ``progress(done, total)`` counts runs."""
+def _mujoco_row(key, summary: dict) -> dict:
+    """The row of one MuJoCo run from its summary (``Result.summary()``'s status,
+    message, final values and metrics; a metric kept as None is NaN)."""
+    s, v, r, c = key
+    row = {"steering": s, "velocity": v, "reference": r, "condition": c}
+    ok = summary["status"] == "ok"
+    final = np.array([[summary["final"].get(ch, math.nan) for ch in CHANNELS]])
+    values = {**summary["metrics"], **{k: float(x[0]) for k, x in steady_state(final).items()}}
+    row.update({m: float(values[m]) if ok and values[m] is not None else math.nan
+                for m in METRIC_COLUMNS})
+    row["status"], row["message"] = summary["status"], summary["message"]
+    return row
+
+
+def run_compare(spec: CompareSpec, *, threads: int | None = None, progress=None,
+                executor=None) -> CompareResult:
+    """Run every combination of ``spec``: the conditions on the ideal plant in one
+    compiled kernel, one :func:`~wmrtrack.engine.run.run_batch` call per
+    reference, on ``threads`` threads; those on a MuJoCo plant one run each
+    through :func:`wmrtrack.plants.mujoco.mujoco_summaries` on ``executor``
+    (:mod:`wmrtrack.execute`; None = this process).  ``progress(done, total)``
+    counts runs."""
     start = time.perf_counter()
-    batches, failed, joined = _plan(spec)
+    batches, failed, joined, mujoco = _plan(spec)
     kernel = joined.kernel() if joined is not None else None
     rows = []
     total = spec.n_runs
@@ -112,7 +142,8 @@ def run_compare(spec: CompareSpec, *, threads: int | None = None, progress=None)
         offset = done
         t0 = time.perf_counter()
         out = run_batch(part, kernel=kernel, traced=(), threads=threads,
-                        progress=(lambda d, n: progress(offset + d, total)) if progress else None)
+                        progress=(lambda d, n, offset=offset: progress(offset + d, total))
+                        if progress else None)
         t_kernel += time.perf_counter() - t0
         done += len(keys)
         values = {**summarize(out.metrics, out.time.t_final, out.time.dt), **steady_state(out.final)}
@@ -123,6 +154,13 @@ def run_compare(spec: CompareSpec, *, threads: int | None = None, progress=None)
             row["status"] = _STATUS[int(out.status[j])]
             row["message"] = out.messages[j]
             rows.append(row)
+    if mujoco:
+        from wmrtrack.plants.mujoco import mujoco_summaries
+
+        offset = done
+        summaries = mujoco_summaries([sc for _, sc in mujoco], executor, per_task=1,
+                                     progress=(lambda d, n: progress(offset + d, total)) if progress else None)
+        rows += [_mujoco_row(key, summary) for (key, _), summary in zip(mujoco, summaries)]
     for s, v, r, c, msg in failed:
         rows.append({"steering": s, "velocity": v, "reference": r, "condition": c,
                      **{m: math.nan for m in METRIC_COLUMNS}, "status": "not run", "message": msg})

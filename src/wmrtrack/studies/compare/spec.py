@@ -1,4 +1,12 @@
-"""The compare spec: labelled laws, references and conditions, validated over the default spec."""
+"""The compare spec: labelled laws, references and conditions, validated over the default spec.
+
+A condition's ``plant`` table is a scenario file's ``[plant]``, by ``type``
+(:data:`wmrtrack.scenario.tables.PLANTS`): the ideal plant of Eq 3 with its
+scales (no ``type``), or a MuJoCo robot (``type = "mujoco"``, whose ``mjcf``
+is relative to the spec file's folder); a MuJoCo condition may hold
+``actuator`` but no other effect table.  Each condition's rules across
+tables (a MuJoCo physics step against ``[simulation]``, ``[robot]
+from_plant``) are checked when the spec is read."""
 
 from __future__ import annotations
 
@@ -10,13 +18,12 @@ from typing import Any
 from wmrtrack.errors import ScenarioError
 from wmrtrack.laws.steering import STEERING_LAWS
 from wmrtrack.laws.velocity import VELOCITY_LAWS
-from wmrtrack.model.config import Config
 from wmrtrack.model.robot import Robot
 from wmrtrack.reference.specs import REFERENCES
 from wmrtrack.scenario.check import located
 from wmrtrack.scenario.effects import EFFECT_TABLES
-from wmrtrack.scenario.scenario import Scenario
-from wmrtrack.scenario.tables import Initial, PlantSpec, Simulation
+from wmrtrack.scenario.scenario import Scenario, _beside, _validate_table
+from wmrtrack.scenario.tables import PLANTS, Initial, PlantSpec, Simulation
 from wmrtrack.scenario.validation import (
     Problem,
     model_problems,
@@ -31,8 +38,20 @@ _SHARED = {"simulation": Simulation, "robot": Robot, "initial": Initial}
 _REGISTRIES = {"steering": STEERING_LAWS, "velocity": VELOCITY_LAWS, "reference": REFERENCES}
 
 
-def _condition_tables() -> dict[str, type[Config]]:
-    return {"plant": PlantSpec, "initial": Initial, **EFFECT_TABLES}
+def _condition_tables() -> dict[str, Any]:
+    """A condition's tables: a Config model, or a registry keyed by ``type`` (``plant``)."""
+    return {"plant": PLANTS, "initial": Initial, **EFFECT_TABLES}
+
+
+MUJOCO_EFFECTS = ("actuator",)
+"""The effect tables a MuJoCo condition may hold: the controller's torque limits
+(:class:`~wmrtrack.runtime.Controller`); MuJoCo simulates no disturbance, extra
+friction or sensor."""
+
+
+def on_mujoco(cond: dict) -> bool:
+    """Whether a condition's plant is a MuJoCo robot (``plant.type = "mujoco"``)."""
+    return getattr(cond.get("plant"), "type", None) == "mujoco"
 
 
 @dataclass(frozen=True)
@@ -63,7 +82,7 @@ class CompareSpec:
         )
 
     def to_dict(self) -> dict:
-        dump = lambda m: {k: v for k, v in m.model_dump(mode="json").items() if v is not None}  # noqa: E731
+        dump = lambda m: {k: v for k, v in m.model_dump(mode="json").items() if v is not None}
         out: dict[str, Any] = {k: dump(getattr(self, k)) for k in _SHARED}
         for k in _REGISTRIES:
             out[k] = {label: dump(m) for label, m in getattr(self, k).items()}
@@ -150,15 +169,55 @@ def _parse_conditions(value) -> tuple[dict, list[Problem]]:
                                         f"{where[1:-1]}.{name} = {show(sub)}: must be a table"))
                 ok = False
                 continue
-            obj, errs = model_problems(("condition", label, name), known[name], sub)
+            if isinstance(known[name], dict):
+                obj, errs = _registered_table(label, name, known[name], sub)
+            else:
+                obj, errs = model_problems(("condition", label, name), known[name], sub)
             problems.extend(errs)
             if obj is None:
                 ok = False
             else:
                 cond[name] = obj
+        if ok and on_mujoco(cond):
+            for name in cond:
+                if name in EFFECT_TABLES and name not in MUJOCO_EFFECTS:
+                    problems.append(Problem(("condition", label, name), (
+                        f"[condition.{toml_key(label)}.{name}]: not simulated on a MuJoCo plant "
+                        f"([condition.{toml_key(label)}.plant] type = \"mujoco\"); of the effects "
+                        f"only {', '.join(f'[{k}]' for k in MUJOCO_EFFECTS)} applies there")))
+                    ok = False
         if ok:
             out[label] = cond
     return out, problems
+
+
+def _readdressed(label: str, name: str, problems) -> list[Problem]:
+    """Problems of a scenario's ``[name]`` table said of ``[condition.<label>.name]``."""
+    table = f"[condition.{toml_key(label)}.{name}]"
+    return [Problem(("condition", label, *p.loc) if p.loc[:1] == (name,) else p.loc,
+                    p.text.replace(f"[{name}]", table)) for p in problems]
+
+
+def _registered_table(label: str, name: str, registry: dict, data: dict):
+    """A condition's table picked from ``registry`` by its ``type``, validated as a
+    scenario file's ``[name]`` is (:func:`wmrtrack.scenario.scenario._validate_table`:
+    the default type, unknown types, keys of another type pointed to it)."""
+    obj, problems = _validate_table(name, registry, data)
+    return obj, _readdressed(label, name, problems)
+
+
+def _check_conditions(parts: dict) -> list[Problem]:
+    """The rules across tables of each condition's scenario (a MuJoCo plant's
+    physics step against ``[simulation]``, ``[robot] from_plant``); they do not
+    depend on the laws or the reference."""
+    problems = []
+    for label, cond in parts["condition"].items():
+        try:
+            Scenario(robot=parts["robot"], plant=cond.get("plant", PlantSpec()),
+                     initial=cond.get("initial", parts["initial"]), simulation=parts["simulation"])
+        except ScenarioError as err:
+            problems += _readdressed(label, "plant", err.issues)
+    return problems
 
 
 def parse_spec(data: dict, source: str | None = None, text: str | None = None) -> CompareSpec:
@@ -188,6 +247,8 @@ def parse_spec(data: dict, source: str | None = None, text: str | None = None) -
         problems.extend(errs)
     parts["condition"], errs = _parse_conditions(merged.get("condition"))
     problems.extend(errs)
+    if not problems:
+        problems = _check_conditions(parts)
     if problems:
         _raise(problems, source, text)
     return CompareSpec(**parts)
@@ -225,4 +286,14 @@ def load_spec(path=None) -> CompareSpec:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError([f"{path}: TOML syntax error: {err}"], str(path)) from None
-    return parse_spec(data, str(path), text)
+    return parse_spec(_files_beside(data, path.parent.resolve()), str(path), text)
+
+
+def _files_beside(data: dict, folder: Path) -> dict:
+    """The files the conditions' plants name (a MuJoCo ``mjcf``) taken relative to
+    the spec file's folder, as a scenario file's are."""
+    conditions = data.get("condition")
+    if not isinstance(conditions, dict):
+        return data
+    return {**data, "condition": {label: _beside(cond, folder) if isinstance(cond, dict) else cond
+                                  for label, cond in conditions.items()}}

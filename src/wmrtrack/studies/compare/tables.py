@@ -70,15 +70,15 @@ def markdown(result: CompareResult) -> str:
     best = best_cells(rows, cols)
     lines = [
         "# Controller comparison", "",
-        f"{len(rows)} runs: steering {', '.join(f'`{s}`' for s in spec.steering)} × velocity "
+        (f"{len(rows)} runs: steering {', '.join(f'`{s}`' for s in spec.steering)} × velocity "
         f"{', '.join(f'`{v}`' for v in spec.velocity)}, on references "
         f"{', '.join(f'`{r}`' for r in spec.reference)}, under conditions "
         f"{', '.join(f'`{c}`' for c in spec.condition)}; t_final = {sim.t_final:g} s, "
         f"dt = {sim.dt:g} s, t_settle = {sim.t_settle:g} s, settling tolerance = "
-        f"{sim.settle_tolerance:g} m. wmrtrack {__version__}.", "",
-        "In each table the best (smallest) value of each column is in **bold**; failed runs "
+        f"{sim.settle_tolerance:g} m. wmrtrack {__version__}."), "",
+        ("In each table the best (smallest) value of each column is in **bold**; failed runs "
         "(steering singular, diverged) show — and are never best. Settling time — = not settled "
-        "by t_final. compare.csv has every metric (metrics.METRIC_NAMES, STEADY_NAMES).", "",
+        "by t_final. compare.csv has every metric (metrics.METRIC_NAMES, STEADY_NAMES)."), "",
     ]
     header = ["steering", "velocity", *MD_COLUMNS.values(), "status"]
     for ref in spec.reference:
