@@ -191,3 +191,20 @@ def test_from_plant_with_an_ideal_condition_names_it(tmp_path):
     assert not out.exists()
     with pytest.raises(ScenarioError):  # refused when the spec is read, before any run
         compare.load_spec(path)
+
+
+def test_from_plant_when_every_condition_is_on_mujoco(tmp_path):
+    robot = HEAD[HEAD.index("[robot]"):HEAD.index("[reference.paper]")]
+    text = (HEAD.replace(robot, "[robot]\nfrom_plant = true\n\n")  # the default spec's M, I, r, L
+            .replace('velocity = ["ismc", "ctc"]', 'velocity = ["ismc"]')
+            .replace("[condition.nominal]\n", "") + MUJOCO)
+    spec = compare.load_spec(_spec(tmp_path, text))
+    sc = spec.scenario("ailon", "ismc", "paper", "mujoco")
+    eff = sc.plant.resolve(spec.robot)
+    assert (sc.robot.mass, sc.robot.wheel_radius) == (eff.mass, eff.wheel_radius) == (9.4, 0.1)
+    assert (spec.robot.mass, spec.robot.wheel_radius) == (9.0, 1.0)
+    (row,) = compare.run_compare(spec).rows
+    single = w.simulate(sc)
+    assert row["status"] == single.status == "ok"
+    assert all(_same(row[m], single.metrics[m] if single.metrics[m] is not None else math.nan)
+               for m in compare.run.METRIC_NAMES)
