@@ -208,3 +208,19 @@ def test_from_plant_when_every_condition_is_on_mujoco(tmp_path):
     assert row["status"] == single.status == "ok"
     assert all(_same(row[m], single.metrics[m] if single.metrics[m] is not None else math.nan)
                for m in compare.run.METRIC_NAMES)
+
+
+def test_a_mujoco_run_that_cannot_start_or_is_singular_is_a_row(tmp_path):
+    """Heading pi/2 at the start: Eq 7 is singular there, so the gain rule of ISMC
+    cannot choose gains (not run) and CTC stops at t = 0 (singular), on MuJoCo as
+    on the ideal plant."""
+    up = '\n[condition.up.plant]\ntype = "mujoco"\n\n[condition.up.initial]\ntheta = 1.5707963267948966\n'
+    spec = compare.load_spec(_spec(tmp_path, HEAD.replace("[condition.nominal]\n", "") + up))
+    rows = {r["velocity"]: r for r in compare.run_compare(spec).rows}
+    with pytest.raises(ScenarioError) as err:
+        w.simulate(spec.scenario("ailon", "ismc", "paper", "up"))
+    assert (rows["ismc"]["status"], rows["ismc"]["message"]) == ("not run", "; ".join(err.value.problems))
+    single = w.simulate(spec.scenario("ailon", "ctc", "paper", "up"))
+    assert rows["ctc"]["status"] == single.status == "singular"
+    assert rows["ctc"]["message"] == single.message
+    assert all(math.isnan(r[m]) for r in rows.values() for m in compare.METRIC_COLUMNS)
