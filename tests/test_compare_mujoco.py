@@ -126,7 +126,7 @@ def test_cli_writes_mujoco_rows_and_a_spec_that_reads_back(tmp_path, both):
     assert run.code == 0, run.err
     assert compare.load_spec(out / "spec.toml") == spec
     text = (out / "compare.md").read_text()
-    assert "## `paper` — `mujoco`" in text and "diverged: the MuJoCo state" in text
+    assert "## `paper` — `mujoco`" in text and "diverged: MuJoCo found the simulation unstable" in text
     rows = (out / "compare.csv").read_text().splitlines()
     assert len(rows) == 1 + len(result.rows)
     assert rows[2].startswith("ailon,ismc,paper,mujoco,") and repr(result.rows[1]["ise"]) in rows[2]

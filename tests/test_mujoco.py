@@ -285,3 +285,16 @@ def test_a_montecarlo_of_a_mujoco_plant_runs_each_sample_through_its_loop(tmp_pa
     with Processes(2) as ex:  # the worker-process executor of every study
         on_workers = monte_carlo(sc, executor=ex, shard=2)
     assert [str(r) for r in on_workers.rows()] == [str(r) for r in mc.rows()]  # NaN-safe, bit for bit
+
+
+def test_an_unstable_mujoco_run_is_diverged_and_leaves_no_log(tmp_path, monkeypatch):
+    """CTC asks more torque than the wheels can pass to the floor: MuJoCo's
+    acceleration blows up.  MuJoCo would reset the state and go on (a run "ok"
+    in the end); here the run stops, diverged, and MuJoCo writes no log file."""
+    sc = _short(2.0)
+    sc = sc.replace(velocity=w.CTC())
+    monkeypatch.chdir(tmp_path)
+    r = w.simulate(sc)
+    assert r.status == "diverged"
+    assert r.message.startswith("MuJoCo found the simulation unstable") and r.t[-1] < 2.0
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -161,34 +161,47 @@ def simulate_mujoco(scenario, reference=None):
     message = "completed"
     last = 0
     total = n * per_dt
-    for step in range(total + 1):
-        t = step * h
-        recorded = step % per_dt == 0
-        k = step // per_dt if recorded else n + 1
-        ok, x, y, th, v, w = sense(qpos, qvel, qa, va, ld, rd, r, L, th, sensed, k)
-        if not ok:
-            status, fail_t = DIVERGED, t
-            message = f"the MuJoCo state became non-finite or exceeded {LIMIT:g} at t = {t:.4f} s"
-            break
-        control = step % per_control == 0
-        if control:
-            tl, tr = ctl.step(t, x, y, th, v, w)
-            if ctl.singular:
-                status, fail_t = SINGULAR, t
-                message = describe_failure(SINGULAR, t, -1)
-            if lc >= 0:
-                ctrl[lc] = tl / lg
-                ctrl[rc] = tr / rg
-            else:
-                qfrc[ld] = tl
-                qfrc[rd] = tr
-        if recorded:
-            last = k
-            record(rows, k, t, x, y, th, v, w)
-        if status:
-            break
-        if step < total:
-            mj.mj_step(model, data)
+    # MuJoCo resets an unstable simulation and goes on: here that ends the run as
+    # diverged, and its warning (stderr, MUJOCO_LOG.TXT) is the run's message instead
+    unstable = data.warning[mj.mjtWarning.mjWARN_BADQACC]
+    previous = mj.get_mju_user_warning()
+    mj.set_mju_user_warning(lambda text: None)
+    try:
+        for step in range(total + 1):
+            t = step * h
+            recorded = step % per_dt == 0
+            k = step // per_dt if recorded else n + 1
+            ok, x, y, th, v, w = sense(qpos, qvel, qa, va, ld, rd, r, L, th, sensed, k)
+            if not ok:
+                status, fail_t = DIVERGED, t
+                message = f"the MuJoCo state became non-finite or exceeded {LIMIT:g} at t = {t:.4f} s"
+                break
+            control = step % per_control == 0
+            if control:
+                tl, tr = ctl.step(t, x, y, th, v, w)
+                if ctl.singular:
+                    status, fail_t = SINGULAR, t
+                    message = describe_failure(SINGULAR, t, -1)
+                if lc >= 0:
+                    ctrl[lc] = tl / lg
+                    ctrl[rc] = tr / rg
+                else:
+                    qfrc[ld] = tl
+                    qfrc[rd] = tr
+            if recorded:
+                last = k
+                record(rows, k, t, x, y, th, v, w)
+            if status:
+                break
+            if step < total:
+                mj.mj_step(model, data)
+                if unstable.number:
+                    status, fail_t = DIVERGED, t + h
+                    message = (f"MuJoCo found the simulation unstable (NaN, Inf or huge acceleration) "
+                               f"at t = {t + h:.4f} s")
+                    break
+    finally:
+        mj.set_mju_user_warning(previous)
     rows, slip = rows[:last + 1], sensed[:last + 1, 5:]
     acc = _accumulators(rows if status == 0 else np.vstack([rows, rows[-1:]]), sim.t_settle,
                         sim.settle_tolerance, sim.dt)
