@@ -130,6 +130,10 @@ def test_cli_writes_mujoco_rows_and_a_spec_that_reads_back(tmp_path, both):
     rows = (out / "compare.csv").read_text().splitlines()
     assert len(rows) == 1 + len(result.rows)
     assert rows[2].startswith("ailon,ismc,paper,mujoco,") and repr(result.rows[1]["ise"]) in rows[2]
+    # the MuJoCo runs on worker processes: the same file
+    elsewhere = invoke("compare", path, "--out", tmp_path / "workers", "-q", "--workers", "2")
+    assert elsewhere.code == 0, elsewhere.err
+    assert (tmp_path / "workers" / "compare.csv").read_text() == (out / "compare.csv").read_text()
 
 
 def test_mjcf_is_relative_to_the_spec_file(tmp_path, monkeypatch):

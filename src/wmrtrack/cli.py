@@ -222,16 +222,20 @@ def reproduce(out, force):
               help="Folder to write compare.csv, compare.md, compare.png and spec.toml into.")
 @click.option("--force", is_flag=True, help="Replace a non-empty output folder that is not an "
               "earlier compare result.")
+@executor_options
 @click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
 @guarded
-def compare(spec, out, force, quiet):
+def compare(spec, out, force, threads, workers, dask_local, scheduler, quiet):
     """Run every steering x velocity law of SPEC.toml on every reference and condition.
 
     Without SPEC, the default spec: the paper's path, a circle and a
     figure-eight; ailon and kanayama steering; ismc, super_twisting, ctc and
     pi velocity laws; nominal, M and I +10 %, a random disturbance and torque
     limits.  A failed run (singular, diverged) is a row of the results.
+    Conditions on a MuJoCo plant run one robot at a time on the executor
+    (--workers, --dask-local, --scheduler); the others in this process.
     """
+    from wmrtrack.execute import InProcess, make_executor
     from wmrtrack.report.outputs import check_target, output_dir
     from wmrtrack.scenario.check import located
     from wmrtrack.studies.compare import (
@@ -248,11 +252,14 @@ def compare(spec, out, force, quiet):
     if out.is_dir() and {p.name for p in out.iterdir()} <= set(OUTPUT_FILES):
         force = True  # an earlier compare result
     check_target(out, force, protect=protect)
+    ex = make_executor(threads, workers, dask_local, scheduler)
     bar = progress_bar(quiet=quiet)
     try:
         bar.stage("compare: compiling and running")
         try:
-            result = run_compare(sp, progress=bar)
+            with ex:
+                result = run_compare(sp, threads=threads, progress=bar,
+                                     executor=None if isinstance(ex, InProcess) else ex)
         except ScenarioError as err:
             raise (located(err, spec) if spec else err) from None
         with output_dir(out, force, protect=protect) as tmp:
