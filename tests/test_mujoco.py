@@ -298,3 +298,16 @@ def test_an_unstable_mujoco_run_is_diverged_and_leaves_no_log(tmp_path, monkeypa
     assert r.status == "diverged"
     assert r.message.startswith("MuJoCo found the simulation unstable") and r.t[-1] < 2.0
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+@pytest.mark.parametrize("table, body", [("sensor", "noise_position = 0.01"),
+                                         ("friction", "viscous_force = 0.1"),
+                                         ("disturbance", 'type = "random"\nforce = 1.0\nfrequency = 1.0')])
+def test_an_effect_mujoco_does_not_simulate_is_refused_not_ignored(tmp_path, table, body):
+    path = tmp_path / "fx.toml"
+    path.write_text(Path(PAPER).read_text() + f"\n[{table}]\n{body}\n")
+    for command in ("check", "run"):
+        r = invoke(command, path, *(("--out", tmp_path / "out") if command == "run" else ()))
+        assert r.code == 2 and len(r.error_lines) == 1, r.err
+        assert f"[{table}]: not simulated on a MuJoCo plant" in r.err
+    assert not (tmp_path / "out").exists()

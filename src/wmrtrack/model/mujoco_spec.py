@@ -26,6 +26,10 @@ GENERATED_KEYS = ("chassis_mass", "chassis_size", "wheel_radius", "wheel_mass", 
 """The keys of the generated robot (not allowed beside ``mjcf``)."""
 
 
+UNSIMULATED = ("friction", "disturbance", "sensor")
+"""Effect tables a MuJoCo plant does not simulate (``[actuator]`` it does: the controller's limits)."""
+
+
 class MujocoPlant(Config):
     """A differential drive simulated by MuJoCo: generated from these keys, or ``mjcf``."""
 
@@ -81,9 +85,15 @@ class MujocoPlant(Config):
 
     def check_scenario(self, scenario) -> None:
         """The rules across tables: the physics step divides ``[simulation]``'s
-        control period and dt (ScenarioError at that key otherwise)."""
+        control period and dt; no effect table MuJoCo does not simulate
+        (ScenarioError at that key or table otherwise)."""
+        from wmrtrack.errors import Problem, ScenarioError
         from wmrtrack.model.mujoco_model import physics_steps
 
+        unsimulated = [t for t in UNSIMULATED if getattr(scenario, t, None) is not None]
+        if unsimulated:
+            raise ScenarioError([Problem((t,), f"[{t}]: not simulated on a MuJoCo plant; remove the "
+                                         "table or use the ideal plant") for t in unsimulated])
         physics_steps(self, scenario.simulation)
 
     def nominal_robot(self, robot: Robot) -> Robot:
