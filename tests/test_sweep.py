@@ -380,3 +380,21 @@ def test_cache_warm_readies_the_kernels_of_a_sweeps_points(tmp_path):
 
     for name in ("sweep.toml", "paper_ctc.toml"):  # on disk, for workers to load
         assert kernel_is_cached(kernel_of(load_scenario(ROOT / "scenarios" / name)))
+
+
+def test_a_missing_optional_package_is_one_line_naming_its_extra(tmp_path, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_distributed(name, *args, **kwargs):
+        if name.split(".")[0] == "distributed":
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_distributed)
+    out = tmp_path / "out"
+    r = invoke("sweep", write(tmp_path, scenario_dict()), "--out", out, "--dask-local", "2")
+    assert r.code == 2 and r.error_lines == [
+        "error: this needs the distributed package: pip install 'wmrtrack[dask]'"]
+    assert not out.exists()

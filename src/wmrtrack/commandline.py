@@ -20,6 +20,11 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
+EXTRAS = {"dask": "dask", "distributed": "dask", "cma": "tune", "mujoco": "mujoco",
+          "control": "control", "starlette": "serve", "uvicorn": "serve", "pandas": "pandas"}
+"""Optional packages -> the pyproject extra that installs them."""
+
+
 class _Terminated(BaseException):
     """SIGTERM, raised so that partial outputs are cleaned up."""
 
@@ -56,6 +61,15 @@ def guarded(fn):
             _fail(["interrupted (Ctrl-C); no new output was written"], EXIT_SIGINT)
         except _Terminated:
             _fail(["terminated (SIGTERM); no new output was written"], EXIT_SIGTERM)
+        except ModuleNotFoundError as err:  # an optional dependency not installed
+            extra = EXTRAS.get((err.name or "").split(".")[0])
+            if extra is None:
+                if debug:
+                    traceback.print_exc()
+                _fail([f"internal error: ModuleNotFoundError: {err} (run with --debug for the "
+                       "traceback)"], EXIT_FAILED)
+            _fail([f"this needs the {err.name.split('.')[0]} package: pip install 'wmrtrack[{extra}]'"],
+                  EXIT_BAD_INPUT)
         except OSError as err:  # a file that cannot be read or written
             if debug:
                 traceback.print_exc()
