@@ -301,13 +301,15 @@ def test_an_interrupted_sweep_resumes_to_the_files_of_an_uninterrupted_one(tmp_p
 
 
 def test_a_folder_is_locked_while_a_sweep_runs_and_keeps_to_its_scenario(tmp_path):
-    d = scenario_dict(t_final=20.0, samples=120, shard=20)
+    # 120 shards of about 60 ms: still running while a second process starts (killed after)
+    d = scenario_dict(t_final=20.0, samples=600, shard=20)
     path = write(tmp_path, d)
     out = tmp_path / "out"
     proc = _start(path, out, "--threads", "1")
     try:
         _wait_for_shards(out, 1, proc)
         second = run_subprocess("sweep", path, "--out", out, "--resume")
+        assert proc.poll() is None  # the first was still running
         assert second.code == 2 and "another sweep (pid" in second.err and "running in this folder" in second.err
     finally:
         proc.kill()

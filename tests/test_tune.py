@@ -281,6 +281,9 @@ def test_ctrl_c_writes_the_best_so_far_marked_interrupted_and_exits_130(tmp_path
             on_generation(g, row)
             if g == 0:
                 os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the search runs
+                # the main thread takes the signal when it next runs: wait for it, so that
+                # the search does not go on meanwhile however loaded the machine is
+                assert kw["stop"].wait(30)
         return real(*args, on_generation=once, **kw)
 
     monkeypatch.setattr(tune_run, "tune", interrupted_after_one)
