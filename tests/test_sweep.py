@@ -237,8 +237,15 @@ def test_a_scheduler_out_of_reach_is_one_line_and_nothing_written(tmp_path):
 
 
 def _start(path, out, *extra):
-    return subprocess.Popen(command("sweep", path, "--out", out, "-q", *extra),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    argv = command("sweep", path, "--out", out, "-q", *extra)
+    argv[2] = _SLOW_SHARDS + argv[2]
+    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+_SLOW_SHARDS = ("import time, wmrtrack.studies.sweep.run as r; w = r._write_shard; "
+                "r._write_shard = lambda *a: (w(*a), time.sleep(0.25)); ")
+"""Prepended to the child's ``-c`` code: each shard write then takes 0.25 s more, so
+that a signal sent after the second shard lands long before the 24th, at any load."""
 
 
 def shard_files(out: Path) -> int:
