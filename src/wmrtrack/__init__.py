@@ -32,6 +32,7 @@ _LAZY = {
     "Reference": "wmrtrack.reference.curves",
     "Scenario": "wmrtrack.scenario.scenario",
     "load_scenario": "wmrtrack.scenario.scenario",
+    "load_result": "wmrtrack.report.saved",
     "parse_scenario": "wmrtrack.scenario.scenario",
     "monte_carlo": "wmrtrack.studies.montecarlo",
     "tune": "wmrtrack.studies.tune",
@@ -46,7 +47,7 @@ _LAZY = {
 __all__ = [
     "__version__", "ScenarioError", "SimulationError", "Robot", "Reference",
     "GraphReference", "ParametricReference", "Scenario", "load_scenario",
-    "parse_scenario", "Ailon", "ISMC", "CTC", "simulate", "Result", "monte_carlo", "sweep", "tune",
+    "parse_scenario", "load_result", "Ailon", "ISMC", "CTC", "simulate", "Result", "monte_carlo", "sweep", "tune",
     "Controller", "to_nlsys",
     "serve",
 ]

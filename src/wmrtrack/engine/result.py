@@ -3,8 +3,8 @@
 
 from __future__ import annotations
 
-import csv
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,9 +16,55 @@ from wmrtrack.engine.metrics import as_floats, summarize
 
 STATUS_NAMES = {0: "ok", 1: "diverged", 2: "singular"}
 FINAL_KEYS = ("x", "y", "theta", "v", "omega", "e1", "e2", "e3", "v_e", "omega_e")
+REPR_METRICS = ("rms_pos_after", "max_pos_after", "settling_time", "peak_torque")
+"""The metrics ``repr(result)`` shows."""
 
 
-@dataclass
+def _bits_equal(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and (
+        a.tobytes() == b.tobytes() if a.size < 4096 else
+        bool(np.array_equal(np.ascontiguousarray(a).view(np.uint8),
+                            np.ascontiguousarray(b).view(np.uint8))))
+
+
+def _same(a, b) -> bool:
+    """Equal, NaN equal to NaN, through dicts, lists and tuples."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    view = np.asarray(a).view()
+    view.flags.writeable = False
+    return view
+
+
+def _common_base(data: dict):
+    """The 2-D (samples, channels) view whose columns are ``data``'s arrays in
+    order (each a column of one row-major block, as the engine records them), or None."""
+    cols = list(data.values())
+    if not cols or not all(isinstance(c, np.ndarray) and c.ndim == 1 for c in cols):
+        return None
+    first = cols[0]
+    step = first.itemsize
+    addr = first.__array_interface__["data"][0]
+    for q, c in enumerate(cols):
+        if (c.dtype != first.dtype or c.shape != first.shape or c.strides != first.strides
+                or c.__array_interface__["data"][0] != addr + q * step):
+            return None
+    if first.strides[0] < len(cols) * step:  # columns would overlap: not a block
+        return None
+    return np.lib.stride_tricks.as_strided(first, shape=(len(first), len(cols)),
+                                           strides=(first.strides[0], step), writeable=False)
+
+
+@dataclass(eq=False, repr=False)
 class Result:
     """One closed-loop run.
 
@@ -90,29 +136,101 @@ class Result:
             "version": self.version,
         }
 
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The channel names, in the order the time-series files hold them."""
+        return tuple(self.data)
+
+    def __len__(self) -> int:
+        """Recorded samples per channel."""
+        return len(self.t)
+
+    def __repr__(self) -> str:
+        m = self.metrics
+        shown = ", ".join(f"{k}={m[k]:.4g}" for k in REPR_METRICS if isinstance(m.get(k), float))
+        t = self.t
+        span = f"t = {t[0]:g} .. {t[-1]:g} s" if len(t) else "no samples"
+        return (f"<Result {self.status}: {span}, {len(t):,} samples x {len(self.data)} channels"
+                f"{', ' + shown if shown else ''}>")
+
+    def __eq__(self, other) -> bool:
+        """Same status, scenario, gains, finals, metrics and version, and every
+        channel equal bit for bit."""
+        if not isinstance(other, Result):
+            return NotImplemented
+        return (self.status == other.status and self.message == other.message
+                and self.scenario == other.scenario and self.version == other.version
+                and all(_same(getattr(self, k), getattr(other, k))
+                        for k in ("gains", "final", "metrics", "extra"))
+                and self.columns == other.columns
+                and all(_bits_equal(self.data[c], other.data[c]) for c in self.columns))
+
+    __hash__ = None
+
+    def summary(self) -> dict:
+        """What ``metrics.json`` holds (with the environment, see :mod:`wmrtrack.provenance`)."""
+        from wmrtrack.provenance import environment
+
+        out = {
+            "status": self.status,
+            "message": self.message,
+            "final": self.final,
+            "gains": self.gains,
+            "metrics": self.metrics,
+            "version": self.version,
+            "environment": environment(),
+        }
+        if self.extra:
+            out["extra"] = self.extra
+        return out
+
+    def to_parquet(self, path) -> Path:
+        """Write the time series as Parquet, the environment in its metadata;
+        returns the path (:func:`wmrtrack.report.timeseries.write_parquet`)."""
+        from wmrtrack.provenance import environment
+        from wmrtrack.report.timeseries import write_parquet
+
+        return write_parquet(path, self.data, environment())
+
     def to_csv(self, path) -> Path:
-        """Write the time series with a header row; returns the path."""
-        path = Path(path)
-        with path.open("w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(CHANNELS)
-            cols = np.column_stack([self.data[c] for c in CHANNELS])
-            w.writerows(cols.tolist())
-        return path
+        """Write the time series as CSV: a ``# `` line naming the environment,
+        the header row, then shortest round-trip floats; returns the path."""
+        from wmrtrack.provenance import one_line
+        from wmrtrack.report.timeseries import write_csv
+
+        return write_csv(path, self.data, one_line())
 
     def to_pandas(self):
-        """The time series as a pandas DataFrame (needs pandas)."""
+        """The time series as a pandas DataFrame (needs pandas).
+
+        Without a copy when the channels are columns of one 2-D array (a run
+        of the engine: ``Batch`` traces are (samples, channels) row-major, so
+        the frame is one block viewing it); otherwise (a result read back by
+        :func:`wmrtrack.load_result`) each channel stays its own array, also
+        without a copy.  The frame is read-only (it views the result's
+        arrays): ``.copy()`` it to edit.
+        """
         try:
             import pandas as pd
         except ImportError:
             raise ImportError("to_pandas() needs pandas: pip install 'wmrtrack[pandas]'") from None
-        return pd.DataFrame({c: self.data[c] for c in CHANNELS})
+        base = _common_base(self.data)
+        if base is not None:
+            return pd.DataFrame(base, columns=list(self.columns), copy=False)
+        return pd.DataFrame({c: _read_only(v) for c, v in self.data.items()}, copy=False)
 
-    def save(self, folder, figures: bool = True) -> Path:
-        """Write timeseries.csv, metrics.json, scenario.toml (and figures) into ``folder``."""
+    def save(self, folder, figures: bool = True, format: str = "parquet") -> Path:
+        """Write the time series (timeseries.parquet, or timeseries.csv with
+        ``format="csv"``), metrics.json, scenario.toml and the figures into
+        ``folder``; :func:`wmrtrack.load_result` reads it back."""
+        from wmrtrack.report.timeseries import FILE_NAMES
+
+        if format not in FILE_NAMES:
+            raise ValueError(f"format {format!r}: expected one of {', '.join(FILE_NAMES)}")
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        self.to_csv(folder / "timeseries.csv")
+        writer = self.to_parquet if format == "parquet" else self.to_csv
+        writer(folder / FILE_NAMES[format])
         (folder / "metrics.json").write_text(json.dumps(self.summary(), indent=2) + "\n")
         (folder / "scenario.toml").write_text(self.scenario.to_toml())
         if figures:

@@ -16,7 +16,7 @@ own row writer), so the result is a :class:`~wmrtrack.engine.result.Result`
 like any run, with the same metrics (accumulated on the same samples t_k =
 k dt, k < n, as the engine's kernel accumulates them) and three more
 channels, the wheel slip [m/s] (:data:`SLIP`, also columns of
-``timeseries.csv`` after the usual ones, :class:`MujocoResult`):
+the time-series file after the usual ones, :class:`MujocoResult`):
 ``slip_l = r phi'_L - (v - L omega)``, ``slip_r = r phi'_R - (v + L omega)``
 (surface speed of the wheel minus the ground speed of its centre along the
 heading) and ``lateral = -vx sin(theta) + vy cos(theta)`` (Eq 3's
@@ -31,9 +31,7 @@ and returns their summaries, for studies over MuJoCo robots.
 
 from __future__ import annotations
 
-import csv
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -62,16 +60,7 @@ _CH = {name: k for k, name in enumerate(CHANNELS)}
 class MujocoResult(Result):
     """A run on the MuJoCo plant: a :class:`~wmrtrack.engine.result.Result`
     whose time series also hold the wheel slip channels (:data:`SLIP`),
-    written after the usual columns of ``timeseries.csv``."""
-
-    def to_csv(self, path) -> Path:
-        path = Path(path)
-        names = (*CHANNELS, *SLIP)
-        with path.open("w", newline="") as fh:
-            out = csv.writer(fh)
-            out.writerow(names)
-            out.writerows(np.column_stack([self.data[c] for c in names]).tolist())
-        return path
+    written after the usual columns of the time-series file."""
 
 
 def _accumulators(rows, t_settle: float, tol: float, dt: float) -> np.ndarray:

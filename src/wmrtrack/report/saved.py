@@ -1,0 +1,83 @@
+"""A saved run's folder read back: :func:`load_result`.
+
+A run's folder (``wmrtrack run --out DIR``, :meth:`Result.save
+<wmrtrack.engine.result.Result.save>`) holds ``timeseries.parquet`` or
+``timeseries.csv``, ``metrics.json`` and ``scenario.toml``; the figures are
+not read.  Every way a folder can fail to be a run's (missing, unreadable or
+inconsistent files) is a :class:`~wmrtrack.errors.ScenarioError` of one line
+naming the file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from wmrtrack.errors import ScenarioError
+from wmrtrack.report.timeseries import FILE_NAMES, TimeseriesError, file_in, read_timeseries
+
+SUMMARY_KEYS = ("status", "message", "final", "gains", "metrics", "version")
+"""Keys every run's metrics.json holds."""
+
+
+def _bad(path, what: str) -> ScenarioError:
+    return ScenarioError([f"{path}: {what}"], str(path))
+
+
+def _summary(folder: Path) -> dict:
+    path = folder / "metrics.json"
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise _bad(folder, "not a run's folder (no metrics.json)") from None
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise _bad(path, f"not readable JSON ({' '.join(str(err).split())})") from None
+    missing = [k for k in SUMMARY_KEYS if not isinstance(summary, dict) or k not in summary]
+    if missing:
+        raise _bad(path, f"not a run's metrics.json (no {', '.join(missing)})")
+    return summary
+
+
+def load_result(folder):
+    """The :class:`~wmrtrack.engine.result.Result` saved in ``folder``, equal
+    (``==``, every channel bit for bit) to the one that was saved.
+
+    A run on the MuJoCo plant comes back as a
+    :class:`~wmrtrack.plants.mujoco.MujocoResult`.  Raises
+    :class:`~wmrtrack.errors.ScenarioError` (one line) for a folder that is
+    not a run's.
+    """
+    from wmrtrack.engine.channels import CHANNELS
+    from wmrtrack.engine.result import Result
+    from wmrtrack.scenario.scenario import load_scenario
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise _bad(folder, "no such folder" if not folder.exists() else "not a folder")
+    summary = _summary(folder)
+    if not (folder / "scenario.toml").is_file():
+        raise _bad(folder, "not a run's folder (no scenario.toml)")
+    scenario = load_scenario(folder / "scenario.toml")
+    path = file_in(folder)
+    if path is None:
+        raise _bad(folder, f"not a run's folder (no {' or '.join(FILE_NAMES.values())})")
+    try:
+        data, _ = read_timeseries(path)
+    except TimeseriesError as err:
+        raise ScenarioError([str(err)], str(path)) from None
+    missing = [c for c in CHANNELS if c not in data]
+    if missing:
+        raise _bad(path, f"not a run's time series (no column {', '.join(missing[:3])}"
+                   f"{' ...' if len(missing) > 3 else ''})")
+    t = data["t"]
+    t_final = scenario.simulation.t_final
+    if summary["status"] == "ok" and (len(t) < 2 or not math.isclose(t[-1], t_final, rel_tol=1e-9)):
+        end = f"ends at t = {t[-1]:g} s" if len(t) else "has no rows"
+        raise _bad(path, f"cut short: it {end}, the run ran to t_final = {t_final:g} s")
+    cls = Result
+    if getattr(scenario.plant, "type", None) == "mujoco":
+        from wmrtrack.plants.mujoco import MujocoResult as cls
+    return cls(data=data, status=summary["status"], message=summary["message"], scenario=scenario,
+               gains=summary["gains"], final=summary["final"], metrics=summary["metrics"],
+               version=summary["version"], extra=summary.get("extra", {}))

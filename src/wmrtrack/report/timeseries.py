@@ -1,0 +1,153 @@
+"""A run's time series on disk: ``timeseries.parquet`` (the default) or ``timeseries.csv``.
+
+Both are written in chunks of :data:`CHUNK_ROWS` rows, so memory grows by a
+chunk while writing, not by the whole file, and both read back bit for bit:
+
+* Parquet: one float64 column per channel, zstd-compressed with the
+  byte-stream-split encoding, one row group per chunk; the key
+  ``wmrtrack.provenance`` of the schema metadata holds
+  :func:`wmrtrack.provenance.environment` as JSON.
+* CSV: a ``# `` first line with :func:`wmrtrack.provenance.one_line`, the
+  header row, then one row per sample with each float in its shortest
+  round-trip form (Arrow's CSV writer; two chunks are formatted at once on
+  two threads, which Arrow runs without the GIL).  Readers skip the first
+  line: ``pandas.read_csv(path, comment="#")``,
+  ``numpy.loadtxt(path, delimiter=",", skiprows=2)``.
+
+pyarrow is imported here only.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+FORMATS = ("parquet", "csv")
+"""File formats of a run's time series; the first is the default."""
+
+FILE_NAMES = {"parquet": "timeseries.parquet", "csv": "timeseries.csv"}
+"""The file each format is written to in a run's folder."""
+
+CHUNK_ROWS = 1 << 17
+"""Rows converted and written at a time (131,072 rows of 28 channels: 29 MB)."""
+
+PROVENANCE_KEY = b"wmrtrack.provenance"
+"""Parquet schema metadata key holding the environment that wrote the file (JSON)."""
+
+
+def _chunk(columns: Mapping[str, np.ndarray], lo: int, hi: int):
+    import pyarrow as pa
+
+    return pa.table({name: np.ascontiguousarray(col[lo:hi], dtype=np.float64)
+                     for name, col in columns.items()})
+
+
+def _length(columns: Mapping[str, np.ndarray]) -> int:
+    lengths = {len(c) for c in columns.values()}
+    if len(lengths) != 1:
+        raise ValueError(f"time series columns differ in length: {sorted(lengths)}")
+    return lengths.pop()
+
+
+def write_parquet(path, columns: Mapping[str, np.ndarray], environment: dict | None = None) -> Path:
+    """Write ``columns`` (name -> 1-D float array, all one length) to ``path``."""
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    n = _length(columns)
+    schema = _chunk(columns, 0, 0).schema
+    if environment is not None:
+        schema = schema.with_metadata({PROVENANCE_KEY: json.dumps(environment).encode()})
+    with pq.ParquetWriter(path, schema, compression="zstd", use_dictionary=False,
+                          use_byte_stream_split=True, write_statistics=False) as out:
+        for lo in range(0, max(n, 1), CHUNK_ROWS):
+            out.write_table(_chunk(columns, lo, min(lo + CHUNK_ROWS, n)).replace_schema_metadata(
+                schema.metadata), row_group_size=CHUNK_ROWS)
+    return path
+
+
+def _csv_text(columns, lo, hi) -> bytes:
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    sink = pa.BufferOutputStream()
+    pcsv.write_csv(_chunk(columns, lo, hi), sink,
+                   pcsv.WriteOptions(include_header=False, quoting_style="none"))
+    return sink.getvalue().to_pybytes()
+
+
+def write_csv(path, columns: Mapping[str, np.ndarray], comment: str | None = None) -> Path:
+    """Write ``columns`` to ``path`` as CSV, ``# comment`` first if given."""
+    path = Path(path)
+    n = _length(columns)
+    starts = range(0, n, CHUNK_ROWS)
+    with path.open("wb") as fh:
+        if comment is not None:
+            fh.write(f"# {comment}\n".encode())
+        fh.write((",".join(columns) + "\n").encode())
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            pending = []
+            for lo in starts:  # at most two chunks formatted ahead of the one written
+                pending.append(pool.submit(_csv_text, columns, lo, min(lo + CHUNK_ROWS, n)))
+                if len(pending) > 2:
+                    fh.write(pending.pop(0).result())
+            for fut in pending:
+                fh.write(fut.result())
+    return path
+
+
+class TimeseriesError(ValueError):
+    """A time-series file that is missing, unreadable or not a run's."""
+
+
+def read_timeseries(path) -> tuple[dict[str, np.ndarray], dict | None]:
+    """(columns, environment) of a file written by :func:`write_parquet` or
+    :func:`write_csv` (the format from its suffix); ``environment`` is the
+    recorded environment (a dict from Parquet, the ``# `` line from CSV), or
+    None when the file records none.  Raises :class:`TimeseriesError`."""
+    import pyarrow as pa
+
+    path = Path(path)
+    try:
+        if path.suffix == ".parquet":
+            import pyarrow.parquet as pq
+
+            table = pq.read_table(path)
+            meta = (table.schema.metadata or {}).get(PROVENANCE_KEY)
+            env = json.loads(meta) if meta else None
+        else:
+            import pyarrow.csv as pcsv
+
+            with path.open("rb") as fh:
+                first = fh.readline()
+                header = fh.readline() if first.startswith(b"#") else first
+            env = first[1:].decode("utf-8", "replace").strip() if first.startswith(b"#") else None
+            names = header.decode("utf-8").strip().split(",")
+            table = pcsv.read_csv(path, pcsv.ReadOptions(skip_rows=1 if env is not None else 0),
+                                  convert_options=pcsv.ConvertOptions(
+                                      column_types={n: pa.float64() for n in names}))
+    except (OSError, pa.ArrowException, ValueError, UnicodeDecodeError) as err:
+        if isinstance(err, FileNotFoundError):
+            raise TimeseriesError(f"{path}: missing") from None
+        raise TimeseriesError(f"{path}: not a readable time series ({' '.join(str(err).split())})") \
+            from None
+    out = {}
+    for name, col in zip(table.column_names, table.columns):
+        if not pa.types.is_floating(col.type) and not pa.types.is_integer(col.type):
+            raise TimeseriesError(f"{path}: column {name!r} is not numeric ({col.type})")
+        out[name] = col.to_numpy().astype(np.float64, copy=False)
+    return out, env
+
+
+def file_in(folder) -> Path | None:
+    """The time-series file of a run's folder (Parquet first), or None."""
+    for fmt in FORMATS:
+        p = Path(folder) / FILE_NAMES[fmt]
+        if p.is_file():
+            return p
+    return None
+
