@@ -24,7 +24,7 @@ def test_init_check_run_animate_as_in_the_readme(tmp_path):
     assert res.err == ""  # stderr is not a terminal: no progress line
     names = sorted(p.name for p in (tmp_path / "out").iterdir())
     assert names == ["animation.gif", "controls.png", "errors.png", "metrics.json", "path.png",
-                     "scenario.toml", "states.png", "timeseries.csv"]
+                     "scenario.toml", "states.png", "timeseries.parquet"]
     summary = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert summary["status"] == "ok"
     assert summary["gains"]["k1"] == pytest.approx(1.789, abs=1e-3)  # Table 1

@@ -67,10 +67,11 @@ def test_run_writes_timeseries_metrics_and_resolved_scenario(tmp_path):
     out = tmp_path / "out"
     proc = _run("run", str(sc), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
-    with (out / "timeseries.csv").open() as fh:
-        rows = list(csv.reader(fh))
-    assert set(REQUIRED) <= set(rows[0])
-    assert len(rows) == 30001 + 1
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "timeseries.parquet")  # the default format
+    assert set(REQUIRED) <= set(table.column_names)
+    assert table.num_rows == 30001
     m = json.loads((out / "metrics.json").read_text())
     assert m["status"] == "ok"
     assert m["gains"]["k1"] == 1.949

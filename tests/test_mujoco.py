@@ -206,12 +206,18 @@ def test_from_plant_needs_a_plant_that_defines_a_robot():
 def test_wmrtrack_run_writes_the_usual_outputs(tmp_path):
     text = Path(PAPER).read_text().replace("t_final = 30.0", "t_final = 0.5")
     (tmp_path / "mj.toml").write_text(text)
-    out = invoke("run", tmp_path / "mj.toml", "--out", tmp_path / "out", "--no-figures", "-q")
+    out = invoke("run", tmp_path / "mj.toml", "--out", tmp_path / "out", "--no-figures", "-q",
+                 "--format", "csv")
     assert out.code == 0, out.err
     assert {p.name for p in (tmp_path / "out").iterdir()} >= {"timeseries.csv", "metrics.json",
                                                                "scenario.toml"}
-    header = (tmp_path / "out" / "timeseries.csv").read_text().splitlines()[0].split(",")
-    assert header == [*CHANNELS, "slip_l", "slip_r", "lateral"]  # the usual columns, then the slip
+    lines = (tmp_path / "out" / "timeseries.csv").read_text().splitlines()
+    assert lines[0].startswith("# wmrtrack ")  # the environment, then the header
+    assert lines[1].split(",") == [*CHANNELS, "slip_l", "slip_r", "lateral"]  # then the slip
+    from wmrtrack import load_result
+
+    back = load_result(tmp_path / "out")  # read back: a MujocoResult, equal to the run
+    assert type(back).__name__ == "MujocoResult" and back == w.simulate(load_scenario(tmp_path / "mj.toml"))
     again = load_scenario(tmp_path / "out" / "scenario.toml")  # the written scenario loads again
     assert again.plant == load_scenario(PAPER).plant and again.robot == load_scenario(PAPER).robot
 

@@ -162,7 +162,7 @@ def _wait_for_partial(tmp_path, proc, timeout=300.0) -> Path:
 def test_run_killed_while_writing_leaves_no_folder(tmp_path, signum, code):
     proc, out = _start(tmp_path)
     partial = _wait_for_partial(tmp_path, proc)
-    while not any(partial.glob("*.csv")) and proc.poll() is None:
+    while not any(partial.glob("timeseries.*")) and proc.poll() is None:
         time.sleep(0.01)  # well inside the writing
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
@@ -196,6 +196,6 @@ def test_force_run_killed_keeps_the_previous_result_and_a_complete_one_replaces_
                           timeout=300)
     assert done.returncode == 0, done.stderr
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["metrics.json", "scenario.toml", "timeseries.csv"]
+    assert names == ["metrics.json", "scenario.toml", "timeseries.parquet"]
     assert '"status": "ok"' in (out / "metrics.json").read_text()
     assert _leftovers(tmp_path) == []

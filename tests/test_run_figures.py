@@ -13,7 +13,7 @@ from PIL import Image
 
 from wmrtrack import Scenario, simulate
 from wmrtrack.report.animation import frame_plan
-from wmrtrack.report.plots import DPI, ROBOT_STYLE, RUN_FIGURES, _save, envelope, run_figures
+from wmrtrack.report.plots import DPI, ROBOT_STYLE, RUN_FIGURES, _save, run_figures
 from wmrtrack.scenario.tables import Simulation
 from wmrtrack.engine.channels import CHANNELS
 from wmrtrack.laws.velocity import CTC
@@ -106,15 +106,6 @@ def test_ctc_controls_have_no_boundary_layer():
     assert any("no sliding surface" in ax.get_title() for ax in fig.axes)
 
 
-def test_envelope_keeps_extremes_and_time_order():
-    t = np.linspace(0, 1, 100_001)
-    y = np.sin(50 * t)
-    y[31_337] = 7.0
-    te, ye = envelope(t, y, points=1000)
-    assert len(te) <= 1000 + 2 * 50 and np.all(np.diff(te) >= 0)
-    assert ye.max() == 7.0 and ye.min() == y.min()
-
-
 def test_animation_gif_frames_size_and_motion(result, tmp_path):
     path = result.animate(tmp_path / "run.gif", fps=10, max_frames=40, dpi=50, size=(4.0, 3.0))
     times, speedup = frame_plan(T_FINAL, 10, 40)
@@ -145,6 +136,8 @@ def test_to_csv_round_trips_every_channel(result, tmp_path):
     path = result.to_csv(tmp_path / "ts.csv")
     with path.open() as fh:
         rows = list(csv.reader(fh))
+    assert rows[0][0].startswith("# wmrtrack ")  # the environment line, then the header
+    rows = rows[1:]
     assert tuple(rows[0]) == CHANNELS
     assert len(rows) - 1 == len(result.t) == round(T_FINAL / 0.002) + 1
     table = np.array(rows[1:], dtype=float)

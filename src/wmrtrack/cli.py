@@ -72,14 +72,17 @@ def cli(debug):
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Folder to write timeseries.csv, metrics.json, scenario.toml and figures into.")
+              help="Folder to write timeseries.parquet (or .csv), metrics.json, scenario.toml "
+              "and figures into.")
+@click.option("--format", "fmt", type=click.Choice(["parquet", "csv"]), default="parquet",
+              show_default=True, help="File format of the time series.")
 @click.option("--force", is_flag=True,
               help="Replace a non-empty output folder (only once the new result is complete).")
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
 @click.option("--animate", is_flag=True, help="Also write animation.gif (a few seconds more).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
 @guarded
-def run(scenario, out, force, no_figures, animate, quiet):
+def run(scenario, out, fmt, force, no_figures, animate, quiet):
     """Simulate one SCENARIO.toml and write its results to --out.
 
     The folder is written whole or not at all: an error or an interruption
@@ -105,8 +108,8 @@ def run(scenario, out, force, no_figures, animate, quiet):
         if not result.ok:
             raise SimulationError(f"{scenario}: {result.message}")
         with output_dir(out, force, protect=[scenario]) as tmp:
-            bar.stage("writing results")
-            result.save(tmp, figures=False)
+            bar.stage(f"writing results ({fmt})")
+            result.save(tmp, figures=False, format=fmt)
             if not no_figures:
                 bar.stage("drawing figures")
                 result.plot(tmp)
@@ -120,6 +123,25 @@ def run(scenario, out, force, no_figures, animate, quiet):
         click.echo(f"{scenario}: {result.status}; at t = {sc.simulation.t_final:g} s: "
                    f"e = ({f['e1']:.3g}, {f['e2']:.3g}, {f['e3']:.3g}), "
                    f"v_e = {f['v_e']:.3g}, omega_e = {f['omega_e']:.3g}; wrote {out}")
+
+
+@cli.command()
+@click.argument("folder", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--animate", is_flag=True, help="Also write animation.gif.")
+@guarded
+def plot(folder, animate):
+    """Redraw the figures of a run saved in FOLDER (by `wmrtrack run --out FOLDER`).
+
+    Reads its time series, metrics.json and scenario.toml and writes
+    path.png, states.png, errors.png and controls.png there again (each
+    file replaced whole).
+    """
+    from wmrtrack.report.plots import redraw
+    from wmrtrack.report.saved import load_result
+
+    result = load_result(folder)
+    written = redraw(result, folder, animate=animate)
+    click.echo(f"{folder}: redrew {', '.join(p.name for p in written)}")
 
 
 def _check_study_tables(sc, path) -> None:

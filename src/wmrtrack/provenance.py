@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import platform
+import sys
 
 
 @functools.lru_cache(maxsize=1)
@@ -19,14 +20,25 @@ def cpu() -> str:
     return platform.processor() or platform.machine()
 
 
+def _version(package: str) -> str:
+    """The version of ``package``: the loaded module's, else the installed
+    distribution's (so that asking does not import numba)."""
+    module = sys.modules.get(package)
+    if module is not None and hasattr(module, "__version__"):
+        return module.__version__
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return "not installed"
+
+
 def environment() -> dict[str, str]:
     """``{"wmrtrack", "numba", "numpy", "python", "cpu"}`` of this process."""
-    import numba
-    import numpy
-
     from wmrtrack import __version__
 
-    return {"wmrtrack": __version__, "numba": numba.__version__, "numpy": numpy.__version__,
+    return {"wmrtrack": __version__, "numba": _version("numba"), "numpy": _version("numpy"),
             "python": platform.python_version(), "cpu": cpu()}
 
 

@@ -125,17 +125,6 @@ class Result:
         k = int(np.argmin(np.abs(self.t - t)))
         return {name: float(v[k]) for name, v in self.data.items()}
 
-    def summary(self) -> dict:
-        """What ``metrics.json`` holds."""
-        return {
-            "status": self.status,
-            "message": self.message,
-            "final": self.final,
-            "gains": self.gains,
-            "metrics": self.metrics,
-            "version": self.version,
-        }
-
     @property
     def columns(self) -> tuple[str, ...]:
         """The channel names, in the order the time-series files hold them."""

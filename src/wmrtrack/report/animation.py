@@ -68,8 +68,10 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     times, speedup = frame_plan(float(t[-1]), fps, max_frames)
     idx = np.clip(np.searchsorted(t, times - 1e-12), 0, len(t) - 1)
 
-    xs = np.concatenate([r["x"], r["x_d"]])
-    ys = np.concatenate([r["y"], r["y_d"]])
+    env = plots.Envelopes(r.data)  # the trail and the reference path: their envelopes
+    lo, hi = env.lo, env.hi
+    xs = np.array([min(lo["x"], lo["x_d"]), max(hi["x"], hi["x_d"])])
+    ys = np.array([min(lo["y"], lo["y_d"]), max(hi["y"], hi["y_d"])])
     extent = float(max(np.ptp(xs), np.ptp(ys), 1e-9))
     body, zoom = plots.drawn_size(r, extent, min_fraction=0.025, max_fraction=0.06)
     pad = 0.05 * extent + 1.2 * body
@@ -80,8 +82,7 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     ax.set_xlim(xs.min() - pad, xs.max() + pad)
     ax.set_ylim(ys.min() - pad, ys.max() + pad)
     ax.set_aspect("equal", adjustable="box")
-    k = plots._stride(len(t))
-    ax.plot(r["x_d"][k], r["y_d"][k], color="0.55", lw=1.0, ls="--", label="reference path")
+    ax.plot(*env.path("x_d", "y_d"), color="0.55", lw=1.0, ls="--", label="reference path")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.3)
@@ -111,8 +112,10 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     background = canvas.copy_from_bbox(fig.bbox)
     frames = []
     palette = None
+    kept = np.arange(len(t)) if env.short else np.union1d(env.index("x"), env.index("y"))
     for n, j in enumerate(idx):
-        trail.set_data(r["x"][: j + 1], r["y"][: j + 1])
+        upto = np.append(kept[:np.searchsorted(kept, j, side="right")], j)
+        trail.set_data(r["x"][upto], r["y"][upto])
         link.set_data([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]])
         point.set_data([r["x_d"][j]], [r["y_d"][j]])
         plots.place_robot(ax, ghost, r["x_d"][j], r["y_d"][j], r["theta_d"][j])

@@ -7,11 +7,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import os
+
 import matplotlib
+
+matplotlib.use("Agg")  # before pyplot: no GUI backend is looked for
+
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-matplotlib.use("Agg")
+from wmrtrack.report.envelope import Envelopes, envelope  # noqa: E402,F401  (envelope: re-exported)
 
 ROBOT = dict(color="tab:blue", lw=1.6, label="robot")
 REF = dict(color="k", lw=1.0, ls="--", label="reference")
@@ -20,19 +25,40 @@ DPI = 110
 """Resolution of the PNG figures [dots per inch]."""
 
 
-def _save(fig, folder, name):
-    path = Path(folder) / name
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
+def png_metadata() -> dict:
+    """PNG text chunks of every figure: the environment that drew it
+    (:func:`wmrtrack.provenance.one_line`) as its Description."""
+    from wmrtrack.provenance import one_line
+
+    return {"Software": f"wmrtrack (matplotlib {matplotlib.__version__})", "Description": one_line()}
+
+
+def save_png(fig, path, dpi: float = DPI, **options) -> Path:
+    """Write ``fig`` to ``path`` as PNG with :func:`png_metadata` (written to a
+    temporary name and renamed, so an earlier file is replaced whole); closes it."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
+    try:
+        fig.savefig(tmp, dpi=dpi, format="png", metadata=png_metadata(), **options)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        plt.close(fig)
     return path
 
 
-def path_axes(ax, results: dict):
-    """XY plane: the reference and each result's path, start and end marked."""
+def _save(fig, folder, name):
+    return save_png(fig, Path(folder) / name)
+
+
+def path_axes(ax, results: dict, envelopes: dict | None = None):
+    """XY plane: the reference and each result's path, start and end marked
+    (``envelopes``: an :class:`Envelopes` per label, made if not given)."""
+    env = envelopes or {label: Envelopes(r.data) for label, r in results.items()}
     first = next(iter(results.values()))
-    ax.plot(first["x_d"], first["y_d"], **REF)
+    ax.plot(*env[next(iter(results))].path("x_d", "y_d"), **REF)
     for (label, r), color in zip(results.items(), plt.rcParams["axes.prop_cycle"].by_key()["color"]):
-        ax.plot(r["x"], r["y"], color=color, lw=1.5, label=label)
+        ax.plot(*env[label].path("x", "y"), color=color, lw=1.5, label=label)
         ax.plot(r["x"][0], r["y"][0], "o", color=color, ms=6)
         ax.plot(r["x"][-1], r["y"][-1], "s", color=color, ms=6)
     ax.plot(first["x_d"][0], first["y_d"][0], "ko", mfc="none", ms=7, label="start (reference)")
@@ -42,11 +68,6 @@ def path_axes(ax, results: dict):
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
 
-
-MAX_POINTS = 4000
-"""Points per line drawn against t: a longer series is drawn as the minimum and
-maximum of each of MAX_POINTS/2 bins, so peaks, dips and chattering stay
-visible (the CSV keeps every sample)."""
 
 LABELS = {
     "x": ("$x$", "m"), "y": ("$y$", "m"), "theta": (r"$\theta$", "rad"),
@@ -63,28 +84,6 @@ LABELS = {
 """Plot label and unit of each channel."""
 
 ERRORS = ("e1", "e2", "e3", "v_e", "omega_e")
-
-
-def _stride(n: int) -> slice:
-    return slice(None, None, max(1, int(np.ceil(n / MAX_POINTS))))
-
-
-def envelope(t, y, points: int = MAX_POINTS):
-    """(t, y) cut to about ``points`` points, keeping each bin's min and max in time order."""
-    t, y = np.asarray(t), np.asarray(y)
-    bins = points // 2
-    n = len(y)
-    if n <= points:
-        return t, y
-    width = n // bins
-    m = width * bins
-    block = y[:m].reshape(bins, width)
-    base = np.arange(bins) * width
-    lo = base + np.argmin(block, axis=1)
-    hi = base + np.argmax(block, axis=1)
-    idx = np.sort(np.stack([lo, hi], axis=1), axis=1).ravel()
-    idx = np.concatenate([idx, np.arange(m, n)])
-    return t[idx], y[idx]
 
 
 def _label(name: str, unit: bool = True) -> str:
@@ -150,33 +149,32 @@ def drawn_size(result, extent: float, min_fraction: float = 0.015,
     return size, size / L
 
 
-def _extent(*arrays) -> float:
-    xs = np.concatenate([np.asarray(a[0]) for a in arrays])
-    ys = np.concatenate([np.asarray(a[1]) for a in arrays])
-    return float(max(np.ptp(xs), np.ptp(ys), 1e-9))
-
-
 def outline_times(t_final: float, n: int = 7) -> np.ndarray:
     """Times at which path.png draws the robot: denser early, where the transient is."""
     return t_final * np.linspace(0.0, 1.0, n) ** 1.6
 
 
-def path_figure(result):
+def _envelopes(result, env):
+    return env if env is not None else Envelopes(result.data)
+
+
+def path_figure(result, env: Envelopes | None = None):
     """path.png: reference and robot in the plane, start and end marked, the
     robot's outline at a few times with the reference point it should be at."""
+    env = _envelopes(result, env)
     fig, ax = plt.subplots(figsize=(8, 6), layout="constrained")
     r = result
-    k = _stride(len(r.t))
-    ax.plot(r["x_d"][k], r["y_d"][k], color="k", lw=1.0, ls="--", label="reference", zorder=2)
-    ax.plot(r["x"][k], r["y"][k], color="tab:blue", lw=1.6, label="robot", zorder=3)
-    extent = _extent((r["x"], r["y"]), (r["x_d"], r["y_d"]))
+    ax.plot(*env.path("x_d", "y_d"), color="k", lw=1.0, ls="--", label="reference", zorder=2)
+    ax.plot(*env.path("x", "y"), color="tab:blue", lw=1.6, label="robot", zorder=3)
+    lo, hi = env.lo, env.hi
+    xmin, xmax = min(lo["x"], lo["x_d"]), max(hi["x"], hi["x_d"])
+    ymin, ymax = min(lo["y"], lo["y_d"]), max(hi["y"], hi["y_d"])
+    extent = float(max(xmax - xmin, ymax - ymin, 1e-9))
     size, zoom = drawn_size(r, extent)
     t_final = float(r.t[-1])
     labelled: list = []
-    xs = np.concatenate([r["x"], r["x_d"]])
-    xmin, xspan = float(xs.min()), float(np.ptp(xs))
-    for i, t in enumerate(outline_times(t_final)):
-        j = int(np.argmin(np.abs(r.t - t)))
+    xspan = xmax - xmin
+    for i, j in enumerate(env.nearest(outline_times(t_final)).tolist()):
         draw_robot(ax, r["x"][j], r["y"][j], r["theta"][j], size, alpha=0.9,
                    zorder=4 + i / 100)
         ax.plot([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]], color="0.4", lw=0.8, ls=":",
@@ -207,19 +205,19 @@ def path_figure(result):
     return fig
 
 
-def states_figure(result):
+def states_figure(result, env: Envelopes | None = None):
     """states.png: x, y, theta, v, omega of the robot against t, with the
     reference (and for v, omega the steering law's commands v_c, omega_c)."""
-    r = result
+    env = _envelopes(result, env)
     fig, axes = plt.subplots(5, 1, figsize=(8, 9.5), sharex=True, layout="constrained")
     rows = [("x", ["x_d"]), ("y", ["y_d"]), ("theta", ["theta_d"]), ("v", ["v_c", "v_d"]),
             ("omega", ["omega_c", "omega_d"])]
     for ax, (name, refs) in zip(axes, rows):
-        ax.plot(*envelope(r.t, r[name]), color="tab:blue", lw=1.5,
+        ax.plot(*env[name], color="tab:blue", lw=1.5,
                 label=_label(name, False) + " (robot)")
         for ref, (color, ls) in zip(refs, [("k", "--"), ("tab:orange", ":")]):
             what = "command" if ref.endswith("_c") else "reference"
-            ax.plot(*envelope(r.t, r[ref]), color=color, lw=1.1, ls=ls,
+            ax.plot(*env[ref], color=color, lw=1.1, ls=ls,
                     label=f"{_label(ref, False)} ({what})")
         ax.set_ylabel(_label(name))
         ax.grid(alpha=0.3)
@@ -229,10 +227,10 @@ def states_figure(result):
     return fig
 
 
-def errors_figure(result):
+def errors_figure(result, env: Envelopes | None = None):
     """errors.png: tracking errors (Eq 6) and velocity errors (Eq 10), with
     their magnitudes on a log scale so the steady state is readable."""
-    r = result
+    env = _envelopes(result, env)
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True, layout="constrained")
     groups = [(axes[0, 0], ("e1", "e2"), "position error [m]"),
               (axes[0, 1], ("e3",), "heading error [rad]"),
@@ -240,7 +238,7 @@ def errors_figure(result):
     colors = dict(zip(ERRORS, ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")))
     for ax, names, ylabel in groups:
         for n in names:
-            ax.plot(*envelope(r.t, r[n]), color=colors[n], lw=1.2, label=_label(n))
+            ax.plot(*env[n], color=colors[n], lw=1.2, label=_label(n))
         ax.axhline(0.0, color="0.5", lw=0.6)
         ax.set_ylabel(ylabel)
         ax.legend(loc="upper right", fontsize=8)
@@ -248,12 +246,10 @@ def errors_figure(result):
     tiny = np.finfo(float).tiny
     floor = []
     for n in ERRORS:
-        mag = np.abs(r[n])
-        ax.semilogy(*envelope(r.t, np.maximum(mag, tiny)), color=colors[n], lw=1.0,
+        ax.semilogy(*env.magnitude(n, tiny), color=colors[n], lw=1.0,
                     label=f"|{_label(n, False)}| [{LABELS[n][1]}]")
-        tail = mag[len(mag) // 2:]
-        if np.any(tail > 0):
-            floor.append(np.min(tail[tail > 0]))
+        if np.isfinite(env.late_min_pos[n]):  # the smallest |n| > 0 over the second half
+            floor.append(env.late_min_pos[n])
     low = max(min(floor) / 10, 1e-14) if floor else 1e-14
     ax.set_ylim(bottom=low)
     ax.set_ylabel("magnitude [m], [rad], [m/s], [rad/s]")
@@ -269,21 +265,21 @@ def errors_figure(result):
     return fig
 
 
-def controls_figure(result):
+def controls_figure(result, env: Envelopes | None = None):
     """controls.png: wheel torques, (u1, u2), and the sliding variables of
     Eq 11 with the boundary layer +/- eps of Eq 18 (linear and log scale)."""
-    r = result
+    env = _envelopes(result, env)
     fig = plt.figure(figsize=(11, 8.5), layout="constrained")
     gs = fig.add_gridspec(3, 2)
     ax = fig.add_subplot(gs[0, 0])
-    ax.plot(*envelope(r.t, r["tau_l"]), color="tab:blue", lw=1.1, label=_label("tau_l", False))
-    ax.plot(*envelope(r.t, r["tau_r"]), color="tab:orange", lw=1.1, label=_label("tau_r", False))
+    ax.plot(*env["tau_l"], color="tab:blue", lw=1.1, label=_label("tau_l", False))
+    ax.plot(*env["tau_r"], color="tab:orange", lw=1.1, label=_label("tau_r", False))
     ax.set_ylabel("wheel torque [N m]")
     ax.set_title("Wheel torques")
     top = [ax]
     ax = fig.add_subplot(gs[0, 1], sharex=top[0])
-    ax.plot(*envelope(r.t, r["u1"]), color="tab:green", lw=1.1, label=_label("u1", False))
-    ax.plot(*envelope(r.t, r["u2"]), color="tab:red", lw=1.1, label=_label("u2", False))
+    ax.plot(*env["u1"], color="tab:green", lw=1.1, label=_label("u1", False))
+    ax.plot(*env["u2"], color="tab:red", lw=1.1, label=_label("u2", False))
     ax.set_ylabel("torque sum, difference [N m]")
     ax.set_title("Controls (u1, u2)")
     top.append(ax)
@@ -294,9 +290,10 @@ def controls_figure(result):
         eps = result.gains.get(eps_key)
         lin = fig.add_subplot(gs[row, 0], sharex=top[0])
         log = fig.add_subplot(gs[row, 1], sharex=top[0])
-        lin.plot(*envelope(r.t, r[name]), color=color, lw=1.1, label=_label(name, False))
-        mag = np.maximum(np.abs(r[name]), np.finfo(float).tiny)
-        log.semilogy(*envelope(r.t, mag), color=color, lw=1.0, label=f"|{_label(name, False)}|")
+        tiny = np.finfo(float).tiny
+        lin.plot(*env[name], color=color, lw=1.1, label=_label(name, False))
+        log.semilogy(*env.magnitude(name, tiny), color=color, lw=1.0,
+                     label=f"|{_label(name, False)}|")
         unit = LABELS[name][1]
         what = "sliding variable" if sliding else "velocity error"
         lin.set_ylabel(f"{what} {_label(name, False)} [{unit}]")
@@ -307,7 +304,7 @@ def controls_figure(result):
             lin.set_ylabel(f"{_label(name, False)} [{unit}], zoom ±4{sym}")
             log.axhline(eps, color="k", lw=0.9, ls="--", label=f"{sym} = {eps:g}")
         log.set_ylabel(f"|{_label(name, False)}| [{unit}] (log)")
-        floor = np.min(mag[len(mag) // 2:])
+        floor = max(env.late_min_abs[name], tiny)  # the smallest |s| over the second half
         log.set_ylim(bottom=max(floor / 10, 1e-14))
         axes += [lin, log]
     axes[2].set_title("Sliding variables (Eq 11) in the boundary layer (Eq 18)" if sliding
@@ -332,22 +329,33 @@ def run_figures(result, folder=None):
     With ``folder``, writes them and returns their paths; without, returns
     the matplotlib figures by file name.
     """
-    figs = {name: make(result) for name, make in RUN_FIGURES.items()}
+    env = Envelopes(result.data)  # one pass over the samples for the four figures
     if folder is None:
-        return figs
-    return [_save(f, folder, name) for name, f in figs.items()]
+        return {name: make(result, env) for name, make in RUN_FIGURES.items()}
+    return [_save(make(result, env), folder, name) for name, make in RUN_FIGURES.items()]
+
+
+def redraw(result, folder, animate: bool = False) -> list[Path]:
+    """Write the figures of ``result`` (and animation.gif) into ``folder``
+    again, each file replaced whole; returns their paths."""
+    paths = run_figures(result, folder)
+    if animate:
+        from wmrtrack.report.animation import animate as write_gif
+
+        paths.append(write_gif(result, Path(folder) / "animation.gif"))
+    return paths
 
 
 def paper_figures(results: dict, folder) -> list[Path]:
     """fig5.png, fig6.png, fig7.png and path.png from :func:`wmrtrack.studies.paper.cases` results."""
-    nom = results["nominal"]
-    t = nom.t
+    env = {name: Envelopes(r.data) for name, r in results.items()}
+    e = env["nominal"]
     out = []
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     for ax, (name, ref, label) in zip(axes, [("x", "x_d", "x [m]"), ("y", "y_d", "y [m]"),
                                              ("theta", "theta_d", "theta [rad]")]):
-        ax.plot(*envelope(t, nom[name]), **ROBOT)
-        ax.plot(*envelope(t, nom[ref]), **REF)
+        ax.plot(*e[name], **ROBOT)
+        ax.plot(*e[ref], **REF)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
@@ -357,8 +365,8 @@ def paper_figures(results: dict, folder) -> list[Path]:
 
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for ax, (name, label) in zip(axes, [("v_e", "v - v_c [m/s]"), ("omega_e", "omega - omega_c [rad/s]")]):
-        ax.plot(*envelope(t, nom[name]), color="tab:blue", label="full Eq 15")
-        ax.plot(*envelope(t, results["nominal_as_published"][name]), color="tab:green", ls=":",
+        ax.plot(*e[name], color="tab:blue", label="full Eq 15")
+        ax.plot(*env["nominal_as_published"][name], color="tab:green", ls=":",
                 label="as published (no omega_d')")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
@@ -372,9 +380,9 @@ def paper_figures(results: dict, folder) -> list[Path]:
              ("ctc_as_published", "CTC (Eq 23 as printed)", "tab:orange", "--")]
     for row, (name, label) in enumerate([("v_e", "v - v_c [m/s]"), ("omega_e", "omega - omega_c [rad/s]")]):
         for case, lab, color, ls in pairs:
-            r = results[case]
-            axes[row, 0].plot(*envelope(r.t, r[name]), color=color, ls=ls, label=lab)
-            axes[row, 1].semilogy(*envelope(r.t, np.abs(r[name]) + 1e-300), color=color, ls=ls, label=lab)
+            t, mag = env[case].magnitude(name)
+            axes[row, 0].plot(*env[case][name], color=color, ls=ls, label=lab)
+            axes[row, 1].semilogy(t, mag + 1e-300, color=color, ls=ls, label=lab)
         axes[row, 0].set_ylabel(label)
         axes[row, 1].set_ylabel(f"|{name}| (log)")
         axes[row, 1].set_ylim(1e-7, None)
@@ -389,7 +397,9 @@ def paper_figures(results: dict, folder) -> list[Path]:
     out.append(_save(fig, folder, "fig7.png"))
 
     fig, ax = plt.subplots(figsize=(8, 5.5))
-    path_axes(ax, {"ISMC nominal": nom, "ISMC +10 %": results["uncertain"], "CTC +10 %": results["ctc"]})
+    shown = {"ISMC nominal": "nominal", "ISMC +10 %": "uncertain", "CTC +10 %": "ctc"}
+    path_axes(ax, {label: results[k] for label, k in shown.items()},
+              {label: env[k] for label, k in shown.items()})
     ax.set_title("Paths in the plane: y = sin(0.5x) + 0.5x + 1")
     out.append(_save(fig, folder, "path.png"))
     return out

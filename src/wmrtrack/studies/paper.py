@@ -155,6 +155,9 @@ def reproduce(folder) -> Report:
     summary = _summary(results)
     md = table_markdown(results, ref0)
     (folder / "table1.md").write_text(md)
-    (folder / "paper_results.json").write_text(json.dumps(summary, indent=2) + "\n")
+    from wmrtrack.provenance import environment
+
+    written = {**summary, "environment": environment()}
+    (folder / "paper_results.json").write_text(json.dumps(written, indent=2) + "\n")
     paper_figures(results, folder)
     return Report(results, summary, md)

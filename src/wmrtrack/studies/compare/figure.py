@@ -66,7 +66,6 @@ def figure(result, path) -> Path:
             fig.colorbar(im, ax=ax, fraction=0.03, pad=0.01)
     fig.suptitle("wmrtrack compare: steering / velocity law × reference × condition "
                  "(lower is better; hatched = failed run)", fontsize=11)
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from wmrtrack.report.plots import save_png
+
+    return save_png(fig, Path(path), dpi=110)  # with the environment as PNG metadata

@@ -26,9 +26,13 @@ MD_COLUMNS = {
 
 
 def write_csv(rows, path) -> Path:
-    """compare.csv: key columns, one column per metric (empty when not ok), status, message."""
+    """compare.csv: a ``# `` line naming the environment (:func:`wmrtrack.provenance.one_line`),
+    then key columns, one column per metric (empty when not ok), status, message."""
+    from wmrtrack.provenance import one_line
+
     path = Path(path)
     with path.open("w", newline="") as fh:
+        fh.write(f"# {one_line()}\n")
         w = csv.writer(fh)
         w.writerow([*KEY_COLUMNS, *METRIC_COLUMNS, "status", "message"])
         for r in rows:

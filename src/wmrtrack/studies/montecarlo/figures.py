@@ -23,11 +23,10 @@ def _figures(result, folder: Path) -> list[Path]:
 
     from wmrtrack.engine.channels import CHANNELS
 
+    from wmrtrack.report.plots import save_png
+
     def save(fig, name):
-        path = folder / name
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return path
+        return save_png(fig, folder / name, dpi=110)  # with the environment as PNG metadata
 
     ok = result.ok
     n_ok = int(ok.sum())

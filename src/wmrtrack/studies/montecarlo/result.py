@@ -95,10 +95,14 @@ class MonteCarloResult:
             yield row
 
     def to_csv(self, path) -> Path:
-        """samples.csv: sample, child_seed, the varied keys, status, message, :data:`METRIC_COLUMNS`."""
+        """samples.csv: a ``# `` line naming the environment, then sample, child_seed,
+        the varied keys, status, message, :data:`METRIC_COLUMNS`."""
+        from wmrtrack.provenance import one_line
+
         path = Path(path)
         columns = ["sample", "child_seed", *self.keys, "status", "message", *METRIC_COLUMNS]
         with path.open("w", newline="") as fh:
+            fh.write(f"# {one_line()}\n")
             w = csv.DictWriter(fh, fieldnames=columns)
             w.writeheader()
             for row in self.rows():
@@ -110,7 +114,10 @@ class MonteCarloResult:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         self.to_csv(folder / "samples.csv")
-        (folder / "summary.json").write_text(json.dumps(self.summary(), indent=2) + "\n")
+        from wmrtrack.provenance import environment
+
+        summary = {**self.summary(), "environment": environment()}
+        (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         (folder / "scenario.toml").write_text(self.scenario.to_toml())
         if figures:
             self.plot(folder)

@@ -36,10 +36,14 @@ def tuned_toml(result) -> str:
 
 
 def write_history(result, path: Path) -> Path:
-    """history.csv: one row per candidate evaluated (stage search or confirm)."""
+    """history.csv: a ``# `` line naming the environment, then one row per
+    candidate evaluated (stage search or confirm)."""
     rows = result.history
     columns = list(rows[0]) if rows else ["stage", "generation", "candidate", *result.keys]
+    from wmrtrack.provenance import one_line
+
     with Path(path).open("w", newline="") as fh:
+        fh.write(f"# {one_line()}\n")
         w = csv.DictWriter(fh, fieldnames=columns)
         w.writeheader()
         for row in rows:
@@ -112,6 +116,8 @@ def figures(result, folder: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from wmrtrack.report.plots import save_png
+
     folder = Path(folder)
     out = []
     rows = [r for r in result.history if r["stage"] == "search"]
@@ -135,8 +141,7 @@ def figures(result, folder: Path) -> list[Path]:
     ax.set_title("Convergence" + (" (interrupted)" if result.interrupted else ""))
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(folder / "convergence.png", dpi=110)
-    plt.close(fig)
+    save_png(fig, folder / "convergence.png", dpi=110)
     out.append(folder / "convergence.png")
 
     fig, axes = plt.subplots(1, len(_SHOWN), figsize=(4 * len(_SHOWN), 4))
@@ -154,8 +159,7 @@ def figures(result, folder: Path) -> list[Path]:
     fig.suptitle(f"Held-out samples ({s['samples']}): whiskers 5-95 %; failures {s['failures']} "
                  f"(scenario), {t['failures']} (tuned)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(folder / "comparison.png", dpi=110)
-    plt.close(fig)
+    save_png(fig, folder / "comparison.png", dpi=110)
     out.append(folder / "comparison.png")
     return out
 
@@ -166,7 +170,10 @@ def save(result, folder, figures_too: bool = True) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "tuned.toml").write_text(tuned_toml(result))
     write_history(result, folder / "history.csv")
-    (folder / "summary.json").write_text(json.dumps(summary(result), indent=2) + "\n")
+    from wmrtrack.provenance import environment
+
+    written = {**summary(result), "environment": environment()}
+    (folder / "summary.json").write_text(json.dumps(written, indent=2) + "\n")
     (folder / "comparison.md").write_text(comparison_markdown(result))
     if figures_too:
         figures(result, folder)
