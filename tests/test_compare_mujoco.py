@@ -127,7 +127,7 @@ def test_cli_writes_mujoco_rows_and_a_spec_that_reads_back(tmp_path, both):
     assert compare.load_spec(out / "spec.toml") == spec
     text = (out / "compare.md").read_text()
     assert "## `paper` — `mujoco`" in text and "diverged: MuJoCo found the simulation unstable" in text
-    rows = (out / "compare.csv").read_text().splitlines()
+    rows = (out / "compare.csv").read_text().splitlines()[1:]  # after the environment line
     assert len(rows) == 1 + len(result.rows)
     assert rows[2].startswith("ailon,ismc,paper,mujoco,") and repr(result.rows[1]["ise"]) in rows[2]
     # the MuJoCo runs on worker processes: the same file

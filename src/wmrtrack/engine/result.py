@@ -21,11 +21,15 @@ REPR_METRICS = ("rms_pos_after", "max_pos_after", "settling_time", "peak_torque"
 
 
 def _bits_equal(a, b) -> bool:
+    """Same shape, dtype and bits (so -0.0 differs from 0.0); NaN equals NaN
+    whatever its sign and payload (CSV text keeps neither)."""
     a, b = np.asarray(a), np.asarray(b)
-    return a.shape == b.shape and a.dtype == b.dtype and (
-        a.tobytes() == b.tobytes() if a.size < 4096 else
-        bool(np.array_equal(np.ascontiguousarray(a).view(np.uint8),
-                            np.ascontiguousarray(b).view(np.uint8))))
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    if a.dtype != np.float64:
+        return bool(np.array_equal(a, b))
+    differ = a.view(np.uint64) != b.view(np.uint64)
+    return not differ.any() or bool(np.all(np.isnan(a[differ]) & np.isnan(b[differ])))
 
 
 def _same(a, b) -> bool:
@@ -144,7 +148,7 @@ class Result:
 
     def __eq__(self, other) -> bool:
         """Same status, scenario, gains, finals, metrics and version, and every
-        channel equal bit for bit."""
+        channel equal bit for bit (any NaN equal to any NaN)."""
         if not isinstance(other, Result):
             return NotImplemented
         return (self.status == other.status and self.message == other.message

@@ -110,7 +110,7 @@ class Envelopes:
             first = b0 + full // w
             starts = r0 + np.arange(0, full, w)
             for src, out in ((chunk, (self._lo, self._hi)), (mag, (self._alo,))):
-                view = src[:, :full].reshape(len(src), -1, w)
+                view = src[:, :full].reshape(len(src), full // w, w)
                 rest = src[:, full:]
                 for arr, pick in zip(out, ("argmin", "argmax")):
                     if full:
