@@ -50,7 +50,8 @@ def _odd(result):
 
 @pytest.mark.parametrize("fmt", ["parquet", "csv"])
 def test_save_and_load_result_round_trip_bit_for_bit(result, tmp_path, fmt, monkeypatch):
-    monkeypatch.setattr(timeseries, "CHUNK_ROWS", 97)  # many chunks, row groups, threads
+    monkeypatch.setattr(timeseries, "CHUNK_ROWS", 97)  # many chunks, row groups,
+    monkeypatch.setattr(timeseries, "CSV_CHUNK_ROWS", 31)  # CSV chunks on two threads
     odd = _odd(result)
     odd.save(tmp_path / "run", figures=False, format=fmt)
     names = sorted(p.name for p in (tmp_path / "run").iterdir())

@@ -136,11 +136,12 @@ def plot(folder, animate):
     path.png, states.png, errors.png and controls.png there again (each
     file replaced whole).
     """
-    from wmrtrack.report.plots import redraw
     from wmrtrack.report.saved import load_result
 
     result = load_result(folder)
-    written = redraw(result, folder, animate=animate)
+    written = result.plot(folder)  # each PNG written to a temporary name, then renamed
+    if animate:
+        written.append(result.animate(folder / "animation.gif"))
     click.echo(f"{folder}: redrew {', '.join(p.name for p in written)}")
 
 

@@ -49,25 +49,6 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return view
 
 
-def _common_base(data: dict):
-    """The 2-D (samples, channels) view whose columns are ``data``'s arrays in
-    order (each a column of one row-major block, as the engine records them), or None."""
-    cols = list(data.values())
-    if not cols or not all(isinstance(c, np.ndarray) and c.ndim == 1 for c in cols):
-        return None
-    first = cols[0]
-    step = first.itemsize
-    addr = first.__array_interface__["data"][0]
-    for q, c in enumerate(cols):
-        if (c.dtype != first.dtype or c.shape != first.shape or c.strides != first.strides
-                or c.__array_interface__["data"][0] != addr + q * step):
-            return None
-    if first.strides[0] < len(cols) * step:  # columns would overlap: not a block
-        return None
-    return np.lib.stride_tricks.as_strided(first, shape=(len(first), len(cols)),
-                                           strides=(first.strides[0], step), writeable=False)
-
-
 @dataclass(eq=False, repr=False)
 class Result:
     """One closed-loop run.
@@ -207,7 +188,9 @@ class Result:
             import pandas as pd
         except ImportError:
             raise ImportError("to_pandas() needs pandas: pip install 'wmrtrack[pandas]'") from None
-        base = _common_base(self.data)
+        from wmrtrack.report.timeseries import column_block
+
+        base = column_block(self.data)
         if base is not None:
             return pd.DataFrame(base, columns=list(self.columns), copy=False)
         return pd.DataFrame({c: _read_only(v) for c, v in self.data.items()}, copy=False)

@@ -11,6 +11,7 @@ otherwise a stated speed-up ("4x real time").
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -138,6 +139,12 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     plt.close(fig)
     durations = [int(round(1000 / fps))] * len(frames)
     durations[-1] = END_HOLD_MS
-    frames[0].save(path, save_all=True, append_images=frames[1:], duration=durations, loop=0,
-                   comment=f"wmrtrack: {pace}, {len(frames)} frames at {fps:g} fps".encode())
+    tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
+    try:  # an earlier file is replaced whole
+        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                       duration=durations, loop=0,
+                       comment=f"wmrtrack: {pace}, {len(frames)} frames at {fps:g} fps".encode())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return path

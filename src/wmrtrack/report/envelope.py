@@ -184,6 +184,6 @@ def _values(chunk, idx):
 def _block(data: dict):
     """A 2-D (samples, channels) view of ``data`` when its arrays are the columns
     of one row-major block (a run of the engine), else None."""
-    from wmrtrack.engine.result import _common_base
+    from wmrtrack.report.timeseries import column_block
 
-    return _common_base(data)
+    return column_block(data)

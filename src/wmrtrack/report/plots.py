@@ -335,17 +335,6 @@ def run_figures(result, folder=None):
     return [_save(make(result, env), folder, name) for name, make in RUN_FIGURES.items()]
 
 
-def redraw(result, folder, animate: bool = False) -> list[Path]:
-    """Write the figures of ``result`` (and animation.gif) into ``folder``
-    again, each file replaced whole; returns their paths."""
-    paths = run_figures(result, folder)
-    if animate:
-        from wmrtrack.report.animation import animate as write_gif
-
-        paths.append(write_gif(result, Path(folder) / "animation.gif"))
-    return paths
-
-
 def paper_figures(results: dict, folder) -> list[Path]:
     """fig5.png, fig6.png, fig7.png and path.png from :func:`wmrtrack.studies.paper.cases` results."""
     env = {name: Envelopes(r.data) for name, r in results.items()}

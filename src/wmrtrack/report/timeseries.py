@@ -1,7 +1,9 @@
 """A run's time series on disk: ``timeseries.parquet`` (the default) or ``timeseries.csv``.
 
-Both are written in chunks of :data:`CHUNK_ROWS` rows, so memory grows by a
-chunk while writing, not by the whole file, and both read back bit for bit:
+Both are written in chunks (:data:`CHUNK_ROWS`, :data:`CSV_CHUNK_ROWS` rows),
+so memory grows by a few chunks while writing, not by the whole file, and
+both read back bit for bit (CSV: any NaN reads back as NaN, without its
+sign bit):
 
 * Parquet: one float64 column per channel, zstd-compressed with the
   byte-stream-split encoding, one row group per chunk; the key
@@ -33,10 +35,32 @@ FILE_NAMES = {"parquet": "timeseries.parquet", "csv": "timeseries.csv"}
 """The file each format is written to in a run's folder."""
 
 CHUNK_ROWS = 1 << 17
-"""Rows converted and written at a time (131,072 rows of 28 channels: 29 MB)."""
+"""Rows converted and written to Parquet at a time (131,072 rows of 28 channels: 29 MB)."""
+
+CSV_CHUNK_ROWS = 1 << 14
+"""Rows formatted as CSV text at a time (16,384 rows of 28 channels: about 9 MB of text)."""
 
 PROVENANCE_KEY = b"wmrtrack.provenance"
 """Parquet schema metadata key holding the environment that wrote the file (JSON)."""
+
+
+def column_block(data: Mapping[str, np.ndarray]):
+    """The 2-D (samples, channels) view whose columns are ``data``'s arrays in
+    order (each a column of one row-major block, as the engine records them), or None."""
+    cols = list(data.values())
+    if not cols or not all(isinstance(c, np.ndarray) and c.ndim == 1 for c in cols):
+        return None
+    first = cols[0]
+    step = first.itemsize
+    addr = first.__array_interface__["data"][0]
+    for q, c in enumerate(cols):
+        if (c.dtype != first.dtype or c.shape != first.shape or c.strides != first.strides
+                or c.__array_interface__["data"][0] != addr + q * step):
+            return None
+    if first.strides[0] < len(cols) * step:  # columns would overlap: not a block
+        return None
+    return np.lib.stride_tricks.as_strided(first, shape=(len(first), len(cols)),
+                                           strides=(first.strides[0], step), writeable=False)
 
 
 def _chunk(columns: Mapping[str, np.ndarray], lo: int, hi: int):
@@ -70,21 +94,23 @@ def write_parquet(path, columns: Mapping[str, np.ndarray], environment: dict | N
     return path
 
 
-def _csv_text(columns, lo, hi) -> bytes:
+def _csv_text(columns, lo, hi):
+    """Rows lo:hi as CSV text (a pyarrow Buffer: written without a copy)."""
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
     sink = pa.BufferOutputStream()
     pcsv.write_csv(_chunk(columns, lo, hi), sink,
                    pcsv.WriteOptions(include_header=False, quoting_style="none"))
-    return sink.getvalue().to_pybytes()
+    return sink.getvalue()
 
 
 def write_csv(path, columns: Mapping[str, np.ndarray], comment: str | None = None) -> Path:
     """Write ``columns`` to ``path`` as CSV, ``# comment`` first if given."""
     path = Path(path)
     n = _length(columns)
-    starts = range(0, n, CHUNK_ROWS)
+    rows = CSV_CHUNK_ROWS
+    starts = range(0, n, rows)
     with path.open("wb") as fh:
         if comment is not None:
             fh.write(f"# {comment}\n".encode())
@@ -92,7 +118,7 @@ def write_csv(path, columns: Mapping[str, np.ndarray], comment: str | None = Non
         with ThreadPoolExecutor(max_workers=2) as pool:
             pending = []
             for lo in starts:  # at most two chunks formatted ahead of the one written
-                pending.append(pool.submit(_csv_text, columns, lo, min(lo + CHUNK_ROWS, n)))
+                pending.append(pool.submit(_csv_text, columns, lo, min(lo + rows, n)))
                 if len(pending) > 2:
                     fh.write(pending.pop(0).result())
             for fut in pending:
