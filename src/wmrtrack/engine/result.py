@@ -58,6 +58,10 @@ class Result:
     values at t_final, ``gains`` the controller gains as run (rule-chosen
     gains resolved), ``metrics`` the run's metrics
     (:data:`wmrtrack.engine.metrics.METRIC_NAMES`).
+
+    :meth:`save` writes a run's folder (the time series as Parquet or CSV,
+    metrics.json, scenario.toml, figures) and :func:`wmrtrack.load_result`
+    reads it back; ``==`` compares everything, the channels bit for bit.
     """
 
     data: dict
