@@ -205,6 +205,13 @@ def _cut_csv(folder):
     path.write_text("".join(lines[: len(lines) // 2]))
 
 
+def _text_parquet(path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pq.write_table(pa.table({c: pa.array(["a", "b"]) for c in CHANNELS}), path)
+
+
 BAD_FOLDERS = {
     "missing folder": (lambda f: f.rename(f.with_name("gone")), "no such folder"),
     "no metrics.json": (lambda f: (f / "metrics.json").unlink(), "no metrics.json"),
@@ -215,6 +222,7 @@ BAD_FOLDERS = {
     "no time series": (lambda f: (f / "timeseries.parquet").unlink(), "no timeseries.parquet or"),
     "corrupt parquet": (lambda f: (f / "timeseries.parquet").write_bytes(b"PAR1 not really"),
                         "not a readable time series"),
+    "parquet of text": (lambda f: _text_parquet(f / "timeseries.parquet"), "is not numeric"),
     "parquet without a channel": (
         lambda f: timeseries.write_parquet(f / "timeseries.parquet", {"t": np.arange(3.0)}),
         "no column x"),

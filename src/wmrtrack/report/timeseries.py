@@ -139,34 +139,53 @@ def read_timeseries(path) -> tuple[dict[str, np.ndarray], dict | None]:
 
     path = Path(path)
     try:
-        if path.suffix == ".parquet":
-            import pyarrow.parquet as pq
-
-            table = pq.read_table(path)
-            meta = (table.schema.metadata or {}).get(PROVENANCE_KEY)
-            env = json.loads(meta) if meta else None
-        else:
-            import pyarrow.csv as pcsv
-
-            with path.open("rb") as fh:
-                first = fh.readline()
-                header = fh.readline() if first.startswith(b"#") else first
-            env = first[1:].decode("utf-8", "replace").strip() if first.startswith(b"#") else None
-            names = header.decode("utf-8").strip().split(",")
-            table = pcsv.read_csv(path, pcsv.ReadOptions(skip_rows=1 if env is not None else 0),
-                                  convert_options=pcsv.ConvertOptions(
-                                      column_types={n: pa.float64() for n in names}))
+        return _read_parquet(path) if path.suffix == ".parquet" else _read_csv(path)
+    except TimeseriesError:
+        raise
     except (OSError, pa.ArrowException, ValueError, UnicodeDecodeError) as err:
         if isinstance(err, FileNotFoundError):
             raise TimeseriesError(f"{path}: missing") from None
         raise TimeseriesError(f"{path}: not a readable time series ({' '.join(str(err).split())})") \
             from None
-    out = {}
-    for name, col in zip(table.column_names, table.columns):
-        if not pa.types.is_floating(col.type) and not pa.types.is_integer(col.type):
-            raise TimeseriesError(f"{path}: column {name!r} is not numeric ({col.type})")
-        out[name] = col.to_numpy().astype(np.float64, copy=False)
-    return out, env
+
+
+def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], str | None]:
+    """Every column as float64 (so that "-0" stays -0.0), after the ``# `` line."""
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    with path.open("rb") as fh:
+        first = fh.readline()
+        header = fh.readline() if first.startswith(b"#") else first
+    env = first[1:].decode("utf-8", "replace").strip() if first.startswith(b"#") else None
+    names = header.decode("utf-8").strip().split(",")
+    table = pcsv.read_csv(path, pcsv.ReadOptions(skip_rows=1 if env is not None else 0),
+                          convert_options=pcsv.ConvertOptions(
+                              column_types={n: pa.float64() for n in names}))
+    return {name: col.to_numpy() for name, col in zip(table.column_names, table.columns)}, env
+
+
+def _read_parquet(path: Path) -> tuple[dict[str, np.ndarray], dict | None]:
+    """Row group by row group into arrays of the whole length: memory is the
+    result plus one row group."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pf = pq.ParquetFile(path)
+    schema = pf.schema_arrow
+    bad = [f"{f.name!r} ({f.type})" for f in schema if not pa.types.is_floating(f.type)
+           and not pa.types.is_integer(f.type)]
+    if bad:
+        raise TimeseriesError(f"{path}: column {bad[0]} is not numeric")
+    meta = (schema.metadata or {}).get(PROVENANCE_KEY)
+    out = {name: np.empty(pf.metadata.num_rows) for name in schema.names}
+    at = 0
+    for i in range(pf.num_row_groups):
+        group = pf.read_row_group(i)
+        for name in schema.names:
+            out[name][at:at + group.num_rows] = group.column(name).to_numpy()
+        at += group.num_rows
+    return out, json.loads(meta) if meta else None
 
 
 def file_in(folder) -> Path | None:
