@@ -40,6 +40,9 @@ CHUNK_ROWS = 1 << 17
 CSV_CHUNK_ROWS = 1 << 14
 """Rows formatted as CSV text at a time (16,384 rows of 28 channels: about 9 MB of text)."""
 
+READ_GROUPS = 2
+"""Parquet row groups read at a time."""
+
 PROVENANCE_KEY = b"wmrtrack.provenance"
 """Parquet schema metadata key holding the environment that wrote the file (JSON)."""
 
@@ -166,25 +169,25 @@ def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], str | None]:
 
 
 def _read_parquet(path: Path) -> tuple[dict[str, np.ndarray], dict | None]:
-    """Row group by row group into arrays of the whole length: memory is the
-    result plus one row group."""
+    """A few row groups at a time (decoded on Arrow's threads) into arrays of the
+    whole length: memory is the result plus those row groups."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     pf = pq.ParquetFile(path)
     schema = pf.schema_arrow
-    bad = [f"{f.name!r} ({f.type})" for f in schema if not pa.types.is_floating(f.type)
-           and not pa.types.is_integer(f.type)]
+    bad = [f"{f.name!r} ({f.type})" for f in schema
+           if not pa.types.is_floating(f.type) and not pa.types.is_integer(f.type)]
     if bad:
         raise TimeseriesError(f"{path}: column {bad[0]} is not numeric")
     meta = (schema.metadata or {}).get(PROVENANCE_KEY)
     out = {name: np.empty(pf.metadata.num_rows) for name in schema.names}
     at = 0
-    for i in range(pf.num_row_groups):
-        group = pf.read_row_group(i)
+    for i in range(0, pf.num_row_groups, READ_GROUPS):
+        part = pf.read_row_groups(range(i, min(i + READ_GROUPS, pf.num_row_groups)))
         for name in schema.names:
-            out[name][at:at + group.num_rows] = group.column(name).to_numpy()
-        at += group.num_rows
+            out[name][at:at + part.num_rows] = part.column(name).to_numpy()
+        at += part.num_rows
     return out, json.loads(meta) if meta else None
 
 
