@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 from .errors import ScenarioError, SimulationError  # noqa: E402  (light: no dependencies)
 
