@@ -139,9 +139,9 @@ def _script() -> list[str]:
     return [sys.executable, "-c", "import sys; from wmrtrack.cli import main; sys.exit(main())"]
 
 
-@pytest.mark.parametrize("module", ["click", "sympy"])
+@pytest.mark.parametrize("module", ["click", "pydantic"])
 def test_ctrl_c_while_the_command_line_starts(module, tmp_path):
-    """SIGINT during the start-up imports (click for every command, sympy for
+    """SIGINT during the start-up imports (click for every command, pydantic for
     check): exit code 130 and one line, no traceback."""
     site = tmp_path / "site"
     site.mkdir()

@@ -125,10 +125,11 @@ def run(scenario, out, force, no_figures, animate, quiet):
 def _check_study_tables(sc, path) -> None:
     """Parse the study tables of a scenario (each study parses its own)."""
     from wmrtrack.scenario.check import located
-    from wmrtrack.studies.montecarlo import MonteCarloSpec
 
     try:
         if "montecarlo" in sc.extras:
+            from wmrtrack.studies.montecarlo import MonteCarloSpec
+
             MonteCarloSpec.of(sc)
         if "sweep" in sc.extras:
             from wmrtrack.studies.sweep import plan

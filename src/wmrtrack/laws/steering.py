@@ -21,10 +21,10 @@ import math
 from typing import ClassVar, Literal
 
 import numpy as np
-from numba import njit
 from pydantic import Field
 
 from wmrtrack.engine.layout import layout, row
+from wmrtrack.jit import njit
 from wmrtrack.model.config import Config, register_type
 
 UNDEFINED = 1
@@ -62,14 +62,17 @@ class SteeringLaw(Config):
         return row(self.params, self.values())
 
     def commands(self, ref_row, x, y, theta, v, omega):
-        """(code, v_c, omega_c, v_c', omega_c') at one state, from Python."""
+        """(code, v_c, omega_c, v_c', omega_c') at one state, from Python: the
+        kernel's Python function, nothing compiled (the same arithmetic as the
+        compiled kernel, without fast-math, so the same numbers)."""
         from wmrtrack.model.angles import wrap
 
         ref = np.concatenate([ref_row[:7], [math.cos(ref_row[2]), math.sin(ref_row[2])]])
         e1, e2 = x - ref[0], y - ref[1]
-        e3 = wrap(theta - ref[2])
+        e3 = getattr(wrap, "py_func", wrap)(theta - ref[2])
         P = self.params_row()[None, :]
-        return type(self).kernel(ref, x, y, theta, v, omega, e1, e2, e3, P, 0)
+        kernel = type(self).kernel
+        return getattr(kernel, "py_func", kernel)(ref, x, y, theta, v, omega, e1, e2, e3, P, 0)
 
 
 AILON = layout("AilonParams", "gamma a b")

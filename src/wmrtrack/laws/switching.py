@@ -2,7 +2,7 @@
 
 import math
 
-from numba import njit
+from wmrtrack.jit import njit
 
 SWITCH_CODES = {"sign": 0.0, "sat": 1.0, "tanh": 2.0}
 

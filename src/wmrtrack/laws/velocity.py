@@ -21,11 +21,11 @@ import math
 from typing import ClassVar, Literal, Union
 
 import numpy as np
-from numba import njit
 from pydantic import Field, field_validator
 
-from wmrtrack.laws.switching import SWITCH_CODES, switch
 from wmrtrack.engine.layout import layout, row
+from wmrtrack.jit import njit
+from wmrtrack.laws.switching import SWITCH_CODES, switch
 from wmrtrack.model.config import Config, register_type
 from wmrtrack.model.robot import Robot
 

@@ -1,9 +1,10 @@
 """Actuators between controller and plant: identity, per-wheel torque limits."""
 
-from numba import njit
-
 from wmrtrack.engine.layout import layout
-from wmrtrack.model.kinematics import torque_sum_difference, wheel_torques
+from wmrtrack.jit import njit
+
+# kinematics imports numba itself: its functions are taken when the limiter compiles
+wheel_torques = njit(cache=True, inline="always")("wmrtrack.model.kinematics:wheel_torques")
 
 ACTUATOR_FIELDS = ("torque_limit", "anti_windup")
 ACTUATOR = layout("ActuatorParams", ACTUATOR_FIELDS)
@@ -16,7 +17,7 @@ def no_actuator(u1, u2, dz1, dz2, AP, i):
     return u1, u2, dz1, dz2
 
 
-_sum_difference = njit(cache=True, inline="always")(torque_sum_difference)
+_sum_difference = njit(cache=True, inline="always")("wmrtrack.model.kinematics:torque_sum_difference")
 
 
 @njit(cache=True, inline="always")

@@ -2,9 +2,8 @@
 
 import math
 
-from numba import njit
-
 from wmrtrack.engine.layout import layout
+from wmrtrack.jit import njit
 from wmrtrack.model.random import sample_index, uniform
 from wmrtrack.model.robot import PLANT_FIELDS
 

@@ -1,8 +1,7 @@
 """Sensors: what the controller measures of the true state."""
 
-from numba import njit
-
 from wmrtrack.engine.layout import layout
+from wmrtrack.jit import njit
 from wmrtrack.model.random import gauss, sample_index
 
 SENSOR_FIELDS = ("noise_position", "noise_heading", "noise_velocity", "noise_omega",

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
-import sympy as sp
 
+from wmrtrack.reference.derivatives import derivatives_function
 from wmrtrack.reference.expressions import parse_path, require_smooth
 
 REF_COLUMNS = ("x_d", "y_d", "theta_d", "v_d", "omega_d", "v_d_dot", "omega_d_dot")
@@ -43,29 +42,54 @@ def from_derivatives(x1, x2, x3, y1, y2, y3):
     return vd, wd, vd_dot, wd_dot
 
 
-@functools.lru_cache(maxsize=64)
-def _derivatives_function(ex: sp.Expr, ey: sp.Expr):
-    """One NumPy function of t returning x_d, y_d and their first three derivatives.
-
-    Order: (x, x', x'', x''', y, y', y'', y''').  Differentiated and generated
-    once per pair of expressions (sympy's code generation costs milliseconds
-    and a reference is built for every run), with common subexpressions such
-    as sin(0.5 t) evaluated once per call.
-    """
-    t = sp.Symbol("t", real=True)
-    exprs = [sp.diff(e, t, k) for e in (ex, ey) for k in range(4)]
-    return sp.lambdify(t, exprs, modules="numpy", cse=True)
-
-
 class ParametricReference(Reference):
-    """x_d(t), y_d(t) given as expressions in ``t``; derivatives by sympy."""
+    """x_d(t), y_d(t) given as expressions in ``t``; derivatives by sympy.
 
-    def __init__(self, x: str | sp.Expr, y: str | sp.Expr):
+    The derivatives' code (common subexpressions such as sin(0.5 t)
+    evaluated once per call) is made once per path and kept on disk
+    (:mod:`wmrtrack.reference.derivatives`): a path given as strings and
+    seen before needs no sympy.  ``x_expr``, ``y_expr`` are its sympy
+    expressions, parsed when first read.
+    """
+
+    def __init__(self, x, y):
+        if isinstance(x, str) and isinstance(y, str):
+            self._init(("parametric", x, y), lambda: (parse_path(x, "t"), parse_path(y, "t")))
+            return
+        import sympy as sp
+
         # a path without three derivatives would fail later, on evaluation (DiracDelta)
         ex = parse_path(x, "t") if isinstance(x, str) else require_smooth(sp.sympify(x), "t")
         ey = parse_path(y, "t") if isinstance(y, str) else require_smooth(sp.sympify(y), "t")
-        self.x_expr, self.y_expr = ex, ey
-        self._derivatives = _derivatives_function(ex, ey)
+        self._init(("sympy", sp.srepr(ex), sp.srepr(ey)), lambda: (ex, ey))
+
+    @classmethod
+    def of(cls, key: tuple, exprs) -> "ParametricReference":
+        """The path named ``key`` (strings and numbers that determine it) whose
+        sympy expressions in t ``exprs()`` makes, called only when its
+        derivatives' code is not known yet."""
+        ref = cls.__new__(cls)
+        ref._init(key, exprs)
+        return ref
+
+    def _init(self, key, exprs):
+        """Set up from ``key`` (the path in strings and numbers, naming it in
+        the disk cache) and ``exprs()`` (its smooth sympy expressions in t)."""
+        self._exprs, self._parsed = exprs, None
+        self._derivatives = derivatives_function(key, self._expressions)
+
+    def _expressions(self):
+        if self._parsed is None:
+            self._parsed = tuple(self._exprs())
+        return self._parsed
+
+    @property
+    def x_expr(self):
+        return self._expressions()[0]
+
+    @property
+    def y_expr(self):
+        return self._expressions()[1]
 
     def evaluate(self, t) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -88,10 +112,15 @@ class GraphReference(ParametricReference):
         self.g = g
         self.speed = float(speed)
         self.x0 = float(x0)
-        gx = parse_path(g, "x")
+        self._init(("graph", g, self.speed, self.x0), self._graph_exprs)
+
+    def _graph_exprs(self):
+        import sympy as sp
+
+        gx = parse_path(self.g, "x")
         t = sp.Symbol("t", real=True)
         xt = sp.Float(self.x0) + sp.Float(self.speed) * t
-        super().__init__(xt, gx.subs(sp.Symbol("x", real=True), xt))
+        return xt, require_smooth(gx.subs(sp.Symbol("x", real=True), xt), "t")
 
 
 class WaypointReference(Reference):

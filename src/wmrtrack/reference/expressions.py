@@ -1,26 +1,42 @@
-"""The expression sandbox: path formulas screened on the syntax tree before sympy sees them."""
+"""The expression sandbox: path formulas screened on the syntax tree before sympy sees them.
+
+sympy is imported only when an expression is parsed (a path already seen
+is known from the disk cache of :mod:`wmrtrack.reference.derivatives`).
+"""
 
 from __future__ import annotations
 
 import ast
 import functools
 import math
+from typing import TYPE_CHECKING
 
-import sympy as sp
-from sympy.core.function import AppliedUndef
+if TYPE_CHECKING:  # pragma: no cover
+    import sympy as sp
 
 
 class ExpressionError(ValueError):
     """An expression string that does not parse or uses unknown names."""
 
 
-_ALLOWED_FUNCS = {
-    name: getattr(sp, name)
-    for name in (
-        "sin", "cos", "tan", "exp", "log", "sqrt", "sinh", "cosh", "tanh",
-        "atan", "asin", "acos", "Abs", "sign",
-    )
-}
+FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "sinh", "cosh", "tanh",
+             "atan", "asin", "acos", "Abs", "abs", "sign")
+"""The functions an expression may call (``abs`` is ``Abs``)."""
+
+CONSTANTS = ("pi", "E")
+"""The named constants an expression may use."""
+
+_ALLOWED_NAMES = frozenset(FUNCTIONS + CONSTANTS)
+
+
+@functools.cache
+def _sympy_names() -> dict:
+    """Each allowed name -> its sympy function or constant."""
+    import sympy as sp
+
+    names = {name: getattr(sp, name) for name in FUNCTIONS if name != "abs"}
+    names.update({"abs": sp.Abs, "pi": sp.pi, "E": sp.E})
+    return names
 
 
 _SAFE_NODES = (
@@ -69,12 +85,12 @@ def _screen(text: str, variable: str) -> None:
     for node in ast.walk(tree):
         if isinstance(node, ast.BitXor):
             raise ExpressionError(f"cannot parse {text!r}: write powers as **, not ^")
-        if isinstance(node, ast.Name) and node.id != variable and node.id not in _ALLOWED_FUNCS:
+        if isinstance(node, ast.Name) and node.id != variable and node.id not in _ALLOWED_NAMES:
             raise ExpressionError(f"{text!r} uses {node.id}; only {variable} is allowed")
         if isinstance(node, ast.Call):
             if not isinstance(node.func, ast.Name) or node.keywords:
                 raise ExpressionError(f"cannot parse {text!r}: only calls like sin(...) are allowed")
-            if node.func.id not in _ALLOWED_FUNCS:
+            if node.func.id not in FUNCTIONS:
                 raise ExpressionError(f"{text!r} calls unknown function {node.func.id}")
         if isinstance(node, ast.Constant) and (
                 isinstance(node.value, bool) or not isinstance(node.value, (int, float))):
@@ -96,15 +112,18 @@ def parse_expression(text: str, variable: str) -> sp.Expr:
     """Parse ``text`` as an expression in the single variable ``variable``.
 
     Only numbers, ``variable``, + - * / **, parentheses and the functions of
-    ``_ALLOWED_FUNCS`` are accepted (checked on the syntax tree first, so no
+    :data:`FUNCTIONS` and :data:`CONSTANTS` are accepted (checked on the syntax tree first, so no
     Python code in a scenario file is ever run).  Raises
     :class:`ExpressionError` naming what is wrong.
     """
     if not isinstance(text, str) or not text.strip():
         raise ExpressionError("expression is empty")
     _screen(text, variable)
+    import sympy as sp
+    from sympy.core.function import AppliedUndef
+
     sym = sp.Symbol(variable, real=True)
-    local = dict(_ALLOWED_FUNCS)
+    local = dict(_sympy_names())
     local[variable] = sym
     try:
         expr = sp.parse_expr(text, local_dict=local, evaluate=True)
@@ -125,8 +144,6 @@ PATH_DERIVATIVES = 3  # "three" in the messages
 """Continuous derivatives a path needs: the steering law feeds forward
 omega_d', which holds the third derivative of x_d and y_d (Eq 5)."""
 
-_NOT_SMOOTH = (sp.Abs, sp.sign, sp.Heaviside, sp.DiracDelta)
-
 
 @functools.lru_cache(maxsize=256)
 def smoothness_problem(expr: sp.Expr, variable: str) -> str | None:
@@ -139,6 +156,8 @@ def smoothness_problem(expr: sp.Expr, variable: str) -> str | None:
     ``Derivative`` or ``Subs``.  None of these can be evaluated on the grid.
     (``Abs(x)**4`` is ``x**4`` to sympy, hence accepted.)
     """
+    import sympy as sp
+
     sym = sp.Symbol(variable, real=True)
     bad = False
     d = expr
@@ -152,7 +171,7 @@ def smoothness_problem(expr: sp.Expr, variable: str) -> str | None:
         return None
     rule = "the path needs three continuous derivatives (omega_d' uses the third)"
     for node in sp.preorder_traversal(expr):
-        if isinstance(node, _NOT_SMOOTH) and node.has(sym):
+        if isinstance(node, (sp.Abs, sp.sign, sp.Heaviside, sp.DiracDelta)) and node.has(sym):
             arg = node.args[0]
             return f"{rule}; {node} is not smooth where {arg} = 0"
     return f"{rule}; sympy cannot write out those of {expr}"

@@ -20,7 +20,6 @@ import math
 from typing import Literal
 
 import numpy as np
-import sympy as sp
 from pydantic import Field, field_validator, model_validator
 
 from wmrtrack.model.config import Config, register_type
@@ -30,9 +29,8 @@ from wmrtrack.reference.curves import (
     Reference,
     WaypointReference,
 )
-from wmrtrack.reference.expressions import _ALLOWED_FUNCS, parse_path
-
-_ALLOWED_FUNCS.update({"abs": sp.Abs, "pi": sp.pi, "E": sp.E})
+from wmrtrack.reference.derivatives import known, remember
+from wmrtrack.reference.expressions import parse_path
 
 REFERENCES: dict[str, type["ReferenceSpec"]] = {}
 
@@ -62,7 +60,7 @@ class GraphSpec(ReferenceSpec):
     @field_validator("g")
     @classmethod
     def _parses(cls, value):
-        parse_path(value, "x")
+        _check_path(value, "x")
         return value
 
     @field_validator("speed")
@@ -88,7 +86,19 @@ def _positive(value):
     return value
 
 
-_T = sp.Symbol("t", real=True)
+def _check_path(text: str, variable: str) -> None:
+    """:func:`~wmrtrack.reference.expressions.parse_path`'s checks of ``text``,
+    remembered on disk once passed (no sympy for a path seen before)."""
+    key = ("path", variable, text)
+    if not known(key):
+        parse_path(text, variable)
+        remember(key)
+
+
+def _t():
+    import sympy as sp
+
+    return sp.Symbol("t", real=True)
 
 
 @register
@@ -106,7 +116,13 @@ class LineSpec(ReferenceSpec):
     def build(self):
         x0, y0 = self.start
         vx, vy = self.speed * math.cos(self.heading), self.speed * math.sin(self.heading)
-        return ParametricReference(sp.Float(x0) + sp.Float(vx) * _T, sp.Float(y0) + sp.Float(vy) * _T)
+
+        def exprs():
+            import sympy as sp
+
+            return sp.Float(x0) + sp.Float(vx) * _t(), sp.Float(y0) + sp.Float(vy) * _t()
+
+        return ParametricReference.of(("line", x0, y0, vx, vy), exprs)
 
 
 @register
@@ -129,9 +145,16 @@ class CircleSpec(ReferenceSpec):
     def build(self):
         cx, cy = self.center
         rate = (1.0 if self.direction == "ccw" else -1.0) * self.speed / self.radius
-        phi = sp.Float(self.start_angle) + sp.Float(rate) * _T
-        R = sp.Float(self.radius)
-        return ParametricReference(sp.Float(cx) + R * sp.cos(phi), sp.Float(cy) + R * sp.sin(phi))
+        phi0, radius = self.start_angle, self.radius
+
+        def exprs():
+            import sympy as sp
+
+            phi = sp.Float(phi0) + sp.Float(rate) * _t()
+            R = sp.Float(radius)
+            return sp.Float(cx) + R * sp.cos(phi), sp.Float(cy) + R * sp.sin(phi)
+
+        return ParametricReference.of(("circle", cx, cy, radius, phi0, rate), exprs)
 
 
 @register
@@ -159,9 +182,16 @@ class Figure8Spec(ReferenceSpec):
 
     def build(self):
         cx, cy = self.center
-        u = sp.Float(2 * math.pi / self.period) * _T
-        a = sp.Float(self.size)
-        return ParametricReference(sp.Float(cx) + a * sp.sin(u), sp.Float(cy) + a / 2 * sp.sin(2 * u))
+        rate, size = 2 * math.pi / self.period, self.size
+
+        def exprs():
+            import sympy as sp
+
+            u = sp.Float(rate) * _t()
+            a = sp.Float(size)
+            return sp.Float(cx) + a * sp.sin(u), sp.Float(cy) + a / 2 * sp.sin(2 * u)
+
+        return ParametricReference.of(("figure8", cx, cy, size, rate), exprs)
 
 
 @register
@@ -179,15 +209,20 @@ class ParametricSpec(ReferenceSpec):
     @field_validator("x", "y")
     @classmethod
     def _parses(cls, value):
-        parse_path(value, "t")
+        _check_path(value, "t")
         return value
 
     @model_validator(mode="after")
     def _moves(self):
         ref = self.build()
-        speed2 = sp.diff(ref.x_expr, _T) ** 2 + sp.diff(ref.y_expr, _T) ** 2
-        if sp.simplify(speed2) == 0:
-            raise ValueError("x and y do not change with t: the reference speed v_d is zero")
+        key = ("moves", self.x, self.y)
+        if not known(key):
+            import sympy as sp
+
+            speed2 = sp.diff(ref.x_expr, _t()) ** 2 + sp.diff(ref.y_expr, _t()) ** 2
+            if sp.simplify(speed2) == 0:
+                raise ValueError("x and y do not change with t: the reference speed v_d is zero")
+            remember(key)
         with np.errstate(all="ignore"):
             row = ref.evaluate(np.zeros(1))[0]
         if abs(row[3]) < 1e-9:

@@ -283,12 +283,12 @@ def reference_markdown() -> str:
 
 def _limits_markdown() -> list[str]:
     """Rules that span keys, with the values the code uses."""
-    from wmrtrack.reference.expressions import _ALLOWED_FUNCS
+    from wmrtrack.reference.expressions import CONSTANTS, FUNCTIONS
     from wmrtrack.reference.table import MIN_REFERENCE_SPEED
     from wmrtrack.scenario.tables import MAX_RECORDED_SAMPLES
 
-    funcs = sorted(k for k, v in _ALLOWED_FUNCS.items() if callable(v))
-    consts = sorted(k for k, v in _ALLOWED_FUNCS.items() if not callable(v))
+    funcs = sorted(FUNCTIONS)
+    consts = sorted(CONSTANTS)
     return [
         "### Rules across keys",
         "",

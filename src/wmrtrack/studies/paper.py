@@ -144,17 +144,25 @@ def table_markdown(results, reference_row0) -> str:
     return "\n".join(lines) + "\n"
 
 
-def reproduce(folder) -> Report:
-    """Run every case and write figures, ``table1.md`` and ``paper_results.json``."""
-    from wmrtrack.report.plots import paper_figures
+def _import_figures() -> None:
+    import wmrtrack.report.plots  # noqa: F401  (matplotlib: about 0.4 s)
 
+
+def reproduce(folder) -> Report:
+    """Run every case and write figures, ``table1.md`` and ``paper_results.json``.
+
+    On a cold kernel cache the figures' modules are imported while the
+    other process of :func:`~wmrtrack.studies.single.simulate_many` still
+    compiles."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    results = simulate_many(cases())
+    results = simulate_many(cases(), while_waiting=_import_figures)
     ref0 = [results["nominal"][c][0] for c in ("x_d", "y_d", "theta_d", "v_d", "omega_d")]
     summary = _summary(results)
     md = table_markdown(results, ref0)
     (folder / "table1.md").write_text(md)
     (folder / "paper_results.json").write_text(json.dumps(summary, indent=2) + "\n")
+    from wmrtrack.report.plots import paper_figures
+
     paper_figures(results, folder)
     return Report(results, summary, md)

@@ -33,51 +33,93 @@ def _on_mujoco(scenario) -> bool:
     return getattr(scenario.plant, "type", None) == "mujoco"
 
 
-_COMPILE_ONLY = """\
+_COMPILE_OTHERS = """\
 import json, sys
-from wmrtrack.studies.single import simulate
-from wmrtrack.scenario.scenario import parse_scenario
-for data in json.loads(sys.stdin.read()):
-    data["simulation"]["t_final"] = data["simulation"]["dt"]
-    simulate(parse_scenario(data))
+from wmrtrack.studies.single import compile_other_groups
+compile_other_groups(json.loads(sys.stdin.read()))
 """
 
 
-def simulate_many(scenarios: dict) -> dict:
+def _groups(batches: dict) -> list[list[str]]:
+    """Names of the batches grouped by the kernel they need, in order of first appearance."""
+    groups: dict = {}
+    for name, b in batches.items():
+        groups.setdefault(tuple(b.components.values()), []).append(name)
+    return list(groups.values())
+
+
+def compile_other_groups(payload: list) -> None:
+    """Compile into the disk cache the kernel of every group but the first
+    (:func:`_groups`) of the scenarios ``payload`` (their dicts) that is not
+    cached yet, each by a one-step run; the other process of :func:`simulate_many`."""
+    from wmrtrack.scenario.scenario import parse_scenario
+
+    batches = {}
+    for k, data in enumerate(payload):
+        data["simulation"]["t_final"] = data["simulation"]["dt"]
+        batches[k] = Batch.from_scenario(parse_scenario(data))
+    for names in _groups(batches)[1:]:
+        b = batches[names[0]]
+        if not kernel_is_cached(b.kernel()):
+            run_batch(b, traced=(0,))
+
+
+def _fresh_cache() -> bool:
+    """Whether the kernel cache holds no kernel at all (a fresh machine, or after
+    ``wmrtrack cache clear``): then every kernel is known to be cold before
+    any batch is built."""
+    from wmrtrack.engine.cache import kernel_cache_dir
+
+    folder = kernel_cache_dir()
+    return not (folder.is_dir() and any(folder.glob("kernel_*.py")))
+
+
+def _start_other(scenarios: list):
+    """The process of :func:`compile_other_groups`, started (None if it cannot start)."""
+    import json
+    import subprocess
+    import sys
+
+    payload = json.dumps([sc.to_dict() for sc in scenarios])
+    try:
+        other = subprocess.Popen([sys.executable, "-c", _COMPILE_OTHERS], stdin=subprocess.PIPE,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True)
+        other.stdin.write(payload)
+        other.stdin.close()
+    except OSError:
+        return None
+    return other
+
+
+def simulate_many(scenarios: dict, while_waiting=None) -> dict:
     """:func:`simulate` each of ``scenarios`` (name -> Scenario), by name.
 
     Scenarios are grouped by the kernel they need.  While this process
     compiles (or loads) the first group's kernel and runs that group,
     another process compiles the other groups' kernels that are not yet in
     the disk cache, from which this process then loads them: on a cold
-    cache two kernels compile side by side on two cores.  If that process
-    cannot run, the kernels compile here as usual.  Scenarios on a MuJoCo
-    plant run first, one after another.
+    cache two kernels compile side by side on two cores.  On a kernel cache
+    with no kernel at all that process starts at once, before this one
+    builds its batches; otherwise once the batches show a kernel missing.
+    ``while_waiting()``, if given, is called once, in this process, when it
+    would otherwise wait for the other (e.g. to import what comes next).  If
+    that process cannot run, the kernels compile here as usual.  Scenarios
+    on a MuJoCo plant run first, one after another.
     """
-    import json
-    import subprocess
-    import sys
-
-    batches = {name: Batch.from_scenario(sc) for name, sc in scenarios.items() if not _on_mujoco(sc)}
-    groups: dict = {}
-    for name, b in batches.items():
-        groups.setdefault(tuple(b.components.values()), []).append(name)
-    cold = [names for names in list(groups.values())[1:]
-            if not kernel_is_cached(batches[names[0]].kernel())]
-    other = None
-    if cold:
-        payload = json.dumps([scenarios[names[0]].to_dict() for names in cold])
-        try:
-            other = subprocess.Popen([sys.executable, "-c", _COMPILE_ONLY], stdin=subprocess.PIPE,
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True)
-            other.stdin.write(payload)
-            other.stdin.close()
-        except OSError:
-            other = None
-    results = {name: simulate(sc) for name, sc in scenarios.items() if _on_mujoco(sc)}
+    engine = [sc for sc in scenarios.values() if not _on_mujoco(sc)]
+    other = _start_other(engine) if len(engine) > 1 and _fresh_cache() else None
     try:
-        for k, names in enumerate(groups.values()):
+        batches = {name: Batch.from_scenario(sc) for name, sc in scenarios.items()
+                   if not _on_mujoco(sc)}
+        groups = _groups(batches)
+        if other is None and any(not kernel_is_cached(batches[names[0]].kernel())
+                                 for names in groups[1:]):
+            other = _start_other(engine)
+        results = {name: simulate(sc) for name, sc in scenarios.items() if _on_mujoco(sc)}
+        for k, names in enumerate(groups):
             if k == 1 and other is not None:
+                if while_waiting is not None and other.poll() is None:
+                    while_waiting()
                 other.wait()
             for name in names:
                 b = batches[name]

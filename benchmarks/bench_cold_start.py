@@ -1,0 +1,218 @@
+"""Cold start: ``import wmrtrack``, ``wmrtrack check``, ``wmrtrack reproduce``
+warm and fresh, each in a fresh process, beside the floors of Python itself.
+
+Every figure is the median over ``--repeats`` rounds of the wall time (and
+the child's user + system CPU time) of one new process.  Each round runs,
+one after another: the floors (``python -c pass``, ``import numpy``,
+``import numba`` and a one-line ``cache=True`` numba function loaded from
+numba's disk cache, the least any process that runs a compiled kernel
+pays), then ``import wmrtrack``, ``wmrtrack check scenarios/paper_nominal.toml``,
+``wmrtrack reproduce`` warm (caches filled by an untimed run first) and,
+with ``--fresh`` rounds, ``wmrtrack reproduce`` on empty
+``WMRTRACK_CACHE_DIR`` and ``NUMBA_CACHE_DIR`` (both kernels compile, one
+in a second process).  Interleaving the rounds lets the load of a shared
+machine fall on every row alike; ratios to the floors are printed beside the
+times, and the load average before and after.
+
+``--phases`` also runs a warm reproduction's steps in one process with a
+clock between them (imports, batches, the first kernel load, which brings
+in numba's own machinery, the other kernel load, the five runs, the figures'
+import and drawing), medians over the rounds: where the warm time goes.
+
+Run::
+
+    python benchmarks/bench_cold_start.py [--repeats 5] [--fresh 3] [--phases] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "paper_nominal.toml"
+
+GOALS = {"check": 0.6, "reproduce_warm": 1.5, "reproduce_fresh": 6.0}
+"""Goals on this 2-core machine [s] (issue 13)."""
+
+_NUMBA_FLOOR = """\
+import numba
+
+
+@numba.njit(cache=True)
+def one(x):
+    return x + 1.0
+
+
+one(1.0)
+"""
+
+_PHASES = r"""
+import json, sys, tempfile, time
+t0 = time.perf_counter()
+marks = {}
+def mark(name):
+    global t0
+    now = time.perf_counter()
+    marks[name] = now - t0
+    t0 = now
+import wmrtrack.cli
+mark("import wmrtrack.cli")
+from wmrtrack.studies import paper
+from wmrtrack.engine.batch import Batch
+from wmrtrack.engine.result import Result
+from wmrtrack.engine.run import run_batch
+mark("import the study and the engine")
+cases = paper.cases()
+batches = {name: Batch.from_scenario(sc) for name, sc in cases.items()}
+mark("batches (reference, rows)")
+kernels = []
+results = {}
+for name, b in batches.items():
+    k = b.kernel()
+    first = k not in kernels
+    t = time.perf_counter()
+    out = run_batch(b, traced=(0,))
+    if first:
+        kernels.append(k)
+        mark("first kernel load + run" if len(kernels) == 1 else "second kernel load + run")
+    else:
+        marks["the other runs"] = marks.get("the other runs", 0.0) + time.perf_counter() - t
+        t0 = time.perf_counter()
+    results[name] = Result.from_batch(b, out, 0)
+from wmrtrack.report import plots
+mark("import the figures (matplotlib)")
+plots.paper_figures(results, tempfile.mkdtemp())
+mark("figures")
+print(json.dumps(marks))
+"""
+
+
+def wmrtrack_command() -> list[str]:
+    exe = shutil.which("wmrtrack")
+    return [exe] if exe else [sys.executable, "-m", "wmrtrack.cli"]
+
+
+def timed(cmd: list[str], env: dict, cwd=None) -> tuple[float, float, str]:
+    """(wall, child CPU, stdout) of one run of ``cmd``; exits on failure."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}): {proc.stderr.strip()[-2000:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, proc.stdout
+
+
+def caches(folder: Path) -> dict:
+    return dict(os.environ, WMRTRACK_CACHE_DIR=str(folder / "wmrtrack"), NUMBA_CACHE_DIR=str(folder / "numba"))
+
+
+def load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=5, help="rounds of the warm rows (default 5)")
+    ap.add_argument("--fresh", type=int, default=3,
+                    help="rounds that also run reproduce on empty caches (default 3; 0 skips it)")
+    ap.add_argument("--phases", action="store_true", help="also time a warm reproduction's steps")
+    ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    args = ap.parse_args(argv)
+    if args.repeats < 1 or args.fresh < 0:
+        ap.error("--repeats must be >= 1 and --fresh >= 0")
+
+    py = sys.executable
+    wm = wmrtrack_command()
+    rows = {
+        "python -c pass": [py, "-c", "pass"],
+        "import numpy": [py, "-c", "import numpy"],
+        "import numba": [py, "-c", "import numba"],
+        "numba: one cached function": None,  # set below, needs its file
+        "import wmrtrack": [py, "-c", "import wmrtrack"],
+        "wmrtrack check": [*wm, "check", str(SCENARIO)],
+        "reproduce warm": None,
+        "reproduce fresh": None,
+    }
+    times = {name: {"wall": [], "cpu": []} for name in rows}
+    phases: dict[str, list[float]] = {}
+    load_before = load()
+    with tempfile.TemporaryDirectory(prefix="wmrtrack-cold-") as tmp:
+        tmp = Path(tmp)
+        floor = tmp / "floor"
+        floor.mkdir()
+        (floor / "numba_floor.py").write_text(_NUMBA_FLOOR)
+        rows["numba: one cached function"] = [py, str(floor / "numba_floor.py")]
+        warm = caches(tmp / "warm")
+        timed(rows["numba: one cached function"], warm)  # fills numba's cache of the floor
+        timed([*wm, "check", str(SCENARIO)], warm)  # fills the path cache
+        timed([*wm, "reproduce", "--out", str(tmp / "out-warm")], warm)  # compiles the kernels
+        for k in range(args.repeats):
+            for name, cmd in rows.items():
+                if name == "reproduce warm":
+                    cmd = [*wm, "reproduce", "--out", str(tmp / "out-warm")]
+                elif name == "reproduce fresh":
+                    if k >= args.fresh:
+                        continue
+                    fresh = tmp / f"fresh-{k}"
+                    cmd = [*wm, "reproduce", "--out", str(fresh / "out")]
+                    wall, cpu, _ = timed(cmd, caches(fresh))
+                    times[name]["wall"].append(wall)
+                    times[name]["cpu"].append(cpu)
+                    shutil.rmtree(fresh, ignore_errors=True)
+                    continue
+                wall, cpu, _ = timed(cmd, warm, cwd=tmp)
+                times[name]["wall"].append(wall)
+                times[name]["cpu"].append(cpu)
+            if args.phases:
+                _, _, out = timed([py, "-c", _PHASES], warm)
+                for step, seconds in json.loads(out.strip().splitlines()[-1]).items():
+                    phases.setdefault(step, []).append(seconds)
+    load_after = load()
+
+    machine = (f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
+               f"load average before {load_before}, after {load_after}")
+    print(f"cold start, {args.repeats} rounds ({args.fresh} with a fresh reproduce); {machine}")
+    floor_wall = statistics.median(times["python -c pass"]["wall"])
+    numba_wall = statistics.median(times["numba: one cached function"]["wall"])
+    print(f"{'':32s} {'wall [s]':>9s} {'CPU [s]':>8s} {'/ pass':>7s} {'/ numba fn':>10s}  goal")
+    summary = {}
+    goal_of = {"wmrtrack check": "check", "reproduce warm": "reproduce_warm",
+               "reproduce fresh": "reproduce_fresh"}
+    for name, t in times.items():
+        if not t["wall"]:
+            continue
+        wall, cpu = statistics.median(t["wall"]), statistics.median(t["cpu"])
+        goal = GOALS.get(goal_of.get(name, ""))
+        verdict = f"<= {goal:g} s: {'met' if wall <= goal else 'missed'}" if goal else ""
+        print(f"{name:32s} {wall:9.3f} {cpu:8.3f} {wall / floor_wall:6.1f}x {wall / numba_wall:9.2f}x  {verdict}")
+        summary[name] = {"wall_median": wall, "cpu_median": cpu, "wall": t["wall"], "cpu": t["cpu"],
+                         "goal": goal}
+    if phases:
+        print("\nwarm reproduce by step (one process, medians) [s]:")
+        for step, values in phases.items():
+            print(f"  {step:36s} {statistics.median(values):7.3f}")
+        print(f"  {'total':36s} {sum(statistics.median(v) for v in phases.values()):7.3f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({
+            "machine": machine, "repeats": args.repeats, "fresh": args.fresh, "rows": summary,
+            "phases": {k: statistics.median(v) for k, v in phases.items()}}, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""``njit``, made on first use: the package's compiled functions without importing numba.
+
+``@njit(cache=True, inline="always")`` from here is ``numba.njit`` with the
+same options, except that numba is imported, and the numba dispatcher
+made, only when something compiles: the first call from Python, or numba
+compiling a function that calls this one (the engine's generated kernel
+module imports its components by name).  Until then the object keeps the
+plain Python function, :attr:`LazyKernel.py_func`, which Python code may
+call directly (``wmrtrack check`` evaluates the steering law at the initial
+pose that way, without compiling anything).
+
+numba sees a :class:`LazyKernel` as the dispatcher it stands for: it types
+it through ``_numba_type_`` and inlines it through ``targetoptions`` and
+``py_func``, the attributes by which it recognises its own dispatchers.
+The object is never replaced by the dispatcher, so a component keeps one
+identity (the kernel cache and the batches compare components).
+
+A law of your own may use this ``njit`` or numba's own: both work as
+components.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+
+__all__ = ["LazyKernel", "njit"]
+
+
+class LazyKernel:
+    """A function compiled by numba on first use (``numba.njit(**options)``)."""
+
+    def __init__(self, target, options: dict):
+        if isinstance(target, str):  # "module:name", imported on first use
+            self._target = target
+            self.__module__, _, self.__qualname__ = target.partition(":")
+            self.__name__ = self.__qualname__
+        else:
+            functools.update_wrapper(self, target)
+            self._target = target
+        self.options = dict(options)
+        self._dispatcher = None
+
+    @property
+    def py_func(self):
+        """The Python function (for a ``"module:name"`` target, that function of
+        that module, or the Python function of the dispatcher found there)."""
+        if isinstance(self._target, str):
+            module, _, name = self._target.partition(":")
+            fn = _by_name(module, name)
+            self._target = getattr(fn, "py_func", fn)
+        return self._target
+
+    @property
+    def dispatcher(self):
+        """The numba dispatcher (numba imported and the dispatcher made on first access)."""
+        if self._dispatcher is None:
+            import numba
+
+            self._dispatcher = numba.njit(**self.options)(self.py_func)
+        return self._dispatcher
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the numba dispatcher has been made (not whether it has compiled)."""
+        return self._dispatcher is not None
+
+    # what numba reads of a dispatcher it meets as a global, a free variable or an argument
+    @property
+    def _numba_type_(self):
+        return self.dispatcher._numba_type_
+
+    @property
+    def targetoptions(self):
+        return self.dispatcher.targetoptions
+
+    def __call__(self, *args, **kwargs):
+        return self.dispatcher(*args, **kwargs)
+
+    def __getattr__(self, name):  # the rest of the dispatcher's interface
+        if name.startswith("__") or name in ("options", "_target", "_dispatcher"):
+            raise AttributeError(name)
+        return getattr(self.dispatcher, name)
+
+    def __reduce__(self):  # pickled by name, like a function
+        return _by_name, (self.__module__, self.__qualname__)
+
+    def __repr__(self):
+        state = "compiled" if self.compiled else "not compiled yet"
+        return f"<LazyKernel {self.__module__}.{self.__qualname__} ({state})>"
+
+
+def _by_name(module: str, qualname: str):
+    obj = importlib.import_module(module)
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def njit(fn=None, **options):
+    """``numba.njit`` with ``options``, made on first use: ``@njit``,
+    ``@njit(cache=True, inline="always")`` or ``njit(**options)(fn)``.
+
+    ``fn`` may also be ``"module:name"``: that function (or the Python
+    function of that dispatcher), its module imported only when this one is
+    compiled or its :attr:`~LazyKernel.py_func` is read; a module that
+    imports numba itself is then not imported before numba is needed."""
+    if fn is None:
+        return lambda f: njit(f, **options)
+    if callable(fn) or (isinstance(fn, str) and ":" in fn):
+        return LazyKernel(fn, options)
+    raise TypeError("njit: a function or \"module:name\"; give the options by keyword "
+                    "(signatures are not supported)")

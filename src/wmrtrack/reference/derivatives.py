@@ -1,0 +1,202 @@
+"""The derivative code of a path, made by sympy once and kept on disk.
+
+A parametric path's x(t), y(t) and their first three derivatives are
+evaluated by one NumPy function that sympy writes (``lambdify`` with common
+subexpressions).  Differentiating costs milliseconds, but importing sympy
+costs about 0.3 s, so the function's source is kept in the kernel cache
+folder (:func:`wmrtrack.engine.cache.writable_kernel_dir`, emptied by
+``wmrtrack cache clear``), one small JSON file per path, named by a digest
+of the path's description (its expression strings and numbers), the
+wmrtrack version and the source files of :mod:`wmrtrack.reference`.  A
+path seen before is then evaluated without importing sympy.  So are the
+facts a scenario's validation asks of an expression (it parses, it has
+three continuous derivatives): :func:`known`, :func:`remember`.
+
+A file is trusted only as far as it is checked: it must name its own path
+(key) and hold a digest of its contents, and the source must be a single
+function of ``t`` made of arithmetic, NumPy's elementary functions and
+local names (checked on its syntax tree, :func:`screen`) before it is run,
+with nothing but those functions in its namespace.  A file that fails any
+of these is ignored and written again; a source sympy writes that would
+not pass is used as sympy made it, and not kept.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = 1
+"""The version of the file layout (part of every digest)."""
+
+_NUMPY_NAMES = ("sin", "cos", "tan", "exp", "log", "sqrt", "sinh", "cosh", "tanh", "arctan",
+                "arcsin", "arccos", "abs", "absolute", "sign", "pi", "e")
+"""The NumPy functions and constants generated code may use (what sympy's
+NumPy printer writes for :data:`wmrtrack.reference.expressions.FUNCTIONS`)."""
+
+_NODES = (ast.Module, ast.FunctionDef, ast.arguments, ast.arg, ast.Assign, ast.Return, ast.List,
+          ast.Tuple, ast.Name, ast.Load, ast.Store, ast.Constant, ast.BinOp, ast.UnaryOp, ast.Call,
+          ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.USub, ast.UAdd)
+
+FUNCTION_NAME = "_lambdifygenerated"
+
+_MEMO: dict = {}
+
+
+@functools.cache
+def _sources_digest() -> str:
+    """The wmrtrack version and a digest of the source files of :mod:`wmrtrack.reference`."""
+    from wmrtrack import __version__
+
+    h = hashlib.sha256(__version__.encode() + b"\0")
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _folder() -> Path:
+    from wmrtrack.engine.cache import writable_kernel_dir
+
+    return writable_kernel_dir()
+
+
+def _normal(key) -> list:
+    """``key`` as JSON writes it back (tuples become lists, floats by repr)."""
+    return json.loads(json.dumps(key))
+
+
+def _file(key) -> Path:
+    text = json.dumps([FORMAT, _sources_digest(), _normal(key)])
+    return _folder() / f"path_{hashlib.sha256(text.encode()).hexdigest()[:24]}.json"
+
+
+def _content_digest(key, value) -> str:
+    return hashlib.sha256(json.dumps([_normal(key), value], sort_keys=True).encode()).hexdigest()
+
+
+def _read(key):
+    """The value stored for ``key``, or None when missing or not as written."""
+    try:
+        data = json.loads(_file(key).read_text(encoding="utf-8"))
+        if (isinstance(data, dict) and data.get("key") == _normal(key)
+                and data.get("digest") == _content_digest(key, data.get("value"))):
+            return data["value"]
+    except (OSError, ValueError, TypeError, AttributeError):
+        pass
+    return None
+
+
+def _write(key, value) -> None:
+    """Store ``value`` for ``key`` (whole or not at all; a folder that cannot
+    be written only costs the next process the work again)."""
+    try:
+        path = _file(key)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        data = {"key": _normal(key), "value": value, "digest": _content_digest(key, value)}
+        tmp.write_text(json.dumps(data), encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError:
+        pass
+
+
+def known(key) -> bool:
+    """Whether the fact ``key`` (e.g. ``("path", "x", text)``: the text parses and
+    is smooth) was established and remembered before."""
+    if key in _MEMO:
+        return True
+    if _read(key) is True:
+        _MEMO[key] = True
+        return True
+    return False
+
+
+def remember(key) -> None:
+    """Record that the fact ``key`` holds (see :func:`known`)."""
+    _MEMO[key] = True
+    _write(key, True)
+
+
+def screen(source: str) -> bool:
+    """Whether ``source`` is one function ``_lambdifygenerated(t)`` of plain
+    assignments and a returned list, using only arithmetic, numbers, local
+    names and the NumPy names of :data:`_NUMPY_NAMES` (nothing else runs)."""
+    try:
+        tree = ast.parse(source)
+    except (SyntaxError, ValueError):
+        return False
+    if len(tree.body) != 1 or not isinstance(tree.body[0], ast.FunctionDef):
+        return False
+    fn = tree.body[0]
+    args = fn.args
+    if (fn.name != FUNCTION_NAME or fn.decorator_list or fn.returns or [a.arg for a in args.args] != ["t"]
+            or args.posonlyargs or args.kwonlyargs or args.vararg or args.kwarg or args.defaults):
+        return False
+    if not fn.body or not isinstance(fn.body[-1], ast.Return):
+        return False
+    local = {"t"}
+    for stmt in fn.body[:-1]:
+        if not (isinstance(stmt, ast.Assign) and len(stmt.targets) == 1
+                and isinstance(stmt.targets[0], ast.Name)):
+            return False
+        local.add(stmt.targets[0].id)
+    for node in ast.walk(fn):
+        if not isinstance(node, _NODES):
+            return False
+        if isinstance(node, ast.Constant) and (isinstance(node.value, bool)
+                                               or not isinstance(node.value, (int, float))):
+            return False
+        if isinstance(node, ast.Call) and (not isinstance(node.func, ast.Name) or node.keywords
+                                           or node.func.id not in _NUMPY_NAMES):
+            return False
+        if isinstance(node, ast.Name) and node.id not in local and node.id not in _NUMPY_NAMES:
+            return False
+    return True
+
+
+def _function(source: str):
+    namespace = {"__builtins__": {}, **{name: getattr(np, name) for name in _NUMPY_NAMES}}
+    exec(compile(source, f"<wmrtrack path {FUNCTION_NAME}>", "exec"), namespace)
+    return namespace[FUNCTION_NAME]
+
+
+def _generate(exprs):
+    """sympy's function of t of the expressions in t, and its source."""
+    import inspect
+
+    import sympy as sp
+
+    t = sp.Symbol("t", real=True)
+    ex, ey = exprs
+    derivatives = [sp.diff(e, t, k) for e in (ex, ey) for k in range(4)]
+    fn = sp.lambdify(t, derivatives, modules="numpy", cse=True)
+    return fn, inspect.getsource(fn)
+
+
+def derivatives_function(key, exprs):
+    """One NumPy function of t returning (x, x', x'', x''', y, y', y'', y''').
+
+    ``key`` describes the path in JSON-able values (strings, numbers);
+    ``exprs()`` returns its two sympy expressions in ``t`` and is called
+    only when the function is not already known in this process or on
+    disk.  The function is the same code whether made now or read back.
+    """
+    key = ("derivatives", *key)
+    fn = _MEMO.get(key)
+    if fn is not None:
+        return fn
+    source = _read(key)
+    if isinstance(source, str) and screen(source):
+        fn = _function(source)
+    else:
+        fn, source = _generate(exprs())
+        if screen(source):
+            fn = _function(source)
+            _write(key, source)
+    _MEMO[key] = fn
+    return fn

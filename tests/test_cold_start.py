@@ -1,0 +1,237 @@
+"""The cold paths stay cold: what `wmrtrack check` and the package's modules
+import, the disk cache of a path's derivative code (a hit needs no sympy; a
+changed path misses; a file that is not as written is ignored and
+rewritten), and the lazily compiled functions of :mod:`wmrtrack.jit`.
+Structural checks only, no timings (benchmarks/bench_cold_start.py times them)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmrtrack.jit import LazyKernel, njit
+from wmrtrack.reference import derivatives
+from wmrtrack.reference.curves import GraphReference
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_MODULES = """
+import json, sys
+import wmrtrack
+from wmrtrack.jit import LazyKernel
+def compiled():
+    out = []
+    for name, mod in list(sys.modules.items()):
+        if name.startswith("wmrtrack"):
+            out += [f"{name}.{k}" for k, v in vars(mod).items()
+                    if isinstance(v, LazyKernel) and v.compiled]
+    return sorted(set(out))
+def report(**extra):
+    print(json.dumps({"sympy": "sympy" in sys.modules, "numba": "numba" in sys.modules,
+                      # numba's lowering registries: loaded when a first function compiles or loads
+                      "numba_target": "numba.np.arraymath" in sys.modules,
+                      "compiled": compiled(), **extra}))
+"""
+
+
+def _check_code(path):
+    return _MODULES + f"""
+from wmrtrack.cli import main
+try:
+    main(["check", {str(path)!r}])
+except SystemExit as exit:
+    code = exit.code
+else:
+    code = 0
+report(code=code)
+"""
+
+
+def test_check_compiles_nothing_and_needs_no_sympy_for_a_known_path(tmp_path, run_python, capfd):
+    scenario = ROOT / "scenarios" / "paper_nominal.toml"
+    first = run_python(_check_code(scenario), tmp_path)
+    again = run_python(_check_code(scenario), tmp_path)
+    for out in (first, again):
+        assert out["code"] == 0
+        assert not out["numba_target"] and out["compiled"] == []  # nothing compiled or loaded
+    assert first["sympy"]  # an empty cache: the path is parsed once
+    assert not again["sympy"]  # then known from the disk cache
+
+
+def test_check_of_a_singular_initial_pose_still_says_so_without_compiling(tmp_path, run_python):
+    text = (ROOT / "scenarios" / "paper_nominal.toml").read_text()
+    assert "\ntheta = 0.0\n" in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("\ntheta = 0.0\n", "\ntheta = 1.5707963267948966\n"))
+    out = run_python(_check_code(bad), tmp_path)
+    assert out["code"] == 2  # Eq 7 is singular at cos(theta) = 0
+    assert not out["numba_target"] and out["compiled"] == []
+
+
+def test_laws_models_references_and_scenarios_import_without_numba_or_sympy(tmp_path, run_python):
+    out = run_python(_MODULES + """
+import wmrtrack.laws, wmrtrack.laws.switching
+import wmrtrack.model.plants, wmrtrack.model.actuators, wmrtrack.model.sensors, wmrtrack.model.random
+import wmrtrack.reference, wmrtrack.scenario, wmrtrack.engine.rows, wmrtrack.studies.paper
+report()
+""", tmp_path)
+    assert not out["numba"] and not out["sympy"]
+
+
+_GRAPH = """
+import json, sys
+import numpy as np
+from wmrtrack.reference.curves import GraphReference
+ref = GraphReference(sys.argv[1] if len(sys.argv) > 1 else {g!r}, speed=1.5, x0=0.25)
+table = ref.evaluate(np.linspace(0.0, 7.0, 57))
+print(json.dumps({{"sympy": "sympy" in sys.modules, "table": table.tolist()}}))
+"""
+
+
+def test_a_known_path_needs_no_sympy_and_gives_the_same_numbers(tmp_path, run_python):
+    code = _GRAPH.format(g="sin(0.3*x) + 0.2*x**2")
+    first = run_python(code, tmp_path)
+    again = run_python(code, tmp_path)
+    assert first["sympy"] and not again["sympy"]
+    assert again["table"] == first["table"]  # bit for bit (JSON floats are repr)
+
+
+def test_a_changed_path_misses_the_cache_and_is_exact(tmp_path, run_python):
+    run_python(_GRAPH.format(g="sin(0.3*x) + 0.2*x**2"), tmp_path)
+    other = run_python(_GRAPH.format(g="sin(0.3*x) + 0.3*x**2"), tmp_path)
+    assert other["sympy"]  # not taken from the first path's file
+    t = np.linspace(0.0, 7.0, 57)
+    x = 0.25 + 1.5 * t
+    dy = (0.3 * np.cos(0.3 * x) + 0.6 * x) * 1.5  # y' = g'(x) x'
+    table = np.array(other["table"])
+    assert np.allclose(table[:, 1], np.sin(0.3 * x) + 0.3 * x ** 2, rtol=1e-14, atol=1e-14)
+    assert np.allclose(table[:, 3], np.hypot(1.5, dy), rtol=1e-14)  # v_d, Eq 5
+
+
+@pytest.fixture
+def cache_folder(tmp_path, monkeypatch):
+    """A fresh kernel cache folder for this process, the in-process memo emptied."""
+    monkeypatch.setenv("WMRTRACK_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(derivatives, "_MEMO", {})
+    return tmp_path / "cache" / "kernels"
+
+
+def _path_files(folder):
+    return sorted(folder.glob("path_*.json"))
+
+
+def _derivative_file(folder):
+    files = [f for f in _path_files(folder) if json.loads(f.read_text())["key"][0] == "derivatives"]
+    assert len(files) == 1
+    return files[0]
+
+
+def _exact(table, t):
+    x = 2.0 * t
+    assert np.allclose(table[:, 1], np.cos(x) + x, rtol=1e-15, atol=1e-15)
+    assert np.allclose(table[:, 3], np.hypot(2.0, 2.0 * (1.0 - np.sin(x))), rtol=1e-14)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "other_numbers", "foreign_code", "wrong_key", "not_json"])
+def test_a_damaged_cache_file_is_ignored_and_rewritten(cache_folder, monkeypatch, damage):
+    t = np.linspace(0.0, 3.0, 31)
+    GraphReference("cos(x) + x", speed=2.0).evaluate(t)
+    path = _derivative_file(cache_folder)
+    good = path.read_text()
+    data = json.loads(good)
+    if damage == "truncated":
+        path.write_text(good[: len(good) // 2])
+    elif damage == "other_numbers":  # the digest no longer matches
+        data["value"] = data["value"].replace("2.0", "2.5")
+        path.write_text(json.dumps(data))
+    elif damage == "foreign_code":  # consistent digest, but code that is not a path's
+        data["value"] = "def _lambdifygenerated(t):\n    return __import__('os').getcwd()\n"
+        data["digest"] = derivatives._content_digest(tuple(data["key"]), data["value"])
+        path.write_text(json.dumps(data))
+    elif damage == "wrong_key":
+        data["key"][2] = "sin(x)"
+        data["digest"] = derivatives._content_digest(tuple(data["key"]), data["value"])
+        path.write_text(json.dumps(data))
+    else:
+        path.write_text("\x00not json")
+    monkeypatch.setattr(derivatives, "_MEMO", {})
+    _exact(GraphReference("cos(x) + x", speed=2.0).evaluate(t), t)
+    assert path.read_text() == good  # written again, whole
+
+
+def test_a_cache_hit_runs_the_stored_code(cache_folder, monkeypatch):
+    """The file is what a second process evaluates: a hit must come from it
+    (a valid file with other, consistent contents is used as it stands)."""
+    t = np.linspace(0.0, 3.0, 31)
+    GraphReference("cos(x) + x", speed=2.0).evaluate(t)
+    path = _derivative_file(cache_folder)
+    data = json.loads(path.read_text())
+    source = ("def _lambdifygenerated(t):\n    return [0.0*t + 5.0, 2.0 + 0.0*t, 0, 0, "
+              "0.0*t + 1.0, 0.0*t + 2.0, 0, 0]\n")
+    data["value"] = source
+    data["digest"] = derivatives._content_digest(tuple(data["key"]), source)
+    path.write_text(json.dumps(data))
+    monkeypatch.setattr(derivatives, "_MEMO", {})
+    table = GraphReference("cos(x) + x", speed=2.0).evaluate(t)
+    assert np.all(table[:, 0] == 5.0) and np.all(table[:, 1] == 1.0)
+
+
+@pytest.mark.parametrize("source", [
+    "def _lambdifygenerated(t):\n    return [t.__class__]\n",
+    "def _lambdifygenerated(t):\n    import os\n    return [t]\n",
+    "def _lambdifygenerated(t):\n    return [open('x')]\n",
+    "def _lambdifygenerated(t):\n    return [numpy.sin(t)]\n",
+    "def _lambdifygenerated(t, u=1):\n    return [t]\n",
+    "def other(t):\n    return [t]\n",
+    "def _lambdifygenerated(t):\n    return [sin(t)]\nprint(1)\n",
+    "def _lambdifygenerated(t):\n    return [(lambda: 1)()]\n",
+    "def _lambdifygenerated(t):\n    return ['a']\n",
+    "def _lambdifygenerated(t):\n    return [y]\n",
+])
+def test_screen_refuses_anything_but_arithmetic_of_t(source):
+    assert not derivatives.screen(source)
+
+
+def test_screen_passes_what_sympy_writes_for_the_allowed_functions(cache_folder):
+    import sympy as sp
+
+    t = sp.Symbol("t", real=True)
+    for e in (sp.sin(t) * sp.exp(-t) + sp.atan(t), sp.sqrt(1 + t ** 2) + sp.log(2 + t) + sp.pi * t,
+              sp.tanh(t) + sp.cosh(t) / 3 + sp.E ** (t / 4), sp.asin(t / 9) + sp.acos(t / 9) + sp.tan(t / 7)):
+        _, source = derivatives._generate((t, e))
+        assert derivatives.screen(source), source
+
+
+def test_lazy_kernel_compiles_on_first_use_and_numba_sees_a_dispatcher():
+    import numba
+
+    def _twice(a):
+        return 2.0 * a
+
+    twice = njit(cache=False, inline="always")(_twice)
+    lazy_only = njit(cache=False)(lambda a: a - 1.0)
+    assert isinstance(twice, LazyKernel) and not twice.compiled and not lazy_only.compiled
+    assert twice.py_func is _twice and twice.py_func(3.0) == 6.0 and not twice.compiled
+
+    @numba.njit(cache=False)
+    def outer(a):  # calls both: one inlined, one called
+        return twice(a) + lazy_only(a)
+
+    assert outer(3.0) == 8.0
+    assert twice.compiled and lazy_only.compiled
+    assert twice.targetoptions["inline"] == "always"
+    assert lazy_only(1.5) == 0.5  # from Python: the compiled function
+
+
+def test_lazy_kernel_of_a_module_name_imports_it_only_when_needed(tmp_path, monkeypatch):
+    import sys
+
+    (tmp_path / "far_module.py").write_text("def half(a):\n    return 0.5 * a\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    lazy = njit(cache=False, inline="always")("far_module:half")
+    assert lazy.__name__ == "half" and "far_module" not in sys.modules
+    assert lazy.py_func(3.0) == 1.5 and "far_module" in sys.modules and not lazy.compiled
+    assert lazy(5.0) == 2.5 and lazy.compiled
+    with pytest.raises(TypeError):
+        njit(cache=False)(42)
