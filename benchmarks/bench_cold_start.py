@@ -21,7 +21,12 @@ import and drawing), medians over the rounds: where the warm time goes.
 
 Run::
 
-    python benchmarks/bench_cold_start.py [--repeats 5] [--fresh 3] [--phases] [--json PATH]
+    python benchmarks/bench_cold_start.py [--repeats 5] [--fresh 3] [--phases] \
+        [--src LABEL=PATH ...] [--json PATH]
+
+``--src before=/path/to/old/src --src after=src`` runs the wmrtrack rows of
+each version of the package (its ``src`` folder first on ``PYTHONPATH``)
+in the same rounds, side by side.
 """
 
 from __future__ import annotations
@@ -116,8 +121,11 @@ def timed(cmd: list[str], env: dict, cwd=None) -> tuple[float, float, str]:
     return wall, cpu, proc.stdout
 
 
-def caches(folder: Path) -> dict:
-    return dict(os.environ, WMRTRACK_CACHE_DIR=str(folder / "wmrtrack"), NUMBA_CACHE_DIR=str(folder / "numba"))
+def caches(folder: Path, src: str | None = None) -> dict:
+    env = dict(os.environ, WMRTRACK_CACHE_DIR=str(folder / "wmrtrack"), NUMBA_CACHE_DIR=str(folder / "numba"))
+    if src is not None:
+        env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")])
+    return env
 
 
 def load() -> str:
@@ -130,57 +138,63 @@ def main(argv=None):
     ap.add_argument("--fresh", type=int, default=3,
                     help="rounds that also run reproduce on empty caches (default 3; 0 skips it)")
     ap.add_argument("--phases", action="store_true", help="also time a warm reproduction's steps")
+    ap.add_argument("--src", action="append", default=[], metavar="LABEL=PATH",
+                    help="a version of the package to time (its src folder); repeatable")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = ap.parse_args(argv)
     if args.repeats < 1 or args.fresh < 0:
         ap.error("--repeats must be >= 1 and --fresh >= 0")
+    versions = {}
+    for item in args.src:
+        label, sep, path = item.partition("=")
+        if not sep or not Path(path, "wmrtrack", "__init__.py").is_file():
+            ap.error(f"--src {item}: give LABEL=PATH, PATH a folder holding wmrtrack/")
+        versions[label] = str(Path(path).resolve())
+    versions = versions or {"": None}
 
     py = sys.executable
     wm = wmrtrack_command()
-    rows = {
-        "python -c pass": [py, "-c", "pass"],
-        "import numpy": [py, "-c", "import numpy"],
-        "import numba": [py, "-c", "import numba"],
-        "numba: one cached function": None,  # set below, needs its file
-        "import wmrtrack": [py, "-c", "import wmrtrack"],
-        "wmrtrack check": [*wm, "check", str(SCENARIO)],
-        "reproduce warm": None,
-        "reproduce fresh": None,
-    }
-    times = {name: {"wall": [], "cpu": []} for name in rows}
-    phases: dict[str, list[float]] = {}
+    floors = {"python -c pass": [py, "-c", "pass"], "import numpy": [py, "-c", "import numpy"],
+              "import numba": [py, "-c", "import numba"], "numba: one cached function": None}
+    times: dict[str, dict] = {}
+    phases: dict[str, dict] = {}
+
+    def record(name, wall, cpu):
+        t = times.setdefault(name, {"wall": [], "cpu": []})
+        t["wall"].append(wall)
+        t["cpu"].append(cpu)
+
     load_before = load()
     with tempfile.TemporaryDirectory(prefix="wmrtrack-cold-") as tmp:
         tmp = Path(tmp)
-        floor = tmp / "floor"
-        floor.mkdir()
-        (floor / "numba_floor.py").write_text(_NUMBA_FLOOR)
-        rows["numba: one cached function"] = [py, str(floor / "numba_floor.py")]
-        warm = caches(tmp / "warm")
-        timed(rows["numba: one cached function"], warm)  # fills numba's cache of the floor
-        timed([*wm, "check", str(SCENARIO)], warm)  # fills the path cache
-        timed([*wm, "reproduce", "--out", str(tmp / "out-warm")], warm)  # compiles the kernels
+        (tmp / "floor").mkdir()
+        (tmp / "floor" / "numba_floor.py").write_text(_NUMBA_FLOOR)
+        floors["numba: one cached function"] = [py, str(tmp / "floor" / "numba_floor.py")]
+        warm = {label: caches(tmp / f"warm{k}", src) for k, (label, src) in enumerate(versions.items())}
+        env0 = next(iter(warm.values()))
+        timed(floors["numba: one cached function"], env0)  # fills numba's cache of the floor
+        for label, env in warm.items():
+            timed([*wm, "check", str(SCENARIO)], env)  # fills the path cache
+            timed([*wm, "reproduce", "--out", str(tmp / f"out-{label}")], env)  # compiles the kernels
         for k in range(args.repeats):
-            for name, cmd in rows.items():
-                if name == "reproduce warm":
-                    cmd = [*wm, "reproduce", "--out", str(tmp / "out-warm")]
-                elif name == "reproduce fresh":
-                    if k >= args.fresh:
-                        continue
-                    fresh = tmp / f"fresh-{k}"
-                    cmd = [*wm, "reproduce", "--out", str(fresh / "out")]
-                    wall, cpu, _ = timed(cmd, caches(fresh))
-                    times[name]["wall"].append(wall)
-                    times[name]["cpu"].append(cpu)
+            for name, cmd in floors.items():
+                record(name, *timed(cmd, env0, cwd=tmp)[:2])
+            for label, env in warm.items():
+                tag = f" [{label}]" if label else ""
+                record("import wmrtrack" + tag, *timed([py, "-c", "import wmrtrack"], env, cwd=tmp)[:2])
+                record("wmrtrack check" + tag, *timed([*wm, "check", str(SCENARIO)], env, cwd=tmp)[:2])
+                record("reproduce warm" + tag,
+                       *timed([*wm, "reproduce", "--out", str(tmp / f"out-{label}")], env, cwd=tmp)[:2])
+                if k < args.fresh:
+                    fresh = tmp / f"fresh-{label}-{k}"
+                    src = versions[label]
+                    record("reproduce fresh" + tag,
+                           *timed([*wm, "reproduce", "--out", str(fresh / "out")], caches(fresh, src))[:2])
                     shutil.rmtree(fresh, ignore_errors=True)
-                    continue
-                wall, cpu, _ = timed(cmd, warm, cwd=tmp)
-                times[name]["wall"].append(wall)
-                times[name]["cpu"].append(cpu)
-            if args.phases:
-                _, _, out = timed([py, "-c", _PHASES], warm)
-                for step, seconds in json.loads(out.strip().splitlines()[-1]).items():
-                    phases.setdefault(step, []).append(seconds)
+                if args.phases:
+                    _, _, out = timed([py, "-c", _PHASES], env)
+                    for step, seconds in json.loads(out.strip().splitlines()[-1]).items():
+                        phases.setdefault(label, {}).setdefault(step, []).append(seconds)
     load_after = load()
 
     machine = (f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
@@ -190,26 +204,23 @@ def main(argv=None):
     numba_wall = statistics.median(times["numba: one cached function"]["wall"])
     print(f"{'':32s} {'wall [s]':>9s} {'CPU [s]':>8s} {'/ pass':>7s} {'/ numba fn':>10s}  goal")
     summary = {}
-    goal_of = {"wmrtrack check": "check", "reproduce warm": "reproduce_warm",
-               "reproduce fresh": "reproduce_fresh"}
     for name, t in times.items():
-        if not t["wall"]:
-            continue
         wall, cpu = statistics.median(t["wall"]), statistics.median(t["cpu"])
-        goal = GOALS.get(goal_of.get(name, ""))
+        goal = GOALS.get(name.split(" [")[0].replace("wmrtrack ", "").replace(" ", "_"))
         verdict = f"<= {goal:g} s: {'met' if wall <= goal else 'missed'}" if goal else ""
         print(f"{name:32s} {wall:9.3f} {cpu:8.3f} {wall / floor_wall:6.1f}x {wall / numba_wall:9.2f}x  {verdict}")
         summary[name] = {"wall_median": wall, "cpu_median": cpu, "wall": t["wall"], "cpu": t["cpu"],
                          "goal": goal}
-    if phases:
-        print("\nwarm reproduce by step (one process, medians) [s]:")
-        for step, values in phases.items():
+    for label, steps in phases.items():
+        print(f"\nwarm reproduce by step{f' [{label}]' if label else ''} (one process, medians) [s]:")
+        for step, values in steps.items():
             print(f"  {step:36s} {statistics.median(values):7.3f}")
-        print(f"  {'total':36s} {sum(statistics.median(v) for v in phases.values()):7.3f}")
+        print(f"  {'total':36s} {sum(statistics.median(v) for v in steps.values()):7.3f}")
     if args.json:
         Path(args.json).write_text(json.dumps({
             "machine": machine, "repeats": args.repeats, "fresh": args.fresh, "rows": summary,
-            "phases": {k: statistics.median(v) for k, v in phases.items()}}, indent=2) + "\n")
+            "phases": {label: {k: statistics.median(v) for k, v in steps.items()}
+                       for label, steps in phases.items()}}, indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0
 

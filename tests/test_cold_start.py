@@ -48,15 +48,34 @@ report(code=code)
 """
 
 
-def test_check_compiles_nothing_and_needs_no_sympy_for_a_known_path(tmp_path, run_python, capfd):
-    scenario = ROOT / "scenarios" / "paper_nominal.toml"
-    first = run_python(_check_code(scenario), tmp_path)
-    again = run_python(_check_code(scenario), tmp_path)
-    for out in (first, again):
+def test_check_compiles_nothing_and_needs_no_sympy_for_a_known_path(tmp_path, run_python):
+    text = (ROOT / "scenarios" / "paper_nominal.toml").read_text()
+    paper = run_python(_check_code(ROOT / "scenarios" / "paper_nominal.toml"), tmp_path)
+    assert derivatives.PAPER_PATH in text and paper["code"] == 0
+    assert not paper["sympy"]  # the paper's path ships with the package
+    other = tmp_path / "other.toml"
+    other.write_text(text.replace(derivatives.PAPER_PATH, "sin(0.4*x) + 0.5*x + 1"))
+    first = run_python(_check_code(other), tmp_path)
+    again = run_python(_check_code(other), tmp_path)
+    for out in (paper, first, again):
         assert out["code"] == 0
         assert not out["numba_target"] and out["compiled"] == []  # nothing compiled or loaded
-    assert first["sympy"]  # an empty cache: the path is parsed once
+    assert first["sympy"]  # a path not seen before is parsed once
     assert not again["sympy"]  # then known from the disk cache
+
+
+def test_the_shipped_paper_path_is_what_sympy_writes(cache_folder):
+    import sympy as sp
+
+    from wmrtrack.reference.expressions import parse_path
+
+    key = ("derivatives", "graph", derivatives.PAPER_PATH, 1.0, 0.0)
+    assert set(derivatives.SHIPPED) == {key, ("path", "x", derivatives.PAPER_PATH)}
+    t = sp.Symbol("t", real=True)
+    xt = sp.Float(0.0) + sp.Float(1.0) * t
+    y = parse_path(derivatives.PAPER_PATH, "x").subs(sp.Symbol("x", real=True), xt)
+    assert derivatives._generate((xt, y))[1] == derivatives.SHIPPED[key]
+    assert derivatives.screen(derivatives.SHIPPED[key])
 
 
 def test_check_of_a_singular_initial_pose_still_says_so_without_compiling(tmp_path, run_python):
@@ -235,3 +254,21 @@ def test_lazy_kernel_of_a_module_name_imports_it_only_when_needed(tmp_path, monk
     assert lazy(5.0) == 2.5 and lazy.compiled
     with pytest.raises(TypeError):
         njit(cache=False)(42)
+
+
+def test_the_paper_cases_together_equal_each_run_alone(paper_runs):
+    """`wmrtrack reproduce` runs its five cases as one batch with one dispatching
+    kernel; every number equals the case's own run."""
+    from wmrtrack.engine.channels import CHANNELS
+    from wmrtrack.studies import paper
+    from wmrtrack.studies.single import simulate_together
+
+    together = simulate_together(paper.cases())
+    assert list(together) == list(paper_runs)
+    for name, one in paper_runs.items():
+        both = together[name]
+        assert both.status == one.status and both.final == one.final and both.gains == one.gains
+        assert both.metrics == one.metrics
+        for channel in CHANNELS:
+            assert np.array_equal(both[channel], one[channel]), (name, channel)
+    assert not np.array_equal(together["uncertain"]["u1"], together["ctc"]["u1"])

@@ -19,6 +19,10 @@ local names (checked on its syntax tree, :func:`screen`) before it is run,
 with nothing but those functions in its namespace.  A file that fails any
 of these is ignored and written again; a source sympy writes that would
 not pass is used as sympy made it, and not kept.
+
+The paper's path (``[reference]``'s default) ships with the package
+(:data:`SHIPPED`, checked against sympy by the tests), so the paper's
+scenarios need no sympy even on a fresh machine.
 """
 
 from __future__ import annotations
@@ -47,6 +51,21 @@ _NODES = (ast.Module, ast.FunctionDef, ast.arguments, ast.arg, ast.Assign, ast.R
 FUNCTION_NAME = "_lambdifygenerated"
 
 _MEMO: dict = {}
+
+PAPER_PATH = "sin(0.5*x) + 0.5*x + 1"
+"""y = g(x) of the paper's reference (Eq 4), the default of ``[reference] g``."""
+
+SHIPPED = {
+    ("path", "x", PAPER_PATH): True,
+    ("derivatives", "graph", PAPER_PATH, 1.0, 0.0): (
+        "def _lambdifygenerated(t):\n"
+        "    x0 = 0.5*t\n"
+        "    x1 = sin(x0)\n"
+        "    x2 = cos(x0)\n"
+        "    return [1.0*t, 1.00000000000000, 0, 0, x0 + x1 + 1, 0.5*x2 + 0.5, -0.25*x1, -0.125*x2]\n"),
+}
+"""Entries known without sympy: the paper's path at speed 1 from x = 0
+(what sympy writes for it; ``tests/test_cold_start.py`` regenerates them)."""
 
 
 @functools.cache
@@ -81,7 +100,10 @@ def _content_digest(key, value) -> str:
 
 
 def _read(key):
-    """The value stored for ``key``, or None when missing or not as written."""
+    """The value stored for ``key`` (:data:`SHIPPED`, else its file), or None
+    when missing or not as written."""
+    if key in SHIPPED:
+        return SHIPPED[key]
     try:
         data = json.loads(_file(key).read_text(encoding="utf-8"))
         if (isinstance(data, dict) and data.get("key") == _normal(key)

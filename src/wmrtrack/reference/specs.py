@@ -29,7 +29,7 @@ from wmrtrack.reference.curves import (
     Reference,
     WaypointReference,
 )
-from wmrtrack.reference.derivatives import known, remember
+from wmrtrack.reference.derivatives import PAPER_PATH, known, remember
 from wmrtrack.reference.expressions import parse_path
 
 REFERENCES: dict[str, type["ReferenceSpec"]] = {}
@@ -53,7 +53,7 @@ class GraphSpec(ReferenceSpec):
     """y = g(x), x = x0 + speed * t (the paper's path by default)."""
 
     type: Literal["graph"] = "graph"
-    g: str = Field("sin(0.5*x) + 0.5*x + 1", description="y as an expression in x [m]")
+    g: str = Field(PAPER_PATH, description="y as an expression in x [m]")
     speed: float = Field(1.0, description="x' [m/s], non-zero")
     x0: float = Field(0.0, description="x at t = 0 [m]")
 

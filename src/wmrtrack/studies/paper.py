@@ -23,7 +23,7 @@ from pathlib import Path
 from wmrtrack.laws.velocity import CTC, ISMC
 from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.scenario.tables import PlantSpec
-from wmrtrack.studies.single import simulate_many
+from wmrtrack.studies.single import simulate_together
 
 STEADY_KEYS = ("e1", "e2", "e3", "v_e", "omega_e")
 PAPER = {
@@ -144,19 +144,15 @@ def table_markdown(results, reference_row0) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _import_figures() -> None:
-    import wmrtrack.report.plots  # noqa: F401  (matplotlib: about 0.4 s)
-
-
 def reproduce(folder) -> Report:
     """Run every case and write figures, ``table1.md`` and ``paper_results.json``.
 
-    On a cold kernel cache the figures' modules are imported while the
-    other process of :func:`~wmrtrack.studies.single.simulate_many` still
-    compiles."""
+    The five cases run as one batch (:func:`~wmrtrack.studies.single.simulate_together`):
+    one kernel, dispatching ISMC and CTC robot by robot, so a cold cache
+    compiles one kernel and a warm one loads one."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    results = simulate_many(cases(), while_waiting=_import_figures)
+    results = simulate_together(cases())
     ref0 = [results["nominal"][c][0] for c in ("x_d", "y_d", "theta_d", "v_d", "omega_d")]
     summary = _summary(results)
     md = table_markdown(results, ref0)

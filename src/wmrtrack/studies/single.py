@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from wmrtrack.engine.batch import Batch
+from wmrtrack.engine.batch import Batch, concat
 from wmrtrack.engine.codegen import kernel_is_cached
 from wmrtrack.engine.result import Result
 from wmrtrack.engine.run import run_batch
 
-__all__ = ["simulate", "simulate_many"]
+__all__ = ["simulate", "simulate_many", "simulate_together"]
 
 
 def simulate(scenario, reference=None) -> Result:
@@ -91,7 +91,19 @@ def _start_other(scenarios: list):
     return other
 
 
-def simulate_many(scenarios: dict, while_waiting=None) -> dict:
+def simulate_together(scenarios: dict) -> dict:
+    """:func:`simulate` each of ``scenarios`` (name -> Scenario, on the engine's
+    plant, sharing the reference and the time base), by name, as one batch:
+    one kernel, whose laws are dispatched robot by robot
+    (:func:`~wmrtrack.engine.batch.concat`), so one compilation on a cold
+    cache and one load on a warm one.  Each robot's numbers equal its own
+    :func:`simulate` bit for bit (the kernel runs the same arithmetic for it)."""
+    batch = concat([Batch.from_scenario(sc) for sc in scenarios.values()])
+    out = run_batch(batch, traced=tuple(range(len(batch))))
+    return {name: Result.from_batch(batch, out, k, slot=k) for k, name in enumerate(scenarios)}
+
+
+def simulate_many(scenarios: dict) -> dict:
     """:func:`simulate` each of ``scenarios`` (name -> Scenario), by name.
 
     Scenarios are grouped by the kernel they need.  While this process
@@ -100,9 +112,7 @@ def simulate_many(scenarios: dict, while_waiting=None) -> dict:
     the disk cache, from which this process then loads them: on a cold
     cache two kernels compile side by side on two cores.  On a kernel cache
     with no kernel at all that process starts at once, before this one
-    builds its batches; otherwise once the batches show a kernel missing.
-    ``while_waiting()``, if given, is called once, in this process, when it
-    would otherwise wait for the other (e.g. to import what comes next).  If
+    builds its batches; otherwise once the batches show a kernel missing.  If
     that process cannot run, the kernels compile here as usual.  Scenarios
     on a MuJoCo plant run first, one after another.
     """
@@ -118,8 +128,6 @@ def simulate_many(scenarios: dict, while_waiting=None) -> dict:
         results = {name: simulate(sc) for name, sc in scenarios.items() if _on_mujoco(sc)}
         for k, names in enumerate(groups):
             if k == 1 and other is not None:
-                if while_waiting is not None and other.poll() is None:
-                    while_waiting()
                 other.wait()
             for name in names:
                 b = batches[name]
