@@ -23,8 +23,11 @@ from __future__ import annotations
 
 import functools
 import importlib
+import threading
 
 __all__ = ["LazyKernel", "njit"]
+
+_LOCK = threading.Lock()
 
 
 class LazyKernel:
@@ -55,9 +58,11 @@ class LazyKernel:
     def dispatcher(self):
         """The numba dispatcher (numba imported and the dispatcher made on first access)."""
         if self._dispatcher is None:
-            import numba
+            with _LOCK:  # one dispatcher, whichever thread asks first
+                if self._dispatcher is None:
+                    import numba
 
-            self._dispatcher = numba.njit(**self.options)(self.py_func)
+                    self._dispatcher = numba.njit(**self.options)(self.py_func)
         return self._dispatcher
 
     @property
