@@ -14,10 +14,11 @@ in a second process).  Interleaving the rounds lets the load of a shared
 machine fall on every row alike; ratios to the floors are printed beside the
 times, and the load average before and after.
 
-``--phases`` also runs a warm reproduction's steps in one process with a
-clock between them (imports, batches, the first kernel load, which brings
-in numba's own machinery, the other kernel load, the five runs, the figures'
-import and drawing), medians over the rounds: where the warm time goes.
+``--phases`` also runs a reproduction's steps in one process with a clock
+between them (imports, batches, the kernel's module, the kernel loaded
+from numba's cache, which brings in numba's own machinery, with the five
+runs, the figures' import and drawing), warm in every round and on empty
+caches once: where the time goes.
 
 Run::
 
@@ -62,6 +63,7 @@ def one(x):
 one(1.0)
 """
 
+# the steps of wmrtrack reproduce as studies.paper.reproduce runs them (the five cases as one batch)
 _PHASES = r"""
 import json, sys, tempfile, time
 t0 = time.perf_counter()
@@ -74,27 +76,19 @@ def mark(name):
 import wmrtrack.cli
 mark("import wmrtrack.cli")
 from wmrtrack.studies import paper
-from wmrtrack.engine.batch import Batch
+from wmrtrack.engine.batch import Batch, concat
 from wmrtrack.engine.result import Result
 from wmrtrack.engine.run import run_batch
 mark("import the study and the engine")
 cases = paper.cases()
-batches = {name: Batch.from_scenario(sc) for name, sc in cases.items()}
+batches = [Batch.from_scenario(sc) for sc in cases.values()]
 mark("batches (reference, rows)")
-kernels = []
-results = {}
-for name, b in batches.items():
-    k = b.kernel()
-    first = k not in kernels
-    t = time.perf_counter()
-    out = run_batch(b, traced=(0,))
-    if first:
-        kernels.append(k)
-        mark("first kernel load + run" if len(kernels) == 1 else "second kernel load + run")
-    else:
-        marks["the other runs"] = marks.get("the other runs", 0.0) + time.perf_counter() - t
-        t0 = time.perf_counter()
-    results[name] = Result.from_batch(b, out, 0)
+batch = concat(batches)
+batch.kernel()
+mark("the kernel's module (codegen)")
+out = run_batch(batch, traced=tuple(range(len(batch))))
+mark("kernel load or compile + the runs")
+results = {name: Result.from_batch(batch, out, k, slot=k) for k, name in enumerate(cases)}
 from wmrtrack.report import plots
 mark("import the figures (matplotlib)")
 plots.paper_figures(results, tempfile.mkdtemp())
@@ -176,6 +170,13 @@ def main(argv=None):
         for label, env in warm.items():
             timed([*wm, "check", str(SCENARIO)], env)  # fills the path cache
             timed([*wm, "reproduce", "--out", str(tmp / f"out-{label}")], env)  # compiles the kernels
+            if args.phases:
+                timed([py, "-c", _PHASES], env)  # the kernel of the five cases as one batch
+                fresh = tmp / f"phases-fresh-{label}"
+                _, _, out = timed([py, "-c", _PHASES], caches(fresh, versions[label]))
+                for step, seconds in json.loads(out.strip().splitlines()[-1]).items():
+                    phases.setdefault(f"{label} fresh", {}).setdefault(step, []).append(seconds)
+                shutil.rmtree(fresh, ignore_errors=True)
         for k in range(args.repeats):
             for name, cmd in floors.items():
                 record(name, *timed(cmd, env0, cwd=tmp)[:2])
@@ -194,7 +195,7 @@ def main(argv=None):
                 if args.phases:
                     _, _, out = timed([py, "-c", _PHASES], env)
                     for step, seconds in json.loads(out.strip().splitlines()[-1]).items():
-                        phases.setdefault(label, {}).setdefault(step, []).append(seconds)
+                        phases.setdefault(f"{label} warm", {}).setdefault(step, []).append(seconds)
     load_after = load()
 
     machine = (f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
@@ -212,7 +213,7 @@ def main(argv=None):
         summary[name] = {"wall_median": wall, "cpu_median": cpu, "wall": t["wall"], "cpu": t["cpu"],
                          "goal": goal}
     for label, steps in phases.items():
-        print(f"\nwarm reproduce by step{f' [{label}]' if label else ''} (one process, medians) [s]:")
+        print(f"\nreproduce by step [{label.strip()}] (one process, medians) [s]:")
         for step, values in steps.items():
             print(f"  {step:36s} {statistics.median(values):7.3f}")
         print(f"  {'total':36s} {sum(statistics.median(v) for v in steps.values()):7.3f}")

@@ -2,8 +2,10 @@
 
 Cold: numba's disk caches are empty: ``WMRTRACK_CACHE_DIR`` (the generated
 kernels) and ``NUMBA_CACHE_DIR`` (every ``cache=True`` function, including
-the components) point at fresh temporary folders, so both kernels of the
-paper's cases (Eq 7 + ISMC, Eq 7 + CTC) compile.  Warm: a second run with
+the components) point at fresh temporary folders, so the kernel of the
+paper's cases compiles (one since the cold-start work: Eq 7 with ISMC and
+CTC dispatched robot by robot; two before).  ``bench_cold_start.py`` measures
+the same beside its floors, with the cold-start goals.  Warm: a second run with
 the same folders, so the kernels load from disk.  Each of the ``--repeats``
 trials makes new cache folders, runs cold once then warm once; the figures
 are medians of wall time (and of the child's user + system CPU time).
