@@ -111,13 +111,15 @@ def simulate_many(scenarios: dict) -> dict:
     another process compiles the other groups' kernels that are not yet in
     the disk cache, from which this process then loads them: on a cold
     cache two kernels compile side by side on two cores.  On a kernel cache
-    with no kernel at all that process starts at once, before this one
-    builds its batches; otherwise once the batches show a kernel missing.  If
+    with no kernel at all, for scenarios of more than one pair of laws, that
+    process starts at once, before this one builds its batches; otherwise
+    once the batches show a kernel missing.  If
     that process cannot run, the kernels compile here as usual.  Scenarios
     on a MuJoCo plant run first, one after another.
     """
     engine = [sc for sc in scenarios.values() if not _on_mujoco(sc)]
-    other = _start_other(engine) if len(engine) > 1 and _fresh_cache() else None
+    laws = {(type(sc.steering), type(sc.velocity)) for sc in engine}
+    other = _start_other(engine) if len(laws) > 1 and _fresh_cache() else None
     try:
         batches = {name: Batch.from_scenario(sc) for name, sc in scenarios.items()
                    if not _on_mujoco(sc)}
