@@ -272,3 +272,20 @@ def test_the_paper_cases_together_equal_each_run_alone(paper_runs):
         for channel in CHANNELS:
             assert np.array_equal(both[channel], one[channel]), (name, channel)
     assert not np.array_equal(together["uncertain"]["u1"], together["ctc"]["u1"])
+
+
+def test_a_refused_path_is_never_remembered_and_cache_clear_removes_the_files(cache_folder):
+    from pydantic import ValidationError
+
+    from wmrtrack.engine import cache
+    from wmrtrack.reference.specs import GraphSpec
+
+    for _ in range(2):  # refused the second time too: nothing of it was kept
+        with pytest.raises(ValidationError, match="not smooth"):
+            GraphSpec(g="abs(x) + sin(x)")
+    assert _path_files(cache_folder) == []
+    GraphSpec(g="sin(x) + 0.1*x").build().evaluate(np.zeros(3))
+    kinds = sorted(json.loads(f.read_text())["key"][0] for f in _path_files(cache_folder))
+    assert kinds == ["derivatives", "path"]
+    cache.clear()
+    assert _path_files(cache_folder) == []
