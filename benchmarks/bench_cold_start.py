@@ -18,7 +18,7 @@ times, and the load average before and after.
 between them (imports, batches, the kernel's module, the kernel loaded
 from numba's cache, which brings in numba's own machinery, with the five
 runs, the figures' import and drawing), warm in every round and on empty
-caches once: where the time goes.
+caches once, wall and CPU time of each step: where the time goes.
 
 Run::
 
@@ -66,13 +66,13 @@ one(1.0)
 # the steps of wmrtrack reproduce as studies.paper.reproduce runs them (the five cases as one batch)
 _PHASES = r"""
 import json, sys, tempfile, time
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 marks = {}
 def mark(name):
-    global t0
-    now = time.perf_counter()
-    marks[name] = now - t0
-    t0 = now
+    global t0, c0
+    now, cpu = time.perf_counter(), time.process_time()
+    marks[name] = [now - t0, cpu - c0]
+    t0, c0 = now, cpu
 import wmrtrack.cli
 mark("import wmrtrack.cli")
 from wmrtrack.studies import paper
@@ -214,13 +214,17 @@ def main(argv=None):
                          "goal": goal}
     for label, steps in phases.items():
         print(f"\nreproduce by step [{label.strip()}] (one process, medians) [s]:")
-        for step, values in steps.items():
-            print(f"  {step:36s} {statistics.median(values):7.3f}")
-        print(f"  {'total':36s} {sum(statistics.median(v) for v in steps.values()):7.3f}")
+        print(f"  {'':36s} {'wall':>7s} {'CPU':>7s}")
+        walls = {step: statistics.median(v[0] for v in values) for step, values in steps.items()}
+        cpus = {step: statistics.median(v[1] for v in values) for step, values in steps.items()}
+        for step in steps:
+            print(f"  {step:36s} {walls[step]:7.3f} {cpus[step]:7.3f}")
+        print(f"  {'total':36s} {sum(walls.values()):7.3f} {sum(cpus.values()):7.3f}")
     if args.json:
         Path(args.json).write_text(json.dumps({
             "machine": machine, "repeats": args.repeats, "fresh": args.fresh, "rows": summary,
-            "phases": {label: {k: statistics.median(v) for k, v in steps.items()}
+            "phases": {label: {k: {"wall": statistics.median(x[0] for x in v),
+                                   "cpu": statistics.median(x[1] for x in v)} for k, v in steps.items()}
                        for label, steps in phases.items()}}, indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0
