@@ -23,7 +23,7 @@ from pathlib import Path
 from wmrtrack.laws.velocity import CTC, ISMC
 from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.scenario.tables import PlantSpec
-from wmrtrack.studies.single import simulate_many
+from wmrtrack.studies.single import simulate_together
 
 STEADY_KEYS = ("e1", "e2", "e3", "v_e", "omega_e")
 PAPER = {
@@ -145,12 +145,14 @@ def table_markdown(results, reference_row0) -> str:
 
 
 def reproduce(folder) -> Report:
-    """Run every case and write figures, ``table1.md`` and ``paper_results.json``."""
-    from wmrtrack.report.plots import paper_figures
+    """Run every case and write figures, ``table1.md`` and ``paper_results.json``.
 
+    The five cases run as one batch (:func:`~wmrtrack.studies.single.simulate_together`):
+    one kernel, dispatching ISMC and CTC robot by robot, so a cold cache
+    compiles one kernel and a warm one loads one."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    results = simulate_many(cases())
+    results = simulate_together(cases())
     ref0 = [results["nominal"][c][0] for c in ("x_d", "y_d", "theta_d", "v_d", "omega_d")]
     summary = _summary(results)
     md = table_markdown(results, ref0)
@@ -159,5 +161,7 @@ def reproduce(folder) -> Report:
 
     written = {**summary, "environment": environment()}
     (folder / "paper_results.json").write_text(json.dumps(written, indent=2) + "\n")
+    from wmrtrack.report.plots import paper_figures
+
     paper_figures(results, folder)
     return Report(results, summary, md)
