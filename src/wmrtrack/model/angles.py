@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from wmrtrack.jit import njit
 
 
 def wrap_angle(a):
