@@ -53,6 +53,7 @@ def test_check_compiles_nothing_and_needs_no_sympy_for_a_known_path(tmp_path, ru
     paper = run_python(_check_code(ROOT / "scenarios" / "paper_nominal.toml"), tmp_path)
     assert derivatives.PAPER_PATH in text and paper["code"] == 0
     assert not paper["sympy"]  # the paper's path ships with the package
+    assert not paper["numba"]  # nothing it runs needs numba
     other = tmp_path / "other.toml"
     other.write_text(text.replace(derivatives.PAPER_PATH, "sin(0.4*x) + 0.5*x + 1"))
     first = run_python(_check_code(other), tmp_path)
@@ -92,6 +93,7 @@ def test_laws_models_references_and_scenarios_import_without_numba_or_sympy(tmp_
     out = run_python(_MODULES + """
 import wmrtrack.laws, wmrtrack.laws.switching
 import wmrtrack.model.plants, wmrtrack.model.actuators, wmrtrack.model.sensors, wmrtrack.model.random
+import wmrtrack.model.angles, wmrtrack.model.kinematics
 import wmrtrack.reference, wmrtrack.scenario, wmrtrack.engine.rows, wmrtrack.studies.paper
 report()
 """, tmp_path)
