@@ -1,5 +1,6 @@
 """The RK4 engine: exactness, convergence order, batching, failures, sampling."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -118,6 +119,7 @@ def test_divergence_is_reported_with_time_and_quantity():
     t_fail = float(r.message.split("t = ")[1].split(" s")[0])
     assert 0 < t_fail < 5.0
     assert np.all(np.isfinite(r["v"])) and r.t[-1] < t_fail
+    assert np.all(np.diff(r.t) > 0) and len(r.t) == int(t_fail / 0.01 - 1e-9) + 1  # no rows after it
 
 
 def test_failure_of_one_robot_leaves_the_others_untouched():
@@ -152,6 +154,51 @@ def test_chunking_and_threads_do_not_change_results():
     for other in runs[1:]:
         for name in ("final", "metrics", "trace", "band"):
             assert np.array_equal(getattr(runs[0], name), getattr(other, name)), name
+
+
+def _robot(out, i, slot=None):
+    """Everything run_batch returned about robot ``i`` (and trace slot ``slot``)."""
+    parts = [out.final[i], out.metrics[i], out.X[i], out.band[i].ravel(),
+             np.array([out.status[i], out.fail_q[i]], dtype=float), np.array([out.fail_t[i]])]
+    if slot is not None:
+        parts.append(out.trace[slot].ravel())
+    return np.concatenate(parts)
+
+
+def test_each_robot_is_its_own_whatever_its_neighbours_slices_and_threads():
+    """Held controller (hold = 7 steps, t_final not a sample time), robots that
+    stop at t = 0 (singular), at the first step (v diverges) and later, among
+    robots that run to the end: every output of every robot, traced or not,
+    equals that robot run alone, bit for bit, for any slicing and thread count."""
+    sc = paper.cases()["uncertain"].replace(simulation=Simulation(t_final=1.0, dt=0.001))
+    base = Batch.from_scenarios([sc] * 6)
+    base = dataclasses.replace(base, time=dataclasses.replace(base.time, hold=7, n_steps=999))
+    base.X0[:, 0] += np.linspace(-0.5, 0.5, 6)
+    base.X0[1, 2] = math.pi / 2  # singular at t = 0
+    base.X0[3, 3] = 1e9  # v beyond LIMIT after the first step
+    base.X0[4, 0] = 5e7  # far off the path: v diverges after some steps
+    traced = (1, 3, 4, 5)
+    runs = [run_batch(base, traced=traced, trace_every=3, band_every=50, threads=t, pieces=k)
+            for t, k in ((1, 1), (2, 2), (2, 5), (1, 6))]
+    out = runs[0]
+    assert out.status[0] == OK and out.status[1] == SINGULAR and out.fail_t[1] == 0.0
+    assert out.status[3] != OK and out.fail_q[3] == 3 and out.fail_t[3] == 0.001
+    assert out.status[4] != OK and 0.005 < out.fail_t[4] < 0.999
+    for other in runs[1:]:
+        for name in ("final", "metrics", "X", "status", "fail_t", "fail_q", "trace", "band"):
+            assert np.array_equal(getattr(out, name), getattr(other, name), equal_nan=True), name
+    for i in range(6):
+        alone = run_batch(base[i:i + 1], traced=(0,), trace_every=3, band_every=50)
+        slot = traced.index(i) if i in traced else None
+        mine = _robot(out, i, slot)
+        theirs = _robot(alone, 0, 0 if slot is not None else None)
+        assert np.array_equal(mine, theirs, equal_nan=True), i
+    # a stopped robot's trace: the rows up to its failure, NaN after, its final row last
+    tr = out.trace[traced.index(4)]
+    n = int(out.fail_t[4] / 0.003 - 1e-9) + 1  # rows at t = 0, 3 ms, ... before the failure
+    assert np.all(np.isfinite(tr[:n])) and np.all(np.isnan(tr[n:-1]))
+    assert np.array_equal(tr[:n, IX["t"]], np.arange(n) * 0.003)
+    assert np.array_equal(tr[-1], out.final[4])
 
 
 def test_simulate_many_compiles_the_other_kernel_in_another_process(tmp_path, run_python):

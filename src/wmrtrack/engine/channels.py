@@ -39,13 +39,8 @@ LIMIT = 1e8
 A_COEF = (0.0, 0.5, 0.5, 1.0)
 """RK4 stage offsets, as fractions of dt."""
 
-LANES = 64
-"""Most robots a kernel advances together (a chunk), the width of its workspace."""
-
-WORK_ROWS = 3 * NX + 6 + NM + 2 + 3
-"""Rows of a chunk's workspace: state, previous stage rates, RK4 sum, held
-controls, metric accumulators, previous torques, status / failure time /
-failed quantity (the layout is the kernel's)."""
+PARAM_SLOTS = 128
+"""Most columns of a parameter table (of each of the five) that the kernel holds for one robot."""
 
 REF_OFFSET = (0, 1, 1, 2)
 """Row of the stage grid, relative to 2k, that each RK4 stage reads."""

@@ -8,38 +8,30 @@ once and caches on disk.  As it stands it is the paper's combination.
 Layout and conventions are documented in :mod:`wmrtrack.engine.run`.  How it is made
 fast (measured in ``benchmarks/bench_montecarlo.py``):
 
-* robots go through in chunks of at most ``channels.LANES``; a chunk's state, RK4
-  sums, held controls, metric accumulators and status live in one workspace
-  of ``LANES`` columns, one row per quantity (structure of arrays), and its
-  rows of the parameter tables are copied into a second one, so the
-  components read ``P[i, c]`` from a small column-major block (``i`` is the
-  robot's row in that block, not a robot number);
-* the kernel runs without the reference-counting runtime (``run_batch``
-  hands it both workspaces), so its robot loops call nothing but the
-  components and libm, and every workspace offset is a compile-time constant;
-* the RK4 sum ``k1 + 2 k2 + 2 k3 (+ k4)`` is accumulated stage by stage in
-  the workspace (each stage stores its rates, which the next stage and the
-  sum read back) and the last stage writes the new state;
+* robots go through one at a time, each robot's whole step loop innermost:
+  its state, RK4 sums, held controls, metric accumulators and status are
+  local variables (registers), and its rows of the five parameter tables
+  are copied to a block on the stack (:func:`_stack`), which the
+  components read as a (1, m) table.  The compiler can tell that no store
+  of the loop reaches that block, so every parameter is loaded once per
+  robot and every division by a parameter becomes a multiplication by its
+  reciprocal, computed once per robot (fast-math ``arcp``, :data:`FASTMATH`);
+* the kernel runs without the reference-counting runtime, so its loops call
+  nothing but the components and libm;
 * errors model "numpy" (a division by zero gives inf or nan, which the
-  divergence check then reports, instead of raising) and the fast-math flag
-  :data:`FASTMATH` (reciprocals); never ``nnan`` or ``ninf``, which would
-  let the compiler drop the non-finite checks;
-* the compiler may vectorise a robot loop across robots (it does not with
-  the present stage loop, for any law); without contracted multiply-adds a
-  vector lane would do exactly the scalar arithmetic (and glibc's sincos
-  equals its sin and cos), so the numbers never depend on it;
-* the components are inlined at one place only, the robot loop of the
+  divergence check then reports, instead of raising); never ``nnan`` or
+  ``ninf``, which would let the compiler drop the non-finite checks;
+* the components are inlined at one place only, the loop over the RK4
   stages in :func:`kernel` (numba's compile time grows with every inlined
-  copy and every level of inlining, so that loop is written in the kernel
-  itself, and :func:`copy_in` is compiled once, not inlined): stage 0 of a
-  step also writes the trace and band rows at t_k from the outputs it has
-  just computed, and the outputs at the final time come from one more
-  stage-0 pass, the ``last`` one (no metrics, no integration), to which a
-  chunk whose robots have all stopped goes at once.
+  copy and every level of inlining): stage 0 of a step also writes the
+  trace and band rows at t_k from the outputs it has just computed, and the
+  outputs at the final time come from one more stage-0 pass, the ``last``
+  one (no metrics, no integration), to which a robot that has stopped goes
+  at once.
 
-Each robot's arithmetic is the same whatever the chunk size, slicing or
-thread count, so results are bit-identical across them.  Components must
-not allocate arrays.
+Each robot's arithmetic is its own, whatever the slicing or thread count,
+so results are bit-identical across them.  Components must not allocate
+arrays.
 """
 
 import math
@@ -53,15 +45,12 @@ from numba.np.arrayobj import populate_array
 from wmrtrack.engine.channels import (
     A_COEF,
     DIVERGED,
-    LANES,
     LIMIT,
     NCH,
-    NM,
-    NX,
     OK,
+    PARAM_SLOTS,
     REF_OFFSET,
     SINGULAR,
-    WORK_ROWS,
 )
 from wmrtrack.model.angles import wrap
 from wmrtrack.model.kinematics import unicycle_rates, wheel_torques
@@ -75,22 +64,11 @@ from wmrtrack.model.sensors import exact_sensor as sensor
 # --- end components ---
 
 FASTMATH = {"arcp"}
-"""Fast-math flags of the kernel: x / y may become x * (1 / y).  Not
-"contract" (fused multiply-add): a vectorised loop body and its scalar
-remainder could then fuse differently, and results would depend on the chunk."""
-
-# workspace rows (each LANES long)
-R_S = 0  # state, NX rows
-R_KP = R_S + NX  # rates of the previous stage, NX rows
-R_ACC = R_KP + NX  # k1 + 2 k2 + 2 k3, NX rows
-R_H = R_ACC + NX  # held u1, u2, s1, s2, z1', z2' (zero-order hold), 6 rows
-R_M = R_H + 6  # metric accumulators (channels.METRICS), NM rows
-R_PREV = R_M + NM  # tau_L, tau_R at the previous step, 2 rows
-R_STAT = R_PREV + 2  # status code
-R_FT = R_STAT + 1  # time of failure
-R_FQ = R_FT + 1  # quantity that failed
-
-assert R_FQ + 1 == WORK_ROWS
+"""Fast-math flags of the kernel: x / y may become x * (1 / y) (with 1 / y
+computed once where y is constant over a loop).  Not "contract" (fused
+multiply-add) nor "reassoc": the runtime controller (``runtime.compiled``)
+evaluates the same components outside the kernel's loops, and must get the
+same numbers."""
 
 # fields of the tuple returned by evaluate()
 O_CODE = 0  # steering law's status (nonzero: singular)
@@ -140,8 +118,34 @@ def _view(layout):
     return view
 
 
-view_c = _view("C")
 view_f = _view("F")
+
+
+def _stack(size):
+    @intrinsic
+    def stack(typingctx):
+        """A 1-D float64 array of ``size`` elements on the kernel's stack
+        (allocated once, in the entry block of the function it is inlined in).
+        Its address never escapes, so the compiler knows that no store to
+        the caller's arrays changes it: loads from it are hoisted out of loops
+        and divisions by them become multiplications by reciprocals computed
+        once (fast-math ``arcp``)."""
+        retty = types.Array(types.float64, 1, "C")
+
+        def codegen(context, builder, sig, args):
+            fty = context.get_data_type(types.float64)
+            data = cgutils.alloca_once(builder, fty, size=size)
+            out = context.make_array(retty)(context, builder)
+            itemsize = context.get_constant(types.intp, context.get_abi_sizeof(fty))
+            populate_array(out, data=data,
+                           shape=cgutils.pack_array(builder, [context.get_constant(types.intp, size)]),
+                           strides=cgutils.pack_array(builder, [itemsize]),
+                           itemsize=itemsize, meminfo=None)
+            return out._getvalue()
+
+        return retty(), codegen
+
+    return stack
 
 
 @njit(inline="always", cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -209,205 +213,224 @@ def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     row[27] = tr
 
 
-@njit(cache=True, nogil=True, _nrt=False)
-def copy_in(Pf, r, P, lo, n):
-    """Rows lo .. lo+n of table P into rows r.. of the flat parameter block,
-    transposed; returns the next free row.  Compiled once (not inlined): the
-    five tables share one signature."""
-    m = P.shape[1]
-    for c in range(m):
-        for j in range(n):
-            Pf[(r + c) * LANES + j] = P[lo + j, c]
-    return r + m
+stack_params = _stack(PARAM_SLOTS)
+stack_held = _stack(6)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH, _nrt=False)
 def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, actuator_table,
-           sensor_table, chunk,
-           trace_slot, trace_every, band_every, t_settle, settle_tol,
-           X, final, trace, band, metrics, status, fail_t, fail_q, Wf, Pf):
-    """One slice of a batch (:func:`wmrtrack.engine.run.run_batch`); ``Wf`` holds
-    ``WORK_ROWS * LANES`` and ``Pf`` ``LANES`` times the columns of all five
-    tables (at least ``LANES``), scratch of this call.
+           sensor_table, trace_slot, trace_every, band_every, t_settle, settle_tol,
+           X, final, trace, band, metrics, status, fail_t, fail_q):
+    """One slice of a batch (:func:`wmrtrack.engine.run.run_batch`), robot by robot.
 
-    Step k runs the four RK4 stages, each a loop over the chunk's robots
-    (the only place the components are inlined).  Stage 0 also writes the
-    trace and band rows at t_k of the robots still running.  After the last
-    step (or once every robot of the chunk has stopped) one more stage-0
-    pass at t_final, the ``last`` pass, only evaluates the components at the
-    state and writes the ``final`` rows: no metric is accumulated and nothing
-    is integrated.
+    For each robot its parameter rows are copied to a block on the stack
+    and its whole step loop runs with the state, the RK4 sums, the held
+    controls, the metric accumulators and the status in local variables.
+    Step k runs the four RK4 stages (the only place the components are
+    inlined); stage 0 also writes the trace and band rows at t_k.  After
+    the last step, or as soon as the robot stops, one more stage-0 pass at
+    t_final, the ``last`` pass, only evaluates the components at the state
+    and writes the ``final`` row: no metric is accumulated and nothing is
+    integrated.  Trace rows a stopped robot did not reach are NaN.
     """
     N = X0.shape[0]
     n_trace_rows = trace.shape[1]
     n_band_rows = band.shape[1]
-    step = max(1, min(chunk, LANES))
     h6 = dt / 6.0
-    W = view_c(Wf, 0, WORK_ROWS, LANES)
-    S = view_c(Wf, R_S * LANES, NX, LANES)  # blocks of W: state,
-    K = view_c(Wf, R_KP * LANES, NX, LANES)  # rates of the previous stage,
-    A = view_c(Wf, R_ACC * LANES, NX, LANES)  # RK4 sum,
-    M = view_c(Wf, R_M * LANES, NM, LANES)  # metric accumulators
-    H = view_f(Wf, R_H * LANES, LANES, 6)
-    # each table's block of the parameter rows (the same for every chunk)
-    r1 = steer_table.shape[1]
-    r2 = r1 + vel_table.shape[1]
-    r3 = r2 + plant_table.shape[1]
-    r4 = r3 + actuator_table.shape[1]
-    steer_block = view_f(Pf, 0, LANES, r1)
-    vel_block = view_f(Pf, r1 * LANES, LANES, r2 - r1)
-    plant_block = view_f(Pf, r2 * LANES, LANES, r3 - r2)
-    actuator_block = view_f(Pf, r3 * LANES, LANES, r4 - r3)
-    sensor_block = view_f(Pf, r4 * LANES, LANES, sensor_table.shape[1])
-    for lo in range(0, N, step):
-        hi = min(N, lo + step)
-        n = hi - lo
-        for q in range(WORK_ROWS):
-            for j in range(LANES):
-                W[q, j] = 0.0
-        n_traced = 0
-        for j in range(n):
-            for q in range(NX):
-                S[q, j] = X0[lo + j, q]
-            W[R_STAT, j] = status[lo + j]
-            if trace_slot[lo + j] >= 0:
-                n_traced += 1
-        copy_in(Pf, 0, steer_table, lo, n)
-        copy_in(Pf, r1, vel_table, lo, n)
-        copy_in(Pf, r2, plant_table, lo, n)
-        copy_in(Pf, r3, actuator_table, lo, n)
-        copy_in(Pf, r4, sensor_table, lo, n)
-        running = 1
+    m1 = steer_table.shape[1]
+    m2 = vel_table.shape[1]
+    m3 = plant_table.shape[1]
+    m4 = actuator_table.shape[1]
+    m5 = sensor_table.shape[1]
+    # each table's row on the stack, as the (1, m) table the components read (robot 0 of it)
+    P1 = stack_params()
+    P2 = stack_params()
+    P3 = stack_params()
+    P4 = stack_params()
+    P5 = stack_params()
+    steer_block = view_f(P1, 0, 1, m1)
+    vel_block = view_f(P2, 0, 1, m2)
+    plant_block = view_f(P3, 0, 1, m3)
+    actuator_block = view_f(P4, 0, 1, m4)
+    sensor_block = view_f(P5, 0, 1, m5)
+    Hf = stack_held()
+    H = view_f(Hf, 0, 1, 6)
+    sample_last = hold > 0 and n_steps % hold == 0  # the controller samples at t_final
+    for i in range(N):
+        for c in range(m1):
+            P1[c] = steer_table[i, c]
+        for c in range(m2):
+            P2[c] = vel_table[i, c]
+        for c in range(m3):
+            P3[c] = plant_table[i, c]
+        for c in range(m4):
+            P4[c] = actuator_table[i, c]
+        for c in range(m5):
+            P5[c] = sensor_table[i, c]
+        for q in range(6):
+            Hf[q] = 0.0
+        slot = trace_slot[i]
+        # state, rates of the previous stage, RK4 sum k1 + 2 k2 + 2 k3
+        sx, sy, sth, sv, sw, sz1, sz2 = X0[i, 0], X0[i, 1], X0[i, 2], X0[i, 3], X0[i, 4], X0[i, 5], X0[i, 6]
+        kx = ky = kth = kv = kw = kz1 = kz2 = 0.0
+        ax = ay = ath = av = aw = az1 = az2 = 0.0
+        # metric accumulators (channels.METRICS), torques of the previous step
+        ise = iae = itae = sq_after = max_after = peak_l = peak_r = effort = tv = settling = n_after = 0.0
+        prev_l = prev_r = 0.0
+        stat = status[i]
+        ft = np.nan
+        fq = -1
+        next_row = 0  # trace rows written
+        # steps to the next controller sample, trace row and band row (counters, not k % m)
+        to_sample = to_trace = to_band = 0
+        band_row = 0
+        running = True
         for k in range(n_steps + 1):
-            last = k == n_steps or running == 0
+            last = k == n_steps or not running
             if last:
                 k = n_steps
             t0 = k * dt
             after = t0 >= t_settle
-            sample = hold > 0 and k % hold == 0
-            rec_trace = not last and n_traced > 0 and k % trace_every == 0
-            rec_band = not last and n_band_rows > 0 and k % band_every == 0
-            trace_row = k // trace_every
-            band_row = k // band_every
+            sample = hold > 0 and (sample_last if last else to_sample == 0)
+            rec_trace = not last and slot >= 0 and to_trace == 0
+            rec_band = not last and n_band_rows > 0 and to_band == 0
             for st in range(1 if last else 4):
-                # RK4 stage st of step k, robot by robot
+                # RK4 stage st of step k
                 ref = grid[2 * k + REF_OFFSET[st]]
                 control_now = hold == 0 or (sample and st == 0)
                 hold_outputs = sample and st == 0 and not last
-                trace_now = rec_trace and st == 0
-                band_now = rec_band and st == 0
                 a = A_COEF[st] * dt
                 ts = t0 + a
-                running = 0
-                for j in range(n):
-                    if st == 0:
-                        x = S[0, j]
-                        y = S[1, j]
-                        th = S[2, j]
-                        v = S[3, j]
-                        w = S[4, j]
-                        z1 = S[5, j]
-                        z2 = S[6, j]
-                    else:
-                        x = S[0, j] + a * K[0, j]
-                        y = S[1, j] + a * K[1, j]
-                        th = S[2, j] + a * K[2, j]
-                        v = S[3, j] + a * K[3, j]
-                        w = S[4, j] + a * K[4, j]
-                        z1 = S[5, j] + a * K[5, j]
-                        z2 = S[6, j] + a * K[6, j]
-                    o = evaluate(ref, ts, x, y, th, v, w, z1, z2, steer_block, vel_block, plant_block,
-                                 actuator_block, sensor_block, j, H, j,
-                                 control_now, hold_outputs)
-                    ok = W[R_STAT, j] == OK
-                    if ok and o[O_CODE] != 0:
-                        W[R_STAT, j] = SINGULAR
-                        W[R_FT, j] = ts
-                        W[R_FQ, j] = -1.0
-                        ok = False
-                    i = lo + j
-                    slot = trace_slot[i]
-                    if last or (ok and trace_now and slot >= 0):
-                        # the final row, or the trace row at t_k (the state is still that of t_k)
-                        row = final[i] if last else trace[slot, trace_row]
-                        write(row, ts, x, y, th, v, w, z1, z2, ref, o)
-                    if last:
-                        continue
-                    if ok and band_now:
+                if st == 0:
+                    x, y, th, v, w, z1, z2 = sx, sy, sth, sv, sw, sz1, sz2
+                else:
+                    x = sx + a * kx
+                    y = sy + a * ky
+                    th = sth + a * kth
+                    v = sv + a * kv
+                    w = sw + a * kw
+                    z1 = sz1 + a * kz1
+                    z2 = sz2 + a * kz2
+                o = evaluate(ref, ts, x, y, th, v, w, z1, z2, steer_block, vel_block, plant_block,
+                             actuator_block, sensor_block, 0, H, 0, control_now, hold_outputs)
+                ok = stat == OK
+                if ok and o[O_CODE] != 0:
+                    stat = SINGULAR
+                    ft = ts
+                    fq = -1
+                    ok = False
+                if last:
+                    # the final row (the state is that of t_final, or the last good one)
+                    write(final[i], ts, x, y, th, v, w, z1, z2, ref, o)
+                    continue
+                if ok and st == 0:
+                    if rec_trace:
+                        # the trace row at t_k (the state is still that of t_k)
+                        write(trace[slot, next_row], ts, x, y, th, v, w, z1, z2, ref, o)
+                        next_row += 1
+                    if rec_band:
                         band[i, band_row, 0] = math.sqrt(o[O_E1] * o[O_E1] + o[O_E2] * o[O_E2])
                         band[i, band_row, 1] = v - o[O_VC]
                         band[i, band_row, 2] = w - o[O_WC]
-                    # this stage's rates (read back by the next stage and by the sums below)
-                    kx, ky, kth = unicycle_rates(th, v, w)
-                    K[0, j] = kx
-                    K[1, j] = ky
-                    K[2, j] = kth
-                    K[3, j] = o[O_VDOT]
-                    K[4, j] = o[O_WDOT]
-                    K[5, j] = o[O_DZ1]
-                    K[6, j] = o[O_DZ2]
-                    if st == 0:
-                        for q in range(NX):
-                            A[q, j] = K[q, j]
-                        if ok:
-                            # metrics, accumulated at the sample times t_k
-                            p = math.sqrt(o[O_E1] * o[O_E1] + o[O_E2] * o[O_E2])
-                            tl, tr = wheel_torques(o[O_U1], o[O_U2])
-                            M[0, j] += p * p * dt
-                            M[1, j] += p * dt
-                            M[2, j] += t0 * p * dt
-                            if after:
-                                M[3, j] += p * p * dt
-                                M[4, j] = max(M[4, j], p)
-                                M[10, j] += 1.0
-                            M[5, j] = max(M[5, j], abs(tl))
-                            M[6, j] = max(M[6, j], abs(tr))
-                            M[7, j] += (tl * tl + tr * tr) * dt
-                            if k > 0:
-                                M[8, j] += abs(tl - W[R_PREV, j]) + abs(tr - W[R_PREV + 1, j])
-                            W[R_PREV, j] = tl
-                            W[R_PREV + 1, j] = tr
-                            if p > settle_tol:
-                                M[9, j] = t0
-                    elif st < 3:
-                        for q in range(NX):
-                            A[q, j] += 2.0 * K[q, j]
-                    else:
-                        # the new state, unless one of its entries is non-finite or
-                        # beyond LIMIT (the first such entry is reported)
-                        bad = -1.0
-                        for q in range(NX):
-                            nq = S[q, j] + h6 * (A[q, j] + K[q, j])
-                            if bad < 0.0 and not (abs(nq) <= LIMIT):
-                                bad = float(q)
-                        if ok:
-                            if bad >= 0.0:
-                                W[R_STAT, j] = DIVERGED
-                                W[R_FT, j] = t0 + dt
-                                W[R_FQ, j] = bad
-                            else:
-                                for q in range(NX):
-                                    S[q, j] = S[q, j] + h6 * (A[q, j] + K[q, j])
-                    if W[R_STAT, j] == OK:
-                        running += 1
+                # this stage's rates
+                kx, ky, kth = unicycle_rates(th, v, w)
+                kv = o[O_VDOT]
+                kw = o[O_WDOT]
+                kz1 = o[O_DZ1]
+                kz2 = o[O_DZ2]
+                if st == 0:
+                    ax, ay, ath, av, aw, az1, az2 = kx, ky, kth, kv, kw, kz1, kz2
+                    if ok:
+                        # metrics, accumulated at the sample times t_k
+                        # (sums of samples here, times dt at the end)
+                        pp = o[O_E1] * o[O_E1] + o[O_E2] * o[O_E2]
+                        p = math.sqrt(pp)
+                        tl, tr = wheel_torques(o[O_U1], o[O_U2])
+                        ise += pp
+                        iae += p
+                        itae += t0 * p
+                        if after:
+                            sq_after += pp
+                            max_after = max(max_after, p)
+                            n_after += 1.0
+                        peak_l = max(peak_l, abs(tl))
+                        peak_r = max(peak_r, abs(tr))
+                        effort += tl * tl + tr * tr
+                        if k > 0:
+                            tv += abs(tl - prev_l) + abs(tr - prev_r)
+                        prev_l = tl
+                        prev_r = tr
+                        if p > settle_tol:
+                            settling = t0
+                elif st < 3:
+                    ax += 2.0 * kx
+                    ay += 2.0 * ky
+                    ath += 2.0 * kth
+                    av += 2.0 * kv
+                    aw += 2.0 * kw
+                    az1 += 2.0 * kz1
+                    az2 += 2.0 * kz2
+                else:
+                    # the new state, unless one of its entries is non-finite or
+                    # beyond LIMIT (the first such entry is reported)
+                    nx = sx + h6 * (ax + kx)
+                    ny = sy + h6 * (ay + ky)
+                    nth = sth + h6 * (ath + kth)
+                    nv = sv + h6 * (av + kv)
+                    nw = sw + h6 * (aw + kw)
+                    nz1 = sz1 + h6 * (az1 + kz1)
+                    nz2 = sz2 + h6 * (az2 + kz2)
+                    if ok:
+                        if (abs(nx) <= LIMIT and abs(ny) <= LIMIT and abs(nth) <= LIMIT
+                                and abs(nv) <= LIMIT and abs(nw) <= LIMIT and abs(nz1) <= LIMIT
+                                and abs(nz2) <= LIMIT):
+                            sx, sy, sth, sv, sw, sz1, sz2 = nx, ny, nth, nv, nw, nz1, nz2
+                        else:
+                            stat = DIVERGED
+                            ft = t0 + dt
+                            fq = (0 if not abs(nx) <= LIMIT else 1 if not abs(ny) <= LIMIT
+                                  else 2 if not abs(nth) <= LIMIT else 3 if not abs(nv) <= LIMIT
+                                  else 4 if not abs(nw) <= LIMIT else 5 if not abs(nz1) <= LIMIT else 6)
+            running = stat == OK
             if last:
                 break
-        # outputs at the final time (or at the last good state); the final rows are written above
-        for j in range(n):
-            i = lo + j
-            for q in range(NM):
-                metrics[i, q] = M[q, j]
-            status[i] = np.int64(W[R_STAT, j])
-            if status[i] != OK:
-                fail_t[i] = W[R_FT, j]
-                fail_q[i] = np.int64(W[R_FQ, j])
-            for q in range(NX):
-                X[i, q] = S[q, j]
-            slot = trace_slot[i]
-            if slot >= 0:
+            to_sample = hold - 1 if to_sample == 0 else to_sample - 1
+            to_trace = trace_every - 1 if to_trace == 0 else to_trace - 1
+            if to_band == 0:
+                band_row += 1
+                to_band = band_every - 1
+            else:
+                to_band -= 1
+        # outputs at the final time (or at the last good state); the final row is written above
+        metrics[i, 0] = ise * dt
+        metrics[i, 1] = iae * dt
+        metrics[i, 2] = itae * dt
+        metrics[i, 3] = sq_after * dt
+        metrics[i, 4] = max_after
+        metrics[i, 5] = peak_l
+        metrics[i, 6] = peak_r
+        metrics[i, 7] = effort * dt
+        metrics[i, 8] = tv
+        metrics[i, 9] = settling
+        metrics[i, 10] = n_after
+        status[i] = stat
+        if stat != OK:
+            fail_t[i] = ft
+            fail_q[i] = fq
+        X[i, 0] = sx
+        X[i, 1] = sy
+        X[i, 2] = sth
+        X[i, 3] = sv
+        X[i, 4] = sw
+        X[i, 5] = sz1
+        X[i, 6] = sz2
+        if slot >= 0:
+            for r in range(next_row, n_trace_rows - 1):
                 for q in range(NCH):
-                    trace[slot, n_trace_rows - 1, q] = final[i, q]
-            if n_band_rows > 0:
-                band[i, n_band_rows - 1, 0] = math.sqrt(final[i, 11] ** 2 + final[i, 12] ** 2)
-                band[i, n_band_rows - 1, 1] = final[i, 18]
-                band[i, n_band_rows - 1, 2] = final[i, 19]
+                    trace[slot, r, q] = np.nan
+            for q in range(NCH):
+                trace[slot, n_trace_rows - 1, q] = final[i, q]
+        if n_band_rows > 0:
+            band[i, n_band_rows - 1, 0] = math.sqrt(final[i, 11] ** 2 + final[i, 12] ** 2)
+            band[i, n_band_rows - 1, 1] = final[i, 18]
+            band[i, n_band_rows - 1, 2] = final[i, 19]

@@ -10,8 +10,8 @@ ISMC); one parameter table per component kind with one row per robot; the
 reference evaluated once, before the run, on the grid of RK4 stage times
 ``t = k dt / 2`` and shared by all robots.
 
-Robots are processed in chunks; inside a chunk the innermost loop is over
-robots, so the reference row of a stage is read once for the whole chunk.
+The kernel runs robot by robot, each robot's whole step loop innermost with
+its state, sums and metric accumulators in registers (:mod:`wmrtrack.engine.kernel`).
 Large batches are cut into slices run on threads (the compiled kernel
 releases the GIL).  Each robot's arithmetic is the same whatever the chunk
 size, slicing or thread count, so results are bit-identical across them.
@@ -37,14 +37,13 @@ import numpy as np
 
 from wmrtrack.engine.channels import (
     BAND,
-    LANES,
     LIMIT,
     NCH,
     NM,
     OK,
+    PARAM_SLOTS,
     SINGULAR,
     STATE,
-    WORK_ROWS,
 )
 from wmrtrack.engine.rows import KINDS
 
@@ -99,9 +98,9 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
     ``band_every > 0`` keeps the ``BAND`` errors of every robot every
     ``band_every`` steps.  The batch is cut into ``pieces`` contiguous
     slices run on ``threads`` threads (the kernel releases the GIL);
-    ``progress(done, N)`` is called as slices finish.  ``chunk`` robots
-    are advanced together in the kernel's inner loop (at most :data:`LANES`).
-    ``kernel`` overrides the batch's compiled kernel.
+    ``progress(done, N)`` is called as slices finish.  ``chunk`` is
+    accepted and ignored (the kernel advances one robot at a time; results
+    never depended on it).  ``kernel`` overrides the batch's compiled kernel.
     """
     time = batch.time
     kernel = batch.kernel() if kernel is None else kernel
@@ -127,7 +126,9 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
     n_band = int(math.ceil(n_steps / band_every)) + 1 if band_every > 0 else 0
     X = np.empty_like(X0)
     final = np.zeros((N, NCH))
-    trace = np.zeros((len(traced), n_trace, NCH))
+    # not zeroed here (that would touch every page twice): the kernel writes
+    # every row, NaN after a robot stops
+    trace = np.empty((len(traced), n_trace, NCH))
     band = np.zeros((N, n_band, len(BAND)))
     metrics = np.zeros((N, NM))
     status = np.zeros(N, dtype=np.int64)
@@ -136,16 +137,17 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
     threads = max(1, min(threads or os.cpu_count() or 1, N))
     pieces = max(threads, pieces or threads)
 
-    columns = sum(P.shape[1] for P in params)
+    for kind, P in zip(KINDS, params):
+        if P.shape[1] > PARAM_SLOTS:
+            raise ValueError(f"the {kind} parameter table has {P.shape[1]} columns; "
+                             f"the kernel holds at most {PARAM_SLOTS}")
 
     def run(bounds):
         a, b = bounds
-        work = np.zeros(WORK_ROWS * LANES)  # the kernel's scratch, one per slice
-        block = np.zeros(max(1, columns) * LANES)
         kernel(grid, float(dt), int(n_steps), int(hold), X0[a:b], *(P[a:b] for P in params),
-               int(chunk), slot[a:b], int(trace_every), int(max(band_every, 1)), float(t_settle),
+               slot[a:b], int(trace_every), int(max(band_every, 1)), float(t_settle),
                float(settle_tol), X[a:b], final[a:b], trace, band[a:b], metrics[a:b],
-               status[a:b], fail_t[a:b], fail_q[a:b], work, block)
+               status[a:b], fail_t[a:b], fail_q[a:b])
         return b - a
 
     parts = _split(N, pieces)

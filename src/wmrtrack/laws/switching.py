@@ -21,10 +21,10 @@ def switch(s, eps, mode):
             return -1.0
         return 0.0
     if mode == 1.0:
-        r = s / eps
+        r = s * (1.0 / eps)  # the reciprocal written out (laws.velocity)
         if r > 1.0:
             return 1.0
         if r < -1.0:
             return -1.0
         return r
-    return math.tanh(s / eps)
+    return math.tanh(s * (1.0 / eps))

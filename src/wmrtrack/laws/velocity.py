@@ -98,8 +98,10 @@ def _ismc(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
     s1 = ve + c1 * z1  # Eq 11, z = integral of the velocity error
     s2 = we + c2 * z2
     wc_dot_used = wc_dot - (1.0 - wdd_weight) * ref[6]
-    u1 = (vc_dot - c1 * ve - k1 * switch(s1, eps1, mode)) / alpha  # Eq 17-18
-    u2 = (wc_dot_used - c2 * we - k2 * switch(s2, eps2, mode)) / beta
+    # reciprocals written out: the engine computes them once per robot, and so
+    # every caller of the kernel gets the same numbers
+    u1 = (vc_dot - c1 * ve - k1 * switch(s1, eps1, mode)) * (1.0 / alpha)  # Eq 17-18
+    u2 = (wc_dot_used - c2 * we - k2 * switch(s2, eps2, mode)) * (1.0 / beta)
     return u1, u2, s1, s2, ve, we
 
 
@@ -186,7 +188,7 @@ def _ctc(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
     we = w - wc
     acc_v = w_der * vc_dot + w_cmd * vc - kl_m * ve  # Eq 23 (NOTES item 5)
     acc_w = w_der * wc_dot + w_cmd * wc - ka_i * we
-    return acc_v / alpha, acc_w / beta, ve, we, 0.0, 0.0
+    return acc_v * (1.0 / alpha), acc_w * (1.0 / beta), ve, we, 0.0, 0.0
 
 
 _CTC_FEEDFORWARD = {"derivative": (1.0, 0.0), "as_printed": (0.0, 1.0), "none": (0.0, 0.0)}
@@ -240,8 +242,8 @@ def _super_twisting(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
     s2 = w - wc
     g1 = switch(s1, 1.0, 0.0)  # sign(s)
     g2 = switch(s2, 1.0, 0.0)
-    u1 = (vc_dot - c1 * s1 - lam1 * math.sqrt(abs(s1)) * g1 + z1) / alpha
-    u2 = (wc_dot - c2 * s2 - lam2 * math.sqrt(abs(s2)) * g2 + z2) / beta
+    u1 = (vc_dot - c1 * s1 - lam1 * math.sqrt(abs(s1)) * g1 + z1) * (1.0 / alpha)
+    u2 = (wc_dot - c2 * s2 - lam2 * math.sqrt(abs(s2)) * g2 + z2) * (1.0 / beta)
     return u1, u2, s1, s2, -w1 * g1, -w2 * g2
 
 
@@ -297,8 +299,8 @@ def _pi(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
     ff = P[i, PI_PARAMS.feedforward]
     ve = v - vc
     we = w - wc
-    u1 = (ff * vc_dot - kp1 * ve - ki1 * z1) / alpha
-    u2 = (ff * wc_dot - kp2 * we - ki2 * z2) / beta
+    u1 = (ff * vc_dot - kp1 * ve - ki1 * z1) * (1.0 / alpha)
+    u2 = (ff * wc_dot - kp2 * we - ki2 * z2) * (1.0 / beta)
     return u1, u2, ve, we, ve, we
 
 

@@ -30,7 +30,9 @@ def ideal_plant(t, th, v, w, u1, u2, PP, i):
     inertia = PP[i, PLANT.inertia]
     r = PP[i, PLANT.wheel_radius]
     half_axle = PP[i, PLANT.half_axle]
-    return (u1 / r + PP[i, PLANT.friction_force]) / mass, (half_axle * u2 / r + PP[i, PLANT.friction_torque]) / inertia
+    inv_r = 1.0 / r  # reciprocals written out (laws.velocity)
+    return ((u1 * inv_r + PP[i, PLANT.friction_force]) * (1.0 / mass),
+            (half_axle * u2 * inv_r + PP[i, PLANT.friction_torque]) * (1.0 / inertia))
 
 
 @njit(cache=True)
@@ -83,4 +85,4 @@ def effects_plant(t, th, v, w, u1, u2, PP, i):
     d_f, d_tau = disturbance(t, PP, i)
     f = friction(v, PP[i, PLANT.coulomb_force], PP[i, PLANT.viscous_force]) + d_f
     tau = friction(w, PP[i, PLANT.coulomb_torque], PP[i, PLANT.viscous_torque]) + d_tau
-    return vdot + f / PP[i, PLANT.mass], wdot + tau / PP[i, PLANT.inertia]
+    return vdot + f * (1.0 / PP[i, PLANT.mass]), wdot + tau * (1.0 / PP[i, PLANT.inertia])
