@@ -15,6 +15,13 @@ Reported, in one run:
   same sample scenarios, in one call), as wall seconds and ns per
   robot-step, medians over ``--repeats`` runs; peak memory (max RSS) of a
   fresh process running the Monte Carlo;
+* a hand-fused numba loop of the same closed loop (``peer_fused.py``, written
+  independently of wmrtrack's code: reference tabulated once with its cos
+  and sin, gains as constants, each robot's state in registers and its step
+  loop innermost, no metrics, recording or failure checks) on the same
+  robots and threads, timed in rounds interleaved with the engine's: ns per
+  robot-step, the engine's ratio to it and the goal (engine <= 35 ns per
+  robot-step on 2 threads), and the largest difference of their final states;
 * a plain NumPy RK4 of the same closed loop, vectorised over robots
   (:func:`closed_loop`, written here from the paper's equations, independently
   of wmrtrack's code), controller at every stage like wmrtrack; ns per
@@ -56,10 +63,13 @@ from wmrtrack.studies import paper
 from wmrtrack.studies.montecarlo import FINAL_COLUMNS, MonteCarloSpec, monte_carlo
 from wmrtrack.studies.montecarlo.columns import STATUS
 
+from peer_fused import reference_grid, run_fused
 from peer_loop import Scalar, closed_loop
 
 T_FINAL = 30.0
 DT = 1e-3
+GOAL_NS = 35.0
+"""Goal: the engine's wall ns per robot-step on 2 threads."""
 VARY = {
     "plant.mass_scale": {"uniform": [1.0, 1.2]},
     "plant.inertia_scale": {"uniform": [1.0, 1.2]},
@@ -141,6 +151,21 @@ def timed(fn, repeats):
     return wall, cpu, value
 
 
+def interleaved(fns: dict, repeats: int) -> dict:
+    """Per name, the wall and CPU seconds of ``repeats`` calls and the last value,
+    one warm-up call each, the calls of each round interleaved (so that load from
+    other processes falls on all alike)."""
+    out = {name: ([], [], fn()) for name, fn in fns.items()}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            c0, w0 = time.process_time(), time.perf_counter()
+            value = fn()
+            out[name][0].append(time.perf_counter() - w0)
+            out[name][1].append(time.process_time() - c0)
+            out[name] = (out[name][0], out[name][1], value)
+    return out
+
+
 def peak_rss_mb() -> float:
     """Peak resident memory of this process [MB]: VmHWM (ru_maxrss on Linux
     keeps the parent's high-water mark across fork and exec)."""
@@ -208,7 +233,15 @@ def main(argv=None):
     def engine(threads):
         return lambda: run.run_batch(batch, kernel=kernel, traced=(), band_every=band_every,
                                      threads=threads, pieces=max(threads, 8))
-    e_wall, e_cpu, out = timed(engine(args.threads), R)
+    mass = 9.0 * values[valid, 0]
+    inertia = 5.0 * values[valid, 1]
+    grid = reference_grid(n_steps, DT)
+
+    def fused():
+        return run_fused(grid, DT, n_steps, batch.X0, mass, inertia, threads=args.threads)
+
+    rounds = interleaved({"engine": engine(args.threads), "fused": fused}, R)
+    (e_wall, e_cpu, out), (f_wall, f_cpu, X_fused) = rounds["engine"], rounds["fused"]
     # bit for bit: the same statuses, and every final column of every sample monte_carlo completed
     ok = [n for n, k in enumerate(valid) if mc.status[k] == "ok"]
     same = bool([STATUS[int(q)] for q in out.status] == [mc.status[k] for k in valid]
@@ -218,6 +251,16 @@ def main(argv=None):
                         "ns_per_robot_step": statistics.median(e_wall) / steps * 1e9,
                         "cpu_ns_per_robot_step": statistics.median(e_cpu) / steps * 1e9,
                         "same_numbers_as_monte_carlo": same}
+    e_ns = statistics.median(e_wall) / steps * 1e9
+    f_ns = statistics.median(f_wall) / steps * 1e9
+    ratios = [e / f for e, f in zip(e_wall, f_wall)]
+    report["fused_peer"] = {"wall": f_wall, "cpu": f_cpu, "median_wall": statistics.median(f_wall),
+                            "ns_per_robot_step": f_ns,
+                            "cpu_ns_per_robot_step": statistics.median(f_cpu) / steps * 1e9,
+                            "engine_over_fused": e_ns / f_ns, "engine_over_fused_per_round": ratios,
+                            "max_final_state_difference_from_engine":
+                                float(np.max(np.abs(X_fused[:, :5] - out.X[:, :5])))}
+    report["goal"] = {"engine_ns_per_robot_step": GOAL_NS, "met": e_ns <= GOAL_NS}
     one = max(1, N // 10)
     o_wall, _, _ = timed(lambda: run.run_batch(batch[:one], kernel=kernel, traced=(), threads=1), R)
     report["engine_1_thread"] = {"samples": one,
@@ -231,12 +274,17 @@ def main(argv=None):
           f"{report['engine']['cpu_ns_per_robot_step']:.1f} CPU; same numbers: {same}")
     print(f"  engine, 1 thread        {report['engine_1_thread']['ns_per_robot_step']:6.1f} ns/robot-step "
           f"({one} samples)")
+    fp = report["fused_peer"]
+    print(f"hand-fused numba loop     {fp['median_wall']:7.2f} s  {f_ns:6.1f} ns/robot-step (wall), "
+          f"{fp['cpu_ns_per_robot_step']:.1f} CPU; max |final state - engine| = "
+          f"{fp['max_final_state_difference_from_engine']:.1e}")
+    print(f"  engine / fused          {e_ns / f_ns:6.2f}x (median of rounds {statistics.median(ratios):.2f}x); "
+          f"goal engine <= {GOAL_NS:g} ns/robot-step on {args.threads} threads: "
+          f"{'met' if e_ns <= GOAL_NS else 'missed'} ({e_ns:.1f} ns)")
     print(f"  fresh process           {mem['wall']:7.2f} s, peak RSS {mem['max_rss_mb']:.0f} MB")
 
     # --- NumPy, vectorised over robots --------------------------------------------
     n_np = int(round(args.numpy_t / DT))
-    mass = 9.0 * values[valid, 0]
-    inertia = 5.0 * values[valid, 1]
     X0 = batch.X0.T.copy()
     np_wall, _, X_np = timed(lambda: numpy_rk4(X0, mass, inertia, n_np), max(1, R))
     check = run.run_batch(short(batch[:50], n_np), kernel=kernel, traced=())
