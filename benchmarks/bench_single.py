@@ -16,16 +16,20 @@ wall and CPU medians, and minor page faults per call:
   in this row as in ``simulate``);
 * the bare engine call ``run.run_batch`` on a batch (and its kernel) built once;
 * python-control: the closed loop as ``control.nlsys`` and
-  ``control.input_output_response`` on the 1 ms grid; python-control
-  integrates with ``scipy.integrate.solve_ivp``, RK45 with solve_ivp's
-  default rtol = 1e-3, atol = 1e-6 unless told otherwise;
-* python-control again with ``solve_ivp_method="LSODA"``, rtol = 1e-9,
-  atol = 1e-10 (the same integrator as the next row, plus python-control's
-  own per-call and per-output overhead);
-* ``scipy.integrate.solve_ivp`` directly, LSODA, rtol = 1e-9, atol = 1e-10,
-  ``t_eval`` on the 1 ms grid, no dense output;
-* two work-precision points: LSODA at rtol = 1e-6 and wmrtrack at
+  ``control.input_output_response`` on the 1 ms grid with its default
+  integrator, ``scipy.integrate.solve_ivp`` RK45, at rtol = 1e-9,
+  atol = 1e-11 (the goal's peer: wmrtrack.simulate >= 300x faster);
+* python-control again with ``solve_ivp_method="LSODA"`` at the same
+  tolerances (the integrator of the next row, plus python-control's own
+  per-call and per-output overhead);
+* ``scipy.integrate.solve_ivp`` directly, LSODA, rtol = 1e-9, atol = 1e-11,
+  ``t_eval`` on the 1 ms grid, no dense output (the goal's peer:
+  wmrtrack.simulate >= 6x faster);
+* python-control with its defaults (RK45, rtol = 1e-3, atol = 1e-6), and
+  two work-precision points: LSODA at rtol = 1e-6 and wmrtrack at
   dt = 0.25 ms.
+
+The goal for wmrtrack.simulate itself: <= 5 ms (:data:`GOAL_MS`).
 
 The peers share one right-hand side, :func:`make_rhs`, written here in plain
 Python from the paper's equations and independently of wmrtrack's code, so
@@ -75,7 +79,11 @@ T_FINAL = 30.0
 DT = 1e-3
 GRID = np.arange(int(round(T_FINAL / DT)) + 1) * DT
 X0 = [3.0, 2.0, 0.0, 0.0, -1.0, 0.0, 0.0]
-PEER_RTOL, PEER_ATOL = 1e-9, 1e-10
+PEER_RTOL, PEER_ATOL = 1e-9, 1e-11
+GOAL_MS = 5.0
+"""Goal: wmrtrack.simulate of the nominal case, wall milliseconds (median)."""
+GOALS = {"python-control RK45 1e-9": 300.0, "scipy LSODA 1e-9": 6.0}
+"""Goals: the peer's median wall time over wmrtrack.simulate's."""
 REF_RTOL, REF_ATOL = 1e-12, 1e-12
 
 
@@ -194,9 +202,14 @@ def main(argv=None):
         def run_control(**kwargs):
             return lambda: control.input_output_response(loop, GRID, 0.0, X0, **kwargs)
 
+        methods["python-control RK45 1e-9"] = (
+            run_control(solve_ivp_kwargs=dict(rtol=PEER_RTOL, atol=PEER_ATOL)),
+            lambda r: np.asarray(r.states)[:5],
+            f"control {control.__version__} input_output_response: its default solve_ivp RK45, "
+            f"rtol {PEER_RTOL:g}, atol {PEER_ATOL:g}")
         methods["python-control, defaults"] = (
             run_control(), lambda r: np.asarray(r.states)[:5],
-            f"control {control.__version__} input_output_response: solve_ivp RK45, rtol 1e-3, atol 1e-6")
+            "input_output_response with its defaults: RK45, rtol 1e-3, atol 1e-6")
         methods["python-control, LSODA 1e-9"] = (
             run_control(solve_ivp_method="LSODA", solve_ivp_kwargs=dict(rtol=PEER_RTOL, atol=PEER_ATOL)),
             lambda r: np.asarray(r.states)[:5],
@@ -271,12 +284,11 @@ def main(argv=None):
     print(f"wmrtrack's largest v error is at t = {base['v_error_at_t']:.3f} s; for t >= 2 s its errors are "
           + ", ".join(f"{n} {base['errors_after_2s'][n]:.0e}" for n in STATES))
 
-    goals = {}
-    if "python-control, defaults" in rows:
-        goals["python-control (defaults) / wmrtrack.simulate"] = ("python-control, defaults", 100.0)
-        goals["python-control (LSODA 1e-9) / wmrtrack.simulate"] = ("python-control, LSODA 1e-9", 100.0)
-    goals["scipy LSODA 1e-9 / wmrtrack.simulate"] = ("scipy LSODA 1e-9", 3.0)
+    goals = {f"{name} / wmrtrack.simulate": (name, goal) for name, goal in GOALS.items() if name in rows}
     print()
+    sim_ms = base["wall_median"] * 1e3
+    print(f"wmrtrack.simulate: {sim_ms:.2f} ms median wall (goal <= {GOAL_MS:g} ms: "
+          f"{'met' if sim_ms <= GOAL_MS else 'missed'}); load average {os.getloadavg()[0]:.2f}")
     w_err = max(base["errors"].values())
     ratios = {}
     for label, (name, goal) in goals.items():
@@ -295,7 +307,7 @@ def main(argv=None):
             "reference": {"method": "DOP853", "rtol": REF_RTOL, "atol": REF_ATOL, "nfev": int(ref.nfev),
                           "max_diff_from_radau": check_radau, "rk4_dt_0.125ms_errors": check_rk4},
             "methods": {name.strip(): row for name, row in rows.items()},
-            "ratios": ratios,
+            "ratios": ratios, "goal_ms": GOAL_MS, "goals": GOALS, "load_average": os.getloadavg(),
         }
         with open(args.json, "w") as fh:
             json.dump(payload, fh, indent=2)

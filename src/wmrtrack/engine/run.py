@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import os
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -84,6 +85,30 @@ def describe_failure(status: int, t: float, q: int) -> str:
     return f"state {STATE[q]} became non-finite or exceeded {LIMIT:g} at t = {t:.4f} s"
 
 
+_GRIDS: dict = {}
+_GRIDS_KEPT = 8
+
+
+def stage_table(ref: np.ndarray) -> np.ndarray:
+    """The kernel's reference grid: the 7 columns of ``ref`` (the reference on
+    the RK4 stage grid) then cos(theta_d), sin(theta_d).  Remembered for the
+    last few read-only tables (``reference.table.spec_table``'s), so repeated
+    runs on one reference compute the sines and cosines once."""
+    if not ref.flags.writeable:
+        hit = _GRIDS.get(id(ref))
+        if hit is not None and hit[0]() is ref:
+            return hit[1]
+    grid = np.empty((ref.shape[0], 9))
+    grid[:, :7] = ref[:, :7]
+    grid[:, 7] = np.cos(ref[:, 2])
+    grid[:, 8] = np.sin(ref[:, 2])
+    if not ref.flags.writeable:
+        if len(_GRIDS) >= _GRIDS_KEPT:
+            _GRIDS.pop(next(iter(_GRIDS)))
+        _GRIDS[id(ref)] = (weakref.ref(ref), grid)
+    return grid
+
+
 def _split(N: int, pieces: int) -> list[tuple[int, int]]:
     bounds = np.linspace(0, N, pieces + 1).round().astype(int)
     return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
@@ -108,13 +133,8 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
     dt, n_steps, hold = time.dt, time.n_steps, time.hold
     trace_every = time.record_every if trace_every is None else trace_every
     t_settle, settle_tol = time.t_settle, time.settle_tolerance
-    ref_table = batch.ref
-    X0 = batch.X0
-    grid = np.empty((ref_table.shape[0], 9))
-    grid[:, :7] = ref_table[:, :7]
-    grid[:, 7] = np.cos(ref_table[:, 2])
-    grid[:, 8] = np.sin(ref_table[:, 2])
-    X0 = np.ascontiguousarray(X0, dtype=np.float64)
+    grid = stage_table(batch.ref)
+    X0 = np.ascontiguousarray(batch.X0, dtype=np.float64)
     N = X0.shape[0]
     # one row per robot of each kind's table, in the kernel's argument order (rows.KINDS)
     params = [np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
