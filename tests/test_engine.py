@@ -238,3 +238,18 @@ print(json.dumps({
     assert out["hits"] == {"ismc": 0, "ctc": 1}  # CTC loaded, not compiled here
     assert out["misses"] == {"ismc": 1, "ctc": 0}
     assert out["same"] == [True, True] and out["differ"]
+
+
+def test_stage_table_is_remembered_for_read_only_references_only():
+    from wmrtrack.engine.run import stage_table
+
+    ref = np.random.default_rng(3).uniform(-3, 3, (41, 7))
+    grid = stage_table(ref)
+    assert np.array_equal(grid[:, :7], ref)
+    assert np.array_equal(grid[:, 7], np.cos(ref[:, 2])) and np.array_equal(grid[:, 8], np.sin(ref[:, 2]))
+    ref[:, 2] += 1.0  # a writable table may change: computed afresh
+    assert np.array_equal(stage_table(ref)[:, 8], np.sin(ref[:, 2]))
+    frozen = ref.copy()
+    frozen.flags.writeable = False
+    assert stage_table(frozen) is stage_table(frozen)
+    assert stage_table(frozen.copy()) is not stage_table(frozen)

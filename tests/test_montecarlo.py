@@ -84,7 +84,7 @@ def test_sample_scenario_sets_exactly_the_drawn_keys():
 # --- determinism ----------------------------------------------------------------
 
 def test_same_seed_gives_bit_identical_samples_csv_whatever_chunk_pieces_and_threads(tmp_path):
-    """70 samples: whole chunks of sim.LANES robots and a remainder."""
+    """70 samples, run with different chunk arguments, slicings and thread counts."""
     sc = _scenario(samples=70)
     texts = []
     for k, (chunk, threads, pieces, block) in enumerate(((1, 1, 1, 4096), (64, 2, 3, 4096),

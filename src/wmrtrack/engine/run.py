@@ -13,8 +13,9 @@ reference evaluated once, before the run, on the grid of RK4 stage times
 The kernel runs robot by robot, each robot's whole step loop innermost with
 its state, sums and metric accumulators in registers (:mod:`wmrtrack.engine.kernel`).
 Large batches are cut into slices run on threads (the compiled kernel
-releases the GIL).  Each robot's arithmetic is the same whatever the chunk
-size, slicing or thread count, so results are bit-identical across them.
+releases the GIL).  Each robot's arithmetic is its own, whatever its
+neighbours, the slicing or the thread count, so results are bit-identical
+across them.
 
 By default the controller is evaluated at every RK4 stage (the continuous
 closed loop, as a fixed-step ode4 runs it).  With ``hold = m > 0`` the
