@@ -13,9 +13,10 @@ fast (measured in ``benchmarks/bench_montecarlo.py``):
   local variables (registers), and its rows of the five parameter tables
   are copied to a block on the stack (:func:`_stack`), which the
   components read as a (1, m) table.  The compiler can tell that no store
-  of the loop reaches that block, so every parameter is loaded once per
-  robot and every division by a parameter becomes a multiplication by its
-  reciprocal, computed once per robot (fast-math ``arcp``, :data:`FASTMATH`);
+  of the loop reaches that block, so it loads the parameters, and computes
+  the reciprocals the components divide by, once per robot, outside the
+  step loop (fast-math ``arcp``, :data:`FASTMATH`; in the paper's kernel the
+  only divisions left in the loop are by cos(theta), in Eq 7);
 * the kernel runs without the reference-counting runtime, so its loops call
   nothing but the components and libm;
 * errors model "numpy" (a division by zero gives inf or nan, which the
