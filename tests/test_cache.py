@@ -136,6 +136,9 @@ def test_cache_info_and_clear(monkeypatch, tmp_path):
 
     monkeypatch.setenv("WMRTRACK_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "numba"))
+    # no kernel_*.pyc beside the module (as under PYTHONDONTWRITEBYTECODE), so that the
+    # files and bytes counted below are exactly those this test writes
+    monkeypatch.setattr(sys, "dont_write_bytecode", True)
     folder = cache.kernel_cache_dir()
     module = codegen.load_generated("kernel", f"kernel = None  # {tmp_path}\n")
     assert Path(module.__file__).parent == folder
