@@ -253,3 +253,21 @@ def test_stage_table_is_remembered_for_read_only_references_only():
     frozen.flags.writeable = False
     assert stage_table(frozen) is stage_table(frozen)
     assert stage_table(frozen.copy()) is not stage_table(frozen)
+
+
+def test_tables_of_long_runs_are_not_remembered(monkeypatch):
+    """A table above REMEMBERED_BYTES (a long run's) is used once, never kept."""
+    from wmrtrack.engine import run
+    from wmrtrack.reference import table
+    from wmrtrack.reference.specs import LineSpec
+
+    monkeypatch.setattr(run, "REMEMBERED_BYTES", 41 * 7 * 8)
+    monkeypatch.setattr(table, "REMEMBERED_BYTES", 41 * 7 * 8)
+    small, large = (np.zeros((n, 7)) for n in (41, 43))
+    for t in (small, large):
+        t.flags.writeable = False
+    assert run.stage_table(small) is run.stage_table(small)
+    assert run.stage_table(large) is not run.stage_table(large)
+    spec = LineSpec(heading=0.3)
+    assert table.spec_table(spec, 20, 0.01) is table.spec_table(spec, 20, 0.01)  # 41 rows: kept
+    assert table.spec_table(spec, 21, 0.01) is not table.spec_table(spec, 21, 0.01)  # 43: not kept

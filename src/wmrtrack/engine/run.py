@@ -48,6 +48,7 @@ from wmrtrack.engine.channels import (
     STATE,
 )
 from wmrtrack.engine.rows import KINDS
+from wmrtrack.reference.table import REMEMBERED_BYTES
 
 
 @dataclass
@@ -93,9 +94,11 @@ _GRIDS_KEPT = 8
 def stage_table(ref: np.ndarray) -> np.ndarray:
     """The kernel's reference grid: the 7 columns of ``ref`` (the reference on
     the RK4 stage grid) then cos(theta_d), sin(theta_d).  Remembered for the
-    last few read-only tables (``reference.table.spec_table``'s), so repeated
-    runs on one reference compute the sines and cosines once."""
-    if not ref.flags.writeable:
+    last few read-only tables (``reference.table.spec_table``'s) of at most
+    ``REMEMBERED_BYTES``, so repeated runs on one reference compute the sines
+    and cosines once."""
+    remember = not ref.flags.writeable and ref.nbytes <= REMEMBERED_BYTES
+    if remember:
         hit = _GRIDS.get(id(ref))
         if hit is not None and hit[0]() is ref:
             return hit[1]
@@ -103,7 +106,7 @@ def stage_table(ref: np.ndarray) -> np.ndarray:
     grid[:, :7] = ref[:, :7]
     grid[:, 7] = np.cos(ref[:, 2])
     grid[:, 8] = np.sin(ref[:, 2])
-    if not ref.flags.writeable:
+    if remember:
         if len(_GRIDS) >= _GRIDS_KEPT:
             _GRIDS.pop(next(iter(_GRIDS)))
         _GRIDS[id(ref)] = (weakref.ref(ref), grid)

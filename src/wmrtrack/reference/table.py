@@ -42,12 +42,17 @@ _SPEC_TABLES: dict = {}
 
 _SPEC_TABLES_KEPT = 8
 
+REMEMBERED_BYTES = 64 * 2**20
+"""The largest table remembered between runs (here and in
+:func:`wmrtrack.engine.run.stage_table`): a 30 s run at 1 ms is 3.4 MB, while
+a 3,000 s run's 336 MB is used once and must not outlive its run."""
+
 
 def spec_table(spec, n_steps: int, dt: float) -> np.ndarray:
     """:func:`reference_table` of a reference spec, remembered for the last few
     (spec, n_steps, dt): specs are immutable, and repeated runs on one
-    reference (tuning loops, comparisons) then skip evaluating it.  The table
-    returned is read-only."""
+    reference (tuning loops, comparisons) then skip evaluating it; tables
+    above :data:`REMEMBERED_BYTES` are not kept.  The table returned is read-only."""
     try:
         key = (spec, int(n_steps), float(dt))
         table = _SPEC_TABLES.get(key)
@@ -56,7 +61,7 @@ def spec_table(spec, n_steps: int, dt: float) -> np.ndarray:
     if table is None:
         table = reference_table(spec.build(), n_steps, dt)
         table.flags.writeable = False
-        if key is not None:
+        if key is not None and table.nbytes <= REMEMBERED_BYTES:
             if len(_SPEC_TABLES) >= _SPEC_TABLES_KEPT:
                 _SPEC_TABLES.pop(next(iter(_SPEC_TABLES)))
             _SPEC_TABLES[key] = table
