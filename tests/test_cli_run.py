@@ -1,6 +1,5 @@
 """`wmrtrack run` end to end."""
 
-import csv
 import json
 import subprocess
 import sys

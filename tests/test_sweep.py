@@ -7,7 +7,6 @@ import math
 import os
 import signal
 import subprocess
-import sys
 import time
 import tomllib
 from pathlib import Path
@@ -17,7 +16,7 @@ import pytest
 import tomli_w
 
 from cli_utils import command, invoke, run_subprocess
-from wmrtrack.execute import ExecutorError, InProcess, Processes, make_executor
+from wmrtrack.execute import ExecutorError, InProcess, Processes
 from wmrtrack.scenario.scenario import parse_scenario
 from wmrtrack.studies.montecarlo import monte_carlo
 from wmrtrack.studies.sweep import SweepSpec, design_values, plan, sweep
