@@ -74,7 +74,7 @@ def _checked(scenario: Scenario, samples, seed) -> tuple[MonteCarloSpec, int, in
 
 def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None = None,
                 lo: int = 0, hi: int | None = None, *, bands: bool = True, traced: int = TRACED,
-                threads: int | None = None, chunk: int = 64, pieces: int | None = None,
+                threads: int | None = None, pieces: int | None = None,
                 progress=None, block: int = BLOCK) -> SampleBlock:
     """Run samples ``lo`` to ``hi`` (default: all) of the Monte Carlo of
     ``scenario`` with ``samples`` samples and root ``seed`` (default: the table's).
@@ -149,7 +149,7 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
         offset = done
         t0 = time.perf_counter()
         out = run_batch(batch[b0:b0 + len(idx)], kernel=kernel, traced=keep, trace_every=trace_every,
-                        band_every=band_every, chunk=chunk, threads=threads,
+                        band_every=band_every, threads=threads,
                         pieces=pieces or max(threads, 8),
                         progress=(lambda d, _: progress(offset + d, n)) if progress else None)
         engine += time.perf_counter() - t0
@@ -216,9 +216,10 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
                 progress=None, block: int = BLOCK, executor=None, shard: int | None = None) -> MonteCarloResult:
     """Run the Monte Carlo of ``scenario``'s ``[montecarlo]`` table.
 
-    ``samples`` and ``seed`` override the table's; ``threads``, ``chunk`` and
-    ``pieces`` go to :func:`wmrtrack.engine.run.run_batch` (they change the speed,
-    never the numbers); ``progress(done, total)`` counts finished samples.
+    ``samples`` and ``seed`` override the table's; ``threads`` and ``pieces`` go
+    to :func:`wmrtrack.engine.run.run_batch` (they change the speed, never the
+    numbers; ``chunk`` is accepted and ignored, as there);
+    ``progress(done, total)`` counts finished samples.
     ``executor`` (an :class:`wmrtrack.execute.Executor` or a ``distributed.Client``)
     runs the samples in slices of ``shard`` (default :data:`SHARD`, or
     :data:`MUJOCO_SHARD` for a MuJoCo plant) as its tasks, with the same numbers.
@@ -232,7 +233,7 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
     check_montecarlo_fits(scenario, samples)  # before anything is allocated (None: the table's)
     spec, samples, seed = _checked(scenario, samples, seed)
     if executor is None:
-        blocks = [run_samples(scenario, samples, seed, threads=threads, chunk=chunk, pieces=pieces,
+        blocks = [run_samples(scenario, samples, seed, threads=threads, pieces=pieces,
                               progress=progress, block=block)]
     else:
         from wmrtrack.engine.batch import kernel_of

@@ -34,7 +34,7 @@ CORNER_STREAM = 1 << 40
 class Evaluator:
     """Evaluates candidate values of ``spec.params`` on uncertainty samples of ``scenario``."""
 
-    def __init__(self, scenario, spec, threads: int | None = None, chunk: int = 64):
+    def __init__(self, scenario, spec, threads: int | None = None):
         from wmrtrack.reference.table import reference_table
 
         self.scenario = scenario
@@ -50,7 +50,6 @@ class Evaluator:
         self.sample = _Sampler(scenario, self.vary)
         self.robot = _Sampler(scenario, self.keys + self.vary)
         self.threads = threads or os.cpu_count() or 1
-        self.chunk = chunk
         self.kernel = None
         self.runs = 0
 
@@ -145,7 +144,7 @@ class Evaluator:
             if batch is not None:
                 if self.kernel is None:
                     self.kernel = batch.kernel()
-                out = run_batch(batch, kernel=self.kernel, traced=(), chunk=self.chunk,
+                out = run_batch(batch, kernel=self.kernel, traced=(),
                                 threads=self.threads, pieces=max(self.threads, 8),
                                 progress=progress)
                 self.runs += len(batch)
