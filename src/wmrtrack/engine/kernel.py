@@ -277,6 +277,7 @@ def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, act
         ax = ay = ath = av = aw = az1 = az2 = 0.0
         # metric accumulators (channels.METRICS), torques of the previous step
         ise = iae = itae = sq_after = max_after = peak_l = peak_r = effort = tv = settling = n_after = 0.0
+        min_cos = 1.0  # smallest |cos theta| (Eq 7 divides by cos theta)
         prev_l = prev_r = 0.0
         stat = status[i]
         ft = np.nan
@@ -363,6 +364,7 @@ def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, act
                         prev_r = tr
                         if p > settle_tol:
                             settling = t0
+                        min_cos = min(min_cos, abs(math.cos(th)))
                 elif st < 3:
                     ax += 2.0 * kx
                     ay += 2.0 * ky
@@ -414,6 +416,7 @@ def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, act
         metrics[i, 8] = tv
         metrics[i, 9] = settling
         metrics[i, 10] = n_after
+        metrics[i, 11] = min_cos
         status[i] = stat
         if stat != OK:
             fail_t[i] = ft

@@ -49,6 +49,18 @@ _IX = {name: k for k, name in enumerate(METRICS)}
 _CH = {name: k for k, name in enumerate(CHANNELS)}
 
 
+MARGIN_NAMES = ("min_cos_theta",)
+"""Margins from failure of a run (:func:`margins`): min_cos_theta = the smallest
+|cos theta| over the sample times t_k [-] (Eq 7 divides by cos theta; the
+steering law is singular below ``laws.steering.COS_MIN``)."""
+
+
+def margins(acc: np.ndarray) -> dict[str, np.ndarray]:
+    """:data:`MARGIN_NAMES` from accumulator rows ``acc`` (N, len(METRICS)) as arrays of N."""
+    acc = np.atleast_2d(acc)
+    return {"min_cos_theta": acc[:, _IX["min_cos"]]}
+
+
 def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarray]:
     """Metrics from accumulator rows ``acc`` (N, len(METRICS)) as arrays of N."""
     acc = np.atleast_2d(acc)

@@ -84,6 +84,7 @@ def _accumulators(rows, t_settle: float, tol: float, dt: float) -> np.ndarray:
     acc["tv_tau"] = float(np.abs(np.diff(tl)).sum() + np.abs(np.diff(tr)).sum())
     late = np.flatnonzero(p > tol)
     acc["settling_time"] = float(t[late[-1]]) if late.size else 0.0
+    acc["min_cos"] = float(np.abs(np.cos(s[:, _CH["theta"]])).min()) if len(s) else 1.0
     return np.array([acc[m] for m in METRICS])
 
 

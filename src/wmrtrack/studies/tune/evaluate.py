@@ -17,15 +17,17 @@ from __future__ import annotations
 
 import math
 import os
+import time
 
 import numpy as np
 
 from wmrtrack.errors import ScenarioError
-from wmrtrack.studies.montecarlo.columns import METRIC_COLUMNS, STATUS
+from wmrtrack.studies.montecarlo.columns import STATUS
 from wmrtrack.studies.montecarlo.draw import draw_values
 from wmrtrack.studies.montecarlo.samples import _check_against, _Sampler
 from wmrtrack.studies.montecarlo.spec import MonteCarloSpec
 from wmrtrack.studies.tune.objective import REFUSED, evaluate
+from wmrtrack.studies.tune.spec import TUNE_METRICS as METRIC_COLUMNS
 
 CORNER_STREAM = 1 << 40
 """Random-draw stream of the first corner sample (drawn samples use their index)."""
@@ -34,7 +36,7 @@ CORNER_STREAM = 1 << 40
 class Evaluator:
     """Evaluates candidate values of ``spec.params`` on uncertainty samples of ``scenario``."""
 
-    def __init__(self, scenario, spec, threads: int | None = None):
+    def __init__(self, scenario, spec, threads: int | None = None, record: bool = False):
         from wmrtrack.reference.table import reference_table
 
         self.scenario = scenario
@@ -52,6 +54,10 @@ class Evaluator:
         self.threads = threads or os.cpu_count() or 1
         self.kernel = None
         self.runs = 0
+        self.engine_seconds = 0.0
+        """Wall seconds inside :func:`~wmrtrack.engine.run.run_batch`, summed over the batches."""
+        self.batches = [] if record else None
+        """With ``record``: every batch run, in order (``benchmarks/bench_tune.py`` runs them again)."""
 
     def draw(self, samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """(values, index): drawn ``[montecarlo.vary]`` values (rows, len(vary)) of
@@ -99,17 +105,19 @@ class Evaluator:
             keep.append(n)
         return values[keep], CORNER_STREAM + picks[keep]
 
-    def run(self, candidates: np.ndarray, drawn: tuple, progress=None, corners=None) -> list[dict]:
+    def run(self, candidates: np.ndarray, drawn: tuple, progress=None, corners=None,
+            margin: float = 0.0) -> list[dict]:
         """Each candidate (rows of ``candidates``, columns in ``spec.params`` order) on
         every sample of ``drawn`` (what :meth:`draw` returns) and of ``corners``
         (what :meth:`corners` returns, see :func:`~wmrtrack.studies.tune.objective.evaluate`):
-        one batch, one engine call.
+        one batch, one engine call.  ``margin`` tightens the metric constraints
+        (the search's ``search_margin``).
 
         Returns per candidate the dict of :func:`~wmrtrack.studies.tune.objective.evaluate`
         plus ``metrics`` (metric -> per-sample values, NaN where failed) and
         ``status`` (per sample: ok, diverged, singular, refused)."""
         from wmrtrack.engine.batch import Batch
-        from wmrtrack.engine.metrics import summarize
+        from wmrtrack.engine.metrics import margins, summarize
         from wmrtrack.engine.run import run_batch
 
         candidates = np.atleast_2d(np.asarray(candidates, dtype=np.float64))
@@ -144,11 +152,15 @@ class Evaluator:
             if batch is not None:
                 if self.kernel is None:
                     self.kernel = batch.kernel()
-                out = run_batch(batch, kernel=self.kernel, traced=(),
-                                threads=self.threads, pieces=max(self.threads, 8),
-                                progress=progress)
+                t0 = time.perf_counter()
+                out = run_batch(batch, kernel=self.kernel, traced=(), threads=self.threads,
+                                pieces=pieces_of(len(batch), self.threads), progress=progress)
+                self.engine_seconds += time.perf_counter() - t0
                 self.runs += len(batch)
+                if self.batches is not None:
+                    self.batches.append(batch)
                 met = summarize(out.metrics, out.time.t_final, out.time.dt)
+                met.update(margins(out.metrics))
                 from wmrtrack.engine.channels import CHANNELS
 
                 cols = {m: out.final[:, CHANNELS.index(m)] for m in METRIC_COLUMNS if m in CHANNELS}
@@ -166,8 +178,16 @@ class Evaluator:
                        "feasible": False, "score": REFUSED}
             else:
                 ok = status[c] == "ok"
-                res = evaluate(self.spec, {m: metrics[m][c] for m in METRIC_COLUMNS}, ok, corner)
+                res = evaluate(self.spec, {m: metrics[m][c] for m in METRIC_COLUMNS}, ok, corner, margin)
             res["metrics"] = {m: metrics[m][c] for m in METRIC_COLUMNS}
             res["status"] = list(status[c])
+            res["corner"] = corner
             results.append(res)
         return results
+
+
+def pieces_of(n: int, threads: int) -> int:
+    """Slices of a batch of ``n`` robots on ``threads`` threads: 16 per thread (at
+    least 8), so that a thread finishing early (robots that failed stop at once)
+    waits for no more than a small slice at the end of the batch."""
+    return max(8, 16 * threads) if n > 0 else 1

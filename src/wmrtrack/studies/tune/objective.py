@@ -38,6 +38,8 @@ def statistic(x: np.ndarray, name: str) -> float:
         return float(np.mean(x))
     if name == "max":
         return float(np.max(x))
+    if name == "min":
+        return float(np.min(x))
     q = {"p50": 50, "p95": 95}[name]
     with np.errstate(invalid="ignore"):
         value = np.percentile(x, q, method="higher")  # an order statistic: never mixes inf in
@@ -61,7 +63,17 @@ def weighted(metrics: dict[str, np.ndarray], ok: np.ndarray, weights: dict[str, 
     return total
 
 
-def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None) -> dict:
+def tightened(bound, margin: float):
+    """``bound`` (a :class:`~wmrtrack.studies.tune.spec.Bound`) with its limits
+    ``margin`` of their magnitude further in: max - m |max|, min + m |min|."""
+    if not margin:
+        return bound
+    return type(bound).model_construct(
+        max=None if bound.max is None else bound.max - margin * abs(bound.max),
+        min=None if bound.min is None else bound.min + margin * abs(bound.min))
+
+
+def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, margin: float = 0.0) -> dict:
     """Objective, constraint values, violation and score of one candidate.
 
     ``metrics[name]`` holds the candidate's value per sample (``ok`` marks the
@@ -73,6 +85,8 @@ def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None) 
     samples failed), ``corner_failures`` (share of the corners failed), one
     entry per metric constraint, ``violation`` (sum of relative violations, 0
     when feasible), ``feasible`` and ``score`` (what the search minimises).
+    ``margin`` tightens every metric constraint (:func:`tightened`; the search's
+    ``search_margin``), the values reported stay the statistics.
     """
     ok = np.asarray(ok, dtype=bool)
     corner = np.zeros(len(ok), dtype=bool) if corner is None else np.asarray(corner, dtype=bool)
@@ -88,7 +102,8 @@ def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None) 
         violation += max(0.0, out["failures"] - spec.failures) + out["corner_failures"]
     for key, (stat, bound) in spec.bounds().items():
         metric = key.split(".")[1]
-        m, okk = (metrics, ok) if stat == "max" else (m_d, ok_d)
+        bound = tightened(bound, margin)
+        m, okk = (metrics, ok) if stat in ("max", "min") else (m_d, ok_d)
         if bound.max is not None:
             value = statistic(per_sample(m, okk, metric, math.inf), stat)
             violation += _excess(value, bound.max)
@@ -114,3 +129,33 @@ def _excess(value: float, limit: float) -> float:
     if not math.isfinite(value):
         return INFINITE_EXCESS
     return math.log1p((value - limit) / max(abs(limit), 1e-12))
+
+
+LEVEL = 0.95
+"""Confidence of the stated upper bound on the failure rate."""
+
+BOUND_METHOD = "Clopper-Pearson exact one-sided 95 % upper bound"
+
+
+def failure_upper_bound(n: int, k: int, level: float = LEVEL) -> float:
+    """The exact (Clopper-Pearson) one-sided ``level`` upper bound on a failure rate
+    after ``k`` failures in ``n`` independent samples: the p with P(X <= k | n, p)
+    = 1 - level.  For k = 0 it is 1 - (1 - level)^(1/n), just below the rule of
+    three's 3 / n; 1 for n = 0 or k = n."""
+    if n <= 0 or k >= n:
+        return 1.0
+    if k == 0:
+        return float(-math.expm1(math.log1p(-level) / n))
+    from scipy.stats import beta
+
+    return float(beta.ppf(level, k + 1, n - k))
+
+
+def bound_record(n: int, k: int, target=None) -> dict:
+    """What summary.json states about ``k`` failures in ``n`` samples."""
+    out = {"samples": int(n), "failures": int(k), "upper_95": failure_upper_bound(n, k),
+           "rule_of_three": (3.0 / n if n and k == 0 else None), "method": BOUND_METHOD}
+    if target is not None:
+        out["target"] = float(target)
+        out["reached"] = bool(out["upper_95"] <= target)
+    return out

@@ -63,6 +63,12 @@ def summary(result) -> dict:
         "candidates": result.evaluated,
         "runs": result.runs,
         "seconds": round(result.seconds, 3),
+        "engine_seconds": round(result.engine_seconds, 3),
+        "seconds_per_engine_second": (round(result.seconds / result.engine_seconds, 4)
+                                      if result.engine_seconds > 0 else None),
+        "failure_bound": result.spec.failure_bound,
+        "confirm_samples": result.spec.confirm_samples,
+        "bound": result.bound,
         "start": result.start,
         "best": result.best,
         "seeds": result.seeds,
@@ -103,10 +109,39 @@ def comparison_markdown(result) -> str:
     for key in spec.bounds():
         lines.append(line(f"constraint {key}", s.get(key), t.get(key)))
     lines.append(f"| failures | {s['failures']} of {s['samples']} | {t['failures']} of {t['samples']} | |")
+    lines += ["", *bound_lines(result)]
     lines += ["", (f"Search: {spec.method}, {result.evaluated} candidates in {result.generations} generations "
                    f"of {spec.samples} samples each (redrawn each generation: {str(spec.redraw).lower()}), "
-                   f"{result.runs} runs in {result.seconds:.1f} s."), ""]
+                   f"{result.runs} runs in {result.seconds:.1f} s, {result.engine_seconds:.1f} s of them in "
+                   f"the engine."), ""]
     return "\n".join(lines)
+
+
+def _pct(p) -> str:
+    return f"{100 * p:.3g} %"
+
+
+def bound_lines(result) -> list[str]:
+    """comparison.md's statement of the failure bound reached, the held-out failures beside it."""
+    b = result.bound
+    if not b:
+        return []
+    out = ["Failure rate of the tuned values (95 % upper bound: " + (
+        "exact one-sided Clopper-Pearson; with no failure 1 - 0.05^(1/n), just below the rule of "
+        "three's 3/n):"), "", "| samples | n | failures k | 95 % upper bound |", "|---|---|---|---|"]
+    c = b.get("confirm")
+    if c:
+        target = ""
+        if c.get("target") is not None:
+            target = (f" (failure_bound {_pct(c['target'])}: "
+                      + ("reached" if c["reached"] else "**not reached**") + ")")
+        out.append(f"| confirmation (the leaders' check) | {c['samples']} | {c['failures']} | "
+                   f"{_pct(c['upper_95'])}{target} |")
+    else:
+        out.append("| confirmation | not run | | |")
+    h = b["holdout"]
+    out.append(f"| held-out (never used while tuning) | {h['samples']} | {h['failures']} | {_pct(h['upper_95'])} |")
+    return out
 
 
 def figures(result, folder: Path) -> list[Path]:

@@ -61,11 +61,18 @@ class TuneResult:
     runs: int = 0
     seconds: float = 0.0
     search_seconds: float = 0.0
+    engine_seconds: float = 0.0
+    """Wall seconds of the engine calls (run_batch) of every run made: search, confirmation, held-out."""
+    bound: dict = field(default_factory=dict)
+    """"confirm" and "holdout" -> samples, failures, upper_95 (the exact one-sided 95 % bound on
+    the tuned values' failure rate), method; "confirm" also target and reached with ``failure_bound``."""
     holdout_values: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     """The held-out samples' drawn [montecarlo.vary] values (rows: samples)."""
     holdout_metrics: dict = field(default_factory=dict)
     """"start" / "tuned" -> metric -> per held-out sample (NaN where failed)."""
     holdout_status: dict = field(default_factory=dict)
+    batches: list | None = None
+    """With ``tune(..., record=True)``: every batch the engine ran, in order."""
 
     @property
     def keys(self) -> tuple:
@@ -109,7 +116,7 @@ def holdout_seed(spec: TuneSpec) -> int:
 
 def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None = None,
          samples: int | None = None, seed: int | None = None, threads: int | None = None,
-         progress=None, stop=None, on_generation=None, stage=None) -> TuneResult:
+         progress=None, stop=None, on_generation=None, stage=None, record: bool = False) -> TuneResult:
     """Tune ``scenario``'s ``[tune.params]`` over its ``[montecarlo.vary]`` uncertainty.
 
     ``spec`` overrides the scenario's ``[tune]`` table; ``budget`` (candidates),
@@ -120,6 +127,7 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
     ``interrupted`` and holds the best candidate so far, compared on the
     held-out samples.  ``on_generation(g, best_row)`` is called after each
     generation, ``stage(label)`` when the confirmation and the comparison start.
+    ``record`` keeps every batch run in ``result.batches`` (benchmarks/bench_tune.py).
     Raises :class:`ScenarioError` for a table that does not fit the scenario.
     """
     start_time = time.perf_counter()
@@ -131,7 +139,7 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         spec = spec.model_copy(update=changes)
         if not (isinstance(spec.budget, int) and spec.budget >= 1) and "budget" in changes:
             raise ScenarioError([Problem(("tune", "budget"), f"budget = {budget!r}: must be >= 1 candidate")])
-    ev = Evaluator(scenario, spec, threads=threads)
+    ev = Evaluator(scenario, spec, threads=threads, record=record)
     keys = ev.keys
     params = [spec.params[k] for k in keys]
     start = _start_values(scenario, spec)
@@ -167,7 +175,7 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         draw = ev.draw(spec.samples, sseed)
         corners = ev.corners(spec.corners, stage_seed(spec.seed, "corners", g)) if spec.corners else None
         res = ev.run(X, draw, progress=(lambda d, N: progress(done + d, total_runs)) if progress else None,
-                     corners=corners)
+                     corners=corners, margin=spec.search_margin)
         for c, (x, r) in enumerate(zip(X, res)):
             history.append(_row("search", g, c, keys, x, r, constraints))
         state["g"] += 1
@@ -186,17 +194,22 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
 
     start_x = np.array([_round(start[k]) for k in keys])
     leaders = _leaders(history, spec.leaders, keys) if history else []
-    if history and spec.confirm > 0 and not state["interrupted"]:
+    n_confirm = spec.confirm_samples
+    confirmed = None
+    if history and n_confirm > 0 and not state["interrupted"]:
         cseed = seeds["confirm"] = stage_seed(spec.seed, "confirm")
         if stage:
-            stage(f"tune: {len(leaders) + 1} leading candidates on {spec.confirm} more samples")
+            stage(f"tune: {len(leaders) + 1} leading candidates on {n_confirm} more samples")
         X = np.array([start_x] + [[row[k] for k in keys] for row in leaders])
         corners = ev.corners(max(spec.corners, CONFIRM_CORNERS), stage_seed(spec.seed, "corners", 10 ** 6)) \
             if spec.corners else None
-        res = ev.run(X, ev.draw(spec.confirm, cseed), corners=corners)
+        res = confirm(ev, X, ev.draw(n_confirm, cseed), corners, popsize * (spec.samples + spec.corners))
         rows = [_row("confirm", state["g"], c, keys, x, r, constraints) for c, (x, r) in enumerate(zip(X, res))]
+        for row, r in zip(rows, res):
+            row["confirm_samples"] = r["samples_run"]
         history.extend(rows)
-        best_row = min(rows, key=lambda r: r["score"])
+        pick = min(range(len(rows)), key=lambda c: rows[c]["score"])
+        best_row, confirmed = rows[pick], res[pick]
     elif leaders:
         best_row = leaders[0]
     else:
@@ -215,13 +228,90 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
     hdrawn = ev.draw(spec.holdout, seeds["holdout"])
     res = ev.run(np.array([start_x, best_x]), hdrawn)
     comparison = {name: _summary(spec, r) for name, r in zip(("start", "tuned"), res)}
+    from wmrtrack.studies.tune.objective import bound_record
+
+    bound = {"holdout": bound_record(comparison["tuned"]["samples"], comparison["tuned"]["failures"])}
+    if confirmed is not None:
+        ok = np.array([st == "ok" for st in confirmed["status"]]) | confirmed["corner"]
+        drawn_n = int((~confirmed["corner"]).sum())
+        bound["confirm"] = bound_record(drawn_n, int((~ok).sum()), spec.failure_bound)
     return TuneResult(
         scenario=tuned, start={k: float(v) for k, v in zip(keys, start_x)}, best=best, history=history,
         comparison=comparison, spec=spec, seeds=seeds, interrupted=state["interrupted"],
         generations=state["g"], evaluated=state["evaluated"], runs=ev.runs,
         seconds=time.perf_counter() - start_time, search_seconds=search_seconds,
+        engine_seconds=ev.engine_seconds, bound=bound, batches=ev.batches,
         holdout_values=hdrawn[0], holdout_metrics={name: r["metrics"] for name, r in zip(("start", "tuned"), res)},
         holdout_status={name: r["status"] for name, r in zip(("start", "tuned"), res)})
+
+
+def confirm(ev: Evaluator, X: np.ndarray, drawn: tuple, corners, chunk_runs: int) -> list[dict]:
+    """Candidates ``X`` on the samples of ``drawn`` (and every corner of ``corners``),
+    in batches of about ``chunk_runs`` runs (the search's batch): each batch runs
+    the candidates still in the race on the next samples (the corners with the
+    first).  A candidate leaves the race as soon as it cannot be feasible any
+    more: more failures than ``failures`` allows over all the samples, a failed
+    corner, or a ``max.`` / ``min.`` constraint already broken (those statistics
+    only get worse with more samples).  Returns one dict per candidate as
+    :func:`~wmrtrack.studies.tune.objective.evaluate` gives it on the samples
+    the candidate ran, with ``samples_run`` (drawn samples run, corners apart)."""
+    from wmrtrack.studies.tune.objective import evaluate
+
+    spec = ev.spec
+    values, index = drawn
+    n = len(values)
+    parts: list[list] = [[] for _ in X]  # per candidate: (metrics, status, corner) of each batch
+    alive = list(range(len(X)))
+    pos, first = 0, True
+    result: list = [None] * len(X)
+    while alive and (pos < n or first):
+        take = max(1, chunk_runs // len(alive) - (len(corners[0]) if first and corners is not None else 0))
+        part = (values[pos:pos + take], index[pos:pos + take])
+        res = ev.run(X[alive], part, corners=corners if first else None)
+        pos += take
+        first = False
+        still = []
+        for c, r in zip(alive, res):
+            if r["score"] >= 2 * 1e3:  # refused values: nothing ran
+                result[c] = {**r, "samples_run": 0}
+                continue
+            parts[c].append((r["metrics"], r["status"], r["corner"]))
+            joined = _joined(parts[c])
+            r = evaluate(spec, joined["metrics"], joined["ok"], joined["corner"])
+            r.update(joined)
+            r["samples_run"] = int((~joined["corner"]).sum())
+            result[c] = r
+            if not _hopeless(spec, r, n):
+                still.append(c)
+        alive = still
+    return result
+
+
+def _joined(parts: list) -> dict:
+    metrics = {m: np.concatenate([p[0][m] for p in parts]) for m in parts[0][0]}
+    status = [s for p in parts for s in p[1]]
+    corner = np.concatenate([np.asarray(p[2], dtype=bool) for p in parts])
+    return {"metrics": metrics, "status": status, "corner": corner,
+            "ok": np.array([s == "ok" for s in status], dtype=bool)}
+
+
+def _hopeless(spec: TuneSpec, r: dict, n: int) -> bool:
+    """Whether more samples cannot make candidate ``r`` feasible (of ``n`` in all)."""
+    if r["feasible"]:
+        return False
+    drawn = ~r["corner"]
+    if spec.failures is not None:
+        if (~r["ok"][drawn]).sum() > spec.failures * n or (~r["ok"][r["corner"]]).any():
+            return True
+    for key, (stat, bound) in spec.bounds().items():
+        value = r.get(key)
+        if value is None:
+            continue
+        if stat == "max" and bound.max is not None and value > bound.max:
+            return True
+        if stat == "min" and bound.min is not None and value < bound.min:
+            return True
+    return False
 
 
 def _leaders(history: list, k: int, keys) -> list:

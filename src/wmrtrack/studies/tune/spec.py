@@ -33,13 +33,18 @@ from wmrtrack.errors import ScenarioError
 from wmrtrack.model.config import Config
 from wmrtrack.scenario.scenario import EXTRA_TABLES, TABLES, Scenario, register_study_table
 from wmrtrack.scenario.validation import model_problems, suggest
+from wmrtrack.engine.metrics import MARGIN_NAMES
 from wmrtrack.studies.montecarlo.columns import METRIC_COLUMNS
 from wmrtrack.studies.montecarlo.spec import numeric_kind
+
+TUNE_METRICS = METRIC_COLUMNS + MARGIN_NAMES
+"""Metrics an objective or a constraint may name: samples.csv's and the margins
+(``min_cos_theta``, the smallest |cos theta| of a run)."""
 
 TUNABLE_TABLES = ("steering", "velocity")
 """Tables whose keys may be tuned: the controller's laws."""
 
-STATISTICS = ("mean", "p50", "p95", "max")
+STATISTICS = ("mean", "p50", "p95", "max", "min")
 """Statistics over a candidate's uncertainty samples (p95: the 95th percentile)."""
 
 METHODS = ("cmaes", "de")
@@ -51,11 +56,18 @@ def _law_fields(table: str) -> dict:
 
 
 def _metric_problem(name, where: str) -> str | None:
-    if name in METRIC_COLUMNS:
+    if name in TUNE_METRICS:
         return None
-    close = suggest(str(name), METRIC_COLUMNS)
-    hint = f"; did you mean {json.dumps(close)}?" if close else f"; metrics: {', '.join(METRIC_COLUMNS)}"
+    close = suggest(str(name), TUNE_METRICS)
+    hint = f"; did you mean {json.dumps(close)}?" if close else f"; metrics: {', '.join(TUNE_METRICS)}"
     return f"{where} {json.dumps(name)} is not a metric of samples.csv{hint}"
+
+
+def bound_samples(bound: float) -> int:
+    """Confirmation samples for a 95 % bound ``bound`` on the failure rate with no
+    failure: the rule of three, n = ceil(3 / bound) (3 / bound rounded to 9
+    digits first, so that 3 / 0.003 is 1000, not 1001)."""
+    return int(math.ceil(round(3.0 / bound, 9)))
 
 
 def param_problem(path: str) -> str | None:
@@ -168,6 +180,12 @@ class TuneSpec(Config):
         "support to its ends (1: the ends; mean -/+ 3 std for an untruncated normal)")
     confirm: int = Field(
         512, ge=0, description="samples on which the leading candidates are evaluated again (0: not)")
+    failure_bound: float | None = Field(
+        None, gt=0, lt=1, description="the 95 % upper bound on the failure rate to reach with no "
+        "confirmation failure: sets confirm = ceil(3 / failure_bound) (the rule of three)")
+    search_margin: float = Field(
+        0.0, ge=0, lt=1, description="in the search only, every metric constraint tightened by this "
+        "share of its limit (max x (1 - m), min x (1 + m)); confirmation and held-out use the limits")
     leaders: int = Field(6, ge=1, description="leading candidates evaluated again on the confirm samples")
     holdout: int = Field(1000, ge=1, description="fresh samples of the comparison (comparison.md)")
     holdout_seed: int | None = Field(
@@ -202,6 +220,9 @@ class TuneSpec(Config):
             problems.append(f"budget = {self.budget}: must be >= 1 candidate")
         for name, c in self.constraints.items():
             problems.append(_constraint_problem(name, c))
+        if self.failure_bound is not None and "confirm" in self.model_fields_set:
+            problems.append(f"failure_bound = {self.failure_bound:g} sets confirm = "
+                            f"{bound_samples(self.failure_bound)}; give confirm or failure_bound, not both")
         problems = [p for p in problems if p]
         if problems:
             raise ValueError("\n".join(problems))
@@ -219,6 +240,11 @@ class TuneSpec(Config):
     @property
     def max_seconds(self) -> float | None:
         return None if isinstance(self.budget, int) else self.budget.seconds
+
+    @property
+    def confirm_samples(self) -> int:
+        """Samples of the leaders' check: ceil(3 / failure_bound) if given, else ``confirm``."""
+        return self.confirm if self.failure_bound is None else bound_samples(self.failure_bound)
 
     def bounds(self) -> dict[str, tuple[str, Bound]]:
         """'statistic.metric' -> (statistic, Bound) for the metric constraints."""
