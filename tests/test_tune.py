@@ -343,3 +343,138 @@ def test_a_budget_below_one_generation_is_refused(tmp_path):
 def test_a_scenario_without_a_tune_table_is_refused(tmp_path):
     r = invoke("tune", PAPER_MC, "--out", tmp_path / "out")
     assert r.code == 2 and len(r.error_lines) == 1 and "no [tune] table" in r.err
+
+
+# --- the failure bound (issue 22) ------------------------------------------------
+
+def test_failure_bound_sets_the_confirmation_count_by_the_rule_of_three():
+    from wmrtrack.studies.tune.spec import bound_samples
+
+    assert bound_samples(0.001) == 3000
+    assert bound_samples(0.003) == 1000  # 3 / 0.003 is 1000.0000000000001 in floating point
+    assert bound_samples(0.0007) == 4286  # ceil(4285.71...)
+    assert bound_samples(0.5) == 6
+    spec = _spec(failure_bound=0.002)
+    assert spec.confirm_samples == 1500 and _spec().confirm_samples == 512 == _spec().confirm
+    assert _spec(confirm=40).confirm_samples == 40
+
+
+@pytest.mark.parametrize("table, fragment", [
+    ({"failure_bound": 0.001, "confirm": 512}, "give confirm or failure_bound, not both"),
+    ({"failure_bound": 0.0}, "failure_bound"),
+    ({"failure_bound": 1.0}, "failure_bound"),
+    ({"search_margin": 1.0}, "search_margin"),
+])
+def test_a_bad_failure_bound_or_margin_is_refused(table, fragment):
+    from wmrtrack.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=fragment):
+        TuneSpec.of(_short({"params": {"steering.gamma": [0.5, 2.0]}, **table}))
+
+
+def test_the_95_percent_upper_bound_is_exact_clopper_pearson():
+    from scipy.stats import binom
+
+    from wmrtrack.studies.tune.objective import bound_record, failure_upper_bound
+
+    # k = 0: 1 - 0.05^(1/n), just below the rule of three's 3 / n
+    assert failure_upper_bound(3000, 0) == pytest.approx(1 - 0.05 ** (1 / 3000), rel=1e-12)
+    assert 9.98e-4 < failure_upper_bound(3000, 0) < 1e-3 == 3 / 3000
+    assert failure_upper_bound(512, 0) == pytest.approx(5.834e-3, rel=1e-3)  # the issue's "about 0.6 %"
+    # k > 0: the p at which k or fewer failures have probability 5 %
+    for n, k in ((1000, 2), (3000, 1), (40, 7)):
+        p = failure_upper_bound(n, k)
+        assert binom.cdf(k, n, p) == pytest.approx(0.05, rel=1e-9)
+        assert p > failure_upper_bound(n, k - 1)
+    assert failure_upper_bound(1000, 2) == pytest.approx(6.29e-3, rel=2e-3)
+    assert failure_upper_bound(10, 10) == 1.0 and failure_upper_bound(0, 0) == 1.0
+    r = bound_record(3000, 0, 0.001)
+    assert r["reached"] and r["rule_of_three"] == 0.001 and "Clopper-Pearson" in r["method"]
+    assert not bound_record(3000, 1, 0.001)["reached"] and bound_record(3000, 1)["rule_of_three"] is None
+
+
+def test_search_margin_tightens_the_constraints_and_min_is_a_statistic():
+    ok = np.ones(10, dtype=bool)
+    metrics = {"rms_pos_after": np.full(10, 1e-3), "peak_torque": np.full(10, 95.0),
+               "min_cos_theta": np.linspace(0.15, 0.6, 10)}
+    spec = _spec(constraints={"p95.peak_torque": {"max": 100.0}, "min.min_cos_theta": {"min": 0.1}})
+    assert evaluate(spec, metrics, ok)["feasible"]
+    tight = evaluate(spec, metrics, ok, margin=0.1)  # 95 > 90
+    assert not tight["feasible"] and tight["p95.peak_torque"] == 95.0
+    assert evaluate(spec, metrics, ok, margin=0.04)["feasible"]  # 95 <= 96, 0.15 >= 0.104
+    assert evaluate(spec, metrics, ok)["min.min_cos_theta"] == 0.15
+    assert not evaluate(spec, metrics, ok, margin=0.6)["feasible"]  # 0.15 < 0.16
+    failed = ok.copy()
+    failed[4] = False
+    assert evaluate(spec, metrics, failed)["min.min_cos_theta"] == -math.inf  # a failure is the worst value
+
+
+def test_the_smallest_cos_theta_is_that_of_the_run():
+    import wmrtrack
+    from wmrtrack.studies.tune.evaluate import Evaluator
+
+    sc = _short({"params": {"steering.gamma": [0.5, 2.0]}}, t_final=2.0)
+    ev = Evaluator(sc, TuneSpec.of(sc), threads=1)
+    drawn = ev.draw(3, 11)
+    res = ev.run(np.array([[1.0]]), drawn)[0]
+    for s in range(3):
+        one = wmrtrack.simulate(ev.robot(np.concatenate([[1.0], drawn[0][s]])))  # no random effects
+        theta = np.asarray(one["theta"])[:-1]  # the sample times t_k, k < n
+        assert res["metrics"]["min_cos_theta"][s] == pytest.approx(np.abs(np.cos(theta)).min(), rel=1e-12)
+    assert 0 < res["metrics"]["min_cos_theta"].min() < 1
+
+
+def test_confirmation_in_small_batches_gives_the_one_batch_numbers_and_drops_hopeless_leaders():
+    from wmrtrack.studies.tune.evaluate import Evaluator
+
+    table = {"params": {"steering.gamma": [0.5, 3.0]}, "constraints": {"failures": 0,
+             "max.peak_torque": {"max": 95.0}}}
+    sc = _short(table, t_final=1.0)
+    ev = Evaluator(sc, TuneSpec.of(sc), threads=1)
+    X = np.array([[0.6], [1.0], [2.5]])
+    drawn = ev.draw(12, 5)
+    whole = ev.run(X, drawn)
+    runs = ev.runs
+    parts = tune_run.confirm(ev, X, drawn, None, chunk_runs=9)  # 3 candidates x 3 samples per batch
+    peaks = [r["metrics"]["peak_torque"] for r in whole]
+    for c in range(3):
+        if parts[c]["samples_run"] == 12:
+            assert np.array_equal(parts[c]["metrics"]["peak_torque"], peaks[c])
+            assert parts[c]["score"] == whole[c]["score"]
+        else:  # left the race: its max.peak_torque was already above 95 N m
+            n = parts[c]["samples_run"]
+            assert n < 12 and np.max(peaks[c][:n]) > 95.0 and not whole[c]["feasible"]
+    assert any(p["samples_run"] < 12 for p in parts) and any(p["samples_run"] == 12 for p in parts)
+    assert [p["samples_run"] for p in parts] == [12, 7, 3]  # batches of 3 x 3, 2 x 4, then 1 x 5
+    assert ev.runs - runs == 22 < 36
+
+
+@pytest.fixture(scope="module")
+def bound_result():
+    table = {"params": {"steering.gamma": [0.5, 3.0]}, "samples": 4, "budget": 8, "popsize": 4, "seed": 2,
+             "failure_bound": 0.1, "leaders": 2, "holdout": 20, "constraints": {"failures": 0}}
+    sc = _short(table, t_final=1.0)
+    return tune(sc, threads=2)
+
+
+def test_summary_and_comparison_state_the_bound_reached(bound_result, tmp_path):
+    import json
+
+    from wmrtrack.studies.tune.objective import failure_upper_bound
+
+    result = bound_result
+    confirm = [r for r in result.history if r["stage"] == "confirm"]
+    assert all(r["samples"] == 30 for r in confirm if r["feasible"])  # ceil(3 / 0.1)
+    assert all(r["samples"] == 4 for r in result.history if r["stage"] == "search")
+    result.save(tmp_path, figures=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["failure_bound"] == 0.1 and summary["confirm_samples"] == 30
+    c, h = summary["bound"]["confirm"], summary["bound"]["holdout"]
+    assert (c["samples"], c["failures"], c["target"]) == (30, 0, 0.1) and c["reached"]
+    assert c["upper_95"] == failure_upper_bound(30, 0) < 0.1
+    assert (h["samples"], h["failures"]) == (20, result.comparison["tuned"]["failures"])
+    assert h["upper_95"] == failure_upper_bound(20, h["failures"])
+    assert 0 < summary["engine_seconds"] <= summary["seconds"]
+    md = (tmp_path / "comparison.md").read_text()
+    assert "Clopper-Pearson" in md and "| confirmation (the leaders' check) | 30 | 0 | 9.5 % (failure_bound 10 %: reached) |" in md
+    assert f"| held-out (never used while tuning) | 20 | {h['failures']} |" in md

@@ -102,6 +102,7 @@ def _row(stage, g, c, keys, x, res, constraints) -> dict:
     row = {"stage": stage, "generation": g, "candidate": c}
     row.update({k: float(v) for k, v in zip(keys, x)})
     row["objective"] = res["objective"]
+    row["samples"] = int(res["samples_run"] if "samples_run" in res else (~np.asarray(res["corner"])).sum())
     row["failures"] = res["failures"]
     row["corner_failures"] = res["corner_failures"]
     row.update({k: res.get(k, math.nan) for k in constraints})
@@ -205,8 +206,6 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
             if spec.corners else None
         res = confirm(ev, X, ev.draw(n_confirm, cseed), corners, popsize * (spec.samples + spec.corners))
         rows = [_row("confirm", state["g"], c, keys, x, r, constraints) for c, (x, r) in enumerate(zip(X, res))]
-        for row, r in zip(rows, res):
-            row["confirm_samples"] = r["samples_run"]
         history.extend(rows)
         pick = min(range(len(rows)), key=lambda c: rows[c]["score"])
         best_row, confirmed = rows[pick], res[pick]
