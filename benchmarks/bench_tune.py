@@ -1,29 +1,30 @@
-"""wmrtrack tune on the paper's uncertainty scenario: time, and the goals of the held-out comparison.
+"""wmrtrack tune: the whole tune against the engine time of exactly the runs it made.
 
-The scenario is ``scenarios/tune_paper.toml``: ``scenarios/montecarlo.toml``
-as written (the paper's gains, t_final 30 s, dt 1 ms, t_settle 15 s, plant
-mass and inertia, friction and the start drawn) with a ``[tune]`` table: 7
-gains (gamma, a, b of Eq 7; c1, c2, eps1, eps2 of the ISMC law), CMA-ES,
-500 candidates x 32 samples per candidate (16,000 runs of 30 s), p95 of
-the RMS position error after settling, no failure, p95 peak torque <= 115 N m
-(1.25 x the paper gains'), every sample's peak torque <= 250 N m.
+The scenario is ``scenarios/tune_paper.toml`` by default (``--scenario``):
+the paper's uncertain case with a ``[tune]`` table of 7 gains (gamma, a, b of
+Eq 7; c1, c2, eps1, eps2 of the ISMC law), CMA-ES, 500 candidates x 32
+samples, the leaders checked on more samples, the held-out comparison on
+1,000.  ``--set KEY=JSON`` changes a ``[tune]`` key (``--set failure_bound=0.001
+--set confirm=null``; null removes a key).
 
-Reported, medians over ``--repeats`` runs of :func:`wmrtrack.tune` (each in
-this process, the kernel loaded once before):
+Each round, in this process (the kernel loaded once before):
 
-* the search's wall seconds (500 candidates; goal <= 60 s), the whole
-  ``tune`` (search, the leaders on 512 more samples, the held-out comparison
-  on 1,000 fresh samples), runs and ns per robot-step;
-* side by side, the floor: ``monte_carlo`` of the same number of runs
-  (``--peer-samples``, 16,000 by default) of scenarios/montecarlo.toml, one
-  batch, so the ratio is what the search costs beyond its simulations;
-* the held-out comparison of the first run: p95 RMS position error after
-  settling of the paper's gains over the tuned ones (goal >= 3x, stretch
-  30x), held-out failures (goal 0), p95 peak torque tuned / paper (goal <= 1.25).
+1. ``tune(..., record=True)`` and writing its folder (tuned.toml,
+   history.csv, summary.json, comparison.md and the figures), timed whole:
+   what ``wmrtrack tune`` does after its start-up;
+2. at once after, every batch that tune ran (search, confirmation,
+   held-out comparison), run again through ``run_batch`` alone with the same
+   kernel, threads and slices, timed batch by batch and summed: the engine
+   time of exactly those runs;
+
+and prints the ratio whole / engine (goal <= 1.2), beside the engine time
+measured inside tune itself.  The held-out goals of the first round are
+printed too (p95 RMS after settling scenario / tuned, failures, torques).
 
 Run::
 
-    python benchmarks/bench_tune.py [--repeats 1] [--peer-samples 16000] [--budget 500] [--json PATH] [--out DIR]
+    python benchmarks/bench_tune.py [--scenario PATH] [--set KEY=JSON ...] [--repeats 1] [--budget N]
+                                    [--threads N] [--json PATH] [--out DIR]
 """
 
 from __future__ import annotations
@@ -33,97 +34,113 @@ import json
 import os
 import platform
 import statistics
+import tempfile
 import time
 from pathlib import Path
 
 import wmrtrack
+from wmrtrack.engine.run import run_batch
 from wmrtrack.scenario.scenario import load_scenario
 from wmrtrack.studies.montecarlo import monte_carlo
-from wmrtrack.studies.tune import tune
+from wmrtrack.studies.tune import outputs, tune
+from wmrtrack.studies.tune.evaluate import pieces_of
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "tune_paper.toml"
-PEER = ROOT / "scenarios" / "montecarlo.toml"
+
+
+def engine_time(batches, kernel, threads: int) -> float:
+    """Wall seconds of ``run_batch`` over ``batches``, as tune ran them."""
+    total = 0.0
+    for batch in batches:
+        t0 = time.perf_counter()
+        run_batch(batch, kernel=kernel, traced=(), threads=threads, pieces=pieces_of(len(batch), threads))
+        total += time.perf_counter() - t0
+    return total
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--repeats", type=int, default=1, help="tune runs (default 1; each takes about a minute)")
-    ap.add_argument("--budget", type=int, default=None, help="candidates (default: the scenario's 500)")
-    ap.add_argument("--peer-samples", type=int, default=16_000,
-                    help="runs of the monte_carlo floor (default 16000; 0 leaves it out)")
+    ap.add_argument("--scenario", type=Path, default=SCENARIO)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="[tune] key override")
+    ap.add_argument("--repeats", type=int, default=1, help="rounds (default 1; each takes minutes)")
+    ap.add_argument("--budget", type=int, default=None, help="candidates (default: the scenario's)")
     ap.add_argument("--threads", type=int, default=os.cpu_count(), help="engine threads (all cores)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
-    ap.add_argument("--out", metavar="DIR", help="also write the first run's tune outputs into DIR")
+    ap.add_argument("--out", metavar="DIR", help="write the first round's tune folder into DIR")
     args = ap.parse_args(argv)
 
-    sc = load_scenario(SCENARIO)
-    spec = sc.extras["tune"]
-    peer = load_scenario(PEER)
+    sc = load_scenario(args.scenario)
+    table = dict(sc.extras["tune"])
+    for item in args.set:
+        key, value = item.split("=", 1)
+        table[key] = json.loads(value)
+        if table[key] is None:
+            del table[key]
+    sc = sc.replace(extras={**sc.extras, "tune": table})
     n_steps = sc.simulation.n_steps
-    print(f"# wmrtrack tune, {SCENARIO.name}: {len(spec['params'])} gains, budget "
-          f"{args.budget or spec['budget']} x {spec['samples']} samples, {sc.simulation.t_final:g} s at "
+    print(f"# wmrtrack tune, {args.scenario.name} {' '.join(args.set)}: {len(table['params'])} gains, budget "
+          f"{args.budget or table['budget']} x {table['samples']} samples, {sc.simulation.t_final:g} s at "
           f"{sc.simulation.dt * 1e3:g} ms; {args.threads} threads; load {os.getloadavg()[0]:.2f}")
-    monte_carlo(peer, samples=4, threads=args.threads)  # load the kernel outside the timing
+    monte_carlo(sc, samples=4, threads=args.threads)  # load the kernel outside the timing
 
-    rounds = []
-    first = None
+    rounds, first = [], None
     for r in range(args.repeats):
+        folder = Path(args.out) if (args.out and r == 0) else Path(tempfile.mkdtemp(prefix="bench_tune_"))
+        load0 = os.getloadavg()[0]
         t0 = time.perf_counter()
-        res = tune(sc, budget=args.budget, threads=args.threads)
-        wall = time.perf_counter() - t0
-        search_runs = sum(1 for row in res.history if row["stage"] == "search") * res.spec.samples
-        entry = {"search_s": res.search_seconds, "tune_s": wall, "candidates": res.evaluated,
-                 "search_runs": search_runs, "runs": res.runs,
-                 "search_ns_per_robot_step": res.search_seconds / (search_runs * n_steps) * 1e9}
-        if args.peer_samples:
-            t0 = time.perf_counter()
-            mc = monte_carlo(peer, samples=args.peer_samples, threads=args.threads)
-            entry["peer_s"] = time.perf_counter() - t0
-            entry["peer_engine_s"] = mc.engine_seconds
-            entry["peer_ns_per_robot_step"] = entry["peer_s"] / (args.peer_samples * n_steps) * 1e9
+        res = tune(sc, budget=args.budget, threads=args.threads, record=True)
+        outputs.save(res, folder)
+        whole = time.perf_counter() - t0
+        kernel = res.batches[0].kernel()
+        engine = engine_time(res.batches, kernel, args.threads)
+        stages = {}
+        for row in res.history:
+            stages[row["stage"]] = stages.get(row["stage"], 0) + row["samples"]
+        entry = {"whole_s": whole, "tune_s": res.seconds, "engine_s": engine,
+                 "engine_in_tune_s": res.engine_seconds, "ratio": whole / engine,
+                 "ratio_in_tune": res.seconds / res.engine_seconds, "runs": res.runs,
+                 "batches": len(res.batches), "search_runs": stages.get("search", 0),
+                 "confirm_runs": stages.get("confirm", 0),
+                 "ns_per_robot_step": engine / (res.runs * n_steps) * 1e9,
+                 "load": [load0, os.getloadavg()[0]]}
         rounds.append(entry)
         first = first or res
-        print(f"  round {r + 1}: search {entry['search_s']:.1f} s ({res.evaluated} candidates, "
-              f"{search_runs} runs), tune {wall:.1f} s ({res.runs} runs)"
-              + (f"; monte_carlo of {args.peer_samples}: {entry['peer_s']:.1f} s" if args.peer_samples else ""))
+        res.batches = None
+        print(f"  round {r + 1}: tune + folder {whole:.1f} s; the same {res.runs} runs ({entry['batches']} "
+              f"batches) in the engine alone {engine:.1f} s: ratio {entry['ratio']:.3f} (engine inside tune "
+              f"{res.engine_seconds:.1f} s, tune / that {entry['ratio_in_tune']:.3f}); load "
+              f"{load0:.1f} -> {entry['load'][1]:.1f}", flush=True)
 
-    med = {k: statistics.median(e[k] for e in rounds) for k in rounds[0]}
+    med = {k: statistics.median(e[k] for e in rounds) for k in rounds[0] if k != "load"}
     s, t = first.comparison["start"], first.comparison["tuned"]
-    ratio = s["p95.rms_pos_after"] / t["p95.rms_pos_after"]
-    torque = t["p95.peak_torque"] / s["p95.peak_torque"]
+    improvement = s["p95.rms_pos_after"] / t["p95.rms_pos_after"]
+    c = first.bound.get("confirm") or {}
+    h = first.bound["holdout"]
     print()
     print("| measure | value |")
     print("|---|---|")
-    print(f"| search, {med['candidates']:.0f} candidates x {first.spec.samples} samples [s] | "
-          f"{med['search_s']:.1f} (goal <= 60) |")
-    print(f"| search, ns per robot-step | {med['search_ns_per_robot_step']:.1f} |")
-    if args.peer_samples:
-        print(f"| monte_carlo of {args.peer_samples} runs, side by side [s] | {med['peer_s']:.1f} "
-              f"({med['peer_ns_per_robot_step']:.1f} ns per robot-step) |")
-        print(f"| search / monte_carlo, per robot-step | "
-              f"{med['search_ns_per_robot_step'] / med['peer_ns_per_robot_step']:.2f} |")
-    print(f"| whole tune (search, {first.spec.leaders} leaders x {first.spec.confirm}, held-out 2 x "
-          f"{first.spec.holdout}) [s] | {med['tune_s']:.1f} |")
-    print(f"| held-out p95 rms_pos_after, paper -> tuned [m] | {s['p95.rms_pos_after']:.3g} -> "
-          f"{t['p95.rms_pos_after']:.3g}: {ratio:.0f}x lower (goal >= 3, stretch 30) |")
-    print(f"| held-out p95 itae, paper -> tuned [m s^2] | {s['p95.itae']:.3g} -> {t['p95.itae']:.3g} |")
-    print(f"| held-out failures, paper / tuned | {s['failures']} / {t['failures']} of {t['samples']} (goal 0) |")
-    print(f"| held-out p95 peak torque, tuned / paper | {t['p95.peak_torque']:.1f} / "
-          f"{s['p95.peak_torque']:.1f} N m = {torque:.2f} (goal <= 1.25) |")
-    print(f"| held-out max peak torque, paper -> tuned [N m] | {s['max.peak_torque']:.1f} -> "
+    print(f"| whole tune and its folder [s] | {med['whole_s']:.1f} |")
+    print(f"| engine alone, the same {med['runs']:.0f} runs ({med['search_runs']:.0f} search, "
+          f"{med['confirm_runs']:.0f} confirmation, the rest held-out) [s] | {med['engine_s']:.1f} "
+          f"({med['ns_per_robot_step']:.1f} ns per robot-step) |")
+    print(f"| whole / engine | **{med['ratio']:.3f}** (goal <= 1.2) |")
+    print(f"| tune / engine time inside tune | {med['ratio_in_tune']:.3f} |")
+    print(f"| confirmation: failures of the tuned values, 95 % upper bound | {c.get('failures')} of "
+          f"{c.get('samples')}, {c.get('upper_95', float('nan')):.3g} |")
+    print(f"| held-out: failures scenario / tuned, 95 % upper bound (tuned) | {s['failures']} / {t['failures']} "
+          f"of {t['samples']}, {h['upper_95']:.3g} |")
+    print(f"| held-out p95 rms_pos_after, scenario -> tuned [m] | {s['p95.rms_pos_after']:.3g} -> "
+          f"{t['p95.rms_pos_after']:.3g}: {improvement:.3g}x lower (goal >= 3) |")
+    print(f"| held-out p95 / max peak torque, tuned [N m] | {t['p95.peak_torque']:.1f} / "
           f"{t['max.peak_torque']:.1f} |")
-    print(f"| tuned gains | {', '.join(f'{k} = {v:.4g}' for k, v in first.best.items())} |")
-    if args.out:
-        from wmrtrack.studies.tune import outputs
-
-        outputs.save(first, args.out)
+    print(f"| tuned gains | {', '.join(f'{k} = {v:.5g}' for k, v in first.best.items())} |")
     if args.json:
         report = {"machine": f"{os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
                              f"Python {platform.python_version()}",
-                  "load_average": os.getloadavg(), "version": wmrtrack.__version__, "rounds": rounds,
-                  "median": med, "comparison": first.comparison, "best": first.best,
-                  "p95_ratio": ratio, "torque_ratio": torque}
+                  "scenario": str(args.scenario), "set": args.set, "version": wmrtrack.__version__,
+                  "rounds": rounds, "median": med, "comparison": first.comparison, "bound": first.bound,
+                  "best": first.best, "improvement": improvement}
         Path(args.json).write_text(json.dumps(report, indent=2, default=str) + "\n")
 
 

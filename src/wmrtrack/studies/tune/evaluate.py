@@ -131,15 +131,35 @@ class Evaluator:
         scenarios, index, streams = [], [], []
         status = np.full((len(candidates), S), "refused", dtype=object)
         refused = np.zeros(len(candidates), dtype=bool)
+        # the tuned keys' tables and the varied keys' tables are validated once per candidate and
+        # once per sample, and shared by the robots (so Batch.build builds their rows once too)
+        tuned_tables = {k.split(".")[0] for k in self.keys}
+        varied_tables = {k.split(".")[0] for k in self.vary}
+        shared = not (tuned_tables & varied_tables)
+        drawn_parts = []
+        if shared:
+            for s in range(S):
+                try:
+                    sc = self.sample(values[s])
+                except ScenarioError:
+                    drawn_parts.append(None)
+                    continue
+                drawn_parts.append({t: getattr(sc, t) for t in varied_tables})
         for c, x in enumerate(candidates):
             try:
-                self.candidate(x)
+                cand = self.candidate(x)
             except ScenarioError:
                 refused[c] = True
                 continue
+            mine = {t: getattr(cand, t) for t in tuned_tables}
             for s in range(S):
                 try:
-                    sc = self.robot(np.concatenate([x, values[s]]))
+                    if shared:
+                        if drawn_parts[s] is None:
+                            continue
+                        sc = self.scenario.replace(**mine, **drawn_parts[s])
+                    else:
+                        sc = self.robot(np.concatenate([x, values[s]]))
                 except ScenarioError:
                     continue
                 scenarios.append(sc)
