@@ -4,7 +4,7 @@
 
     [tune]
     objective = "rms_pos_after"          # a samples.csv metric, or { rms_pos_after = 1.0, effort = 1e-6 }
-    statistic = "p95"                    # over the uncertainty samples: mean, p50, p95, max
+    statistic = "p95"                    # over the uncertainty samples: mean, p50, p95, max, min
     method = "cmaes"                     # or "de"
     budget = 500                         # candidates (or { candidates = 500, seconds = 60 })
     samples = 32                         # uncertainty samples per candidate, redrawn each generation
@@ -160,7 +160,7 @@ class TuneSpec(Config):
         description='"table.key" = [low, high] or { bounds = [low, high], log = true } per tuned key')
     objective: str | dict[str, float] = Field(
         "rms_pos_after", description="a metric of samples.csv, or { metric = weight, ... } (weighted sum)")
-    statistic: str = Field("p95", description="over the samples: mean, p50, p95 or max")
+    statistic: str = Field("p95", description="over the samples: mean, p50, p95, max or min")
     constraints: dict[str, float | Bound] = Field(
         default_factory=dict,
         description='failures = share allowed (0: none); "statistic.metric" = { max = ..., min = ... }')
