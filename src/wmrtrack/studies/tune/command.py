@@ -122,6 +122,10 @@ def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet
                    f"far to {out} (interrupted = true)", err=True)
         sys.exit(EXIT_SIGINT)
     if not quiet:
-        click.echo(f"tune: {result.evaluated} candidates in {result.seconds:.1f} s; held-out "
-                   f"{spec.statistic} objective {s['objective']:.3g} -> {t['objective']:.3g}, failures "
-                   f"{s['failures']} -> {t['failures']} of {t['samples']}; wrote {out}")
+        c = result.bound.get("confirm")
+        bound = (f"; confirmation {c['failures']} failures of {c['samples']}, 95 % upper bound "
+                 f"{c['upper_95']:.3g}" if c else "")
+        click.echo(f"tune: {result.evaluated} candidates in {result.seconds:.1f} s ({result.engine_seconds:.1f} s "
+                   f"in the engine){bound}; held-out {spec.statistic} objective {s['objective']:.3g} -> "
+                   f"{t['objective']:.3g}, failures {s['failures']} -> {t['failures']} of {t['samples']}; "
+                   f"wrote {out}")
