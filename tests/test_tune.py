@@ -420,7 +420,7 @@ def test_the_smallest_cos_theta_is_that_of_the_run():
     for s in range(3):
         one = wmrtrack.simulate(ev.robot(np.concatenate([[1.0], drawn[0][s]])))  # no random effects
         theta = np.asarray(one["theta"])[:-1]  # the sample times t_k, k < n
-        assert res["metrics"]["min_cos_theta"][s] == pytest.approx(np.abs(np.cos(theta)).min(), rel=1e-12)
+        assert res["metrics"]["min_cos_theta"][s] == pytest.approx(np.abs(np.cos(theta)).min(), rel=1e-9)
     assert 0 < res["metrics"]["min_cos_theta"].min() < 1
 
 
@@ -478,3 +478,19 @@ def test_summary_and_comparison_state_the_bound_reached(bound_result, tmp_path):
     md = (tmp_path / "comparison.md").read_text()
     assert "Clopper-Pearson" in md and "| confirmation (the leaders' check) | 30 | 0 | 9.5 % (failure_bound 10 %: reached) |" in md
     assert f"| held-out (never used while tuning) | 20 | {h['failures']} |" in md
+
+
+def test_margins_hold_in_the_search_only():
+    ok = np.ones(10, dtype=bool)
+    metrics = {"rms_pos_after": np.full(10, 1e-3), "min_cos_theta": np.linspace(0.15, 0.6, 10),
+               "peak_torque": np.full(10, 95.0)}
+    spec = _spec(constraints={"failures": 0}, margins={"min.min_cos_theta": {"min": 0.2}})
+    assert evaluate(spec, metrics, ok)["feasible"]  # the check and the comparison: constraints alone
+    searched = evaluate(spec, metrics, ok, search=True)
+    assert not searched["feasible"] and searched["min.min_cos_theta"] == 0.15
+    both = _spec(constraints={"p95.peak_torque": {"max": 100.0}}, margins={"p95.peak_torque": {"max": 90.0}})
+    assert evaluate(both, metrics, ok)["feasible"] and not evaluate(both, metrics, ok, search=True)["feasible"]
+    from wmrtrack.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"\[tune.margins\] failures"):
+        TuneSpec.of(_short({"params": {"steering.gamma": [0.5, 2.0]}, "margins": {"failures": 0}}))

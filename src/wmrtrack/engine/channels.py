@@ -25,7 +25,7 @@ METRICS = (
     "tv_tau",       # total variation of tau_L plus that of tau_R [N m]
     "settling_time",  # last sample time with |p| > settle_tol [s]
     "n_after",      # number of samples with t >= t_settle
-    "min_cos",      # smallest |cos theta| over the samples (1 if none) [-]
+    "heading_gap",  # smallest | |wrap(theta)| - pi/2 | over the samples (pi/2 if none) [rad]
 )
 
 

@@ -71,6 +71,8 @@ multiply-add) nor "reassoc": the runtime controller (``runtime.compiled``)
 evaluates the same components outside the kernel's loops, and must get the
 same numbers."""
 
+HALF_PI = 0.5 * math.pi
+
 # fields of the tuple returned by evaluate()
 O_CODE = 0  # steering law's status (nonzero: singular)
 O_E1 = 1  # e1, e2, e3: tracking errors
@@ -277,7 +279,7 @@ def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, act
         ax = ay = ath = av = aw = az1 = az2 = 0.0
         # metric accumulators (channels.METRICS), torques of the previous step
         ise = iae = itae = sq_after = max_after = peak_l = peak_r = effort = tv = settling = n_after = 0.0
-        min_cos = 1.0  # smallest |cos theta| (Eq 7 divides by cos theta)
+        gap = HALF_PI  # smallest distance of the heading from +-pi/2, where Eq 7 divides by cos = 0
         prev_l = prev_r = 0.0
         stat = status[i]
         ft = np.nan
@@ -364,7 +366,7 @@ def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, act
                         prev_r = tr
                         if p > settle_tol:
                             settling = t0
-                        min_cos = min(min_cos, abs(math.cos(th)))
+                        gap = min(gap, abs(abs(wrap(th)) - HALF_PI))
                 elif st < 3:
                     ax += 2.0 * kx
                     ay += 2.0 * ky
@@ -416,7 +418,7 @@ def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, act
         metrics[i, 8] = tv
         metrics[i, 9] = settling
         metrics[i, 10] = n_after
-        metrics[i, 11] = min_cos
+        metrics[i, 11] = gap
         status[i] = stat
         if stat != OK:
             fail_t[i] = ft

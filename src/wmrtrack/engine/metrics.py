@@ -56,9 +56,12 @@ steering law is singular below ``laws.steering.COS_MIN``)."""
 
 
 def margins(acc: np.ndarray) -> dict[str, np.ndarray]:
-    """:data:`MARGIN_NAMES` from accumulator rows ``acc`` (N, len(METRICS)) as arrays of N."""
+    """:data:`MARGIN_NAMES` from accumulator rows ``acc`` (N, len(METRICS)) as arrays of N.
+
+    The kernel keeps the smallest distance d of the heading from +-pi/2
+    (``heading_gap``, no trigonometry in the step loop); |cos theta| = sin d."""
     acc = np.atleast_2d(acc)
-    return {"min_cos_theta": acc[:, _IX["min_cos"]]}
+    return {"min_cos_theta": np.sin(acc[:, _IX["heading_gap"]])}
 
 
 def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarray]:

@@ -38,6 +38,7 @@ import numpy as np
 from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, METRICS, NCH
 from wmrtrack.engine.result import Result
 from wmrtrack.errors import Problem, ScenarioError
+from wmrtrack.model.angles import wrap_angle
 from wmrtrack.model.mujoco_model import physics_steps
 from wmrtrack.plants.mujoco_state import SENSED, sense
 
@@ -84,7 +85,8 @@ def _accumulators(rows, t_settle: float, tol: float, dt: float) -> np.ndarray:
     acc["tv_tau"] = float(np.abs(np.diff(tl)).sum() + np.abs(np.diff(tr)).sum())
     late = np.flatnonzero(p > tol)
     acc["settling_time"] = float(t[late[-1]]) if late.size else 0.0
-    acc["min_cos"] = float(np.abs(np.cos(s[:, _CH["theta"]])).min()) if len(s) else 1.0
+    gap = np.abs(np.abs(wrap_angle(s[:, _CH["theta"]])) - 0.5 * np.pi)
+    acc["heading_gap"] = float(gap.min()) if len(s) else 0.5 * np.pi
     return np.array([acc[m] for m in METRICS])
 
 

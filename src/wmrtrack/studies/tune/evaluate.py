@@ -106,12 +106,12 @@ class Evaluator:
         return values[keep], CORNER_STREAM + picks[keep]
 
     def run(self, candidates: np.ndarray, drawn: tuple, progress=None, corners=None,
-            margin: float = 0.0) -> list[dict]:
+            margin: float = 0.0, search: bool = False) -> list[dict]:
         """Each candidate (rows of ``candidates``, columns in ``spec.params`` order) on
         every sample of ``drawn`` (what :meth:`draw` returns) and of ``corners``
         (what :meth:`corners` returns, see :func:`~wmrtrack.studies.tune.objective.evaluate`):
         one batch, one engine call.  ``margin`` tightens the metric constraints
-        (the search's ``search_margin``).
+        (the search's ``search_margin``); ``search`` adds the ``margins``.
 
         Returns per candidate the dict of :func:`~wmrtrack.studies.tune.objective.evaluate`
         plus ``metrics`` (metric -> per-sample values, NaN where failed) and
@@ -198,7 +198,7 @@ class Evaluator:
                        "feasible": False, "score": REFUSED}
             else:
                 ok = status[c] == "ok"
-                res = evaluate(self.spec, {m: metrics[m][c] for m in METRIC_COLUMNS}, ok, corner, margin)
+                res = evaluate(self.spec, {m: metrics[m][c] for m in METRIC_COLUMNS}, ok, corner, margin, search)
             res["metrics"] = {m: metrics[m][c] for m in METRIC_COLUMNS}
             res["status"] = list(status[c])
             res["corner"] = corner

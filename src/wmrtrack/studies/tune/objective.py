@@ -73,7 +73,8 @@ def tightened(bound, margin: float):
         min=None if bound.min is None else bound.min + margin * abs(bound.min))
 
 
-def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, margin: float = 0.0) -> dict:
+def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, margin: float = 0.0,
+             search: bool = False) -> dict:
     """Objective, constraint values, violation and score of one candidate.
 
     ``metrics[name]`` holds the candidate's value per sample (``ok`` marks the
@@ -86,7 +87,8 @@ def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, 
     entry per metric constraint, ``violation`` (sum of relative violations, 0
     when feasible), ``feasible`` and ``score`` (what the search minimises).
     ``margin`` tightens every metric constraint (:func:`tightened`; the search's
-    ``search_margin``), the values reported stay the statistics.
+    ``search_margin``), the values reported stay the statistics; ``search`` adds
+    the ``margins`` (constraints of the search only).
     """
     ok = np.asarray(ok, dtype=bool)
     corner = np.zeros(len(ok), dtype=bool) if corner is None else np.asarray(corner, dtype=bool)
@@ -100,8 +102,8 @@ def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, 
     violation = 0.0
     if spec.failures is not None:
         violation += max(0.0, out["failures"] - spec.failures) + out["corner_failures"]
-    for key, (stat, bound) in spec.bounds().items():
-        metric = key.split(".")[1]
+    for key, (stat, bound) in spec.bounds(search=search).items():
+        metric = key.split(".")[1].split(" ")[0]
         bound = tightened(bound, margin)
         m, okk = (metrics, ok) if stat in ("max", "min") else (m_d, ok_d)
         if bound.max is not None:

@@ -151,7 +151,7 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
     if max_candidates is not None and max_candidates < popsize:
         raise ScenarioError([Problem(("tune", "budget"), f"[tune] budget = {max_candidates} candidates is less "
                                      f"than one generation (popsize = {popsize}); raise it or lower popsize")])
-    constraints = list(spec.bounds())
+    constraints = list(spec.bounds(search=True))
     history: list[dict] = []
     state = {"g": 0, "evaluated": 0, "interrupted": False}
     seeds = {"search": [], "confirm": None, "holdout": holdout_seed(spec)}
@@ -176,7 +176,7 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         draw = ev.draw(spec.samples, sseed)
         corners = ev.corners(spec.corners, stage_seed(spec.seed, "corners", g)) if spec.corners else None
         res = ev.run(X, draw, progress=(lambda d, N: progress(done + d, total_runs)) if progress else None,
-                     corners=corners, margin=spec.search_margin)
+                     corners=corners, margin=spec.search_margin, search=True)
         for c, (x, r) in enumerate(zip(X, res)):
             history.append(_row("search", g, c, keys, x, r, constraints))
         state["g"] += 1

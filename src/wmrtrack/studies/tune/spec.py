@@ -183,6 +183,11 @@ class TuneSpec(Config):
     failure_bound: float | None = Field(
         None, gt=0, lt=1, description="the 95 % upper bound on the failure rate to reach with no "
         "confirmation failure: sets confirm = ceil(3 / failure_bound) (the rule of three)")
+    margins: dict[str, Bound] = Field(
+        default_factory=dict,
+        description='constraints of the search only, "statistic.metric" = { max = ..., min = ... }, e.g. '
+        '"min.min_cos_theta" = { min = 0.2 }: candidates near a failure mode lose in the search; the '
+        'leaders\' check and the held-out comparison use constraints alone')
     search_margin: float = Field(
         0.0, ge=0, lt=1, description="in the search only, every metric constraint tightened by this "
         "share of its limit (max x (1 - m), min x (1 + m)); confirmation and held-out use the limits")
@@ -220,6 +225,9 @@ class TuneSpec(Config):
             problems.append(f"budget = {self.budget}: must be >= 1 candidate")
         for name, c in self.constraints.items():
             problems.append(_constraint_problem(name, c))
+        for name, c in self.margins.items():
+            problems.append("margins failures: a failure is no margin; set it in [tune.constraints]"
+                            if name == "failures" else _constraint_problem(name, c))
         if self.failure_bound is not None and "confirm" in self.model_fields_set:
             problems.append(f"failure_bound = {self.failure_bound:g} sets confirm = "
                             f"{bound_samples(self.failure_bound)}; give confirm or failure_bound, not both")
@@ -246,9 +254,16 @@ class TuneSpec(Config):
         """Samples of the leaders' check: ceil(3 / failure_bound) if given, else ``confirm``."""
         return self.confirm if self.failure_bound is None else bound_samples(self.failure_bound)
 
-    def bounds(self) -> dict[str, tuple[str, Bound]]:
-        """'statistic.metric' -> (statistic, Bound) for the metric constraints."""
-        return {k: (k.split(".")[0], c) for k, c in self.constraints.items() if k != "failures"}
+    def bounds(self, search: bool = False) -> dict[str, tuple[str, Bound]]:
+        """'statistic.metric' -> (statistic, Bound) for the metric constraints (and, with
+        ``search``, the margins; a key in both is held to both)."""
+        out = {k: (k.split(".")[0], c) for k, c in self.constraints.items() if k != "failures"}
+        if search:
+            for k, c in self.margins.items():
+                if k in out:
+                    k = k + " (margin)"
+                out[k] = (k.split(".")[0], c)
+        return out
 
     @property
     def failures(self) -> float | None:
