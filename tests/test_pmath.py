@@ -1,0 +1,346 @@
+"""wmrtrack.model.pmath: the portable math functions.
+
+* accuracy: <= 1 ulp against mpmath (128 bits) on 10**4 random arguments
+  per function over its stated range, evaluated by the compiled functions;
+* special values (zeros, infinities, NaN, quadrants, overflow, underflow);
+* the compiled functions give the bits of the same source run as plain
+  Python (no contraction, no reassociation by the compiler), and
+  ``sincos(x) == (sin(x), cos(x))`` bit for bit;
+* the same bits in a child process that plays another CPU (glibc without
+  AVX/AVX2/FMA, numba compiling for a generic x86-64).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numba import njit
+
+mpmath = pytest.importorskip("mpmath")
+
+from wmrtrack.model import pmath as P  # noqa: E402
+
+mp = mpmath.mp
+N = 10_000
+SRC = Path(P.__file__)
+
+
+# ------------------------------------------------------------ helpers
+
+def _loop1(f):
+    @njit
+    def run(xs):
+        out = np.empty_like(xs)
+        for i in range(xs.size):
+            out[i] = f(xs[i])
+        return out
+    return run
+
+
+def _loop2(f):
+    @njit
+    def run(ys, xs):
+        out = np.empty_like(xs)
+        for i in range(xs.size):
+            out[i] = f(ys[i], xs[i])
+        return out
+    return run
+
+
+@njit
+def _sincos_loop(xs):
+    s = np.empty_like(xs)
+    c = np.empty_like(xs)
+    for i in range(xs.size):
+        s[i], c[i] = P.sincos(xs[i])
+    return s, c
+
+
+LOOPS = {}
+
+
+def compiled(name):
+    """A compiled loop applying pmath.<name> to arrays."""
+    if name not in LOOPS:
+        fn = getattr(P, name)
+        LOOPS[name] = _loop2(fn) if name in ("atan2", "pow", "hypot") else _loop1(fn)
+    return LOOPS[name]
+
+
+def ulp_errors(got, exact):
+    """|got - exact| in ulps of the exact value (exact: mpf values), for each pair.
+
+    exact = rd + rem with rd the double nearest to it; |got - rd| is exact in
+    double arithmetic (both within a few ulps), the ulp is that of the exact
+    value (2**-1074 at least)."""
+    got = np.asarray(got, dtype=np.float64)
+    rd = np.empty(len(got))
+    rem = np.empty(len(got))
+    below = np.zeros(len(got), dtype=bool)   # |exact| < |rd| (ulp halves at a power of 2)
+    for i, e in enumerate(exact):
+        r = float(e)
+        rd[i] = r
+        if math.isinf(r):
+            rem[i] = 0.0
+            continue
+        d = e - r
+        rem[i] = float(d)
+        below[i] = (d < 0) == (r > 0) and d != 0
+    m, ex = np.frexp(rd)
+    ulp = np.ldexp(1.0, np.maximum(ex - 53, -1074))
+    ulp = np.where(below & (np.abs(m) == 0.5) & (ex - 54 >= -1074), ulp * 0.5, ulp)
+    with np.errstate(invalid="ignore"):
+        err = np.abs((got - rd) - rem) / ulp
+    finite = np.isfinite(rd)
+    err = np.where(finite, err, np.where(got == rd, 0.0, np.inf))
+    return np.where(np.isnan(got) & ~np.isnan(rd), np.inf, err)
+
+
+def magnitudes(rng, n, lo, hi, logmin, signed=True):
+    """Half uniform on [lo, hi], half log-uniform on [logmin, hi]; random signs."""
+    u = rng.uniform(lo, hi, n // 2)
+    g = np.exp(rng.uniform(math.log(logmin), math.log(hi), n - n // 2))
+    x = np.concatenate([u, g])
+    if signed:
+        x = x * rng.choice([-1.0, 1.0], n)
+    return x
+
+
+
+
+
+# name: (mpmath function, argument generator)
+def _cases():
+    return {
+        "sin": (mpmath.sin, lambda r: magnitudes(r, N, 0, 2.0**20, 1e-300)),
+        "cos": (mpmath.cos, lambda r: magnitudes(r, N, 0, 2.0**20, 1e-300)),
+        "tan": (mpmath.tan, lambda r: magnitudes(r, N, 0, 2.0**20, 1e-300)),
+        "atan": (mpmath.atan, lambda r: magnitudes(r, N, 0, 10.0, 1e-300)[::-1] *
+                 np.where(np.arange(N) % 2 == 0, 1.0, 1e30)),
+        "exp": (mpmath.exp, lambda r: np.concatenate([r.uniform(-745.1, 709.78, N // 2),
+                                                      magnitudes(r, N - N // 2, 0, 709.78, 1e-20)])),
+        "expm1": (mpmath.expm1, lambda r: np.concatenate([r.uniform(-50, 709.78, N // 2),
+                                                          magnitudes(r, N - N // 2, 0, 50, 1e-300)])),
+        "log": (mpmath.log, lambda r: np.concatenate([r.uniform(0, 4, N // 2),
+                                                      np.exp(r.uniform(-744, 709, N - N // 2))])),
+        "tanh": (mpmath.tanh, lambda r: magnitudes(r, N, 0, 25.0, 1e-300)),
+    }
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _precision():
+    old = mp.prec
+    mp.prec = 128
+    yield
+    mp.prec = old
+
+
+CASES = _cases()
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_within_one_ulp(name):
+    ref, gen = CASES[name]
+    rng = np.random.default_rng(18_000 + sorted(CASES).index(name))
+    xs = gen(rng)
+    got = compiled(name)(xs)
+    errs = ulp_errors(got, [ref(mpmath.mpf(float(x))) for x in xs])
+    worst = int(np.argmax(errs))
+    assert errs.max() <= 1.0, (name, float(xs[worst]), float(got[worst]), errs.max())
+
+
+def test_atan2_within_one_ulp():
+    rng = np.random.default_rng(18_100)
+    ys = magnitudes(rng, N, 0, 1e10, 1e-10)
+    xs = magnitudes(rng, N, 0, 1e10, 1e-10)
+    ys[: N // 10] = np.exp(rng.uniform(-690, 690, N // 10)) * rng.choice([-1.0, 1.0], N // 10)
+    xs[: N // 10] = np.exp(rng.uniform(-690, 690, N // 10)) * rng.choice([-1.0, 1.0], N // 10)
+    got = compiled("atan2")(ys, xs)
+    errs = ulp_errors(got, [mpmath.atan2(mpmath.mpf(float(y)), mpmath.mpf(float(x)))
+                            for y, x in zip(ys, xs)])
+    worst = int(np.argmax(errs))
+    assert errs.max() <= 1.0, (float(ys[worst]), float(xs[worst]), errs.max())
+
+
+def test_a_wrong_function_fails_the_accuracy_check():
+    """The ulp count sees a last-bit error (the check is not vacuous)."""
+    xs = np.linspace(0.1, 3.0, 100)
+    got = compiled("sin")(xs) * (1.0 + 2.0**-51)
+    assert ulp_errors(got, [mpmath.sin(mpmath.mpf(float(x))) for x in xs]).max() > 1.0
+
+
+# ------------------------------------------------------- special values
+
+def bits(x):
+    return np.float64(x).tobytes()
+
+
+def same(a, b):
+    return bits(a) == bits(b) or (a != a and b != b)
+
+
+INF = math.inf
+NAN = math.nan
+
+
+@pytest.mark.parametrize("name, x, want", [
+    ("sin", 0.0, 0.0), ("sin", -0.0, -0.0), ("sin", INF, NAN), ("sin", -INF, NAN), ("sin", NAN, NAN),
+    ("cos", 0.0, 1.0), ("cos", -0.0, 1.0), ("cos", INF, NAN), ("cos", NAN, NAN),
+    ("tan", -0.0, -0.0), ("tan", 0.0, 0.0), ("tan", INF, NAN), ("tan", NAN, NAN),
+    ("atan", -0.0, -0.0), ("atan", INF, math.pi / 2), ("atan", -INF, -math.pi / 2), ("atan", NAN, NAN),
+    ("atan", 1.0, math.pi / 4), ("atan", 1e300, math.pi / 2),
+    ("exp", 0.0, 1.0), ("exp", -0.0, 1.0), ("exp", INF, INF), ("exp", -INF, 0.0), ("exp", NAN, NAN),
+    ("exp", 709.8, INF), ("exp", 1000.0, INF), ("exp", -746.0, 0.0), 
+    ("exp", -745.0, 5e-324),
+    ("expm1", -0.0, -0.0), ("expm1", 0.0, 0.0), ("expm1", -INF, -1.0), ("expm1", INF, INF),
+    ("expm1", NAN, NAN), ("expm1", 710.0, INF), ("expm1", -40.0, -1.0), ("expm1", 1e-300, 1e-300),
+    ("log", 1.0, 0.0), ("log", 0.0, -INF), ("log", -0.0, -INF), ("log", -1.0, NAN), ("log", -INF, NAN),
+    ("log", INF, INF), ("log", NAN, NAN), ("log", 5e-324, -744.4400719213812),
+    ("tanh", 0.0, 0.0), ("tanh", -0.0, -0.0), ("tanh", INF, 1.0), ("tanh", -INF, -1.0),
+    ("tanh", 22.0, 1.0), ("tanh", -30.0, -1.0), ("tanh", 1e300, 1.0), ("tanh", NAN, NAN),
+    ("tanh", 5e-324, 5e-324),
+])
+def test_special_values(name, x, want):
+    got = getattr(P, name)(x)
+    assert same(got, want), (name, x, got, want)
+
+
+@pytest.mark.parametrize("y, x, want", [
+    (0.0, 0.0, 0.0), (-0.0, 0.0, -0.0), (0.0, -0.0, math.pi), (-0.0, -0.0, -math.pi),
+    (0.0, 1.0, 0.0), (-0.0, 1.0, -0.0), (0.0, -1.0, math.pi), (-0.0, -1.0, -math.pi),
+    (1.0, 0.0, math.pi / 2), (1.0, -0.0, math.pi / 2), (-1.0, 0.0, -math.pi / 2), (-1.0, -0.0, -math.pi / 2),
+    (INF, INF, math.pi / 4), (-INF, INF, -math.pi / 4), (INF, -INF, 3 * math.pi / 4),
+    (-INF, -INF, -3 * math.pi / 4), (1.0, INF, 0.0), (-1.0, INF, -0.0), (1.0, -INF, math.pi),
+    (-1.0, -INF, -math.pi), (INF, 1.0, math.pi / 2), (-INF, -1.0, -math.pi / 2),
+    (NAN, 1.0, NAN), (1.0, NAN, NAN), (1.0, 1.0, math.pi / 4), (-1.0, -1.0, -3 * math.pi / 4),
+    (1.0, -1.0, 3 * math.pi / 4), (1e-300, -1e300, math.pi), (1e300, 1e-300, math.pi / 2),
+    (1e-300, 1e300, 0.0), (5e-324, 1.0, 5e-324), (-5e-324, 1.0, -5e-324),
+])
+def test_atan2_quadrants_and_signed_zeros(y, x, want):
+    got = P.atan2(y, x)
+    assert same(got, want), (y, x, got, want)
+    assert same(got, math.atan2(y, x))  # C99 Annex F, as libm
+
+
+def test_exp_subnormal_results_and_log_of_subnormals():
+    xs = np.linspace(-745.1, -708.5, 2001)
+    got = compiled("exp")(xs)
+    assert (got > 0).all() and (got[xs < -708.4] < 2.2250738585072014e-308).all()
+    assert ulp_errors(got, [mpmath.exp(mpmath.mpf(float(x))) for x in xs]).max() <= 1.0
+    sub = np.array([5e-324, 1e-320, 2.2250738585072009e-308, 1e-310])
+    assert ulp_errors(compiled("log")(sub), [mpmath.log(mpmath.mpf(float(x))) for x in sub]).max() <= 1.0
+
+
+def test_tanh_saturates_monotonically():
+    xs = np.linspace(15.0, 23.0, 4001)
+    t = compiled("tanh")(xs)
+    assert (np.diff(t) >= 0).all() and t[-1] == 1.0 and (t < 1.0).any()
+    assert (compiled("tanh")(-xs) == -t).all()
+
+
+# ----------------------------------------------------- bits: compiled = Python
+
+def pure_python_module():
+    """pmath's source executed as plain Python (njit replaced by the identity)."""
+    src = SRC.read_text().replace("from wmrtrack.jit import njit",
+                                  "def njit(*a, **k):\n    return lambda f: f")
+    ns = {"__name__": "pmath_pure"}
+    exec(compile(src, str(SRC), "exec"), ns)
+    return ns
+
+
+def test_compiled_equals_pure_python_bitwise():
+    py = pure_python_module()
+    rng = np.random.default_rng(18_200)
+    for name, (_, gen) in CASES.items():
+        xs = gen(rng)[:: N // 300]
+        got = compiled(name)(xs)
+        want = np.array([py[name](float(x)) for x in xs])
+        assert got.tobytes() == want.tobytes(), name
+    ys = magnitudes(rng, 300, 0, 1e6, 1e-6)
+    xs = magnitudes(rng, 300, 0, 1e6, 1e-6)
+    got = compiled("atan2")(ys, xs)
+    want = np.array([py["atan2"](float(y), float(x)) for y, x in zip(ys, xs)])
+    assert got.tobytes() == want.tobytes()
+
+
+def test_sincos_is_sin_and_cos_bitwise():
+    rng = np.random.default_rng(18_300)
+    xs = np.concatenate([magnitudes(rng, 5000, 0, 2.0**20, 1e-300), magnitudes(rng, 500, 0, 1e300, 1e-300),
+                         [0.0, -0.0, INF, -INF, NAN, 2.0**-27, 2.0**-26, math.pi / 4, 1e-310]])
+    s, c = _sincos_loop(xs)
+    assert s.tobytes() == compiled("sin")(xs).tobytes()
+    assert c.tobytes() == compiled("cos")(xs).tobytes()
+
+
+# ----------------------------------------------- bits: another CPU, a child process
+
+HASH_SCRIPT = """
+import hashlib, sys
+import numpy as np
+from numba import njit
+from wmrtrack.model import pmath as P
+names1 = sys.argv[1].split(",")
+rng = np.random.default_rng(18)
+# arguments built exactly (np.exp would itself differ between the environments)
+xs = np.concatenate([rng.uniform(-10, 10, 3000), np.ldexp(rng.uniform(1, 2, 3000), rng.integers(-60, 60, 3000))])
+xs = np.concatenate([xs, -xs])
+h = hashlib.sha256()
+def loop1(f):
+    @njit
+    def run(v):
+        out = np.empty_like(v)
+        for i in range(v.size):
+            out[i] = f(v[i])
+        return out
+    return run
+for name in names1:
+    v = xs
+    if name == "log":
+        v = np.abs(xs)
+    h.update(loop1(getattr(P, name))(v).tobytes())
+a = xs
+b = xs[::-1].copy()
+@njit
+def at2(a, b):
+    out = np.empty_like(a)
+    for i in range(a.size):
+        out[i] = P.atan2(a[i], b[i])
+    return out
+h.update(at2(a, b).tobytes())
+print(h.hexdigest())
+"""
+
+NAMES1 = ["sin", "cos", "tan", "atan", "exp", "expm1", "log", "tanh"]
+
+
+def _child_hash(extra_env):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(SRC.parents[2])] + [p for p in sys.path if p])
+    env.update(extra_env)
+    out = subprocess.run([sys.executable, "-c", HASH_SCRIPT, ",".join(NAMES1)], env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
+
+
+def test_same_bits_on_another_cpu(capsys):
+    """SHA-256 of the outputs over fixed arguments: this process and a child
+    playing a CPU without AVX/AVX2/FMA, whose code numba compiles for a
+    generic x86-64, give the same digest."""
+    saved = sys.argv
+    sys.argv = ["hash", ",".join(NAMES1)]
+    try:
+        exec(compile(HASH_SCRIPT, "hash", "exec"), {"__name__": "hash"})
+    finally:
+        sys.argv = saved
+    here = capsys.readouterr().out.strip()
+    other = _child_hash({"GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX", "NUMBA_CPU_NAME": "generic"})
+    assert len(here) == 64 and here == other
