@@ -14,11 +14,12 @@ fast (measured in ``benchmarks/bench_montecarlo.py``):
   are copied to a block on the stack (:func:`_stack`), which the
   components read as a (1, m) table.  The compiler can tell that no store
   of the loop reaches that block, so it loads the parameters, and computes
-  the reciprocals the components divide by, once per robot, outside the
-  step loop (fast-math ``arcp``, :data:`FASTMATH`; in the paper's kernel the
-  only divisions left in the loop are by cos(theta), in Eq 7);
+  the reciprocals the components write out (``x * (1.0 / alpha)``), once
+  per robot, outside the step loop; no fast-math flag is set (in the
+  paper's kernel the only divisions left in the loop are by cos(theta), in Eq 7);
 * the kernel runs without the reference-counting runtime, so its loops call
-  nothing but the components and libm;
+  nothing but the components and the portable math (:mod:`wmrtrack.model.pmath`),
+  never libm's transcendental functions;
 * errors model "numpy" (a division by zero gives inf or nan, which the
   divergence check then reports, instead of raising); never ``nnan`` or
   ``ninf``, which would let the compiler drop the non-finite checks;
@@ -64,12 +65,12 @@ from wmrtrack.model.actuators import no_actuator as actuator
 from wmrtrack.model.sensors import exact_sensor as sensor
 # --- end components ---
 
-FASTMATH = {"arcp"}
-"""Fast-math flags of the kernel: x / y may become x * (1 / y) (with 1 / y
-computed once where y is constant over a loop).  Not "contract" (fused
-multiply-add) nor "reassoc": the runtime controller (``runtime.compiled``)
-evaluates the same components outside the kernel's loops, and must get the
-same numbers."""
+# No fast-math flags, ever (not even ``arcp``): every operation is the IEEE
+# operation written, in the order written, without contraction, so that the
+# runtime controller (``runtime.compiled``) and the C export
+# (``wmrtrack.export``) get the kernel's bits (tests/test_determinism.py reads
+# the kernel's LLVM IR for flags).  The components write out the reciprocals
+# they divide by (``u1 * (1.0 / alpha)``), which the compiler may still hoist.
 
 # fields of the tuple returned by evaluate()
 O_CODE = 0  # steering law's status (nonzero: singular)
@@ -128,9 +129,8 @@ def _stack(size):
         """A 1-D float64 array of ``size`` elements on the kernel's stack
         (allocated once, in the entry block of the function it is inlined in).
         Its address never escapes, so the compiler knows that no store to
-        the caller's arrays changes it: loads from it are hoisted out of loops
-        and divisions by them become multiplications by reciprocals computed
-        once (fast-math ``arcp``)."""
+        the caller's arrays changes it: loads from it, and the reciprocals
+        computed from them, are hoisted out of loops."""
         retty = types.Array(types.float64, 1, "C")
 
         def codegen(context, builder, sig, args):
@@ -149,7 +149,7 @@ def _stack(size):
     return stack
 
 
-@njit(inline="always", cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(inline="always", cache=True, error_model="numpy")
 def evaluate(ref, t, x, y, th, v, w, z1, z2, steer_table, vel_table, plant_table, actuator_table,
              sensor_table, i, H, j, control_now, hold_outputs):
     """The closed loop at one state of robot ``i`` of the parameter tables:
@@ -184,7 +184,7 @@ def evaluate(ref, t, x, y, th, v, w, z1, z2, steer_table, vel_table, plant_table
     return code, e1, e2, e3, vc, wc, vcd, wcd, u1, u2, s1, s2, dz1, dz2, vdot, wdot
 
 
-@njit(inline="always", cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(inline="always", cache=True, error_model="numpy")
 def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     tl, tr = wheel_torques(o[O_U1], o[O_U2])
     row[0] = t
@@ -218,7 +218,7 @@ stack_params = _stack(PARAM_SLOTS)
 stack_held = _stack(6)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH, _nrt=False)
+@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, actuator_table,
            sensor_table, trace_slot, trace_every, band_every, t_settle, settle_tol,
            X, final, trace, band, metrics, status, fail_t, fail_q):

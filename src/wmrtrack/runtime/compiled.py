@@ -71,7 +71,6 @@ from wmrtrack.model.actuators import _sum_difference
 _kernel = sys.modules["{module}"]
 evaluate = _kernel.evaluate
 wheel_torques = _kernel.wheel_torques
-FASTMATH = _kernel.FASTMATH
 O_CODE, O_E1, O_E2, O_E3 = _kernel.O_CODE, _kernel.O_E1, _kernel.O_E2, _kernel.O_E3
 O_VC, O_WC, O_VCD, O_WCD = _kernel.O_VC, _kernel.O_WC, _kernel.O_VCD, _kernel.O_WCD
 O_U1, O_U2, O_S1, O_S2 = _kernel.O_U1, _kernel.O_U2, _kernel.O_S1, _kernel.O_S2
@@ -83,7 +82,7 @@ write = _kernel.write
 wrap = _kernel.wrap
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, nogil=True, error_model="numpy")
 def record(rows, k, ref, t, x, y, th, v, w, Z, out):
     since = t - Z[2]
     z1 = Z[0] + Z[3] * since
@@ -93,7 +92,7 @@ def record(rows, k, ref, t, x, y, th, v, w, Z, out):
     write(rows[k], t, x, y, th, v, w, z1, z2, ref, o)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, nogil=True, error_model="numpy")
 def rates(ref, t, X, steer_table, vel_table, plant_table, actuator_table, sensor_table, H, dX, tau):
     o = evaluate(ref, t, X[0], X[1], X[2], X[3], X[4], X[5], X[6], steer_table, vel_table,
                  plant_table, actuator_table, sensor_table, 0, H, 0, True, False)
@@ -106,14 +105,14 @@ def rates(ref, t, X, steer_table, vel_table, plant_table, actuator_table, sensor
     return o[O_CODE]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, nogil=True, error_model="numpy")
 def plant_rates(t, X, tau_l, tau_r, plant_table, dX):
     dX[0], dX[1], dX[2] = unicycle_rates(X[2], X[3], X[4])
     u1, u2 = _sum_difference(tau_l, tau_r)
     dX[3], dX[4] = plant(t, X[2], X[3], X[4], u1, u2, plant_table, 0)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, nogil=True, error_model="numpy")
 def update(ref, t, x, y, th, v, w, steer_table, vel_table, plant_table, actuator_table,
            sensor_table, H, Z, out):
     if Z[5] != 0.0:
