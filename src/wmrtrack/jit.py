@@ -17,6 +17,12 @@ identity (the kernel cache and the batches compare components).
 
 A law of your own may use this ``njit`` or numba's own: both work as
 components.
+
+``njit(pure=True)`` marks a function whose Python and compiled forms give
+the same bits (the portable math, :mod:`wmrtrack.model.pmath`, which uses
+IEEE operations only, and tests that): called from Python before anything
+has compiled it, it runs as Python, so a few calls from Python code (a gain
+rule, ``wmrtrack check``) need no compiler.
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ _LOCK = threading.Lock()
 class LazyKernel:
     """A function compiled by numba on first use (``numba.njit(**options)``)."""
 
-    def __init__(self, target, options: dict):
+    def __init__(self, target, options: dict, pure: bool = False):
         if isinstance(target, str):  # "module:name", imported on first use
             self._target = target
             self.__module__, _, self.__qualname__ = target.partition(":")
@@ -42,6 +48,7 @@ class LazyKernel:
             functools.update_wrapper(self, target)
             self._target = target
         self.options = dict(options)
+        self.pure = pure
         self._dispatcher = None
 
     @property
@@ -80,10 +87,12 @@ class LazyKernel:
         return self.dispatcher.targetoptions
 
     def __call__(self, *args, **kwargs):
+        if self.pure and self._dispatcher is None:
+            return self.py_func(*args, **kwargs)
         return self.dispatcher(*args, **kwargs)
 
     def __getattr__(self, name):  # the rest of the dispatcher's interface
-        if name.startswith("__") or name in ("options", "_target", "_dispatcher"):
+        if name.startswith("__") or name in ("options", "pure", "_target", "_dispatcher"):
             raise AttributeError(name)
         return getattr(self.dispatcher, name)
 
@@ -102,17 +111,19 @@ def _by_name(module: str, qualname: str):
     return obj
 
 
-def njit(fn=None, **options):
+def njit(fn=None, *, pure: bool = False, **options):
     """``numba.njit`` with ``options``, made on first use: ``@njit``,
     ``@njit(cache=True, inline="always")`` or ``njit(**options)(fn)``.
+    ``pure``: called from Python before it is compiled, run the Python
+    function (see the module's docstring).
 
     ``fn`` may also be ``"module:name"``: that function (or the Python
     function of that dispatcher), its module imported only when this one is
     compiled or its :attr:`~LazyKernel.py_func` is read; a module that
     imports numba itself is then not imported before numba is needed."""
     if fn is None:
-        return lambda f: njit(f, **options)
+        return lambda f: njit(f, pure=pure, **options)
     if callable(fn) or (isinstance(fn, str) and ":" in fn):
-        return LazyKernel(fn, options)
+        return LazyKernel(fn, options, pure)
     raise TypeError("njit: a function or \"module:name\"; give the options by keyword "
                     "(signatures are not supported)")

@@ -17,7 +17,6 @@ New laws subclass :class:`SteeringLaw` and register with :func:`register`.
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -25,6 +24,7 @@ from pydantic import Field
 
 from wmrtrack.engine.layout import layout, row
 from wmrtrack.jit import njit
+from wmrtrack.model import pmath
 from wmrtrack.model.config import Config, register_type
 
 UNDEFINED = 1
@@ -64,10 +64,11 @@ class SteeringLaw(Config):
     def commands(self, ref_row, x, y, theta, v, omega):
         """(code, v_c, omega_c, v_c', omega_c') at one state, from Python: the
         kernel's Python function, nothing compiled (the same arithmetic as the
-        compiled kernel, without fast-math, so the same numbers)."""
+        compiled kernel, on the same portable math, so the same numbers)."""
         from wmrtrack.model.angles import wrap
 
-        ref = np.concatenate([ref_row[:7], [math.cos(ref_row[2]), math.sin(ref_row[2])]])
+        sd, cd = pmath.sincos(float(ref_row[2]))
+        ref = np.concatenate([ref_row[:7], [cd, sd]])
         e1, e2 = x - ref[0], y - ref[1]
         e3 = getattr(wrap, "py_func", wrap)(theta - ref[2])
         P = self.params_row()[None, :]
@@ -89,8 +90,7 @@ def _ailon(ref, x, y, th, v, w, e1, e2, e3, P, i):
     wd_dot = ref[6]
     cd = ref[7]
     sd = ref[8]
-    c = math.cos(th)
-    s = math.sin(th)
+    s, c = pmath.sincos(th)
     if abs(c) < COS_MIN:
         return UNDEFINED, 0.0, 0.0, 0.0, 0.0
     num = vd * cd - gamma * e1  # Eq 7 numerator
@@ -141,8 +141,7 @@ def _kanayama(ref, x, y, th, v, w, e1, e2, e3, P, i):
     wd_dot = ref[6]
     cd = ref[7]
     sd = ref[8]
-    c = math.cos(th)
-    s = math.sin(th)
+    s, c = pmath.sincos(th)
     # body-frame errors; (x_d - x, y_d - y) = -(e1, e2)
     xe = -(c * e1 + s * e2)
     ye = s * e1 - c * e2

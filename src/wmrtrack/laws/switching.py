@@ -1,8 +1,8 @@
 """Switching functions of the sliding-mode laws (Eq 16, Eq 18)."""
 
-import math
 
 from wmrtrack.jit import njit
+from wmrtrack.model import pmath
 
 SWITCH_CODES = {"sign": 0.0, "sat": 1.0, "tanh": 2.0}
 
@@ -27,4 +27,4 @@ def switch(s, eps, mode):
         if r < -1.0:
             return -1.0
         return r
-    return math.tanh(s * (1.0 / eps))
+    return pmath.tanh(s * (1.0 / eps))

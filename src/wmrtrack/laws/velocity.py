@@ -25,6 +25,7 @@ from pydantic import Field, field_validator
 
 from wmrtrack.engine.layout import layout, row
 from wmrtrack.jit import njit
+from wmrtrack.model import pmath
 from wmrtrack.laws.switching import SWITCH_CODES, switch
 from wmrtrack.model.config import Config, register_type
 from wmrtrack.model.robot import Robot
@@ -73,7 +74,7 @@ def switching_gain_rule(e0: float, c: float, d_max: float = 0.0) -> float:
     ``e0`` is the initial velocity error (v_e(0) or omega_e(0)), ``c`` the
     slope of the integral sliding surface (Eq 11).
     """
-    return abs(d_max) + abs(e0) * math.cos(math.atan(c))
+    return abs(d_max) + abs(e0) * pmath.cos(pmath.atan(c))
 
 
 ISMC_PARAMS = layout("ISMCParams", "c1 c2 k1 k2 eps1 eps2 alpha beta omega_d_dot switching")

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from wmrtrack.jit import njit
+from wmrtrack.model import pmath
 
 
 @njit(cache=True, inline="always")
 def unicycle_rates(theta, v, omega):
     """Kinematic model, Eq 2: returns (x', y', theta')."""
-    return v * math.cos(theta), v * math.sin(theta), omega
+    s, c = pmath.sincos(theta)
+    return v * c, v * s, omega
 
 
 @njit(cache=True, inline="always")

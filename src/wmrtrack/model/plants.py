@@ -4,6 +4,7 @@ import math
 
 from wmrtrack.engine.layout import layout
 from wmrtrack.jit import njit
+from wmrtrack.model import pmath
 from wmrtrack.model.random import sample_index, uniform
 from wmrtrack.model.robot import PLANT_FIELDS
 
@@ -55,7 +56,7 @@ def disturbance(t, PP, i):
     if kind == 1.0:
         return force, torque
     if kind == 2.0:
-        s = math.sin(2.0 * math.pi * PP[i, PLANT.disturbance_frequency] * t + PP[i, PLANT.disturbance_phase])
+        s = pmath.sin(2.0 * math.pi * PP[i, PLANT.disturbance_frequency] * t + PP[i, PLANT.disturbance_phase])
         return force * s, torque * s
     if kind == 3.0:
         seed = PP[i, PLANT.disturbance_seed]

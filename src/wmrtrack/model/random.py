@@ -5,6 +5,7 @@ import math
 import numpy as np
 
 from wmrtrack.jit import njit
+from wmrtrack.model import pmath
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -43,7 +44,7 @@ def gauss(seed, stream, n, channel):
     """A standard normal draw (Box-Muller on the uniforms of channels 2c, 2c+1)."""
     u1 = uniform(seed, stream, n, 2 * channel)
     u2 = uniform(seed, stream, n, 2 * channel + 1)
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    return math.sqrt(-2.0 * pmath.log(u1)) * pmath.cos(2.0 * math.pi * u2)
 
 
 @njit(cache=True)

@@ -22,6 +22,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
+from wmrtrack.model import pmath
 from wmrtrack.model.config import Config, register_type
 from wmrtrack.reference.curves import (
     GraphReference,
@@ -115,7 +116,8 @@ class LineSpec(ReferenceSpec):
 
     def build(self):
         x0, y0 = self.start
-        vx, vy = self.speed * math.cos(self.heading), self.speed * math.sin(self.heading)
+        sin_h, cos_h = pmath.sincos(float(self.heading))
+        vx, vy = self.speed * cos_h, self.speed * sin_h
 
         def exprs():
             import sympy as sp
