@@ -1,7 +1,9 @@
 """wmrtrack.Controller: the engine's control update, one call per control instant.
 
-The torques equal simulate's in sampled-data mode ([simulation] control_period)
-when the Controller is fed the engine's recorded states at the control instants."""
+The torques equal simulate's in sampled-data mode ([simulation] control_period),
+bit for bit, when the Controller is fed the engine's recorded states at the
+control instants: its reference at t and the engine's grid come from one
+compiled function on the portable math."""
 
 import math
 
@@ -42,22 +44,26 @@ def test_torques_equal_the_engine_in_sampled_data_mode(law, m):
     result = w.simulate(sc)
     assert result.ok
     err, zerr = _replay(w.Controller.from_scenario(sc), result, m)
-    assert err.max() <= 1e-12
-    assert zerr.max() <= 1e-14
+    assert err.max() == 0.0
+    assert zerr.max() == 0.0
     # the torques move: equality is not that of two constants
     assert np.ptp(result["tau_l"]) > 1.0
 
 
-def test_on_the_engines_reference_values_the_torques_are_bit_identical():
-    """With the reference evaluated as the engine evaluates it (NumPy), every
-    torque and integral is the engine's bit for bit: the remaining 1e-13 of the
-    compiled reference are ulps of atan2 in theta_d."""
-    sc = _sampled(SCENARIOS["ismc"], 5)
-    result = w.simulate(sc)
-    ctl = w.Controller.from_scenario(sc)
-    ctl._ref_fn, ctl._ref_args = _python_at, (sc.reference.build(),)
-    err, zerr = _replay(ctl, result, 5)
-    assert err.max() == 0.0 and zerr.max() == 0.0
+@pytest.mark.parametrize("name, kw", [
+    ("graph", {}), ("figure8", {}), ("waypoints", {"closed": True, "points": [(0, 0), (4, 1), (3, 4), (0, 3)]}),
+])
+def test_the_controllers_reference_is_the_engines_grid_bit_for_bit(name, kw):
+    from wmrtrack.engine.run import stage_table
+    from wmrtrack.reference.table import reference_table
+
+    ref = REFERENCES[name](**kw).build()
+    grid = stage_table(reference_table(ref, 2000, 0.01))
+    fn, args, _ = compiled_reference(ref)
+    out = np.zeros(9)
+    for k in range(0, grid.shape[0], 7):
+        fn(k * 0.005, *args, out)
+        assert out.tobytes() == grid[k].tobytes(), k
 
 
 @pytest.mark.parametrize("anti_windup", [True, False])
@@ -67,7 +73,7 @@ def test_torque_limits_and_anti_windup_as_the_engine(anti_windup):
     result = w.simulate(sc)
     err, zerr = _replay(w.Controller.from_scenario(sc), result, 5)
     assert np.abs(result["tau_l"]).max() == pytest.approx(6.0)  # the limit is reached
-    assert err.max() <= 1e-12 and zerr.max() <= 1e-14
+    assert err.max() == 0.0 and zerr.max() == 0.0
 
 
 def test_an_unset_control_period_means_every_dt():

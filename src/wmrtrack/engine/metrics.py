@@ -80,7 +80,7 @@ def steady_state(final: np.ndarray) -> dict[str, np.ndarray]:
     final = np.atleast_2d(final)
     col = lambda name: final[:, _CH[name]]  # noqa: E731
     return {
-        "ss_pos": np.hypot(col("e1"), col("e2")),
+        "ss_pos": np.sqrt(col("e1") * col("e1") + col("e2") * col("e2")),  # as the kernel's band
         "ss_e3": np.abs(col("e3")),
         "ss_v_e": np.abs(col("v_e")),
         "ss_omega_e": np.abs(col("omega_e")),

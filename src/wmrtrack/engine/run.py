@@ -93,7 +93,8 @@ _GRIDS_KEPT = 8
 
 def stage_table(ref: np.ndarray) -> np.ndarray:
     """The kernel's reference grid: the 7 columns of ``ref`` (the reference on
-    the RK4 stage grid) then cos(theta_d), sin(theta_d).  Remembered for the
+    the RK4 stage grid) then cos(theta_d), sin(theta_d) by the portable math
+    (the bits :func:`wmrtrack.reference.compiled.eq5` gives the controller).  Remembered for the
     last few read-only tables (``reference.table.spec_table``'s) of at most
     ``REMEMBERED_BYTES``, so repeated runs on one reference compute the sines
     and cosines once."""
@@ -102,10 +103,10 @@ def stage_table(ref: np.ndarray) -> np.ndarray:
         hit = _GRIDS.get(id(ref))
         if hit is not None and hit[0]() is ref:
             return hit[1]
+    from wmrtrack.reference.compiled import cos_sin_columns
+
     grid = np.empty((ref.shape[0], 9))
-    grid[:, :7] = ref[:, :7]
-    grid[:, 7] = np.cos(ref[:, 2])
-    grid[:, 8] = np.sin(ref[:, 2])
+    cos_sin_columns(np.ascontiguousarray(ref, dtype=np.float64), grid)
     if remember:
         if len(_GRIDS) >= _GRIDS_KEPT:
             _GRIDS.pop(next(iter(_GRIDS)))

@@ -6,17 +6,31 @@ import math
 
 import numpy as np
 
-from wmrtrack.reference.derivatives import derivatives_function
+from wmrtrack.reference.derivatives import derivative_code
 from wmrtrack.reference.expressions import parse_path, require_smooth
 
 REF_COLUMNS = ("x_d", "y_d", "theta_d", "v_d", "omega_d", "v_d_dot", "omega_d_dot")
 
 
 class Reference:
-    """Base class of references: subclasses implement :meth:`evaluate`."""
+    """Base class of references: subclasses implement :meth:`evaluate`.
+
+    :meth:`evaluate` is NumPy code, for checks and figures; the engine and
+    the runtime controller read a reference through :meth:`table`, the
+    compiled code on the portable math of :mod:`wmrtrack.reference.compiled`
+    (which a subclass known only by ``evaluate`` falls back to)."""
 
     def evaluate(self, t) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
+
+    def table(self, t) -> np.ndarray:
+        """The reference at the times ``t`` [s] as the engine reads it:
+        (len(t), 9), ``REF_COLUMNS`` then cos, sin of theta_d, with theta_d
+        in (-pi, pi] for the package's references
+        (:func:`wmrtrack.reference.compiled.table_of`)."""
+        from wmrtrack.reference.compiled import table_of
+
+        return table_of(self, np.atleast_1d(np.asarray(t, dtype=float)))
 
     def min_speed(self, t) -> float:
         """Smallest reference speed |v_d| on the times ``t`` [m/s]."""
@@ -76,7 +90,7 @@ class ParametricReference(Reference):
         """Set up from ``key`` (the path in strings and numbers, naming it in
         the disk cache) and ``exprs()`` (its smooth sympy expressions in t)."""
         self._exprs, self._parsed = exprs, None
-        self._derivatives = derivatives_function(key, self._expressions)
+        self._derivatives, self.derivative_source = derivative_code(key, self._expressions)
 
     def _expressions(self):
         if self._parsed is None:
@@ -136,7 +150,9 @@ class WaypointReference(Reference):
     """
 
     def __init__(self, points, speed: float, closed: bool = False):
-        from scipy.interpolate import make_interp_spline
+        from scipy.interpolate import BSpline
+
+        from wmrtrack.reference.spline import interpolate_open, interpolate_periodic
 
         P = np.asarray(points, dtype=float)
         if P.ndim != 2 or P.shape[1] != 2 or len(P) < 2:
@@ -145,7 +161,8 @@ class WaypointReference(Reference):
             raise ValueError("speed must be > 0")
         if closed and np.any(P[0] != P[-1]):
             P = np.vstack([P, P[:1]])
-        chords = np.hypot(*np.diff(P, axis=0).T)
+        step = np.diff(P, axis=0)
+        chords = np.sqrt(step[:, 0] * step[:, 0] + step[:, 1] * step[:, 1])
         same = np.flatnonzero(chords == 0)
         if same.size:
             k = int(same[0])
@@ -155,12 +172,22 @@ class WaypointReference(Reference):
             raise ValueError("a closed path needs at least 3 distinct points")
         self.points, self.speed, self.closed = P, float(speed), bool(closed)
         self.times = np.concatenate([[0.0], np.cumsum(chords)]) / self.speed
-        if closed:
-            bc = "periodic"
-        else:
-            flat = [(2, np.zeros(2)), (3, np.zeros(2))]
-            bc = (flat, flat)
-        self.spline = make_interp_spline(self.times, P, k=5, bc_type=bc)
+        fit = interpolate_periodic if closed else interpolate_open
+        self.knots, self.coefficients = fit(self.times, P)
+        self.spline = BSpline(self.knots, self.coefficients, 5,
+                              extrapolate="periodic" if closed else True)
+        """The spline as scipy's :class:`~scipy.interpolate.BSpline` (for
+        :meth:`evaluate`; the engine evaluates :meth:`pieces` by its own code)."""
+
+    def pieces(self) -> list[tuple[np.ndarray, np.ndarray, int]]:
+        """(knots, coefficients (n, 2), degree) of the spline and of its first
+        three derivatives, by :func:`~wmrtrack.reference.spline.derivative`."""
+        from wmrtrack.reference.spline import derivative
+
+        out = [(self.knots, self.coefficients, 5)]
+        for _ in range(3):
+            out.append(derivative(*out[-1]))
+        return out
 
     @property
     def duration(self) -> float:

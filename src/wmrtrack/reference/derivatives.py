@@ -200,8 +200,10 @@ def _generate(exprs):
     return fn, inspect.getsource(fn)
 
 
-def derivatives_function(key, exprs):
-    """One NumPy function of t returning (x, x', x'', x''', y, y', y'', y''').
+def derivative_code(key, exprs) -> tuple:
+    """``(fn, source)``: one NumPy function of t returning (x, x', x'', x''',
+    y, y', y'', y''') and its source, which :mod:`wmrtrack.reference.compiled`
+    compiles on the portable math.
 
     ``key`` describes the path in JSON-able values (strings, numbers);
     ``exprs()`` returns its two sympy expressions in ``t`` and is called
@@ -209,9 +211,9 @@ def derivatives_function(key, exprs):
     disk.  The function is the same code whether made now or read back.
     """
     key = ("derivatives", *key)
-    fn = _MEMO.get(key)
-    if fn is not None:
-        return fn
+    hit = _MEMO.get(key)
+    if hit is not None:
+        return hit
     source = _read(key)
     if isinstance(source, str) and screen(source):
         fn = _function(source)
@@ -220,5 +222,10 @@ def derivatives_function(key, exprs):
         if screen(source):
             fn = _function(source)
             _write(key, source)
-    _MEMO[key] = fn
-    return fn
+    _MEMO[key] = (fn, source)
+    return fn, source
+
+
+def derivatives_function(key, exprs):
+    """The NumPy function of :func:`derivative_code`."""
+    return derivative_code(key, exprs)[0]

@@ -14,19 +14,30 @@ def stage_grid(n_steps: int, dt: float) -> np.ndarray:
 MIN_REFERENCE_SPEED = 1e-9
 
 
-def reference_table(reference, n_steps: int, dt: float, where=("reference",), shown=None) -> np.ndarray:
-    """The reference on the RK4 stage grid, checked to be finite and moving;
-    ``where`` is the table its problems are at (e.g. ``("reference", "circle")``),
-    written ``[shown]`` (default: the parts of ``where`` joined by dots)."""
+def reference_table(reference, n_steps: int, dt: float, where=("reference",), shown=None,
+                    portable: bool = True) -> np.ndarray:
+    """The reference on the RK4 stage grid (``REF_COLUMNS``), checked to be
+    finite and moving; ``where`` is the table its problems are at (e.g.
+    ``("reference", "circle")``), written ``[shown]`` (default: the parts of
+    ``where`` joined by dots).  ``portable``: by the compiled code the engine
+    and the controller share (:meth:`~wmrtrack.reference.curves.Reference.table`),
+    else by NumPy (``evaluate``, for checks that need no compiler)."""
     name = shown or ".".join(where)
-    table = np.asarray(reference.evaluate(stage_grid(n_steps, dt)), dtype=np.float64)
+    times = stage_grid(n_steps, dt)
+    if portable and hasattr(reference, "table"):
+        table = np.asarray(reference.table(times), dtype=np.float64)
+        if table.ndim == 2 and table.shape[1] > 7:
+            table = np.ascontiguousarray(table[:, :7])
+    else:
+        table = np.asarray(reference.evaluate(times), dtype=np.float64)
     if table.shape != (2 * n_steps + 1, 7):
         raise ScenarioError([Problem(where, f"[{name}] evaluate() returned shape {table.shape}, "
                                             f"expected ({2 * n_steps + 1}, 7)")])
     # a speed through zero shows as v_d ~ 0 on a grid point (where omega_d is
     # 0/0) or, between grid points, as a reversal of the heading theta_d
     slow = np.abs(table[:, 3]) < MIN_REFERENCE_SPEED
-    slow[1:] |= np.abs(np.diff(table[:, 2])) > np.pi / 2
+    turn = np.diff(table[:, 2])
+    slow[1:] |= np.abs(turn - 2.0 * np.pi * np.round(turn / (2.0 * np.pi))) > np.pi / 2
     if slow.any():
         k = int(np.argmax(slow))
         raise ScenarioError([Problem(where, f"[{name}] the reference speed v_d reaches zero at "

@@ -30,7 +30,7 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
     table = None
     with np.errstate(all="ignore"):
         try:
-            table = reference_table(scenario.reference.build(), sim.n_steps, sim.dt)
+            table = reference_table(scenario.reference.build(), sim.n_steps, sim.dt, portable=False)
         except ScenarioError as err:
             problems.extend(err.issues)
         except (ValueError, TypeError, ArithmeticError) as err:
