@@ -90,11 +90,11 @@ def test_mujoco_rows_are_the_single_runs_on_mujoco(both):
                   "ss_v_e": abs(e["v_e"]), "ss_omega_e": abs(e["omega_e"])}
         for m, x in steady.items():
             assert _same(row[m], x if ok else math.nan), (v, m)
-    # Eq 7 + CTC's high gains drive this light robot unstable in MuJoCo: a row with its status
-    assert rows[("ismc", "mujoco")]["status"] == "ok"
-    assert rows[("ctc", "mujoco")]["status"] == "diverged"
-    assert " at t = " in rows[("ctc", "mujoco")]["message"]
-    assert math.isnan(rows[("ctc", "mujoco")]["ise"]) and rows[("ctc", "nominal")]["status"] == "ok"
+    # Eq 7 + CTC's high gains take this light robot near instability in MuJoCo: whether
+    # that row ends "ok" or "diverged" depends on MuJoCo's libm (a run on MuJoCo is
+    # reproducible on one machine only), so only its equality with the single run is
+    # checked above; the ideal rows are the engine's, the same on every CPU
+    assert rows[("ismc", "mujoco")]["status"] == "ok" and rows[("ctc", "nominal")]["status"] == "ok"
     # MuJoCo's robot is close to Eq 3's but not Eq 3's: the MuJoCo rows are not the ideal ones
     assert rows[("ismc", "mujoco")]["ise"] != rows[("ismc", "nominal")]["ise"]
     assert rows[("ismc", "mujoco")]["ise"] == pytest.approx(rows[("ismc", "nominal")]["ise"], rel=1e-2)
@@ -126,10 +126,12 @@ def test_cli_writes_mujoco_rows_and_a_spec_that_reads_back(tmp_path, both):
     assert run.code == 0, run.err
     assert compare.load_spec(out / "spec.toml") == spec
     text = (out / "compare.md").read_text()
-    # the diverging run's message as computed in this process (which of MuJoCo's
-    # instability check and the state limit trips first depends on round-off)
-    message = next(r["message"] for r in result.rows if (r["velocity"], r["condition"]) == ("ctc", "mujoco"))
-    assert "## `paper` — `mujoco`" in text and f"diverged: {message}" in text and " at t = " in message
+    # the CTC row's status and message as computed in this process (whether, and by
+    # which check, it diverges depends on MuJoCo's round-off)
+    ctc = next(r for r in result.rows if (r["velocity"], r["condition"]) == ("ctc", "mujoco"))
+    assert "## `paper` — `mujoco`" in text
+    if ctc["status"] != "ok":
+        assert f"{ctc['status']}: {ctc['message']}" in text
     rows = (out / "compare.csv").read_text().splitlines()[1:]  # after the environment line
     assert len(rows) == 1 + len(result.rows)
     assert rows[2].startswith("ailon,ismc,paper,mujoco,") and repr(result.rows[1]["ise"]) in rows[2]

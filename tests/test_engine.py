@@ -246,7 +246,10 @@ def test_stage_table_is_remembered_for_read_only_references_only():
     ref = np.random.default_rng(3).uniform(-3, 3, (41, 7))
     grid = stage_table(ref)
     assert np.array_equal(grid[:, :7], ref)
-    assert np.array_equal(grid[:, 7], np.cos(ref[:, 2])) and np.array_equal(grid[:, 8], np.sin(ref[:, 2]))
+    from wmrtrack.model import pmath
+
+    assert grid[:, 7].tolist() == [pmath.cos.py_func(a) for a in ref[:, 2]]  # the portable math's
+    assert grid[:, 8].tolist() == [pmath.sin.py_func(a) for a in ref[:, 2]]
     ref[:, 2] += 1.0  # a writable table may change: computed afresh
     assert np.array_equal(stage_table(ref)[:, 8], np.sin(ref[:, 2]))
     frozen = ref.copy()

@@ -1,0 +1,108 @@
+"""Write the outputs tests/test_determinism.py compares, into the folder argv[1].
+
+Run as a child process (``python tests/determinism_outputs.py DIR [NAME ...]``)
+under each environment the test plays a CPU with; also the generator of the
+golden files (``python tests/determinism_outputs.py tests/golden``).  The
+files hold numbers only (no provenance line): ``paper_results.json``
+(reproduce's summary), ``compare.csv`` (the default spec), ``samples.csv``
+(500 samples of scenarios/montecarlo.toml on 2 threads), ``points.csv`` (a
+small sweep of it on 2 processes' worth of shards, in-process) and
+``controller.csv`` (``Controller.step`` along a closed loop on the engine's
+plant, every torque as repr).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+NAMES = ("paper_results.json", "compare.csv", "samples.csv", "points.csv", "controller.csv")
+
+
+def _drop_provenance(text: str) -> str:
+    lines = text.splitlines(keepends=True)
+    if lines and lines[0].startswith("# wmrtrack "):
+        lines = lines[1:]
+    return "".join(lines)
+
+
+def paper_results() -> str:
+    from wmrtrack.studies import paper
+    from wmrtrack.studies.single import simulate_many
+
+    return json.dumps(paper._summary(simulate_many(paper.cases())), indent=2) + "\n"
+
+
+def compare_csv(folder: Path) -> str:
+    from wmrtrack.studies import compare
+
+    result = compare.run_compare(compare.load_spec())
+    return _drop_provenance(compare.write_csv(result.rows, folder / "compare.csv").read_text())
+
+
+def samples_csv(folder: Path) -> str:
+    from wmrtrack.scenario import load_scenario
+    from wmrtrack.studies.montecarlo import monte_carlo
+
+    sc = load_scenario(ROOT / "scenarios" / "montecarlo.toml")
+    result = monte_carlo(sc, samples=500, threads=2)
+    return _drop_provenance(result.to_csv(folder / "samples.csv").read_text())
+
+
+def sweep_scenario():
+    """scenarios/montecarlo.toml at 6 s, 16 samples per point, over a log-spaced
+    eps1 and the steering gain a (6 points, shards of 10)."""
+    from wmrtrack.scenario.scenario import parse_scenario
+
+    d = copy.deepcopy(tomllib.loads((ROOT / "scenarios" / "montecarlo.toml").read_text()))
+    d["simulation"].update(t_final=6.0, t_settle=3.0)
+    d["montecarlo"]["samples"] = 16
+    d["sweep"] = {"design": "grid", "shard_samples": 10,
+                  "grid": {"velocity.eps1": {"logspace": [0.02, 0.2, 3]}, "steering.a": [1.5, 2.5]}}
+    return parse_scenario(d)
+
+
+def points_csv(folder: Path) -> str:
+    from wmrtrack.execute import InProcess
+    from wmrtrack.studies.sweep import sweep
+
+    result = sweep(sweep_scenario(), InProcess(2), out=folder / "sweep")
+    return _drop_provenance((folder / "sweep" / "points.csv").read_text())
+
+
+def controller_csv() -> str:
+    """Controller.step fed the engine's states at every control instant of the
+    paper's uncertain case (control every 5 dt, 10 s): t and both torques."""
+    from wmrtrack import Controller, simulate
+    from wmrtrack.scenario import load_scenario
+
+    sc = load_scenario(ROOT / "scenarios" / "paper_uncertain.toml")
+    sim = sc.simulation.model_copy(update={"control_period": 5 * sc.simulation.dt, "t_final": 10.0})
+    sc = sc.replace(simulation=sim)
+    d = simulate(sc).data
+    ctl = Controller.from_scenario(sc)
+    lines = ["t,tau_l,tau_r"]
+    for k in range(0, len(d["t"]), 5):
+        tl, tr = ctl.step(d["t"][k], d["x"][k], d["y"][k], d["theta"][k], d["v"][k], d["omega"][k])
+        lines.append(f"{float(d['t'][k])!r},{float(tl)!r},{float(tr)!r}")
+    return "\n".join(lines) + "\n"
+
+
+def write(folder: Path, names=NAMES) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    work = folder / "work"
+    work.mkdir(exist_ok=True)
+    makers = {"paper_results.json": paper_results, "compare.csv": lambda: compare_csv(work),
+              "samples.csv": lambda: samples_csv(work), "points.csv": lambda: points_csv(work),
+              "controller.csv": controller_csv}
+    for name in names:
+        (folder / name).write_text(makers[name]())
+
+
+if __name__ == "__main__":
+    write(Path(sys.argv[1]), tuple(sys.argv[2:]) or NAMES)
