@@ -1,4 +1,9 @@
-"""Distributions of the varied keys, drawn by the inverse distribution function."""
+"""Distributions of the varied keys, drawn by the inverse distribution function.
+
+The normal CDF and its inverse are the portable math's
+(:func:`wmrtrack.model.pmath.ndtr`, :func:`~wmrtrack.model.pmath.ndtri`), so
+a seed draws the same values on every CPU.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +12,25 @@ import math
 import numpy as np
 from pydantic import Field, model_serializer, model_validator
 
+from wmrtrack.jit import njit
+from wmrtrack.model import pmath
 from wmrtrack.model.config import Config
 
 _TINY = 2.0 ** -54  # half the spacing of numpy's uniform doubles: u + _TINY is in (0, 1)
+
+
+@njit(cache=True, error_model="numpy")
+def _ndtri_all(p, out):
+    """out[k] = ndtri(p[k]) (1-D arrays)."""
+    for k in range(p.shape[0]):
+        out[k] = pmath.ndtri(p[k])
+
+
+def _ndtri(p: np.ndarray) -> np.ndarray:
+    flat = np.ascontiguousarray(p, dtype=np.float64).ravel()
+    out = np.empty_like(flat)
+    _ndtri_all(flat, out)
+    return out.reshape(np.shape(p))
 
 
 class Distribution(Config):
@@ -67,10 +88,8 @@ class Distribution(Config):
         return a, b, False
 
     def _mass(self) -> float:
-        from scipy.special import ndtr
-
         a, b, _ = self._bounds()
-        return float(ndtr(b) - ndtr(a))
+        return float(pmath.ndtr(b) - pmath.ndtr(a))
 
     def support(self) -> tuple[float, float]:
         """(lo, hi) of the values drawn (infinite for an untruncated normal)."""
@@ -104,17 +123,15 @@ class Distribution(Config):
             values = np.asarray(self.choice, dtype=np.float64)
             k = np.minimum((u * len(values)).astype(np.int64), len(values) - 1)
             return values[k]
-        from scipy.special import ndtr, ndtri
-
         mean, std = self.normal
         p = u + _TINY  # in (0, 1)
         if std == 0:
             return np.full_like(u, mean)
         if self.truncate is None:
-            return mean + std * ndtri(p)
+            return mean + std * _ndtri(p)
         a, b, flip = self._bounds()
-        fa, fb = ndtr(a), ndtr(b)
-        z = ndtri(fa + p * (fb - fa))
+        fa, fb = pmath.ndtr(a), pmath.ndtr(b)
+        z = _ndtri(fa + p * (fb - fa))
         z = -z if flip else z
         return np.clip(mean + std * z, *self.truncate)
 

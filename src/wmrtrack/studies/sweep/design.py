@@ -6,7 +6,8 @@ import itertools
 
 import numpy as np
 
-from wmrtrack.studies.sweep.spec import SweepSpec
+from wmrtrack.model import pmath
+from wmrtrack.studies.sweep.spec import SweepSpec, log10
 
 
 def design_values(spec: SweepSpec) -> np.ndarray:
@@ -14,7 +15,8 @@ def design_values(spec: SweepSpec) -> np.ndarray:
     varying fastest.  Random: uniform in each range (in log10 where ``log``).
     Latin hypercube: each range cut into ``points`` equal strata (in log10 where
     ``log``), one point per stratum and key, strata paired by random
-    permutations.  Both draw from ``numpy.random.default_rng(seed)``."""
+    permutations.  Both draw from ``numpy.random.default_rng(seed)``; the
+    powers of ten are the portable math's (:func:`wmrtrack.model.pmath.pow`)."""
     if spec.design == "grid":
         rows = list(itertools.product(*spec.grid.values()))
         return np.array(rows, dtype=float).reshape(len(rows), len(spec.grid))
@@ -29,7 +31,8 @@ def design_values(spec: SweepSpec) -> np.ndarray:
     out = np.empty((n, k))
     for q, (low, high, log) in enumerate(spec.space.values()):
         if log:
-            out[:, q] = 10.0 ** (np.log10(low) + u[:, q] * (np.log10(high) - np.log10(low)))
+            a, b = log10(low), log10(high)
+            out[:, q] = [pmath.pow(10.0, a + float(x) * (b - a)) for x in u[:, q]]
         else:
             out[:, q] = low + u[:, q] * (high - low)
     return out

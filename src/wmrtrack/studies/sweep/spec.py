@@ -10,6 +10,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from wmrtrack.errors import Problem, ScenarioError
+from wmrtrack.model import pmath
 from wmrtrack.model.config import Config
 from wmrtrack.scenario.scenario import EXTRA_TABLES, OPTIONAL_TABLES, TABLES, Scenario, register_study_table
 from wmrtrack.scenario.validation import model_problems, suggest
@@ -23,6 +24,18 @@ SWEPT_TABLES = tuple(t for t in (*TABLES, *OPTIONAL_TABLES))
 """Tables a swept key may point into: every scenario table (each point is a whole scenario)."""
 
 STATISTICS = tuple(f"p{p}" for p in PERCENTILES)
+
+
+def log10(x: float) -> float:
+    """log10(x) by the portable math: k for x = 10^k exactly (|k| <= 22, where
+    10^k is a double), else log(x) / log(10)."""
+    x = float(x)
+    for k in range(23):
+        if x == float(10 ** k):
+            return float(k)
+        if x == 1.0 / 10 ** k:  # the double nearest 10^-k, as 1e-3 is written
+            return float(-k)
+    return pmath.log(x) / pmath.log(10.0)
 
 
 def _number(x) -> bool:
@@ -52,7 +65,7 @@ def grid_values(path: str, spec) -> list[float]:
         if kind == "logspace":
             if a <= 0 or b <= 0:
                 raise ValueError(f"{shown} = {{ logspace = {arg!r} }}: the end values must be > 0")
-            return [float(v) for v in 10.0 ** np.linspace(math.log10(a), math.log10(b), n)]
+            return [pmath.pow(10.0, float(v)) for v in np.linspace(log10(a), log10(b), n)]
         return [float(v) for v in np.linspace(a, b, n)]
     raise ValueError(f"{shown}: must be a list of values, {{ linspace = [a, b, n] }} or "
                      "{ logspace = [a, b, n] }")
