@@ -116,6 +116,23 @@ def magnitudes(rng, n, lo, hi, logmin, signed=True):
 
 
 
+def _ndtri_mp(p):
+    """x with ncdf(x) = p (p an mpf)."""
+    if p > 0.5:
+        return mpmath.sqrt(2) * mpmath.erfinv(2 * p - 1)
+    if p > 1e-10:
+        return -mpmath.sqrt(2) * mpmath.erfinv(1 - 2 * p)
+    # deep tail: Newton on log ncdf from the asymptotic start
+    t = -mpmath.sqrt(-2 * mpmath.log(p))
+    for _ in range(60):
+        f = mpmath.log(mpmath.ncdf(t)) - mpmath.log(p)
+        t2 = t - f * mpmath.ncdf(t) / mpmath.npdf(t)
+        if abs(t2 - t) < abs(t) * mpmath.mpf(2) ** -120:
+            return t2
+        t = t2
+    return t
+
+
 # name: (mpmath function, argument generator)
 def _cases():
     return {
@@ -131,6 +148,22 @@ def _cases():
         "log": (mpmath.log, lambda r: np.concatenate([r.uniform(0, 4, N // 2),
                                                       np.exp(r.uniform(-744, 709, N - N // 2))])),
         "tanh": (mpmath.tanh, lambda r: magnitudes(r, N, 0, 25.0, 1e-300)),
+        "asin": (mpmath.asin, lambda r: magnitudes(r, N, 0, 1.0, 1e-300)),
+        "acos": (mpmath.acos, lambda r: magnitudes(r, N, 0, 1.0, 1e-300)),
+        "log1p": (mpmath.log1p, lambda r: np.concatenate([r.uniform(-1, 10, N // 2),
+                                                          np.exp(r.uniform(-690, 690, N // 4)),
+                                                          -np.exp(r.uniform(-690, -1e-9, N - N // 2 - N // 4))])),
+        "sinh": (mpmath.sinh, lambda r: np.concatenate([magnitudes(r, N - 100, 0, 30.0, 1e-300),
+                                                        r.uniform(-710.4, 710.4, 100)])),
+        "cosh": (mpmath.cosh, lambda r: np.concatenate([magnitudes(r, N - 100, 0, 30.0, 1e-300),
+                                                        r.uniform(-710.4, 710.4, 100)])),
+        "erf": (mpmath.erf, lambda r: magnitudes(r, N, 0, 7.0, 1e-300)),
+        "erfc": (mpmath.erfc, lambda r: np.concatenate([r.uniform(-6, 27.2, N // 2),
+                                                        magnitudes(r, N - N // 2, 0, 27.2, 1e-300)])),
+        "ndtr": (mpmath.ncdf, lambda r: np.concatenate([r.uniform(-38.4, 9, N // 2),
+                                                        magnitudes(r, N - N // 2, 0, 38.4, 1e-300)])),
+        "ndtri": (_ndtri_mp, lambda r: np.concatenate([r.uniform(0, 1, N // 2),
+                                                       np.exp(r.uniform(-708, -0.7, N - N // 2))])),
     }
 
 
@@ -167,6 +200,39 @@ def test_atan2_within_one_ulp():
                             for y, x in zip(ys, xs)])
     worst = int(np.argmax(errs))
     assert errs.max() <= 1.0, (float(ys[worst]), float(xs[worst]), errs.max())
+
+
+def test_pow_within_one_ulp():
+    rng = np.random.default_rng(18_101)
+    n = N // 2
+    xs = np.concatenate([np.exp(rng.uniform(-700, 700, n)), np.exp(rng.uniform(-3, 3, n))])
+    ys = np.concatenate([rng.uniform(-1, 1, n), rng.uniform(-200, 200, n)])
+    ys[: n] *= 700.0 / np.maximum(np.abs(np.log(xs[: n])), 1.0)    # results over the whole range
+    near1 = 1.0 + rng.uniform(-2.0**-21, 2.0**-20, 200)            # |y| > 2**31 near x = 1
+    xs[-200:] = near1
+    ys[-200:] = rng.uniform(2.0**31, 2.0**40, 200) * rng.choice([-1.0, 1.0], 200)
+    ys[-200:] *= np.minimum(1.0, 600.0 / np.abs(ys[-200:] * np.log(near1)))
+    neg = rng.integers(0, 2, N).astype(bool) & (np.arange(N) < 1000)  # negative x, integer y
+    xs[neg] = -xs[neg]
+    ys[neg] = np.round(ys[neg])
+    got = compiled("pow")(xs, ys)
+    errs = ulp_errors(got, [mpmath.mpf(float(x)) ** mpmath.mpf(float(y)) if x > 0 else
+                            (-1) ** int(y) * mpmath.mpf(-float(x)) ** mpmath.mpf(float(y))
+                            for x, y in zip(xs, ys)])
+    worst = int(np.argmax(errs))
+    assert errs.max() <= 1.0, (float(xs[worst]), float(ys[worst]), errs.max())
+
+
+def test_hypot_within_one_ulp():
+    rng = np.random.default_rng(18_102)
+    xs = np.exp(rng.uniform(-700, 700, N)) * rng.choice([-1.0, 1.0], N)
+    ys = np.clip(xs * np.exp(rng.uniform(-40, 40, N)), -1e307, 1e307) * rng.choice([-1.0, 1.0], N)
+    ys[: N // 2] = magnitudes(rng, N // 2, 0, 1e6, 1e-6)
+    xs[: N // 2] = magnitudes(rng, N // 2, 0, 1e6, 1e-6)
+    got = compiled("hypot")(xs, ys)
+    errs = ulp_errors(got, [mpmath.hypot(mpmath.mpf(float(x)), mpmath.mpf(float(y))) for x, y in zip(xs, ys)])
+    worst = int(np.argmax(errs))
+    assert errs.max() <= 1.0, (float(xs[worst]), float(ys[worst]), errs.max())
 
 
 def test_a_wrong_function_fails_the_accuracy_check():
@@ -206,6 +272,24 @@ NAN = math.nan
     ("tanh", 0.0, 0.0), ("tanh", -0.0, -0.0), ("tanh", INF, 1.0), ("tanh", -INF, -1.0),
     ("tanh", 22.0, 1.0), ("tanh", -30.0, -1.0), ("tanh", 1e300, 1.0), ("tanh", NAN, NAN),
     ("tanh", 5e-324, 5e-324),
+    ("asin", 0.0, 0.0), ("asin", -0.0, -0.0), ("asin", 1.0, math.pi / 2), ("asin", -1.0, -math.pi / 2),
+    ("asin", 1.5, NAN), ("asin", -INF, NAN), ("asin", NAN, NAN),
+    ("acos", 1.0, 0.0), ("acos", -1.0, math.pi), ("acos", 0.0, math.pi / 2), ("acos", -0.0, math.pi / 2),
+    ("acos", 2.0, NAN), ("acos", INF, NAN), ("acos", NAN, NAN),
+    ("log1p", 0.0, 0.0), ("log1p", -0.0, -0.0), ("log1p", -1.0, -INF), ("log1p", -2.0, NAN),
+    ("log1p", INF, INF), ("log1p", -INF, NAN), ("log1p", NAN, NAN), ("log1p", 1e-300, 1e-300),
+    ("sinh", 0.0, 0.0), ("sinh", -0.0, -0.0), ("sinh", INF, INF), ("sinh", -INF, -INF), ("sinh", 711.0, INF),
+    ("sinh", -711.0, -INF), ("sinh", NAN, NAN), ("sinh", 5e-324, 5e-324),
+    ("cosh", 0.0, 1.0), ("cosh", -0.0, 1.0), ("cosh", INF, INF), ("cosh", -INF, INF), ("cosh", 711.0, INF),
+    ("cosh", NAN, NAN),
+    ("erf", 0.0, 0.0), ("erf", -0.0, -0.0), ("erf", INF, 1.0), ("erf", -INF, -1.0), ("erf", 6.0, 1.0),
+    ("erf", NAN, NAN), ("erf", 5e-324, 5e-324),
+    ("erfc", 0.0, 1.0), ("erfc", -0.0, 1.0), ("erfc", INF, 0.0), ("erfc", -INF, 2.0), ("erfc", 30.0, 0.0),
+    ("erfc", -30.0, 2.0), ("erfc", NAN, NAN),
+    ("ndtr", 0.0, 0.5), ("ndtr", -0.0, 0.5), ("ndtr", INF, 1.0), ("ndtr", -INF, 0.0), ("ndtr", 40.0, 1.0),
+    ("ndtr", -40.0, 0.0), ("ndtr", NAN, NAN),
+    ("ndtri", 0.0, -INF), ("ndtri", 1.0, INF), ("ndtri", 0.5, 0.0), ("ndtri", -0.1, NAN), ("ndtri", 1.1, NAN),
+    ("ndtri", -INF, NAN), ("ndtri", NAN, NAN),
 ])
 def test_special_values(name, x, want):
     got = getattr(P, name)(x)
@@ -227,6 +311,43 @@ def test_atan2_quadrants_and_signed_zeros(y, x, want):
     got = P.atan2(y, x)
     assert same(got, want), (y, x, got, want)
     assert same(got, math.atan2(y, x))  # C99 Annex F, as libm
+
+
+@pytest.mark.parametrize("x, y, want", [
+    (2.0, 0.0, 1.0), (NAN, 0.0, 1.0), (NAN, -0.0, 1.0), (1.0, NAN, 1.0), (1.0, INF, 1.0), (-1.0, INF, 1.0),
+    (-1.0, -INF, 1.0), (NAN, 1.0, NAN), (2.0, NAN, NAN), (-8.0, 1.0 / 3.0, NAN), (-1.0, 0.5, NAN),
+    (-2.0, 3.0, -8.0), (-2.0, 2.0, 4.0), (-2.0, -1.0, -0.5), (2.0, 10.0, 1024.0), (10.0, -3.0, 0.001),
+    (0.0, -1.0, INF), (-0.0, -1.0, -INF), (-0.0, -2.0, INF), (-0.0, 3.0, -0.0), (-0.0, 2.5, 0.0),
+    (0.0, 3.0, 0.0), (-0.0, 0.5, 0.0), (INF, -1.0, 0.0), (INF, 0.5, INF), (-INF, 3.0, -INF),
+    (-INF, -3.0, -0.0), (-INF, 2.0, INF), (2.0, 1024.0, INF), (-2.0, 1025.0, -INF), (2.0, -1075.0, 0.0),
+    (2.0, -1074.0, 5e-324), (0.5, INF, 0.0), (0.5, -INF, INF), (2.0, -INF, 0.0), (2.0, INF, INF),
+    (4.0, 0.5, 2.0), (1.0 + 2.0**-30, 2.0**62, INF), (1.0 - 2.0**-30, 2.0**62, 0.0),
+    (1.0 + 2.0**-52, 2.0**70, INF), (1.0 - 2.0**-53, 2.0**70, 0.0), (-1.0, 2.0**60, 1.0),
+])
+def test_pow_special_values(x, y, want):
+    got = P.pow(x, y)
+    assert same(got, want), (x, y, got, want)
+
+
+@pytest.mark.parametrize("x, y, want", [
+    (3.0, 4.0, 5.0), (-3.0, -4.0, 5.0), (0.0, -0.0, 0.0), (INF, NAN, INF), (NAN, -INF, INF), (NAN, 1.0, NAN),
+    (1.0, NAN, NAN), (1e308, 1e308, math.hypot(1e308, 1e308)), (5e-324, 5e-324, 5e-324), (0.0, -2.0, 2.0),
+    (1e300, 1.0, 1e300),
+])
+def test_hypot_special_values(x, y, want):
+    got = P.hypot(x, y)
+    assert same(got, want), (x, y, got, want)
+
+
+def test_normal_tails():
+    """ndtr in the far left tail is tiny and accurate (relative error), and
+    ndtri inverts it."""
+    xs = np.array([-38.0, -37.5, -30.0, -20.0, -10.0, -5.0, 5.0, 8.0])
+    got = compiled("ndtr")(xs)
+    assert got[0] > 0.0
+    assert ulp_errors(got, [mpmath.ncdf(mpmath.mpf(float(x))) for x in xs]).max() <= 1.0
+    back = compiled("ndtri")(got[1:6])               # ndtr(-38) is subnormal: outside ndtri's 1 ulp
+    assert np.allclose(back, xs[1:6], rtol=1e-15, atol=0)
 
 
 def test_exp_subnormal_results_and_log_of_subnormals():
@@ -266,9 +387,21 @@ def test_compiled_equals_pure_python_bitwise():
         assert got.tobytes() == want.tobytes(), name
     ys = magnitudes(rng, 300, 0, 1e6, 1e-6)
     xs = magnitudes(rng, 300, 0, 1e6, 1e-6)
-    got = compiled("atan2")(ys, xs)
-    want = np.array([py["atan2"](float(y), float(x)) for y, x in zip(ys, xs)])
-    assert got.tobytes() == want.tobytes()
+    for name in ("atan2", "hypot", "pow"):
+        a = np.abs(xs) if name == "pow" else xs
+        b = ys / 1e4 if name == "pow" else ys
+        got = compiled(name)(a, b)
+        want = np.array([py[name](float(u), float(v)) for u, v in zip(a, b)])
+        assert got.tobytes() == want.tobytes(), name
+
+
+def test_module_constants_are_assigned_once():
+    """Each UPPER_CASE constant is bound once (a second binding would change
+    another function's coefficients)."""
+    import re
+
+    names = re.findall(r"^([A-Z][A-Z0-9_]*) = ", SRC.read_text(), flags=re.M)
+    assert len(names) == len(set(names)), sorted(n for n in set(names) if names.count(n) > 1)
 
 
 def test_sincos_is_sin_and_cos_bitwise():
@@ -303,22 +436,29 @@ def loop1(f):
     return run
 for name in names1:
     v = xs
-    if name == "log":
+    if name in ("log", "log1p"):
         v = np.abs(xs)
+    elif name in ("asin", "acos", "ndtri"):
+        v = xs / (1.0 + np.abs(xs))
     h.update(loop1(getattr(P, name))(v).tobytes())
 a = xs
 b = xs[::-1].copy()
-@njit
-def at2(a, b):
-    out = np.empty_like(a)
-    for i in range(a.size):
-        out[i] = P.atan2(a[i], b[i])
-    return out
-h.update(at2(a, b).tobytes())
+def loop2(f):
+    @njit
+    def run(a, b):
+        out = np.empty_like(a)
+        for i in range(a.size):
+            out[i] = f(a[i], b[i])
+        return out
+    return run
+h.update(loop2(P.atan2)(a, b).tobytes())
+h.update(loop2(P.hypot)(a, b).tobytes())
+h.update(loop2(P.pow)(np.abs(a), b / 1e4).tobytes())
 print(h.hexdigest())
 """
 
-NAMES1 = ["sin", "cos", "tan", "atan", "exp", "expm1", "log", "tanh"]
+NAMES1 = ["sin", "cos", "tan", "atan", "exp", "expm1", "log", "tanh", "asin", "acos", "log1p", "sinh",
+          "cosh", "erf", "erfc", "ndtr", "ndtri"]
 
 
 def _child_hash(extra_env):
