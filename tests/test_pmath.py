@@ -226,7 +226,8 @@ def test_pow_within_one_ulp():
 def test_hypot_within_one_ulp():
     rng = np.random.default_rng(18_102)
     xs = np.exp(rng.uniform(-700, 700, N)) * rng.choice([-1.0, 1.0], N)
-    ys = np.clip(xs * np.exp(rng.uniform(-40, 40, N)), -1e307, 1e307) * rng.choice([-1.0, 1.0], N)
+    with np.errstate(over="ignore"):
+        ys = np.clip(xs * np.exp(rng.uniform(-40, 40, N)), -1e307, 1e307) * rng.choice([-1.0, 1.0], N)
     ys[: N // 2] = magnitudes(rng, N // 2, 0, 1e6, 1e-6)
     xs[: N // 2] = magnitudes(rng, N // 2, 0, 1e6, 1e-6)
     got = compiled("hypot")(xs, ys)

@@ -55,6 +55,7 @@ TWOM1022 = float.fromhex("0x1p-1022")
 TWOM55 = float.fromhex("0x1p-55")
 TWO64 = float.fromhex("0x1p64")
 TWO66 = float.fromhex("0x1p66")
+TWOM66 = float.fromhex("0x1p-66")
 
 # ---------------------------------------------------------------- helpers
 
@@ -445,7 +446,12 @@ def atan2(y, x):
     else:
         q = ay / ax
         c = 0.0
-        if q < TWO66 and ax > TWOM500 and ax < TWO500 and ay > TWOM500 and ay < TWO500:
+        if q < TWO66 and q > TWOM66:
+            if ax < TWOM500 or ax > TWO500 or ay < TWOM500 or ay > TWO500:
+                # bring both near 1 by the same power of 2 (exact: q >= 2**-66)
+                m, e = math.frexp(max(ax, ay))
+                ax = math.ldexp(ax, -e)
+                ay = math.ldexp(ay, -e)
             # remainder ay - q*ax exactly (Dekker product, no FMA), d = that / ax
             qh, ql = _split(q)
             xh, xl = _split(ax)
