@@ -11,7 +11,9 @@ Speed: ns per call of the compiled pmath function against numba's own
 ``math.*`` (which calls the platform's libm), each a compiled loop over the
 same 100,000 typical arguments, in ``--repeats`` interleaved rounds
 (median of CPU time, which other processes' load moves less than wall
-time; the ratio is pmath / libm).  ``ndtr`` is timed against
+time; the ratio is pmath / libm), once in random order and once sorted:
+random arguments defeat the branch predictor, a simulation's slowly
+varying angles do not.  ``--samples 0`` times only.  ``ndtr`` is timed against
 ``0.5 * math.erfc(-x / sqrt(2))``; ``ndtri`` has no libm counterpart.
 
 Run::
@@ -262,12 +264,23 @@ def accuracy(names, n, workers, seed=18):
     return rows
 
 
-def speed(names, repeats, n=100_000, seed=7):
+def _walk(a):
+    """The same arguments sorted: a slowly varying sequence, as a simulation's
+    angles and states are (branches predicted, unlike random arguments)."""
+    if isinstance(a, tuple):
+        order = np.argsort(a[0], kind="stable")
+        return tuple(np.ascontiguousarray(v[order]) for v in a)
+    return np.sort(a)
+
+
+def speed(names, repeats, n=100_000, seed=7, sort=False):
     rng = np.random.default_rng(seed)
     plans = {}
     for name in names:
         _, _, typical = CASES[name]
         args = typical(rng, n)
+        if sort:
+            args = _walk(args)
         if name == "sincos":
             plans[name] = ((_sincos_pm, _sincos_libm), (args,))
             continue
@@ -310,25 +323,33 @@ def main(argv=None):
     print(f"# pmath: {datetime.date.today()}, {_cpu()}, numba {__import__('numba').__version__}", flush=True)
     print("speed ...", flush=True)
     sp = speed(names, a.repeats)
-    print(f"accuracy over {a.samples:,} arguments each ...", flush=True)
-    acc = accuracy(names, a.samples, a.workers)
+    sps = speed(names, a.repeats, sort=True)
+    acc = {}
+    if a.samples:
+        print(f"accuracy over {a.samples:,} arguments each ...", flush=True)
+        acc = accuracy(names, a.samples, a.workers)
     print()
-    print("| function | range | max ulp | mean ulp | pmath ns/call | libm ns/call | pmath / libm |")
-    print("|---|---|---|---|---|---|---|")
+    print("| function | range | max ulp | mean ulp | pmath ns (random) | libm ns (random) | ratio | "
+          "pmath ns (sorted) | libm ns (sorted) | ratio |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name in names:
         r = acc.get(name)
         s = sp[name]
-        mx = f"{r['max_ulp']:.3f}" if r else "= sin, cos"
+        mx = f"{r['max_ulp']:.3f}" if r else ("= sin, cos" if name == "sincos" else "")
         mean = f"{r['mean_ulp']:.3f}" if r else ""
-        lib = f"{s['libm_ns']:.1f}" if s["libm_ns"] else "n/a"
-        ratio = f"{s['ratio']:.2f}" if s["ratio"] else ""
-        print(f"| {name} | {CASES[name][0]} | {mx} | {mean} | {s['pmath_ns']:.1f} | {lib} | {ratio} |")
-    print(f"\n{a.samples:,} random arguments per function against mpmath (128 bits); speed: medians of "
-          f"{a.repeats} interleaved rounds over 100,000 typical arguments (compiled loops).")
+        cols = []
+        for t in (s, sps[name]):
+            lib = f"{t['libm_ns']:.1f}" if t["libm_ns"] else "n/a"
+            ratio = f"{t['ratio']:.2f}" if t["ratio"] else ""
+            cols.append(f"{t['pmath_ns']:.1f} | {lib} | {ratio}")
+        print(f"| {name} | {CASES[name][0]} | {mx} | {mean} | {cols[0]} | {cols[1]} |")
+    print(f"\n{a.samples:,} random arguments per function against mpmath (128 bits); speed: CPU-time medians "
+          f"of {a.repeats} interleaved rounds over 100,000 typical arguments (compiled loops), in random "
+          f"order and sorted (slowly varying, as along a trajectory).")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump({"date": str(datetime.date.today()), "cpu": _cpu(), "samples": a.samples,
-                       "accuracy": acc, "speed": sp}, fh, indent=1)
+                       "accuracy": acc, "speed": sp, "speed_sorted": sps}, fh, indent=1)
 
 
 if __name__ == "__main__":
