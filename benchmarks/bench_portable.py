@@ -1,6 +1,8 @@
 """The cost of the portable math: this tree against 0.2.0 (libm, NumPy's SIMD ufuncs, ``arcp``).
 
-Two long-lived child processes, one per version (``--baseline`` is a source
+Three long-lived child processes: 0.2.0, this tree with ``WMRTRACK_MATH=libm``
+(libm's functions under the portable math's names, no ``arcp``: what the
+portable math alone costs) and this tree as it is, one per version (``--baseline`` is a source
 tree of 0.2.0, e.g. ``git worktree add /tmp/wmrtrack-0.2.0 v0.2.0`` or commit
 7112865), each compiled and warmed up first; then rounds that interleave the
 two versions, so that load from other processes falls on both alike.  Each
@@ -13,8 +15,8 @@ round measures, in each version:
 * a single run: ``wmrtrack.simulate`` of ``scenarios/paper_uncertain.toml`` (30 s), warm;
 * ``Controller.step`` from Python: µs per call, replaying 6,001 states.
 
-Medians over ``--repeats`` rounds and the ratios this tree / 0.2.0 (goal:
-each <= 1.15).
+Medians over ``--repeats`` rounds and the ratios portable / 0.2.0 (goal:
+each <= 1.15) and portable / libm.
 
 Run::
 
@@ -84,8 +86,8 @@ for line in sys.stdin:
 '''
 
 
-def start(src: Path, samples: int) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(src / "src")}
+def start(src: Path, samples: int, extra: dict) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(src / "src"), **extra}
     proc = subprocess.Popen([sys.executable, "-c", CHILD, str(HERE), str(samples),
                              str(ROOT / "scenarios" / "paper_uncertain.toml")],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env, cwd=src)
@@ -109,8 +111,9 @@ def main(argv=None):
                     help="robots of the engine batch (the cost per robot-step does not depend on it)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
-    versions = {"0.2.0": args.baseline.resolve(), "portable": ROOT}
-    procs = {name: start(src, args.samples) for name, src in versions.items()}
+    versions = {"0.2.0": (args.baseline.resolve(), {}), "libm": (ROOT, {"WMRTRACK_MATH": "libm"}),
+                "portable": (ROOT, {})}
+    procs = {name: start(src, args.samples, env) for name, (src, env) in versions.items()}
     got = {name: {"engine_wall": [], "engine_cpu": [], "single": [], "controller": []} for name in procs}
     for _ in range(args.repeats):
         for what in ("engine", "single", "controller"):
@@ -129,11 +132,12 @@ def main(argv=None):
              "single": "s per simulate", "controller": "us per Controller.step"}
     print(f"# portable math against 0.2.0, {platform.processor() or platform.machine()}, "
           f"load {os.getloadavg()[0]:.1f}, {args.repeats} interleaved rounds, medians")
-    print("| measure | 0.2.0 | portable | ratio | goal <= 1.15 |")
-    print("|---|---:|---:|---:|---|")
+    print("| measure | 0.2.0 | libm, no arcp | portable | portable / 0.2.0 | portable / libm | goal <= 1.15 |")
+    print("|---|---:|---:|---:|---:|---:|---|")
     for k, unit in units.items():
-        a, b = med["0.2.0"][k], med["portable"][k]
-        print(f"| {unit} | {a:.4g} | {b:.4g} | {b / a:.3f} | {'met' if b / a <= 1.15 else 'missed'} |")
+        a, m, b = med["0.2.0"][k], med["libm"][k], med["portable"][k]
+        print(f"| {unit} | {a:.4g} | {m:.4g} | {b:.4g} | {b / a:.3f} | {b / m:.3f} | "
+              f"{'met' if b / a <= 1.15 else 'missed'} |")
     if args.json:
         args.json.write_text(json.dumps({"runs": got, "medians": med}, indent=2))
 

@@ -251,7 +251,7 @@ def test_stage_table_is_remembered_for_read_only_references_only():
     assert grid[:, 7].tolist() == [pmath.cos.py_func(a) for a in ref[:, 2]]  # the portable math's
     assert grid[:, 8].tolist() == [pmath.sin.py_func(a) for a in ref[:, 2]]
     ref[:, 2] += 1.0  # a writable table may change: computed afresh
-    assert np.array_equal(stage_table(ref)[:, 8], np.sin(ref[:, 2]))
+    assert stage_table(ref)[:, 8].tolist() == [pmath.sin.py_func(a) for a in ref[:, 2]]
     frozen = ref.copy()
     frozen.flags.writeable = False
     assert stage_table(frozen) is stage_table(frozen)

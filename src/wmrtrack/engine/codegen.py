@@ -170,8 +170,10 @@ def _versions() -> str:
     import llvmlite
     import numba
 
+    from wmrtrack.model.pmath import MATH
+
     return (f"numba {numba.__version__}, llvmlite {llvmlite.__version__}, numpy {np.__version__}, "
-            f"python {sys.version} {sys.implementation.cache_tag}")
+            f"python {sys.version} {sys.implementation.cache_tag}, math {MATH}")
 
 
 def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):

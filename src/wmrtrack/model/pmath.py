@@ -20,6 +20,10 @@ C99 mechanically: plain functions of float scalars, local variables,
 ``if``/``else``, tuples as results, module-level float constants, no
 tables, no recursion.
 
+Each function is ``njit(pure=True)`` (:mod:`wmrtrack.jit`): its Python and
+compiled forms give the same bits (tested), so a call from Python before
+anything compiled it runs as Python, and ``wmrtrack check`` needs no compiler.
+
 Accuracy (max error in ulps against mpmath, measured, see
 ``benchmarks/bench_pmath.py``) is stated in each docstring.
 Conventions follow C99 Annex F: NaN in gives NaN out, signed zeros kept
@@ -29,6 +33,7 @@ Conventions follow C99 Annex F: NaN in gives NaN out, signed zeros kept
 from __future__ import annotations
 
 import math
+import os
 
 from wmrtrack.jit import njit
 
@@ -60,7 +65,7 @@ TWOM66 = float.fromhex("0x1p-66")
 # ---------------------------------------------------------------- helpers
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _rint(x):
     """x rounded to the nearest integer, ties to even, as a float (exact, any x)."""
     if abs(x) < TWO52:
@@ -70,7 +75,7 @@ def _rint(x):
     return x
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _signbit(x):
     """Whether the sign bit of x is set (-0.0 included, NaN never)."""
     if x < 0.0:
@@ -80,7 +85,7 @@ def _signbit(x):
     return False
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _split(x):
     """Veltkamp split: (hi, lo), hi with 26 significant bits, hi + lo == x exactly
     (|x| < 2**995)."""
@@ -116,7 +121,7 @@ C5 = float.fromhex("0x1.1ee9ebdb4b1c4p-29")
 C6 = float.fromhex("-0x1.8fae9be8838d4p-37")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _rem_pio2(x):
     """x - n*pi/2 = y0 + y1, |y0 + y1| <~ pi/4; returns (n mod 4, y0, y1).
 
@@ -151,7 +156,7 @@ def _rem_pio2(x):
     return int(q), y0, y1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _ksin(x, y, iy):
     """sin(x + y) on [-pi/4, pi/4]; y the tail of x, used when iy != 0 (fdlibm k_sin)."""
     z = x * x
@@ -163,7 +168,7 @@ def _ksin(x, y, iy):
     return x - ((z * (0.5 * y - v * r) - y) - v * S1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _kcos(x, y):
     """cos(x + y) on [-pi/4, pi/4], y the tail of x (fdlibm k_cos)."""
     z = x * x
@@ -174,7 +179,7 @@ def _kcos(x, y):
     return w + (((1.0 - w) - hz) + (z * r - x * y))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def sin(x):
     """sin(x).  Max error 0.9 ulp for |x| <= 2**20 (measured, see module doc).
 
@@ -198,7 +203,7 @@ def sin(x):
     return -_kcos(y0, y1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def cos(x):
     """cos(x).  Max error 0.9 ulp for |x| <= 2**20 (measured, see module doc).
 
@@ -221,7 +226,7 @@ def cos(x):
     return _ksin(y0, y1, 1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def sincos(x):
     """(sin(x), cos(x)), bit for bit equal to ``(sin(x), cos(x))``, one reduction."""
     ax = abs(x)
@@ -265,7 +270,7 @@ PIO4LO = float.fromhex("0x1.1a62633145c07p-55")
 TAN_BIG = float.fromhex("0x1.59428p-1")    # 0.6744 (high word 0x3FE59428)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _ktan(x, y, odd):
     """tan(x + y) if odd == 0 else -1/tan(x + y), on [-pi/4, pi/4] (fdlibm k_tan)."""
     big = abs(x) >= TAN_BIG
@@ -300,7 +305,7 @@ def _ktan(x, y, odd):
     return a0 + a * (1.0 + a0 * w0 + a0 * v)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def tan(x):
     """tan(x).  Max error 0.9 ulp for |x| <= 2**20 (measured, see module doc).
 
@@ -346,7 +351,7 @@ PIO2 = float.fromhex("0x1.921fb54442d18p+0")
 PI3O4 = float.fromhex("0x1.2d97c7f3321d2p+1")      # 3*pi/4 rounded
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _atan_parts(x, c):
     """atan(x + d) = hi + lo (|lo| < 0.07 |hi|), for finite 0 <= x < 2**66;
     c = d / (1 + x*x) is a small correction (0.0 for atan(x) itself)."""
@@ -383,7 +388,7 @@ def _atan_parts(x, c):
     return hi, -(((t * (s1 + s2) - lo) - t) - c)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def atan(x):
     """atan(x), whole line.  Max error 0.6 ulp (measured).  atan(+-inf) = +-pi/2
     (rounded), atan(-0.0) = -0.0."""
@@ -400,7 +405,7 @@ def atan(x):
     return z
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def atan2(y, x):
     """atan2(y, x) in [-pi, pi], C99 Annex F special cases (signed zeros give
     the quadrant: atan2(+-0, -0) = +-pi, atan2(+-0, +0) = +-0, infinities).
@@ -496,7 +501,7 @@ TWO500 = float.fromhex("0x1p500")
 TWO1023 = float.fromhex("0x1p1023")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def exp(x):
     """exp(x), whole line.  Max error 0.8 ulp (measured; results in the
     subnormal range are rounded once more).  exp(x) = inf for
@@ -546,7 +551,7 @@ Q5 = float.fromhex("-0x1.afdb76e09c32dp-23")
 EXPM1_BIG = float.fromhex("0x1.3687ap+5")             # 56 ln2 (0x4043687A)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def expm1(x):
     """exp(x) - 1, accurate near 0.  Max error 0.9 ulp (measured), whole line.
     expm1(-inf) = -1, expm1(inf) = inf, expm1(-0.0) = -0.0."""
@@ -622,7 +627,7 @@ EXPC12 = float.fromhex("0x1.1eed8eff8d898p-29")
 EXPC13 = float.fromhex("0x1.6124613a86d09p-33")     # 1/13!
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _exp_dd(xh, xl):
     """exp(xh + xl) = (hi + lo) * 2**k, hi + lo in [0.7, 1.42], relative error
     about 2**-60 (|xh| < 746, |xl| <= ulp(xh)).  Returns (hi, lo, k).
@@ -668,7 +673,7 @@ LG7 = float.fromhex("0x1.2f112df3e5244p-3")
 TWOM20 = float.fromhex("0x1p-20")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def log(x):
     """Natural logarithm.  Max error 0.9 ulp (measured), whole line (subnormals
     included).  log(+-0) = -inf, log(x < 0) = NaN, log(inf) = inf."""
@@ -723,7 +728,7 @@ TH9 = float.fromhex("0x1.64fd88e9900a5p-14")
 TH10 = float.fromhex("-0x1.59a834187ce22p-16")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def tanh(x):
     """tanh(x), whole line.  Max error 0.7 ulp (measured).  tanh(+-inf) = +-1,
     exactly +-1 for |x| >= 22, tanh(-0.0) = -0.0.
@@ -781,7 +786,7 @@ ASIN_NEAR1 = float.fromhex("0x1.f3333p-1")      # 0.975 (high word 0x3FEF3333)
 TWOM57 = float.fromhex("0x1p-57")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _asin_r(t):
     """(asin(sqrt(t))/sqrt(t) - 1) style rational of fdlibm: p/q."""
     p = t * (PS0 + t * (PS1 + t * (PS2 + t * (PS3 + t * (PS4 + t * PS5)))))
@@ -789,7 +794,7 @@ def _asin_r(t):
     return p / q
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def asin(x):
     """asin(x) on [-1, 1] (NaN outside).  Max error 0.8 ulp (measured).
     asin(-0.0) = -0.0."""
@@ -819,7 +824,7 @@ def asin(x):
     return t
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def acos(x):
     """acos(x) on [-1, 1] (NaN outside), in [0, pi].  Max error 0.8 ulp (measured)."""
     ax = abs(x)
@@ -851,7 +856,7 @@ def acos(x):
 
 # ------------------------------------------------------------------ log1p
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def log1p(x):
     """log(1 + x), accurate near 0.  Max error 0.8 ulp (measured), x > -1;
     log1p(-1) = -inf, NaN below, log1p(-0.0) = -0.0."""
@@ -911,7 +916,7 @@ SHC13 = float.fromhex("0x1.6124613a86d09p-33")
 SHC15 = float.fromhex("0x1.ae7f3e733b81fp-41")     # 1/15!
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _exp_pair(ax):
     """exp(ax) and exp(-ax) as double-doubles (eh, el, rh, rl), 0 <= ax <= 22."""
     hi, lo, k = _exp_dd(ax, 0.0)
@@ -925,7 +930,7 @@ def _exp_pair(ax):
     return eh, el, q, q * (rho - q * el)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def sinh(x):
     """sinh(x), whole line.  Max error 0.6 ulp (measured).  sinh(+-inf) = +-inf,
     sinh(-0.0) = -0.0, inf beyond 710.47...
@@ -957,7 +962,7 @@ def sinh(x):
     return z
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def cosh(x):
     """cosh(x), whole line.  Max error 0.6 ulp (measured).  cosh(+-inf) = inf,
     inf beyond 710.47..."""
@@ -986,7 +991,7 @@ TWO510 = float.fromhex("0x1p510")
 TWOM450 = float.fromhex("0x1p-450")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _sq(x):
     """x*x = hi + lo (lo the rounding error, exact for |x| in [2**-450, 2**510])."""
     xh, xl = _split(x)
@@ -995,7 +1000,7 @@ def _sq(x):
     return hi, lo
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def hypot(x, y):
     """sqrt(x*x + y*y) without overflow or underflow.  Max error 0.8 ulp
     (measured), whole plane.  hypot(+-inf, NaN) = inf (C99)."""
@@ -1092,7 +1097,7 @@ ERF_B3 = float.fromhex("0x1.6db6ep+1")              # 1/0.35 (high word 0x4006DB
 ERFC_B3 = float.fromhex("0x1.6db6dp+1")             # 1/0.35 (high word 0x4006DB6D)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _erf_small(x):
     """y with erf(x) = x + x*y, |x| < 0.84375 (fdlibm)."""
     z = x * x
@@ -1101,7 +1106,7 @@ def _erf_small(x):
     return r / s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _erf_mid(ax):
     """P/Q with erf(ax) = ERX + P/Q, 0.84375 <= ax < 1.25 (fdlibm)."""
     s = ax - 1.0
@@ -1110,7 +1115,7 @@ def _erf_mid(ax):
     return p / q
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _erf_mid_dd(ax):
     """P/Q of _erf_mid as h + l: the last two Horner steps of P, the last of Q
     and the quotient in double-double (erfc cancels against them)."""
@@ -1147,7 +1152,7 @@ def _erf_mid_dd(ax):
     return h, rem / qh
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _dd_step(ph, pl, sh, sl, c):
     """(ph + pl) * (sh + sl) + c as a double-double (one Horner step)."""
     m, me = _dd_mul(ph, pl, sh)
@@ -1158,7 +1163,7 @@ def _dd_step(ph, pl, sh, sl, c):
     return h, e + me
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _erfc_ra_dd(ax, lo):
     """R/S of fdlibm's erfc on [1.25, 1/0.35) as h + l: s = 1/x**2 and both
     Horner schemes in double-double (R/S reaches 0.2 there, and a double's
@@ -1193,7 +1198,7 @@ def _erfc_ra_dd(ax, lo):
     return q, rem / th
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _erfc_big(ax, lo):
     """erfc(ax + lo) for 1.25 <= ax < 28, lo a tail (|lo| <= ulp(ax)): fdlibm's
     exp(-x*x - 0.5625 + R/S)/x with the exponent and the exponential in
@@ -1224,7 +1229,7 @@ def _erfc_big(ax, lo):
     return math.ldexp(q0 + rem / ax, k)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def erf(x):
     """Error function.  Max error 1 ulp (measured, see module doc).
     erf(+-inf) = +-1, erf(-0.0) = -0.0."""
@@ -1273,7 +1278,7 @@ ERFT15 = float.fromhex("-0x1.bc6250fb14231p-46")
 ERFT16 = float.fromhex("0x1.a173a167fba4dp-50")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _dd_mul(ah, al, b):
     """(ah + al) * b as a double-double (Dekker's product, no FMA)."""
     p = ah * b
@@ -1283,7 +1288,7 @@ def _dd_mul(ah, al, b):
     return p, e + al * b
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _erf_series_dd(x):
     """erf(x) = h + l for 0.5 <= x < 0.84375, relative error about 2**-60
     (where fdlibm's rational is too coarse for erfc's cancellation)."""
@@ -1308,7 +1313,7 @@ def _erf_series_dd(x):
     return eh, el + ph * ERFK_L
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _erfc_dd(x, lo):
     """erfc(x + lo) = h + l for |x| < 1.25 (x not NaN), lo a small tail of x.
 
@@ -1351,7 +1356,7 @@ def _erfc_dd(x, lo):
     return 1.0 + (ERX + (_erf_mid(ax) - lo)), 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _erfc2(x, lo):
     """erfc(x + lo), lo a small tail of x (0.0 for erfc(x) itself)."""
     if x != x:
@@ -1371,7 +1376,7 @@ def _erfc2(x, lo):
     return 2.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def erfc(x):
     """Complementary error function 1 - erf(x), accurate for large x (down to
     subnormal results).  Max error 1 ulp (measured, see module doc)."""
@@ -1406,7 +1411,7 @@ SQRT3O2_B = 1.0 + float.fromhex("0x3988F") * float.fromhex("0x1p-20")    # ~sqrt
 SQRT3_B = 1.0 + float.fromhex("0xBB67A") * float.fromhex("0x1p-20")      # ~sqrt(3)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _yisint(y):
     """0: y not an integer, 1: odd integer, 2: even integer (y finite, nonzero)."""
     ay = abs(y)
@@ -1421,7 +1426,7 @@ def _yisint(y):
     return 2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def pow(x, y):
     """x**y, C99 Annex F special cases: pow(x, +-0) = 1 and pow(1, y) = 1
     even for NaN, pow(-1, +-inf) = 1, (x < 0)**non-integer = NaN, signed
@@ -1632,7 +1637,7 @@ NDQ2_6 = float.fromhex("0x1.8438cf3f6ccf7p-19")
 NDQ2_7 = float.fromhex("0x1.d29e5b8766b3dp-28")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def ndtr(x):
     """Standard normal CDF, Phi(x) = erfc(-x/sqrt(2))/2, accurate in both tails
     (relative error, down to subnormal results near x = -38.5).  Max error
@@ -1652,7 +1657,7 @@ def ndtr(x):
     return 0.5 * _erfc2(-th, -tl)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def _ndtri0(p):
     """cephes' ndtri for 0 < p < 1: the central part (exp(-2) < p < 1 - exp(-2))
     assembled in double-double, within 1 ulp; the tails about 1e-6 relative."""
@@ -1693,7 +1698,7 @@ def _ndtri0(p):
     return x
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", pure=True)
 def ndtri(p):
     """Inverse of ndtr: x with ndtr(x) = p, for 0 < p < 1; ndtri(0) = -inf,
     ndtri(1) = inf, NaN outside [0, 1].  cephes' approximation refined by
@@ -1733,3 +1738,14 @@ def ndtri(p):
         r = -r                              # ndtr(x) - p = q - ndtr(-x)
     d = INV_S2PI * exp(-0.5 * x * x)
     return x - r / d
+
+
+MATH = "libm" if os.environ.get("WMRTRACK_MATH") == "libm" else "portable"
+"""``"portable"``, or ``"libm"`` where ``WMRTRACK_MATH=libm`` replaced these
+functions by libm's (:mod:`wmrtrack.model._libm`, for benchmarks only: the
+results then depend on the CPU).  Part of every generated module's cache key."""
+
+if MATH == "libm":
+    from wmrtrack.model import _libm
+
+    globals().update({name: getattr(_libm, name) for name in _libm.NAMES})
