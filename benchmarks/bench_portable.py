@@ -29,9 +29,11 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -111,8 +113,12 @@ def main(argv=None):
                     help="robots of the engine batch (the cost per robot-step does not depend on it)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
-    versions = {"0.2.0": (args.baseline.resolve(), {}), "libm": (ROOT, {"WMRTRACK_MATH": "libm"}),
-                "portable": (ROOT, {})}
+    # libm's functions compile into caches of their own: numba keys a cached
+    # function by its file, not by what the names it calls stood for
+    scratch = Path(tempfile.mkdtemp(prefix="bench-portable-libm-"))
+    libm = {"WMRTRACK_MATH": "libm", "NUMBA_CACHE_DIR": str(scratch / "numba"),
+            "WMRTRACK_CACHE_DIR": str(scratch / "wmrtrack")}
+    versions = {"0.2.0": (args.baseline.resolve(), {}), "libm": (ROOT, libm), "portable": (ROOT, {})}
     procs = {name: start(src, args.samples, env) for name, (src, env) in versions.items()}
     got = {name: {"engine_wall": [], "engine_cpu": [], "single": [], "controller": []} for name in procs}
     for _ in range(args.repeats):
@@ -127,6 +133,7 @@ def main(argv=None):
     for proc in procs.values():
         proc.stdin.close()
         proc.wait()
+    shutil.rmtree(scratch, ignore_errors=True)
     med = {name: {k: statistics.median(v) for k, v in d.items()} for name, d in got.items()}
     units = {"engine_wall": "ns/robot-step (wall)", "engine_cpu": "ns/robot-step (CPU)",
              "single": "s per simulate", "controller": "us per Controller.step"}

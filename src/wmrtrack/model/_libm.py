@@ -3,7 +3,9 @@
 ``WMRTRACK_MATH=libm`` in the environment makes :mod:`wmrtrack.model.pmath`
 export these instead of its own (``benchmarks/bench_portable.py`` measures
 the portable math against libm side by side).  Results then depend on the
-CPU again; nothing else uses this module.
+CPU again; nothing else uses this module.  Run it with a numba cache folder
+of its own (``NUMBA_CACHE_DIR``): numba keys a cached function by its file,
+not by which function a name it calls stood for.
 """
 
 import math
