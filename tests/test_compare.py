@@ -46,8 +46,7 @@ def small(tmp_path_factory):
     out = root / "out"
     assert main(["compare", str(spec), "--out", str(out)]) == 0
     with (out / "compare.csv").open() as fh:
-        assert fh.readline().startswith("# wmrtrack ")  # the environment that wrote it
-        rows = list(csv.DictReader(fh))
+        rows = list(csv.DictReader(fh))  # the header first
     return out, rows, spec
 
 
@@ -56,7 +55,7 @@ def test_compare_writes_the_files_with_one_row_per_run(small):
     assert sorted(p.name for p in out.iterdir()) == sorted(compare.OUTPUT_FILES)
     assert (out / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with (out / "compare.csv").open() as fh:
-        header = next(csv.reader(line for line in fh if not line.startswith("#")))
+        header = next(csv.reader(fh))
     assert header == [*compare.KEY_COLUMNS, *METRIC_NAMES, *STEADY_NAMES, "status", "message"]
     keys = [(r["steering"], r["velocity"], r["reference"], r["condition"]) for r in rows]
     assert keys == [("ailon", v, ref, c) for v in ("ismc", "ctc") for ref in ("paper", "circle")

@@ -130,7 +130,7 @@ def test_cli_writes_mujoco_rows_and_a_spec_that_reads_back(tmp_path, both):
     # instability check and the state limit trips first depends on round-off)
     message = next(r["message"] for r in result.rows if (r["velocity"], r["condition"]) == ("ctc", "mujoco"))
     assert "## `paper` — `mujoco`" in text and f"diverged: {message}" in text and " at t = " in message
-    rows = (out / "compare.csv").read_text().splitlines()[1:]  # after the environment line
+    rows = (out / "compare.csv").read_text().splitlines()
     assert len(rows) == 1 + len(result.rows)
     assert rows[2].startswith("ailon,ismc,paper,mujoco,") and repr(result.rows[1]["ise"]) in rows[2]
     # the MuJoCo runs on worker processes: the same file

@@ -17,10 +17,7 @@ ROOT = Path(__file__).parents[1]
 
 
 def _same_text(path: Path, golden: Path):
-    lines = path.read_text().splitlines()
-    if lines and lines[0].startswith("# wmrtrack "):  # the environment that wrote it, not a number
-        lines = lines[1:]
-    new, old = lines, golden.read_text().splitlines()
+    new, old = path.read_text().splitlines(), golden.read_text().splitlines()
     diff = [(k, a, b) for k, (a, b) in enumerate(zip(new, old)) if a != b]
     assert len(new) == len(old) and not diff, (
         f"{golden.name} changed: {len(diff)} lines differ, first: {diff[:1]}")

@@ -93,8 +93,7 @@ def test_same_seed_gives_bit_identical_samples_csv_whatever_chunk_pieces_and_thr
         texts.append(mc.to_csv(tmp_path / f"samples{k}.csv").read_bytes())
     assert all(t == texts[0] for t in texts[1:])
     rows = texts[0].decode().splitlines()
-    assert rows[0].startswith("# wmrtrack ")  # the environment, then the table
-    rows = rows[1:]
+    assert rows[0].startswith("sample,child_seed,")  # the header first
     assert len(rows) == 71 and rows[1].startswith("0,3:0,")
 
 
@@ -282,7 +281,7 @@ def test_cli_writes_every_file(tmp_path):
     r = invoke("montecarlo", path, "--samples", 20, "--seed", 9, "--out", out, "--quiet")
     assert r.code == 0, r.err
     assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)
-    rows = (out / "samples.csv").read_text().splitlines()[1:]  # after the environment line
+    rows = (out / "samples.csv").read_text().splitlines()
     header = rows[0].split(",")
     assert len(rows) == 21 and header[:5] == ["sample", "child_seed", "plant.mass_scale",
                                               "initial.x", "velocity.k1"]

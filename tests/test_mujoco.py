@@ -212,8 +212,7 @@ def test_wmrtrack_run_writes_the_usual_outputs(tmp_path):
     assert {p.name for p in (tmp_path / "out").iterdir()} >= {"timeseries.csv", "metrics.json",
                                                                "scenario.toml"}
     lines = (tmp_path / "out" / "timeseries.csv").read_text().splitlines()
-    assert lines[0].startswith("# wmrtrack ")  # the environment, then the header
-    assert lines[1].split(",") == [*CHANNELS, "slip_l", "slip_r", "lateral"]  # then the slip
+    assert lines[0].split(",") == [*CHANNELS, "slip_l", "slip_r", "lateral"]  # the header, with the slip
     from wmrtrack import load_result
 
     back = load_result(tmp_path / "out")  # read back: a MujocoResult, equal to the run

@@ -5,6 +5,7 @@ envelopes the figures are drawn from."""
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 from pathlib import Path
@@ -81,22 +82,26 @@ def test_equality_sees_one_flipped_bit_and_nan_metrics_are_equal(result):
         dataclasses.replace(result, data={**result.data, "t": 0.0 * result.t})
 
 
-def test_csv_is_shortest_round_trip_text_after_the_environment_line(result, tmp_path):
+def test_csv_is_shortest_round_trip_text_after_the_header(result, tmp_path):
     path = _odd(result).to_csv(tmp_path / "ts.csv")
     lines = path.read_text().splitlines()
-    assert lines[0] == f"# {one_line()}"
-    assert lines[1].split(",") == list(CHANNELS)
-    assert len(lines) == 2 + len(result.t)
+    assert lines[0].split(",") == list(CHANNELS)  # the header first (RFC 4180)
+    assert len(lines) == 1 + len(result.t)
     q = CHANNELS.index("s1")
-    cells = [line.split(",")[q] for line in lines[2:2 + len(SPECIAL)]]
+    cells = [line.split(",")[q] for line in lines[1:1 + len(SPECIAL)]]
     assert all(len(c) <= len(repr(float(v))) for c, v in zip(cells, SPECIAL))  # no 17-digit padding
     assert [float(c) for c in cells][:2] == [0.0, -0.0] and cells[1].startswith("-")
-    # other readers skip the first line as told in the docs
+    # readers that know nothing of wmrtrack open it as it is
     import pandas as pd
 
-    frame = pd.read_csv(path, comment="#")
+    frame = pd.read_csv(path)
+    assert tuple(frame.columns) == CHANNELS
     assert np.array_equal(frame["e1"].to_numpy(), result["e1"])
-    table = np.loadtxt(path, delimiter=",", skiprows=2)
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        assert tuple(reader.fieldnames) == CHANNELS
+        assert float(next(reader)["x"]) == result["x"][0]
+    table = np.loadtxt(path, delimiter=",", skiprows=1)
     assert np.array_equal(table[:, CHANNELS.index("omega_e")], result["omega_e"])
 
 
@@ -277,7 +282,7 @@ def test_run_records_the_environment_in_every_file(tmp_path):
     _, env = timeseries.read_timeseries(tmp_path / "parquet" / "timeseries.parquet")
     assert env == environment()
     _, env = timeseries.read_timeseries(tmp_path / "csv" / "timeseries.csv")
-    assert env == one_line()
+    assert env is None  # the header first; the environment is in metrics.json
     line = one_line()
     for key in ("wmrtrack", "numba", "numpy", "python", "cpu"):
         assert f"{key} {environment()[key]}" in line
@@ -289,7 +294,7 @@ def test_montecarlo_compare_tune_and_reproduce_record_the_environment(tmp_path):
                   '"plant.mass_scale" = { uniform = [0.9, 1.1] }\n')
     assert invoke("montecarlo", mc, "--out", tmp_path / "mc", "-q").code == 0
     assert json.loads((tmp_path / "mc" / "summary.json").read_text())["environment"] == environment()
-    assert (tmp_path / "mc" / "samples.csv").read_text().splitlines()[0] == f"# {one_line()}"
+    assert (tmp_path / "mc" / "samples.csv").read_text().startswith("sample,child_seed,")
     pngs = sorted((tmp_path / "mc").glob("*.png"))
     assert pngs and all(_png_description(p) == one_line() for p in pngs)
 
@@ -297,7 +302,9 @@ def test_montecarlo_compare_tune_and_reproduce_record_the_environment(tmp_path):
     spec.write_text('steering = ["ailon"]\nvelocity = ["ismc"]\nreference = ["graph"]\n'
                     '[simulation]\nt_final = 2.0\ndt = 0.01\nt_settle = 1.0\n[condition.nominal]\n')
     assert invoke("compare", spec, "--out", tmp_path / "cmp", "-q").code == 0
-    assert (tmp_path / "cmp" / "compare.csv").read_text().splitlines()[0] == f"# {one_line()}"
+    assert (tmp_path / "cmp" / "compare.csv").read_text().startswith("steering,velocity,")
+    summary = json.loads((tmp_path / "cmp" / "summary.json").read_text())
+    assert summary["environment"] == environment() and summary["runs"] == 1 and summary["ok"] == 1
     assert _png_description(tmp_path / "cmp" / "compare.png") == one_line()
 
     tune = tmp_path / "tune.toml"
@@ -306,7 +313,7 @@ def test_montecarlo_compare_tune_and_reproduce_record_the_environment(tmp_path):
     r = invoke("tune", tune, "--out", tmp_path / "tune", "-q")
     assert r.code == 0, r.err
     assert json.loads((tmp_path / "tune" / "summary.json").read_text())["environment"] == environment()
-    assert (tmp_path / "tune" / "history.csv").read_text().splitlines()[0] == f"# {one_line()}"
+    assert (tmp_path / "tune" / "history.csv").read_text().startswith("stage,generation,candidate,")
     pngs = sorted((tmp_path / "tune").glob("*.png"))
     assert pngs and all(_png_description(p) == one_line() for p in pngs)
 

@@ -136,8 +136,6 @@ def test_to_csv_round_trips_every_channel(result, tmp_path):
     path = result.to_csv(tmp_path / "ts.csv")
     with path.open() as fh:
         rows = list(csv.reader(fh))
-    assert rows[0][0].startswith("# wmrtrack ")  # the environment line, then the header
-    rows = rows[1:]
     assert tuple(rows[0]) == CHANNELS
     assert len(rows) - 1 == len(result.t) == round(T_FINAL / 0.002) + 1
     table = np.array(rows[1:], dtype=float)

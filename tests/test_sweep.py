@@ -350,7 +350,7 @@ def test_the_outputs_record_the_versions_and_the_figure_is_drawn(tmp_path):
     assert json.loads(pq.read_schema(shard).metadata[b"wmrtrack.environment"]) == env
     assert env["numba"] in (out / "scenario.toml").read_text().splitlines()[0]
     first = (out / "points.csv").read_text().splitlines()[0]
-    assert first.startswith("# wmrtrack ") and env["numba"] in first and env["cpu"] in first
+    assert first.startswith("point,")  # the header first; the environment is in summary.json
     from PIL import Image
 
     img = Image.open(out / "sweep.png")

@@ -259,9 +259,7 @@ def test_cli_writes_every_file_and_the_same_seed_gives_the_same_tuned_toml(tmp_p
     assert (a / "tuned.toml").read_bytes() == (b / "tuned.toml").read_bytes()
     tuned = load_scenario(a / "tuned.toml")  # runnable and checkable as it is
     assert invoke("check", a / "tuned.toml").code == 0
-    rows = (a / "history.csv").read_text().splitlines()
-    assert rows[0].startswith("# wmrtrack ")  # the environment, then the table
-    rows = rows[1:]
+    rows = (a / "history.csv").read_text().splitlines()  # the header first
     assert len(rows) == 1 + 8 + 3 and rows[0].startswith("stage,generation,candidate,steering.gamma,velocity.eps2")
     best = min((line.split(",") for line in rows[1:]), key=lambda c: float(c[-2]) if c[0] == "confirm" else math.inf)
     assert (tuned.steering.gamma, tuned.velocity.eps2) == (float(best[3]), float(best[4]))
@@ -300,7 +298,7 @@ def test_ctrl_c_writes_the_best_so_far_marked_interrupted_and_exits_130(tmp_path
     assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)
     assert '"interrupted": true' in (out / "summary.json").read_text()
     assert (out / "tuned.toml").read_text().startswith("# Tuned by `wmrtrack tune` (interrupted = true")
-    rows = (out / "history.csv").read_text().splitlines()[2:]  # after the environment and header
+    rows = (out / "history.csv").read_text().splitlines()[1:]  # after the header
     assert 4 <= len(rows) <= 8 and all(row.startswith("search,") for row in rows)  # one or two generations
     load_scenario(out / "tuned.toml")
 

@@ -61,8 +61,7 @@ def test_compare_runs_the_registered_law_beside_the_package_laws(tmp_path):
                     '[condition.nominal]\n')
     r = invoke("compare", spec, "--out", tmp_path / "cmp", "-q")
     assert r.code == 0, r.err
-    rows = list(csv.DictReader(line for line in (tmp_path / "cmp" / "compare.csv").open()
-                               if not line.startswith("#")))
+    rows = list(csv.DictReader((tmp_path / "cmp" / "compare.csv").open()))
     damped = [row for row in rows if row["velocity"] == "damped"]
     assert len(damped) == 1 and damped[0]["status"] == "ok"
     ref = _expected(4.0)
@@ -75,8 +74,7 @@ def test_montecarlo_varies_the_registered_law_parameter(tmp_path):
                     '[montecarlo.vary]\n"velocity.gain" = { uniform = [2.0, 8.0] }\n')
     r = invoke("montecarlo", path, "--out", tmp_path / "mc", "-q")
     assert r.code == 0, r.err
-    rows = list(csv.DictReader(line for line in (tmp_path / "mc" / "samples.csv").open()
-                               if not line.startswith("#")))
+    rows = list(csv.DictReader((tmp_path / "mc" / "samples.csv").open()))
     assert [row["status"] for row in rows] == ["ok"] * 6
     gains = np.array([float(row["velocity.gain"]) for row in rows])
     assert ((2.0 <= gains) & (gains < 8.0)).all() and np.ptp(gains) > 0

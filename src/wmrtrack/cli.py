@@ -243,7 +243,7 @@ def reproduce(out, force):
 @click.argument("spec", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path),
               default=Path("results/compare"), show_default=True,
-              help="Folder to write compare.csv, compare.md, compare.png and spec.toml into.")
+              help="Folder to write compare.csv, summary.json, compare.md, compare.png and spec.toml into.")
 @click.option("--force", is_flag=True, help="Replace a non-empty output folder that is not an "
               "earlier compare result.")
 @executor_options

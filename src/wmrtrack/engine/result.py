@@ -171,12 +171,12 @@ class Result:
         return write_parquet(path, self.data, environment())
 
     def to_csv(self, path) -> Path:
-        """Write the time series as CSV: a ``# `` line naming the environment,
-        the header row, then shortest round-trip floats; returns the path."""
-        from wmrtrack.provenance import one_line
+        """Write the time series as CSV: the header row, then shortest
+        round-trip floats; returns the path.  (The environment goes in
+        metrics.json, written by :meth:`save`.)"""
         from wmrtrack.report.timeseries import write_csv
 
-        return write_csv(path, self.data, one_line())
+        return write_csv(path, self.data)
 
     def to_pandas(self):
         """The time series as a pandas DataFrame (needs pandas).

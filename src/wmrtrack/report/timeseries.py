@@ -9,12 +9,13 @@ sign bit):
   byte-stream-split encoding, one row group per chunk; the key
   ``wmrtrack.provenance`` of the schema metadata holds
   :func:`wmrtrack.provenance.environment` as JSON.
-* CSV: a ``# `` first line with :func:`wmrtrack.provenance.one_line`, the
-  header row, then one row per sample with each float in its shortest
-  round-trip form (Arrow's CSV writer; two chunks are formatted at once on
-  two threads, which Arrow runs without the GIL).  Readers skip the first
-  line: ``pandas.read_csv(path, comment="#")``,
-  ``numpy.loadtxt(path, delimiter=",", skiprows=2)``.
+* CSV (RFC 4180): the header row first, then one row per sample with each
+  float in its shortest round-trip form (Arrow's CSV writer; two chunks are
+  formatted at once on two threads, which Arrow runs without the GIL).  Any
+  reader opens it as it is: ``pandas.read_csv(path)``, ``csv.DictReader``,
+  ``numpy.loadtxt(path, delimiter=",", skiprows=1)``.  The environment is in
+  the folder's metrics.json.  Files of wmrtrack 0.2.0, which put a ``# ``
+  environment line before the header, are still read.
 
 pyarrow is imported here only.
 """
@@ -108,15 +109,13 @@ def _csv_text(columns, lo, hi):
     return sink.getvalue()
 
 
-def write_csv(path, columns: Mapping[str, np.ndarray], comment: str | None = None) -> Path:
-    """Write ``columns`` to ``path`` as CSV, ``# comment`` first if given."""
+def write_csv(path, columns: Mapping[str, np.ndarray]) -> Path:
+    """Write ``columns`` to ``path`` as CSV, the header row first."""
     path = Path(path)
     n = _length(columns)
     rows = CSV_CHUNK_ROWS
     starts = range(0, n, rows)
     with path.open("wb") as fh:
-        if comment is not None:
-            fh.write(f"# {comment}\n".encode())
         fh.write((",".join(columns) + "\n").encode())
         with ThreadPoolExecutor(max_workers=2) as pool:
             pending = []
@@ -136,8 +135,9 @@ class TimeseriesError(ValueError):
 def read_timeseries(path) -> tuple[dict[str, np.ndarray], dict | None]:
     """(columns, environment) of a file written by :func:`write_parquet` or
     :func:`write_csv` (the format from its suffix); ``environment`` is the
-    recorded environment (a dict from Parquet, the ``# `` line from CSV), or
-    None when the file records none.  Raises :class:`TimeseriesError`."""
+    recorded environment (a dict from Parquet; from CSV the ``# `` line of a
+    0.2.0 file, as a string), or None when the file records none (a CSV of
+    later versions: its environment is in metrics.json).  Raises :class:`TimeseriesError`."""
     import pyarrow as pa
 
     path = Path(path)
@@ -153,7 +153,8 @@ def read_timeseries(path) -> tuple[dict[str, np.ndarray], dict | None]:
 
 
 def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], str | None]:
-    """Every column as float64 (so that "-0" stays -0.0), after the ``# `` line."""
+    """Every column as float64 (so that "-0" stays -0.0); a 0.2.0 file's ``# ``
+    first line is skipped and returned."""
     import pyarrow as pa
     import pyarrow.csv as pcsv
 

@@ -23,7 +23,7 @@ from wmrtrack.scenario.validation import (
 )
 from wmrtrack.studies.compare.spec import CompareSpec, on_mujoco
 
-OUTPUT_FILES = ("compare.csv", "compare.md", "compare.png", "spec.toml")
+OUTPUT_FILES = ("compare.csv", "summary.json", "compare.md", "compare.png", "spec.toml")
 KEY_COLUMNS = ("steering", "velocity", "reference", "condition")
 
 METRIC_COLUMNS = METRIC_NAMES + STEADY_NAMES

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 from pathlib import Path
 
@@ -26,13 +27,11 @@ MD_COLUMNS = {
 
 
 def write_csv(rows, path) -> Path:
-    """compare.csv: a ``# `` line naming the environment (:func:`wmrtrack.provenance.one_line`),
-    then key columns, one column per metric (empty when not ok), status, message."""
-    from wmrtrack.provenance import one_line
-
+    """compare.csv: the header, then one row per run: key columns, one column
+    per metric (empty when not ok), status, message.  The environment is in
+    the summary.json beside it (:func:`summary`)."""
     path = Path(path)
     with path.open("w", newline="") as fh:
-        fh.write(f"# {one_line()}\n")
         w = csv.writer(fh)
         w.writerow([*KEY_COLUMNS, *METRIC_COLUMNS, "status", "message"])
         for r in rows:
@@ -40,6 +39,29 @@ def write_csv(rows, path) -> Path:
                         *("" if not math.isfinite(r[m]) else repr(r[m]) for m in METRIC_COLUMNS),
                         r["status"], r["message"]])
     return path
+
+
+def summary(result: CompareResult) -> dict:
+    """summary.json beside compare.csv: the runs, how many failed (by status), the
+    spec's labels and time base, and the environment that wrote it."""
+    from wmrtrack.provenance import environment
+
+    spec, sim = result.spec, result.spec.simulation
+    failures: dict[str, int] = {}
+    for r in result.rows:
+        if r["status"] != "ok":
+            failures[r["status"]] = failures.get(r["status"], 0) + 1
+    return {
+        "runs": len(result.rows),
+        "ok": len(result.rows) - result.n_failed,
+        "failures": failures,
+        "steering": list(spec.steering), "velocity": list(spec.velocity),
+        "reference": list(spec.reference), "condition": list(spec.condition),
+        "simulation": {"t_final": sim.t_final, "dt": sim.dt, "t_settle": sim.t_settle,
+                       "settle_tolerance": sim.settle_tolerance},
+        "version": __version__,
+        "environment": environment(),
+    }
 
 
 def best_cells(rows, columns) -> set[tuple[int, str]]:
@@ -101,10 +123,11 @@ def markdown(result: CompareResult) -> str:
 
 
 def write_outputs(result: CompareResult, folder, figures: bool = True) -> Path:
-    """Write compare.csv, compare.md, compare.png and spec.toml into ``folder``."""
+    """Write compare.csv, summary.json, compare.md, compare.png and spec.toml into ``folder``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     write_csv(result.rows, folder / "compare.csv")
+    (folder / "summary.json").write_text(json.dumps(summary(result), indent=2) + "\n", encoding="utf-8")
     (folder / "compare.md").write_text(markdown(result), encoding="utf-8")
     (folder / "spec.toml").write_text(result.spec.to_toml(), encoding="utf-8")
     if figures:

@@ -95,14 +95,12 @@ class MonteCarloResult:
             yield row
 
     def to_csv(self, path) -> Path:
-        """samples.csv: a ``# `` line naming the environment, then sample, child_seed,
-        the varied keys, status, message, :data:`METRIC_COLUMNS`."""
-        from wmrtrack.provenance import one_line
-
+        """samples.csv: the header, then one row per sample: sample, child_seed,
+        the varied keys, status, message, :data:`METRIC_COLUMNS` (the
+        environment is in summary.json)."""
         path = Path(path)
         columns = ["sample", "child_seed", *self.keys, "status", "message", *METRIC_COLUMNS]
         with path.open("w", newline="") as fh:
-            fh.write(f"# {one_line()}\n")
             w = csv.DictWriter(fh, fieldnames=columns)
             w.writeheader()
             for row in self.rows():

@@ -160,13 +160,12 @@ class SweepResult:
         """points.csv, summary.json and sweep.png into ``folder`` (each written whole)."""
         import json
 
-        from wmrtrack.provenance import one_line
         from wmrtrack.studies.sweep.figure import sweep_figure
         from wmrtrack.studies.sweep.store import write_atomic
         from wmrtrack.studies.sweep.tables import points_csv
 
         folder = Path(folder)
-        out = [write_atomic(folder / "points.csv", points_csv(self.points, self.plan.keys, one_line())),
+        out = [write_atomic(folder / "points.csv", points_csv(self.points, self.plan.keys)),
                write_atomic(folder / "summary.json", json.dumps(self.summary(), indent=2) + "\n")]
         out.append(sweep_figure(self, folder / "sweep.png"))
         return out

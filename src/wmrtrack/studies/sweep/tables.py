@@ -67,14 +67,13 @@ def point_rows(samples, keys, values) -> list[dict]:
     return rows
 
 
-def points_csv(rows, keys, header: str) -> str:
-    """points.csv's text: a ``# `` provenance line, then the table (floats as repr,
-    empty where a statistic has no value)."""
+def points_csv(rows, keys) -> str:
+    """points.csv's text: the header, then one row per point (floats as repr,
+    empty where a statistic has no value); the environment is in summary.json."""
     import csv
     import io
 
     buf = io.StringIO()
-    buf.write(f"# {header}\n")
     w = csv.DictWriter(buf, fieldnames=point_columns(keys), lineterminator="\n")
     w.writeheader()
     for row in rows:

@@ -36,19 +36,39 @@ def tuned_toml(result) -> str:
 
 
 def write_history(result, path: Path) -> Path:
-    """history.csv: a ``# `` line naming the environment, then one row per
-    candidate evaluated (stage search or confirm)."""
+    """history.csv: the header, then one row per candidate evaluated (stage
+    search or confirm); the environment is in summary.json."""
     rows = result.history
     columns = list(rows[0]) if rows else ["stage", "generation", "candidate", *result.keys]
-    from wmrtrack.provenance import one_line
-
     with Path(path).open("w", newline="") as fh:
-        fh.write(f"# {one_line()}\n")
         w = csv.DictWriter(fh, fieldnames=columns)
         w.writeheader()
         for row in rows:
             w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
     return Path(path)
+
+
+def read_history(path) -> list[dict]:
+    """The rows of a history.csv (this version's, or 0.2.0's with its ``# `` first
+    line): stage as written, generation and candidate as int, feasible as bool,
+    every other column as float (NaN where empty)."""
+    from wmrtrack.report.tables import csv_rows
+
+    rows, _ = csv_rows(path)
+    out = []
+    for row in rows:
+        parsed = {}
+        for k, v in row.items():
+            if k == "stage":
+                parsed[k] = v
+            elif k in ("generation", "candidate"):
+                parsed[k] = int(v)
+            elif k == "feasible":
+                parsed[k] = v == "True"
+            else:
+                parsed[k] = float(v) if v != "" else math.nan
+        out.append(parsed)
+    return out
 
 
 def summary(result) -> dict:
