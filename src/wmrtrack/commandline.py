@@ -39,15 +39,29 @@ def _fail(lines, code):
     sys.exit(code)
 
 
+def load_plugins(given=()) -> None:
+    """Import the plugins of ``$WMRTRACK_PLUGINS`` and of ``--plugin`` (:mod:`wmrtrack.plugins`)."""
+    import os
+
+    from wmrtrack.plugins import ENV, load_from_environment, load_plugin
+
+    if os.environ.get(ENV):
+        load_from_environment()
+    for p in given:
+        load_plugin(p)
+
+
 def guarded(fn):
-    """Run a command, turning known errors into one line and an exit code."""
+    """Run a command, turning known errors into one line and an exit code; every
+    guarded command takes ``--plugin PATH_OR_MODULE`` (repeatable)."""
 
     @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
+    def wrapper(*args, plugins=(), **kwargs):
         ctx = click.get_current_context()
         debug = ctx.find_root().params.get("debug", False)
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
         try:
+            load_plugins(plugins)
             return fn(*args, **kwargs)
         except ScenarioError as err:
             if debug:
@@ -83,7 +97,10 @@ def guarded(fn):
         finally:
             signal.signal(signal.SIGTERM, previous)
 
-    return wrapper
+    return click.option(
+        "--plugin", "plugins", multiple=True, metavar="PATH_OR_MODULE",
+        help="Import this plugin first: a .py file or a module that registers laws, effects "
+             "or references (repeatable; also $WMRTRACK_PLUGINS).")(wrapper)
 
 
 def executor_options(fn):

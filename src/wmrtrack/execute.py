@@ -10,6 +10,13 @@ in process, one per worker elsewhere.  :meth:`Executor.run` yields
 ``(index, result)`` as tasks finish, in any order; the results themselves
 never depend on the executor, so studies sort them by index.
 
+Plugins (:mod:`wmrtrack.plugins`): the laws, effects and references this
+process imported from plugins travel with the tasks.  Each task is sent as
+:func:`wmrtrack.plugins.run_task`, which imports them on the worker (a module
+by name, a file from its path or from the source shipped with it) before it
+unpickles the task's arguments; a Dask worker that cannot import them is
+refused by name before the first task, as one of other versions is.
+
 Faults: a local worker process that dies takes its pool with it; the pool is
 started again and the unfinished tasks resubmitted (a task that breaks the
 pool :data:`ATTEMPTS` times is an error).  On Dask the scheduler reruns the
@@ -39,6 +46,21 @@ OPTIONS = ("threads", "workers", "dask_local", "scheduler")
 class ExecutorError(ScenarioError):
     """An executor that cannot be used: a scheduler out of reach, workers whose
     versions differ from this process's (exit code 2, nothing written)."""
+
+
+def _shipped(fn, tasks, threads: int):
+    """The tasks as :func:`wmrtrack.plugins.run_task` calls, the plugins first: the
+    arguments pickled here, unpickled on the worker once the plugins are imported.
+    Without plugins, the tasks as they are."""
+    import pickle
+
+    from wmrtrack.plugins import records, run_task
+
+    recorded = records()
+    if not recorded:
+        return partial(fn, threads=threads), list(tasks)
+    return (partial(run_task, recorded, fn, threads=threads),
+            [(pickle.dumps(tuple(args), protocol=pickle.HIGHEST_PROTOCOL),) for args in tasks])
 
 
 class Executor:
@@ -111,12 +133,13 @@ class Processes(Executor):
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
+        call, sent = _shipped(fn, tasks, threads=1)
         todo = set(range(len(tasks)))
         broke = dict.fromkeys(todo, 0)
         done = 0
         while todo:
             pool = self._pool or self._start()
-            pending = {pool.submit(fn, *tasks[i], threads=1): i for i in sorted(todo)}
+            pending = {pool.submit(call, *sent[i]): i for i in sorted(todo)}
             try:
                 while pending:
                     finished, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -165,6 +188,14 @@ def _worker_versions() -> dict[str, str]:
     return versions()
 
 
+def _worker_plugins(recorded: tuple) -> str | None:
+    """On a worker (by ``client.run``): import the client's plugins; None, or
+    the one-line problem."""
+    from wmrtrack.plugins import check
+
+    return check(recorded)
+
+
 class Dask(Executor):
     """Tasks on a Dask cluster through a ``distributed.Client``; one engine thread
     per task (each worker thread runs one task)."""
@@ -175,6 +206,7 @@ class Dask(Executor):
         self.client = client
         self.cluster = cluster
         self.own = own  # close the client (and the cluster) with the executor: we made them
+        self._plugins_checked: tuple = ()
         self._check_workers()
 
     @classmethod
@@ -226,11 +258,29 @@ class Dask(Executor):
             self.close()
             here = ", ".join(f"{k} {v}" for k, v in mine.items())
             raise ExecutorError([f"dask workers differ from this process ({here}): {'; '.join(bad)}"])
+        self._check_plugins()
+
+    def _check_plugins(self) -> None:
+        """Every worker imports this process's plugins now (a worker that joins
+        later does so before its first task); one that cannot is refused by name."""
+        from wmrtrack.plugins import records
+
+        recorded = records()
+        if not recorded or recorded == self._plugins_checked:
+            return
+        theirs = self.client.run(_worker_plugins, recorded)
+        bad = [f"{addr}: {problem}" for addr, problem in sorted(theirs.items()) if problem]
+        if bad:
+            self.close()
+            raise ExecutorError([f"dask workers cannot import this process's plugins: {'; '.join(bad)}"])
+        self._plugins_checked = recorded
 
     def run(self, fn, tasks, progress=None):
         from distributed import as_completed
 
-        futures = self.client.map(partial(fn, threads=1), *zip(*tasks), pure=False) if tasks else []
+        self._check_plugins()  # plugins loaded since the executor was made
+        call, sent = _shipped(fn, tasks, threads=1)
+        futures = self.client.map(call, *zip(*sent), pure=False) if tasks else []
         index = {f.key: i for i, f in enumerate(futures)}
         done = 0
         try:

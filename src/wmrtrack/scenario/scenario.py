@@ -149,14 +149,20 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
     label = ""
     if isinstance(spec, dict):  # registry keyed by type
         kind = data.get("type", _DEFAULT_TYPES.get(name))
+        if isinstance(kind, str) and kind not in spec:
+            from wmrtrack.plugins import load_entry_points
+
+            load_entry_points()  # installed plugins, looked for only when a type is unknown
         valid = ", ".join(json.dumps(k) for k in sorted(spec))
         if kind is None:
             return None, [Problem((name, "type"), f"[{name}] type: is required; one of {valid}")]
         if not isinstance(kind, str) or kind not in spec:
+            from wmrtrack.plugins import HOW_TO_REGISTER
+
             close = suggest(kind, spec) if isinstance(kind, str) else None
             hint = f"; did you mean {json.dumps(close)}?" if close else ""
             return None, [Problem((name, "type"), f"[{name}] type = {show(kind)}: unknown type; "
-                                                  f"one of {valid}{hint}")]
+                                                  f"one of {valid}{hint}; {HOW_TO_REGISTER}")]
         model = spec[kind]
         # the plain form of a table, whose type is never written out ([plant] without
         # type: Eq 3), is named without its type

@@ -62,6 +62,10 @@ def parse_laws(text: str) -> list[tuple[str, str]]:
         steer, plus, vel = item.partition("+")
         if not plus or not steer or not vel:
             raise ScenarioError([f"--laws {item!r}: must be STEERING+VELOCITY, e.g. ailon+ismc"])
+        if steer not in STEERING_LAWS or vel not in VELOCITY_LAWS:
+            from wmrtrack.plugins import load_entry_points
+
+            load_entry_points()  # installed plugins, looked for only when a law is unknown
         if steer not in STEERING_LAWS:
             raise ScenarioError([(f"--laws {item!r}: unknown steering law {steer!r}; one of "
                                  f"{', '.join(STEERING_LAWS)}")])

@@ -126,14 +126,20 @@ def _parse_registered(section: str, value) -> tuple[dict, list[Problem]]:
         if not isinstance(data, dict):
             continue
         kind = data.get("type", label)
+        if isinstance(kind, str) and kind not in registry:
+            from wmrtrack.plugins import load_entry_points
+
+            load_entry_points()  # installed plugins, looked for only when a type is unknown
         if not isinstance(kind, str) or kind not in registry:
+            from wmrtrack.plugins import HOW_TO_REGISTER
+
             valid = ", ".join(f'"{k}"' for k in sorted(registry))
             close = suggest(kind, registry) if isinstance(kind, str) else None
             hint = f'; did you mean "{close}"?' if close else ""
             what = "type" if "type" in data else "type (from the label)"
             problems.append(Problem((section, label, "type"),
                                     f"[{section}.{toml_key(label)}] {what} = {show(kind)}: unknown "
-                                    f"type; one of {valid}{hint}"))
+                                    f"type; one of {valid}{hint}; {HOW_TO_REGISTER}"))
             continue
         try:
             obj, errs = model_problems((section, label), registry[kind], {**data, "type": kind},
