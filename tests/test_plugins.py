@@ -199,6 +199,8 @@ def test_serve_runs_the_plugin_law(form, tmp_path):
         assert line.startswith("wmrtrack serve: http://127.0.0.1:"), (line, proc.stderr.read()
                                                                       if proc.poll() is not None else "")
         url = line.split()[2]
+        ready = proc.stderr.readline()  # the page waits for its kernels too (/api/progress)
+        assert ready.startswith(f"kernels: 1/1 ready (ailon+{kind})"), ready
         origin = f"http://127.0.0.1:{port}"
         with urllib.request.urlopen(urllib.request.Request(url + "api/state"), timeout=60) as r:
             state = json.loads(r.read())
@@ -297,3 +299,44 @@ def test_workers_that_cannot_import_the_plugin_are_refused_by_name(tmp_path):
                "workers)" in lines[0], lines[0]
         assert ("worker process" if option[0] == "--workers" else "dask workers") in lines[0]
         assert not (tmp_path / "mc").exists()
+
+
+# -- what a worker does, in this process (no compiling) ------------------------------
+
+def test_a_worker_imports_a_file_from_the_source_shipped_with_the_task(tmp_path, monkeypatch):
+    import sys
+
+    from wmrtrack import plugins
+    from wmrtrack.engine.cache import kernel_cache_dir
+
+    monkeypatch.setattr(plugins, "_LOADED", {})
+    gone = str(tmp_path / "elsewhere" / "shiplaw.py")  # the client's path: not on this worker
+    try:
+        plugins.ensure((("shiplaw.py", "shiplaw", gone, "VALUE = 3\n"),))
+        module = sys.modules["shiplaw"]
+        assert module.VALUE == 3 and Path(module.__file__).parent.parent == kernel_cache_dir() / "plugins"
+        plugins.ensure((("shiplaw.py", "shiplaw", gone, "VALUE = 3\n"),))  # once per worker
+        assert sys.modules["shiplaw"] is module
+        plugins.ensure((("shiplaw.py", "shiplaw", gone, "VALUE = 4\n"),))  # edited between runs
+        assert sys.modules["shiplaw"].VALUE == 4
+        assert plugins.check((("bad.py", "shipbad", gone, "1/0\n"),)) == (
+            "plugin bad.py: cannot import it (ZeroDivisionError: division by zero)")
+    finally:
+        sys.modules.pop("shiplaw", None)
+
+
+def test_an_entry_point_function_is_called_on_workers_too(tmp_path, monkeypatch):
+    import sys
+
+    from wmrtrack import plugins
+
+    (tmp_path / "epfunc.py").write_text("CALLS = []\ndef register():\n    CALLS.append(1)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(plugins, "_LOADED", {})
+    try:
+        recorded = (("ep = 'epfunc:register'", "epfunc:register", None, None),)
+        plugins.ensure(recorded)
+        plugins.ensure(recorded)
+        assert sys.modules["epfunc"].CALLS == [1]
+    finally:
+        sys.modules.pop("epfunc", None)

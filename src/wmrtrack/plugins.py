@@ -41,8 +41,9 @@ GROUP = "wmrtrack.plugins"
 ENV = "WMRTRACK_PLUGINS"
 """Environment variable: plugins to load, separated by ``os.pathsep``."""
 
-HOW_TO_REGISTER = (f"a type of your own is registered by a plugin: wmrtrack --plugin mylaw.py ... "
-                   f"(or ${ENV}, or an installed package's {GROUP!r} entry point; docs/plugins.md)")
+HOW_TO_REGISTER = (f"a type of your own comes from a plugin that registers it: --plugin mylaw.py "
+                   f"on the command, ${ENV}, or an installed package's {GROUP!r} entry point "
+                   "(docs/plugins.md)")
 """What a message about an unknown type adds, to say how to register one."""
 
 
@@ -96,6 +97,22 @@ def _exec_file(name: str, path: Path, given: str):
     return module
 
 
+def _found_elsewhere(name: str):
+    """Where an importable module ``name`` is (its file, None for a built-in one), or
+    False when there is none."""
+    import importlib.util
+
+    if name in sys.builtin_module_names:
+        return None
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return False
+    if spec is None:
+        return False
+    return spec.origin if spec.origin not in (None, "built-in", "frozen") else None
+
+
 def load_plugin(given: str) -> Plugin:
     """Import the plugin ``given``: a ``.py`` file (imported as the module named
     after its stem) or a module name.  Loading one twice does nothing.
@@ -119,10 +136,12 @@ def load_plugin(given: str) -> Plugin:
         held = sys.modules.get(name)
         if held is not None:
             where = getattr(held, "__file__", None)
-            if where is None or Path(where).resolve() != path:
-                raise PluginError([f"plugin {given}: the module name {name!r} is taken by "
-                                   f"{where or 'a built-in module'}; rename the file"])
         else:
+            where = _found_elsewhere(name)
+        if where is not False and (where is None or Path(where).resolve() != path):
+            raise PluginError([f"plugin {given}: the module name {name!r} is taken by "
+                               f"{where or 'a built-in module'}; rename the file"])
+        if held is None:
             _exec_file(name, path, given)
         plugin = Plugin(given, name, str(path), source)
     else:
@@ -158,7 +177,7 @@ def load_entry_points() -> bool:
 
     found = False
     for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
-        module = ep.value.split(":", 1)[0].strip()
+        module = "".join(ep.value.split())  # "module" or "module:function"
         what = f"{ep.name} = {ep.value!r} (entry point of {ep.dist.name if ep.dist else '?'})"
         try:
             obj = ep.load()
@@ -213,12 +232,20 @@ def ensure(recorded: tuple) -> None:
             del sys.modules[module]  # an edited file: its new source
             del _LOADED[module]
         if source is None:  # a module (or an entry point's): by name, as installed here
+            if module in _LOADED:
+                continue
+            name, _, function = module.partition(":")
             try:
-                importlib.import_module(module)
+                obj = importlib.import_module(name)
+                if function:
+                    for part in function.split("."):
+                        obj = getattr(obj, part)
+                    obj()
             except KeyboardInterrupt:
                 raise
             except BaseException as err:  # noqa: BLE001
                 raise PluginError([f"plugin {given}: cannot import it ({_one_line(err)})"]) from None
+            _LOADED.setdefault(module, Plugin(given, module))
             continue
         here = Path(path)
         try:
