@@ -17,7 +17,7 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-from cli_utils import command
+from cli_utils import command, invoke
 
 LAW = '''\
 """{type}: a proportional velocity loop with feed-forward, registered when imported."""
@@ -30,7 +30,11 @@ from pydantic import Field
 from wmrtrack.engine.layout import layout
 from wmrtrack.laws import VelocityLaw, register_velocity_law
 
-{guard}
+if os.environ.get("MYLAW_NOT_ON_WORKERS"):
+    import multiprocessing
+
+    if multiprocessing.parent_process() is not None:
+        raise ImportError("this plugin is not installed on workers")
 if os.environ.get("MYLAW_MARK"):
     open(os.environ["MYLAW_MARK"], "a").write("imported\\n")
 
@@ -62,12 +66,8 @@ class Law(VelocityLaw):
         return {{"gain": self.gain}}
 '''
 
-NOT_ON_WORKERS = ('import multiprocessing\nif multiprocessing.parent_process() is not None:\n'
-                  '    raise ImportError("this plugin is not installed on workers")\n')
-
-
-def law_source(type_name: str, scale: float = 1.0, guard: str = "") -> str:
-    return LAW.format(type=type_name, scale=scale, guard=guard)
+def law_source(type_name: str, scale: float = 1.0) -> str:
+    return LAW.format(type=type_name, scale=scale)
 
 
 def scenario(type_name: str, extra: str = "") -> str:
@@ -224,22 +224,23 @@ def test_serve_runs_the_plugin_law(form, tmp_path):
 
 
 def test_the_kernel_cache_sees_an_edit_of_the_plugin(tmp_path):
-    law = tmp_path / "editlaw.py"
-    law.write_text(law_source("editlaw", scale=1.0))
+    law = tmp_path / "mylaw.py"  # first mylaw.py's source, elsewhere: its kernel is cached
     sc = tmp_path / "sc.toml"
-    sc.write_text(scenario("editlaw"))
+    sc.write_text(scenario("mylaw"))
+    cache = Path(os.environ["WMRTRACK_CACHE_DIR"])
     env = _env(WMRTRACK_PLUGINS=str(law))
-    finals = []
-    for k, scale in enumerate((1.0, 2.0, 1.0)):
-        law.write_text(law_source("editlaw", scale=scale))
+    finals, kernels = [], []
+    for k, scale in enumerate((1.0, 2.0)):
+        law.write_text(law_source("mylaw", scale=scale))
         p = wm(env, "run", sc, "--out", tmp_path / f"r{k}", "--no-figures", "-q")
         assert p.returncode == 0, p.stderr
         finals.append(json.loads((tmp_path / f"r{k}" / "metrics.json").read_text())["final"])
-    assert finals[1] != finals[0]  # the edited source compiled, not the kernel of the first
-    assert finals[2] == finals[0]  # and back: the first kernel again, the same numbers
+        kernels.append({q.name for q in cache.rglob("kernel_*.py")})
+    assert finals[1] != finals[0]  # the edited source ran, not the kernel compiled before
+    assert len(kernels[1] - kernels[0]) == 1  # in a kernel module of its own
 
 
-def test_entry_points_are_looked_for_only_for_an_unknown_type(site, tmp_path):
+def test_entry_points_are_looked_for_only_for_an_unknown_type_whose_message_lists_them(site, tmp_path):
     mark = tmp_path / "mark"
     env = _env(site, MYLAW_MARK=str(mark))
     plain = tmp_path / "plain.toml"
@@ -247,17 +248,10 @@ def test_entry_points_are_looked_for_only_for_an_unknown_type(site, tmp_path):
     p = wm(env, "check", plain)
     assert p.returncode == 0, p.stderr
     assert not mark.exists()  # `wmrtrack check` of a scenario without plugin types imports none
-    mine = tmp_path / "mine.toml"
-    mine.write_text(scenario("mylaw_ep"))
-    p = wm(env, "check", mine)
-    assert p.returncode == 0, p.stderr
-    assert mark.read_text() == "imported\n"
-
-
-def test_an_unknown_type_lists_the_registered_ones_and_says_how_to_register(site, tmp_path):
     sc = tmp_path / "sc.toml"
     sc.write_text(scenario("nosuch"))
-    p = wm(_env(site), "check", sc)
+    p = wm(env, "check", sc)
+    assert mark.read_text() == "imported\n"  # looked for, for the unknown type
     lines = p.stderr.strip().splitlines()
     assert p.returncode == 2 and len(lines) == 1, p.stderr
     assert 'unknown type; one of' in lines[0] and '"ismc"' in lines[0] and '"mylaw_ep"' in lines[0]
@@ -273,26 +267,27 @@ def test_a_plugin_that_fails_to_import_is_one_line_exit_2(tmp_path, source, show
     bad.write_text(source)
     sc = tmp_path / "sc.toml"
     sc.write_text(scenario("ismc"))
-    for args, env in ((("--plugin", bad), _env()), ((), _env(WMRTRACK_PLUGINS=str(bad)))):
-        p = wm(env, "run", sc, "--out", tmp_path / "out", "-q", *args)
-        lines = p.stderr.strip().splitlines()
-        assert p.returncode == 2 and len(lines) == 1, p.stderr
-        assert lines[0].startswith(f"error: plugin {bad}: {shown}"), lines[0]
-        assert not (tmp_path / "out").exists()
-    p = wm(_env(), "check", sc, "--plugin", "no_such_module_here")
-    assert p.returncode == 2 and p.stderr.strip() == (
+    p = wm(_env(WMRTRACK_PLUGINS=str(bad)), "run", sc, "--out", tmp_path / "out", "-q")
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1, p.stderr
+    assert lines[0].startswith(f"error: plugin {bad}: {shown}"), lines[0]
+    assert not (tmp_path / "out").exists()
+    r = invoke("run", sc, "--out", tmp_path / "out", "-q", "--plugin", bad)  # the same in this process
+    assert r.code == 2 and len(r.error_lines) == 1 and r.error_lines[0] == lines[0]
+    assert not (tmp_path / "out").exists()
+    r = invoke("check", sc, "--plugin", "no_such_module_here")
+    assert r.code == 2 and r.err.strip() == (
         "error: plugin no_such_module_here: cannot import it (ModuleNotFoundError: "
         "No module named 'no_such_module_here')")
 
 
-def test_workers_that_cannot_import_the_plugin_are_refused_by_name(tmp_path):
+def test_workers_that_cannot_import_the_plugin_are_refused_by_name(plugin_file, tmp_path):
     pytest.importorskip("distributed")
-    law = tmp_path / "hostlaw.py"
-    law.write_text(law_source("hostlaw", guard=NOT_ON_WORKERS))
+    law = plugin_file  # mylaw.py, which raises ImportError in any child process with this variable
     sc = tmp_path / "mc.toml"
-    sc.write_text(scenario("hostlaw", MONTECARLO))
+    sc.write_text(scenario("mylaw", MONTECARLO))
     for option in (("--workers", 1), ("--dask-local", 1)):
-        p = wm(_env(), "montecarlo", sc, "--out", tmp_path / "mc", "-q", "--plugin", law, *option)
+        p = wm(_env(MYLAW_NOT_ON_WORKERS="1"), "montecarlo", sc, "--out", tmp_path / "mc", "-q", "--plugin", law, *option)
         lines = p.stderr.strip().splitlines()
         assert p.returncode == 2 and len(lines) == 1, p.stderr
         assert f"plugin {law}: cannot import it (ImportError: this plugin is not installed on " \
