@@ -198,7 +198,6 @@ def test_a_sweep_on_workers_without_fma_equals_the_in_process_sweep(tmp_path):
         r = subprocess.run(command("sweep", scenario, "--out", out, *workers),
                            env=_child_env(extra), capture_output=True, text=True, timeout=900)
         assert r.returncode == 0, r.stderr[-3000:]
-        lines = (out / "points.csv").read_text().splitlines()
-        outs[name] = [line for line in lines if not line.startswith("# ")]
-    assert len(outs["normal"]) == 7
+        outs[name] = (out / "points.csv").read_text().splitlines()
+    assert len(outs["normal"]) == 7 and outs["normal"][0].startswith("point,")  # the header first
     assert outs["no_fma"] == outs["normal"]
