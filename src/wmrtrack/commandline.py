@@ -99,7 +99,7 @@ def guarded(fn):
 
     return click.option(
         "--plugin", "plugins", multiple=True, metavar="PATH_OR_MODULE",
-        help="Import this plugin first: a .py file or a module that registers laws, effects "
+        help="Import this plugin first: a .py file or a module that registers laws "
              "or references (repeatable; also $WMRTRACK_PLUGINS).")(wrapper)
 
 

@@ -10,7 +10,7 @@ in process, one per worker elsewhere.  :meth:`Executor.run` yields
 ``(index, result)`` as tasks finish, in any order; the results themselves
 never depend on the executor, so studies sort them by index.
 
-Plugins (:mod:`wmrtrack.plugins`): the laws, effects and references this
+Plugins (:mod:`wmrtrack.plugins`): the laws and references this
 process imported from plugins travel with the tasks.  Each task is sent as
 :func:`wmrtrack.plugins.run_task`, which imports them on the worker (a module
 by name, a file from its path or from the source shipped with it) before it

@@ -1,4 +1,4 @@
-"""A user's own laws, effects and references: plugins.
+"""A user's own laws and references: plugins.
 
 A plugin is a Python module that registers components when imported (e.g.
 ``@wmrtrack.laws.register_velocity_law`` on a class, see docs/plugins.md).
