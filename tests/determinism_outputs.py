@@ -3,7 +3,8 @@
 Run as a child process (``python tests/determinism_outputs.py DIR [NAME ...]``)
 under each environment the test plays a CPU with; also the generator of the
 golden files (``python tests/determinism_outputs.py tests/golden``).  The
-files hold numbers only (no provenance line): ``paper_results.json``
+files hold numbers only (each CSV begins with its header; the environment
+is in the JSON files beside them, not written here): ``paper_results.json``
 (reproduce's summary), ``compare.csv`` (the default spec), ``samples.csv``
 (500 samples of scenarios/montecarlo.toml on 2 threads), ``points.csv`` (a
 small sweep of it on 2 processes' worth of shards, in-process) and
@@ -24,13 +25,6 @@ ROOT = Path(__file__).resolve().parents[1]
 NAMES = ("paper_results.json", "compare.csv", "samples.csv", "points.csv", "controller.csv")
 
 
-def _drop_provenance(text: str) -> str:
-    lines = text.splitlines(keepends=True)
-    if lines and lines[0].startswith("# wmrtrack "):
-        lines = lines[1:]
-    return "".join(lines)
-
-
 def paper_results() -> str:
     from wmrtrack.studies import paper
     from wmrtrack.studies.single import simulate_many
@@ -42,7 +36,7 @@ def compare_csv(folder: Path) -> str:
     from wmrtrack.studies import compare
 
     result = compare.run_compare(compare.load_spec())
-    return _drop_provenance(compare.write_csv(result.rows, folder / "compare.csv").read_text())
+    return compare.write_csv(result.rows, folder / "compare.csv").read_text()
 
 
 def samples_csv(folder: Path) -> str:
@@ -51,7 +45,7 @@ def samples_csv(folder: Path) -> str:
 
     sc = load_scenario(ROOT / "scenarios" / "montecarlo.toml")
     result = monte_carlo(sc, samples=500, threads=2)
-    return _drop_provenance(result.to_csv(folder / "samples.csv").read_text())
+    return result.to_csv(folder / "samples.csv").read_text()
 
 
 def sweep_scenario():
@@ -72,7 +66,7 @@ def points_csv(folder: Path) -> str:
     from wmrtrack.studies.sweep import sweep
 
     result = sweep(sweep_scenario(), InProcess(2), out=folder / "sweep")
-    return _drop_provenance((folder / "sweep" / "points.csv").read_text())
+    return (folder / "sweep" / "points.csv").read_text()
 
 
 def controller_csv() -> str:

@@ -132,7 +132,7 @@ def test_cli_writes_mujoco_rows_and_a_spec_that_reads_back(tmp_path, both):
     assert "## `paper` — `mujoco`" in text
     if ctc["status"] != "ok":
         assert f"{ctc['status']}: {ctc['message']}" in text
-    rows = (out / "compare.csv").read_text().splitlines()[1:]  # after the environment line
+    rows = (out / "compare.csv").read_text().splitlines()
     assert len(rows) == 1 + len(result.rows)
     assert rows[2].startswith("ailon,ismc,paper,mujoco,") and repr(result.rows[1]["ise"]) in rows[2]
     # the MuJoCo runs on worker processes: the same file
