@@ -37,6 +37,7 @@ COMMANDS = {
     "sweep": "wmrtrack.studies.sweep.command",
     "tune": "wmrtrack.studies.tune.command",
     "serve": "wmrtrack.serve.command",
+    "ros2": "wmrtrack.ros2.command",
 }
 """Commands defined in their own modules (name -> module holding a click
 command of that name), imported only when that command is used or listed."""

@@ -21,7 +21,9 @@ EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
 EXTRAS = {"dask": "dask", "distributed": "dask", "cma": "tune", "mujoco": "mujoco",
-          "control": "control", "starlette": "serve", "uvicorn": "serve", "pandas": "pandas"}
+          "control": "control", "starlette": "serve", "uvicorn": "serve", "pandas": "pandas",
+          "rclpy": "ros2", "nav_msgs": "ros2", "geometry_msgs": "ros2", "std_msgs": "ros2",
+          "sensor_msgs": "ros2", "rosgraph_msgs": "ros2"}
 """Optional packages -> the pyproject extra that installs them."""
 
 

@@ -62,6 +62,7 @@ CMD_VEL_UNSTAMPED_TOPIC = "/diff_drive_controller/cmd_vel_unstamped"
 """Humble and Iron with ``use_stamped_vel: false`` (``Twist``)."""
 ODOM_TOPIC = "/odom"
 JOINT_STATES_TOPIC = "/joint_states"
+CLOCK_TOPIC = "/clock"
 TRACKING_TOPIC = "/wmrtrack_controller/tracking"
 JOINTS = ("left_wheel_joint", "right_wheel_joint")
 CONTROLLER_NODE = "wmrtrack_controller"

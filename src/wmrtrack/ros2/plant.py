@@ -142,6 +142,7 @@ class SimPlant:
                                 wheel_bandwidth)
         self.X = np.array(self.scenario.initial.state()[:5], dtype=np.float64)
         self.k = 0
+        self._phi = [0.0, 0.0]  # wheel angles [rad], by the trapezoidal rule
         self.status, self.fail_t, self.message = 0, math.nan, "completed"
         self.controller_outputs = False
         self.tau = (0.0, 0.0)
@@ -201,13 +202,28 @@ class SimPlant:
     def _steps_left(self) -> int:
         return min(self.per_control, self.n - self.k)
 
+    def wheel_speeds(self) -> tuple[float, float]:
+        """(phi'_L, phi'_R) [rad/s] of the rolling wheels at the current state."""
+        r, L = self.wheels.wheel_radius, self.wheels.half_axle
+        v, w = self.X[3], self.X[4]
+        return (v - L * w) / r, (v + L * w) / r
+
+    def wheel_angles(self) -> tuple[float, float, float, float]:
+        """(phi_L, phi_R [rad], phi'_L, phi'_R [rad/s]) for ``/joint_states``."""
+        wl, wr = self.wheel_speeds()
+        return self._phi[0], self._phi[1], wl, wr
+
     def _one(self, u1, u2) -> bool:
+        before = self.wheel_speeds()
         q = self._steps.step(self.k, self.dt, self.X, u1, u2, self._tables["plant"])
         if q >= 0:
             self.status, self.fail_t = DIVERGED, (self.k + 1) * self.dt
             self.message = (f"state {STATE[q]} became non-finite or exceeded {LIMIT:g} at "
                             f"t = {self.fail_t:.4f} s")
             return False
+        after = self.wheel_speeds()
+        self._phi[0] += 0.5 * self.dt * (before[0] + after[0])
+        self._phi[1] += 0.5 * self.dt * (before[1] + after[1])
         self.k += 1
         return True
 

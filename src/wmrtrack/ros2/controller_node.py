@@ -1,0 +1,299 @@
+"""The ``wmrtrack_controller`` node: the scenario's :class:`~wmrtrack.runtime.Controller` on ``/odom``.
+
+Event-driven: each ``nav_msgs/Odometry`` message is answered by one control
+update and one command, so no period of latency is added (``timer_period``
+> 0 steps on a timer instead, with the latest odometry).  The pose is read in
+the odom frame, the twist in the body frame: v = ``twist.linear.x``, omega =
+``twist.angular.z`` (REP 103/105); the heading is the quaternion's yaw, kept
+continuous.  Time t [s] is the odometry's ``header.stamp`` since the first
+message (``time_source = "stamp"``, the default: the time the measurement
+was taken, and deterministic in lockstep), or the node clock's time since
+then (``"clock"``; ``use_sim_time`` follows ``/clock``).
+
+Commands: ``effort`` mode, ``std_msgs/Float64MultiArray`` of the wheel
+torques [N m] in the order of ``joints`` (reliable QoS, as
+``JointGroupEffortController`` subscribes); ``velocity`` mode, the steering
+law's (v_c, omega_c) as ``geometry_msgs/TwistStamped`` (or ``Twist`` with
+``unstamped``).  After every update ``~/tracking`` (layout:
+:mod:`wmrtrack.ros2.interface`).
+
+Safety: odometry older than ``stale_after`` [s] (steady clock, so it is seen
+even when ``/clock`` stops) -> zero commands every period and one warning,
+until odometry comes back; a singular steering law, non-finite torques or a
+position error beyond ``max_error`` [m] -> zero commands and an error until
+``~/reset`` (``std_msgs/Empty`` topic, and a ``std_srvs/Trigger`` service
+where ``std_srvs`` is installed), which also restarts t = 0 at the next
+odometry.  In ``lockstep`` the node answers every odometry message exactly
+once (zeros in a fault) and sends nothing else, so that the simulated robot
+can pair commands with periods by order; stale detection is then off (the
+robot waits for the node, not the other way round).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from wmrtrack.ros2.interface import (
+    CONTROLLER_NODE,
+    JOINTS,
+    ODOM_TOPIC,
+    STATUS,
+    TRACKING_FIELDS,
+    command_topic,
+    stamp_ns,
+    unwrap,
+    yaw_of,
+)
+
+__all__ = ["PARAMETERS", "make_node", "run_controller"]
+
+PARAMETERS = {
+    "scenario": ("", "the scenario file (read when the node starts)"),
+    "mode": ("effort", "effort: wheel torques; velocity: (v_c, omega_c) to a diff_drive_controller"),
+    "unstamped": (False, "velocity mode: geometry_msgs/Twist instead of TwistStamped"),
+    "odom_topic": (ODOM_TOPIC, "odometry in (nav_msgs/Odometry)"),
+    "odom_reliable": (True, "reliable odometry subscription (false: best effort, which also "
+                      "takes best-effort publishers)"),
+    "command_topic": ("", "commands out; empty: /effort_controller/commands, "
+                      "/diff_drive_controller/cmd_vel or .../cmd_vel_unstamped"),
+    "joints": (list(JOINTS), "effort mode: joint order of the command array"),
+    "left_joint": (JOINTS[0], "which of joints is the left wheel"),
+    "right_joint": (JOINTS[1], "which of joints is the right wheel"),
+    "base_frame": ("base_link", "frame_id of TwistStamped commands"),
+    "stale_after": (0.5, "odometry older than this [s] -> zero commands"),
+    "max_error": (10.0, "position error beyond this [m] -> diverged, zeros until ~/reset"),
+    "time_source": ("stamp", "stamp: t from the odometry's header.stamp; clock: from the node clock"),
+    "timer_period": (0.0, "0: one update per odometry message; > 0: on a timer of this period [s]"),
+    "lockstep": (False, "answer every odometry message exactly once, no stale detection"),
+    "tracking": (True, "publish ~/tracking"),
+}
+"""ROS parameters of the node: name -> (default, meaning)."""
+
+
+def make_node(controller, **defaults):
+    """The node (rclpy initialised) around ``controller`` (a :class:`~wmrtrack.runtime.Controller`);
+    ``defaults`` replace :data:`PARAMETERS`' defaults (``--ros-args -p`` still overrides)."""
+    from rclpy.clock import Clock, ClockType
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension
+
+    class ControllerNode(Node):
+        def __init__(self):
+            super().__init__(CONTROLLER_NODE)
+            for name, (value, meaning) in PARAMETERS.items():
+                self.declare_parameter(name, defaults.get(name, value))
+            p = {name: self.get_parameter(name).value for name in PARAMETERS}
+            if p["mode"] not in ("effort", "velocity"):
+                raise ValueError(f"parameter mode = {p['mode']!r}: effort or velocity")
+            if p["time_source"] not in ("stamp", "clock"):
+                raise ValueError(f"parameter time_source = {p['time_source']!r}: stamp or clock")
+            joints = list(p["joints"])
+            for key in ("left_joint", "right_joint"):
+                if p[key] not in joints:
+                    raise ValueError(f"parameter {key} = {p[key]!r} is not one of joints {joints}")
+            self.p = p
+            self.ctl = controller
+            self.order = [(0 if j == p["left_joint"] else 1 if j == p["right_joint"] else -1)
+                          for j in joints]
+            self.effort = p["mode"] == "effort"
+            reliable = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                                  reliability=ReliabilityPolicy.RELIABLE)
+            odom_qos = reliable if p["odom_reliable"] else QoSProfile(
+                depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT)
+            topic = p["command_topic"] or command_topic(p["mode"], p["unstamped"])
+            if self.effort:
+                self.msg_type = Float64MultiArray
+            else:
+                from geometry_msgs.msg import Twist, TwistStamped
+
+                self.msg_type = Twist if p["unstamped"] else TwistStamped
+            self.command_pub = self.create_publisher(self.msg_type, topic, reliable)
+            self.tracking_pub = (self.create_publisher(Float64MultiArray, "~/tracking", reliable)
+                                 if p["tracking"] else None)
+            self._dim = [MultiArrayDimension(label="fields", size=len(TRACKING_FIELDS),
+                                             stride=len(TRACKING_FIELDS))]
+            self._Float64MultiArray = Float64MultiArray
+            self.create_subscription(Empty, "~/reset", lambda msg: self.reset(), reliable)
+            try:
+                from std_srvs.srv import Trigger
+
+                self.create_service(Trigger, "~/reset", self._reset_service)
+            except ImportError:  # no std_srvs among the PyPI wheels: the topic serves
+                pass
+            self.t0 = None  # ns of t = 0
+            self.t_last = -math.inf
+            self.yaw = None
+            self.state = None
+            self.last_rx = None  # steady time of the last odometry [s]
+            self.stale = False
+            self.fault = None  # "singular" | "diverged" until reset
+            self.updates = 0
+            self.create_subscription(__import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry,
+                                     p["odom_topic"], self.on_odometry, odom_qos)
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            if not p["lockstep"]:
+                self.create_timer(min(controller.period, p["stale_after"]) if p["stale_after"] > 0
+                                  else controller.period, self.on_watchdog, clock=steady)
+            if p["timer_period"] > 0:
+                self.create_timer(p["timer_period"], self.on_timer)
+            self.get_logger().info(
+                f"{p['mode']} mode: /odom -> {topic}; control period {controller.period:g} s"
+                f"{', lockstep' if p['lockstep'] else ''}")
+
+        # --- input ----------------------------------------------------------------------------
+
+        def now_ns(self) -> int:
+            return self.get_clock().now().nanoseconds
+
+        def on_odometry(self, msg) -> None:
+            self.last_rx = time.monotonic()
+            if self.stale:
+                self.stale = False
+                self.get_logger().info("odometry is back")
+            pose, tw = msg.pose.pose, msg.twist.twist
+            q = pose.orientation
+            self.yaw = unwrap(yaw_of(q.x, q.y, q.z, q.w), self.yaw)
+            ns = stamp_ns(msg.header.stamp) if self.p["time_source"] == "stamp" else self.now_ns()
+            if self.t0 is None:
+                self.t0 = ns
+                self.t_last = -math.inf
+                self.ctl.reset()
+            t = (ns - self.t0) * 1e-9
+            if t < self.t_last:
+                self.get_logger().warning(f"odometry time went back ({t:.6f} s < {self.t_last:.6f} s); "
+                                          "starting over at t = 0")
+                self.t0, t = ns, 0.0
+                self.ctl.reset()
+            self.state = (t, pose.position.x, pose.position.y, self.yaw, tw.linear.x, tw.angular.z)
+            if self.p["timer_period"] <= 0:
+                self.update(*self.state)
+
+        def on_timer(self) -> None:
+            if self.state is None or self.stale or self.t0 is None:
+                return
+            t = (self.now_ns() - self.t0) * 1e-9 if self.p["time_source"] == "clock" else self.state[0]
+            if t >= self.t_last:
+                self.update(t, *self.state[1:])
+
+        def on_watchdog(self) -> None:
+            if self.last_rx is None or time.monotonic() - self.last_rx <= self.p["stale_after"]:
+                return
+            if not self.stale:
+                self.stale = True
+                self.get_logger().warning(f"odometry older than stale_after = "
+                                          f"{self.p['stale_after']:g} s: sending zero commands")
+            self.send(0.0, 0.0)
+            self.track(self.t_last, None, STATUS["stale"])
+
+        # --- the update -----------------------------------------------------------------------
+
+        def update(self, t, x, y, th, v, w) -> None:
+            self.t_last = t
+            self.updates += 1
+            if self.fault is not None:
+                self.send(0.0, 0.0)
+                self.track(t, None, STATUS[self.fault])
+                return
+            tl, tr = self.ctl.step(t, x, y, th, v, w)
+            out = self.ctl._out
+            fault = None
+            if self.ctl.singular:
+                fault = "singular"
+            elif not (math.isfinite(tl) and math.isfinite(tr)) or not (
+                    math.hypot(out[10], out[11]) <= self.p["max_error"]):
+                fault = "diverged"
+            if fault is not None:
+                self.fault = fault
+                self.get_logger().error(
+                    f"t = {t:.4f} s: {'steering law singular' if fault == 'singular' else 'diverged'}"
+                    f" (position error {math.hypot(out[10], out[11]):.4g} m); sending zero commands "
+                    f"until ~/reset")
+                self.send(0.0, 0.0)
+                self.track(t, (v, w), STATUS[fault])
+                return
+            if self.effort:
+                self.send(tl, tr)
+            else:
+                self.send(out[6], out[7])
+            self.track(t, (v, w), STATUS["ok"])
+
+        def send(self, a: float, b: float) -> None:
+            """Effort: (tau_L, tau_R) in the joints' order; velocity: (v, omega)."""
+            if self.effort:
+                msg = self._Float64MultiArray()
+                msg.data = [float(a) if i == 0 else float(b) if i == 1 else 0.0 for i in self.order]
+            else:
+                msg = self.msg_type()
+                tw = msg if self.p["unstamped"] else msg.twist
+                if not self.p["unstamped"]:
+                    msg.header.stamp = self.get_clock().now().to_msg()
+                    msg.header.frame_id = self.p["base_frame"]
+                tw.linear.x = float(a)
+                tw.angular.z = float(b)
+            self.command_pub.publish(msg)
+
+        def track(self, t, vw, status) -> None:
+            if self.tracking_pub is None:
+                return
+            o = self.ctl.outputs
+            z1, z2 = self.ctl.z
+            Z = self.ctl._Z
+            ok = status == STATUS["ok"]
+            values = {**o, "t": t, "status": status, "z1": z1, "z2": z2,
+                      "z1_dot": float(Z[3]), "z2_dot": float(Z[4])}
+            if vw is not None:
+                values["v_e"] = vw[0] - o["v_c"]
+                values["omega_e"] = vw[1] - o["omega_c"]
+            else:
+                values["v_e"] = values["omega_e"] = math.nan
+            if not ok:
+                values["tau_l"] = values["tau_r"] = 0.0
+            msg = self._Float64MultiArray()
+            msg.layout.dim = self._dim
+            msg.data = [float(values[name]) for name in TRACKING_FIELDS]
+            self.tracking_pub.publish(msg)
+
+        # --- reset ----------------------------------------------------------------------------
+
+        def reset(self) -> None:
+            self.ctl.reset()
+            self.fault = None
+            self.t0 = None
+            self.yaw = None
+            self.state = None
+            self.t_last = -math.inf
+            self.get_logger().info("reset: t = 0 at the next odometry")
+
+        def _reset_service(self, request, response):
+            self.reset()
+            response.success = True
+            response.message = "reset: t = 0 at the next odometry"
+            return response
+
+    return ControllerNode()
+
+
+def run_controller(scenario, ros_args=(), scenario_path: str = "", **defaults) -> int:
+    """Build the scenario's controller (compiled or loaded before any node
+    exists), start the node and spin until Ctrl-C / SIGTERM / shutdown."""
+    from wmrtrack.ros2.support import import_rclpy, node_context
+    from wmrtrack.runtime.controller import Controller
+
+    import_rclpy()
+    controller = Controller.from_scenario(scenario)
+    s = scenario.initial
+    controller.step(0.0, s.x, s.y, s.theta, s.v, s.omega)  # load the compiled update now
+    controller.reset()
+    with node_context(list(ros_args)) as rclpy:
+        from rclpy.executors import ExternalShutdownException
+
+        node = make_node(controller, scenario=scenario_path, **defaults)
+        try:
+            rclpy.spin(node)
+        except ExternalShutdownException:
+            pass
+        finally:
+            node.destroy_node()
+    return 0

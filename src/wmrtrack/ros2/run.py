@@ -1,0 +1,130 @@
+"""``wmrtrack ros2 run``: the controller node and the simulated robot as two processes.
+
+The scenario is loaded and checked here first (a bad file is one line,
+exit 2, before any node starts), rclpy's presence too.  Then the two nodes
+start as child processes (``python -m wmrtrack.cli ros2 controller | sim``),
+in a loopback-only network namespace with ``isolated``
+(:class:`~wmrtrack.ros2.isolation.LoopbackNamespace`); the sim writes the
+run's files into the temporary folder of :func:`wmrtrack.report.outputs.output_dir`,
+which becomes ``--out`` once the sim has finished and both processes are
+gone.  An error, Ctrl-C or SIGTERM stops both (SIGINT, then SIGKILL after
+``grace`` seconds) before the temporary folder is removed, so nothing
+half-written is left.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from wmrtrack.errors import ScenarioError, SimulationError
+
+__all__ = ["load_for_ros2", "node_argv", "run_nodes"]
+
+
+def load_for_ros2(path):
+    """The scenario of ``path``, checked as ``wmrtrack run`` checks it, and not a
+    MuJoCo plant (the simulated robot integrates Eq 3)."""
+    from wmrtrack.scenario.scenario import load_scenario
+
+    sc = load_scenario(path)
+    if getattr(sc.plant, "type", None) == "mujoco":
+        raise ScenarioError([f'{path}: [plant] type = "mujoco" is not supported by wmrtrack ros2 sim '
+                             "(the simulated robot integrates Eq 3); remove [plant] or use "
+                             "wmrtrack run"])
+    return sc
+
+
+def node_argv(kind: str, scenario, *options) -> list[str]:
+    """The command line of one node process (this Python, this package)."""
+    return [sys.executable, "-m", "wmrtrack.cli", "ros2", kind, str(scenario), *map(str, options)]
+
+
+def _stop(procs, grace: float) -> None:
+    for p in procs:
+        if p.poll() is None:
+            try:
+                p.send_signal(signal.SIGINT)
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + grace
+    for p in procs:
+        left = max(0.0, deadline - time.monotonic())
+        try:
+            p.wait(left)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def run_nodes(scenario_path, out: Path, *, mode="effort", unstamped=False, lockstep=False,
+              isolated=False, force=False, figures=True, fmt="parquet", grace=5.0,
+              controller_options=(), sim_options=()) -> dict:
+    """Run both nodes to t_final and write ``out``; returns the sim's summary
+    (its ``metrics.json``).  See the module's docstring."""
+    from wmrtrack.report.outputs import check_target, output_dir
+    from wmrtrack.ros2.isolation import LoopbackNamespace, NamespaceError
+    from wmrtrack.ros2.support import import_rclpy
+
+    load_for_ros2(scenario_path)
+    check_target(out, force, protect=[scenario_path])
+    import_rclpy()  # only the import: no context, no node, no network here
+    common = ["--mode", mode] + (["--unstamped"] if unstamped else []) + (
+        ["--lockstep"] if lockstep else [])
+    ns = None
+    if isolated:
+        ns = LoopbackNamespace()
+        try:
+            ns.open()
+        except NamespaceError as err:
+            raise ScenarioError([f"--isolated: {err}; no node was started"]) from None
+    procs = []
+    try:
+        with output_dir(out, force, protect=[scenario_path]) as tmp:
+            try:
+                summary = _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures,
+                                  grace, controller_options, sim_options)
+            finally:
+                _stop(procs, grace)  # all gone before the folder is renamed or removed
+        return summary
+    finally:
+        if ns is not None:
+            ns.close()
+
+
+def _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace,
+            controller_options, sim_options) -> dict:
+    import json
+
+    env = dict(os.environ)
+
+    def start(argv):
+        kw = dict(stdin=subprocess.DEVNULL, start_new_session=True)
+        p = ns.popen(argv, env=env, **kw) if ns else subprocess.Popen(argv, env=env, **kw)
+        procs.append(p)
+        return p
+
+    quiet = ["--ros-args", "--log-level", "warn"]
+    ctl_args = [*common, *controller_options, *quiet]
+    if lockstep:
+        ctl_args += ["-p", "use_sim_time:=true"]
+    controller = start(node_argv("controller", scenario_path, *ctl_args))
+    sim = start(node_argv("sim", scenario_path, *common, "--into", tmp, "--format", fmt,
+                          *([] if figures else ["--no-figures"]), *sim_options, *quiet))
+    while True:
+        code = sim.poll()
+        if code is not None:
+            break
+        if controller.poll() is not None:
+            raise SimulationError(f"the controller node ended (exit {controller.returncode}) "
+                                  "before the run did")
+        time.sleep(0.05)
+    if code == 2:
+        raise ScenarioError(["the sim node refused to run (its message is above)"])
+    if code != 0:
+        raise SimulationError(f"the sim node failed (exit {code}; its message is above)")
+    return json.loads((Path(tmp) / "metrics.json").read_text())

@@ -1,0 +1,341 @@
+"""The ``wmrtrack_sim`` node: the scenario's plant as a robot over ROS 2.
+
+Each control period T (``[simulation] control_period``, else dt) it
+publishes ``/clock`` (t_k), ``nav_msgs/Odometry`` on ``/odom`` (header
+``odom``, child ``base_link``; the pose, heading as a quaternion, the body
+twist; diagonal covariances ``pose_variance``, ``twist_variance``) and
+``sensor_msgs/JointState`` on ``/joint_states`` (wheel angles [rad] and
+speeds [rad/s]), then advances the plant (:class:`~wmrtrack.ros2.plant.SimPlant`)
+over the period with the command it takes: wheel torques
+(``std_msgs/Float64MultiArray`` on ``/effort_controller/commands``, in the
+order of ``joints``) or body velocities (``TwistStamped`` on
+``/diff_drive_controller/cmd_vel``, or ``Twist`` on ``.../cmd_vel_unstamped``)
+through its wheel-speed loop (:class:`~wmrtrack.ros2.interface.WheelLoop`).
+
+* ``lockstep``: period k advances only once its command has come (the k-th
+  command received answers the k-th odometry message: a command message has
+  no stamp, so they pair by order).  A lost message shows as a period whose
+  command does not come within ``command_timeout`` [s] and ends the run as
+  failed; a command beyond one per odometry message ends it too.  The
+  controller's ``~/tracking`` of the period, paired by its time, gives the
+  rows' controller channels (commands, sliding variables, integrals).
+* otherwise: paced by the wall clock, one plant step per dt at its time,
+  the latest command held (as a motor driver holds it).  Periods are counted
+  as missed when no command arrives before the next odometry message
+  (commands paired with odometry messages by order), and the
+  odometry-to-command latency of each period is kept (``result.extra["ros2"]``).
+
+At t_final the run's :class:`~wmrtrack.engine.result.Result` is complete.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+
+import numpy as np
+
+from wmrtrack.ros2.interface import (
+    CLOCK_TOPIC,
+    JOINT_STATES_TOPIC,
+    JOINTS,
+    ODOM_TOPIC,
+    SIM_NODE,
+    TRACKING,
+    TRACKING_TOPIC,
+    command_topic,
+    quaternion_of,
+)
+
+__all__ = ["PARAMETERS", "SimError", "run_sim"]
+
+PARAMETERS = {
+    "mode": ("effort", "effort: wheel torques in; velocity: cmd_vel through the wheel loop"),
+    "unstamped": (False, "velocity mode: geometry_msgs/Twist instead of TwistStamped"),
+    "lockstep": (False, "advance each period only once its command has come"),
+    "odom_topic": (ODOM_TOPIC, "odometry out"),
+    "joint_states_topic": (JOINT_STATES_TOPIC, "wheel joint states out"),
+    "command_topic": ("", "commands in; empty: the mode's default topic"),
+    "tracking_topic": (TRACKING_TOPIC, "the controller's ~/tracking (empty: not read)"),
+    "joints": (list(JOINTS), "joint names: the order of effort commands and of /joint_states"),
+    "left_joint": (JOINTS[0], "which of joints is the left wheel"),
+    "right_joint": (JOINTS[1], "which of joints is the right wheel"),
+    "odom_frame": ("odom", "header.frame_id of /odom"),
+    "base_frame": ("base_link", "child_frame_id of /odom"),
+    "pose_variance": (1e-6, "diagonal of the pose covariance [m^2, rad^2]"),
+    "twist_variance": (1e-6, "diagonal of the twist covariance"),
+    "wheel_bandwidth": (50.0, "velocity mode: bandwidth of the wheel-speed PI loops [rad/s]"),
+    "command_timeout": (10.0, "lockstep: a period's command not here after this [s] -> failed"),
+    "wait_for_controller": (60.0, "wait this long [s] for a controller to connect"),
+}
+"""ROS parameters of the node: name -> (default, meaning)."""
+
+
+class SimError(RuntimeError):
+    """The run could not go on (no controller, a lost message)."""
+
+
+def _percentiles(lat: np.ndarray) -> dict:
+    if lat.size == 0:
+        return {}
+    ms = lat * 1e3
+    return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
+            "p99.9": float(np.percentile(ms, 99.9)), "max": float(ms.max()), "mean": float(ms.mean())}
+
+
+def make_node(plant, **defaults):
+    """The node (rclpy initialised) around ``plant`` (a :class:`~wmrtrack.ros2.plant.SimPlant`)."""
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    class SimNode(Node):
+        def __init__(self):
+            super().__init__(SIM_NODE)
+            for name, (value, meaning) in PARAMETERS.items():
+                self.declare_parameter(name, defaults.get(name, value))
+            p = {name: self.get_parameter(name).value for name in PARAMETERS}
+            if p["mode"] not in ("effort", "velocity"):
+                raise ValueError(f"parameter mode = {p['mode']!r}: effort or velocity")
+            joints = list(p["joints"])
+            for key in ("left_joint", "right_joint"):
+                if p[key] not in joints:
+                    raise ValueError(f"parameter {key} = {p[key]!r} is not one of joints {joints}")
+            self.p = p
+            self.plant = plant
+            plant.wheels.bandwidth = float(p["wheel_bandwidth"])
+            plant.wheels.__post_init__()
+            self.effort = p["mode"] == "effort"
+            self.joints = joints
+            self.left = joints.index(p["left_joint"])
+            self.right = joints.index(p["right_joint"])
+            reliable = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                                  reliability=ReliabilityPolicy.RELIABLE)
+            self.odom_pub = self.create_publisher(Odometry, p["odom_topic"], reliable)
+            self.joint_pub = self.create_publisher(JointState, p["joint_states_topic"], reliable)
+            self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, reliable)
+            self.inbox: queue.Queue = queue.Queue()
+            topic = p["command_topic"] or command_topic(p["mode"], p["unstamped"])
+            if self.effort:
+                self.cmd_sub = self.create_subscription(Float64MultiArray, topic, self.on_effort,
+                                                        reliable)
+            else:
+                from geometry_msgs.msg import Twist, TwistStamped
+
+                self.cmd_sub = self.create_subscription(Twist if p["unstamped"] else TwistStamped,
+                                                        topic, self.on_twist, reliable)
+            self.trk_sub = None
+            if p["tracking_topic"]:
+                self.trk_sub = self.create_subscription(Float64MultiArray, p["tracking_topic"],
+                                                        self.on_tracking, reliable)
+            self._Odometry, self._JointState, self._Clock = Odometry, JointState, Clock
+            self.get_logger().info(f"{p['mode']} mode: {topic} -> /odom; period {plant.period:g} s"
+                                   f"{', lockstep' if p['lockstep'] else ', real time'}")
+
+        # --- in (on the executor's thread) ------------------------------------------------------
+
+        def on_effort(self, msg) -> None:
+            d = msg.data
+            if len(d) != len(self.joints):
+                self.get_logger().error(f"effort command of {len(d)} entries, expected "
+                                        f"{len(self.joints)} (joints); ignored")
+                return
+            self.inbox.put(("cmd", time.monotonic(), (float(d[self.left]), float(d[self.right]))))
+
+        def on_twist(self, msg) -> None:
+            tw = msg if self.p["unstamped"] else msg.twist
+            self.inbox.put(("cmd", time.monotonic(), (float(tw.linear.x), float(tw.angular.z))))
+
+        def on_tracking(self, msg) -> None:
+            self.inbox.put(("trk", time.monotonic(), list(msg.data)))
+
+        # --- out ----------------------------------------------------------------------------
+
+        def publish_state(self) -> float:
+            """/clock, /odom and /joint_states at the plant's t_k; returns the steady
+            time the odometry went out [s]."""
+            t, x, y, th, v, w = self.plant.measure()
+            ns = round(t * 1e9)
+            clock = self._Clock()
+            clock.clock.sec, clock.clock.nanosec = divmod(ns, 1_000_000_000)
+            self.clock_pub.publish(clock)
+            js = self._JointState()
+            js.header.stamp = clock.clock
+            js.name = self.joints
+            pos = [0.0] * len(self.joints)
+            vel = [0.0] * len(self.joints)
+            pl, pr, wl, wr = self.plant.wheel_angles()
+            pos[self.left], pos[self.right], vel[self.left], vel[self.right] = pl, pr, wl, wr
+            js.position, js.velocity = pos, vel
+            self.joint_pub.publish(js)
+            od = self._Odometry()
+            od.header.stamp = clock.clock
+            od.header.frame_id = self.p["odom_frame"]
+            od.child_frame_id = self.p["base_frame"]
+            pose = od.pose.pose
+            pose.position.x, pose.position.y = float(x), float(y)
+            q = pose.orientation
+            q.x, q.y, q.z, q.w = quaternion_of(float(th))
+            od.twist.twist.linear.x = float(v)
+            od.twist.twist.angular.z = float(w)
+            pv, tv = float(self.p["pose_variance"]), float(self.p["twist_variance"])
+            od.pose.covariance = [pv if i % 7 == 0 else 0.0 for i in range(36)]
+            od.twist.covariance = [tv if i % 7 == 0 else 0.0 for i in range(36)]
+            sent = time.monotonic()
+            self.odom_pub.publish(od)
+            return sent
+
+        # --- the run ------------------------------------------------------------------------
+
+        def wait_for_controller(self) -> None:
+            deadline = time.monotonic() + float(self.p["wait_for_controller"])
+            while True:
+                ready = (self.odom_pub.get_subscription_count() > 0
+                         and self.cmd_sub.get_publisher_count() > 0
+                         and (self.trk_sub is None or self.trk_sub.get_publisher_count() > 0
+                              or not self.p["lockstep"]))
+                if ready:
+                    break
+                if time.monotonic() > deadline:
+                    raise SimError(f"no controller connected within {self.p['wait_for_controller']:g} s "
+                                   f"(odometry subscribers {self.odom_pub.get_subscription_count()}, "
+                                   f"command publishers {self.cmd_sub.get_publisher_count()})")
+                time.sleep(0.02)
+            time.sleep(0.5)  # the other side's matching of our endpoints
+
+        def apply(self, cmd, steps=None) -> None:
+            if self.effort:
+                if steps is None:
+                    self.plant.advance(*cmd)
+                else:
+                    self.plant.tau = cmd
+                    self.plant.advance_held(steps)
+            else:
+                self.plant.advance_velocity(*cmd, steps=steps)
+
+        def run_lockstep(self) -> dict:
+            plant, timeout = self.plant, float(self.p["command_timeout"])
+            use_trk = self.trk_sub is not None
+            lat = []
+            while True:
+                sent = self.publish_state()
+                cmd = trk = None
+                deadline = sent + timeout
+                while cmd is None or (use_trk and trk is None):
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        what = "command" if cmd is None else "~/tracking message"
+                        raise SimError(f"lockstep: no {what} for the period at t = {plant.t:.4f} s "
+                                       f"within {timeout:g} s (a lost message or no controller)")
+                    try:
+                        kind, at, data = self.inbox.get(timeout=left)
+                    except queue.Empty:
+                        continue
+                    if kind == "cmd":
+                        if cmd is not None:
+                            raise SimError(f"lockstep: two commands for the period at t = "
+                                           f"{plant.t:.4f} s (commands pair with odometry by order)")
+                        cmd = data
+                        lat.append(at - sent)
+                    else:
+                        if abs(data[TRACKING["t"]] - plant.t) > 1e-6:
+                            raise SimError(f"lockstep: ~/tracking of t = {data[TRACKING['t']]:.6f} s "
+                                           f"for the period at t = {plant.t:.6f} s (a lost message)")
+                        trk = data
+                if trk is not None:
+                    plant.set_tracking(trk)
+                if plant.done:
+                    plant.finish(self.effort)
+                    break
+                self.apply(cmd)
+                if plant.status:
+                    break
+            lat = np.asarray(lat)
+            return {"periods": int(lat.size), "missed": 0, "latency_ms": _percentiles(lat)}
+
+        def run_real_time(self) -> dict:
+            plant = self.plant
+            dt, per = plant.dt, plant.per_control
+            cmd = (0.0, 0.0)
+            sent_times, cmd_times = [], []
+            trk_latest = None
+            start = time.monotonic()
+            late = 0
+            while True:
+                j = plant.k
+                target = start + j * dt
+                now = time.monotonic()
+                if target > now:
+                    time.sleep(target - now)
+                elif now - target > dt:
+                    late += 1
+                if j % per == 0 or plant.done:
+                    sent_times.append(self.publish_state())
+                while True:  # what has come in
+                    try:
+                        kind, at, data = self.inbox.get_nowait()
+                    except queue.Empty:
+                        break
+                    if kind == "cmd":
+                        cmd = data
+                        cmd_times.append(at)
+                    else:
+                        trk_latest = data
+                if trk_latest is not None:
+                    plant.set_tracking(trk_latest)
+                if plant.done:
+                    plant.finish(self.effort)
+                    break
+                self.apply(cmd, steps=1)
+                if plant.status:
+                    break
+            # the i-th command answers the i-th odometry message
+            sent = np.asarray(sent_times[:-1])  # the odometry at t_final is not a period
+            got = np.asarray(cmd_times[:len(sent)])
+            n = sent.size
+            nxt = np.append(sent[1:], np.inf)
+            lat = got - sent[:got.size]
+            missed = int(np.sum(got > nxt[:got.size])) + (n - got.size)
+            return {"periods": int(n), "missed": missed, "missed_share": missed / max(n, 1),
+                    "latency_ms": _percentiles(lat), "late_steps": late,
+                    "commands": len(cmd_times)}
+
+    return SimNode()
+
+
+def run_sim(scenario, ros_args=(), save=None, **defaults) -> int:
+    """Build the plant (compiled or loaded first), start the node, wait for a
+    controller, run to t_final; ``save(result)`` is called with the run's
+    :class:`~wmrtrack.engine.result.Result` (status ok or not).  Returns the
+    run's Result."""
+    from wmrtrack.ros2.plant import SimPlant
+    from wmrtrack.ros2.support import import_rclpy, node_context
+
+    import_rclpy()
+    plant = SimPlant(scenario, wheel_bandwidth=float(defaults.get("wheel_bandwidth", 50.0)))
+    with node_context(list(ros_args)) as rclpy:
+        from rclpy.executors import SingleThreadedExecutor
+
+        node = make_node(plant, **defaults)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spinner = threading.Thread(target=executor.spin, name="wmrtrack-ros2-spin", daemon=True)
+        spinner.start()
+        try:
+            node.wait_for_controller()
+            t0 = time.monotonic()
+            stats = node.run_lockstep() if node.p["lockstep"] else node.run_real_time()
+            stats.update(mode=node.p["mode"], lockstep=bool(node.p["lockstep"]),
+                         wall_s=time.monotonic() - t0, period=plant.period)
+        finally:
+            executor.shutdown(timeout_sec=1.0)
+            node.destroy_node()
+    result = plant.result({"ros2": stats})
+    if save is not None:
+        save(result)
+    return result
