@@ -305,3 +305,23 @@ def test_the_wheel_loop_is_critically_damped_at_its_bandwidth():
     assert math.isclose(loop.kp, 2 * 40.0 * loop.J) and math.isclose(loop.ki, 1600.0 * loop.J)
     tl, tr = loop.torques(1.0, 0.0, 0.0, 0.0, 0.001)
     assert tl == tr > 0  # a forward step: both wheels push alike
+
+
+def test_the_example_is_the_controller_command(tmp_path):
+    example = ROOT / "examples" / "ros2_node.py"
+    proc = subprocess.run([sys.executable, example, "--help"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0 and "wmrtrack_controller" in proc.stdout
+    proc = subprocess.run([sys.executable, example, tmp_path / "absent.toml"], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_help_and_check_do_not_import_rclpy():
+    code = ("import sys\nfrom wmrtrack.cli import main\n"
+            "for argv in (['--help'], ['ros2', '--help'], ['ros2', 'run', '--help'], "
+            f"['check', {str(PAPER)!r}]):\n"
+            "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
+            "print('rclpy' in sys.modules, 'numba' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.stdout.strip().splitlines()[-1] == "False False", proc.stderr

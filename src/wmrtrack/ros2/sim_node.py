@@ -259,6 +259,9 @@ def make_node(plant, **defaults):
             return {"periods": int(lat.size), "missed": 0, "latency_ms": _percentiles(lat)}
 
         def run_real_time(self) -> dict:
+            import sys
+
+            sys.setswitchinterval(2e-4)  # the executor thread gets the GIL soon after a message
             plant = self.plant
             dt, per = plant.dt, plant.per_control
             cmd = (0.0, 0.0)

@@ -1,0 +1,101 @@
+"""The two ROS 2 nodes over real DDS in real time: latency, missed periods, tracking.
+
+Each case is ``wmrtrack ros2 run --isolated`` (both nodes as separate
+processes in a loopback-only network namespace, Fast DDS) of the paper's
+nominal case (``scenarios/paper_nominal.toml``, effort mode) with
+``[simulation] control_period`` and ``t_final`` replaced:
+
+* ``rt100``: 100 Hz, ``--seconds`` (60) of real time; odometry-to-command
+  latency p50, p99, p99.9 and max, and the share of missed periods (a
+  period is missed when no command arrives before the next odometry message;
+  the k-th command answers the k-th odometry message), measured by the
+  simulated robot on the steady clock (odometry published -> command received
+  by its executor thread);
+* ``rt500``: 500 Hz, the same;
+* ``lockstep100``: 100 Hz in lockstep (deterministic), for the tracking RMS
+  the real-time run is compared with.
+
+The load average (``/proc/loadavg``) before and after each case is printed
+beside its figures.  Goals (issue 20): 100 Hz p99 <= 2 ms and <= 0.1 %
+missed at load <= 1 on a 2-core machine; 500 Hz <= 1 % missed; real-time
+RMS within 1.5x of lockstep's.
+
+Run::
+
+    python benchmarks/bench_ros2.py [--seconds 60] [--cases rt100,rt500,lockstep100] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper_nominal.toml"
+CASES = {"rt100": (0.01, False), "rt500": (0.002, False), "lockstep100": (0.01, True)}
+
+
+def _scenario(folder: Path, name: str, period: float, seconds: float) -> Path:
+    text = PAPER.read_text().replace("t_final = 30.0", f"t_final = {seconds!r}\ncontrol_period = {period!r}")
+    path = folder / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def _load() -> float:
+    return float(Path("/proc/loadavg").read_text().split()[0])
+
+
+def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: float) -> dict:
+    path = _scenario(folder, name, period, seconds)
+    out = folder / f"out_{name}"
+    argv = [sys.executable, "-m", "wmrtrack.cli", "ros2", "run", str(path), "--out", str(out),
+            "--isolated", "--no-figures", "-q"] + (["--lockstep"] if lockstep else [])
+    load0, t0 = _load(), time.monotonic()
+    proc = subprocess.run(argv, capture_output=True, text=True)
+    wall, load1 = time.monotonic() - t0, _load()
+    if proc.returncode != 0:
+        raise SystemExit(f"{name}: {proc.stderr.strip()[-2000:]}")
+    summary = json.loads((out / "metrics.json").read_text())
+    ros = summary["extra"]["ros2"]
+    return {"period_s": period, "lockstep": lockstep, "seconds": seconds, "wall_s": wall,
+            "load_before": load0, "load_after": load1,
+            "periods": ros["periods"], "missed": ros["missed"],
+            "missed_share": ros["missed"] / max(ros["periods"], 1),
+            "late_steps": ros.get("late_steps"), "latency_ms": ros["latency_ms"],
+            "rms_pos_after_m": summary["metrics"]["rms_pos_after"], "status": summary["status"]}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    results = {}
+    with tempfile.TemporaryDirectory(prefix="bench-ros2-") as tmp:
+        for name in args.cases.split(","):
+            period, lockstep = CASES[name]
+            r = results[name] = run_case(Path(tmp), name, period, lockstep, args.seconds)
+            lat = r["latency_ms"]
+            print(f"{name}: {1 / period:.0f} Hz{' lockstep' if lockstep else ''}, {args.seconds:g} s "
+                  f"(wall {r['wall_s']:.1f} s), load {r['load_before']:.2f} -> {r['load_after']:.2f}: "
+                  f"latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms, "
+                  f"p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; missed "
+                  f"{r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %); "
+                  f"RMS after settling {r['rms_pos_after_m'] * 1e3:.3f} mm", flush=True)
+    if "rt100" in results and "lockstep100" in results:
+        ratio = results["rt100"]["rms_pos_after_m"] / results["lockstep100"]["rms_pos_after_m"]
+        results["rms_ratio_rt100_over_lockstep"] = ratio
+        print(f"real-time RMS / lockstep RMS at 100 Hz: {ratio:.3f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
