@@ -23,6 +23,11 @@ RMS within 1.5x of lockstep's.
 Run::
 
     python benchmarks/bench_ros2.py [--seconds 60] [--cases rt100,rt500,lockstep100] [--json PATH]
+        [--figure docs/img/ros2.png]
+
+``--figure PATH`` draws docs/ros2.md's figure: the lockstep and real-time
+runs over DDS beside in-process ``simulate`` at the same control period
+(path, position error, torques, latency histogram).
 """
 
 from __future__ import annotations
@@ -68,7 +73,48 @@ def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: fl
             "periods": ros["periods"], "missed": ros["missed"],
             "missed_share": ros["missed"] / max(ros["periods"], 1),
             "late_steps": ros.get("late_steps"), "latency_ms": ros["latency_ms"],
-            "rms_pos_after_m": summary["metrics"]["rms_pos_after"], "status": summary["status"]}
+            "rms_pos_after_m": summary["metrics"]["rms_pos_after"], "status": summary["status"],
+            "_out": str(out), "_scenario": str(path)}
+
+
+def figure(path, results):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from wmrtrack import load_result, simulate
+    from wmrtrack.scenario.scenario import load_scenario
+
+    runs = {"DDS, lockstep": load_result(results["lockstep100"]["_out"]),
+            "DDS, real time": load_result(results["rt100"]["_out"])}
+    inproc = simulate(load_scenario(results["lockstep100"]["_scenario"]))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    ax = axes[0]
+    ax.plot(inproc["x_d"], inproc["y_d"], "k--", lw=1, label="reference")
+    ax.plot(inproc["x"], inproc["y"], lw=2.5, alpha=0.5, label="in-process simulate")
+    for label, r in runs.items():
+        ax.plot(r["x"], r["y"], lw=1, label=label)
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="path (100 Hz control)")
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    ax.semilogy(inproc.t, np.hypot(inproc["e1"], inproc["e2"]), lw=2.5, alpha=0.5,
+                label="in-process simulate")
+    for label, r in runs.items():
+        ax.semilogy(r.t, np.hypot(r["e1"], r["e2"]), lw=1, label=label)
+    d = np.hypot(runs["DDS, lockstep"]["x"] - inproc["x"], runs["DDS, lockstep"]["y"] - inproc["y"])
+    ax.set(xlabel="t [s]", ylabel="|(e1, e2)| [m]",
+           title=f"position error (lockstep vs in-process: max {d.max():.1e} m)")
+    ax.legend(fontsize=8)
+    ax = axes[2]
+    for label, r in runs.items():
+        ax.plot(r.t, r["tau_l"], lw=1, label=f"tau_L, {label}")
+    ax.plot(inproc.t, inproc["tau_l"], "k:", lw=1, label="tau_L, in-process")
+    ax.set(xlabel="t [s]", ylabel="[N m]", title="left wheel torque", xlim=(0, 5))
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
 
 
 def main(argv=None):
@@ -76,6 +122,7 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--json", default=None)
+    ap.add_argument("--figure", default=None)
     args = ap.parse_args(argv)
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench-ros2-") as tmp:
@@ -89,6 +136,10 @@ def main(argv=None):
                   f"p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; missed "
                   f"{r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %); "
                   f"RMS after settling {r['rms_pos_after_m'] * 1e3:.3f} mm", flush=True)
+        if args.figure:
+            figure(args.figure, results)
+        for r in results.values():
+            r.pop("_out"), r.pop("_scenario")
     if "rt100" in results and "lockstep100" in results:
         ratio = results["rt100"]["rms_pos_after_m"] / results["lockstep100"]["rms_pos_after_m"]
         results["rms_ratio_rt100_over_lockstep"] = ratio

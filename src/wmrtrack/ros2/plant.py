@@ -181,7 +181,7 @@ class SimPlant:
                 o[OUT_FIELDS.index(name)] = data[g[name]]
         o[OUT_FIELDS.index("code")] = 0.0
         Z = self._Z
-        Z[0], Z[1], Z[2] = data[g["z1"]], data[g["z2"]], self.t
+        Z[0], Z[1], Z[2] = data[g["z1"]], data[g["z2"]], data[g["t"]]
         Z[3], Z[4], Z[5], Z[6] = data[g["z1_dot"]], data[g["z2_dot"]], 1.0, self.dt
         self.controller_outputs = True
 
