@@ -8,9 +8,9 @@ nominal case (``scenarios/paper_nominal.toml``, effort mode) with
 * ``rt100``: 100 Hz, ``--seconds`` (60) of real time; odometry-to-command
   latency p50, p99, p99.9 and max, and the share of missed periods (a
   period is missed when no command arrives before the next odometry message;
-  the k-th command answers the k-th odometry message), measured by the
-  simulated robot on the steady clock (odometry published -> command received
-  by its executor thread);
+  the answer to period k is the controller's ``~/tracking`` of t_k, published
+  right after the command), measured by the simulated robot on the steady
+  clock (odometry published -> answer received by its executor thread);
 * ``rt500``: 500 Hz, the same;
 * ``lockstep100``: 100 Hz in lockstep (deterministic), for the tracking RMS
   the real-time run is compared with.
@@ -72,7 +72,8 @@ def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: fl
             "load_before": load0, "load_after": load1,
             "periods": ros["periods"], "missed": ros["missed"],
             "missed_share": ros["missed"] / max(ros["periods"], 1),
-            "late_steps": ros.get("late_steps"), "latency_ms": ros["latency_ms"],
+            "late_periods": ros.get("late_periods"), "unanswered": ros.get("unanswered"),
+            "commands": ros.get("commands"), "latency_ms": ros["latency_ms"],
             "rms_pos_after_m": summary["metrics"]["rms_pos_after"], "status": summary["status"],
             "_out": str(out), "_scenario": str(path)}
 
@@ -93,23 +94,24 @@ def figure(path, results):
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     ax = axes[0]
     ax.plot(inproc["x_d"], inproc["y_d"], "k--", lw=1, label="reference")
-    ax.plot(inproc["x"], inproc["y"], lw=2.5, alpha=0.5, label="in-process simulate")
+    colors = {"DDS, lockstep": "C1", "DDS, real time": "C2"}
+    ax.plot(inproc["x"], inproc["y"], color="C0", lw=2.5, alpha=0.5, label="in-process simulate")
     for label, r in runs.items():
-        ax.plot(r["x"], r["y"], lw=1, label=label)
+        ax.plot(r["x"], r["y"], color=colors[label], lw=1, label=label)
     ax.set(xlabel="x [m]", ylabel="y [m]", title="path (100 Hz control)")
     ax.legend(fontsize=8)
     ax = axes[1]
-    ax.semilogy(inproc.t, np.hypot(inproc["e1"], inproc["e2"]), lw=2.5, alpha=0.5,
+    ax.semilogy(inproc.t, np.hypot(inproc["e1"], inproc["e2"]), color="C0", lw=2.5, alpha=0.5,
                 label="in-process simulate")
     for label, r in runs.items():
-        ax.semilogy(r.t, np.hypot(r["e1"], r["e2"]), lw=1, label=label)
+        ax.semilogy(r.t, np.hypot(r["e1"], r["e2"]), color=colors[label], lw=1, label=label)
     d = np.hypot(runs["DDS, lockstep"]["x"] - inproc["x"], runs["DDS, lockstep"]["y"] - inproc["y"])
     ax.set(xlabel="t [s]", ylabel="|(e1, e2)| [m]",
            title=f"position error (lockstep vs in-process: max {d.max():.1e} m)")
     ax.legend(fontsize=8)
     ax = axes[2]
-    for label, r in runs.items():
-        ax.plot(r.t, r["tau_l"], lw=1, label=f"tau_L, {label}")
+    for label in ("DDS, real time", "DDS, lockstep"):
+        ax.plot(runs[label].t, runs[label]["tau_l"], color=colors[label], lw=1, label=f"tau_L, {label}")
     ax.plot(inproc.t, inproc["tau_l"], "k:", lw=1, label="tau_L, in-process")
     ax.set(xlabel="t [s]", ylabel="[N m]", title="left wheel torque", xlim=(0, 5))
     ax.legend(fontsize=8)

@@ -19,11 +19,14 @@ through its wheel-speed loop (:class:`~wmrtrack.ros2.interface.WheelLoop`).
   failed; a command beyond one per odometry message ends it too.  The
   controller's ``~/tracking`` of the period, paired by its time, gives the
   rows' controller channels (commands, sliding variables, integrals).
-* otherwise: paced by the wall clock, one plant step per dt at its time,
-  the latest command held (as a motor driver holds it).  Periods are counted
-  as missed when no command arrives before the next odometry message
-  (commands paired with odometry messages by order), and the
-  odometry-to-command latency of each period is kept (``result.extra["ros2"]``).
+* otherwise: paced by the wall clock, each plant step with the latest
+  command held (as a motor driver holds it).  Periods are counted as missed
+  when no command arrives before the next odometry message, and the
+  odometry-to-command latency of each period is kept (``result.extra["ros2"]``;
+  the answer to a period is the controller's ``~/tracking`` of its t, sent
+  right after the command, so a dropped message does not shift the pairing).
+  The period [t_k, t_k+1] is integrated at its end, each dt step with the
+  command that had arrived by that step's time (one wake-up per period).
 
 At t_final the run's :class:`~wmrtrack.engine.result.Result` is complete.
 """
@@ -85,6 +88,32 @@ def _percentiles(lat: np.ndarray) -> dict:
             "p99.9": float(np.percentile(ms, 99.9)), "max": float(ms.max()), "mean": float(ms.mean())}
 
 
+def _timing(sent, cmd_times, trk_times, period, late) -> dict:
+    """Latency and missed periods of a real-time run.  ``sent``: steady times the
+    odometry of period k went out; the answer to period k is the ``~/tracking``
+    message of its t (published right after the command), else, without
+    ``~/tracking``, the k-th command (pairing by order).  A period is missed when
+    its answer came after the next odometry message, or never."""
+    n = sent.size
+    got = np.full(n, np.inf)
+    if trk_times.size:
+        k = np.rint(trk_times[:, 0] / period).astype(np.int64)
+        ok = (k >= 0) & (k < n)
+        np.minimum.at(got, k[ok], trk_times[ok, 1])
+        paired = "tracking"
+    else:
+        m = min(n, cmd_times.size)
+        got[:m] = cmd_times[:m]
+        paired = "order"
+    nxt = np.append(sent[1:], np.inf)
+    answered = np.isfinite(got)
+    missed = int(np.sum(~answered | (got > nxt)))
+    lat = (got - sent)[answered]
+    return {"periods": int(n), "missed": missed, "missed_share": missed / max(n, 1),
+            "unanswered": int(np.sum(~answered)), "latency_ms": _percentiles(lat),
+            "late_periods": late, "commands": int(cmd_times.size), "paired_by": paired}
+
+
 def make_node(plant, **defaults):
     """The node (rclpy initialised) around ``plant`` (a :class:`~wmrtrack.ros2.plant.SimPlant`)."""
     from nav_msgs.msg import Odometry
@@ -134,6 +163,7 @@ def make_node(plant, **defaults):
                 self.trk_sub = self.create_subscription(Float64MultiArray, p["tracking_topic"],
                                                         self.on_tracking, reliable)
             self._Odometry, self._JointState, self._Clock = Odometry, JointState, Clock
+            self.trk_times = []  # (t of the update, steady time of arrival)
             self.get_logger().info(f"{p['mode']} mode: {topic} -> /odom; period {plant.period:g} s"
                                    f"{', lockstep' if p['lockstep'] else ', real time'}")
 
@@ -152,7 +182,10 @@ def make_node(plant, **defaults):
             self.inbox.put(("cmd", time.monotonic(), (float(tw.linear.x), float(tw.angular.z))))
 
         def on_tracking(self, msg) -> None:
-            self.inbox.put(("trk", time.monotonic(), list(msg.data)))
+            at = time.monotonic()
+            data = list(msg.data)
+            self.trk_times.append((data[TRACKING["t"]], at))
+            self.inbox.put(("trk", at, data))
 
         # --- out ----------------------------------------------------------------------------
 
@@ -259,6 +292,7 @@ def make_node(plant, **defaults):
             return {"periods": int(lat.size), "missed": 0, "latency_ms": _percentiles(lat)}
 
         def run_real_time(self) -> dict:
+            import collections
             import sys
 
             sys.setswitchinterval(2e-4)  # the executor thread gets the GIL soon after a message
@@ -266,47 +300,49 @@ def make_node(plant, **defaults):
             dt, per = plant.dt, plant.per_control
             cmd = (0.0, 0.0)
             sent_times, cmd_times = [], []
-            trk_latest = None
-            start = time.monotonic()
+            pending = collections.deque()  # (steady time of arrival, kind, data), in arrival order
             late = 0
-            while True:
-                j = plant.k
-                target = start + j * dt
+            start = time.monotonic()
+            sent_times.append(self.publish_state())
+            while not plant.done:
+                # the period [t_k, t_k+1] is integrated at its end, each dt step with the
+                # command that had arrived by that step's time: one wake-up per period
+                m = min(per, plant.n - plant.k)
+                end = start + (plant.k + m) * dt
                 now = time.monotonic()
-                if target > now:
-                    time.sleep(target - now)
-                elif now - target > dt:
+                if end > now:
+                    time.sleep(end - now)
+                elif now - end > plant.period:
                     late += 1
-                if j % per == 0 or plant.done:
-                    sent_times.append(self.publish_state())
-                while True:  # what has come in
+                while True:
                     try:
                         kind, at, data = self.inbox.get_nowait()
                     except queue.Empty:
                         break
+                    pending.append((at, kind, data))
                     if kind == "cmd":
-                        cmd = data
                         cmd_times.append(at)
-                    else:
-                        trk_latest = data
-                if trk_latest is not None:
-                    plant.set_tracking(trk_latest)
-                if plant.done:
-                    plant.finish(self.effort)
-                    break
-                self.apply(cmd, steps=1)
+                for _ in range(m):
+                    due = start + plant.k * dt
+                    while pending and pending[0][0] <= due:
+                        _, kind, data = pending.popleft()
+                        if kind == "cmd":
+                            cmd = data
+                        else:
+                            plant.set_tracking(data)
+                    self.apply(cmd, steps=1)
+                    if plant.status:
+                        break
                 if plant.status:
                     break
-            # the i-th command answers the i-th odometry message
-            sent = np.asarray(sent_times[:-1])  # the odometry at t_final is not a period
-            got = np.asarray(cmd_times[:len(sent)])
-            n = sent.size
-            nxt = np.append(sent[1:], np.inf)
-            lat = got - sent[:got.size]
-            missed = int(np.sum(got > nxt[:got.size])) + (n - got.size)
-            return {"periods": int(n), "missed": missed, "missed_share": missed / max(n, 1),
-                    "latency_ms": _percentiles(lat), "late_steps": late,
-                    "commands": len(cmd_times)}
+                sent_times.append(self.publish_state())
+            for _, kind, data in pending:  # the rows at t_final: the last update's outputs
+                if kind == "trk":
+                    plant.set_tracking(data)
+            if not plant.status:
+                plant.finish(self.effort)
+            return _timing(np.asarray(sent_times[:-1]), np.asarray(cmd_times),  # t_final: no period
+                           np.asarray(self.trk_times), plant.period, late)
 
     return SimNode()
 
