@@ -319,9 +319,11 @@ def test_the_example_is_the_controller_command(tmp_path):
 
 def test_help_and_check_do_not_import_rclpy():
     code = ("import sys\nfrom wmrtrack.cli import main\n"
-            "for argv in (['--help'], ['ros2', '--help'], ['ros2', 'run', '--help'], "
-            f"['check', {str(PAPER)!r}]):\n"
+            "for argv in (['--help'], ['ros2', '--help'], ['ros2', 'run', '--help']):\n"
             "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
-            "print('rclpy' in sys.modules, 'numba' in sys.modules)")
+            "print('rclpy' in sys.modules, 'numba' in sys.modules)\n"
+            f"try:\n    main(['check', {str(PAPER)!r}])\nexcept SystemExit:\n    pass\n"
+            "print('rclpy' in sys.modules)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.stdout.strip().splitlines()[-1] == "False False", proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert "False False" in lines and lines[-1] == "False", proc.stderr

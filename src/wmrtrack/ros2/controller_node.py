@@ -74,7 +74,6 @@ PARAMETERS = {
 def make_node(controller, **defaults):
     """The node (rclpy initialised) around ``controller`` (a :class:`~wmrtrack.runtime.Controller`);
     ``defaults`` replace :data:`PARAMETERS`' defaults (``--ros-args -p`` still overrides)."""
-    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension
@@ -127,15 +126,15 @@ def make_node(controller, **defaults):
             self.yaw = None
             self.state = None
             self.last_rx = None  # steady time of the last odometry [s]
+            self.last_zero = -math.inf  # steady time of the last stale zero command [s]
             self.stale = False
             self.fault = None  # "singular" | "diverged" until reset
             self.updates = 0
             self.create_subscription(__import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry,
                                      p["odom_topic"], self.on_odometry, odom_qos)
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
-            if not p["lockstep"]:
-                self.create_timer(min(controller.period, p["stale_after"]) if p["stale_after"] > 0
-                                  else controller.period, self.on_watchdog, clock=steady)
+            # stale odometry is looked for between callbacks (run_controller's loop), at
+            # least once per control period: no timer wakes the node while odometry flows
+            self.watch_period = min(controller.period, p["stale_after"])
             if p["timer_period"] > 0:
                 self.create_timer(p["timer_period"], self.on_timer)
             self.get_logger().info(
@@ -177,9 +176,17 @@ def make_node(controller, **defaults):
             if t >= self.t_last:
                 self.update(t, *self.state[1:])
 
-        def on_watchdog(self) -> None:
-            if self.last_rx is None or time.monotonic() - self.last_rx <= self.p["stale_after"]:
+        def check_stale(self) -> None:
+            """Zero commands (one warning) while odometry is older than stale_after
+            (steady clock, so that it is seen when /clock stops too); not in lockstep."""
+            if self.p["lockstep"] or self.last_rx is None:
                 return
+            now = time.monotonic()
+            if now - self.last_rx <= self.p["stale_after"]:
+                return
+            if self.stale and now - self.last_zero < self.watch_period:
+                return
+            self.last_zero = now
             if not self.stale:
                 self.stale = True
                 self.get_logger().warning(f"odometry older than stale_after = "
@@ -289,11 +296,18 @@ def run_controller(scenario, ros_args=(), scenario_path: str = "", **defaults) -
     with node_context(list(ros_args)) as rclpy:
         from rclpy.executors import ExternalShutdownException
 
+        from rclpy.executors import SingleThreadedExecutor
+
         node = make_node(controller, scenario=scenario_path, **defaults)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
         try:
-            rclpy.spin(node)
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=node.watch_period)
+                node.check_stale()
         except ExternalShutdownException:
             pass
         finally:
+            executor.shutdown(timeout_sec=1.0)
             node.destroy_node()
     return 0

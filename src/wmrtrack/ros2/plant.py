@@ -43,11 +43,10 @@ _kernel = sys.modules["{module}"]
 plant = _kernel.plant
 sensor = _kernel.sensor
 unicycle_rates = _kernel.unicycle_rates
-FASTMATH = _kernel.FASTMATH
 LIMIT = {limit!r}
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, nogil=True, error_model="numpy")
 def step(k, dt, X, u1, u2, plant_table):
     # the kernel's RK4 step k (t_k = k dt) of x, y, theta, v, omega with u1, u2 held;
     # returns -1, or the index of the first state entry non-finite or beyond LIMIT
@@ -92,7 +91,7 @@ def step(k, dt, X, u1, u2, plant_table):
     return -1
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+@njit(cache=True, nogil=True, error_model="numpy")
 def measure(t, X, sensor_table):
     return sensor(t, X[0], X[1], X[2], X[3], X[4], sensor_table, 0)
 '''
