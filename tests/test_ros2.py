@@ -223,7 +223,7 @@ def test_ctrl_c_stops_both_nodes_and_writes_nothing(ros2_ok, tmp_path):
     while time.monotonic() < deadline and len(children) < 2:
         children = [int(p) for p in Path(f"/proc/{me}/task/{me}/children").read_text().split()]
         time.sleep(0.1)
-    time.sleep(8.0)  # both nodes up and running
+    time.sleep(5.0)  # both nodes up and running
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr[-2000:]
