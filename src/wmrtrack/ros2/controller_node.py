@@ -284,7 +284,8 @@ def make_node(controller, **defaults):
 
 def run_controller(scenario, ros_args=(), scenario_path: str = "", **defaults) -> int:
     """Build the scenario's controller (compiled or loaded before any node
-    exists), start the node and spin until Ctrl-C / SIGTERM / shutdown."""
+    exists), start the node and spin until Ctrl-C (a normal end: returns 0),
+    SIGTERM or shutdown."""
     from wmrtrack.ros2.support import import_rclpy, node_context
     from wmrtrack.runtime.controller import Controller
 
@@ -296,16 +297,16 @@ def run_controller(scenario, ros_args=(), scenario_path: str = "", **defaults) -
     with node_context(list(ros_args)) as rclpy:
         from rclpy.executors import ExternalShutdownException
 
-        from rclpy.executors import SingleThreadedExecutor
+        from wmrtrack.ros2.support import make_executor
 
         node = make_node(controller, scenario=scenario_path, **defaults)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         try:
             while rclpy.ok():
                 executor.spin_once(timeout_sec=node.watch_period)
                 node.check_stale()
-        except ExternalShutdownException:
+        except (ExternalShutdownException, KeyboardInterrupt):  # Ctrl-C: a node's normal end
             pass
         finally:
             executor.shutdown(timeout_sec=1.0)

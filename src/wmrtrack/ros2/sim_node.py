@@ -358,10 +358,10 @@ def run_sim(scenario, ros_args=(), save=None, **defaults) -> int:
     import_rclpy()
     plant = SimPlant(scenario, wheel_bandwidth=float(defaults.get("wheel_bandwidth", 50.0)))
     with node_context(list(ros_args)) as rclpy:
-        from rclpy.executors import SingleThreadedExecutor
+        from wmrtrack.ros2.support import make_executor
 
         node = make_node(plant, **defaults)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         spinner = threading.Thread(target=executor.spin, name="wmrtrack-ros2-spin", daemon=True)
         spinner.start()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 
-__all__ = ["import_rclpy", "node_context"]
+__all__ = ["import_rclpy", "make_executor", "node_context"]
 
 _PACKAGES = ("rclpy", "nav_msgs", "geometry_msgs", "std_msgs", "sensor_msgs", "rosgraph_msgs")
 
@@ -48,3 +48,11 @@ def node_context(args):
     finally:
         with contextlib.suppress(Exception):
             rclpy.try_shutdown()
+
+
+def make_executor():
+    """The executor the nodes spin in: rclpy's ``SingleThreadedExecutor`` (the
+    experimental ``EventsExecutor`` of Kilted's wheels hung in lockstep here)."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
