@@ -41,6 +41,7 @@ _LAZY = {
     "Controller": "wmrtrack.runtime.controller",
     "to_nlsys": "wmrtrack.interop.control",
     "serve": "wmrtrack.serve.api",
+    "export_c": "wmrtrack.export",
 }
 """Public name -> the module that defines it, imported on first access."""
 
@@ -49,7 +50,7 @@ __all__ = [
     "GraphReference", "ParametricReference", "Scenario", "load_scenario",
     "parse_scenario", "load_result", "Ailon", "ISMC", "CTC", "simulate", "Result", "monte_carlo", "sweep", "tune",
     "Controller", "to_nlsys",
-    "serve",
+    "serve", "export_c",
 ]
 
 

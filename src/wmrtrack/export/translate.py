@@ -1,0 +1,1148 @@
+"""Python -> C99: the translator of the components' restricted numba subset.
+
+The components (laws, actuators, kinematics, the kernel's ``evaluate``, the
+controller's ``update``, the reference functions, the portable math) are
+written in a small subset of Python that numba compiles.  This module reads
+their own source (``inspect``, ``ast``) and writes the same computation in
+C99, operation for operation:
+
+* scalars are ``double`` (float64), ``int64_t`` (int64) or ``int`` (bool);
+  a function is translated once per tuple of argument types, as numba
+  specialises it, and the types of its locals are unified as numba unifies
+  them (int and float -> float);
+* the operation order and parenthesisation of the source are kept (every
+  binary operation is printed in parentheses); ``/`` is a float division,
+  ``//`` and ``%`` on integers are Python's floor division and modulo
+  (helpers), ``x ** n`` for a constant integer n is numba's unrolled
+  multiplication chain; ``**`` otherwise, and ``//``, ``%`` on floats, are
+  refused;
+* arrays (float64, C order) are pointers with their shape passed beside them;
+  ``P[i, LAYOUT.name]`` indexes a row by the layout's column number, slices
+  ``a[lo:hi]`` are pointers with a shape, ``a.shape[k]`` the k-th extent;
+* tuples are separate locals, tuple-returning functions write through out
+  pointers;
+* ``abs``, ``min``, ``max``, ``float``, ``int``, ``round`` (half to even,
+  ``nearbyint``), ``math.floor``/``sqrt``/``ldexp``/``frexp``/... map to
+  C99 with numba's semantics; module constants are printed as literals;
+  calls of other compiled helpers (numba dispatchers, :class:`wmrtrack.jit.LazyKernel`,
+  ``njit(...)("module:name")``) are translated in turn.
+
+A construct outside the subset raises :class:`ExportError` with one line
+naming the construct, the file and the line.  libm's transcendental
+functions (``math.sin``, ...) are refused unless the translator is made with
+``libm=True``: their bits depend on the C library and the CPU; the portable
+math (``wmrtrack.model.pmath``) is translated instead.
+"""
+
+from __future__ import annotations
+
+import ast
+import enum
+import inspect
+import math
+import textwrap
+import types as pytypes
+
+__all__ = ["ExportError", "Translator", "F", "I", "B", "Arr", "Tup", "c_float"]
+
+
+class ExportError(Exception):
+    """A component, reference or scenario the C export cannot take (one line)."""
+
+
+F, I, B = "double", "int64_t", "int"
+
+
+class Arr(tuple):
+    """An array type: ``Arr((ndim,))``; the element type is always double."""
+
+    @property
+    def ndim(self):
+        return self[0]
+
+    def __repr__(self):
+        return f"Arr{self[0]}"
+
+
+class Tup(tuple):
+    """A tuple type: a tuple of element types."""
+
+    def __repr__(self):
+        return "Tup" + super().__repr__()
+
+
+def arr(n):
+    return Arr((n,))
+
+
+def unify(a, b):
+    if a is None:
+        return b
+    if b is None or a == b:
+        return a
+    if isinstance(a, Tup) and isinstance(b, Tup) and len(a) == len(b):
+        return Tup(unify(x, y) for x, y in zip(a, b))
+    if a in (F, I, B) and b in (F, I, B):
+        if F in (a, b):
+            return F
+        return I
+    raise TypeError(f"{a!r} and {b!r}")
+
+
+def c_float(x: float) -> str:
+    """A C99 literal of the double ``x``, exactly (round-trip repr, hex float where shorter)."""
+    x = float(x)
+    if math.isnan(x):
+        return "NAN"
+    if math.isinf(x):
+        return "INFINITY" if x > 0 else "(-INFINITY)"
+    r = repr(x)
+    if "e" not in r and "." not in r:
+        r += ".0"
+    if x < 0 or r.startswith("-"):
+        return f"({r})"
+    return r
+
+
+def c_int(n: int) -> str:
+    n = int(n)
+    if -(2 ** 31) < n < 2 ** 31:
+        return str(n) if n >= 0 else f"({n})"
+    return f"INT64_C({n})" if n >= 0 else f"(INT64_C({n + 1}) - 1)"
+
+
+_C_KEYWORDS = set("""auto break case char const continue default do double else enum extern float for goto
+if inline int long register restrict return short signed sizeof static struct switch typedef union
+unsigned void volatile while _Bool _Complex _Imaginary main errno NAN INFINITY""".split())
+
+# math functions that are correctly rounded or exact in IEEE-754 / C99 (same bits everywhere)
+_EXACT_MATH = {"sqrt": "sqrt", "floor": None, "ceil": None, "fabs": "fabs", "trunc": None,
+               "ldexp": None, "frexp": None, "copysign": "copysign", "isnan": None, "isinf": None,
+               "isfinite": None, "fmod": "fmod"}
+_LIBM = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "expm1", "log", "log1p",
+         "log10", "log2", "pow", "sinh", "cosh", "tanh", "asinh", "acosh", "atanh", "hypot", "erf",
+         "erfc", "gamma", "lgamma", "cbrt", "exp2"}
+
+
+class Value:
+    """A translated expression: C text and type (``code`` a list for tuples)."""
+
+    __slots__ = ("code", "type", "shape", "pure")
+
+    def __init__(self, code, type_, shape=None, pure=True):
+        self.code = code
+        self.type = type_
+        self.shape = shape  # arrays: the C expressions of the extents
+        self.pure = pure
+
+
+class Function:
+    """One specialisation of a Python function: its C name, signature and body."""
+
+    def __init__(self, py, argtypes, cname):
+        self.py = py
+        self.argtypes = tuple(argtypes)
+        self.cname = cname
+        self.ret = None
+        self.written = set()  # array parameters written to (directly or by callees)
+        self.code = None
+        self.deps = []
+
+
+class _Ctx:
+    def __init__(self, fn: Function, tree, filename, firstline, globs, params):
+        self.fn = fn
+        self.tree = tree
+        self.filename = filename
+        self.firstline = firstline
+        self.globs = globs
+        self.params = params
+        self.vars = {}
+        self.temps = 0
+        self.tempdecls = []
+        self.lines = []
+        self.indent = 1
+        self.loopvars = 0
+
+
+class Translator:
+    """Translates Python functions (and what they call) to C99 ``static`` functions.
+
+    ``prefix``: the C name prefix; ``libm``: map ``math.sin`` etc. to C's libm
+    (not portable: the bits are the C library's) instead of refusing them.
+    """
+
+    def __init__(self, prefix="wmr_", libm=False):
+        self.prefix = prefix
+        self.libm = libm
+        self.functions = {}  # (py, argtypes) -> Function
+        self.order = []  # Functions in dependency order (callees first)
+        self.names = set()
+        self.helpers = set()
+        self._busy = set()
+
+    # ---- entry points ----
+    def function(self, fn, argtypes, cname=None) -> Function:
+        """The translation of ``fn`` (a Python function, numba dispatcher or
+        LazyKernel) for ``argtypes``; translated once per specialisation."""
+        py = _py_func(fn)
+        key = (py, tuple(argtypes))
+        if key in self.functions:
+            return self.functions[key]
+        if key in self._busy:
+            raise self._error(py, None, "recursion")
+        self._busy.add(key)
+        try:
+            name = cname or self._cname(py)
+            f = Function(py, argtypes, name)
+            self._translate(f)
+            self.functions[key] = f
+            self.order.append(f)
+            return f
+        finally:
+            self._busy.discard(key)
+
+    def source(self) -> str:
+        """The C of every function translated, callees first (prototypes first)."""
+        out = []
+        protos = [self._prototype(f) + ";" for f in self.order]
+        out.append("\n".join(protos))
+        for f in self.order:
+            out.append(f.code)
+        return "\n\n".join(out) + "\n"
+
+    def helper_source(self) -> str:
+        parts = []
+        for name in sorted(self.helpers):
+            parts.append(_HELPERS[name])
+        return "\n".join(parts)
+
+    # ---- naming ----
+    def _cname(self, py) -> str:
+        mod = (py.__module__ or "m").split(".")[-1].lstrip("_")
+        if mod.startswith("wmrtrack_"):  # generated modules: wmrtrack_<stem>_<digest>
+            mod = mod.split("_")[1]
+        base = f"{self.prefix}{mod}_{py.__name__.lstrip('_')}"
+        base = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in base)
+        name, k = base, 1
+        while name in self.names:
+            k += 1
+            name = f"{base}_{k}"
+        self.names.add(name)
+        return name
+
+    # ---- errors ----
+    def _error(self, py, node, what):
+        try:
+            filename = inspect.getsourcefile(py) or "?"
+            first = inspect.getsourcelines(py)[1]
+        except (OSError, TypeError):
+            filename, first = "?", 1
+        line = first + (node.lineno - 1 if node is not None and hasattr(node, "lineno") else 0)
+        return ExportError(f"{filename}:{line}: cannot export {what} (in {py.__qualname__})")
+
+    def _err(self, ctx, node, what):
+        line = ctx.firstline + (getattr(node, "lineno", 1) - 1)
+        return ExportError(f"{ctx.filename}:{line}: cannot export {what} "
+                           f"(in {ctx.fn.py.__qualname__})")
+
+    # ---- signature ----
+    def _cparams(self, f: Function):
+        tree = _parse(f.py)[0]
+        names = [a.arg for a in tree.args.args]
+        parts = []
+        for n, t in zip(names, f.argtypes):
+            cn = _cvar(n)
+            if isinstance(t, Arr):
+                const = "" if n in f.written else "const "
+                parts.append(f"{const}double *{cn}")
+                parts += [f"int64_t {cn}__n{k}" for k in range(t.ndim)]
+            elif isinstance(t, Tup):
+                raise ExportError(f"{f.py.__qualname__}: a tuple argument")
+            else:
+                parts.append(f"{t} {cn}")
+        if isinstance(f.ret, Tup):
+            parts += [f"{t} *ret{k}" for k, t in enumerate(f.ret)]
+        return parts
+
+    def _prototype(self, f: Function) -> str:
+        ret = f.ret if f.ret in (F, I, B) else "void"
+        params = ", ".join(self._cparams(f)) or "void"
+        return f"static {ret} {f.cname}({params})"
+
+    # ---- translation of one function ----
+    def _translate(self, f: Function):
+        tree, filename, firstline = _parse(f.py)
+        py = f.py
+        if tree.args.vararg or tree.args.kwarg or tree.args.kwonlyargs or tree.args.defaults:
+            raise self._error(py, tree, "defaults, *args or keyword arguments")
+        if py.__closure__:
+            raise self._error(py, tree, "a closure (a function defined inside a function)")
+        params = [a.arg for a in tree.args.args]
+        if len(params) != len(f.argtypes):
+            raise self._error(py, tree, f"a call with {len(f.argtypes)} arguments of a function of "
+                              f"{len(params)}")
+        ctx = _Ctx(f, tree, filename, firstline, py.__globals__, dict(zip(params, f.argtypes)))
+        # types of the locals: iterate to a fixed point
+        ctx.vars = dict(ctx.params)
+        for _ in range(8):
+            before = dict(ctx.vars)
+            ret = self._infer_block(ctx, tree.body, None)
+            if ctx.vars == before:
+                break
+        f.ret = ret
+        for n, t in ctx.params.items():
+            if ctx.vars[n] != t:
+                raise self._err(ctx, tree, f"parameter {n!r} assigned a value of another type")
+        # the body
+        ctx.lines = []
+        ctx.temps = 0
+        ctx.tempdecls = []
+        self._block(ctx, tree.body)
+        locals_ = []  # (C type, C name)
+        for n, t in ctx.vars.items():
+            if n in ctx.params:
+                continue
+            if isinstance(t, Tup):
+                locals_ += [(et, f"{_cvar(n)}__{k}") for k, et in enumerate(t)]
+            elif isinstance(t, Arr):
+                raise self._err(ctx, tree, f"a local array {n!r}")
+            elif t is not None:
+                locals_.append((t, _cvar(n)))
+        locals_ += [tuple(d.split()[:2]) for d in ctx.tempdecls]
+        decls = []
+        for ctype in (F, I, B):
+            names = [n for t, n in locals_ if t == ctype]
+            decls += _wrap(f"{ctype} ", [f"{n} = 0" for n in names], ", ", ";")
+        # every local and parameter "used": a translation may leave some unread
+        used = [n for _, n in locals_]
+        # array parameters whose data is written, directly or by a callee
+        head = (f"/* {py.__module__}.{py.__qualname__} ({_short(filename)}:{firstline}), "
+                f"for ({', '.join(_tname(t) for t in f.argtypes)}) */")
+        for n in params:
+            t = ctx.params[n]
+            used.append(_cvar(n))
+            if isinstance(t, Arr):
+                used += [f"{_cvar(n)}__n{k}" for k in range(t.ndim)]
+        decls += _wrap("", [f"(void){n}" for n in used], "; ", ";")
+        body = "\n".join(decls + ctx.lines)
+        f.code = f"{head}\n{self._prototype(f)}\n{{\n{body}\n}}"
+
+    # ---- type inference ----
+    def _infer_block(self, ctx, body, ret):
+        for st in body:
+            ret = self._infer_stmt(ctx, st, ret)
+        return ret
+
+    def _infer_stmt(self, ctx, st, ret):
+        if isinstance(st, ast.Assign):
+            t = self._type(ctx, st.value)
+            for tgt in st.targets:
+                self._infer_target(ctx, tgt, t, st)
+        elif isinstance(st, ast.AugAssign):
+            if isinstance(st.target, ast.Name):
+                t = self._binop_type(ctx, st.op, self._type(ctx, st.target), self._type(ctx, st.value), st)
+                self._setvar(ctx, st.target.id, t, st)
+        elif isinstance(st, ast.AnnAssign):
+            raise self._err(ctx, st, "an annotated assignment")
+        elif isinstance(st, ast.If):
+            ret = self._infer_block(ctx, st.body, ret)
+            ret = self._infer_block(ctx, st.orelse, ret)
+        elif isinstance(st, ast.For):
+            if isinstance(st.target, ast.Name):
+                self._setvar(ctx, st.target.id, I, st)
+            ret = self._infer_block(ctx, st.body, ret)
+            if st.orelse:
+                raise self._err(ctx, st, "for ... else")
+        elif isinstance(st, ast.While):
+            ret = self._infer_block(ctx, st.body, ret)
+            if st.orelse:
+                raise self._err(ctx, st, "while ... else")
+        elif isinstance(st, ast.Return):
+            if st.value is None:
+                t = None
+            else:
+                t = self._type(ctx, st.value)
+            try:
+                ret = unify(ret, t)
+            except TypeError:
+                raise self._err(ctx, st, f"returns of different types ({ret!r}, {t!r})") from None
+        return ret
+
+    def _infer_target(self, ctx, tgt, t, st):
+        if isinstance(tgt, ast.Name):
+            self._setvar(ctx, tgt.id, t, st)
+        elif isinstance(tgt, ast.Tuple):
+            if t is None:
+                return
+            if not isinstance(t, Tup) or len(t) != len(tgt.elts):
+                raise self._err(ctx, st, "an unpacking of a value that is not a tuple of that length")
+            for e, et in zip(tgt.elts, t):
+                self._infer_target(ctx, e, et, st)
+
+    def _setvar(self, ctx, name, t, node):
+        if t is None:
+            return
+        if isinstance(t, Arr) and name not in ctx.params:
+            raise self._err(ctx, node, f"an array held in a local ({name!r})")
+        old = ctx.vars.get(name)
+        try:
+            ctx.vars[name] = unify(old, t)
+        except TypeError:
+            raise self._err(ctx, node, f"{name!r} holding values of different types") from None
+
+    def _type(self, ctx, node):
+        """The type of an expression (None: not known yet)."""
+        try:
+            return self._expr(ctx, node, infer=True).type
+        except _Unknown:
+            return None
+
+    def _binop_type(self, ctx, op, a, b, node):
+        if a is None or b is None:
+            return None
+        if a not in (F, I, B) or b not in (F, I, B):
+            raise self._err(ctx, node, "arithmetic on an array or a tuple")
+        if isinstance(op, ast.Div):
+            return F
+        if isinstance(op, (ast.BitAnd, ast.BitOr, ast.BitXor, ast.LShift, ast.RShift)):
+            if F in (a, b):
+                raise self._err(ctx, node, "a bitwise operation on a float")
+            return I
+        return F if F in (a, b) else I
+
+    # ---- statements ----
+    def _emit(self, ctx, line):
+        ctx.lines.append("    " * ctx.indent + line)
+
+    def _temp(self, ctx, t):
+        ctx.temps += 1
+        name = f"tmp__{ctx.temps}"
+        ctx.tempdecls.append(f"{t} {name} = 0;")
+        return name
+
+    def _block(self, ctx, body):
+        for k, st in enumerate(body):
+            if k == 0 and isinstance(st, ast.Expr) and isinstance(st.value, ast.Constant) \
+                    and isinstance(st.value.value, str):
+                continue  # docstring
+            self._stmt(ctx, st)
+
+    def _stmt(self, ctx, st):
+        if isinstance(st, ast.Assign):
+            value = self._expr(ctx, st.value)
+            if len(st.targets) > 1 and value.type in (F, I, B):
+                tmp = self._temp(ctx, value.type)
+                self._emit(ctx, f"{tmp} = {value.code};")
+                value = Value(tmp, value.type)
+            elif isinstance(value.type, Tup) and value.pure and (
+                    len(st.targets) > 1 or isinstance(st.targets[0], ast.Tuple)):
+                value = self._materialise(ctx, value)  # a, b = b, a: all read before any is written
+            for tgt in st.targets:
+                self._assign(ctx, tgt, value, st)
+        elif isinstance(st, ast.AugAssign):
+            cur = self._expr(ctx, st.target)
+            rhs = self._expr(ctx, st.value)
+            res = self._binop(ctx, st.op, cur, rhs, st)
+            self._assign(ctx, st.target, res, st)
+        elif isinstance(st, ast.If):
+            cond = self._cond(ctx, st.test)
+            self._emit(ctx, f"if ({cond}) {{")
+            ctx.indent += 1
+            self._block(ctx, st.body)
+            ctx.indent -= 1
+            orelse = st.orelse
+            while len(orelse) == 1 and isinstance(orelse[0], ast.If):
+                # elif: its test may need statements of its own, so nest it
+                break
+            if orelse:
+                self._emit(ctx, "} else {")
+                ctx.indent += 1
+                self._block(ctx, orelse)
+                ctx.indent -= 1
+            self._emit(ctx, "}")
+        elif isinstance(st, ast.For):
+            self._for(ctx, st)
+        elif isinstance(st, ast.While):
+            # the test may need statements: while (1) { pre; if (!cond) break; ... }
+            mark = len(ctx.lines)
+            cond = self._cond(ctx, st.test)
+            pre = ctx.lines[mark:]
+            del ctx.lines[mark:]
+            if pre:
+                self._emit(ctx, "for (;;) {")
+                ctx.lines += ["    " + line for line in pre]
+                self._emit(ctx, f"    if (!({cond})) break;")
+            else:
+                self._emit(ctx, f"while ({cond}) {{")
+            ctx.indent += 1
+            self._block(ctx, st.body)
+            ctx.indent -= 1
+            self._emit(ctx, "}")
+        elif isinstance(st, ast.Return):
+            self._return(ctx, st)
+        elif isinstance(st, ast.Expr):
+            if isinstance(st.value, ast.Constant) and isinstance(st.value.value, str):
+                return
+            if not isinstance(st.value, ast.Call):
+                raise self._err(ctx, st, "an expression statement that is not a call")
+            v = self._expr(ctx, st.value)
+            if v.type in (F, I, B):
+                self._emit(ctx, f"(void){v.code};")
+        elif isinstance(st, ast.Pass):
+            pass
+        elif isinstance(st, ast.Break):
+            self._emit(ctx, "break;")
+        elif isinstance(st, ast.Continue):
+            self._emit(ctx, "continue;")
+        else:
+            raise self._err(ctx, st, f"the statement {type(st).__name__}")
+
+    def _materialise(self, ctx, value):
+        """A tuple value whose elements are plain names (safe for parallel assignment)."""
+        codes = []
+        for c, t in zip(value.code, value.type):
+            tmp = self._temp(ctx, t)
+            self._emit(ctx, f"{tmp} = {c};")
+            codes.append(tmp)
+        return Value(codes, value.type)
+
+    def _assign(self, ctx, tgt, value, st):
+        if isinstance(tgt, ast.Name):
+            name = tgt.id
+            t = ctx.vars.get(name)
+            if isinstance(value.type, Tup):
+                if not isinstance(t, Tup):
+                    raise self._err(ctx, st, "a tuple assigned to a scalar")
+                for k, (c, et) in enumerate(zip(value.code, value.type)):
+                    self._emit(ctx, f"{_cvar(name)}__{k} = {_cast(c, et, t[k])};")
+            elif isinstance(value.type, Arr):
+                raise self._err(ctx, st, "an array assigned to a name")
+            else:
+                self._emit(ctx, f"{_cvar(name)} = {_cast(value.code, value.type, t)};")
+        elif isinstance(tgt, ast.Tuple):
+            if not isinstance(value.type, Tup) or len(value.type) != len(tgt.elts):
+                raise self._err(ctx, st, "an unpacking of a value that is not a tuple of that length")
+            for e, c, t in zip(tgt.elts, value.code, value.type):
+                self._assign(ctx, e, Value(c, t), st)
+        elif isinstance(tgt, ast.Subscript):
+            ref = self._subscript(ctx, tgt, store=True)
+            if isinstance(value.type, Tup) or isinstance(value.type, Arr):
+                raise self._err(ctx, st, "a tuple or an array stored in an array element")
+            self._emit(ctx, f"{ref.code} = {_cast(value.code, value.type, F)};")
+        else:
+            raise self._err(ctx, st, f"an assignment to {type(tgt).__name__}")
+
+    def _return(self, ctx, st):
+        ret = ctx.fn.ret
+        if st.value is None:
+            self._emit(ctx, "return;")
+            return
+        v = self._expr(ctx, st.value)
+        if isinstance(ret, Tup):
+            if not isinstance(v.type, Tup):
+                raise self._err(ctx, st, "a return of a scalar where a tuple is returned elsewhere")
+            for k, (c, t) in enumerate(zip(v.code, v.type)):
+                self._emit(ctx, f"*ret{k} = {_cast(c, t, ret[k])};")
+            self._emit(ctx, "return;")
+        elif ret is None:
+            self._emit(ctx, "return;")
+        else:
+            self._emit(ctx, f"return {_cast(v.code, v.type, ret)};")
+
+    def _for(self, ctx, st):
+        if not isinstance(st.target, ast.Name):
+            raise self._err(ctx, st, "a for loop over a tuple target")
+        it = st.iter
+        if not (isinstance(it, ast.Call) and isinstance(it.func, ast.Name) and it.func.id == "range"
+                and self._lookup(ctx, "range", it) is range and not it.keywords and 1 <= len(it.args) <= 3):
+            raise self._err(ctx, st, "a for loop not over range(...)")
+        args = [self._expr(ctx, a) for a in it.args]
+        for a in args:
+            if a.type not in (I, B):
+                raise self._err(ctx, st, "range() of a float")
+        if len(args) == 1:
+            start, stop, step = "0", args[0].code, 1
+        else:
+            start, stop = args[0].code, args[1].code
+            step = 1
+            if len(args) == 3:
+                node = it.args[2]
+                const = _const_int(node)
+                if const is None or const == 0:
+                    raise self._err(ctx, st, "range() with a step that is not a nonzero integer constant")
+                step = const
+        ctx.loopvars += 1
+        k = ctx.loopvars
+        lo, hi, i = f"lo__{k}", f"hi__{k}", f"i__{k}"
+        ctx.tempdecls += [f"int64_t {lo} = 0;", f"int64_t {hi} = 0;", f"int64_t {i} = 0;"]
+        self._emit(ctx, f"{lo} = {start};")
+        self._emit(ctx, f"{hi} = {stop};")
+        cmp = "<" if step > 0 else ">"
+        self._emit(ctx, f"for ({i} = {lo}; {i} {cmp} {hi}; {i} += {c_int(step)}) {{")
+        ctx.indent += 1
+        self._emit(ctx, f"{_cvar(st.target.id)} = {i};")
+        self._block(ctx, st.body)
+        ctx.indent -= 1
+        self._emit(ctx, "}")
+
+    def _cond(self, ctx, node):
+        v = self._expr(ctx, node)
+        if v.type == B:
+            return v.code
+        if v.type == I:
+            return f"({v.code} != 0)"
+        if v.type == F:
+            return f"({v.code} != 0.0)"
+        raise self._err(ctx, node, "a test of an array or a tuple")
+
+    # ---- expressions ----
+    def _lookup(self, ctx, name, node):
+        if name in ctx.globs:
+            return ctx.globs[name]
+        import builtins
+
+        if hasattr(builtins, name):
+            return getattr(builtins, name)
+        raise self._err(ctx, node, f"the unknown name {name!r}")
+
+    def _resolve(self, ctx, node):
+        """The Python object a global name or attribute chain stands for (or _LOCAL)."""
+        if isinstance(node, ast.Name):
+            if node.id in ctx.vars or node.id in ctx.params:
+                return _LOCAL
+            return self._lookup(ctx, node.id, node)
+        if isinstance(node, ast.Attribute):
+            base = self._resolve(ctx, node.value)
+            if base is _LOCAL:
+                return _LOCAL
+            try:
+                return getattr(base, node.attr)
+            except AttributeError:
+                raise self._err(ctx, node, f"the unknown attribute {ast.unparse(node)!r}") from None
+        return _LOCAL
+
+    def _constant(self, ctx, obj, node):
+        if isinstance(obj, bool):
+            return Value("1" if obj else "0", B)
+        if isinstance(obj, (int, enum.IntEnum)) and not isinstance(obj, bool):
+            return Value(c_int(int(obj)), I)
+        if isinstance(obj, float):
+            return Value(c_float(obj), F)
+        try:
+            import numpy as np
+
+            if isinstance(obj, np.floating):
+                return Value(c_float(float(obj)), F)
+            if isinstance(obj, np.integer):
+                return Value(c_int(int(obj)), I)
+        except ImportError:  # pragma: no cover
+            pass
+        raise self._err(ctx, node, f"the global {ast.unparse(node)!r} ({type(obj).__name__})")
+
+    def _expr(self, ctx, node, infer=False) -> Value:
+        if isinstance(node, ast.Constant):
+            v = node.value
+            if isinstance(v, (bool, int, float)):
+                return self._constant(ctx, v, node)
+            raise self._err(ctx, node, f"the constant {v!r}")
+        if isinstance(node, ast.Name):
+            if node.id in ctx.vars:
+                t = ctx.vars[node.id]
+                if t is None:
+                    raise _Unknown
+                if isinstance(t, Tup):
+                    return Value([f"{_cvar(node.id)}__{k}" for k in range(len(t))], t)
+                if isinstance(t, Arr):
+                    return Value(_cvar(node.id), t,
+                                 [f"{_cvar(node.id)}__n{k}" for k in range(t.ndim)])
+                return Value(_cvar(node.id), t)
+            if infer and self._assigned_later(ctx, node.id):
+                raise _Unknown
+            obj = self._lookup(ctx, node.id, node)
+            return self._constant(ctx, obj, node)
+        if isinstance(node, ast.Attribute):
+            obj = self._resolve(ctx, node)
+            if obj is _LOCAL:
+                raise self._err(ctx, node, f"the attribute {ast.unparse(node)!r}")
+            if isinstance(obj, pytypes.ModuleType) or callable(obj) and not isinstance(obj, enum.Enum):
+                raise self._err(ctx, node, f"{ast.unparse(node)!r} used as a value")
+            return self._constant(ctx, obj, node)
+        if isinstance(node, ast.BinOp):
+            a = self._expr(ctx, node.left, infer)
+            b = self._expr(ctx, node.right, infer)
+            return self._binop(ctx, node.op, a, b, node)
+        if isinstance(node, ast.UnaryOp):
+            a = self._expr(ctx, node.operand, infer)
+            if isinstance(node.op, ast.USub):
+                self._scalar(ctx, a, node)
+                return Value(f"(-{a.code})", I if a.type == B else a.type)
+            if isinstance(node.op, ast.UAdd):
+                self._scalar(ctx, a, node)
+                return Value(f"(+{a.code})", I if a.type == B else a.type)
+            if isinstance(node.op, ast.Not):
+                return Value(f"(!{self._truth(ctx, a, node)})", B)
+            raise self._err(ctx, node, f"the operator {type(node.op).__name__}")
+        if isinstance(node, ast.BoolOp):
+            op = " && " if isinstance(node.op, ast.And) else " || "
+            parts = [self._truth(ctx, self._expr(ctx, v, infer), v) for v in node.values]
+            return Value("(" + op.join(parts) + ")", B)
+        if isinstance(node, ast.Compare):
+            return self._compare(ctx, node, infer)
+        if isinstance(node, ast.IfExp):
+            c = self._truth(ctx, self._expr(ctx, node.test, infer), node.test)
+            a = self._expr(ctx, node.body, infer)
+            b = self._expr(ctx, node.orelse, infer)
+            self._scalar(ctx, a, node)
+            self._scalar(ctx, b, node)
+            t = unify(a.type, b.type)
+            return Value(f"({c} ? {_cast(a.code, a.type, t)} : {_cast(b.code, b.type, t)})", t)
+        if isinstance(node, ast.Tuple):
+            vals = [self._expr(ctx, e, infer) for e in node.elts]
+            for v in vals:
+                self._scalar(ctx, v, node)
+            return Value([v.code for v in vals], Tup(v.type for v in vals))
+        if isinstance(node, ast.Subscript):
+            return self._subscript(ctx, node, infer=infer)
+        if isinstance(node, ast.Call):
+            return self._call(ctx, node, infer)
+        raise self._err(ctx, node, f"the expression {type(node).__name__}")
+
+    def _assigned_later(self, ctx, name):
+        for n in ast.walk(ctx.tree):
+            if isinstance(n, ast.Name) and n.id == name and isinstance(n.ctx, ast.Store):
+                return True
+        return False
+
+    def _scalar(self, ctx, v, node):
+        if v.type not in (F, I, B):
+            raise self._err(ctx, node, "an array or a tuple where a number is needed")
+
+    def _truth(self, ctx, v, node):
+        if v.type == B:
+            return v.code
+        if v.type == I:
+            return f"({v.code} != 0)"
+        if v.type == F:
+            return f"({v.code} != 0.0)"
+        raise self._err(ctx, node, "the truth of an array or a tuple")
+
+    def _binop(self, ctx, op, a, b, node):
+        self._scalar(ctx, a, node)
+        self._scalar(ctx, b, node)
+        t = self._binop_type(ctx, op, a.type, b.type, node)
+        if isinstance(op, ast.Pow):
+            e = _const_int_value(b)
+            if b.type in (I, B) and e is not None and abs(e) <= 64:
+                return self._powi(ctx, a, e, node)
+            if b.type in (I, B):
+                if a.type == F:
+                    self.helpers.add("powi")
+                    return Value(f"wmr__powi({a.code}, {b.code})", F)
+            raise self._err(ctx, node, "** with a float or a non-constant exponent (use pmath.pow)")
+        if isinstance(op, (ast.FloorDiv, ast.Mod)):
+            if t != I:
+                raise self._err(ctx, node, f"{'//' if isinstance(op, ast.FloorDiv) else '%'} on floats")
+            name = "floordiv" if isinstance(op, ast.FloorDiv) else "mod"
+            self.helpers.add(name)
+            return Value(f"wmr__{name}({a.code}, {b.code})", I)
+        if isinstance(op, ast.Div):
+            return Value(f"({_cast(a.code, a.type, F)} / {_cast(b.code, b.type, F)})", F)
+        sym = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.BitAnd: "&", ast.BitOr: "|",
+               ast.BitXor: "^", ast.LShift: "<<", ast.RShift: ">>"}.get(type(op))
+        if sym is None:
+            raise self._err(ctx, node, f"the operator {type(op).__name__}")
+        return Value(f"({_cast(a.code, a.type, t)} {sym} {_cast(b.code, b.type, t)})", t)
+
+    def _powi(self, ctx, a, e, node):
+        # numba's static_power_impl: res = 1; while e: if e & 1: res *= val; e >>= 1; val *= val
+        if a.type != F:
+            if e < 0:
+                raise self._err(ctx, node, "an integer to a negative power")
+        invert = e < 0
+        e = abs(e)
+        base = a.code
+        if not a.pure or not _simple(base):
+            tmp = self._temp(ctx, a.type)
+            self._emit(ctx, f"{tmp} = {base};")
+            base = tmp
+        one = "1.0" if a.type == F else "1"
+        res = one
+        val = base
+        while e:
+            if e & 1:
+                res = f"({res} * {val})" if res != one else (f"({one} * {val})" if a.type == F else val)
+            e >>= 1
+            if e:
+                val = f"({val} * {val})"
+        if invert:
+            res = f"(1.0 / {res})"
+        return Value(res, a.type)
+
+    def _compare(self, ctx, node, infer):
+        vals = [self._expr(ctx, node.left, infer)] + [self._expr(ctx, c, infer) for c in node.comparators]
+        parts = []
+        for k, op in enumerate(node.ops):
+            a, b = vals[k], vals[k + 1]
+            self._scalar(ctx, a, node)
+            self._scalar(ctx, b, node)
+            sym = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==",
+                   ast.NotEq: "!="}.get(type(op))
+            if sym is None:
+                raise self._err(ctx, node, f"the comparison {type(op).__name__}")
+            t = unify(a.type, b.type)
+            if t == B:
+                t = I
+            parts.append(f"({_cast(a.code, a.type, t)} {sym} {_cast(b.code, b.type, t)})")
+        return Value(parts[0] if len(parts) == 1 else "(" + " && ".join(parts) + ")", B)
+
+    def _subscript(self, ctx, node, store=False, infer=False):
+        sl = node.slice
+        # a.shape[k]
+        if isinstance(node.value, ast.Attribute) and node.value.attr == "shape":
+            base = self._expr(ctx, node.value.value, infer)
+            if not isinstance(base.type, Arr):
+                raise self._err(ctx, node, "shape of a non-array")
+            k = _const_int(sl)
+            if k is None or not -base.type.ndim <= k < base.type.ndim:
+                raise self._err(ctx, node, "shape[...] with an index that is not a constant in range")
+            return Value(base.shape[k % base.type.ndim], I)
+        base = self._expr(ctx, node.value, infer)
+        if isinstance(base.type, Tup):
+            k = self._static_index(ctx, sl)
+            if k is None or not -len(base.type) <= k < len(base.type):
+                raise self._err(ctx, node, "a tuple index that is not a constant in range")
+            if store:
+                raise self._err(ctx, node, "an assignment to a tuple element")
+            return Value(base.code[k], base.type[k])
+        if not isinstance(base.type, Arr):
+            raise self._err(ctx, node, "indexing of a number")
+        idx = list(sl.elts) if isinstance(sl, ast.Tuple) else [sl]
+        if any(isinstance(i, ast.Slice) for i in idx):
+            if store:
+                raise self._err(ctx, node, "an assignment to a slice")
+            return self._slice(ctx, node, base, idx, infer)
+        if len(idx) != base.type.ndim:
+            raise self._err(ctx, node, f"{len(idx)} indices of a {base.type.ndim}-d array")
+        if store and isinstance(node.value, ast.Name):
+            ctx.fn.written.add(node.value.id)
+        codes = []
+        for k, i in enumerate(idx):
+            v = self._expr(ctx, i, infer)
+            if v.type not in (I, B):
+                raise self._err(ctx, node, "an array index that is not an integer")
+            c = _const_int_value(v)
+            if c is not None and c < 0:
+                codes.append(f"({base.shape[k]} - {-c})")
+            else:
+                codes.append(v.code)
+        flat = codes[0]
+        for k in range(1, len(codes)):
+            flat = f"({flat}) * {base.shape[k]} + {codes[k]}"
+        return Value(f"{base.code}[{flat}]", F)
+
+    def _slice(self, ctx, node, base, idx, infer):
+        # only a leading [lo:hi] on the first axis
+        if len(idx) != 1:
+            raise self._err(ctx, node, "a slice on more than the first axis")
+        s = idx[0]
+        if s.step is not None or s.lower is None or s.upper is None:
+            raise self._err(ctx, node, "a slice without both bounds, or with a step")
+        lo = self._expr(ctx, s.lower, infer)
+        hi = self._expr(ctx, s.upper, infer)
+        if lo.type not in (I, B) or hi.type not in (I, B):
+            raise self._err(ctx, node, "a slice with float bounds")
+        stride = " * ".join(base.shape[1:]) if base.type.ndim > 1 else None
+        off = f"({lo.code}) * {stride}" if stride else lo.code
+        shape = [f"(({hi.code}) - ({lo.code}))"] + list(base.shape[1:])
+        v = Value(f"({base.code} + {off})", base.type, shape)
+        v.pure = isinstance(node.value, ast.Name) and node.value.id
+        return v
+
+    def _static_index(self, ctx, node):
+        if isinstance(node, ast.Constant) and isinstance(node.value, int):
+            return node.value
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+            k = self._static_index(ctx, node.operand)
+            return None if k is None else -k
+        obj = self._resolve(ctx, node) if isinstance(node, (ast.Name, ast.Attribute)) else _LOCAL
+        if obj is not _LOCAL and isinstance(obj, int) and not isinstance(obj, bool):
+            return int(obj)
+        return None
+
+    # ---- calls ----
+    def _call(self, ctx, node, infer):
+        if node.keywords:
+            raise self._err(ctx, node, "a call with keyword arguments")
+        obj = self._resolve(ctx, node.func)
+        if obj is _LOCAL:
+            raise self._err(ctx, node, f"a call of {ast.unparse(node.func)!r}")
+        args = node.args
+        if any(isinstance(a, ast.Starred) for a in args):
+            raise self._err(ctx, node, "a call with *args")
+        import builtins
+
+        if obj is builtins.abs:
+            a = self._expr(ctx, args[0], infer)
+            self._scalar(ctx, a, node)
+            if a.type == F:
+                return Value(f"fabs({a.code})", F)
+            self.helpers.add("absi")
+            return Value(f"wmr__absi({a.code})", I)
+        if obj in (builtins.min, builtins.max):
+            vals = [self._expr(ctx, a, infer) for a in args]
+            if len(vals) < 2:
+                raise self._err(ctx, node, "min/max of one argument")
+            for v in vals:
+                self._scalar(ctx, v, node)
+            acc = vals[0]
+            for v in vals[1:]:  # Python's (and numba's): v replaces acc if v < acc (min)
+                t = unify(acc.type, v.type)
+                if t == B:
+                    t = I
+                name = ("min" if obj is builtins.min else "max") + ("f" if t == F else "i")
+                self.helpers.add(name)
+                acc = Value(f"wmr__{name}({_cast(acc.code, acc.type, t)}, {_cast(v.code, v.type, t)})", t)
+            return acc
+        if obj is builtins.float:
+            a = self._expr(ctx, args[0], infer)
+            self._scalar(ctx, a, node)
+            return Value(_cast(a.code, a.type, F), F)
+        if obj is builtins.int:
+            a = self._expr(ctx, args[0], infer)
+            self._scalar(ctx, a, node)
+            if a.type == F:
+                self.helpers.add("toint")
+                return Value(f"wmr__toint({a.code})", I)
+            return Value(a.code, I)
+        if obj is builtins.round:
+            if len(args) != 1:
+                raise self._err(ctx, node, "round() with ndigits")
+            a = self._expr(ctx, args[0], infer)
+            self._scalar(ctx, a, node)
+            if a.type != F:
+                return Value(a.code, I)
+            self.helpers.add("toint")
+            return Value(f"wmr__toint(nearbyint({a.code}))", I)  # numba: llvm.rint, half to even
+        if obj is builtins.len:
+            a = self._expr(ctx, args[0], infer)
+            if not isinstance(a.type, Arr):
+                raise self._err(ctx, node, "len() of a non-array")
+            return Value(a.shape[0], I)
+        if any(obj is v for v in vars(math).values()) and callable(obj):
+            return self._math(ctx, node, obj, args, infer)
+        py = _py_func(obj)
+        if py is None:
+            raise self._err(ctx, node, f"a call of {ast.unparse(node.func)!r}")
+        vals = [self._expr(ctx, a, infer) for a in args]
+        types_ = []
+        for v in vals:
+            if v.type is None:
+                raise _Unknown
+            if isinstance(v.type, Tup):
+                raise self._err(ctx, node, "a tuple passed to a function")
+            types_.append(v.type)
+        try:
+            callee = self.function(obj, types_)
+        except ExportError:
+            raise
+        if infer:
+            ret = callee.ret
+            if isinstance(ret, Tup):
+                return Value(["0"] * len(ret), ret, pure=False)
+            return Value("0", ret, pure=False)
+        cargs = []
+        tree = _parse(callee.py)[0]
+        pnames = [a.arg for a in tree.args.args]
+        for v, pn, a in zip(vals, pnames, args):
+            if isinstance(v.type, Arr):
+                if pn in callee.written:
+                    if isinstance(a, ast.Name):
+                        ctx.fn.written.add(a.id)
+                    elif isinstance(a, ast.Subscript) and isinstance(a.value, ast.Name):
+                        ctx.fn.written.add(a.value.id)
+                cargs.append(v.code)
+                cargs += list(v.shape)
+            else:
+                cargs.append(v.code)
+        ret = callee.ret
+        if isinstance(ret, Tup):
+            tmps = [self._temp(ctx, t) for t in ret]
+            cargs += [f"&{t}" for t in tmps]
+            self._emit(ctx, f"{callee.cname}({', '.join(cargs)});")
+            return Value(tmps, ret, pure=False)
+        call = f"{callee.cname}({', '.join(cargs)})"
+        if ret is None:
+            self._emit(ctx, f"{call};")
+            return Value("", None)
+        return Value(call, ret, pure=False)
+
+    def _math(self, ctx, node, obj, args, infer):
+        name = obj.__name__
+        vals = [self._expr(ctx, a, infer) for a in args]
+        for v in vals:
+            self._scalar(ctx, v, node)
+        fa = [_cast(v.code, v.type, F) for v in vals]
+        if name in ("floor", "ceil", "trunc"):
+            self.helpers.add("toint")
+            return Value(f"wmr__toint({name}({fa[0]}))", I)  # numba: an int64
+        if name == "ldexp":
+            self.helpers.add("ldexp")
+            return Value(f"wmr__ldexp({fa[0]}, {vals[1].code})", F)
+        if name == "frexp":
+            self.helpers.add("frexp")
+            m, e = self._temp(ctx, F), self._temp(ctx, I)
+            if not infer:
+                self._emit(ctx, f"wmr__frexp({fa[0]}, &{m}, &{e});")
+            return Value([m, e], Tup((F, I)))
+        if name in ("isnan", "isinf", "isfinite"):
+            return Value(f"({name}({fa[0]}) != 0)", B)
+        if name in _EXACT_MATH:
+            return Value(f"{_EXACT_MATH[name]}({', '.join(fa)})", F)
+        if name in _LIBM:
+            if not self.libm:
+                raise self._err(ctx, node, f"math.{name} (libm: its bits depend on the C library "
+                                "and the CPU; use wmrtrack.model.pmath.{name})".replace("{name}", name))
+            return Value(f"{name}({', '.join(fa)})", F)
+        raise self._err(ctx, node, f"math.{name}")
+
+
+class _Unknown(Exception):
+    pass
+
+
+_LOCAL = object()
+
+_HELPERS = {
+    "absi": "static int64_t wmr__absi(int64_t a) { return a < 0 ? -a : a; }",
+    "minf": "static double wmr__minf(double a, double b) { return b < a ? b : a; }",
+    "maxf": "static double wmr__maxf(double a, double b) { return b > a ? b : a; }",
+    "mini": "static int64_t wmr__mini(int64_t a, int64_t b) { return b < a ? b : a; }",
+    "maxi": "static int64_t wmr__maxi(int64_t a, int64_t b) { return b > a ? b : a; }",
+    "floordiv": ("static int64_t wmr__floordiv(int64_t a, int64_t b)\n{\n"
+                 "    int64_t q;\n    if (b == 0) return 0; /* numba's error model \"numpy\" */\n"
+                 "    q = a / b;\n    if ((a % b != 0) && ((a < 0) != (b < 0))) q -= 1;\n"
+                 "    return q;\n}"),
+    "mod": ("static int64_t wmr__mod(int64_t a, int64_t b)\n{\n"
+            "    int64_t r;\n    if (b == 0) return 0;\n    r = a % b;\n"
+            "    if (r != 0 && ((r < 0) != (b < 0))) r += b;\n    return r;\n}"),
+    "toint": ("/* double -> int64 as numba's fptosi runs on x86-64 (out of range or NaN: INT64_MIN) */\n"
+              "static int64_t wmr__toint(double x)\n{\n"
+              "    if (!(x >= -9223372036854775808.0 && x < 9223372036854775808.0)) "
+              "return INT64_MIN;\n    return (int64_t)x;\n}"),
+    "powi": ("static double wmr__powi(double x, int64_t n)\n{\n"
+             "    double r = 1.0;\n    int inv = n < 0;\n    uint64_t e = inv ? (uint64_t)0 - (uint64_t)n "
+             ": (uint64_t)n;\n    while (e) {\n        if (e & 1u) r = r * x;\n        e >>= 1;\n"
+             "        x = x * x;\n    }\n    return inv ? 1.0 / r : r;\n}"),
+    "ldexp": ("static double wmr__ldexp(double x, int64_t n)\n{\n"
+              "    if (n > 100000) n = 100000;\n    if (n < -100000) n = -100000;\n"
+              "    return ldexp(x, (int)n);\n}"),
+    "frexp": ("static void wmr__frexp(double x, double *m, int64_t *e)\n{\n"
+              "    int k = 0;\n    *m = frexp(x, &k);\n    *e = k;\n}"),
+}
+
+
+def _wrap(head, items, sep, end, width=100):
+    """C lines of ``head`` + items joined by ``sep``, wrapped, each ended by ``end``."""
+    lines, cur = [], []
+    for it in items:
+        if cur and len("    " + head + sep.join(cur + [it]) + end) > width:
+            lines.append("    " + head + sep.join(cur) + end)
+            cur = []
+        cur.append(it)
+    if cur:
+        lines.append("    " + head + sep.join(cur) + end)
+    return lines
+
+
+def _simple(code: str) -> bool:
+    return code.replace("_", "").isalnum()
+
+
+def _const_int(node):
+    if isinstance(node, ast.Constant) and isinstance(node.value, int) and not isinstance(node.value, bool):
+        return node.value
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        k = _const_int(node.operand)
+        return None if k is None else -k
+    return None
+
+
+def _const_int_value(v: Value):
+    if v.type not in (I, B) or not isinstance(v.code, str):
+        return None
+    s = v.code.strip("()")
+    try:
+        return int(s)
+    except ValueError:
+        return None
+
+
+def _cast(code, frm, to):
+    if frm == to or to is None:
+        return code
+    if to == F:
+        return f"((double){code})"
+    if to == I:
+        return f"((int64_t){code})"
+    return code
+
+
+_CVARS = {}
+
+
+def _cvar(name: str) -> str:
+    if name in _C_KEYWORDS or name.startswith("tmp__") or "__" in name:
+        return f"{name}_py"
+    return name
+
+
+def _tname(t):
+    if isinstance(t, Arr):
+        return f"array{t.ndim}d"
+    return {F: "float", I: "int", B: "bool"}.get(t, repr(t))
+
+
+def _short(filename: str) -> str:
+    parts = filename.replace("\\", "/").split("/")
+    if "wmrtrack" in parts:
+        return "/".join(parts[len(parts) - 1 - parts[::-1].index("wmrtrack"):])
+    return parts[-1]
+
+
+def _py_func(fn):
+    """The plain Python function of a function, numba dispatcher or LazyKernel (None otherwise)."""
+    from wmrtrack.jit import LazyKernel
+
+    if isinstance(fn, LazyKernel):
+        return _py_func(fn.py_func)
+    py = getattr(fn, "py_func", None)
+    if py is not None and isinstance(py, pytypes.FunctionType):
+        return py
+    if isinstance(fn, pytypes.FunctionType):
+        return fn
+    return None
+
+
+_PARSED = {}
+
+
+def _parse(py):
+    """(the FunctionDef, file name, first line) of a Python function."""
+    hit = _PARSED.get(py)
+    if hit is not None:
+        return hit
+    try:
+        lines, first = inspect.getsourcelines(py)
+        filename = inspect.getsourcefile(py) or "?"
+    except (OSError, TypeError):
+        raise ExportError(f"{py.__module__}.{py.__qualname__}: cannot export a function whose "
+                          "source cannot be read") from None
+    src = textwrap.dedent("".join(lines))
+    mod = ast.parse(src)
+    fn = mod.body[0]
+    if not isinstance(fn, ast.FunctionDef):
+        raise ExportError(f"{filename}:{first}: cannot export {py.__qualname__} (not a def)")
+    # decorator lines come before the def: line numbers are relative to `first`
+    _PARSED[py] = (fn, filename, first)
+    return _PARSED[py]
