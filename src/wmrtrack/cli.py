@@ -365,6 +365,41 @@ def montecarlo(scenario, samples, seed, out, force, threads, workers, dask_local
 
 
 @cli.group()
+def export():
+    """A scenario's controller for other targets (C99 for microcontrollers)."""
+
+
+@export.command("c")
+@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Folder to write the C files, vectors, Makefile and README into.")
+@click.option("--force", is_flag=True, help="Replace a non-empty output folder (only once the "
+              "new one is complete).")
+@guarded
+def export_c(scenario, out, force):
+    """Write SCENARIO.toml's controller as C99 generated from the laws' own source.
+
+    The folder (wmrtrack_controller.h/.c, example_loop.c, check_vectors.c,
+    vectors.h/.csv, Makefile, README.md) is written whole or not at all.
+    """
+    from wmrtrack.export.c import export_c as write
+    from wmrtrack.export.translate import ExportError
+    from wmrtrack.report.outputs import check_target
+    from wmrtrack.scenario.check import located
+    from wmrtrack.scenario.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    check_target(out, force, protect=[scenario])
+    try:
+        write(sc, out, force=force, protect=[scenario])
+    except ExportError as err:
+        raise ScenarioError([f"{scenario}: {err}"]) from None
+    except ScenarioError as err:
+        raise located(err, scenario) from None
+    click.echo(f"{scenario}: wrote {out} (make -C {out} builds it, make -C {out} check checks it)")
+
+
+@cli.group()
 def cache():
     """The on-disk cache of compiled kernels ($WMRTRACK_CACHE_DIR, else
     $XDG_CACHE_HOME/wmrtrack, else ~/.cache/wmrtrack)."""

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import csv
 import io
-import time
 from pathlib import Path
 
 import numpy as np
@@ -93,6 +92,28 @@ def export_c(scenario, out, *, force: bool = False, reference=None, n_vectors: i
 def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dict:
     """The folder's files (name -> text) for ``scenario``."""
     from wmrtrack import __version__
+
+    files, fmt = controller_sources(scenario, reference=reference)
+    vec = vectors(scenario, n_vectors)
+    x0, y0, th0, v0, w0 = scenario.initial.state()
+    files.update({
+        "example_loop.c": (templates.EXAMPLE.replace("{x0}", c_float(x0)).replace("{y0}", c_float(y0))
+                           .replace("{theta0}", c_float(th0)).replace("{v0}", c_float(v0))
+                           .replace("{omega0}", c_float(w0))),
+        "check_vectors.c": templates.CHECK,
+        "Makefile": templates.MAKEFILE.format(version=__version__),
+        "README.md": templates.README.format(n_vectors=len(vec), **fmt),
+        "vectors.h": _vectors_h(vec),
+        "vectors.csv": _vectors_csv(vec),
+    })
+    return files
+
+
+def controller_sources(scenario, *, reference=None):
+    """``({"wmrtrack_controller.h": ..., "wmrtrack_controller.c": ...}, fields)``:
+    the controller's C alone (nothing simulated), and the fields the other
+    templates are filled with."""
+    from wmrtrack import __version__
     from wmrtrack.reference.curves import ParametricReference, WaypointReference
     from wmrtrack.runtime import Controller
     from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
@@ -103,7 +124,6 @@ def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dic
                           "(give it in the scenario's [reference] table)")
     if getattr(scenario.plant, "type", None) == "mujoco":
         pass  # the controller is the same; only the vectors' plant differs (below)
-    started = time.perf_counter()
     built = scenario.reference.build()
     if not isinstance(built, (ParametricReference, WaypointReference)):
         raise ExportError(f"[reference] type = {scenario.reference.type!r}: no C form for "
@@ -145,7 +165,6 @@ def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dic
                     f"WMR_REF_SHAPE, {shape.shape[0]}, {shape.shape[1]}, work, {work.shape[0]}, "
                     f"{work.shape[1]}, d, {d.size}, c->ref, {REF_WIDTH});")
         ref_desc = f"waypoints ({len(built.points)} points, quintic spline, de Boor)"
-    translate_s = time.perf_counter() - started
     comp_desc = ", ".join(f"{k} {getattr(comps[k][0], '__qualname__', comps[k][0])}" for k in KINDS)
     math_note = ("libm's transcendental functions are called where the components call them "
                  "(math.*): the bits are the C library's." if ALLOW_LIBM and _uses_libm(tr)
@@ -161,21 +180,7 @@ def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dic
                                      ref_data=ref_data, functions=tr.source(),
                                      ref_locals=ref_locals, ref_call=ref_call, update=update.cname,
                                      table_args="\n".join(table_args), **fmt)
-    vec = vectors(scenario, n_vectors)
-    x0, y0, th0, v0, w0 = scenario.initial.state()
-    files = {
-        "wmrtrack_controller.h": header,
-        "wmrtrack_controller.c": source,
-        "example_loop.c": (templates.EXAMPLE.replace("{x0}", c_float(x0)).replace("{y0}", c_float(y0))
-                           .replace("{theta0}", c_float(th0)).replace("{v0}", c_float(v0))
-                           .replace("{omega0}", c_float(w0))),
-        "check_vectors.c": templates.CHECK,
-        "Makefile": templates.MAKEFILE.format(version=__version__),
-        "README.md": templates.README.format(n_vectors=len(vec), **fmt),
-        "vectors.h": _vectors_h(vec),
-        "vectors.csv": _vectors_csv(vec),
-    }
-    return files
+    return {"wmrtrack_controller.h": header, "wmrtrack_controller.c": source}, fmt
 
 
 def _uses_libm(tr: Translator) -> bool:

@@ -1,0 +1,416 @@
+"""wmrtrack export c: C99 generated from the components' own source, in the loop.
+
+The generated controller is compiled with the host compiler as a shared
+library, loaded with ctypes and driven in closed loop against the engine's
+plant (the kernel's RK4, with the torques held over the control period as
+the engine holds them).  Every torque must equal ``Controller.step``'s bit
+for bit, and along ``simulate``'s own run the engine's torques.  The folder's
+``check_vectors`` runs on armhf and aarch64 under qemu, and the folder builds
+for a Cortex-M4F.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import shutil
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import wmrtrack as w
+from wmrtrack.engine.channels import A_COEF
+from wmrtrack.export.c import controller_sources
+from wmrtrack.export.translate import ExportError, F, Translator, arr
+from wmrtrack.scenario.scenario import load_scenario, parse_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper_nominal.toml"
+CC = shutil.which("cc") or shutil.which("gcc")
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off"]
+STEERING = {"ailon": {"type": "ailon"}, "kanayama": {"type": "kanayama"},
+            "fierro_lewis": {"type": "fierro_lewis"}}
+VELOCITY = {"ismc": {"type": "ismc"}, "ctc": {"type": "ctc"},
+            "super_twisting": {"type": "super_twisting"}, "pi": {"type": "pi"}}
+WAYPOINTS = {"type": "waypoints", "points": [[0, 0], [4, 1], [8, -1], [12, 0], [14, 3]], "speed": 1.0}
+
+needs_cc = pytest.mark.skipif(CC is None, reason="no host C compiler (cc) on PATH")
+
+
+def scenario(steering="ailon", velocity="ismc", m=1, t_final=30.0, reference=None, **tables):
+    base = load_scenario(PAPER).to_dict()
+    base["steering"] = STEERING[steering]
+    base["velocity"] = VELOCITY[velocity] if isinstance(velocity, str) else velocity
+    base["simulation"] = {**base["simulation"], "t_final": t_final, "control_period": m * 0.001}
+    if reference is not None:
+        base["reference"] = reference
+        base["initial"] = {"x": 0.3, "y": -0.2, "theta": 0.1, "v": 0.0, "omega": 0.0}
+    base.update(tables)
+    return parse_scenario(base)
+
+
+class CController(ctypes.Structure):
+    _fields_ = [("ref", ctypes.c_double * 9), ("H", ctypes.c_double * 6),
+                ("Z", ctypes.c_double * 7), ("out", ctypes.c_double * 14)]
+
+
+def compile_library(sc, folder: Path):
+    """The controller of ``sc`` as a shared library in ``folder`` (its path)."""
+    files, _ = controller_sources(sc)
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    lib = folder / "libwmr.so"
+    subprocess.run([CC, *CFLAGS, "-shared", "-fPIC", str(folder / "wmrtrack_controller.c"), "-o",
+                    str(lib), "-lm"], check=True, capture_output=True, text=True)
+    return lib
+
+
+def load(lib):
+    so = ctypes.CDLL(str(lib))
+    so.wmr_step.restype = ctypes.c_int
+    so.wmr_step.argtypes = [ctypes.POINTER(CController)] + [ctypes.c_double] * 6 + [
+        ctypes.POINTER(ctypes.c_double)] * 2
+    so.wmr_size.restype = ctypes.c_size_t
+    assert so.wmr_size() == ctypes.sizeof(CController)
+    return so
+
+
+class CLoop:
+    """One C controller: ``step(t, x, y, th, v, w) -> (tau_l, tau_r, code)``."""
+
+    def __init__(self, so):
+        self.so = so
+        self.c = CController()
+        self.tl, self.tr = ctypes.c_double(), ctypes.c_double()
+        so.wmr_init(ctypes.byref(self.c))
+
+    def step(self, t, x, y, th, v, om):
+        code = self.so.wmr_step(ctypes.byref(self.c), t, x, y, th, v, om, ctypes.byref(self.tl),
+                                ctypes.byref(self.tr))
+        return self.tl.value, self.tr.value, code
+
+
+def closed_loop(sc, so, seconds=None):
+    """Drive the C controller against the engine's plant: the kernel's RK4 of
+    Eq 2-3 at dt with (u1, u2) held over each control period, the controller
+    called at every control instant.  Returns (C torques, Controller torques,
+    number of instants, steps run)."""
+    ctl = w.Controller.from_scenario(sc)
+    module = ctl._module
+    plant_table = ctl._tables[2]
+    plant, rates = module.plant, module.unicycle_rates
+    dt = sc.simulation.dt
+    m = int(round(ctl.period / dt))
+    n = int(round((seconds or sc.simulation.t_final) / dt))
+    c = CLoop(so)
+    h6 = dt / 6.0
+    x, y, th, v, om = sc.initial.state()
+    got, want = [], []
+    u1 = u2 = 0.0
+    for k in range(n):
+        t0 = k * dt
+        if k % m == 0:
+            tl, tr, code = c.step(t0, x, y, th, v, om)
+            etl, etr = ctl.step(t0, x, y, th, v, om)
+            got.append((tl, tr, code))
+            want.append((etl, etr, int(ctl.singular)))
+            if code != 0:
+                break
+            u1, u2 = c.c.out[2], c.c.out[3]
+        # the kernel's RK4 stages (engine/kernel.py), the plant's rates under held u1, u2
+        kx = ky = kth = kv = kw = 0.0
+        ax = ay = ath = av = aw = 0.0
+        for st in range(4):
+            a = A_COEF[st] * dt
+            if st == 0:
+                sx, sy, sth, sv, sw = x, y, th, v, om
+            else:
+                sx, sy, sth, sv, sw = x + a * kx, y + a * ky, th + a * kth, v + a * kv, om + a * kw
+            kx, ky, kth = rates(sth, sv, sw)
+            kv, kw = plant(t0 + a, sth, sv, sw, u1, u2, plant_table, 0)
+            if st == 0:
+                ax, ay, ath, av, aw = kx, ky, kth, kv, kw
+            elif st < 3:
+                ax += 2.0 * kx
+                ay += 2.0 * ky
+                ath += 2.0 * kth
+                av += 2.0 * kv
+                aw += 2.0 * kw
+            else:
+                x, y, th = x + h6 * (ax + kx), y + h6 * (ay + ky), th + h6 * (ath + kth)
+                v, om = v + h6 * (av + kv), om + h6 * (aw + kw)
+    return got, want
+
+
+def _bits(rows):
+    return [(float(a).hex(), float(b).hex(), int(c)) for a, b, c in rows]
+
+
+# ---- the cases: every steering x velocity law on the paper's path, waypoints, limits ----
+
+FULL = [("ailon", "ismc", 1), ("ailon", "ismc", 5), ("kanayama", "ctc", 5)]
+CROSS = [(s, v, m) for s in STEERING for v in VELOCITY for m in (1, 5) if (s, v, m) not in FULL]
+WAYPOINT_CASES = [("kanayama", "ismc", 1), ("kanayama", "ismc", 5)]
+
+
+@pytest.fixture(scope="module")
+def libraries(tmp_path_factory):
+    """Every case's C, exported (translation needs the numba modules, sequential)
+    and compiled in parallel."""
+    if CC is None:
+        pytest.skip("no host C compiler (cc) on PATH")
+    root = tmp_path_factory.mktemp("sil")
+    cases = {}
+    for s, v, m in FULL + CROSS:
+        cases[("paper", s, v, m)] = scenario(s, v, m)
+    for s, v, m in WAYPOINT_CASES:
+        cases[("waypoints", s, v, m)] = scenario(s, v, m, reference=WAYPOINTS)
+    cases[("limits", "ailon", "ismc", 5)] = scenario(
+        "ailon", "ismc", 5, actuator={"torque_limit": 6.0, "anti_windup": True})
+    sources = {}
+    for key, sc in cases.items():
+        folder = root / "_".join(map(str, key))
+        sources[key] = (sc, folder)
+
+    def build(item):
+        key, (sc, folder) = item
+        return key, compile_library(sc, folder)
+
+    # translation first (numba), then the compilers in parallel
+    for key, (sc, folder) in sources.items():
+        files, _ = controller_sources(sc)
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, text in files.items():
+            (folder / name).write_text(text)
+
+    def cc(item):
+        key, (sc, folder) = item
+        lib = folder / "libwmr.so"
+        subprocess.run([CC, *CFLAGS, "-shared", "-fPIC", str(folder / "wmrtrack_controller.c"),
+                        "-o", str(lib), "-lm"], check=True, capture_output=True, text=True)
+        return key, (sc, lib)
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        return dict(pool.map(cc, sources.items()))
+
+
+@pytest.mark.parametrize("case", FULL)
+def test_30_s_in_closed_loop_every_torque_is_the_controllers_bit_for_bit(libraries, case):
+    sc, lib = libraries[("paper", *case)]
+    got, want = closed_loop(sc, load(lib))
+    assert len(got) == 30000 // case[2]
+    assert _bits(got) == _bits(want)
+    tl = np.array([g[0] for g in got])
+    assert np.ptp(tl) > 1.0  # the torques move
+
+
+@pytest.mark.parametrize("case", CROSS)
+def test_every_steering_and_velocity_law_pair_is_bit_identical(libraries, case):
+    sc, lib = libraries[("paper", *case)]
+    got, want = closed_loop(sc, load(lib), seconds=3.0)
+    assert len(got) >= 3000 // case[2] or got[-1][2] != 0
+    assert _bits(got) == _bits(want)
+
+
+@pytest.mark.parametrize("case", WAYPOINT_CASES)
+def test_a_waypoint_path_30_s_bit_identical(libraries, case):
+    sc, lib = libraries[("waypoints", *case)]
+    got, want = closed_loop(sc, load(lib))
+    assert len(got) == 30000 // case[2]  # beyond the last waypoint the path goes straight on
+    assert _bits(got) == _bits(want)
+
+
+def test_torque_limits_with_anti_windup(libraries):
+    sc, lib = libraries[("limits", "ailon", "ismc", 5)]
+    got, want = closed_loop(sc, load(lib), seconds=10.0)
+    assert max(abs(g[0]) for g in got) == 6.0  # the limit binds
+    assert _bits(got) == _bits(want)
+
+
+def test_along_the_engines_run_the_torques_are_simulates(libraries):
+    """Fed simulate's recorded states at the control instants, the C gives the
+    engine's own torques (the closed loop equals simulate)."""
+    sc, lib = libraries[("paper", "ailon", "ismc", 5)]
+    sc = sc.replace(simulation=sc.simulation.model_copy(update={"t_final": 10.0}))
+    result = w.simulate(sc)
+    d = result.data
+    c = CLoop(load(lib))
+    got, want = [], []
+    for k in range(0, len(d["t"]), 5):
+        tl, tr, _ = c.step(d["t"][k], d["x"][k], d["y"][k], d["theta"][k], d["v"][k], d["omega"][k])
+        got.append((tl, tr, 0))
+        want.append((d["tau_l"][k], d["tau_r"][k], 0))
+    assert _bits(got) == _bits(want)
+
+
+def test_two_controllers_in_one_program_do_not_interact(libraries):
+    sc, lib = libraries[("paper", "ailon", "ismc", 1)]
+    so = load(lib)
+    alone, a, b = CLoop(so), CLoop(so), CLoop(so)
+    ref = [alone.step(0.01 * k, 3.0 + 0.01 * k, 2.0, 0.05, 0.3, -0.5) for k in range(50)]
+    mixed = []
+    for k in range(50):
+        mixed.append(a.step(0.01 * k, 3.0 + 0.01 * k, 2.0, 0.05, 0.3, -0.5))
+        b.step(0.02 * k, -1.0, 5.0, 2.0, 1.0, 1.0)  # another robot in between
+    assert _bits(mixed) == _bits(ref)
+    so.wmr_reset(ctypes.byref(a.c))
+    assert _bits([a.step(0.01 * k, 3.0 + 0.01 * k, 2.0, 0.05, 0.3, -0.5) for k in range(50)]) == _bits(ref)
+
+
+def test_a_singular_pose_returns_the_steering_laws_code(libraries):
+    sc, lib = libraries[("paper", "ailon", "ismc", 1)]
+    c = CLoop(load(lib))
+    assert c.step(0.0, 3.0, 2.0, math.pi / 2, 0.0, 0.0)[2] == 1
+    assert c.step(0.001, 3.0, 2.0, 0.0, 0.0, 0.0)[2] == 0
+
+
+# ---- the folder: make, check_vectors, the CLI ----
+
+@pytest.fixture(scope="module")
+def paper_folder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("export") / "ctrl"
+    sc = scenario("ailon", "ismc", 5)
+    w.export_c(sc, out)
+    return out
+
+
+def test_the_folder_has_every_file_and_vectors_csv_a_header(paper_folder):
+    names = {p.name for p in paper_folder.iterdir()}
+    assert {"wmrtrack_controller.h", "wmrtrack_controller.c", "example_loop.c", "check_vectors.c",
+            "Makefile", "README.md", "vectors.h", "vectors.csv"} <= names
+    lines = (paper_folder / "vectors.csv").read_text().splitlines()
+    assert lines[0] == "t,x,y,theta,v,omega,tau_l,tau_r,code"
+    assert len(lines) > 300
+    src = (paper_folder / "wmrtrack_controller.c").read_text()
+    for banned in ("malloc", "printf", "stdio", "static double wmr_state"):
+        assert banned not in src
+    # no static data but the const tables: no state outside the struct
+    for line in src.splitlines():
+        if line.startswith("static ") and "=" in line and "(" not in line.split("=")[0]:
+            assert line.startswith("static const ")
+
+
+@needs_cc
+def test_make_builds_it_and_check_vectors_passes(paper_folder, tmp_path):
+    folder = tmp_path / "ctrl"
+    shutil.copytree(paper_folder, folder)
+    subprocess.run(["make", "-s", "-C", str(folder), f"CC={CC}"], check=True, capture_output=True)
+    assert subprocess.run([str(folder / "check_vectors")]).returncode == 0
+    assert subprocess.run([str(folder / "example_loop")]).returncode == 0
+
+
+@needs_cc
+def test_the_header_refuses_fast_math(paper_folder, tmp_path):
+    r = subprocess.run([CC, "-std=c99", "-ffast-math", "-c", str(paper_folder / "wmrtrack_controller.c"),
+                        "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+    assert r.returncode != 0 and "fast-math" in r.stderr
+
+
+def test_cli_export_c_and_its_errors(tmp_path):
+    from wmrtrack.cli import main
+
+    out = tmp_path / "ctrl"
+    r = subprocess.run([sys.executable, "-m", "wmrtrack.cli", "export", "c", str(PAPER), "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert (out / "vectors.h").exists()
+    r = subprocess.run([sys.executable, "-m", "wmrtrack.cli", "export", "c", str(PAPER), "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    bad = tmp_path / "bad.toml"
+    bad.write_text(PAPER.read_text().replace('type = "ismc"', 'type = "nonsense"'))
+    r = subprocess.run([sys.executable, "-m", "wmrtrack.cli", "export", "c", str(bad), "--out",
+                        str(tmp_path / "x")], capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and not (tmp_path / "x").exists()
+    assert main is not None
+
+
+# ---- the translator: what it refuses, and a user's law ----
+
+def _law_with(body: str, tmp_path, name):
+    mod = tmp_path / f"{name}.py"
+    mod.write_text("import math\nfrom wmrtrack.jit import njit\n\n\n@njit(cache=True)\n"
+                   f"def law(a, b):\n{body}\n")
+    sys.path.insert(0, str(tmp_path))
+    try:
+        import importlib
+
+        return importlib.import_module(name).law, mod
+    finally:
+        sys.path.remove(str(tmp_path))
+
+
+@pytest.mark.parametrize("body, what", [
+    ("    return a ** b", "**"),
+    ("    return a // b", "//"),
+    ("    return [a, b][0]", "List"),
+    ("    x = 0.0\n    for k in [1, 2]:\n        x += a\n    return x", "range"),
+    ("    return math.gamma(a)", "math.gamma"),
+    ("    return a if b else None", "None"),
+    ("    import os\n    return a", "Import"),
+])
+def test_a_construct_outside_the_subset_is_one_line_naming_it_file_and_line(tmp_path, body, what):
+    law, mod = _law_with(body, tmp_path, f"law_{abs(hash(body)) % 10**8}")
+    with pytest.raises(ExportError) as err:
+        Translator().function(law, [F, F])
+    msg = str(err.value)
+    assert "\n" not in msg and what in msg and f"{mod}:" in msg
+
+
+def test_libm_is_refused_unless_allowed(tmp_path):
+    law, mod = _law_with("    return math.sin(a) + b", tmp_path, "law_libm")
+    with pytest.raises(ExportError, match="libm"):
+        Translator(libm=False).function(law, [F, F])
+    assert "sin(a)" in Translator(libm=True).function(law, [F, F]).code
+
+
+def test_python_semantics_of_int_floor_division_modulo_powers_min_max(tmp_path):
+    """The helpers reproduce Python's // and % on negative integers, numba's x ** n
+    chain and min/max; compiled and compared with Python over a grid."""
+    if CC is None:
+        pytest.skip("no host C compiler (cc) on PATH")
+    body = ("    n = int(a)\n    m = int(b)\n    q = 0\n    r = 0\n    if m != 0:\n"
+            "        q = n // m\n        r = n % m\n"
+            "    return q + r * 1000 + a ** 3 + a ** -2 + min(a, b) - max(a, b, 0.5) + round(b)")
+    law, _ = _law_with(body, tmp_path, "law_semantics")
+    tr = Translator()
+    f = tr.function(law, [F, F])
+    src = ("#include <math.h>\n#include <stdint.h>\n" + tr.helper_source() + "\n" + tr.source()
+           + f"\ndouble entry(double a, double b) {{ return {f.cname}(a, b); }}\n")
+    (tmp_path / "s.c").write_text(src)
+    lib = tmp_path / "s.so"
+    subprocess.run([CC, *CFLAGS, "-shared", "-fPIC", str(tmp_path / "s.c"), "-o", str(lib), "-lm"],
+                   check=True, capture_output=True, text=True)
+    so = ctypes.CDLL(str(lib))
+    so.entry.restype = ctypes.c_double
+    so.entry.argtypes = [ctypes.c_double, ctypes.c_double]
+    for a in (-7.5, -3.0, -0.3, 0.7, 2.5, 9.0):
+        for b in (-4.0, -2.5, -1.0, 0.5, 1.5, 3.0):
+            assert float(so.entry(a, b)).hex() == float(law(a, b)).hex(), (a, b)
+
+
+def test_a_user_law_from_its_own_module_exports(tmp_path):
+    sys.path.insert(0, str(ROOT / "tests"))
+    try:
+        import user_law  # noqa: F401  (registers "damped")
+    finally:
+        sys.path.remove(str(ROOT / "tests"))
+    if CC is None:
+        pytest.skip("no host C compiler (cc) on PATH")
+    sc = scenario("kanayama", {"type": "damped"}, 5)
+    lib = compile_library(sc, tmp_path / "damped")
+    got, want = closed_loop(sc, load(lib), seconds=3.0)
+    assert "damped_kernel" in (tmp_path / "damped" / "wmrtrack_controller.c").read_text()
+    assert _bits(got) == _bits(want)
+
+
+def test_a_python_reference_object_cannot_be_exported(tmp_path):
+    with pytest.raises(ExportError, match="Python object"):
+        w.export_c(load_scenario(PAPER), tmp_path / "x", reference=object())
+    assert not (tmp_path / "x").exists()
