@@ -30,11 +30,12 @@ from wmrtrack.export.translate import F, ExportError, Translator, arr, c_float
 
 __all__ = ["export_c", "ALLOW_LIBM"]
 
-ALLOW_LIBM = True
+ALLOW_LIBM = False
 """Whether libm's transcendental functions (``math.sin`` ...) in a component
 are translated to C's libm (their bits are then the C library's, so the
 torques equal the engine's only where both use the same libm) rather than
-refused.  Only while the components have not yet moved to the portable math."""
+refused.  The package's components use the portable math
+(:mod:`wmrtrack.model.pmath`); a component calling libm is refused."""
 
 FILES = ("wmrtrack_controller.h", "wmrtrack_controller.c", "example_loop.c", "check_vectors.c",
          "Makefile", "README.md", "vectors.h", "vectors.csv")
@@ -117,7 +118,7 @@ def controller_sources(scenario, *, reference=None):
     from wmrtrack.reference.curves import ParametricReference, WaypointReference
     from wmrtrack.runtime import Controller
     from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
-    from wmrtrack.runtime.reference import REF_WIDTH, _waypoints_at
+    from wmrtrack.reference.compiled import REF_WIDTH, waypoints_at
 
     if reference is not None:
         raise ExportError("reference: a reference given as a Python object cannot be exported "
@@ -151,7 +152,7 @@ def controller_sources(scenario, *, reference=None):
         ref_desc = f"{scenario.reference.type} path, sympy's derivative expressions"
     else:
         knots, coefs, degrees, shape, work, d = ctl._ref_args
-        ref_fn = tr.function(_waypoints_at, WAYPOINT_TYPES)
+        ref_fn = tr.function(waypoints_at, WAYPOINT_TYPES)
         ref_data = "\n".join([
             _table("WMR_REF_KNOTS", knots, "knots of the spline and of its 3 derivatives"),
             _table("WMR_REF_COEFS", coefs, f"B-spline coefficients ({coefs.shape[0]}, 2)"),
