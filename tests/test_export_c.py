@@ -414,3 +414,54 @@ def test_a_python_reference_object_cannot_be_exported(tmp_path):
     with pytest.raises(ExportError, match="Python object"):
         w.export_c(load_scenario(PAPER), tmp_path / "x", reference=object())
     assert not (tmp_path / "x").exists()
+
+
+# ---- ARM: Linux under qemu-user, Cortex-M4F ----
+
+def _tool(*names):
+    missing = [n for n in names if shutil.which(n) is None]
+    return pytest.mark.skipif(bool(missing), reason=f"{', '.join(missing)} not installed (.ci/run "
+                              "installs gcc-arm-linux-gnueabihf, gcc-aarch64-linux-gnu, "
+                              "gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-user, qemu-system-arm)")
+
+
+@pytest.fixture()
+def folder(paper_folder, tmp_path):
+    out = tmp_path / "ctrl"
+    shutil.copytree(paper_folder, out)
+    return out
+
+
+@pytest.mark.parametrize("gcc, qemu", [
+    pytest.param("arm-linux-gnueabihf-gcc", "qemu-arm", marks=_tool("arm-linux-gnueabihf-gcc", "qemu-arm")),
+    pytest.param("aarch64-linux-gnu-gcc", "qemu-aarch64", marks=_tool("aarch64-linux-gnu-gcc", "qemu-aarch64")),
+])
+def test_check_vectors_on_linux_arm_under_qemu_is_bit_identical(folder, gcc, qemu):
+    exe = folder / f"check_vectors.{qemu}"
+    subprocess.run([gcc, *CFLAGS, "-static", str(folder / "check_vectors.c"),
+                    str(folder / "wmrtrack_controller.c"), "-o", str(exe), "-lm"], check=True,
+                   capture_output=True)
+    assert subprocess.run([qemu, str(exe)], timeout=120).returncode == 0
+
+
+M4 = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
+
+
+@_tool("arm-none-eabi-gcc", "arm-none-eabi-size")
+def test_it_builds_for_a_cortex_m4f_within_16_kib(folder):
+    obj = folder / "m4.o"
+    subprocess.run(["arm-none-eabi-gcc", *M4, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror",
+                    "-ffp-contract=off", "-c", str(folder / "wmrtrack_controller.c"), "-o", str(obj)],
+                   check=True, capture_output=True)
+    out = subprocess.run(["arm-none-eabi-size", str(obj)], check=True, capture_output=True,
+                         text=True).stdout.splitlines()[1].split()
+    text, data = int(out[0]), int(out[1])
+    assert text + data <= 16 * 1024
+
+
+@_tool("arm-none-eabi-gcc", "qemu-system-arm")
+def test_check_vectors_on_an_emulated_cortex_m4(folder):
+    r = subprocess.run(["make", "-s", "-C", str(folder), "check-m4"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "all bit-identical" in r.stdout

@@ -38,7 +38,7 @@ refused.  The package's components use the portable math
 (:mod:`wmrtrack.model.pmath`); a component calling libm is refused."""
 
 FILES = ("wmrtrack_controller.h", "wmrtrack_controller.c", "example_loop.c", "check_vectors.c",
-         "Makefile", "README.md", "vectors.h", "vectors.csv")
+         "m4_startup.c", "m4_mps2_an386.ld", "Makefile", "README.md", "vectors.h", "vectors.csv")
 
 N_VECTORS = 400
 
@@ -102,6 +102,8 @@ def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dic
                            .replace("{theta0}", c_float(th0)).replace("{v0}", c_float(v0))
                            .replace("{omega0}", c_float(w0))),
         "check_vectors.c": templates.CHECK,
+        "m4_startup.c": templates.M4_STARTUP,
+        "m4_mps2_an386.ld": templates.M4_LD,
         "Makefile": templates.MAKEFILE.format(version=__version__),
         "README.md": templates.README.format(n_vectors=len(vec), **fmt),
         "vectors.h": _vectors_h(vec),

@@ -138,6 +138,14 @@ CHECK = r"""/* check_vectors.c: runs the controller along the vectors of vectors
 
 #ifdef WMR_CHECK_VERBOSE
 #include <stdio.h>
+static uint64_t bits(double a)
+{
+    uint64_t x;
+    memcpy(&x, &a, sizeof x);
+    return x;
+}
+#define HI(a) ((unsigned long)(bits(a) >> 32))
+#define LO(a) ((unsigned long)(bits(a) & 0xffffffffu))
 #endif
 
 static int same(double a, double b)
@@ -160,8 +168,9 @@ int main(void)
         if (!same(tl, in[6]) || !same(tr, in[7]) || code != (int)in[8]) {
 #ifdef WMR_CHECK_VERBOSE
             if (bad < 10)
-                printf("vector %ld: t = %.17g: got %a %a %d, expected %a %a %d\n", k, in[0], tl,
-                       tr, code, in[6], in[7], (int)in[8]);
+                printf("vector %ld: tau_l %08lx%08lx tau_r %08lx%08lx code %d, expected "
+                       "%08lx%08lx %08lx%08lx %d\n", k, HI(tl), LO(tl), HI(tr), LO(tr), code,
+                       HI(in[6]), LO(in[6]), HI(in[7]), LO(in[7]), (int)in[8]);
 #endif
             bad++;
         }
@@ -251,11 +260,28 @@ M4_CC = arm-none-eabi-gcc
 M4_FLAGS = -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
 m4: wmrtrack_controller.c wmrtrack_controller.h
 	$(M4_CC) $(M4_FLAGS) $(WMR_CFLAGS) -O2 -c wmrtrack_controller.c -o wmrtrack_controller.m4.o
+	arm-none-eabi-size wmrtrack_controller.m4.o
+
+# check_vectors on an emulated Cortex-M4 (qemu's mps2-an386 board, semihosting for the exit status)
+check_vectors.m4.elf: check_vectors.c vectors.h wmrtrack_controller.c wmrtrack_controller.h m4_startup.c m4_mps2_an386.ld
+	$(M4_CC) $(M4_FLAGS) -std=c99 -O2 -ffp-contract=off -ffunction-sections -fdata-sections --specs=rdimon.specs -nostartfiles -T m4_mps2_an386.ld -Wl,--gc-sections m4_startup.c check_vectors.c wmrtrack_controller.c -lm -o $@
+
+check-m4: check_vectors.m4.elf
+	qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none -semihosting-config enable=on,target=native -kernel check_vectors.m4.elf && echo "check_vectors (Cortex-M4, qemu): all bit-identical"
+
+# Linux on ARM (static, run by qemu-user)
+check-armhf:
+	arm-linux-gnueabihf-gcc $(WMR_CFLAGS) -O2 -static check_vectors.c wmrtrack_controller.c -o check_vectors.armhf -lm
+	qemu-arm ./check_vectors.armhf && echo "check_vectors (armhf, qemu): all bit-identical"
+
+check-aarch64:
+	aarch64-linux-gnu-gcc $(WMR_CFLAGS) -O2 -static check_vectors.c wmrtrack_controller.c -o check_vectors.aarch64 -lm
+	qemu-aarch64 ./check_vectors.aarch64 && echo "check_vectors (aarch64, qemu): all bit-identical"
 
 clean:
-	rm -f *.o *.a check_vectors example_loop
+	rm -f *.o *.a *.elf check_vectors example_loop check_vectors.armhf check_vectors.aarch64
 
-.PHONY: all check m4 clean
+.PHONY: all check m4 check-m4 check-armhf check-aarch64 clean
 """
 
 README = r"""# The controller of `{scenario}`, in C99
@@ -272,7 +298,8 @@ Do not edit these files: change the scenario or the law and export again.
 | `example_loop.c` | a fixed-rate loop: read odometry, `wmr_step`, apply torques (three `PORT` functions to fill in) |
 | `vectors.h`, `vectors.csv` | {n_vectors} inputs and the engine's outputs along one closed-loop run (hex floats in `vectors.h`) |
 | `check_vectors.c` | runs the controller along the vectors and compares the bits; exit status 0 when all are equal |
-| `Makefile` | `make` builds all, `make check` runs the check, `make m4` builds for a Cortex-M4F |
+| `Makefile` | `make` builds all, `make check` runs the check; `make m4` builds for a Cortex-M4F; `make check-armhf`, `check-aarch64`, `check-m4` run the check under qemu |
+| `m4_startup.c`, `m4_mps2_an386.ld` | a minimal start and memory map for `check_vectors` on qemu's Cortex-M4 board (mps2-an386) |
 
 ## API
 
@@ -306,4 +333,56 @@ the bits are no longer the engine's.  Link with `-lm`.
 With these flags the torques are the engine's bit for bit on any IEEE-754
 double-precision target (x86-64, armhf, aarch64, Cortex-M with software
 double).  `make check` (or `check_vectors` run on the target) proves it there.
+"""
+
+
+M4_STARTUP = r"""/* startup_m4.c: a minimal Cortex-M4F start for check_vectors on qemu's mps2-an386
+ * (semihosting through newlib's rdimon): FPU on, .bss zeroed, main, exit. */
+#include <stdint.h>
+#include <stdlib.h>
+
+extern int main(void);
+extern void initialise_monitor_handles(void);
+extern uint32_t __bss_start__, __bss_end__, __stack;
+
+void Reset_Handler(void);
+void _init(void) {}
+void _fini(void) {}
+static void Fault_Handler(void) { exit(254); }
+
+__attribute__((section(".vectors"), used)) static void (*const vectors[16])(void) = {
+    (void (*)(void))(&__stack), Reset_Handler, Fault_Handler, Fault_Handler, Fault_Handler,
+    Fault_Handler, Fault_Handler, 0, 0, 0, 0, Fault_Handler, Fault_Handler, 0, Fault_Handler,
+    Fault_Handler};
+
+void Reset_Handler(void)
+{
+    uint32_t *p;
+    *(volatile uint32_t *)0xE000ED88u |= 0xFu << 20; /* CPACR: CP10, CP11 full access */
+    __asm volatile("dsb\n\tisb");
+    for (p = &__bss_start__; p < &__bss_end__; p++) *p = 0;
+    initialise_monitor_handles();
+    exit(main());
+}
+"""
+
+M4_LD = r"""/* mps2_an386.ld: code in ZBT SSRAM1 at 0, data and stack in SSRAM2/3 at 0x20000000 */
+ENTRY(Reset_Handler)
+MEMORY
+{
+    CODE (rx) : ORIGIN = 0x00000000, LENGTH = 4M
+    RAM (rwx) : ORIGIN = 0x20000000, LENGTH = 4M
+}
+SECTIONS
+{
+    .text : { KEEP(*(.vectors)) *(.text*) *(.rodata*) KEEP(*(.init)) KEEP(*(.fini)) . = ALIGN(8); } > CODE
+    .ARM.exidx : { *(.ARM.exidx*) } > CODE
+    .init_array : { __init_array_start = .; KEEP(*(.init_array*)) __init_array_end = .; } > CODE
+    .fini_array : { __fini_array_start = .; KEEP(*(.fini_array*)) __fini_array_end = .; } > CODE
+    .preinit_array : { __preinit_array_start = .; KEEP(*(.preinit_array*)) __preinit_array_end = .; } > CODE
+    .data : { *(.data*) . = ALIGN(8); } > RAM
+    .bss (NOLOAD) : { __bss_start__ = .; *(.bss*) *(COMMON) . = ALIGN(8); __bss_end__ = .; } > RAM
+    end = .; _end = .; __end__ = .;
+    __stack = ORIGIN(RAM) + LENGTH(RAM);
+}
 """
