@@ -59,10 +59,10 @@ def _columns(layout) -> str:
 
 
 def _components(scenario):
-    from wmrtrack.engine.batch import Batch
+    """kind -> (component,): the components the scenario's batch runs (rows.BUILDERS)."""
+    from wmrtrack.engine.rows import BUILDERS
 
-    batch = Batch.from_scenario(scenario)
-    return batch.components
+    return {kind: (b.component(scenario),) for kind, b in BUILDERS.items()}
 
 
 def _hexes(values) -> str:
@@ -94,8 +94,14 @@ def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dic
     """The folder's files (name -> text) for ``scenario``."""
     from wmrtrack import __version__
 
-    files, fmt = controller_sources(scenario, reference=reference)
-    vec = vectors(scenario, n_vectors)
+    from wmrtrack.runtime import Controller
+
+    if reference is not None:
+        raise ExportError("reference: a reference given as a Python object cannot be exported "
+                          "(give it in the scenario's [reference] table)")
+    ctl = Controller.from_scenario(scenario)
+    files, fmt = controller_sources(scenario, controller=ctl)
+    vec = vectors(scenario, n_vectors, controller=ctl)
     x0, y0, th0, v0, w0 = scenario.initial.state()
     files.update({
         "example_loop.c": (templates.EXAMPLE.replace("{x0}", c_float(x0)).replace("{y0}", c_float(y0))
@@ -112,7 +118,7 @@ def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dic
     return files
 
 
-def controller_sources(scenario, *, reference=None):
+def controller_sources(scenario, *, reference=None, controller=None):
     """``({"wmrtrack_controller.h": ..., "wmrtrack_controller.c": ...}, fields)``:
     the controller's C alone (nothing simulated), and the fields the other
     templates are filled with."""
@@ -131,7 +137,7 @@ def controller_sources(scenario, *, reference=None):
     if not isinstance(built, (ParametricReference, WaypointReference)):
         raise ExportError(f"[reference] type = {scenario.reference.type!r}: no C form for "
                           f"{type(built).__name__} (expression paths and waypoints export)")
-    ctl = Controller.from_scenario(scenario)
+    ctl = Controller.from_scenario(scenario) if controller is None else controller
     comps = _components(scenario)
     tr = Translator(libm=ALLOW_LIBM)
     update = tr.function(ctl._module.update, UPDATE_TYPES)
@@ -211,7 +217,7 @@ def _layout_of(scenario, kind):
 VECTOR_COLUMNS = ("t", "x", "y", "theta", "v", "omega", "tau_l", "tau_r", "code")
 
 
-def vectors(scenario, n: int = N_VECTORS) -> np.ndarray:
+def vectors(scenario, n: int = N_VECTORS, controller=None) -> np.ndarray:
     """(n, 9): inputs of one closed-loop run and the controller's outputs.
 
     The run is the engine's (``simulate`` with the scenario's control period),
@@ -237,7 +243,8 @@ def vectors(scenario, n: int = N_VECTORS) -> np.ndarray:
         ks = ks[data["t"][ks] < t_fail]
     stride = max(1, int(np.ceil(len(ks) / n)))
     ks = ks[::stride][:n]
-    ctl = Controller.from_scenario(scenario)
+    ctl = Controller.from_scenario(scenario) if controller is None else controller
+    ctl.reset()
     rows = []
     for k in ks:
         t, x, y, th, v, w = (float(data[c][k]) for c in ("t", "x", "y", "theta", "v", "omega"))

@@ -317,7 +317,7 @@ class Translator:
         # every local and parameter "used": a translation may leave some unread
         used = [n for _, n in locals_]
         # array parameters whose data is written, directly or by a callee
-        head = (f"/* {py.__module__}.{py.__qualname__} ({_short(filename)}:{firstline}), "
+        head = (f"/* {_where(py, filename, firstline)}, "
                 f"for ({', '.join(_tname(t) for t in f.argtypes)}) */")
         for n in params:
             t = ctx.params[n]
@@ -1101,6 +1101,20 @@ def _tname(t):
     if isinstance(t, Arr):
         return f"array{t.ndim}d"
     return {F: "float", I: "int", B: "bool"}.get(t, repr(t))
+
+
+_GENERATED = {"kernel": "the kernel template wmrtrack/engine/kernel.py",
+              "controller": "the update template of wmrtrack/runtime/compiled.py",
+              "reference": "the path's derivative code (wmrtrack/reference/compiled.py)"}
+
+
+def _where(py, filename, firstline) -> str:
+    """Where a function comes from, stable across caches (generated modules by their template)."""
+    mod = py.__module__ or ""
+    parts = mod.split("_")
+    if mod.startswith("wmrtrack_") and len(parts) >= 3 and parts[1] in _GENERATED:
+        return f"{py.__qualname__}, generated from {_GENERATED[parts[1]]}"
+    return f"{mod}.{py.__qualname__} ({_short(filename)}:{firstline})"
 
 
 def _short(filename: str) -> str:
