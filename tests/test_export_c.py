@@ -17,7 +17,6 @@ import os
 import shutil
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -159,45 +158,55 @@ CROSS = [(s, v, m) for s in STEERING for v in VELOCITY for m in (1, 5) if (s, v,
 WAYPOINT_CASES = [("kanayama", "ismc", 1), ("kanayama", "ismc", 5)]
 
 
+CASES = ({("paper", s, v, m): (s, v, m, None) for s, v, m in FULL + CROSS}
+         | {("waypoints", s, v, m): (s, v, m, "waypoints") for s, v, m in WAYPOINT_CASES}
+         | {("limits", "ailon", "ismc", 5): ("ailon", "ismc", 5, "limits"),
+            ("user", "kanayama", "damped", 5): ("kanayama", "damped", 5, None)})
+
+
+def case_scenario(spec):
+    s, v, m, kind = spec
+    if v == "damped":
+        sys.path.insert(0, str(ROOT / "tests"))
+        try:
+            import user_law  # noqa: F401  (registers "damped")
+        finally:
+            sys.path.remove(str(ROOT / "tests"))
+        v = {"type": "damped"}
+    if kind == "waypoints":
+        return scenario(s, v, m, reference=WAYPOINTS)
+    if kind == "limits":
+        return scenario(s, v, m, actuator={"torque_limit": 6.0, "anti_windup": True})
+    return scenario(s, v, m)
+
+
+def prepare(spec, folder):
+    """Export and compile one case, and compile its Controller into numba's disk
+    cache (run in worker processes: the compilations of the cases are independent)."""
+    sc = case_scenario(spec)
+    lib = compile_library(sc, Path(folder))
+    w.Controller.from_scenario(sc).step(0.0, *sc.initial.state())
+    return str(lib)
+
+
 @pytest.fixture(scope="module")
 def libraries(tmp_path_factory):
-    """Every case's C, exported (translation needs the numba modules, sequential)
-    and compiled in parallel."""
+    """Every case exported, compiled and its Controller cached, by two worker
+    processes (numba compiles each law pair once, the C compiler each case);
+    then {key: (scenario, library)}."""
     if CC is None:
         pytest.skip("no host C compiler (cc) on PATH")
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     root = tmp_path_factory.mktemp("sil")
-    cases = {}
-    for s, v, m in FULL + CROSS:
-        cases[("paper", s, v, m)] = scenario(s, v, m)
-    for s, v, m in WAYPOINT_CASES:
-        cases[("waypoints", s, v, m)] = scenario(s, v, m, reference=WAYPOINTS)
-    cases[("limits", "ailon", "ismc", 5)] = scenario(
-        "ailon", "ismc", 5, actuator={"torque_limit": 6.0, "anti_windup": True})
-    sources = {}
-    for key, sc in cases.items():
-        folder = root / "_".join(map(str, key))
-        sources[key] = (sc, folder)
-
-    def build(item):
-        key, (sc, folder) = item
-        return key, compile_library(sc, folder)
-
-    # translation first (numba), then the compilers in parallel
-    for key, (sc, folder) in sources.items():
-        files, _ = controller_sources(sc)
-        folder.mkdir(parents=True, exist_ok=True)
-        for name, text in files.items():
-            (folder / name).write_text(text)
-
-    def cc(item):
-        key, (sc, folder) = item
-        lib = folder / "libwmr.so"
-        subprocess.run([CC, *CFLAGS, "-shared", "-fPIC", str(folder / "wmrtrack_controller.c"),
-                        "-o", str(lib), "-lm"], check=True, capture_output=True, text=True)
-        return key, (sc, lib)
-
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        return dict(pool.map(cc, sources.items()))
+    # kanayama and fierro_lewis share a kernel: one worker compiles what both need
+    keys = sorted(CASES, key=lambda k: (CASES[k][0] == "fierro_lewis", k))
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=2, mp_context=ctx) as pool:
+        futures = {k: pool.submit(prepare, CASES[k], str(root / "_".join(map(str, k)))) for k in keys}
+        libs = {k: f.result() for k, f in futures.items()}
+    return {k: (case_scenario(CASES[k]), Path(libs[k])) for k in CASES}
 
 
 @pytest.mark.parametrize("case", FULL)
@@ -395,18 +404,10 @@ def test_python_semantics_of_int_floor_division_modulo_powers_min_max(tmp_path):
             assert float(so.entry(a, b)).hex() == float(law(a, b)).hex(), (a, b)
 
 
-def test_a_user_law_from_its_own_module_exports(tmp_path):
-    sys.path.insert(0, str(ROOT / "tests"))
-    try:
-        import user_law  # noqa: F401  (registers "damped")
-    finally:
-        sys.path.remove(str(ROOT / "tests"))
-    if CC is None:
-        pytest.skip("no host C compiler (cc) on PATH")
-    sc = scenario("kanayama", {"type": "damped"}, 5)
-    lib = compile_library(sc, tmp_path / "damped")
+def test_a_user_law_from_its_own_module_exports(libraries):
+    sc, lib = libraries[("user", "kanayama", "damped", 5)]
     got, want = closed_loop(sc, load(lib), seconds=3.0)
-    assert "damped_kernel" in (tmp_path / "damped" / "wmrtrack_controller.c").read_text()
+    assert "damped_kernel" in (lib.parent / "wmrtrack_controller.c").read_text()
     assert _bits(got) == _bits(want)
 
 
