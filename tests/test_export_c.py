@@ -158,7 +158,20 @@ CROSS = [(s, v, m) for s in STEERING for v in VELOCITY for m in (1, 5) if (s, v,
 WAYPOINT_CASES = [("kanayama", "ismc", 1), ("kanayama", "ismc", 5)]
 
 
+REFERENCE_CASES = {
+    "line": {"type": "line", "heading": 0.3},
+    "circle": {"type": "circle", "direction": "cw"},
+    "figure8": {"type": "figure8"},
+    "parametric": {"type": "parametric", "x": "2*t + sin(t)", "y": "cos(0.3*t)"},
+    "functions": {"type": "parametric", "x": "t + 0.1*exp(-0.2*t)*tanh(t) + 0.01*t**3",
+                  "y": "0.5*log(2 + t**2) + atan(0.1*t)*cos(0.05*t) + 0.1*tan(0.02*t)"},
+    "closed": {"type": "waypoints", "points": [[0, 0], [4, 1], [3, 4], [0, 3]], "closed": True},
+}
+"""Every reference type (an expression path with each kind of function)."""
+
 CASES = ({("paper", s, v, m): (s, v, m, None) for s, v, m in FULL + CROSS}
+         | {("reference", name, "ismc", 1): ("kanayama", "ismc", 1, f"ref:{name}")
+            for name in REFERENCE_CASES}
          | {("waypoints", s, v, m): (s, v, m, "waypoints") for s, v, m in WAYPOINT_CASES}
          | {("limits", "ailon", "ismc", 5): ("ailon", "ismc", 5, "limits"),
             ("user", "kanayama", "damped", 5): ("kanayama", "damped", 5, None)})
@@ -175,6 +188,8 @@ def case_scenario(spec):
         v = {"type": "damped"}
     if kind == "waypoints":
         return scenario(s, v, m, reference=WAYPOINTS)
+    if kind and kind.startswith("ref:"):
+        return scenario(s, v, m, reference=REFERENCE_CASES[kind[4:]])
     if kind == "limits":
         return scenario(s, v, m, actuator={"torque_limit": 6.0, "anti_windup": True})
     return scenario(s, v, m)
@@ -233,6 +248,23 @@ def test_a_waypoint_path_30_s_bit_identical(libraries, case):
     got, want = closed_loop(sc, load(lib))
     assert len(got) == 30000 // case[2]  # beyond the last waypoint the path goes straight on
     assert _bits(got) == _bits(want)
+
+
+@pytest.mark.parametrize("name", sorted(REFERENCE_CASES))
+def test_every_reference_type_at_any_time_is_the_controllers_bit_for_bit(libraries, name):
+    """The reference at t (all nine columns) and the torques, at times off any grid,
+    before, along and beyond the path."""
+    sc, lib = libraries[("reference", name, "ismc", 1)]
+    ctl = w.Controller.from_scenario(sc)
+    c = CLoop(load(lib))
+    for t in np.linspace(-3.0, 40.0, 301) + 1e-3 * math.sqrt(2.0):
+        ctl.reset()
+        c.so.wmr_reset(ctypes.byref(c.c))
+        x, y = 0.1 * t, -0.05 * t
+        tl, tr, code = c.step(t, x, y, 0.3, 0.5, 0.1)
+        assert (float(tl).hex(), float(tr).hex(), code) == _bits([(*ctl.step(t, x, y, 0.3, 0.5, 0.1),
+                                                                     int(ctl.singular))])[0]
+        assert [float(v).hex() for v in c.c.ref] == [float(v).hex() for v in ctl.reference]
 
 
 def test_torque_limits_with_anti_windup(libraries):
