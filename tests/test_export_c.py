@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -25,7 +24,7 @@ import pytest
 import wmrtrack as w
 from wmrtrack.engine.channels import A_COEF
 from wmrtrack.export.c import controller_sources
-from wmrtrack.export.translate import ExportError, F, Translator, arr
+from wmrtrack.export.translate import ExportError, F, Translator
 from wmrtrack.scenario.scenario import load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -498,3 +497,55 @@ def test_check_vectors_on_an_emulated_cortex_m4(folder):
                        timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "all bit-identical" in r.stdout
+
+
+BAD_LAW = '''
+from typing import ClassVar, Literal
+
+from wmrtrack.engine.layout import layout
+from wmrtrack.jit import njit
+from wmrtrack.laws import VelocityLaw, register_velocity_law
+
+POWERED = layout("PoweredParams", "gain alpha beta")
+
+
+@njit(cache=True, inline="always")
+def powered_kernel(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
+    g = P[i, POWERED.gain]
+    ve = v - vc
+    we = w - wc
+    return ((vc_dot - g * abs(ve) ** 1.5) * (1.0 / P[i, POWERED.alpha]),
+            (wc_dot - g * we) * (1.0 / P[i, POWERED.beta]), ve, we, 0.0, 0.0)
+
+
+@register_velocity_law
+class Powered(VelocityLaw):
+    type: Literal["powered"] = "powered"
+    kernel: ClassVar = powered_kernel
+    params: ClassVar = POWERED
+
+    def values(self, robot):
+        return {"gain": 2.0, "alpha": robot.alpha, "beta": robot.beta}
+
+    def gains(self):
+        return {}
+'''
+
+
+def test_a_law_outside_the_subset_is_one_line_and_exit_2_from_the_command(tmp_path, capsys):
+    from wmrtrack.cli import main
+
+    (tmp_path / "powered_law.py").write_text(BAD_LAW)
+    sys.path.insert(0, str(tmp_path))
+    try:
+        import powered_law  # noqa: F401  (registers "powered")
+    finally:
+        sys.path.remove(str(tmp_path))
+    path = tmp_path / "powered.toml"
+    path.write_text(PAPER.read_text().split("[velocity]")[0] + '[velocity]\ntype = "powered"\n')
+    with pytest.raises(SystemExit) as err:
+        main(["export", "c", str(path), "--out", str(tmp_path / "out")])
+    assert err.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "powered_law.py:16" in lines[0] and "**" in lines[0]
+    assert not (tmp_path / "out").exists()

@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from wmrtrack.export import templates
-from wmrtrack.export.translate import F, ExportError, Translator, arr, c_float
+from wmrtrack.export.translate import ExportError, F, Translator, arr, c_float
 
-__all__ = ["export_c", "ALLOW_LIBM"]
+__all__ = ["ALLOW_LIBM", "export_c"]
 
 ALLOW_LIBM = False
 """Whether libm's transcendental functions (``math.sin`` ...) in a component
@@ -93,7 +93,6 @@ def export_c(scenario, out, *, force: bool = False, reference=None, n_vectors: i
 def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dict:
     """The folder's files (name -> text) for ``scenario``."""
     from wmrtrack import __version__
-
     from wmrtrack.runtime import Controller
 
     if reference is not None:
@@ -123,10 +122,10 @@ def controller_sources(scenario, *, reference=None, controller=None):
     the controller's C alone (nothing simulated), and the fields the other
     templates are filled with."""
     from wmrtrack import __version__
+    from wmrtrack.reference.compiled import REF_WIDTH, waypoints_at
     from wmrtrack.reference.curves import ParametricReference, WaypointReference
     from wmrtrack.runtime import Controller
     from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
-    from wmrtrack.reference.compiled import REF_WIDTH, waypoints_at
 
     if reference is not None:
         raise ExportError("reference: a reference given as a Python object cannot be exported "

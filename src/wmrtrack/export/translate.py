@@ -43,7 +43,7 @@ import math
 import textwrap
 import types as pytypes
 
-__all__ = ["ExportError", "Translator", "F", "I", "B", "Arr", "Tup", "c_float"]
+__all__ = ["Arr", "B", "ExportError", "F", "I", "Translator", "Tup", "c_float"]
 
 
 class ExportError(Exception):
@@ -111,9 +111,7 @@ def c_int(n: int) -> str:
     return f"INT64_C({n})" if n >= 0 else f"(INT64_C({n + 1}) - 1)"
 
 
-_C_KEYWORDS = set("""auto break case char const continue default do double else enum extern float for goto
-if inline int long register restrict return short signed sizeof static struct switch typedef union
-unsigned void volatile while _Bool _Complex _Imaginary main errno NAN INFINITY""".split())
+_C_KEYWORDS = set(["auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void", "volatile", "while", "_Bool", "_Complex", "_Imaginary", "main", "errno", "NAN", "INFINITY"])
 
 # math functions that are correctly rounded or exact in IEEE-754 / C99 (same bits everywhere)
 _EXACT_MATH = {"sqrt": "sqrt", "floor": None, "ceil": None, "fabs": "fabs", "trunc": None,
@@ -127,7 +125,7 @@ _LIBM = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "expm1", "
 class Value:
     """A translated expression: C text and type (``code`` a list for tuples)."""
 
-    __slots__ = ("code", "type", "shape", "pure")
+    __slots__ = ("code", "pure", "shape", "type")
 
     def __init__(self, code, type_, shape=None, pure=True):
         self.code = code
@@ -451,10 +449,7 @@ class Translator:
             ctx.indent += 1
             self._block(ctx, st.body)
             ctx.indent -= 1
-            orelse = st.orelse
-            while len(orelse) == 1 and isinstance(orelse[0], ast.If):
-                # elif: its test may need statements of its own, so nest it
-                break
+            orelse = st.orelse  # an elif is an if nested in the else (its test may need statements)
             if orelse:
                 self._emit(ctx, "} else {")
                 ctx.indent += 1
@@ -855,9 +850,7 @@ class Translator:
         stride = " * ".join(base.shape[1:]) if base.type.ndim > 1 else None
         off = f"({lo.code}) * {stride}" if stride else lo.code
         shape = [f"(({hi.code}) - ({lo.code}))"] + list(base.shape[1:])
-        v = Value(f"({base.code} + {off})", base.type, shape)
-        v.pure = isinstance(node.value, ast.Name) and node.value.id
-        return v
+        return Value(f"({base.code} + {off})", base.type, shape)
 
     def _static_index(self, ctx, node):
         if isinstance(node, ast.Constant) and isinstance(node.value, int):
@@ -942,10 +935,7 @@ class Translator:
             if isinstance(v.type, Tup):
                 raise self._err(ctx, node, "a tuple passed to a function")
             types_.append(v.type)
-        try:
-            callee = self.function(obj, types_)
-        except ExportError:
-            raise
+        callee = self.function(obj, types_)
         if infer:
             ret = callee.ret
             if isinstance(ret, Tup):
@@ -1086,9 +1076,6 @@ def _cast(code, frm, to):
     if to == I:
         return f"((int64_t){code})"
     return code
-
-
-_CVARS = {}
 
 
 def _cvar(name: str) -> str:
