@@ -60,8 +60,11 @@ def margins(acc: np.ndarray) -> dict[str, np.ndarray]:
 
     The kernel keeps the smallest distance d of the heading from +-pi/2
     (``heading_gap``, no trigonometry in the step loop); |cos theta| = sin d."""
+    from wmrtrack.model import pmath
+
     acc = np.atleast_2d(acc)
-    return {"min_cos_theta": np.sin(acc[:, _IX["heading_gap"]])}
+    gap = acc[:, _IX["heading_gap"]]
+    return {"min_cos_theta": np.array([pmath.sin(float(d)) for d in gap])}  # the portable sine
 
 
 def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarray]:
