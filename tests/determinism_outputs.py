@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import copy
 import json
+import shutil
 import sys
+import tempfile
 import tomllib
 from pathlib import Path
 
@@ -89,13 +91,15 @@ def controller_csv() -> str:
 
 def write(folder: Path, names=NAMES) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    work = folder / "work"
-    work.mkdir(exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix="determinism-work-"))
     makers = {"paper_results.json": paper_results, "compare.csv": lambda: compare_csv(work),
               "samples.csv": lambda: samples_csv(work), "points.csv": lambda: points_csv(work),
               "controller.csv": controller_csv}
-    for name in names:
-        (folder / name).write_text(makers[name]())
+    try:
+        for name in names:
+            (folder / name).write_text(makers[name]())
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
 
 
 if __name__ == "__main__":
