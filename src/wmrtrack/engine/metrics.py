@@ -60,8 +60,11 @@ def margins(acc: np.ndarray) -> dict[str, np.ndarray]:
 
     The kernel keeps the smallest distance d of the heading from +-pi/2
     (``heading_gap``, no trigonometry in the step loop); |cos theta| = sin d."""
+    from wmrtrack.model import pmath
+
     acc = np.atleast_2d(acc)
-    return {"min_cos_theta": np.sin(acc[:, _IX["heading_gap"]])}
+    gap = acc[:, _IX["heading_gap"]]
+    return {"min_cos_theta": np.array([pmath.sin(float(d)) for d in gap])}  # the portable sine
 
 
 def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarray]:
@@ -95,7 +98,7 @@ def steady_state(final: np.ndarray) -> dict[str, np.ndarray]:
     final = np.atleast_2d(final)
     col = lambda name: final[:, _CH[name]]  # noqa: E731
     return {
-        "ss_pos": np.hypot(col("e1"), col("e2")),
+        "ss_pos": np.sqrt(col("e1") * col("e1") + col("e2") * col("e2")),  # as the kernel's band
         "ss_e3": np.abs(col("e3")),
         "ss_v_e": np.abs(col("v_e")),
         "ss_omega_e": np.abs(col("omega_e")),
