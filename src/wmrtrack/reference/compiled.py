@@ -295,15 +295,26 @@ def _python_at(t, reference, out):
     out[8] = s
 
 
+def _kind(reference) -> str:
+    """``"expression"`` for a :class:`~wmrtrack.reference.curves.ParametricReference`
+    (it has ``derivative_source``), ``"waypoints"`` for a
+    :class:`~wmrtrack.reference.curves.WaypointReference` (``pieces``), else
+    ``"python"`` (known by its ``evaluate`` only)."""
+    if isinstance(getattr(reference, "derivative_source", None), str):
+        return "expression"
+    if callable(getattr(reference, "pieces", None)) and hasattr(reference, "closed"):
+        return "waypoints"
+    return "python"
+
+
 def at_function(reference):
     """``(fn, args, compiled)``: ``fn(t, *args, out)`` writes the reference at
     t [s] into ``out`` (:data:`REF_WIDTH` floats); ``compiled`` says whether
     fn is numba code (else it calls ``reference.evaluate`` from Python)."""
-    from wmrtrack.reference.curves import ParametricReference, WaypointReference
-
-    if isinstance(reference, ParametricReference):
+    kind = _kind(reference)
+    if kind == "expression":
         return _expression_module(reference).reference_at, (), True
-    if isinstance(reference, WaypointReference):
+    if kind == "waypoints":
         return waypoints_at, waypoint_args(reference), True
     return _python_at, (reference,), False
 
@@ -313,13 +324,12 @@ def table_of(reference, times) -> np.ndarray:
     by the same compiled function as :func:`at_function`'s (one call per time,
     compiled); a reference known only by its ``evaluate`` is evaluated by
     it, with cos, sin of its theta_d added by the portable math."""
-    from wmrtrack.reference.curves import ParametricReference, WaypointReference
-
     times = np.ascontiguousarray(times, dtype=np.float64)
     out = np.empty((times.shape[0], REF_WIDTH))
-    if isinstance(reference, ParametricReference):
+    kind = _kind(reference)
+    if kind == "expression":
         _expression_module(reference).reference_grid(times, out)
-    elif isinstance(reference, WaypointReference):
+    elif kind == "waypoints":
         waypoints_grid(times, *waypoint_args(reference), out)
     else:
         table = np.ascontiguousarray(reference.evaluate(times), dtype=np.float64)
