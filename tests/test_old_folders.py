@@ -72,9 +72,17 @@ def test_a_0_2_0_sweep_loads_and_resumes(tmp_path):
     assert r.code == 0, r.err
     assert not (part / "INCOMPLETE").exists()
     assert sorted(p.name for p in (part / "shards").iterdir()) == [p.name for p in shards]
+    for p in shards[1::2]:  # the shards 0.2.0 finished are kept as they are
+        assert p.read_bytes() == (OLD / "sweep" / "shards" / p.name).read_bytes()
     resumed = sweep_run.load(part)
-    assert resumed.to_pandas().equals(done.to_pandas())  # NaN (not settled) equal to NaN
-    assert json.dumps(resumed.points) == json.dumps(done.points)
+    assert [(p["samples"], p["ok"]) for p in resumed.points] == [(4, 4), (4, 4)]
+    old, new = done.to_pandas(), resumed.to_pandas()
+    assert list(new.columns) == list(old.columns)
+    kept = new["sample"] >= 2  # the second shard of each point: 0.2.0's rows, unchanged
+    assert new[kept].reset_index(drop=True).equals(old[kept].reset_index(drop=True))
+    # the redone shards hold this version's numbers (the portable math moved them
+    # in the last digits since 0.2.0): the same runs, close
+    assert np.allclose(new["iae"], old["iae"], rtol=1e-6)
     assert (part / "points.csv").read_text().startswith("point,steering.a,")
 
 
