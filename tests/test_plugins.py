@@ -288,7 +288,9 @@ def test_workers_that_cannot_import_the_plugin_are_refused_by_name(plugin_file, 
     sc.write_text(scenario("mylaw", MONTECARLO))
     for option in (("--workers", 1), ("--dask-local", 1)):
         p = wm(_env(MYLAW_NOT_ON_WORKERS="1"), "montecarlo", sc, "--out", tmp_path / "mc", "-q", "--plugin", law, *option)
-        lines = p.stderr.strip().splitlines()
+        # (under load, a Dask worker may log a heartbeat error of its own while the
+        # refused cluster shuts down: only wmrtrack's "error:" lines are counted)
+        lines = [line for line in p.stderr.splitlines() if line.startswith("error:")]
         assert p.returncode == 2 and len(lines) == 1, p.stderr
         assert f"plugin {law}: cannot import it (ImportError: this plugin is not installed on " \
                "workers)" in lines[0], lines[0]
