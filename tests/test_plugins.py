@@ -13,6 +13,7 @@ import os
 import signal
 import socket
 import subprocess
+import sys
 import urllib.request
 from pathlib import Path
 
@@ -337,3 +338,28 @@ def test_an_entry_point_function_is_called_on_workers_too(tmp_path, monkeypatch)
         assert sys.modules["epfunc"].CALLS == [1]
     finally:
         sys.modules.pop("epfunc", None)
+
+
+def test_plugins_given_on_the_command_line_reach_the_commands_it_starts(plugin_file, monkeypatch):
+    """(the two node processes of `wmrtrack ros2 run` are such commands)"""
+    import subprocess as sp
+
+    from wmrtrack import plugins
+    from wmrtrack.commandline import load_plugins
+    from wmrtrack.laws import VELOCITY_LAWS
+    from wmrtrack.plugins import ENV
+
+    monkeypatch.delenv(ENV, raising=False)
+    monkeypatch.setattr(os, "environ", dict(os.environ))  # this test's copy
+    monkeypatch.setattr(plugins, "_LOADED", {})
+    try:
+        load_plugins([str(plugin_file)])
+        load_plugins([str(plugin_file)])
+    finally:  # other tests see the package's laws alone
+        VELOCITY_LAWS.pop("mylaw", None)
+        sys.modules.pop("mylaw", None)
+    assert os.environ[ENV] == str(plugin_file.resolve())
+    code = ("import os; from wmrtrack.commandline import load_plugins; load_plugins(); "
+            "from wmrtrack.laws import VELOCITY_LAWS; print('mylaw' in VELOCITY_LAWS)")
+    out = sp.run([sys.executable, "-c", code], env=os.environ, capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "True", out.stderr

@@ -42,15 +42,24 @@ def _fail(lines, code):
 
 
 def load_plugins(given=()) -> None:
-    """Import the plugins of ``$WMRTRACK_PLUGINS`` and of ``--plugin`` (:mod:`wmrtrack.plugins`)."""
+    """Import the plugins of ``$WMRTRACK_PLUGINS`` and of ``--plugin`` (:mod:`wmrtrack.plugins`);
+    those of ``--plugin`` are added to ``$WMRTRACK_PLUGINS`` of this process, so that
+    the commands it starts (the nodes of ``wmrtrack ros2 run``) load them too."""
     import os
 
     from wmrtrack.plugins import ENV, load_from_environment, load_plugin
 
     if os.environ.get(ENV):
         load_from_environment()
+    if not given:
+        return
+    listed = [p for p in os.environ.get(ENV, "").split(os.pathsep) if p.strip()]
     for p in given:
-        load_plugin(p)
+        plugin = load_plugin(p)
+        shown = plugin.path or plugin.module
+        if shown not in listed:
+            listed.append(shown)
+    os.environ[ENV] = os.pathsep.join(listed)
 
 
 def guarded(fn):
