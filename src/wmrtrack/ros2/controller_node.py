@@ -304,7 +304,7 @@ def run_controller(scenario, ros_args=(), scenario_path: str = "", **defaults) -
         executor.add_node(node)
         try:
             while rclpy.ok():
-                executor.spin_once(timeout_sec=node.watch_period)
+                executor.spin_once(timeout_sec=0.5 * node.watch_period)  # twice a period
                 node.check_stale()
         except (ExternalShutdownException, KeyboardInterrupt):  # Ctrl-C: a node's normal end
             pass
