@@ -10,6 +10,7 @@ falls back to the host network.
 * lockstep, effort mode, the paper's case at control_period = 10 dt: the
   trajectory over DDS equals in-process ``simulate`` with that
   control_period to 1e-9 m (measured: a few 1e-15 m);
+* the same on the MuJoCo plant against the in-process MuJoCo run (3 s);
 * lockstep, velocity mode (cmd_vel through the sim's wheel loop), the paper's
   path: RMS position error after 15 s <= 10 mm (measured: 0.67 mm);
 * the sim killed mid-run: the controller publishes zeros within
@@ -118,6 +119,29 @@ def test_lockstep_effort_equals_the_in_process_run(ros2_ok, tmp_path):
     summary = json.loads((out / "metrics.json").read_text())
     assert summary["extra"]["ros2"]["periods"] == 501 and summary["extra"]["ros2"]["lockstep"]
     assert abs(summary["metrics"]["ise"] - ref.metrics["ise"]) <= 1e-9
+
+
+def test_lockstep_effort_on_mujoco_equals_the_in_process_mujoco_run(ros2_ok, tmp_path):
+    pytest.importorskip("mujoco")
+    from wmrtrack import load_result
+    from wmrtrack.scenario.scenario import load_scenario
+    from wmrtrack.studies.single import simulate
+
+    text = (ROOT / "scenarios" / "mujoco_paper.toml").read_text()
+    assert "t_final = 30.0" in text
+    path = tmp_path / "mujoco.toml"
+    path.write_text(text.replace("t_final = 30.0", "t_final = 3.0\ncontrol_period = 0.01"))
+    out = tmp_path / "mj"
+    proc = _wmrtrack("ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--no-figures")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    dds = load_result(out)
+    ref = simulate(load_scenario(path))
+    assert len(dds["t"]) == len(ref["t"]) == 3001
+    pos = np.hypot(dds["x"] - ref["x"], dds["y"] - ref["y"]).max()
+    print(f"lockstep effort on MuJoCo over DDS vs the in-process MuJoCo run: max position "
+          f"difference {pos:.3g} m")
+    assert pos <= 1e-9
+    np.testing.assert_allclose(dds["slip_l"], ref["slip_l"], rtol=0, atol=1e-9)
 
 
 def test_lockstep_velocity_mode_tracks_the_paper_path(ros2_ok, tmp_path):

@@ -17,7 +17,8 @@ robot's odometry reports it), the controller's answer, then
 :meth:`SimPlant.advance_velocity` with the commanded velocities (velocity
 mode, through :class:`~wmrtrack.ros2.interface.WheelLoop`), until
 :attr:`SimPlant.done`; :meth:`SimPlant.result` is the run's
-:class:`~wmrtrack.engine.result.Result`, like ``simulate``'s.
+:class:`~wmrtrack.engine.result.Result`, like ``simulate``'s.  A MuJoCo
+plant has the same interface in :mod:`wmrtrack.ros2.mujoco_plant`.
 """
 
 from __future__ import annotations

@@ -27,16 +27,11 @@ __all__ = ["load_for_ros2", "node_argv", "run_nodes"]
 
 
 def load_for_ros2(path):
-    """The scenario of ``path``, checked as ``wmrtrack run`` checks it, and not a
-    MuJoCo plant (the simulated robot integrates Eq 3)."""
+    """The scenario of ``path``, checked as ``wmrtrack run`` checks it (an Eq 3
+    plant, or a MuJoCo one with the extra ``mujoco``)."""
     from wmrtrack.scenario.scenario import load_scenario
 
-    sc = load_scenario(path)
-    if getattr(sc.plant, "type", None) == "mujoco":
-        raise ScenarioError([f'{path}: [plant] type = "mujoco" is not supported by wmrtrack ros2 sim '
-                             "(the simulated robot integrates Eq 3); remove [plant] or use "
-                             "wmrtrack run"])
-    return sc
+    return load_scenario(path)
 
 
 def node_argv(kind: str, scenario, *options) -> list[str]:

@@ -356,6 +356,8 @@ def run_sim(scenario, ros_args=(), save=None, **defaults) -> int:
     from wmrtrack.ros2.support import import_rclpy, node_context
 
     import_rclpy()
+    if getattr(scenario.plant, "type", None) == "mujoco":
+        from wmrtrack.ros2.mujoco_plant import MujocoSimPlant as SimPlant
     plant = SimPlant(scenario, wheel_bandwidth=float(defaults.get("wheel_bandwidth", 50.0)))
     with node_context(list(ros_args)) as rclpy:
         from wmrtrack.ros2.support import make_executor

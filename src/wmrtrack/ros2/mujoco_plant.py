@@ -1,0 +1,212 @@
+"""The simulated robot on MuJoCo (``[plant] type = "mujoco"``, extra ``mujoco``).
+
+:class:`MujocoSimPlant` has :class:`~wmrtrack.ros2.plant.SimPlant`'s
+interface and steps the MuJoCo robot exactly as
+:func:`wmrtrack.plants.mujoco.simulate_mujoco` does: its physics step h, the
+state read by :func:`~wmrtrack.plants.mujoco_state.sense`, the torques
+applied through the wheel actuators (or as generalised forces) and held
+until the next command, a row every dt by the engine's row writer, so that
+a lockstep run over DDS is the in-process MuJoCo run.  The result is a
+:class:`~wmrtrack.plants.mujoco.MujocoResult` (wheel slip channels and their
+metrics included).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, NCH
+from wmrtrack.ros2.interface import TRACKING, WheelLoop
+from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
+
+__all__ = ["MujocoSimPlant"]
+
+
+class MujocoSimPlant:
+    """A MuJoCo scenario's robot, stepped period by period (see the module's docstring)."""
+
+    def __init__(self, scenario, wheel_bandwidth: float = 50.0):
+        from wmrtrack.engine.batch import Batch
+        from wmrtrack.model.mujoco_model import physics_steps
+        from wmrtrack.plants.mujoco import _Robot
+        from wmrtrack.plants.mujoco_state import SENSED
+        from wmrtrack.runtime.compiled import module_for
+        from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
+
+        batch = Batch.from_scenario(scenario)
+        comps = batch.components
+        self._module = module_for(comps["steering"][0], comps["velocity"][0], None,
+                                  comps["actuator"][0], None)
+        self.scenario = batch.scenarios[0]
+        sim = self.scenario.simulation
+        self.robot = _Robot(self.scenario)
+        self.h, self.per_control_h, self.per_dt = physics_steps(self.scenario.plant, sim,
+                                                                self.robot.model)
+        self.dt = sim.dt
+        self.n = sim.n_steps
+        self.period = sim.control_period or sim.dt
+        self.per_control = round(self.period / self.dt)
+        self._ref_fn, self._ref_args, _ = compiled_reference(self.scenario.reference.build())
+        self._ref = np.zeros(REF_WIDTH)
+        self._rows = np.zeros((self.n + 1, NCH))
+        self._sensed = np.zeros((self.n + 2, len(SENSED)))
+        self._Z = np.zeros(len(Z_FIELDS))
+        self._out = np.zeros(len(OUT_FIELDS))
+        robot = self.scenario.robot
+        self.wheels = WheelLoop(robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle,
+                                wheel_bandwidth)
+        self.robot.place(*self.scenario.initial.state())
+        self._th = self.scenario.initial.theta
+        self.k = 0
+        self.status, self.fail_t, self.message = 0, math.nan, "completed"
+        self.controller_outputs = False
+        self.tau = (0.0, 0.0)
+        self._state = self._sense(0)
+        mj = self.robot.mj
+        self._unstable = self.robot.data.warning[mj.mjtWarning.mjWARN_BADQACC]
+        mj.set_mju_user_warning(lambda text: None)  # an unstable step ends the run instead
+
+    # --- state ----------------------------------------------------------------------------
+
+    def _sense(self, k):
+        from wmrtrack.plants.mujoco_state import sense
+
+        d, hd, r = self.robot.data, self.robot.h, self.robot
+        ok, x, y, th, v, w = sense(d.qpos, d.qvel, hd.qpos, hd.qvel, hd.left_dof, hd.right_dof,
+                                   r.r, r.L, self._th, self._sensed, k)
+        self._th = th
+        if not ok:
+            self.status, self.fail_t = DIVERGED, k * self.dt
+            self.message = (f"the MuJoCo state became non-finite or exceeded {LIMIT:g} at "
+                            f"t = {self.fail_t:.4f} s")
+        return x, y, th, v, w
+
+    @property
+    def t(self) -> float:
+        return self.k * self.dt
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.n or self.status != 0
+
+    def measure(self):
+        return (self.t, *self._state)
+
+    def wheel_angles(self):
+        d, hd = self.robot.data, self.robot.h
+        m = self.robot.model
+        ql, qr = m.jnt_qposadr[m.dof_jntid[hd.left_dof]], m.jnt_qposadr[m.dof_jntid[hd.right_dof]]
+        return (float(d.qpos[ql]), float(d.qpos[qr]), float(d.qvel[hd.left_dof]),
+                float(d.qvel[hd.right_dof]))
+
+    def set_tracking(self, data) -> None:
+        g = TRACKING
+        o = self._out
+        for name in OUT_FIELDS:
+            if name in g:
+                o[OUT_FIELDS.index(name)] = data[g[name]]
+        o[OUT_FIELDS.index("code")] = 0.0
+        Z = self._Z
+        Z[0], Z[1], Z[2] = data[g["z1"]], data[g["z2"]], data[g["t"]]
+        Z[3], Z[4], Z[5], Z[6] = data[g["z1_dot"]], data[g["z2_dot"]], 1.0, self.dt
+        self.controller_outputs = True
+
+    def _record_row(self, k: int, applied: bool = True) -> None:
+        t = k * self.dt
+        self._ref_fn(t, *self._ref_args, self._ref)
+        if not self.controller_outputs:
+            self._out[:] = math.nan
+            self._Z[:] = math.nan
+            applied = True
+        o = self._out
+        if applied:
+            o[0], o[1] = self.tau
+            o[2], o[3] = self.tau[0] + self.tau[1], self.tau[1] - self.tau[0]
+        self._module.record(self._rows, k, self._ref, t, *self._state, self._Z, o)
+
+    def _apply_torques(self) -> None:
+        d, hd = self.robot.data, self.robot.h
+        tl, tr = self.tau
+        if hd.left_ctrl >= 0:
+            d.ctrl[hd.left_ctrl] = tl / hd.left_gear
+            d.ctrl[hd.right_ctrl] = tr / hd.right_gear
+        else:
+            d.qfrc_applied[hd.left_dof] = tl
+            d.qfrc_applied[hd.right_dof] = tr
+
+    def _one(self) -> bool:
+        """One dt: per_dt physics steps with the torques held, then the state read."""
+        mj, m, d = self.robot.mj, self.robot.model, self.robot.data
+        self._apply_torques()
+        for _ in range(self.per_dt):
+            mj.mj_step(m, d)
+            if self._unstable.number:
+                self.status, self.fail_t = DIVERGED, (self.k + 1) * self.dt
+                self.message = (f"MuJoCo found the simulation unstable (NaN, Inf or huge "
+                                f"acceleration) at t = {self.fail_t:.4f} s")
+                return False
+        self.k += 1
+        self._state = self._sense(self.k)
+        return self.status == 0
+
+    def _steps_left(self) -> int:
+        return min(self.per_control, self.n - self.k)
+
+    def advance(self, tau_l, tau_r) -> None:
+        self.tau = (float(tau_l), float(tau_r))
+        self.advance_held(self._steps_left())
+
+    def advance_held(self, steps: int = 1) -> None:
+        for _ in range(min(steps, self.n - self.k)):
+            self._record_row(self.k)
+            if not self._one():
+                return
+        self._record_row(self.k)
+
+    def advance_velocity(self, v_c, omega_c, steps=None) -> None:
+        n = self._steps_left() if steps is None else min(steps, self.n - self.k)
+        for _ in range(n):
+            x, y, th, v, w = self._state
+            self.tau = self.wheels.torques(v_c, omega_c, v, w, self.dt)
+            self._record_row(self.k)
+            if not self._one():
+                return
+        self._record_row(self.k)
+
+    def finish(self, effort: bool = True) -> None:
+        self._record_row(self.k, applied=not effort)
+
+    def fail(self, message: str) -> None:
+        self.status, self.fail_t, self.message = DIVERGED, self.t, message
+
+    def result(self, extra: dict | None = None):
+        from wmrtrack.engine.metrics import as_floats, summarize
+        from wmrtrack.engine.result import FINAL_KEYS, STATUS_NAMES
+        from wmrtrack.plants.mujoco import SLIP, MujocoResult, _accumulators
+
+        sim = self.scenario.simulation
+        last = self.k
+        rows, slip = self._rows[:last + 1], self._sensed[:last + 1, 5:]
+        acc = _accumulators(rows if self.status == 0 else np.vstack([rows, rows[-1:]]),
+                            sim.t_settle, sim.settle_tolerance, sim.dt)
+        metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
+        for q, name in enumerate(SLIP):
+            metrics[f"rms_{name}"] = float(np.sqrt(np.mean(slip[:, q] ** 2)))
+            metrics[f"max_{name}"] = float(np.abs(slip[:, q]).max())
+        every = sim.record_every
+        keep = np.arange(0, len(rows), every)
+        if keep[-1] != len(rows) - 1:
+            keep = np.append(keep, len(rows) - 1)
+        data = {name: rows[keep, q].copy() for q, name in enumerate(CHANNELS)}
+        data.update({name: slip[keep, q].copy() for q, name in enumerate(SLIP)})
+        fin = dict(zip(CHANNELS, rows[-1]))
+        sc = self.scenario
+        result = MujocoResult(data=data, status=STATUS_NAMES[self.status], message=self.message,
+                              scenario=sc, gains=sc.velocity.gains(),
+                              final={key: float(fin[key]) for key in FINAL_KEYS}, metrics=metrics)
+        result.extra["plant"] = {"physics_step": self.h, "fail_t": self.fail_t}
+        if extra:
+            result.extra.update(extra)
+        return result
