@@ -102,9 +102,13 @@ def test_lockstep_effort_equals_the_in_process_run(ros2_ok, tmp_path):
 
     path = _scenario(tmp_path, "effort", t_final=5.0, control_period=0.01)  # 10 dt
     out = tmp_path / "out"
-    proc = _wmrtrack("ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--no-figures")
+    proc = _wmrtrack("ros2", "run", path, "--out", out, "--lockstep", "--isolated")
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "ok" in proc.stdout
+    assert "ok" in proc.stdout and not proc.stderr.strip(), proc.stderr
+    # the folder wmrtrack run writes
+    assert {p.name for p in out.iterdir()} == {"timeseries.parquet", "metrics.json", "scenario.toml",
+                                               "path.png", "states.png", "errors.png",
+                                               "controls.png"}
     dds = load_result(out)
     ref = simulate(load_scenario(path))
     assert len(dds["t"]) == len(ref["t"]) == 5001  # a row every dt
@@ -148,14 +152,13 @@ def test_lockstep_velocity_mode_tracks_the_paper_path(ros2_ok, tmp_path):
     path = _scenario(tmp_path, "velocity", t_final=20.0, control_period=0.01, t_settle=15.0)
     out = tmp_path / "vel"
     proc = _wmrtrack("ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--mode",
-                     "velocity")
+                     "velocity", "--no-figures")
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads((out / "metrics.json").read_text())
     rms = summary["metrics"]["rms_pos_after"]
     print(f"velocity mode, lockstep: RMS position error after 15 s = {rms * 1e3:.3g} mm")
     assert rms <= 0.010
-    assert {"path.png", "errors.png", "timeseries.parquet", "scenario.toml"} <= {
-        p.name for p in out.iterdir()}
+    assert summary["extra"]["ros2"]["mode"] == "velocity"
 
 
 _OBSERVER = textwrap.dedent("""
@@ -225,10 +228,14 @@ def test_the_controller_sends_zeros_when_the_sim_is_killed(ros2_ns, tmp_path):
     assert len(before) > 50 and any(abs(v) > 0 for _, d in before for v in d)
     zeros = [s for s in after if s[1] == [0.0, 0.0]]
     assert zeros, "no zero command after the sim was killed"
-    first = zeros[0][0] - killed
-    print(f"sim killed: first zero command after {first * 1e3:.1f} ms "
-          f"(stale_after + one period = {(stale + period) * 1e3:.0f} ms)")
-    assert first <= stale + period
+    # the odometry stopped with the last one the sim sent: the last command before the zeros
+    # answered it, so that command's arrival is at most that odometry's age
+    last = before[-1][0]
+    first = zeros[0][0] - last
+    print(f"sim killed: first zero command {first * 1e3:.1f} ms after the last command "
+          f"({(zeros[0][0] - killed) * 1e3:.1f} ms after the kill); stale_after + one period = "
+          f"{(stale + period) * 1e3:.0f} ms")
+    assert stale <= first <= stale + period
     assert all(d == [0.0, 0.0] for t, d in after if t >= zeros[0][0])
     assert len(zeros) >= 10  # zeros every period while odometry stays away
 
