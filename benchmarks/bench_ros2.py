@@ -62,7 +62,7 @@ def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: fl
     argv = [sys.executable, "-m", "wmrtrack.cli", "ros2", "run", str(path), "--out", str(out),
             "--isolated", "--no-figures", "-q"] + (["--lockstep"] if lockstep else [])
     load0, t0 = _load(), time.monotonic()
-    proc = subprocess.run(argv, capture_output=True, text=True)
+    proc = subprocess.run(argv, capture_output=True, text=True, check=False)
     wall, load1 = time.monotonic() - t0, _load()
     if proc.returncode != 0:
         raise SystemExit(f"{name}: {proc.stderr.strip()[-2000:]}")

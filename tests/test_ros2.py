@@ -92,7 +92,7 @@ def _scenario(tmp_path, name, **simulation):
 
 def _wmrtrack(*args, timeout=240, **kw):
     return subprocess.run([sys.executable, "-m", "wmrtrack.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=timeout, **kw)
+                          capture_output=True, text=True, check=False, timeout=timeout, **kw)
 
 
 def test_lockstep_effort_equals_the_in_process_run(ros2_ok, tmp_path):
@@ -195,7 +195,7 @@ def test_the_controller_sends_zeros_when_the_sim_is_killed(ros2_ns, tmp_path):
     path = _scenario(tmp_path, "kill", t_final=30.0, control_period=0.01)
     stale, period = 0.2, 0.01
     cli = [sys.executable, "-m", "wmrtrack.cli", "ros2"]
-    pipe = dict(stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    pipe = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
     procs = []
     try:
         ctl = ros2_ns.popen([*cli, "controller", path, "--stale-after", stale], **pipe)
@@ -256,7 +256,7 @@ def test_ctrl_c_stops_both_nodes_and_writes_nothing(ros2_ok, tmp_path):
         time.sleep(0.1)
     time.sleep(5.0)  # both nodes up and running
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr[-2000:]
     assert "interrupted" in stderr.strip().splitlines()[-1]
     assert not out.exists() and not list(tmp_path.glob(".never*"))
@@ -282,7 +282,7 @@ _SHIM = textwrap.dedent("""
 
 def _shimmed(args, blocked=("rclpy",)):
     return subprocess.run([sys.executable, "-c", _SHIM.format(blocked=set(blocked)), *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, check=False, timeout=120)
 
 
 @pytest.mark.parametrize("command", ["run", "controller", "sim"])
@@ -355,6 +355,6 @@ def test_help_and_check_do_not_import_rclpy():
             "print('rclpy' in sys.modules, 'numba' in sys.modules)\n"
             f"try:\n    main(['check', {str(PAPER)!r}])\nexcept SystemExit:\n    pass\n"
             "print('rclpy' in sys.modules)")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False, timeout=120)
     lines = proc.stdout.strip().splitlines()
     assert "False False" in lines and lines[-1] == "False", proc.stderr

@@ -53,10 +53,10 @@ PARAMETERS = {
     "mode": ("effort", "effort: wheel torques; velocity: (v_c, omega_c) to a diff_drive_controller"),
     "unstamped": (False, "velocity mode: geometry_msgs/Twist instead of TwistStamped"),
     "odom_topic": (ODOM_TOPIC, "odometry in (nav_msgs/Odometry)"),
-    "odom_reliable": (True, "reliable odometry subscription (false: best effort, which also "
-                      "takes best-effort publishers)"),
-    "command_topic": ("", "commands out; empty: /effort_controller/commands, "
-                      "/diff_drive_controller/cmd_vel or .../cmd_vel_unstamped"),
+    "odom_reliable": (True, ("reliable odometry subscription (false: best effort, which also "
+                             "takes best-effort publishers)")),
+    "command_topic": ("", ("commands out; empty: /effort_controller/commands, "
+                           "/diff_drive_controller/cmd_vel or .../cmd_vel_unstamped")),
     "joints": (list(JOINTS), "effort mode: joint order of the command array"),
     "left_joint": (JOINTS[0], "which of joints is the left wheel"),
     "right_joint": (JOINTS[1], "which of joints is the right wheel"),

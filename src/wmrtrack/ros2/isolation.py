@@ -117,7 +117,7 @@ class LoopbackNamespace:
                 raise NamespaceError("unshare did not make a network namespace within 5 s")
             time.sleep(0.01)
         for step in (["ip", "link", "set", "lo", "up"], ["ip", "link", "set", "lo", "multicast", "on"]):
-            done = subprocess.run(self.command(step), capture_output=True, text=True)
+            done = subprocess.run(self.command(step), capture_output=True, text=True, check=False)
             if done.returncode != 0:
                 self.close()
                 raise NamespaceError(f"cannot bring up lo in the namespace: {' '.join(step)}: "
@@ -146,6 +146,7 @@ class LoopbackNamespace:
 
     def run(self, argv, env=None, **kwargs) -> subprocess.CompletedProcess:
         """Run ``argv`` in the namespace to its end."""
+        kwargs.setdefault("check", False)
         return subprocess.run(self.command(argv), env=self.env(env), **kwargs)
 
     def close(self) -> None:

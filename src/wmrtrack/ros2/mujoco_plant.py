@@ -168,7 +168,7 @@ class MujocoSimPlant:
     def advance_velocity(self, v_c, omega_c, steps=None) -> None:
         n = self._steps_left() if steps is None else min(steps, self.n - self.k)
         for _ in range(n):
-            x, y, th, v, w = self._state
+            v, w = self._state[3], self._state[4]
             self.tau = self.wheels.torques(v_c, omega_c, v, w, self.dt)
             self._record_row(self.k)
             if not self._one():

@@ -98,7 +98,7 @@ def _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace
     env = dict(os.environ)
 
     def start(argv):
-        kw = dict(stdin=subprocess.DEVNULL, start_new_session=True)
+        kw = {"stdin": subprocess.DEVNULL, "start_new_session": True}
         p = ns.popen(argv, env=env, **kw) if ns else subprocess.Popen(argv, env=env, **kw)
         procs.append(p)
         return p

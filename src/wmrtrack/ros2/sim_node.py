@@ -33,7 +33,6 @@ At t_final the run's :class:`~wmrtrack.engine.result.Result` is complete.
 
 from __future__ import annotations
 
-import math
 import queue
 import threading
 import time
@@ -359,7 +358,7 @@ def run_sim(scenario, ros_args=(), save=None, **defaults) -> int:
     if getattr(scenario.plant, "type", None) == "mujoco":
         from wmrtrack.ros2.mujoco_plant import MujocoSimPlant as SimPlant
     plant = SimPlant(scenario, wheel_bandwidth=float(defaults.get("wheel_bandwidth", 50.0)))
-    with node_context(list(ros_args)) as rclpy:
+    with node_context(list(ros_args)):
         from wmrtrack.ros2.support import make_executor
 
         node = make_node(plant, **defaults)
