@@ -104,8 +104,11 @@ def sim(scenario, mode, unstamped, lockstep, wheel_bandwidth, out, into, fmt, fo
     if out is not None:
         check_target(out, force, protect=[scenario])
     try:
-        result = run_sim(sc, args, mode=mode, unstamped=unstamped, lockstep=lockstep,
-                         wheel_bandwidth=wheel_bandwidth)
+        from wmrtrack.ros2.run import FINISHED
+
+        done = (lambda: click.echo(FINISHED)) if into is not None else None  # for the runner
+        result = run_sim(sc, args, on_done=done, mode=mode, unstamped=unstamped,
+                         lockstep=lockstep, wheel_bandwidth=wheel_bandwidth)
     except ValueError as err:
         raise ScenarioError([str(err)]) from None
     except SimError as err:

@@ -18,12 +18,17 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 from wmrtrack.errors import ScenarioError, SimulationError
 
-__all__ = ["load_for_ros2", "node_argv", "run_nodes"]
+__all__ = ["FINISHED", "load_for_ros2", "node_argv", "run_nodes"]
+
+FINISHED = "wmrtrack-ros2-sim: the last period is done"
+"""What the sim prints (with ``--into``) when its run is over, so that the runner
+stops the controller before it sees the odometry go stale."""
 
 
 def load_for_ros2(path):
@@ -97,8 +102,8 @@ def _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace
 
     env = dict(os.environ)
 
-    def start(argv):
-        kw = {"stdin": subprocess.DEVNULL, "start_new_session": True}
+    def start(argv, **more):
+        kw = {"stdin": subprocess.DEVNULL, "start_new_session": True, **more}
         p = ns.popen(argv, env=env, **kw) if ns else subprocess.Popen(argv, env=env, **kw)
         procs.append(p)
         return p
@@ -109,11 +114,25 @@ def _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace
         ctl_args += ["-p", "use_sim_time:=true"]
     controller = start(node_argv("controller", scenario_path, *ctl_args))
     sim = start(node_argv("sim", scenario_path, *common, "--into", tmp, "--format", fmt,
-                          *([] if figures else ["--no-figures"]), *sim_options, *quiet))
+                          *([] if figures else ["--no-figures"]), *sim_options, *quiet),
+                stdout=subprocess.PIPE, text=True)
+    finished = threading.Event()
+
+    def watch():
+        for line in sim.stdout:
+            if line.strip() == FINISHED:
+                finished.set()
+            else:
+                sys.stdout.write(line)
+
+    threading.Thread(target=watch, name="wmrtrack-ros2-sim-out", daemon=True).start()
     while True:
         code = sim.poll()
         if code is not None:
             break
+        if finished.is_set():
+            _stop([controller], grace)
+            continue
         if controller.poll() is not None:
             raise SimulationError(f"the controller node ended (exit {controller.returncode}) "
                                   "before the run did")

@@ -346,11 +346,12 @@ def make_node(plant, **defaults):
     return SimNode()
 
 
-def run_sim(scenario, ros_args=(), save=None, **defaults) -> int:
+def run_sim(scenario, ros_args=(), save=None, on_done=None, **defaults):
     """Build the plant (compiled or loaded first), start the node, wait for a
     controller, run to t_final; ``save(result)`` is called with the run's
-    :class:`~wmrtrack.engine.result.Result` (status ok or not).  Returns the
-    run's Result."""
+    :class:`~wmrtrack.engine.result.Result` (status ok or not), ``on_done()``
+    as soon as the last period is done (before the result is built).  Returns
+    the run's Result."""
     from wmrtrack.ros2.plant import SimPlant
     from wmrtrack.ros2.support import import_rclpy, node_context
 
@@ -375,6 +376,8 @@ def run_sim(scenario, ros_args=(), save=None, **defaults) -> int:
         finally:
             executor.shutdown(timeout_sec=1.0)
             node.destroy_node()
+    if on_done is not None:
+        on_done()
     result = plant.result({"ros2": stats})
     if save is not None:
         save(result)
