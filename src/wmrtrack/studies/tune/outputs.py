@@ -36,19 +36,39 @@ def tuned_toml(result) -> str:
 
 
 def write_history(result, path: Path) -> Path:
-    """history.csv: a ``# `` line naming the environment, then one row per
-    candidate evaluated (stage search or confirm)."""
+    """history.csv: the header, then one row per candidate evaluated (stage
+    search or confirm); the environment is in summary.json."""
     rows = result.history
     columns = list(rows[0]) if rows else ["stage", "generation", "candidate", *result.keys]
-    from wmrtrack.provenance import one_line
-
     with Path(path).open("w", newline="") as fh:
-        fh.write(f"# {one_line()}\n")
         w = csv.DictWriter(fh, fieldnames=columns)
         w.writeheader()
         for row in rows:
             w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
     return Path(path)
+
+
+def read_history(path) -> list[dict]:
+    """The rows of a history.csv (this version's, or 0.2.0's with its ``# `` first
+    line): stage as written, generation and candidate as int, feasible as bool,
+    every other column as float (NaN where empty)."""
+    from wmrtrack.report.tables import csv_rows
+
+    rows, _ = csv_rows(path)
+    out = []
+    for row in rows:
+        parsed = {}
+        for k, v in row.items():
+            if k == "stage":
+                parsed[k] = v
+            elif k in ("generation", "candidate"):
+                parsed[k] = int(v)
+            elif k == "feasible":
+                parsed[k] = v == "True"
+            else:
+                parsed[k] = float(v) if v != "" else math.nan
+        out.append(parsed)
+    return out
 
 
 def summary(result) -> dict:
@@ -63,6 +83,12 @@ def summary(result) -> dict:
         "candidates": result.evaluated,
         "runs": result.runs,
         "seconds": round(result.seconds, 3),
+        "engine_seconds": round(result.engine_seconds, 3),
+        "seconds_per_engine_second": (round(result.seconds / result.engine_seconds, 4)
+                                      if result.engine_seconds > 0 else None),
+        "failure_bound": result.spec.failure_bound,
+        "confirm_samples": result.spec.confirm_samples,
+        "bound": result.bound,
         "start": result.start,
         "best": result.best,
         "seeds": result.seeds,
@@ -103,10 +129,39 @@ def comparison_markdown(result) -> str:
     for key in spec.bounds():
         lines.append(line(f"constraint {key}", s.get(key), t.get(key)))
     lines.append(f"| failures | {s['failures']} of {s['samples']} | {t['failures']} of {t['samples']} | |")
+    lines += ["", *bound_lines(result)]
     lines += ["", (f"Search: {spec.method}, {result.evaluated} candidates in {result.generations} generations "
                    f"of {spec.samples} samples each (redrawn each generation: {str(spec.redraw).lower()}), "
-                   f"{result.runs} runs in {result.seconds:.1f} s."), ""]
+                   f"{result.runs} runs in {result.seconds:.1f} s, {result.engine_seconds:.1f} s of them in "
+                   f"the engine."), ""]
     return "\n".join(lines)
+
+
+def _pct(p) -> str:
+    return f"{100 * p:.3g} %"
+
+
+def bound_lines(result) -> list[str]:
+    """comparison.md's statement of the failure bound reached, the held-out failures beside it."""
+    b = result.bound
+    if not b:
+        return []
+    out = ["Failure rate of the tuned values (95 % upper bound: " + (
+        "exact one-sided Clopper-Pearson; with no failure 1 - 0.05^(1/n), just below the rule of "
+        "three's 3/n):"), "", "| samples | n | failures k | 95 % upper bound |", "|---|---|---|---|"]
+    c = b.get("confirm")
+    if c:
+        target = ""
+        if c.get("target") is not None:
+            target = (f" (failure_bound {_pct(c['target'])}: "
+                      + ("reached" if c["reached"] else "**not reached**") + ")")
+        out.append(f"| confirmation (the leaders' check) | {c['samples']} | {c['failures']} | "
+                   f"{_pct(c['upper_95'])}{target} |")
+    else:
+        out.append("| confirmation | not run | | |")
+    h = b["holdout"]
+    out.append(f"| held-out (never used while tuning) | {h['samples']} | {h['failures']} | {_pct(h['upper_95'])} |")
+    return out
 
 
 def figures(result, folder: Path) -> list[Path]:
