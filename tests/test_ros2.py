@@ -228,14 +228,14 @@ def test_the_controller_sends_zeros_when_the_sim_is_killed(ros2_ns, tmp_path):
     assert len(before) > 50 and any(abs(v) > 0 for _, d in before for v in d)
     zeros = [s for s in after if s[1] == [0.0, 0.0]]
     assert zeros, "no zero command after the sim was killed"
-    # the odometry stopped with the last one the sim sent: the last command before the zeros
-    # answered it, so that command's arrival is at most that odometry's age
-    last = before[-1][0]
+    # the odometry stopped with the last one the sim sent: the last non-zero command (maybe
+    # just after the kill) answered it, so that command's arrival is at most that odometry's age
+    last = max(t for t, d in seen if t < zeros[0][0] and d != [0.0, 0.0])
     first = zeros[0][0] - last
     print(f"sim killed: first zero command {first * 1e3:.1f} ms after the last command "
           f"({(zeros[0][0] - killed) * 1e3:.1f} ms after the kill); stale_after + one period = "
           f"{(stale + period) * 1e3:.0f} ms")
-    assert stale <= first <= stale + period
+    assert stale - period <= first <= stale + period  # the command came a little after its odometry
     assert all(d == [0.0, 0.0] for t, d in after if t >= zeros[0][0])
     assert len(zeros) >= 10  # zeros every period while odometry stays away
 

@@ -132,8 +132,9 @@ def make_node(controller, **defaults):
             self.updates = 0
             self.create_subscription(__import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry,
                                      p["odom_topic"], self.on_odometry, odom_qos)
-            # stale odometry is looked for between callbacks (run_controller's loop), at
-            # least once per control period: no timer wakes the node while odometry flows
+            # stale odometry is looked for between callbacks (run_controller's loop), the
+            # wait for a message ending when it turns stale: no timer wakes the node
+            # while odometry flows
             self.watch_period = min(controller.period, p["stale_after"])
             if p["timer_period"] > 0:
                 self.create_timer(p["timer_period"], self.on_timer)
@@ -175,6 +176,16 @@ def make_node(controller, **defaults):
             t = (self.now_ns() - self.t0) * 1e-9 if self.p["time_source"] == "clock" else self.state[0]
             if t >= self.t_last:
                 self.update(t, *self.state[1:])
+
+        def until_check(self) -> float:
+            """Seconds to wait for a message before :meth:`check_stale` is due: to the
+            instant the odometry turns stale, then to each next zero command."""
+            if self.p["lockstep"] or self.last_rx is None:
+                return self.watch_period
+            now = time.monotonic()
+            due = (self.last_zero + self.watch_period if self.stale
+                   else self.last_rx + self.p["stale_after"])
+            return min(max(due - now, 0.0) + 1e-4, self.watch_period)
 
         def check_stale(self) -> None:
             """Zero commands (one warning) while odometry is older than stale_after
@@ -304,7 +315,7 @@ def run_controller(scenario, ros_args=(), scenario_path: str = "", **defaults) -
         executor.add_node(node)
         try:
             while rclpy.ok():
-                executor.spin_once(timeout_sec=0.5 * node.watch_period)  # twice a period
+                executor.spin_once(timeout_sec=node.until_check())
                 node.check_stale()
         except (ExternalShutdownException, KeyboardInterrupt):  # Ctrl-C: a node's normal end
             pass
