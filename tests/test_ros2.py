@@ -10,6 +10,7 @@ falls back to the host network.
 * lockstep, effort mode, the paper's case at control_period = 10 dt: the
   trajectory over DDS equals in-process ``simulate`` with that
   control_period to 1e-9 m (measured: a few 1e-15 m);
+* the same on the MuJoCo plant against the in-process MuJoCo run (3 s);
 * lockstep, velocity mode (cmd_vel through the sim's wheel loop), the paper's
   path: RMS position error after 15 s <= 10 mm (measured: 0.67 mm);
 * the sim killed mid-run: the controller publishes zeros within
@@ -91,7 +92,7 @@ def _scenario(tmp_path, name, **simulation):
 
 def _wmrtrack(*args, timeout=240, **kw):
     return subprocess.run([sys.executable, "-m", "wmrtrack.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=timeout, **kw)
+                          capture_output=True, text=True, check=False, timeout=timeout, **kw)
 
 
 def test_lockstep_effort_equals_the_in_process_run(ros2_ok, tmp_path):
@@ -101,9 +102,13 @@ def test_lockstep_effort_equals_the_in_process_run(ros2_ok, tmp_path):
 
     path = _scenario(tmp_path, "effort", t_final=5.0, control_period=0.01)  # 10 dt
     out = tmp_path / "out"
-    proc = _wmrtrack("ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--no-figures")
+    proc = _wmrtrack("ros2", "run", path, "--out", out, "--lockstep", "--isolated")
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "ok" in proc.stdout
+    assert "ok" in proc.stdout and not proc.stderr.strip(), proc.stderr
+    # the folder wmrtrack run writes
+    assert {p.name for p in out.iterdir()} == {"timeseries.parquet", "metrics.json", "scenario.toml",
+                                               "path.png", "states.png", "errors.png",
+                                               "controls.png"}
     dds = load_result(out)
     ref = simulate(load_scenario(path))
     assert len(dds["t"]) == len(ref["t"]) == 5001  # a row every dt
@@ -120,18 +125,40 @@ def test_lockstep_effort_equals_the_in_process_run(ros2_ok, tmp_path):
     assert abs(summary["metrics"]["ise"] - ref.metrics["ise"]) <= 1e-9
 
 
+def test_lockstep_effort_on_mujoco_equals_the_in_process_mujoco_run(ros2_ok, tmp_path):
+    pytest.importorskip("mujoco")
+    from wmrtrack import load_result
+    from wmrtrack.scenario.scenario import load_scenario
+    from wmrtrack.studies.single import simulate
+
+    text = (ROOT / "scenarios" / "mujoco_paper.toml").read_text()
+    assert "t_final = 30.0" in text
+    path = tmp_path / "mujoco.toml"
+    path.write_text(text.replace("t_final = 30.0", "t_final = 3.0\ncontrol_period = 0.01"))
+    out = tmp_path / "mj"
+    proc = _wmrtrack("ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--no-figures")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    dds = load_result(out)
+    ref = simulate(load_scenario(path))
+    assert len(dds["t"]) == len(ref["t"]) == 3001
+    pos = np.hypot(dds["x"] - ref["x"], dds["y"] - ref["y"]).max()
+    print(f"lockstep effort on MuJoCo over DDS vs the in-process MuJoCo run: max position "
+          f"difference {pos:.3g} m")
+    assert pos <= 1e-9
+    np.testing.assert_allclose(dds["slip_l"], ref["slip_l"], rtol=0, atol=1e-9)
+
+
 def test_lockstep_velocity_mode_tracks_the_paper_path(ros2_ok, tmp_path):
     path = _scenario(tmp_path, "velocity", t_final=20.0, control_period=0.01, t_settle=15.0)
     out = tmp_path / "vel"
     proc = _wmrtrack("ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--mode",
-                     "velocity")
+                     "velocity", "--no-figures")
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads((out / "metrics.json").read_text())
     rms = summary["metrics"]["rms_pos_after"]
     print(f"velocity mode, lockstep: RMS position error after 15 s = {rms * 1e3:.3g} mm")
     assert rms <= 0.010
-    assert {"path.png", "errors.png", "timeseries.parquet", "scenario.toml"} <= {
-        p.name for p in out.iterdir()}
+    assert summary["extra"]["ros2"]["mode"] == "velocity"
 
 
 _OBSERVER = textwrap.dedent("""
@@ -168,7 +195,7 @@ def test_the_controller_sends_zeros_when_the_sim_is_killed(ros2_ns, tmp_path):
     path = _scenario(tmp_path, "kill", t_final=30.0, control_period=0.01)
     stale, period = 0.2, 0.01
     cli = [sys.executable, "-m", "wmrtrack.cli", "ros2"]
-    pipe = dict(stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    pipe = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
     procs = []
     try:
         ctl = ros2_ns.popen([*cli, "controller", path, "--stale-after", stale], **pipe)
@@ -201,10 +228,14 @@ def test_the_controller_sends_zeros_when_the_sim_is_killed(ros2_ns, tmp_path):
     assert len(before) > 50 and any(abs(v) > 0 for _, d in before for v in d)
     zeros = [s for s in after if s[1] == [0.0, 0.0]]
     assert zeros, "no zero command after the sim was killed"
-    first = zeros[0][0] - killed
-    print(f"sim killed: first zero command after {first * 1e3:.1f} ms "
-          f"(stale_after + one period = {(stale + period) * 1e3:.0f} ms)")
-    assert first <= stale + period
+    # the odometry stopped with the last one the sim sent: the last non-zero command (maybe
+    # just after the kill) answered it, so that command's arrival is at most that odometry's age
+    last = max(t for t, d in seen if t < zeros[0][0] and d != [0.0, 0.0])
+    first = zeros[0][0] - last
+    print(f"sim killed: first zero command {first * 1e3:.1f} ms after the last command "
+          f"({(zeros[0][0] - killed) * 1e3:.1f} ms after the kill); stale_after + one period = "
+          f"{(stale + period) * 1e3:.0f} ms")
+    assert stale - period <= first <= stale + period  # the command came a little after its odometry
     assert all(d == [0.0, 0.0] for t, d in after if t >= zeros[0][0])
     assert len(zeros) >= 10  # zeros every period while odometry stays away
 
@@ -225,7 +256,7 @@ def test_ctrl_c_stops_both_nodes_and_writes_nothing(ros2_ok, tmp_path):
         time.sleep(0.1)
     time.sleep(5.0)  # both nodes up and running
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr[-2000:]
     assert "interrupted" in stderr.strip().splitlines()[-1]
     assert not out.exists() and not list(tmp_path.glob(".never*"))
@@ -251,7 +282,7 @@ _SHIM = textwrap.dedent("""
 
 def _shimmed(args, blocked=("rclpy",)):
     return subprocess.run([sys.executable, "-c", _SHIM.format(blocked=set(blocked)), *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, check=False, timeout=120)
 
 
 @pytest.mark.parametrize("command", ["run", "controller", "sim"])
@@ -324,6 +355,6 @@ def test_help_and_check_do_not_import_rclpy():
             "print('rclpy' in sys.modules, 'numba' in sys.modules)\n"
             f"try:\n    main(['check', {str(PAPER)!r}])\nexcept SystemExit:\n    pass\n"
             "print('rclpy' in sys.modules)")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False, timeout=120)
     lines = proc.stdout.strip().splitlines()
     assert "False False" in lines and lines[-1] == "False", proc.stderr
