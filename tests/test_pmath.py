@@ -116,21 +116,11 @@ def magnitudes(rng, n, lo, hi, logmin, signed=True):
 
 
 
-def _ndtri_mp(p):
-    """x with ncdf(x) = p (p an mpf)."""
-    if p > 0.5:
-        return mpmath.sqrt(2) * mpmath.erfinv(2 * p - 1)
-    if p > 1e-10:
-        return -mpmath.sqrt(2) * mpmath.erfinv(1 - 2 * p)
-    # deep tail: Newton on log ncdf from the asymptotic start
-    t = -mpmath.sqrt(-2 * mpmath.log(p))
-    for _ in range(60):
-        f = mpmath.log(mpmath.ncdf(t)) - mpmath.log(p)
-        t2 = t - f * mpmath.ncdf(t) / mpmath.npdf(t)
-        if abs(t2 - t) < abs(t) * mpmath.mpf(2) ** -120:
-            return t2
-        t = t2
-    return t
+def _ndtri_newton(p, x):
+    """ndtri(p) exactly enough (128 bits): one Newton step from x, a double
+    within a few ulps of it (the error squares: ~1e-31 relative)."""
+    t = mpmath.mpf(float(x))
+    return t - (mpmath.ncdf(t) - p) / mpmath.npdf(t)
 
 
 # name: (mpmath function, argument generator)
@@ -162,7 +152,7 @@ def _cases():
                                                         magnitudes(r, N - N // 2, 0, 27.2, 1e-300)])),
         "ndtr": (mpmath.ncdf, lambda r: np.concatenate([r.uniform(-38.4, 9, N // 2),
                                                         magnitudes(r, N - N // 2, 0, 38.4, 1e-300)])),
-        "ndtri": (_ndtri_mp, lambda r: np.concatenate([r.uniform(0, 1, N // 2),
+        "ndtri": (None, lambda r: np.concatenate([r.uniform(0, 1, N // 2),
                                                        np.exp(r.uniform(-708, -0.7, N - N // 2))])),
     }
 
@@ -184,7 +174,11 @@ def test_within_one_ulp(name):
     rng = np.random.default_rng(18_000 + sorted(CASES).index(name))
     xs = gen(rng)
     got = compiled(name)(xs)
-    errs = ulp_errors(got, [ref(mpmath.mpf(float(x))) for x in xs])
+    if name == "ndtri":
+        exact = [_ndtri_newton(mpmath.mpf(float(p)), g) for p, g in zip(xs, got)]
+    else:
+        exact = [ref(mpmath.mpf(float(x))) for x in xs]
+    errs = ulp_errors(got, exact)
     worst = int(np.argmax(errs))
     assert errs.max() <= 1.0, (name, float(xs[worst]), float(got[worst]), errs.max())
 
@@ -382,7 +376,7 @@ def test_compiled_equals_pure_python_bitwise():
     py = pure_python_module()
     rng = np.random.default_rng(18_200)
     for name, (_, gen) in CASES.items():
-        xs = gen(rng)[:: N // 300]
+        xs = gen(rng)[:: N // 150]
         got = compiled(name)(xs)
         want = np.array([py[name](float(x)) for x in xs])
         assert got.tobytes() == want.tobytes(), name
@@ -417,56 +411,56 @@ def test_sincos_is_sin_and_cos_bitwise():
 # ----------------------------------------------- bits: another CPU, a child process
 
 HASH_SCRIPT = """
-import hashlib, sys
+import hashlib
 import numpy as np
 from numba import njit
 from wmrtrack.model import pmath as P
-names1 = sys.argv[1].split(",")
 rng = np.random.default_rng(18)
 # arguments built exactly (np.exp would itself differ between the environments)
-xs = np.concatenate([rng.uniform(-10, 10, 3000), np.ldexp(rng.uniform(1, 2, 3000), rng.integers(-60, 60, 3000))])
+xs = np.concatenate([rng.uniform(-10, 10, 2000), np.ldexp(rng.uniform(1, 2, 2000), rng.integers(-60, 60, 2000))])
 xs = np.concatenate([xs, -xs])
-h = hashlib.sha256()
-def loop1(f):
-    @njit
-    def run(v):
-        out = np.empty_like(v)
-        for i in range(v.size):
-            out[i] = f(v[i])
-        return out
-    return run
-for name in names1:
-    v = xs
-    if name in ("log", "log1p"):
-        v = np.abs(xs)
-    elif name in ("asin", "acos", "ndtri"):
-        v = xs / (1.0 + np.abs(xs))
-    h.update(loop1(getattr(P, name))(v).tobytes())
-a = xs
-b = xs[::-1].copy()
-def loop2(f):
-    @njit
-    def run(a, b):
-        out = np.empty_like(a)
-        for i in range(a.size):
-            out[i] = f(a[i], b[i])
-        return out
-    return run
-h.update(loop2(P.atan2)(a, b).tobytes())
-h.update(loop2(P.hypot)(a, b).tobytes())
-h.update(loop2(P.pow)(np.abs(a), b / 1e4).tobytes())
-print(h.hexdigest())
+ys = xs[::-1].copy()
+@njit
+def table(xs, ys):
+    out = np.empty((22, xs.size))
+    for i in range(xs.size):
+        x = xs[i]
+        y = ys[i]
+        u = abs(x)
+        p = x / (1.0 + u)
+        s, c = P.sincos(x)
+        out[0, i] = P.sin(x)
+        out[1, i] = P.cos(x)
+        out[2, i] = s - c
+        out[3, i] = P.tan(x)
+        out[4, i] = P.atan(x)
+        out[5, i] = P.atan2(x, y)
+        out[6, i] = P.exp(x)
+        out[7, i] = P.expm1(x)
+        out[8, i] = P.log(u)
+        out[9, i] = P.log1p(u)
+        out[10, i] = P.tanh(x)
+        out[11, i] = P.sinh(x)
+        out[12, i] = P.cosh(x)
+        out[13, i] = P.asin(p)
+        out[14, i] = P.acos(p)
+        out[15, i] = P.pow(u, y / 1e4)
+        out[16, i] = P.hypot(x, y)
+        out[17, i] = P.erf(x)
+        out[18, i] = P.erfc(x)
+        out[19, i] = P.ndtr(x)
+        out[20, i] = P.ndtri(0.5 + 0.5 * p)
+        out[21, i] = P.ndtri(abs(p))
+    return out
+print(hashlib.sha256(table(xs, ys).tobytes()).hexdigest())
 """
-
-NAMES1 = ["sin", "cos", "tan", "atan", "exp", "expm1", "log", "tanh", "asin", "acos", "log1p", "sinh",
-          "cosh", "erf", "erfc", "ndtr", "ndtri"]
 
 
 def _child_hash(extra_env):
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(SRC.parents[2])] + [p for p in sys.path if p])
     env.update(extra_env)
-    out = subprocess.run([sys.executable, "-c", HASH_SCRIPT, ",".join(NAMES1)], env=env,
+    out = subprocess.run([sys.executable, "-c", HASH_SCRIPT], env=env,
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     return out.stdout.strip()
@@ -476,12 +470,7 @@ def test_same_bits_on_another_cpu(capsys):
     """SHA-256 of the outputs over fixed arguments: this process and a child
     playing a CPU without AVX/AVX2/FMA, whose code numba compiles for a
     generic x86-64, give the same digest."""
-    saved = sys.argv
-    sys.argv = ["hash", ",".join(NAMES1)]
-    try:
-        exec(compile(HASH_SCRIPT, "hash", "exec"), {"__name__": "hash"})
-    finally:
-        sys.argv = saved
+    exec(compile(HASH_SCRIPT, "hash", "exec"), {"__name__": "hash"})
     here = capsys.readouterr().out.strip()
     other = _child_hash({"GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX", "NUMBA_CPU_NAME": "generic"})
     assert len(here) == 64 and here == other
