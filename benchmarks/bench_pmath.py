@@ -1,7 +1,8 @@
 """wmrtrack.model.pmath, the portable math functions: accuracy and speed.
 
 Accuracy: per function, the max and mean error in ulps (of the exact value)
-against mpmath at 128 bits, over ``--samples`` random arguments (default
+against mpmath at 128 bits (or MPFR through gmpy2, ``--reference mpfr``,
+much faster for 10**6 arguments), over ``--samples`` random arguments (default
 10**6) over the function's stated range: half uniform, half log-uniform
 magnitudes, both signs where the domain has them (seeded, so every run
 measures the same arguments).  The reference values are computed in
@@ -18,7 +19,8 @@ varying angles do not.  ``--samples 0`` times only.  ``ndtr`` is timed against
 
 Run::
 
-    python benchmarks/bench_pmath.py [--samples 1000000] [--repeats 7] [--workers 2] [--json PATH]
+    python benchmarks/bench_pmath.py [--samples 1000000] [--repeats 7] [--workers 2]
+        [--reference mpmath|mpfr] [--only sin,cos,...] [--json PATH]
 """
 
 from __future__ import annotations
@@ -137,11 +139,53 @@ TWO_ARGS = ("atan2", "pow", "hypot")
 
 # ---------------------------------------------------------------- references
 
+def _reference_mpfr(name, a, b):
+    """As _reference, with MPFR (gmpy2) at 128 bits: the same figures, several
+    times faster."""
+    import gmpy2
+
+    gmpy2.get_context().precision = 128
+    mpfr = gmpy2.mpfr
+    rsqrt2 = gmpy2.rec_sqrt(mpfr(2))
+    rs2pi = gmpy2.rec_sqrt(2 * gmpy2.const_pi())
+    out_rd = np.empty(len(a))
+    out_rem = np.empty(len(a))
+    out_below = np.zeros(len(a), dtype=bool)
+    fn = getattr(gmpy2, name, None)
+    for i in range(len(a)):
+        x = mpfr(float(a[i]))
+        if name == "atan2":
+            e = gmpy2.atan2(x, mpfr(float(b[i])))
+        elif name == "pow":
+            e = x ** mpfr(float(b[i]))
+        elif name == "hypot":
+            e = gmpy2.hypot(x, mpfr(float(b[i])))
+        elif name == "ndtr":
+            e = gmpy2.erfc(-x * rsqrt2) / 2
+        elif name == "ndtri":
+            t = mpfr(float(b[i]))
+            e = t - (gmpy2.erfc(-t * rsqrt2) / 2 - x) / (gmpy2.exp(-t * t / 2) * rs2pi)
+        else:
+            e = fn(x)
+        r = float(e)
+        out_rd[i] = r
+        if math.isinf(r) or math.isnan(r):
+            out_rem[i] = 0.0
+            continue
+        d = e - r
+        out_rem[i] = float(d)
+        out_below[i] = d != 0 and (d < 0) == (r > 0)
+    return out_rd, out_rem, out_below
+
+
 def _reference(job):
-    """Exact values (as (rd, rem, below) arrays) for one chunk of arguments."""
+    """Exact values (as (rd, rem, below) arrays) for one chunk of arguments:
+    rd the nearest double, rem = exact - rd, below = |exact| < |rd|."""
+    name, a, b, backend = job
+    if backend == "mpfr":
+        return _reference_mpfr(name, a, b)
     import mpmath
 
-    name, a, b = job
     mpmath.mp.prec = 128
     mpf = mpmath.mpf
     out_rd = np.empty(len(a))
@@ -227,7 +271,7 @@ def _libm(name):
     return getattr(math, name)
 
 
-def accuracy(names, n, workers, seed=18):
+def accuracy(names, n, workers, backend, seed=18):
     rows = {}
     pool = mp_.get_context("spawn").Pool(workers) if workers > 1 else None
     try:
@@ -246,7 +290,7 @@ def accuracy(names, n, workers, seed=18):
                 _loop1(getattr(P, name))(a, got)
                 b = got if name == "ndtri" else a
             t0 = time.perf_counter()
-            chunks = [(name, a[i:i + 20000], b[i:i + 20000]) for i in range(0, n, 20000)]
+            chunks = [(name, a[i:i + 20000], b[i:i + 20000], backend) for i in range(0, n, 20000)]
             parts = pool.map(_reference, chunks) if pool else [_reference(c) for c in chunks]
             rd = np.concatenate([p[0] for p in parts])
             rem = np.concatenate([p[1] for p in parts])
@@ -317,6 +361,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--only", default="", help="comma-separated function names")
+    ap.add_argument("--reference", choices=("mpmath", "mpfr"), default="mpmath",
+                    help="mpmath (default) or MPFR through gmpy2, both at 128 bits")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     names = [s for s in a.only.split(",") if s] or list(CASES)
@@ -327,7 +373,7 @@ def main(argv=None):
     acc = {}
     if a.samples:
         print(f"accuracy over {a.samples:,} arguments each ...", flush=True)
-        acc = accuracy(names, a.samples, a.workers)
+        acc = accuracy(names, a.samples, a.workers, a.reference)
     print()
     print("| function | range | max ulp | mean ulp | pmath ns (random) | libm ns (random) | ratio | "
           "pmath ns (sorted) | libm ns (sorted) | ratio |")
@@ -343,12 +389,14 @@ def main(argv=None):
             ratio = f"{t['ratio']:.2f}" if t["ratio"] else ""
             cols.append(f"{t['pmath_ns']:.1f} | {lib} | {ratio}")
         print(f"| {name} | {CASES[name][0]} | {mx} | {mean} | {cols[0]} | {cols[1]} |")
-    print(f"\n{a.samples:,} random arguments per function against mpmath (128 bits); speed: CPU-time medians "
+    ref = "mpmath" if a.reference == "mpmath" else "MPFR (gmpy2)"
+    print(f"\n{a.samples:,} random arguments per function against {ref} (128 bits); speed: CPU-time medians "
           f"of {a.repeats} interleaved rounds over 100,000 typical arguments (compiled loops), in random "
           f"order and sorted (slowly varying, as along a trajectory).")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump({"date": str(datetime.date.today()), "cpu": _cpu(), "samples": a.samples,
+                       "reference": a.reference,
                        "accuracy": acc, "speed": sp, "speed_sorted": sps}, fh, indent=1)
 
 
