@@ -12,6 +12,7 @@ for a Cortex-M4F.
 from __future__ import annotations
 
 import ctypes
+import os
 import math
 import shutil
 import subprocess
@@ -549,3 +550,11 @@ def test_a_law_outside_the_subset_is_one_line_and_exit_2_from_the_command(tmp_pa
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "powered_law.py:16" in lines[0] and "**" in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_with_libms_math_swapped_in_the_export_is_refused():
+    r = subprocess.run([sys.executable, "-m", "wmrtrack.cli", "export", "c", str(PAPER), "--out",
+                        "never-written"], capture_output=True, text=True,
+                       env={**os.environ, "WMRTRACK_MATH": "libm"})
+    assert r.returncode == 2 and "WMRTRACK_MATH" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not Path("never-written").exists()

@@ -130,8 +130,11 @@ def controller_sources(scenario, *, reference=None, controller=None):
     if reference is not None:
         raise ExportError("reference: a reference given as a Python object cannot be exported "
                           "(give it in the scenario's [reference] table)")
-    if getattr(scenario.plant, "type", None) == "mujoco":
-        pass  # the controller is the same; only the vectors' plant differs (below)
+    from wmrtrack.model import pmath
+
+    if getattr(pmath, "MATH", "portable") != "portable":
+        raise ExportError("WMRTRACK_MATH=libm: the portable math is replaced by libm's in this "
+                          "process, and libm has no portable C form; unset WMRTRACK_MATH to export")
     built = scenario.reference.build()
     if not isinstance(built, (ParametricReference, WaypointReference)):
         raise ExportError(f"[reference] type = {scenario.reference.type!r}: no C form for "
