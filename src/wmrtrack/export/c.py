@@ -90,8 +90,17 @@ def export_c(scenario, out, *, force: bool = False, reference=None, n_vectors: i
     return Path(out)
 
 
+def _portable_math() -> None:
+    from wmrtrack.model import pmath
+
+    if getattr(pmath, "MATH", "portable") != "portable":
+        raise ExportError("WMRTRACK_MATH=libm: the portable math is replaced by libm's in this "
+                          "process, and libm has no portable C form; unset WMRTRACK_MATH to export")
+
+
 def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dict:
     """The folder's files (name -> text) for ``scenario``."""
+    _portable_math()
     from wmrtrack import __version__
     from wmrtrack.runtime import Controller
 
@@ -130,11 +139,7 @@ def controller_sources(scenario, *, reference=None, controller=None):
     if reference is not None:
         raise ExportError("reference: a reference given as a Python object cannot be exported "
                           "(give it in the scenario's [reference] table)")
-    from wmrtrack.model import pmath
-
-    if getattr(pmath, "MATH", "portable") != "portable":
-        raise ExportError("WMRTRACK_MATH=libm: the portable math is replaced by libm's in this "
-                          "process, and libm has no portable C form; unset WMRTRACK_MATH to export")
+    _portable_math()
     built = scenario.reference.build()
     if not isinstance(built, (ParametricReference, WaypointReference)):
         raise ExportError(f"[reference] type = {scenario.reference.type!r}: no C form for "
