@@ -173,6 +173,8 @@ CASES = ({("paper", s, v, m): (s, v, m, None) for s, v, m in FULL + CROSS}
          | {("reference", name, "ismc", 1): ("kanayama", "ismc", 1, f"ref:{name}")
             for name in REFERENCE_CASES}
          | {("waypoints", s, v, m): (s, v, m, "waypoints") for s, v, m in WAYPOINT_CASES}
+         | {("switching", "ailon", mode, 1): ("ailon", {"type": "ismc", "switching": mode}, 1, None)
+            for mode in ("sign", "tanh")}
          | {("limits", "ailon", "ismc", 5): ("ailon", "ismc", 5, "limits"),
             ("user", "kanayama", "damped", 5): ("kanayama", "damped", 5, None)})
 
@@ -265,6 +267,14 @@ def test_every_reference_type_at_any_time_is_the_controllers_bit_for_bit(librari
         assert (float(tl).hex(), float(tr).hex(), code) == _bits([(*ctl.step(t, x, y, 0.3, 0.5, 0.1),
                                                                      int(ctl.singular))])[0]
         assert [float(v).hex() for v in c.c.ref] == [float(v).hex() for v in ctl.reference]
+
+
+@pytest.mark.parametrize("mode", ["sign", "tanh"])
+def test_every_switching_function_of_ismc_is_bit_identical(libraries, mode):
+    sc, lib = libraries[("switching", "ailon", mode, 1)]
+    got, want = closed_loop(sc, load(lib), seconds=3.0)
+    assert len(got) == 3000
+    assert _bits(got) == _bits(want)
 
 
 def test_torque_limits_with_anti_windup(libraries):
