@@ -161,6 +161,7 @@ class _Ctx:
         self.lines = []
         self.indent = 1
         self.loopvars = 0
+        self.stored = None  # names assigned anywhere in the function
 
 
 class Translator:
@@ -704,10 +705,10 @@ class Translator:
         raise self._err(ctx, node, f"the expression {type(node).__name__}")
 
     def _assigned_later(self, ctx, name):
-        for n in ast.walk(ctx.tree):
-            if isinstance(n, ast.Name) and n.id == name and isinstance(n.ctx, ast.Store):
-                return True
-        return False
+        if ctx.stored is None:
+            ctx.stored = {n.id for n in ast.walk(ctx.tree)
+                          if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
+        return name in ctx.stored
 
     def _scalar(self, ctx, v, node):
         if v.type not in (F, I, B):
