@@ -666,6 +666,7 @@ LG5 = float.fromhex("0x1.7466496cb03dep-3")
 LG6 = float.fromhex("0x1.39a09d078c69fp-3")
 LG7 = float.fromhex("0x1.2f112df3e5244p-3")
 TWOM20 = float.fromhex("0x1p-20")
+THIRD = float.fromhex("0x1.5555555555555p-2")    # 0.33333333333333333
 
 
 @njit(cache=True, error_model="numpy")
@@ -691,7 +692,7 @@ def log(x):
             if e == 0:
                 return 0.0
             return dk * LN2_HI + dk * LN2_LO
-        r = f * f * (0.5 - 0.33333333333333333 * f)
+        r = f * f * (0.5 - THIRD * f)
         if e == 0:
             return f - r
         return dk * LN2_HI - ((r - dk * LN2_LO) - f)
@@ -710,6 +711,7 @@ def log(x):
 # ------------------------------------------------------------------- tanh
 
 # tanh(x) = x + x*u*P(u), u = x*x, |x| < 0.55 (Chebyshev fit, rel. error 5e-18)
+TANH_POLY = float.fromhex("0x1.199999999999ap-1")  # 0.55
 TH0 = float.fromhex("-0x1.5555555555555p-2")
 TH1 = float.fromhex("0x1.1111111111032p-3")
 TH2 = float.fromhex("-0x1.ba1ba1b9fec84p-5")
@@ -736,7 +738,7 @@ def tanh(x):
     ax = abs(x)
     if ax >= 22.0:
         z = 1.0
-    elif ax < 0.55:
+    elif ax < TANH_POLY:
         if ax < TWOM55:
             return x
         u = ax * ax
@@ -1391,7 +1393,7 @@ L6 = float.fromhex("0x1.a7e284a454eefp-3")
 POW_LG2 = float.fromhex("0x1.62e42fefa39efp-1")
 POW_LG2_H = float.fromhex("0x1.62e4300000000p-1")
 POW_LG2_L = float.fromhex("-0x1.05c610ca86c39p-29")
-OVT = 8.0085662595372944372e-17                    # -(1024 - log2(ovfl + 0.5 ulp))
+OVT = float.fromhex("0x1.71547652b82fep-54")       # -(1024 - log2(ovfl + 0.5 ulp)), 8.0085662595372944372e-17
 CP = float.fromhex("0x1.ec709dc3a03fdp-1")         # 2/(3 ln2)
 CP_H = float.fromhex("0x1.ec709e0000000p-1")
 CP_L = float.fromhex("-0x1.e2fe0145b01f5p-28")
@@ -1402,8 +1404,8 @@ TWO31 = float.fromhex("0x1p31")
 TWO53 = float.fromhex("0x1p53")
 POW_NEAR1_LO = float.fromhex("0x1.fffffp-1")       # 1 - 2**-21 (high word 0x3fefffff)
 POW_NEAR1_HI = float.fromhex("0x1.00001p+0")       # 1 + 2**-20 (high word 0x3ff00001)
-SQRT3O2_B = 1.0 + float.fromhex("0x3988F") * float.fromhex("0x1p-20")    # ~sqrt(3/2)
-SQRT3_B = 1.0 + float.fromhex("0xBB67A") * float.fromhex("0x1p-20")      # ~sqrt(3)
+SQRT3O2_B = float.fromhex("0x1.3988fp+0")         # ~sqrt(3/2) (fdlibm: high word 0x3988F)
+SQRT3_B = float.fromhex("0x1.bb67ap+0")           # ~sqrt(3) (fdlibm: high word 0xBB67A)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1497,7 +1499,7 @@ def pow(x, y):
             return s * 0.0
         # |1 - x| <= 2**-20: log2(x) from x - x^2/2 + x^3/3 - x^4/4
         t = ax - 1.0
-        w = (t * t) * (0.5 - t * (0.3333333333333333333333 - t * 0.25))
+        w = (t * t) * (0.5 - t * (THIRD - t * 0.25))
         th, tl = _split(t)
         u = IVLN2_H * th                    # exact (24 x 26 bits)
         v = (IVLN2_H * tl + t * IVLN2_L) - w * IVLN2
@@ -1581,7 +1583,7 @@ SQRT1_2_LO = float.fromhex("-0x1.bdd3413b26456p-55")
 S2PI = float.fromhex("0x1.40d931ff62706p+1")        # sqrt(2 pi)
 S2PI_LO = float.fromhex("-0x1.a6a0d6f814637p-53")
 INV_S2PI = float.fromhex("0x1.9884533d43651p-2")    # 1/sqrt(2 pi)
-EXPM2 = 0.13533528323661269189                       # exp(-2)
+EXPM2 = float.fromhex("0x1.152aaa3bf81ccp-3")      # exp(-2), 0.13533528323661269189
 # cephes ndtri (Moshier): rational approximations
 NDP0_0 = float.fromhex("-0x1.dfb4f0e5e142dp+5")
 NDP0_1 = float.fromhex("0x1.880119ea1edd9p+6")
