@@ -151,6 +151,8 @@ def _reference_mpfr(name, a, b):
     out_rd = np.empty(len(a))
     out_rem = np.empty(len(a))
     out_below = np.zeros(len(a), dtype=bool)
+    out_tiny = np.zeros(len(a), dtype=bool)
+    two600 = mpfr(2) ** 600
     fn = getattr(gmpy2, name, None)
     for i in range(len(a)):
         x = mpfr(float(a[i]))
@@ -167,6 +169,9 @@ def _reference_mpfr(name, a, b):
             e = t - (gmpy2.erfc(-t * rsqrt2) / 2 - x) / (gmpy2.exp(-t * t / 2) * rs2pi)
         else:
             e = fn(x)
+        if e != 0 and abs(e) < 2.0**-1000:
+            e = e * two600
+            out_tiny[i] = True
         r = float(e)
         out_rd[i] = r
         if math.isinf(r) or math.isnan(r):
@@ -175,7 +180,7 @@ def _reference_mpfr(name, a, b):
         d = e - r
         out_rem[i] = float(d)
         out_below[i] = d != 0 and (d < 0) == (r > 0)
-    return out_rd, out_rem, out_below
+    return out_rd, out_rem, out_below, out_tiny
 
 
 def _reference(job):
@@ -191,6 +196,7 @@ def _reference(job):
     out_rd = np.empty(len(a))
     out_rem = np.empty(len(a))
     out_below = np.zeros(len(a), dtype=bool)
+    out_tiny = np.zeros(len(a), dtype=bool)
     for i in range(len(a)):
         x = mpf(float(a[i]))
         if name == "atan2":
@@ -206,6 +212,9 @@ def _reference(job):
             e = t - (mpmath.ncdf(t) - x) / mpmath.npdf(t)
         else:
             e = getattr(mpmath, name)(x)
+        if e != 0 and abs(e) < mpf(2) ** -1000:
+            e = e * mpf(2) ** 600
+            out_tiny[i] = True
         r = float(e)
         out_rd[i] = r
         if math.isinf(r):
@@ -214,13 +223,17 @@ def _reference(job):
         d = e - r
         out_rem[i] = float(d)
         out_below[i] = d != 0 and (d < 0) == (r > 0)
-    return out_rd, out_rem, out_below
+    return out_rd, out_rem, out_below, out_tiny
 
 
-def ulp_errors(got, rd, rem, below):
+def ulp_errors(got, rd, rem, below, tiny):
+    """|got - exact| in ulps of exact = rd + rem (rd, rem scaled by 2**600 where tiny)."""
     m, ex = np.frexp(rd)
     ulp = np.ldexp(1.0, np.maximum(ex - 53, -1074))
     ulp = np.where(below & (np.abs(m) == 0.5) & (ex - 54 >= -1074), ulp * 0.5, ulp)
+    ulp = np.where(tiny, np.maximum(ulp, 2.0**-474), ulp)
+    with np.errstate(over="ignore"):
+        got = np.where(tiny, got * 2.0**600, got)
     with np.errstate(invalid="ignore"):
         err = np.abs((got - rd) - rem) / ulp
     err = np.where(np.isfinite(rd), err, np.where(got == rd, 0.0, np.inf))
@@ -295,7 +308,8 @@ def accuracy(names, n, workers, backend, seed=18):
             rd = np.concatenate([p[0] for p in parts])
             rem = np.concatenate([p[1] for p in parts])
             below = np.concatenate([p[2] for p in parts])
-            err = ulp_errors(got, rd, rem, below)
+            tiny = np.concatenate([p[3] for p in parts])
+            err = ulp_errors(got, rd, rem, below, tiny)
             i = int(np.argmax(err))
             worst = (float(a[i]), float(b[i])) if name in TWO_ARGS else float(a[i])
             rows[name] = {"range": rng_, "n": n, "max_ulp": float(err.max()), "mean_ulp": float(err.mean()),

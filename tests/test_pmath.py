@@ -74,17 +74,26 @@ def compiled(name):
     return LOOPS[name]
 
 
+TINY = mpmath.mpf(2) ** -1000
+SCALE = mpmath.mpf(2) ** 600
+
+
 def ulp_errors(got, exact):
     """|got - exact| in ulps of the exact value (exact: mpf values), for each pair.
 
     exact = rd + rem with rd the double nearest to it; |got - rd| is exact in
     double arithmetic (both within a few ulps), the ulp is that of the exact
-    value (2**-1074 at least)."""
+    value (2**-1074 at least).  Exact values below 2**-1000 are scaled by
+    2**600 first (rem would underflow), got with them (exactly)."""
     got = np.asarray(got, dtype=np.float64)
     rd = np.empty(len(got))
     rem = np.empty(len(got))
     below = np.zeros(len(got), dtype=bool)   # |exact| < |rd| (ulp halves at a power of 2)
+    tiny = np.zeros(len(got), dtype=bool)    # |exact| < 2**-1000: rd, rem scaled by 2**600
     for i, e in enumerate(exact):
+        if e != 0 and abs(e) < TINY:
+            e = e * SCALE
+            tiny[i] = True
         r = float(e)
         rd[i] = r
         if math.isinf(r):
@@ -96,6 +105,9 @@ def ulp_errors(got, exact):
     m, ex = np.frexp(rd)
     ulp = np.ldexp(1.0, np.maximum(ex - 53, -1074))
     ulp = np.where(below & (np.abs(m) == 0.5) & (ex - 54 >= -1074), ulp * 0.5, ulp)
+    ulp = np.where(tiny, np.maximum(ulp, 2.0**-474), ulp)   # 2**-1074 scaled
+    with np.errstate(over="ignore"):
+        got = np.where(tiny, got * 2.0**600, got)                # exact
     with np.errstate(invalid="ignore"):
         err = np.abs((got - rd) - rem) / ulp
     finite = np.isfinite(rd)
