@@ -33,7 +33,6 @@ At t_final the run's :class:`~wmrtrack.engine.result.Result` is complete.
 
 from __future__ import annotations
 
-import math
 import queue
 import threading
 import time
@@ -347,17 +346,20 @@ def make_node(plant, **defaults):
     return SimNode()
 
 
-def run_sim(scenario, ros_args=(), save=None, **defaults) -> int:
+def run_sim(scenario, ros_args=(), save=None, on_done=None, **defaults):
     """Build the plant (compiled or loaded first), start the node, wait for a
     controller, run to t_final; ``save(result)`` is called with the run's
-    :class:`~wmrtrack.engine.result.Result` (status ok or not).  Returns the
-    run's Result."""
+    :class:`~wmrtrack.engine.result.Result` (status ok or not), ``on_done()``
+    as soon as the last period is done (before the result is built).  Returns
+    the run's Result."""
     from wmrtrack.ros2.plant import SimPlant
     from wmrtrack.ros2.support import import_rclpy, node_context
 
     import_rclpy()
+    if getattr(scenario.plant, "type", None) == "mujoco":
+        from wmrtrack.ros2.mujoco_plant import MujocoSimPlant as SimPlant
     plant = SimPlant(scenario, wheel_bandwidth=float(defaults.get("wheel_bandwidth", 50.0)))
-    with node_context(list(ros_args)) as rclpy:
+    with node_context(list(ros_args)):
         from wmrtrack.ros2.support import make_executor
 
         node = make_node(plant, **defaults)
@@ -374,6 +376,8 @@ def run_sim(scenario, ros_args=(), save=None, **defaults) -> int:
         finally:
             executor.shutdown(timeout_sec=1.0)
             node.destroy_node()
+    if on_done is not None:
+        on_done()
     result = plant.result({"ros2": stats})
     if save is not None:
         save(result)
