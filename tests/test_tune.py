@@ -444,7 +444,7 @@ def test_confirmation_in_small_batches_gives_the_one_batch_numbers_and_drops_hop
             assert n < 12 and np.max(peaks[c][:n]) > 95.0 and not whole[c]["feasible"]
     assert any(p["samples_run"] < 12 for p in parts) and any(p["samples_run"] == 12 for p in parts)
     assert [p["samples_run"] for p in parts] == [12, 7, 3]  # batches of 3 x 3, 2 x 4, then 1 x 5
-    assert ev.runs - runs == 22 < 36
+    assert ev.runs - runs == 22  # of 36 in one batch
 
 
 @pytest.fixture(scope="module")

@@ -299,9 +299,9 @@ def _hopeless(spec: TuneSpec, r: dict, n: int) -> bool:
     if r["feasible"]:
         return False
     drawn = ~r["corner"]
-    if spec.failures is not None:
-        if (~r["ok"][drawn]).sum() > spec.failures * n or (~r["ok"][r["corner"]]).any():
-            return True
+    if spec.failures is not None and ((~r["ok"][drawn]).sum() > spec.failures * n
+                                      or (~r["ok"][r["corner"]]).any()):
+        return True
     for key, (stat, bound) in spec.bounds().items():
         value = r.get(key)
         if value is None:

@@ -29,11 +29,11 @@ import math
 
 from pydantic import Field, field_validator, model_validator
 
+from wmrtrack.engine.metrics import MARGIN_NAMES
 from wmrtrack.errors import ScenarioError
 from wmrtrack.model.config import Config
 from wmrtrack.scenario.scenario import EXTRA_TABLES, TABLES, Scenario, register_study_table
 from wmrtrack.scenario.validation import model_problems, suggest
-from wmrtrack.engine.metrics import MARGIN_NAMES
 from wmrtrack.studies.montecarlo.columns import METRIC_COLUMNS
 from wmrtrack.studies.montecarlo.spec import numeric_kind
 
@@ -67,7 +67,7 @@ def bound_samples(bound: float) -> int:
     """Confirmation samples for a 95 % bound ``bound`` on the failure rate with no
     failure: the rule of three, n = ceil(3 / bound) (3 / bound rounded to 9
     digits first, so that 3 / 0.003 is 1000, not 1001)."""
-    return int(math.ceil(round(3.0 / bound, 9)))
+    return math.ceil(round(3.0 / bound, 9))
 
 
 def param_problem(path: str) -> str | None:
