@@ -208,6 +208,21 @@ def test_atan2_within_one_ulp():
     assert errs.max() <= 1.0, (float(ys[worst]), float(xs[worst]), errs.max())
 
 
+@pytest.mark.parametrize("name", ["sin", "cos", "tan"])
+def test_large_arguments(name):
+    """Within 1 ulp for 2**20 <= |x| < 2**61 too (the exact three-piece
+    reduction); beyond, bounded (and deterministic)."""
+    rng = np.random.default_rng(18_103)
+    xs = np.exp(rng.uniform(math.log(2.0**20), math.log(2.0**61), 600)) * rng.choice([-1.0, 1.0], 600)
+    got = compiled(name)(xs)
+    assert ulp_errors(got, [getattr(mpmath, name)(mpmath.mpf(float(x))) for x in xs]).max() <= 1.0
+    huge = np.exp(rng.uniform(math.log(2.0**61), math.log(1.7e308), 300))
+    out = compiled(name)(np.concatenate([huge, -huge]))
+    assert np.isfinite(out).all()
+    if name != "tan":
+        assert (np.abs(out) <= 1.0).all()
+
+
 def test_pow_within_one_ulp():
     rng = np.random.default_rng(18_101)
     n = N // 2

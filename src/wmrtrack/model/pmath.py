@@ -93,7 +93,13 @@ def _split(x):
 
 PIO4_BOUND = float.fromhex("0x1.921fcp-1")   # fdlibm's |x| ~<= pi/4 (high word 0x3fe921fb)
 MEDIUM = float.fromhex("0x1.921fbp+20")     # 2**20 * pi/2 (high word 0x413921fb)
+TWO61 = float.fromhex("0x1p61")
+TWO40 = float.fromhex("0x1p40")
+TWOM40 = float.fromhex("0x1p-40")
+TWO20 = float.fromhex("0x1p20")
+TWOPI_D = float.fromhex("0x1.921fb54442d18p+2")    # the double nearest 2 pi
 INVPIO2 = float.fromhex("0x1.45f306dc9c883p-1")
+INVPIO2_LO = float.fromhex("-0x1.6b01ec5417056p-55")
 PIO2_1 = float.fromhex("0x1.921fb54400000p+0")
 PIO2_1T = float.fromhex("0x1.0b4611a626331p-34")
 PIO2_2 = float.fromhex("0x1.0b4611a600000p-34")
@@ -117,18 +123,77 @@ C6 = float.fromhex("-0x1.8fae9be8838d4p-37")
 
 
 @njit(cache=True, error_model="numpy")
+def _two_sum(a, b):
+    """a + b = s + e exactly (Knuth's TwoSum)."""
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
+
+
+@njit(cache=True, error_model="numpy")
+def _rem_pio2_big(x):
+    """(n mod 4, y0, y1) for 2**20 * pi/2 <= |x|: n = rint(x * 2/pi) from a
+    double-double product, cut into three 20-bit pieces whose products with
+    the 33-bit parts of pi/2 are exact, summed in double-double (pi/2 to
+    152 bits).  From
+    2**61 on, x is first replaced by x % TWOPI_D (Python's float modulo:
+    C fmod, then + TWOPI_D if negative), a remainder by the double nearest
+    2 pi: deterministic and in range, not sin(x) to any accuracy."""
+    if abs(x) >= TWO61:
+        x = x % TWOPI_D                    # fmod (exact), then + TWOPI_D if negative
+        if abs(x) < PIO4_BOUND:
+            return 0, x, 0.0
+    # fn = fn0 + fd = rint(x * 2/pi) exactly, the product in double-double
+    ph = x * INVPIO2
+    xh, xl = _split(x)
+    ih, il = _split(INVPIO2)
+    pl = ((((xh * ih - ph) + xh * il) + xl * ih) + xl * il) + x * INVPIO2_LO
+    fn0 = _rint(ph)
+    fd = _rint((ph - fn0) + pl)
+    fn = fn0 + fd
+    f1 = _rint(fn0 * TWOM40) * TWO40        # fn = f1 + f2 + f3, each < 2**21
+    f2 = _rint((fn0 - f1) * TWOM20) * TWO20
+    f3 = ((fn0 - f1) - f2) + fd
+    rh = x - f1 * PIO2_1                   # exact (Sterbenz)
+    rl = 0.0
+    rh, e = _two_sum(rh, -(f2 * PIO2_1))   # every product exact, every sum TwoSum
+    rl = rl + e
+    rh, e = _two_sum(rh, -(f1 * PIO2_2))
+    rl = rl + e
+    rh, e = _two_sum(rh, -(f3 * PIO2_1))
+    rl = rl + e
+    rh, e = _two_sum(rh, -(f2 * PIO2_2))
+    rl = rl + e
+    rh, e = _two_sum(rh, -(f1 * PIO2_3))
+    rl = rl + e
+    rh, e = _two_sum(rh, -(f3 * PIO2_2))
+    rl = rl + e
+    rh, e = _two_sum(rh, -(f2 * PIO2_3))
+    rl = rl + e
+    rh, e = _two_sum(rh, -(f3 * PIO2_3))
+    rl = rl + e
+    rh, e = _two_sum(rh, -(fn * PIO2_3T))
+    rl = rl + e
+    y0 = rh + rl
+    y1 = rl - (y0 - rh)
+    q = (fn0 - 4.0 * _rint(fn0 * 0.25)) + fd
+    q = q - 4.0 * _rint(q * 0.25)
+    if q < 0.0:
+        q = q + 4.0
+    return int(q), y0, y1
+
+
+@njit(cache=True, error_model="numpy")
 def _rem_pio2(x):
     """x - n*pi/2 = y0 + y1, |y0 + y1| <~ pi/4; returns (n mod 4, y0, y1).
 
     Cody-Waite reduction with pi/2 in three 33-bit parts (fdlibm's medium
     case): exact to about 2**-100 relative for |x| < 2**20 * pi/2.  Beyond,
-    n*PIO2_1 is no longer exact and the remainder loses accuracy (still the
-    same bits everywhere).  x finite."""
+    _rem_pio2_big.  x finite."""
     ax = abs(x)
-    if ax < MEDIUM:
-        fn = (x * INVPIO2 + TOINT) - TOINT
-    else:
-        fn = _rint(x * INVPIO2)
+    if ax >= MEDIUM:
+        return _rem_pio2_big(x)
+    fn = (x * INVPIO2 + TOINT) - TOINT
     r = x - fn * PIO2_1
     w = fn * PIO2_1T                       # first round, good to 85 bits
     y0 = r - w
