@@ -20,8 +20,10 @@ C99 mechanically: plain functions of float scalars, local variables,
 ``if``/``else``, tuples as results, module-level float constants, no
 tables, no recursion.
 
-Accuracy (max error in ulps against mpmath, measured, see
-``benchmarks/bench_pmath.py``) is stated in each docstring.
+Accuracy is stated in each docstring: the max error in ulps (of the exact
+value) over 10**6 random arguments over the stated range, against MPFR at
+128 bits (``benchmarks/bench_pmath.py``); ``tests/test_pmath.py`` checks
+<= 1 ulp against mpmath on 10**4 arguments per function.
 Conventions follow C99 Annex F: NaN in gives NaN out, signed zeros kept
 (``sin(-0.0) == -0.0``), infinities as libm returns them.
 """
@@ -241,11 +243,10 @@ def _kcos(x, y):
 
 @njit(cache=True, error_model="numpy")
 def sin(x):
-    """sin(x).  Max error 0.9 ulp for |x| <= 2**20 (measured, see module doc).
-
-    Beyond 2**20 the Cody-Waite reduction loses accuracy gradually: the
-    result stays deterministic but is not within 1 ulp.  sin(+-inf) and
-    sin(NaN) are NaN, sin(-0.0) is -0.0."""
+    """sin(x).  Max error 0.78 ulp for |x| <= 2**20 (10**6 arguments), 0.75 ulp
+    for 2**20 < |x| < 2**61 (measured).  Beyond 2**61 the result is
+    deterministic and in [-1, 1] but not sin(x) (see _rem_pio2_big).
+    sin(+-inf) and sin(NaN) are NaN, sin(-0.0) is -0.0."""
     ax = abs(x)
     if ax < PIO4_BOUND:
         if ax < TWOM26:
@@ -265,10 +266,9 @@ def sin(x):
 
 @njit(cache=True, error_model="numpy")
 def cos(x):
-    """cos(x).  Max error 0.9 ulp for |x| <= 2**20 (measured, see module doc).
-
-    Beyond 2**20 the reduction loses accuracy gradually (deterministic).
-    cos(+-inf) and cos(NaN) are NaN."""
+    """cos(x).  Max error 0.77 ulp for |x| <= 2**20 (10**6 arguments), 0.72 ulp
+    for 2**20 < |x| < 2**61 (measured); beyond 2**61 deterministic, in
+    [-1, 1], not cos(x).  cos(+-inf) and cos(NaN) are NaN."""
     ax = abs(x)
     if ax < PIO4_BOUND:
         if ax < TWOM27:
@@ -367,10 +367,9 @@ def _ktan(x, y, odd):
 
 @njit(cache=True, error_model="numpy")
 def tan(x):
-    """tan(x).  Max error 0.9 ulp for |x| <= 2**20 (measured, see module doc).
-
-    Beyond 2**20 the reduction loses accuracy gradually (deterministic).
-    tan(+-inf) and tan(NaN) are NaN, tan(-0.0) is -0.0."""
+    """tan(x).  Max error 0.86 ulp for |x| <= 2**20 (10**6 arguments), 0.76 ulp
+    for 2**20 < |x| < 2**61 (measured); beyond 2**61 deterministic, not
+    tan(x).  tan(+-inf) and tan(NaN) are NaN, tan(-0.0) is -0.0."""
     ax = abs(x)
     if ax < PIO4_BOUND:
         if ax < TWOM27:
@@ -450,7 +449,7 @@ def _atan_parts(x, c):
 
 @njit(cache=True, error_model="numpy")
 def atan(x):
-    """atan(x), whole line.  Max error 0.6 ulp (measured).  atan(+-inf) = +-pi/2
+    """atan(x), whole line.  Max error 0.78 ulp (10**6 arguments, measured).  atan(+-inf) = +-pi/2
     (rounded), atan(-0.0) = -0.0."""
     if x != x:
         return x + x
@@ -469,7 +468,7 @@ def atan(x):
 def atan2(y, x):
     """atan2(y, x) in [-pi, pi], C99 Annex F special cases (signed zeros give
     the quadrant: atan2(+-0, -0) = +-pi, atan2(+-0, +0) = +-0, infinities).
-    Max error 0.9 ulp over the whole plane (measured): the quotient y/x
+    Max error 0.92 ulp over the whole plane (10**6 arguments, measured): the quotient y/x
     is corrected by its exact remainder before the last rounding."""
     if x != x or y != y:
         return x + y
@@ -563,8 +562,8 @@ TWO1023 = float.fromhex("0x1p1023")
 
 @njit(cache=True, error_model="numpy")
 def exp(x):
-    """exp(x), whole line.  Max error 0.8 ulp (measured; results in the
-    subnormal range are rounded once more).  exp(x) = inf for
+    """exp(x), whole line.  Max error 0.87 ulp (10**6 arguments, measured;
+    subnormal results, rounded once more, included).  exp(x) = inf for
     x > 709.78..., 0 below -745.13..., exp(-inf) = 0, exp(inf) = inf."""
     if x != x:
         return x + x
@@ -613,7 +612,7 @@ EXPM1_BIG = float.fromhex("0x1.3687ap+5")             # 56 ln2 (0x4043687A)
 
 @njit(cache=True, error_model="numpy")
 def expm1(x):
-    """exp(x) - 1, accurate near 0.  Max error 0.9 ulp (measured), whole line.
+    """exp(x) - 1, accurate near 0.  Max error 0.80 ulp (10**6 arguments, measured), whole line.
     expm1(-inf) = -1, expm1(inf) = inf, expm1(-0.0) = -0.0."""
     if x != x:
         return x + x
@@ -736,7 +735,7 @@ THIRD = float.fromhex("0x1.5555555555555p-2")    # 0.33333333333333333
 
 @njit(cache=True, error_model="numpy")
 def log(x):
-    """Natural logarithm.  Max error 0.9 ulp (measured), whole line (subnormals
+    """Natural logarithm.  Max error 0.81 ulp (10**6 arguments, measured), whole line (subnormals
     included).  log(+-0) = -inf, log(x < 0) = NaN, log(inf) = inf."""
     if x != x:
         return x + x
@@ -792,7 +791,7 @@ TH10 = float.fromhex("-0x1.59a834187ce22p-16")
 
 @njit(cache=True, error_model="numpy")
 def tanh(x):
-    """tanh(x), whole line.  Max error 0.7 ulp (measured).  tanh(+-inf) = +-1,
+    """tanh(x), whole line.  Max error 0.77 ulp (10**6 arguments, measured).  tanh(+-inf) = +-1,
     exactly +-1 for |x| >= 22, tanh(-0.0) = -0.0.
 
     |x| < 0.55: odd polynomial; above: t/(t + 2), t = expm1(2|x|), the
@@ -858,7 +857,7 @@ def _asin_r(t):
 
 @njit(cache=True, error_model="numpy")
 def asin(x):
-    """asin(x) on [-1, 1] (NaN outside).  Max error 0.8 ulp (measured).
+    """asin(x) on [-1, 1] (NaN outside).  Max error 0.85 ulp (10**6 arguments, measured).
     asin(-0.0) = -0.0."""
     ax = abs(x)
     if ax >= 1.0:
@@ -888,7 +887,8 @@ def asin(x):
 
 @njit(cache=True, error_model="numpy")
 def acos(x):
-    """acos(x) on [-1, 1] (NaN outside), in [0, pi].  Max error 0.8 ulp (measured)."""
+    """acos(x) on [-1, 1] (NaN outside), in [0, pi].  Max error 0.89 ulp (10**6
+    arguments, measured)."""
     ax = abs(x)
     if ax >= 1.0:
         if x == 1.0:
@@ -920,7 +920,7 @@ def acos(x):
 
 @njit(cache=True, error_model="numpy")
 def log1p(x):
-    """log(1 + x), accurate near 0.  Max error 0.8 ulp (measured), x > -1;
+    """log(1 + x), accurate near 0.  Max error 0.78 ulp (10**6 arguments, measured), x > -1;
     log1p(-1) = -inf, NaN below, log1p(-0.0) = -0.0."""
     if x != x:
         return x + x
@@ -994,7 +994,7 @@ def _exp_pair(ax):
 
 @njit(cache=True, error_model="numpy")
 def sinh(x):
-    """sinh(x), whole line.  Max error 0.6 ulp (measured).  sinh(+-inf) = +-inf,
+    """sinh(x), whole line.  Max error 0.56 ulp (10**6 arguments, measured).  sinh(+-inf) = +-inf,
     sinh(-0.0) = -0.0, inf beyond 710.47...
 
     |x| < 0.5: Taylor polynomial; up to 22: (e - 1/e)/2 with e = exp(|x|)
@@ -1026,7 +1026,7 @@ def sinh(x):
 
 @njit(cache=True, error_model="numpy")
 def cosh(x):
-    """cosh(x), whole line.  Max error 0.6 ulp (measured).  cosh(+-inf) = inf,
+    """cosh(x), whole line.  Max error 0.55 ulp (10**6 arguments, measured).  cosh(+-inf) = inf,
     inf beyond 710.47..."""
     if x != x:
         return x + x
@@ -1064,8 +1064,8 @@ def _sq(x):
 
 @njit(cache=True, error_model="numpy")
 def hypot(x, y):
-    """sqrt(x*x + y*y) without overflow or underflow.  Max error 0.8 ulp
-    (measured), whole plane.  hypot(+-inf, NaN) = inf (C99)."""
+    """sqrt(x*x + y*y) without overflow or underflow.  Max error 0.98 ulp
+    (10**6 arguments, measured), whole plane.  hypot(+-inf, NaN) = inf (C99)."""
     ax = abs(x)
     ay = abs(y)
     if ax == INF or ay == INF:
@@ -1293,7 +1293,7 @@ def _erfc_big(ax, lo):
 
 @njit(cache=True, error_model="numpy")
 def erf(x):
-    """Error function.  Max error 1 ulp (measured, see module doc).
+    """Error function.  Max error 0.89 ulp (10**6 arguments, measured).
     erf(+-inf) = +-1, erf(-0.0) = -0.0."""
     if x != x:
         return x + x
@@ -1441,7 +1441,7 @@ def _erfc2(x, lo):
 @njit(cache=True, error_model="numpy")
 def erfc(x):
     """Complementary error function 1 - erf(x), accurate for large x (down to
-    subnormal results).  Max error 1 ulp (measured, see module doc)."""
+    subnormal results).  Max error 0.87 ulp (10**6 arguments, measured)."""
     return _erfc2(x, 0.0)
 
 
@@ -1492,7 +1492,7 @@ def _yisint(y):
 def pow(x, y):
     """x**y, C99 Annex F special cases: pow(x, +-0) = 1 and pow(1, y) = 1
     even for NaN, pow(-1, +-inf) = 1, (x < 0)**non-integer = NaN, signed
-    zeros and infinities by the parity of y.  Max error 0.8 ulp (measured)
+    zeros and infinities by the parity of y.  Max error 0.88 ulp (10**6 arguments, measured)
     over the positive quadrant with finite results and over negative x with
     integer y.
 
@@ -1703,7 +1703,7 @@ NDQ2_7 = float.fromhex("0x1.d29e5b8766b3dp-28")
 def ndtr(x):
     """Standard normal CDF, Phi(x) = erfc(-x/sqrt(2))/2, accurate in both tails
     (relative error, down to subnormal results near x = -38.5).  Max error
-    1 ulp (measured, see module doc).  ndtr(-inf) = 0, ndtr(inf) = 1."""
+    0.89 ulp (10**6 arguments, measured).  ndtr(-inf) = 0, ndtr(inf) = 1."""
     if x != x:
         return x + x
     if x > 10.0:
@@ -1765,8 +1765,9 @@ def ndtri(p):
     """Inverse of ndtr: x with ndtr(x) = p, for 0 < p < 1; ndtri(0) = -inf,
     ndtri(1) = inf, NaN outside [0, 1].  cephes' approximation refined by
     one Newton step on ndtr for p < 0.25 or p > 0.75 (its residual in
-    double-double where that is needed for 1 ulp).
-    Max error 1 ulp (measured, see module doc)."""
+    double-double where that is needed for 1 ulp).  Max error 0.79 ulp
+    (10**6 arguments, measured) for p >= 2**-1022; subnormal p gets
+    cephes' value alone (about 1e-11 relative near p = 1e-316)."""
     if p != p:
         return p + p
     if p <= 0.0:
