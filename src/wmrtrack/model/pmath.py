@@ -24,6 +24,9 @@ Accuracy is stated in each docstring: the max error in ulps (of the exact
 value) over 10**6 random arguments over the stated range, against MPFR at
 128 bits (``benchmarks/bench_pmath.py``); ``tests/test_pmath.py`` checks
 <= 1 ulp against mpmath on 10**4 arguments per function.
+Each function is ``njit(pure=True)`` (:mod:`wmrtrack.jit`): its Python and
+compiled forms give the same bits (tested), so a call from Python before
+anything compiled it runs as Python, and ``wmrtrack check`` needs no compiler.
 Conventions follow C99 Annex F: NaN in gives NaN out, signed zeros kept
 (``sin(-0.0) == -0.0``), infinities as libm returns them.
 """
