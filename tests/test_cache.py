@@ -57,9 +57,9 @@ def test_an_edit_of_a_function_the_kernel_inlines_from_another_module_is_not_ser
     # an edit of kinematics.py, which neither the template nor a component is
     kinematics = copy / "wmrtrack" / "model" / "kinematics.py"
     text = kinematics.read_text()
-    old = "return v * math.cos(theta), v * math.sin(theta), omega\n"
+    old = "return v * c, v * s, omega\n"
     assert text.count(old) == 1
-    kinematics.write_text(text.replace(old, "return v * math.cos(theta), v * math.sin(theta), 2.0 * omega\n"))
+    kinematics.write_text(text.replace(old, "return v * c, v * s, 2.0 * omega\n"))
     edited = run_python(code, cache_dir, pythonpath=copy)
     assert edited["hits"] == 0  # compiled again, not loaded
     assert edited["th"] != first["th"]

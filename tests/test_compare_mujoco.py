@@ -86,7 +86,7 @@ def test_mujoco_rows_are_the_single_runs_on_mujoco(both):
             expected = math.nan if not ok or x is None else x
             assert _same(row[m], expected), (v, m, row[m], expected)
         e = single.final
-        steady = {"ss_pos": math.hypot(e["e1"], e["e2"]), "ss_e3": abs(e["e3"]),
+        steady = {"ss_pos": math.sqrt(e["e1"] * e["e1"] + e["e2"] * e["e2"]), "ss_e3": abs(e["e3"]),
                   "ss_v_e": abs(e["v_e"]), "ss_omega_e": abs(e["omega_e"])}
         for m, x in steady.items():
             assert _same(row[m], x if ok else math.nan), (v, m)
