@@ -366,7 +366,9 @@ def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, act
                         prev_r = tr
                         if p > settle_tol:
                             settling = t0
-                        gap = min(gap, abs(abs(wrap(th)) - HALF_PI))
+                        # |wrap(th)| is |th| while |th| <= pi (no division in the common case)
+                        ath = abs(th) if abs(th) <= math.pi else abs(wrap(th))
+                        gap = min(gap, abs(ath - HALF_PI))
                 elif st < 3:
                     ax += 2.0 * kx
                     ay += 2.0 * ky
