@@ -367,8 +367,8 @@ def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, act
                         if p > settle_tol:
                             settling = t0
                         # |wrap(th)| is |th| while |th| <= pi (no division in the common case)
-                        ath = abs(th) if abs(th) <= math.pi else abs(wrap(th))
-                        gap = min(gap, abs(ath - HALF_PI))
+                        heading = abs(th) if abs(th) <= math.pi else abs(wrap(th))
+                        gap = min(gap, abs(heading - HALF_PI))
                 elif st < 3:
                     ax += 2.0 * kx
                     ay += 2.0 * ky
