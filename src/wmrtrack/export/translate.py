@@ -14,7 +14,8 @@ C99, operation for operation:
   binary operation is printed in parentheses); ``/`` is a float division,
   ``//`` and ``%`` on integers are Python's floor division and modulo
   (helpers), ``x ** n`` for a constant integer n is numba's unrolled
-  multiplication chain; ``**`` otherwise, and ``//``, ``%`` on floats, are
+  multiplication chain; ``%`` on floats is Python's (fmod, then the sign of
+  the divisor); ``**`` otherwise, and ``//`` on floats, are
   refused;
 * arrays (float64, C order) are pointers with their shape passed beside them;
   ``P[i, LAYOUT.name]`` indexes a row by the layout's column number, slices
@@ -736,6 +737,9 @@ class Translator:
                     self.helpers.add("powi")
                     return Value(f"wmr__powi({a.code}, {b.code})", F)
             raise self._err(ctx, node, "** with a float or a non-constant exponent (use pmath.pow)")
+        if isinstance(op, ast.Mod) and t == F:  # Python's (and numba's) float modulo, exact
+            self.helpers.add("fmod")
+            return Value(f"wmr__fmod({_cast(a.code, a.type, F)}, {_cast(b.code, b.type, F)})", F)
         if isinstance(op, (ast.FloorDiv, ast.Mod)):
             if t != I:
                 raise self._err(ctx, node, f"{'//' if isinstance(op, ast.FloorDiv) else '%'} on floats")
@@ -1017,6 +1021,12 @@ _HELPERS = {
     "mod": ("static int64_t wmr__mod(int64_t a, int64_t b)\n{\n"
             "    int64_t r;\n    if (b == 0) return 0;\n    r = a % b;\n"
             "    if (r != 0 && ((r < 0) != (b < 0))) r += b;\n    return r;\n}"),
+    "fmod": ("/* x % y on floats as Python and numba compute it: fmod (exact), then the\n"
+             "   sign of y, and a zero result signed as y */\n"
+             "static double wmr__fmod(double x, double y)\n{\n"
+             "    double m = fmod(x, y);\n"
+             "    if (m != 0.0) {\n        if ((y < 0.0) != (m < 0.0)) m = m + y;\n    } else {\n"
+             "        m = copysign(0.0, y);\n    }\n    return m;\n}"),
     "toint": ("/* double -> int64 as numba's fptosi runs on x86-64 (out of range or NaN: INT64_MIN) */\n"
               "static int64_t wmr__toint(double x)\n{\n"
               "    if (!(x >= -9223372036854775808.0 && x < 9223372036854775808.0)) "
