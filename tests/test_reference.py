@@ -70,3 +70,21 @@ def test_reference_whose_speed_reaches_zero_is_refused(x):
 
     with pytest.raises(ScenarioError, match=r"speed v_d reaches zero at t = 1\.000"):
         reference_table(ParametricReference(x, "0.5*(t - 1)**2"), 2000, 0.001)
+
+
+def test_compiled_derivative_code_takes_powers_to_powi_sqrt_and_pow():
+    """sympy prints x**(-1.0), x**(3/2), x**1.5: whole exponents become powi,
+    1/2 the square root, the rest the portable pow; the compiled table agrees
+    with NumPy's evaluate."""
+    import numpy as np
+
+    from wmrtrack.reference.compiled import numba_source, powi
+    from wmrtrack.reference.curves import ParametricReference
+
+    ref = ParametricReference("t + 1/(1 + t**2)", "(2 + t)**1.5 + sqrt(1 + t**2)")
+    source = numba_source(ref.derivative_source)
+    assert "powi(" in source and "pmath.pow(" in source and "**" not in source
+    t = np.linspace(0.0, 5.0, 41)
+    assert np.allclose(ref.table(t)[:, :7], ref.evaluate(t), rtol=1e-12, atol=1e-12)
+    x = 1.0 + 2.0 ** -30
+    assert powi(x, 5) == x * ((x * x) * (x * x)) and powi(x, -2) == 1.0 / (x * x)

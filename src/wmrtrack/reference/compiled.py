@@ -112,6 +112,10 @@ _NAMES = {"sin": "pmath.sin", "cos": "pmath.cos", "tan": "pmath.tan", "exp": "pm
 _CONSTANTS = {"pi": math.pi, "e": math.e}
 
 
+_ARITHMETIC = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
+               ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b}
+
+
 def _constant(node) -> float | None:
     """The value of an exponent made of numbers and + - * / only, else None."""
     if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
@@ -119,11 +123,11 @@ def _constant(node) -> float | None:
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
         v = _constant(node.operand)
         return None if v is None else (-v if isinstance(node.op, ast.USub) else v)
-    if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Add, ast.Sub, ast.Mult, ast.Div)):
+    if isinstance(node, ast.BinOp) and type(node.op) in _ARITHMETIC:
         a, b = _constant(node.left), _constant(node.right)
         if a is None or b is None or (isinstance(node.op, ast.Div) and b == 0.0):
             return None
-        return {ast.Add: a + b, ast.Sub: a - b, ast.Mult: a * b}.get(type(node.op), a / b if b else None)
+        return _ARITHMETIC[type(node.op)](a, b)
     return None
 
 
