@@ -18,13 +18,14 @@ import math
 import numpy as np
 
 from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, NCH
-from wmrtrack.ros2.interface import TRACKING, WheelLoop
+from wmrtrack.ros2.interface import WheelLoop
+from wmrtrack.ros2.plant import PeriodRows
 from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 
 __all__ = ["MujocoSimPlant"]
 
 
-class MujocoSimPlant:
+class MujocoSimPlant(PeriodRows):
     """A MuJoCo scenario's robot, stepped period by period (see the module's docstring)."""
 
     def __init__(self, scenario, wheel_bandwidth: float = 50.0):
@@ -83,13 +84,8 @@ class MujocoSimPlant:
                             f"t = {self.fail_t:.4f} s")
         return x, y, th, v, w
 
-    @property
-    def t(self) -> float:
-        return self.k * self.dt
-
-    @property
-    def done(self) -> bool:
-        return self.k >= self.n or self.status != 0
+    def _pose(self):
+        return self._state
 
     def measure(self):
         return (self.t, *self._state)
@@ -100,31 +96,6 @@ class MujocoSimPlant:
         ql, qr = m.jnt_qposadr[m.dof_jntid[hd.left_dof]], m.jnt_qposadr[m.dof_jntid[hd.right_dof]]
         return (float(d.qpos[ql]), float(d.qpos[qr]), float(d.qvel[hd.left_dof]),
                 float(d.qvel[hd.right_dof]))
-
-    def set_tracking(self, data) -> None:
-        g = TRACKING
-        o = self._out
-        for name in OUT_FIELDS:
-            if name in g:
-                o[OUT_FIELDS.index(name)] = data[g[name]]
-        o[OUT_FIELDS.index("code")] = 0.0
-        Z = self._Z
-        Z[0], Z[1], Z[2] = data[g["z1"]], data[g["z2"]], data[g["t"]]
-        Z[3], Z[4], Z[5], Z[6] = data[g["z1_dot"]], data[g["z2_dot"]], 1.0, self.dt
-        self.controller_outputs = True
-
-    def _record_row(self, k: int, applied: bool = True) -> None:
-        t = k * self.dt
-        self._ref_fn(t, *self._ref_args, self._ref)
-        if not self.controller_outputs:
-            self._out[:] = math.nan
-            self._Z[:] = math.nan
-            applied = True
-        o = self._out
-        if applied:
-            o[0], o[1] = self.tau
-            o[2], o[3] = self.tau[0] + self.tau[1], self.tau[1] - self.tau[0]
-        self._module.record(self._rows, k, self._ref, t, *self._state, self._Z, o)
 
     def _apply_torques(self) -> None:
         d, hd = self.robot.data, self.robot.h
@@ -151,9 +122,6 @@ class MujocoSimPlant:
         self._state = self._sense(self.k)
         return self.status == 0
 
-    def _steps_left(self) -> int:
-        return min(self.per_control, self.n - self.k)
-
     def advance(self, tau_l, tau_r) -> None:
         self.tau = (float(tau_l), float(tau_r))
         self.advance_held(self._steps_left())
@@ -174,12 +142,6 @@ class MujocoSimPlant:
             if not self._one():
                 return
         self._record_row(self.k)
-
-    def finish(self, effort: bool = True) -> None:
-        self._record_row(self.k, applied=not effort)
-
-    def fail(self, message: str) -> None:
-        self.status, self.fail_t, self.message = DIVERGED, self.t, message
 
     def result(self, extra: dict | None = None):
         from wmrtrack.engine.metrics import as_floats, summarize

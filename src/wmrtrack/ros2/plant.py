@@ -105,7 +105,71 @@ def step_module(kernel_module_name: str):
     return load_generated("ros2_plant", _SOURCE.format(module=kernel_module_name, limit=LIMIT))
 
 
-class SimPlant:
+class PeriodRows:
+    """What both simulated robots (this module's and :mod:`wmrtrack.ros2.mujoco_plant`'s)
+    share: the time base, the controller's reported outputs and the rows the
+    engine's own writer (``record`` of :func:`wmrtrack.runtime.compiled.module_for`)
+    fills.  A subclass sets ``_module, dt, n, per_control, k, tau, _ref_fn,
+    _ref_args, _ref, _rows, _Z, _out, status, fail_t, message,
+    controller_outputs`` and gives :meth:`_pose` (x, y, theta, v, omega at t_k)."""
+
+    def _pose(self):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    @property
+    def t(self) -> float:
+        """The time of the current step, t_k = k dt [s]."""
+        return self.k * self.dt
+
+    @property
+    def done(self) -> bool:
+        """Whether t_final (or a failure) has been reached; the final row is then written."""
+        return self.k >= self.n or self.status != 0
+
+    def set_tracking(self, data) -> None:
+        """The controller's outputs of this period, from a ``~/tracking`` message's
+        data (:data:`~wmrtrack.ros2.interface.TRACKING_FIELDS`), for the rows'
+        commands, sliding variables and integrals."""
+        g = TRACKING
+        o = self._out
+        for name in OUT_FIELDS:
+            if name in g:
+                o[OUT_FIELDS.index(name)] = data[g[name]]
+        o[OUT_FIELDS.index("code")] = 0.0
+        Z = self._Z
+        Z[0], Z[1], Z[2] = data[g["z1"]], data[g["z2"]], data[g["t"]]
+        Z[3], Z[4], Z[5], Z[6] = data[g["z1_dot"]], data[g["z2_dot"]], 1.0, self.dt
+        self.controller_outputs = True
+
+    def _record_row(self, k: int, applied: bool = True) -> None:
+        t = k * self.dt
+        self._ref_fn(t, *self._ref_args, self._ref)
+        if not self.controller_outputs:  # a controller that reports nothing of its own
+            self._out[:] = math.nan
+            self._Z[:] = math.nan
+            applied = True
+        o = self._out
+        if applied:
+            o[0], o[1] = self.tau
+            o[2], o[3] = self.tau[0] + self.tau[1], self.tau[1] - self.tau[0]
+        x, y, th, v, w = self._pose()
+        self._module.record(self._rows, k, self._ref, t, x, y, th, v, w, self._Z, o)
+
+    def _steps_left(self) -> int:
+        return min(self.per_control, self.n - self.k)
+
+    def finish(self, effort: bool = True) -> None:
+        """Write the final row again after the controller's update at t_final
+        (:meth:`set_tracking`): in effort mode with the torques of that update,
+        as the engine's final row has them."""
+        self._record_row(self.k, applied=not effort)
+
+    def fail(self, message: str) -> None:
+        """End the run here as diverged with ``message`` (e.g. a lost command)."""
+        self.status, self.fail_t, self.message = DIVERGED, self.t, message
+
+
+class SimPlant(PeriodRows):
     """A scenario's robot, stepped period by period (see the module's docstring).
 
     ``wheel_bandwidth`` [rad/s] sets the velocity mode's wheel loop.
@@ -154,53 +218,14 @@ class SimPlant:
 
     # --- one period -------------------------------------------------------------------------
 
-    @property
-    def t(self) -> float:
-        """The time of the current step, t_k = k dt [s]."""
-        return self.k * self.dt
-
-    @property
-    def done(self) -> bool:
-        """Whether t_final (or a failure) has been reached; the final row is then written."""
-        return self.k >= self.n or self.status != 0
+    def _pose(self):
+        return self.X
 
     def measure(self):
         """(t, x, y, theta, v, omega): the state at t_k through the scenario's sensor."""
         t = self.t
         x, y, th, v, w = self._steps.measure(t, self.X, self._tables["sensor"])
         return t, x, y, th, v, w
-
-    def set_tracking(self, data) -> None:
-        """The controller's outputs of this period, from a ``~/tracking`` message's
-        data (:data:`~wmrtrack.ros2.interface.TRACKING_FIELDS`), for the rows'
-        commands, sliding variables and integrals."""
-        g = TRACKING
-        o = self._out
-        for name in OUT_FIELDS:
-            if name in g:
-                o[OUT_FIELDS.index(name)] = data[g[name]]
-        o[OUT_FIELDS.index("code")] = 0.0
-        Z = self._Z
-        Z[0], Z[1], Z[2] = data[g["z1"]], data[g["z2"]], data[g["t"]]
-        Z[3], Z[4], Z[5], Z[6] = data[g["z1_dot"]], data[g["z2_dot"]], 1.0, self.dt
-        self.controller_outputs = True
-
-    def _record_row(self, k: int, applied: bool = True) -> None:
-        t = k * self.dt
-        self._ref_fn(t, *self._ref_args, self._ref)
-        if not self.controller_outputs:  # a controller that reports nothing of its own
-            self._out[:] = math.nan
-            self._Z[:] = math.nan
-            applied = True
-        o = self._out
-        if applied:
-            o[0], o[1] = self.tau
-            o[2], o[3] = self.tau[0] + self.tau[1], self.tau[1] - self.tau[0]
-        x, y, th, v, w = self.X
-        self._module.record(self._rows, k, self._ref, t, x, y, th, v, w, self._Z, o)
-
-    def _steps_left(self) -> int:
-        return min(self.per_control, self.n - self.k)
 
     def wheel_speeds(self) -> tuple[float, float]:
         """(phi'_L, phi'_R) [rad/s] of the rolling wheels at the current state."""
@@ -256,16 +281,6 @@ class SimPlant:
             if not self._one(u1, u2):
                 return
         self._record_row(self.k)
-
-    def finish(self, effort: bool = True) -> None:
-        """Write the final row again after the controller's update at t_final
-        (:meth:`set_tracking`): in effort mode with the torques of that update,
-        as the engine's final row has them."""
-        self._record_row(self.k, applied=not effort)
-
-    def fail(self, message: str) -> None:
-        """End the run here as diverged with ``message`` (e.g. a lost command)."""
-        self.status, self.fail_t, self.message = DIVERGED, self.t, message
 
     # --- the run ----------------------------------------------------------------------------
 
