@@ -50,6 +50,24 @@ def pytest_unconfigure(config):
         shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
 
 
+@pytest.fixture(autouse=True, scope="module")
+def package_registries_only():
+    """Every test module starts and ends with the package's own laws,
+    references and effects: a law a module registers (tests/user_law.py, a
+    law written by a test) is gone when the module ends, whichever worker
+    runs which module next (the generated docs list what is registered)."""
+    from wmrtrack.laws import STEERING_LAWS, VELOCITY_LAWS
+    from wmrtrack.reference.specs import REFERENCES
+    from wmrtrack.scenario.effects import EFFECT_TABLES
+
+    registries = (STEERING_LAWS, VELOCITY_LAWS, REFERENCES, EFFECT_TABLES)
+    saved = [dict(r) for r in registries]
+    yield
+    for registry, before in zip(registries, saved):
+        registry.clear()
+        registry.update(before)
+
+
 @pytest.fixture(scope="session")
 def paper_runs():
     """Results of every case of wmrtrack.paper.cases(), by name."""

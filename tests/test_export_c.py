@@ -26,6 +26,7 @@ import wmrtrack as w
 from wmrtrack.engine.channels import A_COEF
 from wmrtrack.export.c import controller_sources
 from wmrtrack.export.translate import ExportError, F, Translator
+from wmrtrack.laws import register_velocity_law
 from wmrtrack.scenario.scenario import load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -184,9 +185,10 @@ def case_scenario(spec):
     if v == "damped":
         sys.path.insert(0, str(ROOT / "tests"))
         try:
-            import user_law  # noqa: F401  (registers "damped")
+            import user_law
         finally:
             sys.path.remove(str(ROOT / "tests"))
+        register_velocity_law(user_law.Damped)  # again, if another module imported it first
         v = {"type": "damped"}
     if kind == "waypoints":
         return scenario(s, v, m, reference=WAYPOINTS)
