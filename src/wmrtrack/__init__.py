@@ -46,11 +46,29 @@ _LAZY = {
 """Public name -> the module that defines it, imported on first access."""
 
 __all__ = [
-    "__version__", "ScenarioError", "SimulationError", "Robot", "Reference",
-    "GraphReference", "ParametricReference", "Scenario", "load_scenario",
-    "parse_scenario", "load_result", "Ailon", "ISMC", "CTC", "simulate", "Result", "monte_carlo", "sweep", "tune",
-    "Controller", "to_nlsys",
-    "serve", "export_c",
+    "__version__",
+    "ScenarioError",
+    "SimulationError",
+    "Robot",
+    "Reference",
+    "GraphReference",
+    "ParametricReference",
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+    "load_result",
+    "Ailon",
+    "ISMC",
+    "CTC",
+    "simulate",
+    "Result",
+    "monte_carlo",
+    "sweep",
+    "tune",
+    "Controller",
+    "to_nlsys",
+    "serve",
+    "export_c",
 ]
 
 

@@ -72,13 +72,24 @@ def cli(debug):
 
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Folder to write timeseries.parquet (or .csv), metrics.json, scenario.toml "
-              "and figures into.")
-@click.option("--format", "fmt", type=click.Choice(["parquet", "csv"]), default="parquet",
-              show_default=True, help="File format of the time series.")
-@click.option("--force", is_flag=True,
-              help="Replace a non-empty output folder (only once the new result is complete).")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Folder to write timeseries.parquet (or .csv), metrics.json, scenario.toml and figures into.",
+)
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(["parquet", "csv"]),
+    default="parquet",
+    show_default=True,
+    help="File format of the time series.",
+)
+@click.option(
+    "--force", is_flag=True, help="Replace a non-empty output folder (only once the new result is complete)."
+)
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
 @click.option("--animate", is_flag=True, help="Also write animation.gif (a few seconds more).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
@@ -121,9 +132,11 @@ def run(scenario, out, fmt, force, no_figures, animate, quiet):
         bar.close()
     if not quiet:
         f = result.final
-        click.echo(f"{scenario}: {result.status}; at t = {sc.simulation.t_final:g} s: "
-                   f"e = ({f['e1']:.3g}, {f['e2']:.3g}, {f['e3']:.3g}), "
-                   f"v_e = {f['v_e']:.3g}, omega_e = {f['omega_e']:.3g}; wrote {out}")
+        click.echo(
+            f"{scenario}: {result.status}; at t = {sc.simulation.t_final:g} s: "
+            f"e = ({f['e1']:.3g}, {f['e2']:.3g}, {f['e3']:.3g}), "
+            f"v_e = {f['v_e']:.3g}, omega_e = {f['omega_e']:.3g}; wrote {out}"
+        )
 
 
 @cli.command()
@@ -168,8 +181,7 @@ def _check_study_tables(sc, path) -> None:
 
 
 @cli.command()
-@click.argument("scenarios", nargs=-1, required=True,
-                type=click.Path(dir_okay=True, path_type=Path))
+@click.argument("scenarios", nargs=-1, required=True, type=click.Path(dir_okay=True, path_type=Path))
 @guarded
 def check(scenarios):
     """Validate SCENARIO files without simulating.
@@ -196,8 +208,9 @@ def check(scenarios):
 
 
 @cli.command()
-@click.argument("path", required=False, default=Path("scenario.toml"),
-                type=click.Path(dir_okay=False, path_type=Path))
+@click.argument(
+    "path", required=False, default=Path("scenario.toml"), type=click.Path(dir_okay=False, path_type=Path)
+)
 @click.option("--force", is_flag=True, help="Overwrite an existing file.")
 @guarded
 def init(path, force):
@@ -224,10 +237,16 @@ def init(path, force):
 
 
 @cli.command()
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("results/paper"), show_default=True)
-@click.option("--force/--no-force", default=True, show_default=True,
-              help="Replace an earlier reproduction in --out.")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("results/paper"),
+    show_default=True,
+)
+@click.option(
+    "--force/--no-force", default=True, show_default=True, help="Replace an earlier reproduction in --out."
+)
 @guarded
 def reproduce(out, force):
     """Reproduce the paper: Table 1 and Figures 5-7, beside the paper's numbers."""
@@ -242,11 +261,17 @@ def reproduce(out, force):
 
 @cli.command()
 @click.argument("spec", required=False, type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("results/compare"), show_default=True,
-              help="Folder to write compare.csv, summary.json, compare.md, compare.png and spec.toml into.")
-@click.option("--force", is_flag=True, help="Replace a non-empty output folder that is not an "
-              "earlier compare result.")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("results/compare"),
+    show_default=True,
+    help="Folder to write compare.csv, summary.json, compare.md, compare.png and spec.toml into.",
+)
+@click.option(
+    "--force", is_flag=True, help="Replace a non-empty output folder that is not an earlier compare result."
+)
 @executor_options
 @click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
 @guarded
@@ -283,8 +308,9 @@ def compare(spec, out, force, threads, workers, dask_local, scheduler, quiet):
         bar.stage("compare: compiling and running")
         try:
             with ex:
-                result = run_compare(sp, threads=threads, progress=bar,
-                                     executor=None if isinstance(ex, InProcess) else ex)
+                result = run_compare(
+                    sp, threads=threads, progress=bar, executor=None if isinstance(ex, InProcess) else ex
+                )
         except ScenarioError as err:
             raise (located(err, spec) if spec else err) from None
         with output_dir(out, force, protect=protect) as tmp:
@@ -299,15 +325,26 @@ def compare(spec, out, force, threads, workers, dask_local, scheduler, quiet):
 
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--samples", type=click.IntRange(min=1), default=None,
-              help="Number of samples (default: [montecarlo] samples).")
-@click.option("--seed", type=click.IntRange(min=0), default=None,
-              help="Root seed (default: [montecarlo] seed).")
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Folder to write samples.csv, summary.json, scenario.toml, bands.png, hist.png "
-              "and sensitivity.png into.")
-@click.option("--force", is_flag=True,
-              help="Replace a non-empty output folder (only once the new result is complete).")
+@click.option(
+    "--samples",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Number of samples (default: [montecarlo] samples).",
+)
+@click.option(
+    "--seed", type=click.IntRange(min=0), default=None, help="Root seed (default: [montecarlo] seed)."
+)
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Folder to write samples.csv, summary.json, scenario.toml, bands.png, hist.png "
+    "and sensitivity.png into.",
+)
+@click.option(
+    "--force", is_flag=True, help="Replace a non-empty output folder (only once the new result is complete)."
+)
 @executor_options
 @click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
 @guarded
@@ -331,8 +368,13 @@ def montecarlo(scenario, samples, seed, out, force, threads, workers, dask_local
 
     sc = load_scenario(scenario)
     if "montecarlo" not in sc.extras:
-        raise ScenarioError([f"{scenario}: no [montecarlo] table; add one with samples, seed and "
-                             "[montecarlo.vary] keys (docs/montecarlo.md)"], str(scenario))
+        raise ScenarioError(
+            [
+                f"{scenario}: no [montecarlo] table; add one with samples, seed and "
+                "[montecarlo.vary] keys (docs/montecarlo.md)"
+            ],
+            str(scenario),
+        )
     try:
         spec = MonteCarloSpec.of(sc)
     except ScenarioError as err:
@@ -346,8 +388,14 @@ def montecarlo(scenario, samples, seed, out, force, threads, workers, dask_local
         bar.stage(f"montecarlo: {samples or spec.samples} samples on {ex.describe()}")
         try:
             with ex, np.errstate(all="ignore"):
-                result = monte_carlo(sc, samples, seed, threads=threads, progress=bar,
-                                     executor=None if isinstance(ex, InProcess) else ex)
+                result = monte_carlo(
+                    sc,
+                    samples,
+                    seed,
+                    threads=threads,
+                    progress=bar,
+                    executor=None if isinstance(ex, InProcess) else ex,
+                )
         except ScenarioError as err:
             raise located(err, scenario) from None
         with output_dir(out, force, protect=[scenario]) as tmp:
@@ -359,10 +407,14 @@ def montecarlo(scenario, samples, seed, out, force, threads, workers, dask_local
         failed = result.failures()
         failed = f" ({', '.join(f'{n} {s}' for s, n in failed.items())})" if failed else ""
         p = result.percentiles()["rms_pos_after"]
-        rms = (f"; RMS position error after settling p50 = {p['p50']:.3g} m, p95 = {p['p95']:.3g} m"
-               if p["p50"] is not None else "")
-        click.echo(f"montecarlo: {result.samples} samples in {result.seconds:.1f} s{failed}{rms}; "
-                   f"wrote {out}")
+        rms = (
+            f"; RMS position error after settling p50 = {p['p50']:.3g} m, p95 = {p['p95']:.3g} m"
+            if p["p50"] is not None
+            else ""
+        )
+        click.echo(
+            f"montecarlo: {result.samples} samples in {result.seconds:.1f} s{failed}{rms}; wrote {out}"
+        )
 
 
 @cli.group()
@@ -372,10 +424,16 @@ def export():
 
 @export.command("c")
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Folder to write the C files, vectors, Makefile and README into.")
-@click.option("--force", is_flag=True, help="Replace a non-empty output folder (only once the "
-              "new one is complete).")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Folder to write the C files, vectors, Makefile and README into.",
+)
+@click.option(
+    "--force", is_flag=True, help="Replace a non-empty output folder (only once the new one is complete)."
+)
 @guarded
 def export_c(scenario, out, force):
     """Write SCENARIO.toml's controller as C99 generated from the laws' own source.
@@ -460,8 +518,10 @@ def main(argv=None):
     except KeyboardInterrupt:  # outside a command's own handling
         _fail(["interrupted (Ctrl-C)"], EXIT_SIGINT)
     except click.exceptions.Abort as err:
-        _fail(["interrupted (Ctrl-C)" if isinstance(err.__cause__, KeyboardInterrupt)
-               else "aborted"], EXIT_SIGINT)
+        _fail(
+            ["interrupted (Ctrl-C)" if isinstance(err.__cause__, KeyboardInterrupt) else "aborted"],
+            EXIT_SIGINT,
+        )
     except click.exceptions.NoArgsIsHelpError as err:
         click.echo(err.ctx.get_help() if err.ctx else cli.get_help(click.Context(cli)))
         return EXIT_OK

@@ -20,10 +20,22 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
-EXTRAS = {"dask": "dask", "distributed": "dask", "cma": "tune", "mujoco": "mujoco",
-          "control": "control", "starlette": "serve", "uvicorn": "serve", "pandas": "pandas",
-          "rclpy": "ros2", "nav_msgs": "ros2", "geometry_msgs": "ros2", "std_msgs": "ros2",
-          "sensor_msgs": "ros2", "rosgraph_msgs": "ros2"}
+EXTRAS = {
+    "dask": "dask",
+    "distributed": "dask",
+    "cma": "tune",
+    "mujoco": "mujoco",
+    "control": "control",
+    "starlette": "serve",
+    "uvicorn": "serve",
+    "pandas": "pandas",
+    "rclpy": "ros2",
+    "nav_msgs": "ros2",
+    "geometry_msgs": "ros2",
+    "std_msgs": "ros2",
+    "sensor_msgs": "ros2",
+    "rosgraph_msgs": "ros2",
+}
 """Optional packages -> the pyproject extra that installs them."""
 
 
@@ -91,10 +103,14 @@ def guarded(fn):
             if extra is None:
                 if debug:
                     traceback.print_exc()
-                _fail([f"internal error: ModuleNotFoundError: {err} (run with --debug for the "
-                       "traceback)"], EXIT_FAILED)
-            _fail([f"this needs the {err.name.split('.')[0]} package: pip install 'wmrtrack[{extra}]'"],
-                  EXIT_BAD_INPUT)
+                _fail(
+                    [f"internal error: ModuleNotFoundError: {err} (run with --debug for the traceback)"],
+                    EXIT_FAILED,
+                )
+            _fail(
+                [f"this needs the {err.name.split('.')[0]} package: pip install 'wmrtrack[{extra}]'"],
+                EXIT_BAD_INPUT,
+            )
         except OSError as err:  # a file that cannot be read or written
             if debug:
                 traceback.print_exc()
@@ -103,29 +119,49 @@ def guarded(fn):
         except Exception as err:  # a bug: say so in one line; --debug shows where
             if debug:
                 traceback.print_exc()
-            _fail([f"internal error: {type(err).__name__}: {err} (run with --debug for the "
-                   "traceback)"], EXIT_FAILED)
+            _fail(
+                [f"internal error: {type(err).__name__}: {err} (run with --debug for the traceback)"],
+                EXIT_FAILED,
+            )
         finally:
             signal.signal(signal.SIGTERM, previous)
 
     return click.option(
-        "--plugin", "plugins", multiple=True, metavar="PATH_OR_MODULE",
+        "--plugin",
+        "plugins",
+        multiple=True,
+        metavar="PATH_OR_MODULE",
         help="Import this plugin first: a .py file or a module that registers laws "
-             "or references (repeatable; also $WMRTRACK_PLUGINS).")(wrapper)
+        "or references (repeatable; also $WMRTRACK_PLUGINS).",
+    )(wrapper)
 
 
 def executor_options(fn):
     """The executor options of every study command: --threads, --workers,
     --dask-local, --scheduler (at most one; see :mod:`wmrtrack.execute`)."""
     opts = [
-        click.option("--threads", type=click.IntRange(min=1), default=None,
-                     help="Run in this process on N engine threads (the default: every core)."),
-        click.option("--workers", type=click.IntRange(min=1), default=None,
-                     help="Run on N local worker processes."),
-        click.option("--dask-local", "dask_local", type=click.IntRange(min=1), default=None,
-                     help="Start a Dask LocalCluster of N worker processes and run on it."),
-        click.option("--scheduler", default=None, metavar="ADDRESS",
-                     help="Run on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786)."),
+        click.option(
+            "--threads",
+            type=click.IntRange(min=1),
+            default=None,
+            help="Run in this process on N engine threads (the default: every core).",
+        ),
+        click.option(
+            "--workers", type=click.IntRange(min=1), default=None, help="Run on N local worker processes."
+        ),
+        click.option(
+            "--dask-local",
+            "dask_local",
+            type=click.IntRange(min=1),
+            default=None,
+            help="Start a Dask LocalCluster of N worker processes and run on it.",
+        ),
+        click.option(
+            "--scheduler",
+            default=None,
+            metavar="ADDRESS",
+            help="Run on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786).",
+        ),
     ]
     for opt in reversed(opts):
         fn = opt(fn)

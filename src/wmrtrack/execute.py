@@ -59,8 +59,10 @@ def _shipped(fn, tasks, threads: int):
     recorded = records()
     if not recorded:
         return partial(fn, threads=threads), list(tasks)
-    return (partial(run_task, recorded, fn, threads=threads),
-            [(pickle.dumps(tuple(args), protocol=pickle.HIGHEST_PROTOCOL),) for args in tasks])
+    return (
+        partial(run_task, recorded, fn, threads=threads),
+        [(pickle.dumps(tuple(args), protocol=pickle.HIGHEST_PROTOCOL),) for args in tasks],
+    )
 
 
 class Executor:
@@ -150,8 +152,10 @@ class Processes(Executor):
                         except BrokenProcessPool:
                             broke[i] += 1
                             if broke[i] >= ATTEMPTS:
-                                raise RuntimeError(f"worker processes died {ATTEMPTS} times while "
-                                                   f"task {i} was running or waiting") from None
+                                raise RuntimeError(
+                                    f"worker processes died {ATTEMPTS} times while "
+                                    f"task {i} was running or waiting"
+                                ) from None
                             continue
                         todo.discard(i)
                         done += 1
@@ -216,8 +220,13 @@ class Dask(Executor):
 
         from distributed import Client, LocalCluster
 
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
         return cls(Client(cluster), cluster, own=True)
 
     @classmethod
@@ -228,17 +237,20 @@ class Dask(Executor):
         try:
             client = Client(address, timeout=f"{CONNECT_TIMEOUT}s")
         except ValueError as err:  # not an address
-            raise ExecutorError([f"--scheduler {address}: not a scheduler address ({err}); "
-                                 "e.g. tcp://host:8786"]) from None
+            raise ExecutorError(
+                [f"--scheduler {address}: not a scheduler address ({err}); e.g. tcp://host:8786"]
+            ) from None
         except (OSError, TimeoutError) as err:
-            raise ExecutorError([f"--scheduler {address}: cannot reach the scheduler "
-                                 f"({type(err).__name__}: {err})"]) from None
+            raise ExecutorError(
+                [f"--scheduler {address}: cannot reach the scheduler ({type(err).__name__}: {err})"]
+            ) from None
         try:
             client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError):
             client.close()
-            raise ExecutorError([f"--scheduler {address}: no worker joined the scheduler within "
-                                 f"{CONNECT_TIMEOUT:g} s"]) from None
+            raise ExecutorError(
+                [f"--scheduler {address}: no worker joined the scheduler within {CONNECT_TIMEOUT:g} s"]
+            ) from None
         return cls(client, own=True)
 
     @property
@@ -252,8 +264,11 @@ class Dask(Executor):
     def _check_workers(self) -> None:
         mine = versions()
         theirs = self.client.run(_worker_versions)
-        bad = [f"{addr} has " + ", ".join(f"{k} {v[k]}" for k in mine if v.get(k) != mine[k])
-               for addr, v in sorted(theirs.items()) if any(v.get(k) != mine[k] for k in mine)]
+        bad = [
+            f"{addr} has " + ", ".join(f"{k} {v[k]}" for k in mine if v.get(k) != mine[k])
+            for addr, v in sorted(theirs.items())
+            if any(v.get(k) != mine[k] for k in mine)
+        ]
         if bad:
             self.close()
             here = ", ".join(f"{k} {v}" for k, v in mine.items())
@@ -307,8 +322,9 @@ class Dask(Executor):
             self.cluster = None
 
 
-def make_executor(threads: int | None = None, workers: int | None = None,
-                  dask_local: int | None = None, scheduler=None) -> Executor:
+def make_executor(
+    threads: int | None = None, workers: int | None = None, dask_local: int | None = None, scheduler=None
+) -> Executor:
     """The executor the options name (at most one): in-process ``threads`` (the
     default, every core), ``workers`` local processes, a LocalCluster of
     ``dask_local`` processes, or ``scheduler``: an address or a ``distributed.Client``."""

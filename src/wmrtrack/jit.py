@@ -125,5 +125,6 @@ def njit(fn=None, *, pure: bool = False, **options):
         return lambda f: njit(f, pure=pure, **options)
     if callable(fn) or (isinstance(fn, str) and ":" in fn):
         return LazyKernel(fn, options, pure)
-    raise TypeError("njit: a function or \"module:name\"; give the options by keyword "
-                    "(signatures are not supported)")
+    raise TypeError(
+        'njit: a function or "module:name"; give the options by keyword (signatures are not supported)'
+    )

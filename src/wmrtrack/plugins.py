@@ -41,9 +41,11 @@ GROUP = "wmrtrack.plugins"
 ENV = "WMRTRACK_PLUGINS"
 """Environment variable: plugins to load, separated by ``os.pathsep``."""
 
-HOW_TO_REGISTER = (f"a type of your own comes from a plugin that registers it: --plugin mylaw.py "
-                   f"on the command, ${ENV}, or an installed package's {GROUP!r} entry point "
-                   "(docs/plugins.md)")
+HOW_TO_REGISTER = (
+    f"a type of your own comes from a plugin that registers it: --plugin mylaw.py "
+    f"on the command, ${ENV}, or an installed package's {GROUP!r} entry point "
+    "(docs/plugins.md)"
+)
 """What a message about an unknown type adds, to say how to register one."""
 
 
@@ -127,8 +129,12 @@ def load_plugin(given: str) -> Plugin:
         path = path.resolve()
         name = path.stem
         if not name.isidentifier():
-            raise PluginError([f"plugin {given}: {name!r} is not a module name; name the file "
-                               "like a Python module (letters, digits, _)"])
+            raise PluginError(
+                [
+                    f"plugin {given}: {name!r} is not a module name; name the file "
+                    "like a Python module (letters, digits, _)"
+                ]
+            )
         try:
             source = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as err:
@@ -139,8 +145,12 @@ def load_plugin(given: str) -> Plugin:
         else:
             where = _found_elsewhere(name)
         if where is not False and (where is None or Path(where).resolve() != path):
-            raise PluginError([f"plugin {given}: the module name {name!r} is taken by "
-                               f"{where or 'a built-in module'}; rename the file"])
+            raise PluginError(
+                [
+                    f"plugin {given}: the module name {name!r} is taken by "
+                    f"{where or 'a built-in module'}; rename the file"
+                ]
+            )
         if held is None:
             _exec_file(name, path, given)
         plugin = Plugin(given, name, str(path), source)

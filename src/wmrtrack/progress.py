@@ -19,8 +19,9 @@ __all__ = ["progress_bar", "ProgressBar"]
 class ProgressBar:
     """Callable ``bar(done, total)``; call :meth:`close` when the work ends."""
 
-    def __init__(self, label: str = "", enabled: bool | None = None, delay: float = 2.0,
-                 stream=None, width: int = 30):
+    def __init__(
+        self, label: str = "", enabled: bool | None = None, delay: float = 2.0, stream=None, width: int = 30
+    ):
         self.stream = stream or sys.stderr
         if enabled is None:
             isatty = getattr(self.stream, "isatty", None)

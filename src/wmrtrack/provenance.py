@@ -38,12 +38,19 @@ def environment() -> dict[str, str]:
     """``{"wmrtrack", "numba", "numpy", "python", "cpu"}`` of this process."""
     from wmrtrack import __version__
 
-    return {"wmrtrack": __version__, "numba": _version("numba"), "numpy": _version("numpy"),
-            "python": platform.python_version(), "cpu": cpu()}
+    return {
+        "wmrtrack": __version__,
+        "numba": _version("numba"),
+        "numpy": _version("numpy"),
+        "python": platform.python_version(),
+        "cpu": cpu(),
+    }
 
 
 def one_line(env: dict | None = None) -> str:
     """The environment as one line, e.g. for a comment at the top of a text file."""
     env = env or environment()
-    return (f"wmrtrack {env['wmrtrack']}, numba {env['numba']}, numpy {env['numpy']}, "
-            f"python {env['python']}, cpu {env['cpu']}")
+    return (
+        f"wmrtrack {env['wmrtrack']}, numba {env['numba']}, numpy {env['numpy']}, "
+        f"python {env['python']}, cpu {env['cpu']}"
+    )

@@ -47,8 +47,14 @@ class TimeBase:
     def of(cls, simulation) -> "TimeBase":
         """The time base of a scenario's ``[simulation]`` table."""
         s = simulation
-        return cls(float(s.dt), int(s.n_steps), int(s.hold), int(s.record_every),
-                   float(s.t_settle), float(s.settle_tolerance))
+        return cls(
+            float(s.dt),
+            int(s.n_steps),
+            int(s.hold),
+            int(s.record_every),
+            float(s.t_settle),
+            float(s.settle_tolerance),
+        )
 
 
 @dataclass
@@ -76,9 +82,15 @@ class Batch:
     def __getitem__(self, index) -> "Batch":
         if not isinstance(index, slice):
             index = slice(index, index + 1)
-        return Batch(self.time, self.ref, self.X0[index], {k: t[index] for k, t in self.tables.items()},
-                     dict(self.components), {k: c[index] for k, c in self.codes.items()},
-                     self.scenarios[index] if self.scenarios else [])
+        return Batch(
+            self.time,
+            self.ref,
+            self.X0[index],
+            {k: t[index] for k, t in self.tables.items()},
+            dict(self.components),
+            {k: c[index] for k, c in self.codes.items()},
+            self.scenarios[index] if self.scenarios else [],
+        )
 
     @classmethod
     def from_scenario(cls, scenario, stream: int = 0, reference=None) -> "Batch":
@@ -138,8 +150,7 @@ class Batch:
             kept.append((sc if vel is sc.velocity else sc.replace(velocity=vel), stream))
         if not kept:
             return None, errors
-        tables = {k: np.array(rows[k]) if len({r.shape for r in rows[k]}) == 1 else rows[k]
-                  for k in KINDS}
+        tables = {k: np.array(rows[k]) if len({r.shape for r in rows[k]}) == 1 else rows[k] for k in KINDS}
         streams = np.array([s for _, s in kept], dtype=np.float64)
         components, codes = {}, {}
         for kind in KINDS:
@@ -170,8 +181,9 @@ class Batch:
 
     def kernel(self):
         """The compiled kernel of this batch's components."""
-        return kernel_for(*(self.components[k] if len(self.components[k]) > 1 else self.components[k][0]
-                            for k in KINDS))
+        return kernel_for(
+            *(self.components[k] if len(self.components[k]) > 1 else self.components[k][0] for k in KINDS)
+        )
 
 
 def kernel_of(scenario):
@@ -199,9 +211,24 @@ def concat(batches) -> Batch:
         rows = [r for b in batches for r in b.tables[kind]]
         tables[kind] = np.array(rows) if len({len(r) for r in rows}) == 1 else rows
         if len(funcs) > 1:
-            codes[kind] = np.concatenate([
-                np.array([funcs.index(b.components[kind][c]) for c in
-                          b.codes.get(kind, np.zeros(len(b), dtype=np.int64))], dtype=np.int64)
-                for b in batches])
-    return Batch(first.time, first.ref, np.concatenate([b.X0 for b in batches]), tables, components,
-                 codes, [s for b in batches for s in b.scenarios])
+            codes[kind] = np.concatenate(
+                [
+                    np.array(
+                        [
+                            funcs.index(b.components[kind][c])
+                            for c in b.codes.get(kind, np.zeros(len(b), dtype=np.int64))
+                        ],
+                        dtype=np.int64,
+                    )
+                    for b in batches
+                ]
+            )
+    return Batch(
+        first.time,
+        first.ref,
+        np.concatenate([b.X0 for b in batches]),
+        tables,
+        components,
+        codes,
+        [s for b in batches for s in b.scenarios],
+    )

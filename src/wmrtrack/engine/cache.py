@@ -33,8 +33,7 @@ def kernel_cache_dir() -> Path:
     ``$XDG_CACHE_HOME/wmrtrack/kernels``, else ``~/.cache/wmrtrack/kernels``."""
     root = os.environ.get("WMRTRACK_CACHE_DIR")
     if not root:
-        root = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"),
-                            "wmrtrack")
+        root = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "wmrtrack")
     return Path(root) / "kernels"
 
 
@@ -63,8 +62,9 @@ def _private(folder: Path) -> bool:
             st = os.lstat(f)
             if not stat.S_ISDIR(st.st_mode):
                 return False
-            if hasattr(os, "getuid") and (st.st_uid != os.getuid()
-                                          or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)):
+            if hasattr(os, "getuid") and (
+                st.st_uid != os.getuid() or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+            ):
                 return False
     except OSError:
         return False
@@ -83,8 +83,10 @@ def writable_kernel_dir() -> Path:
         used = fallback_kernel_dir()
         if not _private(used):
             used = Path(tempfile.mkdtemp(prefix="wmrtrack-kernels-"))
-        print(f"wmrtrack: the kernel cache folder {folder} cannot be written; using {used} "
-              "instead", file=sys.stderr)
+        print(
+            f"wmrtrack: the kernel cache folder {folder} cannot be written; using {used} instead",
+            file=sys.stderr,
+        )
     _RESOLVED[key] = used
     return used
 

@@ -5,26 +5,50 @@ from __future__ import annotations
 STATE = ("x", "y", "theta", "v", "omega", "z1", "z2")
 NX = len(STATE)
 CHANNELS = (
-    "t", "x", "y", "theta", "v", "omega",
-    "x_d", "y_d", "theta_d", "v_d", "omega_d",
-    "e1", "e2", "e3", "v_c", "omega_c", "v_c_dot", "omega_c_dot",
-    "v_e", "omega_e", "s1", "s2", "z1", "z2", "u1", "u2", "tau_l", "tau_r",
+    "t",
+    "x",
+    "y",
+    "theta",
+    "v",
+    "omega",
+    "x_d",
+    "y_d",
+    "theta_d",
+    "v_d",
+    "omega_d",
+    "e1",
+    "e2",
+    "e3",
+    "v_c",
+    "omega_c",
+    "v_c_dot",
+    "omega_c_dot",
+    "v_e",
+    "omega_e",
+    "s1",
+    "s2",
+    "z1",
+    "z2",
+    "u1",
+    "u2",
+    "tau_l",
+    "tau_r",
 )
 
 
 NCH = len(CHANNELS)
 METRICS = (
-    "ise",          # integral of |p|^2 dt, p = (e1, e2) [m^2 s]
-    "iae",          # integral of |p| dt [m s]
-    "itae",         # integral of t |p| dt [m s^2]
-    "sq_after",     # integral of |p|^2 dt for t >= t_settle [m^2 s]
-    "max_after",    # max |p| for t >= t_settle [m]
-    "peak_tau_l",   # max |tau_L| [N m]
-    "peak_tau_r",   # max |tau_R| [N m]
-    "effort",       # integral of tau_L^2 + tau_R^2 dt [N^2 m^2 s]
-    "tv_tau",       # total variation of tau_L plus that of tau_R [N m]
+    "ise",  # integral of |p|^2 dt, p = (e1, e2) [m^2 s]
+    "iae",  # integral of |p| dt [m s]
+    "itae",  # integral of t |p| dt [m s^2]
+    "sq_after",  # integral of |p|^2 dt for t >= t_settle [m^2 s]
+    "max_after",  # max |p| for t >= t_settle [m]
+    "peak_tau_l",  # max |tau_L| [N m]
+    "peak_tau_r",  # max |tau_R| [N m]
+    "effort",  # integral of tau_L^2 + tau_R^2 dt [N^2 m^2 s]
+    "tv_tau",  # total variation of tau_L plus that of tau_R [N m]
     "settling_time",  # last sample time with |p| > settle_tol [s]
-    "n_after",      # number of samples with t >= t_settle
+    "n_after",  # number of samples with t >= t_settle
     "heading_gap",  # smallest | |wrap(theta)| - pi/2 | over the samples (pi/2 if none) [rad]
 )
 

@@ -30,8 +30,14 @@ import numpy as np
 
 from wmrtrack.engine.cache import PACKAGE_DIR, kernel_cache_dir, writable_kernel_dir
 
-__all__ = ["TemplateError", "dispatch_rows", "kernel_cache_dir", "kernel_for", "kernel_is_cached",
-           "load_generated"]
+__all__ = [
+    "TemplateError",
+    "dispatch_rows",
+    "kernel_cache_dir",
+    "kernel_for",
+    "kernel_is_cached",
+    "load_generated",
+]
 
 _KERNELS: dict = {}
 
@@ -59,8 +65,10 @@ def substitute(template: str, block: str, where=None) -> str:
     where = _TEMPLATE if where is None else where
     source, n = _BLOCK.subn(lambda m: block, template)
     if n != 1:
-        raise TemplateError(f"{where}: the kernel template has {n} blocks from {_BEGIN!r} to "
-                            f"{_END!r}; exactly one is needed to put the components in")
+        raise TemplateError(
+            f"{where}: the kernel template has {n} blocks from {_BEGIN!r} to "
+            f"{_END!r}; exactly one is needed to put the components in"
+        )
     return source
 
 
@@ -105,12 +113,13 @@ def _dispatch_source(role: str, names: list[str]) -> str:
     """A component ``role`` calling ``names[k]`` for a robot whose parameter
     row ends with code k (the last law for any other code)."""
     args = DISPATCH_ARGS[role]
-    lines = ['@njit(cache=True, inline="always")', f"def {role}({args}):",
-             "    code = P[i, P.shape[1] - 1]"]
+    lines = ['@njit(cache=True, inline="always")', f"def {role}({args}):", "    code = P[i, P.shape[1] - 1]"]
     for k, name in enumerate(names):
         if k < len(names) - 1:
-            lines += [f"    {'if' if k == 0 else 'elif'} code == {float(k)!r}:",
-                      f"        return {name}({args})"]
+            lines += [
+                f"    {'if' if k == 0 else 'elif'} code == {float(k)!r}:",
+                f"        return {name}({args})",
+            ]
         else:
             lines.append(f"    return {name}({args})")
     return "\n".join(lines) + "\n"
@@ -128,8 +137,11 @@ def _names(comps: dict) -> dict:
 
 
 def _dispatchers(comps: dict) -> str:
-    return "".join("\n\n" + _dispatch_source(role, [f"{role}_law{k}" for k in range(len(comp))])
-                   for role, comp in comps.items() if isinstance(comp, tuple))
+    return "".join(
+        "\n\n" + _dispatch_source(role, [f"{role}_law{k}" for k in range(len(comp))])
+        for role, comp in comps.items()
+        if isinstance(comp, tuple)
+    )
 
 
 def _functions(comps: dict) -> list:
@@ -172,8 +184,10 @@ def _versions() -> str:
 
     from wmrtrack.model.pmath import MATH
 
-    return (f"numba {numba.__version__}, llvmlite {llvmlite.__version__}, numpy {np.__version__}, "
-            f"python {sys.version} {sys.implementation.cache_tag}, math {MATH}")
+    return (
+        f"numba {numba.__version__}, llvmlite {llvmlite.__version__}, numpy {np.__version__}, "
+        f"python {sys.version} {sys.implementation.cache_tag}, math {MATH}"
+    )
 
 
 def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
@@ -211,7 +225,7 @@ def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
     names = _names(comps)
     lines = [_import_line(fn, name) for name, fn in names.items()]
     if all(lines):
-        block = (_BEGIN + "\n" + "\n".join(lines) + "\n" + _dispatchers(comps) + _END + "\n")
+        block = _BEGIN + "\n" + "\n".join(lines) + "\n" + _dispatchers(comps) + _END + "\n"
         source = substitute(template, block)
         salt = "\n".join(_source_digest(fn) for fn in _functions(comps))
         kernel = load_generated("kernel", source, salt).kernel

@@ -111,10 +111,14 @@ def _view(layout):
                 strides = [itemsize, builder.mul(itemsize, n_rows)]
             else:
                 strides = [builder.mul(itemsize, n_cols), itemsize]
-            populate_array(out, data=builder.gep(src.data, [start]),
-                           shape=cgutils.pack_array(builder, [n_rows, n_cols]),
-                           strides=cgutils.pack_array(builder, strides),
-                           itemsize=itemsize, meminfo=None)
+            populate_array(
+                out,
+                data=builder.gep(src.data, [start]),
+                shape=cgutils.pack_array(builder, [n_rows, n_cols]),
+                strides=cgutils.pack_array(builder, strides),
+                itemsize=itemsize,
+                meminfo=None,
+            )
             return out._getvalue()
 
         return retty(arr, off, rows, cols), codegen
@@ -140,10 +144,14 @@ def _stack(size):
             data = cgutils.alloca_once(builder, fty, size=size)
             out = context.make_array(retty)(context, builder)
             itemsize = context.get_constant(types.intp, context.get_abi_sizeof(fty))
-            populate_array(out, data=data,
-                           shape=cgutils.pack_array(builder, [context.get_constant(types.intp, size)]),
-                           strides=cgutils.pack_array(builder, [itemsize]),
-                           itemsize=itemsize, meminfo=None)
+            populate_array(
+                out,
+                data=data,
+                shape=cgutils.pack_array(builder, [context.get_constant(types.intp, size)]),
+                strides=cgutils.pack_array(builder, [itemsize]),
+                itemsize=itemsize,
+                meminfo=None,
+            )
             return out._getvalue()
 
         return retty(), codegen
@@ -152,8 +160,27 @@ def _stack(size):
 
 
 @njit(inline="always", cache=True, error_model="numpy")
-def evaluate(ref, t, x, y, th, v, w, z1, z2, steer_table, vel_table, plant_table, actuator_table,
-             sensor_table, i, H, j, control_now, hold_outputs):
+def evaluate(
+    ref,
+    t,
+    x,
+    y,
+    th,
+    v,
+    w,
+    z1,
+    z2,
+    steer_table,
+    vel_table,
+    plant_table,
+    actuator_table,
+    sensor_table,
+    i,
+    H,
+    j,
+    control_now,
+    hold_outputs,
+):
     """The closed loop at one state of robot ``i`` of the parameter tables:
     tracking errors, sensor, steering law, then, with ``control_now``, the
     velocity law and the actuator (their outputs kept in row ``j`` of ``H``
@@ -163,8 +190,9 @@ def evaluate(ref, t, x, y, th, v, w, z1, z2, steer_table, vel_table, plant_table
     e2 = y - ref[1]
     e3 = wrap(th - ref[2])
     mx, my, mth, mv, mw = sensor(t, x, y, th, v, w, sensor_table, i)
-    code, vc, wc, vcd, wcd = steer(ref, mx, my, mth, mv, mw, mx - ref[0], my - ref[1], wrap(mth - ref[2]),
-                                   steer_table, i)
+    code, vc, wc, vcd, wcd = steer(
+        ref, mx, my, mth, mv, mw, mx - ref[0], my - ref[1], wrap(mth - ref[2]), steer_table, i
+    )
     if control_now:
         u1, u2, s1, s2, dz1, dz2 = vel(ref, vc, wc, vcd, wcd, mv, mw, z1, z2, vel_table, i)
         u1, u2, dz1, dz2 = actuator(u1, u2, dz1, dz2, actuator_table, i)
@@ -221,9 +249,31 @@ stack_held = _stack(6)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
-def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, actuator_table,
-           sensor_table, trace_slot, trace_every, band_every, t_settle, settle_tol,
-           X, final, trace, band, metrics, status, fail_t, fail_q):
+def kernel(
+    grid,
+    dt,
+    n_steps,
+    hold,
+    X0,
+    steer_table,
+    vel_table,
+    plant_table,
+    actuator_table,
+    sensor_table,
+    trace_slot,
+    trace_every,
+    band_every,
+    t_settle,
+    settle_tol,
+    X,
+    final,
+    trace,
+    band,
+    metrics,
+    status,
+    fail_t,
+    fail_q,
+):
     """One slice of a batch (:func:`wmrtrack.engine.run.run_batch`), robot by robot.
 
     For each robot its parameter rows are copied to a block on the stack
@@ -315,8 +365,27 @@ def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, act
                     w = sw + a * kw
                     z1 = sz1 + a * kz1
                     z2 = sz2 + a * kz2
-                o = evaluate(ref, ts, x, y, th, v, w, z1, z2, steer_block, vel_block, plant_block,
-                             actuator_block, sensor_block, 0, H, 0, control_now, hold_outputs)
+                o = evaluate(
+                    ref,
+                    ts,
+                    x,
+                    y,
+                    th,
+                    v,
+                    w,
+                    z1,
+                    z2,
+                    steer_block,
+                    vel_block,
+                    plant_block,
+                    actuator_block,
+                    sensor_block,
+                    0,
+                    H,
+                    0,
+                    control_now,
+                    hold_outputs,
+                )
                 ok = stat == OK
                 if ok and o[O_CODE] != 0:
                     stat = SINGULAR
@@ -388,16 +457,34 @@ def kernel(grid, dt, n_steps, hold, X0, steer_table, vel_table, plant_table, act
                     nz1 = sz1 + h6 * (az1 + kz1)
                     nz2 = sz2 + h6 * (az2 + kz2)
                     if ok:
-                        if (abs(nx) <= LIMIT and abs(ny) <= LIMIT and abs(nth) <= LIMIT
-                                and abs(nv) <= LIMIT and abs(nw) <= LIMIT and abs(nz1) <= LIMIT
-                                and abs(nz2) <= LIMIT):
+                        if (
+                            abs(nx) <= LIMIT
+                            and abs(ny) <= LIMIT
+                            and abs(nth) <= LIMIT
+                            and abs(nv) <= LIMIT
+                            and abs(nw) <= LIMIT
+                            and abs(nz1) <= LIMIT
+                            and abs(nz2) <= LIMIT
+                        ):
                             sx, sy, sth, sv, sw, sz1, sz2 = nx, ny, nth, nv, nw, nz1, nz2
                         else:
                             stat = DIVERGED
                             ft = t0 + dt
-                            fq = (0 if not abs(nx) <= LIMIT else 1 if not abs(ny) <= LIMIT
-                                  else 2 if not abs(nth) <= LIMIT else 3 if not abs(nv) <= LIMIT
-                                  else 4 if not abs(nw) <= LIMIT else 5 if not abs(nz1) <= LIMIT else 6)
+                            fq = (
+                                0
+                                if not abs(nx) <= LIMIT
+                                else 1
+                                if not abs(ny) <= LIMIT
+                                else 2
+                                if not abs(nth) <= LIMIT
+                                else 3
+                                if not abs(nv) <= LIMIT
+                                else 4
+                                if not abs(nw) <= LIMIT
+                                else 5
+                                if not abs(nz1) <= LIMIT
+                                else 6
+                            )
             running = stat == OK
             if last:
                 break

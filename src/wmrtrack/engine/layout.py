@@ -45,6 +45,12 @@ def row(lay: type[IntEnum], values: dict | None = None, **kw) -> np.ndarray:
             pass
     missing = [n for n in cols if n not in values]
     unknown = [n for n in values if n not in cols]
-    raise ValueError(f"layout {lay.__name__}: "
-                     + "; ".join(filter(None, [missing and f"missing {', '.join(missing)}",
-                                               unknown and f"unknown {', '.join(unknown)}"])))
+    raise ValueError(
+        f"layout {lay.__name__}: "
+        + "; ".join(
+            filter(
+                None,
+                [missing and f"missing {', '.join(missing)}", unknown and f"unknown {', '.join(unknown)}"],
+            )
+        )
+    )

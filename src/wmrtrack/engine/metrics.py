@@ -23,8 +23,18 @@ import numpy as np
 from wmrtrack.engine.channels import CHANNELS, METRICS
 
 METRIC_NAMES = (
-    "ise", "iae", "itae", "rms_pos_after", "max_pos_after", "settling_time",
-    "peak_tau_l", "peak_tau_r", "peak_torque", "rms_torque", "effort", "chattering",
+    "ise",
+    "iae",
+    "itae",
+    "rms_pos_after",
+    "max_pos_after",
+    "settling_time",
+    "peak_tau_l",
+    "peak_tau_r",
+    "peak_torque",
+    "rms_torque",
+    "effort",
+    "chattering",
 )
 """Metrics of a run:
 

@@ -1,5 +1,4 @@
-"""The result of one run: labelled time series, status, gains, metrics.
-"""
+"""The result of one run: labelled time series, status, gains, metrics."""
 
 from __future__ import annotations
 
@@ -128,20 +127,27 @@ class Result:
         shown = ", ".join(f"{k}={m[k]:.4g}" for k in REPR_METRICS if isinstance(m.get(k), float))
         t = self.t
         span = f"t = {t[0]:g} .. {t[-1]:g} s" if len(t) else "no samples"
-        return (f"<Result {self.status}: {span}, {len(t):,} samples x {len(self.data)} channels"
-                f"{', ' + shown if shown else ''}>")
+        return (
+            f"<Result {self.status}: {span}, {len(t):,} samples x {len(self.data)} channels"
+            f"{', ' + shown if shown else ''}>"
+        )
 
     def __eq__(self, other) -> bool:
         """Same status, scenario, gains, finals, metrics and version, and every
         channel equal bit for bit (any NaN equal to any NaN)."""
         if not isinstance(other, Result):
             return NotImplemented
-        return (self.status == other.status and self.message == other.message
-                and self.scenario == other.scenario and self.version == other.version
-                and all(_same(getattr(self, k), getattr(other, k))
-                        for k in ("gains", "final", "metrics", "extra"))
-                and self.columns == other.columns
-                and all(_bits_equal(self.data[c], other.data[c]) for c in self.columns))
+        return (
+            self.status == other.status
+            and self.message == other.message
+            and self.scenario == other.scenario
+            and self.version == other.version
+            and all(
+                _same(getattr(self, k), getattr(other, k)) for k in ("gains", "final", "metrics", "extra")
+            )
+            and self.columns == other.columns
+            and all(_bits_equal(self.data[c], other.data[c]) for c in self.columns)
+        )
 
     __hash__ = None
 

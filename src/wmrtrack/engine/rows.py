@@ -69,9 +69,16 @@ def resolve_velocity(scenario, ref_row0):
     x, y, th, v, w = scenario.initial.state()
     code, vc, wc, _, _ = scenario.steering.commands(ref_row0, x, y, th, v, w)
     if code != 0:
-        raise ScenarioError([Problem(("velocity",), "[velocity] the gain rule needs the initial velocity "
-                                     "errors, but the steering law is singular at the initial pose; "
-                                     "give k1 and k2")])
+        raise ScenarioError(
+            [
+                Problem(
+                    ("velocity",),
+                    "[velocity] the gain rule needs the initial velocity "
+                    "errors, but the steering law is singular at the initial pose; "
+                    "give k1 and k2",
+                )
+            ]
+        )
     return law.resolve(v - vc, w - wc)
 
 
@@ -116,8 +123,15 @@ def sensor_period(sensor, simulation, where=("sensor",), shown=None) -> float:
     period = (sensor.period if sensor else None) or sim.control_period or sim.dt
     m = period / sim.dt
     if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
-        raise ScenarioError([Problem((*where, "period"), f"[{shown or '.'.join(where)}] period = {period} is not "
-                                     f"a whole multiple of [simulation] dt = {sim.dt}")])
+        raise ScenarioError(
+            [
+                Problem(
+                    (*where, "period"),
+                    f"[{shown or '.'.join(where)}] period = {period} is not "
+                    f"a whole multiple of [simulation] dt = {sim.dt}",
+                )
+            ]
+        )
     return period
 
 
@@ -125,11 +139,26 @@ def _sensor_row(sc, ref_row0):
     s = sc.sensor
     period = sensor_period(s, sc.simulation)
     if s is None:
-        return row(sensors.SENSOR, noise_position=0.0, noise_heading=0.0, noise_velocity=0.0,
-                   noise_omega=0.0, period=period, seed=0, stream=0.0)
-    return row(sensors.SENSOR, noise_position=s.noise_position, noise_heading=s.noise_heading,
-               noise_velocity=s.noise_velocity, noise_omega=s.noise_omega, period=period,
-               seed=s.seed, stream=0.0)
+        return row(
+            sensors.SENSOR,
+            noise_position=0.0,
+            noise_heading=0.0,
+            noise_velocity=0.0,
+            noise_omega=0.0,
+            period=period,
+            seed=0,
+            stream=0.0,
+        )
+    return row(
+        sensors.SENSOR,
+        noise_position=s.noise_position,
+        noise_heading=s.noise_heading,
+        noise_velocity=s.noise_velocity,
+        noise_omega=s.noise_omega,
+        period=period,
+        seed=s.seed,
+        stream=0.0,
+    )
 
 
 def _velocity_reads(sc):
@@ -137,17 +166,25 @@ def _velocity_reads(sc):
 
 
 BUILDERS: dict[str, RowBuilder] = {
-    "steering": RowBuilder(lambda sc: ("steering",), lambda sc, r0: sc.steering.params_row(),
-                           lambda sc: type(sc.steering).kernel),
-    "velocity": RowBuilder(_velocity_reads,
-                           lambda sc, r0: resolve_velocity(sc, r0).params_row(sc.robot),
-                           lambda sc: type(sc.velocity).kernel),
-    "plant": RowBuilder(lambda sc: ("robot", "plant", "friction", "disturbance"), _plant_row,
-                        lambda sc: PROMOTE["plant"][sc.friction is not None or sc.disturbance is not None]),
-    "actuator": RowBuilder(lambda sc: ("actuator",), _actuator_row,
-                           lambda sc: PROMOTE["actuator"][sc.actuator is not None]),
-    "sensor": RowBuilder(lambda sc: ("sensor", "simulation"), _sensor_row,
-                         lambda sc: PROMOTE["sensor"][sc.sensor is not None]),
+    "steering": RowBuilder(
+        lambda sc: ("steering",), lambda sc, r0: sc.steering.params_row(), lambda sc: type(sc.steering).kernel
+    ),
+    "velocity": RowBuilder(
+        _velocity_reads,
+        lambda sc, r0: resolve_velocity(sc, r0).params_row(sc.robot),
+        lambda sc: type(sc.velocity).kernel,
+    ),
+    "plant": RowBuilder(
+        lambda sc: ("robot", "plant", "friction", "disturbance"),
+        _plant_row,
+        lambda sc: PROMOTE["plant"][sc.friction is not None or sc.disturbance is not None],
+    ),
+    "actuator": RowBuilder(
+        lambda sc: ("actuator",), _actuator_row, lambda sc: PROMOTE["actuator"][sc.actuator is not None]
+    ),
+    "sensor": RowBuilder(
+        lambda sc: ("sensor", "simulation"), _sensor_row, lambda sc: PROMOTE["sensor"][sc.sensor is not None]
+    ),
 }
 """One builder per kind of :data:`KINDS`."""
 

@@ -119,8 +119,18 @@ def _split(N: int, pieces: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
-def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, threads=None,
-              pieces=None, progress=None, kernel=None) -> BatchOutput:
+def run_batch(
+    batch,
+    *,
+    traced=(0,),
+    trace_every=None,
+    band_every=0,
+    chunk=64,
+    threads=None,
+    pieces=None,
+    progress=None,
+    kernel=None,
+) -> BatchOutput:
     """Run a :class:`~wmrtrack.engine.batch.Batch` of N robots.
 
     ``traced`` lists the robots whose full ``CHANNELS`` time series is kept,
@@ -142,8 +152,10 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
     X0 = np.ascontiguousarray(batch.X0, dtype=np.float64)
     N = X0.shape[0]
     # one row per robot of each kind's table, in the kernel's argument order (rows.KINDS)
-    params = [np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
-              for P in (np.atleast_2d(tables[k]) for k in KINDS)]
+    params = [
+        np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
+        for P in (np.atleast_2d(tables[k]) for k in KINDS)
+    ]
     traced = np.asarray(traced, dtype=np.int64)
     slot = np.full(N, -1, dtype=np.int64)
     slot[traced] = np.arange(len(traced))
@@ -164,15 +176,33 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
 
     for kind, P in zip(KINDS, params):
         if P.shape[1] > PARAM_SLOTS:
-            raise ValueError(f"the {kind} parameter table has {P.shape[1]} columns; "
-                             f"the kernel holds at most {PARAM_SLOTS}")
+            raise ValueError(
+                f"the {kind} parameter table has {P.shape[1]} columns; the kernel holds at most {PARAM_SLOTS}"
+            )
 
     def run(bounds):
         a, b = bounds
-        kernel(grid, float(dt), int(n_steps), int(hold), X0[a:b], *(P[a:b] for P in params),
-               slot[a:b], int(trace_every), int(max(band_every, 1)), float(t_settle),
-               float(settle_tol), X[a:b], final[a:b], trace, band[a:b], metrics[a:b],
-               status[a:b], fail_t[a:b], fail_q[a:b])
+        kernel(
+            grid,
+            float(dt),
+            int(n_steps),
+            int(hold),
+            X0[a:b],
+            *(P[a:b] for P in params),
+            slot[a:b],
+            int(trace_every),
+            int(max(band_every, 1)),
+            float(t_settle),
+            float(settle_tol),
+            X[a:b],
+            final[a:b],
+            trace,
+            band[a:b],
+            metrics[a:b],
+            status[a:b],
+            fail_t[a:b],
+            fail_q[a:b],
+        )
         return b - a
 
     parts = _split(N, pieces)

@@ -37,8 +37,18 @@ torques equal the engine's only where both use the same libm) rather than
 refused.  The package's components use the portable math
 (:mod:`wmrtrack.model.pmath`); a component calling libm is refused."""
 
-FILES = ("wmrtrack_controller.h", "wmrtrack_controller.c", "example_loop.c", "check_vectors.c",
-         "m4_startup.c", "m4_mps2_an386.ld", "Makefile", "README.md", "vectors.h", "vectors.csv")
+FILES = (
+    "wmrtrack_controller.h",
+    "wmrtrack_controller.c",
+    "example_loop.c",
+    "check_vectors.c",
+    "m4_startup.c",
+    "m4_mps2_an386.ld",
+    "Makefile",
+    "README.md",
+    "vectors.h",
+    "vectors.csv",
+)
 
 N_VECTORS = 400
 
@@ -69,8 +79,9 @@ def _hexes(values) -> str:
     return ", ".join(float(v).hex() if np.isfinite(v) else c_float(v) for v in values)
 
 
-def export_c(scenario, out, *, force: bool = False, reference=None, n_vectors: int = N_VECTORS,
-             protect=()) -> Path:
+def export_c(
+    scenario, out, *, force: bool = False, reference=None, n_vectors: int = N_VECTORS, protect=()
+) -> Path:
     """Write the C99 folder of ``scenario``'s controller to ``out`` (whole or not
     at all; ``force`` replaces an earlier folder).  ``scenario``: a Scenario or
     the path of a scenario file.  A ``reference`` given as a Python object, or a
@@ -94,8 +105,10 @@ def _portable_math() -> None:
     from wmrtrack.model import pmath
 
     if getattr(pmath, "MATH", "portable") != "portable":
-        raise ExportError("WMRTRACK_MATH=libm: the portable math is replaced by libm's in this "
-                          "process, and libm has no portable C form; unset WMRTRACK_MATH to export")
+        raise ExportError(
+            "WMRTRACK_MATH=libm: the portable math is replaced by libm's in this "
+            "process, and libm has no portable C form; unset WMRTRACK_MATH to export"
+        )
 
 
 def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dict:
@@ -105,24 +118,32 @@ def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dic
     from wmrtrack.runtime import Controller
 
     if reference is not None:
-        raise ExportError("reference: a reference given as a Python object cannot be exported "
-                          "(give it in the scenario's [reference] table)")
+        raise ExportError(
+            "reference: a reference given as a Python object cannot be exported "
+            "(give it in the scenario's [reference] table)"
+        )
     ctl = Controller.from_scenario(scenario)
     files, fmt = controller_sources(scenario, controller=ctl)
     vec = vectors(scenario, n_vectors, controller=ctl)
     x0, y0, th0, v0, w0 = scenario.initial.state()
-    files.update({
-        "example_loop.c": (templates.EXAMPLE.replace("{x0}", c_float(x0)).replace("{y0}", c_float(y0))
-                           .replace("{theta0}", c_float(th0)).replace("{v0}", c_float(v0))
-                           .replace("{omega0}", c_float(w0))),
-        "check_vectors.c": templates.CHECK,
-        "m4_startup.c": templates.M4_STARTUP,
-        "m4_mps2_an386.ld": templates.M4_LD,
-        "Makefile": templates.MAKEFILE.format(version=__version__),
-        "README.md": templates.README.format(n_vectors=len(vec), **fmt),
-        "vectors.h": _vectors_h(vec),
-        "vectors.csv": _vectors_csv(vec),
-    })
+    files.update(
+        {
+            "example_loop.c": (
+                templates.EXAMPLE.replace("{x0}", c_float(x0))
+                .replace("{y0}", c_float(y0))
+                .replace("{theta0}", c_float(th0))
+                .replace("{v0}", c_float(v0))
+                .replace("{omega0}", c_float(w0))
+            ),
+            "check_vectors.c": templates.CHECK,
+            "m4_startup.c": templates.M4_STARTUP,
+            "m4_mps2_an386.ld": templates.M4_LD,
+            "Makefile": templates.MAKEFILE.format(version=__version__),
+            "README.md": templates.README.format(n_vectors=len(vec), **fmt),
+            "vectors.h": _vectors_h(vec),
+            "vectors.csv": _vectors_csv(vec),
+        }
+    )
     return files
 
 
@@ -137,13 +158,17 @@ def controller_sources(scenario, *, reference=None, controller=None):
     from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 
     if reference is not None:
-        raise ExportError("reference: a reference given as a Python object cannot be exported "
-                          "(give it in the scenario's [reference] table)")
+        raise ExportError(
+            "reference: a reference given as a Python object cannot be exported "
+            "(give it in the scenario's [reference] table)"
+        )
     _portable_math()
     built = scenario.reference.build()
     if not isinstance(built, (ParametricReference, WaypointReference)):
-        raise ExportError(f"[reference] type = {scenario.reference.type!r}: no C form for "
-                          f"{type(built).__name__} (expression paths and waypoints export)")
+        raise ExportError(
+            f"[reference] type = {scenario.reference.type!r}: no C form for "
+            f"{type(built).__name__} (expression paths and waypoints export)"
+        )
     ctl = Controller.from_scenario(scenario) if controller is None else controller
     comps = _components(scenario)
     tr = Translator(libm=ALLOW_LIBM)
@@ -156,8 +181,14 @@ def controller_sources(scenario, *, reference=None, controller=None):
         name = f"WMR_{kind.upper()}_TABLE"
         py = getattr(comp, "py_func", comp)
         layout = _layout_of(scenario, kind)
-        tables.append(_table(name, table, f"{kind}: {py.__module__}.{py.__qualname__}"
-                             + (f"; columns {_columns(layout)}" if layout is not None else "")))
+        tables.append(
+            _table(
+                name,
+                table,
+                f"{kind}: {py.__module__}.{py.__qualname__}"
+                + (f"; columns {_columns(layout)}" if layout is not None else ""),
+            )
+        )
         table_args.append(f"        {name}, 1, {table.shape[1]},")
     ref_data = ""
     ref_locals = ""
@@ -168,42 +199,68 @@ def controller_sources(scenario, *, reference=None, controller=None):
     else:
         knots, coefs, degrees, shape, work, d = ctl._ref_args
         ref_fn = tr.function(waypoints_at, WAYPOINT_TYPES)
-        ref_data = "\n".join([
-            _table("WMR_REF_KNOTS", knots, "knots of the spline and of its 3 derivatives"),
-            _table("WMR_REF_COEFS", coefs, f"B-spline coefficients ({coefs.shape[0]}, 2)"),
-            _table("WMR_REF_DEGREES", degrees, "degrees"),
-            _table("WMR_REF_SHAPE", shape, "(knot start, coefficient start, count) per spline; "
-                   "duration; closed"),
-        ])
-        ref_locals = (f"    double work[{work.size}] = {{0}};\n    double d[{d.size}] = {{0}};\n")
-        ref_call = (f"{ref_fn.cname}(t, WMR_REF_KNOTS, {knots.size}, WMR_REF_COEFS, "
-                    f"{coefs.shape[0]}, {coefs.shape[1]}, WMR_REF_DEGREES, {degrees.size}, "
-                    f"WMR_REF_SHAPE, {shape.shape[0]}, {shape.shape[1]}, work, {work.shape[0]}, "
-                    f"{work.shape[1]}, d, {d.size}, c->ref, {REF_WIDTH});")
+        ref_data = "\n".join(
+            [
+                _table("WMR_REF_KNOTS", knots, "knots of the spline and of its 3 derivatives"),
+                _table("WMR_REF_COEFS", coefs, f"B-spline coefficients ({coefs.shape[0]}, 2)"),
+                _table("WMR_REF_DEGREES", degrees, "degrees"),
+                _table(
+                    "WMR_REF_SHAPE",
+                    shape,
+                    "(knot start, coefficient start, count) per spline; duration; closed",
+                ),
+            ]
+        )
+        ref_locals = f"    double work[{work.size}] = {{0}};\n    double d[{d.size}] = {{0}};\n"
+        ref_call = (
+            f"{ref_fn.cname}(t, WMR_REF_KNOTS, {knots.size}, WMR_REF_COEFS, "
+            f"{coefs.shape[0]}, {coefs.shape[1]}, WMR_REF_DEGREES, {degrees.size}, "
+            f"WMR_REF_SHAPE, {shape.shape[0]}, {shape.shape[1]}, work, {work.shape[0]}, "
+            f"{work.shape[1]}, d, {d.size}, c->ref, {REF_WIDTH});"
+        )
         ref_desc = f"waypoints ({len(built.points)} points, quintic spline, de Boor)"
     comp_desc = ", ".join(f"{k} {getattr(comps[k][0], '__qualname__', comps[k][0])}" for k in KINDS)
-    math_note = ("libm's transcendental functions are called where the components call them "
-                 "(math.*): the bits are the C library's." if ALLOW_LIBM and _uses_libm(tr)
-                 else "Transcendental functions: the portable math, translated.")
-    fmt = dict(scenario=_scenario_name(scenario), version=__version__, components=comp_desc,
-               reference=ref_desc, math_note=math_note, ref_width=REF_WIDTH,
-               z_width=len(Z_FIELDS), out_width=len(OUT_FIELDS),
-               dt=c_float(ctl.dt), period=c_float(ctl.period))
+    math_note = (
+        "libm's transcendental functions are called where the components call them "
+        "(math.*): the bits are the C library's."
+        if ALLOW_LIBM and _uses_libm(tr)
+        else "Transcendental functions: the portable math, translated."
+    )
+    fmt = dict(
+        scenario=_scenario_name(scenario),
+        version=__version__,
+        components=comp_desc,
+        reference=ref_desc,
+        math_note=math_note,
+        ref_width=REF_WIDTH,
+        z_width=len(Z_FIELDS),
+        out_width=len(OUT_FIELDS),
+        dt=c_float(ctl.dt),
+        period=c_float(ctl.period),
+    )
     out_macros = "\n".join(f"#define WMR_OUT_{n.upper()} {k}" for k, n in enumerate(OUT_FIELDS))
     z_macros = "\n".join(f"#define WMR_Z_{n.upper()} {k}" for k, n in enumerate(Z_FIELDS))
     header = templates.HEADER.format(out_macros=out_macros, z_macros=z_macros, **fmt)
-    source = templates.SOURCE.format(helpers=tr.helper_source(), tables="\n".join(tables),
-                                     ref_data=ref_data, functions=tr.source(),
-                                     ref_locals=ref_locals, ref_call=ref_call, update=update.cname,
-                                     table_args="\n".join(table_args), **fmt)
+    source = templates.SOURCE.format(
+        helpers=tr.helper_source(),
+        tables="\n".join(tables),
+        ref_data=ref_data,
+        functions=tr.source(),
+        ref_locals=ref_locals,
+        ref_call=ref_call,
+        update=update.cname,
+        table_args="\n".join(table_args),
+        **fmt,
+    )
     return {"wmrtrack_controller.h": header, "wmrtrack_controller.c": source}, fmt
 
 
 def _uses_libm(tr: Translator) -> bool:
     import re
 
-    return any(re.search(r"\b(sin|cos|tan|atan2?|exp|log|tanh|sinh|cosh|pow|hypot)\(", f.code)
-               for f in tr.order)
+    return any(
+        re.search(r"\b(sin|cos|tan|atan2?|exp|log|tanh|sinh|cosh|pow|hypot)\(", f.code) for f in tr.order
+    )
 
 
 def _scenario_name(scenario) -> str:
@@ -261,11 +318,16 @@ def vectors(scenario, n: int = N_VECTORS, controller=None) -> np.ndarray:
 
 
 def _vectors_h(vec: np.ndarray) -> str:
-    lines = ["/* vectors.h: inputs (t, x, y, theta, v, omega) and the engine's outputs",
-             " * (tau_l, tau_r, code) along one closed-loop run, exported by wmrtrack. */",
-             "#ifndef WMRTRACK_VECTORS_H", "#define WMRTRACK_VECTORS_H", "",
-             f"#define WMR_N_VECTORS {len(vec)}", "",
-             "static const double wmr_vectors[WMR_N_VECTORS][9] = {"]
+    lines = [
+        "/* vectors.h: inputs (t, x, y, theta, v, omega) and the engine's outputs",
+        " * (tau_l, tau_r, code) along one closed-loop run, exported by wmrtrack. */",
+        "#ifndef WMRTRACK_VECTORS_H",
+        "#define WMRTRACK_VECTORS_H",
+        "",
+        f"#define WMR_N_VECTORS {len(vec)}",
+        "",
+        "static const double wmr_vectors[WMR_N_VECTORS][9] = {",
+    ]
     lines += [f"    {{{_hexes(row)}}}," for row in vec]
     lines += ["};", "", "#endif", ""]
     return "\n".join(lines)

@@ -107,20 +107,101 @@ def c_float(x: float) -> str:
 
 def c_int(n: int) -> str:
     n = int(n)
-    if -(2 ** 31) < n < 2 ** 31:
+    if -(2**31) < n < 2**31:
         return str(n) if n >= 0 else f"({n})"
     return f"INT64_C({n})" if n >= 0 else f"(INT64_C({n + 1}) - 1)"
 
 
-_C_KEYWORDS = set(["auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void", "volatile", "while", "_Bool", "_Complex", "_Imaginary", "main", "errno", "NAN", "INFINITY"])
+_C_KEYWORDS = set(
+    [
+        "auto",
+        "break",
+        "case",
+        "char",
+        "const",
+        "continue",
+        "default",
+        "do",
+        "double",
+        "else",
+        "enum",
+        "extern",
+        "float",
+        "for",
+        "goto",
+        "if",
+        "inline",
+        "int",
+        "long",
+        "register",
+        "restrict",
+        "return",
+        "short",
+        "signed",
+        "sizeof",
+        "static",
+        "struct",
+        "switch",
+        "typedef",
+        "union",
+        "unsigned",
+        "void",
+        "volatile",
+        "while",
+        "_Bool",
+        "_Complex",
+        "_Imaginary",
+        "main",
+        "errno",
+        "NAN",
+        "INFINITY",
+    ]
+)
 
 # math functions that are correctly rounded or exact in IEEE-754 / C99 (same bits everywhere)
-_EXACT_MATH = {"sqrt": "sqrt", "floor": None, "ceil": None, "fabs": "fabs", "trunc": None,
-               "ldexp": None, "frexp": None, "copysign": "copysign", "isnan": None, "isinf": None,
-               "isfinite": None, "fmod": "fmod"}
-_LIBM = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "expm1", "log", "log1p",
-         "log10", "log2", "pow", "sinh", "cosh", "tanh", "asinh", "acosh", "atanh", "hypot", "erf",
-         "erfc", "gamma", "lgamma", "cbrt", "exp2"}
+_EXACT_MATH = {
+    "sqrt": "sqrt",
+    "floor": None,
+    "ceil": None,
+    "fabs": "fabs",
+    "trunc": None,
+    "ldexp": None,
+    "frexp": None,
+    "copysign": "copysign",
+    "isnan": None,
+    "isinf": None,
+    "isfinite": None,
+    "fmod": "fmod",
+}
+_LIBM = {
+    "sin",
+    "cos",
+    "tan",
+    "asin",
+    "acos",
+    "atan",
+    "atan2",
+    "exp",
+    "expm1",
+    "log",
+    "log1p",
+    "log10",
+    "log2",
+    "pow",
+    "sinh",
+    "cosh",
+    "tanh",
+    "asinh",
+    "acosh",
+    "atanh",
+    "hypot",
+    "erf",
+    "erfc",
+    "gamma",
+    "lgamma",
+    "cbrt",
+    "exp2",
+}
 
 
 class Value:
@@ -243,8 +324,7 @@ class Translator:
 
     def _err(self, ctx, node, what):
         line = ctx.firstline + (getattr(node, "lineno", 1) - 1)
-        return ExportError(f"{ctx.filename}:{line}: cannot export {what} "
-                           f"(in {ctx.fn.py.__qualname__})")
+        return ExportError(f"{ctx.filename}:{line}: cannot export {what} (in {ctx.fn.py.__qualname__})")
 
     # ---- signature ----
     def _cparams(self, f: Function):
@@ -280,8 +360,9 @@ class Translator:
             raise self._error(py, tree, "a closure (a function defined inside a function)")
         params = [a.arg for a in tree.args.args]
         if len(params) != len(f.argtypes):
-            raise self._error(py, tree, f"a call with {len(f.argtypes)} arguments of a function of "
-                              f"{len(params)}")
+            raise self._error(
+                py, tree, f"a call with {len(f.argtypes)} arguments of a function of {len(params)}"
+            )
         ctx = _Ctx(f, tree, filename, firstline, py.__globals__, dict(zip(params, f.argtypes)))
         # types of the locals: iterate to a fixed point
         ctx.vars = dict(ctx.params)
@@ -317,8 +398,7 @@ class Translator:
         # every local and parameter "used": a translation may leave some unread
         used = [n for _, n in locals_]
         # array parameters whose data is written, directly or by a callee
-        head = (f"/* {_where(py, filename, firstline)}, "
-                f"for ({', '.join(_tname(t) for t in f.argtypes)}) */")
+        head = f"/* {_where(py, filename, firstline)}, for ({', '.join(_tname(t) for t in f.argtypes)}) */"
         for n in params:
             t = ctx.params[n]
             used.append(_cvar(n))
@@ -423,8 +503,12 @@ class Translator:
 
     def _block(self, ctx, body):
         for k, st in enumerate(body):
-            if k == 0 and isinstance(st, ast.Expr) and isinstance(st.value, ast.Constant) \
-                    and isinstance(st.value.value, str):
+            if (
+                k == 0
+                and isinstance(st, ast.Expr)
+                and isinstance(st.value, ast.Constant)
+                and isinstance(st.value.value, str)
+            ):
                 continue  # docstring
             self._stmt(ctx, st)
 
@@ -435,8 +519,11 @@ class Translator:
                 tmp = self._temp(ctx, value.type)
                 self._emit(ctx, f"{tmp} = {value.code};")
                 value = Value(tmp, value.type)
-            elif isinstance(value.type, Tup) and value.pure and (
-                    len(st.targets) > 1 or isinstance(st.targets[0], ast.Tuple)):
+            elif (
+                isinstance(value.type, Tup)
+                and value.pure
+                and (len(st.targets) > 1 or isinstance(st.targets[0], ast.Tuple))
+            ):
                 value = self._materialise(ctx, value)  # a, b = b, a: all read before any is written
             for tgt in st.targets:
                 self._assign(ctx, tgt, value, st)
@@ -551,8 +638,14 @@ class Translator:
         if not isinstance(st.target, ast.Name):
             raise self._err(ctx, st, "a for loop over a tuple target")
         it = st.iter
-        if not (isinstance(it, ast.Call) and isinstance(it.func, ast.Name) and it.func.id == "range"
-                and self._lookup(ctx, "range", it) is range and not it.keywords and 1 <= len(it.args) <= 3):
+        if not (
+            isinstance(it, ast.Call)
+            and isinstance(it.func, ast.Name)
+            and it.func.id == "range"
+            and self._lookup(ctx, "range", it) is range
+            and not it.keywords
+            and 1 <= len(it.args) <= 3
+        ):
             raise self._err(ctx, st, "a for loop not over range(...)")
         args = [self._expr(ctx, a) for a in it.args]
         for a in args:
@@ -651,8 +744,7 @@ class Translator:
                 if isinstance(t, Tup):
                     return Value([f"{_cvar(node.id)}__{k}" for k in range(len(t))], t)
                 if isinstance(t, Arr):
-                    return Value(_cvar(node.id), t,
-                                 [f"{_cvar(node.id)}__n{k}" for k in range(t.ndim)])
+                    return Value(_cvar(node.id), t, [f"{_cvar(node.id)}__n{k}" for k in range(t.ndim)])
                 return Value(_cvar(node.id), t)
             if infer and self._assigned_later(ctx, node.id):
                 raise _Unknown
@@ -707,8 +799,9 @@ class Translator:
 
     def _assigned_later(self, ctx, name):
         if ctx.stored is None:
-            ctx.stored = {n.id for n in ast.walk(ctx.tree)
-                          if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
+            ctx.stored = {
+                n.id for n in ast.walk(ctx.tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)
+            }
         return name in ctx.stored
 
     def _scalar(self, ctx, v, node):
@@ -748,8 +841,16 @@ class Translator:
             return Value(f"wmr__{name}({a.code}, {b.code})", I)
         if isinstance(op, ast.Div):
             return Value(f"({_cast(a.code, a.type, F)} / {_cast(b.code, b.type, F)})", F)
-        sym = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.BitAnd: "&", ast.BitOr: "|",
-               ast.BitXor: "^", ast.LShift: "<<", ast.RShift: ">>"}.get(type(op))
+        sym = {
+            ast.Add: "+",
+            ast.Sub: "-",
+            ast.Mult: "*",
+            ast.BitAnd: "&",
+            ast.BitOr: "|",
+            ast.BitXor: "^",
+            ast.LShift: "<<",
+            ast.RShift: ">>",
+        }.get(type(op))
         if sym is None:
             raise self._err(ctx, node, f"the operator {type(op).__name__}")
         return Value(f"({_cast(a.code, a.type, t)} {sym} {_cast(b.code, b.type, t)})", t)
@@ -786,8 +887,9 @@ class Translator:
             a, b = vals[k], vals[k + 1]
             self._scalar(ctx, a, node)
             self._scalar(ctx, b, node)
-            sym = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==",
-                   ast.NotEq: "!="}.get(type(op))
+            sym = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}.get(
+                type(op)
+            )
             if sym is None:
                 raise self._err(ctx, node, f"the comparison {type(op).__name__}")
             t = unify(a.type, b.type)
@@ -996,8 +1098,12 @@ class Translator:
             return Value(f"{_EXACT_MATH[name]}({', '.join(fa)})", F)
         if name in _LIBM:
             if not self.libm:
-                raise self._err(ctx, node, f"math.{name} (libm: its bits depend on the C library "
-                                "and the CPU; use wmrtrack.model.pmath.{name})".replace("{name}", name))
+                raise self._err(
+                    ctx,
+                    node,
+                    f"math.{name} (libm: its bits depend on the C library "
+                    "and the CPU; use wmrtrack.model.pmath.{name})".replace("{name}", name),
+                )
             return Value(f"{name}({', '.join(fa)})", F)
         raise self._err(ctx, node, f"math.{name}")
 
@@ -1014,32 +1120,46 @@ _HELPERS = {
     "maxf": "static double wmr__maxf(double a, double b) { return b > a ? b : a; }",
     "mini": "static int64_t wmr__mini(int64_t a, int64_t b) { return b < a ? b : a; }",
     "maxi": "static int64_t wmr__maxi(int64_t a, int64_t b) { return b > a ? b : a; }",
-    "floordiv": ("static int64_t wmr__floordiv(int64_t a, int64_t b)\n{\n"
-                 "    int64_t q;\n    if (b == 0) return 0; /* numba's error model \"numpy\" */\n"
-                 "    q = a / b;\n    if ((a % b != 0) && ((a < 0) != (b < 0))) q -= 1;\n"
-                 "    return q;\n}"),
-    "mod": ("static int64_t wmr__mod(int64_t a, int64_t b)\n{\n"
-            "    int64_t r;\n    if (b == 0) return 0;\n    r = a % b;\n"
-            "    if (r != 0 && ((r < 0) != (b < 0))) r += b;\n    return r;\n}"),
-    "fmod": ("/* x % y on floats as Python and numba compute it: fmod (exact), then the\n"
-             "   sign of y, and a zero result signed as y */\n"
-             "static double wmr__fmod(double x, double y)\n{\n"
-             "    double m = fmod(x, y);\n"
-             "    if (m != 0.0) {\n        if ((y < 0.0) != (m < 0.0)) m = m + y;\n    } else {\n"
-             "        m = copysign(0.0, y);\n    }\n    return m;\n}"),
-    "toint": ("/* double -> int64 as numba's fptosi runs on x86-64 (out of range or NaN: INT64_MIN) */\n"
-              "static int64_t wmr__toint(double x)\n{\n"
-              "    if (!(x >= -9223372036854775808.0 && x < 9223372036854775808.0)) "
-              "return INT64_MIN;\n    return (int64_t)x;\n}"),
-    "powi": ("static double wmr__powi(double x, int64_t n)\n{\n"
-             "    double r = 1.0;\n    int inv = n < 0;\n    uint64_t e = inv ? (uint64_t)0 - (uint64_t)n "
-             ": (uint64_t)n;\n    while (e) {\n        if (e & 1u) r = r * x;\n        e >>= 1;\n"
-             "        x = x * x;\n    }\n    return inv ? 1.0 / r : r;\n}"),
-    "ldexp": ("static double wmr__ldexp(double x, int64_t n)\n{\n"
-              "    if (n > 100000) n = 100000;\n    if (n < -100000) n = -100000;\n"
-              "    return ldexp(x, (int)n);\n}"),
-    "frexp": ("static void wmr__frexp(double x, double *m, int64_t *e)\n{\n"
-              "    int k = 0;\n    *m = frexp(x, &k);\n    *e = k;\n}"),
+    "floordiv": (
+        "static int64_t wmr__floordiv(int64_t a, int64_t b)\n{\n"
+        '    int64_t q;\n    if (b == 0) return 0; /* numba\'s error model "numpy" */\n'
+        "    q = a / b;\n    if ((a % b != 0) && ((a < 0) != (b < 0))) q -= 1;\n"
+        "    return q;\n}"
+    ),
+    "mod": (
+        "static int64_t wmr__mod(int64_t a, int64_t b)\n{\n"
+        "    int64_t r;\n    if (b == 0) return 0;\n    r = a % b;\n"
+        "    if (r != 0 && ((r < 0) != (b < 0))) r += b;\n    return r;\n}"
+    ),
+    "fmod": (
+        "/* x % y on floats as Python and numba compute it: fmod (exact), then the\n"
+        "   sign of y, and a zero result signed as y */\n"
+        "static double wmr__fmod(double x, double y)\n{\n"
+        "    double m = fmod(x, y);\n"
+        "    if (m != 0.0) {\n        if ((y < 0.0) != (m < 0.0)) m = m + y;\n    } else {\n"
+        "        m = copysign(0.0, y);\n    }\n    return m;\n}"
+    ),
+    "toint": (
+        "/* double -> int64 as numba's fptosi runs on x86-64 (out of range or NaN: INT64_MIN) */\n"
+        "static int64_t wmr__toint(double x)\n{\n"
+        "    if (!(x >= -9223372036854775808.0 && x < 9223372036854775808.0)) "
+        "return INT64_MIN;\n    return (int64_t)x;\n}"
+    ),
+    "powi": (
+        "static double wmr__powi(double x, int64_t n)\n{\n"
+        "    double r = 1.0;\n    int inv = n < 0;\n    uint64_t e = inv ? (uint64_t)0 - (uint64_t)n "
+        ": (uint64_t)n;\n    while (e) {\n        if (e & 1u) r = r * x;\n        e >>= 1;\n"
+        "        x = x * x;\n    }\n    return inv ? 1.0 / r : r;\n}"
+    ),
+    "ldexp": (
+        "static double wmr__ldexp(double x, int64_t n)\n{\n"
+        "    if (n > 100000) n = 100000;\n    if (n < -100000) n = -100000;\n"
+        "    return ldexp(x, (int)n);\n}"
+    ),
+    "frexp": (
+        "static void wmr__frexp(double x, double *m, int64_t *e)\n{\n"
+        "    int k = 0;\n    *m = frexp(x, &k);\n    *e = k;\n}"
+    ),
 }
 
 
@@ -1101,9 +1221,11 @@ def _tname(t):
     return {F: "float", I: "int", B: "bool"}.get(t, repr(t))
 
 
-_GENERATED = {"kernel": "the kernel template wmrtrack/engine/kernel.py",
-              "controller": "the update template of wmrtrack/runtime/compiled.py",
-              "reference": "the path's derivative code (wmrtrack/reference/compiled.py)"}
+_GENERATED = {
+    "kernel": "the kernel template wmrtrack/engine/kernel.py",
+    "controller": "the update template of wmrtrack/runtime/compiled.py",
+    "reference": "the path's derivative code (wmrtrack/reference/compiled.py)",
+}
 
 
 def _where(py, filename, firstline) -> str:
@@ -1118,7 +1240,7 @@ def _where(py, filename, firstline) -> str:
 def _short(filename: str) -> str:
     parts = filename.replace("\\", "/").split("/")
     if "wmrtrack" in parts:
-        return "/".join(parts[len(parts) - 1 - parts[::-1].index("wmrtrack"):])
+        return "/".join(parts[len(parts) - 1 - parts[::-1].index("wmrtrack") :])
     return parts[-1]
 
 
@@ -1148,8 +1270,9 @@ def _parse(py):
         lines, first = inspect.getsourcelines(py)
         filename = inspect.getsourcefile(py) or "?"
     except (OSError, TypeError):
-        raise ExportError(f"{py.__module__}.{py.__qualname__}: cannot export a function whose "
-                          "source cannot be read") from None
+        raise ExportError(
+            f"{py.__module__}.{py.__qualname__}: cannot export a function whose source cannot be read"
+        ) from None
     src = textwrap.dedent("".join(lines))
     mod = ast.parse(src)
     fn = mod.body[0]

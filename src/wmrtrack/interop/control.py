@@ -67,8 +67,10 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
     if part not in PARTS:
         raise ValueError(f"part = {part!r}: one of {', '.join(PARTS)}")
     if part in ("closed-loop", "plant") and getattr(scenario.plant, "type", None) == "mujoco":
-        raise ValueError(f'part = {part!r}: a [plant] type = "mujoco" is simulated by MuJoCo, not '
-                         'by equations; its controller (part = "controller") exports')
+        raise ValueError(
+            f'part = {part!r}: a [plant] type = "mujoco" is simulated by MuJoCo, not '
+            'by equations; its controller (part = "controller") exports'
+        )
     from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
 
     batch, module, tables = _compiled(scenario, part)
@@ -79,12 +81,12 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
     tau = np.zeros(2)
     ref_fn, ref_args, _ = compiled_reference(batch.scenarios[0].reference.build())
     if part == "reference":
+
         def ref_out(t, x, u, params):
             ref_fn(float(t), *ref_args, ref)
             return ref[:7].copy()
 
-        return control.nlsys(None, ref_out, inputs=0, outputs=list(REF_COLUMNS),
-                             name=name or part)
+        return control.nlsys(None, ref_out, inputs=0, outputs=list(REF_COLUMNS), name=name or part)
     if part == "closed-loop":
 
         def rates(t, x):
@@ -100,8 +102,9 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
             rates(t, x)
             return np.concatenate([x, tau])
 
-        return control.nlsys(updfcn, outfcn, states=list(STATE), inputs=0,
-                             outputs=[*STATE, *TORQUES], name=name or part)
+        return control.nlsys(
+            updfcn, outfcn, states=list(STATE), inputs=0, outputs=[*STATE, *TORQUES], name=name or part
+        )
     if part == "controller":
         from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 
@@ -124,16 +127,28 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
             evaluate(t, z, u)
             return np.array([out[0], out[1]])
 
-        return control.nlsys(updfcn, outfcn, states=["z1", "z2"], inputs=[*POSE, *REF_COLUMNS],
-                             outputs=list(TORQUES), name=name or part)
+        return control.nlsys(
+            updfcn,
+            outfcn,
+            states=["z1", "z2"],
+            inputs=[*POSE, *REF_COLUMNS],
+            outputs=list(TORQUES),
+            name=name or part,
+        )
 
     def plant_upd(t, x, u, params):
         X[:5] = x
         module.plant_rates(float(t), X, float(u[0]), float(u[1]), tables[2], dX)
         return dX[:5].copy()
 
-    return control.nlsys(plant_upd, lambda t, x, u, params: np.asarray(x, dtype=float),
-                         states=list(POSE), inputs=list(TORQUES), outputs=list(POSE), name=name or part)
+    return control.nlsys(
+        plant_upd,
+        lambda t, x, u, params: np.asarray(x, dtype=float),
+        states=list(POSE),
+        inputs=list(TORQUES),
+        outputs=list(POSE),
+        name=name or part,
+    )
 
 
 def initial_state(scenario, part: str = "closed-loop") -> np.ndarray:

@@ -13,5 +13,11 @@ from wmrtrack.laws.steering import register as register_steering_law
 from wmrtrack.laws.velocity import VELOCITY_LAWS, VelocityLaw
 from wmrtrack.laws.velocity import register as register_velocity_law
 
-__all__ = ["SteeringLaw", "VelocityLaw", "STEERING_LAWS", "VELOCITY_LAWS", "register_steering_law",
-           "register_velocity_law"]
+__all__ = [
+    "SteeringLaw",
+    "VelocityLaw",
+    "STEERING_LAWS",
+    "VELOCITY_LAWS",
+    "register_steering_law",
+    "register_velocity_law",
+]

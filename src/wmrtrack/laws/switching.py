@@ -1,6 +1,5 @@
 """Switching functions of the sliding-mode laws (Eq 16, Eq 18)."""
 
-
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
 

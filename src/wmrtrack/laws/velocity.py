@@ -125,7 +125,9 @@ class ISMC(VelocityLaw):
     k1: Gain = Field("rule", description='switching gain on s1 [m/s^2], or "rule" (Eq 21-22)')
     k2: Gain = Field("rule", description='switching gain on s2 [rad/s^2], or "rule" (Eq 21-22)')
     d1_max: float = Field(0.0, ge=0, description="bound on the disturbance of v' used by the rule [m/s^2]")
-    d2_max: float = Field(0.0, ge=0, description="bound on the disturbance of omega' used by the rule [rad/s^2]")
+    d2_max: float = Field(
+        0.0, ge=0, description="bound on the disturbance of omega' used by the rule [rad/s^2]"
+    )
     eps1: float = Field(0.01, gt=0, description="boundary layer of s1 (Eq 18) [m/s]")
     eps2: float = Field(0.05, gt=0, description="boundary layer of s2 (Eq 18) [rad/s]")
     switching: Literal["sat", "sign", "tanh"] = Field("sat", description="switching function")
@@ -141,7 +143,7 @@ class ISMC(VelocityLaw):
     @classmethod
     def _gain_positive(cls, value):
         if value != "rule" and not value > 0:
-            raise ValueError("must be > 0 or \"rule\"")
+            raise ValueError('must be > 0 or "rule"')
         return value
 
     @property
@@ -156,20 +158,34 @@ class ISMC(VelocityLaw):
     def _numeric(self, name):
         value = getattr(self, name)
         if value == "rule":
-            raise ValueError(f"{name} is still \"rule\": call resolve() first")
+            raise ValueError(f'{name} is still "rule": call resolve() first')
         return float(value)
 
     params: ClassVar = ISMC_PARAMS
 
     def values(self, robot):
-        return {"c1": self.c1, "c2": self.c2, "k1": self._numeric("k1"), "k2": self._numeric("k2"),
-                "eps1": self.eps1, "eps2": self.eps2, "alpha": robot.alpha, "beta": robot.beta,
-                "omega_d_dot": 1.0 if self.omega_d_dot else 0.0,
-                "switching": SWITCH_CODES[self.switching]}
+        return {
+            "c1": self.c1,
+            "c2": self.c2,
+            "k1": self._numeric("k1"),
+            "k2": self._numeric("k2"),
+            "eps1": self.eps1,
+            "eps2": self.eps2,
+            "alpha": robot.alpha,
+            "beta": robot.beta,
+            "omega_d_dot": 1.0 if self.omega_d_dot else 0.0,
+            "switching": SWITCH_CODES[self.switching],
+        }
 
     def gains(self):
-        return {"k1": self._numeric("k1"), "k2": self._numeric("k2"), "c1": self.c1,
-                "c2": self.c2, "eps1": self.eps1, "eps2": self.eps2}
+        return {
+            "k1": self._numeric("k1"),
+            "k2": self._numeric("k2"),
+            "c1": self.c1,
+            "c2": self.c2,
+            "eps1": self.eps1,
+            "eps2": self.eps2,
+        }
 
 
 CTC_PARAMS = layout("CTCParams", "kl_m ka_i alpha beta w_der w_cmd")
@@ -219,8 +235,14 @@ class CTC(VelocityLaw):
 
     def values(self, robot):
         wd, wc = _CTC_FEEDFORWARD[self.feedforward]
-        return {"kl_m": self.k_l / robot.mass, "ka_i": self.k_a / robot.inertia,
-                "alpha": robot.alpha, "beta": robot.beta, "w_der": wd, "w_cmd": wc}
+        return {
+            "kl_m": self.k_l / robot.mass,
+            "ka_i": self.k_a / robot.inertia,
+            "alpha": robot.alpha,
+            "beta": robot.beta,
+            "w_der": wd,
+            "w_cmd": wc,
+        }
 
     def gains(self):
         return {"k_l": self.k_l, "k_a": self.k_a}
@@ -278,12 +300,26 @@ class SuperTwisting(VelocityLaw):
     params: ClassVar = ST_PARAMS
 
     def values(self, robot):
-        return {"c1": self.c1, "c2": self.c2, "lambda1": self.lambda1, "lambda2": self.lambda2,
-                "w1": self.w1, "w2": self.w2, "alpha": robot.alpha, "beta": robot.beta}
+        return {
+            "c1": self.c1,
+            "c2": self.c2,
+            "lambda1": self.lambda1,
+            "lambda2": self.lambda2,
+            "w1": self.w1,
+            "w2": self.w2,
+            "alpha": robot.alpha,
+            "beta": robot.beta,
+        }
 
     def gains(self):
-        return {"c1": self.c1, "c2": self.c2, "lambda1": self.lambda1, "lambda2": self.lambda2,
-                "w1": self.w1, "w2": self.w2}
+        return {
+            "c1": self.c1,
+            "c2": self.c2,
+            "lambda1": self.lambda1,
+            "lambda2": self.lambda2,
+            "w1": self.w1,
+            "w2": self.w2,
+        }
 
 
 PI_PARAMS = layout("PIParams", "kp_v ki_v kp_omega ki_omega alpha beta feedforward")
@@ -330,10 +366,15 @@ class PI(VelocityLaw):
     params: ClassVar = PI_PARAMS
 
     def values(self, robot):
-        return {"kp_v": self.kp_v, "ki_v": self.ki_v, "kp_omega": self.kp_omega,
-                "ki_omega": self.ki_omega, "alpha": robot.alpha, "beta": robot.beta,
-                "feedforward": 1.0 if self.feedforward else 0.0}
+        return {
+            "kp_v": self.kp_v,
+            "ki_v": self.ki_v,
+            "kp_omega": self.kp_omega,
+            "ki_omega": self.ki_omega,
+            "alpha": robot.alpha,
+            "beta": robot.beta,
+            "feedforward": 1.0 if self.feedforward else 0.0,
+        }
 
     def gains(self):
-        return {"kp_v": self.kp_v, "ki_v": self.ki_v, "kp_omega": self.kp_omega,
-                "ki_omega": self.ki_omega}
+        return {"kp_v": self.kp_v, "ki_v": self.ki_v, "kp_omega": self.kp_omega, "ki_omega": self.ki_omega}

@@ -115,6 +115,26 @@ def ndtr(x):
     return 0.5 * math.erfc(-x * 0.7071067811865476)
 
 
-NAMES = ("sin", "cos", "sincos", "tan", "atan", "atan2", "asin", "acos", "exp", "expm1", "log",
-         "log1p", "pow", "sinh", "cosh", "tanh", "hypot", "erf", "erfc", "ndtr")
+NAMES = (
+    "sin",
+    "cos",
+    "sincos",
+    "tan",
+    "atan",
+    "atan2",
+    "asin",
+    "acos",
+    "exp",
+    "expm1",
+    "log",
+    "log1p",
+    "pow",
+    "sinh",
+    "cosh",
+    "tanh",
+    "hypot",
+    "erf",
+    "erfc",
+    "ndtr",
+)
 """What ``WMRTRACK_MATH=libm`` replaces (``ndtri`` stays the portable one)."""

@@ -15,7 +15,6 @@ def wrap_angle(a):
     return np.where(w == -np.pi, np.pi, w)
 
 
-
 TWO_PI = 2.0 * math.pi
 
 

@@ -142,8 +142,11 @@ def load_model(spec, timestep: float):
         return i
 
     body = named(mujoco.mjtObj.mjOBJ_BODY, spec.base_body, "base_body")
-    free = [j for j in range(model.njnt) if model.jnt_bodyid[j] == body
-            and model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    free = [
+        j
+        for j in range(model.njnt)
+        if model.jnt_bodyid[j] == body and model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
+    ]
     if not free:
         raise MujocoError(f"base_body = {spec.base_body!r}: the body has no free joint in {where}")
     dofs = []
@@ -155,8 +158,9 @@ def load_model(spec, timestep: float):
     (lj, ld), (rj, rd) = dofs
     lc, lg = _motor_on(model, lj)
     rc, rg = _motor_on(model, rj)
-    handles = MujocoHandles(body, int(model.jnt_qposadr[free[0]]), int(model.jnt_dofadr[free[0]]),
-                            ld, rd, lc, rc, lg, rg)
+    handles = MujocoHandles(
+        body, int(model.jnt_qposadr[free[0]]), int(model.jnt_dofadr[free[0]]), ld, rd, lc, rc, lg, rg
+    )
     return model, handles
 
 
@@ -215,9 +219,9 @@ def effective_robot(spec):
 
     model, handles = load_model(spec, 0.001)
     M, I, r, L, J = geometry(model, handles)
-    return Robot(mass=M + 2.0 * J / (r * r), inertia=I + 2.0 * J * L * L / (r * r),
-                 wheel_radius=r, half_axle=L)
-
+    return Robot(
+        mass=M + 2.0 * J / (r * r), inertia=I + 2.0 * J * L * L / (r * r), wheel_radius=r, half_axle=L
+    )
 
 
 def _whole(a: float, b: float) -> int:
@@ -249,9 +253,15 @@ def physics_steps(spec, simulation, model=None):
     src = f"the timestep {h:g} s of [plant] mjcf = {spec.mjcf!r}"
     if not per_control:
         key = "control_period" if sim.control_period else "dt"
-        raise ScenarioError([Problem(("simulation", key), f"[simulation] {key} = {period:g} is not a "
-                                     f"whole multiple of {src}")])
+        raise ScenarioError(
+            [
+                Problem(
+                    ("simulation", key), f"[simulation] {key} = {period:g} is not a whole multiple of {src}"
+                )
+            ]
+        )
     if not per_dt:
-        raise ScenarioError([Problem(("simulation", "dt"), f"[simulation] dt = {sim.dt:g} is not a "
-                                     f"whole multiple of {src}")])
+        raise ScenarioError(
+            [Problem(("simulation", "dt"), f"[simulation] dt = {sim.dt:g} is not a whole multiple of {src}")]
+        )
     return h, per_control, per_dt

@@ -21,8 +21,18 @@ from wmrtrack.model.robot import Robot
 
 __all__ = ["GENERATED_KEYS", "MujocoPlant"]
 
-GENERATED_KEYS = ("chassis_mass", "chassis_size", "wheel_radius", "wheel_mass", "wheel_width",
-                  "half_axle", "caster_mass", "caster_radius", "friction", "contact_time_constant")
+GENERATED_KEYS = (
+    "chassis_mass",
+    "chassis_size",
+    "wheel_radius",
+    "wheel_mass",
+    "wheel_width",
+    "half_axle",
+    "caster_mass",
+    "caster_radius",
+    "friction",
+    "contact_time_constant",
+)
 """The keys of the generated robot (not allowed beside ``mjcf``)."""
 
 
@@ -34,15 +44,19 @@ class MujocoPlant(Config):
     """A differential drive simulated by MuJoCo: generated from these keys, or ``mjcf``."""
 
     type: Literal["mujoco"] = "mujoco"
-    mjcf: str | None = Field(None, description="MJCF file of the robot (relative to the scenario "
-                             "file's folder; from Python, to the current folder); omitted = generated "
-                             "from the keys below")
+    mjcf: str | None = Field(
+        None,
+        description="MJCF file of the robot (relative to the scenario "
+        "file's folder; from Python, to the current folder); omitted = generated "
+        "from the keys below",
+    )
     left_joint: str = Field("left_wheel", description="the left wheel's hinge joint in the MJCF")
     right_joint: str = Field("right_wheel", description="the right wheel's hinge joint in the MJCF")
     base_body: str = Field("base", description="the body with the free joint (the chassis) in the MJCF")
     chassis_mass: float = Field(8.0, gt=0, description="mass of the box chassis [kg]")
     chassis_size: tuple[float, float, float] = Field(
-        (0.4, 0.3, 0.08), description="length, width, height of the chassis [m]")
+        (0.4, 0.3, 0.08), description="length, width, height of the chassis [m]"
+    )
     wheel_radius: float = Field(0.1, gt=0, description="r [m]")
     wheel_mass: float = Field(0.4, gt=0, description="mass of one wheel [kg]")
     wheel_width: float = Field(0.04, gt=0, description="width of a wheel (its inertia) [m]")
@@ -50,8 +64,11 @@ class MujocoPlant(Config):
     caster_mass: float = Field(0.1, ge=0, description="mass of each of the two casters [kg]")
     caster_radius: float = Field(0.02, gt=0, description="radius of a caster ball [m]")
     friction: float = Field(1.0, ge=0, description="sliding friction coefficient of wheels and floor")
-    contact_time_constant: float = Field(0.004, gt=0, description="time constant of the soft "
-                                         "contacts (MuJoCo solref) [s]; larger = softer, more creep")
+    contact_time_constant: float = Field(
+        0.004,
+        gt=0,
+        description="time constant of the soft contacts (MuJoCo solref) [s]; larger = softer, more creep",
+    )
 
     @model_validator(mode="after")
     def _usable(self):
@@ -64,8 +81,10 @@ class MujocoPlant(Config):
         if self.mjcf is None:
             named = [k for k in ("left_joint", "right_joint", "base_body") if k in changed]
             if named:
-                raise ValueError(f"{named[0]}: names a part of an mjcf file; without mjcf the "
-                                 "generated robot's names are used")
+                raise ValueError(
+                    f"{named[0]}: names a part of an mjcf file; without mjcf the "
+                    "generated robot's names are used"
+                )
         if min(self.chassis_size) <= 0:
             raise ValueError("chassis_size: every side must be > 0")
         if self.caster_radius >= self.wheel_radius:
@@ -75,8 +94,9 @@ class MujocoPlant(Config):
         try:
             import mujoco  # noqa: F401
         except ImportError:
-            raise ValueError("type: \"mujoco\" needs the mujoco package: pip install "
-                             "'wmrtrack[mujoco]'") from None
+            raise ValueError(
+                "type: \"mujoco\" needs the mujoco package: pip install 'wmrtrack[mujoco]'"
+            ) from None
         try:
             load_model(self, 0.001)
         except MujocoError as err:
@@ -92,16 +112,24 @@ class MujocoPlant(Config):
 
         unsimulated = [t for t in UNSIMULATED if getattr(scenario, t, None) is not None]
         if unsimulated:
-            raise ScenarioError([Problem((t,), f"[{t}]: not simulated on a MuJoCo plant; remove the "
-                                         "table or use the ideal plant") for t in unsimulated])
+            raise ScenarioError(
+                [
+                    Problem(
+                        (t,),
+                        f"[{t}]: not simulated on a MuJoCo plant; remove the table or use the ideal plant",
+                    )
+                    for t in unsimulated
+                ]
+            )
         physics_steps(self, scenario.simulation)
 
     def nominal_robot(self, robot: Robot) -> Robot:
         """``[robot]`` with M, I, r, L the MuJoCo robot's (``from_plant = true``);
         the constant friction terms stay ``[robot]``'s."""
         eff = self.resolve(robot)
-        return robot.model_copy(update={k: getattr(eff, k) for k in
-                                        ("mass", "inertia", "wheel_radius", "half_axle")})
+        return robot.model_copy(
+            update={k: getattr(eff, k) for k in ("mass", "inertia", "wheel_radius", "half_axle")}
+        )
 
     def resolve(self, robot: Robot) -> Robot:
         """The simulated robot as Eq 3 sees it (:func:`~wmrtrack.model.mujoco_model.effective_robot`)."""

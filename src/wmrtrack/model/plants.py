@@ -9,17 +9,23 @@ from wmrtrack.model.random import sample_index, uniform
 from wmrtrack.model.robot import PLANT_FIELDS
 
 EFFECT_PLANT_FIELDS = (
-    "coulomb_force", "viscous_force", "coulomb_torque", "viscous_torque",
-    "disturbance_kind", "disturbance_force", "disturbance_torque",
-    "disturbance_frequency", "disturbance_phase", "disturbance_seed", "stream",
+    "coulomb_force",
+    "viscous_force",
+    "coulomb_torque",
+    "viscous_torque",
+    "disturbance_kind",
+    "disturbance_force",
+    "disturbance_torque",
+    "disturbance_frequency",
+    "disturbance_phase",
+    "disturbance_seed",
+    "stream",
 )
 """Columns of :func:`effects_plant`'s table after ``model.robot.PLANT_FIELDS``."""
 PLANT = layout("PlantParams", PLANT_FIELDS + EFFECT_PLANT_FIELDS)
 """The plant table: the robot (Eq 3), then friction, disturbance and the random stream."""
 
 DISTURBANCE_KINDS = {"none": 0.0, "constant": 1.0, "sine": 2.0, "random": 3.0}
-
-
 
 
 @njit(cache=True, inline="always")
@@ -31,8 +37,10 @@ def ideal_plant(t, th, v, w, u1, u2, PP, i):
     r = PP[i, PLANT.wheel_radius]
     half_axle = PP[i, PLANT.half_axle]
     inv_r = 1.0 / r  # reciprocals written out (laws.velocity)
-    return ((u1 * inv_r + PP[i, PLANT.friction_force]) * (1.0 / mass),
-            (half_axle * u2 * inv_r + PP[i, PLANT.friction_torque]) * (1.0 / inertia))
+    return (
+        (u1 * inv_r + PP[i, PLANT.friction_force]) * (1.0 / mass),
+        (half_axle * u2 * inv_r + PP[i, PLANT.friction_torque]) * (1.0 / inertia),
+    )
 
 
 @njit(cache=True)

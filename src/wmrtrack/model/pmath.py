@@ -39,15 +39,33 @@ import os
 from wmrtrack.jit import njit
 
 __all__ = [
-    "sin", "cos", "sincos", "tan", "atan", "atan2", "asin", "acos",
-    "exp", "expm1", "log", "log1p", "pow", "sinh", "cosh", "tanh", "hypot",
-    "erf", "erfc", "ndtr", "ndtri",
+    "sin",
+    "cos",
+    "sincos",
+    "tan",
+    "atan",
+    "atan2",
+    "asin",
+    "acos",
+    "exp",
+    "expm1",
+    "log",
+    "log1p",
+    "pow",
+    "sinh",
+    "cosh",
+    "tanh",
+    "hypot",
+    "erf",
+    "erfc",
+    "ndtr",
+    "ndtri",
 ]
 
 INF = float.fromhex("inf")
 NAN = float.fromhex("nan")
 
-TOINT = float.fromhex("0x1.8p52")        # 1.5 * 2**52: (x + TOINT) - TOINT rounds x, |x| < 2**51
+TOINT = float.fromhex("0x1.8p52")  # 1.5 * 2**52: (x + TOINT) - TOINT rounds x, |x| < 2**51
 TWO52 = float.fromhex("0x1p52")
 SPLIT = float.fromhex("0x1.0000002p27")  # 2**27 + 1, Veltkamp split
 TWOM15 = float.fromhex("0x1p-15")
@@ -97,13 +115,13 @@ def _split(x):
 
 # ------------------------------------------------------ sin, cos, tan
 
-PIO4_BOUND = float.fromhex("0x1.921fcp-1")   # fdlibm's |x| ~<= pi/4 (high word 0x3fe921fb)
-MEDIUM = float.fromhex("0x1.921fbp+20")     # 2**20 * pi/2 (high word 0x413921fb)
+PIO4_BOUND = float.fromhex("0x1.921fcp-1")  # fdlibm's |x| ~<= pi/4 (high word 0x3fe921fb)
+MEDIUM = float.fromhex("0x1.921fbp+20")  # 2**20 * pi/2 (high word 0x413921fb)
 TWO61 = float.fromhex("0x1p61")
 TWO40 = float.fromhex("0x1p40")
 TWOM40 = float.fromhex("0x1p-40")
 TWO20 = float.fromhex("0x1p20")
-TWOPI_D = float.fromhex("0x1.921fb54442d18p+2")    # the double nearest 2 pi
+TWOPI_D = float.fromhex("0x1.921fb54442d18p+2")  # the double nearest 2 pi
 INVPIO2 = float.fromhex("0x1.45f306dc9c883p-1")
 INVPIO2_LO = float.fromhex("-0x1.6b01ec5417056p-55")
 PIO2_1 = float.fromhex("0x1.921fb54400000p+0")
@@ -146,7 +164,7 @@ def _rem_pio2_big(x):
     C fmod, then + TWOPI_D if negative), a remainder by the double nearest
     2 pi: deterministic and in range, not sin(x) to any accuracy."""
     if abs(x) >= TWO61:
-        x = x % TWOPI_D                    # fmod (exact), then + TWOPI_D if negative
+        x = x % TWOPI_D  # fmod (exact), then + TWOPI_D if negative
         if abs(x) < PIO4_BOUND:
             return 0, x, 0.0
     # fn = fn0 + fd = rint(x * 2/pi) exactly, the product in double-double
@@ -157,12 +175,12 @@ def _rem_pio2_big(x):
     fn0 = _rint(ph)
     fd = _rint((ph - fn0) + pl)
     fn = fn0 + fd
-    f1 = _rint(fn0 * TWOM40) * TWO40        # fn = f1 + f2 + f3, each < 2**21
+    f1 = _rint(fn0 * TWOM40) * TWO40  # fn = f1 + f2 + f3, each < 2**21
     f2 = _rint((fn0 - f1) * TWOM20) * TWO20
     f3 = ((fn0 - f1) - f2) + fd
-    rh = x - f1 * PIO2_1                   # exact (Sterbenz)
+    rh = x - f1 * PIO2_1  # exact (Sterbenz)
     rl = 0.0
-    rh, e = _two_sum(rh, -(f2 * PIO2_1))   # every product exact, every sum TwoSum
+    rh, e = _two_sum(rh, -(f2 * PIO2_1))  # every product exact, every sum TwoSum
     rl = rl + e
     rh, e = _two_sum(rh, -(f1 * PIO2_2))
     rl = rl + e
@@ -201,22 +219,22 @@ def _rem_pio2(x):
         return _rem_pio2_big(x)
     fn = (x * INVPIO2 + TOINT) - TOINT
     r = x - fn * PIO2_1
-    w = fn * PIO2_1T                       # first round, good to 85 bits
+    w = fn * PIO2_1T  # first round, good to 85 bits
     y0 = r - w
-    if abs(y0) < ax * TWOM16:              # cancellation: second round, 118 bits
+    if abs(y0) < ax * TWOM16:  # cancellation: second round, 118 bits
         t = r
         w = fn * PIO2_2
         r = t - w
         w = fn * PIO2_2T - ((t - r) - w)
         y0 = r - w
-        if abs(y0) < ax * TWOM49:          # third round, 151 bits
+        if abs(y0) < ax * TWOM49:  # third round, 151 bits
             t = r
             w = fn * PIO2_3
             r = t - w
             w = fn * PIO2_3T - ((t - r) - w)
             y0 = r - w
     y1 = (r - y0) - w
-    q = fn - 4.0 * _rint(fn * 0.25)         # n mod 4 in [-2, 2]
+    q = fn - 4.0 * _rint(fn * 0.25)  # n mod 4 in [-2, 2]
     if q < 0.0:
         q = q + 4.0
     return int(q), y0, y1
@@ -331,7 +349,7 @@ T11 = float.fromhex("-0x1.375cbdb605373p-16")
 T12 = float.fromhex("0x1.b2a7074bf7ad4p-16")
 PIO4 = float.fromhex("0x1.921fb54442d18p-1")
 PIO4LO = float.fromhex("0x1.1a62633145c07p-55")
-TAN_BIG = float.fromhex("0x1.59428p-1")    # 0.6744 (high word 0x3FE59428)
+TAN_BIG = float.fromhex("0x1.59428p-1")  # 0.6744 (high word 0x3FE59428)
 
 
 @njit(cache=True, error_model="numpy", pure=True)
@@ -363,7 +381,7 @@ def _ktan(x, y, odd):
         return w
     # -1/(x + r) accurately: w0, a0 the high halves of w and -1/w
     w0, wl = _split(w)
-    v = r - (w0 - x)                       # w0 + v = r + x
+    v = r - (w0 - x)  # w0 + v = r + x
     a = -1.0 / w
     a0, al = _split(a)
     return a0 + a * (1.0 + a0 * w0 + a0 * v)
@@ -389,10 +407,10 @@ def tan(x):
 
 # ------------------------------------------------------------- atan, atan2
 
-ATANHI0 = float.fromhex("0x1.dac670561bb4fp-2")     # atan(0.5)
-ATANHI1 = float.fromhex("0x1.921fb54442d18p-1")     # atan(1.0)
-ATANHI2 = float.fromhex("0x1.f730bd281f69bp-1")     # atan(1.5)
-ATANHI3 = float.fromhex("0x1.921fb54442d18p+0")     # atan(inf)
+ATANHI0 = float.fromhex("0x1.dac670561bb4fp-2")  # atan(0.5)
+ATANHI1 = float.fromhex("0x1.921fb54442d18p-1")  # atan(1.0)
+ATANHI2 = float.fromhex("0x1.f730bd281f69bp-1")  # atan(1.5)
+ATANHI3 = float.fromhex("0x1.921fb54442d18p+0")  # atan(inf)
 ATANLO0 = float.fromhex("0x1.a2b7f222f65e2p-56")
 ATANLO1 = float.fromhex("0x1.1a62633145c07p-55")
 ATANLO2 = float.fromhex("0x1.007887af0cbbdp-56")
@@ -411,7 +429,7 @@ AT10 = float.fromhex("0x1.0ad3ae322da11p-6")
 PI = float.fromhex("0x1.921fb54442d18p+1")
 PI_LO = float.fromhex("0x1.1a62633145c07p-53")
 PIO2 = float.fromhex("0x1.921fb54442d18p+0")
-PI3O4 = float.fromhex("0x1.2d97c7f3321d2p+1")      # 3*pi/4 rounded
+PI3O4 = float.fromhex("0x1.2d97c7f3321d2p+1")  # 3*pi/4 rounded
 
 
 @njit(cache=True, error_model="numpy", pure=True)
@@ -427,20 +445,20 @@ def _atan_parts(x, c):
         s2 = w * (AT1 + w * (AT3 + w * (AT5 + w * (AT7 + w * AT9))))
         return x, -(x * (s1 + s2) - c)
     if x < 1.1875:
-        if x < 0.6875:                      # 7/16 <= x < 11/16
+        if x < 0.6875:  # 7/16 <= x < 11/16
             hi = ATANHI0
             lo = ATANLO0
             t = (2.0 * x - 1.0) / (2.0 + x)
-        else:                               # 11/16 <= x < 19/16
+        else:  # 11/16 <= x < 19/16
             hi = ATANHI1
             lo = ATANLO1
             t = (x - 1.0) / (x + 1.0)
     else:
-        if x < 2.4375:                      # 19/16 <= x < 39/16
+        if x < 2.4375:  # 19/16 <= x < 39/16
             hi = ATANHI2
             lo = ATANLO2
             t = (x - 1.5) / (1.0 + 1.5 * x)
-        else:                               # 39/16 <= x < 2**66
+        else:  # 39/16 <= x < 2**66
             hi = ATANHI3
             lo = ATANLO3
             t = -1.0 / x
@@ -482,7 +500,7 @@ def atan2(y, x):
     ay = abs(y)
     if ay == 0.0:
         if not nx:
-            return y                        # atan2(+-0, +anything) = +-0
+            return y  # atan2(+-0, +anything) = +-0
         if ny:
             return -PI
         return PI
@@ -547,10 +565,10 @@ def atan2(y, x):
 
 # ------------------------------------------------------------ exp, expm1
 
-O_THRESHOLD = float.fromhex("0x1.62e42fefa39efp+9")    # 709.78...
-U_THRESHOLD = float.fromhex("-0x1.74910d52d3051p+9")   # -745.13...
-HALF_LN2 = float.fromhex("0x1.62e42p-2")               # fdlibm's 0.5 ln2 bound (0x3fd62e42)
-THREEHALF_LN2 = float.fromhex("0x1.0a2b2p+0")          # fdlibm's 1.5 ln2 bound (0x3FF0A2B2)
+O_THRESHOLD = float.fromhex("0x1.62e42fefa39efp+9")  # 709.78...
+U_THRESHOLD = float.fromhex("-0x1.74910d52d3051p+9")  # -745.13...
+HALF_LN2 = float.fromhex("0x1.62e42p-2")  # fdlibm's 0.5 ln2 bound (0x3fd62e42)
+THREEHALF_LN2 = float.fromhex("0x1.0a2b2p+0")  # fdlibm's 1.5 ln2 bound (0x3FF0A2B2)
 LN2_HI = float.fromhex("0x1.62e42fee00000p-1")
 LN2_LO = float.fromhex("0x1.a39ef35793c76p-33")
 INVLN2 = float.fromhex("0x1.71547652b82fep+0")
@@ -589,7 +607,7 @@ def exp(x):
         else:
             t = (INVLN2 * x + TOINT) - TOINT
             k = int(t)
-            hi = x - t * LN2_HI              # exact: LN2_HI has 32 bits
+            hi = x - t * LN2_HI  # exact: LN2_HI has 32 bits
             lo = t * LN2_LO
         x = hi - lo
     elif ax < TWOM28:
@@ -611,7 +629,7 @@ Q2 = float.fromhex("0x1.a01a019fe5585p-10")
 Q3 = float.fromhex("-0x1.4ce199eaadbb7p-14")
 Q4 = float.fromhex("0x1.0cfca86e65239p-18")
 Q5 = float.fromhex("-0x1.afdb76e09c32dp-23")
-EXPM1_BIG = float.fromhex("0x1.3687ap+5")             # 56 ln2 (0x4043687A)
+EXPM1_BIG = float.fromhex("0x1.3687ap+5")  # 56 ln2 (0x4043687A)
 
 
 @njit(cache=True, error_model="numpy", pure=True)
@@ -677,7 +695,7 @@ def expm1(x):
     return (x - (e + u) + 1.0) * twopk
 
 
-EXPC3 = float.fromhex("0x1.5555555555555p-3")      # 1/3!
+EXPC3 = float.fromhex("0x1.5555555555555p-3")  # 1/3!
 EXPC4 = float.fromhex("0x1.5555555555555p-5")
 EXPC5 = float.fromhex("0x1.1111111111111p-7")
 EXPC6 = float.fromhex("0x1.6c16c16c16c17p-10")
@@ -687,7 +705,7 @@ EXPC9 = float.fromhex("0x1.71de3a556c734p-19")
 EXPC10 = float.fromhex("0x1.27e4fb7789f5cp-22")
 EXPC11 = float.fromhex("0x1.ae64567f544e4p-26")
 EXPC12 = float.fromhex("0x1.1eed8eff8d898p-29")
-EXPC13 = float.fromhex("0x1.6124613a86d09p-33")     # 1/13!
+EXPC13 = float.fromhex("0x1.6124613a86d09p-33")  # 1/13!
 
 
 @njit(cache=True, error_model="numpy", pure=True)
@@ -699,12 +717,27 @@ def _exp_dd(xh, xl):
     first three terms in double-double, Q Taylor's to 1/13!."""
     t = (INVLN2 * xh + TOINT) - TOINT
     k = int(t)
-    hi = xh - t * LN2_HI                   # exact
+    hi = xh - t * LN2_HI  # exact
     lo = t * LN2_LO - xl
     rh = hi - lo
     rl = (hi - rh) - lo
-    q = EXPC3 + rh * (EXPC4 + rh * (EXPC5 + rh * (EXPC6 + rh * (EXPC7 + rh * (EXPC8 + rh * (
-        EXPC9 + rh * (EXPC10 + rh * (EXPC11 + rh * (EXPC12 + rh * EXPC13)))))))))
+    q = EXPC3 + rh * (
+        EXPC4
+        + rh
+        * (
+            EXPC5
+            + rh
+            * (
+                EXPC6
+                + rh
+                * (
+                    EXPC7
+                    + rh
+                    * (EXPC8 + rh * (EXPC9 + rh * (EXPC10 + rh * (EXPC11 + rh * (EXPC12 + rh * EXPC13)))))
+                )
+            )
+        )
+    )
     sh = rh * rh
     rhh, rhl = _split(rh)
     sl = ((rhh * rhh - sh) + 2.0 * rhh * rhl) + rhl * rhl
@@ -734,7 +767,7 @@ LG5 = float.fromhex("0x1.7466496cb03dep-3")
 LG6 = float.fromhex("0x1.39a09d078c69fp-3")
 LG7 = float.fromhex("0x1.2f112df3e5244p-3")
 TWOM20 = float.fromhex("0x1p-20")
-THIRD = float.fromhex("0x1.5555555555555p-2")    # 0.33333333333333333
+THIRD = float.fromhex("0x1.5555555555555p-2")  # 0.33333333333333333
 
 
 @njit(cache=True, error_model="numpy", pure=True)
@@ -749,11 +782,11 @@ def log(x):
         return NAN
     if x == INF:
         return x
-    m, e = math.frexp(x)                    # x = m * 2**e, 0.5 <= m < 1
+    m, e = math.frexp(x)  # x = m * 2**e, 0.5 <= m < 1
     if m < SQRT1_2:
         m = m + m
         e = e - 1
-    f = m - 1.0                             # exact, -0.293 <= f < 0.415
+    f = m - 1.0  # exact, -0.293 <= f < 0.415
     dk = float(e)
     if abs(f) < TWOM20:
         if f == 0.0:
@@ -819,7 +852,7 @@ def tanh(x):
         t = expm1(2.0 * ax)
         # t / (t + 2): dh + dl = t + 2 exactly (t > 2 here), q0 = t / dh, remainder t - q0*(dh + dl)
         dh = t + 2.0
-        dl = 2.0 - (dh - t)                 # exact (Fast2Sum), t >= 2
+        dl = 2.0 - (dh - t)  # exact (Fast2Sum), t >= 2
         q0 = t / dh
         qh, ql = _split(q0)
         hh, hl = _split(dh)
@@ -847,7 +880,7 @@ QS1 = float.fromhex("-0x1.33a271c8a2d4bp+1")
 QS2 = float.fromhex("0x1.02ae59c598ac8p+1")
 QS3 = float.fromhex("-0x1.6066c1b8d0159p-1")
 QS4 = float.fromhex("0x1.3b8c5b12e9282p-4")
-ASIN_NEAR1 = float.fromhex("0x1.f3333p-1")      # 0.975 (high word 0x3FEF3333)
+ASIN_NEAR1 = float.fromhex("0x1.f3333p-1")  # 0.975 (high word 0x3FEF3333)
 TWOM57 = float.fromhex("0x1p-57")
 
 
@@ -867,7 +900,7 @@ def asin(x):
     if ax >= 1.0:
         if ax == 1.0:
             return x * PIO2_HI + x * PIO2_LO
-        return NAN                          # |x| > 1 or NaN
+        return NAN  # |x| > 1 or NaN
     if ax < 0.5:
         if ax < TWOM27:
             return x
@@ -879,7 +912,7 @@ def asin(x):
     if ax >= ASIN_NEAR1:
         t = PIO2_HI - (2.0 * (s + s * r) - PIO2_LO)
     else:
-        w, wl = _split(s)                   # w*w exact
+        w, wl = _split(s)  # w*w exact
         c = (t - w * w) / (s + w)
         p = 2.0 * s * r - (PIO2_LO - 2.0 * c)
         q = PIO4_HI - 2.0 * w
@@ -922,6 +955,7 @@ def acos(x):
 
 # ------------------------------------------------------------------ log1p
 
+
 @njit(cache=True, error_model="numpy", pure=True)
 def log1p(x):
     """log(1 + x), accurate near 0.  Max error 0.78 ulp (10**6 arguments, measured), x > -1;
@@ -936,7 +970,7 @@ def log1p(x):
         return x
     ax = abs(x)
     if ax < TWOM53:
-        return x                            # also keeps -0.0
+        return x  # also keeps -0.0
     u = 1.0 + x
     m, e = math.frexp(u)
     if m < SQRT1_2:
@@ -969,17 +1003,17 @@ def log1p(x):
 
 # ------------------------------------------------------------ sinh, cosh
 
-SINH_OVF = float.fromhex("0x1.633ce8fb9f87dp+9")   # fdlibm's overflow threshold 710.47...
-LOG_MAX = float.fromhex("0x1.62e42p+9")             # high word 0x40862E42
+SINH_OVF = float.fromhex("0x1.633ce8fb9f87dp+9")  # fdlibm's overflow threshold 710.47...
+LOG_MAX = float.fromhex("0x1.62e42p+9")  # high word 0x40862E42
 
 
-SHC3 = float.fromhex("0x1.5555555555555p-3")       # 1/3!
+SHC3 = float.fromhex("0x1.5555555555555p-3")  # 1/3!
 SHC5 = float.fromhex("0x1.1111111111111p-7")
 SHC7 = float.fromhex("0x1.a01a01a01a01ap-13")
 SHC9 = float.fromhex("0x1.71de3a556c734p-19")
 SHC11 = float.fromhex("0x1.ae64567f544e4p-26")
 SHC13 = float.fromhex("0x1.6124613a86d09p-33")
-SHC15 = float.fromhex("0x1.ae7f3e733b81fp-41")     # 1/15!
+SHC15 = float.fromhex("0x1.ae7f3e733b81fp-41")  # 1/15!
 
 
 @njit(cache=True, error_model="numpy", pure=True)
@@ -1014,7 +1048,7 @@ def sinh(x):
         return x + x * r
     if ax < 22.0:
         eh, el, rh, rl = _exp_pair(ax)
-        dh = eh - rh                        # TwoSum
+        dh = eh - rh  # TwoSum
         bb = dh - eh
         dl = (eh - (dh - bb)) + (-rh - bb)
         z = 0.5 * (dh + (dl + (el - rl)))
@@ -1039,7 +1073,7 @@ def cosh(x):
         if ax < TWOM28:
             return 1.0
         eh, el, rh, rl = _exp_pair(ax)
-        dh = eh + rh                        # TwoSum
+        dh = eh + rh  # TwoSum
         bb = dh - eh
         dl = (eh - (dh - bb)) + (rh - bb)
         return 0.5 * (dh + (dl + (el + rl)))
@@ -1158,9 +1192,9 @@ SB5 = float.fromhex("0x1.3f219cedf3be6p+11")
 SB6 = float.fromhex("0x1.da874e79fe763p+8")
 SB7 = float.fromhex("-0x1.670e242712d62p+4")
 TWOM56 = float.fromhex("0x1p-56")
-ERF_B1 = float.fromhex("0x1.bp-1")                  # 0.84375
-ERF_B3 = float.fromhex("0x1.6db6ep+1")              # 1/0.35 (high word 0x4006DB6E)
-ERFC_B3 = float.fromhex("0x1.6db6dp+1")             # 1/0.35 (high word 0x4006DB6D)
+ERF_B1 = float.fromhex("0x1.bp-1")  # 0.84375
+ERF_B3 = float.fromhex("0x1.6db6ep+1")  # 1/0.35 (high word 0x4006DB6E)
+ERFC_B3 = float.fromhex("0x1.6db6dp+1")  # 1/0.35 (high word 0x4006DB6D)
 
 
 @njit(cache=True, error_model="numpy", pure=True)
@@ -1189,14 +1223,14 @@ def _erf_mid_dd(ax):
     sh, sl = _split(s)
     # P = PA0 + s*(PA1 + s*p2)
     p2 = PA2 + s * (PA3 + s * (PA4 + s * (PA5 + s * PA6)))
-    m = s * p2                              # m + me = s*p2
+    m = s * p2  # m + me = s*p2
     mh, ml = _split(m)
     p2h, p2l = _split(p2)
     me = (((sh * p2h - m) + sh * p2l) + sl * p2h) + sl * p2l
-    a = PA1 + m                             # a + al = PA1 + s*p2
+    a = PA1 + m  # a + al = PA1 + s*p2
     bb = a - PA1
     al = ((PA1 - (a - bb)) + (m - bb)) + me
-    m = s * a                               # s*(a + al)
+    m = s * a  # s*(a + al)
     ah, at = _split(a)
     me = ((((sh * ah - m) + sh * at) + sl * ah) + sl * at) + s * al
     ph = PA0 + m
@@ -1223,7 +1257,7 @@ def _dd_step(ph, pl, sh, sl, c):
     """(ph + pl) * (sh + sl) + c as a double-double (one Horner step)."""
     m, me = _dd_mul(ph, pl, sh)
     me = me + ph * sl
-    h = c + m                               # TwoSum
+    h = c + m  # TwoSum
     bb = h - c
     e = (c - (h - bb)) + (m - bb)
     return h, e + me
@@ -1236,7 +1270,7 @@ def _erfc_ra_dd(ax, lo):
     rounding of it would cost up to a full ulp of erfc); at ax + lo."""
     xs = ax * ax
     xh, xl = _split(ax)
-    xsl = ((((xh * xh - xs) + xh * xl) + xl * xh) + xl * xl) + 2.0 * ax * lo   # (ax + lo)**2
+    xsl = ((((xh * xh - xs) + xh * xl) + xl * xh) + xl * xl) + 2.0 * ax * lo  # (ax + lo)**2
     sh = 1.0 / xs
     qh, ql = _split(sh)
     yh, yl = _split(xs)
@@ -1281,7 +1315,7 @@ def _erfc_big(ax, lo):
     sh = ax * ax
     xh, xl = _split(ax)
     sl = ((xh * xh - sh) + 2.0 * xh * xl) + xl * xl
-    a = -sh - 0.5625                        # TwoSum
+    a = -sh - 0.5625  # TwoSum
     bb = a + sh
     al = (-sh - (a - bb)) + (-0.5625 - bb)
     al = (((al - sl) - 2.0 * ax * lo) + rql) + rq
@@ -1361,7 +1395,43 @@ def _erf_series_dd(x):
     u = x * x
     xh, xl = _split(x)
     ul = (((xh * xh - u) + xh * xl) + xl * xh) + xl * xl
-    t = ERFT2 + u * (ERFT3 + u * (ERFT4 + u * (ERFT5 + u * (ERFT6 + u * (ERFT7 + u * (ERFT8 + u * (ERFT9 + u * (ERFT10 + u * (ERFT11 + u * (ERFT12 + u * (ERFT13 + u * (ERFT14 + u * (ERFT15 + u * (ERFT16))))))))))))))
+    t = ERFT2 + u * (
+        ERFT3
+        + u
+        * (
+            ERFT4
+            + u
+            * (
+                ERFT5
+                + u
+                * (
+                    ERFT6
+                    + u
+                    * (
+                        ERFT7
+                        + u
+                        * (
+                            ERFT8
+                            + u
+                            * (
+                                ERFT9
+                                + u
+                                * (
+                                    ERFT10
+                                    + u
+                                    * (
+                                        ERFT11
+                                        + u
+                                        * (ERFT12 + u * (ERFT13 + u * (ERFT14 + u * (ERFT15 + u * (ERFT16)))))
+                                    )
+                                )
+                            )
+                        )
+                    )
+                )
+            )
+        )
+    )
     # w = -1/3 + u*t
     m = u * t
     wh = ERFT1_H + m
@@ -1388,13 +1458,13 @@ def _erfc_dd(x, lo):
     error only (about 2**-57 relative)."""
     ax = abs(x)
     if lo != 0.0:
-        lo = lo * (1.0 + EFX) * exp(-x * x)     # erf(x + lo) = erf(x) + lo (first order)
+        lo = lo * (1.0 + EFX) * exp(-x * x)  # erf(x + lo) = erf(x) + lo (first order)
     if ax < ERF_B1:
         if ax < TWOM56:
             return 1.0, -(x + lo)
         if x >= 0.5:
             eh, el = _erf_series_dd(x)
-            h = 1.0 - eh                    # exact (Sterbenz)
+            h = 1.0 - eh  # exact (Sterbenz)
             return h, -(el + lo)
         y = _erf_small(x)
         if x < 0.25:
@@ -1405,17 +1475,17 @@ def _erfc_dd(x, lo):
         yh, yl = _split(y)
         be = (((xh * yh - b) + xh * yl) + xl * yh) + xl * yl
         c = 0.5 - x
-        d = c - b                           # TwoSum
+        d = c - b  # TwoSum
         bb = d - c
         dl = (c - (d - bb)) + (-b - bb)
-        e = 0.5 + d                         # TwoSum
+        e = 0.5 + d  # TwoSum
         bb = e - 0.5
         el = (0.5 - (e - bb)) + (d - bb)
         return e, el + (dl - (be + lo))
     if x >= 0.0:
         h, l = _erf_mid_dd(ax)
-        c = 1.0 - ERX                       # exact
-        d = c - h                           # TwoSum
+        c = 1.0 - ERX  # exact
+        d = c - h  # TwoSum
         bb = d - c
         dl = (c - (d - bb)) + (-h - bb)
         return d, dl - (l + lo)
@@ -1451,8 +1521,8 @@ def erfc(x):
 
 # ------------------------------------------------------------------- pow
 
-DP_H1 = float.fromhex("0x1.2b80340000000p-1")      # log2(1.5) high
-DP_L1 = float.fromhex("0x1.cfdeb43cfd006p-27")     # log2(1.5) tail
+DP_H1 = float.fromhex("0x1.2b80340000000p-1")  # log2(1.5) high
+DP_L1 = float.fromhex("0x1.cfdeb43cfd006p-27")  # log2(1.5) tail
 L1 = float.fromhex("0x1.3333333333303p-1")
 L2 = float.fromhex("0x1.b6db6db6fabffp-2")
 L3 = float.fromhex("0x1.55555518f264dp-2")
@@ -1462,8 +1532,8 @@ L6 = float.fromhex("0x1.a7e284a454eefp-3")
 POW_LG2 = float.fromhex("0x1.62e42fefa39efp-1")
 POW_LG2_H = float.fromhex("0x1.62e4300000000p-1")
 POW_LG2_L = float.fromhex("-0x1.05c610ca86c39p-29")
-OVT = float.fromhex("0x1.71547652b82fep-54")       # -(1024 - log2(ovfl + 0.5 ulp)), 8.0085662595372944372e-17
-CP = float.fromhex("0x1.ec709dc3a03fdp-1")         # 2/(3 ln2)
+OVT = float.fromhex("0x1.71547652b82fep-54")  # -(1024 - log2(ovfl + 0.5 ulp)), 8.0085662595372944372e-17
+CP = float.fromhex("0x1.ec709dc3a03fdp-1")  # 2/(3 ln2)
 CP_H = float.fromhex("0x1.ec709e0000000p-1")
 CP_L = float.fromhex("-0x1.e2fe0145b01f5p-28")
 IVLN2 = float.fromhex("0x1.71547652b82fep+0")
@@ -1471,10 +1541,10 @@ IVLN2_H = float.fromhex("0x1.7154760000000p+0")
 IVLN2_L = float.fromhex("0x1.4ae0bf85ddf44p-26")
 TWO31 = float.fromhex("0x1p31")
 TWO53 = float.fromhex("0x1p53")
-POW_NEAR1_LO = float.fromhex("0x1.fffffp-1")       # 1 - 2**-21 (high word 0x3fefffff)
-POW_NEAR1_HI = float.fromhex("0x1.00001p+0")       # 1 + 2**-20 (high word 0x3ff00001)
-SQRT3O2_B = float.fromhex("0x1.3988fp+0")         # ~sqrt(3/2) (fdlibm: high word 0x3988F)
-SQRT3_B = float.fromhex("0x1.bb67ap+0")           # ~sqrt(3) (fdlibm: high word 0xBB67A)
+POW_NEAR1_LO = float.fromhex("0x1.fffffp-1")  # 1 - 2**-21 (high word 0x3fefffff)
+POW_NEAR1_HI = float.fromhex("0x1.00001p+0")  # 1 + 2**-20 (high word 0x3ff00001)
+SQRT3O2_B = float.fromhex("0x1.3988fp+0")  # ~sqrt(3/2) (fdlibm: high word 0x3988F)
+SQRT3_B = float.fromhex("0x1.bb67ap+0")  # ~sqrt(3) (fdlibm: high word 0xBB67A)
 
 
 @njit(cache=True, error_model="numpy", pure=True)
@@ -1540,12 +1610,12 @@ def pow(x, y):
             z = 1.0 / z
         if neg:
             if ax == 1.0 and yisint == 0:
-                return NAN                  # (-1)**non-integer
+                return NAN  # (-1)**non-integer
             if yisint == 1:
                 z = -z
         return z
     if neg and yisint == 0:
-        return NAN                          # (x < 0)**non-integer
+        return NAN  # (x < 0)**non-integer
     s = 1.0
     if neg and yisint == 1:
         s = -1.0
@@ -1570,13 +1640,13 @@ def pow(x, y):
         t = ax - 1.0
         w = (t * t) * (0.5 - t * (THIRD - t * 0.25))
         th, tl = _split(t)
-        u = IVLN2_H * th                    # exact (24 x 26 bits)
+        u = IVLN2_H * th  # exact (24 x 26 bits)
         v = (IVLN2_H * tl + t * IVLN2_L) - w * IVLN2
         t1, t1l = _split(u + v)
         t2 = v - (t1 - u)
     else:
-        m, n = math.frexp(ax)               # ax = m * 2**n, 0.5 <= m < 1
-        axn = m + m                         # [1, 2)
+        m, n = math.frexp(ax)  # ax = m * 2**n, 0.5 <= m < 1
+        axn = m + m  # [1, 2)
         n = n - 1
         if axn < SQRT3O2_B:
             bp = 1.0
@@ -1649,10 +1719,10 @@ def pow(x, y):
 # ------------------------------------------------------------ ndtr, ndtri
 
 SQRT1_2_LO = float.fromhex("-0x1.bdd3413b26456p-55")
-S2PI = float.fromhex("0x1.40d931ff62706p+1")        # sqrt(2 pi)
+S2PI = float.fromhex("0x1.40d931ff62706p+1")  # sqrt(2 pi)
 S2PI_LO = float.fromhex("-0x1.a6a0d6f814637p-53")
-INV_S2PI = float.fromhex("0x1.9884533d43651p-2")    # 1/sqrt(2 pi)
-EXPM2 = float.fromhex("0x1.152aaa3bf81ccp-3")      # exp(-2), 0.13533528323661269189
+INV_S2PI = float.fromhex("0x1.9884533d43651p-2")  # 1/sqrt(2 pi)
+EXPM2 = float.fromhex("0x1.152aaa3bf81ccp-3")  # exp(-2), 0.13533528323661269189
 # cephes ndtri (Moshier): rational approximations
 NDP0_0 = float.fromhex("-0x1.dfb4f0e5e142dp+5")
 NDP0_1 = float.fromhex("0x1.880119ea1edd9p+6")
@@ -1736,8 +1806,10 @@ def _ndtri0(p):
         y = y - 0.5
         y2 = y * y
         num = (((NDP0_0 * y2 + NDP0_1) * y2 + NDP0_2) * y2 + NDP0_3) * y2 + NDP0_4
-        den = (((((((y2 + NDQ0_0) * y2 + NDQ0_1) * y2 + NDQ0_2) * y2 + NDQ0_3) * y2 + NDQ0_4)
-                 * y2 + NDQ0_5) * y2 + NDQ0_6) * y2 + NDQ0_7
+        den = (
+            ((((((y2 + NDQ0_0) * y2 + NDQ0_1) * y2 + NDQ0_2) * y2 + NDQ0_3) * y2 + NDQ0_4) * y2 + NDQ0_5) * y2
+            + NDQ0_6
+        ) * y2 + NDQ0_7
         # (y + y*c) * sqrt(2 pi), the product y * S2PI in double-double
         c = y2 * num / den
         ph = y * S2PI
@@ -1749,15 +1821,25 @@ def _ndtri0(p):
     x0 = x - log(x) / x
     z = 1.0 / x
     if x < 8.0:
-        num = (((((((NDP1_0 * z + NDP1_1) * z + NDP1_2) * z + NDP1_3) * z + NDP1_4) * z + NDP1_5)
-                * z + NDP1_6) * z + NDP1_7) * z + NDP1_8
-        den = (((((((z + NDQ1_0) * z + NDQ1_1) * z + NDQ1_2) * z + NDQ1_3) * z + NDQ1_4)
-                * z + NDQ1_5) * z + NDQ1_6) * z + NDQ1_7
+        num = (
+            ((((((NDP1_0 * z + NDP1_1) * z + NDP1_2) * z + NDP1_3) * z + NDP1_4) * z + NDP1_5) * z + NDP1_6)
+            * z
+            + NDP1_7
+        ) * z + NDP1_8
+        den = (
+            ((((((z + NDQ1_0) * z + NDQ1_1) * z + NDQ1_2) * z + NDQ1_3) * z + NDQ1_4) * z + NDQ1_5) * z
+            + NDQ1_6
+        ) * z + NDQ1_7
     else:
-        num = (((((((NDP2_0 * z + NDP2_1) * z + NDP2_2) * z + NDP2_3) * z + NDP2_4) * z + NDP2_5)
-                * z + NDP2_6) * z + NDP2_7) * z + NDP2_8
-        den = (((((((z + NDQ2_0) * z + NDQ2_1) * z + NDQ2_2) * z + NDQ2_3) * z + NDQ2_4)
-                * z + NDQ2_5) * z + NDQ2_6) * z + NDQ2_7
+        num = (
+            ((((((NDP2_0 * z + NDP2_1) * z + NDP2_2) * z + NDP2_3) * z + NDP2_4) * z + NDP2_5) * z + NDP2_6)
+            * z
+            + NDP2_7
+        ) * z + NDP2_8
+        den = (
+            ((((((z + NDQ2_0) * z + NDQ2_1) * z + NDQ2_2) * z + NDQ2_3) * z + NDQ2_4) * z + NDQ2_5) * z
+            + NDQ2_6
+        ) * z + NDQ2_7
     x = x0 - z * num / den
     if code:
         return -x
@@ -1785,10 +1867,10 @@ def ndtri(p):
     x = _ndtri0(p)
     q = p
     if p > 0.5:
-        q = 1.0 - p                         # exact
+        q = 1.0 - p  # exact
     if q > 0.25 or q < TWOM1022:
-        return x                            # cephes' central part, within 1 ulp
-                                            # (subnormal p: cephes alone, a few ulp)
+        return x  # cephes' central part, within 1 ulp
+        # (subnormal p: cephes alone, a few ulp)
     # Newton step on ndtr(-|x|) = q; the residual in double-double where
     # erfc's argument t = |x|/sqrt(2) is below 1.25
     ax = abs(x)
@@ -1802,7 +1884,7 @@ def ndtri(p):
     else:
         r = 0.5 * _erfc2(th, tl) - q
     if p > 0.5:
-        r = -r                              # ndtr(x) - p = q - ndtr(-x)
+        r = -r  # ndtr(x) - p = q - ndtr(-x)
     d = INV_S2PI * exp(-0.5 * x * x)
     return x - r / d
 

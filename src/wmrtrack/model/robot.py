@@ -19,8 +19,11 @@ class Robot(Config):
     half_axle: float = Field(0.5, gt=0, description="L, half the axle length (axle 2L) [m]")
     friction_force: float = Field(0.0, description="f_f of Eq 3, a constant force on the body [N]")
     friction_torque: float = Field(0.0, description="tau_f of Eq 3, a constant torque on the body [N m]")
-    from_plant: bool | None = Field(None, description="true: M, I, r, L are the simulated robot's "
-                                    '(a [plant] type = "mujoco", wheel spin inertia included)')
+    from_plant: bool | None = Field(
+        None,
+        description="true: M, I, r, L are the simulated robot's "
+        '(a [plant] type = "mujoco", wheel spin inertia included)',
+    )
 
     @property
     def alpha(self) -> float:

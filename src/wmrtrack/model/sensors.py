@@ -4,8 +4,15 @@ from wmrtrack.engine.layout import layout
 from wmrtrack.jit import njit
 from wmrtrack.model.random import gauss, sample_index
 
-SENSOR_FIELDS = ("noise_position", "noise_heading", "noise_velocity", "noise_omega",
-                 "period", "seed", "stream")
+SENSOR_FIELDS = (
+    "noise_position",
+    "noise_heading",
+    "noise_velocity",
+    "noise_omega",
+    "period",
+    "seed",
+    "stream",
+)
 SENSOR = layout("SensorParams", SENSOR_FIELDS)
 """Columns of :func:`noisy_sensor`'s table."""
 
@@ -24,8 +31,10 @@ def noisy_sensor(t, x, y, th, v, w, NP, i):
     n = sample_index(t, NP[i, SENSOR.period])
     seed = NP[i, SENSOR.seed]
     stream = NP[i, SENSOR.stream]
-    return (x + NP[i, SENSOR.noise_position] * gauss(seed, stream, n, 0),
-            y + NP[i, SENSOR.noise_position] * gauss(seed, stream, n, 1),
-            th + NP[i, SENSOR.noise_heading] * gauss(seed, stream, n, 2),
-            v + NP[i, SENSOR.noise_velocity] * gauss(seed, stream, n, 3),
-            w + NP[i, SENSOR.noise_omega] * gauss(seed, stream, n, 4))
+    return (
+        x + NP[i, SENSOR.noise_position] * gauss(seed, stream, n, 0),
+        y + NP[i, SENSOR.noise_position] * gauss(seed, stream, n, 1),
+        th + NP[i, SENSOR.noise_heading] * gauss(seed, stream, n, 2),
+        v + NP[i, SENSOR.noise_velocity] * gauss(seed, stream, n, 3),
+        w + NP[i, SENSOR.noise_omega] * gauss(seed, stream, n, 4),
+    )

@@ -115,7 +115,7 @@ class _Robot:
         q = h.qpos
         d.qpos[q] = x
         d.qpos[q + 1] = y
-        d.qpos[q + 3:q + 7] = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
+        d.qpos[q + 3 : q + 7] = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
         d.qvel[h.qvel] = v * math.cos(th)
         d.qvel[h.qvel + 1] = v * math.sin(th)
         d.qvel[h.qvel + 5] = w
@@ -189,14 +189,17 @@ def simulate_mujoco(scenario, reference=None):
                 mj.mj_step(model, data)
                 if unstable.number:
                     status, fail_t = DIVERGED, t + h
-                    message = (f"MuJoCo found the simulation unstable (NaN, Inf or huge acceleration) "
-                               f"at t = {t + h:.4f} s")
+                    message = (
+                        f"MuJoCo found the simulation unstable (NaN, Inf or huge acceleration) "
+                        f"at t = {t + h:.4f} s"
+                    )
                     break
     finally:
         mj.set_mju_user_warning(previous)
-    rows, slip = rows[:last + 1], sensed[:last + 1, 5:]
-    acc = _accumulators(rows if status == 0 else np.vstack([rows, rows[-1:]]), sim.t_settle,
-                        sim.settle_tolerance, sim.dt)
+    rows, slip = rows[: last + 1], sensed[: last + 1, 5:]
+    acc = _accumulators(
+        rows if status == 0 else np.vstack([rows, rows[-1:]]), sim.t_settle, sim.settle_tolerance, sim.dt
+    )
     metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
     for q, name in enumerate(SLIP):
         metrics[f"rms_{name}"] = float(np.sqrt(np.mean(slip[:, q] ** 2)))
@@ -209,9 +212,15 @@ def simulate_mujoco(scenario, reference=None):
     data_.update({name: slip[keep, q] for q, name in enumerate(SLIP)})
     fin = dict(zip(CHANNELS, rows[-1]))
     sc = ctl.scenario
-    result = MujocoResult(data=data_, status=STATUS_NAMES[status], message=message, scenario=sc,
-                          gains=sc.velocity.gains(), final={key: float(fin[key]) for key in FINAL_KEYS},
-                          metrics=metrics)
+    result = MujocoResult(
+        data=data_,
+        status=STATUS_NAMES[status],
+        message=message,
+        scenario=sc,
+        gains=sc.velocity.gains(),
+        final={key: float(fin[key]) for key in FINAL_KEYS},
+        metrics=metrics,
+    )
     result.extra["plant"] = {"physics_step": h, "fail_t": fail_t}
     return result
 
@@ -248,7 +257,7 @@ def mujoco_summaries(scenarios, executor=None, per_task: int = 4, progress=None)
     from wmrtrack.execute import as_executor
 
     scenarios = list(scenarios)
-    tasks = [(scenarios[a:a + per_task],) for a in range(0, len(scenarios), per_task)]
+    tasks = [(scenarios[a : a + per_task],) for a in range(0, len(scenarios), per_task)]
     ex, close = as_executor(executor)
     parts = {}
     try:

@@ -5,13 +5,43 @@
 reference on the engine's stage grid.
 """
 
-from wmrtrack.reference.curves import (REF_COLUMNS, GraphReference, ParametricReference, Reference,
-                                       WaypointReference, from_derivatives)
+from wmrtrack.reference.curves import (
+    REF_COLUMNS,
+    GraphReference,
+    ParametricReference,
+    Reference,
+    WaypointReference,
+    from_derivatives,
+)
 from wmrtrack.reference.expressions import ExpressionError, parse_expression
-from wmrtrack.reference.specs import (REFERENCES, CircleSpec, Figure8Spec, GraphSpec, LineSpec,
-                                      ParametricSpec, ReferenceSpec, WaypointsSpec, register)
+from wmrtrack.reference.specs import (
+    REFERENCES,
+    CircleSpec,
+    Figure8Spec,
+    GraphSpec,
+    LineSpec,
+    ParametricSpec,
+    ReferenceSpec,
+    WaypointsSpec,
+    register,
+)
 
-__all__ = ["REF_COLUMNS", "Reference", "ParametricReference", "GraphReference", "WaypointReference",
-           "from_derivatives", "ExpressionError", "parse_expression", "REFERENCES", "ReferenceSpec",
-           "GraphSpec", "LineSpec", "CircleSpec", "Figure8Spec", "ParametricSpec", "WaypointsSpec",
-           "register"]
+__all__ = [
+    "REF_COLUMNS",
+    "Reference",
+    "ParametricReference",
+    "GraphReference",
+    "WaypointReference",
+    "from_derivatives",
+    "ExpressionError",
+    "parse_expression",
+    "REFERENCES",
+    "ReferenceSpec",
+    "GraphSpec",
+    "LineSpec",
+    "CircleSpec",
+    "Figure8Spec",
+    "ParametricSpec",
+    "WaypointsSpec",
+    "register",
+]

@@ -107,8 +107,9 @@ class ParametricReference(Reference):
 
     def evaluate(self, t) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        x0, x1, x2, x3, y0, y1, y2, y3 = (np.broadcast_to(np.asarray(d, dtype=float), t.shape)
-                                          for d in self._derivatives(t))
+        x0, x1, x2, x3, y0, y1, y2, y3 = (
+            np.broadcast_to(np.asarray(d, dtype=float), t.shape) for d in self._derivatives(t)
+        )
         theta = np.arctan2(y1, x1)
         if theta.size > 1 and np.abs(np.diff(theta)).max() >= np.pi:
             theta = np.unwrap(theta)  # unwrap changes nothing when no step reaches pi
@@ -174,8 +175,7 @@ class WaypointReference(Reference):
         self.times = np.concatenate([[0.0], np.cumsum(chords)]) / self.speed
         fit = interpolate_periodic if closed else interpolate_open
         self.knots, self.coefficients = fit(self.times, P)
-        self.spline = BSpline(self.knots, self.coefficients, 5,
-                              extrapolate="periodic" if closed else True)
+        self.spline = BSpline(self.knots, self.coefficients, 5, extrapolate="periodic" if closed else True)
         """The spline as scipy's :class:`~scipy.interpolate.BSpline` (for
         :meth:`evaluate`; the engine evaluates :meth:`pieces` by its own code)."""
 
@@ -205,8 +205,9 @@ class WaypointReference(Reference):
             d = self.spline(a + (b - a) * nodes, nu=1)
             cx, cy = P.polyfit(nodes, d[:, 0], 4), P.polyfit(nodes, d[:, 1], 4)
             crit = P.polyroots(P.polyder(P.polyadd(P.polymul(cx, cx), P.polymul(cy, cy))))
-            u = np.concatenate([[0.0, 1.0], crit.real[(abs(crit.imag) < 1e-9) & (crit.real > 0)
-                                                      & (crit.real < 1)]])
+            u = np.concatenate(
+                [[0.0, 1.0], crit.real[(abs(crit.imag) < 1e-9) & (crit.real > 0) & (crit.real < 1)]]
+            )
             ts = a + (b - a) * u
             speed = np.hypot(*self.spline(ts, nu=1).T)
             k = int(np.argmin(speed))
@@ -220,6 +221,7 @@ class WaypointReference(Reference):
         d = [self.spline(tc, nu=k) for k in range(4)]  # each (len(t), 2)
         pos = d[0] + d[1] * (t - tc)[:, None]  # straight on outside an open path
         theta = np.unwrap(np.arctan2(d[1][:, 1], d[1][:, 0]))
-        vd, wd, vd_dot, wd_dot = from_derivatives(d[1][:, 0], d[2][:, 0], d[3][:, 0],
-                                                  d[1][:, 1], d[2][:, 1], d[3][:, 1])
+        vd, wd, vd_dot, wd_dot = from_derivatives(
+            d[1][:, 0], d[2][:, 0], d[3][:, 0], d[1][:, 1], d[2][:, 1], d[3][:, 1]
+        )
         return np.column_stack([pos[:, 0], pos[:, 1], theta, vd, wd, vd_dot, wd_dot])

@@ -39,14 +39,52 @@ import numpy as np
 FORMAT = 1
 """The version of the file layout (part of every digest)."""
 
-_NUMPY_NAMES = ("sin", "cos", "tan", "exp", "log", "sqrt", "sinh", "cosh", "tanh", "arctan",
-                "arcsin", "arccos", "abs", "absolute", "sign", "pi", "e")
+_NUMPY_NAMES = (
+    "sin",
+    "cos",
+    "tan",
+    "exp",
+    "log",
+    "sqrt",
+    "sinh",
+    "cosh",
+    "tanh",
+    "arctan",
+    "arcsin",
+    "arccos",
+    "abs",
+    "absolute",
+    "sign",
+    "pi",
+    "e",
+)
 """The NumPy functions and constants generated code may use (what sympy's
 NumPy printer writes for :data:`wmrtrack.reference.expressions.FUNCTIONS`)."""
 
-_NODES = (ast.Module, ast.FunctionDef, ast.arguments, ast.arg, ast.Assign, ast.Return, ast.List,
-          ast.Tuple, ast.Name, ast.Load, ast.Store, ast.Constant, ast.BinOp, ast.UnaryOp, ast.Call,
-          ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.USub, ast.UAdd)
+_NODES = (
+    ast.Module,
+    ast.FunctionDef,
+    ast.arguments,
+    ast.arg,
+    ast.Assign,
+    ast.Return,
+    ast.List,
+    ast.Tuple,
+    ast.Name,
+    ast.Load,
+    ast.Store,
+    ast.Constant,
+    ast.BinOp,
+    ast.UnaryOp,
+    ast.Call,
+    ast.Add,
+    ast.Sub,
+    ast.Mult,
+    ast.Div,
+    ast.Pow,
+    ast.USub,
+    ast.UAdd,
+)
 
 FUNCTION_NAME = "_lambdifygenerated"
 
@@ -62,7 +100,8 @@ SHIPPED = {
         "    x0 = 0.5*t\n"
         "    x1 = sin(x0)\n"
         "    x2 = cos(x0)\n"
-        "    return [1.0*t, 1.00000000000000, 0, 0, x0 + x1 + 1, 0.5*x2 + 0.5, -0.25*x1, -0.125*x2]\n"),
+        "    return [1.0*t, 1.00000000000000, 0, 0, x0 + x1 + 1, 0.5*x2 + 0.5, -0.25*x1, -0.125*x2]\n"
+    ),
 }
 """Entries known without sympy: the paper's path at speed 1 from x = 0
 (what sympy writes for it; ``tests/test_cold_start.py`` regenerates them)."""
@@ -106,8 +145,11 @@ def _read(key):
         return SHIPPED[key]
     try:
         data = json.loads(_file(key).read_text(encoding="utf-8"))
-        if (isinstance(data, dict) and data.get("key") == _normal(key)
-                and data.get("digest") == _content_digest(key, data.get("value"))):
+        if (
+            isinstance(data, dict)
+            and data.get("key") == _normal(key)
+            and data.get("digest") == _content_digest(key, data.get("value"))
+        ):
             return data["value"]
     except (OSError, ValueError, TypeError, AttributeError):
         pass
@@ -156,25 +198,37 @@ def screen(source: str) -> bool:
         return False
     fn = tree.body[0]
     args = fn.args
-    if (fn.name != FUNCTION_NAME or fn.decorator_list or fn.returns or [a.arg for a in args.args] != ["t"]
-            or args.posonlyargs or args.kwonlyargs or args.vararg or args.kwarg or args.defaults):
+    if (
+        fn.name != FUNCTION_NAME
+        or fn.decorator_list
+        or fn.returns
+        or [a.arg for a in args.args] != ["t"]
+        or args.posonlyargs
+        or args.kwonlyargs
+        or args.vararg
+        or args.kwarg
+        or args.defaults
+    ):
         return False
     if not fn.body or not isinstance(fn.body[-1], ast.Return):
         return False
     local = {"t"}
     for stmt in fn.body[:-1]:
-        if not (isinstance(stmt, ast.Assign) and len(stmt.targets) == 1
-                and isinstance(stmt.targets[0], ast.Name)):
+        if not (
+            isinstance(stmt, ast.Assign) and len(stmt.targets) == 1 and isinstance(stmt.targets[0], ast.Name)
+        ):
             return False
         local.add(stmt.targets[0].id)
     for node in ast.walk(fn):
         if not isinstance(node, _NODES):
             return False
-        if isinstance(node, ast.Constant) and (isinstance(node.value, bool)
-                                               or not isinstance(node.value, (int, float))):
+        if isinstance(node, ast.Constant) and (
+            isinstance(node.value, bool) or not isinstance(node.value, (int, float))
+        ):
             return False
-        if isinstance(node, ast.Call) and (not isinstance(node.func, ast.Name) or node.keywords
-                                           or node.func.id not in _NUMPY_NAMES):
+        if isinstance(node, ast.Call) and (
+            not isinstance(node.func, ast.Name) or node.keywords or node.func.id not in _NUMPY_NAMES
+        ):
             return False
         if isinstance(node, ast.Name) and node.id not in local and node.id not in _NUMPY_NAMES:
             return False

@@ -19,8 +19,23 @@ class ExpressionError(ValueError):
     """An expression string that does not parse or uses unknown names."""
 
 
-FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "sinh", "cosh", "tanh",
-             "atan", "asin", "acos", "Abs", "abs", "sign")
+FUNCTIONS = (
+    "sin",
+    "cos",
+    "tan",
+    "exp",
+    "log",
+    "sqrt",
+    "sinh",
+    "cosh",
+    "tanh",
+    "atan",
+    "asin",
+    "acos",
+    "Abs",
+    "abs",
+    "sign",
+)
 """The functions an expression may call (``abs`` is ``Abs``)."""
 
 CONSTANTS = ("pi", "E")
@@ -40,8 +55,20 @@ def _sympy_names() -> dict:
 
 
 _SAFE_NODES = (
-    ast.Expression, ast.BinOp, ast.UnaryOp, ast.Call, ast.Name, ast.Load, ast.Constant,
-    ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.UAdd, ast.USub,
+    ast.Expression,
+    ast.BinOp,
+    ast.UnaryOp,
+    ast.Call,
+    ast.Name,
+    ast.Load,
+    ast.Constant,
+    ast.Add,
+    ast.Sub,
+    ast.Mult,
+    ast.Div,
+    ast.Pow,
+    ast.UAdd,
+    ast.USub,
 )
 
 
@@ -93,7 +120,8 @@ def _screen(text: str, variable: str) -> None:
             if node.func.id not in FUNCTIONS:
                 raise ExpressionError(f"{text!r} calls unknown function {node.func.id}")
         if isinstance(node, ast.Constant) and (
-                isinstance(node.value, bool) or not isinstance(node.value, (int, float))):
+            isinstance(node.value, bool) or not isinstance(node.value, (int, float))
+        ):
             raise ExpressionError(f"cannot parse {text!r}: {node.value!r} is not a number")
         if not isinstance(node, _SAFE_NODES):
             raise ExpressionError(f"cannot parse {text!r}: {type(node).__name__} is not allowed")
@@ -104,8 +132,7 @@ def _screen(text: str, variable: str) -> None:
         if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
             d = _digits(node, variable)
             if d is not None and d > MAX_CONSTANT_DIGITS:
-                raise ExpressionError(f"{text!r} builds a constant of more than "
-                                      f"{MAX_CONSTANT_DIGITS} digits")
+                raise ExpressionError(f"{text!r} builds a constant of more than {MAX_CONSTANT_DIGITS} digits")
 
 
 def parse_expression(text: str, variable: str) -> sp.Expr:
@@ -164,7 +191,8 @@ def smoothness_problem(expr: sp.Expr, variable: str) -> str | None:
     for k in range(1, PATH_DERIVATIVES + 1):
         d = sp.diff(d, sym)
         if d.has(sp.DiracDelta, sp.Heaviside, sp.Derivative, sp.Subs) or (
-                k == PATH_DERIVATIVES and d.has(sp.sign)):
+            k == PATH_DERIVATIVES and d.has(sp.sign)
+        ):
             bad = True
             break
     if not bad:

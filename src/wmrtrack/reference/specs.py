@@ -138,8 +138,11 @@ class CircleSpec(ReferenceSpec):
     speed: float = Field(1.0, description="v_d [m/s], > 0")
     center: tuple[float, float] = Field((0.0, 0.0), description="(cx, cy) [m]")
     direction: Literal["ccw", "cw"] = Field("ccw", description="sense of travel")
-    start_angle: float = Field(-math.pi / 2, description="phi at t = 0: where the start point is, "
-                               "seen from the centre [rad] (default: below the centre)")
+    start_angle: float = Field(
+        -math.pi / 2,
+        description="phi at t = 0: where the start point is, "
+        "seen from the centre [rad] (default: below the centre)",
+    )
 
     _speed = field_validator("speed")(_positive_speed)
     _radius = field_validator("radius")(_positive)
@@ -248,7 +251,9 @@ class WaypointsSpec(ReferenceSpec):
     type: Literal["waypoints"] = "waypoints"
     points: list[tuple[float, float]] = Field(
         [(0.0, 0.0), (4.0, 1.0), (8.0, -1.0), (12.0, 0.0)],
-        min_length=2, description="[[x, y], ...] waypoints [m], at least 2, consecutive ones distinct")
+        min_length=2,
+        description="[[x, y], ...] waypoints [m], at least 2, consecutive ones distinct",
+    )
     speed: float = Field(1.0, description="chord length per unit time between waypoints [m/s], > 0")
     closed: bool = Field(False, description="a periodic loop back to the first point")
 
@@ -259,8 +264,10 @@ class WaypointsSpec(ReferenceSpec):
         ref = self.build()  # ValueError for coinciding points
         vmin, at = ref.slowest()
         if vmin < 1e-3 * self.speed:
-            raise ValueError(f"the spline through the points almost stops (v_d = {vmin:.2g} m/s "
-                             f"at t = {at:.3g} s): the path turns back on itself")
+            raise ValueError(
+                f"the spline through the points almost stops (v_d = {vmin:.2g} m/s "
+                f"at t = {at:.3g} s): the path turns back on itself"
+            )
         return self
 
     def build(self):

@@ -90,7 +90,7 @@ def _solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
         if p != i:
             A[[i, p]] = A[[p, i]]
             B[[i, p]] = B[[p, i]]
-        rows = i + 1 + np.flatnonzero(A[i + 1:, i])
+        rows = i + 1 + np.flatnonzero(A[i + 1 :, i])
         if rows.size:
             f = A[rows, i] / A[i, i]
             A[rows, i:] = A[rows, i:] - f[:, None] * A[i, i:][None, :]
@@ -120,11 +120,11 @@ def interpolate_open(x: np.ndarray, P: np.ndarray, k: int = 5) -> tuple[np.ndarr
         m = _span(knots, k, n, site)
         d = _basis_derivatives(knots, k, m, site, 3)
         for q in (2, 3):
-            A[row, m - k:m + 1] = d[q]
+            A[row, m - k : m + 1] = d[q]
             row += 1
     for i, site in enumerate(x):
         m = _span(knots, k, n, site)
-        A[row, m - k:m + 1] = _basis_derivatives(knots, k, m, site, 0)[0]
+        A[row, m - k : m + 1] = _basis_derivatives(knots, k, m, site, 0)[0]
         B[row] = P[i]
         row += 1
     return knots, _solve(A, B)
@@ -160,7 +160,7 @@ def derivative(knots: np.ndarray, coef: np.ndarray, k: int) -> tuple[np.ndarray,
     knots[1:-1], k (c[i+1] - c[i]) / (t[i+k+1] - t[i+1]), degree k - 1."""
     n = len(knots) - k - 1
     c = coef[:n]
-    span = knots[k + 1:k + n] - knots[1:n]
+    span = knots[k + 1 : k + n] - knots[1:n]
     with np.errstate(divide="ignore", invalid="ignore"):
         dc = np.where(span[:, None] > 0, (c[1:] - c[:-1]) * (float(k) / span)[:, None], 0.0)
     return knots[1:-1], dc, k - 1

@@ -11,11 +11,13 @@ def stage_grid(n_steps: int, dt: float) -> np.ndarray:
     """Times of the RK4 stages, t = k dt / 2 for k = 0 .. 2 n_steps."""
     return np.arange(2 * n_steps + 1) * (0.5 * dt)
 
+
 MIN_REFERENCE_SPEED = 1e-9
 
 
-def reference_table(reference, n_steps: int, dt: float, where=("reference",), shown=None,
-                    portable: bool = True) -> np.ndarray:
+def reference_table(
+    reference, n_steps: int, dt: float, where=("reference",), shown=None, portable: bool = True
+) -> np.ndarray:
     """The reference on the RK4 stage grid (``REF_COLUMNS``), checked to be
     finite and moving; ``where`` is the table its problems are at (e.g.
     ``("reference", "circle")``), written ``[shown]`` (default: the parts of
@@ -31,8 +33,14 @@ def reference_table(reference, n_steps: int, dt: float, where=("reference",), sh
     else:
         table = np.asarray(reference.evaluate(times), dtype=np.float64)
     if table.shape != (2 * n_steps + 1, 7):
-        raise ScenarioError([Problem(where, f"[{name}] evaluate() returned shape {table.shape}, "
-                                            f"expected ({2 * n_steps + 1}, 7)")])
+        raise ScenarioError(
+            [
+                Problem(
+                    where,
+                    f"[{name}] evaluate() returned shape {table.shape}, expected ({2 * n_steps + 1}, 7)",
+                )
+            ]
+        )
     # a speed through zero shows as v_d ~ 0 on a grid point (where omega_d is
     # 0/0) or, between grid points, as a reversal of the heading theta_d
     slow = np.abs(table[:, 3]) < MIN_REFERENCE_SPEED
@@ -40,8 +48,9 @@ def reference_table(reference, n_steps: int, dt: float, where=("reference",), sh
     slow[1:] |= np.abs(turn - 2.0 * np.pi * np.round(turn / (2.0 * np.pi))) > np.pi / 2
     if slow.any():
         k = int(np.argmax(slow))
-        raise ScenarioError([Problem(where, f"[{name}] the reference speed v_d reaches zero at "
-                                            f"t = {k * dt / 2:.4f} s")])
+        raise ScenarioError(
+            [Problem(where, f"[{name}] the reference speed v_d reaches zero at t = {k * dt / 2:.4f} s")]
+        )
     bad = ~np.isfinite(table).all(axis=1)
     if bad.any():
         k = int(np.argmax(bad))

@@ -32,8 +32,7 @@ def frame_plan(t_final: float, fps: float = 20.0, max_frames: int = 150) -> tupl
     speedup = 1.0
     if need > 1:
         decade = 10.0 ** math.floor(math.log10(need))
-        speedup = next((k * decade for k in NICE_SPEEDUPS if k * decade >= need * (1 - 1e-12)),
-                       10 * decade)
+        speedup = next((k * decade for k in NICE_SPEEDUPS if k * decade >= need * (1 - 1e-12)), 10 * decade)
     step = speedup / fps
     times = np.arange(int(math.floor(t_final / step + 1e-9)) + 1) * step
     if t_final - times[-1] > 1e-9 * max(1.0, t_final):
@@ -45,12 +44,14 @@ def _ghost_style():
     from wmrtrack.report.plots import ROBOT_STYLE
 
     grey = dict(fc="0.75", ec="0.45", lw=0.8)
-    return {name: ({**grey, "fc": "0.5", "ec": "none"} if name == "heading" else grey)
-            for name in ROBOT_STYLE}
+    return {
+        name: ({**grey, "fc": "0.5", "ec": "none"} if name == "heading" else grey) for name in ROBOT_STYLE
+    }
 
 
-def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 80,
-            size=None, progress=None) -> Path:
+def animate(
+    result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 80, size=None, progress=None
+) -> Path:
     """Write ``result`` as an animated GIF at ``path``; returns the path.
 
     ``fps`` frames per second of the GIF, at most ``max_frames`` frames,
@@ -61,6 +62,7 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     from PIL import Image
 
     from wmrtrack.report import plots
+
     plt = plots.plt
 
     path = Path(path)
@@ -91,18 +93,25 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     laws = f"{getattr(sc.steering, 'type', '?')} + {getattr(sc.velocity, 'type', '?')}"
     pace = "real time" if speedup == 1 else f"{speedup:g}x real time"
     drawn = "" if zoom == 1 else f", robot drawn at {zoom:.2g}x"
-    ax.set_title(f"{laws} on {getattr(sc.reference, 'type', 'reference')} ({pace}{drawn})",
-                 fontsize=10)
+    ax.set_title(f"{laws} on {getattr(sc.reference, 'type', 'reference')} ({pace}{drawn})", fontsize=10)
 
-    trail, = ax.plot([], [], color="tab:blue", lw=1.6, label="robot trail")
-    link, = ax.plot([], [], color="0.35", lw=0.8, ls=":")
-    ghost = plots.draw_robot(ax, r["x_d"][0], r["y_d"][0], r["theta_d"][0], body, alpha=0.45,
-                             style=_ghost_style(), zorder=3)
-    point, = ax.plot([], [], "o", ms=5, mfc="white", mec="0.2", zorder=3.5,
-                     label="reference point (ghost)")
+    (trail,) = ax.plot([], [], color="tab:blue", lw=1.6, label="robot trail")
+    (link,) = ax.plot([], [], color="0.35", lw=0.8, ls=":")
+    ghost = plots.draw_robot(
+        ax, r["x_d"][0], r["y_d"][0], r["theta_d"][0], body, alpha=0.45, style=_ghost_style(), zorder=3
+    )
+    (point,) = ax.plot([], [], "o", ms=5, mfc="white", mec="0.2", zorder=3.5, label="reference point (ghost)")
     robot = plots.draw_robot(ax, r["x"][0], r["y"][0], r["theta"][0], body, zorder=4)
-    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9,
-                    family="monospace", bbox=dict(fc="white", ec="0.7", alpha=0.85))
+    clock = ax.text(
+        0.02,
+        0.97,
+        "",
+        transform=ax.transAxes,
+        va="top",
+        fontsize=9,
+        family="monospace",
+        bbox=dict(fc="white", ec="0.7", alpha=0.85),
+    )
     ax.legend(loc="lower right", fontsize=7, framealpha=0.85)
     moving = [trail, link, *ghost, point, *robot, clock]
     for a in moving:
@@ -115,7 +124,7 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     palette = None
     kept = np.arange(len(t)) if env.short else np.union1d(env.index("x"), env.index("y"))
     for n, j in enumerate(idx):
-        upto = np.append(kept[:np.searchsorted(kept, j, side="right")], j)
+        upto = np.append(kept[: np.searchsorted(kept, j, side="right")], j)
         trail.set_data(r["x"][upto], r["y"][upto])
         link.set_data([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]])
         point.set_data([r["x_d"][j]], [r["y_d"][j]])
@@ -141,9 +150,15 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     durations[-1] = END_HOLD_MS
     tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
     try:  # an earlier file is replaced whole
-        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
-                       duration=durations, loop=0,
-                       comment=f"wmrtrack: {pace}, {len(frames)} frames at {fps:g} fps".encode())
+        frames[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=frames[1:],
+            duration=durations,
+            loop=0,
+            comment=f"wmrtrack: {pace}, {len(frames)} frames at {fps:g} fps".encode(),
+        )
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

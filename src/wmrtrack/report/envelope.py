@@ -127,10 +127,11 @@ class Envelopes:
                 lo = np.fmin(lo, vlo.min(axis=1, initial=np.inf))
                 hi = np.fmax(hi, vhi.max(axis=1, initial=-np.inf))
                 if r1 > half and km:
-                    late = mag[:, max(half - r0, 0):]
+                    late = mag[:, max(half - r0, 0) :]
                     late_abs = np.fmin(late_abs, np.nanmin(late, axis=1, initial=np.inf))
-                    late_pos = np.fmin(late_pos, np.nanmin(np.where(late > 0, late, np.inf),
-                                                           axis=1, initial=np.inf))
+                    late_pos = np.fmin(
+                        late_pos, np.nanmin(np.where(late > 0, late, np.inf), axis=1, initial=np.inf)
+                    )
         self.lo = dict(zip(self.names, lo.tolist()))
         self.hi = dict(zip(self.names, hi.tolist()))
         self.late_min_abs = dict(zip(self.mags, late_abs.tolist()))

@@ -77,8 +77,9 @@ def check_target(target, force: bool = False, protect=()) -> Path:
         raise ScenarioError([f"--out {target}: exists and is not a folder"])
     if target.is_dir():
         if any(target.iterdir()) and not force:
-            raise ScenarioError([f"--out {target}: folder exists and is not empty "
-                                 "(use --force to replace it)"])
+            raise ScenarioError(
+                [f"--out {target}: folder exists and is not empty (use --force to replace it)"]
+            )
         why = _protected(target, protect)
         if why:
             raise ScenarioError([f"--out {target}: refusing to replace it ({why})"])
@@ -113,8 +114,7 @@ def output_dir(target, force: bool = False, protect=()):
         try:
             parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
-            raise ScenarioError([f"--out {target}: cannot create {parent}: "
-                                 f"{err.strerror or err}"]) from None
+            raise ScenarioError([f"--out {target}: cannot create {parent}: {err.strerror or err}"]) from None
         try:
             tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=parent))
             umask = os.umask(0)
@@ -122,8 +122,9 @@ def output_dir(target, force: bool = False, protect=()):
             tmp.chmod(0o777 & ~umask)  # mkdtemp makes it private; the result should not be
         except OSError as err:
             _remove_parents(created)
-            raise ScenarioError([f"--out {target}: cannot write in {parent}: "
-                                 f"{err.strerror or err}"]) from None
+            raise ScenarioError(
+                [f"--out {target}: cannot write in {parent}: {err.strerror or err}"]
+            ) from None
     try:
         yield tmp
     except BaseException:

@@ -70,16 +70,29 @@ def path_axes(ax, results: dict, envelopes: dict | None = None):
 
 
 LABELS = {
-    "x": ("$x$", "m"), "y": ("$y$", "m"), "theta": (r"$\theta$", "rad"),
-    "v": ("$v$", "m/s"), "omega": (r"$\omega$", "rad/s"),
-    "x_d": ("$x_d$", "m"), "y_d": ("$y_d$", "m"), "theta_d": (r"$\theta_d$", "rad"),
-    "v_d": ("$v_d$", "m/s"), "omega_d": (r"$\omega_d$", "rad/s"),
-    "v_c": ("$v_c$", "m/s"), "omega_c": (r"$\omega_c$", "rad/s"),
-    "e1": ("$e_1$", "m"), "e2": ("$e_2$", "m"), "e3": ("$e_3$", "rad"),
-    "v_e": ("$v - v_c$", "m/s"), "omega_e": (r"$\omega - \omega_c$", "rad/s"),
-    "tau_l": (r"$\tau_L$", "N m"), "tau_r": (r"$\tau_R$", "N m"),
-    "u1": (r"$u_1 = \tau_L + \tau_R$", "N m"), "u2": (r"$u_2 = \tau_R - \tau_L$", "N m"),
-    "s1": ("$s_1$", "m/s"), "s2": ("$s_2$", "rad/s"),
+    "x": ("$x$", "m"),
+    "y": ("$y$", "m"),
+    "theta": (r"$\theta$", "rad"),
+    "v": ("$v$", "m/s"),
+    "omega": (r"$\omega$", "rad/s"),
+    "x_d": ("$x_d$", "m"),
+    "y_d": ("$y_d$", "m"),
+    "theta_d": (r"$\theta_d$", "rad"),
+    "v_d": ("$v_d$", "m/s"),
+    "omega_d": (r"$\omega_d$", "rad/s"),
+    "v_c": ("$v_c$", "m/s"),
+    "omega_c": (r"$\omega_c$", "rad/s"),
+    "e1": ("$e_1$", "m"),
+    "e2": ("$e_2$", "m"),
+    "e3": ("$e_3$", "rad"),
+    "v_e": ("$v - v_c$", "m/s"),
+    "omega_e": (r"$\omega - \omega_c$", "rad/s"),
+    "tau_l": (r"$\tau_L$", "N m"),
+    "tau_r": (r"$\tau_R$", "N m"),
+    "u1": (r"$u_1 = \tau_L + \tau_R$", "N m"),
+    "u2": (r"$u_2 = \tau_R - \tau_L$", "N m"),
+    "s1": ("$s_1$", "m/s"),
+    "s2": ("$s_2$", "rad/s"),
 }
 """Plot label and unit of each channel."""
 
@@ -107,14 +120,24 @@ def robot_polygons(size: float) -> dict[str, np.ndarray]:
     }
 
 
-ROBOT_STYLE = {"body": dict(fc="#9ecae1", ec="#08519c", lw=0.9),
-               "wheel_left": dict(fc="#252525", ec="#252525", lw=0.5),
-               "wheel_right": dict(fc="#252525", ec="#252525", lw=0.5),
-               "heading": dict(fc="#08519c", ec="none")}
+ROBOT_STYLE = {
+    "body": dict(fc="#9ecae1", ec="#08519c", lw=0.9),
+    "wheel_left": dict(fc="#252525", ec="#252525", lw=0.5),
+    "wheel_right": dict(fc="#252525", ec="#252525", lw=0.5),
+    "heading": dict(fc="#08519c", ec="none"),
+}
 
 
-def draw_robot(ax, x: float, y: float, theta: float, size: float, alpha: float = 1.0,
-               style: dict | None = None, zorder: float = 4.0) -> list:
+def draw_robot(
+    ax,
+    x: float,
+    y: float,
+    theta: float,
+    size: float,
+    alpha: float = 1.0,
+    style: dict | None = None,
+    zorder: float = 4.0,
+) -> list:
     """Add the robot at pose (x, y, theta) to ``ax``; returns its patches.
 
     Move them later with :func:`place_robot`.
@@ -140,8 +163,9 @@ def place_robot(ax, patches, x: float, y: float, theta: float) -> None:
         patch.set_transform(tf)
 
 
-def drawn_size(result, extent: float, min_fraction: float = 0.015,
-               max_fraction: float = 0.04) -> tuple[float, float]:
+def drawn_size(
+    result, extent: float, min_fraction: float = 0.015, max_fraction: float = 0.04
+) -> tuple[float, float]:
     """(size, scale): the half axle drawn, the plant's own L when that is
     between ``min_fraction`` and ``max_fraction`` of the plot's extent."""
     L = float(result.scenario.plant.resolve(result.scenario.robot).half_axle)
@@ -175,26 +199,38 @@ def path_figure(result, env: Envelopes | None = None):
     labelled: list = []
     xspan = xmax - xmin
     for i, j in enumerate(env.nearest(outline_times(t_final)).tolist()):
-        draw_robot(ax, r["x"][j], r["y"][j], r["theta"][j], size, alpha=0.9,
-                   zorder=4 + i / 100)
-        ax.plot([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]], color="0.4", lw=0.8, ls=":",
-                zorder=3)
-        ax.plot(r["x_d"][j], r["y_d"][j], "o", ms=4, mfc="white", mec="0.2", zorder=3.5,
-                label="reference point at the same t" if i == 0 else None)
+        draw_robot(ax, r["x"][j], r["y"][j], r["theta"][j], size, alpha=0.9, zorder=4 + i / 100)
+        ax.plot([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]], color="0.4", lw=0.8, ls=":", zorder=3)
+        ax.plot(
+            r["x_d"][j],
+            r["y_d"][j],
+            "o",
+            ms=4,
+            mfc="white",
+            mec="0.2",
+            zorder=3.5,
+            label="reference point at the same t" if i == 0 else None,
+        )
         here = np.array([r["x"][j], r["y"][j]])
         if all(np.hypot(*(here - p)) > 4 * size for p in labelled):
             labelled.append(here)
             right = here[0] > xmin + 0.8 * xspan  # keep the label inside the axes
-            ax.annotate(f"t = {r.t[j]:.3g} s", here, xytext=(-10 if right else 10, -16),
-                        textcoords="offset points", ha="right" if right else "left",
-                        fontsize=8, color="0.2", zorder=7,
-                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75))
-    ax.plot(r["x"][0], r["y"][0], "o", mfc="none", mec="tab:green", mew=2, ms=16, zorder=6,
-            label="robot start")
-    ax.plot(r["x"][-1], r["y"][-1], "s", mfc="none", mec="tab:red", mew=2, ms=15, zorder=6,
-            label="robot end")
-    ax.plot(r["x_d"][0], r["y_d"][0], "D", mfc="none", mec="k", ms=8, zorder=6,
-            label="reference start")
+            ax.annotate(
+                f"t = {r.t[j]:.3g} s",
+                here,
+                xytext=(-10 if right else 10, -16),
+                textcoords="offset points",
+                ha="right" if right else "left",
+                fontsize=8,
+                color="0.2",
+                zorder=7,
+                bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75),
+            )
+    ax.plot(
+        r["x"][0], r["y"][0], "o", mfc="none", mec="tab:green", mew=2, ms=16, zorder=6, label="robot start"
+    )
+    ax.plot(r["x"][-1], r["y"][-1], "s", mfc="none", mec="tab:red", mew=2, ms=15, zorder=6, label="robot end")
+    ax.plot(r["x_d"][0], r["y_d"][0], "D", mfc="none", mec="k", ms=8, zorder=6, label="reference start")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
@@ -210,15 +246,18 @@ def states_figure(result, env: Envelopes | None = None):
     reference (and for v, omega the steering law's commands v_c, omega_c)."""
     env = _envelopes(result, env)
     fig, axes = plt.subplots(5, 1, figsize=(8, 9.5), sharex=True, layout="constrained")
-    rows = [("x", ["x_d"]), ("y", ["y_d"]), ("theta", ["theta_d"]), ("v", ["v_c", "v_d"]),
-            ("omega", ["omega_c", "omega_d"])]
+    rows = [
+        ("x", ["x_d"]),
+        ("y", ["y_d"]),
+        ("theta", ["theta_d"]),
+        ("v", ["v_c", "v_d"]),
+        ("omega", ["omega_c", "omega_d"]),
+    ]
     for ax, (name, refs) in zip(axes, rows):
-        ax.plot(*env[name], color="tab:blue", lw=1.5,
-                label=_label(name, False) + " (robot)")
+        ax.plot(*env[name], color="tab:blue", lw=1.5, label=_label(name, False) + " (robot)")
         for ref, (color, ls) in zip(refs, [("k", "--"), ("tab:orange", ":")]):
             what = "command" if ref.endswith("_c") else "reference"
-            ax.plot(*env[ref], color=color, lw=1.1, ls=ls,
-                    label=f"{_label(ref, False)} ({what})")
+            ax.plot(*env[ref], color=color, lw=1.1, ls=ls, label=f"{_label(ref, False)} ({what})")
         ax.set_ylabel(_label(name))
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8, ncol=len(refs) + 1)
@@ -232,9 +271,11 @@ def errors_figure(result, env: Envelopes | None = None):
     their magnitudes on a log scale so the steady state is readable."""
     env = _envelopes(result, env)
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True, layout="constrained")
-    groups = [(axes[0, 0], ("e1", "e2"), "position error [m]"),
-              (axes[0, 1], ("e3",), "heading error [rad]"),
-              (axes[1, 0], ("v_e", "omega_e"), "velocity error [m/s], [rad/s]")]
+    groups = [
+        (axes[0, 0], ("e1", "e2"), "position error [m]"),
+        (axes[0, 1], ("e3",), "heading error [rad]"),
+        (axes[1, 0], ("v_e", "omega_e"), "velocity error [m/s], [rad/s]"),
+    ]
     colors = dict(zip(ERRORS, ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")))
     for ax, names, ylabel in groups:
         for n in names:
@@ -246,8 +287,9 @@ def errors_figure(result, env: Envelopes | None = None):
     tiny = np.finfo(float).tiny
     floor = []
     for n in ERRORS:
-        ax.semilogy(*env.magnitude(n, tiny), color=colors[n], lw=1.0,
-                    label=f"|{_label(n, False)}| [{LABELS[n][1]}]")
+        ax.semilogy(
+            *env.magnitude(n, tiny), color=colors[n], lw=1.0, label=f"|{_label(n, False)}| [{LABELS[n][1]}]"
+        )
         if np.isfinite(env.late_min_pos[n]):  # the smallest |n| > 0 over the second half
             floor.append(env.late_min_pos[n])
     low = max(min(floor) / 10, 1e-14) if floor else 1e-14
@@ -285,15 +327,15 @@ def controls_figure(result, env: Envelopes | None = None):
     top.append(ax)
     sliding = "eps1" in result.gains
     axes = top
-    for row, (name, eps_key, color) in enumerate([("s1", "eps1", "tab:blue"),
-                                                  ("s2", "eps2", "tab:orange")], start=1):
+    for row, (name, eps_key, color) in enumerate(
+        [("s1", "eps1", "tab:blue"), ("s2", "eps2", "tab:orange")], start=1
+    ):
         eps = result.gains.get(eps_key)
         lin = fig.add_subplot(gs[row, 0], sharex=top[0])
         log = fig.add_subplot(gs[row, 1], sharex=top[0])
         tiny = np.finfo(float).tiny
         lin.plot(*env[name], color=color, lw=1.1, label=_label(name, False))
-        log.semilogy(*env.magnitude(name, tiny), color=color, lw=1.0,
-                     label=f"|{_label(name, False)}|")
+        log.semilogy(*env.magnitude(name, tiny), color=color, lw=1.0, label=f"|{_label(name, False)}|")
         unit = LABELS[name][1]
         what = "sliding variable" if sliding else "velocity error"
         lin.set_ylabel(f"{what} {_label(name, False)} [{unit}]")
@@ -307,8 +349,11 @@ def controls_figure(result, env: Envelopes | None = None):
         floor = max(env.late_min_abs[name], tiny)  # the smallest |s| over the second half
         log.set_ylim(bottom=max(floor / 10, 1e-14))
         axes += [lin, log]
-    axes[2].set_title("Sliding variables (Eq 11) in the boundary layer (Eq 18)" if sliding
-                      else "Velocity errors (this law has no sliding surface)")
+    axes[2].set_title(
+        "Sliding variables (Eq 11) in the boundary layer (Eq 18)"
+        if sliding
+        else "Velocity errors (this law has no sliding surface)"
+    )
     axes[3].set_title("Magnitude, log scale")
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -318,8 +363,12 @@ def controls_figure(result, env: Envelopes | None = None):
     return fig
 
 
-RUN_FIGURES = {"path.png": path_figure, "states.png": states_figure,
-               "errors.png": errors_figure, "controls.png": controls_figure}
+RUN_FIGURES = {
+    "path.png": path_figure,
+    "states.png": states_figure,
+    "errors.png": errors_figure,
+    "controls.png": controls_figure,
+}
 """The figures of one run, by file name."""
 
 
@@ -341,8 +390,9 @@ def paper_figures(results: dict, folder) -> list[Path]:
     e = env["nominal"]
     out = []
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    for ax, (name, ref, label) in zip(axes, [("x", "x_d", "x [m]"), ("y", "y_d", "y [m]"),
-                                             ("theta", "theta_d", "theta [rad]")]):
+    for ax, (name, ref, label) in zip(
+        axes, [("x", "x_d", "x [m]"), ("y", "y_d", "y [m]"), ("theta", "theta_d", "theta [rad]")]
+    ):
         ax.plot(*e[name], **ROBOT)
         ax.plot(*e[ref], **REF)
         ax.set_ylabel(label)
@@ -355,8 +405,9 @@ def paper_figures(results: dict, folder) -> list[Path]:
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for ax, (name, label) in zip(axes, [("v_e", "v - v_c [m/s]"), ("omega_e", "omega - omega_c [rad/s]")]):
         ax.plot(*e[name], color="tab:blue", label="full Eq 15")
-        ax.plot(*env["nominal_as_published"][name], color="tab:green", ls=":",
-                label="as published (no omega_d')")
+        ax.plot(
+            *env["nominal_as_published"][name], color="tab:green", ls=":", label="as published (no omega_d')"
+        )
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
@@ -365,8 +416,11 @@ def paper_figures(results: dict, folder) -> list[Path]:
     out.append(_save(fig, folder, "fig6.png"))
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
-    pairs = [("uncertain", "SMC", "tab:blue", "-"), ("ctc", "CTC (with v_c', omega_c')", "tab:red", "-"),
-             ("ctc_as_published", "CTC (Eq 23 as printed)", "tab:orange", "--")]
+    pairs = [
+        ("uncertain", "SMC", "tab:blue", "-"),
+        ("ctc", "CTC (with v_c', omega_c')", "tab:red", "-"),
+        ("ctc_as_published", "CTC (Eq 23 as printed)", "tab:orange", "--"),
+    ]
     for row, (name, label) in enumerate([("v_e", "v - v_c [m/s]"), ("omega_e", "omega - omega_c [rad/s]")]):
         for case, lab, color, ls in pairs:
             t, mag = env[case].magnitude(name)
@@ -387,8 +441,9 @@ def paper_figures(results: dict, folder) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(8, 5.5))
     shown = {"ISMC nominal": "nominal", "ISMC +10 %": "uncertain", "CTC +10 %": "ctc"}
-    path_axes(ax, {label: results[k] for label, k in shown.items()},
-              {label: env[k] for label, k in shown.items()})
+    path_axes(
+        ax, {label: results[k] for label, k in shown.items()}, {label: env[k] for label, k in shown.items()}
+    )
     ax.set_title("Paths in the plane: y = sin(0.5x) + 0.5x + 1")
     out.append(_save(fig, folder, "path.png"))
     return out

@@ -68,8 +68,11 @@ def load_result(folder):
         raise ScenarioError([str(err)], str(path)) from None
     missing = [c for c in CHANNELS if c not in data]
     if missing:
-        raise _bad(path, f"not a run's time series (no column {', '.join(missing[:3])}"
-                   f"{' ...' if len(missing) > 3 else ''})")
+        raise _bad(
+            path,
+            f"not a run's time series (no column {', '.join(missing[:3])}"
+            f"{' ...' if len(missing) > 3 else ''})",
+        )
     t = data["t"]
     t_final = scenario.simulation.t_final
     if summary["status"] == "ok" and (len(t) < 2 or not math.isclose(t[-1], t_final, rel_tol=1e-9)):
@@ -78,6 +81,14 @@ def load_result(folder):
     cls = Result
     if getattr(scenario.plant, "type", None) == "mujoco":
         from wmrtrack.plants.mujoco import MujocoResult as cls
-    return cls(data=data, status=summary["status"], message=summary["message"], scenario=scenario,
-               gains=summary["gains"], final=summary["final"], metrics=summary["metrics"],
-               version=summary["version"], extra=summary.get("extra", {}))
+    return cls(
+        data=data,
+        status=summary["status"],
+        message=summary["message"],
+        scenario=scenario,
+        gains=summary["gains"],
+        final=summary["final"],
+        metrics=summary["metrics"],
+        version=summary["version"],
+        extra=summary.get("extra", {}),
+    )

@@ -58,20 +58,26 @@ def column_block(data: Mapping[str, np.ndarray]):
     step = first.itemsize
     addr = first.__array_interface__["data"][0]
     for q, c in enumerate(cols):
-        if (c.dtype != first.dtype or c.shape != first.shape or c.strides != first.strides
-                or c.__array_interface__["data"][0] != addr + q * step):
+        if (
+            c.dtype != first.dtype
+            or c.shape != first.shape
+            or c.strides != first.strides
+            or c.__array_interface__["data"][0] != addr + q * step
+        ):
             return None
     if first.strides[0] < len(cols) * step:  # columns would overlap: not a block
         return None
-    return np.lib.stride_tricks.as_strided(first, shape=(len(first), len(cols)),
-                                           strides=(first.strides[0], step), writeable=False)
+    return np.lib.stride_tricks.as_strided(
+        first, shape=(len(first), len(cols)), strides=(first.strides[0], step), writeable=False
+    )
 
 
 def _chunk(columns: Mapping[str, np.ndarray], lo: int, hi: int):
     import pyarrow as pa
 
-    return pa.table({name: np.ascontiguousarray(col[lo:hi], dtype=np.float64)
-                     for name, col in columns.items()})
+    return pa.table(
+        {name: np.ascontiguousarray(col[lo:hi], dtype=np.float64) for name, col in columns.items()}
+    )
 
 
 def _length(columns: Mapping[str, np.ndarray]) -> int:
@@ -90,11 +96,19 @@ def write_parquet(path, columns: Mapping[str, np.ndarray], environment: dict | N
     schema = _chunk(columns, 0, 0).schema
     if environment is not None:
         schema = schema.with_metadata({PROVENANCE_KEY: json.dumps(environment).encode()})
-    with pq.ParquetWriter(path, schema, compression="zstd", use_dictionary=False,
-                          use_byte_stream_split=True, write_statistics=False) as out:
+    with pq.ParquetWriter(
+        path,
+        schema,
+        compression="zstd",
+        use_dictionary=False,
+        use_byte_stream_split=True,
+        write_statistics=False,
+    ) as out:
         for lo in range(0, max(n, 1), CHUNK_ROWS):
-            out.write_table(_chunk(columns, lo, min(lo + CHUNK_ROWS, n)).replace_schema_metadata(
-                schema.metadata), row_group_size=CHUNK_ROWS)
+            out.write_table(
+                _chunk(columns, lo, min(lo + CHUNK_ROWS, n)).replace_schema_metadata(schema.metadata),
+                row_group_size=CHUNK_ROWS,
+            )
     return path
 
 
@@ -104,8 +118,9 @@ def _csv_text(columns, lo, hi):
     import pyarrow.csv as pcsv
 
     sink = pa.BufferOutputStream()
-    pcsv.write_csv(_chunk(columns, lo, hi), sink,
-                   pcsv.WriteOptions(include_header=False, quoting_style="none"))
+    pcsv.write_csv(
+        _chunk(columns, lo, hi), sink, pcsv.WriteOptions(include_header=False, quoting_style="none")
+    )
     return sink.getvalue()
 
 
@@ -148,8 +163,7 @@ def read_timeseries(path) -> tuple[dict[str, np.ndarray], dict | None]:
     except (OSError, pa.ArrowException, ValueError, UnicodeDecodeError) as err:
         if isinstance(err, FileNotFoundError):
             raise TimeseriesError(f"{path}: missing") from None
-        raise TimeseriesError(f"{path}: not a readable time series ({' '.join(str(err).split())})") \
-            from None
+        raise TimeseriesError(f"{path}: not a readable time series ({' '.join(str(err).split())})") from None
 
 
 def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], str | None]:
@@ -163,9 +177,11 @@ def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], str | None]:
         header = fh.readline() if first.startswith(b"#") else first
     env = first[1:].decode("utf-8", "replace").strip() if first.startswith(b"#") else None
     names = header.decode("utf-8").strip().split(",")
-    table = pcsv.read_csv(path, pcsv.ReadOptions(skip_rows=1 if env is not None else 0),
-                          convert_options=pcsv.ConvertOptions(
-                              column_types={n: pa.float64() for n in names}))
+    table = pcsv.read_csv(
+        path,
+        pcsv.ReadOptions(skip_rows=1 if env is not None else 0),
+        convert_options=pcsv.ConvertOptions(column_types={n: pa.float64() for n in names}),
+    )
     return {name: col.to_numpy() for name, col in zip(table.column_names, table.columns)}, env
 
 
@@ -177,8 +193,11 @@ def _read_parquet(path: Path) -> tuple[dict[str, np.ndarray], dict | None]:
 
     pf = pq.ParquetFile(path)
     schema = pf.schema_arrow
-    bad = [f"{f.name!r} ({f.type})" for f in schema
-           if not pa.types.is_floating(f.type) and not pa.types.is_integer(f.type)]
+    bad = [
+        f"{f.name!r} ({f.type})"
+        for f in schema
+        if not pa.types.is_floating(f.type) and not pa.types.is_integer(f.type)
+    ]
     if bad:
         raise TimeseriesError(f"{path}: column {bad[0]} is not numeric")
     meta = (schema.metadata or {}).get(PROVENANCE_KEY)
@@ -187,7 +206,7 @@ def _read_parquet(path: Path) -> tuple[dict[str, np.ndarray], dict | None]:
     for i in range(0, pf.num_row_groups, READ_GROUPS):
         part = pf.read_row_groups(range(i, min(i + READ_GROUPS, pf.num_row_groups)))
         for name in schema.names:
-            out[name][at:at + part.num_rows] = part.column(name).to_numpy()
+            out[name][at : at + part.num_rows] = part.column(name).to_numpy()
         at += part.num_rows
     return out, json.loads(meta) if meta else None
 
@@ -199,4 +218,3 @@ def file_in(folder) -> Path | None:
         if p.is_file():
             return p
     return None
-

@@ -14,14 +14,27 @@ _NODE = {"ignore_unknown_options": True, "allow_extra_args": False}
 
 def _mode_options(fn):
     opts = [
-        click.option("--mode", type=click.Choice(["effort", "velocity"]), default="effort",
-                     show_default=True, help="effort: wheel torques (JointGroupEffortController); "
-                     "velocity: cmd_vel (diff_drive_controller)."),
-        click.option("--unstamped", is_flag=True, help="Velocity mode: geometry_msgs/Twist on "
-                     "/diff_drive_controller/cmd_vel_unstamped (Humble, Iron) instead of "
-                     "TwistStamped on /diff_drive_controller/cmd_vel."),
-        click.option("--lockstep", is_flag=True, help="Each control period advances only once "
-                     "its command has come: deterministic, as fast as the nodes go."),
+        click.option(
+            "--mode",
+            type=click.Choice(["effort", "velocity"]),
+            default="effort",
+            show_default=True,
+            help="effort: wheel torques (JointGroupEffortController); "
+            "velocity: cmd_vel (diff_drive_controller).",
+        ),
+        click.option(
+            "--unstamped",
+            is_flag=True,
+            help="Velocity mode: geometry_msgs/Twist on "
+            "/diff_drive_controller/cmd_vel_unstamped (Humble, Iron) instead of "
+            "TwistStamped on /diff_drive_controller/cmd_vel.",
+        ),
+        click.option(
+            "--lockstep",
+            is_flag=True,
+            help="Each control period advances only once "
+            "its command has come: deterministic, as fast as the nodes go.",
+        ),
     ]
     for opt in reversed(opts):
         fn = opt(fn)
@@ -47,10 +60,20 @@ def ros2():
 @ros2.command(context_settings=_NODE)
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
 @_mode_options
-@click.option("--timer-period", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
-              help="0: one update per odometry message; > 0: on a timer of this period [s].")
-@click.option("--stale-after", type=click.FloatRange(min=0.0, min_open=True), default=0.5,
-              show_default=True, help="Odometry older than this [s]: zero commands.")
+@click.option(
+    "--timer-period",
+    type=click.FloatRange(min=0.0),
+    default=0.0,
+    show_default=True,
+    help="0: one update per odometry message; > 0: on a timer of this period [s].",
+)
+@click.option(
+    "--stale-after",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=0.5,
+    show_default=True,
+    help="Odometry older than this [s]: zero commands.",
+)
 @click.argument("ros_args", nargs=-1, type=click.UNPROCESSED)
 @guarded
 def controller(scenario, mode, unstamped, lockstep, timer_period, stale_after, ros_args):
@@ -66,8 +89,16 @@ def controller(scenario, mode, unstamped, lockstep, timer_period, stale_after, r
     sc = load_for_ros2(scenario)
     args = _ros_args(ros_args)
     try:
-        run_controller(sc, args, scenario_path=str(scenario), mode=mode, unstamped=unstamped,
-                       lockstep=lockstep, timer_period=timer_period, stale_after=stale_after)
+        run_controller(
+            sc,
+            args,
+            scenario_path=str(scenario),
+            mode=mode,
+            unstamped=unstamped,
+            lockstep=lockstep,
+            timer_period=timer_period,
+            stale_after=stale_after,
+        )
     except ValueError as err:
         raise ScenarioError([str(err)]) from None
 
@@ -75,20 +106,34 @@ def controller(scenario, mode, unstamped, lockstep, timer_period, stale_after, r
 @ros2.command(context_settings=_NODE)
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
 @_mode_options
-@click.option("--wheel-bandwidth", type=click.FloatRange(min=0.0, min_open=True), default=50.0,
-              show_default=True, help="Velocity mode: bandwidth of the wheel-speed loops [rad/s].")
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Folder to write the run into (as wmrtrack run does).")
-@click.option("--into", "into", type=click.Path(file_okay=False, path_type=Path), default=None,
-              hidden=True)
-@click.option("--format", "fmt", type=click.Choice(["parquet", "csv"]), default="parquet",
-              show_default=True, help="File format of the time series.")
+@click.option(
+    "--wheel-bandwidth",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=50.0,
+    show_default=True,
+    help="Velocity mode: bandwidth of the wheel-speed loops [rad/s].",
+)
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Folder to write the run into (as wmrtrack run does).",
+)
+@click.option("--into", "into", type=click.Path(file_okay=False, path_type=Path), default=None, hidden=True)
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(["parquet", "csv"]),
+    default="parquet",
+    show_default=True,
+    help="File format of the time series.",
+)
 @click.option("--force", is_flag=True, help="Replace a non-empty output folder.")
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
 @click.argument("ros_args", nargs=-1, type=click.UNPROCESSED)
 @guarded
-def sim(scenario, mode, unstamped, lockstep, wheel_bandwidth, out, into, fmt, force, no_figures,
-        ros_args):
+def sim(scenario, mode, unstamped, lockstep, wheel_bandwidth, out, into, fmt, force, no_figures, ros_args):
     """Run the simulated robot wmrtrack_sim: SCENARIO.toml's plant (Eq 3 with its effects).
 
     Publishes /odom, /joint_states and /clock each control period; takes
@@ -107,8 +152,15 @@ def sim(scenario, mode, unstamped, lockstep, wheel_bandwidth, out, into, fmt, fo
         from wmrtrack.ros2.run import FINISHED
 
         done = (lambda: click.echo(FINISHED)) if into is not None else None  # for the runner
-        result = run_sim(sc, args, on_done=done, mode=mode, unstamped=unstamped,
-                         lockstep=lockstep, wheel_bandwidth=wheel_bandwidth)
+        result = run_sim(
+            sc,
+            args,
+            on_done=done,
+            mode=mode,
+            unstamped=unstamped,
+            lockstep=lockstep,
+            wheel_bandwidth=wheel_bandwidth,
+        )
     except ValueError as err:
         raise ScenarioError([str(err)]) from None
     except SimError as err:
@@ -133,22 +185,42 @@ def sim(scenario, mode, unstamped, lockstep, wheel_bandwidth, out, into, fmt, fo
 def _summary(scenario, summary, out) -> str:
     f, ros = summary["final"], summary.get("extra", {}).get("ros2", {})
     lat = ros.get("latency_ms", {})
-    timing = (f"; latency p50 {lat['p50']:.3g} ms, p99 {lat['p99']:.3g} ms, "
-              f"{ros.get('missed', 0)} of {ros.get('periods', 0)} periods missed" if lat else "")
+    timing = (
+        f"; latency p50 {lat['p50']:.3g} ms, p99 {lat['p99']:.3g} ms, "
+        f"{ros.get('missed', 0)} of {ros.get('periods', 0)} periods missed"
+        if lat
+        else ""
+    )
     where = f"; wrote {out}" if out else ""
-    return (f"{scenario}: {summary['status']}; e = ({f['e1']:.3g}, {f['e2']:.3g}, {f['e3']:.3g})"
-            f"{timing}{where}")
+    return (
+        f"{scenario}: {summary['status']}; e = ({f['e1']:.3g}, {f['e2']:.3g}, {f['e3']:.3g}){timing}{where}"
+    )
 
 
 @ros2.command()
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Folder to write timeseries, metrics.json, scenario.toml and figures into.")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Folder to write timeseries, metrics.json, scenario.toml and figures into.",
+)
 @_mode_options
-@click.option("--isolated", is_flag=True, help="Run both nodes in a network namespace that has "
-              "only loopback (no DDS traffic leaves this machine's lo).")
-@click.option("--format", "fmt", type=click.Choice(["parquet", "csv"]), default="parquet",
-              show_default=True, help="File format of the time series.")
+@click.option(
+    "--isolated",
+    is_flag=True,
+    help="Run both nodes in a network namespace that has "
+    "only loopback (no DDS traffic leaves this machine's lo).",
+)
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(["parquet", "csv"]),
+    default="parquet",
+    show_default=True,
+    help="File format of the time series.",
+)
 @click.option("--force", is_flag=True, help="Replace a non-empty output folder.")
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
 @click.option("-q", "--quiet", is_flag=True, help="No summary; errors only.")
@@ -161,7 +233,16 @@ def run(scenario, out, mode, unstamped, lockstep, isolated, fmt, force, no_figur
     """
     from wmrtrack.ros2.run import run_nodes
 
-    summary = run_nodes(scenario, out, mode=mode, unstamped=unstamped, lockstep=lockstep,
-                        isolated=isolated, force=force, figures=not no_figures, fmt=fmt)
+    summary = run_nodes(
+        scenario,
+        out,
+        mode=mode,
+        unstamped=unstamped,
+        lockstep=lockstep,
+        isolated=isolated,
+        force=force,
+        figures=not no_figures,
+        fmt=fmt,
+    )
     if not quiet:
         click.echo(_summary(scenario, summary, out))

@@ -53,10 +53,17 @@ PARAMETERS = {
     "mode": ("effort", "effort: wheel torques; velocity: (v_c, omega_c) to a diff_drive_controller"),
     "unstamped": (False, "velocity mode: geometry_msgs/Twist instead of TwistStamped"),
     "odom_topic": (ODOM_TOPIC, "odometry in (nav_msgs/Odometry)"),
-    "odom_reliable": (True, ("reliable odometry subscription (false: best effort, which also "
-                             "takes best-effort publishers)")),
-    "command_topic": ("", ("commands out; empty: /effort_controller/commands, "
-                           "/diff_drive_controller/cmd_vel or .../cmd_vel_unstamped")),
+    "odom_reliable": (
+        True,
+        ("reliable odometry subscription (false: best effort, which also takes best-effort publishers)"),
+    ),
+    "command_topic": (
+        "",
+        (
+            "commands out; empty: /effort_controller/commands, "
+            "/diff_drive_controller/cmd_vel or .../cmd_vel_unstamped"
+        ),
+    ),
     "joints": (list(JOINTS), "effort mode: joint order of the command array"),
     "left_joint": (JOINTS[0], "which of joints is the left wheel"),
     "right_joint": (JOINTS[1], "which of joints is the right wheel"),
@@ -94,13 +101,18 @@ def make_node(controller, **defaults):
                     raise ValueError(f"parameter {key} = {p[key]!r} is not one of joints {joints}")
             self.p = p
             self.ctl = controller
-            self.order = [(0 if j == p["left_joint"] else 1 if j == p["right_joint"] else -1)
-                          for j in joints]
+            self.order = [(0 if j == p["left_joint"] else 1 if j == p["right_joint"] else -1) for j in joints]
             self.effort = p["mode"] == "effort"
-            reliable = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                                  reliability=ReliabilityPolicy.RELIABLE)
-            odom_qos = reliable if p["odom_reliable"] else QoSProfile(
-                depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT)
+            reliable = QoSProfile(
+                depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+            )
+            odom_qos = (
+                reliable
+                if p["odom_reliable"]
+                else QoSProfile(
+                    depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT
+                )
+            )
             topic = p["command_topic"] or command_topic(p["mode"], p["unstamped"])
             if self.effort:
                 self.msg_type = Float64MultiArray
@@ -109,10 +121,12 @@ def make_node(controller, **defaults):
 
                 self.msg_type = Twist if p["unstamped"] else TwistStamped
             self.command_pub = self.create_publisher(self.msg_type, topic, reliable)
-            self.tracking_pub = (self.create_publisher(Float64MultiArray, "~/tracking", reliable)
-                                 if p["tracking"] else None)
-            self._dim = [MultiArrayDimension(label="fields", size=len(TRACKING_FIELDS),
-                                             stride=len(TRACKING_FIELDS))]
+            self.tracking_pub = (
+                self.create_publisher(Float64MultiArray, "~/tracking", reliable) if p["tracking"] else None
+            )
+            self._dim = [
+                MultiArrayDimension(label="fields", size=len(TRACKING_FIELDS), stride=len(TRACKING_FIELDS))
+            ]
             self._Float64MultiArray = Float64MultiArray
             self.create_subscription(Empty, "~/reset", lambda msg: self.reset(), reliable)
             try:
@@ -130,8 +144,12 @@ def make_node(controller, **defaults):
             self.stale = False
             self.fault = None  # "singular" | "diverged" until reset
             self.updates = 0
-            self.create_subscription(__import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry,
-                                     p["odom_topic"], self.on_odometry, odom_qos)
+            self.create_subscription(
+                __import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry,
+                p["odom_topic"],
+                self.on_odometry,
+                odom_qos,
+            )
             # stale odometry is looked for between callbacks (run_controller's loop), the
             # wait for a message ending when it turns stale: no timer wakes the node
             # while odometry flows
@@ -140,7 +158,8 @@ def make_node(controller, **defaults):
                 self.create_timer(p["timer_period"], self.on_timer)
             self.get_logger().info(
                 f"{p['mode']} mode: /odom -> {topic}; control period {controller.period:g} s"
-                f"{', lockstep' if p['lockstep'] else ''}")
+                f"{', lockstep' if p['lockstep'] else ''}"
+            )
 
         # --- input ----------------------------------------------------------------------------
 
@@ -162,8 +181,9 @@ def make_node(controller, **defaults):
                 self.ctl.reset()
             t = (ns - self.t0) * 1e-9
             if t < self.t_last:
-                self.get_logger().warning(f"odometry time went back ({t:.6f} s < {self.t_last:.6f} s); "
-                                          "starting over at t = 0")
+                self.get_logger().warning(
+                    f"odometry time went back ({t:.6f} s < {self.t_last:.6f} s); starting over at t = 0"
+                )
                 self.t0, t = ns, 0.0
                 self.ctl.reset()
             self.state = (t, pose.position.x, pose.position.y, self.yaw, tw.linear.x, tw.angular.z)
@@ -183,8 +203,7 @@ def make_node(controller, **defaults):
             if self.p["lockstep"] or self.last_rx is None:
                 return self.watch_period
             now = time.monotonic()
-            due = (self.last_zero + self.watch_period if self.stale
-                   else self.last_rx + self.p["stale_after"])
+            due = self.last_zero + self.watch_period if self.stale else self.last_rx + self.p["stale_after"]
             return min(max(due - now, 0.0) + 1e-4, self.watch_period)
 
         def check_stale(self) -> None:
@@ -200,8 +219,9 @@ def make_node(controller, **defaults):
             self.last_zero = now
             if not self.stale:
                 self.stale = True
-                self.get_logger().warning(f"odometry older than stale_after = "
-                                          f"{self.p['stale_after']:g} s: sending zero commands")
+                self.get_logger().warning(
+                    f"odometry older than stale_after = {self.p['stale_after']:g} s: sending zero commands"
+                )
             self.send(0.0, 0.0)
             self.track(self.t_last, None, STATUS["stale"])
 
@@ -220,14 +240,16 @@ def make_node(controller, **defaults):
             if self.ctl.singular:
                 fault = "singular"
             elif not (math.isfinite(tl) and math.isfinite(tr)) or not (
-                    math.hypot(out[10], out[11]) <= self.p["max_error"]):
+                math.hypot(out[10], out[11]) <= self.p["max_error"]
+            ):
                 fault = "diverged"
             if fault is not None:
                 self.fault = fault
                 self.get_logger().error(
                     f"t = {t:.4f} s: {'steering law singular' if fault == 'singular' else 'diverged'}"
                     f" (position error {math.hypot(out[10], out[11]):.4g} m); sending zero commands "
-                    f"until ~/reset")
+                    f"until ~/reset"
+                )
                 self.send(0.0, 0.0)
                 self.track(t, (v, w), STATUS[fault])
                 return
@@ -259,8 +281,15 @@ def make_node(controller, **defaults):
             z1, z2 = self.ctl.z
             Z = self.ctl._Z
             ok = status == STATUS["ok"]
-            values = {**o, "t": t, "status": status, "z1": z1, "z2": z2,
-                      "z1_dot": float(Z[3]), "z2_dot": float(Z[4])}
+            values = {
+                **o,
+                "t": t,
+                "status": status,
+                "z1": z1,
+                "z2": z2,
+                "z1_dot": float(Z[3]),
+                "z2_dot": float(Z[4]),
+            }
             if vw is not None:
                 values["v_e"] = vw[0] - o["v_c"]
                 values["omega_e"] = vw[1] - o["omega_c"]

@@ -41,9 +41,29 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-TRACKING_FIELDS = ("t", "e1", "e2", "e3", "v_e", "omega_e", "tau_l", "tau_r", "status",
-                   "v_c", "omega_c", "v_c_dot", "omega_c_dot", "u1", "u2", "s1", "s2",
-                   "z1", "z2", "z1_dot", "z2_dot")
+TRACKING_FIELDS = (
+    "t",
+    "e1",
+    "e2",
+    "e3",
+    "v_e",
+    "omega_e",
+    "tau_l",
+    "tau_r",
+    "status",
+    "v_c",
+    "omega_c",
+    "v_c_dot",
+    "omega_c_dot",
+    "u1",
+    "u2",
+    "s1",
+    "s2",
+    "z1",
+    "z2",
+    "z1_dot",
+    "z2_dot",
+)
 """The entries of ``~/tracking``, in order (see the module's table)."""
 TRACKING = {name: i for i, name in enumerate(TRACKING_FIELDS)}
 

@@ -25,11 +25,20 @@ import subprocess
 import time
 from pathlib import Path
 
-__all__ = ["ISOLATION_ENV", "LoopbackNamespace", "NamespaceError", "interfaces",
-           "require_isolation", "unavailable"]
+__all__ = [
+    "ISOLATION_ENV",
+    "LoopbackNamespace",
+    "NamespaceError",
+    "interfaces",
+    "require_isolation",
+    "unavailable",
+]
 
-ISOLATION_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_LOCALHOST_ONLY": "1",
-                 "WMRTRACK_ROS2_REQUIRE_ISOLATION": "1"}
+ISOLATION_ENV = {
+    "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+    "ROS_LOCALHOST_ONLY": "1",
+    "WMRTRACK_ROS2_REQUIRE_ISOLATION": "1",
+}
 """Set in every process started in the namespace."""
 
 
@@ -50,8 +59,10 @@ def require_isolation() -> None:
         return
     found = interfaces()
     if found != ["lo"]:
-        raise NamespaceError(f"isolation required but this process sees the interfaces "
-                             f"{', '.join(found)}; refusing to start a ROS 2 node")
+        raise NamespaceError(
+            f"isolation required but this process sees the interfaces "
+            f"{', '.join(found)}; refusing to start a ROS 2 node"
+        )
 
 
 def _root() -> bool:
@@ -93,9 +104,13 @@ class LoopbackNamespace:
     def open(self) -> None:
         flags = ["--net"] if not self._user else ["--net", "--user", "--map-root-user"]
         try:
-            self._holder = subprocess.Popen(["unshare", *flags, "sleep", "infinity"],
-                                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                            stderr=subprocess.PIPE, start_new_session=True)
+            self._holder = subprocess.Popen(
+                ["unshare", *flags, "sleep", "infinity"],
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                start_new_session=True,
+            )
         except OSError as err:
             raise NamespaceError(f"cannot run unshare: {err}") from None
         self.pid = self._holder.pid
@@ -107,8 +122,9 @@ class LoopbackNamespace:
                 self._holder = None
                 raise NamespaceError(f"cannot make a network namespace (unshare: {err or 'failed'})")
             try:
-                if os.readlink(f"/proc/{self.pid}/ns/net") != me and \
-                        Path(f"/proc/{self.pid}/cmdline").read_bytes().startswith(b"sleep"):
+                if os.readlink(f"/proc/{self.pid}/ns/net") != me and Path(
+                    f"/proc/{self.pid}/cmdline"
+                ).read_bytes().startswith(b"sleep"):
                     break
             except OSError:
                 pass
@@ -120,8 +136,9 @@ class LoopbackNamespace:
             done = subprocess.run(self.command(step), capture_output=True, text=True, check=False)
             if done.returncode != 0:
                 self.close()
-                raise NamespaceError(f"cannot bring up lo in the namespace: {' '.join(step)}: "
-                                     f"{done.stderr.strip()}")
+                raise NamespaceError(
+                    f"cannot bring up lo in the namespace: {' '.join(step)}: {done.stderr.strip()}"
+                )
         found = interfaces(self.pid)
         if found != ["lo"]:
             self.close()

@@ -38,13 +38,13 @@ class MujocoSimPlant(PeriodRows):
 
         batch = Batch.from_scenario(scenario)
         comps = batch.components
-        self._module = module_for(comps["steering"][0], comps["velocity"][0], None,
-                                  comps["actuator"][0], None)
+        self._module = module_for(
+            comps["steering"][0], comps["velocity"][0], None, comps["actuator"][0], None
+        )
         self.scenario = batch.scenarios[0]
         sim = self.scenario.simulation
         self.robot = _Robot(self.scenario)
-        self.h, self.per_control_h, self.per_dt = physics_steps(self.scenario.plant, sim,
-                                                                self.robot.model)
+        self.h, self.per_control_h, self.per_dt = physics_steps(self.scenario.plant, sim, self.robot.model)
         self.dt = sim.dt
         self.n = sim.n_steps
         self.period = sim.control_period or sim.dt
@@ -56,8 +56,9 @@ class MujocoSimPlant(PeriodRows):
         self._Z = np.zeros(len(Z_FIELDS))
         self._out = np.zeros(len(OUT_FIELDS))
         robot = self.scenario.robot
-        self.wheels = WheelLoop(robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle,
-                                wheel_bandwidth)
+        self.wheels = WheelLoop(
+            robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle, wheel_bandwidth
+        )
         self.robot.place(*self.scenario.initial.state())
         self._th = self.scenario.initial.theta
         self.k = 0
@@ -75,13 +76,15 @@ class MujocoSimPlant(PeriodRows):
         from wmrtrack.plants.mujoco_state import sense
 
         d, hd, r = self.robot.data, self.robot.h, self.robot
-        ok, x, y, th, v, w = sense(d.qpos, d.qvel, hd.qpos, hd.qvel, hd.left_dof, hd.right_dof,
-                                   r.r, r.L, self._th, self._sensed, k)
+        ok, x, y, th, v, w = sense(
+            d.qpos, d.qvel, hd.qpos, hd.qvel, hd.left_dof, hd.right_dof, r.r, r.L, self._th, self._sensed, k
+        )
         self._th = th
         if not ok:
             self.status, self.fail_t = DIVERGED, k * self.dt
-            self.message = (f"the MuJoCo state became non-finite or exceeded {LIMIT:g} at "
-                            f"t = {self.fail_t:.4f} s")
+            self.message = (
+                f"the MuJoCo state became non-finite or exceeded {LIMIT:g} at t = {self.fail_t:.4f} s"
+            )
         return x, y, th, v, w
 
     def _pose(self):
@@ -94,8 +97,7 @@ class MujocoSimPlant(PeriodRows):
         d, hd = self.robot.data, self.robot.h
         m = self.robot.model
         ql, qr = m.jnt_qposadr[m.dof_jntid[hd.left_dof]], m.jnt_qposadr[m.dof_jntid[hd.right_dof]]
-        return (float(d.qpos[ql]), float(d.qpos[qr]), float(d.qvel[hd.left_dof]),
-                float(d.qvel[hd.right_dof]))
+        return (float(d.qpos[ql]), float(d.qpos[qr]), float(d.qvel[hd.left_dof]), float(d.qvel[hd.right_dof]))
 
     def _apply_torques(self) -> None:
         d, hd = self.robot.data, self.robot.h
@@ -115,8 +117,10 @@ class MujocoSimPlant(PeriodRows):
             mj.mj_step(m, d)
             if self._unstable.number:
                 self.status, self.fail_t = DIVERGED, (self.k + 1) * self.dt
-                self.message = (f"MuJoCo found the simulation unstable (NaN, Inf or huge "
-                                f"acceleration) at t = {self.fail_t:.4f} s")
+                self.message = (
+                    f"MuJoCo found the simulation unstable (NaN, Inf or huge "
+                    f"acceleration) at t = {self.fail_t:.4f} s"
+                )
                 return False
         self.k += 1
         self._state = self._sense(self.k)
@@ -150,9 +154,13 @@ class MujocoSimPlant(PeriodRows):
 
         sim = self.scenario.simulation
         last = self.k
-        rows, slip = self._rows[:last + 1], self._sensed[:last + 1, 5:]
-        acc = _accumulators(rows if self.status == 0 else np.vstack([rows, rows[-1:]]),
-                            sim.t_settle, sim.settle_tolerance, sim.dt)
+        rows, slip = self._rows[: last + 1], self._sensed[: last + 1, 5:]
+        acc = _accumulators(
+            rows if self.status == 0 else np.vstack([rows, rows[-1:]]),
+            sim.t_settle,
+            sim.settle_tolerance,
+            sim.dt,
+        )
         metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
         for q, name in enumerate(SLIP):
             metrics[f"rms_{name}"] = float(np.sqrt(np.mean(slip[:, q] ** 2)))
@@ -165,9 +173,15 @@ class MujocoSimPlant(PeriodRows):
         data.update({name: slip[keep, q].copy() for q, name in enumerate(SLIP)})
         fin = dict(zip(CHANNELS, rows[-1]))
         sc = self.scenario
-        result = MujocoResult(data=data, status=STATUS_NAMES[self.status], message=self.message,
-                              scenario=sc, gains=sc.velocity.gains(),
-                              final={key: float(fin[key]) for key in FINAL_KEYS}, metrics=metrics)
+        result = MujocoResult(
+            data=data,
+            status=STATUS_NAMES[self.status],
+            message=self.message,
+            scenario=sc,
+            gains=sc.velocity.gains(),
+            final={key: float(fin[key]) for key in FINAL_KEYS},
+            metrics=metrics,
+        )
         result.extra["plant"] = {"physics_step": self.h, "fail_t": self.fail_t}
         if extra:
             result.extra.update(extra)

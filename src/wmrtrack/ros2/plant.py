@@ -202,8 +202,9 @@ class SimPlant(PeriodRows):
         self._Z = np.zeros(len(Z_FIELDS))
         self._out = np.zeros(len(OUT_FIELDS))
         robot = self.scenario.robot
-        self.wheels = WheelLoop(robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle,
-                                wheel_bandwidth)
+        self.wheels = WheelLoop(
+            robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle, wheel_bandwidth
+        )
         self.X = np.array(self.scenario.initial.state()[:5], dtype=np.float64)
         self.k = 0
         self._phi = [0.0, 0.0]  # wheel angles [rad], by the trapezoidal rule
@@ -243,8 +244,9 @@ class SimPlant(PeriodRows):
         q = self._steps.step(self.k, self.dt, self.X, u1, u2, self._tables["plant"])
         if q >= 0:
             self.status, self.fail_t = DIVERGED, (self.k + 1) * self.dt
-            self.message = (f"state {STATE[q]} became non-finite or exceeded {LIMIT:g} at "
-                            f"t = {self.fail_t:.4f} s")
+            self.message = (
+                f"state {STATE[q]} became non-finite or exceeded {LIMIT:g} at t = {self.fail_t:.4f} s"
+            )
             return False
         after = self.wheel_speeds()
         self._phi[0] += 0.5 * self.dt * (before[0] + after[0])
@@ -293,11 +295,14 @@ class SimPlant(PeriodRows):
 
         sim = self.scenario.simulation
         last = self.k
-        rows = self._rows[:last + 1]
+        rows = self._rows[: last + 1]
         # the kernel accumulates at t_k, k < n; a stopped run's last row counts as a sample
-        acc = _accumulators(rows if self.status == 0 and last == self.n
-                            else np.vstack([rows, rows[-1:]]), sim.t_settle,
-                            sim.settle_tolerance, sim.dt)
+        acc = _accumulators(
+            rows if self.status == 0 and last == self.n else np.vstack([rows, rows[-1:]]),
+            sim.t_settle,
+            sim.settle_tolerance,
+            sim.dt,
+        )
         metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
         every = sim.record_every
         keep = np.arange(0, len(rows), every)
@@ -306,9 +311,15 @@ class SimPlant(PeriodRows):
         data = {name: rows[keep, q].copy() for q, name in enumerate(CHANNELS)}
         fin = dict(zip(CHANNELS, rows[-1]))
         sc = self.scenario
-        result = Result(data=data, status=STATUS_NAMES[self.status], message=self.message,
-                        scenario=sc, gains=sc.velocity.gains(),
-                        final={key: float(fin[key]) for key in FINAL_KEYS}, metrics=metrics)
+        result = Result(
+            data=data,
+            status=STATUS_NAMES[self.status],
+            message=self.message,
+            scenario=sc,
+            gains=sc.velocity.gains(),
+            final={key: float(fin[key]) for key in FINAL_KEYS},
+            metrics=metrics,
+        )
         if extra:
             result.extra.update(extra)
         return result

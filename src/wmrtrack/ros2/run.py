@@ -61,9 +61,21 @@ def _stop(procs, grace: float) -> None:
             p.wait()
 
 
-def run_nodes(scenario_path, out: Path, *, mode="effort", unstamped=False, lockstep=False,
-              isolated=False, force=False, figures=True, fmt="parquet", grace=5.0,
-              controller_options=(), sim_options=()) -> dict:
+def run_nodes(
+    scenario_path,
+    out: Path,
+    *,
+    mode="effort",
+    unstamped=False,
+    lockstep=False,
+    isolated=False,
+    force=False,
+    figures=True,
+    fmt="parquet",
+    grace=5.0,
+    controller_options=(),
+    sim_options=(),
+) -> dict:
     """Run both nodes to t_final and write ``out``; returns the sim's summary
     (its ``metrics.json``).  See the module's docstring."""
     from wmrtrack.report.outputs import check_target, output_dir
@@ -73,8 +85,7 @@ def run_nodes(scenario_path, out: Path, *, mode="effort", unstamped=False, locks
     load_for_ros2(scenario_path)
     check_target(out, force, protect=[scenario_path])
     import_rclpy()  # only the import: no context, no node, no network here
-    common = ["--mode", mode] + (["--unstamped"] if unstamped else []) + (
-        ["--lockstep"] if lockstep else [])
+    common = ["--mode", mode] + (["--unstamped"] if unstamped else []) + (["--lockstep"] if lockstep else [])
     ns = None
     if isolated:
         ns = LoopbackNamespace()
@@ -86,8 +97,19 @@ def run_nodes(scenario_path, out: Path, *, mode="effort", unstamped=False, locks
     try:
         with output_dir(out, force, protect=[scenario_path]) as tmp:
             try:
-                summary = _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures,
-                                  grace, controller_options, sim_options)
+                summary = _run_in(
+                    tmp,
+                    procs,
+                    ns,
+                    scenario_path,
+                    common,
+                    lockstep,
+                    fmt,
+                    figures,
+                    grace,
+                    controller_options,
+                    sim_options,
+                )
             finally:
                 _stop(procs, grace)  # all gone before the folder is renamed or removed
         return summary
@@ -96,8 +118,9 @@ def run_nodes(scenario_path, out: Path, *, mode="effort", unstamped=False, locks
             ns.close()
 
 
-def _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace,
-            controller_options, sim_options) -> dict:
+def _run_in(
+    tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace, controller_options, sim_options
+) -> dict:
     import json
 
     env = dict(os.environ)
@@ -113,9 +136,22 @@ def _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace
     if lockstep:
         ctl_args += ["-p", "use_sim_time:=true"]
     controller = start(node_argv("controller", scenario_path, *ctl_args))
-    sim = start(node_argv("sim", scenario_path, *common, "--into", tmp, "--format", fmt,
-                          *([] if figures else ["--no-figures"]), *sim_options, *quiet),
-                stdout=subprocess.PIPE, text=True)
+    sim = start(
+        node_argv(
+            "sim",
+            scenario_path,
+            *common,
+            "--into",
+            tmp,
+            "--format",
+            fmt,
+            *([] if figures else ["--no-figures"]),
+            *sim_options,
+            *quiet,
+        ),
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     finished = threading.Event()
 
     def watch():
@@ -134,8 +170,9 @@ def _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace
             _stop([controller], grace)
             continue
         if controller.poll() is not None:
-            raise SimulationError(f"the controller node ended (exit {controller.returncode}) "
-                                  "before the run did")
+            raise SimulationError(
+                f"the controller node ended (exit {controller.returncode}) before the run did"
+            )
         time.sleep(0.05)
     if code == 2:
         raise ScenarioError(["the sim node refused to run (its message is above)"])

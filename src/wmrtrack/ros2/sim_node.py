@@ -83,8 +83,13 @@ def _percentiles(lat: np.ndarray) -> dict:
     if lat.size == 0:
         return {}
     ms = lat * 1e3
-    return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
-            "p99.9": float(np.percentile(ms, 99.9)), "max": float(ms.max()), "mean": float(ms.mean())}
+    return {
+        "p50": float(np.percentile(ms, 50)),
+        "p99": float(np.percentile(ms, 99)),
+        "p99.9": float(np.percentile(ms, 99.9)),
+        "max": float(ms.max()),
+        "mean": float(ms.mean()),
+    }
 
 
 def _timing(sent, cmd_times, trk_times, period, late) -> dict:
@@ -108,9 +113,16 @@ def _timing(sent, cmd_times, trk_times, period, late) -> dict:
     answered = np.isfinite(got)
     missed = int(np.sum(~answered | (got > nxt)))
     lat = (got - sent)[answered]
-    return {"periods": int(n), "missed": missed, "missed_share": missed / max(n, 1),
-            "unanswered": int(np.sum(~answered)), "latency_ms": _percentiles(lat),
-            "late_periods": late, "commands": int(cmd_times.size), "paired_by": paired}
+    return {
+        "periods": int(n),
+        "missed": missed,
+        "missed_share": missed / max(n, 1),
+        "unanswered": int(np.sum(~answered)),
+        "latency_ms": _percentiles(lat),
+        "late_periods": late,
+        "commands": int(cmd_times.size),
+        "paired_by": paired,
+    }
 
 
 def make_node(plant, **defaults):
@@ -142,37 +154,42 @@ def make_node(plant, **defaults):
             self.joints = joints
             self.left = joints.index(p["left_joint"])
             self.right = joints.index(p["right_joint"])
-            reliable = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                                  reliability=ReliabilityPolicy.RELIABLE)
+            reliable = QoSProfile(
+                depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+            )
             self.odom_pub = self.create_publisher(Odometry, p["odom_topic"], reliable)
             self.joint_pub = self.create_publisher(JointState, p["joint_states_topic"], reliable)
             self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, reliable)
             self.inbox: queue.Queue = queue.Queue()
             topic = p["command_topic"] or command_topic(p["mode"], p["unstamped"])
             if self.effort:
-                self.cmd_sub = self.create_subscription(Float64MultiArray, topic, self.on_effort,
-                                                        reliable)
+                self.cmd_sub = self.create_subscription(Float64MultiArray, topic, self.on_effort, reliable)
             else:
                 from geometry_msgs.msg import Twist, TwistStamped
 
-                self.cmd_sub = self.create_subscription(Twist if p["unstamped"] else TwistStamped,
-                                                        topic, self.on_twist, reliable)
+                self.cmd_sub = self.create_subscription(
+                    Twist if p["unstamped"] else TwistStamped, topic, self.on_twist, reliable
+                )
             self.trk_sub = None
             if p["tracking_topic"]:
-                self.trk_sub = self.create_subscription(Float64MultiArray, p["tracking_topic"],
-                                                        self.on_tracking, reliable)
+                self.trk_sub = self.create_subscription(
+                    Float64MultiArray, p["tracking_topic"], self.on_tracking, reliable
+                )
             self._Odometry, self._JointState, self._Clock = Odometry, JointState, Clock
             self.trk_times = []  # (t of the update, steady time of arrival)
-            self.get_logger().info(f"{p['mode']} mode: {topic} -> /odom; period {plant.period:g} s"
-                                   f"{', lockstep' if p['lockstep'] else ', real time'}")
+            self.get_logger().info(
+                f"{p['mode']} mode: {topic} -> /odom; period {plant.period:g} s"
+                f"{', lockstep' if p['lockstep'] else ', real time'}"
+            )
 
         # --- in (on the executor's thread) ------------------------------------------------------
 
         def on_effort(self, msg) -> None:
             d = msg.data
             if len(d) != len(self.joints):
-                self.get_logger().error(f"effort command of {len(d)} entries, expected "
-                                        f"{len(self.joints)} (joints); ignored")
+                self.get_logger().error(
+                    f"effort command of {len(d)} entries, expected {len(self.joints)} (joints); ignored"
+                )
                 return
             self.inbox.put(("cmd", time.monotonic(), (float(d[self.left]), float(d[self.right]))))
 
@@ -227,16 +244,23 @@ def make_node(plant, **defaults):
         def wait_for_controller(self) -> None:
             deadline = time.monotonic() + float(self.p["wait_for_controller"])
             while True:
-                ready = (self.odom_pub.get_subscription_count() > 0
-                         and self.cmd_sub.get_publisher_count() > 0
-                         and (self.trk_sub is None or self.trk_sub.get_publisher_count() > 0
-                              or not self.p["lockstep"]))
+                ready = (
+                    self.odom_pub.get_subscription_count() > 0
+                    and self.cmd_sub.get_publisher_count() > 0
+                    and (
+                        self.trk_sub is None
+                        or self.trk_sub.get_publisher_count() > 0
+                        or not self.p["lockstep"]
+                    )
+                )
                 if ready:
                     break
                 if time.monotonic() > deadline:
-                    raise SimError(f"no controller connected within {self.p['wait_for_controller']:g} s "
-                                   f"(odometry subscribers {self.odom_pub.get_subscription_count()}, "
-                                   f"command publishers {self.cmd_sub.get_publisher_count()})")
+                    raise SimError(
+                        f"no controller connected within {self.p['wait_for_controller']:g} s "
+                        f"(odometry subscribers {self.odom_pub.get_subscription_count()}, "
+                        f"command publishers {self.cmd_sub.get_publisher_count()})"
+                    )
                 time.sleep(0.02)
             time.sleep(0.5)  # the other side's matching of our endpoints
 
@@ -262,22 +286,28 @@ def make_node(plant, **defaults):
                     left = deadline - time.monotonic()
                     if left <= 0:
                         what = "command" if cmd is None else "~/tracking message"
-                        raise SimError(f"lockstep: no {what} for the period at t = {plant.t:.4f} s "
-                                       f"within {timeout:g} s (a lost message or no controller)")
+                        raise SimError(
+                            f"lockstep: no {what} for the period at t = {plant.t:.4f} s "
+                            f"within {timeout:g} s (a lost message or no controller)"
+                        )
                     try:
                         kind, at, data = self.inbox.get(timeout=left)
                     except queue.Empty:
                         continue
                     if kind == "cmd":
                         if cmd is not None:
-                            raise SimError(f"lockstep: two commands for the period at t = "
-                                           f"{plant.t:.4f} s (commands pair with odometry by order)")
+                            raise SimError(
+                                f"lockstep: two commands for the period at t = "
+                                f"{plant.t:.4f} s (commands pair with odometry by order)"
+                            )
                         cmd = data
                         lat.append(at - sent)
                     else:
                         if abs(data[TRACKING["t"]] - plant.t) > 1e-6:
-                            raise SimError(f"lockstep: ~/tracking of t = {data[TRACKING['t']]:.6f} s "
-                                           f"for the period at t = {plant.t:.6f} s (a lost message)")
+                            raise SimError(
+                                f"lockstep: ~/tracking of t = {data[TRACKING['t']]:.6f} s "
+                                f"for the period at t = {plant.t:.6f} s (a lost message)"
+                            )
                         trk = data
                 if trk is not None:
                     plant.set_tracking(trk)
@@ -340,8 +370,13 @@ def make_node(plant, **defaults):
                     plant.set_tracking(data)
             if not plant.status:
                 plant.finish(self.effort)
-            return _timing(np.asarray(sent_times[:-1]), np.asarray(cmd_times),  # t_final: no period
-                           np.asarray(self.trk_times), plant.period, late)
+            return _timing(
+                np.asarray(sent_times[:-1]),
+                np.asarray(cmd_times),  # t_final: no period
+                np.asarray(self.trk_times),
+                plant.period,
+                late,
+            )
 
     return SimNode()
 
@@ -371,8 +406,12 @@ def run_sim(scenario, ros_args=(), save=None, on_done=None, **defaults):
             node.wait_for_controller()
             t0 = time.monotonic()
             stats = node.run_lockstep() if node.p["lockstep"] else node.run_real_time()
-            stats.update(mode=node.p["mode"], lockstep=bool(node.p["lockstep"]),
-                         wall_s=time.monotonic() - t0, period=plant.period)
+            stats.update(
+                mode=node.p["mode"],
+                lockstep=bool(node.p["lockstep"]),
+                wall_s=time.monotonic() - t0,
+                period=plant.period,
+            )
         finally:
             executor.shutdown(timeout_sec=1.0)
             node.destroy_node()

@@ -20,8 +20,9 @@ def import_rclpy():
             __import__(name + ".msg")
     except ModuleNotFoundError as err:
         name = (err.name or "rclpy").split(".")[0]
-        raise ModuleNotFoundError(f"No module named {name!r}",
-                                  name=name if name in _PACKAGES else "rclpy") from None
+        raise ModuleNotFoundError(
+            f"No module named {name!r}", name=name if name in _PACKAGES else "rclpy"
+        ) from None
     except ImportError as err:  # e.g. librmw_fastrtps_cpp.so: cannot open shared object file
         raise ModuleNotFoundError(f"rclpy cannot load: {err}", name="rclpy") from None
     return rclpy

@@ -48,8 +48,22 @@ import sys
 
 __all__ = ["OUT_FIELDS", "Z_FIELDS", "module_for"]
 
-OUT_FIELDS = ("tau_l", "tau_r", "u1", "u2", "s1", "s2", "v_c", "omega_c", "v_c_dot", "omega_c_dot",
-              "e1", "e2", "e3", "code")
+OUT_FIELDS = (
+    "tau_l",
+    "tau_r",
+    "u1",
+    "u2",
+    "s1",
+    "s2",
+    "v_c",
+    "omega_c",
+    "v_c_dot",
+    "omega_c_dot",
+    "e1",
+    "e2",
+    "e3",
+    "code",
+)
 """What ``update`` writes: torques [N m], u1 = tau_L + tau_R and u2 = tau_R - tau_L,
 the law's s1, s2, the steering commands and their derivatives, the tracking
 errors, and the steering law's status (nonzero: singular)."""
@@ -161,6 +175,7 @@ def module_for(steer, vel, plant=None, actuator=None, sensor=None):
     kernel = kernel_for(steer, vel, plant, actuator, sensor)
     name = getattr(kernel, "py_func", kernel).__module__
     if name not in sys.modules:
-        raise TypeError("a Controller needs components importable by name (not defined in "
-                        "__main__ or in a function)")
+        raise TypeError(
+            "a Controller needs components importable by name (not defined in __main__ or in a function)"
+        )
     return load_generated("controller", _SOURCE.format(module=name))

@@ -71,8 +71,7 @@ class Controller:
         ref_fn, ref_args, _ = compiled_reference(built)
         sim = scenario.simulation
         period = sim.control_period or sim.dt
-        return cls(module, [tables[k] for k in KINDS], ref_fn, ref_args, sim.dt, period,
-                   batch.scenarios[0])
+        return cls(module, [tables[k] for k in KINDS], ref_fn, ref_args, sim.dt, period, batch.scenarios[0])
 
     def record(self, rows, k: int, t, x, y, theta, v, omega) -> None:
         """Write row ``k`` of ``rows`` (``channels.CHANNELS``) at t [s] with the

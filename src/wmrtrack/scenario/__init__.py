@@ -8,9 +8,31 @@ reference and example file.
 """
 
 from wmrtrack.scenario.check import check_scenario, located
-from wmrtrack.scenario.scenario import (EXTRA_TABLES, OPTIONAL_TABLES, STUDY_TABLES, TABLES, Scenario,
-                                        load_scenario, parse_scenario, register_study_table)
+from wmrtrack.scenario.scenario import (
+    EXTRA_TABLES,
+    OPTIONAL_TABLES,
+    STUDY_TABLES,
+    TABLES,
+    Scenario,
+    load_scenario,
+    parse_scenario,
+    register_study_table,
+)
 from wmrtrack.scenario.tables import MAX_RECORDED_SAMPLES, Initial, PlantSpec, Simulation
 
-__all__ = ["Scenario", "load_scenario", "parse_scenario", "check_scenario", "located",
-           "EXTRA_TABLES", "OPTIONAL_TABLES", "STUDY_TABLES", "register_study_table", "TABLES", "Initial", "PlantSpec", "Simulation", "MAX_RECORDED_SAMPLES"]
+__all__ = [
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+    "check_scenario",
+    "located",
+    "EXTRA_TABLES",
+    "OPTIONAL_TABLES",
+    "STUDY_TABLES",
+    "register_study_table",
+    "TABLES",
+    "Initial",
+    "PlantSpec",
+    "Simulation",
+    "MAX_RECORDED_SAMPLES",
+]

@@ -39,9 +39,15 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
         state0 = scenario.initial.state()
         code, *_ = scenario.steering.commands(table[0], *state0)
         if code != 0:
-            problems.append(Problem(("initial", "theta"), (
-                f"[initial] theta = {state0[2]:g}: the steering law "
-                f"{json.dumps(getattr(scenario.steering, 'type', ''))} is singular at the initial pose")))
+            problems.append(
+                Problem(
+                    ("initial", "theta"),
+                    (
+                        f"[initial] theta = {state0[2]:g}: the steering law "
+                        f"{json.dumps(getattr(scenario.steering, 'type', ''))} is singular at the initial pose"
+                    ),
+                )
+            )
         else:
             try:
                 resolve_velocity(scenario, table[0])
@@ -68,6 +74,7 @@ def located(err: ScenarioError, source, text: str | None = None) -> ScenarioErro
         n = None
         if p.loc:
             n = locate(lines, p.loc) or min(
-                (n for k, n in lines.items() if k[: len(p.loc)] == p.loc), default=None)
+                (n for k, n in lines.items() if k[: len(p.loc)] == p.loc), default=None
+            )
         out.append(f"{source}:{n}: {p.text}" if n else f"{source}: {p.text}")
     return ScenarioError(err.issues, str(source), out)

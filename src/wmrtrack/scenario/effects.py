@@ -33,8 +33,11 @@ class ActuatorSpec(Config):
     """Per-wheel torque saturation between controller and plant."""
 
     torque_limit: float = Field(..., gt=0, description="|tau_L|, |tau_R| <= torque_limit [N m]")
-    anti_windup: bool = Field(True, description="stop the controller's integral states "
-                              "(z1, z2) while a wheel saturates (conditional integration)")
+    anti_windup: bool = Field(
+        True,
+        description="stop the controller's integral states "
+        "(z1, z2) while a wheel saturates (conditional integration)",
+    )
 
 
 class FrictionSpec(Config):
@@ -50,24 +53,28 @@ class DisturbanceSpec(Config):
     """External force and torque on the body, in f_f and tau_f of Eq 3."""
 
     type: Literal["constant", "sine", "random"] = Field(
-        "constant", description="constant; sine: amplitude * sin(2 pi f t + phase); random: "
-        "seeded uniform values in [-amplitude, amplitude] every 1/f s, linearly interpolated")
+        "constant",
+        description="constant; sine: amplitude * sin(2 pi f t + phase); random: "
+        "seeded uniform values in [-amplitude, amplitude] every 1/f s, linearly interpolated",
+    )
     force: float = Field(0.0, description="force, or its amplitude / bound [N]")
     torque: float = Field(0.0, description="torque, or its amplitude / bound [N m]")
     frequency: float | None = Field(None, gt=0, description="f (sine, random) [Hz]")
     phase: float | None = Field(None, description="phase of the sine [rad]; omitted = 0")
-    seed: int | None = Field(None, ge=0, le=MAX_SEED,
-                             description="seed of the random disturbance; omitted = 0")
+    seed: int | None = Field(
+        None, ge=0, le=MAX_SEED, description="seed of the random disturbance; omitted = 0"
+    )
 
     @model_validator(mode="after")
     def _keys_of_type(self):
         if self.type != "constant" and self.frequency is None:
-            raise ValueError(f"type = \"{self.type}\" needs frequency [Hz]")
-        unused = {"constant": ("frequency", "phase", "seed"), "sine": ("seed",),
-                  "random": ("phase",)}[self.type]
+            raise ValueError(f'type = "{self.type}" needs frequency [Hz]')
+        unused = {"constant": ("frequency", "phase", "seed"), "sine": ("seed",), "random": ("phase",)}[
+            self.type
+        ]
         given = [k for k in unused if getattr(self, k) is not None]
         if given:
-            raise ValueError(f"{', '.join(given)} not used by type = \"{self.type}\"")
+            raise ValueError(f'{", ".join(given)} not used by type = "{self.type}"')
         return self
 
 
@@ -78,8 +85,12 @@ class SensorSpec(Config):
     noise_heading: float = Field(0.0, ge=0, description="standard deviation on theta [rad]")
     noise_velocity: float = Field(0.0, ge=0, description="standard deviation on v [m/s]")
     noise_omega: float = Field(0.0, ge=0, description="standard deviation on omega [rad/s]")
-    period: float | None = Field(None, gt=0, description="sensor sample period, a whole multiple "
-                                 "of dt [s]; omitted = [simulation] control_period, else dt")
+    period: float | None = Field(
+        None,
+        gt=0,
+        description="sensor sample period, a whole multiple "
+        "of dt [s]; omitted = [simulation] control_period, else dt",
+    )
     seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the noise")
 
 

@@ -21,8 +21,7 @@ from wmrtrack.laws.steering import STEERING_LAWS, SteeringLaw
 from wmrtrack.laws.velocity import VELOCITY_LAWS, VelocityLaw
 from wmrtrack.model.robot import Robot
 from wmrtrack.reference.specs import REFERENCES, ReferenceSpec
-from wmrtrack.scenario.effects import (EFFECT_TABLES, ActuatorSpec, DisturbanceSpec, FrictionSpec,
-                                       SensorSpec)
+from wmrtrack.scenario.effects import EFFECT_TABLES, ActuatorSpec, DisturbanceSpec, FrictionSpec, SensorSpec
 from wmrtrack.scenario.tables import PLANTS, Initial, PlantSpec, Simulation
 from wmrtrack.scenario.toml_lines import key_lines, locate
 from wmrtrack.scenario.validation import (
@@ -91,8 +90,15 @@ class Scenario:
         if self.robot.from_plant:  # the nominal model is the plant's ([robot] from_plant = true)
             nominal = getattr(kind, "nominal_robot", None)
             if nominal is None:
-                raise ScenarioError([Problem(("robot", "from_plant"), '[robot] from_plant = true: needs '
-                                             'a [plant] that defines a robot (type = "mujoco")')])
+                raise ScenarioError(
+                    [
+                        Problem(
+                            ("robot", "from_plant"),
+                            "[robot] from_plant = true: needs "
+                            'a [plant] that defines a robot (type = "mujoco")',
+                        )
+                    ]
+                )
             object.__setattr__(self, "robot", nominal(self.plant, self.robot))
 
     @property
@@ -141,11 +147,13 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
     """Validate one table with its model, or with the registry entry its ``type`` names."""
     homes = {k: v for k, v in (homes or {}).items() if k != f"[{name}]"}
     if isinstance(data, list) and data and all(isinstance(d, dict) for d in data):
-        return None, [Problem((name,), f"[{name}] must be one table [{name}], "
-                                       f"not an array of tables [[{name}]]")]
+        return None, [
+            Problem((name,), f"[{name}] must be one table [{name}], not an array of tables [[{name}]]")
+        ]
     if not isinstance(data, dict):
-        return None, [Problem((name,), f"{name} = {show(data)}: must be a table [{name}], "
-                                       f"not {toml_type(data)}")]
+        return None, [
+            Problem((name,), f"{name} = {show(data)}: must be a table [{name}], not {toml_type(data)}")
+        ]
     label = ""
     if isinstance(spec, dict):  # registry keyed by type
         kind = data.get("type", _DEFAULT_TYPES.get(name))
@@ -161,8 +169,12 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
 
             close = suggest(kind, spec) if isinstance(kind, str) else None
             hint = f"; did you mean {json.dumps(close)}?" if close else ""
-            return None, [Problem((name, "type"), f"[{name}] type = {show(kind)}: unknown type; "
-                                                  f"one of {valid}{hint}; {HOW_TO_REGISTER}")]
+            return None, [
+                Problem(
+                    (name, "type"),
+                    f"[{name}] type = {show(kind)}: unknown type; one of {valid}{hint}; {HOW_TO_REGISTER}",
+                )
+            ]
         model = spec[kind]
         # the plain form of a table, whose type is never written out ([plant] without
         # type: Eq 3), is named without its type
@@ -191,21 +203,30 @@ def _parse(data) -> tuple[Scenario | None, list[Problem]]:
         if name not in known:
             if not isinstance(value, dict):
                 tables = sorted(t for t, keys in homes.items() if name in keys)
-                hint = (f"; it belongs in {' or '.join(tables)}" if tables
-                        else "; keys go inside a table such as [simulation]")
+                hint = (
+                    f"; it belongs in {' or '.join(tables)}"
+                    if tables
+                    else "; keys go inside a table such as [simulation]"
+                )
                 problems.append(Problem((name,), f"key {name!r} is outside any table{hint}"))
                 continue
             close = suggest(name, known)
-            hint = (f"; did you mean [{close}]?" if close
-                    else f"; valid tables: {', '.join(f'[{k}]' for k in known)}")
+            hint = (
+                f"; did you mean [{close}]?"
+                if close
+                else f"; valid tables: {', '.join(f'[{k}]' for k in known)}"
+            )
             problems.append(Problem((name,), f"unknown table [{name}]{hint}"))
             continue
         if name in STUDY_TABLES and name not in TABLES and name not in OPTIONAL_TABLES:
             if isinstance(value, dict):
                 extras[name] = value
             else:
-                problems.append(Problem((name,), f"{name} = {show(value)}: must be a table [{name}], "
-                                                 f"not {toml_type(value)}"))
+                problems.append(
+                    Problem(
+                        (name,), f"{name} = {show(value)}: must be a table [{name}], not {toml_type(value)}"
+                    )
+                )
             continue
         obj, errs = _validate_table(name, known[name], value, homes)
         problems.extend(errs)
@@ -254,8 +275,7 @@ def load_scenario(path) -> Scenario:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise ScenarioError([f"{path}: not UTF-8 text (bad byte at offset {err.start})"],
-                            str(path)) from None
+        raise ScenarioError([f"{path}: not UTF-8 text (bad byte at offset {err.start})"], str(path)) from None
     if not text.strip():
         raise ScenarioError([f"{path}: the file is empty (write one with `wmrtrack init`)"], str(path))
     try:
@@ -266,15 +286,19 @@ def load_scenario(path) -> Scenario:
         msg = m.group(1) if m else str(err)
         raise ScenarioError([f"{where}: TOML syntax error: {msg}"], str(path)) from None
     if not data:
-        raise ScenarioError([f"{path}: the file has no tables, only comments "
-                             "(write one with `wmrtrack init`)"], str(path))
+        raise ScenarioError(
+            [f"{path}: the file has no tables, only comments (write one with `wmrtrack init`)"], str(path)
+        )
     scenario, problems = _parse(_beside(data, path.parent))
     if problems:
         lines = key_lines(text)
-        found = sorted(((locate(lines, p.loc), k, p.text) for k, p in enumerate(problems)),
-                       key=lambda item: (item[0] is None, item[0] or 0, item[1]))
-        raise ScenarioError([f"{path}:{n}: {text}" if n else f"{path}: {text}"
-                             for n, _, text in found], str(path))
+        found = sorted(
+            ((locate(lines, p.loc), k, p.text) for k, p in enumerate(problems)),
+            key=lambda item: (item[0] is None, item[0] or 0, item[1]),
+        )
+        raise ScenarioError(
+            [f"{path}:{n}: {text}" if n else f"{path}: {text}" for n, _, text in found], str(path)
+        )
     return scenario
 
 

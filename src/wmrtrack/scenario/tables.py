@@ -14,8 +14,11 @@ from wmrtrack.model.robot import Robot
 class PlantSpec(Config):
     """The simulated robot; every key omitted is the nominal ``[robot]``'s."""
 
-    type: Literal["model"] = Field("model", exclude=True,  # the plain [plant]: never written out
-                                   description='Eq 3 (the default; "mujoco": a MuJoCo robot)')
+    type: Literal["model"] = Field(
+        "model",
+        exclude=True,  # the plain [plant]: never written out
+        description='Eq 3 (the default; "mujoco": a MuJoCo robot)',
+    )
     mass: float | None = Field(None, gt=0, description="M of the plant [kg]")
     inertia: float | None = Field(None, gt=0, description="I of the plant [kg m^2]")
     wheel_radius: float | None = Field(None, gt=0, description="r of the plant [m]")
@@ -87,8 +90,11 @@ class Simulation(Config):
     t_final: float = Field(30.0, gt=0, description="end time [s]")
     dt: float = Field(0.001, gt=0, description=f"RK4 step [s]; t_final / dt at most {MAX_STEPS:,} steps")
     control_period: float | None = Field(
-        None, gt=0, description="sampling period of the controller, a whole multiple of dt [s]; "
-        "omitted = continuous (controller at every RK4 stage)")
+        None,
+        gt=0,
+        description="sampling period of the controller, a whole multiple of dt [s]; "
+        "omitted = continuous (controller at every RK4 stage)",
+    )
     record_every: int = Field(1, ge=1, description="keep every n-th step in the time series")
     t_settle: float = Field(10.0, ge=0, description="metrics 'after settling' start here [s]")
     settle_tolerance: float = Field(0.01, gt=0, description="position error that counts as settled [m]")
@@ -99,25 +105,32 @@ class Simulation(Config):
         n = self.t_final / self.dt
         if not (math.isfinite(n) and n <= MAX_STEPS + 0.5):  # dt = 1e-320 makes n inf
             key = "dt" if "dt" in self.model_fields_set else "t_final"  # the one written
-            raise ValueError(f"{key} = {getattr(self, key)!r}: t_final / dt = {n:.4g} steps is more "
-                             f"than {MAX_STEPS:,}, the most a run may take; use a larger dt or a "
-                             "shorter t_final")
+            raise ValueError(
+                f"{key} = {getattr(self, key)!r}: t_final / dt = {n:.4g} steps is more "
+                f"than {MAX_STEPS:,}, the most a run may take; use a larger dt or a "
+                "shorter t_final"
+            )
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
             problems.append(f"t_final = {self.t_final:g} is not a whole multiple of dt = {self.dt:g}")
         if self.control_period is not None:
             m = self.control_period / self.dt
             if not (math.isfinite(m) and m <= MAX_STEPS + 0.5):
-                problems.append(f"control_period = {self.control_period!r}: control_period / dt = "
-                                f"{m:.4g} steps is more than {MAX_STEPS:,}, the most a run may "
-                                "take")
+                problems.append(
+                    f"control_period = {self.control_period!r}: control_period / dt = "
+                    f"{m:.4g} steps is more than {MAX_STEPS:,}, the most a run may "
+                    "take"
+                )
             elif round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
-                problems.append(f"control_period = {self.control_period:g} is not a whole multiple "
-                                f"of dt = {self.dt:g}")
+                problems.append(
+                    f"control_period = {self.control_period:g} is not a whole multiple of dt = {self.dt:g}"
+                )
         samples = math.ceil(round(n) / self.record_every) + 1
         if samples > MAX_RECORDED_SAMPLES:
             need = math.ceil(round(n) / (MAX_RECORDED_SAMPLES - 1))
-            problems.append(f"t_final / (dt * record_every) + 1 = {samples} recorded samples is "
-                            f"more than {MAX_RECORDED_SAMPLES}; set record_every >= {need}")
+            problems.append(
+                f"t_final / (dt * record_every) + 1 = {samples} recorded samples is "
+                f"more than {MAX_RECORDED_SAMPLES}; set record_every >= {need}"
+            )
         if problems:
             raise ValueError("\n".join(problems))
         return self

@@ -34,8 +34,6 @@ MAX_LIST_SHOWN = 40
 """Longest rendering of a value quoted in a message [characters]."""
 
 
-
-
 _BARE = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
@@ -80,8 +78,11 @@ def show(value) -> str:
     if isinstance(value, bool):
         text = "true" if value else "false"
     elif isinstance(value, float):
-        text = "nan" if math.isnan(value) else ("inf" if value == math.inf else
-                                                 "-inf" if value == -math.inf else repr(value))
+        text = (
+            "nan"
+            if math.isnan(value)
+            else ("inf" if value == math.inf else "-inf" if value == -math.inf else repr(value))
+        )
     elif isinstance(value, str):
         text = json.dumps(value)
     elif isinstance(value, (list, tuple)):
@@ -152,10 +153,10 @@ def _match_member(ann, tag):
 
 @dataclass
 class _Walk:
-    keys: tuple        # the location as the user wrote it
-    parent: Any        # model (or None) holding the last key
-    ann: Any           # annotation of the last key (or None)
-    tagged: bool       # a union member tag was dropped
+    keys: tuple  # the location as the user wrote it
+    parent: Any  # model (or None) holding the last key
+    ann: Any  # annotation of the last key (or None)
+    tagged: bool  # a union member tag was dropped
 
 
 def _walk(model, loc) -> _Walk:
@@ -194,14 +195,21 @@ def _walk(model, loc) -> _Walk:
 
 
 _TYPE_RULES = {
-    "float_type": "must be a number", "float_parsing": "must be a number",
-    "int_type": "must be a whole number", "int_parsing": "must be a whole number",
+    "float_type": "must be a number",
+    "float_parsing": "must be a number",
+    "int_type": "must be a whole number",
+    "int_parsing": "must be a whole number",
     "int_from_float": "must be a whole number",
-    "bool_type": "must be true or false", "bool_parsing": "must be true or false",
-    "string_type": "must be a string", "dict_type": "must be a table",
-    "model_type": "must be a table", "model_attributes_type": "must be a table",
-    "list_type": "must be an array", "tuple_type": "must be an array",
-    "set_type": "must be an array", "finite_number": "must be a finite number (not nan or inf)",
+    "bool_type": "must be true or false",
+    "bool_parsing": "must be true or false",
+    "string_type": "must be a string",
+    "dict_type": "must be a table",
+    "model_type": "must be a table",
+    "model_attributes_type": "must be a table",
+    "list_type": "must be an array",
+    "tuple_type": "must be an array",
+    "set_type": "must be an array",
+    "finite_number": "must be a finite number (not nan or inf)",
 }
 
 
@@ -230,7 +238,7 @@ def _rule(e: dict) -> str:
     msg = e["msg"]
     for prefix in ("Value error, ", "Assertion failed, "):
         if msg.startswith(prefix):
-            msg = msg[len(prefix):]
+            msg = msg[len(prefix) :]
     return msg
 
 
@@ -257,7 +265,7 @@ def _clean(text: str, value) -> str:
         for quoted in (repr(value), json.dumps(value)):
             text = text.replace(f"cannot parse {quoted}: ", "cannot parse: ")
             if text.startswith(quoted + " "):
-                text = text[len(quoted) + 1:]
+                text = text[len(quoted) + 1 :]
     return text
 
 
@@ -315,8 +323,9 @@ def _loc_of(table, w: _Walk, text: str) -> tuple:
     return (*_path(table), *w.keys)
 
 
-def model_problems(table, model, data: dict, label: str = "",
-                   others: dict | None = None) -> tuple[Any, list[Problem]]:
+def model_problems(
+    table, model, data: dict, label: str = "", others: dict | None = None
+) -> tuple[Any, list[Problem]]:
     """Validate ``data`` (one table) with ``model``.
 
     ``table`` is the table's name, or its path as a tuple for a table inside
@@ -362,7 +371,7 @@ def model_problems(table, model, data: dict, label: str = "",
             alts = []
             for r in rules:
                 r = re.sub(r", not (an? \w+)$", "", r)
-                r = r[len("must be "):] if r.startswith("must be ") else r
+                r = r[len("must be ") :] if r.startswith("must be ") else r
                 if r not in alts:
                     alts.append(r)
             rule = "must be " + " or ".join(alts)

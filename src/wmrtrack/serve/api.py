@@ -50,8 +50,9 @@ def bind(port: int) -> socket.socket:
         sock.listen(64)
     except OSError as err:
         sock.close()
-        raise ScenarioError([(f"--port {port}: cannot listen on {HOST}:{port}: "
-                             f"{err.strerror or err}")]) from None
+        raise ScenarioError(
+            [(f"--port {port}: cannot listen on {HOST}:{port}: {err.strerror or err}")]
+        ) from None
     return sock
 
 
@@ -80,9 +81,15 @@ def start(scenario=None, port: int = 0, laws=None):
         raise
     token = new_token()
     url = f"http://{HOST}:{sock.getsockname()[1]}/{token}/"
-    config = uvicorn.Config(make_app(session, token), log_level="warning", access_log=False,
-                            lifespan="off", server_header=False, date_header=False,
-                            timeout_graceful_shutdown=1)
+    config = uvicorn.Config(
+        make_app(session, token),
+        log_level="warning",
+        access_log=False,
+        lifespan="off",
+        server_header=False,
+        date_header=False,
+        timeout_graceful_shutdown=1,
+    )
     return uvicorn.Server(config), sock, url, session
 
 
@@ -97,8 +104,9 @@ def serve(scenario=None, *, port: int = 0, laws=None, open_browser: bool = False
     import time
 
     server, sock, url, session = start(scenario, port, laws)
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]},
-                              name="wmrtrack-serve", daemon=True)
+    thread = threading.Thread(
+        target=server.run, kwargs={"sockets": [sock]}, name="wmrtrack-serve", daemon=True
+    )
     thread.start()
     threading.Thread(target=session.warm, name="wmrtrack-serve-warm", daemon=True).start()
     deadline = time.monotonic() + 10

@@ -34,17 +34,21 @@ from wmrtrack.errors import ScenarioError
 from wmrtrack.serve.security import Guard
 from wmrtrack.serve.simulate import MAX_BODY, Session
 
-STATIC = {"/": ("index.html", "text/html; charset=utf-8"),
-          "/app.js": ("app.js", "text/javascript; charset=utf-8"),
-          "/style.css": ("style.css", "text/css; charset=utf-8")}
+STATIC = {
+    "/": ("index.html", "text/html; charset=utf-8"),
+    "/app.js": ("app.js", "text/javascript; charset=utf-8"),
+    "/style.css": ("style.css", "text/css; charset=utf-8"),
+}
 """The only files the server reads (besides the scenario it was started with)."""
 
 HEADERS = {
     "Cache-Control": "no-store",
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "no-referrer",
-    "Content-Security-Policy": ("default-src 'self'; img-src 'self' data: blob:; "
-                                "frame-ancestors 'none'; base-uri 'none'; form-action 'none'"),
+    "Content-Security-Policy": (
+        "default-src 'self'; img-src 'self' data: blob:; "
+        "frame-ancestors 'none'; base-uri 'none'; form-action 'none'"
+    ),
 }
 
 
@@ -110,18 +114,27 @@ def make_app(session: Session, token: str):
             except ScenarioError as err:
                 return _error(400, err.problems[0] if err.problems else "bad request", rid, tab)
             if kind == "toml":
-                return Response(sc.to_toml(), media_type="application/toml", headers={
-                    **HEADERS, "Content-Disposition": 'attachment; filename="scenario.toml"'})
+                return Response(
+                    sc.to_toml(),
+                    media_type="application/toml",
+                    headers={**HEADERS, "Content-Disposition": 'attachment; filename="scenario.toml"'},
+                )
             async with latest.locks[kind]:
                 if latest.stale(tab, kind, rid):
-                    return Response(status_code=204, headers={
-                        **HEADERS, "X-Superseded": "1", "X-Run-Id": str(rid), "X-Tab": tab})
+                    return Response(
+                        status_code=204,
+                        headers={**HEADERS, "X-Superseded": "1", "X-Run-Id": str(rid), "X-Tab": tab},
+                    )
                 try:
                     payload = await run_in_threadpool(work, sc)
                 except ScenarioError as err:
                     return _error(400, err.problems[0], rid, tab)
-            return Response(payload, media_type="application/octet-stream",
-                            headers={**HEADERS, "X-Run-Id": str(rid), "X-Tab": tab})
+            return Response(
+                payload,
+                media_type="application/octet-stream",
+                headers={**HEADERS, "X-Run-Id": str(rid), "X-Tab": tab},
+            )
+
         return endpoint
 
     routes = [Route(path, static, methods=["GET"]) for path in STATIC] + [

@@ -12,13 +12,22 @@ from wmrtrack.commandline import guarded
 
 @click.command()
 @click.argument("scenario", required=False, type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--port", type=click.IntRange(min=0, max=65535), default=0, show_default=True,
-              help="Port on 127.0.0.1 (0: any free port).")
+@click.option(
+    "--port",
+    type=click.IntRange(min=0, max=65535),
+    default=0,
+    show_default=True,
+    help="Port on 127.0.0.1 (0: any free port).",
+)
 @click.option("--no-browser", is_flag=True, help="Print the URL without opening it.")
-@click.option("--laws", default=None, metavar="S+V,...",
-              help="Law pairs offered, e.g. ailon+ismc,ailon+ctc (default: every pair; the "
-                   "scenario's own is always offered; each kernel not yet cached compiles at "
-                   "start, 4-8 s).")
+@click.option(
+    "--laws",
+    default=None,
+    metavar="S+V,...",
+    help="Law pairs offered, e.g. ailon+ismc,ailon+ctc (default: every pair; the "
+    "scenario's own is always offered; each kernel not yet cached compiles at "
+    "start, 4-8 s).",
+)
 @guarded
 def serve(scenario, port, no_browser, laws):
     """A local page whose sliders re-simulate SCENARIO.toml as they move.
@@ -42,8 +51,7 @@ def serve(scenario, port, no_browser, laws):
         def report(done, total, pair):
             click.echo(f"kernels: {done}/{total} ready ({'+'.join(pair)})", err=True)
 
-        threading.Thread(target=session.warm, args=(report,), name="wmrtrack-serve-warm",
-                         daemon=True).start()
+        threading.Thread(target=session.warm, args=(report,), name="wmrtrack-serve-warm", daemon=True).start()
         if not no_browser:
             import webbrowser
 

@@ -16,25 +16,40 @@ EDITABLE = ("initial", "plant", "steering", "velocity")
 :func:`references`, every other table is the served scenario's."""
 
 RANGES = {
-    ("steering", "gamma"): (0.1, 5.0), ("steering", "a"): (0.1, 10.0),
+    ("steering", "gamma"): (0.1, 5.0),
+    ("steering", "a"): (0.1, 10.0),
     ("steering", "b"): (0.5, 20.0),
-    ("steering", "k_x"): (0.1, 10.0), ("steering", "k_y"): (0.1, 20.0),
+    ("steering", "k_x"): (0.1, 10.0),
+    ("steering", "k_y"): (0.1, 20.0),
     ("steering", "k_theta"): (0.1, 20.0),
-    ("steering", "k1"): (0.1, 10.0), ("steering", "k2"): (0.1, 20.0),
+    ("steering", "k1"): (0.1, 10.0),
+    ("steering", "k2"): (0.1, 20.0),
     ("steering", "k3"): (0.1, 20.0),
-    ("velocity", "c1"): (0.05, 5.0), ("velocity", "c2"): (0.05, 5.0),
-    ("velocity", "k1"): (0.05, 10.0), ("velocity", "k2"): (0.05, 10.0),
-    ("velocity", "d1_max"): (0.0, 5.0), ("velocity", "d2_max"): (0.0, 5.0),
-    ("velocity", "eps1"): (0.001, 1.0), ("velocity", "eps2"): (0.001, 2.0),
-    ("velocity", "k_l"): (1.0, 200.0), ("velocity", "k_a"): (1.0, 200.0),
-    ("velocity", "lambda1"): (0.1, 10.0), ("velocity", "lambda2"): (0.1, 10.0),
-    ("velocity", "w1"): (0.05, 5.0), ("velocity", "w2"): (0.05, 5.0),
-    ("velocity", "kp_v"): (0.5, 50.0), ("velocity", "ki_v"): (0.0, 100.0),
-    ("velocity", "kp_omega"): (0.5, 50.0), ("velocity", "ki_omega"): (0.0, 100.0),
-    ("plant", "mass_scale"): (0.5, 2.0), ("plant", "inertia_scale"): (0.5, 2.0),
-    ("initial", "x"): (-5.0, 10.0), ("initial", "y"): (-5.0, 10.0),
+    ("velocity", "c1"): (0.05, 5.0),
+    ("velocity", "c2"): (0.05, 5.0),
+    ("velocity", "k1"): (0.05, 10.0),
+    ("velocity", "k2"): (0.05, 10.0),
+    ("velocity", "d1_max"): (0.0, 5.0),
+    ("velocity", "d2_max"): (0.0, 5.0),
+    ("velocity", "eps1"): (0.001, 1.0),
+    ("velocity", "eps2"): (0.001, 2.0),
+    ("velocity", "k_l"): (1.0, 200.0),
+    ("velocity", "k_a"): (1.0, 200.0),
+    ("velocity", "lambda1"): (0.1, 10.0),
+    ("velocity", "lambda2"): (0.1, 10.0),
+    ("velocity", "w1"): (0.05, 5.0),
+    ("velocity", "w2"): (0.05, 5.0),
+    ("velocity", "kp_v"): (0.5, 50.0),
+    ("velocity", "ki_v"): (0.0, 100.0),
+    ("velocity", "kp_omega"): (0.5, 50.0),
+    ("velocity", "ki_omega"): (0.0, 100.0),
+    ("plant", "mass_scale"): (0.5, 2.0),
+    ("plant", "inertia_scale"): (0.5, 2.0),
+    ("initial", "x"): (-5.0, 10.0),
+    ("initial", "y"): (-5.0, 10.0),
     ("initial", "theta"): (-math.pi, math.pi),
-    ("initial", "v"): (-2.0, 2.0), ("initial", "omega"): (-3.0, 3.0),
+    ("initial", "v"): (-2.0, 2.0),
+    ("initial", "omega"): (-3.0, 3.0),
 }
 """(table, key) -> the slider's (low, high) in the key's unit (docs/scenarios.md)."""
 
@@ -67,11 +82,13 @@ def parse_laws(text: str) -> list[tuple[str, str]]:
 
             load_entry_points()  # installed plugins, looked for only when a law is unknown
         if steer not in STEERING_LAWS:
-            raise ScenarioError([(f"--laws {item!r}: unknown steering law {steer!r}; one of "
-                                 f"{', '.join(STEERING_LAWS)}")])
+            raise ScenarioError(
+                [(f"--laws {item!r}: unknown steering law {steer!r}; one of {', '.join(STEERING_LAWS)}")]
+            )
         if vel not in VELOCITY_LAWS:
-            raise ScenarioError([(f"--laws {item!r}: unknown velocity law {vel!r}; one of "
-                                 f"{', '.join(VELOCITY_LAWS)}")])
+            raise ScenarioError(
+                [(f"--laws {item!r}: unknown velocity law {vel!r}; one of {', '.join(VELOCITY_LAWS)}")]
+            )
         if (steer, vel) not in pairs:
             pairs.append((steer, vel))
     return pairs
@@ -89,10 +106,11 @@ def references(base) -> dict:
         "scenario": (f"the scenario's ({base.reference.type})", base.reference),
         "line": ("line, heading 0.2 rad", REFERENCES["line"](start=(0.0, 1.0), heading=0.2)),
         "sine": ("sine wave y = 1 + 2 sin(0.4 x)", REFERENCES["graph"](g="1 + 2*sin(0.4*x)")),
-        "circle": ("circle through the start, r = 2 m (not Eq 7)",
-                   REFERENCES["circle"](radius=2.0, center=(x, y + 2.0))),
-        "figure8": ("figure-eight around the start (not Eq 7)",
-                    REFERENCES["figure8"](center=(x, y))),
+        "circle": (
+            "circle through the start, r = 2 m (not Eq 7)",
+            REFERENCES["circle"](radius=2.0, center=(x, y + 2.0)),
+        ),
+        "figure8": ("figure-eight around the start (not Eq 7)", REFERENCES["figure8"](center=(x, y))),
     }
 
 
@@ -109,6 +127,13 @@ def sliders(table: str, model) -> list[dict]:
             continue
         default = info.default if isinstance(info.default, (int, float)) else 1.0
         lo, hi = RANGES.get((table, key), (0.0, 4.0 * abs(default) or 1.0))
-        out.append({"key": key, "min": lo, "max": hi, "rule": "rule" in str(info.annotation),
-                    "help": info.description or ""})
+        out.append(
+            {
+                "key": key,
+                "min": lo,
+                "max": hi,
+                "rule": "rule" in str(info.annotation),
+                "help": info.description or "",
+            }
+        )
     return out

@@ -48,9 +48,13 @@ class Guard:
         self.max_body = max_body
 
     async def _refuse(self, send, status: int, text: str) -> None:
-        await send({"type": "http.response.start", "status": status,
-                    "headers": [(b"content-type", b"text/plain; charset=utf-8"),
-                                (b"cache-control", b"no-store")]})
+        await send(
+            {
+                "type": "http.response.start",
+                "status": status,
+                "headers": [(b"content-type", b"text/plain; charset=utf-8"), (b"cache-control", b"no-store")],
+            }
+        )
         await send({"type": "http.response.body", "body": (text + "\n").encode()})
 
     def problem(self, scope) -> tuple[int, str] | None:
@@ -106,6 +110,6 @@ class Guard:
                 return {"type": "http.request", "body": body, "more_body": False}
             return await receive()
 
-        inner = dict(scope, path=scope["path"][len(self.token) + 1:])
+        inner = dict(scope, path=scope["path"][len(self.token) + 1 :])
         inner.pop("raw_path", None)
         await self.app(inner, replay, send)

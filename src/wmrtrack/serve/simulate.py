@@ -72,14 +72,17 @@ def encode(header: dict, arrays) -> bytes:
     """The binary payload of ``header`` and float32 ``arrays`` (module docstring)."""
     head = json.dumps(_finite(header), separators=(",", ":")).encode()
     head += b" " * (-len(head) % 4)
-    return struct.pack("<I", len(head)) + head + b"".join(
-        np.ascontiguousarray(a, dtype="<f4").tobytes() for a in arrays)
+    return (
+        struct.pack("<I", len(head))
+        + head
+        + b"".join(np.ascontiguousarray(a, dtype="<f4").tobytes() for a in arrays)
+    )
 
 
 def decode(payload: bytes) -> tuple[dict, np.ndarray]:
     """(header, the float32 data) of an :func:`encode` payload."""
     (n,) = struct.unpack_from("<I", payload)
-    return json.loads(payload[4:4 + n]), np.frombuffer(payload, dtype="<f4", offset=4 + n)
+    return json.loads(payload[4 : 4 + n]), np.frombuffer(payload, dtype="<f4", offset=4 + n)
 
 
 def _problem(loc, text) -> ScenarioError:
@@ -110,9 +113,13 @@ class Session:
         self.base = scenario
         steps = scenario.simulation.n_steps
         if steps > MAX_STEPS:
-            raise _problem(("simulation", "t_final"), (
-                f"[simulation] t_final / dt = {steps:,} steps: the page runs at most "
-                f"{MAX_STEPS:,} per move (shorten t_final or lengthen dt)"))
+            raise _problem(
+                ("simulation", "t_final"),
+                (
+                    f"[simulation] t_final / dt = {steps:,} steps: the page runs at most "
+                    f"{MAX_STEPS:,} per move (shorten t_final or lengthen dt)"
+                ),
+            )
         check_scenario(scenario)  # the served file passes ``wmrtrack check``
         if "montecarlo" in scenario.extras:
             MonteCarloSpec.of(scenario)  # refused at start, not on the first band
@@ -139,9 +146,13 @@ class Session:
         laws = {}
         for table in ("steering", "velocity"):
             kinds = list(dict.fromkeys(p[0 if table == "steering" else 1] for p in self.laws))
-            laws[table] = {k: {"values": self._table_defaults(table, k),
-                               "sliders": sliders(table, self.law_tables[table][k])}
-                           for k in kinds}
+            laws[table] = {
+                k: {
+                    "values": self._table_defaults(table, k),
+                    "sliders": sliders(table, self.law_tables[table][k]),
+                }
+                for k in kinds
+            }
         return {
             "tables": {t: base[t] for t in EDITABLE},
             "laws": laws,
@@ -150,14 +161,20 @@ class Session:
             "references": {k: label for k, (label, _) in self.references.items()},
             "t_final": self.base.simulation.t_final,
             "band_samples": BAND_SAMPLES,
-            "band_spread": "the scenario's [montecarlo]" if "montecarlo" in self.base.extras
-                           else "default spread",
+            "band_spread": "the scenario's [montecarlo]"
+            if "montecarlo" in self.base.extras
+            else "default spread",
         }
 
     def progress(self) -> dict:
         """Kernels ready (``done`` of ``total``), the pair loading, whether all are."""
-        return {"done": self.warmed, "total": len(self.laws), "current": self.warming,
-                "ready": self.ready.is_set(), "error": self.warm_error}
+        return {
+            "done": self.warmed,
+            "total": len(self.laws),
+            "current": self.warming,
+            "ready": self.ready.is_set(),
+            "error": self.warm_error,
+        }
 
     # -- requests ------------------------------------------------------------------
 
@@ -178,22 +195,30 @@ class Session:
             raise _problem((), "tables: must be an object of tables")
         unknown = sorted(set(tables) - set(EDITABLE))
         if unknown:
-            raise _problem((unknown[0],), f"[{unknown[0]}] cannot be changed from the page; "
-                                          f"the page changes {', '.join(f'[{t}]' for t in EDITABLE)}")
+            raise _problem(
+                (unknown[0],),
+                f"[{unknown[0]}] cannot be changed from the page; "
+                f"the page changes {', '.join(f'[{t}]' for t in EDITABLE)}",
+            )
         name = request.get("reference", "scenario")
         if name not in self.references:
-            raise _problem(("reference",), f"reference {name!r}: not offered; one of "
-                                           f"{', '.join(self.references)}")
+            raise _problem(
+                ("reference",), f"reference {name!r}: not offered; one of {', '.join(self.references)}"
+            )
         data = self.base.to_dict()
         data.update(tables)
         data["reference"] = self.references[name][1].model_dump(mode="json")
         sc = parse_scenario(data)
         pair = (sc.steering.type, sc.velocity.type)
         if pair not in self.laws:
-            raise _problem(("velocity", "type"), (
-                f"[steering] type = {json.dumps(pair[0])} with [velocity] type = "
-                f"{json.dumps(pair[1])}: not offered by this server; offered: "
-                f"{', '.join('+'.join(p) for p in self.laws)}"))
+            raise _problem(
+                ("velocity", "type"),
+                (
+                    f"[steering] type = {json.dumps(pair[0])} with [velocity] type = "
+                    f"{json.dumps(pair[1])}: not offered by this server; offered: "
+                    f"{', '.join('+'.join(p) for p in self.laws)}"
+                ),
+            )
         return sc
 
     def run(self, sc, points: int = POINTS) -> bytes:
@@ -210,10 +235,17 @@ class Session:
         with np.errstate(all="ignore"):
             batch = Batch.from_scenario(sc)
             result = Result.from_batch(batch, run_batch(batch, traced=(0,), trace_every=every), 0)
-        header = {"status": result.status, "message": result.message, "n": len(result.t),
-                  "every": every, "series": list(SERIES), "metrics": result.metrics,
-                  "final": result.final, "gains": result.gains,
-                  "seconds": time.perf_counter() - t0}
+        header = {
+            "status": result.status,
+            "message": result.message,
+            "n": len(result.t),
+            "every": every,
+            "series": list(SERIES),
+            "metrics": result.metrics,
+            "final": result.final,
+            "gains": result.gains,
+            "seconds": time.perf_counter() - t0,
+        }
         return encode(header, [result[c] for c in SERIES])
 
     def band_table(self, sc) -> dict:
@@ -223,13 +255,16 @@ class Session:
             table = dict(sc.extras["montecarlo"])
         else:
             p, i = sc.plant, sc.initial
-            table = {"seed": 1, "vary": {
-                "plant.mass_scale": {"uniform": [0.9 * p.mass_scale, 1.1 * p.mass_scale]},
-                "plant.inertia_scale": {"uniform": [0.9 * p.inertia_scale, 1.1 * p.inertia_scale]},
-                "initial.x": {"uniform": [i.x - 0.1, i.x + 0.1]},
-                "initial.y": {"uniform": [i.y - 0.1, i.y + 0.1]},
-                "initial.theta": {"uniform": [i.theta - 0.1, i.theta + 0.1]},
-            }}
+            table = {
+                "seed": 1,
+                "vary": {
+                    "plant.mass_scale": {"uniform": [0.9 * p.mass_scale, 1.1 * p.mass_scale]},
+                    "plant.inertia_scale": {"uniform": [0.9 * p.inertia_scale, 1.1 * p.inertia_scale]},
+                    "initial.x": {"uniform": [i.x - 0.1, i.x + 0.1]},
+                    "initial.y": {"uniform": [i.y - 0.1, i.y + 0.1]},
+                    "initial.theta": {"uniform": [i.theta - 0.1, i.theta + 0.1]},
+                },
+            }
         table["samples"] = BAND_SAMPLES
         return table
 
@@ -242,19 +277,30 @@ class Session:
 
         steps = sc.simulation.n_steps * BAND_SAMPLES
         if steps > MAX_BAND_STEPS:
-            raise _problem(("simulation", "t_final"), f"the band would run {steps:,} robot-steps; "
-                                                      f"at most {MAX_BAND_STEPS:,}")
+            raise _problem(
+                ("simulation", "t_final"),
+                f"the band would run {steps:,} robot-steps; at most {MAX_BAND_STEPS:,}",
+            )
         t0 = time.perf_counter()
         sc = sc.replace(extras={**sc.extras, "montecarlo": self.band_table(sc)})
         with np.errstate(all="ignore"):
             res = monte_carlo(sc)
             ok = res.ok
-            pct = (np.nanpercentile(res.band[ok], BAND_PERCENTILES, axis=0) if ok.any()
-                   else np.full((len(BAND_PERCENTILES),) + res.band.shape[1:], np.nan))
+            pct = (
+                np.nanpercentile(res.band[ok], BAND_PERCENTILES, axis=0)
+                if ok.any()
+                else np.full((len(BAND_PERCENTILES),) + res.band.shape[1:], np.nan)
+            )
         arrays = [res.t_band] + [pct[k, :, c] for c in range(len(BAND)) for k in range(len(pct))]
-        header = {"samples": res.samples, "ok": int(ok.sum()), "failures": res.failures(),
-                  "n": int(res.t_band.size), "channels": list(BAND),
-                  "percentiles": list(BAND_PERCENTILES), "seconds": time.perf_counter() - t0}
+        header = {
+            "samples": res.samples,
+            "ok": int(ok.sum()),
+            "failures": res.failures(),
+            "n": int(res.t_band.size),
+            "channels": list(BAND),
+            "percentiles": list(BAND_PERCENTILES),
+            "seconds": time.perf_counter() - t0,
+        }
         return encode(header, arrays)
 
     # -- kernels -------------------------------------------------------------------
@@ -265,8 +311,9 @@ class Session:
         sim = self.base.simulation
         steer = self.law_tables["steering"][pair[0]](**self._table_defaults("steering", pair[0]))
         vel = self.law_tables["velocity"][pair[1]](**self._table_defaults("velocity", pair[1]))
-        return self.base.replace(steering=steer, velocity=vel,
-                                 simulation=sim.model_copy(update={"t_final": sim.dt}))
+        return self.base.replace(
+            steering=steer, velocity=vel, simulation=sim.model_copy(update={"t_final": sim.dt})
+        )
 
     def warm(self, report=None) -> None:
         """Compile or load the kernel of every law pair offered, the served

@@ -105,8 +105,13 @@ def size_text(n: float) -> str:
     return f"{n:.1f} PiB"  # pragma: no cover
 
 
-def check_fits(bytes_needed: int, what: str, hint: str = "make it smaller or split the work "
-               "into several runs", available: int | None = None, loc: tuple = ()) -> None:
+def check_fits(
+    bytes_needed: int,
+    what: str,
+    hint: str = "make it smaller or split the work into several runs",
+    available: int | None = None,
+    loc: tuple = (),
+) -> None:
     """Raise :class:`ScenarioError` (one line) when ``what`` needs more memory
     than the machine has available: how much it needs, how much there is and
     ``hint``, what to do instead; ``loc`` is the (table, key) the problem is
@@ -115,8 +120,15 @@ def check_fits(bytes_needed: int, what: str, hint: str = "make it smaller or spl
         available = available_bytes()
     if available is None or bytes_needed <= available:
         return
-    raise ScenarioError([Problem(loc, f"{what} needs about {size_text(bytes_needed)} of memory, but "
-                                      f"{size_text(available)} is available; {hint}")])
+    raise ScenarioError(
+        [
+            Problem(
+                loc,
+                f"{what} needs about {size_text(bytes_needed)} of memory, but "
+                f"{size_text(available)} is available; {hint}",
+            )
+        ]
+    )
 
 
 def max_montecarlo_samples(scenario, available: int) -> int:
@@ -146,9 +158,17 @@ def check_montecarlo_fits(scenario, samples: int | None = None, source: str | No
     if need <= available:
         return
     most = max_montecarlo_samples(scenario, available)
-    hint = (f"run at most {most} samples at a time (several runs with different --seed values "
-            "give more samples) or use a machine with more memory" if most else
-            "use a machine with more memory")
+    hint = (
+        f"run at most {most} samples at a time (several runs with different --seed values "
+        "give more samples) or use a machine with more memory"
+        if most
+        else "use a machine with more memory"
+    )
     what = f"--samples {samples}" if given else f"[montecarlo] samples = {samples}"
-    check_fits(need, f"{source + ': ' if source else ''}{what}: the run", hint, available,
-               () if given else ("montecarlo", "samples"))
+    check_fits(
+        need,
+        f"{source + ': ' if source else ''}{what}: the run",
+        hint,
+        available,
+        () if given else ("montecarlo", "samples"),
+    )

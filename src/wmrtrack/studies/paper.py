@@ -32,16 +32,25 @@ PAPER = {
     "steering": {"gamma": 1.0, "a": 2.0, "b": 6.0},
     "nominal": {
         "gains": {"k1": 1.79, "k2": 2.63, "c1": 0.5, "c2": 1.0, "eps1": 0.01, "eps2": 0.05},
-        "steady_state": {"e1": -3.135e-6, "e2": -0.000188, "e3": 0.000147,
-                         "v_e": -1.47e-6, "omega_e": -0.00122},
+        "steady_state": {
+            "e1": -3.135e-6,
+            "e2": -0.000188,
+            "e3": 0.000147,
+            "v_e": -1.47e-6,
+            "omega_e": -0.00122,
+        },
     },
     "uncertain": {
         "gains": {"k1": 1.949, "k2": 2.848, "eps1": 0.1, "eps2": 0.5},
-        "steady_state": {"e1": -2.122e-5, "e2": -0.000184, "e3": -0.000141,
-                         "v_e": -0.0002352, "omega_e": -0.00118},
+        "steady_state": {
+            "e1": -2.122e-5,
+            "e2": -0.000184,
+            "e3": -0.000141,
+            "v_e": -0.0002352,
+            "omega_e": -0.00118,
+        },
     },
-    "comparison": {"ctc": {"v_e": 0.3175, "omega_e": 0.1623},
-                   "smc": {"v_e": -0.000218, "omega_e": -0.00112}},
+    "comparison": {"ctc": {"v_e": 0.3175, "omega_e": 0.1623}, "smc": {"v_e": -0.000218, "omega_e": -0.00112}},
 }
 """The paper's published numbers (Table 1, the uncertainty paragraph, the
 comparative study)."""
@@ -60,7 +69,8 @@ def cases() -> dict[str, Scenario]:
         "uncertain": nominal.replace(plant=plus10, velocity=uncertain_law),
         "ctc": nominal.replace(plant=plus10, velocity=CTC(**CTC_GAINS)),
         "ctc_as_published": nominal.replace(
-            plant=plus10, velocity=CTC(**CTC_GAINS, feedforward="as_printed")),
+            plant=plus10, velocity=CTC(**CTC_GAINS, feedforward="as_printed")
+        ),
     }
 
 
@@ -77,9 +87,7 @@ def _summary(results) -> dict:
     out = {}
     for name, r in results.items():
         gains = {k: r.gains[k] for k in (("k_l", "k_a") if "k_l" in r.gains else ("k1", "k2"))}
-        out[name] = {"gains": gains,
-                     "steady_state": {k: r.final[k] for k in STEADY_KEYS},
-                     "status": r.status}
+        out[name] = {"gains": gains, "steady_state": {k: r.final[k] for k in STEADY_KEYS}, "status": r.status}
     return out
 
 
@@ -106,40 +114,83 @@ def table_markdown(results, reference_row0) -> str:
     s = _summary(results)
     P = PAPER
     nom = results["nominal"]
-    lines = ["# Table 1, reproduced", "",
-             "Paper values beside wmrtrack's. Steady states are read at t = 30 s. "
-             "'full Eq 15' feeds the third path derivative (omega_d') forward; "
-             "'as published' leaves it out, which is what the paper's nominal row shows.", "",
-             "## Initial states", ""]
+    lines = [
+        "# Table 1, reproduced",
+        "",
+        "Paper values beside wmrtrack's. Steady states are read at t = 30 s. "
+        "'full Eq 15' feeds the third path derivative (omega_d') forward; "
+        "'as published' leaves it out, which is what the paper's nominal row shows.",
+        "",
+        "## Initial states",
+        "",
+    ]
     ours_ref = dict(zip(("x", "y", "theta", "v", "omega"), reference_row0[:5]))
     rows = []
     for key in ("x", "y", "theta", "v", "omega"):
-        rows.append([key, P["initial_robot"][key], nom.scenario.initial.state()[
-            ("x", "y", "theta", "v", "omega").index(key)], P["initial_reference"][key], ours_ref[key]])
+        rows.append(
+            [
+                key,
+                P["initial_robot"][key],
+                nom.scenario.initial.state()[("x", "y", "theta", "v", "omega").index(key)],
+                P["initial_reference"][key],
+                ours_ref[key],
+            ]
+        )
     lines += _table(rows, ["state", "robot (paper)", "robot (ours)", "reference (paper)", "reference (ours)"])
     lines += ["", "## Controller parameters (nominal)", ""]
     st = nom.scenario.steering
-    rows = [["gamma", P["steering"]["gamma"], st.gamma], ["a", P["steering"]["a"], st.a],
-            ["b", P["steering"]["b"], st.b]]
+    rows = [
+        ["gamma", P["steering"]["gamma"], st.gamma],
+        ["a", P["steering"]["a"], st.a],
+        ["b", P["steering"]["b"], st.b],
+    ]
     rows += [[k, P["nominal"]["gains"][k], nom.gains[k]] for k in ("k1", "k2", "c1", "c2", "eps1", "eps2")]
     lines += _table(rows, ["parameter", "paper", "ours"])
-    lines += ["", "k1, k2 from the switching-gain rule (Eq 21-22) with d_max = 0.", "",
-              "## Steady-state errors, nominal (Table 1)", ""]
-    rows = [[k, P["nominal"]["steady_state"][k], s["nominal_as_published"]["steady_state"][k],
-             s["nominal"]["steady_state"][k]] for k in STEADY_KEYS]
+    lines += [
+        "",
+        "k1, k2 from the switching-gain rule (Eq 21-22) with d_max = 0.",
+        "",
+        "## Steady-state errors, nominal (Table 1)",
+        "",
+    ]
+    rows = [
+        [
+            k,
+            P["nominal"]["steady_state"][k],
+            s["nominal_as_published"]["steady_state"][k],
+            s["nominal"]["steady_state"][k],
+        ]
+        for k in STEADY_KEYS
+    ]
     lines += _table(rows, ["error", "paper", "ours, as published (no omega_d')", "ours, full Eq 15"])
     lines += ["", "## Steady-state errors, M and I +10 % (k = 1.949, 2.848; eps = 0.1, 0.5)", ""]
     rows = [[k, P["uncertain"]["steady_state"][k], s["uncertain"]["steady_state"][k]] for k in STEADY_KEYS]
     lines += _table(rows, ["error", "paper", "ours"])
     kl, ka = results["ctc"].gains["k_l"], results["ctc"].gains["k_a"]
-    lines += ["", f"## SMC against computed torque, M and I +10 % (CTC k_l = {kl:g}, k_a = {ka:g}; "
-              "the paper does not give its CTC gains)", ""]
+    lines += [
+        "",
+        f"## SMC against computed torque, M and I +10 % (CTC k_l = {kl:g}, k_a = {ka:g}; "
+        "the paper does not give its CTC gains)",
+        "",
+    ]
     rows = []
     for k in ("v_e", "omega_e"):
-        rows.append([f"CTC {k}", P["comparison"]["ctc"][k], s["ctc_as_published"]["steady_state"][k],
-                     s["ctc"]["steady_state"][k]])
-        rows.append([f"SMC {k}", P["comparison"]["smc"][k], s["uncertain"]["steady_state"][k],
-                     s["uncertain"]["steady_state"][k]])
+        rows.append(
+            [
+                f"CTC {k}",
+                P["comparison"]["ctc"][k],
+                s["ctc_as_published"]["steady_state"][k],
+                s["ctc"]["steady_state"][k],
+            ]
+        )
+        rows.append(
+            [
+                f"SMC {k}",
+                P["comparison"]["smc"][k],
+                s["uncertain"]["steady_state"][k],
+                s["uncertain"]["steady_state"][k],
+            ]
+        )
     lines += _table(rows, ["error", "paper", "ours, Eq 23 as printed", "ours, Eq 23 with v_c', omega_c'"])
     return "\n".join(lines) + "\n"
 

@@ -82,8 +82,13 @@ def _start_other(scenarios: list):
 
     payload = json.dumps([sc.to_dict() for sc in scenarios])
     try:
-        other = subprocess.Popen([sys.executable, "-c", _COMPILE_OTHERS], stdin=subprocess.PIPE,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True)
+        other = subprocess.Popen(
+            [sys.executable, "-c", _COMPILE_OTHERS],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
         other.stdin.write(payload)
         other.stdin.close()
     except OSError:
@@ -121,11 +126,9 @@ def simulate_many(scenarios: dict) -> dict:
     laws = {(type(sc.steering), type(sc.velocity)) for sc in engine}
     other = _start_other(engine) if len(laws) > 1 and _fresh_cache() else None
     try:
-        batches = {name: Batch.from_scenario(sc) for name, sc in scenarios.items()
-                   if not _on_mujoco(sc)}
+        batches = {name: Batch.from_scenario(sc) for name, sc in scenarios.items() if not _on_mujoco(sc)}
         groups = _groups(batches)
-        if other is None and any(not kernel_is_cached(batches[names[0]].kernel())
-                                 for names in groups[1:]):
+        if other is None and any(not kernel_is_cached(batches[names[0]].kernel()) for names in groups[1:]):
             other = _start_other(engine)
         results = {name: simulate(sc) for name, sc in scenarios.items() if _on_mujoco(sc)}
         for k, names in enumerate(groups):

@@ -37,26 +37,41 @@ Modules: ``spec`` (the spec file), ``run`` (:func:`run_compare`),
 
 from wmrtrack.studies.compare.figure import FIGURE_METRICS, figure
 from wmrtrack.studies.compare.run import (
-                                          KEY_COLUMNS,
-                                          METRIC_COLUMNS,
-                                          OUTPUT_FILES,
-                                          CompareResult,
-                                          run_compare,
+    KEY_COLUMNS,
+    METRIC_COLUMNS,
+    OUTPUT_FILES,
+    CompareResult,
+    run_compare,
 )
 from wmrtrack.studies.compare.spec import (
-                                          DEFAULT_SPEC,
-                                          CompareSpec,
-                                          load_spec,
-                                          parse_spec,
+    DEFAULT_SPEC,
+    CompareSpec,
+    load_spec,
+    parse_spec,
 )
 from wmrtrack.studies.compare.tables import (
-                                          MD_COLUMNS,
-                                          best_cells,
-                                          markdown,
-                                          write_csv,
-                                          write_outputs,
+    MD_COLUMNS,
+    best_cells,
+    markdown,
+    write_csv,
+    write_outputs,
 )
 
-__all__ = ["DEFAULT_SPEC", "FIGURE_METRICS", "KEY_COLUMNS", "MD_COLUMNS", "METRIC_COLUMNS",
-           "OUTPUT_FILES", "CompareResult", "CompareSpec", "best_cells", "figure", "load_spec",
-           "markdown", "parse_spec", "run_compare", "write_csv", "write_outputs"]
+__all__ = [
+    "DEFAULT_SPEC",
+    "FIGURE_METRICS",
+    "KEY_COLUMNS",
+    "MD_COLUMNS",
+    "METRIC_COLUMNS",
+    "OUTPUT_FILES",
+    "CompareResult",
+    "CompareSpec",
+    "best_cells",
+    "figure",
+    "load_spec",
+    "markdown",
+    "parse_spec",
+    "run_compare",
+    "write_csv",
+    "write_outputs",
+]

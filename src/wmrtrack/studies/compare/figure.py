@@ -28,9 +28,19 @@ def figure(result, path) -> Path:
     cell_h, gap, top, bottom, left = 0.42, 1.3, 0.95, 0.75, 2.0
     width = max(7.0, 0.95 * len(cols) + 3.0)
     height = top + bottom + n_m * cell_h * len(pairs) + (n_m - 1) * gap
-    fig, axes = plt.subplots(n_m, 1, figsize=(width, height), squeeze=False, gridspec_kw={
-        "left": left / width, "right": 1 - 0.75 / width, "top": 1 - top / height, "bottom": bottom / height,
-        "hspace": gap / (cell_h * len(pairs))})
+    fig, axes = plt.subplots(
+        n_m,
+        1,
+        figsize=(width, height),
+        squeeze=False,
+        gridspec_kw={
+            "left": left / width,
+            "right": 1 - 0.75 / width,
+            "top": 1 - top / height,
+            "bottom": bottom / height,
+            "hspace": gap / (cell_h * len(pairs)),
+        },
+    )
     for ax, (metric, title) in zip(axes[:, 0], FIGURE_METRICS.items()):
         M = np.full((len(pairs), len(cols)), np.nan)
         for i, (s, v) in enumerate(pairs):
@@ -41,18 +51,29 @@ def figure(result, path) -> Path:
         good = M[np.isfinite(M) & (M > 0)]
         norm = LogNorm(vmin=good.min(), vmax=max(good.max(), good.min() * 1.01)) if good.size else None
         ax.set_facecolor("0.85")
-        im = ax.imshow(np.where(M > 0, M, np.nan), aspect="auto", cmap="viridis_r", norm=norm,
-                       interpolation="nearest")
+        im = ax.imshow(
+            np.where(M > 0, M, np.nan), aspect="auto", cmap="viridis_r", norm=norm, interpolation="nearest"
+        )
         for i in range(len(pairs)):
             for j in range(len(cols)):
                 x = M[i, j]
                 if np.isfinite(x):
                     light = norm is not None and x > 0 and norm(x) > 0.6
-                    ax.text(j, i, f"{x:.2g}", ha="center", va="center", fontsize=7,
-                            color="black" if not light else "white")
+                    ax.text(
+                        j,
+                        i,
+                        f"{x:.2g}",
+                        ha="center",
+                        va="center",
+                        fontsize=7,
+                        color="black" if not light else "white",
+                    )
                 else:
-                    ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///",
-                                               edgecolor="0.6", lw=0))
+                    ax.add_patch(
+                        plt.Rectangle(
+                            (j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///", edgecolor="0.6", lw=0
+                        )
+                    )
                     ax.text(j, i, "fail", ha="center", va="center", fontsize=6, color="0.35")
         ax.set_yticks(range(len(pairs)), [f"{s} / {v}" for s, v in pairs], fontsize=8)
         ax.set_xticks(range(len(cols)), [c for _, c in cols], fontsize=7, rotation=30, ha="right")
@@ -64,8 +85,11 @@ def figure(result, path) -> Path:
         ax.set_title(title, fontsize=10, pad=20)
         if norm is not None:
             fig.colorbar(im, ax=ax, fraction=0.03, pad=0.01)
-    fig.suptitle("wmrtrack compare: steering / velocity law × reference × condition "
-                 "(lower is better; hatched = failed run)", fontsize=11)
+    fig.suptitle(
+        "wmrtrack compare: steering / velocity law × reference × condition "
+        "(lower is better; hatched = failed run)",
+        fontsize=11,
+    )
     from wmrtrack.report.plots import save_png
 
     return save_png(fig, Path(path), dpi=110)  # with the environment as PNG metadata

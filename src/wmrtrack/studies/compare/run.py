@@ -54,17 +54,27 @@ def _plan(spec: CompareSpec):
     for label, ref in spec.reference.items():
         try:
             with np.errstate(all="ignore"):
-                tables[label] = reference_table(ref.build(), sim.n_steps, sim.dt, where=("reference", label),
-                                                shown=f"reference.{toml_key(label)}")
+                tables[label] = reference_table(
+                    ref.build(),
+                    sim.n_steps,
+                    sim.dt,
+                    where=("reference", label),
+                    shown=f"reference.{toml_key(label)}",
+                )
         except ScenarioError as err:
             problems += err.issues
         except (ValueError, TypeError, ArithmeticError) as err:
-            problems.append(Problem(("reference", label),
-                                    f"[reference.{toml_key(label)}] cannot be evaluated: {err}"))
+            problems.append(
+                Problem(("reference", label), f"[reference.{toml_key(label)}] cannot be evaluated: {err}")
+            )
     for c, cond in spec.condition.items():
         try:
-            sensor_period(cond.get("sensor"), sim, where=("condition", c, "sensor"),
-                          shown=f"condition.{toml_key(c)}.sensor")
+            sensor_period(
+                cond.get("sensor"),
+                sim,
+                where=("condition", c, "sensor"),
+                shown=f"condition.{toml_key(c)}.sensor",
+            )
         except ScenarioError as err:
             problems += err.issues
     if problems:
@@ -86,8 +96,11 @@ def _plan(spec: CompareSpec):
         if mj_scenarios:  # the runs whose controller cannot be built (as Controller.from_scenario builds it)
             _, errors = Batch.build(mj_scenarios, streams=[0] * len(mj_scenarios), ref=table)
             failed += _refused(r, mj_keys, errors)
-            mujoco += [((s, v, r, c), sc) for n, ((s, v, c), sc) in enumerate(zip(mj_keys, mj_scenarios))
-                       if n not in errors]
+            mujoco += [
+                ((s, v, r, c), sc)
+                for n, ((s, v, c), sc) in enumerate(zip(mj_keys, mj_scenarios))
+                if n not in errors
+            ]
     joined = _join([b for _, _, b in batches]) if batches else None
     return batches, failed, joined, mujoco
 
@@ -113,14 +126,14 @@ def _mujoco_row(key, summary: dict) -> dict:
     ok = summary["status"] == "ok"
     final = np.array([[summary["final"].get(ch, math.nan) for ch in CHANNELS]])
     values = {**summary["metrics"], **{k: float(x[0]) for k, x in steady_state(final).items()}}
-    row.update({m: float(values[m]) if ok and values[m] is not None else math.nan
-                for m in METRIC_COLUMNS})
+    row.update({m: float(values[m]) if ok and values[m] is not None else math.nan for m in METRIC_COLUMNS})
     row["status"], row["message"] = summary["status"], summary["message"]
     return row
 
 
-def run_compare(spec: CompareSpec, *, threads: int | None = None, progress=None,
-                executor=None) -> CompareResult:
+def run_compare(
+    spec: CompareSpec, *, threads: int | None = None, progress=None, executor=None
+) -> CompareResult:
     """Run every combination of ``spec``: the conditions on the ideal plant in one
     compiled kernel, one :func:`~wmrtrack.engine.run.run_batch` call per
     reference, on ``threads`` threads; those on a MuJoCo plant one run each
@@ -136,14 +149,18 @@ def run_compare(spec: CompareSpec, *, threads: int | None = None, progress=None,
     t_kernel = 0.0
     first = 0
     for reference, keys, b in batches:
-        part = joined[first:first + len(b)]  # this reference's robots, the joined components
+        part = joined[first : first + len(b)]  # this reference's robots, the joined components
         part.ref = b.ref
         first += len(b)
         offset = done
         t0 = time.perf_counter()
-        out = run_batch(part, kernel=kernel, traced=(), threads=threads,
-                        progress=(lambda d, n, offset=offset: progress(offset + d, total))
-                        if progress else None)
+        out = run_batch(
+            part,
+            kernel=kernel,
+            traced=(),
+            threads=threads,
+            progress=(lambda d, n, offset=offset: progress(offset + d, total)) if progress else None,
+        )
         t_kernel += time.perf_counter() - t0
         done += len(keys)
         values = {**summarize(out.metrics, out.time.t_final, out.time.dt), **steady_state(out.final)}
@@ -158,12 +175,25 @@ def run_compare(spec: CompareSpec, *, threads: int | None = None, progress=None,
         from wmrtrack.plants.mujoco import mujoco_summaries
 
         offset = done
-        summaries = mujoco_summaries([sc for _, sc in mujoco], executor, per_task=1,
-                                     progress=(lambda d, n: progress(offset + d, total)) if progress else None)
+        summaries = mujoco_summaries(
+            [sc for _, sc in mujoco],
+            executor,
+            per_task=1,
+            progress=(lambda d, n: progress(offset + d, total)) if progress else None,
+        )
         rows += [_mujoco_row(key, summary) for (key, _), summary in zip(mujoco, summaries)]
     for s, v, r, c, msg in failed:
-        rows.append({"steering": s, "velocity": v, "reference": r, "condition": c,
-                     **{m: math.nan for m in METRIC_COLUMNS}, "status": "not run", "message": msg})
+        rows.append(
+            {
+                "steering": s,
+                "velocity": v,
+                "reference": r,
+                "condition": c,
+                **{m: math.nan for m in METRIC_COLUMNS},
+                "status": "not run",
+                "message": msg,
+            }
+        )
     order = {name: {label: k for k, label in enumerate(getattr(spec, name))} for name in KEY_COLUMNS}
     rows.sort(key=lambda r: tuple(order[n][r[n]] for n in KEY_COLUMNS))
     return CompareResult(spec, rows, time.perf_counter() - start, t_kernel)

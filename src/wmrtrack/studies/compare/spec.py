@@ -74,9 +74,12 @@ class CompareSpec:
         """The scenario of one run."""
         cond = self.condition[condition]
         return Scenario(
-            robot=self.robot, plant=cond.get("plant", PlantSpec()),
-            reference=self.reference[reference], initial=cond.get("initial", self.initial),
-            steering=self.steering[steering], velocity=self.velocity[velocity],
+            robot=self.robot,
+            plant=cond.get("plant", PlantSpec()),
+            reference=self.reference[reference],
+            initial=cond.get("initial", self.initial),
+            steering=self.steering[steering],
+            velocity=self.velocity[velocity],
             simulation=self.simulation,
             **{k: v for k, v in cond.items() if k in EFFECT_TABLES},
         )
@@ -99,22 +102,35 @@ def _labelled(section: str, value) -> tuple[dict, list[Problem]]:
     """``{label: table}`` from an array of type names or a table of tables."""
     if isinstance(value, list):
         if not all(isinstance(v, str) for v in value):
-            return {}, [Problem((section,), f"{section} = {show(value)}: must be an array of type "
-                                           f"names or tables [{section}.<label>]")]
+            return {}, [
+                Problem(
+                    (section,),
+                    f"{section} = {show(value)}: must be an array of type "
+                    f"names or tables [{section}.<label>]",
+                )
+            ]
         dup = sorted({v for v in value if value.count(v) > 1})
         if dup:
-            return {}, [Problem((section,), f"{section} = {show(value)}: names {', '.join(dup)} "
-                                           "more than once")]
+            return {}, [
+                Problem((section,), f"{section} = {show(value)}: names {', '.join(dup)} more than once")
+            ]
         value = {name: {} for name in value}
     if not isinstance(value, dict):
-        return {}, [Problem((section,), f"{section} = {show(value)}: must be an array of type "
-                                       f"names or tables [{section}.<label>]")]
+        return {}, [
+            Problem(
+                (section,),
+                f"{section} = {show(value)}: must be an array of type names or tables [{section}.<label>]",
+            )
+        ]
     if not value:
-        return {}, [Problem((section,), f"[{section}] names nothing; give at least one "
-                                       f"[{section}.<label>]")]
-    bad = [Problem((section, k), f"{section}.{toml_key(k)} = {show(v)}: must be a table "
-                                 f"[{section}.{toml_key(k)}]")
-           for k, v in value.items() if not isinstance(v, dict)]
+        return {}, [Problem((section,), f"[{section}] names nothing; give at least one [{section}.<label>]")]
+    bad = [
+        Problem(
+            (section, k), f"{section}.{toml_key(k)} = {show(v)}: must be a table [{section}.{toml_key(k)}]"
+        )
+        for k, v in value.items()
+        if not isinstance(v, dict)
+    ]
     return value, bad
 
 
@@ -137,13 +153,18 @@ def _parse_registered(section: str, value) -> tuple[dict, list[Problem]]:
             close = suggest(kind, registry) if isinstance(kind, str) else None
             hint = f'; did you mean "{close}"?' if close else ""
             what = "type" if "type" in data else "type (from the label)"
-            problems.append(Problem((section, label, "type"),
-                                    f"[{section}.{toml_key(label)}] {what} = {show(kind)}: unknown "
-                                    f"type; one of {valid}{hint}; {HOW_TO_REGISTER}"))
+            problems.append(
+                Problem(
+                    (section, label, "type"),
+                    f"[{section}.{toml_key(label)}] {what} = {show(kind)}: unknown "
+                    f"type; one of {valid}{hint}; {HOW_TO_REGISTER}",
+                )
+            )
             continue
         try:
-            obj, errs = model_problems((section, label), registry[kind], {**data, "type": kind},
-                                       f'type "{kind}"')
+            obj, errs = model_problems(
+                (section, label), registry[kind], {**data, "type": kind}, f'type "{kind}"'
+            )
         except (ValueError, TypeError) as err:
             obj, errs = None, [Problem((section,), f"[{section}] {err}")]
         problems.extend(errs)
@@ -164,15 +185,22 @@ def _parse_conditions(value) -> tuple[dict, list[Problem]]:
             where = f"[condition.{toml_key(label)}]"
             if name not in known:
                 close = suggest(name, known)
-                hint = (f"; did you mean {close!r}?" if close
-                        else f"; a condition holds {', '.join(f'[{where[1:-1]}.{k}]' for k in known)}")
-                problems.append(Problem(("condition", label, name),
-                                        f"unknown table {name!r} in {where}{hint}"))
+                hint = (
+                    f"; did you mean {close!r}?"
+                    if close
+                    else f"; a condition holds {', '.join(f'[{where[1:-1]}.{k}]' for k in known)}"
+                )
+                problems.append(
+                    Problem(("condition", label, name), f"unknown table {name!r} in {where}{hint}")
+                )
                 ok = False
                 continue
             if not isinstance(sub, dict):
-                problems.append(Problem(("condition", label, name),
-                                        f"{where[1:-1]}.{name} = {show(sub)}: must be a table"))
+                problems.append(
+                    Problem(
+                        ("condition", label, name), f"{where[1:-1]}.{name} = {show(sub)}: must be a table"
+                    )
+                )
                 ok = False
                 continue
             if isinstance(known[name], dict):
@@ -187,10 +215,16 @@ def _parse_conditions(value) -> tuple[dict, list[Problem]]:
         if ok and on_mujoco(cond):
             for name in cond:
                 if name in EFFECT_TABLES and name not in MUJOCO_EFFECTS:
-                    problems.append(Problem(("condition", label, name), (
-                        f"[condition.{toml_key(label)}.{name}]: not simulated on a MuJoCo plant "
-                        f"([condition.{toml_key(label)}.plant] type = \"mujoco\"); of the effects "
-                        f"only {', '.join(f'[{k}]' for k in MUJOCO_EFFECTS)} applies there")))
+                    problems.append(
+                        Problem(
+                            ("condition", label, name),
+                            (
+                                f"[condition.{toml_key(label)}.{name}]: not simulated on a MuJoCo plant "
+                                f'([condition.{toml_key(label)}.plant] type = "mujoco"); of the effects '
+                                f"only {', '.join(f'[{k}]' for k in MUJOCO_EFFECTS)} applies there"
+                            ),
+                        )
+                    )
                     ok = False
         if ok:
             out[label] = cond
@@ -200,8 +234,13 @@ def _parse_conditions(value) -> tuple[dict, list[Problem]]:
 def _readdressed(label: str, name: str, problems) -> list[Problem]:
     """Problems of a scenario's ``[name]`` table said of ``[condition.<label>.name]``."""
     table = f"[condition.{toml_key(label)}.{name}]"
-    return [Problem(("condition", label, *p.loc) if p.loc[:1] == (name,) else p.loc,
-                    p.text.replace(f"[{name}]", table)) for p in problems]
+    return [
+        Problem(
+            ("condition", label, *p.loc) if p.loc[:1] == (name,) else p.loc,
+            p.text.replace(f"[{name}]", table),
+        )
+        for p in problems
+    ]
 
 
 def _registered_table(label: str, name: str, registry: dict, data: dict):
@@ -219,8 +258,12 @@ def _check_conditions(parts: dict) -> list[Problem]:
     problems = []
     for label, cond in parts["condition"].items():
         try:
-            Scenario(robot=parts["robot"], plant=cond.get("plant", PlantSpec()),
-                     initial=cond.get("initial", parts["initial"]), simulation=parts["simulation"])
+            Scenario(
+                robot=parts["robot"],
+                plant=cond.get("plant", PlantSpec()),
+                initial=cond.get("initial", parts["initial"]),
+                simulation=parts["simulation"],
+            )
         except ScenarioError as err:
             problems += _readdressed(label, "plant", err.issues)
     return problems
@@ -301,5 +344,10 @@ def _files_beside(data: dict, folder: Path) -> dict:
     conditions = data.get("condition")
     if not isinstance(conditions, dict):
         return data
-    return {**data, "condition": {label: _beside(cond, folder) if isinstance(cond, dict) else cond
-                                  for label, cond in conditions.items()}}
+    return {
+        **data,
+        "condition": {
+            label: _beside(cond, folder) if isinstance(cond, dict) else cond
+            for label, cond in conditions.items()
+        },
+    }

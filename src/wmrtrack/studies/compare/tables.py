@@ -35,9 +35,14 @@ def write_csv(rows, path) -> Path:
         w = csv.writer(fh)
         w.writerow([*KEY_COLUMNS, *METRIC_COLUMNS, "status", "message"])
         for r in rows:
-            w.writerow([*(r[k] for k in KEY_COLUMNS),
-                        *("" if not math.isfinite(r[m]) else repr(r[m]) for m in METRIC_COLUMNS),
-                        r["status"], r["message"]])
+            w.writerow(
+                [
+                    *(r[k] for k in KEY_COLUMNS),
+                    *("" if not math.isfinite(r[m]) else repr(r[m]) for m in METRIC_COLUMNS),
+                    r["status"],
+                    r["message"],
+                ]
+            )
     return path
 
 
@@ -55,10 +60,16 @@ def summary(result: CompareResult) -> dict:
         "runs": len(result.rows),
         "ok": len(result.rows) - result.n_failed,
         "failures": failures,
-        "steering": list(spec.steering), "velocity": list(spec.velocity),
-        "reference": list(spec.reference), "condition": list(spec.condition),
-        "simulation": {"t_final": sim.t_final, "dt": sim.dt, "t_settle": sim.t_settle,
-                       "settle_tolerance": sim.settle_tolerance},
+        "steering": list(spec.steering),
+        "velocity": list(spec.velocity),
+        "reference": list(spec.reference),
+        "condition": list(spec.condition),
+        "simulation": {
+            "t_final": sim.t_final,
+            "dt": sim.dt,
+            "t_settle": sim.t_settle,
+            "settle_tolerance": sim.settle_tolerance,
+        },
         "version": __version__,
         "environment": environment(),
     }
@@ -76,8 +87,12 @@ def best_cells(rows, columns) -> set[tuple[int, str]]:
             key = (r["reference"], r["condition"], c)
             if math.isfinite(x) and x < best.get(key, math.inf):
                 best[key] = x
-    return {(k, c) for k, r in enumerate(rows) for c in columns
-            if r["status"] == "ok" and r[c] == best.get((r["reference"], r["condition"], c))}
+    return {
+        (k, c)
+        for k, r in enumerate(rows)
+        for c in columns
+        if r["status"] == "ok" and r[c] == best.get((r["reference"], r["condition"], c))
+    }
 
 
 def _fmt(x: float) -> str:
@@ -95,22 +110,33 @@ def markdown(result: CompareResult) -> str:
     cols = list(MD_COLUMNS)
     best = best_cells(rows, cols)
     lines = [
-        "# Controller comparison", "",
-        (f"{len(rows)} runs: steering {', '.join(f'`{s}`' for s in spec.steering)} × velocity "
-        f"{', '.join(f'`{v}`' for v in spec.velocity)}, on references "
-        f"{', '.join(f'`{r}`' for r in spec.reference)}, under conditions "
-        f"{', '.join(f'`{c}`' for c in spec.condition)}; t_final = {sim.t_final:g} s, "
-        f"dt = {sim.dt:g} s, t_settle = {sim.t_settle:g} s, settling tolerance = "
-        f"{sim.settle_tolerance:g} m. wmrtrack {__version__}."), "",
-        ("In each table the best (smallest) value of each column is in **bold**; failed runs "
-        "(steering singular, diverged) show — and are never best. Settling time — = not settled "
-        "by t_final. compare.csv has every metric (metrics.METRIC_NAMES, STEADY_NAMES)."), "",
+        "# Controller comparison",
+        "",
+        (
+            f"{len(rows)} runs: steering {', '.join(f'`{s}`' for s in spec.steering)} × velocity "
+            f"{', '.join(f'`{v}`' for v in spec.velocity)}, on references "
+            f"{', '.join(f'`{r}`' for r in spec.reference)}, under conditions "
+            f"{', '.join(f'`{c}`' for c in spec.condition)}; t_final = {sim.t_final:g} s, "
+            f"dt = {sim.dt:g} s, t_settle = {sim.t_settle:g} s, settling tolerance = "
+            f"{sim.settle_tolerance:g} m. wmrtrack {__version__}."
+        ),
+        "",
+        (
+            "In each table the best (smallest) value of each column is in **bold**; failed runs "
+            "(steering singular, diverged) show — and are never best. Settling time — = not settled "
+            "by t_final. compare.csv has every metric (metrics.METRIC_NAMES, STEADY_NAMES)."
+        ),
+        "",
     ]
     header = ["steering", "velocity", *MD_COLUMNS.values(), "status"]
     for ref in spec.reference:
         for cond in spec.condition:
-            lines += [f"## `{ref}` — `{cond}`", "",
-                      "| " + " | ".join(header) + " |", "|" + "---|" * 2 + "--:|" * len(cols) + "---|"]
+            lines += [
+                f"## `{ref}` — `{cond}`",
+                "",
+                "| " + " | ".join(header) + " |",
+                "|" + "---|" * 2 + "--:|" * len(cols) + "---|",
+            ]
             for k, r in enumerate(rows):
                 if r["reference"] != ref or r["condition"] != cond:
                     continue

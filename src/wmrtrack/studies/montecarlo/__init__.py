@@ -38,10 +38,10 @@ values), ``samples`` (sample scenarios), ``run`` (:func:`monte_carlo`),
 """
 
 from wmrtrack.studies.montecarlo.columns import (
-                                                 FINAL_COLUMNS,
-                                                 METRIC_COLUMNS,
-                                                 OUTPUT_FILES,
-                                                 PERCENTILES,
+    FINAL_COLUMNS,
+    METRIC_COLUMNS,
+    OUTPUT_FILES,
+    PERCENTILES,
 )
 from wmrtrack.studies.montecarlo.distributions import Distribution
 from wmrtrack.studies.montecarlo.draw import child_seed, draw_values
@@ -51,6 +51,18 @@ from wmrtrack.studies.montecarlo.run import monte_carlo
 from wmrtrack.studies.montecarlo.samples import sample_scenario
 from wmrtrack.studies.montecarlo.spec import MonteCarloSpec, variable_tables
 
-__all__ = ["Distribution", "MonteCarloSpec", "MonteCarloResult", "monte_carlo", "draw_values",
-           "child_seed", "sample_scenario", "variable_tables", "FINAL_COLUMNS", "METRIC_COLUMNS",
-           "PERCENTILES", "OUTPUT_FILES", "TRACED"]
+__all__ = [
+    "Distribution",
+    "MonteCarloSpec",
+    "MonteCarloResult",
+    "monte_carlo",
+    "draw_values",
+    "child_seed",
+    "sample_scenario",
+    "variable_tables",
+    "FINAL_COLUMNS",
+    "METRIC_COLUMNS",
+    "PERCENTILES",
+    "OUTPUT_FILES",
+    "TRACED",
+]

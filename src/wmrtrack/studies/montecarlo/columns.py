@@ -9,12 +9,20 @@ FINAL_COLUMNS = ("e1", "e2", "e3", "v_e", "omega_e")
 """Errors at t_final [m, m, rad, m/s, rad/s]."""
 
 METRIC_COLUMNS = FINAL_COLUMNS + (
-    "rms_pos_after", "max_pos_after", "settling_time", "peak_tau_l", "peak_tau_r", "effort",
-    "ise", "iae", "itae", "peak_torque")
+    "rms_pos_after",
+    "max_pos_after",
+    "settling_time",
+    "peak_tau_l",
+    "peak_tau_r",
+    "effort",
+    "ise",
+    "iae",
+    "itae",
+    "peak_torque",
+)
 """Per-sample results in ``samples.csv`` (see :data:`wmrtrack.engine.metrics.METRIC_NAMES`)."""
 
-OUTPUT_FILES = ("samples.csv", "summary.json", "scenario.toml", "bands.png", "hist.png",
-                "sensitivity.png")
+OUTPUT_FILES = ("samples.csv", "summary.json", "scenario.toml", "bands.png", "hist.png", "sensitivity.png")
 
 
 STATUS = {0: "ok", 1: "diverged", 2: "singular"}

@@ -16,7 +16,7 @@ from wmrtrack.jit import njit
 from wmrtrack.model import pmath
 from wmrtrack.model.config import Config
 
-_TINY = 2.0 ** -54  # half the spacing of numpy's uniform doubles: u + _TINY is in (0, 1)
+_TINY = 2.0**-54  # half the spacing of numpy's uniform doubles: u + _TINY is in (0, 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -38,21 +38,28 @@ class Distribution(Config):
     ``truncate``d) or ``choice``; drawn by the inverse distribution function."""
 
     uniform: tuple[float, float] | None = Field(
-        None, description="[lo, hi]: uniform on lo <= value < hi [key's unit]")
+        None, description="[lo, hi]: uniform on lo <= value < hi [key's unit]"
+    )
     normal: tuple[float, float] | None = Field(
-        None, description="[mean, std]: Gaussian, std >= 0 [key's unit]")
+        None, description="[mean, std]: Gaussian, std >= 0 [key's unit]"
+    )
     truncate: tuple[float, float] | None = Field(
-        None, description="[lo, hi]: keep the normal inside lo <= value <= hi (inverse "
-        "CDF on the interval, not rejection) [key's unit]")
+        None,
+        description="[lo, hi]: keep the normal inside lo <= value <= hi (inverse "
+        "CDF on the interval, not rejection) [key's unit]",
+    )
     choice: list[float] | None = Field(
-        None, min_length=1, description="values, each drawn with equal probability [key's unit]")
+        None, min_length=1, description="values, each drawn with equal probability [key's unit]"
+    )
 
     @model_validator(mode="after")
     def _one(self):
         given = [k for k in ("uniform", "normal", "choice") if getattr(self, k) is not None]
         if len(given) != 1:
-            raise ValueError("give exactly one of uniform = [lo, hi], normal = [mean, std] "
-                             "or choice = [...]" + (f" (got {' and '.join(given)})" if given else ""))
+            raise ValueError(
+                "give exactly one of uniform = [lo, hi], normal = [mean, std] "
+                "or choice = [...]" + (f" (got {' and '.join(given)})" if given else "")
+            )
         if self.uniform is not None and not self.uniform[0] <= self.uniform[1]:
             raise ValueError(f"uniform = [{self.uniform[0]:g}, {self.uniform[1]:g}]: needs lo <= hi")
         if self.truncate is not None and self.normal is None:
@@ -66,11 +73,14 @@ class Distribution(Config):
                 if not lo <= hi:
                     raise ValueError(f"truncate = [{lo:g}, {hi:g}]: needs lo <= hi")
                 if std == 0 and not lo <= mean <= hi:
-                    raise ValueError(f"truncate = [{lo:g}, {hi:g}] does not hold the mean {mean:g} "
-                                     "of a normal with std = 0")
+                    raise ValueError(
+                        f"truncate = [{lo:g}, {hi:g}] does not hold the mean {mean:g} "
+                        "of a normal with std = 0"
+                    )
                 if std > 0 and self._mass() <= 0:
-                    raise ValueError(f"truncate = [{lo:g}, {hi:g}] holds no probability of "
-                                     f"normal = [{mean:g}, {std:g}]")
+                    raise ValueError(
+                        f"truncate = [{lo:g}, {hi:g}] holds no probability of normal = [{mean:g}, {std:g}]"
+                    )
         return self
 
     @model_serializer(mode="wrap")

@@ -12,8 +12,13 @@ def child_seed(seed: int, s: int) -> str:
     return f"{seed}:{s}"
 
 
-def draw_values(spec: MonteCarloSpec, samples: int | None = None, seed: int | None = None,
-                lo: int = 0, hi: int | None = None) -> np.ndarray:
+def draw_values(
+    spec: MonteCarloSpec,
+    samples: int | None = None,
+    seed: int | None = None,
+    lo: int = 0,
+    hi: int | None = None,
+) -> np.ndarray:
     """The drawn values of samples ``lo`` to ``hi`` (default: all ``samples``),
     (hi - lo, len(spec.vary)), column q for the q-th key.  Sample s draws from
     its child seed alone, so any slice equals those rows of the whole draw."""

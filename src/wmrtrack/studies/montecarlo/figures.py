@@ -45,8 +45,15 @@ def _figures(result, folder: Path) -> list[Path]:
     banded = n_ok and np.isfinite(band).any()  # a MuJoCo plant keeps no band errors
     for c, (ax, label) in enumerate(zip(axes, _BAND_LABELS)):
         if not banded:
-            ax.text(0.5, 0.5, "no band errors kept for this plant" if n_ok else "no sample ok",
-                    transform=ax.transAxes, ha="center", va="center", color="0.4")
+            ax.text(
+                0.5,
+                0.5,
+                "no band errors kept for this plant" if n_ok else "no sample ok",
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                color="0.4",
+            )
         if banded:
             q = np.percentile(band[:, :, c], [1, 5, 25, 50, 75, 95, 99], axis=0)
             ax.fill_between(t, q[0], q[6], color="tab:blue", alpha=0.12, lw=0, label="1-99 %")
@@ -54,8 +61,14 @@ def _figures(result, folder: Path) -> list[Path]:
             ax.fill_between(t, q[2], q[4], color="tab:blue", alpha=0.45, lw=0, label="25-75 %")
             ax.plot(t, q[3], color="tab:blue", lw=1.4, label="median")
         for s, tr in result.traces.items():
-            ax.plot(tr[:, 0], trace_values(tr, c), color="0.3", lw=0.6, alpha=0.7,
-                    label="kept samples" if s == first_trace else None)
+            ax.plot(
+                tr[:, 0],
+                trace_values(tr, c),
+                color="0.3",
+                lw=0.6,
+                alpha=0.7,
+                label="kept samples" if s == first_trace else None,
+            )
         if c == 0 and banded:
             ax.set_yscale("log")
             ax.legend(loc="upper right", fontsize=7, ncol=3)
@@ -95,8 +108,9 @@ def _figures(result, folder: Path) -> list[Path]:
     pick = np.flatnonzero(ok)
     if pick.size > _MAX_SCATTER:
         pick = np.sort(rng.choice(pick, _MAX_SCATTER, replace=False))
-    fig, axes = plt.subplots(len(_SENSITIVITY), len(keys), figsize=(2.6 * len(keys) + 1.2, 12),
-                             squeeze=False, sharex="col")
+    fig, axes = plt.subplots(
+        len(_SENSITIVITY), len(keys), figsize=(2.6 * len(keys) + 1.2, 12), squeeze=False, sharex="col"
+    )
     for r, metric in enumerate(_SENSITIVITY):
         y = result.results[metric][pick]
         for c, key in enumerate(keys):

@@ -64,18 +64,31 @@ def _checked(scenario: Scenario, samples, seed) -> tuple[MonteCarloSpec, int, in
     samples = spec.samples if samples is None else samples
     seed = spec.seed if seed is None else seed
     if not (isinstance(samples, int) and samples >= 1):
-        raise ScenarioError([Problem(("montecarlo", "samples"),
-                                     f"samples = {samples!r}: must be a whole number >= 1")])
+        raise ScenarioError(
+            [Problem(("montecarlo", "samples"), f"samples = {samples!r}: must be a whole number >= 1")]
+        )
     if not (isinstance(seed, int) and seed >= 0):
-        raise ScenarioError([Problem(("montecarlo", "seed"), f"seed = {seed!r}: must be a whole number >= 0")])
+        raise ScenarioError(
+            [Problem(("montecarlo", "seed"), f"seed = {seed!r}: must be a whole number >= 0")]
+        )
     _check_against(scenario, spec)
     return spec, samples, seed
 
 
-def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None = None,
-                lo: int = 0, hi: int | None = None, *, bands: bool = True, traced: int = TRACED,
-                threads: int | None = None, pieces: int | None = None,
-                progress=None, block: int = BLOCK) -> SampleBlock:
+def run_samples(
+    scenario: Scenario,
+    samples: int | None = None,
+    seed: int | None = None,
+    lo: int = 0,
+    hi: int | None = None,
+    *,
+    bands: bool = True,
+    traced: int = TRACED,
+    threads: int | None = None,
+    pieces: int | None = None,
+    progress=None,
+    block: int = BLOCK,
+) -> SampleBlock:
     """Run samples ``lo`` to ``hi`` (default: all) of the Monte Carlo of
     ``scenario`` with ``samples`` samples and root ``seed`` (default: the table's).
 
@@ -121,8 +134,18 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
             continue
         drawn.append(r)
     if is_mujoco(scenario):
-        return _mujoco_block(lo, hi, values, status, messages, drawn, scenarios, bands,
-                             band_grid(sim, samples)[1] if bands else None, began)
+        return _mujoco_block(
+            lo,
+            hi,
+            values,
+            status,
+            messages,
+            drawn,
+            scenarios,
+            bands,
+            band_grid(sim, samples)[1] if bands else None,
+            began,
+        )
     streams = [lo + r for r in drawn]
     batch, errors = Batch.build(scenarios, streams=streams, ref=table) if drawn else (None, {})
     for k, err in errors.items():
@@ -144,14 +167,20 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
     if progress:
         progress(done, n)
     for b0 in range(0, len(valid), block):
-        idx = valid[b0:b0 + block]
+        idx = valid[b0 : b0 + block]
         keep = [k for k, r in enumerate(idx) if r in kept]
         offset = done
         t0 = time.perf_counter()
-        out = run_batch(batch[b0:b0 + len(idx)], kernel=kernel, traced=keep, trace_every=trace_every,
-                        band_every=band_every, threads=threads,
-                        pieces=pieces or max(threads, 8),
-                        progress=(lambda d, _: progress(offset + d, n)) if progress else None)
+        out = run_batch(
+            batch[b0 : b0 + len(idx)],
+            kernel=kernel,
+            traced=keep,
+            trace_every=trace_every,
+            band_every=band_every,
+            threads=threads,
+            pieces=pieces or max(threads, 8),
+            progress=(lambda d, _: progress(offset + d, n)) if progress else None,
+        )
         engine += time.perf_counter() - t0
         done += len(idx)
         met = summarize(out.metrics, out.time.t_final, out.time.dt)
@@ -162,14 +191,15 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
                 continue
             for name, q in zip(FINAL_COLUMNS, fin_ix):
                 results[name][r] = out.final[k, q]
-            for name in METRIC_COLUMNS[len(FINAL_COLUMNS):]:
+            for name in METRIC_COLUMNS[len(FINAL_COLUMNS) :]:
                 results[name][r] = met[name][k]
             if bands:
                 band[r] = out.band[k]
         for slot, k in enumerate(keep):
             traces[lo + idx[k]] = out.trace[slot]
-    return SampleBlock(lo, hi, values, status, messages, results, band, traces, engine,
-                       time.perf_counter() - began)
+    return SampleBlock(
+        lo, hi, values, status, messages, results, band, traces, engine, time.perf_counter() - began
+    )
 
 
 def is_mujoco(scenario) -> bool:
@@ -193,8 +223,7 @@ def _mujoco_block(lo, hi, values, status, messages, drawn, scenarios, bands, t_b
             v = summary["final"].get(name, summary["metrics"].get(name))
             results[name][r] = np.nan if v is None else v
     band = np.full((n, len(t_band), 3), np.nan, dtype=np.float32) if bands else None
-    return SampleBlock(lo, hi, values, status, messages, results, band, {}, 0.0,
-                       time.perf_counter() - began)
+    return SampleBlock(lo, hi, values, status, messages, results, band, {}, 0.0, time.perf_counter() - began)
 
 
 def run_slice(scenario, samples, seed, lo, hi, bands=True, traced=TRACED, *, threads) -> SampleBlock:
@@ -211,9 +240,19 @@ MUJOCO_SHARD = 8
 """Samples per executor task for a MuJoCo plant (about a second of CPU each)."""
 
 
-def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None = None, *,
-                threads: int | None = None, chunk: int = 64, pieces: int | None = None,
-                progress=None, block: int = BLOCK, executor=None, shard: int | None = None) -> MonteCarloResult:
+def monte_carlo(
+    scenario: Scenario,
+    samples: int | None = None,
+    seed: int | None = None,
+    *,
+    threads: int | None = None,
+    chunk: int = 64,
+    pieces: int | None = None,
+    progress=None,
+    block: int = BLOCK,
+    executor=None,
+    shard: int | None = None,
+) -> MonteCarloResult:
     """Run the Monte Carlo of ``scenario``'s ``[montecarlo]`` table.
 
     ``samples`` and ``seed`` override the table's; ``threads`` and ``pieces`` go
@@ -233,8 +272,11 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
     check_montecarlo_fits(scenario, samples)  # before anything is allocated (None: the table's)
     spec, samples, seed = _checked(scenario, samples, seed)
     if executor is None:
-        blocks = [run_samples(scenario, samples, seed, threads=threads, pieces=pieces,
-                              progress=progress, block=block)]
+        blocks = [
+            run_samples(
+                scenario, samples, seed, threads=threads, pieces=pieces, progress=progress, block=block
+            )
+        ]
     else:
         from wmrtrack.engine.batch import kernel_of
         from wmrtrack.execute import as_executor
@@ -274,11 +316,18 @@ def _join(scenario, samples, seed, spec, blocks, seconds) -> MonteCarloResult:
         traces.update(b.traces)
     traces = {s: traces[s] for s in sorted(traces)[:TRACED]}
     return MonteCarloResult(
-        scenario=scenario, samples=samples, seed=seed, keys=keys,
+        scenario=scenario,
+        samples=samples,
+        seed=seed,
+        keys=keys,
         distributions={k: spec.vary[k].text() for k in keys},
         values=np.concatenate([b.values for b in blocks]),
         status=[s for b in blocks for s in b.status],
         messages=[m for b in blocks for m in b.messages],
         results={m: np.concatenate([b.results[m] for b in blocks]) for m in METRIC_COLUMNS},
-        t_band=t_band, band=np.concatenate([b.band for b in blocks]), traces=traces,
-        seconds=seconds, engine_seconds=sum(b.engine_seconds for b in blocks))
+        t_band=t_band,
+        band=np.concatenate([b.band for b in blocks]),
+        traces=traces,
+        seconds=seconds,
+        engine_seconds=sum(b.engine_seconds for b in blocks),
+    )

@@ -34,9 +34,13 @@ def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
             kind = getattr(getattr(scenario, table, None), "type", None)
             label = f"[{table}] type {json.dumps(kind)}" if kind else f"[{table}]"
             numeric = [k for k in model.model_fields if numeric_kind(model, k)]
-            problems.append(Problem(("montecarlo", "vary", path),
-                                    f"[montecarlo] vary key {shown}: {label} has no key {key!r}; "
-                                    f"its numeric keys: {', '.join(numeric)}"))
+            problems.append(
+                Problem(
+                    ("montecarlo", "vary", path),
+                    f"[montecarlo] vary key {shown}: {label} has no key {key!r}; "
+                    f"its numeric keys: {', '.join(numeric)}",
+                )
+            )
             continue
         base = _base_data(scenario, table)
         lo, hi = dist.support()
@@ -45,9 +49,12 @@ def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
             value = int(value) if numeric_kind(model, key) == "int" else float(value)
             _, errs = model_problems(table, model, {**base, key: value})
             if errs:
-                problems.append(Problem(("montecarlo", "vary", path),
-                                        f"[montecarlo] vary key {shown} ({dist.text()}) reaches "
-                                        f"{value:g}: {errs[0].text}"))
+                problems.append(
+                    Problem(
+                        ("montecarlo", "vary", path),
+                        f"[montecarlo] vary key {shown} ({dist.text()}) reaches {value:g}: {errs[0].text}",
+                    )
+                )
                 break
     if problems:
         raise ScenarioError(problems)

@@ -52,7 +52,7 @@ def _path_problem(path: str, dist: Distribution) -> str | None:
     """Why ``path`` cannot be varied (None if it can, as far as the table alone tells)."""
     shown = json.dumps(path)
     if path.count(".") != 1 or not all(path.split(".")):
-        return f"vary key {shown}: must be \"table.key\", e.g. \"plant.mass_scale\""
+        return f'vary key {shown}: must be "table.key", e.g. "plant.mass_scale"'
     table, key = path.split(".")
     known = {**TABLES, **OPTIONAL_TABLES}
     variable = variable_tables()
@@ -61,18 +61,22 @@ def _path_problem(path: str, dist: Distribution) -> str | None:
         hint = f"; did you mean [{close}]?" if close else f"; vary keys of {_listing(variable)}"
         return f"vary key {shown}: unknown table [{table}]{hint}"
     if table not in variable:
-        return (f"vary key {shown}: [{table}] is shared by the whole batch and cannot vary "
-                f"per sample; vary keys of {_listing(variable)}")
+        return (
+            f"vary key {shown}: [{table}] is shared by the whole batch and cannot vary "
+            f"per sample; vary keys of {_listing(variable)}"
+        )
     fields = {k: m for m in _models(table) for k in m.model_fields}
     if key not in fields:
         close = suggest(key, fields)
-        hint = f"; did you mean \"{table}.{close}\"?" if close else ""
+        hint = f'; did you mean "{table}.{close}"?' if close else ""
         return f"vary key {shown}: unknown key {key!r} in [{table}]{hint}"
     kind = numeric_kind(fields[key], key)
     if kind is None:
         numeric = [k for k, m in fields.items() if numeric_kind(m, k)]
-        return (f"vary key {shown}: [{table}] {key} is not a number and cannot be varied; "
-                f"numeric keys: {', '.join(numeric)}")
+        return (
+            f"vary key {shown}: [{table}] {key} is not a number and cannot be varied; "
+            f"numeric keys: {', '.join(numeric)}"
+        )
     if kind == "int" and (dist.choice is None or any(c != int(c) for c in dist.choice)):
         return f"vary key {shown}: [{table}] {key} is a whole number; vary it with choice = [...] of whole numbers"
     return None
@@ -86,9 +90,12 @@ class MonteCarloSpec(Config):
     """Monte Carlo over drawn parameters (``wmrtrack montecarlo``)."""
 
     samples: int = Field(1000, ge=1, description="number of robots (samples)")
-    seed: int = Field(0, ge=0, description="root seed; sample s draws from SeedSequence(seed).spawn(samples)[s]")
+    seed: int = Field(
+        0, ge=0, description="root seed; sample s draws from SeedSequence(seed).spawn(samples)[s]"
+    )
     vary: dict[str, Distribution] = Field(
-        default_factory=dict, description='"table.key" = { distribution } for each varied numeric key')
+        default_factory=dict, description='"table.key" = { distribution } for each varied numeric key'
+    )
 
     @model_validator(mode="after")
     def _paths(self):
@@ -96,7 +103,6 @@ class MonteCarloSpec(Config):
         if problems:
             raise ValueError("\n".join(problems))
         return self
-
 
     @classmethod
     def of(cls, scenario: Scenario) -> "MonteCarloSpec":

@@ -26,5 +26,15 @@ from wmrtrack.studies.sweep.design import design_values
 from wmrtrack.studies.sweep.run import OUTPUT_FILES, Plan, Shard, SweepResult, load, plan, sweep
 from wmrtrack.studies.sweep.spec import MAX_POINTS, SweepSpec
 
-__all__ = ["SweepSpec", "SweepResult", "Plan", "Shard", "plan", "sweep", "load", "design_values",
-           "MAX_POINTS", "OUTPUT_FILES"]
+__all__ = [
+    "SweepSpec",
+    "SweepResult",
+    "Plan",
+    "Shard",
+    "plan",
+    "sweep",
+    "load",
+    "design_values",
+    "MAX_POINTS",
+    "OUTPUT_FILES",
+]

@@ -13,11 +13,19 @@ from wmrtrack.errors import ScenarioError
 
 @click.command()
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Folder for shards/, points.csv, summary.json, sweep.png, scenario.toml.")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Folder for shards/, points.csv, summary.json, sweep.png, scenario.toml.",
+)
 @executor_options
-@click.option("--resume", is_flag=True,
-              help="Go on with the shards an interrupted run of the same scenario left in --out.")
+@click.option(
+    "--resume",
+    is_flag=True,
+    help="Go on with the shards an interrupted run of the same scenario left in --out.",
+)
 @click.option("--force", is_flag=True, help="Replace the sweep that --out holds and start over.")
 @click.option("--yes", is_flag=True, help="Run a sweep of more than the maximum number of points.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
@@ -52,16 +60,28 @@ def sweep(scenario, out, threads, workers, dask_local, scheduler, resume, force,
     shards = len(planned.shards)
     try:
         with ex:
-            result = run_sweep(sc, ex, out=out, resume=resume, force=force, yes=yes, progress=bar,
-                               on_start=started, planned=planned)
+            result = run_sweep(
+                sc,
+                ex,
+                out=out,
+                resume=resume,
+                force=force,
+                yes=yes,
+                progress=bar,
+                on_start=started,
+                planned=planned,
+            )
     except (KeyboardInterrupt, _Terminated) as err:
         bar.close()
         from wmrtrack.studies.sweep.store import PARTIAL, SHARDS
 
         have = sum(not p.name.startswith(PARTIAL) for p in (out / SHARDS).glob("*.parquet"))
         what = "Ctrl-C" if isinstance(err, KeyboardInterrupt) else "SIGTERM"
-        click.echo(f"error: interrupted ({what}); {have} of {shards} shards are in {out}; run the same "
-                   "command with --resume to finish", err=True)
+        click.echo(
+            f"error: interrupted ({what}); {have} of {shards} shards are in {out}; run the same "
+            "command with --resume to finish",
+            err=True,
+        )
         sys.exit(EXIT_SIGINT if isinstance(err, KeyboardInterrupt) else EXIT_SIGTERM)
     finally:
         bar.close()
@@ -73,7 +93,15 @@ def sweep(scenario, out, threads, workers, dask_local, scheduler, resume, force,
         failed = f", {s['failed']} failed" if s["failed"] else ""
         reused = f" ({result.reused} found done)" if result.reused else ""
         best = s["best_point"]
-        shown = (f"; best {result.metric_column} = {best[result.metric_column]:.3g} at "
-                 + ", ".join(f"{k} = {best[k]:.4g}" for k in planned.keys)) if best else ""
-        click.echo(f"sweep: {s['points']} points, {s['samples']} runs{failed}, {result.ran} shards "
-                   f"in {result.seconds:.1f} s{reused}{shown}; wrote {out}")
+        shown = (
+            (
+                f"; best {result.metric_column} = {best[result.metric_column]:.3g} at "
+                + ", ".join(f"{k} = {best[k]:.4g}" for k in planned.keys)
+            )
+            if best
+            else ""
+        )
+        click.echo(
+            f"sweep: {s['points']} points, {s['samples']} runs{failed}, {result.ran} shards "
+            f"in {result.seconds:.1f} s{reused}{shown}; wrote {out}"
+        )

@@ -81,8 +81,13 @@ def sweep_figure(result, path) -> Path:
         rows = math.ceil(panels / cols)
         fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols + 1.2, 3.6 * rows), squeeze=False)
         finite = Y[np.isfinite(Y)]
-        norm = (LogNorm(finite.min(), finite.max()) if _log(finite) else
-                Normalize(finite.min(), finite.max()) if finite.size else None)
+        norm = (
+            LogNorm(finite.min(), finite.max())
+            if _log(finite)
+            else Normalize(finite.min(), finite.max())
+            if finite.size
+            else None
+        )
         for j in range(rows * cols):
             ax = axes.flat[j]
             if j >= panels:
@@ -98,10 +103,18 @@ def sweep_figure(result, path) -> Path:
                 for b in range(shape[1]):
                     v, f = Y[a, b, j], F[a, b, j]
                     text = ("n/a" if not np.isfinite(v) else f"{v:.2g}" if small else "") + (
-                        f"\n{f} failed" if f else "")
+                        f"\n{f} failed" if f else ""
+                    )
                     if text:
-                        ax.text(a, b, text, ha="center", va="center", fontsize=7,
-                                color="w" if f or not np.isfinite(v) or norm(v) < 0.6 else "k")
+                        ax.text(
+                            a,
+                            b,
+                            text,
+                            ha="center",
+                            va="center",
+                            fontsize=7,
+                            color="w" if f or not np.isfinite(v) or norm(v) < 0.6 else "k",
+                        )
             if len(keys) > 2:
                 more = " (median over the others)" if len(keys) > 3 else ""
                 ax.set_title(f"{keys[2]} = {levels[2][j]:.3g}{more}", fontsize=9)
@@ -124,7 +137,6 @@ def sweep_figure(result, path) -> Path:
     n = len(result.points)
     fig.suptitle(f"sweep: {n} points, {spec.design}; {label}", fontsize=10)
     buf = io.BytesIO()
-    fig.savefig(buf, dpi=110, bbox_inches="tight",
-                metadata={"Software": None, "Description": one_line()})
+    fig.savefig(buf, dpi=110, bbox_inches="tight", metadata={"Software": None, "Description": one_line()})
     plt.close(fig)
     return write_atomic(Path(path), buf.getvalue())

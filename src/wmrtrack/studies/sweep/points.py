@@ -36,8 +36,12 @@ def value_problems(scenario: Scenario, spec) -> list[Problem]:
             data.setdefault(table, {})[key] = int(v) if kind == "int" else float(v)
             _, errs = _parse(data)
             if errs:
-                problems.append(Problem(("sweep", table_of, path),
-                                        f"[sweep.{table_of}] {json.dumps(path)} reaches {v:g}: {errs[0].text}"))
+                problems.append(
+                    Problem(
+                        ("sweep", table_of, path),
+                        f"[sweep.{table_of}] {json.dumps(path)} reaches {v:g}: {errs[0].text}",
+                    )
+                )
     return problems
 
 
@@ -64,7 +68,11 @@ def point_scenarios(scenario: Scenario, keys, values) -> list[Scenario]:
         out.append(sc)
     if problems:
         if refused > MAX_LISTED:
-            problems.append(Problem(("sweep",), f"[sweep] {refused - MAX_LISTED} more points refused "
-                                    f"({refused} of {len(values)})"))
+            problems.append(
+                Problem(
+                    ("sweep",),
+                    f"[sweep] {refused - MAX_LISTED} more points refused ({refused} of {len(values)})",
+                )
+            )
         raise ScenarioError(problems)
     return out

@@ -49,9 +49,14 @@ class Plan:
         """sweep.json: enough to recognise the same sweep when it is resumed."""
         from wmrtrack.provenance import environment
 
-        return {"scenario_digest": digest(self.scenario), "design": self.spec.design,
-                "keys": list(self.keys), "points": len(self.points),
-                "shards": [s.name for s in self.shards], "environment": environment()}
+        return {
+            "scenario_digest": digest(self.scenario),
+            "design": self.spec.design,
+            "keys": list(self.keys),
+            "points": len(self.points),
+            "shards": [s.name for s in self.shards],
+            "environment": environment(),
+        }
 
 
 def plan(scenario: Scenario, yes: bool = False) -> Plan:
@@ -64,8 +69,9 @@ def plan(scenario: Scenario, yes: bool = False) -> Plan:
     spec = SweepSpec.of(scenario)
     scenario = scenario.replace(extras={**scenario.extras, "sweep": spec.resolved()})
     if spec.n_points > MAX_POINTS and not yes:
-        raise ScenarioError([f"[sweep] {spec.n_points} points: more than {MAX_POINTS}; give --yes "
-                             "(yes=True) to run them all"])
+        raise ScenarioError(
+            [f"[sweep] {spec.n_points} points: more than {MAX_POINTS}; give --yes (yes=True) to run them all"]
+        )
     keys = spec.keys
     bad = value_problems(scenario, spec)
     if bad:
@@ -141,14 +147,24 @@ class SweepResult:
         pl = self.plan
         ok = sum(r["ok"] for r in self.points)
         total = sum(r["samples"] for r in self.points)
-        best = min((r for r in self.points if r[self.metric_column] is not None),
-                   key=lambda r: r[self.metric_column], default=None)
+        best = min(
+            (r for r in self.points if r[self.metric_column] is not None),
+            key=lambda r: r[self.metric_column],
+            default=None,
+        )
         return {
-            "design": pl.spec.design, "keys": list(pl.keys), "points": len(pl.points),
-            "samples": total, "ok": ok, "failed": total - ok, "shards": len(pl.shards),
-            "varied": list(pl.varied), "metric": self.metric_column,
-            "best_point": None if best is None else {k: best[k] for k in ("point", *pl.keys,
-                                                                         self.metric_column)},
+            "design": pl.spec.design,
+            "keys": list(pl.keys),
+            "points": len(pl.points),
+            "samples": total,
+            "ok": ok,
+            "failed": total - ok,
+            "shards": len(pl.shards),
+            "varied": list(pl.varied),
+            "metric": self.metric_column,
+            "best_point": None
+            if best is None
+            else {k: best[k] for k in ("point", *pl.keys, self.metric_column)},
             "environment": environment(),
         }
 
@@ -165,8 +181,10 @@ class SweepResult:
         from wmrtrack.studies.sweep.tables import points_csv
 
         folder = Path(folder)
-        out = [write_atomic(folder / "points.csv", points_csv(self.points, self.plan.keys)),
-               write_atomic(folder / "summary.json", json.dumps(self.summary(), indent=2) + "\n")]
+        out = [
+            write_atomic(folder / "points.csv", points_csv(self.points, self.plan.keys)),
+            write_atomic(folder / "summary.json", json.dumps(self.summary(), indent=2) + "\n"),
+        ]
         out.append(sweep_figure(self, folder / "sweep.png"))
         return out
 
@@ -177,8 +195,18 @@ def _merge(tables):
     return pa.concat_tables(tables) if tables else None
 
 
-def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, force: bool = False,
-          yes: bool = False, progress=None, on_start=None, planned: Plan | None = None) -> SweepResult:
+def sweep(
+    scenario: Scenario,
+    executor=None,
+    *,
+    out=None,
+    resume: bool = False,
+    force: bool = False,
+    yes: bool = False,
+    progress=None,
+    on_start=None,
+    planned: Plan | None = None,
+) -> SweepResult:
     """Run the sweep of ``scenario``'s ``[sweep]`` table.
 
     ``executor``: an :class:`wmrtrack.execute.Executor`, a ``distributed.Client``
@@ -207,7 +235,7 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
     timing: dict[str, float] = {}
     ex, owned = as_executor(executor)
     try:
-        with (folder if folder is not None else contextlib.nullcontext()):
+        with folder if folder is not None else contextlib.nullcontext():
             done = _prepare(folder, pl, resume, force) if folder is not None else set()
             if folder is not None and not folder.incomplete and done == {s.name for s in pl.shards}:
                 return _load(folder, pl, start)  # finished before: nothing is rewritten
@@ -226,8 +254,9 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
                 for i, block in runs:
                     s = todo[i]
                     timing[s.name] = block.seconds
-                    table = shard_table(block, s.point, pl.seeds[s.point], pl.keys, pl.values[s.point],
-                                        pl.varied, env)
+                    table = shard_table(
+                        block, s.point, pl.seeds[s.point], pl.keys, pl.values[s.point], pl.varied, env
+                    )
                     if folder is not None:
                         _write_shard(folder.shard_path(s.name), table)
                     else:
@@ -244,8 +273,14 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
                 folder.finish()
                 return result
             samples = _merge([tables[s.name] for s in pl.shards])
-            return SweepResult(pl, samples, point_rows(samples, pl.keys, pl.values), ran=len(todo),
-                               seconds=time.perf_counter() - start, shard_seconds=timing)
+            return SweepResult(
+                pl,
+                samples,
+                point_rows(samples, pl.keys, pl.values),
+                ran=len(todo),
+                seconds=time.perf_counter() - start,
+                shard_seconds=timing,
+            )
     finally:
         if owned:
             ex.close()
@@ -270,12 +305,17 @@ def _prepare(folder, pl: Plan, resume: bool, force: bool) -> set[str]:
     foreign = folder.foreign()
     if held is None:
         if foreign:
-            raise ScenarioError([f"{folder.path}: not empty and not a sweep folder ({foreign[0]}, ...); "
-                                 "choose another --out"])
+            raise ScenarioError(
+                [f"{folder.path}: not empty and not a sweep folder ({foreign[0]}, ...); choose another --out"]
+            )
     elif held.get("scenario_digest") != record["scenario_digest"] or held.get("shards") != record["shards"]:
         if not force:
-            raise ScenarioError([f"{folder.path}: holds a sweep of another scenario; choose another --out, "
-                                 "or give --force to replace it"])
+            raise ScenarioError(
+                [
+                    f"{folder.path}: holds a sweep of another scenario; choose another --out, "
+                    "or give --force to replace it"
+                ]
+            )
         held = None
         folder.clear()
     elif force:
@@ -283,8 +323,12 @@ def _prepare(folder, pl: Plan, resume: bool, force: bool) -> set[str]:
         folder.clear()
     elif not resume:
         state = "an unfinished run" if folder.incomplete else "a finished run"
-        raise ScenarioError([f"{folder.path}: holds {state} of this sweep; give --resume to "
-                             f"{'finish' if folder.incomplete else 'keep'} it, or --force to start over"])
+        raise ScenarioError(
+            [
+                f"{folder.path}: holds {state} of this sweep; give --resume to "
+                f"{'finish' if folder.incomplete else 'keep'} it, or --force to start over"
+            ]
+        )
     folder.drop_partials()
     names = [s.name for s in pl.shards]
     if held is None:
@@ -303,8 +347,9 @@ def load(folder) -> SweepResult:
     if folder.plan() is None:
         raise ScenarioError([f"{folder.path}: not a sweep folder (no sweep.json)"])
     if folder.incomplete:
-        raise ScenarioError([f"{folder.path}: the sweep there is unfinished; finish it with "
-                             "wmrtrack sweep ... --resume"])
+        raise ScenarioError(
+            [f"{folder.path}: the sweep there is unfinished; finish it with wmrtrack sweep ... --resume"]
+        )
     return _load(folder, plan(load_scenario(folder.path / "scenario.toml"), yes=True), time.perf_counter())
 
 
@@ -316,5 +361,11 @@ def _load(folder, pl: Plan, start: float, ran: int = 0) -> SweepResult:
 
     samples = _merge([pq.read_table(folder.shard_path(s.name)) for s in pl.shards])
     samples = samples.replace_schema_metadata(None)
-    return SweepResult(pl, samples, point_rows(samples, pl.keys, pl.values), ran=ran,
-                       reused=len(pl.shards) - ran, seconds=time.perf_counter() - start)
+    return SweepResult(
+        pl,
+        samples,
+        point_rows(samples, pl.keys, pl.values),
+        ran=ran,
+        reused=len(pl.shards) - ran,
+        seconds=time.perf_counter() - start,
+    )

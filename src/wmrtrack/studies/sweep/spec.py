@@ -31,9 +31,9 @@ def log10(x: float) -> float:
     10^k is a double), else log(x) / log(10)."""
     x = float(x)
     for k in range(23):
-        if x == float(10 ** k):
+        if x == float(10**k):
             return float(k)
-        if x == 1.0 / 10 ** k:  # the double nearest 10^-k, as 1e-3 is written
+        if x == 1.0 / 10**k:  # the double nearest 10^-k, as 1e-3 is written
             return float(-k)
     return pmath.log(x) / pmath.log(10.0)
 
@@ -57,18 +57,25 @@ def grid_values(path: str, spec) -> list[float]:
         return list(spec)
     if isinstance(spec, dict) and len(spec) == 1 and next(iter(spec)) in ("linspace", "logspace"):
         kind, arg = next(iter(spec.items()))
-        if not (isinstance(arg, list) and len(arg) == 3 and all(_number(v) for v in arg)
-                and isinstance(arg[2], int) and arg[2] >= 1):
-            raise ValueError(f"{shown} = {{ {kind} = {arg!r} }}: must be [start, stop, n] with n a whole "
-                             "number >= 1")
+        if not (
+            isinstance(arg, list)
+            and len(arg) == 3
+            and all(_number(v) for v in arg)
+            and isinstance(arg[2], int)
+            and arg[2] >= 1
+        ):
+            raise ValueError(
+                f"{shown} = {{ {kind} = {arg!r} }}: must be [start, stop, n] with n a whole number >= 1"
+            )
         a, b, n = arg
         if kind == "logspace":
             if a <= 0 or b <= 0:
                 raise ValueError(f"{shown} = {{ logspace = {arg!r} }}: the end values must be > 0")
             return [pmath.pow(10.0, float(v)) for v in np.linspace(log10(a), log10(b), n)]
         return [float(v) for v in np.linspace(a, b, n)]
-    raise ValueError(f"{shown}: must be a list of values, {{ linspace = [a, b, n] }} or "
-                     "{ logspace = [a, b, n] }")
+    raise ValueError(
+        f"{shown}: must be a list of values, {{ linspace = [a, b, n] }} or {{ logspace = [a, b, n] }}"
+    )
 
 
 def space_range(path: str, spec) -> tuple[float, float, bool]:
@@ -79,8 +86,9 @@ def space_range(path: str, spec) -> tuple[float, float, bool]:
     if isinstance(spec, dict):
         unknown = set(spec) - {"bounds", "log"}
         if unknown:
-            raise ValueError(f"{shown}: unknown key {sorted(unknown)[0]!r}; use bounds = [low, high] "
-                             "and log = true|false")
+            raise ValueError(
+                f"{shown}: unknown key {sorted(unknown)[0]!r}; use bounds = [low, high] and log = true|false"
+            )
         if "bounds" not in spec:
             raise ValueError(f"{shown}: bounds = [low, high] is required")
         log = spec.get("log", False)
@@ -88,8 +96,9 @@ def space_range(path: str, spec) -> tuple[float, float, bool]:
             raise ValueError(f"{shown}: log = {log!r} must be true or false")
         spec = spec["bounds"]
     if not (isinstance(spec, list) and len(spec) == 2 and all(_number(v) for v in spec)):
-        raise ValueError(f"{shown}: must be [low, high] (two finite numbers) or "
-                         "{ bounds = [low, high], log = true }")
+        raise ValueError(
+            f"{shown}: must be [low, high] (two finite numbers) or {{ bounds = [low, high], log = true }}"
+        )
     low, high = float(spec[0]), float(spec[1])
     if not low < high:
         raise ValueError(f"{shown} = [{spec[0]:g}, {spec[1]:g}]: low must be < high")
@@ -102,19 +111,28 @@ class SweepSpec(Config):
     """A sweep over whole scenarios (``wmrtrack sweep``)."""
 
     design: Literal["grid", "random", "lhs"] = Field(
-        "grid", description='"grid": every combination of the grid values; "random" or "lhs" (Latin '
-        "hypercube): `points` points in the space ranges")
-    grid: dict[str, Any] = Field(default_factory=dict, description='per quoted "table.key": a list of '
-                                 "values, or a linspace or logspace table of start, stop (end values, "
-                                 "not exponents) and count (design grid; docs/sweeps.md)")
-    space: dict[str, Any] = Field(default_factory=dict, description='per quoted "table.key": low and '
-                                  "high, or a table of bounds and log = true (designs random, lhs)")
+        "grid",
+        description='"grid": every combination of the grid values; "random" or "lhs" (Latin '
+        "hypercube): `points` points in the space ranges",
+    )
+    grid: dict[str, Any] = Field(
+        default_factory=dict,
+        description='per quoted "table.key": a list of '
+        "values, or a linspace or logspace table of start, stop (end values, "
+        "not exponents) and count (design grid; docs/sweeps.md)",
+    )
+    space: dict[str, Any] = Field(
+        default_factory=dict,
+        description='per quoted "table.key": low and '
+        "high, or a table of bounds and log = true (designs random, lhs)",
+    )
     points: int | None = Field(None, ge=1, description="number of points (design random, lhs)")
     seed: int = Field(0, ge=0, description="seed of the random and lhs designs")
     shard_samples: int = Field(1000, ge=1, description="Monte Carlo samples per shard (a unit of work)")
     metric: str = Field("rms_pos_after", description="metric of sweep.png (a samples.csv column)")
-    statistic: str = Field("p95", description=f"statistic of sweep.png over each point's samples: "
-                           f"{', '.join(STATISTICS)}")
+    statistic: str = Field(
+        "p95", description=f"statistic of sweep.png over each point's samples: {', '.join(STATISTICS)}"
+    )
 
     @field_validator("grid")
     @classmethod
@@ -131,7 +149,9 @@ class SweepSpec(Config):
     def _metric(cls, v):
         if v not in METRIC_COLUMNS:
             close = suggest(v, METRIC_COLUMNS)
-            hint = f"; did you mean {json.dumps(close)}?" if close else f"; one of {', '.join(METRIC_COLUMNS)}"
+            hint = (
+                f"; did you mean {json.dumps(close)}?" if close else f"; one of {', '.join(METRIC_COLUMNS)}"
+            )
             raise ValueError(f"metric = {json.dumps(v)}: not a metric of samples.csv{hint}")
         return v
 
@@ -148,16 +168,21 @@ class SweepSpec(Config):
             if not self.grid:
                 raise ValueError('design = "grid" needs a [sweep.grid] table with at least one key')
             if self.space or self.points is not None:
-                raise ValueError('design = "grid" takes [sweep.grid]; [sweep.space] and points belong '
-                                 'to design = "random" or "lhs"')
+                raise ValueError(
+                    'design = "grid" takes [sweep.grid]; [sweep.space] and points belong '
+                    'to design = "random" or "lhs"'
+                )
         else:
             if not self.space:
-                raise ValueError(f'design = "{self.design}" needs a [sweep.space] table with at least one key')
+                raise ValueError(
+                    f'design = "{self.design}" needs a [sweep.space] table with at least one key'
+                )
             if self.points is None:
                 raise ValueError(f'design = "{self.design}" needs points = N')
             if self.grid:
-                raise ValueError(f'design = "{self.design}" takes [sweep.space]; [sweep.grid] belongs to '
-                                 'design = "grid"')
+                raise ValueError(
+                    f'design = "{self.design}" takes [sweep.space]; [sweep.grid] belongs to design = "grid"'
+                )
         return self
 
     def resolved(self) -> dict:
@@ -189,16 +214,29 @@ class SweepSpec(Config):
         raises :class:`ScenarioError` with one line per problem."""
         value = scenario.extras.get("sweep")
         if value is None:
-            raise ScenarioError([Problem(("sweep",), "no [sweep] table; add one with design and "
-                                         "[sweep.grid] keys (docs/sweeps.md)")])
+            raise ScenarioError(
+                [
+                    Problem(
+                        ("sweep",),
+                        "no [sweep] table; add one with design and [sweep.grid] keys (docs/sweeps.md)",
+                    )
+                ]
+            )
         if isinstance(value, cls):
             return value
         obj, problems = model_problems("sweep", cls, value)
         if problems:
-            raise ScenarioError([Problem(p.loc, p.text if p.text.startswith("[sweep]")
-                                         else f"[sweep] {p.text}") for p in problems])
-        problems = [Problem(("sweep", "grid" if obj.grid else "space", k), f"[sweep] {text}")
-                    for k in obj.keys if (text := key_problem(scenario, k, obj))]
+            raise ScenarioError(
+                [
+                    Problem(p.loc, p.text if p.text.startswith("[sweep]") else f"[sweep] {p.text}")
+                    for p in problems
+                ]
+            )
+        problems = [
+            Problem(("sweep", "grid" if obj.grid else "space", k), f"[sweep] {text}")
+            for k in obj.keys
+            if (text := key_problem(scenario, k, obj))
+        ]
         if problems:
             raise ScenarioError(problems)
         return obj
@@ -213,7 +251,7 @@ def key_problem(scenario: Scenario, path: str, spec: SweepSpec) -> str | None:
     """Why ``path`` cannot be swept in ``scenario`` (None if it can)."""
     shown = json.dumps(path)
     if path.count(".") != 1 or not all(path.split(".")):
-        return f"key {shown}: must be \"table.key\", e.g. \"velocity.eps1\""
+        return f'key {shown}: must be "table.key", e.g. "velocity.eps1"'
     table, key = path.split(".")
     if table not in SWEPT_TABLES:
         close = suggest(table, SWEPT_TABLES)
@@ -223,7 +261,7 @@ def key_problem(scenario: Scenario, path: str, spec: SweepSpec) -> str | None:
     if key not in model.model_fields:
         close = suggest(key, model.model_fields)
         numeric = [k for k in model.model_fields if numeric_kind(model, k)]
-        hint = f"; did you mean \"{table}.{close}\"?" if close else f"; its numeric keys: {', '.join(numeric)}"
+        hint = f'; did you mean "{table}.{close}"?' if close else f"; its numeric keys: {', '.join(numeric)}"
         return f"key {shown}: [{table}] has no key {key!r}{hint}"
     kind = numeric_kind(model, key)
     if kind is None:
@@ -231,7 +269,9 @@ def key_problem(scenario: Scenario, path: str, spec: SweepSpec) -> str | None:
     if kind == "int":
         values = spec.grid.get(path)
         if values is None or any(v != int(v) for v in values):
-            return f"key {shown}: [{table}] {key} is a whole number; sweep it with a grid list of whole numbers"
+            return (
+                f"key {shown}: [{table}] {key} is a whole number; sweep it with a grid list of whole numbers"
+            )
     vary = scenario.extras.get("montecarlo", {})
     vary = vary.get("vary", {}) if isinstance(vary, dict) else getattr(vary, "vary", {})
     if path in vary:

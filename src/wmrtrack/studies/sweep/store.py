@@ -63,7 +63,9 @@ class Folder:
             fh.seek(0)
             pid = fh.read().strip() or "?"
             fh.close()
-            raise ScenarioError([f"{self.path}: another sweep (pid {pid}) is running in this folder"]) from None
+            raise ScenarioError(
+                [f"{self.path}: another sweep (pid {pid}) is running in this folder"]
+            ) from None
         fh.seek(0)
         fh.truncate()
         fh.write(str(os.getpid()))
@@ -91,18 +93,24 @@ class Folder:
     def foreign(self) -> list[str]:
         """Entries that are not a sweep's."""
         ours = {LOCK, INCOMPLETE, PLAN, SHARDS, "scenario.toml", "points.csv", "summary.json", "sweep.png"}
-        return sorted(p.name for p in self.path.iterdir()
-                      if p.name not in ours and not p.name.startswith(PARTIAL))
+        return sorted(
+            p.name for p in self.path.iterdir() if p.name not in ours and not p.name.startswith(PARTIAL)
+        )
 
     def begin(self, plan: dict, scenario_toml: str) -> None:
         """Mark the folder unfinished and write the plan and the scenario."""
-        write_atomic(self.path / INCOMPLETE, "a sweep is writing into this folder; if it was "
-                     "interrupted, run the same command again with --resume\n")
+        write_atomic(
+            self.path / INCOMPLETE,
+            "a sweep is writing into this folder; if it was "
+            "interrupted, run the same command again with --resume\n",
+        )
         from wmrtrack.provenance import one_line
 
         (self.path / SHARDS).mkdir(exist_ok=True)
-        write_atomic(self.path / "scenario.toml", f"# the resolved scenario of this sweep; {one_line()}\n"
-                     + scenario_toml)
+        write_atomic(
+            self.path / "scenario.toml",
+            f"# the resolved scenario of this sweep; {one_line()}\n" + scenario_toml,
+        )
         write_atomic(self.path / PLAN, json.dumps(plan, indent=1) + "\n")
 
     def clear(self) -> None:

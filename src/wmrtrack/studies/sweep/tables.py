@@ -57,8 +57,13 @@ def point_rows(samples, keys, values) -> list[dict]:
     for p in range(len(values)):
         a, b = bounds[p], bounds[p + 1]
         ok = status[a:b] == "ok"
-        row = {"point": p, **{k: float(values[p, q]) for q, k in enumerate(keys)},
-               "samples": int(b - a), "ok": int(ok.sum()), "failed": int((~ok).sum())}
+        row = {
+            "point": p,
+            **{k: float(values[p, q]) for q, k in enumerate(keys)},
+            "samples": int(b - a),
+            "ok": int(ok.sum()),
+            "failed": int((~ok).sum()),
+        }
         pct = metric_percentiles({m: metrics[m][a:b] for m in METRIC_COLUMNS}, ok)
         for m in METRIC_COLUMNS:
             for s in STATISTICS:

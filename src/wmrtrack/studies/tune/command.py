@@ -42,8 +42,10 @@ def _run_interruptible(work, bar, stop):
             if stop.is_set():
                 raise
             stop.set()
-            bar.stage("tune: interrupted, finishing this generation and the held-out comparison "
-                      "(Ctrl-C again: quit, write nothing)")
+            bar.stage(
+                "tune: interrupted, finishing this generation and the held-out comparison "
+                "(Ctrl-C again: quit, write nothing)"
+            )
     if "error" in box:
         raise box["error"]
     return box["value"]
@@ -51,18 +53,36 @@ def _run_interruptible(work, bar, stop):
 
 @click.command()
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Folder to write tuned.toml, history.csv, summary.json, convergence.png, "
-              "comparison.md and comparison.png into.")
-@click.option("--force", is_flag=True,
-              help="Replace a non-empty output folder (only once the new result is complete).")
-@click.option("--budget", type=click.IntRange(min=1), default=None,
-              help="Candidates to evaluate (default: [tune] budget).")
-@click.option("--samples", type=click.IntRange(min=1), default=None,
-              help="Uncertainty samples per candidate (default: [tune] samples).")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Folder to write tuned.toml, history.csv, summary.json, convergence.png, "
+    "comparison.md and comparison.png into.",
+)
+@click.option(
+    "--force", is_flag=True, help="Replace a non-empty output folder (only once the new result is complete)."
+)
+@click.option(
+    "--budget",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Candidates to evaluate (default: [tune] budget).",
+)
+@click.option(
+    "--samples",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Uncertainty samples per candidate (default: [tune] samples).",
+)
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Seed (default: [tune] seed).")
-@click.option("--threads", type=click.IntRange(min=1), default=None,
-              help="Engine threads (default: every core); the numbers do not depend on it.")
+@click.option(
+    "--threads",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Engine threads (default: every core); the numbers do not depend on it.",
+)
 @click.option("--no-figures", is_flag=True, help="Skip convergence.png and comparison.png.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
 @guarded
@@ -99,16 +119,30 @@ def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet
     stop = threading.Event()
 
     def on_generation(g, row):
-        bar.stage(f"tune: generation {g + 1}, best {spec.statistic} {row['objective']:.3g}"
-                  + ("" if row["feasible"] else " (infeasible)"))
+        bar.stage(
+            f"tune: generation {g + 1}, best {spec.statistic} {row['objective']:.3g}"
+            + ("" if row["feasible"] else " (infeasible)")
+        )
 
     try:
         bar.stage("tune: compiling and running the first generation")
         try:
             result = _run_interruptible(
-                lambda: run_tune(sc, spec, budget=budget, samples=samples, seed=seed, threads=threads,
-                                 progress=bar, stop=stop, on_generation=on_generation,
-                                 stage=bar.stage), bar, stop)
+                lambda: run_tune(
+                    sc,
+                    spec,
+                    budget=budget,
+                    samples=samples,
+                    seed=seed,
+                    threads=threads,
+                    progress=bar,
+                    stop=stop,
+                    on_generation=on_generation,
+                    stage=bar.stage,
+                ),
+                bar,
+                stop,
+            )
         except ScenarioError as err:
             raise located(err, scenario) from None
         with output_dir(out, force, protect=[scenario]) as tmp:
@@ -118,14 +152,22 @@ def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet
         bar.close()
     s, t = result.comparison["start"], result.comparison["tuned"]
     if result.interrupted:
-        click.echo(f"error: interrupted (Ctrl-C) after {result.evaluated} candidates; wrote the best so "
-                   f"far to {out} (interrupted = true)", err=True)
+        click.echo(
+            f"error: interrupted (Ctrl-C) after {result.evaluated} candidates; wrote the best so "
+            f"far to {out} (interrupted = true)",
+            err=True,
+        )
         sys.exit(EXIT_SIGINT)
     if not quiet:
         c = result.bound.get("confirm")
-        bound = (f"; confirmation {c['failures']} failures of {c['samples']}, 95 % upper bound "
-                 f"{c['upper_95']:.3g}" if c else "")
-        click.echo(f"tune: {result.evaluated} candidates in {result.seconds:.1f} s ({result.engine_seconds:.1f} s "
-                   f"in the engine){bound}; held-out {spec.statistic} objective {s['objective']:.3g} -> "
-                   f"{t['objective']:.3g}, failures {s['failures']} -> {t['failures']} of {t['samples']}; "
-                   f"wrote {out}")
+        bound = (
+            f"; confirmation {c['failures']} failures of {c['samples']}, 95 % upper bound {c['upper_95']:.3g}"
+            if c
+            else ""
+        )
+        click.echo(
+            f"tune: {result.evaluated} candidates in {result.seconds:.1f} s ({result.engine_seconds:.1f} s "
+            f"in the engine){bound}; held-out {spec.statistic} objective {s['objective']:.3g} -> "
+            f"{t['objective']:.3g}, failures {s['failures']} -> {t['failures']} of {t['samples']}; "
+            f"wrote {out}"
+        )

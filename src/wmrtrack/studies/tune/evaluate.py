@@ -89,7 +89,7 @@ class Evaluator:
             mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * self.spec.corner_scale
             ends.append((mid - half, mid + half) if self.spec.corner_scale != 1 else (lo, hi))
         q = len(ends)
-        total = 2 ** q
+        total = 2**q
         if total <= most:
             picks = np.arange(total)
         else:
@@ -105,8 +105,15 @@ class Evaluator:
             keep.append(n)
         return values[keep], CORNER_STREAM + picks[keep]
 
-    def run(self, candidates: np.ndarray, drawn: tuple, progress=None, corners=None,
-            margin: float = 0.0, search: bool = False) -> list[dict]:
+    def run(
+        self,
+        candidates: np.ndarray,
+        drawn: tuple,
+        progress=None,
+        corners=None,
+        margin: float = 0.0,
+        search: bool = False,
+    ) -> list[dict]:
         """Each candidate (rows of ``candidates``, columns in ``spec.params`` order) on
         every sample of ``drawn`` (what :meth:`draw` returns) and of ``corners``
         (what :meth:`corners` returns, see :func:`~wmrtrack.studies.tune.objective.evaluate`):
@@ -173,8 +180,14 @@ class Evaluator:
                 if self.kernel is None:
                     self.kernel = batch.kernel()
                 t0 = time.perf_counter()
-                out = run_batch(batch, kernel=self.kernel, traced=(), threads=self.threads,
-                                pieces=pieces_of(len(batch), self.threads), progress=progress)
+                out = run_batch(
+                    batch,
+                    kernel=self.kernel,
+                    traced=(),
+                    threads=self.threads,
+                    pieces=pieces_of(len(batch), self.threads),
+                    progress=progress,
+                )
                 self.engine_seconds += time.perf_counter() - t0
                 self.runs += len(batch)
                 if self.batches is not None:
@@ -194,11 +207,19 @@ class Evaluator:
         results = []
         for c in range(len(candidates)):
             if refused[c]:
-                res = {"objective": math.inf, "failures": 1.0, "corner_failures": 1.0, "violation": math.inf,
-                       "feasible": False, "score": REFUSED}
+                res = {
+                    "objective": math.inf,
+                    "failures": 1.0,
+                    "corner_failures": 1.0,
+                    "violation": math.inf,
+                    "feasible": False,
+                    "score": REFUSED,
+                }
             else:
                 ok = status[c] == "ok"
-                res = evaluate(self.spec, {m: metrics[m][c] for m in METRIC_COLUMNS}, ok, corner, margin, search)
+                res = evaluate(
+                    self.spec, {m: metrics[m][c] for m in METRIC_COLUMNS}, ok, corner, margin, search
+                )
             res["metrics"] = {m: metrics[m][c] for m in METRIC_COLUMNS}
             res["status"] = list(status[c])
             res["corner"] = corner

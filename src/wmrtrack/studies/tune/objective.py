@@ -70,11 +70,18 @@ def tightened(bound, margin: float):
         return bound
     return type(bound).model_construct(
         max=None if bound.max is None else bound.max - margin * abs(bound.max),
-        min=None if bound.min is None else bound.min + margin * abs(bound.min))
+        min=None if bound.min is None else bound.min + margin * abs(bound.min),
+    )
 
 
-def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, margin: float = 0.0,
-             search: bool = False) -> dict:
+def evaluate(
+    spec,
+    metrics: dict[str, np.ndarray],
+    ok: np.ndarray,
+    corner=None,
+    margin: float = 0.0,
+    search: bool = False,
+) -> dict:
     """Objective, constraint values, violation and score of one candidate.
 
     ``metrics[name]`` holds the candidate's value per sample (``ok`` marks the
@@ -96,9 +103,11 @@ def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, 
     ok_d = ok[drawn]
     m_d = {k: np.asarray(v)[drawn] for k, v in metrics.items()}
     n = len(ok_d)
-    out = {"objective": statistic(weighted(m_d, ok_d, spec.weights), spec.statistic),
-           "failures": float((~ok_d).sum() / n) if n else 1.0,
-           "corner_failures": float((~ok[corner]).sum() / corner.sum()) if corner.any() else 0.0}
+    out = {
+        "objective": statistic(weighted(m_d, ok_d, spec.weights), spec.statistic),
+        "failures": float((~ok_d).sum() / n) if n else 1.0,
+        "corner_failures": float((~ok[corner]).sum() / corner.sum()) if corner.any() else 0.0,
+    }
     violation = 0.0
     if spec.failures is not None:
         violation += max(0.0, out["failures"] - spec.failures) + out["corner_failures"]
@@ -118,8 +127,9 @@ def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, 
         violation += 1.0
     out["violation"] = violation
     out["feasible"] = violation == 0.0
-    out["score"] = (math.log10(max(out["objective"], 1e-300)) if out["feasible"]
-                    else PENALTY + min(violation, PENALTY))
+    out["score"] = (
+        math.log10(max(out["objective"], 1e-300)) if out["feasible"] else PENALTY + min(violation, PENALTY)
+    )
     return out
 
 
@@ -155,8 +165,13 @@ def failure_upper_bound(n: int, k: int, level: float = LEVEL) -> float:
 
 def bound_record(n: int, k: int, target=None) -> dict:
     """What summary.json states about ``k`` failures in ``n`` samples."""
-    out = {"samples": int(n), "failures": int(k), "upper_95": failure_upper_bound(n, k),
-           "rule_of_three": (3.0 / n if n and k == 0 else None), "method": BOUND_METHOD}
+    out = {
+        "samples": int(n),
+        "failures": int(k),
+        "upper_95": failure_upper_bound(n, k),
+        "rule_of_three": (3.0 / n if n and k == 0 else None),
+        "method": BOUND_METHOD,
+    }
     if target is not None:
         out["target"] = float(target)
         out["reached"] = bool(out["upper_95"] <= target)

@@ -10,8 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
-OUTPUT_FILES = ("tuned.toml", "history.csv", "summary.json", "convergence.png", "comparison.md",
-                "comparison.png")
+OUTPUT_FILES = (
+    "tuned.toml",
+    "history.csv",
+    "summary.json",
+    "convergence.png",
+    "comparison.md",
+    "comparison.png",
+)
 
 _SHOWN = ("rms_pos_after", "itae", "peak_torque")
 _UNITS = {"rms_pos_after": "m", "itae": "m s^2", "peak_torque": "N m", "effort": "N^2 m^2 s"}
@@ -28,8 +34,15 @@ def _num(x) -> str:
 def tuned_toml(result) -> str:
     """The scenario with the tuned values, runnable as it is; a comment header
     names the tuned keys (and says when the search was interrupted)."""
-    head = ["# Tuned by `wmrtrack tune` (" + ("interrupted = true: the best candidate when the search "
-                                              "was stopped" if result.interrupted else "completed") + ")"]
+    head = [
+        "# Tuned by `wmrtrack tune` ("
+        + (
+            "interrupted = true: the best candidate when the search was stopped"
+            if result.interrupted
+            else "completed"
+        )
+        + ")"
+    ]
     for k in result.keys:
         head.append(f"#   {k} = {result.best[k]!r}   (was {result.start[k]!r})")
     return "\n".join(head) + "\n\n" + result.scenario.to_toml()
@@ -73,8 +86,11 @@ def read_history(path) -> list[dict]:
 
 def summary(result) -> dict:
     """What summary.json holds."""
+
     def clean(d):
-        return {k: (v if not (isinstance(v, float) and not math.isfinite(v)) else str(v)) for k, v in d.items()}
+        return {
+            k: (v if not (isinstance(v, float) and not math.isfinite(v)) else str(v)) for k, v in d.items()
+        }
 
     return {
         "interrupted": result.interrupted,
@@ -84,8 +100,9 @@ def summary(result) -> dict:
         "runs": result.runs,
         "seconds": round(result.seconds, 3),
         "engine_seconds": round(result.engine_seconds, 3),
-        "seconds_per_engine_second": (round(result.seconds / result.engine_seconds, 4)
-                                      if result.engine_seconds > 0 else None),
+        "seconds_per_engine_second": (
+            round(result.seconds / result.engine_seconds, 4) if result.engine_seconds > 0 else None
+        ),
         "failure_bound": result.spec.failure_bound,
         "confirm_samples": result.spec.confirm_samples,
         "bound": result.bound,
@@ -100,14 +117,21 @@ def comparison_markdown(result) -> str:
     """comparison.md: the scenario's own values against the tuned ones on the held-out samples."""
     spec = result.spec
     s, t = result.comparison["start"], result.comparison["tuned"]
-    objective = spec.objective if isinstance(spec.objective, str) else " + ".join(
-        f"{w:g} {m}" for m, w in spec.objective.items())
+    objective = (
+        spec.objective
+        if isinstance(spec.objective, str)
+        else " + ".join(f"{w:g} {m}" for m, w in spec.objective.items())
+    )
     lines = [
         "# Tuned against the scenario's own values",
         "",
         f"Held-out samples: {s['samples']} fresh draws of [montecarlo.vary] (root seed "
         f"{result.seeds['holdout']}, never used while tuning)."
-        + (" **interrupted = true**: the search was stopped; the best candidate so far." if result.interrupted else ""),
+        + (
+            " **interrupted = true**: the search was stopped; the best candidate so far."
+            if result.interrupted
+            else ""
+        ),
         "",
         "| key | scenario | tuned |",
         "|---|---|---|",
@@ -124,16 +148,24 @@ def comparison_markdown(result) -> str:
     lines.append(line(f"objective: {spec.statistic} of {objective}", s["objective"], t["objective"]))
     for metric in _SHOWN:
         for stat in ("p50", "p95"):
-            lines.append(line(f"{stat} {metric} [{_UNITS[metric]}]", s[f"{stat}.{metric}"], t[f"{stat}.{metric}"]))
+            lines.append(
+                line(f"{stat} {metric} [{_UNITS[metric]}]", s[f"{stat}.{metric}"], t[f"{stat}.{metric}"])
+            )
     lines.append(line("max peak_torque [N m]", s["max.peak_torque"], t["max.peak_torque"]))
     for key in spec.bounds():
         lines.append(line(f"constraint {key}", s.get(key), t.get(key)))
     lines.append(f"| failures | {s['failures']} of {s['samples']} | {t['failures']} of {t['samples']} | |")
     lines += ["", *bound_lines(result)]
-    lines += ["", (f"Search: {spec.method}, {result.evaluated} candidates in {result.generations} generations "
-                   f"of {spec.samples} samples each (redrawn each generation: {str(spec.redraw).lower()}), "
-                   f"{result.runs} runs in {result.seconds:.1f} s, {result.engine_seconds:.1f} s of them in "
-                   f"the engine."), ""]
+    lines += [
+        "",
+        (
+            f"Search: {spec.method}, {result.evaluated} candidates in {result.generations} generations "
+            f"of {spec.samples} samples each (redrawn each generation: {str(spec.redraw).lower()}), "
+            f"{result.runs} runs in {result.seconds:.1f} s, {result.engine_seconds:.1f} s of them in "
+            f"the engine."
+        ),
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -146,21 +178,35 @@ def bound_lines(result) -> list[str]:
     b = result.bound
     if not b:
         return []
-    out = ["Failure rate of the tuned values (95 % upper bound: " + (
-        "exact one-sided Clopper-Pearson; with no failure 1 - 0.05^(1/n), just below the rule of "
-        "three's 3/n):"), "", "| samples | n | failures k | 95 % upper bound |", "|---|---|---|---|"]
+    out = [
+        "Failure rate of the tuned values (95 % upper bound: "
+        + (
+            "exact one-sided Clopper-Pearson; with no failure 1 - 0.05^(1/n), just below the rule of "
+            "three's 3/n):"
+        ),
+        "",
+        "| samples | n | failures k | 95 % upper bound |",
+        "|---|---|---|---|",
+    ]
     c = b.get("confirm")
     if c:
         target = ""
         if c.get("target") is not None:
-            target = (f" (failure_bound {_pct(c['target'])}: "
-                      + ("reached" if c["reached"] else "**not reached**") + ")")
-        out.append(f"| confirmation (the leaders' check) | {c['samples']} | {c['failures']} | "
-                   f"{_pct(c['upper_95'])}{target} |")
+            target = (
+                f" (failure_bound {_pct(c['target'])}: "
+                + ("reached" if c["reached"] else "**not reached**")
+                + ")"
+            )
+        out.append(
+            f"| confirmation (the leaders' check) | {c['samples']} | {c['failures']} | "
+            f"{_pct(c['upper_95'])}{target} |"
+        )
     else:
         out.append("| confirmation | not run | | |")
     h = b["holdout"]
-    out.append(f"| held-out (never used while tuning) | {h['samples']} | {h['failures']} | {_pct(h['upper_95'])} |")
+    out.append(
+        f"| held-out (never used while tuning) | {h['samples']} | {h['failures']} | {_pct(h['upper_95'])} |"
+    )
     return out
 
 
@@ -211,8 +257,11 @@ def figures(result, folder: Path) -> list[Path]:
         ax.set_title(f"{metric} [{_UNITS[metric]}]", fontsize=10)
         ax.grid(alpha=0.3)
     s, t = result.comparison["start"], result.comparison["tuned"]
-    fig.suptitle(f"Held-out samples ({s['samples']}): whiskers 5-95 %; failures {s['failures']} "
-                 f"(scenario), {t['failures']} (tuned)", fontsize=10)
+    fig.suptitle(
+        f"Held-out samples ({s['samples']}): whiskers 5-95 %; failures {s['failures']} "
+        f"(scenario), {t['failures']} (tuned)",
+        fontsize=10,
+    )
     fig.tight_layout()
     save_png(fig, folder / "comparison.png", dpi=110)
     out.append(folder / "comparison.png")

@@ -115,9 +115,20 @@ def holdout_seed(spec: TuneSpec) -> int:
     return spec.holdout_seed if spec.holdout_seed is not None else stage_seed(spec.seed, "holdout")
 
 
-def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None = None,
-         samples: int | None = None, seed: int | None = None, threads: int | None = None,
-         progress=None, stop=None, on_generation=None, stage=None, record: bool = False) -> TuneResult:
+def tune(
+    scenario: Scenario,
+    spec: TuneSpec | None = None,
+    *,
+    budget: int | None = None,
+    samples: int | None = None,
+    seed: int | None = None,
+    threads: int | None = None,
+    progress=None,
+    stop=None,
+    on_generation=None,
+    stage=None,
+    record: bool = False,
+) -> TuneResult:
     """Tune ``scenario``'s ``[tune.params]`` over its ``[montecarlo.vary]`` uncertainty.
 
     ``spec`` overrides the scenario's ``[tune]`` table; ``budget`` (candidates),
@@ -149,14 +160,21 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
     popsize = spec.popsize or default_popsize(spec.method, n)
     max_candidates, max_seconds = spec.max_candidates, spec.max_seconds
     if max_candidates is not None and max_candidates < popsize:
-        raise ScenarioError([Problem(("tune", "budget"), f"[tune] budget = {max_candidates} candidates is less "
-                                     f"than one generation (popsize = {popsize}); raise it or lower popsize")])
+        raise ScenarioError(
+            [
+                Problem(
+                    ("tune", "budget"),
+                    f"[tune] budget = {max_candidates} candidates is less "
+                    f"than one generation (popsize = {popsize}); raise it or lower popsize",
+                )
+            ]
+        )
     constraints = list(spec.bounds(search=True))
     history: list[dict] = []
     state = {"g": 0, "evaluated": 0, "interrupted": False}
     seeds = {"search": [], "confirm": None, "holdout": holdout_seed(spec)}
     t_search = time.perf_counter()
-    total_runs = (max_candidates or popsize * 10 ** 6) * (spec.samples + spec.corners)
+    total_runs = (max_candidates or popsize * 10**6) * (spec.samples + spec.corners)
 
     def values_of(U):
         return np.array([[_round(p.from_unit(u)) for p, u in zip(params, row)] for row in U])
@@ -175,8 +193,14 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         done = state["evaluated"] * (spec.samples + spec.corners)
         draw = ev.draw(spec.samples, sseed)
         corners = ev.corners(spec.corners, stage_seed(spec.seed, "corners", g)) if spec.corners else None
-        res = ev.run(X, draw, progress=(lambda d, N: progress(done + d, total_runs)) if progress else None,
-                     corners=corners, margin=spec.search_margin, search=True)
+        res = ev.run(
+            X,
+            draw,
+            progress=(lambda d, N: progress(done + d, total_runs)) if progress else None,
+            corners=corners,
+            margin=spec.search_margin,
+            search=True,
+        )
         for c, (x, r) in enumerate(zip(X, res)):
             history.append(_row("search", g, c, keys, x, r, constraints))
         state["g"] += 1
@@ -202,10 +226,15 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         if stage:
             stage(f"tune: {len(leaders) + 1} leading candidates on {n_confirm} more samples")
         X = np.array([start_x] + [[row[k] for k in keys] for row in leaders])
-        corners = ev.corners(max(spec.corners, CONFIRM_CORNERS), stage_seed(spec.seed, "corners", 10 ** 6)) \
-            if spec.corners else None
+        corners = (
+            ev.corners(max(spec.corners, CONFIRM_CORNERS), stage_seed(spec.seed, "corners", 10**6))
+            if spec.corners
+            else None
+        )
         res = confirm(ev, X, ev.draw(n_confirm, cseed), corners, popsize * (spec.samples + spec.corners))
-        rows = [_row("confirm", state["g"], c, keys, x, r, constraints) for c, (x, r) in enumerate(zip(X, res))]
+        rows = [
+            _row("confirm", state["g"], c, keys, x, r, constraints) for c, (x, r) in enumerate(zip(X, res))
+        ]
         history.extend(rows)
         pick = min(range(len(rows)), key=lambda c: rows[c]["score"])
         best_row, confirmed = rows[pick], res[pick]
@@ -220,8 +249,15 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
 
     # the comparison on samples tuning never drew
     if seeds["holdout"] in seeds["search"] or seeds["holdout"] == seeds["confirm"]:
-        raise ScenarioError([Problem(("tune", "holdout_seed"), f"[tune] holdout_seed = {seeds['holdout']}: "
-                                     "the tuning drew samples from it; choose another")])
+        raise ScenarioError(
+            [
+                Problem(
+                    ("tune", "holdout_seed"),
+                    f"[tune] holdout_seed = {seeds['holdout']}: "
+                    "the tuning drew samples from it; choose another",
+                )
+            ]
+        )
     if stage:
         stage(f"tune: the scenario's values and the tuned ones on {spec.holdout} held-out samples")
     hdrawn = ev.draw(spec.holdout, seeds["holdout"])
@@ -235,13 +271,26 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         drawn_n = int((~confirmed["corner"]).sum())
         bound["confirm"] = bound_record(drawn_n, int((~ok).sum()), spec.failure_bound)
     return TuneResult(
-        scenario=tuned, start={k: float(v) for k, v in zip(keys, start_x)}, best=best, history=history,
-        comparison=comparison, spec=spec, seeds=seeds, interrupted=state["interrupted"],
-        generations=state["g"], evaluated=state["evaluated"], runs=ev.runs,
-        seconds=time.perf_counter() - start_time, search_seconds=search_seconds,
-        engine_seconds=ev.engine_seconds, bound=bound, batches=ev.batches,
-        holdout_values=hdrawn[0], holdout_metrics={name: r["metrics"] for name, r in zip(("start", "tuned"), res)},
-        holdout_status={name: r["status"] for name, r in zip(("start", "tuned"), res)})
+        scenario=tuned,
+        start={k: float(v) for k, v in zip(keys, start_x)},
+        best=best,
+        history=history,
+        comparison=comparison,
+        spec=spec,
+        seeds=seeds,
+        interrupted=state["interrupted"],
+        generations=state["g"],
+        evaluated=state["evaluated"],
+        runs=ev.runs,
+        seconds=time.perf_counter() - start_time,
+        search_seconds=search_seconds,
+        engine_seconds=ev.engine_seconds,
+        bound=bound,
+        batches=ev.batches,
+        holdout_values=hdrawn[0],
+        holdout_metrics={name: r["metrics"] for name, r in zip(("start", "tuned"), res)},
+        holdout_status={name: r["status"] for name, r in zip(("start", "tuned"), res)},
+    )
 
 
 def confirm(ev: Evaluator, X: np.ndarray, drawn: tuple, corners, chunk_runs: int) -> list[dict]:
@@ -265,7 +314,7 @@ def confirm(ev: Evaluator, X: np.ndarray, drawn: tuple, corners, chunk_runs: int
     result: list = [None] * len(X)
     while alive and (pos < n or first):
         take = max(1, chunk_runs // len(alive) - (len(corners[0]) if first and corners is not None else 0))
-        part = (values[pos:pos + take], index[pos:pos + take])
+        part = (values[pos : pos + take], index[pos : pos + take])
         res = ev.run(X[alive], part, corners=corners if first else None)
         pos += take
         first = False
@@ -290,8 +339,12 @@ def _joined(parts: list) -> dict:
     metrics = {m: np.concatenate([p[0][m] for p in parts]) for m in parts[0][0]}
     status = [s for p in parts for s in p[1]]
     corner = np.concatenate([np.asarray(p[2], dtype=bool) for p in parts])
-    return {"metrics": metrics, "status": status, "corner": corner,
-            "ok": np.array([s == "ok" for s in status], dtype=bool)}
+    return {
+        "metrics": metrics,
+        "status": status,
+        "corner": corner,
+        "ok": np.array([s == "ok" for s in status], dtype=bool),
+    }
 
 
 def _hopeless(spec: TuneSpec, r: dict, n: int) -> bool:
@@ -299,8 +352,9 @@ def _hopeless(spec: TuneSpec, r: dict, n: int) -> bool:
     if r["feasible"]:
         return False
     drawn = ~r["corner"]
-    if spec.failures is not None and ((~r["ok"][drawn]).sum() > spec.failures * n
-                                      or (~r["ok"][r["corner"]]).any()):
+    if spec.failures is not None and (
+        (~r["ok"][drawn]).sum() > spec.failures * n or (~r["ok"][r["corner"]]).any()
+    ):
         return True
     for key, (stat, bound) in spec.bounds().items():
         value = r.get(key)
@@ -332,8 +386,12 @@ def _summary(spec: TuneSpec, res: dict) -> dict:
     from wmrtrack.studies.tune.objective import per_sample, statistic
 
     m, ok = res["metrics"], np.array([s == "ok" for s in res["status"]])
-    out = {"objective": res["objective"], "feasible": bool(res["feasible"]),
-           "samples": len(ok), "failures": int((~ok).sum())}
+    out = {
+        "objective": res["objective"],
+        "feasible": bool(res["feasible"]),
+        "samples": len(ok),
+        "failures": int((~ok).sum()),
+    }
     for metric in ("rms_pos_after", "itae", "peak_torque", "effort"):
         x = per_sample(m, ok, metric, math.inf)
         out.update({f"{stat}.{metric}": statistic(x, stat) for stat in ("p50", "p95", "max")})

@@ -32,9 +32,17 @@ def cmaes(x0: np.ndarray, sigma: float, popsize: int, seed: int, generation) -> 
     import cma
 
     n = len(x0)
-    opts = {"bounds": [[0.0] * n, [1.0] * n], "popsize": popsize, "seed": seed + 1,  # cma: 0 = clock
-            "verbose": -9, "tolfun": 0.0, "tolfunhist": 0.0, "tolflatfitness": 10 ** 9, "tolx": 1e-9,
-            "maxiter": 10 ** 9}
+    opts = {
+        "bounds": [[0.0] * n, [1.0] * n],
+        "popsize": popsize,
+        "seed": seed + 1,  # cma: 0 = clock
+        "verbose": -9,
+        "tolfun": 0.0,
+        "tolfunhist": 0.0,
+        "tolflatfitness": 10**9,
+        "tolx": 1e-9,
+        "maxiter": 10**9,
+    }
     if n == 1:  # cma needs two dimensions; a second, ignored coordinate
         x0 = np.append(x0, 0.5)
         opts["bounds"] = [[0.0, 0.0], [1.0, 1.0]]
@@ -42,7 +50,7 @@ def cmaes(x0: np.ndarray, sigma: float, popsize: int, seed: int, generation) -> 
     try:
         while not es.stop():
             X = es.ask()
-            U = np.clip(np.array(X), 0.0, 1.0)[:, :len(x0) if n > 1 else 1]
+            U = np.clip(np.array(X), 0.0, 1.0)[:, : len(x0) if n > 1 else 1]
             scores = generation(U)
             es.tell(X, list(map(float, scores)))
     except StopSearch:
@@ -63,8 +71,18 @@ def differential_evolution(x0: np.ndarray, popsize: int, seed: int, generation) 
         return np.asarray(generation(np.clip(np.asarray(xt).T, 0.0, 1.0)), dtype=np.float64)
 
     try:
-        de(func, [(0.0, 1.0)] * n, init=init, vectorized=True, updating="deferred", maxiter=10 ** 9,
-           tol=0.0, atol=0.0, polish=False, rng=np.random.default_rng(seed + 1))
+        de(
+            func,
+            [(0.0, 1.0)] * n,
+            init=init,
+            vectorized=True,
+            updating="deferred",
+            maxiter=10**9,
+            tol=0.0,
+            atol=0.0,
+            polish=False,
+            rng=np.random.default_rng(seed + 1),
+        )
     except StopSearch:
         return
 

@@ -74,22 +74,26 @@ def param_problem(path: str) -> str | None:
     """Why ``path`` cannot be tuned, as far as the table alone tells (None if it can)."""
     shown = json.dumps(path)
     if path.count(".") != 1 or not all(path.split(".")):
-        return f"params key {shown}: must be \"table.key\", e.g. \"steering.gamma\""
+        return f'params key {shown}: must be "table.key", e.g. "steering.gamma"'
     table, key = path.split(".")
     if table not in TUNABLE_TABLES:
         close = suggest(table, TUNABLE_TABLES)
         hint = f"; did you mean [{close}]?" if close else ""
-        return (f"params key {shown}: [{table}] is not a controller table; tune keys of "
-                f"[steering] or [velocity]{hint}")
+        return (
+            f"params key {shown}: [{table}] is not a controller table; tune keys of "
+            f"[steering] or [velocity]{hint}"
+        )
     fields = _law_fields(table)
     if key not in fields:
         close = suggest(key, fields)
-        hint = f"; did you mean \"{table}.{close}\"?" if close else ""
+        hint = f'; did you mean "{table}.{close}"?' if close else ""
         return f"params key {shown}: unknown key {key!r} in [{table}]{hint}"
     if numeric_kind(fields[key], key) != "float":
         numeric = [k for k, m in fields.items() if numeric_kind(m, k) == "float"]
-        return (f"params key {shown}: [{table}] {key} is not a real number and cannot be tuned; "
-                f"tunable keys: {', '.join(numeric)}")
+        return (
+            f"params key {shown}: [{table}] {key} is not a real number and cannot be tuned; "
+            f"tunable keys: {', '.join(numeric)}"
+        )
     return None
 
 
@@ -157,44 +161,64 @@ class TuneSpec(Config):
     """Gains tuned over the Monte Carlo uncertainty (``wmrtrack tune``)."""
 
     params: dict[str, Param] = Field(
-        description='"table.key" = [low, high] or { bounds = [low, high], log = true } per tuned key')
+        description='"table.key" = [low, high] or { bounds = [low, high], log = true } per tuned key'
+    )
     objective: str | dict[str, float] = Field(
-        "rms_pos_after", description="a metric of samples.csv, or { metric = weight, ... } (weighted sum)")
+        "rms_pos_after", description="a metric of samples.csv, or { metric = weight, ... } (weighted sum)"
+    )
     statistic: str = Field("p95", description="over the samples: mean, p50, p95, max or min")
     constraints: dict[str, float | Bound] = Field(
         default_factory=dict,
-        description='failures = share allowed (0: none); "statistic.metric" = { max = ..., min = ... }')
+        description='failures = share allowed (0: none); "statistic.metric" = { max = ..., min = ... }',
+    )
     method: str = Field("cmaes", description='"cmaes" (the cma package) or "de" (scipy)')
-    budget: int | Budget = Field(
-        500, description="candidates, or { candidates = ..., seconds = ... }")
+    budget: int | Budget = Field(500, description="candidates, or { candidates = ..., seconds = ... }")
     samples: int = Field(32, ge=1, description="uncertainty samples per candidate, redrawn each generation")
     redraw: bool = Field(True, description="draw new samples each generation (false: one set for all)")
     seed: int = Field(0, ge=0, description="seed of the search and of the tuning samples")
     popsize: int | None = Field(None, ge=2, description="candidates per generation (default: the method's)")
     sigma: float = Field(0.2, gt=0, le=1, description="CMA-ES initial step, as a share of each interval")
     corners: int = Field(
-        0, ge=0, description="corner samples of the uncertainty box added to each generation (a new subset "
-        "each; all, up to 256, for the leaders): none may fail, and max.<metric> constraints hold on them")
+        0,
+        ge=0,
+        description="corner samples of the uncertainty box added to each generation (a new subset "
+        "each; all, up to 256, for the leaders): none may fail, and max.<metric> constraints hold on them",
+    )
     corner_scale: float = Field(
-        1.0, gt=0, le=1, description="corners at this share of the way from the centre of each key's "
-        "support to its ends (1: the ends; mean -/+ 3 std for an untruncated normal)")
+        1.0,
+        gt=0,
+        le=1,
+        description="corners at this share of the way from the centre of each key's "
+        "support to its ends (1: the ends; mean -/+ 3 std for an untruncated normal)",
+    )
     confirm: int = Field(
-        512, ge=0, description="samples on which the leading candidates are evaluated again (0: not)")
+        512, ge=0, description="samples on which the leading candidates are evaluated again (0: not)"
+    )
     failure_bound: float | None = Field(
-        None, gt=0, lt=1, description="the 95 % upper bound on the failure rate to reach with no "
-        "confirmation failure: sets confirm = ceil(3 / failure_bound) (the rule of three)")
+        None,
+        gt=0,
+        lt=1,
+        description="the 95 % upper bound on the failure rate to reach with no "
+        "confirmation failure: sets confirm = ceil(3 / failure_bound) (the rule of three)",
+    )
     margins: dict[str, Bound] = Field(
         default_factory=dict,
         description='constraints of the search only, "statistic.metric" = { max = ..., min = ... }, e.g. '
         '"min.min_cos_theta" = { min = 0.2 }: candidates near a failure mode lose in the search; the '
-        'leaders\' check and the held-out comparison use constraints alone')
+        "leaders' check and the held-out comparison use constraints alone",
+    )
     search_margin: float = Field(
-        0.0, ge=0, lt=1, description="in the search only, every metric constraint tightened by this "
-        "share of its limit (max x (1 - m), min x (1 + m)); confirmation and held-out use the limits")
+        0.0,
+        ge=0,
+        lt=1,
+        description="in the search only, every metric constraint tightened by this "
+        "share of its limit (max x (1 - m), min x (1 + m)); confirmation and held-out use the limits",
+    )
     leaders: int = Field(6, ge=1, description="leading candidates evaluated again on the confirm samples")
     holdout: int = Field(1000, ge=1, description="fresh samples of the comparison (comparison.md)")
     holdout_seed: int | None = Field(
-        None, ge=0, description="seed of the comparison samples (default: drawn from seed, never tuned on)")
+        None, ge=0, description="seed of the comparison samples (default: drawn from seed, never tuned on)"
+    )
 
     @field_validator("params", mode="before")
     @classmethod
@@ -207,30 +231,41 @@ class TuneSpec(Config):
     def _check(self):
         problems = [p for p in (param_problem(k) for k in self.params) if p]
         if not self.params:
-            problems.append("params: give at least one \"table.key\" = [low, high] to tune")
+            problems.append('params: give at least one "table.key" = [low, high] to tune')
         if isinstance(self.objective, str):
             problems.append(_metric_problem(self.objective, "objective"))
         else:
             if not self.objective:
                 problems.append("objective: give at least one metric = weight")
             problems += [_metric_problem(k, "objective") for k in self.objective]
-            problems += [f"objective {json.dumps(k)} = {w!r}: weights must be finite numbers >= 0"
-                         for k, w in self.objective.items() if not (math.isfinite(w) and w >= 0)]
+            problems += [
+                f"objective {json.dumps(k)} = {w!r}: weights must be finite numbers >= 0"
+                for k, w in self.objective.items()
+                if not (math.isfinite(w) and w >= 0)
+            ]
         if self.statistic not in STATISTICS:
-            problems.append(f"statistic = {json.dumps(self.statistic)}: one of "
-                            f"{', '.join(map(json.dumps, STATISTICS))}")
+            problems.append(
+                f"statistic = {json.dumps(self.statistic)}: one of {', '.join(map(json.dumps, STATISTICS))}"
+            )
         if self.method not in METHODS:
-            problems.append(f"method = {json.dumps(self.method)}: one of {', '.join(map(json.dumps, METHODS))}")
+            problems.append(
+                f"method = {json.dumps(self.method)}: one of {', '.join(map(json.dumps, METHODS))}"
+            )
         if isinstance(self.budget, int) and self.budget < 1:
             problems.append(f"budget = {self.budget}: must be >= 1 candidate")
         for name, c in self.constraints.items():
             problems.append(_constraint_problem(name, c))
         for name, c in self.margins.items():
-            problems.append("margins failures: a failure is no margin; set it in [tune.constraints]"
-                            if name == "failures" else _constraint_problem(name, c))
+            problems.append(
+                "margins failures: a failure is no margin; set it in [tune.constraints]"
+                if name == "failures"
+                else _constraint_problem(name, c)
+            )
         if self.failure_bound is not None and "confirm" in self.model_fields_set:
-            problems.append(f"failure_bound = {self.failure_bound:g} sets confirm = "
-                            f"{bound_samples(self.failure_bound)}; give confirm or failure_bound, not both")
+            problems.append(
+                f"failure_bound = {self.failure_bound:g} sets confirm = "
+                f"{bound_samples(self.failure_bound)}; give confirm or failure_bound, not both"
+            )
         problems = [p for p in problems if p]
         if problems:
             raise ValueError("\n".join(problems))
@@ -277,8 +312,9 @@ class TuneSpec(Config):
         with one line per problem (also for keys the scenario's laws lack)."""
         value = scenario.extras.get("tune")
         if value is None:
-            raise ScenarioError([("no [tune] table; add one with [tune.params] "
-                                  "\"table.key\" = [low, high] (docs/tuning.md)")])
+            raise ScenarioError(
+                [('no [tune] table; add one with [tune.params] "table.key" = [low, high] (docs/tuning.md)')]
+            )
         if isinstance(value, cls):
             obj = value
         else:
@@ -296,8 +332,10 @@ def _constraint_problem(name: str, c) -> str | None:
             return f"constraints failures = {c!r}: the share of failed samples allowed, 0 <= failures <= 1"
         return None
     if name.count(".") != 1:
-        return (f"constraints key {shown}: must be failures or \"statistic.metric\", "
-                "e.g. \"p95.peak_torque\" = { max = 100 }")
+        return (
+            f'constraints key {shown}: must be failures or "statistic.metric", '
+            'e.g. "p95.peak_torque" = { max = 100 }'
+        )
     stat, metric = name.split(".")
     if stat not in STATISTICS:
         return f"constraints key {shown}: statistic {json.dumps(stat)} is not one of {', '.join(STATISTICS)}"
@@ -315,7 +353,7 @@ def check_against(scenario: Scenario, spec: TuneSpec) -> None:
     e.g. gamma = 0, is no error here: such a candidate is penalised.)"""
     from wmrtrack.errors import Problem
 
-    vary = (scenario.extras.get("montecarlo") or {})
+    vary = scenario.extras.get("montecarlo") or {}
     vary = vary.get("vary", {}) if isinstance(vary, dict) else getattr(vary, "vary", {})
     problems = []
     for path in spec.params:
@@ -323,14 +361,22 @@ def check_against(scenario: Scenario, spec: TuneSpec) -> None:
         law = getattr(scenario, table)
         if key not in type(law).model_fields:
             numeric = [k for k in type(law).model_fields if numeric_kind(type(law), k) == "float"]
-            problems.append(Problem(("tune", "params", path),
-                                    f"[tune] params key {json.dumps(path)}: [{table}] type "
-                                    f"{json.dumps(law.type)} has no key {key!r}; its tunable keys: "
-                                    f"{', '.join(numeric)}"))
+            problems.append(
+                Problem(
+                    ("tune", "params", path),
+                    f"[tune] params key {json.dumps(path)}: [{table}] type "
+                    f"{json.dumps(law.type)} has no key {key!r}; its tunable keys: "
+                    f"{', '.join(numeric)}",
+                )
+            )
         elif path in vary:
-            problems.append(Problem(("tune", "params", path),
-                                    f"[tune] params key {json.dumps(path)} is drawn by [montecarlo.vary]; "
-                                    "a key is tuned or varied, not both"))
+            problems.append(
+                Problem(
+                    ("tune", "params", path),
+                    f"[tune] params key {json.dumps(path)} is drawn by [montecarlo.vary]; "
+                    "a key is tuned or varied, not both",
+                )
+            )
     if problems:
         raise ScenarioError(problems)
 
