@@ -19,7 +19,7 @@ import importlib
 
 __version__ = "0.2.0"
 
-from .errors import ScenarioError, SimulationError  # noqa: E402  (light: no dependencies)
+from .errors import ScenarioError, SimulationError  # light: no dependencies
 
 _LAZY = {
     "Result": "wmrtrack.engine.result",
@@ -46,29 +46,29 @@ _LAZY = {
 """Public name -> the module that defines it, imported on first access."""
 
 __all__ = [
-    "__version__",
-    "ScenarioError",
-    "SimulationError",
-    "Robot",
-    "Reference",
+    "CTC",
+    "ISMC",
+    "Ailon",
+    "Controller",
     "GraphReference",
     "ParametricReference",
-    "Scenario",
-    "load_scenario",
-    "parse_scenario",
-    "load_result",
-    "Ailon",
-    "ISMC",
-    "CTC",
-    "simulate",
+    "Reference",
     "Result",
-    "monte_carlo",
-    "sweep",
-    "tune",
-    "Controller",
-    "to_nlsys",
-    "serve",
+    "Robot",
+    "Scenario",
+    "ScenarioError",
+    "SimulationError",
+    "__version__",
     "export_c",
+    "load_result",
+    "load_scenario",
+    "monte_carlo",
+    "parse_scenario",
+    "serve",
+    "simulate",
+    "sweep",
+    "to_nlsys",
+    "tune",
 ]
 
 

@@ -182,7 +182,7 @@ def _in_background(work, bar):
         try:
             with np.errstate(all="ignore"):  # non-finite values are reported, not warned about
                 box["value"] = work()
-        except BaseException as err:  # noqa: BLE001 - handed to the main thread
+        except BaseException as err:  # handed to the main thread
             box["error"] = err
 
     thread = threading.Thread(target=target, name="wmrtrack-run", daemon=True)

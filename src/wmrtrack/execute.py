@@ -214,7 +214,7 @@ class Dask(Executor):
         self._check_workers()
 
     @classmethod
-    def local(cls, n: int) -> "Dask":
+    def local(cls, n: int) -> Dask:
         """A ``distributed.LocalCluster`` of ``n`` one-thread worker processes."""
         import logging
 
@@ -230,7 +230,7 @@ class Dask(Executor):
         return cls(Client(cluster), cluster, own=True)
 
     @classmethod
-    def connect(cls, address: str) -> "Dask":
+    def connect(cls, address: str) -> Dask:
         """A client of the scheduler at ``address`` (e.g. ``tcp://host:8786``)."""
         from distributed import Client
 

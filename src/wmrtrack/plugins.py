@@ -161,7 +161,7 @@ def load_plugin(given: str) -> Plugin:
             importlib.import_module(given)
         except KeyboardInterrupt:
             raise
-        except BaseException as err:  # noqa: BLE001 - whatever the user's module raises
+        except BaseException as err:  # whatever the user's module raises
             raise PluginError([f"plugin {given}: cannot import it ({_one_line(err)})"]) from None
         plugin = Plugin(given, given)
     _LOADED.setdefault(plugin.module, plugin)
@@ -195,7 +195,7 @@ def load_entry_points() -> bool:
                 obj()
         except KeyboardInterrupt:
             raise
-        except BaseException as err:  # noqa: BLE001 - whatever the user's module raises
+        except BaseException as err:  # whatever the user's module raises
             raise PluginError([f"plugin {what}: cannot import it ({_one_line(err)})"]) from None
         _LOADED.setdefault(module, Plugin(what, module))
         found = True
@@ -253,7 +253,7 @@ def ensure(recorded: tuple) -> None:
                     obj()
             except KeyboardInterrupt:
                 raise
-            except BaseException as err:  # noqa: BLE001
+            except BaseException as err:
                 raise PluginError([f"plugin {given}: cannot import it ({_one_line(err)})"]) from None
             _LOADED.setdefault(module, Plugin(given, module))
             continue

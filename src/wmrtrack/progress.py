@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 import time
 
-__all__ = ["progress_bar", "ProgressBar"]
+__all__ = ["ProgressBar", "progress_bar"]
 
 
 class ProgressBar:

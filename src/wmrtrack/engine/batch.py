@@ -22,7 +22,7 @@ from wmrtrack.engine.rows import BUILDERS, KINDS, PROMOTE, STREAM_COLUMNS, initi
 from wmrtrack.errors import ScenarioError
 from wmrtrack.reference.table import reference_table, spec_table
 
-__all__ = ["TimeBase", "Batch", "concat", "kernel_of"]
+__all__ = ["Batch", "TimeBase", "concat", "kernel_of"]
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class TimeBase:
         return self.n_steps * self.dt
 
     @classmethod
-    def of(cls, simulation) -> "TimeBase":
+    def of(cls, simulation) -> TimeBase:
         """The time base of a scenario's ``[simulation]`` table."""
         s = simulation
         return cls(
@@ -79,7 +79,7 @@ class Batch:
     def __len__(self) -> int:
         return self.X0.shape[0]
 
-    def __getitem__(self, index) -> "Batch":
+    def __getitem__(self, index) -> Batch:
         if not isinstance(index, slice):
             index = slice(index, index + 1)
         return Batch(
@@ -93,13 +93,13 @@ class Batch:
         )
 
     @classmethod
-    def from_scenario(cls, scenario, stream: int = 0, reference=None) -> "Batch":
+    def from_scenario(cls, scenario, stream: int = 0, reference=None) -> Batch:
         """One robot.  ``reference`` (any object with ``evaluate(t) -> (len(t), 7)``)
         overrides ``[reference]``; ``stream`` numbers the robot's random draws."""
         return cls.from_scenarios([scenario], [stream], reference)
 
     @classmethod
-    def from_scenarios(cls, scenarios, streams=None, reference=None, ref=None) -> "Batch":
+    def from_scenarios(cls, scenarios, streams=None, reference=None, ref=None) -> Batch:
         """One robot per scenario; all share the first one's reference and time
         base (raises ScenarioError if a scenario's row cannot be built).
         ``streams`` number the robots' random draws (default 0, 1, 2, ...);

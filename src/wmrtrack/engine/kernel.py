@@ -57,13 +57,16 @@ from wmrtrack.engine.channels import (
 from wmrtrack.model.angles import wrap
 from wmrtrack.model.kinematics import unicycle_rates, wheel_torques
 
+# codegen replaces the components block as a unit: its imports stay as written
+# isort: off
 # --- components ---
-from wmrtrack.laws.steering import _ailon as steer  # noqa: I001
+from wmrtrack.laws.steering import _ailon as steer
 from wmrtrack.laws.velocity import _ismc as vel
 from wmrtrack.model.plants import ideal_plant as plant
 from wmrtrack.model.actuators import no_actuator as actuator
 from wmrtrack.model.sensors import exact_sensor as sensor
 # --- end components ---
+# isort: on
 
 # No fast-math flags, ever (not even ``arcp``): every operation is the IEEE
 # operation written, in the order written, without contraction, so that the

@@ -16,7 +16,7 @@ from enum import IntEnum
 
 import numpy as np
 
-__all__ = ["layout", "row", "names"]
+__all__ = ["layout", "names", "row"]
 
 
 def layout(name: str, fields) -> type[IntEnum]:

@@ -74,7 +74,7 @@ class Result:
     extra: dict = field(default_factory=dict)
 
     @classmethod
-    def from_batch(cls, batch, out, index: int, slot: int = 0) -> "Result":
+    def from_batch(cls, batch, out, index: int, slot: int = 0) -> Result:
         """Robot ``index`` of a :class:`~wmrtrack.engine.batch.Batch` run into
         ``out``, whose time series is ``out.trace[slot]``."""
         trace = out.trace[slot]

@@ -23,8 +23,8 @@ mixing them dispatches robot by robot (:mod:`wmrtrack.engine.codegen`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -32,7 +32,7 @@ from wmrtrack.engine.layout import row
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model import actuators, plants, sensors
 
-__all__ = ["KINDS", "RowBuilder", "BUILDERS", "PROMOTE", "resolve_velocity", "initial_state"]
+__all__ = ["BUILDERS", "KINDS", "PROMOTE", "RowBuilder", "initial_state", "resolve_velocity"]
 
 KINDS = ("steering", "velocity", "plant", "actuator", "sensor")
 """The component kinds, in the kernel's argument order."""

@@ -754,7 +754,7 @@ class Translator:
             obj = self._resolve(ctx, node)
             if obj is _LOCAL:
                 raise self._err(ctx, node, f"the attribute {ast.unparse(node)!r}")
-            if isinstance(obj, pytypes.ModuleType) or callable(obj) and not isinstance(obj, enum.Enum):
+            if isinstance(obj, pytypes.ModuleType) or (callable(obj) and not isinstance(obj, enum.Enum)):
                 raise self._err(ctx, node, f"{ast.unparse(node)!r} used as a value")
             return self._constant(ctx, obj, node)
         if isinstance(node, ast.BinOp):

@@ -14,10 +14,10 @@ from wmrtrack.laws.velocity import VELOCITY_LAWS, VelocityLaw
 from wmrtrack.laws.velocity import register as register_velocity_law
 
 __all__ = [
-    "SteeringLaw",
-    "VelocityLaw",
     "STEERING_LAWS",
     "VELOCITY_LAWS",
+    "SteeringLaw",
+    "VelocityLaw",
     "register_steering_law",
     "register_velocity_law",
 ]

@@ -37,7 +37,7 @@ A robot whose torques are limited can pass a heading of pi/2 with |cos(theta)|
 of 1e-4 .. 1e-3 at the step times and recover; without limits, the huge v_c
 there usually makes the run diverge before this bound is met."""
 
-STEERING_LAWS: dict[str, type["SteeringLaw"]] = {}
+STEERING_LAWS: dict[str, type[SteeringLaw]] = {}
 
 
 def register(cls):

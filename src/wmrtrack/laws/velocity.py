@@ -25,12 +25,12 @@ from pydantic import Field, field_validator
 
 from wmrtrack.engine.layout import layout, row
 from wmrtrack.jit import njit
-from wmrtrack.model import pmath
 from wmrtrack.laws.switching import SWITCH_CODES, switch
+from wmrtrack.model import pmath
 from wmrtrack.model.config import Config, register_type
 from wmrtrack.model.robot import Robot
 
-VELOCITY_LAWS: dict[str, type["VelocityLaw"]] = {}
+VELOCITY_LAWS: dict[str, type[VelocityLaw]] = {}
 
 
 def register(cls):
@@ -51,7 +51,7 @@ class VelocityLaw(Config):
         """Whether a gain is still to be chosen from the initial errors (:meth:`resolve`)."""
         return False
 
-    def resolve(self, v_e0: float, omega_e0: float) -> "VelocityLaw":
+    def resolve(self, v_e0: float, omega_e0: float) -> VelocityLaw:
         """Fix any gain chosen by a rule from the initial velocity errors."""
         return self
 

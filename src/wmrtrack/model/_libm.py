@@ -76,7 +76,7 @@ def log1p(x):
 
 
 @njit(**_OPTIONS)
-def pow(x, y):  # noqa: A001 - the portable math's name
+def pow(x, y):  # the portable math's name
     return math.pow(x, y)
 
 

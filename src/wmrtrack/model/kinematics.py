@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-
 import numpy as np
+
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
 

@@ -33,7 +33,7 @@ import numpy as np
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
 
-__all__ = ["REF_WIDTH", "bspline_at", "eq5", "numba_source", "powi", "table_of", "at_function"]
+__all__ = ["REF_WIDTH", "at_function", "bspline_at", "eq5", "numba_source", "powi", "table_of"]
 
 REF_WIDTH = 9
 """Columns of a compiled reference row: ``REF_COLUMNS`` then cos, sin of theta_d."""

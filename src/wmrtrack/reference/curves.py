@@ -78,7 +78,7 @@ class ParametricReference(Reference):
         self._init(("sympy", sp.srepr(ex), sp.srepr(ey)), lambda: (ex, ey))
 
     @classmethod
-    def of(cls, key: tuple, exprs) -> "ParametricReference":
+    def of(cls, key: tuple, exprs) -> ParametricReference:
         """The path named ``key`` (strings and numbers that determine it) whose
         sympy expressions in t ``exprs()`` makes, called only when its
         derivatives' code is not known yet."""

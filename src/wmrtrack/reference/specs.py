@@ -33,7 +33,7 @@ from wmrtrack.reference.curves import (
 from wmrtrack.reference.derivatives import PAPER_PATH, known, remember
 from wmrtrack.reference.expressions import parse_path
 
-REFERENCES: dict[str, type["ReferenceSpec"]] = {}
+REFERENCES: dict[str, type[ReferenceSpec]] = {}
 
 
 def register(cls):

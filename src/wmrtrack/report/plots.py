@@ -5,18 +5,17 @@ matplotlib is imported here only, so the core and the CLI start fast.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import os
+from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")  # before pyplot: no GUI backend is looked for
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from wmrtrack.report.envelope import Envelopes, envelope  # noqa: E402,F401  (envelope: re-exported)
+from wmrtrack.report.envelope import Envelopes, envelope  # noqa: F401  (envelope: re-exported)
 
 ROBOT = dict(color="tab:blue", lw=1.6, label="robot")
 REF = dict(color="k", lw=1.0, ls="--", label="reference")

@@ -11,8 +11,13 @@ engine read the same bits at the same t.
 
 from __future__ import annotations
 
-from wmrtrack.reference.compiled import REF_WIDTH, at_function, bspline_at, eq5
-from wmrtrack.reference.compiled import _python_at  # noqa: F401  (tests use it)
+from wmrtrack.reference.compiled import (
+    REF_WIDTH,
+    _python_at,  # noqa: F401  (tests use it)
+    at_function,
+    bspline_at,
+    eq5,
+)
 
 __all__ = ["REF_WIDTH", "bspline_at", "compiled_reference", "eq5"]
 

@@ -21,18 +21,18 @@ from wmrtrack.scenario.scenario import (
 from wmrtrack.scenario.tables import MAX_RECORDED_SAMPLES, Initial, PlantSpec, Simulation
 
 __all__ = [
-    "Scenario",
-    "load_scenario",
-    "parse_scenario",
-    "check_scenario",
-    "located",
     "EXTRA_TABLES",
+    "MAX_RECORDED_SAMPLES",
     "OPTIONAL_TABLES",
     "STUDY_TABLES",
-    "register_study_table",
     "TABLES",
     "Initial",
     "PlantSpec",
+    "Scenario",
     "Simulation",
-    "MAX_RECORDED_SAMPLES",
+    "check_scenario",
+    "load_scenario",
+    "located",
+    "parse_scenario",
+    "register_study_table",
 ]

@@ -106,7 +106,7 @@ class Scenario:
         """The effect tables present, by name."""
         return {k: getattr(self, k) for k in OPTIONAL_TABLES if getattr(self, k) is not None}
 
-    def replace(self, **changes) -> "Scenario":
+    def replace(self, **changes) -> Scenario:
         """A copy with some tables replaced."""
         return replace(self, **changes)
 
@@ -194,7 +194,7 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
 def _parse(data) -> tuple[Scenario | None, list[Problem]]:
     if not isinstance(data, dict):
         return None, [Problem((), "a scenario must be a table of tables")]
-    known = {**TABLES, **OPTIONAL_TABLES, **{k: None for k in STUDY_TABLES}}
+    known = {**TABLES, **OPTIONAL_TABLES, **dict.fromkeys(STUDY_TABLES)}
     homes = _table_keys(known)
     problems: list[Problem] = []
     parts: dict[str, Any] = {}

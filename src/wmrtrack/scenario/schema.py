@@ -219,8 +219,8 @@ def _nested(header: str, model) -> list[tuple[str, type]]:
 def _optional_tables() -> dict:
     """The effect tables, then the study tables whose study modules register
     their models (imported here, for the documentation only)."""
-    import wmrtrack.studies.montecarlo  # noqa: F401  (registers [montecarlo])
-    import wmrtrack.studies.sweep  # noqa: F401  (registers [sweep])
+    import wmrtrack.studies.montecarlo  # registers [montecarlo]
+    import wmrtrack.studies.sweep  # registers [sweep]
     import wmrtrack.studies.tune  # noqa: F401  (registers [tune])
     from wmrtrack.scenario import scenario as S
 

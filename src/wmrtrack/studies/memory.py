@@ -12,10 +12,9 @@ from __future__ import annotations
 import math
 import os
 
-from wmrtrack.errors import Problem, ScenarioError
-
 from wmrtrack.engine.channels import CHANNELS as _CHANNELS
-from wmrtrack.studies.montecarlo.keep import BAND_BYTES, BAND_POINTS, TRACE_POINTS, TRACED  # noqa: F401
+from wmrtrack.errors import Problem, ScenarioError
+from wmrtrack.studies.montecarlo.keep import BAND_BYTES, BAND_POINTS, TRACE_POINTS, TRACED
 
 CHANNELS = len(_CHANNELS)
 """Channels of a recorded time series."""

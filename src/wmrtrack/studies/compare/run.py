@@ -189,7 +189,7 @@ def run_compare(
                 "velocity": v,
                 "reference": r,
                 "condition": c,
-                **{m: math.nan for m in METRIC_COLUMNS},
+                **dict.fromkeys(METRIC_COLUMNS, math.nan),
                 "status": "not run",
                 "message": msg,
             }

@@ -52,17 +52,17 @@ from wmrtrack.studies.montecarlo.samples import sample_scenario
 from wmrtrack.studies.montecarlo.spec import MonteCarloSpec, variable_tables
 
 __all__ = [
-    "Distribution",
-    "MonteCarloSpec",
-    "MonteCarloResult",
-    "monte_carlo",
-    "draw_values",
-    "child_seed",
-    "sample_scenario",
-    "variable_tables",
     "FINAL_COLUMNS",
     "METRIC_COLUMNS",
-    "PERCENTILES",
     "OUTPUT_FILES",
+    "PERCENTILES",
     "TRACED",
+    "Distribution",
+    "MonteCarloResult",
+    "MonteCarloSpec",
+    "child_seed",
+    "draw_values",
+    "monte_carlo",
+    "sample_scenario",
+    "variable_tables",
 ]

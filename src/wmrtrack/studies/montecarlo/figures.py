@@ -22,7 +22,6 @@ def _figures(result, folder: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     from wmrtrack.engine.channels import CHANNELS
-
     from wmrtrack.report.plots import save_png
 
     def save(fig, name):

@@ -36,7 +36,7 @@ def _strip_optional(ann):
     return ann
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def numeric_kind(model, key: str) -> str | None:
     """'float' or 'int' if ``key`` of ``model`` takes a number, else None."""
     ann = _strip_optional(model.model_fields[key].annotation)
@@ -105,7 +105,7 @@ class MonteCarloSpec(Config):
         return self
 
     @classmethod
-    def of(cls, scenario: Scenario) -> "MonteCarloSpec":
+    def of(cls, scenario: Scenario) -> MonteCarloSpec:
         """The scenario's ``[montecarlo]`` table, parsed (defaults where it has none);
         raises :class:`ScenarioError` with one line per problem."""
         value = scenario.extras.get("montecarlo")

@@ -27,14 +27,14 @@ from wmrtrack.studies.sweep.run import OUTPUT_FILES, Plan, Shard, SweepResult, l
 from wmrtrack.studies.sweep.spec import MAX_POINTS, SweepSpec
 
 __all__ = [
-    "SweepSpec",
-    "SweepResult",
-    "Plan",
-    "Shard",
-    "plan",
-    "sweep",
-    "load",
-    "design_values",
     "MAX_POINTS",
     "OUTPUT_FILES",
+    "Plan",
+    "Shard",
+    "SweepResult",
+    "SweepSpec",
+    "design_values",
+    "load",
+    "plan",
+    "sweep",
 ]

@@ -42,7 +42,8 @@ def sweep(scenario, out, threads, workers, dask_local, scheduler, resume, force,
     from wmrtrack.progress import progress_bar
     from wmrtrack.scenario.check import located
     from wmrtrack.scenario.scenario import load_scenario
-    from wmrtrack.studies.sweep.run import plan, sweep as run_sweep
+    from wmrtrack.studies.sweep.run import plan
+    from wmrtrack.studies.sweep.run import sweep as run_sweep
 
     sc = load_scenario(scenario)
     try:

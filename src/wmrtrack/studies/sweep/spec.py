@@ -209,7 +209,7 @@ class SweepSpec(Config):
         return int(self.points)
 
     @classmethod
-    def of(cls, scenario: Scenario) -> "SweepSpec":
+    def of(cls, scenario: Scenario) -> SweepSpec:
         """The scenario's ``[sweep]`` table, parsed and checked against the scenario;
         raises :class:`ScenarioError` with one line per problem."""
         value = scenario.extras.get("sweep")

@@ -148,7 +148,7 @@ class Folder:
                 continue
             try:
                 pq.read_metadata(path)
-            except Exception:  # noqa: BLE001 - a damaged file is redone
+            except Exception:  # a damaged file is redone
                 path.unlink()
                 continue
             done.add(name)

@@ -28,7 +28,7 @@ def _run_interruptible(work, bar, stop):
         try:
             with np.errstate(all="ignore"):
                 box["value"] = work()
-        except BaseException as err:  # noqa: BLE001 - handed to the main thread
+        except BaseException as err:  # handed to the main thread
             box["error"] = err
         finally:
             finished.set()
