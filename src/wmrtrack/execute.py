@@ -35,7 +35,7 @@ from wmrtrack.errors import ScenarioError
 ATTEMPTS = 3
 """Times a task may break the local process pool before it is an error."""
 
-CONNECT_TIMEOUT = float(os.environ.get("WMRTRACK_CONNECT_TIMEOUT", 10.0))
+CONNECT_TIMEOUT = float(os.environ.get("WMRTRACK_CONNECT_TIMEOUT", "10"))
 """Seconds to reach a Dask scheduler, and for a first worker to join it
 (``$WMRTRACK_CONNECT_TIMEOUT``, default 10)."""
 

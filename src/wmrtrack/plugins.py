@@ -140,10 +140,7 @@ def load_plugin(given: str) -> Plugin:
         except (OSError, UnicodeDecodeError) as err:
             raise PluginError([f"plugin {given}: cannot read it ({_one_line(err)})"]) from None
         held = sys.modules.get(name)
-        if held is not None:
-            where = getattr(held, "__file__", None)
-        else:
-            where = _found_elsewhere(name)
+        where = getattr(held, "__file__", None) if held is not None else _found_elsewhere(name)
         if where is not False and (where is None or Path(where).resolve() != path):
             raise PluginError(
                 [
@@ -179,7 +176,7 @@ def load_entry_points() -> bool:
     process); whether any was loaded now.  An entry point names a module (it
     registers its components when imported) or a function (called with no
     argument)."""
-    global _ENTRY_POINTS_LOADED
+    global _ENTRY_POINTS_LOADED  # noqa: PLW0603  (once per process)
     if _ENTRY_POINTS_LOADED:
         return False
     _ENTRY_POINTS_LOADED = True

@@ -63,7 +63,7 @@ class ProgressBar:
             return
         elapsed = time.monotonic() - self.stage_start
         frac = min(1.0, done / total)
-        filled = int(round(frac * self.width))
+        filled = round(frac * self.width)
         left = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
         eta = f"{left:5.1f} s left" if frac < 1 else f"{elapsed:5.1f} s"
         bar = "#" * filled + "-" * (self.width - filled)

@@ -344,8 +344,8 @@ def kernel(
         running = True
         for k in range(n_steps + 1):
             last = k == n_steps or not running
-            if last:
-                k = n_steps
+            if last:  # the last pass records the state at step n_steps
+                k = n_steps  # noqa: PLW2901
             t0 = k * dt
             after = t0 >= t_settle
             sample = hold > 0 and (sample_last if last else to_sample == 0)

@@ -29,6 +29,7 @@ go on.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import weakref
@@ -116,7 +117,7 @@ def stage_table(ref: np.ndarray) -> np.ndarray:
 
 def _split(N: int, pieces: int) -> list[tuple[int, int]]:
     bounds = np.linspace(0, N, pieces + 1).round().astype(int)
-    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    return [(int(a), int(b)) for a, b in itertools.pairwise(bounds) if b > a]
 
 
 def run_batch(
@@ -159,8 +160,8 @@ def run_batch(
     traced = np.asarray(traced, dtype=np.int64)
     slot = np.full(N, -1, dtype=np.int64)
     slot[traced] = np.arange(len(traced))
-    n_trace = int(math.ceil(n_steps / trace_every)) + 1
-    n_band = int(math.ceil(n_steps / band_every)) + 1 if band_every > 0 else 0
+    n_trace = math.ceil(n_steps / trace_every) + 1
+    n_band = math.ceil(n_steps / band_every) + 1 if band_every > 0 else 0
     X = np.empty_like(X0)
     final = np.zeros((N, NCH))
     # not zeroed here (that would touch every page twice): the kernel writes

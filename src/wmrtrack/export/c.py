@@ -226,18 +226,18 @@ def controller_sources(scenario, *, reference=None, controller=None):
         if ALLOW_LIBM and _uses_libm(tr)
         else "Transcendental functions: the portable math, translated."
     )
-    fmt = dict(
-        scenario=_scenario_name(scenario),
-        version=__version__,
-        components=comp_desc,
-        reference=ref_desc,
-        math_note=math_note,
-        ref_width=REF_WIDTH,
-        z_width=len(Z_FIELDS),
-        out_width=len(OUT_FIELDS),
-        dt=c_float(ctl.dt),
-        period=c_float(ctl.period),
-    )
+    fmt = {
+        "scenario": _scenario_name(scenario),
+        "version": __version__,
+        "components": comp_desc,
+        "reference": ref_desc,
+        "math_note": math_note,
+        "ref_width": REF_WIDTH,
+        "z_width": len(Z_FIELDS),
+        "out_width": len(OUT_FIELDS),
+        "dt": c_float(ctl.dt),
+        "period": c_float(ctl.period),
+    }
     out_macros = "\n".join(f"#define WMR_OUT_{n.upper()} {k}" for k, n in enumerate(OUT_FIELDS))
     z_macros = "\n".join(f"#define WMR_Z_{n.upper()} {k}" for k, n in enumerate(Z_FIELDS))
     header = templates.HEADER.format(out_macros=out_macros, z_macros=z_macros, **fmt)
@@ -296,7 +296,7 @@ def vectors(scenario, n: int = N_VECTORS, controller=None) -> np.ndarray:
     result = simulate(scenario)
     data = result.data
     sim = scenario.simulation
-    hold = max(1, int(round((sim.control_period or sim.dt) / sim.dt)))
+    hold = max(1, round((sim.control_period or sim.dt) / sim.dt))
     rec = getattr(sim, "record_every", 1) or 1
     step = max(1, hold // rec) if hold % rec == 0 else None
     if step is None:

@@ -51,7 +51,7 @@ class ExportError(Exception):
     """A component, reference or scenario the C export cannot take (one line)."""
 
 
-F, I, B = "double", "int64_t", "int"
+F, I, B = "double", "int64_t", "int"  # noqa: E741  (the C types, one letter each)
 
 
 class Arr(tuple):
@@ -112,51 +112,49 @@ def c_int(n: int) -> str:
     return f"INT64_C({n})" if n >= 0 else f"(INT64_C({n + 1}) - 1)"
 
 
-_C_KEYWORDS = set(
-    [
-        "auto",
-        "break",
-        "case",
-        "char",
-        "const",
-        "continue",
-        "default",
-        "do",
-        "double",
-        "else",
-        "enum",
-        "extern",
-        "float",
-        "for",
-        "goto",
-        "if",
-        "inline",
-        "int",
-        "long",
-        "register",
-        "restrict",
-        "return",
-        "short",
-        "signed",
-        "sizeof",
-        "static",
-        "struct",
-        "switch",
-        "typedef",
-        "union",
-        "unsigned",
-        "void",
-        "volatile",
-        "while",
-        "_Bool",
-        "_Complex",
-        "_Imaginary",
-        "main",
-        "errno",
-        "NAN",
-        "INFINITY",
-    ]
-)
+_C_KEYWORDS = {
+    "auto",
+    "break",
+    "case",
+    "char",
+    "const",
+    "continue",
+    "default",
+    "do",
+    "double",
+    "else",
+    "enum",
+    "extern",
+    "float",
+    "for",
+    "goto",
+    "if",
+    "inline",
+    "int",
+    "long",
+    "register",
+    "restrict",
+    "return",
+    "short",
+    "signed",
+    "sizeof",
+    "static",
+    "struct",
+    "switch",
+    "typedef",
+    "union",
+    "unsigned",
+    "void",
+    "volatile",
+    "while",
+    "_Bool",
+    "_Complex",
+    "_Imaginary",
+    "main",
+    "errno",
+    "NAN",
+    "INFINITY",
+}
 
 # math functions that are correctly rounded or exact in IEEE-754 / C99 (same bits everywhere)
 _EXACT_MATH = {
@@ -439,10 +437,7 @@ class Translator:
             if st.orelse:
                 raise self._err(ctx, st, "while ... else")
         elif isinstance(st, ast.Return):
-            if st.value is None:
-                t = None
-            else:
-                t = self._type(ctx, st.value)
+            t = None if st.value is None else self._type(ctx, st.value)
             try:
                 ret = unify(ret, t)
             except TypeError:
@@ -611,7 +606,7 @@ class Translator:
                 self._assign(ctx, e, Value(c, t), st)
         elif isinstance(tgt, ast.Subscript):
             ref = self._subscript(ctx, tgt, store=True)
-            if isinstance(value.type, Tup) or isinstance(value.type, Arr):
+            if isinstance(value.type, (Tup, Arr)):
                 raise self._err(ctx, st, "a tuple or an array stored in an array element")
             self._emit(ctx, f"{ref.code} = {_cast(value.code, value.type, F)};")
         else:
@@ -825,10 +820,9 @@ class Translator:
             e = _const_int_value(b)
             if b.type in (I, B) and e is not None and abs(e) <= 64:
                 return self._powi(ctx, a, e, node)
-            if b.type in (I, B):
-                if a.type == F:
-                    self.helpers.add("powi")
-                    return Value(f"wmr__powi({a.code}, {b.code})", F)
+            if b.type in (I, B) and a.type == F:
+                self.helpers.add("powi")
+                return Value(f"wmr__powi({a.code}, {b.code})", F)
             raise self._err(ctx, node, "** with a float or a non-constant exponent (use pmath.pow)")
         if isinstance(op, ast.Mod) and t == F:  # Python's (and numba's) float modulo, exact
             self.helpers.add("fmod")
@@ -857,9 +851,8 @@ class Translator:
 
     def _powi(self, ctx, a, e, node):
         # numba's static_power_impl: res = 1; while e: if e & 1: res *= val; e >>= 1; val *= val
-        if a.type != F:
-            if e < 0:
-                raise self._err(ctx, node, "an integer to a negative power")
+        if a.type != F and e < 0:
+            raise self._err(ctx, node, "an integer to a negative power")
         invert = e < 0
         e = abs(e)
         base = a.code
@@ -956,7 +949,7 @@ class Translator:
             raise self._err(ctx, node, "a slice with float bounds")
         stride = " * ".join(base.shape[1:]) if base.type.ndim > 1 else None
         off = f"({lo.code}) * {stride}" if stride else lo.code
-        shape = [f"(({hi.code}) - ({lo.code}))"] + list(base.shape[1:])
+        shape = [f"(({hi.code}) - ({lo.code}))", *list(base.shape[1:])]
         return Value(f"({base.code} + {off})", base.type, shape)
 
     def _static_index(self, ctx, node):
@@ -1167,7 +1160,7 @@ def _wrap(head, items, sep, end, width=100):
     """C lines of ``head`` + items joined by ``sep``, wrapped, each ended by ``end``."""
     lines, cur = [], []
     for it in items:
-        if cur and len("    " + head + sep.join(cur + [it]) + end) > width:
+        if cur and len("    " + head + sep.join([*cur, it]) + end) > width:
             lines.append("    " + head + sep.join(cur) + end)
             cur = []
         cur.append(it)

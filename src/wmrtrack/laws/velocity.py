@@ -18,7 +18,7 @@ New laws subclass :class:`VelocityLaw` and register with :func:`register`.
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Literal, Union
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -106,7 +106,7 @@ def _ismc(ref, vc, wc, vc_dot, wc_dot, v, w, z1, z2, P, i):
     return u1, u2, s1, s2, ve, we
 
 
-Gain = Union[float, Literal["rule"]]
+Gain = float | Literal["rule"]
 
 
 @register

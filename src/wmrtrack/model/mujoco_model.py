@@ -218,7 +218,7 @@ def effective_robot(spec):
     from wmrtrack.model.robot import Robot
 
     model, handles = load_model(spec, 0.001)
-    M, I, r, L, J = geometry(model, handles)
+    M, I, r, L, J = geometry(model, handles)  # noqa: E741  (I: the body's inertia, as in Eq 3)
     return Robot(
         mass=M + 2.0 * J / (r * r), inertia=I + 2.0 * J * L * L / (r * r), wheel_radius=r, half_axle=L
     )

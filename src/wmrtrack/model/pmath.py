@@ -380,10 +380,10 @@ def _ktan(x, y, odd):
     if odd == 0:
         return w
     # -1/(x + r) accurately: w0, a0 the high halves of w and -1/w
-    w0, wl = _split(w)
+    w0, _wl = _split(w)
     v = r - (w0 - x)  # w0 + v = r + x
     a = -1.0 / w
-    a0, al = _split(a)
+    a0, _al = _split(a)
     return a0 + a * (1.0 + a0 * w0 + a0 * v)
 
 
@@ -535,7 +535,7 @@ def atan2(y, x):
         if q < TWO66 and q > TWOM66:
             if ax < TWOM500 or ax > TWO500 or ay < TWOM500 or ay > TWO500:
                 # bring both near 1 by the same power of 2 (exact: q >= 2**-66)
-                m, e = math.frexp(max(ax, ay))
+                _m, e = math.frexp(max(ax, ay))
                 ax = math.ldexp(ax, -e)
                 ay = math.ldexp(ay, -e)
             # remainder ay - q*ax exactly (Dekker product, no FMA), d = that / ax
@@ -912,7 +912,7 @@ def asin(x):
     if ax >= ASIN_NEAR1:
         t = PIO2_HI - (2.0 * (s + s * r) - PIO2_LO)
     else:
-        w, wl = _split(s)  # w*w exact
+        w, _wl = _split(s)  # w*w exact
         c = (t - w * w) / (s + w)
         p = 2.0 * s * r - (PIO2_LO - 2.0 * c)
         q = PIO4_HI - 2.0 * w
@@ -946,7 +946,7 @@ def acos(x):
         return PI - 2.0 * (s + w)
     z = (1.0 - x) * 0.5
     s = math.sqrt(z)
-    df, dl = _split(s)
+    df, _dl = _split(s)
     c = (z - df * df) / (s + df)
     r = _asin_r(z)
     w = r * s + c
@@ -1224,7 +1224,7 @@ def _erf_mid_dd(ax):
     # P = PA0 + s*(PA1 + s*p2)
     p2 = PA2 + s * (PA3 + s * (PA4 + s * (PA5 + s * PA6)))
     m = s * p2  # m + me = s*p2
-    mh, ml = _split(m)
+    _mh, _ml = _split(m)
     p2h, p2l = _split(p2)
     me = (((sh * p2h - m) + sh * p2l) + sl * p2h) + sl * p2l
     a = PA1 + m  # a + al = PA1 + s*p2
@@ -1642,7 +1642,7 @@ def pow(x, y):
         th, tl = _split(t)
         u = IVLN2_H * th  # exact (24 x 26 bits)
         v = (IVLN2_H * tl + t * IVLN2_L) - w * IVLN2
-        t1, t1l = _split(u + v)
+        t1, _t1l = _split(u + v)
         t2 = v - (t1 - u)
     else:
         m, n = math.frexp(ax)  # ax = m * 2**n, 0.5 <= m < 1
@@ -1666,8 +1666,8 @@ def pow(x, y):
         u = axn - bp
         v = 1.0 / (axn + bp)
         ss = u * v
-        s_h, sl0 = _split(ss)
-        t_h, tl0 = _split(axn + bp)
+        s_h, _sl0 = _split(ss)
+        t_h, _tl0 = _split(axn + bp)
         t_l = axn - (t_h - bp)
         s_l = v * ((u - s_h * t_h) - s_h * t_l)
         # log(axn)
@@ -1675,19 +1675,19 @@ def pow(x, y):
         r = s2 * s2 * (L1 + s2 * (L2 + s2 * (L3 + s2 * (L4 + s2 * (L5 + s2 * L6)))))
         r = r + s_l * (s_h + ss)
         s2 = s_h * s_h
-        t_h, tl0 = _split(3.0 + s2 + r)
+        t_h, _tl0 = _split(3.0 + s2 + r)
         t_l = r - ((t_h - 3.0) - s2)
         # u + v = ss * (1 + ...)
         u = s_h * t_h
         v = s_l * t_h + t_l * ss
         # 2/(3 log2) * (ss + ...)
-        p_h, pl0 = _split(u + v)
+        p_h, _pl0 = _split(u + v)
         p_l = v - (p_h - u)
         z_h = CP_H * p_h
         z_l = CP_L * p_h + p_l * CP + dp_l
         # log2(ax) = n + dp_h + z_h + z_l = t1 + t2
         t = float(n)
-        t1, t1l = _split(((z_h + z_l) + dp_h) + t)
+        t1, _t1l = _split(((z_h + z_l) + dp_h) + t)
         t2 = z_l - (((t1 - t) - dp_h) - z_h)
     # (y1 + y2) * (t1 + t2)
     y1, y2 = _split(y)
@@ -1704,7 +1704,7 @@ def pow(x, y):
     tn = (z + TOINT) - TOINT
     n = int(tn)
     p_h = p_h - tn
-    t, tl0 = _split(p_l + p_h)
+    t, _tl0 = _split(p_l + p_h)
     u = t * POW_LG2_H
     v = (p_l - (t - p_h)) * POW_LG2 + t * POW_LG2_L
     z = u + v

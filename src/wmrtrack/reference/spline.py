@@ -116,7 +116,7 @@ def interpolate_open(x: np.ndarray, P: np.ndarray, k: int = 5) -> tuple[np.ndarr
     A = np.zeros((n, n))
     B = np.zeros((n, 2))
     row = 0
-    for end, site in ((0, x[0]), (1, x[-1])):
+    for site in (x[0], x[-1]):
         m = _span(knots, k, n, site)
         d = _basis_derivatives(knots, k, m, site, 3)
         for q in (2, 3):

@@ -34,7 +34,7 @@ def frame_plan(t_final: float, fps: float = 20.0, max_frames: int = 150) -> tupl
         decade = 10.0 ** math.floor(math.log10(need))
         speedup = next((k * decade for k in NICE_SPEEDUPS if k * decade >= need * (1 - 1e-12)), 10 * decade)
     step = speedup / fps
-    times = np.arange(int(math.floor(t_final / step + 1e-9)) + 1) * step
+    times = np.arange(math.floor(t_final / step + 1e-9) + 1) * step
     if t_final - times[-1] > 1e-9 * max(1.0, t_final):
         times = np.append(times, t_final)
     return times, speedup
@@ -43,7 +43,7 @@ def frame_plan(t_final: float, fps: float = 20.0, max_frames: int = 150) -> tupl
 def _ghost_style():
     from wmrtrack.report.plots import ROBOT_STYLE
 
-    grey = dict(fc="0.75", ec="0.45", lw=0.8)
+    grey = {"fc": "0.75", "ec": "0.45", "lw": 0.8}
     return {
         name: ({**grey, "fc": "0.5", "ec": "none"} if name == "heading" else grey) for name in ROBOT_STYLE
     }
@@ -110,7 +110,7 @@ def animate(
         va="top",
         fontsize=9,
         family="monospace",
-        bbox=dict(fc="white", ec="0.7", alpha=0.85),
+        bbox={"fc": "white", "ec": "0.7", "alpha": 0.85},
     )
     ax.legend(loc="lower right", fontsize=7, framealpha=0.85)
     moving = [trail, link, *ghost, point, *robot, clock]
@@ -146,7 +146,7 @@ def animate(
         if progress is not None:
             progress(n + 1, len(idx))
     plt.close(fig)
-    durations = [int(round(1000 / fps))] * len(frames)
+    durations = [round(1000 / fps)] * len(frames)
     durations[-1] = END_HOLD_MS
     tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
     try:  # an earlier file is replaced whole

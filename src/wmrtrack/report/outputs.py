@@ -58,8 +58,8 @@ def _protected(target: Path, protect) -> str | None:
         return "it is the home or root folder"
     if (t / ".git").exists():
         return "it holds a git repository"
-    for p in protect:
-        p = Path(p).resolve()
+    for given in protect:
+        p = Path(given).resolve()
         if p == t or t in p.parents:
             return f"it contains {p.name}, an input of this run"
     return None

@@ -17,8 +17,8 @@ import numpy as np
 
 from wmrtrack.report.envelope import Envelopes, envelope  # noqa: F401  (envelope: re-exported)
 
-ROBOT = dict(color="tab:blue", lw=1.6, label="robot")
-REF = dict(color="k", lw=1.0, ls="--", label="reference")
+ROBOT = {"color": "tab:blue", "lw": 1.6, "label": "robot"}
+REF = {"color": "k", "lw": 1.0, "ls": "--", "label": "reference"}
 
 DPI = 110
 """Resolution of the PNG figures [dots per inch]."""
@@ -120,10 +120,10 @@ def robot_polygons(size: float) -> dict[str, np.ndarray]:
 
 
 ROBOT_STYLE = {
-    "body": dict(fc="#9ecae1", ec="#08519c", lw=0.9),
-    "wheel_left": dict(fc="#252525", ec="#252525", lw=0.5),
-    "wheel_right": dict(fc="#252525", ec="#252525", lw=0.5),
-    "heading": dict(fc="#08519c", ec="none"),
+    "body": {"fc": "#9ecae1", "ec": "#08519c", "lw": 0.9},
+    "wheel_left": {"fc": "#252525", "ec": "#252525", "lw": 0.5},
+    "wheel_right": {"fc": "#252525", "ec": "#252525", "lw": 0.5},
+    "heading": {"fc": "#08519c", "ec": "none"},
 }
 
 
@@ -223,7 +223,7 @@ def path_figure(result, env: Envelopes | None = None):
                 fontsize=8,
                 color="0.2",
                 zorder=7,
-                bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75),
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75},
             )
     ax.plot(
         r["x"][0], r["y"][0], "o", mfc="none", mec="tab:green", mew=2, ms=16, zorder=6, label="robot start"

@@ -88,7 +88,7 @@ def make_node(controller, **defaults):
     class ControllerNode(Node):
         def __init__(self):
             super().__init__(CONTROLLER_NODE)
-            for name, (value, meaning) in PARAMETERS.items():
+            for name, (value, _meaning) in PARAMETERS.items():
                 self.declare_parameter(name, defaults.get(name, value))
             p = {name: self.get_parameter(name).value for name in PARAMETERS}
             if p["mode"] not in ("effort", "velocity"):

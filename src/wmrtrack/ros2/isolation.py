@@ -163,8 +163,8 @@ class LoopbackNamespace:
 
     def run(self, argv, env=None, **kwargs) -> subprocess.CompletedProcess:
         """Run ``argv`` in the namespace to its end."""
-        kwargs.setdefault("check", False)
-        return subprocess.run(self.command(argv), env=self.env(env), **kwargs)
+        check = kwargs.pop("check", False)
+        return subprocess.run(self.command(argv), env=self.env(env), check=check, **kwargs)
 
     def close(self) -> None:
         """End the holder; the namespace goes when its last process does."""

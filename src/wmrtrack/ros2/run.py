@@ -14,6 +14,7 @@ half-written is left.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -47,10 +48,8 @@ def node_argv(kind: str, scenario, *options) -> list[str]:
 def _stop(procs, grace: float) -> None:
     for p in procs:
         if p.poll() is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 p.send_signal(signal.SIGINT)
-            except ProcessLookupError:
-                pass
     deadline = time.monotonic() + grace
     for p in procs:
         left = max(0.0, deadline - time.monotonic())

@@ -137,7 +137,7 @@ def make_node(plant, **defaults):
     class SimNode(Node):
         def __init__(self):
             super().__init__(SIM_NODE)
-            for name, (value, meaning) in PARAMETERS.items():
+            for name, (value, _meaning) in PARAMETERS.items():
                 self.declare_parameter(name, defaults.get(name, value))
             p = {name: self.get_parameter(name).value for name in PARAMETERS}
             if p["mode"] not in ("effort", "velocity"):

@@ -44,7 +44,8 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
                     ("initial", "theta"),
                     (
                         f"[initial] theta = {state0[2]:g}: the steering law "
-                        f"{json.dumps(getattr(scenario.steering, 'type', ''))} is singular at the initial pose"
+                        f"{json.dumps(getattr(scenario.steering, 'type', ''))} "
+                        "is singular at the initial pose"
                     ),
                 )
             )

@@ -70,10 +70,10 @@ class Scenario:
 
     robot: Robot = field(default_factory=Robot)
     plant: PlantSpec = field(default_factory=PlantSpec)
-    reference: ReferenceSpec = field(default_factory=lambda: REFERENCES["graph"]())
+    reference: ReferenceSpec = field(default_factory=lambda: REFERENCES["graph"]())  # noqa: PLW0108  (looked up when made)
     initial: Initial = field(default_factory=Initial)
-    steering: SteeringLaw = field(default_factory=lambda: STEERING_LAWS["ailon"]())
-    velocity: VelocityLaw = field(default_factory=lambda: VELOCITY_LAWS["ismc"]())
+    steering: SteeringLaw = field(default_factory=lambda: STEERING_LAWS["ailon"]())  # noqa: PLW0108
+    velocity: VelocityLaw = field(default_factory=lambda: VELOCITY_LAWS["ismc"]())  # noqa: PLW0108
     simulation: Simulation = field(default_factory=Simulation)
     actuator: ActuatorSpec | None = None
     friction: FrictionSpec | None = None

@@ -73,7 +73,7 @@ def _strip(ann):
             ann = get_args(ann)[0]
         elif origin in (Union, types.UnionType) and type(None) in get_args(ann):
             members = [a for a in get_args(ann) if a is not type(None)]
-            ann = members[0] if len(members) == 1 else Union[tuple(members)]
+            ann = members[0] if len(members) == 1 else Union[tuple(members)]  # noqa: UP007  (a union of a list)
         else:
             return ann
 
@@ -394,7 +394,7 @@ def _pad(code: str, comment: str, width: int = 26, line: int = 100) -> str:
     text = f"{code:<{width}} # {comment}"
     if len(text) <= line:
         return text
-    return "\n".join(_wrap_comment(comment, line) + [code])
+    return "\n".join([*_wrap_comment(comment, line), code])
 
 
 def _wrap_comment(comment: str, line: int = 100) -> list[str]:

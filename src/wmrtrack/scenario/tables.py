@@ -137,9 +137,9 @@ class Simulation(Config):
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.t_final / self.dt))
+        return round(self.t_final / self.dt)
 
     @property
     def hold(self) -> int:
         """Control period in steps (0 = continuous)."""
-        return 0 if self.control_period is None else int(round(self.control_period / self.dt))
+        return 0 if self.control_period is None else round(self.control_period / self.dt)

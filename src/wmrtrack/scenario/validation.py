@@ -140,8 +140,8 @@ def _members(ann):
 
 def _match_member(ann, tag):
     """The member of union ``ann`` that pydantic's loc part ``tag`` names."""
-    for m in _members(ann):
-        m = _strip(m)
+    for member in _members(ann):
+        m = _strip(member)
         if _is_model(m):
             if tag == m.__name__:
                 return m
@@ -369,9 +369,9 @@ def model_problems(
         for keys, rules in merged.items():
             value = _value_at(data, keys)
             alts = []
-            for r in rules:
-                r = re.sub(r", not (an? \w+)$", "", r)
-                r = r[len("must be ") :] if r.startswith("must be ") else r
+            for given in rules:
+                r = re.sub(r", not (an? \w+)$", "", given)
+                r = r.removeprefix("must be ")
                 if r not in alts:
                     alts.append(r)
             rule = "must be " + " or ".join(alts)

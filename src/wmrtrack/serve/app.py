@@ -14,8 +14,9 @@ A POST body is ``{"id": n, "tab": "...", "reference": name, "tables": {...}}``.
 The latest request of a tab wins: a request that waited for the engine while a newer
 one of the same tab and kind arrived is answered 204 (no content, header
 ``X-Superseded``) without being run, so nothing queues up behind a stale one.
-Answers carry ``X-Run-Id`` and ``X-Tab`` so the page drops any that is not its latest.  A bad value is a 400 whose JSON ``error`` is the
-one line ``wmrtrack check`` prints for it.
+Answers carry ``X-Run-Id`` and ``X-Tab`` so the page drops any that is not its
+latest.  A bad value is a 400 whose JSON ``error`` is the one line ``wmrtrack
+check`` prints for it.
 """
 
 from __future__ import annotations

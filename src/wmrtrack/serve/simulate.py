@@ -13,6 +13,7 @@ order and lengths the header lists.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import struct
@@ -289,7 +290,7 @@ class Session:
             pct = (
                 np.nanpercentile(res.band[ok], BAND_PERCENTILES, axis=0)
                 if ok.any()
-                else np.full((len(BAND_PERCENTILES),) + res.band.shape[1:], np.nan)
+                else np.full((len(BAND_PERCENTILES), *res.band.shape[1:]), np.nan)
             )
         arrays = [res.t_band] + [pct[k, :, c] for c in range(len(BAND)) for k in range(len(pct))]
         header = {
@@ -325,11 +326,10 @@ class Session:
         try:
             for k, pair in enumerate(self.laws):
                 self.warming = "+".join(pair)
-                with np.errstate(all="ignore"):
-                    try:
-                        simulate(self._short(pair))
-                    except ScenarioError:  # e.g. rule gains not computable for this pair's defaults
-                        pass  # its kernel compiles on the first run that can be built
+                # ScenarioError: e.g. rule gains not computable for this pair's defaults;
+                # its kernel compiles on the first run that can be built
+                with np.errstate(all="ignore"), contextlib.suppress(ScenarioError):
+                    simulate(self._short(pair))
                 self.warmed = k + 1
                 if report:
                     report(k + 1, len(self.laws), pair)

@@ -85,7 +85,9 @@ class CompareSpec:
         )
 
     def to_dict(self) -> dict:
-        dump = lambda m: {k: v for k, v in m.model_dump(mode="json").items() if v is not None}
+        def dump(m):
+            return {k: v for k, v in m.model_dump(mode="json").items() if v is not None}
+
         out: dict[str, Any] = {k: dump(getattr(self, k)) for k in _SHARED}
         for k in _REGISTRIES:
             out[k] = {label: dump(m) for label, m in getattr(self, k).items()}
@@ -312,7 +314,7 @@ _DEFAULT_DATA: dict | None = None
 
 
 def _default_data() -> dict:
-    global _DEFAULT_DATA
+    global _DEFAULT_DATA  # noqa: PLW0603  (read once, on first use)
     if _DEFAULT_DATA is None:
         _DEFAULT_DATA = tomllib.loads(DEFAULT_SPEC.read_text(encoding="utf-8"))
     return _DEFAULT_DATA

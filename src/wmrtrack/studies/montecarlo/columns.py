@@ -8,7 +8,8 @@ PERCENTILES = (5, 50, 95, 99)
 FINAL_COLUMNS = ("e1", "e2", "e3", "v_e", "omega_e")
 """Errors at t_final [m, m, rad, m/s, rad/s]."""
 
-METRIC_COLUMNS = FINAL_COLUMNS + (
+METRIC_COLUMNS = (
+    *FINAL_COLUMNS,
     "rms_pos_after",
     "max_pos_after",
     "settling_time",

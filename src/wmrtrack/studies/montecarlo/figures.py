@@ -81,7 +81,7 @@ def _figures(result, folder: Path) -> list[Path]:
     out.append(save(fig, "bands.png"))
 
     # distributions of the final errors (and of the RMS error after settling)
-    names = FINAL_COLUMNS + ("rms_pos_after",)
+    names = (*FINAL_COLUMNS, "rms_pos_after")
     fig, axes = plt.subplots(2, 3, figsize=(11, 6))
     for ax, name in zip(axes.ravel(), names):
         x = result.results[name][ok]

@@ -179,7 +179,7 @@ def run_samples(
             band_every=band_every,
             threads=threads,
             pieces=pieces or max(threads, 8),
-            progress=(lambda d, _: progress(offset + d, n)) if progress else None,
+            progress=(lambda d, _, offset=offset: progress(offset + d, n)) if progress else None,
         )
         engine += time.perf_counter() - t0
         done += len(idx)

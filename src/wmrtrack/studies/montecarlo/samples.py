@@ -45,8 +45,8 @@ def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
         base = _base_data(scenario, table)
         lo, hi = dist.support()
         tries = [dist.center()] + [v for v in ((dist.choice or []) + [lo, hi]) if math.isfinite(v)]
-        for value in dict.fromkeys(tries):
-            value = int(value) if numeric_kind(model, key) == "int" else float(value)
+        for tried in dict.fromkeys(tries):
+            value = int(tried) if numeric_kind(model, key) == "int" else float(tried)
             _, errs = model_problems(table, model, {**base, key: value})
             if errs:
                 problems.append(

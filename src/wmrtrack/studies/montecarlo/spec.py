@@ -78,7 +78,10 @@ def _path_problem(path: str, dist: Distribution) -> str | None:
             f"numeric keys: {', '.join(numeric)}"
         )
     if kind == "int" and (dist.choice is None or any(c != int(c) for c in dist.choice)):
-        return f"vary key {shown}: [{table}] {key} is a whole number; vary it with choice = [...] of whole numbers"
+        return (
+            f"vary key {shown}: [{table}] {key} is a whole number; "
+            "vary it with choice = [...] of whole numbers"
+        )
     return None
 
 

@@ -72,8 +72,8 @@ def sweep_figure(result, path) -> Path:
         Y = y.reshape(shape)
         F = failed.reshape(shape)
         if len(keys) > 3:  # the median over the keys beyond the third
-            Y = np.nanmedian(Y.reshape(shape[:3] + (-1,)), axis=3)
-            F = F.reshape(shape[:3] + (-1,)).sum(axis=3)
+            Y = np.nanmedian(Y.reshape((*shape[:3], -1)), axis=3)
+            F = F.reshape((*shape[:3], -1)).sum(axis=3)
         if len(keys) == 2:
             Y, F = Y[:, :, None], F[:, :, None]
         panels = min(Y.shape[2], MAX_PANELS)

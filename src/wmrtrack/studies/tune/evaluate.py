@@ -79,7 +79,8 @@ class Evaluator:
         """(values, streams) of ``most`` corners of the uncertainty box (all of them if
         there are fewer, else a subset drawn with ``seed``): each varied key at the
         low or the high end of its support (mean -/+ 3 std for an untruncated
-        normal), or ``corner_scale`` of the way there from the support's centre.  Their streams start at :data:`CORNER_STREAM`."""
+        normal), or ``corner_scale`` of the way there from the support's centre.
+        Their streams start at :data:`CORNER_STREAM`."""
         ends = []
         for dist in self.mc.vary.values():
             lo, hi = dist.support()

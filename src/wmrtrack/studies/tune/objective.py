@@ -111,9 +111,9 @@ def evaluate(
     violation = 0.0
     if spec.failures is not None:
         violation += max(0.0, out["failures"] - spec.failures) + out["corner_failures"]
-    for key, (stat, bound) in spec.bounds(search=search).items():
+    for key, (stat, given) in spec.bounds(search=search).items():
         metric = key.split(".")[1].split(" ")[0]
-        bound = tightened(bound, margin)
+        bound = tightened(given, margin)
         m, okk = (metrics, ok) if stat in ("max", "min") else (m_d, ok_d)
         if bound.max is not None:
             value = statistic(per_sample(m, okk, metric, math.inf), stat)

@@ -241,7 +241,7 @@ def tune(
     elif leaders:
         best_row = leaders[0]
     else:
-        best_row = {k: v for k, v in zip(keys, start_x)}
+        best_row = dict(zip(keys, start_x))
     best = {k: float(best_row[k]) for k in keys}
     best_x = np.array([best[k] for k in keys])
     tuned = ev.candidate(best_x)
@@ -319,11 +319,11 @@ def confirm(ev: Evaluator, X: np.ndarray, drawn: tuple, corners, chunk_runs: int
         pos += take
         first = False
         still = []
-        for c, r in zip(alive, res):
-            if r["score"] >= 2 * 1e3:  # refused values: nothing ran
-                result[c] = {**r, "samples_run": 0}
+        for c, batch in zip(alive, res):
+            if batch["score"] >= 2 * 1e3:  # refused values: nothing ran
+                result[c] = {**batch, "samples_run": 0}
                 continue
-            parts[c].append((r["metrics"], r["status"], r["corner"]))
+            parts[c].append((batch["metrics"], batch["status"], batch["corner"]))
             joined = _joined(parts[c])
             r = evaluate(spec, joined["metrics"], joined["ok"], joined["corner"])
             r.update(joined)

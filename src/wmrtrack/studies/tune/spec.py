@@ -295,9 +295,8 @@ class TuneSpec(Config):
         out = {k: (k.split(".")[0], c) for k, c in self.constraints.items() if k != "failures"}
         if search:
             for k, c in self.margins.items():
-                if k in out:
-                    k = k + " (margin)"
-                out[k] = (k.split(".")[0], c)
+                name = k + " (margin)" if k in out else k
+                out[name] = (name.split(".")[0], c)
         return out
 
     @property
