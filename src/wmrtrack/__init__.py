@@ -16,6 +16,7 @@ fast and ``wmrtrack --help`` needs none of them.
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.2.0"
 
@@ -45,6 +46,23 @@ _LAZY = {
 }
 """Public name -> the module that defines it, imported on first access."""
 
+if TYPE_CHECKING:  # what _LAZY imports on first access, for type checkers
+    from wmrtrack.engine.result import Result
+    from wmrtrack.export import export_c
+    from wmrtrack.interop.control import to_nlsys
+    from wmrtrack.laws.steering import Ailon
+    from wmrtrack.laws.velocity import CTC, ISMC
+    from wmrtrack.model.robot import Robot
+    from wmrtrack.reference.curves import GraphReference, ParametricReference, Reference
+    from wmrtrack.report.saved import load_result
+    from wmrtrack.runtime.controller import Controller
+    from wmrtrack.scenario.scenario import Scenario, load_scenario, parse_scenario
+    from wmrtrack.serve.api import serve
+    from wmrtrack.studies.montecarlo import monte_carlo
+    from wmrtrack.studies.single import simulate
+    from wmrtrack.studies.sweep import sweep
+    from wmrtrack.studies.tune import tune
+
 __all__ = [
     "CTC",
     "ISMC",
@@ -72,7 +90,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'wmrtrack' has no attribute {name!r}")
@@ -81,5 +99,5 @@ def __getattr__(name: str):
     return value
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))

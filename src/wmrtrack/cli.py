@@ -49,7 +49,8 @@ class _Commands(click.Group):
     def list_commands(self, ctx):
         return sorted(set(super().list_commands(ctx)) | set(COMMANDS))
 
-    def get_command(self, ctx, name):
+    def get_command(self, ctx, cmd_name):
+        name = cmd_name
         if name in COMMANDS and name not in self.commands:
             import importlib
 
@@ -511,7 +512,7 @@ def cache_clear():
     click.echo(f"cache: removed {files} files ({size} bytes) from {kcache.kernel_cache_dir()}")
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``wmrtrack`` script."""
     try:
         cli.main(args=argv, prog_name="wmrtrack", standalone_mode=False)

@@ -11,6 +11,8 @@ import functools
 import signal
 import sys
 import traceback
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, NoReturn
 
 import click
 
@@ -47,13 +49,13 @@ def _on_sigterm(signum, frame):
     raise _Terminated()
 
 
-def _fail(lines, code):
+def _fail(lines: Iterable[str], code: int) -> NoReturn:
     for line in lines:
         click.echo(f"error: {line}", err=True)
     sys.exit(code)
 
 
-def load_plugins(given=()) -> None:
+def load_plugins(given: Sequence[str] = ()) -> None:
     """Import the plugins of ``$WMRTRACK_PLUGINS`` and of ``--plugin`` (:mod:`wmrtrack.plugins`);
     those of ``--plugin`` are added to ``$WMRTRACK_PLUGINS`` of this process, so that
     the commands it starts (the nodes of ``wmrtrack ros2 run``) load them too."""
@@ -74,7 +76,7 @@ def load_plugins(given=()) -> None:
     os.environ[ENV] = os.pathsep.join(listed)
 
 
-def guarded(fn):
+def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Run a command, turning known errors into one line and an exit code; every
     guarded command takes ``--plugin PATH_OR_MODULE`` (repeatable)."""
 
@@ -108,7 +110,7 @@ def guarded(fn):
                     EXIT_FAILED,
                 )
             _fail(
-                [f"this needs the {err.name.split('.')[0]} package: pip install 'wmrtrack[{extra}]'"],
+                [f"this needs the {(err.name or '').split('.')[0]} package: pip install 'wmrtrack[{extra}]'"],
                 EXIT_BAD_INPUT,
             )
         except OSError as err:  # a file that cannot be read or written
@@ -136,7 +138,7 @@ def guarded(fn):
     )(wrapper)
 
 
-def executor_options(fn):
+def executor_options(fn: Callable[..., Any]) -> Callable[..., Any]:
     """The executor options of every study command: --threads, --workers,
     --dask-local, --scheduler (at most one; see :mod:`wmrtrack.execute`)."""
     opts = [

@@ -13,7 +13,9 @@ that cannot finish raises (or reports) :class:`SimulationError`, exit code 1.
 ...         print(line)          # e.g. "demo.toml:4: [robot] mass = -9: must be > 0"
 """
 
+from collections.abc import Iterable
 from dataclasses import dataclass
+from os import PathLike
 
 
 @dataclass(frozen=True)
@@ -22,7 +24,7 @@ class Problem:
     (``()`` when it concerns the input as a whole), ``text`` the line that
     names it, without a file or line number."""
 
-    loc: tuple
+    loc: tuple[str | int, ...]
     text: str
 
 
@@ -41,13 +43,17 @@ class ScenarioError(ValueError):
     location.
     """
 
-    def __init__(self, problems, source: str | None = None, lines=None):
-        self.issues = [p if isinstance(p, Problem) else Problem((), str(p)) for p in problems]
-        self.problems = [str(x) for x in lines] if lines is not None else [p.text for p in self.issues]
-        self.source = source
+    def __init__(
+        self, problems: Iterable[Problem | str], source: str | None = None, lines: Iterable[str] | None = None
+    ):
+        self.issues: list[Problem] = [p if isinstance(p, Problem) else Problem((), str(p)) for p in problems]
+        self.problems: list[str] = (
+            [str(x) for x in lines] if lines is not None else [p.text for p in self.issues]
+        )
+        self.source: str | None = source
         super().__init__("\n".join(self.problems))
 
-    def with_source(self, source) -> "ScenarioError":
+    def with_source(self, source: str | PathLike[str]) -> "ScenarioError":
         """The same problems, each line prefixed with ``source:`` unless it already names it."""
         source = str(source)
         lines = [p if p.startswith(source + ":") else f"{source}: {p}" for p in self.problems]

@@ -29,6 +29,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Iterator, Sequence
 from functools import partial
+from typing import Any
 
 from wmrtrack.errors import ScenarioError
 
@@ -48,7 +49,7 @@ class ExecutorError(ScenarioError):
     versions differ from this process's (exit code 2, nothing written)."""
 
 
-def _shipped(fn, tasks, threads: int):
+def _shipped(fn, tasks, threads: int) -> tuple[Callable[..., Any], list[tuple]]:
     """The tasks as :func:`wmrtrack.plugins.run_task` calls, the plugins first: the
     arguments pickled here, unpickled on the worker once the plugins are imported.
     Without plugins, the tasks as they are."""
@@ -168,7 +169,7 @@ class Processes(Executor):
                 self.close()
                 raise
             if todo:  # the pool broke: start a new one for what is left
-                self._pool.shutdown(wait=False, cancel_futures=True)
+                pool.shutdown(wait=False, cancel_futures=True)
                 self._pool = None
 
     def close(self):
@@ -224,7 +225,8 @@ class Dask(Executor):
             n_workers=n,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            # None: no dashboard (distributed leaves the keyword unannotated: its default makes it str)
+            dashboard_address=None,  # pyright: ignore[reportArgumentType]  (None: no dashboard)
             silence_logs=logging.ERROR,
         )
         return cls(Client(cluster), cluster, own=True)
@@ -254,16 +256,22 @@ class Dask(Executor):
         return cls(client, own=True)
 
     @property
+    def _client(self):
+        """The ``distributed.Client``; the executor is not closed."""
+        assert self.client is not None, "the executor is closed"
+        return self.client
+
+    @property
     def workers(self) -> int:
-        return max(1, sum(self.client.nthreads().values()))
+        return max(1, sum(self._client.nthreads().values()))
 
     def describe(self) -> str:
-        where = self.client.scheduler.address if self.cluster is None else "LocalCluster"
+        where = self._client.scheduler.address if self.cluster is None else "LocalCluster"
         return f"dask ({where}, {self.workers} worker threads)"
 
     def _check_workers(self) -> None:
         mine = versions()
-        theirs = self.client.run(_worker_versions)
+        theirs = self._client.run(_worker_versions)
         bad = [
             f"{addr} has " + ", ".join(f"{k} {v[k]}" for k in mine if v.get(k) != mine[k])
             for addr, v in sorted(theirs.items())
@@ -283,7 +291,7 @@ class Dask(Executor):
         recorded = records()
         if not recorded or recorded == self._plugins_checked:
             return
-        theirs = self.client.run(_worker_plugins, recorded)
+        theirs = self._client.run(_worker_plugins, recorded)
         bad = [f"{addr}: {problem}" for addr, problem in sorted(theirs.items()) if problem]
         if bad:
             self.close()
@@ -295,7 +303,7 @@ class Dask(Executor):
 
         self._check_plugins()  # plugins loaded since the executor was made
         call, sent = _shipped(fn, tasks, threads=1)
-        futures = self.client.map(call, *zip(*sent), pure=False) if tasks else []
+        futures = self._client.map(call, *zip(*sent), pure=False) if tasks else []
         index = {f.key: i for i, f in enumerate(futures)}
         done = 0
         try:
@@ -308,7 +316,7 @@ class Dask(Executor):
                 if progress:
                     progress(done, len(tasks))
         except BaseException:
-            self.client.cancel(futures)
+            self._client.cancel(futures)
             raise
 
     def close(self):

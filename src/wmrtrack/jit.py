@@ -30,6 +30,8 @@ from __future__ import annotations
 import functools
 import importlib
 import threading
+from collections.abc import Callable
+from typing import Any, overload
 
 __all__ = ["LazyKernel", "njit"]
 
@@ -39,20 +41,20 @@ _LOCK = threading.Lock()
 class LazyKernel:
     """A function compiled by numba on first use (``numba.njit(**options)``)."""
 
-    def __init__(self, target, options: dict, pure: bool = False):
+    def __init__(self, target: Callable | str, options: dict[str, Any], pure: bool = False):
+        self._target: Any = target  # the name, until py_func has imported the function
+        self.__name__: str
         if isinstance(target, str):  # "module:name", imported on first use
-            self._target = target
             self.__module__, _, self.__qualname__ = target.partition(":")
             self.__name__ = self.__qualname__
         else:
             functools.update_wrapper(self, target)
-            self._target = target
-        self.options = dict(options)
-        self.pure = pure
-        self._dispatcher = None
+        self.options: dict[str, Any] = dict(options)
+        self.pure: bool = pure
+        self._dispatcher: Any = None
 
     @property
-    def py_func(self):
+    def py_func(self) -> Callable:
         """The Python function (for a ``"module:name"`` target, that function of
         that module, or the Python function of the dispatcher found there)."""
         if isinstance(self._target, str):
@@ -62,7 +64,7 @@ class LazyKernel:
         return self._target
 
     @property
-    def dispatcher(self):
+    def dispatcher(self) -> Any:
         """The numba dispatcher (numba imported and the dispatcher made on first access)."""
         if self._dispatcher is None:
             with _LOCK:  # one dispatcher, whichever thread asks first
@@ -79,39 +81,47 @@ class LazyKernel:
 
     # what numba reads of a dispatcher it meets as a global, a free variable or an argument
     @property
-    def _numba_type_(self):
+    def _numba_type_(self) -> Any:
         return self.dispatcher._numba_type_
 
     @property
-    def targetoptions(self):
+    def targetoptions(self) -> dict[str, Any]:
         return self.dispatcher.targetoptions
 
-    def __call__(self, *args, **kwargs):
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
         if self.pure and self._dispatcher is None:
             return self.py_func(*args, **kwargs)
         return self.dispatcher(*args, **kwargs)
 
-    def __getattr__(self, name):  # the rest of the dispatcher's interface
+    def __getattr__(self, name: str) -> Any:  # the rest of the dispatcher's interface
         if name.startswith("__") or name in ("options", "pure", "_target", "_dispatcher"):
             raise AttributeError(name)
         return getattr(self.dispatcher, name)
 
-    def __reduce__(self):  # pickled by name, like a function
+    def __reduce__(
+        self,
+    ) -> tuple[Callable[[str, str], Any], tuple[str, str]]:  # pickled by name, like a function
         return _by_name, (self.__module__, self.__qualname__)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         state = "compiled" if self.compiled else "not compiled yet"
         return f"<LazyKernel {self.__module__}.{self.__qualname__} ({state})>"
 
 
-def _by_name(module: str, qualname: str):
-    obj = importlib.import_module(module)
+def _by_name(module: str, qualname: str) -> Any:
+    obj: Any = importlib.import_module(module)
     for part in qualname.split("."):
         obj = getattr(obj, part)
     return obj
 
 
-def njit(fn=None, *, pure: bool = False, **options):
+@overload
+def njit(
+    fn: None = None, *, pure: bool = False, **options: Any
+) -> Callable[[Callable | str], LazyKernel]: ...
+@overload
+def njit(fn: Callable | str, *, pure: bool = False, **options: Any) -> LazyKernel: ...
+def njit(fn: Callable | str | None = None, *, pure: bool = False, **options: Any) -> Any:
     """``numba.njit`` with ``options``, made on first use: ``@njit``,
     ``@njit(cache=True, inline="always")`` or ``njit(**options)(fn)``.
     ``pure``: called from Python before it is compiled, run the Python

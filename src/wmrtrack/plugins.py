@@ -30,8 +30,10 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from wmrtrack.errors import ScenarioError
 
@@ -63,9 +65,13 @@ class Plugin:
     path: str | None = None
     source: str | None = None
 
-    def record(self) -> tuple:
+    def record(self) -> Record:
+        """(given, module, path, source), picklable."""
         return (self.given, self.module, self.path, self.source)
 
+
+Record = tuple[str, str, str | None, str | None]
+"""A plugin as workers receive it: (given, module, path, source)."""
 
 _LOADED: dict[str, Plugin] = {}
 """module name -> the plugin loaded under it, in load order."""
@@ -204,7 +210,7 @@ def loaded() -> list[Plugin]:
     return list(_LOADED.values())
 
 
-def records() -> tuple:
+def records() -> tuple[Record, ...]:
     """What workers need to import this process's plugins (picklable)."""
     return tuple(p.record() for p in _LOADED.values())
 
@@ -224,7 +230,7 @@ def _shipped_path(module: str, source: str) -> Path:
     return path
 
 
-def ensure(recorded: tuple) -> None:
+def ensure(recorded: tuple[Record, ...]) -> None:
     """Import, in this (worker) process, the plugins of :func:`records`; a module
     already imported is left as it is, unless it is a file whose source has
     changed since (a worker kept between runs): that one is imported again.
@@ -243,7 +249,7 @@ def ensure(recorded: tuple) -> None:
                 continue
             name, _, function = module.partition(":")
             try:
-                obj = importlib.import_module(name)
+                obj: Any = importlib.import_module(name)
                 if function:
                     for part in function.split("."):
                         obj = getattr(obj, part)
@@ -254,6 +260,7 @@ def ensure(recorded: tuple) -> None:
                 raise PluginError([f"plugin {given}: cannot import it ({_one_line(err)})"]) from None
             _LOADED.setdefault(module, Plugin(given, module))
             continue
+        assert path is not None  # a file's record carries its path
         here = Path(path)
         try:
             same = here.is_file() and here.read_text(encoding="utf-8") == source
@@ -263,7 +270,7 @@ def ensure(recorded: tuple) -> None:
         _LOADED.setdefault(module, Plugin(given, module, str(here), source))
 
 
-def check(recorded: tuple) -> str | None:
+def check(recorded: tuple[Record, ...]) -> str | None:
     """:func:`ensure` as a worker reports it: None, or the one-line problem."""
     try:
         ensure(recorded)
@@ -272,7 +279,7 @@ def check(recorded: tuple) -> str | None:
     return None
 
 
-def run_task(recorded: tuple, fn, payload: bytes, threads: int):
+def run_task(recorded: tuple[Record, ...], fn: Callable[..., Any], payload: bytes, threads: int) -> Any:
     """A task on a worker: import the client's plugins, then ``fn(*args, threads=threads)``
     with ``args`` unpickled only then (they may hold a plugin's classes)."""
     import pickle

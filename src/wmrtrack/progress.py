@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Any, TextIO
 
 __all__ = ["ProgressBar", "progress_bar"]
 
@@ -20,19 +21,24 @@ class ProgressBar:
     """Callable ``bar(done, total)``; call :meth:`close` when the work ends."""
 
     def __init__(
-        self, label: str = "", enabled: bool | None = None, delay: float = 2.0, stream=None, width: int = 30
+        self,
+        label: str = "",
+        enabled: bool | None = None,
+        delay: float = 2.0,
+        stream: TextIO | None = None,
+        width: int = 30,
     ):
-        self.stream = stream or sys.stderr
+        self.stream: TextIO = stream or sys.stderr
         if enabled is None:
             isatty = getattr(self.stream, "isatty", None)
             enabled = bool(isatty and isatty())
-        self.enabled = enabled
-        self.label = label
-        self.delay = delay
-        self.width = width
-        self.start = time.monotonic()
-        self.stage_start = self.start
-        self.shown = False
+        self.enabled: bool = enabled
+        self.label: str = label
+        self.delay: float = delay
+        self.width: int = width
+        self.start: float = time.monotonic()
+        self.stage_start: float = self.start
+        self.shown: bool = False
         self._last = ""
 
     def _write(self, text: str) -> None:
@@ -78,6 +84,6 @@ class ProgressBar:
             self._last = ""
 
 
-def progress_bar(label: str = "", quiet: bool = False, **kwargs) -> ProgressBar:
+def progress_bar(label: str = "", quiet: bool = False, **kwargs: Any) -> ProgressBar:
     """A :class:`ProgressBar`, disabled when ``quiet``, else on when stderr is a terminal."""
     return ProgressBar(label, enabled=False if quiet else None, **kwargs)

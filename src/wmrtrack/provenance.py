@@ -47,7 +47,7 @@ def environment() -> dict[str, str]:
     }
 
 
-def one_line(env: dict | None = None) -> str:
+def one_line(env: dict[str, str] | None = None) -> str:
     """The environment as one line, e.g. for a comment at the top of a text file."""
     env = env or environment()
     return (

@@ -13,7 +13,9 @@ rebuilds a row only where a table it reads differs), join batches with
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,6 +23,11 @@ from wmrtrack.engine.codegen import dispatch_rows, kernel_for
 from wmrtrack.engine.rows import BUILDERS, KINDS, PROMOTE, STREAM_COLUMNS, initial_state, resolve_velocity
 from wmrtrack.errors import ScenarioError
 from wmrtrack.reference.table import reference_table, spec_table
+
+if TYPE_CHECKING:
+    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.scenario.scenario import Scenario
+    from wmrtrack.scenario.tables import Simulation
 
 __all__ = ["Batch", "TimeBase", "concat", "kernel_of"]
 
@@ -44,7 +51,7 @@ class TimeBase:
         return self.n_steps * self.dt
 
     @classmethod
-    def of(cls, simulation) -> TimeBase:
+    def of(cls, simulation: Simulation) -> TimeBase:
         """The time base of a scenario's ``[simulation]`` table."""
         s = simulation
         return cls(
@@ -71,15 +78,16 @@ class Batch:
     time: TimeBase
     ref: np.ndarray
     X0: np.ndarray
-    tables: dict
-    components: dict
-    codes: dict = field(default_factory=dict)
-    scenarios: list = field(default_factory=list)
+    tables: dict[str, Any]
+    """Kind -> an (N, columns) array, or a list of rows of different widths."""
+    components: dict[str, tuple[Any, ...]]
+    codes: dict[str, np.ndarray] = field(default_factory=dict)
+    scenarios: list[Scenario] = field(default_factory=list)
 
     def __len__(self) -> int:
         return self.X0.shape[0]
 
-    def __getitem__(self, index) -> Batch:
+    def __getitem__(self, index: int | slice) -> Batch:
         if not isinstance(index, slice):
             index = slice(index, index + 1)
         return Batch(
@@ -93,13 +101,19 @@ class Batch:
         )
 
     @classmethod
-    def from_scenario(cls, scenario, stream: int = 0, reference=None) -> Batch:
+    def from_scenario(cls, scenario: Scenario, stream: int = 0, reference: Evaluable | None = None) -> Batch:
         """One robot.  ``reference`` (any object with ``evaluate(t) -> (len(t), 7)``)
         overrides ``[reference]``; ``stream`` numbers the robot's random draws."""
         return cls.from_scenarios([scenario], [stream], reference)
 
     @classmethod
-    def from_scenarios(cls, scenarios, streams=None, reference=None, ref=None) -> Batch:
+    def from_scenarios(
+        cls,
+        scenarios: Iterable[Scenario],
+        streams: Sequence[int] | None = None,
+        reference: Evaluable | None = None,
+        ref: np.ndarray | None = None,
+    ) -> Batch:
         """One robot per scenario; all share the first one's reference and time
         base (raises ScenarioError if a scenario's row cannot be built).
         ``streams`` number the robots' random draws (default 0, 1, 2, ...);
@@ -107,10 +121,17 @@ class Batch:
         batch, errors = cls.build(scenarios, streams, reference, ref)
         if errors:
             raise next(iter(errors.values()))
+        assert batch is not None  # every robot was built
         return batch
 
     @classmethod
-    def build(cls, scenarios, streams=None, reference=None, ref=None):
+    def build(
+        cls,
+        scenarios: Iterable[Scenario],
+        streams: Sequence[int] | None = None,
+        reference: Evaluable | None = None,
+        ref: np.ndarray | None = None,
+    ) -> tuple[Batch | None, dict[int, ScenarioError]]:
         """(batch, errors): the robots whose rows can be built, and for each
         scenario that cannot, its index -> ScenarioError (it is left out)."""
         scenarios = list(scenarios)
@@ -150,8 +171,10 @@ class Batch:
             kept.append((sc if vel is sc.velocity else sc.replace(velocity=vel), stream))
         if not kept:
             return None, errors
-        tables = {k: np.array(rows[k]) if len({r.shape for r in rows[k]}) == 1 else rows[k] for k in KINDS}
-        streams = np.array([s for _, s in kept], dtype=np.float64)
+        tables: dict[str, Any] = {
+            k: np.array(rows[k]) if len({r.shape for r in rows[k]}) == 1 else rows[k] for k in KINDS
+        }
+        stream_column = np.array([s for _, s in kept], dtype=np.float64)
         components, codes = {}, {}
         for kind in KINDS:
             funcs = list(dict.fromkeys(comps[kind]))
@@ -163,11 +186,11 @@ class Batch:
                     codes[kind] = np.array([funcs.index(f) for f in comps[kind]], dtype=np.int64)
         for kind, col in STREAM_COLUMNS.items():
             tables[kind] = np.array(tables[kind])
-            tables[kind][:, col] = streams
+            tables[kind][:, col] = stream_column
         batch = cls(time, ref, np.array(X0), tables, components, codes, [sc for sc, _ in kept])
         return batch, errors
 
-    def engine_tables(self) -> dict:
+    def engine_tables(self) -> dict[str, np.ndarray]:
         """The tables the kernel receives: where robots run different laws, rows
         padded with zeros to one width and the law's code in a last column."""
         out = {}
@@ -179,20 +202,20 @@ class Batch:
             out[kind] = dispatch_rows(table, self.codes[kind])
         return out
 
-    def kernel(self):
+    def kernel(self) -> Any:
         """The compiled kernel of this batch's components."""
         return kernel_for(
             *(self.components[k] if len(self.components[k]) > 1 else self.components[k][0] for k in KINDS)
         )
 
 
-def kernel_of(scenario):
+def kernel_of(scenario: Scenario) -> Any:
     """The compiled kernel a batch of ``scenario`` runs (compiled, or loaded from
     the disk cache, without building the batch)."""
     return kernel_for(*(BUILDERS[k].component(scenario) for k in KINDS))
 
 
-def concat(batches) -> Batch:
+def concat(batches: Iterable[Batch]) -> Batch:
     """One batch of the robots of ``batches`` (same reference and time base);
     laws that differ between them are dispatched robot by robot."""
     batches = list(batches)

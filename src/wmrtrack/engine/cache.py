@@ -21,6 +21,7 @@ import stat
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 PACKAGE_DIR = Path(os.path.abspath(__file__)).parents[1]
 """The folder of the installed ``wmrtrack`` package."""
@@ -96,7 +97,7 @@ def _numba_cache_root() -> Path | None:
     try:
         from numba.core import config
 
-        root = config.CACHE_DIR
+        root = getattr(config, "CACHE_DIR", None)  # set by numba from $NUMBA_CACHE_DIR
     except ImportError:  # pragma: no cover
         root = os.environ.get("NUMBA_CACHE_DIR", "")
     return Path(root) if root else None
@@ -145,7 +146,7 @@ def _kernel_dirs() -> list[Path]:
     return folders
 
 
-def info() -> dict:
+def info() -> dict[str, Any]:
     """The kernel cache: ``folder``, ``kernels`` (generated kernel modules),
     ``generated`` (every generated module), ``bytes`` (with numba's cache
     files), ``numba_cache`` (where numba keeps their machine code) and

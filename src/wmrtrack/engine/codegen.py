@@ -25,6 +25,8 @@ import os
 import re
 import sys
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -58,7 +60,7 @@ class TemplateError(RuntimeError):
     """The kernel template does not have exactly one block of components."""
 
 
-def substitute(template: str, block: str, where=None) -> str:
+def substitute(template: str, block: str, where: str | Path | None = None) -> str:
     """``template`` with its components block replaced by ``block``; a
     :class:`TemplateError` naming ``where`` (default: the template file)
     unless the block is found exactly once."""
@@ -72,7 +74,7 @@ def substitute(template: str, block: str, where=None) -> str:
     return source
 
 
-def dispatch_rows(rows, codes) -> np.ndarray:
+def dispatch_rows(rows: Any, codes: np.ndarray) -> np.ndarray:
     """The table of a dispatching component: ``rows`` (an (N, m) table, or N
     rows of shapes (m_k,) or (1, m_k)) padded with zeros to one width, robot
     k's law code ``codes[k]`` appended as a float in a last column."""
@@ -159,7 +161,10 @@ def _within_package(path: Path) -> bool:
 def _source_digest(fn) -> str:
     py = getattr(fn, "py_func", fn)
     try:
-        path = Path(inspect.getsourcefile(py))
+        where = inspect.getsourcefile(py)
+        if where is None:
+            return "nosource"
+        path = Path(where)
         if _within_package(path):
             return "package"  # covered by _package_digest
         return hashlib.sha256(path.read_bytes()).hexdigest()
@@ -190,7 +195,7 @@ def _versions() -> str:
     )
 
 
-def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
+def kernel_for(steer: Any, vel: Any, plant: Any = None, actuator: Any = None, sensor: Any = None) -> Any:
     """The compiled kernel for one combination of components.
 
     ``steer`` and ``vel`` are each one law's kernel function or a tuple (or
@@ -223,8 +228,9 @@ def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
         return _KERNELS[key]
     template = _TEMPLATE.read_text()
     names = _names(comps)
-    lines = [_import_line(fn, name) for name, fn in names.items()]
-    if all(lines):
+    found = [_import_line(fn, name) for name, fn in names.items()]
+    lines = [line for line in found if line is not None]
+    if len(lines) == len(found):
         block = _BEGIN + "\n" + "\n".join(lines) + "\n" + _dispatchers(comps) + _END + "\n"
         source = substitute(template, block)
         salt = "\n".join(_source_digest(fn) for fn in _functions(comps))
@@ -235,7 +241,7 @@ def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
     return kernel
 
 
-def load_generated(stem: str, source: str, salt: str = ""):
+def load_generated(stem: str, source: str, salt: str = "") -> ModuleType:
     """Import generated Python ``source`` as the module file
     ``<stem>_<digest>.py`` in the kernel cache folder, the digest covering
     ``source``, ``salt`` (e.g. digests of the files it imports), every source
@@ -257,6 +263,7 @@ def load_generated(stem: str, source: str, salt: str = ""):
         tmp.write_text(source)
         os.replace(tmp, path)
     spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None  # a .py file of a folder that exists
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module  # numba's cache re-imports it by name
     try:
@@ -267,7 +274,7 @@ def load_generated(stem: str, source: str, salt: str = ""):
     return module
 
 
-def kernel_is_cached(kernel) -> bool:
+def kernel_is_cached(kernel: Any) -> bool:
     """Whether numba's disk cache already holds a compiled ``kernel`` (False
     when that cannot be told)."""
     try:

@@ -37,6 +37,7 @@ arrays.
 """
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit, types
@@ -129,7 +130,7 @@ def _view(layout):
     return view
 
 
-view_f = _view("F")
+view_f: Any = _view("F")  # a numba intrinsic, like the stacks below
 
 
 def _stack(size):
@@ -247,11 +248,12 @@ def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     row[27] = tr
 
 
-stack_params = _stack(PARAM_SLOTS)
-stack_held = _stack(6)
+# numba intrinsics, called from compiled code only (their Python signature is the typer's)
+stack_params: Any = _stack(PARAM_SLOTS)
+stack_held: Any = _stack(6)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # pyright: ignore[reportCallIssue]  (_nrt: numba's own option)
 def kernel(
     grid,
     dt,

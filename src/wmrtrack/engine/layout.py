@@ -13,13 +13,19 @@ from __future__ import annotations
 
 import functools
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 
-__all__ = ["layout", "names", "row"]
+__all__ = ["Layout", "layout", "names", "row"]
 
 
-def layout(name: str, fields) -> type[IntEnum]:
+Layout = Any
+"""The type of a layout: an IntEnum class made at run time, so its members
+(the column names) are not known to a type checker."""
+
+
+def layout(name: str, fields: str | list[str] | tuple[str, ...]) -> Layout:
     """An IntEnum ``name`` whose members are ``fields`` (a sequence of names or
     one space-separated string), numbered 0, 1, ... in that order."""
     cols = fields.split() if isinstance(fields, str) else list(fields)
@@ -29,12 +35,12 @@ def layout(name: str, fields) -> type[IntEnum]:
 
 
 @functools.cache
-def names(lay: type[IntEnum]) -> tuple[str, ...]:
+def names(lay: Layout) -> tuple[str, ...]:
     """The column names of a layout, in order."""
     return tuple(m.name for m in lay)
 
 
-def row(lay: type[IntEnum], values: dict | None = None, **kw) -> np.ndarray:
+def row(lay: Layout, values: dict[str, float] | None = None, **kw: float) -> np.ndarray:
     """The float64 row of ``lay`` with the given values, every column named once."""
     values = {**values, **kw} if values is not None else kw
     cols = names(lay)
@@ -48,9 +54,7 @@ def row(lay: type[IntEnum], values: dict | None = None, **kw) -> np.ndarray:
     raise ValueError(
         f"layout {lay.__name__}: "
         + "; ".join(
-            filter(
-                None,
-                [missing and f"missing {', '.join(missing)}", unknown and f"unknown {', '.join(unknown)}"],
-            )
+            ([f"missing {', '.join(missing)}"] if missing else [])
+            + ([f"unknown {', '.join(unknown)}"] if unknown else [])
         )
     )

@@ -17,6 +17,7 @@ motors, R/k_t^2 times effort).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -115,7 +116,7 @@ def steady_state(final: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-def as_floats(d: dict) -> dict[str, float]:
+def as_floats(d: dict[str, Any]) -> dict[str, float]:
     """First entry of each array, as plain floats (NaN kept as None for JSON)."""
     out = {}
     for k, v in d.items():

@@ -6,12 +6,21 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar, overload
 
 import numpy as np
 
 from wmrtrack import __version__
 from wmrtrack.engine.channels import CHANNELS, OK
 from wmrtrack.engine.metrics import as_floats, summarize
+
+if TYPE_CHECKING:
+    import matplotlib.figure
+    import pandas
+
+    from wmrtrack.engine.batch import Batch
+    from wmrtrack.engine.run import BatchOutput
+    from wmrtrack.scenario.scenario import Scenario
 
 STATUS_NAMES = {0: "ok", 1: "diverged", 2: "singular"}
 FINAL_KEYS = ("x", "y", "theta", "v", "omega", "e1", "e2", "e3", "v_e", "omega_e")
@@ -63,18 +72,18 @@ class Result:
     reads it back; ``==`` compares everything, the channels bit for bit.
     """
 
-    data: dict
+    data: dict[str, np.ndarray]
     status: str
     message: str
-    scenario: object
-    gains: dict
-    final: dict
-    metrics: dict
+    scenario: Scenario
+    gains: dict[str, float]
+    final: dict[str, float]
+    metrics: dict[str, float]
     version: str = __version__
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
-    def from_batch(cls, batch, out, index: int, slot: int = 0) -> Result:
+    def from_batch(cls, batch: Batch, out: BatchOutput, index: int, slot: int = 0) -> Result:
         """Robot ``index`` of a :class:`~wmrtrack.engine.batch.Batch` run into
         ``out``, whose time series is ``out.trace[slot]``."""
         trace = out.trace[slot]
@@ -132,7 +141,7 @@ class Result:
             f"{', ' + shown if shown else ''}>"
         )
 
-    def __eq__(self, other) -> bool:
+    def __eq__(self, other: object) -> bool:
         """Same status, scenario, gains, finals, metrics and version, and every
         channel equal bit for bit (any NaN equal to any NaN)."""
         if not isinstance(other, Result):
@@ -149,9 +158,9 @@ class Result:
             and all(_bits_equal(self.data[c], other.data[c]) for c in self.columns)
         )
 
-    __hash__ = None
+    __hash__: ClassVar[None] = None  # pyright: ignore[reportIncompatibleMethodOverride]  (unhashable: results are mutable)
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """What ``metrics.json`` holds (with the environment, see :mod:`wmrtrack.provenance`)."""
         from wmrtrack.provenance import environment
 
@@ -168,7 +177,7 @@ class Result:
             out["extra"] = self.extra
         return out
 
-    def to_parquet(self, path) -> Path:
+    def to_parquet(self, path: str | Path) -> Path:
         """Write the time series as Parquet, the environment in its metadata;
         returns the path (:func:`wmrtrack.report.timeseries.write_parquet`)."""
         from wmrtrack.provenance import environment
@@ -176,7 +185,7 @@ class Result:
 
         return write_parquet(path, self.data, environment())
 
-    def to_csv(self, path) -> Path:
+    def to_csv(self, path: str | Path) -> Path:
         """Write the time series as CSV: the header row, then shortest
         round-trip floats; returns the path.  (The environment goes in
         metrics.json, written by :meth:`save`.)"""
@@ -184,7 +193,7 @@ class Result:
 
         return write_csv(path, self.data)
 
-    def to_pandas(self):
+    def to_pandas(self) -> pandas.DataFrame:
         """The time series as a pandas DataFrame (needs pandas).
 
         Without a copy when the channels are columns of one 2-D array (a run
@@ -205,7 +214,7 @@ class Result:
             return pd.DataFrame(base, columns=list(self.columns), copy=False)
         return pd.DataFrame({c: _read_only(v) for c, v in self.data.items()}, copy=False)
 
-    def save(self, folder, figures: bool = True, format: str = "parquet") -> Path:
+    def save(self, folder: str | Path, figures: bool = True, format: str = "parquet") -> Path:
         """Write the time series (timeseries.parquet, or timeseries.csv with
         ``format="csv"``), metrics.json, scenario.toml and the figures into
         ``folder``; :func:`wmrtrack.load_result` reads it back."""
@@ -223,7 +232,11 @@ class Result:
             self.plot(folder)
         return folder
 
-    def plot(self, folder=None):
+    @overload
+    def plot(self, folder: None = None) -> dict[str, matplotlib.figure.Figure]: ...
+    @overload
+    def plot(self, folder: str | Path) -> list[Path]: ...
+    def plot(self, folder: str | Path | None = None) -> list[Path] | dict[str, matplotlib.figure.Figure]:
         """Draw the run's figures (path, states, errors, controls).
 
         With ``folder`` (created if needed), writes them as PNG files and
@@ -235,7 +248,7 @@ class Result:
             Path(folder).mkdir(parents=True, exist_ok=True)
         return run_figures(self, folder)
 
-    def animate(self, path="animation.gif", **options) -> Path:
+    def animate(self, path: str | Path = "animation.gif", **options: Any) -> Path:
         """Write an animated GIF of the run (see :func:`wmrtrack.report.animation.animate`
         for ``fps``, ``max_frames``, ``dpi``, ``size``, ``progress``)."""
         from wmrtrack.report.animation import animate

@@ -25,8 +25,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from wmrtrack.laws.velocity import VelocityLaw
+    from wmrtrack.scenario.effects import SensorSpec
+    from wmrtrack.scenario.scenario import Scenario
+    from wmrtrack.scenario.tables import Simulation
 
 from wmrtrack.engine.layout import row
 from wmrtrack.errors import Problem, ScenarioError
@@ -60,7 +67,7 @@ class RowBuilder:
     component: Callable
 
 
-def resolve_velocity(scenario, ref_row0):
+def resolve_velocity(scenario: Scenario, ref_row0: np.ndarray) -> VelocityLaw:
     """The velocity law with any rule-chosen gains fixed (Eq 21-22), from the
     initial velocity errors; ``ref_row0`` is the reference at t = 0."""
     law = scenario.velocity
@@ -82,7 +89,7 @@ def resolve_velocity(scenario, ref_row0):
     return law.resolve(v - vc, w - wc)
 
 
-def initial_state(scenario) -> np.ndarray:
+def initial_state(scenario: Scenario) -> np.ndarray:
     """The engine state (x, y, theta, v, omega, z1, z2) at t = 0; z = 0."""
     return np.array([*scenario.initial.state(), 0.0, 0.0])
 
@@ -115,7 +122,12 @@ def _actuator_row(sc, ref_row0):
     return row(actuators.ACTUATOR, torque_limit=a.torque_limit, anti_windup=float(a.anti_windup))
 
 
-def sensor_period(sensor, simulation, where=("sensor",), shown=None) -> float:
+def sensor_period(
+    sensor: SensorSpec | None,
+    simulation: Simulation,
+    where: tuple[str, ...] = ("sensor",),
+    shown: str | None = None,
+) -> float:
     """The sensor's sample period [s]: its own, else the control period, else
     dt; a whole multiple of dt (else ScenarioError at the table ``where``,
     written ``[shown]``)."""

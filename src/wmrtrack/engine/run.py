@@ -33,8 +33,10 @@ import itertools
 import math
 import os
 import weakref
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -51,6 +53,9 @@ from wmrtrack.engine.channels import (
 from wmrtrack.engine.rows import KINDS
 from wmrtrack.reference.table import REMEMBERED_BYTES
 
+if TYPE_CHECKING:
+    from wmrtrack.engine.batch import Batch, TimeBase
+
 
 @dataclass
 class BatchOutput:
@@ -62,7 +67,7 @@ class BatchOutput:
     last good state of a failed robot).
     """
 
-    time: object
+    time: TimeBase
     """The :class:`~wmrtrack.engine.batch.TimeBase` of the run."""
     X: np.ndarray
     final: np.ndarray
@@ -121,16 +126,16 @@ def _split(N: int, pieces: int) -> list[tuple[int, int]]:
 
 
 def run_batch(
-    batch,
+    batch: Batch,
     *,
-    traced=(0,),
-    trace_every=None,
-    band_every=0,
-    chunk=64,
-    threads=None,
-    pieces=None,
-    progress=None,
-    kernel=None,
+    traced: Sequence[int] = (0,),
+    trace_every: int | None = None,
+    band_every: int = 0,
+    chunk: int = 64,
+    threads: int | None = None,
+    pieces: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    kernel: Any = None,
 ) -> BatchOutput:
     """Run a :class:`~wmrtrack.engine.batch.Batch` of N robots.
 
@@ -157,16 +162,16 @@ def run_batch(
         np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
         for P in (np.atleast_2d(tables[k]) for k in KINDS)
     ]
-    traced = np.asarray(traced, dtype=np.int64)
+    traced_ix = np.asarray(traced, dtype=np.int64)
     slot = np.full(N, -1, dtype=np.int64)
-    slot[traced] = np.arange(len(traced))
+    slot[traced_ix] = np.arange(len(traced_ix))
     n_trace = math.ceil(n_steps / trace_every) + 1
     n_band = math.ceil(n_steps / band_every) + 1 if band_every > 0 else 0
     X = np.empty_like(X0)
     final = np.zeros((N, NCH))
     # not zeroed here (that would touch every page twice): the kernel writes
     # every row, NaN after a robot stops
-    trace = np.empty((len(traced), n_trace, NCH))
+    trace = np.empty((len(traced_ix), n_trace, NCH))
     band = np.zeros((N, n_band, len(BAND)))
     metrics = np.zeros((N, NM))
     status = np.zeros(N, dtype=np.int64)
@@ -221,5 +226,7 @@ def run_batch(
                 if progress:
                     progress(done, N)
     t_band = (np.append(np.arange(0, n_steps, band_every), n_steps) * dt) if n_band else np.zeros(0)
-    messages = [describe_failure(s, t, q) for s, t, q in zip(status, fail_t, fail_q)]
-    return BatchOutput(time, X, final, metrics, status, fail_t, fail_q, traced, trace, t_band, band, messages)
+    messages = [describe_failure(int(s), float(t), int(q)) for s, t, q in zip(status, fail_t, fail_q)]
+    return BatchOutput(
+        time, X, final, metrics, status, fail_t, fail_q, traced_ix, trace, t_band, band, messages
+    )

@@ -21,12 +21,19 @@ from __future__ import annotations
 
 import csv
 import io
+from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wmrtrack.export import templates
 from wmrtrack.export.translate import ExportError, F, Translator, arr, c_float
+
+if TYPE_CHECKING:
+    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.runtime.controller import Controller
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["ALLOW_LIBM", "export_c"]
 
@@ -52,9 +59,9 @@ FILES = (
 
 N_VECTORS = 400
 
-A1, A2 = arr(1), arr(2)
-UPDATE_TYPES = [A1, F, F, F, F, F, F, A2, A2, A2, A2, A2, A2, A1, A1]
-WAYPOINT_TYPES = [F, A1, A2, A1, A2, A2, A1, A1]
+A1, A2 = arr(1), arr(2)  # the types of 1-D and 2-D array arguments
+UPDATE_TYPES: list[Any] = [A1, F, F, F, F, F, F, A2, A2, A2, A2, A2, A2, A1, A1]
+WAYPOINT_TYPES: list[Any] = [F, A1, A2, A1, A2, A2, A1, A1]
 
 
 def _table(name: str, values, comment: str) -> str:
@@ -80,7 +87,13 @@ def _hexes(values) -> str:
 
 
 def export_c(
-    scenario, out, *, force: bool = False, reference=None, n_vectors: int = N_VECTORS, protect=()
+    scenario: Scenario | str | Path,
+    out: str | PathLike[str],
+    *,
+    force: bool = False,
+    reference: Evaluable | None = None,
+    n_vectors: int = N_VECTORS,
+    protect: tuple[str | Path, ...] = (),
 ) -> Path:
     """Write the C99 folder of ``scenario``'s controller to ``out`` (whole or not
     at all; ``force`` replaces an earlier folder).  ``scenario``: a Scenario or
@@ -111,7 +124,9 @@ def _portable_math() -> None:
         )
 
 
-def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dict:
+def export_files(
+    scenario: Scenario, *, reference: Evaluable | None = None, n_vectors: int = N_VECTORS
+) -> dict[str, str]:
     """The folder's files (name -> text) for ``scenario``."""
     _portable_math()
     from wmrtrack import __version__
@@ -147,7 +162,9 @@ def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dic
     return files
 
 
-def controller_sources(scenario, *, reference=None, controller=None):
+def controller_sources(
+    scenario: Scenario, *, reference: Evaluable | None = None, controller: Controller | None = None
+) -> tuple[dict[str, str], dict[str, Any]]:
     """``({"wmrtrack_controller.h": ..., "wmrtrack_controller.c": ...}, fields)``:
     the controller's C alone (nothing simulated), and the fields the other
     templates are filled with."""
@@ -281,7 +298,7 @@ def _layout_of(scenario, kind):
 VECTOR_COLUMNS = ("t", "x", "y", "theta", "v", "omega", "tau_l", "tau_r", "code")
 
 
-def vectors(scenario, n: int = N_VECTORS, controller=None) -> np.ndarray:
+def vectors(scenario: Scenario, n: int = N_VECTORS, controller: Controller | None = None) -> np.ndarray:
     """(n, 9): inputs of one closed-loop run and the controller's outputs.
 
     The run is the engine's (``simulate`` with the scenario's control period),

@@ -43,6 +43,8 @@ import inspect
 import math
 import textwrap
 import types as pytypes
+from collections.abc import Callable, Iterable
+from typing import Any
 
 __all__ = ["Arr", "B", "ExportError", "F", "I", "Translator", "Tup", "c_float"]
 
@@ -58,25 +60,28 @@ class Arr(tuple):
     """An array type: ``Arr((ndim,))``; the element type is always double."""
 
     @property
-    def ndim(self):
+    def ndim(self) -> int:
+        """The number of dimensions."""
         return self[0]
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"Arr{self[0]}"
 
 
 class Tup(tuple):
     """A tuple type: a tuple of element types."""
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return "Tup" + super().__repr__()
 
 
-def arr(n):
+def arr(n: int) -> Arr:
+    """The type of an n-dimensional array of doubles."""
     return Arr((n,))
 
 
-def unify(a, b):
+def unify(a: Any, b: Any) -> Any:
+    """The type both ``a`` and ``b`` convert to (None: not known yet); TypeError if none."""
     if a is None:
         return b
     if b is None or a == b:
@@ -207,24 +212,24 @@ class Value:
 
     __slots__ = ("code", "pure", "shape", "type")
 
-    def __init__(self, code, type_, shape=None, pure=True):
-        self.code = code
-        self.type = type_
-        self.shape = shape  # arrays: the C expressions of the extents
-        self.pure = pure
+    def __init__(self, code: Any, type_: Any, shape: Any = None, pure: bool = True):
+        self.code: Any = code  # str, or a list of str for a tuple
+        self.type: Any = type_  # F, I, B, an Arr or a Tup
+        self.shape: Any = shape  # arrays: the C expressions of the extents
+        self.pure: bool = pure
 
 
 class Function:
     """One specialisation of a Python function: its C name, signature and body."""
 
-    def __init__(self, py, argtypes, cname):
+    def __init__(self, py: Callable[..., Any], argtypes: Iterable[Any], cname: str):
         self.py = py
-        self.argtypes = tuple(argtypes)
+        self.argtypes: tuple[Any, ...] = tuple(argtypes)
         self.cname = cname
-        self.ret = None
-        self.written = set()  # array parameters written to (directly or by callees)
-        self.code = None
-        self.deps = []
+        self.ret: Any = None  # the return type (None: returns nothing)
+        self.written: set[str] = set()  # array parameters written to (directly or by callees)
+        self.code: str | None = None
+        self.deps: list[Function] = []
 
 
 class _Ctx:
@@ -251,17 +256,17 @@ class Translator:
     (not portable: the bits are the C library's) instead of refusing them.
     """
 
-    def __init__(self, prefix="wmr_", libm=False):
-        self.prefix = prefix
-        self.libm = libm
-        self.functions = {}  # (py, argtypes) -> Function
-        self.order = []  # Functions in dependency order (callees first)
-        self.names = set()
-        self.helpers = set()
-        self._busy = set()
+    def __init__(self, prefix: str = "wmr_", libm: bool = False):
+        self.prefix: str = prefix
+        self.libm: bool = libm
+        self.functions: dict[tuple[Any, tuple[Any, ...]], Function] = {}
+        self.order: list[Function] = []  # in dependency order (callees first)
+        self.names: set[str] = set()
+        self.helpers: set[str] = set()
+        self._busy: set[Any] = set()
 
     # ---- entry points ----
-    def function(self, fn, argtypes, cname=None) -> Function:
+    def function(self, fn: Any, argtypes: Iterable[Any], cname: str | None = None) -> Function:
         """The translation of ``fn`` (a Python function, numba dispatcher or
         LazyKernel) for ``argtypes``; translated once per specialisation."""
         py = _py_func(fn)
@@ -364,6 +369,7 @@ class Translator:
         ctx = _Ctx(f, tree, filename, firstline, py.__globals__, dict(zip(params, f.argtypes)))
         # types of the locals: iterate to a fixed point
         ctx.vars = dict(ctx.params)
+        ret = None
         for _ in range(8):
             before = dict(ctx.vars)
             ret = self._infer_block(ctx, tree.body, None)

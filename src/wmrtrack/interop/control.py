@@ -28,6 +28,8 @@ the scenario (m, rad, s, N m).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 
@@ -79,7 +81,10 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
     X = np.zeros(len(STATE))
     ref = np.zeros(REF_WIDTH)
     tau = np.zeros(2)
-    ref_fn, ref_args, _ = compiled_reference(batch.scenarios[0].reference.build())
+    # fn(t, *args, out): the (fn, args) pair of the reference's kind (the two always go together)
+    ref_fn, ref_args, _ = cast(
+        "tuple[Callable[..., None], tuple, bool]", compiled_reference(batch.scenarios[0].reference.build())
+    )
     if part == "reference":
 
         def ref_out(t, x, u, params):
@@ -119,17 +124,17 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
             Z[0], Z[1] = z[0], z[1]
             module.update(ref, float(t), u[0], u[1], u[2], u[3], u[4], *tables, H, Z, out)
 
-        def updfcn(t, z, u, params):
+        def controller_upd(t, z, u, params):
             evaluate(t, z, u)
             return np.array([Z[3], Z[4]])
 
-        def outfcn(t, z, u, params):
+        def controller_out(t, z, u, params):
             evaluate(t, z, u)
             return np.array([out[0], out[1]])
 
         return control.nlsys(
-            updfcn,
-            outfcn,
+            controller_upd,
+            controller_out,
             states=["z1", "z2"],
             inputs=[*POSE, *REF_COLUMNS],
             outputs=list(TORQUES),

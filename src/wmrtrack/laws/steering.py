@@ -17,7 +17,7 @@ New laws subclass :class:`SteeringLaw` and register with :func:`register`.
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal, TypeVar
 
 import numpy as np
 from pydantic import Field
@@ -40,7 +40,10 @@ there usually makes the run diverge before this bound is met."""
 STEERING_LAWS: dict[str, type[SteeringLaw]] = {}
 
 
-def register(cls):
+_L = TypeVar("_L", bound="SteeringLaw")
+
+
+def register(cls: type[_L]) -> type[_L]:
     """Class decorator: make a steering law available by its ``type`` name (a name
     taken by another class is refused)."""
     return register_type(STEERING_LAWS, cls, "steering law")
@@ -49,8 +52,9 @@ def register(cls):
 class SteeringLaw(Config):
     """Base of steering-law configurations."""
 
-    kernel: ClassVar = None
-    params: ClassVar = None
+    kernel: ClassVar[Any] = None
+    """The compiled law (a numba function, or :func:`wmrtrack.jit.njit`'s)."""
+    params: ClassVar[Any] = None
     """The :func:`~wmrtrack.engine.layout.layout` of ``kernel``'s parameter row."""
 
     def values(self) -> dict[str, float]:
@@ -61,7 +65,9 @@ class SteeringLaw(Config):
         """Per-robot parameter row handed to ``kernel``."""
         return row(self.params, self.values())
 
-    def commands(self, ref_row, x, y, theta, v, omega):
+    def commands(
+        self, ref_row: np.ndarray, x: float, y: float, theta: float, v: float, omega: float
+    ) -> tuple[float, ...]:
         """(code, v_c, omega_c, v_c', omega_c') at one state, from Python: the
         kernel's Python function, nothing compiled (the same arithmetic as the
         compiled kernel, on the same portable math, so the same numbers)."""
@@ -116,14 +122,14 @@ class Ailon(SteeringLaw):
     """
 
     type: Literal["ailon"] = "ailon"
-    gamma: float = Field(1.0, gt=0, description="gain on e1 [1/s]")
-    a: float = Field(2.0, gt=0, description="gain on e2 [1/(m s)]")
-    b: float = Field(6.0, gt=0, description="gain on e3 [1/s]")
+    gamma: float = Field(default=1.0, gt=0, description="gain on e1 [1/s]")
+    a: float = Field(default=2.0, gt=0, description="gain on e2 [1/(m s)]")
+    b: float = Field(default=6.0, gt=0, description="gain on e3 [1/s]")
 
-    kernel: ClassVar = _ailon
-    params: ClassVar = AILON
+    kernel: ClassVar[Any] = _ailon
+    params: ClassVar[Any] = AILON
 
-    def values(self):
+    def values(self) -> dict[str, float]:
         return {"gamma": self.gamma, "a": self.a, "b": self.b}
 
 
@@ -177,14 +183,14 @@ class Kanayama(SteeringLaw):
     """
 
     type: Literal["kanayama"] = "kanayama"
-    k_x: float = Field(2.0, gt=0, description="K_x, gain on x_e [1/s]")
-    k_y: float = Field(4.0, gt=0, description="K_y, gain on y_e [1/m^2]")
-    k_theta: float = Field(4.0, gt=0, description="K_theta, gain on sin(theta_e) [1/m]")
+    k_x: float = Field(default=2.0, gt=0, description="K_x, gain on x_e [1/s]")
+    k_y: float = Field(default=4.0, gt=0, description="K_y, gain on y_e [1/m^2]")
+    k_theta: float = Field(default=4.0, gt=0, description="K_theta, gain on sin(theta_e) [1/m]")
 
-    kernel: ClassVar = _kanayama
-    params: ClassVar = KANAYAMA
+    kernel: ClassVar[Any] = _kanayama
+    params: ClassVar[Any] = KANAYAMA
 
-    def values(self):
+    def values(self) -> dict[str, float]:
         return {"k_x": self.k_x, "k_y": self.k_y, "k_theta": self.k_theta}
 
 
@@ -201,12 +207,12 @@ class FierroLewis(SteeringLaw):
     """
 
     type: Literal["fierro_lewis"] = "fierro_lewis"
-    k1: float = Field(2.0, gt=0, description="gain on e1 [1/s]")
-    k2: float = Field(4.0, gt=0, description="gain on e2 [1/m^2]")
-    k3: float = Field(4.0, gt=0, description="gain on sin(e3) [1/m]")
+    k1: float = Field(default=2.0, gt=0, description="gain on e1 [1/s]")
+    k2: float = Field(default=4.0, gt=0, description="gain on e2 [1/m^2]")
+    k3: float = Field(default=4.0, gt=0, description="gain on sin(e3) [1/m]")
 
-    kernel: ClassVar = _kanayama
-    params: ClassVar = KANAYAMA
+    kernel: ClassVar[Any] = _kanayama
+    params: ClassVar[Any] = KANAYAMA
 
-    def values(self):
+    def values(self) -> dict[str, float]:
         return {"k_x": self.k1, "k_y": self.k2, "k_theta": self.k3}

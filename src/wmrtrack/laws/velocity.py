@@ -18,7 +18,7 @@ New laws subclass :class:`VelocityLaw` and register with :func:`register`.
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal, TypeVar
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -33,7 +33,10 @@ from wmrtrack.model.robot import Robot
 VELOCITY_LAWS: dict[str, type[VelocityLaw]] = {}
 
 
-def register(cls):
+_L = TypeVar("_L", bound="VelocityLaw")
+
+
+def register(cls: type[_L]) -> type[_L]:
     """Class decorator: make a velocity law available by its ``type`` name (a name
     taken by another class is refused)."""
     return register_type(VELOCITY_LAWS, cls, "velocity law")
@@ -42,8 +45,9 @@ def register(cls):
 class VelocityLaw(Config):
     """Base of velocity-law configurations."""
 
-    kernel: ClassVar = None
-    params: ClassVar = None
+    kernel: ClassVar[Any] = None
+    """The compiled law (a numba function, or :func:`wmrtrack.jit.njit`'s)."""
+    params: ClassVar[Any] = None
     """The :func:`~wmrtrack.engine.layout.layout` of ``kernel``'s parameter row."""
 
     @property
@@ -120,24 +124,26 @@ class ISMC(VelocityLaw):
     """
 
     type: Literal["ismc"] = "ismc"
-    c1: float = Field(0.5, gt=0, description="slope of s1 [1/s]")
-    c2: float = Field(1.0, gt=0, description="slope of s2 [1/s]")
-    k1: Gain = Field("rule", description='switching gain on s1 [m/s^2], or "rule" (Eq 21-22)')
-    k2: Gain = Field("rule", description='switching gain on s2 [rad/s^2], or "rule" (Eq 21-22)')
-    d1_max: float = Field(0.0, ge=0, description="bound on the disturbance of v' used by the rule [m/s^2]")
-    d2_max: float = Field(
-        0.0, ge=0, description="bound on the disturbance of omega' used by the rule [rad/s^2]"
+    c1: float = Field(default=0.5, gt=0, description="slope of s1 [1/s]")
+    c2: float = Field(default=1.0, gt=0, description="slope of s2 [1/s]")
+    k1: Gain = Field(default="rule", description='switching gain on s1 [m/s^2], or "rule" (Eq 21-22)')
+    k2: Gain = Field(default="rule", description='switching gain on s2 [rad/s^2], or "rule" (Eq 21-22)')
+    d1_max: float = Field(
+        default=0.0, ge=0, description="bound on the disturbance of v' used by the rule [m/s^2]"
     )
-    eps1: float = Field(0.01, gt=0, description="boundary layer of s1 (Eq 18) [m/s]")
-    eps2: float = Field(0.05, gt=0, description="boundary layer of s2 (Eq 18) [rad/s]")
-    switching: Literal["sat", "sign", "tanh"] = Field("sat", description="switching function")
+    d2_max: float = Field(
+        default=0.0, ge=0, description="bound on the disturbance of omega' used by the rule [rad/s^2]"
+    )
+    eps1: float = Field(default=0.01, gt=0, description="boundary layer of s1 (Eq 18) [m/s]")
+    eps2: float = Field(default=0.05, gt=0, description="boundary layer of s2 (Eq 18) [rad/s]")
+    switching: Literal["sat", "sign", "tanh"] = Field(default="sat", description="switching function")
     omega_d_dot: bool = Field(
-        True,
+        default=True,
         description="feed omega_d' (third path derivative) forward in omega_c'; "
         "false reproduces Table 1's nominal row (NOTES)",
     )
 
-    kernel: ClassVar = _ismc
+    kernel: ClassVar[Any] = _ismc
 
     @field_validator("k1", "k2")
     @classmethod
@@ -147,10 +153,10 @@ class ISMC(VelocityLaw):
         return value
 
     @property
-    def uses_rule(self):
+    def uses_rule(self) -> bool:
         return self.k1 == "rule" or self.k2 == "rule"
 
-    def resolve(self, v_e0, omega_e0):
+    def resolve(self, v_e0: float, omega_e0: float) -> VelocityLaw:
         k1 = switching_gain_rule(v_e0, self.c1, self.d1_max) if self.k1 == "rule" else self.k1
         k2 = switching_gain_rule(omega_e0, self.c2, self.d2_max) if self.k2 == "rule" else self.k2
         return self.model_copy(update={"k1": float(k1), "k2": float(k2)})
@@ -161,9 +167,9 @@ class ISMC(VelocityLaw):
             raise ValueError(f'{name} is still "rule": call resolve() first')
         return float(value)
 
-    params: ClassVar = ISMC_PARAMS
+    params: ClassVar[Any] = ISMC_PARAMS
 
-    def values(self, robot):
+    def values(self, robot: Robot) -> dict[str, float]:
         return {
             "c1": self.c1,
             "c2": self.c2,
@@ -177,7 +183,7 @@ class ISMC(VelocityLaw):
             "switching": SWITCH_CODES[self.switching],
         }
 
-    def gains(self):
+    def gains(self) -> dict[str, float]:
         return {
             "k1": self._numeric("k1"),
             "k2": self._numeric("k2"),
@@ -223,17 +229,17 @@ class CTC(VelocityLaw):
     """
 
     type: Literal["ctc"] = "ctc"
-    k_l: float = Field(45.0, gt=0, description="linear gain [kg/s]; the error pole is k_l/M")
-    k_a: float = Field(25.0, gt=0, description="angular gain [kg m^2/s]; the error pole is k_a/I")
+    k_l: float = Field(default=45.0, gt=0, description="linear gain [kg/s]; the error pole is k_l/M")
+    k_a: float = Field(default=25.0, gt=0, description="angular gain [kg m^2/s]; the error pole is k_a/I")
     feedforward: Literal["derivative", "as_printed", "none"] = Field(
-        "derivative", description="what Eq 23 feeds forward"
+        default="derivative", description="what Eq 23 feeds forward"
     )
 
-    kernel: ClassVar = _ctc
+    kernel: ClassVar[Any] = _ctc
 
-    params: ClassVar = CTC_PARAMS
+    params: ClassVar[Any] = CTC_PARAMS
 
-    def values(self, robot):
+    def values(self, robot: Robot) -> dict[str, float]:
         wd, wc = _CTC_FEEDFORWARD[self.feedforward]
         return {
             "kl_m": self.k_l / robot.mass,
@@ -244,7 +250,7 @@ class CTC(VelocityLaw):
             "w_cmd": wc,
         }
 
-    def gains(self):
+    def gains(self) -> dict[str, float]:
         return {"k_l": self.k_l, "k_a": self.k_a}
 
 
@@ -288,18 +294,18 @@ class SuperTwisting(VelocityLaw):
     """
 
     type: Literal["super_twisting"] = "super_twisting"
-    c1: float = Field(0.5, ge=0, description="linear gain on s1 [1/s]")
-    c2: float = Field(1.0, ge=0, description="linear gain on s2 [1/s]")
-    lambda1: float = Field(2.0, gt=0, description="gain on |s1|^(1/2) [m^(1/2)/s^(3/2)]")
-    lambda2: float = Field(2.0, gt=0, description="gain on |s2|^(1/2) [rad^(1/2)/s^(3/2)]")
-    w1: float = Field(0.5, gt=0, description="W1, rate of nu1 [m/s^3]")
-    w2: float = Field(0.5, gt=0, description="W2, rate of nu2 [rad/s^3]")
+    c1: float = Field(default=0.5, ge=0, description="linear gain on s1 [1/s]")
+    c2: float = Field(default=1.0, ge=0, description="linear gain on s2 [1/s]")
+    lambda1: float = Field(default=2.0, gt=0, description="gain on |s1|^(1/2) [m^(1/2)/s^(3/2)]")
+    lambda2: float = Field(default=2.0, gt=0, description="gain on |s2|^(1/2) [rad^(1/2)/s^(3/2)]")
+    w1: float = Field(default=0.5, gt=0, description="W1, rate of nu1 [m/s^3]")
+    w2: float = Field(default=0.5, gt=0, description="W2, rate of nu2 [rad/s^3]")
 
-    kernel: ClassVar = _super_twisting
+    kernel: ClassVar[Any] = _super_twisting
 
-    params: ClassVar = ST_PARAMS
+    params: ClassVar[Any] = ST_PARAMS
 
-    def values(self, robot):
+    def values(self, robot: Robot) -> dict[str, float]:
         return {
             "c1": self.c1,
             "c2": self.c2,
@@ -311,7 +317,7 @@ class SuperTwisting(VelocityLaw):
             "beta": robot.beta,
         }
 
-    def gains(self):
+    def gains(self) -> dict[str, float]:
         return {
             "c1": self.c1,
             "c2": self.c2,
@@ -355,17 +361,17 @@ class PI(VelocityLaw):
     """
 
     type: Literal["pi"] = "pi"
-    kp_v: float = Field(10.0, gt=0, description="Kp_v [1/s]")
-    ki_v: float = Field(25.0, ge=0, description="Ki_v [1/s^2]")
-    kp_omega: float = Field(10.0, gt=0, description="Kp_omega [1/s]")
-    ki_omega: float = Field(25.0, ge=0, description="Ki_omega [1/s^2]")
-    feedforward: bool = Field(False, description="add v_c', omega_c' (model-based feed-forward)")
+    kp_v: float = Field(default=10.0, gt=0, description="Kp_v [1/s]")
+    ki_v: float = Field(default=25.0, ge=0, description="Ki_v [1/s^2]")
+    kp_omega: float = Field(default=10.0, gt=0, description="Kp_omega [1/s]")
+    ki_omega: float = Field(default=25.0, ge=0, description="Ki_omega [1/s^2]")
+    feedforward: bool = Field(default=False, description="add v_c', omega_c' (model-based feed-forward)")
 
-    kernel: ClassVar = _pi
+    kernel: ClassVar[Any] = _pi
 
-    params: ClassVar = PI_PARAMS
+    params: ClassVar[Any] = PI_PARAMS
 
-    def values(self, robot):
+    def values(self, robot: Robot) -> dict[str, float]:
         return {
             "kp_v": self.kp_v,
             "ki_v": self.ki_v,
@@ -376,5 +382,5 @@ class PI(VelocityLaw):
             "feedforward": 1.0 if self.feedforward else 0.0,
         }
 
-    def gains(self):
+    def gains(self) -> dict[str, float]:
         return {"kp_v": self.kp_v, "ki_v": self.ki_v, "kp_omega": self.kp_omega, "ki_omega": self.ki_omega}

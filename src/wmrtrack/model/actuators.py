@@ -1,10 +1,10 @@
 """Actuators between controller and plant: identity, per-wheel torque limits."""
 
 from wmrtrack.engine.layout import layout
-from wmrtrack.jit import njit
+from wmrtrack.jit import LazyKernel, njit
 
 # kinematics imports numba itself: its functions are taken when the limiter compiles
-wheel_torques = njit(cache=True, inline="always")("wmrtrack.model.kinematics:wheel_torques")
+wheel_torques: LazyKernel = njit(cache=True, inline="always")("wmrtrack.model.kinematics:wheel_torques")
 
 ACTUATOR_FIELDS = ("torque_limit", "anti_windup")
 ACTUATOR = layout("ActuatorParams", ACTUATOR_FIELDS)

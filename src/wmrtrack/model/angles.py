@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from wmrtrack.jit import njit
 
 
-def wrap_angle(a):
+def wrap_angle(a: ArrayLike) -> np.ndarray:
     """Wrap angles to (-pi, pi]."""
     a = np.asarray(a, dtype=float)
     w = np.mod(a + np.pi, 2 * np.pi) - np.pi

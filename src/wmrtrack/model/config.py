@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any, ClassVar, TypeVar
+
 from pydantic import BaseModel, ConfigDict
 
 
@@ -9,10 +11,15 @@ class Config(BaseModel):
     """Immutable, strict configuration object: unknown keys are errors, NaN and
     infinities are refused, and values are checked when the object is built."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=False)
+    model_config: ClassVar[ConfigDict] = ConfigDict(
+        extra="forbid", frozen=True, allow_inf_nan=False, strict=False
+    )
 
 
-def register_type(registry: dict, cls, what: str):
+_C = TypeVar("_C", bound=Config)
+
+
+def register_type(registry: dict[str, Any], cls: type[_C], what: str) -> type[_C]:
     """Add the Config class ``cls`` to ``registry`` under its ``type`` name
     (the default of its ``type`` field); a name taken by another class is
     refused (ValueError naming it and ``what`` it is, e.g. "velocity law").

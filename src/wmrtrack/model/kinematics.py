@@ -21,11 +21,13 @@ def wheel_torques(u1, u2):
     return 0.5 * (u1 - u2), 0.5 * (u1 + u2)
 
 
-def torque_sum_difference(tau_l, tau_r):
+def torque_sum_difference(tau_l: float, tau_r: float) -> tuple[float, float]:
     """(tau_L, tau_R) -> (u1, u2); the inverse of :func:`wheel_torques`."""
     return tau_l + tau_r, tau_r - tau_l
 
 
-def nonholonomic_residual(xdot, ydot, theta):
+def nonholonomic_residual(
+    xdot: np.ndarray | float, ydot: np.ndarray | float, theta: np.ndarray | float
+) -> np.ndarray | float:
     """Eq 3, first line: y' cos(theta) - x' sin(theta), zero when wheels do not slip."""
     return ydot * np.cos(theta) - xdot * np.sin(theta)

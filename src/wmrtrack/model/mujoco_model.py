@@ -32,12 +32,21 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Any
 
 __all__ = ["MujocoError", "MujocoHandles", "effective_robot", "load_model", "mjcf_text", "physics_steps"]
 
 
 class MujocoError(ValueError):
     """The MuJoCo model cannot be used; the message is one line, naming the key."""
+
+
+def _mujoco() -> Any:
+    """The ``mujoco`` module, imported on first use; typed Any: its compiled
+    bindings (MjModel, MjData, the mj_* functions and mjt* enums) carry no stubs."""
+    import mujoco
+
+    return mujoco
 
 
 def _f(x: float) -> str:
@@ -109,7 +118,7 @@ class MujocoHandles:
 
 
 def _motor_on(model, joint: int):
-    import mujoco
+    mujoco = _mujoco()
 
     for a in range(model.nu):
         if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and model.actuator_trnid[a, 0] == joint:
@@ -121,7 +130,7 @@ def load_model(spec, timestep: float):
     """(MjModel, MujocoHandles) of ``spec``: the generated robot with physics
     step ``timestep``, or ``spec.mjcf`` (its own timestep); MujocoError
     naming the key for a file that cannot be read or lacks the named parts."""
-    import mujoco
+    mujoco = _mujoco()
 
     if spec.mjcf is None:
         model = mujoco.MjModel.from_xml_string(mjcf_text(spec, timestep))
@@ -171,9 +180,9 @@ def geometry(model, handles):
     radius (size of the first geom of the left wheel's body), half the distance
     between the wheel joints, a wheel's inertia about its joint axis (with
     armature), the mean of the two wheels."""
-    import mujoco
     import numpy as np
 
+    mujoco = _mujoco()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     base = handles.base_body

@@ -12,7 +12,8 @@ controller's nominal model the MuJoCo robot's
 
 from __future__ import annotations
 
-from typing import Literal
+from collections.abc import Hashable
+from typing import Literal, cast
 
 from pydantic import Field, model_validator
 
@@ -45,27 +46,29 @@ class MujocoPlant(Config):
 
     type: Literal["mujoco"] = "mujoco"
     mjcf: str | None = Field(
-        None,
+        default=None,
         description="MJCF file of the robot (relative to the scenario "
         "file's folder; from Python, to the current folder); omitted = generated "
         "from the keys below",
     )
-    left_joint: str = Field("left_wheel", description="the left wheel's hinge joint in the MJCF")
-    right_joint: str = Field("right_wheel", description="the right wheel's hinge joint in the MJCF")
-    base_body: str = Field("base", description="the body with the free joint (the chassis) in the MJCF")
-    chassis_mass: float = Field(8.0, gt=0, description="mass of the box chassis [kg]")
-    chassis_size: tuple[float, float, float] = Field(
-        (0.4, 0.3, 0.08), description="length, width, height of the chassis [m]"
+    left_joint: str = Field(default="left_wheel", description="the left wheel's hinge joint in the MJCF")
+    right_joint: str = Field(default="right_wheel", description="the right wheel's hinge joint in the MJCF")
+    base_body: str = Field(
+        default="base", description="the body with the free joint (the chassis) in the MJCF"
     )
-    wheel_radius: float = Field(0.1, gt=0, description="r [m]")
-    wheel_mass: float = Field(0.4, gt=0, description="mass of one wheel [kg]")
-    wheel_width: float = Field(0.04, gt=0, description="width of a wheel (its inertia) [m]")
-    half_axle: float = Field(0.25, gt=0, description="L, wheel centre to the chassis centre [m]")
-    caster_mass: float = Field(0.1, ge=0, description="mass of each of the two casters [kg]")
-    caster_radius: float = Field(0.02, gt=0, description="radius of a caster ball [m]")
-    friction: float = Field(1.0, ge=0, description="sliding friction coefficient of wheels and floor")
+    chassis_mass: float = Field(default=8.0, gt=0, description="mass of the box chassis [kg]")
+    chassis_size: tuple[float, float, float] = Field(
+        default=(0.4, 0.3, 0.08), description="length, width, height of the chassis [m]"
+    )
+    wheel_radius: float = Field(default=0.1, gt=0, description="r [m]")
+    wheel_mass: float = Field(default=0.4, gt=0, description="mass of one wheel [kg]")
+    wheel_width: float = Field(default=0.04, gt=0, description="width of a wheel (its inertia) [m]")
+    half_axle: float = Field(default=0.25, gt=0, description="L, wheel centre to the chassis centre [m]")
+    caster_mass: float = Field(default=0.1, ge=0, description="mass of each of the two casters [kg]")
+    caster_radius: float = Field(default=0.02, gt=0, description="radius of a caster ball [m]")
+    friction: float = Field(default=1.0, ge=0, description="sliding friction coefficient of wheels and floor")
     contact_time_constant: float = Field(
-        0.004,
+        default=0.004,
         gt=0,
         description="time constant of the soft contacts (MuJoCo solref) [s]; larger = softer, more creep",
     )
@@ -135,4 +138,5 @@ class MujocoPlant(Config):
         """The simulated robot as Eq 3 sees it (:func:`~wmrtrack.model.mujoco_model.effective_robot`)."""
         from wmrtrack.model.mujoco_model import effective_robot
 
-        return effective_robot(self)
+        # frozen (Config), so hashable for effective_robot's cache; pydantic's types do not say so
+        return effective_robot(cast("Hashable", self))

@@ -13,14 +13,18 @@ class Robot(Config):
     ``alpha`` and ``beta`` (the input gains of Eq 13) are derived, never stored.
     """
 
-    mass: float = Field(9.0, gt=0, description="M, total mass [kg]")
-    inertia: float = Field(5.0, gt=0, description="I, moment of inertia about the vertical axis [kg m^2]")
-    wheel_radius: float = Field(1.0, gt=0, description="r, wheel radius [m]")
-    half_axle: float = Field(0.5, gt=0, description="L, half the axle length (axle 2L) [m]")
-    friction_force: float = Field(0.0, description="f_f of Eq 3, a constant force on the body [N]")
-    friction_torque: float = Field(0.0, description="tau_f of Eq 3, a constant torque on the body [N m]")
+    mass: float = Field(default=9.0, gt=0, description="M, total mass [kg]")
+    inertia: float = Field(
+        default=5.0, gt=0, description="I, moment of inertia about the vertical axis [kg m^2]"
+    )
+    wheel_radius: float = Field(default=1.0, gt=0, description="r, wheel radius [m]")
+    half_axle: float = Field(default=0.5, gt=0, description="L, half the axle length (axle 2L) [m]")
+    friction_force: float = Field(default=0.0, description="f_f of Eq 3, a constant force on the body [N]")
+    friction_torque: float = Field(
+        default=0.0, description="tau_f of Eq 3, a constant torque on the body [N m]"
+    )
     from_plant: bool | None = Field(
-        None,
+        default=None,
         description="true: M, I, r, L are the simulated robot's "
         '(a [plant] type = "mujoco", wheel spin inertia included)',
     )

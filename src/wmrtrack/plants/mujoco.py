@@ -94,10 +94,9 @@ class _Robot:
     """One MuJoCo robot: model, data, where its state is, how torques go in."""
 
     def __init__(self, scenario):
-        import mujoco
+        from wmrtrack.model.mujoco_model import MujocoError, _mujoco, load_model
 
-        from wmrtrack.model.mujoco_model import MujocoError, load_model
-
+        mujoco = _mujoco()
         spec = scenario.plant
         try:
             self.model, self.h = load_model(spec, scenario.simulation.dt)
@@ -212,6 +211,7 @@ def simulate_mujoco(scenario, reference=None):
     data_.update({name: slip[keep, q] for q, name in enumerate(SLIP)})
     fin = dict(zip(CHANNELS, rows[-1]))
     sc = ctl.scenario
+    assert sc is not None  # a controller from_scenario has its scenario
     result = MujocoResult(
         data=data_,
         status=STATUS_NAMES[status],

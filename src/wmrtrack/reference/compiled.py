@@ -27,8 +27,13 @@ from __future__ import annotations
 
 import ast
 import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from wmrtrack.reference.curves import Evaluable, WaypointReference
 
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
@@ -174,7 +179,8 @@ class _Portable(ast.NodeTransformer):
 
     def visit_Return(self, node):
         self.generic_visit(node)
-        items = [ast.Call(ast.Name("float", ast.Load()), [e], []) for e in node.value.elts]
+        assert isinstance(node.value, (ast.Tuple, ast.List))  # lambdify returns the derivatives
+        items: list[ast.expr] = [ast.Call(ast.Name("float", ast.Load()), [e], []) for e in node.value.elts]
         node.value = ast.Tuple(items, ast.Load())
         return node
 
@@ -186,6 +192,7 @@ def numba_source(derivative_source: str) -> str:
     ``reference_at(t, out)`` (one row) and ``reference_grid(times, out)``."""
     tree = ast.parse(derivative_source)
     fn = tree.body[0]
+    assert isinstance(fn, ast.FunctionDef)  # sympy's lambdify writes one function
     fn.name = "derivatives_at"
     fn = _Portable().visit(fn)
     ast.fix_missing_locations(fn)
@@ -299,7 +306,7 @@ def waypoints_grid(times, knots, coefs, degrees, shape, work, d, out):
         waypoints_at(times[k], knots, coefs, degrees, shape, work, d, out[k])
 
 
-def waypoint_args(ref) -> tuple:
+def waypoint_args(ref: WaypointReference) -> tuple[np.ndarray, ...]:
     """The arrays :func:`waypoints_at` reads for a
     :class:`~wmrtrack.reference.curves.WaypointReference` (its spline and the
     spline's first three derivatives, :meth:`~WaypointReference.pieces`)."""
@@ -351,7 +358,7 @@ def _kind(reference) -> str:
     return "python"
 
 
-def at_function(reference):
+def at_function(reference: Evaluable) -> tuple[Callable[..., None], tuple[Any, ...], bool]:
     """``(fn, args, compiled)``: ``fn(t, *args, out)`` writes the reference at
     t [s] into ``out`` (:data:`REF_WIDTH` floats); ``compiled`` says whether
     fn is numba code (else it calls ``reference.evaluate`` from Python)."""
@@ -359,11 +366,11 @@ def at_function(reference):
     if kind == "expression":
         return _expression_module(reference).reference_at, (), True
     if kind == "waypoints":
-        return waypoints_at, waypoint_args(reference), True
+        return waypoints_at, waypoint_args(cast("WaypointReference", reference)), True
     return _python_at, (reference,), False
 
 
-def table_of(reference, times) -> np.ndarray:
+def table_of(reference: Evaluable, times: np.ndarray) -> np.ndarray:
     """The reference at each of ``times`` [s], (len(times), :data:`REF_WIDTH`),
     by the same compiled function as :func:`at_function`'s (one call per time,
     compiled); a reference known only by its ``evaluate`` is evaluated by
@@ -374,7 +381,7 @@ def table_of(reference, times) -> np.ndarray:
     if kind == "expression":
         _expression_module(reference).reference_grid(times, out)
     elif kind == "waypoints":
-        waypoints_grid(times, *waypoint_args(reference), out)
+        waypoints_grid(times, *waypoint_args(cast("WaypointReference", reference)), out)
     else:
         table = np.ascontiguousarray(reference.evaluate(times), dtype=np.float64)
         if table.ndim != 2 or table.shape[0] != times.shape[0] or table.shape[1] < 7:

@@ -3,13 +3,26 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from wmrtrack.reference.derivatives import derivative_code
 from wmrtrack.reference.expressions import parse_path, require_smooth
 
+if TYPE_CHECKING:
+    import scipy.interpolate
+
 REF_COLUMNS = ("x_d", "y_d", "theta_d", "v_d", "omega_d", "v_d_dot", "omega_d_dot")
+
+
+class Evaluable(Protocol):
+    """A reference given as an object: ``evaluate(t)`` -> (len(t), 7) array of
+    the ``REF_COLUMNS`` at the times ``t`` [s] (:class:`Reference` is one)."""
+
+    def evaluate(self, t: np.ndarray) -> np.ndarray: ...
 
 
 class Reference:
@@ -20,10 +33,11 @@ class Reference:
     compiled code on the portable math of :mod:`wmrtrack.reference.compiled`
     (which a subclass known only by ``evaluate`` falls back to)."""
 
-    def evaluate(self, t) -> np.ndarray:  # pragma: no cover - interface
+    def evaluate(self, t: ArrayLike) -> np.ndarray:  # pragma: no cover - interface
+        """The reference at the times ``t`` [s]: (len(t), 7), the ``REF_COLUMNS``."""
         raise NotImplementedError
 
-    def table(self, t) -> np.ndarray:
+    def table(self, t: ArrayLike) -> np.ndarray:
         """The reference at the times ``t`` [s] as the engine reads it:
         (len(t), 9), ``REF_COLUMNS`` then cos, sin of theta_d, with theta_d
         in (-pi, pi] for the package's references
@@ -32,12 +46,14 @@ class Reference:
 
         return table_of(self, np.atleast_1d(np.asarray(t, dtype=float)))
 
-    def min_speed(self, t) -> float:
+    def min_speed(self, t: ArrayLike) -> float:
         """Smallest reference speed |v_d| on the times ``t`` [m/s]."""
         return float(np.min(np.abs(self.evaluate(np.asarray(t, dtype=float))[:, 3])))
 
 
-def from_derivatives(x1, x2, x3, y1, y2, y3):
+def from_derivatives(
+    x1: np.ndarray, x2: np.ndarray, x3: np.ndarray, y1: np.ndarray, y2: np.ndarray, y3: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Eq 5 and its time derivative, from the curve's time derivatives.
 
     ``x1, x2, x3`` are x', x'', x''' (likewise for y).  Returns
@@ -66,7 +82,7 @@ class ParametricReference(Reference):
     expressions, parsed when first read.
     """
 
-    def __init__(self, x, y):
+    def __init__(self, x: Any, y: Any):
         if isinstance(x, str) and isinstance(y, str):
             self._init(("parametric", x, y), lambda: (parse_path(x, "t"), parse_path(y, "t")))
             return
@@ -78,7 +94,7 @@ class ParametricReference(Reference):
         self._init(("sympy", sp.srepr(ex), sp.srepr(ey)), lambda: (ex, ey))
 
     @classmethod
-    def of(cls, key: tuple, exprs) -> ParametricReference:
+    def of(cls, key: tuple[Any, ...], exprs: Callable[[], tuple[Any, Any]]) -> ParametricReference:
         """The path named ``key`` (strings and numbers that determine it) whose
         sympy expressions in t ``exprs()`` makes, called only when its
         derivatives' code is not known yet."""
@@ -86,7 +102,10 @@ class ParametricReference(Reference):
         ref._init(key, exprs)
         return ref
 
-    def _init(self, key, exprs):
+    derivative_source: str
+    """The Python source of the derivatives' code (``_lambdifygenerated(t)``)."""
+
+    def _init(self, key: tuple[Any, ...], exprs: Callable[[], tuple[Any, Any]]) -> None:
         """Set up from ``key`` (the path in strings and numbers, naming it in
         the disk cache) and ``exprs()`` (its smooth sympy expressions in t)."""
         self._exprs, self._parsed = exprs, None
@@ -98,14 +117,16 @@ class ParametricReference(Reference):
         return self._parsed
 
     @property
-    def x_expr(self):
+    def x_expr(self) -> Any:
+        """x_d(t), a sympy expression."""
         return self._expressions()[0]
 
     @property
-    def y_expr(self):
+    def y_expr(self) -> Any:
+        """y_d(t), a sympy expression."""
         return self._expressions()[1]
 
-    def evaluate(self, t) -> np.ndarray:
+    def evaluate(self, t: ArrayLike) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         x0, x1, x2, x3, y0, y1, y2, y3 = (
             np.broadcast_to(np.asarray(d, dtype=float), t.shape) for d in self._derivatives(t)
@@ -124,9 +145,9 @@ class GraphReference(ParametricReference):
     """
 
     def __init__(self, g: str, speed: float = 1.0, x0: float = 0.0):
-        self.g = g
-        self.speed = float(speed)
-        self.x0 = float(x0)
+        self.g: str = g
+        self.speed: float = float(speed)
+        self.x0: float = float(x0)
         self._init(("graph", g, self.speed, self.x0), self._graph_exprs)
 
     def _graph_exprs(self):
@@ -150,7 +171,7 @@ class WaypointReference(Reference):
     ``closed`` path is periodic (C4 across the seam) and repeats.
     """
 
-    def __init__(self, points, speed: float, closed: bool = False):
+    def __init__(self, points: ArrayLike, speed: float, closed: bool = False):
         from scipy.interpolate import BSpline
 
         from wmrtrack.reference.spline import interpolate_open, interpolate_periodic
@@ -171,11 +192,20 @@ class WaypointReference(Reference):
             raise ValueError(f"points {k} and {nxt} coincide (consecutive points must differ)")
         if closed and len(P) < 4:
             raise ValueError("a closed path needs at least 3 distinct points")
-        self.points, self.speed, self.closed = P, float(speed), bool(closed)
-        self.times = np.concatenate([[0.0], np.cumsum(chords)]) / self.speed
+        self.points: np.ndarray = P
+        self.speed: float = float(speed)
+        self.closed: bool = bool(closed)
+        self.times: np.ndarray = np.concatenate([[0.0], np.cumsum(chords)]) / self.speed
         fit = interpolate_periodic if closed else interpolate_open
+        self.knots: np.ndarray
+        self.coefficients: np.ndarray
         self.knots, self.coefficients = fit(self.times, P)
-        self.spline = BSpline(self.knots, self.coefficients, 5, extrapolate="periodic" if closed else True)
+        self.spline: scipy.interpolate.BSpline = BSpline(
+            self.knots,
+            self.coefficients,
+            5,
+            extrapolate="periodic" if closed else True,  # pyright: ignore[reportArgumentType]  (scipy's docs allow "periodic")
+        )
         """The spline as scipy's :class:`~scipy.interpolate.BSpline` (for
         :meth:`evaluate`; the engine evaluates :meth:`pieces` by its own code)."""
 
@@ -215,7 +245,7 @@ class WaypointReference(Reference):
                 best = (float(speed[k]), float(ts[k]))
         return best
 
-    def evaluate(self, t) -> np.ndarray:
+    def evaluate(self, t: ArrayLike) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         tc = t if self.closed else np.clip(t, 0.0, self.duration)
         d = [self.spline(tc, nu=k) for k in range(4)]  # each (len(t), 2)

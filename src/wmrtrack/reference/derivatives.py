@@ -32,7 +32,9 @@ import functools
 import hashlib
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -93,7 +95,7 @@ _MEMO: dict = {}
 PAPER_PATH = "sin(0.5*x) + 0.5*x + 1"
 """y = g(x) of the paper's reference (Eq 4), the default of ``[reference] g``."""
 
-SHIPPED = {
+SHIPPED: dict[tuple[Any, ...], Any] = {
     ("path", "x", PAPER_PATH): True,
     ("derivatives", "graph", PAPER_PATH, 1.0, 0.0): (
         "def _lambdifygenerated(t):\n"
@@ -169,7 +171,7 @@ def _write(key, value) -> None:
         pass
 
 
-def known(key) -> bool:
+def known(key: tuple[Any, ...]) -> bool:
     """Whether the fact ``key`` (e.g. ``("path", "x", text)``: the text parses and
     is smooth) was established and remembered before."""
     if key in _MEMO:
@@ -180,7 +182,7 @@ def known(key) -> bool:
     return False
 
 
-def remember(key) -> None:
+def remember(key: tuple[Any, ...]) -> None:
     """Record that the fact ``key`` holds (see :func:`known`)."""
     _MEMO[key] = True
     _write(key, True)
@@ -254,7 +256,9 @@ def _generate(exprs):
     return fn, inspect.getsource(fn)
 
 
-def derivative_code(key, exprs) -> tuple:
+def derivative_code(
+    key: tuple[Any, ...], exprs: Callable[[], tuple[Any, Any]]
+) -> tuple[Callable[..., Any], str]:
     """``(fn, source)``: one NumPy function of t returning (x, x', x'', x''',
     y, y', y'', y''') and its source, which :mod:`wmrtrack.reference.compiled`
     compiles on the portable math.
@@ -280,6 +284,6 @@ def derivative_code(key, exprs) -> tuple:
     return fn, source
 
 
-def derivatives_function(key, exprs):
+def derivatives_function(key: tuple[Any, ...], exprs: Callable[[], tuple[Any, Any]]) -> Callable[..., Any]:
     """The NumPy function of :func:`derivative_code`."""
     return derivative_code(key, exprs)[0]

@@ -79,8 +79,8 @@ exactly; Python refuses to print integers of more than 4300 digits)."""
 
 def _digits(node, variable: str):
     """Upper bound of log10(|value| + 1) of a constant subtree; None if it uses ``variable``."""
-    if isinstance(node, ast.Constant):
-        return math.log10(abs(node.value) + 1.0)
+    if isinstance(node, ast.Constant):  # a number: the parser admits no other constant
+        return math.log10(abs(float(node.value)) + 1.0)  # pyright: ignore[reportArgumentType]
     if isinstance(node, ast.Name):
         return None if node.id == variable else 1.0
     if isinstance(node, ast.UnaryOp):

@@ -17,7 +17,7 @@ written.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Literal, TypeVar
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -36,7 +36,10 @@ from wmrtrack.reference.expressions import parse_path
 REFERENCES: dict[str, type[ReferenceSpec]] = {}
 
 
-def register(cls):
+_R = TypeVar("_R", bound="ReferenceSpec")
+
+
+def register(cls: type[_R]) -> type[_R]:
     """Class decorator: make a reference spec available by its ``type`` name (a
     name taken by another class is refused)."""
     return register_type(REFERENCES, cls, "reference")
@@ -54,9 +57,9 @@ class GraphSpec(ReferenceSpec):
     """y = g(x), x = x0 + speed * t (the paper's path by default)."""
 
     type: Literal["graph"] = "graph"
-    g: str = Field(PAPER_PATH, description="y as an expression in x [m]")
-    speed: float = Field(1.0, description="x' [m/s], non-zero")
-    x0: float = Field(0.0, description="x at t = 0 [m]")
+    g: str = Field(default=PAPER_PATH, description="y as an expression in x [m]")
+    speed: float = Field(default=1.0, description="x' [m/s], non-zero")
+    x0: float = Field(default=0.0, description="x at t = 0 [m]")
 
     @field_validator("g")
     @classmethod
@@ -71,7 +74,7 @@ class GraphSpec(ReferenceSpec):
             raise ValueError("must be non-zero (the reference speed would be zero)")
         return value
 
-    def build(self):
+    def build(self) -> GraphReference:
         return GraphReference(self.g, self.speed, self.x0)
 
 
@@ -108,13 +111,13 @@ class LineSpec(ReferenceSpec):
     x_d = x0 + speed cos(heading) t, y_d = y0 + speed sin(heading) t."""
 
     type: Literal["line"] = "line"
-    start: tuple[float, float] = Field((0.0, 0.0), description="(x, y) at t = 0 [m]")
-    heading: float = Field(0.0, description="direction of travel, from the x axis [rad]")
-    speed: float = Field(1.0, description="v_d [m/s], > 0")
+    start: tuple[float, float] = Field(default=(0.0, 0.0), description="(x, y) at t = 0 [m]")
+    heading: float = Field(default=0.0, description="direction of travel, from the x axis [rad]")
+    speed: float = Field(default=1.0, description="v_d [m/s], > 0")
 
     _speed = field_validator("speed")(_positive_speed)
 
-    def build(self):
+    def build(self) -> ParametricReference:
         x0, y0 = self.start
         sin_h, cos_h = pmath.sincos(float(self.heading))
         vx, vy = self.speed * cos_h, self.speed * sin_h
@@ -134,12 +137,12 @@ class CircleSpec(ReferenceSpec):
     clockwise; so v_d = speed and omega_d = s speed/R."""
 
     type: Literal["circle"] = "circle"
-    radius: float = Field(2.0, description="R [m], > 0")
-    speed: float = Field(1.0, description="v_d [m/s], > 0")
-    center: tuple[float, float] = Field((0.0, 0.0), description="(cx, cy) [m]")
-    direction: Literal["ccw", "cw"] = Field("ccw", description="sense of travel")
+    radius: float = Field(default=2.0, description="R [m], > 0")
+    speed: float = Field(default=1.0, description="v_d [m/s], > 0")
+    center: tuple[float, float] = Field(default=(0.0, 0.0), description="(cx, cy) [m]")
+    direction: Literal["ccw", "cw"] = Field(default="ccw", description="sense of travel")
     start_angle: float = Field(
-        -math.pi / 2,
+        default=-math.pi / 2,
         description="phi at t = 0: where the start point is, "
         "seen from the centre [rad] (default: below the centre)",
     )
@@ -147,7 +150,7 @@ class CircleSpec(ReferenceSpec):
     _speed = field_validator("speed")(_positive_speed)
     _radius = field_validator("radius")(_positive)
 
-    def build(self):
+    def build(self) -> ParametricReference:
         cx, cy = self.center
         rate = (1.0 if self.direction == "ccw" else -1.0) * self.speed / self.radius
         phi0, radius = self.start_angle, self.radius
@@ -174,9 +177,9 @@ class Figure8Spec(ReferenceSpec):
     """
 
     type: Literal["figure8"] = "figure8"
-    size: float = Field(2.0, description="a: x spans cx +/- a, y spans cy +/- a/2 [m], > 0")
-    period: float = Field(20.0, description="time of one figure-eight [s], > 0")
-    center: tuple[float, float] = Field((0.0, 0.0), description="(cx, cy), the crossing point [m]")
+    size: float = Field(default=2.0, description="a: x spans cx +/- a, y spans cy +/- a/2 [m], > 0")
+    period: float = Field(default=20.0, description="time of one figure-eight [s], > 0")
+    center: tuple[float, float] = Field(default=(0.0, 0.0), description="(cx, cy), the crossing point [m]")
 
     _positive = field_validator("size", "period")(_positive)
 
@@ -185,7 +188,7 @@ class Figure8Spec(ReferenceSpec):
         """The smallest v_d along the curve, a W sqrt(7)/4 [m/s]."""
         return self.size * 2 * math.pi / self.period * math.sqrt(7.0) / 4.0
 
-    def build(self):
+    def build(self) -> ParametricReference:
         cx, cy = self.center
         rate, size = 2 * math.pi / self.period, self.size
 
@@ -208,8 +211,8 @@ class ParametricSpec(ReferenceSpec):
     """
 
     type: Literal["parametric"] = "parametric"
-    x: str = Field("t", description="x_d as an expression in t [m]")
-    y: str = Field("sin(t)", description="y_d as an expression in t [m]")
+    x: str = Field(default="t", description="x_d as an expression in t [m]")
+    y: str = Field(default="sin(t)", description="y_d as an expression in t [m]")
 
     @field_validator("x", "y")
     @classmethod
@@ -236,7 +239,7 @@ class ParametricSpec(ReferenceSpec):
             raise ValueError("the reference or its derivatives are not finite at t = 0")
         return self
 
-    def build(self):
+    def build(self) -> ParametricReference:
         return ParametricReference(self.x, self.y)
 
 
@@ -250,12 +253,12 @@ class WaypointsSpec(ReferenceSpec):
 
     type: Literal["waypoints"] = "waypoints"
     points: list[tuple[float, float]] = Field(
-        [(0.0, 0.0), (4.0, 1.0), (8.0, -1.0), (12.0, 0.0)],
+        default=[(0.0, 0.0), (4.0, 1.0), (8.0, -1.0), (12.0, 0.0)],
         min_length=2,
         description="[[x, y], ...] waypoints [m], at least 2, consecutive ones distinct",
     )
-    speed: float = Field(1.0, description="chord length per unit time between waypoints [m/s], > 0")
-    closed: bool = Field(False, description="a periodic loop back to the first point")
+    speed: float = Field(default=1.0, description="chord length per unit time between waypoints [m/s], > 0")
+    closed: bool = Field(default=False, description="a periodic loop back to the first point")
 
     _speed = field_validator("speed")(_positive_speed)
 
@@ -270,5 +273,5 @@ class WaypointsSpec(ReferenceSpec):
             )
         return self
 
-    def build(self):
+    def build(self) -> WaypointReference:
         return WaypointReference(self.points, self.speed, self.closed)

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from wmrtrack.errors import Problem, ScenarioError
+
+if TYPE_CHECKING:
+    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.reference.specs import ReferenceSpec
 
 
 def stage_grid(n_steps: int, dt: float) -> np.ndarray:
@@ -16,7 +22,12 @@ MIN_REFERENCE_SPEED = 1e-9
 
 
 def reference_table(
-    reference, n_steps: int, dt: float, where=("reference",), shown=None, portable: bool = True
+    reference: Evaluable,
+    n_steps: int,
+    dt: float,
+    where: tuple[str, ...] = ("reference",),
+    shown: str | None = None,
+    portable: bool = True,
 ) -> np.ndarray:
     """The reference on the RK4 stage grid (``REF_COLUMNS``), checked to be
     finite and moving; ``where`` is the table its problems are at (e.g.
@@ -26,8 +37,9 @@ def reference_table(
     else by NumPy (``evaluate``, for checks that need no compiler)."""
     name = shown or ".".join(where)
     times = stage_grid(n_steps, dt)
-    if portable and hasattr(reference, "table"):
-        table = np.asarray(reference.table(times), dtype=np.float64)
+    tabulate = getattr(reference, "table", None)  # a Reference's; an object's own evaluate otherwise
+    if portable and tabulate is not None:
+        table = np.asarray(tabulate(times), dtype=np.float64)
         if table.ndim == 2 and table.shape[1] > 7:
             table = np.ascontiguousarray(table[:, :7])
     else:
@@ -68,7 +80,7 @@ REMEMBERED_BYTES = 64 * 2**20
 a 3,000 s run's 336 MB is used once and must not outlive its run."""
 
 
-def spec_table(spec, n_steps: int, dt: float) -> np.ndarray:
+def spec_table(spec: ReferenceSpec, n_steps: int, dt: float) -> np.ndarray:
     """:func:`reference_table` of a reference spec, remembered for the last few
     (spec, n_steps, dt): specs are immutable, and repeated runs on one
     reference (tuning loops, comparisons) then skip evaluating it; tables

@@ -117,12 +117,20 @@ def animate(
     for a in moving:
         a.set_animated(True)
 
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     canvas = fig.canvas
+    assert isinstance(canvas, FigureCanvasAgg)  # report.plots draws with Agg: it blits and gives RGBA
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
     frames = []
     palette = None
-    kept = np.arange(len(t)) if env.short else np.union1d(env.index("x"), env.index("y"))
+    if env.short:
+        kept = np.arange(len(t))
+    else:
+        ix, iy = env.index("x"), env.index("y")
+        assert ix is not None and iy is not None  # None only when short
+        kept = np.union1d(ix, iy)
     for n, j in enumerate(idx):
         upto = np.append(kept[: np.searchsorted(kept, j, side="right")], j)
         trail.set_data(r["x"][upto], r["y"][upto])

@@ -166,7 +166,9 @@ class Envelopes:
         x, y = np.asarray(self.data[xname]), np.asarray(self.data[yname])
         if self.short:
             return x, y
-        idx = np.union1d(self.index(xname), self.index(yname))
+        ix, iy = self.index(xname), self.index(yname)
+        assert ix is not None and iy is not None  # None only when short
+        idx = np.union1d(ix, iy)
         return x[idx], y[idx]
 
     def nearest(self, times) -> np.ndarray:

@@ -216,7 +216,7 @@ def path_figure(result, env: Envelopes | None = None):
             right = here[0] > xmin + 0.8 * xspan  # keep the label inside the axes
             ax.annotate(
                 f"t = {r.t[j]:.3g} s",
-                here,
+                (here[0], here[1]),
                 xytext=(-10 if right else 10, -16),
                 textcoords="offset points",
                 ha="right" if right else "left",

@@ -147,7 +147,7 @@ class TimeseriesError(ValueError):
     """A time-series file that is missing, unreadable or not a run's."""
 
 
-def read_timeseries(path) -> tuple[dict[str, np.ndarray], dict | None]:
+def read_timeseries(path) -> tuple[dict[str, np.ndarray], dict | str | None]:
     """(columns, environment) of a file written by :func:`write_parquet` or
     :func:`write_csv` (the format from its suffix); ``environment`` is the
     recorded environment (a dict from Parquet; from CSV the ``# `` line of a

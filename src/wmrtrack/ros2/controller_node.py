@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 from wmrtrack.ros2.interface import (
     CONTROLLER_NODE,
@@ -114,6 +115,8 @@ def make_node(controller, **defaults):
                 )
             )
             topic = p["command_topic"] or command_topic(p["mode"], p["unstamped"])
+            # the command's message class, as the parameters choose: Float64MultiArray, Twist or TwistStamped
+            self.msg_type: type[Any]
             if self.effort:
                 self.msg_type = Float64MultiArray
             else:
@@ -130,7 +133,7 @@ def make_node(controller, **defaults):
             self._Float64MultiArray = Float64MultiArray
             self.create_subscription(Empty, "~/reset", lambda msg: self.reset(), reliable)
             try:
-                from std_srvs.srv import Trigger
+                from std_srvs.srv import Trigger  # pyright: ignore[reportMissingImports]  (optional, caught)
 
                 self.create_service(Trigger, "~/reset", self._reset_service)
             except ImportError:  # no std_srvs among the PyPI wheels: the topic serves

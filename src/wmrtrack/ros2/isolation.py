@@ -118,6 +118,7 @@ class LoopbackNamespace:
         me = os.readlink("/proc/self/ns/net")
         while True:  # unshare has switched namespace once the holder's differs from ours
             if self._holder.poll() is not None:
+                assert self._holder.stderr is not None  # stderr=PIPE
                 err = self._holder.stderr.read().decode(errors="replace").strip()
                 self._holder = None
                 raise NamespaceError(f"cannot make a network namespace (unshare: {err or 'failed'})")

@@ -24,6 +24,8 @@ plant has the same interface in :mod:`wmrtrack.ros2.mujoco_plant`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -112,6 +114,23 @@ class PeriodRows:
     fills.  A subclass sets ``_module, dt, n, per_control, k, tau, _ref_fn,
     _ref_args, _ref, _rows, _Z, _out, status, fail_t, message,
     controller_outputs`` and gives :meth:`_pose` (x, y, theta, v, omega at t_k)."""
+
+    _module: Any  # the generated module of module_for (its record)
+    dt: float
+    n: int
+    per_control: int
+    k: int
+    tau: tuple[float, float]
+    _ref_fn: Callable[..., None]  # fn(t, *args, out) of compiled_reference
+    _ref_args: tuple
+    _ref: np.ndarray
+    _rows: np.ndarray
+    _Z: np.ndarray
+    _out: np.ndarray
+    status: int
+    fail_t: float
+    message: str
+    controller_outputs: bool
 
     def _pose(self):  # pragma: no cover - interface
         raise NotImplementedError

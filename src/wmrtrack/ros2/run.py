@@ -154,6 +154,7 @@ def _run_in(
     finished = threading.Event()
 
     def watch():
+        assert sim.stdout is not None  # stdout=PIPE
         for line in sim.stdout:
             if line.strip() == FINISHED:
                 finished.set()

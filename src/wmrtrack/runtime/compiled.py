@@ -45,6 +45,8 @@ update, the integrals advanced to t.
 from __future__ import annotations
 
 import sys
+from types import ModuleType
+from typing import Any
 
 __all__ = ["OUT_FIELDS", "Z_FIELDS", "module_for"]
 
@@ -166,7 +168,9 @@ def update(ref, t, x, y, th, v, w, steer_table, vel_table, plant_table, actuator
 '''
 
 
-def module_for(steer, vel, plant=None, actuator=None, sensor=None):
+def module_for(
+    steer: Any, vel: Any, plant: Any = None, actuator: Any = None, sensor: Any = None
+) -> ModuleType:
     """The generated module (``update``, ``rates``, ``plant_rates``) on the
     kernel module of these components (:func:`~wmrtrack.engine.codegen.kernel_for`'s
     arguments); its functions compile on first call, then load from the disk cache."""

@@ -3,10 +3,17 @@ actuator, one control update per call, for a physics engine or a robot."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS, module_for
 from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
+
+if TYPE_CHECKING:
+    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["Controller"]
 
@@ -37,7 +44,16 @@ class Controller:
     allocated per step.
     """
 
-    def __init__(self, module, tables, ref_fn, ref_args, dt: float, period: float, scenario=None):
+    def __init__(
+        self,
+        module: Any,
+        tables: Sequence[np.ndarray],
+        ref_fn: Callable[..., None],
+        ref_args: Sequence[Any],
+        dt: float,
+        period: float,
+        scenario: Scenario | None = None,
+    ):
         self._module = module
         self._update = module.update
         self._tables = tuple(np.ascontiguousarray(np.atleast_2d(t)[:1], dtype=np.float64) for t in tables)
@@ -48,15 +64,15 @@ class Controller:
         self._H = np.zeros((1, 6))
         self._Z = np.zeros(len(Z_FIELDS))
         self._out = np.zeros(len(OUT_FIELDS))
-        self.dt = float(dt)
+        self.dt: float = float(dt)
         """The step [s] by which the integrals advance between updates (the engine's dt)."""
-        self.period = float(period)
+        self.period: float = float(period)
         """The control period [s] the controller is designed to be called at."""
-        self.scenario = scenario
+        self.scenario: Scenario | None = scenario
         self.reset()
 
     @classmethod
-    def from_scenario(cls, scenario, reference=None) -> Controller:
+    def from_scenario(cls, scenario: Scenario, reference: Evaluable | None = None) -> Controller:
         """The controller of ``scenario`` (``[steering]``, ``[velocity]`` on the
         nominal ``[robot]``, ``[actuator]``, ``[reference]`` or ``reference``,
         an object with ``evaluate(t)``; ``[simulation] control_period``)."""
@@ -73,7 +89,9 @@ class Controller:
         period = sim.control_period or sim.dt
         return cls(module, [tables[k] for k in KINDS], ref_fn, ref_args, sim.dt, period, batch.scenarios[0])
 
-    def record(self, rows, k: int, t, x, y, theta, v, omega) -> None:
+    def record(
+        self, rows: np.ndarray, k: int, t: float, x: float, y: float, theta: float, v: float, omega: float
+    ) -> None:
         """Write row ``k`` of ``rows`` (``channels.CHANNELS``) at t [s] with the
         engine's own row writer: the state given, the reference and the tracking
         errors at t, the outputs held since the last update and the integrals
@@ -91,7 +109,7 @@ class Controller:
         self._H[:] = 0.0
         self._out[:] = 0.0
 
-    def step(self, t, x, y, theta, v, omega):
+    def step(self, t: float, x: float, y: float, theta: float, v: float, omega: float) -> tuple[float, float]:
         """One control update at t [s]; returns (tau_L, tau_R) [N m]."""
         ref = self._ref
         self._ref_fn(t, *self._ref_args, ref)

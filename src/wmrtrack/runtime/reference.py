@@ -11,6 +11,9 @@ engine read the same bits at the same t.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
 from wmrtrack.reference.compiled import (
     REF_WIDTH,
     _python_at,  # noqa: F401  (tests use it)
@@ -19,10 +22,13 @@ from wmrtrack.reference.compiled import (
     eq5,
 )
 
+if TYPE_CHECKING:
+    from wmrtrack.reference.curves import Evaluable
+
 __all__ = ["REF_WIDTH", "bspline_at", "compiled_reference", "eq5"]
 
 
-def compiled_reference(reference):
+def compiled_reference(reference: Evaluable) -> tuple[Callable[..., None], tuple[Any, ...], bool]:
     """``(fn, args, compiled)`` for a built reference (``spec.build()``):
     ``fn(t, *args, out)`` writes the reference at t [s] into ``out``
     (:data:`REF_WIDTH` floats); ``compiled`` says whether fn is numba code."""

@@ -4,6 +4,7 @@ placing of a problem's location at its line of the scenario file."""
 from __future__ import annotations
 
 import json
+from os import PathLike
 from pathlib import Path
 
 from wmrtrack.errors import Problem, ScenarioError
@@ -59,7 +60,7 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
         raise located(err, source) if source else err
 
 
-def located(err: ScenarioError, source, text: str | None = None) -> ScenarioError:
+def located(err: ScenarioError, source: str | PathLike[str], text: str | None = None) -> ScenarioError:
     """``err`` with each line prefixed ``source:line:`` (the line of the table
     or key the problem is at, or of the first key inside it, in the TOML file
     ``source``, whose ``text`` is read unless given) or ``source:``.  An

@@ -34,7 +34,7 @@ class ActuatorSpec(Config):
 
     torque_limit: float = Field(..., gt=0, description="|tau_L|, |tau_R| <= torque_limit [N m]")
     anti_windup: bool = Field(
-        True,
+        default=True,
         description="stop the controller's integral states "
         "(z1, z2) while a wheel saturates (conditional integration)",
     )
@@ -43,26 +43,28 @@ class ActuatorSpec(Config):
 class FrictionSpec(Config):
     """Coulomb + viscous friction: f = -(coulomb sign(v) + viscous v), in f_f and tau_f of Eq 3."""
 
-    coulomb_force: float = Field(0.0, ge=0, description="Coulomb friction force [N]")
-    viscous_force: float = Field(0.0, ge=0, description="viscous friction coefficient on v [N s/m]")
-    coulomb_torque: float = Field(0.0, ge=0, description="Coulomb friction torque [N m]")
-    viscous_torque: float = Field(0.0, ge=0, description="viscous friction coefficient on omega [N m s/rad]")
+    coulomb_force: float = Field(default=0.0, ge=0, description="Coulomb friction force [N]")
+    viscous_force: float = Field(default=0.0, ge=0, description="viscous friction coefficient on v [N s/m]")
+    coulomb_torque: float = Field(default=0.0, ge=0, description="Coulomb friction torque [N m]")
+    viscous_torque: float = Field(
+        default=0.0, ge=0, description="viscous friction coefficient on omega [N m s/rad]"
+    )
 
 
 class DisturbanceSpec(Config):
     """External force and torque on the body, in f_f and tau_f of Eq 3."""
 
     type: Literal["constant", "sine", "random"] = Field(
-        "constant",
+        default="constant",
         description="constant; sine: amplitude * sin(2 pi f t + phase); random: "
         "seeded uniform values in [-amplitude, amplitude] every 1/f s, linearly interpolated",
     )
-    force: float = Field(0.0, description="force, or its amplitude / bound [N]")
-    torque: float = Field(0.0, description="torque, or its amplitude / bound [N m]")
-    frequency: float | None = Field(None, gt=0, description="f (sine, random) [Hz]")
-    phase: float | None = Field(None, description="phase of the sine [rad]; omitted = 0")
+    force: float = Field(default=0.0, description="force, or its amplitude / bound [N]")
+    torque: float = Field(default=0.0, description="torque, or its amplitude / bound [N m]")
+    frequency: float | None = Field(default=None, gt=0, description="f (sine, random) [Hz]")
+    phase: float | None = Field(default=None, description="phase of the sine [rad]; omitted = 0")
     seed: int | None = Field(
-        None, ge=0, le=MAX_SEED, description="seed of the random disturbance; omitted = 0"
+        default=None, ge=0, le=MAX_SEED, description="seed of the random disturbance; omitted = 0"
     )
 
     @model_validator(mode="after")
@@ -81,17 +83,17 @@ class DisturbanceSpec(Config):
 class SensorSpec(Config):
     """Seeded Gaussian measurement noise, held constant between sensor samples."""
 
-    noise_position: float = Field(0.0, ge=0, description="standard deviation on x and y [m]")
-    noise_heading: float = Field(0.0, ge=0, description="standard deviation on theta [rad]")
-    noise_velocity: float = Field(0.0, ge=0, description="standard deviation on v [m/s]")
-    noise_omega: float = Field(0.0, ge=0, description="standard deviation on omega [rad/s]")
+    noise_position: float = Field(default=0.0, ge=0, description="standard deviation on x and y [m]")
+    noise_heading: float = Field(default=0.0, ge=0, description="standard deviation on theta [rad]")
+    noise_velocity: float = Field(default=0.0, ge=0, description="standard deviation on v [m/s]")
+    noise_omega: float = Field(default=0.0, ge=0, description="standard deviation on omega [rad/s]")
     period: float | None = Field(
-        None,
+        default=None,
         gt=0,
         description="sensor sample period, a whole multiple "
         "of dt [s]; omitted = [simulation] control_period, else dt",
     )
-    seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the noise")
+    seed: int = Field(default=0, ge=0, le=MAX_SEED, description="seed of the noise")
 
 
 EFFECT_TABLES: dict[str, type[Config]] = {

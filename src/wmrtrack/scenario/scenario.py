@@ -13,12 +13,14 @@ import json
 import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
+from os import PathLike
 from pathlib import Path
 from typing import Any
 
 from wmrtrack.errors import ScenarioError
 from wmrtrack.laws.steering import STEERING_LAWS, SteeringLaw
 from wmrtrack.laws.velocity import VELOCITY_LAWS, VelocityLaw
+from wmrtrack.model.config import Config
 from wmrtrack.model.robot import Robot
 from wmrtrack.reference.specs import REFERENCES, ReferenceSpec
 from wmrtrack.scenario.effects import EFFECT_TABLES, ActuatorSpec, DisturbanceSpec, FrictionSpec, SensorSpec
@@ -79,10 +81,10 @@ class Scenario:
     friction: FrictionSpec | None = None
     disturbance: DisturbanceSpec | None = None
     sensor: SensorSpec | None = None
-    extras: dict = field(default_factory=dict)
+    extras: dict[str, Any] = field(default_factory=dict)
     """Study tables (:data:`STUDY_TABLES`), by name: as given, or parsed objects."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         kind = type(self.plant)  # looked up on the class: fast where a plant has none
         check = getattr(kind, "check_scenario", None)  # a plant's rules across tables
         if check is not None:
@@ -102,17 +104,17 @@ class Scenario:
             object.__setattr__(self, "robot", nominal(self.plant, self.robot))
 
     @property
-    def effects(self) -> dict:
+    def effects(self) -> dict[str, Config]:
         """The effect tables present, by name."""
         return {k: getattr(self, k) for k in OPTIONAL_TABLES if getattr(self, k) is not None}
 
-    def replace(self, **changes) -> Scenario:
+    def replace(self, **changes: Any) -> Scenario:
         """A copy with some tables replaced."""
         return replace(self, **changes)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Nested dict of the resolved scenario (None values dropped), TOML-ready."""
-        out = {}
+        out: dict[str, Any] = {}
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "extras" or value is None:
@@ -240,14 +242,14 @@ def _parse(data) -> tuple[Scenario | None, list[Problem]]:
         return None, err.issues
 
 
-def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
+def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     """Validate a nested dict (the tables of a scenario).
 
     Raises :class:`~wmrtrack.errors.ScenarioError` listing every problem,
     one line each (prefixed with ``source`` when one is given).
     """
     scenario, problems = _parse(data)
-    if problems:
+    if problems or scenario is None:
         prefix = "" if source == "<scenario>" else f"{source}: "
         raise ScenarioError([prefix + p.text for p in problems], None if not prefix else source)
     return scenario
@@ -256,7 +258,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
 _TOML_AT = re.compile(r"^(.*?)\s*\(at line (\d+), column (\d+)\)\s*$", re.S)
 
 
-def load_scenario(path) -> Scenario:
+def load_scenario(path: str | PathLike[str]) -> Scenario:
     """Read and validate a TOML scenario file.
 
     Raises :class:`~wmrtrack.errors.ScenarioError` whose lines start with
@@ -290,7 +292,7 @@ def load_scenario(path) -> Scenario:
             [f"{path}: the file has no tables, only comments (write one with `wmrtrack init`)"], str(path)
         )
     scenario, problems = _parse(_beside(data, path.parent))
-    if problems:
+    if problems or scenario is None:
         lines = key_lines(text)
         found = sorted(
             ((locate(lines, p.loc), k, p.text) for k, p in enumerate(problems)),
@@ -306,6 +308,6 @@ def _beside(data: dict, folder: Path) -> dict:
     """Files a scenario file names (a MuJoCo plant's ``mjcf``) taken relative to its folder."""
     plant = data.get("plant")
     mjcf = plant.get("mjcf") if isinstance(plant, dict) else None
-    if not isinstance(mjcf, str) or Path(mjcf).is_absolute():
+    if not isinstance(plant, dict) or not isinstance(mjcf, str) or Path(mjcf).is_absolute():
         return data
     return {**data, "plant": {**plant, "mjcf": str(folder / mjcf)}}

@@ -20,12 +20,14 @@ import re
 import sys
 import types
 import typing
+from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Union, get_args, get_origin
 
 import annotated_types as at
 from pydantic import BaseModel
+from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from wmrtrack.scenario.validation import _is_model, _num, show
@@ -78,7 +80,7 @@ def _strip(ann):
             return ann
 
 
-def type_text(ann) -> str:
+def type_text(ann: Any) -> str:
     """A field's type as a TOML user reads it."""
     ann = _strip(ann)
     origin = get_origin(ann)
@@ -118,7 +120,7 @@ def _plural(text: str) -> str:
     return f"{first}s" + (f" {rest}" if rest else "")
 
 
-def allowed_text(field) -> str:
+def allowed_text(field: FieldInfo) -> str:
     """Constraints declared on the field (> 0, <= 1, length ...)."""
     parts = []
     for m in field.metadata:
@@ -142,10 +144,10 @@ def allowed_text(field) -> str:
 _BRACKET = re.compile(r"\s*\[([^\[\]]+)\]")
 
 
-def split_unit(description: str, tables=()) -> tuple[str, str]:
+def split_unit(description: str, tables: Collection[str] = ()) -> tuple[str, str]:
     """("M, total mass", "kg") from "M, total mass [kg]"; table names in
     brackets ("[robot] mass") are not units."""
-    unit = ""
+    unit, span = "", (0, 0)
     for m in _BRACKET.finditer(description or ""):
         if m.group(1) not in tables:
             unit = m.group(1)
@@ -164,7 +166,7 @@ def _default(field):
     return PydanticUndefined
 
 
-def field_doc(name: str, field, tables=()) -> FieldDoc:
+def field_doc(name: str, field: FieldInfo, tables: Collection[str] = ()) -> FieldDoc:
     value = _default(field)
     text, unit = split_unit(field.description or "", tables)
     if value is PydanticUndefined:
@@ -403,7 +405,7 @@ def _wrap_comment(comment: str, line: int = 100) -> list[str]:
     return ["# " + c for c in textwrap.wrap(comment, line - 2)]
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m wmrtrack.scenario.schema",
         description="Generate the key reference of docs/scenarios.md.",

@@ -15,18 +15,20 @@ class PlantSpec(Config):
     """The simulated robot; every key omitted is the nominal ``[robot]``'s."""
 
     type: Literal["model"] = Field(
-        "model",
+        default="model",
         exclude=True,  # the plain [plant]: never written out
         description='Eq 3 (the default; "mujoco": a MuJoCo robot)',
     )
-    mass: float | None = Field(None, gt=0, description="M of the plant [kg]")
-    inertia: float | None = Field(None, gt=0, description="I of the plant [kg m^2]")
-    wheel_radius: float | None = Field(None, gt=0, description="r of the plant [m]")
-    half_axle: float | None = Field(None, gt=0, description="L of the plant [m]")
-    friction_force: float | None = Field(None, description="f_f of the plant [N]")
-    friction_torque: float | None = Field(None, description="tau_f of the plant [N m]")
-    mass_scale: float = Field(1.0, gt=0, description="plant mass = mass_scale * [robot] mass")
-    inertia_scale: float = Field(1.0, gt=0, description="plant inertia = inertia_scale * [robot] inertia")
+    mass: float | None = Field(default=None, gt=0, description="M of the plant [kg]")
+    inertia: float | None = Field(default=None, gt=0, description="I of the plant [kg m^2]")
+    wheel_radius: float | None = Field(default=None, gt=0, description="r of the plant [m]")
+    half_axle: float | None = Field(default=None, gt=0, description="L of the plant [m]")
+    friction_force: float | None = Field(default=None, description="f_f of the plant [N]")
+    friction_torque: float | None = Field(default=None, description="tau_f of the plant [N m]")
+    mass_scale: float = Field(default=1.0, gt=0, description="plant mass = mass_scale * [robot] mass")
+    inertia_scale: float = Field(
+        default=1.0, gt=0, description="plant inertia = inertia_scale * [robot] inertia"
+    )
 
     @model_validator(mode="after")
     def _not_both(self):
@@ -55,20 +57,20 @@ def _plant_types() -> dict:
     return {"model": PlantSpec, "mujoco": MujocoPlant}
 
 
-PLANTS: dict = _plant_types()
+PLANTS: dict[str, type[Config]] = _plant_types()
 """``[plant]`` models by ``type``: Eq 3 (``model``, the default) or a MuJoCo robot."""
 
 
 class Initial(Config):
     """Initial state of the plant (the paper's case by default)."""
 
-    x: float = Field(3.0, description="x(0) [m]")
-    y: float = Field(2.0, description="y(0) [m]")
-    theta: float = Field(0.0, description="theta(0) [rad]")
-    v: float = Field(0.0, description="v(0) [m/s]")
-    omega: float = Field(-1.0, description="omega(0) [rad/s]")
+    x: float = Field(default=3.0, description="x(0) [m]")
+    y: float = Field(default=2.0, description="y(0) [m]")
+    theta: float = Field(default=0.0, description="theta(0) [rad]")
+    v: float = Field(default=0.0, description="v(0) [m/s]")
+    omega: float = Field(default=-1.0, description="omega(0) [rad/s]")
 
-    def state(self):
+    def state(self) -> tuple[float, float, float, float, float]:
         """(x, y, theta, v, omega)."""
         return (self.x, self.y, self.theta, self.v, self.omega)
 
@@ -87,17 +89,21 @@ record_every = 2.  A dt so small that t_final / dt overflows is refused too."""
 class Simulation(Config):
     """Integration settings."""
 
-    t_final: float = Field(30.0, gt=0, description="end time [s]")
-    dt: float = Field(0.001, gt=0, description=f"RK4 step [s]; t_final / dt at most {MAX_STEPS:,} steps")
+    t_final: float = Field(default=30.0, gt=0, description="end time [s]")
+    dt: float = Field(
+        default=0.001, gt=0, description=f"RK4 step [s]; t_final / dt at most {MAX_STEPS:,} steps"
+    )
     control_period: float | None = Field(
-        None,
+        default=None,
         gt=0,
         description="sampling period of the controller, a whole multiple of dt [s]; "
         "omitted = continuous (controller at every RK4 stage)",
     )
-    record_every: int = Field(1, ge=1, description="keep every n-th step in the time series")
-    t_settle: float = Field(10.0, ge=0, description="metrics 'after settling' start here [s]")
-    settle_tolerance: float = Field(0.01, gt=0, description="position error that counts as settled [m]")
+    record_every: int = Field(default=1, ge=1, description="keep every n-th step in the time series")
+    t_settle: float = Field(default=10.0, ge=0, description="metrics 'after settling' start here [s]")
+    settle_tolerance: float = Field(
+        default=0.01, gt=0, description="position error that counts as settled [m]"
+    )
 
     @model_validator(mode="after")
     def _whole_multiples(self):

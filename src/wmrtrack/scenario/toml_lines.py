@@ -23,7 +23,7 @@ def _split_key(text: str) -> tuple:
     return tuple(p[1:-1] if p[0] in "\"'" else p for p in _PART.findall(text))
 
 
-def key_lines(text: str) -> dict[tuple, int]:
+def key_lines(text: str) -> dict[tuple[str, ...], int]:
     """First line (1-based) of every table header and key path in TOML ``text``.
 
     A light scan (headers, ``key =`` lines, multi-line strings skipped), good
@@ -52,7 +52,7 @@ def key_lines(text: str) -> dict[tuple, int]:
     return lines
 
 
-def locate(lines: dict[tuple, int], loc: tuple) -> int | None:
+def locate(lines: dict[tuple[str, ...], int], loc: tuple[str | int, ...]) -> int | None:
     """The line of ``loc``, or of its nearest enclosing key or table."""
     loc = tuple(p for p in loc if not isinstance(p, int))
     while loc:

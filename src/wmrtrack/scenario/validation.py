@@ -23,6 +23,7 @@ import math
 import re
 import types
 import typing
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal, Union, get_args, get_origin
 
@@ -37,13 +38,13 @@ MAX_LIST_SHOWN = 40
 _BARE = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
-def toml_key(part) -> str:
+def toml_key(part: object) -> str:
     """A key as TOML writes it (quoted unless bare)."""
     part = str(part)
     return part if _BARE.match(part) else json.dumps(part)
 
 
-def path_text(path) -> str:
+def path_text(path: Iterable[str | int]) -> str:
     """(a, b, 0, c) -> 'a.b[0].c'."""
     out = ""
     for p in path:
@@ -54,7 +55,7 @@ def path_text(path) -> str:
     return out
 
 
-def toml_type(value) -> str:
+def toml_type(value: object) -> str:
     """The TOML name of a value's type, for messages."""
     if isinstance(value, bool):
         return "a boolean"
@@ -73,7 +74,7 @@ def toml_type(value) -> str:
     return type(value).__name__
 
 
-def show(value) -> str:
+def show(value: object) -> str:
     """A value as it would appear in TOML, shortened."""
     if isinstance(value, bool):
         text = "true" if value else "false"
@@ -100,7 +101,7 @@ def _num(x) -> str:
     return f"{x:g}" if isinstance(x, float) else str(x)
 
 
-def suggest(word: str, valid) -> str | None:
+def suggest(word: str, valid: Iterable[object]) -> str | None:
     """The closest valid name to ``word`` (case-insensitive), or None."""
     valid = [str(v) for v in valid]
     lower = {v.lower(): v for v in valid}
@@ -213,7 +214,7 @@ _TYPE_RULES = {
 }
 
 
-def _rule(e: dict) -> str:
+def _rule(e: Mapping[str, Any]) -> str:
     kind, ctx = e["type"], e.get("ctx") or {}
     if kind in _TYPE_RULES:
         return _TYPE_RULES[kind]
@@ -324,7 +325,11 @@ def _loc_of(table, w: _Walk, text: str) -> tuple:
 
 
 def model_problems(
-    table, model, data: dict, label: str = "", others: dict | None = None
+    table: str | tuple[str, ...],
+    model: type[BaseModel],
+    data: dict[str, Any],
+    label: str = "",
+    others: dict[str, Any] | None = None,
 ) -> tuple[Any, list[Problem]]:
     """Validate ``data`` (one table) with ``model``.
 

@@ -5,6 +5,12 @@ from __future__ import annotations
 
 import socket
 import threading
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import uvicorn
+
+    from wmrtrack.serve.simulate import Session
 
 __all__ = ["Served", "serve"]
 
@@ -14,9 +20,9 @@ HOST = "127.0.0.1"
 class Served(str):
     """The page's URL (a str), with :meth:`stop` and the :class:`~wmrtrack.serve.simulate.Session`."""
 
-    server = None
-    thread = None
-    session = None
+    server: uvicorn.Server | None = None
+    thread: threading.Thread | None = None
+    session: Session | None = None
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the server and wait for it (at most ``timeout`` s)."""

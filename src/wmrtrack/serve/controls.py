@@ -99,18 +99,18 @@ def references(base) -> dict:
     sine wave and a circle and a figure-eight through the initial position (the
     page picks one by name).  Eq 7 is singular where the path runs parallel to
     the y axis, so the circle and the figure-eight need another steering law."""
-    from wmrtrack.reference.specs import REFERENCES
+    from wmrtrack.reference.specs import CircleSpec, Figure8Spec, GraphSpec, LineSpec
 
     x, y = base.initial.x, base.initial.y
     return {
         "scenario": (f"the scenario's ({base.reference.type})", base.reference),
-        "line": ("line, heading 0.2 rad", REFERENCES["line"](start=(0.0, 1.0), heading=0.2)),
-        "sine": ("sine wave y = 1 + 2 sin(0.4 x)", REFERENCES["graph"](g="1 + 2*sin(0.4*x)")),
+        "line": ("line, heading 0.2 rad", LineSpec(start=(0.0, 1.0), heading=0.2)),
+        "sine": ("sine wave y = 1 + 2 sin(0.4 x)", GraphSpec(g="1 + 2*sin(0.4*x)")),
         "circle": (
             "circle through the start, r = 2 m (not Eq 7)",
-            REFERENCES["circle"](radius=2.0, center=(x, y + 2.0)),
+            CircleSpec(radius=2.0, center=(x, y + 2.0)),
         ),
-        "figure8": ("figure-eight around the start (not Eq 7)", REFERENCES["figure8"](center=(x, y))),
+        "figure8": ("figure-eight around the start (not Eq 7)", Figure8Spec(center=(x, y))),
     }
 
 

@@ -210,7 +210,10 @@ class Session:
         data.update(tables)
         data["reference"] = self.references[name][1].model_dump(mode="json")
         sc = parse_scenario(data)
-        pair = (sc.steering.type, sc.velocity.type)
+        pair = (
+            sc.steering.type,  # pyright: ignore[reportAttributeAccessIssue]  (registered laws declare it)
+            sc.velocity.type,  # pyright: ignore[reportAttributeAccessIssue]  (registered laws declare it)
+        )
         if pair not in self.laws:
             raise _problem(
                 ("velocity", "type"),

@@ -11,10 +11,15 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sized
+from typing import TYPE_CHECKING, Any
 
 from wmrtrack.engine.channels import CHANNELS as _CHANNELS
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.studies.montecarlo.keep import BAND_BYTES, BAND_POINTS, TRACE_POINTS, TRACED
+
+if TYPE_CHECKING:
+    from wmrtrack.scenario.scenario import Scenario
 
 CHANNELS = len(_CHANNELS)
 """Channels of a recorded time series."""
@@ -34,25 +39,25 @@ FIXED_BYTES = 64 * 2**20
 compiled kernel, figures (measured: 10 MB besides the reference table)."""
 
 
-def _montecarlo_table(scenario):
+def _montecarlo_table(scenario: Scenario) -> Any:
     return getattr(scenario, "extras", {}).get("montecarlo")
 
 
-def _vary_keys(scenario) -> int:
+def _vary_keys(scenario: Scenario) -> int:
     """Number of keys [montecarlo.vary] draws (its raw table or a parsed spec)."""
     table = _montecarlo_table(scenario)
     vary = table.get("vary") if isinstance(table, dict) else getattr(table, "vary", None)
-    return len(vary) if hasattr(vary, "__len__") else 0
+    return len(vary) if isinstance(vary, Sized) else 0
 
 
-def _table_samples(scenario):
+def _table_samples(scenario: Scenario) -> int | None:
     """[montecarlo] samples (its raw table or a parsed spec), or None."""
     table = _montecarlo_table(scenario)
     n = table.get("samples") if isinstance(table, dict) else getattr(table, "samples", None)
     return n if isinstance(n, int) and not isinstance(n, bool) and n >= 1 else None
 
 
-def montecarlo_bytes(scenario, samples: int) -> int:
+def montecarlo_bytes(scenario: Scenario, samples: int) -> int:
     """Bytes a Monte Carlo of ``samples`` samples of ``scenario`` needs at its peak.
 
     The reference on the RK4 stage grid ((2 n + 1) x 7 float64, n steps), the
@@ -109,7 +114,7 @@ def check_fits(
     what: str,
     hint: str = "make it smaller or split the work into several runs",
     available: int | None = None,
-    loc: tuple = (),
+    loc: tuple[str | int, ...] = (),
 ) -> None:
     """Raise :class:`ScenarioError` (one line) when ``what`` needs more memory
     than the machine has available: how much it needs, how much there is and
@@ -130,7 +135,7 @@ def check_fits(
     )
 
 
-def max_montecarlo_samples(scenario, available: int) -> int:
+def max_montecarlo_samples(scenario: Scenario, available: int) -> int:
     """Most samples of ``scenario`` whose Monte Carlo fits in ``available`` bytes (0 if none)."""
     lo, hi = 0, 1
     while montecarlo_bytes(scenario, hi) <= available and hi < 2**62:
@@ -144,7 +149,7 @@ def max_montecarlo_samples(scenario, available: int) -> int:
     return lo
 
 
-def check_montecarlo_fits(scenario, samples: int | None = None, source: str | None = None) -> None:
+def check_montecarlo_fits(scenario: Scenario, samples: int | None = None, source: str | None = None) -> None:
     """:func:`check_fits` for a Monte Carlo of ``samples`` samples (None: its
     [montecarlo] samples), saying how many samples would fit; ``source``
     (the scenario file) starts the line."""

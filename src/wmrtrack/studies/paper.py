@@ -17,16 +17,22 @@ Cases, all 30 s at dt = 1 ms from q(0) = (3, 2, 0), v(0) = 0, omega(0) = -1:
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 from wmrtrack.laws.velocity import CTC, ISMC
 from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.scenario.tables import PlantSpec
 from wmrtrack.studies.single import simulate_together
 
+if TYPE_CHECKING:
+    from wmrtrack.engine.result import Result
+    from wmrtrack.laws.steering import Ailon
+
 STEADY_KEYS = ("e1", "e2", "e3", "v_e", "omega_e")
-PAPER = {
+PAPER: dict[str, dict[str, Any]] = {
     "initial_robot": {"x": 3.0, "y": 2.0, "theta": 0.0, "v": 0.0, "omega": -1.0},
     "initial_reference": {"x": 0.0, "y": 1.0, "theta": 0.785, "v": 1.414, "omega": 0.0},
     "steering": {"gamma": 1.0, "a": 2.0, "b": 6.0},
@@ -55,7 +61,7 @@ PAPER = {
 """The paper's published numbers (Table 1, the uncertainty paragraph, the
 comparative study)."""
 
-CTC_GAINS = {"k_l": 45.0, "k_a": 25.0}
+CTC_GAINS: dict[str, Any] = {"k_l": 45.0, "k_a": 25.0}
 
 
 def cases() -> dict[str, Scenario]:
@@ -78,13 +84,13 @@ def cases() -> dict[str, Scenario]:
 class Report:
     """What :func:`reproduce` returns."""
 
-    results: dict
-    summary: dict
+    results: dict[str, Result]
+    summary: dict[str, dict[str, Any]]
     table_markdown: str
 
 
-def _summary(results) -> dict:
-    out = {}
+def _summary(results: Mapping[str, Result]) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
     for name, r in results.items():
         gains = {k: r.gains[k] for k in (("k_l", "k_a") if "k_l" in r.gains else ("k1", "k2"))}
         out[name] = {"gains": gains, "steady_state": {k: r.final[k] for k in STEADY_KEYS}, "status": r.status}
@@ -109,7 +115,7 @@ def _table(rows, header) -> list[str]:
     return lines
 
 
-def table_markdown(results, reference_row0) -> str:
+def table_markdown(results: Mapping[str, Result], reference_row0: Sequence[float]) -> str:
     """Table 1 and the uncertainty and comparison paragraphs, paper beside ours."""
     s = _summary(results)
     P = PAPER
@@ -138,7 +144,7 @@ def table_markdown(results, reference_row0) -> str:
         )
     lines += _table(rows, ["state", "robot (paper)", "robot (ours)", "reference (paper)", "reference (ours)"])
     lines += ["", "## Controller parameters (nominal)", ""]
-    st = nom.scenario.steering
+    st = cast("Ailon", nom.scenario.steering)  # the paper's steering law, Eq 7 (cases())
     rows = [
         ["gamma", P["steering"]["gamma"], st.gamma],
         ["a", P["steering"]["a"], st.a],
@@ -195,7 +201,7 @@ def table_markdown(results, reference_row0) -> str:
     return "\n".join(lines) + "\n"
 
 
-def reproduce(folder) -> Report:
+def reproduce(folder: str | Path) -> Report:
     """Run every case and write figures, ``table1.md`` and ``paper_results.json``.
 
     The five cases run as one batch (:func:`~wmrtrack.studies.single.simulate_together`):

@@ -2,15 +2,24 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, TypeVar
+
 from wmrtrack.engine.batch import Batch, concat
 from wmrtrack.engine.codegen import kernel_is_cached
 from wmrtrack.engine.result import Result
 from wmrtrack.engine.run import run_batch
 
+if TYPE_CHECKING:
+    import subprocess
+
+    from wmrtrack.engine.batch import Evaluable
+    from wmrtrack.scenario.scenario import Scenario
+
 __all__ = ["simulate", "simulate_many", "simulate_together"]
 
 
-def simulate(scenario, reference=None) -> Result:
+def simulate(scenario: Scenario, reference: Evaluable | None = None) -> Result:
     """Run one scenario; returns a :class:`~wmrtrack.engine.result.Result`.
     ``reference`` overrides ``[reference]`` (any object with
     ``evaluate(t) -> (len(t), 7)``).
@@ -29,7 +38,7 @@ def simulate(scenario, reference=None) -> Result:
     return Result.from_batch(batch, run_batch(batch, traced=(0,)), 0)
 
 
-def _on_mujoco(scenario) -> bool:
+def _on_mujoco(scenario: Scenario) -> bool:
     return getattr(scenario.plant, "type", None) == "mujoco"
 
 
@@ -40,15 +49,18 @@ compile_other_groups(json.loads(sys.stdin.read()))
 """
 
 
-def _groups(batches: dict) -> list[list[str]]:
+_K = TypeVar("_K")
+
+
+def _groups(batches: Mapping[_K, Batch]) -> list[list[_K]]:
     """Names of the batches grouped by the kernel they need, in order of first appearance."""
-    groups: dict = {}
+    groups: dict[tuple[object, ...], list[_K]] = {}
     for name, b in batches.items():
         groups.setdefault(tuple(b.components.values()), []).append(name)
     return list(groups.values())
 
 
-def compile_other_groups(payload: list) -> None:
+def compile_other_groups(payload: list[dict[str, Any]]) -> None:
     """Compile into the disk cache the kernel of every group but the first
     (:func:`_groups`) of the scenarios ``payload`` (their dicts) that is not
     cached yet, each by a one-step run; the other process of :func:`simulate_many`."""
@@ -74,7 +86,7 @@ def _fresh_cache() -> bool:
     return not (folder.is_dir() and any(folder.glob("kernel_*.py")))
 
 
-def _start_other(scenarios: list):
+def _start_other(scenarios: list[Scenario]) -> subprocess.Popen[str] | None:
     """The process of :func:`compile_other_groups`, started (None if it cannot start)."""
     import json
     import subprocess
@@ -89,6 +101,7 @@ def _start_other(scenarios: list):
             stderr=subprocess.DEVNULL,
             text=True,
         )
+        assert other.stdin is not None  # stdin=PIPE
         other.stdin.write(payload)
         other.stdin.close()
     except OSError:
@@ -96,7 +109,7 @@ def _start_other(scenarios: list):
     return other
 
 
-def simulate_together(scenarios: dict) -> dict:
+def simulate_together(scenarios: Mapping[str, Scenario]) -> dict[str, Result]:
     """:func:`simulate` each of ``scenarios`` (name -> Scenario, on the engine's
     plant, sharing the reference and the time base), by name, as one batch:
     one kernel, whose laws are dispatched robot by robot
@@ -108,7 +121,7 @@ def simulate_together(scenarios: dict) -> dict:
     return {name: Result.from_batch(batch, out, k, slot=k) for k, name in enumerate(scenarios)}
 
 
-def simulate_many(scenarios: dict) -> dict:
+def simulate_many(scenarios: Mapping[str, Scenario]) -> dict[str, Result]:
     """:func:`simulate` each of ``scenarios`` (name -> Scenario), by name.
 
     Scenarios are grouped by the kernel they need.  While this process

@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from wmrtrack.studies.compare.run import CompareResult
 
 FIGURE_METRICS = {
     "rms_pos_after": "RMS position error after t_settle [m]",
@@ -13,9 +17,10 @@ FIGURE_METRICS = {
 }
 
 
-def figure(result, path) -> Path:
+def figure(result: CompareResult, path: str | Path) -> Path:
     """compare.png: a heat map per key metric (rows: steering/velocity pairs;
     columns: reference x condition; log colour scale; failed runs hatched)."""
+    import matplotlib.patches
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
 
@@ -70,7 +75,7 @@ def figure(result, path) -> Path:
                     )
                 else:
                     ax.add_patch(
-                        plt.Rectangle(
+                        matplotlib.patches.Rectangle(
                             (j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///", edgecolor="0.6", lw=0
                         )
                     )

@@ -6,7 +6,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +25,11 @@ from wmrtrack.scenario.validation import (
 )
 from wmrtrack.studies.compare.spec import CompareSpec, on_mujoco
 
+if TYPE_CHECKING:
+    from distributed import Client
+
+    from wmrtrack.execute import Executor
+
 OUTPUT_FILES = ("compare.csv", "summary.json", "compare.md", "compare.png", "spec.toml")
 KEY_COLUMNS = ("steering", "velocity", "reference", "condition")
 
@@ -36,7 +43,7 @@ class CompareResult:
     """Rows of the comparison (dicts with the CSV's columns), the spec, timings [s]."""
 
     spec: CompareSpec
-    rows: list
+    rows: list[dict[str, Any]]
     seconds: float
     kernel_seconds: float = 0.0
 
@@ -132,7 +139,11 @@ def _mujoco_row(key, summary: dict) -> dict:
 
 
 def run_compare(
-    spec: CompareSpec, *, threads: int | None = None, progress=None, executor=None
+    spec: CompareSpec,
+    *,
+    threads: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    executor: Executor | Client | None = None,
 ) -> CompareResult:
     """Run every combination of ``spec``: the conditions on the ideal plant in one
     compiled kernel, one :func:`~wmrtrack.engine.run.run_batch` call per
@@ -149,6 +160,7 @@ def run_compare(
     t_kernel = 0.0
     first = 0
     for reference, keys, b in batches:
+        assert joined is not None  # built from the batches
         part = joined[first : first + len(b)]  # this reference's robots, the joined components
         part.ref = b.ref
         first += len(b)

@@ -11,9 +11,10 @@ from_plant``) are checked when the spec is read."""
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wmrtrack.errors import ScenarioError
 from wmrtrack.laws.steering import STEERING_LAWS
@@ -32,6 +33,14 @@ from wmrtrack.scenario.validation import (
     toml_key,
 )
 
+if TYPE_CHECKING:
+    from os import PathLike
+
+    from wmrtrack.laws.steering import SteeringLaw
+    from wmrtrack.laws.velocity import VelocityLaw
+    from wmrtrack.model.config import Config
+    from wmrtrack.reference.specs import ReferenceSpec
+
 DEFAULT_SPEC = Path(__file__).parents[2] / "data" / "compare_default.toml"
 _SECTIONS = ("simulation", "robot", "initial", "steering", "velocity", "reference", "condition")
 _SHARED = {"simulation": Simulation, "robot": Robot, "initial": Initial}
@@ -49,7 +58,7 @@ MUJOCO_EFFECTS = ("actuator",)
 friction or sensor."""
 
 
-def on_mujoco(cond: dict) -> bool:
+def on_mujoco(cond: Mapping[str, object]) -> bool:
     """Whether a condition's plant is a MuJoCo robot (``plant.type = "mujoco"``)."""
     return getattr(cond.get("plant"), "type", None) == "mujoco"
 
@@ -61,10 +70,12 @@ class CompareSpec:
     simulation: Simulation
     robot: Robot
     initial: Initial
-    steering: dict
-    velocity: dict
-    reference: dict
-    condition: dict = field(default_factory=lambda: {"nominal": {}})
+    steering: dict[str, SteeringLaw]
+    velocity: dict[str, VelocityLaw]
+    reference: dict[str, ReferenceSpec]
+    condition: dict[str, dict[str, Any]] = field(default_factory=lambda: {"nominal": {}})
+    """Label -> the condition's tables by name (``plant``, ``initial``, effect tables: each
+    the :class:`~wmrtrack.model.config.Config` its :class:`Scenario` field takes)."""
 
     @property
     def n_runs(self) -> int:
@@ -84,8 +95,10 @@ class CompareSpec:
             **{k: v for k, v in cond.items() if k in EFFECT_TABLES},
         )
 
-    def to_dict(self) -> dict:
-        def dump(m):
+    def to_dict(self) -> dict[str, Any]:
+        """The spec as a nested dict (None values dropped), TOML-ready."""
+
+        def dump(m: Config) -> dict[str, Any]:
             return {k: v for k, v in m.model_dump(mode="json").items() if v is not None}
 
         out: dict[str, Any] = {k: dump(getattr(self, k)) for k in _SHARED}
@@ -271,7 +284,7 @@ def _check_conditions(parts: dict) -> list[Problem]:
     return problems
 
 
-def parse_spec(data: dict, source: str | None = None, text: str | None = None) -> CompareSpec:
+def parse_spec(data: dict[str, Any], source: str | None = None, text: str | None = None) -> CompareSpec:
     """Validate a spec dict over the default spec; raise :class:`ScenarioError`
     with one line per problem (``file:line:`` when ``source`` and ``text`` are given)."""
     problems: list[Problem] = []
@@ -320,7 +333,7 @@ def _default_data() -> dict:
     return _DEFAULT_DATA
 
 
-def load_spec(path=None) -> CompareSpec:
+def load_spec(path: str | PathLike[str] | None = None) -> CompareSpec:
     """Read and validate a spec file (``None``: the default spec)."""
     if path is None:
         return parse_spec({})

@@ -5,7 +5,9 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from wmrtrack import __version__
 from wmrtrack.studies.compare.figure import figure
@@ -26,7 +28,7 @@ MD_COLUMNS = {
 """The columns of ``compare.md`` (compare.csv has all of :data:`METRIC_COLUMNS`)."""
 
 
-def write_csv(rows, path) -> Path:
+def write_csv(rows: Iterable[Mapping[str, Any]], path: str | Path) -> Path:
     """compare.csv: the header, then one row per run: key columns, one column
     per metric (empty when not ok), status, message.  The environment is in
     the summary.json beside it (:func:`summary`)."""
@@ -46,7 +48,7 @@ def write_csv(rows, path) -> Path:
     return path
 
 
-def summary(result: CompareResult) -> dict:
+def summary(result: CompareResult) -> dict[str, Any]:
     """summary.json beside compare.csv: the runs, how many failed (by status), the
     spec's labels and time base, and the environment that wrote it."""
     from wmrtrack.provenance import environment
@@ -75,7 +77,7 @@ def summary(result: CompareResult) -> dict:
     }
 
 
-def best_cells(rows, columns) -> set[tuple[int, str]]:
+def best_cells(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> set[tuple[int, str]]:
     """(row index, column) of the best (smallest) value of each column within each
     reference x condition block, ties included; failed runs and NaN are never best."""
     best: dict[tuple, float] = {}
@@ -148,7 +150,7 @@ def markdown(result: CompareResult) -> str:
     return "\n".join(lines)
 
 
-def write_outputs(result: CompareResult, folder, figures: bool = True) -> Path:
+def write_outputs(result: CompareResult, folder: str | Path, figures: bool = True) -> Path:
     """Write compare.csv, summary.json, compare.md, compare.png and spec.toml into ``folder``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

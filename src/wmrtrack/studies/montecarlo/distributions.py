@@ -8,6 +8,7 @@ a seed draws the same values on every CPU.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydantic import Field, model_serializer, model_validator
@@ -15,6 +16,9 @@ from pydantic import Field, model_serializer, model_validator
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
 from wmrtrack.model.config import Config
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 _TINY = 2.0**-54  # half the spacing of numpy's uniform doubles: u + _TINY is in (0, 1)
 
@@ -38,18 +42,18 @@ class Distribution(Config):
     ``truncate``d) or ``choice``; drawn by the inverse distribution function."""
 
     uniform: tuple[float, float] | None = Field(
-        None, description="[lo, hi]: uniform on lo <= value < hi [key's unit]"
+        default=None, description="[lo, hi]: uniform on lo <= value < hi [key's unit]"
     )
     normal: tuple[float, float] | None = Field(
-        None, description="[mean, std]: Gaussian, std >= 0 [key's unit]"
+        default=None, description="[mean, std]: Gaussian, std >= 0 [key's unit]"
     )
     truncate: tuple[float, float] | None = Field(
-        None,
+        default=None,
         description="[lo, hi]: keep the normal inside lo <= value <= hi (inverse "
         "CDF on the interval, not rejection) [key's unit]",
     )
     choice: list[float] | None = Field(
-        None, min_length=1, description="values, each drawn with equal probability [key's unit]"
+        default=None, min_length=1, description="values, each drawn with equal probability [key's unit]"
     )
 
     @model_validator(mode="after")
@@ -91,6 +95,7 @@ class Distribution(Config):
     def _bounds(self):
         """Standardised truncation bounds, reflected so that a < b <= 0 is never
         needed: returns (a, b, flip) with the interval in the lower tail if flip."""
+        assert self.normal is not None and self.truncate is not None
         mean, std = self.normal
         a, b = (self.truncate[0] - mean) / std, (self.truncate[1] - mean) / std
         if a > 0:  # upper tail: reflect, where ndtr is accurate
@@ -107,6 +112,7 @@ class Distribution(Config):
             return self.uniform
         if self.choice is not None:
             return min(self.choice), max(self.choice)
+        assert self.normal is not None  # exactly one of the three is given (_one)
         mean, std = self.normal
         if self.truncate is not None:
             return self.truncate
@@ -123,7 +129,7 @@ class Distribution(Config):
             return min(max(self.normal[0], lo), hi)
         return 0.5 * (lo + hi)
 
-    def ppf(self, u) -> np.ndarray:
+    def ppf(self, u: ArrayLike) -> np.ndarray:
         """Values at uniform numbers ``u`` in [0, 1) (numpy's doubles, multiples of 2^-53)."""
         u = np.asarray(u, dtype=np.float64)
         if self.uniform is not None:
@@ -133,6 +139,7 @@ class Distribution(Config):
             values = np.asarray(self.choice, dtype=np.float64)
             k = np.minimum((u * len(values)).astype(np.int64), len(values) - 1)
             return values[k]
+        assert self.normal is not None  # exactly one of the three is given (_one)
         mean, std = self.normal
         p = u + _TINY  # in (0, 1)
         if std == 0:
@@ -151,6 +158,7 @@ class Distribution(Config):
             return f"uniform = [{self.uniform[0]:g}, {self.uniform[1]:g}]"
         if self.choice is not None:
             return "choice = [" + ", ".join(f"{c:g}" for c in self.choice) + "]"
+        assert self.normal is not None  # exactly one of the three is given (_one)
         out = f"normal = [{self.normal[0]:g}, {self.normal[1]:g}]"
         if self.truncate is not None:
             out += f", truncate = [{self.truncate[0]:g}, {self.truncate[1]:g}]"

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from wmrtrack.studies.montecarlo.columns import FINAL_COLUMNS
+
+if TYPE_CHECKING:
+    from wmrtrack.studies.montecarlo.result import MonteCarloResult
 
 _BAND_LABELS = ("position error |(e1, e2)| [m]", "v - v_c [m/s]", "omega - omega_c [rad/s]")
 _SENSITIVITY = ("rms_pos_after", "max_pos_after", "settling_time", "peak_tau_l", "peak_tau_r", "effort")
@@ -15,7 +19,7 @@ _SYMLOG_LINEAR = 1e-4  # velocity errors below this [m/s, rad/s] are drawn on a 
 _MAX_KEYS_SHOWN = 8
 
 
-def _figures(result, folder: Path) -> list[Path]:
+def _figures(result: MonteCarloResult, folder: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +20,7 @@ from wmrtrack.studies.montecarlo.draw import child_seed
 def metric_percentiles(results: dict[str, np.ndarray], ok: np.ndarray) -> dict[str, dict[str, float | None]]:
     """:data:`PERCENTILES` of each of :data:`METRIC_COLUMNS` in ``results`` over the
     samples where ``ok`` (NaN values left out; None where nothing is left)."""
-    out = {}
+    out: dict[str, dict[str, float | None]] = {}
     for name in METRIC_COLUMNS:
         x = np.asarray(results[name])[ok]
         x = x[np.isfinite(x)]
@@ -42,7 +44,7 @@ class MonteCarloResult:
     samples: int
     seed: int
     keys: tuple[str, ...]
-    distributions: dict
+    distributions: dict[str, str]
     values: np.ndarray
     status: list[str]
     messages: list[str]
@@ -71,7 +73,7 @@ class MonteCarloResult:
         as an unsettled settling time, left out; None where nothing is left)."""
         return metric_percentiles(self.results, self.ok)
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """What ``summary.json`` holds."""
         return {
             "count": self.samples,
@@ -83,10 +85,10 @@ class MonteCarloResult:
             "version": self.version,
         }
 
-    def rows(self):
+    def rows(self) -> Iterator[dict[str, Any]]:
         """``samples.csv`` rows (dicts), one per sample."""
         for s in range(self.samples):
-            row = {"sample": s, "child_seed": child_seed(self.seed, s)}
+            row: dict[str, Any] = {"sample": s, "child_seed": child_seed(self.seed, s)}
             row.update({k: float(self.values[s, q]) for q, k in enumerate(self.keys)})
             row["status"] = self.status[s]
             row["message"] = self.messages[s]
@@ -94,7 +96,7 @@ class MonteCarloResult:
             row.update({m: (float(self.results[m][s]) if ok else "") for m in METRIC_COLUMNS})
             yield row
 
-    def to_csv(self, path) -> Path:
+    def to_csv(self, path: str | Path) -> Path:
         """samples.csv: the header, then one row per sample: sample, child_seed,
         the varied keys, status, message, :data:`METRIC_COLUMNS` (the
         environment is in summary.json)."""
@@ -107,7 +109,7 @@ class MonteCarloResult:
                 w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
         return path
 
-    def save(self, folder, figures: bool = True) -> Path:
+    def save(self, folder: str | Path, figures: bool = True) -> Path:
         """Write :data:`OUTPUT_FILES` into ``folder``."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -121,7 +123,7 @@ class MonteCarloResult:
             self.plot(folder)
         return folder
 
-    def plot(self, folder) -> list[Path]:
+    def plot(self, folder: str | Path) -> list[Path]:
         """bands.png, hist.png and sensitivity.png into ``folder``."""
         from wmrtrack.studies.montecarlo.figures import _figures
 

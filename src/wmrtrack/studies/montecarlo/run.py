@@ -10,7 +10,9 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +30,12 @@ from wmrtrack.studies.montecarlo.keep import (
 from wmrtrack.studies.montecarlo.result import MonteCarloResult
 from wmrtrack.studies.montecarlo.samples import _check_against, _Sampler
 from wmrtrack.studies.montecarlo.spec import MonteCarloSpec
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+    from wmrtrack.execute import Executor
+    from wmrtrack.scenario.tables import Simulation
 
 
 @dataclass
@@ -48,7 +56,7 @@ class SampleBlock:
     """Wall time of :func:`run_samples` for this block [s] (engine, rows, draws)."""
 
 
-def band_grid(simulation, samples: int) -> tuple[int, np.ndarray]:
+def band_grid(simulation: Simulation, samples: int) -> tuple[int, np.ndarray]:
     """Steps between band points and the band times [s] for a Monte Carlo of
     ``samples`` samples (coarser beyond :data:`BAND_BYTES`)."""
     n_steps = simulation.n_steps
@@ -58,7 +66,7 @@ def band_grid(simulation, samples: int) -> tuple[int, np.ndarray]:
     return band_every, t_band
 
 
-def _checked(scenario: Scenario, samples, seed) -> tuple[MonteCarloSpec, int, int]:
+def _checked(scenario: Scenario, samples: int | None, seed: int | None) -> tuple[MonteCarloSpec, int, int]:
     """The scenario's table, and the samples and seed it runs with (checked)."""
     spec = MonteCarloSpec.of(scenario)
     samples = spec.samples if samples is None else samples
@@ -86,7 +94,7 @@ def run_samples(
     traced: int = TRACED,
     threads: int | None = None,
     pieces: int | None = None,
-    progress=None,
+    progress: Callable[[int, int], None] | None = None,
     block: int = BLOCK,
 ) -> SampleBlock:
     """Run samples ``lo`` to ``hi`` (default: all) of the Monte Carlo of
@@ -154,19 +162,20 @@ def run_samples(
 
     n_steps = sim.n_steps
     band_every, t_band = band_grid(sim, samples) if bands else (0, None)
-    band = np.full((n, len(t_band), 3), np.nan, dtype=np.float32) if bands else None
+    band = np.full((n, len(t_band), 3), np.nan, dtype=np.float32) if t_band is not None else None
     results = {m: np.full(n, np.nan) for m in METRIC_COLUMNS}
     traces: dict[int, np.ndarray] = {}
     trace_every = max(sim.record_every, math.ceil(n_steps / TRACE_POINTS))
     kept = set(valid[:traced])
     fin_ix = [CHANNELS.index(c) for c in FINAL_COLUMNS]
     threads = threads or os.cpu_count() or 1
-    kernel = batch.kernel() if valid else None
+    kernel = batch.kernel() if valid and batch is not None else None
     engine = 0.0
     done = n - len(valid)
     if progress:
         progress(done, n)
     for b0 in range(0, len(valid), block):
+        assert batch is not None  # the valid samples were built into it
         idx = valid[b0 : b0 + block]
         keep = [k for k, r in enumerate(idx) if r in kept]
         offset = done
@@ -193,7 +202,7 @@ def run_samples(
                 results[name][r] = out.final[k, q]
             for name in METRIC_COLUMNS[len(FINAL_COLUMNS) :]:
                 results[name][r] = met[name][k]
-            if bands:
+            if band is not None:
                 band[r] = out.band[k]
         for slot, k in enumerate(keep):
             traces[lo + idx[k]] = out.trace[slot]
@@ -202,7 +211,7 @@ def run_samples(
     )
 
 
-def is_mujoco(scenario) -> bool:
+def is_mujoco(scenario: Scenario) -> bool:
     """Whether the scenario's plant is MuJoCo's (run by :mod:`wmrtrack.plants.mujoco`,
     one robot at a time, instead of the batch engine)."""
     return getattr(scenario.plant, "type", None) == "mujoco"
@@ -222,11 +231,21 @@ def _mujoco_block(lo, hi, values, status, messages, drawn, scenarios, bands, t_b
         for name in METRIC_COLUMNS:
             v = summary["final"].get(name, summary["metrics"].get(name))
             results[name][r] = np.nan if v is None else v
-    band = np.full((n, len(t_band), 3), np.nan, dtype=np.float32) if bands else None
+    band = np.full((n, len(t_band), 3), np.nan, dtype=np.float32) if t_band is not None else None
     return SampleBlock(lo, hi, values, status, messages, results, band, {}, 0.0, time.perf_counter() - began)
 
 
-def run_slice(scenario, samples, seed, lo, hi, bands=True, traced=TRACED, *, threads) -> SampleBlock:
+def run_slice(
+    scenario: Scenario,
+    samples: int | None,
+    seed: int | None,
+    lo: int,
+    hi: int,
+    bands: bool = True,
+    traced: int = TRACED,
+    *,
+    threads: int | None,
+) -> SampleBlock:
     """:func:`run_samples` as an executor task (module level, so that it pickles)."""
     with np.errstate(all="ignore"):
         return run_samples(scenario, samples, seed, lo, hi, bands=bands, traced=traced, threads=threads)
@@ -248,9 +267,9 @@ def monte_carlo(
     threads: int | None = None,
     chunk: int = 64,
     pieces: int | None = None,
-    progress=None,
+    progress: Callable[[int, int], None] | None = None,
     block: int = BLOCK,
-    executor=None,
+    executor: Executor | Client | None = None,
     shard: int | None = None,
 ) -> MonteCarloResult:
     """Run the Monte Carlo of ``scenario``'s ``[montecarlo]`` table.

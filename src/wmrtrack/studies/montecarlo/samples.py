@@ -4,21 +4,27 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
 from wmrtrack.errors import Problem, ScenarioError
+from wmrtrack.model.config import Config
 from wmrtrack.scenario.scenario import OPTIONAL_TABLES, Scenario
 from wmrtrack.scenario.validation import model_problems
 from wmrtrack.studies.montecarlo.spec import CORE_TABLES, MonteCarloSpec, numeric_kind
 
+if TYPE_CHECKING:
+    import numpy as np
 
-def _base_data(scenario: Scenario, table: str) -> dict:
+
+def _base_data(scenario: Scenario, table: str) -> dict[str, Any]:
     obj = getattr(scenario, table)
     return {} if obj is None else obj.model_dump(exclude_unset=True)
 
 
-def _model_of(scenario: Scenario, table: str):
+def _model_of(scenario: Scenario, table: str) -> type[Config]:
     return type(getattr(scenario, table)) if table in CORE_TABLES else OPTIONAL_TABLES[table]
 
 
@@ -63,9 +69,11 @@ def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
 class _Sampler:
     """Builds sample scenarios: ``scenario`` with ``keys`` (dotted paths) set to values."""
 
-    def __init__(self, scenario: Scenario, keys):
+    def __init__(self, scenario: Scenario, keys: Sequence[str]) -> None:
         self.scenario = scenario
-        self.tables: dict[str, tuple] = {}  # table -> (model, base data, [(column, key, kind)])
+        self.tables: dict[
+            str, tuple[type[Config], dict[str, Any], list[tuple[int, str, str | None]]]
+        ] = {}  # table -> (model, base data, [(column, key, kind)])
         for q, path in enumerate(keys):
             table, key = path.split(".")
             if table not in self.tables:
@@ -73,7 +81,7 @@ class _Sampler:
             model = self.tables[table][0]
             self.tables[table][2].append((q, key, numeric_kind(model, key)))
 
-    def __call__(self, values) -> Scenario:
+    def __call__(self, values: Sequence[float] | np.ndarray) -> Scenario:
         core, problems = {}, []
         for table, (model, base, items) in self.tables.items():
             data = dict(base)
@@ -91,7 +99,9 @@ class _Sampler:
         return self.scenario.replace(**core) if core else self.scenario
 
 
-def sample_scenario(scenario: Scenario, keys, values) -> Scenario:
+def sample_scenario(
+    scenario: Scenario, keys: Sequence[str], values: Sequence[float] | np.ndarray
+) -> Scenario:
     """The scenario of one sample: ``scenario`` with ``keys`` (dotted paths) set
     to ``values``.  Raises :class:`ScenarioError` for values a key refuses."""
     return _Sampler(scenario, keys)(values)

@@ -92,9 +92,9 @@ def _listing(tables) -> str:
 class MonteCarloSpec(Config):
     """Monte Carlo over drawn parameters (``wmrtrack montecarlo``)."""
 
-    samples: int = Field(1000, ge=1, description="number of robots (samples)")
+    samples: int = Field(default=1000, ge=1, description="number of robots (samples)")
     seed: int = Field(
-        0, ge=0, description="root seed; sample s draws from SeedSequence(seed).spawn(samples)[s]"
+        default=0, ge=0, description="root seed; sample s draws from SeedSequence(seed).spawn(samples)[s]"
     )
     vary: dict[str, Distribution] = Field(
         default_factory=dict, description='"table.key" = { distribution } for each varied numeric key'

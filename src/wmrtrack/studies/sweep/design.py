@@ -20,6 +20,7 @@ def design_values(spec: SweepSpec) -> np.ndarray:
     if spec.design == "grid":
         rows = list(itertools.product(*spec.grid.values()))
         return np.array(rows, dtype=float).reshape(len(rows), len(spec.grid))
+    assert spec.points is not None  # required by the random and lhs designs (validated)
     n, k = int(spec.points), len(spec.space)
     rng = np.random.default_rng(spec.seed)
     if spec.design == "random":

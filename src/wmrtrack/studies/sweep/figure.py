@@ -12,13 +12,17 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from wmrtrack.studies.sweep.run import SweepResult
 
 MAX_PANELS = 12
 
 
-def _values(result, column):
+def _values(result: SweepResult, column: str) -> np.ndarray:
     return np.array([np.nan if r[column] is None else r[column] for r in result.points], dtype=float)
 
 
@@ -27,7 +31,7 @@ def _log(x) -> bool:
     return x.size > 1 and x.min() > 0 and x.max() / x.min() > 8
 
 
-def sweep_figure(result, path) -> Path:
+def sweep_figure(result: SweepResult, path: str | Path) -> Path:
     """Draw sweep.png into ``path`` (written whole), with the versions in its metadata."""
     import io
 
@@ -88,6 +92,7 @@ def sweep_figure(result, path) -> Path:
             if finite.size
             else None
         )
+        im = None
         for j in range(rows * cols):
             ax = axes.flat[j]
             if j >= panels:
@@ -96,8 +101,8 @@ def sweep_figure(result, path) -> Path:
             im = ax.imshow(Y[:, :, j].T, origin="lower", aspect="auto", cmap="viridis", norm=norm)
             ax.set_xticks(range(shape[0]), [f"{v:.3g}" for v in levels[0]], rotation=45, fontsize=7)
             ax.set_yticks(range(shape[1]), [f"{v:.3g}" for v in levels[1]], fontsize=7)
-            ax.set_xlabel(keys[0])
-            ax.set_ylabel(keys[1])
+            ax.set_xlabel(keys[0])  # pyright: ignore[reportGeneralTypeIssues]  (a grid of 2 keys or more here)
+            ax.set_ylabel(keys[1])  # pyright: ignore[reportGeneralTypeIssues]
             small = shape[0] * shape[1] <= 64  # room to print each cell's value
             for a in range(shape[0]):
                 for b in range(shape[1]):
@@ -113,11 +118,12 @@ def sweep_figure(result, path) -> Path:
                             ha="center",
                             va="center",
                             fontsize=7,
-                            color="w" if f or not np.isfinite(v) or norm(v) < 0.6 else "k",
+                            color="w" if f or not np.isfinite(v) or norm is None or norm(v) < 0.6 else "k",
                         )
             if len(keys) > 2:
                 more = " (median over the others)" if len(keys) > 3 else ""
                 ax.set_title(f"{keys[2]} = {levels[2][j]:.3g}{more}", fontsize=9)
+        assert im is not None  # at least one panel
         fig.colorbar(im, ax=axes, label=label, shrink=0.9)
     else:
         panels = min(len(keys), MAX_PANELS)

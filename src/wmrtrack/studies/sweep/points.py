@@ -5,11 +5,18 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.scenario.scenario import Scenario, _parse
 from wmrtrack.studies.montecarlo.spec import numeric_kind
 from wmrtrack.studies.sweep.spec import _model
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from wmrtrack.studies.sweep.spec import SweepSpec
 
 MAX_LISTED = 5
 """Refused points named one by one before the rest are counted."""
@@ -20,7 +27,7 @@ def digest(scenario: Scenario) -> str:
     return hashlib.sha256(scenario.to_toml().encode()).hexdigest()[:12]
 
 
-def value_problems(scenario: Scenario, spec) -> list[Problem]:
+def value_problems(scenario: Scenario, spec: SweepSpec) -> list[Problem]:
     """Each swept value (a grid's values, a space's bounds) a key's own rules
     refuse, set alone on ``scenario``: one problem per value."""
     base = scenario.to_dict()
@@ -45,7 +52,7 @@ def value_problems(scenario: Scenario, spec) -> list[Problem]:
     return problems
 
 
-def point_scenarios(scenario: Scenario, keys, values) -> list[Scenario]:
+def point_scenarios(scenario: Scenario, keys: Sequence[str], values: np.ndarray) -> list[Scenario]:
     """One scenario per row of ``values``: ``scenario`` without its ``[sweep]``
     table, ``keys[q]`` set to ``values[p, q]``, validated as a scenario file is.
     Raises :class:`ScenarioError` naming the points a key's rules refuse."""

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -14,6 +16,16 @@ from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.studies.sweep.design import design_values
 from wmrtrack.studies.sweep.points import digest, point_scenarios, value_problems
 from wmrtrack.studies.sweep.spec import MAX_POINTS, SweepSpec
+
+if TYPE_CHECKING:
+    from collections.abc import Generator
+
+    import pandas
+    import pyarrow
+    from distributed import Client
+
+    from wmrtrack.execute import Executor
+    from wmrtrack.studies.montecarlo.run import SampleBlock
 
 OUTPUT_FILES = ("points.csv", "summary.json", "sweep.png", "scenario.toml", "sweep.json")
 """What a finished sweep folder holds besides ``shards/``."""
@@ -45,7 +57,7 @@ class Plan:
     varied: tuple[str, ...]
     shards: list[Shard] = field(default_factory=list)
 
-    def record(self) -> dict:
+    def record(self) -> dict[str, Any]:
         """sweep.json: enough to recognise the same sweep when it is resumed."""
         from wmrtrack.provenance import environment
 
@@ -101,7 +113,7 @@ def plan(scenario: Scenario, yes: bool = False) -> Plan:
     return Plan(scenario, spec, keys, values, points, samples, seeds, varied, shards)
 
 
-def warm_kernels(scenarios) -> int:
+def warm_kernels(scenarios: Iterable[Scenario]) -> int:
     """Compile (or load) the kernels ``scenarios`` need, each once, so that workers
     load them from the disk cache; returns how many distinct kernels."""
     from wmrtrack.engine.batch import kernel_of
@@ -128,19 +140,19 @@ class SweepResult:
     points.csv's rows), the plan, and how many shards ran now or were found done."""
 
     plan: Plan
-    samples: object
-    points: list[dict]
+    samples: pyarrow.Table
+    points: list[dict[str, Any]]
     ran: int = 0
     reused: int = 0
     seconds: float = 0.0
-    shard_seconds: dict = field(default_factory=dict)
+    shard_seconds: dict[str, float] = field(default_factory=dict)
     """Compute time of each shard run now, by name [s], as its task measured it."""
 
-    def to_pandas(self):
+    def to_pandas(self) -> pandas.DataFrame:
         """The samples as a pandas DataFrame."""
         return self.samples.to_pandas()
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """What summary.json holds (no timings, so that a resumed sweep writes the same file)."""
         from wmrtrack.provenance import environment
 
@@ -172,7 +184,7 @@ class SweepResult:
     def metric_column(self) -> str:
         return f"{self.plan.spec.metric}_{self.plan.spec.statistic}"
 
-    def save(self, folder) -> list[Path]:
+    def save(self, folder: str | Path) -> list[Path]:
         """points.csv, summary.json and sweep.png into ``folder`` (each written whole)."""
         import json
 
@@ -197,14 +209,14 @@ def _merge(tables):
 
 def sweep(
     scenario: Scenario,
-    executor=None,
+    executor: Executor | Client | None = None,
     *,
-    out=None,
+    out: str | Path | None = None,
     resume: bool = False,
     force: bool = False,
     yes: bool = False,
-    progress=None,
-    on_start=None,
+    progress: Callable[[int, int], None] | None = None,
+    on_start: Callable[[Plan, int], None] | None = None,
     planned: Plan | None = None,
 ) -> SweepResult:
     """Run the sweep of ``scenario``'s ``[sweep]`` table.
@@ -249,7 +261,10 @@ def sweep(
             n_done = len(done)
             if progress:
                 progress(n_done, len(pl.shards))
-            runs = ex.run(run_slice, [_task(pl, s) for s in todo])
+            runs = cast(  # run_slice's blocks, from the generator each executor's run is
+                "Generator[tuple[int, SampleBlock], None, None]",
+                ex.run(run_slice, [_task(pl, s) for s in todo]),
+            )
             try:
                 for i, block in runs:
                     s = todo[i]
@@ -337,20 +352,20 @@ def _prepare(folder, pl: Plan, resume: bool, force: bool) -> set[str]:
     return folder.finished_shards(names)
 
 
-def load(folder) -> SweepResult:
+def load(folder: str | Path) -> SweepResult:
     """The result of the finished sweep in ``folder`` (``wmrtrack sweep --out``),
     read back from its scenario and shard files."""
     from wmrtrack.scenario.scenario import load_scenario
     from wmrtrack.studies.sweep.store import Folder
 
-    folder = Folder(folder)
-    if folder.plan() is None:
-        raise ScenarioError([f"{folder.path}: not a sweep folder (no sweep.json)"])
-    if folder.incomplete:
+    store = Folder(folder)
+    if store.plan() is None:
+        raise ScenarioError([f"{store.path}: not a sweep folder (no sweep.json)"])
+    if store.incomplete:
         raise ScenarioError(
-            [f"{folder.path}: the sweep there is unfinished; finish it with wmrtrack sweep ... --resume"]
+            [f"{store.path}: the sweep there is unfinished; finish it with wmrtrack sweep ... --resume"]
         )
-    return _load(folder, plan(load_scenario(folder.path / "scenario.toml"), yes=True), time.perf_counter())
+    return _load(store, plan(load_scenario(store.path / "scenario.toml"), yes=True), time.perf_counter())
 
 
 def _load(folder, pl: Plan, start: float, ran: int = 0) -> SweepResult:
@@ -360,6 +375,7 @@ def _load(folder, pl: Plan, start: float, ran: int = 0) -> SweepResult:
     from wmrtrack.studies.sweep.tables import point_rows
 
     samples = _merge([pq.read_table(folder.shard_path(s.name)) for s in pl.shards])
+    assert samples is not None  # a plan has at least one shard
     samples = samples.replace_schema_metadata(None)
     return SweepResult(
         pl,

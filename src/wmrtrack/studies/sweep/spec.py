@@ -38,11 +38,11 @@ def log10(x: float) -> float:
     return pmath.log(x) / pmath.log(10.0)
 
 
-def _number(x) -> bool:
+def _number(x: object) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
-def grid_values(path: str, spec) -> list[float]:
+def grid_values(path: str, spec: object) -> list[float]:
     """The values of one ``[sweep.grid]`` entry: a list, ``{ linspace = [a, b, n] }``
     or ``{ logspace = [a, b, n] }`` (a and b the end values, not exponents)."""
     shown = json.dumps(path)
@@ -78,7 +78,7 @@ def grid_values(path: str, spec) -> list[float]:
     )
 
 
-def space_range(path: str, spec) -> tuple[float, float, bool]:
+def space_range(path: str, spec: object) -> tuple[float, float, bool]:
     """``(low, high, log)`` of one ``[sweep.space]`` entry: ``[low, high]`` or
     ``{ bounds = [low, high], log = true }``."""
     shown = json.dumps(path)
@@ -111,7 +111,7 @@ class SweepSpec(Config):
     """A sweep over whole scenarios (``wmrtrack sweep``)."""
 
     design: Literal["grid", "random", "lhs"] = Field(
-        "grid",
+        default="grid",
         description='"grid": every combination of the grid values; "random" or "lhs" (Latin '
         "hypercube): `points` points in the space ranges",
     )
@@ -126,12 +126,15 @@ class SweepSpec(Config):
         description='per quoted "table.key": low and '
         "high, or a table of bounds and log = true (designs random, lhs)",
     )
-    points: int | None = Field(None, ge=1, description="number of points (design random, lhs)")
-    seed: int = Field(0, ge=0, description="seed of the random and lhs designs")
-    shard_samples: int = Field(1000, ge=1, description="Monte Carlo samples per shard (a unit of work)")
-    metric: str = Field("rms_pos_after", description="metric of sweep.png (a samples.csv column)")
+    points: int | None = Field(default=None, ge=1, description="number of points (design random, lhs)")
+    seed: int = Field(default=0, ge=0, description="seed of the random and lhs designs")
+    shard_samples: int = Field(
+        default=1000, ge=1, description="Monte Carlo samples per shard (a unit of work)"
+    )
+    metric: str = Field(default="rms_pos_after", description="metric of sweep.png (a samples.csv column)")
     statistic: str = Field(
-        "p95", description=f"statistic of sweep.png over each point's samples: {', '.join(STATISTICS)}"
+        default="p95",
+        description=f"statistic of sweep.png over each point's samples: {', '.join(STATISTICS)}",
     )
 
     @field_validator("grid")
@@ -185,7 +188,7 @@ class SweepSpec(Config):
                 )
         return self
 
-    def resolved(self) -> dict:
+    def resolved(self) -> dict[str, Any]:
         """The table with every grid entry as its list of values and every space
         entry as ``{ bounds, log }``: what the resolved scenario.toml holds (TOML
         writes it back in the same key order, which fixes the points' order)."""
@@ -206,6 +209,7 @@ class SweepSpec(Config):
     def n_points(self) -> int:
         if self.design == "grid":
             return math.prod(len(v) for v in self.grid.values())
+        assert self.points is not None  # required by the random and lhs designs (validated)
         return int(self.points)
 
     @classmethod

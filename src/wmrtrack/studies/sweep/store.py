@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterable
 from pathlib import Path
+from typing import IO, Any, Self
 
 from wmrtrack.errors import ScenarioError
 
@@ -47,12 +49,12 @@ def write_atomic(path: Path, data: bytes | str) -> Path:
 class Folder:
     """The output folder of one sweep, locked while open (a context manager)."""
 
-    def __init__(self, path):
-        self.path = Path(path)
-        self._lock = None
+    def __init__(self, path: str | Path) -> None:
+        self.path: Path = Path(path)
+        self._lock: IO[str] | None = None
 
     # --- lock -------------------------------------------------------------
-    def __enter__(self):
+    def __enter__(self) -> Self:
         import fcntl
 
         self.path.mkdir(parents=True, exist_ok=True)
@@ -73,13 +75,13 @@ class Folder:
         self._lock = fh
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         if self._lock is not None:
             self._lock.close()  # releases the flock
             self._lock = None
 
     # --- state --------------------------------------------------------------
-    def plan(self) -> dict | None:
+    def plan(self) -> dict[str, Any] | None:
         """The plan of the sweep this folder holds (None: it holds none)."""
         try:
             return json.loads((self.path / PLAN).read_text())
@@ -97,7 +99,7 @@ class Folder:
             p.name for p in self.path.iterdir() if p.name not in ours and not p.name.startswith(PARTIAL)
         )
 
-    def begin(self, plan: dict, scenario_toml: str) -> None:
+    def begin(self, plan: dict[str, Any], scenario_toml: str) -> None:
         """Mark the folder unfinished and write the plan and the scenario."""
         write_atomic(
             self.path / INCOMPLETE,
@@ -137,7 +139,7 @@ class Folder:
     def shard_path(self, name: str) -> Path:
         return self.path / SHARDS / name
 
-    def finished_shards(self, names) -> set[str]:
+    def finished_shards(self, names: Iterable[str]) -> set[str]:
         """Those of ``names`` whose file is there and readable."""
         import pyarrow.parquet as pq
 

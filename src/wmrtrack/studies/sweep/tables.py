@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -11,10 +13,23 @@ from wmrtrack.studies.montecarlo.draw import child_seed
 from wmrtrack.studies.montecarlo.result import metric_percentiles
 from wmrtrack.studies.sweep.spec import STATISTICS
 
+if TYPE_CHECKING:
+    import pyarrow
+
+    from wmrtrack.studies.montecarlo.run import SampleBlock
+
 PROVENANCE_KEY = b"wmrtrack.environment"
 
 
-def shard_table(block, point: int, seed: int, keys, point_values, varied, env: dict):
+def shard_table(
+    block: SampleBlock,
+    point: int,
+    seed: int,
+    keys: Sequence[str],
+    point_values: Sequence[float] | np.ndarray,
+    varied: Sequence[str],
+    env: dict[str, Any],
+) -> pyarrow.Table:
     """A :class:`pyarrow.Table` of one shard's samples: point, sample, child_seed,
     the swept keys (the point's values), the varied keys, status, message and
     :data:`METRIC_COLUMNS` (null unless ok); its schema metadata records ``env``."""
@@ -42,12 +57,12 @@ def shard_table(block, point: int, seed: int, keys, point_values, varied, env: d
 POINT_COUNTS = ("samples", "ok", "failed")
 
 
-def point_columns(keys) -> list[str]:
+def point_columns(keys: Iterable[str]) -> list[str]:
     """points.csv's columns: point, the swept keys, counts, ``metric_pN`` for each metric."""
     return ["point", *keys, *POINT_COUNTS, *(f"{m}_{s}" for m in METRIC_COLUMNS for s in STATISTICS)]
 
 
-def point_rows(samples, keys, values) -> list[dict]:
+def point_rows(samples: pyarrow.Table, keys: Sequence[str], values: np.ndarray) -> list[dict[str, Any]]:
     """One row per point from the merged samples table (sorted by point, sample)."""
     point = samples.column("point").to_numpy()
     status = np.array(samples.column("status").to_pylist())
@@ -57,7 +72,7 @@ def point_rows(samples, keys, values) -> list[dict]:
     for p in range(len(values)):
         a, b = bounds[p], bounds[p + 1]
         ok = status[a:b] == "ok"
-        row = {
+        row: dict[str, Any] = {
             "point": p,
             **{k: float(values[p, q]) for q, k in enumerate(keys)},
             "samples": int(b - a),
@@ -72,7 +87,7 @@ def point_rows(samples, keys, values) -> list[dict]:
     return rows
 
 
-def points_csv(rows, keys) -> str:
+def points_csv(rows: Iterable[Mapping[str, Any]], keys: Iterable[str]) -> str:
     """points.csv's text: the header, then one row per point (floats as repr,
     empty where a statistic has no value); the environment is in summary.json."""
     import csv

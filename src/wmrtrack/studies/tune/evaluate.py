@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +31,13 @@ from wmrtrack.studies.montecarlo.spec import MonteCarloSpec
 from wmrtrack.studies.tune.objective import REFUSED, evaluate
 from wmrtrack.studies.tune.spec import TUNE_METRICS as METRIC_COLUMNS
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from wmrtrack.engine.batch import Batch
+    from wmrtrack.scenario.scenario import Scenario
+    from wmrtrack.studies.tune.spec import TuneSpec
+
 CORNER_STREAM = 1 << 40
 """Random-draw stream of the first corner sample (drawn samples use their index)."""
 
@@ -36,27 +45,28 @@ CORNER_STREAM = 1 << 40
 class Evaluator:
     """Evaluates candidate values of ``spec.params`` on uncertainty samples of ``scenario``."""
 
-    def __init__(self, scenario, spec, threads: int | None = None, record: bool = False):
+    def __init__(self, scenario: Scenario, spec: TuneSpec, threads: int | None = None, record: bool = False):
         from wmrtrack.reference.table import reference_table
 
-        self.scenario = scenario
-        self.spec = spec
-        self.keys = tuple(spec.params)
-        self.mc = MonteCarloSpec.of(scenario)
+        self.scenario: Scenario = scenario
+        self.spec: TuneSpec = spec
+        self.keys: tuple[str, ...] = tuple(spec.params)
+        self.mc: MonteCarloSpec = MonteCarloSpec.of(scenario)
         _check_against(scenario, self.mc)
-        self.vary = tuple(self.mc.vary)
+        self.vary: tuple[str, ...] = tuple(self.mc.vary)
         sim = scenario.simulation
         with np.errstate(all="ignore"):
-            self.table = reference_table(scenario.reference.build(), sim.n_steps, sim.dt)
-        self.candidate = _Sampler(scenario, self.keys)
-        self.sample = _Sampler(scenario, self.vary)
-        self.robot = _Sampler(scenario, self.keys + self.vary)
-        self.threads = threads or os.cpu_count() or 1
-        self.kernel = None
-        self.runs = 0
-        self.engine_seconds = 0.0
+            self.table: np.ndarray = reference_table(scenario.reference.build(), sim.n_steps, sim.dt)
+        self.candidate: _Sampler = _Sampler(scenario, self.keys)
+        self.sample: _Sampler = _Sampler(scenario, self.vary)
+        self.robot: _Sampler = _Sampler(scenario, self.keys + self.vary)
+        self.threads: int = threads or os.cpu_count() or 1
+        self.kernel: Any = None
+        """The compiled kernel of the candidates' laws (``Batch.kernel()``), once a batch is built."""
+        self.runs: int = 0
+        self.engine_seconds: float = 0.0
         """Wall seconds inside :func:`~wmrtrack.engine.run.run_batch`, summed over the batches."""
-        self.batches = [] if record else None
+        self.batches: list[Batch] | None = [] if record else None
         """With ``record``: every batch run, in order (``benchmarks/bench_tune.py`` runs them again)."""
 
     def draw(self, samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -85,6 +95,7 @@ class Evaluator:
         for dist in self.mc.vary.values():
             lo, hi = dist.support()
             if not (math.isfinite(lo) and math.isfinite(hi)):
+                assert dist.normal is not None  # only an untruncated normal is unbounded
                 mean, std = dist.normal
                 lo, hi = mean - 3 * std, mean + 3 * std
             mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * self.spec.corner_scale
@@ -108,13 +119,13 @@ class Evaluator:
 
     def run(
         self,
-        candidates: np.ndarray,
-        drawn: tuple,
-        progress=None,
-        corners=None,
+        candidates: ArrayLike,
+        drawn: tuple[np.ndarray, np.ndarray],
+        progress: Callable[[int, int], None] | None = None,
+        corners: tuple[np.ndarray, np.ndarray] | None = None,
         margin: float = 0.0,
         search: bool = False,
-    ) -> list[dict]:
+    ) -> list[dict[str, Any]]:
         """Each candidate (rows of ``candidates``, columns in ``spec.params`` order) on
         every sample of ``drawn`` (what :meth:`draw` returns) and of ``corners``
         (what :meth:`corners` returns, see :func:`~wmrtrack.studies.tune.objective.evaluate`):

@@ -16,8 +16,14 @@ infeasible one, and infeasible ones rank by how far they are from feasible).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from wmrtrack.studies.tune.spec import Bound, TuneSpec
 
 PENALTY = 1e3
 """Score of an infeasible candidate, before its violations are added."""
@@ -63,7 +69,7 @@ def weighted(metrics: dict[str, np.ndarray], ok: np.ndarray, weights: dict[str, 
     return total
 
 
-def tightened(bound, margin: float):
+def tightened(bound: Bound, margin: float) -> Bound:
     """``bound`` (a :class:`~wmrtrack.studies.tune.spec.Bound`) with its limits
     ``margin`` of their magnitude further in: max - m |max|, min + m |min|."""
     if not margin:
@@ -75,13 +81,13 @@ def tightened(bound, margin: float):
 
 
 def evaluate(
-    spec,
+    spec: TuneSpec,
     metrics: dict[str, np.ndarray],
-    ok: np.ndarray,
-    corner=None,
+    ok: ArrayLike,
+    corner: ArrayLike | None = None,
     margin: float = 0.0,
     search: bool = False,
-) -> dict:
+) -> dict[str, Any]:
     """Objective, constraint values, violation and score of one candidate.
 
     ``metrics[name]`` holds the candidate's value per sample (``ok`` marks the
@@ -103,7 +109,7 @@ def evaluate(
     ok_d = ok[drawn]
     m_d = {k: np.asarray(v)[drawn] for k, v in metrics.items()}
     n = len(ok_d)
-    out = {
+    out: dict[str, Any] = {
         "objective": statistic(weighted(m_d, ok_d, spec.weights), spec.statistic),
         "failures": float((~ok_d).sum() / n) if n else 1.0,
         "corner_failures": float((~ok[corner]).sum() / corner.sum()) if corner.any() else 0.0,
@@ -115,6 +121,7 @@ def evaluate(
         metric = key.split(".")[1].split(" ")[0]
         bound = tightened(given, margin)
         m, okk = (metrics, ok) if stat in ("max", "min") else (m_d, ok_d)
+        value = math.nan  # a Bound has a max, a min or both
         if bound.max is not None:
             value = statistic(per_sample(m, okk, metric, math.inf), stat)
             violation += _excess(value, bound.max)
@@ -163,9 +170,9 @@ def failure_upper_bound(n: int, k: int, level: float = LEVEL) -> float:
     return float(beta.ppf(level, k + 1, n - k))
 
 
-def bound_record(n: int, k: int, target=None) -> dict:
+def bound_record(n: int, k: int, target: float | None = None) -> dict[str, Any]:
     """What summary.json states about ``k`` failures in ``n`` samples."""
-    out = {
+    out: dict[str, Any] = {
         "samples": int(n),
         "failures": int(k),
         "upper_95": failure_upper_bound(n, k),

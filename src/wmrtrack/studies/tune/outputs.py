@@ -7,8 +7,12 @@ import csv
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from wmrtrack.studies.tune.run import TuneResult
 
 OUTPUT_FILES = (
     "tuned.toml",
@@ -31,7 +35,7 @@ def _num(x) -> str:
     return f"{x:.3g}"
 
 
-def tuned_toml(result) -> str:
+def tuned_toml(result: TuneResult) -> str:
     """The scenario with the tuned values, runnable as it is; a comment header
     names the tuned keys (and says when the search was interrupted)."""
     head = [
@@ -48,7 +52,7 @@ def tuned_toml(result) -> str:
     return "\n".join(head) + "\n\n" + result.scenario.to_toml()
 
 
-def write_history(result, path: Path) -> Path:
+def write_history(result: TuneResult, path: str | Path) -> Path:
     """history.csv: the header, then one row per candidate evaluated (stage
     search or confirm); the environment is in summary.json."""
     rows = result.history
@@ -61,7 +65,7 @@ def write_history(result, path: Path) -> Path:
     return Path(path)
 
 
-def read_history(path) -> list[dict]:
+def read_history(path: str | Path) -> list[dict[str, Any]]:
     """The rows of a history.csv (this version's, or 0.2.0's with its ``# `` first
     line): stage as written, generation and candidate as int, feasible as bool,
     every other column as float (NaN where empty)."""
@@ -70,7 +74,7 @@ def read_history(path) -> list[dict]:
     rows, _ = csv_rows(path)
     out = []
     for row in rows:
-        parsed = {}
+        parsed: dict[str, Any] = {}
         for k, v in row.items():
             if k == "stage":
                 parsed[k] = v
@@ -84,10 +88,10 @@ def read_history(path) -> list[dict]:
     return out
 
 
-def summary(result) -> dict:
+def summary(result: TuneResult) -> dict[str, Any]:
     """What summary.json holds."""
 
-    def clean(d):
+    def clean(d: dict[str, Any]) -> dict[str, Any]:
         return {
             k: (v if not (isinstance(v, float) and not math.isfinite(v)) else str(v)) for k, v in d.items()
         }
@@ -113,7 +117,7 @@ def summary(result) -> dict:
     }
 
 
-def comparison_markdown(result) -> str:
+def comparison_markdown(result: TuneResult) -> str:
     """comparison.md: the scenario's own values against the tuned ones on the held-out samples."""
     spec = result.spec
     s, t = result.comparison["start"], result.comparison["tuned"]
@@ -173,7 +177,7 @@ def _pct(p) -> str:
     return f"{100 * p:.3g} %"
 
 
-def bound_lines(result) -> list[str]:
+def bound_lines(result: TuneResult) -> list[str]:
     """comparison.md's statement of the failure bound reached, the held-out failures beside it."""
     b = result.bound
     if not b:
@@ -210,7 +214,7 @@ def bound_lines(result) -> list[str]:
     return out
 
 
-def figures(result, folder: Path) -> list[Path]:
+def figures(result: TuneResult, folder: str | Path) -> list[Path]:
     """convergence.png and comparison.png."""
     import matplotlib
 
@@ -268,7 +272,7 @@ def figures(result, folder: Path) -> list[Path]:
     return out
 
 
-def save(result, folder, figures_too: bool = True) -> Path:
+def save(result: TuneResult, folder: str | Path, figures_too: bool = True) -> Path:
     """Write :data:`OUTPUT_FILES` into ``folder``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -14,7 +14,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +26,11 @@ from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.studies.tune.evaluate import Evaluator
 from wmrtrack.studies.tune.search import StopSearch, default_popsize, search
 from wmrtrack.studies.tune.spec import TuneSpec
+
+if TYPE_CHECKING:
+    import threading
+
+    from wmrtrack.engine.batch import Batch
 
 _STAGES = {"search": 1, "confirm": 2, "holdout": 3, "corners": 4}
 CONFIRM_CORNERS = 256
@@ -49,12 +57,12 @@ class TuneResult:
     """
 
     scenario: Scenario
-    start: dict
-    best: dict
-    history: list
-    comparison: dict
+    start: dict[str, float]
+    best: dict[str, float]
+    history: list[dict[str, Any]]
+    comparison: dict[str, dict[str, Any]]
     spec: TuneSpec
-    seeds: dict
+    seeds: dict[str, Any]
     interrupted: bool = False
     generations: int = 0
     evaluated: int = 0
@@ -63,22 +71,23 @@ class TuneResult:
     search_seconds: float = 0.0
     engine_seconds: float = 0.0
     """Wall seconds of the engine calls (run_batch) of every run made: search, confirmation, held-out."""
-    bound: dict = field(default_factory=dict)
+    bound: dict[str, dict[str, Any]] = field(default_factory=dict)
     """"confirm" and "holdout" -> samples, failures, upper_95 (the exact one-sided 95 % bound on
     the tuned values' failure rate), method; "confirm" also target and reached with ``failure_bound``."""
     holdout_values: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     """The held-out samples' drawn [montecarlo.vary] values (rows: samples)."""
-    holdout_metrics: dict = field(default_factory=dict)
+    holdout_metrics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     """"start" / "tuned" -> metric -> per held-out sample (NaN where failed)."""
-    holdout_status: dict = field(default_factory=dict)
-    batches: list | None = None
+    holdout_status: dict[str, list[str]] = field(default_factory=dict)
+    """"start" / "tuned" -> status per held-out sample (ok, diverged, singular, refused)."""
+    batches: list[Batch] | None = None
     """With ``tune(..., record=True)``: every batch the engine ran, in order."""
 
     @property
-    def keys(self) -> tuple:
+    def keys(self) -> tuple[str, ...]:
         return tuple(self.spec.params)
 
-    def save(self, folder, figures: bool = True):
+    def save(self, folder: str | Path, figures: bool = True) -> Path:
         """Write :data:`~wmrtrack.studies.tune.outputs.OUTPUT_FILES` into ``folder``."""
         from wmrtrack.studies.tune import outputs
 
@@ -89,8 +98,8 @@ def _round(x: float) -> float:
     return float(f"{x:.{SIGNIFICANT}g}")
 
 
-def _start_values(scenario: Scenario, spec: TuneSpec) -> dict:
-    out = {}
+def _start_values(scenario: Scenario, spec: TuneSpec) -> dict[str, float]:
+    out: dict[str, float] = {}
     for path, p in spec.params.items():
         table, key = path.split(".")
         v = getattr(getattr(scenario, table), key)
@@ -112,21 +121,22 @@ def _row(stage, g, c, keys, x, res, constraints) -> dict:
 
 
 def holdout_seed(spec: TuneSpec) -> int:
+    """The root seed of the held-out samples: ``holdout_seed``, else :func:`stage_seed` (seed, "holdout")."""
     return spec.holdout_seed if spec.holdout_seed is not None else stage_seed(spec.seed, "holdout")
 
 
 def tune(
     scenario: Scenario,
-    spec: TuneSpec | None = None,
+    spec: TuneSpec | dict[str, Any] | None = None,
     *,
     budget: int | None = None,
     samples: int | None = None,
     seed: int | None = None,
     threads: int | None = None,
-    progress=None,
-    stop=None,
-    on_generation=None,
-    stage=None,
+    progress: Callable[[int, int], None] | None = None,
+    stop: threading.Event | None = None,
+    on_generation: Callable[[int, dict[str, Any]], None] | None = None,
+    stage: Callable[[str], None] | None = None,
     record: bool = False,
 ) -> TuneResult:
     """Tune ``scenario``'s ``[tune.params]`` over its ``[montecarlo.vary]`` uncertainty.
@@ -196,7 +206,7 @@ def tune(
         res = ev.run(
             X,
             draw,
-            progress=(lambda d, N: progress(done + d, total_runs)) if progress else None,
+            progress=(lambda d, N, report=progress: report(done + d, total_runs)) if progress else None,
             corners=corners,
             margin=spec.search_margin,
             search=True,
@@ -293,7 +303,13 @@ def tune(
     )
 
 
-def confirm(ev: Evaluator, X: np.ndarray, drawn: tuple, corners, chunk_runs: int) -> list[dict]:
+def confirm(
+    ev: Evaluator,
+    X: np.ndarray,
+    drawn: tuple[np.ndarray, np.ndarray],
+    corners: tuple[np.ndarray, np.ndarray] | None,
+    chunk_runs: int,
+) -> list[dict[str, Any]]:
     """Candidates ``X`` on the samples of ``drawn`` (and every corner of ``corners``),
     in batches of about ``chunk_runs`` runs (the search's batch): each batch runs
     the candidates still in the race on the next samples (the corners with the

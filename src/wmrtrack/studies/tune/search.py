@@ -11,8 +11,13 @@ which ends the search.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 
 class StopSearch(Exception):
@@ -27,7 +32,9 @@ def default_popsize(method: str, n: int) -> int:
     return max(8, 4 * n)
 
 
-def cmaes(x0: np.ndarray, sigma: float, popsize: int, seed: int, generation) -> None:
+def cmaes(
+    x0: np.ndarray, sigma: float, popsize: int, seed: int, generation: Callable[[np.ndarray], np.ndarray]
+) -> None:
     """CMA-ES from ``x0`` with step ``sigma`` (both in the unit cube)."""
     import cma
 
@@ -57,14 +64,16 @@ def cmaes(x0: np.ndarray, sigma: float, popsize: int, seed: int, generation) -> 
         return
 
 
-def differential_evolution(x0: np.ndarray, popsize: int, seed: int, generation) -> None:
+def differential_evolution(
+    x0: np.ndarray, popsize: int, seed: int, generation: Callable[[np.ndarray], np.ndarray]
+) -> None:
     """scipy's differential evolution (``vectorized = True``: one call per
     generation), its first population ``x0`` and a Latin hypercube."""
     from scipy.optimize import differential_evolution as de
     from scipy.stats import qmc
 
     n = len(x0)
-    init = qmc.LatinHypercube(d=n, seed=np.random.default_rng(seed)).random(popsize)
+    init = qmc.LatinHypercube(d=n, rng=np.random.default_rng(seed)).random(popsize)
     init[0] = np.clip(x0, 0.0, 1.0)
 
     def func(xt):  # (n, S) -> (S,)
@@ -74,12 +83,12 @@ def differential_evolution(x0: np.ndarray, popsize: int, seed: int, generation) 
         de(
             func,
             [(0.0, 1.0)] * n,
-            init=init,
+            init=init,  # pyright: ignore[reportArgumentType]  (an array is allowed: scipy's docs)
             vectorized=True,
             updating="deferred",
             maxiter=10**9,
             tol=0.0,
-            atol=0.0,
+            atol=0,
             polish=False,
             rng=np.random.default_rng(seed + 1),
         )
@@ -87,7 +96,14 @@ def differential_evolution(x0: np.ndarray, popsize: int, seed: int, generation) 
         return
 
 
-def search(method: str, x0, sigma: float, popsize: int, seed: int, generation) -> None:
+def search(
+    method: str,
+    x0: ArrayLike,
+    sigma: float,
+    popsize: int,
+    seed: int,
+    generation: Callable[[np.ndarray], np.ndarray],
+) -> None:
     """Run ``method`` ("cmaes" or "de") until ``generation`` raises :class:`StopSearch`
     (or the method itself converges)."""
     x0 = np.asarray(x0, dtype=np.float64)

@@ -101,7 +101,7 @@ class Param(Config):
     """One tuned key: its search interval, searched on a log scale if ``log``."""
 
     bounds: tuple[float, float] = Field(description="[low, high] of the search [key's unit]")
-    log: bool = Field(False, description="search log(value) (low > 0 needed)")
+    log: bool = Field(default=False, description="search log(value) (low > 0 needed)")
 
     @model_validator(mode="after")
     def _check(self):
@@ -132,8 +132,8 @@ class Param(Config):
 class Bound(Config):
     """A constraint on one statistic of one metric: ``max`` and/or ``min``."""
 
-    max: float | None = Field(None, description="the statistic must be <= max [metric's unit]")
-    min: float | None = Field(None, description="the statistic must be >= min [metric's unit]")
+    max: float | None = Field(default=None, description="the statistic must be <= max [metric's unit]")
+    min: float | None = Field(default=None, description="the statistic must be >= min [metric's unit]")
 
     @model_validator(mode="after")
     def _one(self):
@@ -147,8 +147,8 @@ class Bound(Config):
 class Budget(Config):
     """When the search stops: after ``candidates`` evaluated and/or ``seconds``."""
 
-    candidates: int | None = Field(None, ge=1, description="candidates evaluated at most")
-    seconds: float | None = Field(None, gt=0, description="wall time of the search at most [s]")
+    candidates: int | None = Field(default=None, ge=1, description="candidates evaluated at most")
+    seconds: float | None = Field(default=None, gt=0, description="wall time of the search at most [s]")
 
     @model_validator(mode="after")
     def _one(self):
@@ -164,38 +164,49 @@ class TuneSpec(Config):
         description='"table.key" = [low, high] or { bounds = [low, high], log = true } per tuned key'
     )
     objective: str | dict[str, float] = Field(
-        "rms_pos_after", description="a metric of samples.csv, or { metric = weight, ... } (weighted sum)"
+        default="rms_pos_after",
+        description="a metric of samples.csv, or { metric = weight, ... } (weighted sum)",
     )
-    statistic: str = Field("p95", description="over the samples: mean, p50, p95, max or min")
+    statistic: str = Field(default="p95", description="over the samples: mean, p50, p95, max or min")
     constraints: dict[str, float | Bound] = Field(
         default_factory=dict,
         description='failures = share allowed (0: none); "statistic.metric" = { max = ..., min = ... }',
     )
-    method: str = Field("cmaes", description='"cmaes" (the cma package) or "de" (scipy)')
-    budget: int | Budget = Field(500, description="candidates, or { candidates = ..., seconds = ... }")
-    samples: int = Field(32, ge=1, description="uncertainty samples per candidate, redrawn each generation")
-    redraw: bool = Field(True, description="draw new samples each generation (false: one set for all)")
-    seed: int = Field(0, ge=0, description="seed of the search and of the tuning samples")
-    popsize: int | None = Field(None, ge=2, description="candidates per generation (default: the method's)")
-    sigma: float = Field(0.2, gt=0, le=1, description="CMA-ES initial step, as a share of each interval")
+    method: str = Field(default="cmaes", description='"cmaes" (the cma package) or "de" (scipy)')
+    budget: int | Budget = Field(
+        default=500, description="candidates, or { candidates = ..., seconds = ... }"
+    )
+    samples: int = Field(
+        default=32, ge=1, description="uncertainty samples per candidate, redrawn each generation"
+    )
+    redraw: bool = Field(
+        default=True, description="draw new samples each generation (false: one set for all)"
+    )
+    seed: int = Field(default=0, ge=0, description="seed of the search and of the tuning samples")
+    popsize: int | None = Field(
+        default=None, ge=2, description="candidates per generation (default: the method's)"
+    )
+    sigma: float = Field(
+        default=0.2, gt=0, le=1, description="CMA-ES initial step, as a share of each interval"
+    )
     corners: int = Field(
-        0,
+        default=0,
         ge=0,
         description="corner samples of the uncertainty box added to each generation (a new subset "
         "each; all, up to 256, for the leaders): none may fail, and max.<metric> constraints hold on them",
     )
     corner_scale: float = Field(
-        1.0,
+        default=1.0,
         gt=0,
         le=1,
         description="corners at this share of the way from the centre of each key's "
         "support to its ends (1: the ends; mean -/+ 3 std for an untruncated normal)",
     )
     confirm: int = Field(
-        512, ge=0, description="samples on which the leading candidates are evaluated again (0: not)"
+        default=512, ge=0, description="samples on which the leading candidates are evaluated again (0: not)"
     )
     failure_bound: float | None = Field(
-        None,
+        default=None,
         gt=0,
         lt=1,
         description="the 95 % upper bound on the failure rate to reach with no "
@@ -208,16 +219,20 @@ class TuneSpec(Config):
         "leaders' check and the held-out comparison use constraints alone",
     )
     search_margin: float = Field(
-        0.0,
+        default=0.0,
         ge=0,
         lt=1,
         description="in the search only, every metric constraint tightened by this "
         "share of its limit (max x (1 - m), min x (1 + m)); confirmation and held-out use the limits",
     )
-    leaders: int = Field(6, ge=1, description="leading candidates evaluated again on the confirm samples")
-    holdout: int = Field(1000, ge=1, description="fresh samples of the comparison (comparison.md)")
+    leaders: int = Field(
+        default=6, ge=1, description="leading candidates evaluated again on the confirm samples"
+    )
+    holdout: int = Field(default=1000, ge=1, description="fresh samples of the comparison (comparison.md)")
     holdout_seed: int | None = Field(
-        None, ge=0, description="seed of the comparison samples (default: drawn from seed, never tuned on)"
+        default=None,
+        ge=0,
+        description="seed of the comparison samples (default: drawn from seed, never tuned on)",
     )
 
     @field_validator("params", mode="before")
@@ -229,7 +244,7 @@ class TuneSpec(Config):
 
     @model_validator(mode="after")
     def _check(self):
-        problems = [p for p in (param_problem(k) for k in self.params) if p]
+        problems: list[str | None] = [p for p in (param_problem(k) for k in self.params) if p]
         if not self.params:
             problems.append('params: give at least one "table.key" = [low, high] to tune')
         if isinstance(self.objective, str):
@@ -266,9 +281,9 @@ class TuneSpec(Config):
                 f"failure_bound = {self.failure_bound:g} sets confirm = "
                 f"{bound_samples(self.failure_bound)}; give confirm or failure_bound, not both"
             )
-        problems = [p for p in problems if p]
-        if problems:
-            raise ValueError("\n".join(problems))
+        found = [p for p in problems if p]
+        if found:
+            raise ValueError("\n".join(found))
         return self
 
     @property
@@ -292,7 +307,11 @@ class TuneSpec(Config):
     def bounds(self, search: bool = False) -> dict[str, tuple[str, Bound]]:
         """'statistic.metric' -> (statistic, Bound) for the metric constraints (and, with
         ``search``, the margins; a key in both is held to both)."""
-        out = {k: (k.split(".")[0], c) for k, c in self.constraints.items() if k != "failures"}
+        out = {
+            k: (k.split(".")[0], c)
+            for k, c in self.constraints.items()
+            if k != "failures" and isinstance(c, Bound)
+        }
         if search:
             for k, c in self.margins.items():
                 name = k + " (margin)" if k in out else k
@@ -303,7 +322,7 @@ class TuneSpec(Config):
     def failures(self) -> float | None:
         """Share of samples allowed to fail (None: not constrained)."""
         f = self.constraints.get("failures")
-        return None if f is None else float(f)
+        return None if f is None or isinstance(f, Bound) else float(f)
 
     @classmethod
     def of(cls, scenario: Scenario) -> TuneSpec:
