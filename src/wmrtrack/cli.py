@@ -451,7 +451,7 @@ def export_c(scenario, out, force):
     sc = load_scenario(scenario)
     check_target(out, force, protect=[scenario])
     try:
-        write(sc, out, force=force, protect=[scenario])
+        write(sc, out, force=force, protect=(scenario,))
     except ExportError as err:
         raise ScenarioError([f"{scenario}: {err}"]) from None
     except ScenarioError as err:

@@ -29,9 +29,17 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Iterator, Sequence
 from functools import partial
-from typing import Any
+from typing import TYPE_CHECKING, Any, Self, cast
 
 from wmrtrack.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from distributed import Client
+    from distributed.deploy.cluster import Cluster
+
+    from wmrtrack.plugins import Record
 
 ATTEMPTS = 3
 """Times a task may break the local process pool before it is an error."""
@@ -49,7 +57,9 @@ class ExecutorError(ScenarioError):
     versions differ from this process's (exit code 2, nothing written)."""
 
 
-def _shipped(fn, tasks, threads: int) -> tuple[Callable[..., Any], list[tuple]]:
+def _shipped(
+    fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], threads: int
+) -> tuple[Callable[..., Any], list[tuple[Any, ...]]]:
     """The tasks as :func:`wmrtrack.plugins.run_task` calls, the plugins first: the
     arguments pickled here, unpickled on the worker once the plugins are imported.
     Without plugins, the tasks as they are."""
@@ -69,13 +79,18 @@ def _shipped(fn, tasks, threads: int) -> tuple[Callable[..., Any], list[tuple]]:
 class Executor:
     """Runs tasks; subclasses say where.  Use as a context manager."""
 
-    name = "executor"
+    name: str = "executor"
     workers = 1
     """How many tasks run at once."""
-    task_threads = 1
+    task_threads: int = 1
     """Engine threads each task uses."""
 
-    def run(self, fn: Callable, tasks: Sequence[tuple], progress=None) -> Iterator[tuple[int, object]]:
+    def run(
+        self,
+        fn: Callable[..., Any],
+        tasks: Sequence[tuple[Any, ...]],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Iterator[tuple[int, Any]]:
         """Yield ``(i, fn(*tasks[i], threads=task_threads))`` as tasks finish;
         ``progress(done, total)`` after each."""
         raise NotImplementedError
@@ -87,10 +102,10 @@ class Executor:
     def close(self) -> None:
         """Release workers and connections (idempotent)."""
 
-    def __enter__(self):
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -100,12 +115,17 @@ class InProcess(Executor):
     name = "in-process"
 
     def __init__(self, threads: int | None = None):
-        self.task_threads = threads or os.cpu_count() or 1
+        self.task_threads: int = threads or os.cpu_count() or 1
 
     def describe(self) -> str:
         return f"in-process ({self.task_threads} engine threads)"
 
-    def run(self, fn, tasks, progress=None):
+    def run(
+        self,
+        fn: Callable[..., Any],
+        tasks: Sequence[tuple[Any, ...]],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Iterator[tuple[int, Any]]:
         for i, args in enumerate(tasks):
             yield i, fn(*args, threads=self.task_threads)
             if progress:
@@ -120,19 +140,24 @@ class Processes(Executor):
 
     def __init__(self, workers: int):
         self.workers = workers
-        self._pool = None
+        self._pool: ProcessPoolExecutor | None = None
 
     def describe(self) -> str:
         return f"{self.workers} local worker processes"
 
-    def _start(self):
+    def _start(self) -> ProcessPoolExecutor:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
         return self._pool
 
-    def run(self, fn, tasks, progress=None):
+    def run(
+        self,
+        fn: Callable[..., Any],
+        tasks: Sequence[tuple[Any, ...]],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Iterator[tuple[int, Any]]:
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
@@ -172,7 +197,7 @@ class Processes(Executor):
                 pool.shutdown(wait=False, cancel_futures=True)
                 self._pool = None
 
-    def close(self):
+    def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
@@ -193,7 +218,7 @@ def _worker_versions() -> dict[str, str]:
     return versions()
 
 
-def _worker_plugins(recorded: tuple) -> str | None:
+def _worker_plugins(recorded: tuple[Record, ...]) -> str | None:
     """On a worker (by ``client.run``): import the client's plugins; None, or
     the one-line problem."""
     from wmrtrack.plugins import check
@@ -207,11 +232,11 @@ class Dask(Executor):
 
     name = "dask"
 
-    def __init__(self, client, cluster=None, own: bool = False):
-        self.client = client
-        self.cluster = cluster
-        self.own = own  # close the client (and the cluster) with the executor: we made them
-        self._plugins_checked: tuple = ()
+    def __init__(self, client: Client, cluster: Cluster | None = None, own: bool = False):
+        self.client: Client | None = client
+        self.cluster: Cluster | None = cluster
+        self.own: bool = own  # close the client (and the cluster) with the executor: we made them
+        self._plugins_checked: tuple[Record, ...] = ()
         self._check_workers()
 
     @classmethod
@@ -256,22 +281,23 @@ class Dask(Executor):
         return cls(client, own=True)
 
     @property
-    def _client(self):
+    def _client(self) -> Client:
         """The ``distributed.Client``; the executor is not closed."""
         assert self.client is not None, "the executor is closed"
         return self.client
 
     @property
     def workers(self) -> int:
-        return max(1, sum(self._client.nthreads().values()))
+        # a Client made without asynchronous=True answers at once, not with a coroutine
+        return max(1, sum(cast("dict[str, int]", self._client.nthreads()).values()))
 
     def describe(self) -> str:
-        where = self._client.scheduler.address if self.cluster is None else "LocalCluster"
+        where = cast(Any, self._client.scheduler).address if self.cluster is None else "LocalCluster"
         return f"dask ({where}, {self.workers} worker threads)"
 
     def _check_workers(self) -> None:
         mine = versions()
-        theirs = self._client.run(_worker_versions)
+        theirs = cast("dict[str, dict[str, str]]", self._client.run(_worker_versions))
         bad = [
             f"{addr} has " + ", ".join(f"{k} {v[k]}" for k in mine if v.get(k) != mine[k])
             for addr, v in sorted(theirs.items())
@@ -291,14 +317,19 @@ class Dask(Executor):
         recorded = records()
         if not recorded or recorded == self._plugins_checked:
             return
-        theirs = self._client.run(_worker_plugins, recorded)
+        theirs = cast("dict[str, str | None]", self._client.run(_worker_plugins, recorded))
         bad = [f"{addr}: {problem}" for addr, problem in sorted(theirs.items()) if problem]
         if bad:
             self.close()
             raise ExecutorError([f"dask workers cannot import this process's plugins: {'; '.join(bad)}"])
         self._plugins_checked = recorded
 
-    def run(self, fn, tasks, progress=None):
+    def run(
+        self,
+        fn: Callable[..., Any],
+        tasks: Sequence[tuple[Any, ...]],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Iterator[tuple[int, Any]]:
         from distributed import as_completed
 
         self._check_plugins()  # plugins loaded since the executor was made
@@ -319,7 +350,7 @@ class Dask(Executor):
             self._client.cancel(futures)
             raise
 
-    def close(self):
+    def close(self) -> None:
         if not self.own:  # the caller's client stays open
             return
         if self.client is not None:
@@ -331,7 +362,10 @@ class Dask(Executor):
 
 
 def make_executor(
-    threads: int | None = None, workers: int | None = None, dask_local: int | None = None, scheduler=None
+    threads: int | None = None,
+    workers: int | None = None,
+    dask_local: int | None = None,
+    scheduler: str | Client | None = None,
 ) -> Executor:
     """The executor the options name (at most one): in-process ``threads`` (the
     default, every core), ``workers`` local processes, a LocalCluster of
@@ -351,7 +385,7 @@ def make_executor(
     return InProcess(threads)
 
 
-def as_executor(executor) -> tuple[Executor, bool]:
+def as_executor(executor: Executor | Client | None) -> tuple[Executor, bool]:
     """``executor`` as an :class:`Executor` (None: in-process; a
     ``distributed.Client``: Dask on it) and whether the caller must close it."""
     if executor is None:

@@ -183,7 +183,7 @@ def controller_sources(
     built = scenario.reference.build()
     if not isinstance(built, (ParametricReference, WaypointReference)):
         raise ExportError(
-            f"[reference] type = {scenario.reference.type!r}: no C form for "
+            f"[reference] type = {_type_name(scenario.reference)!r}: no C form for "
             f"{type(built).__name__} (expression paths and waypoints export)"
         )
     ctl = Controller.from_scenario(scenario) if controller is None else controller
@@ -212,7 +212,7 @@ def controller_sources(
     if isinstance(built, ParametricReference):
         ref_fn = tr.function(ctl._ref_fn, [F, A1])
         ref_call = f"{ref_fn.cname}(t, c->ref, {REF_WIDTH});"
-        ref_desc = f"{scenario.reference.type} path, sympy's derivative expressions"
+        ref_desc = f"{_type_name(scenario.reference)} path, sympy's derivative expressions"
     else:
         knots, coefs, degrees, shape, work, d = ctl._ref_args
         ref_fn = tr.function(waypoints_at, WAYPOINT_TYPES)
@@ -272,11 +272,17 @@ def controller_sources(
     return {"wmrtrack_controller.h": header, "wmrtrack_controller.c": source}, fmt
 
 
+def _type_name(spec: object) -> str:
+    """The ``type`` of a table's spec (each registered class's field)."""
+    return str(getattr(spec, "type", type(spec).__name__))
+
+
 def _uses_libm(tr: Translator) -> bool:
     import re
 
     return any(
-        re.search(r"\b(sin|cos|tan|atan2?|exp|log|tanh|sinh|cosh|pow|hypot)\(", f.code) for f in tr.order
+        re.search(r"\b(sin|cos|tan|atan2?|exp|log|tanh|sinh|cosh|pow|hypot)\(", f.code or "")
+        for f in tr.order
     )
 
 

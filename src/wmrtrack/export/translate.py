@@ -270,6 +270,8 @@ class Translator:
         """The translation of ``fn`` (a Python function, numba dispatcher or
         LazyKernel) for ``argtypes``; translated once per specialisation."""
         py = _py_func(fn)
+        if py is None:
+            raise ExportError(f"cannot export {fn!r}: not a Python function or a compiled one")
         key = (py, tuple(argtypes))
         if key in self.functions:
             return self.functions[key]

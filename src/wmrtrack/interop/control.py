@@ -29,12 +29,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from wmrtrack.engine.channels import STATE
 from wmrtrack.reference.curves import REF_COLUMNS
+
+if TYPE_CHECKING:
+    from control import NonlinearIOSystem
+
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["PARTS", "initial_state", "to_nlsys"]
 
@@ -44,7 +49,7 @@ POSE = STATE[:5]
 TORQUES = ("tau_l", "tau_r")
 
 
-def _compiled(scenario, part):
+def _compiled(scenario: Scenario, part: str):
     """The batch, generated module and one-row tables of ``scenario``; the
     controller alone takes its inputs as measured (the exact sensor), as
     :class:`wmrtrack.Controller` does."""
@@ -61,7 +66,7 @@ def _compiled(scenario, part):
     return batch, module, tuple(np.ascontiguousarray(tables[k][:1], dtype=np.float64) for k in KINDS)
 
 
-def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
+def to_nlsys(scenario: Scenario, part: str = "closed-loop", name: str | None = None) -> NonlinearIOSystem:
     """The ``control.nlsys`` of ``scenario``'s closed loop, controller or plant
     (see the module's docstring); ``name`` names the system (default: the part)."""
     import control
@@ -156,7 +161,7 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
     )
 
 
-def initial_state(scenario, part: str = "closed-loop") -> np.ndarray:
+def initial_state(scenario: Scenario, part: str = "closed-loop") -> np.ndarray:
     """The initial state of :func:`to_nlsys`'s system: ``[initial]`` (and z = 0)."""
     from wmrtrack.engine.rows import initial_state as engine_state
 

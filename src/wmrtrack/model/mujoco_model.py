@@ -31,8 +31,14 @@ yaw inertia about the vertical through the axle midpoint (wheels included).
 from __future__ import annotations
 
 import functools
+from collections.abc import Hashable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
+
+if TYPE_CHECKING:
+    from wmrtrack.model.mujoco_spec import MujocoPlant
+    from wmrtrack.model.robot import Robot
+    from wmrtrack.scenario.tables import Simulation
 
 __all__ = ["MujocoError", "MujocoHandles", "effective_robot", "load_model", "mjcf_text", "physics_steps"]
 
@@ -53,7 +59,7 @@ def _f(x: float) -> str:
     return repr(float(x))
 
 
-def mjcf_text(spec, timestep: float) -> str:
+def mjcf_text(spec: MujocoPlant, timestep: float) -> str:
     """The MJCF of the generated robot of ``spec`` (a ``MujocoPlant``) with
     physics step ``timestep`` [s]."""
     lx, ly, lz = spec.chassis_size
@@ -117,7 +123,7 @@ class MujocoHandles:
     right_gear: float
 
 
-def _motor_on(model, joint: int):
+def _motor_on(model: Any, joint: int) -> tuple[int, float]:
     mujoco = _mujoco()
 
     for a in range(model.nu):
@@ -126,7 +132,7 @@ def _motor_on(model, joint: int):
     return -1, 1.0
 
 
-def load_model(spec, timestep: float):
+def load_model(spec: MujocoPlant, timestep: float) -> tuple[Any, MujocoHandles]:
     """(MjModel, MujocoHandles) of ``spec``: the generated robot with physics
     step ``timestep``, or ``spec.mjcf`` (its own timestep); MujocoError
     naming the key for a file that cannot be read or lacks the named parts."""
@@ -144,7 +150,7 @@ def load_model(spec, timestep: float):
             raise MujocoError(f"mjcf = {spec.mjcf!r}: MuJoCo cannot load it: {text}") from None
     where = f"{spec.mjcf!r}" if spec.mjcf else "the generated robot"
 
-    def named(kind, name, key):
+    def named(kind: Any, name: str, key: str) -> int:
         i = mujoco.mj_name2id(model, kind, name)
         if i < 0:
             raise MujocoError(f"{key} = {name!r}: {where} has no {kind.name[6:].lower()} of that name")
@@ -173,7 +179,7 @@ def load_model(spec, timestep: float):
     return model, handles
 
 
-def geometry(model, handles):
+def geometry(model: Any, handles: MujocoHandles) -> tuple[float, float, float, float, float]:
     """(M [kg], I [kg m^2], r [m], L [m], J_w [kg m^2]) of a compiled model
     at its reference pose: whole mass of the base body's subtree, yaw inertia
     about the vertical through the midpoint of the wheel joints, the wheel
@@ -211,7 +217,7 @@ def geometry(model, handles):
     return mass, float(yaw), radius, half_axle, 0.5 * (spins[0] + spins[1])
 
 
-def _in_subtree(model, b: int, root: int) -> bool:
+def _in_subtree(model: Any, b: int, root: int) -> bool:
     while b > 0:
         if b == root:
             return True
@@ -220,7 +226,7 @@ def _in_subtree(model, b: int, root: int) -> bool:
 
 
 @functools.lru_cache(maxsize=32)
-def effective_robot(spec):
+def effective_robot(spec: MujocoPlant) -> Robot:
     """The controller's nominal :class:`~wmrtrack.model.robot.Robot` of the MuJoCo
     robot: mass M_eff = M + 2 J_w / r^2, inertia I_eff = I + 2 J_w L^2 / r^2,
     its r and L, no constant friction."""
@@ -241,11 +247,11 @@ def _whole(a: float, b: float) -> int:
 
 
 @functools.lru_cache(maxsize=32)
-def _own_timestep(spec) -> float:
+def _own_timestep(spec: MujocoPlant) -> float:
     return float(load_model(spec, 0.001)[0].opt.timestep)
 
 
-def physics_steps(spec, simulation, model=None):
+def physics_steps(spec: MujocoPlant, simulation: Simulation, model: Any = None) -> tuple[float, int, int]:
     """(physics step h [s], steps per control period, steps per dt): h is
     ``[simulation] dt`` for the generated robot, the MJCF's timestep for
     ``mjcf``; a ScenarioError at the ``[simulation]`` key unless the control
@@ -256,7 +262,8 @@ def physics_steps(spec, simulation, model=None):
     if spec.mjcf is None:
         h = float(sim.dt)
     else:
-        h = float(model.opt.timestep) if model is not None else _own_timestep(spec)
+        # frozen (Config), so hashable for the cache; pydantic's types do not say so
+        h = float(model.opt.timestep) if model is not None else _own_timestep(cast("Hashable", spec))
     period = sim.control_period or sim.dt
     per_control, per_dt = _whole(period, h), _whole(sim.dt, h)
     src = f"the timestep {h:g} s of [plant] mjcf = {spec.mjcf!r}"

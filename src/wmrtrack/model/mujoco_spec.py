@@ -13,12 +13,15 @@ controller's nominal model the MuJoCo robot's
 from __future__ import annotations
 
 from collections.abc import Hashable
-from typing import Literal, cast
+from typing import TYPE_CHECKING, Literal, cast
 
 from pydantic import Field, model_validator
 
 from wmrtrack.model.config import Config
 from wmrtrack.model.robot import Robot
+
+if TYPE_CHECKING:
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["GENERATED_KEYS", "MujocoPlant"]
 
@@ -106,7 +109,7 @@ class MujocoPlant(Config):
             raise ValueError(str(err)) from None
         return self
 
-    def check_scenario(self, scenario) -> None:
+    def check_scenario(self, scenario: Scenario) -> None:
         """The rules across tables: the physics step divides ``[simulation]``'s
         control period and dt; no effect table MuJoCo does not simulate
         (ScenarioError at that key or table otherwise)."""

@@ -32,6 +32,8 @@ and returns their summaries, for studies over MuJoCo robots.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -41,6 +43,15 @@ from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model.angles import wrap_angle
 from wmrtrack.model.mujoco_model import physics_steps
 from wmrtrack.plants.mujoco_state import SENSED, sense
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+    from wmrtrack.execute import Executor
+    from wmrtrack.model.mujoco_model import MujocoHandles
+    from wmrtrack.model.mujoco_spec import MujocoPlant
+    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = [
     "SLIP",
@@ -64,7 +75,7 @@ class MujocoResult(Result):
     written after the usual columns of the time-series file."""
 
 
-def _accumulators(rows, t_settle: float, tol: float, dt: float) -> np.ndarray:
+def _accumulators(rows: np.ndarray, t_settle: float, tol: float, dt: float) -> np.ndarray:
     """The kernel's metric accumulators (``channels.METRICS``) of the recorded
     rows at t_k = k dt, k < n (the final row is not a sample)."""
     s = rows[:-1]
@@ -93,21 +104,25 @@ def _accumulators(rows, t_settle: float, tol: float, dt: float) -> np.ndarray:
 class _Robot:
     """One MuJoCo robot: model, data, where its state is, how torques go in."""
 
-    def __init__(self, scenario):
+    def __init__(self, scenario: Scenario):
         from wmrtrack.model.mujoco_model import MujocoError, _mujoco, load_model
 
         mujoco = _mujoco()
-        spec = scenario.plant
+        spec = cast("MujocoPlant", scenario.plant)  # [plant] type = "mujoco"
+        self.spec: MujocoPlant = spec
+        self.model: Any  # mujoco.MjModel
+        self.h: MujocoHandles
         try:
             self.model, self.h = load_model(spec, scenario.simulation.dt)
         except MujocoError as err:
             raise ScenarioError([Problem(("plant",), f"[plant] {err}")]) from None
-        self.mj = mujoco
-        self.data = mujoco.MjData(self.model)
+        self.mj: Any = mujoco
+        self.data: Any = mujoco.MjData(self.model)  # mujoco.MjData
         eff = spec.resolve(scenario.robot)
-        self.r, self.L = eff.wheel_radius, eff.half_axle
+        self.r: float = eff.wheel_radius
+        self.L: float = eff.half_axle
 
-    def place(self, x, y, th, v, w):
+    def place(self, x: float, y: float, th: float, v: float, w: float) -> None:
         """The initial state: pose, body velocity, wheels rolling without slip."""
         m, d, h = self.model, self.data, self.h
         self.mj.mj_resetData(m, d)
@@ -123,7 +138,7 @@ class _Robot:
         self.mj.mj_forward(m, d)
 
 
-def simulate_mujoco(scenario, reference=None):
+def simulate_mujoco(scenario: Scenario, reference: Evaluable | None = None) -> MujocoResult:
     """Run ``scenario`` (``[plant] type = "mujoco"``) on MuJoCo with its
     :class:`~wmrtrack.runtime.Controller`; returns a :class:`~wmrtrack.engine.result.Result`.
     ``reference`` (an object with ``evaluate(t)``) overrides ``[reference]``."""
@@ -135,7 +150,7 @@ def simulate_mujoco(scenario, reference=None):
 
     sim = scenario.simulation
     robot = _Robot(scenario)
-    h, per_control, per_dt = physics_steps(scenario.plant, scenario.simulation, robot.model)
+    h, per_control, per_dt = physics_steps(robot.spec, scenario.simulation, robot.model)
     ctl = Controller.from_scenario(scenario, reference)
     record = ctl.record
     n = sim.n_steps
@@ -225,7 +240,7 @@ def simulate_mujoco(scenario, reference=None):
     return result
 
 
-def simulate_mujoco_many(scenarios) -> list:
+def simulate_mujoco_many(scenarios: Iterable[Scenario]) -> list[MujocoResult]:
     """:func:`simulate_mujoco` of each scenario, in order, in this process
     (whole :class:`~wmrtrack.engine.result.Result` objects)."""
     return [simulate_mujoco(sc) for sc in scenarios]
@@ -235,19 +250,24 @@ SUMMARY_KEYS = ("status", "message", "final", "metrics", "gains")
 """What :func:`mujoco_summaries` keeps of each run (``Result.summary()``'s keys)."""
 
 
-def summaries_task(scenarios, threads: int = 1) -> list[dict]:
+def summaries_task(scenarios: Iterable[Scenario], threads: int = 1) -> list[dict[str, Any]]:
     """One task of :func:`mujoco_summaries`: the runs of ``scenarios`` (a list),
     each as its ``Result.summary()`` without the time series (small to send
     back from a worker).  ``threads`` is the executor's engine-thread budget
     (MuJoCo runs on one)."""
-    out = []
+    out: list[dict[str, Any]] = []
     for sc in scenarios:
         summary = simulate_mujoco(sc).summary()
         out.append({k: summary[k] for k in SUMMARY_KEYS})
     return out
 
 
-def mujoco_summaries(scenarios, executor=None, per_task: int = 4, progress=None) -> list[dict]:
+def mujoco_summaries(
+    scenarios: Iterable[Scenario],
+    executor: Executor | Client | None = None,
+    per_task: int = 4,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
     """Run MuJoCo scenarios on an executor (:mod:`wmrtrack.execute`: None = this
     process; local worker processes or Dask), ``per_task`` runs per task; the
     summaries (status, message, final values, metrics with wheel slip, gains)
@@ -259,7 +279,7 @@ def mujoco_summaries(scenarios, executor=None, per_task: int = 4, progress=None)
     scenarios = list(scenarios)
     tasks = [(scenarios[a : a + per_task],) for a in range(0, len(scenarios), per_task)]
     ex, close = as_executor(executor)
-    parts = {}
+    parts: dict[int, list[dict[str, Any]]] = {}
     try:
         for i, part in ex.run(summaries_task, tasks):
             parts[i] = part

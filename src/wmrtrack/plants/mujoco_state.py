@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from wmrtrack.engine.channels import LIMIT
@@ -16,7 +17,19 @@ SENSED = ("x", "y", "theta", "v", "omega", "slip_l", "slip_r", "lateral")
 
 
 @njit(cache=True, error_model="numpy")
-def sense(qpos, qvel, qa, va, ld, rd, r, L, th_prev, S, k):
+def sense(
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    qa: int,
+    va: int,
+    ld: int,
+    rd: int,
+    r: float,
+    L: float,
+    th_prev: float,
+    S: np.ndarray,
+    k: int,
+) -> tuple[bool, float, float, float, float, float]:
     """The robot's state from MuJoCo's ``qpos``, ``qvel`` (free joint at qpos
     ``qa``, qvel ``va``; wheel dofs ``ld``, ``rd``) into row ``k`` of ``S``
     (:data:`SENSED`), returned as (ok, x, y, theta, v, omega):

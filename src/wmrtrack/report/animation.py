@@ -12,9 +12,17 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
+from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from PIL.Image import Image as PILImage
+
+    from wmrtrack.engine.result import Result
 
 NICE_SPEEDUPS = (1, 2, 2.5, 4, 5, 8, 10)
 """Speed-ups offered, times powers of ten."""
@@ -40,17 +48,23 @@ def frame_plan(t_final: float, fps: float = 20.0, max_frames: int = 150) -> tupl
     return times, speedup
 
 
-def _ghost_style():
+def _ghost_style() -> dict[str, dict[str, Any]]:
     from wmrtrack.report.plots import ROBOT_STYLE
 
-    grey = {"fc": "0.75", "ec": "0.45", "lw": 0.8}
+    grey: dict[str, Any] = {"fc": "0.75", "ec": "0.45", "lw": 0.8}
     return {
         name: ({**grey, "fc": "0.5", "ec": "none"} if name == "heading" else grey) for name in ROBOT_STYLE
     }
 
 
 def animate(
-    result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 80, size=None, progress=None
+    result: Result,
+    path: str | PathLike[str],
+    fps: float = 20.0,
+    max_frames: int = 150,
+    dpi: int = 80,
+    size: tuple[float, float] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Path:
     """Write ``result`` as an animated GIF at ``path``; returns the path.
 
@@ -123,8 +137,8 @@ def animate(
     assert isinstance(canvas, FigureCanvasAgg)  # report.plots draws with Agg: it blits and gives RGBA
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
-    frames = []
-    palette = None
+    frames: list[PILImage] = []
+    palette: PILImage | None = None
     if env.short:
         kept = np.arange(len(t))
     else:
@@ -136,8 +150,8 @@ def animate(
         trail.set_data(r["x"][upto], r["y"][upto])
         link.set_data([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]])
         point.set_data([r["x_d"][j]], [r["y_d"][j]])
-        plots.place_robot(ax, ghost, r["x_d"][j], r["y_d"][j], r["theta_d"][j])
-        plots.place_robot(ax, robot, r["x"][j], r["y"][j], r["theta"][j])
+        plots.place_robot(ax, ghost, float(r["x_d"][j]), float(r["y_d"][j]), float(r["theta_d"][j]))
+        plots.place_robot(ax, robot, float(r["x"][j]), float(r["y"][j]), float(r["theta"][j]))
         err = math.hypot(r["e1"][j], r["e2"][j])
         clock.set_text(f"t = {t[j]:6.2f} s   |e| = {err:.2g} m")
         canvas.restore_region(background)

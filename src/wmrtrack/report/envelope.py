@@ -17,7 +17,10 @@ log panels and the floors of the log axes.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 BINS = 1000
 """Bins per line: more than the pixel columns of any axes of the run figures
@@ -31,14 +34,14 @@ def _width(n: int, bins: int) -> int:
     return -(-n // bins)  # ceil
 
 
-def envelope(t, y, bins: int = BINS) -> tuple[np.ndarray, np.ndarray]:
+def envelope(t: ArrayLike, y: ArrayLike, bins: int = BINS) -> tuple[np.ndarray, np.ndarray]:
     """(t, y) cut to each bin's minimum and maximum, in time order (see the module)."""
     t, y = np.asarray(t), np.asarray(y)
     idx = envelope_index(y, bins)
     return (t, y) if idx is None else (t[idx], y[idx])
 
 
-def envelope_index(y, bins: int = BINS) -> np.ndarray | None:
+def envelope_index(y: ArrayLike, bins: int = BINS) -> np.ndarray | None:
     """Indices of the samples the envelope of ``y`` keeps (sorted), or None
     when ``y`` is short enough to be drawn whole."""
     y = np.asarray(y)
@@ -75,18 +78,25 @@ class Envelopes:
     none), for ``c`` in ``magnitudes``.
     """
 
-    def __init__(self, data: dict, bins: int = BINS, magnitudes=MAGNITUDES, time: str = "t"):
-        self.names = list(data)
-        self.data = data
-        self.time = np.asarray(data[time])
-        self.n = n = len(self.time)
-        self.bins = bins
-        self.short = n <= 2 * bins
-        self.mags = [c for c in magnitudes if c in data]
+    def __init__(
+        self,
+        data: Mapping[str, np.ndarray],
+        bins: int = BINS,
+        magnitudes: Iterable[str] = MAGNITUDES,
+        time: str = "t",
+    ):
+        self.names: list[str] = list(data)
+        self.data: Mapping[str, np.ndarray] = data
+        self.time: np.ndarray = np.asarray(data[time])
+        self.n: int = len(self.time)
+        n = self.n
+        self.bins: int = bins
+        self.short: bool = n <= 2 * bins
+        self.mags: list[str] = [c for c in magnitudes if c in data]
         k, km = len(self.names), len(self.mags)
         mq = [self.names.index(c) for c in self.mags]
         w = 1 if self.short else _width(n, bins)
-        self.width = w
+        self.width: int = w
         nb = -(-n // w)
         self._lo = np.empty((k, nb), np.int64)
         self._hi = np.empty((k, nb), np.int64)
@@ -132,10 +142,10 @@ class Envelopes:
                     late_pos = np.fmin(
                         late_pos, np.nanmin(np.where(late > 0, late, np.inf), axis=1, initial=np.inf)
                     )
-        self.lo = dict(zip(self.names, lo.tolist()))
-        self.hi = dict(zip(self.names, hi.tolist()))
-        self.late_min_abs = dict(zip(self.mags, late_abs.tolist()))
-        self.late_min_pos = dict(zip(self.mags, late_pos.tolist()))
+        self.lo: dict[str, float] = dict(zip(self.names, lo.tolist()))
+        self.hi: dict[str, float] = dict(zip(self.names, hi.tolist()))
+        self.late_min_abs: dict[str, float] = dict(zip(self.mags, late_abs.tolist()))
+        self.late_min_pos: dict[str, float] = dict(zip(self.mags, late_pos.tolist()))
 
     def index(self, name: str, magnitude: bool = False) -> np.ndarray | None:
         """Sorted sample indices kept for ``name`` (or |name|); None when short."""
@@ -171,7 +181,7 @@ class Envelopes:
         idx = np.union1d(ix, iy)
         return x[idx], y[idx]
 
-    def nearest(self, times) -> np.ndarray:
+    def nearest(self, times: ArrayLike) -> np.ndarray:
         """Index of the sample nearest to each of ``times`` (t is increasing)."""
         t = self.time
         times = np.asarray(times, dtype=float)
@@ -180,11 +190,11 @@ class Envelopes:
         return np.where(left, j - 1, j).clip(0, self.n - 1)
 
 
-def _values(chunk, idx):
+def _values(chunk: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return np.take_along_axis(chunk, idx, axis=1)
 
 
-def _block(data: dict):
+def _block(data: Mapping[str, np.ndarray]) -> np.ndarray | None:
     """A 2-D (samples, channels) view of ``data`` when its arrays are the columns
     of one row-major block (a run of the engine), else None."""
     from wmrtrack.report.timeseries import column_block

@@ -17,7 +17,10 @@ import shutil
 import signal
 import tempfile
 import threading
+from collections.abc import Iterable, Iterator
+from os import PathLike
 from pathlib import Path
+from types import FrameType
 
 from wmrtrack.errors import ScenarioError
 
@@ -25,7 +28,7 @@ _SIGNALS = tuple(s for s in (getattr(signal, "SIGINT", None), getattr(signal, "S
 
 
 @contextlib.contextmanager
-def deferred_signals():
+def deferred_signals() -> Iterator[None]:
     """Hold SIGINT and SIGTERM until the block ends, then deliver the first one.
 
     A no-op outside the main thread (where Python runs signal handlers).
@@ -35,7 +38,7 @@ def deferred_signals():
         return
     pending: list[int] = []
 
-    def hold(signum, frame):
+    def hold(signum: int, frame: FrameType | None) -> None:
         pending.append(signum)
 
     previous = {s: signal.signal(s, hold) for s in _SIGNALS}
@@ -48,7 +51,7 @@ def deferred_signals():
             signal.raise_signal(pending[0])
 
 
-def _protected(target: Path, protect) -> str | None:
+def _protected(target: Path, protect: Iterable[str | PathLike[str]]) -> str | None:
     """Why ``target`` must not be replaced, or None."""
     t = target.resolve()
     cwd = Path.cwd().resolve()
@@ -65,7 +68,9 @@ def _protected(target: Path, protect) -> str | None:
     return None
 
 
-def check_target(target, force: bool = False, protect=()) -> Path:
+def check_target(
+    target: str | PathLike[str], force: bool = False, protect: Iterable[str | PathLike[str]] = ()
+) -> Path:
     """Refuse a target that is a file, or a non-empty folder without ``force``.
 
     Even with ``force``, a folder that holds one of the ``protect`` paths (the
@@ -100,7 +105,9 @@ def _remove(tmp: Path, created: list[Path]) -> None:
 
 
 @contextlib.contextmanager
-def output_dir(target, force: bool = False, protect=()):
+def output_dir(
+    target: str | PathLike[str], force: bool = False, protect: Iterable[str | PathLike[str]] = ()
+) -> Iterator[Path]:
     """Context manager yielding a temporary folder that becomes ``target``.
 
     ``force`` replaces an earlier non-empty ``target``, only once the new

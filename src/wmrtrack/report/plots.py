@@ -6,7 +6,10 @@ matplotlib is imported here only, so the core and the CLI start fast.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterable, Mapping
+from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, overload
 
 import matplotlib
 
@@ -17,14 +20,21 @@ import numpy as np
 
 from wmrtrack.report.envelope import Envelopes, envelope  # noqa: F401  (envelope: re-exported)
 
-ROBOT = {"color": "tab:blue", "lw": 1.6, "label": "robot"}
-REF = {"color": "k", "lw": 1.0, "ls": "--", "label": "reference"}
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch, Polygon
+
+    from wmrtrack.engine.result import Result
+
+ROBOT: dict[str, Any] = {"color": "tab:blue", "lw": 1.6, "label": "robot"}
+REF: dict[str, Any] = {"color": "k", "lw": 1.0, "ls": "--", "label": "reference"}
 
 DPI = 110
 """Resolution of the PNG figures [dots per inch]."""
 
 
-def png_metadata() -> dict:
+def png_metadata() -> dict[str, str]:
     """PNG text chunks of every figure: the environment that drew it
     (:func:`wmrtrack.provenance.one_line`) as its Description."""
     from wmrtrack.provenance import one_line
@@ -32,7 +42,7 @@ def png_metadata() -> dict:
     return {"Software": f"wmrtrack (matplotlib {matplotlib.__version__})", "Description": one_line()}
 
 
-def save_png(fig, path, dpi: float = DPI, **options) -> Path:
+def save_png(fig: Figure, path: str | PathLike[str], dpi: float = DPI, **options: Any) -> Path:
     """Write ``fig`` to ``path`` as PNG with :func:`png_metadata` (written to a
     temporary name and renamed, so an earlier file is replaced whole); closes it."""
     path = Path(path)
@@ -46,11 +56,13 @@ def save_png(fig, path, dpi: float = DPI, **options) -> Path:
     return path
 
 
-def _save(fig, folder, name):
+def _save(fig: Figure, folder: str | PathLike[str], name: str) -> Path:
     return save_png(fig, Path(folder) / name)
 
 
-def path_axes(ax, results: dict, envelopes: dict | None = None):
+def path_axes(
+    ax: Axes, results: Mapping[str, Result], envelopes: Mapping[str, Envelopes] | None = None
+) -> None:
     """XY plane: the reference and each result's path, start and end marked
     (``envelopes``: an :class:`Envelopes` per label, made if not given)."""
     env = envelopes or {label: Envelopes(r.data) for label, r in results.items()}
@@ -108,7 +120,7 @@ def robot_polygons(size: float) -> dict[str, np.ndarray]:
     scaled so that the wheels sit at y = +/- ``size`` (the half axle L)."""
     s = float(size)
 
-    def rect(x0, x1, y0, y1):
+    def rect(x0: float, x1: float, y0: float, y1: float) -> np.ndarray:
         return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]) * s
 
     return {
@@ -119,7 +131,7 @@ def robot_polygons(size: float) -> dict[str, np.ndarray]:
     }
 
 
-ROBOT_STYLE = {
+ROBOT_STYLE: dict[str, dict[str, Any]] = {
     "body": {"fc": "#9ecae1", "ec": "#08519c", "lw": 0.9},
     "wheel_left": {"fc": "#252525", "ec": "#252525", "lw": 0.5},
     "wheel_right": {"fc": "#252525", "ec": "#252525", "lw": 0.5},
@@ -128,15 +140,15 @@ ROBOT_STYLE = {
 
 
 def draw_robot(
-    ax,
+    ax: Axes,
     x: float,
     y: float,
     theta: float,
     size: float,
     alpha: float = 1.0,
-    style: dict | None = None,
+    style: Mapping[str, Mapping[str, Any]] | None = None,
     zorder: float = 4.0,
-) -> list:
+) -> list[Polygon]:
     """Add the robot at pose (x, y, theta) to ``ax``; returns its patches.
 
     Move them later with :func:`place_robot`.
@@ -144,7 +156,7 @@ def draw_robot(
     from matplotlib.patches import Polygon
 
     style = style or ROBOT_STYLE
-    patches = []
+    patches: list[Polygon] = []
     for name, pts in robot_polygons(size).items():
         patch = Polygon(pts, closed=True, alpha=alpha, zorder=zorder, **style[name])
         ax.add_patch(patch)
@@ -153,7 +165,7 @@ def draw_robot(
     return patches
 
 
-def place_robot(ax, patches, x: float, y: float, theta: float) -> None:
+def place_robot(ax: Axes, patches: Iterable[Patch], x: float, y: float, theta: float) -> None:
     """Move patches made by :func:`draw_robot` to pose (x, y, theta)."""
     from matplotlib.transforms import Affine2D
 
@@ -163,7 +175,7 @@ def place_robot(ax, patches, x: float, y: float, theta: float) -> None:
 
 
 def drawn_size(
-    result, extent: float, min_fraction: float = 0.015, max_fraction: float = 0.04
+    result: Result, extent: float, min_fraction: float = 0.015, max_fraction: float = 0.04
 ) -> tuple[float, float]:
     """(size, scale): the half axle drawn, the plant's own L when that is
     between ``min_fraction`` and ``max_fraction`` of the plot's extent."""
@@ -177,11 +189,11 @@ def outline_times(t_final: float, n: int = 7) -> np.ndarray:
     return t_final * np.linspace(0.0, 1.0, n) ** 1.6
 
 
-def _envelopes(result, env):
+def _envelopes(result: Result, env: Envelopes | None) -> Envelopes:
     return env if env is not None else Envelopes(result.data)
 
 
-def path_figure(result, env: Envelopes | None = None):
+def path_figure(result: Result, env: Envelopes | None = None) -> Figure:
     """path.png: reference and robot in the plane, start and end marked, the
     robot's outline at a few times with the reference point it should be at."""
     env = _envelopes(result, env)
@@ -195,10 +207,12 @@ def path_figure(result, env: Envelopes | None = None):
     extent = float(max(xmax - xmin, ymax - ymin, 1e-9))
     size, zoom = drawn_size(r, extent)
     t_final = float(r.t[-1])
-    labelled: list = []
+    labelled: list[np.ndarray] = []
     xspan = xmax - xmin
     for i, j in enumerate(env.nearest(outline_times(t_final)).tolist()):
-        draw_robot(ax, r["x"][j], r["y"][j], r["theta"][j], size, alpha=0.9, zorder=4 + i / 100)
+        draw_robot(
+            ax, float(r["x"][j]), float(r["y"][j]), float(r["theta"][j]), size, alpha=0.9, zorder=4 + i / 100
+        )
         ax.plot([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]], color="0.4", lw=0.8, ls=":", zorder=3)
         ax.plot(
             r["x_d"][j],
@@ -240,7 +254,7 @@ def path_figure(result, env: Envelopes | None = None):
     return fig
 
 
-def states_figure(result, env: Envelopes | None = None):
+def states_figure(result: Result, env: Envelopes | None = None) -> Figure:
     """states.png: x, y, theta, v, omega of the robot against t, with the
     reference (and for v, omega the steering law's commands v_c, omega_c)."""
     env = _envelopes(result, env)
@@ -265,7 +279,7 @@ def states_figure(result, env: Envelopes | None = None):
     return fig
 
 
-def errors_figure(result, env: Envelopes | None = None):
+def errors_figure(result: Result, env: Envelopes | None = None) -> Figure:
     """errors.png: tracking errors (Eq 6) and velocity errors (Eq 10), with
     their magnitudes on a log scale so the steady state is readable."""
     env = _envelopes(result, env)
@@ -306,7 +320,7 @@ def errors_figure(result, env: Envelopes | None = None):
     return fig
 
 
-def controls_figure(result, env: Envelopes | None = None):
+def controls_figure(result: Result, env: Envelopes | None = None) -> Figure:
     """controls.png: wheel torques, (u1, u2), and the sliding variables of
     Eq 11 with the boundary layer +/- eps of Eq 18 (linear and log scale)."""
     env = _envelopes(result, env)
@@ -362,7 +376,7 @@ def controls_figure(result, env: Envelopes | None = None):
     return fig
 
 
-RUN_FIGURES = {
+RUN_FIGURES: dict[str, Callable[[Result, Envelopes | None], Figure]] = {
     "path.png": path_figure,
     "states.png": states_figure,
     "errors.png": errors_figure,
@@ -371,7 +385,11 @@ RUN_FIGURES = {
 """The figures of one run, by file name."""
 
 
-def run_figures(result, folder=None):
+@overload
+def run_figures(result: Result, folder: None = None) -> dict[str, Figure]: ...
+@overload
+def run_figures(result: Result, folder: str | PathLike[str]) -> list[Path]: ...
+def run_figures(result: Result, folder: str | PathLike[str] | None = None) -> dict[str, Figure] | list[Path]:
     """path.png, states.png, errors.png and controls.png of one run.
 
     With ``folder``, writes them and returns their paths; without, returns
@@ -383,11 +401,11 @@ def run_figures(result, folder=None):
     return [_save(make(result, env), folder, name) for name, make in RUN_FIGURES.items()]
 
 
-def paper_figures(results: dict, folder) -> list[Path]:
+def paper_figures(results: Mapping[str, Result], folder: str | PathLike[str]) -> list[Path]:
     """fig5.png, fig6.png, fig7.png and path.png from :func:`wmrtrack.studies.paper.cases` results."""
     env = {name: Envelopes(r.data) for name, r in results.items()}
     e = env["nominal"]
-    out = []
+    out: list[Path] = []
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     for ax, (name, ref, label) in zip(
         axes, [("x", "x_d", "x [m]"), ("y", "y_d", "y [m]"), ("theta", "theta_d", "theta [rad]")]

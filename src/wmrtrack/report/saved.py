@@ -12,20 +12,25 @@ from __future__ import annotations
 
 import json
 import math
+from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from wmrtrack.errors import ScenarioError
 from wmrtrack.report.timeseries import FILE_NAMES, TimeseriesError, file_in, read_timeseries
+
+if TYPE_CHECKING:
+    from wmrtrack.engine.result import Result
 
 SUMMARY_KEYS = ("status", "message", "final", "gains", "metrics", "version")
 """Keys every run's metrics.json holds."""
 
 
-def _bad(path, what: str) -> ScenarioError:
+def _bad(path: str | PathLike[str], what: str) -> ScenarioError:
     return ScenarioError([f"{path}: {what}"], str(path))
 
 
-def _summary(folder: Path) -> dict:
+def _summary(folder: Path) -> dict[str, Any]:
     path = folder / "metrics.json"
     try:
         summary = json.loads(path.read_text(encoding="utf-8"))
@@ -39,7 +44,7 @@ def _summary(folder: Path) -> dict:
     return summary
 
 
-def load_result(folder):
+def load_result(folder: str | PathLike[str]) -> Result:
     """The :class:`~wmrtrack.engine.result.Result` saved in ``folder``, equal
     (``==``, every channel bit for bit) to the one that was saved.
 
@@ -78,9 +83,11 @@ def load_result(folder):
     if summary["status"] == "ok" and (len(t) < 2 or not math.isclose(t[-1], t_final, rel_tol=1e-9)):
         end = f"ends at t = {t[-1]:g} s" if len(t) else "has no rows"
         raise _bad(path, f"cut short: it {end}, the run ran to t_final = {t_final:g} s")
-    cls = Result
+    cls: type[Result] = Result
     if getattr(scenario.plant, "type", None) == "mujoco":
-        from wmrtrack.plants.mujoco import MujocoResult as cls
+        from wmrtrack.plants.mujoco import MujocoResult
+
+        cls = MujocoResult
     return cls(
         data=data,
         status=summary["status"],

@@ -9,13 +9,14 @@ environment line before the header; :func:`csv_rows` skips that line.
 from __future__ import annotations
 
 import csv
+from os import PathLike
 from pathlib import Path
 
 OLD_FIRST_LINE = "# wmrtrack "
 """How the environment line of a 0.2.0 CSV begins."""
 
 
-def csv_rows(path) -> tuple[list[dict[str, str]], str | None]:
+def csv_rows(path: str | PathLike[str]) -> tuple[list[dict[str, str]], str | None]:
     """(rows as dicts of strings, the 0.2.0 environment line or None) of the CSV at ``path``."""
     with Path(path).open(newline="", encoding="utf-8") as fh:
         first = fh.readline()

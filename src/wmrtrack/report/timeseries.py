@@ -25,7 +25,9 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
+from os import PathLike
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -48,7 +50,7 @@ PROVENANCE_KEY = b"wmrtrack.provenance"
 """Parquet schema metadata key holding the environment that wrote the file (JSON)."""
 
 
-def column_block(data: Mapping[str, np.ndarray]):
+def column_block(data: Mapping[str, np.ndarray]) -> np.ndarray | None:
     """The 2-D (samples, channels) view whose columns are ``data``'s arrays in
     order (each a column of one row-major block, as the engine records them), or None."""
     cols = list(data.values())
@@ -87,7 +89,9 @@ def _length(columns: Mapping[str, np.ndarray]) -> int:
     return lengths.pop()
 
 
-def write_parquet(path, columns: Mapping[str, np.ndarray], environment: dict | None = None) -> Path:
+def write_parquet(
+    path: str | PathLike[str], columns: Mapping[str, np.ndarray], environment: dict[str, Any] | None = None
+) -> Path:
     """Write ``columns`` (name -> 1-D float array, all one length) to ``path``."""
     import pyarrow.parquet as pq
 
@@ -124,7 +128,7 @@ def _csv_text(columns, lo, hi):
     return sink.getvalue()
 
 
-def write_csv(path, columns: Mapping[str, np.ndarray]) -> Path:
+def write_csv(path: str | PathLike[str], columns: Mapping[str, np.ndarray]) -> Path:
     """Write ``columns`` to ``path`` as CSV, the header row first."""
     path = Path(path)
     n = _length(columns)
@@ -147,7 +151,7 @@ class TimeseriesError(ValueError):
     """A time-series file that is missing, unreadable or not a run's."""
 
 
-def read_timeseries(path) -> tuple[dict[str, np.ndarray], dict | str | None]:
+def read_timeseries(path: str | PathLike[str]) -> tuple[dict[str, np.ndarray], dict[str, Any] | str | None]:
     """(columns, environment) of a file written by :func:`write_parquet` or
     :func:`write_csv` (the format from its suffix); ``environment`` is the
     recorded environment (a dict from Parquet; from CSV the ``# `` line of a
@@ -185,7 +189,7 @@ def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], str | None]:
     return {name: col.to_numpy() for name, col in zip(table.column_names, table.columns)}, env
 
 
-def _read_parquet(path: Path) -> tuple[dict[str, np.ndarray], dict | None]:
+def _read_parquet(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any] | None]:
     """A few row groups at a time (decoded on Arrow's threads) into arrays of the
     whole length: memory is the result plus those row groups."""
     import pyarrow as pa
@@ -211,7 +215,7 @@ def _read_parquet(path: Path) -> tuple[dict[str, np.ndarray], dict | None]:
     return out, json.loads(meta) if meta else None
 
 
-def file_in(folder) -> Path | None:
+def file_in(folder: str | PathLike[str]) -> Path | None:
     """The time-series file of a run's folder (Parquet first), or None."""
     for fmt in FORMATS:
         p = Path(folder) / FILE_NAMES[fmt]

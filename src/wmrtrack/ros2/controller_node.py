@@ -33,7 +33,8 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from wmrtrack.ros2.interface import (
     CONTROLLER_NODE,
@@ -47,9 +48,15 @@ from wmrtrack.ros2.interface import (
     yaw_of,
 )
 
+if TYPE_CHECKING:
+    from rclpy.node import Node
+
+    from wmrtrack.runtime.controller import Controller
+    from wmrtrack.scenario.scenario import Scenario
+
 __all__ = ["PARAMETERS", "make_node", "run_controller"]
 
-PARAMETERS = {
+PARAMETERS: dict[str, tuple[Any, str]] = {
     "scenario": ("", "the scenario file (read when the node starts)"),
     "mode": ("effort", "effort: wheel torques; velocity: (v_c, omega_c) to a diff_drive_controller"),
     "unstamped": (False, "velocity mode: geometry_msgs/Twist instead of TwistStamped"),
@@ -79,7 +86,7 @@ PARAMETERS = {
 """ROS parameters of the node: name -> (default, meaning)."""
 
 
-def make_node(controller, **defaults):
+def make_node(controller: Controller, **defaults: Any) -> Node:
     """The node (rclpy initialised) around ``controller`` (a :class:`~wmrtrack.runtime.Controller`);
     ``defaults`` replace :data:`PARAMETERS`' defaults (``--ros-args -p`` still overrides)."""
     from rclpy.node import Node
@@ -325,7 +332,17 @@ def make_node(controller, **defaults):
     return ControllerNode()
 
 
-def run_controller(scenario, ros_args=(), scenario_path: str = "", **defaults) -> int:
+class _Watched(Protocol):
+    """What :func:`run_controller` calls on the node of :func:`make_node` besides rclpy's Node."""
+
+    def until_check(self) -> float: ...
+
+    def check_stale(self) -> None: ...
+
+
+def run_controller(
+    scenario: Scenario, ros_args: Iterable[str] = (), scenario_path: str = "", **defaults: Any
+) -> int:
     """Build the scenario's controller (compiled or loaded before any node
     exists), start the node and spin until Ctrl-C (a normal end: returns 0),
     SIGTERM or shutdown."""
@@ -343,12 +360,13 @@ def run_controller(scenario, ros_args=(), scenario_path: str = "", **defaults) -
         from wmrtrack.ros2.support import make_executor
 
         node = make_node(controller, scenario=scenario_path, **defaults)
+        watch = cast("_Watched", node)  # make_node's node class
         executor = make_executor()
         executor.add_node(node)
         try:
             while rclpy.ok():
-                executor.spin_once(timeout_sec=node.until_check())
-                node.check_stale()
+                executor.spin_once(timeout_sec=watch.until_check())
+                watch.check_stale()
         except (ExternalShutdownException, KeyboardInterrupt):  # Ctrl-C: a node's normal end
             pass
         finally:

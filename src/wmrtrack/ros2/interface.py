@@ -40,6 +40,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
 
 TRACKING_FIELDS = (
     "t",
@@ -113,7 +117,7 @@ def unwrap(yaw: float, previous: float | None) -> float:
     return previous + math.remainder(yaw - previous, 2.0 * math.pi)
 
 
-def stamp_ns(stamp) -> int:
+def stamp_ns(stamp: Time) -> int:
     """A ``builtin_interfaces/Time`` as integer nanoseconds."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
@@ -140,17 +144,19 @@ class WheelLoop:
     bandwidth: float = 50.0
     zeta: float = 1.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         r, L = self.wheel_radius, self.half_axle
-        self.J = 1.0 / (1.0 / (r * r * self.mass) + L * L / (r * r * self.inertia))
-        self.kp = 2.0 * self.zeta * self.bandwidth * self.J
-        self.ki = self.bandwidth * self.bandwidth * self.J
+        self.J: float = 1.0 / (1.0 / (r * r * self.mass) + L * L / (r * r * self.inertia))
+        self.kp: float = 2.0 * self.zeta * self.bandwidth * self.J
+        self.ki: float = self.bandwidth * self.bandwidth * self.J
+        self.i_l: float = 0.0
+        self.i_r: float = 0.0
         self.reset()
 
     def reset(self) -> None:
         self.i_l = self.i_r = 0.0
 
-    def torques(self, v_c, omega_c, v, omega, dt) -> tuple[float, float]:
+    def torques(self, v_c: float, omega_c: float, v: float, omega: float, dt: float) -> tuple[float, float]:
         """(tau_L, tau_R) [N m] for this step, the integrals advanced by dt."""
         r, L = self.wheel_radius, self.half_axle
         e_l = ((v_c - L * omega_c) - (v - L * omega)) / r

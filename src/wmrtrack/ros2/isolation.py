@@ -23,7 +23,10 @@ import os
 import shutil
 import subprocess
 import time
+from collections.abc import Iterable, Mapping
+from os import PathLike
 from pathlib import Path
+from typing import Any
 
 __all__ = [
     "ISOLATION_ENV",
@@ -98,7 +101,7 @@ class LoopbackNamespace:
         self.open()
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     def open(self) -> None:
@@ -145,24 +148,28 @@ class LoopbackNamespace:
             self.close()
             raise NamespaceError(f"the namespace has interfaces besides lo: {', '.join(found)}")
 
-    def command(self, argv) -> list[str]:
+    def command(self, argv: Iterable[str | PathLike[str]]) -> list[str]:
         """``argv`` to run inside the namespace."""
         if self.pid is None:
             raise NamespaceError("the namespace is not open")
         user = ["--user", "--preserve-credentials"] if self._user else []
         return ["nsenter", f"--target={self.pid}", "--net", *user, "--", *map(str, argv)]
 
-    def env(self, base=None) -> dict[str, str]:
+    def env(self, base: Mapping[str, str] | None = None) -> dict[str, str]:
         """``base`` (default: this process's environment) with :data:`ISOLATION_ENV`."""
         env = dict(os.environ if base is None else base)
         env.update(ISOLATION_ENV)
         return env
 
-    def popen(self, argv, env=None, **kwargs) -> subprocess.Popen:
+    def popen(
+        self, argv: Iterable[str | PathLike[str]], env: Mapping[str, str] | None = None, **kwargs: Any
+    ) -> subprocess.Popen[Any]:
         """Start ``argv`` in the namespace (with :meth:`env`); ``kwargs`` go to Popen."""
         return subprocess.Popen(self.command(argv), env=self.env(env), **kwargs)
 
-    def run(self, argv, env=None, **kwargs) -> subprocess.CompletedProcess:
+    def run(
+        self, argv: Iterable[str | PathLike[str]], env: Mapping[str, str] | None = None, **kwargs: Any
+    ) -> subprocess.CompletedProcess[Any]:
         """Run ``argv`` in the namespace to its end."""
         check = kwargs.pop("check", False)
         return subprocess.run(self.command(argv), env=self.env(env), check=check, **kwargs)

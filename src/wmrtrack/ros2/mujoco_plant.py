@@ -14,6 +14,8 @@ metrics included).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,13 +24,17 @@ from wmrtrack.ros2.interface import WheelLoop
 from wmrtrack.ros2.plant import PeriodRows
 from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 
+if TYPE_CHECKING:
+    from wmrtrack.plants.mujoco import MujocoResult, _Robot
+    from wmrtrack.scenario.scenario import Scenario
+
 __all__ = ["MujocoSimPlant"]
 
 
 class MujocoSimPlant(PeriodRows):
     """A MuJoCo scenario's robot, stepped period by period (see the module's docstring)."""
 
-    def __init__(self, scenario, wheel_bandwidth: float = 50.0):
+    def __init__(self, scenario: Scenario, wheel_bandwidth: float = 50.0):
         from wmrtrack.engine.batch import Batch
         from wmrtrack.model.mujoco_model import physics_steps
         from wmrtrack.plants.mujoco import _Robot
@@ -41,14 +47,17 @@ class MujocoSimPlant(PeriodRows):
         self._module = module_for(
             comps["steering"][0], comps["velocity"][0], None, comps["actuator"][0], None
         )
-        self.scenario = batch.scenarios[0]
+        self.scenario: Scenario = batch.scenarios[0]
         sim = self.scenario.simulation
-        self.robot = _Robot(self.scenario)
-        self.h, self.per_control_h, self.per_dt = physics_steps(self.scenario.plant, sim, self.robot.model)
-        self.dt = sim.dt
-        self.n = sim.n_steps
-        self.period = sim.control_period or sim.dt
-        self.per_control = round(self.period / self.dt)
+        self.robot: _Robot = _Robot(self.scenario)
+        steps = physics_steps(self.robot.spec, sim, self.robot.model)
+        self.h: float = steps[0]
+        self.per_control_h: int = steps[1]
+        self.per_dt: int = steps[2]
+        self.dt: float = sim.dt
+        self.n: int = sim.n_steps
+        self.period: float = sim.control_period or sim.dt
+        self.per_control: int = round(self.period / self.dt)
         self._ref_fn, self._ref_args, _ = compiled_reference(self.scenario.reference.build())
         self._ref = np.zeros(REF_WIDTH)
         self._rows = np.zeros((self.n + 1, NCH))
@@ -56,23 +65,25 @@ class MujocoSimPlant(PeriodRows):
         self._Z = np.zeros(len(Z_FIELDS))
         self._out = np.zeros(len(OUT_FIELDS))
         robot = self.scenario.robot
-        self.wheels = WheelLoop(
+        self.wheels: WheelLoop = WheelLoop(
             robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle, wheel_bandwidth
         )
         self.robot.place(*self.scenario.initial.state())
-        self._th = self.scenario.initial.theta
-        self.k = 0
-        self.status, self.fail_t, self.message = 0, math.nan, "completed"
-        self.controller_outputs = False
-        self.tau = (0.0, 0.0)
+        self._th: float = self.scenario.initial.theta
+        self.k: int = 0
+        self.status: int = 0
+        self.fail_t: float = math.nan
+        self.message: str = "completed"
+        self.controller_outputs: bool = False
+        self.tau: tuple[float, float] = (0.0, 0.0)
         self._state = self._sense(0)
         mj = self.robot.mj
-        self._unstable = self.robot.data.warning[mj.mjtWarning.mjWARN_BADQACC]
+        self._unstable: Any = self.robot.data.warning[mj.mjtWarning.mjWARN_BADQACC]
         mj.set_mju_user_warning(lambda text: None)  # an unstable step ends the run instead
 
     # --- state ----------------------------------------------------------------------------
 
-    def _sense(self, k):
+    def _sense(self, k: int) -> tuple[float, float, float, float, float]:
         from wmrtrack.plants.mujoco_state import sense
 
         d, hd, r = self.robot.data, self.robot.h, self.robot
@@ -87,13 +98,15 @@ class MujocoSimPlant(PeriodRows):
             )
         return x, y, th, v, w
 
-    def _pose(self):
+    def _pose(self) -> Sequence[float]:
         return self._state
 
-    def measure(self):
+    def measure(self) -> tuple[float, float, float, float, float, float]:
+        """(t, x, y, theta, v, omega): the state at t_k as MuJoCo's robot reports it."""
         return (self.t, *self._state)
 
-    def wheel_angles(self):
+    def wheel_angles(self) -> tuple[float, float, float, float]:
+        """(phi_L, phi_R [rad], phi'_L, phi'_R [rad/s]) for ``/joint_states``."""
         d, hd = self.robot.data, self.robot.h
         m = self.robot.model
         ql, qr = m.jnt_qposadr[m.dof_jntid[hd.left_dof]], m.jnt_qposadr[m.dof_jntid[hd.right_dof]]
@@ -126,18 +139,22 @@ class MujocoSimPlant(PeriodRows):
         self._state = self._sense(self.k)
         return self.status == 0
 
-    def advance(self, tau_l, tau_r) -> None:
+    def advance(self, tau_l: float, tau_r: float) -> None:
+        """One control period (or what is left of the run) with the wheel torques held."""
         self.tau = (float(tau_l), float(tau_r))
         self.advance_held(self._steps_left())
 
     def advance_held(self, steps: int = 1) -> None:
+        """``steps`` dt steps with the current torques (the real-time loop's dt steps)."""
         for _ in range(min(steps, self.n - self.k)):
             self._record_row(self.k)
             if not self._one():
                 return
         self._record_row(self.k)
 
-    def advance_velocity(self, v_c, omega_c, steps=None) -> None:
+    def advance_velocity(self, v_c: float, omega_c: float, steps: int | None = None) -> None:
+        """``steps`` dt steps (default: one control period) with the wheel loop
+        tracking (v_c, omega_c); the rows record the loop's torques."""
         n = self._steps_left() if steps is None else min(steps, self.n - self.k)
         for _ in range(n):
             v, w = self._state[3], self._state[4]
@@ -147,7 +164,9 @@ class MujocoSimPlant(PeriodRows):
                 return
         self._record_row(self.k)
 
-    def result(self, extra: dict | None = None):
+    def result(self, extra: dict[str, Any] | None = None) -> MujocoResult:
+        """The run as a :class:`~wmrtrack.plants.mujoco.MujocoResult` (the rows up to
+        the current step; metrics as the engine accumulates them, with wheel slip)."""
         from wmrtrack.engine.metrics import as_floats, summarize
         from wmrtrack.engine.result import FINAL_KEYS, STATUS_NAMES
         from wmrtrack.plants.mujoco import SLIP, MujocoResult, _accumulators

@@ -24,14 +24,19 @@ plant has the same interface in :mod:`wmrtrack.ros2.mujoco_plant`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Sequence
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, NCH, STATE
 from wmrtrack.ros2.interface import TRACKING, WheelLoop
 from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
+
+if TYPE_CHECKING:
+    from wmrtrack.engine.result import Result
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["SimPlant", "step_module"]
 
@@ -100,7 +105,7 @@ def measure(t, X, sensor_table):
 '''
 
 
-def step_module(kernel_module_name: str):
+def step_module(kernel_module_name: str) -> ModuleType:
     """The generated ``step`` / ``measure`` module on a kernel module (by name)."""
     from wmrtrack.engine.codegen import load_generated
 
@@ -122,7 +127,7 @@ class PeriodRows:
     k: int
     tau: tuple[float, float]
     _ref_fn: Callable[..., None]  # fn(t, *args, out) of compiled_reference
-    _ref_args: tuple
+    _ref_args: tuple[Any, ...]
     _ref: np.ndarray
     _rows: np.ndarray
     _Z: np.ndarray
@@ -132,7 +137,7 @@ class PeriodRows:
     message: str
     controller_outputs: bool
 
-    def _pose(self):  # pragma: no cover - interface
+    def _pose(self) -> Sequence[float] | np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
     @property
@@ -145,7 +150,7 @@ class PeriodRows:
         """Whether t_final (or a failure) has been reached; the final row is then written."""
         return self.k >= self.n or self.status != 0
 
-    def set_tracking(self, data) -> None:
+    def set_tracking(self, data: Sequence[float]) -> None:
         """The controller's outputs of this period, from a ``~/tracking`` message's
         data (:data:`~wmrtrack.ros2.interface.TRACKING_FIELDS`), for the rows'
         commands, sliding variables and integrals."""
@@ -194,7 +199,7 @@ class SimPlant(PeriodRows):
     ``wheel_bandwidth`` [rad/s] sets the velocity mode's wheel loop.
     """
 
-    def __init__(self, scenario, wheel_bandwidth: float = 50.0):
+    def __init__(self, scenario: Scenario, wheel_bandwidth: float = 50.0):
         from wmrtrack.engine.batch import Batch
         from wmrtrack.engine.codegen import kernel_for
         from wmrtrack.engine.rows import KINDS
@@ -209,27 +214,29 @@ class SimPlant(PeriodRows):
         self._steps = step_module(name)
         tables = batch.engine_tables()
         self._tables = {k: np.ascontiguousarray(tables[k][:1], dtype=np.float64) for k in KINDS}
-        self.scenario = batch.scenarios[0]
+        self.scenario: Scenario = batch.scenarios[0]
         sim = self.scenario.simulation
-        self.dt = sim.dt
-        self.n = sim.n_steps
-        self.period = sim.control_period or sim.dt
-        self.per_control = round(self.period / self.dt)
+        self.dt: float = sim.dt
+        self.n: int = sim.n_steps
+        self.period: float = sim.control_period or sim.dt
+        self.per_control: int = round(self.period / self.dt)
         self._ref_fn, self._ref_args, _ = compiled_reference(self.scenario.reference.build())
         self._ref = np.zeros(REF_WIDTH)
         self._rows = np.zeros((self.n + 1, NCH))
         self._Z = np.zeros(len(Z_FIELDS))
         self._out = np.zeros(len(OUT_FIELDS))
         robot = self.scenario.robot
-        self.wheels = WheelLoop(
+        self.wheels: WheelLoop = WheelLoop(
             robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle, wheel_bandwidth
         )
-        self.X = np.array(self.scenario.initial.state()[:5], dtype=np.float64)
-        self.k = 0
+        self.X: np.ndarray = np.array(self.scenario.initial.state()[:5], dtype=np.float64)
+        self.k: int = 0
         self._phi = [0.0, 0.0]  # wheel angles [rad], by the trapezoidal rule
-        self.status, self.fail_t, self.message = 0, math.nan, "completed"
-        self.controller_outputs = False
-        self.tau = (0.0, 0.0)
+        self.status: int = 0
+        self.fail_t: float = math.nan
+        self.message: str = "completed"
+        self.controller_outputs: bool = False
+        self.tau: tuple[float, float] = (0.0, 0.0)
         # compile (or load) before the first period
         self._steps.measure(0.0, self.X, self._tables["sensor"])
         probe = self.X.copy()
@@ -238,10 +245,10 @@ class SimPlant(PeriodRows):
 
     # --- one period -------------------------------------------------------------------------
 
-    def _pose(self):
+    def _pose(self) -> np.ndarray:
         return self.X
 
-    def measure(self):
+    def measure(self) -> tuple[float, float, float, float, float, float]:
         """(t, x, y, theta, v, omega): the state at t_k through the scenario's sensor."""
         t = self.t
         x, y, th, v, w = self._steps.measure(t, self.X, self._tables["sensor"])
@@ -258,7 +265,7 @@ class SimPlant(PeriodRows):
         wl, wr = self.wheel_speeds()
         return self._phi[0], self._phi[1], wl, wr
 
-    def _one(self, u1, u2) -> bool:
+    def _one(self, u1: float, u2: float) -> bool:
         before = self.wheel_speeds()
         q = self._steps.step(self.k, self.dt, self.X, u1, u2, self._tables["plant"])
         if q >= 0:
@@ -305,7 +312,7 @@ class SimPlant(PeriodRows):
 
     # --- the run ----------------------------------------------------------------------------
 
-    def result(self, extra: dict | None = None):
+    def result(self, extra: dict[str, Any] | None = None) -> Result:
         """The run as a :class:`~wmrtrack.engine.result.Result` (the rows up to
         the current step; metrics as the engine accumulates them)."""
         from wmrtrack.engine.metrics import as_floats, summarize

@@ -21,9 +21,16 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterable, Sequence
+from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from wmrtrack.errors import ScenarioError, SimulationError
+
+if TYPE_CHECKING:
+    from wmrtrack.ros2.isolation import LoopbackNamespace
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["FINISHED", "load_for_ros2", "node_argv", "run_nodes"]
 
@@ -32,7 +39,7 @@ FINISHED = "wmrtrack-ros2-sim: the last period is done"
 stops the controller before it sees the odometry go stale."""
 
 
-def load_for_ros2(path):
+def load_for_ros2(path: str | PathLike[str]) -> Scenario:
     """The scenario of ``path``, checked as ``wmrtrack run`` checks it (an Eq 3
     plant, or a MuJoCo one with the extra ``mujoco``)."""
     from wmrtrack.scenario.scenario import load_scenario
@@ -40,12 +47,12 @@ def load_for_ros2(path):
     return load_scenario(path)
 
 
-def node_argv(kind: str, scenario, *options) -> list[str]:
+def node_argv(kind: str, scenario: str | PathLike[str], *options: object) -> list[str]:
     """The command line of one node process (this Python, this package)."""
     return [sys.executable, "-m", "wmrtrack.cli", "ros2", kind, str(scenario), *map(str, options)]
 
 
-def _stop(procs, grace: float) -> None:
+def _stop(procs: Iterable[subprocess.Popen[Any]], grace: float) -> None:
     for p in procs:
         if p.poll() is None:
             with contextlib.suppress(ProcessLookupError):
@@ -61,20 +68,20 @@ def _stop(procs, grace: float) -> None:
 
 
 def run_nodes(
-    scenario_path,
+    scenario_path: str | PathLike[str],
     out: Path,
     *,
-    mode="effort",
-    unstamped=False,
-    lockstep=False,
-    isolated=False,
-    force=False,
-    figures=True,
-    fmt="parquet",
-    grace=5.0,
-    controller_options=(),
-    sim_options=(),
-) -> dict:
+    mode: str = "effort",
+    unstamped: bool = False,
+    lockstep: bool = False,
+    isolated: bool = False,
+    force: bool = False,
+    figures: bool = True,
+    fmt: str = "parquet",
+    grace: float = 5.0,
+    controller_options: Sequence[str] = (),
+    sim_options: Sequence[str] = (),
+) -> dict[str, Any]:
     """Run both nodes to t_final and write ``out``; returns the sim's summary
     (its ``metrics.json``).  See the module's docstring."""
     from wmrtrack.report.outputs import check_target, output_dir
@@ -92,7 +99,7 @@ def run_nodes(
             ns.open()
         except NamespaceError as err:
             raise ScenarioError([f"--isolated: {err}; no node was started"]) from None
-    procs = []
+    procs: list[subprocess.Popen[Any]] = []
     try:
         with output_dir(out, force, protect=[scenario_path]) as tmp:
             try:
@@ -118,14 +125,24 @@ def run_nodes(
 
 
 def _run_in(
-    tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace, controller_options, sim_options
-) -> dict:
+    tmp: Path,
+    procs: list[subprocess.Popen[Any]],
+    ns: LoopbackNamespace | None,
+    scenario_path: str | PathLike[str],
+    common: list[str],
+    lockstep: bool,
+    fmt: str,
+    figures: bool,
+    grace: float,
+    controller_options: Sequence[str],
+    sim_options: Sequence[str],
+) -> dict[str, Any]:
     import json
 
     env = dict(os.environ)
 
-    def start(argv, **more):
-        kw = {"stdin": subprocess.DEVNULL, "start_new_session": True, **more}
+    def start(argv: list[str], **more: Any) -> subprocess.Popen[Any]:
+        kw: dict[str, Any] = {"stdin": subprocess.DEVNULL, "start_new_session": True, **more}
         p = ns.popen(argv, env=env, **kw) if ns else subprocess.Popen(argv, env=env, **kw)
         procs.append(p)
         return p
@@ -153,7 +170,7 @@ def _run_in(
     )
     finished = threading.Event()
 
-    def watch():
+    def watch() -> None:
         assert sim.stdout is not None  # stdout=PIPE
         for line in sim.stdout:
             if line.strip() == FINISHED:

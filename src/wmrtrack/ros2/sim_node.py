@@ -36,6 +36,8 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 
@@ -51,9 +53,17 @@ from wmrtrack.ros2.interface import (
     quaternion_of,
 )
 
+if TYPE_CHECKING:
+    from rclpy.node import Node
+
+    from wmrtrack.engine.result import Result
+    from wmrtrack.ros2.mujoco_plant import MujocoSimPlant
+    from wmrtrack.ros2.plant import SimPlant
+    from wmrtrack.scenario.scenario import Scenario
+
 __all__ = ["PARAMETERS", "SimError", "run_sim"]
 
-PARAMETERS = {
+PARAMETERS: dict[str, tuple[Any, str]] = {
     "mode": ("effort", "effort: wheel torques in; velocity: cmd_vel through the wheel loop"),
     "unstamped": (False, "velocity mode: geometry_msgs/Twist instead of TwistStamped"),
     "lockstep": (False, "advance each period only once its command has come"),
@@ -79,7 +89,7 @@ class SimError(RuntimeError):
     """The run could not go on (no controller, a lost message)."""
 
 
-def _percentiles(lat: np.ndarray) -> dict:
+def _percentiles(lat: np.ndarray) -> dict[str, float]:
     if lat.size == 0:
         return {}
     ms = lat * 1e3
@@ -92,7 +102,9 @@ def _percentiles(lat: np.ndarray) -> dict:
     }
 
 
-def _timing(sent, cmd_times, trk_times, period, late) -> dict:
+def _timing(
+    sent: np.ndarray, cmd_times: np.ndarray, trk_times: np.ndarray, period: float, late: int
+) -> dict[str, Any]:
     """Latency and missed periods of a real-time run.  ``sent``: steady times the
     odometry of period k went out; the answer to period k is the ``~/tracking``
     message of its t (published right after the command), else, without
@@ -125,7 +137,7 @@ def _timing(sent, cmd_times, trk_times, period, late) -> dict:
     }
 
 
-def make_node(plant, **defaults):
+def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
     """The node (rclpy initialised) around ``plant`` (a :class:`~wmrtrack.ros2.plant.SimPlant`)."""
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
@@ -381,7 +393,25 @@ def make_node(plant, **defaults):
     return SimNode()
 
 
-def run_sim(scenario, ros_args=(), save=None, on_done=None, **defaults):
+class _Running(Protocol):
+    """What :func:`run_sim` calls on the node of :func:`make_node` besides rclpy's Node."""
+
+    p: dict[str, Any]
+
+    def wait_for_controller(self) -> None: ...
+
+    def run_lockstep(self) -> dict[str, Any]: ...
+
+    def run_real_time(self) -> dict[str, Any]: ...
+
+
+def run_sim(
+    scenario: Scenario,
+    ros_args: Iterable[str] = (),
+    save: Callable[[Result], object] | None = None,
+    on_done: Callable[[], object] | None = None,
+    **defaults: Any,
+) -> Result:
     """Build the plant (compiled or loaded first), start the node, wait for a
     controller, run to t_final; ``save(result)`` is called with the run's
     :class:`~wmrtrack.engine.result.Result` (status ok or not), ``on_done()``
@@ -398,17 +428,18 @@ def run_sim(scenario, ros_args=(), save=None, on_done=None, **defaults):
         from wmrtrack.ros2.support import make_executor
 
         node = make_node(plant, **defaults)
+        run = cast("_Running", node)  # make_node's node class
         executor = make_executor()
         executor.add_node(node)
         spinner = threading.Thread(target=executor.spin, name="wmrtrack-ros2-spin", daemon=True)
         spinner.start()
         try:
-            node.wait_for_controller()
+            run.wait_for_controller()
             t0 = time.monotonic()
-            stats = node.run_lockstep() if node.p["lockstep"] else node.run_real_time()
+            stats = run.run_lockstep() if run.p["lockstep"] else run.run_real_time()
             stats.update(
-                mode=node.p["mode"],
-                lockstep=bool(node.p["lockstep"]),
+                mode=run.p["mode"],
+                lockstep=bool(run.p["lockstep"]),
                 wall_s=time.monotonic() - t0,
                 period=plant.period,
             )

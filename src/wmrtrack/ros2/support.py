@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Iterator, Sequence
+from types import ModuleType
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rclpy.executors import SingleThreadedExecutor
 
 __all__ = ["import_rclpy", "make_executor", "node_context"]
 
 _PACKAGES = ("rclpy", "nav_msgs", "geometry_msgs", "std_msgs", "sensor_msgs", "rosgraph_msgs")
 
 
-def import_rclpy():
+def import_rclpy() -> ModuleType:
     """rclpy, or ModuleNotFoundError naming ``rclpy`` (the command line then
     says ``pip install 'wmrtrack[ros2]'``), also when rclpy is installed but
     cannot load (no RMW implementation, e.g. without ``ros-rmw-fastrtps-cpp``)."""
@@ -29,7 +35,7 @@ def import_rclpy():
 
 
 @contextlib.contextmanager
-def node_context(args):
+def node_context(args: Sequence[str]) -> Iterator[ModuleType]:
     """rclpy initialised with ``args`` (``--ros-args ...``) for the block, then shut
     down; only inside the isolation the environment demands
     (:func:`wmrtrack.ros2.isolation.require_isolation`)."""
@@ -51,7 +57,7 @@ def node_context(args):
             rclpy.try_shutdown()
 
 
-def make_executor():
+def make_executor() -> SingleThreadedExecutor:
     """The executor the nodes spin in: rclpy's ``SingleThreadedExecutor`` (the
     experimental ``EventsExecutor`` of Kilted's wheels hung in lockstep here)."""
     from rclpy.executors import SingleThreadedExecutor

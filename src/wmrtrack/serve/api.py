@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import socket
 import threading
+from collections.abc import Iterable
+from os import PathLike
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     import uvicorn
 
+    from wmrtrack.scenario.scenario import Scenario
     from wmrtrack.serve.simulate import Session
 
 __all__ = ["Served", "serve"]
@@ -32,7 +35,7 @@ class Served(str):
             self.thread.join(timeout)
 
 
-def _scenario(scenario):
+def _scenario(scenario: Scenario | str | PathLike[str] | None) -> Scenario:
     from wmrtrack.scenario.scenario import Scenario, load_scenario
 
     if scenario is None:
@@ -62,7 +65,11 @@ def bind(port: int) -> socket.socket:
     return sock
 
 
-def start(scenario=None, port: int = 0, laws=None):
+def start(
+    scenario: Scenario | str | PathLike[str] | None = None,
+    port: int = 0,
+    laws: str | Iterable[tuple[str, str]] | None = None,
+) -> tuple[uvicorn.Server, socket.socket, str, Session]:
     """(uvicorn server, socket, URL, session), not yet running.
 
     ``scenario``: a Scenario, a path to a scenario file, or None (the paper's
@@ -99,7 +106,13 @@ def start(scenario=None, port: int = 0, laws=None):
     return uvicorn.Server(config), sock, url, session
 
 
-def serve(scenario=None, *, port: int = 0, laws=None, open_browser: bool = False) -> Served:
+def serve(
+    scenario: Scenario | str | PathLike[str] | None = None,
+    *,
+    port: int = 0,
+    laws: str | Iterable[tuple[str, str]] | None = None,
+    open_browser: bool = False,
+) -> Served:
     """Start ``wmrtrack serve`` in the background (daemon threads) and return its URL.
 
     The kernels of the law pairs offered compile or load in the background; the

@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import asyncio
 import json
+from collections.abc import Awaitable, Callable
 from importlib import resources
+from typing import TYPE_CHECKING, Any
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
@@ -34,6 +36,9 @@ from starlette.routing import Route
 from wmrtrack.errors import ScenarioError
 from wmrtrack.serve.security import Guard
 from wmrtrack.serve.simulate import MAX_BODY, Session
+
+if TYPE_CHECKING:
+    from wmrtrack.scenario.scenario import Scenario
 
 STATIC = {
     "/": ("index.html", "text/html; charset=utf-8"),
@@ -57,8 +62,8 @@ class Latest:
     """The newest request id of each (tab, kind), and one engine lock per kind."""
 
     def __init__(self):
-        self.ids: dict = {}
-        self.locks = {"run": asyncio.Lock(), "band": asyncio.Lock()}
+        self.ids: dict[tuple[str, str], int] = {}
+        self.locks: dict[str, asyncio.Lock] = {"run": asyncio.Lock(), "band": asyncio.Lock()}
 
     def note(self, tab: str, kind: str, rid: int) -> None:
         key = (tab, kind)
@@ -68,11 +73,11 @@ class Latest:
         return self.ids.get((tab, kind), rid) != rid
 
 
-def _error(status: int, text: str, rid=None, tab=None) -> JSONResponse:
+def _error(status: int, text: str, rid: int | None = None, tab: str | None = None) -> JSONResponse:
     return JSONResponse({"error": text, "id": rid, "tab": tab}, status_code=status, headers=HEADERS)
 
 
-async def _request_body(request: Request):
+async def _request_body(request: Request) -> tuple[int, str, dict[str, Any]] | JSONResponse:
     """(id, tab, body) of a POST, or a 400 JSONResponse."""
     try:
         body = json.loads(await request.body())
@@ -88,23 +93,25 @@ async def _request_body(request: Request):
     return rid, tab, body
 
 
-def make_app(session: Session, token: str):
+def make_app(session: Session, token: str) -> Guard:
     """The ASGI app serving ``session`` behind the token ``token``."""
     latest = Latest()
     files = resources.files("wmrtrack.serve") / "static"
 
-    async def static(request: Request):
+    async def static(request: Request) -> Response:
         name, kind = STATIC[request.url.path]
         return Response((files / name).read_bytes(), media_type=kind, headers=HEADERS)
 
-    async def state(request: Request):
+    async def state(request: Request) -> Response:
         return JSONResponse({**session.state(), "progress": session.progress()}, headers=HEADERS)
 
-    async def progress(request: Request):
+    async def progress(request: Request) -> Response:
         return JSONResponse(session.progress(), headers=HEADERS)
 
-    def engine(kind: str, work):
-        async def endpoint(request: Request):
+    def engine(
+        kind: str, work: Callable[[Scenario], bytes] | None
+    ) -> Callable[[Request], Awaitable[Response]]:
+        async def endpoint(request: Request) -> Response:
             parsed = await _request_body(request)
             if isinstance(parsed, Response):
                 return parsed
@@ -126,6 +133,7 @@ def make_app(session: Session, token: str):
                         status_code=204,
                         headers={**HEADERS, "X-Superseded": "1", "X-Run-Id": str(rid), "X-Tab": tab},
                     )
+                assert work is not None  # only "toml" has none, answered above
                 try:
                     payload = await run_in_threadpool(work, sc)
                 except ScenarioError as err:

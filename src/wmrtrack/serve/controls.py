@@ -10,6 +10,12 @@ scenario rules decide.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from wmrtrack.model.config import Config
+    from wmrtrack.reference.specs import ReferenceSpec
+    from wmrtrack.scenario.scenario import Scenario
 
 EDITABLE = ("initial", "plant", "steering", "velocity")
 """Tables whose values the page sends; ``[reference]`` is chosen by name among
@@ -94,7 +100,7 @@ def parse_laws(text: str) -> list[tuple[str, str]]:
     return pairs
 
 
-def references(base) -> dict:
+def references(base: Scenario) -> dict[str, tuple[str, ReferenceSpec]]:
     """Name -> (label, ReferenceSpec): the served scenario's reference, a line, a
     sine wave and a circle and a figure-eight through the initial position (the
     page picks one by name).  Eq 7 is singular where the path runs parallel to
@@ -103,7 +109,10 @@ def references(base) -> dict:
 
     x, y = base.initial.x, base.initial.y
     return {
-        "scenario": (f"the scenario's ({base.reference.type})", base.reference),
+        "scenario": (
+            f"the scenario's ({base.reference.type})",  # pyright: ignore[reportAttributeAccessIssue]  (registered references declare it)
+            base.reference,
+        ),
         "line": ("line, heading 0.2 rad", LineSpec(start=(0.0, 1.0), heading=0.2)),
         "sine": ("sine wave y = 1 + 2 sin(0.4 x)", GraphSpec(g="1 + 2*sin(0.4*x)")),
         "circle": (
@@ -114,12 +123,12 @@ def references(base) -> dict:
     }
 
 
-def sliders(table: str, model) -> list[dict]:
+def sliders(table: str, model: type[Config]) -> list[dict[str, Any]]:
     """The numeric keys of one table's model, with their slider ranges: a known
     range from :data:`RANGES`, else 0 .. 4 x the default (1 where it is 0)."""
     from wmrtrack.studies.montecarlo.spec import numeric_kind
 
-    out = []
+    out: list[dict[str, Any]] = []
     for key, info in model.model_fields.items():
         if key == "type" or numeric_kind(model, key) != "float":
             continue

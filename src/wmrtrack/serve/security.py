@@ -18,6 +18,10 @@ from __future__ import annotations
 
 import hmac
 import secrets
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 LOOPBACK = {"127.0.0.1", "localhost", "::1"}
 """Host names accepted in the Host header (the server binds 127.0.0.1 only)."""
@@ -42,12 +46,12 @@ class Guard:
     The app sees the path with the ``/<token>`` prefix removed.
     """
 
-    def __init__(self, app, token: str, max_body: int):
-        self.app = app
-        self.token = token
-        self.max_body = max_body
+    def __init__(self, app: ASGIApp, token: str, max_body: int):
+        self.app: ASGIApp = app
+        self.token: str = token
+        self.max_body: int = max_body
 
-    async def _refuse(self, send, status: int, text: str) -> None:
+    async def _refuse(self, send: Send, status: int, text: str) -> None:
         await send(
             {
                 "type": "http.response.start",
@@ -57,7 +61,7 @@ class Guard:
         )
         await send({"type": "http.response.body", "body": (text + "\n").encode()})
 
-    def problem(self, scope) -> tuple[int, str] | None:
+    def problem(self, scope: Scope) -> tuple[int, str] | None:
         """(status, message) refusing the request of ``scope``, or None to let it through."""
         headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
         host = headers.get("host", "")
@@ -80,7 +84,7 @@ class Guard:
             return 413, f"request body over {self.max_body} bytes refused"
         return None
 
-    async def __call__(self, scope, receive, send):
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":  # lifespan; no websockets are served
             if scope["type"] == "websocket":
                 await send({"type": "websocket.close", "code": 1008})
@@ -103,7 +107,7 @@ class Guard:
                 return
         given = False
 
-        async def replay():
+        async def replay() -> Message:
             nonlocal given
             if not given:
                 given = True

@@ -19,6 +19,15 @@ import math
 import struct
 import threading
 import time
+from collections.abc import Callable, Iterable, Mapping
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from wmrtrack.model.config import Config
+    from wmrtrack.reference.specs import ReferenceSpec
+    from wmrtrack.scenario.scenario import Scenario
 
 import numpy as np
 
@@ -60,7 +69,7 @@ def decimation(n_steps: int, points: int = POINTS) -> np.ndarray:
     return idx
 
 
-def _finite(value):
+def _finite(value: Any) -> Any:
     """JSON-safe: non-finite floats become None (JSON has no NaN)."""
     if isinstance(value, dict):
         return {k: _finite(v) for k, v in value.items()}
@@ -69,7 +78,7 @@ def _finite(value):
     return value
 
 
-def encode(header: dict, arrays) -> bytes:
+def encode(header: Mapping[str, Any], arrays: Iterable[ArrayLike]) -> bytes:
     """The binary payload of ``header`` and float32 ``arrays`` (module docstring)."""
     head = json.dumps(_finite(header), separators=(",", ":")).encode()
     head += b" " * (-len(head) % 4)
@@ -80,13 +89,13 @@ def encode(header: dict, arrays) -> bytes:
     )
 
 
-def decode(payload: bytes) -> tuple[dict, np.ndarray]:
+def decode(payload: bytes) -> tuple[dict[str, Any], np.ndarray]:
     """(header, the float32 data) of an :func:`encode` payload."""
     (n,) = struct.unpack_from("<I", payload)
     return json.loads(payload[4 : 4 + n]), np.frombuffer(payload, dtype="<f4", offset=4 + n)
 
 
-def _problem(loc, text) -> ScenarioError:
+def _problem(loc: tuple[str | int, ...], text: str) -> ScenarioError:
     return ScenarioError([Problem(loc, text)])
 
 
@@ -102,16 +111,19 @@ class Session:
     so two tabs cannot mix results.
     """
 
-    def __init__(self, scenario, laws=None):
+    def __init__(self, scenario: Scenario, laws: Iterable[tuple[str, str]] | None = None):
         from wmrtrack.laws.steering import STEERING_LAWS
         from wmrtrack.laws.velocity import VELOCITY_LAWS
         from wmrtrack.scenario.check import check_scenario
         from wmrtrack.studies.montecarlo import MonteCarloSpec
 
-        own = (scenario.steering.type, scenario.velocity.type)
+        own = (
+            scenario.steering.type,  # pyright: ignore[reportAttributeAccessIssue]  (registered laws declare it)
+            scenario.velocity.type,  # pyright: ignore[reportAttributeAccessIssue]  (registered laws declare it)
+        )
         laws = list(laws or default_laws())
-        self.laws = [own] + [p for p in laws if p != own]
-        self.base = scenario
+        self.laws: list[tuple[str, str]] = [own] + [p for p in laws if p != own]
+        self.base: Scenario = scenario
         steps = scenario.simulation.n_steps
         if steps > MAX_STEPS:
             raise _problem(
@@ -124,27 +136,30 @@ class Session:
         check_scenario(scenario)  # the served file passes ``wmrtrack check``
         if "montecarlo" in scenario.extras:
             MonteCarloSpec.of(scenario)  # refused at start, not on the first band
-        self.references = references(scenario)
-        self.law_tables = {"steering": STEERING_LAWS, "velocity": VELOCITY_LAWS}
-        self.warmed = 0
-        self.warming = ""
-        self.warm_error = ""
-        self.ready = threading.Event()
+        self.references: dict[str, tuple[str, ReferenceSpec]] = references(scenario)
+        self.law_tables: dict[str, Mapping[str, type[Config]]] = {
+            "steering": STEERING_LAWS,
+            "velocity": VELOCITY_LAWS,
+        }
+        self.warmed: int = 0
+        self.warming: str = ""
+        self.warm_error: str = ""
+        self.ready: threading.Event = threading.Event()
 
     # -- what the page starts from -------------------------------------------------
 
-    def _table_defaults(self, table: str, kind: str) -> dict:
+    def _table_defaults(self, table: str, kind: str) -> dict[str, Any]:
         own = getattr(self.base, table)
         model = self.law_tables[table][kind]
         obj = own if own.type == kind else model()
         return {k: v for k, v in obj.model_dump(mode="json").items() if v is not None}
 
-    def state(self) -> dict:
+    def state(self) -> dict[str, Any]:
         """What the page is built from: the editable tables, the choices, the sliders."""
         from wmrtrack.scenario.tables import Initial, PlantSpec
 
         base = self.base.to_dict()
-        laws = {}
+        laws: dict[str, dict[str, Any]] = {}
         for table in ("steering", "velocity"):
             kinds = list(dict.fromkeys(p[0 if table == "steering" else 1] for p in self.laws))
             laws[table] = {
@@ -167,7 +182,7 @@ class Session:
             else "default spread",
         }
 
-    def progress(self) -> dict:
+    def progress(self) -> dict[str, Any]:
         """Kernels ready (``done`` of ``total``), the pair loading, whether all are."""
         return {
             "done": self.warmed,
@@ -179,7 +194,7 @@ class Session:
 
     # -- requests ------------------------------------------------------------------
 
-    def scenario_of(self, request):
+    def scenario_of(self, request: object) -> Scenario:
         """The validated scenario of a request ``{"reference": name, "tables": {...}}``.
 
         Validated as a scenario file is read (``wmrtrack run``); rule gains that
@@ -225,7 +240,7 @@ class Session:
             )
         return sc
 
-    def run(self, sc, points: int = POINTS) -> bytes:
+    def run(self, sc: Scenario, points: int = POINTS) -> bytes:
         """One run of ``sc``: header (status, message, metrics, final values, series
         names, point count) and one float32 array per :data:`SERIES`, at the steps
         of :func:`decimation` (the engine records only those; the values are
@@ -252,7 +267,7 @@ class Session:
         }
         return encode(header, [result[c] for c in SERIES])
 
-    def band_table(self, sc) -> dict:
+    def band_table(self, sc: Scenario) -> dict[str, Any]:
         """The ``[montecarlo]`` table of the band: the scenario's, else plant mass and
         inertia +-10 % and the start +-0.1 m, +-0.1 rad around the page's values."""
         if "montecarlo" in sc.extras:
@@ -272,7 +287,7 @@ class Session:
         table["samples"] = BAND_SAMPLES
         return table
 
-    def band(self, sc) -> bytes:
+    def band(self, sc: Scenario) -> bytes:
         """The Monte Carlo band of ``sc`` (:data:`BAND_SAMPLES` samples): header
         (samples, ok, failures, percentiles) and t, then for each of position error,
         v_e, omega_e the :data:`BAND_PERCENTILES` (float32 arrays)."""
@@ -309,7 +324,7 @@ class Session:
 
     # -- kernels -------------------------------------------------------------------
 
-    def _short(self, pair):
+    def _short(self, pair: tuple[str, str]) -> Scenario:
         """The served scenario with ``pair``'s laws (its values, or the law's
         defaults), one step long: what compiles or loads that pair's kernel."""
         sim = self.base.simulation
@@ -319,7 +334,7 @@ class Session:
             steering=steer, velocity=vel, simulation=sim.model_copy(update={"t_final": sim.dt})
         )
 
-    def warm(self, report=None) -> None:
+    def warm(self, report: Callable[[int, int, tuple[str, str]], object] | None = None) -> None:
         """Compile or load the kernel of every law pair offered, the served
         scenario's first, one after the other; ``report(done, total, pair)`` after
         each.  (Two at a time, the second in another process, was slower on this

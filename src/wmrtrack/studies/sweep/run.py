@@ -115,17 +115,26 @@ def plan(scenario: Scenario, yes: bool = False) -> Plan:
 
 def warm_kernels(scenarios: Iterable[Scenario]) -> int:
     """Compile (or load) the kernels ``scenarios`` need, each once, so that workers
-    load them from the disk cache; returns how many distinct kernels."""
+    load them from the disk cache; returns how many distinct kernels.  numba
+    compiles a kernel on its first call: each kernel runs one control period
+    of the first scenario that needs it (:func:`~wmrtrack.studies.single.simulate_many`,
+    two kernels compiling side by side)."""
     from wmrtrack.engine.batch import kernel_of
     from wmrtrack.studies.montecarlo.run import is_mujoco
+    from wmrtrack.studies.single import simulate_many
 
-    seen = set()
+    first: dict[int, Scenario] = {}
     for sc in scenarios:
         if is_mujoco(sc):  # its own loop, compiled with its controller
             continue
-        k = kernel_of(sc)
-        seen.add(id(k))
-    return len(seen)
+        first.setdefault(id(kernel_of(sc)), sc)
+    short = {}
+    for k, sc in first.items():
+        sim = sc.simulation
+        step = sim.control_period or sim.dt
+        short[str(k)] = sc.replace(simulation=sim.model_copy(update={"t_final": step}))
+    simulate_many(short)
+    return len(first)
 
 
 def _task(plan: Plan, shard: Shard) -> tuple:
