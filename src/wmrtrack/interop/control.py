@@ -28,8 +28,7 @@ the scenario (m, rad, s, N m).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -86,10 +85,7 @@ def to_nlsys(scenario: Scenario, part: str = "closed-loop", name: str | None = N
     X = np.zeros(len(STATE))
     ref = np.zeros(REF_WIDTH)
     tau = np.zeros(2)
-    # fn(t, *args, out): the (fn, args) pair of the reference's kind (the two always go together)
-    ref_fn, ref_args, _ = cast(
-        "tuple[Callable[..., None], tuple, bool]", compiled_reference(batch.scenarios[0].reference.build())
-    )
+    ref_fn, ref_args, _ = compiled_reference(batch.scenarios[0].reference.build())
     if part == "reference":
 
         def ref_out(t, x, u, params):
