@@ -11,6 +11,8 @@ import functools
 import signal
 import sys
 import traceback
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, NoReturn
 
 import click
 
@@ -20,10 +22,22 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
-EXTRAS = {"dask": "dask", "distributed": "dask", "cma": "tune", "mujoco": "mujoco",
-          "control": "control", "starlette": "serve", "uvicorn": "serve", "pandas": "pandas",
-          "rclpy": "ros2", "nav_msgs": "ros2", "geometry_msgs": "ros2", "std_msgs": "ros2",
-          "sensor_msgs": "ros2", "rosgraph_msgs": "ros2"}
+EXTRAS = {
+    "dask": "dask",
+    "distributed": "dask",
+    "cma": "tune",
+    "mujoco": "mujoco",
+    "control": "control",
+    "starlette": "serve",
+    "uvicorn": "serve",
+    "pandas": "pandas",
+    "rclpy": "ros2",
+    "nav_msgs": "ros2",
+    "geometry_msgs": "ros2",
+    "std_msgs": "ros2",
+    "sensor_msgs": "ros2",
+    "rosgraph_msgs": "ros2",
+}
 """Optional packages -> the pyproject extra that installs them."""
 
 
@@ -35,13 +49,13 @@ def _on_sigterm(signum, frame):
     raise _Terminated()
 
 
-def _fail(lines, code):
+def _fail(lines: Iterable[str], code: int) -> NoReturn:
     for line in lines:
         click.echo(f"error: {line}", err=True)
     sys.exit(code)
 
 
-def load_plugins(given=()) -> None:
+def load_plugins(given: Sequence[str] = ()) -> None:
     """Import the plugins of ``$WMRTRACK_PLUGINS`` and of ``--plugin`` (:mod:`wmrtrack.plugins`);
     those of ``--plugin`` are added to ``$WMRTRACK_PLUGINS`` of this process, so that
     the commands it starts (the nodes of ``wmrtrack ros2 run``) load them too."""
@@ -62,7 +76,7 @@ def load_plugins(given=()) -> None:
     os.environ[ENV] = os.pathsep.join(listed)
 
 
-def guarded(fn):
+def guarded(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Run a command, turning known errors into one line and an exit code; every
     guarded command takes ``--plugin PATH_OR_MODULE`` (repeatable)."""
 
@@ -91,10 +105,14 @@ def guarded(fn):
             if extra is None:
                 if debug:
                     traceback.print_exc()
-                _fail([f"internal error: ModuleNotFoundError: {err} (run with --debug for the "
-                       "traceback)"], EXIT_FAILED)
-            _fail([f"this needs the {err.name.split('.')[0]} package: pip install 'wmrtrack[{extra}]'"],
-                  EXIT_BAD_INPUT)
+                _fail(
+                    [f"internal error: ModuleNotFoundError: {err} (run with --debug for the traceback)"],
+                    EXIT_FAILED,
+                )
+            _fail(
+                [f"this needs the {(err.name or '').split('.')[0]} package: pip install 'wmrtrack[{extra}]'"],
+                EXIT_BAD_INPUT,
+            )
         except OSError as err:  # a file that cannot be read or written
             if debug:
                 traceback.print_exc()
@@ -103,29 +121,49 @@ def guarded(fn):
         except Exception as err:  # a bug: say so in one line; --debug shows where
             if debug:
                 traceback.print_exc()
-            _fail([f"internal error: {type(err).__name__}: {err} (run with --debug for the "
-                   "traceback)"], EXIT_FAILED)
+            _fail(
+                [f"internal error: {type(err).__name__}: {err} (run with --debug for the traceback)"],
+                EXIT_FAILED,
+            )
         finally:
             signal.signal(signal.SIGTERM, previous)
 
     return click.option(
-        "--plugin", "plugins", multiple=True, metavar="PATH_OR_MODULE",
+        "--plugin",
+        "plugins",
+        multiple=True,
+        metavar="PATH_OR_MODULE",
         help="Import this plugin first: a .py file or a module that registers laws "
-             "or references (repeatable; also $WMRTRACK_PLUGINS).")(wrapper)
+        "or references (repeatable; also $WMRTRACK_PLUGINS).",
+    )(wrapper)
 
 
-def executor_options(fn):
+def executor_options(fn: Callable[..., Any]) -> Callable[..., Any]:
     """The executor options of every study command: --threads, --workers,
     --dask-local, --scheduler (at most one; see :mod:`wmrtrack.execute`)."""
     opts = [
-        click.option("--threads", type=click.IntRange(min=1), default=None,
-                     help="Run in this process on N engine threads (the default: every core)."),
-        click.option("--workers", type=click.IntRange(min=1), default=None,
-                     help="Run on N local worker processes."),
-        click.option("--dask-local", "dask_local", type=click.IntRange(min=1), default=None,
-                     help="Start a Dask LocalCluster of N worker processes and run on it."),
-        click.option("--scheduler", default=None, metavar="ADDRESS",
-                     help="Run on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786)."),
+        click.option(
+            "--threads",
+            type=click.IntRange(min=1),
+            default=None,
+            help="Run in this process on N engine threads (the default: every core).",
+        ),
+        click.option(
+            "--workers", type=click.IntRange(min=1), default=None, help="Run on N local worker processes."
+        ),
+        click.option(
+            "--dask-local",
+            "dask_local",
+            type=click.IntRange(min=1),
+            default=None,
+            help="Start a Dask LocalCluster of N worker processes and run on it.",
+        ),
+        click.option(
+            "--scheduler",
+            default=None,
+            metavar="ADDRESS",
+            help="Run on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786).",
+        ),
     ]
     for opt in reversed(opts):
         fn = opt(fn)
@@ -146,7 +184,7 @@ def _in_background(work, bar):
         try:
             with np.errstate(all="ignore"):  # non-finite values are reported, not warned about
                 box["value"] = work()
-        except BaseException as err:  # noqa: BLE001 - handed to the main thread
+        except BaseException as err:  # handed to the main thread
             box["error"] = err
 
     thread = threading.Thread(target=target, name="wmrtrack-run", daemon=True)

@@ -29,13 +29,22 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Iterator, Sequence
 from functools import partial
+from typing import TYPE_CHECKING, Any, Self, cast
 
 from wmrtrack.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from distributed import Client
+    from distributed.deploy.cluster import Cluster
+
+    from wmrtrack.plugins import Record
 
 ATTEMPTS = 3
 """Times a task may break the local process pool before it is an error."""
 
-CONNECT_TIMEOUT = float(os.environ.get("WMRTRACK_CONNECT_TIMEOUT", 10.0))
+CONNECT_TIMEOUT = float(os.environ.get("WMRTRACK_CONNECT_TIMEOUT", "10"))
 """Seconds to reach a Dask scheduler, and for a first worker to join it
 (``$WMRTRACK_CONNECT_TIMEOUT``, default 10)."""
 
@@ -48,7 +57,9 @@ class ExecutorError(ScenarioError):
     versions differ from this process's (exit code 2, nothing written)."""
 
 
-def _shipped(fn, tasks, threads: int):
+def _shipped(
+    fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], threads: int
+) -> tuple[Callable[..., Any], list[tuple[Any, ...]]]:
     """The tasks as :func:`wmrtrack.plugins.run_task` calls, the plugins first: the
     arguments pickled here, unpickled on the worker once the plugins are imported.
     Without plugins, the tasks as they are."""
@@ -59,20 +70,27 @@ def _shipped(fn, tasks, threads: int):
     recorded = records()
     if not recorded:
         return partial(fn, threads=threads), list(tasks)
-    return (partial(run_task, recorded, fn, threads=threads),
-            [(pickle.dumps(tuple(args), protocol=pickle.HIGHEST_PROTOCOL),) for args in tasks])
+    return (
+        partial(run_task, recorded, fn, threads=threads),
+        [(pickle.dumps(tuple(args), protocol=pickle.HIGHEST_PROTOCOL),) for args in tasks],
+    )
 
 
 class Executor:
     """Runs tasks; subclasses say where.  Use as a context manager."""
 
-    name = "executor"
+    name: str = "executor"
     workers = 1
     """How many tasks run at once."""
-    task_threads = 1
+    task_threads: int = 1
     """Engine threads each task uses."""
 
-    def run(self, fn: Callable, tasks: Sequence[tuple], progress=None) -> Iterator[tuple[int, object]]:
+    def run(
+        self,
+        fn: Callable[..., Any],
+        tasks: Sequence[tuple[Any, ...]],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Iterator[tuple[int, Any]]:
         """Yield ``(i, fn(*tasks[i], threads=task_threads))`` as tasks finish;
         ``progress(done, total)`` after each."""
         raise NotImplementedError
@@ -84,10 +102,10 @@ class Executor:
     def close(self) -> None:
         """Release workers and connections (idempotent)."""
 
-    def __enter__(self):
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -97,12 +115,17 @@ class InProcess(Executor):
     name = "in-process"
 
     def __init__(self, threads: int | None = None):
-        self.task_threads = threads or os.cpu_count() or 1
+        self.task_threads: int = threads or os.cpu_count() or 1
 
     def describe(self) -> str:
         return f"in-process ({self.task_threads} engine threads)"
 
-    def run(self, fn, tasks, progress=None):
+    def run(
+        self,
+        fn: Callable[..., Any],
+        tasks: Sequence[tuple[Any, ...]],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Iterator[tuple[int, Any]]:
         for i, args in enumerate(tasks):
             yield i, fn(*args, threads=self.task_threads)
             if progress:
@@ -117,19 +140,24 @@ class Processes(Executor):
 
     def __init__(self, workers: int):
         self.workers = workers
-        self._pool = None
+        self._pool: ProcessPoolExecutor | None = None
 
     def describe(self) -> str:
         return f"{self.workers} local worker processes"
 
-    def _start(self):
+    def _start(self) -> ProcessPoolExecutor:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
         return self._pool
 
-    def run(self, fn, tasks, progress=None):
+    def run(
+        self,
+        fn: Callable[..., Any],
+        tasks: Sequence[tuple[Any, ...]],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Iterator[tuple[int, Any]]:
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
@@ -150,8 +178,10 @@ class Processes(Executor):
                         except BrokenProcessPool:
                             broke[i] += 1
                             if broke[i] >= ATTEMPTS:
-                                raise RuntimeError(f"worker processes died {ATTEMPTS} times while "
-                                                   f"task {i} was running or waiting") from None
+                                raise RuntimeError(
+                                    f"worker processes died {ATTEMPTS} times while "
+                                    f"task {i} was running or waiting"
+                                ) from None
                             continue
                         todo.discard(i)
                         done += 1
@@ -164,10 +194,10 @@ class Processes(Executor):
                 self.close()
                 raise
             if todo:  # the pool broke: start a new one for what is left
-                self._pool.shutdown(wait=False, cancel_futures=True)
+                pool.shutdown(wait=False, cancel_futures=True)
                 self._pool = None
 
-    def close(self):
+    def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
@@ -188,7 +218,7 @@ def _worker_versions() -> dict[str, str]:
     return versions()
 
 
-def _worker_plugins(recorded: tuple) -> str | None:
+def _worker_plugins(recorded: tuple[Record, ...]) -> str | None:
     """On a worker (by ``client.run``): import the client's plugins; None, or
     the one-line problem."""
     from wmrtrack.plugins import check
@@ -202,58 +232,77 @@ class Dask(Executor):
 
     name = "dask"
 
-    def __init__(self, client, cluster=None, own: bool = False):
-        self.client = client
-        self.cluster = cluster
-        self.own = own  # close the client (and the cluster) with the executor: we made them
-        self._plugins_checked: tuple = ()
+    def __init__(self, client: Client, cluster: Cluster | None = None, own: bool = False):
+        self.client: Client | None = client
+        self.cluster: Cluster | None = cluster
+        self.own: bool = own  # close the client (and the cluster) with the executor: we made them
+        self._plugins_checked: tuple[Record, ...] = ()
         self._check_workers()
 
     @classmethod
-    def local(cls, n: int) -> "Dask":
+    def local(cls, n: int) -> Dask:
         """A ``distributed.LocalCluster`` of ``n`` one-thread worker processes."""
         import logging
 
         from distributed import Client, LocalCluster
 
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            # None: no dashboard (distributed leaves the keyword unannotated: its default makes it str)
+            dashboard_address=None,  # pyright: ignore[reportArgumentType]  (None: no dashboard)
+            silence_logs=logging.ERROR,
+        )
         return cls(Client(cluster), cluster, own=True)
 
     @classmethod
-    def connect(cls, address: str) -> "Dask":
+    def connect(cls, address: str) -> Dask:
         """A client of the scheduler at ``address`` (e.g. ``tcp://host:8786``)."""
         from distributed import Client
 
         try:
             client = Client(address, timeout=f"{CONNECT_TIMEOUT}s")
         except ValueError as err:  # not an address
-            raise ExecutorError([f"--scheduler {address}: not a scheduler address ({err}); "
-                                 "e.g. tcp://host:8786"]) from None
+            raise ExecutorError(
+                [f"--scheduler {address}: not a scheduler address ({err}); e.g. tcp://host:8786"]
+            ) from None
         except (OSError, TimeoutError) as err:
-            raise ExecutorError([f"--scheduler {address}: cannot reach the scheduler "
-                                 f"({type(err).__name__}: {err})"]) from None
+            raise ExecutorError(
+                [f"--scheduler {address}: cannot reach the scheduler ({type(err).__name__}: {err})"]
+            ) from None
         try:
             client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError):
             client.close()
-            raise ExecutorError([f"--scheduler {address}: no worker joined the scheduler within "
-                                 f"{CONNECT_TIMEOUT:g} s"]) from None
+            raise ExecutorError(
+                [f"--scheduler {address}: no worker joined the scheduler within {CONNECT_TIMEOUT:g} s"]
+            ) from None
         return cls(client, own=True)
 
     @property
+    def _client(self) -> Client:
+        """The ``distributed.Client``; the executor is not closed."""
+        assert self.client is not None, "the executor is closed"
+        return self.client
+
+    @property
     def workers(self) -> int:
-        return max(1, sum(self.client.nthreads().values()))
+        # a Client made without asynchronous=True answers at once, not with a coroutine
+        return max(1, sum(cast("dict[str, int]", self._client.nthreads()).values()))
 
     def describe(self) -> str:
-        where = self.client.scheduler.address if self.cluster is None else "LocalCluster"
+        where = cast(Any, self._client.scheduler).address if self.cluster is None else "LocalCluster"
         return f"dask ({where}, {self.workers} worker threads)"
 
     def _check_workers(self) -> None:
         mine = versions()
-        theirs = self.client.run(_worker_versions)
-        bad = [f"{addr} has " + ", ".join(f"{k} {v[k]}" for k in mine if v.get(k) != mine[k])
-               for addr, v in sorted(theirs.items()) if any(v.get(k) != mine[k] for k in mine)]
+        theirs = cast("dict[str, dict[str, str]]", self._client.run(_worker_versions))
+        bad = [
+            f"{addr} has " + ", ".join(f"{k} {v[k]}" for k in mine if v.get(k) != mine[k])
+            for addr, v in sorted(theirs.items())
+            if any(v.get(k) != mine[k] for k in mine)
+        ]
         if bad:
             self.close()
             here = ", ".join(f"{k} {v}" for k, v in mine.items())
@@ -268,19 +317,24 @@ class Dask(Executor):
         recorded = records()
         if not recorded or recorded == self._plugins_checked:
             return
-        theirs = self.client.run(_worker_plugins, recorded)
+        theirs = cast("dict[str, str | None]", self._client.run(_worker_plugins, recorded))
         bad = [f"{addr}: {problem}" for addr, problem in sorted(theirs.items()) if problem]
         if bad:
             self.close()
             raise ExecutorError([f"dask workers cannot import this process's plugins: {'; '.join(bad)}"])
         self._plugins_checked = recorded
 
-    def run(self, fn, tasks, progress=None):
+    def run(
+        self,
+        fn: Callable[..., Any],
+        tasks: Sequence[tuple[Any, ...]],
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Iterator[tuple[int, Any]]:
         from distributed import as_completed
 
         self._check_plugins()  # plugins loaded since the executor was made
         call, sent = _shipped(fn, tasks, threads=1)
-        futures = self.client.map(call, *zip(*sent), pure=False) if tasks else []
+        futures = self._client.map(call, *zip(*sent), pure=False) if tasks else []
         index = {f.key: i for i, f in enumerate(futures)}
         done = 0
         try:
@@ -293,10 +347,10 @@ class Dask(Executor):
                 if progress:
                     progress(done, len(tasks))
         except BaseException:
-            self.client.cancel(futures)
+            self._client.cancel(futures)
             raise
 
-    def close(self):
+    def close(self) -> None:
         if not self.own:  # the caller's client stays open
             return
         if self.client is not None:
@@ -307,8 +361,12 @@ class Dask(Executor):
             self.cluster = None
 
 
-def make_executor(threads: int | None = None, workers: int | None = None,
-                  dask_local: int | None = None, scheduler=None) -> Executor:
+def make_executor(
+    threads: int | None = None,
+    workers: int | None = None,
+    dask_local: int | None = None,
+    scheduler: str | Client | None = None,
+) -> Executor:
     """The executor the options name (at most one): in-process ``threads`` (the
     default, every core), ``workers`` local processes, a LocalCluster of
     ``dask_local`` processes, or ``scheduler``: an address or a ``distributed.Client``."""
@@ -327,7 +385,7 @@ def make_executor(threads: int | None = None, workers: int | None = None,
     return InProcess(threads)
 
 
-def as_executor(executor) -> tuple[Executor, bool]:
+def as_executor(executor: Executor | Client | None) -> tuple[Executor, bool]:
     """``executor`` as an :class:`Executor` (None: in-process; a
     ``distributed.Client``: Dask on it) and whether the caller must close it."""
     if executor is None:

@@ -30,8 +30,10 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from wmrtrack.errors import ScenarioError
 
@@ -41,9 +43,11 @@ GROUP = "wmrtrack.plugins"
 ENV = "WMRTRACK_PLUGINS"
 """Environment variable: plugins to load, separated by ``os.pathsep``."""
 
-HOW_TO_REGISTER = (f"a type of your own comes from a plugin that registers it: --plugin mylaw.py "
-                   f"on the command, ${ENV}, or an installed package's {GROUP!r} entry point "
-                   "(docs/plugins.md)")
+HOW_TO_REGISTER = (
+    f"a type of your own comes from a plugin that registers it: --plugin mylaw.py "
+    f"on the command, ${ENV}, or an installed package's {GROUP!r} entry point "
+    "(docs/plugins.md)"
+)
 """What a message about an unknown type adds, to say how to register one."""
 
 
@@ -61,9 +65,13 @@ class Plugin:
     path: str | None = None
     source: str | None = None
 
-    def record(self) -> tuple:
+    def record(self) -> Record:
+        """(given, module, path, source), picklable."""
         return (self.given, self.module, self.path, self.source)
 
+
+Record = tuple[str, str, str | None, str | None]
+"""A plugin as workers receive it: (given, module, path, source)."""
 
 _LOADED: dict[str, Plugin] = {}
 """module name -> the plugin loaded under it, in load order."""
@@ -127,20 +135,25 @@ def load_plugin(given: str) -> Plugin:
         path = path.resolve()
         name = path.stem
         if not name.isidentifier():
-            raise PluginError([f"plugin {given}: {name!r} is not a module name; name the file "
-                               "like a Python module (letters, digits, _)"])
+            raise PluginError(
+                [
+                    f"plugin {given}: {name!r} is not a module name; name the file "
+                    "like a Python module (letters, digits, _)"
+                ]
+            )
         try:
             source = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as err:
             raise PluginError([f"plugin {given}: cannot read it ({_one_line(err)})"]) from None
         held = sys.modules.get(name)
-        if held is not None:
-            where = getattr(held, "__file__", None)
-        else:
-            where = _found_elsewhere(name)
+        where = getattr(held, "__file__", None) if held is not None else _found_elsewhere(name)
         if where is not False and (where is None or Path(where).resolve() != path):
-            raise PluginError([f"plugin {given}: the module name {name!r} is taken by "
-                               f"{where or 'a built-in module'}; rename the file"])
+            raise PluginError(
+                [
+                    f"plugin {given}: the module name {name!r} is taken by "
+                    f"{where or 'a built-in module'}; rename the file"
+                ]
+            )
         if held is None:
             _exec_file(name, path, given)
         plugin = Plugin(given, name, str(path), source)
@@ -151,7 +164,7 @@ def load_plugin(given: str) -> Plugin:
             importlib.import_module(given)
         except KeyboardInterrupt:
             raise
-        except BaseException as err:  # noqa: BLE001 - whatever the user's module raises
+        except BaseException as err:  # whatever the user's module raises
             raise PluginError([f"plugin {given}: cannot import it ({_one_line(err)})"]) from None
         plugin = Plugin(given, given)
     _LOADED.setdefault(plugin.module, plugin)
@@ -169,7 +182,7 @@ def load_entry_points() -> bool:
     process); whether any was loaded now.  An entry point names a module (it
     registers its components when imported) or a function (called with no
     argument)."""
-    global _ENTRY_POINTS_LOADED
+    global _ENTRY_POINTS_LOADED  # noqa: PLW0603  (once per process)
     if _ENTRY_POINTS_LOADED:
         return False
     _ENTRY_POINTS_LOADED = True
@@ -185,7 +198,7 @@ def load_entry_points() -> bool:
                 obj()
         except KeyboardInterrupt:
             raise
-        except BaseException as err:  # noqa: BLE001 - whatever the user's module raises
+        except BaseException as err:  # whatever the user's module raises
             raise PluginError([f"plugin {what}: cannot import it ({_one_line(err)})"]) from None
         _LOADED.setdefault(module, Plugin(what, module))
         found = True
@@ -197,7 +210,7 @@ def loaded() -> list[Plugin]:
     return list(_LOADED.values())
 
 
-def records() -> tuple:
+def records() -> tuple[Record, ...]:
     """What workers need to import this process's plugins (picklable)."""
     return tuple(p.record() for p in _LOADED.values())
 
@@ -217,7 +230,7 @@ def _shipped_path(module: str, source: str) -> Path:
     return path
 
 
-def ensure(recorded: tuple) -> None:
+def ensure(recorded: tuple[Record, ...]) -> None:
     """Import, in this (worker) process, the plugins of :func:`records`; a module
     already imported is left as it is, unless it is a file whose source has
     changed since (a worker kept between runs): that one is imported again.
@@ -236,17 +249,18 @@ def ensure(recorded: tuple) -> None:
                 continue
             name, _, function = module.partition(":")
             try:
-                obj = importlib.import_module(name)
+                obj: Any = importlib.import_module(name)
                 if function:
                     for part in function.split("."):
                         obj = getattr(obj, part)
                     obj()
             except KeyboardInterrupt:
                 raise
-            except BaseException as err:  # noqa: BLE001
+            except BaseException as err:
                 raise PluginError([f"plugin {given}: cannot import it ({_one_line(err)})"]) from None
             _LOADED.setdefault(module, Plugin(given, module))
             continue
+        assert path is not None  # a file's record carries its path
         here = Path(path)
         try:
             same = here.is_file() and here.read_text(encoding="utf-8") == source
@@ -256,7 +270,7 @@ def ensure(recorded: tuple) -> None:
         _LOADED.setdefault(module, Plugin(given, module, str(here), source))
 
 
-def check(recorded: tuple) -> str | None:
+def check(recorded: tuple[Record, ...]) -> str | None:
     """:func:`ensure` as a worker reports it: None, or the one-line problem."""
     try:
         ensure(recorded)
@@ -265,7 +279,7 @@ def check(recorded: tuple) -> str | None:
     return None
 
 
-def run_task(recorded: tuple, fn, payload: bytes, threads: int):
+def run_task(recorded: tuple[Record, ...], fn: Callable[..., Any], payload: bytes, threads: int) -> Any:
     """A task on a worker: import the client's plugins, then ``fn(*args, threads=threads)``
     with ``args`` unpickled only then (they may hold a plugin's classes)."""
     import pickle

@@ -21,6 +21,7 @@ import stat
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 PACKAGE_DIR = Path(os.path.abspath(__file__)).parents[1]
 """The folder of the installed ``wmrtrack`` package."""
@@ -33,8 +34,7 @@ def kernel_cache_dir() -> Path:
     ``$XDG_CACHE_HOME/wmrtrack/kernels``, else ``~/.cache/wmrtrack/kernels``."""
     root = os.environ.get("WMRTRACK_CACHE_DIR")
     if not root:
-        root = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"),
-                            "wmrtrack")
+        root = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "wmrtrack")
     return Path(root) / "kernels"
 
 
@@ -63,8 +63,9 @@ def _private(folder: Path) -> bool:
             st = os.lstat(f)
             if not stat.S_ISDIR(st.st_mode):
                 return False
-            if hasattr(os, "getuid") and (st.st_uid != os.getuid()
-                                          or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)):
+            if hasattr(os, "getuid") and (
+                st.st_uid != os.getuid() or st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+            ):
                 return False
     except OSError:
         return False
@@ -83,8 +84,10 @@ def writable_kernel_dir() -> Path:
         used = fallback_kernel_dir()
         if not _private(used):
             used = Path(tempfile.mkdtemp(prefix="wmrtrack-kernels-"))
-        print(f"wmrtrack: the kernel cache folder {folder} cannot be written; using {used} "
-              "instead", file=sys.stderr)
+        print(
+            f"wmrtrack: the kernel cache folder {folder} cannot be written; using {used} instead",
+            file=sys.stderr,
+        )
     _RESOLVED[key] = used
     return used
 
@@ -94,7 +97,7 @@ def _numba_cache_root() -> Path | None:
     try:
         from numba.core import config
 
-        root = config.CACHE_DIR
+        root = getattr(config, "CACHE_DIR", None)  # set by numba from $NUMBA_CACHE_DIR
     except ImportError:  # pragma: no cover
         root = os.environ.get("NUMBA_CACHE_DIR", "")
     return Path(root) if root else None
@@ -143,7 +146,7 @@ def _kernel_dirs() -> list[Path]:
     return folders
 
 
-def info() -> dict:
+def info() -> dict[str, Any]:
     """The kernel cache: ``folder``, ``kernels`` (generated kernel modules),
     ``generated`` (every generated module), ``bytes`` (with numba's cache
     files), ``numba_cache`` (where numba keeps their machine code) and

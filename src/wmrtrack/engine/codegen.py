@@ -25,13 +25,21 @@ import os
 import re
 import sys
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 
 from wmrtrack.engine.cache import PACKAGE_DIR, kernel_cache_dir, writable_kernel_dir
 
-__all__ = ["TemplateError", "dispatch_rows", "kernel_cache_dir", "kernel_for", "kernel_is_cached",
-           "load_generated"]
+__all__ = [
+    "TemplateError",
+    "dispatch_rows",
+    "kernel_cache_dir",
+    "kernel_for",
+    "kernel_is_cached",
+    "load_generated",
+]
 
 _KERNELS: dict = {}
 
@@ -52,19 +60,21 @@ class TemplateError(RuntimeError):
     """The kernel template does not have exactly one block of components."""
 
 
-def substitute(template: str, block: str, where=None) -> str:
+def substitute(template: str, block: str, where: str | Path | None = None) -> str:
     """``template`` with its components block replaced by ``block``; a
     :class:`TemplateError` naming ``where`` (default: the template file)
     unless the block is found exactly once."""
     where = _TEMPLATE if where is None else where
     source, n = _BLOCK.subn(lambda m: block, template)
     if n != 1:
-        raise TemplateError(f"{where}: the kernel template has {n} blocks from {_BEGIN!r} to "
-                            f"{_END!r}; exactly one is needed to put the components in")
+        raise TemplateError(
+            f"{where}: the kernel template has {n} blocks from {_BEGIN!r} to "
+            f"{_END!r}; exactly one is needed to put the components in"
+        )
     return source
 
 
-def dispatch_rows(rows, codes) -> np.ndarray:
+def dispatch_rows(rows: Any, codes: np.ndarray) -> np.ndarray:
     """The table of a dispatching component: ``rows`` (an (N, m) table, or N
     rows of shapes (m_k,) or (1, m_k)) padded with zeros to one width, robot
     k's law code ``codes[k]`` appended as a float in a last column."""
@@ -105,12 +115,13 @@ def _dispatch_source(role: str, names: list[str]) -> str:
     """A component ``role`` calling ``names[k]`` for a robot whose parameter
     row ends with code k (the last law for any other code)."""
     args = DISPATCH_ARGS[role]
-    lines = ['@njit(cache=True, inline="always")', f"def {role}({args}):",
-             "    code = P[i, P.shape[1] - 1]"]
+    lines = ['@njit(cache=True, inline="always")', f"def {role}({args}):", "    code = P[i, P.shape[1] - 1]"]
     for k, name in enumerate(names):
         if k < len(names) - 1:
-            lines += [f"    {'if' if k == 0 else 'elif'} code == {float(k)!r}:",
-                      f"        return {name}({args})"]
+            lines += [
+                f"    {'if' if k == 0 else 'elif'} code == {float(k)!r}:",
+                f"        return {name}({args})",
+            ]
         else:
             lines.append(f"    return {name}({args})")
     return "\n".join(lines) + "\n"
@@ -128,8 +139,11 @@ def _names(comps: dict) -> dict:
 
 
 def _dispatchers(comps: dict) -> str:
-    return "".join("\n\n" + _dispatch_source(role, [f"{role}_law{k}" for k in range(len(comp))])
-                   for role, comp in comps.items() if isinstance(comp, tuple))
+    return "".join(
+        "\n\n" + _dispatch_source(role, [f"{role}_law{k}" for k in range(len(comp))])
+        for role, comp in comps.items()
+        if isinstance(comp, tuple)
+    )
 
 
 def _functions(comps: dict) -> list:
@@ -147,7 +161,10 @@ def _within_package(path: Path) -> bool:
 def _source_digest(fn) -> str:
     py = getattr(fn, "py_func", fn)
     try:
-        path = Path(inspect.getsourcefile(py))
+        where = inspect.getsourcefile(py)
+        if where is None:
+            return "nosource"
+        path = Path(where)
         if _within_package(path):
             return "package"  # covered by _package_digest
         return hashlib.sha256(path.read_bytes()).hexdigest()
@@ -172,11 +189,13 @@ def _versions() -> str:
 
     from wmrtrack.model.pmath import MATH
 
-    return (f"numba {numba.__version__}, llvmlite {llvmlite.__version__}, numpy {np.__version__}, "
-            f"python {sys.version} {sys.implementation.cache_tag}, math {MATH}")
+    return (
+        f"numba {numba.__version__}, llvmlite {llvmlite.__version__}, numpy {np.__version__}, "
+        f"python {sys.version} {sys.implementation.cache_tag}, math {MATH}"
+    )
 
 
-def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
+def kernel_for(steer: Any, vel: Any, plant: Any = None, actuator: Any = None, sensor: Any = None) -> Any:
     """The compiled kernel for one combination of components.
 
     ``steer`` and ``vel`` are each one law's kernel function or a tuple (or
@@ -209,9 +228,10 @@ def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
         return _KERNELS[key]
     template = _TEMPLATE.read_text()
     names = _names(comps)
-    lines = [_import_line(fn, name) for name, fn in names.items()]
-    if all(lines):
-        block = (_BEGIN + "\n" + "\n".join(lines) + "\n" + _dispatchers(comps) + _END + "\n")
+    found = [_import_line(fn, name) for name, fn in names.items()]
+    lines = [line for line in found if line is not None]
+    if len(lines) == len(found):
+        block = _BEGIN + "\n" + "\n".join(lines) + "\n" + _dispatchers(comps) + _END + "\n"
         source = substitute(template, block)
         salt = "\n".join(_source_digest(fn) for fn in _functions(comps))
         kernel = load_generated("kernel", source, salt).kernel
@@ -221,7 +241,7 @@ def kernel_for(steer, vel, plant=None, actuator=None, sensor=None):
     return kernel
 
 
-def load_generated(stem: str, source: str, salt: str = ""):
+def load_generated(stem: str, source: str, salt: str = "") -> ModuleType:
     """Import generated Python ``source`` as the module file
     ``<stem>_<digest>.py`` in the kernel cache folder, the digest covering
     ``source``, ``salt`` (e.g. digests of the files it imports), every source
@@ -243,6 +263,7 @@ def load_generated(stem: str, source: str, salt: str = ""):
         tmp.write_text(source)
         os.replace(tmp, path)
     spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None  # a .py file of a folder that exists
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module  # numba's cache re-imports it by name
     try:
@@ -253,7 +274,7 @@ def load_generated(stem: str, source: str, salt: str = ""):
     return module
 
 
-def kernel_is_cached(kernel) -> bool:
+def kernel_is_cached(kernel: Any) -> bool:
     """Whether numba's disk cache already holds a compiled ``kernel`` (False
     when that cannot be told)."""
     try:

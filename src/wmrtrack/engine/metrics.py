@@ -17,14 +17,25 @@ motors, R/k_t^2 times effort).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from wmrtrack.engine.channels import CHANNELS, METRICS
 
 METRIC_NAMES = (
-    "ise", "iae", "itae", "rms_pos_after", "max_pos_after", "settling_time",
-    "peak_tau_l", "peak_tau_r", "peak_torque", "rms_torque", "effort", "chattering",
+    "ise",
+    "iae",
+    "itae",
+    "rms_pos_after",
+    "max_pos_after",
+    "settling_time",
+    "peak_tau_l",
+    "peak_tau_r",
+    "peak_torque",
+    "rms_torque",
+    "effort",
+    "chattering",
 )
 """Metrics of a run:
 
@@ -105,7 +116,7 @@ def steady_state(final: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-def as_floats(d: dict) -> dict[str, float]:
+def as_floats(d: dict[str, Any]) -> dict[str, float]:
     """First entry of each array, as plain floats (NaN kept as None for JSON)."""
     out = {}
     for k, v in d.items():

@@ -23,16 +23,23 @@ mixing them dispatches robot by robot (:mod:`wmrtrack.engine.codegen`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from wmrtrack.laws.velocity import VelocityLaw
+    from wmrtrack.scenario.effects import SensorSpec
+    from wmrtrack.scenario.scenario import Scenario
+    from wmrtrack.scenario.tables import Simulation
 
 from wmrtrack.engine.layout import row
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model import actuators, plants, sensors
 
-__all__ = ["KINDS", "RowBuilder", "BUILDERS", "PROMOTE", "resolve_velocity", "initial_state"]
+__all__ = ["BUILDERS", "KINDS", "PROMOTE", "RowBuilder", "initial_state", "resolve_velocity"]
 
 KINDS = ("steering", "velocity", "plant", "actuator", "sensor")
 """The component kinds, in the kernel's argument order."""
@@ -60,7 +67,7 @@ class RowBuilder:
     component: Callable
 
 
-def resolve_velocity(scenario, ref_row0):
+def resolve_velocity(scenario: Scenario, ref_row0: np.ndarray) -> VelocityLaw:
     """The velocity law with any rule-chosen gains fixed (Eq 21-22), from the
     initial velocity errors; ``ref_row0`` is the reference at t = 0."""
     law = scenario.velocity
@@ -69,13 +76,20 @@ def resolve_velocity(scenario, ref_row0):
     x, y, th, v, w = scenario.initial.state()
     code, vc, wc, _, _ = scenario.steering.commands(ref_row0, x, y, th, v, w)
     if code != 0:
-        raise ScenarioError([Problem(("velocity",), "[velocity] the gain rule needs the initial velocity "
-                                     "errors, but the steering law is singular at the initial pose; "
-                                     "give k1 and k2")])
+        raise ScenarioError(
+            [
+                Problem(
+                    ("velocity",),
+                    "[velocity] the gain rule needs the initial velocity "
+                    "errors, but the steering law is singular at the initial pose; "
+                    "give k1 and k2",
+                )
+            ]
+        )
     return law.resolve(v - vc, w - wc)
 
 
-def initial_state(scenario) -> np.ndarray:
+def initial_state(scenario: Scenario) -> np.ndarray:
     """The engine state (x, y, theta, v, omega, z1, z2) at t = 0; z = 0."""
     return np.array([*scenario.initial.state(), 0.0, 0.0])
 
@@ -108,7 +122,12 @@ def _actuator_row(sc, ref_row0):
     return row(actuators.ACTUATOR, torque_limit=a.torque_limit, anti_windup=float(a.anti_windup))
 
 
-def sensor_period(sensor, simulation, where=("sensor",), shown=None) -> float:
+def sensor_period(
+    sensor: SensorSpec | None,
+    simulation: Simulation,
+    where: tuple[str, ...] = ("sensor",),
+    shown: str | None = None,
+) -> float:
     """The sensor's sample period [s]: its own, else the control period, else
     dt; a whole multiple of dt (else ScenarioError at the table ``where``,
     written ``[shown]``)."""
@@ -116,8 +135,15 @@ def sensor_period(sensor, simulation, where=("sensor",), shown=None) -> float:
     period = (sensor.period if sensor else None) or sim.control_period or sim.dt
     m = period / sim.dt
     if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
-        raise ScenarioError([Problem((*where, "period"), f"[{shown or '.'.join(where)}] period = {period} is not "
-                                     f"a whole multiple of [simulation] dt = {sim.dt}")])
+        raise ScenarioError(
+            [
+                Problem(
+                    (*where, "period"),
+                    f"[{shown or '.'.join(where)}] period = {period} is not "
+                    f"a whole multiple of [simulation] dt = {sim.dt}",
+                )
+            ]
+        )
     return period
 
 
@@ -125,11 +151,26 @@ def _sensor_row(sc, ref_row0):
     s = sc.sensor
     period = sensor_period(s, sc.simulation)
     if s is None:
-        return row(sensors.SENSOR, noise_position=0.0, noise_heading=0.0, noise_velocity=0.0,
-                   noise_omega=0.0, period=period, seed=0, stream=0.0)
-    return row(sensors.SENSOR, noise_position=s.noise_position, noise_heading=s.noise_heading,
-               noise_velocity=s.noise_velocity, noise_omega=s.noise_omega, period=period,
-               seed=s.seed, stream=0.0)
+        return row(
+            sensors.SENSOR,
+            noise_position=0.0,
+            noise_heading=0.0,
+            noise_velocity=0.0,
+            noise_omega=0.0,
+            period=period,
+            seed=0,
+            stream=0.0,
+        )
+    return row(
+        sensors.SENSOR,
+        noise_position=s.noise_position,
+        noise_heading=s.noise_heading,
+        noise_velocity=s.noise_velocity,
+        noise_omega=s.noise_omega,
+        period=period,
+        seed=s.seed,
+        stream=0.0,
+    )
 
 
 def _velocity_reads(sc):
@@ -137,17 +178,25 @@ def _velocity_reads(sc):
 
 
 BUILDERS: dict[str, RowBuilder] = {
-    "steering": RowBuilder(lambda sc: ("steering",), lambda sc, r0: sc.steering.params_row(),
-                           lambda sc: type(sc.steering).kernel),
-    "velocity": RowBuilder(_velocity_reads,
-                           lambda sc, r0: resolve_velocity(sc, r0).params_row(sc.robot),
-                           lambda sc: type(sc.velocity).kernel),
-    "plant": RowBuilder(lambda sc: ("robot", "plant", "friction", "disturbance"), _plant_row,
-                        lambda sc: PROMOTE["plant"][sc.friction is not None or sc.disturbance is not None]),
-    "actuator": RowBuilder(lambda sc: ("actuator",), _actuator_row,
-                           lambda sc: PROMOTE["actuator"][sc.actuator is not None]),
-    "sensor": RowBuilder(lambda sc: ("sensor", "simulation"), _sensor_row,
-                         lambda sc: PROMOTE["sensor"][sc.sensor is not None]),
+    "steering": RowBuilder(
+        lambda sc: ("steering",), lambda sc, r0: sc.steering.params_row(), lambda sc: type(sc.steering).kernel
+    ),
+    "velocity": RowBuilder(
+        _velocity_reads,
+        lambda sc, r0: resolve_velocity(sc, r0).params_row(sc.robot),
+        lambda sc: type(sc.velocity).kernel,
+    ),
+    "plant": RowBuilder(
+        lambda sc: ("robot", "plant", "friction", "disturbance"),
+        _plant_row,
+        lambda sc: PROMOTE["plant"][sc.friction is not None or sc.disturbance is not None],
+    ),
+    "actuator": RowBuilder(
+        lambda sc: ("actuator",), _actuator_row, lambda sc: PROMOTE["actuator"][sc.actuator is not None]
+    ),
+    "sensor": RowBuilder(
+        lambda sc: ("sensor", "simulation"), _sensor_row, lambda sc: PROMOTE["sensor"][sc.sensor is not None]
+    ),
 }
 """One builder per kind of :data:`KINDS`."""
 

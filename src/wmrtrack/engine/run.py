@@ -29,11 +29,14 @@ go on.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import weakref
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -50,6 +53,9 @@ from wmrtrack.engine.channels import (
 from wmrtrack.engine.rows import KINDS
 from wmrtrack.reference.table import REMEMBERED_BYTES
 
+if TYPE_CHECKING:
+    from wmrtrack.engine.batch import Batch, TimeBase
+
 
 @dataclass
 class BatchOutput:
@@ -61,7 +67,7 @@ class BatchOutput:
     last good state of a failed robot).
     """
 
-    time: object
+    time: TimeBase
     """The :class:`~wmrtrack.engine.batch.TimeBase` of the run."""
     X: np.ndarray
     final: np.ndarray
@@ -116,11 +122,21 @@ def stage_table(ref: np.ndarray) -> np.ndarray:
 
 def _split(N: int, pieces: int) -> list[tuple[int, int]]:
     bounds = np.linspace(0, N, pieces + 1).round().astype(int)
-    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    return [(int(a), int(b)) for a, b in itertools.pairwise(bounds) if b > a]
 
 
-def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, threads=None,
-              pieces=None, progress=None, kernel=None) -> BatchOutput:
+def run_batch(
+    batch: Batch,
+    *,
+    traced: Sequence[int] = (0,),
+    trace_every: int | None = None,
+    band_every: int = 0,
+    chunk: int = 64,
+    threads: int | None = None,
+    pieces: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    kernel: Any = None,
+) -> BatchOutput:
     """Run a :class:`~wmrtrack.engine.batch.Batch` of N robots.
 
     ``traced`` lists the robots whose full ``CHANNELS`` time series is kept,
@@ -142,18 +158,20 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
     X0 = np.ascontiguousarray(batch.X0, dtype=np.float64)
     N = X0.shape[0]
     # one row per robot of each kind's table, in the kernel's argument order (rows.KINDS)
-    params = [np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
-              for P in (np.atleast_2d(tables[k]) for k in KINDS)]
-    traced = np.asarray(traced, dtype=np.int64)
+    params = [
+        np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
+        for P in (np.atleast_2d(tables[k]) for k in KINDS)
+    ]
+    traced_ix = np.asarray(traced, dtype=np.int64)
     slot = np.full(N, -1, dtype=np.int64)
-    slot[traced] = np.arange(len(traced))
-    n_trace = int(math.ceil(n_steps / trace_every)) + 1
-    n_band = int(math.ceil(n_steps / band_every)) + 1 if band_every > 0 else 0
+    slot[traced_ix] = np.arange(len(traced_ix))
+    n_trace = math.ceil(n_steps / trace_every) + 1
+    n_band = math.ceil(n_steps / band_every) + 1 if band_every > 0 else 0
     X = np.empty_like(X0)
     final = np.zeros((N, NCH))
     # not zeroed here (that would touch every page twice): the kernel writes
     # every row, NaN after a robot stops
-    trace = np.empty((len(traced), n_trace, NCH))
+    trace = np.empty((len(traced_ix), n_trace, NCH))
     band = np.zeros((N, n_band, len(BAND)))
     metrics = np.zeros((N, NM))
     status = np.zeros(N, dtype=np.int64)
@@ -164,15 +182,33 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
 
     for kind, P in zip(KINDS, params):
         if P.shape[1] > PARAM_SLOTS:
-            raise ValueError(f"the {kind} parameter table has {P.shape[1]} columns; "
-                             f"the kernel holds at most {PARAM_SLOTS}")
+            raise ValueError(
+                f"the {kind} parameter table has {P.shape[1]} columns; the kernel holds at most {PARAM_SLOTS}"
+            )
 
     def run(bounds):
         a, b = bounds
-        kernel(grid, float(dt), int(n_steps), int(hold), X0[a:b], *(P[a:b] for P in params),
-               slot[a:b], int(trace_every), int(max(band_every, 1)), float(t_settle),
-               float(settle_tol), X[a:b], final[a:b], trace, band[a:b], metrics[a:b],
-               status[a:b], fail_t[a:b], fail_q[a:b])
+        kernel(
+            grid,
+            float(dt),
+            int(n_steps),
+            int(hold),
+            X0[a:b],
+            *(P[a:b] for P in params),
+            slot[a:b],
+            int(trace_every),
+            int(max(band_every, 1)),
+            float(t_settle),
+            float(settle_tol),
+            X[a:b],
+            final[a:b],
+            trace,
+            band[a:b],
+            metrics[a:b],
+            status[a:b],
+            fail_t[a:b],
+            fail_q[a:b],
+        )
         return b - a
 
     parts = _split(N, pieces)
@@ -190,5 +226,7 @@ def run_batch(batch, *, traced=(0,), trace_every=None, band_every=0, chunk=64, t
                 if progress:
                     progress(done, N)
     t_band = (np.append(np.arange(0, n_steps, band_every), n_steps) * dt) if n_band else np.zeros(0)
-    messages = [describe_failure(s, t, q) for s, t, q in zip(status, fail_t, fail_q)]
-    return BatchOutput(time, X, final, metrics, status, fail_t, fail_q, traced, trace, t_band, band, messages)
+    messages = [describe_failure(int(s), float(t), int(q)) for s, t, q in zip(status, fail_t, fail_q)]
+    return BatchOutput(
+        time, X, final, metrics, status, fail_t, fail_q, traced_ix, trace, t_band, band, messages
+    )

@@ -21,12 +21,19 @@ from __future__ import annotations
 
 import csv
 import io
+from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wmrtrack.export import templates
 from wmrtrack.export.translate import ExportError, F, Translator, arr, c_float
+
+if TYPE_CHECKING:
+    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.runtime.controller import Controller
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["ALLOW_LIBM", "export_c"]
 
@@ -37,14 +44,24 @@ torques equal the engine's only where both use the same libm) rather than
 refused.  The package's components use the portable math
 (:mod:`wmrtrack.model.pmath`); a component calling libm is refused."""
 
-FILES = ("wmrtrack_controller.h", "wmrtrack_controller.c", "example_loop.c", "check_vectors.c",
-         "m4_startup.c", "m4_mps2_an386.ld", "Makefile", "README.md", "vectors.h", "vectors.csv")
+FILES = (
+    "wmrtrack_controller.h",
+    "wmrtrack_controller.c",
+    "example_loop.c",
+    "check_vectors.c",
+    "m4_startup.c",
+    "m4_mps2_an386.ld",
+    "Makefile",
+    "README.md",
+    "vectors.h",
+    "vectors.csv",
+)
 
 N_VECTORS = 400
 
-A1, A2 = arr(1), arr(2)
-UPDATE_TYPES = [A1, F, F, F, F, F, F, A2, A2, A2, A2, A2, A2, A1, A1]
-WAYPOINT_TYPES = [F, A1, A2, A1, A2, A2, A1, A1]
+A1, A2 = arr(1), arr(2)  # the types of 1-D and 2-D array arguments
+UPDATE_TYPES: list[Any] = [A1, F, F, F, F, F, F, A2, A2, A2, A2, A2, A2, A1, A1]
+WAYPOINT_TYPES: list[Any] = [F, A1, A2, A1, A2, A2, A1, A1]
 
 
 def _table(name: str, values, comment: str) -> str:
@@ -69,8 +86,15 @@ def _hexes(values) -> str:
     return ", ".join(float(v).hex() if np.isfinite(v) else c_float(v) for v in values)
 
 
-def export_c(scenario, out, *, force: bool = False, reference=None, n_vectors: int = N_VECTORS,
-             protect=()) -> Path:
+def export_c(
+    scenario: Scenario | str | Path,
+    out: str | PathLike[str],
+    *,
+    force: bool = False,
+    reference: Evaluable | None = None,
+    n_vectors: int = N_VECTORS,
+    protect: tuple[str | Path, ...] = (),
+) -> Path:
     """Write the C99 folder of ``scenario``'s controller to ``out`` (whole or not
     at all; ``force`` replaces an earlier folder).  ``scenario``: a Scenario or
     the path of a scenario file.  A ``reference`` given as a Python object, or a
@@ -94,39 +118,53 @@ def _portable_math() -> None:
     from wmrtrack.model import pmath
 
     if getattr(pmath, "MATH", "portable") != "portable":
-        raise ExportError("WMRTRACK_MATH=libm: the portable math is replaced by libm's in this "
-                          "process, and libm has no portable C form; unset WMRTRACK_MATH to export")
+        raise ExportError(
+            "WMRTRACK_MATH=libm: the portable math is replaced by libm's in this "
+            "process, and libm has no portable C form; unset WMRTRACK_MATH to export"
+        )
 
 
-def export_files(scenario, *, reference=None, n_vectors: int = N_VECTORS) -> dict:
+def export_files(
+    scenario: Scenario, *, reference: Evaluable | None = None, n_vectors: int = N_VECTORS
+) -> dict[str, str]:
     """The folder's files (name -> text) for ``scenario``."""
     _portable_math()
     from wmrtrack import __version__
     from wmrtrack.runtime import Controller
 
     if reference is not None:
-        raise ExportError("reference: a reference given as a Python object cannot be exported "
-                          "(give it in the scenario's [reference] table)")
+        raise ExportError(
+            "reference: a reference given as a Python object cannot be exported "
+            "(give it in the scenario's [reference] table)"
+        )
     ctl = Controller.from_scenario(scenario)
     files, fmt = controller_sources(scenario, controller=ctl)
     vec = vectors(scenario, n_vectors, controller=ctl)
     x0, y0, th0, v0, w0 = scenario.initial.state()
-    files.update({
-        "example_loop.c": (templates.EXAMPLE.replace("{x0}", c_float(x0)).replace("{y0}", c_float(y0))
-                           .replace("{theta0}", c_float(th0)).replace("{v0}", c_float(v0))
-                           .replace("{omega0}", c_float(w0))),
-        "check_vectors.c": templates.CHECK,
-        "m4_startup.c": templates.M4_STARTUP,
-        "m4_mps2_an386.ld": templates.M4_LD,
-        "Makefile": templates.MAKEFILE.format(version=__version__),
-        "README.md": templates.README.format(n_vectors=len(vec), **fmt),
-        "vectors.h": _vectors_h(vec),
-        "vectors.csv": _vectors_csv(vec),
-    })
+    files.update(
+        {
+            "example_loop.c": (
+                templates.EXAMPLE.replace("{x0}", c_float(x0))
+                .replace("{y0}", c_float(y0))
+                .replace("{theta0}", c_float(th0))
+                .replace("{v0}", c_float(v0))
+                .replace("{omega0}", c_float(w0))
+            ),
+            "check_vectors.c": templates.CHECK,
+            "m4_startup.c": templates.M4_STARTUP,
+            "m4_mps2_an386.ld": templates.M4_LD,
+            "Makefile": templates.MAKEFILE.format(version=__version__),
+            "README.md": templates.README.format(n_vectors=len(vec), **fmt),
+            "vectors.h": _vectors_h(vec),
+            "vectors.csv": _vectors_csv(vec),
+        }
+    )
     return files
 
 
-def controller_sources(scenario, *, reference=None, controller=None):
+def controller_sources(
+    scenario: Scenario, *, reference: Evaluable | None = None, controller: Controller | None = None
+) -> tuple[dict[str, str], dict[str, Any]]:
     """``({"wmrtrack_controller.h": ..., "wmrtrack_controller.c": ...}, fields)``:
     the controller's C alone (nothing simulated), and the fields the other
     templates are filled with."""
@@ -137,13 +175,17 @@ def controller_sources(scenario, *, reference=None, controller=None):
     from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 
     if reference is not None:
-        raise ExportError("reference: a reference given as a Python object cannot be exported "
-                          "(give it in the scenario's [reference] table)")
+        raise ExportError(
+            "reference: a reference given as a Python object cannot be exported "
+            "(give it in the scenario's [reference] table)"
+        )
     _portable_math()
     built = scenario.reference.build()
     if not isinstance(built, (ParametricReference, WaypointReference)):
-        raise ExportError(f"[reference] type = {scenario.reference.type!r}: no C form for "
-                          f"{type(built).__name__} (expression paths and waypoints export)")
+        raise ExportError(
+            f"[reference] type = {_type_name(scenario.reference)!r}: no C form for "
+            f"{type(built).__name__} (expression paths and waypoints export)"
+        )
     ctl = Controller.from_scenario(scenario) if controller is None else controller
     comps = _components(scenario)
     tr = Translator(libm=ALLOW_LIBM)
@@ -156,54 +198,92 @@ def controller_sources(scenario, *, reference=None, controller=None):
         name = f"WMR_{kind.upper()}_TABLE"
         py = getattr(comp, "py_func", comp)
         layout = _layout_of(scenario, kind)
-        tables.append(_table(name, table, f"{kind}: {py.__module__}.{py.__qualname__}"
-                             + (f"; columns {_columns(layout)}" if layout is not None else "")))
+        tables.append(
+            _table(
+                name,
+                table,
+                f"{kind}: {py.__module__}.{py.__qualname__}"
+                + (f"; columns {_columns(layout)}" if layout is not None else ""),
+            )
+        )
         table_args.append(f"        {name}, 1, {table.shape[1]},")
     ref_data = ""
     ref_locals = ""
     if isinstance(built, ParametricReference):
         ref_fn = tr.function(ctl._ref_fn, [F, A1])
         ref_call = f"{ref_fn.cname}(t, c->ref, {REF_WIDTH});"
-        ref_desc = f"{scenario.reference.type} path, sympy's derivative expressions"
+        ref_desc = f"{_type_name(scenario.reference)} path, sympy's derivative expressions"
     else:
         knots, coefs, degrees, shape, work, d = ctl._ref_args
         ref_fn = tr.function(waypoints_at, WAYPOINT_TYPES)
-        ref_data = "\n".join([
-            _table("WMR_REF_KNOTS", knots, "knots of the spline and of its 3 derivatives"),
-            _table("WMR_REF_COEFS", coefs, f"B-spline coefficients ({coefs.shape[0]}, 2)"),
-            _table("WMR_REF_DEGREES", degrees, "degrees"),
-            _table("WMR_REF_SHAPE", shape, "(knot start, coefficient start, count) per spline; "
-                   "duration; closed"),
-        ])
-        ref_locals = (f"    double work[{work.size}] = {{0}};\n    double d[{d.size}] = {{0}};\n")
-        ref_call = (f"{ref_fn.cname}(t, WMR_REF_KNOTS, {knots.size}, WMR_REF_COEFS, "
-                    f"{coefs.shape[0]}, {coefs.shape[1]}, WMR_REF_DEGREES, {degrees.size}, "
-                    f"WMR_REF_SHAPE, {shape.shape[0]}, {shape.shape[1]}, work, {work.shape[0]}, "
-                    f"{work.shape[1]}, d, {d.size}, c->ref, {REF_WIDTH});")
+        ref_data = "\n".join(
+            [
+                _table("WMR_REF_KNOTS", knots, "knots of the spline and of its 3 derivatives"),
+                _table("WMR_REF_COEFS", coefs, f"B-spline coefficients ({coefs.shape[0]}, 2)"),
+                _table("WMR_REF_DEGREES", degrees, "degrees"),
+                _table(
+                    "WMR_REF_SHAPE",
+                    shape,
+                    "(knot start, coefficient start, count) per spline; duration; closed",
+                ),
+            ]
+        )
+        ref_locals = f"    double work[{work.size}] = {{0}};\n    double d[{d.size}] = {{0}};\n"
+        ref_call = (
+            f"{ref_fn.cname}(t, WMR_REF_KNOTS, {knots.size}, WMR_REF_COEFS, "
+            f"{coefs.shape[0]}, {coefs.shape[1]}, WMR_REF_DEGREES, {degrees.size}, "
+            f"WMR_REF_SHAPE, {shape.shape[0]}, {shape.shape[1]}, work, {work.shape[0]}, "
+            f"{work.shape[1]}, d, {d.size}, c->ref, {REF_WIDTH});"
+        )
         ref_desc = f"waypoints ({len(built.points)} points, quintic spline, de Boor)"
     comp_desc = ", ".join(f"{k} {getattr(comps[k][0], '__qualname__', comps[k][0])}" for k in KINDS)
-    math_note = ("libm's transcendental functions are called where the components call them "
-                 "(math.*): the bits are the C library's." if ALLOW_LIBM and _uses_libm(tr)
-                 else "Transcendental functions: the portable math, translated.")
-    fmt = dict(scenario=_scenario_name(scenario), version=__version__, components=comp_desc,
-               reference=ref_desc, math_note=math_note, ref_width=REF_WIDTH,
-               z_width=len(Z_FIELDS), out_width=len(OUT_FIELDS),
-               dt=c_float(ctl.dt), period=c_float(ctl.period))
+    math_note = (
+        "libm's transcendental functions are called where the components call them "
+        "(math.*): the bits are the C library's."
+        if ALLOW_LIBM and _uses_libm(tr)
+        else "Transcendental functions: the portable math, translated."
+    )
+    fmt = {
+        "scenario": _scenario_name(scenario),
+        "version": __version__,
+        "components": comp_desc,
+        "reference": ref_desc,
+        "math_note": math_note,
+        "ref_width": REF_WIDTH,
+        "z_width": len(Z_FIELDS),
+        "out_width": len(OUT_FIELDS),
+        "dt": c_float(ctl.dt),
+        "period": c_float(ctl.period),
+    }
     out_macros = "\n".join(f"#define WMR_OUT_{n.upper()} {k}" for k, n in enumerate(OUT_FIELDS))
     z_macros = "\n".join(f"#define WMR_Z_{n.upper()} {k}" for k, n in enumerate(Z_FIELDS))
     header = templates.HEADER.format(out_macros=out_macros, z_macros=z_macros, **fmt)
-    source = templates.SOURCE.format(helpers=tr.helper_source(), tables="\n".join(tables),
-                                     ref_data=ref_data, functions=tr.source(),
-                                     ref_locals=ref_locals, ref_call=ref_call, update=update.cname,
-                                     table_args="\n".join(table_args), **fmt)
+    source = templates.SOURCE.format(
+        helpers=tr.helper_source(),
+        tables="\n".join(tables),
+        ref_data=ref_data,
+        functions=tr.source(),
+        ref_locals=ref_locals,
+        ref_call=ref_call,
+        update=update.cname,
+        table_args="\n".join(table_args),
+        **fmt,
+    )
     return {"wmrtrack_controller.h": header, "wmrtrack_controller.c": source}, fmt
+
+
+def _type_name(spec: object) -> str:
+    """The ``type`` of a table's spec (each registered class's field)."""
+    return str(getattr(spec, "type", type(spec).__name__))
 
 
 def _uses_libm(tr: Translator) -> bool:
     import re
 
-    return any(re.search(r"\b(sin|cos|tan|atan2?|exp|log|tanh|sinh|cosh|pow|hypot)\(", f.code)
-               for f in tr.order)
+    return any(
+        re.search(r"\b(sin|cos|tan|atan2?|exp|log|tanh|sinh|cosh|pow|hypot)\(", f.code or "")
+        for f in tr.order
+    )
 
 
 def _scenario_name(scenario) -> str:
@@ -224,7 +304,7 @@ def _layout_of(scenario, kind):
 VECTOR_COLUMNS = ("t", "x", "y", "theta", "v", "omega", "tau_l", "tau_r", "code")
 
 
-def vectors(scenario, n: int = N_VECTORS, controller=None) -> np.ndarray:
+def vectors(scenario: Scenario, n: int = N_VECTORS, controller: Controller | None = None) -> np.ndarray:
     """(n, 9): inputs of one closed-loop run and the controller's outputs.
 
     The run is the engine's (``simulate`` with the scenario's control period),
@@ -239,7 +319,7 @@ def vectors(scenario, n: int = N_VECTORS, controller=None) -> np.ndarray:
     result = simulate(scenario)
     data = result.data
     sim = scenario.simulation
-    hold = max(1, int(round((sim.control_period or sim.dt) / sim.dt)))
+    hold = max(1, round((sim.control_period or sim.dt) / sim.dt))
     rec = getattr(sim, "record_every", 1) or 1
     step = max(1, hold // rec) if hold % rec == 0 else None
     if step is None:
@@ -261,11 +341,16 @@ def vectors(scenario, n: int = N_VECTORS, controller=None) -> np.ndarray:
 
 
 def _vectors_h(vec: np.ndarray) -> str:
-    lines = ["/* vectors.h: inputs (t, x, y, theta, v, omega) and the engine's outputs",
-             " * (tau_l, tau_r, code) along one closed-loop run, exported by wmrtrack. */",
-             "#ifndef WMRTRACK_VECTORS_H", "#define WMRTRACK_VECTORS_H", "",
-             f"#define WMR_N_VECTORS {len(vec)}", "",
-             "static const double wmr_vectors[WMR_N_VECTORS][9] = {"]
+    lines = [
+        "/* vectors.h: inputs (t, x, y, theta, v, omega) and the engine's outputs",
+        " * (tau_l, tau_r, code) along one closed-loop run, exported by wmrtrack. */",
+        "#ifndef WMRTRACK_VECTORS_H",
+        "#define WMRTRACK_VECTORS_H",
+        "",
+        f"#define WMR_N_VECTORS {len(vec)}",
+        "",
+        "static const double wmr_vectors[WMR_N_VECTORS][9] = {",
+    ]
     lines += [f"    {{{_hexes(row)}}}," for row in vec]
     lines += ["};", "", "#endif", ""]
     return "\n".join(lines)

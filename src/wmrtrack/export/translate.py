@@ -43,6 +43,8 @@ import inspect
 import math
 import textwrap
 import types as pytypes
+from collections.abc import Callable, Iterable
+from typing import Any
 
 __all__ = ["Arr", "B", "ExportError", "F", "I", "Translator", "Tup", "c_float"]
 
@@ -51,32 +53,35 @@ class ExportError(Exception):
     """A component, reference or scenario the C export cannot take (one line)."""
 
 
-F, I, B = "double", "int64_t", "int"
+F, I, B = "double", "int64_t", "int"  # noqa: E741  (the C types, one letter each)
 
 
 class Arr(tuple):
     """An array type: ``Arr((ndim,))``; the element type is always double."""
 
     @property
-    def ndim(self):
+    def ndim(self) -> int:
+        """The number of dimensions."""
         return self[0]
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"Arr{self[0]}"
 
 
 class Tup(tuple):
     """A tuple type: a tuple of element types."""
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return "Tup" + super().__repr__()
 
 
-def arr(n):
+def arr(n: int) -> Arr:
+    """The type of an n-dimensional array of doubles."""
     return Arr((n,))
 
 
-def unify(a, b):
+def unify(a: Any, b: Any) -> Any:
+    """The type both ``a`` and ``b`` convert to (None: not known yet); TypeError if none."""
     if a is None:
         return b
     if b is None or a == b:
@@ -107,20 +112,99 @@ def c_float(x: float) -> str:
 
 def c_int(n: int) -> str:
     n = int(n)
-    if -(2 ** 31) < n < 2 ** 31:
+    if -(2**31) < n < 2**31:
         return str(n) if n >= 0 else f"({n})"
     return f"INT64_C({n})" if n >= 0 else f"(INT64_C({n + 1}) - 1)"
 
 
-_C_KEYWORDS = set(["auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void", "volatile", "while", "_Bool", "_Complex", "_Imaginary", "main", "errno", "NAN", "INFINITY"])
+_C_KEYWORDS = {
+    "auto",
+    "break",
+    "case",
+    "char",
+    "const",
+    "continue",
+    "default",
+    "do",
+    "double",
+    "else",
+    "enum",
+    "extern",
+    "float",
+    "for",
+    "goto",
+    "if",
+    "inline",
+    "int",
+    "long",
+    "register",
+    "restrict",
+    "return",
+    "short",
+    "signed",
+    "sizeof",
+    "static",
+    "struct",
+    "switch",
+    "typedef",
+    "union",
+    "unsigned",
+    "void",
+    "volatile",
+    "while",
+    "_Bool",
+    "_Complex",
+    "_Imaginary",
+    "main",
+    "errno",
+    "NAN",
+    "INFINITY",
+}
 
 # math functions that are correctly rounded or exact in IEEE-754 / C99 (same bits everywhere)
-_EXACT_MATH = {"sqrt": "sqrt", "floor": None, "ceil": None, "fabs": "fabs", "trunc": None,
-               "ldexp": None, "frexp": None, "copysign": "copysign", "isnan": None, "isinf": None,
-               "isfinite": None, "fmod": "fmod"}
-_LIBM = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "expm1", "log", "log1p",
-         "log10", "log2", "pow", "sinh", "cosh", "tanh", "asinh", "acosh", "atanh", "hypot", "erf",
-         "erfc", "gamma", "lgamma", "cbrt", "exp2"}
+_EXACT_MATH = {
+    "sqrt": "sqrt",
+    "floor": None,
+    "ceil": None,
+    "fabs": "fabs",
+    "trunc": None,
+    "ldexp": None,
+    "frexp": None,
+    "copysign": "copysign",
+    "isnan": None,
+    "isinf": None,
+    "isfinite": None,
+    "fmod": "fmod",
+}
+_LIBM = {
+    "sin",
+    "cos",
+    "tan",
+    "asin",
+    "acos",
+    "atan",
+    "atan2",
+    "exp",
+    "expm1",
+    "log",
+    "log1p",
+    "log10",
+    "log2",
+    "pow",
+    "sinh",
+    "cosh",
+    "tanh",
+    "asinh",
+    "acosh",
+    "atanh",
+    "hypot",
+    "erf",
+    "erfc",
+    "gamma",
+    "lgamma",
+    "cbrt",
+    "exp2",
+}
 
 
 class Value:
@@ -128,24 +212,24 @@ class Value:
 
     __slots__ = ("code", "pure", "shape", "type")
 
-    def __init__(self, code, type_, shape=None, pure=True):
-        self.code = code
-        self.type = type_
-        self.shape = shape  # arrays: the C expressions of the extents
-        self.pure = pure
+    def __init__(self, code: Any, type_: Any, shape: Any = None, pure: bool = True):
+        self.code: Any = code  # str, or a list of str for a tuple
+        self.type: Any = type_  # F, I, B, an Arr or a Tup
+        self.shape: Any = shape  # arrays: the C expressions of the extents
+        self.pure: bool = pure
 
 
 class Function:
     """One specialisation of a Python function: its C name, signature and body."""
 
-    def __init__(self, py, argtypes, cname):
+    def __init__(self, py: Callable[..., Any], argtypes: Iterable[Any], cname: str):
         self.py = py
-        self.argtypes = tuple(argtypes)
+        self.argtypes: tuple[Any, ...] = tuple(argtypes)
         self.cname = cname
-        self.ret = None
-        self.written = set()  # array parameters written to (directly or by callees)
-        self.code = None
-        self.deps = []
+        self.ret: Any = None  # the return type (None: returns nothing)
+        self.written: set[str] = set()  # array parameters written to (directly or by callees)
+        self.code: str | None = None
+        self.deps: list[Function] = []
 
 
 class _Ctx:
@@ -172,20 +256,22 @@ class Translator:
     (not portable: the bits are the C library's) instead of refusing them.
     """
 
-    def __init__(self, prefix="wmr_", libm=False):
-        self.prefix = prefix
-        self.libm = libm
-        self.functions = {}  # (py, argtypes) -> Function
-        self.order = []  # Functions in dependency order (callees first)
-        self.names = set()
-        self.helpers = set()
-        self._busy = set()
+    def __init__(self, prefix: str = "wmr_", libm: bool = False):
+        self.prefix: str = prefix
+        self.libm: bool = libm
+        self.functions: dict[tuple[Any, tuple[Any, ...]], Function] = {}
+        self.order: list[Function] = []  # in dependency order (callees first)
+        self.names: set[str] = set()
+        self.helpers: set[str] = set()
+        self._busy: set[Any] = set()
 
     # ---- entry points ----
-    def function(self, fn, argtypes, cname=None) -> Function:
+    def function(self, fn: Any, argtypes: Iterable[Any], cname: str | None = None) -> Function:
         """The translation of ``fn`` (a Python function, numba dispatcher or
         LazyKernel) for ``argtypes``; translated once per specialisation."""
         py = _py_func(fn)
+        if py is None:
+            raise ExportError(f"cannot export {fn!r}: not a Python function or a compiled one")
         key = (py, tuple(argtypes))
         if key in self.functions:
             return self.functions[key]
@@ -243,8 +329,7 @@ class Translator:
 
     def _err(self, ctx, node, what):
         line = ctx.firstline + (getattr(node, "lineno", 1) - 1)
-        return ExportError(f"{ctx.filename}:{line}: cannot export {what} "
-                           f"(in {ctx.fn.py.__qualname__})")
+        return ExportError(f"{ctx.filename}:{line}: cannot export {what} (in {ctx.fn.py.__qualname__})")
 
     # ---- signature ----
     def _cparams(self, f: Function):
@@ -280,11 +365,13 @@ class Translator:
             raise self._error(py, tree, "a closure (a function defined inside a function)")
         params = [a.arg for a in tree.args.args]
         if len(params) != len(f.argtypes):
-            raise self._error(py, tree, f"a call with {len(f.argtypes)} arguments of a function of "
-                              f"{len(params)}")
+            raise self._error(
+                py, tree, f"a call with {len(f.argtypes)} arguments of a function of {len(params)}"
+            )
         ctx = _Ctx(f, tree, filename, firstline, py.__globals__, dict(zip(params, f.argtypes)))
         # types of the locals: iterate to a fixed point
         ctx.vars = dict(ctx.params)
+        ret = None
         for _ in range(8):
             before = dict(ctx.vars)
             ret = self._infer_block(ctx, tree.body, None)
@@ -317,8 +404,7 @@ class Translator:
         # every local and parameter "used": a translation may leave some unread
         used = [n for _, n in locals_]
         # array parameters whose data is written, directly or by a callee
-        head = (f"/* {_where(py, filename, firstline)}, "
-                f"for ({', '.join(_tname(t) for t in f.argtypes)}) */")
+        head = f"/* {_where(py, filename, firstline)}, for ({', '.join(_tname(t) for t in f.argtypes)}) */"
         for n in params:
             t = ctx.params[n]
             used.append(_cvar(n))
@@ -359,10 +445,7 @@ class Translator:
             if st.orelse:
                 raise self._err(ctx, st, "while ... else")
         elif isinstance(st, ast.Return):
-            if st.value is None:
-                t = None
-            else:
-                t = self._type(ctx, st.value)
+            t = None if st.value is None else self._type(ctx, st.value)
             try:
                 ret = unify(ret, t)
             except TypeError:
@@ -423,8 +506,12 @@ class Translator:
 
     def _block(self, ctx, body):
         for k, st in enumerate(body):
-            if k == 0 and isinstance(st, ast.Expr) and isinstance(st.value, ast.Constant) \
-                    and isinstance(st.value.value, str):
+            if (
+                k == 0
+                and isinstance(st, ast.Expr)
+                and isinstance(st.value, ast.Constant)
+                and isinstance(st.value.value, str)
+            ):
                 continue  # docstring
             self._stmt(ctx, st)
 
@@ -435,8 +522,11 @@ class Translator:
                 tmp = self._temp(ctx, value.type)
                 self._emit(ctx, f"{tmp} = {value.code};")
                 value = Value(tmp, value.type)
-            elif isinstance(value.type, Tup) and value.pure and (
-                    len(st.targets) > 1 or isinstance(st.targets[0], ast.Tuple)):
+            elif (
+                isinstance(value.type, Tup)
+                and value.pure
+                and (len(st.targets) > 1 or isinstance(st.targets[0], ast.Tuple))
+            ):
                 value = self._materialise(ctx, value)  # a, b = b, a: all read before any is written
             for tgt in st.targets:
                 self._assign(ctx, tgt, value, st)
@@ -524,7 +614,7 @@ class Translator:
                 self._assign(ctx, e, Value(c, t), st)
         elif isinstance(tgt, ast.Subscript):
             ref = self._subscript(ctx, tgt, store=True)
-            if isinstance(value.type, Tup) or isinstance(value.type, Arr):
+            if isinstance(value.type, (Tup, Arr)):
                 raise self._err(ctx, st, "a tuple or an array stored in an array element")
             self._emit(ctx, f"{ref.code} = {_cast(value.code, value.type, F)};")
         else:
@@ -551,8 +641,14 @@ class Translator:
         if not isinstance(st.target, ast.Name):
             raise self._err(ctx, st, "a for loop over a tuple target")
         it = st.iter
-        if not (isinstance(it, ast.Call) and isinstance(it.func, ast.Name) and it.func.id == "range"
-                and self._lookup(ctx, "range", it) is range and not it.keywords and 1 <= len(it.args) <= 3):
+        if not (
+            isinstance(it, ast.Call)
+            and isinstance(it.func, ast.Name)
+            and it.func.id == "range"
+            and self._lookup(ctx, "range", it) is range
+            and not it.keywords
+            and 1 <= len(it.args) <= 3
+        ):
             raise self._err(ctx, st, "a for loop not over range(...)")
         args = [self._expr(ctx, a) for a in it.args]
         for a in args:
@@ -651,8 +747,7 @@ class Translator:
                 if isinstance(t, Tup):
                     return Value([f"{_cvar(node.id)}__{k}" for k in range(len(t))], t)
                 if isinstance(t, Arr):
-                    return Value(_cvar(node.id), t,
-                                 [f"{_cvar(node.id)}__n{k}" for k in range(t.ndim)])
+                    return Value(_cvar(node.id), t, [f"{_cvar(node.id)}__n{k}" for k in range(t.ndim)])
                 return Value(_cvar(node.id), t)
             if infer and self._assigned_later(ctx, node.id):
                 raise _Unknown
@@ -662,7 +757,7 @@ class Translator:
             obj = self._resolve(ctx, node)
             if obj is _LOCAL:
                 raise self._err(ctx, node, f"the attribute {ast.unparse(node)!r}")
-            if isinstance(obj, pytypes.ModuleType) or callable(obj) and not isinstance(obj, enum.Enum):
+            if isinstance(obj, pytypes.ModuleType) or (callable(obj) and not isinstance(obj, enum.Enum)):
                 raise self._err(ctx, node, f"{ast.unparse(node)!r} used as a value")
             return self._constant(ctx, obj, node)
         if isinstance(node, ast.BinOp):
@@ -707,8 +802,9 @@ class Translator:
 
     def _assigned_later(self, ctx, name):
         if ctx.stored is None:
-            ctx.stored = {n.id for n in ast.walk(ctx.tree)
-                          if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
+            ctx.stored = {
+                n.id for n in ast.walk(ctx.tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)
+            }
         return name in ctx.stored
 
     def _scalar(self, ctx, v, node):
@@ -732,10 +828,9 @@ class Translator:
             e = _const_int_value(b)
             if b.type in (I, B) and e is not None and abs(e) <= 64:
                 return self._powi(ctx, a, e, node)
-            if b.type in (I, B):
-                if a.type == F:
-                    self.helpers.add("powi")
-                    return Value(f"wmr__powi({a.code}, {b.code})", F)
+            if b.type in (I, B) and a.type == F:
+                self.helpers.add("powi")
+                return Value(f"wmr__powi({a.code}, {b.code})", F)
             raise self._err(ctx, node, "** with a float or a non-constant exponent (use pmath.pow)")
         if isinstance(op, ast.Mod) and t == F:  # Python's (and numba's) float modulo, exact
             self.helpers.add("fmod")
@@ -748,17 +843,24 @@ class Translator:
             return Value(f"wmr__{name}({a.code}, {b.code})", I)
         if isinstance(op, ast.Div):
             return Value(f"({_cast(a.code, a.type, F)} / {_cast(b.code, b.type, F)})", F)
-        sym = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.BitAnd: "&", ast.BitOr: "|",
-               ast.BitXor: "^", ast.LShift: "<<", ast.RShift: ">>"}.get(type(op))
+        sym = {
+            ast.Add: "+",
+            ast.Sub: "-",
+            ast.Mult: "*",
+            ast.BitAnd: "&",
+            ast.BitOr: "|",
+            ast.BitXor: "^",
+            ast.LShift: "<<",
+            ast.RShift: ">>",
+        }.get(type(op))
         if sym is None:
             raise self._err(ctx, node, f"the operator {type(op).__name__}")
         return Value(f"({_cast(a.code, a.type, t)} {sym} {_cast(b.code, b.type, t)})", t)
 
     def _powi(self, ctx, a, e, node):
         # numba's static_power_impl: res = 1; while e: if e & 1: res *= val; e >>= 1; val *= val
-        if a.type != F:
-            if e < 0:
-                raise self._err(ctx, node, "an integer to a negative power")
+        if a.type != F and e < 0:
+            raise self._err(ctx, node, "an integer to a negative power")
         invert = e < 0
         e = abs(e)
         base = a.code
@@ -786,8 +888,9 @@ class Translator:
             a, b = vals[k], vals[k + 1]
             self._scalar(ctx, a, node)
             self._scalar(ctx, b, node)
-            sym = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==",
-                   ast.NotEq: "!="}.get(type(op))
+            sym = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}.get(
+                type(op)
+            )
             if sym is None:
                 raise self._err(ctx, node, f"the comparison {type(op).__name__}")
             t = unify(a.type, b.type)
@@ -854,7 +957,7 @@ class Translator:
             raise self._err(ctx, node, "a slice with float bounds")
         stride = " * ".join(base.shape[1:]) if base.type.ndim > 1 else None
         off = f"({lo.code}) * {stride}" if stride else lo.code
-        shape = [f"(({hi.code}) - ({lo.code}))"] + list(base.shape[1:])
+        shape = [f"(({hi.code}) - ({lo.code}))", *list(base.shape[1:])]
         return Value(f"({base.code} + {off})", base.type, shape)
 
     def _static_index(self, ctx, node):
@@ -996,8 +1099,12 @@ class Translator:
             return Value(f"{_EXACT_MATH[name]}({', '.join(fa)})", F)
         if name in _LIBM:
             if not self.libm:
-                raise self._err(ctx, node, f"math.{name} (libm: its bits depend on the C library "
-                                "and the CPU; use wmrtrack.model.pmath.{name})".replace("{name}", name))
+                raise self._err(
+                    ctx,
+                    node,
+                    f"math.{name} (libm: its bits depend on the C library "
+                    "and the CPU; use wmrtrack.model.pmath.{name})".replace("{name}", name),
+                )
             return Value(f"{name}({', '.join(fa)})", F)
         raise self._err(ctx, node, f"math.{name}")
 
@@ -1014,32 +1121,46 @@ _HELPERS = {
     "maxf": "static double wmr__maxf(double a, double b) { return b > a ? b : a; }",
     "mini": "static int64_t wmr__mini(int64_t a, int64_t b) { return b < a ? b : a; }",
     "maxi": "static int64_t wmr__maxi(int64_t a, int64_t b) { return b > a ? b : a; }",
-    "floordiv": ("static int64_t wmr__floordiv(int64_t a, int64_t b)\n{\n"
-                 "    int64_t q;\n    if (b == 0) return 0; /* numba's error model \"numpy\" */\n"
-                 "    q = a / b;\n    if ((a % b != 0) && ((a < 0) != (b < 0))) q -= 1;\n"
-                 "    return q;\n}"),
-    "mod": ("static int64_t wmr__mod(int64_t a, int64_t b)\n{\n"
-            "    int64_t r;\n    if (b == 0) return 0;\n    r = a % b;\n"
-            "    if (r != 0 && ((r < 0) != (b < 0))) r += b;\n    return r;\n}"),
-    "fmod": ("/* x % y on floats as Python and numba compute it: fmod (exact), then the\n"
-             "   sign of y, and a zero result signed as y */\n"
-             "static double wmr__fmod(double x, double y)\n{\n"
-             "    double m = fmod(x, y);\n"
-             "    if (m != 0.0) {\n        if ((y < 0.0) != (m < 0.0)) m = m + y;\n    } else {\n"
-             "        m = copysign(0.0, y);\n    }\n    return m;\n}"),
-    "toint": ("/* double -> int64 as numba's fptosi runs on x86-64 (out of range or NaN: INT64_MIN) */\n"
-              "static int64_t wmr__toint(double x)\n{\n"
-              "    if (!(x >= -9223372036854775808.0 && x < 9223372036854775808.0)) "
-              "return INT64_MIN;\n    return (int64_t)x;\n}"),
-    "powi": ("static double wmr__powi(double x, int64_t n)\n{\n"
-             "    double r = 1.0;\n    int inv = n < 0;\n    uint64_t e = inv ? (uint64_t)0 - (uint64_t)n "
-             ": (uint64_t)n;\n    while (e) {\n        if (e & 1u) r = r * x;\n        e >>= 1;\n"
-             "        x = x * x;\n    }\n    return inv ? 1.0 / r : r;\n}"),
-    "ldexp": ("static double wmr__ldexp(double x, int64_t n)\n{\n"
-              "    if (n > 100000) n = 100000;\n    if (n < -100000) n = -100000;\n"
-              "    return ldexp(x, (int)n);\n}"),
-    "frexp": ("static void wmr__frexp(double x, double *m, int64_t *e)\n{\n"
-              "    int k = 0;\n    *m = frexp(x, &k);\n    *e = k;\n}"),
+    "floordiv": (
+        "static int64_t wmr__floordiv(int64_t a, int64_t b)\n{\n"
+        '    int64_t q;\n    if (b == 0) return 0; /* numba\'s error model "numpy" */\n'
+        "    q = a / b;\n    if ((a % b != 0) && ((a < 0) != (b < 0))) q -= 1;\n"
+        "    return q;\n}"
+    ),
+    "mod": (
+        "static int64_t wmr__mod(int64_t a, int64_t b)\n{\n"
+        "    int64_t r;\n    if (b == 0) return 0;\n    r = a % b;\n"
+        "    if (r != 0 && ((r < 0) != (b < 0))) r += b;\n    return r;\n}"
+    ),
+    "fmod": (
+        "/* x % y on floats as Python and numba compute it: fmod (exact), then the\n"
+        "   sign of y, and a zero result signed as y */\n"
+        "static double wmr__fmod(double x, double y)\n{\n"
+        "    double m = fmod(x, y);\n"
+        "    if (m != 0.0) {\n        if ((y < 0.0) != (m < 0.0)) m = m + y;\n    } else {\n"
+        "        m = copysign(0.0, y);\n    }\n    return m;\n}"
+    ),
+    "toint": (
+        "/* double -> int64 as numba's fptosi runs on x86-64 (out of range or NaN: INT64_MIN) */\n"
+        "static int64_t wmr__toint(double x)\n{\n"
+        "    if (!(x >= -9223372036854775808.0 && x < 9223372036854775808.0)) "
+        "return INT64_MIN;\n    return (int64_t)x;\n}"
+    ),
+    "powi": (
+        "static double wmr__powi(double x, int64_t n)\n{\n"
+        "    double r = 1.0;\n    int inv = n < 0;\n    uint64_t e = inv ? (uint64_t)0 - (uint64_t)n "
+        ": (uint64_t)n;\n    while (e) {\n        if (e & 1u) r = r * x;\n        e >>= 1;\n"
+        "        x = x * x;\n    }\n    return inv ? 1.0 / r : r;\n}"
+    ),
+    "ldexp": (
+        "static double wmr__ldexp(double x, int64_t n)\n{\n"
+        "    if (n > 100000) n = 100000;\n    if (n < -100000) n = -100000;\n"
+        "    return ldexp(x, (int)n);\n}"
+    ),
+    "frexp": (
+        "static void wmr__frexp(double x, double *m, int64_t *e)\n{\n"
+        "    int k = 0;\n    *m = frexp(x, &k);\n    *e = k;\n}"
+    ),
 }
 
 
@@ -1047,7 +1168,7 @@ def _wrap(head, items, sep, end, width=100):
     """C lines of ``head`` + items joined by ``sep``, wrapped, each ended by ``end``."""
     lines, cur = [], []
     for it in items:
-        if cur and len("    " + head + sep.join(cur + [it]) + end) > width:
+        if cur and len("    " + head + sep.join([*cur, it]) + end) > width:
             lines.append("    " + head + sep.join(cur) + end)
             cur = []
         cur.append(it)
@@ -1101,9 +1222,11 @@ def _tname(t):
     return {F: "float", I: "int", B: "bool"}.get(t, repr(t))
 
 
-_GENERATED = {"kernel": "the kernel template wmrtrack/engine/kernel.py",
-              "controller": "the update template of wmrtrack/runtime/compiled.py",
-              "reference": "the path's derivative code (wmrtrack/reference/compiled.py)"}
+_GENERATED = {
+    "kernel": "the kernel template wmrtrack/engine/kernel.py",
+    "controller": "the update template of wmrtrack/runtime/compiled.py",
+    "reference": "the path's derivative code (wmrtrack/reference/compiled.py)",
+}
 
 
 def _where(py, filename, firstline) -> str:
@@ -1118,7 +1241,7 @@ def _where(py, filename, firstline) -> str:
 def _short(filename: str) -> str:
     parts = filename.replace("\\", "/").split("/")
     if "wmrtrack" in parts:
-        return "/".join(parts[len(parts) - 1 - parts[::-1].index("wmrtrack"):])
+        return "/".join(parts[len(parts) - 1 - parts[::-1].index("wmrtrack") :])
     return parts[-1]
 
 
@@ -1148,8 +1271,9 @@ def _parse(py):
         lines, first = inspect.getsourcelines(py)
         filename = inspect.getsourcefile(py) or "?"
     except (OSError, TypeError):
-        raise ExportError(f"{py.__module__}.{py.__qualname__}: cannot export a function whose "
-                          "source cannot be read") from None
+        raise ExportError(
+            f"{py.__module__}.{py.__qualname__}: cannot export a function whose source cannot be read"
+        ) from None
     src = textwrap.dedent("".join(lines))
     mod = ast.parse(src)
     fn = mod.body[0]

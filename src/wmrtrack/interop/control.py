@@ -28,11 +28,17 @@ the scenario (m, rad, s, N m).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from wmrtrack.engine.channels import STATE
 from wmrtrack.reference.curves import REF_COLUMNS
+
+if TYPE_CHECKING:
+    from control import NonlinearIOSystem
+
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["PARTS", "initial_state", "to_nlsys"]
 
@@ -42,7 +48,7 @@ POSE = STATE[:5]
 TORQUES = ("tau_l", "tau_r")
 
 
-def _compiled(scenario, part):
+def _compiled(scenario: Scenario, part: str):
     """The batch, generated module and one-row tables of ``scenario``; the
     controller alone takes its inputs as measured (the exact sensor), as
     :class:`wmrtrack.Controller` does."""
@@ -59,7 +65,7 @@ def _compiled(scenario, part):
     return batch, module, tuple(np.ascontiguousarray(tables[k][:1], dtype=np.float64) for k in KINDS)
 
 
-def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
+def to_nlsys(scenario: Scenario, part: str = "closed-loop", name: str | None = None) -> NonlinearIOSystem:
     """The ``control.nlsys`` of ``scenario``'s closed loop, controller or plant
     (see the module's docstring); ``name`` names the system (default: the part)."""
     import control
@@ -67,8 +73,10 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
     if part not in PARTS:
         raise ValueError(f"part = {part!r}: one of {', '.join(PARTS)}")
     if part in ("closed-loop", "plant") and getattr(scenario.plant, "type", None) == "mujoco":
-        raise ValueError(f'part = {part!r}: a [plant] type = "mujoco" is simulated by MuJoCo, not '
-                         'by equations; its controller (part = "controller") exports')
+        raise ValueError(
+            f'part = {part!r}: a [plant] type = "mujoco" is simulated by MuJoCo, not '
+            'by equations; its controller (part = "controller") exports'
+        )
     from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
 
     batch, module, tables = _compiled(scenario, part)
@@ -79,12 +87,12 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
     tau = np.zeros(2)
     ref_fn, ref_args, _ = compiled_reference(batch.scenarios[0].reference.build())
     if part == "reference":
+
         def ref_out(t, x, u, params):
             ref_fn(float(t), *ref_args, ref)
             return ref[:7].copy()
 
-        return control.nlsys(None, ref_out, inputs=0, outputs=list(REF_COLUMNS),
-                             name=name or part)
+        return control.nlsys(None, ref_out, inputs=0, outputs=list(REF_COLUMNS), name=name or part)
     if part == "closed-loop":
 
         def rates(t, x):
@@ -100,8 +108,9 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
             rates(t, x)
             return np.concatenate([x, tau])
 
-        return control.nlsys(updfcn, outfcn, states=list(STATE), inputs=0,
-                             outputs=[*STATE, *TORQUES], name=name or part)
+        return control.nlsys(
+            updfcn, outfcn, states=list(STATE), inputs=0, outputs=[*STATE, *TORQUES], name=name or part
+        )
     if part == "controller":
         from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 
@@ -116,27 +125,39 @@ def to_nlsys(scenario, part: str = "closed-loop", name: str | None = None):
             Z[0], Z[1] = z[0], z[1]
             module.update(ref, float(t), u[0], u[1], u[2], u[3], u[4], *tables, H, Z, out)
 
-        def updfcn(t, z, u, params):
+        def controller_upd(t, z, u, params):
             evaluate(t, z, u)
             return np.array([Z[3], Z[4]])
 
-        def outfcn(t, z, u, params):
+        def controller_out(t, z, u, params):
             evaluate(t, z, u)
             return np.array([out[0], out[1]])
 
-        return control.nlsys(updfcn, outfcn, states=["z1", "z2"], inputs=[*POSE, *REF_COLUMNS],
-                             outputs=list(TORQUES), name=name or part)
+        return control.nlsys(
+            controller_upd,
+            controller_out,
+            states=["z1", "z2"],
+            inputs=[*POSE, *REF_COLUMNS],
+            outputs=list(TORQUES),
+            name=name or part,
+        )
 
     def plant_upd(t, x, u, params):
         X[:5] = x
         module.plant_rates(float(t), X, float(u[0]), float(u[1]), tables[2], dX)
         return dX[:5].copy()
 
-    return control.nlsys(plant_upd, lambda t, x, u, params: np.asarray(x, dtype=float),
-                         states=list(POSE), inputs=list(TORQUES), outputs=list(POSE), name=name or part)
+    return control.nlsys(
+        plant_upd,
+        lambda t, x, u, params: np.asarray(x, dtype=float),
+        states=list(POSE),
+        inputs=list(TORQUES),
+        outputs=list(POSE),
+        name=name or part,
+    )
 
 
-def initial_state(scenario, part: str = "closed-loop") -> np.ndarray:
+def initial_state(scenario: Scenario, part: str = "closed-loop") -> np.ndarray:
     """The initial state of :func:`to_nlsys`'s system: ``[initial]`` (and z = 0)."""
     from wmrtrack.engine.rows import initial_state as engine_state
 

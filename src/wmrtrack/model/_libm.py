@@ -76,7 +76,7 @@ def log1p(x):
 
 
 @njit(**_OPTIONS)
-def pow(x, y):  # noqa: A001 - the portable math's name
+def pow(x, y):  # the portable math's name
     return math.pow(x, y)
 
 
@@ -115,6 +115,26 @@ def ndtr(x):
     return 0.5 * math.erfc(-x * 0.7071067811865476)
 
 
-NAMES = ("sin", "cos", "sincos", "tan", "atan", "atan2", "asin", "acos", "exp", "expm1", "log",
-         "log1p", "pow", "sinh", "cosh", "tanh", "hypot", "erf", "erfc", "ndtr")
+NAMES = (
+    "sin",
+    "cos",
+    "sincos",
+    "tan",
+    "atan",
+    "atan2",
+    "asin",
+    "acos",
+    "exp",
+    "expm1",
+    "log",
+    "log1p",
+    "pow",
+    "sinh",
+    "cosh",
+    "tanh",
+    "hypot",
+    "erf",
+    "erfc",
+    "ndtr",
+)
 """What ``WMRTRACK_MATH=libm`` replaces (``ndtri`` stays the portable one)."""

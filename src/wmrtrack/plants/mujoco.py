@@ -32,6 +32,8 @@ and returns their summaries, for studies over MuJoCo robots.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -41,6 +43,15 @@ from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model.angles import wrap_angle
 from wmrtrack.model.mujoco_model import physics_steps
 from wmrtrack.plants.mujoco_state import SENSED, sense
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+    from wmrtrack.execute import Executor
+    from wmrtrack.model.mujoco_model import MujocoHandles
+    from wmrtrack.model.mujoco_spec import MujocoPlant
+    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = [
     "SLIP",
@@ -64,7 +75,7 @@ class MujocoResult(Result):
     written after the usual columns of the time-series file."""
 
 
-def _accumulators(rows, t_settle: float, tol: float, dt: float) -> np.ndarray:
+def _accumulators(rows: np.ndarray, t_settle: float, tol: float, dt: float) -> np.ndarray:
     """The kernel's metric accumulators (``channels.METRICS``) of the recorded
     rows at t_k = k dt, k < n (the final row is not a sample)."""
     s = rows[:-1]
@@ -93,29 +104,32 @@ def _accumulators(rows, t_settle: float, tol: float, dt: float) -> np.ndarray:
 class _Robot:
     """One MuJoCo robot: model, data, where its state is, how torques go in."""
 
-    def __init__(self, scenario):
-        import mujoco
+    def __init__(self, scenario: Scenario):
+        from wmrtrack.model.mujoco_model import MujocoError, _mujoco, load_model
 
-        from wmrtrack.model.mujoco_model import MujocoError, load_model
-
-        spec = scenario.plant
+        mujoco = _mujoco()
+        spec = cast("MujocoPlant", scenario.plant)  # [plant] type = "mujoco"
+        self.spec: MujocoPlant = spec
+        self.model: Any  # mujoco.MjModel
+        self.h: MujocoHandles
         try:
             self.model, self.h = load_model(spec, scenario.simulation.dt)
         except MujocoError as err:
             raise ScenarioError([Problem(("plant",), f"[plant] {err}")]) from None
-        self.mj = mujoco
-        self.data = mujoco.MjData(self.model)
+        self.mj: Any = mujoco
+        self.data: Any = mujoco.MjData(self.model)  # mujoco.MjData
         eff = spec.resolve(scenario.robot)
-        self.r, self.L = eff.wheel_radius, eff.half_axle
+        self.r: float = eff.wheel_radius
+        self.L: float = eff.half_axle
 
-    def place(self, x, y, th, v, w):
+    def place(self, x: float, y: float, th: float, v: float, w: float) -> None:
         """The initial state: pose, body velocity, wheels rolling without slip."""
         m, d, h = self.model, self.data, self.h
         self.mj.mj_resetData(m, d)
         q = h.qpos
         d.qpos[q] = x
         d.qpos[q + 1] = y
-        d.qpos[q + 3:q + 7] = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
+        d.qpos[q + 3 : q + 7] = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
         d.qvel[h.qvel] = v * math.cos(th)
         d.qvel[h.qvel + 1] = v * math.sin(th)
         d.qvel[h.qvel + 5] = w
@@ -124,7 +138,7 @@ class _Robot:
         self.mj.mj_forward(m, d)
 
 
-def simulate_mujoco(scenario, reference=None):
+def simulate_mujoco(scenario: Scenario, reference: Evaluable | None = None) -> MujocoResult:
     """Run ``scenario`` (``[plant] type = "mujoco"``) on MuJoCo with its
     :class:`~wmrtrack.runtime.Controller`; returns a :class:`~wmrtrack.engine.result.Result`.
     ``reference`` (an object with ``evaluate(t)``) overrides ``[reference]``."""
@@ -136,7 +150,7 @@ def simulate_mujoco(scenario, reference=None):
 
     sim = scenario.simulation
     robot = _Robot(scenario)
-    h, per_control, per_dt = physics_steps(scenario.plant, scenario.simulation, robot.model)
+    h, per_control, per_dt = physics_steps(robot.spec, scenario.simulation, robot.model)
     ctl = Controller.from_scenario(scenario, reference)
     record = ctl.record
     n = sim.n_steps
@@ -189,14 +203,17 @@ def simulate_mujoco(scenario, reference=None):
                 mj.mj_step(model, data)
                 if unstable.number:
                     status, fail_t = DIVERGED, t + h
-                    message = (f"MuJoCo found the simulation unstable (NaN, Inf or huge acceleration) "
-                               f"at t = {t + h:.4f} s")
+                    message = (
+                        f"MuJoCo found the simulation unstable (NaN, Inf or huge acceleration) "
+                        f"at t = {t + h:.4f} s"
+                    )
                     break
     finally:
         mj.set_mju_user_warning(previous)
-    rows, slip = rows[:last + 1], sensed[:last + 1, 5:]
-    acc = _accumulators(rows if status == 0 else np.vstack([rows, rows[-1:]]), sim.t_settle,
-                        sim.settle_tolerance, sim.dt)
+    rows, slip = rows[: last + 1], sensed[: last + 1, 5:]
+    acc = _accumulators(
+        rows if status == 0 else np.vstack([rows, rows[-1:]]), sim.t_settle, sim.settle_tolerance, sim.dt
+    )
     metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
     for q, name in enumerate(SLIP):
         metrics[f"rms_{name}"] = float(np.sqrt(np.mean(slip[:, q] ** 2)))
@@ -209,14 +226,21 @@ def simulate_mujoco(scenario, reference=None):
     data_.update({name: slip[keep, q] for q, name in enumerate(SLIP)})
     fin = dict(zip(CHANNELS, rows[-1]))
     sc = ctl.scenario
-    result = MujocoResult(data=data_, status=STATUS_NAMES[status], message=message, scenario=sc,
-                          gains=sc.velocity.gains(), final={key: float(fin[key]) for key in FINAL_KEYS},
-                          metrics=metrics)
+    assert sc is not None  # a controller from_scenario has its scenario
+    result = MujocoResult(
+        data=data_,
+        status=STATUS_NAMES[status],
+        message=message,
+        scenario=sc,
+        gains=sc.velocity.gains(),
+        final={key: float(fin[key]) for key in FINAL_KEYS},
+        metrics=metrics,
+    )
     result.extra["plant"] = {"physics_step": h, "fail_t": fail_t}
     return result
 
 
-def simulate_mujoco_many(scenarios) -> list:
+def simulate_mujoco_many(scenarios: Iterable[Scenario]) -> list[MujocoResult]:
     """:func:`simulate_mujoco` of each scenario, in order, in this process
     (whole :class:`~wmrtrack.engine.result.Result` objects)."""
     return [simulate_mujoco(sc) for sc in scenarios]
@@ -226,19 +250,24 @@ SUMMARY_KEYS = ("status", "message", "final", "metrics", "gains")
 """What :func:`mujoco_summaries` keeps of each run (``Result.summary()``'s keys)."""
 
 
-def summaries_task(scenarios, threads: int = 1) -> list[dict]:
+def summaries_task(scenarios: Iterable[Scenario], threads: int = 1) -> list[dict[str, Any]]:
     """One task of :func:`mujoco_summaries`: the runs of ``scenarios`` (a list),
     each as its ``Result.summary()`` without the time series (small to send
     back from a worker).  ``threads`` is the executor's engine-thread budget
     (MuJoCo runs on one)."""
-    out = []
+    out: list[dict[str, Any]] = []
     for sc in scenarios:
         summary = simulate_mujoco(sc).summary()
         out.append({k: summary[k] for k in SUMMARY_KEYS})
     return out
 
 
-def mujoco_summaries(scenarios, executor=None, per_task: int = 4, progress=None) -> list[dict]:
+def mujoco_summaries(
+    scenarios: Iterable[Scenario],
+    executor: Executor | Client | None = None,
+    per_task: int = 4,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
     """Run MuJoCo scenarios on an executor (:mod:`wmrtrack.execute`: None = this
     process; local worker processes or Dask), ``per_task`` runs per task; the
     summaries (status, message, final values, metrics with wheel slip, gains)
@@ -248,9 +277,9 @@ def mujoco_summaries(scenarios, executor=None, per_task: int = 4, progress=None)
     from wmrtrack.execute import as_executor
 
     scenarios = list(scenarios)
-    tasks = [(scenarios[a:a + per_task],) for a in range(0, len(scenarios), per_task)]
+    tasks = [(scenarios[a : a + per_task],) for a in range(0, len(scenarios), per_task)]
     ex, close = as_executor(executor)
-    parts = {}
+    parts: dict[int, list[dict[str, Any]]] = {}
     try:
         for i, part in ex.run(summaries_task, tasks):
             parts[i] = part

@@ -2,20 +2,33 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from wmrtrack.errors import Problem, ScenarioError
+
+if TYPE_CHECKING:
+    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.reference.specs import ReferenceSpec
 
 
 def stage_grid(n_steps: int, dt: float) -> np.ndarray:
     """Times of the RK4 stages, t = k dt / 2 for k = 0 .. 2 n_steps."""
     return np.arange(2 * n_steps + 1) * (0.5 * dt)
 
+
 MIN_REFERENCE_SPEED = 1e-9
 
 
-def reference_table(reference, n_steps: int, dt: float, where=("reference",), shown=None,
-                    portable: bool = True) -> np.ndarray:
+def reference_table(
+    reference: Evaluable,
+    n_steps: int,
+    dt: float,
+    where: tuple[str, ...] = ("reference",),
+    shown: str | None = None,
+    portable: bool = True,
+) -> np.ndarray:
     """The reference on the RK4 stage grid (``REF_COLUMNS``), checked to be
     finite and moving; ``where`` is the table its problems are at (e.g.
     ``("reference", "circle")``), written ``[shown]`` (default: the parts of
@@ -24,15 +37,22 @@ def reference_table(reference, n_steps: int, dt: float, where=("reference",), sh
     else by NumPy (``evaluate``, for checks that need no compiler)."""
     name = shown or ".".join(where)
     times = stage_grid(n_steps, dt)
-    if portable and hasattr(reference, "table"):
-        table = np.asarray(reference.table(times), dtype=np.float64)
+    tabulate = getattr(reference, "table", None)  # a Reference's; an object's own evaluate otherwise
+    if portable and tabulate is not None:
+        table = np.asarray(tabulate(times), dtype=np.float64)
         if table.ndim == 2 and table.shape[1] > 7:
             table = np.ascontiguousarray(table[:, :7])
     else:
         table = np.asarray(reference.evaluate(times), dtype=np.float64)
     if table.shape != (2 * n_steps + 1, 7):
-        raise ScenarioError([Problem(where, f"[{name}] evaluate() returned shape {table.shape}, "
-                                            f"expected ({2 * n_steps + 1}, 7)")])
+        raise ScenarioError(
+            [
+                Problem(
+                    where,
+                    f"[{name}] evaluate() returned shape {table.shape}, expected ({2 * n_steps + 1}, 7)",
+                )
+            ]
+        )
     # a speed through zero shows as v_d ~ 0 on a grid point (where omega_d is
     # 0/0) or, between grid points, as a reversal of the heading theta_d
     slow = np.abs(table[:, 3]) < MIN_REFERENCE_SPEED
@@ -40,8 +60,9 @@ def reference_table(reference, n_steps: int, dt: float, where=("reference",), sh
     slow[1:] |= np.abs(turn - 2.0 * np.pi * np.round(turn / (2.0 * np.pi))) > np.pi / 2
     if slow.any():
         k = int(np.argmax(slow))
-        raise ScenarioError([Problem(where, f"[{name}] the reference speed v_d reaches zero at "
-                                            f"t = {k * dt / 2:.4f} s")])
+        raise ScenarioError(
+            [Problem(where, f"[{name}] the reference speed v_d reaches zero at t = {k * dt / 2:.4f} s")]
+        )
     bad = ~np.isfinite(table).all(axis=1)
     if bad.any():
         k = int(np.argmax(bad))
@@ -59,7 +80,7 @@ REMEMBERED_BYTES = 64 * 2**20
 a 3,000 s run's 336 MB is used once and must not outlive its run."""
 
 
-def spec_table(spec, n_steps: int, dt: float) -> np.ndarray:
+def spec_table(spec: ReferenceSpec, n_steps: int, dt: float) -> np.ndarray:
     """:func:`reference_table` of a reference spec, remembered for the last few
     (spec, n_steps, dt): specs are immutable, and repeated runs on one
     reference (tuning loops, comparisons) then skip evaluating it; tables

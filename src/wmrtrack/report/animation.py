@@ -12,9 +12,17 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
+from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from PIL.Image import Image as PILImage
+
+    from wmrtrack.engine.result import Result
 
 NICE_SPEEDUPS = (1, 2, 2.5, 4, 5, 8, 10)
 """Speed-ups offered, times powers of ten."""
@@ -32,25 +40,32 @@ def frame_plan(t_final: float, fps: float = 20.0, max_frames: int = 150) -> tupl
     speedup = 1.0
     if need > 1:
         decade = 10.0 ** math.floor(math.log10(need))
-        speedup = next((k * decade for k in NICE_SPEEDUPS if k * decade >= need * (1 - 1e-12)),
-                       10 * decade)
+        speedup = next((k * decade for k in NICE_SPEEDUPS if k * decade >= need * (1 - 1e-12)), 10 * decade)
     step = speedup / fps
-    times = np.arange(int(math.floor(t_final / step + 1e-9)) + 1) * step
+    times = np.arange(math.floor(t_final / step + 1e-9) + 1) * step
     if t_final - times[-1] > 1e-9 * max(1.0, t_final):
         times = np.append(times, t_final)
     return times, speedup
 
 
-def _ghost_style():
+def _ghost_style() -> dict[str, dict[str, Any]]:
     from wmrtrack.report.plots import ROBOT_STYLE
 
-    grey = dict(fc="0.75", ec="0.45", lw=0.8)
-    return {name: ({**grey, "fc": "0.5", "ec": "none"} if name == "heading" else grey)
-            for name in ROBOT_STYLE}
+    grey: dict[str, Any] = {"fc": "0.75", "ec": "0.45", "lw": 0.8}
+    return {
+        name: ({**grey, "fc": "0.5", "ec": "none"} if name == "heading" else grey) for name in ROBOT_STYLE
+    }
 
 
-def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 80,
-            size=None, progress=None) -> Path:
+def animate(
+    result: Result,
+    path: str | PathLike[str],
+    fps: float = 20.0,
+    max_frames: int = 150,
+    dpi: int = 80,
+    size: tuple[float, float] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
     """Write ``result`` as an animated GIF at ``path``; returns the path.
 
     ``fps`` frames per second of the GIF, at most ``max_frames`` frames,
@@ -61,6 +76,7 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     from PIL import Image
 
     from wmrtrack.report import plots
+
     plt = plots.plt
 
     path = Path(path)
@@ -91,36 +107,51 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
     laws = f"{getattr(sc.steering, 'type', '?')} + {getattr(sc.velocity, 'type', '?')}"
     pace = "real time" if speedup == 1 else f"{speedup:g}x real time"
     drawn = "" if zoom == 1 else f", robot drawn at {zoom:.2g}x"
-    ax.set_title(f"{laws} on {getattr(sc.reference, 'type', 'reference')} ({pace}{drawn})",
-                 fontsize=10)
+    ax.set_title(f"{laws} on {getattr(sc.reference, 'type', 'reference')} ({pace}{drawn})", fontsize=10)
 
-    trail, = ax.plot([], [], color="tab:blue", lw=1.6, label="robot trail")
-    link, = ax.plot([], [], color="0.35", lw=0.8, ls=":")
-    ghost = plots.draw_robot(ax, r["x_d"][0], r["y_d"][0], r["theta_d"][0], body, alpha=0.45,
-                             style=_ghost_style(), zorder=3)
-    point, = ax.plot([], [], "o", ms=5, mfc="white", mec="0.2", zorder=3.5,
-                     label="reference point (ghost)")
+    (trail,) = ax.plot([], [], color="tab:blue", lw=1.6, label="robot trail")
+    (link,) = ax.plot([], [], color="0.35", lw=0.8, ls=":")
+    ghost = plots.draw_robot(
+        ax, r["x_d"][0], r["y_d"][0], r["theta_d"][0], body, alpha=0.45, style=_ghost_style(), zorder=3
+    )
+    (point,) = ax.plot([], [], "o", ms=5, mfc="white", mec="0.2", zorder=3.5, label="reference point (ghost)")
     robot = plots.draw_robot(ax, r["x"][0], r["y"][0], r["theta"][0], body, zorder=4)
-    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9,
-                    family="monospace", bbox=dict(fc="white", ec="0.7", alpha=0.85))
+    clock = ax.text(
+        0.02,
+        0.97,
+        "",
+        transform=ax.transAxes,
+        va="top",
+        fontsize=9,
+        family="monospace",
+        bbox={"fc": "white", "ec": "0.7", "alpha": 0.85},
+    )
     ax.legend(loc="lower right", fontsize=7, framealpha=0.85)
     moving = [trail, link, *ghost, point, *robot, clock]
     for a in moving:
         a.set_animated(True)
 
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     canvas = fig.canvas
+    assert isinstance(canvas, FigureCanvasAgg)  # report.plots draws with Agg: it blits and gives RGBA
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
-    frames = []
-    palette = None
-    kept = np.arange(len(t)) if env.short else np.union1d(env.index("x"), env.index("y"))
+    frames: list[PILImage] = []
+    palette: PILImage | None = None
+    if env.short:
+        kept = np.arange(len(t))
+    else:
+        ix, iy = env.index("x"), env.index("y")
+        assert ix is not None and iy is not None  # None only when short
+        kept = np.union1d(ix, iy)
     for n, j in enumerate(idx):
-        upto = np.append(kept[:np.searchsorted(kept, j, side="right")], j)
+        upto = np.append(kept[: np.searchsorted(kept, j, side="right")], j)
         trail.set_data(r["x"][upto], r["y"][upto])
         link.set_data([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]])
         point.set_data([r["x_d"][j]], [r["y_d"][j]])
-        plots.place_robot(ax, ghost, r["x_d"][j], r["y_d"][j], r["theta_d"][j])
-        plots.place_robot(ax, robot, r["x"][j], r["y"][j], r["theta"][j])
+        plots.place_robot(ax, ghost, float(r["x_d"][j]), float(r["y_d"][j]), float(r["theta_d"][j]))
+        plots.place_robot(ax, robot, float(r["x"][j]), float(r["y"][j]), float(r["theta"][j]))
         err = math.hypot(r["e1"][j], r["e2"][j])
         clock.set_text(f"t = {t[j]:6.2f} s   |e| = {err:.2g} m")
         canvas.restore_region(background)
@@ -137,13 +168,19 @@ def animate(result, path, fps: float = 20.0, max_frames: int = 150, dpi: int = 8
         if progress is not None:
             progress(n + 1, len(idx))
     plt.close(fig)
-    durations = [int(round(1000 / fps))] * len(frames)
+    durations = [round(1000 / fps)] * len(frames)
     durations[-1] = END_HOLD_MS
     tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
     try:  # an earlier file is replaced whole
-        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
-                       duration=durations, loop=0,
-                       comment=f"wmrtrack: {pace}, {len(frames)} frames at {fps:g} fps".encode())
+        frames[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=frames[1:],
+            duration=durations,
+            loop=0,
+            comment=f"wmrtrack: {pace}, {len(frames)} frames at {fps:g} fps".encode(),
+        )
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

@@ -5,27 +5,36 @@ matplotlib is imported here only, so the core and the CLI start fast.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import os
+from collections.abc import Callable, Iterable, Mapping
+from os import PathLike
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, overload
 
 import matplotlib
 
 matplotlib.use("Agg")  # before pyplot: no GUI backend is looked for
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from wmrtrack.report.envelope import Envelopes, envelope  # noqa: E402,F401  (envelope: re-exported)
+from wmrtrack.report.envelope import Envelopes, envelope  # noqa: F401  (envelope: re-exported)
 
-ROBOT = dict(color="tab:blue", lw=1.6, label="robot")
-REF = dict(color="k", lw=1.0, ls="--", label="reference")
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch, Polygon
+
+    from wmrtrack.engine.result import Result
+
+ROBOT: dict[str, Any] = {"color": "tab:blue", "lw": 1.6, "label": "robot"}
+REF: dict[str, Any] = {"color": "k", "lw": 1.0, "ls": "--", "label": "reference"}
 
 DPI = 110
 """Resolution of the PNG figures [dots per inch]."""
 
 
-def png_metadata() -> dict:
+def png_metadata() -> dict[str, str]:
     """PNG text chunks of every figure: the environment that drew it
     (:func:`wmrtrack.provenance.one_line`) as its Description."""
     from wmrtrack.provenance import one_line
@@ -33,7 +42,7 @@ def png_metadata() -> dict:
     return {"Software": f"wmrtrack (matplotlib {matplotlib.__version__})", "Description": one_line()}
 
 
-def save_png(fig, path, dpi: float = DPI, **options) -> Path:
+def save_png(fig: Figure, path: str | PathLike[str], dpi: float = DPI, **options: Any) -> Path:
     """Write ``fig`` to ``path`` as PNG with :func:`png_metadata` (written to a
     temporary name and renamed, so an earlier file is replaced whole); closes it."""
     path = Path(path)
@@ -47,11 +56,13 @@ def save_png(fig, path, dpi: float = DPI, **options) -> Path:
     return path
 
 
-def _save(fig, folder, name):
+def _save(fig: Figure, folder: str | PathLike[str], name: str) -> Path:
     return save_png(fig, Path(folder) / name)
 
 
-def path_axes(ax, results: dict, envelopes: dict | None = None):
+def path_axes(
+    ax: Axes, results: Mapping[str, Result], envelopes: Mapping[str, Envelopes] | None = None
+) -> None:
     """XY plane: the reference and each result's path, start and end marked
     (``envelopes``: an :class:`Envelopes` per label, made if not given)."""
     env = envelopes or {label: Envelopes(r.data) for label, r in results.items()}
@@ -70,16 +81,29 @@ def path_axes(ax, results: dict, envelopes: dict | None = None):
 
 
 LABELS = {
-    "x": ("$x$", "m"), "y": ("$y$", "m"), "theta": (r"$\theta$", "rad"),
-    "v": ("$v$", "m/s"), "omega": (r"$\omega$", "rad/s"),
-    "x_d": ("$x_d$", "m"), "y_d": ("$y_d$", "m"), "theta_d": (r"$\theta_d$", "rad"),
-    "v_d": ("$v_d$", "m/s"), "omega_d": (r"$\omega_d$", "rad/s"),
-    "v_c": ("$v_c$", "m/s"), "omega_c": (r"$\omega_c$", "rad/s"),
-    "e1": ("$e_1$", "m"), "e2": ("$e_2$", "m"), "e3": ("$e_3$", "rad"),
-    "v_e": ("$v - v_c$", "m/s"), "omega_e": (r"$\omega - \omega_c$", "rad/s"),
-    "tau_l": (r"$\tau_L$", "N m"), "tau_r": (r"$\tau_R$", "N m"),
-    "u1": (r"$u_1 = \tau_L + \tau_R$", "N m"), "u2": (r"$u_2 = \tau_R - \tau_L$", "N m"),
-    "s1": ("$s_1$", "m/s"), "s2": ("$s_2$", "rad/s"),
+    "x": ("$x$", "m"),
+    "y": ("$y$", "m"),
+    "theta": (r"$\theta$", "rad"),
+    "v": ("$v$", "m/s"),
+    "omega": (r"$\omega$", "rad/s"),
+    "x_d": ("$x_d$", "m"),
+    "y_d": ("$y_d$", "m"),
+    "theta_d": (r"$\theta_d$", "rad"),
+    "v_d": ("$v_d$", "m/s"),
+    "omega_d": (r"$\omega_d$", "rad/s"),
+    "v_c": ("$v_c$", "m/s"),
+    "omega_c": (r"$\omega_c$", "rad/s"),
+    "e1": ("$e_1$", "m"),
+    "e2": ("$e_2$", "m"),
+    "e3": ("$e_3$", "rad"),
+    "v_e": ("$v - v_c$", "m/s"),
+    "omega_e": (r"$\omega - \omega_c$", "rad/s"),
+    "tau_l": (r"$\tau_L$", "N m"),
+    "tau_r": (r"$\tau_R$", "N m"),
+    "u1": (r"$u_1 = \tau_L + \tau_R$", "N m"),
+    "u2": (r"$u_2 = \tau_R - \tau_L$", "N m"),
+    "s1": ("$s_1$", "m/s"),
+    "s2": ("$s_2$", "rad/s"),
 }
 """Plot label and unit of each channel."""
 
@@ -96,7 +120,7 @@ def robot_polygons(size: float) -> dict[str, np.ndarray]:
     scaled so that the wheels sit at y = +/- ``size`` (the half axle L)."""
     s = float(size)
 
-    def rect(x0, x1, y0, y1):
+    def rect(x0: float, x1: float, y0: float, y1: float) -> np.ndarray:
         return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]) * s
 
     return {
@@ -107,14 +131,24 @@ def robot_polygons(size: float) -> dict[str, np.ndarray]:
     }
 
 
-ROBOT_STYLE = {"body": dict(fc="#9ecae1", ec="#08519c", lw=0.9),
-               "wheel_left": dict(fc="#252525", ec="#252525", lw=0.5),
-               "wheel_right": dict(fc="#252525", ec="#252525", lw=0.5),
-               "heading": dict(fc="#08519c", ec="none")}
+ROBOT_STYLE: dict[str, dict[str, Any]] = {
+    "body": {"fc": "#9ecae1", "ec": "#08519c", "lw": 0.9},
+    "wheel_left": {"fc": "#252525", "ec": "#252525", "lw": 0.5},
+    "wheel_right": {"fc": "#252525", "ec": "#252525", "lw": 0.5},
+    "heading": {"fc": "#08519c", "ec": "none"},
+}
 
 
-def draw_robot(ax, x: float, y: float, theta: float, size: float, alpha: float = 1.0,
-               style: dict | None = None, zorder: float = 4.0) -> list:
+def draw_robot(
+    ax: Axes,
+    x: float,
+    y: float,
+    theta: float,
+    size: float,
+    alpha: float = 1.0,
+    style: Mapping[str, Mapping[str, Any]] | None = None,
+    zorder: float = 4.0,
+) -> list[Polygon]:
     """Add the robot at pose (x, y, theta) to ``ax``; returns its patches.
 
     Move them later with :func:`place_robot`.
@@ -122,7 +156,7 @@ def draw_robot(ax, x: float, y: float, theta: float, size: float, alpha: float =
     from matplotlib.patches import Polygon
 
     style = style or ROBOT_STYLE
-    patches = []
+    patches: list[Polygon] = []
     for name, pts in robot_polygons(size).items():
         patch = Polygon(pts, closed=True, alpha=alpha, zorder=zorder, **style[name])
         ax.add_patch(patch)
@@ -131,7 +165,7 @@ def draw_robot(ax, x: float, y: float, theta: float, size: float, alpha: float =
     return patches
 
 
-def place_robot(ax, patches, x: float, y: float, theta: float) -> None:
+def place_robot(ax: Axes, patches: Iterable[Patch], x: float, y: float, theta: float) -> None:
     """Move patches made by :func:`draw_robot` to pose (x, y, theta)."""
     from matplotlib.transforms import Affine2D
 
@@ -140,8 +174,9 @@ def place_robot(ax, patches, x: float, y: float, theta: float) -> None:
         patch.set_transform(tf)
 
 
-def drawn_size(result, extent: float, min_fraction: float = 0.015,
-               max_fraction: float = 0.04) -> tuple[float, float]:
+def drawn_size(
+    result: Result, extent: float, min_fraction: float = 0.015, max_fraction: float = 0.04
+) -> tuple[float, float]:
     """(size, scale): the half axle drawn, the plant's own L when that is
     between ``min_fraction`` and ``max_fraction`` of the plot's extent."""
     L = float(result.scenario.plant.resolve(result.scenario.robot).half_axle)
@@ -154,11 +189,11 @@ def outline_times(t_final: float, n: int = 7) -> np.ndarray:
     return t_final * np.linspace(0.0, 1.0, n) ** 1.6
 
 
-def _envelopes(result, env):
+def _envelopes(result: Result, env: Envelopes | None) -> Envelopes:
     return env if env is not None else Envelopes(result.data)
 
 
-def path_figure(result, env: Envelopes | None = None):
+def path_figure(result: Result, env: Envelopes | None = None) -> Figure:
     """path.png: reference and robot in the plane, start and end marked, the
     robot's outline at a few times with the reference point it should be at."""
     env = _envelopes(result, env)
@@ -172,29 +207,43 @@ def path_figure(result, env: Envelopes | None = None):
     extent = float(max(xmax - xmin, ymax - ymin, 1e-9))
     size, zoom = drawn_size(r, extent)
     t_final = float(r.t[-1])
-    labelled: list = []
+    labelled: list[np.ndarray] = []
     xspan = xmax - xmin
     for i, j in enumerate(env.nearest(outline_times(t_final)).tolist()):
-        draw_robot(ax, r["x"][j], r["y"][j], r["theta"][j], size, alpha=0.9,
-                   zorder=4 + i / 100)
-        ax.plot([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]], color="0.4", lw=0.8, ls=":",
-                zorder=3)
-        ax.plot(r["x_d"][j], r["y_d"][j], "o", ms=4, mfc="white", mec="0.2", zorder=3.5,
-                label="reference point at the same t" if i == 0 else None)
+        draw_robot(
+            ax, float(r["x"][j]), float(r["y"][j]), float(r["theta"][j]), size, alpha=0.9, zorder=4 + i / 100
+        )
+        ax.plot([r["x"][j], r["x_d"][j]], [r["y"][j], r["y_d"][j]], color="0.4", lw=0.8, ls=":", zorder=3)
+        ax.plot(
+            r["x_d"][j],
+            r["y_d"][j],
+            "o",
+            ms=4,
+            mfc="white",
+            mec="0.2",
+            zorder=3.5,
+            label="reference point at the same t" if i == 0 else None,
+        )
         here = np.array([r["x"][j], r["y"][j]])
         if all(np.hypot(*(here - p)) > 4 * size for p in labelled):
             labelled.append(here)
             right = here[0] > xmin + 0.8 * xspan  # keep the label inside the axes
-            ax.annotate(f"t = {r.t[j]:.3g} s", here, xytext=(-10 if right else 10, -16),
-                        textcoords="offset points", ha="right" if right else "left",
-                        fontsize=8, color="0.2", zorder=7,
-                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.75))
-    ax.plot(r["x"][0], r["y"][0], "o", mfc="none", mec="tab:green", mew=2, ms=16, zorder=6,
-            label="robot start")
-    ax.plot(r["x"][-1], r["y"][-1], "s", mfc="none", mec="tab:red", mew=2, ms=15, zorder=6,
-            label="robot end")
-    ax.plot(r["x_d"][0], r["y_d"][0], "D", mfc="none", mec="k", ms=8, zorder=6,
-            label="reference start")
+            ax.annotate(
+                f"t = {r.t[j]:.3g} s",
+                (here[0], here[1]),
+                xytext=(-10 if right else 10, -16),
+                textcoords="offset points",
+                ha="right" if right else "left",
+                fontsize=8,
+                color="0.2",
+                zorder=7,
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75},
+            )
+    ax.plot(
+        r["x"][0], r["y"][0], "o", mfc="none", mec="tab:green", mew=2, ms=16, zorder=6, label="robot start"
+    )
+    ax.plot(r["x"][-1], r["y"][-1], "s", mfc="none", mec="tab:red", mew=2, ms=15, zorder=6, label="robot end")
+    ax.plot(r["x_d"][0], r["y_d"][0], "D", mfc="none", mec="k", ms=8, zorder=6, label="reference start")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
@@ -205,20 +254,23 @@ def path_figure(result, env: Envelopes | None = None):
     return fig
 
 
-def states_figure(result, env: Envelopes | None = None):
+def states_figure(result: Result, env: Envelopes | None = None) -> Figure:
     """states.png: x, y, theta, v, omega of the robot against t, with the
     reference (and for v, omega the steering law's commands v_c, omega_c)."""
     env = _envelopes(result, env)
     fig, axes = plt.subplots(5, 1, figsize=(8, 9.5), sharex=True, layout="constrained")
-    rows = [("x", ["x_d"]), ("y", ["y_d"]), ("theta", ["theta_d"]), ("v", ["v_c", "v_d"]),
-            ("omega", ["omega_c", "omega_d"])]
+    rows = [
+        ("x", ["x_d"]),
+        ("y", ["y_d"]),
+        ("theta", ["theta_d"]),
+        ("v", ["v_c", "v_d"]),
+        ("omega", ["omega_c", "omega_d"]),
+    ]
     for ax, (name, refs) in zip(axes, rows):
-        ax.plot(*env[name], color="tab:blue", lw=1.5,
-                label=_label(name, False) + " (robot)")
+        ax.plot(*env[name], color="tab:blue", lw=1.5, label=_label(name, False) + " (robot)")
         for ref, (color, ls) in zip(refs, [("k", "--"), ("tab:orange", ":")]):
             what = "command" if ref.endswith("_c") else "reference"
-            ax.plot(*env[ref], color=color, lw=1.1, ls=ls,
-                    label=f"{_label(ref, False)} ({what})")
+            ax.plot(*env[ref], color=color, lw=1.1, ls=ls, label=f"{_label(ref, False)} ({what})")
         ax.set_ylabel(_label(name))
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8, ncol=len(refs) + 1)
@@ -227,14 +279,16 @@ def states_figure(result, env: Envelopes | None = None):
     return fig
 
 
-def errors_figure(result, env: Envelopes | None = None):
+def errors_figure(result: Result, env: Envelopes | None = None) -> Figure:
     """errors.png: tracking errors (Eq 6) and velocity errors (Eq 10), with
     their magnitudes on a log scale so the steady state is readable."""
     env = _envelopes(result, env)
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True, layout="constrained")
-    groups = [(axes[0, 0], ("e1", "e2"), "position error [m]"),
-              (axes[0, 1], ("e3",), "heading error [rad]"),
-              (axes[1, 0], ("v_e", "omega_e"), "velocity error [m/s], [rad/s]")]
+    groups = [
+        (axes[0, 0], ("e1", "e2"), "position error [m]"),
+        (axes[0, 1], ("e3",), "heading error [rad]"),
+        (axes[1, 0], ("v_e", "omega_e"), "velocity error [m/s], [rad/s]"),
+    ]
     colors = dict(zip(ERRORS, ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")))
     for ax, names, ylabel in groups:
         for n in names:
@@ -246,8 +300,9 @@ def errors_figure(result, env: Envelopes | None = None):
     tiny = np.finfo(float).tiny
     floor = []
     for n in ERRORS:
-        ax.semilogy(*env.magnitude(n, tiny), color=colors[n], lw=1.0,
-                    label=f"|{_label(n, False)}| [{LABELS[n][1]}]")
+        ax.semilogy(
+            *env.magnitude(n, tiny), color=colors[n], lw=1.0, label=f"|{_label(n, False)}| [{LABELS[n][1]}]"
+        )
         if np.isfinite(env.late_min_pos[n]):  # the smallest |n| > 0 over the second half
             floor.append(env.late_min_pos[n])
     low = max(min(floor) / 10, 1e-14) if floor else 1e-14
@@ -265,7 +320,7 @@ def errors_figure(result, env: Envelopes | None = None):
     return fig
 
 
-def controls_figure(result, env: Envelopes | None = None):
+def controls_figure(result: Result, env: Envelopes | None = None) -> Figure:
     """controls.png: wheel torques, (u1, u2), and the sliding variables of
     Eq 11 with the boundary layer +/- eps of Eq 18 (linear and log scale)."""
     env = _envelopes(result, env)
@@ -285,15 +340,15 @@ def controls_figure(result, env: Envelopes | None = None):
     top.append(ax)
     sliding = "eps1" in result.gains
     axes = top
-    for row, (name, eps_key, color) in enumerate([("s1", "eps1", "tab:blue"),
-                                                  ("s2", "eps2", "tab:orange")], start=1):
+    for row, (name, eps_key, color) in enumerate(
+        [("s1", "eps1", "tab:blue"), ("s2", "eps2", "tab:orange")], start=1
+    ):
         eps = result.gains.get(eps_key)
         lin = fig.add_subplot(gs[row, 0], sharex=top[0])
         log = fig.add_subplot(gs[row, 1], sharex=top[0])
         tiny = np.finfo(float).tiny
         lin.plot(*env[name], color=color, lw=1.1, label=_label(name, False))
-        log.semilogy(*env.magnitude(name, tiny), color=color, lw=1.0,
-                     label=f"|{_label(name, False)}|")
+        log.semilogy(*env.magnitude(name, tiny), color=color, lw=1.0, label=f"|{_label(name, False)}|")
         unit = LABELS[name][1]
         what = "sliding variable" if sliding else "velocity error"
         lin.set_ylabel(f"{what} {_label(name, False)} [{unit}]")
@@ -307,8 +362,11 @@ def controls_figure(result, env: Envelopes | None = None):
         floor = max(env.late_min_abs[name], tiny)  # the smallest |s| over the second half
         log.set_ylim(bottom=max(floor / 10, 1e-14))
         axes += [lin, log]
-    axes[2].set_title("Sliding variables (Eq 11) in the boundary layer (Eq 18)" if sliding
-                      else "Velocity errors (this law has no sliding surface)")
+    axes[2].set_title(
+        "Sliding variables (Eq 11) in the boundary layer (Eq 18)"
+        if sliding
+        else "Velocity errors (this law has no sliding surface)"
+    )
     axes[3].set_title("Magnitude, log scale")
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -318,12 +376,20 @@ def controls_figure(result, env: Envelopes | None = None):
     return fig
 
 
-RUN_FIGURES = {"path.png": path_figure, "states.png": states_figure,
-               "errors.png": errors_figure, "controls.png": controls_figure}
+RUN_FIGURES: dict[str, Callable[[Result, Envelopes | None], Figure]] = {
+    "path.png": path_figure,
+    "states.png": states_figure,
+    "errors.png": errors_figure,
+    "controls.png": controls_figure,
+}
 """The figures of one run, by file name."""
 
 
-def run_figures(result, folder=None):
+@overload
+def run_figures(result: Result, folder: None = None) -> dict[str, Figure]: ...
+@overload
+def run_figures(result: Result, folder: str | PathLike[str]) -> list[Path]: ...
+def run_figures(result: Result, folder: str | PathLike[str] | None = None) -> dict[str, Figure] | list[Path]:
     """path.png, states.png, errors.png and controls.png of one run.
 
     With ``folder``, writes them and returns their paths; without, returns
@@ -335,14 +401,15 @@ def run_figures(result, folder=None):
     return [_save(make(result, env), folder, name) for name, make in RUN_FIGURES.items()]
 
 
-def paper_figures(results: dict, folder) -> list[Path]:
+def paper_figures(results: Mapping[str, Result], folder: str | PathLike[str]) -> list[Path]:
     """fig5.png, fig6.png, fig7.png and path.png from :func:`wmrtrack.studies.paper.cases` results."""
     env = {name: Envelopes(r.data) for name, r in results.items()}
     e = env["nominal"]
-    out = []
+    out: list[Path] = []
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    for ax, (name, ref, label) in zip(axes, [("x", "x_d", "x [m]"), ("y", "y_d", "y [m]"),
-                                             ("theta", "theta_d", "theta [rad]")]):
+    for ax, (name, ref, label) in zip(
+        axes, [("x", "x_d", "x [m]"), ("y", "y_d", "y [m]"), ("theta", "theta_d", "theta [rad]")]
+    ):
         ax.plot(*e[name], **ROBOT)
         ax.plot(*e[ref], **REF)
         ax.set_ylabel(label)
@@ -355,8 +422,9 @@ def paper_figures(results: dict, folder) -> list[Path]:
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for ax, (name, label) in zip(axes, [("v_e", "v - v_c [m/s]"), ("omega_e", "omega - omega_c [rad/s]")]):
         ax.plot(*e[name], color="tab:blue", label="full Eq 15")
-        ax.plot(*env["nominal_as_published"][name], color="tab:green", ls=":",
-                label="as published (no omega_d')")
+        ax.plot(
+            *env["nominal_as_published"][name], color="tab:green", ls=":", label="as published (no omega_d')"
+        )
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
@@ -365,8 +433,11 @@ def paper_figures(results: dict, folder) -> list[Path]:
     out.append(_save(fig, folder, "fig6.png"))
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
-    pairs = [("uncertain", "SMC", "tab:blue", "-"), ("ctc", "CTC (with v_c', omega_c')", "tab:red", "-"),
-             ("ctc_as_published", "CTC (Eq 23 as printed)", "tab:orange", "--")]
+    pairs = [
+        ("uncertain", "SMC", "tab:blue", "-"),
+        ("ctc", "CTC (with v_c', omega_c')", "tab:red", "-"),
+        ("ctc_as_published", "CTC (Eq 23 as printed)", "tab:orange", "--"),
+    ]
     for row, (name, label) in enumerate([("v_e", "v - v_c [m/s]"), ("omega_e", "omega - omega_c [rad/s]")]):
         for case, lab, color, ls in pairs:
             t, mag = env[case].magnitude(name)
@@ -387,8 +458,9 @@ def paper_figures(results: dict, folder) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(8, 5.5))
     shown = {"ISMC nominal": "nominal", "ISMC +10 %": "uncertain", "CTC +10 %": "ctc"}
-    path_axes(ax, {label: results[k] for label, k in shown.items()},
-              {label: env[k] for label, k in shown.items()})
+    path_axes(
+        ax, {label: results[k] for label, k in shown.items()}, {label: env[k] for label, k in shown.items()}
+    )
     ax.set_title("Paths in the plane: y = sin(0.5x) + 0.5x + 1")
     out.append(_save(fig, folder, "path.png"))
     return out

@@ -23,13 +23,25 @@ import os
 import shutil
 import subprocess
 import time
+from collections.abc import Iterable, Mapping
+from os import PathLike
 from pathlib import Path
+from typing import Any
 
-__all__ = ["ISOLATION_ENV", "LoopbackNamespace", "NamespaceError", "interfaces",
-           "require_isolation", "unavailable"]
+__all__ = [
+    "ISOLATION_ENV",
+    "LoopbackNamespace",
+    "NamespaceError",
+    "interfaces",
+    "require_isolation",
+    "unavailable",
+]
 
-ISOLATION_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_LOCALHOST_ONLY": "1",
-                 "WMRTRACK_ROS2_REQUIRE_ISOLATION": "1"}
+ISOLATION_ENV = {
+    "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+    "ROS_LOCALHOST_ONLY": "1",
+    "WMRTRACK_ROS2_REQUIRE_ISOLATION": "1",
+}
 """Set in every process started in the namespace."""
 
 
@@ -50,8 +62,10 @@ def require_isolation() -> None:
         return
     found = interfaces()
     if found != ["lo"]:
-        raise NamespaceError(f"isolation required but this process sees the interfaces "
-                             f"{', '.join(found)}; refusing to start a ROS 2 node")
+        raise NamespaceError(
+            f"isolation required but this process sees the interfaces "
+            f"{', '.join(found)}; refusing to start a ROS 2 node"
+        )
 
 
 def _root() -> bool:
@@ -87,15 +101,19 @@ class LoopbackNamespace:
         self.open()
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     def open(self) -> None:
         flags = ["--net"] if not self._user else ["--net", "--user", "--map-root-user"]
         try:
-            self._holder = subprocess.Popen(["unshare", *flags, "sleep", "infinity"],
-                                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                            stderr=subprocess.PIPE, start_new_session=True)
+            self._holder = subprocess.Popen(
+                ["unshare", *flags, "sleep", "infinity"],
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                start_new_session=True,
+            )
         except OSError as err:
             raise NamespaceError(f"cannot run unshare: {err}") from None
         self.pid = self._holder.pid
@@ -103,12 +121,14 @@ class LoopbackNamespace:
         me = os.readlink("/proc/self/ns/net")
         while True:  # unshare has switched namespace once the holder's differs from ours
             if self._holder.poll() is not None:
+                assert self._holder.stderr is not None  # stderr=PIPE
                 err = self._holder.stderr.read().decode(errors="replace").strip()
                 self._holder = None
                 raise NamespaceError(f"cannot make a network namespace (unshare: {err or 'failed'})")
             try:
-                if os.readlink(f"/proc/{self.pid}/ns/net") != me and \
-                        Path(f"/proc/{self.pid}/cmdline").read_bytes().startswith(b"sleep"):
+                if os.readlink(f"/proc/{self.pid}/ns/net") != me and Path(
+                    f"/proc/{self.pid}/cmdline"
+                ).read_bytes().startswith(b"sleep"):
                     break
             except OSError:
                 pass
@@ -120,34 +140,39 @@ class LoopbackNamespace:
             done = subprocess.run(self.command(step), capture_output=True, text=True, check=False)
             if done.returncode != 0:
                 self.close()
-                raise NamespaceError(f"cannot bring up lo in the namespace: {' '.join(step)}: "
-                                     f"{done.stderr.strip()}")
+                raise NamespaceError(
+                    f"cannot bring up lo in the namespace: {' '.join(step)}: {done.stderr.strip()}"
+                )
         found = interfaces(self.pid)
         if found != ["lo"]:
             self.close()
             raise NamespaceError(f"the namespace has interfaces besides lo: {', '.join(found)}")
 
-    def command(self, argv) -> list[str]:
+    def command(self, argv: Iterable[str | PathLike[str]]) -> list[str]:
         """``argv`` to run inside the namespace."""
         if self.pid is None:
             raise NamespaceError("the namespace is not open")
         user = ["--user", "--preserve-credentials"] if self._user else []
         return ["nsenter", f"--target={self.pid}", "--net", *user, "--", *map(str, argv)]
 
-    def env(self, base=None) -> dict[str, str]:
+    def env(self, base: Mapping[str, str] | None = None) -> dict[str, str]:
         """``base`` (default: this process's environment) with :data:`ISOLATION_ENV`."""
         env = dict(os.environ if base is None else base)
         env.update(ISOLATION_ENV)
         return env
 
-    def popen(self, argv, env=None, **kwargs) -> subprocess.Popen:
+    def popen(
+        self, argv: Iterable[str | PathLike[str]], env: Mapping[str, str] | None = None, **kwargs: Any
+    ) -> subprocess.Popen[Any]:
         """Start ``argv`` in the namespace (with :meth:`env`); ``kwargs`` go to Popen."""
         return subprocess.Popen(self.command(argv), env=self.env(env), **kwargs)
 
-    def run(self, argv, env=None, **kwargs) -> subprocess.CompletedProcess:
+    def run(
+        self, argv: Iterable[str | PathLike[str]], env: Mapping[str, str] | None = None, **kwargs: Any
+    ) -> subprocess.CompletedProcess[Any]:
         """Run ``argv`` in the namespace to its end."""
-        kwargs.setdefault("check", False)
-        return subprocess.run(self.command(argv), env=self.env(env), **kwargs)
+        check = kwargs.pop("check", False)
+        return subprocess.run(self.command(argv), env=self.env(env), check=check, **kwargs)
 
     def close(self) -> None:
         """End the holder; the namespace goes when its last process does."""

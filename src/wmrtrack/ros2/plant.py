@@ -24,12 +24,19 @@ plant has the same interface in :mod:`wmrtrack.ros2.mujoco_plant`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, NCH, STATE
 from wmrtrack.ros2.interface import TRACKING, WheelLoop
 from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
+
+if TYPE_CHECKING:
+    from wmrtrack.engine.result import Result
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["SimPlant", "step_module"]
 
@@ -98,7 +105,7 @@ def measure(t, X, sensor_table):
 '''
 
 
-def step_module(kernel_module_name: str):
+def step_module(kernel_module_name: str) -> ModuleType:
     """The generated ``step`` / ``measure`` module on a kernel module (by name)."""
     from wmrtrack.engine.codegen import load_generated
 
@@ -113,7 +120,24 @@ class PeriodRows:
     _ref_args, _ref, _rows, _Z, _out, status, fail_t, message,
     controller_outputs`` and gives :meth:`_pose` (x, y, theta, v, omega at t_k)."""
 
-    def _pose(self):  # pragma: no cover - interface
+    _module: Any  # the generated module of module_for (its record)
+    dt: float
+    n: int
+    per_control: int
+    k: int
+    tau: tuple[float, float]
+    _ref_fn: Callable[..., None]  # fn(t, *args, out) of compiled_reference
+    _ref_args: tuple[Any, ...]
+    _ref: np.ndarray
+    _rows: np.ndarray
+    _Z: np.ndarray
+    _out: np.ndarray
+    status: int
+    fail_t: float
+    message: str
+    controller_outputs: bool
+
+    def _pose(self) -> Sequence[float] | np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
     @property
@@ -126,7 +150,7 @@ class PeriodRows:
         """Whether t_final (or a failure) has been reached; the final row is then written."""
         return self.k >= self.n or self.status != 0
 
-    def set_tracking(self, data) -> None:
+    def set_tracking(self, data: Sequence[float]) -> None:
         """The controller's outputs of this period, from a ``~/tracking`` message's
         data (:data:`~wmrtrack.ros2.interface.TRACKING_FIELDS`), for the rows'
         commands, sliding variables and integrals."""
@@ -175,7 +199,7 @@ class SimPlant(PeriodRows):
     ``wheel_bandwidth`` [rad/s] sets the velocity mode's wheel loop.
     """
 
-    def __init__(self, scenario, wheel_bandwidth: float = 50.0):
+    def __init__(self, scenario: Scenario, wheel_bandwidth: float = 50.0):
         from wmrtrack.engine.batch import Batch
         from wmrtrack.engine.codegen import kernel_for
         from wmrtrack.engine.rows import KINDS
@@ -190,26 +214,29 @@ class SimPlant(PeriodRows):
         self._steps = step_module(name)
         tables = batch.engine_tables()
         self._tables = {k: np.ascontiguousarray(tables[k][:1], dtype=np.float64) for k in KINDS}
-        self.scenario = batch.scenarios[0]
+        self.scenario: Scenario = batch.scenarios[0]
         sim = self.scenario.simulation
-        self.dt = sim.dt
-        self.n = sim.n_steps
-        self.period = sim.control_period or sim.dt
-        self.per_control = round(self.period / self.dt)
+        self.dt: float = sim.dt
+        self.n: int = sim.n_steps
+        self.period: float = sim.control_period or sim.dt
+        self.per_control: int = round(self.period / self.dt)
         self._ref_fn, self._ref_args, _ = compiled_reference(self.scenario.reference.build())
         self._ref = np.zeros(REF_WIDTH)
         self._rows = np.zeros((self.n + 1, NCH))
         self._Z = np.zeros(len(Z_FIELDS))
         self._out = np.zeros(len(OUT_FIELDS))
         robot = self.scenario.robot
-        self.wheels = WheelLoop(robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle,
-                                wheel_bandwidth)
-        self.X = np.array(self.scenario.initial.state()[:5], dtype=np.float64)
-        self.k = 0
+        self.wheels: WheelLoop = WheelLoop(
+            robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle, wheel_bandwidth
+        )
+        self.X: np.ndarray = np.array(self.scenario.initial.state()[:5], dtype=np.float64)
+        self.k: int = 0
         self._phi = [0.0, 0.0]  # wheel angles [rad], by the trapezoidal rule
-        self.status, self.fail_t, self.message = 0, math.nan, "completed"
-        self.controller_outputs = False
-        self.tau = (0.0, 0.0)
+        self.status: int = 0
+        self.fail_t: float = math.nan
+        self.message: str = "completed"
+        self.controller_outputs: bool = False
+        self.tau: tuple[float, float] = (0.0, 0.0)
         # compile (or load) before the first period
         self._steps.measure(0.0, self.X, self._tables["sensor"])
         probe = self.X.copy()
@@ -218,10 +245,10 @@ class SimPlant(PeriodRows):
 
     # --- one period -------------------------------------------------------------------------
 
-    def _pose(self):
+    def _pose(self) -> np.ndarray:
         return self.X
 
-    def measure(self):
+    def measure(self) -> tuple[float, float, float, float, float, float]:
         """(t, x, y, theta, v, omega): the state at t_k through the scenario's sensor."""
         t = self.t
         x, y, th, v, w = self._steps.measure(t, self.X, self._tables["sensor"])
@@ -238,13 +265,14 @@ class SimPlant(PeriodRows):
         wl, wr = self.wheel_speeds()
         return self._phi[0], self._phi[1], wl, wr
 
-    def _one(self, u1, u2) -> bool:
+    def _one(self, u1: float, u2: float) -> bool:
         before = self.wheel_speeds()
         q = self._steps.step(self.k, self.dt, self.X, u1, u2, self._tables["plant"])
         if q >= 0:
             self.status, self.fail_t = DIVERGED, (self.k + 1) * self.dt
-            self.message = (f"state {STATE[q]} became non-finite or exceeded {LIMIT:g} at "
-                            f"t = {self.fail_t:.4f} s")
+            self.message = (
+                f"state {STATE[q]} became non-finite or exceeded {LIMIT:g} at t = {self.fail_t:.4f} s"
+            )
             return False
         after = self.wheel_speeds()
         self._phi[0] += 0.5 * self.dt * (before[0] + after[0])
@@ -284,7 +312,7 @@ class SimPlant(PeriodRows):
 
     # --- the run ----------------------------------------------------------------------------
 
-    def result(self, extra: dict | None = None):
+    def result(self, extra: dict[str, Any] | None = None) -> Result:
         """The run as a :class:`~wmrtrack.engine.result.Result` (the rows up to
         the current step; metrics as the engine accumulates them)."""
         from wmrtrack.engine.metrics import as_floats, summarize
@@ -293,11 +321,14 @@ class SimPlant(PeriodRows):
 
         sim = self.scenario.simulation
         last = self.k
-        rows = self._rows[:last + 1]
+        rows = self._rows[: last + 1]
         # the kernel accumulates at t_k, k < n; a stopped run's last row counts as a sample
-        acc = _accumulators(rows if self.status == 0 and last == self.n
-                            else np.vstack([rows, rows[-1:]]), sim.t_settle,
-                            sim.settle_tolerance, sim.dt)
+        acc = _accumulators(
+            rows if self.status == 0 and last == self.n else np.vstack([rows, rows[-1:]]),
+            sim.t_settle,
+            sim.settle_tolerance,
+            sim.dt,
+        )
         metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
         every = sim.record_every
         keep = np.arange(0, len(rows), every)
@@ -306,9 +337,15 @@ class SimPlant(PeriodRows):
         data = {name: rows[keep, q].copy() for q, name in enumerate(CHANNELS)}
         fin = dict(zip(CHANNELS, rows[-1]))
         sc = self.scenario
-        result = Result(data=data, status=STATUS_NAMES[self.status], message=self.message,
-                        scenario=sc, gains=sc.velocity.gains(),
-                        final={key: float(fin[key]) for key in FINAL_KEYS}, metrics=metrics)
+        result = Result(
+            data=data,
+            status=STATUS_NAMES[self.status],
+            message=self.message,
+            scenario=sc,
+            gains=sc.velocity.gains(),
+            final={key: float(fin[key]) for key in FINAL_KEYS},
+            metrics=metrics,
+        )
         if extra:
             result.extra.update(extra)
         return result

@@ -14,15 +14,23 @@ half-written is left.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterable, Sequence
+from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from wmrtrack.errors import ScenarioError, SimulationError
+
+if TYPE_CHECKING:
+    from wmrtrack.ros2.isolation import LoopbackNamespace
+    from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["FINISHED", "load_for_ros2", "node_argv", "run_nodes"]
 
@@ -31,7 +39,7 @@ FINISHED = "wmrtrack-ros2-sim: the last period is done"
 stops the controller before it sees the odometry go stale."""
 
 
-def load_for_ros2(path):
+def load_for_ros2(path: str | PathLike[str]) -> Scenario:
     """The scenario of ``path``, checked as ``wmrtrack run`` checks it (an Eq 3
     plant, or a MuJoCo one with the extra ``mujoco``)."""
     from wmrtrack.scenario.scenario import load_scenario
@@ -39,18 +47,16 @@ def load_for_ros2(path):
     return load_scenario(path)
 
 
-def node_argv(kind: str, scenario, *options) -> list[str]:
+def node_argv(kind: str, scenario: str | PathLike[str], *options: object) -> list[str]:
     """The command line of one node process (this Python, this package)."""
     return [sys.executable, "-m", "wmrtrack.cli", "ros2", kind, str(scenario), *map(str, options)]
 
 
-def _stop(procs, grace: float) -> None:
+def _stop(procs: Iterable[subprocess.Popen[Any]], grace: float) -> None:
     for p in procs:
         if p.poll() is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 p.send_signal(signal.SIGINT)
-            except ProcessLookupError:
-                pass
     deadline = time.monotonic() + grace
     for p in procs:
         left = max(0.0, deadline - time.monotonic())
@@ -61,9 +67,21 @@ def _stop(procs, grace: float) -> None:
             p.wait()
 
 
-def run_nodes(scenario_path, out: Path, *, mode="effort", unstamped=False, lockstep=False,
-              isolated=False, force=False, figures=True, fmt="parquet", grace=5.0,
-              controller_options=(), sim_options=()) -> dict:
+def run_nodes(
+    scenario_path: str | PathLike[str],
+    out: Path,
+    *,
+    mode: str = "effort",
+    unstamped: bool = False,
+    lockstep: bool = False,
+    isolated: bool = False,
+    force: bool = False,
+    figures: bool = True,
+    fmt: str = "parquet",
+    grace: float = 5.0,
+    controller_options: Sequence[str] = (),
+    sim_options: Sequence[str] = (),
+) -> dict[str, Any]:
     """Run both nodes to t_final and write ``out``; returns the sim's summary
     (its ``metrics.json``).  See the module's docstring."""
     from wmrtrack.report.outputs import check_target, output_dir
@@ -73,8 +91,7 @@ def run_nodes(scenario_path, out: Path, *, mode="effort", unstamped=False, locks
     load_for_ros2(scenario_path)
     check_target(out, force, protect=[scenario_path])
     import_rclpy()  # only the import: no context, no node, no network here
-    common = ["--mode", mode] + (["--unstamped"] if unstamped else []) + (
-        ["--lockstep"] if lockstep else [])
+    common = ["--mode", mode] + (["--unstamped"] if unstamped else []) + (["--lockstep"] if lockstep else [])
     ns = None
     if isolated:
         ns = LoopbackNamespace()
@@ -82,12 +99,23 @@ def run_nodes(scenario_path, out: Path, *, mode="effort", unstamped=False, locks
             ns.open()
         except NamespaceError as err:
             raise ScenarioError([f"--isolated: {err}; no node was started"]) from None
-    procs = []
+    procs: list[subprocess.Popen[Any]] = []
     try:
         with output_dir(out, force, protect=[scenario_path]) as tmp:
             try:
-                summary = _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures,
-                                  grace, controller_options, sim_options)
+                summary = _run_in(
+                    tmp,
+                    procs,
+                    ns,
+                    scenario_path,
+                    common,
+                    lockstep,
+                    fmt,
+                    figures,
+                    grace,
+                    controller_options,
+                    sim_options,
+                )
             finally:
                 _stop(procs, grace)  # all gone before the folder is renamed or removed
         return summary
@@ -96,14 +124,25 @@ def run_nodes(scenario_path, out: Path, *, mode="effort", unstamped=False, locks
             ns.close()
 
 
-def _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace,
-            controller_options, sim_options) -> dict:
+def _run_in(
+    tmp: Path,
+    procs: list[subprocess.Popen[Any]],
+    ns: LoopbackNamespace | None,
+    scenario_path: str | PathLike[str],
+    common: list[str],
+    lockstep: bool,
+    fmt: str,
+    figures: bool,
+    grace: float,
+    controller_options: Sequence[str],
+    sim_options: Sequence[str],
+) -> dict[str, Any]:
     import json
 
     env = dict(os.environ)
 
-    def start(argv, **more):
-        kw = {"stdin": subprocess.DEVNULL, "start_new_session": True, **more}
+    def start(argv: list[str], **more: Any) -> subprocess.Popen[Any]:
+        kw: dict[str, Any] = {"stdin": subprocess.DEVNULL, "start_new_session": True, **more}
         p = ns.popen(argv, env=env, **kw) if ns else subprocess.Popen(argv, env=env, **kw)
         procs.append(p)
         return p
@@ -113,12 +152,26 @@ def _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace
     if lockstep:
         ctl_args += ["-p", "use_sim_time:=true"]
     controller = start(node_argv("controller", scenario_path, *ctl_args))
-    sim = start(node_argv("sim", scenario_path, *common, "--into", tmp, "--format", fmt,
-                          *([] if figures else ["--no-figures"]), *sim_options, *quiet),
-                stdout=subprocess.PIPE, text=True)
+    sim = start(
+        node_argv(
+            "sim",
+            scenario_path,
+            *common,
+            "--into",
+            tmp,
+            "--format",
+            fmt,
+            *([] if figures else ["--no-figures"]),
+            *sim_options,
+            *quiet,
+        ),
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     finished = threading.Event()
 
-    def watch():
+    def watch() -> None:
+        assert sim.stdout is not None  # stdout=PIPE
         for line in sim.stdout:
             if line.strip() == FINISHED:
                 finished.set()
@@ -134,8 +187,9 @@ def _run_in(tmp, procs, ns, scenario_path, common, lockstep, fmt, figures, grace
             _stop([controller], grace)
             continue
         if controller.poll() is not None:
-            raise SimulationError(f"the controller node ended (exit {controller.returncode}) "
-                                  "before the run did")
+            raise SimulationError(
+                f"the controller node ended (exit {controller.returncode}) before the run did"
+            )
         time.sleep(0.05)
     if code == 2:
         raise ScenarioError(["the sim node refused to run (its message is above)"])

@@ -36,6 +36,8 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 
@@ -51,9 +53,17 @@ from wmrtrack.ros2.interface import (
     quaternion_of,
 )
 
+if TYPE_CHECKING:
+    from rclpy.node import Node
+
+    from wmrtrack.engine.result import Result
+    from wmrtrack.ros2.mujoco_plant import MujocoSimPlant
+    from wmrtrack.ros2.plant import SimPlant
+    from wmrtrack.scenario.scenario import Scenario
+
 __all__ = ["PARAMETERS", "SimError", "run_sim"]
 
-PARAMETERS = {
+PARAMETERS: dict[str, tuple[Any, str]] = {
     "mode": ("effort", "effort: wheel torques in; velocity: cmd_vel through the wheel loop"),
     "unstamped": (False, "velocity mode: geometry_msgs/Twist instead of TwistStamped"),
     "lockstep": (False, "advance each period only once its command has come"),
@@ -79,15 +89,22 @@ class SimError(RuntimeError):
     """The run could not go on (no controller, a lost message)."""
 
 
-def _percentiles(lat: np.ndarray) -> dict:
+def _percentiles(lat: np.ndarray) -> dict[str, float]:
     if lat.size == 0:
         return {}
     ms = lat * 1e3
-    return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
-            "p99.9": float(np.percentile(ms, 99.9)), "max": float(ms.max()), "mean": float(ms.mean())}
+    return {
+        "p50": float(np.percentile(ms, 50)),
+        "p99": float(np.percentile(ms, 99)),
+        "p99.9": float(np.percentile(ms, 99.9)),
+        "max": float(ms.max()),
+        "mean": float(ms.mean()),
+    }
 
 
-def _timing(sent, cmd_times, trk_times, period, late) -> dict:
+def _timing(
+    sent: np.ndarray, cmd_times: np.ndarray, trk_times: np.ndarray, period: float, late: int
+) -> dict[str, Any]:
     """Latency and missed periods of a real-time run.  ``sent``: steady times the
     odometry of period k went out; the answer to period k is the ``~/tracking``
     message of its t (published right after the command), else, without
@@ -108,12 +125,19 @@ def _timing(sent, cmd_times, trk_times, period, late) -> dict:
     answered = np.isfinite(got)
     missed = int(np.sum(~answered | (got > nxt)))
     lat = (got - sent)[answered]
-    return {"periods": int(n), "missed": missed, "missed_share": missed / max(n, 1),
-            "unanswered": int(np.sum(~answered)), "latency_ms": _percentiles(lat),
-            "late_periods": late, "commands": int(cmd_times.size), "paired_by": paired}
+    return {
+        "periods": int(n),
+        "missed": missed,
+        "missed_share": missed / max(n, 1),
+        "unanswered": int(np.sum(~answered)),
+        "latency_ms": _percentiles(lat),
+        "late_periods": late,
+        "commands": int(cmd_times.size),
+        "paired_by": paired,
+    }
 
 
-def make_node(plant, **defaults):
+def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
     """The node (rclpy initialised) around ``plant`` (a :class:`~wmrtrack.ros2.plant.SimPlant`)."""
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
@@ -125,7 +149,7 @@ def make_node(plant, **defaults):
     class SimNode(Node):
         def __init__(self):
             super().__init__(SIM_NODE)
-            for name, (value, meaning) in PARAMETERS.items():
+            for name, (value, _meaning) in PARAMETERS.items():
                 self.declare_parameter(name, defaults.get(name, value))
             p = {name: self.get_parameter(name).value for name in PARAMETERS}
             if p["mode"] not in ("effort", "velocity"):
@@ -142,37 +166,42 @@ def make_node(plant, **defaults):
             self.joints = joints
             self.left = joints.index(p["left_joint"])
             self.right = joints.index(p["right_joint"])
-            reliable = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                                  reliability=ReliabilityPolicy.RELIABLE)
+            reliable = QoSProfile(
+                depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+            )
             self.odom_pub = self.create_publisher(Odometry, p["odom_topic"], reliable)
             self.joint_pub = self.create_publisher(JointState, p["joint_states_topic"], reliable)
             self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, reliable)
             self.inbox: queue.Queue = queue.Queue()
             topic = p["command_topic"] or command_topic(p["mode"], p["unstamped"])
             if self.effort:
-                self.cmd_sub = self.create_subscription(Float64MultiArray, topic, self.on_effort,
-                                                        reliable)
+                self.cmd_sub = self.create_subscription(Float64MultiArray, topic, self.on_effort, reliable)
             else:
                 from geometry_msgs.msg import Twist, TwistStamped
 
-                self.cmd_sub = self.create_subscription(Twist if p["unstamped"] else TwistStamped,
-                                                        topic, self.on_twist, reliable)
+                self.cmd_sub = self.create_subscription(
+                    Twist if p["unstamped"] else TwistStamped, topic, self.on_twist, reliable
+                )
             self.trk_sub = None
             if p["tracking_topic"]:
-                self.trk_sub = self.create_subscription(Float64MultiArray, p["tracking_topic"],
-                                                        self.on_tracking, reliable)
+                self.trk_sub = self.create_subscription(
+                    Float64MultiArray, p["tracking_topic"], self.on_tracking, reliable
+                )
             self._Odometry, self._JointState, self._Clock = Odometry, JointState, Clock
             self.trk_times = []  # (t of the update, steady time of arrival)
-            self.get_logger().info(f"{p['mode']} mode: {topic} -> /odom; period {plant.period:g} s"
-                                   f"{', lockstep' if p['lockstep'] else ', real time'}")
+            self.get_logger().info(
+                f"{p['mode']} mode: {topic} -> /odom; period {plant.period:g} s"
+                f"{', lockstep' if p['lockstep'] else ', real time'}"
+            )
 
         # --- in (on the executor's thread) ------------------------------------------------------
 
         def on_effort(self, msg) -> None:
             d = msg.data
             if len(d) != len(self.joints):
-                self.get_logger().error(f"effort command of {len(d)} entries, expected "
-                                        f"{len(self.joints)} (joints); ignored")
+                self.get_logger().error(
+                    f"effort command of {len(d)} entries, expected {len(self.joints)} (joints); ignored"
+                )
                 return
             self.inbox.put(("cmd", time.monotonic(), (float(d[self.left]), float(d[self.right]))))
 
@@ -227,16 +256,23 @@ def make_node(plant, **defaults):
         def wait_for_controller(self) -> None:
             deadline = time.monotonic() + float(self.p["wait_for_controller"])
             while True:
-                ready = (self.odom_pub.get_subscription_count() > 0
-                         and self.cmd_sub.get_publisher_count() > 0
-                         and (self.trk_sub is None or self.trk_sub.get_publisher_count() > 0
-                              or not self.p["lockstep"]))
+                ready = (
+                    self.odom_pub.get_subscription_count() > 0
+                    and self.cmd_sub.get_publisher_count() > 0
+                    and (
+                        self.trk_sub is None
+                        or self.trk_sub.get_publisher_count() > 0
+                        or not self.p["lockstep"]
+                    )
+                )
                 if ready:
                     break
                 if time.monotonic() > deadline:
-                    raise SimError(f"no controller connected within {self.p['wait_for_controller']:g} s "
-                                   f"(odometry subscribers {self.odom_pub.get_subscription_count()}, "
-                                   f"command publishers {self.cmd_sub.get_publisher_count()})")
+                    raise SimError(
+                        f"no controller connected within {self.p['wait_for_controller']:g} s "
+                        f"(odometry subscribers {self.odom_pub.get_subscription_count()}, "
+                        f"command publishers {self.cmd_sub.get_publisher_count()})"
+                    )
                 time.sleep(0.02)
             time.sleep(0.5)  # the other side's matching of our endpoints
 
@@ -262,22 +298,28 @@ def make_node(plant, **defaults):
                     left = deadline - time.monotonic()
                     if left <= 0:
                         what = "command" if cmd is None else "~/tracking message"
-                        raise SimError(f"lockstep: no {what} for the period at t = {plant.t:.4f} s "
-                                       f"within {timeout:g} s (a lost message or no controller)")
+                        raise SimError(
+                            f"lockstep: no {what} for the period at t = {plant.t:.4f} s "
+                            f"within {timeout:g} s (a lost message or no controller)"
+                        )
                     try:
                         kind, at, data = self.inbox.get(timeout=left)
                     except queue.Empty:
                         continue
                     if kind == "cmd":
                         if cmd is not None:
-                            raise SimError(f"lockstep: two commands for the period at t = "
-                                           f"{plant.t:.4f} s (commands pair with odometry by order)")
+                            raise SimError(
+                                f"lockstep: two commands for the period at t = "
+                                f"{plant.t:.4f} s (commands pair with odometry by order)"
+                            )
                         cmd = data
                         lat.append(at - sent)
                     else:
                         if abs(data[TRACKING["t"]] - plant.t) > 1e-6:
-                            raise SimError(f"lockstep: ~/tracking of t = {data[TRACKING['t']]:.6f} s "
-                                           f"for the period at t = {plant.t:.6f} s (a lost message)")
+                            raise SimError(
+                                f"lockstep: ~/tracking of t = {data[TRACKING['t']]:.6f} s "
+                                f"for the period at t = {plant.t:.6f} s (a lost message)"
+                            )
                         trk = data
                 if trk is not None:
                     plant.set_tracking(trk)
@@ -340,13 +382,36 @@ def make_node(plant, **defaults):
                     plant.set_tracking(data)
             if not plant.status:
                 plant.finish(self.effort)
-            return _timing(np.asarray(sent_times[:-1]), np.asarray(cmd_times),  # t_final: no period
-                           np.asarray(self.trk_times), plant.period, late)
+            return _timing(
+                np.asarray(sent_times[:-1]),
+                np.asarray(cmd_times),  # t_final: no period
+                np.asarray(self.trk_times),
+                plant.period,
+                late,
+            )
 
     return SimNode()
 
 
-def run_sim(scenario, ros_args=(), save=None, on_done=None, **defaults):
+class _Running(Protocol):
+    """What :func:`run_sim` calls on the node of :func:`make_node` besides rclpy's Node."""
+
+    p: dict[str, Any]
+
+    def wait_for_controller(self) -> None: ...
+
+    def run_lockstep(self) -> dict[str, Any]: ...
+
+    def run_real_time(self) -> dict[str, Any]: ...
+
+
+def run_sim(
+    scenario: Scenario,
+    ros_args: Iterable[str] = (),
+    save: Callable[[Result], object] | None = None,
+    on_done: Callable[[], object] | None = None,
+    **defaults: Any,
+) -> Result:
     """Build the plant (compiled or loaded first), start the node, wait for a
     controller, run to t_final; ``save(result)`` is called with the run's
     :class:`~wmrtrack.engine.result.Result` (status ok or not), ``on_done()``
@@ -363,16 +428,21 @@ def run_sim(scenario, ros_args=(), save=None, on_done=None, **defaults):
         from wmrtrack.ros2.support import make_executor
 
         node = make_node(plant, **defaults)
+        run = cast("_Running", node)  # make_node's node class
         executor = make_executor()
         executor.add_node(node)
         spinner = threading.Thread(target=executor.spin, name="wmrtrack-ros2-spin", daemon=True)
         spinner.start()
         try:
-            node.wait_for_controller()
+            run.wait_for_controller()
             t0 = time.monotonic()
-            stats = node.run_lockstep() if node.p["lockstep"] else node.run_real_time()
-            stats.update(mode=node.p["mode"], lockstep=bool(node.p["lockstep"]),
-                         wall_s=time.monotonic() - t0, period=plant.period)
+            stats = run.run_lockstep() if run.p["lockstep"] else run.run_real_time()
+            stats.update(
+                mode=run.p["mode"],
+                lockstep=bool(run.p["lockstep"]),
+                wall_s=time.monotonic() - t0,
+                period=plant.period,
+            )
         finally:
             executor.shutdown(timeout_sec=1.0)
             node.destroy_node()

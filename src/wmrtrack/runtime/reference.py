@@ -11,13 +11,24 @@ engine read the same bits at the same t.
 
 from __future__ import annotations
 
-from wmrtrack.reference.compiled import REF_WIDTH, at_function, bspline_at, eq5
-from wmrtrack.reference.compiled import _python_at  # noqa: F401  (tests use it)
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from wmrtrack.reference.compiled import (
+    REF_WIDTH,
+    _python_at,  # noqa: F401  (tests use it)
+    at_function,
+    bspline_at,
+    eq5,
+)
+
+if TYPE_CHECKING:
+    from wmrtrack.reference.curves import Evaluable
 
 __all__ = ["REF_WIDTH", "bspline_at", "compiled_reference", "eq5"]
 
 
-def compiled_reference(reference):
+def compiled_reference(reference: Evaluable) -> tuple[Callable[..., None], tuple[Any, ...], bool]:
     """``(fn, args, compiled)`` for a built reference (``spec.build()``):
     ``fn(t, *args, out)`` writes the reference at t [s] into ``out``
     (:data:`REF_WIDTH` floats); ``compiled`` says whether fn is numba code."""

@@ -4,6 +4,7 @@ placing of a problem's location at its line of the scenario file."""
 from __future__ import annotations
 
 import json
+from os import PathLike
 from pathlib import Path
 
 from wmrtrack.errors import Problem, ScenarioError
@@ -39,9 +40,16 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
         state0 = scenario.initial.state()
         code, *_ = scenario.steering.commands(table[0], *state0)
         if code != 0:
-            problems.append(Problem(("initial", "theta"), (
-                f"[initial] theta = {state0[2]:g}: the steering law "
-                f"{json.dumps(getattr(scenario.steering, 'type', ''))} is singular at the initial pose")))
+            problems.append(
+                Problem(
+                    ("initial", "theta"),
+                    (
+                        f"[initial] theta = {state0[2]:g}: the steering law "
+                        f"{json.dumps(getattr(scenario.steering, 'type', ''))} "
+                        "is singular at the initial pose"
+                    ),
+                )
+            )
         else:
             try:
                 resolve_velocity(scenario, table[0])
@@ -52,7 +60,7 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
         raise located(err, source) if source else err
 
 
-def located(err: ScenarioError, source, text: str | None = None) -> ScenarioError:
+def located(err: ScenarioError, source: str | PathLike[str], text: str | None = None) -> ScenarioError:
     """``err`` with each line prefixed ``source:line:`` (the line of the table
     or key the problem is at, or of the first key inside it, in the TOML file
     ``source``, whose ``text`` is read unless given) or ``source:``.  An
@@ -68,6 +76,7 @@ def located(err: ScenarioError, source, text: str | None = None) -> ScenarioErro
         n = None
         if p.loc:
             n = locate(lines, p.loc) or min(
-                (n for k, n in lines.items() if k[: len(p.loc)] == p.loc), default=None)
+                (n for k, n in lines.items() if k[: len(p.loc)] == p.loc), default=None
+            )
         out.append(f"{source}:{n}: {p.text}" if n else f"{source}: {p.text}")
     return ScenarioError(err.issues, str(source), out)

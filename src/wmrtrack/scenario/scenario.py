@@ -13,16 +13,17 @@ import json
 import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
+from os import PathLike
 from pathlib import Path
 from typing import Any
 
 from wmrtrack.errors import ScenarioError
 from wmrtrack.laws.steering import STEERING_LAWS, SteeringLaw
 from wmrtrack.laws.velocity import VELOCITY_LAWS, VelocityLaw
+from wmrtrack.model.config import Config
 from wmrtrack.model.robot import Robot
 from wmrtrack.reference.specs import REFERENCES, ReferenceSpec
-from wmrtrack.scenario.effects import (EFFECT_TABLES, ActuatorSpec, DisturbanceSpec, FrictionSpec,
-                                       SensorSpec)
+from wmrtrack.scenario.effects import EFFECT_TABLES, ActuatorSpec, DisturbanceSpec, FrictionSpec, SensorSpec
 from wmrtrack.scenario.tables import PLANTS, Initial, PlantSpec, Simulation
 from wmrtrack.scenario.toml_lines import key_lines, locate
 from wmrtrack.scenario.validation import (
@@ -71,19 +72,19 @@ class Scenario:
 
     robot: Robot = field(default_factory=Robot)
     plant: PlantSpec = field(default_factory=PlantSpec)
-    reference: ReferenceSpec = field(default_factory=lambda: REFERENCES["graph"]())
+    reference: ReferenceSpec = field(default_factory=lambda: REFERENCES["graph"]())  # noqa: PLW0108  (looked up when made)
     initial: Initial = field(default_factory=Initial)
-    steering: SteeringLaw = field(default_factory=lambda: STEERING_LAWS["ailon"]())
-    velocity: VelocityLaw = field(default_factory=lambda: VELOCITY_LAWS["ismc"]())
+    steering: SteeringLaw = field(default_factory=lambda: STEERING_LAWS["ailon"]())  # noqa: PLW0108
+    velocity: VelocityLaw = field(default_factory=lambda: VELOCITY_LAWS["ismc"]())  # noqa: PLW0108
     simulation: Simulation = field(default_factory=Simulation)
     actuator: ActuatorSpec | None = None
     friction: FrictionSpec | None = None
     disturbance: DisturbanceSpec | None = None
     sensor: SensorSpec | None = None
-    extras: dict = field(default_factory=dict)
+    extras: dict[str, Any] = field(default_factory=dict)
     """Study tables (:data:`STUDY_TABLES`), by name: as given, or parsed objects."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         kind = type(self.plant)  # looked up on the class: fast where a plant has none
         check = getattr(kind, "check_scenario", None)  # a plant's rules across tables
         if check is not None:
@@ -91,22 +92,29 @@ class Scenario:
         if self.robot.from_plant:  # the nominal model is the plant's ([robot] from_plant = true)
             nominal = getattr(kind, "nominal_robot", None)
             if nominal is None:
-                raise ScenarioError([Problem(("robot", "from_plant"), '[robot] from_plant = true: needs '
-                                             'a [plant] that defines a robot (type = "mujoco")')])
+                raise ScenarioError(
+                    [
+                        Problem(
+                            ("robot", "from_plant"),
+                            "[robot] from_plant = true: needs "
+                            'a [plant] that defines a robot (type = "mujoco")',
+                        )
+                    ]
+                )
             object.__setattr__(self, "robot", nominal(self.plant, self.robot))
 
     @property
-    def effects(self) -> dict:
+    def effects(self) -> dict[str, Config]:
         """The effect tables present, by name."""
         return {k: getattr(self, k) for k in OPTIONAL_TABLES if getattr(self, k) is not None}
 
-    def replace(self, **changes) -> "Scenario":
+    def replace(self, **changes: Any) -> Scenario:
         """A copy with some tables replaced."""
         return replace(self, **changes)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Nested dict of the resolved scenario (None values dropped), TOML-ready."""
-        out = {}
+        out: dict[str, Any] = {}
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "extras" or value is None:
@@ -141,11 +149,13 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
     """Validate one table with its model, or with the registry entry its ``type`` names."""
     homes = {k: v for k, v in (homes or {}).items() if k != f"[{name}]"}
     if isinstance(data, list) and data and all(isinstance(d, dict) for d in data):
-        return None, [Problem((name,), f"[{name}] must be one table [{name}], "
-                                       f"not an array of tables [[{name}]]")]
+        return None, [
+            Problem((name,), f"[{name}] must be one table [{name}], not an array of tables [[{name}]]")
+        ]
     if not isinstance(data, dict):
-        return None, [Problem((name,), f"{name} = {show(data)}: must be a table [{name}], "
-                                       f"not {toml_type(data)}")]
+        return None, [
+            Problem((name,), f"{name} = {show(data)}: must be a table [{name}], not {toml_type(data)}")
+        ]
     label = ""
     if isinstance(spec, dict):  # registry keyed by type
         kind = data.get("type", _DEFAULT_TYPES.get(name))
@@ -161,8 +171,12 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
 
             close = suggest(kind, spec) if isinstance(kind, str) else None
             hint = f"; did you mean {json.dumps(close)}?" if close else ""
-            return None, [Problem((name, "type"), f"[{name}] type = {show(kind)}: unknown type; "
-                                                  f"one of {valid}{hint}; {HOW_TO_REGISTER}")]
+            return None, [
+                Problem(
+                    (name, "type"),
+                    f"[{name}] type = {show(kind)}: unknown type; one of {valid}{hint}; {HOW_TO_REGISTER}",
+                )
+            ]
         model = spec[kind]
         # the plain form of a table, whose type is never written out ([plant] without
         # type: Eq 3), is named without its type
@@ -182,7 +196,7 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
 def _parse(data) -> tuple[Scenario | None, list[Problem]]:
     if not isinstance(data, dict):
         return None, [Problem((), "a scenario must be a table of tables")]
-    known = {**TABLES, **OPTIONAL_TABLES, **{k: None for k in STUDY_TABLES}}
+    known = {**TABLES, **OPTIONAL_TABLES, **dict.fromkeys(STUDY_TABLES)}
     homes = _table_keys(known)
     problems: list[Problem] = []
     parts: dict[str, Any] = {}
@@ -191,21 +205,30 @@ def _parse(data) -> tuple[Scenario | None, list[Problem]]:
         if name not in known:
             if not isinstance(value, dict):
                 tables = sorted(t for t, keys in homes.items() if name in keys)
-                hint = (f"; it belongs in {' or '.join(tables)}" if tables
-                        else "; keys go inside a table such as [simulation]")
+                hint = (
+                    f"; it belongs in {' or '.join(tables)}"
+                    if tables
+                    else "; keys go inside a table such as [simulation]"
+                )
                 problems.append(Problem((name,), f"key {name!r} is outside any table{hint}"))
                 continue
             close = suggest(name, known)
-            hint = (f"; did you mean [{close}]?" if close
-                    else f"; valid tables: {', '.join(f'[{k}]' for k in known)}")
+            hint = (
+                f"; did you mean [{close}]?"
+                if close
+                else f"; valid tables: {', '.join(f'[{k}]' for k in known)}"
+            )
             problems.append(Problem((name,), f"unknown table [{name}]{hint}"))
             continue
         if name in STUDY_TABLES and name not in TABLES and name not in OPTIONAL_TABLES:
             if isinstance(value, dict):
                 extras[name] = value
             else:
-                problems.append(Problem((name,), f"{name} = {show(value)}: must be a table [{name}], "
-                                                 f"not {toml_type(value)}"))
+                problems.append(
+                    Problem(
+                        (name,), f"{name} = {show(value)}: must be a table [{name}], not {toml_type(value)}"
+                    )
+                )
             continue
         obj, errs = _validate_table(name, known[name], value, homes)
         problems.extend(errs)
@@ -219,14 +242,14 @@ def _parse(data) -> tuple[Scenario | None, list[Problem]]:
         return None, err.issues
 
 
-def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
+def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     """Validate a nested dict (the tables of a scenario).
 
     Raises :class:`~wmrtrack.errors.ScenarioError` listing every problem,
     one line each (prefixed with ``source`` when one is given).
     """
     scenario, problems = _parse(data)
-    if problems:
+    if problems or scenario is None:
         prefix = "" if source == "<scenario>" else f"{source}: "
         raise ScenarioError([prefix + p.text for p in problems], None if not prefix else source)
     return scenario
@@ -235,7 +258,7 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
 _TOML_AT = re.compile(r"^(.*?)\s*\(at line (\d+), column (\d+)\)\s*$", re.S)
 
 
-def load_scenario(path) -> Scenario:
+def load_scenario(path: str | PathLike[str]) -> Scenario:
     """Read and validate a TOML scenario file.
 
     Raises :class:`~wmrtrack.errors.ScenarioError` whose lines start with
@@ -254,8 +277,7 @@ def load_scenario(path) -> Scenario:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise ScenarioError([f"{path}: not UTF-8 text (bad byte at offset {err.start})"],
-                            str(path)) from None
+        raise ScenarioError([f"{path}: not UTF-8 text (bad byte at offset {err.start})"], str(path)) from None
     if not text.strip():
         raise ScenarioError([f"{path}: the file is empty (write one with `wmrtrack init`)"], str(path))
     try:
@@ -266,15 +288,19 @@ def load_scenario(path) -> Scenario:
         msg = m.group(1) if m else str(err)
         raise ScenarioError([f"{where}: TOML syntax error: {msg}"], str(path)) from None
     if not data:
-        raise ScenarioError([f"{path}: the file has no tables, only comments "
-                             "(write one with `wmrtrack init`)"], str(path))
+        raise ScenarioError(
+            [f"{path}: the file has no tables, only comments (write one with `wmrtrack init`)"], str(path)
+        )
     scenario, problems = _parse(_beside(data, path.parent))
-    if problems:
+    if problems or scenario is None:
         lines = key_lines(text)
-        found = sorted(((locate(lines, p.loc), k, p.text) for k, p in enumerate(problems)),
-                       key=lambda item: (item[0] is None, item[0] or 0, item[1]))
-        raise ScenarioError([f"{path}:{n}: {text}" if n else f"{path}: {text}"
-                             for n, _, text in found], str(path))
+        found = sorted(
+            ((locate(lines, p.loc), k, p.text) for k, p in enumerate(problems)),
+            key=lambda item: (item[0] is None, item[0] or 0, item[1]),
+        )
+        raise ScenarioError(
+            [f"{path}:{n}: {text}" if n else f"{path}: {text}" for n, _, text in found], str(path)
+        )
     return scenario
 
 
@@ -282,6 +308,6 @@ def _beside(data: dict, folder: Path) -> dict:
     """Files a scenario file names (a MuJoCo plant's ``mjcf``) taken relative to its folder."""
     plant = data.get("plant")
     mjcf = plant.get("mjcf") if isinstance(plant, dict) else None
-    if not isinstance(mjcf, str) or Path(mjcf).is_absolute():
+    if not isinstance(plant, dict) or not isinstance(mjcf, str) or Path(mjcf).is_absolute():
         return data
     return {**data, "plant": {**plant, "mjcf": str(folder / mjcf)}}

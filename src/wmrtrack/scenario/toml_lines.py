@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import re
 
-_HEADER = re.compile(r"^\s*\[\[?\s*((?:[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*')"
-                     r"(?:\s*\.\s*(?:[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*'))*)\s*\]\]?")
+_HEADER = re.compile(
+    r"^\s*\[\[?\s*((?:[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*')"
+    r"(?:\s*\.\s*(?:[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*'))*)\s*\]\]?"
+)
 
 
-_KEY = re.compile(r"^\s*((?:[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*')"
-                  r"(?:\s*\.\s*(?:[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*'))*)\s*=")
+_KEY = re.compile(
+    r"^\s*((?:[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*')"
+    r"(?:\s*\.\s*(?:[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*'))*)\s*="
+)
 
 
 _PART = re.compile(r"[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*'")
@@ -19,7 +23,7 @@ def _split_key(text: str) -> tuple:
     return tuple(p[1:-1] if p[0] in "\"'" else p for p in _PART.findall(text))
 
 
-def key_lines(text: str) -> dict[tuple, int]:
+def key_lines(text: str) -> dict[tuple[str, ...], int]:
     """First line (1-based) of every table header and key path in TOML ``text``.
 
     A light scan (headers, ``key =`` lines, multi-line strings skipped), good
@@ -41,14 +45,14 @@ def key_lines(text: str) -> dict[tuple, int]:
         m = _KEY.match(raw)
         if m:
             lines.setdefault(table + _split_key(m.group(1)), n)
-            rest = raw[m.end():]
+            rest = raw[m.end() :]
             for q in ('"""', "'''"):
                 if rest.count(q) % 2 == 1:
                     in_string = q
     return lines
 
 
-def locate(lines: dict[tuple, int], loc: tuple) -> int | None:
+def locate(lines: dict[tuple[str, ...], int], loc: tuple[str | int, ...]) -> int | None:
     """The line of ``loc``, or of its nearest enclosing key or table."""
     loc = tuple(p for p in loc if not isinstance(p, int))
     while loc:

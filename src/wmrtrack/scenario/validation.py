@@ -23,6 +23,7 @@ import math
 import re
 import types
 import typing
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal, Union, get_args, get_origin
 
@@ -34,18 +35,16 @@ MAX_LIST_SHOWN = 40
 """Longest rendering of a value quoted in a message [characters]."""
 
 
-
-
 _BARE = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
-def toml_key(part) -> str:
+def toml_key(part: object) -> str:
     """A key as TOML writes it (quoted unless bare)."""
     part = str(part)
     return part if _BARE.match(part) else json.dumps(part)
 
 
-def path_text(path) -> str:
+def path_text(path: Iterable[str | int]) -> str:
     """(a, b, 0, c) -> 'a.b[0].c'."""
     out = ""
     for p in path:
@@ -56,7 +55,7 @@ def path_text(path) -> str:
     return out
 
 
-def toml_type(value) -> str:
+def toml_type(value: object) -> str:
     """The TOML name of a value's type, for messages."""
     if isinstance(value, bool):
         return "a boolean"
@@ -75,13 +74,16 @@ def toml_type(value) -> str:
     return type(value).__name__
 
 
-def show(value) -> str:
+def show(value: object) -> str:
     """A value as it would appear in TOML, shortened."""
     if isinstance(value, bool):
         text = "true" if value else "false"
     elif isinstance(value, float):
-        text = "nan" if math.isnan(value) else ("inf" if value == math.inf else
-                                                 "-inf" if value == -math.inf else repr(value))
+        text = (
+            "nan"
+            if math.isnan(value)
+            else ("inf" if value == math.inf else "-inf" if value == -math.inf else repr(value))
+        )
     elif isinstance(value, str):
         text = json.dumps(value)
     elif isinstance(value, (list, tuple)):
@@ -99,7 +101,7 @@ def _num(x) -> str:
     return f"{x:g}" if isinstance(x, float) else str(x)
 
 
-def suggest(word: str, valid) -> str | None:
+def suggest(word: str, valid: Iterable[object]) -> str | None:
     """The closest valid name to ``word`` (case-insensitive), or None."""
     valid = [str(v) for v in valid]
     lower = {v.lower(): v for v in valid}
@@ -139,8 +141,8 @@ def _members(ann):
 
 def _match_member(ann, tag):
     """The member of union ``ann`` that pydantic's loc part ``tag`` names."""
-    for m in _members(ann):
-        m = _strip(m)
+    for member in _members(ann):
+        m = _strip(member)
         if _is_model(m):
             if tag == m.__name__:
                 return m
@@ -152,10 +154,10 @@ def _match_member(ann, tag):
 
 @dataclass
 class _Walk:
-    keys: tuple        # the location as the user wrote it
-    parent: Any        # model (or None) holding the last key
-    ann: Any           # annotation of the last key (or None)
-    tagged: bool       # a union member tag was dropped
+    keys: tuple  # the location as the user wrote it
+    parent: Any  # model (or None) holding the last key
+    ann: Any  # annotation of the last key (or None)
+    tagged: bool  # a union member tag was dropped
 
 
 def _walk(model, loc) -> _Walk:
@@ -194,18 +196,25 @@ def _walk(model, loc) -> _Walk:
 
 
 _TYPE_RULES = {
-    "float_type": "must be a number", "float_parsing": "must be a number",
-    "int_type": "must be a whole number", "int_parsing": "must be a whole number",
+    "float_type": "must be a number",
+    "float_parsing": "must be a number",
+    "int_type": "must be a whole number",
+    "int_parsing": "must be a whole number",
     "int_from_float": "must be a whole number",
-    "bool_type": "must be true or false", "bool_parsing": "must be true or false",
-    "string_type": "must be a string", "dict_type": "must be a table",
-    "model_type": "must be a table", "model_attributes_type": "must be a table",
-    "list_type": "must be an array", "tuple_type": "must be an array",
-    "set_type": "must be an array", "finite_number": "must be a finite number (not nan or inf)",
+    "bool_type": "must be true or false",
+    "bool_parsing": "must be true or false",
+    "string_type": "must be a string",
+    "dict_type": "must be a table",
+    "model_type": "must be a table",
+    "model_attributes_type": "must be a table",
+    "list_type": "must be an array",
+    "tuple_type": "must be an array",
+    "set_type": "must be an array",
+    "finite_number": "must be a finite number (not nan or inf)",
 }
 
 
-def _rule(e: dict) -> str:
+def _rule(e: Mapping[str, Any]) -> str:
     kind, ctx = e["type"], e.get("ctx") or {}
     if kind in _TYPE_RULES:
         return _TYPE_RULES[kind]
@@ -230,7 +239,7 @@ def _rule(e: dict) -> str:
     msg = e["msg"]
     for prefix in ("Value error, ", "Assertion failed, "):
         if msg.startswith(prefix):
-            msg = msg[len(prefix):]
+            msg = msg[len(prefix) :]
     return msg
 
 
@@ -257,7 +266,7 @@ def _clean(text: str, value) -> str:
         for quoted in (repr(value), json.dumps(value)):
             text = text.replace(f"cannot parse {quoted}: ", "cannot parse: ")
             if text.startswith(quoted + " "):
-                text = text[len(quoted) + 1:]
+                text = text[len(quoted) + 1 :]
     return text
 
 
@@ -315,8 +324,13 @@ def _loc_of(table, w: _Walk, text: str) -> tuple:
     return (*_path(table), *w.keys)
 
 
-def model_problems(table, model, data: dict, label: str = "",
-                   others: dict | None = None) -> tuple[Any, list[Problem]]:
+def model_problems(
+    table: str | tuple[str, ...],
+    model: type[BaseModel],
+    data: dict[str, Any],
+    label: str = "",
+    others: dict[str, Any] | None = None,
+) -> tuple[Any, list[Problem]]:
     """Validate ``data`` (one table) with ``model``.
 
     ``table`` is the table's name, or its path as a tuple for a table inside
@@ -360,9 +374,9 @@ def model_problems(table, model, data: dict, label: str = "",
         for keys, rules in merged.items():
             value = _value_at(data, keys)
             alts = []
-            for r in rules:
-                r = re.sub(r", not (an? \w+)$", "", r)
-                r = r[len("must be "):] if r.startswith("must be ") else r
+            for given in rules:
+                r = re.sub(r", not (an? \w+)$", "", given)
+                r = r.removeprefix("must be ")
                 if r not in alts:
                     alts.append(r)
             rule = "must be " + " or ".join(alts)

@@ -5,6 +5,15 @@ from __future__ import annotations
 
 import socket
 import threading
+from collections.abc import Iterable
+from os import PathLike
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import uvicorn
+
+    from wmrtrack.scenario.scenario import Scenario
+    from wmrtrack.serve.simulate import Session
 
 __all__ = ["Served", "serve"]
 
@@ -14,9 +23,9 @@ HOST = "127.0.0.1"
 class Served(str):
     """The page's URL (a str), with :meth:`stop` and the :class:`~wmrtrack.serve.simulate.Session`."""
 
-    server = None
-    thread = None
-    session = None
+    server: uvicorn.Server | None = None
+    thread: threading.Thread | None = None
+    session: Session | None = None
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the server and wait for it (at most ``timeout`` s)."""
@@ -26,7 +35,7 @@ class Served(str):
             self.thread.join(timeout)
 
 
-def _scenario(scenario):
+def _scenario(scenario: Scenario | str | PathLike[str] | None) -> Scenario:
     from wmrtrack.scenario.scenario import Scenario, load_scenario
 
     if scenario is None:
@@ -50,12 +59,17 @@ def bind(port: int) -> socket.socket:
         sock.listen(64)
     except OSError as err:
         sock.close()
-        raise ScenarioError([(f"--port {port}: cannot listen on {HOST}:{port}: "
-                             f"{err.strerror or err}")]) from None
+        raise ScenarioError(
+            [(f"--port {port}: cannot listen on {HOST}:{port}: {err.strerror or err}")]
+        ) from None
     return sock
 
 
-def start(scenario=None, port: int = 0, laws=None):
+def start(
+    scenario: Scenario | str | PathLike[str] | None = None,
+    port: int = 0,
+    laws: str | Iterable[tuple[str, str]] | None = None,
+) -> tuple[uvicorn.Server, socket.socket, str, Session]:
     """(uvicorn server, socket, URL, session), not yet running.
 
     ``scenario``: a Scenario, a path to a scenario file, or None (the paper's
@@ -80,13 +94,25 @@ def start(scenario=None, port: int = 0, laws=None):
         raise
     token = new_token()
     url = f"http://{HOST}:{sock.getsockname()[1]}/{token}/"
-    config = uvicorn.Config(make_app(session, token), log_level="warning", access_log=False,
-                            lifespan="off", server_header=False, date_header=False,
-                            timeout_graceful_shutdown=1)
+    config = uvicorn.Config(
+        make_app(session, token),
+        log_level="warning",
+        access_log=False,
+        lifespan="off",
+        server_header=False,
+        date_header=False,
+        timeout_graceful_shutdown=1,
+    )
     return uvicorn.Server(config), sock, url, session
 
 
-def serve(scenario=None, *, port: int = 0, laws=None, open_browser: bool = False) -> Served:
+def serve(
+    scenario: Scenario | str | PathLike[str] | None = None,
+    *,
+    port: int = 0,
+    laws: str | Iterable[tuple[str, str]] | None = None,
+    open_browser: bool = False,
+) -> Served:
     """Start ``wmrtrack serve`` in the background (daemon threads) and return its URL.
 
     The kernels of the law pairs offered compile or load in the background; the
@@ -97,8 +123,9 @@ def serve(scenario=None, *, port: int = 0, laws=None, open_browser: bool = False
     import time
 
     server, sock, url, session = start(scenario, port, laws)
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]},
-                              name="wmrtrack-serve", daemon=True)
+    thread = threading.Thread(
+        target=server.run, kwargs={"sockets": [sock]}, name="wmrtrack-serve", daemon=True
+    )
     thread.start()
     threading.Thread(target=session.warm, name="wmrtrack-serve-warm", daemon=True).start()
     deadline = time.monotonic() + 10

@@ -14,15 +14,18 @@ A POST body is ``{"id": n, "tab": "...", "reference": name, "tables": {...}}``.
 The latest request of a tab wins: a request that waited for the engine while a newer
 one of the same tab and kind arrived is answered 204 (no content, header
 ``X-Superseded``) without being run, so nothing queues up behind a stale one.
-Answers carry ``X-Run-Id`` and ``X-Tab`` so the page drops any that is not its latest.  A bad value is a 400 whose JSON ``error`` is the
-one line ``wmrtrack check`` prints for it.
+Answers carry ``X-Run-Id`` and ``X-Tab`` so the page drops any that is not its
+latest.  A bad value is a 400 whose JSON ``error`` is the one line ``wmrtrack
+check`` prints for it.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+from collections.abc import Awaitable, Callable
 from importlib import resources
+from typing import TYPE_CHECKING, Any
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
@@ -34,17 +37,24 @@ from wmrtrack.errors import ScenarioError
 from wmrtrack.serve.security import Guard
 from wmrtrack.serve.simulate import MAX_BODY, Session
 
-STATIC = {"/": ("index.html", "text/html; charset=utf-8"),
-          "/app.js": ("app.js", "text/javascript; charset=utf-8"),
-          "/style.css": ("style.css", "text/css; charset=utf-8")}
+if TYPE_CHECKING:
+    from wmrtrack.scenario.scenario import Scenario
+
+STATIC = {
+    "/": ("index.html", "text/html; charset=utf-8"),
+    "/app.js": ("app.js", "text/javascript; charset=utf-8"),
+    "/style.css": ("style.css", "text/css; charset=utf-8"),
+}
 """The only files the server reads (besides the scenario it was started with)."""
 
 HEADERS = {
     "Cache-Control": "no-store",
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "no-referrer",
-    "Content-Security-Policy": ("default-src 'self'; img-src 'self' data: blob:; "
-                                "frame-ancestors 'none'; base-uri 'none'; form-action 'none'"),
+    "Content-Security-Policy": (
+        "default-src 'self'; img-src 'self' data: blob:; "
+        "frame-ancestors 'none'; base-uri 'none'; form-action 'none'"
+    ),
 }
 
 
@@ -52,8 +62,8 @@ class Latest:
     """The newest request id of each (tab, kind), and one engine lock per kind."""
 
     def __init__(self):
-        self.ids: dict = {}
-        self.locks = {"run": asyncio.Lock(), "band": asyncio.Lock()}
+        self.ids: dict[tuple[str, str], int] = {}
+        self.locks: dict[str, asyncio.Lock] = {"run": asyncio.Lock(), "band": asyncio.Lock()}
 
     def note(self, tab: str, kind: str, rid: int) -> None:
         key = (tab, kind)
@@ -63,11 +73,11 @@ class Latest:
         return self.ids.get((tab, kind), rid) != rid
 
 
-def _error(status: int, text: str, rid=None, tab=None) -> JSONResponse:
+def _error(status: int, text: str, rid: int | None = None, tab: str | None = None) -> JSONResponse:
     return JSONResponse({"error": text, "id": rid, "tab": tab}, status_code=status, headers=HEADERS)
 
 
-async def _request_body(request: Request):
+async def _request_body(request: Request) -> tuple[int, str, dict[str, Any]] | JSONResponse:
     """(id, tab, body) of a POST, or a 400 JSONResponse."""
     try:
         body = json.loads(await request.body())
@@ -83,23 +93,25 @@ async def _request_body(request: Request):
     return rid, tab, body
 
 
-def make_app(session: Session, token: str):
+def make_app(session: Session, token: str) -> Guard:
     """The ASGI app serving ``session`` behind the token ``token``."""
     latest = Latest()
     files = resources.files("wmrtrack.serve") / "static"
 
-    async def static(request: Request):
+    async def static(request: Request) -> Response:
         name, kind = STATIC[request.url.path]
         return Response((files / name).read_bytes(), media_type=kind, headers=HEADERS)
 
-    async def state(request: Request):
+    async def state(request: Request) -> Response:
         return JSONResponse({**session.state(), "progress": session.progress()}, headers=HEADERS)
 
-    async def progress(request: Request):
+    async def progress(request: Request) -> Response:
         return JSONResponse(session.progress(), headers=HEADERS)
 
-    def engine(kind: str, work):
-        async def endpoint(request: Request):
+    def engine(
+        kind: str, work: Callable[[Scenario], bytes] | None
+    ) -> Callable[[Request], Awaitable[Response]]:
+        async def endpoint(request: Request) -> Response:
             parsed = await _request_body(request)
             if isinstance(parsed, Response):
                 return parsed
@@ -110,18 +122,28 @@ def make_app(session: Session, token: str):
             except ScenarioError as err:
                 return _error(400, err.problems[0] if err.problems else "bad request", rid, tab)
             if kind == "toml":
-                return Response(sc.to_toml(), media_type="application/toml", headers={
-                    **HEADERS, "Content-Disposition": 'attachment; filename="scenario.toml"'})
+                return Response(
+                    sc.to_toml(),
+                    media_type="application/toml",
+                    headers={**HEADERS, "Content-Disposition": 'attachment; filename="scenario.toml"'},
+                )
             async with latest.locks[kind]:
                 if latest.stale(tab, kind, rid):
-                    return Response(status_code=204, headers={
-                        **HEADERS, "X-Superseded": "1", "X-Run-Id": str(rid), "X-Tab": tab})
+                    return Response(
+                        status_code=204,
+                        headers={**HEADERS, "X-Superseded": "1", "X-Run-Id": str(rid), "X-Tab": tab},
+                    )
+                assert work is not None  # only "toml" has none, answered above
                 try:
                     payload = await run_in_threadpool(work, sc)
                 except ScenarioError as err:
                     return _error(400, err.problems[0], rid, tab)
-            return Response(payload, media_type="application/octet-stream",
-                            headers={**HEADERS, "X-Run-Id": str(rid), "X-Tab": tab})
+            return Response(
+                payload,
+                media_type="application/octet-stream",
+                headers={**HEADERS, "X-Run-Id": str(rid), "X-Tab": tab},
+            )
+
         return endpoint
 
     routes = [Route(path, static, methods=["GET"]) for path in STATIC] + [

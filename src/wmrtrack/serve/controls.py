@@ -10,31 +10,52 @@ scenario rules decide.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from wmrtrack.model.config import Config
+    from wmrtrack.reference.specs import ReferenceSpec
+    from wmrtrack.scenario.scenario import Scenario
 
 EDITABLE = ("initial", "plant", "steering", "velocity")
 """Tables whose values the page sends; ``[reference]`` is chosen by name among
 :func:`references`, every other table is the served scenario's."""
 
 RANGES = {
-    ("steering", "gamma"): (0.1, 5.0), ("steering", "a"): (0.1, 10.0),
+    ("steering", "gamma"): (0.1, 5.0),
+    ("steering", "a"): (0.1, 10.0),
     ("steering", "b"): (0.5, 20.0),
-    ("steering", "k_x"): (0.1, 10.0), ("steering", "k_y"): (0.1, 20.0),
+    ("steering", "k_x"): (0.1, 10.0),
+    ("steering", "k_y"): (0.1, 20.0),
     ("steering", "k_theta"): (0.1, 20.0),
-    ("steering", "k1"): (0.1, 10.0), ("steering", "k2"): (0.1, 20.0),
+    ("steering", "k1"): (0.1, 10.0),
+    ("steering", "k2"): (0.1, 20.0),
     ("steering", "k3"): (0.1, 20.0),
-    ("velocity", "c1"): (0.05, 5.0), ("velocity", "c2"): (0.05, 5.0),
-    ("velocity", "k1"): (0.05, 10.0), ("velocity", "k2"): (0.05, 10.0),
-    ("velocity", "d1_max"): (0.0, 5.0), ("velocity", "d2_max"): (0.0, 5.0),
-    ("velocity", "eps1"): (0.001, 1.0), ("velocity", "eps2"): (0.001, 2.0),
-    ("velocity", "k_l"): (1.0, 200.0), ("velocity", "k_a"): (1.0, 200.0),
-    ("velocity", "lambda1"): (0.1, 10.0), ("velocity", "lambda2"): (0.1, 10.0),
-    ("velocity", "w1"): (0.05, 5.0), ("velocity", "w2"): (0.05, 5.0),
-    ("velocity", "kp_v"): (0.5, 50.0), ("velocity", "ki_v"): (0.0, 100.0),
-    ("velocity", "kp_omega"): (0.5, 50.0), ("velocity", "ki_omega"): (0.0, 100.0),
-    ("plant", "mass_scale"): (0.5, 2.0), ("plant", "inertia_scale"): (0.5, 2.0),
-    ("initial", "x"): (-5.0, 10.0), ("initial", "y"): (-5.0, 10.0),
+    ("velocity", "c1"): (0.05, 5.0),
+    ("velocity", "c2"): (0.05, 5.0),
+    ("velocity", "k1"): (0.05, 10.0),
+    ("velocity", "k2"): (0.05, 10.0),
+    ("velocity", "d1_max"): (0.0, 5.0),
+    ("velocity", "d2_max"): (0.0, 5.0),
+    ("velocity", "eps1"): (0.001, 1.0),
+    ("velocity", "eps2"): (0.001, 2.0),
+    ("velocity", "k_l"): (1.0, 200.0),
+    ("velocity", "k_a"): (1.0, 200.0),
+    ("velocity", "lambda1"): (0.1, 10.0),
+    ("velocity", "lambda2"): (0.1, 10.0),
+    ("velocity", "w1"): (0.05, 5.0),
+    ("velocity", "w2"): (0.05, 5.0),
+    ("velocity", "kp_v"): (0.5, 50.0),
+    ("velocity", "ki_v"): (0.0, 100.0),
+    ("velocity", "kp_omega"): (0.5, 50.0),
+    ("velocity", "ki_omega"): (0.0, 100.0),
+    ("plant", "mass_scale"): (0.5, 2.0),
+    ("plant", "inertia_scale"): (0.5, 2.0),
+    ("initial", "x"): (-5.0, 10.0),
+    ("initial", "y"): (-5.0, 10.0),
     ("initial", "theta"): (-math.pi, math.pi),
-    ("initial", "v"): (-2.0, 2.0), ("initial", "omega"): (-3.0, 3.0),
+    ("initial", "v"): (-2.0, 2.0),
+    ("initial", "omega"): (-3.0, 3.0),
 }
 """(table, key) -> the slider's (low, high) in the key's unit (docs/scenarios.md)."""
 
@@ -67,41 +88,47 @@ def parse_laws(text: str) -> list[tuple[str, str]]:
 
             load_entry_points()  # installed plugins, looked for only when a law is unknown
         if steer not in STEERING_LAWS:
-            raise ScenarioError([(f"--laws {item!r}: unknown steering law {steer!r}; one of "
-                                 f"{', '.join(STEERING_LAWS)}")])
+            raise ScenarioError(
+                [(f"--laws {item!r}: unknown steering law {steer!r}; one of {', '.join(STEERING_LAWS)}")]
+            )
         if vel not in VELOCITY_LAWS:
-            raise ScenarioError([(f"--laws {item!r}: unknown velocity law {vel!r}; one of "
-                                 f"{', '.join(VELOCITY_LAWS)}")])
+            raise ScenarioError(
+                [(f"--laws {item!r}: unknown velocity law {vel!r}; one of {', '.join(VELOCITY_LAWS)}")]
+            )
         if (steer, vel) not in pairs:
             pairs.append((steer, vel))
     return pairs
 
 
-def references(base) -> dict:
+def references(base: Scenario) -> dict[str, tuple[str, ReferenceSpec]]:
     """Name -> (label, ReferenceSpec): the served scenario's reference, a line, a
     sine wave and a circle and a figure-eight through the initial position (the
     page picks one by name).  Eq 7 is singular where the path runs parallel to
     the y axis, so the circle and the figure-eight need another steering law."""
-    from wmrtrack.reference.specs import REFERENCES
+    from wmrtrack.reference.specs import CircleSpec, Figure8Spec, GraphSpec, LineSpec
 
     x, y = base.initial.x, base.initial.y
     return {
-        "scenario": (f"the scenario's ({base.reference.type})", base.reference),
-        "line": ("line, heading 0.2 rad", REFERENCES["line"](start=(0.0, 1.0), heading=0.2)),
-        "sine": ("sine wave y = 1 + 2 sin(0.4 x)", REFERENCES["graph"](g="1 + 2*sin(0.4*x)")),
-        "circle": ("circle through the start, r = 2 m (not Eq 7)",
-                   REFERENCES["circle"](radius=2.0, center=(x, y + 2.0))),
-        "figure8": ("figure-eight around the start (not Eq 7)",
-                    REFERENCES["figure8"](center=(x, y))),
+        "scenario": (
+            f"the scenario's ({base.reference.type})",  # pyright: ignore[reportAttributeAccessIssue]  (registered references declare it)
+            base.reference,
+        ),
+        "line": ("line, heading 0.2 rad", LineSpec(start=(0.0, 1.0), heading=0.2)),
+        "sine": ("sine wave y = 1 + 2 sin(0.4 x)", GraphSpec(g="1 + 2*sin(0.4*x)")),
+        "circle": (
+            "circle through the start, r = 2 m (not Eq 7)",
+            CircleSpec(radius=2.0, center=(x, y + 2.0)),
+        ),
+        "figure8": ("figure-eight around the start (not Eq 7)", Figure8Spec(center=(x, y))),
     }
 
 
-def sliders(table: str, model) -> list[dict]:
+def sliders(table: str, model: type[Config]) -> list[dict[str, Any]]:
     """The numeric keys of one table's model, with their slider ranges: a known
     range from :data:`RANGES`, else 0 .. 4 x the default (1 where it is 0)."""
     from wmrtrack.studies.montecarlo.spec import numeric_kind
 
-    out = []
+    out: list[dict[str, Any]] = []
     for key, info in model.model_fields.items():
         if key == "type" or numeric_kind(model, key) != "float":
             continue
@@ -109,6 +136,13 @@ def sliders(table: str, model) -> list[dict]:
             continue
         default = info.default if isinstance(info.default, (int, float)) else 1.0
         lo, hi = RANGES.get((table, key), (0.0, 4.0 * abs(default) or 1.0))
-        out.append({"key": key, "min": lo, "max": hi, "rule": "rule" in str(info.annotation),
-                    "help": info.description or ""})
+        out.append(
+            {
+                "key": key,
+                "min": lo,
+                "max": hi,
+                "rule": "rule" in str(info.annotation),
+                "help": info.description or "",
+            }
+        )
     return out

@@ -13,11 +13,21 @@ order and lengths the header lists.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import struct
 import threading
 import time
+from collections.abc import Callable, Iterable, Mapping
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from wmrtrack.model.config import Config
+    from wmrtrack.reference.specs import ReferenceSpec
+    from wmrtrack.scenario.scenario import Scenario
 
 import numpy as np
 
@@ -59,7 +69,7 @@ def decimation(n_steps: int, points: int = POINTS) -> np.ndarray:
     return idx
 
 
-def _finite(value):
+def _finite(value: Any) -> Any:
     """JSON-safe: non-finite floats become None (JSON has no NaN)."""
     if isinstance(value, dict):
         return {k: _finite(v) for k, v in value.items()}
@@ -68,21 +78,24 @@ def _finite(value):
     return value
 
 
-def encode(header: dict, arrays) -> bytes:
+def encode(header: Mapping[str, Any], arrays: Iterable[ArrayLike]) -> bytes:
     """The binary payload of ``header`` and float32 ``arrays`` (module docstring)."""
     head = json.dumps(_finite(header), separators=(",", ":")).encode()
     head += b" " * (-len(head) % 4)
-    return struct.pack("<I", len(head)) + head + b"".join(
-        np.ascontiguousarray(a, dtype="<f4").tobytes() for a in arrays)
+    return (
+        struct.pack("<I", len(head))
+        + head
+        + b"".join(np.ascontiguousarray(a, dtype="<f4").tobytes() for a in arrays)
+    )
 
 
-def decode(payload: bytes) -> tuple[dict, np.ndarray]:
+def decode(payload: bytes) -> tuple[dict[str, Any], np.ndarray]:
     """(header, the float32 data) of an :func:`encode` payload."""
     (n,) = struct.unpack_from("<I", payload)
-    return json.loads(payload[4:4 + n]), np.frombuffer(payload, dtype="<f4", offset=4 + n)
+    return json.loads(payload[4 : 4 + n]), np.frombuffer(payload, dtype="<f4", offset=4 + n)
 
 
-def _problem(loc, text) -> ScenarioError:
+def _problem(loc: tuple[str | int, ...], text: str) -> ScenarioError:
     return ScenarioError([Problem(loc, text)])
 
 
@@ -98,50 +111,64 @@ class Session:
     so two tabs cannot mix results.
     """
 
-    def __init__(self, scenario, laws=None):
+    def __init__(self, scenario: Scenario, laws: Iterable[tuple[str, str]] | None = None):
         from wmrtrack.laws.steering import STEERING_LAWS
         from wmrtrack.laws.velocity import VELOCITY_LAWS
         from wmrtrack.scenario.check import check_scenario
         from wmrtrack.studies.montecarlo import MonteCarloSpec
 
-        own = (scenario.steering.type, scenario.velocity.type)
+        own = (
+            scenario.steering.type,  # pyright: ignore[reportAttributeAccessIssue]  (registered laws declare it)
+            scenario.velocity.type,  # pyright: ignore[reportAttributeAccessIssue]  (registered laws declare it)
+        )
         laws = list(laws or default_laws())
-        self.laws = [own] + [p for p in laws if p != own]
-        self.base = scenario
+        self.laws: list[tuple[str, str]] = [own] + [p for p in laws if p != own]
+        self.base: Scenario = scenario
         steps = scenario.simulation.n_steps
         if steps > MAX_STEPS:
-            raise _problem(("simulation", "t_final"), (
-                f"[simulation] t_final / dt = {steps:,} steps: the page runs at most "
-                f"{MAX_STEPS:,} per move (shorten t_final or lengthen dt)"))
+            raise _problem(
+                ("simulation", "t_final"),
+                (
+                    f"[simulation] t_final / dt = {steps:,} steps: the page runs at most "
+                    f"{MAX_STEPS:,} per move (shorten t_final or lengthen dt)"
+                ),
+            )
         check_scenario(scenario)  # the served file passes ``wmrtrack check``
         if "montecarlo" in scenario.extras:
             MonteCarloSpec.of(scenario)  # refused at start, not on the first band
-        self.references = references(scenario)
-        self.law_tables = {"steering": STEERING_LAWS, "velocity": VELOCITY_LAWS}
-        self.warmed = 0
-        self.warming = ""
-        self.warm_error = ""
-        self.ready = threading.Event()
+        self.references: dict[str, tuple[str, ReferenceSpec]] = references(scenario)
+        self.law_tables: dict[str, Mapping[str, type[Config]]] = {
+            "steering": STEERING_LAWS,
+            "velocity": VELOCITY_LAWS,
+        }
+        self.warmed: int = 0
+        self.warming: str = ""
+        self.warm_error: str = ""
+        self.ready: threading.Event = threading.Event()
 
     # -- what the page starts from -------------------------------------------------
 
-    def _table_defaults(self, table: str, kind: str) -> dict:
+    def _table_defaults(self, table: str, kind: str) -> dict[str, Any]:
         own = getattr(self.base, table)
         model = self.law_tables[table][kind]
         obj = own if own.type == kind else model()
         return {k: v for k, v in obj.model_dump(mode="json").items() if v is not None}
 
-    def state(self) -> dict:
+    def state(self) -> dict[str, Any]:
         """What the page is built from: the editable tables, the choices, the sliders."""
         from wmrtrack.scenario.tables import Initial, PlantSpec
 
         base = self.base.to_dict()
-        laws = {}
+        laws: dict[str, dict[str, Any]] = {}
         for table in ("steering", "velocity"):
             kinds = list(dict.fromkeys(p[0 if table == "steering" else 1] for p in self.laws))
-            laws[table] = {k: {"values": self._table_defaults(table, k),
-                               "sliders": sliders(table, self.law_tables[table][k])}
-                           for k in kinds}
+            laws[table] = {
+                k: {
+                    "values": self._table_defaults(table, k),
+                    "sliders": sliders(table, self.law_tables[table][k]),
+                }
+                for k in kinds
+            }
         return {
             "tables": {t: base[t] for t in EDITABLE},
             "laws": laws,
@@ -150,18 +177,24 @@ class Session:
             "references": {k: label for k, (label, _) in self.references.items()},
             "t_final": self.base.simulation.t_final,
             "band_samples": BAND_SAMPLES,
-            "band_spread": "the scenario's [montecarlo]" if "montecarlo" in self.base.extras
-                           else "default spread",
+            "band_spread": "the scenario's [montecarlo]"
+            if "montecarlo" in self.base.extras
+            else "default spread",
         }
 
-    def progress(self) -> dict:
+    def progress(self) -> dict[str, Any]:
         """Kernels ready (``done`` of ``total``), the pair loading, whether all are."""
-        return {"done": self.warmed, "total": len(self.laws), "current": self.warming,
-                "ready": self.ready.is_set(), "error": self.warm_error}
+        return {
+            "done": self.warmed,
+            "total": len(self.laws),
+            "current": self.warming,
+            "ready": self.ready.is_set(),
+            "error": self.warm_error,
+        }
 
     # -- requests ------------------------------------------------------------------
 
-    def scenario_of(self, request):
+    def scenario_of(self, request: object) -> Scenario:
         """The validated scenario of a request ``{"reference": name, "tables": {...}}``.
 
         Validated as a scenario file is read (``wmrtrack run``); rule gains that
@@ -178,25 +211,36 @@ class Session:
             raise _problem((), "tables: must be an object of tables")
         unknown = sorted(set(tables) - set(EDITABLE))
         if unknown:
-            raise _problem((unknown[0],), f"[{unknown[0]}] cannot be changed from the page; "
-                                          f"the page changes {', '.join(f'[{t}]' for t in EDITABLE)}")
+            raise _problem(
+                (unknown[0],),
+                f"[{unknown[0]}] cannot be changed from the page; "
+                f"the page changes {', '.join(f'[{t}]' for t in EDITABLE)}",
+            )
         name = request.get("reference", "scenario")
         if name not in self.references:
-            raise _problem(("reference",), f"reference {name!r}: not offered; one of "
-                                           f"{', '.join(self.references)}")
+            raise _problem(
+                ("reference",), f"reference {name!r}: not offered; one of {', '.join(self.references)}"
+            )
         data = self.base.to_dict()
         data.update(tables)
         data["reference"] = self.references[name][1].model_dump(mode="json")
         sc = parse_scenario(data)
-        pair = (sc.steering.type, sc.velocity.type)
+        pair = (
+            sc.steering.type,  # pyright: ignore[reportAttributeAccessIssue]  (registered laws declare it)
+            sc.velocity.type,  # pyright: ignore[reportAttributeAccessIssue]  (registered laws declare it)
+        )
         if pair not in self.laws:
-            raise _problem(("velocity", "type"), (
-                f"[steering] type = {json.dumps(pair[0])} with [velocity] type = "
-                f"{json.dumps(pair[1])}: not offered by this server; offered: "
-                f"{', '.join('+'.join(p) for p in self.laws)}"))
+            raise _problem(
+                ("velocity", "type"),
+                (
+                    f"[steering] type = {json.dumps(pair[0])} with [velocity] type = "
+                    f"{json.dumps(pair[1])}: not offered by this server; offered: "
+                    f"{', '.join('+'.join(p) for p in self.laws)}"
+                ),
+            )
         return sc
 
-    def run(self, sc, points: int = POINTS) -> bytes:
+    def run(self, sc: Scenario, points: int = POINTS) -> bytes:
         """One run of ``sc``: header (status, message, metrics, final values, series
         names, point count) and one float32 array per :data:`SERIES`, at the steps
         of :func:`decimation` (the engine records only those; the values are
@@ -210,30 +254,40 @@ class Session:
         with np.errstate(all="ignore"):
             batch = Batch.from_scenario(sc)
             result = Result.from_batch(batch, run_batch(batch, traced=(0,), trace_every=every), 0)
-        header = {"status": result.status, "message": result.message, "n": len(result.t),
-                  "every": every, "series": list(SERIES), "metrics": result.metrics,
-                  "final": result.final, "gains": result.gains,
-                  "seconds": time.perf_counter() - t0}
+        header = {
+            "status": result.status,
+            "message": result.message,
+            "n": len(result.t),
+            "every": every,
+            "series": list(SERIES),
+            "metrics": result.metrics,
+            "final": result.final,
+            "gains": result.gains,
+            "seconds": time.perf_counter() - t0,
+        }
         return encode(header, [result[c] for c in SERIES])
 
-    def band_table(self, sc) -> dict:
+    def band_table(self, sc: Scenario) -> dict[str, Any]:
         """The ``[montecarlo]`` table of the band: the scenario's, else plant mass and
         inertia +-10 % and the start +-0.1 m, +-0.1 rad around the page's values."""
         if "montecarlo" in sc.extras:
             table = dict(sc.extras["montecarlo"])
         else:
             p, i = sc.plant, sc.initial
-            table = {"seed": 1, "vary": {
-                "plant.mass_scale": {"uniform": [0.9 * p.mass_scale, 1.1 * p.mass_scale]},
-                "plant.inertia_scale": {"uniform": [0.9 * p.inertia_scale, 1.1 * p.inertia_scale]},
-                "initial.x": {"uniform": [i.x - 0.1, i.x + 0.1]},
-                "initial.y": {"uniform": [i.y - 0.1, i.y + 0.1]},
-                "initial.theta": {"uniform": [i.theta - 0.1, i.theta + 0.1]},
-            }}
+            table = {
+                "seed": 1,
+                "vary": {
+                    "plant.mass_scale": {"uniform": [0.9 * p.mass_scale, 1.1 * p.mass_scale]},
+                    "plant.inertia_scale": {"uniform": [0.9 * p.inertia_scale, 1.1 * p.inertia_scale]},
+                    "initial.x": {"uniform": [i.x - 0.1, i.x + 0.1]},
+                    "initial.y": {"uniform": [i.y - 0.1, i.y + 0.1]},
+                    "initial.theta": {"uniform": [i.theta - 0.1, i.theta + 0.1]},
+                },
+            }
         table["samples"] = BAND_SAMPLES
         return table
 
-    def band(self, sc) -> bytes:
+    def band(self, sc: Scenario) -> bytes:
         """The Monte Carlo band of ``sc`` (:data:`BAND_SAMPLES` samples): header
         (samples, ok, failures, percentiles) and t, then for each of position error,
         v_e, omega_e the :data:`BAND_PERCENTILES` (float32 arrays)."""
@@ -242,33 +296,45 @@ class Session:
 
         steps = sc.simulation.n_steps * BAND_SAMPLES
         if steps > MAX_BAND_STEPS:
-            raise _problem(("simulation", "t_final"), f"the band would run {steps:,} robot-steps; "
-                                                      f"at most {MAX_BAND_STEPS:,}")
+            raise _problem(
+                ("simulation", "t_final"),
+                f"the band would run {steps:,} robot-steps; at most {MAX_BAND_STEPS:,}",
+            )
         t0 = time.perf_counter()
         sc = sc.replace(extras={**sc.extras, "montecarlo": self.band_table(sc)})
         with np.errstate(all="ignore"):
             res = monte_carlo(sc)
             ok = res.ok
-            pct = (np.nanpercentile(res.band[ok], BAND_PERCENTILES, axis=0) if ok.any()
-                   else np.full((len(BAND_PERCENTILES),) + res.band.shape[1:], np.nan))
+            pct = (
+                np.nanpercentile(res.band[ok], BAND_PERCENTILES, axis=0)
+                if ok.any()
+                else np.full((len(BAND_PERCENTILES), *res.band.shape[1:]), np.nan)
+            )
         arrays = [res.t_band] + [pct[k, :, c] for c in range(len(BAND)) for k in range(len(pct))]
-        header = {"samples": res.samples, "ok": int(ok.sum()), "failures": res.failures(),
-                  "n": int(res.t_band.size), "channels": list(BAND),
-                  "percentiles": list(BAND_PERCENTILES), "seconds": time.perf_counter() - t0}
+        header = {
+            "samples": res.samples,
+            "ok": int(ok.sum()),
+            "failures": res.failures(),
+            "n": int(res.t_band.size),
+            "channels": list(BAND),
+            "percentiles": list(BAND_PERCENTILES),
+            "seconds": time.perf_counter() - t0,
+        }
         return encode(header, arrays)
 
     # -- kernels -------------------------------------------------------------------
 
-    def _short(self, pair):
+    def _short(self, pair: tuple[str, str]) -> Scenario:
         """The served scenario with ``pair``'s laws (its values, or the law's
         defaults), one step long: what compiles or loads that pair's kernel."""
         sim = self.base.simulation
         steer = self.law_tables["steering"][pair[0]](**self._table_defaults("steering", pair[0]))
         vel = self.law_tables["velocity"][pair[1]](**self._table_defaults("velocity", pair[1]))
-        return self.base.replace(steering=steer, velocity=vel,
-                                 simulation=sim.model_copy(update={"t_final": sim.dt}))
+        return self.base.replace(
+            steering=steer, velocity=vel, simulation=sim.model_copy(update={"t_final": sim.dt})
+        )
 
-    def warm(self, report=None) -> None:
+    def warm(self, report: Callable[[int, int, tuple[str, str]], object] | None = None) -> None:
         """Compile or load the kernel of every law pair offered, the served
         scenario's first, one after the other; ``report(done, total, pair)`` after
         each.  (Two at a time, the second in another process, was slower on this
@@ -278,11 +344,10 @@ class Session:
         try:
             for k, pair in enumerate(self.laws):
                 self.warming = "+".join(pair)
-                with np.errstate(all="ignore"):
-                    try:
-                        simulate(self._short(pair))
-                    except ScenarioError:  # e.g. rule gains not computable for this pair's defaults
-                        pass  # its kernel compiles on the first run that can be built
+                # ScenarioError: e.g. rule gains not computable for this pair's defaults;
+                # its kernel compiles on the first run that can be built
+                with np.errstate(all="ignore"), contextlib.suppress(ScenarioError):
+                    simulate(self._short(pair))
                 self.warmed = k + 1
                 if report:
                     report(k + 1, len(self.laws), pair)

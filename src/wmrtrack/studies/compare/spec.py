@@ -11,9 +11,10 @@ from_plant``) are checked when the spec is read."""
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wmrtrack.errors import ScenarioError
 from wmrtrack.laws.steering import STEERING_LAWS
@@ -32,6 +33,14 @@ from wmrtrack.scenario.validation import (
     toml_key,
 )
 
+if TYPE_CHECKING:
+    from os import PathLike
+
+    from wmrtrack.laws.steering import SteeringLaw
+    from wmrtrack.laws.velocity import VelocityLaw
+    from wmrtrack.model.config import Config
+    from wmrtrack.reference.specs import ReferenceSpec
+
 DEFAULT_SPEC = Path(__file__).parents[2] / "data" / "compare_default.toml"
 _SECTIONS = ("simulation", "robot", "initial", "steering", "velocity", "reference", "condition")
 _SHARED = {"simulation": Simulation, "robot": Robot, "initial": Initial}
@@ -49,7 +58,7 @@ MUJOCO_EFFECTS = ("actuator",)
 friction or sensor."""
 
 
-def on_mujoco(cond: dict) -> bool:
+def on_mujoco(cond: Mapping[str, object]) -> bool:
     """Whether a condition's plant is a MuJoCo robot (``plant.type = "mujoco"``)."""
     return getattr(cond.get("plant"), "type", None) == "mujoco"
 
@@ -61,10 +70,12 @@ class CompareSpec:
     simulation: Simulation
     robot: Robot
     initial: Initial
-    steering: dict
-    velocity: dict
-    reference: dict
-    condition: dict = field(default_factory=lambda: {"nominal": {}})
+    steering: dict[str, SteeringLaw]
+    velocity: dict[str, VelocityLaw]
+    reference: dict[str, ReferenceSpec]
+    condition: dict[str, dict[str, Any]] = field(default_factory=lambda: {"nominal": {}})
+    """Label -> the condition's tables by name (``plant``, ``initial``, effect tables: each
+    the :class:`~wmrtrack.model.config.Config` its :class:`Scenario` field takes)."""
 
     @property
     def n_runs(self) -> int:
@@ -74,15 +85,22 @@ class CompareSpec:
         """The scenario of one run."""
         cond = self.condition[condition]
         return Scenario(
-            robot=self.robot, plant=cond.get("plant", PlantSpec()),
-            reference=self.reference[reference], initial=cond.get("initial", self.initial),
-            steering=self.steering[steering], velocity=self.velocity[velocity],
+            robot=self.robot,
+            plant=cond.get("plant", PlantSpec()),
+            reference=self.reference[reference],
+            initial=cond.get("initial", self.initial),
+            steering=self.steering[steering],
+            velocity=self.velocity[velocity],
             simulation=self.simulation,
             **{k: v for k, v in cond.items() if k in EFFECT_TABLES},
         )
 
-    def to_dict(self) -> dict:
-        dump = lambda m: {k: v for k, v in m.model_dump(mode="json").items() if v is not None}
+    def to_dict(self) -> dict[str, Any]:
+        """The spec as a nested dict (None values dropped), TOML-ready."""
+
+        def dump(m: Config) -> dict[str, Any]:
+            return {k: v for k, v in m.model_dump(mode="json").items() if v is not None}
+
         out: dict[str, Any] = {k: dump(getattr(self, k)) for k in _SHARED}
         for k in _REGISTRIES:
             out[k] = {label: dump(m) for label, m in getattr(self, k).items()}
@@ -99,22 +117,35 @@ def _labelled(section: str, value) -> tuple[dict, list[Problem]]:
     """``{label: table}`` from an array of type names or a table of tables."""
     if isinstance(value, list):
         if not all(isinstance(v, str) for v in value):
-            return {}, [Problem((section,), f"{section} = {show(value)}: must be an array of type "
-                                           f"names or tables [{section}.<label>]")]
+            return {}, [
+                Problem(
+                    (section,),
+                    f"{section} = {show(value)}: must be an array of type "
+                    f"names or tables [{section}.<label>]",
+                )
+            ]
         dup = sorted({v for v in value if value.count(v) > 1})
         if dup:
-            return {}, [Problem((section,), f"{section} = {show(value)}: names {', '.join(dup)} "
-                                           "more than once")]
+            return {}, [
+                Problem((section,), f"{section} = {show(value)}: names {', '.join(dup)} more than once")
+            ]
         value = {name: {} for name in value}
     if not isinstance(value, dict):
-        return {}, [Problem((section,), f"{section} = {show(value)}: must be an array of type "
-                                       f"names or tables [{section}.<label>]")]
+        return {}, [
+            Problem(
+                (section,),
+                f"{section} = {show(value)}: must be an array of type names or tables [{section}.<label>]",
+            )
+        ]
     if not value:
-        return {}, [Problem((section,), f"[{section}] names nothing; give at least one "
-                                       f"[{section}.<label>]")]
-    bad = [Problem((section, k), f"{section}.{toml_key(k)} = {show(v)}: must be a table "
-                                 f"[{section}.{toml_key(k)}]")
-           for k, v in value.items() if not isinstance(v, dict)]
+        return {}, [Problem((section,), f"[{section}] names nothing; give at least one [{section}.<label>]")]
+    bad = [
+        Problem(
+            (section, k), f"{section}.{toml_key(k)} = {show(v)}: must be a table [{section}.{toml_key(k)}]"
+        )
+        for k, v in value.items()
+        if not isinstance(v, dict)
+    ]
     return value, bad
 
 
@@ -137,13 +168,18 @@ def _parse_registered(section: str, value) -> tuple[dict, list[Problem]]:
             close = suggest(kind, registry) if isinstance(kind, str) else None
             hint = f'; did you mean "{close}"?' if close else ""
             what = "type" if "type" in data else "type (from the label)"
-            problems.append(Problem((section, label, "type"),
-                                    f"[{section}.{toml_key(label)}] {what} = {show(kind)}: unknown "
-                                    f"type; one of {valid}{hint}; {HOW_TO_REGISTER}"))
+            problems.append(
+                Problem(
+                    (section, label, "type"),
+                    f"[{section}.{toml_key(label)}] {what} = {show(kind)}: unknown "
+                    f"type; one of {valid}{hint}; {HOW_TO_REGISTER}",
+                )
+            )
             continue
         try:
-            obj, errs = model_problems((section, label), registry[kind], {**data, "type": kind},
-                                       f'type "{kind}"')
+            obj, errs = model_problems(
+                (section, label), registry[kind], {**data, "type": kind}, f'type "{kind}"'
+            )
         except (ValueError, TypeError) as err:
             obj, errs = None, [Problem((section,), f"[{section}] {err}")]
         problems.extend(errs)
@@ -164,15 +200,22 @@ def _parse_conditions(value) -> tuple[dict, list[Problem]]:
             where = f"[condition.{toml_key(label)}]"
             if name not in known:
                 close = suggest(name, known)
-                hint = (f"; did you mean {close!r}?" if close
-                        else f"; a condition holds {', '.join(f'[{where[1:-1]}.{k}]' for k in known)}")
-                problems.append(Problem(("condition", label, name),
-                                        f"unknown table {name!r} in {where}{hint}"))
+                hint = (
+                    f"; did you mean {close!r}?"
+                    if close
+                    else f"; a condition holds {', '.join(f'[{where[1:-1]}.{k}]' for k in known)}"
+                )
+                problems.append(
+                    Problem(("condition", label, name), f"unknown table {name!r} in {where}{hint}")
+                )
                 ok = False
                 continue
             if not isinstance(sub, dict):
-                problems.append(Problem(("condition", label, name),
-                                        f"{where[1:-1]}.{name} = {show(sub)}: must be a table"))
+                problems.append(
+                    Problem(
+                        ("condition", label, name), f"{where[1:-1]}.{name} = {show(sub)}: must be a table"
+                    )
+                )
                 ok = False
                 continue
             if isinstance(known[name], dict):
@@ -187,10 +230,16 @@ def _parse_conditions(value) -> tuple[dict, list[Problem]]:
         if ok and on_mujoco(cond):
             for name in cond:
                 if name in EFFECT_TABLES and name not in MUJOCO_EFFECTS:
-                    problems.append(Problem(("condition", label, name), (
-                        f"[condition.{toml_key(label)}.{name}]: not simulated on a MuJoCo plant "
-                        f"([condition.{toml_key(label)}.plant] type = \"mujoco\"); of the effects "
-                        f"only {', '.join(f'[{k}]' for k in MUJOCO_EFFECTS)} applies there")))
+                    problems.append(
+                        Problem(
+                            ("condition", label, name),
+                            (
+                                f"[condition.{toml_key(label)}.{name}]: not simulated on a MuJoCo plant "
+                                f'([condition.{toml_key(label)}.plant] type = "mujoco"); of the effects '
+                                f"only {', '.join(f'[{k}]' for k in MUJOCO_EFFECTS)} applies there"
+                            ),
+                        )
+                    )
                     ok = False
         if ok:
             out[label] = cond
@@ -200,8 +249,13 @@ def _parse_conditions(value) -> tuple[dict, list[Problem]]:
 def _readdressed(label: str, name: str, problems) -> list[Problem]:
     """Problems of a scenario's ``[name]`` table said of ``[condition.<label>.name]``."""
     table = f"[condition.{toml_key(label)}.{name}]"
-    return [Problem(("condition", label, *p.loc) if p.loc[:1] == (name,) else p.loc,
-                    p.text.replace(f"[{name}]", table)) for p in problems]
+    return [
+        Problem(
+            ("condition", label, *p.loc) if p.loc[:1] == (name,) else p.loc,
+            p.text.replace(f"[{name}]", table),
+        )
+        for p in problems
+    ]
 
 
 def _registered_table(label: str, name: str, registry: dict, data: dict):
@@ -219,14 +273,18 @@ def _check_conditions(parts: dict) -> list[Problem]:
     problems = []
     for label, cond in parts["condition"].items():
         try:
-            Scenario(robot=parts["robot"], plant=cond.get("plant", PlantSpec()),
-                     initial=cond.get("initial", parts["initial"]), simulation=parts["simulation"])
+            Scenario(
+                robot=parts["robot"],
+                plant=cond.get("plant", PlantSpec()),
+                initial=cond.get("initial", parts["initial"]),
+                simulation=parts["simulation"],
+            )
         except ScenarioError as err:
             problems += _readdressed(label, "plant", err.issues)
     return problems
 
 
-def parse_spec(data: dict, source: str | None = None, text: str | None = None) -> CompareSpec:
+def parse_spec(data: dict[str, Any], source: str | None = None, text: str | None = None) -> CompareSpec:
     """Validate a spec dict over the default spec; raise :class:`ScenarioError`
     with one line per problem (``file:line:`` when ``source`` and ``text`` are given)."""
     problems: list[Problem] = []
@@ -269,13 +327,13 @@ _DEFAULT_DATA: dict | None = None
 
 
 def _default_data() -> dict:
-    global _DEFAULT_DATA
+    global _DEFAULT_DATA  # noqa: PLW0603  (read once, on first use)
     if _DEFAULT_DATA is None:
         _DEFAULT_DATA = tomllib.loads(DEFAULT_SPEC.read_text(encoding="utf-8"))
     return _DEFAULT_DATA
 
 
-def load_spec(path=None) -> CompareSpec:
+def load_spec(path: str | PathLike[str] | None = None) -> CompareSpec:
     """Read and validate a spec file (``None``: the default spec)."""
     if path is None:
         return parse_spec({})
@@ -301,5 +359,10 @@ def _files_beside(data: dict, folder: Path) -> dict:
     conditions = data.get("condition")
     if not isinstance(conditions, dict):
         return data
-    return {**data, "condition": {label: _beside(cond, folder) if isinstance(cond, dict) else cond
-                                  for label, cond in conditions.items()}}
+    return {
+        **data,
+        "condition": {
+            label: _beside(cond, folder) if isinstance(cond, dict) else cond
+            for label, cond in conditions.items()
+        },
+    }

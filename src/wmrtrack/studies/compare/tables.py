@@ -5,7 +5,9 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from wmrtrack import __version__
 from wmrtrack.studies.compare.figure import figure
@@ -26,7 +28,7 @@ MD_COLUMNS = {
 """The columns of ``compare.md`` (compare.csv has all of :data:`METRIC_COLUMNS`)."""
 
 
-def write_csv(rows, path) -> Path:
+def write_csv(rows: Iterable[Mapping[str, Any]], path: str | Path) -> Path:
     """compare.csv: the header, then one row per run: key columns, one column
     per metric (empty when not ok), status, message.  The environment is in
     the summary.json beside it (:func:`summary`)."""
@@ -35,13 +37,18 @@ def write_csv(rows, path) -> Path:
         w = csv.writer(fh)
         w.writerow([*KEY_COLUMNS, *METRIC_COLUMNS, "status", "message"])
         for r in rows:
-            w.writerow([*(r[k] for k in KEY_COLUMNS),
-                        *("" if not math.isfinite(r[m]) else repr(r[m]) for m in METRIC_COLUMNS),
-                        r["status"], r["message"]])
+            w.writerow(
+                [
+                    *(r[k] for k in KEY_COLUMNS),
+                    *("" if not math.isfinite(r[m]) else repr(r[m]) for m in METRIC_COLUMNS),
+                    r["status"],
+                    r["message"],
+                ]
+            )
     return path
 
 
-def summary(result: CompareResult) -> dict:
+def summary(result: CompareResult) -> dict[str, Any]:
     """summary.json beside compare.csv: the runs, how many failed (by status), the
     spec's labels and time base, and the environment that wrote it."""
     from wmrtrack.provenance import environment
@@ -55,16 +62,22 @@ def summary(result: CompareResult) -> dict:
         "runs": len(result.rows),
         "ok": len(result.rows) - result.n_failed,
         "failures": failures,
-        "steering": list(spec.steering), "velocity": list(spec.velocity),
-        "reference": list(spec.reference), "condition": list(spec.condition),
-        "simulation": {"t_final": sim.t_final, "dt": sim.dt, "t_settle": sim.t_settle,
-                       "settle_tolerance": sim.settle_tolerance},
+        "steering": list(spec.steering),
+        "velocity": list(spec.velocity),
+        "reference": list(spec.reference),
+        "condition": list(spec.condition),
+        "simulation": {
+            "t_final": sim.t_final,
+            "dt": sim.dt,
+            "t_settle": sim.t_settle,
+            "settle_tolerance": sim.settle_tolerance,
+        },
         "version": __version__,
         "environment": environment(),
     }
 
 
-def best_cells(rows, columns) -> set[tuple[int, str]]:
+def best_cells(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> set[tuple[int, str]]:
     """(row index, column) of the best (smallest) value of each column within each
     reference x condition block, ties included; failed runs and NaN are never best."""
     best: dict[tuple, float] = {}
@@ -76,8 +89,12 @@ def best_cells(rows, columns) -> set[tuple[int, str]]:
             key = (r["reference"], r["condition"], c)
             if math.isfinite(x) and x < best.get(key, math.inf):
                 best[key] = x
-    return {(k, c) for k, r in enumerate(rows) for c in columns
-            if r["status"] == "ok" and r[c] == best.get((r["reference"], r["condition"], c))}
+    return {
+        (k, c)
+        for k, r in enumerate(rows)
+        for c in columns
+        if r["status"] == "ok" and r[c] == best.get((r["reference"], r["condition"], c))
+    }
 
 
 def _fmt(x: float) -> str:
@@ -95,22 +112,33 @@ def markdown(result: CompareResult) -> str:
     cols = list(MD_COLUMNS)
     best = best_cells(rows, cols)
     lines = [
-        "# Controller comparison", "",
-        (f"{len(rows)} runs: steering {', '.join(f'`{s}`' for s in spec.steering)} × velocity "
-        f"{', '.join(f'`{v}`' for v in spec.velocity)}, on references "
-        f"{', '.join(f'`{r}`' for r in spec.reference)}, under conditions "
-        f"{', '.join(f'`{c}`' for c in spec.condition)}; t_final = {sim.t_final:g} s, "
-        f"dt = {sim.dt:g} s, t_settle = {sim.t_settle:g} s, settling tolerance = "
-        f"{sim.settle_tolerance:g} m. wmrtrack {__version__}."), "",
-        ("In each table the best (smallest) value of each column is in **bold**; failed runs "
-        "(steering singular, diverged) show — and are never best. Settling time — = not settled "
-        "by t_final. compare.csv has every metric (metrics.METRIC_NAMES, STEADY_NAMES)."), "",
+        "# Controller comparison",
+        "",
+        (
+            f"{len(rows)} runs: steering {', '.join(f'`{s}`' for s in spec.steering)} × velocity "
+            f"{', '.join(f'`{v}`' for v in spec.velocity)}, on references "
+            f"{', '.join(f'`{r}`' for r in spec.reference)}, under conditions "
+            f"{', '.join(f'`{c}`' for c in spec.condition)}; t_final = {sim.t_final:g} s, "
+            f"dt = {sim.dt:g} s, t_settle = {sim.t_settle:g} s, settling tolerance = "
+            f"{sim.settle_tolerance:g} m. wmrtrack {__version__}."
+        ),
+        "",
+        (
+            "In each table the best (smallest) value of each column is in **bold**; failed runs "
+            "(steering singular, diverged) show — and are never best. Settling time — = not settled "
+            "by t_final. compare.csv has every metric (metrics.METRIC_NAMES, STEADY_NAMES)."
+        ),
+        "",
     ]
     header = ["steering", "velocity", *MD_COLUMNS.values(), "status"]
     for ref in spec.reference:
         for cond in spec.condition:
-            lines += [f"## `{ref}` — `{cond}`", "",
-                      "| " + " | ".join(header) + " |", "|" + "---|" * 2 + "--:|" * len(cols) + "---|"]
+            lines += [
+                f"## `{ref}` — `{cond}`",
+                "",
+                "| " + " | ".join(header) + " |",
+                "|" + "---|" * 2 + "--:|" * len(cols) + "---|",
+            ]
             for k, r in enumerate(rows):
                 if r["reference"] != ref or r["condition"] != cond:
                     continue
@@ -122,7 +150,7 @@ def markdown(result: CompareResult) -> str:
     return "\n".join(lines)
 
 
-def write_outputs(result: CompareResult, folder, figures: bool = True) -> Path:
+def write_outputs(result: CompareResult, folder: str | Path, figures: bool = True) -> Path:
     """Write compare.csv, summary.json, compare.md, compare.png and spec.toml into ``folder``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

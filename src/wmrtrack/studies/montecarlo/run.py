@@ -10,7 +10,9 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +30,12 @@ from wmrtrack.studies.montecarlo.keep import (
 from wmrtrack.studies.montecarlo.result import MonteCarloResult
 from wmrtrack.studies.montecarlo.samples import _check_against, _Sampler
 from wmrtrack.studies.montecarlo.spec import MonteCarloSpec
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+    from wmrtrack.execute import Executor
+    from wmrtrack.scenario.tables import Simulation
 
 
 @dataclass
@@ -48,7 +56,7 @@ class SampleBlock:
     """Wall time of :func:`run_samples` for this block [s] (engine, rows, draws)."""
 
 
-def band_grid(simulation, samples: int) -> tuple[int, np.ndarray]:
+def band_grid(simulation: Simulation, samples: int) -> tuple[int, np.ndarray]:
     """Steps between band points and the band times [s] for a Monte Carlo of
     ``samples`` samples (coarser beyond :data:`BAND_BYTES`)."""
     n_steps = simulation.n_steps
@@ -58,24 +66,37 @@ def band_grid(simulation, samples: int) -> tuple[int, np.ndarray]:
     return band_every, t_band
 
 
-def _checked(scenario: Scenario, samples, seed) -> tuple[MonteCarloSpec, int, int]:
+def _checked(scenario: Scenario, samples: int | None, seed: int | None) -> tuple[MonteCarloSpec, int, int]:
     """The scenario's table, and the samples and seed it runs with (checked)."""
     spec = MonteCarloSpec.of(scenario)
     samples = spec.samples if samples is None else samples
     seed = spec.seed if seed is None else seed
     if not (isinstance(samples, int) and samples >= 1):
-        raise ScenarioError([Problem(("montecarlo", "samples"),
-                                     f"samples = {samples!r}: must be a whole number >= 1")])
+        raise ScenarioError(
+            [Problem(("montecarlo", "samples"), f"samples = {samples!r}: must be a whole number >= 1")]
+        )
     if not (isinstance(seed, int) and seed >= 0):
-        raise ScenarioError([Problem(("montecarlo", "seed"), f"seed = {seed!r}: must be a whole number >= 0")])
+        raise ScenarioError(
+            [Problem(("montecarlo", "seed"), f"seed = {seed!r}: must be a whole number >= 0")]
+        )
     _check_against(scenario, spec)
     return spec, samples, seed
 
 
-def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None = None,
-                lo: int = 0, hi: int | None = None, *, bands: bool = True, traced: int = TRACED,
-                threads: int | None = None, pieces: int | None = None,
-                progress=None, block: int = BLOCK) -> SampleBlock:
+def run_samples(
+    scenario: Scenario,
+    samples: int | None = None,
+    seed: int | None = None,
+    lo: int = 0,
+    hi: int | None = None,
+    *,
+    bands: bool = True,
+    traced: int = TRACED,
+    threads: int | None = None,
+    pieces: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    block: int = BLOCK,
+) -> SampleBlock:
     """Run samples ``lo`` to ``hi`` (default: all) of the Monte Carlo of
     ``scenario`` with ``samples`` samples and root ``seed`` (default: the table's).
 
@@ -121,8 +142,18 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
             continue
         drawn.append(r)
     if is_mujoco(scenario):
-        return _mujoco_block(lo, hi, values, status, messages, drawn, scenarios, bands,
-                             band_grid(sim, samples)[1] if bands else None, began)
+        return _mujoco_block(
+            lo,
+            hi,
+            values,
+            status,
+            messages,
+            drawn,
+            scenarios,
+            bands,
+            band_grid(sim, samples)[1] if bands else None,
+            began,
+        )
     streams = [lo + r for r in drawn]
     batch, errors = Batch.build(scenarios, streams=streams, ref=table) if drawn else (None, {})
     for k, err in errors.items():
@@ -131,27 +162,34 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
 
     n_steps = sim.n_steps
     band_every, t_band = band_grid(sim, samples) if bands else (0, None)
-    band = np.full((n, len(t_band), 3), np.nan, dtype=np.float32) if bands else None
+    band = np.full((n, len(t_band), 3), np.nan, dtype=np.float32) if t_band is not None else None
     results = {m: np.full(n, np.nan) for m in METRIC_COLUMNS}
     traces: dict[int, np.ndarray] = {}
     trace_every = max(sim.record_every, math.ceil(n_steps / TRACE_POINTS))
     kept = set(valid[:traced])
     fin_ix = [CHANNELS.index(c) for c in FINAL_COLUMNS]
     threads = threads or os.cpu_count() or 1
-    kernel = batch.kernel() if valid else None
+    kernel = batch.kernel() if valid and batch is not None else None
     engine = 0.0
     done = n - len(valid)
     if progress:
         progress(done, n)
     for b0 in range(0, len(valid), block):
-        idx = valid[b0:b0 + block]
+        assert batch is not None  # the valid samples were built into it
+        idx = valid[b0 : b0 + block]
         keep = [k for k, r in enumerate(idx) if r in kept]
         offset = done
         t0 = time.perf_counter()
-        out = run_batch(batch[b0:b0 + len(idx)], kernel=kernel, traced=keep, trace_every=trace_every,
-                        band_every=band_every, threads=threads,
-                        pieces=pieces or max(threads, 8),
-                        progress=(lambda d, _: progress(offset + d, n)) if progress else None)
+        out = run_batch(
+            batch[b0 : b0 + len(idx)],
+            kernel=kernel,
+            traced=keep,
+            trace_every=trace_every,
+            band_every=band_every,
+            threads=threads,
+            pieces=pieces or max(threads, 8),
+            progress=(lambda d, _, offset=offset: progress(offset + d, n)) if progress else None,
+        )
         engine += time.perf_counter() - t0
         done += len(idx)
         met = summarize(out.metrics, out.time.t_final, out.time.dt)
@@ -162,17 +200,18 @@ def run_samples(scenario: Scenario, samples: int | None = None, seed: int | None
                 continue
             for name, q in zip(FINAL_COLUMNS, fin_ix):
                 results[name][r] = out.final[k, q]
-            for name in METRIC_COLUMNS[len(FINAL_COLUMNS):]:
+            for name in METRIC_COLUMNS[len(FINAL_COLUMNS) :]:
                 results[name][r] = met[name][k]
-            if bands:
+            if band is not None:
                 band[r] = out.band[k]
         for slot, k in enumerate(keep):
             traces[lo + idx[k]] = out.trace[slot]
-    return SampleBlock(lo, hi, values, status, messages, results, band, traces, engine,
-                       time.perf_counter() - began)
+    return SampleBlock(
+        lo, hi, values, status, messages, results, band, traces, engine, time.perf_counter() - began
+    )
 
 
-def is_mujoco(scenario) -> bool:
+def is_mujoco(scenario: Scenario) -> bool:
     """Whether the scenario's plant is MuJoCo's (run by :mod:`wmrtrack.plants.mujoco`,
     one robot at a time, instead of the batch engine)."""
     return getattr(scenario.plant, "type", None) == "mujoco"
@@ -192,12 +231,21 @@ def _mujoco_block(lo, hi, values, status, messages, drawn, scenarios, bands, t_b
         for name in METRIC_COLUMNS:
             v = summary["final"].get(name, summary["metrics"].get(name))
             results[name][r] = np.nan if v is None else v
-    band = np.full((n, len(t_band), 3), np.nan, dtype=np.float32) if bands else None
-    return SampleBlock(lo, hi, values, status, messages, results, band, {}, 0.0,
-                       time.perf_counter() - began)
+    band = np.full((n, len(t_band), 3), np.nan, dtype=np.float32) if t_band is not None else None
+    return SampleBlock(lo, hi, values, status, messages, results, band, {}, 0.0, time.perf_counter() - began)
 
 
-def run_slice(scenario, samples, seed, lo, hi, bands=True, traced=TRACED, *, threads) -> SampleBlock:
+def run_slice(
+    scenario: Scenario,
+    samples: int | None,
+    seed: int | None,
+    lo: int,
+    hi: int,
+    bands: bool = True,
+    traced: int = TRACED,
+    *,
+    threads: int | None,
+) -> SampleBlock:
     """:func:`run_samples` as an executor task (module level, so that it pickles)."""
     with np.errstate(all="ignore"):
         return run_samples(scenario, samples, seed, lo, hi, bands=bands, traced=traced, threads=threads)
@@ -211,9 +259,19 @@ MUJOCO_SHARD = 8
 """Samples per executor task for a MuJoCo plant (about a second of CPU each)."""
 
 
-def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None = None, *,
-                threads: int | None = None, chunk: int = 64, pieces: int | None = None,
-                progress=None, block: int = BLOCK, executor=None, shard: int | None = None) -> MonteCarloResult:
+def monte_carlo(
+    scenario: Scenario,
+    samples: int | None = None,
+    seed: int | None = None,
+    *,
+    threads: int | None = None,
+    chunk: int = 64,
+    pieces: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    block: int = BLOCK,
+    executor: Executor | Client | None = None,
+    shard: int | None = None,
+) -> MonteCarloResult:
     """Run the Monte Carlo of ``scenario``'s ``[montecarlo]`` table.
 
     ``samples`` and ``seed`` override the table's; ``threads`` and ``pieces`` go
@@ -233,8 +291,11 @@ def monte_carlo(scenario: Scenario, samples: int | None = None, seed: int | None
     check_montecarlo_fits(scenario, samples)  # before anything is allocated (None: the table's)
     spec, samples, seed = _checked(scenario, samples, seed)
     if executor is None:
-        blocks = [run_samples(scenario, samples, seed, threads=threads, pieces=pieces,
-                              progress=progress, block=block)]
+        blocks = [
+            run_samples(
+                scenario, samples, seed, threads=threads, pieces=pieces, progress=progress, block=block
+            )
+        ]
     else:
         from wmrtrack.engine.batch import kernel_of
         from wmrtrack.execute import as_executor
@@ -274,11 +335,18 @@ def _join(scenario, samples, seed, spec, blocks, seconds) -> MonteCarloResult:
         traces.update(b.traces)
     traces = {s: traces[s] for s in sorted(traces)[:TRACED]}
     return MonteCarloResult(
-        scenario=scenario, samples=samples, seed=seed, keys=keys,
+        scenario=scenario,
+        samples=samples,
+        seed=seed,
+        keys=keys,
         distributions={k: spec.vary[k].text() for k in keys},
         values=np.concatenate([b.values for b in blocks]),
         status=[s for b in blocks for s in b.status],
         messages=[m for b in blocks for m in b.messages],
         results={m: np.concatenate([b.results[m] for b in blocks]) for m in METRIC_COLUMNS},
-        t_band=t_band, band=np.concatenate([b.band for b in blocks]), traces=traces,
-        seconds=seconds, engine_seconds=sum(b.engine_seconds for b in blocks))
+        t_band=t_band,
+        band=np.concatenate([b.band for b in blocks]),
+        traces=traces,
+        seconds=seconds,
+        engine_seconds=sum(b.engine_seconds for b in blocks),
+    )

@@ -4,21 +4,27 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
 from wmrtrack.errors import Problem, ScenarioError
+from wmrtrack.model.config import Config
 from wmrtrack.scenario.scenario import OPTIONAL_TABLES, Scenario
 from wmrtrack.scenario.validation import model_problems
 from wmrtrack.studies.montecarlo.spec import CORE_TABLES, MonteCarloSpec, numeric_kind
 
+if TYPE_CHECKING:
+    import numpy as np
 
-def _base_data(scenario: Scenario, table: str) -> dict:
+
+def _base_data(scenario: Scenario, table: str) -> dict[str, Any]:
     obj = getattr(scenario, table)
     return {} if obj is None else obj.model_dump(exclude_unset=True)
 
 
-def _model_of(scenario: Scenario, table: str):
+def _model_of(scenario: Scenario, table: str) -> type[Config]:
     return type(getattr(scenario, table)) if table in CORE_TABLES else OPTIONAL_TABLES[table]
 
 
@@ -34,20 +40,27 @@ def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
             kind = getattr(getattr(scenario, table, None), "type", None)
             label = f"[{table}] type {json.dumps(kind)}" if kind else f"[{table}]"
             numeric = [k for k in model.model_fields if numeric_kind(model, k)]
-            problems.append(Problem(("montecarlo", "vary", path),
-                                    f"[montecarlo] vary key {shown}: {label} has no key {key!r}; "
-                                    f"its numeric keys: {', '.join(numeric)}"))
+            problems.append(
+                Problem(
+                    ("montecarlo", "vary", path),
+                    f"[montecarlo] vary key {shown}: {label} has no key {key!r}; "
+                    f"its numeric keys: {', '.join(numeric)}",
+                )
+            )
             continue
         base = _base_data(scenario, table)
         lo, hi = dist.support()
         tries = [dist.center()] + [v for v in ((dist.choice or []) + [lo, hi]) if math.isfinite(v)]
-        for value in dict.fromkeys(tries):
-            value = int(value) if numeric_kind(model, key) == "int" else float(value)
+        for tried in dict.fromkeys(tries):
+            value = int(tried) if numeric_kind(model, key) == "int" else float(tried)
             _, errs = model_problems(table, model, {**base, key: value})
             if errs:
-                problems.append(Problem(("montecarlo", "vary", path),
-                                        f"[montecarlo] vary key {shown} ({dist.text()}) reaches "
-                                        f"{value:g}: {errs[0].text}"))
+                problems.append(
+                    Problem(
+                        ("montecarlo", "vary", path),
+                        f"[montecarlo] vary key {shown} ({dist.text()}) reaches {value:g}: {errs[0].text}",
+                    )
+                )
                 break
     if problems:
         raise ScenarioError(problems)
@@ -56,9 +69,11 @@ def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
 class _Sampler:
     """Builds sample scenarios: ``scenario`` with ``keys`` (dotted paths) set to values."""
 
-    def __init__(self, scenario: Scenario, keys):
+    def __init__(self, scenario: Scenario, keys: Sequence[str]) -> None:
         self.scenario = scenario
-        self.tables: dict[str, tuple] = {}  # table -> (model, base data, [(column, key, kind)])
+        self.tables: dict[
+            str, tuple[type[Config], dict[str, Any], list[tuple[int, str, str | None]]]
+        ] = {}  # table -> (model, base data, [(column, key, kind)])
         for q, path in enumerate(keys):
             table, key = path.split(".")
             if table not in self.tables:
@@ -66,7 +81,7 @@ class _Sampler:
             model = self.tables[table][0]
             self.tables[table][2].append((q, key, numeric_kind(model, key)))
 
-    def __call__(self, values) -> Scenario:
+    def __call__(self, values: Sequence[float] | np.ndarray) -> Scenario:
         core, problems = {}, []
         for table, (model, base, items) in self.tables.items():
             data = dict(base)
@@ -84,7 +99,9 @@ class _Sampler:
         return self.scenario.replace(**core) if core else self.scenario
 
 
-def sample_scenario(scenario: Scenario, keys, values) -> Scenario:
+def sample_scenario(
+    scenario: Scenario, keys: Sequence[str], values: Sequence[float] | np.ndarray
+) -> Scenario:
     """The scenario of one sample: ``scenario`` with ``keys`` (dotted paths) set
     to ``values``.  Raises :class:`ScenarioError` for values a key refuses."""
     return _Sampler(scenario, keys)(values)

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -14,6 +16,16 @@ from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.studies.sweep.design import design_values
 from wmrtrack.studies.sweep.points import digest, point_scenarios, value_problems
 from wmrtrack.studies.sweep.spec import MAX_POINTS, SweepSpec
+
+if TYPE_CHECKING:
+    from collections.abc import Generator
+
+    import pandas
+    import pyarrow
+    from distributed import Client
+
+    from wmrtrack.execute import Executor
+    from wmrtrack.studies.montecarlo.run import SampleBlock
 
 OUTPUT_FILES = ("points.csv", "summary.json", "sweep.png", "scenario.toml", "sweep.json")
 """What a finished sweep folder holds besides ``shards/``."""
@@ -45,13 +57,18 @@ class Plan:
     varied: tuple[str, ...]
     shards: list[Shard] = field(default_factory=list)
 
-    def record(self) -> dict:
+    def record(self) -> dict[str, Any]:
         """sweep.json: enough to recognise the same sweep when it is resumed."""
         from wmrtrack.provenance import environment
 
-        return {"scenario_digest": digest(self.scenario), "design": self.spec.design,
-                "keys": list(self.keys), "points": len(self.points),
-                "shards": [s.name for s in self.shards], "environment": environment()}
+        return {
+            "scenario_digest": digest(self.scenario),
+            "design": self.spec.design,
+            "keys": list(self.keys),
+            "points": len(self.points),
+            "shards": [s.name for s in self.shards],
+            "environment": environment(),
+        }
 
 
 def plan(scenario: Scenario, yes: bool = False) -> Plan:
@@ -64,8 +81,9 @@ def plan(scenario: Scenario, yes: bool = False) -> Plan:
     spec = SweepSpec.of(scenario)
     scenario = scenario.replace(extras={**scenario.extras, "sweep": spec.resolved()})
     if spec.n_points > MAX_POINTS and not yes:
-        raise ScenarioError([f"[sweep] {spec.n_points} points: more than {MAX_POINTS}; give --yes "
-                             "(yes=True) to run them all"])
+        raise ScenarioError(
+            [f"[sweep] {spec.n_points} points: more than {MAX_POINTS}; give --yes (yes=True) to run them all"]
+        )
     keys = spec.keys
     bad = value_problems(scenario, spec)
     if bad:
@@ -95,19 +113,28 @@ def plan(scenario: Scenario, yes: bool = False) -> Plan:
     return Plan(scenario, spec, keys, values, points, samples, seeds, varied, shards)
 
 
-def warm_kernels(scenarios) -> int:
+def warm_kernels(scenarios: Iterable[Scenario]) -> int:
     """Compile (or load) the kernels ``scenarios`` need, each once, so that workers
-    load them from the disk cache; returns how many distinct kernels."""
+    load them from the disk cache; returns how many distinct kernels.  numba
+    compiles a kernel on its first call: each kernel runs one control period
+    of the first scenario that needs it (:func:`~wmrtrack.studies.single.simulate_many`,
+    two kernels compiling side by side)."""
     from wmrtrack.engine.batch import kernel_of
     from wmrtrack.studies.montecarlo.run import is_mujoco
+    from wmrtrack.studies.single import simulate_many
 
-    seen = set()
+    first: dict[int, Scenario] = {}
     for sc in scenarios:
         if is_mujoco(sc):  # its own loop, compiled with its controller
             continue
-        k = kernel_of(sc)
-        seen.add(id(k))
-    return len(seen)
+        first.setdefault(id(kernel_of(sc)), sc)
+    short = {}
+    for k, sc in first.items():
+        sim = sc.simulation
+        step = sim.control_period or sim.dt
+        short[str(k)] = sc.replace(simulation=sim.model_copy(update={"t_final": step}))
+    simulate_many(short)
+    return len(first)
 
 
 def _task(plan: Plan, shard: Shard) -> tuple:
@@ -122,33 +149,43 @@ class SweepResult:
     points.csv's rows), the plan, and how many shards ran now or were found done."""
 
     plan: Plan
-    samples: object
-    points: list[dict]
+    samples: pyarrow.Table
+    points: list[dict[str, Any]]
     ran: int = 0
     reused: int = 0
     seconds: float = 0.0
-    shard_seconds: dict = field(default_factory=dict)
+    shard_seconds: dict[str, float] = field(default_factory=dict)
     """Compute time of each shard run now, by name [s], as its task measured it."""
 
-    def to_pandas(self):
+    def to_pandas(self) -> pandas.DataFrame:
         """The samples as a pandas DataFrame."""
         return self.samples.to_pandas()
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """What summary.json holds (no timings, so that a resumed sweep writes the same file)."""
         from wmrtrack.provenance import environment
 
         pl = self.plan
         ok = sum(r["ok"] for r in self.points)
         total = sum(r["samples"] for r in self.points)
-        best = min((r for r in self.points if r[self.metric_column] is not None),
-                   key=lambda r: r[self.metric_column], default=None)
+        best = min(
+            (r for r in self.points if r[self.metric_column] is not None),
+            key=lambda r: r[self.metric_column],
+            default=None,
+        )
         return {
-            "design": pl.spec.design, "keys": list(pl.keys), "points": len(pl.points),
-            "samples": total, "ok": ok, "failed": total - ok, "shards": len(pl.shards),
-            "varied": list(pl.varied), "metric": self.metric_column,
-            "best_point": None if best is None else {k: best[k] for k in ("point", *pl.keys,
-                                                                         self.metric_column)},
+            "design": pl.spec.design,
+            "keys": list(pl.keys),
+            "points": len(pl.points),
+            "samples": total,
+            "ok": ok,
+            "failed": total - ok,
+            "shards": len(pl.shards),
+            "varied": list(pl.varied),
+            "metric": self.metric_column,
+            "best_point": None
+            if best is None
+            else {k: best[k] for k in ("point", *pl.keys, self.metric_column)},
             "environment": environment(),
         }
 
@@ -156,7 +193,7 @@ class SweepResult:
     def metric_column(self) -> str:
         return f"{self.plan.spec.metric}_{self.plan.spec.statistic}"
 
-    def save(self, folder) -> list[Path]:
+    def save(self, folder: str | Path) -> list[Path]:
         """points.csv, summary.json and sweep.png into ``folder`` (each written whole)."""
         import json
 
@@ -165,8 +202,10 @@ class SweepResult:
         from wmrtrack.studies.sweep.tables import points_csv
 
         folder = Path(folder)
-        out = [write_atomic(folder / "points.csv", points_csv(self.points, self.plan.keys)),
-               write_atomic(folder / "summary.json", json.dumps(self.summary(), indent=2) + "\n")]
+        out = [
+            write_atomic(folder / "points.csv", points_csv(self.points, self.plan.keys)),
+            write_atomic(folder / "summary.json", json.dumps(self.summary(), indent=2) + "\n"),
+        ]
         out.append(sweep_figure(self, folder / "sweep.png"))
         return out
 
@@ -177,8 +216,18 @@ def _merge(tables):
     return pa.concat_tables(tables) if tables else None
 
 
-def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, force: bool = False,
-          yes: bool = False, progress=None, on_start=None, planned: Plan | None = None) -> SweepResult:
+def sweep(
+    scenario: Scenario,
+    executor: Executor | Client | None = None,
+    *,
+    out: str | Path | None = None,
+    resume: bool = False,
+    force: bool = False,
+    yes: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    on_start: Callable[[Plan, int], None] | None = None,
+    planned: Plan | None = None,
+) -> SweepResult:
     """Run the sweep of ``scenario``'s ``[sweep]`` table.
 
     ``executor``: an :class:`wmrtrack.execute.Executor`, a ``distributed.Client``
@@ -207,7 +256,7 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
     timing: dict[str, float] = {}
     ex, owned = as_executor(executor)
     try:
-        with (folder if folder is not None else contextlib.nullcontext()):
+        with folder if folder is not None else contextlib.nullcontext():
             done = _prepare(folder, pl, resume, force) if folder is not None else set()
             if folder is not None and not folder.incomplete and done == {s.name for s in pl.shards}:
                 return _load(folder, pl, start)  # finished before: nothing is rewritten
@@ -221,13 +270,17 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
             n_done = len(done)
             if progress:
                 progress(n_done, len(pl.shards))
-            runs = ex.run(run_slice, [_task(pl, s) for s in todo])
+            runs = cast(  # run_slice's blocks, from the generator each executor's run is
+                "Generator[tuple[int, SampleBlock], None, None]",
+                ex.run(run_slice, [_task(pl, s) for s in todo]),
+            )
             try:
                 for i, block in runs:
                     s = todo[i]
                     timing[s.name] = block.seconds
-                    table = shard_table(block, s.point, pl.seeds[s.point], pl.keys, pl.values[s.point],
-                                        pl.varied, env)
+                    table = shard_table(
+                        block, s.point, pl.seeds[s.point], pl.keys, pl.values[s.point], pl.varied, env
+                    )
                     if folder is not None:
                         _write_shard(folder.shard_path(s.name), table)
                     else:
@@ -244,8 +297,14 @@ def sweep(scenario: Scenario, executor=None, *, out=None, resume: bool = False, 
                 folder.finish()
                 return result
             samples = _merge([tables[s.name] for s in pl.shards])
-            return SweepResult(pl, samples, point_rows(samples, pl.keys, pl.values), ran=len(todo),
-                               seconds=time.perf_counter() - start, shard_seconds=timing)
+            return SweepResult(
+                pl,
+                samples,
+                point_rows(samples, pl.keys, pl.values),
+                ran=len(todo),
+                seconds=time.perf_counter() - start,
+                shard_seconds=timing,
+            )
     finally:
         if owned:
             ex.close()
@@ -270,12 +329,17 @@ def _prepare(folder, pl: Plan, resume: bool, force: bool) -> set[str]:
     foreign = folder.foreign()
     if held is None:
         if foreign:
-            raise ScenarioError([f"{folder.path}: not empty and not a sweep folder ({foreign[0]}, ...); "
-                                 "choose another --out"])
+            raise ScenarioError(
+                [f"{folder.path}: not empty and not a sweep folder ({foreign[0]}, ...); choose another --out"]
+            )
     elif held.get("scenario_digest") != record["scenario_digest"] or held.get("shards") != record["shards"]:
         if not force:
-            raise ScenarioError([f"{folder.path}: holds a sweep of another scenario; choose another --out, "
-                                 "or give --force to replace it"])
+            raise ScenarioError(
+                [
+                    f"{folder.path}: holds a sweep of another scenario; choose another --out, "
+                    "or give --force to replace it"
+                ]
+            )
         held = None
         folder.clear()
     elif force:
@@ -283,8 +347,12 @@ def _prepare(folder, pl: Plan, resume: bool, force: bool) -> set[str]:
         folder.clear()
     elif not resume:
         state = "an unfinished run" if folder.incomplete else "a finished run"
-        raise ScenarioError([f"{folder.path}: holds {state} of this sweep; give --resume to "
-                             f"{'finish' if folder.incomplete else 'keep'} it, or --force to start over"])
+        raise ScenarioError(
+            [
+                f"{folder.path}: holds {state} of this sweep; give --resume to "
+                f"{'finish' if folder.incomplete else 'keep'} it, or --force to start over"
+            ]
+        )
     folder.drop_partials()
     names = [s.name for s in pl.shards]
     if held is None:
@@ -293,19 +361,20 @@ def _prepare(folder, pl: Plan, resume: bool, force: bool) -> set[str]:
     return folder.finished_shards(names)
 
 
-def load(folder) -> SweepResult:
+def load(folder: str | Path) -> SweepResult:
     """The result of the finished sweep in ``folder`` (``wmrtrack sweep --out``),
     read back from its scenario and shard files."""
     from wmrtrack.scenario.scenario import load_scenario
     from wmrtrack.studies.sweep.store import Folder
 
-    folder = Folder(folder)
-    if folder.plan() is None:
-        raise ScenarioError([f"{folder.path}: not a sweep folder (no sweep.json)"])
-    if folder.incomplete:
-        raise ScenarioError([f"{folder.path}: the sweep there is unfinished; finish it with "
-                             "wmrtrack sweep ... --resume"])
-    return _load(folder, plan(load_scenario(folder.path / "scenario.toml"), yes=True), time.perf_counter())
+    store = Folder(folder)
+    if store.plan() is None:
+        raise ScenarioError([f"{store.path}: not a sweep folder (no sweep.json)"])
+    if store.incomplete:
+        raise ScenarioError(
+            [f"{store.path}: the sweep there is unfinished; finish it with wmrtrack sweep ... --resume"]
+        )
+    return _load(store, plan(load_scenario(store.path / "scenario.toml"), yes=True), time.perf_counter())
 
 
 def _load(folder, pl: Plan, start: float, ran: int = 0) -> SweepResult:
@@ -315,6 +384,13 @@ def _load(folder, pl: Plan, start: float, ran: int = 0) -> SweepResult:
     from wmrtrack.studies.sweep.tables import point_rows
 
     samples = _merge([pq.read_table(folder.shard_path(s.name)) for s in pl.shards])
+    assert samples is not None  # a plan has at least one shard
     samples = samples.replace_schema_metadata(None)
-    return SweepResult(pl, samples, point_rows(samples, pl.keys, pl.values), ran=ran,
-                       reused=len(pl.shards) - ran, seconds=time.perf_counter() - start)
+    return SweepResult(
+        pl,
+        samples,
+        point_rows(samples, pl.keys, pl.values),
+        ran=ran,
+        reused=len(pl.shards) - ran,
+        seconds=time.perf_counter() - start,
+    )

@@ -16,8 +16,14 @@ infeasible one, and infeasible ones rank by how far they are from feasible).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from wmrtrack.studies.tune.spec import Bound, TuneSpec
 
 PENALTY = 1e3
 """Score of an infeasible candidate, before its violations are added."""
@@ -63,18 +69,25 @@ def weighted(metrics: dict[str, np.ndarray], ok: np.ndarray, weights: dict[str, 
     return total
 
 
-def tightened(bound, margin: float):
+def tightened(bound: Bound, margin: float) -> Bound:
     """``bound`` (a :class:`~wmrtrack.studies.tune.spec.Bound`) with its limits
     ``margin`` of their magnitude further in: max - m |max|, min + m |min|."""
     if not margin:
         return bound
     return type(bound).model_construct(
         max=None if bound.max is None else bound.max - margin * abs(bound.max),
-        min=None if bound.min is None else bound.min + margin * abs(bound.min))
+        min=None if bound.min is None else bound.min + margin * abs(bound.min),
+    )
 
 
-def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, margin: float = 0.0,
-             search: bool = False) -> dict:
+def evaluate(
+    spec: TuneSpec,
+    metrics: dict[str, np.ndarray],
+    ok: ArrayLike,
+    corner: ArrayLike | None = None,
+    margin: float = 0.0,
+    search: bool = False,
+) -> dict[str, Any]:
     """Objective, constraint values, violation and score of one candidate.
 
     ``metrics[name]`` holds the candidate's value per sample (``ok`` marks the
@@ -96,16 +109,19 @@ def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, 
     ok_d = ok[drawn]
     m_d = {k: np.asarray(v)[drawn] for k, v in metrics.items()}
     n = len(ok_d)
-    out = {"objective": statistic(weighted(m_d, ok_d, spec.weights), spec.statistic),
-           "failures": float((~ok_d).sum() / n) if n else 1.0,
-           "corner_failures": float((~ok[corner]).sum() / corner.sum()) if corner.any() else 0.0}
+    out: dict[str, Any] = {
+        "objective": statistic(weighted(m_d, ok_d, spec.weights), spec.statistic),
+        "failures": float((~ok_d).sum() / n) if n else 1.0,
+        "corner_failures": float((~ok[corner]).sum() / corner.sum()) if corner.any() else 0.0,
+    }
     violation = 0.0
     if spec.failures is not None:
         violation += max(0.0, out["failures"] - spec.failures) + out["corner_failures"]
-    for key, (stat, bound) in spec.bounds(search=search).items():
+    for key, (stat, given) in spec.bounds(search=search).items():
         metric = key.split(".")[1].split(" ")[0]
-        bound = tightened(bound, margin)
+        bound = tightened(given, margin)
         m, okk = (metrics, ok) if stat in ("max", "min") else (m_d, ok_d)
+        value = math.nan  # a Bound has a max, a min or both
         if bound.max is not None:
             value = statistic(per_sample(m, okk, metric, math.inf), stat)
             violation += _excess(value, bound.max)
@@ -118,8 +134,9 @@ def evaluate(spec, metrics: dict[str, np.ndarray], ok: np.ndarray, corner=None, 
         violation += 1.0
     out["violation"] = violation
     out["feasible"] = violation == 0.0
-    out["score"] = (math.log10(max(out["objective"], 1e-300)) if out["feasible"]
-                    else PENALTY + min(violation, PENALTY))
+    out["score"] = (
+        math.log10(max(out["objective"], 1e-300)) if out["feasible"] else PENALTY + min(violation, PENALTY)
+    )
     return out
 
 
@@ -153,10 +170,15 @@ def failure_upper_bound(n: int, k: int, level: float = LEVEL) -> float:
     return float(beta.ppf(level, k + 1, n - k))
 
 
-def bound_record(n: int, k: int, target=None) -> dict:
+def bound_record(n: int, k: int, target: float | None = None) -> dict[str, Any]:
     """What summary.json states about ``k`` failures in ``n`` samples."""
-    out = {"samples": int(n), "failures": int(k), "upper_95": failure_upper_bound(n, k),
-           "rule_of_three": (3.0 / n if n and k == 0 else None), "method": BOUND_METHOD}
+    out: dict[str, Any] = {
+        "samples": int(n),
+        "failures": int(k),
+        "upper_95": failure_upper_bound(n, k),
+        "rule_of_three": (3.0 / n if n and k == 0 else None),
+        "method": BOUND_METHOD,
+    }
     if target is not None:
         out["target"] = float(target)
         out["reached"] = bool(out["upper_95"] <= target)

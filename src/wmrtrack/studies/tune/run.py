@@ -14,7 +14,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +26,11 @@ from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.studies.tune.evaluate import Evaluator
 from wmrtrack.studies.tune.search import StopSearch, default_popsize, search
 from wmrtrack.studies.tune.spec import TuneSpec
+
+if TYPE_CHECKING:
+    import threading
+
+    from wmrtrack.engine.batch import Batch
 
 _STAGES = {"search": 1, "confirm": 2, "holdout": 3, "corners": 4}
 CONFIRM_CORNERS = 256
@@ -49,12 +57,12 @@ class TuneResult:
     """
 
     scenario: Scenario
-    start: dict
-    best: dict
-    history: list
-    comparison: dict
+    start: dict[str, float]
+    best: dict[str, float]
+    history: list[dict[str, Any]]
+    comparison: dict[str, dict[str, Any]]
     spec: TuneSpec
-    seeds: dict
+    seeds: dict[str, Any]
     interrupted: bool = False
     generations: int = 0
     evaluated: int = 0
@@ -63,22 +71,23 @@ class TuneResult:
     search_seconds: float = 0.0
     engine_seconds: float = 0.0
     """Wall seconds of the engine calls (run_batch) of every run made: search, confirmation, held-out."""
-    bound: dict = field(default_factory=dict)
+    bound: dict[str, dict[str, Any]] = field(default_factory=dict)
     """"confirm" and "holdout" -> samples, failures, upper_95 (the exact one-sided 95 % bound on
     the tuned values' failure rate), method; "confirm" also target and reached with ``failure_bound``."""
     holdout_values: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     """The held-out samples' drawn [montecarlo.vary] values (rows: samples)."""
-    holdout_metrics: dict = field(default_factory=dict)
+    holdout_metrics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     """"start" / "tuned" -> metric -> per held-out sample (NaN where failed)."""
-    holdout_status: dict = field(default_factory=dict)
-    batches: list | None = None
+    holdout_status: dict[str, list[str]] = field(default_factory=dict)
+    """"start" / "tuned" -> status per held-out sample (ok, diverged, singular, refused)."""
+    batches: list[Batch] | None = None
     """With ``tune(..., record=True)``: every batch the engine ran, in order."""
 
     @property
-    def keys(self) -> tuple:
+    def keys(self) -> tuple[str, ...]:
         return tuple(self.spec.params)
 
-    def save(self, folder, figures: bool = True):
+    def save(self, folder: str | Path, figures: bool = True) -> Path:
         """Write :data:`~wmrtrack.studies.tune.outputs.OUTPUT_FILES` into ``folder``."""
         from wmrtrack.studies.tune import outputs
 
@@ -89,8 +98,8 @@ def _round(x: float) -> float:
     return float(f"{x:.{SIGNIFICANT}g}")
 
 
-def _start_values(scenario: Scenario, spec: TuneSpec) -> dict:
-    out = {}
+def _start_values(scenario: Scenario, spec: TuneSpec) -> dict[str, float]:
+    out: dict[str, float] = {}
     for path, p in spec.params.items():
         table, key = path.split(".")
         v = getattr(getattr(scenario, table), key)
@@ -112,12 +121,24 @@ def _row(stage, g, c, keys, x, res, constraints) -> dict:
 
 
 def holdout_seed(spec: TuneSpec) -> int:
+    """The root seed of the held-out samples: ``holdout_seed``, else :func:`stage_seed` (seed, "holdout")."""
     return spec.holdout_seed if spec.holdout_seed is not None else stage_seed(spec.seed, "holdout")
 
 
-def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None = None,
-         samples: int | None = None, seed: int | None = None, threads: int | None = None,
-         progress=None, stop=None, on_generation=None, stage=None, record: bool = False) -> TuneResult:
+def tune(
+    scenario: Scenario,
+    spec: TuneSpec | dict[str, Any] | None = None,
+    *,
+    budget: int | None = None,
+    samples: int | None = None,
+    seed: int | None = None,
+    threads: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    stop: threading.Event | None = None,
+    on_generation: Callable[[int, dict[str, Any]], None] | None = None,
+    stage: Callable[[str], None] | None = None,
+    record: bool = False,
+) -> TuneResult:
     """Tune ``scenario``'s ``[tune.params]`` over its ``[montecarlo.vary]`` uncertainty.
 
     ``spec`` overrides the scenario's ``[tune]`` table; ``budget`` (candidates),
@@ -149,14 +170,21 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
     popsize = spec.popsize or default_popsize(spec.method, n)
     max_candidates, max_seconds = spec.max_candidates, spec.max_seconds
     if max_candidates is not None and max_candidates < popsize:
-        raise ScenarioError([Problem(("tune", "budget"), f"[tune] budget = {max_candidates} candidates is less "
-                                     f"than one generation (popsize = {popsize}); raise it or lower popsize")])
+        raise ScenarioError(
+            [
+                Problem(
+                    ("tune", "budget"),
+                    f"[tune] budget = {max_candidates} candidates is less "
+                    f"than one generation (popsize = {popsize}); raise it or lower popsize",
+                )
+            ]
+        )
     constraints = list(spec.bounds(search=True))
     history: list[dict] = []
     state = {"g": 0, "evaluated": 0, "interrupted": False}
     seeds = {"search": [], "confirm": None, "holdout": holdout_seed(spec)}
     t_search = time.perf_counter()
-    total_runs = (max_candidates or popsize * 10 ** 6) * (spec.samples + spec.corners)
+    total_runs = (max_candidates or popsize * 10**6) * (spec.samples + spec.corners)
 
     def values_of(U):
         return np.array([[_round(p.from_unit(u)) for p, u in zip(params, row)] for row in U])
@@ -175,8 +203,14 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         done = state["evaluated"] * (spec.samples + spec.corners)
         draw = ev.draw(spec.samples, sseed)
         corners = ev.corners(spec.corners, stage_seed(spec.seed, "corners", g)) if spec.corners else None
-        res = ev.run(X, draw, progress=(lambda d, N: progress(done + d, total_runs)) if progress else None,
-                     corners=corners, margin=spec.search_margin, search=True)
+        res = ev.run(
+            X,
+            draw,
+            progress=(lambda d, N, report=progress: report(done + d, total_runs)) if progress else None,
+            corners=corners,
+            margin=spec.search_margin,
+            search=True,
+        )
         for c, (x, r) in enumerate(zip(X, res)):
             history.append(_row("search", g, c, keys, x, r, constraints))
         state["g"] += 1
@@ -202,17 +236,22 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         if stage:
             stage(f"tune: {len(leaders) + 1} leading candidates on {n_confirm} more samples")
         X = np.array([start_x] + [[row[k] for k in keys] for row in leaders])
-        corners = ev.corners(max(spec.corners, CONFIRM_CORNERS), stage_seed(spec.seed, "corners", 10 ** 6)) \
-            if spec.corners else None
+        corners = (
+            ev.corners(max(spec.corners, CONFIRM_CORNERS), stage_seed(spec.seed, "corners", 10**6))
+            if spec.corners
+            else None
+        )
         res = confirm(ev, X, ev.draw(n_confirm, cseed), corners, popsize * (spec.samples + spec.corners))
-        rows = [_row("confirm", state["g"], c, keys, x, r, constraints) for c, (x, r) in enumerate(zip(X, res))]
+        rows = [
+            _row("confirm", state["g"], c, keys, x, r, constraints) for c, (x, r) in enumerate(zip(X, res))
+        ]
         history.extend(rows)
         pick = min(range(len(rows)), key=lambda c: rows[c]["score"])
         best_row, confirmed = rows[pick], res[pick]
     elif leaders:
         best_row = leaders[0]
     else:
-        best_row = {k: v for k, v in zip(keys, start_x)}
+        best_row = dict(zip(keys, start_x))
     best = {k: float(best_row[k]) for k in keys}
     best_x = np.array([best[k] for k in keys])
     tuned = ev.candidate(best_x)
@@ -220,8 +259,15 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
 
     # the comparison on samples tuning never drew
     if seeds["holdout"] in seeds["search"] or seeds["holdout"] == seeds["confirm"]:
-        raise ScenarioError([Problem(("tune", "holdout_seed"), f"[tune] holdout_seed = {seeds['holdout']}: "
-                                     "the tuning drew samples from it; choose another")])
+        raise ScenarioError(
+            [
+                Problem(
+                    ("tune", "holdout_seed"),
+                    f"[tune] holdout_seed = {seeds['holdout']}: "
+                    "the tuning drew samples from it; choose another",
+                )
+            ]
+        )
     if stage:
         stage(f"tune: the scenario's values and the tuned ones on {spec.holdout} held-out samples")
     hdrawn = ev.draw(spec.holdout, seeds["holdout"])
@@ -235,16 +281,35 @@ def tune(scenario: Scenario, spec: TuneSpec | None = None, *, budget: int | None
         drawn_n = int((~confirmed["corner"]).sum())
         bound["confirm"] = bound_record(drawn_n, int((~ok).sum()), spec.failure_bound)
     return TuneResult(
-        scenario=tuned, start={k: float(v) for k, v in zip(keys, start_x)}, best=best, history=history,
-        comparison=comparison, spec=spec, seeds=seeds, interrupted=state["interrupted"],
-        generations=state["g"], evaluated=state["evaluated"], runs=ev.runs,
-        seconds=time.perf_counter() - start_time, search_seconds=search_seconds,
-        engine_seconds=ev.engine_seconds, bound=bound, batches=ev.batches,
-        holdout_values=hdrawn[0], holdout_metrics={name: r["metrics"] for name, r in zip(("start", "tuned"), res)},
-        holdout_status={name: r["status"] for name, r in zip(("start", "tuned"), res)})
+        scenario=tuned,
+        start={k: float(v) for k, v in zip(keys, start_x)},
+        best=best,
+        history=history,
+        comparison=comparison,
+        spec=spec,
+        seeds=seeds,
+        interrupted=state["interrupted"],
+        generations=state["g"],
+        evaluated=state["evaluated"],
+        runs=ev.runs,
+        seconds=time.perf_counter() - start_time,
+        search_seconds=search_seconds,
+        engine_seconds=ev.engine_seconds,
+        bound=bound,
+        batches=ev.batches,
+        holdout_values=hdrawn[0],
+        holdout_metrics={name: r["metrics"] for name, r in zip(("start", "tuned"), res)},
+        holdout_status={name: r["status"] for name, r in zip(("start", "tuned"), res)},
+    )
 
 
-def confirm(ev: Evaluator, X: np.ndarray, drawn: tuple, corners, chunk_runs: int) -> list[dict]:
+def confirm(
+    ev: Evaluator,
+    X: np.ndarray,
+    drawn: tuple[np.ndarray, np.ndarray],
+    corners: tuple[np.ndarray, np.ndarray] | None,
+    chunk_runs: int,
+) -> list[dict[str, Any]]:
     """Candidates ``X`` on the samples of ``drawn`` (and every corner of ``corners``),
     in batches of about ``chunk_runs`` runs (the search's batch): each batch runs
     the candidates still in the race on the next samples (the corners with the
@@ -265,16 +330,16 @@ def confirm(ev: Evaluator, X: np.ndarray, drawn: tuple, corners, chunk_runs: int
     result: list = [None] * len(X)
     while alive and (pos < n or first):
         take = max(1, chunk_runs // len(alive) - (len(corners[0]) if first and corners is not None else 0))
-        part = (values[pos:pos + take], index[pos:pos + take])
+        part = (values[pos : pos + take], index[pos : pos + take])
         res = ev.run(X[alive], part, corners=corners if first else None)
         pos += take
         first = False
         still = []
-        for c, r in zip(alive, res):
-            if r["score"] >= 2 * 1e3:  # refused values: nothing ran
-                result[c] = {**r, "samples_run": 0}
+        for c, batch in zip(alive, res):
+            if batch["score"] >= 2 * 1e3:  # refused values: nothing ran
+                result[c] = {**batch, "samples_run": 0}
                 continue
-            parts[c].append((r["metrics"], r["status"], r["corner"]))
+            parts[c].append((batch["metrics"], batch["status"], batch["corner"]))
             joined = _joined(parts[c])
             r = evaluate(spec, joined["metrics"], joined["ok"], joined["corner"])
             r.update(joined)
@@ -290,8 +355,12 @@ def _joined(parts: list) -> dict:
     metrics = {m: np.concatenate([p[0][m] for p in parts]) for m in parts[0][0]}
     status = [s for p in parts for s in p[1]]
     corner = np.concatenate([np.asarray(p[2], dtype=bool) for p in parts])
-    return {"metrics": metrics, "status": status, "corner": corner,
-            "ok": np.array([s == "ok" for s in status], dtype=bool)}
+    return {
+        "metrics": metrics,
+        "status": status,
+        "corner": corner,
+        "ok": np.array([s == "ok" for s in status], dtype=bool),
+    }
 
 
 def _hopeless(spec: TuneSpec, r: dict, n: int) -> bool:
@@ -299,8 +368,9 @@ def _hopeless(spec: TuneSpec, r: dict, n: int) -> bool:
     if r["feasible"]:
         return False
     drawn = ~r["corner"]
-    if spec.failures is not None and ((~r["ok"][drawn]).sum() > spec.failures * n
-                                      or (~r["ok"][r["corner"]]).any()):
+    if spec.failures is not None and (
+        (~r["ok"][drawn]).sum() > spec.failures * n or (~r["ok"][r["corner"]]).any()
+    ):
         return True
     for key, (stat, bound) in spec.bounds().items():
         value = r.get(key)
@@ -332,8 +402,12 @@ def _summary(spec: TuneSpec, res: dict) -> dict:
     from wmrtrack.studies.tune.objective import per_sample, statistic
 
     m, ok = res["metrics"], np.array([s == "ok" for s in res["status"]])
-    out = {"objective": res["objective"], "feasible": bool(res["feasible"]),
-           "samples": len(ok), "failures": int((~ok).sum())}
+    out = {
+        "objective": res["objective"],
+        "feasible": bool(res["feasible"]),
+        "samples": len(ok),
+        "failures": int((~ok).sum()),
+    }
     for metric in ("rms_pos_after", "itae", "peak_torque", "effort"):
         x = per_sample(m, ok, metric, math.inf)
         out.update({f"{stat}.{metric}": statistic(x, stat) for stat in ("p50", "p95", "max")})
