@@ -357,3 +357,17 @@ def test_check_and_run_refuse_a_bad_montecarlo_table_too(tmp_path, command):
     # line 7, the [montecarlo.vary] table the key is in
     assert r.error_lines[0].startswith(f"error: {path}:7: ") and "plant.mass" in r.error_lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_hist_png_draws_values_a_few_ulps_apart(tmp_path):
+    """Robots that all end in the same state (to the last bits) get one bar in
+    hist.png, not matplotlib's "Too many bins for data range"."""
+    result = monte_carlo(_scenario(samples=6))
+    ok = result.ok
+    assert ok.sum() >= 2
+    spread = np.array([1.0, np.nextafter(1.0, 2.0), np.nextafter(np.nextafter(1.0, 2.0), 2.0)])
+    for name in ("e3", "v_e", "omega_e"):  # 1, 1 + ulp, 1 + 2 ulp, ...
+        result.results[name][ok] = np.resize(spread, ok.sum())
+    written = result.plot(tmp_path)
+    hist = tmp_path / "hist.png"
+    assert hist in written and hist.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -19,6 +19,23 @@ _SYMLOG_LINEAR = 1e-4  # velocity errors below this [m/s, rad/s] are drawn on a 
 _MAX_KEYS_SHOWN = 8
 
 
+_NARROW = 1e-9
+"""Relative spread below which a histogram's range is widened to +/- this."""
+
+
+def _hist_range(x: np.ndarray) -> tuple[float, float] | None:
+    """None (the data's own range), or, for values equal to within
+    :data:`_NARROW` relative (robots that all end in the same state, a few
+    ulps apart), a range of that width around them: matplotlib cannot cut a
+    few ulps into bins."""
+    lo, hi = float(x.min()), float(x.max())
+    scale = max(abs(lo), abs(hi))
+    if hi - lo > _NARROW * scale or scale == 0.0:
+        return None
+    mid = 0.5 * (lo + hi)
+    return mid - _NARROW * scale, mid + _NARROW * scale
+
+
 def _figures(result: MonteCarloResult, folder: Path) -> list[Path]:
     import matplotlib
 
@@ -91,7 +108,8 @@ def _figures(result: MonteCarloResult, folder: Path) -> list[Path]:
         x = result.results[name][ok]
         x = x[np.isfinite(x)]
         if x.size:
-            ax.hist(x, bins=min(60, max(10, int(np.sqrt(x.size)))), color="tab:blue", alpha=0.8)
+            bins = min(60, max(10, int(np.sqrt(x.size))))
+            ax.hist(x, bins=bins, range=_hist_range(x), color="tab:blue", alpha=0.8)
         ax.set_title(name + (" at t_final" if name in FINAL_COLUMNS else ""), fontsize=9)
         ax.grid(alpha=0.3)
         ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 3))
