@@ -193,3 +193,33 @@ def test_an_unwritable_cache_folder_is_said_once_and_one_fallback_is_reused(
     assert len(proc.stderr.splitlines()) == 1
     assert sorted(p.name for p in fallback.glob("*.py")) == sorted(
         Path(m).name for m in (a.__file__, b.__file__, proc.stdout.strip()))
+
+
+def test_two_threads_loading_one_generated_module_both_get_it_whole(monkeypatch, tmp_path):
+    """A thread that asks for a generated module while another executes it
+    waits for it (the live page's requests arriving while its kernel loads),
+    instead of finding it half made in sys.modules."""
+    import threading
+    import uuid
+
+    monkeypatch.setenv("WMRTRACK_CACHE_DIR", str(tmp_path))
+    # unique per run, so that it is executed here; slow to execute, so that the threads overlap
+    source = f"import time\nTOKEN = {uuid.uuid4().hex!r}\ntime.sleep(0.5)\nVALUE = 42\n"
+    start = threading.Barrier(2)
+    got, errors = [], []
+
+    def load():
+        start.wait()
+        try:
+            module = codegen.load_generated("racecheck", source)
+            got.append((module, module.VALUE))
+        except Exception as err:  # the half-made module: no VALUE yet
+            errors.append(err)
+
+    threads = [threading.Thread(target=load) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and len(got) == 2
+    assert got[0][0] is got[1][0] and got[0][1] == got[1][1] == 42

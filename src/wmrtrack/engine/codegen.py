@@ -24,6 +24,7 @@ import inspect
 import os
 import re
 import sys
+import threading
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -42,6 +43,9 @@ __all__ = [
 ]
 
 _KERNELS: dict = {}
+_LOADING = threading.RLock()
+"""Held while a generated module is written and executed: a thread asking for it
+meanwhile waits, instead of finding it half made in ``sys.modules``."""
 
 _TEMPLATE = Path(__file__).with_name("kernel.py")
 
@@ -254,10 +258,17 @@ def load_generated(stem: str, source: str, salt: str = "") -> ModuleType:
     text = f"{source}\n{salt}\n{_package_digest()}\n{_versions()}"
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     name = f"wmrtrack_{stem}_{digest}"
+    with _LOADING:
+        return _load(name, f"{stem}_{digest}.py", source)
+
+
+def _load(name: str, file: str, source: str) -> ModuleType:
+    """The module ``name`` of :func:`load_generated`, from ``file`` in the kernel
+    cache folder (written if it does not hold ``source``); under ``_LOADING``."""
     if name in sys.modules:
         return sys.modules[name]
     folder = writable_kernel_dir()
-    path = folder / f"{stem}_{digest}.py"
+    path = folder / file
     if not path.exists() or path.read_text() != source:
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(source)
