@@ -182,7 +182,9 @@ def test_force_run_killed_keeps_the_previous_result_and_a_complete_one_replaces_
 
     proc, _ = _start(tmp_path, "--force")
     partial = _wait_for_partial(tmp_path, proc)
-    while not any(partial.glob("*.png")) and proc.poll() is None:
+    # the first file written, so that the figures still to come keep the run busy
+    # until the signal lands, also on a loaded machine
+    while not any(partial.glob("timeseries.*")) and proc.poll() is None:
         time.sleep(0.01)
     assert {p.name: p.read_text() for p in out.iterdir()} == before  # untouched while writing
     proc.send_signal(signal.SIGTERM)
