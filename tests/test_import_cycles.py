@@ -68,29 +68,13 @@ def _resolve_relative(module: str, is_pkg: bool, level: int, name: str | None) -
     return ".".join(base + ([name] if name else []))
 
 
-def _type_checking_only(node: ast.AST) -> bool:
-    """``if TYPE_CHECKING:`` (or ``typing.TYPE_CHECKING``): imports for type
-    checkers, never run."""
-    if not isinstance(node, ast.If):
-        return False
-    test = node.test
-    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
-    )
-
-
 def _walk(tree: ast.AST):
-    """Every node of ``tree`` with whether it sits inside a function; the body
-    of an ``if TYPE_CHECKING:`` is skipped (its ``else`` is not)."""
+    """Every node of ``tree`` with whether it sits inside a function."""
     todo = [(tree, False)]
     while todo:
         node, in_func = todo.pop()
         yield node, in_func
         inner = in_func or isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
-        if _type_checking_only(node):
-            assert isinstance(node, ast.If)
-            todo.extend((child, inner) for child in [node.test, *node.orelse])
-            continue
         todo.extend((child, inner) for child in ast.iter_child_nodes(node))
 
 
@@ -379,30 +363,6 @@ def test_walker_reports_every_cycle_of_a_group(tmp_path):
     assert find_cycles(src, "fake") == [
         [["fake.a", "fake.b", "fake.a"], ["fake.a", "fake.c", "fake.b", "fake.a"]],
     ]
-
-
-def test_imports_for_type_checkers_only_are_no_edges(tmp_path):
-    src = _write(tmp_path, {
-        "fake/__init__.py": "",
-        "fake/a.py": """\
-            from typing import TYPE_CHECKING
-            import typing
-
-            if TYPE_CHECKING:
-                from fake.b import B
-            if typing.TYPE_CHECKING:
-                import fake.c
-            else:
-                import fake.d
-            """,
-        "fake/b.py": "from fake.a import A\n",
-        "fake/c.py": "",
-        "fake/d.py": "",
-    })
-    graph, _ = import_graph(src, "fake")
-    assert graph["fake.a"] == {"fake.d"}
-    assert graph["fake.b"] == {"fake.a"}
-    assert not strongly_connected(graph)
 
 
 def test_walker_passes_a_package_without_cycles(tmp_path):

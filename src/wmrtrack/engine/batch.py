@@ -25,7 +25,7 @@ from wmrtrack.errors import ScenarioError
 from wmrtrack.reference.table import reference_table, spec_table
 
 if TYPE_CHECKING:
-    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.reference.compiled import Evaluable
     from wmrtrack.scenario.scenario import Scenario
     from wmrtrack.scenario.tables import Simulation
 

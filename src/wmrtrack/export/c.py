@@ -31,7 +31,7 @@ from wmrtrack.export import templates
 from wmrtrack.export.translate import ExportError, F, Translator, arr, c_float
 
 if TYPE_CHECKING:
-    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.reference.compiled import Evaluable
     from wmrtrack.runtime.controller import Controller
     from wmrtrack.scenario.scenario import Scenario
 

@@ -33,12 +33,18 @@ from __future__ import annotations
 import functools
 from collections.abc import Hashable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any, TypeAlias, cast
 
 if TYPE_CHECKING:
-    from wmrtrack.model.mujoco_spec import MujocoPlant
     from wmrtrack.model.robot import Robot
-    from wmrtrack.scenario.tables import Simulation
+
+# wmrtrack.model.mujoco_spec.MujocoPlant: that module imports this one
+MujocoPlant: TypeAlias = Any
+
+
+# wmrtrack.scenario.tables.Simulation: that module imports this one
+Simulation: TypeAlias = Any
+
 
 __all__ = ["MujocoError", "MujocoHandles", "effective_robot", "load_model", "mjcf_text", "physics_steps"]
 

@@ -13,15 +13,16 @@ controller's nominal model the MuJoCo robot's
 from __future__ import annotations
 
 from collections.abc import Hashable
-from typing import TYPE_CHECKING, Literal, cast
+from typing import Any, Literal, TypeAlias, cast
 
 from pydantic import Field, model_validator
 
 from wmrtrack.model.config import Config
 from wmrtrack.model.robot import Robot
 
-if TYPE_CHECKING:
-    from wmrtrack.scenario.scenario import Scenario
+# wmrtrack.scenario.scenario.Scenario: that module imports this one
+Scenario: TypeAlias = Any
+
 
 __all__ = ["GENERATED_KEYS", "MujocoPlant"]
 

@@ -50,7 +50,7 @@ if TYPE_CHECKING:
     from wmrtrack.execute import Executor
     from wmrtrack.model.mujoco_model import MujocoHandles
     from wmrtrack.model.mujoco_spec import MujocoPlant
-    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.reference.compiled import Evaluable
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = [

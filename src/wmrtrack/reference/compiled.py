@@ -28,17 +28,36 @@ from __future__ import annotations
 import ast
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any, Protocol, cast
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from wmrtrack.reference.curves import Evaluable, WaypointReference
 
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
 
 __all__ = ["REF_WIDTH", "at_function", "bspline_at", "eq5", "numba_source", "powi", "table_of"]
+
+
+class Evaluable(Protocol):
+    """A reference given as an object: ``evaluate(t)`` -> (len(t), 7) array of
+    the ``REF_COLUMNS`` at the times ``t`` [s]
+    (:class:`~wmrtrack.reference.curves.Reference` is one)."""
+
+    def evaluate(self, t: np.ndarray) -> np.ndarray: ...
+
+
+class Spline(Evaluable, Protocol):
+    """A waypoint path (:class:`~wmrtrack.reference.curves.WaypointReference`):
+    its spline and the spline's first three derivatives as (knots, coefficients,
+    degree) pieces."""
+
+    closed: bool
+
+    @property
+    def duration(self) -> float: ...
+
+    def pieces(self) -> list[tuple[np.ndarray, np.ndarray, int]]: ...
+
 
 REF_WIDTH = 9
 """Columns of a compiled reference row: ``REF_COLUMNS`` then cos, sin of theta_d."""
@@ -306,7 +325,7 @@ def waypoints_grid(times, knots, coefs, degrees, shape, work, d, out):
         waypoints_at(times[k], knots, coefs, degrees, shape, work, d, out[k])
 
 
-def waypoint_args(ref: WaypointReference) -> tuple[np.ndarray, ...]:
+def waypoint_args(ref: Spline) -> tuple[np.ndarray, ...]:
     """The arrays :func:`waypoints_at` reads for a
     :class:`~wmrtrack.reference.curves.WaypointReference` (its spline and the
     spline's first three derivatives, :meth:`~WaypointReference.pieces`)."""
@@ -366,7 +385,7 @@ def at_function(reference: Evaluable) -> tuple[Callable[..., None], tuple[Any, .
     if kind == "expression":
         return _expression_module(reference).reference_at, (), True
     if kind == "waypoints":
-        return waypoints_at, waypoint_args(cast("WaypointReference", reference)), True
+        return waypoints_at, waypoint_args(cast("Spline", reference)), True
     return _python_at, (reference,), False
 
 
@@ -381,7 +400,7 @@ def table_of(reference: Evaluable, times: np.ndarray) -> np.ndarray:
     if kind == "expression":
         _expression_module(reference).reference_grid(times, out)
     elif kind == "waypoints":
-        waypoints_grid(times, *waypoint_args(cast("WaypointReference", reference)), out)
+        waypoints_grid(times, *waypoint_args(cast("Spline", reference)), out)
     else:
         table = np.ascontiguousarray(reference.evaluate(times), dtype=np.float64)
         if table.ndim != 2 or table.shape[0] != times.shape[0] or table.shape[1] < 7:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -16,13 +16,6 @@ if TYPE_CHECKING:
     import scipy.interpolate
 
 REF_COLUMNS = ("x_d", "y_d", "theta_d", "v_d", "omega_d", "v_d_dot", "omega_d_dot")
-
-
-class Evaluable(Protocol):
-    """A reference given as an object: ``evaluate(t)`` -> (len(t), 7) array of
-    the ``REF_COLUMNS`` at the times ``t`` [s] (:class:`Reference` is one)."""
-
-    def evaluate(self, t: np.ndarray) -> np.ndarray: ...
 
 
 class Reference:

@@ -9,7 +9,7 @@ import numpy as np
 from wmrtrack.errors import Problem, ScenarioError
 
 if TYPE_CHECKING:
-    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.reference.compiled import Evaluable
     from wmrtrack.reference.specs import ReferenceSpec
 
 

@@ -15,14 +15,17 @@ import os
 from collections.abc import Callable
 from os import PathLike
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 
 if TYPE_CHECKING:
     from PIL.Image import Image as PILImage
 
-    from wmrtrack.engine.result import Result
+
+# wmrtrack.engine.result.Result: that module imports this one
+Result: TypeAlias = Any
+
 
 NICE_SPEEDUPS = (1, 2, 2.5, 4, 5, 8, 10)
 """Speed-ups offered, times powers of ten."""

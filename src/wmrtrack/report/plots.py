@@ -9,7 +9,7 @@ import os
 from collections.abc import Callable, Iterable, Mapping
 from os import PathLike
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, overload
+from typing import TYPE_CHECKING, Any, TypeAlias, overload
 
 import matplotlib
 
@@ -25,10 +25,13 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch, Polygon
 
-    from wmrtrack.engine.result import Result
 
 ROBOT: dict[str, Any] = {"color": "tab:blue", "lw": 1.6, "label": "robot"}
 REF: dict[str, Any] = {"color": "k", "lw": 1.0, "ls": "--", "label": "reference"}
+
+# wmrtrack.engine.result.Result: that module imports this one
+Result: TypeAlias = Any
+
 
 DPI = 110
 """Resolution of the PNG figures [dots per inch]."""

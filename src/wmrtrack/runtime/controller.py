@@ -12,7 +12,7 @@ from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS, module_for
 from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
 
 if TYPE_CHECKING:
-    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.reference.compiled import Evaluable
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["Controller"]

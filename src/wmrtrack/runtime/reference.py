@@ -23,7 +23,7 @@ from wmrtrack.reference.compiled import (
 )
 
 if TYPE_CHECKING:
-    from wmrtrack.reference.curves import Evaluable
+    from wmrtrack.reference.compiled import Evaluable
 
 __all__ = ["REF_WIDTH", "bspline_at", "compiled_reference", "eq5"]
 

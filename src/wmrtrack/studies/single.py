@@ -13,7 +13,7 @@ from wmrtrack.engine.run import run_batch
 if TYPE_CHECKING:
     import subprocess
 
-    from wmrtrack.engine.batch import Evaluable
+    from wmrtrack.reference.compiled import Evaluable
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["simulate", "simulate_many", "simulate_together"]

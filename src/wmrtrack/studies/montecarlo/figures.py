@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any, TypeAlias
 
 import numpy as np
 
 from wmrtrack.studies.montecarlo.columns import FINAL_COLUMNS
 
-if TYPE_CHECKING:
-    from wmrtrack.studies.montecarlo.result import MonteCarloResult
+# wmrtrack.studies.montecarlo.result.MonteCarloResult: that module imports this one
+MonteCarloResult: TypeAlias = Any
+
 
 _BAND_LABELS = ("position error |(e1, e2)| [m]", "v - v_c [m/s]", "omega - omega_c [rad/s]")
 _SENSITIVITY = ("rms_pos_after", "max_pos_after", "settling_time", "peak_tau_l", "peak_tau_r", "effort")

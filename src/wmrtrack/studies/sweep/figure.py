@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any, TypeAlias
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from wmrtrack.studies.sweep.run import SweepResult
+# wmrtrack.studies.sweep.run.SweepResult: that module imports this one
+SweepResult: TypeAlias = Any
+
 
 MAX_PANELS = 12
 

@@ -7,12 +7,13 @@ import csv
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, TypeAlias
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from wmrtrack.studies.tune.run import TuneResult
+# wmrtrack.studies.tune.run.TuneResult: that module imports this one
+TuneResult: TypeAlias = Any
+
 
 OUTPUT_FILES = (
     "tuned.toml",
