@@ -223,3 +223,26 @@ def test_two_threads_loading_one_generated_module_both_get_it_whole(monkeypatch,
         t.join()
     assert not errors and len(got) == 2
     assert got[0][0] is got[1][0] and got[0][1] == got[1][1] == 42
+
+
+@pytest.mark.parametrize(("code", "raised"), [("ENOTEMPTY", False), ("ENOENT", False), ("EACCES", True)])
+def test_cache_clear_leaves_what_another_process_writes_meanwhile(tmp_path, monkeypatch, code, raised):
+    """A folder that gains a file (another process compiling) or loses one while
+    it is removed is no error; any other failure is."""
+    import errno
+
+    folder = tmp_path / "entry"
+    folder.mkdir()
+    (folder / "a.nbi").write_bytes(b"12345")
+    real = shutil.rmtree
+
+    def racing_rmtree(path, onerror=None):
+        real(path)
+        onerror(os.rmdir, str(path), (OSError, OSError(getattr(errno, code), code), None))
+
+    monkeypatch.setattr(cache.shutil, "rmtree", racing_rmtree)
+    if raised:
+        with pytest.raises(PermissionError):
+            cache._remove(folder)
+    else:
+        assert cache._remove(folder) == (1, 5)

@@ -14,6 +14,7 @@ so once on stderr and uses one fallback folder,
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import os
 import shutil
@@ -178,8 +179,18 @@ def _remove(path: Path) -> tuple[int, int]:
         return 0, 0
     files = [f for f in path.rglob("*") if f.is_file()]
     size = sum(f.stat().st_size for f in files)
-    shutil.rmtree(path)
+    shutil.rmtree(path, onerror=_written_meanwhile)
     return len(files), size
+
+
+def _written_meanwhile(function, path, exc_info) -> None:
+    """rmtree's error handler: a file another process removed or added while the
+    folder was being removed (a compile writing its cache) is left to it; any
+    other error is raised."""
+    err = exc_info[1]
+    if isinstance(err, OSError) and err.errno in (errno.ENOENT, errno.ENOTEMPTY):
+        return
+    raise err
 
 
 def clear() -> tuple[int, int]:
