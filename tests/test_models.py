@@ -86,3 +86,22 @@ def test_wrap_angle_range():
     w = wrap_angle(a)
     assert np.all(w > -math.pi) and np.all(w <= math.pi)
     assert np.allclose(np.cos(w), np.cos(a)) and np.allclose(np.sin(w), np.sin(a))
+
+
+def _wrap_by_formula(a):
+    """wrap's formula without its |a| <= 3 shortcut."""
+    w = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+    return math.pi if w == -math.pi else w
+
+
+def test_compiled_wrap_equals_its_formula_bit_for_bit():
+    """The compiled wrap returns |a| <= 3 unchanged; the full formula must give
+    the same bits there and beyond (signed zero and the +-3 edge included)."""
+    from wmrtrack.model.angles import wrap
+
+    rng = np.random.default_rng(3)
+    edges = [0.0, -0.0, 3.0, -3.0, math.nextafter(3.0, 4.0), -math.nextafter(3.0, 4.0), math.pi, -math.pi]
+    args = np.concatenate([edges, rng.uniform(-3.5, 3.5, 20_000), rng.uniform(-50.0, 50.0, 2_000)])
+    for a in args.tolist():
+        got, want = wrap(a), _wrap_by_formula(a)
+        assert math.copysign(1.0, got) == math.copysign(1.0, want) and got == want, a

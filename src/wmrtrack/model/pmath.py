@@ -27,6 +27,10 @@ value) over 10**6 random arguments over the stated range, against MPFR at
 Each function is ``njit(pure=True)`` (:mod:`wmrtrack.jit`): its Python and
 compiled forms give the same bits (tested), so a call from Python before
 anything compiled it runs as Python, and ``wmrtrack check`` needs no compiler.
+The functions of a simulation's step (sin, cos, sincos and their range
+reduction and kernels) are also ``inline="always"``: numba copies them into
+the caller, which spares a call per use (sincos 15 ns instead of 22 ns on
+slowly varying arguments, measured) and gives the same bits.
 Conventions follow C99 Annex F: NaN in gives NaN out, signed zeros kept
 (``sin(-0.0) == -0.0``), infinities as libm returns them.
 """
@@ -84,7 +88,7 @@ TWOM66 = float.fromhex("0x1p-66")
 # ---------------------------------------------------------------- helpers
 
 
-@njit(cache=True, error_model="numpy", pure=True)
+@njit(cache=True, error_model="numpy", pure=True, inline="always")
 def _rint(x):
     """x rounded to the nearest integer, ties to even, as a float (exact, any x)."""
     if abs(x) < TWO52:
@@ -207,7 +211,7 @@ def _rem_pio2_big(x):
     return int(q), y0, y1
 
 
-@njit(cache=True, error_model="numpy", pure=True)
+@njit(cache=True, error_model="numpy", pure=True, inline="always")
 def _rem_pio2(x):
     """x - n*pi/2 = y0 + y1, |y0 + y1| <~ pi/4; returns (n mod 4, y0, y1).
 
@@ -240,7 +244,7 @@ def _rem_pio2(x):
     return int(q), y0, y1
 
 
-@njit(cache=True, error_model="numpy", pure=True)
+@njit(cache=True, error_model="numpy", pure=True, inline="always")
 def _ksin(x, y, iy):
     """sin(x + y) on [-pi/4, pi/4]; y the tail of x, used when iy != 0 (fdlibm k_sin)."""
     z = x * x
@@ -252,7 +256,7 @@ def _ksin(x, y, iy):
     return x - ((z * (0.5 * y - v * r) - y) - v * S1)
 
 
-@njit(cache=True, error_model="numpy", pure=True)
+@njit(cache=True, error_model="numpy", pure=True, inline="always")
 def _kcos(x, y):
     """cos(x + y) on [-pi/4, pi/4], y the tail of x (fdlibm k_cos)."""
     z = x * x
@@ -263,7 +267,7 @@ def _kcos(x, y):
     return w + (((1.0 - w) - hz) + (z * r - x * y))
 
 
-@njit(cache=True, error_model="numpy", pure=True)
+@njit(cache=True, error_model="numpy", pure=True, inline="always")
 def sin(x):
     """sin(x).  Max error 0.78 ulp for |x| <= 2**20 (10**6 arguments), 0.75 ulp
     for 2**20 < |x| < 2**61 (measured).  Beyond 2**61 the result is
@@ -286,7 +290,7 @@ def sin(x):
     return -_kcos(y0, y1)
 
 
-@njit(cache=True, error_model="numpy", pure=True)
+@njit(cache=True, error_model="numpy", pure=True, inline="always")
 def cos(x):
     """cos(x).  Max error 0.77 ulp for |x| <= 2**20 (10**6 arguments), 0.72 ulp
     for 2**20 < |x| < 2**61 (measured); beyond 2**61 deterministic, in
@@ -308,7 +312,7 @@ def cos(x):
     return _ksin(y0, y1, 1)
 
 
-@njit(cache=True, error_model="numpy", pure=True)
+@njit(cache=True, error_model="numpy", pure=True, inline="always")
 def sincos(x):
     """(sin(x), cos(x)), bit for bit equal to ``(sin(x), cos(x))``, one reduction."""
     ax = abs(x)
