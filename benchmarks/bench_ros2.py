@@ -13,7 +13,12 @@ nominal case (``scenarios/paper_nominal.toml``, effort mode) with
   clock (odometry published -> answer received by its executor thread);
 * ``rt500``: 500 Hz, the same;
 * ``lockstep100``: 100 Hz in lockstep (deterministic), for the tracking RMS
-  the real-time run is compared with.
+  the real-time run is compared with;
+* ``floor100``, ``floor500``: the peer, ``peer_ros2_echo.py``: two bare rclpy
+  nodes echoing a 2-entry ``Float64MultiArray`` at 100 and 500 Hz in the same
+  kind of namespace, with the same QoS and executor: the round trip that
+  rclpy and the middleware cost alone, which the latencies above are read
+  against (ratios printed).
 
 The load average (``/proc/loadavg``) before and after each case is printed
 beside its figures.  Goals (issue 20): 100 Hz p99 <= 2 ms and <= 0.1 %
@@ -43,6 +48,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper_nominal.toml"
 CASES = {"rt100": (0.01, False), "rt500": (0.002, False), "lockstep100": (0.01, True)}
+FLOOR = {"floor100": 0.01, "floor500": 0.002}
 
 
 def _scenario(folder: Path, name: str, period: float, seconds: float) -> Path:
@@ -76,6 +82,28 @@ def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: fl
             "commands": ros.get("commands"), "latency_ms": ros["latency_ms"],
             "rms_pos_after_m": summary["metrics"]["rms_pos_after"], "status": summary["status"],
             "_out": str(out), "_scenario": str(path)}
+
+
+def run_floor(period: float, seconds: float) -> dict:
+    """The peer (peer_ros2_echo.py): echo and pinger in one loopback-only namespace."""
+    from wmrtrack.ros2.isolation import LoopbackNamespace
+
+    peer = Path(__file__).resolve().parent / "peer_ros2_echo.py"
+    load0, t0 = _load(), time.monotonic()
+    with LoopbackNamespace() as ns:
+        echo = ns.popen([sys.executable, str(peer), "echo"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            done = ns.run([sys.executable, str(peer), "pinger", "--rate", str(1 / period),
+                           "--seconds", str(seconds)], capture_output=True, text=True, timeout=seconds + 120)
+        finally:
+            echo.terminate()
+            echo.wait(timeout=10)
+    if done.returncode != 0:
+        raise SystemExit(f"floor: {done.stderr.strip()[-2000:]}")
+    r = json.loads(done.stdout.strip().splitlines()[-1])
+    r.update(period_s=period, seconds=seconds, wall_s=time.monotonic() - t0, load_before=load0,
+             load_after=_load(), missed_share=r["missed"] / max(r["periods"], 1))
+    return r
 
 
 def figure(path, results):
@@ -122,13 +150,21 @@ def figure(path, results):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0)
-    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--cases", default=",".join([*CASES, *FLOOR]))
     ap.add_argument("--json", default=None)
     ap.add_argument("--figure", default=None)
     args = ap.parse_args(argv)
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench-ros2-") as tmp:
         for name in args.cases.split(","):
+            if name in FLOOR:
+                r = results[name] = run_floor(FLOOR[name], args.seconds)
+                lat = r["latency_ms"]
+                print(f"{name}: bare rclpy echo at {1 / FLOOR[name]:.0f} Hz, {args.seconds:g} s, load "
+                      f"{r['load_before']:.2f} -> {r['load_after']:.2f}: round trip p50 {lat['p50']:.3f} ms, "
+                      f"p99 {lat['p99']:.3f} ms, p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; "
+                      f"missed {r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %)", flush=True)
+                continue
             period, lockstep = CASES[name]
             r = results[name] = run_case(Path(tmp), name, period, lockstep, args.seconds)
             lat = r["latency_ms"]
@@ -141,11 +177,17 @@ def main(argv=None):
         if args.figure:
             figure(args.figure, results)
         for r in results.values():
-            r.pop("_out"), r.pop("_scenario")
+            r.pop("_out", None), r.pop("_scenario", None)
     if "rt100" in results and "lockstep100" in results:
         ratio = results["rt100"]["rms_pos_after_m"] / results["lockstep100"]["rms_pos_after_m"]
         results["rms_ratio_rt100_over_lockstep"] = ratio
         print(f"real-time RMS / lockstep RMS at 100 Hz: {ratio:.3f}")
+    for rt, floor in (("rt100", "floor100"), ("rt500", "floor500")):
+        if rt in results and floor in results:
+            a, b = results[rt]["latency_ms"], results[floor]["latency_ms"]
+            ratios = {q: a[q] / b[q] for q in ("p50", "p99")}
+            results[f"latency_ratio_{rt}_over_{floor}"] = ratios
+            print(f"{rt} latency / bare rclpy round trip: p50 {ratios['p50']:.2f}x, p99 {ratios['p99']:.2f}x")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
 
