@@ -8,9 +8,10 @@ nominal case (``scenarios/paper_nominal.toml``, effort mode) with
 * ``rt100``: 100 Hz, ``--seconds`` (60) of real time; odometry-to-command
   latency p50, p99, p99.9 and max, and the share of missed periods (a
   period is missed when no command arrives before the next odometry message;
-  the answer to period k is the controller's ``~/tracking`` of t_k, published
-  right after the command), measured by the simulated robot on the steady
-  clock (odometry published -> answer received by its executor thread);
+  the k-th command answers period k, a pairing checked against the
+  controller's ``~/tracking`` of t_k, published right after the command,
+  whose own latency is printed too), measured by the simulated robot on the
+  steady clock (odometry published -> command received by its executor thread);
 * ``rt500``: 500 Hz, the same;
 * ``lockstep100``: 100 Hz in lockstep (deterministic), for the tracking RMS
   the real-time run is compared with;
@@ -80,6 +81,8 @@ def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: fl
             "missed_share": ros["missed"] / max(ros["periods"], 1),
             "late_periods": ros.get("late_periods"), "unanswered": ros.get("unanswered"),
             "commands": ros.get("commands"), "latency_ms": ros["latency_ms"],
+            "paired_by": ros.get("paired_by"), "tracking_latency_ms": ros.get("tracking_latency_ms"),
+            "tracking_missed": ros.get("tracking_missed"),
             "rms_pos_after_m": summary["metrics"]["rms_pos_after"], "status": summary["status"],
             "_out": str(out), "_scenario": str(path)}
 
@@ -174,6 +177,10 @@ def main(argv=None):
                   f"p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; missed "
                   f"{r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %); "
                   f"RMS after settling {r['rms_pos_after_m'] * 1e3:.3f} mm", flush=True)
+            if r.get("tracking_latency_ms"):
+                tl = r["tracking_latency_ms"]
+                print(f"  (commands paired by {r['paired_by']}; to ~/tracking instead: p50 {tl['p50']:.3f} ms, "
+                      f"p99 {tl['p99']:.3f} ms, missed {r['tracking_missed']})", flush=True)
         if args.figure:
             figure(args.figure, results)
         for r in results.values():

@@ -358,3 +358,51 @@ def test_help_and_check_do_not_import_rclpy():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False, timeout=120)
     lines = proc.stdout.strip().splitlines()
     assert "False False" in lines and lines[-1] == "False", proc.stderr
+
+
+def _run_log(n=200, period=0.01, cmd_after=0.001, trk_after=0.0015):
+    """A real-time run's arrival log as the simulated robot keeps it: odometry
+    sent at k periods, the command of period k cmd_after later, its ~/tracking
+    trk_after later (cmd_log rows: tracking messages seen before, arrival)."""
+    sent = np.arange(n) * period + 5.0
+    cmd = np.column_stack([np.arange(n), sent + cmd_after])
+    trk = np.column_stack([np.arange(n) * period, sent + trk_after])
+    return sent, cmd, trk
+
+
+def test_real_time_latency_is_the_command_paired_by_order_and_checked_by_tracking():
+    from wmrtrack.ros2.sim_node import _timing
+
+    sent, cmd, trk = _run_log()
+    cmd[7, 1] = sent[8] + 0.0002  # period 7's command after period 8's odometry: missed
+    trk[7, 1] = sent[8] + 0.0004
+    r = _timing(sent, cmd, trk, 0.01, 0)
+    assert r["paired_by"] == "order, checked against ~/tracking"
+    assert r["missed"] == 1 and r["unanswered"] == 0 and r["commands"] == 200
+    assert r["latency_ms"]["p50"] == pytest.approx(1.0)
+    assert r["tracking_latency_ms"]["p50"] == pytest.approx(1.5) and r["tracking_missed"] == 1
+    # the last period's command came, its tracking not yet: still paired
+    r = _timing(sent, cmd, trk[:-1], 0.01, 0)
+    assert r["paired_by"].startswith("order") and r["unanswered"] == 0
+
+
+@pytest.mark.parametrize("fault", ["lost command", "lost tracking", "stale zero", "before odometry"])
+def test_real_time_latency_falls_back_to_tracking_where_the_pairing_breaks(fault):
+    from wmrtrack.ros2.sim_node import _timing
+
+    sent, cmd, trk = _run_log()
+    if fault == "lost command":  # period 50's command never came
+        cmd = np.delete(cmd, 50, axis=0)
+    elif fault == "lost tracking":  # period 50's tracking never came: later commands saw one fewer
+        trk = np.delete(trk, 50, axis=0)
+        cmd[51:, 0] -= 1
+    elif fault == "stale zero":  # a zero command with no odometry, between periods 50 and 51
+        cmd = np.insert(cmd, 51, [51, sent[50] + 0.005], axis=0)
+        trk = np.insert(trk, 51, [0.50, sent[50] + 0.0055], axis=0)  # its tracking, of t_last
+        cmd[52:, 0] = np.arange(52, 201)  # later commands came after one more tracking
+    else:  # a command logged before its odometry went out: not the answer to it
+        cmd[30, 1] = sent[30] - 1e-4
+    r = _timing(sent, cmd, trk, 0.01, 0)
+    assert r["paired_by"] == "tracking"
+    assert r["latency_ms"] == r["tracking_latency_ms"]
+    assert r["latency_ms"]["p50"] == pytest.approx(1.5)

@@ -27,10 +27,12 @@ value) over 10**6 random arguments over the stated range, against MPFR at
 Each function is ``njit(pure=True)`` (:mod:`wmrtrack.jit`): its Python and
 compiled forms give the same bits (tested), so a call from Python before
 anything compiled it runs as Python, and ``wmrtrack check`` needs no compiler.
-The functions of a simulation's step (sin, cos, sincos and their range
-reduction and kernels) are also ``inline="always"``: numba copies them into
-the caller, which spares a call per use (sincos 15 ns instead of 22 ns on
-slowly varying arguments, measured) and gives the same bits.
+``sincos`` (the laws' and the kinematics' call, four times per RK4 stage)
+and its range reduction are also ``inline="always"``: numba copies them
+into the caller, which spares the calls (15 ns per sincos instead of 22 ns
+on slowly varying arguments, measured) and gives the same bits.  Inlining
+more (sin, cos, the polynomial kernels, _rint) made a kernel's first
+compile 70 % longer for 8 % more speed of the batch engine, and is not done.
 Conventions follow C99 Annex F: NaN in gives NaN out, signed zeros kept
 (``sin(-0.0) == -0.0``), infinities as libm returns them.
 """
@@ -88,7 +90,7 @@ TWOM66 = float.fromhex("0x1p-66")
 # ---------------------------------------------------------------- helpers
 
 
-@njit(cache=True, error_model="numpy", pure=True, inline="always")
+@njit(cache=True, error_model="numpy", pure=True)
 def _rint(x):
     """x rounded to the nearest integer, ties to even, as a float (exact, any x)."""
     if abs(x) < TWO52:
@@ -238,13 +240,14 @@ def _rem_pio2(x):
             w = fn * PIO2_3T - ((t - r) - w)
             y0 = r - w
     y1 = (r - y0) - w
-    q = fn - 4.0 * _rint(fn * 0.25)  # n mod 4 in [-2, 2]
+    # n mod 4 in [-2, 2]; |fn / 4| < 2**19, so the TOINT trick rounds it as _rint does
+    q = fn - 4.0 * ((fn * 0.25 + TOINT) - TOINT)
     if q < 0.0:
         q = q + 4.0
     return int(q), y0, y1
 
 
-@njit(cache=True, error_model="numpy", pure=True, inline="always")
+@njit(cache=True, error_model="numpy", pure=True)
 def _ksin(x, y, iy):
     """sin(x + y) on [-pi/4, pi/4]; y the tail of x, used when iy != 0 (fdlibm k_sin)."""
     z = x * x
@@ -256,7 +259,7 @@ def _ksin(x, y, iy):
     return x - ((z * (0.5 * y - v * r) - y) - v * S1)
 
 
-@njit(cache=True, error_model="numpy", pure=True, inline="always")
+@njit(cache=True, error_model="numpy", pure=True)
 def _kcos(x, y):
     """cos(x + y) on [-pi/4, pi/4], y the tail of x (fdlibm k_cos)."""
     z = x * x
@@ -267,7 +270,7 @@ def _kcos(x, y):
     return w + (((1.0 - w) - hz) + (z * r - x * y))
 
 
-@njit(cache=True, error_model="numpy", pure=True, inline="always")
+@njit(cache=True, error_model="numpy", pure=True)
 def sin(x):
     """sin(x).  Max error 0.78 ulp for |x| <= 2**20 (10**6 arguments), 0.75 ulp
     for 2**20 < |x| < 2**61 (measured).  Beyond 2**61 the result is
@@ -290,7 +293,7 @@ def sin(x):
     return -_kcos(y0, y1)
 
 
-@njit(cache=True, error_model="numpy", pure=True, inline="always")
+@njit(cache=True, error_model="numpy", pure=True)
 def cos(x):
     """cos(x).  Max error 0.77 ulp for |x| <= 2**20 (10**6 arguments), 0.72 ulp
     for 2**20 < |x| < 2**61 (measured); beyond 2**61 deterministic, in

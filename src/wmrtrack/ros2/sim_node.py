@@ -102,39 +102,79 @@ def _percentiles(lat: np.ndarray) -> dict[str, float]:
     }
 
 
+def _commands_by_order(sent: np.ndarray, cmd_log: np.ndarray, trk_times: np.ndarray, period: float):
+    """Arrival of the command of each period, or None where the pairing does not
+    hold.  ``cmd_log``: (tracking messages received before it, steady time of
+    arrival) per command; ``trk_times``: (t, steady time of arrival) per
+    ``~/tracking`` message, both in the executor's order.  The controller sends
+    the command of period k, then its ``~/tracking``, so the k-th command must
+    come after exactly k tracking messages and the k-th tracking message must
+    be of t_k: a lost command or tracking message, an extra answer (a stale
+    zero command) or a command before its odometry went out breaks this."""
+    m, j = len(cmd_log), len(trk_times)
+    if m == 0 or j == 0 or m - j not in (0, 1):
+        return None
+    if not np.array_equal(np.rint(trk_times[:, 0] / period).astype(np.int64), np.arange(j)):
+        return None
+    if not np.array_equal(cmd_log[:, 0].astype(np.int64), np.arange(m)):
+        return None
+    m = min(m, sent.size)
+    if np.any(cmd_log[:m, 1] < sent[:m]):
+        return None
+    got = np.full(sent.size, np.inf)
+    got[:m] = cmd_log[:m, 1]
+    return got
+
+
+def _missed_and_latency(sent: np.ndarray, got: np.ndarray) -> tuple[int, int, dict[str, float]]:
+    """(missed, unanswered, latency percentiles [ms]) for answers at ``got`` (inf: none)."""
+    nxt = np.append(sent[1:], np.inf)
+    answered = np.isfinite(got)
+    return int(np.sum(~answered | (got > nxt))), int(np.sum(~answered)), _percentiles((got - sent)[answered])
+
+
 def _timing(
-    sent: np.ndarray, cmd_times: np.ndarray, trk_times: np.ndarray, period: float, late: int
+    sent: np.ndarray, cmd_log: np.ndarray, trk_times: np.ndarray, period: float, late: int
 ) -> dict[str, Any]:
     """Latency and missed periods of a real-time run.  ``sent``: steady times the
-    odometry of period k went out; the answer to period k is the ``~/tracking``
-    message of its t (published right after the command), else, without
-    ``~/tracking``, the k-th command (pairing by order).  A period is missed when
-    its answer came after the next odometry message, or never."""
+    odometry of period k went out; ``cmd_log`` and ``trk_times`` as
+    :func:`_commands_by_order` takes them.  The answer to period k is its
+    command: the k-th command, where ``~/tracking`` confirms the pairing; else
+    the ``~/tracking`` message of its t (published right after the command,
+    so a little later).  A period is
+    missed when its answer came after the next odometry message, or never.
+    The ``~/tracking`` figures are kept beside the command's."""
     n = sent.size
-    got = np.full(n, np.inf)
+    trk = np.full(n, np.inf)
     if trk_times.size:
         k = np.rint(trk_times[:, 0] / period).astype(np.int64)
         ok = (k >= 0) & (k < n)
-        np.minimum.at(got, k[ok], trk_times[ok, 1])
-        paired = "tracking"
+        np.minimum.at(trk, k[ok], trk_times[ok, 1])
+    by_order = _commands_by_order(sent, cmd_log, trk_times, period)
+    if by_order is not None:
+        got, paired = by_order, "order, checked against ~/tracking"
+    elif trk_times.size:
+        got, paired = trk, "tracking"
     else:
-        m = min(n, cmd_times.size)
-        got[:m] = cmd_times[:m]
+        m = min(n, len(cmd_log))
+        got = np.full(n, np.inf)
+        got[:m] = cmd_log[:m, 1]
         paired = "order"
-    nxt = np.append(sent[1:], np.inf)
-    answered = np.isfinite(got)
-    missed = int(np.sum(~answered | (got > nxt)))
-    lat = (got - sent)[answered]
-    return {
+    missed, unanswered, lat = _missed_and_latency(sent, got)
+    out = {
         "periods": int(n),
         "missed": missed,
         "missed_share": missed / max(n, 1),
-        "unanswered": int(np.sum(~answered)),
-        "latency_ms": _percentiles(lat),
+        "unanswered": unanswered,
+        "latency_ms": lat,
         "late_periods": late,
-        "commands": int(cmd_times.size),
+        "commands": len(cmd_log),
         "paired_by": paired,
     }
+    if trk_times.size:
+        t_missed, _, t_lat = _missed_and_latency(sent, trk)
+        out.update(tracking_missed=t_missed, tracking_latency_ms=t_lat)
+    return out
 
 
 def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
@@ -189,6 +229,7 @@ def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
                 )
             self._Odometry, self._JointState, self._Clock = Odometry, JointState, Clock
             self.trk_times = []  # (t of the update, steady time of arrival)
+            self.cmd_log = []  # (tracking messages received before it, steady time of arrival)
             self.get_logger().info(
                 f"{p['mode']} mode: {topic} -> /odom; period {plant.period:g} s"
                 f"{', lockstep' if p['lockstep'] else ', real time'}"
@@ -203,11 +244,15 @@ def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
                     f"effort command of {len(d)} entries, expected {len(self.joints)} (joints); ignored"
                 )
                 return
-            self.inbox.put(("cmd", time.monotonic(), (float(d[self.left]), float(d[self.right]))))
+            at = time.monotonic()
+            self.cmd_log.append((len(self.trk_times), at))
+            self.inbox.put(("cmd", at, (float(d[self.left]), float(d[self.right]))))
 
         def on_twist(self, msg) -> None:
             tw = msg if self.p["unstamped"] else msg.twist
-            self.inbox.put(("cmd", time.monotonic(), (float(tw.linear.x), float(tw.angular.z))))
+            at = time.monotonic()
+            self.cmd_log.append((len(self.trk_times), at))
+            self.inbox.put(("cmd", at, (float(tw.linear.x), float(tw.angular.z))))
 
         def on_tracking(self, msg) -> None:
             at = time.monotonic()
@@ -340,7 +385,7 @@ def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
             plant = self.plant
             dt, per = plant.dt, plant.per_control
             cmd = (0.0, 0.0)
-            sent_times, cmd_times = [], []
+            sent_times = []
             pending = collections.deque()  # (steady time of arrival, kind, data), in arrival order
             late = 0
             start = time.monotonic()
@@ -361,8 +406,6 @@ def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
                     except queue.Empty:
                         break
                     pending.append((at, kind, data))
-                    if kind == "cmd":
-                        cmd_times.append(at)
                 for _ in range(m):
                     due = start + plant.k * dt
                     while pending and pending[0][0] <= due:
@@ -382,13 +425,9 @@ def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
                     plant.set_tracking(data)
             if not plant.status:
                 plant.finish(self.effort)
-            return _timing(
-                np.asarray(sent_times[:-1]),
-                np.asarray(cmd_times),  # t_final: no period
-                np.asarray(self.trk_times),
-                plant.period,
-                late,
-            )
+            trk = np.asarray(self.trk_times, dtype=np.float64).reshape(-1, 2)  # before the commands:
+            cmds = np.asarray(self.cmd_log, dtype=np.float64).reshape(-1, 2)  # one may come between
+            return _timing(np.asarray(sent_times[:-1]), cmds, trk, plant.period, late)  # t_final: no period
 
     return SimNode()
 
