@@ -141,9 +141,9 @@ def _timing(
     :func:`_commands_by_order` takes them.  The answer to period k is its
     command: the k-th command, where ``~/tracking`` confirms the pairing; else
     the ``~/tracking`` message of its t (published right after the command,
-    so a little later).  A period is
-    missed when its answer came after the next odometry message, or never.
-    The ``~/tracking`` figures are kept beside the command's."""
+    so a little later).  A period is missed when its answer came after the
+    next odometry message, or never.  The ``~/tracking`` figures are kept
+    beside the command's."""
     n = sent.size
     trk = np.full(n, np.inf)
     if trk_times.size:
