@@ -33,8 +33,11 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=60.0)
     args = ap.parse_args(argv)
 
+    import os
+
     from wmrtrack.ros2.isolation import require_isolation
 
+    os.environ["WMRTRACK_ROS2_REQUIRE_ISOLATION"] = "1"  # refuse on any network but loopback
     require_isolation()
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
