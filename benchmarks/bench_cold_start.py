@@ -23,11 +23,18 @@ caches once, wall and CPU time of each step: where the time goes.
 Run::
 
     python benchmarks/bench_cold_start.py [--repeats 5] [--fresh 3] [--phases] \
-        [--src LABEL=PATH ...] [--json PATH]
+        [--src LABEL=PATH ...] [--json PATH] [--results [PATH]]
 
 ``--src before=/path/to/old/src --src after=src`` runs the wmrtrack rows of
 each version of the package (its ``src`` folder first on ``PYTHONPATH``)
 in the same rounds, side by side.
+
+``--results`` writes benchmarks/results/bench_cold_start.json
+(benchmarks/README.md): per row ``<row>_wall_s`` and ``<row>_cpu_s``
+(``check``, ``import_wmrtrack``, ``reproduce_warm``, ``reproduce_fresh``, the
+floors; ``<label>_`` first with ``--src``), and with ``--phases``
+``phase_<warm|fresh>_<step>_s`` and ``figures_warm_s`` (matplotlib's import
+and the four figures).
 """
 
 from __future__ import annotations
@@ -44,6 +51,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _results import Results, add_results_argument
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "paper_nominal.toml"
@@ -135,7 +144,9 @@ def main(argv=None):
     ap.add_argument("--src", action="append", default=[], metavar="LABEL=PATH",
                     help="a version of the package to time (its src folder); repeatable")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    add_results_argument(ap, "bench_cold_start")
     args = ap.parse_args(argv)
+    rec = Results("bench_cold_start", argv=None if argv is None else [__file__, *argv])
     if args.repeats < 1 or args.fresh < 0:
         ap.error("--repeats must be >= 1 and --fresh >= 0")
     versions = {}
@@ -227,7 +238,42 @@ def main(argv=None):
                                    "cpu": statistics.median(x[1] for x in v)} for k, v in steps.items()}
                        for label, steps in phases.items()}}, indent=2) + "\n")
         print(f"wrote {args.json}")
+    if args.results:
+        record_results(rec, times, phases)
+        print(f"wrote {rec.write(args.results)}")
     return 0
+
+
+_STEPS = {"import wmrtrack.cli": "import_cli", "import the study and the engine": "import_engine",
+          "batches (reference, rows)": "batches", "the kernel's module (codegen)": "codegen",
+          "kernel load or compile + the runs": "kernel_and_runs",
+          "import the figures (matplotlib)": "import_matplotlib", "figures": "figures"}
+
+
+def _key(text: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in text.lower()).strip("_").replace("__", "_")
+
+
+def record_results(rec: Results, times: dict, phases: dict) -> None:
+    """The rows and steps as figures of ``rec`` (medians, with every round)."""
+    names = {"wmrtrack check": "check", "reproduce warm": "reproduce_warm",
+             "reproduce fresh": "reproduce_fresh", "import wmrtrack": "import_wmrtrack"}
+    for name, t in times.items():
+        row, _, label = name.partition(" [")
+        key = names.get(row) or _key(row)
+        key = f"{_key(label.rstrip(']'))}_{key}" if label else key
+        for kind in ("wall", "cpu"):
+            rec.figure(f"{key}_{kind}_s", statistics.median(t[kind]), "s", values=t[kind])
+    for label, steps in phases.items():
+        version, _, kind = label.strip().rpartition(" ")
+        prefix = f"{_key(version)}_" if version else ""
+        for step, values in steps.items():
+            rec.figure(f"{prefix}phase_{kind}_{_STEPS.get(step, _key(step))}_s",
+                       statistics.median(v[0] for v in values), "s", values=[v[0] for v in values])
+        draw = [sum(v[k][0] for v in (steps["import the figures (matplotlib)"], steps["figures"]))
+                for k in range(len(steps["figures"]))]
+        rec.figure(f"{prefix}figures_{kind}_s", statistics.median(draw), "s", values=draw,
+                   note="import matplotlib + the four figures, in one process")
 
 
 if __name__ == "__main__":

@@ -30,7 +30,10 @@ other processes falls on all of them alike.  Medians of ``--repeats`` runs.
 Run::
 
     python benchmarks/bench_compile.py [--repeats 3] [--cases paper,ctc,effects]
-        [--src before=/tmp/old/src --src after=src] [--json PATH]
+        [--src before=/tmp/old/src --src after=src] [--json PATH] [--results [PATH]]
+
+``--results`` writes benchmarks/results/bench_compile.json (benchmarks/README.md):
+``<case>_compile_cpu_s`` per combination (and ``<label>_<case>_...`` with ``--src``).
 """
 
 from __future__ import annotations
@@ -44,6 +47,8 @@ import statistics
 import subprocess
 import sys
 import tempfile
+
+from _results import Results, add_results_argument
 
 CASES = ("paper", "ctc", "effects")
 
@@ -97,7 +102,9 @@ def main(argv=None):
     ap.add_argument("--src", action="append", default=[], metavar="LABEL=PATH",
                     help="time the package at PATH under LABEL (repeatable; default: the installed one)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    add_results_argument(ap, "bench_compile")
     args = ap.parse_args(argv)
+    rec = Results("bench_compile", argv=None if argv is None else [__file__, *argv])
     cases = [c for c in args.cases.split(",") if c]
     if any(c not in CASES for c in cases) or args.repeats < 1:
         ap.error(f"--cases must be of {', '.join(CASES)}; --repeats >= 1")
@@ -146,6 +153,13 @@ def main(argv=None):
             json.dump(payload, fh, indent=2)
             fh.write("\n")
         print(f"\nwrote {args.json}")
+    if args.results:
+        for (label, case), ms in runs.items():
+            prefix = "" if label == "installed" else f"{label}_"
+            for key in ("compile", "simulate"):
+                rec.figure(f"{prefix}{case}_{key}_cpu_s", med(label, case, key), "s",
+                           values=[m[key] for m in ms])
+        print(f"wrote {rec.write(args.results)}")
     return 0
 
 

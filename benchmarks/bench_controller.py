@@ -16,7 +16,12 @@ Goal (issue 11): <= 20 us per call.
 
 Run::
 
-    python benchmarks/bench_controller.py [--repeats 7] [--json PATH]
+    python benchmarks/bench_controller.py [--repeats 7] [--json PATH] [--results [PATH]]
+
+``--results`` writes benchmarks/results/bench_controller.json
+(benchmarks/README.md): ``<case>_step_us`` and the compiled calls'
+``<case>_reference_us``, ``<case>_update_us``, ``<case>_noop_us``, medians
+with every round.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import statistics
 import time
 
 import numpy as np
+from _results import Results, add_results_argument
 from numba import njit
 
 import wmrtrack as w
@@ -80,7 +86,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--json", default=None)
+    add_results_argument(ap, "bench_controller")
     args = ap.parse_args(argv)
+    rec = Results("bench_controller", argv=None if argv is None else [__file__, *argv])
     out = {}
     for name, path in CASES.items():
         sc, states, torques = _case(path)
@@ -97,6 +105,8 @@ def main(argv=None):
                 ctl.reset()
                 times[m].append(_time_replay(f, states))
         med = {m: statistics.median(v) for m, v in times.items()}
+        for m, key in _KEYS.items():
+            rec.figure(f"{name}_{key}_us", med[m], "µs", values=times[m])
         out[name] = {"median_us": med, "max_torque_difference_Nm": err, "calls_per_round": len(states)}
         print(f"\n{name} ({path}), {len(states)} calls per round, {args.repeats} rounds; "
               f"max |tau - engine| = {err:.2e} N m")
@@ -105,6 +115,12 @@ def main(argv=None):
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=2)
+    if args.results:
+        print(f"wrote {rec.write(args.results)}")
+
+
+_KEYS = {"Controller.step": "step", "reference at t": "reference", "control update": "update",
+         "no-op numba call": "noop"}
 
 
 if __name__ == "__main__":

@@ -17,9 +17,18 @@ For ``scenarios/paper_nominal.toml`` (Eq 7 + ISMC, the paper's path) and
 Rounds interleave; medians of ``--repeats`` rounds.  Goals (issue 19):
 ``wmr_step`` <= 0.2 us median; export <= 2 s with the path derivatives cached.
 
+With ``arm-none-eabi-gcc`` on the PATH, also the Cortex-M4F object's size
+(``make -C DIR m4``: text and data of ``wmrtrack_controller.m4.o``).
+
 Run::
 
-    nice -n 10 python benchmarks/bench_export_c.py [--repeats 5] [--json PATH]
+    nice -n 10 python benchmarks/bench_export_c.py [--repeats 5] [--json PATH] [--results [PATH]]
+
+``--results`` writes benchmarks/results/bench_export_c.json
+(benchmarks/README.md): per case ``<case>_wmr_step_us``,
+``<case>_controller_step_us``, ``<case>_export_s``, ``<case>_cli_export_s``,
+``<case>_translate_s`` (medians with every round) and ``<case>_m4_bytes``
+(text + data).
 """
 
 from __future__ import annotations
@@ -36,6 +45,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _results import Results, add_results_argument
 
 import wmrtrack as w
 from wmrtrack.export.c import controller_sources, export_c
@@ -66,11 +76,28 @@ def py_bench(scenario, folder: Path) -> float:
     return statistics.median(times) * 1e9
 
 
+def m4_size(folder: Path) -> dict | None:
+    """text, data, bss of the folder's Cortex-M4F object (``make m4``), or None without the compiler."""
+    if shutil.which("arm-none-eabi-gcc") is None:
+        return None
+    out = subprocess.run(["make", "-C", str(folder), "m4"], check=True, capture_output=True, text=True).stdout
+    for line in out.splitlines():
+        fields = line.split()
+        if len(fields) >= 4 and line.rstrip().endswith("wmrtrack_controller.m4.o") and fields[0].isdigit():
+            text, data, bss = map(int, fields[:3])
+            return {"text": text, "data": data, "bss": bss,
+                    "compiler": subprocess.run(["arm-none-eabi-gcc", "--version"], check=True,
+                                               capture_output=True, text=True).stdout.splitlines()[0]}
+    raise SystemExit(f"make m4: no size line in {out!r}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--json", type=Path)
+    add_results_argument(ap, "bench_export_c")
     args = ap.parse_args(argv)
+    rec = Results("bench_export_c", argv=None if argv is None else [__file__, *argv])
     root = Path(tempfile.mkdtemp(prefix="bench-export-c-"))
     results = {}
     try:
@@ -97,6 +124,18 @@ def main(argv=None):
                 r["controller_step_ns"].append(py_bench(sc, out))
             results[name] = {key: (statistics.median(v) if isinstance(v, list) else v)
                              for key, v in r.items()}
+            for key, v in r.items():
+                if key.endswith("_ns"):
+                    rec.figure(f"{name}_{key[:-3]}_us", statistics.median(v) / 1000, "µs",
+                               values=[x / 1000 for x in v])
+                elif isinstance(v, list):
+                    rec.figure(f"{name}_{key}", statistics.median(v), "s", values=v)
+            size = m4_size(root / f"{name}-first")
+            if size is not None:
+                results[name]["m4_size"] = size
+                rec.figure(f"{name}_m4_bytes", size["text"] + size["data"], "B",
+                           note=f"text {size['text']} + data {size['data']}, {size['compiler']}")
+                print(f"{name}: Cortex-M4F object {size['text']} + {size['data']} bytes (text + data)")
             m = results[name]
             print(f"{name}: wmr_step {m['wmr_step_ns']:.1f} ns median, Controller.step "
                   f"{m['controller_step_ns'] / 1000:.2f} us; export_c {m['export_s']:.2f} s in-process "
@@ -106,6 +145,8 @@ def main(argv=None):
         shutil.rmtree(root, ignore_errors=True)
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
+    if args.results:
+        print(f"wrote {rec.write(args.results)}")
 
 
 if __name__ == "__main__":

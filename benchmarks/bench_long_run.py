@@ -22,6 +22,12 @@ of the environment.  Run::
 
     python benchmarks/bench_long_run.py [--repeats 3] [--t-final 3000]
         [--peers parquet,csv,csv_module,pandas,savetxt] [--peer-repeats 1] [--json PATH]
+        [--results [PATH]]
+
+``--results`` writes benchmarks/results/bench_long_run.json
+(benchmarks/README.md): ``long_<format>_wall_s`` and ``long_<format>_rss_gb``
+(the ``--t-final`` run; ``short_`` the 30 s one), medians with every round,
+and ``writer_<peer>_s`` per writer.
 """
 
 from __future__ import annotations
@@ -37,6 +43,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _results import Results, add_results_argument
 
 ROOT = Path(__file__).resolve().parents[1]
 GOALS = {"wall": 10.0, "rss_gb": 2.0}
@@ -182,7 +190,9 @@ def main(argv=None):
     ap.add_argument("--peers", default=",".join(PEERS), help=f"writers to compare ({','.join(PEERS)})")
     ap.add_argument("--peer-repeats", type=int, default=1, help="rounds of the writers (default 1)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    add_results_argument(ap, "bench_long_run")
     args = ap.parse_args(argv)
+    rec = Results("bench_long_run", argv=None if argv is None else [__file__, *argv])
     peers = [p for p in args.peers.split(",") if p]
     if args.repeats < 1 or args.peer_repeats < 0 or any(p not in PEERS for p in peers):
         ap.error(f"--repeats >= 1, --peer-repeats >= 0, --peers among {','.join(PEERS)}")
@@ -214,6 +224,9 @@ def main(argv=None):
             row = {"wall": median(r["wall"]), "rss_gb": median(r["rss_gb"]), "phases": ph,
                    "rss_after_gb": rss, "all": r}
             table.setdefault(case, {})[fmt] = row
+            tag = "short" if case == "30 s" else "long"
+            rec.figure(f"{tag}_{fmt}_wall_s", row["wall"], "s", values=r["wall"])
+            rec.figure(f"{tag}_{fmt}_rss_gb", row["rss_gb"], "GB", values=r["rss_gb"])
             print(f"| {case} | {fmt} | {row['wall']:.2f} | {row['rss_gb']:.2f} | {ph['import']:.2f} "
                   f"| {ph['simulate']:.2f} | {ph['write']:.2f} | {ph['figures']:.2f} "
                   f"| {' / '.join(f'{x:.2f}' for x in rss)} |")
@@ -235,11 +248,14 @@ def main(argv=None):
                    "exact": all(x["exact"] for x in v)}
             ratio = lambda ref: f"{med[p] / med[ref]:.1f}" if ref in med else "-"  # noqa: E731
             peer_rows[p] = row
+            rec.figure(f"writer_{p}_s", row["s"], "s", values=[x["s"] for x in v])
             print(f"| {p} | {row['s']:.2f} | {row['mb']:.0f} | {row['added_gb']:.2f} | {row['exact']} "
                   f"| {ratio('parquet')} | {ratio('csv')} |")
     if args.json:
         Path(args.json).write_text(json.dumps({"machine": machine, "load": load, "runs": table,
                                                "writers": peer_rows, "goals": GOALS}, indent=2) + "\n")
+    if args.results:
+        print(f"wrote {rec.write(args.results)}")
 
 
 if __name__ == "__main__":

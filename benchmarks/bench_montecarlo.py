@@ -39,7 +39,13 @@ Reported, in one run:
 
 Run::
 
-    python benchmarks/bench_montecarlo.py [--repeats 3] [--samples 10000] [--json PATH]
+    python benchmarks/bench_montecarlo.py [--repeats 3] [--samples 10000] [--json PATH] [--results [PATH]]
+
+``--results`` writes benchmarks/results/bench_montecarlo.json
+(benchmarks/README.md): ``monte_carlo_wall_s``, ``engine_wall_s``,
+``engine_ns_per_robot_step``, ``fused_ns_per_robot_step`` (medians with every
+round), ``engine_over_fused`` (median of the rounds' ratios),
+``fresh_process_rss_mb``.
 """
 
 from __future__ import annotations
@@ -63,6 +69,7 @@ from wmrtrack.studies import paper
 from wmrtrack.studies.montecarlo import FINAL_COLUMNS, MonteCarloSpec, monte_carlo
 from wmrtrack.studies.montecarlo.columns import STATUS
 
+from _results import Results, add_results_argument
 from peer_fused import reference_grid, run_fused
 from peer_loop import Scalar, closed_loop
 
@@ -208,7 +215,9 @@ def main(argv=None):
     ap.add_argument("--skip-control", action="store_true", help="leave python-control out")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     ap.add_argument("--child", nargs=2, metavar=("SAMPLES", "T_FINAL"), help=argparse.SUPPRESS)
+    add_results_argument(ap, "bench_montecarlo")
     args = ap.parse_args(argv)
+    rec = Results("bench_montecarlo", argv=None if argv is None else [__file__, *argv])
     if args.child:
         print(json.dumps(child(int(args.child[0]), float(args.child[1]))))
         return
@@ -282,6 +291,13 @@ def main(argv=None):
           f"goal engine <= {GOAL_NS:g} ns/robot-step on {args.threads} threads: "
           f"{'met' if e_ns <= GOAL_NS else 'missed'} ({e_ns:.1f} ns)")
     print(f"  fresh process           {mem['wall']:7.2f} s, peak RSS {mem['max_rss_mb']:.0f} MB")
+    rec.figure("monte_carlo_wall_s", statistics.median(wall), "s", values=wall)
+    rec.figure("engine_wall_s", statistics.median(e_wall), "s", values=e_wall)
+    rec.figure("engine_ns_per_robot_step", e_ns, "ns", values=[x / steps * 1e9 for x in e_wall])
+    rec.figure("fused_ns_per_robot_step", f_ns, "ns", values=[x / steps * 1e9 for x in f_wall])
+    rec.figure("engine_over_fused", statistics.median(ratios), "x", values=ratios,
+               note="engine wall / fused loop wall, per interleaved round")
+    rec.figure("fresh_process_rss_mb", mem["max_rss_mb"], "MB")
 
     # --- NumPy, vectorised over robots --------------------------------------------
     n_np = int(round(args.numpy_t / DT))
@@ -335,6 +351,8 @@ def main(argv=None):
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(report, fh, indent=2)
+    if args.results:
+        print(f"wrote {rec.write(args.results)}")
 
 
 if __name__ == "__main__":

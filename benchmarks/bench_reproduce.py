@@ -15,7 +15,10 @@ part of "cold": a fresh install compiles it once at install time).
 
 Run::
 
-    python benchmarks/bench_reproduce.py [--repeats 3] [--json PATH]
+    python benchmarks/bench_reproduce.py [--repeats 3] [--json PATH] [--results [PATH]]
+
+``--results`` writes benchmarks/results/bench_reproduce.json (benchmarks/README.md):
+``cold_wall_s``, ``warm_wall_s`` (median, range, per trial) and ``*_cpu_s``.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _results import Results, add_results_argument
 
 GOALS = {"cold": 20.0, "warm": 6.0}
 """Goals on this 2-core machine [s]."""
@@ -63,7 +68,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3, help="cold + warm trials (default 3)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    add_results_argument(ap, "bench_reproduce")
     args = ap.parse_args(argv)
+    rec = Results("bench_reproduce", argv=None if argv is None else [__file__, *argv])
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
 
@@ -93,6 +100,11 @@ def main(argv=None):
                                                "command": " ".join(command()) + " reproduce --out DIR",
                                                **summary}, indent=2) + "\n")
         print(f"wrote {args.json}")
+    if args.results:
+        for kind, t in times.items():
+            for key in ("wall", "cpu"):
+                rec.figure(f"{kind}_{key}_s", statistics.median(t[key]), "s", values=t[key])
+        print(f"wrote {rec.write(args.results)}")
     return 0
 
 

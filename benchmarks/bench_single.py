@@ -48,7 +48,10 @@ for a reference here (the crossing costs it RK4's order).
 
 Run::
 
-    python benchmarks/bench_single.py [--repeats 7] [--json PATH] [--skip-control]
+    python benchmarks/bench_single.py [--repeats 7] [--json PATH] [--skip-control] [--results [PATH]]
+
+``--results`` writes benchmarks/results/bench_single.json (benchmarks/README.md):
+``simulate_ms``, ``engine_ms`` and the peers' ``control_rk45_ratio``, ``lsoda_ratio``.
 """
 
 from __future__ import annotations
@@ -72,6 +75,7 @@ from wmrtrack.engine import channels, run
 from wmrtrack.engine.batch import Batch
 from wmrtrack.studies import paper
 
+from _results import Results, add_results_argument
 from peer_loop import CONTROLLER, Scalar, closed_loop
 
 STATES = ("x", "y", "theta", "v", "omega")
@@ -151,7 +155,9 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=7, help="timed rounds (default 7)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     ap.add_argument("--skip-control", action="store_true", help="leave python-control out")
+    add_results_argument(ap, "bench_single")
     args = ap.parse_args(argv)
+    rec = Results("bench_single", argv=None if argv is None else [__file__, *argv])
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
 
@@ -313,7 +319,23 @@ def main(argv=None):
             json.dump(payload, fh, indent=2)
             fh.write("\n")
         print(f"\nwrote {args.json}")
+    if args.results:
+        record_results(rec, rows, goals)
+        print(f"wrote {rec.write(args.results)}")
     return 0
+
+
+_KEYS = {"python-control RK45 1e-9": "control_rk45", "scipy LSODA 1e-9": "lsoda"}
+
+
+def record_results(rec: Results, rows: dict, goals: dict) -> None:
+    """``simulate_ms``, ``engine_ms`` (wall medians with every round) and the goals' ratios."""
+    for name, key in (("wmrtrack.simulate", "simulate"), ("  engine only (run_batch)", "engine")):
+        rec.figure(f"{key}_ms", rows[name]["wall_median"] * 1e3, "ms",
+                   values=[x * 1e3 for x in rows[name]["wall"]])
+    for _, (name, _goal) in goals.items():
+        rec.figure(f"{_KEYS.get(name, name)}_ratio", rows[name]["ratio_simulate"], "x",
+                   note=f"median wall of {name.strip()} / wmrtrack.simulate's")
 
 
 if __name__ == "__main__":
