@@ -85,6 +85,27 @@ def test_ci_runs_the_gate_before_the_tests():
     assert "set -euo pipefail" in steps  # so the gate's exit status stops the run
 
 
+def test_ci_runs_readmes_commands_in_a_fresh_virtual_environment():
+    """.ci/run creates a venv, activates it, and runs README's test command there (split at
+    ``&&`` so that the lint gate runs between install and tests), on empty caches."""
+    readme = (ROOT / "README.md").read_text()
+    block = readme[readme.index("Run the tests") :]
+    block = block[block.index("```sh") + 5 : block.index("```", block.index("```sh") + 5)]
+    install, test = (part.strip() for part in block.strip().split("&&"))
+    run = (ROOT / ".ci" / "run").read_text().splitlines()
+    steps = [line.strip() for line in run if line.strip() and not line.lstrip().startswith("#")]
+    venv = next(i for i, s in enumerate(steps) if s.startswith("python -m venv "))
+    folder = steps[venv].split()[-1].strip('"')
+    activate = next(
+        i for i, s in enumerate(steps) if s.startswith("source ") and f"{folder}/bin/activate" in s
+    )
+    assert venv < activate < steps.index(install) < steps.index(".ci/lint") < steps.index(test)
+    caches = next(s for s in steps if "WMRTRACK_CACHE_DIR=" in s)
+    assert steps.index(caches) < steps.index(test) and "NUMBA_CACHE_DIR=" in caches
+    # nothing installs into the caller's interpreter: every pip after the venv's activation
+    assert not any("pip install" in s for s in steps[:activate])
+
+
 def test_the_tools_are_pinned_in_the_test_extra():
     project_table = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     extras = project_table["optional-dependencies"]
@@ -106,29 +127,42 @@ def test_the_wheel_ships_py_typed(tmp_path):
     assert "wmrtrack/py.typed" in zipfile.ZipFile(wheel).namelist()
 
 
+def verifytypes_env(folder):
+    """The environment under which ``pyright --verifytypes`` sees this interpreter's packages.
+
+    verifytypes ignores ``--pythonpath``: it asks the first ``python3`` (then ``python``) on
+    PATH for its search paths.  A folder holding ``python3`` and ``python`` scripts that exec
+    this interpreter is put first on PATH, so that a venv (whose interpreter is known as a venv
+    only by the path it is started with), the machine's interpreter, an editable and a
+    non-editable install are all seen as the tests see them."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in ("python3", "python"):
+        script = folder / name
+        script.write_text(f'#!/bin/sh\nexec "{sys.executable}" "$@"\n')
+        script.chmod(0o755)
+    return {**os.environ, "PATH": f"{folder}{os.pathsep}{os.environ.get('PATH', '')}"}
+
+
 @needs_tools
-def test_pyright_knows_the_types_of_95_percent_of_the_public_symbols():
+def test_pyright_knows_the_types_of_95_percent_of_the_public_symbols(tmp_path):
+    import wmrtrack
+
+    installed = Path(wmrtrack.__file__).resolve().parent
     r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pyright",
-            "--pythonpath",
-            sys.executable,
-            "--verifytypes",
-            "wmrtrack",
-            "--ignoreexternal",
-            "--outputjson",
-        ],
+        [sys.executable, "-m", "pyright", "--verifytypes", "wmrtrack", "--ignoreexternal", "--outputjson"],
         capture_output=True,
         text=True,
         timeout=900,
-        cwd=ROOT,
+        # outside the checkout: pyright would otherwise take ./src ahead of what is installed
+        cwd=tmp_path,
+        env=verifytypes_env(tmp_path / "bin"),
         check=False,
     )
     report = json.loads(r.stdout)["typeCompleteness"]
     counts = report["exportedSymbolCounts"]
-    assert report["pyTypedPath"], "py.typed not found by pyright"
+    assert report.get("pyTypedPath"), f"py.typed not found by pyright: {report.get('packageRootDirectory')!r}"
+    # the package pyright read is the one this interpreter imports, whatever the install mode
+    assert Path(report["packageRootDirectory"]).resolve() == installed
     assert report["completenessScore"] >= 0.95, counts
     for name in (
         "wmrtrack.Controller",
