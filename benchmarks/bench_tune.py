@@ -24,7 +24,15 @@ printed too (p95 RMS after settling scenario / tuned, failures, torques).
 Run::
 
     python benchmarks/bench_tune.py [--scenario PATH] [--set KEY=JSON ...] [--repeats 1] [--budget N]
-                                    [--threads N] [--json PATH] [--out DIR]
+                                    [--threads N] [--json PATH] [--results [PATH]] [--out DIR]
+
+``--results`` writes a results file (benchmarks/README.md, default
+benchmarks/results/bench_tune.json): ``whole_s``, ``engine_s`` (the replay),
+``engine_in_tune_s``, ``whole_over_engine``, ``tune_over_engine_in_tune``
+(medians, with every round), ``runs``, ``batches``, ``confirm_samples``,
+``confirm_failures``, ``confirm_upper_95``, ``held_out_failures``,
+``held_out_samples``, ``p95_rms_ratio``; the bound's source, the default
+margin and the tuned gains as notes.
 """
 
 from __future__ import annotations
@@ -42,8 +50,10 @@ import wmrtrack
 from wmrtrack.engine.run import run_batch
 from wmrtrack.scenario.scenario import load_scenario
 from wmrtrack.studies.montecarlo import monte_carlo
-from wmrtrack.studies.tune import outputs, tune
+from wmrtrack.studies.tune import TuneSpec, outputs, tune
 from wmrtrack.studies.tune.evaluate import pieces_of
+
+from _results import Results, add_results_argument
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "tune_paper.toml"
@@ -68,7 +78,9 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=os.cpu_count(), help="engine threads (all cores)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     ap.add_argument("--out", metavar="DIR", help="write the first round's tune folder into DIR")
+    add_results_argument(ap, "bench_tune")
     args = ap.parse_args(argv)
+    rec = Results("bench_tune", argv=None if argv is None else [__file__, *argv])
 
     sc = load_scenario(args.scenario)
     table = dict(sc.extras["tune"])
@@ -79,8 +91,9 @@ def main(argv=None):
             del table[key]
     sc = sc.replace(extras={**sc.extras, "tune": table})
     n_steps = sc.simulation.n_steps
-    print(f"# wmrtrack tune, {args.scenario.name} {' '.join(args.set)}: {len(table['params'])} gains, budget "
-          f"{args.budget or table['budget']} x {table['samples']} samples, {sc.simulation.t_final:g} s at "
+    spec = TuneSpec.of(sc)
+    print(f"# wmrtrack tune, {args.scenario.name} {' '.join(args.set)}: {len(spec.params)} gains, budget "
+          f"{args.budget or spec.max_candidates} x {spec.samples} samples, {sc.simulation.t_final:g} s at "
           f"{sc.simulation.dt * 1e3:g} ms; {args.threads} threads; load {os.getloadavg()[0]:.2f}")
     monte_carlo(sc, samples=4, threads=args.threads)  # load the kernel outside the timing
 
@@ -135,6 +148,28 @@ def main(argv=None):
     print(f"| held-out p95 / max peak torque, tuned [N m] | {t['p95.peak_torque']:.1f} / "
           f"{t['max.peak_torque']:.1f} |")
     print(f"| tuned gains | {', '.join(f'{k} = {v:.5g}' for k, v in first.best.items())} |")
+    if args.results:
+        for key, unit in (("whole_s", "s"), ("engine_s", "s"), ("engine_in_tune_s", "s")):
+            rec.figure(key, med[key], unit, values=[e[key] for e in rounds])
+        rec.figure("whole_over_engine", med["ratio"], "x", values=[e["ratio"] for e in rounds],
+                   note="tune and its folder / the same batches again through run_batch alone (goal <= 1.2)")
+        rec.figure("tune_over_engine_in_tune", med["ratio_in_tune"], "x",
+                   values=[e["ratio_in_tune"] for e in rounds], note="tune / its own run_batch calls")
+        for key in ("runs", "batches", "search_runs", "confirm_runs"):
+            rec.figure(key, int(med[key]), "")
+        if c:
+            rec.figure("confirm_samples", c["samples"], "")
+            rec.figure("confirm_failures", c["failures"], "")
+            rec.figure("confirm_upper_95", c["upper_95"], "")
+        rec.figure("held_out_failures", t["failures"], "")
+        rec.figure("held_out_samples", t["samples"], "")
+        if improvement == improvement and improvement not in (float("inf"), 0.0):
+            rec.figure("p95_rms_ratio", improvement, "x", note="held-out p95 rms_pos_after, scenario / tuned")
+        rec.notes = json.loads(json.dumps(
+            {"scenario": str(args.scenario), "set": args.set, "rounds": rounds,
+             "failure_bound": first.spec.target_bound, "failure_bound_source": first.spec.bound_source,
+             "cos_margin": first.cos_margin, "best": first.best, "bound": first.bound}, default=str))
+        print(f"wrote {rec.write(args.results)}")
     if args.json:
         report = {"machine": f"{os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
                              f"Python {platform.python_version()}",

@@ -7,11 +7,23 @@ then ``monte_carlo`` of the scenario's own gains and of the tuned ones on
 ``--samples`` (1,000) fresh samples of each of ``--seeds`` (3) root seeds that
 tuning never drew from (checked), and prints per seed the failures, the p95
 RMS position error after settling (failures as +inf) and the p95 and largest
-peak torque, and the ratio scenario / tuned.
+peak torque, and the ratio scenario / tuned; then the tuned values' failures
+over all the held-out samples with their exact one-sided 95 % upper bound, the
+bound the confirmation reached, and tune's time against the engine time inside
+it.
 
 Run::
 
-    python benchmarks/tune_holdout.py scenarios/tune_paper.toml [--set KEY=JSON ...] [--json PATH] [--out DIR]
+    python benchmarks/tune_holdout.py scenarios/tune_paper.toml [--set KEY=JSON ...] [--seeds S ...]
+                                      [--json PATH] [--results [PATH]] [--out DIR]
+
+``--results`` writes a results file (benchmarks/README.md, default
+benchmarks/results/tune_holdout.json): ``tuned_failures`` (over every held-out
+seed) with ``tuned_failures_<seed>`` and ``start_failures_<seed>`` per seed,
+``held_out_samples``, ``held_out_upper_95``, ``confirm_samples``,
+``confirm_failures``, ``confirm_upper_95``, ``ratio_p95_rms_<seed>``,
+``tune_s``, ``engine_s``, ``tune_over_engine``; the bound's source, the
+default margin, the tuned gains and the per-seed rows as notes.
 """
 
 from __future__ import annotations
@@ -27,6 +39,9 @@ import numpy as np
 from wmrtrack.scenario.scenario import load_scenario
 from wmrtrack.studies.montecarlo import monte_carlo
 from wmrtrack.studies.tune import tune
+from wmrtrack.studies.tune.objective import failure_upper_bound
+
+from _results import Results, add_results_argument
 
 HELD_OUT = (900001, 900002, 900003)
 """Root seeds of the held-out checks (refused if tuning drew from one)."""
@@ -56,7 +71,9 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=os.cpu_count())
     ap.add_argument("--json", metavar="PATH")
     ap.add_argument("--out", metavar="DIR", help="also write the tune outputs into DIR")
+    add_results_argument(ap, "tune_holdout")
     args = ap.parse_args(argv)
+    rec = Results("tune_holdout", argv=None if argv is None else [__file__, *argv])
 
     sc = load_scenario(args.scenario)
     table = dict(sc.extras["tune"])
@@ -73,9 +90,14 @@ def main(argv=None):
     if drawn & set(args.seeds):
         raise SystemExit(f"held-out seeds {sorted(drawn & set(args.seeds))} were drawn while tuning")
     c = res.bound.get("confirm", {})
-    print(f"# {args.scenario.name} {' '.join(args.set)}: tune {wall:.1f} s, engine {res.engine_seconds:.1f} s, "
-          f"{res.runs} runs; confirmation {c.get('failures')} of {c.get('samples')} failed, 95 % bound "
-          f"{c.get('upper_95', float('nan')):.3g}; best {res.best}")
+    aim = (f" (failure_bound {c['target']:g}, {res.spec.bound_source}: {'reached' if c['reached'] else 'not reached'})"
+           if c.get("target") is not None else "")
+    margin = "none" if res.cos_margin is None else f"min_cos_theta >= {res.cos_margin['min']:.4g}"
+    print(f"# {args.scenario.name} {' '.join(args.set)}: tune {wall:.1f} s, engine {res.engine_seconds:.1f} s "
+          f"({wall / res.engine_seconds:.3f}x), {res.runs} runs; confirmation {c.get('failures')} of "
+          f"{c.get('samples')} failed, 95 % bound {c.get('upper_95', float('nan')):.3g}{aim}; default search margin "
+          f"{margin}; best {res.best}; "
+          f"load {os.getloadavg()[0]:.2f}", flush=True)
     rows = []
     for seed in args.seeds:
         a = check(load_scenario(args.scenario), args.samples, seed, args.threads)
@@ -86,6 +108,35 @@ def main(argv=None):
               f"{a['p95.rms_pos_after']:.3g} -> {b['p95.rms_pos_after']:.3g} ({ratio:.3g}x lower); p95 peak torque "
               f"{a['p95.peak_torque']:.1f} -> {b['p95.peak_torque']:.1f}, max {a['max.peak_torque']:.1f} -> "
               f"{b['max.peak_torque']:.1f} N m", flush=True)
+    k = sum(r["tuned"]["failures"] for r in rows)
+    n = args.samples * len(rows)
+    print(f"  held-out, tuned: {k} failures of {n}, 95 % upper bound {failure_upper_bound(n, k):.3g} "
+          f"(scenario's values: {sum(r['start']['failures'] for r in rows)} of {n}); load {os.getloadavg()[0]:.2f}")
+    if args.results:
+        rec.figure("tuned_failures", k, "", note=f"held-out failures of the tuned values over {n} samples")
+        rec.figure("held_out_samples", n, "")
+        rec.figure("held_out_upper_95", failure_upper_bound(n, k), "",
+                   note="exact one-sided 95 % upper bound on the tuned values' failure rate, all held-out seeds")
+        for r in rows:
+            rec.figure(f"tuned_failures_{r['seed']}", r["tuned"]["failures"], "")
+            rec.figure(f"start_failures_{r['seed']}", r["start"]["failures"], "")
+            if np.isfinite(r["ratio"]):
+                rec.figure(f"ratio_p95_rms_{r['seed']}", r["ratio"], "x",
+                           note="held-out p95 rms_pos_after, scenario's values / tuned")
+        if c:
+            rec.figure("confirm_samples", c["samples"], "")
+            rec.figure("confirm_failures", c["failures"], "")
+            rec.figure("confirm_upper_95", c["upper_95"], "")
+        rec.figure("tune_s", wall, "s")
+        rec.figure("engine_s", res.engine_seconds, "s", note="engine time inside tune (its run_batch calls)")
+        rec.figure("tune_over_engine", wall / res.engine_seconds, "x")
+        rec.figure("runs", res.runs, "")
+        notes = {"scenario": str(args.scenario), "set": args.set, "seeds": args.seeds,
+                 "failure_bound": res.spec.target_bound, "failure_bound_source": res.spec.bound_source,
+                 "cos_margin": res.cos_margin, "best": res.best, "bound": res.bound,
+                 "held_out": rows, "comparison": res.comparison}
+        rec.notes = json.loads(json.dumps(notes, default=str))
+        print(f"wrote {rec.write(args.results)}")
     if args.out:
         res.save(args.out)
     if args.json:

@@ -316,6 +316,10 @@ BAD = [
     ('[tune]\nstatistic = "p99"\n[tune.params]\n"steering.gamma" = [0.5, 3.0]\n', ["statistic", "p95"]),
     ('[tune.params]\n"steering.gamma" = [0.5, 3.0]\n[tune.constraints]\n"p95.peak_torq" = { max = 1 }\n',
      ["peak_torq", "did you mean \"peak_torque\""]),
+    ('[tune]\ncos_margin = 1\n[tune.params]\n"steering.gamma" = [0.5, 3.0]\n',
+     ["[tune] cos_margin = 1", "must be true or false"]),
+    ('[tune]\ncos_margin = "no"\n[tune.params]\n"steering.gamma" = [0.5, 3.0]\n',
+     ["[tune] cos_margin = \"no\"", "must be true or false"]),
 ]
 
 
@@ -470,11 +474,13 @@ def test_summary_and_comparison_state_the_bound_reached(bound_result, tmp_path):
     c, h = summary["bound"]["confirm"], summary["bound"]["holdout"]
     assert (c["samples"], c["failures"], c["target"]) == (30, 0, 0.1) and c["reached"]
     assert c["upper_95"] == failure_upper_bound(30, 0) < 0.1
+    assert summary["failure_bound_source"] == "given" == c["source"]
     assert (h["samples"], h["failures"]) == (20, result.comparison["tuned"]["failures"])
     assert h["upper_95"] == failure_upper_bound(20, h["failures"])
     assert 0 < summary["engine_seconds"] <= summary["seconds"]
     md = (tmp_path / "comparison.md").read_text()
     assert "Clopper-Pearson" in md and "| confirmation (the leaders' check) | 30 | 0 | 9.5 % (failure_bound 10 %: reached) |" in md
+    assert "default" not in md.split("Failure rate")[1].split("Search:")[0]  # a bound given is no default
     assert f"| held-out (never used while tuning) | 20 | {h['failures']} |" in md
 
 
@@ -492,3 +498,138 @@ def test_margins_hold_in_the_search_only():
 
     with pytest.raises(ScenarioError, match=r"\[tune.margins\] failures"):
         TuneSpec.of(_short({"params": {"steering.gamma": [0.5, 2.0]}, "margins": {"failures": 0}}))
+
+
+# --- the defaults: the failure bound of failures = 0, the |cos theta| margin of Eq 7 --
+
+@pytest.mark.parametrize("table, source, samples", [
+    ({"constraints": {"failures": 0}}, "default", 3000),           # ceil(3 / 0.001)
+    ({"constraints": {"failures": 0.0, "p95.peak_torque": {"max": 100.0}}}, "default", 3000),
+    ({"constraints": {"failures": 0}, "confirm": 512}, None, 512),  # confirm given: no default
+    ({"constraints": {"failures": 0}, "confirm": 0}, None, 0),
+    ({"constraints": {"failures": 0}, "failure_bound": 0.002}, "given", 1500),
+    ({"constraints": {"failures": 0.01}}, None, 512),               # failures allowed: no bound
+    ({"constraints": {"p95.peak_torque": {"max": 100.0}}}, None, 512),
+    ({}, None, 512),
+])
+def test_failures_0_without_a_bound_or_confirm_aims_at_failure_bound_0_001(table, source, samples):
+    spec = TuneSpec.of(_short({"params": {"steering.gamma": [0.5, 2.0]}, **table}))
+    assert (spec.bound_source, spec.confirm_samples) == (source, samples)
+    expected = {"default": 0.001, "given": 0.002, None: None}[source]
+    assert spec.target_bound == expected
+    # overrides of tune() (samples, budget, seed) keep it
+    assert spec.model_copy(update={"samples": 3}).confirm_samples == samples
+
+
+@pytest.fixture(scope="module")
+def default_result():
+    """failures = 0 as a user writes it: no failure_bound, no confirm, no margins; a generation of
+    4 candidates x 250 samples (1000 runs), 1 leader and the scenario's values checked again."""
+    table = {"params": {"steering.gamma": [0.5, 3.0]}, "samples": 250, "popsize": 4, "budget": 4,
+             "seed": 6, "leaders": 1, "holdout": 4, "constraints": {"failures": 0}}
+    return tune(_short(table, t_final=0.1), threads=2, record=True)
+
+
+def test_the_default_bound_checks_3000_samples_in_batches_of_the_search(default_result):
+    result = default_result
+    confirm = [r for r in result.history if r["stage"] == "confirm"]
+    assert len(confirm) == 2 and all(r["samples"] == 3000 for r in confirm)  # none failed in 0.1 s
+    c = result.bound["confirm"]
+    assert (c["samples"], c["failures"], c["target"], c["source"]) == (3000, 0, 0.001, "default")
+    assert c["reached"] and c["upper_95"] < 0.001
+    sizes = [len(b) for b in result.batches]
+    # the search's generation, then 2 x 3000 confirmation runs in batches of its 4 x 250 runs, the held-out 2 x 4
+    assert sizes == [1000] + [1000] * 6 + [8]
+
+
+def test_the_default_bound_and_margin_are_reported_as_defaults(default_result, tmp_path):
+    import json
+
+    default_result.save(tmp_path, figures=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["failure_bound"] == 0.001 and summary["failure_bound_source"] == "default"
+    assert summary["confirm_samples"] == 3000 and summary["bound"]["confirm"]["source"] == "default"
+    m = summary["cos_margin"]
+    assert m["key"] == "min.min_cos_theta" and m["source"] == "default" and m["scale"] == 0.15
+    assert m["min"] == pytest.approx(0.15 / math.sqrt(2), rel=1e-12)
+    md = (tmp_path / "comparison.md").read_text()
+    assert ("| confirmation (the leaders' check) | 3000 | 0 | 0.0998 % (failure_bound 0.1 %, the default "
+            "for failures = 0: reached) |") in md
+    assert "Search margin by default (ailon steering" in md and "`min.min_cos_theta` >= 0.1061" in md
+    assert "cos_margin = false" in md
+
+
+def test_the_command_states_the_default_bound_and_margin(tmp_path):
+    lines = ('[tune]\nsamples = 250\npopsize = 4\nbudget = 4\nleaders = 1\nholdout = 4\n\n'
+             '[tune.params]\n"steering.gamma" = [0.5, 3.0]\n\n[tune.constraints]\nfailures = 0\n')
+    r = invoke("tune", _write(tmp_path, lines, t_final=0.1), "--out", tmp_path / "out", "--no-figures")
+    assert r.code == 0, r.err
+    assert "confirmation 0 failures of 3000, 95 % upper bound 0.000998 (failure_bound 0.001, the default " \
+           "for failures = 0)" in r.out
+    assert "search margin min.min_cos_theta >= 0.106 (default" in r.out
+
+
+def test_the_ailon_margin_is_the_scaled_smallest_cos_theta_d_of_the_reference():
+    from wmrtrack.studies.tune.evaluate import Evaluator
+    from wmrtrack.studies.tune.spec import COS_MARGIN_SCALE, default_cos_margin
+
+    assert COS_MARGIN_SCALE == 0.15  # docs/tuning.md states it
+    for g, smallest in (("sin(0.5*x) + 0.5*x + 1", 1 / math.sqrt(2)),  # slope 1 at x = 0, the start
+                        ("0.5*x + 1", 2 / math.sqrt(5))):                # a line of slope 0.5
+        data = tomllib.loads(PAPER_MC.read_text())
+        data["simulation"].update(t_final=1.0, t_settle=0.5)
+        data["reference"]["g"] = g
+        data["tune"] = {"params": {"steering.gamma": [0.5, 2.0]}}
+        sc = parse_scenario(data)
+        spec = TuneSpec.of(sc)
+        m = default_cos_margin(sc, spec, Evaluator(sc, spec).table)
+        assert m is not None and m["key"] == "min.min_cos_theta" and m["law"] == "ailon"
+        assert m["reference_min_abs_cos_theta_d"] == pytest.approx(smallest, rel=1e-9)
+        assert m["min"] == pytest.approx(0.15 * smallest, rel=1e-9)
+
+
+def test_no_default_margin_for_kanayama_steering():
+    from wmrtrack.studies.tune.evaluate import Evaluator
+    from wmrtrack.studies.tune.spec import default_cos_margin
+
+    data = tomllib.loads(PAPER_MC.read_text())
+    data["simulation"].update(t_final=1.0, t_settle=0.5)
+    data["steering"] = {"type": "kanayama"}
+    data["tune"] = {"params": {"steering.k_x": [0.5, 5.0]}}
+    sc = parse_scenario(data)
+    spec = TuneSpec.of(sc)
+    assert default_cos_margin(sc, spec, Evaluator(sc, spec).table) is None
+    ailon = _short({"params": {"steering.gamma": [0.5, 2.0]}}, t_final=1.0)
+    assert default_cos_margin(ailon, TuneSpec.of(ailon), Evaluator(sc, spec).table) is not None
+
+
+def _near_pi_2(**table):
+    """A 0.1 s tune whose starts head at theta = 1.48 .. 1.5 rad (|cos theta| 0.07 .. 0.09 at t = 0,
+    below the default margin 0.106), so that the margin decides feasibility in the search."""
+    data = tomllib.loads(PAPER_MC.read_text())
+    data["simulation"].update(t_final=0.1, t_settle=0.05)
+    data["montecarlo"]["vary"]["initial.theta"] = {"uniform": [1.48, 1.5]}
+    data["tune"] = {"params": {"steering.gamma": [0.5, 3.0]}, "samples": 2, "popsize": 4, "budget": 4,
+                    "confirm": 0, "holdout": 2, **table}
+    return tune(parse_scenario(data), threads=1)
+
+
+def test_the_default_margin_holds_in_the_search_and_a_key_turns_it_off():
+    on = _near_pi_2()
+    assert on.cos_margin is not None and on.spec.margins["min.min_cos_theta"].min == on.cos_margin["min"]
+    rows = [r for r in on.history if r["stage"] == "search"]
+    assert all(0.07 < r["min.min_cos_theta"] < 0.09 and not r["feasible"] for r in rows)
+    off = _near_pi_2(cos_margin=False)
+    assert off.cos_margin is None and off.spec.margins == {}
+    rows = [r for r in off.history if r["stage"] == "search"]
+    assert all(r["feasible"] and "min.min_cos_theta" not in r for r in rows)
+
+
+@pytest.mark.parametrize("where", ["margins", "constraints"])
+def test_the_users_own_cos_theta_bound_replaces_the_default_margin(where):
+    result = _near_pi_2(**{where: {"min.min_cos_theta": {"min": 0.05}}})
+    assert result.cos_margin is None
+    bounds = result.spec.bounds(search=True)
+    assert list(bounds) == ["min.min_cos_theta"] and bounds["min.min_cos_theta"][1].min == 0.05
+    rows = [r for r in result.history if r["stage"] == "search"]
+    assert all(r["feasible"] for r in rows)  # 0.07 .. 0.09 >= 0.05: the default 0.106 is not applied

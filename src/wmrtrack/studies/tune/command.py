@@ -165,6 +165,16 @@ def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet
             if c
             else ""
         )
+        if c and c.get("target") is not None:
+            bound += (
+                f" (failure_bound {c['target']:g}"
+                + (", the default for failures = 0" if c.get("source") == "default" else "")
+                + ("" if c["reached"] else ", not reached")
+                + ")"
+            )
+        m = result.cos_margin
+        if m:
+            bound += f"; search margin {m['key']} >= {m['min']:.3g} (default, cos_margin = false: none)"
         click.echo(
             f"tune: {result.evaluated} candidates in {result.seconds:.1f} s ({result.engine_seconds:.1f} s "
             f"in the engine){bound}; held-out {spec.statistic} objective {s['objective']:.3g} -> "

@@ -108,8 +108,10 @@ def summary(result: TuneResult) -> dict[str, Any]:
         "seconds_per_engine_second": (
             round(result.seconds / result.engine_seconds, 4) if result.engine_seconds > 0 else None
         ),
-        "failure_bound": result.spec.failure_bound,
+        "failure_bound": result.spec.target_bound,
+        "failure_bound_source": result.spec.bound_source,
         "confirm_samples": result.spec.confirm_samples,
+        "cos_margin": ({**result.cos_margin, "source": "default"} if result.cos_margin else None),
         "bound": result.bound,
         "start": result.start,
         "best": result.best,
@@ -171,7 +173,23 @@ def comparison_markdown(result: TuneResult) -> str:
         ),
         "",
     ]
+    margin = cos_margin_line(result)
+    if margin:
+        lines += [margin, ""]
     return "\n".join(lines)
+
+
+def cos_margin_line(result: TuneResult) -> str:
+    """comparison.md's statement of the default |cos theta| margin of the search ("" if none)."""
+    m = result.cos_margin
+    if not m:
+        return ""
+    return (
+        f"Search margin by default ({m['law']} steering: Eq 7 divides by cos θ): `{m['key']}` >= "
+        f"{m['min']:.4g}, {m['scale']:g} × the reference's smallest |cos θ_d| over the run "
+        f"({m['reference_min_abs_cos_theta_d']:.4g}); in the search only.  Your own "
+        f'`"{m["key"]}"` in [tune.margins] replaces it, `cos_margin = false` turns it off.'
+    )
 
 
 def _pct(p) -> str:
@@ -197,8 +215,9 @@ def bound_lines(result: TuneResult) -> list[str]:
     if c:
         target = ""
         if c.get("target") is not None:
+            default = ", the default for failures = 0" if c.get("source") == "default" else ""
             target = (
-                f" (failure_bound {_pct(c['target'])}: "
+                f" (failure_bound {_pct(c['target'])}{default}: "
                 + ("reached" if c["reached"] else "**not reached**")
                 + ")"
             )

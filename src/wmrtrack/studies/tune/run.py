@@ -25,7 +25,7 @@ from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.studies.tune.evaluate import Evaluator
 from wmrtrack.studies.tune.search import StopSearch, default_popsize, search
-from wmrtrack.studies.tune.spec import TuneSpec
+from wmrtrack.studies.tune.spec import TuneSpec, default_cos_margin, with_margin
 
 if TYPE_CHECKING:
     import threading
@@ -73,7 +73,11 @@ class TuneResult:
     """Wall seconds of the engine calls (run_batch) of every run made: search, confirmation, held-out."""
     bound: dict[str, dict[str, Any]] = field(default_factory=dict)
     """"confirm" and "holdout" -> samples, failures, upper_95 (the exact one-sided 95 % bound on
-    the tuned values' failure rate), method; "confirm" also target and reached with ``failure_bound``."""
+    the tuned values' failure rate), method; "confirm" also target, source ("given" or "default")
+    and reached when the check aims at a failure bound (:attr:`TuneSpec.target_bound`)."""
+    cos_margin: dict[str, Any] | None = None
+    """The default |cos theta| margin the search got (:func:`~wmrtrack.studies.tune.spec.default_cos_margin`:
+    key, min, scale, reference_min_abs_cos_theta_d, law), None if none; ``spec.margins`` holds it."""
     holdout_values: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     """The held-out samples' drawn [montecarlo.vary] values (rows: samples)."""
     holdout_metrics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
@@ -162,6 +166,9 @@ def tune(
         if not (isinstance(spec.budget, int) and spec.budget >= 1) and "budget" in changes:
             raise ScenarioError([Problem(("tune", "budget"), f"budget = {budget!r}: must be >= 1 candidate")])
     ev = Evaluator(scenario, spec, threads=threads, record=record)
+    cos_margin = default_cos_margin(scenario, spec, ev.table)
+    if cos_margin is not None:
+        spec = ev.spec = with_margin(spec, cos_margin)
     keys = ev.keys
     params = [spec.params[k] for k in keys]
     start = _start_values(scenario, spec)
@@ -234,7 +241,13 @@ def tune(
     if history and n_confirm > 0 and not state["interrupted"]:
         cseed = seeds["confirm"] = stage_seed(spec.seed, "confirm")
         if stage:
-            stage(f"tune: {len(leaders) + 1} leading candidates on {n_confirm} more samples")
+            aim = (
+                f" (failure_bound {spec.target_bound:g}"
+                + (", the default for failures = 0)" if spec.bound_source == "default" else ")")
+                if spec.target_bound is not None
+                else ""
+            )
+            stage(f"tune: {len(leaders) + 1} leading candidates on {n_confirm} more samples{aim}")
         X = np.array([start_x] + [[row[k] for k in keys] for row in leaders])
         corners = (
             ev.corners(max(spec.corners, CONFIRM_CORNERS), stage_seed(spec.seed, "corners", 10**6))
@@ -279,7 +292,9 @@ def tune(
     if confirmed is not None:
         ok = np.array([st == "ok" for st in confirmed["status"]]) | confirmed["corner"]
         drawn_n = int((~confirmed["corner"]).sum())
-        bound["confirm"] = bound_record(drawn_n, int((~ok).sum()), spec.failure_bound)
+        bound["confirm"] = bound_record(drawn_n, int((~ok).sum()), spec.target_bound)
+        if spec.bound_source is not None:
+            bound["confirm"]["source"] = spec.bound_source
     return TuneResult(
         scenario=tuned,
         start={k: float(v) for k, v in zip(keys, start_x)},
@@ -296,6 +311,7 @@ def tune(
         search_seconds=search_seconds,
         engine_seconds=ev.engine_seconds,
         bound=bound,
+        cos_margin=cos_margin,
         batches=ev.batches,
         holdout_values=hdrawn[0],
         holdout_metrics={name: r["metrics"] for name, r in zip(("start", "tuned"), res)},

@@ -20,12 +20,22 @@
 
 A tuned key is ``table.key`` of a numeric key of the scenario's steering or
 velocity law (the controller's gains); only the listed keys change.
+
+Two defaults follow from the table: with ``failures = 0`` and neither
+``failure_bound`` nor ``confirm`` given, the leaders are confirmed on
+``ceil(3 / DEFAULT_FAILURE_BOUND)`` = 3000 samples (:attr:`TuneSpec.bound_source`
+"default"); with a steering law that divides by cos(theta) (``ailon``, Eq 7),
+the search gets the margin ``"min.min_cos_theta" = { min = COS_MARGIN_SCALE x
+the reference's smallest |cos(theta_d)| }`` unless the table names
+``min.min_cos_theta`` itself or sets ``cos_margin = false``
+(:func:`default_cos_margin`).
 """
 
 from __future__ import annotations
 
 import json
 import math
+from typing import TYPE_CHECKING, Any
 
 from pydantic import Field, field_validator, model_validator
 
@@ -36,6 +46,9 @@ from wmrtrack.scenario.scenario import EXTRA_TABLES, TABLES, Scenario, register_
 from wmrtrack.scenario.validation import model_problems, suggest
 from wmrtrack.studies.montecarlo.columns import METRIC_COLUMNS
 from wmrtrack.studies.montecarlo.spec import numeric_kind
+
+if TYPE_CHECKING:
+    import numpy as np
 
 TUNE_METRICS = METRIC_COLUMNS + MARGIN_NAMES
 """Metrics an objective or a constraint may name: samples.csv's and the margins
@@ -48,6 +61,21 @@ STATISTICS = ("mean", "p50", "p95", "max", "min")
 """Statistics over a candidate's uncertainty samples (p95: the 95th percentile)."""
 
 METHODS = ("cmaes", "de")
+
+DEFAULT_FAILURE_BOUND = 0.001
+"""The failure bound the leaders' check aims at when the constraints say ``failures = 0``
+and neither ``failure_bound`` nor ``confirm`` is given: 3000 confirmation samples."""
+
+COS_MARGIN_KEY = "min.min_cos_theta"
+"""The margin :func:`default_cos_margin` adds to the search."""
+
+COS_MARGIN_LAWS = ("ailon",)
+"""Steering laws that divide by cos(theta) (Eq 7), so get the default |cos theta| margin."""
+
+COS_MARGIN_SCALE = 0.15
+"""The default margin's share of the reference's smallest |cos(theta_d)| over the run
+(0.106 on the paper's reference, whose smallest |cos(theta_d)| is 1/sqrt(2)); docs/tuning.md,
+"Margins from failure"."""
 
 
 def _law_fields(table: str) -> dict:
@@ -203,20 +231,32 @@ class TuneSpec(Config):
         "support to its ends (1: the ends; mean -/+ 3 std for an untruncated normal)",
     )
     confirm: int = Field(
-        default=512, ge=0, description="samples on which the leading candidates are evaluated again (0: not)"
+        default=512,
+        ge=0,
+        description="samples on which the leading candidates are evaluated again (0: not); "
+        f"not given, with failures = 0 and no failure_bound: {bound_samples(DEFAULT_FAILURE_BOUND)} "
+        f"(failure_bound {DEFAULT_FAILURE_BOUND:g})",
     )
     failure_bound: float | None = Field(
         default=None,
         gt=0,
         lt=1,
         description="the 95 % upper bound on the failure rate to reach with no "
-        "confirmation failure: sets confirm = ceil(3 / failure_bound) (the rule of three)",
+        "confirmation failure: sets confirm = ceil(3 / failure_bound) (the rule of three); "
+        f"default {DEFAULT_FAILURE_BOUND:g} with failures = 0 and no confirm",
     )
     margins: dict[str, Bound] = Field(
         default_factory=dict,
         description='constraints of the search only, "statistic.metric" = { max = ..., min = ... }, e.g. '
         '"min.min_cos_theta" = { min = 0.2 }: candidates near a failure mode lose in the search; the '
         "leaders' check and the held-out comparison use constraints alone",
+    )
+    cos_margin: bool = Field(
+        default=True,
+        description="with a steering law that divides by cos theta (ailon, Eq 7), the search's margin "
+        f'"min.min_cos_theta" = {{ min = {COS_MARGIN_SCALE:g} x the reference\'s smallest |cos theta_d| '
+        "over the run }, "
+        "unless margins or constraints name min.min_cos_theta; false: none",
     )
     search_margin: float = Field(
         default=0.0,
@@ -300,9 +340,27 @@ class TuneSpec(Config):
         return None if isinstance(self.budget, int) else self.budget.seconds
 
     @property
+    def bound_source(self) -> str | None:
+        """Where the failure bound of the leaders' check comes from: "given" (``failure_bound``),
+        "default" (:data:`DEFAULT_FAILURE_BOUND`: ``failures = 0`` and neither ``failure_bound``
+        nor ``confirm`` given) or None (``confirm`` samples, no bound aimed at)."""
+        if self.failure_bound is not None:
+            return "given"
+        if self.failures == 0 and "confirm" not in self.model_fields_set:
+            return "default"
+        return None
+
+    @property
+    def target_bound(self) -> float | None:
+        """The failure bound the leaders' check aims at (None: none)."""
+        source = self.bound_source
+        return self.failure_bound if source == "given" else DEFAULT_FAILURE_BOUND if source else None
+
+    @property
     def confirm_samples(self) -> int:
-        """Samples of the leaders' check: ceil(3 / failure_bound) if given, else ``confirm``."""
-        return self.confirm if self.failure_bound is None else bound_samples(self.failure_bound)
+        """Samples of the leaders' check: ceil(3 / :attr:`target_bound`) if there is one, else ``confirm``."""
+        bound = self.target_bound
+        return self.confirm if bound is None else bound_samples(bound)
 
     def bounds(self, search: bool = False) -> dict[str, tuple[str, Bound]]:
         """'statistic.metric' -> (statistic, Bound) for the metric constraints (and, with
@@ -341,6 +399,38 @@ class TuneSpec(Config):
                 raise ScenarioError(problems)
         check_against(scenario, obj)
         return obj
+
+
+def default_cos_margin(scenario: Scenario, spec: TuneSpec, table: np.ndarray) -> dict[str, Any] | None:
+    """The search's default |cos theta| margin, or None: with a steering law of
+    :data:`COS_MARGIN_LAWS` (Eq 7 divides by cos theta), ``cos_margin`` on and no
+    ``min.min_cos_theta`` in ``margins`` or ``constraints``, the margin
+    min.min_cos_theta >= :data:`COS_MARGIN_SCALE` x the smallest |cos(theta_d)| of
+    ``table`` (the reference on the run's grid, theta_d its column 2 [rad]); None
+    too where that smallest value is 0 (a reference that turns through pi/2)."""
+    import numpy as np
+
+    law = getattr(scenario.steering, "type", None)  # every registered law's
+    if not spec.cos_margin or law not in COS_MARGIN_LAWS:
+        return None
+    if COS_MARGIN_KEY in spec.margins or COS_MARGIN_KEY in spec.constraints:
+        return None
+    smallest = float(np.min(np.abs(np.cos(np.asarray(table)[:, 2]))))
+    value = COS_MARGIN_SCALE * smallest
+    if not value > 0:
+        return None
+    return {
+        "key": COS_MARGIN_KEY,
+        "min": value,
+        "scale": COS_MARGIN_SCALE,
+        "reference_min_abs_cos_theta_d": smallest,
+        "law": law,
+    }
+
+
+def with_margin(spec: TuneSpec, margin: dict[str, Any]) -> TuneSpec:
+    """``spec`` with ``margin`` (what :func:`default_cos_margin` returns) among its margins."""
+    return spec.model_copy(update={"margins": {**spec.margins, margin["key"]: Bound(min=margin["min"])}})
 
 
 def _constraint_problem(name: str, c) -> str | None:
