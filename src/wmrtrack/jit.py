@@ -29,13 +29,17 @@ from __future__ import annotations
 
 import functools
 import importlib
+import sys
 import threading
 from collections.abc import Callable
 from typing import Any, overload
 
-__all__ = ["LazyKernel", "njit"]
+__all__ = ["LazyKernel", "guard_numba_cache", "njit"]
 
 _LOCK = threading.Lock()
+_GUARD_LOCK = threading.Lock()
+_GUARDED: set[str] = set()
+"""The numba cache files found damaged in this process (each said once)."""
 
 
 class LazyKernel:
@@ -71,6 +75,7 @@ class LazyKernel:
                 if self._dispatcher is None:
                     import numba
 
+                    guard_numba_cache()
                     self._dispatcher = numba.njit(**self.options)(self.py_func)
         return self._dispatcher
 
@@ -138,3 +143,56 @@ def njit(fn: Callable | str | None = None, *, pure: bool = False, **options: Any
     raise TypeError(
         'njit: a function or "module:name"; give the options by keyword (signatures are not supported)'
     )
+
+
+def _damaged(path: str, exc: BaseException) -> None:
+    with _GUARD_LOCK:
+        if path in _GUARDED:
+            return
+        _GUARDED.add(path)
+    print(
+        f"wmrtrack: warning: the numba cache file {path} is damaged ({type(exc).__name__}: {exc}); "
+        "compiling again and rewriting it",
+        file=sys.stderr,
+    )
+
+
+def guard_numba_cache() -> None:
+    """Make numba's disk cache take a damaged entry for a missing one.
+
+    A truncated or garbage index (``.nbi``) or data file (``.nbc``), which numba
+    would let end every later run in an unpickling error, is reported in one
+    warning line on stderr; the function is compiled again and numba's own save
+    rewrites the entry (an index read as empty is written anew; a data file is
+    written over).  Errors of the file system itself (a permission refused) are
+    numba's as before.  Installed once per process, before anything numba caches
+    is loaded: by :class:`LazyKernel` and by each module that compiles with numba
+    directly."""
+    from numba.core import caching
+
+    with _GUARD_LOCK:
+        cls: Any = caching.IndexDataCacheFile
+        if getattr(cls, "_wmrtrack_guarded", False):
+            return
+        load_index, load_data = cls._load_index, cls._load_data
+
+        def _load_index(self: Any) -> dict:
+            try:
+                return load_index(self)
+            except OSError:
+                raise
+            except Exception as exc:
+                _damaged(self._index_path, exc)
+                return {}
+
+        def _load_data(self: Any, name: str) -> Any:
+            try:
+                return load_data(self, name)
+            except OSError:
+                raise
+            except Exception as exc:
+                _damaged(self._data_path(name), exc)
+                return None
+
+        cls._load_index, cls._load_data = _load_index, _load_data
+        cls._wmrtrack_guarded = True

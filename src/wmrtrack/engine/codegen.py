@@ -269,9 +269,15 @@ def _load(name: str, file: str, source: str) -> ModuleType:
         return sys.modules[name]
     folder = writable_kernel_dir()
     path = folder / file
-    if not path.exists() or path.read_text() != source:
+    held = path.read_bytes() if path.exists() else None
+    if held != source.encode():
+        if held is not None:  # its name holds the digest of its source: damaged, or not ours
+            print(
+                f"wmrtrack: warning: the generated module {path} is damaged; writing it again",
+                file=sys.stderr,
+            )
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(source)
+        tmp.write_bytes(source.encode())
         os.replace(tmp, path)
     spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None  # a .py file of a folder that exists

@@ -55,6 +55,7 @@ from wmrtrack.engine.channels import (
     REF_OFFSET,
     SINGULAR,
 )
+from wmrtrack.jit import guard_numba_cache
 from wmrtrack.model.angles import wrap
 from wmrtrack.model.kinematics import unicycle_rates, wheel_torques
 
@@ -68,6 +69,8 @@ from wmrtrack.model.actuators import no_actuator as actuator
 from wmrtrack.model.sensors import exact_sensor as sensor
 # --- end components ---
 # isort: on
+
+guard_numba_cache()  # a damaged entry of numba's cache is compiled again, not fatal
 
 # No fast-math flags, ever (not even ``arcp``): every operation is the IEEE
 # operation written, in the order written, without contraction, so that the

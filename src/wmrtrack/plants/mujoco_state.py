@@ -8,7 +8,10 @@ import numpy as np
 from numba import njit
 
 from wmrtrack.engine.channels import LIMIT
+from wmrtrack.jit import guard_numba_cache
 from wmrtrack.model.angles import wrap
+
+guard_numba_cache()  # a damaged entry of numba's cache is compiled again, not fatal
 
 __all__ = ["SENSED", "sense"]
 

@@ -32,6 +32,7 @@ import functools
 import hashlib
 import json
 import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -145,16 +146,21 @@ def _read(key):
     when missing or not as written."""
     if key in SHIPPED:
         return SHIPPED[key]
+    path = _file(key)
     try:
-        data = json.loads(_file(key).read_text(encoding="utf-8"))
+        data = json.loads(path.read_text(encoding="utf-8"))
         if (
             isinstance(data, dict)
             and data.get("key") == _normal(key)
             and data.get("digest") == _content_digest(key, data.get("value"))
         ):
             return data["value"]
+    except FileNotFoundError:
+        return None
     except (OSError, ValueError, TypeError, AttributeError):
         pass
+    if path.exists():  # its name holds the digest of its key: damaged, or not ours
+        print(f"wmrtrack: warning: the cache file {path} is damaged; computing it again", file=sys.stderr)
     return None
 
 

@@ -82,7 +82,10 @@ import sys
 
 from numba import njit
 
+from wmrtrack.jit import guard_numba_cache
 from wmrtrack.model.actuators import _sum_difference
+
+guard_numba_cache()  # a damaged entry of numba's cache is compiled again, not fatal
 
 _kernel = sys.modules["{module}"]
 evaluate = _kernel.evaluate
