@@ -14,6 +14,7 @@ from __future__ import annotations
 import ctypes
 import os
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -356,6 +357,30 @@ def test_make_builds_it_and_check_vectors_passes(paper_folder, tmp_path):
     subprocess.run(["make", "-s", "-C", str(folder), f"CC={CC}"], check=True, capture_output=True)
     assert subprocess.run([str(folder / "check_vectors")]).returncode == 0
     assert subprocess.run([str(folder / "example_loop")]).returncode == 0
+
+
+CLANG = shutil.which("clang")
+needs_clang = pytest.mark.skipif(CLANG is None, reason="no clang on PATH (.ci/run installs Debian's clang)")
+
+
+@needs_clang
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_every_case_compiles_with_clang_without_a_warning(libraries, case):
+    """clang's -Wall -Wextra -pedantic see more than gcc's (-Wparentheses-equality)."""
+    source = libraries[case][1].parent / "wmrtrack_controller.c"
+    r = subprocess.run([CLANG, *CFLAGS, "-fsyntax-only", str(source)], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stderr == "", r.stderr[-3000:]
+
+
+@needs_clang
+@pytest.mark.parametrize("cflags", ["-O2", "-O3 -march=native"])
+def test_make_check_with_clang_is_bit_identical(paper_folder, tmp_path, cflags):
+    folder = tmp_path / "ctrl"
+    shutil.copytree(paper_folder, folder)
+    r = subprocess.run(["make", "-s", "-C", str(folder), "check", f"CC={CLANG}", f"CFLAGS={cflags}"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert re.fullmatch(r"check_vectors: all [1-9]\d* vectors bit-identical\n", r.stdout), r.stdout
 
 
 @needs_cc

@@ -680,13 +680,15 @@ class Translator:
         self._emit(ctx, "}")
 
     def _cond(self, ctx, node):
+        """The C test of ``if`` or ``while``, without the parentheses that enclose it
+        whole (clang's -Wparentheses-equality refuses ``if ((a == b))``)."""
         v = self._expr(ctx, node)
         if v.type == B:
-            return v.code
+            return _unparenthesised(v.code)
         if v.type == I:
-            return f"({v.code} != 0)"
+            return f"{v.code} != 0"
         if v.type == F:
-            return f"({v.code} != 0.0)"
+            return f"{v.code} != 0.0"
         raise self._err(ctx, node, "a test of an array or a tuple")
 
     # ---- expressions ----
@@ -1175,6 +1177,19 @@ def _wrap(head, items, sep, end, width=100):
     if cur:
         lines.append("    " + head + sep.join(cur) + end)
     return lines
+
+
+def _unparenthesised(code: str) -> str:
+    """``code`` without one pair of parentheses enclosing all of it (``(a == b)`` ->
+    ``a == b``; ``(a) == (b)`` stays)."""
+    if not (code.startswith("(") and code.endswith(")")):
+        return code
+    depth = 0
+    for i, ch in enumerate(code):
+        depth += (ch == "(") - (ch == ")")
+        if depth == 0:
+            return code[1:-1] if i == len(code) - 1 else code
+    return code
 
 
 def _simple(code: str) -> bool:
