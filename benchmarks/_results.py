@@ -109,11 +109,19 @@ class Results:
     """The figures of one benchmark run; :meth:`write` saves them.
 
     Created at the start of the run: it records the command line, the start
-    date and the 1-minute load average before the measurement.
+    date and the 1-minute load average before the measurement.  ``name``
+    names the file; ``script`` the benchmark (default ``<name>.py``).
     """
 
-    def __init__(self, name: str, argv: list[str] | None = None, provenance: str = "measured"):
+    def __init__(
+        self,
+        name: str,
+        argv: list[str] | None = None,
+        provenance: str = "measured",
+        script: str | None = None,
+    ):
         self.name = name
+        self.script = script or (name if name.endswith(".py") else f"{name}.py")
         self.argv = list(sys.argv if argv is None else argv)
         self.provenance = provenance
         self.started = _now()
@@ -158,7 +166,7 @@ class Results:
         """The results file's content, with the load average now as "after"."""
         return {
             "schema": SCHEMA,
-            "benchmark": self.name if self.name.endswith(".py") else f"{self.name}.py",
+            "benchmark": self.script,
             "command": shlex.join(["python", _relative(self.argv[0]), *self.argv[1:]]) if self.argv else None,
             "date": _now(),
             "started": self.started,

@@ -10,8 +10,10 @@ CPU time.  ``bench_reproduce.py`` is the same for ``wmrtrack reproduce``.
 Run::
 
     python benchmarks/bench_cli.py [--repeats 3] [--warm-only] [--results [PATH]] \\
-        compare --out {out}
-    python benchmarks/bench_cli.py montecarlo scenarios/montecarlo.toml --out {out}
+        -- compare --out {out}
+    python benchmarks/bench_cli.py -- montecarlo scenarios/montecarlo.toml --out {out}
+
+(the command after ``--``).
 
 ``--results`` writes benchmarks/results/bench_cli_<command>.json
 (benchmarks/README.md): ``cold_wall_s``, ``warm_wall_s``, ``cold_cpu_s``,
@@ -75,13 +77,17 @@ def main(argv=None):
         metavar="PATH",
         help="write the results file (default benchmarks/results/bench_cli_<command>.json)",
     )
-    ap.add_argument("args", nargs=argparse.REMAINDER, help="the wmrtrack command; {out} is a fresh folder")
-    args = ap.parse_args(argv)
-    words = [a for a in args.args if a != "--"]
+    ap.add_argument(
+        "words", nargs="*", metavar="-- COMMAND", help="the wmrtrack command; {out}: a fresh folder"
+    )
+    given = sys.argv[1:] if argv is None else list(argv)
+    split = given.index("--") if "--" in given else len(given)
+    args = ap.parse_args(given[:split])
+    words = args.words + given[split + 1 :]
     if args.repeats < 1 or not words:
         ap.error("give a wmrtrack command and --repeats >= 1")
     name = f"bench_cli_{words[0]}"
-    rec = Results(name, argv=None if argv is None else [__file__, *argv])
+    rec = Results(name, argv=[__file__, *given], script="bench_cli.py")
     kinds = ("warm",) if args.warm_only else ("cold", "warm")
     times = {kind: {"wall": [], "cpu": []} for kind in kinds}
     with tempfile.TemporaryDirectory(prefix="wmrtrack-bench-cli-") as folder:
