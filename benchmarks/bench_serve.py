@@ -25,7 +25,11 @@ much the app adds.  Rounds interleave the two pages.
 
 Run::
 
-    python benchmarks/bench_serve.py [--moves 40] [--rounds 3] [--json PATH]
+    python benchmarks/bench_serve.py [--moves 40] [--rounds 3] [--json PATH] [--results [PATH]]
+
+``--results`` writes benchmarks/results/bench_serve.json (benchmarks/README.md):
+``page_ms`` and ``page_p90_ms`` (the app's slider move to redrawn plot),
+``null_page_ms``, ``harness_ms``, ``app_over_null_page``.
 """
 
 from __future__ import annotations
@@ -40,6 +44,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from _results import Results, add_results_argument
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium"
@@ -135,7 +141,9 @@ def main():
     ap.add_argument("--moves", type=int, default=40, help="slider moves per round and page")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--json", type=Path, default=None)
+    add_results_argument(ap, "bench_serve")
     args = ap.parse_args()
+    rec = Results("bench_serve")
 
     import httpx
     from playwright.sync_api import sync_playwright
@@ -211,6 +219,13 @@ def main():
         out["ratio_app_to_null_page"] = ratio
         out["load"] = os.getloadavg()[0]
         args.json.write_text(json.dumps(out, indent=2) + "\n")
+    if args.results:
+        rec.figure("page_ms", _median(app["page"]), "ms", note=f"median of {len(app['page'])} moves")
+        rec.figure("page_p90_ms", _p90(app["page"]), "ms")
+        rec.figure("harness_ms", _median(app["harness"]), "ms")
+        rec.figure("null_page_ms", _median(peer["page"]), "ms")
+        rec.figure("app_over_null_page", ratio, "x")
+        print(f"wrote {rec.write(args.results)}")
 
 
 if __name__ == "__main__":
