@@ -245,8 +245,17 @@ def rounds_to(quoted: str, value: float) -> bool:
     return abs(value - q) <= half * (1 + 1e-9) + 1e-12
 
 
+_CODE = re.compile(r"^(```|~~~).*?^\1[^\n]*$|`[^`\n]+`", re.S | re.M)
+
+
+def _without_code(text: str) -> str:
+    """``text`` with fenced blocks and code spans blanked (they show a marker, not quote a figure)."""
+    return _CODE.sub(lambda m: re.sub(r"[^\n]", " ", m[0]), text)
+
+
 def find_markers(text: str) -> list[dict]:
-    """Every marker of ``text``: line, results file, figure, quoted number(s) and the text after."""
+    """Every marker of ``text`` outside code: line, results file, figure, quoted number(s), text after."""
+    text = _without_code(text)
     out = []
     for m in MARKER.finditer(text):
         line = text.count("\n", 0, m.start()) + 1
