@@ -5,6 +5,7 @@ same TOML text alike."""
 
 from __future__ import annotations
 
+import copy
 import math
 import tempfile
 from pathlib import Path
@@ -31,7 +32,7 @@ ODD_VALUES = st.one_of(
                      "sin(x)", "x^2", "1/x", "t", "9**9**9**9", "", [], {}, [1.0, 2.0], [[0, 0]],
                      {"mass": 1.0}]),
     st.lists(st.floats(-10, 10), max_size=3),
-)
+).map(copy.deepcopy)  # sampled dicts and lists are shared objects: a mutation must not reach them
 
 KEY_TEXT = st.text(alphabet="abcdefghijklmnopqrstuvwxyz_.0123456789 -", min_size=1, max_size=10)
 
