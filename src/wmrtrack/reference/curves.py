@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from wmrtrack.reference.derivatives import derivative_code
-from wmrtrack.reference.expressions import parse_path, require_smooth
+from wmrtrack.reference.expressions import parse_path, require_path, require_smooth
 
 if TYPE_CHECKING:
     import scipy.interpolate
@@ -81,9 +81,10 @@ class ParametricReference(Reference):
             return
         import sympy as sp
 
-        # a path without three derivatives would fail later, on evaluation (DiracDelta)
-        ex = parse_path(x, "t") if isinstance(x, str) else require_smooth(sp.sympify(x), "t")
-        ey = parse_path(y, "t") if isinstance(y, str) else require_smooth(sp.sympify(y), "t")
+        # a path without three derivatives, or one floats cannot compute, would
+        # fail later, on evaluation (DiracDelta) or in the printed code (zoo)
+        ex = parse_path(x, "t") if isinstance(x, str) else require_path(sp.sympify(x), "t")
+        ey = parse_path(y, "t") if isinstance(y, str) else require_path(sp.sympify(y), "t")
         self._init(("sympy", sp.srepr(ex), sp.srepr(ey)), lambda: (ex, ey))
 
     @classmethod

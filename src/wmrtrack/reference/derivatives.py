@@ -31,6 +31,7 @@ import ast
 import functools
 import hashlib
 import json
+import math
 import os
 import sys
 from collections.abc import Callable
@@ -249,8 +250,87 @@ def _function(source: str):
     return namespace[FUNCTION_NAME]
 
 
+_ARITHMETIC = {
+    ast.Add: lambda a, b: a + b,
+    ast.Sub: lambda a, b: a - b,
+    ast.Mult: lambda a, b: a * b,
+    ast.Div: lambda a, b: a / b,
+}
+
+
+def _exact(node) -> int | float | None:
+    """The value, as Python computes it (whole numbers stay whole), of an
+    expression made of numbers and + - * / ** only, else None."""
+    if (
+        isinstance(node, ast.Constant)
+        and isinstance(node.value, (int, float))
+        and not isinstance(node.value, bool)
+    ):
+        return node.value
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        v = _exact(node.operand)
+        return None if v is None else (-v if isinstance(node.op, ast.USub) else v)
+    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+        a, b = _exact(node.left), _exact(node.right)
+        if a is None or b is None or (a == 0 and b < 0):
+            return None
+        if isinstance(a, int) and isinstance(b, int) and b >= 0:
+            return a**b if a.bit_length() * b <= 2**16 else None
+        try:
+            v = float(a) ** b
+        except OverflowError:
+            return None
+        return v if isinstance(v, float) else None  # a complex root: left to the code
+    if isinstance(node, ast.BinOp) and type(node.op) in _ARITHMETIC:
+        a, b = _exact(node.left), _exact(node.right)
+        if a is None or b is None:
+            return None
+        try:
+            return _ARITHMETIC[type(node.op)](a, b)
+        except (OverflowError, ZeroDivisionError):  # left to the code
+            return None
+    return None
+
+
+_INT64 = 2**63
+
+
+class _WideInts(ast.NodeTransformer):
+    """Each whole number outside int64 to a float (a constant subexpression
+    judged by its value, as Python folds it: ``1/10**30`` is a float already)."""
+
+    changed = False
+
+    def visit(self, node):
+        if isinstance(node, ast.expr):
+            v = _exact(node)
+            if v is None:
+                return super().visit(node)
+            if isinstance(v, int) and not -_INT64 <= v < _INT64:
+                self.changed = True
+                try:
+                    wide = float(v)
+                except OverflowError:
+                    wide = math.inf if v > 0 else -math.inf
+                return ast.copy_location(ast.Constant(wide), node)
+            return node
+        return super().visit(node)
+
+
+def floats_for_wide_ints(source: str) -> str:
+    """``source`` with each whole number outside int64 written as the float it
+    is: sympy prints 2**70 t**70 as ``1180591620717411303424*t**70``, which
+    NumPy's ufuncs (``cos`` of it) refuse and numba cannot type.  Returned
+    unchanged when there is none."""
+    tree = ast.parse(source)
+    wide = _WideInts()
+    tree = wide.visit(tree)
+    return ast.unparse(ast.fix_missing_locations(tree)) + "\n" if wide.changed else source
+
+
 def _generate(exprs):
-    """sympy's function of t of the expressions in t, and its source."""
+    """sympy's function of t of the expressions in t, and its source
+    (:func:`floats_for_wide_ints`)."""
     import inspect
 
     import sympy as sp
@@ -259,7 +339,13 @@ def _generate(exprs):
     ex, ey = exprs
     derivatives = [sp.diff(e, t, k) for e in (ex, ey) for k in range(4)]
     fn = sp.lambdify(t, derivatives, modules="numpy", cse=True)
-    return fn, inspect.getsource(fn)
+    printed = inspect.getsource(fn)
+    source = floats_for_wide_ints(printed)
+    if source != printed:  # the same function, with those floats
+        namespace = dict(fn.__globals__)
+        exec(compile(source, f"<wmrtrack path {FUNCTION_NAME}>", "exec"), namespace)
+        fn = namespace[FUNCTION_NAME]
+    return fn, source
 
 
 def derivative_code(

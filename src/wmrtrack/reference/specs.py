@@ -227,8 +227,9 @@ class ParametricSpec(ReferenceSpec):
         if not known(key):
             import sympy as sp
 
-            speed2 = sp.diff(ref.x_expr, _t()) ** 2 + sp.diff(ref.y_expr, _t()) ** 2
-            if sp.simplify(speed2) == 0:
+            # as sympy writes them (simplify can take minutes and gigabytes): a
+            # path still at rest is refused at t = 0 below
+            if sp.diff(ref.x_expr, _t()) == 0 and sp.diff(ref.y_expr, _t()) == 0:
                 raise ValueError("x and y do not change with t: the reference speed v_d is zero")
             remember(key)
         with np.errstate(all="ignore"):
