@@ -4,6 +4,12 @@ The suite compiles its kernels into a cache of its own, one folder per test
 session (``$WMRTRACK_CACHE_DIR`` and ``$NUMBA_CACHE_DIR``, each unless the
 caller sets it), never into the user's: set here, before wmrtrack or numba
 is imported.
+
+Hypothesis profiles, for the property tests that leave the number of
+examples to the profile (``tests/test_expression_fuzz.py``): ``short``, the
+default, keeps ``python -m pytest`` quick; ``fuzz2000`` runs 2,000 examples
+(``--hypothesis-profile=fuzz2000``).  Tests that set ``max_examples``
+themselves keep it under either.
 """
 
 import json
@@ -15,6 +21,13 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+SHORT_EXAMPLES = 100
+EXAMPLE_DEADLINE_MS = 5000
+settings.register_profile("short", max_examples=SHORT_EXAMPLES, deadline=EXAMPLE_DEADLINE_MS)
+settings.register_profile("fuzz2000", max_examples=2000, deadline=EXAMPLE_DEADLINE_MS)
+settings.load_profile("short")  # --hypothesis-profile, read after this file, overrides it
 
 _SESSION_CACHE = None
 if not os.environ.get("WMRTRACK_CACHE_DIR") or not os.environ.get("NUMBA_CACHE_DIR"):
