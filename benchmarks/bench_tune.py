@@ -80,7 +80,8 @@ def main(argv=None):
     ap.add_argument("--out", metavar="DIR", help="write the first round's tune folder into DIR")
     add_results_argument(ap, "bench_tune")
     args = ap.parse_args(argv)
-    rec = Results("bench_tune", argv=None if argv is None else [__file__, *argv])
+    rec = Results(Path(args.results).stem if args.results else "bench_tune", script="bench_tune.py",
+                  argv=None if argv is None else [__file__, *argv])
 
     sc = load_scenario(args.scenario)
     table = dict(sc.extras["tune"])

@@ -73,7 +73,8 @@ def main(argv=None):
     ap.add_argument("--out", metavar="DIR", help="also write the tune outputs into DIR")
     add_results_argument(ap, "tune_holdout")
     args = ap.parse_args(argv)
-    rec = Results("tune_holdout", argv=None if argv is None else [__file__, *argv])
+    rec = Results(Path(args.results).stem if args.results else "tune_holdout", script="tune_holdout.py",
+                  argv=None if argv is None else [__file__, *argv])
 
     sc = load_scenario(args.scenario)
     table = dict(sc.extras["tune"])
