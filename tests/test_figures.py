@@ -28,6 +28,9 @@ REQUIRED_IN_README = {
     "bench_controller.ismc_step_us",
     "bench_export_c.ismc_m4_bytes",
     "bench_export_c.ismc_wmr_step_us",
+    "bench_cli_compare.cold_wall_s",
+    "bench_cli_compare.warm_wall_s",
+    "bench_cli_montecarlo.warm_wall_s",
     "bench_tune.whole_s",
     "bench_tune.p95_rms_ratio",
 }
