@@ -31,6 +31,7 @@ REQUIRED_IN_README = {
     "bench_cli_compare.cold_wall_s",
     "bench_cli_compare.warm_wall_s",
     "bench_cli_montecarlo.warm_wall_s",
+    "bench_serve.page_ms",
     "bench_tune.whole_s",
     "bench_tune.p95_rms_ratio",
 }
