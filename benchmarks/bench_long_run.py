@@ -78,7 +78,7 @@ kind, src, dst = sys.argv[1:4]
 from wmrtrack.engine.channels import CHANNELS
 trace = np.load(src)
 data = {c: trace[:, q] for q, c in enumerate(CHANNELS)}  # the engine's layout: column views
-from wmrtrack.provenance import environment, one_line
+from wmrtrack.provenance import environment
 from wmrtrack.report import timeseries
 import pandas, pyarrow.parquet, csv  # imports outside the timing
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -86,7 +86,7 @@ t0 = time.perf_counter()
 if kind == "parquet":
     timeseries.write_parquet(dst, data, environment())
 elif kind == "csv":
-    timeseries.write_csv(dst, data, one_line())
+    timeseries.write_csv(dst, data)
 elif kind == "csv_module":  # Result.to_csv before: csv.writer over tolist() rows
     with open(dst, "w", newline="") as fh:
         w = csv.writer(fh)
