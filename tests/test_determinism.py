@@ -10,18 +10,26 @@ child processes (tests/determinism_outputs.py writes the outputs):
   without FMA or AVX;
 * (c) ``NPY_DISABLE_CPU_FEATURES`` naming every SIMD target NumPy dispatches
   to (AVX2, AVX-512, ...): NumPy's baseline code only;
-* (d) ``NUMBA_CPU_NAME=generic``: the kernels compiled for a generic x86-64
-  (no FMA, no AVX), with a numba cache of their own.
+* (d) ``NUMBA_CPU_NAME=generic`` with ``WMRTRACK_ENGINE=numba``: numba's
+  engine, its kernels compiled for a generic x86-64 (no FMA, no AVX), with a
+  numba cache of their own;
+* (e) ``CC=clang``: the C engine (:mod:`wmrtrack.engine.native`) built by
+  clang rather than the default ``cc`` (gcc on Debian); skipped without clang.
+
+The others run the default engine, C built by ``cc``.
 
 Every file must equal the others and tests/golden/ byte for byte (they hold
 no provenance).  Compiled code is also read: no fast-math flag, no call of
-libm's transcendental functions.
+libm's transcendental functions (numba's LLVM IR; the C library's dynamic
+symbols and recorded flags).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -51,8 +59,11 @@ ENVIRONMENTS = {
     "normal": {},
     "glibc_no_fma": {"GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX"},
     "numpy_baseline": {"NPY_DISABLE_CPU_FEATURES": _npy_dispatch()},
-    "numba_generic": {"NUMBA_CPU_NAME": "generic"},
+    "numba_generic": {"NUMBA_CPU_NAME": "generic", "WMRTRACK_ENGINE": "numba"},
 }
+CLANG = shutil.which("clang")
+if CLANG is not None:
+    ENVIRONMENTS["clang"] = {"CC": CLANG}
 
 
 def _child_env(extra: dict, numba_cache: Path | None = None) -> dict:
@@ -60,6 +71,8 @@ def _child_env(extra: dict, numba_cache: Path | None = None) -> dict:
     env.pop("GLIBC_TUNABLES", None)
     env.pop("NPY_DISABLE_CPU_FEATURES", None)
     env.pop("NUMBA_CPU_NAME", None)
+    env.pop("WMRTRACK_ENGINE", None)
+    env.pop("CC", None)
     env.update(extra)
     env["PYTHONPATH"] = os.pathsep.join([str(HERE), *filter(None, [env.get("PYTHONPATH")])])
     if numba_cache is not None:
@@ -77,7 +90,7 @@ def outputs(tmp_path_factory):
     """Each environment's folder of outputs, two children at a time (numba's
     generic target with a cache of its own, started first: it compiles all)."""
     base = tmp_path_factory.mktemp("determinism")
-    order = ["numba_generic", "normal", "glibc_no_fma", "numpy_baseline"]
+    order = ["numba_generic", "normal", "glibc_no_fma", "numpy_baseline", *(["clang"] if CLANG else [])]
     generic_cache = base / "numba-generic-cache"
 
     def one(name):
@@ -121,7 +134,12 @@ def test_the_environments_really_differ():
             from numpy.core import _multiarray_umath as m
         simd = any(m.__cpu_features__.get(d, False) for d in m.__cpu_dispatch__)
         from numba.core import config
-        print(libm, int(simd), config.CPU_NAME)
+        from wmrtrack.engine.native import engine_choice, find_compiler
+        from wmrtrack.engine.batch import kernel_of
+        from wmrtrack.scenario.scenario import Scenario
+        cc = find_compiler()
+        clang = "clang" in cc.identity.lower() if cc else None
+        print(libm, int(simd), config.CPU_NAME, type(kernel_of(Scenario())).__name__, clang)
     """)
 
     def read(extra):
@@ -138,6 +156,9 @@ def test_the_environments_really_differ():
         assert no_fma[0] != normal[0], "GLIBC_TUNABLES did not change libm's sin/atan2"
         assert baseline[1] == "0", "NPY_DISABLE_CPU_FEATURES left a SIMD target on"
     assert generic[2] == "generic" and normal[2] != "generic"
+    assert generic[3] == "CPUDispatcher" and normal[3] == "CKernel"  # numba's engine, and C's
+    if CLANG is not None:
+        assert read(ENVIRONMENTS["clang"])[3:] == ["CKernel", "True"]
 
 
 _FLAGS = re.compile(r"\b(fast|arcp|contract|reassoc|afn|nnan|ninf|nsz)\b")
@@ -167,11 +188,11 @@ _COMPILED = textwrap.dedent("""
 
 
 def test_compiled_code_has_no_fast_math_and_no_libm(tmp_path):
-    """The kernel, the controller update and a reference grid, compiled afresh
+    """numba's engine: the kernel, the controller update and a reference grid, compiled afresh
     (an empty cache, so numba holds their LLVM IR): no floating-point
     instruction carries a fast-math flag, and nothing calls libm's
     transcendental functions or a fused multiply-add."""
-    env = _child_env({}, tmp_path / "numba")
+    env = _child_env({"WMRTRACK_ENGINE": "numba"}, tmp_path / "numba")
     env["WMRTRACK_CACHE_DIR"] = str(tmp_path / "wmrtrack")
     r = subprocess.run([sys.executable, "-c", _COMPILED, str(ROOT / "scenarios" / "paper_uncertain.toml")],
                        env=env, capture_output=True, text=True, timeout=600)
@@ -183,6 +204,43 @@ def test_compiled_code_has_no_fast_math_and_no_libm(tmp_path):
     calls = sorted({m.group(0) for m in _LIBM.finditer(ir)})
     assert not calls, f"libm or FMA in compiled code: {calls}"
     assert re.search(r"@llvm\.sqrt\.f64", ir)  # sqrt is correctly rounded: the one allowed
+
+
+_C_LIBRARY = textwrap.dedent("""
+    import sys
+    import wmrtrack as w
+    from wmrtrack.engine.batch import Batch
+    sc = w.load_scenario(sys.argv[1])
+    sc = sc.replace(simulation=sc.simulation.model_copy(update={"t_final": 0.01}))
+    w.simulate(sc)
+    print(Batch.from_scenario(sc).kernel().library)
+""")
+_TRANSCENDENTAL = re.compile(r"^(sin|cos|tan|asin|acos|atan|atan2|sinh|cosh|tanh|exp|exp2|expm1|log|log2|"
+                             r"log10|log1p|pow|hypot|erf|erfc|fma|sincos|cbrt|lgamma|tgamma)f?$")
+
+
+@pytest.mark.skipif(shutil.which("nm") is None, reason="no nm (binutils) on PATH")
+def test_the_c_engine_imports_no_libm_transcendental_and_records_its_flags(tmp_path):
+    """The C engine's form of the check above: the shared library of the
+    paper's kernel, built afresh, imports no transcendental function of libm
+    (``nm -D``), exports its entry point, and its cache entry records the
+    flags it was built with: no contraction, no fast-math."""
+    env = _child_env({}, tmp_path / "numba")
+    env["WMRTRACK_CACHE_DIR"] = str(tmp_path / "wmrtrack")
+    r = subprocess.run([sys.executable, "-c", _C_LIBRARY, str(ROOT / "scenarios" / "paper_uncertain.toml")],
+                       env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    library = Path(r.stdout.strip().splitlines()[-1])
+    assert library.parent.parent == tmp_path / "wmrtrack" and library.suffix == ".so"
+    undefined = subprocess.run(["nm", "-D", "--undefined-only", library], capture_output=True, text=True)
+    defined = subprocess.run(["nm", "-D", "--defined-only", library], capture_output=True, text=True)
+    assert undefined.returncode == 0 and defined.returncode == 0, undefined.stderr + defined.stderr
+    imports = {line.split()[-1].split("@")[0] for line in undefined.stdout.splitlines() if line.strip()}
+    assert not {name for name in imports if _TRANSCENDENTAL.match(name)}, sorted(imports)
+    assert "wmrtrack_kernel" in defined.stdout.split()
+    info = json.loads(library.with_suffix(".json").read_text())
+    assert info["engine"] == "c" and "-ffp-contract=off" in info["flags"]
+    assert not [f for f in info["flags"] if f in ("-ffast-math", "-Ofast", "-funsafe-math-optimizations")]
 
 
 def test_a_sweep_on_workers_without_fma_equals_the_in_process_sweep(tmp_path):

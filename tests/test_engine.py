@@ -204,8 +204,11 @@ def test_each_robot_is_its_own_whatever_its_neighbours_slices_and_threads():
 def test_simulate_many_compiles_the_other_kernel_in_another_process(tmp_path, run_python):
     """On a fresh kernel cache the CTC kernel is compiled by the other process and
     loaded here from the disk cache; the numbers equal single runs.  Run in a
-    process of its own on an empty cache, whatever this process compiled before."""
+    process of its own on an empty cache, whatever this process compiled before.
+    (numba's engine: the C engine builds in well under a second, in this process.)"""
     out = run_python("""
+import os
+os.environ["WMRTRACK_ENGINE"] = "numba"
 import json
 import numpy as np
 import wmrtrack as w

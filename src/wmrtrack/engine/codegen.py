@@ -227,7 +227,9 @@ def kernel_for(steer: Any, vel: Any, plant: Any = None, actuator: Any = None, se
     for role in ("plant", "actuator", "sensor"):
         if isinstance(comps[role], tuple):
             raise TypeError(f"{role}: one function, not several")
-    key = tuple(comps.values())
+    from wmrtrack.engine.native import engine_choice, native_kernel
+
+    key = (engine_choice(), *comps.values())
     if key in _KERNELS:
         return _KERNELS[key]
     template = _TEMPLATE.read_text()
@@ -238,7 +240,7 @@ def kernel_for(steer: Any, vel: Any, plant: Any = None, actuator: Any = None, se
         block = _BEGIN + "\n" + "\n".join(lines) + "\n" + _dispatchers(comps) + _END + "\n"
         source = substitute(template, block)
         salt = "\n".join(_source_digest(fn) for fn in _functions(comps))
-        kernel = load_generated("kernel", source, salt).kernel
+        kernel = native_kernel(load_generated("kernel", source, salt).kernel)
     else:
         kernel = _uncached(template, comps)
     _KERNELS[key] = kernel
@@ -294,6 +296,9 @@ def _load(name: str, file: str, source: str) -> ModuleType:
 def kernel_is_cached(kernel: Any) -> bool:
     """Whether numba's disk cache already holds a compiled ``kernel`` (False
     when that cannot be told)."""
+    library = getattr(kernel, "library", None)  # the C engine's: built when made
+    if library is not None:
+        return os.path.exists(library)
     try:
         return os.path.exists(kernel._cache._cache_file._index_path)
     except AttributeError:  # uncached kernels, or numba's internals changed

@@ -134,6 +134,7 @@ def _view(layout):
 
 
 view_f: Any = _view("F")  # a numba intrinsic, like the stacks below
+view_f.c_form = ("view", "F")  # its C (wmrtrack.export.translate)
 
 
 def _stack(size):
@@ -254,6 +255,8 @@ def write(row, t, x, y, th, v, w, z1, z2, ref, o):
 # numba intrinsics, called from compiled code only (their Python signature is the typer's)
 stack_params: Any = _stack(PARAM_SLOTS)
 stack_held: Any = _stack(6)
+stack_params.c_form = ("stack", PARAM_SLOTS)
+stack_held.c_form = ("stack", 6)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # pyright: ignore[reportCallIssue]  (_nrt: numba's own option)

@@ -57,15 +57,20 @@ F, I, B = "double", "int64_t", "int"  # noqa: E741  (the C types, one letter eac
 
 
 class Arr(tuple):
-    """An array type: ``Arr((ndim,))``; the element type is always double."""
+    """An array type: ``Arr((ndim,))`` of doubles, ``Arr((ndim, I))`` of int64."""
 
     @property
     def ndim(self) -> int:
         """The number of dimensions."""
         return self[0]
 
+    @property
+    def elem(self) -> str:
+        """The C type of an element (F or I)."""
+        return self[1] if len(self) > 1 else F
+
     def __repr__(self) -> str:
-        return f"Arr{self[0]}"
+        return f"Arr{self[0]}" + ("" if self.elem == F else f"[{self.elem}]")
 
 
 class Tup(tuple):
@@ -75,9 +80,9 @@ class Tup(tuple):
         return "Tup" + super().__repr__()
 
 
-def arr(n: int) -> Arr:
-    """The type of an n-dimensional array of doubles."""
-    return Arr((n,))
+def arr(n: int, elem: str = F) -> Arr:
+    """The type of an n-dimensional array of doubles (of int64 with ``elem=I``)."""
+    return Arr((n,)) if elem == F else Arr((n, elem))
 
 
 def unify(a: Any, b: Any) -> Any:
@@ -247,6 +252,8 @@ class _Ctx:
         self.indent = 1
         self.loopvars = 0
         self.stored = None  # names assigned anywhere in the function
+        self.alias = {}  # array local -> the parameter whose data it points into
+        self.arrays = []  # declarations of arrays on the stack (intrinsics) and constant tables
 
 
 class Translator:
@@ -340,10 +347,12 @@ class Translator:
             cn = _cvar(n)
             if isinstance(t, Arr):
                 const = "" if n in f.written else "const "
-                parts.append(f"{const}double *{cn}")
+                parts.append(f"{const}{t.elem} *{cn}")
                 parts += [f"int64_t {cn}__n{k}" for k in range(t.ndim)]
-            elif isinstance(t, Tup):
-                raise ExportError(f"{f.py.__qualname__}: a tuple argument")
+            elif isinstance(t, Tup):  # one parameter per element
+                if not all(et in (F, I, B) for et in t):
+                    raise ExportError(f"{f.py.__qualname__}: a tuple argument holding arrays or tuples")
+                parts += [f"{et} {cn}__{k}" for k, et in enumerate(t)]
             else:
                 parts.append(f"{t} {cn}")
         if isinstance(f.ret, Tup):
@@ -387,26 +396,31 @@ class Translator:
         ctx.tempdecls = []
         self._block(ctx, tree.body)
         locals_ = []  # (C type, C name)
+        pointers = []
         for n, t in ctx.vars.items():
             if n in ctx.params:
                 continue
             if isinstance(t, Tup):
                 locals_ += [(et, f"{_cvar(n)}__{k}") for k, et in enumerate(t)]
-            elif isinstance(t, Arr):
-                raise self._err(ctx, tree, f"a local array {n!r}")
+            elif isinstance(t, Arr):  # a pointer into an argument's data or a stack array
+                pointers.append(f"{t.elem} *{_cvar(n)} = 0;")
+                locals_ += [(I, f"{_cvar(n)}__n{k}") for k in range(t.ndim)]
             elif t is not None:
                 locals_.append((t, _cvar(n)))
         locals_ += [tuple(d.split()[:2]) for d in ctx.tempdecls]
-        decls = []
+        decls = ["    " + d for d in ctx.arrays + pointers]
         for ctype in (F, I, B):
             names = [n for t, n in locals_ if t == ctype]
             decls += _wrap(f"{ctype} ", [f"{n} = 0" for n in names], ", ", ";")
         # every local and parameter "used": a translation may leave some unread
-        used = [n for _, n in locals_]
+        used = [n for _, n in locals_] + [d.split("=")[0].split()[-1].lstrip("*") for d in pointers]
         # array parameters whose data is written, directly or by a callee
         head = f"/* {_where(py, filename, firstline)}, for ({', '.join(_tname(t) for t in f.argtypes)}) */"
         for n in params:
             t = ctx.params[n]
+            if isinstance(t, Tup):
+                used += [f"{_cvar(n)}__{k}" for k in range(len(t))]
+                continue
             used.append(_cvar(n))
             if isinstance(t, Arr):
                 used += [f"{_cvar(n)}__n{k}" for k in range(t.ndim)]
@@ -466,9 +480,9 @@ class Translator:
     def _setvar(self, ctx, name, t, node):
         if t is None:
             return
-        if isinstance(t, Arr) and name not in ctx.params:
-            raise self._err(ctx, node, f"an array held in a local ({name!r})")
         old = ctx.vars.get(name)
+        if isinstance(t, Arr) != isinstance(old, Arr) and old is not None:
+            raise self._err(ctx, node, f"{name!r} holding an array and a number")
         try:
             ctx.vars[name] = unify(old, t)
         except TypeError:
@@ -604,7 +618,14 @@ class Translator:
                 for k, (c, et) in enumerate(zip(value.code, value.type)):
                     self._emit(ctx, f"{_cvar(name)}__{k} = {_cast(c, et, t[k])};")
             elif isinstance(value.type, Arr):
-                raise self._err(ctx, st, "an array assigned to a name")
+                if not isinstance(t, Arr) or t.ndim != value.type.ndim or t.elem != value.type.elem:
+                    raise self._err(ctx, st, f"arrays of different kinds assigned to {name!r}")
+                root = _root_name(st.value)
+                if root is not None:
+                    ctx.alias[name] = ctx.alias.get(root, root)
+                self._emit(ctx, f"{_cvar(name)} = ({t.elem} *){value.code};")
+                for k, extent in enumerate(value.shape):
+                    self._emit(ctx, f"{_cvar(name)}__n{k} = {extent};")
             else:
                 self._emit(ctx, f"{_cvar(name)} = {_cast(value.code, value.type, t)};")
         elif isinstance(tgt, ast.Tuple):
@@ -616,7 +637,7 @@ class Translator:
             ref = self._subscript(ctx, tgt, store=True)
             if isinstance(value.type, (Tup, Arr)):
                 raise self._err(ctx, st, "a tuple or an array stored in an array element")
-            self._emit(ctx, f"{ref.code} = {_cast(value.code, value.type, F)};")
+            self._emit(ctx, f"{ref.code} = {_cast(value.code, value.type, ref.type)};")
         else:
             raise self._err(ctx, st, f"an assignment to {type(tgt).__name__}")
 
@@ -912,6 +933,9 @@ class Translator:
             if k is None or not -base.type.ndim <= k < base.type.ndim:
                 raise self._err(ctx, node, "shape[...] with an index that is not a constant in range")
             return Value(base.shape[k % base.type.ndim], I)
+        table = self._global_tuple(ctx, node.value)
+        if table is not None and self._static_index(ctx, sl) is None:
+            return self._table_lookup(ctx, node, table, infer)
         base = self._expr(ctx, node.value, infer)
         if isinstance(base.type, Tup):
             k = self._static_index(ctx, sl)
@@ -927,10 +951,10 @@ class Translator:
             if store:
                 raise self._err(ctx, node, "an assignment to a slice")
             return self._slice(ctx, node, base, idx, infer)
-        if len(idx) != base.type.ndim:
+        if len(idx) > base.type.ndim or (store and len(idx) != base.type.ndim):
             raise self._err(ctx, node, f"{len(idx)} indices of a {base.type.ndim}-d array")
         if store and isinstance(node.value, ast.Name):
-            ctx.fn.written.add(node.value.id)
+            ctx.fn.written.add(ctx.alias.get(node.value.id, node.value.id))
         codes = []
         for k, i in enumerate(idx):
             v = self._expr(ctx, i, infer)
@@ -944,7 +968,12 @@ class Translator:
         flat = codes[0]
         for k in range(1, len(codes)):
             flat = f"({flat}) * {base.shape[k]} + {codes[k]}"
-        return Value(f"{base.code}[{flat}]", F)
+        rest = base.shape[len(codes) :]
+        if rest:  # a[i] of a 2-d array, a[i, j] of a 3-d one: a pointer to that row, C order
+            for extent in rest:
+                flat = f"({flat}) * {extent}"
+            return Value(f"({base.code} + {flat})", Arr((len(rest), *base.type[1:])), list(rest))
+        return Value(f"{base.code}[{flat}]", base.type.elem)
 
     def _slice(self, ctx, node, base, idx, infer):
         # only a leading [lo:hi] on the first axis
@@ -961,6 +990,29 @@ class Translator:
         off = f"({lo.code}) * {stride}" if stride else lo.code
         shape = [f"(({hi.code}) - ({lo.code}))", *list(base.shape[1:])]
         return Value(f"({base.code} + {off})", base.type, shape)
+
+    def _global_tuple(self, ctx, node):
+        """The module-level tuple of numbers ``node`` names (None: not one)."""
+        if not isinstance(node, (ast.Name, ast.Attribute)):
+            return None
+        obj = self._resolve(ctx, node)
+        if isinstance(obj, tuple) and obj and all(isinstance(v, (int, float)) for v in obj):
+            return obj
+        return None
+
+    def _table_lookup(self, ctx, node, table, infer):
+        """``T[i]`` of a module-level tuple ``T`` of numbers at a run-time index:
+        a constant array local to the function (numba unifies the elements' type)."""
+        t = F if any(isinstance(v, float) for v in table) else I
+        i = self._expr(ctx, node.slice, infer)
+        if i.type not in (I, B):
+            raise self._err(ctx, node, "a tuple index that is not an integer")
+        items = ", ".join(c_float(v) if t == F else c_int(v) for v in table)
+        name = f"{_cvar(ast.unparse(node.value).replace('.', '_'))}__table"
+        decl = f"static const {t} {name}[{len(table)}] = {{{items}}};"
+        if decl not in ctx.arrays:
+            ctx.arrays.append(decl)
+        return Value(f"{name}[{i.code}]", t)
 
     def _static_index(self, ctx, node):
         if isinstance(node, ast.Constant) and isinstance(node.value, int):
@@ -983,6 +1035,9 @@ class Translator:
         args = node.args
         if any(isinstance(a, ast.Starred) for a in args):
             raise self._err(ctx, node, "a call with *args")
+        form = getattr(obj, "c_form", None)
+        if form is not None:
+            return self._intrinsic(ctx, node, form, infer)
         import builtins
 
         if obj is builtins.abs:
@@ -1042,8 +1097,6 @@ class Translator:
         for v in vals:
             if v.type is None:
                 raise _Unknown
-            if isinstance(v.type, Tup):
-                raise self._err(ctx, node, "a tuple passed to a function")
             types_.append(v.type)
         callee = self.function(obj, types_)
         if infer:
@@ -1057,12 +1110,13 @@ class Translator:
         for v, pn, a in zip(vals, pnames, args):
             if isinstance(v.type, Arr):
                 if pn in callee.written:
-                    if isinstance(a, ast.Name):
-                        ctx.fn.written.add(a.id)
-                    elif isinstance(a, ast.Subscript) and isinstance(a.value, ast.Name):
-                        ctx.fn.written.add(a.value.id)
+                    root = _root_name(a)
+                    if root is not None:
+                        ctx.fn.written.add(ctx.alias.get(root, root))
                 cargs.append(v.code)
                 cargs += list(v.shape)
+            elif isinstance(v.type, Tup):
+                cargs += list(v.code)
             else:
                 cargs.append(v.code)
         ret = callee.ret
@@ -1076,6 +1130,30 @@ class Translator:
             self._emit(ctx, f"{call};")
             return Value("", None)
         return Value(call, ret, pure=False)
+
+    def _intrinsic(self, ctx, node, form, infer):
+        """A numba intrinsic that declares its C form (its ``c_form`` attribute):
+        ``("stack", n)``, an array of n doubles on the stack; ``("view", layout)``,
+        ``view(a, off, rows, cols)``, a (rows, cols) array on the data of ``a``
+        from element ``off`` (F layout only with one row, where it is C's too)."""
+        if form[0] == "stack" and not node.args:
+            name = f"stack__{len(ctx.arrays)}"
+            ctx.arrays.append(f"double {name}[{int(form[1])}];")
+            return Value(name, arr(1), [c_int(form[1])])
+        if form[0] == "view" and len(node.args) == 4:
+            a, off, rows, cols = (self._expr(ctx, x, infer) for x in node.args)
+            if not isinstance(a.type, Arr) or a.type.ndim != 1:
+                raise self._err(ctx, node, "a view of an array that is not 1-d")
+            if form[1] != "C" and _const_int_value(rows) != 1:
+                raise self._err(ctx, node, "an F-layout view of more than one row")
+            return Value(f"({a.code} + {off.code})", arr(2, a.type.elem), [rows.code, cols.code])
+        raise self._err(ctx, node, f"the intrinsic {ast.unparse(node.func)!r}")
+
+    def entry(self, f: Function, name: str) -> str:
+        """An exported C function ``name`` with the parameters of ``f``, calling it."""
+        params = self._cparams(f)
+        names = [p.split()[-1].lstrip("*") for p in params]
+        return f"void {name}({', '.join(params) or 'void'})\n{{\n    {f.cname}({', '.join(names)});\n}}\n"
 
     def _math(self, ctx, node, obj, args, infer):
         name = obj.__name__
@@ -1194,6 +1272,19 @@ def _unparenthesised(code: str) -> str:
 
 def _simple(code: str) -> bool:
     return code.replace("_", "").isalnum()
+
+
+def _root_name(node):
+    """The name an array expression reads its data from (``a`` of ``a[i]``, ``view(a, ...)``)."""
+    while True:
+        if isinstance(node, ast.Name):
+            return node.id
+        if isinstance(node, ast.Subscript):
+            node = node.value
+        elif isinstance(node, ast.Call) and node.args:
+            node = node.args[0]
+        else:
+            return None
 
 
 def _const_int(node):

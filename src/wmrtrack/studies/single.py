@@ -86,6 +86,14 @@ def _fresh_cache() -> bool:
     return not (folder.is_dir() and any(folder.glob("kernel_*.py")))
 
 
+def _numba_compiles() -> bool:
+    """Whether kernels are numba's (a compile of seconds, worth another process)
+    rather than the C engine's (:mod:`wmrtrack.engine.native`)."""
+    from wmrtrack.engine.native import engine_choice, find_compiler
+
+    return engine_choice() == "numba" or find_compiler() is None
+
+
 def _start_other(scenarios: list[Scenario]) -> subprocess.Popen[str] | None:
     """The process of :func:`compile_other_groups`, started (None if it cannot start)."""
     import json
@@ -137,7 +145,7 @@ def simulate_many(scenarios: Mapping[str, Scenario]) -> dict[str, Result]:
     """
     engine = [sc for sc in scenarios.values() if not _on_mujoco(sc)]
     laws = {(type(sc.steering), type(sc.velocity)) for sc in engine}
-    other = _start_other(engine) if len(laws) > 1 and _fresh_cache() else None
+    other = _start_other(engine) if len(laws) > 1 and _numba_compiles() and _fresh_cache() else None
     try:
         batches = {name: Batch.from_scenario(sc) for name, sc in scenarios.items() if not _on_mujoco(sc)}
         groups = _groups(batches)
