@@ -78,9 +78,9 @@ def engine_choice() -> str:
 
 def _probe(command: tuple[str, ...]) -> Compiler | None:
     try:
-        opts: dict = {"check": False, "capture_output": True, "text": True, "timeout": 30}
-        version = subprocess.run([*command, "--version"], **opts)
-        target = subprocess.run([*command, "-dumpmachine"], **opts)
+        opts: dict = {"capture_output": True, "text": True, "timeout": 30}
+        version = subprocess.run([*command, "--version"], check=False, **opts)
+        target = subprocess.run([*command, "-dumpmachine"], check=False, **opts)
     except (OSError, subprocess.SubprocessError):
         return None
     if version.returncode != 0 or target.returncode != 0:
