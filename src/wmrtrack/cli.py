@@ -476,6 +476,8 @@ def cache_info():
     click.echo(f"kernels: {i['kernels']} ({i['generated']} generated modules)")
     click.echo(f"size: {i['bytes']} bytes ({i['bytes'] / 2**20:.1f} MiB)")
     click.echo(f"numba cache: {i['numba_cache']}")
+    for module, engines in i["engines"].items():
+        click.echo(f"  {module}: {'; '.join(engines) or 'not compiled'}")
 
 
 @cache.command("warm")

@@ -149,7 +149,7 @@ def _kernel_dirs() -> list[Path]:
 
 def info() -> dict[str, Any]:
     """The kernel cache: ``folder``, ``kernels`` (generated kernel modules),
-    ``generated`` (every generated module), ``bytes`` (with numba's cache
+    ``engines`` (:func:`kernel_engines`), ``generated`` (every generated module), ``bytes`` (with numba's cache
     files), ``numba_cache`` (where numba keeps their machine code) and
     ``writable``."""
     folder = kernel_cache_dir()
@@ -162,11 +162,36 @@ def info() -> dict[str, Any]:
     return {
         "folder": folder,
         "kernels": sum(m.name.startswith("kernel_") for m in modules),
+        "engines": kernel_engines(folder, numba),
         "generated": len(modules),
         "bytes": size,
         "numba_cache": numba,
         "writable": writable,
     }
+
+
+def kernel_engines(folder: Path, numba: Path) -> dict[str, list[str]]:
+    """Each generated kernel module of ``folder`` (its file name) -> the engines
+    holding it compiled: ``numba`` where numba's cache (``numba``) has an entry
+    for it, ``c: <compiler>, <target>, <flags>`` for each shared library of the C
+    engine (:mod:`wmrtrack.engine.native`) built from it."""
+    import json
+
+    out: dict[str, list[str]] = {}
+    if not folder.is_dir():
+        return out
+    for module in sorted(folder.glob("kernel_*.py")):
+        out[module.name] = ["numba"] if numba.is_dir() and any(numba.glob(f"{module.stem}.*.nbi")) else []
+    for entry in sorted(folder.glob("ckernel_*.json")):
+        try:
+            built = json.loads(entry.read_text())
+            name = str(built["module"]).removeprefix("wmrtrack_") + ".py"
+            what = f"c: {built['identity']}, {built['target']}, {' '.join(built['flags'])}"
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if entry.with_suffix(".so").exists():
+            out.setdefault(name, []).append(what)
+    return out
 
 
 def _remove(path: Path) -> tuple[int, int]:

@@ -11,7 +11,7 @@ Engine choice, ``$WMRTRACK_ENGINE``:
 
 * ``auto`` (default): C where a compiler works and the components translate,
   else numba (one notice on stderr says why);
-* ``c``: C, or an error naming what is missing;
+* ``c``: C, or an error naming what is missing (a :class:`~wmrtrack.errors.ScenarioError`);
 * ``numba``: numba only.
 
 The compiler is ``$CC`` (a command, split like a shell word list), else the
@@ -56,7 +56,8 @@ ENGINES = ("auto", "c", "numba")
 
 
 class EngineError(RuntimeError):
-    """``WMRTRACK_ENGINE=c`` asked for what cannot be had (one line)."""
+    """The C engine cannot be had for a kernel: no compiler, a construct the
+    translator does not take, or a failed build (one line)."""
 
 
 @dataclass(frozen=True)
@@ -69,10 +70,12 @@ class Compiler:
 
 
 def engine_choice() -> str:
-    """``$WMRTRACK_ENGINE`` (``auto`` when unset); a ValueError naming the value if unknown."""
+    """``$WMRTRACK_ENGINE`` (``auto`` when unset); a ScenarioError naming the value if unknown."""
     value = os.environ.get("WMRTRACK_ENGINE", "auto").strip().lower() or "auto"
     if value not in ENGINES:
-        raise ValueError(f"WMRTRACK_ENGINE={value!r}: expected one of {', '.join(ENGINES)}")
+        from wmrtrack.errors import ScenarioError
+
+        raise ScenarioError([f"WMRTRACK_ENGINE={value!r}: expected one of {', '.join(ENGINES)}"])
     return value
 
 
@@ -243,7 +246,7 @@ def native_kernel(numba_kernel: Any) -> Any:
     """The kernel to run for a generated module's numba ``kernel``, by
     ``$WMRTRACK_ENGINE``: a :class:`CKernel` (built, or loaded from the cache),
     or ``numba_kernel`` itself where C cannot be had (with one notice saying why,
-    under ``auto``; an :class:`EngineError` under ``c``)."""
+    under ``auto``; a :class:`~wmrtrack.errors.ScenarioError` under ``c``)."""
     choice = engine_choice()
     if choice == "numba":
         return numba_kernel
@@ -251,7 +254,9 @@ def native_kernel(numba_kernel: Any) -> Any:
         return _c_kernel(numba_kernel)
     except EngineError as err:
         if choice == "c":
-            raise
+            from wmrtrack.errors import ScenarioError
+
+            raise ScenarioError([f"WMRTRACK_ENGINE=c: {err}"]) from None
         _notice(f"{err}; the numba engine is used")
         return numba_kernel
 

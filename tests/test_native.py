@@ -1,0 +1,260 @@
+"""The C engine (wmrtrack.engine.native) against numba's: the same bits for every
+law pair, effect and reference kind, continuous and sampled; its fallbacks, its
+cache entries and the command that shows them.
+
+"The same bits": every non-NaN value equal bit for bit (signed zeros distinct),
+NaN where the other has NaN.  Both engines run on this machine, so the
+comparison holds on any CPU."""
+
+from __future__ import annotations
+
+import os
+import pickle
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import wmrtrack as w
+from wmrtrack.engine import codegen, native
+from wmrtrack.engine.batch import Batch, concat
+from wmrtrack.engine.run import run_batch
+from wmrtrack.errors import ScenarioError
+from wmrtrack.laws.steering import STEERING_LAWS
+from wmrtrack.laws.velocity import VELOCITY_LAWS
+from wmrtrack.reference.specs import REFERENCES
+from wmrtrack.scenario.scenario import parse_scenario
+
+from cli_utils import invoke
+
+needs_cc = pytest.mark.skipif(native.find_compiler() is None, reason="no C compiler on PATH")
+pytestmark = needs_cc
+
+OUTPUTS = ("X", "final", "trace", "band", "metrics", "status", "fail_t", "fail_q")
+EFFECTS = {
+    "friction": {"coulomb_force": 0.3, "viscous_force": 0.2, "coulomb_torque": 0.1, "viscous_torque": 0.05},
+    "disturbance": {"type": "sine", "force": 0.5, "torque": 0.2, "frequency": 0.7},
+    "actuator": {"torque_limit": 12.0, "anti_windup": True},
+    "sensor": {"noise_position": 0.01, "noise_heading": 0.005, "noise_velocity": 0.01, "seed": 4},
+}
+REFERENCE_TABLES = {
+    "graph": {"type": "graph"},
+    "line": {"type": "line", "speed": 0.8},
+    "circle": {"type": "circle", "radius": 3.0},
+    "figure8": {"type": "figure8"},
+    "parametric": {"type": "parametric", "x": "2*cos(0.3*t)", "y": "sin(0.6*t)"},
+    "waypoints": {"type": "waypoints", "points": [[0, 0], [2, 1], [4, 0], [6, 2]], "speed": 1.5},
+}
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal bit for bit where not NaN, NaN where the other is NaN."""
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    if a.dtype.kind != "f":
+        return bool(np.array_equal(a, b))
+    nan = np.isnan(a)
+    return bool(np.array_equal(nan, np.isnan(b)) and np.array_equal(a[~nan].view(np.int64), b[~nan].view(np.int64)))
+
+
+def test_same_bits_tells_signed_zeros_and_nan_apart():
+    z = np.array([0.0, 1.0])
+    assert same_bits(z, z.copy()) and not same_bits(z, np.array([-0.0, 1.0]))
+    assert same_bits(np.array([np.nan, 1.0]), np.array([np.nan, 1.0]))
+    assert not same_bits(np.array([np.nan, 1.0]), np.array([0.0, 1.0]))
+    assert not same_bits(np.array([1.0]), np.array([np.nextafter(1.0, 2.0)]))
+
+
+def _scenarios(effects: bool, sampled: bool, reference: dict | None = None) -> list:
+    """Every steering law with every velocity law (their defaults), from a few
+    initial states, one robot heading at cos(theta) = 0 (Eq 7 is singular there)
+    and one with a plant far lighter than the controller's model."""
+    sim = {"t_final": 3.0, "record_every": 7}
+    if sampled:
+        sim["control_period"] = 0.005
+    base = {"simulation": sim, **(EFFECTS if effects else {})}
+    if reference is not None:
+        base["reference"] = reference
+    out = []
+    for k, s in enumerate(sorted(STEERING_LAWS)):
+        for j, v in enumerate(sorted(VELOCITY_LAWS)):
+            initial = {"x": 3.0 - 0.4 * j, "y": 2.0 - 0.3 * k, "theta": 0.2 * (k - j), "v": 0.1 * j}
+            out.append(parse_scenario({**base, "steering": {"type": s}, "velocity": {"type": v},
+                                       "initial": initial}))
+    singular = {"initial": {"theta": float(np.pi / 2)}, "velocity": {"type": "ismc", "k1": 2.0, "k2": 3.0}}
+    out.append(parse_scenario({**base, **singular}))
+    out.append(parse_scenario({**base, "plant": {"mass_scale": 1e-4, "inertia_scale": 1e-4}}))
+    return out
+
+
+def _both(batch: Batch, monkeypatch) -> tuple:
+    monkeypatch.setenv("WMRTRACK_ENGINE", "c")
+    kernel = batch.kernel()
+    assert isinstance(kernel, native.CKernel), type(kernel)
+    opts = {"traced": tuple(range(len(batch))), "band_every": 50}
+    return run_batch(batch, kernel=kernel, **opts), run_batch(batch, kernel=kernel.numba_kernel, **opts)
+
+
+def _assert_same(c, nb):
+    for name in OUTPUTS:
+        assert same_bits(getattr(c, name), getattr(nb, name)), name
+
+
+@pytest.mark.parametrize("effects", [False, True], ids=["ideal", "effects"])
+@pytest.mark.parametrize("sampled", [False, True], ids=["continuous", "sampled"])
+def test_every_law_pair_and_effect_gives_numbas_bits(effects, sampled, monkeypatch):
+    batch = concat([Batch.from_scenario(sc) for sc in _scenarios(effects, sampled)])
+    # one kernel dispatching every law's kernel function
+    assert set(batch.components["steering"]) == {law.kernel for law in STEERING_LAWS.values()}
+    assert set(batch.components["velocity"]) == {law.kernel for law in VELOCITY_LAWS.values()}
+    c, nb = _both(batch, monkeypatch)
+    _assert_same(c, nb)
+    assert (c.status == 0).sum() >= len(STEERING_LAWS) * len(VELOCITY_LAWS) - 2
+    assert (c.status != 0).any()  # a robot that stopped: its NaN rows and failure time agree too
+    assert np.isfinite(c.metrics).all() and np.ptp(c.final[:, 24]) > 0  # real, differing torques
+
+
+@pytest.mark.parametrize("kind", sorted(REFERENCE_TABLES))
+def test_every_reference_kind_gives_numbas_bits(kind, monkeypatch):
+    assert set(REFERENCE_TABLES) == set(REFERENCES)  # every registered kind is here
+    batch = concat([Batch.from_scenario(sc) for sc in _scenarios(False, False, REFERENCE_TABLES[kind])])
+    c, nb = _both(batch, monkeypatch)
+    _assert_same(c, nb)
+
+
+def test_simulate_and_the_golden_paper_case_run_on_c_by_default(monkeypatch):
+    monkeypatch.delenv("WMRTRACK_ENGINE", raising=False)
+    sc = w.load_scenario(Path(__file__).parents[1] / "scenarios" / "paper_uncertain.toml")
+    assert isinstance(Batch.from_scenario(sc).kernel(), native.CKernel)
+    monkeypatch.setenv("WMRTRACK_ENGINE", "numba")
+    assert not isinstance(Batch.from_scenario(sc).kernel(), native.CKernel)
+
+
+def test_an_unknown_engine_is_one_clear_line(monkeypatch, tmp_path):
+    monkeypatch.setenv("WMRTRACK_ENGINE", "fortran")
+    with pytest.raises(ScenarioError, match="WMRTRACK_ENGINE='fortran': expected one of auto, c, numba"):
+        native.engine_choice()
+    path = tmp_path / "s.toml"
+    path.write_text("[simulation]\nt_final = 0.01\n")
+    out = invoke("run", path, "--out", tmp_path / "out", "--no-figures")
+    assert out.code == 2 and "WMRTRACK_ENGINE='fortran'" in out.err and "Traceback" not in out.err
+
+
+@pytest.fixture
+def fresh_kernels(monkeypatch):
+    """No kernel remembered in this process, and the compiler looked up again."""
+    monkeypatch.setattr(codegen, "_KERNELS", {})
+    native._find.cache_clear()
+    yield
+    native._find.cache_clear()
+
+
+def test_without_a_compiler_numba_runs_after_one_notice(fresh_kernels, monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv("PATH", str(tmp_path))  # no cc, gcc or clang
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(native, "_NOTICES", set())
+    assert native.find_compiler() is None
+    sc = parse_scenario({"simulation": {"t_final": 0.01}})
+    kernel = Batch.from_scenario(sc).kernel()
+    assert not isinstance(kernel, native.CKernel) and hasattr(kernel, "py_func")
+    Batch.from_scenario(sc.replace(velocity=w.CTC())).kernel()
+    err = capsys.readouterr().err
+    assert err.count("wmrtrack: notice:") == 1  # once per process, not per kernel
+    assert "no C compiler found" in err and "wmrtrack[cc]" in err and "the numba engine is used" in err
+    monkeypatch.setenv("WMRTRACK_ENGINE", "c")
+    with pytest.raises(ScenarioError, match="WMRTRACK_ENGINE=c: no C compiler found"):
+        Batch.from_scenario(sc).kernel()
+
+
+def test_cc_names_the_compiler(fresh_kernels, monkeypatch, tmp_path):
+    monkeypatch.setenv("CC", f"{tmp_path / 'nowhere-cc'} -q")
+    assert native.find_compiler() is None  # $CC is taken as given, not replaced by another
+    gcc = shutil.which("gcc")
+    if gcc:
+        monkeypatch.setenv("CC", gcc)
+        found = native.find_compiler()
+        assert found is not None and found.command == (gcc,) and "gcc" in found.identity.lower()
+
+
+def test_a_law_outside_the_subset_runs_on_numba_naming_the_construct(fresh_kernels, monkeypatch, capsys):
+    from components import libm_steering
+
+    monkeypatch.setattr(native, "_NOTICES", set())
+    kernel = codegen.kernel_for(libm_steering, VELOCITY_LAWS["ismc"].kernel)
+    assert not isinstance(kernel, native.CKernel)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    line = err[0]
+    assert "math.sin" in line and "components.py:" in line and "libm_steering" in line, line
+    assert line.endswith("the numba engine is used")
+
+
+def test_the_kernel_checks_its_arguments_and_pickles(monkeypatch):
+    monkeypatch.setenv("WMRTRACK_ENGINE", "c")
+    kernel = Batch.from_scenario(parse_scenario({"simulation": {"t_final": 0.01}})).kernel()
+    assert isinstance(kernel, native.CKernel)
+    with pytest.raises(TypeError, match="23 arguments"):
+        kernel(1.0)
+    args = [np.zeros((3, 9)), 0.001, 2, 0] + [np.zeros((1, 7))] * 6 + [np.zeros(1)]  # a float trace_slot
+    with pytest.raises(TypeError, match="argument 10: a C-contiguous 1-d int64 array"):
+        kernel(*args, *([0] * 12))
+    again = pickle.loads(pickle.dumps(kernel))
+    assert isinstance(again, native.CKernel) and again.library == kernel.library
+
+
+DAMAGE = """
+import json, sys
+import numpy as np
+import wmrtrack as w
+from wmrtrack.engine.batch import Batch
+from wmrtrack.engine.run import run_batch
+sc = w.parse_scenario({"simulation": {"t_final": 0.5}})
+k = Batch.from_scenario(sc).kernel()
+out = run_batch(Batch.from_scenario(sc), kernel=k)
+print(json.dumps({"kind": type(k).__name__, "library": str(getattr(k, "library", "")),
+                  "x": out.X[0].tolist()}))
+"""
+
+
+def test_a_damaged_or_foreign_library_is_built_again_with_one_warning(tmp_path, run_python):
+    """A truncated shared library, and one built for another architecture, in the
+    cache: the next process warns once, builds it again and gets the same numbers."""
+    env = {**os.environ, "WMRTRACK_CACHE_DIR": str(tmp_path / "wmrtrack"), "NUMBA_CACHE_DIR": str(tmp_path / "nb")}
+
+    def run():
+        r = subprocess.run([sys.executable, "-c", DAMAGE], env=env, capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-3000:]
+        import json
+
+        return json.loads(r.stdout.strip().splitlines()[-1]), r.stderr
+
+    first, err = run()
+    assert first["kind"] == "CKernel" and "warning" not in err
+    lib = Path(first["library"])
+    lib.write_bytes(lib.read_bytes()[:100])  # a process killed while it wrote, or a disk gone bad
+    again, err = run()
+    assert again == first
+    assert err.count("warning") == 1 and f"the C kernel {lib} is damaged; building it again" in err
+    cross = shutil.which("aarch64-linux-gnu-gcc")
+    if cross:  # a library of another architecture in its place
+        c_file = tmp_path / "foreign.c"
+        c_file.write_text("void wmrtrack_kernel(void) {}\n")
+        subprocess.run([cross, "-shared", "-fPIC", "-o", lib, c_file], check=True)
+        third, err = run()
+        assert third == first and err.count("warning") == 1 and "is damaged" in err
+
+
+def test_cache_info_names_each_kernels_engine_and_compiler(tmp_path, monkeypatch):
+    monkeypatch.setenv("WMRTRACK_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(codegen, "_KERNELS", {})
+    kernel = Batch.from_scenario(parse_scenario({"simulation": {"t_final": 0.01}})).kernel()
+    assert isinstance(kernel, native.CKernel)
+    out = invoke("cache", "info")
+    assert out.code == 0, out.err
+    module = kernel.py_func.__module__.removeprefix("wmrtrack_") + ".py"
+    line = next(x for x in out.out.splitlines() if x.strip().startswith(module))
+    identity = native.find_compiler().identity  # type: ignore[union-attr]
+    assert f"c: {identity}" in line and "-ffp-contract=off" in line
