@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_utils import invoke
 
 import wmrtrack as w
 from wmrtrack.engine import codegen, native
@@ -27,8 +28,6 @@ from wmrtrack.laws.steering import STEERING_LAWS
 from wmrtrack.laws.velocity import VELOCITY_LAWS
 from wmrtrack.reference.specs import REFERENCES
 from wmrtrack.scenario.scenario import parse_scenario
-
-from cli_utils import invoke
 
 needs_cc = pytest.mark.skipif(native.find_compiler() is None, reason="no C compiler on PATH")
 pytestmark = needs_cc
@@ -57,7 +56,8 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     if a.dtype.kind != "f":
         return bool(np.array_equal(a, b))
     nan = np.isnan(a)
-    return bool(np.array_equal(nan, np.isnan(b)) and np.array_equal(a[~nan].view(np.int64), b[~nan].view(np.int64)))
+    bits_a, bits_b = a[~nan].view(np.int64), b[~nan].view(np.int64)
+    return bool(np.array_equal(nan, np.isnan(b)) and np.array_equal(bits_a, bits_b))
 
 
 def test_same_bits_tells_signed_zeros_and_nan_apart():
@@ -219,13 +219,15 @@ print(json.dumps({"kind": type(k).__name__, "library": str(getattr(k, "library",
 """
 
 
-def test_a_damaged_or_foreign_library_is_built_again_with_one_warning(tmp_path, run_python):
+def test_a_damaged_or_foreign_library_is_built_again_with_one_warning(tmp_path):
     """A truncated shared library, and one built for another architecture, in the
     cache: the next process warns once, builds it again and gets the same numbers."""
-    env = {**os.environ, "WMRTRACK_CACHE_DIR": str(tmp_path / "wmrtrack"), "NUMBA_CACHE_DIR": str(tmp_path / "nb")}
+    env = {**os.environ, "WMRTRACK_CACHE_DIR": str(tmp_path / "wmrtrack"),
+           "NUMBA_CACHE_DIR": str(tmp_path / "nb")}
 
     def run():
-        r = subprocess.run([sys.executable, "-c", DAMAGE], env=env, capture_output=True, text=True, timeout=600)
+        r = subprocess.run([sys.executable, "-c", DAMAGE], env=env, capture_output=True, text=True,
+                           timeout=600, check=False)
         assert r.returncode == 0, r.stderr[-3000:]
         import json
 

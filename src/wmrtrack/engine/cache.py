@@ -149,8 +149,8 @@ def _kernel_dirs() -> list[Path]:
 
 def info() -> dict[str, Any]:
     """The kernel cache: ``folder``, ``kernels`` (generated kernel modules),
-    ``engines`` (:func:`kernel_engines`), ``generated`` (every generated module), ``bytes`` (with numba's cache
-    files), ``numba_cache`` (where numba keeps their machine code) and
+    ``engines`` (:func:`kernel_engines`), ``generated`` (every generated
+    module), ``bytes`` (with numba's cache files), ``numba_cache`` (where numba keeps their machine code) and
     ``writable``."""
     folder = kernel_cache_dir()
     numba = numba_cache_dir(folder)
