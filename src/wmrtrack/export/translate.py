@@ -6,10 +6,22 @@ written in a small subset of Python that numba compiles.  This module reads
 their own source (``inspect``, ``ast``) and writes the same computation in
 C99, operation for operation:
 
-* scalars are ``double`` (float64), ``int64_t`` (int64) or ``int`` (bool);
-  a function is translated once per tuple of argument types, as numba
-  specialises it, and the types of its locals are unified as numba unifies
-  them (int and float -> float);
+* scalars are ``double`` (float64), ``int64_t`` (int64), ``uint64_t``
+  (uint64) or ``int`` (bool); a function is translated once per tuple of
+  argument types, as numba specialises it, and the types of its locals are
+  unified as numba unifies them (int and float -> float; a local holding a
+  uint64 and a value of another type is refused);
+* uint64 follows numba's typing: uint64 with uint64 is uint64, wrapping;
+  with int64 or bool (an integer literal is an int64) arithmetic and bitwise
+  operations are int64 on the same bits; comparisons and unification
+  (returns, ``x if c else y``, min/max) with int64 are float64, with bool
+  uint64; with a float, float64 (uitofp: C's conversion); a shift has the
+  type of its left operand (a count outside [0, 63] taken mod 64, as x86
+  does); ``np.uint64``/``np.int64``/``np.float64`` are numba's casts (float
+  -> uint64 is fptoui, numba's bits for values in [0, 2^64)); np.uint64
+  constants and integers above 2^63 - 1 are exact ``UINT64_C`` literals;
+  ``**``, ``range()`` and ``math.floor``/``ceil``/``trunc`` of a uint64, and
+  the other unsigned widths, are refused;
 * the operation order and parenthesisation of the source are kept (every
   binary operation is printed in parentheses); ``/`` is a float division,
   ``//`` and ``%`` on integers are Python's floor division and modulo
@@ -46,7 +58,7 @@ import types as pytypes
 from collections.abc import Callable, Iterable
 from typing import Any
 
-__all__ = ["Arr", "B", "ExportError", "F", "I", "Translator", "Tup", "c_float"]
+__all__ = ["Arr", "B", "ExportError", "F", "I", "Translator", "Tup", "U", "c_float"]
 
 
 class ExportError(Exception):
@@ -54,6 +66,7 @@ class ExportError(Exception):
 
 
 F, I, B = "double", "int64_t", "int"  # noqa: E741  (the C types, one letter each)
+U = "uint64_t"
 
 
 class Arr(tuple):
@@ -88,9 +101,11 @@ def unify(a: Any, b: Any) -> Any:
         return a
     if isinstance(a, Tup) and isinstance(b, Tup) and len(a) == len(b):
         return Tup(unify(x, y) for x, y in zip(a, b))
-    if a in (F, I, B) and b in (F, I, B):
+    if a in (F, I, B, U) and b in (F, I, B, U):
         if F in (a, b):
             return F
+        if U in (a, b):  # numpy's promotion, as numba's: uint64 and int64 -> float64
+            return F if I in (a, b) else U
         return I
     raise TypeError(f"{a!r} and {b!r}")
 
@@ -115,6 +130,14 @@ def c_int(n: int) -> str:
     if -(2**31) < n < 2**31:
         return str(n) if n >= 0 else f"({n})"
     return f"INT64_C({n})" if n >= 0 else f"(INT64_C({n + 1}) - 1)"
+
+
+def c_uint(n: int) -> str:
+    """A C99 literal of the uint64 ``n`` (0 <= n < 2^64), exactly, of type uint64_t."""
+    n = int(n)
+    if not 0 <= n < 2**64:
+        raise ValueError(f"{n} is not a uint64")
+    return f"UINT64_C({n})" if n < 2**32 else f"UINT64_C(0x{n:X})"
 
 
 _C_KEYWORDS = {
@@ -214,7 +237,7 @@ class Value:
 
     def __init__(self, code: Any, type_: Any, shape: Any = None, pure: bool = True):
         self.code: Any = code  # str, or a list of str for a tuple
-        self.type: Any = type_  # F, I, B, an Arr or a Tup
+        self.type: Any = type_  # F, I, B, U, an Arr or a Tup
         self.shape: Any = shape  # arrays: the C expressions of the extents
         self.pure: bool = pure
 
@@ -351,7 +374,7 @@ class Translator:
         return parts
 
     def _prototype(self, f: Function) -> str:
-        ret = f.ret if f.ret in (F, I, B) else "void"
+        ret = f.ret if f.ret in (F, I, B, U) else "void"
         params = ", ".join(self._cparams(f)) or "void"
         return f"static {ret} {f.cname}({params})"
 
@@ -398,7 +421,7 @@ class Translator:
                 locals_.append((t, _cvar(n)))
         locals_ += [tuple(d.split()[:2]) for d in ctx.tempdecls]
         decls = []
-        for ctype in (F, I, B):
+        for ctype in (F, I, B, U):
             names = [n for t, n in locals_ if t == ctype]
             decls += _wrap(f"{ctype} ", [f"{n} = 0" for n in names], ", ", ";")
         # every local and parameter "used": a translation may leave some unread
@@ -469,6 +492,8 @@ class Translator:
         if isinstance(t, Arr) and name not in ctx.params:
             raise self._err(ctx, node, f"an array held in a local ({name!r})")
         old = ctx.vars.get(name)
+        if old is not None and old != t and U in (old, t):  # numba types each assignment apart
+            raise self._err(ctx, node, f"{name!r} holding a uint64 and a value of another type")
         try:
             ctx.vars[name] = unify(old, t)
         except TypeError:
@@ -484,15 +509,20 @@ class Translator:
     def _binop_type(self, ctx, op, a, b, node):
         if a is None or b is None:
             return None
-        if a not in (F, I, B) or b not in (F, I, B):
+        if a not in (F, I, B, U) or b not in (F, I, B, U):
             raise self._err(ctx, node, "arithmetic on an array or a tuple")
         if isinstance(op, ast.Div):
             return F
         if isinstance(op, (ast.BitAnd, ast.BitOr, ast.BitXor, ast.LShift, ast.RShift)):
             if F in (a, b):
                 raise self._err(ctx, node, "a bitwise operation on a float")
-            return I
-        return F if F in (a, b) else I
+            if isinstance(op, (ast.LShift, ast.RShift)):
+                return U if a == U else I  # numba: the left operand's type
+            return U if a == b == U else I
+        if F in (a, b):
+            return F
+        # numba's integer rule: uint64 with uint64 is uint64, with int64 (or bool) int64
+        return U if a == b == U else I
 
     # ---- statements ----
     def _emit(self, ctx, line):
@@ -518,7 +548,7 @@ class Translator:
     def _stmt(self, ctx, st):
         if isinstance(st, ast.Assign):
             value = self._expr(ctx, st.value)
-            if len(st.targets) > 1 and value.type in (F, I, B):
+            if len(st.targets) > 1 and value.type in (F, I, B, U):
                 tmp = self._temp(ctx, value.type)
                 self._emit(ctx, f"{tmp} = {value.code};")
                 value = Value(tmp, value.type)
@@ -574,7 +604,7 @@ class Translator:
             if not isinstance(st.value, ast.Call):
                 raise self._err(ctx, st, "an expression statement that is not a call")
             v = self._expr(ctx, st.value)
-            if v.type in (F, I, B):
+            if v.type in (F, I, B, U):
                 self._emit(ctx, f"(void){v.code};")
         elif isinstance(st, ast.Pass):
             pass
@@ -653,7 +683,7 @@ class Translator:
         args = [self._expr(ctx, a) for a in it.args]
         for a in args:
             if a.type not in (I, B):
-                raise self._err(ctx, st, "range() of a float")
+                raise self._err(ctx, st, "range() of a uint64" if a.type == U else "range() of a float")
         if len(args) == 1:
             start, stop, step = "0", args[0].code, 1
         else:
@@ -685,7 +715,7 @@ class Translator:
         v = self._expr(ctx, node)
         if v.type == B:
             return _unparenthesised(v.code)
-        if v.type == I:
+        if v.type in (I, U):
             return f"{v.code} != 0"
         if v.type == F:
             return f"{v.code} != 0.0"
@@ -721,6 +751,10 @@ class Translator:
         if isinstance(obj, bool):
             return Value("1" if obj else "0", B)
         if isinstance(obj, (int, enum.IntEnum)) and not isinstance(obj, bool):
+            if 2**63 <= obj < 2**64:  # numba types it as a uint64
+                return Value(c_uint(int(obj)), U)
+            if not -(2**63) <= obj < 2**63:
+                raise self._err(ctx, node, f"the integer {ast.unparse(node)!r} (beyond 64 bits)")
             return Value(c_int(int(obj)), I)
         if isinstance(obj, float):
             return Value(c_float(obj), F)
@@ -729,6 +763,11 @@ class Translator:
 
             if isinstance(obj, np.floating):
                 return Value(c_float(float(obj)), F)
+            if isinstance(obj, np.unsignedinteger):
+                if obj.dtype == np.uint64:
+                    return Value(c_uint(int(obj)), U)
+                what = f"the global {ast.unparse(node)!r} ({type(obj).__name__}: of the unsigned only uint64)"
+                raise self._err(ctx, node, what)
             if isinstance(obj, np.integer):
                 return Value(c_int(int(obj)), I)
         except ImportError:  # pragma: no cover
@@ -776,6 +815,8 @@ class Translator:
                 return Value(f"(+{a.code})", I if a.type == B else a.type)
             if isinstance(node.op, ast.Not):
                 return Value(f"(!{self._truth(ctx, a, node)})", B)
+            if isinstance(node.op, ast.Invert) and a.type in (I, U):
+                return Value(f"(~{a.code})", a.type)
             raise self._err(ctx, node, f"the operator {type(node.op).__name__}")
         if isinstance(node, ast.BoolOp):
             op = " && " if isinstance(node.op, ast.And) else " || "
@@ -810,13 +851,13 @@ class Translator:
         return name in ctx.stored
 
     def _scalar(self, ctx, v, node):
-        if v.type not in (F, I, B):
+        if v.type not in (F, I, B, U):
             raise self._err(ctx, node, "an array or a tuple where a number is needed")
 
     def _truth(self, ctx, v, node):
         if v.type == B:
             return v.code
-        if v.type == I:
+        if v.type in (I, U):
             return f"({v.code} != 0)"
         if v.type == F:
             return f"({v.code} != 0.0)"
@@ -826,6 +867,8 @@ class Translator:
         self._scalar(ctx, a, node)
         self._scalar(ctx, b, node)
         t = self._binop_type(ctx, op, a.type, b.type, node)
+        if isinstance(op, ast.Pow) and U in (a.type, b.type):
+            raise self._err(ctx, node, "** on a uint64")
         if isinstance(op, ast.Pow):
             e = _const_int_value(b)
             if b.type in (I, B) and e is not None and abs(e) <= 64:
@@ -837,6 +880,10 @@ class Translator:
         if isinstance(op, ast.Mod) and t == F:  # Python's (and numba's) float modulo, exact
             self.helpers.add("fmod")
             return Value(f"wmr__fmod({_cast(a.code, a.type, F)}, {_cast(b.code, b.type, F)})", F)
+        if isinstance(op, (ast.FloorDiv, ast.Mod)) and U in (a.type, b.type) and t != F:
+            name = ("floordiv" if isinstance(op, ast.FloorDiv) else "mod") + ("u" if t == U else "")
+            self.helpers.add(name)  # uint64 with int64: both as int64, numba's signed // and %
+            return Value(f"wmr__{name}({_cast(a.code, a.type, t)}, {_cast(b.code, b.type, t)})", t)
         if isinstance(op, (ast.FloorDiv, ast.Mod)):
             if t != I:
                 raise self._err(ctx, node, f"{'//' if isinstance(op, ast.FloorDiv) else '%'} on floats")
@@ -857,6 +904,15 @@ class Translator:
         }.get(type(op))
         if sym is None:
             raise self._err(ctx, node, f"the operator {type(op).__name__}")
+        if t == U and sym in ("<<", ">>"):
+            # LLVM's (and C's) shift by 64 or more is undefined; x86's takes the count mod 64
+            k = _const_uint_value(b)
+            fixed = b.type == B or (k is not None and 0 <= k < 64)
+            amount = b.code if fixed else f"({_cast(b.code, b.type, U)} & 63u)"
+            return Value(f"({a.code} {sym} {amount})", U)
+        if t == I and U in (a.type, b.type) and sym in ("+", "-", "*"):
+            # numba: both as int64, wrapping (in C on the unsigned bits, signed overflow being undefined)
+            return Value(f"((int64_t)({_cast(a.code, a.type, U)} {sym} {_cast(b.code, b.type, U)}))", I)
         return Value(f"({_cast(a.code, a.type, t)} {sym} {_cast(b.code, b.type, t)})", t)
 
     def _powi(self, ctx, a, e, node):
@@ -934,6 +990,8 @@ class Translator:
         codes = []
         for k, i in enumerate(idx):
             v = self._expr(ctx, i, infer)
+            if v.type == U:
+                v = Value(_cast(v.code, U, I), I)
             if v.type not in (I, B):
                 raise self._err(ctx, node, "an array index that is not an integer")
             c = _const_int_value(v)
@@ -956,7 +1014,7 @@ class Translator:
         lo = self._expr(ctx, s.lower, infer)
         hi = self._expr(ctx, s.upper, infer)
         if lo.type not in (I, B) or hi.type not in (I, B):
-            raise self._err(ctx, node, "a slice with float bounds")
+            raise self._err(ctx, node, "a slice with float or uint64 bounds")
         stride = " * ".join(base.shape[1:]) if base.type.ndim > 1 else None
         off = f"({lo.code}) * {stride}" if stride else lo.code
         shape = [f"(({hi.code}) - ({lo.code}))", *list(base.shape[1:])]
@@ -990,6 +1048,8 @@ class Translator:
             self._scalar(ctx, a, node)
             if a.type == F:
                 return Value(f"fabs({a.code})", F)
+            if a.type == U:
+                return Value(a.code, U)
             self.helpers.add("absi")
             return Value(f"wmr__absi({a.code})", I)
         if obj in (builtins.min, builtins.max):
@@ -1003,7 +1063,7 @@ class Translator:
                 t = unify(acc.type, v.type)
                 if t == B:
                     t = I
-                name = ("min" if obj is builtins.min else "max") + ("f" if t == F else "i")
+                name = ("min" if obj is builtins.min else "max") + {F: "f", U: "u"}.get(t, "i")
                 self.helpers.add(name)
                 acc = Value(f"wmr__{name}({_cast(acc.code, acc.type, t)}, {_cast(v.code, v.type, t)})", t)
             return acc
@@ -1017,16 +1077,18 @@ class Translator:
             if a.type == F:
                 self.helpers.add("toint")
                 return Value(f"wmr__toint({a.code})", I)
+            if a.type == U:  # numba: int() of a uint64 is that uint64
+                return Value(a.code, U)
             return Value(a.code, I)
         if obj is builtins.round:
             if len(args) != 1:
                 raise self._err(ctx, node, "round() with ndigits")
             a = self._expr(ctx, args[0], infer)
             self._scalar(ctx, a, node)
-            if a.type != F:
+            if a.type not in (F, U):  # numba rounds a uint64 as a float64
                 return Value(a.code, I)
             self.helpers.add("toint")
-            return Value(f"wmr__toint(nearbyint({a.code}))", I)  # numba: llvm.rint, half to even
+            return Value(f"wmr__toint(nearbyint({_cast(a.code, a.type, F)}))", I)  # llvm.rint, half to even
         if obj is builtins.len:
             a = self._expr(ctx, args[0], infer)
             if not isinstance(a.type, Arr):
@@ -1034,6 +1096,9 @@ class Translator:
             return Value(a.shape[0], I)
         if any(obj is v for v in vars(math).values()) and callable(obj):
             return self._math(ctx, node, obj, args, infer)
+        cast = _numpy_scalar(obj)
+        if cast is not None:
+            return self._numpy_cast(ctx, node, cast, args, infer)
         py = _py_func(obj)
         if py is None:
             raise self._err(ctx, node, f"a call of {ast.unparse(node.func)!r}")
@@ -1077,11 +1142,37 @@ class Translator:
             return Value("", None)
         return Value(call, ret, pure=False)
 
+    def _numpy_cast(self, ctx, node, to, args, infer):
+        """``np.uint64(x)``, ``np.int64(x)``, ``np.float64(x)``: numba's casts."""
+        name = {U: "np.uint64", I: "np.int64", F: "np.float64"}[to]
+        if len(args) != 1:
+            raise self._err(ctx, node, f"{name}() of {len(args)} arguments")
+        a = self._expr(ctx, args[0], infer)
+        if a.type not in (F, I, B, U):
+            raise self._err(ctx, node, f"{name}() of an array or a tuple")
+        if a.type == to:
+            return a
+        if to == U:
+            k = _const_int_value(a)
+            if k is not None:
+                return Value(c_uint(k % 2**64), U)  # the bits of the int64
+            if a.type == F:  # fptoui
+                self.helpers.update(("toint", "touint"))
+                return Value(f"wmr__touint({a.code})", U, pure=a.pure)
+        if to == I and a.type == F:  # fptosi
+            self.helpers.add("toint")
+            return Value(f"wmr__toint({a.code})", I, pure=a.pure)
+        return Value(_cast(a.code, a.type, to), to, pure=a.pure)
+
     def _math(self, ctx, node, obj, args, infer):
         name = obj.__name__
         vals = [self._expr(ctx, a, infer) for a in args]
         for v in vals:
             self._scalar(ctx, v, node)
+        no_uint = ("floor", "ceil", "trunc") if vals and vals[0].type == U else ()
+        if name in no_uint or (name == "ldexp" and len(vals) > 1 and vals[1].type == U):
+            # numba has no math.floor etc. of a uint64 (elsewhere a uint64 is converted to float64)
+            raise self._err(ctx, node, f"math.{name} of a uint64 (convert it with float() first)")
         fa = [_cast(v.code, v.type, F) for v in vals]
         if name in ("floor", "ceil", "trunc"):
             self.helpers.add("toint")
@@ -1123,6 +1214,10 @@ _HELPERS = {
     "maxf": "static double wmr__maxf(double a, double b) { return b > a ? b : a; }",
     "mini": "static int64_t wmr__mini(int64_t a, int64_t b) { return b < a ? b : a; }",
     "maxi": "static int64_t wmr__maxi(int64_t a, int64_t b) { return b > a ? b : a; }",
+    "minu": "static uint64_t wmr__minu(uint64_t a, uint64_t b) { return b < a ? b : a; }",
+    "maxu": "static uint64_t wmr__maxu(uint64_t a, uint64_t b) { return b > a ? b : a; }",
+    "floordivu": "static uint64_t wmr__floordivu(uint64_t a, uint64_t b) { return b ? a / b : 0; }",
+    "modu": "static uint64_t wmr__modu(uint64_t a, uint64_t b) { return b ? a % b : 0; }",
     "floordiv": (
         "static int64_t wmr__floordiv(int64_t a, int64_t b)\n{\n"
         '    int64_t q;\n    if (b == 0) return 0; /* numba\'s error model "numpy" */\n'
@@ -1147,6 +1242,15 @@ _HELPERS = {
         "static int64_t wmr__toint(double x)\n{\n"
         "    if (!(x >= -9223372036854775808.0 && x < 9223372036854775808.0)) "
         "return INT64_MIN;\n    return (int64_t)x;\n}"
+    ),
+    "touint": (
+        "/* double -> uint64 as numba's fptoui runs on x86-64 without AVX-512 (LLVM's\n"
+        "   lowering): in [0, 2^64) the value truncated, otherwise the bits of\n"
+        "   cvttsd2si(x) | (cvttsd2si(x - 2^63) & the sign of the first) */\n"
+        "static uint64_t wmr__touint(double x)\n{\n"
+        "    uint64_t a = (uint64_t)wmr__toint(x);\n"
+        "    uint64_t b = (uint64_t)wmr__toint(x - 9223372036854775808.0);\n"
+        "    return a | (b & ((uint64_t)0 - (a >> 63)));\n}"
     ),
     "powi": (
         "static double wmr__powi(double x, int64_t n)\n{\n"
@@ -1215,14 +1319,32 @@ def _const_int_value(v: Value):
         return None
 
 
+def _const_uint_value(v: Value):
+    """The value of an integer constant of type I, B or U (None: not a constant)."""
+    if v.type == U and isinstance(v.code, str) and v.code.startswith("UINT64_C(") and v.code.endswith(")"):
+        return int(v.code[len("UINT64_C(") : -1], 0)
+    return _const_int_value(v)
+
+
 def _cast(code, frm, to):
     if frm == to or to is None:
         return code
     if to == F:
-        return f"((double){code})"
+        return f"((double){code})"  # from uint64: uitofp, both round to nearest
     if to == I:
         return f"((int64_t){code})"
+    if to == U:
+        return f"((uint64_t){code})"  # from double only in range (np.uint64() calls wmr__touint)
     return code
+
+
+def _numpy_scalar(obj):
+    """The type numba's ``np.uint64`` / ``np.int64`` / ``np.float64`` call casts to (None: not one)."""
+    try:
+        import numpy as np
+    except ImportError:  # pragma: no cover
+        return None
+    return {np.uint64: U, np.int64: I, np.float64: F}.get(obj) if isinstance(obj, type) else None
 
 
 def _cvar(name: str) -> str:
@@ -1234,7 +1356,7 @@ def _cvar(name: str) -> str:
 def _tname(t):
     if isinstance(t, Arr):
         return f"array{t.ndim}d"
-    return {F: "float", I: "int", B: "bool"}.get(t, repr(t))
+    return {F: "float", I: "int", B: "bool", U: "uint64"}.get(t, repr(t))
 
 
 _GENERATED = {
