@@ -85,6 +85,8 @@ def _scenarios(effects: bool, sampled: bool, reference: dict | None = None) -> l
             out.append(parse_scenario({**base, "steering": {"type": s}, "velocity": {"type": v},
                                        "initial": initial}))
     singular = {"initial": {"theta": float(np.pi / 2)}, "velocity": {"type": "ismc", "k1": 2.0, "k2": 3.0}}
+    if effects:
+        singular["sensor"] = {"seed": 0}  # measured as it is: singular at t = 0
     out.append(parse_scenario({**base, **singular}))
     out.append(parse_scenario({**base, "plant": {"mass_scale": 1e-4, "inertia_scale": 1e-4}}))
     return out
