@@ -127,6 +127,25 @@ def test_every_reference_kind_gives_numbas_bits(kind, monkeypatch):
     _assert_same(c, nb)
 
 
+@pytest.mark.parametrize("kind", sorted(REFERENCE_TABLES))
+def test_every_reference_grid_gives_numbas_bits(kind, monkeypatch):
+    """The reference on the stage grid, and its cos and sin columns (Eq 5), by the C
+    engine and by numba."""
+    from wmrtrack.engine.run import stage_table
+    from wmrtrack.reference.compiled import table_of
+
+    reference = parse_scenario({"reference": REFERENCE_TABLES[kind]}).reference.build()
+    times = np.linspace(0.0, 40.0, 4001)
+    tables = {}
+    for engine in ("c", "numba"):
+        monkeypatch.setenv("WMRTRACK_ENGINE", engine)
+        table = table_of(reference, times)
+        tables[engine] = (table, stage_table(np.ascontiguousarray(table[:, :7])))
+    assert np.isfinite(tables["c"][0]).all() and np.ptp(tables["c"][0][:, :2], axis=0).max() > 0.1  # a path
+    for c, nb in zip(tables["c"], tables["numba"]):
+        assert same_bits(c, nb)
+
+
 def test_simulate_and_the_golden_paper_case_run_on_c_by_default(monkeypatch):
     monkeypatch.delenv("WMRTRACK_ENGINE", raising=False)
     sc = w.load_scenario(Path(__file__).parents[1] / "scenarios" / "paper_uncertain.toml")
@@ -149,6 +168,7 @@ def test_an_unknown_engine_is_one_clear_line(monkeypatch, tmp_path):
 def fresh_kernels(monkeypatch):
     """No kernel remembered in this process, and the compiler looked up again."""
     monkeypatch.setattr(codegen, "_KERNELS", {})
+    monkeypatch.setattr(native, "_FUNCTIONS", {})
     native._find.cache_clear()
     yield
     native._find.cache_clear()
@@ -198,10 +218,10 @@ def test_the_kernel_checks_its_arguments_and_pickles(monkeypatch):
     monkeypatch.setenv("WMRTRACK_ENGINE", "c")
     kernel = Batch.from_scenario(parse_scenario({"simulation": {"t_final": 0.01}})).kernel()
     assert isinstance(kernel, native.CKernel)
-    with pytest.raises(TypeError, match="23 arguments"):
+    with pytest.raises(TypeError, match="kernel takes 23 arguments"):
         kernel(1.0)
     args = [np.zeros((3, 9)), 0.001, 2, 0] + [np.zeros((1, 7))] * 6 + [np.zeros(1)]  # a float trace_slot
-    with pytest.raises(TypeError, match="argument 10: a C-contiguous 1-d int64 array"):
+    with pytest.raises(TypeError, match="kernel argument 10: a C-contiguous 1-d int64 array"):
         kernel(*args, *([0] * 12))
     again = pickle.loads(pickle.dumps(kernel))
     assert isinstance(again, native.CKernel) and again.library == kernel.library
@@ -241,7 +261,7 @@ def test_a_damaged_or_foreign_library_is_built_again_with_one_warning(tmp_path):
     lib.write_bytes(lib.read_bytes()[:100])  # a process killed while it wrote, or a disk gone bad
     again, err = run()
     assert again == first
-    assert err.count("warning") == 1 and f"the C kernel {lib} is damaged; building it again" in err
+    assert err.count("warning") == 1 and f"the C library {lib} is damaged; building it again" in err
     cross = shutil.which("aarch64-linux-gnu-gcc")
     if cross:  # a library of another architecture in its place
         c_file = tmp_path / "foreign.c"
@@ -251,9 +271,8 @@ def test_a_damaged_or_foreign_library_is_built_again_with_one_warning(tmp_path):
         assert third == first and err.count("warning") == 1 and "is damaged" in err
 
 
-def test_cache_info_names_each_kernels_engine_and_compiler(tmp_path, monkeypatch):
+def test_cache_info_names_each_kernels_engine_and_compiler(fresh_kernels, tmp_path, monkeypatch):
     monkeypatch.setenv("WMRTRACK_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(codegen, "_KERNELS", {})
     kernel = Batch.from_scenario(parse_scenario({"simulation": {"t_final": 0.01}})).kernel()
     assert isinstance(kernel, native.CKernel)
     out = invoke("cache", "info")

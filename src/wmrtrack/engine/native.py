@@ -46,7 +46,17 @@ import numpy as np
 
 from wmrtrack.engine.cache import writable_kernel_dir
 
-__all__ = ["FLAGS", "CKernel", "Compiler", "EngineError", "engine_choice", "find_compiler", "native_kernel"]
+__all__ = [
+    "FLAGS",
+    "CFunction",
+    "CKernel",
+    "Compiler",
+    "EngineError",
+    "engine_choice",
+    "find_compiler",
+    "native_function",
+    "native_kernel",
+]
 
 FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
 """The compiler flags: IEEE operations as written (no contraction into fused
@@ -124,7 +134,8 @@ def _notice(text: str) -> None:
 
 
 # the kernel's arguments (engine/kernel.py), in order: the translator's types
-def _kernel_types() -> list:
+def kernel_types() -> list:
+    """The translator's types of the kernel template's arguments, in order."""
     from wmrtrack.export.translate import F, I, arr
 
     A1, A2, A3, N1 = arr(1), arr(2), arr(3), arr(1, I)
@@ -132,23 +143,25 @@ def _kernel_types() -> list:
 
 
 PRELUDE = "#include <math.h>\n#include <stdint.h>\n\n"
+KERNEL_ENTRY = "wmrtrack_kernel"
+FUNCTION_ENTRY = "wmrtrack_function"
 
 
-def kernel_c_source(kernel: Any) -> str:
-    """The C99 of a generated module's ``kernel`` (a numba dispatcher) and all
-    it calls, with the exported entry point ``wmrtrack_kernel``; an
-    :class:`~wmrtrack.export.translate.ExportError` naming the construct, file
-    and line where the components leave the translator's subset."""
+def c_source(fn: Any, types: list, entry: str) -> str:
+    """The C99 of the compiled function ``fn`` (a numba dispatcher) for the
+    translator's argument ``types``, and all it calls, with the exported entry
+    point ``entry``; an :class:`~wmrtrack.export.translate.ExportError` naming
+    the construct, file and line where it leaves the translator's subset."""
     from wmrtrack.export.translate import Translator
 
     tr = Translator()
-    f = tr.function(kernel, _kernel_types())
-    return PRELUDE + tr.helper_source() + "\n\n" + tr.source() + "\n" + tr.entry(f, "wmrtrack_kernel")
+    f = tr.function(fn, types)
+    return PRELUDE + tr.helper_source() + "\n\n" + tr.source() + "\n" + tr.entry(f, entry)
 
 
-def _digest(module: str, compiler: Compiler) -> str:
-    text = "\n".join([module, *compiler.command, compiler.identity, compiler.target, *FLAGS])
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+def kernel_c_source(kernel: Any) -> str:
+    """The C99 of a generated module's ``kernel`` (:func:`c_source`, entry ``wmrtrack_kernel``)."""
+    return c_source(kernel, kernel_types(), KERNEL_ENTRY)
 
 
 def _build(source: str, compiler: Compiler, lib: Path) -> None:
@@ -165,57 +178,57 @@ def _build(source: str, compiler: Compiler, lib: Path) -> None:
         )
         if run.returncode != 0:
             first = (run.stderr.strip().splitlines() or ["no message"])[0]
-            raise EngineError(f"{compiler.command[0]} could not build the C kernel: {first}")
-        part = lib.with_suffix(f".{os.getpid()}.{threading.get_ident()}.tmp")
-        shutil.copyfile(out, part)
-        os.replace(part, lib)
-        c_copy = lib.with_suffix(".c")  # the source beside it, to read
-        part = c_copy.with_suffix(f".{os.getpid()}.{threading.get_ident()}.tmp")
-        part.write_text(source)
-        os.replace(part, c_copy)
+            raise EngineError(f"{compiler.command[0]} could not build {lib.name}: {first}")
+        _replace(lib, out.read_bytes())
+        _replace(lib.with_suffix(".c"), source.encode())  # the source beside it, to read
 
 
-def _load(lib: Path) -> ctypes.CDLL | None:
-    try:
-        return ctypes.CDLL(str(lib))
-    except OSError:
-        return None
+def _replace(path: Path, data: bytes) -> None:
+    """Write ``path`` whole or not at all (a temporary file, then a rename)."""
+    part = path.with_suffix(f"{path.suffix}.{os.getpid()}.{threading.get_ident()}.tmp")
+    part.write_bytes(data)
+    os.replace(part, path)
 
 
-class CKernel:
-    """The C kernel of one combination, called like the numba kernel it was
+class CFunction:
+    """A compiled function built as C, called like the numba function it was
     translated from (the same arguments: float64 and int64 arrays in C order,
-    numbers); the call releases the GIL.  ``py_func`` is that kernel's Python
-    function (its module is the generated module), ``library`` the shared library."""
+    numbers); the call releases the GIL.  ``py_func`` is that function's Python
+    function, ``numba_function`` the numba one, ``library`` the shared library
+    and ``info`` what built it."""
 
-    def __init__(self, library: Path, numba_kernel: Any, info: dict):
-        self.library = library
-        self.py_func = numba_kernel.py_func
-        self.numba_kernel = numba_kernel
-        self.info = info
-        dll = _load(library)
-        if dll is None:
-            raise OSError(f"cannot load {library}")
-        self._dll = dll
-        fn = dll.wmrtrack_kernel
-        fn.restype = None
-        self._spec = []  # per argument: ndim (0: number) and the ctypes type of a number
-        argtypes = []
+    def __init__(self, library: Path, numba_function: Any, types: list, entry: str, info: dict):
         from wmrtrack.export.translate import Arr
 
-        for t in _kernel_types():
+        self.library = library
+        self.py_func = numba_function.py_func
+        self.numba_function = numba_function
+        self.types = types
+        self.entry = entry
+        self.info = info
+        try:
+            dll = ctypes.CDLL(str(library))
+            fn = getattr(dll, entry)
+        except (OSError, AttributeError):
+            raise OSError(f"cannot load {entry} from {library}") from None
+        self._dll = dll
+        fn.restype = None
+        self._spec = []  # per argument: ndim (0: number) and its element or number type
+        argtypes: list = []
+        for t in types:
             if isinstance(t, Arr):  # an array: its data pointer, then its extents
                 self._spec.append((t.ndim, np.float64 if t.elem == "double" else np.int64))
                 argtypes += [ctypes.c_void_p] + [ctypes.c_int64] * t.ndim
             else:
-                self._spec.append((0, ctypes.c_double if t == "double" else ctypes.c_int64))
-                argtypes.append(ctypes.c_double if t == "double" else ctypes.c_int64)
+                number = ctypes.c_double if t == "double" else ctypes.c_int64
+                self._spec.append((0, number))
+                argtypes.append(number)
         fn.argtypes = argtypes
         self._fn = fn
 
     def __call__(self, *args: Any) -> None:
         if len(args) != len(self._spec):
-            raise TypeError(f"the kernel takes {len(self._spec)} arguments, not {len(args)}")
+            raise TypeError(f"{self.py_func.__name__} takes {len(self._spec)} arguments, not {len(args)}")
         flat: list = []
         for k, (a, (ndim, kind)) in enumerate(zip(args, self._spec)):
             if ndim == 0:
@@ -225,21 +238,26 @@ class CKernel:
                 isinstance(a, np.ndarray) and a.ndim == ndim and a.dtype == kind and a.flags.c_contiguous
             ):
                 need = f"a C-contiguous {ndim}-d {np.dtype(kind)} array"
-                raise TypeError(f"kernel argument {k}: {need} is needed")
+                raise TypeError(f"{self.py_func.__name__} argument {k}: {need} is needed")
             flat.append(a.ctypes.data)
             flat += a.shape
         self._fn(*flat)
 
-    def __reduce__(self):
-        return (_rebuild, (self.numba_kernel,))
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:  # rebuilt (or loaded) where unpickled
+        return (native_function, (self.numba_function, self.types, self.entry))
 
 
-def _rebuild(numba_kernel: Any) -> Any:
-    return native_kernel(numba_kernel)
+class CKernel(CFunction):
+    """The C kernel of one combination (:func:`native_kernel`); ``numba_kernel``
+    is the numba kernel it was translated from."""
 
+    @property
+    def numba_kernel(self) -> Any:
+        """The numba kernel this one was translated from (the same bits)."""
+        return self.numba_function
 
-def _info_path(lib: Path) -> Path:
-    return lib.with_suffix(".json")
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        return (native_kernel, (self.numba_function,))
 
 
 def native_kernel(numba_kernel: Any) -> Any:
@@ -247,58 +265,88 @@ def native_kernel(numba_kernel: Any) -> Any:
     ``$WMRTRACK_ENGINE``: a :class:`CKernel` (built, or loaded from the cache),
     or ``numba_kernel`` itself where C cannot be had (with one notice saying why,
     under ``auto``; a :class:`~wmrtrack.errors.ScenarioError` under ``c``)."""
+    return native_function(numba_kernel, kernel_types(), KERNEL_ENTRY)
+
+
+def native_function(numba_fn: Any, types: list, entry: str = FUNCTION_ENTRY) -> Any:
+    """The compiled function to call for ``numba_fn`` (a numba dispatcher of a
+    module-level function) with the translator's argument ``types``: its C form
+    (a :class:`CFunction`, :class:`CKernel` for the kernel's entry), built or
+    loaded from the cache, or ``numba_fn`` itself where C cannot be had, as
+    :func:`native_kernel` says.  Remembered per process."""
     choice = engine_choice()
     if choice == "numba":
-        return numba_kernel
-    try:
-        return _c_kernel(numba_kernel)
-    except EngineError as err:
-        if choice == "c":
-            from wmrtrack.errors import ScenarioError
+        return numba_fn
+    key = (choice, numba_fn, tuple(types), entry)
+    with _LOCK:
+        hit = _FUNCTIONS.get(key)
+        if hit is not None:
+            return hit
+        try:
+            made = _c_function(numba_fn, types, entry)
+        except EngineError as err:
+            if choice == "c":
+                from wmrtrack.errors import ScenarioError
 
-            raise ScenarioError([f"WMRTRACK_ENGINE=c: {err}"]) from None
-        _notice(f"{err}; the numba engine is used")
-        return numba_kernel
+                raise ScenarioError([f"WMRTRACK_ENGINE=c: {err}"]) from None
+            _notice(f"{err}; the numba engine is used")
+            made = numba_fn
+        _FUNCTIONS[key] = made
+        return made
 
 
-def _c_kernel(numba_kernel: Any) -> CKernel:
+_FUNCTIONS: dict = {}
+
+
+def _c_function(numba_fn: Any, types: list, entry: str) -> CFunction:
+    from wmrtrack.engine.codegen import _package_digest
     from wmrtrack.export.translate import ExportError
 
-    module = numba_kernel.py_func.__module__
+    py = numba_fn.py_func
     compiler = find_compiler()
     if compiler is None:
         raise EngineError(
             "no C compiler found ($CC, cc, gcc or clang; install one, e.g. Debian's gcc, "
             "or pip install 'wmrtrack[cc]' and set CC='python -m ziglang cc')"
         )
-    with _LOCK:
-        folder = writable_kernel_dir()
-        lib = folder / f"ckernel_{_digest(module, compiler)}.so"
-        if lib.exists():
-            info = _read_info(lib)
-            if info is not None:
-                try:
-                    return CKernel(lib, numba_kernel, info)
-                except OSError:
-                    pass
-            print(f"wmrtrack: warning: the C kernel {lib} is damaged; building it again", file=sys.stderr)
-        try:
-            source = kernel_c_source(numba_kernel)
-        except ExportError as err:
-            raise EngineError(f"C engine: {err}") from None
-        _build(source, compiler, lib)
-        info = {
-            "engine": "c",
-            "module": module,
-            "compiler": " ".join(compiler.command),
-            "identity": compiler.identity,
-            "target": compiler.target,
-            "flags": list(FLAGS),
-        }
-        part = _info_path(lib).with_suffix(f".{os.getpid()}.tmp")
-        part.write_text(json.dumps(info, indent=1) + "\n")
-        os.replace(part, _info_path(lib))
-        return CKernel(lib, numba_kernel, info)
+    kind = CKernel if entry == KERNEL_ENTRY else CFunction
+    stem = "ckernel" if kind is CKernel else "cfunc"
+    # a generated module's name holds the digest of all it depends on; a package
+    # function depends on the package's files
+    what = [py.__module__, py.__qualname__, repr(types), entry, *compiler.command, compiler.identity]
+    what += [compiler.target, *FLAGS]
+    if not py.__module__.startswith("wmrtrack_"):
+        what.append(_package_digest())
+    digest = hashlib.sha256("\n".join(what).encode()).hexdigest()[:16]
+    lib = writable_kernel_dir() / f"{stem}_{digest}.so"
+    if lib.exists():
+        info = _read_info(lib)
+        if info is not None:
+            try:
+                return kind(lib, numba_fn, types, entry, info)
+            except OSError:
+                pass
+        print(f"wmrtrack: warning: the C library {lib} is damaged; building it again", file=sys.stderr)
+    try:
+        source = c_source(numba_fn, types, entry)
+    except ExportError as err:
+        raise EngineError(f"C engine: {err}") from None
+    _build(source, compiler, lib)
+    info = {
+        "engine": "c",
+        "module": py.__module__,
+        "function": py.__qualname__,
+        "compiler": " ".join(compiler.command),
+        "identity": compiler.identity,
+        "target": compiler.target,
+        "flags": list(FLAGS),
+    }
+    _replace(_info_path(lib), (json.dumps(info, indent=1) + "\n").encode())
+    return kind(lib, numba_fn, types, entry, info)
+
+
+def _info_path(lib: Path) -> Path:
+    return lib.with_suffix(".json")
 
 
 def _read_info(lib: Path) -> dict | None:

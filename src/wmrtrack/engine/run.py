@@ -110,9 +110,10 @@ def stage_table(ref: np.ndarray) -> np.ndarray:
         if hit is not None and hit[0]() is ref:
             return hit[1]
     from wmrtrack.reference.compiled import cos_sin_columns
+    from wmrtrack.reference.compiled import grid as grid_function
 
     grid = np.empty((ref.shape[0], 9))
-    cos_sin_columns(np.ascontiguousarray(ref, dtype=np.float64), grid)
+    grid_function(cos_sin_columns, "columns")(np.ascontiguousarray(ref, dtype=np.float64), grid)
     if remember:
         if len(_GRIDS) >= _GRIDS_KEPT:
             _GRIDS.pop(next(iter(_GRIDS)))

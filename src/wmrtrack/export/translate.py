@@ -1093,7 +1093,7 @@ class Translator:
         args = node.args
         if any(isinstance(a, ast.Starred) for a in args):
             raise self._err(ctx, node, "a call with *args")
-        form = getattr(obj, "c_form", None)
+        form = getattr(obj, "__dict__", {}).get("c_form")  # not getattr: a LazyKernel would compile
         if form is not None:
             return self._intrinsic(ctx, node, form, infer)
         import builtins

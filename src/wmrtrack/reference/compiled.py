@@ -398,12 +398,29 @@ def table_of(reference: Evaluable, times: np.ndarray) -> np.ndarray:
     out = np.empty((times.shape[0], REF_WIDTH))
     kind = _kind(reference)
     if kind == "expression":
-        _expression_module(reference).reference_grid(times, out)
+        grid(_expression_module(reference).reference_grid, "expression")(times, out)
     elif kind == "waypoints":
-        waypoints_grid(times, *waypoint_args(cast("Spline", reference)), out)
+        grid(waypoints_grid, "waypoints")(times, *waypoint_args(cast("Spline", reference)), out)
     else:
         table = np.ascontiguousarray(reference.evaluate(times), dtype=np.float64)
         if table.ndim != 2 or table.shape[0] != times.shape[0] or table.shape[1] < 7:
             return table  # the caller names the wrong shape
-        cos_sin_columns(table, out)
+        grid(cos_sin_columns, "columns")(table, out)
     return out
+
+
+def grid(fn: Any, kind: str) -> Callable[..., None]:
+    """The function that fills a reference grid, ``fn`` (``reference_grid`` of an
+    expression path's module, :func:`waypoints_grid` or :func:`cos_sin_columns`,
+    by ``kind``) as the engine runs it: built as C by the C engine, else numba's
+    (:func:`wmrtrack.engine.native.native_function`; the same bits)."""
+    from wmrtrack.engine.native import native_function
+    from wmrtrack.export.translate import arr
+
+    A1, A2 = arr(1), arr(2)
+    types = {
+        "expression": [A1, A2],
+        "waypoints": [A1, A1, A2, A1, A2, A2, A1, A2],
+        "columns": [A2, A2],
+    }[kind]
+    return native_function(fn, types)
