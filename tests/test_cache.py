@@ -27,7 +27,8 @@ PACKAGE = Path(wmrtrack.__file__).parent
 # --- the cache key covers what the kernel inlines -----------------------------------
 
 _RUN = """
-import json
+import json, os
+os.environ["WMRTRACK_ENGINE"] = THE_ENGINE
 from pathlib import Path
 import wmrtrack as w
 from wmrtrack.engine.batch import Batch
@@ -38,19 +39,23 @@ sc = w.Scenario(simulation=Simulation(t_final=0.05))
 r = w.simulate(sc)
 kernel = Batch.from_scenario(sc).kernel()
 print(json.dumps({"x": list(map(float, r["x"])), "th": list(map(float, r["theta"])),
-                  "hits": sum(kernel.stats.cache_hits.values())}))
+                  "kind": type(kernel).__name__,
+                  "hits": int(kernel.loaded) if hasattr(kernel, "loaded") else
+                          sum(kernel.stats.cache_hits.values())}))
 """
 
 
+@pytest.mark.parametrize("engine", ["c", "numba"])
 def test_an_edit_of_a_function_the_kernel_inlines_from_another_module_is_not_served_stale(
-        tmp_path, run_python):
+        tmp_path, run_python, engine):
     copy = tmp_path / "src"
     shutil.copytree(PACKAGE, copy / "wmrtrack", ignore=shutil.ignore_patterns("__pycache__"))
-    code = _RUN.replace("COPY", repr(str(copy)))
+    code = _RUN.replace("COPY", repr(str(copy))).replace("THE_ENGINE", repr(engine))
     cache_dir = tmp_path / "cache"
 
     first = run_python(code, cache_dir, pythonpath=copy)
     again = run_python(code, cache_dir, pythonpath=copy)
+    assert first["kind"] == ("CKernel" if engine == "c" else "CPUDispatcher")
     assert first["hits"] == 0 and again["hits"] == 1  # compiled, then loaded from the disk cache
     assert again["x"] == first["x"] and again["th"] == first["th"]
 

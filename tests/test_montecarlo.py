@@ -98,7 +98,7 @@ def test_same_seed_gives_bit_identical_samples_csv_whatever_chunk_pieces_and_thr
 
 
 def test_a_freshly_compiled_kernel_gives_the_numbers_of_the_cached_one(tmp_path, run_python):
-    """The kernel loaded from numba's disk cache and one compiled now agree bit
+    """numba's engine: the kernel loaded from its disk cache and one compiled now agree bit
     for bit (they did not while a loop could be vectorised differently).  A
     first process compiles the kernel into an empty cache, a second loads it
     from there; this process compiles it afresh, uncached."""
@@ -108,7 +108,8 @@ def test_a_freshly_compiled_kernel_gives_the_numbers_of_the_cached_one(tmp_path,
     from wmrtrack.engine.run import run_batch
 
     script = """
-import json, sys
+import json, os, sys
+os.environ["WMRTRACK_ENGINE"] = "numba"  # numba's disk cache
 import numpy as np
 from wmrtrack.engine.batch import Batch
 from wmrtrack.engine.run import run_batch

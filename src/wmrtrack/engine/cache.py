@@ -15,6 +15,7 @@ so once on stderr and uses one fallback folder,
 from __future__ import annotations
 
 import errno
+import functools
 import hashlib
 import os
 import shutil
@@ -28,6 +29,16 @@ PACKAGE_DIR = Path(os.path.abspath(__file__)).parents[1]
 """The folder of the installed ``wmrtrack`` package."""
 
 _RESOLVED: dict = {}
+
+
+@functools.cache
+def package_digest() -> str:
+    """A digest of every ``*.py`` of the installed wmrtrack package (read once per process)."""
+    h = hashlib.sha256()
+    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+        h.update(path.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0")
+        h.update(path.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 def kernel_cache_dir() -> Path:

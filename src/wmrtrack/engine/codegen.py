@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from wmrtrack.engine.cache import PACKAGE_DIR, kernel_cache_dir, writable_kernel_dir
+from wmrtrack.engine.cache import PACKAGE_DIR, kernel_cache_dir, package_digest, writable_kernel_dir
 
 __all__ = [
     "TemplateError",
@@ -170,20 +170,10 @@ def _source_digest(fn) -> str:
             return "nosource"
         path = Path(where)
         if _within_package(path):
-            return "package"  # covered by _package_digest
+            return "package"  # covered by package_digest
         return hashlib.sha256(path.read_bytes()).hexdigest()
     except (TypeError, OSError):
         return "nosource"
-
-
-@functools.cache
-def _package_digest() -> str:
-    """A digest of every ``*.py`` of the installed wmrtrack package (read once per process)."""
-    h = hashlib.sha256()
-    for path in sorted(PACKAGE_DIR.rglob("*.py")):
-        h.update(path.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0")
-        h.update(path.read_bytes() + b"\0")
-    return h.hexdigest()
 
 
 @functools.cache
@@ -199,7 +189,15 @@ def _versions() -> str:
     )
 
 
-def kernel_for(steer: Any, vel: Any, plant: Any = None, actuator: Any = None, sensor: Any = None) -> Any:
+def kernel_for(
+    steer: Any,
+    vel: Any,
+    plant: Any = None,
+    actuator: Any = None,
+    sensor: Any = None,
+    *,
+    engine: str | None = None,
+) -> Any:
     """The compiled kernel for one combination of components.
 
     ``steer`` and ``vel`` are each one law's kernel function or a tuple (or
@@ -215,6 +213,10 @@ def kernel_for(steer: Any, vel: Any, plant: Any = None, actuator: Any = None, se
     between processes and never outlives an edit.  Components defined where
     they cannot be imported by name (``__main__``, closures) get an uncached
     kernel.  Kernels are also cached in-process.
+
+    The kernel is the C engine's (:mod:`wmrtrack.engine.native`) or numba's, by
+    ``engine`` (``"numba"``: numba's, whose module holds the generated
+    functions; default ``$WMRTRACK_ENGINE``).
     """
     from wmrtrack.model.actuators import no_actuator
     from wmrtrack.model.plants import ideal_plant
@@ -229,7 +231,8 @@ def kernel_for(steer: Any, vel: Any, plant: Any = None, actuator: Any = None, se
             raise TypeError(f"{role}: one function, not several")
     from wmrtrack.engine.native import engine_choice, native_kernel
 
-    key = (engine_choice(), *comps.values())
+    choice = engine or engine_choice()
+    key = (choice, *comps.values())
     if key in _KERNELS:
         return _KERNELS[key]
     template = _TEMPLATE.read_text()
@@ -240,7 +243,9 @@ def kernel_for(steer: Any, vel: Any, plant: Any = None, actuator: Any = None, se
         block = _BEGIN + "\n" + "\n".join(lines) + "\n" + _dispatchers(comps) + _END + "\n"
         source = substitute(template, block)
         salt = "\n".join(_source_digest(fn) for fn in _functions(comps))
-        kernel = native_kernel(load_generated("kernel", source, salt).kernel)
+        kernel = load_generated("kernel", source, salt).kernel
+        if choice != "numba":
+            kernel = native_kernel(kernel)
     else:
         kernel = _uncached(template, comps)
     _KERNELS[key] = kernel
@@ -257,7 +262,7 @@ def load_generated(stem: str, source: str, salt: str = "") -> ModuleType:
     writable, one fallback folder is used
     (:func:`wmrtrack.engine.cache.writable_kernel_dir`).  Imported once per process.
     """
-    text = f"{source}\n{salt}\n{_package_digest()}\n{_versions()}"
+    text = f"{source}\n{salt}\n{package_digest()}\n{_versions()}"
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     name = f"wmrtrack_{stem}_{digest}"
     with _LOADING:

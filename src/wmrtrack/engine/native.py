@@ -206,6 +206,8 @@ class CFunction:
         self.types = types
         self.entry = entry
         self.info = info
+        self.loaded = False
+        """Whether the library was loaded from the cache (else built in this process)."""
         try:
             dll = ctypes.CDLL(str(library))
             fn = getattr(dll, entry)
@@ -299,7 +301,7 @@ _FUNCTIONS: dict = {}
 
 
 def _c_function(numba_fn: Any, types: list, entry: str) -> CFunction:
-    from wmrtrack.engine.codegen import _package_digest
+    from wmrtrack.engine.cache import package_digest
     from wmrtrack.export.translate import ExportError
 
     py = numba_fn.py_func
@@ -316,14 +318,16 @@ def _c_function(numba_fn: Any, types: list, entry: str) -> CFunction:
     what = [py.__module__, py.__qualname__, repr(types), entry, *compiler.command, compiler.identity]
     what += [compiler.target, *FLAGS]
     if not py.__module__.startswith("wmrtrack_"):
-        what.append(_package_digest())
+        what.append(package_digest())
     digest = hashlib.sha256("\n".join(what).encode()).hexdigest()[:16]
     lib = writable_kernel_dir() / f"{stem}_{digest}.so"
     if lib.exists():
         info = _read_info(lib)
         if info is not None:
             try:
-                return kind(lib, numba_fn, types, entry, info)
+                made = kind(lib, numba_fn, types, entry, info)
+                made.loaded = True
+                return made
             except OSError:
                 pass
         print(f"wmrtrack: warning: the C library {lib} is damaged; building it again", file=sys.stderr)

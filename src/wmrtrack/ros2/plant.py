@@ -208,7 +208,7 @@ class SimPlant(PeriodRows):
 
         batch = Batch.from_scenario(scenario)
         comps = [batch.components[k][0] for k in KINDS]
-        kernel = kernel_for(*comps)
+        kernel = kernel_for(*comps, engine="numba")  # for its module
         name = getattr(kernel, "py_func", kernel).__module__
         self._module = module_for(*comps)  # the engine's row writer on these components
         self._steps = step_module(name)

@@ -179,7 +179,7 @@ def module_for(
     arguments); its functions compile on first call, then load from the disk cache."""
     from wmrtrack.engine.codegen import kernel_for, load_generated
 
-    kernel = kernel_for(steer, vel, plant, actuator, sensor)
+    kernel = kernel_for(steer, vel, plant, actuator, sensor, engine="numba")  # for its module
     name = getattr(kernel, "py_func", kernel).__module__
     if name not in sys.modules:
         raise TypeError(
