@@ -15,7 +15,8 @@ Engine choice, ``$WMRTRACK_ENGINE``:
 * ``numba``: numba only.
 
 The compiler is ``$CC`` (a command, split like a shell word list), else the
-first of ``cc``, ``gcc``, ``clang`` on PATH; flags are :data:`FLAGS`, the
+first of ``cc``, ``gcc``, ``clang`` on PATH, else zig's clang where the
+``ziglang`` package is installed (``pip install 'wmrtrack[cc]'``); flags are :data:`FLAGS`, the
 user's ``$CFLAGS`` is ignored (no ``-Ofast`` slips in).  A library is cached
 in the kernel cache folder as ``ckernel_<digest>.so`` beside the generated
 module it was translated from; the digest covers that module's name (itself a
@@ -113,12 +114,17 @@ def _find(cc: str | None, path: str | None) -> Compiler | None:
             compiler = _probe((found,))
             if compiler is not None:
                 return compiler
+    import importlib.util
+
+    if importlib.util.find_spec("ziglang") is not None:  # the wmrtrack[cc] extra: zig's clang
+        return _probe((sys.executable, "-m", "ziglang", "cc"))
     return None
 
 
 def find_compiler() -> Compiler | None:
     """The C compiler the engine uses (None: none works): ``$CC``, else ``cc``,
-    ``gcc`` or ``clang`` on PATH."""
+    ``gcc`` or ``clang`` on PATH, else ``python -m ziglang cc`` where the
+    ``ziglang`` package is installed (``pip install 'wmrtrack[cc]'``)."""
     return _find(os.environ.get("CC") or None, os.environ.get("PATH"))
 
 
@@ -308,8 +314,8 @@ def _c_function(numba_fn: Any, types: list, entry: str) -> CFunction:
     compiler = find_compiler()
     if compiler is None:
         raise EngineError(
-            "no C compiler found ($CC, cc, gcc or clang; install one, e.g. Debian's gcc, "
-            "or pip install 'wmrtrack[cc]' and set CC='python -m ziglang cc')"
+            "no C compiler found ($CC, cc, gcc, clang or the ziglang package; install one, "
+            "e.g. Debian's gcc, or pip install 'wmrtrack[cc]')"
         )
     kind = CKernel if entry == KERNEL_ENTRY else CFunction
     stem = "ckernel" if kind is CKernel else "cfunc"
