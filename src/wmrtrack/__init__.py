@@ -37,6 +37,8 @@ _LAZY = {
     "parse_scenario": "wmrtrack.scenario.scenario",
     "monte_carlo": "wmrtrack.studies.montecarlo",
     "tune": "wmrtrack.studies.tune",
+    "identify": "wmrtrack.studies.identify",
+    "Identification": "wmrtrack.studies.identify",
     "simulate": "wmrtrack.studies.single",
     "sweep": "wmrtrack.studies.sweep",
     "Controller": "wmrtrack.runtime.controller",
@@ -58,6 +60,7 @@ if TYPE_CHECKING:  # what _LAZY imports on first access, for type checkers
     from wmrtrack.runtime.controller import Controller
     from wmrtrack.scenario.scenario import Scenario, load_scenario, parse_scenario
     from wmrtrack.serve.api import serve
+    from wmrtrack.studies.identify import Identification, identify
     from wmrtrack.studies.montecarlo import monte_carlo
     from wmrtrack.studies.single import simulate
     from wmrtrack.studies.sweep import sweep
@@ -69,6 +72,7 @@ __all__ = [
     "Ailon",
     "Controller",
     "GraphReference",
+    "Identification",
     "ParametricReference",
     "Reference",
     "Result",
@@ -78,6 +82,7 @@ __all__ = [
     "SimulationError",
     "__version__",
     "export_c",
+    "identify",
     "load_result",
     "load_scenario",
     "monte_carlo",

@@ -36,6 +36,7 @@ except KeyboardInterrupt:  # Ctrl-C while the command line starts
 COMMANDS = {
     "sweep": "wmrtrack.studies.sweep.command",
     "tune": "wmrtrack.studies.tune.command",
+    "identify": "wmrtrack.studies.identify.command",
     "serve": "wmrtrack.serve.command",
     "ros2": "wmrtrack.ros2.command",
 }

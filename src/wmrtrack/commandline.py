@@ -37,6 +37,7 @@ EXTRAS = {
     "std_msgs": "ros2",
     "sensor_msgs": "ros2",
     "rosgraph_msgs": "ros2",
+    "rosbags": "bag",
 }
 """Optional packages -> the pyproject extra that installs them."""
 

@@ -48,7 +48,7 @@ TABLES: dict[str, Any] = {
 OPTIONAL_TABLES: dict[str, Any] = dict(EFFECT_TABLES)
 """Tables that may be left out (a field of None): the real-robot effects."""
 
-STUDY_TABLES: set[str] = {"montecarlo", "sweep", "tune"}
+STUDY_TABLES: set[str] = {"montecarlo", "sweep", "tune", "identify"}
 """Tables that belong to a study (e.g. ``[montecarlo]``): kept as given, in
 ``Scenario.extras``, and parsed by the study that reads them
 (:meth:`wmrtrack.studies.montecarlo.MonteCarloSpec.of`)."""

@@ -221,6 +221,7 @@ def _nested(header: str, model) -> list[tuple[str, type]]:
 def _optional_tables() -> dict:
     """The effect tables, then the study tables whose study modules register
     their models (imported here, for the documentation only)."""
+    import wmrtrack.studies.identify  # registers [identify]
     import wmrtrack.studies.montecarlo  # registers [montecarlo]
     import wmrtrack.studies.sweep  # registers [sweep]
     import wmrtrack.studies.tune  # noqa: F401  (registers [tune])

@@ -306,8 +306,7 @@ class Identification:
             }
 
         rms_v, rms_w = self.prediction_rms()
-        base_robot = self.base.plant.resolve(self.base.robot) if _is_model(self.base) else self.base.robot
-        nominal = {"mass": base_robot.mass, "inertia": base_robot.inertia}
+        nominal = {"mass": self.base.robot.mass, "inertia": self.base.robot.inertia}
         nv, nw = self.prediction_rms(nominal)
         return {
             "source": self.source,
@@ -328,10 +327,6 @@ class Identification:
             "gains": _finite_or_none(self.gains()),
             "notes": list(self.notes),
         }
-
-
-def _is_model(sc: Scenario) -> bool:
-    return getattr(sc.plant, "type", "model") == "model"
 
 
 def _segments(t: np.ndarray, horizon: float):
