@@ -60,14 +60,19 @@ def read_bag(path: Path, spec: IdentifySpec) -> Log:
         reader = AnyReader([path])
         reader.open()
     except Exception as err:  # rosbags raises its own error types for unreadable bags
-        raise ScenarioError([f"{source}: not a readable rosbag2 ({' '.join(str(err).split())})"], source) from None
+        raise ScenarioError(
+            [f"{source}: not a readable rosbag2 ({' '.join(str(err).split())})"], source
+        ) from None
     try:
         topics = {c.topic: c.msgtype for c in reader.connections}
         odom = spec.odometry_topic
         if topics.get(odom) != ODOMETRY:
             what = f"is {topics[odom]}" if odom in topics else "is missing"
             raise ScenarioError(
-                [f"{source}: odometry topic {odom} ({ODOMETRY}) {what}; topics: {', '.join(sorted(topics)) or 'none'}"],
+                [
+                    f"{source}: odometry topic {odom} ({ODOMETRY}) {what}; "
+                    f"topics: {', '.join(sorted(topics)) or 'none'}"
+                ],
                 source,
             )
         t, v, w, x, y, th = _odometry(reader, odom)
@@ -95,7 +100,17 @@ def read_bag(path: Path, spec: IdentifySpec) -> Log:
         reader.close()
     tt, tl, tr = torques
     return Log.checked(
-        t=t, t_torque=tt, tau_l=tl, tau_r=tr, v=v, omega=w, x=x, y=y, theta=np.unwrap(th), hold="zoh", source=source
+        t=t,
+        t_torque=tt,
+        tau_l=tl,
+        tau_r=tr,
+        v=v,
+        omega=w,
+        x=x,
+        y=y,
+        theta=np.unwrap(th),
+        hold="zoh",
+        source=source,
     )
 
 
@@ -106,7 +121,14 @@ def _odometry(reader, topic: str):
         m = reader.deserialize(raw, conn.msgtype)
         p = m.pose.pose
         rows.append(
-            (_stamp(m.header), m.twist.twist.linear.x, m.twist.twist.angular.z, p.position.x, p.position.y, _yaw(p.orientation))
+            (
+                _stamp(m.header),
+                m.twist.twist.linear.x,
+                m.twist.twist.angular.z,
+                p.position.x,
+                p.position.y,
+                _yaw(p.orientation),
+            )
         )
     a = np.array(rows, dtype=np.float64).reshape(-1, 6)
     return a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4], a[:, 5]
@@ -125,7 +147,10 @@ def _joint_efforts(reader, spec: IdentifySpec, topics: dict, source: str):
         effort = np.asarray(m.effort, dtype=np.float64)
         if left not in names or right not in names:
             raise ScenarioError(
-                [f"{source}: {topic} has no joint {left if left not in names else right} (joints: {', '.join(names)})"],
+                [
+                    f"{source}: {topic} has no joint {left if left not in names else right} "
+                    f"(joints: {', '.join(names)})"
+                ],
                 source,
             )
         if len(effort) != len(names):
@@ -148,7 +173,9 @@ def _tracking(reader, spec: IdentifySpec, topics: dict, source: str, t_odom: np.
     for conn, _, raw in reader.messages(connections=conns):
         d = np.asarray(reader.deserialize(raw, conn.msgtype).data, dtype=np.float64)
         if len(d) <= TRACKING["tau_r"]:
-            raise ScenarioError([f"{source}: {topic} messages have {len(d)} entries, not wmrtrack's ~/tracking"], source)
+            raise ScenarioError(
+                [f"{source}: {topic} messages have {len(d)} entries, not wmrtrack's ~/tracking"], source
+            )
         rows.append((d[TRACKING["t"]], d[TRACKING["tau_l"]], d[TRACKING["tau_r"]]))
     if not rows:
         return None

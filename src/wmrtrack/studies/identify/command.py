@@ -19,7 +19,10 @@ def _friction_terms(text: str | None) -> tuple[str, ...] | None:
     bad = [t for t in terms if t not in FRICTION_TERMS and t != "none"]
     if bad:
         raise ScenarioError(
-            [f"--friction {text}: unknown term {bad[0]!r}; a comma-separated list of {', '.join(FRICTION_TERMS)}"]
+            [
+                f"--friction {text}: unknown term {bad[0]!r}; "
+                f"a comma-separated list of {', '.join(FRICTION_TERMS)}"
+            ]
         )
     return tuple(t for t in terms if t != "none")
 
@@ -57,7 +60,9 @@ def _friction_terms(text: str | None) -> tuple[str, ...] | None:
     "viscous (default: [identify] friction, else none).",
 )
 @click.option("--window", type=float, default=None, help="Integration window [s] (default 0.2).")
-@click.option("--holdout", type=float, default=None, help="Share of the log held out at its end (default 0.25).")
+@click.option(
+    "--holdout", type=float, default=None, help="Share of the log held out at its end (default 0.25)."
+)
 @click.option(
     "--hold",
     type=click.Choice(["auto", "zoh", "linear"]),
@@ -70,14 +75,22 @@ def _friction_terms(text: str | None) -> tuple[str, ...] | None:
     default=None,
     help="v and omega as measured, or derived from x, y, theta (default auto).",
 )
-@click.option("--wheel-radius", "wheel_radius", type=float, default=None, help="r [m] (default: the scenario's).")
+@click.option(
+    "--wheel-radius", "wheel_radius", type=float, default=None, help="r [m] (default: the scenario's)."
+)
 @click.option("--half-axle", "half_axle", type=float, default=None, help="L [m] (default: the scenario's).")
 @click.option("--odom-topic", "odometry_topic", default=None, help="Odometry topic of a bag (default /odom).")
 @click.option(
-    "--joint-states-topic", "joint_states_topic", default=None, help="JointState topic of a bag (default /joint_states)."
+    "--joint-states-topic",
+    "joint_states_topic",
+    default=None,
+    help="JointState topic of a bag (default /joint_states).",
 )
 @click.option(
-    "--tracking-topic", "tracking_topic", default=None, help="~/tracking topic of a bag (default /wmrtrack_controller/tracking)."
+    "--tracking-topic",
+    "tracking_topic",
+    default=None,
+    help="~/tracking topic of a bag (default /wmrtrack_controller/tracking).",
 )
 @click.option(
     "--force", is_flag=True, help="Replace a non-empty output folder (only once the new result is complete)."
@@ -135,7 +148,9 @@ def identify(
             )
         return
     if log is None:
-        raise ScenarioError(["missing LOG: a run's folder, a timeseries file or a rosbag2 (or --design SCENARIO)"])
+        raise ScenarioError(
+            ["missing LOG: a run's folder, a timeseries file or a rosbag2 (or --design SCENARIO)"]
+        )
     from wmrtrack.studies.identify.outputs import write_outputs
     from wmrtrack.studies.identify.run import identify as run_identify
 
@@ -165,7 +180,9 @@ def identify(
             **topics,
         )
     except ScenarioError as err:
-        raise (located(err, scenario) if scenario is not None and err.issues and err.issues[0].loc else err) from None
+        raise (
+            located(err, scenario) if scenario is not None and err.issues and err.issues[0].loc else err
+        ) from None
     with output_dir(out, force, protect=protect) as tmp:
         write_outputs(ident, tmp)
     if not quiet:

@@ -227,19 +227,22 @@ def _collinear(reg: Regression, norms: np.ndarray) -> list[str]:
     signal = "v" if reg.equation == "v" else "omega"
     scale = float(np.max(np.abs(reg.y))) if len(reg.y) else 0.0
     out: list[str] = []
+    flagged: list[int] = []  # a column the others explain is not held against them again
     for j, name in enumerate(reg.names):
+        rest = [k for k in range(len(reg.names)) if k != j and k not in flagged]
         if norms[j] == 0.0:
             rho = 0.0
-        elif len(reg.names) == 1:
+        elif not rest:
             rho = 1.0
         else:
-            others = np.delete(X, j, axis=1) / np.delete(norms, j)
+            others = X[:, rest] / norms[rest]
             c, *_ = np.linalg.lstsq(others, X[:, j] / norms[j], rcond=None)
             rho = float(np.linalg.norm(X[:, j] / norms[j] - others @ c))
         if j == 0 and scale == 0.0:
             rho = 0.0
         if rho >= COLLINEAR:
             continue
+        flagged.append(j)
         if j == 0:
             what = "M" if name == "mass" else "I"
             out.append(f"{name} ({what}) is not identifiable from this log: {_missing_motion(reg.equation)}")

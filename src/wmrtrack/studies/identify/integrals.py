@@ -22,10 +22,7 @@ def torque_integral(t: np.ndarray, t_torque: np.ndarray, u: np.ndarray, hold: Ho
     for torques linear between samples), interpolated linearly at ``t``.
     """
     h = np.diff(t_torque)
-    if hold == "zoh":
-        steps = u[:-1] * h
-    else:
-        steps = 0.5 * (u[:-1] + u[1:]) * h
+    steps = u[:-1] * h if hold == "zoh" else 0.5 * (u[:-1] + u[1:]) * h
     running = np.concatenate(([0.0], np.cumsum(steps)))
     at = np.interp(t, t_torque, running)
     return at - at[0]

@@ -97,8 +97,7 @@ def _check_times(log: Log, t: np.ndarray, what: str) -> None:
         k = int(np.flatnonzero(steps <= 0.0)[0])
         raise _bad(
             log,
-            f"{what}: time does not increase at sample {k + 1} "
-            f"(t = {t[k]:.9g} s, then {t[k + 1]:.9g} s)",
+            f"{what}: time does not increase at sample {k + 1} (t = {t[k]:.9g} s, then {t[k + 1]:.9g} s)",
         )
 
 

@@ -150,7 +150,7 @@ class Identification:
         self, params: dict[str, float] | None = None, horizon: float = 1.0
     ) -> tuple[float, float]:
         """RMS of measured minus :meth:`predict`\\ ed v [m/s] and omega [rad/s] on the held-out part."""
-        t, v, w = self.predict(params, horizon)
+        _, v, w = self.predict(params, horizon)
         s = self.motion.split
         dv = self.motion.v[s:] - v
         dw = self.motion.omega[s:] - w
@@ -173,7 +173,12 @@ class Identification:
         m = self.motion
         for names, speed, gain, scale in (
             (("mass", "friction_force", "coulomb_force", "viscous_force"), m.v, m.force_integral, 1.0),
-            (("inertia", "friction_torque", "coulomb_torque", "viscous_torque"), m.omega, m.torque_integral, 1.0),
+            (
+                ("inertia", "friction_torque", "coulomb_torque", "viscous_torque"),
+                m.omega,
+                m.torque_integral,
+                1.0,
+            ),
         ):
             est = self.value(names[0])
             lo, hi = iv[names[0]]
@@ -245,9 +250,8 @@ class Identification:
             if name in ("mass", "inertia", "friction_force", "friction_torque"):
                 out[f"plant.{name}"] = {"uniform": [lo, hi]}
             else:
-                lo = max(lo, 0.0)
-                hi = max(hi, lo + 1e-12 * max(1.0, abs(lo)))
-                out[f"friction.{name}"] = {"uniform": [lo, hi]}
+                low = max(lo, 0.0)
+                out[f"friction.{name}"] = {"uniform": [low, max(hi, low + 1e-12 * max(1.0, low))]}
         return out
 
     def to_scenario(self, samples: int = 1000, seed: int = 0) -> Scenario:
@@ -255,9 +259,8 @@ class Identification:
         model), a ``[plant]`` of Eq 3 with the same values, the ``[friction]`` of
         the estimates, and a ``[montecarlo]`` of ``samples`` drawn from
         :meth:`vary`: runnable with ``wmrtrack run``, ``montecarlo`` and ``tune``."""
-        from wmrtrack.scenario.tables import PlantSpec
-
         from wmrtrack.laws.velocity import ISMC
+        from wmrtrack.scenario.tables import PlantSpec
 
         robot = self.robot()
         extras = dict(self.base.extras)
@@ -271,7 +274,14 @@ class Identification:
             )
         return self.base.replace(
             robot=robot,
-            plant=PlantSpec(**robot.plant_values()),
+            plant=PlantSpec(
+                mass=robot.mass,
+                inertia=robot.inertia,
+                wheel_radius=robot.wheel_radius,
+                half_axle=robot.half_axle,
+                friction_force=robot.friction_force,
+                friction_torque=robot.friction_torque,
+            ),
             friction=self.friction(),
             extras=extras,
             **changes,

@@ -63,7 +63,10 @@ def load_log(
         file = file_in(path)
         if file is None:
             raise ScenarioError(
-                [f"{path}: not a run's folder nor a rosbag2 (no timeseries.parquet, timeseries.csv or metadata.yaml)"],
+                [
+                    f"{path}: not a run's folder nor a rosbag2 "
+                    "(no timeseries.parquet, timeseries.csv or metadata.yaml)"
+                ],
                 str(path),
             )
         if (path / "scenario.toml").is_file():
@@ -153,7 +156,7 @@ def fit_log(log: Log, spec: IdentifySpec, r: float, L: float, base: Scenario) ->
     use_measured = spec.velocities == "measured" or (spec.velocities == "auto" and log.has_velocities)
     if use_measured:
         if not log.has_velocities:
-            raise ScenarioError([f"{log.source}: velocities = \"measured\" but the log has no v and omega"])
+            raise ScenarioError([f'{log.source}: velocities = "measured" but the log has no v and omega'])
         assert log.v is not None and log.omega is not None
         v, w, how = log.v, log.omega, "measured"
     else:
@@ -161,7 +164,7 @@ def fit_log(log: Log, spec: IdentifySpec, r: float, L: float, base: Scenario) ->
             raise ScenarioError([f"{log.source}: no x, y and theta to derive the velocities from"])
         from wmrtrack.studies.identify.smoothing import velocities_from_poses
 
-        v, w = velocities_from_poses(log.t, log.x, log.y, log.theta)
+        v, w = velocities_from_poses(log.t, log.x, log.y, log.theta, spec.cutoff)
         how = "positions"
         notes.append(
             "v and omega were derived from x, y, theta by smoothing splines: their errors are "
@@ -214,7 +217,7 @@ def _with_notes(ident: Identification) -> Identification:
         if name not in ident.names:
             continue
         est = ident.value(name)
-        lo, hi = ident.intervals[name]
+        hi = ident.intervals[name][1]
         if est < 0.0:
             strength = (
                 "its interval excludes 0, so the model misses something (friction that is not "

@@ -32,7 +32,10 @@ class IdentifySpec(Config):
         default=0.2, gt=0, description="length of each integration window of the integral form [s]"
     )
     holdout: float = Field(
-        default=0.25, ge=0, lt=1, description="share of the log, at its end, kept out of the fit and predicted"
+        default=0.25,
+        ge=0,
+        lt=1,
+        description="share of the log, at its end, kept out of the fit and predicted",
     )
     hold: Literal["auto", "zoh", "linear"] = Field(
         default="auto",
@@ -43,6 +46,11 @@ class IdentifySpec(Config):
         default="auto",
         description='"measured": v and omega of the log; "positions": from x, y, theta by a '
         'smoothing spline; "auto": measured when the log has them',
+    )
+    cutoff: float = Field(
+        default=20.0,
+        gt=0,
+        description='velocities = "positions": the smoothing splines pass motion below this [Hz]',
     )
     confidence: float = Field(default=0.95, gt=0, lt=1, description="level of the intervals")
     odometry_topic: str = Field(default="/odom", description="nav_msgs/Odometry topic of a bag")
