@@ -28,7 +28,10 @@ def is_bag(path: Path) -> bool:
 
 
 def _scenario_hold(scenario: Scenario | None) -> str:
-    if scenario is None:
+    """How a run's torques behaved between samples: held, except in the continuous
+    loop of Eq 3 (no control_period), where the controller acts at every RK4 stage;
+    a plant stepped from outside (MuJoCo) holds each torque for its period."""
+    if scenario is None or getattr(scenario.plant, "type", "model") != "model":
         return "zoh"
     return "linear" if scenario.simulation.control_period is None else "zoh"
 
