@@ -227,7 +227,7 @@ def _optional_tables() -> dict:
     import wmrtrack.studies.tune  # noqa: F401  (registers [tune])
     from wmrtrack.scenario import scenario as S
 
-    return {**S.OPTIONAL_TABLES, **S.EXTRA_TABLES}
+    return {**S.OPTIONAL_TABLES, **dict(sorted(S.EXTRA_TABLES.items()))}  # whatever the import order
 
 
 def table_docs() -> list[TableDoc]:
