@@ -32,8 +32,11 @@ class PlantSpec(Config):
 
     @model_validator(mode="after")
     def _not_both(self):
+        # a scale of 1 beside the value is what a written-out scenario holds (to_toml
+        # dumps every key), and means the same; any other scale contradicts the value
         for key in ("mass", "inertia"):
-            if getattr(self, key) is not None and f"{key}_scale" in self.model_fields_set:
+            scale = getattr(self, f"{key}_scale")
+            if getattr(self, key) is not None and f"{key}_scale" in self.model_fields_set and scale != 1.0:
                 raise ValueError(f"give {key} or {key}_scale, not both")
         return self
 

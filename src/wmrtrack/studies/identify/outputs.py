@@ -114,7 +114,9 @@ def plot_fit(ident: Identification, path: Path) -> Path:
         plt.close(fig)
 
 
-def write_outputs(ident: Identification, folder: Path, samples: int = 1000, seed: int = 0) -> None:
+def write_outputs(
+    ident: Identification, folder: Path, samples: int | None = None, seed: int | None = None
+) -> None:
     """The four :data:`OUTPUT_FILES` into ``folder``."""
     folder = Path(folder)
     (folder / "identified.toml").write_text(ident.to_toml(samples, seed), encoding="utf-8")

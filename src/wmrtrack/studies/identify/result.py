@@ -254,18 +254,36 @@ class Identification:
                 out[f"friction.{name}"] = {"uniform": [low, max(hi, low + 1e-12 * max(1.0, low))]}
         return out
 
-    def to_scenario(self, samples: int = 1000, seed: int = 0) -> Scenario:
+    def montecarlo(self, samples: int | None = None, seed: int | None = None) -> dict[str, Any]:
+        """The ``[montecarlo]`` table of :meth:`to_scenario`: :attr:`base`'s, its
+        ``vary`` keys for the identified parameters (and the plant's mass and
+        inertia scales) replaced by :meth:`vary`'s box; ``samples`` and ``seed``
+        given, else :attr:`base`'s, else 1000 and 0."""
+        mc = dict(self.base.extras.get("montecarlo") or {})
+        ours = self.vary()
+        drop = {"plant.mass_scale", "plant.inertia_scale", *ours}
+        vary = {k: v for k, v in dict(mc.get("vary") or {}).items() if k not in drop}
+        rest = {k: v for k, v in mc.items() if k not in ("samples", "seed", "vary")}
+        return {
+            "samples": samples if samples is not None else mc.get("samples", 1000),
+            "seed": seed if seed is not None else mc.get("seed", 0),
+            **rest,
+            "vary": {**vary, **ours},
+        }
+
+    def to_scenario(self, samples: int | None = None, seed: int | None = None) -> Scenario:
         """:attr:`base` with the identified ``[robot]`` (the controller's nominal
         model), a ``[plant]`` of Eq 3 with the same values, the ``[friction]`` of
-        the estimates, and a ``[montecarlo]`` of ``samples`` drawn from
-        :meth:`vary`: runnable with ``wmrtrack run``, ``montecarlo`` and ``tune``."""
+        the estimates, the switching gains of :meth:`gains` when the law is ISMC,
+        and the ``[montecarlo]`` of :meth:`montecarlo`: runnable with
+        ``wmrtrack run``, ``montecarlo`` and (with a ``[tune]`` table) ``tune``."""
         from wmrtrack.laws.velocity import ISMC
         from wmrtrack.scenario.tables import PlantSpec
 
         robot = self.robot()
         extras = dict(self.base.extras)
         extras.pop("identify", None)
-        extras["montecarlo"] = {"samples": samples, "seed": seed, "vary": self.vary()}
+        extras["montecarlo"] = self.montecarlo(samples, seed)
         changes: dict[str, Any] = {}
         if isinstance(self.base.velocity, ISMC):
             g = self.gains()
@@ -287,7 +305,7 @@ class Identification:
             **changes,
         )
 
-    def to_toml(self, samples: int = 1000, seed: int = 0) -> str:
+    def to_toml(self, samples: int | None = None, seed: int | None = None) -> str:
         """:meth:`to_scenario` as TOML (identified.toml), its ``[plant]`` with the values only."""
         import tomli_w
 

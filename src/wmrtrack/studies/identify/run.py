@@ -144,7 +144,8 @@ def identify(
     }
     spec = IdentifySpec.of(scenario, **overrides)
     log, recorded = load_log(source, spec)
-    if scenario is None and recorded is not None:
+    given_table = scenario is not None and "identify" in scenario.extras
+    if recorded is not None and not given_table:  # the run's own [identify] (a design's)
         spec = IdentifySpec.of(recorded, **overrides)
     base = scenario or recorded or Scenario()
     r, L = _known_geometry(base, wheel_radius, half_axle)
