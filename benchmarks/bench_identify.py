@@ -5,22 +5,23 @@ studies/identify/design.py) on the model plant with M = 9.9 kg, I = 6 kg m^2
 (the controller's nominal robot 9 kg, 5 kg m^2), r = 1 m, L = 0.5 m, 60 s at
 dt = 1 ms (60,001 samples):
 
-* ``fit_s``: ``wmrtrack.identify(result)`` of M and I on the sampled
+* ``fit_ms``: ``wmrtrack.identify(result)`` of M and I on the sampled
   controller's log (control_period = dt), after imports and one warm-up
   call, figures excluded: median of ``--repeats`` rounds (goal <= 1 s,
-  :data:`GOAL_S`); ``fit_friction_s`` the same with the constant, Coulomb and
-  viscous terms; ``fit_folder_s`` from the run's folder (reading
-  timeseries.parquet included); ``fit_poses_s`` from x, y, theta only (three
+  :data:`GOAL_S`); ``fit_friction_ms`` the same with the constant, Coulomb and
+  viscous terms; ``fit_folder_ms`` from the run's folder (reading
+  timeseries.parquet included); ``fit_poses_ms`` from x, y, theta only (three
   smoothing splines);
 * accuracy, noise-free: the largest relative error of M and I from the
   sampled log (``clean_rel_err``), from the continuous loop's log
   (``continuous_rel_err``, torques linear between samples), from poses only
   (``poses_rel_err``), and of the eight terms with friction
-  (``friction_rel_err``, M and I apart: ``friction_mi_rel_err``);
+  (``friction_rel_err``, M and I apart: ``friction_mi_rel_err``); each also in
+  per cent (``*_pct``);
 * interval coverage: over ``--coverage`` seeded copies of the clean log with
   white noise (0.01 m/s on v, 0.02 rad/s on omega), the share of 95 %
-  intervals that hold the true M and I (``coverage_mass``,
-  ``coverage_inertia``);
+  intervals that hold the true M and I (``coverage_mass_pct``,
+  ``coverage_inertia_pct``);
 * MuJoCo (``--mujoco``): the design on scenarios/mujoco_paper.toml's robot;
   relative error of M and I against ``effective_robot``, and the held-out
   prediction RMS of the identified plant over that of a mis-specified robot
@@ -107,17 +108,18 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(tmp) / "run"
         clean.save(folder, figures=False)
         rows = {
-            "fit_s": lambda: identify(clean),
-            "fit_friction_s": lambda: identify(fric),
-            "fit_folder_s": lambda: identify(folder),
-            "fit_poses_s": lambda: identify(poses, scenario=clean.scenario),
+            "fit_ms": lambda: identify(clean),
+            "fit_friction_ms": lambda: identify(fric),
+            "fit_folder_ms": lambda: identify(folder),
+            "fit_poses_ms": lambda: identify(poses, scenario=clean.scenario),
         }
         for name, fn in rows.items():
-            values = timed(fn, args.repeats)
+            values = [1e3 * x for x in timed(fn, args.repeats)]
             med = statistics.median(values)
-            rec.figure(name, med, "s", values=values)
-            print(f"{name:16s} median {med:.4f} s  (range {min(values):.4f} .. {max(values):.4f})")
-    print(f"goal: fit_s <= {GOAL_S} s: {'met' if rec.figures['fit_s']['median'] <= GOAL_S else 'NOT met'}")
+            rec.figure(name, med, "ms", values=values)
+            print(f"{name:16s} median {med:.1f} ms  (range {min(values):.1f} .. {max(values):.1f})")
+    met = rec.figures["fit_ms"]["median"] <= 1e3 * GOAL_S
+    print(f"goal: fit <= {GOAL_S} s: {'met' if met else 'NOT met'}")
 
     accuracy = {
         "clean_rel_err": rel_err(identify(clean), TRUE),
@@ -128,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     for name, value in accuracy.items():
         rec.figure(name, value, "")
+        rec.figure(name.replace("rel_err", "pct"), 100.0 * value, "%")
         print(f"{name:22s} {value:.3g}")
 
     ident0 = identify(clean)
@@ -148,7 +151,9 @@ def main(argv: list[str] | None = None) -> int:
             lo, hi = ident.intervals[k]
             hits[k] += lo <= truth <= hi
     for k, n in hits.items():
-        rec.figure(f"coverage_{k}", n / args.coverage, "", note=f"of {args.coverage} seeded logs")
+        rec.figure(
+            f"coverage_{k}_pct", 100.0 * n / args.coverage, "%", note=f"of {args.coverage} seeded logs"
+        )
         print(f"coverage {k}: {n}/{args.coverage} = {n / args.coverage:.3f}")
 
     if args.mujoco:
@@ -168,6 +173,8 @@ def main(argv: list[str] | None = None) -> int:
         }
         for name, value in figs.items():
             rec.figure(name, value, "")
+            if name.endswith("rel_err"):
+                rec.figure(name.replace("rel_err", "pct"), 100.0 * value, "%")
             print(f"{name:24s} {value:.3g}")
         rec.notes["mujoco_truth"] = {"mass": truth.mass, "inertia": truth.inertia}
 
