@@ -404,3 +404,43 @@ def test_design_writes_a_scenario_whose_run_identifies_every_requested_term(fric
     ident = identify(friction_run)  # every term requested by the design's [identify] table
     assert len(ident.names) == 8
     assert ident.v_fit.condition < 1e3 and ident.omega_fit.condition < 1e3
+
+
+# -- the [identify] table and the command line ----------------------------------------------------
+
+
+def test_identify_table_is_read_and_a_bad_key_named(tmp_path, clean_run):
+    path = tmp_path / "sc.toml"
+    path.write_text('[identify]\nfriction = ["viscous"]\nwindow = 0.1\n')
+    sc = load_scenario(path)
+    ident = identify(clean_run, scenario=sc)
+    assert ident.names == ("mass", "viscous_force", "inertia", "viscous_torque")
+    assert ident.spec.window == 0.1
+    assert ident.v_fit.windows > identify(clean_run).v_fit.windows  # shorter windows, more of them
+    path.write_text("[identify]\nwindw = 0.1\n")
+    with pytest.raises(ScenarioError, match="windw"):
+        identify(clean_run, scenario=load_scenario(path))
+
+
+def test_bad_option_values_are_one_line(clean_folder, tmp_path):
+    for option in (("--window", "-1"), ("--holdout", "1.5")):
+        res = invoke("identify", clean_folder, "--out", tmp_path / "out", *option)
+        assert res.code == 2 and len(res.error_lines) == 1, res.err
+        assert option[0].lstrip("-") in res.err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_command_is_listed():
+    res = invoke("--help")
+    assert res.code == 0 and "identify" in res.out
+    res = invoke("identify", "--help")
+    assert res.code == 0 and "--design" in res.out and "--friction" in res.out
+
+
+def test_a_written_out_plant_with_a_mass_and_a_scale_of_one_loads():
+    """What Scenario.to_toml writes for a [plant] with a mass (tuned.toml of identified.toml)."""
+    sc = parse_scenario({"plant": {"mass": 9.9, "mass_scale": 1.0, "inertia": 6.0, "inertia_scale": 1.0}})
+    assert sc.plant.resolve(sc.robot).mass == 9.9
+    assert parse_scenario(sc.to_dict()).plant.resolve(sc.robot).inertia == 6.0
+    with pytest.raises(ScenarioError, match="not both"):
+        parse_scenario({"plant": {"mass": 9.9, "mass_scale": 1.1}})

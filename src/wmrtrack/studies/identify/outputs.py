@@ -94,6 +94,8 @@ def plot_fit(ident: Identification, path: Path) -> Path:
     m = ident.motion
     s = m.split
     fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
+    if len(t) < 2:
+        fig.text(0.5, 0.5, "nothing held out (holdout = 0): no prediction to show", ha="center")
     for col, (meas, pred, name, unit) in enumerate(
         ((m.v[s:], v, "v", "m/s"), (m.omega[s:], w, "omega", "rad/s"))
     ):

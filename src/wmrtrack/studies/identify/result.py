@@ -112,6 +112,8 @@ class Identification:
         m = self.motion
         s = m.split
         t = m.t[s:]
+        if len(t) < 2:  # nothing held out (holdout = 0)
+            return t, m.v[s:], m.omega[s:]
         out = []
         for speed, gain, names in (
             (m.v[s:], m.force_integral[s:], ("mass", "friction_force", "coulomb_force", "viscous_force")),
@@ -152,6 +154,8 @@ class Identification:
         """RMS of measured minus :meth:`predict`\\ ed v [m/s] and omega [rad/s] on the held-out part."""
         _, v, w = self.predict(params, horizon)
         s = self.motion.split
+        if len(v) < 2:
+            return math.nan, math.nan
         dv = self.motion.v[s:] - v
         dw = self.motion.omega[s:] - w
         return float(np.sqrt(np.mean(dv * dv))), float(np.sqrt(np.mean(dw * dw)))
