@@ -175,19 +175,14 @@ class Identification:
         out = []
         iv = self.intervals
         m = self.motion
-        for names, speed, gain, scale in (
-            (("mass", "friction_force", "coulomb_force", "viscous_force"), m.v, m.force_integral, 1.0),
-            (
-                ("inertia", "friction_torque", "coulomb_torque", "viscous_torque"),
-                m.omega,
-                m.torque_integral,
-                1.0,
-            ),
+        for names, speed, gain in (
+            (("mass", "friction_force", "coulomb_force", "viscous_force"), m.v, m.force_integral),
+            (("inertia", "friction_torque", "coulomb_torque", "viscous_torque"), m.omega, m.torque_integral),
         ):
             est = self.value(names[0])
             lo, hi = iv[names[0]]
             delta = max(est / lo - 1.0, 1.0 - est / hi)
-            accel = float(np.max(np.abs(np.diff(gain) / np.diff(m.t)))) * scale / est
+            accel = float(np.max(np.abs(np.diff(gain) / np.diff(m.t)))) / est  # max |u1|/(r M)
             f = max((abs(x) for x in iv.get(names[1], (0.0, 0.0))), default=0.0)
             c = max(0.0, iv.get(names[2], (0.0, 0.0))[1])
             b = max(0.0, iv.get(names[3], (0.0, 0.0))[1])
