@@ -4,14 +4,19 @@ intervals, predictions, the Eq 21-22 gains and :meth:`~Identification.to_scenari
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.studies.identify.fit import EquationFit
 from wmrtrack.studies.identify.spec import IdentifySpec
+
+if TYPE_CHECKING:
+    from wmrtrack.model.robot import Robot
+    from wmrtrack.scenario.effects import FrictionSpec
 
 UNITS = {
     "mass": "kg",
@@ -216,7 +221,7 @@ class Identification:
 
     # -- scenarios ----------------------------------------------------------------
 
-    def robot(self):
+    def robot(self) -> Robot:
         """The identified :class:`~wmrtrack.model.robot.Robot` (constant friction
         f_f, tau_f included; Coulomb and viscous terms are in :meth:`friction`)."""
         from wmrtrack.model.robot import Robot
@@ -230,7 +235,7 @@ class Identification:
             friction_torque=self.value("friction_torque"),
         )
 
-    def friction(self):
+    def friction(self) -> FrictionSpec | None:
         """The ``[friction]`` table of the estimates (None when no Coulomb or
         viscous term was fitted); a negative estimate is written as 0, the
         bound of the schema (see :attr:`notes`)."""
@@ -356,7 +361,7 @@ class Identification:
         }
 
 
-def _segments(t: np.ndarray, horizon: float):
+def _segments(t: np.ndarray, horizon: float) -> Iterator[tuple[int, int]]:
     """(start, end) index pairs of consecutive spans of ``horizon`` seconds."""
     n = len(t)
     a = 0
