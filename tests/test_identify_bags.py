@@ -132,6 +132,8 @@ def test_mcap_bag_gives_the_folders_estimates_to_1e_9(mcap_bag, folder, run):
     from_bag = identify(mcap_bag, friction=("coulomb", "viscous"), scenario=run.scenario)
     _same(from_bag, from_folder, 1e-9)
     assert from_bag.value("mass") == pytest.approx(9.9, rel=1e-4)
+    (file,) = mcap_bag.glob("*.mcap")  # the .mcap file alone, without metadata.yaml beside it
+    _same(identify(file, friction=("coulomb", "viscous"), scenario=run.scenario), from_folder, 1e-9)
 
 
 def test_the_mcap_file_reads_the_same_with_the_independent_mcap_reader(mcap_bag, run):
