@@ -335,12 +335,12 @@ def test_identified_scenario_runs_a_monte_carlo(clean_run):
     sc = ident.to_scenario(samples=6, seed=1)
     short = sc.replace(simulation=sc.simulation.model_copy(update={"t_final": 1.0, "t_settle": 0.5}))
     mc = wmrtrack.monte_carlo(short, 6, 1)
-    assert mc.samples == 6
-    drawn = mc.table["plant.mass"] if hasattr(mc, "table") else None
-    lo, hi = ident.intervals["mass"]
-    if drawn is not None:
-        assert np.all((drawn >= lo) & (drawn <= hi))
-    assert lo < ident.value("mass") < hi
+    assert mc.samples == 6 and mc.ok.all()
+    for name in ("mass", "inertia"):
+        drawn = mc.values[:, mc.keys.index(f"plant.{name}")]
+        lo, hi = ident.intervals[name]
+        assert np.all((drawn >= lo) & (drawn <= hi)) and np.ptp(drawn) > 0, name
+        assert lo < ident.value(name) < hi
 
 
 def test_gains_add_the_identified_disturbance_bound_to_the_rule(clean_run):
@@ -444,3 +444,17 @@ def test_a_written_out_plant_with_a_mass_and_a_scale_of_one_loads():
     assert parse_scenario(sc.to_dict()).plant.resolve(sc.robot).inertia == 6.0
     with pytest.raises(ScenarioError, match="not both"):
         parse_scenario({"plant": {"mass": 9.9, "mass_scale": 1.1}})
+
+
+def test_noise_that_swamps_the_acceleration_leaves_mass_unidentifiable(tmp_path):
+    """Torques too small to move v above the noise: the interval of 1/M is wider than
+    the estimate allows, and M is refused rather than reported."""
+    t = np.arange(4000) * 0.001
+    cols = _synthetic(u1=0.01 * np.sin(2 * np.pi * 0.5 * t), u2=4.0 * np.sin(2 * np.pi * 0.7 * t))
+    cols["v"] = cols["v"] + np.random.default_rng(0).normal(0.0, 0.01, t.size)
+    line = _refused(tmp_path, cols)
+    assert "mass (M) is not identifiable" in line and "1/M =" in line
+    strong = _synthetic(u1=8.0 * np.sin(2 * np.pi * 0.5 * t), u2=4.0 * np.sin(2 * np.pi * 0.7 * t))
+    strong["v"] = strong["v"] + np.random.default_rng(0).normal(0.0, 0.01, t.size)
+    folder = _write_csv(tmp_path / "strong", strong)
+    assert identify(folder).value("mass") == pytest.approx(TRUE_M, rel=0.05)  # the same noise, enough torque
