@@ -458,3 +458,33 @@ def test_noise_that_swamps_the_acceleration_leaves_mass_unidentifiable(tmp_path)
     strong["v"] = strong["v"] + np.random.default_rng(0).normal(0.0, 0.01, t.size)
     folder = _write_csv(tmp_path / "strong", strong)
     assert identify(folder).value("mass") == pytest.approx(TRUE_M, rel=0.05)  # the same noise, enough torque
+
+
+def test_odometry_on_a_coarser_clock_than_the_torques(clean_run):
+    """Odometry at 50 Hz, torques at 1 kHz, offset clocks: the held torques' integral between two
+    odometry stamps is exact, so M and I come out as from the full log."""
+    d = clean_run.data
+    keep = slice(7, None, 20)
+    log = Log.checked(
+        t=d["t"][keep],
+        v=d["v"][keep],
+        omega=d["omega"][keep],
+        t_torque=d["t"],
+        tau_l=d["tau_l"],
+        tau_r=d["tau_r"],
+        hold="zoh",
+    )
+    ident = identify(log, scenario=clean_run.scenario)
+    assert ident.value("mass") == pytest.approx(TRUE_M, rel=1e-9)
+    assert ident.value("inertia") == pytest.approx(TRUE_I, rel=1e-9)
+    # torques read at the odometry stamps only would not do: the fit sees other numbers
+    coarse = Log.checked(
+        t=d["t"][keep],
+        v=d["v"][keep],
+        omega=d["omega"][keep],
+        t_torque=d["t"][keep],
+        tau_l=d["tau_l"][keep],
+        tau_r=d["tau_r"][keep],
+        hold="zoh",
+    )
+    assert abs(identify(coarse, scenario=clean_run.scenario).value("mass") / TRUE_M - 1) > 1e-6
