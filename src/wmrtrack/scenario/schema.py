@@ -221,12 +221,13 @@ def _nested(header: str, model) -> list[tuple[str, type]]:
 def _optional_tables() -> dict:
     """The effect tables, then the study tables whose study modules register
     their models (imported here, for the documentation only)."""
+    import wmrtrack.studies.identify  # registers [identify]
     import wmrtrack.studies.montecarlo  # registers [montecarlo]
     import wmrtrack.studies.sweep  # registers [sweep]
     import wmrtrack.studies.tune  # noqa: F401  (registers [tune])
     from wmrtrack.scenario import scenario as S
 
-    return {**S.OPTIONAL_TABLES, **S.EXTRA_TABLES}
+    return {**S.OPTIONAL_TABLES, **dict(sorted(S.EXTRA_TABLES.items()))}  # whatever the import order
 
 
 def table_docs() -> list[TableDoc]:
