@@ -20,7 +20,8 @@ _spec.loader.exec_module(results)
 DOCS = ("README.md", "docs/performance.md", "docs/identify.md")
 
 REQUIRED_IN_README = {
-    "bench_compile.paper_compile_cpu_s",
+    "bench_compile.c_paper_compile_cpu_s",
+    "bench_compile.numba_paper_compile_cpu_s",
     "bench_cold_start.reproduce_fresh_wall_s",
     "bench_cold_start.reproduce_warm_wall_s",
     "bench_cold_start.figures_warm_s",
