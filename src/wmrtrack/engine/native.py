@@ -355,3 +355,53 @@ def _read_info(lib: Path) -> dict | None:
     except (OSError, ValueError):
         return None
     return info if isinstance(info, dict) and info.get("engine") == "c" else None
+
+
+def native_library(stem: str, key: list[str], make_source: Any, load: Any, info: dict) -> Any:
+    """``load(lib, info)`` of the shared library ``<stem>_<digest>.so`` in the
+    kernel cache folder, built from the C99 that ``make_source()`` returns
+    (called only when the library is not cached).  The digest covers ``key``
+    (which must name everything the source depends on, e.g. a generated
+    module's name), the compiler's identity and target and :data:`FLAGS`;
+    ``info`` (JSON) is recorded beside the library with the compiler's.  An
+    :class:`EngineError` when no compiler works, the source leaves the
+    translator's subset (an :class:`~wmrtrack.export.translate.ExportError` of
+    ``make_source``) or the build fails; a cached library that ``load`` refuses
+    (an OSError) is built again with one warning.  For libraries whose entry
+    points are not one function's (:func:`native_function`), e.g. the
+    controller's bound step (:mod:`wmrtrack.runtime.cstep`)."""
+    from wmrtrack.export.translate import ExportError
+
+    compiler = find_compiler()
+    if compiler is None:
+        raise EngineError(
+            "no C compiler found ($CC, cc, gcc or clang; install one, e.g. Debian's gcc, "
+            "or pip install 'wmrtrack[cc]' and set CC='python -m ziglang cc')"
+        )
+    what = [*key, *compiler.command, compiler.identity, compiler.target, *FLAGS]
+    digest = hashlib.sha256("\n".join(what).encode()).hexdigest()[:16]
+    lib = writable_kernel_dir() / f"{stem}_{digest}.so"
+    with _LOCK:
+        if lib.exists():
+            held = _read_info(lib)
+            if held is not None:
+                try:
+                    return load(lib, held)
+                except OSError:
+                    pass
+            print(f"wmrtrack: warning: the C library {lib} is damaged; building it again", file=sys.stderr)
+        try:
+            source = make_source()
+        except ExportError as err:
+            raise EngineError(f"C engine: {err}") from None
+        _build(source, compiler, lib)
+        full = {
+            "engine": "c",
+            **info,
+            "compiler": " ".join(compiler.command),
+            "identity": compiler.identity,
+            "target": compiler.target,
+            "flags": list(FLAGS),
+        }
+        _replace(_info_path(lib), (json.dumps(full, indent=1) + "\n").encode())
+        return load(lib, full)

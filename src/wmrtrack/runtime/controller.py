@@ -42,6 +42,14 @@ class Controller:
     The gains are those the engine runs: the nominal ``[robot]``, rule gains
     (Eq 21-22) chosen from the scenario's ``[initial]`` state.  Nothing is
     allocated per step.
+
+    Engines (``$WMRTRACK_ENGINE``, as the batch engine's, :attr:`engine`): on
+    C a step is one call of the reference and the update translated together
+    to C (:mod:`wmrtrack.runtime.cstep`), on this Controller's own context
+    (its arrays bound once), with numba's bits; else, and for a reference
+    evaluated from Python, the two numba calls.  Controllers are independent
+    of each other, in one thread or several; one Controller is not to be
+    stepped from two threads at once.  :meth:`record` is numba's on either.
     """
 
     def __init__(
@@ -69,7 +77,32 @@ class Controller:
         self.period: float = float(period)
         """The control period [s] the controller is designed to be called at."""
         self.scenario: Scenario | None = scenario
+        self._bind_c()
         self.reset()
+
+    def _bind_c(self) -> None:
+        """The C step (:mod:`wmrtrack.runtime.cstep`) on this controller's own
+        context, or numba's two calls (:attr:`engine`)."""
+        from wmrtrack.runtime.cstep import INPUTS, controller_step
+
+        self._cstep = controller_step(self._module, self._ref_fn, self._ref_args)
+        self._c_fn: Callable[..., None] | None = None
+        self._ctx: Any = None
+        self._c_address: Any = None
+        if self._cstep is not None:
+            arrays = [*self._ref_args, self._ref, *self._tables, self._H, self._Z, self._out]
+            # this controller's own context, pointing into its arrays (kept by self)
+            self._ctx, self._c_address = self._cstep.bind(arrays)
+            self._c_pack = INPUTS.pack_into
+            self._c_fn = self._cstep.packed
+
+    @property
+    def engine(self) -> str:
+        """``"c"`` when :meth:`step` is one call of the C engine's step
+        (:mod:`wmrtrack.runtime.cstep`), ``"numba"`` when it is numba's two calls
+        (``$WMRTRACK_ENGINE``, no compiler, a reference evaluated from Python);
+        the same bits either way."""
+        return "numba" if self._c_fn is None else "c"
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, reference: Evaluable | None = None) -> Controller:
@@ -111,10 +144,15 @@ class Controller:
 
     def step(self, t: float, x: float, y: float, theta: float, v: float, omega: float) -> tuple[float, float]:
         """One control update at t [s]; returns (tau_L, tau_R) [N m]."""
-        ref = self._ref
-        self._ref_fn(t, *self._ref_args, ref)
-        s, vl, p, a, n = self._tables
-        self._update(ref, t, x, y, theta, v, omega, s, vl, p, a, n, self._H, self._Z, self._out)
+        c_fn = self._c_fn
+        if c_fn is not None:  # one C call on this controller's context (cstep.CStep.step)
+            self._c_pack(self._ctx, 0, t, x, y, theta, v, omega)
+            c_fn(self._c_address)
+        else:
+            ref = self._ref
+            self._ref_fn(t, *self._ref_args, ref)
+            s, vl, p, a, n = self._tables
+            self._update(ref, t, x, y, theta, v, omega, s, vl, p, a, n, self._H, self._Z, self._out)
         out = self._out
         return out[0], out[1]
 
