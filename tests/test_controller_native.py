@@ -241,11 +241,15 @@ def test_a_component_outside_the_subset_runs_on_numba_naming_the_construct(fresh
     actuator = Batch.from_scenario(sc).components["actuator"][0]
     module = module_for(libm_steering, VELOCITY_LAWS["ismc"].kernel, None, actuator, None)
     capsys.readouterr()
+    monkeypatch.setattr(native, "_NOTICES", set())  # the kernel's notice (the same line) not said yet
     monkeypatch.setenv("WMRTRACK_ENGINE", "auto")
     ctl = w.Controller(module, base._tables, base._ref_fn, base._ref_args, base.dt, base.period)
     assert ctl.engine == "numba"
-    err = [line for line in capsys.readouterr().err.splitlines() if "controller runs on numba" in line]
+    err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "math.sin" in err[0] and "libm_steering" in err[0], err
+    assert err[0].endswith("the numba engine is used")
+    w.Controller(module, base._tables, base._ref_fn, base._ref_args, base.dt, base.period)
+    assert capsys.readouterr().err == ""  # once per process
     ctl.step(0.1, 3.0, 2.0, 0.3, 0.0, 0.0)
     assert ctl.outputs["u1"] != 0.0 or ctl.outputs["u2"] != 0.0 or ctl.outputs["s1"] != 0.0
     monkeypatch.setenv("WMRTRACK_ENGINE", "c")
