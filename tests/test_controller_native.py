@@ -18,6 +18,7 @@ import pytest
 import wmrtrack as w
 from wmrtrack.engine import native
 from wmrtrack.engine.batch import Batch
+from wmrtrack.engine.channels import CHANNELS
 from wmrtrack.errors import ScenarioError
 from wmrtrack.laws.velocity import VELOCITY_LAWS
 from wmrtrack.reference.specs import REFERENCES
@@ -161,6 +162,13 @@ def test_reset_and_the_views_work_on_c(monkeypatch):
     assert [c.step(*r) for r in rows] == first == [nb.step(*r) for r in rows]
     assert c.outputs == nb.outputs and c.z == nb.z and c.singular == nb.singular
     assert c.reference.tobytes() == nb.reference.tobytes()
+    # record (numba's on both) reads what the C step wrote: at the last update and after it
+    last = rows[-1][0]
+    rec_c, rec_nb = np.zeros((2, len(CHANNELS))), np.zeros((2, len(CHANNELS)))
+    for ctl, rec in ((c, rec_c), (nb, rec_nb)):
+        ctl.record(rec, 0, last, 3.49, 2.0, 0.05, 0.3, -0.5)
+        ctl.record(rec, 1, last + 0.0012, 3.5, 2.01, 0.05, 0.3, -0.5)
+    assert rec_c.tobytes() == rec_nb.tobytes() and rec_c[0, 0] == last and np.ptp(rec_c[:, 6]) > 0.0
     # t off the dt grid, ints and numpy scalars as inputs: converted as numba converts them
     odd = (np.float64(0.2501234), 3, np.float32(2.0), 0.05, np.int64(0), -0.5)
     assert c.step(*odd) == nb.step(*odd) and _state(c) == _state(nb)

@@ -43,7 +43,8 @@ class Controller:
     (Eq 21-22) chosen from the scenario's ``[initial]`` state.  Nothing is
     allocated per step.
 
-    Engines (``$WMRTRACK_ENGINE``, as the batch engine's, :attr:`engine`): on
+    Engines (``$WMRTRACK_ENGINE`` when the Controller is made, as the batch
+    engine's; :attr:`engine`): on
     C a step is one call of the reference and the update translated together
     to C (:mod:`wmrtrack.runtime.cstep`), on this Controller's own context
     (its arrays bound once), with numba's bits; else, and for a reference

@@ -1,5 +1,5 @@
 """:meth:`Controller.step <wmrtrack.runtime.Controller.step>` on the C engine:
-one ctypes call per control instant, passing only t and the measured state.
+one ctypes call per control instant, on arrays bound once per Controller.
 
 :func:`step_module` generates (and caches on disk, like the controller module,
 with :func:`wmrtrack.engine.codegen.load_generated`) a module whose ``step``
@@ -13,7 +13,7 @@ controller ``update`` (:mod:`wmrtrack.runtime.compiled`)::
 ``step`` is written in the translator's subset and translated
 (:mod:`wmrtrack.export.translate`) with all it calls, so the C is the same
 computation as numba's two calls, operation for operation, and gives the same
-bits.  Around it the library has three generated entry points:
+bits.  Around it the library has four generated entry points:
 
 * ``int64_t wmrtrack_ctx_size(void)``: the size of a context [bytes];
 * ``void wmrtrack_bind(void *ctx, <each array: data pointer, extents>)``:
@@ -122,7 +122,7 @@ def step_types(ref_args: Sequence[Any]) -> list[Any] | None:
 
 def c_source(step_fn: Any, types: list[Any]) -> str:
     """The C99 of the library: ``step`` translated with all it calls, the
-    context struct and the three entry points (the module docstring)."""
+    context struct and the four entry points (the module docstring)."""
     from wmrtrack.engine.native import PRELUDE
     from wmrtrack.export.translate import Arr, Translator
 
