@@ -14,6 +14,7 @@ import threading
 
 import numpy as np
 import pytest
+from numba.core.errors import TypingError
 
 import wmrtrack as w
 from wmrtrack.engine import native
@@ -172,6 +173,14 @@ def test_reset_and_the_views_work_on_c(monkeypatch):
     # t off the dt grid, ints and numpy scalars as inputs: converted as numba converts them
     odd = (np.float64(0.2501234), 3, np.float32(2.0), 0.05, np.int64(0), -0.5)
     assert c.step(*odd) == nb.step(*odd) and _state(c) == _state(nb)
+    # not a number: a TypeError (numba's TypingError), the control state untouched
+    # (numba's first call has written the reference at t already)
+    before = _state(c)
+    with pytest.raises(TypeError, match="six numbers"):
+        c.step(0.3, None, 2.0, 0.05, 0.3, -0.5)
+    with pytest.raises(TypingError):
+        nb.step(0.3, None, 2.0, 0.05, 0.3, -0.5)
+    assert _state(c) == before and _state(c)[: -9 * 8] == _state(nb)[: -9 * 8]
     # a singular instant (cos theta = 0 for Eq 7): reported as numba reports it
     c.step(0.3, 3.0, 2.0, np.pi / 2, 0.0, 0.0)
     nb.step(0.3, 3.0, 2.0, np.pi / 2, 0.0, 0.0)

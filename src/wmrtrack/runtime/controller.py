@@ -3,6 +3,7 @@ actuator, one control update per call, for a physics engine or a robot."""
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -44,13 +45,13 @@ class Controller:
     allocated per step.
 
     Engines (``$WMRTRACK_ENGINE`` when the Controller is made, as the batch
-    engine's; :attr:`engine`): on
-    C a step is one call of the reference and the update translated together
-    to C (:mod:`wmrtrack.runtime.cstep`), on this Controller's own context
-    (its arrays bound once), with numba's bits; else, and for a reference
-    evaluated from Python, the two numba calls.  Controllers are independent
-    of each other, in one thread or several; one Controller is not to be
-    stepped from two threads at once.  :meth:`record` is numba's on either.
+    engine's; :attr:`engine`): on C a step is one call of the reference and
+    the update translated together to C (:mod:`wmrtrack.runtime.cstep`), on
+    this Controller's own context (its arrays bound once), with numba's bits;
+    else, and for a reference evaluated from Python, the two numba calls.
+    Controllers are independent of each other, in one thread or several; one
+    Controller is not to be stepped from two threads at once.  :meth:`record`
+    is numba's on either engine.
     """
 
     def __init__(
@@ -147,7 +148,10 @@ class Controller:
         """One control update at t [s]; returns (tau_L, tau_R) [N m]."""
         c_fn = self._c_fn
         if c_fn is not None:  # one C call on this controller's context (cstep.CStep.step)
-            self._c_pack(self._ctx, 0, t, x, y, theta, v, omega)
+            try:
+                self._c_pack(self._ctx, 0, t, x, y, theta, v, omega)
+            except struct.error as err:  # numba's dispatcher raises a TypeError
+                raise TypeError(f"Controller.step takes six numbers: {err}") from None
             c_fn(self._c_address)
         else:
             ref = self._ref
