@@ -28,6 +28,7 @@ load (truncated, another architecture) is built again with one warning.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import hashlib
@@ -39,6 +40,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -133,10 +135,26 @@ _LOCK = threading.RLock()
 
 
 def _notice(text: str) -> None:
-    """One line on stderr, once per process."""
-    if text not in _NOTICES:
+    """One line on stderr, once per process (none while :func:`no_notices` holds)."""
+    if text not in _NOTICES and not _QUIET:
         _NOTICES.add(text)
         print(f"wmrtrack: notice: {text}", file=sys.stderr)
+
+
+_QUIET: list = []
+
+
+@contextlib.contextmanager
+def no_notices() -> Iterator[None]:
+    """No fallback notice while this holds: for a caller that reports the same
+    cause itself (``wmrtrack export c`` names the construct it cannot translate)."""
+    with _LOCK:
+        _QUIET.append(True)
+    try:
+        yield
+    finally:
+        with _LOCK:
+            _QUIET.pop()
 
 
 # the kernel's arguments (engine/kernel.py), in order: the translator's types

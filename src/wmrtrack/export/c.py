@@ -137,7 +137,10 @@ def export_files(
             "reference: a reference given as a Python object cannot be exported "
             "(give it in the scenario's [reference] table)"
         )
-    ctl = Controller.from_scenario(scenario)
+    from wmrtrack.engine.native import no_notices
+
+    with no_notices():  # a component the translator refuses is named by the export's own error
+        ctl = Controller.from_scenario(scenario)
     files, fmt = controller_sources(scenario, controller=ctl)
     vec = vectors(scenario, n_vectors, controller=ctl)
     x0, y0, th0, v0, w0 = scenario.initial.state()
