@@ -61,9 +61,13 @@ __all__ = [
     "native_kernel",
 ]
 
-FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
+FLAGS = ("-std=c99", "-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
 """The compiler flags: IEEE operations as written (no contraction into fused
-multiply-adds, no fast-math), position-independent code of a shared library."""
+multiply-adds, no fast-math), for this machine's CPU (vector instructions
+compute the same IEEE operations: the bits do not change; the cache key holds
+the CPU the compiler resolves ``native`` to), position-independent code of a
+shared library.  ``-O3 -march=native`` measured faster than ``-O2`` and
+``-O2 -march=native`` (docs/performance.md, "The C engine")."""
 
 ENGINES = ("auto", "c", "numba")
 
@@ -75,11 +79,13 @@ class EngineError(RuntimeError):
 
 @dataclass(frozen=True)
 class Compiler:
-    """A C compiler: its command, ``--version``'s first line and ``-dumpmachine``'s target."""
+    """A C compiler: its command, ``--version``'s first line, ``-dumpmachine``'s
+    target and the CPU it resolves ``-march=native`` to (``-###``)."""
 
     command: tuple[str, ...]
     identity: str
     target: str
+    cpu: str = ""
 
 
 def engine_choice() -> str:
@@ -102,7 +108,23 @@ def _probe(command: tuple[str, ...]) -> Compiler | None:
     if version.returncode != 0 or target.returncode != 0:
         return None
     first = (version.stdout.strip().splitlines() or ["?"])[0]
-    return Compiler(command, first, target.stdout.strip())
+    return Compiler(command, first, target.stdout.strip(), _native_cpu(command, opts))
+
+
+def _native_cpu(command: tuple[str, ...], opts: dict) -> str:
+    """What ``-march=native`` means to the compiler: gcc's ``-march=``/``-mtune=``
+    and clang's ``-target-cpu``/``-target-feature`` as its driver prints them."""
+    import re
+
+    try:
+        run = subprocess.run(
+            [*command, "-march=native", "-E", "-x", "c", os.devnull, "-###"], check=False, **opts
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "?"
+    text = run.stderr + run.stdout
+    found = re.findall(r'-m(?:arch|tune)=(?!native)[\w.+-]+|"-target-(?:cpu|feature)" "[^"]*"', text)
+    return " ".join(dict.fromkeys(found)) or "?"
 
 
 @functools.cache
@@ -326,51 +348,25 @@ _FUNCTIONS: dict = {}
 
 def _c_function(numba_fn: Any, types: list, entry: str) -> CFunction:
     from wmrtrack.engine.cache import package_digest
-    from wmrtrack.export.translate import ExportError
 
     py = numba_fn.py_func
-    compiler = find_compiler()
-    if compiler is None:
-        raise EngineError(
-            "no C compiler found ($CC, cc, gcc, clang or the ziglang package; install one, "
-            "e.g. Debian's gcc, or pip install 'wmrtrack[cc]')"
-        )
     kind = CKernel if entry == KERNEL_ENTRY else CFunction
-    stem = "ckernel" if kind is CKernel else "cfunc"
     # a generated module's name holds the digest of all it depends on; a package
     # function depends on the package's files
-    what = [py.__module__, py.__qualname__, repr(types), entry, *compiler.command, compiler.identity]
-    what += [compiler.target, *FLAGS]
+    key = [py.__module__, py.__qualname__, repr(types), entry]
     if not py.__module__.startswith("wmrtrack_"):
-        what.append(package_digest())
-    digest = hashlib.sha256("\n".join(what).encode()).hexdigest()[:16]
-    lib = writable_kernel_dir() / f"{stem}_{digest}.so"
-    if lib.exists():
-        info = _read_info(lib)
-        if info is not None:
-            try:
-                made = kind(lib, numba_fn, types, entry, info)
-                made.loaded = True
-                return made
-            except OSError:
-                pass
-        print(f"wmrtrack: warning: the C library {lib} is damaged; building it again", file=sys.stderr)
-    try:
-        source = c_source(numba_fn, types, entry)
-    except ExportError as err:
-        raise EngineError(f"C engine: {err}") from None
-    _build(source, compiler, lib)
-    info = {
-        "engine": "c",
-        "module": py.__module__,
-        "function": py.__qualname__,
-        "compiler": " ".join(compiler.command),
-        "identity": compiler.identity,
-        "target": compiler.target,
-        "flags": list(FLAGS),
-    }
-    _replace(_info_path(lib), (json.dumps(info, indent=1) + "\n").encode())
-    return kind(lib, numba_fn, types, entry, info)
+        key.append(package_digest())
+
+    def load(lib: Path, info: dict) -> CFunction:
+        return kind(lib, numba_fn, types, entry, info)
+
+    return native_library(
+        "ckernel" if kind is CKernel else "cfunc",
+        key,
+        lambda: c_source(numba_fn, types, entry),
+        load,
+        {"module": py.__module__, "function": py.__qualname__},
+    )
 
 
 def _info_path(lib: Path) -> Path:
@@ -390,7 +386,7 @@ def native_library(stem: str, key: list[str], make_source: Any, load: Any, info:
     kernel cache folder, built from the C99 that ``make_source()`` returns
     (called only when the library is not cached).  The digest covers ``key``
     (which must name everything the source depends on, e.g. a generated
-    module's name), the compiler's identity and target and :data:`FLAGS`;
+    module's name), the compiler's identity, target and native CPU and :data:`FLAGS`;
     ``info`` (JSON) is recorded beside the library with the compiler's.  An
     :class:`EngineError` when no compiler works, the source leaves the
     translator's subset (an :class:`~wmrtrack.export.translate.ExportError` of
@@ -403,10 +399,10 @@ def native_library(stem: str, key: list[str], make_source: Any, load: Any, info:
     compiler = find_compiler()
     if compiler is None:
         raise EngineError(
-            "no C compiler found ($CC, cc, gcc or clang; install one, e.g. Debian's gcc, "
-            "or pip install 'wmrtrack[cc]' and set CC='python -m ziglang cc')"
+            "no C compiler found ($CC, cc, gcc, clang or the ziglang package; install one, "
+            "e.g. Debian's gcc, or pip install 'wmrtrack[cc]')"
         )
-    what = [*key, *compiler.command, compiler.identity, compiler.target, *FLAGS]
+    what = [*key, *compiler.command, compiler.identity, compiler.target, compiler.cpu, *FLAGS]
     digest = hashlib.sha256("\n".join(what).encode()).hexdigest()[:16]
     lib = writable_kernel_dir() / f"{stem}_{digest}.so"
     with _LOCK:
@@ -414,7 +410,9 @@ def native_library(stem: str, key: list[str], make_source: Any, load: Any, info:
             held = _read_info(lib)
             if held is not None:
                 try:
-                    return load(lib, held)
+                    made = load(lib, held)
+                    made.loaded = True
+                    return made
                 except OSError:
                     pass
             print(f"wmrtrack: warning: the C library {lib} is damaged; building it again", file=sys.stderr)
@@ -429,6 +427,7 @@ def native_library(stem: str, key: list[str], make_source: Any, load: Any, info:
             "compiler": " ".join(compiler.command),
             "identity": compiler.identity,
             "target": compiler.target,
+            "cpu": compiler.cpu,
             "flags": list(FLAGS),
         }
         _replace(_info_path(lib), (json.dumps(full, indent=1) + "\n").encode())
