@@ -61,13 +61,12 @@ __all__ = [
     "native_kernel",
 ]
 
-FLAGS = ("-std=c99", "-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
+FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
 """The compiler flags: IEEE operations as written (no contraction into fused
-multiply-adds, no fast-math), for this machine's CPU (vector instructions
-compute the same IEEE operations: the bits do not change; the cache key holds
-the CPU the compiler resolves ``native`` to), position-independent code of a
-shared library.  ``-O3 -march=native`` measured faster than ``-O2`` and
-``-O2 -march=native`` (docs/performance.md, "The C engine")."""
+multiply-adds, no fast-math), for the compiler's generic target,
+position-independent code of a shared library.  Not ``-march=native``: with
+it gcc 12 gave other bits for some controller steps on Zen 3, even with
+contraction off (docs/performance.md, "The C engine")."""
 
 ENGINES = ("auto", "c", "numba")
 
@@ -79,13 +78,11 @@ class EngineError(RuntimeError):
 
 @dataclass(frozen=True)
 class Compiler:
-    """A C compiler: its command, ``--version``'s first line, ``-dumpmachine``'s
-    target and the CPU it resolves ``-march=native`` to (``-###``)."""
+    """A C compiler: its command, ``--version``'s first line and ``-dumpmachine``'s target."""
 
     command: tuple[str, ...]
     identity: str
     target: str
-    cpu: str = ""
 
 
 def engine_choice() -> str:
@@ -108,23 +105,7 @@ def _probe(command: tuple[str, ...]) -> Compiler | None:
     if version.returncode != 0 or target.returncode != 0:
         return None
     first = (version.stdout.strip().splitlines() or ["?"])[0]
-    return Compiler(command, first, target.stdout.strip(), _native_cpu(command, opts))
-
-
-def _native_cpu(command: tuple[str, ...], opts: dict) -> str:
-    """What ``-march=native`` means to the compiler: gcc's ``-march=``/``-mtune=``
-    and clang's ``-target-cpu``/``-target-feature`` as its driver prints them."""
-    import re
-
-    try:
-        run = subprocess.run(
-            [*command, "-march=native", "-E", "-x", "c", os.devnull, "-###"], check=False, **opts
-        )
-    except (OSError, subprocess.SubprocessError):
-        return "?"
-    text = run.stderr + run.stdout
-    found = re.findall(r'-m(?:arch|tune)=(?!native)[\w.+-]+|"-target-(?:cpu|feature)" "[^"]*"', text)
-    return " ".join(dict.fromkeys(found)) or "?"
+    return Compiler(command, first, target.stdout.strip())
 
 
 @functools.cache
@@ -386,7 +367,7 @@ def native_library(stem: str, key: list[str], make_source: Any, load: Any, info:
     kernel cache folder, built from the C99 that ``make_source()`` returns
     (called only when the library is not cached).  The digest covers ``key``
     (which must name everything the source depends on, e.g. a generated
-    module's name), the compiler's identity, target and native CPU and :data:`FLAGS`;
+    module's name), the compiler's identity and target and :data:`FLAGS`;
     ``info`` (JSON) is recorded beside the library with the compiler's.  An
     :class:`EngineError` when no compiler works, the source leaves the
     translator's subset (an :class:`~wmrtrack.export.translate.ExportError` of
@@ -402,7 +383,7 @@ def native_library(stem: str, key: list[str], make_source: Any, load: Any, info:
             "no C compiler found ($CC, cc, gcc, clang or the ziglang package; install one, "
             "e.g. Debian's gcc, or pip install 'wmrtrack[cc]')"
         )
-    what = [*key, *compiler.command, compiler.identity, compiler.target, compiler.cpu, *FLAGS]
+    what = [*key, *compiler.command, compiler.identity, compiler.target, *FLAGS]
     digest = hashlib.sha256("\n".join(what).encode()).hexdigest()[:16]
     lib = writable_kernel_dir() / f"{stem}_{digest}.so"
     with _LOCK:
@@ -427,7 +408,6 @@ def native_library(stem: str, key: list[str], make_source: Any, load: Any, info:
             "compiler": " ".join(compiler.command),
             "identity": compiler.identity,
             "target": compiler.target,
-            "cpu": compiler.cpu,
             "flags": list(FLAGS),
         }
         _replace(_info_path(lib), (json.dumps(full, indent=1) + "\n").encode())
