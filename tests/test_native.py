@@ -146,6 +146,30 @@ def test_every_reference_grid_gives_numbas_bits(kind, monkeypatch):
         assert same_bits(c, nb)
 
 
+@pytest.mark.parametrize("steering,velocity", [("kanayama", "ismc"), ("fierro_lewis", "super_twisting"),
+                                                ("ailon", "pi"), ("kanayama", "ctc")])
+def test_controller_steps_at_random_states_give_numbas_bits(steering, velocity, monkeypatch):
+    """``Controller.step`` far from any closed loop: states drawn at random, so that
+    every branch of the laws runs (gcc's ``-march=native`` gave other bits here,
+    for 42 of 3,000 such states of Kanayama + ISMC, and nowhere along a loop)."""
+    sc = parse_scenario({"steering": {"type": steering}, "velocity": {"type": velocity},
+                         "simulation": {"t_final": 3.0}})
+    monkeypatch.setenv("WMRTRACK_ENGINE", "c")
+    c = w.Controller.from_scenario(sc)
+    monkeypatch.setenv("WMRTRACK_ENGINE", "numba")
+    nb = w.Controller.from_scenario(sc)
+    assert (c.engine, nb.engine) == ("c", "numba")
+    rng = np.random.default_rng(1)
+    got, want = [], []
+    for k in range(3000):
+        state = (3.0 + rng.normal(), 2.0 + rng.normal(), rng.normal(), rng.normal(), rng.normal())
+        got.append(c.step(k * 1e-3, *state) + (c.z,))
+        want.append(nb.step(k * 1e-3, *state) + (nb.z,))
+    assert len({g[0] for g in got}) > 1000  # torques that differ from state to state
+    assert same_bits(np.array([g[:2] for g in got]), np.array([g[:2] for g in want]))
+    assert same_bits(np.array([g[2] for g in got]), np.array([g[2] for g in want]))
+
+
 def test_simulate_and_the_golden_paper_case_run_on_c_by_default(monkeypatch):
     monkeypatch.delenv("WMRTRACK_ENGINE", raising=False)
     sc = w.load_scenario(Path(__file__).parents[1] / "scenarios" / "paper_uncertain.toml")
