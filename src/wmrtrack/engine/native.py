@@ -18,9 +18,11 @@ The compiler is ``$CC`` (a command, split like a shell word list), else the
 first of ``cc``, ``gcc``, ``clang`` on PATH, else zig's clang where the
 ``ziglang`` package is installed (``pip install 'wmrtrack[cc]'``); flags are :data:`FLAGS`, the
 user's ``$CFLAGS`` is ignored (no ``-Ofast`` slips in).  A library is cached
-in the kernel cache folder as ``ckernel_<digest>.so`` beside the generated
-module it was translated from; the digest covers that module's name (itself a
-digest of everything the kernel depends on), the compiler's identity
+in the kernel cache folder as ``ckernel_<digest>.so`` (a kernel),
+``cfunc_<digest>.so`` (a reference grid, the stage table's columns) or
+``cstep_<digest>.so`` (a controller's step, :mod:`wmrtrack.runtime.cstep`)
+beside the generated modules; the digest covers the module's name (itself a
+digest of everything its code depends on), the compiler's identity
 (``--version``), its target (``-dumpmachine``) and the flags.  A JSON file of
 the same stem records them (``wmrtrack cache info``).  A library that does not
 load (truncated, another architecture) is built again with one warning.
