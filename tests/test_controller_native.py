@@ -43,6 +43,12 @@ def _scenario(law: str, reference: str, m: int = 5, t_final: float = 12.0):
     return parse_scenario(d)
 
 
+def _robot(comps, base: w.Controller) -> w.CompiledRobot:
+    """``base``'s compiled robot on other components."""
+    r = base.robot
+    return w.CompiledRobot(comps, r.tables, r.reference, r.dt, r.period, r.scenario, "controller")
+
+
 def _controller(sc, engine: str, monkeypatch, reference=None) -> w.Controller:
     monkeypatch.setenv("WMRTRACK_ENGINE", engine)
     ctl = w.Controller.from_scenario(sc, reference=reference)
@@ -256,22 +262,23 @@ def test_a_component_outside_the_subset_runs_on_numba_naming_the_construct(fresh
     sc = _scenario("ismc", "expression")
     base = _controller(sc, "numba", monkeypatch)
     actuator = Batch.from_scenario(sc).components["actuator"][0]
-    module = module_for(libm_steering, VELOCITY_LAWS["ismc"].kernel, None, actuator, None)
+    comps = (libm_steering, VELOCITY_LAWS["ismc"].kernel, None, actuator, None)
+    module_for(*comps)  # generated (and its kernel's notice said) before the Controller
     capsys.readouterr()
     monkeypatch.setattr(native, "_NOTICES", set())  # the kernel's notice (the same line) not said yet
     monkeypatch.setenv("WMRTRACK_ENGINE", "auto")
-    ctl = w.Controller(module, base._tables, base._ref_fn, base._ref_args, base.dt, base.period)
+    ctl = w.Controller(_robot(comps, base))
     assert ctl.engine == "numba"
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "math.sin" in err[0] and "libm_steering" in err[0], err
     assert err[0].endswith("the numba engine is used")
-    w.Controller(module, base._tables, base._ref_fn, base._ref_args, base.dt, base.period)
+    w.Controller(_robot(comps, base))
     assert capsys.readouterr().err == ""  # once per process
     ctl.step(0.1, 3.0, 2.0, 0.3, 0.0, 0.0)
     assert ctl.outputs["u1"] != 0.0 or ctl.outputs["u2"] != 0.0 or ctl.outputs["s1"] != 0.0
     monkeypatch.setenv("WMRTRACK_ENGINE", "c")
     with pytest.raises(ScenarioError, match=r"math\.sin"):
-        w.Controller(module, base._tables, base._ref_fn, base._ref_args, base.dt, base.period)
+        w.Controller(_robot(comps, base))
 
 
 def test_bind_checks_its_arrays(monkeypatch):

@@ -42,6 +42,7 @@ _LAZY = {
     "simulate": "wmrtrack.studies.single",
     "sweep": "wmrtrack.studies.sweep",
     "Controller": "wmrtrack.runtime.controller",
+    "CompiledRobot": "wmrtrack.runtime.robot",
     "to_nlsys": "wmrtrack.interop.control",
     "serve": "wmrtrack.serve.api",
     "export_c": "wmrtrack.export",
@@ -58,6 +59,7 @@ if TYPE_CHECKING:  # what _LAZY imports on first access, for type checkers
     from wmrtrack.reference.curves import GraphReference, ParametricReference, Reference
     from wmrtrack.report.saved import load_result
     from wmrtrack.runtime.controller import Controller
+    from wmrtrack.runtime.robot import CompiledRobot
     from wmrtrack.scenario.scenario import Scenario, load_scenario, parse_scenario
     from wmrtrack.serve.api import serve
     from wmrtrack.studies.identify import Identification, identify
@@ -70,6 +72,7 @@ __all__ = [
     "CTC",
     "ISMC",
     "Ailon",
+    "CompiledRobot",
     "Controller",
     "GraphReference",
     "Identification",

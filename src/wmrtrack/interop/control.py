@@ -38,6 +38,7 @@ from wmrtrack.reference.curves import REF_COLUMNS
 if TYPE_CHECKING:
     from control import NonlinearIOSystem
 
+    from wmrtrack.runtime.robot import CompiledRobot
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["PARTS", "initial_state", "to_nlsys"]
@@ -48,44 +49,53 @@ POSE = STATE[:5]
 TORQUES = ("tau_l", "tau_r")
 
 
-def _compiled(scenario: Scenario, part: str):
-    """The batch, generated module and one-row tables of ``scenario``; the
-    controller alone takes its inputs as measured (the exact sensor), as
-    :class:`wmrtrack.Controller` does."""
-    from wmrtrack.engine.batch import Batch
-    from wmrtrack.engine.rows import KINDS
-    from wmrtrack.runtime.compiled import module_for
+def _compiled(source: Scenario | CompiledRobot, part: str) -> CompiledRobot:
+    """The compiled robot for ``part``: the controller alone takes its inputs
+    as measured (the exact sensor, the ``"controller"`` part), as
+    :class:`wmrtrack.Controller` does; the others the whole robot."""
+    from wmrtrack.runtime.robot import CompiledRobot
 
-    batch = Batch.from_scenario(scenario)
-    comps = {k: batch.components[k][0] for k in KINDS}
-    if part == "controller":
-        comps["plant"] = comps["sensor"] = None
-    module = module_for(*comps.values())
-    tables = batch.engine_tables()
-    return batch, module, tuple(np.ascontiguousarray(tables[k][:1], dtype=np.float64) for k in KINDS)
+    want = "controller" if part == "controller" else "robot"
+    if isinstance(source, CompiledRobot):
+        if source.part != want:
+            raise ValueError(f"part = {part!r} takes a CompiledRobot of part {want!r}, not {source.part!r}")
+        return source
+    return CompiledRobot.from_scenario(source, part=want)
 
 
-def to_nlsys(scenario: Scenario, part: str = "closed-loop", name: str | None = None) -> NonlinearIOSystem:
+def to_nlsys(
+    scenario: Scenario | CompiledRobot, part: str = "closed-loop", name: str | None = None
+) -> NonlinearIOSystem:
     """The ``control.nlsys`` of ``scenario``'s closed loop, controller or plant
-    (see the module's docstring); ``name`` names the system (default: the part)."""
+    (see the module's docstring); ``name`` names the system (default: the part).
+    ``scenario`` may be its :class:`~wmrtrack.runtime.robot.CompiledRobot`
+    already made (part ``"controller"`` for ``part="controller"``, else ``"robot"``)."""
     import control
+
+    from wmrtrack.runtime.robot import CompiledRobot
 
     if part not in PARTS:
         raise ValueError(f"part = {part!r}: one of {', '.join(PARTS)}")
-    if part in ("closed-loop", "plant") and getattr(scenario.plant, "type", None) == "mujoco":
+    if isinstance(scenario, CompiledRobot):
+        if scenario.scenario is None:
+            raise ValueError("a CompiledRobot made without a scenario has no plant type to export")
+        plant_spec = scenario.scenario.plant
+    else:
+        plant_spec = scenario.plant
+    if part in ("closed-loop", "plant") and getattr(plant_spec, "type", None) == "mujoco":
         raise ValueError(
             f'part = {part!r}: a [plant] type = "mujoco" is simulated by MuJoCo, not '
             'by equations; its controller (part = "controller") exports'
         )
-    from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
+    from wmrtrack.runtime.reference import REF_WIDTH
 
-    batch, module, tables = _compiled(scenario, part)
+    robot = _compiled(scenario, part)
+    module, tables, ref_fn, ref_args = robot.module, robot.tables, robot.ref_fn, robot.ref_args
     H = np.zeros((1, 6))
     dX = np.zeros(len(STATE))
     X = np.zeros(len(STATE))
     ref = np.zeros(REF_WIDTH)
     tau = np.zeros(2)
-    ref_fn, ref_args, _ = compiled_reference(batch.scenarios[0].reference.build())
     if part == "reference":
 
         def ref_out(t, x, u, params):
@@ -144,7 +154,7 @@ def to_nlsys(scenario: Scenario, part: str = "closed-loop", name: str | None = N
 
     def plant_upd(t, x, u, params):
         X[:5] = x
-        module.plant_rates(float(t), X, float(u[0]), float(u[1]), tables[2], dX)
+        module.plant_rates(float(t), X, float(u[0]), float(u[1]), robot.table("plant"), dX)
         return dX[:5].copy()
 
     return control.nlsys(

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -26,6 +26,7 @@ from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 
 if TYPE_CHECKING:
     from wmrtrack.plants.mujoco import MujocoResult, _Robot
+    from wmrtrack.runtime.robot import CompiledRobot
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["MujocoSimPlant"]
@@ -34,20 +35,24 @@ __all__ = ["MujocoSimPlant"]
 class MujocoSimPlant(PeriodRows):
     """A MuJoCo scenario's robot, stepped period by period (see the module's docstring)."""
 
-    def __init__(self, scenario: Scenario, wheel_bandwidth: float = 50.0):
-        from wmrtrack.engine.batch import Batch
+    def __init__(self, scenario: Scenario | CompiledRobot, wheel_bandwidth: float = 50.0):
         from wmrtrack.model.mujoco_model import physics_steps
         from wmrtrack.plants.mujoco import _Robot
         from wmrtrack.plants.mujoco_state import SENSED
-        from wmrtrack.runtime.compiled import module_for
-        from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
+        from wmrtrack.runtime.reference import REF_WIDTH
+        from wmrtrack.runtime.robot import CompiledRobot
 
-        batch = Batch.from_scenario(scenario)
-        comps = batch.components
-        self._module = module_for(
-            comps["steering"][0], comps["velocity"][0], None, comps["actuator"][0], None
-        )
-        self.scenario: Scenario = batch.scenarios[0]
+        # the controller's part: its row writer (record) on the ideal plant, the exact sensor
+        if isinstance(scenario, CompiledRobot):
+            compiled = scenario
+            if compiled.part != "controller" or compiled.scenario is None:
+                raise ValueError('a MuJoCo plant takes the "controller" part of a scenario\'s CompiledRobot')
+        else:
+            compiled = CompiledRobot.from_scenario(scenario, part="controller")
+        self.compiled: CompiledRobot = compiled
+        self._module = compiled.module
+        self._ref_fn, self._ref_args = compiled.ref_fn, compiled.ref_args
+        self.scenario: Scenario = cast("Scenario", compiled.scenario)
         sim = self.scenario.simulation
         self.robot: _Robot = _Robot(self.scenario)
         steps = physics_steps(self.robot.spec, sim, self.robot.model)
@@ -58,7 +63,6 @@ class MujocoSimPlant(PeriodRows):
         self.n: int = sim.n_steps
         self.period: float = sim.control_period or sim.dt
         self.per_control: int = round(self.period / self.dt)
-        self._ref_fn, self._ref_args, _ = compiled_reference(self.scenario.reference.build())
         self._ref = np.zeros(REF_WIDTH)
         self._rows = np.zeros((self.n + 1, NCH))
         self._sensed = np.zeros((self.n + 2, len(SENSED)))

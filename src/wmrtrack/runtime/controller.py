@@ -4,13 +4,14 @@ actuator, one control update per call, for a physics engine or a robot."""
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS, module_for
-from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
+from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
+from wmrtrack.runtime.reference import REF_WIDTH
+from wmrtrack.runtime.robot import CompiledRobot
 
 if TYPE_CHECKING:
     from wmrtrack.reference.compiled import Evaluable
@@ -22,7 +23,9 @@ _CODE = OUT_FIELDS.index("code")
 
 
 class Controller:
-    """A scenario's controller, stepped by the caller's loop.
+    """A scenario's controller, stepped by the caller's loop: the ``"controller"``
+    part of a :class:`~wmrtrack.runtime.robot.CompiledRobot`
+    (:meth:`from_scenario` makes it).
 
     ``step(t, x, y, theta, v, omega) -> (tau_l, tau_r)`` [N m] runs one
     update at time t [s] (since the start of the reference) from the
@@ -54,31 +57,29 @@ class Controller:
     is numba's on either engine.
     """
 
-    def __init__(
-        self,
-        module: Any,
-        tables: Sequence[np.ndarray],
-        ref_fn: Callable[..., None],
-        ref_args: Sequence[Any],
-        dt: float,
-        period: float,
-        scenario: Scenario | None = None,
-    ):
-        self._module = module
-        self._update = module.update
-        self._tables = tuple(np.ascontiguousarray(np.atleast_2d(t)[:1], dtype=np.float64) for t in tables)
-        self._ref_fn = ref_fn
-        self._ref_args = tuple(ref_args)
+    def __init__(self, robot: CompiledRobot):
+        if robot.part != "controller":
+            raise ValueError(
+                'a Controller takes a CompiledRobot of part "controller" (the ideal plant, '
+                f"the exact sensor), not {robot.part!r}"
+            )
+        self.robot: CompiledRobot = robot
+        """The compiled robot this controller steps (:class:`~wmrtrack.runtime.robot.CompiledRobot`)."""
+        self._module = robot.module
+        self._update = robot.module.update
+        self._tables = robot.tables
+        self._ref_fn = robot.ref_fn
+        self._ref_args = robot.ref_args
         self._ref = np.zeros(REF_WIDTH)
         self._ref_rec = np.zeros(REF_WIDTH)
         self._H = np.zeros((1, 6))
         self._Z = np.zeros(len(Z_FIELDS))
         self._out = np.zeros(len(OUT_FIELDS))
-        self.dt: float = float(dt)
+        self.dt: float = robot.dt
         """The step [s] by which the integrals advance between updates (the engine's dt)."""
-        self.period: float = float(period)
+        self.period: float = robot.period
         """The control period [s] the controller is designed to be called at."""
-        self.scenario: Scenario | None = scenario
+        self.scenario: Scenario | None = robot.scenario
         self._bind_c()
         self.reset()
 
@@ -111,18 +112,7 @@ class Controller:
         """The controller of ``scenario`` (``[steering]``, ``[velocity]`` on the
         nominal ``[robot]``, ``[actuator]``, ``[reference]`` or ``reference``,
         an object with ``evaluate(t)``; ``[simulation] control_period``)."""
-        from wmrtrack.engine.batch import Batch
-        from wmrtrack.engine.rows import KINDS
-
-        batch = Batch.from_scenario(scenario, reference=reference)
-        comps = batch.components
-        module = module_for(comps["steering"][0], comps["velocity"][0], None, comps["actuator"][0], None)
-        tables = batch.engine_tables()
-        built = reference if reference is not None else scenario.reference.build()
-        ref_fn, ref_args, _ = compiled_reference(built)
-        sim = scenario.simulation
-        period = sim.control_period or sim.dt
-        return cls(module, [tables[k] for k in KINDS], ref_fn, ref_args, sim.dt, period, batch.scenarios[0])
+        return cls(CompiledRobot.from_scenario(scenario, reference, part="controller"))
 
     def record(
         self, rows: np.ndarray, k: int, t: float, x: float, y: float, theta: float, v: float, omega: float

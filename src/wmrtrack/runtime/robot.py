@@ -1,0 +1,141 @@
+"""One scenario's robot, compiled: the object every consumer of the engine's
+compiled evaluation outside the batch takes.
+
+:meth:`CompiledRobot.from_scenario` is the one place where a scenario
+becomes its compiled parts: the batch of one robot
+(:meth:`wmrtrack.engine.batch.Batch.from_scenario`: components, rule gains
+resolved, the true robot's parameter rows), the generated module of those
+components (:func:`wmrtrack.runtime.compiled.module_for`: ``update``,
+``rates``, ``plant_rates``, ``record`` and the plant's period step, on the
+kernel module of the same combination), one row of each parameter table,
+and the reference's compiled at-function with its arguments
+(:func:`wmrtrack.runtime.reference.compiled_reference`).
+
+Two parts exist per scenario:
+
+* ``"robot"``: every component as the engine runs it, the scenario's plant
+  (Eq 3 with its effects) and sensor included, for the simulated robot
+  (:class:`wmrtrack.ros2.plant.SimPlant`) and the closed loop of
+  :func:`wmrtrack.interop.control.to_nlsys`;
+* ``"controller"``: steering law, velocity law and actuator on the ideal
+  plant with the exact sensor (the measurements are taken as given), for
+  :class:`wmrtrack.runtime.Controller`, the MuJoCo plant, the controller of
+  ``to_nlsys`` and ``wmrtrack export c``.
+
+A CompiledRobot pickles by what it is made of (the components by name, the
+tables, the scenario whose ``[reference]`` is built again, or the caller's
+reference object, dt, the period): unpickled in a Dask worker
+or a ``--workers`` process, it loads the same generated module from the
+disk cache, or generates it there from the same source.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from wmrtrack.reference.compiled import Evaluable
+    from wmrtrack.scenario.scenario import Scenario
+
+__all__ = ["PARTS", "CompiledRobot"]
+
+PARTS = ("robot", "controller")
+
+
+def _rows(tables: Sequence[np.ndarray]) -> tuple[np.ndarray, ...]:
+    return tuple(np.ascontiguousarray(np.atleast_2d(t)[:1], dtype=np.float64) for t in tables)
+
+
+@dataclass(eq=False)
+class CompiledRobot:
+    """A scenario's compiled robot (see the module's docstring).
+
+    ``components`` are the five kernel components in ``rows.KINDS`` order
+    (steering, velocity, plant, actuator, sensor; plant and sensor None in
+    the ``"controller"`` part: the ideal plant, the exact sensor);
+    ``tables`` one row of each parameter table in the same order;
+    ``ref_fn(t, *ref_args, out)`` writes the reference at t [s] (nine
+    columns, :data:`~wmrtrack.runtime.reference.REF_WIDTH`); ``dt`` [s] is
+    the engine's step and ``period`` [s] the control period
+    (``[simulation] control_period``, else dt).
+    """
+
+    components: tuple[Any, ...]
+    tables: tuple[np.ndarray, ...]
+    reference: Any  # a built reference (Evaluable), or None: the scenario's [reference]
+    dt: float
+    period: float
+    scenario: Scenario | None = None
+    part: str = "robot"
+    module: ModuleType = field(init=False, repr=False)
+    ref_fn: Callable[..., None] = field(init=False, repr=False)
+    ref_args: tuple[Any, ...] = field(init=False, repr=False)
+    ref_compiled: bool = field(init=False, repr=False)
+    _own_reference: bool = field(init=False, repr=False, default=False)
+
+    def __post_init__(self) -> None:
+        from wmrtrack.runtime.compiled import module_for
+        from wmrtrack.runtime.reference import compiled_reference
+
+        if self.part not in PARTS:
+            raise ValueError(f"part = {self.part!r}: one of {', '.join(PARTS)}")
+        self.components = tuple(self.components)
+        self.tables = _rows(self.tables)
+        self.dt = float(self.dt)
+        self.period = float(self.period)
+        self.module = module_for(*self.components)
+        self._own_reference = self.reference is None
+        if self.reference is None:
+            if self.scenario is None:
+                raise ValueError("a CompiledRobot needs a reference, or a scenario to build it from")
+            self.reference = self.scenario.reference.build()
+        self.ref_fn, ref_args, self.ref_compiled = compiled_reference(self.reference)
+        self.ref_args = tuple(ref_args)
+
+    @classmethod
+    def from_scenario(
+        cls, scenario: Scenario, reference: Evaluable | None = None, part: str = "robot"
+    ) -> CompiledRobot:
+        """The compiled robot of ``scenario`` (its nominal robot with rule gains
+        resolved; the true robot's plant row for an uncertain ``[robot]``);
+        ``reference`` (an object with ``evaluate(t)``) replaces ``[reference]``."""
+        from wmrtrack.engine.batch import Batch
+        from wmrtrack.engine.rows import KINDS
+
+        if part not in PARTS:
+            raise ValueError(f"part = {part!r}: one of {', '.join(PARTS)}")
+        batch = Batch.from_scenario(scenario, reference=reference)
+        comps = [batch.components[k][0] for k in KINDS]
+        if part == "controller":
+            comps[KINDS.index("plant")] = comps[KINDS.index("sensor")] = None
+        tables = batch.engine_tables()
+        sim = scenario.simulation
+        return cls(
+            tuple(comps),
+            tuple(tables[k] for k in KINDS),
+            reference,
+            sim.dt,
+            sim.control_period or sim.dt,
+            batch.scenarios[0],
+            part,
+        )
+
+    def table(self, kind: str) -> np.ndarray:
+        """The one-row parameter table of ``kind`` (one of ``rows.KINDS``)."""
+        from wmrtrack.engine.rows import KINDS
+
+        return self.tables[KINDS.index(kind)]
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # a reference built from the scenario is built again there (its sympy
+        # functions do not pickle); a caller's reference object pickles as it is
+        reference = None if self._own_reference else self.reference
+        return (
+            CompiledRobot,
+            (self.components, self.tables, reference, self.dt, self.period, self.scenario, self.part),
+        )
