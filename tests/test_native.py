@@ -46,6 +46,7 @@ REFERENCE_TABLES = {
     "figure8": {"type": "figure8"},
     "parametric": {"type": "parametric", "x": "2*cos(0.3*t)", "y": "sin(0.6*t)"},
     "waypoints": {"type": "waypoints", "points": [[0, 0], [2, 1], [4, 0], [6, 2]], "speed": 1.5},
+    "path": {"type": "path", "points": [[0, 0], [2, 1], [4, 0], [6, 2], [7, 4]], "speed": 1.2},
 }
 
 

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from wmrtrack.errors import ScenarioError
-from wmrtrack.reference.specs import REFERENCES, CircleSpec, Figure8Spec, GraphSpec, LineSpec, ParametricSpec, WaypointsSpec
+from wmrtrack.reference.specs import (
+    REFERENCES, CircleSpec, Figure8Spec, GraphSpec, LineSpec, ParametricSpec, PathSpec, WaypointsSpec,
+)
 from wmrtrack.reference.curves import WaypointReference
 from wmrtrack.reference.table import reference_table
 from wmrtrack.scenario.scenario import parse_scenario
@@ -20,6 +22,8 @@ SPECS = {
     "parametric": ParametricSpec(x="2*cos(0.3*t) + 0.1*t", y="sin(0.6*t)"),
     "waypoints": WaypointsSpec(points=[(0, 0), (2, 1), (3, 3), (1, 4), (-1, 3)], speed=0.8),
     "waypoints_closed": WaypointsSpec(points=[(0, 0), (3, 0), (3, 2), (0, 2)], speed=1.0, closed=True),
+    "path": PathSpec(points=[[0, 0], [1, 0.2], [2, 1], [3, 1.2], [4, 0.5], [5, 0.6]], speed=0.6),
+    "path_closed": PathSpec(points=[[0, 0], [3, 0], [3, 2], [0, 2]], speed=0.8, closed=True, knot_spacing=0.7),
 }
 
 H = 1e-4
@@ -35,7 +39,7 @@ def central(f, h=H):
 
 
 def test_every_registered_type_is_covered():
-    assert {"graph", "line", "circle", "figure8", "parametric", "waypoints"} <= set(REFERENCES)
+    assert {"graph", "line", "circle", "figure8", "parametric", "waypoints", "path"} <= set(REFERENCES)
     assert {type(s).model_fields["type"].default for s in SPECS.values()} == set(REFERENCES)
 
 

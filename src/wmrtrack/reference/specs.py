@@ -20,7 +20,7 @@ import math
 from typing import Literal, TypeVar
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, PrivateAttr, field_validator, model_validator
 
 from wmrtrack.model import pmath
 from wmrtrack.model.config import Config, register_type
@@ -276,3 +276,79 @@ class WaypointsSpec(ReferenceSpec):
 
     def build(self) -> WaypointReference:
         return WaypointReference(self.points, self.speed, self.closed)
+
+
+def _read_polyline(file: str) -> list[list[float]]:
+    """The rows of a CSV with a header naming columns x, y and optionally yaw."""
+    import csv
+
+    try:
+        with open(file, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError as err:
+        raise ValueError(f"file: cannot read {file}: {err.strerror or err}") from None
+    if not rows:
+        raise ValueError(f"file: {file} has no rows under its header")
+    names = [n.strip() for n in rows[0]]
+    if "x" not in names or "y" not in names:
+        raise ValueError(f"file: {file} needs columns x and y (optionally yaw), has {', '.join(names)}")
+    cols = ["x", "y", "yaw"] if "yaw" in names else ["x", "y"]
+    out = []
+    for n, row in enumerate(rows, start=2):
+        clean = {k.strip(): v for k, v in row.items() if k is not None}
+        try:
+            out.append([float(clean[c]) for c in cols])
+        except (TypeError, ValueError):
+            raise ValueError(f"file: {file}:{n}: not a number in {', '.join(cols)}") from None
+    return out
+
+
+@register
+class PathSpec(ReferenceSpec):
+    """A polyline as a planner gives it (:class:`~wmrtrack.reference.path.PathReference`):
+    path followers use its vertices, time-parametrized laws track its
+    smoothing spline at ``speed``."""
+
+    type: Literal["path"] = "path"
+    points: list[list[float]] | None = Field(
+        default=None,
+        description="[[x, y], ...] or [[x, y, yaw], ...] vertices [m, rad], at least 2, "
+        "consecutive ones distinct (or file)",
+    )
+    file: str | None = Field(
+        default=None,
+        description="a CSV with columns x, y and optionally yaw (relative to the scenario file's folder)",
+    )
+    speed: float = Field(default=0.5, description="speed along the path of the timed spline [m/s], > 0")
+    closed: bool = Field(default=False, description="a loop: the last vertex joins the first")
+    knot_spacing: float = Field(
+        default=0.5,
+        description="knot spacing of the timed spline along the path [m], > 0: "
+        "detail shorter than it (a grid planner's staircase) is smoothed out",
+    )
+
+    _speed = field_validator("speed")(_positive_speed)
+    _knots = field_validator("knot_spacing")(_positive)
+    _vertices: list[list[float]] = PrivateAttr(default_factory=list)
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        from wmrtrack.reference.path import check_polyline
+
+        if (self.points is None) == (self.file is None):
+            raise ValueError("give the path's points or a file, one of the two")
+        vertices = _read_polyline(self.file) if self.file is not None else self.points or []
+        if any(len(p) not in (2, 3) for p in vertices):
+            raise ValueError("points: each point is [x, y] or [x, y, yaw]")
+        check_polyline(vertices)
+        self._vertices = vertices
+        return self
+
+    def vertices(self) -> list[list[float]]:
+        """The path's vertices [[x, y (, yaw)], ...]: ``points``, or the file's rows."""
+        return self._vertices
+
+    def build(self) -> Reference:
+        from wmrtrack.reference.path import PathReference
+
+        return PathReference(self.vertices(), self.speed, self.closed, self.knot_spacing)

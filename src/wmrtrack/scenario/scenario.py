@@ -85,6 +85,8 @@ class Scenario:
     """Study tables (:data:`STUDY_TABLES`), by name: as given, or parsed objects."""
 
     def __post_init__(self) -> None:
+        if self.initial.on_path:  # the start on the reference, at rest
+            object.__setattr__(self, "initial", self.initial.placed_on(self.reference))
         kind = type(self.plant)  # looked up on the class: fast where a plant has none
         check = getattr(kind, "check_scenario", None)  # a plant's rules across tables
         if check is not None:
@@ -120,6 +122,8 @@ class Scenario:
             if f.name == "extras" or value is None:
                 continue
             out[f.name] = _dump(value)
+        if self.initial.on_path:  # the start follows from the reference
+            out["initial"] = {"on_path": True}
         for name, value in self.extras.items():
             out[name] = value if isinstance(value, dict) else _dump(value)
         return out
@@ -305,9 +309,11 @@ def load_scenario(path: str | PathLike[str]) -> Scenario:
 
 
 def _beside(data: dict, folder: Path) -> dict:
-    """Files a scenario file names (a MuJoCo plant's ``mjcf``) taken relative to its folder."""
-    plant = data.get("plant")
-    mjcf = plant.get("mjcf") if isinstance(plant, dict) else None
-    if not isinstance(plant, dict) or not isinstance(mjcf, str) or Path(mjcf).is_absolute():
-        return data
-    return {**data, "plant": {**plant, "mjcf": str(folder / mjcf)}}
+    """Files a scenario file names (a MuJoCo plant's ``mjcf``, a path
+    reference's ``file``) taken relative to its folder."""
+    for table, key in (("plant", "mjcf"), ("reference", "file")):
+        spec = data.get(table)
+        name = spec.get(key) if isinstance(spec, dict) else None
+        if isinstance(spec, dict) and isinstance(name, str) and not Path(name).is_absolute():
+            data = {**data, table: {**spec, key: str(folder / name)}}
+    return data

@@ -72,10 +72,41 @@ class Initial(Config):
     theta: float = Field(default=0.0, description="theta(0) [rad]")
     v: float = Field(default=0.0, description="v(0) [m/s]")
     omega: float = Field(default=-1.0, description="omega(0) [rad/s]")
+    on_path: bool = Field(
+        default=False,
+        description="start on the reference at rest: a path's first vertex headed along its first "
+        "segment, another reference's pose at t = 0 (x, y, theta, v, omega are then not given)",
+    )
+
+    @model_validator(mode="after")
+    def _on_path_alone(self):
+        given = [k for k in STATE_KEYS if k in self.model_fields_set]
+        if self.on_path and given:
+            raise ValueError(f"on_path = true sets the start; drop {', '.join(given)}")
+        return self
 
     def state(self) -> tuple[float, float, float, float, float]:
         """(x, y, theta, v, omega)."""
         return (self.x, self.y, self.theta, self.v, self.omega)
+
+    def placed_on(self, reference) -> Initial:
+        """With ``on_path``, the start on ``reference`` (a ReferenceSpec) at rest; else itself."""
+        if not self.on_path:
+            return self
+        vertices = reference.vertices() if callable(getattr(reference, "vertices", None)) else None
+        if vertices:
+            (x0, y0), (x1, y1) = vertices[0][:2], vertices[1][:2]
+            x, y, theta = x0, y0, math.atan2(y1 - y0, x1 - x0)
+        else:
+            import numpy as np
+
+            row = reference.build().evaluate(np.zeros(1))[0]
+            x, y, theta = float(row[0]), float(row[1]), float(row[2])
+        return self.model_copy(update={"x": x, "y": y, "theta": theta, "v": 0.0, "omega": 0.0})
+
+
+STATE_KEYS = ("x", "y", "theta", "v", "omega")
+"""The keys of ``[initial]`` that ``on_path`` sets."""
 
 
 MAX_RECORDED_SAMPLES = 5_000_000
