@@ -25,7 +25,6 @@ from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 from wmrtrack.scenario.scenario import parse_scenario
 
 
-
 class PerDtPlant:
     """The plant stepped one ``dt`` at a time from Python (the reference)."""
 
@@ -53,8 +52,9 @@ class PerDtPlant:
         self._Z = np.zeros(len(Z_FIELDS))
         self._out = np.zeros(len(OUT_FIELDS))
         robot = self.scenario.robot
-        self.wheels = WheelLoop(robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle,
-                                wheel_bandwidth)
+        self.wheels = WheelLoop(
+            robot.mass, robot.inertia, robot.wheel_radius, robot.half_axle, wheel_bandwidth
+        )
         self.X = np.array(self.scenario.initial.state()[:5], dtype=np.float64)
         self.k = 0
         self._phi = [0.0, 0.0]
@@ -179,8 +179,17 @@ def _tracking(ctl, t, v, w):
     """A ``~/tracking`` message's data, as the controller node makes it."""
     o = ctl.outputs
     z1, z2 = ctl.z
-    values = {**o, "t": t, "status": 0.0, "z1": z1, "z2": z2, "z1_dot": float(ctl._Z[3]),
-              "z2_dot": float(ctl._Z[4]), "v_e": v - o["v_c"], "omega_e": w - o["omega_c"]}
+    values = {
+        **o,
+        "t": t,
+        "status": 0.0,
+        "z1": z1,
+        "z2": z2,
+        "z1_dot": float(ctl._Z[3]),
+        "z2_dot": float(ctl._Z[4]),
+        "v_e": v - o["v_c"],
+        "omega_e": w - o["omega_c"],
+    }
     return [float(values[name]) for name in TRACKING_FIELDS]
 
 
@@ -225,11 +234,16 @@ def _drive(plant, mode, held=None, tracking=True, command=None, bandwidth=None):
 
 
 NOISY = {
-    "sensor": {"noise_position": 0.02, "noise_heading": 0.01, "noise_velocity": 0.02,
-               "noise_omega": 0.02, "period": 0.01, "seed": 11},
+    "sensor": {
+        "noise_position": 0.02,
+        "noise_heading": 0.01,
+        "noise_velocity": 0.02,
+        "noise_omega": 0.02,
+        "period": 0.01,
+        "seed": 11,
+    },
     "disturbance": {"type": "random", "force": 2.0, "torque": 1.0, "frequency": 1.0, "seed": 5},
-    "friction": {"coulomb_force": 0.3, "viscous_force": 0.5, "coulomb_torque": 0.1,
-                 "viscous_torque": 0.2},
+    "friction": {"coulomb_force": 0.3, "viscous_force": 0.5, "coulomb_torque": 0.1, "viscous_torque": 0.2},
 }
 
 
@@ -237,6 +251,16 @@ def _growing(t, cmd):
     """Torques that grow without bound: the state diverges within the run."""
     g = math.exp(40.0 * t)
     return cmd[0] * g, -cmd[1] * g
+
+
+def _nan_after(t, cmd):
+    """A NaN torque from t = 0.5 s on: the state is non-finite at the next step."""
+    return (cmd[0], math.nan) if t > 0.5 else cmd
+
+
+def _runaway(t, cmd):
+    """A forward speed command growing without bound (velocity mode)."""
+    return cmd[0] * math.exp(30.0 * t), cmd[1]
 
 
 CASES = {
@@ -250,8 +274,8 @@ CASES = {
     "effects_velocity": (NOISY, 4, {"mode": "velocity"}),
     "no_tracking": (NOISY, 10, {"mode": "effort", "tracking": False}),
     "diverging": ({}, 10, {"mode": "effort", "command": _growing}),
-    "nan_command": ({}, 10, {"mode": "effort", "command": lambda t, c: (c[0], math.nan) if t > 0.5 else c}),
-    "diverging_velocity": ({}, 10, {"mode": "velocity", "command": lambda t, c: (c[0] * math.exp(30 * t), c[1])}),
+    "nan_command": ({}, 10, {"mode": "effort", "command": _nan_after}),
+    "diverging_velocity": ({}, 10, {"mode": "velocity", "command": _runaway}),
 }
 
 

@@ -40,6 +40,29 @@ and, for plants simulated elsewhere (:mod:`wmrtrack.plants.mujoco`),
 ``write`` of row k of ``rows`` (``channels.CHANNELS``) at t, the tracking errors from the pose
 and the reference at t, the controller's outputs held since its last
 update, the integrals advanced to t.
+
+For the simulated robot of :mod:`wmrtrack.ros2.plant`, the plant alone over
+one control period:
+
+* ``plant_step(k, dt, X, u1, u2, plant)``: the kernel's RK4 step k (t_k =
+  k dt [s]) of X = (x, y, theta, v, omega) with u1, u2 [N m] held over its
+  four stages, the plant evaluated at t_k + a_s dt; returns -1, or the index
+  of the first new state entry non-finite or beyond ``channels.LIMIT`` (X
+  then unchanged);
+* ``measure(t, X, sensor)``: (x, y, theta, v, omega) through the sensor;
+* ``period(k0, steps, dt, X, velocity, v_c, w_c, wheel, tau, plant, ref,
+  rows, Z, out, outputs, phi, res)``: ``steps`` plant steps from step k0,
+  each writing row k (the reference row ``ref[k]`` of the reference at
+  t_k = k dt, the torques applied over the step), then the row at the end.
+  ``tau`` (tau_L, tau_R) [N m] is held (``velocity`` 0), or is computed at
+  each step by the wheel-speed loop (``velocity`` 1, the PI of
+  :class:`~wmrtrack.ros2.interface.WheelLoop` tracking v_c [m/s], w_c
+  [rad/s]; ``wheel`` its :data:`~wmrtrack.ros2.interface.WHEEL_FIELDS`, the
+  integrals advanced); ``phi`` (phi_L, phi_R) [rad] advances by the
+  trapezoidal rule on the wheel speeds; ``outputs`` 0 fills ``out`` and
+  ``Z`` with NaN first (a controller that reports nothing).  ``res`` (int64)
+  gets the steps done and -1 or the failed state entry (the step that failed
+  not done, its row k written, no row after it).
 """
 
 from __future__ import annotations
@@ -99,6 +122,10 @@ unicycle_rates = _kernel.unicycle_rates
 plant = _kernel.plant
 write = _kernel.write
 wrap = _kernel.wrap
+sensor = _kernel.sensor
+LIMIT = _kernel.LIMIT
+A_COEF = (0.0, 0.5, 0.5, 1.0)
+NAN = float("nan")
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -129,6 +156,115 @@ def plant_rates(t, X, tau_l, tau_r, plant_table, dX):
     dX[0], dX[1], dX[2] = unicycle_rates(X[2], X[3], X[4])
     u1, u2 = _sum_difference(tau_l, tau_r)
     dX[3], dX[4] = plant(t, X[2], X[3], X[4], u1, u2, plant_table, 0)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def plant_step(k, dt, X, u1, u2, plant_table):
+    # the kernel's RK4 step k (t_k = k dt) of x, y, theta, v, omega with u1, u2 held;
+    # returns -1, or the index of the first state entry non-finite or beyond LIMIT
+    h6 = dt / 6.0
+    t0 = k * dt
+    sx, sy, sth, sv, sw = X[0], X[1], X[2], X[3], X[4]
+    kx = ky = kth = kv = kw = 0.0
+    ax = ay = ath = av = aw = 0.0
+    nx, ny, nth, nv, nw = sx, sy, sth, sv, sw
+    for st in range(4):
+        a = A_COEF[st] * dt
+        ts = t0 + a
+        if st == 0:
+            x, y, th, v, w = sx, sy, sth, sv, sw
+        else:
+            x = sx + a * kx
+            y = sy + a * ky
+            th = sth + a * kth
+            v = sv + a * kv
+            w = sw + a * kw
+        kx, ky, kth = unicycle_rates(th, v, w)
+        kv, kw = plant(ts, th, v, w, u1, u2, plant_table, 0)
+        if st == 0:
+            ax, ay, ath, av, aw = kx, ky, kth, kv, kw
+        elif st < 3:
+            ax += 2.0 * kx
+            ay += 2.0 * ky
+            ath += 2.0 * kth
+            av += 2.0 * kv
+            aw += 2.0 * kw
+        else:
+            nx = sx + h6 * (ax + kx)
+            ny = sy + h6 * (ay + ky)
+            nth = sth + h6 * (ath + kth)
+            nv = sv + h6 * (av + kv)
+            nw = sw + h6 * (aw + kw)
+    if not abs(nx) <= LIMIT:
+        return 0
+    if not abs(ny) <= LIMIT:
+        return 1
+    if not abs(nth) <= LIMIT:
+        return 2
+    if not abs(nv) <= LIMIT:
+        return 3
+    if not abs(nw) <= LIMIT:
+        return 4
+    X[0] = nx
+    X[1] = ny
+    X[2] = nth
+    X[3] = nv
+    X[4] = nw
+    return -1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def measure(t, X, sensor_table):
+    return sensor(t, X[0], X[1], X[2], X[3], X[4], sensor_table, 0)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def held_row(rows, k, dt, X, tl, tr, ref, Z, out):
+    # row k at t_k = k dt with the torques (tl, tr) applied
+    out[0] = tl
+    out[1] = tr
+    out[2] = tl + tr
+    out[3] = tr - tl
+    record(rows, k, ref[k], k * dt, X[0], X[1], X[2], X[3], X[4], Z, out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def period(k0, steps, dt, X, velocity, v_c, w_c, wheel, tau, plant_table, ref, rows, Z, out,
+           outputs, phi, res):
+    if outputs == 0:  # a controller that reports nothing of its own
+        for q in range(out.shape[0]):
+            out[q] = NAN
+        for q in range(Z.shape[0]):
+            Z[q] = NAN
+    r = wheel[0]
+    L = wheel[1]
+    k = k0
+    res[1] = -1
+    for _ in range(steps):
+        if velocity != 0:  # the wheel loop's PI at t_k, its integrals by forward Euler
+            e_l = ((v_c - L * w_c) - (X[3] - L * X[4])) / r
+            e_r = ((v_c + L * w_c) - (X[3] + L * X[4])) / r
+            tau[0] = wheel[2] * e_l + wheel[3] * wheel[4]
+            tau[1] = wheel[2] * e_r + wheel[3] * wheel[5]
+            wheel[4] += e_l * dt
+            wheel[5] += e_r * dt
+        tl = tau[0]
+        tr = tau[1]
+        held_row(rows, k, dt, X, tl, tr, ref, Z, out)
+        before_l = (X[3] - L * X[4]) / r
+        before_r = (X[3] + L * X[4]) / r
+        q = plant_step(k, dt, X, tl + tr, tr - tl, plant_table)
+        if q >= 0:
+            res[0] = k - k0
+            res[1] = q
+            return
+        after_l = (X[3] - L * X[4]) / r
+        after_r = (X[3] + L * X[4]) / r
+        phi[0] += 0.5 * dt * (before_l + after_l)
+        phi[1] += 0.5 * dt * (before_r + after_r)
+        k += 1
+    held_row(rows, k, dt, X, tau[0], tau[1], ref, Z, out)
+    res[0] = k - k0
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -174,9 +310,10 @@ def update(ref, t, x, y, th, v, w, steer_table, vel_table, plant_table, actuator
 def module_for(
     steer: Any, vel: Any, plant: Any = None, actuator: Any = None, sensor: Any = None
 ) -> ModuleType:
-    """The generated module (``update``, ``rates``, ``plant_rates``) on the
-    kernel module of these components (:func:`~wmrtrack.engine.codegen.kernel_for`'s
-    arguments); its functions compile on first call, then load from the disk cache."""
+    """The generated module (``update``, ``rates``, ``plant_rates``, ``record``,
+    ``plant_step``, ``measure``, ``period``) on the kernel module of these
+    components (:func:`~wmrtrack.engine.codegen.kernel_for`'s arguments); its
+    functions compile on first call, then load from the disk cache."""
     from wmrtrack.engine.codegen import kernel_for, load_generated
 
     kernel = kernel_for(steer, vel, plant, actuator, sensor, engine="numba")  # for its module
