@@ -290,13 +290,24 @@ def _same(a, b):
     return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
 
 
+def _compiler_or_skip(engine):
+    from wmrtrack.engine.native import find_compiler
+
+    if engine == "c" and find_compiler() is None:
+        pytest.skip("no C compiler here: the C engine cannot be had")
+
+
+@pytest.mark.parametrize("engine", ["c", "numba"])
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_the_compiled_period_is_the_per_dt_path_bit_for_bit(case):
+def test_the_compiled_period_is_the_per_dt_path_bit_for_bit(case, engine, monkeypatch):
     from wmrtrack.ros2.plant import SimPlant
 
+    _compiler_or_skip(engine)
+    monkeypatch.setenv("WMRTRACK_ENGINE", engine)
     tables, per, kw = CASES[case]
     sc = _scenario(tables, per)
     new, old = SimPlant(sc), PerDtPlant(sc)
+    assert new.engine == engine
     periods = _drive(new, **kw)
     assert _drive(old, **kw) == periods > 1
     assert new.k == old.k and new.status == old.status and new.message == old.message
@@ -312,3 +323,49 @@ def test_the_compiled_period_is_the_per_dt_path_bit_for_bit(case):
         assert new.status == 0 and new.k == new.n
     if case == "no_tracking":
         assert np.isnan(rows_new[:, 1:]).any()
+
+
+@pytest.mark.parametrize("case", ["effects_velocity", "held_effort", "no_tracking", "diverging"])
+def test_the_c_period_gives_numbas_bits(case, monkeypatch):
+    from wmrtrack.ros2.plant import SimPlant
+
+    _compiler_or_skip("c")
+    tables, per, kw = CASES[case]
+    sc = _scenario(tables, per)
+    plants = {}
+    for engine in ("c", "numba"):
+        monkeypatch.setenv("WMRTRACK_ENGINE", engine)
+        plants[engine] = p = SimPlant(sc)
+        assert p.engine == engine
+        _drive(p, **kw)
+    c, nb = plants["c"], plants["numba"]
+    assert (c.k, c.status, c.message) == (nb.k, nb.status, nb.message)
+    assert _same(c._rows, nb._rows) and _same(c.X, nb.X) and _same(c._phi, nb._phi)
+    assert _same(c.wheels.array, nb.wheels.array) and _same(c._tau, nb._tau)
+
+
+def test_without_a_compiler_the_period_runs_on_numba_after_one_notice(monkeypatch, tmp_path, capsys):
+    from wmrtrack.engine import native
+    from wmrtrack.errors import ScenarioError
+    from wmrtrack.ros2 import plant
+
+    monkeypatch.setattr(plant, "_PERIODS", {})
+    monkeypatch.setattr(native, "_NOTICES", set())
+    monkeypatch.setenv("PATH", str(tmp_path))  # no cc, gcc or clang
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.delenv("WMRTRACK_ENGINE", raising=False)
+    native._find.cache_clear()
+    try:
+        assert native.find_compiler() is None
+        sc = _scenario({}, 10)
+        p = plant.SimPlant(sc)
+        assert p.engine == "numba"
+        p.advance(1.0, 2.0)
+        assert p.k == 10 and np.isfinite(p._rows[:11, :6]).all() and p._rows[10, 4] > 0  # v grew
+        assert "no C compiler found" in capsys.readouterr().err
+        monkeypatch.setattr(plant, "_PERIODS", {})
+        monkeypatch.setenv("WMRTRACK_ENGINE", "c")
+        with pytest.raises(ScenarioError, match="WMRTRACK_ENGINE=c: no C compiler found"):
+            plant.SimPlant(sc)
+    finally:
+        native._find.cache_clear()

@@ -35,6 +35,7 @@ import numpy as np
 from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, NCH, STATE
 from wmrtrack.ros2.interface import TRACKING, WheelLoop
 from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
+from wmrtrack.runtime.cstep import INPUTS
 from wmrtrack.runtime.reference import REF_WIDTH
 
 if TYPE_CHECKING:
@@ -59,6 +60,50 @@ def _reference_grid(
     for k in range(n + 1):
         ref_fn(k * dt, *ref_args, grid[k])
     return grid
+
+
+_PERIODS: dict = {}
+
+
+def _c_period(module: Any) -> Any:
+    """The C build of ``period_packed`` of a runtime module (a
+    :class:`~wmrtrack.runtime.cstep.CStep`: its context binds the arrays once,
+    a call packs the six numbers), by ``$WMRTRACK_ENGINE`` as
+    :func:`wmrtrack.engine.native.native_function` chooses: None (numba's
+    ``period`` is called) under ``numba``, or under ``auto`` where no compiler
+    works or a component is outside the translator's subset (one notice), which
+    under ``c`` is a :class:`~wmrtrack.errors.ScenarioError`.  Remembered per process."""
+    from wmrtrack.engine import native
+    from wmrtrack.export.translate import F, I, arr
+    from wmrtrack.runtime.cstep import CStep, c_source
+
+    choice = native.engine_choice()
+    if choice == "numba":
+        return None
+    A1, A2 = arr(1), arr(2)
+    types = [F] * 6 + [A1, A1, A1, A2, A2, A2, A1, A1, A1, arr(1, I)]
+    key = (choice, module.__name__)
+    with native._LOCK:
+        if key in _PERIODS:
+            return _PERIODS[key]
+        fn = module.period_packed
+        try:
+            made = native.native_library(
+                "cperiod",
+                [module.__name__, "period_packed", repr(types)],
+                lambda: c_source(fn, types),
+                lambda lib, info: CStep(lib, types, info),
+                {"module": module.__name__, "function": "period_packed"},
+            )
+        except native.EngineError as err:
+            if choice == "c":
+                from wmrtrack.errors import ScenarioError
+
+                raise ScenarioError([f"WMRTRACK_ENGINE=c: {err}"]) from None
+            native._notice(f"{err}; the numba engine is used")
+            made = None
+        _PERIODS[key] = made
+        return made
 
 
 class PeriodRows:
@@ -188,6 +233,12 @@ class SimPlant(PeriodRows):
         self.controller_outputs: bool = False
         self._period = self._module.period
         self._sensor = self._module.measure
+        self._c = _c_period(self._module)
+        self.engine: str = "numba" if self._c is None else "c"
+        """Which engine runs the periods: ``c`` (the C build of ``period``) or ``numba``."""
+        self._bound: np.ndarray | None = None  # the wheel loop's array the C context points into
+        self._ctx: Any = None  # the C context (bytes) and its address
+        self._address: Any = None
         self._sensor(0.0, self.X, self._tables["sensor"])  # compile (or load) before the first period
         self._run(0, 0, 0.0, 0.0)  # row 0
 
@@ -227,6 +278,31 @@ class SimPlant(PeriodRows):
         """``steps`` plant steps and their rows in one compiled call (``period`` of
         :mod:`wmrtrack.runtime.compiled`), then the row at the end (none after a failure)."""
         res = self._res
+        if self._c is not None:
+            if self.wheels.array is not self._bound:  # bind once (again for another wheel loop)
+                self._bind()
+            flags = velocity + (2 if self.controller_outputs else 0)
+            INPUTS.pack_into(self._ctx, 0, self.k, steps, self.dt, v_c, omega_c, flags)
+            self._c.packed(self._address)
+        else:
+            self._numba_period(steps, velocity, v_c, omega_c)
+        self.k += int(res[0])
+        q = int(res[1])
+        if q >= 0:
+            self.status, self.fail_t = DIVERGED, (self.k + 1) * self.dt
+            self.message = (
+                f"state {STATE[q]} became non-finite or exceeded {LIMIT:g} at t = {self.fail_t:.4f} s"
+            )
+
+    def _bind(self) -> None:
+        """The C context on this plant's arrays (``period_packed``'s, in order)."""
+        assert self._c is not None
+        self._bound = self.wheels.array
+        arrays = [self.X, self._bound, self._tau, self._tables["plant"], self._ref_grid]
+        arrays += [self._rows, self._Z, self._out, self._phi, self._res]
+        self._ctx, self._address = self._c.bind(arrays)
+
+    def _numba_period(self, steps: int, velocity: int, v_c: float, omega_c: float) -> None:
         self._period(
             self.k,
             steps,
@@ -244,15 +320,8 @@ class SimPlant(PeriodRows):
             self._out,
             1 if self.controller_outputs else 0,
             self._phi,
-            res,
+            self._res,
         )
-        self.k += int(res[0])
-        q = int(res[1])
-        if q >= 0:
-            self.status, self.fail_t = DIVERGED, (self.k + 1) * self.dt
-            self.message = (
-                f"state {STATE[q]} became non-finite or exceeded {LIMIT:g} at t = {self.fail_t:.4f} s"
-            )
 
     def advance(self, tau_l: float, tau_r: float) -> None:
         """One control period (or what is left of the run) with the wheel torques held."""

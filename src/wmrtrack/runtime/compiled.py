@@ -62,7 +62,11 @@ one control period:
   trapezoidal rule on the wheel speeds; ``outputs`` 0 fills ``out`` and
   ``Z`` with NaN first (a controller that reports nothing).  ``res`` (int64)
   gets the steps done and -1 or the failed state entry (the step that failed
-  not done, its row k written, no row after it).
+  not done, its row k written, no row after it);
+* ``period_packed(k0, steps, dt, v_c, w_c, flags, X, wheel, tau, plant, ref,
+  rows, Z, out, phi, res)``: ``period`` with its numbers as six floats,
+  ``flags`` = velocity + 2 outputs, the form whose C build binds the arrays
+  once (:mod:`wmrtrack.runtime.cstep`'s context and packed call).
 """
 
 from __future__ import annotations
@@ -268,6 +272,15 @@ def period(k0, steps, dt, X, velocity, v_c, w_c, wheel, tau, plant_table, ref, r
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def period_packed(k0, steps, dt, v_c, w_c, flags, X, wheel, tau, plant_table, ref, rows, Z, out, phi,
+                  res):
+    # period with its six numbers as floats (flags = velocity + 2 outputs), for a bound C call
+    f = int(flags)
+    period(int(k0), int(steps), dt, X, f % 2, v_c, w_c, wheel, tau, plant_table, ref, rows, Z, out,
+           f // 2, phi, res)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def update(ref, t, x, y, th, v, w, steer_table, vel_table, plant_table, actuator_table,
            sensor_table, H, Z, out):
     if Z[5] != 0.0:
@@ -311,7 +324,7 @@ def module_for(
     steer: Any, vel: Any, plant: Any = None, actuator: Any = None, sensor: Any = None
 ) -> ModuleType:
     """The generated module (``update``, ``rates``, ``plant_rates``, ``record``,
-    ``plant_step``, ``measure``, ``period``) on the kernel module of these
+    ``plant_step``, ``measure``, ``period``, ``period_packed``) on the kernel module of these
     components (:func:`~wmrtrack.engine.codegen.kernel_for`'s arguments); its
     functions compile on first call, then load from the disk cache."""
     from wmrtrack.engine.codegen import kernel_for, load_generated
