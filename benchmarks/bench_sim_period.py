@@ -12,15 +12,17 @@ rounds (each round: a whole run of ``--t-final`` seconds from a fresh plant,
 by each of):
 
 * ``SimPlant`` as it is: one compiled call per period (``period`` of
-  :mod:`wmrtrack.runtime.compiled`);
+  :mod:`wmrtrack.runtime.compiled`), on the C engine (``WMRTRACK_ENGINE=c``:
+  one packed ctypes call on the plant's bound context) and on numba
+  (``WMRTRACK_ENGINE=numba``: one numba call);
 * the per-dt Python path (:class:`PerDtPeriods`, the plant before that
   call): per ``dt`` the reference at t_k and the row writer (``record``),
   one numba RK4 step (the runtime module's ``plant_step``), the wheel angles
   in Python, and in velocity mode ``WheelLoop.torques`` (:mod:`wmrtrack.ros2.interface`).
 
-The rows, state and wheel angles of both are checked equal bit for bit.
-Medians of the per-period times, and the median of the per-round ratios
-(per-dt path / compiled).
+The rows, state and wheel angles of all three are checked equal bit for bit.
+Medians of the per-period times, and the medians of the per-round ratios
+(per-dt path / compiled on the default engine, numba / C).
 
 Run::
 
@@ -28,9 +30,12 @@ Run::
 
 ``--results`` writes benchmarks/results/bench_sim_period.json
 (benchmarks/README.md): per case (``effort_1dt``, ``effort_10dt``,
-``velocity_1dt``, ``velocity_10dt``) ``<case>_compiled_us``,
-``<case>_per_dt_us`` (per period) and ``<case>_speedup`` (median of the
-per-round ratios), with every round.
+``velocity_1dt``, ``velocity_10dt``) ``<case>_compiled_us`` (the default
+engine, C where a compiler works), ``<case>_c_us``, ``<case>_numba_us``,
+``<case>_per_dt_us`` (wall time per period; ``..._cpu_us`` the process's
+CPU time), ``<case>_speedup`` (per-dt path over the
+default engine) and ``<case>_numba_over_c`` (medians of the per-round
+ratios), with every round.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import statistics
 import time
 from pathlib import Path
@@ -117,14 +123,28 @@ def _commands(sc, mode):
 
 
 def _replay(plant, mode, commands):
-    """Seconds per period of the advance calls over the whole run."""
+    """(wall, CPU) seconds per period of the advance calls over the whole run."""
     fn = plant.advance if mode == "effort" else plant.advance_velocity
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for a, b in commands:
         fn(a, b)
-    elapsed = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     assert plant.done and plant.status == 0, plant.message
-    return elapsed / len(commands)
+    return wall / len(commands), cpu / len(commands)
+
+
+def _make(cls, engine, sc):
+    """``cls(sc)`` made under ``WMRTRACK_ENGINE=engine`` (None: as set)."""
+    before = os.environ.get("WMRTRACK_ENGINE")
+    if engine is not None:
+        os.environ["WMRTRACK_ENGINE"] = engine
+    try:
+        return cls(sc)
+    finally:
+        if before is None:
+            os.environ.pop("WMRTRACK_ENGINE", None)
+        else:
+            os.environ["WMRTRACK_ENGINE"] = before
 
 
 def _same(a, b):
@@ -149,37 +169,55 @@ def main(argv=None):
             )
             sc = base.replace(simulation=sim)
             cases[f"{mode}_{per}dt"] = (sc, mode, _commands(sc, mode))
-    methods = {"compiled": SimPlant, "per_dt": PerDtPeriods}
+    methods = {"c": (SimPlant, "c"), "numba": (SimPlant, "numba"), "per_dt": (PerDtPeriods, "numba")}
+    default = _make(SimPlant, None, cases["effort_1dt"][0]).engine
     times = {c: {m: [] for m in methods} for c in cases}
+    cpu = {c: {m: [] for m in methods} for c in cases}
     for name, (sc, mode, cmds) in cases.items():  # warm-up and the bit check
-        made = {m: cls(sc) for m, cls in methods.items()}
+        made = {m: _make(cls, engine, sc) for m, (cls, engine) in methods.items()}
+        assert (made["c"].engine, made["numba"].engine) == ("c", "numba")
         for p in made.values():
             _replay(p, mode, cmds)
-        new, old = made["compiled"], made["per_dt"]
-        assert _same(new._rows, old._rows) and _same(new.X, old.X), name
-        assert _same(new._phi, old._phi_py), name
+        old = made["per_dt"]
+        for m in ("c", "numba"):
+            new = made[m]
+            assert _same(new._rows, old._rows) and _same(new.X, old.X), (name, m)
+            assert _same(new._phi, old._phi_py), (name, m)
     for _ in range(args.repeats):
         for name, (sc, mode, cmds) in cases.items():
-            for m, cls in methods.items():
-                plant = cls(sc)
-                times[name][m].append(_replay(plant, mode, cmds) * 1e6)
+            for m, (cls, engine) in methods.items():
+                plant = _make(cls, engine, sc)
+                wall, used = _replay(plant, mode, cmds)
+                times[name][m].append(wall * 1e6)
+                cpu[name][m].append(used * 1e6)
     out = {}
     print(
         f"\nSimPlant per control period, {SCENARIO} at dt = 1 ms, t_final = {args.t_final:g} s, "
-        f"{args.repeats} rounds (rows equal bit for bit)"
+        f"{args.repeats} rounds (rows equal bit for bit); default engine {default}"
     )
     for name, (_sc, _mode, cmds) in cases.items():
         t = times[name]
         med = {m: statistics.median(v) for m, v in t.items()}
-        ratios = [b / a for a, b in zip(t["compiled"], t["per_dt"])]
-        ratio = statistics.median(ratios)
-        rec.figure(f"{name}_compiled_us", med["compiled"], "µs", values=t["compiled"])
-        rec.figure(f"{name}_per_dt_us", med["per_dt"], "µs", values=t["per_dt"])
-        rec.figure(f"{name}_speedup", ratio, "x", values=ratios)
-        out[name] = {"median_us": med, "speedup": ratio, "speedup_rounds": ratios, "periods": len(cmds)}
+        speedups = [b / a for a, b in zip(t[default], t["per_dt"])]
+        over_c = [b / a for a, b in zip(t["c"], t["numba"])]
+        rec.figure(f"{name}_compiled_us", med[default], "µs", values=t[default])
+        for m in methods:
+            rec.figure(f"{name}_{m}_us", med[m], "µs", values=t[m])
+            rec.figure(f"{name}_{m}_cpu_us", statistics.median(cpu[name][m]), "µs", values=cpu[name][m])
+        rec.figure(f"{name}_speedup", statistics.median(speedups), "x", values=speedups)
+        rec.figure(f"{name}_numba_over_c", statistics.median(over_c), "x", values=over_c)
+        out[name] = {
+            "median_us": med,
+            "median_cpu_us": {m: statistics.median(v) for m, v in cpu[name].items()},
+            "speedup": statistics.median(speedups),
+            "numba_over_c": statistics.median(over_c),
+            "periods": len(cmds),
+        }
         print(
-            f"  {name:<14} compiled {med['compiled']:8.2f} us   per-dt Python {med['per_dt']:8.2f} us   "
-            f"({ratio:.1f}x; {len(cmds)} periods a round)"
+            f"  {name:<14} C {med['c']:7.2f} us   numba {med['numba']:7.2f} us   "
+            f"per-dt Python {med['per_dt']:8.2f} us   (per-dt / {default} "
+            f"{statistics.median(speedups):.1f}x, numba / C {statistics.median(over_c):.2f}x; "
+            f"{len(cmds)} periods a round)"
         )
     if args.json:
         with open(args.json, "w") as f:
