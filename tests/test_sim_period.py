@@ -247,6 +247,9 @@ NOISY = {
 }
 
 
+WAYPOINTS = {"reference": {"type": "waypoints", "points": [[3.0, 2.0], [6.0, 3.0], [9.0, 1.5]]}}
+
+
 def _growing(t, cmd):
     """Torques that grow without bound: the state diverges within the run."""
     g = math.exp(40.0 * t)
@@ -273,6 +276,7 @@ CASES = {
     "effects_effort": (NOISY, 10, {"mode": "effort"}),
     "effects_velocity": (NOISY, 4, {"mode": "velocity"}),
     "no_tracking": (NOISY, 10, {"mode": "effort", "tracking": False}),
+    "waypoints": (WAYPOINTS, 10, {"mode": "velocity"}),
     "diverging": ({}, 10, {"mode": "effort", "command": _growing}),
     "nan_command": ({}, 10, {"mode": "effort", "command": _nan_after}),
     "diverging_velocity": ({}, 10, {"mode": "velocity", "command": _runaway}),
@@ -369,3 +373,34 @@ def test_without_a_compiler_the_period_runs_on_numba_after_one_notice(monkeypatc
             plant.SimPlant(sc)
     finally:
         native._find.cache_clear()
+
+
+class _EvaluateOnly:
+    """A reference known only by its ``evaluate`` (as a plugin's may be)."""
+
+    def __init__(self, reference):
+        self._reference = reference
+
+    def evaluate(self, t):
+        return self._reference.evaluate(t)
+
+
+@pytest.mark.parametrize("kind", ["expression", "waypoints", "python"])
+def test_the_reference_grid_is_the_reference_at_each_step_time(kind):
+    from wmrtrack.reference.compiled import _kind
+    from wmrtrack.ros2.plant import _reference_grid
+    from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
+
+    sc = _scenario(WAYPOINTS if kind == "waypoints" else {}, 10)
+    reference = sc.reference.build()
+    if kind == "python":
+        reference = _EvaluateOnly(reference)
+    assert _kind(reference) == kind
+    fn, args, compiled = compiled_reference(reference)
+    assert compiled == (kind != "python")
+    n, dt = 1500, 0.001
+    grid = _reference_grid(reference, fn, args, compiled, n, dt)
+    one = np.zeros(REF_WIDTH)
+    for k in range(n + 1):
+        fn(k * dt, *args, one)
+        assert _same(grid[k], one), k
