@@ -34,7 +34,7 @@ Run::
 engine, C where a compiler works), ``<case>_c_us``, ``<case>_numba_us``,
 ``<case>_per_dt_us`` (wall time per period; ``..._cpu_us`` the process's
 CPU time), ``<case>_speedup`` (per-dt path over the
-default engine) and ``<case>_numba_over_c`` (medians of the per-round
+default engine; ``..._speedup_cpu`` of CPU times) and ``<case>_numba_over_c`` (medians of the per-round
 ratios), with every round.
 """
 
@@ -206,6 +206,9 @@ def main(argv=None):
             rec.figure(f"{name}_{m}_cpu_us", statistics.median(cpu[name][m]), "µs", values=cpu[name][m])
         rec.figure(f"{name}_speedup", statistics.median(speedups), "x", values=speedups)
         rec.figure(f"{name}_numba_over_c", statistics.median(over_c), "x", values=over_c)
+        c = cpu[name]
+        cpu_speedups = [b / a for a, b in zip(c[default], c["per_dt"])]
+        rec.figure(f"{name}_speedup_cpu", statistics.median(cpu_speedups), "x", values=cpu_speedups)
         out[name] = {
             "median_us": med,
             "median_cpu_us": {m: statistics.median(v) for m, v in cpu[name].items()},
