@@ -111,3 +111,18 @@ def test_to_nlsys_and_the_export_take_a_robot():
 
     with pytest.raises(ExportError, match='"controller" part'):
         controller_sources(sc, robot=whole)
+
+
+def test_the_sim_plant_takes_the_robot_part():
+    from wmrtrack.ros2.plant import SimPlant
+
+    sc = _uncertain()
+    robot = w.CompiledRobot.from_scenario(sc)
+    a, b = SimPlant(robot), SimPlant(sc)
+    assert a.compiled is robot and a.scenario is robot.scenario
+    for plant in (a, b):
+        for _ in range(5):
+            plant.advance(1.0, 2.0)
+    assert a.X.tobytes() == b.X.tobytes() and a._rows.tobytes() == b._rows.tobytes()
+    with pytest.raises(ValueError, match='"robot" part'):
+        SimPlant(w.CompiledRobot.from_scenario(sc, part="controller"))

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -40,6 +40,7 @@ from wmrtrack.runtime.reference import REF_WIDTH
 
 if TYPE_CHECKING:
     from wmrtrack.engine.result import Result
+    from wmrtrack.runtime.robot import CompiledRobot
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["SimPlant"]
@@ -193,20 +194,23 @@ class SimPlant(PeriodRows):
     ``wheel_bandwidth`` [rad/s] sets the velocity mode's wheel loop.
     """
 
-    def __init__(self, scenario: Scenario, wheel_bandwidth: float = 50.0):
-        from wmrtrack.engine.batch import Batch
+    def __init__(self, scenario: Scenario | CompiledRobot, wheel_bandwidth: float = 50.0):
         from wmrtrack.engine.rows import KINDS
-        from wmrtrack.runtime.compiled import module_for
-        from wmrtrack.runtime.reference import compiled_reference
+        from wmrtrack.runtime.robot import CompiledRobot
 
         # the robot: the runtime module on the scenario's components, its tables, the reference
-        batch = Batch.from_scenario(scenario)
-        self._module = module_for(*(batch.components[k][0] for k in KINDS))
-        tables = batch.engine_tables()
-        self._tables = {k: np.ascontiguousarray(tables[k][:1], dtype=np.float64) for k in KINDS}
-        self.scenario: Scenario = batch.scenarios[0]
-        reference = self.scenario.reference.build()
-        self._ref_fn, self._ref_args, compiled = compiled_reference(reference)
+        if isinstance(scenario, CompiledRobot):
+            if scenario.part != "robot" or scenario.scenario is None:
+                raise ValueError('a SimPlant takes the "robot" part of a scenario\'s CompiledRobot')
+            compiled = scenario
+        else:
+            compiled = CompiledRobot.from_scenario(scenario)
+        self.compiled: CompiledRobot = compiled
+        self._module = compiled.module
+        self._tables = dict(zip(KINDS, compiled.tables))
+        self.scenario: Scenario = cast("Scenario", compiled.scenario)
+        reference = compiled.reference
+        self._ref_fn, self._ref_args = compiled.ref_fn, compiled.ref_args
 
         sim = self.scenario.simulation
         self.dt: float = sim.dt
@@ -214,7 +218,9 @@ class SimPlant(PeriodRows):
         self.period: float = sim.control_period or sim.dt
         self.per_control: int = round(self.period / self.dt)
         self._ref = np.zeros(REF_WIDTH)
-        self._ref_grid = _reference_grid(reference, self._ref_fn, self._ref_args, compiled, self.n, self.dt)
+        self._ref_grid = _reference_grid(
+            reference, self._ref_fn, self._ref_args, compiled.ref_compiled, self.n, self.dt
+        )
         self._rows = np.zeros((self.n + 1, NCH))
         self._Z = np.zeros(len(Z_FIELDS))
         self._out = np.zeros(len(OUT_FIELDS))
