@@ -1,0 +1,831 @@
+"""Regulated Pure Pursuit's core (wmrtrack.laws.rpp) and the path handler and goal
+checker it shares (wmrtrack.laws.path_follow).
+
+* Nav2's own unit tests, the cases that need no costmap, at navigation2 commit
+  a3a97043ee93: test_regulated_pp.cpp, test_dwpp_functions.cpp and nav2_util's
+  test_controller_utils.cpp (their inputs and expected values restated), plus
+  the straight-line carrot cases of Kilted's test_regulated_pp.cpp for the
+  ``euclidean`` rule;
+* the path handler's and goal checker's rules, case by case;
+* closed loop against an independent restatement of Nav2's cycle in plain
+  Python (below, written from Nav2's source apart from the compiled code):
+  an ideal unicycle at 20 Hz on a sine path and on a grid staircase of it;
+* the C translation of one cycle gives numba's bits.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import re
+
+import numpy as np
+import pytest
+
+from wmrtrack.engine import native
+from wmrtrack.engine.layout import names
+from wmrtrack.export.translate import F, I, Translator, arr
+from wmrtrack.laws import path_follow as pf
+from wmrtrack.laws import rpp
+
+FLOAT_EPS = float(np.finfo(np.float32).eps)  # Nav2's EPSILON in the extrapolation cases
+CYCLE_TYPES = [arr(2), I, F, F, F, F, F, arr(2), I, arr(2), I, arr(1)]
+
+
+def P(**kw):
+    return rpp.params_row(**kw)[None, :]
+
+
+def fresh_state():
+    return rpp.state_row()[None, :]
+
+
+def straight(length, spacing, x0=0.0, y0=0.0):
+    """path_utils' Straight: the start, then floor(length / spacing) steps of
+    ``spacing`` along +x, each added to the previous pose."""
+    xs = [x0]
+    for _ in range(math.floor(length / spacing)):
+        xs.append(xs[-1] + spacing)
+    return np.c_[xs, np.full(len(xs), y0), np.zeros(len(xs))]
+
+
+def expect_double_eq(a, b):
+    """gtest's EXPECT_DOUBLE_EQ: within 4 ulps."""
+    assert a == b or abs(a - b) <= 4 * np.spacing(max(abs(a), abs(b)))
+
+
+# --- the layouts -------------------------------------------------------------
+
+
+def test_a_followers_rows_start_with_the_path_followers_columns():
+    assert names(rpp.RPP)[: len(pf.PATH_FOLLOW)] == names(pf.PATH_FOLLOW)
+    assert names(rpp.RPP_STATE)[: len(pf.PATH_STATE)] == names(pf.PATH_STATE)
+    assert set(rpp.DEFAULTS) == set(names(rpp.RPP))
+
+
+def test_params_row_takes_nav2s_defaults_and_refuses_unknown_names():
+    row = rpp.params_row()
+    assert row[rpp.RPP.max_linear_vel] == 0.5 and row[rpp.RPP.lookahead_dist] == 0.6
+    assert row[rpp.RPP.rotate_to_heading_min_angle] == 0.785 and row[rpp.RPP.max_angular_accel] == 3.2
+    assert row[rpp.RPP.prune_distance] == 2.0 and row[rpp.RPP.max_robot_pose_search_dist] == 1.5
+    assert rpp.params_row(lookahead_rule="euclidean")[rpp.RPP.lookahead_rule] == pf.EUCLIDEAN
+    assert rpp.params_row(allow_reversing=True)[rpp.RPP.allow_reversing] == 1.0
+    with pytest.raises(ValueError, match="unknown parameter 'lookahead'"):
+        rpp.params_row(lookahead=1.0)
+    with pytest.raises(ValueError, match="lookahead_rule 'chord'"):
+        rpp.params_row(lookahead_rule="chord")
+
+
+def test_path_array_gives_each_vertex_its_outgoing_direction():
+    path = pf.path_array([[0, 0], [1, 0], [1, 1], [0, 1]])
+    assert path[:, 2] == pytest.approx([0.0, math.pi / 2, math.pi, math.pi])
+    assert pf.path_array([[0, 0, 0.3], [1, 0, 0.2]])[:, 2].tolist() == [0.3, 0.2]
+    for bad, words in [
+        ([[0, 0]], "at least 2"),
+        ([[0, 0], [0, 0], [1, 0]], "repeats"),
+        ([[0, 0], [np.nan, 1]], "finite"),
+    ]:
+        with pytest.raises(ValueError, match=words):
+            pf.path_array(bad)
+
+
+# --- Nav2: test_regulated_pp.cpp ---------------------------------------------
+
+
+def test_lookahead_api():
+    assert rpp.lookahead_distance(0.0, P(), 0) == 0.6  # default lookahead_dist
+    assert rpp.lookahead_distance(10.0, P(), 0) == 0.6  # not a function of speed
+    scaled = P(use_velocity_scaled_lookahead_dist=True)
+    assert rpp.lookahead_distance(10.0, scaled, 0) == 0.9  # maxes out at max_lookahead_dist
+    assert rpp.lookahead_distance(0.35, scaled, 0) == pytest.approx(0.525, abs=1e-4)  # 1.5 * 0.35
+    assert rpp.lookahead_distance(0.0, scaled, 0) == 0.3  # min_lookahead_dist
+
+
+def test_should_rotate_to_path():
+    assert not rpp.should_rotate_to_path(0.0, 0.0, 1.0, P(), 0)[0]
+    assert not rpp.should_rotate_to_path(0.5, 0.25, 1.0, P(), 0)[0]
+    assert rpp.should_rotate_to_path(0.5, 1.0, 1.0, P(), 0)[0]
+    assert not rpp.should_rotate_to_path(0.5, 1.0, 1.0, P(use_rotate_to_heading=False), 0)[0]
+
+
+@pytest.mark.parametrize("stateful", [False, True])
+def test_should_rotate_to_goal_heading(stateful):
+    """The robot at the origin, a plan of one pose (the goal, at yaw 1.0) 0.24 m
+    (inside the 0.25 m tolerance) or 0.26 m (outside) away."""
+    params = P(stateful=stateful)
+    S = fresh_state()
+
+    def xy(goal_y):
+        return bool(pf.goal_xy_reached(0.0, 0.0, 0.0, goal_y, 0.0, params, 0, S, 0))
+
+    assert xy(0.26) is False
+    assert xy(0.24) is True
+    assert xy(0.26) is stateful  # stateful: the XY test latched
+
+
+def test_rotate_to_heading():
+    assert rpp.rotate_to_heading(0.4, 1.75, P(), 0) == 1.6  # hits the slow-down limit
+    assert rpp.rotate_to_heading(-0.4, -1.75, P(), 0) == -1.6
+    # kinematic clamping: from rest, accelerating, decelerating
+    assert rpp.rotate_to_heading(0.4, 0.0, P(), 0) == pytest.approx(0.16, abs=0.01)
+    assert rpp.rotate_to_heading(0.4, 1.0, P(), 0) == pytest.approx(1.16, abs=0.01)
+    assert rpp.rotate_to_heading(-0.4, 1.0, P(), 0) == pytest.approx(0.84, abs=0.01)
+
+
+def test_apply_constraints():
+    far = straight(0.6 + 1.0, 0.1)  # no approach scaling on it
+    remaining = pf.plan_length(far, 0, far.shape[0])
+    lx, ly = far[-1, 0], far[-1, 1]
+    assert rpp.apply_constraints(0.5, 0.0, remaining, lx, ly, 1.0, P(), 0) == 0.25  # min set speed
+    assert rpp.apply_constraints(0.7407, 1.0, remaining, lx, ly, 1.0, P(), 0) == pytest.approx(0.5, abs=0.01)
+    assert rpp.apply_constraints(1000.0, 1.0, remaining, lx, ly, 1.0, P(), 0) == pytest.approx(0.25, abs=0.01)
+    # approach scaling on a plan of one pose, at the robot: min approach velocity
+    assert rpp.apply_constraints(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, P(), 0) == pytest.approx(0.05, abs=0.01)
+
+
+def test_compute_velocity_by_dwpp():
+    """A 2 m straight plan ahead of the robot at rest: the dynamic window allows
+    max_linear_accel * 0.05 s of speed and no turn."""
+    plan = straight(2.0, 0.1)
+    S = fresh_state()
+    out = np.zeros(3)
+    rpp.rpp_cycle(plan, plan.shape[0], 0.0, 0.0, 0.0, 0.0, 0.0, P(use_dynamic_window=True), 0, S, 0, out)
+    assert out.tolist() == [rpp.TRACK, 0.125, 0.0]
+    assert (S[0, rpp.RPP_STATE.last_v], S[0, rpp.RPP_STATE.last_w]) == (0.125, 0.0)
+
+
+# --- Nav2: test_dwpp_functions.cpp --------------------------------------------
+
+DW_LIMITS = (0.5, -0.5, 1.0, -1.0, 0.5, -1.0, 1.0, -2.0, 1.0 / 20.0)
+
+
+@pytest.mark.parametrize(
+    "v,w,expected",
+    [
+        (0.5, 0.2, (0.5, 0.45, 0.25, 0.10)),  # clipped by max linear vel
+        (0.3, -0.2, (0.325, 0.25, -0.1, -0.25)),
+        (0.0, -0.0, (0.025, -0.025, 0.05, -0.05)),
+        (-0.3, 0.2, (-0.25, -0.325, 0.25, 0.10)),
+        (-0.5, -0.2, (-0.45, -0.5, -0.1, -0.25)),  # clipped by min linear vel
+    ],
+)
+def test_compute_dynamic_window(v, w, expected):
+    assert rpp.dynamic_window(v, w, *DW_LIMITS) == expected
+
+
+@pytest.mark.parametrize(
+    "v_reg,window,expected",
+    [
+        (0.3, (0.5, 0.4), (0.4, 0.4)),
+        (0.3, (0.4, 0.2), (0.3, 0.2)),
+        (0.3, (0.2, 0.1), (0.2, 0.1)),
+        (0.3, (0.1, -0.2), (0.1, 0.0)),
+        (0.3, (-0.1, -0.3), (-0.1, -0.1)),
+        (-0.3, (0.3, 0.1), (0.1, 0.1)),
+        (-0.3, (0.1, -0.2), (0.0, -0.2)),
+        (-0.3, (-0.2, -0.3), (-0.2, -0.3)),
+        (-0.3, (-0.2, -0.4), (-0.2, -0.3)),
+        (-0.3, (-0.4, -0.5), (-0.4, -0.4)),
+    ],
+)
+def test_apply_regulation_to_dynamic_window(v_reg, window, expected):
+    assert rpp.regulate_window(v_reg, *window) == expected
+
+
+@pytest.mark.parametrize(
+    "sign,kappa,window,expected",
+    [
+        (1.0, 0.0, (0.3, 0.1, 0.1, -0.1), (0.3, 0.0)),
+        (1.0, 0.0, (0.3, 0.1, 0.3, 0.1), (0.3, 0.1)),
+        (1.0, 1.0, (0.2, 0.0, 0.3, 0.1), (0.2, 0.2)),
+        (1.0, 1.0, (0.4, 0.3, 0.2, 0.1), (0.3, 0.2)),
+        (-1.0, 0.0, (0.3, 0.1, 0.1, -0.1), (0.1, 0.0)),
+        (-1.0, 0.0, (0.3, 0.1, 0.3, 0.1), (0.1, 0.1)),
+        (-1.0, 1.0, (0.2, 0.0, 0.3, 0.1), (0.1, 0.1)),
+        (-1.0, 1.0, (0.4, 0.3, 0.2, 0.1), (0.3, 0.2)),
+    ],
+)
+def test_compute_optimal_velocity_within_dynamic_window(sign, kappa, window, expected):
+    """``window`` is (v_max, v_min, w_max, w_min)."""
+    assert rpp.optimal_in_window(*window, kappa, sign) == expected
+
+
+# --- Nav2: nav2_util's test_controller_utils.cpp ------------------------------
+
+SEGMENT_CASES = [  # p1, p2, r, the circle's intersection
+    ((0.0, 0.0), (2.0, 0.0), 1.0, (1.0, 0.0)),
+    ((0.0, 0.0), (-2.0, 0.0), 1.0, (-1.0, 0.0)),
+    ((0.0, 0.0), (0.0, 2.0), 1.0, (0.0, 1.0)),
+    ((0.0, 0.0), (0.0, -2.0), 1.0, (0.0, -1.0)),
+    ((4.0, 0.0), (-1.0, 0.0), 2.0, (2.0, 0.0)),
+    ((0.0, 4.0), (0.0, -0.5), 2.0, (0.0, 2.0)),
+    ((2.0, 0.0), (0.0, 0.0), 2.0, (2.0, 0.0)),
+    ((0.0, 0.0), (0.0, 2.0), 2.0, (0.0, 2.0)),
+    ((0.0, 0.0), (6.0, 8.0), 5.0, (3.0, 4.0)),
+    ((0.0, 0.0), (-6.0, -8.0), 5.0, (-3.0, -4.0)),
+    ((0.0, 0.0), (-6.0, 8.0), 5.0, (-3.0, 4.0)),
+    ((0.0, 0.0), (6.0, -8.0), 5.0, (3.0, -4.0)),
+]
+INTERPOLATION_CASES = [  # p1, p2, distance from p1, the point; where it differs from above
+    *SEGMENT_CASES[:6],
+    ((2.0, 0.0), (0.0, 0.0), 2.0, (0.0, 0.0)),
+    *SEGMENT_CASES[7:],
+]
+
+
+@pytest.mark.parametrize("p1,p2,r,expected", SEGMENT_CASES)
+def test_circle_segment_intersection(p1, p2, r, expected):
+    x, y = pf.circle_segment_intersection(*p1, *p2, r)
+    expect_double_eq(x, expected[0])
+    expect_double_eq(y, expected[1])
+    expect_double_eq(r, math.hypot(x, y))
+
+
+@pytest.mark.parametrize("p1,p2,d,expected", INTERPOLATION_CASES)
+def test_linear_interpolation(p1, p2, d, expected):
+    x, y = pf.linear_interpolation(*p1, *p2, d)
+    expect_double_eq(x, expected[0])
+    expect_double_eq(y, expected[1])
+    expect_double_eq(d, math.hypot(p1[0] - x, p1[1] - y))
+
+
+def carrot_at_origin(points, dist, rule, after_goal=False):
+    """The carrot on a plan given in the robot's frame (the robot at the origin, heading +x)."""
+    plan = np.array([[px, py, 0.0] for px, py in points])
+    return pf.carrot(plan, 0, plan.shape[0], 0.0, 0.0, 1.0, 0.0, dist, rule, after_goal)
+
+
+@pytest.mark.parametrize("rule", [pf.ARC, pf.EUCLIDEAN])
+def test_lookahead_interpolation(rule):
+    """Both rules: nav2_util's test (arc length) and Kilted's (straight-line
+    distance) on the same plan along +x."""
+    points = [(float(k), 0.0) for k in range(10)]
+    assert carrot_at_origin(points, 1.0, rule)[0] == 1.0  # an exact hit
+    assert carrot_at_origin(points, 3.8, rule)[0] == 3.8  # interpolated
+
+
+EXTRAPOLATION_CASES = [  # the plan, then the carrot at 10 m past its end by the arc rule
+    ([(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (3.0, 0.0)], (10.0, 0.0)),
+    ([(2.0, 0.0), (3.0, 0.0)], (12.0, 0.0)),
+    (
+        [(2.0, 2.0), (3.0, 3.0)],
+        (2.0 + math.cos(math.radians(45)) * 10, 2.0 + math.sin(math.radians(45)) * 10),
+    ),
+    (
+        [(0.0, 2.0), (0.0, 3.0)],
+        (0.0 + math.cos(math.radians(90)) * 10, 2.0 + math.sin(math.radians(90)) * 10),
+    ),
+    (
+        [(-2.0, 2.0), (-3.0, 3.0)],
+        (-2.0 + math.cos(math.radians(135)) * 10, 2.0 + math.sin(math.radians(135)) * 10),
+    ),
+    ([(-2.0, 0.0), (-3.0, 0.0)], (-12.0, 0.0)),
+    (
+        [(-2.0, -2.0), (-3.0, -3.0)],
+        (-2.0 + math.cos(math.radians(-135)) * 10, -2.0 + math.sin(math.radians(-135)) * 10),
+    ),
+    (
+        [(0.0, -2.0), (0.0, -3.0)],
+        (0.0 + math.cos(math.radians(-90)) * 10, -2.0 + math.sin(math.radians(-90)) * 10),
+    ),
+    (
+        [(2.0, -2.0), (3.0, -3.0)],
+        (2.0 + math.cos(math.radians(-45)) * 10, -2.0 + math.sin(math.radians(-45)) * 10),
+    ),
+]
+
+
+@pytest.mark.parametrize("points,expected", EXTRAPOLATION_CASES)
+def test_lookahead_extrapolation_arc(points, expected):
+    x, y = carrot_at_origin(points, 10.0, pf.ARC, after_goal=True)
+    assert abs(x - expected[0]) <= FLOAT_EPS and abs(y - expected[1]) <= FLOAT_EPS
+
+
+@pytest.mark.parametrize(
+    "points,expected",
+    [
+        ([(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (3.0, 0.0)], (10.0, 0.0)),
+        ([(2.0, 0.0), (3.0, 0.0)], (10.0, 0.0)),
+        ([(2.0, 2.0), (3.0, 3.0)], (math.cos(math.radians(45)) * 10, math.sin(math.radians(45)) * 10)),
+        ([(0.0, 2.0), (0.0, 3.0)], (math.cos(math.radians(90)) * 10, math.sin(math.radians(90)) * 10)),
+        ([(-2.0, 2.0), (-3.0, 3.0)], (math.cos(math.radians(135)) * 10, math.sin(math.radians(135)) * 10)),
+        ([(-2.0, 0.0), (-3.0, 0.0)], (-10.0, 0.0)),
+        (
+            [(-2.0, -2.0), (-3.0, -3.0)],
+            (math.cos(math.radians(-135)) * 10, math.sin(math.radians(-135)) * 10),
+        ),
+        ([(0.0, -2.0), (0.0, -3.0)], (math.cos(math.radians(-90)) * 10, math.sin(math.radians(-90)) * 10)),
+        ([(2.0, -2.0), (3.0, -3.0)], (math.cos(math.radians(-45)) * 10, math.sin(math.radians(-45)) * 10)),
+    ],
+)
+def test_kilted_project_carrot_past_goal(points, expected):
+    """Kilted's test_regulated_pp.cpp, projectCarrotPastGoal: these plans point
+    away from the robot along a ray through it, so the carrot 10 m out is on it."""
+    x, y = carrot_at_origin(points, 10.0, pf.EUCLIDEAN, after_goal=True)
+    assert abs(x - expected[0]) <= FLOAT_EPS and abs(y - expected[1]) <= FLOAT_EPS
+
+
+def test_the_carrot_without_extrapolation_is_the_last_vertex():
+    for rule in (pf.ARC, pf.EUCLIDEAN):
+        assert carrot_at_origin([(0.0, 0.0), (1.0, 0.5)], 10.0, rule) == (1.0, 0.5)
+
+
+def test_arc_and_euclidean_carrots_differ_where_the_robot_is_off_the_path():
+    """The robot 0.3 m to the side of a straight plan: by arc length the carrot
+    is 0.6 m along from the nearest vertex, by distance where |carrot| = 0.6 m."""
+    points = [(0.1 * k, 0.3) for k in range(20)]
+    ax, ay = carrot_at_origin(points, 0.6, pf.ARC)
+    ex, ey = carrot_at_origin(points, 0.6, pf.EUCLIDEAN)
+    assert (ax, ay) == pytest.approx((0.6, 0.3))
+    assert (ex, ey) == pytest.approx((math.sqrt(0.6**2 - 0.3**2), 0.3))
+
+
+# --- the path handler and the goal checker -----------------------------------
+
+
+def test_prune_takes_the_later_of_two_equally_near_vertices_and_never_the_last():
+    path = straight(3.0, 1.0)
+    assert pf.prune(path, 4, 0, 0.5, 0.0, 1.5, 2.0)[0] == 1  # 0.5 m from vertices 0 and 1
+    assert pf.prune(path, 4, 0, 0.49, 0.0, 1.5, 2.0)[0] == 0
+    assert pf.prune(path, 4, 2, 3.2, 0.0, 1.5, 2.0)[0] == 2  # vertex 3 is the last
+
+
+def test_prune_never_goes_back_and_searches_only_its_window():
+    # out along y = 0 for 3 m, back along y = 0.2
+    out = [(0.1 * k, 0.0) for k in range(31)]
+    back = [(3.0 - 0.1 * k, 0.2) for k in range(31)]
+    path = pf.path_array(out + back)
+    n = path.shape[0]
+    assert pf.prune(path, n, 5, 0.0, 0.0, 1.5, 2.0)[0] == 5  # behind the prune index
+    # (0.1, 0.15) is nearer the way back, 4 m along the path: outside the 1.5 m window
+    assert pf.prune(path, n, 0, 0.1, 0.15, 1.5, 2.0)[0] == 1
+    assert pf.prune(path, n, 0, 0.1, 0.15, -1.0, 2.0)[0] == n - 2  # a negative window: all of it
+    # the window ends before the first vertex more than 1.5 m along
+    assert pf.prune(path, n, 0, 1.6, 0.0, 1.45, 2.0)[0] == 14
+    assert pf.prune(path, n, 0, 1.6, 0.0, 1.55, 2.0)[0] == 15
+
+
+def test_the_local_plan_is_at_most_prune_distance_long():
+    rng = np.random.default_rng(3)
+    pts = np.cumsum(rng.uniform(0.02, 0.3, (80, 2)), axis=0)
+    path = pf.path_array(pts)
+    n = path.shape[0]
+    for begin in range(0, n - 1, 7):
+        for d in (0.0, 0.5, 2.0, 100.0):
+            k, e = pf.prune(path, n, begin, path[begin, 0], path[begin, 1], 1.5, d)
+            assert k == begin and k < e <= n
+            assert pf.plan_length(path, k, e) <= d or e == k + 1
+            assert e == n or pf.plan_length(path, k, e + 1) > d
+
+
+def test_the_goal_checker_looks_only_once_the_local_plan_is_short():
+    params = P()
+    S = fresh_state()
+    assert not pf.goal_xy_reached(1.0, 0.0, 1.0, 0.0, 1.01, params, 0, S, 0)  # at the goal, 1.01 m of plan
+    assert S[0, pf.PATH_STATE.check_xy] == 1.0
+    assert pf.goal_xy_reached(1.0, 0.0, 1.0, 0.0, 1.0, params, 0, S, 0)
+    assert S[0, pf.PATH_STATE.check_xy] == 0.0
+    assert not pf.goal_xy_reached(5.0, 0.0, 1.0, 0.0, 1.01, params, 0, S, 0)  # latched, but the gate holds
+
+
+def test_the_goal_needs_the_yaw_too():
+    path = pf.path_array([[0.0, 0.0], [0.5, 0.0]])
+    for th, reached in [(0.2, True), (0.3, False), (-0.2, True), (2 * math.pi + 0.1, True)]:
+        S = fresh_state()
+        k, e, _, xy, ok = pf.path_update(path, 2, 0.45, 0.05, th, P(), 0, S, 0)
+        assert (k, e, xy, bool(ok)) == (0, 2, True, reached)
+        assert S[0, pf.PATH_STATE.goal] == float(reached)
+
+
+def test_after_the_goal_the_command_is_zero_and_nothing_changes():
+    path = pf.path_array([[0.0, 0.0], [0.5, 0.0]])
+    S = fresh_state()
+    out = np.zeros(3)
+    rpp.rpp_cycle(path, 2, 0.5, 0.0, 0.0, 0.3, 0.1, P(), 0, S, 0, out)
+    assert out.tolist() == [rpp.GOAL, 0.0, 0.0] and S[0, rpp.RPP_STATE.goal] == 1.0
+    before = S.copy()
+    rpp.rpp_cycle(path, 2, 3.0, 3.0, 1.0, 0.3, 0.1, P(), 0, S, 0, out)
+    assert out.tolist() == [rpp.GOAL, 0.0, 0.0] and np.array_equal(S, before)
+
+
+def test_rotation_in_place_toward_the_path_and_at_the_goal():
+    path = pf.path_array(straight(3.0, 0.05)[:, :2])
+    out = np.zeros(3)
+    S = fresh_state()  # facing +y, the path along +x: turn right, 3.2 rad/s^2 x 0.05 s from rest
+    rpp.rpp_cycle(path, path.shape[0], 0.0, 0.0, math.pi / 2, 0.0, 0.0, P(), 0, S, 0, out)
+    assert out.tolist() == [rpp.ROTATE_TO_PATH, 0.0, 0.0 - 3.2 * 0.05]
+    S = fresh_state()  # at the end (pruned to near it), 0.4 rad off the goal's yaw: rotate to it
+    S[0, rpp.RPP_STATE.begin] = 55.0
+    rpp.rpp_cycle(path, path.shape[0], 2.95, 0.0, 0.4, 0.0, -1.0, P(), 0, S, 0, out)
+    assert out.tolist() == [rpp.ROTATE_TO_GOAL, 0.0, -1.0 - 3.2 * 0.05]
+    S = fresh_state()  # without rotate-to-heading it drives on
+    rpp.rpp_cycle(
+        path, path.shape[0], 0.0, 0.0, math.pi / 2, 0.0, 0.0, P(use_rotate_to_heading=False), 0, S, 0, out
+    )
+    assert out[0] == rpp.TRACK and out[1] > 0.0 and out[2] < 0.0
+
+
+def test_the_odometry_thresholds():
+    assert pf.thresholded(1e-4, 1e-4) == 0.0 and pf.thresholded(-1e-4, 1e-4) == 0.0
+    assert pf.thresholded(1.1e-4, 1e-4) == 1.1e-4 and pf.thresholded(-0.3, 1e-4) == -0.3
+    # measured omega of 5e-5 rad/s reads 0: the rotation starts from rest
+    path = pf.path_array(straight(3.0, 0.05)[:, :2])
+    out = np.zeros(3)
+    rpp.rpp_cycle(path, path.shape[0], 0.0, 0.0, math.pi / 2, 0.0, 5e-5, P(), 0, fresh_state(), 0, out)
+    assert out[2] == 0.0 - 3.2 * 0.05
+
+
+def test_reversing_follows_a_path_behind():
+    path = pf.path_array([[-0.05 * k, 0.0] for k in range(60)])
+    out = np.zeros(3)
+    rpp.rpp_cycle(
+        path, path.shape[0], 0.0, 0.0, 0.0, 0.0, 0.0, P(allow_reversing=True), 0, fresh_state(), 0, out
+    )
+    assert out.tolist() == [rpp.TRACK, -0.5, -0.0]
+    rpp.rpp_cycle(path, path.shape[0], 0.0, 0.0, 0.0, 0.0, 0.0, P(), 0, fresh_state(), 0, out)
+    assert out[0] == rpp.ROTATE_TO_PATH  # forward only: turn around first
+
+
+def test_curvature_regulation_and_the_carrot_curvature():
+    assert rpp.curvature(0.0, 0.0) == 0.0 and rpp.curvature(0.03, 0.0) == 0.0  # within 0.001 m^2
+    assert rpp.curvature(0.3, 0.4) == 2 * 0.4 / 0.25
+    assert rpp.curvature_constraint(0.5, 0.0, 0.9) == 0.5  # straight: infinite radius
+    assert rpp.curvature_constraint(0.5, 1 / 0.45, 0.9) == pytest.approx(0.25)
+    assert rpp.curvature_constraint(0.5, -1 / 0.45, 0.9) == pytest.approx(0.25)
+
+
+# --- closed loop against a restatement of Nav2 ---------------------------------
+
+
+class Nav2Restatement:
+    """Nav2's controller server with FeasiblePathHandler, SimpleGoalChecker and
+    RegulatedPurePursuitController (no costmap), restated in plain Python from
+    navigation2 a3a97043ee93 apart from wmrtrack's compiled code.  The global
+    plan is a list of (x, y, yaw), pruned in place as the path handler does."""
+
+    def __init__(self, path, rule="arc", dynamic_window=False, scaled_lookahead=False, dt=0.05):
+        self.plan = [tuple(map(float, q)) for q in path]
+        self.rule, self.dynamic_window, self.scaled, self.dt = rule, dynamic_window, scaled_lookahead, dt
+        self.check_xy = True
+        self.last = (0.0, 0.0)
+
+    @staticmethod
+    def normalize(a):  # angles::normalize_angle
+        r = math.fmod(a + math.pi, 2.0 * math.pi)
+        return r + math.pi if r <= 0.0 else r - math.pi
+
+    @staticmethod
+    def length(poses):
+        return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(poses))
+
+    @staticmethod
+    def first_after(poses, start, d):
+        acc = 0.0
+        for m in range(start, len(poses) - 1):
+            acc += math.hypot(poses[m + 1][0] - poses[m][0], poses[m + 1][1] - poses[m][1])
+            if acc > d:
+                return m + 1
+        return len(poses)
+
+    def local_plan(self, x, y):
+        poses = self.plan
+        upper = self.first_after(poses, 0, 1.5)
+        dists = [math.hypot(x - q[0], y - q[1]) for q in poses[:upper]]
+        nearest = max(m for m, d in enumerate(dists) if d == min(dists))
+        if len(poses) > 1 and nearest == len(poses) - 1:
+            nearest -= 1
+        end = self.first_after(poses, nearest, 2.0)
+        self.plan = poses[nearest:]
+        return poses[nearest:end]
+
+    def xy_reached(self, x, y, local):
+        if self.length(local) > 1.0:
+            return False
+        if self.check_xy:
+            gx, gy, _ = self.plan[-1]
+            if (x - gx) ** 2 + (y - gy) ** 2 > 0.25**2:
+                return False
+            self.check_xy = False
+        return True
+
+    def carrot(self, dist, base):
+        if self.rule == "arc":
+            acc = 0.0
+            for a, b in itertools.pairwise(base):
+                d = math.hypot(b[0] - a[0], b[1] - a[1])
+                if acc + d >= dist:
+                    t = (dist - acc) / d
+                    return a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
+                acc += d
+            return base[-1][:2]
+        for m, b in enumerate(base):
+            if math.hypot(b[0], b[1]) >= dist:
+                if m == 0:
+                    return b[:2]
+                a = base[m - 1]  # solve |a + t (b - a)| = dist for the root in [0, 1]
+                dx, dy = b[0] - a[0], b[1] - a[1]
+                qa, qb, qc = dx * dx + dy * dy, 2 * (a[0] * dx + a[1] * dy), a[0] ** 2 + a[1] ** 2 - dist**2
+                t = (-qb + math.sqrt(qb * qb - 4 * qa * qc)) / (2 * qa)
+                return a[0] + t * dx, a[1] + t * dy
+        return base[-1][:2]
+
+    def rotate(self, angle, w):
+        sign = 1.0 if angle > 0 else -1.0
+        cmd = min(max(sign * 1.8, w - 3.2 * self.dt), w + 3.2 * self.dt)
+        stop = math.sqrt(2 * 3.2 * abs(angle))
+        return 0.0, (sign * stop if abs(cmd) > stop else cmd)
+
+    def window(self, v_reg, kappa):
+        def one(cur, hi, lo, acc, dec):
+            if cur > 1e-3:
+                a, b = cur + acc * self.dt, cur + dec * self.dt
+            elif cur < -1e-3:
+                a, b = cur - dec * self.dt, cur - acc * self.dt
+            else:
+                a, b = cur + acc * self.dt, cur - acc * self.dt
+            return min(a, hi), max(b, lo)
+
+        vh, vl = one(self.last[0], 0.5, -0.5, 2.5, -2.5)
+        wh, wl = one(self.last[1], 2.5, -2.5, 3.2, -3.2)
+        vl, vh = max(vl, min(0.0, v_reg)), min(vh, max(0.0, v_reg))
+        if vl > vh:
+            vh, vl = (vl, vl) if vl > max(0.0, v_reg) else (vh, vh)
+        if abs(kappa) < 1e-3:
+            return vh, (0.0 if wl <= 0.0 <= wh else (wl if abs(wl) <= abs(wh) else wh))
+        crossings = [(vl, kappa * vl), (vh, kappa * vh), (wl / kappa, wl), (wh / kappa, wh)]
+        inside = [c for c in crossings if vl <= c[0] <= vh and wl <= c[1] <= wh]
+        if inside:
+            return max(inside, key=lambda c: c[0])
+        best, best_d = None, math.inf
+        for c in [(vl, wl), (vl, wh), (vh, wl), (vh, wh)]:
+            d = abs(kappa * c[0] - c[1]) / math.sqrt(kappa * kappa + 1)
+            if d < best_d or (abs(d - best_d) <= 1e-3 and c[0] > best[0]):
+                best, best_d = c, d
+        return best
+
+    def command(self, pose, speed, local, xy):
+        x, y, th = pose
+        c, s = math.cos(th), math.sin(th)
+        base = [
+            (c * (q[0] - x) + s * (q[1] - y), -s * (q[0] - x) + c * (q[1] - y), self.normalize(q[2] - th))
+            for q in local
+        ]
+        dist = min(max(abs(speed[0]) * 1.5, 0.3), 0.9) if self.scaled else 0.6
+        cx, cy = self.carrot(dist, base)
+        d2 = cx * cx + cy * cy
+        kappa = 2 * cy / d2 if d2 > 0.001 else 0.0
+        if xy:
+            return self.rotate(base[-1][2], speed[1])
+        bearing = math.atan2(cy, cx)
+        if abs(bearing) > 0.785:
+            return self.rotate(bearing, speed[1])
+        v = 0.5
+        radius = abs(1 / kappa) if kappa else math.inf
+        if radius < 0.9:
+            v *= 1 - abs(radius - 0.9) / 0.9
+        v = max(v, 0.25)
+        if self.length(base) < 0.6:
+            v = min(v, max(v * math.hypot(base[-1][0], base[-1][1]) / 0.6, 0.05))
+        v = min(abs(v), 0.5)
+        return self.window(v, kappa) if self.dynamic_window else (v, v * kappa)
+
+    def cycle(self, pose, speed):
+        """The command (v, w), or None once the goal is reached."""
+        speed = tuple(a if abs(a) > 1e-4 else 0.0 for a in speed)
+        local = self.local_plan(pose[0], pose[1])
+        xy = self.xy_reached(pose[0], pose[1], local)
+        if xy and abs(self.normalize(self.plan[-1][2] - pose[2])) <= 0.25:
+            return None
+        self.last = self.command(pose, speed, local, self.xy_reached(pose[0], pose[1], local))
+        return self.last
+
+
+def sine_points():
+    """y = sin(0.5 x) + 0.5 x + 1 every 0.05 m of x from 0 to 15 (17.87 m)."""
+    xs = np.arange(301) * 0.05
+    return np.c_[xs, np.sin(0.5 * xs) + 0.5 * xs + 1.0]
+
+
+def staircase_points():
+    """The 0.05 m grid cells below the sine path at x = 0, 0.05, ..., 15 (floor of
+    y / 0.05), joined 4-connected, each climb made before the step along x."""
+    cells = [(i, math.floor(y / 0.05)) for i, y in enumerate(sine_points()[:, 1])]
+    out = [cells[0]]
+    for cx, cy in cells[1:]:
+        while out[-1] != (cx, cy):
+            lx, ly = out[-1]
+            out.append((lx, ly + (1 if cy > ly else -1)) if ly != cy else (lx + 1, ly))
+    return np.array(out, dtype=float) * 0.05
+
+
+def cross_track(poses, points):
+    """Distance of each pose (m, 2) to the polyline ``points`` [m]."""
+    a, b = points[:-1], points[1:]
+    d = b - a
+    rel = poses[:, None, :] - a[None, :, :]
+    t = np.clip((rel * d).sum(-1) / (d * d).sum(-1), 0.0, 1.0)
+    return np.hypot(*(rel - t[..., None] * d).transpose(2, 0, 1)).min(axis=1)
+
+
+def rk4_step(x, y, th, v, w, dt):
+    """One RK4 step of the unicycle (Eq 2) under the held (v, w)."""
+
+    def f(q):
+        return np.array([v * math.cos(q[2]), v * math.sin(q[2]), w])
+
+    q = np.array([x, y, th])
+    k1 = f(q)
+    k2 = f(q + dt / 2 * k1)
+    k3 = f(q + dt / 2 * k2)
+    k4 = f(q + dt * k3)
+    return q + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def drive(step, path, dt=0.05, t_max=120.0, rk4=False):
+    """An ideal unicycle from the first vertex, headed along the first segment, at
+    rest, under the held command of ``step(x, y, th, v, w)`` (None: the goal).
+    Returns (t_goal, poses at the control instants up to it, modes)."""
+    x, y, th = path[0, 0], path[0, 1], path[0, 2]
+    v = w = 0.0
+    poses, modes = [], []
+    for k in range(round(t_max / dt)):
+        poses.append((x, y))
+        res = step(x, y, th, v, w)
+        if res is None:
+            return k * dt, np.array(poses), modes
+        mode, v, w = res
+        modes.append(mode)
+        if rk4:
+            x, y, th = rk4_step(x, y, th, v, w, dt)
+        else:
+            x, y, th = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt, th + w * dt
+    raise AssertionError("the goal was not reached")
+
+
+def drive_wmrtrack(points, rk4=False, **params):
+    path = pf.path_array(points)
+    row, S, out = P(**params), fresh_state(), np.zeros(3)
+
+    def step(x, y, th, v, w):
+        rpp.rpp_cycle(path, path.shape[0], x, y, th, v, w, row, 0, S, 0, out)
+        return None if out[0] == rpp.GOAL else (int(out[0]), out[1], out[2])
+
+    return drive(step, path, rk4=rk4)
+
+
+def drive_restatement(points, **options):
+    path = pf.path_array(points)
+    nav2 = Nav2Restatement(path, **options)
+
+    def step(x, y, th, v, w):
+        cmd = nav2.cycle((x, y, th), (v, w))
+        return None if cmd is None else (-1, *cmd)
+
+    return drive(step, path)
+
+
+def rms(a):
+    return float(np.sqrt(np.mean(a**2)))
+
+
+@pytest.mark.parametrize(
+    "name,rule,dynamic_window,scaled",
+    [
+        ("sine", "arc", False, False),
+        ("sine", "euclidean", False, False),
+        ("staircase", "arc", False, False),
+        ("staircase", "euclidean", False, False),
+        ("sine", "arc", True, True),
+        ("staircase", "euclidean", True, False),
+    ],
+)
+def test_closed_loop_matches_the_restatement(name, rule, dynamic_window, scaled):
+    points = sine_points() if name == "sine" else staircase_points()
+    t_mine, poses_mine, _ = drive_wmrtrack(
+        points,
+        lookahead_rule=rule,
+        use_dynamic_window=dynamic_window,
+        use_velocity_scaled_lookahead_dist=scaled,
+    )
+    t_ref, poses_ref, _ = drive_restatement(
+        points, rule=rule, dynamic_window=dynamic_window, scaled_lookahead=scaled
+    )
+    mine, ref = rms(cross_track(poses_mine, points)), rms(cross_track(poses_ref, points))
+    assert abs(mine - ref) <= 0.02 * ref + 2e-4
+    assert abs(t_mine - t_ref) <= 0.1
+    assert 30.0 < t_mine < 45.0 and mine < 0.05  # it followed the path to its end
+
+
+def test_the_figures_quoted_for_nav2s_algorithm():
+    """With the unicycle integrated by RK4 over each held period, the published
+    figures of the restatement: 2.0 mm and 35.6 s on the sine path; 18.7 mm
+    (max 88 mm) and 9 rotation cycles at the goal on the staircase."""
+    points = sine_points()
+    t_goal, poses, modes = drive_wmrtrack(points, rk4=True)
+    assert round(rms(cross_track(poses, points)) * 1e3, 1) == 2.0 and round(t_goal, 2) == 35.6
+    assert rpp.ROTATE_TO_GOAL not in modes and rpp.ROTATE_TO_PATH not in modes
+    points = staircase_points()
+    _, poses, modes = drive_wmrtrack(points, rk4=True)
+    ct = cross_track(poses, points)
+    assert round(rms(ct) * 1e3, 1) == 18.7 and round(ct.max() * 1e3) == 88
+    assert modes.count(rpp.ROTATE_TO_GOAL) == 9
+
+
+# --- C translation --------------------------------------------------------------
+
+
+def test_one_cycle_translates_to_c_without_libm():
+    """The translator takes the cycle whole (no compiler needed); the
+    transcendental functions are the portable math's, not libm's."""
+    tr = Translator()
+    fn = tr.function(rpp.rpp_cycle, CYCLE_TYPES)
+    code = tr.source()
+    assert fn.cname in code and "atan2" in code
+    assert not re.search(r"(?<![\w])(atan2|sin|cos|hypot)\(", code)
+
+
+def random_case(rng):
+    n = int(rng.integers(2, 40))
+    steps = rng.uniform(0.02, 0.3, n - 1)
+    heading = np.cumsum(rng.normal(0.0, 0.6, n - 1))
+    pts = np.zeros((n, 2))
+    pts[1:] = np.cumsum(np.c_[steps * np.cos(heading), steps * np.sin(heading)], axis=0)
+    path = np.full((n + 3, 3), 1e9)  # rows past n are never read
+    path[:n] = pf.path_array(pts)
+    kw = {
+        "lookahead_rule": float(rng.integers(2)),
+        "use_velocity_scaled_lookahead_dist": bool(rng.integers(2)),
+        "use_fixed_curvature_lookahead": bool(rng.integers(2)),
+        "interpolate_curvature_after_goal": bool(rng.integers(2)),
+        "use_rotate_to_heading": bool(rng.random() < 0.8),
+        "use_regulated_linear_velocity_scaling": bool(rng.random() < 0.8),
+        "allow_reversing": bool(rng.integers(2)),
+        "use_dynamic_window": bool(rng.integers(2)),
+        "stateful": bool(rng.random() < 0.8),
+        "period": float(rng.choice([0.05, 0.1])),
+        "max_robot_pose_search_dist": float(rng.choice([1.5, 0.3, -1.0])),
+    }
+    for key in (
+        "lookahead_dist",
+        "max_linear_vel",
+        "xy_goal_tolerance",
+        "path_length_tolerance",
+        "prune_distance",
+    ):
+        kw[key] = rpp.DEFAULTS[key] * float(rng.uniform(0.5, 2.0))
+    S = fresh_state()
+    S[0, rpp.RPP_STATE.begin] = float(rng.integers(0, n - 1))
+    S[0, rpp.RPP_STATE.check_xy] = float(rng.integers(2))
+    S[0, rpp.RPP_STATE.goal] = float(rng.random() < 0.05)
+    S[0, rpp.RPP_STATE.last_v], S[0, rpp.RPP_STATE.last_w] = rng.normal(0.0, 0.4, 2)
+    near = path[int(rng.integers(n))]
+    x, y = near[:2] + rng.normal(0.0, 0.3, 2)
+    th = near[2] + rng.normal(0.0, 1.5) + 2 * math.pi * float(rng.integers(-1, 2))
+    v, w = (rng.choice([rng.normal(0.0, 0.5), 5e-5, -1e-4, 0.0]) for _ in range(2))
+    return path, n, float(x), float(y), float(th), float(v), float(w), P(**kw), S
+
+
+def same_bits(a, b):
+    return (
+        a.shape == b.shape
+        and np.array_equal(np.isnan(a), np.isnan(b))
+        and np.array_equal(a[~np.isnan(a)].view(np.int64), b[~np.isnan(b)].view(np.int64))
+    )
+
+
+@pytest.mark.skipif(native.find_compiler() is None, reason="no C compiler on PATH")
+def test_c_gives_numbas_bits(monkeypatch):
+    monkeypatch.setenv("WMRTRACK_ENGINE", "c")
+    c_cycle = native.native_function(rpp.rpp_cycle, CYCLE_TYPES)
+    assert isinstance(c_cycle, native.CFunction)
+    rng = np.random.default_rng(11)
+    modes = set()
+    for _ in range(400):
+        path, n, x, y, th, v, w, row, S = random_case(rng)
+        S_c, out_c, out_nb = S.copy(), np.zeros(3), np.zeros(3)
+        for _ in range(3):  # three cycles, the state carried
+            rpp.rpp_cycle(path, n, x, y, th, v, w, row, 0, S, 0, out_nb)
+            c_cycle(path, n, x, y, th, v, w, row, 0, S_c, 0, out_c)
+            assert same_bits(out_c, out_nb) and same_bits(S_c, S)
+            modes.add(int(out_nb[0]))
+            x, y, th = (
+                x + 0.05 * out_nb[1] * math.cos(th),
+                y + 0.05 * out_nb[1] * math.sin(th),
+                th + 0.05 * out_nb[2],
+            )
+            v, w = out_nb[1], out_nb[2]
+    assert modes == {rpp.TRACK, rpp.ROTATE_TO_PATH, rpp.ROTATE_TO_GOAL, rpp.GOAL}
+    # and a whole run on the sine path
+    path = pf.path_array(sine_points())
+
+    def run(engine):
+        row, S, out = P(lookahead_rule="euclidean", use_dynamic_window=True), fresh_state(), np.zeros(3)
+
+        def step(x, y, th, v, w):
+            engine(path, path.shape[0], x, y, th, v, w, row, 0, S, 0, out)
+            return None if out[0] == rpp.GOAL else (int(out[0]), out[1], out[2])
+
+        return drive(step, path)
+
+    (t_c, poses_c, _), (t_nb, poses_nb, _) = run(c_cycle), run(rpp.rpp_cycle)
+    assert t_c == t_nb and same_bits(poses_c, poses_nb)
