@@ -45,11 +45,14 @@ from wmrtrack.model import pmath
 from wmrtrack.model.angles import wrap
 
 __all__ = [
+    "ARC",
+    "EUCLIDEAN",
     "PATH_FOLLOW",
     "PATH_FOLLOW_DEFAULTS",
     "PATH_STATE",
     "carrot",
     "circle_segment_intersection",
+    "fill_yaws",
     "first_after_distance",
     "goal_xy_reached",
     "initial_state",

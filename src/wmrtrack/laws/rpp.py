@@ -65,9 +65,14 @@ from wmrtrack.model.angles import wrap
 
 __all__ = [
     "DEFAULTS",
+    "GOAL",
     "MODES",
+    "ROTATE_TO_GOAL",
+    "ROTATE_TO_PATH",
     "RPP",
     "RPP_STATE",
+    "RULES",
+    "TRACK",
     "apply_constraints",
     "approach_velocity_constraint",
     "curvature",
@@ -139,6 +144,7 @@ DEFAULTS: dict[str, float] = {
 """Nav2's defaults of every :data:`RPP` column."""
 
 RULES = {"arc": ARC, "euclidean": EUCLIDEAN}
+"""The values of ``lookahead_rule`` by name."""
 
 TRACK, ROTATE_TO_PATH, ROTATE_TO_GOAL, GOAL = 0, 1, 2, 3
 MODES = {TRACK: "track", ROTATE_TO_PATH: "rotate_to_path", ROTATE_TO_GOAL: "rotate_to_goal", GOAL: "goal"}
