@@ -232,6 +232,8 @@ def rotate_to_heading(angle, w, P, i):
 @njit(cache=True, inline="always", error_model="numpy")
 def curvature_constraint(v, kappa, min_radius):
     """v [m/s] slowed on curvature ``kappa`` [1/m] tighter than ``min_radius`` [m]."""
+    if kappa == 0.0:  # an infinite radius (spares Python's ZeroDivisionError)
+        return v
     radius = abs(1.0 / kappa)
     if radius < min_radius:
         return v * (1.0 - abs(radius - min_radius) / min_radius)
