@@ -2,9 +2,10 @@
 checker it shares (wmrtrack.laws.path_follow).
 
 * Nav2's own unit tests, the cases that need no costmap, at navigation2 commit
-  a3a97043ee93: test_regulated_pp.cpp, test_dwpp_functions.cpp and nav2_util's
-  test_controller_utils.cpp (their inputs and expected values restated), plus
-  the straight-line carrot cases of Kilted's test_regulated_pp.cpp for the
+  a3a97043ee93: test_regulated_pp.cpp, test_dwpp_functions.cpp, nav2_util's
+  test_controller_utils.cpp and nav2_controller's SimpleGoalChecker and path
+  handler cases (their inputs and expected values restated), plus the
+  carrot-past-the-goal cases of Kilted's test_regulated_pp.cpp for the
   ``euclidean`` rule;
 * the path handler's and goal checker's rules, case by case;
 * closed loop against an independent restatement of Nav2's cycle in plain
@@ -376,6 +377,53 @@ def test_the_local_plan_is_at_most_prune_distance_long():
             assert k == begin and k < e <= n
             assert pf.plan_length(path, k, e) <= d or e == k + 1
             assert e == n or pf.plan_length(path, k, e + 1) > d
+
+
+# --- Nav2: nav2_controller's plugins/test/goal_checker.cpp and path_handler.cpp (SimpleGoalChecker,
+# FeasiblePathHandler; the velocities they pass are not read by SimpleGoalChecker)
+
+TOL = 0.25
+EPS = float(np.finfo(float).eps)
+
+
+@pytest.mark.parametrize(
+    "pose,goal,expected",
+    [
+        ((0, 0, 0), (0, 0, 0), True),  # two_checks
+        ((0, 0, 0), (1, 0, 0), False),
+        ((0, 0, 0), (0, 1, 0), False),
+        ((0, 0, 0), (0, 0, 1), False),
+        ((0, 0, 3.14), (0, 0, -3.14), True),
+        ((TOL, 0, 0), (0, 0, 0), True),  # is_reached: the tolerance away
+        ((TOL + EPS, 0, 0), (0, 0, 0), False),
+        ((TOL / math.sqrt(2), TOL / math.sqrt(2), 0), (0, 0, 0), True),
+        ((TOL / math.sqrt(2) + EPS, TOL / math.sqrt(2) + EPS, 0), (0, 0, 0), False),
+        ((0, 0, TOL), (0, 0, 0), True),
+        ((0, 0, TOL + 1e-15), (0, 0, 0), False),
+        ((0, 0, TOL + math.pi), (0, 0, 0), False),
+    ],
+)
+def test_simple_goal_checker(pose, goal, expected):
+    """A plan of the goal alone (0 m long)."""
+    _, reached = pf.goal_reached(*map(float, pose), *map(float, goal), 0.0, P(), 0, fresh_state(), 0)
+    assert bool(reached) is expected
+
+
+def test_simple_goal_checker_on_a_looping_plan():
+    """The robot 0.01 m from the goal, but the local plan loops out 8 m first."""
+    plan = np.array([[9.55, 7.77, 0.0], [13.7, 7.84, 0.0], [9.54, 7.77, 0.0]])
+    length = pf.plan_length(plan, 0, 3)
+    assert not pf.goal_reached(9.55, 7.77, 0.25, 9.54, 7.77, 0.0, length, P(), 0, fresh_state(), 0)[1]
+
+
+def test_feasible_path_handler_bounds():
+    """TestBounds (an unbounded search finds vertex 25 of a path along x) and
+    SearchDistanceSmallerThanPoseSpacing (a 0.5 m search on 1 m spacing keeps the
+    first vertex, and the local plan runs to the end)."""
+    path = straight(99.0, 1.0)
+    assert pf.prune(path, 100, 0, 25.0, 0.0, 99999.9, 2.0)[0] == 25
+    path = straight(2.0, 1.0)
+    assert pf.prune(path, 3, 0, 0.9, 0.0, 0.5, 2.0) == (0, 3)
 
 
 def test_the_goal_checker_looks_only_once_the_local_plan_is_short():

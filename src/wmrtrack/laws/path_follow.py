@@ -54,6 +54,7 @@ __all__ = [
     "circle_segment_intersection",
     "fill_yaws",
     "first_after_distance",
+    "goal_reached",
     "goal_xy_reached",
     "initial_state",
     "linear_interpolation",
@@ -200,6 +201,18 @@ def goal_xy_reached(x, y, gx, gy, length, P, i, S, j):
     return True
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def goal_reached(x, y, th, gx, gy, gyaw, length, P, i, S, j):
+    """(xy, reached): SimpleGoalChecker at the pose (x, y, th) [m, rad] for the goal
+    (gx, gy, gyaw) with a local plan ``length`` [m] long: the XY test
+    (:func:`goal_xy_reached`), and it with |wrap(gyaw - th)| <= ``yaw_goal_tolerance``."""
+    xy = goal_xy_reached(x, y, gx, gy, length, P, i, S, j)
+    reached = False
+    if xy:
+        reached = abs(wrap(gyaw - th)) <= P[i, PATH_FOLLOW.yaw_goal_tolerance]
+    return xy, reached
+
+
 @njit(cache=True, error_model="numpy")
 def path_update(path, n, x, y, th, P, i, S, j):
     """One control cycle of the controller server before its controller runs: the
@@ -221,10 +234,7 @@ def path_update(path, n, x, y, th, P, i, S, j):
     )
     S[j, PATH_STATE.begin] = float(k)
     length = plan_length(path, k, e)
-    xy = goal_xy_reached(x, y, path[n - 1, 0], path[n - 1, 1], length, P, i, S, j)
-    reached = False
-    if xy:
-        reached = abs(wrap(path[n - 1, 2] - th)) <= P[i, PATH_FOLLOW.yaw_goal_tolerance]
+    xy, reached = goal_reached(x, y, th, path[n - 1, 0], path[n - 1, 1], path[n - 1, 2], length, P, i, S, j)
     if reached:
         S[j, PATH_STATE.goal] = 1.0
     return k, e, length, xy, reached
