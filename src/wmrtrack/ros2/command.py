@@ -223,13 +223,20 @@ def _summary(scenario, summary, out) -> str:
 )
 @click.option("--force", is_flag=True, help="Replace a non-empty output folder.")
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+@click.option(
+    "--bag",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Record every topic of the run into this new rosbag2 folder (MCAP storage).",
+)
 @click.option("-q", "--quiet", is_flag=True, help="No summary; errors only.")
 @guarded
-def run(scenario, out, mode, unstamped, lockstep, isolated, fmt, force, no_figures, quiet):
+def run(scenario, out, mode, unstamped, lockstep, isolated, fmt, force, no_figures, bag, quiet):
     """Run SCENARIO.toml's controller and simulated robot as two ROS 2 processes.
 
     The sim side writes the run's folder (as wmrtrack run does) at t_final;
-    Ctrl-C stops both nodes and leaves nothing half-written (exit 130).
+    with --bag a third node records the run's topics as a rosbag2.  Ctrl-C
+    stops the nodes and leaves nothing half-written (exit 130).
     """
     from wmrtrack.ros2.run import run_nodes
 
@@ -243,6 +250,27 @@ def run(scenario, out, mode, unstamped, lockstep, isolated, fmt, force, no_figur
         force=force,
         figures=not no_figures,
         fmt=fmt,
+        bag=bag,
     )
     if not quiet:
         click.echo(_summary(scenario, summary, out))
+
+
+@ros2.command(context_settings=_NODE, hidden=True)
+@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--into", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--topic", "topics", multiple=True, help="TOPIC=TYPE (rosbag2 type name).")
+@click.argument("ros_args", nargs=-1, type=click.UNPROCESSED)
+@guarded
+def record(scenario, into, topics, ros_args):
+    """The bag recorder of ``wmrtrack ros2 run --bag`` (wmrtrack.ros2.bag), until SIGINT."""
+    from wmrtrack.ros2.bag import record as record_bag
+
+    pairs = []
+    for item in topics:
+        topic, sep, msgtype = item.partition("=")
+        if not sep or msgtype.count("/") != 2:
+            raise ScenarioError([f"--topic {item!r}: TOPIC=package/msg/Type"])
+        pairs.append((topic, msgtype))
+    text = Path(scenario).read_text(encoding="utf-8")
+    record_bag(into, pairs, _ros_args(ros_args), scenario_text=text)

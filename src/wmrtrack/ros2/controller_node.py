@@ -15,7 +15,8 @@ torques [N m] in the order of ``joints`` (reliable QoS, as
 ``JointGroupEffortController`` subscribes); ``velocity`` mode, the steering
 law's (v_c, omega_c) as ``geometry_msgs/TwistStamped`` (or ``Twist`` with
 ``unstamped``).  After every update ``~/tracking`` (layout:
-:mod:`wmrtrack.ros2.interface`).
+:mod:`wmrtrack.ros2.interface`).  Once at the start, ``~/scenario``: the
+scenario file's text (``std_msgs/String``, transient local: latched).
 
 Safety: odometry older than ``stale_after`` [s] (steady clock, so it is seen
 even when ``/clock`` stops) -> zero commands every period and one warning,
@@ -34,6 +35,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from wmrtrack.ros2.interface import (
@@ -138,6 +140,23 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                 MultiArrayDimension(label="fields", size=len(TRACKING_FIELDS), stride=len(TRACKING_FIELDS))
             ]
             self._Float64MultiArray = Float64MultiArray
+            self.scenario_pub = None
+            if p["scenario"]:  # its text, latched: what a bag of the run keeps as its scenario
+                from rclpy.qos import DurabilityPolicy
+                from std_msgs.msg import String
+
+                latched = QoSProfile(
+                    depth=1,
+                    history=HistoryPolicy.KEEP_LAST,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                )
+                self.scenario_pub = self.create_publisher(String, "~/scenario", latched)
+                try:
+                    text = Path(p["scenario"]).read_text(encoding="utf-8")
+                except (OSError, UnicodeDecodeError) as err:
+                    text = f"# {p['scenario']}: not readable ({err})"
+                self.scenario_pub.publish(String(data=text))
             self.create_subscription(Empty, "~/reset", lambda msg: self.reset(), reliable)
             try:
                 from std_srvs.srv import Trigger  # pyright: ignore[reportMissingImports]  (optional, caught)

@@ -81,15 +81,27 @@ def run_nodes(
     grace: float = 5.0,
     controller_options: Sequence[str] = (),
     sim_options: Sequence[str] = (),
+    bag: Path | None = None,
+    path_topic: str = "",
+    planner: Sequence[str] | None = None,
 ) -> dict[str, Any]:
-    """Run both nodes to t_final and write ``out``; returns the sim's summary
-    (its ``metrics.json``).  See the module's docstring."""
+    """Run both nodes to t_final and write ``out`` (and the rosbag2 ``bag``);
+    returns the sim's summary (its ``metrics.json``).  ``planner``: the argv
+    of a node started first beside them (a path publisher).  See the module's
+    docstring."""
     from wmrtrack.report.outputs import check_target, output_dir
     from wmrtrack.ros2.isolation import LoopbackNamespace, NamespaceError
     from wmrtrack.ros2.support import import_rclpy
 
     load_for_ros2(scenario_path)
     check_target(out, force, protect=[scenario_path])
+    if bag is not None:
+        from wmrtrack.ros2.bag import check_bag_target
+
+        check_bag_target(bag)
+        if Path(bag).absolute() == Path(out).absolute():
+            raise ScenarioError([f"--bag {bag}: the same folder as --out"])
+        import rosbags.rosbag2  # noqa: F401  (a missing package named before any node starts)
     import_rclpy()  # only the import: no context, no node, no network here
     common = ["--mode", mode] + (["--unstamped"] if unstamped else []) + (["--lockstep"] if lockstep else [])
     ns = None
@@ -101,7 +113,9 @@ def run_nodes(
             raise ScenarioError([f"--isolated: {err}; no node was started"]) from None
     procs: list[subprocess.Popen[Any]] = []
     try:
-        with output_dir(out, force, protect=[scenario_path]) as tmp:
+        with contextlib.ExitStack() as stack:
+            tmp = stack.enter_context(output_dir(out, force, protect=[scenario_path]))
+            bag_tmp = None if bag is None else stack.enter_context(output_dir(bag))
             try:
                 summary = _run_in(
                     tmp,
@@ -115,9 +129,12 @@ def run_nodes(
                     grace,
                     controller_options,
                     sim_options,
+                    None if bag_tmp is None else bag_tmp / Path(bag or "").name,
+                    _bag_topics(mode, unstamped, path_topic),
+                    planner,
                 )
             finally:
-                _stop(procs, grace)  # all gone before the folder is renamed or removed
+                _stop(procs, grace)  # all gone before the folders are renamed or removed
         return summary
     finally:
         if ns is not None:
@@ -136,6 +153,9 @@ def _run_in(
     grace: float,
     controller_options: Sequence[str],
     sim_options: Sequence[str],
+    bag_dir: Path | None = None,
+    bag_topics: Sequence[tuple[str, str]] = (),
+    planner: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     import json
 
@@ -148,6 +168,15 @@ def _run_in(
         return p
 
     quiet = ["--ros-args", "--log-level", "warn"]
+    recorder = None
+    if bag_dir is not None:  # first: the sim waits for it (wait_for_bag)
+        topics = [f"--topic={t}={m}" for t, m in bag_topics]
+        recorder = start(
+            node_argv("record", scenario_path, "--into", bag_dir, *topics, *quiet),
+            stdout=subprocess.DEVNULL,
+        )
+    if planner is not None:
+        start(list(planner), stdout=subprocess.DEVNULL)
     ctl_args = [*common, *controller_options, *quiet]
     if lockstep:
         ctl_args += ["-p", "use_sim_time:=true"]
@@ -164,6 +193,7 @@ def _run_in(
             *([] if figures else ["--no-figures"]),
             *sim_options,
             *quiet,
+            *([] if recorder is None else ["-p", "wait_for_bag:=true"]),
         ),
         stdout=subprocess.PIPE,
         text=True,
@@ -190,9 +220,27 @@ def _run_in(
             raise SimulationError(
                 f"the controller node ended (exit {controller.returncode}) before the run did"
             )
+        if recorder is not None and recorder.poll() is not None:
+            raise SimulationError(f"the bag recorder ended (exit {recorder.returncode}) before the run did")
         time.sleep(0.05)
     if code == 2:
         raise ScenarioError(["the sim node refused to run (its message is above)"])
     if code != 0:
         raise SimulationError(f"the sim node failed (exit {code}; its message is above)")
+    if recorder is not None and bag_dir is not None:  # the bag takes what is still coming, then closes
+        _stop([p for p in procs if p is not recorder], grace)
+        _stop([recorder], max(grace, 60.0))
+        if recorder.returncode != 0 or not (bag_dir / "metadata.yaml").is_file():
+            raise SimulationError(
+                f"the bag recorder failed (exit {recorder.returncode}; its message is above)"
+            )
+        for f in bag_dir.iterdir():  # DIR/DIR.mcap and DIR/metadata.yaml, as named for DIR
+            os.replace(f, bag_dir.parent / f.name)
+        bag_dir.rmdir()
     return json.loads((Path(tmp) / "metrics.json").read_text())
+
+
+def _bag_topics(mode: str, unstamped: bool, path_topic: str) -> list[tuple[str, str]]:
+    from wmrtrack.ros2.bag import run_topics
+
+    return run_topics(mode, unstamped, path_topic)

@@ -81,6 +81,7 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "wheel_bandwidth": (50.0, "velocity mode: bandwidth of the wheel-speed PI loops [rad/s]"),
     "command_timeout": (10.0, "lockstep: a period's command not here after this [s] -> failed"),
     "wait_for_controller": (60.0, "wait this long [s] for a controller to connect"),
+    "wait_for_bag": (False, "wait also for a bag recorder (wmrtrack_bag) to be ready"),
 }
 """ROS parameters of the node: name -> (default, meaning)."""
 
@@ -309,6 +310,7 @@ def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
                         or self.trk_sub.get_publisher_count() > 0
                         or not self.p["lockstep"]
                     )
+                    and (not self.p["wait_for_bag"] or self._bag_ready())
                 )
                 if ready:
                     break
@@ -320,6 +322,17 @@ def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
                     )
                 time.sleep(0.02)
             time.sleep(0.5)  # the other side's matching of our endpoints
+
+        def _bag_ready(self) -> bool:
+            """The recorder has met every publisher and this node's publishers have met it."""
+            from wmrtrack.ros2.bag import READY_TOPIC
+
+            return (
+                self.count_publishers(READY_TOPIC) > 0
+                and self.odom_pub.get_subscription_count() >= 2
+                and self.joint_pub.get_subscription_count() >= 1
+                and self.clock_pub.get_subscription_count() >= 1
+            )
 
         def apply(self, cmd, steps=None) -> None:
             if self.effort:

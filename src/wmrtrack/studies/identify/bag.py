@@ -60,9 +60,10 @@ def read_bag(path: Path, spec: IdentifySpec) -> Log:
         reader = AnyReader([path])
         reader.open()
     except Exception as err:  # rosbags raises its own error types for unreadable bags
-        raise ScenarioError(
-            [f"{source}: not a readable rosbag2 ({' '.join(str(err).split())})"], source
-        ) from None
+        why = " ".join(str(err).split())
+        if "magic" in why.lower():  # an MCAP file without its end: its writer never closed it
+            why = f"truncated: the MCAP file ends before its footer, as a killed recorder leaves it; {why}"
+        raise ScenarioError([f"{source}: not a readable rosbag2 ({why})"], source) from None
     try:
         topics = {c.topic: c.msgtype for c in reader.connections}
         odom = spec.odometry_topic
