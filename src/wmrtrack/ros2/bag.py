@@ -18,7 +18,7 @@ or ``geometry_msgs/msg/TwistStamped`` / ``Twist`` in velocity mode),
 ``/wmrtrack_controller/tracking``, the run's scenario as the controller
 publishes it (``/wmrtrack_controller/scenario``, ``std_msgs/msg/String``,
 transient local: latched) and the path topic when the run follows one
-(``nav_msgs/msg/Path``, transient local).  The scenario's text is also in the
+(``nav_msgs/msg/Path``).  The scenario's text is also in the
 bag's ``metadata.yaml`` (``custom_data: wmrtrack.scenario``).
 
 The recorder announces itself on :data:`READY_TOPIC` (a publisher of
@@ -124,8 +124,9 @@ def record(
 ) -> dict[str, int]:
     """Record ``topics`` ((name, rosbag2 type)) into the new rosbag2 ``into``
     (MCAP, format version 9) until SIGINT or SIGTERM; returns the count per
-    topic.  ``latched`` topics (and the scenario's and paths) are subscribed
-    transient local.  ``into`` must not exist, or be an empty folder (it is replaced)."""
+    topic.  ``latched`` topics (and the scenario's) are subscribed transient
+    local; the others volatile, which matches any publisher (Nav2's
+    planner publishes its path volatile).  ``into`` must not exist, or be an empty folder (it is replaced)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
@@ -135,8 +136,7 @@ def record(
 
     store = get_typestore(Stores.ROS2_KILTED)
     classes = {topic: _message_class(msgtype) for topic, msgtype in topics}
-    paths = [topic for topic, msgtype in topics if msgtype == "nav_msgs/msg/Path"]
-    latched_topics = {*LATCHED, *paths, *latched}
+    latched_topics = {*LATCHED, *latched}
     stop = []
 
     def on_signal(signum, frame):

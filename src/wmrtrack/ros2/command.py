@@ -41,6 +41,62 @@ def _mode_options(fn):
     return fn
 
 
+def _path_options(fn):
+    opts = [
+        click.option(
+            "--path-topic",
+            default="",
+            help="Follow the nav_msgs/Path on this topic (e.g. /plan): each new path "
+            "replaces the reference at the next control period.",
+        ),
+        click.option(
+            "--path-speed",
+            type=click.FloatRange(min=0.0, min_open=True),
+            default=0.5,
+            show_default=True,
+            help="Speed along a path [m/s].",
+        ),
+        click.option(
+            "--path-frame",
+            default="",
+            help="A path frame besides odom (e.g. map), moved into odom by --map-to-odom.",
+        ),
+        click.option(
+            "--map-to-odom",
+            type=(float, float, float),
+            default=None,
+            metavar="X Y YAW",
+            help="Static transform path frame -> odom (tf's map -> odom): X, Y [m], YAW [rad].",
+        ),
+    ]
+    for opt in reversed(opts):
+        fn = opt(fn)
+    return fn
+
+
+def _path_defaults(path_topic, path_speed, path_frame, map_to_odom) -> dict:
+    if map_to_odom is not None and not path_frame:
+        raise ScenarioError(["--map-to-odom needs --path-frame (the frame it moves into odom)"])
+    if path_frame and not path_topic:
+        raise ScenarioError(["--path-frame needs --path-topic"])
+    out = {"path_topic": path_topic, "path_speed": path_speed, "path_frame": path_frame}
+    if map_to_odom is not None:
+        out["map_to_odom"] = [float(v) for v in map_to_odom]
+    return out
+
+
+def _path_argv(path_topic, path_speed, path_frame, map_to_odom) -> list[str]:
+    """The controller's command-line options for the same path settings."""
+    if not path_topic:
+        return []
+    out = ["--path-topic", path_topic, "--path-speed", repr(path_speed)]
+    if path_frame:
+        out += ["--path-frame", path_frame]
+    if map_to_odom is not None:
+        out += ["--map-to-odom", *(repr(float(v)) for v in map_to_odom)]
+    return out
+
+
 def _ros_args(args) -> list[str]:
     args = list(args)
     if args and args[0] != "--ros-args":
@@ -74,20 +130,35 @@ def ros2():
     show_default=True,
     help="Odometry older than this [s]: zero commands.",
 )
+@_path_options
 @click.argument("ros_args", nargs=-1, type=click.UNPROCESSED)
 @guarded
-def controller(scenario, mode, unstamped, lockstep, timer_period, stale_after, ros_args):
+def controller(
+    scenario,
+    mode,
+    unstamped,
+    lockstep,
+    timer_period,
+    stale_after,
+    path_topic,
+    path_speed,
+    path_frame,
+    map_to_odom,
+    ros_args,
+):
     """Run the controller node wmrtrack_controller for SCENARIO.toml.
 
-    In: nav_msgs/Odometry on /odom.  Out: wheel efforts on
-    /effort_controller/commands (--mode effort) or cmd_vel (--mode velocity),
-    and ~/tracking.  ROS arguments (remapping, -p name:=value) after --ros-args.
+    In: nav_msgs/Odometry on /odom (and with --path-topic a planner's
+    nav_msgs/Path).  Out: wheel efforts on /effort_controller/commands
+    (--mode effort) or cmd_vel (--mode velocity), and ~/tracking.  ROS
+    arguments (remapping, -p name:=value) after --ros-args.
     """
     from wmrtrack.ros2.controller_node import run_controller
     from wmrtrack.ros2.run import load_for_ros2
 
     sc = load_for_ros2(scenario)
     args = _ros_args(ros_args)
+    paths = _path_defaults(path_topic, path_speed, path_frame, map_to_odom)
     try:
         run_controller(
             sc,
@@ -98,6 +169,7 @@ def controller(scenario, mode, unstamped, lockstep, timer_period, stale_after, r
             lockstep=lockstep,
             timer_period=timer_period,
             stale_after=stale_after,
+            **paths,
         )
     except ValueError as err:
         raise ScenarioError([str(err)]) from None
@@ -229,17 +301,63 @@ def _summary(scenario, summary, out) -> str:
     default=None,
     help="Record every topic of the run into this new rosbag2 folder (MCAP storage).",
 )
+@_path_options
+@click.option(
+    "--stand-in-planner",
+    is_flag=True,
+    help="Start wmrtrack ros2 planner too: a path at the start, a second at --second-path-at.",
+)
+@click.option(
+    "--second-path-at",
+    type=float,
+    default=None,
+    help="With --stand-in-planner: the time of the second path [s] (default t_final / 2; < 0: none).",
+)
 @click.option("-q", "--quiet", is_flag=True, help="No summary; errors only.")
 @guarded
-def run(scenario, out, mode, unstamped, lockstep, isolated, fmt, force, no_figures, bag, quiet):
+def run(
+    scenario,
+    out,
+    mode,
+    unstamped,
+    lockstep,
+    isolated,
+    fmt,
+    force,
+    no_figures,
+    bag,
+    path_topic,
+    path_speed,
+    path_frame,
+    map_to_odom,
+    stand_in_planner,
+    second_path_at,
+    quiet,
+):
     """Run SCENARIO.toml's controller and simulated robot as two ROS 2 processes.
 
     The sim side writes the run's folder (as wmrtrack run does) at t_final;
     with --bag a third node records the run's topics as a rosbag2.  Ctrl-C
     stops the nodes and leaves nothing half-written (exit 130).
     """
-    from wmrtrack.ros2.run import run_nodes
+    from wmrtrack.ros2.run import load_for_ros2, planner_argv, run_nodes
 
+    _path_defaults(path_topic, path_speed, path_frame, map_to_odom)
+    planner = None
+    if stand_in_planner:
+        if not path_topic:
+            raise ScenarioError(["--stand-in-planner needs --path-topic"])
+        sc = load_for_ros2(scenario)
+        t_final = sc.simulation.t_final
+        planner = planner_argv(
+            path_topic=path_topic,
+            frame=path_frame or "odom",
+            map_to_odom=list(map_to_odom) if map_to_odom else [0.0, 0.0, 0.0],
+            second_at=0.5 * t_final if second_path_at is None else second_path_at,
+            path_speed=path_speed,
+            t_final=t_final,
+            lockstep=lockstep,
+        )
     summary = run_nodes(
         scenario,
         out,
@@ -251,6 +369,9 @@ def run(scenario, out, mode, unstamped, lockstep, isolated, fmt, force, no_figur
         figures=not no_figures,
         fmt=fmt,
         bag=bag,
+        path_topic=path_topic,
+        planner=planner,
+        controller_options=_path_argv(path_topic, path_speed, path_frame, map_to_odom),
     )
     if not quiet:
         click.echo(_summary(scenario, summary, out))
@@ -274,3 +395,38 @@ def record(scenario, into, topics, ros_args):
         pairs.append((topic, msgtype))
     text = Path(scenario).read_text(encoding="utf-8")
     record_bag(into, pairs, _ros_args(ros_args), scenario_text=text)
+
+
+@ros2.command(context_settings=_NODE)
+@click.option("--path-topic", default="/plan", show_default=True, help="nav_msgs/Path out.")
+@click.option("--frame", default="odom", show_default=True, help="frame_id of the paths.")
+@click.option(
+    "--map-to-odom",
+    type=(float, float, float),
+    default=(0.0, 0.0, 0.0),
+    metavar="X Y YAW",
+    help="tf's frame -> odom transform, when --frame is not odom.",
+)
+@click.option(
+    "--second-at", type=float, default=-1.0, help="Odometry time of the second path [s] (< 0: none)."
+)
+@click.option("--path-speed", type=float, default=0.5, show_default=True, help="[m/s], for the lengths.")
+@click.option("--t-final", type=float, default=60.0, show_default=True, help="The run's end [s].")
+@click.option("--grid", type=float, default=0.0, help="> 0: a staircase on grid cells of this size [m].")
+@click.argument("ros_args", nargs=-1, type=click.UNPROCESSED)
+@guarded
+def planner(path_topic, frame, map_to_odom, second_at, path_speed, t_final, grid, ros_args):
+    """A stand-in planner wmrtrack_planner: publishes a path from the robot's
+    first odometry pose, and a second one at --second-at (docs/ros2.md)."""
+    from wmrtrack.ros2.planner_node import run_planner
+
+    run_planner(
+        _ros_args(ros_args),
+        path_topic=path_topic,
+        frame=frame,
+        map_to_odom=[float(v) for v in map_to_odom],
+        second_at=float(second_at),
+        path_speed=float(path_speed),
+        t_final=float(t_final),
+        grid=float(grid),
+    )

@@ -38,6 +38,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, cast
 
+import numpy as np
+
 from wmrtrack.ros2.interface import (
     CONTROLLER_NODE,
     JOINTS,
@@ -84,6 +86,14 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "timer_period": (0.0, "0: one update per odometry message; > 0: on a timer of this period [s]"),
     "lockstep": (False, "answer every odometry message exactly once, no stale detection"),
     "tracking": (True, "publish ~/tracking"),
+    "path_topic": ("", "nav_msgs/Path to follow (empty: the scenario's [reference] only)"),
+    "path_speed": (0.5, "speed along a path [m/s]"),
+    "path_spacing": (0.5, "waypoint spacing along a path [m]"),
+    "path_smoothing": (0.2, "moving-average width along a path [m] (0: none)"),
+    "odom_frame": ("odom", "the odometry frame: paths in it are used as they are"),
+    "path_frame": ("", "a second path frame (e.g. map), moved into odom by map_to_odom"),
+    "map_to_odom": ([0.0, 0.0, 0.0], "static transform path_frame -> odom: X [m], Y [m], YAW [rad]"),
+    "path_future_tolerance": (1.0, "a path stamped further ahead of the node's clock [s] is refused"),
 }
 """ROS parameters of the node: name -> (default, meaning)."""
 
@@ -173,6 +183,36 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             self.stale = False
             self.fault = None  # "singular" | "diverged" until reset
             self.updates = 0
+            self.base = controller  # the scenario's reference; a path gets its own Controller
+            self.pending = None  # (Controller, stamp sec, nanosec) adopted at the next update
+            self.path_stamp = (0, 0)
+            self.origin = 0.0  # controller time [s] of the followed reference's t = 0
+            self.origin_due = False  # set origin at the next update
+            self.warned_frames = set()
+            self.path_settings = None
+            if p["path_topic"]:
+                from wmrtrack.ros2.path import PathSettings
+
+                m2o = [float(v) for v in p["map_to_odom"]]
+                if len(m2o) != 3 or not all(math.isfinite(v) for v in m2o):
+                    raise ValueError(f"parameter map_to_odom = {m2o}: three finite numbers X Y YAW")
+                if not p["path_speed"] > 0:
+                    raise ValueError(f"parameter path_speed = {p['path_speed']}: must be > 0")
+                steering = getattr(getattr(controller.scenario, "steering", None), "type", "")
+                self.path_settings = PathSettings(
+                    speed=float(p["path_speed"]),
+                    spacing=float(p["path_spacing"]),
+                    smoothing=float(p["path_smoothing"]),
+                    odom_frame=p["odom_frame"],
+                    path_frame=p["path_frame"],
+                    map_to_odom=(m2o[0], m2o[1], m2o[2]),
+                    future_tolerance=float(p["path_future_tolerance"]),
+                    steering=str(steering),
+                )
+                from nav_msgs.msg import Path as PathMsg
+
+                # volatile: matches any publisher (Nav2's planner publishes its path volatile)
+                self.create_subscription(PathMsg, p["path_topic"], self.on_path, reliable)
             self.create_subscription(
                 __import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry,
                 p["odom_topic"],
@@ -208,6 +248,7 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                 self.t0 = ns
                 self.t_last = -math.inf
                 self.ctl.reset()
+                self.origin_due = True
             t = (ns - self.t0) * 1e-9
             if t < self.t_last:
                 self.get_logger().warning(
@@ -215,6 +256,7 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                 )
                 self.t0, t = ns, 0.0
                 self.ctl.reset()
+                self.origin_due = True
             self.state = (t, pose.position.x, pose.position.y, self.yaw, tw.linear.x, tw.angular.z)
             if self.p["timer_period"] <= 0:
                 self.update(*self.state)
@@ -225,6 +267,48 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             t = (self.now_ns() - self.t0) * 1e-9 if self.p["time_source"] == "clock" else self.state[0]
             if t >= self.t_last:
                 self.update(t, *self.state[1:])
+
+        def on_path(self, msg) -> None:
+            """Check a path and make its Controller, adopted at the next update; a path that
+            cannot be followed keeps the current reference, with one warning."""
+            from wmrtrack.ros2.path import PathError, path_reference
+
+            settings = self.path_settings
+            assert settings is not None  # subscribed only with path_topic
+            frame = msg.header.frame_id
+            stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
+            pts = [(ps.pose.position.x, ps.pose.position.y) for ps in msg.poses]
+            try:
+                ref = path_reference(
+                    np.asarray(pts, dtype=np.float64).reshape(-1, 2),
+                    frame,
+                    stamp_ns(msg.header.stamp) * 1e-9,
+                    self.now_ns() * 1e-9,
+                    settings,
+                )
+            except PathError as err:
+                if err.kind == "frame":
+                    if frame in self.warned_frames:
+                        return  # one warning per frame
+                    self.warned_frames.add(frame)
+                self.get_logger().warning(
+                    f"path of {len(pts)} poses stamped {stamp[0]}.{stamp[1]:09d} not followed: {err}; "
+                    f"keeping the current reference"
+                )
+                return
+            self.pending = (self._controller_for(ref), *stamp)
+            self.get_logger().info(
+                f"path of {len(pts)} poses ({frame}), {ref.duration:.3g} s at {settings.speed:g} m/s: "
+                f"followed from the next control period"
+            )
+
+        def _controller_for(self, ref):
+            from wmrtrack.runtime.controller import Controller
+            from wmrtrack.runtime.reference import compiled_reference
+
+            fn, args, _ = compiled_reference(ref)
+            b = self.base
+            return Controller(b._module, b._tables, fn, args, b.dt, b.period, b.scenario)
 
         def until_check(self) -> float:
             """Seconds to wait for a message before :meth:`check_stale` is due: to the
@@ -259,11 +343,20 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
         def update(self, t, x, y, th, v, w) -> None:
             self.t_last = t
             self.updates += 1
+            if self.pending is not None:  # a new path: its reference from this period on
+                self.ctl, sec, nsec = self.pending
+                self.pending = None
+                self.path_stamp = (sec, nsec)
+                self.origin_due = True
+            if self.origin_due:  # the reference's t = 0, the velocity law's integrals zero
+                self.origin = t
+                self.origin_due = False
+                self.ctl.reset()
             if self.fault is not None:
                 self.send(0.0, 0.0)
                 self.track(t, None, STATUS[self.fault])
                 return
-            tl, tr = self.ctl.step(t, x, y, th, v, w)
+            tl, tr = self.ctl.step(t - self.origin, x, y, th, v, w)
             out = self.ctl._out
             fault = None
             if self.ctl.singular:
@@ -318,6 +411,8 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                 "z2": z2,
                 "z1_dot": float(Z[3]),
                 "z2_dot": float(Z[4]),
+                "path_sec": float(self.path_stamp[0]),
+                "path_nanosec": float(self.path_stamp[1]),
             }
             if vw is not None:
                 values["v_e"] = vw[0] - o["v_c"]
@@ -335,6 +430,7 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
 
         def reset(self) -> None:
             self.ctl.reset()
+            self.origin_due = True
             self.fault = None
             self.t0 = None
             self.yaw = None
@@ -373,6 +469,12 @@ def run_controller(
     s = scenario.initial
     controller.step(0.0, s.x, s.y, s.theta, s.v, s.omega)  # load the compiled update now
     controller.reset()
+    if defaults.get("path_topic"):  # and the update on a path's reference, before any path comes
+        from wmrtrack.reference.curves import WaypointReference
+        from wmrtrack.runtime.reference import compiled_reference
+
+        fn, args, _ = compiled_reference(WaypointReference([[0.0, 0.0], [1.0, 0.0]], 1.0))
+        Controller(controller._module, controller._tables, fn, args, 1.0, 1.0).step(0.0, 0, 0, 0, 0, 0)
     with node_context(list(ros_args)) as rclpy:
         from rclpy.executors import ExternalShutdownException
 

@@ -9,7 +9,8 @@ control update, with one dimension labelled ``fields`` and the entries of
 ====  ============  ==========================================================
  idx  field         meaning
 ====  ============  ==========================================================
-  0   t             controller time [s] (0 at the first odometry message)
+  0   t             controller time [s] (0 at the first odometry message; a
+                    new path does not restart it)
   1   e1            x - x_d [m]
   2   e2            y - y_d [m]
   3   e3            wrap(theta - theta_d) [rad]
@@ -30,6 +31,9 @@ control update, with one dimension labelled ``fields`` and the entries of
  18   z2            velocity law's own state 2
  19   z1_dot        its rate, held until the next update
  20   z2_dot        its rate
+ 21   path_sec      ``header.stamp.sec`` of the path followed (0: the scenario's
+                    ``[reference]``)
+ 22   path_nanosec  its ``nanosec``
 ====  ============  ==========================================================
 
 In velocity mode the torques (6, 7, 13, 14) are those the torque law would
@@ -67,6 +71,8 @@ TRACKING_FIELDS = (
     "z2",
     "z1_dot",
     "z2_dot",
+    "path_sec",
+    "path_nanosec",
 )
 """The entries of ``~/tracking``, in order (see the module's table)."""
 TRACKING = {name: i for i, name in enumerate(TRACKING_FIELDS)}

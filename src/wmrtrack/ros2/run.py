@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from wmrtrack.ros2.isolation import LoopbackNamespace
     from wmrtrack.scenario.scenario import Scenario
 
-__all__ = ["FINISHED", "load_for_ros2", "node_argv", "run_nodes"]
+__all__ = ["FINISHED", "load_for_ros2", "node_argv", "planner_argv", "run_nodes"]
 
 FINISHED = "wmrtrack-ros2-sim: the last period is done"
 """What the sim prints (with ``--into``) when its run is over, so that the runner
@@ -50,6 +50,27 @@ def load_for_ros2(path: str | PathLike[str]) -> Scenario:
 def node_argv(kind: str, scenario: str | PathLike[str], *options: object) -> list[str]:
     """The command line of one node process (this Python, this package)."""
     return [sys.executable, "-m", "wmrtrack.cli", "ros2", kind, str(scenario), *map(str, options)]
+
+
+def planner_argv(
+    *,
+    path_topic: str,
+    frame: str,
+    map_to_odom: Sequence[float],
+    second_at: float,
+    path_speed: float,
+    t_final: float,
+    lockstep: bool,
+    grid: float = 0.0,
+) -> list[str]:
+    """The command line of the stand-in planner (``wmrtrack ros2 planner``)."""
+    argv = [sys.executable, "-m", "wmrtrack.cli", "ros2", "planner", "--path-topic", path_topic]
+    argv += ["--frame", frame, "--map-to-odom", *(repr(float(v)) for v in map_to_odom)]
+    argv += ["--second-at", repr(second_at), "--path-speed", repr(path_speed), "--t-final", repr(t_final)]
+    argv += ["--grid", repr(grid), "--ros-args", "--log-level", "warn"]
+    if lockstep:
+        argv += ["-p", "use_sim_time:=true"]
+    return argv
 
 
 def _stop(procs: Iterable[subprocess.Popen[Any]], grace: float) -> None:
