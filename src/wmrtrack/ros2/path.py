@@ -10,9 +10,9 @@ Dense or jagged planner output (a grid planner's staircase, a pose every
 cell) is first resampled at equal arc length every ``spacing / 8`` along the
 polyline, then averaged over a window of ``smoothing`` [m] of arc length (a
 moving average, the window shrinking near the ends so that the first and last
-poses are kept), and every 8th sample is a waypoint: waypoints about
-``spacing`` apart (at most :data:`MAX_WAYPOINTS`, the spacing widened for
-longer paths).  The average moves a staircase of cell h onto its mid-line;
+poses are kept); the waypoints are taken at equal arc length of that
+averaged line, about ``spacing`` apart (at most :data:`MAX_WAYPOINTS`, the
+spacing widened for longer paths).  The average moves a staircase of cell h onto its mid-line;
 on a smooth path of radius R it moves points inward by about
 smoothing^2 / (24 R) (0.8 mm for 0.2 m at R = 2 m).
 
@@ -114,7 +114,13 @@ def smoothed_waypoints(points: np.ndarray, spacing: float, smoothing: float) -> 
         i = np.arange(m + 1)
         h = np.minimum(np.minimum(i, m - i), half)  # symmetric, narrower near the ends
         dense = (c[i + h + 1] - c[i - h]) / (2 * h + 1)[:, None]
-    return dense[::_PER_SPACING]
+    # waypoints at equal arc length of the averaged line (a staircase is longer than its mid-line)
+    s2 = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(dense, axis=0).T))])
+    n2 = max(1, math.ceil(float(s2[-1]) / spacing - 1e-9))
+    at = np.linspace(0.0, float(s2[-1]), n2 + 1)
+    out = np.column_stack([np.interp(at, s2, dense[:, 0]), np.interp(at, s2, dense[:, 1])])
+    out[0], out[-1] = dense[0], dense[-1]
+    return out
 
 
 def path_reference(
