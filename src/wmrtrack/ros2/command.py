@@ -313,6 +313,12 @@ def _summary(scenario, summary, out) -> str:
     default=None,
     help="With --stand-in-planner: the time of the second path [s] (default t_final / 2; < 0: none).",
 )
+@click.option(
+    "--stand-in-grid",
+    type=click.FloatRange(min=0.0),
+    default=0.0,
+    help="With --stand-in-planner: its paths as a staircase on grid cells of this size [m].",
+)
 @click.option("-q", "--quiet", is_flag=True, help="No summary; errors only.")
 @guarded
 def run(
@@ -332,6 +338,7 @@ def run(
     map_to_odom,
     stand_in_planner,
     second_path_at,
+    stand_in_grid,
     quiet,
 ):
     """Run SCENARIO.toml's controller and simulated robot as two ROS 2 processes.
@@ -357,6 +364,7 @@ def run(
             path_speed=path_speed,
             t_final=t_final,
             lockstep=lockstep,
+            grid=stand_in_grid,
         )
     summary = run_nodes(
         scenario,
