@@ -338,3 +338,22 @@ def test_each_refused_path_gets_one_warning_and_other_frames_one_in_all(request,
     ):
         assert why in line and "keeping the current reference" in line
     assert sum("followed from the next control period" in line for line in err.splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["controller", "{s}", "--map-to-odom", "1", "2", "0.5"], "--map-to-odom needs --path-frame"),
+        (["controller", "{s}", "--path-frame", "map"], "--path-frame needs --path-topic"),
+        (["run", "{s}", "--out", "{o}", "--stand-in-planner"], "--stand-in-planner needs --path-topic"),
+    ],
+)
+def test_path_options_that_do_not_fit_are_one_line_before_any_node(tmp_path, args, expected):
+    path = tmp_path / "k.toml"
+    path.write_text(KANAYAMA.format(t_final=10.0))
+    argv = [a.format(s=path, o=tmp_path / "out") for a in args]
+    proc = _wmrtrack("ros2", *argv, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0], lines
+    assert not (tmp_path / "out").exists()
