@@ -7,7 +7,11 @@ own deserializer), and compared with the run's folder.
 """
 
 import json
+import signal
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -205,3 +209,30 @@ def test_a_damaged_bag_is_one_line_where_bags_are_read(tmp_path, damage):
     want = ("truncated",) if damage == "truncated" else ("/odom", "missing")
     assert all(w in lines[0] for w in want), lines
     assert not (tmp_path / "id").exists()
+
+
+@pytest.mark.usefixtures("ros2_ok")
+def test_ctrl_c_with_a_bag_leaves_neither_folder(tmp_path):
+    path = _scenario(tmp_path, "long", t_final=60.0, control_period=0.01)
+    out, bag = tmp_path / "never", tmp_path / "nobag"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "wmrtrack.cli", "ros2", "run", path, "--out", out, "--isolated", "--bag", bag],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    me = proc.pid
+    deadline = time.monotonic() + 120
+    children = []
+    while (
+        time.monotonic() < deadline and len(children) < 4
+    ):  # the namespace holder, recorder, controller, sim
+        children = [int(p) for p in Path(f"/proc/{me}/task/{me}/children").read_text().split()]
+        time.sleep(0.1)
+    assert len(children) == 4 and any(tmp_path.glob(".nobag.partial-*/"))
+    time.sleep(5.0)  # all three up, the bag being written
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert not out.exists() and not bag.exists()
+    assert not list(tmp_path.glob(".never*")) and not list(tmp_path.glob(".nobag*"))
