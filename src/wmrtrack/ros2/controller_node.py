@@ -18,6 +18,13 @@ law's (v_c, omega_c) as ``geometry_msgs/TwistStamped`` (or ``Twist`` with
 :mod:`wmrtrack.ros2.interface`).  Once at the start, ``~/scenario``: the
 scenario file's text (``std_msgs/String``, transient local: latched).
 
+Paths (``path_topic``): each ``nav_msgs/Path`` is checked and made a
+waypoint reference (:mod:`wmrtrack.ros2.path`), at once in lockstep, else on
+a worker thread, and replaces the reference at the next update after: the
+reference's t = 0 there, the velocity law's integrals zero (as at a start),
+``~/tracking``'s t going on; a path that cannot be followed keeps the
+current reference with one warning.
+
 Safety: odometry older than ``stale_after`` [s] (steady clock, so it is seen
 even when ``/clock`` stops) -> zero commands every period and one warning,
 until odometry comes back; a singular steering law, non-finite torques or a
@@ -190,6 +197,10 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             self.origin_due = False  # set origin at the next update
             self.warned_frames = set()
             self.path_settings = None
+            self.builds = None  # the worker's queue of paths to build (real time)
+            import threading
+
+            self.path_lock = threading.Lock()
             if p["path_topic"]:
                 from wmrtrack.ros2.path import PathSettings
 
@@ -213,6 +224,12 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
 
                 # volatile: matches any publisher (Nav2's planner publishes its path volatile)
                 self.create_subscription(PathMsg, p["path_topic"], self.on_path, reliable)
+                if not p["lockstep"]:
+                    import queue
+                    import threading
+
+                    self.builds = queue.Queue()
+                    threading.Thread(target=self.build_paths, name="wmrtrack-paths", daemon=True).start()
             self.create_subscription(
                 __import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry,
                 p["odom_topic"],
@@ -269,23 +286,45 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                 self.update(t, *self.state[1:])
 
         def on_path(self, msg) -> None:
+            """Take a path's poses; :meth:`build` checks it and makes its Controller, at
+            once in lockstep, else on a worker thread (a path of 50 m takes some 60 ms)."""
+            pts = np.asarray(
+                [(ps.pose.position.x, ps.pose.position.y) for ps in msg.poses], dtype=np.float64
+            ).reshape(-1, 2)
+            job = (
+                pts,
+                msg.header.frame_id,
+                (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec)),
+                self.now_ns() * 1e-9,
+            )
+            if self.builds is None:
+                self.build(*job)
+            else:
+                self.builds.put(job)
+
+        def build_paths(self) -> None:
+            """The worker: paths in their order of arrival, only the newest of those waiting."""
+            assert self.builds is not None
+            while True:
+                job = self.builds.get()
+                if job is None:
+                    return
+                while not self.builds.empty():
+                    newer = self.builds.get()
+                    if newer is None:
+                        return
+                    job = newer
+                self.build(*job)
+
+        def build(self, pts, frame, stamp, now_s) -> None:
             """Check a path and make its Controller, adopted at the next update; a path that
             cannot be followed keeps the current reference, with one warning."""
             from wmrtrack.ros2.path import PathError, path_reference
 
             settings = self.path_settings
             assert settings is not None  # subscribed only with path_topic
-            frame = msg.header.frame_id
-            stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
-            pts = [(ps.pose.position.x, ps.pose.position.y) for ps in msg.poses]
             try:
-                ref = path_reference(
-                    np.asarray(pts, dtype=np.float64).reshape(-1, 2),
-                    frame,
-                    stamp_ns(msg.header.stamp) * 1e-9,
-                    self.now_ns() * 1e-9,
-                    settings,
-                )
+                ref = path_reference(pts, frame, stamp[0] + 1e-9 * stamp[1], now_s, settings)
             except PathError as err:
                 if err.kind == "frame":
                     if frame in self.warned_frames:
@@ -296,7 +335,9 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                     f"keeping the current reference"
                 )
                 return
-            self.pending = (self._controller_for(ref), *stamp)
+            ctl = self._controller_for(ref)
+            with self.path_lock:
+                self.pending = (ctl, *stamp)
             self.get_logger().info(
                 f"path of {len(pts)} poses ({frame}), {ref.duration:.3g} s at {settings.speed:g} m/s: "
                 f"followed from the next control period"
@@ -344,8 +385,9 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             self.t_last = t
             self.updates += 1
             if self.pending is not None:  # a new path: its reference from this period on
-                self.ctl, sec, nsec = self.pending
-                self.pending = None
+                with self.path_lock:
+                    pending, self.pending = self.pending, None
+                self.ctl, sec, nsec = pending
                 self.path_stamp = (sec, nsec)
                 self.origin_due = True
             if self.origin_due:  # the reference's t = 0, the velocity law's integrals zero
