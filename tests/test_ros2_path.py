@@ -357,3 +357,28 @@ def test_path_options_that_do_not_fit_are_one_line_before_any_node(tmp_path, arg
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and expected in lines[0], lines
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.usefixtures("ros2_ok")
+def test_under_ailon_the_path_through_90_degrees_is_refused_and_the_first_kept(tmp_path):
+    from wmrtrack.ros2.interface import TRACKING
+
+    path = tmp_path / "a.toml"
+    path.write_text(
+        KANAYAMA.format(t_final=12.0).replace(
+            'type = "kanayama"', 'type = "ailon"\ngamma = 1.0\na = 2.0\nb = 6.0'
+        )
+    )
+    out, bag = tmp_path / "out", tmp_path / "bag"
+    proc = _wmrtrack(
+        "ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--no-figures", "--bag", bag,
+        "--path-topic", "/plan", "--stand-in-planner", "--second-path-at", "6", timeout=400,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    refused = [line for line in proc.stderr.splitlines() if "not followed" in line]
+    assert len(refused) == 1 and "Eq 7" in refused[0] and "kanayama" in refused[0], proc.stderr[-3000:]
+    paths, trk, _ = _paths_and_tracking(bag)
+    assert len(paths) == 2  # both went over /plan
+    (sec, nsec), _, _ = paths[0]
+    followed = trk[:, TRACKING["path_sec"]] * 1e9 + trk[:, TRACKING["path_nanosec"]]
+    assert followed[-1] == sec * 1e9 + nsec  # the first path to the end
