@@ -6,10 +6,11 @@ reference, refused paths, and runs over real DDS in a loopback-only namespace.
 * lockstep runs with the stand-in planner (a path at the start, a second at
   20 s) and Kanayama steering, effort and velocity modes: cross-track RMS
   <= 10 mm from 10 s after each path arrives (measured against the received
-  path, read back from the run's bag);
+  path, read back from the run's bag: 0.18-0.30 mm);
 * at the update that adopts a path the reference is at its t = 0 and the
   velocity law's integrals are zero;
-* a path in ``map`` moved into odom by ``--map-to-odom``.
+* a path in ``map`` moved into odom by ``--map-to-odom``;
+* under ``ailon`` the second path (through 90 deg) is refused over DDS, the first kept.
 """
 
 import math
