@@ -145,3 +145,15 @@ def test_a_bad_path_gets_one_line(tmp_path, body, message):
     path.write_text(f'[reference]\ntype = "path"\n{body}\n')
     out = invoke("check", path)
     assert out.code != 0 and len(out.error_lines) == 1 and message in out.error_lines[0], out.err
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_the_vectorised_basis_is_the_scalar_one_bit_for_bit(closed):
+    from wmrtrack.reference import path
+    from wmrtrack.reference.spline import _basis_derivatives
+
+    knots, nc, _ = path._knots(10.0, 17, closed)
+    x = np.concatenate([[0.0, 5.0], np.random.default_rng(1).uniform(0.0, 10.0, 2000)])
+    spans, B = path._basis(knots, nc, x)
+    one = np.array([_basis_derivatives(knots, path.K, int(m), float(v), 0)[0] for m, v in zip(spans, x)])
+    assert one.tobytes() == B.tobytes()

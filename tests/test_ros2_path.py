@@ -1,4 +1,4 @@
-"""Following a planner's ``nav_msgs/Path`` (``--path-topic``): the path as a waypoint
+"""Following a planner's ``nav_msgs/Path`` (``--path-topic``): the path as a path
 reference, refused paths, and runs over real DDS in a loopback-only namespace.
 
 * a grid planner's staircase becomes a smooth reference near the curve it steps along;
@@ -77,16 +77,17 @@ def test_a_grid_staircase_becomes_a_smooth_reference_near_its_curve():
     steps = np.abs(np.diff(stairs, axis=0))
     assert np.allclose(steps.sum(axis=1), cell) and np.all(steps.min(axis=1) == 0)  # 4-connected cells
     ref = path_reference(stairs, "odom", 0.0, 0.0, PathSettings(speed=0.5, steering="kanayama"))
-    assert 20 <= len(ref.points) <= 30  # a waypoint about every 0.5 m of the 13 m
+    assert 20 <= len(ref.times) - 1 <= 30  # a knot about every 0.5 m of the 13 m
     r = ref.evaluate(np.linspace(0.0, ref.duration, 4000))
     off = cross_track(curve, r[:, 0], r[:, 1])
     print(
-        f"staircase of {len(stairs)} cells of {cell} m -> {len(ref.points)} waypoints; distance to the "
+        f"staircase of {len(stairs)} cells of {cell} m -> {len(ref.times) - 1} knot intervals; distance to the "
         f"curve: RMS {np.sqrt(np.mean(off**2)) * 1e3:.2f} mm, max {off.max() * 1e3:.2f} mm; "
         f"max |omega_d| {np.abs(r[:, 4]).max():.3f} rad/s"
     )
     assert off.max() <= cell / 2 and np.sqrt(np.mean(off**2)) <= cell / 5
-    assert np.allclose(ref.points[0], stairs[0]) and np.allclose(ref.points[-1], stairs[-1], atol=1e-12)
+    ends = ref.evaluate([0.0, ref.duration])[:, :2]  # held to the first and last pose
+    assert np.allclose(ends[0], stairs[0], atol=1e-12) and np.allclose(ends[1], stairs[-1], atol=1e-12)
     assert np.abs(r[:, 4]).max() < 0.5 and np.abs(r[:, 3] - 0.5).max() < 0.01
     # the same staircase through every cell: the turn rate of a staircase
     naive = WaypointReference(stairs, 0.5)

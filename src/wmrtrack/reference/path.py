@@ -4,8 +4,8 @@ Path followers read the vertices as they are (:attr:`PathReference.vertices`).
 Time-parametrized laws track :class:`PathReference`, a quintic smoothing
 spline of the polyline over arc length at ``speed``, made here:
 
-1. the polyline is resampled at equal arc-length steps (about a tenth of
-   the knot spacing), so that a dense planner path and a sparse one weigh
+1. the polyline is resampled at equal arc-length steps (a tenth of the
+   knot spacing, at most :data:`MAX_SAMPLES` samples), so that a dense planner path and a sparse one weigh
    alike;
 2. a quintic B-spline with uniform knots, ``knot_spacing`` [m] apart in
    arc length, is fitted to those samples by least squares, the samples at
@@ -38,6 +38,8 @@ from wmrtrack.reference.spline import _basis_derivatives, _solve, _span
 __all__ = ["PathReference", "check_polyline"]
 
 K = 5  # quintic: omega_d' (a third derivative) is continuous
+MAX_SAMPLES = 4000
+"""At most about this many samples of the polyline are fitted (a long path's are further apart)."""
 
 
 def check_polyline(points: ArrayLike) -> np.ndarray:
@@ -88,38 +90,49 @@ def _periodic_knots(T: float, intervals: int) -> np.ndarray:
     return np.arange(-K, intervals + K + 1) * h
 
 
-def _rows(knots: np.ndarray, nc: int, sites: np.ndarray, nd: int = 0) -> list[tuple[int, np.ndarray]]:
-    """Per site (its span m, the derivatives 0..nd of the K + 1 basis
-    functions B_{m-K} .. B_m there)."""
-    out = []
-    for x in sites:
-        m = _span(knots, K, nc, float(x))
-        out.append((m, _basis_derivatives(knots, K, m, float(x), nd)))
-    return out
+def _basis(knots: np.ndarray, nc: int, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(spans m (n,), values (n, K + 1) of the basis functions B_{m-K} .. B_m)
+    at the sites: the Cox-de Boor triangle (Piegl and Tiller A2.2), every
+    site at once, with the operations of ``spline._basis_derivatives``."""
+    x = np.asarray(sites, dtype=np.float64)
+    m = np.array([_span(knots, K, nc, float(v)) for v in x], dtype=np.int64)
+    N = np.zeros((len(x), K + 1))
+    N[:, 0] = 1.0
+    left = np.zeros((len(x), K + 1))
+    right = np.zeros((len(x), K + 1))
+    for j in range(1, K + 1):
+        left[:, j] = x - knots[m + 1 - j]
+        right[:, j] = knots[m + j] - x
+        saved = np.zeros(len(x))
+        for r in range(j):
+            temp = N[:, r] / (right[:, r + 1] + left[:, j - r])
+            N[:, r] = saved + right[:, r + 1] * temp
+            saved = left[:, j - r] * temp
+        N[:, j] = saved
+    return m, N
 
 
-def _fit(sites: np.ndarray, Q: np.ndarray, T: float, intervals: int, closed: bool, ends: np.ndarray):
-    """Knots and coefficients of the least-squares quintic (see the module's
-    docstring), the normal equations summed site by site in order."""
+def _knots(T: float, intervals: int, closed: bool) -> tuple[np.ndarray, int, int]:
+    """(knots, number of coefficients, number of free ones: c[j] = c[j + intervals] when closed)."""
     if closed:
-        knots = _periodic_knots(T, intervals)
-        m_free = intervals  # c[j] = c[j + intervals]
-        nc = intervals + K
-    else:
-        knots = _open_knots(T, intervals)
-        m_free = nc = intervals + K
+        return _periodic_knots(T, intervals), intervals + K, intervals
+    return _open_knots(T, intervals), intervals + K, intervals + K
+
+
+def _fit(knots, nc, m_free, basis, Q: np.ndarray, T: float, closed: bool, ends: np.ndarray) -> np.ndarray:
+    """The coefficients of the least-squares quintic (see the module's
+    docstring), the normal equations summed site by site in order
+    (``np.add.at`` adds in the order of its indices)."""
+    spans, B = basis
+    cols = (spans[:, None] - K + np.arange(K + 1)[None, :]) % m_free  # (n, K + 1)
     N = np.zeros((m_free, m_free))
     R = np.zeros((m_free, 2))
-    for (m, d), q in zip(_rows(knots, nc, sites), Q):
-        cols = [(m - K + i) % m_free for i in range(K + 1)]
-        b = d[0]
-        for i, ci in enumerate(cols):
-            R[ci] = R[ci] + b[i] * q
-            for j, cj in enumerate(cols):
-                N[ci, cj] = N[ci, cj] + b[i] * b[j]
+    np.add.at(R, cols.ravel(), (B[:, :, None] * Q[:, None, :]).reshape(-1, 2))
+    rows = np.repeat(cols, K + 1, axis=1).ravel()
+    np.add.at(N, (rows, np.tile(cols, (1, K + 1)).ravel()), (B[:, :, None] * B[:, None, :]).ravel())
     if closed:
         c = _solve(N, R)
-        return knots, np.concatenate([c, c[np.arange(K) % m_free]])
+        return np.concatenate([c, c[np.arange(K) % m_free]])
     # the end conditions as equality constraints (Lagrange multipliers)
     C = np.zeros((6, nc))
     E = np.zeros((6, 2))
@@ -135,25 +148,22 @@ def _fit(sites: np.ndarray, Q: np.ndarray, T: float, intervals: int, closed: boo
     A[:nc, :nc] = 2.0 * N
     A[:nc, nc:] = C.T
     A[nc:, :nc] = C
-    B = np.vstack([2.0 * R, E])
-    return knots, _solve(A, B)[:nc]
+    return _solve(A, np.vstack([2.0 * R, E]))[:nc]
 
 
-def _curve(knots: np.ndarray, coef: np.ndarray, nc: int, sites: np.ndarray) -> np.ndarray:
-    out = np.zeros((len(sites), 2))
-    for r, (m, d) in enumerate(_rows(knots, nc, sites)):
-        acc = np.zeros(2)
-        for i in range(K + 1):
-            acc = acc + d[0][i] * coef[m - K + i]
-        out[r] = acc
+def _curve(coef: np.ndarray, basis: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The spline at the sites of ``basis`` (terms added in order)."""
+    spans, B = basis
+    out = B[:, 0, None] * coef[spans - K]
+    for i in range(1, K + 1):
+        out = out + B[:, i, None] * coef[spans - K + i]
     return out
 
 
-def _arc_lengths(knots, coef, nc, sites, T, closed) -> tuple[np.ndarray, float]:
-    """The fitted curve's arc length [m] at each site (by its chords between the
-    sites) and its whole length (closed: back to the first site; open: to T)."""
-    on = _curve(knots, coef, nc, sites)
-    ring = np.vstack([on, on[:1]]) if closed else np.vstack([on, _curve(knots, coef, nc, np.array([T]))])
+def _arc_lengths(on: np.ndarray, end: np.ndarray | None) -> tuple[np.ndarray, float]:
+    """The arc length [m] at each of the points ``on`` of the fitted curve (its
+    chords between them) and the whole length (to ``end``, or back to the first)."""
+    ring = np.vstack([on, on[:1] if end is None else end[None]])
     d = np.diff(ring, axis=0)
     arc = np.concatenate([[0.0], np.cumsum(np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]))])
     return arc[: len(on)], float(arc[-1])
@@ -185,13 +195,14 @@ class PathReference(WaypointReference):
         self.knot_spacing: float = float(knot_spacing)
         xy = P[:, :2]
         ends = np.vstack([xy[0], xy[-1]])
-        s, Q = _resample(xy, closed, knot_spacing / 10.0)
         ring = np.vstack([xy, xy[:1]]) if closed else xy
         total = float(np.sum(np.hypot(*np.diff(ring, axis=0).T)))
+        s, Q = _resample(xy, closed, max(knot_spacing / 10.0, total / MAX_SAMPLES))
         # the polyline's arc length first, then the fitted curve's own (see the module's docstring)
-        knots, coef, intervals = self._fit(s, Q, total, ends)
-        s, total = _arc_lengths(knots, coef, intervals + K, s / self.speed, total / self.speed, closed)
-        knots, coef, intervals = self._fit(s, Q, total, ends)
+        knots, coef, intervals, basis = self._fit(s, Q, total, ends)
+        on = _curve(coef, basis)
+        s, total = _arc_lengths(on, None if closed else ends[1])
+        knots, coef, intervals, _ = self._fit(s, Q, total, ends)
         self.knots: np.ndarray = knots
         self.coefficients: np.ndarray = coef
         self.times: np.ndarray = knots[K : K + intervals + 1]
@@ -204,12 +215,16 @@ class PathReference(WaypointReference):
         )
 
     def _fit(self, s: np.ndarray, Q: np.ndarray, total: float, ends: np.ndarray):
-        """Knots, coefficients and the number of knot intervals of the fit of the
-        samples Q at arc lengths s [m] (a path ``total`` [m] long)."""
+        """Knots, coefficients, the number of knot intervals and the basis at the
+        samples of the fit of the samples Q at arc lengths s [m] (a path
+        ``total`` [m] long)."""
         least = K + 1 if self.closed else 1  # a periodic basis needs more intervals than its degree
         intervals = max(least, round(total / self.knot_spacing))
-        knots, coef = _fit(s / self.speed, Q, total / self.speed, intervals, self.closed, ends)
-        return knots, coef, intervals
+        T = total / self.speed
+        knots, nc, m_free = _knots(T, intervals, self.closed)
+        basis = _basis(knots, nc, s / self.speed)
+        coef = _fit(knots, nc, m_free, basis, Q, T, self.closed, ends)
+        return knots, coef, intervals, basis
 
     @property
     def points(self) -> np.ndarray:  # pyright: ignore[reportIncompatibleVariableOverride]

@@ -95,8 +95,7 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "tracking": (True, "publish ~/tracking"),
     "path_topic": ("", "nav_msgs/Path to follow (empty: the scenario's [reference] only)"),
     "path_speed": (0.5, "speed along a path [m/s]"),
-    "path_spacing": (0.5, "waypoint spacing along a path [m]"),
-    "path_smoothing": (0.2, "moving-average width along a path [m] (0: none)"),
+    "path_spacing": (0.5, "knot spacing of a path's spline [m]: detail shorter than it is smoothed out"),
     "odom_frame": ("odom", "the odometry frame: paths in it are used as they are"),
     "path_frame": ("", "a second path frame (e.g. map), moved into odom by map_to_odom"),
     "map_to_odom": ([0.0, 0.0, 0.0], "static transform path_frame -> odom: X [m], Y [m], YAW [rad]"),
@@ -213,7 +212,6 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                 self.path_settings = PathSettings(
                     speed=float(p["path_speed"]),
                     spacing=float(p["path_spacing"]),
-                    smoothing=float(p["path_smoothing"]),
                     odom_frame=p["odom_frame"],
                     path_frame=p["path_frame"],
                     map_to_odom=(m2o[0], m2o[1], m2o[2]),
@@ -345,11 +343,8 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
 
         def _controller_for(self, ref):
             from wmrtrack.runtime.controller import Controller
-            from wmrtrack.runtime.reference import compiled_reference
 
-            fn, args, _ = compiled_reference(ref)
-            b = self.base
-            return Controller(b._module, b._tables, fn, args, b.dt, b.period, b.scenario)
+            return Controller(self.base.robot.with_reference(ref))
 
         def until_check(self) -> float:
             """Seconds to wait for a message before :meth:`check_stale` is due: to the
@@ -512,11 +507,10 @@ def run_controller(
     controller.step(0.0, s.x, s.y, s.theta, s.v, s.omega)  # load the compiled update now
     controller.reset()
     if defaults.get("path_topic"):  # and the update on a path's reference, before any path comes
-        from wmrtrack.reference.curves import WaypointReference
-        from wmrtrack.runtime.reference import compiled_reference
+        from wmrtrack.reference.path import PathReference
 
-        fn, args, _ = compiled_reference(WaypointReference([[0.0, 0.0], [1.0, 0.0]], 1.0))
-        Controller(controller._module, controller._tables, fn, args, 1.0, 1.0).step(0.0, 0, 0, 0, 0, 0)
+        line = PathReference([[0.0, 0.0], [1.0, 0.0]], 1.0)
+        Controller(controller.robot.with_reference(line)).step(0.0, 0, 0, 0, 0, 0)
     with node_context(list(ros_args)) as rclpy:
         from rclpy.executors import ExternalShutdownException
 

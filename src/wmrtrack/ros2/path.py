@@ -1,20 +1,13 @@
 """A planner's ``nav_msgs/Path`` as the controller's reference, without rclpy.
 
 :func:`path_reference` turns the poses of a path (x, y [m], in its frame)
-into the package's waypoint reference
-(:class:`~wmrtrack.reference.curves.WaypointReference`, a quintic spline
-through waypoints at ``speed`` [m/s]), or raises :class:`PathError` naming
-why the path cannot be followed.
-
-Dense or jagged planner output (a grid planner's staircase, a pose every
-cell) is first resampled at equal arc length every ``spacing / 8`` along the
-polyline, then averaged over a window of ``smoothing`` [m] of arc length (a
-moving average, the window shrinking near the ends so that the first and last
-poses are kept); the waypoints are taken at equal arc length of that
-averaged line, about ``spacing`` apart (at most :data:`MAX_WAYPOINTS`, the
-spacing widened for longer paths).  The average moves a staircase of cell h onto its mid-line;
-on a smooth path of radius R it moves points inward by about
-smoothing^2 / (24 R) (0.8 mm for 0.2 m at R = 2 m).
+into the package's path reference (``[reference] type = "path"``,
+:class:`~wmrtrack.reference.path.PathReference`: a quintic least-squares
+spline of the polyline over arc length at ``speed`` [m/s], knots
+``spacing`` [m] apart), or raises :class:`PathError` naming why the path
+cannot be followed.  Dense or jagged planner output (a grid planner's
+staircase, a pose every cell) is smoothed by that fit: detail shorter than
+the knot spacing is averaged out.
 
 Frames: a path in ``odom_frame`` is used as it is; in ``path_frame`` (e.g.
 Nav2's ``map``) it is moved into odom by the static transform
@@ -38,24 +31,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmrtrack.reference.curves import WaypointReference
+from wmrtrack.reference.path import PathReference
 
 __all__ = [
     "AILON_MIN_COS",
-    "MAX_WAYPOINTS",
     "PathError",
     "PathSettings",
     "cross_track",
     "path_reference",
-    "smoothed_waypoints",
     "to_odom",
 ]
 
-MAX_WAYPOINTS = 400
-"""At most this many waypoints per path (the spacing is widened beyond)."""
 AILON_MIN_COS = 0.1
 """Under ``ailon``, a path whose |cos theta_d| falls below this (within 5.7 deg of +-90 deg) is refused."""
-_PER_SPACING = 8
 
 
 class PathError(ValueError):
@@ -74,9 +62,7 @@ class PathSettings:
     speed: float = 0.5
     """Speed along the path [m/s] (the waypoint reference's chord length per unit time)."""
     spacing: float = 0.5
-    """Waypoint spacing along the path [m]."""
-    smoothing: float = 0.2
-    """Width of the moving average along the path [m] (0: none)."""
+    """Knot spacing of the path's spline along the path [m]: its smoothing scale."""
     odom_frame: str = "odom"
     path_frame: str = ""
     """A second frame accepted through ``map_to_odom`` ('' : none)."""
@@ -96,40 +82,13 @@ def to_odom(points: np.ndarray, map_to_odom: Sequence[float]) -> np.ndarray:
     return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
 
 
-def smoothed_waypoints(points: np.ndarray, spacing: float, smoothing: float) -> np.ndarray:
-    """Waypoints about ``spacing`` apart along the polyline ``points`` (n, 2),
-    averaged over ``smoothing`` [m] of arc length (module docstring)."""
-    P = np.asarray(points, dtype=np.float64)
-    seg = np.hypot(*np.diff(P, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    total = float(s[-1])
-    spacing = max(spacing, total / MAX_WAYPOINTS)
-    n = max(1, math.ceil(total / spacing - 1e-9))
-    m = n * _PER_SPACING
-    sd = np.linspace(0.0, total, m + 1)
-    dense = np.column_stack([np.interp(sd, s, P[:, 0]), np.interp(sd, s, P[:, 1])])
-    half = round(0.5 * smoothing / (total / m)) if smoothing > 0 else 0
-    if half > 0:
-        c = np.concatenate([np.zeros((1, 2)), np.cumsum(dense, axis=0)])
-        i = np.arange(m + 1)
-        h = np.minimum(np.minimum(i, m - i), half)  # symmetric, narrower near the ends
-        dense = (c[i + h + 1] - c[i - h]) / (2 * h + 1)[:, None]
-    # waypoints at equal arc length of the averaged line (a staircase is longer than its mid-line)
-    s2 = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(dense, axis=0).T))])
-    n2 = max(1, math.ceil(float(s2[-1]) / spacing - 1e-9))
-    at = np.linspace(0.0, float(s2[-1]), n2 + 1)
-    out = np.column_stack([np.interp(at, s2, dense[:, 0]), np.interp(at, s2, dense[:, 1])])
-    out[0], out[-1] = dense[0], dense[-1]
-    return out
-
-
 def path_reference(
     points: np.ndarray,
     frame: str,
     stamp_s: float,
     now_s: float,
     settings: PathSettings,
-) -> WaypointReference:
+) -> PathReference:
     """The reference of a path's poses ``points`` (n, 2) [m] in ``frame``,
     stamped ``stamp_s`` [s] and received at ``now_s`` [s] on the node's
     clock; :class:`PathError` for a path that cannot be followed."""
@@ -155,17 +114,14 @@ def path_reference(
             f"its stamp is {stamp_s - now_s:.3g} s ahead of this node's clock "
             f"(tolerance {settings.future_tolerance:g} s)"
         )
-    W = smoothed_waypoints(P, settings.spacing, settings.smoothing)
-    keep = np.concatenate([[True], np.hypot(*np.diff(W, axis=0).T) > 1e-9])
-    W = W[keep]
-    if len(W) < 2:
-        raise PathError("its poses span no length")
     try:
-        ref = WaypointReference(W, settings.speed)
+        ref = PathReference(P, settings.speed, knot_spacing=settings.spacing)
     except ValueError as err:
         raise PathError(str(err)) from None
     if settings.steering == "ailon":
-        t = np.linspace(0.0, ref.duration, max(200, 20 * len(W)))
+        t = np.linspace(
+            0.0, ref.duration, max(200, round(40 * ref.duration * settings.speed / settings.spacing))
+        )
         cos = np.abs(np.cos(ref.evaluate(t)[:, 2]))
         k = int(np.argmin(cos))
         if cos[k] < AILON_MIN_COS:

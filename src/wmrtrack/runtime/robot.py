@@ -125,6 +125,13 @@ class CompiledRobot:
             part,
         )
 
+    def with_reference(self, reference: Any) -> CompiledRobot:
+        """The same robot following another built ``reference`` (e.g. a path
+        received at run time): the same module and tables."""
+        return CompiledRobot(
+            self.components, self.tables, reference, self.dt, self.period, self.scenario, self.part
+        )
+
     def table(self, kind: str) -> np.ndarray:
         """The one-row parameter table of ``kind`` (one of ``rows.KINDS``)."""
         from wmrtrack.engine.rows import KINDS
