@@ -1,6 +1,6 @@
 """The cost of the portable math: this tree against 0.2.0 (libm, NumPy's SIMD ufuncs, ``arcp``).
 
-Three long-lived child processes: 0.2.0, this tree with ``WMRTRACK_MATH=libm``
+Three long-lived child processes: 0.2.0, this tree with ``libm_math.install()``
 (libm's functions under the portable math's names, no ``arcp``: what the
 portable math alone costs) and this tree as it is, one per version (``--baseline`` is a source
 tree of 0.2.0, e.g. ``git worktree add /tmp/wmrtrack-0.2.0 v0.2.0`` or commit
@@ -43,6 +43,9 @@ CHILD = r'''
 import json, statistics, sys, time
 import numpy as np
 sys.path.insert(0, sys.argv[1])
+if sys.argv[4] == "libm":  # before anything else of wmrtrack's is imported
+    import libm_math
+    libm_math.install()
 import bench_montecarlo as bm
 import wmrtrack as w
 from wmrtrack.engine import run
@@ -88,10 +91,10 @@ for line in sys.stdin:
 '''
 
 
-def start(src: Path, samples: int, extra: dict) -> subprocess.Popen:
+def start(src: Path, samples: int, extra: dict, math: str) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(src / "src"), **extra}
     proc = subprocess.Popen([sys.executable, "-c", CHILD, str(HERE), str(samples),
-                             str(ROOT / "scenarios" / "paper_uncertain.toml")],
+                             str(ROOT / "scenarios" / "paper_uncertain.toml"), math],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env, cwd=src)
     line = proc.stdout.readline()
     if line.strip() != "ready":
@@ -116,10 +119,10 @@ def main(argv=None):
     # libm's functions compile into caches of their own: numba keys a cached
     # function by its file, not by what the names it calls stood for
     scratch = Path(tempfile.mkdtemp(prefix="bench-portable-libm-"))
-    libm = {"WMRTRACK_MATH": "libm", "NUMBA_CACHE_DIR": str(scratch / "numba"),
-            "WMRTRACK_CACHE_DIR": str(scratch / "wmrtrack")}
+    libm = {"NUMBA_CACHE_DIR": str(scratch / "numba"), "WMRTRACK_CACHE_DIR": str(scratch / "wmrtrack")}
     versions = {"0.2.0": (args.baseline.resolve(), {}), "libm": (ROOT, libm), "portable": (ROOT, {})}
-    procs = {name: start(src, args.samples, env) for name, (src, env) in versions.items()}
+    procs = {name: start(src, args.samples, env, "libm" if name == "libm" else "portable")
+             for name, (src, env) in versions.items()}
     got = {name: {"engine_wall": [], "engine_cpu": [], "single": [], "controller": []} for name in procs}
     for _ in range(args.repeats):
         for what in ("engine", "single", "controller"):

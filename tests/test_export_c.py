@@ -12,7 +12,6 @@ for a Cortex-M4F.
 from __future__ import annotations
 
 import ctypes
-import os
 import math
 import re
 import shutil
@@ -589,9 +588,13 @@ def test_a_law_outside_the_subset_is_one_line_and_exit_2_from_the_command(tmp_pa
     assert not (tmp_path / "out").exists()
 
 
-def test_with_libms_math_swapped_in_the_export_is_refused():
-    r = subprocess.run([sys.executable, "-m", "wmrtrack.cli", "export", "c", str(PAPER), "--out",
-                        "never-written"], capture_output=True, text=True,
-                       env={**os.environ, "WMRTRACK_MATH": "libm"})
-    assert r.returncode == 2 and "WMRTRACK_MATH" in r.stderr and len(r.stderr.strip().splitlines()) == 1
-    assert not Path("never-written").exists()
+def test_with_libms_math_swapped_in_the_export_is_refused(tmp_path):
+    # benchmarks/libm_math.py puts libm's functions under pmath's names in its process
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import libm_math; libm_math.install(); "
+            "from wmrtrack.cli import main; main(sys.argv[2:])")
+    out = tmp_path / "never-written"
+    r = subprocess.run([sys.executable, "-c", code, str(ROOT / "benchmarks"), "export", "c", str(PAPER),
+                        "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 2 and "libm" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in r.stderr and not out.exists()
+

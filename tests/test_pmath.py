@@ -435,6 +435,39 @@ def test_sincos_is_sin_and_cos_bitwise():
     assert c.tobytes() == compiled("cos")(xs).tobytes()
 
 
+LIBM_SCRIPT = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from wmrtrack.model import pmath
+before = pmath.MATH, pmath.sin.__module__
+import libm_math
+if sys.argv[2] == "late":
+    import wmrtrack.laws.steering
+try:
+    libm_math.install()
+except RuntimeError as e:
+    print("refused", e)
+else:
+    print(*before, pmath.MATH, pmath.sin.__module__, pmath.ndtri.__module__)
+"""
+
+
+@pytest.mark.parametrize("when", ["early", "late"])
+def test_libm_comes_in_only_through_the_benchmarks_install(when):
+    """WMRTRACK_MATH in the environment changes nothing; benchmarks/libm_math.py's
+    install() swaps libm's functions in (not ndtri), and refuses once a module
+    that binds pmath's names is loaded."""
+    env = {**os.environ, "WMRTRACK_MATH": "libm", "PYTHONPATH": str(SRC.parents[2])}
+    out = subprocess.run([sys.executable, "-c", LIBM_SCRIPT, str(SRC.parents[3] / "benchmarks"), when],
+                         env=env, capture_output=True, text=True, timeout=120, check=False)
+    assert out.returncode == 0, out.stderr
+    if when == "late":
+        assert out.stdout.startswith("refused") and "must come before" in out.stdout
+    else:
+        want = ["portable", "wmrtrack.model.pmath", "libm", "libm_math", "wmrtrack.model.pmath"]
+        assert out.stdout.split() == want
+
+
 # ----------------------------------------------- bits: another CPU, a child process
 
 HASH_SCRIPT = """

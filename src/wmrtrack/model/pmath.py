@@ -40,7 +40,6 @@ Conventions follow C99 Annex F: NaN in gives NaN out, signed zeros kept
 from __future__ import annotations
 
 import math
-import os
 
 from wmrtrack.jit import njit
 
@@ -86,6 +85,15 @@ TWOM55 = float.fromhex("0x1p-55")
 TWO64 = float.fromhex("0x1p64")
 TWO66 = float.fromhex("0x1p66")
 TWOM66 = float.fromhex("0x1p-66")
+
+# pi/4, pi/2 and pi as double-doubles (hi + lo), and 1/ln2 rounded: several sections use them
+PIO4 = float.fromhex("0x1.921fb54442d18p-1")
+PIO4_LO = float.fromhex("0x1.1a62633145c07p-55")
+PIO2 = float.fromhex("0x1.921fb54442d18p+0")
+PIO2_LO = float.fromhex("0x1.1a62633145c07p-54")
+PI = float.fromhex("0x1.921fb54442d18p+1")
+PI_LO = float.fromhex("0x1.1a62633145c07p-53")
+INVLN2 = float.fromhex("0x1.71547652b82fep+0")
 
 # ---------------------------------------------------------------- helpers
 
@@ -354,8 +362,6 @@ T9 = float.fromhex("0x1.47e88a03792a6p-14")
 T10 = float.fromhex("0x1.2b80f32f0a7e9p-14")
 T11 = float.fromhex("-0x1.375cbdb605373p-16")
 T12 = float.fromhex("0x1.b2a7074bf7ad4p-16")
-PIO4 = float.fromhex("0x1.921fb54442d18p-1")
-PIO4LO = float.fromhex("0x1.1a62633145c07p-55")
 TAN_BIG = float.fromhex("0x1.59428p-1")  # 0.6744 (high word 0x3FE59428)
 
 
@@ -369,7 +375,7 @@ def _ktan(x, y, odd):
             neg = True
             x = -x
             y = -y
-        x = (PIO4 - x) + (PIO4LO - y)
+        x = (PIO4 - x) + (PIO4_LO - y)
         y = 0.0
     z = x * x
     w = z * z
@@ -415,13 +421,13 @@ def tan(x):
 # ------------------------------------------------------------- atan, atan2
 
 ATANHI0 = float.fromhex("0x1.dac670561bb4fp-2")  # atan(0.5)
-ATANHI1 = float.fromhex("0x1.921fb54442d18p-1")  # atan(1.0)
+ATANHI1 = PIO4  # atan(1.0)
 ATANHI2 = float.fromhex("0x1.f730bd281f69bp-1")  # atan(1.5)
-ATANHI3 = float.fromhex("0x1.921fb54442d18p+0")  # atan(inf)
+ATANHI3 = PIO2  # atan(inf)
 ATANLO0 = float.fromhex("0x1.a2b7f222f65e2p-56")
-ATANLO1 = float.fromhex("0x1.1a62633145c07p-55")
+ATANLO1 = PIO4_LO
 ATANLO2 = float.fromhex("0x1.007887af0cbbdp-56")
-ATANLO3 = float.fromhex("0x1.1a62633145c07p-54")
+ATANLO3 = PIO2_LO
 AT0 = float.fromhex("0x1.555555555550dp-2")
 AT1 = float.fromhex("-0x1.999999998ebc4p-3")
 AT2 = float.fromhex("0x1.24924920083ffp-3")
@@ -433,9 +439,6 @@ AT7 = float.fromhex("-0x1.dde2d52defd9ap-5")
 AT8 = float.fromhex("0x1.97b4b24760debp-5")
 AT9 = float.fromhex("-0x1.2b4442c6a6c2fp-5")
 AT10 = float.fromhex("0x1.0ad3ae322da11p-6")
-PI = float.fromhex("0x1.921fb54442d18p+1")
-PI_LO = float.fromhex("0x1.1a62633145c07p-53")
-PIO2 = float.fromhex("0x1.921fb54442d18p+0")
 PI3O4 = float.fromhex("0x1.2d97c7f3321d2p+1")  # 3*pi/4 rounded
 
 
@@ -578,7 +581,6 @@ HALF_LN2 = float.fromhex("0x1.62e42p-2")  # fdlibm's 0.5 ln2 bound (0x3fd62e42)
 THREEHALF_LN2 = float.fromhex("0x1.0a2b2p+0")  # fdlibm's 1.5 ln2 bound (0x3FF0A2B2)
 LN2_HI = float.fromhex("0x1.62e42fee00000p-1")
 LN2_LO = float.fromhex("0x1.a39ef35793c76p-33")
-INVLN2 = float.fromhex("0x1.71547652b82fep+0")
 P1 = float.fromhex("0x1.555555555553ep-3")
 P2 = float.fromhex("-0x1.6c16c16bebd93p-9")
 P3 = float.fromhex("0x1.1566aaf25de2cp-14")
@@ -702,6 +704,7 @@ def expm1(x):
     return (x - (e + u) + 1.0) * twopk
 
 
+# 1/n!: the series of exp (n = 3 ... 13) and of sinh (odd n, 3 ... 15)
 EXPC3 = float.fromhex("0x1.5555555555555p-3")  # 1/3!
 EXPC4 = float.fromhex("0x1.5555555555555p-5")
 EXPC5 = float.fromhex("0x1.1111111111111p-7")
@@ -713,6 +716,7 @@ EXPC10 = float.fromhex("0x1.27e4fb7789f5cp-22")
 EXPC11 = float.fromhex("0x1.ae64567f544e4p-26")
 EXPC12 = float.fromhex("0x1.1eed8eff8d898p-29")
 EXPC13 = float.fromhex("0x1.6124613a86d09p-33")  # 1/13!
+EXPC15 = float.fromhex("0x1.ae7f3e733b81fp-41")  # 1/15!
 
 
 @njit(cache=True, error_model="numpy", pure=True)
@@ -874,9 +878,6 @@ def tanh(x):
 
 # ------------------------------------------------------------ asin, acos
 
-PIO2_HI = float.fromhex("0x1.921fb54442d18p+0")
-PIO2_LO = float.fromhex("0x1.1a62633145c07p-54")
-PIO4_HI = float.fromhex("0x1.921fb54442d18p-1")
 PS0 = float.fromhex("0x1.5555555555555p-3")
 PS1 = float.fromhex("-0x1.4d61203eb6f7dp-2")
 PS2 = float.fromhex("0x1.9c1550e884455p-3")
@@ -906,7 +907,7 @@ def asin(x):
     ax = abs(x)
     if ax >= 1.0:
         if ax == 1.0:
-            return x * PIO2_HI + x * PIO2_LO
+            return x * PIO2 + x * PIO2_LO
         return NAN  # |x| > 1 or NaN
     if ax < 0.5:
         if ax < TWOM27:
@@ -917,13 +918,13 @@ def asin(x):
     r = _asin_r(t)
     s = math.sqrt(t)
     if ax >= ASIN_NEAR1:
-        t = PIO2_HI - (2.0 * (s + s * r) - PIO2_LO)
+        t = PIO2 - (2.0 * (s + s * r) - PIO2_LO)
     else:
         w, _wl = _split(s)  # w*w exact
         c = (t - w * w) / (s + w)
         p = 2.0 * s * r - (PIO2_LO - 2.0 * c)
-        q = PIO4_HI - 2.0 * w
-        t = PIO4_HI - (p - q)
+        q = PIO4 - 2.0 * w
+        t = PIO4 - (p - q)
     if x < 0.0:
         return -t
     return t
@@ -942,9 +943,9 @@ def acos(x):
         return NAN
     if ax < 0.5:
         if ax <= TWOM57:
-            return PIO2_HI + PIO2_LO
+            return PIO2 + PIO2_LO
         r = _asin_r(x * x)
-        return PIO2_HI - (x - (PIO2_LO - x * r))
+        return PIO2 - (x - (PIO2_LO - x * r))
     if x < 0.0:
         z = (1.0 + x) * 0.5
         s = math.sqrt(z)
@@ -1014,15 +1015,6 @@ SINH_OVF = float.fromhex("0x1.633ce8fb9f87dp+9")  # fdlibm's overflow threshold 
 LOG_MAX = float.fromhex("0x1.62e42p+9")  # high word 0x40862E42
 
 
-SHC3 = float.fromhex("0x1.5555555555555p-3")  # 1/3!
-SHC5 = float.fromhex("0x1.1111111111111p-7")
-SHC7 = float.fromhex("0x1.a01a01a01a01ap-13")
-SHC9 = float.fromhex("0x1.71de3a556c734p-19")
-SHC11 = float.fromhex("0x1.ae64567f544e4p-26")
-SHC13 = float.fromhex("0x1.6124613a86d09p-33")
-SHC15 = float.fromhex("0x1.ae7f3e733b81fp-41")  # 1/15!
-
-
 @njit(cache=True, error_model="numpy", pure=True)
 def _exp_pair(ax):
     """exp(ax) and exp(-ax) as double-doubles (eh, el, rh, rl), 0 <= ax <= 22."""
@@ -1051,7 +1043,7 @@ def sinh(x):
         if ax < TWOM28:
             return x
         u = x * x
-        r = u * (SHC3 + u * (SHC5 + u * (SHC7 + u * (SHC9 + u * (SHC11 + u * (SHC13 + u * SHC15))))))
+        r = u * (EXPC3 + u * (EXPC5 + u * (EXPC7 + u * (EXPC9 + u * (EXPC11 + u * (EXPC13 + u * EXPC15))))))
         return x + x * r
     if ax < 22.0:
         eh, el, rh, rl = _exp_pair(ax)
@@ -1543,7 +1535,6 @@ OVT = float.fromhex("0x1.71547652b82fep-54")  # -(1024 - log2(ovfl + 0.5 ulp)), 
 CP = float.fromhex("0x1.ec709dc3a03fdp-1")  # 2/(3 ln2)
 CP_H = float.fromhex("0x1.ec709e0000000p-1")
 CP_L = float.fromhex("-0x1.e2fe0145b01f5p-28")
-IVLN2 = float.fromhex("0x1.71547652b82fep+0")
 IVLN2_H = float.fromhex("0x1.7154760000000p+0")
 IVLN2_L = float.fromhex("0x1.4ae0bf85ddf44p-26")
 TWO31 = float.fromhex("0x1p31")
@@ -1648,7 +1639,7 @@ def pow(x, y):
         w = (t * t) * (0.5 - t * (THIRD - t * 0.25))
         th, tl = _split(t)
         u = IVLN2_H * th  # exact (24 x 26 bits)
-        v = (IVLN2_H * tl + t * IVLN2_L) - w * IVLN2
+        v = (IVLN2_H * tl + t * IVLN2_L) - w * INVLN2
         t1, _t1l = _split(u + v)
         t2 = v - (t1 - u)
     else:
@@ -1896,12 +1887,8 @@ def ndtri(p):
     return x - r / d
 
 
-MATH = "libm" if os.environ.get("WMRTRACK_MATH") == "libm" else "portable"
-"""``"portable"``, or ``"libm"`` where ``WMRTRACK_MATH=libm`` replaced these
-functions by libm's (:mod:`wmrtrack.model._libm`, for benchmarks only: the
-results then depend on the CPU).  Part of every generated module's cache key."""
-
-if MATH == "libm":
-    from wmrtrack.model import _libm
-
-    globals().update({name: getattr(_libm, name) for name in _libm.NAMES})
+MATH = "portable"
+"""Which functions these names hold: ``"portable"``.  Part of every generated
+module's cache key, so that a process that put other functions under these
+names (``benchmarks/libm_math.py`` puts libm's, for side-by-side benchmarks)
+compiles modules of its own."""
