@@ -152,6 +152,16 @@ def test_load_result_is_a_lazy_public_name():
     assert wmrtrack.load_result is load_result
 
 
+def test_the_version_is_provenances_and_the_distributions():
+    import tomllib
+
+    from wmrtrack import provenance
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert wmrtrack.__version__ is provenance.__version__ == project["version"]
+    assert environment()["wmrtrack"] == project["version"]
+
+
 # --- the command line --------------------------------------------------------------
 
 

@@ -18,9 +18,8 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.2.0"
-
 from .errors import ScenarioError, SimulationError  # light: no dependencies
+from .provenance import __version__  # light: the standard library only
 
 _LAZY = {
     "Result": "wmrtrack.engine.result",

@@ -14,7 +14,6 @@ try:  # light imports only: each command imports what it needs when it runs
 
     import click
 
-    from . import __version__
     from .commandline import (  # noqa: F401  (re-exported: the exit codes are part of the CLI)
         EXIT_BAD_INPUT,
         EXIT_FAILED,
@@ -28,6 +27,7 @@ try:  # light imports only: each command imports what it needs when it runs
         guarded,
     )
     from .errors import ScenarioError, SimulationError
+    from .provenance import __version__
 except KeyboardInterrupt:  # Ctrl-C while the command line starts
     sys.stderr.write("error: interrupted (Ctrl-C)\n")
     raise SystemExit(130) from None

@@ -208,7 +208,7 @@ def versions() -> dict[str, str]:
     import numba
     import numpy
 
-    from wmrtrack import __version__
+    from wmrtrack.provenance import __version__
 
     return {"wmrtrack": __version__, "numba": numba.__version__, "numpy": numpy.__version__}
 

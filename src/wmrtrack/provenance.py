@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import functools
-import platform
 import sys
+
+__version__ = "0.2.0"
+"""wmrtrack's version (the package re-exports it as ``wmrtrack.__version__``)."""
 
 
 @functools.lru_cache(maxsize=1)
 def cpu() -> str:
     """The CPU's model name (from /proc/cpuinfo where there is one)."""
+    import platform  # not at the top: ``import wmrtrack`` loads this module, platform costs 10 ms
+
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as fh:
             for line in fh:
@@ -36,7 +40,7 @@ def _version(package: str) -> str:
 
 def environment() -> dict[str, str]:
     """``{"wmrtrack", "numba", "numpy", "python", "cpu"}`` of this process."""
-    from wmrtrack import __version__
+    import platform
 
     return {
         "wmrtrack": __version__,

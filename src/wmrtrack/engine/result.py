@@ -10,9 +10,9 @@ from typing import TYPE_CHECKING, Any, ClassVar, overload
 
 import numpy as np
 
-from wmrtrack import __version__
 from wmrtrack.engine.channels import CHANNELS, OK
 from wmrtrack.engine.metrics import as_floats, summarize
+from wmrtrack.provenance import __version__
 
 if TYPE_CHECKING:
     import matplotlib.figure

@@ -129,7 +129,7 @@ def export_files(
 ) -> dict[str, str]:
     """The folder's files (name -> text) for ``scenario``."""
     _portable_math()
-    from wmrtrack import __version__
+    from wmrtrack.provenance import __version__
     from wmrtrack.runtime import Controller
 
     if reference is not None:
@@ -171,7 +171,7 @@ def controller_sources(
     """``({"wmrtrack_controller.h": ..., "wmrtrack_controller.c": ...}, fields)``:
     the controller's C alone (nothing simulated), and the fields the other
     templates are filled with."""
-    from wmrtrack import __version__
+    from wmrtrack.provenance import __version__
     from wmrtrack.reference.compiled import REF_WIDTH, waypoints_at
     from wmrtrack.reference.curves import ParametricReference, WaypointReference
     from wmrtrack.runtime import Controller

@@ -114,7 +114,7 @@ SHIPPED: dict[tuple[Any, ...], Any] = {
 @functools.cache
 def _sources_digest() -> str:
     """The wmrtrack version and a digest of the source files of :mod:`wmrtrack.reference`."""
-    from wmrtrack import __version__
+    from wmrtrack.provenance import __version__
 
     h = hashlib.sha256(__version__.encode() + b"\0")
     for path in sorted(Path(__file__).parent.glob("*.py")):

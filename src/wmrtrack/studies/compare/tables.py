@@ -9,7 +9,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from wmrtrack import __version__
+from wmrtrack.provenance import __version__
 from wmrtrack.studies.compare.figure import figure
 from wmrtrack.studies.compare.run import KEY_COLUMNS, METRIC_COLUMNS, CompareResult
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from wmrtrack import __version__
+from wmrtrack.provenance import __version__
 from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.studies.montecarlo.columns import METRIC_COLUMNS, PERCENTILES
 from wmrtrack.studies.montecarlo.draw import child_seed
