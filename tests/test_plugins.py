@@ -259,6 +259,44 @@ def test_entry_points_are_looked_for_only_for_an_unknown_type_whose_message_list
     assert "--plugin" in lines[0] and "wmrtrack.plugins" in lines[0] and "Traceback" not in p.stderr
 
 
+def test_an_unknown_type_loads_the_entry_points_in_one_place(monkeypatch):
+    """In this process, with the loader replaced: a registered name, or no name,
+    loads nothing; a missing one loads the entry points, whose types then count;
+    a scenario's table, a compare spec's section and serve's --laws all ask there."""
+    from wmrtrack import plugins
+    from wmrtrack.errors import ScenarioError
+    from wmrtrack.laws.steering import STEERING_LAWS
+    from wmrtrack.laws.velocity import VELOCITY_LAWS
+    from wmrtrack.model.config import knows
+    from wmrtrack.reference.specs import REFERENCES
+    from wmrtrack.scenario.scenario import parse_scenario
+    from wmrtrack.scenario.tables import PLANTS
+    from wmrtrack.serve.controls import parse_laws
+    from wmrtrack.studies.compare.spec import parse_spec
+
+    calls = []
+    monkeypatch.setattr(plugins, "load_entry_points", lambda: calls.append(1) or False)
+    for registry, name in ((STEERING_LAWS, "ailon"), (VELOCITY_LAWS, "ismc"), (REFERENCES, "graph"),
+                           (PLANTS, "model")):
+        assert knows(registry, name) and knows(registry, None) is False and not calls
+        assert knows(registry, "no_such_type") is False and calls == [1]
+        calls.clear()
+    late: dict = {}
+    monkeypatch.setattr(plugins, "load_entry_points", lambda: late.setdefault("late", int) and True)
+    assert knows(late, "late") and late["late"] is int
+    monkeypatch.setattr(plugins, "load_entry_points", lambda: calls.append(1) or False)
+    for parse in (lambda: parse_scenario({"velocity": {"type": "no_such_law"}}),
+                  lambda: parse_spec({"velocity": ["no_such_law"]}),
+                  lambda: parse_laws("ailon+no_such_law"),
+                  lambda: parse_laws("no_such_law+ismc")):
+        with pytest.raises(ScenarioError, match="no_such_law"):
+            parse()
+        assert calls == [1]
+        calls.clear()
+    parse_scenario({"velocity": {"type": "ismc"}})
+    assert parse_laws("ailon+ismc") == [("ailon", "ismc")] and not calls
+
+
 @pytest.mark.parametrize("source, shown", [
     ("raise RuntimeError('boom')\n", "cannot import it (RuntimeError: boom)"),
     ("def broken(:\n", "cannot import it (SyntaxError: "),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, ClassVar, TypeVar
 
 from pydantic import BaseModel, ConfigDict
@@ -17,6 +18,21 @@ class Config(BaseModel):
 
 
 _C = TypeVar("_C", bound=Config)
+
+
+def knows(registry: Mapping[str, Any], name: object) -> bool:
+    """Whether ``name`` is a type registered in ``registry`` (the laws', the
+    references', the plants' by ``type`` name).  A string not registered first
+    loads the installed plugins' entry points (once per process,
+    :func:`wmrtrack.plugins.load_entry_points`): a scenario that names no
+    plugin's type never looks for them."""
+    if not isinstance(name, str):
+        return False
+    if name not in registry:
+        from wmrtrack.plugins import load_entry_points
+
+        load_entry_points()
+    return name in registry
 
 
 def register_type(registry: dict[str, Any], cls: type[_C], what: str) -> type[_C]:

@@ -20,7 +20,7 @@ from typing import Any
 from wmrtrack.errors import ScenarioError
 from wmrtrack.laws.steering import STEERING_LAWS, SteeringLaw
 from wmrtrack.laws.velocity import VELOCITY_LAWS, VelocityLaw
-from wmrtrack.model.config import Config
+from wmrtrack.model.config import Config, knows
 from wmrtrack.model.robot import Robot
 from wmrtrack.reference.specs import REFERENCES, ReferenceSpec
 from wmrtrack.scenario.effects import EFFECT_TABLES, ActuatorSpec, DisturbanceSpec, FrictionSpec, SensorSpec
@@ -159,14 +159,11 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
     label = ""
     if isinstance(spec, dict):  # registry keyed by type
         kind = data.get("type", _DEFAULT_TYPES.get(name))
-        if isinstance(kind, str) and kind not in spec:
-            from wmrtrack.plugins import load_entry_points
-
-            load_entry_points()  # installed plugins, looked for only when a type is unknown
+        known = knows(spec, kind)  # an unknown name loads the installed plugins first
         valid = ", ".join(json.dumps(k) for k in sorted(spec))
         if kind is None:
             return None, [Problem((name, "type"), f"[{name}] type: is required; one of {valid}")]
-        if not isinstance(kind, str) or kind not in spec:
+        if not known:
             from wmrtrack.plugins import HOW_TO_REGISTER
 
             close = suggest(kind, spec) if isinstance(kind, str) else None

@@ -77,21 +77,18 @@ def parse_laws(text: str) -> list[tuple[str, str]]:
     from wmrtrack.errors import ScenarioError
     from wmrtrack.laws.steering import STEERING_LAWS
     from wmrtrack.laws.velocity import VELOCITY_LAWS
+    from wmrtrack.model.config import knows
 
     pairs = []
     for item in (p.strip() for p in text.split(",")):
         steer, plus, vel = item.partition("+")
         if not plus or not steer or not vel:
             raise ScenarioError([f"--laws {item!r}: must be STEERING+VELOCITY, e.g. ailon+ismc"])
-        if steer not in STEERING_LAWS or vel not in VELOCITY_LAWS:
-            from wmrtrack.plugins import load_entry_points
-
-            load_entry_points()  # installed plugins, looked for only when a law is unknown
-        if steer not in STEERING_LAWS:
+        if not knows(STEERING_LAWS, steer):  # an unknown name loads the installed plugins first
             raise ScenarioError(
                 [(f"--laws {item!r}: unknown steering law {steer!r}; one of {', '.join(STEERING_LAWS)}")]
             )
-        if vel not in VELOCITY_LAWS:
+        if not knows(VELOCITY_LAWS, vel):
             raise ScenarioError(
                 [(f"--laws {item!r}: unknown velocity law {vel!r}; one of {', '.join(VELOCITY_LAWS)}")]
             )

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 from wmrtrack.errors import ScenarioError
 from wmrtrack.laws.steering import STEERING_LAWS
 from wmrtrack.laws.velocity import VELOCITY_LAWS
+from wmrtrack.model.config import knows
 from wmrtrack.model.robot import Robot
 from wmrtrack.reference.specs import REFERENCES
 from wmrtrack.scenario.check import located
@@ -157,11 +158,7 @@ def _parse_registered(section: str, value) -> tuple[dict, list[Problem]]:
         if not isinstance(data, dict):
             continue
         kind = data.get("type", label)
-        if isinstance(kind, str) and kind not in registry:
-            from wmrtrack.plugins import load_entry_points
-
-            load_entry_points()  # installed plugins, looked for only when a type is unknown
-        if not isinstance(kind, str) or kind not in registry:
+        if not knows(registry, kind):  # an unknown name loads the installed plugins first
             from wmrtrack.plugins import HOW_TO_REGISTER
 
             valid = ", ".join(f'"{k}"' for k in sorted(registry))
