@@ -118,7 +118,7 @@ def engine_inputs(sc, samples):
     from wmrtrack.reference.table import reference_table
     from wmrtrack.studies.montecarlo import draw_values
     from wmrtrack.studies.montecarlo.keep import BAND_BYTES, BAND_POINTS
-    from wmrtrack.studies.montecarlo.samples import _Sampler
+    from wmrtrack.studies.montecarlo.samples import Sampler
 
     spec = MonteCarloSpec.of(sc)
     keys = tuple(spec.vary)
@@ -126,7 +126,7 @@ def engine_inputs(sc, samples):
     with np.errstate(all="ignore"):
         table = reference_table(sc.reference.build(), s.n_steps, s.dt)
     values = draw_values(spec, samples, spec.seed)
-    sampler = _Sampler(sc, keys)
+    sampler = Sampler(sc, keys)
     drawn, scenarios = [], []
     for k in range(samples):
         try:

@@ -32,9 +32,11 @@ marked ``invalid``; one that diverges or meets the steering singularity is
 marked with its status and message, and the others finish.
 
 Modules: ``distributions``, ``spec`` (the table), ``draw`` (seeds and
-values), ``samples`` (sample scenarios), ``run`` (:func:`monte_carlo`),
-``result`` (:class:`MonteCarloResult`, samples.csv), ``columns``, ``keep``
-(what is kept per sample), ``figures``.
+values), ``samples`` (sample scenarios, and the table checked against its
+scenario: :class:`Sampler`, :func:`check_vary`, :func:`checked_settings`,
+which tuning and sweeps use too), ``run`` (:func:`monte_carlo`), ``result``
+(:class:`MonteCarloResult`, samples.csv), ``columns``, ``keep`` (what is
+kept per sample), ``figures``.
 """
 
 from wmrtrack.studies.montecarlo.columns import (
@@ -48,7 +50,7 @@ from wmrtrack.studies.montecarlo.draw import child_seed, draw_values
 from wmrtrack.studies.montecarlo.keep import TRACED
 from wmrtrack.studies.montecarlo.result import MonteCarloResult
 from wmrtrack.studies.montecarlo.run import monte_carlo
-from wmrtrack.studies.montecarlo.samples import sample_scenario
+from wmrtrack.studies.montecarlo.samples import Sampler, check_vary, checked_settings, sample_scenario
 from wmrtrack.studies.montecarlo.spec import MonteCarloSpec, variable_tables
 
 __all__ = [
@@ -60,6 +62,9 @@ __all__ = [
     "Distribution",
     "MonteCarloResult",
     "MonteCarloSpec",
+    "Sampler",
+    "check_vary",
+    "checked_settings",
     "child_seed",
     "draw_values",
     "monte_carlo",

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wmrtrack.errors import Problem, ScenarioError
+from wmrtrack.errors import ScenarioError
 from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.studies.montecarlo.columns import FINAL_COLUMNS, METRIC_COLUMNS, STATUS
 from wmrtrack.studies.montecarlo.draw import draw_values
@@ -28,8 +28,7 @@ from wmrtrack.studies.montecarlo.keep import (
     TRACED,
 )
 from wmrtrack.studies.montecarlo.result import MonteCarloResult
-from wmrtrack.studies.montecarlo.samples import _check_against, _Sampler
-from wmrtrack.studies.montecarlo.spec import MonteCarloSpec
+from wmrtrack.studies.montecarlo.samples import Sampler, checked_settings
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -66,23 +65,6 @@ def band_grid(simulation: Simulation, samples: int) -> tuple[int, np.ndarray]:
     return band_every, t_band
 
 
-def _checked(scenario: Scenario, samples: int | None, seed: int | None) -> tuple[MonteCarloSpec, int, int]:
-    """The scenario's table, and the samples and seed it runs with (checked)."""
-    spec = MonteCarloSpec.of(scenario)
-    samples = spec.samples if samples is None else samples
-    seed = spec.seed if seed is None else seed
-    if not (isinstance(samples, int) and samples >= 1):
-        raise ScenarioError(
-            [Problem(("montecarlo", "samples"), f"samples = {samples!r}: must be a whole number >= 1")]
-        )
-    if not (isinstance(seed, int) and seed >= 0):
-        raise ScenarioError(
-            [Problem(("montecarlo", "seed"), f"seed = {seed!r}: must be a whole number >= 0")]
-        )
-    _check_against(scenario, spec)
-    return spec, samples, seed
-
-
 def run_samples(
     scenario: Scenario,
     samples: int | None = None,
@@ -111,7 +93,7 @@ def run_samples(
     from wmrtrack.reference.table import reference_table
 
     began = time.perf_counter()
-    spec, samples, seed = _checked(scenario, samples, seed)
+    spec, samples, seed = checked_settings(scenario, samples, seed)
     hi = samples if hi is None else hi
     if not 0 <= lo < hi <= samples:
         raise ValueError(f"samples {lo} to {hi}: not a slice of 0 to {samples}")
@@ -123,7 +105,7 @@ def run_samples(
     values = draw_values(spec, samples, seed, lo, hi)
 
     # sample scenarios and their batch rows; samples refused by a key are not run
-    sampler = _Sampler(scenario, keys)
+    sampler = Sampler(scenario, keys)
     center = sampler([spec.vary[k].center() for k in keys])
     status = ["ok"] * n
     messages = ["completed"] * n
@@ -289,7 +271,7 @@ def monte_carlo(
     from wmrtrack.studies.memory import check_montecarlo_fits
 
     check_montecarlo_fits(scenario, samples)  # before anything is allocated (None: the table's)
-    spec, samples, seed = _checked(scenario, samples, seed)
+    spec, samples, seed = checked_settings(scenario, samples, seed)
     if executor is None:
         blocks = [
             run_samples(

@@ -1,4 +1,9 @@
-"""Sample scenarios: the scenario with the drawn values set, and the checks only it can make."""
+"""Sample scenarios: the scenario with drawn values set, and the checks only it can make.
+
+Monte Carlo, tuning and sweeps share these: :class:`Sampler` builds the
+scenario of a sample, :func:`check_vary` checks a ``[montecarlo]`` table
+against its scenario, :func:`checked_settings` gives the samples and seed a
+Monte Carlo runs with."""
 
 from __future__ import annotations
 
@@ -28,8 +33,9 @@ def _model_of(scenario: Scenario, table: str) -> type[Config]:
     return type(getattr(scenario, table)) if table in CORE_TABLES else OPTIONAL_TABLES[table]
 
 
-def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
-    """Problems only the scenario shows: a key its table's type lacks, a
+def check_vary(scenario: Scenario, spec: MonteCarloSpec) -> None:
+    """Check ``spec.vary`` against ``scenario``; raises :class:`ScenarioError`
+    listing the problems only the scenario shows: a key its table's type lacks, a
     structure no value repairs, a bounded support that breaks a constraint."""
     problems = []
     for path, dist in spec.vary.items():
@@ -66,7 +72,28 @@ def _check_against(scenario: Scenario, spec: MonteCarloSpec) -> None:
         raise ScenarioError(problems)
 
 
-class _Sampler:
+def checked_settings(
+    scenario: Scenario, samples: int | None = None, seed: int | None = None
+) -> tuple[MonteCarloSpec, int, int]:
+    """The scenario's ``[montecarlo]`` table, and the samples and seed it runs
+    with (``None``: the table's), checked (:func:`check_vary` included).
+    Raises :class:`ScenarioError`."""
+    spec = MonteCarloSpec.of(scenario)
+    samples = spec.samples if samples is None else samples
+    seed = spec.seed if seed is None else seed
+    if not (isinstance(samples, int) and samples >= 1):
+        raise ScenarioError(
+            [Problem(("montecarlo", "samples"), f"samples = {samples!r}: must be a whole number >= 1")]
+        )
+    if not (isinstance(seed, int) and seed >= 0):
+        raise ScenarioError(
+            [Problem(("montecarlo", "seed"), f"seed = {seed!r}: must be a whole number >= 0")]
+        )
+    check_vary(scenario, spec)
+    return spec, samples, seed
+
+
+class Sampler:
     """Builds sample scenarios: ``scenario`` with ``keys`` (dotted paths) set to values."""
 
     def __init__(self, scenario: Scenario, keys: Sequence[str]) -> None:
@@ -104,4 +131,4 @@ def sample_scenario(
 ) -> Scenario:
     """The scenario of one sample: ``scenario`` with ``keys`` (dotted paths) set
     to ``values``.  Raises :class:`ScenarioError` for values a key refuses."""
-    return _Sampler(scenario, keys)(values)
+    return Sampler(scenario, keys)(values)

@@ -75,7 +75,7 @@ def plan(scenario: Scenario, yes: bool = False) -> Plan:
     """The plan of ``scenario``'s ``[sweep]``; every point is checked as a
     scenario and against its ``[montecarlo]`` table before anything runs.
     Raises :class:`ScenarioError` (one line per problem)."""
-    from wmrtrack.studies.montecarlo.run import _checked
+    from wmrtrack.studies.montecarlo.samples import checked_settings
     from wmrtrack.studies.montecarlo.spec import MonteCarloSpec
 
     spec = SweepSpec.of(scenario)
@@ -95,7 +95,7 @@ def plan(scenario: Scenario, yes: bool = False) -> Plan:
     for p, sc in enumerate(points):
         if with_mc:
             try:
-                _, n, seed = _checked(sc, None, None)
+                _, n, seed = checked_settings(sc)
             except ScenarioError as err:
                 raise ScenarioError([f"[sweep] point {p}: {line}" for line in err.problems]) from None
         else:

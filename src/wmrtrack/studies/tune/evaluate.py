@@ -26,7 +26,7 @@ import numpy as np
 from wmrtrack.errors import ScenarioError
 from wmrtrack.studies.montecarlo.columns import STATUS
 from wmrtrack.studies.montecarlo.draw import draw_values
-from wmrtrack.studies.montecarlo.samples import _check_against, _Sampler
+from wmrtrack.studies.montecarlo.samples import Sampler, check_vary
 from wmrtrack.studies.montecarlo.spec import MonteCarloSpec
 from wmrtrack.studies.tune.objective import REFUSED, evaluate
 from wmrtrack.studies.tune.spec import TUNE_METRICS as METRIC_COLUMNS
@@ -52,14 +52,14 @@ class Evaluator:
         self.spec: TuneSpec = spec
         self.keys: tuple[str, ...] = tuple(spec.params)
         self.mc: MonteCarloSpec = MonteCarloSpec.of(scenario)
-        _check_against(scenario, self.mc)
+        check_vary(scenario, self.mc)
         self.vary: tuple[str, ...] = tuple(self.mc.vary)
         sim = scenario.simulation
         with np.errstate(all="ignore"):
             self.table: np.ndarray = reference_table(scenario.reference.build(), sim.n_steps, sim.dt)
-        self.candidate: _Sampler = _Sampler(scenario, self.keys)
-        self.sample: _Sampler = _Sampler(scenario, self.vary)
-        self.robot: _Sampler = _Sampler(scenario, self.keys + self.vary)
+        self.candidate: Sampler = Sampler(scenario, self.keys)
+        self.sample: Sampler = Sampler(scenario, self.vary)
+        self.robot: Sampler = Sampler(scenario, self.keys + self.vary)
         self.threads: int = threads or os.cpu_count() or 1
         self.kernel: Any = None
         """The compiled kernel of the candidates' laws (``Batch.kernel()``), once a batch is built."""
