@@ -115,6 +115,58 @@ def test_deferred_signals_hold_sigterm_until_the_block_ends(monkeypatch):
         signal.signal(signal.SIGTERM, previous)
 
 
+class _Bar:
+    def __init__(self):
+        self.ticks = 0
+
+    def tick(self):
+        self.ticks += 1
+
+
+@pytest.mark.parametrize("handled", [False, True])
+def test_the_background_runner_hands_ctrl_c_to_the_command(handled):
+    """commandline.run_in_background: Ctrl-C while the work runs raises at once,
+    or, with on_interrupt, is handed to it and the work's result still comes back."""
+    import threading
+
+    from wmrtrack.commandline import run_in_background
+
+    asked, go_on = [], threading.Event()
+
+    def work():
+        while not bar.ticks:  # the main thread waits in the runner's loop
+            time.sleep(0.01)
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the work runs
+        assert go_on.wait(30) or not handled
+        return 7
+
+    def on_interrupt():
+        asked.append(1)
+        go_on.set()
+
+    bar = _Bar()
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        if handled:
+            assert run_in_background(work, bar, on_interrupt) == 7
+            assert asked == [1]
+        else:
+            with pytest.raises(KeyboardInterrupt):
+                run_in_background(work, bar)
+    finally:
+        go_on.set()
+        signal.signal(signal.SIGINT, previous)
+
+
+def test_the_background_runner_returns_the_result_and_raises_the_error():
+    from wmrtrack.commandline import run_in_background
+
+    bar = _Bar()
+    assert run_in_background(lambda: time.sleep(0.25) or "done", bar) == "done" and bar.ticks >= 1
+    with pytest.raises(ZeroDivisionError):
+        run_in_background(lambda: 1 / 0, bar)
+
+
 def test_cli_refuses_non_empty_out_and_leaves_it(tmp_path):
     sc = tmp_path / "s.toml"
     sc.write_text("[simulation]\nt_final = 1.0\ndt = 0.01\n")

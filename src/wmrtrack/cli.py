@@ -21,10 +21,10 @@ try:  # light imports only: each command imports what it needs when it runs
         EXIT_SIGINT,
         EXIT_SIGTERM,
         _fail,
-        _in_background,
         _Terminated,
         executor_options,
         guarded,
+        run_in_background,
     )
     from .errors import ScenarioError, SimulationError
     from .provenance import __version__
@@ -116,7 +116,7 @@ def run(scenario, out, fmt, force, no_figures, animate, quiet):
     try:
         bar.stage(f"simulating {sc.simulation.t_final:g} s")
         try:
-            result = _in_background(lambda: simulate(sc), bar)
+            result = run_in_background(lambda: simulate(sc), bar)
         except ScenarioError as err:
             raise located(err, scenario) from None
         if not result.ok:

@@ -171,15 +171,27 @@ def executor_options(fn: Callable[..., Any]) -> Callable[..., Any]:
     return fn
 
 
-def _in_background(work, bar):
+def run_in_background(
+    work: Callable[[], Any],
+    bar: Any,
+    on_interrupt: Callable[[], None] | None = None,
+    name: str = "wmrtrack-run",
+) -> Any:
     """Run ``work()`` on a daemon thread (the compiled engine releases the GIL)
-    while this thread keeps the progress line alive and stays responsive to
-    Ctrl-C and SIGTERM; returns its result or raises its exception."""
+    while this thread keeps the progress line ``bar`` alive and stays
+    responsive to Ctrl-C and SIGTERM; returns its result or raises its exception.
+
+    Ctrl-C raises KeyboardInterrupt here at once, unless ``on_interrupt`` is
+    given: it is called instead, and returns to go on waiting (``work`` then
+    ends early by itself) or raises.  SIGTERM raises what its handler raises
+    (:func:`guarded`'s: nothing is written).  The wait is on an event, not
+    ``Thread.join``: a join cut short by Ctrl-C may report the thread ended."""
     import threading
 
     import numpy as np
 
     box = {}
+    finished = threading.Event()
 
     def target():
         try:
@@ -187,12 +199,18 @@ def _in_background(work, bar):
                 box["value"] = work()
         except BaseException as err:  # handed to the main thread
             box["error"] = err
+        finally:
+            finished.set()
 
-    thread = threading.Thread(target=target, name="wmrtrack-run", daemon=True)
-    thread.start()
-    while thread.is_alive():
-        thread.join(0.1)
-        bar.tick()
+    threading.Thread(target=target, name=name, daemon=True).start()
+    while not finished.is_set():
+        try:
+            finished.wait(0.1)
+            bar.tick()
+        except KeyboardInterrupt:
+            if on_interrupt is None:
+                raise
+            on_interrupt()
     if "error" in box:
         raise box["error"]
     return box["value"]

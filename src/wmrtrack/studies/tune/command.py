@@ -7,48 +7,8 @@ from pathlib import Path
 
 import click
 
-from wmrtrack.commandline import EXIT_SIGINT, guarded
+from wmrtrack.commandline import EXIT_SIGINT, guarded, run_in_background
 from wmrtrack.errors import ScenarioError
-
-
-def _run_interruptible(work, bar, stop):
-    """Run ``work()`` on a thread while this one keeps the progress line alive.
-
-    The first Ctrl-C sets ``stop`` (the search ends after its current
-    generation and ``work`` still returns); a second one raises
-    KeyboardInterrupt here, and nothing is written."""
-    import threading
-
-    import numpy as np
-
-    box = {}
-    finished = threading.Event()  # not Thread.join: a join cut by Ctrl-C may report the thread ended
-
-    def target():
-        try:
-            with np.errstate(all="ignore"):
-                box["value"] = work()
-        except BaseException as err:  # handed to the main thread
-            box["error"] = err
-        finally:
-            finished.set()
-
-    threading.Thread(target=target, name="wmrtrack-tune", daemon=True).start()
-    while not finished.is_set():
-        try:
-            finished.wait(0.1)
-            bar.tick()
-        except KeyboardInterrupt:
-            if stop.is_set():
-                raise
-            stop.set()
-            bar.stage(
-                "tune: interrupted, finishing this generation and the held-out comparison "
-                "(Ctrl-C again: quit, write nothing)"
-            )
-    if "error" in box:
-        raise box["error"]
-    return box["value"]
 
 
 @click.command()
@@ -118,6 +78,17 @@ def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet
     bar = progress_bar(quiet=quiet)
     stop = threading.Event()
 
+    def on_interrupt():
+        """The first Ctrl-C: the search ends after its current generation and the
+        folder is written; a second one: quit, write nothing."""
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+        bar.stage(
+            "tune: interrupted, finishing this generation and the held-out comparison "
+            "(Ctrl-C again: quit, write nothing)"
+        )
+
     def on_generation(g, row):
         bar.stage(
             f"tune: generation {g + 1}, best {spec.statistic} {row['objective']:.3g}"
@@ -127,7 +98,7 @@ def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet
     try:
         bar.stage("tune: compiling and running the first generation")
         try:
-            result = _run_interruptible(
+            result = run_in_background(
                 lambda: run_tune(
                     sc,
                     spec,
@@ -141,7 +112,8 @@ def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet
                     stage=bar.stage,
                 ),
                 bar,
-                stop,
+                on_interrupt,
+                name="wmrtrack-tune",
             )
         except ScenarioError as err:
             raise located(err, scenario) from None
