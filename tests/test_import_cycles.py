@@ -18,6 +18,15 @@ nor is the top-level ``wmrtrack/__init__.py`` (the public facade) as a target.
 The strongly connected components of the graph (Tarjan) are the cycle groups;
 each is reported with cycles written ``a -> b -> c -> a`` and, for every edge
 of those cycles, where it is made.
+
+Read by package (``wmrtrack.engine.batch`` belongs to ``wmrtrack.engine``, a
+top-level module such as ``wmrtrack.cli`` is a package of its own), the same
+edges do form cycles.  Their count may fall and must not grow: the pairs of
+packages that import each other stay at most :data:`PACKAGE_PAIRS`, and the
+largest group of packages that reach each other at most :data:`PACKAGE_GROUP`
+(on 24 Dec 2026: 9 pairs, engine with export, laws, model, reference,
+report and scenario, export with reference and runtime, scenario with
+studies; one group of 14 packages).  Lower both numbers as cycles go.
 """
 
 from __future__ import annotations
@@ -259,6 +268,61 @@ def describe(src: Path, package: str) -> str:
     return "\n".join(lines)
 
 
+# --------------------------------------------------------------------------- packages
+
+PACKAGE_PAIRS = 9
+"""At most this many pairs of packages import each other (the count of 24 Dec 2026)."""
+
+PACKAGE_GROUP = 14
+"""At most this many packages in one cycle group (the count of 24 Dec 2026)."""
+
+
+def package_of(module: str, package: str) -> str:
+    """``package.x.y`` -> ``package.x``: the package directly under ``package``
+    (or the top-level module) that ``module`` belongs to."""
+    return ".".join(module.split(".")[: len(package.split(".")) + 1])
+
+
+def package_graph(
+    graph: dict[str, set[str]], where: dict[tuple[str, str], list[Edge]], package: str
+) -> tuple[dict[str, set[str]], dict[tuple[str, str], list[tuple[str, str]]]]:
+    """The module graph read by package, and for each package edge its module edges."""
+    out: dict[str, set[str]] = {}
+    made: dict[tuple[str, str], list[tuple[str, str]]] = {}
+    for a, targets in graph.items():
+        pa = package_of(a, package)
+        out.setdefault(pa, set())
+        for b in sorted(targets):
+            pb = package_of(b, package)
+            if pb != pa:
+                out[pa].add(pb)
+                made.setdefault((pa, pb), []).append((a, b))
+    return out, made
+
+
+def mutual_pairs(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """The pairs (a, b), a < b, where a imports b and b imports a."""
+    return sorted((a, b) for a in graph for b in graph[a] if a < b and a in graph.get(b, ()))
+
+
+def describe_packages(src: Path, package: str) -> str:
+    """The pairs of packages that import each other and the imports that make them."""
+    graph, where = import_graph(src, package)
+    pgraph, made = package_graph(graph, where, package)
+    pairs = mutual_pairs(pgraph)
+    groups = strongly_connected(pgraph)
+    lines = [f"{len(pairs)} pair(s) of packages that import each other; "
+             f"cycle groups of {', '.join(str(len(g)) for g in groups) or 'no'} packages:"]
+    for a, b in pairs:
+        lines.append(f"\n{a} <-> {b}")
+        for x, y in ((a, b), (b, a)):
+            for m, t in made[(x, y)]:
+                for e in sorted(where[(m, t)], key=lambda e: e.line):
+                    rel = e.path.relative_to(src.parent) if e.path.is_relative_to(src.parent) else e.path
+                    lines.append(f"    {m} -> {t}: {rel}:{e.line} ({e.kind})")
+    return "\n".join(lines)
+
+
 # --------------------------------------------------------------------------- tests
 
 
@@ -268,6 +332,15 @@ def test_no_import_cycles():
     assert sum(len(t) for t in graph.values()) > 50, "the walker found almost no imports"
     groups = strongly_connected(graph)
     assert not groups, describe(SRC, PACKAGE)
+
+
+def test_package_level_cycles_do_not_grow():
+    graph, where = import_graph(SRC, PACKAGE)
+    pgraph, _ = package_graph(graph, where, PACKAGE)
+    assert f"{PACKAGE}.engine" in pgraph and f"{PACKAGE}.cli" in pgraph, "the packages were not found"
+    pairs = mutual_pairs(pgraph)
+    largest = max((len(g) for g in strongly_connected(pgraph)), default=0)
+    assert len(pairs) <= PACKAGE_PAIRS and largest <= PACKAGE_GROUP, describe_packages(SRC, PACKAGE)
 
 
 def _write(root: Path, files: dict[str, str]) -> Path:
@@ -402,3 +475,24 @@ def test_walker_passes_a_package_without_cycles(tmp_path):
     assert graph["fake.sub"] == {"fake.sub.tool"}
     assert find_cycles(src, "fake") == []
     assert strongly_connected(graph) == []
+
+
+def test_packages_that_import_each_other_are_counted(tmp_path):
+    src = _write(tmp_path, {
+        "fake/__init__.py": "from fake.low.a import A\n",  # the facade: not counted
+        "fake/low/__init__.py": "",
+        "fake/low/a.py": "A = 1\ndef up():\n    from fake.high import c\n",  # lazy, still counted
+        "fake/high/__init__.py": "",
+        "fake/high/b.py": "from fake.low.a import A\n",
+        "fake/high/c.py": "C = 2\n",
+        "fake/tool.py": "import fake.high.b\n",  # a top-level module is a package of its own
+    })
+    graph, where = import_graph(src, "fake")
+    assert find_cycles(src, "fake") == []  # no cycle between modules ...
+    pgraph, made = package_graph(graph, where, "fake")
+    assert mutual_pairs(pgraph) == [("fake.high", "fake.low")]  # ... but between packages
+    assert strongly_connected(pgraph) == [["fake.high", "fake.low"]]
+    assert made[("fake.low", "fake.high")] == [("fake.low.a", "fake.high.c")]
+    assert pgraph["fake.tool"] == {"fake.high"}
+    message = describe_packages(src, "fake")
+    assert message.startswith("1 pair(s)") and "fake.low.a -> fake.high.c: src/fake/low/a.py:3" in message
