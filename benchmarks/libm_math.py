@@ -143,7 +143,14 @@ NAMES = (
 """What :func:`install` replaces (``ndtri`` stays the portable one)."""
 
 _LOADED_BEFORE = frozenset(
-    {"wmrtrack", "wmrtrack.errors", "wmrtrack.jit", "wmrtrack.model", "wmrtrack.model.pmath"}
+    {
+        "wmrtrack",
+        "wmrtrack.errors",
+        "wmrtrack.provenance",
+        "wmrtrack.jit",
+        "wmrtrack.model",
+        "wmrtrack.model.pmath",
+    }
 )
 """The wmrtrack modules that importing pmath loads: none of them binds pmath's names."""
 
