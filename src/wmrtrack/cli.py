@@ -14,7 +14,6 @@ try:  # light imports only: each command imports what it needs when it runs
 
     import click
 
-    from . import __version__
     from .commandline import (  # noqa: F401  (re-exported: the exit codes are part of the CLI)
         EXIT_BAD_INPUT,
         EXIT_FAILED,
@@ -22,12 +21,13 @@ try:  # light imports only: each command imports what it needs when it runs
         EXIT_SIGINT,
         EXIT_SIGTERM,
         _fail,
-        _in_background,
         _Terminated,
         executor_options,
         guarded,
+        run_in_background,
     )
     from .errors import ScenarioError, SimulationError
+    from .provenance import __version__
 except KeyboardInterrupt:  # Ctrl-C while the command line starts
     sys.stderr.write("error: interrupted (Ctrl-C)\n")
     raise SystemExit(130) from None
@@ -116,7 +116,7 @@ def run(scenario, out, fmt, force, no_figures, animate, quiet):
     try:
         bar.stage(f"simulating {sc.simulation.t_final:g} s")
         try:
-            result = _in_background(lambda: simulate(sc), bar)
+            result = run_in_background(lambda: simulate(sc), bar)
         except ScenarioError as err:
             raise located(err, scenario) from None
         if not result.ok:

@@ -125,8 +125,8 @@ def _portable_math() -> None:
 
     if getattr(pmath, "MATH", "portable") != "portable":
         raise ExportError(
-            "WMRTRACK_MATH=libm: the portable math is replaced by libm's in this "
-            "process, and libm has no portable C form; unset WMRTRACK_MATH to export"
+            "the portable math is replaced by libm's in this process (benchmarks' "
+            "libm_math.install), and libm has no portable C form: export from another process"
         )
 
 
@@ -140,7 +140,7 @@ def export_files(
     """The folder's files (name -> text) for ``scenario`` (its compiled ``robot``
     if already made)."""
     _portable_math()
-    from wmrtrack import __version__
+    from wmrtrack.provenance import __version__
     from wmrtrack.runtime import Controller
 
     if reference is not None:
@@ -196,7 +196,7 @@ def controller_sources(
     the controller's C alone (nothing simulated), and the fields the other
     templates are filled with; ``robot``: the scenario's compiled robot
     (part ``"controller"``) if already made."""
-    from wmrtrack import __version__
+    from wmrtrack.provenance import __version__
     from wmrtrack.reference.compiled import REF_WIDTH, waypoints_at
     from wmrtrack.reference.curves import ParametricReference, WaypointReference
     from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
