@@ -237,14 +237,14 @@ def test_wmrtrack_run_of_bad_mujoco_input_is_one_line_and_exit_2(tmp_path):
 
 def test_the_metrics_are_accumulated_as_the_engines_kernel_accumulates_them():
     from wmrtrack.engine.metrics import as_floats, summarize
-    from wmrtrack.plants.mujoco import _accumulators
+    from wmrtrack.engine.metrics import accumulate_rows
 
     sc = load_scenario("scenarios/paper_nominal.toml")
     sc = sc.replace(simulation=sc.simulation.model_copy(update={"t_final": 12.0, "t_settle": 6.0}))
     r = w.simulate(sc)
     rows = np.column_stack([r[c] for c in CHANNELS])
     sim = sc.simulation
-    ours = as_floats(summarize(_accumulators(rows, sim.t_settle, sim.settle_tolerance, sim.dt),
+    ours = as_floats(summarize(accumulate_rows(rows, sim.t_settle, sim.settle_tolerance, sim.dt),
                                sim.t_final, sim.dt))
     assert ours.keys() == r.metrics.keys()
     for key, value in r.metrics.items():

@@ -189,6 +189,8 @@ def _tracking(ctl, t, v, w):
         "z2_dot": float(ctl._Z[4]),
         "v_e": v - o["v_c"],
         "omega_e": w - o["omega_c"],
+        "path_sec": 0.0,  # the scenario's reference, no path followed
+        "path_nanosec": 0.0,
     }
     return [float(values[name]) for name in TRACKING_FIELDS]
 

@@ -23,6 +23,8 @@ import numpy as np
 
 from wmrtrack.engine.channels import CHANNELS, METRICS
 
+_CH = {name: k for k, name in enumerate(CHANNELS)}
+
 METRIC_NAMES = (
     "ise",
     "iae",
@@ -123,3 +125,34 @@ def as_floats(d: dict[str, Any]) -> dict[str, float]:
         x = float(np.asarray(v).ravel()[0])
         out[k] = x if math.isfinite(x) else None
     return out
+
+
+def accumulate_rows(rows: np.ndarray, t_settle: float, tol: float, dt: float) -> np.ndarray:
+    """The kernel's metric accumulators (``channels.METRICS``) of rows recorded
+    outside the kernel (``channels.CHANNELS``) at t_k = k dt, k < n (the final
+    row is not a sample), for plants stepped elsewhere (MuJoCo, the ROS 2
+    simulated robot).  NumPy's sums: the last bits may differ from the
+    kernel's running sums."""
+    from wmrtrack.model.angles import wrap_angle
+
+    s = rows[:-1]
+    t = s[:, _CH["t"]]
+    p = np.hypot(s[:, _CH["e1"]], s[:, _CH["e2"]])
+    tl, tr = s[:, _CH["tau_l"]], s[:, _CH["tau_r"]]
+    after = t >= t_settle
+    acc = dict.fromkeys(METRICS, 0.0)
+    acc["ise"] = float(np.sum(p * p * dt))
+    acc["iae"] = float(np.sum(p * dt))
+    acc["itae"] = float(np.sum(t * p * dt))
+    acc["sq_after"] = float(np.sum(p[after] ** 2 * dt))
+    acc["max_after"] = float(p[after].max()) if after.any() else 0.0
+    acc["n_after"] = float(after.sum())
+    acc["peak_tau_l"] = float(np.abs(tl).max())
+    acc["peak_tau_r"] = float(np.abs(tr).max())
+    acc["effort"] = float(np.sum((tl * tl + tr * tr) * dt))
+    acc["tv_tau"] = float(np.abs(np.diff(tl)).sum() + np.abs(np.diff(tr)).sum())
+    late = np.flatnonzero(p > tol)
+    acc["settling_time"] = float(t[late[-1]]) if late.size else 0.0
+    gap = np.abs(np.abs(wrap_angle(s[:, _CH["theta"]])) - 0.5 * np.pi)
+    acc["heading_gap"] = float(gap.min()) if len(s) else 0.5 * np.pi
+    return np.array([acc[m] for m in METRICS])

@@ -6,7 +6,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, overload
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar, overload
 
 import numpy as np
 
@@ -254,3 +254,53 @@ class Result:
         from wmrtrack.report.animation import animate
 
         return animate(self, path, **options)
+
+
+_R = TypeVar("_R", bound=Result)
+
+
+def result_from_rows(
+    rows: np.ndarray,
+    scenario: Scenario,
+    status: int,
+    message: str,
+    *,
+    stopped: bool,
+    kind: type[_R],
+    extra_channels: dict[str, np.ndarray] | None = None,
+) -> _R:
+    """A ``kind`` (:class:`Result` or a subclass) of rows recorded outside the kernel
+    (``channels.CHANNELS``, row k at t_k = k dt, up to the last step reached)
+    by a plant stepped elsewhere: metrics accumulated from the rows
+    (:func:`~wmrtrack.engine.metrics.accumulate_rows`; when ``stopped``, the
+    run ended before t_final and its last row counts as a sample, as the
+    kernel counts it), every ``record_every``-th row and the last, the final
+    row's values.  ``extra_channels`` (name -> (len(rows),) series) are kept
+    beside the channels, with their RMS and max |.| as ``rms_<name>`` and
+    ``max_<name>`` metrics."""
+    from wmrtrack.engine.metrics import accumulate_rows
+
+    sim = scenario.simulation
+    acc = accumulate_rows(
+        np.vstack([rows, rows[-1:]]) if stopped else rows, sim.t_settle, sim.settle_tolerance, sim.dt
+    )
+    metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
+    extra = extra_channels or {}
+    for name, series in extra.items():
+        metrics[f"rms_{name}"] = float(np.sqrt(np.mean(series**2)))
+        metrics[f"max_{name}"] = float(np.abs(series).max())
+    keep = np.arange(0, len(rows), sim.record_every)
+    if keep[-1] != len(rows) - 1:
+        keep = np.append(keep, len(rows) - 1)
+    data = {name: rows[keep, q].copy() for q, name in enumerate(CHANNELS)}
+    data.update({name: series[keep].copy() for name, series in extra.items()})
+    fin = dict(zip(CHANNELS, rows[-1]))
+    return kind(
+        data=data,
+        status=STATUS_NAMES[status],
+        message=message,
+        scenario=scenario,
+        gains=scenario.velocity.gains(),
+        final={key: float(fin[key]) for key in FINAL_KEYS},
+        metrics=metrics,
+    )

@@ -37,10 +37,9 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, METRICS, NCH
+from wmrtrack.engine.channels import DIVERGED, LIMIT, NCH
 from wmrtrack.engine.result import Result
 from wmrtrack.errors import Problem, ScenarioError
-from wmrtrack.model.angles import wrap_angle
 from wmrtrack.model.mujoco_model import physics_steps
 from wmrtrack.plants.mujoco_state import SENSED, sense
 
@@ -66,39 +65,11 @@ __all__ = [
 SLIP = SENSED[5:]
 """Wheel slip channels of a :class:`MujocoResult` [m/s]."""
 
-_CH = {name: k for k, name in enumerate(CHANNELS)}
-
 
 class MujocoResult(Result):
     """A run on the MuJoCo plant: a :class:`~wmrtrack.engine.result.Result`
     whose time series also hold the wheel slip channels (:data:`SLIP`),
     written after the usual columns of the time-series file."""
-
-
-def _accumulators(rows: np.ndarray, t_settle: float, tol: float, dt: float) -> np.ndarray:
-    """The kernel's metric accumulators (``channels.METRICS``) of the recorded
-    rows at t_k = k dt, k < n (the final row is not a sample)."""
-    s = rows[:-1]
-    t = s[:, _CH["t"]]
-    p = np.hypot(s[:, _CH["e1"]], s[:, _CH["e2"]])
-    tl, tr = s[:, _CH["tau_l"]], s[:, _CH["tau_r"]]
-    after = t >= t_settle
-    acc = dict.fromkeys(METRICS, 0.0)
-    acc["ise"] = float(np.sum(p * p * dt))
-    acc["iae"] = float(np.sum(p * dt))
-    acc["itae"] = float(np.sum(t * p * dt))
-    acc["sq_after"] = float(np.sum(p[after] ** 2 * dt))
-    acc["max_after"] = float(p[after].max()) if after.any() else 0.0
-    acc["n_after"] = float(after.sum())
-    acc["peak_tau_l"] = float(np.abs(tl).max())
-    acc["peak_tau_r"] = float(np.abs(tr).max())
-    acc["effort"] = float(np.sum((tl * tl + tr * tr) * dt))
-    acc["tv_tau"] = float(np.abs(np.diff(tl)).sum() + np.abs(np.diff(tr)).sum())
-    late = np.flatnonzero(p > tol)
-    acc["settling_time"] = float(t[late[-1]]) if late.size else 0.0
-    gap = np.abs(np.abs(wrap_angle(s[:, _CH["theta"]])) - 0.5 * np.pi)
-    acc["heading_gap"] = float(gap.min()) if len(s) else 0.5 * np.pi
-    return np.array([acc[m] for m in METRICS])
 
 
 class _Robot:
@@ -143,8 +114,7 @@ def simulate_mujoco(scenario: Scenario, reference: Evaluable | None = None) -> M
     :class:`~wmrtrack.runtime.Controller`; returns a :class:`~wmrtrack.engine.result.Result`.
     ``reference`` (an object with ``evaluate(t)``) overrides ``[reference]``."""
     from wmrtrack.engine.channels import SINGULAR
-    from wmrtrack.engine.metrics import as_floats, summarize
-    from wmrtrack.engine.result import FINAL_KEYS, STATUS_NAMES
+    from wmrtrack.engine.result import result_from_rows
     from wmrtrack.engine.run import describe_failure
     from wmrtrack.runtime.controller import Controller
 
@@ -210,31 +180,17 @@ def simulate_mujoco(scenario: Scenario, reference: Evaluable | None = None) -> M
                     break
     finally:
         mj.set_mju_user_warning(previous)
-    rows, slip = rows[: last + 1], sensed[: last + 1, 5:]
-    acc = _accumulators(
-        rows if status == 0 else np.vstack([rows, rows[-1:]]), sim.t_settle, sim.settle_tolerance, sim.dt
-    )
-    metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
-    for q, name in enumerate(SLIP):
-        metrics[f"rms_{name}"] = float(np.sqrt(np.mean(slip[:, q] ** 2)))
-        metrics[f"max_{name}"] = float(np.abs(slip[:, q]).max())
-    every = sim.record_every
-    keep = np.arange(0, len(rows), every)
-    if keep[-1] != len(rows) - 1:
-        keep = np.append(keep, len(rows) - 1)
-    data_ = {name: rows[keep, q] for q, name in enumerate(CHANNELS)}
-    data_.update({name: slip[keep, q] for q, name in enumerate(SLIP)})
-    fin = dict(zip(CHANNELS, rows[-1]))
     sc = ctl.scenario
     assert sc is not None  # a controller from_scenario has its scenario
-    result = MujocoResult(
-        data=data_,
-        status=STATUS_NAMES[status],
-        message=message,
-        scenario=sc,
-        gains=sc.velocity.gains(),
-        final={key: float(fin[key]) for key in FINAL_KEYS},
-        metrics=metrics,
+    slip = sensed[: last + 1, 5:]
+    result = result_from_rows(
+        rows[: last + 1],
+        sc,
+        status,
+        message,
+        stopped=status != 0,
+        extra_channels={name: slip[:, q] for q, name in enumerate(SLIP)},
+        kind=MujocoResult,
     )
     result.extra["plant"] = {"physics_step": h, "fail_t": fail_t}
     return result

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, NCH
+from wmrtrack.engine.channels import DIVERGED, LIMIT, NCH
 from wmrtrack.ros2.interface import WheelLoop
 from wmrtrack.ros2.plant import PeriodRows
 from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
@@ -171,39 +171,19 @@ class MujocoSimPlant(PeriodRows):
     def result(self, extra: dict[str, Any] | None = None) -> MujocoResult:
         """The run as a :class:`~wmrtrack.plants.mujoco.MujocoResult` (the rows up to
         the current step; metrics as the engine accumulates them, with wheel slip)."""
-        from wmrtrack.engine.metrics import as_floats, summarize
-        from wmrtrack.engine.result import FINAL_KEYS, STATUS_NAMES
-        from wmrtrack.plants.mujoco import SLIP, MujocoResult, _accumulators
+        from wmrtrack.engine.result import result_from_rows
+        from wmrtrack.plants.mujoco import SLIP, MujocoResult
 
-        sim = self.scenario.simulation
         last = self.k
-        rows, slip = self._rows[: last + 1], self._sensed[: last + 1, 5:]
-        acc = _accumulators(
-            rows if self.status == 0 else np.vstack([rows, rows[-1:]]),
-            sim.t_settle,
-            sim.settle_tolerance,
-            sim.dt,
-        )
-        metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
-        for q, name in enumerate(SLIP):
-            metrics[f"rms_{name}"] = float(np.sqrt(np.mean(slip[:, q] ** 2)))
-            metrics[f"max_{name}"] = float(np.abs(slip[:, q]).max())
-        every = sim.record_every
-        keep = np.arange(0, len(rows), every)
-        if keep[-1] != len(rows) - 1:
-            keep = np.append(keep, len(rows) - 1)
-        data = {name: rows[keep, q].copy() for q, name in enumerate(CHANNELS)}
-        data.update({name: slip[keep, q].copy() for q, name in enumerate(SLIP)})
-        fin = dict(zip(CHANNELS, rows[-1]))
-        sc = self.scenario
-        result = MujocoResult(
-            data=data,
-            status=STATUS_NAMES[self.status],
-            message=self.message,
-            scenario=sc,
-            gains=sc.velocity.gains(),
-            final={key: float(fin[key]) for key in FINAL_KEYS},
-            metrics=metrics,
+        slip = self._sensed[: last + 1, 5:]
+        result = result_from_rows(
+            self._rows[: last + 1],
+            self.scenario,
+            self.status,
+            self.message,
+            stopped=self.status != 0 or last < self.n,
+            kind=MujocoResult,
+            extra_channels={name: slip[:, q] for q, name in enumerate(SLIP)},
         )
         result.extra["plant"] = {"physics_step": self.h, "fail_t": self.fail_t}
         if extra:

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from wmrtrack.engine.channels import CHANNELS, DIVERGED, LIMIT, NCH, STATE
+from wmrtrack.engine.channels import DIVERGED, LIMIT, NCH, STATE
 from wmrtrack.ros2.interface import TRACKING, WheelLoop
 from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 from wmrtrack.runtime.cstep import INPUTS
@@ -349,36 +349,16 @@ class SimPlant(PeriodRows):
     def result(self, extra: dict[str, Any] | None = None) -> Result:
         """The run as a :class:`~wmrtrack.engine.result.Result` (the rows up to
         the current step; metrics as the engine accumulates them)."""
-        from wmrtrack.engine.metrics import as_floats, summarize
-        from wmrtrack.engine.result import FINAL_KEYS, STATUS_NAMES, Result
-        from wmrtrack.plants.mujoco import _accumulators
+        from wmrtrack.engine.result import Result, result_from_rows
 
-        sim = self.scenario.simulation
         last = self.k
-        rows = self._rows[: last + 1]
-        # the kernel accumulates at t_k, k < n; a stopped run's last row counts as a sample
-        acc = _accumulators(
-            rows if self.status == 0 and last == self.n else np.vstack([rows, rows[-1:]]),
-            sim.t_settle,
-            sim.settle_tolerance,
-            sim.dt,
-        )
-        metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
-        every = sim.record_every
-        keep = np.arange(0, len(rows), every)
-        if keep[-1] != len(rows) - 1:
-            keep = np.append(keep, len(rows) - 1)
-        data = {name: rows[keep, q].copy() for q, name in enumerate(CHANNELS)}
-        fin = dict(zip(CHANNELS, rows[-1]))
-        sc = self.scenario
-        result = Result(
-            data=data,
-            status=STATUS_NAMES[self.status],
-            message=self.message,
-            scenario=sc,
-            gains=sc.velocity.gains(),
-            final={key: float(fin[key]) for key in FINAL_KEYS},
-            metrics=metrics,
+        result = result_from_rows(
+            self._rows[: last + 1],
+            self.scenario,
+            self.status,
+            self.message,
+            stopped=self.status != 0 or last < self.n,
+            kind=Result,
         )
         if extra:
             result.extra.update(extra)
