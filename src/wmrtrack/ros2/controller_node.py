@@ -52,12 +52,16 @@ from wmrtrack.ros2.interface import (
     JOINTS,
     ODOM_TOPIC,
     STATUS,
+    TRACKING,
     TRACKING_FIELDS,
     command_topic,
     stamp_ns,
     unwrap,
     yaw_of,
 )
+from wmrtrack.runtime.compiled import OUT_FIELDS
+
+_VC, _WC = OUT_FIELDS.index("v_c"), OUT_FIELDS.index("omega_c")
 
 if TYPE_CHECKING:
     from rclpy.node import Node
@@ -93,6 +97,7 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "timer_period": (0.0, "0: one update per odometry message; > 0: on a timer of this period [s]"),
     "lockstep": (False, "answer every odometry message exactly once, no stale detection"),
     "tracking": (True, "publish ~/tracking"),
+    "tracking_every": (1, "publish ~/tracking every this many updates (and whenever the status is not ok)"),
     "path_topic": ("", "nav_msgs/Path to follow (empty: the scenario's [reference] only)"),
     "path_speed": (0.5, "speed along a path [m/s]"),
     "path_spacing": (0.5, "knot spacing of a path's spline [m]: detail shorter than it is smoothed out"),
@@ -152,10 +157,19 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             self.tracking_pub = (
                 self.create_publisher(Float64MultiArray, "~/tracking", reliable) if p["tracking"] else None
             )
-            self._dim = [
+            if p["tracking_every"] < 1:
+                raise ValueError(f"parameter tracking_every = {p['tracking_every']}: a whole number >= 1")
+            # the messages, made once and filled in place each period
+            self._command = self.msg_type()
+            if self.effort:
+                self._command.data = [0.0] * len(self.order)
+            self._twist = None if self.effort else self._command if p["unstamped"] else self._command.twist
+            self._tracking = Float64MultiArray()
+            self._tracking.layout.dim = [
                 MultiArrayDimension(label="fields", size=len(TRACKING_FIELDS), stride=len(TRACKING_FIELDS))
             ]
-            self._Float64MultiArray = Float64MultiArray
+            self._tracking.data = [0.0] * len(TRACKING_FIELDS)
+            self._from_out = [(TRACKING[n], OUT_FIELDS.index(n)) for n in OUT_FIELDS if n in TRACKING]
             self.scenario_pub = None
             if p["scenario"]:  # its text, latched: what a bag of the run keeps as its scenario
                 from rclpy.qos import DurabilityPolicy
@@ -420,48 +434,44 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
 
         def send(self, a: float, b: float) -> None:
             """Effort: (tau_L, tau_R) in the joints' order; velocity: (v, omega)."""
+            msg = self._command
             if self.effort:
-                msg = self._Float64MultiArray()
-                msg.data = [float(a) if i == 0 else float(b) if i == 1 else 0.0 for i in self.order]
+                data = msg.data
+                for k, i in enumerate(self.order):
+                    data[k] = float(a) if i == 0 else float(b) if i == 1 else 0.0
             else:
-                msg = self.msg_type()
-                tw = msg if self.p["unstamped"] else msg.twist
                 if not self.p["unstamped"]:
                     msg.header.stamp = self.get_clock().now().to_msg()
                     msg.header.frame_id = self.p["base_frame"]
+                tw = cast("Any", self._twist)  # the Twist (of the TwistStamped) made once
                 tw.linear.x = float(a)
                 tw.angular.z = float(b)
             self.command_pub.publish(msg)
 
         def track(self, t, vw, status) -> None:
-            if self.tracking_pub is None:
-                return
-            o = self.ctl.outputs
-            z1, z2 = self.ctl.z
-            Z = self.ctl._Z
+            """``~/tracking`` (:data:`TRACKING_FIELDS`), every ``tracking_every``-th
+            update and whenever the status is not ok."""
             ok = status == STATUS["ok"]
-            values = {
-                **o,
-                "t": t,
-                "status": status,
-                "z1": z1,
-                "z2": z2,
-                "z1_dot": float(Z[3]),
-                "z2_dot": float(Z[4]),
-                "path_sec": float(self.path_stamp[0]),
-                "path_nanosec": float(self.path_stamp[1]),
-            }
+            if self.tracking_pub is None or (ok and self.updates % self.p["tracking_every"] != 0):
+                return
+            out, Z = self.ctl._out, self.ctl._Z
+            data = self._tracking.data
+            for i, q in self._from_out:
+                data[i] = out[q]
+            g = TRACKING
+            data[g["t"]] = t
+            data[g["status"]] = status
+            data[g["z1"]], data[g["z2"]] = Z[0], Z[1]
+            data[g["z1_dot"]], data[g["z2_dot"]] = Z[3], Z[4]
+            data[g["path_sec"]], data[g["path_nanosec"]] = self.path_stamp
             if vw is not None:
-                values["v_e"] = vw[0] - o["v_c"]
-                values["omega_e"] = vw[1] - o["omega_c"]
+                data[g["v_e"]] = vw[0] - out[_VC]
+                data[g["omega_e"]] = vw[1] - out[_WC]
             else:
-                values["v_e"] = values["omega_e"] = math.nan
+                data[g["v_e"]] = data[g["omega_e"]] = math.nan
             if not ok:
-                values["tau_l"] = values["tau_r"] = 0.0
-            msg = self._Float64MultiArray()
-            msg.layout.dim = self._dim
-            msg.data = [float(values[name]) for name in TRACKING_FIELDS]
-            self.tracking_pub.publish(msg)
+                data[g["tau_l"]] = data[g["tau_r"]] = 0.0
+            self.tracking_pub.publish(self._tracking)
 
         # --- reset ----------------------------------------------------------------------------
 

@@ -1,0 +1,100 @@
+"""The controller node's messages, made once and filled in place each period:
+the command and ``~/tracking`` carry what the Controller computed, and
+``tracking_every`` decimates ``~/tracking`` (faults always published).  One
+process in a loopback-only namespace: the node and a subscriber in one
+executor, the node's update called directly."""
+
+from __future__ import annotations
+
+import json
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_SCRIPT = textwrap.dedent(
+    """
+    import json, math, sys
+    from wmrtrack.ros2.isolation import require_isolation
+    from wmrtrack.ros2.support import import_rclpy, node_context
+    from wmrtrack.ros2.controller_node import make_node
+    from wmrtrack.ros2.interface import TRACKING_FIELDS
+    from wmrtrack.runtime.controller import Controller
+    from wmrtrack.scenario.scenario import load_scenario
+
+    require_isolation()
+    mode, every = sys.argv[2], int(sys.argv[3])
+    sc = load_scenario(sys.argv[1])
+    import_rclpy()
+    with node_context([]) as rclpy:
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import Float64MultiArray
+        from geometry_msgs.msg import TwistStamped
+
+        node = make_node(Controller.from_scenario(sc), mode=mode, tracking_every=every)
+        probe = rclpy.create_node("probe")
+        got = {"tracking": [], "command": []}
+        probe.create_subscription(Float64MultiArray, "/wmrtrack_controller/tracking",
+                                  lambda m: got["tracking"].append(list(m.data)), 100)
+        if mode == "effort":
+            probe.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                                      lambda m: got["command"].append(list(m.data)), 100)
+        else:
+            probe.create_subscription(TwistStamped, "/diff_drive_controller/cmd_vel",
+                                      lambda m: got["command"].append([m.twist.linear.x, m.twist.angular.z]), 100)
+        ex = SingleThreadedExecutor()
+        ex.add_node(node); ex.add_node(probe)
+        for _ in range(200):  # discovery
+            ex.spin_once(timeout_sec=0.02)
+            if node.command_pub.get_subscription_count() and (node.tracking_pub.get_subscription_count()):
+                break
+        ref = Controller.from_scenario(sc)  # the same updates, computed here
+        want = []
+        states = [(0.01 * k, 3.0 + 0.001 * k, 2.0, 0.02 * k, 0.1, -1.0) for k in range(12)]
+        for k, s in enumerate(states):
+            node.update(*s)
+            tl, tr = ref.step(*s)
+            o = ref.outputs
+            values = {**o, "t": s[0], "status": 0.0, "z1": ref.z[0], "z2": ref.z[1],
+                      "z1_dot": float(ref._Z[3]), "z2_dot": float(ref._Z[4]),
+                      "v_e": s[4] - o["v_c"], "omega_e": s[5] - o["omega_c"],
+                      "path_sec": 0.0, "path_nanosec": 0.0}
+            want.append({"tracking": [values[n] for n in TRACKING_FIELDS],
+                         "command": [tl, tr] if mode == "effort" else [o["v_c"], o["omega_c"]],
+                         "published": (k + 1) % every == 0})
+            for _ in range(50):
+                ex.spin_once(timeout_sec=0.01)
+                if len(got["command"]) == k + 1:
+                    break
+        for _ in range(50):
+            ex.spin_once(timeout_sec=0.01)
+        print(json.dumps({"got": got, "want": want}))
+    """
+)
+
+
+@pytest.mark.parametrize("mode, every", [("effort", 1), ("velocity", 1), ("effort", 4)])
+def test_the_messages_carry_the_controllers_values_and_tracking_is_decimated(mode, every):
+    from test_ros2 import _rclpy_missing
+
+    missing = _rclpy_missing()
+    if missing:
+        pytest.skip(missing)
+    from wmrtrack.ros2.isolation import LoopbackNamespace, unavailable
+
+    why = unavailable()
+    if why:
+        pytest.skip(f"no loopback-only network namespace can be made here: {why}")
+    with LoopbackNamespace() as ns:
+        r = ns.run([sys.executable, "-c", _SCRIPT, str(ROOT / "scenarios" / "paper_nominal.toml"), mode,
+                    str(every)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    got, want = out["got"], out["want"]
+    assert got["command"] == [w["command"] for w in want]  # every period, in order, the same floats
+    expected = [w["tracking"] for w in want if w["published"]]
+    assert len(expected) == 12 // every
+    assert got["tracking"] == expected
