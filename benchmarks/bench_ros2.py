@@ -12,14 +12,19 @@ nominal case (``scenarios/paper_nominal.toml``, effort mode) with
   controller's ``~/tracking`` of t_k, published right after the command,
   whose own latency is printed too), measured by the simulated robot on the
   steady clock (odometry published -> command received by its executor thread);
-* ``rt500``: 500 Hz, the same;
+* ``rt500``, ``rt1000``: 500 Hz and 1 kHz, the same;
 * ``lockstep100``: 100 Hz in lockstep (deterministic), for the tracking RMS
   the real-time run is compared with;
 * ``floor100``, ``floor500``: the peer, ``peer_ros2_echo.py``: two bare rclpy
   nodes echoing a 2-entry ``Float64MultiArray`` at 100 and 500 Hz in the same
   kind of namespace, with the same QoS and executor: the round trip that
   rclpy and the middleware cost alone, which the latencies above are read
-  against (ratios printed).
+  against (ratios printed); ``floor1000`` at 1 kHz;
+* ``alone500``, ``alone1000``: the controller node alone (``wmrtrack ros2
+  controller``, ``tracking_every`` as ``--tracking-every`` gives, default 1)
+  against ``peer_ros2_robot.py``, a bare rclpy robot publishing
+  ``nav_msgs/Odometry`` and counting the answers: the case of a real stack,
+  where no simulator runs.
 
 The load average (``/proc/loadavg``) before and after each case is printed
 beside its figures.  Goals (issue 20): 100 Hz p99 <= 2 ms and <= 0.1 %
@@ -48,8 +53,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper_nominal.toml"
-CASES = {"rt100": (0.01, False), "rt500": (0.002, False), "lockstep100": (0.01, True)}
-FLOOR = {"floor100": 0.01, "floor500": 0.002}
+CASES = {
+    "rt100": (0.01, False),
+    "rt500": (0.002, False),
+    "rt1000": (0.001, False),
+    "lockstep100": (0.01, True),
+}
+FLOOR = {"floor100": 0.01, "floor500": 0.002, "floor1000": 0.001}
+ALONE = {"alone500": 0.002, "alone1000": 0.001}
 
 
 def _scenario(folder: Path, name: str, period: float, seconds: float) -> Path:
@@ -66,8 +77,19 @@ def _load() -> float:
 def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: float) -> dict:
     path = _scenario(folder, name, period, seconds)
     out = folder / f"out_{name}"
-    argv = [sys.executable, "-m", "wmrtrack.cli", "ros2", "run", str(path), "--out", str(out),
-            "--isolated", "--no-figures", "-q"] + (["--lockstep"] if lockstep else [])
+    argv = [
+        sys.executable,
+        "-m",
+        "wmrtrack.cli",
+        "ros2",
+        "run",
+        str(path),
+        "--out",
+        str(out),
+        "--isolated",
+        "--no-figures",
+        "-q",
+    ] + (["--lockstep"] if lockstep else [])
     load0, t0 = _load(), time.monotonic()
     proc = subprocess.run(argv, capture_output=True, text=True, check=False)
     wall, load1 = time.monotonic() - t0, _load()
@@ -75,16 +97,28 @@ def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: fl
         raise SystemExit(f"{name}: {proc.stderr.strip()[-2000:]}")
     summary = json.loads((out / "metrics.json").read_text())
     ros = summary["extra"]["ros2"]
-    return {"period_s": period, "lockstep": lockstep, "seconds": seconds, "wall_s": wall,
-            "load_before": load0, "load_after": load1,
-            "periods": ros["periods"], "missed": ros["missed"],
-            "missed_share": ros["missed"] / max(ros["periods"], 1),
-            "late_periods": ros.get("late_periods"), "unanswered": ros.get("unanswered"),
-            "commands": ros.get("commands"), "latency_ms": ros["latency_ms"],
-            "paired_by": ros.get("paired_by"), "tracking_latency_ms": ros.get("tracking_latency_ms"),
-            "tracking_missed": ros.get("tracking_missed"),
-            "rms_pos_after_m": summary["metrics"]["rms_pos_after"], "status": summary["status"],
-            "_out": str(out), "_scenario": str(path)}
+    return {
+        "period_s": period,
+        "lockstep": lockstep,
+        "seconds": seconds,
+        "wall_s": wall,
+        "load_before": load0,
+        "load_after": load1,
+        "periods": ros["periods"],
+        "missed": ros["missed"],
+        "missed_share": ros["missed"] / max(ros["periods"], 1),
+        "late_periods": ros.get("late_periods"),
+        "unanswered": ros.get("unanswered"),
+        "commands": ros.get("commands"),
+        "latency_ms": ros["latency_ms"],
+        "paired_by": ros.get("paired_by"),
+        "tracking_latency_ms": ros.get("tracking_latency_ms"),
+        "tracking_missed": ros.get("tracking_missed"),
+        "rms_pos_after_m": summary["metrics"]["rms_pos_after"],
+        "status": summary["status"],
+        "_out": str(out),
+        "_scenario": str(path),
+    }
 
 
 def run_floor(period: float, seconds: float) -> dict:
@@ -94,18 +128,80 @@ def run_floor(period: float, seconds: float) -> dict:
     peer = Path(__file__).resolve().parent / "peer_ros2_echo.py"
     load0, t0 = _load(), time.monotonic()
     with LoopbackNamespace() as ns:
-        echo = ns.popen([sys.executable, str(peer), "echo"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        echo = ns.popen(
+            [sys.executable, str(peer), "echo"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        )
         try:
-            done = ns.run([sys.executable, str(peer), "pinger", "--rate", str(1 / period),
-                           "--seconds", str(seconds)], capture_output=True, text=True, timeout=seconds + 120)
+            done = ns.run(
+                [sys.executable, str(peer), "pinger", "--rate", str(1 / period), "--seconds", str(seconds)],
+                capture_output=True,
+                text=True,
+                timeout=seconds + 120,
+            )
         finally:
             echo.terminate()
             echo.wait(timeout=10)
     if done.returncode != 0:
         raise SystemExit(f"floor: {done.stderr.strip()[-2000:]}")
     r = json.loads(done.stdout.strip().splitlines()[-1])
-    r.update(period_s=period, seconds=seconds, wall_s=time.monotonic() - t0, load_before=load0,
-             load_after=_load(), missed_share=r["missed"] / max(r["periods"], 1))
+    r.update(
+        period_s=period,
+        seconds=seconds,
+        wall_s=time.monotonic() - t0,
+        load_before=load0,
+        load_after=_load(),
+        missed_share=r["missed"] / max(r["periods"], 1),
+    )
+    return r
+
+
+def run_alone(folder: Path, period: float, seconds: float, tracking_every: int) -> dict:
+    """The controller node alone against the bare peer robot, in one loopback-only namespace."""
+    from wmrtrack.ros2.isolation import LoopbackNamespace
+
+    peer = Path(__file__).resolve().parent / "peer_ros2_robot.py"
+    path = _scenario(folder, "alone", period, seconds + 30.0)
+    load0, t0 = _load(), time.monotonic()
+    with LoopbackNamespace() as ns:
+        ctl = ns.popen(
+            [
+                sys.executable,
+                "-m",
+                "wmrtrack.cli",
+                "ros2",
+                "controller",
+                str(path),
+                "--stale-after",
+                "5",
+                "--ros-args",
+                "-p",
+                f"tracking_every:={tracking_every}",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
+        try:
+            done = ns.run(
+                [sys.executable, str(peer), "--rate", str(1 / period), "--seconds", str(seconds)],
+                capture_output=True,
+                text=True,
+                timeout=seconds + 180,
+            )
+        finally:
+            ctl.terminate()
+            ctl.wait(timeout=10)
+    if done.returncode != 0:
+        raise SystemExit(f"alone: {done.stderr.strip()[-2000:]}")
+    r = json.loads(done.stdout.strip().splitlines()[-1])
+    r.update(
+        period_s=period,
+        seconds=seconds,
+        wall_s=time.monotonic() - t0,
+        load_before=load0,
+        load_after=_load(),
+        missed_share=r["missed"] / max(r["periods"], 1),
+        tracking_every=tracking_every,
+    )
     return r
 
 
@@ -119,8 +215,10 @@ def figure(path, results):
     from wmrtrack import load_result, simulate
     from wmrtrack.scenario.scenario import load_scenario
 
-    runs = {"DDS, lockstep": load_result(results["lockstep100"]["_out"]),
-            "DDS, real time": load_result(results["rt100"]["_out"])}
+    runs = {
+        "DDS, lockstep": load_result(results["lockstep100"]["_out"]),
+        "DDS, real time": load_result(results["rt100"]["_out"]),
+    }
     inproc = simulate(load_scenario(results["lockstep100"]["_scenario"]))
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     ax = axes[0]
@@ -132,13 +230,22 @@ def figure(path, results):
     ax.set(xlabel="x [m]", ylabel="y [m]", title="path (100 Hz control)")
     ax.legend(fontsize=8)
     ax = axes[1]
-    ax.semilogy(inproc.t, np.hypot(inproc["e1"], inproc["e2"]), color="C0", lw=2.5, alpha=0.5,
-                label="in-process simulate")
+    ax.semilogy(
+        inproc.t,
+        np.hypot(inproc["e1"], inproc["e2"]),
+        color="C0",
+        lw=2.5,
+        alpha=0.5,
+        label="in-process simulate",
+    )
     for label, r in runs.items():
         ax.semilogy(r.t, np.hypot(r["e1"], r["e2"]), color=colors[label], lw=1, label=label)
     d = np.hypot(runs["DDS, lockstep"]["x"] - inproc["x"], runs["DDS, lockstep"]["y"] - inproc["y"])
-    ax.set(xlabel="t [s]", ylabel="|(e1, e2)| [m]",
-           title=f"position error (lockstep vs in-process: max {d.max():.1e} m)")
+    ax.set(
+        xlabel="t [s]",
+        ylabel="|(e1, e2)| [m]",
+        title=f"position error (lockstep vs in-process: max {d.max():.1e} m)",
+    )
     ax.legend(fontsize=8)
     ax = axes[2]
     for label in ("DDS, real time", "DDS, lockstep"):
@@ -153,34 +260,57 @@ def figure(path, results):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0)
-    ap.add_argument("--cases", default=",".join([*CASES, *FLOOR]))
+    ap.add_argument("--cases", default=",".join([*CASES, *FLOOR, *ALONE]))
+    ap.add_argument("--tracking-every", type=int, default=1, help="the alone cases' ~/tracking decimation")
     ap.add_argument("--json", default=None)
     ap.add_argument("--figure", default=None)
     args = ap.parse_args(argv)
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench-ros2-") as tmp:
         for name in args.cases.split(","):
+            if name in ALONE:
+                r = results[name] = run_alone(Path(tmp), ALONE[name], args.seconds, args.tracking_every)
+                lat = r["latency_ms"]
+                print(
+                    f"{name}: the controller alone at {1 / ALONE[name]:.0f} Hz against the bare robot, "
+                    f"tracking_every {args.tracking_every}, {args.seconds:g} s, "
+                    f"load {r['load_before']:.2f} -> {r['load_after']:.2f}: "
+                    f"latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms, max "
+                    f"{lat['max']:.3f} ms; missed {r['missed']} of {r['periods']} "
+                    f"({100 * r['missed_share']:.3f} %)",
+                    flush=True,
+                )
+                continue
             if name in FLOOR:
                 r = results[name] = run_floor(FLOOR[name], args.seconds)
                 lat = r["latency_ms"]
-                print(f"{name}: bare rclpy echo at {1 / FLOOR[name]:.0f} Hz, {args.seconds:g} s, load "
-                      f"{r['load_before']:.2f} -> {r['load_after']:.2f}: round trip p50 {lat['p50']:.3f} ms, "
-                      f"p99 {lat['p99']:.3f} ms, p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; "
-                      f"missed {r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %)", flush=True)
+                print(
+                    f"{name}: bare rclpy echo at {1 / FLOOR[name]:.0f} Hz, {args.seconds:g} s, load "
+                    f"{r['load_before']:.2f} -> {r['load_after']:.2f}: round trip p50 {lat['p50']:.3f} ms, "
+                    f"p99 {lat['p99']:.3f} ms, p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; "
+                    f"missed {r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %)",
+                    flush=True,
+                )
                 continue
             period, lockstep = CASES[name]
             r = results[name] = run_case(Path(tmp), name, period, lockstep, args.seconds)
             lat = r["latency_ms"]
-            print(f"{name}: {1 / period:.0f} Hz{' lockstep' if lockstep else ''}, {args.seconds:g} s "
-                  f"(wall {r['wall_s']:.1f} s), load {r['load_before']:.2f} -> {r['load_after']:.2f}: "
-                  f"latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms, "
-                  f"p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; missed "
-                  f"{r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %); "
-                  f"RMS after settling {r['rms_pos_after_m'] * 1e3:.3f} mm", flush=True)
+            print(
+                f"{name}: {1 / period:.0f} Hz{' lockstep' if lockstep else ''}, {args.seconds:g} s "
+                f"(wall {r['wall_s']:.1f} s), load {r['load_before']:.2f} -> {r['load_after']:.2f}: "
+                f"latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms, "
+                f"p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; missed "
+                f"{r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %); "
+                f"RMS after settling {r['rms_pos_after_m'] * 1e3:.3f} mm",
+                flush=True,
+            )
             if r.get("tracking_latency_ms"):
                 tl = r["tracking_latency_ms"]
-                print(f"  (commands paired by {r['paired_by']}; to ~/tracking instead: p50 {tl['p50']:.3f} ms, "
-                      f"p99 {tl['p99']:.3f} ms, missed {r['tracking_missed']})", flush=True)
+                print(
+                    f"  (commands paired by {r['paired_by']}; to ~/tracking instead: p50 {tl['p50']:.3f} ms, "
+                    f"p99 {tl['p99']:.3f} ms, missed {r['tracking_missed']})",
+                    flush=True,
+                )
         if args.figure:
             figure(args.figure, results)
         for r in results.values():
@@ -189,7 +319,7 @@ def main(argv=None):
         ratio = results["rt100"]["rms_pos_after_m"] / results["lockstep100"]["rms_pos_after_m"]
         results["rms_ratio_rt100_over_lockstep"] = ratio
         print(f"real-time RMS / lockstep RMS at 100 Hz: {ratio:.3f}")
-    for rt, floor in (("rt100", "floor100"), ("rt500", "floor500")):
+    for rt, floor in (("rt100", "floor100"), ("rt500", "floor500"), ("rt1000", "floor1000")):
         if rt in results and floor in results:
             a, b = results[rt]["latency_ms"], results[floor]["latency_ms"]
             ratios = {q: a[q] / b[q] for q in ("p50", "p99")}
