@@ -18,7 +18,7 @@ by each of):
 * the per-dt Python path (:class:`PerDtPeriods`, the plant before that
   call): per ``dt`` the reference at t_k and the row writer (``record``),
   one numba RK4 step (the runtime module's ``plant_step``), the wheel angles
-  in Python, and in velocity mode ``WheelLoop.torques`` (:mod:`wmrtrack.ros2.interface`).
+  in Python, and in velocity mode ``WheelLoop.torques`` (:mod:`wmrtrack.plants.wheels`).
 
 The rows, state and wheel angles of all three are checked equal bit for bit.
 Medians of the per-period times, and the medians of the per-round ratios
@@ -53,7 +53,7 @@ from _results import Results, add_results_argument
 
 import wmrtrack as w
 from wmrtrack.engine.channels import DIVERGED, LIMIT, STATE
-from wmrtrack.ros2.plant import SimPlant
+from wmrtrack.plants.model_stepper import SimPlant
 from wmrtrack.scenario.scenario import load_scenario
 
 SCENARIO = "scenarios/paper_nominal.toml"

@@ -114,7 +114,7 @@ def test_to_nlsys_and_the_export_take_a_robot():
 
 
 def test_the_sim_plant_takes_the_robot_part():
-    from wmrtrack.ros2.plant import SimPlant
+    from wmrtrack.plants.model_stepper import SimPlant
 
     sc = _uncertain()
     robot = w.CompiledRobot.from_scenario(sc)

@@ -1,10 +1,10 @@
-"""The simulated ROS 2 robot (:class:`wmrtrack.ros2.plant.SimPlant`) against
+"""The simulated ROS 2 robot (:class:`wmrtrack.plants.model_stepper.SimPlant`) against
 the per-dt Python path it replaces, bit for bit.
 
 :class:`PerDtPlant` is that path written out here: one Python iteration per
 ``dt``, the RK4 step of the held controls on the runtime module's
 ``plant_rates`` (the plant at t_k + a_s dt, Eq 2 and Eq 3 with the effects),
-the velocity mode's wheel loop by :class:`~wmrtrack.ros2.interface.WheelLoop`,
+the velocity mode's wheel loop by :class:`~wmrtrack.plants.wheels.WheelLoop`,
 the wheel angles by the trapezoidal rule and each row by the runtime module's
 ``record`` with the reference at t_k.  Both plants are driven by the same
 loop (the sim node's: measure, ``Controller.step``, ``~/tracking``, advance)
@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from wmrtrack.engine.channels import DIVERGED, LIMIT, NCH, STATE
-from wmrtrack.ros2.interface import TRACKING_FIELDS, WheelLoop
+from wmrtrack.plants.tracking import TRACKING_FIELDS
+from wmrtrack.plants.wheels import WheelLoop
 from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 from wmrtrack.scenario.scenario import parse_scenario
 
@@ -306,7 +307,7 @@ def _compiler_or_skip(engine):
 @pytest.mark.parametrize("engine", ["c", "numba"])
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_the_compiled_period_is_the_per_dt_path_bit_for_bit(case, engine, monkeypatch):
-    from wmrtrack.ros2.plant import SimPlant
+    from wmrtrack.plants.model_stepper import SimPlant
 
     _compiler_or_skip(engine)
     monkeypatch.setenv("WMRTRACK_ENGINE", engine)
@@ -333,7 +334,7 @@ def test_the_compiled_period_is_the_per_dt_path_bit_for_bit(case, engine, monkey
 
 @pytest.mark.parametrize("case", ["effects_velocity", "held_effort", "no_tracking", "diverging"])
 def test_the_c_period_gives_numbas_bits(case, monkeypatch):
-    from wmrtrack.ros2.plant import SimPlant
+    from wmrtrack.plants.model_stepper import SimPlant
 
     _compiler_or_skip("c")
     tables, per, kw = CASES[case]
@@ -353,7 +354,7 @@ def test_the_c_period_gives_numbas_bits(case, monkeypatch):
 def test_without_a_compiler_the_period_runs_on_numba_after_one_notice(monkeypatch, tmp_path, capsys):
     from wmrtrack.engine import native
     from wmrtrack.errors import ScenarioError
-    from wmrtrack.ros2 import plant
+    from wmrtrack.plants import model_stepper as plant
 
     monkeypatch.setattr(plant, "_PERIODS", {})
     monkeypatch.setattr(native, "_NOTICES", set())
@@ -390,7 +391,7 @@ class _EvaluateOnly:
 @pytest.mark.parametrize("kind", ["expression", "waypoints", "python"])
 def test_the_reference_grid_is_the_reference_at_each_step_time(kind):
     from wmrtrack.reference.compiled import _kind
-    from wmrtrack.ros2.plant import _reference_grid
+    from wmrtrack.plants.model_stepper import _reference_grid
     from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
 
     sc = _scenario(WAYPOINTS if kind == "waypoints" else {}, 10)

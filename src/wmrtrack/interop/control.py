@@ -82,9 +82,12 @@ def to_nlsys(
         plant_spec = scenario.scenario.plant
     else:
         plant_spec = scenario.plant
-    if part in ("closed-loop", "plant") and getattr(plant_spec, "type", None) == "mujoco":
+    from wmrtrack.plants.registry import backend_for
+
+    backend = backend_for(plant_spec)
+    if part in ("closed-loop", "plant") and not backend.compiled:
         raise ValueError(
-            f'part = {part!r}: a [plant] type = "mujoco" is simulated by MuJoCo, not '
+            f'part = {part!r}: a [plant] type = "{backend.name}" is simulated by {backend.label}, not '
             'by equations; its controller (part = "controller") exports'
         )
     from wmrtrack.runtime.reference import REF_WIDTH

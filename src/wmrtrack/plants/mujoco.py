@@ -1,4 +1,5 @@
-"""Closed-loop runs on the MuJoCo plant (``[plant] type = "mujoco"``, extra ``mujoco``).
+"""Closed-loop runs on the MuJoCo plant (extra ``mujoco``; its backend:
+:class:`wmrtrack.plants.registry.MujocoBackend`).
 
 :func:`simulate_mujoco` steps MuJoCo at its physics step h (``[simulation]
 dt`` for the generated robot, the MJCF's timestep for ``mjcf``) and, every
@@ -25,14 +26,17 @@ runs single-threaded and deterministically: the same scenario gives the
 same time series bit for bit.
 
 :func:`simulate_mujoco_many` runs a list of scenarios here;
-:func:`mujoco_summaries` runs them on an executor (:mod:`wmrtrack.execute`)
-and returns their summaries, for studies over MuJoCo robots.
+:func:`mujoco_summaries` (:func:`wmrtrack.plants.registry.run_summaries`)
+runs them on an executor (:mod:`wmrtrack.execute`) and returns their
+summaries, for studies over MuJoCo robots.  :class:`MujocoRobot` is one
+MuJoCo robot (model, data, where its state is); the period-by-period
+stepper is :class:`wmrtrack.plants.mujoco_stepper.MujocoSimPlant`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -42,11 +46,9 @@ from wmrtrack.engine.result import Result
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model.mujoco_model import physics_steps
 from wmrtrack.plants.mujoco_state import SENSED, sense
+from wmrtrack.plants.registry import SUMMARY_KEYS, run_summaries, summaries_task
 
 if TYPE_CHECKING:
-    from distributed import Client
-
-    from wmrtrack.execute import Executor
     from wmrtrack.model.mujoco_model import MujocoHandles
     from wmrtrack.model.mujoco_spec import MujocoPlant
     from wmrtrack.reference.compiled import Evaluable
@@ -56,6 +58,7 @@ __all__ = [
     "SLIP",
     "SUMMARY_KEYS",
     "MujocoResult",
+    "MujocoRobot",
     "mujoco_summaries",
     "simulate_mujoco",
     "simulate_mujoco_many",
@@ -72,14 +75,14 @@ class MujocoResult(Result):
     written after the usual columns of the time-series file."""
 
 
-class _Robot:
+class MujocoRobot:
     """One MuJoCo robot: model, data, where its state is, how torques go in."""
 
     def __init__(self, scenario: Scenario):
         from wmrtrack.model.mujoco_model import MujocoError, _mujoco, load_model
 
         mujoco = _mujoco()
-        spec = cast("MujocoPlant", scenario.plant)  # [plant] type = "mujoco"
+        spec = cast("MujocoPlant", scenario.plant)  # a MuJoCo [plant]
         self.spec: MujocoPlant = spec
         self.model: Any  # mujoco.MjModel
         self.h: MujocoHandles
@@ -110,7 +113,7 @@ class _Robot:
 
 
 def simulate_mujoco(scenario: Scenario, reference: Evaluable | None = None) -> MujocoResult:
-    """Run ``scenario`` (``[plant] type = "mujoco"``) on MuJoCo with its
+    """Run ``scenario`` (a MuJoCo ``[plant]``) on MuJoCo with its
     :class:`~wmrtrack.runtime.Controller`; returns a :class:`~wmrtrack.engine.result.Result`.
     ``reference`` (an object with ``evaluate(t)``) overrides ``[reference]``."""
     from wmrtrack.engine.channels import SINGULAR
@@ -119,7 +122,7 @@ def simulate_mujoco(scenario: Scenario, reference: Evaluable | None = None) -> M
     from wmrtrack.runtime.controller import Controller
 
     sim = scenario.simulation
-    robot = _Robot(scenario)
+    robot = MujocoRobot(scenario)
     h, per_control, per_dt = physics_steps(robot.spec, scenario.simulation, robot.model)
     ctl = Controller.from_scenario(scenario, reference)
     record = ctl.record
@@ -202,46 +205,6 @@ def simulate_mujoco_many(scenarios: Iterable[Scenario]) -> list[MujocoResult]:
     return [simulate_mujoco(sc) for sc in scenarios]
 
 
-SUMMARY_KEYS = ("status", "message", "final", "metrics", "gains")
-"""What :func:`mujoco_summaries` keeps of each run (``Result.summary()``'s keys)."""
-
-
-def summaries_task(scenarios: Iterable[Scenario], threads: int = 1) -> list[dict[str, Any]]:
-    """One task of :func:`mujoco_summaries`: the runs of ``scenarios`` (a list),
-    each as its ``Result.summary()`` without the time series (small to send
-    back from a worker).  ``threads`` is the executor's engine-thread budget
-    (MuJoCo runs on one)."""
-    out: list[dict[str, Any]] = []
-    for sc in scenarios:
-        summary = simulate_mujoco(sc).summary()
-        out.append({k: summary[k] for k in SUMMARY_KEYS})
-    return out
-
-
-def mujoco_summaries(
-    scenarios: Iterable[Scenario],
-    executor: Executor | Client | None = None,
-    per_task: int = 4,
-    progress: Callable[[int, int], None] | None = None,
-) -> list[dict[str, Any]]:
-    """Run MuJoCo scenarios on an executor (:mod:`wmrtrack.execute`: None = this
-    process; local worker processes or Dask), ``per_task`` runs per task; the
-    summaries (status, message, final values, metrics with wheel slip, gains)
-    in the order of ``scenarios``, the same whatever the executor;
-    ``progress(done, total)`` counts finished runs.  This is the seam for a
-    Monte Carlo or a comparison over MuJoCo robots."""
-    from wmrtrack.execute import as_executor
-
-    scenarios = list(scenarios)
-    tasks = [(scenarios[a : a + per_task],) for a in range(0, len(scenarios), per_task)]
-    ex, close = as_executor(executor)
-    parts: dict[int, list[dict[str, Any]]] = {}
-    try:
-        for i, part in ex.run(summaries_task, tasks):
-            parts[i] = part
-            if progress:
-                progress(sum(map(len, parts.values())), len(scenarios))
-    finally:
-        if close:
-            ex.close()
-    return [s for i in range(len(tasks)) for s in parts[i]]
+mujoco_summaries = run_summaries
+"""Run MuJoCo scenarios on an executor: :func:`wmrtrack.plants.registry.run_summaries`
+(the summaries with wheel slip metrics, in order, the same whatever the executor)."""

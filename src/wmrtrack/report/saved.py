@@ -48,13 +48,13 @@ def load_result(folder: str | PathLike[str]) -> Result:
     """The :class:`~wmrtrack.engine.result.Result` saved in ``folder``, equal
     (``==``, every channel bit for bit) to the one that was saved.
 
-    A run on the MuJoCo plant comes back as a
-    :class:`~wmrtrack.plants.mujoco.MujocoResult`.  Raises
+    A run comes back as its plant backend's kind of result
+    (:meth:`wmrtrack.plants.registry.PlantBackend.result_kind`: on the MuJoCo
+    plant a :class:`~wmrtrack.plants.mujoco.MujocoResult`).  Raises
     :class:`~wmrtrack.errors.ScenarioError` (one line) for a folder that is
     not a run's.
     """
     from wmrtrack.engine.channels import CHANNELS
-    from wmrtrack.engine.result import Result
     from wmrtrack.scenario.scenario import load_scenario
 
     folder = Path(folder)
@@ -83,11 +83,9 @@ def load_result(folder: str | PathLike[str]) -> Result:
     if summary["status"] == "ok" and (len(t) < 2 or not math.isclose(t[-1], t_final, rel_tol=1e-9)):
         end = f"ends at t = {t[-1]:g} s" if len(t) else "has no rows"
         raise _bad(path, f"cut short: it {end}, the run ran to t_final = {t_final:g} s")
-    cls: type[Result] = Result
-    if getattr(scenario.plant, "type", None) == "mujoco":
-        from wmrtrack.plants.mujoco import MujocoResult
+    from wmrtrack.plants.registry import backend_of
 
-        cls = MujocoResult
+    cls = backend_of(scenario).result_kind()
     return cls(
         data=data,
         status=summary["status"],

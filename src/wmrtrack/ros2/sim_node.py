@@ -5,12 +5,13 @@ publishes ``/clock`` (t_k), ``nav_msgs/Odometry`` on ``/odom`` (header
 ``odom``, child ``base_link``; the pose, heading as a quaternion, the body
 twist; diagonal covariances ``pose_variance``, ``twist_variance``) and
 ``sensor_msgs/JointState`` on ``/joint_states`` (wheel angles [rad] and
-speeds [rad/s]), then advances the plant (:class:`~wmrtrack.ros2.plant.SimPlant`)
-over the period with the command it takes: wheel torques
-(``std_msgs/Float64MultiArray`` on ``/effort_controller/commands``, in the
-order of ``joints``) or body velocities (``TwistStamped`` on
-``/diff_drive_controller/cmd_vel``, or ``Twist`` on ``.../cmd_vel_unstamped``)
-through its wheel-speed loop (:class:`~wmrtrack.ros2.interface.WheelLoop`).
+speeds [rad/s]), then advances the plant (the stepper of the scenario's
+plant backend, :class:`~wmrtrack.plants.stepper.Stepper`) over the period
+with the command it takes: wheel torques (``std_msgs/Float64MultiArray``
+on ``/effort_controller/commands``, in the order of ``joints``) or body
+velocities (``TwistStamped`` on ``/diff_drive_controller/cmd_vel``, or
+``Twist`` on ``.../cmd_vel_unstamped``) through its wheel-speed loop
+(:class:`~wmrtrack.plants.wheels.WheelLoop`).
 
 * ``lockstep``: period k advances only once its command has come (the k-th
   command received answers the k-th odometry message: a command message has
@@ -57,8 +58,7 @@ if TYPE_CHECKING:
     from rclpy.node import Node
 
     from wmrtrack.engine.result import Result
-    from wmrtrack.ros2.mujoco_plant import MujocoSimPlant
-    from wmrtrack.ros2.plant import SimPlant
+    from wmrtrack.plants.stepper import Stepper
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["PARAMETERS", "SimError", "run_sim"]
@@ -178,8 +178,9 @@ def _timing(
     return out
 
 
-def make_node(plant: SimPlant | MujocoSimPlant, **defaults: Any) -> Node:
-    """The node (rclpy initialised) around ``plant`` (a :class:`~wmrtrack.ros2.plant.SimPlant`)."""
+def make_node(plant: Stepper, **defaults: Any) -> Node:
+    """The node (rclpy initialised) around ``plant`` (its plant backend's stepper,
+    :class:`~wmrtrack.plants.stepper.Stepper`)."""
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -469,13 +470,12 @@ def run_sim(
     :class:`~wmrtrack.engine.result.Result` (status ok or not), ``on_done()``
     as soon as the last period is done (before the result is built).  Returns
     the run's Result."""
-    from wmrtrack.ros2.plant import SimPlant
+    from wmrtrack.plants.registry import backend_of
     from wmrtrack.ros2.support import import_rclpy, node_context
 
     import_rclpy()
-    if getattr(scenario.plant, "type", None) == "mujoco":
-        from wmrtrack.ros2.mujoco_plant import MujocoSimPlant as SimPlant
-    plant = SimPlant(scenario, wheel_bandwidth=float(defaults.get("wheel_bandwidth", 50.0)))
+    bandwidth = float(defaults.get("wheel_bandwidth", 50.0))
+    plant = backend_of(scenario).stepper(scenario, wheel_bandwidth=bandwidth)
     with node_context(list(ros_args)):
         from wmrtrack.ros2.support import make_executor
 

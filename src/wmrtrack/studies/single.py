@@ -9,6 +9,7 @@ from wmrtrack.engine.batch import Batch, concat
 from wmrtrack.engine.codegen import kernel_is_cached
 from wmrtrack.engine.result import Result
 from wmrtrack.engine.run import run_batch
+from wmrtrack.plants.registry import backend_of
 
 if TYPE_CHECKING:
     import subprocess
@@ -26,20 +27,17 @@ def simulate(scenario: Scenario, reference: Evaluable | None = None) -> Result:
 
     A run that diverges or meets the steering singularity still returns a
     result, with ``status`` and ``message`` saying what happened and when.
-    A MuJoCo plant (``[plant] type = "mujoco"``) runs in MuJoCo with the
-    scenario's :class:`~wmrtrack.runtime.Controller`
-    (:func:`wmrtrack.plants.mujoco.simulate_mujoco`).
+    The scenario's plant backend runs it
+    (:func:`wmrtrack.plants.registry.backend_of`): the batch engine for the
+    Eq 3 plant, MuJoCo with the scenario's :class:`~wmrtrack.runtime.Controller`
+    for a MuJoCo plant (:func:`wmrtrack.plants.mujoco.simulate_mujoco`).
     """
-    if _on_mujoco(scenario):
-        from wmrtrack.plants.mujoco import simulate_mujoco
-
-        return simulate_mujoco(scenario, reference)
-    batch = Batch.from_scenario(scenario, reference=reference)
-    return Result.from_batch(batch, run_batch(batch, traced=(0,)), 0)
+    return backend_of(scenario).simulate(scenario, reference)
 
 
-def _on_mujoco(scenario: Scenario) -> bool:
-    return getattr(scenario.plant, "type", None) == "mujoco"
+def _compiled(scenario: Scenario) -> bool:
+    """Whether the batch engine runs ``scenario``'s plant."""
+    return backend_of(scenario).compiled
 
 
 _COMPILE_OTHERS = """\
@@ -141,17 +139,17 @@ def simulate_many(scenarios: Mapping[str, Scenario]) -> dict[str, Result]:
     process starts at once, before this one builds its batches; otherwise
     once the batches show a kernel missing.  If
     that process cannot run, the kernels compile here as usual.  Scenarios
-    on a MuJoCo plant run first, one after another.
+    on a plant stepped outside the engine (MuJoCo) run first, one after another.
     """
-    engine = [sc for sc in scenarios.values() if not _on_mujoco(sc)]
+    engine = [sc for sc in scenarios.values() if _compiled(sc)]
     laws = {(type(sc.steering), type(sc.velocity)) for sc in engine}
     other = _start_other(engine) if len(laws) > 1 and _numba_compiles() and _fresh_cache() else None
     try:
-        batches = {name: Batch.from_scenario(sc) for name, sc in scenarios.items() if not _on_mujoco(sc)}
+        batches = {name: Batch.from_scenario(sc) for name, sc in scenarios.items() if _compiled(sc)}
         groups = _groups(batches)
         if other is None and any(not kernel_is_cached(batches[names[0]].kernel()) for names in groups[1:]):
             other = _start_other(engine)
-        results = {name: simulate(sc) for name, sc in scenarios.items() if _on_mujoco(sc)}
+        results = {name: simulate(sc) for name, sc in scenarios.items() if not _compiled(sc)}
         for k, names in enumerate(groups):
             if k == 1 and other is not None:
                 other.wait()

@@ -18,10 +18,11 @@ dispatch robot by robot on a code in the last column of their tables and
 the plant, actuator and sensor are the most capable ones any condition
 needs (zero parameters are the ideal components bit for bit).  Each
 reference is then one :func:`wmrtrack.engine.run.run_batch` call on its
-robots of the joined batch.  A condition whose plant is a MuJoCo robot
-(``[condition.<label>.plant] type = "mujoco"``) is not in the batches: each
-of its runs (one per steering x velocity x reference) goes through the
-plant's own loop, :func:`wmrtrack.plants.mujoco.mujoco_summaries`, on an
+robots of the joined batch.  A condition whose plant is stepped outside the
+engine (a MuJoCo robot in ``[condition.<label>.plant]``: its backend in
+:mod:`wmrtrack.plants.registry`) is not in the batches: each of its runs
+(one per steering x velocity x reference) goes through the plant's own
+loop, :func:`wmrtrack.plants.registry.run_summaries`, on an
 executor (:mod:`wmrtrack.execute`), with the same metrics in the same columns
 (its wheel slip is in ``wmrtrack run``'s metrics, not here).
 

@@ -23,7 +23,7 @@ from wmrtrack.scenario.validation import (
     Problem,
     toml_key,
 )
-from wmrtrack.studies.compare.spec import CompareSpec, on_mujoco
+from wmrtrack.studies.compare.spec import CompareSpec, plant_backend
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -86,13 +86,13 @@ def _plan(spec: CompareSpec):
             problems += err.issues
     if problems:
         raise ScenarioError(problems)
-    batches, failed, mujoco = [], [], []
+    batches, failed, outside = [], [], []
     for r, table in tables.items():
         keys, scenarios, mj_keys, mj_scenarios = [], [], [], []
         for s in spec.steering:
             for v in spec.velocity:
                 for c, cond in spec.condition.items():
-                    on_mj = on_mujoco(cond)
+                    on_mj = not plant_backend(cond).compiled
                     (mj_keys if on_mj else keys).append((s, v, c))
                     (mj_scenarios if on_mj else scenarios).append(spec.scenario(s, v, r, c))
         if scenarios:
@@ -103,13 +103,13 @@ def _plan(spec: CompareSpec):
         if mj_scenarios:  # the runs whose controller cannot be built (as Controller.from_scenario builds it)
             _, errors = Batch.build(mj_scenarios, streams=[0] * len(mj_scenarios), ref=table)
             failed += _refused(r, mj_keys, errors)
-            mujoco += [
+            outside += [
                 ((s, v, r, c), sc)
                 for n, ((s, v, c), sc) in enumerate(zip(mj_keys, mj_scenarios))
                 if n not in errors
             ]
     joined = _join([b for _, _, b in batches]) if batches else None
-    return batches, failed, joined, mujoco
+    return batches, failed, joined, outside
 
 
 def _refused(reference, keys, errors) -> list[tuple]:
@@ -125,7 +125,7 @@ def _join(batches):
 _STATUS = {0: "ok", 1: "diverged", 2: "singular"}
 
 
-def _mujoco_row(key, summary: dict) -> dict:
+def _outside_row(key, summary: dict) -> dict:
     """The row of one MuJoCo run from its summary (``Result.summary()``'s status,
     message, final values and metrics; a metric kept as None is NaN)."""
     s, v, r, c = key
@@ -147,12 +147,13 @@ def run_compare(
 ) -> CompareResult:
     """Run every combination of ``spec``: the conditions on the ideal plant in one
     compiled kernel, one :func:`~wmrtrack.engine.run.run_batch` call per
-    reference, on ``threads`` threads; those on a MuJoCo plant one run each
-    through :func:`wmrtrack.plants.mujoco.mujoco_summaries` on ``executor``
+    reference, on ``threads`` threads; those on a plant stepped outside the
+    engine (MuJoCo) one run each through
+    :func:`wmrtrack.plants.registry.run_summaries` on ``executor``
     (:mod:`wmrtrack.execute`; None = this process).  ``progress(done, total)``
     counts runs."""
     start = time.perf_counter()
-    batches, failed, joined, mujoco = _plan(spec)
+    batches, failed, joined, outside = _plan(spec)
     kernel = joined.kernel() if joined is not None else None
     rows = []
     total = spec.n_runs
@@ -183,17 +184,17 @@ def run_compare(
             row["status"] = _STATUS[int(out.status[j])]
             row["message"] = out.messages[j]
             rows.append(row)
-    if mujoco:
-        from wmrtrack.plants.mujoco import mujoco_summaries
+    if outside:
+        from wmrtrack.plants.registry import run_summaries
 
         offset = done
-        summaries = mujoco_summaries(
-            [sc for _, sc in mujoco],
+        summaries = run_summaries(
+            [sc for _, sc in outside],
             executor,
             per_task=1,
             progress=(lambda d, n: progress(offset + d, total)) if progress else None,
         )
-        rows += [_mujoco_row(key, summary) for (key, _), summary in zip(mujoco, summaries)]
+        rows += [_outside_row(key, summary) for (key, _), summary in zip(outside, summaries)]
     for s, v, r, c, msg in failed:
         rows.append(
             {

@@ -2,9 +2,11 @@
 
 A condition's ``plant`` table is a scenario file's ``[plant]``, by ``type``
 (:data:`wmrtrack.scenario.tables.PLANTS`): the ideal plant of Eq 3 with its
-scales (no ``type``), or a MuJoCo robot (``type = "mujoco"``, whose ``mjcf``
-is relative to the spec file's folder); a MuJoCo condition may hold
-``actuator`` but no other effect table.  Each condition's rules across
+scales (no ``type``), or a MuJoCo robot
+(:class:`~wmrtrack.model.mujoco_spec.MujocoPlant`, whose ``mjcf`` is relative
+to the spec file's folder); a condition holds only the effect tables its plant
+backend simulates (:attr:`wmrtrack.plants.registry.PlantBackend.effects`: a
+MuJoCo condition ``actuator`` alone).  Each condition's rules across
 tables (a MuJoCo physics step against ``[simulation]``, ``[robot]
 from_plant``) are checked when the spec is read."""
 
@@ -21,6 +23,7 @@ from wmrtrack.laws.steering import STEERING_LAWS
 from wmrtrack.laws.velocity import VELOCITY_LAWS
 from wmrtrack.model.config import knows
 from wmrtrack.model.robot import Robot
+from wmrtrack.plants.registry import backend_for
 from wmrtrack.reference.specs import REFERENCES
 from wmrtrack.scenario.check import located
 from wmrtrack.scenario.effects import EFFECT_TABLES
@@ -40,6 +43,7 @@ if TYPE_CHECKING:
     from wmrtrack.laws.steering import SteeringLaw
     from wmrtrack.laws.velocity import VelocityLaw
     from wmrtrack.model.config import Config
+    from wmrtrack.plants.registry import PlantBackend
     from wmrtrack.reference.specs import ReferenceSpec
 
 DEFAULT_SPEC = Path(__file__).parents[2] / "data" / "compare_default.toml"
@@ -53,15 +57,10 @@ def _condition_tables() -> dict[str, Any]:
     return {"plant": PLANTS, "initial": Initial, **EFFECT_TABLES}
 
 
-MUJOCO_EFFECTS = ("actuator",)
-"""The effect tables a MuJoCo condition may hold: the controller's torque limits
-(:class:`~wmrtrack.runtime.Controller`); MuJoCo simulates no disturbance, extra
-friction or sensor."""
-
-
-def on_mujoco(cond: Mapping[str, object]) -> bool:
-    """Whether a condition's plant is a MuJoCo robot (``plant.type = "mujoco"``)."""
-    return getattr(cond.get("plant"), "type", None) == "mujoco"
+def plant_backend(cond: Mapping[str, object]) -> PlantBackend:
+    """The backend of a condition's plant (:func:`wmrtrack.plants.registry.backend_for`;
+    no ``plant`` table: the Eq 3 plant's)."""
+    return backend_for(cond.get("plant"))
 
 
 @dataclass(frozen=True)
@@ -224,16 +223,19 @@ def _parse_conditions(value) -> tuple[dict, list[Problem]]:
                 ok = False
             else:
                 cond[name] = obj
-        if ok and on_mujoco(cond):
+        simulated = plant_backend(cond) if ok else None
+        if simulated is not None and simulated.effects is not None:
             for name in cond:
-                if name in EFFECT_TABLES and name not in MUJOCO_EFFECTS:
+                if name in EFFECT_TABLES and name not in simulated.effects:
                     problems.append(
                         Problem(
                             ("condition", label, name),
                             (
-                                f"[condition.{toml_key(label)}.{name}]: not simulated on a MuJoCo plant "
-                                f'([condition.{toml_key(label)}.plant] type = "mujoco"); of the effects '
-                                f"only {', '.join(f'[{k}]' for k in MUJOCO_EFFECTS)} applies there"
+                                f"[condition.{toml_key(label)}.{name}]: not simulated on a "
+                                f"{simulated.label} plant "
+                                f'([condition.{toml_key(label)}.plant] type = "{simulated.name}"); '
+                                f"of the effects only {', '.join(f'[{k}]' for k in simulated.effects)} "
+                                "applies there"
                             ),
                         )
                     )

@@ -25,6 +25,7 @@ import math
 from pathlib import Path
 
 from wmrtrack.scenario.scenario import Scenario, parse_scenario
+from wmrtrack.scenario.tables import PlantSpec
 
 V0 = 0.8
 """Mean forward speed of the design [m/s]."""
@@ -108,7 +109,7 @@ def _plain(scenario: Scenario) -> dict:
     """The scenario as TOML data, a plain ``[plant]`` with the keys it sets only."""
     data = scenario.to_dict()
     plant = scenario.plant
-    if getattr(plant, "type", "model") == "model":
+    if isinstance(plant, PlantSpec):  # the Eq 3 plant's table (its type is never written)
         data["plant"] = plant.model_dump(exclude_unset=True, exclude_none=True, exclude={"type"})
     if scenario.robot.from_plant:
         data["robot"] = {"from_plant": True}

@@ -31,7 +31,9 @@ def _scenario_hold(scenario: Scenario | None) -> str:
     """How a run's torques behaved between samples: held, except in the continuous
     loop of Eq 3 (no control_period), where the controller acts at every RK4 stage;
     a plant stepped from outside (MuJoCo) holds each torque for its period."""
-    if scenario is None or getattr(scenario.plant, "type", "model") != "model":
+    from wmrtrack.plants.registry import backend_of
+
+    if scenario is None or not backend_of(scenario).compiled:
         return "zoh"
     return "linear" if scenario.simulation.control_period is None else "zoh"
 

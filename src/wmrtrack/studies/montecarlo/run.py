@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from wmrtrack.errors import ScenarioError
+from wmrtrack.plants.registry import backend_of
 from wmrtrack.scenario.scenario import Scenario
 from wmrtrack.studies.montecarlo.columns import FINAL_COLUMNS, METRIC_COLUMNS, STATUS
 from wmrtrack.studies.montecarlo.draw import draw_values
@@ -123,8 +124,8 @@ def run_samples(
             refuse(r, err)
             continue
         drawn.append(r)
-    if is_mujoco(scenario):
-        return _mujoco_block(
+    if not backend_of(scenario).compiled:
+        return _outside_block(
             lo,
             hi,
             values,
@@ -193,16 +194,10 @@ def run_samples(
     )
 
 
-def is_mujoco(scenario: Scenario) -> bool:
-    """Whether the scenario's plant is MuJoCo's (run by :mod:`wmrtrack.plants.mujoco`,
-    one robot at a time, instead of the batch engine)."""
-    return getattr(scenario.plant, "type", None) == "mujoco"
-
-
-def _mujoco_block(lo, hi, values, status, messages, drawn, scenarios, bands, t_band, began):
-    """The samples of a MuJoCo plant: each one run by the plant's own loop (no
-    band errors: their columns stay NaN)."""
-    from wmrtrack.plants.mujoco import summaries_task
+def _outside_block(lo, hi, values, status, messages, drawn, scenarios, bands, t_band, began):
+    """The samples of a plant stepped outside the engine (MuJoCo): each one run by
+    its backend's own loop (no band errors: their columns stay NaN)."""
+    from wmrtrack.plants.registry import summaries_task
 
     n = hi - lo
     results = {m: np.full(n, np.nan) for m in METRIC_COLUMNS}
@@ -237,10 +232,6 @@ SHARD = 1000
 """Samples per executor task when a Monte Carlo runs on worker processes or Dask."""
 
 
-MUJOCO_SHARD = 8
-"""Samples per executor task for a MuJoCo plant (about a second of CPU each)."""
-
-
 def monte_carlo(
     scenario: Scenario,
     samples: int | None = None,
@@ -261,10 +252,11 @@ def monte_carlo(
     numbers; ``chunk`` is accepted and ignored, as there);
     ``progress(done, total)`` counts finished samples.
     ``executor`` (an :class:`wmrtrack.execute.Executor` or a ``distributed.Client``)
-    runs the samples in slices of ``shard`` (default :data:`SHARD`, or
-    :data:`MUJOCO_SHARD` for a MuJoCo plant) as its tasks, with the same numbers.
-    A MuJoCo plant (``[plant] type = "mujoco"``) runs each sample through its own
-    loop; its samples have no band errors.
+    runs the samples in slices of ``shard`` (default :data:`SHARD`, or the plant
+    backend's ``samples_per_task``: 8 for MuJoCo) as its tasks, with the same
+    numbers.  A plant stepped outside the engine (a MuJoCo plant: its backend's
+    ``compiled`` is False, :mod:`wmrtrack.plants.registry`) runs each sample
+    through its own loop; its samples have no band errors.
     Raises :class:`ScenarioError` for a table that does not fit the scenario.
     """
     start = time.perf_counter()
@@ -282,9 +274,10 @@ def monte_carlo(
         from wmrtrack.engine.batch import kernel_of
         from wmrtrack.execute import as_executor
 
-        if not is_mujoco(scenario):
+        backend = backend_of(scenario)
+        if backend.compiled:
             kernel_of(scenario)  # compiled (or loaded) here once, then loaded by the workers
-        shard = shard or (MUJOCO_SHARD if is_mujoco(scenario) else SHARD)
+        shard = shard or backend.samples_per_task or SHARD
         ex, owned = as_executor(executor)
         try:
             cuts = [(a, min(a + shard, samples)) for a in range(0, samples, shard)]

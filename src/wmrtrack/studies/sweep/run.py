@@ -120,12 +120,12 @@ def warm_kernels(scenarios: Iterable[Scenario]) -> int:
     of the first scenario that needs it (:func:`~wmrtrack.studies.single.simulate_many`,
     two kernels compiling side by side)."""
     from wmrtrack.engine.batch import kernel_of
-    from wmrtrack.studies.montecarlo.run import is_mujoco
+    from wmrtrack.plants.registry import backend_of
     from wmrtrack.studies.single import simulate_many
 
     first: dict[int, Scenario] = {}
     for sc in scenarios:
-        if is_mujoco(sc):  # its own loop, compiled with its controller
+        if not backend_of(sc).compiled:  # its own loop, compiled with its controller
             continue
         first.setdefault(id(kernel_of(sc)), sc)
     short = {}
