@@ -26,7 +26,7 @@ runs single-threaded and deterministically: the same scenario gives the
 same time series bit for bit.
 
 :func:`simulate_mujoco_many` runs a list of scenarios here;
-:func:`mujoco_summaries` (:func:`wmrtrack.plants.registry.run_summaries`)
+:func:`mujoco_summaries` (:func:`wmrtrack.plants.summaries.run_summaries`)
 runs them on an executor (:mod:`wmrtrack.execute`) and returns their
 summaries, for studies over MuJoCo robots.  :class:`MujocoRobot` is one
 MuJoCo robot (model, data, where its state is); the period-by-period
@@ -36,7 +36,7 @@ stepper is :class:`wmrtrack.plants.mujoco_stepper.MujocoSimPlant`.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -46,9 +46,13 @@ from wmrtrack.engine.result import Result
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model.mujoco_model import physics_steps
 from wmrtrack.plants.mujoco_state import SENSED, sense
-from wmrtrack.plants.registry import SUMMARY_KEYS, run_summaries, summaries_task
+from wmrtrack.plants.summaries import SUMMARY_KEYS, run_summaries
+from wmrtrack.plants.summaries import summaries_task as _summaries_task
 
 if TYPE_CHECKING:
+    from distributed import Client
+
+    from wmrtrack.execute import Executor
     from wmrtrack.model.mujoco_model import MujocoHandles
     from wmrtrack.model.mujoco_spec import MujocoPlant
     from wmrtrack.reference.compiled import Evaluable
@@ -205,6 +209,22 @@ def simulate_mujoco_many(scenarios: Iterable[Scenario]) -> list[MujocoResult]:
     return [simulate_mujoco(sc) for sc in scenarios]
 
 
-mujoco_summaries = run_summaries
-"""Run MuJoCo scenarios on an executor: :func:`wmrtrack.plants.registry.run_summaries`
-(the summaries with wheel slip metrics, in order, the same whatever the executor)."""
+def summaries_task(scenarios: Iterable[Scenario], threads: int = 1) -> list[dict[str, Any]]:
+    """:func:`simulate_mujoco` of each of ``scenarios``, as its summary
+    (:data:`SUMMARY_KEYS`; :func:`wmrtrack.plants.summaries.summaries_task`)."""
+    return _summaries_task(scenarios, simulate_mujoco, threads)
+
+
+def mujoco_summaries(
+    scenarios: Iterable[Scenario],
+    executor: Executor | Client | None = None,
+    per_task: int = 4,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run MuJoCo scenarios on an executor (:mod:`wmrtrack.execute`: None = this
+    process; local worker processes or Dask), ``per_task`` runs per task; the
+    summaries (status, message, final values, metrics with wheel slip, gains)
+    in the order of ``scenarios``, the same whatever the executor;
+    ``progress(done, total)`` counts finished runs
+    (:func:`wmrtrack.plants.summaries.run_summaries` of :func:`simulate_mujoco`)."""
+    return run_summaries(scenarios, simulate_mujoco, executor, per_task, progress)

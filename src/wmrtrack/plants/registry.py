@@ -21,32 +21,26 @@ This module imports nothing heavy: each backend loads its code when used.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model.config import knows
 
 if TYPE_CHECKING:
-    from distributed import Client
-
     from wmrtrack.engine.result import Result
-    from wmrtrack.execute import Executor
     from wmrtrack.plants.stepper import Stepper
     from wmrtrack.reference.compiled import Evaluable
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = [
     "PLANT_BACKENDS",
-    "SUMMARY_KEYS",
     "ModelBackend",
     "MujocoBackend",
     "PlantBackend",
     "backend_for",
     "backend_of",
     "register_backend",
-    "run_summaries",
-    "summaries_task",
+    "simulate",
 ]
 
 DEFAULT_TYPE = "model"
@@ -168,46 +162,6 @@ def backend_of(scenario: Scenario) -> PlantBackend:
     return backend_for(scenario.plant)
 
 
-SUMMARY_KEYS = ("status", "message", "final", "metrics", "gains")
-"""What :func:`run_summaries` keeps of each run (``Result.summary()``'s keys)."""
-
-
-def summaries_task(scenarios: Iterable[Scenario], threads: int = 1) -> list[dict[str, Any]]:
-    """One task of :func:`run_summaries`: the runs of ``scenarios`` (a list), each
-    by its backend's :meth:`~PlantBackend.simulate`, as its ``Result.summary()``
-    without the time series (small to send back from a worker).  ``threads`` is
-    the executor's engine-thread budget (a plant stepped outside runs on one)."""
-    out: list[dict[str, Any]] = []
-    for sc in scenarios:
-        summary = backend_of(sc).simulate(sc).summary()
-        out.append({k: summary[k] for k in SUMMARY_KEYS})
-    return out
-
-
-def run_summaries(
-    scenarios: Iterable[Scenario],
-    executor: Executor | Client | None = None,
-    per_task: int = 4,
-    progress: Callable[[int, int], None] | None = None,
-) -> list[dict[str, Any]]:
-    """Run scenarios one by one on an executor (:mod:`wmrtrack.execute`: None = this
-    process; local worker processes or Dask), ``per_task`` runs per task; the
-    summaries (status, message, final values, metrics, gains) in the order of
-    ``scenarios``, the same whatever the executor; ``progress(done, total)``
-    counts finished runs.  The seam for a Monte Carlo or a comparison over
-    plants stepped outside the engine."""
-    from wmrtrack.execute import as_executor
-
-    scenarios = list(scenarios)
-    tasks = [(scenarios[a : a + per_task],) for a in range(0, len(scenarios), per_task)]
-    ex, close = as_executor(executor)
-    parts: dict[int, list[dict[str, Any]]] = {}
-    try:
-        for i, part in ex.run(summaries_task, tasks):
-            parts[i] = part
-            if progress:
-                progress(sum(map(len, parts.values())), len(scenarios))
-    finally:
-        if close:
-            ex.close()
-    return [s for i in range(len(tasks)) for s in parts[i]]
+def simulate(scenario: Scenario, reference: Evaluable | None = None) -> Result:
+    """One run of ``scenario`` by its backend (:meth:`PlantBackend.simulate`)."""
+    return backend_of(scenario).simulate(scenario, reference)

@@ -22,7 +22,7 @@ robots of the joined batch.  A condition whose plant is stepped outside the
 engine (a MuJoCo robot in ``[condition.<label>.plant]``: its backend in
 :mod:`wmrtrack.plants.registry`) is not in the batches: each of its runs
 (one per steering x velocity x reference) goes through the plant's own
-loop, :func:`wmrtrack.plants.registry.run_summaries`, on an
+loop, :func:`wmrtrack.plants.summaries.run_summaries`, on an
 executor (:mod:`wmrtrack.execute`), with the same metrics in the same columns
 (its wheel slip is in ``wmrtrack run``'s metrics, not here).
 

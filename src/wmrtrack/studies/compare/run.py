@@ -149,7 +149,7 @@ def run_compare(
     compiled kernel, one :func:`~wmrtrack.engine.run.run_batch` call per
     reference, on ``threads`` threads; those on a plant stepped outside the
     engine (MuJoCo) one run each through
-    :func:`wmrtrack.plants.registry.run_summaries` on ``executor``
+    :func:`wmrtrack.plants.summaries.run_summaries` on ``executor``
     (:mod:`wmrtrack.execute`; None = this process).  ``progress(done, total)``
     counts runs."""
     start = time.perf_counter()
@@ -185,11 +185,13 @@ def run_compare(
             row["message"] = out.messages[j]
             rows.append(row)
     if outside:
-        from wmrtrack.plants.registry import run_summaries
+        from wmrtrack.plants.registry import simulate
+        from wmrtrack.plants.summaries import run_summaries
 
         offset = done
         summaries = run_summaries(
             [sc for _, sc in outside],
+            simulate,
             executor,
             per_task=1,
             progress=(lambda d, n: progress(offset + d, total)) if progress else None,

@@ -197,11 +197,12 @@ def run_samples(
 def _outside_block(lo, hi, values, status, messages, drawn, scenarios, bands, t_band, began):
     """The samples of a plant stepped outside the engine (MuJoCo): each one run by
     its backend's own loop (no band errors: their columns stay NaN)."""
-    from wmrtrack.plants.registry import summaries_task
+    from wmrtrack.plants.registry import simulate
+    from wmrtrack.plants.summaries import summaries_task
 
     n = hi - lo
     results = {m: np.full(n, np.nan) for m in METRIC_COLUMNS}
-    for r, summary in zip(drawn, summaries_task(scenarios)):
+    for r, summary in zip(drawn, summaries_task(scenarios, simulate)):
         status[r], messages[r] = summary["status"], summary["message"]
         if summary["status"] != "ok":
             continue
