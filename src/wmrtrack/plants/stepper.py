@@ -60,7 +60,12 @@ class Stepper(Protocol):
     def done(self) -> bool: ...
 
     @property
-    def tau(self) -> tuple[float, float]: ...
+    def tau(self) -> tuple[float, float]:
+        """(tau_L, tau_R) [N m]: the torques applied over the last step (held by :meth:`advance_held`)."""
+        ...
+
+    @tau.setter
+    def tau(self, value: tuple[float, float]) -> None: ...
 
     def measure(self) -> tuple[float, float, float, float, float, float]:
         """(t [s], x, y [m], theta [rad], v [m/s], omega [rad/s]) at t_k, as the robot reports it."""
