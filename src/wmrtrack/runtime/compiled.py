@@ -41,7 +41,7 @@ and, for plants simulated elsewhere (:mod:`wmrtrack.plants.mujoco`),
 and the reference at t, the controller's outputs held since its last
 update, the integrals advanced to t.
 
-For the simulated robot of :mod:`wmrtrack.ros2.plant`, the plant alone over
+For the simulated robot of :mod:`wmrtrack.plants.model_stepper`, the plant alone over
 one control period:
 
 * ``plant_step(k, dt, X, u1, u2, plant)``: the kernel's RK4 step k (t_k =
@@ -56,8 +56,8 @@ one control period:
   t_k = k dt, the torques applied over the step), then the row at the end.
   ``tau`` (tau_L, tau_R) [N m] is held (``velocity`` 0), or is computed at
   each step by the wheel-speed loop (``velocity`` 1, the PI of
-  :class:`~wmrtrack.ros2.interface.WheelLoop` tracking v_c [m/s], w_c
-  [rad/s]; ``wheel`` its :data:`~wmrtrack.ros2.interface.WHEEL_FIELDS`, the
+  :class:`~wmrtrack.plants.wheels.WheelLoop` tracking v_c [m/s], w_c
+  [rad/s]; ``wheel`` its :data:`~wmrtrack.plants.wheels.WHEEL_FIELDS`, the
   integrals advanced); ``phi`` (phi_L, phi_R) [rad] advances by the
   trapezoidal rule on the wheel speeds; ``outputs`` 0 fills ``out`` and
   ``Z`` with NaN first (a controller that reports nothing).  ``res`` (int64)

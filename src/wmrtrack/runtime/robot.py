@@ -15,7 +15,7 @@ Two parts exist per scenario:
 
 * ``"robot"``: every component as the engine runs it, the scenario's plant
   (Eq 3 with its effects) and sensor included, for the simulated robot
-  (:class:`wmrtrack.ros2.plant.SimPlant`) and the closed loop of
+  (:class:`wmrtrack.plants.model_stepper.SimPlant`) and the closed loop of
   :func:`wmrtrack.interop.control.to_nlsys`;
 * ``"controller"``: steering law, velocity law and actuator on the ideal
   plant with the exact sensor (the measurements are taken as given), for
