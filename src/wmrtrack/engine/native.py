@@ -70,6 +70,13 @@ position-independent code of a shared library.  Not ``-march=native``: with
 it gcc 12 gave other bits for some controller steps on Zen 3, even with
 contraction off (docs/performance.md, "The C engine")."""
 
+GRID_FLAGS = tuple("-O1" if flag == "-O2" else flag for flag in FLAGS)
+"""The flags of a reference grid's library (:func:`native_function`): called
+once per table, not per robot-step, so ``-O1``, which compiles in about
+two thirds of ``-O2``'s time.  No optimisation level changes a result here:
+without fast-math and with contraction off, each IEEE operation is kept as
+written at every level."""
+
 ENGINES = ("auto", "c", "numba")
 
 
@@ -176,31 +183,47 @@ KERNEL_ENTRY = "wmrtrack_kernel"
 FUNCTION_ENTRY = "wmrtrack_function"
 
 
-def c_source(fn: Any, types: list, entry: str) -> str:
+def c_source(fn: Any, types: list, entry: str, riders: tuple = ()) -> str:
     """The C99 of the compiled function ``fn`` (a numba dispatcher) for the
     translator's argument ``types``, and all it calls, with the exported entry
-    point ``entry``; an :class:`~wmrtrack.export.translate.ExportError` naming
+    point ``entry``, and the entry points of ``riders`` (``(fn, types, entry)``
+    each) beside it; an :class:`~wmrtrack.export.translate.ExportError` naming
     the construct, file and line where it leaves the translator's subset."""
     from wmrtrack.export.translate import Translator
 
     tr = Translator()
     f = tr.function(fn, types)
-    return PRELUDE + tr.helper_source() + "\n\n" + tr.source() + "\n" + tr.entry(f, entry)
+    extra = [(tr.function(rfn, rtypes), rentry) for rfn, rtypes, rentry in riders]
+    entries = tr.entry(f, entry) + "".join("\n" + tr.entry(rf, rentry) for rf, rentry in extra)
+    return PRELUDE + tr.helper_source() + "\n\n" + tr.source() + "\n" + entries
+
+
+def kernel_riders() -> tuple:
+    """The package functions every kernel library also exports, ``(fn, types,
+    entry)`` each: the stage table's columns
+    (:func:`wmrtrack.reference.compiled.cos_sin_columns`), which a run needs
+    right after its kernel, so that a first run builds one library, not two.
+    Their code is the package's, which the kernel module's name covers."""
+    from wmrtrack.export.translate import arr
+    from wmrtrack.reference.compiled import cos_sin_columns
+
+    return ((cos_sin_columns, [arr(2), arr(2)], "wmrtrack_cos_sin_columns"),)
 
 
 def kernel_c_source(kernel: Any) -> str:
-    """The C99 of a generated module's ``kernel`` (:func:`c_source`, entry ``wmrtrack_kernel``)."""
-    return c_source(kernel, kernel_types(), KERNEL_ENTRY)
+    """The C99 of a generated module's ``kernel`` (:func:`c_source`, entry
+    ``wmrtrack_kernel``, with :func:`kernel_riders`)."""
+    return c_source(kernel, kernel_types(), KERNEL_ENTRY, kernel_riders())
 
 
-def _build(source: str, compiler: Compiler, lib: Path) -> None:
+def _build(source: str, compiler: Compiler, lib: Path, flags: tuple[str, ...] = FLAGS) -> None:
     """Compile ``source`` into ``lib`` (written under a temporary name, then renamed)."""
     with tempfile.TemporaryDirectory(prefix="wmrtrack-cc-") as tmp:
         c_file = Path(tmp) / (lib.stem + ".c")
         c_file.write_text(source)
         out = Path(tmp) / lib.name
         run = subprocess.run(
-            [*compiler.command, *FLAGS, "-o", str(out), str(c_file), "-lm"],
+            [*compiler.command, *flags, "-o", str(out), str(c_file), "-lm"],
             check=False,
             capture_output=True,
             text=True,
@@ -226,7 +249,9 @@ class CFunction:
     function, ``numba_function`` the numba one, ``library`` the shared library
     and ``info`` what built it."""
 
-    def __init__(self, library: Path, numba_function: Any, types: list, entry: str, info: dict):
+    def __init__(
+        self, library: Path, numba_function: Any, types: list, entry: str, info: dict, symbol: str | None = None
+    ):
         from wmrtrack.export.translate import Arr
 
         self.library = library
@@ -237,11 +262,12 @@ class CFunction:
         self.info = info
         self.loaded = False
         """Whether the library was loaded from the cache (else built in this process)."""
+        symbol = symbol or entry  # the C name (another library's rider: its own)
         try:
             dll = ctypes.CDLL(str(library))
-            fn = getattr(dll, entry)
+            fn = getattr(dll, symbol)
         except (OSError, AttributeError):
-            raise OSError(f"cannot load {entry} from {library}") from None
+            raise OSError(f"cannot load {symbol} from {library}") from None
         self._dll = dll
         fn.restype = None
         self._spec = []  # per argument: ndim (0: number) and its element or number type
@@ -313,6 +339,14 @@ def native_function(numba_fn: Any, types: list, entry: str = FUNCTION_ENTRY) -> 
         hit = _FUNCTIONS.get(key)
         if hit is not None:
             return hit
+        rider = _RIDING.get((_py(numba_fn), tuple(types))) if entry == FUNCTION_ENTRY else None
+        if rider is not None:  # exported by a kernel library already loaded
+            lib, symbol, info = rider
+            with contextlib.suppress(OSError):
+                made = CFunction(lib, numba_fn, types, entry, info, symbol)
+                made.loaded = True
+                _FUNCTIONS[key] = made
+                return made
         try:
             made = _c_function(numba_fn, types, entry)
         except EngineError as err:
@@ -327,6 +361,14 @@ def native_function(numba_fn: Any, types: list, entry: str = FUNCTION_ENTRY) -> 
 
 
 _FUNCTIONS: dict = {}
+_RIDING: dict = {}
+"""(Python function, types) -> (library, symbol, info) of the kernel riders
+(:func:`kernel_riders`) of the kernel libraries loaded in this process."""
+
+
+def _py(fn: Any) -> Any:
+    """The Python function of a numba dispatcher or LazyKernel (``fn`` itself otherwise)."""
+    return getattr(fn, "py_func", fn)
 
 
 def _c_function(numba_fn: Any, types: list, entry: str) -> CFunction:
@@ -339,16 +381,22 @@ def _c_function(numba_fn: Any, types: list, entry: str) -> CFunction:
     key = [py.__module__, py.__qualname__, repr(types), entry]
     if not py.__module__.startswith("wmrtrack_"):
         key.append(package_digest())
+    riders = kernel_riders() if kind is CKernel else ()
+    key += [f"{_py(fn).__module__}.{_py(fn).__qualname__} {t!r} {e}" for fn, t, e in riders]
 
     def load(lib: Path, info: dict) -> CFunction:
-        return kind(lib, numba_fn, types, entry, info)
+        made = kind(lib, numba_fn, types, entry, info)
+        for fn, t, e in riders:
+            _RIDING[_py(fn), tuple(t)] = (lib, e, info)
+        return made
 
     return native_library(
         "ckernel" if kind is CKernel else "cfunc",
         key,
-        lambda: c_source(numba_fn, types, entry),
+        lambda: c_source(numba_fn, types, entry, riders),
         load,
         {"module": py.__module__, "function": py.__qualname__},
+        FLAGS if kind is CKernel else GRID_FLAGS,
     )
 
 
@@ -364,7 +412,9 @@ def _read_info(lib: Path) -> dict | None:
     return info if isinstance(info, dict) and info.get("engine") == "c" else None
 
 
-def native_library(stem: str, key: list[str], make_source: Any, load: Any, info: dict) -> Any:
+def native_library(
+    stem: str, key: list[str], make_source: Any, load: Any, info: dict, flags: tuple[str, ...] = FLAGS
+) -> Any:
     """``load(lib, info)`` of the shared library ``<stem>_<digest>.so`` in the
     kernel cache folder, built from the C99 that ``make_source()`` returns
     (called only when the library is not cached).  The digest covers ``key``
@@ -385,7 +435,7 @@ def native_library(stem: str, key: list[str], make_source: Any, load: Any, info:
             "no C compiler found ($CC, cc, gcc, clang or the ziglang package; install one, "
             "e.g. Debian's gcc, or pip install 'wmrtrack[cc]')"
         )
-    what = [*key, *compiler.command, compiler.identity, compiler.target, *FLAGS]
+    what = [*key, *compiler.command, compiler.identity, compiler.target, *flags]
     digest = hashlib.sha256("\n".join(what).encode()).hexdigest()[:16]
     lib = writable_kernel_dir() / f"{stem}_{digest}.so"
     with _LOCK:
@@ -403,14 +453,14 @@ def native_library(stem: str, key: list[str], make_source: Any, load: Any, info:
             source = make_source()
         except ExportError as err:
             raise EngineError(f"C engine: {err}") from None
-        _build(source, compiler, lib)
+        _build(source, compiler, lib, flags)
         full = {
             "engine": "c",
             **info,
             "compiler": " ".join(compiler.command),
             "identity": compiler.identity,
             "target": compiler.target,
-            "flags": list(FLAGS),
+            "flags": list(flags),
         }
         _replace(_info_path(lib), (json.dumps(full, indent=1) + "\n").encode())
         return load(lib, full)
