@@ -146,7 +146,8 @@ def main(argv=None):
 
     print(f"Cold compile, CPU seconds, medians of {args.repeats} fresh processes with empty caches; "
           f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}")
-    head = f"{'version/engine':16s} {'case':8s} {'compile':>8s} {'simulate':>9s} {'prepare':>8s} {'import':>7s}"
+    head = (f"{'version/engine':16s} {'case':8s} {'compile':>8s} {'simulate':>9s} {'prepare':>8s} "
+            f"{'import':>7s}")
     print(head)
     print("-" * len(head))
     for case in cases:
@@ -161,10 +162,10 @@ def main(argv=None):
             print(f"\n{label} / {base}, compile: " + ", ".join(
                 f"{case} {med(label, case, 'compile') / med(base, case, 'compile'):.2f}" for case in cases))
     if args.json:
-        payload = {"repeats": args.repeats, "versions": {k: v for k, v in versions.items()}, "engines": engines,
+        keys = ("compile", "simulate", "prepare", "import")
+        payload = {"repeats": args.repeats, "versions": dict(versions), "engines": engines,
                    "runs": {f"{v}/{c}": runs[v, c] for v, c in runs},
-                   "medians": {f"{v}/{c}": {k: med(v, c, k) for k in ("compile", "simulate", "prepare", "import")}
-                               for v, c in runs}}
+                   "medians": {f"{v}/{c}": {k: med(v, c, k) for k in keys} for v, c in runs}}
         with open(args.json, "w") as fh:
             json.dump(payload, fh, indent=2)
             fh.write("\n")

@@ -14,10 +14,14 @@ per robot-step, a single run, and the bits.
   bit for bit (a benchmark that got faster by computing something else is
   refused).
 
+``--variant NAME=CC:FLAG,...`` (repeatable) adds the C kernel built by CC with
+the engine's flags plus those (a ``-O`` level replaces ``-O2``) to the
+interleaved rounds, to try flags; its bits are checked like the others'.
+
 Run::
 
     python benchmarks/bench_engines.py [--samples 10000] [--repeats 5] [--threads 2]
-        [--single 30] [--results [PATH]]
+        [--single 30] [--variant gcc-O3=cc:-O3] [--no-clang] [--no-single] [--results [PATH]]
 
 ``--results`` writes benchmarks/results/bench_engines.json
 (benchmarks/README.md): ``<engine>_ns_per_robot_step``, ``<engine>_over_numba``
@@ -40,15 +44,16 @@ from _results import Results, add_results_argument
 OUTPUTS = ("X", "final", "metrics", "status", "fail_t", "fail_q", "band")
 
 
-def c_kernel(numba_kernel, cc: str):
-    """The C kernel of ``numba_kernel`` built by the compiler ``cc``."""
+def c_kernel(numba_kernel, cc: str, flags: tuple[str, ...] | None = None):
+    """The C kernel of ``numba_kernel`` built by the compiler ``cc`` (with
+    ``flags``, default the engine's)."""
     from wmrtrack.engine import native
 
     old = os.environ.get("CC")
     os.environ["CC"] = cc
     native._find.cache_clear()
     try:
-        return native._c_function(numba_kernel, native.kernel_types(), native.KERNEL_ENTRY)
+        return native._c_function(numba_kernel, native.kernel_types(), native.KERNEL_ENTRY, flags)
     finally:
         if old is None:
             os.environ.pop("CC", None)
@@ -67,6 +72,11 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5, help="interleaved rounds (default 5)")
     ap.add_argument("--threads", type=int, default=2, help="threads of the batch runs (default 2)")
     ap.add_argument("--single", type=int, default=30, help="interleaved single runs per engine (default 30)")
+    ap.add_argument("--variant", action="append", default=[], metavar="NAME=CC:FLAG,FLAG",
+                    help="also time the C kernel built by CC with the engine's flags and these "
+                         "(a flag -Ox replaces -O2), as NAME (repeatable); e.g. gcc-O3=cc:-O3")
+    ap.add_argument("--no-clang", action="store_true", help="leave clang out")
+    ap.add_argument("--no-single", action="store_true", help="leave the single runs out")
     add_results_argument(ap, "bench_engines")
     args = ap.parse_args(argv)
     rec = Results("bench_engines", argv=None if argv is None else [__file__, *argv])
@@ -81,8 +91,19 @@ def main(argv=None) -> int:
 
     batch, numba_kernel, _, _, band_every = engine_inputs(scenario(args.samples), args.samples)
     kernels = {"numba": numba_kernel, "gcc": c_kernel(numba_kernel, shutil.which("cc") or "gcc")}
-    if shutil.which("clang"):
+    if shutil.which("clang") and not args.no_clang:
         kernels["clang"] = c_kernel(numba_kernel, shutil.which("clang"))
+    from wmrtrack.engine.native import FLAGS
+
+    for item in args.variant:
+        name, _, spec = item.partition("=")
+        cc, _, extra = spec.partition(":")
+        more = [f for f in extra.split(",") if f]
+        level = [f for f in more if f.startswith("-O")]
+        base = [f for f in FLAGS if not (level and f.startswith("-O"))]
+        if not name or not cc or name in kernels:
+            ap.error(f"--variant {item!r}: expected a new NAME=CC:FLAG,FLAG")
+        kernels[name] = c_kernel(numba_kernel, shutil.which(cc) or cc, tuple(base + more))
     for name, k in kernels.items():
         if name != "numba":
             print(f"{name}: {k.info['identity']}, {' '.join(k.info['flags'])}", file=sys.stderr)
@@ -100,15 +121,16 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             one(k)
             walls[name].append(time.perf_counter() - t0)
-        print(f"  round {r + 1}: " + ", ".join(f"{n} {w[-1]:.2f} s" for n, w in walls.items()), file=sys.stderr)
+        times = ", ".join(f"{n} {w[-1]:.2f} s" for n, w in walls.items())
+        print(f"  round {r + 1}: {times}", file=sys.stderr)
 
     # single runs: simulate() as a user calls it, the engine chosen by WMRTRACK_ENGINE
     nominal = paper.cases()["nominal"]
-    single = {"numba": [], "c": []}
-    for engine in single:
+    single: dict = {"numba": [], "c": []}
+    for engine in single if not args.no_single else ():
         os.environ["WMRTRACK_ENGINE"] = engine
         wmrtrack.simulate(nominal)  # warm
-    for _ in range(args.single):
+    for _ in range(0 if args.no_single else args.single):
         for engine in single:
             os.environ["WMRTRACK_ENGINE"] = engine
             t0 = time.perf_counter()
@@ -125,13 +147,14 @@ def main(argv=None) -> int:
         rec.figure(f"{name}_ns_per_robot_step", ns, "ns", values=[x * 1e9 / steps * args.threads for x in w])
         if name != "numba":
             rec.figure(f"{name}_over_numba", ratio, "x", values=[a / b for a, b in zip(w, walls["numba"])])
-    print(f"Single run of the nominal case (simulate, 30 s), medians of {args.single} interleaved calls")
-    for engine, w in single.items():
-        print(f"  {engine:6s} {statistics.median(w) * 1e3:7.2f} ms")
-        rec.figure(f"{engine}_single_ms", statistics.median(w) * 1e3, "ms", values=[x * 1e3 for x in w])
-    ratios = [a / b for a, b in zip(single["c"], single["numba"])]
-    print(f"  c / numba: x{statistics.median(ratios):.3f}")
-    rec.figure("c_single_over_numba", statistics.median(ratios), "x", values=ratios)
+    if not args.no_single:
+        print(f"Single run of the nominal case (simulate, 30 s), medians of {args.single} interleaved calls")
+        for engine, w in single.items():
+            print(f"  {engine:6s} {statistics.median(w) * 1e3:7.2f} ms")
+            rec.figure(f"{engine}_single_ms", statistics.median(w) * 1e3, "ms", values=[x * 1e3 for x in w])
+        ratios = [a / b for a, b in zip(single["c"], single["numba"])]
+        print(f"  c / numba: x{statistics.median(ratios):.3f}")
+        rec.figure("c_single_over_numba", statistics.median(ratios), "x", values=ratios)
     if not all(same.values()):
         print("error: a C kernel's outputs differ from numba's", file=sys.stderr)
         return 1

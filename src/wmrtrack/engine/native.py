@@ -19,9 +19,12 @@ first of ``cc``, ``gcc``, ``clang`` on PATH, else zig's clang where the
 ``ziglang`` package is installed (``pip install 'wmrtrack[cc]'``); flags are :data:`FLAGS`, the
 user's ``$CFLAGS`` is ignored (no ``-Ofast`` slips in).  A library is cached
 in the kernel cache folder as ``ckernel_<digest>.so`` (a kernel),
-``cfunc_<digest>.so`` (a reference grid, the stage table's columns) or
-``cstep_<digest>.so`` (a controller's step, :mod:`wmrtrack.runtime.cstep`)
-beside the generated modules; the digest covers the module's name (itself a
+``cfunc_<digest>.so`` (a reference grid, the stage table's columns; the
+kernel library exports the latter too, :func:`kernel_riders`, so a first run
+calls the compiler twice, not three times) or ``cstep_<digest>.so`` (a
+controller's step, :mod:`wmrtrack.runtime.cstep`) beside the generated
+modules; grids are built at ``-O1`` (:data:`GRID_FLAGS`), the rest with
+:data:`FLAGS`.  The digest covers the module's name (itself a
 digest of everything its code depends on), the compiler's identity
 (``--version``), its target (``-dumpmachine``) and the flags.  A JSON file of
 the same stem records them (``wmrtrack cache info``).  A library that does not
@@ -250,7 +253,13 @@ class CFunction:
     and ``info`` what built it."""
 
     def __init__(
-        self, library: Path, numba_function: Any, types: list, entry: str, info: dict, symbol: str | None = None
+        self,
+        library: Path,
+        numba_function: Any,
+        types: list,
+        entry: str,
+        info: dict,
+        symbol: str | None = None,
     ):
         from wmrtrack.export.translate import Arr
 
@@ -371,7 +380,9 @@ def _py(fn: Any) -> Any:
     return getattr(fn, "py_func", fn)
 
 
-def _c_function(numba_fn: Any, types: list, entry: str) -> CFunction:
+def _c_function(numba_fn: Any, types: list, entry: str, flags: tuple[str, ...] | None = None) -> CFunction:
+    """The :class:`CFunction` of :func:`native_function` (``flags``: other
+    compiler flags than the kind's own, for benchmarks)."""
     from wmrtrack.engine.cache import package_digest
 
     py = numba_fn.py_func
@@ -396,7 +407,7 @@ def _c_function(numba_fn: Any, types: list, entry: str) -> CFunction:
         lambda: c_source(numba_fn, types, entry, riders),
         load,
         {"module": py.__module__, "function": py.__qualname__},
-        FLAGS if kind is CKernel else GRID_FLAGS,
+        flags or (FLAGS if kind is CKernel else GRID_FLAGS),
     )
 
 
