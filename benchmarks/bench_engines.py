@@ -21,7 +21,7 @@ interleaved rounds, to try flags; its bits are checked like the others'.
 Run::
 
     python benchmarks/bench_engines.py [--samples 10000] [--repeats 5] [--threads 2]
-        [--single 30] [--variant gcc-O3=cc:-O3] [--no-clang] [--no-single] [--results [PATH]]
+        [--single 30] [--variant gcc_O3=cc:-O3] [--no-clang] [--no-single] [--results [PATH]]
 
 ``--results`` writes benchmarks/results/bench_engines.json
 (benchmarks/README.md): ``<engine>_ns_per_robot_step``, ``<engine>_over_numba``
@@ -74,7 +74,10 @@ def main(argv=None) -> int:
     ap.add_argument("--single", type=int, default=30, help="interleaved single runs per engine (default 30)")
     ap.add_argument("--variant", action="append", default=[], metavar="NAME=CC:FLAG,FLAG",
                     help="also time the C kernel built by CC with the engine's flags and these "
-                         "(a flag -Ox replaces -O2), as NAME (repeatable); e.g. gcc-O3=cc:-O3")
+                         "(a flag -Ox replaces -O2), as NAME (repeatable); e.g. gcc_O3=cc:-O3")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="time the batch rounds by the wall clock (default) or by the process's CPU time "
+                         "(all threads; less swayed by other processes on a loaded machine)")
     ap.add_argument("--no-clang", action="store_true", help="leave clang out")
     ap.add_argument("--no-single", action="store_true", help="leave the single runs out")
     add_results_argument(ap, "bench_engines")
@@ -101,6 +104,7 @@ def main(argv=None) -> int:
         more = [f for f in extra.split(",") if f]
         level = [f for f in more if f.startswith("-O")]
         base = [f for f in FLAGS if not (level and f.startswith("-O"))]
+        name = name.replace("-", "_")  # a figure's name: letters, digits and _
         if not name or not cc or name in kernels:
             ap.error(f"--variant {item!r}: expected a new NAME=CC:FLAG,FLAG")
         kernels[name] = c_kernel(numba_kernel, shutil.which(cc) or cc, tuple(base + more))
@@ -116,11 +120,12 @@ def main(argv=None) -> int:
             for name in kernels}
     steps = len(batch) * batch.time.n_steps
     walls = {name: [] for name in kernels}
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
     for r in range(args.repeats):
         for name, k in kernels.items():
-            t0 = time.perf_counter()
+            t0 = clock()
             one(k)
-            walls[name].append(time.perf_counter() - t0)
+            walls[name].append(clock() - t0)
         times = ", ".join(f"{n} {w[-1]:.2f} s" for n, w in walls.items())
         print(f"  round {r + 1}: {times}", file=sys.stderr)
 
@@ -138,9 +143,9 @@ def main(argv=None) -> int:
             single[engine].append(time.perf_counter() - t0)
 
     print(f"\nBatch engine, {args.samples} robots x {batch.time.n_steps} steps, {args.threads} threads, "
-          f"medians of {args.repeats} interleaved rounds (load {os.getloadavg()[0]:.1f})")
+          f"medians of {args.repeats} interleaved rounds, {args.clock} time (load {os.getloadavg()[0]:.1f})")
     for name, w in walls.items():
-        ns = statistics.median(w) * 1e9 / steps * args.threads
+        ns = statistics.median(w) * 1e9 / steps * (args.threads if args.clock == "wall" else 1)
         ratio = statistics.median(a / b for a, b in zip(w, walls["numba"]))
         print(f"  {name:6s} {ns:7.1f} ns per robot-step (x threads)  {statistics.median(w):6.2f} s  "
               f"x{ratio:.3f} numba's  same bits: {same[name]}")

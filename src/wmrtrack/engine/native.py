@@ -16,7 +16,8 @@ Engine choice, ``$WMRTRACK_ENGINE``:
 
 The compiler is ``$CC`` (a command, split like a shell word list), else the
 first of ``cc``, ``gcc``, ``clang`` on PATH, else zig's clang where the
-``ziglang`` package is installed (``pip install 'wmrtrack[cc]'``); flags are :data:`FLAGS`, the
+``ziglang`` package is installed (``pip install 'wmrtrack[cc]'``); flags are
+:func:`compiler_flags` (:data:`FLAGS`, at ``-O3`` for GCC), the
 user's ``$CFLAGS`` is ignored (no ``-Ofast`` slips in).  A library is cached
 in the kernel cache folder as ``ckernel_<digest>.so`` (a kernel),
 ``cfunc_<digest>.so`` (a reference grid, the stage table's columns; the
@@ -24,7 +25,7 @@ kernel library exports the latter too, :func:`kernel_riders`, so a first run
 calls the compiler twice, not three times) or ``cstep_<digest>.so`` (a
 controller's step, :mod:`wmrtrack.runtime.cstep`) beside the generated
 modules; grids are built at ``-O1`` (:data:`GRID_FLAGS`), the rest with
-:data:`FLAGS`.  The digest covers the module's name (itself a
+:func:`compiler_flags`.  The digest covers the module's name (itself a
 digest of everything its code depends on), the compiler's identity
 (``--version``), its target (``-dumpmachine``) and the flags.  A JSON file of
 the same stem records them (``wmrtrack cache info``).  A library that does not
@@ -56,10 +57,13 @@ from wmrtrack.engine.cache import writable_kernel_dir
 
 __all__ = [
     "FLAGS",
+    "GCC_FLAGS",
+    "GRID_FLAGS",
     "CFunction",
     "CKernel",
     "Compiler",
     "EngineError",
+    "compiler_flags",
     "engine_choice",
     "find_compiler",
     "native_function",
@@ -72,6 +76,13 @@ multiply-adds, no fast-math), for the compiler's generic target,
 position-independent code of a shared library.  Not ``-march=native``: with
 it gcc 12 gave other bits for some controller steps on Zen 3, even with
 contraction off (docs/performance.md, "The C engine")."""
+
+GCC_FLAGS = tuple("-O3" if flag == "-O2" else flag for flag in FLAGS)
+"""The flags of a kernel or a controller step built by GCC: :data:`FLAGS` at
+``-O3``, whose kernels ran 2-12 % faster than ``-O2``'s in
+``benchmarks/bench_engines.py`` (gcc 12, the same bits) for about 10 % more
+compile time; clang's ran slower at ``-O3`` and keep ``-O2``
+(:func:`compiler_flags`)."""
 
 GRID_FLAGS = tuple("-O1" if flag == "-O2" else flag for flag in FLAGS)
 """The flags of a reference grid's library (:func:`native_function`): called
@@ -90,11 +101,19 @@ class EngineError(RuntimeError):
 
 @dataclass(frozen=True)
 class Compiler:
-    """A C compiler: its command, ``--version``'s first line and ``-dumpmachine``'s target."""
+    """A C compiler: its command, ``--version``'s first line, ``-dumpmachine``'s
+    target and its family (``gcc``, ``clang`` or ``other``, from ``--version``)."""
 
     command: tuple[str, ...]
     identity: str
     target: str
+    family: str = "other"
+
+
+def compiler_flags(compiler: Compiler) -> tuple[str, ...]:
+    """The flags a kernel or a controller step is built with by ``compiler``:
+    :data:`GCC_FLAGS` for GCC, else :data:`FLAGS`."""
+    return GCC_FLAGS if compiler.family == "gcc" else FLAGS
 
 
 def engine_choice() -> str:
@@ -117,7 +136,9 @@ def _probe(command: tuple[str, ...]) -> Compiler | None:
     if version.returncode != 0 or target.returncode != 0:
         return None
     first = (version.stdout.strip().splitlines() or ["?"])[0]
-    return Compiler(command, first, target.stdout.strip())
+    text = version.stdout.lower()
+    family = "clang" if "clang" in text else "gcc" if "free software foundation" in text else "other"
+    return Compiler(command, first, target.stdout.strip(), family)
 
 
 @functools.cache
@@ -407,7 +428,7 @@ def _c_function(numba_fn: Any, types: list, entry: str, flags: tuple[str, ...] |
         lambda: c_source(numba_fn, types, entry, riders),
         load,
         {"module": py.__module__, "function": py.__qualname__},
-        flags or (FLAGS if kind is CKernel else GRID_FLAGS),
+        flags or (None if kind is CKernel else GRID_FLAGS),
     )
 
 
@@ -424,13 +445,14 @@ def _read_info(lib: Path) -> dict | None:
 
 
 def native_library(
-    stem: str, key: list[str], make_source: Any, load: Any, info: dict, flags: tuple[str, ...] = FLAGS
+    stem: str, key: list[str], make_source: Any, load: Any, info: dict, flags: tuple[str, ...] | None = None
 ) -> Any:
     """``load(lib, info)`` of the shared library ``<stem>_<digest>.so`` in the
     kernel cache folder, built from the C99 that ``make_source()`` returns
     (called only when the library is not cached).  The digest covers ``key``
     (which must name everything the source depends on, e.g. a generated
-    module's name), the compiler's identity and target and :data:`FLAGS`;
+    module's name), the compiler's identity and target and ``flags``
+    (default :func:`compiler_flags`);
     ``info`` (JSON) is recorded beside the library with the compiler's.  An
     :class:`EngineError` when no compiler works, the source leaves the
     translator's subset (an :class:`~wmrtrack.export.translate.ExportError` of
@@ -446,6 +468,7 @@ def native_library(
             "no C compiler found ($CC, cc, gcc, clang or the ziglang package; install one, "
             "e.g. Debian's gcc, or pip install 'wmrtrack[cc]')"
         )
+    flags = flags or compiler_flags(compiler)
     what = [*key, *compiler.command, compiler.identity, compiler.target, *flags]
     digest = hashlib.sha256("\n".join(what).encode()).hexdigest()[:16]
     lib = writable_kernel_dir() / f"{stem}_{digest}.so"
