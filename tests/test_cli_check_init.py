@@ -114,6 +114,23 @@ def test_progress_bar_on_a_terminal_after_the_delay():
     assert stream.getvalue().endswith("\n")
 
 
+def test_a_stage_with_a_count_keeps_its_bar_while_the_runner_ticks():
+    """run_in_background ticks every 0.1 s; a stage whose work reports done/total
+    keeps showing that bar, and the next stage shows its elapsed time again."""
+    stream = _Tty()
+    bar = ProgressBar("samples", stream=stream, delay=0.0, width=10)
+    bar.tick()
+    assert stream.getvalue().endswith(" s") and "samples ..." in stream.getvalue()
+    bar(3, 10)
+    shown = stream.getvalue()
+    bar.tick()
+    assert stream.getvalue() == shown and shown.rstrip().endswith("s left")
+    bar.stage("writing")
+    bar.tick()
+    assert stream.getvalue().rstrip().endswith(" s") and "writing ..." in stream.getvalue()[len(shown):]
+    bar.close()
+
+
 def test_progress_bar_silent_when_not_a_terminal_quiet_or_quick():
     for bar, stream in [(ProgressBar(stream=(s := io.StringIO()), delay=0.0), s),
                         (progress_bar(quiet=True, stream=(s2 := _Tty()), delay=0.0), s2),

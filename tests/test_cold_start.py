@@ -65,6 +65,40 @@ def test_check_compiles_nothing_and_needs_no_sympy_for_a_known_path(tmp_path, ru
     assert not again["sympy"]  # then known from the disk cache
 
 
+def _commands_code(*args):
+    return _MODULES + f"""
+import io
+from contextlib import redirect_stdout
+from wmrtrack.cli import COMMANDS, main
+before = sorted(set(COMMANDS.values()) & set(sys.modules))
+shown = io.StringIO()
+with redirect_stdout(shown):
+    try:
+        main({list(args)!r})
+    except SystemExit:
+        pass
+report(before=before, loaded=sorted(set(COMMANDS.values()) & set(sys.modules)),
+       modules=sorted(set(COMMANDS.values())), names=sorted(COMMANDS), shown=shown.getvalue(),
+       matplotlib="matplotlib" in sys.modules)
+"""
+
+
+def test_help_lists_every_command_without_numba_sympy_or_matplotlib(tmp_path, run_python):
+    out = run_python(_commands_code("--help"), tmp_path)
+    assert out["before"] == []  # importing the command line imports no command
+    assert out["loaded"] == out["modules"]  # listing them imports each one's module
+    listed = {line.split()[0] for line in out["shown"].split("Commands:")[1].splitlines() if line.strip()}
+    assert listed == set(out["names"])
+    assert not out["numba"] and not out["sympy"] and not out["matplotlib"] and out["compiled"] == []
+
+
+def test_check_imports_only_its_own_command_module(tmp_path, run_python):
+    path = ROOT / "scenarios" / "paper_nominal.toml"
+    out = run_python(_commands_code("check", str(path)), tmp_path)
+    assert out["shown"] == f"{path}: ok\n"
+    assert out["loaded"] == ["wmrtrack.commands"] and not out["numba"] and not out["matplotlib"]
+
+
 def test_the_shipped_paper_path_is_what_sympy_writes(cache_folder):
     import sympy as sp
 

@@ -167,6 +167,116 @@ def test_the_background_runner_returns_the_result_and_raises_the_error():
         run_in_background(lambda: 1 / 0, bar)
 
 
+class _Executor:
+    """An executor that records what happened to it (commandline.run_to_folder)."""
+
+    name = "fake"
+
+    def __init__(self, made):
+        made.append(self)
+        self.closed = False
+
+    def describe(self):
+        return "fake executor"
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.closed = True
+
+
+def test_run_to_folder_writes_the_folder_whole_and_prints_the_summary(tmp_path, capsys):
+    from wmrtrack.commandline import run_to_folder
+    from wmrtrack.execute import InProcess
+
+    out, made, earlier = tmp_path / "out", [], []
+
+    def write(result, tmp, bar):
+        assert tmp.parent == out.parent and tmp.name.startswith(".out.partial-")
+        earlier.append((out / "result.txt").read_text() if out.exists() else None)
+        (tmp / "result.txt").write_text(result)
+
+    got = run_to_folder(out, False, lambda bar, ex: f"ran on {ex.describe()}", write,
+                        stage=lambda ex: ex.describe(), executor=lambda: _Executor(made),
+                        summary=lambda result: f"summary: {result}")
+    assert got == "ran on fake executor" and made[0].closed
+    assert (out / "result.txt").read_text() == got and _leftovers(tmp_path) == []
+    assert capsys.readouterr().out == "summary: ran on fake executor\n"
+    again = run_to_folder(out, True, lambda bar, ex: "in-process" if ex is None else "away",
+                          write, stage="second", quiet=True, summary=lambda result: "not printed",
+                          executor=lambda: InProcess(1))
+    assert again == "in-process" and (out / "result.txt").read_text() == "in-process"
+    assert earlier == [None, "ran on fake executor"]  # the earlier result stayed until the new one was whole
+    assert capsys.readouterr().out == ""
+
+
+def test_run_to_folder_refuses_the_folder_before_the_work_and_keeps_it_on_errors(tmp_path, capsys):
+    from wmrtrack.commandline import run_to_folder
+
+    out, made, ran = tmp_path / "out", [], []
+    out.mkdir()
+    (out / "mine.txt").write_text("x")
+
+    def work(bar, ex):
+        ran.append(1)
+        return "new"
+
+    def broken_write(result, tmp, bar):
+        (tmp / "half.txt").write_text(result)
+        raise OSError("disk full")
+
+    with pytest.raises(ScenarioError, match="not empty"):
+        run_to_folder(out, False, work, broken_write, stage="s", executor=lambda: _Executor(made))
+    assert ran == [] and made == []  # refused before the executor was made
+    with pytest.raises(OSError, match="disk full"):
+        run_to_folder(out, True, work, broken_write, stage="s", summary=lambda r: "no")
+    assert ran == [1] and sorted(p.name for p in out.iterdir()) == ["mine.txt"]
+    assert _leftovers(tmp_path) == [] and capsys.readouterr().out == ""
+
+
+def test_run_to_folder_names_the_file_and_line_of_a_problem_of_the_work(tmp_path):
+    from wmrtrack.commandline import run_to_folder
+    from wmrtrack.errors import Problem
+
+    sc = tmp_path / "s.toml"
+    sc.write_text("[simulation]\nt_final = 1.0\n\n[robot]\nM = 1.0\n")
+
+    def work(bar, ex):
+        raise ScenarioError([Problem(("robot", "M"), "[robot] M = 1.0: too light")])
+
+    with pytest.raises(ScenarioError) as err:
+        run_to_folder(tmp_path / "out", False, work, lambda r, t, b: None, stage="s", source=sc)
+    assert err.value.problems == [f"{sc}:5: [robot] M = 1.0: too light"]
+    with pytest.raises(ScenarioError) as err:  # no source: the lines as they are
+        run_to_folder(tmp_path / "out", False, work, lambda r, t, b: None, stage="s")
+    assert err.value.problems == ["[robot] M = 1.0: too light"]
+    assert not (tmp_path / "out").exists()
+
+
+def test_run_to_folder_ctrl_c_closes_the_executor_and_writes_nothing(tmp_path):
+    import threading
+
+    from wmrtrack.commandline import run_to_folder
+
+    out, made, release = tmp_path / "out", [], threading.Event()
+
+    def work(bar, ex):
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the work runs
+        release.wait(30)
+        return "late"
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_to_folder(out, False, work, lambda r, t, b: (t / "x").write_text(r), stage="s",
+                          executor=lambda: _Executor(made))
+    finally:
+        release.set()
+        signal.signal(signal.SIGINT, previous)
+    assert made[0].closed and not out.exists() and _leftovers(tmp_path) == []
+
+
 def test_cli_refuses_non_empty_out_and_leaves_it(tmp_path):
     sc = tmp_path / "s.toml"
     sc.write_text("[simulation]\nt_final = 1.0\ndt = 0.01\n")

@@ -1,8 +1,9 @@
-"""What every command shares: exit codes, errors as one line, signals, the executor options.
+"""What every command shares: exit codes, errors as one line, signals, the
+options, the background runner and the run-to-folder pipeline.
 
-Commands defined outside :mod:`wmrtrack.cli` (``wmrtrack sweep``, ...) import
-these from here, so that the command line and its commands do not import
-each other.
+The commands live in their own modules (``studies/<study>/command.py``, ...;
+:data:`wmrtrack.cli.COMMANDS` names them) and import these from here, so that
+the command line and its commands do not import each other.
 """
 
 from __future__ import annotations
@@ -11,12 +12,20 @@ import functools
 import signal
 import sys
 import traceback
-from collections.abc import Callable, Iterable, Sequence
-from typing import Any, NoReturn
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager, nullcontext
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 import click
 
 from wmrtrack.errors import ScenarioError, SimulationError
+
+if TYPE_CHECKING:
+    from wmrtrack.execute import Executor
+    from wmrtrack.progress import ProgressBar
+
+R = TypeVar("R")
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
@@ -214,3 +223,103 @@ def run_in_background(
     if "error" in box:
         raise box["error"]
     return box["value"]
+
+
+FORCE_HELP = "Replace a non-empty output folder (only once the new result is complete)."
+QUIET_HELP = "No progress line and no summary; errors only."
+
+
+def scenario_argument(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """The ``SCENARIO`` argument: a scenario file's path."""
+    return click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))(fn)
+
+
+def out_option(help: str | None = None, default: Path | None = None) -> Callable[..., Any]:
+    """``--out FOLDER``: required, or ``default`` (shown in the help)."""
+    kwargs: dict[str, Any] = (
+        {"required": True} if default is None else {"default": default, "show_default": True}
+    )
+    return click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), help=help, **kwargs)
+
+
+def force_option(help: str = FORCE_HELP) -> Callable[..., Any]:
+    """``--force``: replace what ``--out`` holds."""
+    return click.option("--force", is_flag=True, help=help)
+
+
+def quiet_option(help: str = QUIET_HELP) -> Callable[..., Any]:
+    """``-q``/``--quiet``: errors only."""
+    return click.option("-q", "--quiet", is_flag=True, help=help)
+
+
+@contextmanager
+def located_in(source: str | Path | None) -> Iterator[None]:
+    """A :class:`ScenarioError` raised in the block, its lines prefixed with
+    ``source`` and the line of the key they are about
+    (:func:`wmrtrack.scenario.check.located`); as it is without ``source``."""
+    try:
+        yield
+    except ScenarioError as err:
+        if not source:
+            raise
+        from wmrtrack.scenario.check import located
+
+        raise located(err, source) from None
+
+
+def _in_process(ex: Executor) -> bool:
+    from wmrtrack.execute import InProcess
+
+    return isinstance(ex, InProcess)
+
+
+def run_to_folder(
+    out: Path,
+    force: bool,
+    work: Callable[[ProgressBar, Executor | None], R],
+    write: Callable[[R, Path, ProgressBar], None],
+    *,
+    stage: str | Callable[[Executor], str],
+    protect: Sequence[Path] = (),
+    source: Path | None = None,
+    quiet: bool = False,
+    executor: Callable[[], Executor] | None = None,
+    summary: Callable[[R], str] | None = None,
+    on_interrupt: Callable[[ProgressBar], None] | None = None,
+    name: str = "wmrtrack-run",
+) -> R:
+    """A command's run, from its checked inputs to its folder: refuse an ``out``
+    that cannot be written (before any work), make the executor, show the
+    progress line, run ``work(bar, executor)`` in the background
+    (:func:`run_in_background`; the executor is None when in-process or not
+    asked for), write the folder with ``write(result, folder, bar)`` whole or
+    not at all, then print ``summary(result)`` unless ``quiet``.  Returns the result.
+
+    ``stage`` is the progress line's first label (a function of the executor
+    when there is one).  ``protect``: paths the folder must not hold (the
+    scenario file).  A :class:`ScenarioError` of the work names ``source``
+    and its line.  ``on_interrupt(bar)``: the command's own first Ctrl-C (see
+    :func:`run_in_background`); ``name``: the work's thread."""
+    from wmrtrack.progress import progress_bar
+    from wmrtrack.report.outputs import check_target, output_dir
+
+    check_target(out, force, protect=protect)
+    ex = executor() if executor is not None else None
+    if not isinstance(stage, str):
+        if ex is None:
+            raise TypeError("a stage label of the executor needs an executor")
+        stage = stage(ex)
+    bar = progress_bar(quiet=quiet)
+    try:
+        bar.stage(stage)
+        interrupt = None if on_interrupt is None else functools.partial(on_interrupt, bar)
+        with located_in(source), ex if ex is not None else nullcontext():
+            away = None if ex is None or _in_process(ex) else ex
+            result = run_in_background(lambda: work(bar, away), bar, interrupt, name)
+        with output_dir(out, force, protect=protect) as tmp:
+            write(result, tmp, bar)
+    finally:
+        bar.close()
+    if summary is not None and not quiet:
+        click.echo(summary(result))
+    return result

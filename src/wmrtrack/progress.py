@@ -39,6 +39,7 @@ class ProgressBar:
         self.start: float = time.monotonic()
         self.stage_start: float = self.start
         self.shown: bool = False
+        self._counted = False  # this stage shows done/total: tick() leaves it be
         self._last = ""
 
     def _write(self, text: str) -> None:
@@ -55,17 +56,22 @@ class ProgressBar:
         """Start a new stage of the work, shown as ``label``."""
         self.label = label
         self.stage_start = time.monotonic()
+        self._counted = False
         if self.shown:
             self.tick()
 
     def tick(self) -> None:
-        """Refresh a stage of unknown length: its label and elapsed time."""
-        if not self._due():
+        """Refresh a stage of unknown length: its label and elapsed time (a stage
+        that has shown done/total keeps its bar)."""
+        if self._counted or not self._due():
             return
         self._write(f"{self.label} ... {time.monotonic() - self.stage_start:5.1f} s")
 
     def __call__(self, done: int, total: int) -> None:
-        if total <= 0 or not self._due():
+        if total <= 0:
+            return
+        self._counted = True
+        if not self._due():
             return
         elapsed = time.monotonic() - self.stage_start
         frac = min(1.0, done / total)

@@ -7,9 +7,8 @@ from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from wmrtrack.export.translate import ExportError
-
 if TYPE_CHECKING:
+    from wmrtrack.export.translate import ExportError
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["ExportError", "export_c"]
@@ -20,3 +19,13 @@ def export_c(scenario: Scenario | str | Path, out: str | PathLike[str], **option
     from wmrtrack.export.c import export_c as _export_c
 
     return _export_c(scenario, out, **options)
+
+
+def __getattr__(name: str) -> Any:
+    """``ExportError``, its module imported when it is asked for (``wmrtrack
+    --help`` lists ``export`` without loading the translator)."""
+    if name == "ExportError":
+        from wmrtrack.export.translate import ExportError
+
+        return ExportError
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

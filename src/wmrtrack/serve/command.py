@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from wmrtrack.commandline import guarded
+from wmrtrack.commandline import guarded, located_in
 
 
 @click.command()
@@ -37,15 +37,11 @@ def serve(scenario, port, no_browser, laws):
     Ctrl-C stops it: exit code 0, the one exception to the 130 of an
     interrupted command (nothing is written).
     """
-    from wmrtrack.errors import ScenarioError
-    from wmrtrack.scenario.check import located
     from wmrtrack.serve.api import start
 
     try:
-        try:
+        with located_in(scenario):
             server, sock, url, session = start(scenario, port, laws)
-        except ScenarioError as err:
-            raise (located(err, scenario) if scenario else err) from None
         click.echo(f"wmrtrack serve: {url}  (Ctrl-C stops it)")
 
         def report(done, total, pair):

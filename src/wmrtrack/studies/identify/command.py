@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from wmrtrack.commandline import guarded
+from wmrtrack.commandline import force_option, guarded, located_in, out_option, quiet_option
 from wmrtrack.errors import ScenarioError
 
 
@@ -29,13 +29,9 @@ def _friction_terms(text: str | None) -> tuple[str, ...] | None:
 
 @click.command()
 @click.argument("log", required=False, type=click.Path(path_type=Path))
-@click.option(
-    "--out",
-    "out",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Folder to write identified.toml, report.md, fit.png and summary.json into "
-    "(with --design: design.toml and README.md).",
+@out_option(
+    "Folder to write identified.toml, report.md, fit.png and summary.json into "
+    "(with --design: design.toml and README.md)."
 )
 @click.option(
     "--design",
@@ -92,10 +88,8 @@ def _friction_terms(text: str | None) -> tuple[str, ...] | None:
     default=None,
     help="~/tracking topic of a bag (default /wmrtrack_controller/tracking).",
 )
-@click.option(
-    "--force", is_flag=True, help="Replace a non-empty output folder (only once the new result is complete)."
-)
-@click.option("-q", "--quiet", is_flag=True, help="No summary; errors only.")
+@force_option()
+@quiet_option("No summary; errors only.")
 @guarded
 def identify(
     log,
@@ -135,10 +129,8 @@ def identify(
         from wmrtrack.studies.identify.design import design_scenario, write_design
 
         base = load_scenario(design)
-        try:
+        with located_in(design):
             sc = design_scenario(base, friction=terms)
-        except ScenarioError as err:
-            raise located(err, design) from None
         with output_dir(out, force, protect=[design]) as tmp:
             write_design(sc, tmp, design)
         if not quiet:

@@ -3,32 +3,35 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import click
 
-from wmrtrack.commandline import EXIT_SIGINT, EXIT_SIGTERM, _Terminated, executor_options, guarded
-from wmrtrack.errors import ScenarioError
+from wmrtrack.commandline import (
+    EXIT_SIGINT,
+    EXIT_SIGTERM,
+    _Terminated,
+    executor_options,
+    force_option,
+    guarded,
+    located_in,
+    out_option,
+    quiet_option,
+    scenario_argument,
+)
 
 
 @click.command()
-@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option(
-    "--out",
-    "out",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Folder for shards/, points.csv, summary.json, sweep.png, scenario.toml.",
-)
+@scenario_argument
+@out_option("Folder for shards/, points.csv, summary.json, sweep.png, scenario.toml.")
 @executor_options
 @click.option(
     "--resume",
     is_flag=True,
     help="Go on with the shards an interrupted run of the same scenario left in --out.",
 )
-@click.option("--force", is_flag=True, help="Replace the sweep that --out holds and start over.")
+@force_option("Replace the sweep that --out holds and start over.")
 @click.option("--yes", is_flag=True, help="Run a sweep of more than the maximum number of points.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
+@quiet_option()
 @guarded
 def sweep(scenario, out, threads, workers, dask_local, scheduler, resume, force, yes, quiet):
     """Sweep SCENARIO.toml over the keys of its [sweep] table.
@@ -40,16 +43,13 @@ def sweep(scenario, out, threads, workers, dask_local, scheduler, resume, force,
     """
     from wmrtrack.execute import make_executor
     from wmrtrack.progress import progress_bar
-    from wmrtrack.scenario.check import located
     from wmrtrack.scenario.scenario import load_scenario
     from wmrtrack.studies.sweep.run import plan
     from wmrtrack.studies.sweep.run import sweep as run_sweep
 
     sc = load_scenario(scenario)
-    try:
+    with located_in(scenario):
         planned = plan(sc, yes=yes)
-    except ScenarioError as err:
-        raise located(err, scenario) from None
     ex = make_executor(threads, workers, dask_local, scheduler)  # nothing is written before this
     bar = progress_bar(quiet=quiet)
     state = {"reused": 0}

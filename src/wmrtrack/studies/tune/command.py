@@ -3,27 +3,29 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import click
 
-from wmrtrack.commandline import EXIT_SIGINT, guarded, run_in_background
+from wmrtrack.commandline import (
+    EXIT_SIGINT,
+    force_option,
+    guarded,
+    located_in,
+    out_option,
+    quiet_option,
+    run_to_folder,
+    scenario_argument,
+)
 from wmrtrack.errors import ScenarioError
 
 
 @click.command()
-@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option(
-    "--out",
-    "out",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Folder to write tuned.toml, history.csv, summary.json, convergence.png, "
-    "comparison.md and comparison.png into.",
+@scenario_argument
+@out_option(
+    "Folder to write tuned.toml, history.csv, summary.json, convergence.png, "
+    "comparison.md and comparison.png into."
 )
-@click.option(
-    "--force", is_flag=True, help="Replace a non-empty output folder (only once the new result is complete)."
-)
+@force_option()
 @click.option(
     "--budget",
     type=click.IntRange(min=1),
@@ -44,7 +46,7 @@ from wmrtrack.errors import ScenarioError
     help="Engine threads (default: every core); the numbers do not depend on it.",
 )
 @click.option("--no-figures", is_flag=True, help="Skip convergence.png and comparison.png.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress line and no summary; errors only.")
+@quiet_option()
 @guarded
 def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet):
     """Tune the gains of SCENARIO.toml's [tune.params] over its [montecarlo.vary] uncertainty.
@@ -57,9 +59,6 @@ def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet
     """
     import threading
 
-    from wmrtrack.progress import progress_bar
-    from wmrtrack.report.outputs import check_target, output_dir
-    from wmrtrack.scenario.check import located
     from wmrtrack.scenario.scenario import load_scenario
     from wmrtrack.studies.montecarlo import MonteCarloSpec
     from wmrtrack.studies.tune import outputs
@@ -67,18 +66,14 @@ def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet
     from wmrtrack.studies.tune.spec import TuneSpec
 
     sc = load_scenario(scenario)
-    try:
+    with located_in(scenario):
         MonteCarloSpec.of(sc)
         spec = TuneSpec.of(sc)
-    except ScenarioError as err:
-        raise (located(err, scenario) if err.source is None else err) from None
     if spec is None:
         raise ScenarioError([f"{scenario}: no [tune] table (docs/tuning.md)"])
-    check_target(out, force, protect=[scenario])
-    bar = progress_bar(quiet=quiet)
     stop = threading.Event()
 
-    def on_interrupt():
+    def on_interrupt(bar):
         """The first Ctrl-C: the search ends after its current generation and the
         folder is written; a second one: quit, write nothing."""
         if stop.is_set():
@@ -89,39 +84,42 @@ def tune(scenario, out, force, budget, samples, seed, threads, no_figures, quiet
             "(Ctrl-C again: quit, write nothing)"
         )
 
-    def on_generation(g, row):
-        bar.stage(
-            f"tune: generation {g + 1}, best {spec.statistic} {row['objective']:.3g}"
-            + ("" if row["feasible"] else " (infeasible)")
+    def work(bar, ex):
+        def on_generation(g, row):
+            bar.stage(
+                f"tune: generation {g + 1}, best {spec.statistic} {row['objective']:.3g}"
+                + ("" if row["feasible"] else " (infeasible)")
+            )
+
+        return run_tune(
+            sc,
+            spec,
+            budget=budget,
+            samples=samples,
+            seed=seed,
+            threads=threads,
+            progress=bar,
+            stop=stop,
+            on_generation=on_generation,
+            stage=bar.stage,
         )
 
-    try:
-        bar.stage("tune: compiling and running the first generation")
-        try:
-            result = run_in_background(
-                lambda: run_tune(
-                    sc,
-                    spec,
-                    budget=budget,
-                    samples=samples,
-                    seed=seed,
-                    threads=threads,
-                    progress=bar,
-                    stop=stop,
-                    on_generation=on_generation,
-                    stage=bar.stage,
-                ),
-                bar,
-                on_interrupt,
-                name="wmrtrack-tune",
-            )
-        except ScenarioError as err:
-            raise located(err, scenario) from None
-        with output_dir(out, force, protect=[scenario]) as tmp:
-            bar.stage("tune: writing tuned.toml, history.csv, comparison.md and figures")
-            outputs.save(result, tmp, figures_too=not no_figures)
-    finally:
-        bar.close()
+    def write(result, tmp, bar):
+        bar.stage("tune: writing tuned.toml, history.csv, comparison.md and figures")
+        outputs.save(result, tmp, figures_too=not no_figures)
+
+    result = run_to_folder(
+        out,
+        force,
+        work,
+        write,
+        stage="tune: compiling and running the first generation",
+        protect=[scenario],
+        source=scenario,
+        quiet=quiet,
+        on_interrupt=on_interrupt,
+        name="wmrtrack-tune",
+    )
     s, t = result.comparison["start"], result.comparison["tuned"]
     if result.interrupted:
         click.echo(
