@@ -157,3 +157,9 @@ def test_the_vectorised_basis_is_the_scalar_one_bit_for_bit(closed):
     spans, B = path._basis(knots, nc, x)
     one = np.array([_basis_derivatives(knots, path.K, int(m), float(v), 0)[0] for m, v in zip(spans, x)])
     assert one.tobytes() == B.tobytes()
+
+
+def test_a_scenario_without_on_path_dumps_as_before():
+    """Digests of scenarios (a sweep's shard names, cache keys) are those of 0.2.0."""
+    sc = load_scenario("scenarios/paper_nominal.toml")
+    assert "on_path" not in sc.to_dict()["initial"] and "on_path" not in sc.to_toml()

@@ -124,6 +124,8 @@ class Scenario:
             out[f.name] = _dump(value)
         if self.initial.on_path:  # the start follows from the reference
             out["initial"] = {"on_path": True}
+        else:  # as before on_path existed: the same text, the same digests of a scenario
+            out["initial"].pop("on_path", None)
         for name, value in self.extras.items():
             out[name] = value if isinstance(value, dict) else _dump(value)
         return out
