@@ -225,11 +225,11 @@ def c_source(fn: Any, types: list, entry: str, riders: tuple = ()) -> str:
 def kernel_riders() -> tuple:
     """The package functions every kernel library also exports, ``(fn, types,
     entry)`` each: the stage table's columns
-    (:func:`wmrtrack.reference.compiled.cos_sin_columns`), which a run needs
+    (:func:`wmrtrack.engine.columns.cos_sin_columns`), which a run needs
     right after its kernel, so that a first run builds one library, not two.
     Their code is the package's, which the kernel module's name covers."""
+    from wmrtrack.engine.columns import cos_sin_columns
     from wmrtrack.export.translate import arr
-    from wmrtrack.reference.compiled import cos_sin_columns
 
     return ((cos_sin_columns, [arr(2), arr(2)], "wmrtrack_cos_sin_columns"),)
 

@@ -32,6 +32,7 @@ from typing import Any, Protocol, cast
 
 import numpy as np
 
+from wmrtrack.engine.columns import cos_sin_columns
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
 
@@ -110,18 +111,6 @@ def eq5(x1, x2, x3, y1, y2, y3, out):
     out[6] = (y3 * x1 - x3 * y1) / sq - 2.0 * cross * dot / (sq * sq)
     out[7] = c
     out[8] = s
-
-
-@njit(cache=True, error_model="numpy")
-def cos_sin_columns(table, out):
-    """``out[:, :7] = table[:, :7]`` and columns 7, 8 = cos, sin of column 2
-    (the stage grid of a reference known only by its ``evaluate``)."""
-    for k in range(table.shape[0]):
-        for q in range(7):
-            out[k, q] = table[k, q]
-        s, c = pmath.sincos(table[k, 2])
-        out[k, 7] = c
-        out[k, 8] = s
 
 
 # --- expression paths -----------------------------------------------------------------

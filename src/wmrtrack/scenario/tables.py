@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import TYPE_CHECKING, Literal, cast
 
 from pydantic import Field, model_validator
 
 from wmrtrack.model.config import Config
 from wmrtrack.model.robot import Robot
+
+if TYPE_CHECKING:
+    from wmrtrack.reference.specs import ReferenceSpec
 
 
 class PlantSpec(Config):
@@ -89,13 +92,14 @@ class Initial(Config):
         """(x, y, theta, v, omega)."""
         return (self.x, self.y, self.theta, self.v, self.omega)
 
-    def placed_on(self, reference) -> Initial:
+    def placed_on(self, reference: ReferenceSpec) -> Initial:
         """With ``on_path``, the start on ``reference`` (a ReferenceSpec) at rest; else itself."""
         if not self.on_path:
             return self
-        vertices = reference.vertices() if callable(getattr(reference, "vertices", None)) else None
+        of_path = getattr(reference, "vertices", None)  # a path's own vertices ([reference] type = "path")
+        vertices = cast("list[list[float]] | None", of_path() if callable(of_path) else None)
         if vertices:
-            (x0, y0), (x1, y1) = vertices[0][:2], vertices[1][:2]
+            (x0, y0), (x1, y1) = vertices[0][:2], vertices[1][:2]  # a path's first segment
             x, y, theta = x0, y0, math.atan2(y1 - y0, x1 - x0)
         else:
             import numpy as np
