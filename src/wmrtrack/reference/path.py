@@ -230,12 +230,3 @@ class PathReference(WaypointReference):
     def points(self) -> np.ndarray:  # pyright: ignore[reportIncompatibleVariableOverride]
         """The vertices' (x, y) [m]."""
         return self.vertices[:, :2]
-
-    @property
-    def goal_yaw(self) -> float:
-        """The yaw [rad] the path ends with: the last vertex's, or the last segment's direction."""
-        P = self.vertices
-        if P.shape[1] == 3:
-            return float(P[-1, 2])
-        d = (P[0] - P[-1]) if self.closed else (P[-1] - P[-2])
-        return math.atan2(float(d[1]), float(d[0]))
