@@ -82,6 +82,11 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "command_timeout": (10.0, "lockstep: a period's command not here after this [s] -> failed"),
     "wait_for_controller": (60.0, "wait this long [s] for a controller to connect"),
     "wait_for_bag": (False, "wait also for a bag recorder (wmrtrack_bag) to be ready"),
+    "joint_states_every": (1, "publish /joint_states every this many periods"),
+    "clock_every": (
+        1,
+        "publish /clock every this many periods (1 where a node runs on sim time, use_sim_time)",
+    ),
 }
 """ROS parameters of the node: name -> (default, meaning)."""
 
@@ -229,7 +234,22 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
                 self.trk_sub = self.create_subscription(
                     Float64MultiArray, p["tracking_topic"], self.on_tracking, reliable
                 )
-            self._Odometry, self._JointState, self._Clock = Odometry, JointState, Clock
+            for key in ("joint_states_every", "clock_every"):
+                if p[key] < 1:
+                    raise ValueError(f"parameter {key} = {p[key]}: a whole number >= 1")
+            # the messages, made once and filled in place each period
+            self._clock = Clock()
+            self._joints = JointState()
+            self._joints.name = self.joints
+            self._joints.position = [0.0] * len(self.joints)
+            self._joints.velocity = [0.0] * len(self.joints)
+            self._odom = Odometry()
+            self._odom.header.frame_id = p["odom_frame"]
+            self._odom.child_frame_id = p["base_frame"]
+            pv, tv = float(p["pose_variance"]), float(p["twist_variance"])
+            self._odom.pose.covariance = [pv if i % 7 == 0 else 0.0 for i in range(36)]
+            self._odom.twist.covariance = [tv if i % 7 == 0 else 0.0 for i in range(36)]
+            self.periods = 0  # publish_state calls
             self.trk_times = []  # (t of the update, steady time of arrival)
             self.cmd_log = []  # (tracking messages received before it, steady time of arrival)
             self.get_logger().info(
@@ -265,35 +285,31 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
         # --- out ----------------------------------------------------------------------------
 
         def publish_state(self) -> float:
-            """/clock, /odom and /joint_states at the plant's t_k; returns the steady
-            time the odometry went out [s]."""
+            """/clock, /odom and /joint_states at the plant's t_k (/clock and
+            /joint_states every ``clock_every`` and ``joint_states_every`` periods);
+            returns the steady time the odometry went out [s]."""
             t, x, y, th, v, w = self.plant.measure()
-            ns = round(t * 1e9)
-            clock = self._Clock()
-            clock.clock.sec, clock.clock.nanosec = divmod(ns, 1_000_000_000)
-            self.clock_pub.publish(clock)
-            js = self._JointState()
-            js.header.stamp = clock.clock
-            js.name = self.joints
-            pos = [0.0] * len(self.joints)
-            vel = [0.0] * len(self.joints)
-            pl, pr, wl, wr = self.plant.wheel_angles()
-            pos[self.left], pos[self.right], vel[self.left], vel[self.right] = pl, pr, wl, wr
-            js.position, js.velocity = pos, vel
-            self.joint_pub.publish(js)
-            od = self._Odometry()
-            od.header.stamp = clock.clock
-            od.header.frame_id = self.p["odom_frame"]
-            od.child_frame_id = self.p["base_frame"]
+            k = self.periods
+            self.periods += 1
+            stamp = self._clock.clock
+            stamp.sec, stamp.nanosec = divmod(round(t * 1e9), 1_000_000_000)
+            if k % self.p["clock_every"] == 0:
+                self.clock_pub.publish(self._clock)
+            if k % self.p["joint_states_every"] == 0:
+                js = self._joints
+                js.header.stamp = stamp
+                pl, pr, wl, wr = self.plant.wheel_angles()
+                pos, vel = js.position, js.velocity
+                pos[self.left], pos[self.right], vel[self.left], vel[self.right] = pl, pr, wl, wr
+                self.joint_pub.publish(js)
+            od = self._odom
+            od.header.stamp = stamp
             pose = od.pose.pose
             pose.position.x, pose.position.y = float(x), float(y)
             q = pose.orientation
             q.x, q.y, q.z, q.w = quaternion_of(float(th))
             od.twist.twist.linear.x = float(v)
             od.twist.twist.angular.z = float(w)
-            pv, tv = float(self.p["pose_variance"]), float(self.p["twist_variance"])
-            od.pose.covariance = [pv if i % 7 == 0 else 0.0 for i in range(36)]
-            od.twist.covariance = [tv if i % 7 == 0 else 0.0 for i in range(36)]
             sent = time.monotonic()
             self.odom_pub.publish(od)
             return sent
