@@ -121,28 +121,21 @@ def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: fl
     }
 
 
-def run_floor(period: float, seconds: float) -> dict:
-    """The peer (peer_ros2_echo.py): echo and pinger in one loopback-only namespace."""
+def _peer_pair(name: str, server: list[str], client: list[str], period: float, seconds: float) -> dict:
+    """``server`` in the background and ``client`` to its end, in one loopback-only
+    namespace; the client's JSON line with the timing and load figures added."""
     from wmrtrack.ros2.isolation import LoopbackNamespace
 
-    peer = Path(__file__).resolve().parent / "peer_ros2_echo.py"
     load0, t0 = _load(), time.monotonic()
     with LoopbackNamespace() as ns:
-        echo = ns.popen(
-            [sys.executable, str(peer), "echo"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-        )
+        background = ns.popen(server, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         try:
-            done = ns.run(
-                [sys.executable, str(peer), "pinger", "--rate", str(1 / period), "--seconds", str(seconds)],
-                capture_output=True,
-                text=True,
-                timeout=seconds + 120,
-            )
+            done = ns.run(client, capture_output=True, text=True, timeout=seconds + 180)
         finally:
-            echo.terminate()
-            echo.wait(timeout=10)
+            background.terminate()
+            background.wait(timeout=10)
     if done.returncode != 0:
-        raise SystemExit(f"floor: {done.stderr.strip()[-2000:]}")
+        raise SystemExit(f"{name}: {done.stderr.strip()[-2000:]}")
     r = json.loads(done.stdout.strip().splitlines()[-1])
     r.update(
         period_s=period,
@@ -155,53 +148,33 @@ def run_floor(period: float, seconds: float) -> dict:
     return r
 
 
-def run_alone(folder: Path, period: float, seconds: float, tracking_every: int) -> dict:
-    """The controller node alone against the bare peer robot, in one loopback-only namespace."""
-    from wmrtrack.ros2.isolation import LoopbackNamespace
+def run_floor(period: float, seconds: float) -> dict:
+    """The peer (peer_ros2_echo.py): echo and pinger in one loopback-only namespace."""
+    peer = str(Path(__file__).resolve().parent / "peer_ros2_echo.py")
+    pinger = [sys.executable, peer, "pinger", "--rate", str(1 / period), "--seconds", str(seconds)]
+    return _peer_pair("floor", [sys.executable, peer, "echo"], pinger, period, seconds)
 
-    peer = Path(__file__).resolve().parent / "peer_ros2_robot.py"
+
+def run_alone(folder: Path, period: float, seconds: float, tracking_every: int) -> dict:
+    """The controller node alone against the bare peer robot (peer_ros2_robot.py)."""
+    peer = str(Path(__file__).resolve().parent / "peer_ros2_robot.py")
     path = _scenario(folder, "alone", period, seconds + 30.0)
-    load0, t0 = _load(), time.monotonic()
-    with LoopbackNamespace() as ns:
-        ctl = ns.popen(
-            [
-                sys.executable,
-                "-m",
-                "wmrtrack.cli",
-                "ros2",
-                "controller",
-                str(path),
-                "--stale-after",
-                "5",
-                "--ros-args",
-                "-p",
-                f"tracking_every:={tracking_every}",
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-        )
-        try:
-            done = ns.run(
-                [sys.executable, str(peer), "--rate", str(1 / period), "--seconds", str(seconds)],
-                capture_output=True,
-                text=True,
-                timeout=seconds + 180,
-            )
-        finally:
-            ctl.terminate()
-            ctl.wait(timeout=10)
-    if done.returncode != 0:
-        raise SystemExit(f"alone: {done.stderr.strip()[-2000:]}")
-    r = json.loads(done.stdout.strip().splitlines()[-1])
-    r.update(
-        period_s=period,
-        seconds=seconds,
-        wall_s=time.monotonic() - t0,
-        load_before=load0,
-        load_after=_load(),
-        missed_share=r["missed"] / max(r["periods"], 1),
-        tracking_every=tracking_every,
-    )
+    controller = [
+        sys.executable,
+        "-m",
+        "wmrtrack.cli",
+        "ros2",
+        "controller",
+        str(path),
+        "--stale-after",
+        "5",
+        "--ros-args",
+        "-p",
+        f"tracking_every:={tracking_every}",
+    ]
+    robot = [sys.executable, peer, "--rate", str(1 / period), "--seconds", str(seconds)]
+    r = _peer_pair("alone", controller, robot, period, seconds)
+    r["tracking_every"] = tracking_every
     return r
 
 
