@@ -365,6 +365,7 @@ def run(
             t_final=t_final,
             lockstep=lockstep,
             grid=stand_in_grid,
+            subscribers=1 + (bag is not None),  # the controller, and the bag recorder
         )
     summary = run_nodes(
         scenario,
@@ -421,9 +422,15 @@ def record(scenario, into, topics, ros_args):
 @click.option("--path-speed", type=float, default=0.5, show_default=True, help="[m/s], for the lengths.")
 @click.option("--t-final", type=float, default=60.0, show_default=True, help="The run's end [s].")
 @click.option("--grid", type=float, default=0.0, help="> 0: a staircase on grid cells of this size [m].")
+@click.option(
+    "--subscribers",
+    type=click.IntRange(min=0),
+    default=0,
+    help="Hold each path until this many subscriptions have matched the path topic.",
+)
 @click.argument("ros_args", nargs=-1, type=click.UNPROCESSED)
 @guarded
-def planner(path_topic, frame, map_to_odom, second_at, path_speed, t_final, grid, ros_args):
+def planner(path_topic, frame, map_to_odom, second_at, path_speed, t_final, grid, subscribers, ros_args):
     """A stand-in planner wmrtrack_planner: publishes a path from the robot's
     first odometry pose, and a second one at --second-at (docs/ros2.md)."""
     from wmrtrack.ros2.planner_node import run_planner
@@ -437,4 +444,5 @@ def planner(path_topic, frame, map_to_odom, second_at, path_speed, t_final, grid
         path_speed=float(path_speed),
         t_final=float(t_final),
         grid=float(grid),
+        subscribers=int(subscribers),
     )

@@ -10,6 +10,11 @@ enough for ``path_speed`` until the next or ``t_final`` (+ 3 m).  With
 ``grid`` > 0 the poses are snapped to grid cells of that size, with the
 corner cell between diagonal neighbours: a grid planner's staircase.
 
+With ``subscribers`` > 0 a path is held (and made at a later odometry's
+pose) until that many subscriptions have matched the path topic: a volatile
+subscriber, such as Nav2's or the bag recorder's, gets only what is
+published after it matched.
+
 Paths are stamped with the node's clock (``use_sim_time`` follows
 ``/clock``), in ``frame`` (``odom``, or e.g. ``map`` with ``map_to_odom``,
 tf's map -> odom transform X, Y, YAW), reliable and transient local.
@@ -40,6 +45,7 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "t_final": (60.0, "the run's end [s] (the lengths)"),
     "step": (0.05, "pose spacing [m]"),
     "grid": (0.0, "> 0: snap the poses to grid cells of this size [m] (a staircase)"),
+    "subscribers": (0, "hold each path until this many subscriptions have matched the path topic"),
 }
 
 
@@ -151,6 +157,8 @@ def run_planner(ros_args: Iterable[str] = (), **defaults: Any) -> int:
             pose = (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw[0])
             t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
             speed, t_final, second = float(p["path_speed"]), float(p["t_final"]), float(p["second_at"])
+            if pub.get_subscription_count() < int(p["subscribers"]):
+                return  # a volatile subscriber not yet matched would miss it: a later pose's path
             if not sent:
                 until = second if second >= 0 else t_final
                 publish(first_path(pose, speed * max(until - t, 0.0) + 3.0, float(p["step"])))

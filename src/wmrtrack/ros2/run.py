@@ -62,12 +62,14 @@ def planner_argv(
     t_final: float,
     lockstep: bool,
     grid: float = 0.0,
+    subscribers: int = 1,
 ) -> list[str]:
-    """The command line of the stand-in planner (``wmrtrack ros2 planner``)."""
+    """The command line of the stand-in planner (``wmrtrack ros2 planner``),
+    holding each path until ``subscribers`` subscriptions have matched it."""
     argv = [sys.executable, "-m", "wmrtrack.cli", "ros2", "planner", "--path-topic", path_topic]
     argv += ["--frame", frame, "--map-to-odom", *(repr(float(v)) for v in map_to_odom)]
     argv += ["--second-at", repr(second_at), "--path-speed", repr(path_speed), "--t-final", repr(t_final)]
-    argv += ["--grid", repr(grid), "--ros-args", "--log-level", "warn"]
+    argv += ["--grid", repr(grid), "--subscribers", str(subscribers), "--ros-args", "--log-level", "warn"]
     if lockstep:
         argv += ["-p", "use_sim_time:=true"]
     return argv
