@@ -14,7 +14,7 @@ from wmrtrack.model.robot import Robot
 from wmrtrack.reference.curves import GraphReference
 from wmrtrack.scenario.scenario import parse_scenario
 from wmrtrack.engine.batch import Batch, TimeBase
-from wmrtrack.engine.layout import row
+from wmrtrack.model.layout import row
 from wmrtrack.engine.rows import BUILDERS
 from wmrtrack.engine.run import run_batch
 from wmrtrack.reference.table import stage_grid

@@ -12,7 +12,7 @@ from wmrtrack.reference.curves import GraphReference
 from wmrtrack.scenario.tables import Initial, PlantSpec, Simulation
 from wmrtrack.engine.batch import Batch, TimeBase, concat
 from wmrtrack.engine.channels import CHANNELS, OK, SINGULAR
-from wmrtrack.engine.layout import row
+from wmrtrack.model.layout import row
 from wmrtrack.engine.run import run_batch
 from wmrtrack.model import actuators, plants, sensors
 from wmrtrack.reference.table import stage_grid

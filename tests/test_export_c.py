@@ -539,7 +539,7 @@ def test_check_vectors_on_an_emulated_cortex_m4(folder):
 BAD_LAW = '''
 from typing import ClassVar, Literal
 
-from wmrtrack.engine.layout import layout
+from wmrtrack.model.layout import layout
 from wmrtrack.jit import njit
 from wmrtrack.laws import VelocityLaw, register_velocity_law
 

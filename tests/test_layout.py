@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from wmrtrack.engine.layout import layout, names, row
+from wmrtrack.model.layout import layout, names, row
 from wmrtrack.laws.velocity import ISMC, ISMC_PARAMS
 from wmrtrack.model.robot import Robot
 
@@ -45,3 +45,12 @@ def test_a_law_row_puts_each_value_in_its_named_column():
     assert r[ISMC_PARAMS.k1] == 1.5 and r[ISMC_PARAMS.k2] == 2.5 and r[ISMC_PARAMS.eps1] == 0.02
     assert r[ISMC_PARAMS.alpha] == robot.alpha and r[ISMC_PARAMS.beta] == robot.beta
     assert len(r) == len(ISMC_PARAMS) and np.isfinite(r).all()
+
+
+def test_the_old_home_re_exports_the_layouts():
+    """Plugins written against ``wmrtrack.engine.layout`` keep working: the same objects."""
+    import wmrtrack.engine.layout as old
+    import wmrtrack.model.layout as new
+
+    assert old.__all__ == new.__all__
+    assert all(getattr(old, name) is getattr(new, name) for name in new.__all__)

@@ -9,7 +9,7 @@ from pydantic import ValidationError
 from wmrtrack.model.robot import Robot
 from wmrtrack.model.kinematics import nonholonomic_residual, torque_sum_difference, wheel_torques
 from wmrtrack.model.angles import wrap_angle
-from wmrtrack.engine.layout import row
+from wmrtrack.model.layout import row
 from wmrtrack.model.plants import EFFECT_PLANT_FIELDS, PLANT, ideal_plant
 
 

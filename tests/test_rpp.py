@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from wmrtrack.engine import native
-from wmrtrack.engine.layout import names
+from wmrtrack.model.layout import names
 from wmrtrack.export.translate import F, I, Translator, arr
 from wmrtrack.laws import path_follow as pf
 from wmrtrack.laws import rpp

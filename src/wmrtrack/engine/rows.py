@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from wmrtrack.scenario.scenario import Scenario
     from wmrtrack.scenario.tables import Simulation
 
-from wmrtrack.engine.layout import row
+from wmrtrack.model.layout import row
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model import actuators, plants, sensors
 

@@ -1,7 +1,7 @@
 """Control laws: steering (kinematic) laws, velocity (dynamic) laws, switching functions.
 
 A law is a config class (its TOML keys, validated) with a compiled
-``kernel`` and a ``params`` layout (:func:`wmrtrack.engine.layout.layout`)
+``kernel`` and a ``params`` layout (:func:`wmrtrack.model.layout.layout`)
 naming the columns of its parameter row.  Register a law of your own, from
 your own module, with :func:`register_steering_law` or
 :func:`register_velocity_law` (class decorators); its ``type`` name then

@@ -39,7 +39,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from wmrtrack.engine.layout import layout
+from wmrtrack.model.layout import layout
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
 from wmrtrack.model.angles import wrap

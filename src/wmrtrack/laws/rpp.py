@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from wmrtrack.engine.layout import layout, names, row
+from wmrtrack.model.layout import layout, names, row
 from wmrtrack.jit import njit
 from wmrtrack.laws.path_follow import (
     ARC,

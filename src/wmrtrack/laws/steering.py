@@ -22,7 +22,7 @@ from typing import Any, ClassVar, Literal, TypeVar
 import numpy as np
 from pydantic import Field
 
-from wmrtrack.engine.layout import layout, row
+from wmrtrack.model.layout import layout, row
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
 from wmrtrack.model.config import Config, register_type
@@ -55,7 +55,7 @@ class SteeringLaw(Config):
     kernel: ClassVar[Any] = None
     """The compiled law (a numba function, or :func:`wmrtrack.jit.njit`'s)."""
     params: ClassVar[Any] = None
-    """The :func:`~wmrtrack.engine.layout.layout` of ``kernel``'s parameter row."""
+    """The :func:`~wmrtrack.model.layout.layout` of ``kernel``'s parameter row."""
 
     def values(self) -> dict[str, float]:
         """The value of each column of :attr:`params`."""

@@ -23,7 +23,7 @@ from typing import Any, ClassVar, Literal, TypeVar
 import numpy as np
 from pydantic import Field, field_validator
 
-from wmrtrack.engine.layout import layout, row
+from wmrtrack.model.layout import layout, row
 from wmrtrack.jit import njit
 from wmrtrack.laws.switching import SWITCH_CODES, switch
 from wmrtrack.model import pmath
@@ -48,7 +48,7 @@ class VelocityLaw(Config):
     kernel: ClassVar[Any] = None
     """The compiled law (a numba function, or :func:`wmrtrack.jit.njit`'s)."""
     params: ClassVar[Any] = None
-    """The :func:`~wmrtrack.engine.layout.layout` of ``kernel``'s parameter row."""
+    """The :func:`~wmrtrack.model.layout.layout` of ``kernel``'s parameter row."""
 
     @property
     def uses_rule(self) -> bool:

@@ -1,6 +1,6 @@
 """Actuators between controller and plant: identity, per-wheel torque limits."""
 
-from wmrtrack.engine.layout import layout
+from wmrtrack.model.layout import layout
 from wmrtrack.jit import LazyKernel, njit
 
 # kinematics imports numba itself: its functions are taken when the limiter compiles

@@ -2,7 +2,7 @@
 
 import math
 
-from wmrtrack.engine.layout import layout
+from wmrtrack.model.layout import layout
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
 from wmrtrack.model.random import sample_index, uniform

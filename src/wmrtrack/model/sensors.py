@@ -1,6 +1,6 @@
 """Sensors: what the controller measures of the true state."""
 
-from wmrtrack.engine.layout import layout
+from wmrtrack.model.layout import layout
 from wmrtrack.jit import njit
 from wmrtrack.model.random import gauss, sample_index
 
