@@ -5,7 +5,7 @@ per robot-step, a single run, and the bits.
   case (``bench_montecarlo.engine_inputs``: ``--samples`` robots, 30 s at
   dt = 1 ms, bands kept, nothing traced) on ``--threads`` threads, by numba's
   kernel, the C kernel built by ``cc`` (gcc on Debian) and, where found, by
-  ``clang``, each with the engine's flags (``wmrtrack.engine.native.FLAGS``);
+  ``clang``, each with the engine's flags (``wmrtrack.compile.native.FLAGS``);
   ns per robot-step, medians of ``--repeats`` interleaved rounds, and each
   C kernel's ratio to numba's (the median of the rounds' ratios);
 * ``single``: ``wmrtrack.simulate`` of the paper's nominal case (30 s, the
@@ -47,13 +47,16 @@ OUTPUTS = ("X", "final", "metrics", "status", "fail_t", "fail_q", "band")
 def c_kernel(numba_kernel, cc: str, flags: tuple[str, ...] | None = None):
     """The C kernel of ``numba_kernel`` built by the compiler ``cc`` (with
     ``flags``, default the engine's)."""
-    from wmrtrack.engine import native
+    from wmrtrack.compile import native
+    from wmrtrack.engine.native import KERNEL_ENTRY, CKernel, kernel_riders, kernel_types
 
     old = os.environ.get("CC")
     os.environ["CC"] = cc
     native._find.cache_clear()
     try:
-        return native._c_function(numba_kernel, native.kernel_types(), native.KERNEL_ENTRY, flags)
+        return native._c_function(
+            numba_kernel, kernel_types(), KERNEL_ENTRY, flags, kind=CKernel, riders=kernel_riders()
+        )
     finally:
         if old is None:
             os.environ.pop("CC", None)
@@ -96,7 +99,7 @@ def main(argv=None) -> int:
     kernels = {"numba": numba_kernel, "gcc": c_kernel(numba_kernel, shutil.which("cc") or "gcc")}
     if shutil.which("clang") and not args.no_clang:
         kernels["clang"] = c_kernel(numba_kernel, shutil.which("clang"))
-    from wmrtrack.engine.native import FLAGS
+    from wmrtrack.compile.native import FLAGS
 
     for item in args.variant:
         name, _, spec = item.partition("=")

@@ -1,4 +1,4 @@
-"""wmrtrack.model.pmath, the portable math functions: accuracy and speed.
+"""wmrtrack.compile.pmath, the portable math functions: accuracy and speed.
 
 Accuracy: per function, the max and mean error in ulps (of the exact value)
 against mpmath at 128 bits (or MPFR through gmpy2, ``--reference mpfr``,
@@ -37,7 +37,7 @@ import time
 import numpy as np
 from numba import njit
 
-from wmrtrack.model import pmath as P
+from wmrtrack.compile import pmath as P
 
 SQRT1_2 = 0.7071067811865476
 

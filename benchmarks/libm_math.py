@@ -1,6 +1,6 @@
 """libm's functions under the portable math's names, for side-by-side benchmarks.
 
-:func:`install` puts them into :mod:`wmrtrack.model.pmath` in place of its
+:func:`install` puts them into :mod:`wmrtrack.compile.pmath` in place of its
 own, in this process only, and sets ``pmath.MATH`` to ``"libm"`` (part of
 every generated module's cache key).  ``bench_portable.py`` measures the
 portable math against libm this way.  Results then depend on the CPU again;
@@ -148,8 +148,8 @@ _LOADED_BEFORE = frozenset(
         "wmrtrack.errors",
         "wmrtrack.provenance",
         "wmrtrack.jit",
-        "wmrtrack.model",
-        "wmrtrack.model.pmath",
+        "wmrtrack.compile",
+        "wmrtrack.compile.pmath",
     }
 )
 """The wmrtrack modules that importing pmath loads: none of them binds pmath's names."""
@@ -167,7 +167,7 @@ def install() -> None:
         raise RuntimeError(
             f"libm_math.install() must come before wmrtrack's other modules are imported ({early[0]} is)"
         )
-    from wmrtrack.model import pmath
+    from wmrtrack.compile import pmath
 
     vars(pmath).update({name: globals()[name] for name in NAMES})
     pmath.MATH = "libm"

@@ -9,17 +9,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_utils import invoke
+from components import null_steering, zero_torque
 
 import wmrtrack
 import wmrtrack as w
-from wmrtrack.engine import cache, codegen
+from wmrtrack.compile import cache, modules
+from wmrtrack.engine import codegen
 from wmrtrack.engine.batch import Batch, concat
 from wmrtrack.engine.run import run_batch
 from wmrtrack.laws.steering import Kanayama
 from wmrtrack.scenario.tables import Simulation
-
-from cli_utils import invoke
-from components import null_steering, zero_torque
 
 PACKAGE = Path(wmrtrack.__file__).parent
 
@@ -145,7 +145,7 @@ def test_cache_info_and_clear(monkeypatch, tmp_path):
     # files and bytes counted below are exactly those this test writes
     monkeypatch.setattr(sys, "dont_write_bytecode", True)
     folder = cache.kernel_cache_dir()
-    module = codegen.load_generated("kernel", f"kernel = None  # {tmp_path}\n")
+    module = modules.load_generated("kernel", f"kernel = None  # {tmp_path}\n")
     assert Path(module.__file__).parent == folder
     (folder / "__pycache__").mkdir()
     (folder / "__pycache__" / "kernel_x.kernel-1.py311.nbi").write_bytes(b"123")
@@ -182,8 +182,8 @@ def test_an_unwritable_cache_folder_is_said_once_and_one_fallback_is_reused(
     fallback = cache.fallback_kernel_dir()
     assert fallback.parent.parent == tmp_path / "tmp"
 
-    a = codegen.load_generated("kernel", f"kernel = 1  # {tmp_path}\n")
-    b = codegen.load_generated("kernel", f"kernel = 2  # {tmp_path}\n")
+    a = modules.load_generated("kernel", f"kernel = 1  # {tmp_path}\n")
+    b = modules.load_generated("kernel", f"kernel = 2  # {tmp_path}\n")
     assert Path(a.__file__).parent == Path(b.__file__).parent == fallback
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == 1 and str(bad / "kernels") in lines[0] and str(fallback) in lines[0]
@@ -191,7 +191,7 @@ def test_an_unwritable_cache_folder_is_said_once_and_one_fallback_is_reused(
     # another process: the same fallback folder, said once there too
     env = dict(os.environ, WMRTRACK_CACHE_DIR=str(bad), TMPDIR=str(tmp_path / "tmp"))
     proc = subprocess.run(
-        [sys.executable, "-c", "from wmrtrack.engine.codegen import load_generated as g; "
+        [sys.executable, "-c", "from wmrtrack.compile.modules import load_generated as g; "
          f"print(g('kernel', 'kernel = 3  # {tmp_path}').__file__)"],
         env=env, capture_output=True, text=True, check=True)
     assert Path(proc.stdout.strip()).parent == fallback
@@ -216,7 +216,7 @@ def test_two_threads_loading_one_generated_module_both_get_it_whole(monkeypatch,
     def load():
         start.wait()
         try:
-            module = codegen.load_generated("racecheck", source)
+            module = modules.load_generated("racecheck", source)
             got.append((module, module.VALUE))
         except Exception as err:  # the half-made module: no VALUE yet
             errors.append(err)

@@ -140,7 +140,7 @@ def test_a_process_killed_while_it_writes_an_entry_leaves_nothing_fatal(tmp_path
 
 _GENERATED = """
 import sys
-from wmrtrack.engine.codegen import load_generated
+from wmrtrack.compile.modules import load_generated
 module = load_generated("damagecheck", {source!r})
 print(module.VALUE, module.__file__)
 """

@@ -313,7 +313,7 @@ def test_the_paper_cases_together_equal_each_run_alone(paper_runs):
 def test_a_refused_path_is_never_remembered_and_cache_clear_removes_the_files(cache_folder):
     from pydantic import ValidationError
 
-    from wmrtrack.engine import cache
+    from wmrtrack.compile import cache
     from wmrtrack.reference.specs import GraphSpec
 
     for _ in range(2):  # refused the second time too: nothing of it was kept

@@ -17,7 +17,7 @@ import pytest
 from numba.core.errors import TypingError
 
 import wmrtrack as w
-from wmrtrack.engine import native
+from wmrtrack.compile import native
 from wmrtrack.engine.batch import Batch
 from wmrtrack.engine.channels import CHANNELS
 from wmrtrack.errors import ScenarioError

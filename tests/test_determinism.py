@@ -13,7 +13,7 @@ child processes (tests/determinism_outputs.py writes the outputs):
 * (d) ``NUMBA_CPU_NAME=generic`` with ``WMRTRACK_ENGINE=numba``: numba's
   engine, its kernels compiled for a generic x86-64 (no FMA, no AVX), with a
   numba cache of their own;
-* (e) ``CC=clang``: the C engine (:mod:`wmrtrack.engine.native`) built by
+* (e) ``CC=clang``: the C engine (:mod:`wmrtrack.engine.native`, :mod:`wmrtrack.compile.native`) built by
   clang rather than the default ``cc`` (gcc on Debian); skipped without clang.
 
 The others run the default engine, C built by ``cc``.
@@ -37,7 +37,6 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
-
 from cli_utils import command
 from determinism_outputs import NAMES
 
@@ -134,7 +133,7 @@ def test_the_environments_really_differ():
             from numpy.core import _multiarray_umath as m
         simd = any(m.__cpu_features__.get(d, False) for d in m.__cpu_dispatch__)
         from numba.core import config
-        from wmrtrack.engine.native import engine_choice, find_compiler
+        from wmrtrack.compile.native import engine_choice, find_compiler
         from wmrtrack.engine.batch import kernel_of
         from wmrtrack.scenario.scenario import Scenario
         cc = find_compiler()

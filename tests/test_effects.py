@@ -5,21 +5,20 @@ import math
 
 import numpy as np
 import pytest
+from components import null_steering
 from numba import njit
 
 import wmrtrack as w
-from wmrtrack.model import actuators, plants, random, sensors
-from wmrtrack.errors import ScenarioError
-from wmrtrack.model.robot import Robot
-from wmrtrack.reference.curves import GraphReference
-from wmrtrack.scenario.scenario import parse_scenario
 from wmrtrack.engine.batch import Batch, TimeBase
-from wmrtrack.model.layout import row
 from wmrtrack.engine.rows import BUILDERS
 from wmrtrack.engine.run import run_batch
+from wmrtrack.errors import ScenarioError
+from wmrtrack.model import actuators, plants, random, sensors
+from wmrtrack.model.layout import row
+from wmrtrack.model.robot import Robot
+from wmrtrack.reference.curves import GraphReference
 from wmrtrack.reference.table import stage_grid
-
-from components import null_steering
+from wmrtrack.scenario.scenario import parse_scenario
 
 
 @njit(cache=True, inline="always")

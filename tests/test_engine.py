@@ -4,20 +4,19 @@ import dataclasses
 import math
 
 import numpy as np
+from components import null_steering, zero_torque
 
 import wmrtrack as w
-from wmrtrack.studies import paper
-from wmrtrack.model.robot import Robot
-from wmrtrack.reference.curves import GraphReference
-from wmrtrack.scenario.tables import Initial, PlantSpec, Simulation
 from wmrtrack.engine.batch import Batch, TimeBase, concat
 from wmrtrack.engine.channels import CHANNELS, OK, SINGULAR
-from wmrtrack.model.layout import row
 from wmrtrack.engine.run import run_batch
 from wmrtrack.model import actuators, plants, sensors
+from wmrtrack.model.layout import row
+from wmrtrack.model.robot import Robot
+from wmrtrack.reference.curves import GraphReference
 from wmrtrack.reference.table import stage_grid
-
-from components import null_steering, zero_torque
+from wmrtrack.scenario.tables import Initial, PlantSpec, Simulation
+from wmrtrack.studies import paper
 
 IX = {c: k for k, c in enumerate(CHANNELS)}
 
@@ -249,7 +248,7 @@ def test_stage_table_is_remembered_for_read_only_references_only():
     ref = np.random.default_rng(3).uniform(-3, 3, (41, 7))
     grid = stage_table(ref)
     assert np.array_equal(grid[:, :7], ref)
-    from wmrtrack.model import pmath
+    from wmrtrack.compile import pmath
 
     assert grid[:, 7].tolist() == [pmath.cos.py_func(a) for a in ref[:, 2]]  # the portable math's
     assert grid[:, 8].tolist() == [pmath.sin.py_func(a) for a in ref[:, 2]]

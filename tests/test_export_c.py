@@ -23,9 +23,9 @@ import numpy as np
 import pytest
 
 import wmrtrack as w
+from wmrtrack.compile.translate import ExportError, F, Translator
 from wmrtrack.engine.channels import A_COEF
 from wmrtrack.export.c import controller_sources
-from wmrtrack.export.translate import ExportError, F, Translator
 from wmrtrack.laws import register_velocity_law
 from wmrtrack.scenario.scenario import load_scenario, parse_scenario
 

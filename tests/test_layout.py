@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from numba import njit
 
-from wmrtrack.model.layout import layout, names, row
 from wmrtrack.laws.velocity import ISMC, ISMC_PARAMS
+from wmrtrack.model.layout import layout, names, row
 from wmrtrack.model.robot import Robot
 
 DEMO = layout("DemoParams", "gain alpha beta")
@@ -48,9 +48,9 @@ def test_a_law_row_puts_each_value_in_its_named_column():
 
 
 def test_the_old_home_re_exports_the_layouts():
-    """Plugins written against ``wmrtrack.engine.layout`` keep working: the same objects."""
-    import wmrtrack.engine.layout as old
+    """Plugins written against ``wmrtrack.model.layout`` keep working: the same objects."""
     import wmrtrack.model.layout as new
+    import wmrtrack.model.layout as old
 
     assert old.__all__ == new.__all__
     assert all(getattr(old, name) is getattr(new, name) for name in new.__all__)

@@ -20,8 +20,10 @@ import pytest
 from cli_utils import invoke
 
 import wmrtrack as w
-from wmrtrack.engine import codegen, native
+from wmrtrack.compile import native
+from wmrtrack.engine import codegen
 from wmrtrack.engine.batch import Batch, concat
+from wmrtrack.engine.native import CKernel
 from wmrtrack.engine.run import run_batch
 from wmrtrack.errors import ScenarioError
 from wmrtrack.laws.steering import STEERING_LAWS
@@ -96,7 +98,7 @@ def _scenarios(effects: bool, sampled: bool, reference: dict | None = None) -> l
 def _both(batch: Batch, monkeypatch) -> tuple:
     monkeypatch.setenv("WMRTRACK_ENGINE", "c")
     kernel = batch.kernel()
-    assert isinstance(kernel, native.CKernel), type(kernel)
+    assert isinstance(kernel, CKernel), type(kernel)
     opts = {"traced": tuple(range(len(batch))), "band_every": 50}
     return run_batch(batch, kernel=kernel, **opts), run_batch(batch, kernel=kernel.numba_kernel, **opts)
 
@@ -174,9 +176,9 @@ def test_controller_steps_at_random_states_give_numbas_bits(steering, velocity, 
 def test_simulate_and_the_golden_paper_case_run_on_c_by_default(monkeypatch):
     monkeypatch.delenv("WMRTRACK_ENGINE", raising=False)
     sc = w.load_scenario(Path(__file__).parents[1] / "scenarios" / "paper_uncertain.toml")
-    assert isinstance(Batch.from_scenario(sc).kernel(), native.CKernel)
+    assert isinstance(Batch.from_scenario(sc).kernel(), CKernel)
     monkeypatch.setenv("WMRTRACK_ENGINE", "numba")
-    assert not isinstance(Batch.from_scenario(sc).kernel(), native.CKernel)
+    assert not isinstance(Batch.from_scenario(sc).kernel(), CKernel)
 
 
 def test_an_unknown_engine_is_one_clear_line(monkeypatch, tmp_path):
@@ -206,7 +208,7 @@ def test_without_a_compiler_numba_runs_after_one_notice(fresh_kernels, monkeypat
     assert native.find_compiler() is None
     sc = parse_scenario({"simulation": {"t_final": 0.01}})
     kernel = Batch.from_scenario(sc).kernel()
-    assert not isinstance(kernel, native.CKernel) and hasattr(kernel, "py_func")
+    assert not isinstance(kernel, CKernel) and hasattr(kernel, "py_func")
     Batch.from_scenario(sc.replace(velocity=w.CTC())).kernel()
     err = capsys.readouterr().err
     assert err.count("wmrtrack: notice:") == 1  # once per process, not per kernel
@@ -231,7 +233,7 @@ def test_a_law_outside_the_subset_runs_on_numba_naming_the_construct(fresh_kerne
 
     monkeypatch.setattr(native, "_NOTICES", set())
     kernel = codegen.kernel_for(libm_steering, VELOCITY_LAWS["ismc"].kernel)
-    assert not isinstance(kernel, native.CKernel)
+    assert not isinstance(kernel, CKernel)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
     line = err[0]
@@ -242,14 +244,14 @@ def test_a_law_outside_the_subset_runs_on_numba_naming_the_construct(fresh_kerne
 def test_the_kernel_checks_its_arguments_and_pickles(monkeypatch):
     monkeypatch.setenv("WMRTRACK_ENGINE", "c")
     kernel = Batch.from_scenario(parse_scenario({"simulation": {"t_final": 0.01}})).kernel()
-    assert isinstance(kernel, native.CKernel)
+    assert isinstance(kernel, CKernel)
     with pytest.raises(TypeError, match="kernel takes 23 arguments"):
         kernel(1.0)
     args = [np.zeros((3, 9)), 0.001, 2, 0] + [np.zeros((1, 7))] * 6 + [np.zeros(1)]  # a float trace_slot
     with pytest.raises(TypeError, match="kernel argument 10: a C-contiguous 1-d int64 array"):
         kernel(*args, *([0] * 12))
     again = pickle.loads(pickle.dumps(kernel))
-    assert isinstance(again, native.CKernel) and again.library == kernel.library
+    assert isinstance(again, CKernel) and again.library == kernel.library
 
 
 DAMAGE = """
@@ -299,7 +301,7 @@ def test_a_damaged_or_foreign_library_is_built_again_with_one_warning(tmp_path):
 def test_cache_info_names_each_kernels_engine_and_compiler(fresh_kernels, tmp_path, monkeypatch):
     monkeypatch.setenv("WMRTRACK_CACHE_DIR", str(tmp_path))
     kernel = Batch.from_scenario(parse_scenario({"simulation": {"t_final": 0.01}})).kernel()
-    assert isinstance(kernel, native.CKernel)
+    assert isinstance(kernel, CKernel)
     out = invoke("cache", "info")
     assert out.code == 0, out.err
     module = kernel.py_func.__module__.removeprefix("wmrtrack_") + ".py"

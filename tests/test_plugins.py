@@ -343,7 +343,7 @@ def test_a_worker_imports_a_file_from_the_source_shipped_with_the_task(tmp_path,
     import sys
 
     from wmrtrack import plugins
-    from wmrtrack.engine.cache import kernel_cache_dir
+    from wmrtrack.compile.cache import kernel_cache_dir
 
     monkeypatch.setattr(plugins, "_LOADED", {})
     gone = str(tmp_path / "elsewhere" / "shiplaw.py")  # the client's path: not on this worker

@@ -1,4 +1,4 @@
-"""wmrtrack.model.pmath: the portable math functions.
+"""wmrtrack.compile.pmath: the portable math functions.
 
 * accuracy: <= 1 ulp against mpmath (128 bits) on 10**4 random arguments
   per function over its stated range, evaluated by the compiled functions;
@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 import subprocess
@@ -25,7 +24,7 @@ from numba import njit
 
 mpmath = pytest.importorskip("mpmath")
 
-from wmrtrack.model import pmath as P  # noqa: E402
+from wmrtrack.compile import pmath as P  # noqa: E402
 
 mp = mpmath.mp
 N = 10_000
@@ -438,7 +437,7 @@ def test_sincos_is_sin_and_cos_bitwise():
 LIBM_SCRIPT = """
 import sys
 sys.path.insert(0, sys.argv[1])
-from wmrtrack.model import pmath
+from wmrtrack.compile import pmath
 before = pmath.MATH, pmath.sin.__module__
 import libm_math
 if sys.argv[2] == "late":
@@ -464,7 +463,7 @@ def test_libm_comes_in_only_through_the_benchmarks_install(when):
     if when == "late":
         assert out.stdout.startswith("refused") and "must come before" in out.stdout
     else:
-        want = ["portable", "wmrtrack.model.pmath", "libm", "libm_math", "wmrtrack.model.pmath"]
+        want = ["portable", "wmrtrack.compile.pmath", "libm", "libm_math", "wmrtrack.compile.pmath"]
         assert out.stdout.split() == want
 
 
@@ -474,7 +473,7 @@ HASH_SCRIPT = """
 import hashlib
 import numpy as np
 from numba import njit
-from wmrtrack.model import pmath as P
+from wmrtrack.compile import pmath as P
 rng = np.random.default_rng(18)
 # arguments built exactly (np.exp would itself differ between the environments)
 xs = np.concatenate([rng.uniform(-10, 10, 2000), np.ldexp(rng.uniform(1, 2, 2000), rng.integers(-60, 60, 2000))])

@@ -107,7 +107,7 @@ def test_to_nlsys_and_the_export_take_a_robot():
     with pytest.raises(ValueError, match="part 'controller'"):
         w.to_nlsys(whole, "controller")
     assert controller_sources(sc, robot=ctl_part)[0] == controller_sources(sc)[0]
-    from wmrtrack.export.translate import ExportError
+    from wmrtrack.compile.translate import ExportError
 
     with pytest.raises(ExportError, match='"controller" part'):
         controller_sources(sc, robot=whole)

@@ -23,11 +23,11 @@ import re
 import numpy as np
 import pytest
 
-from wmrtrack.engine import native
-from wmrtrack.model.layout import names
-from wmrtrack.export.translate import F, I, Translator, arr
+from wmrtrack.compile import native
+from wmrtrack.compile.translate import F, I, Translator, arr
 from wmrtrack.laws import path_follow as pf
 from wmrtrack.laws import rpp
+from wmrtrack.model.layout import names
 
 FLOAT_EPS = float(np.finfo(np.float32).eps)  # Nav2's EPSILON in the extrapolation cases
 CYCLE_TYPES = [arr(2), I, F, F, F, F, F, arr(2), I, arr(2), I, arr(1)]

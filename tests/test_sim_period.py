@@ -298,7 +298,7 @@ def _same(a, b):
 
 
 def _compiler_or_skip(engine):
-    from wmrtrack.engine.native import find_compiler
+    from wmrtrack.compile.native import find_compiler
 
     if engine == "c" and find_compiler() is None:
         pytest.skip("no C compiler here: the C engine cannot be had")
@@ -352,7 +352,7 @@ def test_the_c_period_gives_numbas_bits(case, monkeypatch):
 
 
 def test_without_a_compiler_the_period_runs_on_numba_after_one_notice(monkeypatch, tmp_path, capsys):
-    from wmrtrack.engine import native
+    from wmrtrack.compile import native
     from wmrtrack.errors import ScenarioError
     from wmrtrack.plants import model_stepper as plant
 
@@ -390,8 +390,8 @@ class _EvaluateOnly:
 
 @pytest.mark.parametrize("kind", ["expression", "waypoints", "python"])
 def test_the_reference_grid_is_the_reference_at_each_step_time(kind):
-    from wmrtrack.reference.compiled import _kind
     from wmrtrack.plants.model_stepper import _reference_grid
+    from wmrtrack.reference.compiled import _kind
     from wmrtrack.runtime.reference import REF_WIDTH, compiled_reference
 
     sc = _scenario(WAYPOINTS if kind == "waypoints" else {}, 10)

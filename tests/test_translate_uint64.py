@@ -1,4 +1,4 @@
-"""uint64 in the C translator (wmrtrack.export.translate): numba's typing rules,
+"""uint64 in the C translator (wmrtrack.compile.translate): numba's typing rules,
 and the counter-based random numbers (wmrtrack.model.random) with the sensor and
 the disturbance that draw them.
 
@@ -27,7 +27,7 @@ import numba
 import numpy as np
 import pytest
 
-from wmrtrack.export.translate import B, ExportError, F, I, Translator, Tup, U, arr, c_int
+from wmrtrack.compile.translate import B, ExportError, F, I, Translator, Tup, U, arr, c_int
 from wmrtrack.model import plants, sensors
 from wmrtrack.model import random as wrandom
 from wmrtrack.model.plants import PLANT

@@ -98,7 +98,7 @@ def cache():
 @guarded
 def cache_info():
     """Where compiled kernels are cached, how many and how large."""
-    from wmrtrack.engine import cache as kcache
+    from wmrtrack.compile import cache as kcache
 
     i = kcache.info()
     click.echo(f"folder: {i['folder']}{'' if i['writable'] else ' (not writable)'}")
@@ -118,7 +118,7 @@ def cache_warm(scenarios):
     Run it once with the cache folder the workers of a cluster share
     ($WMRTRACK_CACHE_DIR), so that no worker compiles.
     """
-    from wmrtrack.engine import cache as kcache
+    from wmrtrack.compile import cache as kcache
     from wmrtrack.scenario.scenario import load_scenario
     from wmrtrack.studies.sweep.run import plan, warm_kernels
 
@@ -134,7 +134,7 @@ def cache_warm(scenarios):
 @guarded
 def cache_clear():
     """Remove the compiled kernels (they compile again when next needed)."""
-    from wmrtrack.engine import cache as kcache
+    from wmrtrack.compile import cache as kcache
 
     files, size = kcache.clear()
     click.echo(f"cache: removed {files} files ({size} bytes) from {kcache.kernel_cache_dir()}")

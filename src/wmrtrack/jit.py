@@ -19,7 +19,7 @@ A law of your own may use this ``njit`` or numba's own: both work as
 components.
 
 ``njit(pure=True)`` marks a function whose Python and compiled forms give
-the same bits (the portable math, :mod:`wmrtrack.model.pmath`, which uses
+the same bits (the portable math, :mod:`wmrtrack.compile.pmath`, which uses
 IEEE operations only, and tests that): called from Python before anything
 has compiled it, it runs as Python, so a few calls from Python code (a gain
 rule, ``wmrtrack check``) need no compiler.

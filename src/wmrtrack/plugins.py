@@ -217,7 +217,7 @@ def records() -> tuple[Record, ...]:
 
 def _shipped_path(module: str, source: str) -> Path:
     """Where a worker that does not see a plugin's file keeps the source it received."""
-    from wmrtrack.engine.cache import kernel_cache_dir
+    from wmrtrack.compile.cache import kernel_cache_dir
 
     digest = hashlib.sha256(source.encode()).hexdigest()[:16]
     folder = kernel_cache_dir() / "plugins" / digest

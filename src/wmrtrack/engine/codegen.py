@@ -2,7 +2,7 @@
 
 :func:`kernel_for` copies the template :mod:`wmrtrack.engine.kernel` with
 its block of component imports replaced and imports the copy from the
-kernel cache folder (:mod:`wmrtrack.engine.cache`), under a name that is a
+kernel cache folder (:mod:`wmrtrack.compile.cache`), under a name that is a
 digest of everything the compiled kernel depends on: the generated text,
 every source file of the installed wmrtrack package (whatever the kernel
 inlines from it), the source files of components defined outside the
@@ -17,21 +17,17 @@ then contains a component that dispatches, robot by robot, on the code k
 
 from __future__ import annotations
 
-import functools
 import hashlib
-import importlib.util
 import inspect
 import os
 import re
-import sys
-import threading
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
 
-from wmrtrack.engine.cache import PACKAGE_DIR, kernel_cache_dir, package_digest, writable_kernel_dir
+from wmrtrack.compile.cache import PACKAGE_DIR, kernel_cache_dir
+from wmrtrack.compile.modules import load_generated
 
 __all__ = [
     "TemplateError",
@@ -39,13 +35,9 @@ __all__ = [
     "kernel_cache_dir",
     "kernel_for",
     "kernel_is_cached",
-    "load_generated",
 ]
 
 _KERNELS: dict = {}
-_LOADING = threading.RLock()
-"""Held while a generated module is written and executed: a thread asking for it
-meanwhile waits, instead of finding it half made in ``sys.modules``."""
 
 _TEMPLATE = Path(__file__).with_name("kernel.py")
 
@@ -176,19 +168,6 @@ def _source_digest(fn) -> str:
         return "nosource"
 
 
-@functools.cache
-def _versions() -> str:
-    import llvmlite
-    import numba
-
-    from wmrtrack.model.pmath import MATH
-
-    return (
-        f"numba {numba.__version__}, llvmlite {llvmlite.__version__}, numpy {np.__version__}, "
-        f"python {sys.version} {sys.implementation.cache_tag}, math {MATH}"
-    )
-
-
 def kernel_for(
     steer: Any,
     vel: Any,
@@ -209,7 +188,7 @@ def kernel_for(
     The template ``kernel.py`` is copied with its block of component imports
     replaced (a :class:`TemplateError` if the block is not there exactly
     once) into a module of the kernel cache folder named by a digest of all
-    it depends on (:func:`load_generated`), so numba's on-disk cache is reused
+    it depends on (:func:`~wmrtrack.compile.modules.load_generated`), so numba's on-disk cache is reused
     between processes and never outlives an edit.  Components defined where
     they cannot be imported by name (``__main__``, closures) get an uncached
     kernel.  Kernels are also cached in-process.
@@ -229,7 +208,8 @@ def kernel_for(
     for role in ("plant", "actuator", "sensor"):
         if isinstance(comps[role], tuple):
             raise TypeError(f"{role}: one function, not several")
-    from wmrtrack.engine.native import engine_choice, native_kernel
+    from wmrtrack.compile.native import engine_choice
+    from wmrtrack.engine.native import native_kernel
 
     choice = engine or engine_choice()
     key = (choice, *comps.values())
@@ -250,52 +230,6 @@ def kernel_for(
         kernel = _uncached(template, comps)
     _KERNELS[key] = kernel
     return kernel
-
-
-def load_generated(stem: str, source: str, salt: str = "") -> ModuleType:
-    """Import generated Python ``source`` as the module file
-    ``<stem>_<digest>.py`` in the kernel cache folder, the digest covering
-    ``source``, ``salt`` (e.g. digests of the files it imports), every source
-    file of the wmrtrack package and the numba, llvmlite, NumPy and Python
-    versions, so that numba's disk cache of its functions is reused between
-    processes and never outlives an edit.  Where the cache folder is not
-    writable, one fallback folder is used
-    (:func:`wmrtrack.engine.cache.writable_kernel_dir`).  Imported once per process.
-    """
-    text = f"{source}\n{salt}\n{package_digest()}\n{_versions()}"
-    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-    name = f"wmrtrack_{stem}_{digest}"
-    with _LOADING:
-        return _load(name, f"{stem}_{digest}.py", source)
-
-
-def _load(name: str, file: str, source: str) -> ModuleType:
-    """The module ``name`` of :func:`load_generated`, from ``file`` in the kernel
-    cache folder (written if it does not hold ``source``); under ``_LOADING``."""
-    if name in sys.modules:
-        return sys.modules[name]
-    folder = writable_kernel_dir()
-    path = folder / file
-    held = path.read_bytes() if path.exists() else None
-    if held != source.encode():
-        if held is not None:  # its name holds the digest of its source: damaged, or not ours
-            print(
-                f"wmrtrack: warning: the generated module {path} is damaged; writing it again",
-                file=sys.stderr,
-            )
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_bytes(source.encode())
-        os.replace(tmp, path)
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None  # a .py file of a folder that exists
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # numba's cache re-imports it by name
-    try:
-        spec.loader.exec_module(module)
-    except BaseException:
-        del sys.modules[name]
-        raise
-    return module
 
 
 def kernel_is_cached(kernel: Any) -> bool:

@@ -18,7 +18,7 @@ fast (measured in ``benchmarks/bench_montecarlo.py``):
   per robot, outside the step loop; no fast-math flag is set (in the
   paper's kernel the only divisions left in the loop are by cos(theta), in Eq 7);
 * the kernel runs without the reference-counting runtime, so its loops call
-  nothing but the components and the portable math (:mod:`wmrtrack.model.pmath`),
+  nothing but the components and the portable math (:mod:`wmrtrack.compile.pmath`),
   never libm's transcendental functions;
 * errors model "numpy" (a division by zero gives inf or nan, which the
   divergence check then reports, instead of raising); never ``nnan`` or
@@ -134,7 +134,7 @@ def _view(layout):
 
 
 view_f: Any = _view("F")  # a numba intrinsic, like the stacks below
-view_f.c_form = ("view", "F")  # its C (wmrtrack.export.translate)
+view_f.c_form = ("view", "F")  # its C (wmrtrack.compile.translate)
 
 
 def _stack(size):

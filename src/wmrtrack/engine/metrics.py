@@ -73,7 +73,7 @@ def margins(acc: np.ndarray) -> dict[str, np.ndarray]:
 
     The kernel keeps the smallest distance d of the heading from +-pi/2
     (``heading_gap``, no trigonometry in the step loop); |cos theta| = sin d."""
-    from wmrtrack.model import pmath
+    from wmrtrack.compile import pmath
 
     acc = np.atleast_2d(acc)
     gap = acc[:, _IX["heading_gap"]]

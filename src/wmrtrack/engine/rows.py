@@ -35,9 +35,9 @@ if TYPE_CHECKING:
     from wmrtrack.scenario.scenario import Scenario
     from wmrtrack.scenario.tables import Simulation
 
-from wmrtrack.model.layout import row
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model import actuators, plants, sensors
+from wmrtrack.model.layout import row
 
 __all__ = ["BUILDERS", "KINDS", "PROMOTE", "RowBuilder", "initial_state", "resolve_velocity"]
 

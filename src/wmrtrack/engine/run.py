@@ -109,7 +109,7 @@ def stage_table(ref: np.ndarray) -> np.ndarray:
         hit = _GRIDS.get(id(ref))
         if hit is not None and hit[0]() is ref:
             return hit[1]
-    from wmrtrack.engine.columns import cos_sin_columns
+    from wmrtrack.reference.columns import cos_sin_columns
     from wmrtrack.reference.compiled import grid as grid_function
 
     grid = np.empty((ref.shape[0], 9))

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from wmrtrack.export.translate import ExportError
+    from wmrtrack.compile.translate import ExportError
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["ExportError", "export_c"]
@@ -25,7 +25,7 @@ def __getattr__(name: str) -> Any:
     """``ExportError``, its module imported when it is asked for (``wmrtrack
     --help`` lists ``export`` without loading the translator)."""
     if name == "ExportError":
-        from wmrtrack.export.translate import ExportError
+        from wmrtrack.compile.translate import ExportError
 
         return ExportError
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

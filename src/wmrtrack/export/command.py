@@ -24,8 +24,8 @@ def export_c(scenario, out, force):
     The folder (wmrtrack_controller.h/.c, example_loop.c, check_vectors.c,
     vectors.h/.csv, Makefile, README.md) is written whole or not at all.
     """
+    from wmrtrack.compile.translate import ExportError
     from wmrtrack.export.c import export_c as write
-    from wmrtrack.export.translate import ExportError
     from wmrtrack.report.outputs import check_target
     from wmrtrack.scenario.scenario import load_scenario
 

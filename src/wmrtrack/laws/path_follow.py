@@ -39,10 +39,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from wmrtrack.model.layout import layout
+from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
-from wmrtrack.model import pmath
 from wmrtrack.model.angles import wrap
+from wmrtrack.model.layout import layout
 
 __all__ = [
     "ARC",

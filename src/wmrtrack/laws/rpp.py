@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from wmrtrack.model.layout import layout, names, row
+from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
 from wmrtrack.laws.path_follow import (
     ARC,
@@ -60,8 +60,8 @@ from wmrtrack.laws.path_follow import (
     thresholded,
     to_robot,
 )
-from wmrtrack.model import pmath
 from wmrtrack.model.angles import wrap
+from wmrtrack.model.layout import layout, names, row
 
 __all__ = [
     "DEFAULTS",

@@ -22,10 +22,10 @@ from typing import Any, ClassVar, Literal, TypeVar
 import numpy as np
 from pydantic import Field
 
-from wmrtrack.model.layout import layout, row
+from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
-from wmrtrack.model import pmath
 from wmrtrack.model.config import Config, register_type
+from wmrtrack.model.layout import layout, row
 
 UNDEFINED = 1
 """The code a steering kernel returns where it is undefined (the engine then

@@ -1,7 +1,7 @@
 """Switching functions of the sliding-mode laws (Eq 16, Eq 18)."""
 
+from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
-from wmrtrack.model import pmath
 
 SWITCH_CODES = {"sign": 0.0, "sat": 1.0, "tanh": 2.0}
 

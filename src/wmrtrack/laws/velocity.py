@@ -23,11 +23,11 @@ from typing import Any, ClassVar, Literal, TypeVar
 import numpy as np
 from pydantic import Field, field_validator
 
-from wmrtrack.model.layout import layout, row
+from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
 from wmrtrack.laws.switching import SWITCH_CODES, switch
-from wmrtrack.model import pmath
 from wmrtrack.model.config import Config, register_type
+from wmrtrack.model.layout import layout, row
 from wmrtrack.model.robot import Robot
 
 VELOCITY_LAWS: dict[str, type[VelocityLaw]] = {}

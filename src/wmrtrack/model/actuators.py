@@ -1,7 +1,7 @@
 """Actuators between controller and plant: identity, per-wheel torque limits."""
 
-from wmrtrack.model.layout import layout
 from wmrtrack.jit import LazyKernel, njit
+from wmrtrack.model.layout import layout
 
 # kinematics imports numba itself: its functions are taken when the limiter compiles
 wheel_torques: LazyKernel = njit(cache=True, inline="always")("wmrtrack.model.kinematics:wheel_torques")

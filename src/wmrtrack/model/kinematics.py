@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
-from wmrtrack.model import pmath
 
 
 @njit(cache=True, inline="always")

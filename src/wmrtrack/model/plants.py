@@ -2,9 +2,9 @@
 
 import math
 
-from wmrtrack.model.layout import layout
+from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
-from wmrtrack.model import pmath
+from wmrtrack.model.layout import layout
 from wmrtrack.model.random import sample_index, uniform
 from wmrtrack.model.robot import PLANT_FIELDS
 

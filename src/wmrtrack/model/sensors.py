@@ -1,7 +1,7 @@
 """Sensors: what the controller measures of the true state."""
 
-from wmrtrack.model.layout import layout
 from wmrtrack.jit import njit
+from wmrtrack.model.layout import layout
 from wmrtrack.model.random import gauss, sample_index
 
 SENSOR_FIELDS = (

@@ -72,12 +72,12 @@ def _c_period(module: Any) -> Any:
     """The C build of ``period_packed`` of a runtime module (a
     :class:`~wmrtrack.runtime.cstep.CStep`: its context binds the arrays once,
     a call packs the six numbers), by ``$WMRTRACK_ENGINE`` as
-    :func:`wmrtrack.engine.native.native_function` chooses: None (numba's
+    :func:`wmrtrack.compile.native.native_function` chooses: None (numba's
     ``period`` is called) under ``numba``, or under ``auto`` where no compiler
     works or a component is outside the translator's subset (one notice), which
     under ``c`` is a :class:`~wmrtrack.errors.ScenarioError`.  Remembered per process."""
-    from wmrtrack.engine import native
-    from wmrtrack.export.translate import F, I, arr
+    from wmrtrack.compile import native
+    from wmrtrack.compile.translate import F, I, arr
     from wmrtrack.runtime.cstep import CStep, c_source
 
     choice = native.engine_choice()

@@ -7,7 +7,7 @@ reference comes from here, so the two get the same bits, on any CPU:
 * curves given by expressions in t (``graph``, ``line``, ``circle``,
   ``figure8``, ``parametric``): the derivative code sympy prints
   (:mod:`wmrtrack.reference.derivatives`), rewritten by :func:`numba_source`
-  to call :mod:`wmrtrack.model.pmath` (powers with a whole exponent by
+  to call :mod:`wmrtrack.compile.pmath` (powers with a whole exponent by
   :func:`powi`, x**0.5 by the square root), in a generated module cached on
   disk like the kernels;
 * ``waypoints``: the spline's B-spline coefficients, evaluated by de Boor's
@@ -32,9 +32,9 @@ from typing import Any, Protocol, cast
 
 import numpy as np
 
-from wmrtrack.engine.columns import cos_sin_columns
+from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
-from wmrtrack.model import pmath
+from wmrtrack.reference.columns import cos_sin_columns
 
 __all__ = ["REF_WIDTH", "at_function", "bspline_at", "eq5", "numba_source", "powi", "table_of"]
 
@@ -213,7 +213,7 @@ def numba_source(derivative_source: str) -> str:
             "",
             "from numba import njit",
             "",
-            "from wmrtrack.model import pmath",
+            "from wmrtrack.compile import pmath",
             "from wmrtrack.reference.compiled import eq5, powi, sign",
             "",
             "",
@@ -239,7 +239,7 @@ def numba_source(derivative_source: str) -> str:
 
 
 def _expression_module(reference):
-    from wmrtrack.engine.codegen import load_generated
+    from wmrtrack.compile.modules import load_generated
 
     return load_generated("reference", numba_source(reference.derivative_source))
 
@@ -402,9 +402,9 @@ def grid(fn: Any, kind: str) -> Callable[..., None]:
     """The function that fills a reference grid, ``fn`` (``reference_grid`` of an
     expression path's module, :func:`waypoints_grid` or :func:`cos_sin_columns`,
     by ``kind``) as the engine runs it: built as C by the C engine, else numba's
-    (:func:`wmrtrack.engine.native.native_function`; the same bits)."""
-    from wmrtrack.engine.native import native_function
-    from wmrtrack.export.translate import arr
+    (:func:`wmrtrack.compile.native.native_function`; the same bits)."""
+    from wmrtrack.compile.native import native_function
+    from wmrtrack.compile.translate import arr
 
     A1, A2 = arr(1), arr(2)
     types = {

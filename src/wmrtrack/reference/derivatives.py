@@ -4,7 +4,7 @@ A parametric path's x(t), y(t) and their first three derivatives are
 evaluated by one NumPy function that sympy writes (``lambdify`` with common
 subexpressions).  Differentiating costs milliseconds, but importing sympy
 costs about 0.3 s, so the function's source is kept in the kernel cache
-folder (:func:`wmrtrack.engine.cache.writable_kernel_dir`, emptied by
+folder (:func:`wmrtrack.compile.cache.writable_kernel_dir`, emptied by
 ``wmrtrack cache clear``), one small JSON file per path, named by a digest
 of the path's description (its expression strings and numbers), the
 wmrtrack version and the source files of :mod:`wmrtrack.reference`.  A
@@ -123,7 +123,7 @@ def _sources_digest() -> str:
 
 
 def _folder() -> Path:
-    from wmrtrack.engine.cache import writable_kernel_dir
+    from wmrtrack.compile.cache import writable_kernel_dir
 
     return writable_kernel_dir()
 

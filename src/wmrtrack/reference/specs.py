@@ -22,7 +22,7 @@ from typing import Literal, TypeVar
 import numpy as np
 from pydantic import Field, PrivateAttr, field_validator, model_validator
 
-from wmrtrack.model import pmath
+from wmrtrack.compile import pmath
 from wmrtrack.model.config import Config, register_type
 from wmrtrack.reference.curves import (
     GraphReference,

@@ -1,7 +1,7 @@
 """The controller update, compiled from the engine's own closed-loop evaluation.
 
 :func:`module_for` generates (and caches on disk, like the kernels, with
-:func:`wmrtrack.engine.codegen.load_generated`) a module whose ``update``
+:func:`wmrtrack.compile.modules.load_generated`) a module whose ``update``
 runs, at one control instant, the ``evaluate`` of the kernel module
 generated for the same components (:func:`wmrtrack.engine.codegen.kernel_for`):
 sensor, steering law, velocity law and actuator with anti-windup, exactly as
@@ -327,7 +327,8 @@ def module_for(
     ``plant_step``, ``measure``, ``period``, ``period_packed``) on the kernel module of these
     components (:func:`~wmrtrack.engine.codegen.kernel_for`'s arguments); its
     functions compile on first call, then load from the disk cache."""
-    from wmrtrack.engine.codegen import kernel_for, load_generated
+    from wmrtrack.compile.modules import load_generated
+    from wmrtrack.engine.codegen import kernel_for
 
     kernel = kernel_for(steer, vel, plant, actuator, sensor, engine="numba")  # for its module
     name = getattr(kernel, "py_func", kernel).__module__

@@ -2,7 +2,7 @@
 one ctypes call per control instant, on arrays bound once per Controller.
 
 :func:`step_module` generates (and caches on disk, like the controller module,
-with :func:`wmrtrack.engine.codegen.load_generated`) a module whose ``step``
+with :func:`wmrtrack.compile.modules.load_generated`) a module whose ``step``
 calls the reference's at-function (an expression path's generated
 ``reference_at``, :func:`~wmrtrack.reference.compiled.waypoints_at`) then the
 controller ``update`` (:mod:`wmrtrack.runtime.compiled`)::
@@ -11,7 +11,7 @@ controller ``update`` (:mod:`wmrtrack.runtime.compiled`)::
          steer, vel, plant, actuator, sensor, H, Z, out)
 
 ``step`` is written in the translator's subset and translated
-(:mod:`wmrtrack.export.translate`) with all it calls, so the C is the same
+(:mod:`wmrtrack.compile.translate`) with all it calls, so the C is the same
 computation as numba's two calls, operation for operation, and gives the same
 bits.  Around it the library has four generated entry points:
 
@@ -32,7 +32,7 @@ process, and in several threads, are independent (the call releases the GIL;
 one Controller is not to be stepped from two threads at once, as with numba).
 
 :func:`controller_step` chooses by ``$WMRTRACK_ENGINE`` as
-:func:`wmrtrack.engine.native.native_function` does: ``numba`` (or C cannot
+:func:`wmrtrack.compile.native.native_function` does: ``numba`` (or C cannot
 be had under ``auto``, with one notice) gives None, and the Controller makes
 today's two numba calls.
 """
@@ -96,7 +96,7 @@ def step_module(controller: ModuleType, ref_fn: Any, n_ref_args: int) -> ModuleT
     """The generated step module of a controller module (``module_for``'s) and a
     compiled at-function ``ref_fn(t, *args, out)`` of ``n_ref_args`` arrays
     (None: ``ref_fn`` is not a numba function importable by name)."""
-    from wmrtrack.engine.codegen import load_generated
+    from wmrtrack.compile.modules import load_generated
 
     at = _at_name(ref_fn)
     if at is None:
@@ -109,7 +109,7 @@ def step_module(controller: ModuleType, ref_fn: Any, n_ref_args: int) -> ModuleT
 def step_types(ref_args: Sequence[Any]) -> list[Any] | None:
     """The translator's types of ``step``'s arguments for these at-function
     arguments (None unless each is a C-contiguous float64 or int64 array)."""
-    from wmrtrack.export.translate import F, I, arr
+    from wmrtrack.compile.translate import F, I, arr
 
     types: list[Any] = [F] * 6
     for a in ref_args:
@@ -123,8 +123,8 @@ def step_types(ref_args: Sequence[Any]) -> list[Any] | None:
 def c_source(step_fn: Any, types: list[Any]) -> str:
     """The C99 of the library: ``step`` translated with all it calls, the
     context struct and the four entry points (the module docstring)."""
-    from wmrtrack.engine.native import PRELUDE
-    from wmrtrack.export.translate import Arr, Translator
+    from wmrtrack.compile.native import PRELUDE
+    from wmrtrack.compile.translate import Arr, Translator
 
     tr = Translator()
     f = tr.function(step_fn, types)
@@ -190,7 +190,7 @@ class CStep:
     (ctypes' per-argument conversions are most of a call's cost)."""
 
     def __init__(self, library: Path, types: list[Any], info: dict):
-        from wmrtrack.export.translate import Arr
+        from wmrtrack.compile.translate import Arr
 
         self.library = library
         self.info = info
@@ -259,7 +259,7 @@ def controller_step(controller: ModuleType, ref_fn: Any, ref_args: Sequence[Any]
     no compiler or a component outside the translator's subset (one notice on
     stderr), which under ``c`` are a :class:`~wmrtrack.errors.ScenarioError`.
     Remembered per process."""
-    from wmrtrack.engine import native
+    from wmrtrack.compile import native
 
     choice = native.engine_choice()
     if choice == "numba":

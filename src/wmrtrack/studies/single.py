@@ -78,7 +78,7 @@ def _fresh_cache() -> bool:
     """Whether the kernel cache holds no kernel at all (a fresh machine, or after
     ``wmrtrack cache clear``): then every kernel is known to be cold before
     any batch is built."""
-    from wmrtrack.engine.cache import kernel_cache_dir
+    from wmrtrack.compile.cache import kernel_cache_dir
 
     folder = kernel_cache_dir()
     return not (folder.is_dir() and any(folder.glob("kernel_*.py")))
@@ -87,7 +87,7 @@ def _fresh_cache() -> bool:
 def _numba_compiles() -> bool:
     """Whether kernels are numba's (a compile of seconds, worth another process)
     rather than the C engine's (:mod:`wmrtrack.engine.native`)."""
-    from wmrtrack.engine.native import engine_choice, find_compiler
+    from wmrtrack.compile.native import engine_choice, find_compiler
 
     return engine_choice() == "numba" or find_compiler() is None
 

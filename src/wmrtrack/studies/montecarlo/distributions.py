@@ -1,7 +1,7 @@
 """Distributions of the varied keys, drawn by the inverse distribution function.
 
 The normal CDF and its inverse are the portable math's
-(:func:`wmrtrack.model.pmath.ndtr`, :func:`~wmrtrack.model.pmath.ndtri`), so
+(:func:`wmrtrack.compile.pmath.ndtr`, :func:`~wmrtrack.compile.pmath.ndtri`), so
 a seed draws the same values on every CPU.
 """
 
@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydantic import Field, model_serializer, model_validator
 
+from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
-from wmrtrack.model import pmath
 from wmrtrack.model.config import Config
 
 if TYPE_CHECKING:

@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 
-from wmrtrack.model import pmath
+from wmrtrack.compile import pmath
 from wmrtrack.studies.sweep.spec import SweepSpec, log10
 
 
@@ -16,7 +16,7 @@ def design_values(spec: SweepSpec) -> np.ndarray:
     Latin hypercube: each range cut into ``points`` equal strata (in log10 where
     ``log``), one point per stratum and key, strata paired by random
     permutations.  Both draw from ``numpy.random.default_rng(seed)``; the
-    powers of ten are the portable math's (:func:`wmrtrack.model.pmath.pow`)."""
+    powers of ten are the portable math's (:func:`wmrtrack.compile.pmath.pow`)."""
     if spec.design == "grid":
         rows = list(itertools.product(*spec.grid.values()))
         return np.array(rows, dtype=float).reshape(len(rows), len(spec.grid))

@@ -9,8 +9,8 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
+from wmrtrack.compile import pmath
 from wmrtrack.errors import Problem, ScenarioError
-from wmrtrack.model import pmath
 from wmrtrack.model.config import Config
 from wmrtrack.scenario.scenario import EXTRA_TABLES, OPTIONAL_TABLES, TABLES, Scenario, register_study_table
 from wmrtrack.scenario.validation import model_problems, suggest

@@ -185,7 +185,7 @@ def kernel_engines(folder: Path, numba: Path) -> dict[str, list[str]]:
     """Each generated kernel module of ``folder`` (its file name) -> the engines
     holding it compiled: ``numba`` where numba's cache (``numba``) has an entry
     for it, ``c: <compiler>, <target>, <flags>`` for each shared library of the C
-    engine (:mod:`wmrtrack.engine.native`) built from it."""
+    engine (:mod:`wmrtrack.compile.native`) built from it."""
     import json
 
     out: dict[str, list[str]] = {}

@@ -10,8 +10,8 @@ importing each other.
 
 from __future__ import annotations
 
+from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
-from wmrtrack.model import pmath
 
 __all__ = ["cos_sin_columns"]
 

@@ -44,7 +44,7 @@ A construct outside the subset raises :class:`ExportError` with one line
 naming the construct, the file and the line.  libm's transcendental
 functions (``math.sin``, ...) are refused unless the translator is made with
 ``libm=True``: their bits depend on the C library and the CPU; the portable
-math (``wmrtrack.model.pmath``) is translated instead.
+math (``wmrtrack.compile.pmath``) is translated instead.
 """
 
 from __future__ import annotations
@@ -1274,7 +1274,7 @@ class Translator:
                     ctx,
                     node,
                     f"math.{name} (libm: its bits depend on the C library "
-                    "and the CPU; use wmrtrack.model.pmath.{name})".replace("{name}", name),
+                    "and the CPU; use wmrtrack.compile.pmath.{name})".replace("{name}", name),
                 )
             return Value(f"{name}({', '.join(fa)})", F)
         raise self._err(ctx, node, f"math.{name}")
