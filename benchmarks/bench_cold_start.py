@@ -86,7 +86,7 @@ import wmrtrack.cli
 mark("import wmrtrack.cli")
 from wmrtrack.studies import paper
 from wmrtrack.engine.batch import Batch, concat
-from wmrtrack.engine.result import Result
+from wmrtrack.report.result import Result
 from wmrtrack.engine.run import run_batch
 mark("import the study and the engine")
 cases = paper.cases()

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import wmrtrack as w
-from wmrtrack.reference.curves import GraphReference
-from wmrtrack.engine.rows import resolve_velocity
 from wmrtrack.laws.velocity import switching_gain_rule
+from wmrtrack.reference.curves import GraphReference
+from wmrtrack.scenario.gains import resolve_velocity
 
 
 def test_gain_rule_gives_table1_gains_for_the_paper_start():

@@ -21,12 +21,10 @@ of those cycles, where it is made.
 
 Read by package (``wmrtrack.engine.batch`` belongs to ``wmrtrack.engine``, a
 top-level module such as ``wmrtrack.cli`` is a package of its own), the same
-edges do form cycles.  Their count may fall and must not grow: the pairs of
-packages that import each other stay at most :data:`PACKAGE_PAIRS`, and the
-largest group of packages that reach each other at most :data:`PACKAGE_GROUP`
-(on 24 Dec 2026: 9 pairs, engine with export, laws, model, reference,
-report and scenario, export with reference and runtime, scenario with
-studies; one group of 14 packages).  Lower both numbers as cycles go.
+edges form no cycle either: no two packages import each other, and no group
+of packages reaches itself (on 24 Dec 2026 the last 9 pairs went; the
+layers they stand in are import-linter's contract in pyproject.toml, which
+``.ci/lint`` checks).
 """
 
 from __future__ import annotations
@@ -270,13 +268,6 @@ def describe(src: Path, package: str) -> str:
 
 # --------------------------------------------------------------------------- packages
 
-PACKAGE_PAIRS = 9
-"""At most this many pairs of packages import each other (the count of 24 Dec 2026)."""
-
-PACKAGE_GROUP = 14
-"""At most this many packages in one cycle group (the count of 24 Dec 2026)."""
-
-
 def package_of(module: str, package: str) -> str:
     """``package.x.y`` -> ``package.x``: the package directly under ``package``
     (or the top-level module) that ``module`` belongs to."""
@@ -334,13 +325,34 @@ def test_no_import_cycles():
     assert not groups, describe(SRC, PACKAGE)
 
 
-def test_package_level_cycles_do_not_grow():
+def test_no_package_level_cycles():
     graph, where = import_graph(SRC, PACKAGE)
     pgraph, _ = package_graph(graph, where, PACKAGE)
     assert f"{PACKAGE}.engine" in pgraph and f"{PACKAGE}.cli" in pgraph, "the packages were not found"
-    pairs = mutual_pairs(pgraph)
-    largest = max((len(g) for g in strongly_connected(pgraph)), default=0)
-    assert len(pairs) <= PACKAGE_PAIRS and largest <= PACKAGE_GROUP, describe_packages(SRC, PACKAGE)
+    assert not mutual_pairs(pgraph) and not strongly_connected(pgraph), describe_packages(SRC, PACKAGE)
+
+
+def test_package_walker_finds_a_cycle_of_lazy_imports_between_packages(tmp_path):
+    """Two packages whose modules form no cycle, but a function-level import
+    each way between the packages: a package pair, and a group of two."""
+    pkg = tmp_path / "pkgx"
+    for sub, text in {
+        "__init__.py": "",
+        "low/__init__.py": "",
+        "low/a.py": "def f():\n    from pkgx.high.c import g\n    return g\n",
+        "low/b.py": "",
+        "high/__init__.py": "",
+        "high/c.py": "from pkgx.low.b import *\ndef g():\n    return 1\n",
+    }.items():
+        path = pkg / sub
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    graph, where = import_graph(tmp_path, "pkgx")
+    assert not strongly_connected(graph)  # the modules alone: no cycle
+    pgraph, _ = package_graph(graph, where, "pkgx")
+    assert mutual_pairs(pgraph) == [("pkgx.high", "pkgx.low")]
+    assert strongly_connected(pgraph) == [["pkgx.high", "pkgx.low"]]
+    assert "pkgx/low/a.py:2 (function-level import)" in describe_packages(tmp_path, "pkgx")
 
 
 def _write(root: Path, files: dict[str, str]) -> Path:

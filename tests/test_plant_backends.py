@@ -67,7 +67,7 @@ def test_the_registry_maps_each_plant_type_to_its_backend():
     assert registry.backend_of(_scenario()) is model
     assert model.compiled and not mujoco.compiled
     assert mujoco.effects == ("actuator",) and model.effects is None
-    from wmrtrack.engine.result import Result
+    from wmrtrack.report.result import Result
     from wmrtrack.plants.model_stepper import SimPlant
 
     assert model.result_kind() is Result

@@ -22,7 +22,7 @@ from .errors import ScenarioError, SimulationError  # light: no dependencies
 from .provenance import __version__  # light: the standard library only
 
 _LAZY = {
-    "Result": "wmrtrack.engine.result",
+    "Result": "wmrtrack.report.result",
     "Ailon": "wmrtrack.laws.steering",
     "CTC": "wmrtrack.laws.velocity",
     "ISMC": "wmrtrack.laws.velocity",
@@ -32,7 +32,7 @@ _LAZY = {
     "Reference": "wmrtrack.reference.curves",
     "Scenario": "wmrtrack.scenario.scenario",
     "load_scenario": "wmrtrack.scenario.scenario",
-    "load_result": "wmrtrack.report.saved",
+    "load_result": "wmrtrack.plants.saved",
     "parse_scenario": "wmrtrack.scenario.scenario",
     "monte_carlo": "wmrtrack.studies.montecarlo",
     "tune": "wmrtrack.studies.tune",
@@ -49,14 +49,14 @@ _LAZY = {
 """Public name -> the module that defines it, imported on first access."""
 
 if TYPE_CHECKING:  # what _LAZY imports on first access, for type checkers
-    from wmrtrack.engine.result import Result
     from wmrtrack.export import export_c
     from wmrtrack.interop.control import to_nlsys
     from wmrtrack.laws.steering import Ailon
     from wmrtrack.laws.velocity import CTC, ISMC
     from wmrtrack.model.robot import Robot
+    from wmrtrack.plants.saved import load_result
     from wmrtrack.reference.curves import GraphReference, ParametricReference, Reference
-    from wmrtrack.report.saved import load_result
+    from wmrtrack.report.result import Result
     from wmrtrack.runtime.controller import Controller
     from wmrtrack.runtime.robot import CompiledRobot
     from wmrtrack.scenario.scenario import Scenario, load_scenario, parse_scenario

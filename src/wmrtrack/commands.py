@@ -79,7 +79,7 @@ def plot(folder, animate):
     path.png, states.png, errors.png and controls.png there again (each
     file replaced whole).
     """
-    from wmrtrack.report.saved import load_result
+    from wmrtrack.plants.saved import load_result
 
     result = load_result(folder)
     written = result.plot(folder)  # each PNG written to a temporary name, then renamed

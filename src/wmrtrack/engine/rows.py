@@ -30,7 +30,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from wmrtrack.laws.velocity import VelocityLaw
     from wmrtrack.scenario.effects import SensorSpec
     from wmrtrack.scenario.scenario import Scenario
     from wmrtrack.scenario.tables import Simulation
@@ -38,6 +37,7 @@ if TYPE_CHECKING:
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model import actuators, plants, sensors
 from wmrtrack.model.layout import row
+from wmrtrack.scenario.gains import resolve_velocity
 
 __all__ = ["BUILDERS", "KINDS", "PROMOTE", "RowBuilder", "initial_state", "resolve_velocity"]
 
@@ -65,28 +65,6 @@ class RowBuilder:
     reads: Callable
     build: Callable
     component: Callable
-
-
-def resolve_velocity(scenario: Scenario, ref_row0: np.ndarray) -> VelocityLaw:
-    """The velocity law with any rule-chosen gains fixed (Eq 21-22), from the
-    initial velocity errors; ``ref_row0`` is the reference at t = 0."""
-    law = scenario.velocity
-    if not law.uses_rule:
-        return law
-    x, y, th, v, w = scenario.initial.state()
-    code, vc, wc, _, _ = scenario.steering.commands(ref_row0, x, y, th, v, w)
-    if code != 0:
-        raise ScenarioError(
-            [
-                Problem(
-                    ("velocity",),
-                    "[velocity] the gain rule needs the initial velocity "
-                    "errors, but the steering law is singular at the initial pose; "
-                    "give k1 and k2",
-                )
-            ]
-        )
-    return law.resolve(v - vc, w - wc)
 
 
 def initial_state(scenario: Scenario) -> np.ndarray:

@@ -33,3 +33,20 @@ def wrap(a):
     if w == -math.pi:
         w = math.pi
     return w
+
+
+def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
+    """Yaw [rad] of a quaternion (x, y, z, w), in (-pi, pi]."""
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+def quaternion_of(yaw: float) -> tuple[float, float, float, float]:
+    """The quaternion (x, y, z, w) of a rotation by ``yaw`` about z."""
+    return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def unwrap(yaw: float, previous: float | None) -> float:
+    """``yaw`` moved by a multiple of 2 pi to within pi of ``previous`` (heading kept continuous)."""
+    if previous is None:
+        return yaw
+    return previous + math.remainder(yaw - previous, 2.0 * math.pi)

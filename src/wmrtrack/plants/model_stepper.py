@@ -20,7 +20,7 @@ controller's answer, then :meth:`SimPlant.advance` with the torques (effort
 mode) or :meth:`SimPlant.advance_velocity` with the commanded velocities
 (velocity mode, through the wheel loop of
 :class:`~wmrtrack.plants.wheels.WheelLoop`), until :attr:`SimPlant.done`;
-:meth:`SimPlant.result` is the run's :class:`~wmrtrack.engine.result.Result`,
+:meth:`SimPlant.result` is the run's :class:`~wmrtrack.report.result.Result`,
 like ``simulate``'s.  A MuJoCo plant has the same interface in
 :mod:`wmrtrack.plants.mujoco_stepper`.
 """
@@ -41,7 +41,7 @@ from wmrtrack.runtime.cstep import INPUTS
 from wmrtrack.runtime.reference import REF_WIDTH
 
 if TYPE_CHECKING:
-    from wmrtrack.engine.result import Result
+    from wmrtrack.report.result import Result
     from wmrtrack.runtime.robot import CompiledRobot
     from wmrtrack.scenario.scenario import Scenario
 
@@ -268,9 +268,9 @@ class SimPlant(PeriodRows):
     # --- the run ----------------------------------------------------------------------------
 
     def result(self, extra: dict[str, Any] | None = None) -> Result:
-        """The run as a :class:`~wmrtrack.engine.result.Result` (the rows up to
+        """The run as a :class:`~wmrtrack.report.result.Result` (the rows up to
         the current step; metrics as the engine accumulates them)."""
-        from wmrtrack.engine.result import Result, result_from_rows
+        from wmrtrack.report.result import Result, result_from_rows
 
         last = self.k
         result = result_from_rows(

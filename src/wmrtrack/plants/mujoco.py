@@ -13,7 +13,7 @@ the next period: the very object a real robot runs.  The state read:
 * v = vx cos(theta) + vy sin(theta), the forward speed; omega = the yaw rate.
 
 Every dt a row of the usual ``channels.CHANNELS`` is recorded (the engine's
-own row writer), so the result is a :class:`~wmrtrack.engine.result.Result`
+own row writer), so the result is a :class:`~wmrtrack.report.result.Result`
 like any run, with the same metrics (accumulated on the same samples t_k =
 k dt, k < n, as the engine's kernel accumulates them) and three more
 channels, the wheel slip [m/s] (:data:`SLIP`, also columns of
@@ -42,12 +42,12 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from wmrtrack.engine.channels import DIVERGED, LIMIT, NCH
-from wmrtrack.engine.result import Result
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model.mujoco_model import physics_steps
 from wmrtrack.plants.mujoco_state import SENSED, sense
 from wmrtrack.plants.summaries import SUMMARY_KEYS, run_summaries
 from wmrtrack.plants.summaries import summaries_task as _summaries_task
+from wmrtrack.report.result import Result
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -74,7 +74,7 @@ SLIP = SENSED[5:]
 
 
 class MujocoResult(Result):
-    """A run on the MuJoCo plant: a :class:`~wmrtrack.engine.result.Result`
+    """A run on the MuJoCo plant: a :class:`~wmrtrack.report.result.Result`
     whose time series also hold the wheel slip channels (:data:`SLIP`),
     written after the usual columns of the time-series file."""
 
@@ -118,11 +118,11 @@ class MujocoRobot:
 
 def simulate_mujoco(scenario: Scenario, reference: Evaluable | None = None) -> MujocoResult:
     """Run ``scenario`` (a MuJoCo ``[plant]``) on MuJoCo with its
-    :class:`~wmrtrack.runtime.Controller`; returns a :class:`~wmrtrack.engine.result.Result`.
+    :class:`~wmrtrack.runtime.Controller`; returns a :class:`~wmrtrack.report.result.Result`.
     ``reference`` (an object with ``evaluate(t)``) overrides ``[reference]``."""
     from wmrtrack.engine.channels import SINGULAR
-    from wmrtrack.engine.result import result_from_rows
     from wmrtrack.engine.run import describe_failure
+    from wmrtrack.report.result import result_from_rows
     from wmrtrack.runtime.controller import Controller
 
     sim = scenario.simulation
@@ -205,7 +205,7 @@ def simulate_mujoco(scenario: Scenario, reference: Evaluable | None = None) -> M
 
 def simulate_mujoco_many(scenarios: Iterable[Scenario]) -> list[MujocoResult]:
     """:func:`simulate_mujoco` of each scenario, in order, in this process
-    (whole :class:`~wmrtrack.engine.result.Result` objects)."""
+    (whole :class:`~wmrtrack.report.result.Result` objects)."""
     return [simulate_mujoco(sc) for sc in scenarios]
 
 

@@ -171,8 +171,8 @@ class MujocoSimPlant(PeriodRows):
     def result(self, extra: dict[str, Any] | None = None) -> MujocoResult:
         """The run as a :class:`~wmrtrack.plants.mujoco.MujocoResult` (the rows up to
         the current step; metrics as the engine accumulates them, with wheel slip)."""
-        from wmrtrack.engine.result import result_from_rows
         from wmrtrack.plants.mujoco import SLIP, MujocoResult
+        from wmrtrack.report.result import result_from_rows
 
         last = self.k
         slip = self._sensed[: last + 1, 5:]

@@ -27,9 +27,9 @@ from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model.config import knows
 
 if TYPE_CHECKING:
-    from wmrtrack.engine.result import Result
     from wmrtrack.plants.stepper import Stepper
     from wmrtrack.reference.compiled import Evaluable
+    from wmrtrack.report.result import Result
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = [
@@ -73,7 +73,7 @@ class PlantBackend:
 
     def result_kind(self) -> type[Result]:
         """The class of its runs' results (what a saved run is read back as)."""
-        from wmrtrack.engine.result import Result
+        from wmrtrack.report.result import Result
 
         return Result
 
@@ -88,8 +88,8 @@ class ModelBackend(PlantBackend):
     def simulate(self, scenario: Scenario, reference: Evaluable | None = None) -> Result:
         """One robot's batch through the kernel (traced)."""
         from wmrtrack.engine.batch import Batch
-        from wmrtrack.engine.result import Result
         from wmrtrack.engine.run import run_batch
+        from wmrtrack.report.result import Result
 
         batch = Batch.from_scenario(scenario, reference=reference)
         return Result.from_batch(batch, run_batch(batch, traced=(0,)), 0)

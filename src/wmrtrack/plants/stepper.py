@@ -7,7 +7,7 @@ robot's odometry reports it), the controller's answer, then
 mode, through the wheel loop of :class:`~wmrtrack.plants.wheels.WheelLoop`),
 or :meth:`Stepper.advance_held` (dt steps with the torques held), until
 :attr:`Stepper.done`; :meth:`Stepper.result` is the run's
-:class:`~wmrtrack.engine.result.Result`, like ``simulate``'s.  Each plant
+:class:`~wmrtrack.report.result.Result`, like ``simulate``'s.  Each plant
 backend (:mod:`wmrtrack.plants.registry`) gives its stepper: the Eq 3 plant
 :class:`~wmrtrack.plants.model_stepper.SimPlant`, MuJoCo
 :class:`~wmrtrack.plants.mujoco_stepper.MujocoSimPlant`.  :class:`PeriodRows`
@@ -27,8 +27,8 @@ from wmrtrack.plants.tracking import TRACKING, TRACKING_FIELDS
 from wmrtrack.runtime.compiled import OUT_FIELDS
 
 if TYPE_CHECKING:
-    from wmrtrack.engine.result import Result
     from wmrtrack.plants.wheels import WheelLoop
+    from wmrtrack.report.result import Result
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["TRACKING", "TRACKING_FIELDS", "PeriodRows", "Stepper"]

@@ -9,8 +9,8 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from distributed import Client
 
-    from wmrtrack.engine.result import Result
     from wmrtrack.execute import Executor
+    from wmrtrack.report.result import Result
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["SUMMARY_KEYS", "run_summaries", "summaries_task"]

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from PIL.Image import Image as PILImage
 
 
-# wmrtrack.engine.result.Result: that module imports this one
+# wmrtrack.report.result.Result: that module imports this one
 Result: TypeAlias = Any
 
 

@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 ROBOT: dict[str, Any] = {"color": "tab:blue", "lw": 1.6, "label": "robot"}
 REF: dict[str, Any] = {"color": "k", "lw": 1.0, "ls": "--", "label": "reference"}
 
-# wmrtrack.engine.result.Result: that module imports this one
+# wmrtrack.report.result.Result: that module imports this one
 Result: TypeAlias = Any
 
 

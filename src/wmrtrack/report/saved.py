@@ -1,7 +1,9 @@
-"""A saved run's folder read back: :func:`load_result`.
+"""A saved run's folder read back: :func:`read_result` (the public
+:func:`wmrtrack.load_result`, :mod:`wmrtrack.plants.saved`, gives it the
+kind of result of the run's plant backend).
 
 A run's folder (``wmrtrack run --out DIR``, :meth:`Result.save
-<wmrtrack.engine.result.Result.save>`) holds ``timeseries.parquet`` or
+<wmrtrack.report.result.Result.save>`) holds ``timeseries.parquet`` or
 ``timeseries.csv``, ``metrics.json`` and ``scenario.toml``; the figures are
 not read.  Every way a folder can fail to be a run's (missing, unreadable or
 inconsistent files) is a :class:`~wmrtrack.errors.ScenarioError` of one line
@@ -20,7 +22,10 @@ from wmrtrack.errors import ScenarioError
 from wmrtrack.report.timeseries import FILE_NAMES, TimeseriesError, file_in, read_timeseries
 
 if TYPE_CHECKING:
-    from wmrtrack.engine.result import Result
+    from collections.abc import Callable
+
+    from wmrtrack.report.result import Result
+    from wmrtrack.scenario.scenario import Scenario
 
 SUMMARY_KEYS = ("status", "message", "final", "gains", "metrics", "version")
 """Keys every run's metrics.json holds."""
@@ -44,15 +49,14 @@ def _summary(folder: Path) -> dict[str, Any]:
     return summary
 
 
-def load_result(folder: str | PathLike[str]) -> Result:
-    """The :class:`~wmrtrack.engine.result.Result` saved in ``folder``, equal
-    (``==``, every channel bit for bit) to the one that was saved.
-
-    A run comes back as its plant backend's kind of result
-    (:meth:`wmrtrack.plants.registry.PlantBackend.result_kind`: on the MuJoCo
-    plant a :class:`~wmrtrack.plants.mujoco.MujocoResult`).  Raises
-    :class:`~wmrtrack.errors.ScenarioError` (one line) for a folder that is
-    not a run's.
+def read_result(
+    folder: str | PathLike[str], kind_of: Callable[[Scenario], type[Result]] | None = None
+) -> Result:
+    """The :class:`~wmrtrack.report.result.Result` saved in ``folder``, equal
+    (``==``, every channel bit for bit) to the one that was saved, of the
+    class ``kind_of(scenario)`` (default :class:`~wmrtrack.report.result.Result`).
+    Raises :class:`~wmrtrack.errors.ScenarioError` (one line) for a folder
+    that is not a run's.
     """
     from wmrtrack.engine.channels import CHANNELS
     from wmrtrack.scenario.scenario import load_scenario
@@ -83,9 +87,9 @@ def load_result(folder: str | PathLike[str]) -> Result:
     if summary["status"] == "ok" and (len(t) < 2 or not math.isclose(t[-1], t_final, rel_tol=1e-9)):
         end = f"ends at t = {t[-1]:g} s" if len(t) else "has no rows"
         raise _bad(path, f"cut short: it {end}, the run ran to t_final = {t_final:g} s")
-    from wmrtrack.plants.registry import backend_of
+    from wmrtrack.report.result import Result
 
-    cls = backend_of(scenario).result_kind()
+    cls = Result if kind_of is None else kind_of(scenario)
     return cls(
         data=data,
         status=summary["status"],

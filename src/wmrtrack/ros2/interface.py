@@ -45,9 +45,11 @@ have applied; the robot's own wheel loop applies its own.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
+from wmrtrack.model.angles import quaternion_of as quaternion_of
+from wmrtrack.model.angles import unwrap as unwrap
+from wmrtrack.model.angles import yaw_of as yaw_of
 from wmrtrack.plants.tracking import TRACKING as TRACKING
 from wmrtrack.plants.tracking import TRACKING_FIELDS as TRACKING_FIELDS
 from wmrtrack.plants.wheels import WHEEL_FIELDS as WHEEL_FIELDS
@@ -84,23 +86,6 @@ def command_topic(mode: str, unstamped: bool = False) -> str:
     if mode == "effort":
         return EFFORT_TOPIC
     return CMD_VEL_UNSTAMPED_TOPIC if unstamped else CMD_VEL_TOPIC
-
-
-def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
-    """Yaw [rad] of a quaternion (x, y, z, w), in (-pi, pi]."""
-    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-
-
-def quaternion_of(yaw: float) -> tuple[float, float, float, float]:
-    """The quaternion (x, y, z, w) of a rotation by ``yaw`` about z."""
-    return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
-
-
-def unwrap(yaw: float, previous: float | None) -> float:
-    """``yaw`` moved by a multiple of 2 pi to within pi of ``previous`` (heading kept continuous)."""
-    if previous is None:
-        return yaw
-    return previous + math.remainder(yaw - previous, 2.0 * math.pi)
 
 
 def stamp_ns(stamp: Time) -> int:

@@ -29,7 +29,7 @@ velocities (``TwistStamped`` on ``/diff_drive_controller/cmd_vel``, or
   The period [t_k, t_k+1] is integrated at its end, each dt step with the
   command that had arrived by that step's time (one wake-up per period).
 
-At t_final the run's :class:`~wmrtrack.engine.result.Result` is complete.
+At t_final the run's :class:`~wmrtrack.report.result.Result` is complete.
 """
 
 from __future__ import annotations
@@ -57,8 +57,8 @@ from wmrtrack.ros2.interface import (
 if TYPE_CHECKING:
     from rclpy.node import Node
 
-    from wmrtrack.engine.result import Result
     from wmrtrack.plants.stepper import Stepper
+    from wmrtrack.report.result import Result
     from wmrtrack.scenario.scenario import Scenario
 
 __all__ = ["PARAMETERS", "SimError", "run_sim"]
@@ -483,7 +483,7 @@ def run_sim(
 ) -> Result:
     """Build the plant (compiled or loaded first), start the node, wait for a
     controller, run to t_final; ``save(result)`` is called with the run's
-    :class:`~wmrtrack.engine.result.Result` (status ok or not), ``on_done()``
+    :class:`~wmrtrack.report.result.Result` (status ok or not), ``on_done()``
     as soon as the last period is done (before the result is built).  Returns
     the run's Result."""
     from wmrtrack.plants.registry import backend_of

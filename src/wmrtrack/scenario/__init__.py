@@ -11,10 +11,12 @@ from wmrtrack.scenario.check import check_scenario, located
 from wmrtrack.scenario.scenario import (
     EXTRA_TABLES,
     OPTIONAL_TABLES,
+    STUDY_CHECKS,
     STUDY_TABLES,
     TABLES,
     Scenario,
     load_scenario,
+    load_study_tables,
     parse_scenario,
     register_study_table,
 )
@@ -24,6 +26,7 @@ __all__ = [
     "EXTRA_TABLES",
     "MAX_RECORDED_SAMPLES",
     "OPTIONAL_TABLES",
+    "STUDY_CHECKS",
     "STUDY_TABLES",
     "TABLES",
     "Initial",
@@ -32,6 +35,7 @@ __all__ = [
     "Simulation",
     "check_scenario",
     "load_scenario",
+    "load_study_tables",
     "located",
     "parse_scenario",
     "register_study_table",

@@ -23,8 +23,8 @@ def check_scenario(scenario: Scenario, source: str | None = None) -> None:
     """
     import numpy as np
 
-    from wmrtrack.engine.rows import resolve_velocity
     from wmrtrack.reference.table import reference_table
+    from wmrtrack.scenario.gains import resolve_velocity
 
     sim = scenario.simulation
     problems: list[Problem] = []

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import re
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from os import PathLike
 from pathlib import Path
@@ -48,19 +49,60 @@ TABLES: dict[str, Any] = {
 OPTIONAL_TABLES: dict[str, Any] = dict(EFFECT_TABLES)
 """Tables that may be left out (a field of None): the real-robot effects."""
 
-STUDY_TABLES: set[str] = {"montecarlo", "sweep", "tune", "identify"}
+STUDY_TABLE_GROUP = "wmrtrack.study_tables"
+"""The entry-point group of the study tables: each entry point names a module
+that registers one (:func:`register_study_table`) when imported; wmrtrack's
+own studies are entry points of this group too (pyproject.toml)."""
+
+STUDY_TABLES: set[str] = set()
 """Tables that belong to a study (e.g. ``[montecarlo]``): kept as given, in
 ``Scenario.extras``, and parsed by the study that reads them
-(:meth:`wmrtrack.studies.montecarlo.MonteCarloSpec.of`)."""
+(:meth:`wmrtrack.studies.montecarlo.MonteCarloSpec.of`).  Filled by
+:func:`register_study_table`; :func:`load_study_tables` loads them all."""
 
 EXTRA_TABLES: dict[str, Any] = {}
-"""The models of study tables, registered by the study modules for the
-documentation; parsing a scenario does not need them."""
+"""The models of study tables (for the documentation and ``wmrtrack init``);
+parsing a scenario does not need them."""
+
+STUDY_CHECKS: dict[str, Callable[[Scenario], object]] = {}
+"""What ``wmrtrack check`` and ``run`` parse of a study table, by its name
+(:func:`wmrtrack.studies.check.check_study_tables`)."""
+
+_STUDY_TABLES_LOADED: list[bool] = []
 
 
-def register_study_table(name: str) -> None:
-    """Accept a table ``[name]`` in scenario files, left to the study that reads it."""
+def register_study_table(
+    name: str, model: Any = None, check: Callable[[Scenario], object] | None = None
+) -> None:
+    """Accept a table ``[name]`` in scenario files, left to the study that
+    reads it; ``model`` documents its keys, ``check(scenario)`` parses it
+    for ``wmrtrack check`` (raising :class:`~wmrtrack.errors.ScenarioError`)."""
     STUDY_TABLES.add(name)
+    if model is not None:
+        EXTRA_TABLES[name] = model
+    if check is not None:
+        STUDY_CHECKS[name] = check
+
+
+def load_study_tables() -> None:
+    """Import, once, every module of :data:`STUDY_TABLE_GROUP`'s entry points
+    (each registers its table).  Called when a scenario names a table that is
+    not known, and for the key reference; a module that fails to import is
+    a :class:`~wmrtrack.plugins.PluginError` naming it."""
+    if _STUDY_TABLES_LOADED:
+        return
+    from importlib.metadata import entry_points
+
+    from wmrtrack.plugins import PluginError
+
+    for ep in sorted(entry_points(group=STUDY_TABLE_GROUP), key=lambda e: e.name):
+        try:
+            ep.load()
+        except Exception as err:
+            raise PluginError(
+                [f"study table [{ep.name}] ({ep.value}): {type(err).__name__}: {err}"]
+            ) from None
+    _STUDY_TABLES_LOADED.append(True)
 
 
 _DEFAULT_TYPES = {"reference": "graph", "steering": "ailon", "velocity": "ismc", "plant": "model"}
@@ -199,7 +241,9 @@ def _validate_table(name: str, spec, data, homes: dict | None = None) -> tuple[A
 def _parse(data) -> tuple[Scenario | None, list[Problem]]:
     if not isinstance(data, dict):
         return None, [Problem((), "a scenario must be a table of tables")]
-    known = {**TABLES, **OPTIONAL_TABLES, **dict.fromkeys(STUDY_TABLES)}
+    if any(name not in TABLES and name not in OPTIONAL_TABLES and name not in STUDY_TABLES for name in data):
+        load_study_tables()
+    known = {**TABLES, **OPTIONAL_TABLES, **dict.fromkeys(sorted(STUDY_TABLES))}
     homes = _table_keys(known)
     problems: list[Problem] = []
     parts: dict[str, Any] = {}

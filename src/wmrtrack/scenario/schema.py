@@ -219,13 +219,11 @@ def _nested(header: str, model) -> list[tuple[str, type]]:
 
 
 def _optional_tables() -> dict:
-    """The effect tables, then the study tables whose study modules register
-    their models (imported here, for the documentation only)."""
-    import wmrtrack.studies.identify  # registers [identify]
-    import wmrtrack.studies.montecarlo  # registers [montecarlo]
-    import wmrtrack.studies.sweep  # registers [sweep]
-    import wmrtrack.studies.tune  # noqa: F401  (registers [tune])
+    """The effect tables, then the study tables (every module of the study
+    tables' entry points loaded, each registering its model)."""
     from wmrtrack.scenario import scenario as S
+
+    S.load_study_tables()
 
     return {**S.OPTIONAL_TABLES, **dict(sorted(S.EXTRA_TABLES.items()))}  # whatever the import order
 

@@ -246,8 +246,8 @@ class Session:
         of :func:`decimation` (the engine records only those; the values are
         those of ``simulate(sc)`` there, the metrics those of every step)."""
         from wmrtrack.engine.batch import Batch
-        from wmrtrack.engine.result import Result
         from wmrtrack.engine.run import run_batch
+        from wmrtrack.report.result import Result
 
         t0 = time.perf_counter()
         every = stride(sc.simulation.n_steps, points)

@@ -13,23 +13,19 @@ if TYPE_CHECKING:
 
 
 def check_study_tables(sc: Scenario, path: str | PathLike[str]) -> None:
-    """Parse ``[montecarlo]``, ``[sweep]`` (every point a valid scenario) and
-    ``[tune]`` where ``sc`` has them; a problem raises :class:`ScenarioError`
-    with the file ``path`` and line."""
+    """Parse each study table of ``sc`` by its study's registered check
+    (:data:`~wmrtrack.scenario.scenario.STUDY_CHECKS`: ``[montecarlo]``,
+    ``[sweep]`` with every point a valid scenario, ``[tune]``); a problem
+    raises :class:`ScenarioError` with the file ``path`` and line."""
     from wmrtrack.scenario.check import located
+    from wmrtrack.scenario.scenario import STUDY_CHECKS, load_study_tables
 
     try:
-        if "montecarlo" in sc.extras:
-            from wmrtrack.studies.montecarlo import MonteCarloSpec
-
-            MonteCarloSpec.of(sc)
-        if "sweep" in sc.extras:
-            from wmrtrack.studies.sweep import plan
-
-            plan(sc, yes=True)
-        if "tune" in sc.extras:
-            from wmrtrack.studies.tune.spec import TuneSpec
-
-            TuneSpec.of(sc)
+        if any(name not in STUDY_CHECKS for name in sc.extras):
+            load_study_tables()
+        for name in sc.extras:
+            check = STUDY_CHECKS.get(name)
+            if check is not None:
+                check(sc)
     except ScenarioError as err:
         raise located(err, path) from None

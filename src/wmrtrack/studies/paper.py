@@ -28,8 +28,8 @@ from wmrtrack.scenario.tables import PlantSpec
 from wmrtrack.studies.single import simulate_together
 
 if TYPE_CHECKING:
-    from wmrtrack.engine.result import Result
     from wmrtrack.laws.steering import Ailon
+    from wmrtrack.report.result import Result
 
 STEADY_KEYS = ("e1", "e2", "e3", "v_e", "omega_e")
 PAPER: dict[str, dict[str, Any]] = {

@@ -7,9 +7,9 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 from wmrtrack.engine.batch import Batch, concat
 from wmrtrack.engine.codegen import kernel_is_cached
-from wmrtrack.engine.result import Result
 from wmrtrack.engine.run import run_batch
 from wmrtrack.plants.registry import backend_of
+from wmrtrack.report.result import Result
 
 if TYPE_CHECKING:
     import subprocess
@@ -21,7 +21,7 @@ __all__ = ["simulate", "simulate_many", "simulate_together"]
 
 
 def simulate(scenario: Scenario, reference: Evaluable | None = None) -> Result:
-    """Run one scenario; returns a :class:`~wmrtrack.engine.result.Result`.
+    """Run one scenario; returns a :class:`~wmrtrack.report.result.Result`.
     ``reference`` overrides ``[reference]`` (any object with
     ``evaluate(t) -> (len(t), 7)``).
 

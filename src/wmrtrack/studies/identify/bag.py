@@ -45,7 +45,7 @@ def _stamp(header) -> float:
 
 
 def _yaw(q) -> float:
-    from wmrtrack.ros2.interface import yaw_of
+    from wmrtrack.model.angles import yaw_of
 
     return yaw_of(q.x, q.y, q.z, q.w)
 
@@ -164,7 +164,7 @@ def _joint_efforts(reader, spec: IdentifySpec, topics: dict, source: str):
 
 
 def _tracking(reader, spec: IdentifySpec, topics: dict, source: str, t_odom: np.ndarray):
-    from wmrtrack.ros2.interface import TRACKING
+    from wmrtrack.plants.tracking import TRACKING
 
     topic = spec.tracking_topic
     if topics.get(topic) != MULTI_ARRAY or len(t_odom) == 0:

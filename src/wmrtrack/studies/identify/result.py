@@ -199,9 +199,9 @@ class Identification:
         for the identified nominal robot with :meth:`disturbance_bounds`, from
         the initial velocity errors of :attr:`base`'s ``[initial]`` state; ``base``'s
         ``[velocity]`` slopes c1, c2 when it is ISMC, else the paper's."""
-        from wmrtrack.engine.rows import resolve_velocity
         from wmrtrack.laws.velocity import ISMC
         from wmrtrack.reference.table import reference_table
+        from wmrtrack.scenario.gains import resolve_velocity
 
         d1, d2 = self.disturbance_bounds()
         law = self.base.velocity if isinstance(self.base.velocity, ISMC) else ISMC()

@@ -16,7 +16,7 @@ from wmrtrack.studies.identify.result import Identification, Motion
 from wmrtrack.studies.identify.spec import IdentifySpec
 
 if TYPE_CHECKING:
-    from wmrtrack.engine.result import Result
+    from wmrtrack.report.result import Result
 
 BAG_SUFFIXES = (".mcap", ".db3")
 """Files read as a rosbag2 (a folder with metadata.yaml is one too)."""
@@ -42,10 +42,10 @@ def load_log(
     source: Result | Log | str | PathLike[str], spec: IdentifySpec | None = None
 ) -> tuple[Log, Scenario | None]:
     """(the :class:`~wmrtrack.studies.identify.log.Log`, the scenario it
-    records or None) of a :class:`~wmrtrack.engine.result.Result`, a run's
+    records or None) of a :class:`~wmrtrack.report.result.Result`, a run's
     folder (timeseries.parquet or .csv, with its scenario.toml when there is
     one), a time-series file, or a rosbag2 (:mod:`~wmrtrack.studies.identify.bag`)."""
-    from wmrtrack.engine.result import Result
+    from wmrtrack.report.result import Result
 
     spec = spec or IdentifySpec()
     if isinstance(source, Log):
@@ -121,7 +121,7 @@ def identify(
 ) -> Identification:
     """Fit M, I (and the ``friction`` terms asked for) of Eq 3 to a log.
 
-    ``source``: a :class:`~wmrtrack.engine.result.Result`, a run's folder, a
+    ``source``: a :class:`~wmrtrack.report.result.Result`, a run's folder, a
     timeseries file, a rosbag2 (folder, .mcap, .db3) or a
     :class:`~wmrtrack.studies.identify.log.Log`.  ``scenario`` supplies r, L
     (unless ``wheel_radius``, ``half_axle`` [m] are given), the ``[identify]``

@@ -8,7 +8,7 @@ from pydantic import Field
 
 from wmrtrack.errors import ScenarioError
 from wmrtrack.model.config import Config
-from wmrtrack.scenario.scenario import EXTRA_TABLES, Scenario, register_study_table
+from wmrtrack.scenario.scenario import Scenario, register_study_table
 from wmrtrack.scenario.validation import model_problems
 
 FRICTION_TERMS = ("constant", "coulomb", "viscous")
@@ -79,5 +79,4 @@ class IdentifySpec(Config):
         return spec
 
 
-register_study_table("identify")
-EXTRA_TABLES["identify"] = IdentifySpec
+register_study_table("identify", IdentifySpec)

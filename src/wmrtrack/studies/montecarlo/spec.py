@@ -10,7 +10,7 @@ from pydantic import Field, model_validator
 
 from wmrtrack.errors import ScenarioError
 from wmrtrack.model.config import Config
-from wmrtrack.scenario.scenario import EXTRA_TABLES, OPTIONAL_TABLES, TABLES, Scenario
+from wmrtrack.scenario.scenario import OPTIONAL_TABLES, TABLES, Scenario, register_study_table
 from wmrtrack.scenario.validation import model_problems, suggest
 from wmrtrack.studies.montecarlo.distributions import Distribution
 
@@ -120,4 +120,4 @@ class MonteCarloSpec(Config):
         return obj
 
 
-EXTRA_TABLES["montecarlo"] = MonteCarloSpec
+register_study_table("montecarlo", MonteCarloSpec, MonteCarloSpec.of)

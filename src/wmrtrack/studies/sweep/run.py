@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from wmrtrack.errors import ScenarioError
-from wmrtrack.scenario.scenario import Scenario
+from wmrtrack.scenario.scenario import Scenario, register_study_table
 from wmrtrack.studies.sweep.design import design_values
 from wmrtrack.studies.sweep.points import digest, point_scenarios, value_problems
 from wmrtrack.studies.sweep.spec import MAX_POINTS, SweepSpec
@@ -111,6 +111,9 @@ def plan(scenario: Scenario, yes: bool = False) -> Plan:
             hi = min(lo + spec.shard_samples, samples[p])
             shards.append(Shard(p, lo, hi, f"p{p:05d}_s{lo:0{width}d}-{hi:0{width}d}_{d}.parquet"))
     return Plan(scenario, spec, keys, values, points, samples, seeds, varied, shards)
+
+
+register_study_table("sweep", SweepSpec, lambda scenario: plan(scenario, yes=True))  # check: every point
 
 
 def warm_kernels(scenarios: Iterable[Scenario]) -> int:

@@ -12,7 +12,7 @@ from pydantic import Field, field_validator, model_validator
 from wmrtrack.compile import pmath
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.model.config import Config
-from wmrtrack.scenario.scenario import EXTRA_TABLES, OPTIONAL_TABLES, TABLES, Scenario, register_study_table
+from wmrtrack.scenario.scenario import OPTIONAL_TABLES, TABLES, Scenario
 from wmrtrack.scenario.validation import model_problems, suggest
 from wmrtrack.studies.montecarlo.columns import METRIC_COLUMNS, PERCENTILES
 from wmrtrack.studies.montecarlo.spec import numeric_kind
@@ -281,7 +281,3 @@ def key_problem(scenario: Scenario, path: str, spec: SweepSpec) -> str | None:
     if path in vary:
         return f"key {shown} is also varied by [montecarlo.vary]; a key is swept or varied, not both"
     return None
-
-
-register_study_table("sweep")
-EXTRA_TABLES["sweep"] = SweepSpec

@@ -42,7 +42,7 @@ from pydantic import Field, field_validator, model_validator
 from wmrtrack.engine.metrics import MARGIN_NAMES
 from wmrtrack.errors import ScenarioError
 from wmrtrack.model.config import Config
-from wmrtrack.scenario.scenario import EXTRA_TABLES, TABLES, Scenario, register_study_table
+from wmrtrack.scenario.scenario import TABLES, Scenario, register_study_table
 from wmrtrack.scenario.validation import model_problems, suggest
 from wmrtrack.studies.montecarlo.columns import METRIC_COLUMNS
 from wmrtrack.studies.montecarlo.spec import numeric_kind
@@ -489,5 +489,4 @@ def check_against(scenario: Scenario, spec: TuneSpec) -> None:
         raise ScenarioError(problems)
 
 
-register_study_table("tune")
-EXTRA_TABLES["tune"] = TuneSpec
+register_study_table("tune", TuneSpec, TuneSpec.of)
