@@ -1,8 +1,9 @@
 """.ci/lint, the lint and type gate .ci/run passes before the tests, and the
-typing the package ships: a finding of ruff or pyright fails the gate with a
+typing the package ships: a finding of ruff, import-linter or pyright fails the gate with a
 line naming the check; py.typed is in the wheel; pyright --verifytypes knows
 at least 95 % of the public symbols."""
 
+import importlib.util
 import json
 import os
 import shutil
@@ -36,13 +37,30 @@ needs_tools = pytest.mark.skipif(
 )
 
 
-def project(tmp_path, source):
-    """A small project with the repository's lint and type configuration and
-    one module ``src/sample/mod.py``."""
+SAMPLE_LAYERS = """[tool.importlinter]
+root_package = "sample"
+
+[[tool.importlinter.contracts]]
+id = "layers"
+name = "sample's layers"
+type = "layers"
+layers = ["sample.mod", "sample.base"]
+
+"""
+
+
+def project(tmp_path, source, base=""):
+    """A small project with the repository's lint and type configuration, its
+    import contract made the sample's (``sample.mod`` above ``sample.base``),
+    and the modules ``src/sample/mod.py`` and ``src/sample/base.py``."""
     (tmp_path / "src" / "sample").mkdir(parents=True)
     (tmp_path / "src" / "sample" / "__init__.py").write_text("")
     (tmp_path / "src" / "sample" / "mod.py").write_text(source)
-    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    (tmp_path / "src" / "sample" / "base.py").write_text(base or CLEAN)
+    text = (ROOT / "pyproject.toml").read_text()
+    start = text.index("[tool.importlinter]")
+    end = text.index("\n[", text.rindex("[[tool.importlinter.contracts]]")) + 1
+    (tmp_path / "pyproject.toml").write_text(text[:start] + SAMPLE_LAYERS + text[end:])
     return tmp_path
 
 
@@ -75,6 +93,55 @@ def test_a_finding_fails_with_a_line_naming_its_check(tmp_path, source, check):
     assert r.returncode == 1, r.stdout + r.stderr
     failed = [line for line in r.stderr.splitlines() if line.startswith("error: lint failed:")]
     assert len(failed) == 1 and check in failed[0], r.stderr
+
+
+UP_THE_LAYERS = CLEAN + '''
+
+def thrice(x: float) -> float:
+    """3 x."""
+    from sample.mod import twice  # a lazy import up the layers
+
+    return twice(x) + x
+'''
+
+
+@needs_tools
+def test_an_import_up_the_layers_fails_the_gate(tmp_path):
+    r = lint(project(tmp_path, CLEAN, base=UP_THE_LAYERS))
+    assert r.returncode == 1, r.stdout + r.stderr
+    failed = [line for line in r.stderr.splitlines() if line.startswith("error: lint failed:")]
+    assert len(failed) == 1 and "import-linter" in failed[0], r.stderr
+    assert "sample.base -> sample.mod" in r.stdout
+
+
+def _lint_imports(src: Path) -> subprocess.CompletedProcess:
+    """lint-imports with the repository's contracts on the package under ``src``."""
+    code = "import sys; from importlinter.cli import lint_imports_command; sys.exit(lint_imports_command())"
+    return subprocess.run(
+        [sys.executable, "-c", code, "--no-cache", str(ROOT / "pyproject.toml")],
+        capture_output=True, text=True, cwd=src.parent, env={**os.environ, "PYTHONPATH": str(src)},
+        timeout=300, check=False,
+    )
+
+
+@pytest.mark.skipif(importlib.util.find_spec("importlinter") is None, reason="import-linter comes with pip install -e '.[test]'")
+def test_the_contracts_hold_and_catch_a_lazy_import_up_the_layers(tmp_path):
+    """The package as it is keeps every contract; a copy where the model
+    imports the engine inside a function breaks the layers contract, and
+    one where the engine imports matplotlib breaks the figures contract."""
+    shutil.copytree(ROOT / "src" / "wmrtrack", tmp_path / "src" / "wmrtrack",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    r = _lint_imports(tmp_path / "src")
+    assert r.returncode == 0 and "broken" not in r.stdout.split("Contracts:")[-1].replace("0 broken", ""), r.stdout
+    robot = tmp_path / "src" / "wmrtrack" / "model" / "robot.py"
+    robot.write_text(robot.read_text() + "\n\ndef _up():\n    from wmrtrack.engine import batch\n\n    return batch\n")
+    r = _lint_imports(tmp_path / "src")
+    assert r.returncode != 0 and "wmrtrack.model.robot -> wmrtrack.engine.batch" in r.stdout, r.stdout
+    robot.write_text(robot.read_text().split("\n\ndef _up():")[0])
+    run = tmp_path / "src" / "wmrtrack" / "engine" / "run.py"
+    run.write_text(run.read_text() + "\n\ndef _plot():\n    import matplotlib\n\n    return matplotlib\n")
+    r = _lint_imports(tmp_path / "src")
+    assert r.returncode != 0 and "no figures below the report layer BROKEN" in r.stdout, r.stdout
 
 
 def test_ci_runs_the_gate_before_the_tests():
@@ -111,6 +178,7 @@ def test_the_tools_are_pinned_in_the_test_extra():
     extras = project_table["optional-dependencies"]
     assert any(r.startswith("ruff==") for r in extras["lint"])
     assert any(r.startswith("pyright[nodejs]==") for r in extras["lint"])
+    assert any(r.startswith("import-linter==") for r in extras["lint"])
     assert any("lint" in r for r in extras["test"] if r.startswith("wmrtrack["))
 
 
