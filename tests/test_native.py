@@ -23,6 +23,7 @@ import wmrtrack as w
 from wmrtrack.compile import native
 from wmrtrack.engine import codegen
 from wmrtrack.engine.batch import Batch, concat
+from wmrtrack.engine.channels import METRICS
 from wmrtrack.engine.native import CKernel
 from wmrtrack.engine.run import run_batch
 from wmrtrack.errors import ScenarioError
@@ -119,7 +120,9 @@ def test_every_law_pair_and_effect_gives_numbas_bits(effects, sampled, monkeypat
     _assert_same(c, nb)
     assert (c.status == 0).sum() >= len(STEERING_LAWS) * len(VELOCITY_LAWS) - 2
     assert (c.status != 0).any()  # a robot that stopped: its NaN rows and failure time agree too
-    assert np.isfinite(c.metrics).all() and np.ptp(c.final[:, 24]) > 0  # real, differing torques
+    goal = METRICS.index("t_goal")  # NaN: no sampled law reaches a goal here
+    assert np.isnan(c.metrics[:, goal]).all()
+    assert np.isfinite(np.delete(c.metrics, goal, axis=1)).all() and np.ptp(c.final[:, 24]) > 0  # real torques
 
 
 @pytest.mark.parametrize("kind", sorted(REFERENCE_TABLES))
@@ -245,10 +248,12 @@ def test_the_kernel_checks_its_arguments_and_pickles(monkeypatch):
     monkeypatch.setenv("WMRTRACK_ENGINE", "c")
     kernel = Batch.from_scenario(parse_scenario({"simulation": {"t_final": 0.01}})).kernel()
     assert isinstance(kernel, CKernel)
-    with pytest.raises(TypeError, match="kernel takes 23 arguments"):
+    with pytest.raises(TypeError, match="kernel takes 26 arguments"):
         kernel(1.0)
-    args = [np.zeros((3, 9)), 0.001, 2, 0] + [np.zeros((1, 7))] * 6 + [np.zeros(1)]  # a float trace_slot
-    with pytest.raises(TypeError, match="kernel argument 10: a C-contiguous 1-d int64 array"):
+    args = [np.zeros((3, 9)), 0.001, 2, 0] + [np.zeros((1, 7))] * 6  # the grid .. the five tables
+    args += [np.zeros((1, 0)), np.zeros(0), np.zeros((1, 3), dtype=np.int64)]  # no sampled steering law
+    args += [np.zeros(1)]  # a float trace_slot
+    with pytest.raises(TypeError, match="kernel argument 13: a C-contiguous 1-d int64 array"):
         kernel(*args, *([0] * 12))
     again = pickle.loads(pickle.dumps(kernel))
     assert isinstance(again, CKernel) and again.library == kernel.library

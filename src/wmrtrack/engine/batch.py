@@ -29,7 +29,102 @@ if TYPE_CHECKING:
     from wmrtrack.scenario.scenario import Scenario
     from wmrtrack.scenario.tables import Simulation
 
-__all__ = ["Batch", "TimeBase", "concat", "kernel_of"]
+__all__ = ["Batch", "SteerData", "TimeBase", "concat", "kernel_of"]
+
+
+@dataclass(frozen=True)
+class SteerData:
+    """The run data of sampled steering laws (``rpp``), one row per robot:
+    ``state`` (N, m) each law's state row at the start (zero-padded);
+    ``paths`` every robot's path vertices, one path after another, each
+    (n, 3) path (x, y, yaw [m, rad]) vertex after vertex; ``spans``
+    (N, 3) int64: the offset of robot i's path in ``paths``, its vertex
+    count n and the steps of dt per sample (0: a continuous law, no path).
+    Paths are data, never compiled in: a new path compiles nothing."""
+
+    state: np.ndarray
+    paths: np.ndarray
+    spans: np.ndarray
+
+    @classmethod
+    def continuous(cls, n: int) -> SteerData:
+        """The data of ``n`` robots on continuous laws."""
+        return cls(np.zeros((n, 0)), np.zeros(0), np.zeros((n, 3), dtype=np.int64))
+
+    @classmethod
+    def of(cls, rows: Sequence[tuple[np.ndarray, np.ndarray | None, int]]) -> SteerData:
+        """From (state row, (n, 3) path or None, steps per sample) per robot;
+        robots with the same path object share its vertices."""
+        width = max((len(r[0]) for r in rows), default=0)
+        state = np.zeros((len(rows), width))
+        spans = np.zeros((len(rows), 3), dtype=np.int64)
+        pieces: list[np.ndarray] = []
+        at: dict[int, int] = {}
+        size = 0
+        for i, (s, path, every) in enumerate(rows):
+            state[i, : len(s)] = s
+            if path is not None:
+                if id(path) not in at:
+                    at[id(path)] = size
+                    pieces.append(np.asarray(path, dtype=np.float64).ravel())
+                    size += path.size
+                spans[i] = (at[id(path)], path.shape[0], every)
+        paths = np.concatenate(pieces) if pieces else np.zeros(0)
+        return cls(state, paths, spans)
+
+    def __getitem__(self, index: slice) -> SteerData:
+        return SteerData(self.state[index], self.paths, self.spans[index])
+
+    @staticmethod
+    def concat(parts: Sequence[SteerData]) -> SteerData:
+        """The data of the robots of ``parts``, in order."""
+        width = max((p.state.shape[1] for p in parts), default=0)
+        states, spans, paths, size = [], [], [], 0
+        for p in parts:
+            st = np.zeros((p.state.shape[0], width))
+            st[:, : p.state.shape[1]] = p.state
+            states.append(st)
+            sp = p.spans.copy()
+            sp[sp[:, 1] > 0, 0] += size
+            spans.append(sp)
+            paths.append(p.paths)
+            size += p.paths.size
+        return SteerData(np.concatenate(states), np.concatenate(paths), np.concatenate(spans))
+
+
+def steer_data_row(sc: Scenario, dt: float) -> tuple[np.ndarray, np.ndarray | None, int]:
+    """(state row, path, steps per sample) of ``sc``'s steering law: a sampled
+    law's path is its ``[reference]``'s vertices (a ``path`` reference; a
+    closed one ends where it began, one lap), its period a whole number of dt."""
+    law = sc.steering
+    period = law.sample_period()
+    if period <= 0.0:
+        return np.zeros(0), None, 0
+    vertices = getattr(sc.reference, "vertices", None)
+    if vertices is None:
+        raise ScenarioError(
+            [
+                f"[steering] {getattr(law, 'type', '')} follows a path: give [reference] "
+                f'type = "path" (not {getattr(sc.reference, "type", "")!r})'
+            ]
+        )
+    from wmrtrack.laws.path_follow import path_array
+
+    pts = [list(p) for p in vertices()]
+    if getattr(sc.reference, "closed", False):
+        pts.append(pts[0])
+    name = getattr(law, "type", "")
+    for base, what in ((dt, "dt"), (sc.simulation.control_period or dt, "[simulation] control_period")):
+        _steps(period, base, f"[steering] {name}: period = {period:g} s", what)
+    return law.state_row(), path_array(pts), _steps(period, dt, "", "")
+
+
+def _steps(period: float, base: float, label: str, what: str) -> int:
+    """``period`` in whole steps of ``base``; a ScenarioError naming ``what`` if it is not one."""
+    m = round(period / base)
+    if m < 1 or abs(m * base - period) > 1e-9 * max(period, base):
+        raise ScenarioError([f"{label} is not a whole multiple of {what} = {base:g} s"])
+    return m
 
 
 @dataclass(frozen=True)
@@ -83,6 +178,8 @@ class Batch:
     components: dict[str, tuple[Any, ...]]
     codes: dict[str, np.ndarray] = field(default_factory=dict)
     scenarios: list[Scenario] = field(default_factory=list)
+    steer: SteerData | None = None
+    """Sampled steering laws' state rows and paths (None: every law continuous)."""
 
     def __len__(self) -> int:
         return self.X0.shape[0]
@@ -98,7 +195,12 @@ class Batch:
             dict(self.components),
             {k: c[index] for k, c in self.codes.items()},
             self.scenarios[index] if self.scenarios else [],
+            None if self.steer is None else self.steer[index],
         )
+
+    def steer_data(self) -> SteerData:
+        """:attr:`steer`, or the data of robots on continuous laws."""
+        return SteerData.continuous(len(self)) if self.steer is None else self.steer
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, stream: int = 0, reference: Evaluable | None = None) -> Batch:
@@ -146,7 +248,7 @@ class Batch:
         ref0 = ref[0]
         rows = {k: [] for k in KINDS}
         comps = {k: [] for k in KINDS}
-        X0, kept, errors = [], [], {}
+        X0, kept, errors, steer_rows = [], [], {}, []
         memo: dict = {}
         for n, (sc, stream) in enumerate(zip(scenarios, streams)):
             try:
@@ -161,6 +263,10 @@ class Batch:
                 if vel.uses_rule:  # the gains the rule chose, once per (law, start, steering)
                     key = ("rule", id(vel), id(sc.initial), id(sc.steering))
                     vel = memo.get(key) or memo.setdefault(key, resolve_velocity(sc, ref0))
+                steer_row = None
+                if sc.steering.sample_period() > 0.0:  # a sampled law's state and path
+                    key = ("steer", id(sc.steering), id(sc.reference))
+                    steer_row = memo.get(key) or memo.setdefault(key, steer_data_row(sc, time.dt))
             except ScenarioError as err:
                 errors[n] = err
                 continue
@@ -168,6 +274,7 @@ class Batch:
                 rows[kind].append(built[kind])
                 comps[kind].append(BUILDERS[kind].component(sc))
             X0.append(initial_state(sc))
+            steer_rows.append(steer_row)
             kept.append((sc if vel is sc.velocity else sc.replace(velocity=vel), stream))
         if not kept:
             return None, errors
@@ -187,7 +294,10 @@ class Batch:
         for kind, col in STREAM_COLUMNS.items():
             tables[kind] = np.array(tables[kind])
             tables[kind][:, col] = stream_column
-        batch = cls(time, ref, np.array(X0), tables, components, codes, [sc for sc, _ in kept])
+        steer = None
+        if any(r is not None for r in steer_rows):
+            steer = SteerData.of([(np.zeros(0), None, 0) if r is None else r for r in steer_rows])
+        batch = cls(time, ref, np.array(X0), tables, components, codes, [sc for sc, _ in kept], steer)
         return batch, errors
 
     def engine_tables(self) -> dict[str, np.ndarray]:
@@ -254,4 +364,7 @@ def concat(batches: Iterable[Batch]) -> Batch:
         components,
         codes,
         [s for b in batches for s in b.scenarios],
+        None
+        if all(b.steer is None for b in batches)
+        else SteerData.concat([b.steer_data() for b in batches]),
     )

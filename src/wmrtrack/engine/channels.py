@@ -50,6 +50,7 @@ METRICS = (
     "settling_time",  # last sample time with |p| > settle_tol [s]
     "n_after",  # number of samples with t >= t_settle
     "heading_gap",  # smallest | |wrap(theta)| - pi/2 | over the samples (pi/2 if none) [rad]
+    "t_goal",  # first sample of a sampled steering law at its goal (NaN: never) [s]
 )
 
 
@@ -57,6 +58,10 @@ NM = len(METRICS)
 BAND = ("pos_err", "v_e", "omega_e")
 
 OK, DIVERGED, SINGULAR = 0, 1, 2
+
+GOAL_REACHED = 2
+"""The code a sampled steering law's sample returns at its goal (its command
+then (0, 0)); 0 is a command, 1 (``laws.steering.UNDEFINED``) undefined."""
 
 LIMIT = 1e8
 """A state whose magnitude exceeds this is reported as diverged."""

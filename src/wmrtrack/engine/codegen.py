@@ -44,9 +44,10 @@ _TEMPLATE = Path(__file__).with_name("kernel.py")
 _BEGIN, _END = "# --- components ---", "# --- end components ---"
 
 _BLOCK = re.compile(re.escape(_BEGIN) + r"\n.*?" + re.escape(_END) + r"\n", re.S)
-ROLES = ("steer", "vel", "plant", "actuator", "sensor")
+ROLES = ("steer", "steer_sample", "vel", "plant", "actuator", "sensor")
 DISPATCH_ARGS = {
     "steer": "ref, x, y, th, v, w, e1, e2, e3, P, i",
+    "steer_sample": "path, n, x, y, th, v, w, P, i, S, j",
     "vel": "ref, vc, wc, vcd, wcd, v, w, z1, z2, P, i",
 }
 """The arguments of the components that may dispatch over several laws."""
@@ -97,6 +98,15 @@ def _laws(component):
             raise ValueError("an empty list of laws")
         return laws[0] if len(laws) == 1 else laws
     return component
+
+
+def _samplers(steer):
+    """The sample function of each steering kernel in ``steer``
+    (:data:`wmrtrack.laws.steering.SAMPLERS`; ``no_sample`` for a continuous law)."""
+    from wmrtrack.laws.steering import sampler_of
+
+    laws = _laws(steer)
+    return tuple(sampler_of(fn) for fn in laws) if isinstance(laws, tuple) else sampler_of(laws)
 
 
 def _import_line(fn, name: str) -> str | None:
@@ -204,7 +214,7 @@ def kernel_for(
     plant = ideal_plant if plant is None else plant
     actuator = no_actuator if actuator is None else actuator
     sensor = exact_sensor if sensor is None else sensor
-    comps = dict(zip(ROLES, (_laws(steer), _laws(vel), plant, actuator, sensor)))
+    comps = dict(zip(ROLES, (_laws(steer), _samplers(steer), _laws(vel), plant, actuator, sensor)))
     for role in ("plant", "actuator", "sensor"):
         if isinstance(comps[role], tuple):
             raise TypeError(f"{role}: one function, not several")

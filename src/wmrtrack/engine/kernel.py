@@ -48,6 +48,7 @@ from numba.np.arrayobj import populate_array
 from wmrtrack.engine.channels import (
     A_COEF,
     DIVERGED,
+    GOAL_REACHED,
     LIMIT,
     NCH,
     OK,
@@ -63,6 +64,7 @@ from wmrtrack.model.kinematics import unicycle_rates, wheel_torques
 # isort: off
 # --- components ---
 from wmrtrack.laws.steering import _ailon as steer
+from wmrtrack.laws.steering import no_sample as steer_sample
 from wmrtrack.laws.velocity import _ismc as vel
 from wmrtrack.model.plants import ideal_plant as plant
 from wmrtrack.model.actuators import no_actuator as actuator
@@ -135,6 +137,8 @@ def _view(layout):
 
 view_f: Any = _view("F")  # a numba intrinsic, like the stacks below
 view_f.c_form = ("view", "F")  # its C (wmrtrack.compile.translate)
+view_c: Any = _view("C")
+view_c.c_form = ("view", "C")
 
 
 def _stack(size):
@@ -188,9 +192,12 @@ def evaluate(
     j,
     control_now,
     hold_outputs,
+    steer_held,
+    Hs,
 ):
     """The closed loop at one state of robot ``i`` of the parameter tables:
-    tracking errors, sensor, steering law, then, with ``control_now``, the
+    tracking errors, sensor, steering law (with ``steer_held``, a sampled
+    law's commands held in ``Hs``: v_c, omega_c, v_c', omega_c'), then, with ``control_now``, the
     velocity law and the actuator (their outputs kept in row ``j`` of ``H``
     for the zero-order hold if ``hold_outputs``), else the outputs held in
     ``H``; and the plant's accelerations.  Returns the ``O_*`` fields."""
@@ -198,9 +205,16 @@ def evaluate(
     e2 = y - ref[1]
     e3 = wrap(th - ref[2])
     mx, my, mth, mv, mw = sensor(t, x, y, th, v, w, sensor_table, i)
-    code, vc, wc, vcd, wcd = steer(
-        ref, mx, my, mth, mv, mw, mx - ref[0], my - ref[1], wrap(mth - ref[2]), steer_table, i
-    )
+    if steer_held:
+        code = 0
+        vc = Hs[0]
+        wc = Hs[1]
+        vcd = Hs[2]
+        wcd = Hs[3]
+    else:
+        code, vc, wc, vcd, wcd = steer(
+            ref, mx, my, mth, mv, mw, mx - ref[0], my - ref[1], wrap(mth - ref[2]), steer_table, i
+        )
     if control_now:
         u1, u2, s1, s2, dz1, dz2 = vel(ref, vc, wc, vcd, wcd, mv, mw, z1, z2, vel_table, i)
         u1, u2, dz1, dz2 = actuator(u1, u2, dz1, dz2, actuator_table, i)
@@ -255,8 +269,10 @@ def write(row, t, x, y, th, v, w, z1, z2, ref, o):
 # numba intrinsics, called from compiled code only (their Python signature is the typer's)
 stack_params: Any = _stack(PARAM_SLOTS)
 stack_held: Any = _stack(6)
+stack_steer: Any = _stack(4)
 stack_params.c_form = ("stack", PARAM_SLOTS)
 stack_held.c_form = ("stack", 6)
+stack_steer.c_form = ("stack", 4)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # pyright: ignore[reportCallIssue]  (_nrt: numba's own option)
@@ -271,6 +287,9 @@ def kernel(
     plant_table,
     actuator_table,
     sensor_table,
+    steer_state,
+    paths,
+    spans,
     trace_slot,
     trace_every,
     band_every,
@@ -296,6 +315,15 @@ def kernel(
     t_final, the ``last`` pass, only evaluates the components at the state
     and writes the ``final`` row: no metric is accumulated and nothing is
     integrated.  Trace rows a stopped robot did not reach are NaN.
+
+    A sampled steering law (``spans[i, 2]`` = m > 0 steps per sample) is
+    evaluated (``steer_sample``) once every m steps, before the step's
+    stages, on the sensor's reading at t_k, its path (``spans[i, 0]``:
+    the offset in ``paths`` of its ``spans[i, 1]`` vertices, x, y, yaw
+    each, vertex after vertex) and its state row (a copy of
+    ``steer_state[i]``, advanced at samples only); its commands are held
+    in between.  The first sample that reports the goal reached
+    (:data:`~wmrtrack.laws.steering.GOAL_REACHED`) is ``t_goal``.
     """
     N = X0.shape[0]
     n_trace_rows = trace.shape[1]
@@ -319,6 +347,10 @@ def kernel(
     sensor_block = view_f(P5, 0, 1, m5)
     Hf = stack_held()
     H = view_f(Hf, 0, 1, 6)
+    ms = steer_state.shape[1]
+    PS = stack_params()
+    S = view_f(PS, 0, 1, ms)
+    Hs = stack_steer()
     sample_last = hold > 0 and n_steps % hold == 0  # the controller samples at t_final
     for i in range(N):
         for c in range(m1):
@@ -333,6 +365,16 @@ def kernel(
             P5[c] = sensor_table[i, c]
         for q in range(6):
             Hf[q] = 0.0
+        for c in range(ms):
+            PS[c] = steer_state[i, c]
+        for q in range(4):
+            Hs[q] = 0.0
+        n_path = spans[i, 1]
+        path = view_c(paths, spans[i, 0], n_path, 3)
+        steer_every = spans[i, 2]
+        steer_held = steer_every > 0
+        to_steer = 0
+        t_goal = np.nan
         slot = trace_slot[i]
         # state, rates of the previous stage, RK4 sum k1 + 2 k2 + 2 k3
         sx, sy, sth, sv, sw, sz1, sz2 = X0[i, 0], X0[i, 1], X0[i, 2], X0[i, 3], X0[i, 4], X0[i, 5], X0[i, 6]
@@ -359,6 +401,19 @@ def kernel(
             sample = hold > 0 and (sample_last if last else to_sample == 0)
             rec_trace = not last and slot >= 0 and to_trace == 0
             rec_band = not last and n_band_rows > 0 and to_band == 0
+            if steer_held and not last and to_steer == 0 and stat == OK:
+                # the sampled steering law's period: its sample at t_k, held until the next
+                mx, my, mth, mv, mw = sensor(t0, sx, sy, sth, sv, sw, sensor_block, 0)
+                scode, svc, swc = steer_sample(path, n_path, mx, my, mth, mv, mw, steer_block, 0, S, 0)
+                Hs[0] = svc
+                Hs[1] = swc
+                if scode == GOAL_REACHED:
+                    if t_goal != t_goal:  # the first sample at the goal
+                        t_goal = t0
+                elif scode != 0:
+                    stat = SINGULAR
+                    ft = t0
+                    fq = -1
             for st in range(1 if last else 4):
                 # RK4 stage st of step k
                 ref = grid[2 * k + REF_OFFSET[st]]
@@ -396,6 +451,8 @@ def kernel(
                     0,
                     control_now,
                     hold_outputs,
+                    steer_held,
+                    Hs,
                 )
                 ok = stat == OK
                 if ok and o[O_CODE] != 0:
@@ -500,6 +557,7 @@ def kernel(
             if last:
                 break
             to_sample = hold - 1 if to_sample == 0 else to_sample - 1
+            to_steer = steer_every - 1 if to_steer == 0 else to_steer - 1
             to_trace = trace_every - 1 if to_trace == 0 else to_trace - 1
             if to_band == 0:
                 band_row += 1
@@ -519,6 +577,7 @@ def kernel(
         metrics[i, 9] = settling
         metrics[i, 10] = n_after
         metrics[i, 11] = gap
+        metrics[i, 12] = t_goal
         status[i] = stat
         if stat != OK:
             fail_t[i] = ft

@@ -38,6 +38,7 @@ METRIC_NAMES = (
     "rms_torque",
     "effort",
     "chattering",
+    "t_goal",
 )
 """Metrics of a run:
 
@@ -51,7 +52,9 @@ METRIC_NAMES = (
   rms_torque = sqrt(effort / (2 t_final)), the RMS over both wheels [N m];
 * effort = integral of tau_L^2 + tau_R^2 dt [N^2 m^2 s] (control energy proxy);
 * chattering = (TV(tau_L) + TV(tau_R)) / t_final, the total variation of the
-  wheel torques per second, sampled every dt [N m / s]."""
+  wheel torques per second, sampled every dt [N m / s];
+* t_goal: the first sample time of a sampled steering law (``rpp``) at
+  its path's goal [s]; NaN (null in metrics.json) for every other run."""
 
 
 STEADY_NAMES = ("ss_pos", "ss_e3", "ss_v_e", "ss_omega_e")
@@ -103,6 +106,7 @@ def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarra
         "rms_torque": np.sqrt(col("effort") / (2.0 * t_final)),
         "effort": col("effort"),
         "chattering": col("tv_tau") / t_final,
+        "t_goal": col("t_goal"),
     }
 
 
@@ -141,6 +145,7 @@ def accumulate_rows(rows: np.ndarray, t_settle: float, tol: float, dt: float) ->
     tl, tr = s[:, _CH["tau_l"]], s[:, _CH["tau_r"]]
     after = t >= t_settle
     acc = dict.fromkeys(METRICS, 0.0)
+    acc["t_goal"] = math.nan  # no sampled steering law outside the kernel
     acc["ise"] = float(np.sum(p * p * dt))
     acc["iae"] = float(np.sum(p * dt))
     acc["itae"] = float(np.sum(t * p * dt))

@@ -157,7 +157,9 @@ def _velocity_reads(sc):
 
 BUILDERS: dict[str, RowBuilder] = {
     "steering": RowBuilder(
-        lambda sc: ("steering",), lambda sc, r0: sc.steering.params_row(), lambda sc: type(sc.steering).kernel
+        lambda sc: type(sc.steering).reads,
+        lambda sc, r0: sc.steering.scenario_row(sc),
+        lambda sc: type(sc.steering).kernel,
     ),
     "velocity": RowBuilder(
         _velocity_reads,

@@ -158,6 +158,12 @@ def run_batch(
     grid = stage_table(batch.ref)
     X0 = np.ascontiguousarray(batch.X0, dtype=np.float64)
     N = X0.shape[0]
+    steer = batch.steer_data()
+    steer_state = np.ascontiguousarray(steer.state, dtype=np.float64)
+    paths = np.ascontiguousarray(steer.paths, dtype=np.float64)
+    spans = np.ascontiguousarray(steer.spans, dtype=np.int64)
+    if steer_state.shape[1] > PARAM_SLOTS:
+        raise ValueError(f"the steering state has {steer_state.shape[1]} columns; at most {PARAM_SLOTS}")
     # one row per robot of each kind's table, in the kernel's argument order (rows.KINDS)
     params = [
         np.ascontiguousarray(np.broadcast_to(P, (N, P.shape[-1])), dtype=np.float64)
@@ -196,6 +202,9 @@ def run_batch(
             int(hold),
             X0[a:b],
             *(P[a:b] for P in params),
+            steer_state[a:b],
+            paths,
+            spans[a:b],
             slot[a:b],
             int(trace_every),
             int(max(band_every, 1)),

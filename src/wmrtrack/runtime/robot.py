@@ -38,6 +38,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wmrtrack.errors import ScenarioError
+
 if TYPE_CHECKING:
     from wmrtrack.reference.compiled import Evaluable
     from wmrtrack.scenario.scenario import Scenario
@@ -109,6 +111,14 @@ class CompiledRobot:
 
         if part not in PARTS:
             raise ValueError(f"part = {part!r}: one of {', '.join(PARTS)}")
+        if scenario.steering.sample_period() > 0.0:
+            name = getattr(scenario.steering, "type", "")
+            raise ScenarioError(
+                [
+                    f"[steering] {name} is a sampled law: it runs in the batch engine (run, compare, "
+                    "montecarlo, sweep, tune), not yet in Controller, export c, ROS 2 or on MuJoCo"
+                ]
+            )
         batch = Batch.from_scenario(scenario, reference=reference)
         comps = [batch.components[k][0] for k in KINDS]
         if part == "controller":

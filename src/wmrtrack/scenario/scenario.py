@@ -25,7 +25,7 @@ from wmrtrack.model.config import Config, knows
 from wmrtrack.model.robot import Robot
 from wmrtrack.reference.specs import REFERENCES, ReferenceSpec
 from wmrtrack.scenario.effects import EFFECT_TABLES, ActuatorSpec, DisturbanceSpec, FrictionSpec, SensorSpec
-from wmrtrack.scenario.tables import PLANTS, Initial, PlantSpec, Simulation
+from wmrtrack.scenario.tables import PLANTS, Goal, Initial, PlantSpec, Simulation
 from wmrtrack.scenario.toml_lines import key_lines, locate
 from wmrtrack.scenario.validation import (
     Problem,
@@ -46,8 +46,8 @@ TABLES: dict[str, Any] = {
 }
 """Scenario tables: a Config model, or a registry of them keyed by ``type``."""
 
-OPTIONAL_TABLES: dict[str, Any] = dict(EFFECT_TABLES)
-"""Tables that may be left out (a field of None): the real-robot effects."""
+OPTIONAL_TABLES: dict[str, Any] = {**EFFECT_TABLES, "goal": Goal}
+"""Tables that may be left out (a field of None): the real-robot effects and ``[goal]``."""
 
 STUDY_TABLE_GROUP = "wmrtrack.study_tables"
 """The entry-point group of the study tables: each entry point names a module
@@ -123,6 +123,7 @@ class Scenario:
     friction: FrictionSpec | None = None
     disturbance: DisturbanceSpec | None = None
     sensor: SensorSpec | None = None
+    goal: Goal | None = None
     extras: dict[str, Any] = field(default_factory=dict)
     """Study tables (:data:`STUDY_TABLES`), by name: as given, or parsed objects."""
 
@@ -150,7 +151,7 @@ class Scenario:
     @property
     def effects(self) -> dict[str, Config]:
         """The effect tables present, by name."""
-        return {k: getattr(self, k) for k in OPTIONAL_TABLES if getattr(self, k) is not None}
+        return {k: getattr(self, k) for k in EFFECT_TABLES if getattr(self, k) is not None}
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some tables replaced."""

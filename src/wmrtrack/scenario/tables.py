@@ -187,3 +187,18 @@ class Simulation(Config):
     def hold(self) -> int:
         """Control period in steps (0 = continuous)."""
         return 0 if self.control_period is None else round(self.control_period / self.dt)
+
+
+class Goal(Config):
+    """``[goal]``: Nav2's SimpleGoalChecker for a path follower (``[steering]
+    type = "rpp"``), evaluated at each of its samples, before the law.  The
+    goal is the path's last vertex (its yaw, or the last segment's direction);
+    the checker looks once the pruned local plan is at most
+    ``path_length_tolerance`` long."""
+
+    xy_goal_tolerance: float = Field(default=0.25, gt=0, description="distance to the goal [m]")
+    yaw_goal_tolerance: float = Field(default=0.25, gt=0, description="heading error at the goal [rad]")
+    path_length_tolerance: float = Field(
+        default=1.0, gt=0, description="the local plan's length below which the checker looks [m]"
+    )
+    stateful: bool = Field(default=True, description="the XY test latches once it held")
