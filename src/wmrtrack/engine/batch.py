@@ -93,14 +93,15 @@ class SteerData:
 
 
 def steer_data_row(sc: Scenario, dt: float) -> tuple[np.ndarray, np.ndarray | None, int]:
-    """(state row, path, steps per sample) of ``sc``'s steering law: a sampled
-    law's path is its ``[reference]``'s vertices (a ``path`` reference; a
-    closed one ends where it began, one lap), its period a whole number of dt."""
+    """(state row, path, steps per sample) of ``sc``'s steering law: the path
+    is its ``path`` reference's vertices (a closed one ends where it began,
+    one lap), which a sampled law needs and every law's path metrics read; a
+    sampled law's period is a whole number of dt and of the control period."""
     law = sc.steering
     period = law.sample_period()
-    if period <= 0.0:
-        return np.zeros(0), None, 0
     vertices = getattr(sc.reference, "vertices", None)
+    if period <= 0.0:  # a continuous law: the path for the path metrics only
+        return np.zeros(0), (None if vertices is None else _path_of(sc)), 0
     if vertices is None:
         raise ScenarioError(
             [
@@ -108,15 +109,20 @@ def steer_data_row(sc: Scenario, dt: float) -> tuple[np.ndarray, np.ndarray | No
                 f'type = "path" (not {getattr(sc.reference, "type", "")!r})'
             ]
         )
-    from wmrtrack.laws.path_follow import path_array
-
-    pts = [list(p) for p in vertices()]
-    if getattr(sc.reference, "closed", False):
-        pts.append(pts[0])
     name = getattr(law, "type", "")
     for base, what in ((dt, "dt"), (sc.simulation.control_period or dt, "[simulation] control_period")):
         _steps(period, base, f"[steering] {name}: period = {period:g} s", what)
-    return law.state_row(), path_array(pts), _steps(period, dt, "", "")
+    return law.state_row(), _path_of(sc), _steps(period, dt, "", "")
+
+
+def _path_of(sc: Scenario) -> np.ndarray:
+    """The (n, 3) path of ``sc``'s ``path`` reference (one lap of a closed one)."""
+    from wmrtrack.laws.path_follow import path_array
+
+    pts = [list(p) for p in sc.reference.vertices()]  # pyright: ignore[reportAttributeAccessIssue]
+    if getattr(sc.reference, "closed", False):
+        pts.append(pts[0])
+    return path_array(pts)
 
 
 def _steps(period: float, base: float, label: str, what: str) -> int:
@@ -264,7 +270,7 @@ class Batch:
                     key = ("rule", id(vel), id(sc.initial), id(sc.steering))
                     vel = memo.get(key) or memo.setdefault(key, resolve_velocity(sc, ref0))
                 steer_row = None
-                if sc.steering.sample_period() > 0.0:  # a sampled law's state and path
+                if sc.steering.sample_period() > 0.0 or hasattr(sc.reference, "vertices"):
                     key = ("steer", id(sc.steering), id(sc.reference))
                     steer_row = memo.get(key) or memo.setdefault(key, steer_data_row(sc, time.dt))
             except ScenarioError as err:

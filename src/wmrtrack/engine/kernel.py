@@ -59,6 +59,7 @@ from wmrtrack.engine.channels import (
 from wmrtrack.jit import guard_numba_cache
 from wmrtrack.model.angles import wrap
 from wmrtrack.model.kinematics import unicycle_rates, wheel_torques
+from wmrtrack.reference.polyline import track_errors
 
 # codegen replaces the components block as a unit: its imports stay as written
 # isort: off
@@ -375,6 +376,8 @@ def kernel(
         steer_held = steer_every > 0
         to_steer = 0
         t_goal = np.nan
+        seg = 0  # the path's nearest segment, for the path metrics
+        ct_sq = ct_max = he_sq = n_path_samples = 0.0
         slot = trace_slot[i]
         # state, rates of the previous stage, RK4 sum k1 + 2 k2 + 2 k3
         sx, sy, sth, sv, sw, sz1, sz2 = X0[i, 0], X0[i, 1], X0[i, 2], X0[i, 3], X0[i, 4], X0[i, 5], X0[i, 6]
@@ -506,6 +509,13 @@ def kernel(
                         # |wrap(th)| is |th| while |th| <= pi (no division in the common case)
                         heading = abs(th) if abs(th) <= math.pi else abs(wrap(th))
                         gap = min(gap, abs(heading - HALF_PI))
+                        if n_path > 1:  # the nearest segment followed from t = 0
+                            seg, ct, he = track_errors(path, n_path, seg, x, y, th)
+                            if after and not t_goal < t0:  # the path window ends at t_goal
+                                ct_sq += ct * ct
+                                ct_max = max(ct_max, ct)
+                                he_sq += he * he
+                                n_path_samples += 1.0
                 elif st < 3:
                     ax += 2.0 * kx
                     ay += 2.0 * ky
@@ -578,6 +588,10 @@ def kernel(
         metrics[i, 10] = n_after
         metrics[i, 11] = gap
         metrics[i, 12] = t_goal
+        metrics[i, 13] = ct_sq
+        metrics[i, 14] = ct_max
+        metrics[i, 15] = he_sq
+        metrics[i, 16] = n_path_samples
         status[i] = stat
         if stat != OK:
             fail_t[i] = ft

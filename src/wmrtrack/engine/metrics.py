@@ -39,6 +39,9 @@ METRIC_NAMES = (
     "effort",
     "chattering",
     "t_goal",
+    "cross_track_rms",
+    "cross_track_max",
+    "heading_error_rms",
 )
 """Metrics of a run:
 
@@ -54,7 +57,12 @@ METRIC_NAMES = (
 * chattering = (TV(tau_L) + TV(tau_R)) / t_final, the total variation of the
   wheel torques per second, sampled every dt [N m / s];
 * t_goal: the first sample time of a sampled steering law (``rpp``) at
-  its path's goal [s]; NaN (null in metrics.json) for every other run."""
+  its path's goal [s]; NaN (null in metrics.json) for every other run;
+* on a ``path`` reference, to its polyline (the nearest segment, searched
+  forward, :func:`wmrtrack.reference.polyline.track_errors`), over the samples
+  from t_settle to t_goal (or t_final): cross_track_rms and cross_track_max
+  the distance [m], heading_error_rms the heading error to the segment's
+  direction [rad]; NaN on other references."""
 
 
 STEADY_NAMES = ("ss_pos", "ss_e3", "ss_v_e", "ss_omega_e")
@@ -93,6 +101,8 @@ def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarra
         rms_after = np.where(after > 0, np.sqrt(col("sq_after") / after), np.nan)
         max_after = np.where(after > 0, col("max_after"), np.nan)
     settling = np.where(col("settling_time") >= last_step - 0.5 * dt, np.nan, col("settling_time"))
+    n_path = np.where(col("n_path") > 0, col("n_path"), np.nan)
+    on_path = lambda x: np.where(col("n_path") > 0, x, np.nan)  # noqa: E731
     return {
         "ise": col("ise"),
         "iae": col("iae"),
@@ -107,6 +117,9 @@ def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarra
         "effort": col("effort"),
         "chattering": col("tv_tau") / t_final,
         "t_goal": col("t_goal"),
+        "cross_track_rms": on_path(np.sqrt(col("ct_sq") / n_path)),
+        "cross_track_max": on_path(col("ct_max")),
+        "heading_error_rms": on_path(np.sqrt(col("he_sq") / n_path)),
     }
 
 
@@ -145,7 +158,7 @@ def accumulate_rows(rows: np.ndarray, t_settle: float, tol: float, dt: float) ->
     tl, tr = s[:, _CH["tau_l"]], s[:, _CH["tau_r"]]
     after = t >= t_settle
     acc = dict.fromkeys(METRICS, 0.0)
-    acc["t_goal"] = math.nan  # no sampled steering law outside the kernel
+    acc["t_goal"] = math.nan  # no sampled steering law outside the kernel, nor path metrics
     acc["ise"] = float(np.sum(p * p * dt))
     acc["iae"] = float(np.sum(p * dt))
     acc["itae"] = float(np.sum(t * p * dt))
