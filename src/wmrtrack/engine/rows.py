@@ -6,7 +6,9 @@ tables it reads (so a batch of many scenarios rebuilds a row only where one
 of those tables differs) and the component the scenario needs.  The five
 kinds and their layouts:
 
-* ``steering``: the steering law's own layout (``laws.steering``);
+* ``steering``: the steering law's own layout (``laws.steering``), its
+  :meth:`~wmrtrack.laws.steering.SteeringLaw.scenario_row` (``lqr``'s gain
+  schedule spans the scenario's reference);
 * ``velocity``: the velocity law's layout, designed with the nominal
   ``[robot]``, switching gains chosen by the rule (Eq 21-22) resolved;
 * ``plant``: :data:`wmrtrack.model.plants.PLANT` (the plant's robot, then
@@ -74,7 +76,8 @@ def resolve_velocity(scenario: Scenario, ref_row0: np.ndarray) -> VelocityLaw:
     if not law.uses_rule:
         return law
     x, y, th, v, w = scenario.initial.state()
-    code, vc, wc, _, _ = scenario.steering.commands(ref_row0, x, y, th, v, w)
+    steering = scenario.steering
+    code, vc, wc, _, _ = steering.commands(ref_row0, x, y, th, v, w, steering.scenario_row(scenario))
     if code != 0:
         raise ScenarioError(
             [
@@ -174,12 +177,16 @@ def _sensor_row(sc, ref_row0):
 
 
 def _velocity_reads(sc):
-    return ("velocity", "robot", "initial", "steering") if sc.velocity.uses_rule else ("velocity", "robot")
+    if not sc.velocity.uses_rule:
+        return ("velocity", "robot")
+    return ("velocity", "robot", "initial", *type(sc.steering).reads)
 
 
 BUILDERS: dict[str, RowBuilder] = {
     "steering": RowBuilder(
-        lambda sc: ("steering",), lambda sc, r0: sc.steering.params_row(), lambda sc: type(sc.steering).kernel
+        lambda sc: type(sc.steering).reads,
+        lambda sc, r0: sc.steering.scenario_row(sc),
+        lambda sc: type(sc.steering).kernel,
     ),
     "velocity": RowBuilder(
         _velocity_reads,

@@ -8,7 +8,8 @@ A steering law is a :class:`SteeringLaw` config with a compiled ``kernel``
 ``ref`` is one row of the engine's reference grid (``REF_COLUMNS`` then
 cos(theta_d), sin(theta_d)); ``e1 = x - x_d``, ``e2 = y - y_d``,
 ``e3 = wrap(theta - theta_d)`` (world frame, as the paper defines them);
-``P[i]`` is robot ``i``'s row of :meth:`SteeringLaw.params_row`.
+``P[i]`` is robot ``i``'s row of :meth:`SteeringLaw.params_row` (or, for a law
+whose row depends on the run's reference, of :meth:`SteeringLaw.scenario_row`).
 ``code`` is 0, or :data:`UNDEFINED` where the law is undefined at this pose
 (the engine then stops that robot with status ``SINGULAR``).
 
@@ -17,11 +18,14 @@ New laws subclass :class:`SteeringLaw` and register with :func:`register`.
 
 from __future__ import annotations
 
+import functools
+import math
 from typing import Any, ClassVar, Literal, TypeVar
 
 import numpy as np
 from pydantic import Field
 
+from wmrtrack.engine.channels import PARAM_SLOTS
 from wmrtrack.engine.layout import layout, row
 from wmrtrack.jit import njit
 from wmrtrack.model import pmath
@@ -56,6 +60,8 @@ class SteeringLaw(Config):
     """The compiled law (a numba function, or :func:`wmrtrack.jit.njit`'s)."""
     params: ClassVar[Any] = None
     """The :func:`~wmrtrack.engine.layout.layout` of ``kernel``'s parameter row."""
+    reads: ClassVar[tuple[str, ...]] = ("steering",)
+    """The scenario tables :meth:`scenario_row` depends on."""
 
     def values(self) -> dict[str, float]:
         """The value of each column of :attr:`params`."""
@@ -65,19 +71,33 @@ class SteeringLaw(Config):
         """Per-robot parameter row handed to ``kernel``."""
         return row(self.params, self.values())
 
+    def scenario_row(self, scenario: Any) -> np.ndarray:
+        """The row for a run of ``scenario``: :meth:`params_row`, unless the law
+        also reads the tables named in :attr:`reads` (``lqr``: its reference)."""
+        return self.params_row()
+
     def commands(
-        self, ref_row: np.ndarray, x: float, y: float, theta: float, v: float, omega: float
+        self,
+        ref_row: np.ndarray,
+        x: float,
+        y: float,
+        theta: float,
+        v: float,
+        omega: float,
+        params: np.ndarray | None = None,
     ) -> tuple[float, ...]:
         """(code, v_c, omega_c, v_c', omega_c') at one state, from Python: the
         kernel's Python function, nothing compiled (the same arithmetic as the
-        compiled kernel, on the same portable math, so the same numbers)."""
+        compiled kernel, on the same portable math, so the same numbers).
+        ``params``: the row to use (default :meth:`params_row`; a run's is
+        :meth:`scenario_row`)."""
         from wmrtrack.model.angles import wrap
 
         sd, cd = pmath.sincos(float(ref_row[2]))
         ref = np.concatenate([ref_row[:7], [cd, sd]])
         e1, e2 = x - ref[0], y - ref[1]
         e3 = getattr(wrap, "py_func", wrap)(theta - ref[2])
-        P = self.params_row()[None, :]
+        P = (self.params_row() if params is None else np.asarray(params, dtype=np.float64))[None, :]
         kernel = type(self).kernel
         return getattr(kernel, "py_func", kernel)(ref, x, y, theta, v, omega, e1, e2, e3, P, 0)
 
@@ -216,3 +236,299 @@ class FierroLewis(SteeringLaw):
 
     def values(self) -> dict[str, float]:
         return {"k_x": self.k1, "k_y": self.k2, "k_theta": self.k3}
+
+
+# --- LQR ----------------------------------------------------------------------
+
+LQR_NODES = (PARAM_SLOTS - 6) // 6
+"""Most nodes of the LQR gain schedule: six gains each, after six header columns."""
+
+LQR_PARAMS = layout(
+    "LqrParams",
+    ["n_v", "n_omega", "v_lo", "v_step", "omega_lo", "omega_step"]
+    + [f"k{n:03d}" for n in range(6 * LQR_NODES)],
+)
+"""The header of the (v_d, omega_d) grid, then the gains of node (a, b) (v_d
+index a, omega_d index b) at columns ``k000 + 6 (a n_omega + b)`` ..., in the
+order K11 K12 K13 K21 K22 K23."""
+
+LQR_K0 = int(LQR_PARAMS.k000)
+
+LQR_V_FLOOR = 1e-3
+"""|v_d| [m/s] below which a node's Riccati equation is solved at this speed:
+at v_d = omega_d = 0 the lateral error y_e is not controllable."""
+
+LQR_SPLIT = (4, 5)
+"""Nodes along v_d and omega_d when both vary over the run (one varying: all
+:data:`LQR_NODES` along it; neither: one node)."""
+
+
+@njit(cache=True, inline="always")
+def _cr_axis(x, lo, step, n):
+    """Where ``x`` falls on a grid of ``n`` nodes ``lo + j step``: (j, the
+    Catmull-Rom weights of nodes j-1, j, j+1, j+2, their derivatives in x).
+
+    Nodes beyond the grid are the linear extrapolation of the last two (their
+    weights folded into those), so a 2-node grid interpolates linearly; x is
+    clamped to the grid (the derivatives are then 0); n = 1 gives node 0."""
+    if n < 2:
+        return 0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    top = n - 1
+    s = (x - lo) / step
+    scale = 1.0 / step
+    if s < 0.0:
+        s = 0.0
+        scale = 0.0
+    elif s > top:
+        s = float(top)
+        scale = 0.0
+    j = int(s)  # s >= 0: truncation is the floor
+    if j > n - 2:
+        j = n - 2
+    t = s - j
+    t2 = t * t
+    t3 = t2 * t
+    wm = 0.5 * (2.0 * t2 - t3 - t)
+    w0 = 0.5 * (3.0 * t3 - 5.0 * t2 + 2.0)
+    w1 = 0.5 * (4.0 * t2 - 3.0 * t3 + t)
+    w2 = 0.5 * (t3 - t2)
+    dm = 0.5 * (4.0 * t - 3.0 * t2 - 1.0)
+    d0 = 0.5 * (9.0 * t2 - 10.0 * t)
+    d1 = 0.5 * (8.0 * t - 9.0 * t2 + 1.0)
+    d2 = 0.5 * (3.0 * t2 - 2.0 * t)
+    if j == 0:  # node -1 = 2 node 0 - node 1
+        w0 = w0 + 2.0 * wm
+        w1 = w1 - wm
+        wm = 0.0
+        d0 = d0 + 2.0 * dm
+        d1 = d1 - dm
+        dm = 0.0
+    if j == n - 2:  # node n = 2 node n-1 - node n-2
+        w1 = w1 + 2.0 * w2
+        w0 = w0 - w2
+        w2 = 0.0
+        d1 = d1 + 2.0 * d2
+        d0 = d0 - d2
+        d2 = 0.0
+    return j, wm, w0, w1, w2, dm * scale, d0 * scale, d1 * scale, d2 * scale
+
+
+@njit(cache=True, inline="always")
+def _cr_row(P, i, col, jw, nw, wm, w0, w1, w2, dm, d0, d1, d2):
+    """One v_d node's gain (its column at omega_d node 0 is ``col``),
+    interpolated along omega_d, and its omega_d derivative."""
+    km = P[i, col + 6 * max(jw - 1, 0)]
+    k0 = P[i, col + 6 * jw]
+    k1 = P[i, col + 6 * min(jw + 1, nw - 1)]
+    k2 = P[i, col + 6 * min(jw + 2, nw - 1)]
+    return wm * km + w0 * k0 + w1 * k1 + w2 * k2, dm * km + d0 * k0 + d1 * k1 + d2 * k2
+
+
+@njit(cache=True, inline="always")
+def _lqr_gain(P, i, k, vd, wd):
+    """Gain ``k`` (0 .. 5: K11 K12 K13 K21 K22 K23) of the schedule at (v_d,
+    omega_d), bicubic (Catmull-Rom), and its derivatives in v_d and omega_d."""
+    nv = int(P[i, LQR_PARAMS.n_v])
+    nw = int(P[i, LQR_PARAMS.n_omega])
+    if nv == 1 and nw == 1:
+        return P[i, LQR_K0 + k], 0.0, 0.0
+    jv, vm, v0, v1, v2, dvm, dv0, dv1, dv2 = _cr_axis(vd, P[i, LQR_PARAMS.v_lo], P[i, LQR_PARAMS.v_step], nv)
+    jw, wm, w0, w1, w2, dwm, dw0, dw1, dw2 = _cr_axis(
+        wd, P[i, LQR_PARAMS.omega_lo], P[i, LQR_PARAMS.omega_step], nw
+    )
+    base = LQR_K0 + k
+    rm, sm = _cr_row(P, i, base + 6 * nw * max(jv - 1, 0), jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2)
+    r0, s0 = _cr_row(P, i, base + 6 * nw * jv, jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2)
+    r1, s1 = _cr_row(P, i, base + 6 * nw * min(jv + 1, nv - 1), jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2)
+    r2, s2 = _cr_row(P, i, base + 6 * nw * min(jv + 2, nv - 1), jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2)
+    g = vm * rm + v0 * r0 + v1 * r1 + v2 * r2
+    g_v = dvm * rm + dv0 * r0 + dv1 * r1 + dv2 * r2
+    g_w = vm * sm + v0 * s0 + v1 * s1 + v2 * s2
+    return g, g_v, g_w
+
+
+@njit(cache=True, inline="always")
+def _lqr(ref, x, y, th, v, w, e1, e2, e3, P, i):
+    vd = ref[3]
+    wd = ref[4]
+    vd_dot = ref[5]
+    wd_dot = ref[6]
+    cd = ref[7]
+    sd = ref[8]
+    s, c = pmath.sincos(th)
+    # Kanayama's body-frame errors; (x_d - x, y_d - y) = -(e1, e2)
+    xe = -(c * e1 + s * e2)
+    ye = s * e1 - c * e2
+    ce = c * cd + s * sd  # cos(theta_e), theta_e = theta_d - theta
+    se = c * sd - s * cd  # sin(theta_e)
+    a1, a1v, a1w = _lqr_gain(P, i, 0, vd, wd)
+    a2, a2v, a2w = _lqr_gain(P, i, 1, vd, wd)
+    a3, a3v, a3w = _lqr_gain(P, i, 2, vd, wd)
+    b1, b1v, b1w = _lqr_gain(P, i, 3, vd, wd)
+    b2, b2v, b2w = _lqr_gain(P, i, 4, vd, wd)
+    b3, b3v, b3w = _lqr_gain(P, i, 5, vd, wd)
+    fv = a1 * xe + a2 * ye + a3 * se  # -u1 = K_1 (x_e, y_e, sin theta_e)
+    fw = b1 * xe + b2 * ye + b3 * se  # -u2
+    vc = vd * ce + fv
+    wc = wd + fw
+    # error rates along the unicycle (Eq 2) with the robot's v, omega
+    xe_dot = w * ye - v + vd * ce
+    ye_dot = -w * xe + vd * se
+    the_dot = wd - w
+    se_dot = ce * the_dot
+    # dK/dt = dK/dv_d v_d' + dK/domega_d omega_d' (the chain rule through the schedule)
+    fv_dot = (
+        (a1v * vd_dot + a1w * wd_dot) * xe
+        + (a2v * vd_dot + a2w * wd_dot) * ye
+        + (a3v * vd_dot + a3w * wd_dot) * se
+        + (a1 * xe_dot + a2 * ye_dot + a3 * se_dot)
+    )
+    fw_dot = (
+        (b1v * vd_dot + b1w * wd_dot) * xe
+        + (b2v * vd_dot + b2w * wd_dot) * ye
+        + (b3v * vd_dot + b3w * wd_dot) * se
+        + (b1 * xe_dot + b2 * ye_dot + b3 * se_dot)
+    )
+    vc_dot = vd_dot * ce - vd * se * the_dot + fv_dot
+    wc_dot = wd_dot + fw_dot
+    return 0, vc, wc, vc_dot, wc_dot
+
+
+def lqr_matrices(v_d: float, omega_d: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the body-frame error dynamics linearised at zero error, for
+    the state (x_e, y_e, theta_e) and the input (u1, u2) = (v_d cos(theta_e)
+    - v, omega_d - omega) (:class:`LQR`)."""
+    A = np.array([[0.0, omega_d, 0.0], [-omega_d, 0.0, v_d], [0.0, 0.0, 0.0]])
+    B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    return A, B
+
+
+@functools.lru_cache(maxsize=64)
+def _care(weights: tuple[float, ...], v_d: float, omega_d: float) -> tuple[np.ndarray, np.ndarray]:
+    from scipy.linalg import solve_continuous_are
+
+    q_x, q_y, q_theta, r_v, r_omega = weights
+    v = math.copysign(max(abs(v_d), LQR_V_FLOOR), v_d)
+    A, B = lqr_matrices(v, omega_d)
+    R = np.diag([r_v, r_omega])
+    P = solve_continuous_are(A, B, np.diag([q_x, q_y, q_theta]), R)
+    P = 0.5 * (P + P.T)
+    K = np.linalg.solve(R, B.T @ P)
+    K.flags.writeable = P.flags.writeable = False
+    return K, P
+
+
+def _axis(lo: float, hi: float, n: int) -> tuple[int, float, float]:
+    """(nodes, first node, step) of a schedule axis spanning [lo, hi]: one node
+    (at the middle) where the span is within rounding of the values."""
+    if hi - lo <= 1e-9 * max(1.0, abs(lo), abs(hi)):
+        return 1, lo + 0.5 * (hi - lo), 0.0
+    return n, lo, (hi - lo) / (n - 1)
+
+
+@register
+class LQR(SteeringLaw):
+    """LQR on Kanayama's body-frame errors e = (x_e, y_e, theta_e) (see
+    :class:`Kanayama`), with the inputs u1 = v_d cos(theta_e) - v and
+    u2 = omega_d - omega.  Exactly, x_e' = omega y_e + u1,
+    y_e' = -omega x_e + v_d sin(theta_e), theta_e' = u2; linearised at zero
+    error, omega = omega_d and sin(theta_e) = theta_e:
+
+        e' = A e + B u,  A = [[0, omega_d, 0], [-omega_d, 0, v_d], [0, 0, 0]],
+                         B = [[1, 0], [0, 0], [0, 1]].
+
+    The gain K = R^-1 B' P (2 x 3) minimises the integral of e'Qe + u'Ru with
+    Q = diag(q_x, q_y, q_theta), R = diag(r_v, r_omega); P solves the
+    frozen-time CARE A'P + PA - P B R^-1 B' P + Q = 0 (scipy's
+    ``solve_continuous_are``, at setup).  The law is u = -K e with sin(theta_e)
+    for theta_e (the same to first order, and smooth through theta_e = pi):
+
+        v_c = v_d cos(theta_e) + K_1 (x_e, y_e, sin(theta_e)),
+        omega_c = omega_d + K_2 (x_e, y_e, sin(theta_e)),
+
+    so v_c = v_d, omega_c = omega_d at zero error.
+
+    Gains come from a schedule over (v_d, omega_d): a grid spanning the values
+    the reference takes on the run's RK4 stage grid (:data:`LQR_SPLIT`
+    nodes; one node, a constant gain, where v_d or omega_d is constant, as on a
+    circle), the CARE solved at each node, interpolated bicubically
+    (Catmull-Rom, C1, so v_c' and omega_c' are continuous) and held at the
+    grid's edge beyond it.  A node with |v_d| < :data:`LQR_V_FLOOR` is solved at
+    that speed (at v_d = omega_d = 0, y_e is not controllable).  v_c',
+    omega_c' are analytic in the errors (their rates along Eq 2, as
+    Kanayama's), with dK/dt = dK/dv_d v_d' + dK/domega_d omega_d' by the
+    chain rule through the schedule.  Never singular.
+    """
+
+    type: Literal["lqr"] = "lqr"
+    q_x: float = Field(default=10.0, gt=0, description="Q weight on x_e [1/m^2]")
+    q_y: float = Field(default=10.0, gt=0, description="Q weight on y_e [1/m^2]")
+    q_theta: float = Field(default=1.0, gt=0, description="Q weight on theta_e [1/rad^2]")
+    r_v: float = Field(default=1.0, gt=0, description="R weight on u1 = v_d cos(theta_e) - v [s^2/m^2]")
+    r_omega: float = Field(default=1.0, gt=0, description="R weight on u2 = omega_d - omega [s^2/rad^2]")
+
+    kernel: ClassVar[Any] = _lqr
+    params: ClassVar[Any] = LQR_PARAMS
+    reads: ClassVar[tuple[str, ...]] = ("steering", "reference", "simulation")
+
+    @property
+    def weights(self) -> tuple[float, float, float, float, float]:
+        """(q_x, q_y, q_theta, r_v, r_omega)."""
+        return (self.q_x, self.q_y, self.q_theta, self.r_v, self.r_omega)
+
+    def care(self, v_d: float, omega_d: float) -> tuple[np.ndarray, np.ndarray]:
+        """(K, P) at (v_d [m/s], omega_d [rad/s]): the CARE's solution P (3 x 3)
+        and the gain K = R^-1 B' P (2 x 3); read-only arrays."""
+        return _care(self.weights, float(v_d), float(omega_d))
+
+    def schedule_row(self, v_range: tuple[float, float], omega_range: tuple[float, float]) -> np.ndarray:
+        """The parameter row of the schedule spanning ``v_range`` [m/s] and
+        ``omega_range`` [rad/s] (each (lowest, highest))."""
+        (v_lo, v_hi), (w_lo, w_hi) = map(float, v_range), map(float, omega_range)
+        one_v = _axis(v_lo, v_hi, 2)[0] == 1
+        one_w = _axis(w_lo, w_hi, 2)[0] == 1
+        if one_v or one_w:
+            n_v, n_w = (1 if one_v else LQR_NODES), (1 if one_w else LQR_NODES)
+        else:
+            n_v, n_w = LQR_SPLIT
+        n_v, v0, dv = _axis(v_lo, v_hi, n_v)
+        n_w, w0, dw = _axis(w_lo, w_hi, n_w)
+        out = np.zeros(len(LQR_PARAMS))
+        out[:LQR_K0] = (n_v, n_w, v0, dv, w0, dw)
+        for a in range(n_v):
+            for b in range(n_w):
+                K, _ = self.care(v0 + a * dv, w0 + b * dw)
+                col = LQR_K0 + 6 * (a * n_w + b)
+                out[col : col + 6] = K.ravel()
+        return out
+
+    def scenario_row(self, scenario: Any) -> np.ndarray:
+        """The schedule spanning the v_d and omega_d of ``scenario``'s reference
+        on its run's stage grid."""
+        from wmrtrack.reference.table import spec_table
+
+        sim = scenario.simulation
+        table = spec_table(scenario.reference, sim.n_steps, sim.dt)
+        return self.schedule_row(
+            (table[:, 3].min(), table[:, 3].max()), (table[:, 4].min(), table[:, 4].max())
+        )
+
+    def params_row(self) -> np.ndarray:
+        raise TypeError("the lqr law's row depends on the reference: use scenario_row or schedule_row")
+
+    def commands(
+        self,
+        ref_row: np.ndarray,
+        x: float,
+        y: float,
+        theta: float,
+        v: float,
+        omega: float,
+        params: np.ndarray | None = None,
+    ) -> tuple[float, ...]:
+        """As :meth:`SteeringLaw.commands`; without ``params``, with the gain
+        of the CARE at ``ref_row``'s own (v_d, omega_d)."""
+        if params is None:
+            vd, wd = float(ref_row[3]), float(ref_row[4])
+            params = self.schedule_row((vd, vd), (wd, wd))
+        return super().commands(ref_row, x, y, theta, v, omega, params)
