@@ -34,7 +34,7 @@ PAPER = ROOT / "scenarios" / "paper_nominal.toml"
 CC = shutil.which("cc") or shutil.which("gcc")
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off"]
 STEERING = {"ailon": {"type": "ailon"}, "kanayama": {"type": "kanayama"},
-            "fierro_lewis": {"type": "fierro_lewis"}}
+            "fierro_lewis": {"type": "fierro_lewis"}, "lqr": {"type": "lqr"}}
 VELOCITY = {"ismc": {"type": "ismc"}, "ctc": {"type": "ctc"},
             "super_twisting": {"type": "super_twisting"}, "pi": {"type": "pi"}}
 WAYPOINTS = {"type": "waypoints", "points": [[0, 0], [4, 1], [8, -1], [12, 0], [14, 3]], "speed": 1.0}
@@ -156,7 +156,7 @@ def _bits(rows):
 
 FULL = [("ailon", "ismc", 1), ("ailon", "ismc", 5), ("kanayama", "ctc", 5)]
 CROSS = [(s, v, m) for s in STEERING for v in VELOCITY for m in (1, 5) if (s, v, m) not in FULL]
-WAYPOINT_CASES = [("kanayama", "ismc", 1), ("kanayama", "ismc", 5)]
+WAYPOINT_CASES = [("kanayama", "ismc", 1), ("kanayama", "ismc", 5), ("lqr", "ismc", 1)]
 
 
 REFERENCE_CASES = {

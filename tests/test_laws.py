@@ -15,7 +15,7 @@ from wmrtrack.reference.specs import CircleSpec, Figure8Spec, GraphSpec, LineSpe
 from wmrtrack.studies.single import simulate
 from wmrtrack.scenario.tables import Initial, Simulation
 from wmrtrack.scenario.scenario import Scenario
-from wmrtrack.laws.steering import STEERING_LAWS, Ailon, FierroLewis, Kanayama
+from wmrtrack.laws.steering import LQR, STEERING_LAWS, Ailon, FierroLewis, Kanayama
 from wmrtrack.laws.velocity import CTC, ISMC, PI, VELOCITY_LAWS, SuperTwisting
 
 REFS = {
@@ -40,7 +40,7 @@ def ref_row(name, t=0.0):
 
 
 def test_registered():
-    assert {"ailon", "kanayama", "fierro_lewis"} <= set(STEERING_LAWS)
+    assert {"ailon", "kanayama", "fierro_lewis", "lqr"} <= set(STEERING_LAWS)
     assert {"ismc", "super_twisting", "ctc", "pi"} <= set(VELOCITY_LAWS)
 
 
@@ -86,7 +86,7 @@ def _trace(steering, reference, velocity, dt, t_final=10.0):
 
 
 @pytest.mark.parametrize("steering, reference", [(Kanayama(), "figure8"), (Kanayama(), "graph"),
-                                                 (Ailon(), "graph")])
+                                                 (Ailon(), "graph"), (LQR(), "figure8"), (LQR(), "waypoints")])
 def test_command_derivatives_match_finite_differences_along_a_run(steering, reference):
     """v_c', omega_c' against central differences of v_c, omega_c on a
     closed-loop trace (CTC keeps v, omega smooth).  The central difference
