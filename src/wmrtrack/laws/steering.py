@@ -325,17 +325,12 @@ def _cr_row(P, i, col, jw, nw, wm, w0, w1, w2, dm, d0, d1, d2):
 
 
 @njit(cache=True, inline="always")
-def _lqr_gain(P, i, k, vd, wd):
-    """Gain ``k`` (0 .. 5: K11 K12 K13 K21 K22 K23) of the schedule at (v_d,
-    omega_d), bicubic (Catmull-Rom), and its derivatives in v_d and omega_d."""
-    nv = int(P[i, LQR_PARAMS.n_v])
-    nw = int(P[i, LQR_PARAMS.n_omega])
-    if nv == 1 and nw == 1:
-        return P[i, LQR_K0 + k], 0.0, 0.0
-    jv, vm, v0, v1, v2, dvm, dv0, dv1, dv2 = _cr_axis(vd, P[i, LQR_PARAMS.v_lo], P[i, LQR_PARAMS.v_step], nv)
-    jw, wm, w0, w1, w2, dwm, dw0, dw1, dw2 = _cr_axis(
-        wd, P[i, LQR_PARAMS.omega_lo], P[i, LQR_PARAMS.omega_step], nw
-    )
+def _cr_gain(P, i, k, nv, nw, av, aw):
+    """Gain ``k`` (0 .. 5: K11 K12 K13 K21 K22 K23) of the schedule, bicubic
+    (Catmull-Rom) with the weights ``av``, ``aw`` (:func:`_cr_axis` of v_d and
+    omega_d), and its derivatives in v_d and omega_d."""
+    jv, vm, v0, v1, v2, dvm, dv0, dv1, dv2 = av
+    jw, wm, w0, w1, w2, dwm, dw0, dw1, dw2 = aw
     base = LQR_K0 + k
     rm, sm = _cr_row(P, i, base + 6 * nw * max(jv - 1, 0), jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2)
     r0, s0 = _cr_row(P, i, base + 6 * nw * jv, jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2)
@@ -345,6 +340,17 @@ def _lqr_gain(P, i, k, vd, wd):
     g_v = dvm * rm + dv0 * r0 + dv1 * r1 + dv2 * r2
     g_w = vm * sm + v0 * s0 + v1 * s1 + v2 * s2
     return g, g_v, g_w
+
+
+@njit(cache=True, inline="always")
+def _lqr_gain(P, i, k, vd, wd):
+    """Gain ``k`` of the schedule at (v_d, omega_d) and its derivatives in v_d
+    and omega_d, as the kernel interpolates it."""
+    nv = int(P[i, LQR_PARAMS.n_v])
+    nw = int(P[i, LQR_PARAMS.n_omega])
+    av = _cr_axis(vd, P[i, LQR_PARAMS.v_lo], P[i, LQR_PARAMS.v_step], nv)
+    aw = _cr_axis(wd, P[i, LQR_PARAMS.omega_lo], P[i, LQR_PARAMS.omega_step], nw)
+    return _cr_gain(P, i, k, nv, nw, av, aw)
 
 
 @njit(cache=True, inline="always")
@@ -361,12 +367,21 @@ def _lqr(ref, x, y, th, v, w, e1, e2, e3, P, i):
     ye = s * e1 - c * e2
     ce = c * cd + s * sd  # cos(theta_e), theta_e = theta_d - theta
     se = c * sd - s * cd  # sin(theta_e)
-    a1, a1v, a1w = _lqr_gain(P, i, 0, vd, wd)
-    a2, a2v, a2w = _lqr_gain(P, i, 1, vd, wd)
-    a3, a3v, a3w = _lqr_gain(P, i, 2, vd, wd)
-    b1, b1v, b1w = _lqr_gain(P, i, 3, vd, wd)
-    b2, b2v, b2w = _lqr_gain(P, i, 4, vd, wd)
-    b3, b3v, b3w = _lqr_gain(P, i, 5, vd, wd)
+    if P[i, LQR_PARAMS.n_v] == 1.0 and P[i, LQR_PARAMS.n_omega] == 1.0:  # one constant gain
+        a1, a2, a3 = P[i, LQR_K0], P[i, LQR_K0 + 1], P[i, LQR_K0 + 2]
+        b1, b2, b3 = P[i, LQR_K0 + 3], P[i, LQR_K0 + 4], P[i, LQR_K0 + 5]
+        a1v = a1w = a2v = a2w = a3v = a3w = b1v = b1w = b2v = b2w = b3v = b3w = 0.0
+    else:
+        nv = int(P[i, LQR_PARAMS.n_v])
+        nw = int(P[i, LQR_PARAMS.n_omega])
+        av = _cr_axis(vd, P[i, LQR_PARAMS.v_lo], P[i, LQR_PARAMS.v_step], nv)
+        aw = _cr_axis(wd, P[i, LQR_PARAMS.omega_lo], P[i, LQR_PARAMS.omega_step], nw)
+        a1, a1v, a1w = _cr_gain(P, i, 0, nv, nw, av, aw)
+        a2, a2v, a2w = _cr_gain(P, i, 1, nv, nw, av, aw)
+        a3, a3v, a3w = _cr_gain(P, i, 2, nv, nw, av, aw)
+        b1, b1v, b1w = _cr_gain(P, i, 3, nv, nw, av, aw)
+        b2, b2v, b2w = _cr_gain(P, i, 4, nv, nw, av, aw)
+        b3, b3v, b3w = _cr_gain(P, i, 5, nv, nw, av, aw)
     fv = a1 * xe + a2 * ye + a3 * se  # -u1 = K_1 (x_e, y_e, sin theta_e)
     fw = b1 * xe + b2 * ye + b3 * se  # -u2
     vc = vd * ce + fv
