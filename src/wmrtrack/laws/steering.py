@@ -443,9 +443,11 @@ def _axis(lo: float, hi: float, n: int) -> tuple[int, float, float]:
 
 @register
 class LQR(SteeringLaw):
-    """LQR on Kanayama's body-frame errors e = (x_e, y_e, theta_e) (see
-    :class:`Kanayama`), with the inputs u1 = v_d cos(theta_e) - v and
-    u2 = omega_d - omega.  Exactly, x_e' = omega y_e + u1,
+    """LQR on Kanayama's body-frame errors, linearised at the reference's
+    (v_d, omega_d), with the frozen-time CARE gain scheduled over (v_d, omega_d).
+
+    The state is e = (x_e, y_e, theta_e) (see :class:`Kanayama`), the inputs
+    u1 = v_d cos(theta_e) - v and u2 = omega_d - omega.  Exactly, x_e' = omega y_e + u1,
     y_e' = -omega x_e + v_d sin(theta_e), theta_e' = u2; linearised at zero
     error, omega = omega_d and sin(theta_e) = theta_e:
 
@@ -464,11 +466,13 @@ class LQR(SteeringLaw):
     so v_c = v_d, omega_c = omega_d at zero error.
 
     Gains come from a schedule over (v_d, omega_d): a grid spanning the values
-    the reference takes on the run's RK4 stage grid (:data:`LQR_SPLIT`
-    nodes; one node, a constant gain, where v_d or omega_d is constant, as on a
-    circle), the CARE solved at each node, interpolated bicubically
-    (Catmull-Rom, C1, so v_c' and omega_c' are continuous) and held at the
-    grid's edge beyond it.  A node with |v_d| < :data:`LQR_V_FLOOR` is solved at
+    the reference takes on the run's RK4 stage grid (:data:`LQR_SPLIT` nodes
+    where both vary, :data:`LQR_NODES` along the one that varies, one node, a
+    constant gain, where both are constant, as on a circle or a line), the
+    CARE solved at each node (about 1 ms each), kept in the parameter row
+    (:data:`LQR_PARAMS`, 126 columns), interpolated bicubically (Catmull-Rom,
+    C1, so v_c' and omega_c' are continuous) and held at the grid's edge
+    beyond it.  A node with |v_d| < :data:`LQR_V_FLOOR` is solved at
     that speed (at v_d = omega_d = 0, y_e is not controllable).  v_c',
     omega_c' are analytic in the errors (their rates along Eq 2, as
     Kanayama's), with dK/dt = dK/dv_d v_d' + dK/domega_d omega_d' by the
