@@ -249,8 +249,8 @@ def test_chattering_ranks_sign_above_sat_above_super_twisting():
     assert c["sat"] > c["super_twisting"]
 
 
-@pytest.mark.parametrize("law", [Kanayama(k_x=1.5), FierroLewis(k3=2.0), SuperTwisting(w2=0.7),
-                                 PI(feedforward=True, ki_v=3.0)])
+@pytest.mark.parametrize("law", [Kanayama(k_x=1.5), FierroLewis(k3=2.0), LQR(q_x=3.0, r_omega=0.5),
+                                 SuperTwisting(w2=0.7), PI(feedforward=True, ki_v=3.0)])
 def test_laws_round_trip_through_toml(law):
     import tomllib
 
