@@ -15,7 +15,7 @@ from wmrtrack.reference.specs import CircleSpec, Figure8Spec, GraphSpec, LineSpe
 from wmrtrack.studies.single import simulate
 from wmrtrack.scenario.tables import Initial, Simulation
 from wmrtrack.scenario.scenario import Scenario
-from wmrtrack.laws.steering import STEERING_LAWS, Ailon, FierroLewis, Kanayama
+from wmrtrack.laws.steering import LQR, STEERING_LAWS, Ailon, FierroLewis, Kanayama
 from wmrtrack.laws.velocity import CTC, ISMC, PI, VELOCITY_LAWS, SuperTwisting
 
 REFS = {
@@ -40,7 +40,7 @@ def ref_row(name, t=0.0):
 
 
 def test_registered():
-    assert {"ailon", "kanayama", "fierro_lewis"} <= set(STEERING_LAWS)
+    assert {"ailon", "kanayama", "fierro_lewis", "lqr"} <= set(STEERING_LAWS)
     assert {"ismc", "super_twisting", "ctc", "pi"} <= set(VELOCITY_LAWS)
 
 
@@ -86,7 +86,7 @@ def _trace(steering, reference, velocity, dt, t_final=10.0):
 
 
 @pytest.mark.parametrize("steering, reference", [(Kanayama(), "figure8"), (Kanayama(), "graph"),
-                                                 (Ailon(), "graph")])
+                                                 (Ailon(), "graph"), (LQR(), "figure8"), (LQR(), "waypoints")])
 def test_command_derivatives_match_finite_differences_along_a_run(steering, reference):
     """v_c', omega_c' against central differences of v_c, omega_c on a
     closed-loop trace (CTC keeps v, omega smooth).  The central difference
@@ -249,8 +249,8 @@ def test_chattering_ranks_sign_above_sat_above_super_twisting():
     assert c["sat"] > c["super_twisting"]
 
 
-@pytest.mark.parametrize("law", [Kanayama(k_x=1.5), FierroLewis(k3=2.0), SuperTwisting(w2=0.7),
-                                 PI(feedforward=True, ki_v=3.0)])
+@pytest.mark.parametrize("law", [Kanayama(k_x=1.5), FierroLewis(k3=2.0), LQR(q_x=3.0, r_omega=0.5),
+                                 SuperTwisting(w2=0.7), PI(feedforward=True, ki_v=3.0)])
 def test_laws_round_trip_through_toml(law):
     import tomllib
 

@@ -73,8 +73,7 @@ LIMIT = 1e8
 A_COEF = (0.0, 0.5, 0.5, 1.0)
 """RK4 stage offsets, as fractions of dt."""
 
-PARAM_SLOTS = 128
-"""Most columns of a parameter table (of each of the five) that the kernel holds for one robot."""
+from wmrtrack.model.layout import PARAM_SLOTS as PARAM_SLOTS  # noqa: E402  (the kernel's bound)
 
 REF_OFFSET = (0, 1, 1, 2)
 """Row of the stage grid, relative to 2k, that each RK4 stage reads."""

@@ -17,7 +17,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Layout", "layout", "names", "row"]
+__all__ = ["PARAM_SLOTS", "Layout", "layout", "names", "row"]
+
+PARAM_SLOTS = 128
+"""Most columns of a parameter table (of each of the five) that the kernel
+holds for one robot (a layout longer than this does not run)."""
 
 
 Layout = Any

@@ -22,7 +22,8 @@ def resolve_velocity(scenario: Scenario, ref_row0: np.ndarray) -> VelocityLaw:
     if not law.uses_rule:
         return law
     x, y, th, v, w = scenario.initial.state()
-    code, vc, wc, _, _ = scenario.steering.commands(ref_row0, x, y, th, v, w)
+    steering = scenario.steering
+    code, vc, wc, _, _ = steering.commands(ref_row0, x, y, th, v, w, steering.scenario_row(scenario))
     if code != 0:
         raise ScenarioError(
             [
