@@ -12,7 +12,8 @@ from cli_utils import invoke
 from scipy.linalg import solve_continuous_are
 
 import wmrtrack as w
-from wmrtrack.engine import native
+from wmrtrack.compile import native
+from wmrtrack.engine.native import CKernel
 from wmrtrack.engine.batch import Batch
 from wmrtrack.engine.run import run_batch
 from wmrtrack.errors import ScenarioError
@@ -279,7 +280,7 @@ def test_numba_and_c_give_the_same_bits(kind, monkeypatch):
         n_nodes = batch.tables["steering"][0][0] * batch.tables["steering"][0][1]
         assert (n_nodes == 1) == (kind == "circle")  # the schedule is interpolated on the others
         kernel = batch.kernel()
-        assert isinstance(kernel, native.CKernel)
+        assert isinstance(kernel, CKernel)
         opts = {"traced": (0,), "band_every": 50}
         c, nb = run_batch(batch, kernel=kernel, **opts), run_batch(batch, kernel=kernel.numba_kernel, **opts)
         assert (c.status == 0).all() and np.ptp(c.trace[0][:, 14]) > 0.1  # a run, v_c varying

@@ -248,7 +248,10 @@ def test_the_metrics_are_accumulated_as_the_engines_kernel_accumulates_them():
                                sim.t_final, sim.dt))
     assert ours.keys() == r.metrics.keys()
     for key, value in r.metrics.items():
-        assert ours[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+        if value is None:  # t_goal and the path metrics: no sampled law, no path
+            assert ours[key] is None, key
+        else:
+            assert ours[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
 
 
 def test_summaries_of_many_runs_on_worker_processes_equal_the_runs_here():

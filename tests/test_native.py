@@ -35,6 +35,10 @@ from wmrtrack.scenario.scenario import parse_scenario
 needs_cc = pytest.mark.skipif(native.find_compiler() is None, reason="no C compiler on PATH")
 pytestmark = needs_cc
 
+TRACKING_LAWS = sorted(name for name, law in STEERING_LAWS.items() if law.state is None)
+"""The time-parametrized steering laws; a sampled one (``rpp``) follows a path
+reference only, and has its own engine tests (tests/test_rpp_engine.py)."""
+
 OUTPUTS = ("X", "final", "trace", "band", "metrics", "status", "fail_t", "fail_q")
 EFFECTS = {
     "friction": {"coulomb_force": 0.3, "viscous_force": 0.2, "coulomb_torque": 0.1, "viscous_torque": 0.05},
@@ -83,7 +87,7 @@ def _scenarios(effects: bool, sampled: bool, reference: dict | None = None) -> l
     if reference is not None:
         base["reference"] = reference
     out = []
-    for k, s in enumerate(sorted(STEERING_LAWS)):
+    for k, s in enumerate(TRACKING_LAWS):
         for j, v in enumerate(sorted(VELOCITY_LAWS)):
             initial = {"x": 3.0 - 0.4 * j, "y": 2.0 - 0.3 * k, "theta": 0.2 * (k - j), "v": 0.1 * j}
             out.append(parse_scenario({**base, "steering": {"type": s}, "velocity": {"type": v},
@@ -114,15 +118,14 @@ def _assert_same(c, nb):
 def test_every_law_pair_and_effect_gives_numbas_bits(effects, sampled, monkeypatch):
     batch = concat([Batch.from_scenario(sc) for sc in _scenarios(effects, sampled)])
     # one kernel dispatching every law's kernel function
-    assert set(batch.components["steering"]) == {law.kernel for law in STEERING_LAWS.values()}
+    assert set(batch.components["steering"]) == {STEERING_LAWS[name].kernel for name in TRACKING_LAWS}
     assert set(batch.components["velocity"]) == {law.kernel for law in VELOCITY_LAWS.values()}
     c, nb = _both(batch, monkeypatch)
     _assert_same(c, nb)
-    assert (c.status == 0).sum() >= len(STEERING_LAWS) * len(VELOCITY_LAWS) - 2
+    assert (c.status == 0).sum() >= len(TRACKING_LAWS) * len(VELOCITY_LAWS) - 2
     assert (c.status != 0).any()  # a robot that stopped: its NaN rows and failure time agree too
-    goal = METRICS.index("t_goal")  # NaN: no sampled law reaches a goal here
-    assert np.isnan(c.metrics[:, goal]).all()
-    assert np.isfinite(np.delete(c.metrics, goal, axis=1)).all() and np.ptp(c.final[:, 24]) > 0  # real torques
+    assert (c.metrics[:, METRICS.index("t_goal")] == -1.0).all()  # no sampled law, no goal
+    assert np.isfinite(c.metrics).all() and np.ptp(c.final[:, 24]) > 0  # real, differing torques
 
 
 @pytest.mark.parametrize("kind", sorted(REFERENCE_TABLES))

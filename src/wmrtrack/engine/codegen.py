@@ -44,7 +44,7 @@ _TEMPLATE = Path(__file__).with_name("kernel.py")
 _BEGIN, _END = "# --- components ---", "# --- end components ---"
 
 _BLOCK = re.compile(re.escape(_BEGIN) + r"\n.*?" + re.escape(_END) + r"\n", re.S)
-ROLES = ("steer", "steer_sample", "vel", "plant", "actuator", "sensor")
+ROLES = ("steer", "vel", "plant", "actuator", "sensor")
 DISPATCH_ARGS = {
     "steer": "ref, x, y, th, v, w, e1, e2, e3, P, i",
     "steer_sample": "path, n, x, y, th, v, w, P, i, S, j",
@@ -100,13 +100,15 @@ def _laws(component):
     return component
 
 
-def _samplers(steer):
-    """The sample function of each steering kernel in ``steer``
-    (:data:`wmrtrack.laws.steering.SAMPLERS`; ``no_sample`` for a continuous law)."""
+def _with_samplers(comps: dict) -> dict:
+    """``comps`` (by :data:`ROLES`) with ``steer_sample``: the sample function of
+    each steering kernel (:func:`wmrtrack.laws.steering.sampler_of`; ``no_sample``
+    for a continuous law), dispatched like them."""
     from wmrtrack.laws.steering import sampler_of
 
-    laws = _laws(steer)
-    return tuple(sampler_of(fn) for fn in laws) if isinstance(laws, tuple) else sampler_of(laws)
+    laws = comps["steer"]
+    samplers = tuple(sampler_of(fn) for fn in laws) if isinstance(laws, tuple) else sampler_of(laws)
+    return {"steer": laws, "steer_sample": samplers, **{k: v for k, v in comps.items() if k != "steer"}}
 
 
 def _import_line(fn, name: str) -> str | None:
@@ -214,7 +216,7 @@ def kernel_for(
     plant = ideal_plant if plant is None else plant
     actuator = no_actuator if actuator is None else actuator
     sensor = exact_sensor if sensor is None else sensor
-    comps = dict(zip(ROLES, (_laws(steer), _samplers(steer), _laws(vel), plant, actuator, sensor)))
+    comps = _with_samplers(dict(zip(ROLES, (_laws(steer), _laws(vel), plant, actuator, sensor))))
     for role in ("plant", "actuator", "sensor"):
         if isinstance(comps[role], tuple):
             raise TypeError(f"{role}: one function, not several")
@@ -257,6 +259,8 @@ def kernel_is_cached(kernel: Any) -> bool:
 def _uncached(template: str, comps: dict):
     """The kernel compiled in this process only, from the components themselves."""
     comps = {role: _laws(comp) for role, comp in comps.items()}
+    if "steer_sample" not in comps:
+        comps = _with_samplers(comps)
     block = _BEGIN + "\n" + _dispatchers(comps) + _END + "\n"
     source = substitute(template, block).replace("cache=True", "cache=False")
     namespace = {"__name__": "wmrtrack_kernel_uncached", **_names(comps)}

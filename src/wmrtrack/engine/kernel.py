@@ -375,7 +375,7 @@ def kernel(
         steer_every = spans[i, 2]
         steer_held = steer_every > 0
         to_steer = 0
-        t_goal = np.nan
+        t_goal = -1.0  # no goal yet
         seg = 0  # the path's nearest segment, for the path metrics
         ct_sq = ct_max = he_sq = n_path_samples = 0.0
         slot = trace_slot[i]
@@ -411,7 +411,7 @@ def kernel(
                 Hs[0] = svc
                 Hs[1] = swc
                 if scode == GOAL_REACHED:
-                    if t_goal != t_goal:  # the first sample at the goal
+                    if t_goal < 0.0:  # the first sample at the goal
                         t_goal = t0
                 elif scode != 0:
                     stat = SINGULAR
@@ -511,7 +511,7 @@ def kernel(
                         gap = min(gap, abs(heading - HALF_PI))
                         if n_path > 1:  # the nearest segment followed from t = 0
                             seg, ct, he = track_errors(path, n_path, seg, x, y, th)
-                            if after and not t_goal < t0:  # the path window ends at t_goal
+                            if after and (t_goal < 0.0 or t0 <= t_goal):  # the path window ends at t_goal
                                 ct_sq += ct * ct
                                 ct_max = max(ct_max, ct)
                                 he_sq += he * he

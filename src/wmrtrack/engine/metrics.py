@@ -116,7 +116,7 @@ def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarra
         "rms_torque": np.sqrt(col("effort") / (2.0 * t_final)),
         "effort": col("effort"),
         "chattering": col("tv_tau") / t_final,
-        "t_goal": col("t_goal"),
+        "t_goal": np.where(col("t_goal") >= 0.0, col("t_goal"), np.nan),
         "cross_track_rms": on_path(np.sqrt(col("ct_sq") / n_path)),
         "cross_track_max": on_path(col("ct_max")),
         "heading_error_rms": on_path(np.sqrt(col("he_sq") / n_path)),
@@ -158,7 +158,7 @@ def accumulate_rows(rows: np.ndarray, t_settle: float, tol: float, dt: float) ->
     tl, tr = s[:, _CH["tau_l"]], s[:, _CH["tau_r"]]
     after = t >= t_settle
     acc = dict.fromkeys(METRICS, 0.0)
-    acc["t_goal"] = math.nan  # no sampled steering law outside the kernel, nor path metrics
+    acc["t_goal"] = -1.0  # no sampled steering law outside the kernel (nor path metrics)
     acc["ise"] = float(np.sum(p * p * dt))
     acc["iae"] = float(np.sum(p * dt))
     acc["itae"] = float(np.sum(t * p * dt))

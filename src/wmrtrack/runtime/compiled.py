@@ -127,7 +127,6 @@ plant = _kernel.plant
 write = _kernel.write
 wrap = _kernel.wrap
 sensor = _kernel.sensor
-stack_steer = _kernel.stack_steer  # a sampled law's held commands: none here (continuous laws only)
 LIMIT = _kernel.LIMIT
 A_COEF = (0.0, 0.5, 0.5, 1.0)
 NAN = float("nan")
@@ -145,8 +144,9 @@ def record(rows, k, ref, t, x, y, th, v, w, Z, out):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def rates(ref, t, X, steer_table, vel_table, plant_table, actuator_table, sensor_table, H, dX, tau):
+    # steer_held False: the steering law evaluated (a Controller has no sampled law; dX unread)
     o = evaluate(ref, t, X[0], X[1], X[2], X[3], X[4], X[5], X[6], steer_table, vel_table,
-                 plant_table, actuator_table, sensor_table, 0, H, 0, True, False, False, stack_steer())
+                 plant_table, actuator_table, sensor_table, 0, H, 0, True, False, False, dX)
     tau[0], tau[1] = wheel_torques(o[O_U1], o[O_U2])
     dX[0], dX[1], dX[2] = unicycle_rates(X[2], X[3], X[4])
     dX[3] = o[O_VDOT]
@@ -297,8 +297,9 @@ def update(ref, t, x, y, th, v, w, steer_table, vel_table, plant_table, actuator
         else:
             Z[0] = Z[0] + Z[3] * elapsed
             Z[1] = Z[1] + Z[4] * elapsed
+    # steer_held False: the steering law evaluated (a Controller has no sampled law; out unread)
     o = evaluate(ref, t, x, y, th, v, w, Z[0], Z[1], steer_table, vel_table, plant_table,
-                 actuator_table, sensor_table, 0, H, 0, True, True, False, stack_steer())
+                 actuator_table, sensor_table, 0, H, 0, True, True, False, out)
     tl, tr = wheel_torques(o[O_U1], o[O_U2])
     out[0] = tl
     out[1] = tr
