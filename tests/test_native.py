@@ -254,7 +254,7 @@ def test_the_kernel_checks_its_arguments_and_pickles(monkeypatch):
     with pytest.raises(TypeError, match="kernel takes 26 arguments"):
         kernel(1.0)
     args = [np.zeros((3, 9)), 0.001, 2, 0] + [np.zeros((1, 7))] * 6  # the grid .. the five tables
-    args += [np.zeros((1, 0)), np.zeros(0), np.zeros((1, 3), dtype=np.int64)]  # no sampled steering law
+    args += [np.zeros((1, 0)), np.zeros(0), np.zeros((1, 4), dtype=np.int64)]  # no path, no sampled law
     args += [np.zeros(1)]  # a float trace_slot
     with pytest.raises(TypeError, match="kernel argument 13: a C-contiguous 1-d int64 array"):
         kernel(*args, *([0] * 12))

@@ -82,14 +82,37 @@ def test_the_engine_holds_the_compiled_cycle_replayed_on_its_own_trace(monkeypat
     assert (late[:-1, COL["v_c"]] == 0.0).all() and (late[:-1, COL["omega_c"]] == 0.0).all()
 
 
-def test_t_goal_is_null_for_a_continuous_law_and_before_rpps_goal():
+def test_t_goal_is_null_off_a_path_and_before_the_goal():
     import wmrtrack as w
 
-    sc = parse_scenario({**scenario(t_final=2.0).to_dict(), "steering": {"type": "kanayama"}})
-    r = w.simulate(sc)
-    assert r.metrics["t_goal"] is None and r.status == "ok"
+    circle = parse_scenario({"steering": {"type": "kanayama"}, "simulation": {"t_final": 2.0}})
+    r = w.simulate(circle)
+    assert r.status == "ok" and r.metrics["t_goal"] is None and r.metrics["cross_track_rms"] is None
     r = w.simulate(scenario(t_final=5.0))
     assert r.metrics["t_goal"] is None and abs(r.data["v_c"][-2] - 0.5) < 1e-12  # cruising, no goal yet
+
+
+def test_a_time_parametrized_law_on_a_path_stops_at_its_goal():
+    """Kanayama on the path: the goal checker looks every [goal] period; from
+    t_goal the command is (0, 0) and the path window has ended."""
+    import wmrtrack as w
+
+    on_path = {**scenario(t_final=40.0).to_dict(), "steering": {"type": "kanayama"}}
+    r = w.simulate(parse_scenario(on_path))
+    t_goal = r.metrics["t_goal"]
+    path = path_array(sine_points())
+    k = round(t_goal / 0.001)
+    gap = np.hypot(r.data["x"][k] - path[-1, 0], r.data["y"][k] - path[-1, 1])
+    print(f"kanayama: t_goal {t_goal:.2f} s, {gap:.3f} m from the goal; "
+          f"cross-track RMS {r.metrics['cross_track_rms'] * 1e3:.3f} mm")
+    assert 34.0 < t_goal < 36.0 and round(t_goal / 0.05) * 0.05 == pytest.approx(t_goal)  # a look of the checker
+    assert gap <= 0.25
+    assert (r.data["v_c"][k:-1] == 0.0).all() and (r.data["omega_c"][k:-1] == 0.0).all()
+    assert (r.data["v_c"][: k - 100] != 0.0).all() and abs(r.data["v"][-1]) < 0.05  # brought to rest
+    later = parse_scenario({**on_path, "goal": {"period": 0.5}})
+    assert w.simulate(later).metrics["t_goal"] >= t_goal
+    with pytest.raises(ScenarioError, match=r"\[goal\] period = 0.0005 s is not a whole multiple of dt"):
+        Batch.from_scenario(parse_scenario({**on_path, "goal": {"period": 0.0005}}))
 
 
 @pytest.mark.skipif(find_compiler() is None, reason="no C compiler on PATH")

@@ -38,8 +38,9 @@ class SteerData:
     ``state`` (N, m) each law's state row at the start (zero-padded);
     ``paths`` every robot's path vertices, one path after another, each
     (n, 3) path (x, y, yaw [m, rad]) vertex after vertex; ``spans``
-    (N, 3) int64: the offset of robot i's path in ``paths``, its vertex
-    count n and the steps of dt per sample (0: a continuous law, no path).
+    (N, 4) int64: the offset of robot i's path in ``paths``, its vertex
+    count n, the steps of dt per sample of a sampled law (0: a continuous
+    law) and per look of a continuous law's goal checker (0: none).
     Paths are data, never compiled in: a new path compiles nothing."""
 
     state: np.ndarray
@@ -49,26 +50,26 @@ class SteerData:
     @classmethod
     def continuous(cls, n: int) -> SteerData:
         """The data of ``n`` robots on continuous laws."""
-        return cls(np.zeros((n, 0)), np.zeros(0), np.zeros((n, 3), dtype=np.int64))
+        return cls(np.zeros((n, 0)), np.zeros(0), np.zeros((n, 4), dtype=np.int64))
 
     @classmethod
-    def of(cls, rows: Sequence[tuple[np.ndarray, np.ndarray | None, int]]) -> SteerData:
-        """From (state row, (n, 3) path or None, steps per sample) per robot;
-        robots with the same path object share its vertices."""
+    def of(cls, rows: Sequence[tuple[np.ndarray, np.ndarray | None, int, int]]) -> SteerData:
+        """From (state row, (n, 3) path or None, steps per sample, steps per
+        goal look) per robot; robots with the same path object share its vertices."""
         width = max((len(r[0]) for r in rows), default=0)
         state = np.zeros((len(rows), width))
-        spans = np.zeros((len(rows), 3), dtype=np.int64)
+        spans = np.zeros((len(rows), 4), dtype=np.int64)
         pieces: list[np.ndarray] = []
         at: dict[int, int] = {}
         size = 0
-        for i, (s, path, every) in enumerate(rows):
+        for i, (s, path, every, goal_every) in enumerate(rows):
             state[i, : len(s)] = s
             if path is not None:
                 if id(path) not in at:
                     at[id(path)] = size
                     pieces.append(np.asarray(path, dtype=np.float64).ravel())
                     size += path.size
-                spans[i] = (at[id(path)], path.shape[0], every)
+                spans[i] = (at[id(path)], path.shape[0], every, goal_every)
         paths = np.concatenate(pieces) if pieces else np.zeros(0)
         return cls(state, paths, spans)
 
@@ -92,7 +93,7 @@ class SteerData:
         return SteerData(np.concatenate(states), np.concatenate(paths), np.concatenate(spans))
 
 
-def steer_data_row(sc: Scenario, dt: float) -> tuple[np.ndarray, np.ndarray | None, int]:
+def steer_data_row(sc: Scenario, dt: float) -> tuple[np.ndarray, np.ndarray | None, int, int]:
     """(state row, path, steps per sample) of ``sc``'s steering law: the path
     is its ``path`` reference's vertices (a closed one ends where it began,
     one lap), which a sampled law needs and every law's path metrics read; a
@@ -100,8 +101,22 @@ def steer_data_row(sc: Scenario, dt: float) -> tuple[np.ndarray, np.ndarray | No
     law = sc.steering
     period = law.sample_period()
     vertices = getattr(sc.reference, "vertices", None)
-    if period <= 0.0:  # a continuous law: the path for the path metrics only
-        return np.zeros(0), (None if vertices is None else _path_of(sc)), 0
+    if period <= 0.0:
+        if vertices is None:
+            return np.zeros(0), None, 0, 0
+        # a continuous law on a path: the goal checker's row, for t_goal and the path metrics
+        from wmrtrack.laws.path_follow import PATH_FOLLOW, PATH_FOLLOW_DEFAULTS, PATH_STATE, initial_state
+        from wmrtrack.model.layout import row
+        from wmrtrack.scenario.tables import Goal
+
+        goal = sc.goal or Goal()
+        look = _steps(goal.period, dt, f"[goal] period = {goal.period:g} s", "dt")
+        values = {
+            **PATH_FOLLOW_DEFAULTS,
+            **{k: float(v) for k, v in goal.model_dump().items() if k != "period"},
+        }
+        state = np.concatenate([row(PATH_FOLLOW, values), row(PATH_STATE, initial_state())])
+        return state, _path_of(sc), 0, look
     if vertices is None:
         raise ScenarioError(
             [
@@ -112,7 +127,7 @@ def steer_data_row(sc: Scenario, dt: float) -> tuple[np.ndarray, np.ndarray | No
     name = getattr(law, "type", "")
     for base, what in ((dt, "dt"), (sc.simulation.control_period or dt, "[simulation] control_period")):
         _steps(period, base, f"[steering] {name}: period = {period:g} s", what)
-    return law.state_row(), _path_of(sc), _steps(period, dt, "", "")
+    return law.state_row(), _path_of(sc), _steps(period, dt, "", ""), 0
 
 
 def _path_of(sc: Scenario) -> np.ndarray:
@@ -302,7 +317,7 @@ class Batch:
             tables[kind][:, col] = stream_column
         steer = None
         if any(r is not None for r in steer_rows):
-            steer = SteerData.of([(np.zeros(0), None, 0) if r is None else r for r in steer_rows])
+            steer = SteerData.of([(np.zeros(0), None, 0, 0) if r is None else r for r in steer_rows])
         batch = cls(time, ref, np.array(X0), tables, components, codes, [sc for sc, _ in kept], steer)
         return batch, errors
 

@@ -57,6 +57,7 @@ from wmrtrack.engine.channels import (
     SINGULAR,
 )
 from wmrtrack.jit import guard_numba_cache
+from wmrtrack.laws.path_follow import path_update
 from wmrtrack.model.angles import wrap
 from wmrtrack.model.kinematics import unicycle_rates, wheel_torques
 from wmrtrack.reference.polyline import track_errors
@@ -83,6 +84,8 @@ guard_numba_cache()  # a damaged entry of numba's cache is compiled again, not f
 # they divide by (``u1 * (1.0 / alpha)``), which the compiler may still hoist.
 
 HALF_PI = 0.5 * math.pi
+GOAL_PARAMS = 8  # laws.path_follow.PATH_FOLLOW's columns
+GOAL_STATE = 3  # laws.path_follow.PATH_STATE's columns
 
 # fields of the tuple returned by evaluate()
 O_CODE = 0  # steering law's status (nonzero: singular)
@@ -324,7 +327,11 @@ def kernel(
     each, vertex after vertex) and its state row (a copy of
     ``steer_state[i]``, advanced at samples only); its commands are held
     in between.  The first sample that reports the goal reached
-    (:data:`~wmrtrack.laws.steering.GOAL_REACHED`) is ``t_goal``.
+    (:data:`~wmrtrack.laws.steering.GOAL_REACHED`) is ``t_goal``.  A
+    continuous law on a path (``spans[i, 3]`` = m > 0) has the goal checker
+    look every m steps (its parameters and state in the state row,
+    :data:`GOAL_PARAMS` then :data:`GOAL_STATE` columns); from its
+    ``t_goal`` on the command is (0, 0), held.
     """
     N = X0.shape[0]
     n_trace_rows = trace.shape[1]
@@ -375,6 +382,10 @@ def kernel(
         steer_every = spans[i, 2]
         steer_held = steer_every > 0
         to_steer = 0
+        goal_every = spans[i, 3]  # a continuous law's goal checker: its columns in the state row
+        goal_params = view_f(PS, 0, 1, GOAL_PARAMS)
+        goal_state = view_f(PS, GOAL_PARAMS, 1, GOAL_STATE)
+        to_goal = 0
         t_goal = -1.0  # no goal yet
         seg = 0  # the path's nearest segment, for the path metrics
         ct_sq = ct_max = he_sq = n_path_samples = 0.0
@@ -417,6 +428,15 @@ def kernel(
                     stat = SINGULAR
                     ft = t0
                     fq = -1
+            if goal_every > 0 and not last and to_goal == 0 and stat == OK and t_goal < 0.0:
+                # a continuous law on a path: the goal checker, then (0, 0) held from the goal on
+                mx, my, mth, mv, mw = sensor(t0, sx, sy, sth, sv, sw, sensor_block, 0)
+                _k, _e, _length, _xy, reached = path_update(
+                    path, n_path, mx, my, mth, goal_params, 0, goal_state, 0
+                )
+                if reached:
+                    t_goal = t0
+                    steer_held = True
             for st in range(1 if last else 4):
                 # RK4 stage st of step k
                 ref = grid[2 * k + REF_OFFSET[st]]
@@ -568,6 +588,7 @@ def kernel(
                 break
             to_sample = hold - 1 if to_sample == 0 else to_sample - 1
             to_steer = steer_every - 1 if to_steer == 0 else to_steer - 1
+            to_goal = goal_every - 1 if to_goal == 0 else to_goal - 1
             to_trace = trace_every - 1 if to_trace == 0 else to_trace - 1
             if to_band == 0:
                 band_row += 1

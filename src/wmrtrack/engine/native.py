@@ -27,7 +27,7 @@ def kernel_types() -> list:
     """The translator's types of the kernel template's arguments, in order."""
     from wmrtrack.compile.translate import F, I, arr
 
-    A1, A2, A3, N1, N2 = arr(1), arr(2), arr(3), arr(1, I), arr(2, I)
+    A1, A2, A3, N1, N2 = arr(1), arr(2), arr(3), arr(1, I), arr(2, I)  # spans: (N, 4) int64
     return [A2, F, I, I, A2, A2, A2, A2, A2, A2, A2, A1, N2, N1, I, I, F, F, A2, A2, A3, A3, A2, N1, A1, N1]
 
 

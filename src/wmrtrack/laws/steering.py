@@ -689,7 +689,7 @@ class Rpp(SteeringLaw):
         """The :data:`~wmrtrack.laws.rpp.RPP` row's values, ``goal`` a ``[goal]`` (default: Nav2's)."""
         own = {n: getattr(self, n) for n in type(self).model_fields if n != "type"}
         own["lookahead_rule"] = _rpp.RULES[self.lookahead_rule]
-        g = {} if goal is None else goal.model_dump()
+        g = {} if goal is None else {k: v for k, v in goal.model_dump().items() if k != "period"}
         return {
             **{k: float(v) for k, v in _rpp.DEFAULTS.items()},
             **{k: float(v) for k, v in own.items()},

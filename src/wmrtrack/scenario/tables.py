@@ -190,11 +190,12 @@ class Simulation(Config):
 
 
 class Goal(Config):
-    """``[goal]``: Nav2's SimpleGoalChecker for a path follower (``[steering]
-    type = "rpp"``), evaluated at each of its samples, before the law.  The
-    goal is the path's last vertex (its yaw, or the last segment's direction);
-    the checker looks once the pruned local plan is at most
-    ``path_length_tolerance`` long."""
+    """``[goal]``: Nav2's SimpleGoalChecker, for every run on a ``path``
+    reference: at each sample of a path follower (``rpp``), before the law,
+    and every ``period`` for a time-parametrized law, whose command is (0, 0)
+    from the goal on.  The goal is the path's last vertex (its yaw, or the
+    last segment's direction); the checker looks once the pruned local plan
+    is at most ``path_length_tolerance`` long."""
 
     xy_goal_tolerance: float = Field(default=0.25, gt=0, description="distance to the goal [m]")
     yaw_goal_tolerance: float = Field(default=0.25, gt=0, description="heading error at the goal [rad]")
@@ -202,3 +203,6 @@ class Goal(Config):
         default=1.0, gt=0, description="the local plan's length below which the checker looks [m]"
     )
     stateful: bool = Field(default=True, description="the XY test latches once it held")
+    period: float = Field(
+        default=0.05, gt=0, description="how often the checker looks for a time-parametrized law [s]"
+    )
