@@ -228,3 +228,30 @@ def test_an_unrelated_folder_is_not_replaced_without_force(tmp_path, capsys):
     assert code.value.code == 2
     assert "--force" in capsys.readouterr().err
     assert (out / "notes.txt").read_text() == "mine"
+
+
+def test_the_peers_spec_measures_every_law_on_the_path_to_its_goal(tmp_path):
+    """scenarios/compare_peers.toml, trimmed to the sine path and the nominal
+    robot: its path file is read beside the spec, every law stops at its
+    goal, and compare.md shows the path metrics for a path reference."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    text = (root / "compare_peers.toml").read_text()
+    text = text.split("[reference.figure8]")[0] + "[condition.nominal]\n"  # sine, nominal
+    (tmp_path / "paths").mkdir()
+    (tmp_path / "paths" / "sine.csv").write_text((root / "paths" / "sine.csv").read_text())
+    spec = tmp_path / "peers.toml"
+    spec.write_text(text.replace("t_final = 60.0", "t_final = 45.0"))
+    out = tmp_path / "out"
+    assert main(["compare", str(spec), "--out", str(out), "--quiet"]) == 0
+    rows = {(r["steering"], r["velocity"]): r for r in csv.DictReader((out / "compare.csv").open())}
+    assert len(rows) == 8 and all(r["status"] == "ok" for r in rows.values())
+    for (steering, _), r in rows.items():
+        assert 34.0 < float(r["t_goal"]) < 40.0, steering  # every law reaches the goal
+        assert float(r["cross_track_max"]) < 0.01, steering
+    rpp, smc = rows["rpp", "ismc"], rows["kanayama", "ismc"]
+    assert float(rpp["peak_torque"]) < 0.5 * float(smc["peak_torque"])
+    md = (out / "compare.md").read_text()
+    assert "| steering | velocity | t_goal [s] | cross-track RMS [m] |" in md
+    assert "RMS pos. err. after t_settle" not in md  # no time-based table on a path

@@ -411,7 +411,7 @@ def kernel(
             if last:  # the last pass records the state at step n_steps
                 k = n_steps  # noqa: PLW2901
             t0 = k * dt
-            after = t0 >= t_settle
+            after = t0 >= t_settle and (t_goal < 0.0 or t0 <= t_goal)  # windows end at a goal
             sample = hold > 0 and (sample_last if last else to_sample == 0)
             rec_trace = not last and slot >= 0 and to_trace == 0
             rec_band = not last and n_band_rows > 0 and to_band == 0

@@ -353,15 +353,20 @@ def load_spec(path: str | PathLike[str] | None = None) -> CompareSpec:
 
 
 def _files_beside(data: dict, folder: Path) -> dict:
-    """The files the conditions' plants name (a MuJoCo ``mjcf``) taken relative to
-    the spec file's folder, as a scenario file's are."""
+    """The files the spec names (a condition's MuJoCo ``mjcf``, a path
+    reference's ``file``) taken relative to the spec file's folder, as a
+    scenario file's are."""
+    out = dict(data)
     conditions = data.get("condition")
-    if not isinstance(conditions, dict):
-        return data
-    return {
-        **data,
-        "condition": {
+    if isinstance(conditions, dict):
+        out["condition"] = {
             label: _beside(cond, folder) if isinstance(cond, dict) else cond
             for label, cond in conditions.items()
-        },
-    }
+        }
+    references = data.get("reference")
+    if isinstance(references, dict):
+        out["reference"] = {
+            label: _beside({"reference": ref}, folder)["reference"] if isinstance(ref, dict) else ref
+            for label, ref in references.items()
+        }
+    return out

@@ -27,6 +27,20 @@ MD_COLUMNS = {
 }
 """The columns of ``compare.md`` (compare.csv has all of :data:`METRIC_COLUMNS`)."""
 
+PATH_MD_COLUMNS = {
+    "t_goal": "t_goal [s]",
+    "cross_track_rms": "cross-track RMS [m]",
+    "cross_track_max": "cross-track max [m]",
+    "heading_error_rms": "heading error RMS [rad]",
+    "peak_torque": "peak wheel torque [N m]",
+    "rms_torque": "RMS wheel torque [N m]",
+    "effort": "effort ∫τ² [N² m² s]",
+    "chattering": "chattering [N m/s]",
+}
+"""The columns of ``compare.md`` on a ``path`` reference: the path metrics, on
+which a path follower and a time-parametrized law are measured alike
+(docs/controllers.md, "Path metrics"), then the torques."""
+
 
 def write_csv(rows: Iterable[Mapping[str, Any]], path: str | Path) -> Path:
     """compare.csv: the header, then one row per run: key columns, one column
@@ -109,8 +123,11 @@ def markdown(result: CompareResult) -> str:
     """compare.md: one table per reference x condition, best value per column in bold."""
     spec, rows = result.spec, result.rows
     sim = spec.simulation
-    cols = list(MD_COLUMNS)
-    best = best_cells(rows, cols)
+
+    def columns(ref: str) -> dict[str, str]:
+        return PATH_MD_COLUMNS if hasattr(spec.reference[ref], "vertices") else MD_COLUMNS
+
+    best = best_cells(rows, list(MD_COLUMNS)) | best_cells(rows, list(PATH_MD_COLUMNS))
     lines = [
         "# Controller comparison",
         "",
@@ -126,12 +143,15 @@ def markdown(result: CompareResult) -> str:
         (
             "In each table the best (smallest) value of each column is in **bold**; failed runs "
             "(steering singular, diverged) show — and are never best. Settling time — = not settled "
-            "by t_final. compare.csv has every metric (metrics.METRIC_NAMES, STEADY_NAMES)."
+            "by t_final. On a path reference the tables show the path metrics, to t_goal "
+            "(— = the goal not reached). compare.csv has every metric (metrics.METRIC_NAMES, STEADY_NAMES)."
         ),
         "",
     ]
-    header = ["steering", "velocity", *MD_COLUMNS.values(), "status"]
     for ref in spec.reference:
+        names = columns(ref)
+        cols = list(names)
+        header = ["steering", "velocity", *names.values(), "status"]
         for cond in spec.condition:
             lines += [
                 f"## `{ref}` — `{cond}`",
