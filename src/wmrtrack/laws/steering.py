@@ -194,6 +194,21 @@ class Ailon(SteeringLaw):
         return {"gamma": self.gamma, "a": self.a, "b": self.b}
 
 
+@njit(cache=True, inline="always")
+def body_errors(th, e1, e2, cd, sd):
+    """(x_e, y_e, cos theta_e, sin theta_e): Kanayama's
+    body-frame errors of the robot at heading ``th`` [rad] with the world-frame
+    errors (e1, e2) = (x - x_d, y - y_d) [m] and (cd, sd) = (cos, sin)(theta_d):
+    x_e = cos(theta)(x_d - x) + sin(theta)(y_d - y), y_e = -sin(theta)(x_d - x)
+    + cos(theta)(y_d - y), theta_e = theta_d - theta."""
+    s, c = pmath.sincos(th)
+    xe = -(c * e1 + s * e2)  # (x_d - x, y_d - y) = -(e1, e2)
+    ye = s * e1 - c * e2
+    ce = c * cd + s * sd  # cos(theta_e)
+    se = c * sd - s * cd  # sin(theta_e)
+    return xe, ye, ce, se
+
+
 KANAYAMA = layout("KanayamaParams", "k_x k_y k_theta")
 
 
@@ -208,12 +223,7 @@ def _kanayama(ref, x, y, th, v, w, e1, e2, e3, P, i):
     wd_dot = ref[6]
     cd = ref[7]
     sd = ref[8]
-    s, c = pmath.sincos(th)
-    # body-frame errors; (x_d - x, y_d - y) = -(e1, e2)
-    xe = -(c * e1 + s * e2)
-    ye = s * e1 - c * e2
-    ce = c * cd + s * sd  # cos(theta_e), theta_e = theta_d - theta
-    se = c * sd - s * cd  # sin(theta_e)
+    xe, ye, ce, se = body_errors(th, e1, e2, cd, sd)
     q = ky * ye + kth * se
     vc = vd * ce + kx * xe
     wc = wd + vd * q
@@ -402,12 +412,7 @@ def _lqr(ref, x, y, th, v, w, e1, e2, e3, P, i):
     wd_dot = ref[6]
     cd = ref[7]
     sd = ref[8]
-    s, c = pmath.sincos(th)
-    # Kanayama's body-frame errors; (x_d - x, y_d - y) = -(e1, e2)
-    xe = -(c * e1 + s * e2)
-    ye = s * e1 - c * e2
-    ce = c * cd + s * sd  # cos(theta_e), theta_e = theta_d - theta
-    se = c * sd - s * cd  # sin(theta_e)
+    xe, ye, ce, se = body_errors(th, e1, e2, cd, sd)
     if P[i, LQR_PARAMS.n_v] == 1.0 and P[i, LQR_PARAMS.n_omega] == 1.0:  # one constant gain
         a1, a2, a3 = P[i, LQR_K0], P[i, LQR_K0 + 1], P[i, LQR_K0 + 2]
         b1, b2, b3 = P[i, LQR_K0 + 3], P[i, LQR_K0 + 4], P[i, LQR_K0 + 5]
