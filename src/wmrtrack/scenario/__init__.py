@@ -7,12 +7,13 @@ checks that need the reference evaluated, ``schema`` the generated key
 reference and example file.
 """
 
+from typing import TYPE_CHECKING
+
 from wmrtrack.scenario.check import check_scenario, located
 from wmrtrack.scenario.scenario import (
     EXTRA_TABLES,
     OPTIONAL_TABLES,
     STUDY_CHECKS,
-    STUDY_TABLES,
     TABLES,
     Scenario,
     load_scenario,
@@ -20,6 +21,9 @@ from wmrtrack.scenario.scenario import (
     parse_scenario,
     register_study_table,
 )
+
+if TYPE_CHECKING:  # at run time the module's __getattr__ gives it, every study table loaded
+    from wmrtrack.scenario.scenario import STUDY_TABLES
 from wmrtrack.scenario.tables import MAX_RECORDED_SAMPLES, Initial, PlantSpec, Simulation
 
 __all__ = [
@@ -40,3 +44,15 @@ __all__ = [
     "parse_scenario",
     "register_study_table",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """``STUDY_TABLES``, read from here, holds every study table: their
+    modules are loaded first (:func:`load_study_tables`; parsing a scenario
+    loads them only when it names a table the core does not know)."""
+    if name == "STUDY_TABLES":
+        from wmrtrack.scenario import scenario
+
+        load_study_tables()
+        return scenario.STUDY_TABLES
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
