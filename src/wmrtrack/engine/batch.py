@@ -334,16 +334,19 @@ class Batch:
         return out
 
     def kernel(self) -> Any:
-        """The compiled kernel of this batch's components."""
+        """The compiled kernel of this batch's components (with the path code
+        where a robot follows a path, :attr:`steer`)."""
         return kernel_for(
-            *(self.components[k] if len(self.components[k]) > 1 else self.components[k][0] for k in KINDS)
+            *(self.components[k] if len(self.components[k]) > 1 else self.components[k][0] for k in KINDS),
+            paths=self.steer is not None,
         )
 
 
 def kernel_of(scenario: Scenario) -> Any:
     """The compiled kernel a batch of ``scenario`` runs (compiled, or loaded from
     the disk cache, without building the batch)."""
-    return kernel_for(*(BUILDERS[k].component(scenario) for k in KINDS))
+    paths = scenario.steering.sample_period() > 0.0 or hasattr(scenario.reference, "vertices")
+    return kernel_for(*(BUILDERS[k].component(scenario) for k in KINDS), paths=paths)
 
 
 def concat(batches: Iterable[Batch]) -> Batch:

@@ -188,6 +188,7 @@ def kernel_for(
     sensor: Any = None,
     *,
     engine: str | None = None,
+    paths: bool = False,
 ) -> Any:
     """The compiled kernel for one combination of components.
 
@@ -204,6 +205,10 @@ def kernel_for(
     between processes and never outlives an edit.  Components defined where
     they cannot be imported by name (``__main__``, closures) get an uncached
     kernel.  Kernels are also cached in-process.
+
+    ``paths``: compile in the sampled steering laws, the goal checker and
+    the path metrics (a batch with a path, :attr:`Batch.steer`); without,
+    their branches are not in the kernel.
 
     The kernel is the C engine's (:mod:`wmrtrack.engine.native`) or numba's, by
     ``engine`` (``"numba"``: numba's, whose module holds the generated
@@ -224,7 +229,7 @@ def kernel_for(
     from wmrtrack.engine.native import native_kernel
 
     choice = engine or engine_choice()
-    key = (choice, *comps.values())
+    key = (choice, paths, *comps.values())
     if key in _KERNELS:
         return _KERNELS[key]
     template = _TEMPLATE.read_text()
@@ -232,14 +237,16 @@ def kernel_for(
     found = [_import_line(fn, name) for name, fn in names.items()]
     lines = [line for line in found if line is not None]
     if len(lines) == len(found):
-        block = _BEGIN + "\n" + "\n".join(lines) + "\n" + _dispatchers(comps) + _END + "\n"
+        block = (
+            _BEGIN + "\n" + "\n".join(lines) + "\n" + _paths_line(paths) + _dispatchers(comps) + _END + "\n"
+        )
         source = substitute(template, block)
         salt = "\n".join(_source_digest(fn) for fn in _functions(comps))
         kernel = load_generated("kernel", source, salt).kernel
         if choice != "numba":
             kernel = native_kernel(kernel)
     else:
-        kernel = _uncached(template, comps)
+        kernel = _uncached(template, comps, paths)
     _KERNELS[key] = kernel
     return kernel
 
@@ -256,12 +263,19 @@ def kernel_is_cached(kernel: Any) -> bool:
         return False
 
 
-def _uncached(template: str, comps: dict):
+def _paths_line(paths: bool) -> str:
+    """The template's ``PATHS`` constant: 1 compiles in the sampled steering
+    laws, the goal checker and the path metrics, 0 leaves them out (numba
+    and the C compiler drop the branches, so a run without a path pays nothing)."""
+    return f"PATHS = {int(bool(paths))}\n"
+
+
+def _uncached(template: str, comps: dict, paths: bool = False):
     """The kernel compiled in this process only, from the components themselves."""
     comps = {role: _laws(comp) for role, comp in comps.items()}
     if "steer_sample" not in comps:
         comps = _with_samplers(comps)
-    block = _BEGIN + "\n" + _dispatchers(comps) + _END + "\n"
+    block = _BEGIN + "\n" + _paths_line(paths) + _dispatchers(comps) + _END + "\n"
     source = substitute(template, block).replace("cache=True", "cache=False")
     namespace = {"__name__": "wmrtrack_kernel_uncached", **_names(comps)}
     exec(compile(source, "<wmrtrack kernel>", "exec"), namespace)

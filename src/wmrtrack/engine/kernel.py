@@ -71,6 +71,8 @@ from wmrtrack.laws.velocity import _ismc as vel
 from wmrtrack.model.plants import ideal_plant as plant
 from wmrtrack.model.actuators import no_actuator as actuator
 from wmrtrack.model.sensors import exact_sensor as sensor
+
+PATHS = 1
 # --- end components ---
 # isort: on
 
@@ -209,7 +211,7 @@ def evaluate(
     e2 = y - ref[1]
     e3 = wrap(th - ref[2])
     mx, my, mth, mv, mw = sensor(t, x, y, th, v, w, sensor_table, i)
-    if steer_held:
+    if PATHS == 1 and steer_held:
         code = 0
         vc = Hs[0]
         wc = Hs[1]
@@ -411,11 +413,11 @@ def kernel(
             if last:  # the last pass records the state at step n_steps
                 k = n_steps  # noqa: PLW2901
             t0 = k * dt
-            after = t0 >= t_settle and (t_goal < 0.0 or t0 <= t_goal)  # windows end at a goal
+            after = t0 >= t_settle and (PATHS == 0 or t_goal < 0.0 or t0 <= t_goal)  # windows end at a goal
             sample = hold > 0 and (sample_last if last else to_sample == 0)
             rec_trace = not last and slot >= 0 and to_trace == 0
             rec_band = not last and n_band_rows > 0 and to_band == 0
-            if steer_held and not last and to_steer == 0 and stat == OK:
+            if PATHS == 1 and steer_held and not last and to_steer == 0 and stat == OK:
                 # the sampled steering law's period: its sample at t_k, held until the next
                 mx, my, mth, mv, mw = sensor(t0, sx, sy, sth, sv, sw, sensor_block, 0)
                 scode, svc, swc = steer_sample(path, n_path, mx, my, mth, mv, mw, steer_block, 0, S, 0)
@@ -428,7 +430,7 @@ def kernel(
                     stat = SINGULAR
                     ft = t0
                     fq = -1
-            if goal_every > 0 and not last and to_goal == 0 and stat == OK and t_goal < 0.0:
+            if PATHS == 1 and goal_every > 0 and not last and to_goal == 0 and stat == OK and t_goal < 0.0:
                 # a continuous law on a path: the goal checker, then (0, 0) held from the goal on
                 mx, my, mth, mv, mw = sensor(t0, sx, sy, sth, sv, sw, sensor_block, 0)
                 _k, _e, _length, _xy, reached = path_update(
@@ -529,7 +531,7 @@ def kernel(
                         # |wrap(th)| is |th| while |th| <= pi (no division in the common case)
                         heading = abs(th) if abs(th) <= math.pi else abs(wrap(th))
                         gap = min(gap, abs(heading - HALF_PI))
-                        if n_path > 1:  # the nearest segment followed from t = 0
+                        if PATHS == 1 and n_path > 1:  # the nearest segment followed from t = 0
                             seg, ct, he = track_errors(path, n_path, seg, x, y, th)
                             if after and (t_goal < 0.0 or t0 <= t_goal):  # the path window ends at t_goal
                                 ct_sq += ct * ct
