@@ -67,6 +67,7 @@ __all__ = [
     "native_function",
     "native_library",
     "no_notices",
+    "notice",
 ]
 
 FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
@@ -169,7 +170,7 @@ _NOTICES: set = set()
 _LOCK = threading.RLock()
 
 
-def _notice(text: str) -> None:
+def notice(text: str) -> None:
     """One line on stderr, once per process (none while :func:`no_notices` holds)."""
     if text not in _NOTICES and not _QUIET:
         _NOTICES.add(text)
@@ -349,7 +350,7 @@ def native_function(
                 from wmrtrack.errors import ScenarioError
 
                 raise ScenarioError([f"WMRTRACK_ENGINE=c: {err}"]) from None
-            _notice(f"{err}; the numba engine is used")
+            notice(f"{err}; the numba engine is used")
             made = numba_fn
         _FUNCTIONS[key] = made
         return made

@@ -20,7 +20,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wmrtrack.engine.codegen import dispatch_rows, kernel_for
-from wmrtrack.engine.rows import BUILDERS, KINDS, PROMOTE, STREAM_COLUMNS, initial_state, resolve_velocity
+from wmrtrack.engine.rows import (
+    BUILDERS,
+    KINDS,
+    PROMOTE,
+    STREAM_COLUMNS,
+    initial_state,
+    moves_at_commands,
+    promoted,
+    resolve_velocity,
+)
 from wmrtrack.errors import ScenarioError
 from wmrtrack.reference.table import reference_table, spec_table
 
@@ -281,7 +290,9 @@ class Batch:
                         r = memo[key] = b.build(sc, ref0)
                     built[kind] = r
                 vel = sc.velocity
-                if vel.uses_rule:  # the gains the rule chose, once per (law, start, steering)
+                if vel.uses_rule and not moves_at_commands(
+                    sc
+                ):  # the gains the rule chose, once per (law, start, steering)
                     key = ("rule", id(vel), id(sc.initial), id(sc.steering))
                     vel = memo.get(key) or memo.setdefault(key, resolve_velocity(sc, ref0))
                 steer_row = None
@@ -307,7 +318,7 @@ class Batch:
         for kind in KINDS:
             funcs = list(dict.fromkeys(comps[kind]))
             if kind in PROMOTE:
-                components[kind] = (max(funcs, key=PROMOTE[kind].index),)
+                components[kind] = (promoted(kind, funcs),)
             else:
                 components[kind] = tuple(funcs)
                 if len(funcs) > 1:
@@ -361,7 +372,7 @@ def concat(batches: Iterable[Batch]) -> Batch:
     for kind in KINDS:
         funcs = list(dict.fromkeys(f for b in batches for f in b.components[kind]))
         if kind in PROMOTE:
-            components[kind] = (max(funcs, key=PROMOTE[kind].index),)
+            components[kind] = (promoted(kind, funcs),)
             tables[kind] = np.concatenate([b.tables[kind] for b in batches])
             continue
         components[kind] = tuple(funcs)

@@ -208,7 +208,8 @@ def kernel_for(
 
     ``paths``: compile in the sampled steering laws, the goal checker and
     the path metrics (a batch with a path, :attr:`Batch.steer`); without,
-    their branches are not in the kernel.
+    their branches are not in the kernel.  A kinematic ``plant`` (Eq 2
+    alone) compiles the kernel that moves the robot at the commands.
 
     The kernel is the C engine's (:mod:`wmrtrack.engine.native`) or numba's, by
     ``engine`` (``"numba"``: numba's, whose module holds the generated
@@ -238,7 +239,14 @@ def kernel_for(
     lines = [line for line in found if line is not None]
     if len(lines) == len(found):
         block = (
-            _BEGIN + "\n" + "\n".join(lines) + "\n" + _paths_line(paths) + _dispatchers(comps) + _END + "\n"
+            _BEGIN
+            + "\n"
+            + "\n".join(lines)
+            + "\n"
+            + _constants(paths, plant)
+            + _dispatchers(comps)
+            + _END
+            + "\n"
         )
         source = substitute(template, block)
         salt = "\n".join(_source_digest(fn) for fn in _functions(comps))
@@ -263,11 +271,15 @@ def kernel_is_cached(kernel: Any) -> bool:
         return False
 
 
-def _paths_line(paths: bool) -> str:
-    """The template's ``PATHS`` constant: 1 compiles in the sampled steering
+def _constants(paths: bool, plant: Any) -> str:
+    """The template's constants.  ``PATHS``: 1 compiles in the sampled steering
     laws, the goal checker and the path metrics, 0 leaves them out (numba
-    and the C compiler drop the branches, so a run without a path pays nothing)."""
-    return f"PATHS = {int(bool(paths))}\n"
+    and the C compiler drop the branches, so a run without a path pays
+    nothing).  ``KINEMATIC``: 1 for a plant that is Eq 2 alone (its
+    ``moves_at_commands`` attribute, :func:`wmrtrack.model.plants.kinematic_plant`):
+    the robot moves at the commanded (v_c, omega_c)."""
+    kinematic = bool(getattr(plant, "moves_at_commands", False))
+    return f"PATHS = {int(bool(paths))}\nKINEMATIC = {int(kinematic)}\n"
 
 
 def _uncached(template: str, comps: dict, paths: bool = False):
@@ -275,7 +287,7 @@ def _uncached(template: str, comps: dict, paths: bool = False):
     comps = {role: _laws(comp) for role, comp in comps.items()}
     if "steer_sample" not in comps:
         comps = _with_samplers(comps)
-    block = _BEGIN + "\n" + _paths_line(paths) + _dispatchers(comps) + _END + "\n"
+    block = _BEGIN + "\n" + _constants(paths, comps["plant"]) + _dispatchers(comps) + _END + "\n"
     source = substitute(template, block).replace("cache=True", "cache=False")
     namespace = {"__name__": "wmrtrack_kernel_uncached", **_names(comps)}
     exec(compile(source, "<wmrtrack kernel>", "exec"), namespace)

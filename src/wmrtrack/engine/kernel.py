@@ -73,6 +73,7 @@ from wmrtrack.model.actuators import no_actuator as actuator
 from wmrtrack.model.sensors import exact_sensor as sensor
 
 PATHS = 1
+KINEMATIC = 0
 # --- end components ---
 # isort: on
 
@@ -243,6 +244,13 @@ def evaluate(
 
 
 @njit(inline="always", cache=True, error_model="numpy")
+def cmd(state, command):
+    """The robot's speed (v or omega): its state's, or on a kinematic plant
+    (Eq 2 alone) the command it moves at."""
+    return command if KINEMATIC == 1 else state
+
+
+@njit(inline="always", cache=True, error_model="numpy")
 def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     tl, tr = wheel_torques(o[O_U1], o[O_U2])
     row[0] = t
@@ -334,6 +342,11 @@ def kernel(
     look every m steps (its parameters and state in the state row,
     :data:`GOAL_PARAMS` then :data:`GOAL_STATE` columns); from its
     ``t_goal`` on the command is (0, 0), held.
+
+    On a kinematic plant (``KINEMATIC``, Eq 2 alone) every stage moves the
+    robot at that stage's command (v_c, omega_c); its (v, omega) state is
+    the command of the step before (what its odometry reads), the rows show
+    the command it moves at, and the torque metrics are NaN.
     """
     N = X0.shape[0]
     n_trace_rows = trace.shape[1]
@@ -395,6 +408,7 @@ def kernel(
         # state, rates of the previous stage, RK4 sum k1 + 2 k2 + 2 k3
         sx, sy, sth, sv, sw, sz1, sz2 = X0[i, 0], X0[i, 1], X0[i, 2], X0[i, 3], X0[i, 4], X0[i, 5], X0[i, 6]
         kx = ky = kth = kv = kw = kz1 = kz2 = 0.0
+        cv = cw = 0.0
         ax = ay = ath = av = aw = az1 = az2 = 0.0
         # metric accumulators (channels.METRICS), torques of the previous step
         ise = iae = itae = sq_after = max_after = peak_l = peak_r = effort = tv = settling = n_after = 0.0
@@ -487,25 +501,39 @@ def kernel(
                     ok = False
                 if last:
                     # the final row (the state is that of t_final, or the last good one)
-                    write(final[i], ts, x, y, th, v, w, z1, z2, ref, o)
+                    write(final[i], ts, x, y, th, cmd(v, o[O_VC]), cmd(w, o[O_WC]), z1, z2, ref, o)
                     continue
                 if ok and st == 0:
                     if rec_trace:
                         # the trace row at t_k (the state is still that of t_k)
-                        write(trace[slot, next_row], ts, x, y, th, v, w, z1, z2, ref, o)
+                        write(
+                            trace[slot, next_row],
+                            ts,
+                            x,
+                            y,
+                            th,
+                            cmd(v, o[O_VC]),
+                            cmd(w, o[O_WC]),
+                            z1,
+                            z2,
+                            ref,
+                            o,
+                        )
                         next_row += 1
                     if rec_band:
                         band[i, band_row, 0] = math.sqrt(o[O_E1] * o[O_E1] + o[O_E2] * o[O_E2])
-                        band[i, band_row, 1] = v - o[O_VC]
-                        band[i, band_row, 2] = w - o[O_WC]
-                # this stage's rates
-                kx, ky, kth = unicycle_rates(th, v, w)
+                        band[i, band_row, 1] = cmd(v, o[O_VC]) - o[O_VC]
+                        band[i, band_row, 2] = cmd(w, o[O_WC]) - o[O_WC]
+                # this stage's rates (Eq 2 at the commands on a kinematic plant)
+                kx, ky, kth = unicycle_rates(th, cmd(v, o[O_VC]), cmd(w, o[O_WC]))
                 kv = o[O_VDOT]
                 kw = o[O_WDOT]
                 kz1 = o[O_DZ1]
                 kz2 = o[O_DZ2]
                 if st == 0:
                     ax, ay, ath, av, aw, az1, az2 = kx, ky, kth, kv, kw, kz1, kz2
+                    cv = o[O_VC]  # the step's command: a kinematic robot's speed from t_k on
+                    cw = o[O_WC]
                     if ok:
                         # metrics, accumulated at the sample times t_k
                         # (sums of samples here, times dt at the end)
@@ -567,6 +595,9 @@ def kernel(
                             and abs(nz2) <= LIMIT
                         ):
                             sx, sy, sth, sv, sw, sz1, sz2 = nx, ny, nth, nv, nw, nz1, nz2
+                            if KINEMATIC == 1:  # its (v, omega) are the command it moved at
+                                sv = cv
+                                sw = cw
                         else:
                             stat = DIVERGED
                             ft = t0 + dt
@@ -615,6 +646,9 @@ def kernel(
         metrics[i, 14] = ct_max
         metrics[i, 15] = he_sq
         metrics[i, 16] = n_path_samples
+        if KINEMATIC == 1:  # no torque on Eq 2 alone: its metrics are undefined, never 0
+            for q in range(5, 9):
+                metrics[i, q] = np.nan
         status[i] = stat
         if stat != OK:
             fail_t[i] = ft

@@ -10,7 +10,8 @@ kinds and their layouts:
   :meth:`~wmrtrack.laws.steering.SteeringLaw.scenario_row` (``lqr``'s gain
   schedule spans the scenario's reference);
 * ``velocity``: the velocity law's layout, designed with the nominal
-  ``[robot]``, switching gains chosen by the rule (Eq 21-22) resolved;
+  ``[robot]``, switching gains chosen by the rule (Eq 21-22) resolved (on a
+  kinematic plant none: :func:`~wmrtrack.model.plants.no_torque`);
 * ``plant``: :data:`wmrtrack.model.plants.PLANT` (the plant's robot, then
   ``[friction]`` and ``[disturbance]``);
 * ``actuator``: :data:`wmrtrack.model.actuators.ACTUATOR` (``[actuator]``);
@@ -41,7 +42,16 @@ from wmrtrack.model import actuators, plants, sensors
 from wmrtrack.model.layout import row
 from wmrtrack.scenario.gains import resolve_velocity
 
-__all__ = ["BUILDERS", "KINDS", "PROMOTE", "RowBuilder", "initial_state", "resolve_velocity"]
+__all__ = [
+    "BUILDERS",
+    "KINDS",
+    "PROMOTE",
+    "RowBuilder",
+    "initial_state",
+    "moves_at_commands",
+    "promoted",
+    "resolve_velocity",
+]
 
 KINDS = ("steering", "velocity", "plant", "actuator", "sensor")
 """The component kinds, in the kernel's argument order."""
@@ -52,6 +62,21 @@ PROMOTE = {
     "sensor": (sensors.exact_sensor, sensors.noisy_sensor),
 }
 """Components of one table layout, each able to run the rows of those before it."""
+
+
+def promoted(kind: str, funcs: list) -> Callable:
+    """The one component of ``kind`` (a :data:`PROMOTE` kind) that runs the rows
+    of all of ``funcs``; a ValueError for components no one of them runs
+    (a kinematic plant beside Eq 3: separate batches)."""
+    if len(funcs) == 1:
+        return funcs[0]
+    order = PROMOTE[kind]
+    if all(f in order for f in funcs):
+        return max(funcs, key=order.index)
+    shown = ", ".join(getattr(f, "__name__", repr(f)) for f in funcs)
+    raise ValueError(
+        f"one batch cannot run the {kind} components {shown} together; run them as separate batches"
+    )
 
 
 @dataclass(frozen=True)
@@ -153,7 +178,19 @@ def _sensor_row(sc, ref_row0):
     )
 
 
+def moves_at_commands(sc) -> bool:
+    """Whether ``sc``'s plant is Eq 2 alone, moving at the commands (its table's
+    ``moves_at_commands``, ``[plant] type = "kinematic"``): no velocity law, no torque."""
+    return getattr(type(sc.plant), "moves_at_commands", False)
+
+
+NO_TORQUE_ROW = np.zeros(1)
+"""The velocity-law row of a kinematic plant (:func:`~wmrtrack.model.plants.no_torque` reads none)."""
+
+
 def _velocity_reads(sc):
+    if moves_at_commands(sc):
+        return ("plant",)
     if not sc.velocity.uses_rule:
         return ("velocity", "robot")
     return ("velocity", "robot", "initial", *type(sc.steering).reads)
@@ -167,13 +204,19 @@ BUILDERS: dict[str, RowBuilder] = {
     ),
     "velocity": RowBuilder(
         _velocity_reads,
-        lambda sc, r0: resolve_velocity(sc, r0).params_row(sc.robot),
-        lambda sc: type(sc.velocity).kernel,
+        lambda sc, r0: (
+            NO_TORQUE_ROW if moves_at_commands(sc) else resolve_velocity(sc, r0).params_row(sc.robot)
+        ),
+        lambda sc: plants.no_torque if moves_at_commands(sc) else type(sc.velocity).kernel,
     ),
     "plant": RowBuilder(
         lambda sc: ("robot", "plant", "friction", "disturbance"),
         _plant_row,
-        lambda sc: PROMOTE["plant"][sc.friction is not None or sc.disturbance is not None],
+        lambda sc: (
+            plants.kinematic_plant
+            if moves_at_commands(sc)
+            else PROMOTE["plant"][sc.friction is not None or sc.disturbance is not None]
+        ),
     ),
     "actuator": RowBuilder(
         lambda sc: ("actuator",), _actuator_row, lambda sc: PROMOTE["actuator"][sc.actuator is not None]

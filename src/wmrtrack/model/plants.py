@@ -94,3 +94,21 @@ def effects_plant(t, th, v, w, u1, u2, PP, i):
     f = friction(v, PP[i, PLANT.coulomb_force], PP[i, PLANT.viscous_force]) + d_f
     tau = friction(w, PP[i, PLANT.coulomb_torque], PP[i, PLANT.viscous_torque]) + d_tau
     return vdot + f * (1.0 / PP[i, PLANT.mass]), wdot + tau * (1.0 / PP[i, PLANT.inertia])
+
+
+@njit(cache=True, inline="always")
+def kinematic_plant(t, th, v, w, u1, u2, PP, i):
+    """Eq 2 alone (``[plant] type = "kinematic"``): no body dynamics, so no
+    accelerations; the kernel moves the robot at the commanded (v_c, omega_c)
+    (its ``KINEMATIC`` constant, set by :attr:`moves_at_commands`)."""
+    return 0.0, 0.0
+
+
+kinematic_plant.moves_at_commands = True  # pyright: ignore[reportAttributeAccessIssue]  (read by engine.codegen)
+
+
+@njit(cache=True, inline="always")
+def no_torque(ref, vc, wc, vcd, wcd, v, w, z1, z2, P, i):
+    """The velocity-law place of a kinematic plant: no torque (u1, u2, s1, s2
+    NaN: a kinematic robot has none), no integrator (z' = 0)."""
+    return math.nan, math.nan, math.nan, math.nan, 0.0, 0.0

@@ -103,7 +103,7 @@ def _c_period(module: Any) -> Any:
                 from wmrtrack.errors import ScenarioError
 
                 raise ScenarioError([f"WMRTRACK_ENGINE=c: {err}"]) from None
-            native._notice(f"{err}; the numba engine is used")
+            native.notice(f"{err}; the numba engine is used")
             made = None
         _PERIODS[key] = made
         return made

@@ -6,6 +6,8 @@ tables) has a :class:`PlantBackend` here, registered under the same name:
 * ``model``, the Eq 3 plant with its effects (:class:`ModelBackend`): the
   batch engine runs it compiled, the kernel's ``plant`` component inlined;
   stepped period by period it is :class:`~wmrtrack.plants.model_stepper.SimPlant`;
+* ``kinematic``, Eq 2 alone (:class:`KinematicBackend`): the batch engine's
+  kernel that moves the robot at the commands;
 * ``mujoco``, a MuJoCo robot (:class:`MujocoBackend`): stepped outside the
   engine, by :func:`~wmrtrack.plants.mujoco.simulate_mujoco` for a whole run
   and :class:`~wmrtrack.plants.mujoco_stepper.MujocoSimPlant` period by period.
@@ -34,6 +36,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PLANT_BACKENDS",
+    "KinematicBackend",
     "ModelBackend",
     "MujocoBackend",
     "PlantBackend",
@@ -100,6 +103,24 @@ class ModelBackend(PlantBackend):
         return SimPlant(scenario, wheel_bandwidth=wheel_bandwidth)
 
 
+class KinematicBackend(ModelBackend):
+    """Eq 2 alone (``[plant] type = "kinematic"``): the batch engine's kinematic kernel."""
+
+    name = "kinematic"
+    effects = ("sensor",)  # friction, disturbance and the actuator act on torques
+
+    def stepper(self, scenario: Scenario, wheel_bandwidth: float = 50.0) -> Stepper:
+        raise ScenarioError(
+            [
+                Problem(
+                    ("plant", "type"),
+                    '[plant] type = "kinematic": runs in the batch engine (run, compare, montecarlo, '
+                    "sweep, tune), not yet as the ROS 2 simulated robot",
+                )
+            ]
+        )
+
+
 class MujocoBackend(PlantBackend):
     """A MuJoCo robot (extra ``mujoco``): stepped outside the engine."""
 
@@ -142,6 +163,7 @@ def register_backend(backend: PlantBackend) -> PlantBackend:
 
 
 register_backend(ModelBackend())
+register_backend(KinematicBackend())
 register_backend(MujocoBackend())
 
 

@@ -22,6 +22,14 @@ if TYPE_CHECKING:
     from wmrtrack.engine.run import BatchOutput
     from wmrtrack.scenario.scenario import Scenario
 
+
+def law_gains(scenario: Scenario) -> dict[str, float]:
+    """The velocity law's gains, resolved (none on a kinematic plant, which has no velocity law)."""
+    from wmrtrack.engine.rows import moves_at_commands
+
+    return {} if moves_at_commands(scenario) else scenario.velocity.gains()
+
+
 STATUS_NAMES = {0: "ok", 1: "diverged", 2: "singular"}
 FINAL_KEYS = ("x", "y", "theta", "v", "omega", "e1", "e2", "e3", "v_e", "omega_e")
 REPR_METRICS = ("rms_pos_after", "max_pos_after", "settling_time", "peak_torque")
@@ -101,7 +109,7 @@ class Result:
             status=STATUS_NAMES[status],
             message=out.messages[index],
             scenario=scenario,
-            gains=scenario.velocity.gains(),
+            gains=law_gains(scenario),
             final={k: float(fin[k]) for k in FINAL_KEYS},
             metrics=metrics,
         )
@@ -300,7 +308,7 @@ def result_from_rows(
         status=STATUS_NAMES[status],
         message=message,
         scenario=scenario,
-        gains=scenario.velocity.gains(),
+        gains=law_gains(scenario),
         final={key: float(fin[key]) for key in FINAL_KEYS},
         metrics=metrics,
     )

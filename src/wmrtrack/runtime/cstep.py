@@ -287,7 +287,7 @@ def controller_step(controller: ModuleType, ref_fn: Any, ref_args: Sequence[Any]
                 from wmrtrack.errors import ScenarioError
 
                 raise ScenarioError([f"WMRTRACK_ENGINE=c: {err}"]) from None
-            native._notice(f"{err}; the numba engine is used")  # said once with the kernel's
+            native.notice(f"{err}; the numba engine is used")  # said once with the kernel's
             made = None
         _STEPS[key] = made
         return made

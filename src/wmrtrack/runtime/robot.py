@@ -107,7 +107,7 @@ class CompiledRobot:
         resolved; the true robot's plant row for an uncertain ``[robot]``);
         ``reference`` (an object with ``evaluate(t)``) replaces ``[reference]``."""
         from wmrtrack.engine.batch import Batch
-        from wmrtrack.engine.rows import KINDS
+        from wmrtrack.engine.rows import KINDS, moves_at_commands
 
         if part not in PARTS:
             raise ValueError(f"part = {part!r}: one of {', '.join(PARTS)}")
@@ -117,6 +117,13 @@ class CompiledRobot:
                 [
                     f"[steering] {name} is a sampled law: it runs in the batch engine (run, compare, "
                     "montecarlo, sweep, tune), not yet in Controller, export c, ROS 2 or on MuJoCo"
+                ]
+            )
+        if moves_at_commands(scenario):
+            raise ScenarioError(
+                [
+                    '[plant] type = "kinematic": runs in the batch engine (run, compare, montecarlo, '
+                    "sweep, tune), not yet in Controller, export c, ROS 2 or on MuJoCo"
                 ]
             )
         batch = Batch.from_scenario(scenario, reference=reference)

@@ -285,9 +285,14 @@ def _parse(data) -> tuple[Scenario | None, list[Problem]]:
     if problems:
         return None, problems
     try:
-        return Scenario(**parts, extras=extras), []
+        scenario = Scenario(**parts, extras=extras)
     except ScenarioError as err:  # a rule across tables ([robot] from_plant)
         return None, err.issues
+    if "velocity" in data and getattr(type(scenario.plant), "moves_at_commands", False):
+        from wmrtrack.compile.native import notice
+
+        notice(f"[velocity] is not used: [plant] type = {scenario.plant.type!r} moves at the commands")
+    return scenario, []
 
 
 def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Literal, cast
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, cast
 
 from pydantic import Field, model_validator
 
@@ -20,7 +20,7 @@ class PlantSpec(Config):
     type: Literal["model"] = Field(
         default="model",
         exclude=True,  # the plain [plant]: never written out
-        description='Eq 3 (the default; "mujoco": a MuJoCo robot)',
+        description='Eq 3 (the default; "kinematic": Eq 2 alone; "mujoco": a MuJoCo robot)',
     )
     mass: float | None = Field(default=None, gt=0, description="M of the plant [kg]")
     inertia: float | None = Field(default=None, gt=0, description="I of the plant [kg m^2]")
@@ -57,14 +57,51 @@ class PlantSpec(Config):
         return Robot(**values)
 
 
+KINEMATIC_REFUSED = ("friction", "disturbance", "actuator")
+"""Effect tables a kinematic plant has no place for (they act on torques or forces)."""
+
+
+class KinematicPlant(Config):
+    """Eq 2 alone: the robot moves at the commanded (v_c, omega_c), with no
+    body dynamics and no torque.  It needs no velocity law; the torque
+    metrics and the u and tau channels are NaN."""
+
+    type: Literal["kinematic"] = Field(description="Eq 2 alone: v = v_c, omega = omega_c")
+
+    moves_at_commands: ClassVar[bool] = True
+    """It moves at the commands: a ``[velocity]`` table is not used (one notice says so)."""
+
+    def check_scenario(self, scenario: Any) -> None:
+        """No effect table that acts on torques or forces (ScenarioError, one line each)."""
+        from wmrtrack.errors import Problem, ScenarioError
+
+        refused = [t for t in KINEMATIC_REFUSED if getattr(scenario, t, None) is not None]
+        if refused:
+            raise ScenarioError(
+                [
+                    Problem(
+                        (t,),
+                        f"[{t}]: a kinematic plant has no torque or force for it to act on; "
+                        "remove the table or use the Eq 3 plant",
+                    )
+                    for t in refused
+                ]
+            )
+
+    def resolve(self, robot: Robot) -> Robot:
+        """The robot (its geometry converts commands to wheel speeds; M and I are unused)."""
+        return robot
+
+
 def _plant_types() -> dict:
     from wmrtrack.model.mujoco_spec import MujocoPlant
 
-    return {"model": PlantSpec, "mujoco": MujocoPlant}
+    return {"model": PlantSpec, "kinematic": KinematicPlant, "mujoco": MujocoPlant}
 
 
 PLANTS: dict[str, type[Config]] = _plant_types()
-"""``[plant]`` models by ``type``: Eq 3 (``model``, the default) or a MuJoCo robot."""
+"""``[plant]`` models by ``type``: Eq 3 (``model``, the default), Eq 2 alone
+(``kinematic``) or a MuJoCo robot."""
 
 
 class Initial(Config):
