@@ -255,3 +255,40 @@ def test_the_peers_spec_measures_every_law_on_the_path_to_its_goal(tmp_path):
     md = (out / "compare.md").read_text()
     assert "| steering | velocity | t_goal [s] | cross-track RMS [m] |" in md
     assert "RMS pos. err. after t_settle" not in md  # no time-based table on a path
+
+
+def test_a_kinematic_condition_runs_each_steering_law_once_with_no_velocity_law(tmp_path):
+    """A condition on the kinematic plant: one row per steering law, "-" in the
+    velocity cell, its own kernel beside the Eq 3 conditions', each row the
+    single run's numbers; the spec's [goal] reaches every run."""
+    from pathlib import Path
+
+    from wmrtrack import simulate
+    from wmrtrack.studies.compare.spec import NO_VELOCITY, load_spec
+
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    text = (root / "compare_peers.toml").read_text().split("[reference.figure8]")[0]
+    text = text.replace("t_final = 60.0", "t_final = 45.0")
+    text += '[condition.nominal]\n\n[condition.kinematic.plant]\ntype = "kinematic"\n\n'
+    text += "[goal]\nxy_goal_tolerance = 0.3\n"
+    (tmp_path / "paths").mkdir()
+    (tmp_path / "paths" / "sine.csv").write_text((root / "paths" / "sine.csv").read_text())
+    spec_path = tmp_path / "peers.toml"
+    spec_path.write_text(text)
+    spec = load_spec(spec_path)
+    assert spec.n_runs == 4 * 2 + 4
+    assert spec.goal is not None and spec.goal.xy_goal_tolerance == 0.3
+    out = tmp_path / "out"
+    assert main(["compare", str(spec_path), "--out", str(out), "--quiet"]) == 0
+    rows = list(csv.DictReader((out / "compare.csv").open()))
+    kin = [r for r in rows if r["condition"] == "kinematic"]
+    assert [r["steering"] for r in kin] == ["ailon", "kanayama", "lqr", "rpp"]
+    assert {r["velocity"] for r in kin} == {NO_VELOCITY}
+    assert all(r["status"] == "ok" and r["peak_torque"] in ("", "nan") for r in kin)
+    assert {r["velocity"] for r in rows if r["condition"] == "nominal"} == {"ismc", "pi"}
+    for r in kin:  # each row is the single run of its scenario
+        single = simulate(spec.scenario(r["steering"], NO_VELOCITY, "sine", "kinematic"))
+        assert float(r["t_goal"]) == single.metrics["t_goal"]
+        assert float(r["cross_track_rms"]) == single.metrics["cross_track_rms"]
+    md = (out / "compare.md").read_text()
+    assert "## `sine` — `kinematic`" in md and "| rpp | - |" in md

@@ -25,7 +25,8 @@ def figure(result: CompareResult, path: str | Path) -> Path:
     from matplotlib.colors import LogNorm
 
     spec, rows = result.spec, result.rows
-    pairs = [(s, v) for s in spec.steering for v in spec.velocity]
+    velocities = list(dict.fromkeys(v for c in spec.condition for v in spec.velocities(c)))
+    pairs = [(s, v) for s in spec.steering for v in velocities]
     cols = [(r, c) for r in spec.reference for c in spec.condition]
     at = {(r["steering"], r["velocity"], r["reference"], r["condition"]): r for r in rows}
     n_m = len(FIGURE_METRICS)

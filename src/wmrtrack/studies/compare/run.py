@@ -23,7 +23,7 @@ from wmrtrack.scenario.validation import (
     Problem,
     toml_key,
 )
-from wmrtrack.studies.compare.spec import CompareSpec, plant_backend
+from wmrtrack.studies.compare.spec import NO_VELOCITY, CompareSpec, plant_backend
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -53,9 +53,10 @@ class CompareResult:
 
 
 def _plan(spec: CompareSpec):
-    """One batch per reference (every steering x velocity x condition run on
-    it, one robot each), the runs that could not start, and the batches
-    joined (so that every reference runs the same kernel)."""
+    """One batch per reference and kernel (every steering x velocity x
+    condition run on it, one robot each; the conditions on a kinematic plant
+    have a kernel of their own), the runs that could not start, and each
+    kernel's batches joined (so that every reference runs the same kernel)."""
     sim = spec.simulation
     problems, tables = [], {}
     for label, ref in spec.reference.items():
@@ -88,18 +89,24 @@ def _plan(spec: CompareSpec):
         raise ScenarioError(problems)
     batches, failed, outside = [], [], []
     for r, table in tables.items():
-        keys, scenarios, mj_keys, mj_scenarios = [], [], [], []
+        groups: dict[bool, tuple[list, list]] = {}  # kernel group -> (keys, scenarios)
+        mj_keys, mj_scenarios = [], []
         for s in spec.steering:
-            for v in spec.velocity:
-                for c, cond in spec.condition.items():
-                    on_mj = not plant_backend(cond).compiled
-                    (mj_keys if on_mj else keys).append((s, v, c))
-                    (mj_scenarios if on_mj else scenarios).append(spec.scenario(s, v, r, c))
-        if scenarios:
+            for c, cond in spec.condition.items():
+                backend = plant_backend(cond)
+                for v in spec.velocities(c):
+                    keys, scenarios = (
+                        (mj_keys, mj_scenarios)
+                        if not backend.compiled
+                        else groups.setdefault(_kernel_group(cond), ([], []))
+                    )
+                    keys.append((s, v, c))
+                    scenarios.append(spec.scenario(s, v, r, c))
+        for group, (keys, scenarios) in groups.items():
             batch, errors = Batch.build(scenarios, streams=[0] * len(scenarios), ref=table)
             failed += _refused(r, keys, errors)
             if batch is not None:
-                batches.append((r, [k for n, k in enumerate(keys) if n not in errors], batch))
+                batches.append((r, group, [k for n, k in enumerate(keys) if n not in errors], batch))
         if mj_scenarios:  # the runs whose controller cannot be built (as Controller.from_scenario builds it)
             _, errors = Batch.build(mj_scenarios, streams=[0] * len(mj_scenarios), ref=table)
             failed += _refused(r, mj_keys, errors)
@@ -108,8 +115,14 @@ def _plan(spec: CompareSpec):
                 for n, ((s, v, c), sc) in enumerate(zip(mj_keys, mj_scenarios))
                 if n not in errors
             ]
-    joined = _join([b for _, _, b in batches]) if batches else None
+    joined = {g: _join([b for _, group, _, b in batches if group == g]) for g in {b[1] for b in batches}}
     return batches, failed, joined, outside
+
+
+def _kernel_group(cond) -> bool:
+    """Which kernel a condition's runs share: those on a plant that moves at the
+    commands (kinematic) have their own."""
+    return getattr(type(cond.get("plant")), "moves_at_commands", False)
 
 
 def _refused(reference, keys, errors) -> list[tuple]:
@@ -154,22 +167,23 @@ def run_compare(
     counts runs."""
     start = time.perf_counter()
     batches, failed, joined, outside = _plan(spec)
-    kernel = joined.kernel() if joined is not None else None
+    kernels = {g: j.kernel() for g, j in joined.items()}
     rows = []
     total = spec.n_runs
     done = len(failed)
     t_kernel = 0.0
-    first = 0
-    for reference, keys, b in batches:
-        assert joined is not None  # built from the batches
-        part = joined[first : first + len(b)]  # this reference's robots, the joined components
+    first = dict.fromkeys(joined, 0)
+    for reference, group, keys, b in batches:
+        part = joined[group][
+            first[group] : first[group] + len(b)
+        ]  # this reference's robots, joined components
         part.ref = b.ref
-        first += len(b)
+        first[group] += len(b)
         offset = done
         t0 = time.perf_counter()
         out = run_batch(
             part,
-            kernel=kernel,
+            kernel=kernels[group],
             traced=(),
             threads=threads,
             progress=(lambda d, n, offset=offset: progress(offset + d, total)) if progress else None,
@@ -210,5 +224,6 @@ def run_compare(
             }
         )
     order = {name: {label: k for k, label in enumerate(getattr(spec, name))} for name in KEY_COLUMNS}
+    order["velocity"][NO_VELOCITY] = len(spec.velocity)
     rows.sort(key=lambda r: tuple(order[n][r[n]] for n in KEY_COLUMNS))
     return CompareResult(spec, rows, time.perf_counter() - start, t_kernel)

@@ -28,7 +28,7 @@ from wmrtrack.reference.specs import REFERENCES
 from wmrtrack.scenario.check import located
 from wmrtrack.scenario.effects import EFFECT_TABLES
 from wmrtrack.scenario.scenario import Scenario, _beside, _validate_table
-from wmrtrack.scenario.tables import PLANTS, Initial, PlantSpec, Simulation
+from wmrtrack.scenario.tables import PLANTS, Goal, Initial, PlantSpec, Simulation
 from wmrtrack.scenario.validation import (
     Problem,
     model_problems,
@@ -47,9 +47,12 @@ if TYPE_CHECKING:
     from wmrtrack.reference.specs import ReferenceSpec
 
 DEFAULT_SPEC = Path(__file__).parents[2] / "data" / "compare_default.toml"
-_SECTIONS = ("simulation", "robot", "initial", "steering", "velocity", "reference", "condition")
+_SECTIONS = ("simulation", "robot", "initial", "goal", "steering", "velocity", "reference", "condition")
 _SHARED = {"simulation": Simulation, "robot": Robot, "initial": Initial}
 _REGISTRIES = {"steering": STEERING_LAWS, "velocity": VELOCITY_LAWS, "reference": REFERENCES}
+
+NO_VELOCITY = "-"
+"""The velocity cell of a run on a plant with no velocity law (``[plant] type = "kinematic"``)."""
 
 
 def _condition_tables() -> dict[str, Any]:
@@ -76,10 +79,19 @@ class CompareSpec:
     condition: dict[str, dict[str, Any]] = field(default_factory=lambda: {"nominal": {}})
     """Label -> the condition's tables by name (``plant``, ``initial``, effect tables: each
     the :class:`~wmrtrack.model.config.Config` its :class:`Scenario` field takes)."""
+    goal: Goal | None = None
+    """The goal checker of every run on a path reference (None: ``[goal]``'s defaults)."""
+
+    def velocities(self, condition: str) -> list[str]:
+        """The velocity labels run under ``condition``: every law, or :data:`NO_VELOCITY`
+        alone on a plant that moves at the commands (its rows differ by steering law only)."""
+        plant = self.condition[condition].get("plant")
+        return [NO_VELOCITY] if getattr(type(plant), "moves_at_commands", False) else list(self.velocity)
 
     @property
     def n_runs(self) -> int:
-        return len(self.steering) * len(self.velocity) * len(self.reference) * len(self.condition)
+        per_reference = sum(len(self.velocities(c)) for c in self.condition)
+        return len(self.steering) * len(self.reference) * per_reference
 
     def scenario(self, steering: str, velocity: str, reference: str, condition: str) -> Scenario:
         """The scenario of one run."""
@@ -90,8 +102,9 @@ class CompareSpec:
             reference=self.reference[reference],
             initial=cond.get("initial", self.initial),
             steering=self.steering[steering],
-            velocity=self.velocity[velocity],
+            **({} if velocity == NO_VELOCITY else {"velocity": self.velocity[velocity]}),
             simulation=self.simulation,
+            goal=self.goal,
             **{k: v for k, v in cond.items() if k in EFFECT_TABLES},
         )
 
@@ -102,6 +115,8 @@ class CompareSpec:
             return {k: v for k, v in m.model_dump(mode="json").items() if v is not None}
 
         out: dict[str, Any] = {k: dump(getattr(self, k)) for k in _SHARED}
+        if self.goal is not None:
+            out["goal"] = dump(self.goal)
         for k in _REGISTRIES:
             out[k] = {label: dump(m) for label, m in getattr(self, k).items()}
         out["condition"] = {label: {t: dump(m) for t, m in c.items()} for label, c in self.condition.items()}
@@ -305,6 +320,13 @@ def parse_spec(data: dict[str, Any], source: str | None = None, text: str | None
         obj, errs = model_problems(name, model, value)
         problems.extend(errs)
         parts[name] = obj
+    if "goal" in merged:
+        value = merged["goal"]
+        if isinstance(value, dict):
+            parts["goal"], errs = model_problems("goal", Goal, value)
+            problems.extend(errs)
+        else:
+            problems.append(Problem(("goal",), f"goal = {show(value)}: must be a table [goal]"))
     for name in _REGISTRIES:
         parts[name], errs = _parse_registered(name, merged.get(name))
         problems.extend(errs)
