@@ -115,6 +115,43 @@ def test_a_time_parametrized_law_on_a_path_stops_at_its_goal():
         Batch.from_scenario(parse_scenario({**on_path, "goal": {"period": 0.0005}}))
 
 
+def test_the_along_track_lag_and_the_errors_at_the_goal():
+    """Kanayama on the path from off its start: the along-track lag is the
+    reference's lead on the robot along the nearest segment (brute force here
+    over the trace), RMS over t_settle..t_goal; the steady-state errors are
+    those at t_goal, where the time-based windows end; a sampled law has no lag."""
+    from wmrtrack.engine.metrics import steady_state, summarize
+
+    data = {**scenario(t_final=40.0).to_dict(), "steering": {"type": "kanayama"}}
+    data["initial"] = {"x": -0.3, "y": 0.9, "theta": 0.2}
+    sc = parse_scenario(data)
+    b = Batch.from_scenario(sc)
+    out = run_batch(b, traced=(0,))
+    m = summarize(out.metrics, out.time.t_final, out.time.dt)
+    rows = out.trace[0][:-1]
+    t_goal = float(m["t_goal"][0])
+    col = {name: q for q, name in enumerate(CHANNELS)}
+    t = rows[:, col["t"]]
+    window = (t >= sc.simulation.t_settle) & (t <= t_goal)
+    pts = path_array(sine_points())[:, :2]
+    a, d = pts[:-1], np.diff(pts, axis=0)
+    pos = rows[window][:, [col["x"], col["y"]]]
+    rel = pos[:, None, :] - a[None]
+    u = np.clip((rel * d).sum(-1) / (d * d).sum(-1), 0.0, 1.0)
+    seg = np.hypot(*(rel - u[..., None] * d).transpose(2, 0, 1)).argmin(axis=1)
+    lead = -rows[window][:, [col["e1"], col["e2"]]]  # reference - robot
+    lag = (lead * d[seg]).sum(-1) / np.hypot(d[seg, 0], d[seg, 1])
+    assert np.sqrt(np.mean(lag**2)) == pytest.approx(m["along_track_lag_rms"][0], rel=1e-9)
+    assert m["along_track_lag_rms"][0] > 1e-4  # it started behind: a lag to measure
+    k = round(t_goal / sc.simulation.dt)
+    at_goal = steady_state(out.final, out.metrics)
+    assert at_goal["ss_pos"][0] == np.hypot(rows[k, col["e1"]], rows[k, col["e2"]])
+    assert at_goal["ss_e3"][0] == abs(rows[k, col["e3"]])
+    assert steady_state(out.final)["ss_pos"][0] != at_goal["ss_pos"][0]  # t_final's differ
+    rp = run_batch(Batch.from_scenario(scenario(t_final=40.0)))
+    assert np.isnan(summarize(rp.metrics, rp.time.t_final, rp.time.dt)["along_track_lag_rms"][0])
+
+
 @pytest.mark.skipif(find_compiler() is None, reason="no C compiler on PATH")
 def test_c_gives_numbas_bits_alone_and_dispatching_with_kanayama(monkeypatch):
     rp = scenario(t_final=12.0, steering={"use_dynamic_window": True, "lookahead_rule": "euclidean"})

@@ -55,6 +55,11 @@ METRICS = (
     "ct_max",  # max cross-track error over them [m]
     "he_sq",  # sum over them of the heading error to the path's direction^2 [rad^2]
     "n_path",  # samples in the path window: t_settle <= t_k <= t_goal (or t_final)
+    "lag_sq",  # sum over them of the along-track lag^2 (NaN for a sampled law) [m^2]
+    "goal_pos",  # at t_goal: |(e1, e2)| [m], |e3| [rad], |v - v_c| [m/s], |omega - omega_c| [rad/s]
+    "goal_e3",
+    "goal_v_e",
+    "goal_omega_e",
 )
 
 

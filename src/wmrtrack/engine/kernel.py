@@ -60,7 +60,7 @@ from wmrtrack.jit import guard_numba_cache
 from wmrtrack.laws.path_follow import path_update
 from wmrtrack.model.angles import wrap
 from wmrtrack.model.kinematics import unicycle_rates, wheel_torques
-from wmrtrack.reference.polyline import track_errors
+from wmrtrack.reference.polyline import along_track, track_errors
 
 # codegen replaces the components block as a unit: its imports stay as written
 # isort: off
@@ -403,7 +403,8 @@ def kernel(
         to_goal = 0
         t_goal = -1.0  # no goal yet
         seg = 0  # the path's nearest segment, for the path metrics
-        ct_sq = ct_max = he_sq = n_path_samples = 0.0
+        ct_sq = ct_max = he_sq = lag_sq = n_path_samples = 0.0
+        g_pos = g_e3 = g_ve = g_we = 0.0
         slot = trace_slot[i]
         # state, rates of the previous stage, RK4 sum k1 + 2 k2 + 2 k3
         sx, sy, sth, sv, sw, sz1, sz2 = X0[i, 0], X0[i, 1], X0[i, 2], X0[i, 3], X0[i, 4], X0[i, 5], X0[i, 6]
@@ -554,7 +555,7 @@ def kernel(
                             tv += abs(tl - prev_l) + abs(tr - prev_r)
                         prev_l = tl
                         prev_r = tr
-                        if p > settle_tol:
+                        if p > settle_tol and (PATHS == 0 or t_goal < 0.0 or t0 <= t_goal):
                             settling = t0
                         # |wrap(th)| is |th| while |th| <= pi (no division in the common case)
                         heading = abs(th) if abs(th) <= math.pi else abs(wrap(th))
@@ -565,7 +566,14 @@ def kernel(
                                 ct_sq += ct * ct
                                 ct_max = max(ct_max, ct)
                                 he_sq += he * he
+                                lag = along_track(path, seg, -o[O_E1], -o[O_E2])  # reference ahead: > 0
+                                lag_sq += lag * lag
                                 n_path_samples += 1.0
+                            if t0 == t_goal:  # the errors at the goal: the steady state of a path run
+                                g_pos = p
+                                g_e3 = abs(o[O_E3])
+                                g_ve = abs(cmd(v, o[O_VC]) - o[O_VC])
+                                g_we = abs(cmd(w, o[O_WC]) - o[O_WC])
                 elif st < 3:
                     ax += 2.0 * kx
                     ay += 2.0 * ky
@@ -646,6 +654,11 @@ def kernel(
         metrics[i, 14] = ct_max
         metrics[i, 15] = he_sq
         metrics[i, 16] = n_path_samples
+        metrics[i, 17] = np.nan if steer_every > 0 else lag_sq  # a path follower has no timed point
+        metrics[i, 18] = g_pos
+        metrics[i, 19] = g_e3
+        metrics[i, 20] = g_ve
+        metrics[i, 21] = g_we
         if KINEMATIC == 1:  # no torque on Eq 2 alone: its metrics are undefined, never 0
             for q in range(5, 9):
                 metrics[i, q] = np.nan

@@ -42,6 +42,7 @@ METRIC_NAMES = (
     "cross_track_rms",
     "cross_track_max",
     "heading_error_rms",
+    "along_track_lag_rms",
 )
 """Metrics of a run:
 
@@ -51,6 +52,8 @@ METRIC_NAMES = (
   p over t >= t_settle [m] (NaN if t_settle >= t_final);
 * settling_time: the last sample time with p > settle_tolerance [s]; 0 if p
   never exceeds it, NaN if it still does at the last step (not settled);
+  on a path reference the windows of these and the steady-state errors end
+  at t_goal;
 * peak_tau_l, peak_tau_r = max |tau_L|, max |tau_R|; peak_torque the larger;
   rms_torque = sqrt(effort / (2 t_final)), the RMS over both wheels [N m];
 * effort = integral of tau_L^2 + tau_R^2 dt [N^2 m^2 s] (control energy proxy);
@@ -62,12 +65,15 @@ METRIC_NAMES = (
   forward, :func:`wmrtrack.reference.polyline.track_errors`), over the samples
   from t_settle to t_goal (or t_final): cross_track_rms and cross_track_max
   the distance [m], heading_error_rms the heading error to the segment's
-  direction [rad]; NaN on other references."""
+  direction [rad], along_track_lag_rms the component along the segment of
+  the reference's lead on the robot [m] (time-parametrized laws only: NaN
+  for a sampled law, which has no timed point); NaN on other references."""
 
 
 STEADY_NAMES = ("ss_pos", "ss_e3", "ss_v_e", "ss_omega_e")
-"""Steady-state errors, magnitudes at t_final: |(e1, e2)| [m], |e3| [rad],
-|v - v_c| [m/s], |omega - omega_c| [rad/s] (signed values: ``Result.final``)."""
+"""Steady-state errors, magnitudes at t_final (at t_goal on a path run that
+reached its goal): |(e1, e2)| [m], |e3| [rad], |v - v_c| [m/s],
+|omega - omega_c| [rad/s] (signed values: ``Result.final``)."""
 
 _IX = {name: k for k, name in enumerate(METRICS)}
 _CH = {name: k for k, name in enumerate(CHANNELS)}
@@ -100,7 +106,8 @@ def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarra
     with np.errstate(invalid="ignore", divide="ignore"):
         rms_after = np.where(after > 0, np.sqrt(col("sq_after") / after), np.nan)
         max_after = np.where(after > 0, col("max_after"), np.nan)
-    settling = np.where(col("settling_time") >= last_step - 0.5 * dt, np.nan, col("settling_time"))
+    end = np.where(col("t_goal") >= 0.0, col("t_goal"), last_step)  # a path run's windows end at its goal
+    settling = np.where(col("settling_time") >= end - 0.5 * dt, np.nan, col("settling_time"))
     n_path = np.where(col("n_path") > 0, col("n_path"), np.nan)
     on_path = lambda x: np.where(col("n_path") > 0, x, np.nan)  # noqa: E731
     return {
@@ -120,19 +127,28 @@ def summarize(acc: np.ndarray, t_final: float, dt: float) -> dict[str, np.ndarra
         "cross_track_rms": on_path(np.sqrt(col("ct_sq") / n_path)),
         "cross_track_max": on_path(col("ct_max")),
         "heading_error_rms": on_path(np.sqrt(col("he_sq") / n_path)),
+        "along_track_lag_rms": on_path(np.sqrt(col("lag_sq") / n_path)),
     }
 
 
-def steady_state(final: np.ndarray) -> dict[str, np.ndarray]:
-    """:data:`STEADY_NAMES` from rows of ``channels.CHANNELS`` at t_final (N, len(CHANNELS))."""
+def steady_state(final: np.ndarray, acc: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """:data:`STEADY_NAMES` from rows of ``channels.CHANNELS`` at t_final (N, len(CHANNELS));
+    with the accumulator rows ``acc``, a run that reached its goal has them at t_goal."""
     final = np.atleast_2d(final)
     col = lambda name: final[:, _CH[name]]  # noqa: E731
-    return {
+    out = {
         "ss_pos": np.sqrt(col("e1") * col("e1") + col("e2") * col("e2")),  # as the kernel's band
         "ss_e3": np.abs(col("e3")),
         "ss_v_e": np.abs(col("v_e")),
         "ss_omega_e": np.abs(col("omega_e")),
     }
+    if acc is None:
+        return out
+    acc = np.atleast_2d(acc)
+    at_goal = acc[:, _IX["t_goal"]] >= 0.0
+    for name, goal in zip(STEADY_NAMES, ("goal_pos", "goal_e3", "goal_v_e", "goal_omega_e")):
+        out[name] = np.where(at_goal, acc[:, _IX[goal]], out[name])
+    return out
 
 
 def as_floats(d: dict[str, Any]) -> dict[str, float]:

@@ -5,7 +5,8 @@ join consecutive vertices.  :func:`track_errors` finds the nearest segment
 in a window that only moves forward (from the last nearest segment, at most
 :data:`WINDOW` of arc length on), so a path that crosses itself (a
 figure-8) is followed in order, and returns the distance to it and the
-heading error to its direction.
+heading error to its direction; :func:`along_track` the component of an
+error along a segment.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
 from wmrtrack.model.angles import wrap
 
-__all__ = ["WINDOW", "track_errors"]
+__all__ = ["WINDOW", "along_track", "track_errors"]
 
 WINDOW = 2.0
 """The arc length [m] ahead of the last nearest segment's start that the search covers."""
@@ -51,3 +52,11 @@ def track_errors(path, n, seg, x, y, th):
     dx = path[best + 1, 0] - path[best, 0]
     dy = path[best + 1, 1] - path[best, 1]
     return best, math.sqrt(best_d2), wrap(th - pmath.atan2(dy, dx))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def along_track(path, seg, ex, ey):
+    """The component of the vector (ex, ey) [m] along segment ``seg``'s direction [m]."""
+    dx = path[seg + 1, 0] - path[seg, 0]
+    dy = path[seg + 1, 1] - path[seg, 1]
+    return (ex * dx + ey * dy) / math.sqrt(dx * dx + dy * dy)

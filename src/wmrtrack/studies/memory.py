@@ -15,6 +15,7 @@ from collections.abc import Sized
 from typing import TYPE_CHECKING, Any
 
 from wmrtrack.engine.channels import CHANNELS as _CHANNELS
+from wmrtrack.engine.channels import METRICS as _METRICS
 from wmrtrack.errors import Problem, ScenarioError
 from wmrtrack.studies.montecarlo.keep import BAND_BYTES, BAND_POINTS, TRACE_POINTS, TRACED
 
@@ -24,7 +25,7 @@ if TYPE_CHECKING:
 CHANNELS = len(_CHANNELS)
 """Channels of a recorded time series."""
 
-METRICS = 16
+METRICS = len(_METRICS)
 """Per-sample result columns (final errors and metrics), float64 each; a bound."""
 
 SAMPLE_OBJECT_BYTES = 12_000

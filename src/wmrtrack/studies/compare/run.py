@@ -190,7 +190,10 @@ def run_compare(
         )
         t_kernel += time.perf_counter() - t0
         done += len(keys)
-        values = {**summarize(out.metrics, out.time.t_final, out.time.dt), **steady_state(out.final)}
+        values = {
+            **summarize(out.metrics, out.time.t_final, out.time.dt),
+            **steady_state(out.final, out.metrics),
+        }
         for j, (s, v, c) in enumerate(keys):
             ok = out.status[j] == 0
             row = {"steering": s, "velocity": v, "reference": reference, "condition": c}

@@ -32,6 +32,7 @@ PATH_MD_COLUMNS = {
     "cross_track_rms": "cross-track RMS [m]",
     "cross_track_max": "cross-track max [m]",
     "heading_error_rms": "heading error RMS [rad]",
+    "along_track_lag_rms": "along-track lag RMS [m]",
     "peak_torque": "peak wheel torque [N m]",
     "rms_torque": "RMS wheel torque [N m]",
     "effort": "effort ∫τ² [N² m² s]",
