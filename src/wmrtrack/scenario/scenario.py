@@ -164,6 +164,8 @@ class Scenario:
             value = getattr(self, f.name)
             if f.name == "extras" or value is None:
                 continue
+            if f.name == "velocity" and getattr(type(self.plant), "moves_at_commands", False):
+                continue  # no velocity law on a plant that moves at the commands
             out[f.name] = _dump(value)
         if self.initial.on_path:  # the start follows from the reference
             out["initial"] = {"on_path": True}

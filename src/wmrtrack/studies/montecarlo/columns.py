@@ -8,6 +8,9 @@ PERCENTILES = (5, 50, 95, 99)
 FINAL_COLUMNS = ("e1", "e2", "e3", "v_e", "omega_e")
 """Errors at t_final [m, m, rad, m/s, rad/s]."""
 
+PATH_COLUMNS = ("t_goal", "cross_track_rms", "cross_track_max", "heading_error_rms", "along_track_lag_rms")
+"""The path metrics: empty except on a ``path`` reference (t_goal: where the goal was reached)."""
+
 METRIC_COLUMNS = (
     *FINAL_COLUMNS,
     "rms_pos_after",
@@ -20,6 +23,7 @@ METRIC_COLUMNS = (
     "iae",
     "itae",
     "peak_torque",
+    *PATH_COLUMNS,
 )
 """Per-sample results in ``samples.csv`` (see :data:`wmrtrack.engine.metrics.METRIC_NAMES`)."""
 

@@ -68,12 +68,20 @@ def montecarlo(scenario, samples, seed, out, force, threads, workers, dask_local
     def summary(result):
         failed = result.failures()
         failed = f" ({', '.join(f'{n} {s}' for s, n in failed.items())})" if failed else ""
-        p = result.percentiles()["rms_pos_after"]
+        pct = result.percentiles()
+        on_path = pct["cross_track_rms"]["p50"] is not None
+        p = pct["cross_track_rms" if on_path else "rms_pos_after"]
         rms = (
-            f"; RMS position error after settling p50 = {p['p50']:.3g} m, p95 = {p['p95']:.3g} m"
+            f"; {'cross-track RMS' if on_path else 'RMS position error after settling'} "
+            f"p50 = {p['p50']:.3g} m, p95 = {p['p95']:.3g} m"
             if p["p50"] is not None
             else ""
         )
+        if on_path:
+            import numpy as np
+
+            reached = int(np.isfinite(result.results["t_goal"]).sum())
+            rms += f"; {reached} of {result.samples} at the goal"
         return f"montecarlo: {result.samples} samples in {result.seconds:.1f} s{failed}{rms}; wrote {out}"
 
     run_to_folder(

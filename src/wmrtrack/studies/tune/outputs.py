@@ -25,7 +25,15 @@ OUTPUT_FILES = (
 )
 
 _SHOWN = ("rms_pos_after", "itae", "peak_torque")
-_UNITS = {"rms_pos_after": "m", "itae": "m s^2", "peak_torque": "N m", "effort": "N^2 m^2 s"}
+_PATH_SHOWN = ("cross_track_rms", "t_goal", "peak_torque")  # on a path reference
+_UNITS = {
+    "rms_pos_after": "m",
+    "itae": "m s^2",
+    "peak_torque": "N m",
+    "effort": "N^2 m^2 s",
+    "cross_track_rms": "m",
+    "t_goal": "s",
+}
 
 
 def _num(x) -> str:
@@ -269,15 +277,19 @@ def figures(result: TuneResult, folder: str | Path) -> list[Path]:
     save_png(fig, folder / "convergence.png", dpi=110)
     out.append(folder / "convergence.png")
 
-    fig, axes = plt.subplots(1, len(_SHOWN), figsize=(4 * len(_SHOWN), 4))
-    for ax, metric in zip(axes, _SHOWN):
+    shown = _PATH_SHOWN if hasattr(result.scenario.reference, "vertices") else _SHOWN
+    fig, axes = plt.subplots(1, len(shown), figsize=(4 * len(shown), 4))
+    for ax, metric in zip(axes, shown):
         data = []
         for name in ("start", "tuned"):
             x = np.asarray(result.holdout_metrics[name][metric], dtype=float)
             data.append(x[np.isfinite(x)])
         ax.boxplot(data, whis=(5, 95), showfliers=True, flierprops={"ms": 2})
         ax.set_xticks([1, 2], ["scenario", "tuned"])
-        ax.set_yscale("log")
+        if any((d > 0).any() for d in data):
+            ax.set_yscale("log")
+        else:  # undefined here (no torque on a kinematic plant, no goal reached)
+            ax.text(0.5, 0.5, "no values", transform=ax.transAxes, ha="center", color="0.4")
         ax.set_title(f"{metric} [{_UNITS[metric]}]", fontsize=10)
         ax.grid(alpha=0.3)
     s, t = result.comparison["start"], result.comparison["tuned"]
