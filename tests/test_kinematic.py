@@ -179,12 +179,37 @@ def test_a_velocity_table_gets_one_notice(capsys):
     assert "[velocity]" not in capsys.readouterr().err
 
 
-def test_the_controller_refuses_it_in_one_line():
+@pytest.mark.parametrize("engine", ["c", "numba"])
+def test_the_controller_returns_the_engines_commands(engine, monkeypatch):
+    """A continuous law's Controller on the kinematic plant returns (v_c, omega_c),
+    the engine's at each step bit for bit, and says so (``returns``)."""
     from wmrtrack import Controller
+    from wmrtrack.engine import codegen
 
-    with pytest.raises(ScenarioError) as err:
-        Controller.from_scenario(scenario(sine_points(), {"type": "kanayama"}))
-    assert "kinematic" in str(err.value) and "\n" not in str(err.value)
+    monkeypatch.setenv("WMRTRACK_ENGINE", engine)
+    codegen._KERNELS.clear()
+    sc = scenario(sine_points(), {"type": "kanayama"}, t_final=5.0, dt=0.01, initial={"x": 0.2, "y": 0.8})
+    ctl = Controller.from_scenario(sc)
+    assert ctl.returns == "command" and ctl.engine == engine
+    r = simulate(sc)
+    for k in range(len(r.t) - 1):
+        vc, wc = ctl.step(r.t[k], r["x"][k], r["y"][k], r["theta"][k], r["v"][k], r["omega"][k])
+        assert (vc, wc) == (r["v_c"][k], r["omega_c"][k]), k
+    assert Controller.from_scenario(parse_scenario({"steering": {"type": "kanayama"}})).returns == "torques"
+
+
+def test_export_c_and_a_stepped_robot_refuse_it_in_one_line(tmp_path):
+    from cli_utils import invoke
+
+    from wmrtrack.runtime.robot import CompiledRobot
+
+    path = tmp_path / "kin.toml"
+    path.write_text(scenario(sine_points(), {"type": "kanayama"}).to_toml())
+    r = invoke("export", "c", path, "--out", tmp_path / "c")
+    assert r.code != 0 and "kinematic" in r.err and len(r.err.strip().splitlines()) == 1, r.err
+    assert not (tmp_path / "c").exists()
+    with pytest.raises(ScenarioError, match="kinematic"):
+        CompiledRobot.from_scenario(scenario(sine_points(), {"type": "kanayama"}), part="robot")
 
 
 def test_a_sensor_reading_feeds_rpp():

@@ -148,6 +148,11 @@ def export_files(
             "reference: a reference given as a Python object cannot be exported "
             "(give it in the scenario's [reference] table)"
         )
+    if getattr(type(scenario.plant), "moves_at_commands", False):
+        raise ExportError(
+            '[plant] type = "kinematic": its controller returns commands (v_c, omega_c), not wheel '
+            'torques; export c writes a torque controller (use Controller, whose returns is "command")'
+        )
     from wmrtrack.compile.native import no_notices
 
     with no_notices():  # a component the translator refuses is named by the export's own error

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wmrtrack.engine.rows import moves_at_commands
 from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
 from wmrtrack.runtime.reference import REF_WIDTH
 from wmrtrack.runtime.robot import CompiledRobot
@@ -27,7 +28,8 @@ class Controller:
     part of a :class:`~wmrtrack.runtime.robot.CompiledRobot`
     (:meth:`from_scenario` makes it).
 
-    ``step(t, x, y, theta, v, omega) -> (tau_l, tau_r)`` [N m] runs one
+    ``step(t, x, y, theta, v, omega) -> (tau_l, tau_r)`` [N m] (on a
+    kinematic plant the command (v_c, omega_c): :attr:`returns`) runs one
     update at time t [s] (since the start of the reference) from the
     measured pose (x, y [m], theta [rad]) and velocities (forward speed v
     [m/s], yaw rate omega [rad/s]): the reference at t (compiled,
@@ -80,6 +82,13 @@ class Controller:
         self.period: float = robot.period
         """The control period [s] the controller is designed to be called at."""
         self.scenario: Scenario | None = robot.scenario
+        self.returns: str = (
+            "command" if robot.scenario is not None and moves_at_commands(robot.scenario) else "torques"
+        )
+        """What :meth:`step` returns: ``"torques"`` (tau_L, tau_R) [N m], or on a
+        plant that moves at the commands (``[plant] type = "kinematic"``, no
+        velocity law) ``"command"`` (v_c [m/s], omega_c [rad/s])."""
+        self._first = 6 if self.returns == "command" else 0  # out[] index of the pair returned
         self._bind_c()
         self.reset()
 
@@ -135,7 +144,8 @@ class Controller:
         self._out[:] = 0.0
 
     def step(self, t: float, x: float, y: float, theta: float, v: float, omega: float) -> tuple[float, float]:
-        """One control update at t [s]; returns (tau_L, tau_R) [N m]."""
+        """One control update at t [s]; returns (tau_L, tau_R) [N m], or (v_c [m/s],
+        omega_c [rad/s]) where :attr:`returns` is ``"command"``."""
         c_fn = self._c_fn
         if c_fn is not None:  # one C call on this controller's context (cstep.CStep.step)
             try:
@@ -148,8 +158,8 @@ class Controller:
             self._ref_fn(t, *self._ref_args, ref)
             s, vl, p, a, n = self._tables
             self._update(ref, t, x, y, theta, v, omega, s, vl, p, a, n, self._H, self._Z, self._out)
-        out = self._out
-        return out[0], out[1]
+        out, q = self._out, self._first
+        return out[q], out[q + 1]
 
     @property
     def outputs(self) -> dict[str, float]:

@@ -119,11 +119,12 @@ class CompiledRobot:
                     "montecarlo, sweep, tune), not yet in Controller, export c, ROS 2 or on MuJoCo"
                 ]
             )
-        if moves_at_commands(scenario):
+        if moves_at_commands(scenario) and part != "controller":
             raise ScenarioError(
                 [
                     '[plant] type = "kinematic": runs in the batch engine (run, compare, montecarlo, '
-                    "sweep, tune), not yet in Controller, export c, ROS 2 or on MuJoCo"
+                    "sweep, tune) and as a Controller of commands, not yet as a stepped robot "
+                    "(ROS 2, python-control)"
                 ]
             )
         batch = Batch.from_scenario(scenario, reference=reference)
