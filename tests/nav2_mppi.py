@@ -209,15 +209,19 @@ class MppiRestatement:
         nv, nw = zv * p["vx_std"], zw * p["wz_std"]
         cvx, cwz = u[0][None, :] + nv, u[1][None, :] + nw
         # DiffDrive predict: the rollout speeds, the first held at the current speed
-        vx, wz = np.empty((batch, steps)), np.empty((batch, steps))
-        vx[:, 0], wz[:, 0] = sv, sw
+        # (time-major copies, so that each step is a contiguous row)
+        cv_t, cw_t = np.ascontiguousarray(cvx.T), np.ascontiguousarray(cwz.T)
+        vx_t, wz_t = np.empty((steps, batch)), np.empty((steps, batch))
+        vx_t[0], wz_t[0] = sv, sw
         up, dn, dw = mdt * p["ax_max"], mdt * p["ax_min"], mdt * p["az_max"]
         for i in range(1, steps):
-            prev = vx[:, i - 1]
-            lo = np.where(prev > 0.0, prev + dn, prev - up)
-            hi = np.where(prev > 0.0, prev + up, prev - dn)
-            vx[:, i] = np.minimum(np.maximum(cvx[:, i - 1], lo), hi)
-            wz[:, i] = np.minimum(np.maximum(cwz[:, i - 1], wz[:, i - 1] - dw), wz[:, i - 1] + dw)
+            prev = vx_t[i - 1]
+            pos = prev > 0.0
+            lo = np.where(pos, prev + dn, prev - up)
+            hi = np.where(pos, prev + up, prev - dn)
+            vx_t[i] = np.minimum(np.maximum(cv_t[i - 1], lo), hi)
+            wz_t[i] = np.minimum(np.maximum(cw_t[i - 1], wz_t[i - 1] - dw), wz_t[i - 1] + dw)
+        vx, wz = vx_t.T, wz_t.T
         # integrateStateVelocities: Euler, each step heading at the previous yaw
         yaws = th + np.cumsum(wz * mdt, axis=1)
         c = np.concatenate([np.full((batch, 1), math.cos(th)), np.cos(yaws[:, :-1])], axis=1)

@@ -644,18 +644,12 @@ def mppi_critics(path, k, e, length, x, y, th, furthest, P, i, buf):
         buf[o_c + b] += cost
 
 
-_SG2 = (
-    -21.0 / 231.0,
-    14.0 / 231.0,
-    39.0 / 231.0,
-    54.0 / 231.0,
-    59.0 / 231.0,
-    54.0 / 231.0,
-    39.0 / 231.0,
-    14.0 / 231.0,
-    -21.0 / 231.0,
-)
-_SG1 = (1.0 / 9.0,) * 9
+_SG_4 = -21.0 / 231.0  # the quadratic 9-point coefficients, symmetric about the centre
+_SG_3 = 14.0 / 231.0
+_SG_2 = 39.0 / 231.0
+_SG_1 = 54.0 / 231.0
+_SG_0 = 59.0 / 231.0
+_NINTH = 1.0 / 9.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -677,18 +671,18 @@ def _savitzky_golay(buf, off, steps, S, j, hist, order):
     p8 = buf[off + 4]
     for idx in range(num):
         if order == 1:
-            f = (p0 + p1 + p2 + p3 + p4 + p5 + p6 + p7 + p8) * _SG1[0]
+            f = (p0 + p1 + p2 + p3 + p4 + p5 + p6 + p7 + p8) * _NINTH
         else:
             f = (
-                p0 * _SG2[0]
-                + p1 * _SG2[1]
-                + p2 * _SG2[2]
-                + p3 * _SG2[3]
-                + p4 * _SG2[4]
-                + p5 * _SG2[5]
-                + p6 * _SG2[6]
-                + p7 * _SG2[7]
-                + p8 * _SG2[8]
+                p0 * _SG_4
+                + p1 * _SG_3
+                + p2 * _SG_2
+                + p3 * _SG_1
+                + p4 * _SG_0
+                + p5 * _SG_1
+                + p6 * _SG_2
+                + p7 * _SG_3
+                + p8 * _SG_4
             )
         p0 = p1
         p1 = p2
