@@ -35,6 +35,7 @@ DEFAULTS = {
     "ax_min": -3.0,  # [m/s^2]
     "az_max": 3.5,  # [rad/s^2]
     "period": 0.05,  # [s], 1 / controller_frequency
+    "sgf_order": 2,
     # critics, the yaml's values
     "constraint_cost_weight": 4.0,
     "goal_cost_weight": 5.0,
@@ -56,8 +57,11 @@ DEFAULTS = {
     "path_angle_max_angle_to_furthest": 1.0,  # [rad]
 }
 
-SG = np.array([-21.0, 14.0, 39.0, 54.0, 59.0, 54.0, 39.0, 14.0, -21.0]) / 231.0
-"""The 9-point quadratic Savitzky-Golay coefficients (sgf_order 2)."""
+SG = {
+    2: np.array([-21.0, 14.0, 39.0, 54.0, 59.0, 54.0, 39.0, 14.0, -21.0]) / 231.0,
+    1: np.ones(9) / 9.0,
+}
+"""The 9-point Savitzky-Golay coefficients by sgf_order (quadratic, linear)."""
 
 
 def normalize(a):
@@ -73,7 +77,7 @@ def clamp_by_accel(last, cur, lo, hi):
     return min(last - lo, max(cur, last - hi))
 
 
-def savitzky_golay(seq, hist):
+def savitzky_golay(seq, hist, order=2):
     """utils::savitskyGolayFilter on one axis: ``seq`` (time_steps,) filtered over
     all but its last point, with the 4 past values ``hist`` (oldest first)."""
     n = seq.shape[0] - 1
@@ -82,7 +86,7 @@ def savitzky_golay(seq, hist):
     ext = np.concatenate([hist, seq, np.full(4, seq[n])])
     out = seq.copy()
     for idx in range(n):
-        out[idx] = float(np.dot(ext[idx : idx + 9], SG))
+        out[idx] = float(np.dot(ext[idx : idx + 9], SG[order]))
     return out
 
 
@@ -237,7 +241,10 @@ class MppiRestatement:
         w /= w.sum()
         new = np.stack([cvx.T @ w, cwz.T @ w])
         self.info["costs"], self.info["raw"] = costs, new.copy()
-        new = np.stack([savitzky_golay(new[0], self.hist[:, 0]), savitzky_golay(new[1], self.hist[:, 1])])
+        order = p["sgf_order"]
+        new = np.stack(
+            [savitzky_golay(new[0], self.hist[:, 0], order), savitzky_golay(new[1], self.hist[:, 1], order)]
+        )
         self.hist = np.vstack([self.hist[1:], new[:, 1]])  # the filtered u[1], before the clamps
         lv, lw = sv, sw
         new[0, 0], new[1, 0] = sv, sw
