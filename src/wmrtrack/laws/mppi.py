@@ -416,12 +416,12 @@ def normal(main, extra, n, buf, o_z):
     in the rare rejections."""
     z = _word(main, n)
     layer = np.int64(z & _LAYER)
-    neg = ((z >> np.uint64(8)) & np.uint64(1)) != np.uint64(0)
+    sign = 1.0 - 2.0 * float(np.int64((z >> np.uint64(8)) & np.uint64(1)))  # +-1 without a branch
     rabs = float((z >> np.uint64(9)) & _MANTISSA)
     x = rabs * buf[o_z + 256 + layer]
     if rabs < buf[o_z + layer]:
-        return -x if neg else x
-    return _normal_slow(x, layer, neg, extra, n, buf, o_z)
+        return sign * x
+    return _normal_slow(x, layer, sign < 0.0, extra, n, buf, o_z)
 
 
 @njit(cache=True, error_model="numpy")
