@@ -238,10 +238,11 @@ def test_regenerate_noises_draws_new_noise_each_cycle_or_keeps_the_first():
 # --- cycle by cycle against the restatement, on the same noise ----------------------
 
 
-def lockstep(points, cycles, heading=0.0, **params):
+def lockstep(points, cycles, heading=0.0, slip=1.0, **params):
     """The compiled cycle and the restatement driven side by side, the
     restatement fed the compiled cycle's draws; the unicycle moved by the
-    compiled command.  Returns (largest difference, critics seen, goal)."""
+    compiled command times ``slip`` (measured so).  Returns (largest
+    difference, critics seen, goal)."""
     robot = Robot(points, seed=5, stream=2, **params)
     ref = MppiRestatement(path_poses(points), noise=robot.draws, **params)
     x, y, th = robot.path[0, 0], robot.path[0, 1], robot.path[0, 2] + heading
@@ -262,7 +263,7 @@ def lockstep(points, cycles, heading=0.0, **params):
             np.abs(ref.u - robot.sequence()).max(),
             np.abs(ref.hist - robot.history()).max(),
         )
-        v, w = out[1], out[2]
+        v, w = slip * out[1], slip * out[2]
         x, y, th = x + 0.05 * v * math.cos(th), y + 0.05 * v * math.sin(th), th + 0.05 * w
     return worst, seen, False
 
@@ -286,6 +287,9 @@ def test_on_the_same_noise_the_cycle_is_the_restatements():
         batch_size=300,
         path_follow_offset_from_furthest=2,
     )
+    assert worst < 1e-11
+    # a robot slower than its commands: the initial speed within one period's accelerations of odometry
+    worst, _, _ = lockstep(sine_points(), 40, slip=0.7, ax_max=1.0, az_max=1.0)
     assert worst < 1e-11
 
 
