@@ -140,6 +140,7 @@ def test_the_rows_start_with_the_path_followers_columns_and_take_the_yamls_value
         "az_max": 3.5,
     }.items():
         assert row[M[key]] == value, key
+    assert mppi.params_row(model_dt=0.1)[M.period] == 0.1  # the period follows model_dt
     assert mppi.state_row(56).shape == (mppi.SEQ + 112,) == (mppi.state_size(56),)
     assert (
         mppi.scratch_size(row[None, :], 0, 301) == 2 * 2000 * 56 + 2000 * (1 + 4 + 2 * 14) + 112 + 768 + 301

@@ -198,8 +198,9 @@ disturbance 0-1)."""
 
 def params_row(**values: Any) -> np.ndarray:
     """The :data:`MPPI` row of :data:`DEFAULTS` with ``values`` in their place
-    (Nav2's names, critic parameters as ``<critic>_<name>``); an unknown name
-    or a bad value raises ValueError in one line."""
+    (Nav2's names, critic parameters as ``<critic>_<name>``; ``period``
+    defaults to ``model_dt`` and must equal it); an unknown name or a bad
+    value raises ValueError in one line."""
     merged: dict[str, float] = dict(DEFAULTS)
     for key, given in values.items():
         if key not in merged:
@@ -210,6 +211,8 @@ def params_row(**values: Any) -> np.ndarray:
             raise ValueError(f"mppi: {key} {given!r} is not a number") from None
         if not math.isfinite(merged[key]):
             raise ValueError(f"mppi: {key} must be finite, not {given!r}")
+    if "period" not in values:
+        merged["period"] = merged["model_dt"]  # the period defaults to model_dt
     for key in _INTEGERS:
         if merged[key] != math.floor(merged[key]):
             raise ValueError(f"mppi: {key} must be a whole number, not {merged[key]:g}")
