@@ -14,6 +14,8 @@ standard normal draws, so that a test can feed it another generator's draws).
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import math
 
 import numpy as np
@@ -270,6 +272,28 @@ class MppiRestatement:
         return self.optimize(pose, speed, local)
 
 
+@contextlib.contextmanager
+def heap_kept():
+    """glibc's malloc keeping freed memory on the heap (mallopt M_MMAP_THRESHOLD
+    and M_TRIM_THRESHOLD raised to 1 GiB), the defaults (128 KiB) back after:
+    the restatement's 0.9 MB temporaries then cost no mmap and page faults
+    each (a run 40 % faster).  Elsewhere than glibc, nothing changes."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        yield
+        return
+    big, default = 1 << 30, 128 * 1024
+    m_mmap_threshold, m_trim_threshold = -3, -1
+    libc.mallopt(m_mmap_threshold, big)
+    libc.mallopt(m_trim_threshold, big)
+    try:
+        yield
+    finally:
+        libc.mallopt(m_mmap_threshold, default)
+        libc.mallopt(m_trim_threshold, default)
+
+
 def drive_mppi(points, seed=0, t_max=120.0, **params):
     """The restatement's closed loop on ``points``: an ideal unicycle (Euler) at
     20 Hz from the first vertex, heading along the first segment, at rest
@@ -285,7 +309,8 @@ def drive_mppi(points, seed=0, t_max=120.0, **params):
         cmds.append(cmd)
         return (0, *cmd)
 
-    t_goal, poses, _ = drive(step, path, t_max=t_max)
+    with heap_kept():
+        t_goal, poses, _ = drive(step, path, t_max=t_max)
     return t_goal, poses, np.array(cmds)
 
 

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 import pytest
-from nav2_mppi import MppiRestatement, after, drive_mppi
+from nav2_mppi import MppiRestatement, after, drive_mppi, heap_kept
 from nav2_rpp import cross_track, drive, path_poses, rms, sine_points
 from scipy import stats
 
@@ -246,6 +246,11 @@ def lockstep(points, cycles, heading=0.0, slip=1.0, **params):
     difference, critics seen, goal)."""
     robot = Robot(points, seed=5, stream=2, **params)
     ref = MppiRestatement(path_poses(points), noise=robot.draws, **params)
+    with heap_kept():
+        return _lockstep(robot, ref, cycles, heading, slip)
+
+
+def _lockstep(robot, ref, cycles, heading, slip):
     x, y, th = robot.path[0, 0], robot.path[0, 1], robot.path[0, 2] + heading
     v = w = 0.0
     worst, seen = 0.0, set()
