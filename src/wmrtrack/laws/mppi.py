@@ -530,10 +530,10 @@ def mppi_rollouts(path, k, e, length, x, y, th, sv, sw, P, i, S, j, buf, need_fu
         ctrl_w = 0.0
         mark = 0
         q = o_s + 2 * b * m
+        cv = 0.0
+        cw = 0.0
         for t in range(steps):
-            if t > 0:
-                cv = S[j, SEQ + t - 1] + buf[o_nv + nb + t - 1]
-                cw = S[j, SEQ + steps + t - 1] + buf[o_nw + nb + t - 1]
+            if t > 0:  # the noised control of the step before
                 if vx > 0.0:
                     lo = vx + dn
                     hi = vx + up
@@ -561,8 +561,14 @@ def mppi_rollouts(path, k, e, length, x, y, th, sv, sw, P, i, S, j, buf, need_fu
                 buf[q + 1] = py
                 q += 2
                 mark += stride
-            ctrl_v += buf[o_nv + nb + t] * S[j, SEQ + t]
-            ctrl_w += buf[o_nw + nb + t] * S[j, SEQ + steps + t]
+            ev = buf[o_nv + nb + t]
+            ew = buf[o_nw + nb + t]
+            uv = S[j, SEQ + t]
+            uw = S[j, SEQ + steps + t]
+            ctrl_v += ev * uv
+            ctrl_w += ew * uw
+            cv = uv + ev
+            cw = uw + ew
         cost = over * P[i, MPPI.constraint_cost_weight]
         if goal_on:
             cost += gsum / steps * P[i, MPPI.goal_cost_weight]
