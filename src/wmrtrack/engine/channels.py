@@ -50,7 +50,7 @@ METRICS = (
     "settling_time",  # last sample time with |p| > settle_tol [s]
     "n_after",  # number of samples with t >= t_settle
     "heading_gap",  # smallest | |wrap(theta)| - pi/2 | over the samples (pi/2 if none) [rad]
-    "t_goal",  # first sample of a sampled steering law at its goal (-1: never) [s]
+    "t_goal",  # first look of the goal checker at which the goal holds (-1: never) [s]
     "ct_sq",  # sum over the path window's samples of the cross-track error^2 [m^2]
     "ct_max",  # max cross-track error over them [m]
     "he_sq",  # sum over them of the heading error to the path's direction^2 [rad^2]

@@ -59,8 +59,9 @@ METRIC_NAMES = (
 * effort = integral of tau_L^2 + tau_R^2 dt [N^2 m^2 s] (control energy proxy);
 * chattering = (TV(tau_L) + TV(tau_R)) / t_final, the total variation of the
   wheel torques per second, sampled every dt [N m / s];
-* t_goal: the first sample time of a sampled steering law (``rpp``) at
-  its path's goal [s]; NaN (null in metrics.json) for every other run;
+* t_goal: on a ``path`` reference, the first look of the goal checker (a
+  sampled law's sample, else every ``[goal] period``) at which the goal
+  holds [s]; NaN (null in metrics.json) where it never does and off a path;
 * on a ``path`` reference, to its polyline (the nearest segment, searched
   forward, :func:`wmrtrack.reference.polyline.track_errors`), over the samples
   from t_settle to t_goal (or t_final): cross_track_rms and cross_track_max
