@@ -88,7 +88,8 @@ class Controller:
         """What :meth:`step` returns: ``"torques"`` (tau_L, tau_R) [N m], or on a
         plant that moves at the commands (``[plant] type = "kinematic"``, no
         velocity law) ``"command"`` (v_c [m/s], omega_c [rad/s])."""
-        self._first = 6 if self.returns == "command" else 0  # out[] index of the pair returned
+        if self.returns == "command":
+            self.step = self._command_step  # the torques' step stays as lean as it was
         self._bind_c()
         self.reset()
 
@@ -158,8 +159,16 @@ class Controller:
             self._ref_fn(t, *self._ref_args, ref)
             s, vl, p, a, n = self._tables
             self._update(ref, t, x, y, theta, v, omega, s, vl, p, a, n, self._H, self._Z, self._out)
-        out, q = self._out, self._first
-        return out[q], out[q + 1]
+        out = self._out
+        return out[0], out[1]
+
+    def _command_step(
+        self, t: float, x: float, y: float, theta: float, v: float, omega: float
+    ) -> tuple[float, float]:
+        """:meth:`step` where :attr:`returns` is ``"command"``: (v_c [m/s], omega_c [rad/s])."""
+        Controller.step(self, t, x, y, theta, v, omega)
+        out = self._out
+        return out[6], out[7]
 
     @property
     def outputs(self) -> dict[str, float]:
