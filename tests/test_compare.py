@@ -246,10 +246,10 @@ def test_the_peers_spec_measures_every_law_on_the_path_to_its_goal(tmp_path):
     out = tmp_path / "out"
     assert main(["compare", str(spec), "--out", str(out), "--quiet"]) == 0
     rows = {(r["steering"], r["velocity"]): r for r in csv.DictReader((out / "compare.csv").open())}
-    assert len(rows) == 8 and all(r["status"] == "ok" for r in rows.values())
+    assert len(rows) == 10 and all(r["status"] == "ok" for r in rows.values())
     for (steering, _), r in rows.items():
-        assert 34.0 < float(r["t_goal"]) < 40.0, steering  # every law reaches the goal
-        assert float(r["cross_track_max"]) < 0.01, steering
+        assert 34.0 < float(r["t_goal"]) < 40.5, steering  # every law reaches the goal
+        assert float(r["cross_track_max"]) < (0.025 if steering == "mppi" else 0.01), steering
     rpp, smc = rows["rpp", "ismc"], rows["kanayama", "ismc"]
     assert float(rpp["peak_torque"]) < 0.5 * float(smc["peak_torque"])
     md = (out / "compare.md").read_text()
@@ -276,13 +276,13 @@ def test_a_kinematic_condition_runs_each_steering_law_once_with_no_velocity_law(
     spec_path = tmp_path / "peers.toml"
     spec_path.write_text(text)
     spec = load_spec(spec_path)
-    assert spec.n_runs == 4 * 2 + 4
+    assert spec.n_runs == 5 * 2 + 5
     assert spec.goal is not None and spec.goal.xy_goal_tolerance == 0.3
     out = tmp_path / "out"
     assert main(["compare", str(spec_path), "--out", str(out), "--quiet"]) == 0
     rows = list(csv.DictReader((out / "compare.csv").open()))
     kin = [r for r in rows if r["condition"] == "kinematic"]
-    assert [r["steering"] for r in kin] == ["ailon", "kanayama", "lqr", "rpp"]
+    assert [r["steering"] for r in kin] == ["ailon", "kanayama", "lqr", "rpp", "mppi"]
     assert {r["velocity"] for r in kin} == {NO_VELOCITY}
     assert all(r["status"] == "ok" and r["peak_torque"] in ("", "nan") for r in kin)
     assert {r["velocity"] for r in rows if r["condition"] == "nominal"} == {"ismc", "pi"}

@@ -251,13 +251,13 @@ def test_the_kernel_checks_its_arguments_and_pickles(monkeypatch):
     monkeypatch.setenv("WMRTRACK_ENGINE", "c")
     kernel = Batch.from_scenario(parse_scenario({"simulation": {"t_final": 0.01}})).kernel()
     assert isinstance(kernel, CKernel)
-    with pytest.raises(TypeError, match="kernel takes 26 arguments"):
+    with pytest.raises(TypeError, match="kernel takes 27 arguments"):
         kernel(1.0)
     args = [np.zeros((3, 9)), 0.001, 2, 0] + [np.zeros((1, 7))] * 6  # the grid .. the five tables
     args += [np.zeros((1, 0)), np.zeros(0), np.zeros((1, 4), dtype=np.int64)]  # no path, no sampled law
-    args += [np.zeros(1)]  # a float trace_slot
-    with pytest.raises(TypeError, match="kernel argument 13: a C-contiguous 1-d int64 array"):
-        kernel(*args, *([0] * 12))
+    args += [np.zeros(1), np.zeros(1)]  # the scratch, then a float trace_slot
+    with pytest.raises(TypeError, match="kernel argument 14: a C-contiguous 1-d int64 array"):
+        kernel(*args, *([0] * 12))  # the rest
     again = pickle.loads(pickle.dumps(kernel))
     assert isinstance(again, CKernel) and again.library == kernel.library
 

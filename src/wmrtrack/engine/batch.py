@@ -49,12 +49,15 @@ class SteerData:
     (n, 3) path (x, y, yaw [m, rad]) vertex after vertex; ``spans``
     (N, 4) int64: the offset of robot i's path in ``paths``, its vertex
     count n, the steps of dt per sample of a sampled law (0: a continuous
-    law) and per look of a continuous law's goal checker (0: none).
+    law) and per look of a continuous law's goal checker (0: none);
+    ``scratch`` the float64 elements of working memory the laws need per
+    thread (``mppi``'s samples; :meth:`~wmrtrack.laws.steering.SteeringLaw.scratch_size`).
     Paths are data, never compiled in: a new path compiles nothing."""
 
     state: np.ndarray
     paths: np.ndarray
     spans: np.ndarray
+    scratch: int = 0
 
     @classmethod
     def continuous(cls, n: int) -> SteerData:
@@ -62,7 +65,9 @@ class SteerData:
         return cls(np.zeros((n, 0)), np.zeros(0), np.zeros((n, 4), dtype=np.int64))
 
     @classmethod
-    def of(cls, rows: Sequence[tuple[np.ndarray, np.ndarray | None, int, int]]) -> SteerData:
+    def of(
+        cls, rows: Sequence[tuple[np.ndarray, np.ndarray | None, int, int]], scratch: int = 0
+    ) -> SteerData:
         """From (state row, (n, 3) path or None, steps per sample, steps per
         goal look) per robot; robots with the same path object share its vertices."""
         width = max((len(r[0]) for r in rows), default=0)
@@ -80,10 +85,10 @@ class SteerData:
                     size += path.size
                 spans[i] = (at[id(path)], path.shape[0], every, goal_every)
         paths = np.concatenate(pieces) if pieces else np.zeros(0)
-        return cls(state, paths, spans)
+        return cls(state, paths, spans, scratch)
 
     def __getitem__(self, index: slice) -> SteerData:
-        return SteerData(self.state[index], self.paths, self.spans[index])
+        return SteerData(self.state[index], self.paths, self.spans[index], self.scratch)
 
     @staticmethod
     def concat(parts: Sequence[SteerData]) -> SteerData:
@@ -99,7 +104,12 @@ class SteerData:
             spans.append(sp)
             paths.append(p.paths)
             size += p.paths.size
-        return SteerData(np.concatenate(states), np.concatenate(paths), np.concatenate(spans))
+        return SteerData(
+            np.concatenate(states),
+            np.concatenate(paths),
+            np.concatenate(spans),
+            max((p.scratch for p in parts), default=0),
+        )
 
 
 def steer_data_row(sc: Scenario, dt: float) -> tuple[np.ndarray, np.ndarray | None, int, int]:
@@ -328,7 +338,11 @@ class Batch:
             tables[kind][:, col] = stream_column
         steer = None
         if any(r is not None for r in steer_rows):
-            steer = SteerData.of([(np.zeros(0), None, 0, 0) if r is None else r for r in steer_rows])
+            scratch = max(
+                sc.steering.scratch_size(0 if r is None or r[1] is None else r[1].shape[0])
+                for (sc, _), r in zip(kept, steer_rows)
+            )
+            steer = SteerData.of([(np.zeros(0), None, 0, 0) if r is None else r for r in steer_rows], scratch)
         batch = cls(time, ref, np.array(X0), tables, components, codes, [sc for sc, _ in kept], steer)
         return batch, errors
 

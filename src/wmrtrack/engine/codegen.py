@@ -47,7 +47,7 @@ _BLOCK = re.compile(re.escape(_BEGIN) + r"\n.*?" + re.escape(_END) + r"\n", re.S
 ROLES = ("steer", "vel", "plant", "actuator", "sensor")
 DISPATCH_ARGS = {
     "steer": "ref, x, y, th, v, w, e1, e2, e3, P, i",
-    "steer_sample": "path, n, x, y, th, v, w, P, i, S, j",
+    "steer_sample": "path, n, x, y, th, v, w, P, i, S, j, buf, stream",
     "vel": "ref, vc, wc, vcd, wcd, v, w, z1, z2, P, i",
 }
 """The arguments of the components that may dispatch over several laws."""

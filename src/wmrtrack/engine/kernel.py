@@ -60,6 +60,7 @@ from wmrtrack.jit import guard_numba_cache
 from wmrtrack.laws.path_follow import path_update
 from wmrtrack.model.angles import wrap
 from wmrtrack.model.kinematics import unicycle_rates, wheel_torques
+from wmrtrack.model.plants import PLANT
 from wmrtrack.reference.polyline import along_track, track_errors
 
 # codegen replaces the components block as a unit: its imports stay as written
@@ -89,6 +90,7 @@ guard_numba_cache()  # a damaged entry of numba's cache is compiled again, not f
 HALF_PI = 0.5 * math.pi
 GOAL_PARAMS = 8  # laws.path_follow.PATH_FOLLOW's columns
 GOAL_STATE = 3  # laws.path_follow.PATH_STATE's columns
+PLANT_STREAM = int(PLANT.stream)  # the robot's random stream (its plant row's), for a sampled law's draws
 
 # fields of the tuple returned by evaluate()
 O_CODE = 0  # steering law's status (nonzero: singular)
@@ -304,6 +306,7 @@ def kernel(
     steer_state,
     paths,
     spans,
+    scratch,
     trace_slot,
     trace_every,
     band_every,
@@ -335,7 +338,8 @@ def kernel(
     stages, on the sensor's reading at t_k, its path (``spans[i, 0]``:
     the offset in ``paths`` of its ``spans[i, 1]`` vertices, x, y, yaw
     each, vertex after vertex) and its state row (a copy of
-    ``steer_state[i]``, advanced at samples only); its commands are held
+    ``steer_state[i]``, advanced at samples only; ``scratch``, the slice's
+    working memory, and the robot's random stream); its commands are held
     in between.  The first sample that reports the goal reached
     (:data:`~wmrtrack.laws.steering.GOAL_REACHED`) is ``t_goal``.  A
     continuous law on a path (``spans[i, 3]`` = m > 0) has the goal checker
@@ -435,7 +439,21 @@ def kernel(
             if PATHS == 1 and steer_held and not last and to_steer == 0 and stat == OK:
                 # the sampled steering law's period: its sample at t_k, held until the next
                 mx, my, mth, mv, mw = sensor(t0, sx, sy, sth, sv, sw, sensor_block, 0)
-                scode, svc, swc = steer_sample(path, n_path, mx, my, mth, mv, mw, steer_block, 0, S, 0)
+                scode, svc, swc = steer_sample(
+                    path,
+                    n_path,
+                    mx,
+                    my,
+                    mth,
+                    mv,
+                    mw,
+                    steer_block,
+                    0,
+                    S,
+                    0,
+                    scratch,
+                    plant_block[0, PLANT_STREAM],
+                )
                 Hs[0] = svc
                 Hs[1] = swc
                 if scode == GOAL_REACHED:

@@ -28,7 +28,10 @@ def kernel_types() -> list:
     from wmrtrack.compile.translate import F, I, arr
 
     A1, A2, A3, N1, N2 = arr(1), arr(2), arr(3), arr(1, I), arr(2, I)  # spans: (N, 4) int64
-    return [A2, F, I, I, A2, A2, A2, A2, A2, A2, A2, A1, N2, N1, I, I, F, F, A2, A2, A3, A3, A2, N1, A1, N1]
+    grid, scalars, tables = [A2], [F, I, I], [A2] * 6  # X0 and the five parameter tables
+    steer = [A2, A1, N2, A1]  # steer_state, paths, spans, scratch
+    rest = [N1, I, I, F, F, A2, A2, A3, A3, A2, N1, A1, N1]  # trace_slot ... fail_q
+    return [*grid, *scalars, *tables, *steer, *rest]
 
 
 def kernel_riders() -> tuple:

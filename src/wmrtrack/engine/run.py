@@ -195,6 +195,7 @@ def run_batch(
 
     def run(bounds):
         a, b = bounds
+        scratch = np.zeros(max(steer.scratch, 1))  # this slice's working memory (one thread's)
         kernel(
             grid,
             float(dt),
@@ -205,6 +206,7 @@ def run_batch(
             steer_state[a:b],
             paths,
             spans[a:b],
+            scratch,
             slot[a:b],
             int(trace_every),
             int(max(band_every, 1)),

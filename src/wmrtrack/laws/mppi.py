@@ -116,7 +116,7 @@ _OWN = (
     "path_align_trajectory_point_step path_align_threshold_to_consider "
     "path_follow_cost_weight path_follow_offset_from_furthest path_follow_threshold_to_consider "
     "path_angle_cost_weight path_angle_offset_from_furthest path_angle_threshold_to_consider "
-    "path_angle_max_angle_to_furthest"
+    "path_angle_max_angle_to_furthest seed"
 )
 
 MPPI = layout("MppiParams", [*names(PATH_FOLLOW), *_OWN.split()])
@@ -179,11 +179,13 @@ DEFAULTS: dict[str, float] = {
     "path_angle_offset_from_furthest": 4.0,
     "path_angle_threshold_to_consider": 0.5,  # [m]
     "path_angle_max_angle_to_furthest": 1.0,  # [rad], nav2_params.yaml (code: 0.785398)
+    "seed": 0.0,  # the noise's root seed (the engine's sampler reads it; a whole number >= 0)
 }
 """The defaults of every :data:`MPPI` column: nav2_params.yaml where it sets
 one, else Nav2's code (booleans 1.0 / 0.0)."""
 
 _INTEGERS = (
+    "seed",
     "time_steps",
     "batch_size",
     "path_align_offset_from_furthest",
@@ -223,6 +225,8 @@ def params_row(**values: Any) -> np.ndarray:
     for key in _INTEGERS:
         if merged[key] != math.floor(merged[key]):
             raise ValueError(f"mppi: {key} must be a whole number, not {merged[key]:g}")
+    if merged["seed"] < 0:
+        raise ValueError(f"mppi: seed must not be negative, not {merged['seed']:g}")
     if merged["time_steps"] < 1:
         raise ValueError(f"mppi: time_steps must be at least 1, not {merged['time_steps']:g}")
     if merged["batch_size"] < 2:

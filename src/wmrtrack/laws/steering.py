@@ -37,9 +37,10 @@ from pydantic import Field, model_validator
 
 from wmrtrack.compile import pmath
 from wmrtrack.jit import njit
+from wmrtrack.laws import mppi as _mppi
 from wmrtrack.laws import rpp as _rpp
 from wmrtrack.model.config import Config, register_type
-from wmrtrack.model.layout import PARAM_SLOTS, layout, row
+from wmrtrack.model.layout import PARAM_SLOTS, layout, names, row
 
 UNDEFINED = 1
 """The code a steering kernel returns where it is undefined (the engine then
@@ -68,8 +69,11 @@ def register(cls: type[_L]) -> type[_L]:
 
 
 @njit(cache=True, inline="always")
-def no_sample(path, n, x, y, th, v, w, P, i, S, j):
-    """The sampler of a continuous law (never called: it has no period)."""
+def no_sample(path, n, x, y, th, v, w, P, i, S, j, buf, stream):
+    """The sampler of a continuous law (never called: it has no period).  A
+    sampler's arguments: the path's first ``n`` vertices, the measured pose
+    and speeds, its parameter row ``P[i]``, its state row ``S[j]``, the
+    thread's working memory ``buf`` and the robot's random stream."""
     return 0, 0.0, 0.0
 
 
@@ -116,6 +120,11 @@ class SteeringLaw(Config):
     def state_row(self) -> np.ndarray:
         """A sampled law's state row at the start of a run (empty for a continuous law)."""
         return np.zeros(0)
+
+    def scratch_size(self, path_rows: int) -> int:
+        """The float64 elements of working memory a sampled law needs per thread
+        on a path of ``path_rows`` vertices (0: none)."""
+        return 0
 
     def commands(
         self,
@@ -623,7 +632,7 @@ def _rpp_steer(ref, x, y, th, v, w, e1, e2, e3, P, i):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _rpp_sampler(path, n, x, y, th, v, w, P, i, S, j):
+def _rpp_sampler(path, n, x, y, th, v, w, P, i, S, j, buf, stream):
     mode, vc, wc = _rpp.rpp_sample(path, n, x, y, th, v, w, P, i, S, j)
     return (GOAL_REACHED if mode == _rpp.GOAL else 0), vc, wc
 
@@ -740,3 +749,142 @@ class Rpp(SteeringLaw):
 
     def state_row(self) -> np.ndarray:
         return _rpp.state_row()
+
+
+@njit(cache=True, inline="always")
+def _mppi_steer(ref, x, y, th, v, w, e1, e2, e3, P, i):
+    """MPPI's continuous entry: never evaluated (a sampled law's commands are held)."""
+    return 0, 0.0, 0.0, 0.0, 0.0
+
+
+_MPPI_SEED = int(_mppi.MPPI.seed)  # the column of MPPI's root seed
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _mppi_sampler(path, n, x, y, th, v, w, P, i, S, j, buf, stream):
+    mode, vc, wc = _mppi.mppi_sample(path, n, x, y, th, v, w, P, i, S, j, buf, P[i, _MPPI_SEED], stream)
+    if mode == _mppi.GOAL:
+        return GOAL_REACHED, vc, wc
+    return (0 if mode == _mppi.TRACK else UNDEFINED), vc, wc
+
+
+SAMPLERS[_mppi_steer.py_func] = _mppi_sampler
+
+
+def _weight(description: str, default: float) -> Any:
+    return Field(default=default, ge=0, description=description)
+
+
+@register
+class Mppi(SteeringLaw):
+    """MPPI: Nav2's MPPIController with the DiffDrive motion model
+    (navigation2 a3a97043ee93; :mod:`wmrtrack.laws.mppi`) and the
+    costmap-free critics of nav2_params.yaml, on a ``[reference] type =
+    "path"``'s vertices, sampled every ``model_dt`` with the controller
+    server's path handling and ``[goal]``'s goal checker.  Parameter names
+    and defaults are Nav2's (nav2_params.yaml where it sets one), critic
+    parameters flat as ``<critic>_<name>``.  Its noise is keyed on
+    (``seed``, the robot's random stream, the cycle).  On a torque-level
+    plant its held (v_c, omega_c) go to the velocity law with zero
+    derivatives (no feed-forward)."""
+
+    type: Literal["mppi"] = "mppi"
+    period: float | None = Field(
+        default=None, gt=0, description="the control period [s]; must equal model_dt (default: model_dt)"
+    )
+    seed: int = Field(default=0, ge=0, description="the root seed of the sampled noise")
+    time_steps: int = Field(
+        default=56, ge=1, le=57, description="the rollouts' steps (sets the state row: at most 57)"
+    )
+    model_dt: float = _positive("the rollouts' step [s]", 0.05)
+    batch_size: int = Field(default=2000, ge=2, description="the sampled control sequences per cycle")
+    vx_std: float = _positive("the noise's standard deviation on v [m/s]", 0.2)
+    wz_std: float = _positive("the noise's standard deviation on omega [rad/s]", 0.4)
+    temperature: float = _positive("the softmax's temperature", 0.3)
+    gamma: float = Field(default=0.015, ge=0, description="the control cost's weight")
+    vx_max: float = _positive("the highest speed [m/s]", 0.5)
+    vx_min: float = Field(default=-0.35, le=0, description="the lowest speed [m/s]")
+    wz_max: float = _positive("the highest turn rate [rad/s]", 1.9)
+    ax_max: float = _positive("the highest acceleration [m/s^2]", 3.0)
+    ax_min: float = Field(default=-3.0, le=0, description="the highest deceleration [m/s^2]")
+    az_max: float = _positive("the highest angular acceleration [rad/s^2]", 3.5)
+    regenerate_noises: bool = Field(default=True, description="new noise every cycle")
+    sgf_order: Literal[1, 2] = Field(default=2, description="the Savitzky-Golay filter's order")
+    constraint_cost_weight: float = _weight("ConstraintCritic's weight", 4.0)
+    goal_cost_weight: float = _weight("GoalCritic's weight", 5.0)
+    goal_threshold_to_consider: float = _weight("GoalCritic acts within this of the goal [m]", 1.4)
+    goal_angle_cost_weight: float = _weight("GoalAngleCritic's weight", 3.0)
+    goal_angle_threshold_to_consider: float = _weight("GoalAngleCritic acts within this [m]", 0.5)
+    prefer_forward_cost_weight: float = _weight("PreferForwardCritic's weight", 5.0)
+    prefer_forward_threshold_to_consider: float = _weight("PreferForwardCritic stops within this [m]", 0.5)
+    path_align_cost_weight: float = _weight("PathAlignCritic's weight", 14.0)
+    path_align_offset_from_furthest: int = Field(
+        default=20, ge=0, description="PathAlignCritic acts from this many vertices reached"
+    )
+    path_align_trajectory_point_step: int = Field(
+        default=4, ge=1, description="PathAlignCritic scores every this many rollout points"
+    )
+    path_align_threshold_to_consider: float = _weight("PathAlignCritic stops within this [m]", 0.5)
+    path_follow_cost_weight: float = _weight("PathFollowCritic's weight", 5.0)
+    path_follow_offset_from_furthest: int = Field(
+        default=5, ge=0, description="PathFollowCritic's target: this many vertices past the furthest"
+    )
+    path_follow_threshold_to_consider: float = _weight("PathFollowCritic stops within this [m]", 1.4)
+    path_angle_cost_weight: float = _weight("PathAngleCritic's weight", 2.0)
+    path_angle_offset_from_furthest: int = Field(
+        default=4, ge=0, description="PathAngleCritic's target: this many vertices past the furthest"
+    )
+    path_angle_threshold_to_consider: float = _weight("PathAngleCritic stops within this [m]", 0.5)
+    path_angle_max_angle_to_furthest: float = _weight("PathAngleCritic acts beyond this bearing [rad]", 1.0)
+    max_robot_pose_search_dist: float = _positive("the path handler's search window [m]", 1.5)
+    prune_distance: float = _positive("the local plan's length [m]", 2.0)
+    min_x_velocity_threshold: float = Field(default=1e-4, ge=0, description="|v| below: 0 [m/s]")
+    min_theta_velocity_threshold: float = Field(
+        default=1e-4, ge=0, description="odometry omega below this is 0 [rad/s]"
+    )
+
+    kernel: ClassVar[Any] = _mppi_steer
+    params: ClassVar[Any] = _mppi.MPPI
+    state: ClassVar[Any] = _mppi.MPPI_STATE
+    reads: ClassVar[tuple[str, ...]] = ("steering", "goal")
+
+    @model_validator(mode="after")
+    def _the_row(self) -> Mppi:
+        self.values()  # mppi.params_row's rules across keys (period = model_dt, vx_min <= vx_max)
+        return self
+
+    def values(self, goal: Any = None) -> dict[str, float]:
+        """The :data:`~wmrtrack.laws.mppi.MPPI` row's values, ``goal`` a ``[goal]`` (default: Nav2's)."""
+        own = {n: getattr(self, n) for n in type(self).model_fields if n not in ("type", "period")}
+        if self.period is not None:
+            own["period"] = self.period
+        g = {} if goal is None else {k: v for k, v in goal.model_dump().items() if k != "period"}
+        merged = {k: float(v) for k, v in {**own, **g}.items()}
+        return dict(zip(names(self.params), _mppi.params_row(**merged).tolist()))
+
+    def scenario_row(self, scenario: Any) -> np.ndarray:
+        return row(self.params, self.values(getattr(scenario, "goal", None)))
+
+    def sample_period(self) -> float:
+        return self.model_dt if self.period is None else self.period
+
+    def commands(
+        self,
+        ref_row: np.ndarray,
+        x: float,
+        y: float,
+        theta: float,
+        v: float,
+        omega: float,
+        params: np.ndarray | None = None,
+    ) -> tuple[float, ...]:
+        """The reference's own (v_d, omega_d) with zero derivatives: a cycle of
+        batch_size x time_steps rollouts is not run from Python (the gain rule
+        and the start-pose check take these)."""
+        return 0, float(ref_row[3]), float(ref_row[4]), 0.0, 0.0
+
+    def state_row(self) -> np.ndarray:
+        return _mppi.state_row(self.time_steps)
+
+    def scratch_size(self, path_rows: int) -> int:
+        return _mppi.scratch_size(self.params_row()[None, :], 0, path_rows)

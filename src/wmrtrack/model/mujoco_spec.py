@@ -13,7 +13,7 @@ controller's nominal model the MuJoCo robot's
 from __future__ import annotations
 
 from collections.abc import Hashable
-from typing import Any, Literal, TypeAlias, cast
+from typing import Any, ClassVar, Literal, TypeAlias, cast
 
 from pydantic import Field, model_validator
 
@@ -49,6 +49,7 @@ class MujocoPlant(Config):
     """A differential drive simulated by MuJoCo: generated from these keys, or ``mjcf``."""
 
     type: Literal["mujoco"] = "mujoco"
+    moves_at_commands: ClassVar[bool] = False  # torques move it (the kinematic plant's is True)
     mjcf: str | None = Field(
         default=None,
         description="MJCF file of the robot (relative to the scenario "

@@ -28,6 +28,8 @@ class PlantSpec(Config):
     half_axle: float | None = Field(default=None, gt=0, description="L of the plant [m]")
     friction_force: float | None = Field(default=None, description="f_f of the plant [N]")
     friction_torque: float | None = Field(default=None, description="tau_f of the plant [N m]")
+    moves_at_commands: ClassVar[bool] = False
+    """Eq 3 has body dynamics: the velocity law's torques move it (kinematic: True)."""
     mass_scale: float = Field(default=1.0, gt=0, description="plant mass = mass_scale * [robot] mass")
     inertia_scale: float = Field(
         default=1.0, gt=0, description="plant inertia = inertia_scale * [robot] inertia"
