@@ -157,7 +157,7 @@ def test_mjcf_is_relative_to_the_spec_file(tmp_path, monkeypatch):
     ('[condition.mj.plant]\ntype = "mujoco"\nchassis_mas = 3.0\n', 3,
      "unknown key 'chassis_mas' in [condition.mj.plant] (type \"mujoco\"); did you mean 'chassis_mass'?"),
     ('[condition.mj.plant]\ntype = "mujco"\n', 2,
-     '[condition.mj.plant] type = "mujco": unknown type; one of "model", "mujoco"'),
+     '[condition.mj.plant] type = "mujco": unknown type; one of "kinematic", "model", "mujoco"'),
     ('[condition.mj.plant]\ntype = "mujoco"\nfriction = nan\n', 3,
      "[condition.mj.plant] friction = nan: must be a finite number"),
     ('[condition.mj.plant]\ntype = "mujoco"\nmass_scale = 1.1\n', 3,

@@ -214,9 +214,22 @@ class SweepResult:
 
 
 def _merge(tables):
+    """The shards' samples in one table; a shard written before a metric column
+    existed (the path metrics of 0.2.x) gets it as nulls, as a sample not ok has."""
     import pyarrow as pa
 
-    return pa.concat_tables(tables) if tables else None
+    from wmrtrack.studies.montecarlo.columns import METRIC_COLUMNS
+
+    if not tables:
+        return None
+    full = []
+    for shard in tables:
+        table = shard
+        for m in METRIC_COLUMNS:
+            if m not in table.column_names:
+                table = table.append_column(m, pa.nulls(table.num_rows, pa.float64()))
+        full.append(table)
+    return pa.concat_tables(full)
 
 
 def sweep(
