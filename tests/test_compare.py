@@ -248,7 +248,7 @@ def test_the_peers_spec_measures_every_law_on_the_path_to_its_goal(tmp_path):
     rows = {(r["steering"], r["velocity"]): r for r in csv.DictReader((out / "compare.csv").open())}
     assert len(rows) == 10 and all(r["status"] == "ok" for r in rows.values())
     for (steering, _), r in rows.items():
-        assert 34.0 < float(r["t_goal"]) < 40.5, steering  # every law reaches the goal
+        assert 34.0 < float(r["t_goal"]) < 40.0, steering  # every law reaches the goal
         assert float(r["cross_track_max"]) < (0.025 if steering == "mppi" else 0.01), steering
     rpp, smc = rows["rpp", "ismc"], rows["kanayama", "ismc"]
     assert float(rpp["peak_torque"]) < 0.5 * float(smc["peak_torque"])

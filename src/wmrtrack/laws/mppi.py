@@ -70,7 +70,7 @@ from wmrtrack.laws.path_follow import (
 )
 from wmrtrack.model.angles import wrap
 from wmrtrack.model.layout import layout, names, row
-from wmrtrack.model.random import splitmix64
+from wmrtrack.model.random import hash64, splitmix64
 
 __all__ = [
     "CHANNELS",
@@ -373,11 +373,8 @@ _TO_UNIT = 1.0 / 9007199254740992.0  # 2^-53
 
 @njit(cache=True)
 def key(seed, stream, n, channel):
-    """The 64-bit hash of (seed, stream, n, channel), wmrtrack.model.random's."""
-    z = splitmix64(np.uint64(seed))
-    z = splitmix64(z ^ np.uint64(stream))
-    z = splitmix64(z ^ np.uint64(n))
-    return splitmix64(z ^ np.uint64(channel))
+    """The 64-bit hash of (seed, stream, n, channel): :func:`wmrtrack.model.random.hash64`."""
+    return hash64(seed, stream, n, channel)
 
 
 @njit(cache=True, inline="always")

@@ -26,7 +26,9 @@ def splitmix64(z):
 
 
 @njit(cache=True)
-def _hash(seed, stream, n, channel):
+def hash64(seed, stream, n, channel):
+    """The 64-bit word of (seed, stream, sample n, channel): splitmix64 chained
+    over the four (every counter-based draw of the package starts here)."""
     z = splitmix64(np.uint64(seed))
     z = splitmix64(z ^ np.uint64(stream))
     z = splitmix64(z ^ np.uint64(n))
@@ -36,7 +38,7 @@ def _hash(seed, stream, n, channel):
 @njit(cache=True)
 def uniform(seed, stream, n, channel):
     """A uniform draw in (0, 1] from (seed, stream, sample n >= 0, channel)."""
-    return ((_hash(seed, stream, n, channel) >> np.uint64(11)) + np.uint64(1)) * _TO_UNIT
+    return ((hash64(seed, stream, n, channel) >> np.uint64(11)) + np.uint64(1)) * _TO_UNIT
 
 
 @njit(cache=True)
