@@ -236,7 +236,8 @@ def test_the_kernel_cache_sees_an_edit_of_the_plugin(tmp_path):
         p = wm(env, "run", sc, "--out", tmp_path / f"r{k}", "--no-figures", "-q")
         assert p.returncode == 0, p.stderr
         finals.append(json.loads((tmp_path / f"r{k}" / "metrics.json").read_text())["final"])
-        kernels.append({q.name for q in cache.rglob("kernel_*.py")})
+        # the plugin's kernel modules (other tests, on other workers, add theirs to the same cache)
+        kernels.append({q.name for q in cache.rglob("kernel_*.py") if "mylaw" in q.read_text()})
     assert finals[1] != finals[0]  # the edited source ran, not the kernel compiled before
     assert len(kernels[1] - kernels[0]) == 1  # in a kernel module of its own
 
