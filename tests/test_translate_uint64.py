@@ -362,7 +362,7 @@ def _numba_draws(seed, stream, n, ch, t, period, u, g, h, s, k):
     for j in range(seed.size):
         u[j] = wrandom.uniform(seed[j], stream[j], n[j], ch[j])
         g[j] = wrandom.gauss(seed[j], stream[j], n[j], ch[j])
-        h[j] = wrandom._hash(seed[j], stream[j], n[j], ch[j])
+        h[j] = wrandom.hash64(seed[j], stream[j], n[j], ch[j])
         s[j] = wrandom.splitmix64(np.uint64(n[j]))
     for j in range(t.size):
         k[j] = wrandom.sample_index(t[j], period[j])
@@ -483,7 +483,7 @@ def random_translation() -> tuple[Translator, str]:
     names = {
         "uniform": tr.function(wrandom.uniform, [F, F, I, I]).cname,
         "gauss": tr.function(wrandom.gauss, [F, F, I, I]).cname,
-        "hash": tr.function(wrandom._hash, [F, F, I, I]).cname,
+        "hash": tr.function(wrandom.hash64, [F, F, I, I]).cname,
         "splitmix": tr.function(wrandom.splitmix64, [U]).cname,
         "sample_index": tr.function(wrandom.sample_index, [F, F]).cname,
         "sensor": tr.function(sensors.noisy_sensor, [F, F, F, F, F, F, arr(2), I]).cname,
