@@ -8,7 +8,6 @@ and its path as run data.
 * the C engine gives numba's bits, alone and in a batch that dispatches
   between rpp and Kanayama;
 * ``[goal]`` reaches the law's row; bad input gets one line each;
-* the compiled robot (``Controller``, export c, ROS 2) refuses a sampled law.
 """
 
 from __future__ import annotations
@@ -203,10 +202,3 @@ def test_bad_input_gets_one_line(change, words):
     with pytest.raises(ScenarioError) as err:
         Batch.from_scenario(parse_scenario(data))
     assert len(err.value.problems) == 1 and words in err.value.problems[0], err.value.problems
-
-
-def test_the_compiled_robot_refuses_a_sampled_law():
-    from wmrtrack.runtime.robot import CompiledRobot
-
-    with pytest.raises(ScenarioError, match="rpp is a sampled law: it runs in the batch engine"):
-        CompiledRobot.from_scenario(scenario(t_final=1.0))

@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from wmrtrack.scenario.scenario import Scenario
     from wmrtrack.scenario.tables import Simulation
 
-__all__ = ["Batch", "SteerData", "TimeBase", "concat", "kernel_of"]
+__all__ = ["Batch", "SteerData", "TimeBase", "concat", "kernel_of", "path_rows"]
 
 
 @dataclass(frozen=True)
@@ -151,10 +151,19 @@ def steer_data_row(sc: Scenario, dt: float) -> tuple[np.ndarray, np.ndarray | No
 
 def _path_of(sc: Scenario) -> np.ndarray:
     """The (n, 3) path of ``sc``'s ``path`` reference (one lap of a closed one)."""
+    return path_rows(
+        sc.reference.vertices(),  # pyright: ignore[reportAttributeAccessIssue]
+        getattr(sc.reference, "closed", False),
+    )
+
+
+def path_rows(vertices: Sequence[Sequence[float]] | np.ndarray, closed: bool) -> np.ndarray:
+    """The (n, 3) path (x, y, yaw [m, rad]) of a polyline's vertices [[x, y(, yaw)], ...]
+    as the laws follow it: a ``closed`` one ends where it began (one lap)."""
     from wmrtrack.laws.path_follow import path_array
 
-    pts = [list(p) for p in sc.reference.vertices()]  # pyright: ignore[reportAttributeAccessIssue]
-    if getattr(sc.reference, "closed", False):
+    pts = [list(p) for p in vertices]
+    if closed:
         pts.append(pts[0])
     return path_array(pts)
 

@@ -153,6 +153,11 @@ def export_files(
             '[plant] type = "kinematic": its controller returns commands (v_c, omega_c), not wheel '
             'torques; export c writes a torque controller (use Controller, whose returns is "command")'
         )
+    if scenario.steering.sample_period() > 0.0:
+        raise ExportError(
+            f"[steering] {getattr(scenario.steering, 'type', '')} is a sampled law: export c writes "
+            "continuous laws (its Controller steps it)"
+        )
     from wmrtrack.compile.native import no_notices
 
     with no_notices():  # a component the translator refuses is named by the export's own error

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wmrtrack.engine.rows import moves_at_commands
-from wmrtrack.runtime.compiled import OUT_FIELDS, Z_FIELDS
+from wmrtrack.runtime.compiled import G_FIELDS, OUT_FIELDS, Z_FIELDS
 from wmrtrack.runtime.reference import REF_WIDTH
 from wmrtrack.runtime.robot import CompiledRobot
 
@@ -21,6 +21,7 @@ if TYPE_CHECKING:
 __all__ = ["Controller"]
 
 _CODE = OUT_FIELDS.index("code")
+_G = {name: k for k, name in enumerate(G_FIELDS)}
 
 
 class Controller:
@@ -48,6 +49,16 @@ class Controller:
     The gains are those the engine runs: the nominal ``[robot]``, rule gains
     (Eq 21-22) chosen from the scenario's ``[initial]`` state.  Nothing is
     allocated per step.
+
+    On a ``path`` reference the step first does what the engine does before
+    a step (``update_path`` of :mod:`wmrtrack.runtime.compiled`): a sampled
+    law (``rpp``, ``mppi``) samples at the first step and then once per its
+    ``period`` (:attr:`steer_period`; a step within half a control period
+    of the instant counts as at it), on the path, its own state and working
+    memory, and its commands are held in between; a continuous law's goal
+    checker looks every ``[goal] period``.  From the goal on
+    (:attr:`t_goal`) the command is (0, 0).  On a kinematic plant a sampled
+    law's :attr:`period` is its own: its command changes only then.
 
     Engines (``$WMRTRACK_ENGINE`` when the Controller is made, as the batch
     engine's; :attr:`engine`): on C a step is one call of the reference and
@@ -79,8 +90,6 @@ class Controller:
         self._out = np.zeros(len(OUT_FIELDS))
         self.dt: float = robot.dt
         """The step [s] by which the integrals advance between updates (the engine's dt)."""
-        self.period: float = robot.period
-        """The control period [s] the controller is designed to be called at."""
         self.scenario: Scenario | None = robot.scenario
         self.returns: str = (
             "command" if robot.scenario is not None and moves_at_commands(robot.scenario) else "torques"
@@ -88,6 +97,31 @@ class Controller:
         """What :meth:`step` returns: ``"torques"`` (tau_L, tau_R) [N m], or on a
         plant that moves at the commands (``[plant] type = "kinematic"``, no
         velocity law) ``"command"`` (v_c [m/s], omega_c [rad/s])."""
+        steer = robot.steer
+        self.on_path: bool = steer is not None and int(steer.spans[0, 1]) > 0
+        """Whether the controller follows a path (a sampled law, or a goal checker)."""
+        self.steer_period: float = float(steer.spans[0, 2]) * robot.dt if self.on_path else 0.0  # pyright: ignore[reportOptionalMemberAccess]
+        """A sampled steering law's period [s]; 0.0 for a continuous law."""
+        self.period: float = robot.period
+        """The control period [s] the controller is designed to be called at."""
+        if self.returns == "command" and self.steer_period > 0.0:
+            self.period = self.steer_period
+        self._path_arrays: tuple[np.ndarray, ...] = ()
+        if self.on_path:
+            assert steer is not None
+            self._S0 = np.ascontiguousarray(steer.state[0], dtype=np.float64)
+            self._G = np.zeros(len(G_FIELDS))
+            self._G[_G["sample"]] = self.steer_period
+            self._G[_G["look"]] = float(steer.spans[0, 3]) * robot.dt
+            self._G[_G["tol"]] = 0.5 * robot.period
+            self._path_arrays = (
+                np.ascontiguousarray(steer.paths, dtype=np.float64),
+                self._S0.copy(),
+                np.zeros(max(steer.scratch, 1)),
+                np.zeros(4),  # the held commands
+                self._G,
+            )
+            self._update = robot.module.update_path  # its numba call: update's, then the path's arrays
         if self.returns == "command":
             self.step = self._command_step  # the torques' step stays as lean as it was
         self._bind_c()
@@ -98,12 +132,20 @@ class Controller:
         context, or numba's two calls (:attr:`engine`)."""
         from wmrtrack.runtime.cstep import INPUTS, controller_step
 
-        self._cstep = controller_step(self._module, self._ref_fn, self._ref_args)
+        self._cstep = controller_step(self._module, self._ref_fn, self._ref_args, self.on_path)
         self._c_fn: Callable[..., None] | None = None
         self._ctx: Any = None
         self._c_address: Any = None
         if self._cstep is not None:
-            arrays = [*self._ref_args, self._ref, *self._tables, self._H, self._Z, self._out]
+            arrays = [
+                *self._ref_args,
+                self._ref,
+                *self._tables,
+                self._H,
+                self._Z,
+                self._out,
+                *self._path_arrays,
+            ]
             # this controller's own context, pointing into its arrays (kept by self)
             self._ctx, self._c_address = self._cstep.bind(arrays)
             self._c_pack = INPUTS.pack_into
@@ -143,6 +185,12 @@ class Controller:
         self._Z[Z_FIELDS.index("dt")] = self.dt
         self._H[:] = 0.0
         self._out[:] = 0.0
+        if self.on_path:  # the law's state at the start, nothing held, no goal, not started
+            _paths, S, _scratch, Hs, G = self._path_arrays
+            S[:] = self._S0
+            Hs[:] = 0.0
+            G[_G["next_sample"]] = G[_G["next_goal"]] = G[_G["started"]] = 0.0
+            G[_G["t_goal"]] = -1.0
 
     def step(self, t: float, x: float, y: float, theta: float, v: float, omega: float) -> tuple[float, float]:
         """One control update at t [s]; returns (tau_L, tau_R) [N m], or (v_c [m/s],
@@ -158,7 +206,9 @@ class Controller:
             ref = self._ref
             self._ref_fn(t, *self._ref_args, ref)
             s, vl, p, a, n = self._tables
-            self._update(ref, t, x, y, theta, v, omega, s, vl, p, a, n, self._H, self._Z, self._out)
+            self._update(
+                ref, t, x, y, theta, v, omega, s, vl, p, a, n, self._H, self._Z, self._out, *self._path_arrays
+            )
         out = self._out
         return out[0], out[1]
 
@@ -169,6 +219,15 @@ class Controller:
         Controller.step(self, t, x, y, theta, v, omega)
         out = self._out
         return out[6], out[7]
+
+    @property
+    def t_goal(self) -> float | None:
+        """The time [s] of the first update at which the goal held (a path's
+        goal checker, Nav2's SimpleGoalChecker); None before, and off a path."""
+        if not self.on_path:
+            return None
+        t = float(self._G[_G["t_goal"]])
+        return t if t >= 0.0 else None
 
     @property
     def outputs(self) -> dict[str, float]:

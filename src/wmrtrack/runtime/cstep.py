@@ -64,6 +64,7 @@ guard_numba_cache()  # a damaged entry of numba's cache is compiled again, not f
 
 reference_at = getattr(sys.modules["{at_module}"], "{at_name}")
 update = sys.modules["{controller}"].update
+update_path = sys.modules["{controller}"].update_path
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -72,6 +73,14 @@ def step(t, x, y, th, v, w, {ref_args}ref, steer_table, vel_table, plant_table, 
     reference_at(t, {ref_args}ref)
     update(ref, t, x, y, th, v, w, steer_table, vel_table, plant_table, actuator_table,
            sensor_table, H, Z, out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def step_path(t, x, y, th, v, w, {ref_args}ref, steer_table, vel_table, plant_table, actuator_table,
+              sensor_table, H, Z, out, paths, S, scratch, Hs, G):
+    reference_at(t, {ref_args}ref)
+    update_path(ref, t, x, y, th, v, w, steer_table, vel_table, plant_table, actuator_table,
+                sensor_table, H, Z, out, paths, S, scratch, Hs, G)
 '''
 
 CTX_SIZE, BIND, STEP = "wmrtrack_ctx_size", "wmrtrack_bind", "wmrtrack_step"
@@ -106,9 +115,10 @@ def step_module(controller: ModuleType, ref_fn: Any, n_ref_args: int) -> ModuleT
     return load_generated("ctlstep", source)
 
 
-def step_types(ref_args: Sequence[Any]) -> list[Any] | None:
-    """The translator's types of ``step``'s arguments for these at-function
-    arguments (None unless each is a C-contiguous float64 or int64 array)."""
+def step_types(ref_args: Sequence[Any], path: bool = False) -> list[Any] | None:
+    """The translator's types of ``step``'s arguments (``step_path``'s with
+    ``path``) for these at-function arguments (None unless each is a
+    C-contiguous float64 or int64 array)."""
     from wmrtrack.compile.translate import F, I, arr
 
     types: list[Any] = [F] * 6
@@ -117,7 +127,8 @@ def step_types(ref_args: Sequence[Any]) -> list[Any] | None:
             return None
         types.append(arr(a.ndim, F if a.dtype == np.float64 else I))
     A1, A2 = arr(1), arr(2)
-    return [*types, A1, A2, A2, A2, A2, A2, A2, A1, A1]
+    types += [A1, A2, A2, A2, A2, A2, A2, A1, A1]
+    return types + [A1] * 5 if path else types
 
 
 def c_source(step_fn: Any, types: list[Any]) -> str:
@@ -250,9 +261,12 @@ class CStep:
 _STEPS: dict = {}
 
 
-def controller_step(controller: ModuleType, ref_fn: Any, ref_args: Sequence[Any]) -> CStep | None:
+def controller_step(
+    controller: ModuleType, ref_fn: Any, ref_args: Sequence[Any], path: bool = False
+) -> CStep | None:
     """The C step of a controller module and reference at-function
-    (``ref_fn(t, *ref_args, out)``), by ``$WMRTRACK_ENGINE``: a :class:`CStep`
+    (``ref_fn(t, *ref_args, out)``; ``step_path`` with ``path``: its five
+    arrays after ``out``), by ``$WMRTRACK_ENGINE``: a :class:`CStep`
     (built, or loaded from the kernel cache), or None where the controller is
     to run numba's calls: ``numba``; a reference known only by its
     ``evaluate`` (under any engine: it is called from Python); under ``auto``
@@ -264,7 +278,7 @@ def controller_step(controller: ModuleType, ref_fn: Any, ref_args: Sequence[Any]
     choice = native.engine_choice()
     if choice == "numba":
         return None
-    types = step_types(ref_args)
+    types = step_types(ref_args, path)
     module = step_module(controller, ref_fn, len(ref_args)) if types is not None else None
     if module is None or types is None:  # the reference is the caller's Python: so is the step
         return None
@@ -273,14 +287,14 @@ def controller_step(controller: ModuleType, ref_fn: Any, ref_args: Sequence[Any]
         hit = _STEPS.get(key)
         if hit is not None or key in _STEPS:
             return hit
-        step_fn = module.step
+        step_fn = module.step_path if path else module.step
         try:
             made: CStep | None = native.native_library(
                 "cstep",
                 [module.__name__, repr(types)],
                 lambda: c_source(step_fn, types),
                 lambda lib, info: CStep(lib, types, info),
-                {"module": module.__name__, "function": "step"},
+                {"module": module.__name__, "function": step_fn.py_func.__name__},
             )
         except native.EngineError as err:
             if choice == "c":

@@ -41,6 +41,7 @@ import numpy as np
 from wmrtrack.errors import ScenarioError
 
 if TYPE_CHECKING:
+    from wmrtrack.engine.batch import SteerData
     from wmrtrack.reference.compiled import Evaluable
     from wmrtrack.scenario.scenario import Scenario
 
@@ -64,7 +65,10 @@ class CompiledRobot:
     ``ref_fn(t, *ref_args, out)`` writes the reference at t [s] (nine
     columns, :data:`~wmrtrack.runtime.reference.REF_WIDTH`); ``dt`` [s] is
     the engine's step and ``period`` [s] the control period
-    (``[simulation] control_period``, else dt).
+    (``[simulation] control_period``, else dt); ``steer`` the robot's path
+    data as the engine takes it (:class:`~wmrtrack.engine.batch.SteerData`
+    of one robot: a sampled law's state row, period and working memory, or
+    a continuous law's goal checker, and the path), None off a path.
     """
 
     components: tuple[Any, ...]
@@ -74,6 +78,7 @@ class CompiledRobot:
     period: float
     scenario: Scenario | None = None
     part: str = "robot"
+    steer: SteerData | None = None
     module: ModuleType = field(init=False, repr=False)
     ref_fn: Callable[..., None] = field(init=False, repr=False)
     ref_args: tuple[Any, ...] = field(init=False, repr=False)
@@ -90,7 +95,7 @@ class CompiledRobot:
         self.tables = _rows(self.tables)
         self.dt = float(self.dt)
         self.period = float(self.period)
-        self.module = module_for(*self.components)
+        self.module = module_for(*self.components, paths=self.steer is not None)
         self._own_reference = self.reference is None
         if self.reference is None:
             if self.scenario is None:
@@ -111,14 +116,6 @@ class CompiledRobot:
 
         if part not in PARTS:
             raise ValueError(f"part = {part!r}: one of {', '.join(PARTS)}")
-        if scenario.steering.sample_period() > 0.0:
-            name = getattr(scenario.steering, "type", "")
-            raise ScenarioError(
-                [
-                    f"[steering] {name} is a sampled law: it runs in the batch engine (run, compare, "
-                    "montecarlo, sweep, tune), not yet in Controller, export c, ROS 2 or on MuJoCo"
-                ]
-            )
         if moves_at_commands(scenario) and part != "controller":
             raise ScenarioError(
                 [
@@ -141,14 +138,43 @@ class CompiledRobot:
             sim.control_period or sim.dt,
             batch.scenarios[0],
             part,
+            batch.steer,
         )
 
     def with_reference(self, reference: Any) -> CompiledRobot:
         """The same robot following another built ``reference`` (e.g. a path
-        received at run time): the same module and tables."""
+        received at run time): the same module and tables.  A robot on a path
+        follows the new reference's ``vertices`` (a path reference's) from a
+        fresh state row; a sampled law needs them."""
         return CompiledRobot(
-            self.components, self.tables, reference, self.dt, self.period, self.scenario, self.part
+            self.components,
+            self.tables,
+            reference,
+            self.dt,
+            self.period,
+            self.scenario,
+            self.part,
+            self._steer_on(reference),
         )
+
+    def _steer_on(self, reference: Any) -> SteerData | None:
+        """:attr:`steer` with the path of ``reference`` (None where it has none
+        and the steering law is continuous)."""
+        from wmrtrack.engine.batch import SteerData, path_rows
+
+        if self.steer is None or self.steer.spans[0, 1] == 0:
+            return self.steer
+        vertices = getattr(reference, "vertices", None)
+        every, look = (int(q) for q in self.steer.spans[0, 2:])
+        if vertices is None:
+            if every > 0:
+                name = getattr(getattr(self.scenario, "steering", None), "type", "")
+                raise ScenarioError([f"[steering] {name} follows a path: its reference must be a path"])
+            return None
+        path = path_rows(vertices, bool(getattr(reference, "closed", False)))
+        law = getattr(self.scenario, "steering", None)
+        scratch = law.scratch_size(path.shape[0]) if law is not None else self.steer.scratch
+        return SteerData.of([(self.steer.state[0], path, every, look)], scratch)
 
     def table(self, kind: str) -> np.ndarray:
         """The one-row parameter table of ``kind`` (one of ``rows.KINDS``)."""
@@ -162,5 +188,14 @@ class CompiledRobot:
         reference = None if self._own_reference else self.reference
         return (
             CompiledRobot,
-            (self.components, self.tables, reference, self.dt, self.period, self.scenario, self.part),
+            (
+                self.components,
+                self.tables,
+                reference,
+                self.dt,
+                self.period,
+                self.scenario,
+                self.part,
+                self.steer,
+            ),
         )
