@@ -144,3 +144,35 @@ def test_export_c_and_to_nlsys_refuse_a_sampled_law(tmp_path):
     assert not (tmp_path / "c").exists()
     with pytest.raises(ValueError, match="rpp is a sampled law"):
         to_nlsys(scenario({"type": "rpp"}, plant="model"))
+
+
+@pytest.mark.parametrize("steering", [{"type": "rpp"}, {"type": "kanayama"}])
+def test_rows_recorded_elsewhere_give_the_kernels_path_metrics(steering):
+    """``accumulate_rows`` (plants stepped outside the kernel: MuJoCo, the ROS 2
+    robot) on the engine's own rows: the kernel's path metrics and windows."""
+    from wmrtrack.engine.channels import CHANNELS
+    from wmrtrack.engine.metrics import as_floats, summarize
+    from wmrtrack.engine.metrics import accumulate_rows
+
+    sc = scenario(steering, plant="model", t_final=40.0)
+    r = simulate(sc)
+    rows = np.column_stack([r.data[c] for c in CHANNELS])
+    ctl = Controller.from_scenario(sc)
+    sim = sc.simulation
+    acc = accumulate_rows(rows, sim.t_settle, sim.settle_tolerance, sim.dt, ctl.path, r.metrics["t_goal"],
+                          steering["type"] == "rpp")
+    got = as_floats(summarize(acc, sim.t_final, sim.dt))
+    assert r.metrics["t_goal"] is not None and r.metrics["cross_track_rms"] > 1e-4
+    for name in ("cross_track_rms", "cross_track_max", "heading_error_rms", "rms_pos_after", "settling_time"):
+        want = r.metrics[name]
+        assert (got[name] is None) if want is None else got[name] == pytest.approx(want, rel=1e-9), name
+    lag = got["along_track_lag_rms"]
+    assert (lag is None) if steering["type"] == "rpp" else lag == pytest.approx(r.metrics["along_track_lag_rms"], rel=1e-9)
+
+
+def test_rpp_on_mujoco_follows_the_path_to_its_goal():
+    """MuJoCo's robot under the Controller's RPP and ISMC: its path metrics and
+    t_goal come from its rows (the kinematic robot: 35.6 s, 2.0 mm)."""
+    m = simulate(scenario({"type": "rpp"}, plant="mujoco", t_final=45.0))
+    assert m.ok and 35.0 < m.metrics["t_goal"] < 40.0
+    assert 1e-4 < m.metrics["cross_track_rms"] < 0.01 and m.metrics["along_track_lag_rms"] is None

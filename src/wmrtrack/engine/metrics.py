@@ -161,21 +161,32 @@ def as_floats(d: dict[str, Any]) -> dict[str, float]:
     return out
 
 
-def accumulate_rows(rows: np.ndarray, t_settle: float, tol: float, dt: float) -> np.ndarray:
+def accumulate_rows(
+    rows: np.ndarray,
+    t_settle: float,
+    tol: float,
+    dt: float,
+    path: np.ndarray | None = None,
+    t_goal: float | None = None,
+    sampled: bool = False,
+) -> np.ndarray:
     """The kernel's metric accumulators (``channels.METRICS``) of rows recorded
     outside the kernel (``channels.CHANNELS``) at t_k = k dt, k < n (the final
     row is not a sample), for plants stepped elsewhere (MuJoCo, the ROS 2
-    simulated robot).  NumPy's sums: the last bits may differ from the
-    kernel's running sums."""
+    simulated robot).  On a path (``path``, the (n, 3) vertices the laws
+    follow), the path metrics as the kernel takes them, the windows ending at
+    ``t_goal`` [s] (None: not reached), no along-track lag for a ``sampled``
+    law.  NumPy's sums: the last bits may differ from the kernel's running sums."""
     from wmrtrack.model.angles import wrap_angle
 
     s = rows[:-1]
     t = s[:, _CH["t"]]
     p = np.hypot(s[:, _CH["e1"]], s[:, _CH["e2"]])
     tl, tr = s[:, _CH["tau_l"]], s[:, _CH["tau_r"]]
-    after = t >= t_settle
+    before_goal = t <= (math.inf if t_goal is None else t_goal)  # a path run's windows end at its goal
+    after = (t >= t_settle) & before_goal
     acc = dict.fromkeys(METRICS, 0.0)
-    acc["t_goal"] = -1.0  # no sampled steering law outside the kernel (nor path metrics)
+    acc["t_goal"] = -1.0 if t_goal is None else float(t_goal)
     acc["ise"] = float(np.sum(p * p * dt))
     acc["iae"] = float(np.sum(p * dt))
     acc["itae"] = float(np.sum(t * p * dt))
@@ -186,8 +197,41 @@ def accumulate_rows(rows: np.ndarray, t_settle: float, tol: float, dt: float) ->
     acc["peak_tau_r"] = float(np.abs(tr).max())
     acc["effort"] = float(np.sum((tl * tl + tr * tr) * dt))
     acc["tv_tau"] = float(np.abs(np.diff(tl)).sum() + np.abs(np.diff(tr)).sum())
-    late = np.flatnonzero(p > tol)
+    late = np.flatnonzero((p > tol) & before_goal)
     acc["settling_time"] = float(t[late[-1]]) if late.size else 0.0
     gap = np.abs(np.abs(wrap_angle(s[:, _CH["theta"]])) - 0.5 * np.pi)
     acc["heading_gap"] = float(gap.min()) if len(s) else 0.5 * np.pi
+    if path is not None and path.shape[0] > 1:
+        acc.update(_path_sums(s, path, after, t_goal, sampled))
     return np.array([acc[m] for m in METRICS])
+
+
+def _path_sums(
+    s: np.ndarray, path: np.ndarray, window: np.ndarray, t_goal: float | None, sampled: bool
+) -> dict[str, float]:
+    """The kernel's path accumulators over rows ``s`` (the nearest segment
+    followed from the first row, the sums over the ``window`` rows, the
+    errors at the row at ``t_goal``)."""
+    from wmrtrack.reference.polyline import along_track, track_errors
+
+    path = np.ascontiguousarray(path, dtype=np.float64)
+    n = path.shape[0]
+    out = dict.fromkeys(("ct_sq", "ct_max", "he_sq", "n_path", "lag_sq"), 0.0)
+    seg = 0
+    col = {name: s[:, _CH[name]] for name in ("t", "x", "y", "theta", "e1", "e2", "e3", "v_e", "omega_e")}
+    for k in range(len(s)):
+        seg, ct, he = track_errors(path, n, seg, col["x"][k], col["y"][k], col["theta"][k])
+        if window[k]:
+            out["ct_sq"] += ct * ct
+            out["ct_max"] = max(out["ct_max"], ct)
+            out["he_sq"] += he * he
+            out["lag_sq"] += along_track(path, seg, -col["e1"][k], -col["e2"][k]) ** 2
+            out["n_path"] += 1.0
+        if col["t"][k] == t_goal:
+            out["goal_pos"] = math.hypot(col["e1"][k], col["e2"][k])
+            out["goal_e3"] = abs(col["e3"][k])
+            out["goal_v_e"] = abs(col["v_e"][k])
+            out["goal_omega_e"] = abs(col["omega_e"][k])
+    if sampled:  # a path follower has no timed point
+        out["lag_sq"] = math.nan
+    return out

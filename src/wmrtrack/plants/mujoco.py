@@ -198,6 +198,8 @@ def simulate_mujoco(scenario: Scenario, reference: Evaluable | None = None) -> M
         stopped=status != 0,
         extra_channels={name: slip[:, q] for q, name in enumerate(SLIP)},
         kind=MujocoResult,
+        path=ctl.path,
+        t_goal=ctl.t_goal,
     )
     result.extra["plant"] = {"physics_step": h, "fail_t": fail_t}
     return result

@@ -276,6 +276,8 @@ def result_from_rows(
     stopped: bool,
     kind: type[_R],
     extra_channels: dict[str, np.ndarray] | None = None,
+    path: np.ndarray | None = None,
+    t_goal: float | None = None,
 ) -> _R:
     """A ``kind`` (:class:`Result` or a subclass) of rows recorded outside the kernel
     (``channels.CHANNELS``, row k at t_k = k dt, up to the last step reached)
@@ -285,12 +287,19 @@ def result_from_rows(
     kernel counts it), every ``record_every``-th row and the last, the final
     row's values.  ``extra_channels`` (name -> (len(rows),) series) are kept
     beside the channels, with their RMS and max |.| as ``rms_<name>`` and
-    ``max_<name>`` metrics."""
+    ``max_<name>`` metrics.  On a path, ``path`` (its (n, 3) vertices) and
+    ``t_goal`` [s] (None: not reached) give the path metrics and end the windows."""
     from wmrtrack.engine.metrics import accumulate_rows
 
     sim = scenario.simulation
     acc = accumulate_rows(
-        np.vstack([rows, rows[-1:]]) if stopped else rows, sim.t_settle, sim.settle_tolerance, sim.dt
+        np.vstack([rows, rows[-1:]]) if stopped else rows,
+        sim.t_settle,
+        sim.settle_tolerance,
+        sim.dt,
+        path,
+        t_goal,
+        scenario.steering.sample_period() > 0.0,
     )
     metrics = as_floats(summarize(acc, sim.t_final, sim.dt))
     extra = extra_channels or {}

@@ -221,6 +221,11 @@ class Controller:
         return out[6], out[7]
 
     @property
+    def path(self) -> np.ndarray | None:
+        """The (n, 3) path (x, y, yaw [m, rad]) the controller follows; None off a path."""
+        return self._path_arrays[0].reshape(-1, 3) if self.on_path else None
+
+    @property
     def t_goal(self) -> float | None:
         """The time [s] of the first update at which the goal held (a path's
         goal checker, Nav2's SimpleGoalChecker); None before, and off a path."""
