@@ -151,23 +151,33 @@ def test_rows_recorded_elsewhere_give_the_kernels_path_metrics(steering):
     """``accumulate_rows`` (plants stepped outside the kernel: MuJoCo, the ROS 2
     robot) on the engine's own rows: the kernel's path metrics and windows."""
     from wmrtrack.engine.channels import CHANNELS
-    from wmrtrack.engine.metrics import as_floats, summarize
-    from wmrtrack.engine.metrics import accumulate_rows
+    from wmrtrack.engine.metrics import accumulate_rows, as_floats, summarize
 
     sc = scenario(steering, plant="model", t_final=40.0)
     r = simulate(sc)
     rows = np.column_stack([r.data[c] for c in CHANNELS])
     ctl = Controller.from_scenario(sc)
     sim = sc.simulation
-    acc = accumulate_rows(rows, sim.t_settle, sim.settle_tolerance, sim.dt, ctl.path, r.metrics["t_goal"],
-                          steering["type"] == "rpp")
+    acc = accumulate_rows(
+        rows,
+        sim.t_settle,
+        sim.settle_tolerance,
+        sim.dt,
+        ctl.path,
+        r.metrics["t_goal"],
+        steering["type"] == "rpp",
+    )
     got = as_floats(summarize(acc, sim.t_final, sim.dt))
     assert r.metrics["t_goal"] is not None and r.metrics["cross_track_rms"] > 1e-4
     for name in ("cross_track_rms", "cross_track_max", "heading_error_rms", "rms_pos_after", "settling_time"):
         want = r.metrics[name]
         assert (got[name] is None) if want is None else got[name] == pytest.approx(want, rel=1e-9), name
     lag = got["along_track_lag_rms"]
-    assert (lag is None) if steering["type"] == "rpp" else lag == pytest.approx(r.metrics["along_track_lag_rms"], rel=1e-9)
+    assert (
+        (lag is None)
+        if steering["type"] == "rpp"
+        else lag == pytest.approx(r.metrics["along_track_lag_rms"], rel=1e-9)
+    )
 
 
 def test_rpp_on_mujoco_follows_the_path_to_its_goal():

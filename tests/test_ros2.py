@@ -15,6 +15,9 @@ falls back to the host network.
   path: RMS position error after 15 s <= 10 mm (measured: 0.67 mm);
 * the sim killed mid-run: the controller publishes zeros within
   stale_after + one period, seen by an observer on the topic;
+* lockstep RPP (a sampled law, on a path) equals in-process ``simulate`` to
+  1e-9 m, with its t_goal and path metrics; MPPI drives cmd_vel at 20 Hz to
+  its goal;
 * Ctrl-C stops both nodes, exit 130, no folder;
 * a bad scenario and a missing extra: one line, exit 2, no node started.
 """
@@ -159,6 +162,62 @@ def test_lockstep_velocity_mode_tracks_the_paper_path(ros2_ok, tmp_path):
     print(f"velocity mode, lockstep: RMS position error after 15 s = {rms * 1e3:.3g} mm")
     assert rms <= 0.010
     assert summary["extra"]["ros2"]["mode"] == "velocity"
+
+
+def _path_scenario(tmp_path, steering, **simulation):
+    """RPP's and MPPI's case: the sine path of tests/nav2_rpp.py, started on it, Eq 3."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from nav2_rpp import sine_points
+
+    from wmrtrack.scenario import parse_scenario
+
+    sc = parse_scenario({
+        "reference": {"type": "path", "points": sine_points().tolist(), "speed": 0.5},
+        "initial": {"on_path": True},
+        "steering": {"type": steering},
+        "simulation": {"dt": 0.01, **simulation},
+    })
+    path = tmp_path / f"{steering}.toml"
+    path.write_text(sc.to_toml())
+    return path
+
+
+def test_lockstep_rpp_equals_the_in_process_run_to_its_goal(ros2_ok, tmp_path):
+    """A sampled law over DDS: RPP sampled at 20 Hz by the controller node, ISMC every
+    dt; the trajectory, t_goal and the path metrics are simulate's."""
+    from wmrtrack import load_result
+    from wmrtrack.scenario.scenario import load_scenario
+    from wmrtrack.studies.single import simulate
+
+    path = _path_scenario(tmp_path, "rpp", t_final=40.0, control_period=0.01)
+    out = tmp_path / "rpp"
+    proc = _wmrtrack("ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--no-figures")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    dds = load_result(out)  # its scenario.toml loads again (the rule's gains at rest are 0)
+    ref = simulate(load_scenario(path))
+    pos = np.hypot(dds["x"] - ref["x"], dds["y"] - ref["y"]).max()
+    print(f"rpp over DDS vs simulate: max position difference {pos:.3g} m, t_goal "
+          f"{dds.metrics['t_goal']} s, cross-track RMS {dds.metrics['cross_track_rms'] * 1e3:.3g} mm")
+    assert pos <= 1e-9
+    assert 30.0 < ref.metrics["t_goal"] < 40.0 and dds.metrics["t_goal"] == ref.metrics["t_goal"]
+    assert dds.metrics["cross_track_rms"] == pytest.approx(ref.metrics["cross_track_rms"], rel=1e-6)
+
+
+def test_mppi_drives_cmd_vel_at_20_hz_to_its_goal(ros2_ok, tmp_path):
+    """MPPI in velocity mode at its model_dt (control_period 0.05 s), the sim's wheel
+    loop tracking cmd_vel: it reaches the goal as the kinematic robot does (39.8-40.0 s,
+    5-6 mm in the restatement)."""
+    path = _path_scenario(tmp_path, "mppi", t_final=48.0, control_period=0.05)
+    out = tmp_path / "mppi"
+    proc = _wmrtrack("ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--no-figures",
+                     "--mode", "velocity")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads((out / "metrics.json").read_text())
+    m = summary["metrics"]
+    print(f"mppi over DDS, cmd_vel at 20 Hz: t_goal {m['t_goal']} s, cross-track RMS "
+          f"{m['cross_track_rms'] * 1e3:.3g} mm; {proc.stdout.strip()}")
+    assert summary["extra"]["ros2"]["periods"] == 961
+    assert 37.0 < m["t_goal"] < 43.0 and m["cross_track_rms"] < 0.012
 
 
 _OBSERVER = textwrap.dedent("""

@@ -11,6 +11,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,7 +62,7 @@ _SCRIPT = textwrap.dedent(
             values = {**o, "t": s[0], "status": 0.0, "z1": ref.z[0], "z2": ref.z[1],
                       "z1_dot": float(ref._Z[3]), "z2_dot": float(ref._Z[4]),
                       "v_e": s[4] - o["v_c"], "omega_e": s[5] - o["omega_c"],
-                      "path_sec": 0.0, "path_nanosec": 0.0}
+                      "path_sec": 0.0, "path_nanosec": 0.0, "t_goal": math.nan}
             want.append({"tracking": [values[n] for n in TRACKING_FIELDS],
                          "command": [tl, tr] if mode == "effort" else [o["v_c"], o["omega_c"]],
                          "published": (k + 1) % every == 0})
@@ -97,7 +98,7 @@ def test_the_messages_carry_the_controllers_values_and_tracking_is_decimated(mod
     assert got["command"] == [w["command"] for w in want]  # every period, in order, the same floats
     expected = [w["tracking"] for w in want if w["published"]]
     assert len(expected) == 12 // every
-    assert got["tracking"] == expected
+    np.testing.assert_array_equal(got["tracking"], expected)  # NaN where off a path (t_goal)
 
 
 _SIM_SCRIPT = textwrap.dedent(

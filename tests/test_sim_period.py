@@ -192,6 +192,7 @@ def _tracking(ctl, t, v, w):
         "omega_e": w - o["omega_c"],
         "path_sec": 0.0,  # the scenario's reference, no path followed
         "path_nanosec": 0.0,
+        "t_goal": math.nan,  # off a path
     }
     return [float(values[name]) for name in TRACKING_FIELDS]
 

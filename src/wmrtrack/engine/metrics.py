@@ -185,7 +185,7 @@ def accumulate_rows(
     tl, tr = s[:, _CH["tau_l"]], s[:, _CH["tau_r"]]
     before_goal = t <= (math.inf if t_goal is None else t_goal)  # a path run's windows end at its goal
     after = (t >= t_settle) & before_goal
-    acc = dict.fromkeys(METRICS, 0.0)
+    acc: dict[str, float] = dict.fromkeys(METRICS, 0.0)
     acc["t_goal"] = -1.0 if t_goal is None else float(t_goal)
     acc["ise"] = float(np.sum(p * p * dt))
     acc["iae"] = float(np.sum(p * dt))
@@ -216,7 +216,7 @@ def _path_sums(
 
     path = np.ascontiguousarray(path, dtype=np.float64)
     n = path.shape[0]
-    out = dict.fromkeys(("ct_sq", "ct_max", "he_sq", "n_path", "lag_sq"), 0.0)
+    out: dict[str, float] = dict.fromkeys(("ct_sq", "ct_max", "he_sq", "n_path", "lag_sq"), 0.0)
     seg = 0
     col = {name: s[:, _CH[name]] for name in ("t", "x", "y", "theta", "e1", "e2", "e3", "v_e", "omega_e")}
     for k in range(len(s)):

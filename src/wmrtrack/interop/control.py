@@ -82,8 +82,9 @@ def to_nlsys(
         plant_spec = scenario.scenario.plant
     else:
         plant_spec = scenario.plant
-    steering = scenario.scenario.steering if isinstance(scenario, CompiledRobot) else scenario.steering
-    if steering.sample_period() > 0.0:
+    spec = scenario.scenario if isinstance(scenario, CompiledRobot) else scenario
+    steering = getattr(spec, "steering", None)
+    if steering is not None and steering.sample_period() > 0.0:
         raise ValueError(
             f"[steering] {getattr(steering, 'type', '')} is a sampled law (a discrete-time "
             "controller with state): to_nlsys writes continuous systems"

@@ -147,9 +147,12 @@ class ISMC(VelocityLaw):
 
     @field_validator("k1", "k2")
     @classmethod
-    def _gain_positive(cls, value):
-        if value != "rule" and not value > 0:
-            raise ValueError('must be > 0 or "rule"')
+    def _gain_not_negative(cls, value):
+        # 0 is what the rule gives with no initial error and no disturbance bound
+        # (a sampled law that starts at rest): no switching term, and a run's
+        # scenario.toml that says so must load again
+        if value != "rule" and not value >= 0:
+            raise ValueError('must be >= 0 or "rule"')
         return value
 
     @property

@@ -280,6 +280,8 @@ class SimPlant(PeriodRows):
             self.message,
             stopped=self.status != 0 or last < self.n,
             kind=Result,
+            path=self.compiled.path,
+            t_goal=self.t_goal,
         )
         if extra:
             result.extra.update(extra)

@@ -184,6 +184,8 @@ class MujocoSimPlant(PeriodRows):
             stopped=self.status != 0 or last < self.n,
             kind=MujocoResult,
             extra_channels={name: slip[:, q] for q, name in enumerate(SLIP)},
+            path=self.compiled.path,
+            t_goal=self.t_goal,
         )
         result.extra["plant"] = {"physics_step": self.h, "fail_t": self.fail_t}
         if extra:

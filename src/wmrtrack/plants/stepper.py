@@ -130,6 +130,8 @@ class PeriodRows:
     fail_t: float
     message: str
     controller_outputs: bool
+    t_goal: float | None = None
+    """On a path, the time [s] the controller reported its goal reached (None: not yet)."""
 
     def _pose(self) -> Sequence[float] | np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
@@ -158,6 +160,8 @@ class PeriodRows:
         Z[0], Z[1], Z[2] = data[g["z1"]], data[g["z2"]], data[g["t"]]
         Z[3], Z[4], Z[5], Z[6] = data[g["z1_dot"]], data[g["z2_dot"]], 1.0, self.dt
         self.controller_outputs = True
+        if self.t_goal is None and len(data) > g["t_goal"] and math.isfinite(data[g["t_goal"]]):
+            self.t_goal = float(data[g["t_goal"]])
 
     def _record_row(self, k: int, applied: bool = True) -> None:
         t = k * self.dt

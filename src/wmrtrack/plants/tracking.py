@@ -28,6 +28,7 @@ TRACKING_FIELDS = (
     "z2_dot",
     "path_sec",
     "path_nanosec",
+    "t_goal",
 )
 """What a controller reports of each update, in order: the entries of the ROS 2
 ``~/tracking`` message (the table of :mod:`wmrtrack.ros2.interface`)."""

@@ -464,6 +464,8 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             data[g["z1"]], data[g["z2"]] = Z[0], Z[1]
             data[g["z1_dot"]], data[g["z2_dot"]] = Z[3], Z[4]
             data[g["path_sec"]], data[g["path_nanosec"]] = self.path_stamp
+            t_goal = self.ctl.t_goal
+            data[g["t_goal"]] = math.nan if t_goal is None else t_goal + self.origin
             if vw is not None:
                 data[g["v_e"]] = vw[0] - out[_VC]
                 data[g["omega_e"]] = vw[1] - out[_WC]

@@ -37,6 +37,9 @@ control update, with one dimension labelled ``fields`` and the entries of
  21   path_sec      ``header.stamp.sec`` of the path followed (0: the scenario's
                     ``[reference]``)
  22   path_nanosec  its ``nanosec``
+ 23   t_goal        on a path, the time [s] (as ``t``) the goal was reached
+                    (Nav2's SimpleGoalChecker; the command is (0, 0) from
+                    then on); NaN before, and off a path
 ====  ============  ==========================================================
 
 In velocity mode the torques (6, 7, 13, 14) are those the torque law would

@@ -223,7 +223,7 @@ class Controller:
     @property
     def path(self) -> np.ndarray | None:
         """The (n, 3) path (x, y, yaw [m, rad]) the controller follows; None off a path."""
-        return self._path_arrays[0].reshape(-1, 3) if self.on_path else None
+        return self.robot.path
 
     @property
     def t_goal(self) -> float | None:

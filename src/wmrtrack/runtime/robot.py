@@ -176,6 +176,13 @@ class CompiledRobot:
         scratch = law.scratch_size(path.shape[0]) if law is not None else self.steer.scratch
         return SteerData.of([(self.steer.state[0], path, every, look)], scratch)
 
+    @property
+    def path(self) -> np.ndarray | None:
+        """The (n, 3) path (x, y, yaw [m, rad]) the robot follows; None off a path."""
+        if self.steer is None or self.steer.spans[0, 1] == 0:
+            return None
+        return self.steer.paths.reshape(-1, 3)
+
     def table(self, kind: str) -> np.ndarray:
         """The one-row parameter table of ``kind`` (one of ``rows.KINDS``)."""
         from wmrtrack.engine.rows import KINDS
