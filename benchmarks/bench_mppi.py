@@ -34,11 +34,9 @@ def sine_path():
     return pf.path_array(np.c_[xs, np.sin(0.5 * xs) + 0.5 * xs + 1.0])
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=200)
-    ap.add_argument("--json", default=None)
-    args = ap.parse_args()
+def split(repeats: int = 200) -> tuple[dict[str, dict[str, float]], int]:
+    """Wall and CPU medians [ms] of the whole cycle (numba, C) and of its passes,
+    over ``repeats`` interleaved rounds; and the furthest vertex reached."""
     path = sine_path()
     n = path.shape[0]
     P = mppi.params_row()[None, :]
@@ -94,7 +92,7 @@ def main() -> None:
     cycle()  # the distances of the local plan in the scratch, for the passes
     wall = {name: [] for name in parts}
     cpu = {name: [] for name in parts}
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         for name, f in parts.items():
             t0, c0 = time.perf_counter(), time.thread_time()
             f()
@@ -104,7 +102,16 @@ def main() -> None:
         name: {"wall_ms": statistics.median(wall[name]) * 1e3, "cpu_ms": statistics.median(cpu[name]) * 1e3}
         for name in parts
     }
-    print(f"MPPI cycle, batch 2000 x 56 steps, furthest vertex {furthest[0]}, load {os.getloadavg()[0]:.1f}")
+    return res, furthest[0]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=200)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    res, furthest = split(args.repeats)
+    print(f"MPPI cycle, batch 2000 x 56 steps, furthest vertex {furthest}, load {os.getloadavg()[0]:.1f}")
     print(f"{'part':16s} {'wall ms':>9s} {'cpu ms':>9s}")
     for name, r in res.items():
         print(f"{name:16s} {r['wall_ms']:9.3f} {r['cpu_ms']:9.3f}")

@@ -1,21 +1,28 @@
-"""The path followers on the same work: RPP beside Kanayama on the kinematic plant.
+"""The path followers on the same work: RPP and MPPI beside Kanayama on the kinematic plant.
 
 The case: ``[plant] type = "kinematic"`` on the sine path of
 ``scenarios/compare_peers.toml`` (``scenarios/paths/sine.csv``, 17.87 m),
 started ``on_path``, 45 s at dt = 1 ms; the steering law ``rpp`` (Nav2's
-Regulated Pure Pursuit, sampled at 20 Hz) or ``kanayama`` (tracking the
-path's spline at 0.5 m/s).  Measured, side by side in interleaved rounds:
+Regulated Pure Pursuit, sampled at 20 Hz), ``mppi`` (Nav2's MPPI at the
+yaml's parameters, 20 Hz) or ``kanayama`` (tracking the path's spline at
+0.5 m/s).  Measured, side by side in interleaved rounds:
 
 * ``wmrtrack run SCENARIO --no-figures`` whole, warm (kernel caches filled by
   one untimed run first), each run a fresh process: wall and child CPU
   medians, and the ratio rpp / kanayama (of the medians and the median of
-  the per-round ratios); the goal: <= 1.2 (wall);
+  the per-round ratios); the goal: <= 1.2 (wall).  For MPPI, the wall time
+  less 3 s per cycle up to ``t_goal``; the goal: <= 10 ms;
 * ``wmrtrack.simulate`` of the same scenarios in this process: the engine's
-  share.
+  share;
+* one MPPI cycle and its split into noise, rollouts, path critics and
+  update (``bench_mppi.split``); the goal: the cycle <= 5 ms;
+* ``wmrtrack montecarlo`` of MPPI over 100 robots for 30 s on the Eq 3
+  plant under ISMC, mass and inertia drawn within +-10 %, on all cores
+  (``--mc-samples``; 0 skips it): wall time and robot-cycles per second.
 
 Run::
 
-    python benchmarks/bench_peers.py [--repeats 7] [--json PATH]
+    python benchmarks/bench_peers.py [--repeats 7] [--mc-samples 100] [--json PATH]
 """
 
 from __future__ import annotations
@@ -32,7 +39,34 @@ from pathlib import Path
 from bench_cli import run_once
 
 ROOT = Path(__file__).resolve().parents[1]
-LAWS = ("rpp", "kanayama")
+LAWS = ("rpp", "kanayama", "mppi")
+MPPI_PERIOD = 0.05  # model_dt: one cycle per 50 ms
+
+MONTECARLO = """\
+[reference]
+type = "path"
+file = "{path}"
+speed = 0.5
+
+[initial]
+on_path = true
+
+[steering]
+type = "mppi"
+
+[simulation]
+t_final = 30.0
+dt = 0.01
+t_settle = 5.0
+
+[montecarlo]
+samples = {samples}
+seed = 7
+
+[montecarlo.vary]
+"plant.mass_scale" = {{ uniform = [0.9, 1.1] }}
+"plant.inertia_scale" = {{ uniform = [0.9, 1.1] }}
+"""
 
 SCENARIO = """\
 [plant]
@@ -59,6 +93,7 @@ t_settle = 5.0
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=7, help="interleaved rounds (default 7)")
+    ap.add_argument("--mc-samples", type=int, default=100, help="MPPI Monte Carlo robots (0: skip)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
@@ -77,6 +112,7 @@ def main(argv=None) -> int:
         wall = {law: [] for law in LAWS}
         cpu = {law: [] for law in LAWS}
         engine = {law: [] for law in LAWS}
+        t_goal = {}
         os.environ.update(
             WMRTRACK_CACHE_DIR=env["WMRTRACK_CACHE_DIR"], NUMBA_CACHE_DIR=env["NUMBA_CACHE_DIR"]
         )
@@ -94,6 +130,8 @@ def main(argv=None) -> int:
                 result = w.simulate(scenarios[law])
                 engine[law].append(time.perf_counter() - t0)
                 assert result.ok and result.metrics["t_goal"] is not None, (law, result.message)
+                t_goal[law] = result.metrics["t_goal"]
+        mc = _montecarlo(tmp, env, args.mc_samples) if args.mc_samples > 0 else None
     med = {law: statistics.median(wall[law]) for law in LAWS}
     per_round = statistics.median(a / b for a, b in zip(wall["rpp"], wall["kanayama"]))
     ratio = med["rpp"] / med["kanayama"]
@@ -112,6 +150,25 @@ def main(argv=None) -> int:
         f"rpp / kanayama: {ratio:.3f} of the medians, {per_round:.3f} median per round "
         f"(goal <= 1.2: {verdict})"
     )
+    cycles = round(t_goal["mppi"] / MPPI_PERIOD) + 1
+    per_cycle = (med["mppi"] - 3.0) / cycles
+    print(
+        f"mppi: {cycles} cycles to t_goal = {t_goal['mppi']:.2f} s; (wall - 3 s) / cycle = "
+        f"{per_cycle * 1e3:.2f} ms (goal <= 10 ms: {'met' if per_cycle <= 0.010 else 'missed'})"
+    )
+    from bench_mppi import split
+
+    parts, furthest = split(100)
+    print(f"one MPPI cycle (2000 x 56), single thread, furthest vertex {furthest}: wall / CPU medians")
+    for name, r in parts.items():
+        print(f"  {name:16s} {r['wall_ms']:7.3f} ms {r['cpu_ms']:7.3f} ms")
+    if mc is not None:
+        print(
+            f"montecarlo: mppi over {mc['samples']} robots x 30 s ({mc['cycles']} robot-cycles), "
+            f"Eq 3 + ISMC, M and I +-10 %, {os.cpu_count()} cores: {mc['wall_s']:.1f} s wall, "
+            f"{mc['cpu_s']:.1f} s CPU, {mc['cycles'] / mc['wall_s']:.0f} robot-cycles/s; "
+            f"{mc['summary']}"
+        )
     if args.json:
         out = {
             "load": load_before,
@@ -120,9 +177,33 @@ def main(argv=None) -> int:
             "simulate_s": engine,
             "ratio_of_medians": ratio,
             "ratio_per_round": per_round,
+            "mppi_per_cycle_s": per_cycle,
+            "mppi_split_ms": parts,
+            "montecarlo": mc,
         }
         Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
     return 0
+
+
+def _montecarlo(tmp: Path, env: dict[str, str], samples: int) -> dict:
+    """One timed ``wmrtrack montecarlo`` of MPPI (its kernel compiled by an untimed one first)."""
+    spec = tmp / "mc.toml"
+    spec.write_text(MONTECARLO.format(path=ROOT / "scenarios" / "paths" / "sine.csv", samples=samples))
+    run_once(["montecarlo", str(spec), "--samples", "2", "--out", str(tmp / "mc-warm")], env)
+    wall, cpu = run_once(["montecarlo", str(spec), "--out", str(tmp / "mc")], env)
+    summary = json.loads((tmp / "mc" / "summary.json").read_text())
+    ct = summary["percentiles"]["cross_track_rms"]
+    line = (
+        f"{summary['ok']} of {summary['count']} ok, cross-track RMS p5 / p50 / p95 "
+        f"{ct['p5'] * 1e3:.2f} / {ct['p50'] * 1e3:.2f} / {ct['p95'] * 1e3:.2f} mm"
+    )
+    return {
+        "samples": samples,
+        "cycles": samples * (round(30.0 / MPPI_PERIOD) + 1),
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "summary": line,
+    }
 
 
 if __name__ == "__main__":
