@@ -131,6 +131,9 @@ def main(argv=None) -> int:
                 engine[law].append(time.perf_counter() - t0)
                 assert result.ok and result.metrics["t_goal"] is not None, (law, result.message)
                 t_goal[law] = result.metrics["t_goal"]
+        from bench_mppi import split
+
+        parts, furthest = split(100)  # in this process, on the caches above
         mc = _montecarlo(tmp, env, args.mc_samples) if args.mc_samples > 0 else None
     med = {law: statistics.median(wall[law]) for law in LAWS}
     per_round = statistics.median(a / b for a, b in zip(wall["rpp"], wall["kanayama"]))
@@ -156,9 +159,6 @@ def main(argv=None) -> int:
         f"mppi: {cycles} cycles to t_goal = {t_goal['mppi']:.2f} s; (wall - 3 s) / cycle = "
         f"{per_cycle * 1e3:.2f} ms (goal <= 10 ms: {'met' if per_cycle <= 0.010 else 'missed'})"
     )
-    from bench_mppi import split
-
-    parts, furthest = split(100)
     print(f"one MPPI cycle (2000 x 56), single thread, furthest vertex {furthest}: wall / CPU medians")
     for name, r in parts.items():
         print(f"  {name:16s} {r['wall_ms']:7.3f} ms {r['cpu_ms']:7.3f} ms")

@@ -9,7 +9,8 @@ is in the JSON files beside them, not written here): ``paper_results.json``
 (500 samples of scenarios/montecarlo.toml on 2 threads), ``points.csv`` (a
 small sweep of it on 2 processes' worth of shards, in-process) and
 ``controller.csv`` (``Controller.step`` along a closed loop on the engine's
-plant, every torque as repr).
+plant, every torque as repr) and ``mppi.csv`` (MPPI's commands, sample by
+sample: its noise, ziggurat and rollouts on the portable math).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-NAMES = ("paper_results.json", "compare.csv", "samples.csv", "points.csv", "controller.csv")
+NAMES = ("paper_results.json", "compare.csv", "samples.csv", "points.csv", "controller.csv", "mppi.csv")
 
 
 def paper_results() -> str:
@@ -89,12 +90,34 @@ def controller_csv() -> str:
     return "\n".join(lines) + "\n"
 
 
+def mppi_csv() -> str:
+    """MPPI at nav2_params.yaml's parameters (seed 0) on the kinematic plant, started
+    on the sine path of tests/nav2_rpp.py, 2 s: the pose and the command at each sample."""
+    from nav2_rpp import sine_points
+
+    from wmrtrack import simulate
+    from wmrtrack.scenario import parse_scenario
+
+    sc = parse_scenario({
+        "plant": {"type": "kinematic"},
+        "reference": {"type": "path", "points": sine_points().tolist(), "speed": 0.5},
+        "initial": {"on_path": True},
+        "steering": {"type": "mppi"},
+        "simulation": {"dt": 0.01, "t_final": 2.0},
+    })
+    d = simulate(sc).data
+    lines = ["t,x,y,theta,v_c,omega_c"]
+    for k in range(0, len(d["t"]) - 1, 5):
+        lines.append(",".join(repr(float(d[c][k])) for c in ("t", "x", "y", "theta", "v_c", "omega_c")))
+    return "\n".join(lines) + "\n"
+
+
 def write(folder: Path, names=NAMES) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="determinism-work-"))
     makers = {"paper_results.json": paper_results, "compare.csv": lambda: compare_csv(work),
               "samples.csv": lambda: samples_csv(work), "points.csv": lambda: points_csv(work),
-              "controller.csv": controller_csv}
+              "controller.csv": controller_csv, "mppi.csv": mppi_csv}
     try:
         for name in names:
             (folder / name).write_text(makers[name]())

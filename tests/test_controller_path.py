@@ -6,10 +6,15 @@ bit, on C and numba: the sampled law samples where the engine samples, on
 the same path, state and random stream, holds its commands in between, and
 the goal falls at the engine's ``t_goal``, after which the command is (0, 0).
 ``reset`` starts over; ``with_reference`` follows another path; export c
-and ``to_nlsys`` refuse a sampled law in one line.
+writes the path follower (the path and state row as constants, MPPI's
+working memory from the caller), bit for bit at every instant, and declines
+MPPI on the Cortex-M4F in one line; ``to_nlsys`` refuses a sampled law.
 """
 
 from __future__ import annotations
+
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -132,18 +137,92 @@ def test_another_path_is_followed_from_a_fresh_state():
     assert (got[1:20, 1] > 0.0).all() and (simulate(base)["omega_c"][5:100:5] < 0.0).all()
 
 
-def test_export_c_and_to_nlsys_refuse_a_sampled_law(tmp_path):
-    from cli_utils import invoke
-
+def test_to_nlsys_refuses_a_sampled_law():
     from wmrtrack.interop.control import to_nlsys
 
-    path = tmp_path / "rpp.toml"
-    path.write_text(scenario({"type": "rpp"}, plant="model").to_toml())
-    r = invoke("export", "c", path, "--out", tmp_path / "c")
-    assert r.code != 0 and "rpp is a sampled law" in r.err and len(r.err.strip().splitlines()) == 1, r.err
-    assert not (tmp_path / "c").exists()
     with pytest.raises(ValueError, match="rpp is a sampled law"):
         to_nlsys(scenario({"type": "rpp"}, plant="model"))
+
+
+def _export(tmp_path, steering, t_final):
+    import wmrtrack as w
+
+    sc = scenario(steering, plant="model", t_final=t_final)
+    sc = sc.replace(simulation=sc.simulation.model_copy(update={"control_period": 0.01}))
+    out = tmp_path / steering["type"]
+    w.export_c(sc, out, n_vectors=2000)
+    return out
+
+
+def _make(folder, *target):
+    return subprocess.run(
+        ["make", "-s", "-C", str(folder), *target], check=False, capture_output=True, text=True, timeout=600
+    )
+
+
+needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler on PATH")
+
+
+@needs_cc
+def test_export_c_of_rpp_is_bit_identical_at_every_instant(tmp_path):
+    """RPP every fifth call, ISMC at every one: the exported C gives the Controller's
+    torques at each of 1,501 consecutive instants (samples and holds), bit for bit."""
+    folder = _export(tmp_path, {"type": "rpp"}, 15.0)
+    src = (folder / "wmrtrack_controller.c").read_text()
+    assert "WMR_PATH[]" in src and "WMR_STATE0[]" in src and "malloc" not in src
+    vectors = (folder / "vectors.csv").read_text().splitlines()
+    assert len(vectors) == 1 + 1501  # every control instant, 0 to 15 s: no stride
+    r = _make(folder, "check")
+    assert r.returncode == 0 and "all 1501 vectors bit-identical" in r.stdout, r.stdout + r.stderr
+
+
+@needs_cc
+def test_export_c_of_mppi_takes_its_working_memory_from_the_caller(tmp_path):
+    folder = _export(tmp_path, {"type": "mppi", "batch_size": 300, "time_steps": 20}, 2.0)
+    header = (folder / "wmrtrack_controller.h").read_text()
+    assert "#define WMR_SCRATCH_FROM_CALLER 1" in header and "wmr_set_scratch" in header
+    r = _make(folder, "check")
+    assert r.returncode == 0 and "all 201 vectors bit-identical" in r.stdout, r.stdout + r.stderr
+    # without its memory a step refuses (-1) and writes nothing
+    (folder / "bare.c").write_text(
+        '#include "wmrtrack_controller.h"\n'
+        "int main(void) { wmr_controller c; double tl = 7.0, tr = 7.0; wmr_init(&c);\n"
+        "  return !(wmr_step(&c, 0.0, 0.0, 1.0, 0.78, 0.0, 0.0, &tl, &tr) == -1 && tl == 7.0); }\n"
+    )
+    subprocess.run(
+        [
+            "cc",
+            "-std=c99",
+            "-ffp-contract=off",
+            "-I",
+            str(folder),
+            str(folder / "bare.c"),
+            str(folder / "wmrtrack_controller.c"),
+            "-o",
+            str(folder / "bare"),
+            "-lm",
+        ],
+        check=True,
+    )
+    assert subprocess.run([str(folder / "bare")], check=False).returncode == 0
+
+
+def test_the_cortex_m4f_build_declines_mppi_at_the_yamls_size_in_one_line(tmp_path):
+    folder = _export(tmp_path, {"type": "mppi"}, 0.2)
+    r = _make(folder, "m4")
+    assert r.returncode != 0
+    line = [x for x in r.stderr.splitlines() if "working memory" in x]
+    assert len(line) == 1 and "2.3 MB" in line[0] and "not built" in line[0], r.stderr
+
+
+@pytest.mark.skipif(
+    shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,
+    reason="arm-none-eabi-gcc or qemu-system-arm not installed (.ci/run installs them)",
+)
+def test_export_c_of_rpp_is_bit_identical_on_an_emulated_cortex_m4(tmp_path):
+    folder = _export(tmp_path, {"type": "rpp"}, 4.0)
+    r = _make(folder, "check-m4")
+    assert r.returncode == 0 and "all bit-identical" in r.stdout, r.stdout + r.stderr
 
 
 @pytest.mark.parametrize("steering", [{"type": "rpp"}, {"type": "kanayama"}])

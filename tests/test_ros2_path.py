@@ -9,6 +9,7 @@ reference, refused paths, and runs over real DDS in a loopback-only namespace.
   path, read back from the run's bag: 0.18-0.30 mm);
 * at the update that adopts a path the reference is at its t = 0 and the
   velocity law's integrals are zero;
+* RPP on the same two paths, each received path the vertices it follows;
 * a path in ``map`` moved into odom by ``--map-to-odom``;
 * under ``ailon`` the second path (through 90 deg) is refused over DDS, the first kept.
 """
@@ -246,6 +247,30 @@ def test_kanayama_follows_the_planners_two_paths_within_10_mm(tmp_path, mode):
     assert proc.returncode == 0, proc.stderr[-3000:]
     rms = _check_paths(out, bag, 2)
     assert max(rms) <= 0.010
+
+
+RPP = (
+    KANAYAMA.replace('type = "waypoints"', 'type = "path"')
+    .replace('type = "kanayama"', 'type = "rpp"')
+)
+
+
+@pytest.mark.usefixtures("ros2_ok")
+def test_rpp_follows_each_received_path_as_nav2_follows_plan(tmp_path):
+    """A path follower on ``--path-topic``: each received path is also the vertices
+    RPP follows (a fresh prune index and goal latch), as Nav2's controller server
+    follows /plan; cross-track RMS from 10 s after each adoption, to the received path."""
+    path = tmp_path / "rpp.toml"
+    path.write_text(RPP.format(t_final=40.0))
+    out, bag = tmp_path / "out", tmp_path / "bag"
+    proc = _wmrtrack(
+        "ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--no-figures",
+        "--bag", bag, "--path-topic", "/plan", "--path-speed", "0.5", "--stand-in-planner",
+        "--second-path-at", "20", timeout=400,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rms = _check_paths(out, bag, 2)
+    assert max(rms) <= 0.030
 
 
 @pytest.mark.usefixtures("ros2_ok")

@@ -153,11 +153,6 @@ def export_files(
             '[plant] type = "kinematic": its controller returns commands (v_c, omega_c), not wheel '
             'torques; export c writes a torque controller (use Controller, whose returns is "command")'
         )
-    if scenario.steering.sample_period() > 0.0:
-        raise ExportError(
-            f"[steering] {getattr(scenario.steering, 'type', '')} is a sampled law: export c writes "
-            "continuous laws (its Controller steps it)"
-        )
     from wmrtrack.compile.native import no_notices
 
     with no_notices():  # a component the translator refuses is named by the export's own error
@@ -177,7 +172,7 @@ def export_files(
             "check_vectors.c": templates.CHECK,
             "m4_startup.c": templates.M4_STARTUP,
             "m4_mps2_an386.ld": templates.M4_LD,
-            "Makefile": templates.MAKEFILE.format(version=__version__),
+            "Makefile": templates.MAKEFILE.format(version=__version__, m4_refusal=fmt["m4_refusal"]),
             "README.md": templates.README.format(n_vectors=len(vec), **fmt),
             "vectors.h": _vectors_h(vec),
             "vectors.csv": _vectors_csv(vec),
@@ -226,7 +221,12 @@ def controller_sources(
     ctl = _controller_part(scenario, robot)
     comps = _components(scenario)
     tr = Translator(libm=ALLOW_LIBM)
-    update = tr.function(ctl.module.update, UPDATE_TYPES)
+    path = _path_parts(scenario, ctl)
+    update = (
+        tr.function(ctl.module.update_path, UPDATE_TYPES + [A1] * 5)
+        if path["on_path"]
+        else tr.function(ctl.module.update, UPDATE_TYPES)
+    )
     from wmrtrack.engine.rows import KINDS
 
     tables = []
@@ -291,14 +291,25 @@ def controller_sources(
         "out_width": len(OUT_FIELDS),
         "dt": c_float(ctl.dt),
         "period": c_float(ctl.period),
+        "m4_refusal": path["m4_refusal"],
     }
     out_macros = "\n".join(f"#define WMR_OUT_{n.upper()} {k}" for k, n in enumerate(OUT_FIELDS))
     z_macros = "\n".join(f"#define WMR_Z_{n.upper()} {k}" for k, n in enumerate(Z_FIELDS))
-    header = templates.HEADER.format(out_macros=out_macros, z_macros=z_macros, **fmt)
+    header = templates.HEADER.format(
+        out_macros=out_macros,
+        z_macros=z_macros,
+        path_fields=path["fields"],
+        path_api=path["api"],
+        **fmt,
+    )
     source = templates.SOURCE.format(
         helpers=tr.helper_source(),
         tables="\n".join(tables),
-        ref_data=ref_data,
+        ref_data=ref_data + path["data"],
+        path_reset=path["reset"],
+        path_init=path["init"],
+        path_args=path["args"],
+        scratch_check=path["scratch_check"],
         functions=tr.source(),
         ref_locals=ref_locals,
         ref_call=ref_call,
@@ -307,6 +318,80 @@ def controller_sources(
         **fmt,
     )
     return {"wmrtrack_controller.h": header, "wmrtrack_controller.c": source}, fmt
+
+
+M4_RAM = 4 * 1024 * 1024
+"""The RAM [bytes] of the Cortex-M4F board the folder's M4 targets build for (mps2-an386)."""
+
+
+def _path_parts(scenario: Scenario, robot: CompiledRobot) -> dict[str, Any]:
+    """The C of a controller on a path (``update_path``: a sampled law, or a
+    continuous law's goal checker): the struct's fields (the law's state row
+    S, the held commands Hs, the sample state G; the working memory, in the
+    struct or, when large, the caller's buffer), their reset, the path and
+    the initial state row as constant tables, and ``update_path``'s extra
+    arguments.  Off a path, empty pieces."""
+    from wmrtrack.runtime.compiled import G_FIELDS, g_row
+
+    parts: dict[str, Any] = dict.fromkeys(
+        ("fields", "api", "init", "reset", "data", "args", "scratch_check"), ""
+    )
+    parts["on_path"] = robot.steer is not None
+    parts["m4_refusal"] = ""
+    if robot.steer is None:
+        return parts
+    steer = robot.steer
+    n_path, every, look = (int(q) for q in steer.spans[0, 1:])
+    state = np.asarray(steer.state[0], dtype=np.float64)
+    scratch = int(steer.scratch)
+    g = g_row(every * robot.dt, look * robot.dt, 0.5 * robot.period)  # the Controller's
+    g_init = "".join(f"\n    c->G[{k}] = {c_float(g[k])}; /* {name} */" for k, name in enumerate(G_FIELDS))
+    law = getattr(scenario.steering, "type", "")
+    fields = [
+        f"\n    double S[{state.size}]; /* the steering law's state row (its samples advance it) */",
+        "\n    double Hs[4]; /* the held commands v_c, omega_c (and zero derivatives) */",
+        f"\n    double G[{len(G_FIELDS)}]; /* {', '.join(G_FIELDS)} */",
+    ]
+    if scratch > 1:
+        fields.append(
+            f"\n    double *scratch; /* the caller's WMR_SCRATCH doubles ({law}'s working memory) */"
+        )
+        parts["api"] = (
+            f"\n#define WMR_SCRATCH {scratch} /* doubles of working memory ({scratch * 8 / 1e6:.2f} MB) */"
+            "\n#define WMR_SCRATCH_FROM_CALLER 1"
+            "\n\n/* Give c its working memory: WMR_SCRATCH doubles, before the first wmr_step (it"
+            "\n * returns -1 without); controllers not stepped at once may share one buffer. */"
+            "\nvoid wmr_set_scratch(wmr_controller *c, double *scratch);\n"
+        )
+        parts["scratch_check"] = "    if (c->scratch == NULL) return -1;\n"
+        parts["init"] = "    c->scratch = NULL;\n"
+        parts["args"] = ", WMR_PATH, {p}, c->S, {s}, c->scratch, WMR_SCRATCH, c->Hs, 4, c->G, {g}"
+    else:
+        fields.append("\n    double scratch[1]; /* no working memory */")
+        parts["args"] = ", WMR_PATH, {p}, c->S, {s}, c->scratch, 1, c->Hs, 4, c->G, {g}"
+    parts["args"] = parts["args"].format(p=n_path * 3, s=state.size, g=len(G_FIELDS))
+    parts["fields"] = "".join(fields)
+    parts["reset"] = (
+        f"\n    for (k = 0; k < {state.size}; k++) c->S[k] = WMR_STATE0[k];"
+        "\n    for (k = 0; k < 4; k++) c->Hs[k] = 0.0;" + g_init
+    )
+    parts["data"] = "\n" + "\n".join(
+        [
+            _table("WMR_PATH", steer.paths, f"the path: {n_path} vertices x, y, yaw [m, rad]"),
+            _table("WMR_STATE0", state, "the steering law's state row at the start"),
+        ]
+    )
+    if scratch > 1:
+        parts["data"] += (
+            "\n\nvoid wmr_set_scratch(wmr_controller *c, double *scratch)\n{\n    c->scratch = scratch;\n}"
+        )
+    if scratch * 8 > M4_RAM // 2:
+        parts["m4_refusal"] = (
+            f'\t@echo "{law}: its working memory, {scratch} doubles ({scratch * 8 / 1e6:.1f} MB), is '
+            f"more than half the Cortex-M4F board's {M4_RAM // 2**20} MB of RAM: not built for it "
+            f'(fewer batch_size x time_steps would fit)" >&2; exit 1\n'
+        )
+    return parts
 
 
 def _type_name(spec: object) -> str:

@@ -37,9 +37,9 @@ typedef struct wmr_controller {{
     double ref[{ref_width}];
     double H[6];
     double Z[{z_width}];
-    double out[{out_width}];
+    double out[{out_width}];{path_fields}
 }} wmr_controller;
-
+{path_api}
 #define WMR_DT {dt} /* [s] the engine's step, by which the integrals advance between updates */
 #define WMR_PERIOD {period} /* [s] the control period the controller is designed for */
 
@@ -100,12 +100,12 @@ void wmr_reset(wmr_controller *c)
     for (k = 0; k < 6; k++) c->H[k] = 0.0;
     for (k = 0; k < {z_width}; k++) c->Z[k] = 0.0;
     for (k = 0; k < {out_width}; k++) c->out[k] = 0.0;
-    c->Z[WMR_Z_DT] = WMR_DT;
+    c->Z[WMR_Z_DT] = WMR_DT;{path_reset}
 }}
 
 void wmr_init(wmr_controller *c)
 {{
-    wmr_reset(c);
+{path_init}    wmr_reset(c);
 }}
 
 size_t wmr_size(void)
@@ -116,10 +116,10 @@ size_t wmr_size(void)
 int wmr_step(wmr_controller *c, double t, double x, double y, double theta, double v,
              double omega, double *tau_l, double *tau_r)
 {{
-{ref_locals}    {ref_call}
+{ref_locals}{scratch_check}    {ref_call}
     {update}(c->ref, {ref_width}, t, x, y, theta, v, omega,
 {table_args}
-        &c->H[0], 1, 6, c->Z, {z_width}, c->out, {out_width});
+        &c->H[0], 1, 6, c->Z, {z_width}, c->out, {out_width}{path_args});
     *tau_l = c->out[WMR_OUT_TAU_L];
     *tau_r = c->out[WMR_OUT_TAU_R];
     return (int)c->out[WMR_OUT_CODE];
@@ -156,11 +156,18 @@ static int same(double a, double b)
     return x == y;
 }
 
+#ifdef WMR_SCRATCH_FROM_CALLER
+static double scratch[WMR_SCRATCH]; /* the sampled law's working memory */
+#endif
+
 int main(void)
 {
     wmr_controller c;
     long k, bad = 0;
     wmr_init(&c);
+#ifdef WMR_SCRATCH_FROM_CALLER
+    wmr_set_scratch(&c, scratch);
+#endif
     for (k = 0; k < WMR_N_VECTORS; k++) {
         const double *in = wmr_vectors[k];
         double tl = 0.0, tr = 0.0;
@@ -211,11 +218,18 @@ static void apply_torques(double tau_l, double tau_r)
     (void)tau_r;
 }
 
+#ifdef WMR_SCRATCH_FROM_CALLER
+static double scratch[WMR_SCRATCH]; /* the sampled law's working memory */
+#endif
+
 int main(void)
 {
     wmr_controller ctl;
     long k;
     wmr_init(&ctl);
+#ifdef WMR_SCRATCH_FROM_CALLER
+    wmr_set_scratch(&ctl, scratch);
+#endif
     for (k = 0; k < 1000; k++) {
         double x, y, theta, v, omega, tau_l, tau_r;
         double t = (double)k * WMR_PERIOD; /* time since the start of the reference */
@@ -259,12 +273,12 @@ check: check_vectors
 M4_CC = arm-none-eabi-gcc
 M4_FLAGS = -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
 m4: wmrtrack_controller.c wmrtrack_controller.h
-	$(M4_CC) $(M4_FLAGS) $(WMR_CFLAGS) -O2 -c wmrtrack_controller.c -o wmrtrack_controller.m4.o
+{m4_refusal}	$(M4_CC) $(M4_FLAGS) $(WMR_CFLAGS) -O2 -c wmrtrack_controller.c -o wmrtrack_controller.m4.o
 	arm-none-eabi-size wmrtrack_controller.m4.o
 
 # check_vectors on an emulated Cortex-M4 (qemu's mps2-an386 board, semihosting for the exit status)
 check_vectors.m4.elf: check_vectors.c vectors.h wmrtrack_controller.c wmrtrack_controller.h m4_startup.c m4_mps2_an386.ld
-	$(M4_CC) $(M4_FLAGS) -std=c99 -O2 -ffp-contract=off -ffunction-sections -fdata-sections --specs=rdimon.specs -nostartfiles -T m4_mps2_an386.ld -Wl,--gc-sections m4_startup.c check_vectors.c wmrtrack_controller.c -lm -o $@
+{m4_refusal}	$(M4_CC) $(M4_FLAGS) -std=c99 -O2 -ffp-contract=off -ffunction-sections -fdata-sections --specs=rdimon.specs -nostartfiles -T m4_mps2_an386.ld -Wl,--gc-sections m4_startup.c check_vectors.c wmrtrack_controller.c -lm -o $@
 
 check-m4: check_vectors.m4.elf
 	qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none -semihosting-config enable=on,target=native -kernel check_vectors.m4.elf && echo "check_vectors (Cortex-M4, qemu): all bit-identical"

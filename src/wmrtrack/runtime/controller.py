@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wmrtrack.engine.rows import moves_at_commands
-from wmrtrack.runtime.compiled import G_FIELDS, OUT_FIELDS, Z_FIELDS
+from wmrtrack.runtime.compiled import G_FIELDS, OUT_FIELDS, Z_FIELDS, g_row
 from wmrtrack.runtime.reference import REF_WIDTH
 from wmrtrack.runtime.robot import CompiledRobot
 
@@ -110,10 +110,9 @@ class Controller:
         if self.on_path:
             assert steer is not None
             self._S0 = np.ascontiguousarray(steer.state[0], dtype=np.float64)
-            self._G = np.zeros(len(G_FIELDS))
-            self._G[_G["sample"]] = self.steer_period
-            self._G[_G["look"]] = float(steer.spans[0, 3]) * robot.dt
-            self._G[_G["tol"]] = 0.5 * robot.period
+            # a call within half a period of an instant is at it
+            self._G = g_row(self.steer_period, float(steer.spans[0, 3]) * robot.dt, 0.5 * self.period)
+            self._G0 = self._G.copy()
             self._path_arrays = (
                 np.ascontiguousarray(steer.paths, dtype=np.float64),
                 self._S0.copy(),
@@ -189,8 +188,7 @@ class Controller:
             _paths, S, _scratch, Hs, G = self._path_arrays
             S[:] = self._S0
             Hs[:] = 0.0
-            G[_G["next_sample"]] = G[_G["next_goal"]] = G[_G["started"]] = 0.0
-            G[_G["t_goal"]] = -1.0
+            G[:] = self._G0
 
     def step(self, t: float, x: float, y: float, theta: float, v: float, omega: float) -> tuple[float, float]:
         """One control update at t [s]; returns (tau_L, tau_R) [N m], or (v_c [m/s],
