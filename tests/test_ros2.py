@@ -368,6 +368,26 @@ def test_a_bad_scenario_is_one_line_and_exit_2_before_any_node(tmp_path):
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
 
 
+def test_a_kinematic_scenario_is_refused_in_effort_mode_before_any_node(tmp_path):
+    """The controller of a kinematic plant commands (v_c, omega_c): effort mode (which
+    would send them as torques) is one line, exit 2; velocity mode goes on (here to
+    the missing rclpy, so that no node starts either way)."""
+    from wmrtrack.scenario import parse_scenario
+
+    kin = tmp_path / "kin.toml"
+    kin.write_text(parse_scenario({
+        "plant": {"type": "kinematic"},
+        "reference": {"type": "path", "points": [[0.0, 0.0], [1.0, 0.0], [2.0, 0.5]], "speed": 0.5},
+        "initial": {"on_path": True},
+        "steering": {"type": "rpp"},
+    }).to_toml())
+    proc = _shimmed(["ros2", "controller", kin])
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "--mode velocity" in lines[0], proc.stderr
+    proc = _shimmed(["ros2", "controller", kin, "--mode", "velocity"])
+    assert proc.returncode == 2 and "needs the rclpy package" in proc.stderr, proc.stderr
+
+
 def test_the_namespace_has_only_loopback_and_nodes_refuse_without_it(ros2_ns):
     proc = ros2_ns.run(["ip", "-o", "link"], capture_output=True, text=True)
     names = [line.split(":")[1].strip() for line in proc.stdout.splitlines()]

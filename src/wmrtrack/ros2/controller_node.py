@@ -510,9 +510,15 @@ def run_controller(
     """Build the scenario's controller (compiled or loaded before any node
     exists), start the node and spin until Ctrl-C (a normal end: returns 0),
     SIGTERM or shutdown."""
+    from wmrtrack.engine.rows import moves_at_commands
     from wmrtrack.ros2.support import import_rclpy, node_context
     from wmrtrack.runtime.controller import Controller
 
+    if moves_at_commands(scenario) and defaults.get("mode", "effort") == "effort":
+        raise ValueError(
+            '[plant] type = "kinematic": the controller commands (v_c, omega_c), not wheel '
+            "torques; run it with --mode velocity"
+        )
     import_rclpy()
     controller = Controller.from_scenario(scenario)
     s = scenario.initial
