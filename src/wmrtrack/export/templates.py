@@ -334,7 +334,7 @@ at this pose (Eq 7 at cos(theta) = 0) and the torques are not meaningful.
 The law's integrals advance between calls as the engine's do (RK4 of the held
 rate per `WMR_DT` = {dt} s when the time since the last call is a whole number
 of `WMR_DT`, else linearly).  `c.out[WMR_OUT_*]` holds the last update's
-commands, sliding variables and errors.
+commands, sliding variables and errors.{path_note}
 
 ## Required flags
 

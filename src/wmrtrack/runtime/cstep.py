@@ -10,7 +10,9 @@ controller ``update`` (:mod:`wmrtrack.runtime.compiled`)::
     step(t, x, y, th, v, w, <the at-function's arrays>, ref,
          steer, vel, plant, actuator, sensor, H, Z, out)
 
-``step`` is written in the translator's subset and translated
+On a path, ``step_path`` does the same with ``update_path`` and its five
+arrays after ``out`` (the path, the law's state row, the working memory,
+the held commands, the sample state).  ``step`` is written in the translator's subset and translated
 (:mod:`wmrtrack.compile.translate`) with all it calls, so the C is the same
 computation as numba's two calls, operation for operation, and gives the same
 bits.  Around it the library has four generated entry points:
