@@ -323,7 +323,7 @@ def period_packed(k0, steps, dt, v_c, w_c, flags, X, wheel, tau, plant_table, re
            f // 2, phi, res)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(inline="always", cache=True, nogil=True, error_model="numpy")  # inlined: update stays as lean
 def held_update(ref, t, x, y, th, v, w, steer_table, vel_table, plant_table, actuator_table,
                 sensor_table, H, Z, out, steer_held, Hs):
     if Z[5] != 0.0:
