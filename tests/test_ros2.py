@@ -371,7 +371,8 @@ def test_a_bad_scenario_is_one_line_and_exit_2_before_any_node(tmp_path):
 def test_a_kinematic_scenario_is_refused_in_effort_mode_before_any_node(tmp_path):
     """The controller of a kinematic plant commands (v_c, omega_c): effort mode (which
     would send them as torques) is one line, exit 2; velocity mode goes on (here to
-    the missing rclpy, so that no node starts either way)."""
+    the missing rclpy, so that no node starts either way).  The simulated robot
+    (``run``, ``sim``) refuses it in one line."""
     from wmrtrack.scenario import parse_scenario
 
     kin = tmp_path / "kin.toml"
@@ -386,6 +387,12 @@ def test_a_kinematic_scenario_is_refused_in_effort_mode_before_any_node(tmp_path
     assert proc.returncode == 2 and len(lines) == 1 and "--mode velocity" in lines[0], proc.stderr
     proc = _shimmed(["ros2", "controller", kin, "--mode", "velocity"])
     assert proc.returncode == 2 and "needs the rclpy package" in proc.stderr, proc.stderr
+    # the simulated robot cannot step it yet: one line, before any node
+    for args in (["run", kin, "--out", tmp_path / "o", "--isolated"], ["sim", kin]):
+        proc = _shimmed(["ros2", *args])
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1 and "simulated robot" in lines[0], proc.stderr
+    assert not (tmp_path / "o").exists()
 
 
 def test_the_namespace_has_only_loopback_and_nodes_refuse_without_it(ros2_ns):

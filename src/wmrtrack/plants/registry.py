@@ -64,6 +64,9 @@ class PlantBackend:
     """The effect tables it simulates (None: all of them)."""
     samples_per_task: int | None = None
     """Monte Carlo samples per executor task (None: the study's default)."""
+    not_stepped: str = ""
+    """Why it cannot be stepped period by period (the ROS 2 simulated robot): one
+    line, or "" where :meth:`stepper` gives a stepper."""
 
     def simulate(self, scenario: Scenario, reference: Evaluable | None = None) -> Result:
         """One run of ``scenario`` (``reference`` overrides ``[reference]``)."""
@@ -108,17 +111,13 @@ class KinematicBackend(ModelBackend):
 
     name = "kinematic"
     effects = ("sensor",)  # friction, disturbance and the actuator act on torques
+    not_stepped = (
+        '[plant] type = "kinematic": runs in the batch engine (run, compare, montecarlo, '
+        "sweep, tune), not yet as the ROS 2 simulated robot"
+    )
 
     def stepper(self, scenario: Scenario, wheel_bandwidth: float = 50.0) -> Stepper:
-        raise ScenarioError(
-            [
-                Problem(
-                    ("plant", "type"),
-                    '[plant] type = "kinematic": runs in the batch engine (run, compare, montecarlo, '
-                    "sweep, tune), not yet as the ROS 2 simulated robot",
-                )
-            ]
-        )
+        raise ScenarioError([Problem(("plant", "type"), self.not_stepped)])
 
 
 class MujocoBackend(PlantBackend):

@@ -216,7 +216,7 @@ def sim(scenario, mode, unstamped, lockstep, wheel_bandwidth, out, into, fmt, fo
     from wmrtrack.ros2.run import load_for_ros2
     from wmrtrack.ros2.sim_node import SimError, run_sim
 
-    sc = load_for_ros2(scenario)
+    sc = load_for_ros2(scenario, stepped=True)
     args = _ros_args(ros_args)
     if out is not None:
         check_target(out, force, protect=[scenario])

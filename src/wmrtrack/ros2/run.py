@@ -39,12 +39,19 @@ FINISHED = "wmrtrack-ros2-sim: the last period is done"
 stops the controller before it sees the odometry go stale."""
 
 
-def load_for_ros2(path: str | PathLike[str]) -> Scenario:
+def load_for_ros2(path: str | PathLike[str], stepped: bool = False) -> Scenario:
     """The scenario of ``path``, checked as ``wmrtrack run`` checks it (an Eq 3
-    plant, or a MuJoCo one with the extra ``mujoco``)."""
+    plant, or a MuJoCo one with the extra ``mujoco``); with ``stepped``, also
+    that the simulated robot can step its plant (one line naming why not)."""
+    from wmrtrack.errors import ScenarioError
+    from wmrtrack.plants.registry import backend_for
     from wmrtrack.scenario.scenario import load_scenario
 
-    return load_scenario(path)
+    scenario = load_scenario(path)
+    why = backend_for(scenario.plant).not_stepped if stepped else ""
+    if why:
+        raise ScenarioError([f"{path}: {why}"])
+    return scenario
 
 
 def node_argv(kind: str, scenario: str | PathLike[str], *options: object) -> list[str]:
@@ -116,7 +123,7 @@ def run_nodes(
     from wmrtrack.ros2.isolation import LoopbackNamespace, NamespaceError
     from wmrtrack.ros2.support import import_rclpy
 
-    load_for_ros2(scenario_path)
+    load_for_ros2(scenario_path, stepped=True)
     check_target(out, force, protect=[scenario_path])
     if bag is not None:
         from wmrtrack.ros2.bag import check_bag_target
