@@ -22,7 +22,9 @@ yaml's parameters, 20 Hz) or ``kanayama`` (tracking the path's spline at
 
 Run::
 
-    python benchmarks/bench_peers.py [--repeats 7] [--mc-samples 100] [--json PATH]
+    python benchmarks/bench_peers.py [--repeats 7] [--mc-samples 100] [--json PATH] [--results [PATH]]
+
+``--results`` writes benchmarks/results/bench_peers.json.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from _results import Results, add_results_argument
 from bench_cli import run_once
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,7 +98,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=7, help="interleaved rounds (default 7)")
     ap.add_argument("--mc-samples", type=int, default=100, help="MPPI Monte Carlo robots (0: skip)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    add_results_argument(ap, "bench_peers")
     args = ap.parse_args(argv)
+    rec = Results("bench_peers", argv=None if argv is None else [__file__, *argv])
     sys.path.insert(0, str(ROOT / "src"))
     import wmrtrack as w
     from wmrtrack.scenario import load_scenario
@@ -169,6 +174,23 @@ def main(argv=None) -> int:
             f"{mc['cpu_s']:.1f} s CPU, {mc['cycles'] / mc['wall_s']:.0f} robot-cycles/s; "
             f"{mc['summary']}"
         )
+    for law in LAWS:
+        rec.figure(f"{law}_run_wall_s", med[law], "s", values=wall[law])
+    rec.figure("rpp_over_kanayama", ratio, "", values=[a / b for a, b in zip(wall["rpp"], wall["kanayama"])])
+    rec.figure("mppi_cycles_to_goal", cycles, "")
+    rec.figure("mppi_run_ms_per_cycle", per_cycle * 1e3, "ms")
+    for name, key in (("cycle (numba)", "numba"), ("cycle (C)", "c"), ("noise", "noise"),
+                      ("rollouts", "rollouts"), ("path critics", "critics"), ("update", "update")):
+        if name in parts:
+            rec.figure(f"mppi_{key}_ms", parts[name]["wall_ms"], "ms")
+    if mc is not None:
+        rec.figure("mc_robots", mc["samples"], "")
+        rec.figure("mc_wall_s", mc["wall_s"], "s")
+        rec.figure("mc_cpu_s", mc["cpu_s"], "s")
+        rec.figure("mc_robot_cycles_per_s", mc["cycles"] / mc["wall_s"], "")
+        rec.figure("mc_cross_track_p50_mm", mc["p50_mm"], "mm")
+    if args.results:
+        print(f"wrote {rec.write(args.results)}")
     if args.json:
         out = {
             "load": load_before,
@@ -203,6 +225,7 @@ def _montecarlo(tmp: Path, env: dict[str, str], samples: int) -> dict:
         "wall_s": wall,
         "cpu_s": cpu,
         "summary": line,
+        "p50_mm": ct["p50"] * 1e3,
     }
 
 
