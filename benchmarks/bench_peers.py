@@ -45,7 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAWS = ("rpp", "kanayama", "mppi")
 MPPI_PERIOD = 0.05  # model_dt: one cycle per 50 ms
 
-MONTECARLO = """\
+ON_PATH = """\
 [reference]
 type = "path"
 file = "{path}"
@@ -55,8 +55,13 @@ speed = 0.5
 on_path = true
 
 [steering]
-type = "mppi"
+type = "{law}"
+"""
+"""The sine path of compare_peers.toml, started on it (both cases)."""
 
+MONTECARLO = (
+    ON_PATH
+    + """
 [simulation]
 t_final = 30.0
 dt = 0.01
@@ -70,27 +75,22 @@ seed = 7
 "plant.mass_scale" = {{ uniform = [0.9, 1.1] }}
 "plant.inertia_scale" = {{ uniform = [0.9, 1.1] }}
 """
+)
 
-SCENARIO = """\
+SCENARIO = (
+    """\
 [plant]
 type = "kinematic"
 
-[reference]
-type = "path"
-file = "{path}"
-speed = 0.5
-
-[initial]
-on_path = true
-
-[steering]
-type = "{law}"
-
+"""
+    + ON_PATH
+    + """
 [simulation]
 t_final = 45.0
 dt = 0.001
 t_settle = 5.0
 """
+)
 
 
 def main(argv=None) -> int:
@@ -179,8 +179,14 @@ def main(argv=None) -> int:
     rec.figure("rpp_over_kanayama", ratio, "", values=[a / b for a, b in zip(wall["rpp"], wall["kanayama"])])
     rec.figure("mppi_cycles_to_goal", cycles, "")
     rec.figure("mppi_run_ms_per_cycle", per_cycle * 1e3, "ms")
-    for name, key in (("cycle (numba)", "numba"), ("cycle (C)", "c"), ("noise", "noise"),
-                      ("rollouts", "rollouts"), ("path critics", "critics"), ("update", "update")):
+    for name, key in (
+        ("cycle (numba)", "numba"),
+        ("cycle (C)", "c"),
+        ("noise", "noise"),
+        ("rollouts", "rollouts"),
+        ("path critics", "critics"),
+        ("update", "update"),
+    ):
         if name in parts:
             rec.figure(f"mppi_{key}_ms", parts[name]["wall_ms"], "ms")
     if mc is not None:
@@ -210,7 +216,9 @@ def main(argv=None) -> int:
 def _montecarlo(tmp: Path, env: dict[str, str], samples: int) -> dict:
     """One timed ``wmrtrack montecarlo`` of MPPI (its kernel compiled by an untimed one first)."""
     spec = tmp / "mc.toml"
-    spec.write_text(MONTECARLO.format(path=ROOT / "scenarios" / "paths" / "sine.csv", samples=samples))
+    spec.write_text(
+        MONTECARLO.format(path=ROOT / "scenarios" / "paths" / "sine.csv", law="mppi", samples=samples)
+    )
     run_once(["montecarlo", str(spec), "--samples", "2", "--out", str(tmp / "mc-warm")], env)
     wall, cpu = run_once(["montecarlo", str(spec), "--out", str(tmp / "mc")], env)
     summary = json.loads((tmp / "mc" / "summary.json").read_text())

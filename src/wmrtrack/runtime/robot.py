@@ -146,7 +146,11 @@ class CompiledRobot:
         received at run time): the same module and tables.  A robot on a path
         follows the new reference's ``vertices`` (a path reference's) from a
         fresh state row; a sampled law needs them."""
-        return CompiledRobot(
+        return CompiledRobot(*self._fields(reference, self._steer_on(reference)))
+
+    def _fields(self, reference: Any, steer: SteerData | None) -> tuple[Any, ...]:
+        """The constructor's arguments of this robot with ``reference`` and ``steer``."""
+        return (
             self.components,
             self.tables,
             reference,
@@ -154,7 +158,7 @@ class CompiledRobot:
             self.period,
             self.scenario,
             self.part,
-            self._steer_on(reference),
+            steer,
         )
 
     def _steer_on(self, reference: Any) -> SteerData | None:
@@ -193,16 +197,4 @@ class CompiledRobot:
         # a reference built from the scenario is built again there (its sympy
         # functions do not pickle); a caller's reference object pickles as it is
         reference = None if self._own_reference else self.reference
-        return (
-            CompiledRobot,
-            (
-                self.components,
-                self.tables,
-                reference,
-                self.dt,
-                self.period,
-                self.scenario,
-                self.part,
-                self.steer,
-            ),
-        )
+        return (CompiledRobot, self._fields(reference, self.steer))
