@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any, ClassVar, Literal, TypeVar, cast
+from typing import Annotated, Any, ClassVar, Literal, TypeVar, cast
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -644,6 +644,13 @@ def _positive(description: str, default: float) -> Any:
     return Field(default=default, gt=0, description=description)
 
 
+# the controller server's path handling (laws.path_follow), as every path follower takes it
+_SearchDist = Annotated[float, Field(gt=0, description="the path handler's search window [m]")]
+_PruneDistance = Annotated[float, Field(gt=0, description="the local plan's length [m]")]
+_SpeedThreshold = Annotated[float, Field(ge=0, description="|v| below: 0 [m/s]")]
+_TurnThreshold = Annotated[float, Field(ge=0, description="odometry omega below this is 0 [rad/s]")]
+
+
 @register
 class Rpp(SteeringLaw):
     """Regulated Pure Pursuit: Nav2's RegulatedPurePursuitController for a
@@ -695,12 +702,10 @@ class Rpp(SteeringLaw):
     )
     allow_reversing: bool = Field(default=False, description="drive backwards to a carrot behind")
     use_dynamic_window: bool = Field(default=False, description="Dynamic Window Pure Pursuit")
-    max_robot_pose_search_dist: float = _positive("the path handler's search window [m]", 1.5)
-    prune_distance: float = _positive("the local plan's length [m]", 2.0)
-    min_x_velocity_threshold: float = Field(default=1e-4, ge=0, description="|v| below: 0 [m/s]")
-    min_theta_velocity_threshold: float = Field(
-        default=1e-4, ge=0, description="odometry omega below this is 0 [rad/s]"
-    )
+    max_robot_pose_search_dist: _SearchDist = 1.5  # the controller server's path handling
+    prune_distance: _PruneDistance = 2.0
+    min_x_velocity_threshold: _SpeedThreshold = 1e-4
+    min_theta_velocity_threshold: _TurnThreshold = 1e-4
 
     kernel: ClassVar[Any] = _rpp_steer
     params: ClassVar[Any] = _rpp.RPP
@@ -836,12 +841,10 @@ class Mppi(SteeringLaw):
     )
     path_angle_threshold_to_consider: float = _weight("PathAngleCritic stops within this [m]", 0.5)
     path_angle_max_angle_to_furthest: float = _weight("PathAngleCritic acts beyond this bearing [rad]", 1.0)
-    max_robot_pose_search_dist: float = _positive("the path handler's search window [m]", 1.5)
-    prune_distance: float = _positive("the local plan's length [m]", 2.0)
-    min_x_velocity_threshold: float = Field(default=1e-4, ge=0, description="|v| below: 0 [m/s]")
-    min_theta_velocity_threshold: float = Field(
-        default=1e-4, ge=0, description="odometry omega below this is 0 [rad/s]"
-    )
+    max_robot_pose_search_dist: _SearchDist = 1.5  # the controller server's path handling
+    prune_distance: _PruneDistance = 2.0
+    min_x_velocity_threshold: _SpeedThreshold = 1e-4
+    min_theta_velocity_threshold: _TurnThreshold = 1e-4
 
     kernel: ClassVar[Any] = _mppi_steer
     params: ClassVar[Any] = _mppi.MPPI
