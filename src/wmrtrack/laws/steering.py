@@ -651,8 +651,27 @@ _SpeedThreshold = Annotated[float, Field(ge=0, description="|v| below: 0 [m/s]")
 _TurnThreshold = Annotated[float, Field(ge=0, description="odometry omega below this is 0 [rad/s]")]
 
 
+class _PathFollower(SteeringLaw):
+    """What Nav2's path followers (``rpp``, ``mppi``) share: a sampled law on a
+    path reference's vertices, whose row also takes ``[goal]``'s keys."""
+
+    reads: ClassVar[tuple[str, ...]] = ("steering", "goal")
+
+    def values(self, goal: Any = None) -> dict[str, float]:
+        """The row's values, ``goal`` a ``[goal]`` (default: Nav2's)."""
+        raise NotImplementedError
+
+    @staticmethod
+    def goal_keys(goal: Any) -> dict[str, Any]:
+        """``[goal]``'s keys the row takes (all but its ``period``); none without one."""
+        return {} if goal is None else {k: v for k, v in goal.model_dump().items() if k != "period"}
+
+    def scenario_row(self, scenario: Any) -> np.ndarray:
+        return row(self.params, self.values(getattr(scenario, "goal", None)))
+
+
 @register
-class Rpp(SteeringLaw):
+class Rpp(_PathFollower):
     """Regulated Pure Pursuit: Nav2's RegulatedPurePursuitController for a
     diff-drive robot without its costmap heuristics (navigation2 a3a97043ee93;
     :mod:`wmrtrack.laws.rpp`), on a ``[reference] type = "path"``'s vertices,
@@ -710,7 +729,6 @@ class Rpp(SteeringLaw):
     kernel: ClassVar[Any] = _rpp_steer
     params: ClassVar[Any] = _rpp.RPP
     state: ClassVar[Any] = _rpp.RPP_STATE
-    reads: ClassVar[tuple[str, ...]] = ("steering", "goal")
 
     @model_validator(mode="after")
     def _lookahead_order(self) -> Rpp:
@@ -725,15 +743,12 @@ class Rpp(SteeringLaw):
         """The :data:`~wmrtrack.laws.rpp.RPP` row's values, ``goal`` a ``[goal]`` (default: Nav2's)."""
         own = {n: getattr(self, n) for n in type(self).model_fields if n != "type"}
         own["lookahead_rule"] = _rpp.RULES[self.lookahead_rule]
-        g = {} if goal is None else {k: v for k, v in goal.model_dump().items() if k != "period"}
+        g = self.goal_keys(goal)
         return {
             **{k: float(v) for k, v in _rpp.DEFAULTS.items()},
             **{k: float(v) for k, v in own.items()},
             **{k: float(v) for k, v in g.items()},
         }
-
-    def scenario_row(self, scenario: Any) -> np.ndarray:
-        return row(self.params, self.values(getattr(scenario, "goal", None)))
 
     def sample_period(self) -> float:
         return self.period
@@ -781,7 +796,7 @@ def _weight(description: str, default: float) -> Any:
 
 
 @register
-class Mppi(SteeringLaw):
+class Mppi(_PathFollower):
     """MPPI: Nav2's MPPIController with the DiffDrive motion model
     (navigation2 a3a97043ee93; :mod:`wmrtrack.laws.mppi`) and the
     costmap-free critics of nav2_params.yaml, on a ``[reference] type =
@@ -849,7 +864,6 @@ class Mppi(SteeringLaw):
     kernel: ClassVar[Any] = _mppi_steer
     params: ClassVar[Any] = _mppi.MPPI
     state: ClassVar[Any] = _mppi.MPPI_STATE
-    reads: ClassVar[tuple[str, ...]] = ("steering", "goal")
 
     @model_validator(mode="after")
     def _the_row(self) -> Mppi:
@@ -861,12 +875,9 @@ class Mppi(SteeringLaw):
         own = {n: getattr(self, n) for n in type(self).model_fields if n not in ("type", "period")}
         if self.period is not None:
             own["period"] = self.period
-        g = {} if goal is None else {k: v for k, v in goal.model_dump().items() if k != "period"}
+        g = self.goal_keys(goal)
         merged = {k: float(v) for k, v in {**own, **g}.items()}
         return dict(zip(names(self.params), _mppi.params_row(**merged).tolist()))
-
-    def scenario_row(self, scenario: Any) -> np.ndarray:
-        return row(self.params, self.values(getattr(scenario, "goal", None)))
 
     def sample_period(self) -> float:
         return self.model_dt if self.period is None else self.period
