@@ -388,17 +388,27 @@ def _cr_row(P, i, col, jw, nw, wm, w0, w1, w2, dm, d0, d1, d2):
 def _cr_gain(P, i, k, nv, nw, av, aw):
     """Gain ``k`` (0 .. 5: K11 K12 K13 K21 K22 K23) of the schedule, bicubic
     (Catmull-Rom) with the weights ``av``, ``aw`` (:func:`_cr_axis` of v_d and
-    omega_d), and its derivatives in v_d and omega_d."""
+    omega_d), and its derivatives in v_d and omega_d.
+
+    The four v_d nodes j-1 .. j+2 (clamped to the grid) are one loop, so that
+    numba inlines :func:`_cr_row` once (its compile time grows with each
+    inlined copy); the sums keep the order of the four terms."""
     jv, vm, v0, v1, v2, dvm, dv0, dv1, dv2 = av
     jw, wm, w0, w1, w2, dwm, dw0, dw1, dw2 = aw
     base = LQR_K0 + k
-    rm, sm = _cr_row(P, i, base + 6 * nw * max(jv - 1, 0), jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2)
-    r0, s0 = _cr_row(P, i, base + 6 * nw * jv, jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2)
-    r1, s1 = _cr_row(P, i, base + 6 * nw * min(jv + 1, nv - 1), jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2)
-    r2, s2 = _cr_row(P, i, base + 6 * nw * min(jv + 2, nv - 1), jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2)
-    g = vm * rm + v0 * r0 + v1 * r1 + v2 * r2
-    g_v = dvm * rm + dv0 * r0 + dv1 * r1 + dv2 * r2
-    g_w = vm * sm + v0 * s0 + v1 * s1 + v2 * s2
+    g = g_v = g_w = 0.0
+    for q in range(4):
+        r, s = _cr_row(
+            P, i, base + 6 * nw * min(max(jv - 1 + q, 0), nv - 1), jw, nw, wm, w0, w1, w2, dwm, dw0, dw1, dw2
+        )
+        if q == 0:
+            g, g_v, g_w = vm * r, dvm * r, vm * s
+        elif q == 1:
+            g, g_v, g_w = g + v0 * r, g_v + dv0 * r, g_w + v0 * s
+        elif q == 2:
+            g, g_v, g_w = g + v1 * r, g_v + dv1 * r, g_w + v1 * s
+        else:
+            g, g_v, g_w = g + v2 * r, g_v + dv2 * r, g_w + v2 * s
     return g, g_v, g_w
 
 
@@ -431,12 +441,22 @@ def _lqr(ref, x, y, th, v, w, e1, e2, e3, P, i):
         nw = int(P[i, LQR_PARAMS.n_omega])
         av = _cr_axis(vd, P[i, LQR_PARAMS.v_lo], P[i, LQR_PARAMS.v_step], nv)
         aw = _cr_axis(wd, P[i, LQR_PARAMS.omega_lo], P[i, LQR_PARAMS.omega_step], nw)
-        a1, a1v, a1w = _cr_gain(P, i, 0, nv, nw, av, aw)
-        a2, a2v, a2w = _cr_gain(P, i, 1, nv, nw, av, aw)
-        a3, a3v, a3w = _cr_gain(P, i, 2, nv, nw, av, aw)
-        b1, b1v, b1w = _cr_gain(P, i, 3, nv, nw, av, aw)
-        b2, b2v, b2w = _cr_gain(P, i, 4, nv, nw, av, aw)
-        b3, b3v, b3w = _cr_gain(P, i, 5, nv, nw, av, aw)
+        a1 = a2 = a3 = b1 = b2 = b3 = 0.0
+        a1v = a1w = a2v = a2w = a3v = a3w = b1v = b1w = b2v = b2w = b3v = b3w = 0.0
+        for k in range(6):  # one loop, so that numba inlines _cr_gain once
+            g, g_v, g_w = _cr_gain(P, i, k, nv, nw, av, aw)
+            if k == 0:
+                a1, a1v, a1w = g, g_v, g_w
+            elif k == 1:
+                a2, a2v, a2w = g, g_v, g_w
+            elif k == 2:
+                a3, a3v, a3w = g, g_v, g_w
+            elif k == 3:
+                b1, b1v, b1w = g, g_v, g_w
+            elif k == 4:
+                b2, b2v, b2w = g, g_v, g_w
+            else:
+                b3, b3v, b3w = g, g_v, g_w
     fv = a1 * xe + a2 * ye + a3 * se  # -u1 = K_1 (x_e, y_e, sin theta_e)
     fw = b1 * xe + b2 * ye + b3 * se  # -u2
     vc = vd * ce + fv
