@@ -74,7 +74,9 @@ def _load() -> float:
     return float(Path("/proc/loadavg").read_text().split()[0])
 
 
-def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: float) -> dict:
+def run_case(
+    folder: Path, name: str, period: float, lockstep: bool, seconds: float, diagnostics_every: int = 1
+) -> dict:
     path = _scenario(folder, name, period, seconds)
     out = folder / f"out_{name}"
     argv = [
@@ -89,6 +91,8 @@ def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: fl
         "--isolated",
         "--no-figures",
         "-q",
+        "--diagnostics-every",
+        str(diagnostics_every),
     ] + (["--lockstep"] if lockstep else [])
     load0, t0 = _load(), time.monotonic()
     proc = subprocess.run(argv, capture_output=True, text=True, check=False)
@@ -101,6 +105,8 @@ def run_case(folder: Path, name: str, period: float, lockstep: bool, seconds: fl
         "period_s": period,
         "lockstep": lockstep,
         "seconds": seconds,
+        "joint_states_every": ros.get("joint_states_every", 1),
+        "clock_every": ros.get("clock_every", 1),
         "wall_s": wall,
         "load_before": load0,
         "load_after": load1,
@@ -235,6 +241,12 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--cases", default=",".join([*CASES, *FLOOR, *ALONE]))
     ap.add_argument("--tracking-every", type=int, default=1, help="the alone cases' ~/tracking decimation")
+    ap.add_argument(
+        "--diagnostics-every",
+        type=int,
+        default=1,
+        help="the sim's /joint_states (and in real time /clock) decimation (ros2 run --diagnostics-every)",
+    )
     ap.add_argument("--json", default=None)
     ap.add_argument("--figure", default=None)
     args = ap.parse_args(argv)
@@ -266,10 +278,13 @@ def main(argv=None):
                 )
                 continue
             period, lockstep = CASES[name]
-            r = results[name] = run_case(Path(tmp), name, period, lockstep, args.seconds)
+            r = results[name] = run_case(
+                Path(tmp), name, period, lockstep, args.seconds, args.diagnostics_every
+            )
             lat = r["latency_ms"]
             print(
-                f"{name}: {1 / period:.0f} Hz{' lockstep' if lockstep else ''}, {args.seconds:g} s "
+                f"{name}: {1 / period:.0f} Hz{' lockstep' if lockstep else ''}, {args.seconds:g} s, "
+                f"/joint_states every {r['joint_states_every']}, /clock every {r['clock_every']} "
                 f"(wall {r['wall_s']:.1f} s), load {r['load_before']:.2f} -> {r['load_after']:.2f}: "
                 f"latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms, "
                 f"p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; missed "

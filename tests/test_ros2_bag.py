@@ -236,3 +236,45 @@ def test_ctrl_c_with_a_bag_leaves_neither_folder(tmp_path):
     assert proc.returncode == 130, stderr[-2000:]
     assert not out.exists() and not bag.exists()
     assert not list(tmp_path.glob(".never*")) and not list(tmp_path.glob(".nobag*"))
+
+
+@pytest.mark.usefixtures("ros2_ok")
+def test_diagnostics_every_decimates_the_joint_states_and_in_lockstep_keeps_the_clock(tmp_path):
+    path = _scenario(tmp_path, "effort", t_final=2.0, control_period=0.01)
+    out, bag = tmp_path / "out", tmp_path / "bag"
+    proc = _wmrtrack(
+        "ros2", "run", path, "--out", out, "--lockstep", "--isolated", "--no-figures", "--bag", bag,
+        "--diagnostics-every", "4",
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ros = json.loads((out / "metrics.json").read_text())["extra"]["ros2"]
+    assert (ros["periods"], ros["joint_states_every"], ros["clock_every"]) == (201, 4, 1)
+    _, msgs = _read_rosbags(bag)
+    counts = {t: len(m) for t, m in msgs.items()}
+    assert counts["/odom"] == counts["/clock"] == counts["/effort_controller/commands"] == 201, counts
+    assert counts["/joint_states"] == 51, counts  # periods 0, 4, ..., 200
+    ns = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, _, m in msgs["/joint_states"]]
+    np.testing.assert_array_equal(ns, np.round(np.arange(0, 201, 4) * 0.01 * 1e9).astype(np.int64))
+
+
+def test_diagnostics_every_reaches_the_sims_parameters_and_the_clock_only_in_real_time(tmp_path, monkeypatch):
+    from cli_utils import invoke
+
+    from wmrtrack.ros2 import run as ros2_run
+
+    seen = []
+
+    def fake_run_nodes(*args, **kw):
+        seen.append((kw["lockstep"], list(kw["sim_params"])))
+        raise SystemExit(0)
+
+    monkeypatch.setattr(ros2_run, "run_nodes", fake_run_nodes)
+    path = _scenario(tmp_path, "effort", t_final=2.0, control_period=0.01)
+    for extra in ([], ["--lockstep"]):
+        invoke("ros2", "run", str(path), "--out", str(tmp_path / "o"), "--diagnostics-every", "3", *extra)
+    assert seen == [
+        (False, ["joint_states_every:=3", "clock_every:=3"]),
+        (True, ["joint_states_every:=3"]),
+    ]
+    bad = invoke("ros2", "run", str(path), "--out", str(tmp_path / "o"), "--diagnostics-every", "0")
+    assert bad.code == 2 and "--diagnostics-every" in bad.err and not seen[2:]

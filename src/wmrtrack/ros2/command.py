@@ -319,6 +319,14 @@ def _summary(scenario, summary, out) -> str:
     default=0.0,
     help="With --stand-in-planner: its paths as a staircase on grid cells of this size [m].",
 )
+@click.option(
+    "--diagnostics-every",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="Publish /joint_states, and in real time /clock, every this many periods "
+    "(/odom and the commands every period; lockstep needs /clock each period).",
+)
 @click.option("-q", "--quiet", is_flag=True, help="No summary; errors only.")
 @guarded
 def run(
@@ -339,6 +347,7 @@ def run(
     stand_in_planner,
     second_path_at,
     stand_in_grid,
+    diagnostics_every,
     quiet,
 ):
     """Run SCENARIO.toml's controller and simulated robot as two ROS 2 processes.
@@ -381,6 +390,8 @@ def run(
         path_topic=path_topic,
         planner=planner,
         controller_options=_path_argv(path_topic, path_speed, path_frame, map_to_odom),
+        sim_params=[f"joint_states_every:={diagnostics_every}"]
+        + ([] if lockstep else [f"clock_every:={diagnostics_every}"]),
     )
     if not quiet:
         click.echo(_summary(scenario, summary, out))

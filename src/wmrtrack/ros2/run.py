@@ -114,10 +114,12 @@ def run_nodes(
     bag: Path | None = None,
     path_topic: str = "",
     planner: Sequence[str] | None = None,
+    sim_params: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Run both nodes to t_final and write ``out`` (and the rosbag2 ``bag``);
     returns the sim's summary (its ``metrics.json``).  ``planner``: the argv
-    of a node started first beside them (a path publisher).  See the module's
+    of a node started first beside them (a path publisher); ``sim_params``:
+    the sim node's ROS parameters, ``name:=value``.  See the module's
     docstring."""
     from wmrtrack.report.outputs import check_target, output_dir
     from wmrtrack.ros2.isolation import LoopbackNamespace, NamespaceError
@@ -162,6 +164,7 @@ def run_nodes(
                     None if bag_tmp is None else bag_tmp / Path(bag or "").name,
                     _bag_topics(mode, unstamped, path_topic),
                     planner,
+                    sim_params,
                 )
             finally:
                 _stop(procs, grace)  # all gone before the folders are renamed or removed
@@ -186,6 +189,7 @@ def _run_in(
     bag_dir: Path | None = None,
     bag_topics: Sequence[tuple[str, str]] = (),
     planner: Sequence[str] | None = None,
+    sim_params: Sequence[str] = (),
 ) -> dict[str, Any]:
     import json
 
@@ -224,6 +228,7 @@ def _run_in(
             *sim_options,
             *quiet,
             *([] if recorder is None else ["-p", "wait_for_bag:=true"]),
+            *(arg for param in sim_params for arg in ("-p", param)),
         ),
         stdout=subprocess.PIPE,
         text=True,

@@ -510,6 +510,8 @@ def run_sim(
                 lockstep=bool(run.p["lockstep"]),
                 wall_s=time.monotonic() - t0,
                 period=plant.period,
+                joint_states_every=int(run.p["joint_states_every"]),
+                clock_every=int(run.p["clock_every"]),
             )
         finally:
             executor.shutdown(timeout_sec=1.0)
