@@ -325,3 +325,39 @@ def test_a_damaged_step_library_is_built_again(fresh_steps, monkeypatch, tmp_pat
     assert again._cstep.library == lib and lib.read_bytes()[:4] == b"\x7fELF"
     row = (0.01, 3.0, 2.0, 0.1, 0.2, -0.3)
     assert first.step(*row) == again.step(*row)
+
+
+def test_record_on_c_writes_numbas_rows(monkeypatch):
+    """``Controller.record`` on C (``record_at``, bound to the rows passed) writes
+    numba's rows bit for bit: at an update's time and between updates, into a
+    second array (bound again), at a negative index; a row past the end is an
+    IndexError, a non-contiguous array takes numba's calls."""
+    sc = _scenario("ismc", "waypoints")
+    c, nb = (_controller(sc, engine, monkeypatch) for engine in ("c", "numba"))
+    assert c.engine == "c" and nb.engine == "numba"
+    out = {}
+    for name, ctl in (("c", c), ("numba", nb)):
+        first, second = (np.full((31, len(CHANNELS)), np.nan) for _ in range(2))
+        strided = np.full((31, 2 * len(CHANNELS)), np.nan)[:, ::2]
+        for k in range(10):
+            t = k * ctl.period
+            pose = (0.3 + 0.02 * k, -0.1, 0.05 * k, 0.2, 0.01)
+            ctl.step(t, *pose)
+            ctl.record(first, 3 * k, t, *pose)  # the update's own reference
+            ctl.record(first, 3 * k + 1, t + 0.4 * ctl.period, 0.31, -0.1, 0.05, 0.2, 0.01)
+            ctl.record(second, 3 * k + 2, t + 0.7 * ctl.period, 0.32, -0.11, 0.05, 0.2, 0.01)
+            ctl.record(strided, 3 * k, t + 0.2 * ctl.period, *pose)
+        ctl.record(second, -1, 1.0, 0.5, 0.5, 0.1, 0.2, 0.0)
+        with pytest.raises(IndexError):
+            ctl.record(first, 31, 1.0, 0.5, 0.5, 0.1, 0.2, 0.0)
+        out[name] = (first, second, np.ascontiguousarray(strided))
+    assert c._rec is not None and c._rec[0] is out["c"][1]  # C, bound to the last array given
+    written = (
+        sorted([*range(0, 30, 3), *range(1, 30, 3)]),
+        [*range(2, 30, 3), 30],
+        list(range(0, 30, 3)),
+    )
+    for a, b, rows in zip(out["c"], out["numba"], written):
+        assert not np.isnan(a[rows]).any() and np.ptp(a[rows, 26]) > 0  # rows written, torques vary
+        assert np.array_equal(np.isnan(a), np.isnan(b))
+        assert np.array_equal(a[~np.isnan(a)].view(np.int64), b[~np.isnan(b)].view(np.int64))

@@ -129,9 +129,13 @@ class Controller:
     def _bind_c(self) -> None:
         """The C step (:mod:`wmrtrack.runtime.cstep`) on this controller's own
         context, or numba's two calls (:attr:`engine`)."""
+        from wmrtrack.compile.native import engine_choice
         from wmrtrack.runtime.cstep import INPUTS, controller_step
 
+        self._choice = engine_choice()  # record's library follows the step's choice
         self._cstep = controller_step(self._module, self._ref_fn, self._ref_args, self.on_path)
+        self._crecord: Any = False  # record's C library: built at the first record (None: numba's)
+        self._rec: tuple[Any, ...] | None = None  # the rows bound to it, and its call
         self._c_fn: Callable[..., None] | None = None
         self._ctx: Any = None
         self._c_address: Any = None
@@ -171,12 +175,51 @@ class Controller:
         """Write row ``k`` of ``rows`` (``channels.CHANNELS``) at t [s] with the
         engine's own row writer: the state given, the reference and the tracking
         errors at t, the outputs held since the last update and the integrals
-        advanced to t.  For plants simulated elsewhere (:mod:`wmrtrack.plants.mujoco`)."""
+        advanced to t.  For plants simulated elsewhere (:mod:`wmrtrack.plants.mujoco`).
+
+        On the C engine (:attr:`engine`) one call of ``record_at``
+        (:func:`~wmrtrack.runtime.cstep.controller_record`, built at the first
+        record) for a C-contiguous float64 ``rows``, its pointer bound while
+        the same array is passed; else numba's calls, with the same bits."""
+        n = len(rows)
+        if not -n <= k < n:  # compiled code does not check: it would write past the rows
+            raise IndexError(f"row {k} of {n} rows")
+        k %= n
+        bound = self._bound_rows(rows) if self._c_fn is not None else None
+        if bound is not None:
+            pack, ctx, address, fn = bound
+            pack(ctx, 0, k, t, x, y, theta, v, omega)
+            fn(address)
+            return
         ref = self._ref
         if t != self._Z[2]:  # else the last update's reference is at t already
             ref = self._ref_rec
             self._ref_fn(t, *self._ref_args, ref)
         self._module.record(rows, k, ref, t, x, y, theta, v, omega, self._Z, self._out)
+
+    def _bound_rows(self, rows: np.ndarray) -> tuple[Any, ...] | None:
+        """(pack, context, address, call) of the C ``record_at`` on ``rows``
+        (bound again when another array comes), or None: numba's calls."""
+        if self._rec is not None and self._rec[0] is rows:
+            return self._rec[1]
+        if not (
+            isinstance(rows, np.ndarray)
+            and rows.ndim == 2
+            and rows.dtype == np.float64
+            and rows.flags.c_contiguous
+            and rows.flags.writeable
+        ):
+            return None
+        if self._crecord is False:
+            from wmrtrack.runtime.cstep import controller_record
+
+            self._crecord = controller_record(self._module, self._ref_fn, self._ref_args, self._choice)
+        rec = self._crecord
+        if rec is None:
+            return None
+        ctx, address = rec.bind([*self._ref_args, self._ref, self._ref_rec, rows, self._Z, self._out])
+        self._rec = (rows, (rec.inputs.pack_into, ctx, address, rec.packed))
+        return self._rec[1]
 
     def reset(self) -> None:
         """Back to the start: integrals zero, nothing held."""
