@@ -12,7 +12,10 @@ controller ``update`` (:mod:`wmrtrack.runtime.compiled`)::
 
 On a path, ``step_path`` does the same with ``update_path`` and its five
 arrays after ``out`` (the path, the law's state row, the working memory,
-the held commands, the sample state).  ``step`` is written in the translator's subset and translated
+the held commands, the sample state); ``record_at(k, t, x, y, th, v, w,
+<the at-function's arrays>, ref, ref_rec, rows, Z, out)`` is
+``Controller.record`` (:func:`controller_record`: a library of its own, its
+seven inputs packed as the step's six are).  ``step`` is written in the translator's subset and translated
 (:mod:`wmrtrack.compile.translate`) with all it calls, so the C is the same
 computation as numba's two calls, operation for operation, and gives the same
 bits.  Around it the library has four generated entry points:
