@@ -34,7 +34,11 @@ RMS within 1.5x of lockstep's.
 Run::
 
     python benchmarks/bench_ros2.py [--seconds 60] [--cases rt100,rt500,lockstep100] [--json PATH]
-        [--figure docs/img/ros2.png]
+        [--tracking-every N] [--diagnostics-every N] [--figure docs/img/ros2.png]
+
+``--diagnostics-every N`` runs the real-time and lockstep cases with ``ros2
+run --diagnostics-every N`` (the sim's /joint_states, and in real time
+/clock, every N periods); each case prints which were on.
 
 ``--figure PATH`` draws docs/ros2.md's figure: the lockstep and real-time
 runs over DDS beside in-process ``simulate`` at the same control period
