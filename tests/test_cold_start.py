@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wmrtrack.compile.native import find_compiler
 from wmrtrack.jit import LazyKernel, njit
 from wmrtrack.reference import derivatives
 from wmrtrack.reference.curves import GraphReference
@@ -132,6 +133,36 @@ import wmrtrack.reference, wmrtrack.scenario, wmrtrack.engine.rows, wmrtrack.stu
 report()
 """, tmp_path)
     assert not out["numba"] and not out["sympy"]
+
+
+@pytest.mark.skipif(find_compiler() is None, reason="no C compiler on PATH")
+def test_runs_on_the_c_engine_never_import_numba(tmp_path, run_python):
+    # the paper's expression path, its case with every effect and a waypoint
+    # path, on empty caches: compiled as C, numba not imported
+    out = run_python(_MODULES + """
+import os
+os.environ["WMRTRACK_ENGINE"] = "c"
+import numpy as np
+from wmrtrack.scenario.scenario import parse_scenario
+from wmrtrack.studies import paper
+from wmrtrack.engine.batch import Batch
+nominal = paper.cases()["nominal"]
+d = nominal.to_dict()
+d["simulation"]["t_final"] = 2.0
+d["friction"] = {"coulomb_force": 0.5, "viscous_force": 0.2}
+d["actuator"] = {"torque_limit": 10.0, "anti_windup": True}
+d["sensor"] = {"noise_position": 0.01, "noise_heading": 0.005, "seed": 2}
+effects = parse_scenario(d)
+d = nominal.to_dict()
+d["simulation"]["t_final"] = 2.0
+d["reference"] = {"type": "waypoints", "points": [[0.0, 1.0], [2.0, 1.0], [3.0, 2.5]], "speed": 1.0}
+waypoints = parse_scenario(d)
+status = [str(wmrtrack.simulate(sc).status) for sc in (nominal, effects, waypoints)]
+kernel = type(Batch.from_scenario(nominal).kernel()).__name__
+report(status=status, kernel=kernel)
+""", tmp_path)
+    assert out["status"] == ["ok"] * 3 and out["kernel"] == "CKernel"
+    assert not out["numba"] and out["compiled"] == []
 
 
 _GRAPH = """

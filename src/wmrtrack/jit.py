@@ -34,7 +34,7 @@ import threading
 from collections.abc import Callable
 from typing import Any, overload
 
-__all__ = ["LazyKernel", "guard_numba_cache", "njit"]
+__all__ = ["LazyIntrinsic", "LazyKernel", "guard_numba_cache", "intrinsic", "njit"]
 
 _LOCK = threading.Lock()
 _GUARD_LOCK = threading.Lock()
@@ -143,6 +143,50 @@ def njit(fn: Callable | str | None = None, *, pure: bool = False, **options: Any
     raise TypeError(
         'njit: a function or "module:name"; give the options by keyword (signatures are not supported)'
     )
+
+
+class LazyIntrinsic:
+    """A numba intrinsic made on first use: ``factory(*args)`` of a module
+    that imports numba (``"module:factory"``), made when numba types a
+    function that calls it.  ``c_form``, ``(factory, *args)``, is the C form
+    :mod:`wmrtrack.compile.translate` writes instead."""
+
+    def __init__(self, factory: str, *args: Any):
+        self.factory = factory
+        self.args = args
+        self.c_form = (factory.partition(":")[2], *args)
+        self._intrinsic: Any = None
+
+    @property
+    def intrinsic(self) -> Any:
+        """numba's intrinsic (numba imported, the factory called, on first access)."""
+        if self._intrinsic is None:
+            with _LOCK:
+                if self._intrinsic is None:
+                    module, _, name = self.factory.partition(":")
+                    self._intrinsic = _by_name(module, name)(*self.args)
+        return self._intrinsic
+
+    @property
+    def _numba_type_(self) -> Any:  # numba types a global through it, as the intrinsic's own
+        from numba.core.registry import cpu_target
+
+        intrinsic = self.intrinsic
+        context: Any = cpu_target.typing_context
+        context.refresh()  # takes in the intrinsic's registration
+        return context.resolve_value_type(intrinsic)
+
+    def __call__(self, *args: Any) -> Any:
+        raise NotImplementedError(f"{self!r} is called from compiled code only")
+
+    def __repr__(self) -> str:
+        return f"<LazyIntrinsic {self.factory}{self.args}>"
+
+
+def intrinsic(factory: str, *args: Any) -> LazyIntrinsic:
+    """The numba intrinsic ``factory(*args)`` (``"module:factory"``), made on
+    first use: see :class:`LazyIntrinsic`."""
+    return LazyIntrinsic(factory, *args)
 
 
 def _damaged(path: str, exc: BaseException) -> None:

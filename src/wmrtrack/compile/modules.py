@@ -24,13 +24,15 @@ meanwhile waits, instead of finding it half made in ``sys.modules``."""
 
 @functools.cache
 def _versions() -> str:
-    import llvmlite
-    import numba
+    """The versions a generated module's compiled code depends on, read from
+    the installed distributions: numba is not imported for this (the C engine
+    compiles generated modules without it)."""
+    from importlib.metadata import version
 
     from wmrtrack.compile.pmath import MATH
 
     return (
-        f"numba {numba.__version__}, llvmlite {llvmlite.__version__}, numpy {np.__version__}, "
+        f"numba {version('numba')}, llvmlite {version('llvmlite')}, numpy {np.__version__}, "
         f"python {sys.version} {sys.implementation.cache_tag}, math {MATH}"
     )
 

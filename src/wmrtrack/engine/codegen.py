@@ -28,6 +28,7 @@ import numpy as np
 
 from wmrtrack.compile.cache import PACKAGE_DIR, kernel_cache_dir
 from wmrtrack.compile.modules import load_generated
+from wmrtrack.jit import LazyKernel
 
 __all__ = [
     "TemplateError",
@@ -255,6 +256,8 @@ def kernel_for(
             kernel = native_kernel(kernel)
     else:
         kernel = _uncached(template, comps, paths)
+    if isinstance(kernel, LazyKernel):  # numba's kernel: its dispatcher, as numba's engine runs it
+        kernel = kernel.dispatcher
     _KERNELS[key] = kernel
     return kernel
 
@@ -277,8 +280,9 @@ def _constants(paths: bool, plant: Any) -> str:
     and the C compiler drop the branches, so a run without a path pays
     nothing).  ``KINEMATIC``: 1 for a plant that is Eq 2 alone (its
     ``moves_at_commands`` attribute, :func:`wmrtrack.model.plants.kinematic_plant`):
-    the robot moves at the commanded (v_c, omega_c)."""
-    kinematic = bool(getattr(plant, "moves_at_commands", False))
+    the robot moves at the commanded (v_c, omega_c).  Read statically: a
+    component not compiled yet is not made into numba's dispatcher by it."""
+    kinematic = bool(inspect.getattr_static(plant, "moves_at_commands", False))
     return f"PATHS = {int(bool(paths))}\nKINEMATIC = {int(kinematic)}\n"
 
 

@@ -11,7 +11,7 @@ fast (measured in ``benchmarks/bench_montecarlo.py``):
 * robots go through one at a time, each robot's whole step loop innermost:
   its state, RK4 sums, held controls, metric accumulators and status are
   local variables (registers), and its rows of the five parameter tables
-  are copied to a block on the stack (:func:`_stack`), which the
+  are copied to a block on the stack (:func:`wmrtrack.engine.intrinsics.stack`), which the
   components read as a (1, m) table.  The compiler can tell that no store
   of the loop reaches that block, so it loads the parameters, and computes
   the reciprocals the components write out (``x * (1.0 / alpha)``), once
@@ -40,10 +40,6 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
-from numba.np.arrayobj import populate_array
 
 from wmrtrack.engine.channels import (
     A_COEF,
@@ -56,7 +52,7 @@ from wmrtrack.engine.channels import (
     REF_OFFSET,
     SINGULAR,
 )
-from wmrtrack.jit import guard_numba_cache
+from wmrtrack.jit import intrinsic, njit
 from wmrtrack.laws.path_follow import path_update
 from wmrtrack.model.angles import wrap
 from wmrtrack.model.kinematics import unicycle_rates, wheel_torques
@@ -77,8 +73,6 @@ PATHS = 1
 KINEMATIC = 0
 # --- end components ---
 # isort: on
-
-guard_numba_cache()  # a damaged entry of numba's cache is compiled again, not fatal
 
 # No fast-math flags, ever (not even ``arcp``): every operation is the IEEE
 # operation written, in the order written, without contraction, so that the
@@ -111,73 +105,9 @@ O_VDOT = 14  # v', omega' (plant)
 O_WDOT = 15
 
 
-def _view(layout):
-    @intrinsic
-    def view(typingctx, arr, off, rows, cols):
-        """A (rows, cols) array on the data of 1-D ``arr`` from element ``off``,
-        without a reference to its owner (strides from the shape, so constant
-        shapes give constant strides)."""
-        retty = types.Array(arr.dtype, 2, layout)
-
-        def codegen(context, builder, sig, args):
-            src = context.make_array(sig.args[0])(context, builder, args[0])
-            _, start, n_rows, n_cols = args
-            out = context.make_array(retty)(context, builder)
-            size = context.get_abi_sizeof(context.get_data_type(arr.dtype))
-            itemsize = context.get_constant(types.intp, size)
-            if layout == "F":
-                strides = [itemsize, builder.mul(itemsize, n_rows)]
-            else:
-                strides = [builder.mul(itemsize, n_cols), itemsize]
-            populate_array(
-                out,
-                data=builder.gep(src.data, [start]),
-                shape=cgutils.pack_array(builder, [n_rows, n_cols]),
-                strides=cgutils.pack_array(builder, strides),
-                itemsize=itemsize,
-                meminfo=None,
-            )
-            return out._getvalue()
-
-        return retty(arr, off, rows, cols), codegen
-
-    return view
-
-
-view_f: Any = _view("F")  # a numba intrinsic, like the stacks below
-view_f.c_form = ("view", "F")  # its C (wmrtrack.compile.translate)
-view_c: Any = _view("C")
-view_c.c_form = ("view", "C")
-
-
-def _stack(size):
-    @intrinsic
-    def stack(typingctx):
-        """A 1-D float64 array of ``size`` elements on the kernel's stack
-        (allocated once, in the entry block of the function it is inlined in).
-        Its address never escapes, so the compiler knows that no store to
-        the caller's arrays changes it: loads from it, and the reciprocals
-        computed from them, are hoisted out of loops."""
-        retty = types.Array(types.float64, 1, "C")
-
-        def codegen(context, builder, sig, args):
-            fty = context.get_data_type(types.float64)
-            data = cgutils.alloca_once(builder, fty, size=size)
-            out = context.make_array(retty)(context, builder)
-            itemsize = context.get_constant(types.intp, context.get_abi_sizeof(fty))
-            populate_array(
-                out,
-                data=data,
-                shape=cgutils.pack_array(builder, [context.get_constant(types.intp, size)]),
-                strides=cgutils.pack_array(builder, [itemsize]),
-                itemsize=itemsize,
-                meminfo=None,
-            )
-            return out._getvalue()
-
-        return retty(), codegen
-
-    return stack
+# numba intrinsics of wmrtrack.engine.intrinsics, made when numba compiles (C: their c_form)
+view_f: Any = intrinsic("wmrtrack.engine.intrinsics:view", "F")
+view_c: Any = intrinsic("wmrtrack.engine.intrinsics:view", "C")
 
 
 @njit(inline="always", cache=True, error_model="numpy")
@@ -282,13 +212,9 @@ def write(row, t, x, y, th, v, w, z1, z2, ref, o):
     row[27] = tr
 
 
-# numba intrinsics, called from compiled code only (their Python signature is the typer's)
-stack_params: Any = _stack(PARAM_SLOTS)
-stack_held: Any = _stack(6)
-stack_steer: Any = _stack(4)
-stack_params.c_form = ("stack", PARAM_SLOTS)
-stack_held.c_form = ("stack", 6)
-stack_steer.c_form = ("stack", 4)
+stack_params: Any = intrinsic("wmrtrack.engine.intrinsics:stack", PARAM_SLOTS)  # a robot's parameter rows
+stack_held: Any = intrinsic("wmrtrack.engine.intrinsics:stack", 6)  # the held controls
+stack_steer: Any = intrinsic("wmrtrack.engine.intrinsics:stack", 4)  # a sampled steering law's command
 
 
 @njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # pyright: ignore[reportCallIssue]  (_nrt: numba's own option)
