@@ -165,6 +165,37 @@ report(status=status, kernel=kernel)
     assert not out["numba"] and out["compiled"] == []
 
 
+@pytest.mark.skipif(find_compiler() is None, reason="no C compiler on PATH")
+def test_a_controller_on_the_c_engine_never_imports_numba(tmp_path, run_python):
+    # Controller.step and Controller.record on C, on a path (RPP) and on the
+    # paper's expression path, on empty caches; then numba's engine, the same bits
+    code = _MODULES + """
+import os, sys
+os.environ["WMRTRACK_ENGINE"] = sys.argv[1] if len(sys.argv) > 1 else "c"
+import numpy as np
+from wmrtrack import Controller
+from wmrtrack.scenario.scenario import parse_scenario
+from wmrtrack.studies import paper
+rpp = parse_scenario({"reference": {"type": "path", "points": [[0.0, 0.0], [2.0, 0.5], [4.0, 0.0]]},
+                      "steering": {"type": "rpp"}, "velocity": {"type": "ismc"}})
+steps, engines = [], []
+for sc in (paper.cases()["uncertain"], rpp):
+    ctl = Controller.from_scenario(sc)
+    engines.append(ctl.engine)
+    rows = np.zeros((2, 40))
+    for k in range(40):
+        steps.append([float(u) for u in ctl.step(0.01 * k, 0.1, 0.05 * k, 0.1, 0.2, 0.0)])
+    ctl.record(rows, 1, 0.405, 0.1, 0.3, 0.1, 0.2, 0.0)
+    steps.append(rows[1].tolist())
+report(engines=engines, steps=repr(steps))
+"""
+    c = run_python(code, tmp_path)
+    assert c["engines"] == ["c", "c"] and not c["numba"] and c["compiled"] == []
+    nb = run_python(code.replace('else "c"', 'else "numba"'), tmp_path)
+    assert nb["engines"] == ["numba", "numba"] and nb["numba"]
+    assert nb["steps"] == c["steps"]  # every torque and row, as repr
+
+
 _GRAPH = """
 import json, sys
 import numpy as np

@@ -34,7 +34,7 @@ import threading
 from collections.abc import Callable
 from typing import Any, overload
 
-__all__ = ["LazyIntrinsic", "LazyKernel", "guard_numba_cache", "intrinsic", "njit"]
+__all__ = ["LazyIntrinsic", "LazyKernel", "dispatcher_of", "guard_numba_cache", "intrinsic", "njit"]
 
 _LOCK = threading.Lock()
 _GUARD_LOCK = threading.Lock()
@@ -111,6 +111,12 @@ class LazyKernel:
     def __repr__(self) -> str:
         state = "compiled" if self.compiled else "not compiled yet"
         return f"<LazyKernel {self.__module__}.{self.__qualname__} ({state})>"
+
+
+def dispatcher_of(fn: Any) -> Any:
+    """numba's dispatcher of a :class:`LazyKernel` (made now), for a caller that
+    calls it often from Python; any other callable as it is."""
+    return fn.dispatcher if isinstance(fn, LazyKernel) else fn
 
 
 def _by_name(module: str, qualname: str) -> Any:

@@ -36,6 +36,7 @@ __all__ = [
     "kernel_cache_dir",
     "kernel_for",
     "kernel_is_cached",
+    "kernel_module",
 ]
 
 _KERNELS: dict = {}
@@ -216,6 +217,38 @@ def kernel_for(
     ``engine`` (``"numba"``: numba's, whose module holds the generated
     functions; default ``$WMRTRACK_ENGINE``).
     """
+    comps = _components(steer, vel, plant, actuator, sensor)
+    from wmrtrack.compile.native import engine_choice
+    from wmrtrack.engine.native import native_kernel
+
+    choice = engine or engine_choice()
+    key = (choice, paths, *comps.values())
+    if key in _KERNELS:
+        return _KERNELS[key]
+    kernel = _generated(comps, paths)
+    if isinstance(kernel, LazyKernel):  # from a module: C's source, or numba's kernel
+        kernel = native_kernel(kernel) if choice != "numba" else kernel.dispatcher
+    _KERNELS[key] = kernel
+    return kernel
+
+
+def kernel_module(
+    steer: Any, vel: Any, plant: Any = None, actuator: Any = None, sensor: Any = None, *, paths: bool = False
+) -> str | None:
+    """The name of the generated kernel module of these components
+    (:func:`kernel_for`'s arguments), imported (and numba not), or None for
+    components that cannot be imported by name."""
+    comps = _components(steer, vel, plant, actuator, sensor)
+    key = ("module", paths, *comps.values())
+    if key not in _KERNELS:
+        kernel = _generated(comps, paths)
+        _KERNELS[key] = kernel.py_func.__module__ if isinstance(kernel, LazyKernel) else None
+    return _KERNELS[key]
+
+
+def _components(steer: Any, vel: Any, plant: Any, actuator: Any, sensor: Any) -> dict:
+    """The components by role (the ideal plant, no actuator and the exact
+    sensor by default; the sampled laws' samplers added)."""
     from wmrtrack.model.actuators import no_actuator
     from wmrtrack.model.plants import ideal_plant
     from wmrtrack.model.sensors import exact_sensor
@@ -227,13 +260,12 @@ def kernel_for(
     for role in ("plant", "actuator", "sensor"):
         if isinstance(comps[role], tuple):
             raise TypeError(f"{role}: one function, not several")
-    from wmrtrack.compile.native import engine_choice
-    from wmrtrack.engine.native import native_kernel
+    return comps
 
-    choice = engine or engine_choice()
-    key = (choice, paths, *comps.values())
-    if key in _KERNELS:
-        return _KERNELS[key]
+
+def _generated(comps: dict, paths: bool) -> Any:
+    """The ``kernel`` of the generated module of ``comps`` (a :class:`LazyKernel`),
+    or an uncached kernel (numba's) where a component cannot be imported by name."""
     template = _TEMPLATE.read_text()
     names = _names(comps)
     found = [_import_line(fn, name) for name, fn in names.items()]
@@ -244,22 +276,15 @@ def kernel_for(
             + "\n"
             + "\n".join(lines)
             + "\n"
-            + _constants(paths, plant)
+            + _constants(paths, comps["plant"])
             + _dispatchers(comps)
             + _END
             + "\n"
         )
         source = substitute(template, block)
         salt = "\n".join(_source_digest(fn) for fn in _functions(comps))
-        kernel = load_generated("kernel", source, salt).kernel
-        if choice != "numba":
-            kernel = native_kernel(kernel)
-    else:
-        kernel = _uncached(template, comps, paths)
-    if isinstance(kernel, LazyKernel):  # numba's kernel: its dispatcher, as numba's engine runs it
-        kernel = kernel.dispatcher
-    _KERNELS[key] = kernel
-    return kernel
+        return load_generated("kernel", source, salt).kernel
+    return _uncached(template, comps, paths).dispatcher
 
 
 def kernel_is_cached(kernel: Any) -> bool:

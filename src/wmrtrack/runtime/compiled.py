@@ -142,12 +142,8 @@ components of kernel module {module}."""
 
 import sys
 
-from numba import njit
-
-from wmrtrack.jit import guard_numba_cache
+from wmrtrack.jit import njit
 from wmrtrack.model.actuators import _sum_difference
-
-guard_numba_cache()  # a damaged entry of numba's cache is compiled again, not fatal
 
 _kernel = sys.modules["{module}"]
 evaluate = _kernel.evaluate
@@ -434,11 +430,10 @@ def module_for(
     kernel's path code); its functions compile on first call, then load from the
     disk cache."""
     from wmrtrack.compile.modules import load_generated
-    from wmrtrack.engine.codegen import kernel_for
+    from wmrtrack.engine.codegen import kernel_module
 
-    kernel = kernel_for(steer, vel, plant, actuator, sensor, engine="numba", paths=paths)  # for its module
-    name = getattr(kernel, "py_func", kernel).__module__
-    if name not in sys.modules:
+    name = kernel_module(steer, vel, plant, actuator, sensor, paths=paths)
+    if name is None or name not in sys.modules:
         raise TypeError(
             "a Controller needs components importable by name (not defined in __main__ or in a function)"
         )

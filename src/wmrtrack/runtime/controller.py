@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wmrtrack.engine.rows import moves_at_commands
+from wmrtrack.jit import dispatcher_of
 from wmrtrack.runtime.compiled import G_FIELDS, OUT_FIELDS, Z_FIELDS, g_row
 from wmrtrack.runtime.reference import REF_WIDTH
 from wmrtrack.runtime.robot import CompiledRobot
@@ -67,7 +68,7 @@ class Controller:
     else, and for a reference evaluated from Python, the two numba calls.
     Controllers are independent of each other, in one thread or several; one
     Controller is not to be stepped from two threads at once.  :meth:`record`
-    is numba's on either engine.
+    runs on :meth:`step`'s engine.  On C, numba is not imported.
     """
 
     def __init__(self, robot: CompiledRobot):
@@ -82,6 +83,7 @@ class Controller:
         self._update = robot.module.update
         self._tables = robot.tables
         self._ref_fn = robot.ref_fn
+        self._ref_call = robot.ref_fn  # numba's calls: its dispatcher (_bind_c)
         self._ref_args = robot.ref_args
         self._ref = np.zeros(REF_WIDTH)
         self._ref_rec = np.zeros(REF_WIDTH)
@@ -153,6 +155,9 @@ class Controller:
             self._ctx, self._c_address = self._cstep.bind(arrays)
             self._c_pack = INPUTS.pack_into
             self._c_fn = self._cstep.packed
+        else:  # numba's two calls, straight to its dispatchers
+            self._update = dispatcher_of(self._update)
+            self._ref_call = dispatcher_of(self._ref_fn)
 
     @property
     def engine(self) -> str:
@@ -194,7 +199,7 @@ class Controller:
         ref = self._ref
         if t != self._Z[2]:  # else the last update's reference is at t already
             ref = self._ref_rec
-            self._ref_fn(t, *self._ref_args, ref)
+            self._ref_call(t, *self._ref_args, ref)
         self._module.record(rows, k, ref, t, x, y, theta, v, omega, self._Z, self._out)
 
     def _bound_rows(self, rows: np.ndarray) -> tuple[Any, ...] | None:
@@ -245,7 +250,7 @@ class Controller:
             c_fn(self._c_address)
         else:
             ref = self._ref
-            self._ref_fn(t, *self._ref_args, ref)
+            self._ref_call(t, *self._ref_args, ref)
             s, vl, p, a, n = self._tables
             self._update(
                 ref, t, x, y, theta, v, omega, s, vl, p, a, n, self._H, self._Z, self._out, *self._path_arrays
