@@ -53,16 +53,26 @@ def replay_commands(ctl, r, every=STEER):
 
 @pytest.fixture(params=["c", "numba"])
 def engine(request, monkeypatch):
-    from wmrtrack.engine import codegen
-
+    """The Controller's engine.  The engine's run it is compared with is the
+    batch engine's on C (:func:`engine_run`), whose bits are numba's kernel's
+    (tests/test_kinematic.py, test_rpp_engine.py and test_mppi_engine.py
+    compare the two on these laws and plants), so that numba compiles only
+    the Controller here."""
     monkeypatch.setenv("WMRTRACK_ENGINE", request.param)
-    codegen._KERNELS.clear()
     return request.param
+
+
+def engine_run(sc):
+    """``simulate(sc)`` on the default engine (C where a compiler works), whatever
+    ``$WMRTRACK_ENGINE`` the Controller under test is made with."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("WMRTRACK_ENGINE", "auto")
+        return simulate(sc)
 
 
 def test_rpp_commands_are_the_engines_to_the_goal_and_after(engine):
     sc = scenario({"type": "rpp"})
-    r = simulate(sc)
+    r = engine_run(sc)
     ctl = Controller.from_scenario(sc)
     assert ctl.engine == engine and ctl.returns == "command" and ctl.on_path
     assert ctl.steer_period == ctl.period == 0.05
@@ -80,7 +90,7 @@ def test_rpp_torques_are_the_engines_on_eq_3_with_ismc(engine):
     fifth, its commands held; every step's torques are the engine's."""
     sc = scenario({"type": "rpp"}, plant="model", t_final=8.0)
     sc = sc.replace(simulation=sc.simulation.model_copy(update={"control_period": 0.01}))
-    r = simulate(sc)
+    r = engine_run(sc)
     assert r.ok
     ctl = Controller.from_scenario(sc)
     assert ctl.returns == "torques" and ctl.period == 0.01 and ctl.steer_period == 0.05
@@ -93,7 +103,7 @@ def test_rpp_torques_are_the_engines_on_eq_3_with_ismc(engine):
 
 def test_mppi_commands_are_the_engines(engine):
     sc = scenario({"type": "mppi", "batch_size": 200, "seed": 3}, t_final=3.0)
-    r = simulate(sc)
+    r = engine_run(sc)
     got, want = replay_commands(Controller.from_scenario(sc), r)
     assert np.array_equal(got, want)
     assert np.ptp(got[:, 0]) > 0.1  # it accelerates: not a run of zeros
@@ -101,7 +111,7 @@ def test_mppi_commands_are_the_engines(engine):
 
 def test_a_continuous_law_on_a_path_stops_at_the_engines_goal(engine):
     sc = scenario({"type": "kanayama"})
-    r = simulate(sc)
+    r = engine_run(sc)
     ctl = Controller.from_scenario(sc)
     assert ctl.on_path and ctl.steer_period == 0.0
     got, want = replay_commands(ctl, r, every=1)
