@@ -14,7 +14,7 @@ from scipy.linalg import solve_continuous_are
 import wmrtrack as w
 from wmrtrack.compile import native
 from wmrtrack.engine.native import CKernel
-from wmrtrack.engine.batch import Batch
+from wmrtrack.engine.batch import Batch, concat
 from wmrtrack.engine.run import run_batch
 from wmrtrack.errors import ScenarioError
 from wmrtrack.laws import steering as S
@@ -275,17 +275,22 @@ def test_numba_and_c_give_the_same_bits(kind, monkeypatch):
         for weights in ({}, WEIGHTS)
     ]
     monkeypatch.setenv("WMRTRACK_ENGINE", "c")
-    for sc in scs:
-        batch = Batch.from_scenario(sc)
+    batches = [Batch.from_scenario(sc) for sc in scs]
+    for batch in batches:
         n_nodes = batch.tables["steering"][0][0] * batch.tables["steering"][0][1]
         assert (n_nodes == 1) == (kind == "circle")  # the schedule is interpolated on the others
-        kernel = batch.kernel()
-        assert isinstance(kernel, CKernel)
-        opts = {"traced": (0,), "band_every": 50}
-        c, nb = run_batch(batch, kernel=kernel, **opts), run_batch(batch, kernel=kernel.numba_kernel, **opts)
-        assert (c.status == 0).all() and np.ptp(c.trace[0][:, 14]) > 0.1  # a run, v_c varying
-        for name in ("X", "final", "trace", "band", "metrics", "status", "fail_t", "fail_q"):
-            assert same_bits(getattr(c, name), getattr(nb, name)), (kind, name)
+    # the four robots in one batch: one kernel dispatching both velocity laws, on C and on numba
+    batch = concat(batches)
+    assert len(batch.components["velocity"]) == 2
+    kernel = batch.kernel()
+    assert isinstance(kernel, CKernel)
+    opts = {"traced": tuple(range(len(scs))), "band_every": 50}
+    c, nb = run_batch(batch, kernel=kernel, **opts), run_batch(batch, kernel=kernel.numba_kernel, **opts)
+    assert (c.status == 0).all() and all(np.ptp(tr[:, 14]) > 0.1 for tr in c.trace)  # runs, v_c varying
+    for name in ("X", "final", "trace", "band", "metrics", "status", "fail_t", "fail_q"):
+        assert same_bits(getattr(c, name), getattr(nb, name)), (kind, name)
+    alone = run_batch(batches[1], traced=(0,), band_every=50)  # dispatching changes no bit
+    assert same_bits(alone.trace[0], c.trace[1]) and same_bits(alone.final, c.final[1:2])
 
 
 @pytest.mark.skipif(native.find_compiler() is None, reason="no C compiler on PATH")
