@@ -28,7 +28,7 @@ import numpy as np
 
 from wmrtrack.compile.cache import PACKAGE_DIR, kernel_cache_dir
 from wmrtrack.compile.modules import load_generated
-from wmrtrack.jit import LazyKernel
+from wmrtrack.jit import LazyKernel, dispatcher_of
 
 __all__ = [
     "TemplateError",
@@ -226,8 +226,9 @@ def kernel_for(
     if key in _KERNELS:
         return _KERNELS[key]
     kernel = _generated(comps, paths)
-    if isinstance(kernel, LazyKernel):  # from a module: C's source, or numba's kernel
-        kernel = native_kernel(kernel) if choice != "numba" else kernel.dispatcher
+    if isinstance(kernel, LazyKernel) and choice != "numba":
+        kernel = native_kernel(kernel)  # C, or numba's kernel where C cannot be had
+    kernel = dispatcher_of(kernel)  # numba's kernel: its dispatcher, as numba's engine runs it
     _KERNELS[key] = kernel
     return kernel
 
