@@ -166,6 +166,32 @@ report(status=status, kernel=kernel)
 
 
 @pytest.mark.skipif(find_compiler() is None, reason="no C compiler on PATH")
+def test_the_plugin_law_of_the_docs_runs_on_c_without_numba(tmp_path, run_python):
+    import re
+
+    text = (ROOT / "docs" / "plugins.md").read_text()
+    (tmp_path / "mylaw.py").write_text(re.findall(r"```python\n(.*?)```", text, re.S)[0])
+    (tmp_path / "mine.toml").write_text(re.findall(r"```toml\n(.*?)```", text, re.S)[0])
+    out = run_python(_MODULES + f"""
+import os
+os.environ["WMRTRACK_ENGINE"] = "c"
+os.chdir({str(tmp_path)!r})
+from wmrtrack.cli import main
+try:
+    main(["run", "mine.toml", "--plugin", "mylaw.py", "--out", "out", "--no-figures", "--quiet"])
+except SystemExit as exit:
+    code = exit.code
+else:
+    code = 0
+from wmrtrack.laws import VELOCITY_LAWS
+report(code=code, law=type(VELOCITY_LAWS["mylaw"].kernel).__name__)
+""", tmp_path / "cache")
+    assert out["code"] == 0 and out["law"] == "LazyKernel"
+    assert not out["numba"] and out["compiled"] == []
+    assert (tmp_path / "out").is_dir()
+
+
+@pytest.mark.skipif(find_compiler() is None, reason="no C compiler on PATH")
 def test_a_controller_on_the_c_engine_never_imports_numba(tmp_path, run_python):
     # Controller.step and Controller.record on C, on a path (RPP) and on the
     # paper's expression path, on empty caches; then numba's engine, the same bits
