@@ -37,6 +37,7 @@ from typing import Any, overload
 __all__ = ["LazyIntrinsic", "LazyKernel", "dispatcher_of", "guard_numba_cache", "intrinsic", "njit"]
 
 _LOCK = threading.Lock()
+_INTRINSIC_LOCK = threading.Lock()  # its own: an intrinsic is made while numba types a caller
 _GUARD_LOCK = threading.Lock()
 _GUARDED: set[str] = set()
 """The numba cache files found damaged in this process (each said once)."""
@@ -167,7 +168,7 @@ class LazyIntrinsic:
     def intrinsic(self) -> Any:
         """numba's intrinsic (numba imported, the factory called, on first access)."""
         if self._intrinsic is None:
-            with _LOCK:
+            with _INTRINSIC_LOCK:
                 if self._intrinsic is None:
                     module, _, name = self.factory.partition(":")
                     self._intrinsic = _by_name(module, name)(*self.args)
