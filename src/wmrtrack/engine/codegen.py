@@ -40,6 +40,7 @@ __all__ = [
 ]
 
 _KERNELS: dict = {}
+_MODULES: dict = {}  # kernel_module's names, by components
 
 _TEMPLATE = Path(__file__).with_name("kernel.py")
 
@@ -240,11 +241,11 @@ def kernel_module(
     (:func:`kernel_for`'s arguments), imported (and numba not), or None for
     components that cannot be imported by name."""
     comps = _components(steer, vel, plant, actuator, sensor)
-    key = ("module", paths, *comps.values())
-    if key not in _KERNELS:
+    key = (paths, *comps.values())
+    if key not in _MODULES:
         kernel = _generated(comps, paths)
-        _KERNELS[key] = kernel.py_func.__module__ if isinstance(kernel, LazyKernel) else None
-    return _KERNELS[key]
+        _MODULES[key] = kernel.py_func.__module__ if isinstance(kernel, LazyKernel) else None
+    return _MODULES[key]
 
 
 def _components(steer: Any, vel: Any, plant: Any, actuator: Any, sensor: Any) -> dict:
