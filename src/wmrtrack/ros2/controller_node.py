@@ -55,7 +55,6 @@ from wmrtrack.ros2.interface import (
     TRACKING,
     TRACKING_FIELDS,
     command_topic,
-    stamp_ns,
     unwrap,
     yaw_of,
 )
@@ -109,6 +108,10 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
 """ROS parameters of the node: name -> (default, meaning)."""
 
 
+SERVE_EVERY = 0.05
+"""[s] between the executor's turns for the node's services while odometry drives the updates."""
+
+
 def make_node(controller: Controller, **defaults: Any) -> Node:
     """The node (rclpy initialised) around ``controller`` (a :class:`~wmrtrack.runtime.Controller`);
     ``defaults`` replace :data:`PARAMETERS`' defaults (``--ros-args -p`` still overrides)."""
@@ -159,16 +162,35 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             )
             if p["tracking_every"] < 1:
                 raise ValueError(f"parameter tracking_every = {p['tracking_every']}: a whole number >= 1")
-            # the messages, made once and filled in place each period
-            self._command = self.msg_type()
+            # the messages, serialized once, their changing fields written in place each period
+            from wmrtrack.ros2.cdr import Outgoing, Reader, odometry
+
+            command = self.msg_type()
             if self.effort:
-                self._command.data = [0.0] * len(self.order)
-            self._twist = None if self.effort else self._command if p["unstamped"] else self._command.twist
-            self._tracking = Float64MultiArray()
-            self._tracking.layout.dim = [
+                command.data = [0.0] * len(self.order)
+                fields = [(f"data[{k}]", "d") for k in range(len(self.order))]
+            else:
+                fields = [("linear.x", "d"), ("angular.z", "d")]
+                if not p["unstamped"]:
+                    command.header.frame_id = p["base_frame"]
+                    fields = [("header.stamp.sec", "i"), ("header.stamp.nanosec", "I")]
+                    fields += [("twist.linear.x", "d"), ("twist.angular.z", "d")]
+            self._command = Outgoing(self.command_pub, command, fields)
+            self._command_values = [0.0] * len(fields)
+            tracking = Float64MultiArray()
+            tracking.layout.dim = [
                 MultiArrayDimension(label="fields", size=len(TRACKING_FIELDS), stride=len(TRACKING_FIELDS))
             ]
-            self._tracking.data = [0.0] * len(TRACKING_FIELDS)
+            tracking.data = [0.0] * len(TRACKING_FIELDS)
+            self._tracking = (
+                None
+                if self.tracking_pub is None
+                else Outgoing(
+                    self.tracking_pub, tracking, [(f"data[{i}]", "d") for i in range(len(TRACKING_FIELDS))]
+                )
+            )
+            self._tracking_data = [0.0] * len(TRACKING_FIELDS)
+            self._odometry = Reader(__import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry, odometry)
             self._from_out = [(TRACKING[n], OUT_FIELDS.index(n)) for n in OUT_FIELDS if n in TRACKING]
             self.scenario_pub = None
             if p["scenario"]:  # its text, latched: what a bag of the run keeps as its scenario
@@ -243,10 +265,7 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                     self.builds = queue.Queue()
                     threading.Thread(target=self.build_paths, name="wmrtrack-paths", daemon=True).start()
             self.create_subscription(
-                __import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry,
-                p["odom_topic"],
-                self.on_odometry,
-                odom_qos,
+                self._odometry.msg_type, p["odom_topic"], self.on_odometry, odom_qos, raw=True
             )
             # stale odometry is looked for between callbacks (run_controller's loop), the
             # wait for a message ending when it turns stale: no timer wakes the node
@@ -264,15 +283,14 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
         def now_ns(self) -> int:
             return self.get_clock().now().nanoseconds
 
-        def on_odometry(self, msg) -> None:
+        def on_odometry(self, raw: bytes) -> None:
             self.last_rx = time.monotonic()
             if self.stale:
                 self.stale = False
                 self.get_logger().info("odometry is back")
-            pose, tw = msg.pose.pose, msg.twist.twist
-            q = pose.orientation
-            self.yaw = unwrap(yaw_of(q.x, q.y, q.z, q.w), self.yaw)
-            ns = stamp_ns(msg.header.stamp) if self.p["time_source"] == "stamp" else self.now_ns()
+            sec, nsec, x, y, qx, qy, qz, qw, v, w = self._odometry(raw)
+            self.yaw = unwrap(yaw_of(qx, qy, qz, qw), self.yaw)
+            ns = int(sec) * 1_000_000_000 + int(nsec) if self.p["time_source"] == "stamp" else self.now_ns()
             if self.t0 is None:
                 self.t0 = ns
                 self.t_last = -math.inf
@@ -286,7 +304,7 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                 self.t0, t = ns, 0.0
                 self.ctl.reset()
                 self.origin_due = True
-            self.state = (t, pose.position.x, pose.position.y, self.yaw, tw.linear.x, tw.angular.z)
+            self.state = (t, x, y, self.yaw, v, w)
             if self.p["timer_period"] <= 0:
                 self.update(*self.state)
 
@@ -434,19 +452,15 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
 
         def send(self, a: float, b: float) -> None:
             """Effort: (tau_L, tau_R) in the joints' order; velocity: (v, omega)."""
-            msg = self._command
+            values = self._command_values
             if self.effort:
-                data = msg.data
                 for k, i in enumerate(self.order):
-                    data[k] = float(a) if i == 0 else float(b) if i == 1 else 0.0
+                    values[k] = float(a) if i == 0 else float(b) if i == 1 else 0.0
             else:
                 if not self.p["unstamped"]:
-                    msg.header.stamp = self.get_clock().now().to_msg()
-                    msg.header.frame_id = self.p["base_frame"]
-                tw = cast("Any", self._twist)  # the Twist (of the TwistStamped) made once
-                tw.linear.x = float(a)
-                tw.angular.z = float(b)
-            self.command_pub.publish(msg)
+                    values[0], values[1] = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
+                values[-2], values[-1] = float(a), float(b)
+            self._command.publish(*values)
 
         def track(self, t, vw, status) -> None:
             """``~/tracking`` (:data:`TRACKING_FIELDS`), every ``tracking_every``-th
@@ -455,7 +469,7 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             if self.tracking_pub is None or (ok and self.updates % self.p["tracking_every"] != 0):
                 return
             out, Z = self.ctl._out, self.ctl._Z
-            data = self._tracking.data
+            data = self._tracking_data
             for i, q in self._from_out:
                 data[i] = out[q]
             g = TRACKING
@@ -473,7 +487,7 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                 data[g["v_e"]] = data[g["omega_e"]] = math.nan
             if not ok:
                 data[g["tau_l"]] = data[g["tau_r"]] = 0.0
-            self.tracking_pub.publish(self._tracking)
+            cast("Any", self._tracking).publish(*data)
 
         # --- reset ----------------------------------------------------------------------------
 
@@ -532,15 +546,27 @@ def run_controller(
     with node_context(list(ros_args)) as rclpy:
         from rclpy.executors import ExternalShutdownException
 
-        from wmrtrack.ros2.support import make_executor
+        from wmrtrack.ros2.support import Inbox, make_executor
 
         node = make_node(controller, scenario=scenario_path, **defaults)
         watch = cast("_Watched", node)  # make_node's node class
         executor = make_executor()
         executor.add_node(node)
+        # one update per odometry message: the subscriptions read by an Inbox (a wait
+        # set, no executor per message); the executor serves the rest (services) now and then
+        inbox = (
+            Inbox(node, list(node.subscriptions)) if node.get_parameter("timer_period").value <= 0 else None
+        )
+        served = time.monotonic()
         try:
             while rclpy.ok():
-                executor.spin_once(timeout_sec=watch.until_check())
+                if inbox is None:
+                    executor.spin_once(timeout_sec=watch.until_check())
+                else:
+                    inbox.wait(watch.until_check())
+                    if time.monotonic() - served >= SERVE_EVERY:
+                        executor.spin_once(timeout_sec=0.0)
+                        served = time.monotonic()
                 watch.check_stale()
         except (ExternalShutdownException, KeyboardInterrupt):  # Ctrl-C: a node's normal end
             pass

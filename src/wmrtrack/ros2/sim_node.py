@@ -27,15 +27,21 @@ velocities (``TwistStamped`` on ``/diff_drive_controller/cmd_vel``, or
   the answer to a period is the controller's ``~/tracking`` of its t, sent
   right after the command, so a dropped message does not shift the pairing).
   The period [t_k, t_k+1] is integrated at its end, each dt step with the
-  command that had arrived by that step's time (one wake-up per period).
+  command that had arrived by that step's time (one wake-up per period, and
+  one compiled call per run of steps with the same command).
+
+The node reads its subscriptions in its own thread (a
+:class:`~wmrtrack.ros2.support.Inbox`: no executor, no thread hand-off): it
+waits for commands until the period's end, stamping each message as it is
+taken.
 
 At t_final the run's :class:`~wmrtrack.report.result.Result` is complete.
 """
 
 from __future__ import annotations
 
-import queue
-import threading
+import collections
+import math
 import time
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any, Protocol, cast
@@ -112,7 +118,7 @@ def _commands_by_order(sent: np.ndarray, cmd_log: np.ndarray, trk_times: np.ndar
     """Arrival of the command of each period, or None where the pairing does not
     hold.  ``cmd_log``: (tracking messages received before it, steady time of
     arrival) per command; ``trk_times``: (t, steady time of arrival) per
-    ``~/tracking`` message, both in the executor's order.  The controller sends
+    ``~/tracking`` message, both in the order taken.  The controller sends
     the command of period k, then its ``~/tracking``, so the k-th command must
     come after exactly k tracking messages and the k-th tracking message must
     be of t_k: a lost command or tracking message, an extra answer (a stale
@@ -183,6 +189,17 @@ def _timing(
     return out
 
 
+def _first_step(at: float, start: float, dt: float, k: int, k_end: int) -> int:
+    """The first step j in (k, k_end] whose time ``start + j dt`` is at or after ``at``
+    (k_end if none): where a message that arrived at ``at`` takes effect."""
+    j = min(max(math.ceil((at - start) / dt), k + 1), k_end)
+    while j > k + 1 and start + (j - 1) * dt >= at:
+        j -= 1
+    while j < k_end and start + j * dt < at:
+        j += 1
+    return j
+
+
 def make_node(plant: Stepper, **defaults: Any) -> Node:
     """The node (rclpy initialised) around ``plant`` (its plant backend's stepper,
     :class:`~wmrtrack.plants.stepper.Stepper`)."""
@@ -195,7 +212,7 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
 
     class SimNode(Node):
         def __init__(self):
-            super().__init__(SIM_NODE)
+            super().__init__(SIM_NODE, start_parameter_services=False)  # no executor serves them
             for name, (value, _meaning) in PARAMETERS.items():
                 self.declare_parameter(name, defaults.get(name, value))
             p = {name: self.get_parameter(name).value for name in PARAMETERS}
@@ -219,36 +236,70 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
             self.odom_pub = self.create_publisher(Odometry, p["odom_topic"], reliable)
             self.joint_pub = self.create_publisher(JointState, p["joint_states_topic"], reliable)
             self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, reliable)
-            self.inbox: queue.Queue = queue.Queue()
+            # (steady time of arrival, "cmd" | "trk", data), in arrival order
+            self.pending: collections.deque = collections.deque()
+            from wmrtrack.ros2.cdr import Outgoing, Reader, float64_array, twist, twist_stamped
+
+            # commands and ~/tracking read from their bytes (wmrtrack.ros2.cdr)
             topic = p["command_topic"] or command_topic(p["mode"], p["unstamped"])
             if self.effort:
-                self.cmd_sub = self.create_subscription(Float64MultiArray, topic, self.on_effort, reliable)
+                self._read_cmd = Reader(Float64MultiArray, float64_array)
             else:
                 from geometry_msgs.msg import Twist, TwistStamped
 
-                self.cmd_sub = self.create_subscription(
-                    Twist if p["unstamped"] else TwistStamped, topic, self.on_twist, reliable
+                self._read_cmd = (
+                    Reader(Twist, twist) if p["unstamped"] else Reader(TwistStamped, twist_stamped)
                 )
+            self.cmd_sub = self.create_subscription(
+                self._read_cmd.msg_type,
+                topic,
+                self.on_effort if self.effort else self.on_twist,
+                reliable,
+                raw=True,
+            )
+            self._read_trk = Reader(Float64MultiArray, float64_array)
             self.trk_sub = None
             if p["tracking_topic"]:
                 self.trk_sub = self.create_subscription(
-                    Float64MultiArray, p["tracking_topic"], self.on_tracking, reliable
+                    self._read_trk.msg_type, p["tracking_topic"], self.on_tracking, reliable, raw=True
                 )
+            from wmrtrack.ros2.support import Inbox
+
+            self.inbox = Inbox(self, [self.cmd_sub] + ([self.trk_sub] if self.trk_sub else []))
             for key in ("joint_states_every", "clock_every"):
                 if p[key] < 1:
                     raise ValueError(f"parameter {key} = {p[key]}: a whole number >= 1")
-            # the messages, made once and filled in place each period
-            self._clock = Clock()
-            self._joints = JointState()
-            self._joints.name = self.joints
-            self._joints.position = [0.0] * len(self.joints)
-            self._joints.velocity = [0.0] * len(self.joints)
-            self._odom = Odometry()
-            self._odom.header.frame_id = p["odom_frame"]
-            self._odom.child_frame_id = p["base_frame"]
+            # the messages, serialized once, their changing fields written in place each period
+            stamp = [("sec", "i"), ("nanosec", "I")]
+            self._clock = Outgoing(self.clock_pub, Clock(), [(f"clock.{f}", k) for f, k in stamp])
+            joints = JointState()
+            joints.name = self.joints
+            n = len(self.joints)
+            joints.position = [0.0] * n
+            joints.velocity = [0.0] * n
+            self._joints = Outgoing(
+                self.joint_pub,
+                joints,
+                [(f"header.stamp.{f}", k) for f, k in stamp]
+                + [(f"position[{i}]", "d") for i in range(n)]
+                + [(f"velocity[{i}]", "d") for i in range(n)],
+            )
+            self._joint_values = [0, 0] + [0.0] * (2 * n)
+            odom = Odometry()
+            odom.header.frame_id = p["odom_frame"]
+            odom.child_frame_id = p["base_frame"]
             pv, tv = float(p["pose_variance"]), float(p["twist_variance"])
-            self._odom.pose.covariance = [pv if i % 7 == 0 else 0.0 for i in range(36)]
-            self._odom.twist.covariance = [tv if i % 7 == 0 else 0.0 for i in range(36)]
+            odom.pose.covariance = [pv if i % 7 == 0 else 0.0 for i in range(36)]
+            odom.twist.covariance = [tv if i % 7 == 0 else 0.0 for i in range(36)]
+            pose = "pose.pose."
+            self._odom = Outgoing(
+                self.odom_pub,
+                odom,
+                [(f"header.stamp.{f}", k) for f, k in stamp]
+                + [(pose + f, "d") for f in ("position.x", "position.y")]
+                + [(pose + f"orientation.{c}", "d") for c in "xyzw"]
+                + [("twist.twist.linear.x", "d"), ("twist.twist.angular.z", "d")],
+            )
             self.periods = 0  # publish_state calls
             self.trk_times = []  # (t of the update, steady time of arrival)
             self.cmd_log = []  # (tracking messages received before it, steady time of arrival)
@@ -257,10 +308,10 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
                 f"{', lockstep' if p['lockstep'] else ', real time'}"
             )
 
-        # --- in (on the executor's thread) ------------------------------------------------------
+        # --- in (from self.inbox, in the run's thread) -------------------------------------------
 
-        def on_effort(self, msg) -> None:
-            d = msg.data
+        def on_effort(self, raw: bytes) -> None:
+            d = self._read_cmd(raw)
             if len(d) != len(self.joints):
                 self.get_logger().error(
                     f"effort command of {len(d)} entries, expected {len(self.joints)} (joints); ignored"
@@ -268,19 +319,18 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
                 return
             at = time.monotonic()
             self.cmd_log.append((len(self.trk_times), at))
-            self.inbox.put(("cmd", at, (float(d[self.left]), float(d[self.right]))))
+            self.pending.append((at, "cmd", (float(d[self.left]), float(d[self.right]))))
 
-        def on_twist(self, msg) -> None:
-            tw = msg if self.p["unstamped"] else msg.twist
+        def on_twist(self, raw: bytes) -> None:
             at = time.monotonic()
             self.cmd_log.append((len(self.trk_times), at))
-            self.inbox.put(("cmd", at, (float(tw.linear.x), float(tw.angular.z))))
+            self.pending.append((at, "cmd", self._read_cmd(raw)))
 
-        def on_tracking(self, msg) -> None:
+        def on_tracking(self, raw: bytes) -> None:
             at = time.monotonic()
-            data = list(msg.data)
+            data = self._read_trk(raw)
             self.trk_times.append((data[TRACKING["t"]], at))
-            self.inbox.put(("trk", at, data))
+            self.pending.append((at, "trk", data))
 
         # --- out ----------------------------------------------------------------------------
 
@@ -291,27 +341,19 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
             t, x, y, th, v, w = self.plant.measure()
             k = self.periods
             self.periods += 1
-            stamp = self._clock.clock
-            stamp.sec, stamp.nanosec = divmod(round(t * 1e9), 1_000_000_000)
+            sec, nsec = divmod(round(t * 1e9), 1_000_000_000)
             if k % self.p["clock_every"] == 0:
-                self.clock_pub.publish(self._clock)
+                self._clock.publish(sec, nsec)
             if k % self.p["joint_states_every"] == 0:
-                js = self._joints
-                js.header.stamp = stamp
+                values = self._joint_values
+                values[0], values[1] = sec, nsec
                 pl, pr, wl, wr = self.plant.wheel_angles()
-                pos, vel = js.position, js.velocity
-                pos[self.left], pos[self.right], vel[self.left], vel[self.right] = pl, pr, wl, wr
-                self.joint_pub.publish(js)
-            od = self._odom
-            od.header.stamp = stamp
-            pose = od.pose.pose
-            pose.position.x, pose.position.y = float(x), float(y)
-            q = pose.orientation
-            q.x, q.y, q.z, q.w = quaternion_of(float(th))
-            od.twist.twist.linear.x = float(v)
-            od.twist.twist.angular.z = float(w)
+                n = len(self.joints)
+                values[2 + self.left], values[2 + self.right] = pl, pr
+                values[2 + n + self.left], values[2 + n + self.right] = wl, wr
+                self._joints.publish(*values)
             sent = time.monotonic()
-            self.odom_pub.publish(od)
+            self._odom.publish(sec, nsec, x, y, *quaternion_of(float(th)), v, w)
             return sent
 
         # --- the run ------------------------------------------------------------------------
@@ -364,23 +406,24 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
         def run_lockstep(self) -> dict:
             plant, timeout = self.plant, float(self.p["command_timeout"])
             use_trk = self.trk_sub is not None
+            pending = self.pending
             lat = []
             while True:
                 sent = self.publish_state()
                 cmd = trk = None
                 deadline = sent + timeout
                 while cmd is None or (use_trk and trk is None):
-                    left = deadline - time.monotonic()
-                    if left <= 0:
-                        what = "command" if cmd is None else "~/tracking message"
-                        raise SimError(
-                            f"lockstep: no {what} for the period at t = {plant.t:.4f} s "
-                            f"within {timeout:g} s (a lost message or no controller)"
-                        )
-                    try:
-                        kind, at, data = self.inbox.get(timeout=left)
-                    except queue.Empty:
+                    if not pending:
+                        left = deadline - time.monotonic()
+                        if left <= 0:
+                            what = "command" if cmd is None else "~/tracking message"
+                            raise SimError(
+                                f"lockstep: no {what} for the period at t = {plant.t:.4f} s "
+                                f"within {timeout:g} s (a lost message or no controller)"
+                            )
+                        self.inbox.wait(left)
                         continue
+                    at, kind, data = pending.popleft()
                     if kind == "cmd":
                         if cmd is not None:
                             raise SimError(
@@ -408,15 +451,11 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
             return {"periods": int(lat.size), "missed": 0, "latency_ms": _percentiles(lat)}
 
         def run_real_time(self) -> dict:
-            import collections
-            import sys
-
-            sys.setswitchinterval(2e-4)  # the executor thread gets the GIL soon after a message
             plant = self.plant
             dt, per = plant.dt, plant.per_control
             cmd = (0.0, 0.0)
             sent_times = []
-            pending = collections.deque()  # (steady time of arrival, kind, data), in arrival order
+            pending = self.pending
             late = 0
             start = time.monotonic()
             sent_times.append(self.publish_state())
@@ -427,26 +466,21 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
                 end = start + (plant.k + m) * dt
                 now = time.monotonic()
                 if end > now:
-                    time.sleep(end - now)
-                elif now - end > plant.period:
-                    late += 1
-                while True:
-                    try:
-                        kind, at, data = self.inbox.get_nowait()
-                    except queue.Empty:
-                        break
-                    pending.append((at, kind, data))
-                for _ in range(m):
-                    due = start + plant.k * dt
-                    while pending and pending[0][0] <= due:
+                    self.inbox.wait_until(end)
+                else:
+                    self.inbox.wait(0.0)
+                    if now - end > plant.period:
+                        late += 1
+                k_end = plant.k + m
+                while plant.k < k_end and not plant.status:
+                    while pending and pending[0][0] <= start + plant.k * dt:
                         _, kind, data = pending.popleft()
                         if kind == "cmd":
                             cmd = data
                         else:
                             plant.set_tracking(data)
-                    self.apply(cmd, steps=1)
-                    if plant.status:
-                        break
+                    nxt = k_end if not pending else _first_step(pending[0][0], start, dt, plant.k, k_end)
+                    self.apply(cmd, steps=nxt - plant.k)
                 if plant.status:
                     break
                 sent_times.append(self.publish_state())
@@ -493,14 +527,8 @@ def run_sim(
     bandwidth = float(defaults.get("wheel_bandwidth", 50.0))
     plant = backend_of(scenario).stepper(scenario, wheel_bandwidth=bandwidth)
     with node_context(list(ros_args)):
-        from wmrtrack.ros2.support import make_executor
-
         node = make_node(plant, **defaults)
         run = cast("_Running", node)  # make_node's node class
-        executor = make_executor()
-        executor.add_node(node)
-        spinner = threading.Thread(target=executor.spin, name="wmrtrack-ros2-spin", daemon=True)
-        spinner.start()
         try:
             run.wait_for_controller()
             t0 = time.monotonic()
@@ -514,7 +542,6 @@ def run_sim(
                 clock_every=int(run.p["clock_every"]),
             )
         finally:
-            executor.shutdown(timeout_sec=1.0)
             node.destroy_node()
     if on_done is not None:
         on_done()

@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import contextlib
+import time
 from collections.abc import Iterator, Sequence
 from types import ModuleType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.subscription import Subscription
 
-__all__ = ["import_rclpy", "make_executor", "node_context"]
+__all__ = ["Inbox", "import_rclpy", "make_executor", "node_context"]
 
 _PACKAGES = ("rclpy", "nav_msgs", "geometry_msgs", "std_msgs", "sensor_msgs", "rosgraph_msgs")
 
@@ -63,3 +66,45 @@ def make_executor() -> SingleThreadedExecutor:
     from rclpy.executors import SingleThreadedExecutor
 
     return SingleThreadedExecutor()
+
+
+class Inbox:
+    """A node's subscriptions read in the calling thread, without an executor:
+    one rcl wait set, and each message taken from a ready subscription handed
+    to that subscription's callback (in the order the subscriptions are
+    given, then in arrival order).  No thread, no queue and no task per
+    message: the simulated robot's period loop waits here for its commands.
+    Nothing else of the node (timers, services, parameter services) is served."""
+
+    def __init__(self, node: Node, subscriptions: Sequence[Subscription[Any]]):
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        self._subs = list(subscriptions)
+        self._callbacks: list[Any] = [sub.callback for sub in self._subs]  # each takes the message
+        handle = node.context.handle
+        if handle is None:
+            raise RuntimeError("rclpy is shut down: no wait set")
+        self._wait_set = _rclpy.WaitSet(len(self._subs), 0, 0, 0, 0, 0, handle)
+
+    def wait(self, timeout_s: float) -> int:
+        """Wait up to ``timeout_s`` [s] for a message, then take every one that
+        is there; returns how many were handed on."""
+        ws = self._wait_set
+        ws.clear_entities()
+        for sub in self._subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(max(0, round(timeout_s * 1e9)))
+        taken = 0
+        for i, (sub, callback) in enumerate(zip(self._subs, self._callbacks)):
+            if not ws.is_ready("subscription", i):
+                continue
+            with sub.handle:
+                while (got := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                    callback(got[0])
+                    taken += 1
+        return taken
+
+    def wait_until(self, deadline: float) -> None:
+        """Hand on messages as they come until the steady clock (``time.monotonic``) reaches ``deadline``."""
+        while (left := deadline - time.monotonic()) > 0:
+            self.wait(left)
