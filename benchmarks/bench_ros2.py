@@ -27,14 +27,18 @@ nominal case (``scenarios/paper_nominal.toml``, effort mode) with
   where no simulator runs.
 
 The load average (``/proc/loadavg``) before and after each case is printed
-beside its figures.  Goals (issue 20): 100 Hz p99 <= 2 ms and <= 0.1 %
-missed at load <= 1 on a 2-core machine; 500 Hz <= 1 % missed; real-time
-RMS within 1.5x of lockstep's.
+beside its figures.  ``--rounds`` (3) runs every case that many times, the
+cases one after the other in each round, and prints the medians; the
+results file (``--results``) keeps every round's figure.  Goals: 500 Hz
+<= 1 % missed and 1 kHz <= 5 %, sim and controller both running; the
+controller alone <= 1 % at 1 kHz; 100 Hz p99 <= 1.15x the bare echo's;
+real-time RMS within 1.5x of lockstep's; at load <= 1 on a 2-core machine.
 
 Run::
 
-    python benchmarks/bench_ros2.py [--seconds 60] [--cases rt100,rt500,lockstep100] [--json PATH]
-        [--tracking-every N] [--diagnostics-every N] [--figure docs/img/ros2.png]
+    python benchmarks/bench_ros2.py [--seconds 60] [--rounds 3] [--cases rt100,rt500,lockstep100]
+        [--json PATH] [--results [PATH]] [--tracking-every N] [--diagnostics-every N]
+        [--figure docs/img/ros2.png]
 
 ``--diagnostics-every N`` runs the real-time and lockstep cases with ``ros2
 run --diagnostics-every N`` (the sim's /joint_states, and in real time
@@ -49,11 +53,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _results import Results, add_results_argument
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper_nominal.toml"
@@ -240,9 +247,78 @@ def figure(path, results):
     fig.savefig(path, dpi=100)
 
 
+def _report(name: str, r: dict, seconds: float, tracking_every: int) -> None:
+    lat = r["latency_ms"]
+    if name in ALONE:
+        print(
+            f"{name}: the controller alone at {1 / ALONE[name]:.0f} Hz against the bare robot, "
+            f"tracking_every {tracking_every}, {seconds:g} s, "
+            f"load {r['load_before']:.2f} -> {r['load_after']:.2f}: "
+            f"latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms, max "
+            f"{lat['max']:.3f} ms; missed {r['missed']} of {r['periods']} "
+            f"({100 * r['missed_share']:.3f} %)",
+            flush=True,
+        )
+        return
+    if name in FLOOR:
+        print(
+            f"{name}: bare rclpy echo at {1 / FLOOR[name]:.0f} Hz, {seconds:g} s, load "
+            f"{r['load_before']:.2f} -> {r['load_after']:.2f}: round trip p50 {lat['p50']:.3f} ms, "
+            f"p99 {lat['p99']:.3f} ms, p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; "
+            f"missed {r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %)",
+            flush=True,
+        )
+        return
+    period, lockstep = r["period_s"], r["lockstep"]
+    rms = "n/a (a run shorter than the settling time)"
+    if r["rms_pos_after_m"] is not None:
+        rms = f"{r['rms_pos_after_m'] * 1e3:.3f} mm"
+    print(
+        f"{name}: {1 / period:.0f} Hz{' lockstep' if lockstep else ''}, {seconds:g} s, "
+        f"/joint_states every {r['joint_states_every']}, /clock every {r['clock_every']} "
+        f"(wall {r['wall_s']:.1f} s), load {r['load_before']:.2f} -> {r['load_after']:.2f}: "
+        f"latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms, "
+        f"p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; missed "
+        f"{r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %); "
+        f"RMS after settling {rms}",
+        flush=True,
+    )
+    if r.get("tracking_latency_ms"):
+        tl = r["tracking_latency_ms"]
+        print(
+            f"  (commands paired by {r['paired_by']}; to ~/tracking instead: p50 {tl['p50']:.3f} ms, "
+            f"p99 {tl['p99']:.3f} ms, missed {r['tracking_missed']})",
+            flush=True,
+        )
+
+
+def _run(name: str, folder: Path, args) -> dict:
+    if name in ALONE:
+        return run_alone(folder, ALONE[name], args.seconds, args.tracking_every)
+    if name in FLOOR:
+        return run_floor(FLOOR[name], args.seconds)
+    period, lockstep = CASES[name]
+    return run_case(folder, name, period, lockstep, args.seconds, args.diagnostics_every)
+
+
+def _ratios(results: dict) -> dict:
+    """Each real-time case's latency over the bare echo's at its rate, and the RMS ratio."""
+    out = {}
+    if "rt100" in results and "lockstep100" in results and results["lockstep100"]["rms_pos_after_m"]:
+        out["rms_ratio_rt100_over_lockstep"] = (
+            results["rt100"]["rms_pos_after_m"] / results["lockstep100"]["rms_pos_after_m"]
+        )
+    for rt, floor in (("rt100", "floor100"), ("rt500", "floor500"), ("rt1000", "floor1000")):
+        if rt in results and floor in results:
+            a, b = results[rt]["latency_ms"], results[floor]["latency_ms"]
+            out[f"latency_ratio_{rt}_over_{floor}"] = {q: a[q] / b[q] for q in ("p50", "p99")}
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of all the cases, one after the other")
     ap.add_argument("--cases", default=",".join([*CASES, *FLOOR, *ALONE]))
     ap.add_argument("--tracking-every", type=int, default=1, help="the alone cases' ~/tracking decimation")
     ap.add_argument(
@@ -251,74 +327,66 @@ def main(argv=None):
         default=1,
         help="the sim's /joint_states (and in real time /clock) decimation (ros2 run --diagnostics-every)",
     )
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--json", default=None, help="every round's figures as JSON")
     ap.add_argument("--figure", default=None)
+    add_results_argument(ap, "bench_ros2")
     args = ap.parse_args(argv)
-    results = {}
+    rec = Results("bench_ros2", argv=None if argv is None else [__file__, *argv])
+    names = args.cases.split(",")
+    unknown = [n for n in names if n not in CASES and n not in FLOOR and n not in ALONE]
+    if unknown:
+        ap.error(f"unknown cases {unknown}; known: {', '.join([*CASES, *FLOOR, *ALONE])}")
+    rounds: list[dict] = []
     with tempfile.TemporaryDirectory(prefix="bench-ros2-") as tmp:
-        for name in args.cases.split(","):
-            if name in ALONE:
-                r = results[name] = run_alone(Path(tmp), ALONE[name], args.seconds, args.tracking_every)
-                lat = r["latency_ms"]
-                print(
-                    f"{name}: the controller alone at {1 / ALONE[name]:.0f} Hz against the bare robot, "
-                    f"tracking_every {args.tracking_every}, {args.seconds:g} s, "
-                    f"load {r['load_before']:.2f} -> {r['load_after']:.2f}: "
-                    f"latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms, max "
-                    f"{lat['max']:.3f} ms; missed {r['missed']} of {r['periods']} "
-                    f"({100 * r['missed_share']:.3f} %)",
-                    flush=True,
-                )
-                continue
-            if name in FLOOR:
-                r = results[name] = run_floor(FLOOR[name], args.seconds)
-                lat = r["latency_ms"]
-                print(
-                    f"{name}: bare rclpy echo at {1 / FLOOR[name]:.0f} Hz, {args.seconds:g} s, load "
-                    f"{r['load_before']:.2f} -> {r['load_after']:.2f}: round trip p50 {lat['p50']:.3f} ms, "
-                    f"p99 {lat['p99']:.3f} ms, p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; "
-                    f"missed {r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %)",
-                    flush=True,
-                )
-                continue
-            period, lockstep = CASES[name]
-            r = results[name] = run_case(
-                Path(tmp), name, period, lockstep, args.seconds, args.diagnostics_every
-            )
-            lat = r["latency_ms"]
-            print(
-                f"{name}: {1 / period:.0f} Hz{' lockstep' if lockstep else ''}, {args.seconds:g} s, "
-                f"/joint_states every {r['joint_states_every']}, /clock every {r['clock_every']} "
-                f"(wall {r['wall_s']:.1f} s), load {r['load_before']:.2f} -> {r['load_after']:.2f}: "
-                f"latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms, "
-                f"p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms; missed "
-                f"{r['missed']} of {r['periods']} ({100 * r['missed_share']:.3f} %); "
-                f"RMS after settling {r['rms_pos_after_m'] * 1e3:.3f} mm",
-                flush=True,
-            )
-            if r.get("tracking_latency_ms"):
-                tl = r["tracking_latency_ms"]
-                print(
-                    f"  (commands paired by {r['paired_by']}; to ~/tracking instead: p50 {tl['p50']:.3f} ms, "
-                    f"p99 {tl['p99']:.3f} ms, missed {r['tracking_missed']})",
-                    flush=True,
-                )
+        for i in range(args.rounds):
+            print(f"round {i + 1} of {args.rounds}", flush=True)
+            results = {}
+            folder = Path(tmp) / f"round{i + 1}"
+            folder.mkdir()
+            for name in names:
+                results[name] = _run(name, folder, args)
+                _report(name, results[name], args.seconds, args.tracking_every)
+            results.update(_ratios(results))
+            rounds.append(results)
         if args.figure:
-            figure(args.figure, results)
-        for r in results.values():
-            r.pop("_out", None), r.pop("_scenario", None)
-    if "rt100" in results and "lockstep100" in results:
-        ratio = results["rt100"]["rms_pos_after_m"] / results["lockstep100"]["rms_pos_after_m"]
-        results["rms_ratio_rt100_over_lockstep"] = ratio
-        print(f"real-time RMS / lockstep RMS at 100 Hz: {ratio:.3f}")
-    for rt, floor in (("rt100", "floor100"), ("rt500", "floor500"), ("rt1000", "floor1000")):
-        if rt in results and floor in results:
-            a, b = results[rt]["latency_ms"], results[floor]["latency_ms"]
-            ratios = {q: a[q] / b[q] for q in ("p50", "p99")}
-            results[f"latency_ratio_{rt}_over_{floor}"] = ratios
-            print(f"{rt} latency / bare rclpy round trip: p50 {ratios['p50']:.2f}x, p99 {ratios['p99']:.2f}x")
+            figure(args.figure, rounds[-1])
+        for results in rounds:
+            for r in results.values():
+                if isinstance(r, dict):
+                    r.pop("_out", None), r.pop("_scenario", None)
+    print(
+        f"medians of {args.rounds} rounds of {args.seconds:g} s (load before each case: in the lines above)"
+    )
+    for name in names:
+        runs = [r[name] for r in rounds]
+        missed = [100 * r["missed_share"] for r in runs]
+        p50 = [r["latency_ms"]["p50"] for r in runs]
+        p99 = [r["latency_ms"]["p99"] for r in runs]
+        loads = [r["load_before"] for r in runs]
+        print(
+            f"  {name:12s} missed {statistics.median(missed):6.3f} % ({min(missed):.3f}-{max(missed):.3f}), "
+            f"p50 {statistics.median(p50):.3f} ms, p99 {statistics.median(p99):.3f} ms, "
+            f"load before {min(loads):.2f}-{max(loads):.2f}"
+        )
+        rec.figure(f"{name}_missed_pct", statistics.median(missed), "%", values=missed)
+        rec.figure(f"{name}_p50_ms", statistics.median(p50), "ms", values=p50)
+        rec.figure(f"{name}_p99_ms", statistics.median(p99), "ms", values=p99)
+        rec.figure(f"{name}_load_before", statistics.median(loads), "", values=loads)
+    for key in rounds[0]:
+        if key.startswith("latency_ratio_"):
+            q = [r[key]["p99"] for r in rounds]
+            print(
+                f"  {key[len('latency_ratio_') :]}: p99 {statistics.median(q):.2f}x ({min(q):.2f}-{max(q):.2f})"
+            )
+            rec.figure(f"{key[len('latency_ratio_') :]}_p99", statistics.median(q), "x", values=q)
+        elif key == "rms_ratio_rt100_over_lockstep":
+            q = [r[key] for r in rounds]
+            print(f"  real-time RMS / lockstep RMS at 100 Hz: {statistics.median(q):.3f}")
+            rec.figure("rms_ratio_rt100_over_lockstep", statistics.median(q), "x", values=q)
     if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+        Path(args.json).write_text(json.dumps(rounds, indent=2) + "\n")
+    if args.results:
+        print(f"wrote {rec.write(args.results)}")
 
 
 if __name__ == "__main__":
