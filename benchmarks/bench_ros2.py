@@ -374,11 +374,10 @@ def main(argv=None):
         rec.figure(f"{name}_load_before", statistics.median(loads), "", values=loads)
     for key in rounds[0]:
         if key.startswith("latency_ratio_"):
+            case = key[len("latency_ratio_") :]
             q = [r[key]["p99"] for r in rounds]
-            print(
-                f"  {key[len('latency_ratio_') :]}: p99 {statistics.median(q):.2f}x ({min(q):.2f}-{max(q):.2f})"
-            )
-            rec.figure(f"{key[len('latency_ratio_') :]}_p99", statistics.median(q), "x", values=q)
+            print(f"  {case}: p99 {statistics.median(q):.2f}x ({min(q):.2f}-{max(q):.2f})")
+            rec.figure(f"{case}_p99", statistics.median(q), "x", values=q)
         elif key == "rms_ratio_rt100_over_lockstep":
             q = [r[key] for r in rounds]
             print(f"  real-time RMS / lockstep RMS at 100 Hz: {statistics.median(q):.3f}")
