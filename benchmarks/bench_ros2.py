@@ -27,7 +27,8 @@ nominal case (``scenarios/paper_nominal.toml``, effort mode) with
   where no simulator runs.
 
 The load average (``/proc/loadavg``) before and after each case is printed
-beside its figures.  ``--rounds`` (3) runs every case that many times, the
+beside its figures (``--max-load L``: each case waits, up to 5 minutes, for
+it to fall to L first).  ``--rounds`` (3) runs every case that many times, the
 cases one after the other in each round, and prints the medians; the
 results file (``--results``) keeps every round's figure.  Goals: 500 Hz
 <= 1 % missed and 1 kHz <= 5 %, sim and controller both running; the
@@ -37,7 +38,7 @@ real-time RMS within 1.5x of lockstep's; at load <= 1 on a 2-core machine.
 Run::
 
     python benchmarks/bench_ros2.py [--seconds 60] [--rounds 3] [--cases rt100,rt500,lockstep100]
-        [--json PATH] [--results [PATH]] [--tracking-every N] [--diagnostics-every N]
+        [--max-load 1.0] [--json PATH] [--results [PATH]] [--tracking-every N] [--diagnostics-every N]
         [--figure docs/img/ros2.png]
 
 ``--diagnostics-every N`` runs the real-time and lockstep cases with ``ros2
@@ -292,6 +293,15 @@ def _report(name: str, r: dict, seconds: float, tracking_every: int) -> None:
         )
 
 
+def _settle(max_load: float | None, patience: float = 300.0) -> None:
+    """Wait until the 1-minute load average is at most ``max_load`` (or ``patience`` [s] passed)."""
+    if max_load is None:
+        return
+    deadline = time.monotonic() + patience
+    while _load() > max_load and time.monotonic() < deadline:
+        time.sleep(5.0)
+
+
 def _run(name: str, folder: Path, args) -> dict:
     if name in ALONE:
         return run_alone(folder, ALONE[name], args.seconds, args.tracking_every)
@@ -327,6 +337,12 @@ def main(argv=None):
         default=1,
         help="the sim's /joint_states (and in real time /clock) decimation (ros2 run --diagnostics-every)",
     )
+    ap.add_argument(
+        "--max-load",
+        type=float,
+        default=None,
+        help="before each case wait (up to 5 min) for the 1-minute load average to fall to this",
+    )
     ap.add_argument("--json", default=None, help="every round's figures as JSON")
     ap.add_argument("--figure", default=None)
     add_results_argument(ap, "bench_ros2")
@@ -344,6 +360,7 @@ def main(argv=None):
             folder = Path(tmp) / f"round{i + 1}"
             folder.mkdir()
             for name in names:
+                _settle(args.max_load)
                 results[name] = _run(name, folder, args)
                 _report(name, results[name], args.seconds, args.tracking_every)
             results.update(_ratios(results))

@@ -470,6 +470,12 @@ def test_real_time_latency_is_the_command_paired_by_order_and_checked_by_trackin
     # the last period's command came, its tracking not yet: still paired
     r = _timing(sent, cmd, trk[:-1], 0.01, 0)
     assert r["paired_by"].startswith("order") and r["unanswered"] == 0
+    # period 40's tracking overtaken by period 41's command (no order between two topics): still paired
+    cmd[41, 0] = 40
+    r = _timing(sent, cmd, trk, 0.01, 0)
+    assert r["paired_by"].startswith("order") and r["missed"] == 1
+    cmd[41, 0] = 39  # two tracking messages short: not this pairing
+    assert _timing(sent, cmd, trk, 0.01, 0)["paired_by"] == "tracking"
 
 
 @pytest.mark.parametrize("fault", ["lost command", "lost tracking", "stale zero", "before odometry"])

@@ -120,15 +120,18 @@ def _commands_by_order(sent: np.ndarray, cmd_log: np.ndarray, trk_times: np.ndar
     arrival) per command; ``trk_times``: (t, steady time of arrival) per
     ``~/tracking`` message, both in the order taken.  The controller sends
     the command of period k, then its ``~/tracking``, so the k-th command must
-    come after exactly k tracking messages and the k-th tracking message must
-    be of t_k: a lost command or tracking message, an extra answer (a stale
-    zero command) or a command before its odometry went out breaks this."""
+    come after k tracking messages (or k - 1: DDS keeps no order between two
+    topics, and the tracking message of period k - 1 may come after the
+    command of period k) and the k-th tracking message must be of t_k: a
+    lost command or tracking message, an extra answer (a stale zero command)
+    or a command before its odometry went out breaks this."""
     m, j = len(cmd_log), len(trk_times)
     if m == 0 or j == 0 or m - j not in (0, 1):
         return None
     if not np.array_equal(np.rint(trk_times[:, 0] / period).astype(np.int64), np.arange(j)):
         return None
-    if not np.array_equal(cmd_log[:, 0].astype(np.int64), np.arange(m)):
+    before = cmd_log[:, 0].astype(np.int64) - np.arange(m)
+    if np.any(before > 0) or np.any(before < -1):  # -1: its tracking message overtaken
         return None
     m = min(m, sent.size)
     if np.any(cmd_log[:m, 1] < sent[:m]):

@@ -71,8 +71,8 @@ def make_executor() -> SingleThreadedExecutor:
 class Inbox:
     """A node's subscriptions read in the calling thread, without an executor:
     one rcl wait set, and each message taken from a ready subscription handed
-    to that subscription's callback (in the order the subscriptions are
-    given, then in arrival order).  No thread, no queue and no task per
+    to that subscription's callback, all of them in the order the middleware
+    received them (``received_timestamp``).  No thread, no queue and no task per
     message: the simulated robot's period loop waits here for its commands.
     Nothing else of the node (timers, services, parameter services) is served."""
 
@@ -94,15 +94,18 @@ class Inbox:
         for sub in self._subs:
             ws.add_subscription(sub.handle)
         ws.wait(max(0, round(timeout_s * 1e9)))
-        taken = 0
+        taken = []  # (received [ns], order taken, callback, message)
         for i, (sub, callback) in enumerate(zip(self._subs, self._callbacks)):
             if not ws.is_ready("subscription", i):
                 continue
             with sub.handle:
                 while (got := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-                    callback(got[0])
-                    taken += 1
-        return taken
+                    taken.append((got[1].get("received_timestamp", 0), len(taken), callback, got[0]))
+        if len(taken) > 1:
+            taken.sort(key=lambda m: m[:2])
+        for _, _, callback, msg in taken:
+            callback(msg)
+        return len(taken)
 
     def wait_until(self, deadline: float) -> None:
         """Hand on messages as they come until the steady clock (``time.monotonic``) reaches ``deadline``."""
