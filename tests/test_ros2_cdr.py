@@ -108,3 +108,26 @@ def test_filled_bytes_are_the_message_with_the_values_written():
 def test_a_field_that_is_not_in_the_bytes_once_is_refused():
     with pytest.raises(cdr.Unsupported, match="not found once"):
         cdr.Filled(Float64MultiArray(data=[0.0]), [("layout.data_offset", "I"), ("layout.data_offset", "I")])
+
+
+class _Sink:
+    def __init__(self):
+        self.sent = []
+
+    def publish(self, msg):
+        self.sent.append(msg if isinstance(msg, bytes) else serialize_message(msg))
+
+
+def test_outgoing_sends_bytes_or_where_the_fields_cannot_be_placed_the_message():
+    sink = _Sink()
+    out = cdr.Outgoing(sink, Float64MultiArray(data=[0.0, 0.0]), [("data[0]", "d"), ("data[1]", "d")])
+    assert out.filled is not None
+    out.publish(1.5, -2.0)
+    # a field given twice cannot be placed: the message object is filled and sent instead
+    slow = cdr.Outgoing(
+        sink, Float64MultiArray(data=[0.0, 0.0]), [("data[0]", "d"), ("data[0]", "d"), ("data[1]", "d")]
+    )
+    assert slow.filled is None
+    slow.publish(9.0, 1.5, -2.0)
+    assert isinstance(sink.sent[0], bytes)
+    assert [list(deserialize_message(b, Float64MultiArray).data) for b in sink.sent] == [[1.5, -2.0]] * 2

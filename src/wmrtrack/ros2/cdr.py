@@ -272,7 +272,7 @@ class Outgoing:
         self._paths = [path for path, _ in fields]
         try:
             self.filled: Filled | None = Filled(msg, fields)
-        except Unsupported:  # pragma: no cover - a message this module cannot place fields in
+        except Unsupported:  # a field not found once in the bytes
             self.filled = None
 
     def publish(self, *values: float | int) -> None:
@@ -280,6 +280,6 @@ class Outgoing:
         if self.filled is not None:
             self.publisher.publish(self.filled.bytes_of(*values))
             return
-        for path, value in zip(self._paths, values):  # pragma: no cover - as above
+        for path, value in zip(self._paths, values):
             _assign(self.msg, path, value)
         self.publisher.publish(self.msg)

@@ -115,6 +115,7 @@ SERVE_EVERY = 0.05
 def make_node(controller: Controller, **defaults: Any) -> Node:
     """The node (rclpy initialised) around ``controller`` (a :class:`~wmrtrack.runtime.Controller`);
     ``defaults`` replace :data:`PARAMETERS`' defaults (``--ros-args -p`` still overrides)."""
+    from nav_msgs.msg import Odometry
     from rclpy.node import Node
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension
@@ -190,7 +191,7 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                 )
             )
             self._tracking_data = [0.0] * len(TRACKING_FIELDS)
-            self._odometry = Reader(__import__("nav_msgs.msg", fromlist=["Odometry"]).Odometry, odometry)
+            self._odometry = Reader(Odometry, odometry)
             self._from_out = [(TRACKING[n], OUT_FIELDS.index(n)) for n in OUT_FIELDS if n in TRACKING]
             self.scenario_pub = None
             if p["scenario"]:  # its text, latched: what a bag of the run keeps as its scenario
@@ -466,7 +467,7 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             """``~/tracking`` (:data:`TRACKING_FIELDS`), every ``tracking_every``-th
             update and whenever the status is not ok."""
             ok = status == STATUS["ok"]
-            if self.tracking_pub is None or (ok and self.updates % self.p["tracking_every"] != 0):
+            if self._tracking is None or (ok and self.updates % self.p["tracking_every"] != 0):
                 return
             out, Z = self.ctl._out, self.ctl._Z
             data = self._tracking_data
@@ -487,7 +488,7 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
                 data[g["v_e"]] = data[g["omega_e"]] = math.nan
             if not ok:
                 data[g["tau_l"]] = data[g["tau_r"]] = 0.0
-            cast("Any", self._tracking).publish(*data)
+            self._tracking.publish(*data)
 
         # --- reset ----------------------------------------------------------------------------
 

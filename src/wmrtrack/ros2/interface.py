@@ -48,8 +48,6 @@ have applied; the robot's own wheel loop applies its own.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from wmrtrack.model.angles import quaternion_of as quaternion_of
 from wmrtrack.model.angles import unwrap as unwrap
 from wmrtrack.model.angles import yaw_of as yaw_of
@@ -57,10 +55,6 @@ from wmrtrack.plants.tracking import TRACKING as TRACKING
 from wmrtrack.plants.tracking import TRACKING_FIELDS as TRACKING_FIELDS
 from wmrtrack.plants.wheels import WHEEL_FIELDS as WHEEL_FIELDS
 from wmrtrack.plants.wheels import WheelLoop as WheelLoop
-
-if TYPE_CHECKING:
-    from builtin_interfaces.msg import Time
-
 
 STATUS = {"ok": 0.0, "stale": 1.0, "singular": 2.0, "diverged": 3.0}
 """``~/tracking`` status codes: ok; odometry older than ``stale_after`` (zeros
@@ -89,8 +83,3 @@ def command_topic(mode: str, unstamped: bool = False) -> str:
     if mode == "effort":
         return EFFORT_TOPIC
     return CMD_VEL_UNSTAMPED_TOPIC if unstamped else CMD_VEL_TOPIC
-
-
-def stamp_ns(stamp: Time) -> int:
-    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
