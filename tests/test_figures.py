@@ -17,7 +17,7 @@ _spec = importlib.util.spec_from_file_location("_results", ROOT / "benchmarks" /
 results = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(results)
 
-DOCS = ("README.md", "docs/performance.md", "docs/identify.md", "docs/controllers.md")
+DOCS = ("README.md", "docs/performance.md", "docs/identify.md", "docs/controllers.md", "docs/ros2.md")
 
 REQUIRED_IN_README = {
     "bench_compile.c_paper_compile_cpu_s",
