@@ -39,12 +39,12 @@ def _measure(rounds: int, calls: int) -> dict:
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rclpy.serialization import deserialize_message, serialize_message
+    from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from wmrtrack.ros2.cdr import Outgoing, Reader, float64_array, odometry
+    from wmrtrack.ros2 import cdr
     from wmrtrack.ros2.interface import TRACKING_FIELDS
 
     rclpy.init()
@@ -84,60 +84,38 @@ def _measure(rounds: int, calls: int) -> dict:
         for i in range(len(d)):
             d[i] = 0.5 * k + i
 
-    stamp = [("sec", "i"), ("nanosec", "I")]
-    pose = "pose.pose."
-    kinds = {
+    kinds = {  # name: (type, a message, fill it for period k, the fields that change, their values)
         "odometry": (
             Odometry,
             odom_msg,
             fill_odom,
-            [(f"header.stamp.{f}", t) for f, t in stamp]
-            + [(pose + f, "d") for f in ("position.x", "position.y")]
-            + [(pose + f"orientation.{c}", "d") for c in "xyzw"]
-            + [("twist.twist.linear.x", "d"), ("twist.twist.angular.z", "d")],
+            cdr.ODOMETRY_FIELDS,
             lambda k: (k, 1000 * k, 0.001 * k, 2.0, 0.0, 0.0, 0.1, 0.99, 0.5, 0.1),
         ),
         "joint_states": (
             JointState,
             joints_msg,
             fill_joints,
-            [(f"header.stamp.{f}", t) for f, t in stamp]
-            + [(f"{a}[{i}]", "d") for a in ("position", "velocity") for i in (0, 1)],
+            cdr.joint_state_fields(2),
             lambda k: (k, 1000 * k, 0.1 * k, 0.2, 3.0, 4.0),
         ),
-        "clock": (Clock, Clock, fill_clock, [(f"clock.{f}", t) for f, t in stamp], lambda k: (k, 1000 * k)),
+        "clock": (Clock, Clock, fill_clock, cdr.CLOCK_FIELDS, lambda k: (k, 1000 * k)),
         "command": (
             Float64MultiArray,
             lambda: Float64MultiArray(data=[0.0, 0.0]),
             fill_array,
-            [(f"data[{i}]", "d") for i in range(2)],
+            cdr.array_fields(2),
             lambda k: (0.5 * k, 0.5 * k + 1),
         ),
         "tracking": (
             Float64MultiArray,
             lambda: Float64MultiArray(data=[0.0] * n_trk),
             fill_array,
-            [(f"data[{i}]", "d") for i in range(n_trk)],
+            cdr.array_fields(n_trk),
             lambda k: tuple(0.5 * k + i for i in range(n_trk)),
         ),
     }
-    readers = {"odometry": odometry, "command": float64_array, "tracking": float64_array}
-    fields_of = {
-        "odometry": lambda m: (
-            m.header.stamp.sec,
-            m.header.stamp.nanosec,
-            m.pose.pose.position.x,
-            m.pose.pose.position.y,
-            m.pose.pose.orientation.x,
-            m.pose.pose.orientation.y,
-            m.pose.pose.orientation.z,
-            m.pose.pose.orientation.w,
-            m.twist.twist.linear.x,
-            m.twist.twist.angular.z,
-        ),
-        "command": lambda m: list(m.data),
-        "tracking": lambda m: list(m.data),
-    }
+    readers = {"odometry": cdr.odometry, "command": cdr.float64_array, "tracking": cdr.float64_array}
     times: dict[str, list[float]] = {}
     for r in range(rounds):
         for name, (msg_type, make, fill, fields, values) in kinds.items():
@@ -148,7 +126,7 @@ def _measure(rounds: int, calls: int) -> dict:
                 fill(msg, k)
                 pub.publish(msg)
             times.setdefault(f"{name}_publish_object_us", []).append((time.perf_counter() - t0) / calls * 1e6)
-            out = Outgoing(pub, make(), fields)
+            out = cdr.Outgoing(pub, make(), fields)
             assert out.filled is not None, name
             vals = [values(k) for k in range(calls)]
             t0 = time.perf_counter()
@@ -161,18 +139,17 @@ def _measure(rounds: int, calls: int) -> dict:
             m = make()
             fill(m, 7)
             raw = serialize_message(m)
-            get = fields_of[name]
+            read = cdr.Reader(msg_type, readers[name])
             t0 = time.perf_counter()
             for _ in range(calls):
-                get(deserialize_message(raw, msg_type))
+                read.through_rclpy(raw)  # a message object, and the fields a node uses from it
             times.setdefault(f"{name}_read_object_us", []).append((time.perf_counter() - t0) / calls * 1e6)
-            read = Reader(msg_type, readers[name])
             read(raw)  # the first message: checked against rclpy
             t0 = time.perf_counter()
             for _ in range(calls):
                 read(raw)
             times.setdefault(f"{name}_read_bytes_us", []).append((time.perf_counter() - t0) / calls * 1e6)
-            assert list(read(raw)) == list(get(deserialize_message(raw, msg_type))), name
+            assert read.fast and read(raw) == read.through_rclpy(raw), name
     node.destroy_node()
     rclpy.shutdown()
     return times

@@ -30,10 +30,16 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 __all__ = [
+    "CLOCK_FIELDS",
+    "ODOMETRY_FIELDS",
+    "TWIST_FIELDS",
+    "TWIST_STAMPED_FIELDS",
     "Filled",
     "Outgoing",
     "Reader",
+    "array_fields",
     "float64_array",
+    "joint_state_fields",
     "odometry",
     "twist",
     "twist_stamped",
@@ -47,6 +53,40 @@ _STAMP = struct.Struct("<iI")
 _POSE = struct.Struct("<7d")
 _TWIST = struct.Struct("<6d")
 _KINDS = {"d": struct.Struct("<d"), "i": struct.Struct("<i"), "I": struct.Struct("<I")}
+
+
+def _stamp(prefix: str) -> list[tuple[str, str]]:
+    return [(f"{prefix}.sec", "i"), (f"{prefix}.nanosec", "I")]
+
+
+ODOMETRY_FIELDS = (
+    _stamp("header.stamp")
+    + [(f"pose.pose.position.{c}", "d") for c in "xy"]
+    + [(f"pose.pose.orientation.{c}", "d") for c in "xyzw"]
+    + [("twist.twist.linear.x", "d"), ("twist.twist.angular.z", "d")]
+)
+"""The ``nav_msgs/Odometry`` fields the nodes change each period, in :func:`odometry`'s order
+(as :class:`Filled` takes them: dotted path, kind)."""
+CLOCK_FIELDS = _stamp("clock")
+"""``rosgraph_msgs/Clock``: sec, nanosec."""
+TWIST_FIELDS = [("linear.x", "d"), ("angular.z", "d")]
+"""``geometry_msgs/Twist``: linear.x, angular.z."""
+TWIST_STAMPED_FIELDS = _stamp("header.stamp") + [(f"twist.{f}", k) for f, k in TWIST_FIELDS]
+"""``geometry_msgs/TwistStamped``: the stamp, linear.x, angular.z."""
+
+
+def array_fields(n: int) -> list[tuple[str, str]]:
+    """``std_msgs/Float64MultiArray``'s ``data`` of ``n`` values."""
+    return [(f"data[{i}]", "d") for i in range(n)]
+
+
+def joint_state_fields(n: int) -> list[tuple[str, str]]:
+    """``sensor_msgs/JointState`` of ``n`` joints: the stamp, the positions, the velocities."""
+    return (
+        _stamp("header.stamp")
+        + [(f"position[{i}]", "d") for i in range(n)]
+        + [(f"velocity[{i}]", "d") for i in range(n)]
+    )
 
 
 class Unsupported(ValueError):
@@ -116,7 +156,7 @@ def _odometry_of(m: Any) -> tuple[float, ...]:
 
 _FROM_MESSAGE: dict[Callable[[bytes], tuple[float, ...]], Callable[[Any], tuple[float, ...]]] = {
     odometry: _odometry_of,
-    float64_array: lambda m: tuple(float(v) for v in m.data),
+    float64_array: lambda m: tuple(m.data),
     twist: lambda m: (m.linear.x, m.angular.z),
     twist_stamped: lambda m: (m.twist.linear.x, m.twist.angular.z),
 }
@@ -139,7 +179,8 @@ class Reader:
         self.checked = False  # the first message compared
         self.fast = True  # the walk agreed with rclpy
 
-    def _slow(self, buf: bytes) -> tuple[float, ...]:
+    def through_rclpy(self, buf: bytes) -> tuple[float, ...]:
+        """The fields, read by deserializing ``buf`` into a message object."""
         from rclpy.serialization import deserialize_message
 
         return self._of_message(deserialize_message(buf, self.msg_type))
@@ -149,8 +190,8 @@ class Reader:
             try:
                 return self.fields(buf)
             except (Unsupported, struct.error):
-                return self._slow(buf)
-        ref = self._slow(buf)
+                return self.through_rclpy(buf)
+        ref = self.through_rclpy(buf)
         if self.fast:  # not checked yet
             try:
                 got = self.fields(buf)

@@ -164,19 +164,18 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             if p["tracking_every"] < 1:
                 raise ValueError(f"parameter tracking_every = {p['tracking_every']}: a whole number >= 1")
             # the messages, serialized once, their changing fields written in place each period
-            from wmrtrack.ros2.cdr import Outgoing, Reader, odometry
+            from wmrtrack.ros2 import cdr
 
             command = self.msg_type()
             if self.effort:
                 command.data = [0.0] * len(self.order)
-                fields = [(f"data[{k}]", "d") for k in range(len(self.order))]
+                fields = cdr.array_fields(len(self.order))
+            elif p["unstamped"]:
+                fields = cdr.TWIST_FIELDS
             else:
-                fields = [("linear.x", "d"), ("angular.z", "d")]
-                if not p["unstamped"]:
-                    command.header.frame_id = p["base_frame"]
-                    fields = [("header.stamp.sec", "i"), ("header.stamp.nanosec", "I")]
-                    fields += [("twist.linear.x", "d"), ("twist.angular.z", "d")]
-            self._command = Outgoing(self.command_pub, command, fields)
+                command.header.frame_id = p["base_frame"]
+                fields = cdr.TWIST_STAMPED_FIELDS
+            self._command = cdr.Outgoing(self.command_pub, command, fields)
             self._command_values = [0.0] * len(fields)
             tracking = Float64MultiArray()
             tracking.layout.dim = [
@@ -186,12 +185,10 @@ def make_node(controller: Controller, **defaults: Any) -> Node:
             self._tracking = (
                 None
                 if self.tracking_pub is None
-                else Outgoing(
-                    self.tracking_pub, tracking, [(f"data[{i}]", "d") for i in range(len(TRACKING_FIELDS))]
-                )
+                else cdr.Outgoing(self.tracking_pub, tracking, cdr.array_fields(len(TRACKING_FIELDS)))
             )
             self._tracking_data = [0.0] * len(TRACKING_FIELDS)
-            self._odometry = Reader(Odometry, odometry)
+            self._odometry = cdr.Reader(Odometry, cdr.odometry)
             self._from_out = [(TRACKING[n], OUT_FIELDS.index(n)) for n in OUT_FIELDS if n in TRACKING]
             self.scenario_pub = None
             if p["scenario"]:  # its text, latched: what a bag of the run keeps as its scenario

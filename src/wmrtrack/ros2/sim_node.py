@@ -241,17 +241,19 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
             self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, reliable)
             # (steady time of arrival, "cmd" | "trk", data), in arrival order
             self.pending: collections.deque = collections.deque()
-            from wmrtrack.ros2.cdr import Outgoing, Reader, float64_array, twist, twist_stamped
+            from wmrtrack.ros2 import cdr
 
             # commands and ~/tracking read from their bytes (wmrtrack.ros2.cdr)
             topic = p["command_topic"] or command_topic(p["mode"], p["unstamped"])
             if self.effort:
-                self._read_cmd = Reader(Float64MultiArray, float64_array)
+                self._read_cmd = cdr.Reader(Float64MultiArray, cdr.float64_array)
             else:
                 from geometry_msgs.msg import Twist, TwistStamped
 
                 self._read_cmd = (
-                    Reader(Twist, twist) if p["unstamped"] else Reader(TwistStamped, twist_stamped)
+                    cdr.Reader(Twist, cdr.twist)
+                    if p["unstamped"]
+                    else cdr.Reader(TwistStamped, cdr.twist_stamped)
                 )
             self.cmd_sub = self.create_subscription(
                 self._read_cmd.msg_type,
@@ -260,7 +262,7 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
                 reliable,
                 raw=True,
             )
-            self._read_trk = Reader(Float64MultiArray, float64_array)
+            self._read_trk = cdr.Reader(Float64MultiArray, cdr.float64_array)
             self.trk_sub = None
             if p["tracking_topic"]:
                 self.trk_sub = self.create_subscription(
@@ -273,20 +275,13 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
                 if p[key] < 1:
                     raise ValueError(f"parameter {key} = {p[key]}: a whole number >= 1")
             # the messages, serialized once, their changing fields written in place each period
-            stamp = [("sec", "i"), ("nanosec", "I")]
-            self._clock = Outgoing(self.clock_pub, Clock(), [(f"clock.{f}", k) for f, k in stamp])
+            self._clock = cdr.Outgoing(self.clock_pub, Clock(), cdr.CLOCK_FIELDS)
             joints = JointState()
             joints.name = self.joints
             n = len(self.joints)
             joints.position = [0.0] * n
             joints.velocity = [0.0] * n
-            self._joints = Outgoing(
-                self.joint_pub,
-                joints,
-                [(f"header.stamp.{f}", k) for f, k in stamp]
-                + [(f"position[{i}]", "d") for i in range(n)]
-                + [(f"velocity[{i}]", "d") for i in range(n)],
-            )
+            self._joints = cdr.Outgoing(self.joint_pub, joints, cdr.joint_state_fields(n))
             self._joint_values = [0, 0] + [0.0] * (2 * n)
             odom = Odometry()
             odom.header.frame_id = p["odom_frame"]
@@ -294,15 +289,7 @@ def make_node(plant: Stepper, **defaults: Any) -> Node:
             pv, tv = float(p["pose_variance"]), float(p["twist_variance"])
             odom.pose.covariance = [pv if i % 7 == 0 else 0.0 for i in range(36)]
             odom.twist.covariance = [tv if i % 7 == 0 else 0.0 for i in range(36)]
-            pose = "pose.pose."
-            self._odom = Outgoing(
-                self.odom_pub,
-                odom,
-                [(f"header.stamp.{f}", k) for f, k in stamp]
-                + [(pose + f, "d") for f in ("position.x", "position.y")]
-                + [(pose + f"orientation.{c}", "d") for c in "xyzw"]
-                + [("twist.twist.linear.x", "d"), ("twist.twist.angular.z", "d")],
-            )
+            self._odom = cdr.Outgoing(self.odom_pub, odom, cdr.ODOMETRY_FIELDS)
             self.periods = 0  # publish_state calls
             self.trk_times = []  # (t of the update, steady time of arrival)
             self.cmd_log = []  # (tracking messages received before it, steady time of arrival)
